@@ -1,0 +1,11 @@
+//! Images for caricshop: decoding photos safely, resampling under affine maps,
+//! and drawing overlays. Pixel coordinates are continuous, with pixel (i, j)
+//! covering [i, i+1)×[j, j+1) and its centre at (i+0.5, j+0.5).
+
+pub mod overlay;
+pub mod photo;
+pub mod resample;
+
+pub use image::RgbImage;
+pub use photo::{PhotoError, PhotoLimits, decode_photo, read_photo};
+pub use resample::{Border, sample_bilinear, warp_affine};

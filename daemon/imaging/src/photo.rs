@@ -1,0 +1,178 @@
+//! Decoding a user's photo into 8-bit RGB, refusing bad input before it costs
+//! memory: the format is sniffed from the bytes, the size is checked from the
+//! header before any pixel is decoded, EXIF orientation is applied, grey and
+//! 16-bit images are converted, and transparency is composited onto white.
+
+use std::io::Cursor;
+use std::path::Path;
+
+use image::{DynamicImage, ImageDecoder, ImageReader, Limits, RgbImage};
+
+/// What a photo may be.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PhotoLimits {
+    /// Most pixels (width × height) accepted.
+    pub max_pixels: u64,
+    /// Smallest width and height accepted.
+    pub min_side: u32,
+}
+
+impl Default for PhotoLimits {
+    /// 50 megapixels (a full-frame camera's photo), at least 32 pixels a side.
+    fn default() -> Self {
+        Self { max_pixels: 50_000_000, min_side: 32 }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum PhotoError {
+    #[error("cannot read {path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("the file is empty")]
+    Empty,
+    #[error("not an image in a supported format (PNG, JPEG, TIFF, WebP, BMP)")]
+    UnknownFormat,
+    #[error("photo is {width}×{height} = {pixels} pixels, over the limit of {max} pixels")]
+    TooLarge { width: u32, height: u32, pixels: u64, max: u64 },
+    #[error("photo is {width}×{height} pixels; the smallest accepted is {min}×{min}")]
+    TooSmall { width: u32, height: u32, min: u32 },
+    #[error("cannot decode the image (truncated or corrupt?): {0}")]
+    Decode(String),
+}
+
+/// Reads and decodes the photo at `path`.
+pub fn read_photo(path: &Path, limits: PhotoLimits) -> Result<RgbImage, PhotoError> {
+    let bytes = std::fs::read(path).map_err(|source| PhotoError::Io { path: path.display().to_string(), source })?;
+    decode_photo(&bytes, limits)
+}
+
+/// Decodes an encoded photo into upright 8-bit RGB.
+pub fn decode_photo(bytes: &[u8], limits: PhotoLimits) -> Result<RgbImage, PhotoError> {
+    if bytes.is_empty() {
+        return Err(PhotoError::Empty);
+    }
+    let mut reader = ImageReader::new(Cursor::new(bytes)).with_guessed_format().map_err(|e| PhotoError::Decode(e.to_string()))?;
+    if reader.format().is_none() {
+        return Err(PhotoError::UnknownFormat);
+    }
+    let mut decoder_limits = Limits::default();
+    // Room for the decoded image at 16 bits per channel with alpha, twice over.
+    decoder_limits.max_alloc = Some(limits.max_pixels.saturating_mul(16));
+    reader.limits(decoder_limits);
+    let mut decoder = reader.into_decoder().map_err(|e| PhotoError::Decode(e.to_string()))?;
+    let (width, height) = decoder.dimensions();
+    let pixels = u64::from(width) * u64::from(height);
+    if pixels > limits.max_pixels {
+        return Err(PhotoError::TooLarge { width, height, pixels, max: limits.max_pixels });
+    }
+    if width < limits.min_side || height < limits.min_side {
+        return Err(PhotoError::TooSmall { width, height, min: limits.min_side });
+    }
+    let orientation = decoder.orientation().map_err(|e| PhotoError::Decode(e.to_string()))?;
+    let mut img = DynamicImage::from_decoder(decoder).map_err(|e| PhotoError::Decode(e.to_string()))?;
+    img.apply_orientation(orientation);
+    Ok(to_rgb8(img))
+}
+
+fn to_rgb8(img: DynamicImage) -> RgbImage {
+    if !img.color().has_alpha() {
+        return img.into_rgb8();
+    }
+    let rgba = img.into_rgba8();
+    let mut out = RgbImage::new(rgba.width(), rgba.height());
+    for (o, p) in out.pixels_mut().zip(rgba.pixels()) {
+        let a = u16::from(p[3]);
+        for c in 0..3 {
+            // Over white: c·a + 255·(1 − a), rounded.
+            o[c] = ((u16::from(p[c]) * a + 255 * (255 - a) + 127) / 255) as u8;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::{ImageBuffer, ImageFormat, Luma, LumaA, Rgb};
+
+    fn encode(img: DynamicImage, format: ImageFormat) -> Vec<u8> {
+        let mut buf = Cursor::new(Vec::new());
+        img.write_to(&mut buf, format).unwrap();
+        buf.into_inner()
+    }
+
+    #[test]
+    fn grey_sixteen_bit_and_transparent_pngs_become_rgb() {
+        let grey16: ImageBuffer<Luma<u16>, _> = ImageBuffer::from_fn(40, 40, |x, _| Luma([if x < 20 { 0 } else { 65535 }]));
+        let rgb = decode_photo(&encode(DynamicImage::ImageLuma16(grey16), ImageFormat::Png), PhotoLimits::default()).unwrap();
+        assert_eq!(rgb.get_pixel(0, 0), &Rgb([0, 0, 0]));
+        assert_eq!(rgb.get_pixel(39, 0), &Rgb([255, 255, 255]));
+
+        let la: ImageBuffer<LumaA<u8>, _> = ImageBuffer::from_fn(40, 40, |x, _| LumaA([0, if x < 20 { 0 } else { 255 }]));
+        let rgb = decode_photo(&encode(DynamicImage::ImageLumaA8(la), ImageFormat::Png), PhotoLimits::default()).unwrap();
+        assert_eq!(rgb.get_pixel(0, 0), &Rgb([255, 255, 255]), "transparent is composited onto white");
+        assert_eq!(rgb.get_pixel(39, 0), &Rgb([0, 0, 0]));
+    }
+
+    #[test]
+    fn exif_orientation_is_applied() {
+        use image::ImageEncoder;
+        use image::codecs::jpeg::JpegEncoder;
+        // 60 wide, 40 high, left half black, right half white.
+        let img = RgbImage::from_fn(60, 40, |x, _| if x < 30 { Rgb([0, 0, 0]) } else { Rgb([255, 255, 255]) });
+        // A minimal big-endian TIFF block with one entry: Orientation = 6 (rotate 90° clockwise).
+        let exif: Vec<u8> = [
+            &b"MM\x00\x2a\x00\x00\x00\x08"[..],
+            &[0x00, 0x01, 0x01, 0x12, 0x00, 0x03, 0x00, 0x00, 0x00, 0x01, 0x00, 0x06, 0x00, 0x00],
+            &[0x00, 0x00, 0x00, 0x00],
+        ]
+        .concat();
+        let mut buf = Vec::new();
+        let mut enc = JpegEncoder::new_with_quality(&mut buf, 95);
+        enc.set_exif_metadata(exif).unwrap();
+        enc.write_image(img.as_raw(), 60, 40, image::ExtendedColorType::Rgb8).unwrap();
+        let rgb = decode_photo(&buf, PhotoLimits::default()).unwrap();
+        assert_eq!(rgb.dimensions(), (40, 60), "portrait after rotation");
+        // Rotating clockwise puts the original left (black) half on top.
+        assert!(rgb.get_pixel(20, 5)[0] < 30 && rgb.get_pixel(20, 55)[0] > 225);
+    }
+
+    #[test]
+    fn bad_input_is_refused_with_a_reason() {
+        let limits = PhotoLimits::default();
+        assert!(matches!(decode_photo(&[], limits), Err(PhotoError::Empty)));
+        assert!(matches!(decode_photo(b"hello, not an image", limits), Err(PhotoError::UnknownFormat)));
+        let png = encode(DynamicImage::ImageRgb8(RgbImage::new(64, 64)), ImageFormat::Png);
+        assert!(matches!(decode_photo(&png[..png.len() / 2], limits), Err(PhotoError::Decode(_))));
+        let tiny = encode(DynamicImage::ImageRgb8(RgbImage::new(1, 1)), ImageFormat::Png);
+        assert!(matches!(decode_photo(&tiny, limits), Err(PhotoError::TooSmall { width: 1, height: 1, .. })));
+        let small_limit = PhotoLimits { max_pixels: 1000, ..limits };
+        assert!(matches!(decode_photo(&png, small_limit), Err(PhotoError::TooLarge { pixels: 4096, .. })));
+    }
+
+    #[test]
+    fn an_oversized_header_is_refused_before_decoding() {
+        // A PNG header claiming 100000×100000 pixels with no pixel data behind it.
+        let mut png = encode(DynamicImage::ImageRgb8(RgbImage::new(64, 64)), ImageFormat::Png);
+        png[16..20].copy_from_slice(&100_000u32.to_be_bytes());
+        png[20..24].copy_from_slice(&100_000u32.to_be_bytes());
+        let crc = crc32(&png[12..29]);
+        png[29..33].copy_from_slice(&crc.to_be_bytes());
+        assert!(matches!(
+            decode_photo(&png, PhotoLimits::default()),
+            Err(PhotoError::TooLarge { width: 100_000, height: 100_000, .. })
+        ));
+    }
+
+    /// CRC-32 (IEEE) as PNG chunks use it.
+    fn crc32(bytes: &[u8]) -> u32 {
+        let mut crc = !0u32;
+        for &b in bytes {
+            crc ^= u32::from(b);
+            for _ in 0..8 {
+                crc = if crc & 1 == 1 { (crc >> 1) ^ 0xEDB8_8320 } else { crc >> 1 };
+            }
+        }
+        !crc
+    }
+}

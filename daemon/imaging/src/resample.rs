@@ -1,0 +1,94 @@
+//! Bilinear resampling of an RGB image under an affine map.
+
+use glam::{Affine2, Vec2};
+use image::RgbImage;
+
+/// What a sample outside the image reads.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Border {
+    /// A constant colour (0..255 per channel).
+    Constant([f32; 3]),
+    /// The nearest edge pixel.
+    Replicate,
+}
+
+/// The colour (0..255, per channel) at continuous position `p` (pixel centres
+/// at half-integers), interpolated bilinearly between the four nearest pixels.
+pub fn sample_bilinear(img: &RgbImage, p: Vec2, border: Border) -> [f32; 3] {
+    let (w, h) = (img.width() as i64, img.height() as i64);
+    let (x, y) = (p.x - 0.5, p.y - 0.5);
+    let (x0, y0) = (x.floor(), y.floor());
+    let (fx, fy) = (x - x0, y - y0);
+    let (x0, y0) = (x0 as i64, y0 as i64);
+    let raw = img.as_raw();
+    let fetch = |xi: i64, yi: i64| -> [f32; 3] {
+        let (xi, yi) = match border {
+            Border::Replicate => (xi.clamp(0, w - 1), yi.clamp(0, h - 1)),
+            Border::Constant(c) => {
+                if xi < 0 || yi < 0 || xi >= w || yi >= h {
+                    return c;
+                }
+                (xi, yi)
+            }
+        };
+        let o = ((yi * w + xi) * 3) as usize;
+        [f32::from(raw[o]), f32::from(raw[o + 1]), f32::from(raw[o + 2])]
+    };
+    let (a, b, c, d) = (fetch(x0, y0), fetch(x0 + 1, y0), fetch(x0, y0 + 1), fetch(x0 + 1, y0 + 1));
+    std::array::from_fn(|k| {
+        let top = a[k] + (b[k] - a[k]) * fx;
+        let bottom = c[k] + (d[k] - c[k]) * fx;
+        top + (bottom - top) * fy
+    })
+}
+
+/// Resamples `img` into a `width×height` RGB raster, row-major and
+/// interleaved (`#H×#W×3`, values 0..255), where output pixel centre `q` reads
+/// the input at `dst_to_src(q)`.
+pub fn warp_affine(img: &RgbImage, dst_to_src: Affine2, width: usize, height: usize, border: Border) -> Vec<f32> {
+    let mut out = Vec::with_capacity(width * height * 3);
+    for j in 0..height {
+        for i in 0..width {
+            let q = Vec2::new(i as f32 + 0.5, j as f32 + 0.5);
+            out.extend(sample_bilinear(img, dst_to_src.transform_point2(q), border));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::Rgb;
+
+    fn ramp() -> RgbImage {
+        RgbImage::from_fn(8, 6, |x, y| Rgb([(x * 10) as u8, (y * 20) as u8, 7]))
+    }
+
+    #[test]
+    fn identity_warp_reproduces_the_image() {
+        let img = ramp();
+        let out = warp_affine(&img, Affine2::IDENTITY, 8, 6, Border::Replicate);
+        let expect: Vec<f32> = img.as_raw().iter().map(|&v| f32::from(v)).collect();
+        assert_eq!(out, expect);
+    }
+
+    #[test]
+    fn halfway_between_pixels_is_the_mean_and_outside_reads_the_border() {
+        let img = ramp();
+        let v = sample_bilinear(&img, Vec2::new(2.0, 0.5), Border::Replicate);
+        assert_eq!(v, [15.0, 0.0, 7.0]);
+        let v = sample_bilinear(&img, Vec2::new(-5.0, -5.0), Border::Constant([1.0, 2.0, 3.0]));
+        assert_eq!(v, [1.0, 2.0, 3.0]);
+        let v = sample_bilinear(&img, Vec2::new(100.0, 0.5), Border::Replicate);
+        assert_eq!(v, [70.0, 0.0, 7.0]);
+    }
+
+    #[test]
+    fn a_scaled_warp_downsamples() {
+        let img = ramp();
+        // Output pixel centre q reads the input at 2q: a 4×3 image of every other 2×2 block's centre.
+        let out = warp_affine(&img, Affine2::from_scale(Vec2::splat(2.0)), 4, 3, Border::Replicate);
+        assert_eq!(&out[0..3], &[5.0, 10.0, 7.0]);
+    }
+}
