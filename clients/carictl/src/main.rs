@@ -1,0 +1,26 @@
+//! carictl: caricshop's command-line client.
+
+mod fit;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "carictl", version, about = "caricshop command-line client")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Fit the 3D face to every face in a photo and print its feature curves.
+    Fit(fit::FitArgs),
+}
+
+fn main() -> ExitCode {
+    match Cli::parse().command {
+        Command::Fit(args) => fit::run(&args),
+    }
+}

@@ -1,0 +1,252 @@
+//! The MediaPipe face mesh's topology (`models/topology/facemesh.json`, made
+//! by `models/topology/build_topology.py`) and its subdivision, built once per
+//! process: triangles, UVs, mirror pairs, the midline and the named feature
+//! curves, on the 468-vertex base mesh and on the refined mesh.
+
+use std::collections::BTreeMap;
+
+use caric_geometry::{Subdivision, TopologyError};
+use serde::Deserialize;
+
+/// Number of vertices of the base mesh (the landmark model's output).
+pub const NUM_BASE_VERTICES: usize = 468;
+
+/// Subdivision levels: 468 → 1,790 → 6,990 vertices.
+pub const SUBDIVISION_LEVELS: usize = 2;
+
+/// The named feature curves of §4.1. Left and right are the subject's own, as
+/// in MediaPipe: the subject's left eye is on the image's right.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum CurveName {
+    Silhouette,
+    RightEye,
+    LeftEye,
+    RightEyebrow,
+    LeftEyebrow,
+    Nose,
+    LipsOuter,
+    LipsInner,
+}
+
+impl CurveName {
+    pub const ALL: [CurveName; 8] = [
+        CurveName::Silhouette,
+        CurveName::RightEye,
+        CurveName::LeftEye,
+        CurveName::RightEyebrow,
+        CurveName::LeftEyebrow,
+        CurveName::Nose,
+        CurveName::LipsOuter,
+        CurveName::LipsInner,
+    ];
+
+    /// The key used in files and on the wire.
+    pub fn key(self) -> &'static str {
+        match self {
+            CurveName::Silhouette => "silhouette",
+            CurveName::RightEye => "right_eye",
+            CurveName::LeftEye => "left_eye",
+            CurveName::RightEyebrow => "right_eyebrow",
+            CurveName::LeftEyebrow => "left_eyebrow",
+            CurveName::Nose => "nose",
+            CurveName::LipsOuter => "lips_outer",
+            CurveName::LipsInner => "lips_inner",
+        }
+    }
+}
+
+/// A curve as vertex indices into a mesh.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct VertexCurve {
+    pub closed: bool,
+    pub vertices: Vec<usize>,
+}
+
+/// One resolution of the face mesh: the base or the subdivided one.
+#[derive(Debug, Clone)]
+pub struct MeshLevel {
+    /// `#F×3`, counter-clockwise in UV with v down, i.e. as the face is seen
+    /// in a photo (y down).
+    pub tri2vtx: Vec<[usize; 3]>,
+    /// `#V×2`, the parametric domain (u right, v down, both in [0, 1]).
+    pub vtx2uv: Vec<[f32; 2]>,
+    /// The feature curves, in [`CurveName::ALL`] order.
+    pub curves: Vec<(CurveName, VertexCurve)>,
+    /// Vertices on the face's symmetry line, forehead to chin, as chains of
+    /// mesh edges (split at the mouth opening).
+    pub midline: Vec<Vec<usize>>,
+    /// MediaPipe's named vertex sets (`FACEMESH_LIPS`, ...), sorted.
+    pub sets: BTreeMap<String, Vec<usize>>,
+}
+
+impl MeshLevel {
+    pub fn num_vertices(&self) -> usize {
+        self.vtx2uv.len()
+    }
+
+    pub fn curve(&self, name: CurveName) -> &VertexCurve {
+        &self.curves.iter().find(|(n, _)| *n == name).expect("every curve is present").1
+    }
+}
+
+/// The face mesh at both resolutions and the map between them.
+#[derive(Debug, Clone)]
+pub struct FaceTopology {
+    pub base: MeshLevel,
+    pub refined: MeshLevel,
+    /// Refined positions from base positions.
+    pub subdivision: Subdivision,
+    /// For each base vertex, its left/right mirror image (self on the midline).
+    pub mirror: Vec<usize>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum FaceTopologyError {
+    #[error("models/topology/facemesh.json: {0}")]
+    Parse(#[from] serde_json::Error),
+    #[error("models/topology/facemesh.json: {0}")]
+    Invalid(String),
+    #[error("models/topology/facemesh.json: {0}")]
+    Topology(#[from] TopologyError),
+}
+
+#[derive(Deserialize)]
+struct RawTopology {
+    format: String,
+    num_vertices: usize,
+    triangles: Vec<[usize; 3]>,
+    uv: Vec<[f32; 2]>,
+    mirror: Vec<usize>,
+    midline: RawMidline,
+    curves: BTreeMap<String, RawCurve>,
+    sets: BTreeMap<String, Vec<usize>>,
+}
+
+#[derive(Deserialize)]
+struct RawMidline {
+    chains: Vec<Vec<usize>>,
+}
+
+#[derive(Deserialize)]
+struct RawCurve {
+    closed: bool,
+    vertices: Vec<usize>,
+}
+
+impl FaceTopology {
+    /// The topology bundled with this build.
+    pub fn bundled() -> Result<Self, FaceTopologyError> {
+        Self::from_json(include_str!("../../../models/topology/facemesh.json"))
+    }
+
+    pub fn from_json(text: &str) -> Result<Self, FaceTopologyError> {
+        let raw: RawTopology = serde_json::from_str(text)?;
+        let invalid = |m: String| FaceTopologyError::Invalid(m);
+        if raw.format != "caricshop.facemesh-topology/1" {
+            return Err(invalid(format!("unknown format {:?}", raw.format)));
+        }
+        let n = raw.num_vertices;
+        if n != NUM_BASE_VERTICES || raw.uv.len() != n || raw.mirror.len() != n {
+            return Err(invalid(format!("expected {NUM_BASE_VERTICES} vertices, UVs and mirrors")));
+        }
+        let in_range = |v: &usize| *v < n;
+        let mut curves = Vec::new();
+        for name in CurveName::ALL {
+            let c = raw.curves.get(name.key()).ok_or_else(|| invalid(format!("missing curve {}", name.key())))?;
+            if c.vertices.len() < 2 || !c.vertices.iter().all(in_range) {
+                return Err(invalid(format!("curve {} has bad vertices", name.key())));
+            }
+            curves.push((name, VertexCurve { closed: c.closed, vertices: c.vertices.clone() }));
+        }
+        if !raw.mirror.iter().all(in_range)
+            || !raw.midline.chains.iter().flatten().all(in_range)
+            || !raw.sets.values().flatten().all(in_range)
+        {
+            return Err(invalid("an index is out of range".into()));
+        }
+        // Feature curves are creases: refined as curves, not smoothed across.
+        let creases: Vec<[usize; 2]> = curves
+            .iter()
+            .flat_map(|(_, c)| {
+                let k = c.vertices.len();
+                let pairs = if c.closed { k } else { k - 1 };
+                (0..pairs).map(move |i| [c.vertices[i], c.vertices[(i + 1) % k]])
+            })
+            .collect();
+        let subdivision = Subdivision::new(&raw.triangles, n, &creases, SUBDIVISION_LEVELS)?;
+        let base = MeshLevel {
+            tri2vtx: raw.triangles,
+            vtx2uv: raw.uv,
+            curves,
+            midline: raw.midline.chains,
+            sets: raw.sets,
+        };
+        let refined = MeshLevel {
+            tri2vtx: subdivision.tri2vtx.clone(),
+            vtx2uv: subdivision.linear.apply(&base.vtx2uv),
+            curves: base
+                .curves
+                .iter()
+                .map(|(name, c)| {
+                    (*name, VertexCurve { closed: c.closed, vertices: subdivision.refine_polyline(&c.vertices, c.closed) })
+                })
+                .collect(),
+            midline: base.midline.iter().map(|c| subdivision.refine_polyline(c, false)).collect(),
+            sets: base.sets.iter().map(|(k, s)| (k.clone(), subdivision.refine_set(s))).collect(),
+        };
+        Ok(Self { base, refined, subdivision, mirror: raw.mirror })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use caric_geometry::{EdgeTopology, boundary_loops, euler_characteristic, is_consistently_oriented};
+
+    #[test]
+    fn base_and_refined_meshes_are_oriented_manifolds_with_four_holes() {
+        let topo = FaceTopology::bundled().unwrap();
+        for level in [&topo.base, &topo.refined] {
+            let n = level.num_vertices();
+            let edges = EdgeTopology::new(&level.tri2vtx, n).expect("edge-manifold");
+            assert_eq!(euler_characteristic(n, &level.tri2vtx, &edges), -2, "disc with three holes");
+            assert!(is_consistently_oriented(&level.tri2vtx));
+            let mut sizes: Vec<usize> = boundary_loops(&level.tri2vtx, &edges).iter().map(Vec::len).collect();
+            sizes.sort_unstable();
+            let k = if n == NUM_BASE_VERTICES { 1 } else { 4 };
+            assert_eq!(sizes, vec![16 * k, 16 * k, 20 * k, 36 * k], "eyes, inner lips, outer ring");
+            // Every vertex is used by a triangle.
+            let mut used = vec![false; n];
+            level.tri2vtx.iter().flatten().for_each(|&v| used[v] = true);
+            assert!(used.iter().all(|&u| u));
+        }
+        assert_eq!(topo.base.tri2vtx.len(), 852);
+        assert_eq!(topo.refined.num_vertices(), 6990, "a few thousand vertices");
+    }
+
+    #[test]
+    fn refined_mesh_keeps_every_semantic_set_and_uvs_in_the_unit_square() {
+        let topo = FaceTopology::bundled().unwrap();
+        let refined_edges = EdgeTopology::new(&topo.refined.tri2vtx, topo.refined.num_vertices()).unwrap();
+        for ((name, base), (_, fine)) in topo.base.curves.iter().zip(&topo.refined.curves) {
+            // The base vertices, in order, then one new vertex per base edge per level.
+            let k = base.vertices.len();
+            let segments = if base.closed { k } else { k - 1 };
+            assert_eq!(fine.vertices.len(), segments * 4 + usize::from(!base.closed), "{}", name.key());
+            assert_eq!(fine.vertices.iter().step_by(4).copied().collect::<Vec<_>>(), base.vertices, "{}", name.key());
+            let pairs = if fine.closed { fine.vertices.len() } else { fine.vertices.len() - 1 };
+            for i in 0..pairs {
+                let (a, b) = (fine.vertices[i], fine.vertices[(i + 1) % fine.vertices.len()]);
+                assert!(refined_edges.edge(a, b).is_some(), "{}: {a}-{b} is not an edge", name.key());
+            }
+        }
+        for (set, base) in &topo.base.sets {
+            let fine = &topo.refined.sets[set];
+            assert!(base.iter().all(|v| fine.binary_search(v).is_ok()), "{set} lost a vertex");
+            assert!(fine.len() > base.len(), "{set} gained its edge vertices");
+        }
+        assert!(topo.refined.vtx2uv.iter().flatten().all(|&t| (0.0..=1.0).contains(&t)));
+        // Mirror is an involution.
+        assert!((0..NUM_BASE_VERTICES).all(|v| topo.mirror[topo.mirror[v]] == v));
+    }
+}

@@ -1,0 +1,16 @@
+//! The caricshop pipeline. Stages are named after the rows of the paper's
+//! Table 1 and are functions of earlier stages' results:
+//!
+//! * [`shape_rec`]: photo → fitted face (468 landmarks, 3D frame, subdivided
+//!   mesh with texture coordinates);
+//! * [`sketch`]: fitted mesh → named 2D feature curves, frontal and side view.
+//!
+//! Nothing here knows about servers or async runtimes.
+
+pub mod face_topology;
+pub mod onnx;
+pub mod shape_rec;
+pub mod sketch;
+
+pub use face_topology::{CurveName, FaceTopology};
+pub use shape_rec::{FaceFit, ShapeRec, ShapeRecError, ShapeRecOptions};

@@ -1,0 +1,221 @@
+//! shapeRec (§3, Table 1): photo → fitted faces.
+//!
+//! For every face: BlazeFace on the letterboxed photo, a rotated crop around
+//! each detection, the 468-vertex landmark model on the crop, its vertices
+//! mapped back to photo pixels (x, y, and z in the same units), crops whose
+//! face-presence score is low rejected, a canonical 3D frame, and the
+//! subdivided mesh with texture coordinates into the photo.
+
+pub mod blazeface;
+pub mod frame;
+pub mod roi;
+
+use std::sync::Arc;
+
+use caric_imaging::{Border, RgbImage, warp_affine};
+use glam::{Affine2, Vec2};
+
+pub use blazeface::Detection;
+pub use frame::FaceFrame;
+pub use roi::FaceRoi;
+
+use crate::face_topology::{CurveName, FaceTopology, FaceTopologyError, NUM_BASE_VERTICES};
+use crate::onnx::{OnnxError, OnnxModel, TensorSpec};
+
+/// Input side of the landmark model.
+pub const MESH_INPUT_SIZE: usize = 192;
+
+const DETECTOR_ONNX: &[u8] = include_bytes!("../../../../models/face_detection_short_range.onnx");
+const MESH_ONNX: &[u8] = include_bytes!("../../../../models/face_landmark.onnx");
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShapeRecOptions {
+    /// ONNX Runtime threads per model.
+    pub threads: usize,
+    /// Detector score (probability) a box needs.
+    pub min_detection_score: f32,
+    /// Overlap above which detections are merged.
+    pub nms_iou: f32,
+    /// Face-presence probability a fitted crop needs.
+    pub min_presence: f32,
+    /// Most faces fitted in one photo (the largest are kept).
+    pub max_faces: usize,
+}
+
+impl Default for ShapeRecOptions {
+    /// MediaPipe's own thresholds (0.5, IoU 0.3, presence 0.5), two threads.
+    fn default() -> Self {
+        Self { threads: 2, min_detection_score: 0.5, nms_iou: 0.3, min_presence: 0.5, max_faces: 16 }
+    }
+}
+
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum ShapeRecError {
+    #[error(transparent)]
+    Onnx(#[from] OnnxError),
+    #[error("{0}")]
+    Topology(String),
+}
+
+impl From<FaceTopologyError> for ShapeRecError {
+    fn from(e: FaceTopologyError) -> Self {
+        ShapeRecError::Topology(e.to_string())
+    }
+}
+
+/// The landmark model's output for one crop, mapped to the photo.
+#[derive(Debug, Clone)]
+pub struct Landmarks {
+    /// Face-presence probability, in [0, 1].
+    pub presence: f32,
+    /// `#468×3` photo pixels; z negative toward the camera, scaled like x.
+    pub vtx2xyz: Vec<[f32; 3]>,
+}
+
+/// The face mesh refined for geometry and rendering.
+#[derive(Debug, Clone)]
+pub struct FaceMesh {
+    /// `#V'×3` photo pixels (z as for the landmarks); triangles and curves in
+    /// [`FaceTopology::refined`].
+    pub vtx2xyz: Vec<[f32; 3]>,
+    /// `#V'×2` texture coordinates into the photo: pixel position divided by
+    /// the photo's width and height.
+    pub vtx2tex: Vec<[f32; 2]>,
+}
+
+/// One fitted face.
+#[derive(Debug, Clone)]
+pub struct FaceFit {
+    pub detection: Detection,
+    pub roi: FaceRoi,
+    pub landmarks: Landmarks,
+    pub frame: FaceFrame,
+    pub mesh: FaceMesh,
+}
+
+/// The two face models and the mesh topology, loaded once.
+pub struct ShapeRec {
+    detector: OnnxModel,
+    mesh_model: OnnxModel,
+    anchors: Vec<[f32; 2]>,
+    topology: Arc<FaceTopology>,
+    options: ShapeRecOptions,
+}
+
+impl ShapeRec {
+    pub fn new(options: ShapeRecOptions) -> Result<Self, ShapeRecError> {
+        let detector = OnnxModel::load(
+            "models/face_detection_short_range.onnx",
+            DETECTOR_ONNX,
+            TensorSpec { name: "input", shape: &[1, 128, 128, 3] },
+            &[
+                TensorSpec { name: "regressors", shape: &[1, 896, 16] },
+                TensorSpec { name: "classificators", shape: &[1, 896, 1] },
+            ],
+            options.threads,
+        )?;
+        let mesh_model = OnnxModel::load(
+            "models/face_landmark.onnx",
+            MESH_ONNX,
+            TensorSpec { name: "input_1", shape: &[1, 192, 192, 3] },
+            &[
+                TensorSpec { name: "conv2d_21", shape: &[1, 1, 1, 1404] },
+                TensorSpec { name: "conv2d_31", shape: &[1, 1, 1, 1] },
+            ],
+            options.threads,
+        )?;
+        Ok(Self { detector, mesh_model, anchors: blazeface::anchors(), topology: Arc::new(FaceTopology::bundled()?), options })
+    }
+
+    pub fn topology(&self) -> &Arc<FaceTopology> {
+        &self.topology
+    }
+
+    /// Every face in the photo, largest first.
+    pub fn run(&mut self, photo: &RgbImage) -> Result<Vec<FaceFit>, ShapeRecError> {
+        let mut fits = Vec::new();
+        for det in self.detect(photo)? {
+            let roi = FaceRoi::from_detection(
+                det.bbox,
+                Vec2::from(det.keypoints[blazeface::RIGHT_EYE]),
+                Vec2::from(det.keypoints[blazeface::LEFT_EYE]),
+            );
+            let landmarks = self.landmarks(photo, &roi)?;
+            if landmarks.presence < self.options.min_presence {
+                continue;
+            }
+            let Some(frame) = self.frame(&landmarks.vtx2xyz) else { continue };
+            let mesh = self.subdivide(&landmarks.vtx2xyz, photo.width(), photo.height());
+            fits.push(FaceFit { detection: det, roi, landmarks, frame, mesh });
+        }
+        fits.sort_by(|a, b| b.detection.area().total_cmp(&a.detection.area()));
+        fits.truncate(self.options.max_faces);
+        Ok(fits)
+    }
+
+    /// Face detections in photo pixels (after suppression), best first.
+    pub fn detect(&mut self, photo: &RgbImage) -> Result<Vec<Detection>, ShapeRecError> {
+        let n = blazeface::INPUT_SIZE as f32;
+        let (w, h) = (photo.width() as f32, photo.height() as f32);
+        // Letterbox: keep the aspect ratio, centre, pad with black.
+        let s = (n / w).min(n / h);
+        let offset = Vec2::new(n - w * s, n - h * s) * 0.5;
+        let input_to_photo = Affine2::from_scale_angle_translation(Vec2::splat(1.0 / s), 0.0, -offset / s);
+        let mut input = warp_affine(photo, input_to_photo, 128, 128, Border::Constant([0.0; 3]));
+        input.iter_mut().for_each(|v| *v = *v / 127.5 - 1.0);
+        let out = self.detector.run(&input)?;
+        let raw = blazeface::decode(&out[0], &out[1], &self.anchors, self.options.min_detection_score);
+        let to_photo = |p: [f32; 2]| input_to_photo.transform_point2(Vec2::from(p) * n).to_array();
+        Ok(blazeface::weighted_nms(raw, self.options.nms_iou)
+            .into_iter()
+            .map(|d| {
+                let [x0, y0] = to_photo([d.bbox[0], d.bbox[1]]);
+                let [x1, y1] = to_photo([d.bbox[2], d.bbox[3]]);
+                Detection { score: d.score, bbox: [x0, y0, x1, y1], keypoints: d.keypoints.map(to_photo) }
+            })
+            .collect())
+    }
+
+    /// Runs the landmark model on the crop `roi` and maps its 468 vertices to
+    /// photo pixels.
+    pub fn landmarks(&mut self, photo: &RgbImage, roi: &FaceRoi) -> Result<Landmarks, ShapeRecError> {
+        let n = MESH_INPUT_SIZE;
+        let crop_to_photo = roi.crop_to_photo(n);
+        let mut input = warp_affine(photo, crop_to_photo, n, n, Border::Replicate);
+        input.iter_mut().for_each(|v| *v /= 255.0);
+        let out = self.mesh_model.run(&input)?;
+        // z is in crop pixels like x; scale it by the crop's size as x is.
+        let z_scale = roi.size / n as f32;
+        let vtx2xyz = out[0]
+            .chunks_exact(3)
+            .map(|c| {
+                let p = crop_to_photo.transform_point2(Vec2::new(c[0], c[1]));
+                [p.x, p.y, c[2] * z_scale]
+            })
+            .collect();
+        let presence = 1.0 / (1.0 + (-out[1][0]).exp());
+        Ok(Landmarks { presence, vtx2xyz })
+    }
+
+    /// The canonical frame of 468 base vertices.
+    pub fn frame(&self, vtx2xyz: &[[f32; 3]]) -> Option<FaceFrame> {
+        let base = &self.topology.base;
+        let midline: Vec<usize> = base.midline.concat();
+        FaceFrame::fit(
+            vtx2xyz,
+            &self.topology.mirror,
+            &midline,
+            &base.curve(CurveName::RightEye).vertices,
+            &base.curve(CurveName::LeftEye).vertices,
+        )
+    }
+
+    /// The refined mesh of 468 base vertices in a `width×height` photo.
+    pub fn subdivide(&self, vtx2xyz: &[[f32; 3]], width: u32, height: u32) -> FaceMesh {
+        debug_assert_eq!(vtx2xyz.len(), NUM_BASE_VERTICES);
+        let fine = self.topology.subdivision.smooth.apply(vtx2xyz);
+        let (w, h) = (width as f32, height as f32);
+        let vtx2tex = fine.iter().map(|p| [p[0] / w, p[1] / h]).collect();
+        FaceMesh { vtx2xyz: fine, vtx2tex }
+    }
+}

@@ -1,0 +1,145 @@
+#!/usr/bin/env python3
+"""Convert MediaPipe's face detector and face-mesh models from the installed
+mediapipe==0.10.14 wheel to ONNX, measure parity, and write models/MANIFEST.json.
+
+  python models/convert/convert_all.py                       # convert + parity on the committed fixtures
+  python models/convert/convert_all.py --photos DIR          # also regenerate tests/fixtures/model_ref/
+  python models/convert/convert_all.py --timing 50           # also record median run times
+
+Writes models/face_detection_short_range.onnx, models/face_landmark.onnx,
+models/MANIFEST.json and models/LICENSE-mediapipe (copied from the wheel).
+"""
+
+import argparse
+import hashlib
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import check_parity  # noqa: E402
+import mp_wheel  # noqa: E402
+import tflite_to_onnx  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+MODELS_DIR = ROOT / "models"
+
+IO_NOTES = {
+    check_parity.DET: {
+        "input": {"range": [-1.0, 1.0], "meaning": "RGB image, 128x128, letterboxed; x = u8/127.5 - 1"},
+        "outputs": {
+            "regressors": "per anchor: box centre x, y, width, height, then 6 keypoints (x, y) "
+                          "(right eye, left eye, nose tip, mouth, right ear tragion, left ear tragion), "
+                          "in input pixels; centre/keypoints relative to the anchor centre",
+            "classificators": "per anchor: face logit (score = sigmoid; MediaPipe clips the logit to +-100)",
+        },
+        "anchors": "896 SSD anchors: 16x16 grid x 2 then 8x8 grid x 6, centres ((x+0.5)/g, (y+0.5)/g), "
+                   "fixed size 1",
+    },
+    check_parity.LM: {
+        "input": {"range": [0.0, 1.0], "meaning": "RGB face crop, 192x192; x = u8/255"},
+        "outputs": {
+            "conv2d_21": "468 landmarks x, y, z (x, y in input pixels; z in the same scale, relative depth)",
+            "conv2d_31": "face presence logit (presence = sigmoid)",
+        },
+    },
+}
+
+
+def sha256(path):
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def io_spec(model):
+    """names/shapes/dtypes of the ONNX graph inputs and outputs."""
+    from onnx import TensorProto
+
+    def one(v):
+        tt = v.type.tensor_type
+        return {"name": v.name, "shape": [d.dim_value for d in tt.shape.dim],
+                "dtype": TensorProto.DataType.Name(tt.elem_type).lower().replace("float", "float32"),
+                "layout": "NHWC" if len(tt.shape.dim) == 4 else None}
+
+    return [one(v) for v in model.graph.input], [one(v) for v in model.graph.output]
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--photos", help="regenerate the fixtures from this folder of test photos first")
+    ap.add_argument("--timing", type=int, default=0, metavar="N")
+    ap.add_argument("--threads", type=int, default=2)
+    a = ap.parse_args(argv)
+
+    dist = mp_wheel.distribution()
+    converted = {}
+    for name, rel in mp_wheel.MODELS.items():
+        src = mp_wheel.model_path(name)
+        dst = MODELS_DIR / f"{name}.onnx"
+        model = tflite_to_onnx.convert(str(src), str(dst))
+        converted[name] = (src, dst, model)
+        print(f"converted {rel} -> {dst.relative_to(ROOT)} ({dst.stat().st_size} bytes)")
+
+    lic = mp_wheel.license_path()
+    (MODELS_DIR / "LICENSE-mediapipe").write_bytes(lic.read_bytes())
+
+    if a.photos:
+        for line in check_parity.make_fixtures(a.photos):
+            print(line)
+    res, drift = check_parity.run_parity(MODELS_DIR, a.threads, a.timing)
+    if drift > 0:
+        raise SystemExit(f"TFLite no longer reproduces tests/fixtures/model_ref/reference.json (diff {drift})")
+
+    ref = json.loads((check_parity.FIXDIR / "reference.json").read_text())
+    manifest = {
+        "about": "ONNX conversions of MediaPipe face models; see models/README.md",
+        "source_wheel": {"name": "mediapipe", "version": dist.version,
+                         "license": "Apache-2.0 (models/LICENSE-mediapipe)"},
+        "converter": "models/convert/tflite_to_onnx.py",
+        "onnx_opset": tflite_to_onnx.OPSET,
+        "onnx_ir_version": tflite_to_onnx.IR_VERSION,
+        "models": {},
+    }
+    for name, (src, dst, model) in converted.items():
+        ins, outs = io_spec(model)
+        notes = IO_NOTES[name]
+        for i in ins:
+            i.update(notes["input"])
+        r = res[name]
+        for o in outs:
+            o["meaning"] = notes["outputs"][o["name"]]
+            o["observed_range"] = r["output_range"][o["name"]]
+        entry = {
+            "file": f"models/{dst.name}",
+            "sha256": sha256(dst),
+            "size": dst.stat().st_size,
+            "source": {"wheel_path": mp_wheel.MODELS[name], "sha256": sha256(src), "size": src.stat().st_size},
+            "inputs": ins,
+            "outputs": outs,
+            "parity": {
+                "against": "ai_edge_litert Interpreter (default XNNPACK CPU path), same float32 inputs",
+                "inputs": r["inputs"],
+                "input_count": len(r["inputs"]),
+                "max_abs_diff": r["max_abs_diff"],
+                "max_rel_diff": r["max_rel_diff"],
+                "max_rel_diff_definition": "|tflite - onnx| / max(|tflite|, 1)",
+                "max_abs_diff_vs_tflite_reference_kernels": r["max_abs_diff_vs_tflite_reference_kernels"],
+            },
+        }
+        if "det_max_abs_diff_as_used" in r:
+            entry["parity"]["max_abs_diff_as_mediapipe_uses_it"] = r["det_max_abs_diff_as_used"]
+        if "presence_logit_tflite_onnx" in r:
+            entry["parity"]["presence_logit_tflite_onnx"] = r["presence_logit_tflite_onnx"]
+        if "anchors" in notes:
+            entry["anchors"] = notes["anchors"]
+        if "median_ms" in r:
+            entry["timing_median_ms"] = r["median_ms"]
+        manifest["models"][name] = entry
+    manifest["fixtures"] = {"dir": "tests/fixtures/model_ref",
+                            "reference": "tests/fixtures/model_ref/reference.json",
+                            "pngs": [e["png"] for e in ref["entries"]]}
+    (MODELS_DIR / "MANIFEST.json").write_text(json.dumps(manifest, indent=2) + "\n")
+    print("wrote models/MANIFEST.json")
+
+
+if __name__ == "__main__":
+    main()
