@@ -6,6 +6,7 @@ pub mod overlay;
 pub mod photo;
 pub mod resample;
 
+pub use image;
 pub use image::RgbImage;
 pub use photo::{PhotoError, PhotoLimits, decode_photo, read_photo};
 pub use resample::{Border, sample_bilinear, warp_affine};

@@ -38,14 +38,21 @@ pub struct ShapeRecOptions {
     pub nms_iou: f32,
     /// Face-presence probability a fitted crop needs.
     pub min_presence: f32,
+    /// Mean distance between corresponding landmarks of two fits, in units
+    /// of the larger face's inter-ocular distance, below which they are one
+    /// face seen through two detections.
+    pub duplicate_distance: f32,
     /// Most faces fitted in one photo (the largest are kept).
     pub max_faces: usize,
 }
 
 impl Default for ShapeRecOptions {
-    /// MediaPipe's own thresholds (0.5, IoU 0.3, presence 0.5), two threads.
+    /// MediaPipe's detection thresholds (score 0.5, IoU 0.3), two threads.
+    /// Presence 0.9 rather than MediaPipe's 0.5: faces score logits of 25 to
+    /// 32 (probability 1 − 1e-11), while crops of clothing and background
+    /// reached 0.79 on the fixtures.
     fn default() -> Self {
-        Self { threads: 2, min_detection_score: 0.5, nms_iou: 0.3, min_presence: 0.5, max_faces: 16 }
+        Self { threads: 2, min_detection_score: 0.5, nms_iou: 0.3, min_presence: 0.9, duplicate_distance: 0.5, max_faces: 16 }
     }
 }
 
@@ -93,6 +100,52 @@ pub struct FaceFit {
     pub mesh: FaceMesh,
 }
 
+/// Whether `landmarks` (with `frame`) are the face already fitted as `fit`.
+fn same_face(fit: &FaceFit, landmarks: &Landmarks, frame: &FaceFrame, max_distance: f32) -> bool {
+    let (a, b) = (&fit.landmarks.vtx2xyz, &landmarks.vtx2xyz);
+    let mean = a.iter().zip(b).map(|(p, q)| Vec2::new(p[0] - q[0], p[1] - q[1]).length()).sum::<f32>() / a.len() as f32;
+    let interocular = frame::INTEROCULAR_MM * fit.frame.scale.max(frame.scale);
+    mean < max_distance * interocular
+}
+
+/// The resampling map for a model input whose outputs map to the photo by
+/// `to_photo`. MediaPipe warps with OpenCV, which puts pixel centres at
+/// integer coordinates on both sides, and maps outputs back from the same
+/// corners; matching it (its crops are what the models were trained on) means
+/// sampling half a pixel off our half-integer centres. Outputs mapped by
+/// `to_photo` then come out in our convention, 0.5 px from MediaPipe's
+/// reported `x·W`.
+fn sampling(to_photo: Affine2) -> Affine2 {
+    to_photo * Affine2::from_translation(Vec2::splat(-0.5))
+}
+
+/// BlazeFace: `input` 1×128×128×3 RGB in [−1, 1] → `regressors` 1×896×16,
+/// `classificators` 1×896×1 (logits).
+pub fn load_detector(threads: usize) -> Result<OnnxModel, OnnxError> {
+    OnnxModel::load(
+        "models/face_detection_short_range.onnx",
+        DETECTOR_ONNX,
+        TensorSpec { name: "input", shape: &[1, 128, 128, 3] },
+        &[
+            TensorSpec { name: "regressors", shape: &[1, 896, 16] },
+            TensorSpec { name: "classificators", shape: &[1, 896, 1] },
+        ],
+        threads,
+    )
+}
+
+/// The face mesh: `input_1` 1×192×192×3 RGB in [0, 1] → `conv2d_21`
+/// 1×1×1×1404 (468 × xyz in crop pixels), `conv2d_31` 1×1×1×1 (presence logit).
+pub fn load_mesh_model(threads: usize) -> Result<OnnxModel, OnnxError> {
+    OnnxModel::load(
+        "models/face_landmark.onnx",
+        MESH_ONNX,
+        TensorSpec { name: "input_1", shape: &[1, 192, 192, 3] },
+        &[TensorSpec { name: "conv2d_21", shape: &[1, 1, 1, 1404] }, TensorSpec { name: "conv2d_31", shape: &[1, 1, 1, 1] }],
+        threads,
+    )
+}
+
 /// The two face models and the mesh topology, loaded once.
 pub struct ShapeRec {
     detector: OnnxModel,
@@ -104,27 +157,13 @@ pub struct ShapeRec {
 
 impl ShapeRec {
     pub fn new(options: ShapeRecOptions) -> Result<Self, ShapeRecError> {
-        let detector = OnnxModel::load(
-            "models/face_detection_short_range.onnx",
-            DETECTOR_ONNX,
-            TensorSpec { name: "input", shape: &[1, 128, 128, 3] },
-            &[
-                TensorSpec { name: "regressors", shape: &[1, 896, 16] },
-                TensorSpec { name: "classificators", shape: &[1, 896, 1] },
-            ],
-            options.threads,
-        )?;
-        let mesh_model = OnnxModel::load(
-            "models/face_landmark.onnx",
-            MESH_ONNX,
-            TensorSpec { name: "input_1", shape: &[1, 192, 192, 3] },
-            &[
-                TensorSpec { name: "conv2d_21", shape: &[1, 1, 1, 1404] },
-                TensorSpec { name: "conv2d_31", shape: &[1, 1, 1, 1] },
-            ],
-            options.threads,
-        )?;
-        Ok(Self { detector, mesh_model, anchors: blazeface::anchors(), topology: Arc::new(FaceTopology::bundled()?), options })
+        Ok(Self {
+            detector: load_detector(options.threads)?,
+            mesh_model: load_mesh_model(options.threads)?,
+            anchors: blazeface::anchors(),
+            topology: Arc::new(FaceTopology::bundled()?),
+            options,
+        })
     }
 
     pub fn topology(&self) -> &Arc<FaceTopology> {
@@ -145,6 +184,10 @@ impl ShapeRec {
                 continue;
             }
             let Some(frame) = self.frame(&landmarks.vtx2xyz) else { continue };
+            // Two detections of one face give one fit: keep the better-scored.
+            if fits.iter().any(|f: &FaceFit| same_face(f, &landmarks, &frame, self.options.duplicate_distance)) {
+                continue;
+            }
             let mesh = self.subdivide(&landmarks.vtx2xyz, photo.width(), photo.height());
             fits.push(FaceFit { detection: det, roi, landmarks, frame, mesh });
         }
@@ -157,11 +200,11 @@ impl ShapeRec {
     pub fn detect(&mut self, photo: &RgbImage) -> Result<Vec<Detection>, ShapeRecError> {
         let n = blazeface::INPUT_SIZE as f32;
         let (w, h) = (photo.width() as f32, photo.height() as f32);
-        // Letterbox: keep the aspect ratio, centre, pad with black.
-        let s = (n / w).min(n / h);
-        let offset = Vec2::new(n - w * s, n - h * s) * 0.5;
-        let input_to_photo = Affine2::from_scale_angle_translation(Vec2::splat(1.0 / s), 0.0, -offset / s);
-        let mut input = warp_affine(photo, input_to_photo, 128, 128, Border::Constant([0.0; 3]));
+        // Letterbox: the photo centred in a square of its longer side.
+        let side = w.max(h);
+        let input_to_photo = Affine2::from_translation(Vec2::new(w, h) * 0.5 + Vec2::splat(0.5 - side / 2.0))
+            * Affine2::from_scale(Vec2::splat(side / n));
+        let mut input = warp_affine(photo, sampling(input_to_photo), 128, 128, Border::Constant([0.0; 3]));
         input.iter_mut().for_each(|v| *v = *v / 127.5 - 1.0);
         let out = self.detector.run(&input)?;
         let raw = blazeface::decode(&out[0], &out[1], &self.anchors, self.options.min_detection_score);
@@ -181,7 +224,7 @@ impl ShapeRec {
     pub fn landmarks(&mut self, photo: &RgbImage, roi: &FaceRoi) -> Result<Landmarks, ShapeRecError> {
         let n = MESH_INPUT_SIZE;
         let crop_to_photo = roi.crop_to_photo(n);
-        let mut input = warp_affine(photo, crop_to_photo, n, n, Border::Replicate);
+        let mut input = warp_affine(photo, sampling(crop_to_photo), n, n, Border::Replicate);
         input.iter_mut().for_each(|v| *v /= 255.0);
         let out = self.mesh_model.run(&input)?;
         // z is in crop pixels like x; scale it by the crop's size as x is.
