@@ -6,7 +6,7 @@
 use std::io::Cursor;
 use std::path::Path;
 
-use image::{DynamicImage, ImageDecoder, ImageReader, Limits, RgbImage};
+use image::{DynamicImage, ImageDecoder, ImageFormat, ImageReader, Limits, RgbImage};
 
 /// What a photo may be.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -52,8 +52,12 @@ pub fn decode_photo(bytes: &[u8], limits: PhotoLimits) -> Result<RgbImage, Photo
         return Err(PhotoError::Empty);
     }
     let mut reader = ImageReader::new(Cursor::new(bytes)).with_guessed_format().map_err(|e| PhotoError::Decode(e.to_string()))?;
-    if reader.format().is_none() {
-        return Err(PhotoError::UnknownFormat);
+    match reader.format() {
+        None => return Err(PhotoError::UnknownFormat),
+        Some(ImageFormat::Jpeg) if !jpeg_is_complete(bytes) => {
+            return Err(PhotoError::Decode("the JPEG data ends before its end-of-image marker".into()));
+        }
+        Some(_) => {}
     }
     let mut decoder_limits = Limits::default();
     // Room for the decoded image at 16 bits per channel with alpha, twice over.
@@ -72,6 +76,14 @@ pub fn decode_photo(bytes: &[u8], limits: PhotoLimits) -> Result<RgbImage, Photo
     let mut img = DynamicImage::from_decoder(decoder).map_err(|e| PhotoError::Decode(e.to_string()))?;
     img.apply_orientation(orientation);
     Ok(to_rgb8(img))
+}
+
+/// Whether an end-of-image marker follows the last start-of-scan marker. The
+/// JPEG decoder fills a truncated scan with grey instead of failing, which
+/// would hand a half-grey photo to the face detector without a word.
+fn jpeg_is_complete(bytes: &[u8]) -> bool {
+    let last_scan = bytes.windows(2).rposition(|w| w == [0xFF, 0xDA]);
+    last_scan.is_some_and(|s| bytes[s..].windows(2).any(|w| w == [0xFF, 0xD9]))
 }
 
 fn to_rgb8(img: DynamicImage) -> RgbImage {
@@ -144,6 +156,10 @@ mod tests {
         assert!(matches!(decode_photo(b"hello, not an image", limits), Err(PhotoError::UnknownFormat)));
         let png = encode(DynamicImage::ImageRgb8(RgbImage::new(64, 64)), ImageFormat::Png);
         assert!(matches!(decode_photo(&png[..png.len() / 2], limits), Err(PhotoError::Decode(_))));
+        let noise = RgbImage::from_fn(64, 64, |x, y| Rgb([(x * 37 % 251) as u8, (y * 91 % 241) as u8, ((x * y) % 255) as u8]));
+        let jpeg = encode(DynamicImage::ImageRgb8(noise), ImageFormat::Jpeg);
+        assert!(decode_photo(&jpeg, limits).is_ok());
+        assert!(matches!(decode_photo(&jpeg[..jpeg.len() * 2 / 3], limits), Err(PhotoError::Decode(_))));
         let tiny = encode(DynamicImage::ImageRgb8(RgbImage::new(1, 1)), ImageFormat::Png);
         assert!(matches!(decode_photo(&tiny, limits), Err(PhotoError::TooSmall { width: 1, height: 1, .. })));
         let small_limit = PhotoLimits { max_pixels: 1000, ..limits };
