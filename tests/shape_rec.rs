@@ -66,8 +66,8 @@ fn reference_landmarks(photo: &str) -> Vec<Vec<[f32; 3]>> {
 
 #[test]
 fn onnx_models_reproduce_tflite_outputs_on_fixture_crops() {
-    let mut detector = load_detector(2).unwrap();
-    let mut mesh = load_mesh_model(2).unwrap();
+    let mut detector = load_detector().unwrap();
+    let mut mesh = load_mesh_model().unwrap();
     let reference = json("model_ref/reference.json");
     let entries = reference["entries"].as_array().unwrap();
     assert!(entries.len() >= 10);

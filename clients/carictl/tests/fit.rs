@@ -127,3 +127,16 @@ fn bad_photos_are_refused_clearly() {
     assert_eq!(out.status.code(), Some(1));
     assert!(stderr(&out).contains("cannot read"), "{}", stderr(&out));
 }
+
+#[test]
+fn a_missing_onnx_runtime_is_named_not_a_crash() {
+    let out = Command::new(env!("CARGO_BIN_EXE_carictl"))
+        .args(["fit", fixture("obama.jpg").to_str().unwrap()])
+        .env("ORT_DYLIB_PATH", "/nonexistent/libonnxruntime.so")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = stderr(&out);
+    assert!(err.contains("ONNX Runtime library not found at /nonexistent/libonnxruntime.so"), "{err}");
+    assert!(err.contains("models/install-onnxruntime.sh"));
+}

@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
-use ort::environment::Environment;
+use ort::environment::{Environment, GlobalThreadPoolOptions};
 use ort::session::Session;
 use ort::value::{TensorRef, ValueType};
 
@@ -25,8 +25,20 @@ pub fn runtime_path() -> Option<PathBuf> {
     std::env::var_os("ORT_DYLIB_PATH").map(PathBuf::from).or_else(|| option_env!("CARIC_ORT_DYLIB").map(PathBuf::from))
 }
 
+/// Threads of the process's one ONNX Runtime pool: `CARIC_ORT_THREADS`, else
+/// at most two (this product's machines have two cores).
+pub fn pool_threads() -> usize {
+    std::env::var("CARIC_ORT_THREADS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get().min(2)))
+}
+
 /// The process's ONNX Runtime environment, loaded on first use; later calls
-/// return the first result.
+/// return the first result. Every session shares its one thread pool: with a
+/// pool per session, one model's idle workers spinning starved the next
+/// model's on two cores (shapeRec 8.7 ms instead of about 4.5, BENCHMARKS.md).
 pub fn environment() -> Result<&'static Environment, OnnxError> {
     static ENV: OnceLock<Result<Environment, OnnxError>> = OnceLock::new();
     ENV.get_or_init(|| {
@@ -35,8 +47,14 @@ pub fn environment() -> Result<&'static Environment, OnnxError> {
         if !path.is_file() {
             return Err(OnnxError::RuntimeMissing(shown));
         }
-        let builder = ort::init_from(&path).map_err(|e| OnnxError::RuntimeInit { path: shown.clone(), msg: e.to_string() })?;
-        builder.with_name("caricshop").build().map_err(|e| OnnxError::RuntimeInit { path: shown, msg: e.to_string() })
+        let fail = |e: String| OnnxError::RuntimeInit { path: shown.clone(), msg: e };
+        // Loading the library must come before any other call into ort.
+        let builder = ort::init_from(&path).map_err(|e| fail(e.to_string()))?;
+        let pool = GlobalThreadPoolOptions::default()
+            .with_intra_threads(pool_threads())
+            .and_then(|p| p.with_inter_threads(1))
+            .map_err(|e| fail(e.to_string()))?;
+        builder.with_name("caricshop").with_global_thread_pool(pool).build().map_err(|e| fail(e.to_string()))
     })
     .as_ref()
     .map_err(Clone::clone)
@@ -64,15 +82,11 @@ impl OnnxModel {
         bytes: &[u8],
         input: TensorSpec,
         outputs: &[TensorSpec],
-        threads: usize,
     ) -> Result<Self, OnnxError> {
         let env = environment()?;
         let err = |msg: String| OnnxError::Model { model: name.to_string(), msg };
         let cannot = |e: String| err(format!("cannot load: {e}"));
-        let mut builder = Session::builder(env)
-            .map_err(|e| cannot(e.to_string()))?
-            .with_intra_threads(threads.max(1))
-            .map_err(|e| cannot(e.to_string()))?;
+        let mut builder = Session::builder(env).map_err(|e| cannot(e.to_string()))?;
         let session = builder.commit_from_memory(bytes).map_err(|e| cannot(e.to_string()))?;
         let check = |kind: &str, found: &[ort::value::Outlet], want: &[TensorSpec]| -> Result<(), OnnxError> {
             if found.len() != want.len() {
@@ -111,5 +125,33 @@ impl OnnxModel {
                 Ok(data.to_vec())
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DETECTOR: &[u8] = include_bytes!("../../../models/face_detection_short_range.onnx");
+    const INPUT: TensorSpec = TensorSpec { name: "input", shape: &[1, 128, 128, 3] };
+
+    fn message(r: Result<OnnxModel, OnnxError>) -> String {
+        match r {
+            Ok(_) => panic!("loaded"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn a_model_that_is_not_what_the_code_expects_fails_with_its_name() {
+        let outputs = [TensorSpec { name: "regressors", shape: &[1, 896, 16] }, TensorSpec { name: "classificators", shape: &[1, 896, 1] }];
+        assert!(OnnxModel::load("detector", DETECTOR, INPUT, &outputs).is_ok());
+        let corrupt = message(OnnxModel::load("models/x.onnx", &DETECTOR[..1000], INPUT, &outputs));
+        assert!(corrupt.starts_with("model models/x.onnx: cannot load"), "{corrupt}");
+        let wrong_input = TensorSpec { name: "input", shape: &[1, 3, 128, 128] };
+        let shape = message(OnnxModel::load("models/x.onnx", DETECTOR, wrong_input, &outputs));
+        assert!(shape.contains("models/x.onnx") && shape.contains("[1, 3, 128, 128]"), "{shape}");
+        let missing = message(OnnxModel::load("models/x.onnx", DETECTOR, INPUT, &[outputs[0], TensorSpec { name: "scores", shape: &[1, 896, 1] }]));
+        assert!(missing.contains("no output named \"scores\""), "{missing}");
     }
 }

@@ -30,8 +30,6 @@ const MESH_ONNX: &[u8] = include_bytes!("../../../../models/face_landmark.onnx")
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ShapeRecOptions {
-    /// ONNX Runtime threads per model.
-    pub threads: usize,
     /// Detector score (probability) a box needs.
     pub min_detection_score: f32,
     /// Overlap above which detections are merged.
@@ -47,12 +45,12 @@ pub struct ShapeRecOptions {
 }
 
 impl Default for ShapeRecOptions {
-    /// MediaPipe's detection thresholds (score 0.5, IoU 0.3), two threads.
+    /// MediaPipe's detection thresholds (score 0.5, IoU 0.3).
     /// Presence 0.9 rather than MediaPipe's 0.5: faces score logits of 25 to
     /// 32 (probability 1 − 1e-11), while crops of clothing and background
     /// reached 0.79 on the fixtures.
     fn default() -> Self {
-        Self { threads: 2, min_detection_score: 0.5, nms_iou: 0.3, min_presence: 0.9, duplicate_distance: 0.5, max_faces: 16 }
+        Self { min_detection_score: 0.5, nms_iou: 0.3, min_presence: 0.9, duplicate_distance: 0.5, max_faces: 16 }
     }
 }
 
@@ -121,7 +119,7 @@ fn sampling(to_photo: Affine2) -> Affine2 {
 
 /// BlazeFace: `input` 1×128×128×3 RGB in [−1, 1] → `regressors` 1×896×16,
 /// `classificators` 1×896×1 (logits).
-pub fn load_detector(threads: usize) -> Result<OnnxModel, OnnxError> {
+pub fn load_detector() -> Result<OnnxModel, OnnxError> {
     OnnxModel::load(
         "models/face_detection_short_range.onnx",
         DETECTOR_ONNX,
@@ -130,19 +128,17 @@ pub fn load_detector(threads: usize) -> Result<OnnxModel, OnnxError> {
             TensorSpec { name: "regressors", shape: &[1, 896, 16] },
             TensorSpec { name: "classificators", shape: &[1, 896, 1] },
         ],
-        threads,
     )
 }
 
 /// The face mesh: `input_1` 1×192×192×3 RGB in [0, 1] → `conv2d_21`
 /// 1×1×1×1404 (468 × xyz in crop pixels), `conv2d_31` 1×1×1×1 (presence logit).
-pub fn load_mesh_model(threads: usize) -> Result<OnnxModel, OnnxError> {
+pub fn load_mesh_model() -> Result<OnnxModel, OnnxError> {
     OnnxModel::load(
         "models/face_landmark.onnx",
         MESH_ONNX,
         TensorSpec { name: "input_1", shape: &[1, 192, 192, 3] },
         &[TensorSpec { name: "conv2d_21", shape: &[1, 1, 1, 1404] }, TensorSpec { name: "conv2d_31", shape: &[1, 1, 1, 1] }],
-        threads,
     )
 }
 
@@ -158,8 +154,8 @@ pub struct ShapeRec {
 impl ShapeRec {
     pub fn new(options: ShapeRecOptions) -> Result<Self, ShapeRecError> {
         Ok(Self {
-            detector: load_detector(options.threads)?,
-            mesh_model: load_mesh_model(options.threads)?,
+            detector: load_detector()?,
+            mesh_model: load_mesh_model()?,
             anchors: blazeface::anchors(),
             topology: Arc::new(FaceTopology::bundled()?),
             options,
