@@ -5,11 +5,12 @@
 //! error (unreadable or unsupported photo, over the pixel limit, models).
 
 use std::collections::BTreeMap;
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use caric_imaging::overlay::{draw_dot, draw_polyline};
-use caric_imaging::{PhotoLimits, RgbImage, read_photo};
+use caric_imaging::{PhotoLimits, RgbImage, image, read_photo};
 use caric_stages::shape_rec::FaceFit;
 use caric_stages::sketch::{FeatureCurves, SideView, front_curves, side_curves};
 use caric_stages::{FaceTopology, ShapeRec, ShapeRecOptions};
@@ -25,6 +26,10 @@ pub struct FitArgs {
     /// Write the photo with the fitted curves drawn over it.
     #[arg(long, value_name = "OUT.png")]
     overlay: Option<PathBuf>,
+    /// Write the side view's curves (profile and near-side features) on a
+    /// blank canvas the size of the photo, in the side view's pixel frame.
+    #[arg(long, value_name = "OUT.png")]
+    side: Option<PathBuf>,
     /// Refuse photos with more pixels than this.
     #[arg(long, default_value_t = PhotoLimits::default().max_pixels)]
     max_pixels: u64,
@@ -90,26 +95,42 @@ fn fit(args: &FitArgs) -> Result<usize, String> {
     let mut shape_rec = ShapeRec::new(ShapeRecOptions::default()).map_err(|e| e.to_string())?;
     let fits = shape_rec.run(&photo).map_err(|e| e.to_string())?;
     let topology = shape_rec.topology().clone();
-    if args.json {
+    let text = if args.json {
         let out = FitJson {
             image: ImageJson { width: photo.width(), height: photo.height() },
             faces: fits.iter().map(|f| face_json(&topology, f)).collect(),
         };
-        println!("{}", serde_json::to_string(&out).map_err(|e| e.to_string())?);
+        serde_json::to_string(&out).map_err(|e| e.to_string())? + "\n"
     } else {
-        println!("{}: {}×{}, {} face(s)", args.photo.display(), photo.width(), photo.height(), fits.len());
+        let mut t = format!("{}: {}×{}, {} face(s)\n", args.photo.display(), photo.width(), photo.height(), fits.len());
         for (i, f) in fits.iter().enumerate() {
             let b = f.detection.bbox;
-            println!(
-                "  face {i}: presence {:.3}, box [{:.0}, {:.0}, {:.0}, {:.0}], {:.2} px/mm",
+            t += &format!(
+                "  face {i}: presence {:.3}, box [{:.0}, {:.0}, {:.0}, {:.0}], {:.2} px/mm\n",
                 f.landmarks.presence, b[0], b[1], b[2], b[3], f.frame.scale
             );
         }
+        t
+    };
+    // A reader that stops early (`| head`) is not an error worth a panic.
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => return Err(format!("cannot write to stdout: {e}")),
+        _ => {}
     }
     if let Some(path) = &args.overlay {
         let mut canvas = photo.clone();
         for f in &fits {
             draw_overlay(&mut canvas, &topology, f);
+        }
+        canvas.save(path).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    }
+    if let Some(path) = &args.side {
+        let mut canvas = RgbImage::from_pixel(photo.width(), photo.height(), image::Rgb([245, 245, 245]));
+        for f in &fits {
+            let pen = pen_width(f);
+            for (_, curve) in &side_curves(&topology.refined, &SideView { frame: f.frame }, &f.mesh.vtx2xyz).curves {
+                draw_polyline(&mut canvas, &curve.points, curve.closed, pen, [20, 60, 200]);
+            }
         }
         canvas.save(path).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     }
@@ -137,9 +158,15 @@ fn face_json(topology: &FaceTopology, f: &FaceFit) -> FaceJson {
     }
 }
 
+/// A pen that reads well at any face size.
+fn pen_width(f: &FaceFit) -> f32 {
+    let b = f.detection.bbox;
+    ((b[2] - b[0]).max(b[3] - b[1]) / 180.0).max(1.5)
+}
+
 fn draw_overlay(canvas: &mut RgbImage, topology: &FaceTopology, f: &FaceFit) {
     let b = f.detection.bbox;
-    let pen = ((b[2] - b[0]).max(b[3] - b[1]) / 180.0).max(1.5);
+    let pen = pen_width(f);
     for p in &f.landmarks.vtx2xyz {
         draw_dot(canvas, [p[0], p[1]], pen * 0.5, [255, 230, 0]);
     }

@@ -46,11 +46,32 @@ pub fn sample_bilinear(img: &RgbImage, p: Vec2, border: Border) -> [f32; 3] {
 /// interleaved (`#H×#W×3`, values 0..255), where output pixel centre `q` reads
 /// the input at `dst_to_src(q)`.
 pub fn warp_affine(img: &RgbImage, dst_to_src: Affine2, width: usize, height: usize, border: Border) -> Vec<f32> {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let raw = img.as_raw();
+    let step = dst_to_src.matrix2.x_axis;
     let mut out = Vec::with_capacity(width * height * 3);
     for j in 0..height {
-        for i in 0..width {
-            let q = Vec2::new(i as f32 + 0.5, j as f32 + 0.5);
-            out.extend(sample_bilinear(img, dst_to_src.transform_point2(q), border));
+        // Source position (in pixel-index units, centres at integers) of the
+        // row's first output pixel, then one step per pixel.
+        let mut p = dst_to_src.transform_point2(Vec2::new(0.5, j as f32 + 0.5)) - Vec2::splat(0.5);
+        for _ in 0..width {
+            let (x0, y0) = (p.x.floor(), p.y.floor());
+            // Fast path: all four taps inside the image (most of any crop).
+            if x0 >= 0.0 && y0 >= 0.0 && (x0 as usize) + 1 < w && (y0 as usize) + 1 < h {
+                let (fx, fy) = (p.x - x0, p.y - y0);
+                let o = (y0 as usize * w + x0 as usize) * 3;
+                let o2 = o + w * 3;
+                for k in 0..3 {
+                    let (a, b) = (f32::from(raw[o + k]), f32::from(raw[o + 3 + k]));
+                    let (c, d) = (f32::from(raw[o2 + k]), f32::from(raw[o2 + 3 + k]));
+                    let top = a + (b - a) * fx;
+                    let bottom = c + (d - c) * fx;
+                    out.push(top + (bottom - top) * fy);
+                }
+            } else {
+                out.extend(sample_bilinear(img, p + Vec2::splat(0.5), border));
+            }
+            p += step;
         }
     }
     out
@@ -82,6 +103,22 @@ mod tests {
         assert_eq!(v, [1.0, 2.0, 3.0]);
         let v = sample_bilinear(&img, Vec2::new(100.0, 0.5), Border::Replicate);
         assert_eq!(v, [70.0, 0.0, 7.0]);
+    }
+
+    #[test]
+    fn the_fast_path_agrees_with_per_pixel_sampling_under_rotation() {
+        let img = RgbImage::from_fn(40, 30, |x, y| Rgb([(x * 6) as u8, (y * 8) as u8, ((x * y) % 256) as u8]));
+        let m = Affine2::from_scale_angle_translation(Vec2::new(1.3, 0.8), 0.6, Vec2::new(5.0, -8.0));
+        let out = warp_affine(&img, m, 50, 45, Border::Constant([9.0, 9.0, 9.0]));
+        for j in 0..45 {
+            for i in 0..50 {
+                let want = sample_bilinear(&img, m.transform_point2(Vec2::new(i as f32 + 0.5, j as f32 + 0.5)), Border::Constant([9.0; 3]));
+                let got = &out[(j * 50 + i) * 3..(j * 50 + i) * 3 + 3];
+                for k in 0..3 {
+                    assert!((got[k] - want[k]).abs() < 1e-3, "({i}, {j}): {got:?} vs {want:?}");
+                }
+            }
+        }
     }
 
     #[test]

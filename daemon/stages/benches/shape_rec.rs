@@ -7,26 +7,32 @@
 use std::path::Path;
 use std::time::Instant;
 
-use caric_imaging::{PhotoLimits, read_photo};
+use caric_imaging::{Border, PhotoLimits, read_photo, warp_affine};
 use caric_stages::shape_rec::{FaceRoi, load_detector, load_mesh_model};
 use caric_stages::sketch::{SideView, front_curves, side_curves};
 use caric_stages::{ShapeRec, ShapeRecOptions};
 use glam::Vec2;
 
-/// Median, 10th and 90th percentile in ms of `f` over `n` runs after warm-up.
-fn time(n: usize, mut f: impl FnMut()) -> [f64; 3] {
-    for _ in 0..n.div_ceil(10) {
-        f();
-    }
-    let mut ms: Vec<f64> = (0..n)
-        .map(|_| {
+/// Runs every step once per round, round after round (after a warm-up),
+/// so that all steps see the same machine noise; returns each step's
+/// median, 10th and 90th percentile in ms.
+fn time_round_robin(rounds: usize, steps: &mut [(&str, Box<dyn FnMut() + '_>)]) -> Vec<[f64; 3]> {
+    let mut ms = vec![Vec::with_capacity(rounds); steps.len()];
+    for round in 0..rounds + rounds / 10 {
+        for (k, (_, f)) in steps.iter_mut().enumerate() {
             let t = Instant::now();
             f();
-            t.elapsed().as_secs_f64() * 1e3
+            if round >= rounds / 10 {
+                ms[k].push(t.elapsed().as_secs_f64() * 1e3);
+            }
+        }
+    }
+    ms.into_iter()
+        .map(|mut v| {
+            v.sort_by(f64::total_cmp);
+            [v[v.len() / 2], v[v.len() / 10], v[v.len() * 9 / 10]]
         })
-        .collect();
-    ms.sort_by(f64::total_cmp);
-    [ms[n / 2], ms[n / 10], ms[n * 9 / 10]]
+        .collect()
 }
 
 fn main() {
@@ -44,22 +50,29 @@ fn main() {
     let mut mesh_model = load_mesh_model().unwrap();
     let (det_input, mesh_input) = (vec![0.1f32; 128 * 128 * 3], vec![0.5f32; 192 * 192 * 3]);
 
-    let rows: Vec<(&str, [f64; 3])> = vec![
-        ("decode JPEG (not part of shapeRec)", time(n / 5, || drop(caric_imaging::decode_photo(&bytes, PhotoLimits::default()).unwrap()))),
-        ("BlazeFace model alone (ONNX Runtime)", time(n, || drop(detector.run(&det_input).unwrap()))),
-        ("landmark model alone (ONNX Runtime)", time(n, || drop(mesh_model.run(&mesh_input).unwrap()))),
-        ("detection (letterbox + BlazeFace + decode + NMS)", time(n, || drop(sr.detect(&photo).unwrap()))),
-        ("mesh (aligned crop + landmark model + back-mapping)", time(n, || drop(sr.landmarks(&photo, &roi).unwrap()))),
-        ("frame + subdivision (468 → 6,990 vertices)", time(n, || {
+    let crop = roi.crop_to_photo(192);
+    // One ShapeRec per step that needs `&mut`, sharing the process's one pool.
+    let new = || ShapeRec::new(ShapeRecOptions::default()).unwrap();
+    let (mut sr_det, mut sr_mesh, mut sr_total) = (new(), new(), new());
+    let mut steps: Vec<(&str, Box<dyn FnMut()>)> = vec![
+        ("decode JPEG (not part of shapeRec)", Box::new(|| drop(caric_imaging::decode_photo(&bytes, PhotoLimits::default()).unwrap()))),
+        ("BlazeFace model alone (ONNX Runtime)", Box::new(|| drop(detector.run(&det_input).unwrap()))),
+        ("landmark model alone (ONNX Runtime)", Box::new(|| drop(mesh_model.run(&mesh_input).unwrap()))),
+        ("aligned 192² crop alone (bilinear)", Box::new(|| drop(warp_affine(&photo, crop, 192, 192, Border::Replicate)))),
+        ("detection (letterbox + BlazeFace + decode + NMS)", Box::new(|| drop(sr_det.detect(&photo).unwrap()))),
+        ("mesh (aligned crop + landmark model + back-mapping)", Box::new(|| drop(sr_mesh.landmarks(&photo, &roi).unwrap()))),
+        ("frame + subdivision (468 → 6,990 vertices)", Box::new(|| {
             let _ = sr.frame(&lm.vtx2xyz);
             drop(sr.subdivide(&lm.vtx2xyz, photo.width(), photo.height()));
         })),
-        ("shapeRec total (`ShapeRec::run`)", time(n, || drop(sr.run(&photo).unwrap()))),
-        ("sketch: front + side curves", time(n, || {
+        ("sketch: front + side curves", Box::new(|| {
             drop(front_curves(&topo.refined, &fit.mesh.vtx2xyz));
             drop(side_curves(&topo.refined, &SideView { frame: fit.frame }, &fit.mesh.vtx2xyz));
         })),
     ];
+    steps.push(("shapeRec total (`ShapeRec::run`)", Box::new(|| drop(sr_total.run(&photo).unwrap()))));
+    let results = time_round_robin(n, &mut steps);
+    let rows: Vec<(&str, [f64; 3])> = steps.iter().map(|(name, _)| *name).zip(results).collect();
     println!("shapeRec on obama.jpg (910×1137), {n} runs, one ONNX Runtime pool of {} threads", caric_stages::onnx::pool_threads());
     println!();
     println!("| step | median ms | p10 | p90 |");

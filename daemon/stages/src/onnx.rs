@@ -53,6 +53,7 @@ pub fn environment() -> Result<&'static Environment, OnnxError> {
         let pool = GlobalThreadPoolOptions::default()
             .with_intra_threads(pool_threads())
             .and_then(|p| p.with_inter_threads(1))
+            .and_then(|p| p.with_flush_to_zero())
             .map_err(|e| fail(e.to_string()))?;
         builder.with_name("caricshop").with_global_thread_pool(pool).build().map_err(|e| fail(e.to_string()))
     })
