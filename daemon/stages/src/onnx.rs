@@ -25,14 +25,13 @@ pub fn runtime_path() -> Option<PathBuf> {
     std::env::var_os("ORT_DYLIB_PATH").map(PathBuf::from).or_else(|| option_env!("CARIC_ORT_DYLIB").map(PathBuf::from))
 }
 
-/// Threads of the process's one ONNX Runtime pool: `CARIC_ORT_THREADS`, else
-/// at most two (this product's machines have two cores).
+/// Threads each inference uses (the caller's own plus pool workers):
+/// `CARIC_ORT_THREADS`, else one. On the two-core machines here, two threads
+/// were faster only while the other core was idle and 1.7× slower whenever it
+/// was not (BENCHMARKS.md); one thread per inference also lets concurrent
+/// sessions run side by side.
 pub fn pool_threads() -> usize {
-    std::env::var("CARIC_ORT_THREADS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .filter(|&n| n > 0)
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get().min(2)))
+    std::env::var("CARIC_ORT_THREADS").ok().and_then(|v| v.parse().ok()).filter(|&n| n > 0).unwrap_or(1)
 }
 
 /// The process's ONNX Runtime environment, loaded on first use; later calls
