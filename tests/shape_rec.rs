@@ -169,6 +169,14 @@ fn check_plausible(sr: &ShapeRec, name: &str, f: &FaceFit, width: u32, height: u
         .count();
     let share = facing as f32 / topo.refined.tri2vtx.len() as f32;
     assert!(share > 0.9, "{name}: only {share} of the refined triangles face the camera");
+    // The anchor ring lies outside the silhouette, each vertex beyond its own.
+    let n = topo.refined.num_vertices();
+    assert_eq!(v.len(), topo.num_skirted_vertices());
+    let centre = Vec2::new(f.frame.translation.x, f.frame.translation.y);
+    for (k, &s) in topo.skirt.ring2vtx.iter().enumerate() {
+        let (ring, sil) = (Vec2::new(v[n + k][0], v[n + k][1]), Vec2::new(v[s][0], v[s][1]));
+        assert!(ring.distance(centre) > sil.distance(centre) + 5.0 * f.frame.scale, "{name}: ring vertex {k} not outside");
+    }
     // Texture coordinates are the vertices' photo positions.
     for (p, t) in v.iter().zip(&f.mesh.vtx2tex) {
         assert!((t[0] * width as f32 - p[0]).abs() < 1e-2 && (t[1] * height as f32 - p[1]).abs() < 1e-2);

@@ -63,7 +63,7 @@ fn main() {
         ("mesh (aligned crop + landmark model + back-mapping)", Box::new(|| drop(sr_mesh.landmarks(&photo, &roi).unwrap()))),
         ("frame + subdivision (468 → 6,990 vertices)", Box::new(|| {
             let _ = sr.frame(&lm.vtx2xyz);
-            drop(sr.subdivide(&lm.vtx2xyz, photo.width(), photo.height()));
+            drop(sr.subdivide(&lm.vtx2xyz, &fit.frame, photo.width(), photo.height()));
         })),
         ("sketch: front + side curves", Box::new(|| {
             drop(front_curves(&topo.refined, &fit.mesh.vtx2xyz));

@@ -5,7 +5,7 @@
 
 use std::collections::BTreeMap;
 
-use caric_geometry::{Subdivision, TopologyError};
+use caric_geometry::{EdgeTopology, Subdivision, TopologyError, boundary_loops};
 use serde::Deserialize;
 
 /// Number of vertices of the base mesh (the landmark model's output).
@@ -98,6 +98,47 @@ pub struct FaceTopology {
     pub subdivision: Subdivision,
     /// For each base vertex, its left/right mirror image (self on the midline).
     pub mirror: Vec<usize>,
+    /// The anchor ring around the refined mesh.
+    pub skirt: Skirt,
+}
+
+/// A ring of vertices just outside the silhouette, joined to it by a strip of
+/// triangles. The mesh has no back of the head, where the paper puts its
+/// position constraints; the ring is anchored instead (DESIGN.md), reaching
+/// into hair, ears and neck, so the silhouette itself stays free to move.
+/// Ring vertex `k` has index `refined.num_vertices() + k`.
+#[derive(Debug, Clone)]
+pub struct Skirt {
+    /// For each ring vertex, the silhouette vertex it extends outward (`#R`).
+    pub ring2vtx: Vec<usize>,
+    /// The strip's triangles (`#2R×3`), oriented like the refined mesh.
+    pub tri2vtx: Vec<[usize; 3]>,
+}
+
+impl Skirt {
+    /// Around the refined mesh's silhouette, which must be its outer
+    /// boundary loop.
+    fn new(refined: &MeshLevel) -> Result<Self, FaceTopologyError> {
+        let edges = EdgeTopology::new(&refined.tri2vtx, refined.num_vertices())?;
+        let silhouette = &refined.curve(CurveName::Silhouette).vertices;
+        // The boundary loop runs the way the triangles see their boundary
+        // edges; the strip's triangles must see the shared edge the other way.
+        let outer = boundary_loops(&refined.tri2vtx, &edges)
+            .into_iter()
+            .find(|l| l.len() == silhouette.len() && l.contains(&silhouette[0]))
+            .ok_or_else(|| FaceTopologyError::Invalid("the silhouette is not the outer boundary loop".into()))?;
+        let n = refined.num_vertices();
+        let r = outer.len();
+        let mut tri2vtx = Vec::with_capacity(2 * r);
+        for k in 0..r {
+            let (s0, s1) = (outer[k], outer[(k + 1) % r]);
+            let (r0, r1) = (n + k, n + (k + 1) % r);
+            // The mesh has s0 → s1; the strip goes s1 → s0.
+            tri2vtx.push([s1, s0, r0]);
+            tri2vtx.push([s1, r0, r1]);
+        }
+        Ok(Self { ring2vtx: outer, tri2vtx })
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -134,6 +175,16 @@ struct RawCurve {
 }
 
 impl FaceTopology {
+    /// Vertices of the skirted mesh: the refined mesh's, then the ring's.
+    pub fn num_skirted_vertices(&self) -> usize {
+        self.refined.num_vertices() + self.skirt.ring2vtx.len()
+    }
+
+    /// Triangles of the skirted mesh (`#F'+2R × 3`).
+    pub fn skirted_tri2vtx(&self) -> Vec<[usize; 3]> {
+        self.refined.tri2vtx.iter().chain(&self.skirt.tri2vtx).copied().collect()
+    }
+
     /// The topology bundled with this build.
     pub fn bundled() -> Result<Self, FaceTopologyError> {
         Self::from_json(include_str!("../../../models/topology/facemesh.json"))
@@ -194,7 +245,8 @@ impl FaceTopology {
             midline: base.midline.iter().map(|c| subdivision.refine_polyline(c, false)).collect(),
             sets: base.sets.iter().map(|(k, s)| (k.clone(), subdivision.refine_set(s))).collect(),
         };
-        Ok(Self { base, refined, subdivision, mirror: raw.mirror })
+        let skirt = Skirt::new(&refined)?;
+        Ok(Self { base, refined, subdivision, mirror: raw.mirror, skirt })
     }
 }
 
@@ -222,6 +274,25 @@ mod tests {
         }
         assert_eq!(topo.base.tri2vtx.len(), 852);
         assert_eq!(topo.refined.num_vertices(), 6990, "a few thousand vertices");
+    }
+
+    #[test]
+    fn the_skirt_is_an_oriented_strip_around_the_silhouette() {
+        let topo = FaceTopology::bundled().unwrap();
+        let n = topo.num_skirted_vertices();
+        let tris = topo.skirted_tri2vtx();
+        assert_eq!(n, 6990 + 144);
+        let edges = EdgeTopology::new(&tris, n).expect("edge-manifold");
+        assert_eq!(euler_characteristic(n, &tris, &edges), -2, "an annulus added changes nothing");
+        assert!(is_consistently_oriented(&tris));
+        let loops = boundary_loops(&tris, &edges);
+        let outer = loops.iter().find(|l| l.len() == 144 && l[0] >= 6990).expect("the ring is the new outer boundary");
+        assert!(outer.iter().all(|&v| v >= 6990));
+        let mut sil = topo.skirt.ring2vtx.clone();
+        sil.sort_unstable();
+        let mut want = topo.refined.curve(CurveName::Silhouette).vertices.clone();
+        want.sort_unstable();
+        assert_eq!(sil, want);
     }
 
     #[test]

@@ -13,7 +13,7 @@ pub mod roi;
 use std::sync::Arc;
 
 use caric_imaging::{Border, RgbImage, warp_affine};
-use glam::{Affine2, Vec2};
+use glam::{Affine2, Vec2, Vec3};
 
 pub use blazeface::Detection;
 pub use frame::FaceFrame;
@@ -77,11 +77,15 @@ pub struct Landmarks {
     pub vtx2xyz: Vec<[f32; 3]>,
 }
 
-/// The face mesh refined for geometry and rendering.
+/// How far the anchor ring lies outside the silhouette, in canonical mm.
+pub const SKIRT_MM: f32 = 25.0;
+
+/// The face mesh refined for geometry and rendering, with its anchor ring.
 #[derive(Debug, Clone)]
 pub struct FaceMesh {
-    /// `#V'×3` photo pixels (z as for the landmarks); triangles and curves in
-    /// [`FaceTopology::refined`].
+    /// `#(V'+R)×3` photo pixels (z as for the landmarks): the refined mesh's
+    /// vertices, then the ring's ([`FaceTopology::skirt`]); triangles from
+    /// [`FaceTopology::skirted_tri2vtx`], curves in [`FaceTopology::refined`].
     pub vtx2xyz: Vec<[f32; 3]>,
     /// `#V'×2` texture coordinates into the photo: pixel position divided by
     /// the photo's width and height.
@@ -184,7 +188,7 @@ impl ShapeRec {
             if fits.iter().any(|f: &FaceFit| same_face(f, &landmarks, &frame, self.options.duplicate_distance)) {
                 continue;
             }
-            let mesh = self.subdivide(&landmarks.vtx2xyz, photo.width(), photo.height());
+            let mesh = self.subdivide(&landmarks.vtx2xyz, &frame, photo.width(), photo.height());
             fits.push(FaceFit { detection: det, roi, landmarks, frame, mesh });
         }
         fits.sort_by(|a, b| b.detection.area().total_cmp(&a.detection.area()));
@@ -249,10 +253,27 @@ impl ShapeRec {
         )
     }
 
-    /// The refined mesh of 468 base vertices in a `width×height` photo.
-    pub fn subdivide(&self, vtx2xyz: &[[f32; 3]], width: u32, height: u32) -> FaceMesh {
+    /// The skirted, refined mesh of 468 base vertices with `frame`, in a
+    /// `width×height` photo.
+    pub fn subdivide(&self, vtx2xyz: &[[f32; 3]], frame: &FaceFrame, width: u32, height: u32) -> FaceMesh {
         debug_assert_eq!(vtx2xyz.len(), NUM_BASE_VERTICES);
-        let fine = self.topology.subdivision.smooth.apply(vtx2xyz);
+        let mut fine = self.topology.subdivision.smooth.apply(vtx2xyz);
+        // The ring: each silhouette vertex pushed outward in the face's own
+        // plane, at its depth.
+        let out = SKIRT_MM * frame.scale;
+        let ring: Vec<[f32; 3]> = self
+            .topology
+            .skirt
+            .ring2vtx
+            .iter()
+            .map(|&v| {
+                let p = Vec3::from(fine[v]);
+                let c = frame.rotation.transpose() * (p - frame.translation);
+                let dir = Vec3::new(c.x, c.y, 0.0).normalize_or_zero();
+                (p + frame.rotation * dir * out).to_array()
+            })
+            .collect();
+        fine.extend(ring);
         let (w, h) = (width as f32, height as f32);
         let vtx2tex = fine.iter().map(|p| [p[0] / w, p[1] / h]).collect();
         FaceMesh { vtx2xyz: fine, vtx2tex }
