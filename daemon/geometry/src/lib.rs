@@ -3,16 +3,26 @@
 //! (`vtx2xyz: #V×3`, `tri2vtx: #F×3`). Nothing here knows about photos,
 //! networks, async runtimes or servers.
 
+pub mod bilaplacian;
 pub mod boundary_loops;
+pub mod cotmatrix;
 pub mod edge_topology;
 pub mod euler_characteristic;
+pub mod massmatrix;
+pub mod min_quad_with_fixed;
 pub mod orientation;
 pub mod sparse_rows;
 pub mod subdivision;
+pub mod uv_raster;
 
+pub use bilaplacian::bilaplacian;
 pub use boundary_loops::boundary_loops;
+pub use cotmatrix::{cotmatrix, laplacian_coordinates};
 pub use edge_topology::{EdgeTopology, TopologyError};
 pub use euler_characteristic::euler_characteristic;
+pub use massmatrix::massmatrix_barycentric;
+pub use min_quad_with_fixed::{MinQuadWithFixed, SolveError};
 pub use orientation::is_consistently_oriented;
 pub use sparse_rows::SparseRows;
 pub use subdivision::Subdivision;
+pub use uv_raster::UvRaster;

@@ -7,8 +7,10 @@
 //!
 //! Nothing here knows about servers or async runtimes.
 
+pub mod caric_recon;
 pub mod face_topology;
 pub mod onnx;
+pub mod replay;
 pub mod shape_rec;
 pub mod sketch;
 

@@ -11,7 +11,7 @@
 
 use glam::{Vec2, Vec3};
 
-use crate::face_topology::{CurveName, MeshLevel};
+use crate::face_topology::{CurveName, MeshLevel, VertexCurve};
 use crate::shape_rec::FaceFrame;
 
 /// A 2D polyline in a view's pixels.
@@ -53,28 +53,51 @@ impl SideView {
     }
 }
 
-/// The feature curves of `level` with positions `vtx2xyz: #V×3` (photo
-/// pixels), as seen in the photo.
-pub fn front_curves(level: &MeshLevel, vtx2xyz: &[[f32; 3]]) -> FeatureCurves {
-    let curves = level
-        .curves
-        .iter()
-        .map(|(name, c)| {
-            (name.key(), Polyline { closed: c.closed, points: c.vertices.iter().map(|&i| [vtx2xyz[i][0], vtx2xyz[i][1]]).collect() })
-        })
+/// The two views a person draws in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum View {
+    Front,
+    Side,
+}
+
+/// The curves `view` shows, as vertex lists of `level`: the front view's
+/// are [`CurveName::ALL`]; the side view's are `profile` (the midline,
+/// forehead to chin) and [`SIDE_CURVES`]. Each curve's points correspond one
+/// to one to these vertices.
+pub fn view_curves(level: &MeshLevel, view: View) -> Vec<(&'static str, VertexCurve)> {
+    match view {
+        View::Front => level.curves.iter().map(|(name, c)| (name.key(), c.clone())).collect(),
+        View::Side => std::iter::once(("profile", VertexCurve { closed: false, vertices: level.midline.concat() }))
+            .chain(SIDE_CURVES.iter().map(|&name| (name.key(), level.curve(name).clone())))
+            .collect(),
+    }
+}
+
+/// Every vertex a view's curves run through (its handles).
+pub fn view_vertices(level: &MeshLevel, view: View) -> Vec<usize> {
+    let mut v: Vec<usize> = view_curves(level, view).into_iter().flat_map(|(_, c)| c.vertices).collect();
+    v.sort_unstable();
+    v.dedup();
+    v
+}
+
+fn project(level: &MeshLevel, view: View, to_2d: impl Fn(usize) -> [f32; 2]) -> FeatureCurves {
+    let curves = view_curves(level, view)
+        .into_iter()
+        .map(|(key, c)| (key, Polyline { closed: c.closed, points: c.vertices.iter().map(|&i| to_2d(i)).collect() }))
         .collect();
     FeatureCurves { curves }
 }
 
+/// The feature curves of `level` with positions `vtx2xyz: #V×3` (photo
+/// pixels), as seen in the photo.
+pub fn front_curves(level: &MeshLevel, vtx2xyz: &[[f32; 3]]) -> FeatureCurves {
+    project(level, View::Front, |i| [vtx2xyz[i][0], vtx2xyz[i][1]])
+}
+
 /// The side view's curves: `profile` (forehead to chin) and [`SIDE_CURVES`].
 pub fn side_curves(level: &MeshLevel, view: &SideView, vtx2xyz: &[[f32; 3]]) -> FeatureCurves {
-    let project = |ids: &[usize]| ids.iter().map(|&i| view.project(Vec3::from(vtx2xyz[i])).to_array()).collect();
-    let mut curves = vec![("profile", Polyline { closed: false, points: project(&level.midline.concat()) })];
-    for name in SIDE_CURVES {
-        let c = level.curve(name);
-        curves.push((name.key(), Polyline { closed: c.closed, points: project(&c.vertices) }));
-    }
-    FeatureCurves { curves }
+    project(level, View::Side, |i| view.project(Vec3::from(vtx2xyz[i])).to_array())
 }
 
 #[cfg(test)]

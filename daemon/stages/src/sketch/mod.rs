@@ -2,5 +2,10 @@
 //! in the frontal view (the photo) and in the side view.
 
 pub mod curves;
+pub mod edit;
 
-pub use curves::{FeatureCurves, Polyline, SideView, front_curves, side_curves};
+pub use curves::{FeatureCurves, Polyline, SideView, View, front_curves, side_curves, view_curves, view_vertices};
+pub use edit::{
+    CurveChange, Edit, EditError, Handle, PenSample, Sketch, SketchCurve, SketchError, SketchOptions, Stroke, StrokeError,
+    Tool,
+};

@@ -1,0 +1,190 @@
+//! caricRecon (§4.2–4.3, Table 1): the caricature mesh M_c from M0, a
+//! per-vertex scaling λ of its Laplacian coordinates, and the sketch's
+//! handles.
+//!
+//! 1. Exaggeration: `M^e_c = argmin ‖L x − λ⊙δ0‖²` with the anchor ring
+//!    fixed, where L is the cotangent Laplacian of M0 and δ0 = L·M0; λ = 1
+//!    gives M0 back.
+//! 2. Handle-based deformation (as in DeepSketch2Face): `M_c = argmin
+//!    ‖L x − L·M^e_c‖²` with the ring and the current view's curve vertices
+//!    fixed where the sketch puts them (hard constraints, so the mesh matches
+//!    the drawn lines exactly), the other coordinates left as M^e_c has them.
+//!    Front view: photo x and y of the curve vertices; side view: the face's
+//!    own z and y (the side view's u and v).
+//!
+//! L is fixed per photo, so every system is factorized once
+//! ([`CaricRecon::new`]) and each stroke costs back-substitutions only.
+
+use caric_geometry::{MinQuadWithFixed, SolveError, bilaplacian, cotmatrix, laplacian_coordinates};
+use faer::sparse::SparseColMat;
+use glam::{DMat3, DVec3};
+
+use crate::face_topology::FaceTopology;
+use crate::shape_rec::FaceFrame;
+use crate::sketch::View;
+
+#[derive(Debug, thiserror::Error)]
+pub enum CaricReconError {
+    #[error("caricRecon: {0}")]
+    Solve(#[from] SolveError),
+    #[error("caricRecon: λ has {got} values, the mesh {expected} vertices")]
+    LambdaLength { got: usize, expected: usize },
+    #[error("caricRecon: λ[{0}] = {1} is not a finite positive scale")]
+    BadLambda(usize, f64),
+    #[error("caricRecon: cannot form LᵀL (out of memory)")]
+    OutOfMemory,
+}
+
+/// A handle target: mesh vertex `vtx` goes to `target` in a view's pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VertexTarget {
+    pub vtx: usize,
+    pub target: [f64; 2],
+}
+
+/// The factorized systems of one fitted face.
+pub struct CaricRecon {
+    l: SparseColMat<usize, f64>,
+    /// `#V×3`, δ0 = L·M0.
+    delta0: Vec<[f64; 3]>,
+    /// Ring vertices and their (fixed) positions, photo frame.
+    ring: Vec<usize>,
+    ring_xyz: Vec<[f64; 3]>,
+    exaggerate: MinQuadWithFixed,
+    /// Per view: the curve vertices it constrains, and the solve with the
+    /// ring and those vertices known (ring first).
+    front: ViewSolve,
+    side: ViewSolve,
+    /// Photo frame → the face's own axes (rotation only) and back.
+    rotation: DMat3,
+    centre: DVec3,
+}
+
+struct ViewSolve {
+    handles: Vec<usize>,
+    solve: MinQuadWithFixed,
+}
+
+impl CaricRecon {
+    /// Precomputes for M0 = `vtx2xyz: #V×3` (the skirted mesh, photo
+    /// pixels), with `front_handles` / `side_handles` the vertices each
+    /// view's curves run through.
+    pub fn new(
+        topology: &FaceTopology,
+        vtx2xyz: &[[f32; 3]],
+        frame: &FaceFrame,
+        front_handles: &[usize],
+        side_handles: &[usize],
+    ) -> Result<Self, CaricReconError> {
+        let x0: Vec<[f64; 3]> = vtx2xyz.iter().map(|p| p.map(f64::from)).collect();
+        let l = cotmatrix(&x0, &topology.skirted_tri2vtx());
+        let delta0 = laplacian_coordinates(&l, &x0);
+        let a = bilaplacian(&l).ok_or(CaricReconError::OutOfMemory)?;
+        let n = topology.refined.num_vertices();
+        let ring: Vec<usize> = (n..topology.num_skirted_vertices()).collect();
+        let ring_xyz = ring.iter().map(|&v| x0[v]).collect();
+        let view = |handles: &[usize]| -> Result<ViewSolve, CaricReconError> {
+            let mut handles = handles.to_vec();
+            handles.sort_unstable();
+            handles.dedup();
+            handles.retain(|&v| v < n);
+            let known: Vec<usize> = ring.iter().chain(&handles).copied().collect();
+            Ok(ViewSolve { solve: MinQuadWithFixed::precompute(&a, &known)?, handles })
+        };
+        Ok(Self {
+            exaggerate: MinQuadWithFixed::precompute(&a, &ring)?,
+            front: view(front_handles)?,
+            side: view(side_handles)?,
+            l,
+            delta0,
+            ring,
+            ring_xyz,
+            rotation: frame.rotation.as_dmat3(),
+            centre: frame.translation.as_dvec3(),
+        })
+    }
+
+    pub fn num_vertices(&self) -> usize {
+        self.delta0.len()
+    }
+
+    /// `M^e_c` for `lambda: #V` (ring entries ignored): the Laplacian
+    /// coordinates of M0 scaled per vertex, anchors fixed.
+    pub fn exaggerate(&self, lambda: &[f64]) -> Result<Vec<[f64; 3]>, CaricReconError> {
+        if lambda.len() != self.num_vertices() {
+            return Err(CaricReconError::LambdaLength { got: lambda.len(), expected: self.num_vertices() });
+        }
+        if let Some((i, &v)) = lambda.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v > 0.0)) {
+            return Err(CaricReconError::BadLambda(i, v));
+        }
+        let scaled: Vec<[f64; 3]> = self.delta0.iter().zip(lambda).map(|(d, &s)| d.map(|c| c * s)).collect();
+        let b: Vec<[f64; 3]> = laplacian_coordinates(&self.l, &scaled).into_iter().map(|v| v.map(|c| -c)).collect();
+        Ok(self.exaggerate.solve(&b, &self.ring_xyz)?)
+    }
+
+    /// The vertices whose positions `view`'s handles fix.
+    pub fn handle_vertices(&self, view: View) -> &[usize] {
+        &self.view(view).handles
+    }
+
+    fn view(&self, view: View) -> &ViewSolve {
+        match view {
+            View::Front => &self.front,
+            View::Side => &self.side,
+        }
+    }
+
+    /// `M_c` from `me: #V×3` (M^e_c) and `targets` in `view`'s pixels.
+    /// Handle vertices without a target keep their place in M^e_c; targets
+    /// on other vertices are ignored.
+    pub fn deform(&self, me: &[[f64; 3]], view: View, targets: &[VertexTarget]) -> Result<Vec<[f64; 3]>, CaricReconError> {
+        let vs = self.view(view);
+        // Work where the view's two coordinates are separate unknowns: the
+        // photo frame for the front, the face's own axes for the side.
+        let to_view = |p: [f64; 3]| -> [f64; 3] {
+            match view {
+                View::Front => p,
+                View::Side => (self.rotation.transpose() * (DVec3::from(p) - self.centre)).to_array(),
+            }
+        };
+        let from_view = |q: [f64; 3]| -> [f64; 3] {
+            match view {
+                View::Front => q,
+                View::Side => (self.rotation * DVec3::from(q) + self.centre).to_array(),
+            }
+        };
+        // Which two coordinates a view's pixel (u, v) gives, and how.
+        let (cu, cv) = match view {
+            View::Front => (0, 1),
+            View::Side => (2, 1),
+        };
+        let offset = match view {
+            View::Front => [0.0, 0.0],
+            View::Side => [self.centre.x, self.centre.y],
+        };
+        let local: Vec<[f64; 3]> = me.iter().map(|&p| to_view(p)).collect();
+        let mut known2: Vec<[f64; 2]> = self.ring.iter().map(|&v| [local[v][cu], local[v][cv]]).collect();
+        let start = known2.len();
+        known2.extend(vs.handles.iter().map(|&v| [local[v][cu], local[v][cv]]));
+        for h in targets {
+            if let Ok(k) = vs.handles.binary_search(&h.vtx) {
+                known2[start + k] = [h.target[0] - offset[0], h.target[1] - offset[1]];
+            }
+        }
+        let local2: Vec<[f64; 2]> = local.iter().map(|p| [p[cu], p[cv]]).collect();
+        // b = −LᵀL·M^e_c: keep M^e_c's Laplacian coordinates.
+        let ll = laplacian_coordinates(&self.l, &laplacian_coordinates(&self.l, &local2));
+        let b: Vec<[f64; 2]> = ll.into_iter().map(|v| v.map(|c| -c)).collect();
+        let solved = vs.solve.solve(&b, &known2)?;
+        Ok(local
+            .iter()
+            .zip(&solved)
+            .map(|(p, s)| {
+                let mut q = *p;
+                q[cu] = s[0];
+                q[cv] = s[1];
+                from_view(q)
+            })
+            .collect())
+    }
+}
