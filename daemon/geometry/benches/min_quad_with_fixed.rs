@@ -39,7 +39,7 @@ fn main() {
         }),
     ];
     for (name, a, b) in [("A = LᵀL", &ltl, &b_ltl), ("A = −L", &neg_l, &b_zero)] {
-        rows.push(row(&format!("{name}: precompute (symbolic + numeric LLᵀ)"), 50, || {
+        rows.push(row(&format!("{name}: precompute (split, symbolic + numeric LLᵀ, probe solve)"), 50, || {
             black_box(MinQuadWithFixed::precompute(a, &known).unwrap());
         }));
         let solver = MinQuadWithFixed::precompute(a, &known).unwrap();

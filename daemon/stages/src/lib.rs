@@ -11,6 +11,7 @@ pub mod caric_recon;
 pub mod face_topology;
 pub mod onnx;
 pub mod replay;
+pub mod session;
 pub mod shape_rec;
 pub mod sketch;
 

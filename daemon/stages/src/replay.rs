@@ -192,33 +192,7 @@ pub const COMPACT_SAMPLE_INTERVAL_MS: f64 = 10.0;
 /// The record types of version 1, by their JSON key.
 const RECORD_KEYS: &str = "photo, face, stroke_begin, sample, stroke_end, stroke, view, undo, redo";
 
-/// Which end of the pen made a stroke.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Tool {
-    Erase,
-    Draw,
-}
-
-/// Which view a stroke is drawn in or the client displays.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum View {
-    /// The photo itself.
-    #[default]
-    Front,
-    /// The face turned to show its profile (paper §4.1, caricNet-side).
-    Side,
-}
-
-impl View {
-    fn name(self) -> &'static str {
-        match self {
-            View::Front => "front",
-            View::Side => "side",
-        }
-    }
-}
+pub use crate::sketch::{Tool, View};
 
 /// One pen sample: time in ms since the session started, position in the
 /// stroke's view's pixels, pressure in 0..=1.
@@ -1903,5 +1877,19 @@ mod tests {
             write_line(&mut out, &record).unwrap();
             assert_eq!(out, format!("{line}\n").into_bytes());
         }
+    }
+
+    #[test]
+    fn the_documented_example_parses() {
+        // the example in the module docs, verbatim
+        let text = "{\"caricshop\":\"session\",\"version\":1}\n{\"photo\":{\"path\":\"../fixtures/obama.jpg\",\"sha256\":\"0930e3aa8cae5920329c0c8cbc6a2ab70f47b0e67b432875beaa95cbf7e741f6\"}}\n{\"face\":0}\n{\"stroke\":{\"tool\":\"erase\",\"view\":\"front\",\"points\":[[610.1,292.8],[609.4,299.6],[608.5,306.5]]}}\n{\"stroke_begin\":{\"t\":900.0,\"tool\":\"draw\",\"view\":\"front\"}}\n{\"sample\":{\"t\":900.0,\"x\":610.5,\"y\":286.1,\"p\":0.4}}\n{\"sample\":{\"t\":908.0,\"x\":614.0,\"y\":300.2,\"p\":0.7}}\n{\"stroke_end\":{\"t\":912.0}}\n{\"undo\":{}}\n{\"view\":\"side\",\"t\":2000.0}\n";
+        let s = parse_str(text).unwrap();
+        assert_eq!(s.photo.sha256, OBAMA_SHA256);
+        let Event::Stroke(erase) = &s.events[0] else { panic!() };
+        check_compact_times(erase, 10.0);
+        let Event::Stroke(draw) = &s.events[1] else { panic!() };
+        assert_eq!((draw.t_begin, draw.t_end, draw.samples.len()), (900.0, 912.0, 2));
+        assert_eq!(s.events[2], Event::Undo { t: 912.0 });
+        assert_eq!(s.events[3], Event::View { t: 2000.0, view: View::Side });
     }
 }

@@ -15,7 +15,8 @@
 use super::curves::{FeatureCurves, Polyline};
 
 /// Which end of the pen made a stroke.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Tool {
     Erase,
     Draw,

@@ -1,0 +1,227 @@
+//! A drawing session on one fitted face: the interactive loop of §4 after
+//! every event — sketch → caricInfer → caricRecon — keeping the last result
+//! of each stage.
+//!
+//! caricInfer is the naiveDeform baseline until caricNet exists: λ = 1
+//! everywhere, so M^e_c = M0 and the handle deformation alone shapes M_c.
+//! Each view's drawn points are handles: the front view's fix the photo x
+//! and y of their vertices, then the side view's fix the face's own z and y;
+//! every other curve vertex keeps its place. After each change both views'
+//! curves are redrawn from the new M_c (what the user drew stays drawn).
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use crate::caric_recon::{CaricRecon, CaricReconError, VertexTarget};
+use crate::face_topology::FaceTopology;
+use crate::shape_rec::FaceFit;
+use crate::sketch::{
+    EditError, FeatureCurves, SideView, Sketch, SketchError, Stroke, StrokeError, View, front_curves, side_curves, view_curves,
+    view_vertices,
+};
+
+#[derive(Debug, thiserror::Error)]
+pub enum SessionError {
+    #[error("the stroke was drawn in the {stroke:?} view while the session shows the {current:?} view")]
+    WrongView { stroke: View, current: View },
+    #[error(transparent)]
+    Stroke(#[from] StrokeError),
+    #[error(transparent)]
+    Edit(#[from] EditError),
+    #[error(transparent)]
+    Sketch(#[from] SketchError),
+    #[error(transparent)]
+    Recon(#[from] CaricReconError),
+}
+
+/// What a tablet sends.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SessionEvent {
+    Stroke { view: View, stroke: Stroke },
+    SwitchView(View),
+    Undo,
+    Redo,
+}
+
+/// Milliseconds each stage took for the last event.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StageTimings {
+    pub sketch_ms: f64,
+    pub caric_infer_ms: f64,
+    pub caric_recon_ms: f64,
+}
+
+/// Where λ comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Exaggeration {
+    /// λ = 1: handle deformation alone (the paper's naiveDeform).
+    NaiveDeform,
+}
+
+pub struct Session {
+    topology: Arc<FaceTopology>,
+    fit: FaceFit,
+    recon: CaricRecon,
+    front: Sketch,
+    side: Sketch,
+    view: View,
+    /// Which view each undoable stroke went to, oldest first, and the
+    /// undone ones that redo can bring back.
+    done: Vec<View>,
+    undone: Vec<View>,
+    exaggeration: Exaggeration,
+    /// caricInfer's last result, `#V`.
+    lambda: Vec<f64>,
+    /// caricRecon's last result, M_c, `#V×3` photo pixels.
+    mesh: Vec<[f32; 3]>,
+    timings: StageTimings,
+}
+
+impl Session {
+    /// Factorizes the face's systems and draws its curves; `width×height` is
+    /// the photo (and the side view's canvas).
+    pub fn new(topology: Arc<FaceTopology>, fit: FaceFit, width: u32, height: u32) -> Result<Self, SessionError> {
+        let level = &topology.refined;
+        let recon = CaricRecon::new(&topology, &fit.mesh.vtx2xyz, &fit.frame, &view_vertices(level, View::Front), &view_vertices(level, View::Side))?;
+        let mesh = fit.mesh.vtx2xyz.clone();
+        let (w, h) = (width as f32, height as f32);
+        let front = Sketch::with_default_options(&front_curves(level, &mesh), w, h)?;
+        let side = Sketch::with_default_options(&side_curves(level, &SideView { frame: fit.frame }, &mesh), w, h)?;
+        let lambda = vec![1.0; recon.num_vertices()];
+        Ok(Self {
+            topology,
+            fit,
+            recon,
+            front,
+            side,
+            view: View::Front,
+            done: Vec::new(),
+            undone: Vec::new(),
+            exaggeration: Exaggeration::NaiveDeform,
+            lambda,
+            mesh,
+            timings: StageTimings::default(),
+        })
+    }
+
+    /// Applies one event; a refused event changes nothing.
+    pub fn apply(&mut self, event: &SessionEvent) -> Result<StageTimings, SessionError> {
+        let t = Instant::now();
+        match event {
+            SessionEvent::Stroke { view, stroke } => {
+                if *view != self.view {
+                    return Err(SessionError::WrongView { stroke: *view, current: self.view });
+                }
+                self.sketch_mut(*view).apply(stroke)?;
+                self.done.push(*view);
+                self.undone.clear();
+            }
+            SessionEvent::SwitchView(view) => self.view = *view,
+            SessionEvent::Undo => {
+                let view = *self.done.last().ok_or(EditError::NothingToUndo)?;
+                self.sketch_mut(view).undo()?;
+                self.done.pop();
+                self.undone.push(view);
+            }
+            SessionEvent::Redo => {
+                let view = *self.undone.last().ok_or(EditError::NothingToRedo)?;
+                self.sketch_mut(view).redo()?;
+                self.undone.pop();
+                self.done.push(view);
+            }
+        }
+        let sketch_ms = ms(t);
+        self.update(sketch_ms)?;
+        Ok(self.timings)
+    }
+
+    /// Re-runs caricInfer and caricRecon from the sketches and redraws both
+    /// views' curves from the new mesh.
+    fn update(&mut self, sketch_ms: f64) -> Result<(), SessionError> {
+        let t = Instant::now();
+        match self.exaggeration {
+            Exaggeration::NaiveDeform => self.lambda.fill(1.0),
+        }
+        let caric_infer_ms = ms(t);
+        let t = Instant::now();
+        let me = self.recon.exaggerate(&self.lambda)?;
+        let front = self.recon.deform(&me, View::Front, &self.targets(View::Front))?;
+        let mc = self.recon.deform(&front, View::Side, &self.targets(View::Side))?;
+        let caric_recon_ms = ms(t);
+        self.mesh = mc.iter().map(|p| p.map(|c| c as f32)).collect();
+        let level = &self.topology.refined;
+        self.front.rebase(&front_curves(level, &self.mesh))?;
+        self.side.rebase(&side_curves(level, &SideView { frame: self.fit.frame }, &self.mesh))?;
+        self.timings = StageTimings { sketch_ms, caric_infer_ms, caric_recon_ms };
+        Ok(())
+    }
+
+    /// The drawn points of `view`'s sketch, as targets on their vertices.
+    fn targets(&self, view: View) -> Vec<VertexTarget> {
+        let sketch = match view {
+            View::Front => &self.front,
+            View::Side => &self.side,
+        };
+        let mut out = Vec::new();
+        for ((_, vc), sc) in view_curves(&self.topology.refined, view).iter().zip(sketch.curves()) {
+            for (i, &v) in vc.vertices.iter().enumerate() {
+                if sc.drawn[i] && !sc.erased[i] {
+                    out.push(VertexTarget { vtx: v, target: sc.points[i].map(f64::from) });
+                }
+            }
+        }
+        out
+    }
+
+    fn sketch_mut(&mut self, view: View) -> &mut Sketch {
+        match view {
+            View::Front => &mut self.front,
+            View::Side => &mut self.side,
+        }
+    }
+
+    pub fn sketch(&self, view: View) -> &Sketch {
+        match view {
+            View::Front => &self.front,
+            View::Side => &self.side,
+        }
+    }
+
+    pub fn view(&self) -> View {
+        self.view
+    }
+
+    pub fn fit(&self) -> &FaceFit {
+        &self.fit
+    }
+
+    pub fn topology(&self) -> &Arc<FaceTopology> {
+        &self.topology
+    }
+
+    /// M_c: the skirted, refined caricature mesh, `#V×3` photo pixels.
+    pub fn mesh(&self) -> &[[f32; 3]] {
+        &self.mesh
+    }
+
+    /// caricInfer's last λ, `#V`.
+    pub fn lambda(&self) -> &[f64] {
+        &self.lambda
+    }
+
+    /// The curves of M_c in `view`.
+    pub fn curves(&self, view: View) -> FeatureCurves {
+        match view {
+            View::Front => front_curves(&self.topology.refined, &self.mesh),
+            View::Side => side_curves(&self.topology.refined, &SideView { frame: self.fit.frame }, &self.mesh),
+        }
+    }
+
+    pub fn timings(&self) -> StageTimings {
+        self.timings
+    }
+}
+
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
