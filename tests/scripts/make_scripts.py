@@ -203,39 +203,27 @@ def jaw(curves, chk):
     return strokes
 
 
-NOSE_RUN = (50, 13)  # closed-curve indices, through 0 (the subnasale)
-
-
 def nose_strokes(curves, chk):
+    """Erase the whole nose outline and redraw it as one closed stroke, 25 %
+    wider about its centre line and 30 % taller below its top edge (the
+    outline folds back on itself at the alae, so a partial erase there takes
+    points of the kept edge too)."""
     c = curves["nose"]
     n = len(c)
-    run = idx_run(n, *NOSE_RUN)
-    pts = [c[i] for i in run]
-    # erase: over the run, 1.5 px outside the outline (away from the kept top
-    # edge, which comes within ~10 px at the alae)
     cxn = sum(p[0] for p in c) / n
     cyn = sum(p[1] for p in c) / n
+    # erase: one pass round the outline, 1.5 px inside it
     inset = []
-    for x, y in pts:
+    for x, y in c:
         d = math.dist((x, y), (cxn, cyn))
         k = 1.5 / d if d > 0 else 0
-        inset.append([x - (cxn - x) * k, y - (cyn - y) * k])
-    erase = rounded(resample(inset, 3.0))
-    chk.erase("enlarge_nose erase", "nose", run, erase)
-    before, after = c[(run[0] - 1) % n], c[(run[-1] + 1) % n]
-    # draw: from the kept right-hand neighbour round the bottom to the left one;
-    # 25 % wider about the nose's centre line, the bottom 40 % lower below the
-    # top edge (the tip's height), blended in over the first and last 15 %.
+        inset.append([x + (cxn - x) * k, y + (cyn - y) * k])
+    erase = rounded(resample(inset + [inset[0]], 3.0))
+    chk.erase("enlarge_nose erase", "nose", list(range(n)), erase)
     top_y = min(p[1] for p in c)
-    path = [before] + pts + [after]
-    dense = resample(path, 3.0)
-    sp = arc_params(dense)
-    draw = []
-    for (x, y), u in zip(dense, sp):
-        w = ramp(u, 0.15)
-        draw.append([cxn + (x - cxn) * (1 + 0.25 * w), top_y + (y - top_y) * (1 + 0.4 * w)])
-    draw = rounded(draw)
-    chk.draw("enlarge_nose draw", draw, before, after)
+    grown = [[cxn + (x - cxn) * 1.25, top_y + (y - top_y) * 1.3] for x, y in c]
+    draw = rounded(resample(grown + [grown[0]], 3.0))
+    chk.draw("enlarge_nose draw", draw, draw[0], draw[-1])
     return erase, draw
 
 

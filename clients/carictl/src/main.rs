@@ -1,6 +1,9 @@
 //! carictl: caricshop's command-line client.
 
+mod edit;
 mod fit;
+mod obj;
+mod report;
 
 use std::process::ExitCode;
 
@@ -17,10 +20,13 @@ struct Cli {
 enum Command {
     /// Fit the 3D face to every face in a photo and print its feature curves.
     Fit(fit::FitArgs),
+    /// Apply a recorded session's edits to a photo and report the exaggerated face.
+    Edit(edit::EditArgs),
 }
 
 fn main() -> ExitCode {
     match Cli::parse().command {
         Command::Fit(args) => fit::run(&args),
+        Command::Edit(args) => edit::run(&args),
     }
 }

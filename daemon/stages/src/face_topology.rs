@@ -180,6 +180,16 @@ impl FaceTopology {
         self.refined.num_vertices() + self.skirt.ring2vtx.len()
     }
 
+    /// UVs of the skirted mesh (`#(V'+R)×2`): the refined mesh's, then each
+    /// ring vertex's silhouette UV pushed 10 % further from the layout's
+    /// centre, so the ring lies just outside [0, 1]-ish face domain.
+    pub fn skirted_vtx2uv(&self) -> Vec<[f32; 2]> {
+        let uv = &self.refined.vtx2uv;
+        let ring = &self.skirt.ring2vtx;
+        let c = ring.iter().fold([0.0f32; 2], |a, &v| [a[0] + uv[v][0], a[1] + uv[v][1]]).map(|x| x / ring.len() as f32);
+        uv.iter().copied().chain(ring.iter().map(|&v| [c[0] + 1.1 * (uv[v][0] - c[0]), c[1] + 1.1 * (uv[v][1] - c[1])])).collect()
+    }
+
     /// Triangles of the skirted mesh (`#F'+2R × 3`).
     pub fn skirted_tri2vtx(&self) -> Vec<[usize; 3]> {
         self.refined.tri2vtx.iter().chain(&self.skirt.tri2vtx).copied().collect()

@@ -1,0 +1,148 @@
+//! `carictl edit PHOTO --script SESSION.jsonl [--json] [--overlay OUT.png]
+//! [--side OUT.png] [--mesh OUT.obj]`: replays a recorded session's edits on
+//! the photo without a daemon and reports the exaggerated face.
+//!
+//! A refused event (a stroke the sketch engine rejects) is reported on
+//! stderr with its line and reason and the rest still apply, as in a live
+//! session. Exit codes: 0 when every event applied, 3 when some were
+//! refused, 2 when the photo has no face, 1 on any other error.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use caric_imaging::{PhotoLimits, decode_photo};
+use caric_stages::replay::{self, Event};
+use caric_stages::session::{Session, SessionEvent};
+use caric_stages::sketch::{PenSample, Stroke};
+use caric_stages::{ShapeRec, ShapeRecOptions};
+
+use crate::obj::obj;
+use crate::report::{self, FitJson, GREEN, GREY, ImageJson};
+
+#[derive(clap::Args)]
+pub struct EditArgs {
+    /// The photo the session was recorded on.
+    photo: PathBuf,
+    /// The recorded session (caricshop session format, version 1).
+    #[arg(long, value_name = "SESSION.jsonl")]
+    script: PathBuf,
+    /// Print the exaggerated face as JSON on stdout (the shape `fit` prints).
+    #[arg(long)]
+    json: bool,
+    /// Write the photo with the original curves (grey) and the edited ones.
+    #[arg(long, value_name = "OUT.png")]
+    overlay: Option<PathBuf>,
+    /// Write the side view's curves before (grey) and after.
+    #[arg(long, value_name = "OUT.png")]
+    side: Option<PathBuf>,
+    /// Write M_c, the subdivided mesh with its anchor ring, as OBJ with UVs.
+    #[arg(long, value_name = "OUT.obj")]
+    mesh: Option<PathBuf>,
+    /// Refuse photos with more pixels than this.
+    #[arg(long, default_value_t = PhotoLimits::default().max_pixels)]
+    max_pixels: u64,
+}
+
+enum Outcome {
+    NoFace,
+    Applied { refused: usize },
+}
+
+pub fn run(args: &EditArgs) -> ExitCode {
+    match edit(args) {
+        Ok(Outcome::NoFace) => {
+            eprintln!("carictl: no face found in {}", args.photo.display());
+            ExitCode::from(2)
+        }
+        Ok(Outcome::Applied { refused: 0 }) => ExitCode::SUCCESS,
+        Ok(Outcome::Applied { refused }) => {
+            eprintln!("carictl: {refused} event(s) refused");
+            ExitCode::from(3)
+        }
+        Err(msg) => {
+            eprintln!("carictl: {msg}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn edit(args: &EditArgs) -> Result<Outcome, String> {
+    let script = replay::read(&args.script).map_err(|e| format!("{}: {e}", args.script.display()))?;
+    let bytes = std::fs::read(&args.photo).map_err(|e| format!("cannot read {}: {e}", args.photo.display()))?;
+    if replay::sha256_hex(&bytes) != script.photo.sha256 {
+        return Err(format!(
+            "{} is not the photo {} was recorded on ({})",
+            args.photo.display(),
+            args.script.display(),
+            script.photo.path.display()
+        ));
+    }
+    let limits = PhotoLimits { max_pixels: args.max_pixels, ..PhotoLimits::default() };
+    let photo = decode_photo(&bytes, limits).map_err(|e| format!("{}: {e}", args.photo.display()))?;
+    let mut shape_rec = ShapeRec::new(ShapeRecOptions::default()).map_err(|e| e.to_string())?;
+    let mut fits = shape_rec.run(&photo).map_err(|e| e.to_string())?;
+    if fits.is_empty() {
+        return Ok(Outcome::NoFace);
+    }
+    if script.face >= fits.len() {
+        return Err(format!("the script edits face {} but the photo has {} face(s)", script.face, fits.len()));
+    }
+    let fit = fits.swap_remove(script.face);
+    let topology = shape_rec.topology().clone();
+    let mut session = Session::new(topology.clone(), fit.clone(), photo.width(), photo.height()).map_err(|e| e.to_string())?;
+    let mut refused = 0;
+    for (event, line) in script.events.iter().zip(&script.event_lines) {
+        if let Err(e) = session.apply(&session_event(event)) {
+            eprintln!("carictl: {}: line {line}: refused: {e}", args.script.display());
+            refused += 1;
+        }
+    }
+    let mc = session.mesh();
+    if args.json {
+        let out = FitJson {
+            image: ImageJson { width: photo.width(), height: photo.height() },
+            faces: vec![report::face_json(&topology, &fit, mc)],
+        };
+        report::print(&report::to_json(&out)?)?;
+    } else {
+        let n = script.events.len();
+        report::print(&format!("{}: applied {} of {n} event(s) to face {}\n", args.script.display(), n - refused, script.face))?;
+    }
+    if let Some(path) = &args.overlay {
+        let mut canvas = photo.clone();
+        report::draw_front(&mut canvas, &topology, &fit, &fit.mesh.vtx2xyz, GREY, false);
+        report::draw_front(&mut canvas, &topology, &fit, mc, GREEN, false);
+        report::save(&canvas, path)?;
+    }
+    if let Some(path) = &args.side {
+        let mut canvas = report::side_canvas(photo.width(), photo.height());
+        report::draw_side(&mut canvas, &topology, &fit, &fit.mesh.vtx2xyz, GREY);
+        report::draw_side(&mut canvas, &topology, &fit, mc, [20, 60, 200]);
+        report::save(&canvas, path)?;
+    }
+    if let Some(path) = &args.mesh {
+        let uv = topology.skirted_vtx2uv();
+        let text = obj(mc, &uv, &topology.skirted_tri2vtx());
+        std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    }
+    Ok(Outcome::Applied { refused })
+}
+
+fn session_event(event: &Event) -> SessionEvent {
+    match event {
+        Event::Stroke(s) => SessionEvent::Stroke {
+            view: s.view,
+            stroke: Stroke {
+                tool: s.tool,
+                samples: s
+                    .samples
+                    .iter()
+                    .map(|p| PenSample { x: p.x as f32, y: p.y as f32, pressure: p.p as f32, t_ms: p.t })
+                    .collect(),
+            },
+        },
+        Event::View { view, .. } => SessionEvent::SwitchView(*view),
+        Event::Undo { .. } => SessionEvent::Undo,
+        Event::Redo { .. } => SessionEvent::Redo,
+    }
+}

@@ -1,0 +1,121 @@
+//! `carictl edit` on the example scripts: each edit changes the face where
+//! it draws and leaves the rest where it was; the streamed recording gives
+//! the compact one's result; the mesh is written; a wrong photo is refused.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn repo(path: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(path)
+}
+
+fn carictl(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_carictl")).args(args).output().unwrap()
+}
+
+fn face(out: &Output) -> Value {
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    v["faces"][0].clone()
+}
+
+fn fit() -> Value {
+    face(&carictl(&["fit", repo("tests/fixtures/obama.jpg").to_str().unwrap(), "--json"]))
+}
+
+fn edit(script: &str, extra: &[&str]) -> Value {
+    let photo = repo("tests/fixtures/obama.jpg");
+    let script = repo(&format!("tests/scripts/{script}"));
+    let mut args = vec!["edit", photo.to_str().unwrap(), "--script", script.to_str().unwrap(), "--json"];
+    args.extend(extra);
+    face(&carictl(&args))
+}
+
+fn points(face: &Value, key: &str) -> Vec<[f64; 2]> {
+    face["curves"][key].as_array().unwrap().iter().map(|p| [p[0].as_f64().unwrap(), p[1].as_f64().unwrap()]).collect()
+}
+
+fn width(face: &Value, key: &str) -> f64 {
+    let p = points(face, key);
+    p.iter().map(|q| q[0]).fold(f64::MIN, f64::max) - p.iter().map(|q| q[0]).fold(f64::MAX, f64::min)
+}
+
+fn mean_y(face: &Value, key: &str) -> f64 {
+    let p = points(face, key);
+    p.iter().map(|q| q[1]).sum::<f64>() / p.len() as f64
+}
+
+/// Largest distance a curve's points moved between two faces.
+fn moved(a: &Value, b: &Value, key: &str) -> f64 {
+    points(a, key).iter().zip(points(b, key)).map(|(p, q)| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt()).fold(0.0, f64::max)
+}
+
+const UNTOUCHED_PX: f64 = 0.5;
+
+#[test]
+fn widening_the_jaw_widens_the_silhouette_only() {
+    let (before, after) = (fit(), edit("obama_widen_jaw.jsonl", &[]));
+    let ratio = width(&after, "silhouette") / width(&before, "silhouette");
+    assert!(ratio > 1.05, "silhouette width ×{ratio}");
+    for key in ["right_eye", "left_eye", "nose", "lips_outer", "right_eyebrow", "left_eyebrow"] {
+        assert!(moved(&before, &after, key) < UNTOUCHED_PX, "{key} moved {}", moved(&before, &after, key));
+    }
+    // Landmarks follow the mesh: the jaw angles (58, 288) moved outward.
+    let x = |f: &Value, i: usize| f["landmarks"][i][0].as_f64().unwrap();
+    assert!(x(&after, 288) - x(&after, 58) > x(&before, 288) - x(&before, 58) + 15.0);
+}
+
+#[test]
+fn enlarging_the_nose_enlarges_it_only() {
+    let (before, after) = (fit(), edit("obama_enlarge_nose.jsonl", &[]));
+    let ratio = width(&after, "nose") / width(&before, "nose");
+    assert!(ratio > 1.2, "nose width ×{ratio}");
+    for key in ["right_eye", "left_eye", "silhouette", "right_eyebrow", "left_eyebrow"] {
+        assert!(moved(&before, &after, key) < UNTOUCHED_PX, "{key} moved {}", moved(&before, &after, key));
+    }
+}
+
+#[test]
+fn raising_the_brows_raises_them_only() {
+    let (before, after) = (fit(), edit("obama_raise_brows.jsonl", &[]));
+    for key in ["right_eyebrow", "left_eyebrow"] {
+        let up = mean_y(&before, key) - mean_y(&after, key);
+        assert!((10.0..14.0).contains(&up), "{key} raised {up} px");
+    }
+    for key in ["right_eye", "left_eye", "nose", "lips_outer", "silhouette"] {
+        assert!(moved(&before, &after, key) < UNTOUCHED_PX, "{key} moved {}", moved(&before, &after, key));
+    }
+}
+
+#[test]
+fn the_streamed_recording_gives_the_compact_result_and_writes_the_mesh() {
+    let obj = std::env::temp_dir().join(format!("carictl-edit-{}.obj", std::process::id()));
+    let streamed = edit("obama_streamed_nose.jsonl", &["--mesh", obj.to_str().unwrap()]);
+    let compact = edit("obama_enlarge_nose.jsonl", &[]);
+    for key in ["nose", "silhouette", "lips_outer"] {
+        assert!(moved(&streamed, &compact, key) < 0.05, "{key} differs by {}", moved(&streamed, &compact, key));
+    }
+    let text = std::fs::read_to_string(&obj).unwrap();
+    let count = |prefix: &str| text.lines().filter(|l| l.starts_with(prefix)).count();
+    assert_eq!(count("v "), 6990 + 144);
+    assert_eq!(count("vt "), 6990 + 144);
+    assert_eq!(count("f "), 13632 + 288);
+    // The first 468 vertices are the exaggerated landmarks, in OBJ's y-up frame.
+    let v0: Vec<f64> = text.lines().find(|l| l.starts_with("v ")).unwrap()[2..].split(' ').map(|x| x.parse().unwrap()).collect();
+    let lm0 = &streamed["landmarks"][0];
+    assert!((v0[0] - lm0[0].as_f64().unwrap()).abs() < 0.01 && (v0[1] + lm0[1].as_f64().unwrap()).abs() < 0.01);
+}
+
+#[test]
+fn a_script_on_another_photo_is_refused() {
+    let out = carictl(&[
+        "edit",
+        repo("tests/fixtures/biden.jpg").to_str().unwrap(),
+        "--script",
+        repo("tests/scripts/obama_raise_brows.jsonl").to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("is not the photo"), "{}", String::from_utf8_lossy(&out.stderr));
+}
