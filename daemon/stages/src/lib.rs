@@ -7,6 +7,8 @@
 //!
 //! Nothing here knows about servers or async runtimes.
 
+pub mod average_face;
+pub mod caric_infer;
 pub mod caric_recon;
 pub mod face_topology;
 pub mod onnx;

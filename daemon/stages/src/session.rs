@@ -12,6 +12,7 @@
 use std::sync::Arc;
 use std::time::Instant;
 
+use crate::caric_infer::Exaggeration;
 use crate::caric_recon::{CaricRecon, CaricReconError, VertexTarget};
 use crate::face_topology::FaceTopology;
 use crate::shape_rec::FaceFit;
@@ -49,13 +50,6 @@ pub struct StageTimings {
     pub sketch_ms: f64,
     pub caric_infer_ms: f64,
     pub caric_recon_ms: f64,
-}
-
-/// Where λ comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Exaggeration {
-    /// λ = 1: handle deformation alone (the paper's naiveDeform).
-    NaiveDeform,
 }
 
 pub struct Session {
@@ -139,9 +133,7 @@ impl Session {
     /// views' curves from the new mesh.
     fn update(&mut self, sketch_ms: f64) -> Result<(), SessionError> {
         let t = Instant::now();
-        match self.exaggeration {
-            Exaggeration::NaiveDeform => self.lambda.fill(1.0),
-        }
+        self.exaggeration.infer(&mut self.lambda);
         let caric_infer_ms = ms(t);
         let t = Instant::now();
         let me = self.recon.exaggerate(&self.lambda)?;

@@ -1,0 +1,282 @@
+//! Benchmark of caricRecon and of the sketch stage on the real fitted face of
+//! `tests/fixtures/obama.jpg` (skirted mesh): the per-photo factorization,
+//! the per-stroke solves, the sketch engine's strokes, whole session events
+//! and the replay of `tests/scripts/obama_widen_jaw.jsonl`; medians over
+//! interleaved rounds, printed as Markdown tables for BENCHMARKS.md.
+//!
+//! `cargo bench -p caric-stages --bench caric_recon [-- ROUNDS [PHOTO_ROUNDS]]`
+//! (defaults 300 and 40: rounds of the per-event steps and of the per-photo
+//! ones, each after a tenth as many warm-up rounds).
+
+use std::cell::RefCell;
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+use caric_geometry::{MinQuadWithFixed, bilaplacian, cotmatrix};
+use caric_imaging::{PhotoLimits, read_photo};
+use caric_stages::caric_recon::{CaricRecon, VertexTarget};
+use caric_stages::replay::{self, Event};
+use caric_stages::session::{Session, SessionEvent};
+use caric_stages::sketch::{PenSample, SideView, Sketch, Stroke, View, front_curves, side_curves, view_curves, view_vertices};
+use caric_stages::{CurveName, FaceFit, FaceTopology, ShapeRec, ShapeRecOptions};
+use glam::{DVec3, Vec3};
+
+/// A step that times itself and returns milliseconds, so that it can do
+/// untimed set-up (cloning a fresh state) first.
+type Step<'a> = (&'a str, Box<dyn FnMut() -> f64 + 'a>);
+
+/// Times all of `f`.
+fn timed<'a>(mut f: impl FnMut() + 'a) -> Box<dyn FnMut() -> f64 + 'a> {
+    Box::new(move || {
+        let t = Instant::now();
+        f();
+        ms(t)
+    })
+}
+
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+/// Runs every step once per round, in order, round after round (after a
+/// tenth as many warm-up rounds), so that all steps see the same machine
+/// noise; returns each step's median, 10th and 90th percentile in ms.
+fn time_round_robin(rounds: usize, steps: &mut [Step<'_>]) -> Vec<[f64; 3]> {
+    let mut ms = vec![Vec::with_capacity(rounds); steps.len()];
+    for round in 0..rounds + rounds / 10 {
+        for (k, (_, f)) in steps.iter_mut().enumerate() {
+            let t = f();
+            if round >= rounds / 10 {
+                ms[k].push(t);
+            }
+        }
+    }
+    ms.into_iter()
+        .map(|mut v| {
+            v.sort_by(f64::total_cmp);
+            [v[v.len() / 2], v[v.len() / 10], v[v.len() * 9 / 10]]
+        })
+        .collect()
+}
+
+fn print_table(title: &str, steps: &[Step<'_>], results: &[[f64; 3]]) {
+    println!("{title}");
+    println!();
+    println!("| step | median ms | p10 | p90 |");
+    println!("|---|---|---|---|");
+    for ((name, _), [m, lo, hi]) in steps.iter().zip(results) {
+        println!("| {name} | {m:.3} | {lo:.3} | {hi:.3} |");
+    }
+    println!();
+}
+
+/// As `carictl edit` turns a script's events into session events.
+fn session_event(event: &Event) -> SessionEvent {
+    match event {
+        Event::Stroke(s) => SessionEvent::Stroke {
+            view: s.view,
+            stroke: Stroke {
+                tool: s.tool,
+                samples: s.samples.iter().map(|p| PenSample { x: p.x as f32, y: p.y as f32, pressure: p.p as f32, t_ms: p.t }).collect(),
+            },
+        },
+        Event::View { view, .. } => SessionEvent::SwitchView(*view),
+        Event::Undo { .. } => SessionEvent::Undo,
+        Event::Redo { .. } => SessionEvent::Redo,
+    }
+}
+
+/// One event of the erase + draw + undo + undo cycle on the shared session.
+fn apply_step<'a>(session: &'a RefCell<Session>, event: &'a SessionEvent) -> Box<dyn FnMut() -> f64 + 'a> {
+    timed(move || {
+        std::hint::black_box(session.borrow_mut().apply(event).unwrap());
+    })
+}
+
+fn f64s(p: [f32; 3]) -> [f64; 3] {
+    p.map(f64::from)
+}
+
+fn main() {
+    let args: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
+    let rounds = args.first().copied().unwrap_or(300);
+    let photo_rounds = args.get(1).copied().unwrap_or(40);
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let photo = read_photo(&root.join("tests/fixtures/obama.jpg"), PhotoLimits::default()).unwrap();
+    let (w, h) = (photo.width(), photo.height());
+    let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
+    let fit: FaceFit = sr.run(&photo).unwrap().remove(0);
+    let topo: Arc<FaceTopology> = sr.topology().clone();
+    let level = &topo.refined;
+    let tri2vtx = topo.skirted_tri2vtx();
+    let x0: Vec<[f64; 3]> = fit.mesh.vtx2xyz.iter().map(|&p| f64s(p)).collect();
+    let num_vtx = x0.len();
+    let ring: Vec<usize> = (level.num_vertices()..topo.num_skirted_vertices()).collect();
+    let (front_handles, side_handles) = (view_vertices(level, View::Front), view_vertices(level, View::Side));
+    let recon = CaricRecon::new(&topo, &fit.mesh.vtx2xyz, &fit.frame, &front_handles, &side_handles).unwrap();
+
+    // λ: a smooth bump on the nose, 1.5 at the tip, σ = 8 mm (canonical).
+    let canonical = |p: [f32; 3]| fit.frame.to_canonical(Vec3::from(p));
+    let tip_mm = canonical(fit.landmarks.vtx2xyz[4]);
+    let bump = |p: [f32; 3]| (-(canonical(p).distance_squared(tip_mm) as f64) / (2.0 * 8.0 * 8.0)).exp();
+    let lambda: Vec<f64> = fit.mesh.vtx2xyz.iter().map(|&p| 1.0 + 0.5 * bump(p)).collect();
+    let me = recon.exaggerate(&lambda).unwrap();
+    // Front targets: the nose outline of M^e_c scaled 1.2 about its centre.
+    let nose = &level.curve(CurveName::Nose).vertices;
+    let c = nose.iter().map(|&v| DVec3::from(me[v])).sum::<DVec3>() / nose.len() as f64;
+    let front_targets: Vec<VertexTarget> =
+        nose.iter().map(|&v| VertexTarget { vtx: v, target: [c.x + 1.2 * (me[v][0] - c.x), c.y + 1.2 * (me[v][1] - c.y)] }).collect();
+    let front = recon.deform(&me, View::Front, &front_targets).unwrap();
+    // Side targets: the profile of the front-deformed mesh, the nose pulled
+    // forward by up to 8 mm (the same bump).
+    let side_view = SideView { frame: fit.frame };
+    let profile = view_curves(level, View::Side).into_iter().find(|(k, _)| *k == "profile").unwrap().1.vertices;
+    let pull = 8.0 * f64::from(fit.frame.scale);
+    let side_targets: Vec<VertexTarget> = profile
+        .iter()
+        .map(|&v| {
+            let p32 = front[v].map(|c| c as f32);
+            let q = side_view.project(Vec3::from(p32));
+            VertexTarget { vtx: v, target: [f64::from(q.x) - pull * bump(fit.mesh.vtx2xyz[v]), f64::from(q.y)] }
+        })
+        .collect();
+    let mc = recon.deform(&front, View::Side, &side_targets).unwrap();
+    let mc32: Vec<[f32; 3]> = mc.iter().map(|p| p.map(|c| c as f32)).collect();
+
+    // The typical strokes: the widen-jaw script's first erase and draw.
+    let script = replay::read(&root.join("tests/scripts/obama_widen_jaw.jsonl")).unwrap();
+    let events: Vec<SessionEvent> = script.events.iter().map(session_event).collect();
+    let (SessionEvent::Stroke { stroke: erase, .. }, SessionEvent::Stroke { stroke: draw, .. }) = (&events[0], &events[1]) else {
+        panic!("the script starts with an erase and a draw");
+    };
+    let fresh = Session::new(topo.clone(), fit.clone(), w, h).unwrap();
+    let fresh_sketch: Sketch = fresh.sketch(View::Front).clone();
+    let mut erased_sketch = fresh_sketch.clone();
+    erased_sketch.apply(erase).unwrap();
+    let erased_points = erased_sketch.curves().iter().map(|c| c.erased.iter().filter(|&&e| e).count()).sum::<usize>();
+    erased_sketch.clone().apply(draw).unwrap();
+    let mut rebase_front = fresh_sketch.clone();
+    let mut rebase_side = fresh.sketch(View::Side).clone();
+    let session = RefCell::new(fresh);
+    let cycle = [events[0].clone(), events[1].clone(), SessionEvent::Undo, SessionEvent::Undo];
+    let mut draw_timings = Vec::new();
+    {
+        // Once through: the cycle applies and brings the session back to M0.
+        let mut s = session.borrow_mut();
+        for (k, e) in cycle.iter().enumerate() {
+            let t = s.apply(e).unwrap();
+            if k == 1 {
+                draw_timings.push(t);
+            }
+        }
+        let worst = s.mesh().iter().zip(&fit.mesh.vtx2xyz).map(|(p, q)| (0..3).map(|k| (p[k] - q[k]).abs()).fold(0.0, f32::max)).fold(0.0, f32::max);
+        assert!(worst < 1e-3, "erase + draw + undo + undo left the mesh {worst} px from M0");
+    }
+
+    println!(
+        "caricRecon and sketch on obama.jpg ({w}×{h}): {num_vtx} vertices ({} refined + {} ring), {} triangles; \
+         {} front handles, {} side handles",
+        level.num_vertices(),
+        ring.len(),
+        tri2vtx.len(),
+        recon.handle_vertices(View::Front).len(),
+        recon.handle_vertices(View::Side).len(),
+    );
+    println!(
+        "front targets: nose outline ×1.2 ({} vertices); side targets: profile, nose up to 8 mm forward ({} vertices); \
+         typical erase: {} samples, {erased_points} points erased; typical draw: {} samples",
+        front_targets.len(),
+        side_targets.len(),
+        erase.samples.len(),
+        draw.samples.len(),
+    );
+    println!();
+
+    // --- per photo ------------------------------------------------------------
+    let a = bilaplacian(&cotmatrix(&x0, &tri2vtx)).unwrap();
+    let known_front: Vec<usize> = ring.iter().chain(recon.handle_vertices(View::Front)).copied().collect();
+    let mut steps: Vec<Step> = vec![
+        ("cotangent Laplacian + LᵀL", timed(|| drop(bilaplacian(&cotmatrix(&x0, &tri2vtx)).unwrap()))),
+        ("one factorization: ring fixed (exaggerate's)", timed(|| drop(MinQuadWithFixed::precompute(&a, &ring).unwrap()))),
+        ("one factorization: ring + front handles fixed", timed(|| drop(MinQuadWithFixed::precompute(&a, &known_front).unwrap()))),
+        (
+            "**`CaricRecon::new`** (L, LᵀL, 3 factorizations)",
+            timed(|| drop(CaricRecon::new(&topo, &fit.mesh.vtx2xyz, &fit.frame, &front_handles, &side_handles).unwrap())),
+        ),
+        (
+            "**`Session::new`** (`CaricRecon::new` + curves + 2 sketches)",
+            Box::new(|| {
+                let f = fit.clone();
+                let t = Instant::now();
+                drop(Session::new(topo.clone(), f, w, h).unwrap());
+                ms(t)
+            }),
+        ),
+    ];
+    let results = time_round_robin(photo_rounds, &mut steps);
+    print_table(&format!("Per photo, {photo_rounds} rounds"), &steps, &results);
+
+    // --- per event --------------------------------------------------------------
+    let apply = |k: usize| apply_step(&session, &cycle[k]);
+    let mut steps: Vec<Step> = vec![
+        ("caricRecon: `exaggerate` (λ bump on the nose)", timed(|| drop(recon.exaggerate(&lambda).unwrap()))),
+        ("caricRecon: `deform`, front view", timed(|| drop(recon.deform(&me, View::Front, &front_targets).unwrap()))),
+        ("caricRecon: `deform`, side view", timed(|| drop(recon.deform(&front, View::Side, &side_targets).unwrap()))),
+        (
+            "**caricRecon per event** (exaggerate + front + side)",
+            timed(|| {
+                let me = recon.exaggerate(&lambda).unwrap();
+                let front = recon.deform(&me, View::Front, &front_targets).unwrap();
+                drop(recon.deform(&front, View::Side, &side_targets).unwrap());
+            }),
+        ),
+        (
+            "redraw: front + side curves of M_c, 2 × `Sketch::rebase`",
+            timed(|| {
+                rebase_front.rebase(&front_curves(level, &mc32)).unwrap();
+                rebase_side.rebase(&side_curves(level, &side_view, &mc32)).unwrap();
+            }),
+        ),
+        (
+            "sketch: `Sketch::apply`, typical erase",
+            Box::new(|| {
+                let mut s = fresh_sketch.clone();
+                let t = Instant::now();
+                drop(s.apply(erase).unwrap());
+                ms(t)
+            }),
+        ),
+        (
+            "sketch: `Sketch::apply`, typical draw",
+            Box::new(|| {
+                let mut s = erased_sketch.clone();
+                let t = Instant::now();
+                drop(s.apply(draw).unwrap());
+                ms(t)
+            }),
+        ),
+        ("`Session::apply`: erase", apply(0)),
+        ("**`Session::apply`: draw** (end to end)", apply(1)),
+        ("`Session::apply`: undo (the draw)", apply(2)),
+        ("`Session::apply`: undo (the erase)", apply(3)),
+        (
+            "replay `obama_widen_jaw.jsonl`, fresh session, per event",
+            Box::new(|| {
+                let mut s = Session::new(topo.clone(), fit.clone(), w, h).unwrap();
+                let t = Instant::now();
+                for e in &events {
+                    s.apply(e).unwrap();
+                }
+                ms(t) / events.len() as f64
+            }),
+        ),
+    ];
+    let results = time_round_robin(rounds, &mut steps);
+    print_table(&format!("Per event, {rounds} rounds ({} events in the replay)", events.len()), &steps, &results);
+    let t = draw_timings[0];
+    println!(
+        "`Session`'s own timings of one draw (a single sample): sketch {:.3} ms, caricInfer {:.4} ms, caricRecon {:.3} ms",
+        t.sketch_ms, t.caric_infer_ms, t.caric_recon_ms
+    );
+}
