@@ -79,8 +79,8 @@ fn redrawing_the_jaw_wider_moves_the_mesh_to_the_stroke() {
     // The mesh is where the sketch says: M_c's curve is the sketch's curve.
     let sketched = &s.sketch(View::Front).curves()[0];
     assert_eq!(sketched.key, "silhouette");
-    for i in 0..n {
-        assert!((sketched.points[i][0] - after[i][0]).abs() < 1e-3 && (sketched.points[i][1] - after[i][1]).abs() < 1e-3);
+    for (p, q) in sketched.points.iter().zip(&after) {
+        assert!((p[0] - q[0]).abs() < 1e-3 && (p[1] - q[1]).abs() < 1e-3);
     }
     // Undo twice: back to M0.
     s.apply(&SessionEvent::Undo).unwrap();

@@ -59,7 +59,7 @@ fn reference_landmarks(photo: &str) -> Vec<Vec<[f32; 3]>> {
         .iter()
         .map(|f| {
             let lm = f["landmarks"].as_array().unwrap();
-            lm.iter().map(|p| floats(p)).map(|p| [p[0] + 0.5, p[1] + 0.5, p[2]]).collect()
+            lm.iter().map(floats).map(|p| [p[0] + 0.5, p[1] + 0.5, p[2]]).collect()
         })
         .collect()
 }

@@ -2,8 +2,10 @@
 //! from, reproducibly, from the real photos at hand.
 //!
 //! `caric-datagen average-face PHOTO... --out models/average_face.json`
+//! `caric-datagen caricnet PHOTO... --out DIR --samples N --seed S [--view front|side|both] [--variants K]`
 
 mod average_face;
+mod caricnet;
 
 use std::process::ExitCode;
 
@@ -21,11 +23,16 @@ enum Command {
     /// The average face: every face fitted in the photos, and its mirror
     /// image, in the canonical frame, averaged.
     AverageFace(average_face::Args),
+    /// caricNet's synthetic training set (§4.2): random λ fields on fitted,
+    /// mirrored and varied faces, their exaggerated meshes' sketches, as
+    /// float16 NPY maps (models/caricnet/DATA.md).
+    Caricnet(caricnet::Args),
 }
 
 fn main() -> ExitCode {
     let result = match Cli::parse().command {
         Command::AverageFace(args) => average_face::run(&args),
+        Command::Caricnet(args) => caricnet::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -66,6 +66,14 @@ pub struct Session {
     exaggeration: Exaggeration,
     /// caricInfer's last result, `#V`.
     lambda: Vec<f64>,
+    /// caricRecon's intermediate results and what each was computed from, so
+    /// an event re-runs only the solves whose inputs it changed: M^e_c (from
+    /// λ), M^e_c after the front view's handles, and after the side view's.
+    exaggerated: Vec<[f64; 3]>,
+    exaggerated_from: Vec<f64>,
+    after_front: Vec<[f64; 3]>,
+    front_targets: Vec<VertexTarget>,
+    side_targets: Vec<VertexTarget>,
     /// caricRecon's last result, M_c, `#V×3` photo pixels.
     mesh: Vec<[f32; 3]>,
     timings: StageTimings,
@@ -78,6 +86,8 @@ impl Session {
         let level = &topology.refined;
         let recon = CaricRecon::new(&topology, &fit.mesh.vtx2xyz, &fit.frame, &view_vertices(level, View::Front), &view_vertices(level, View::Side))?;
         let mesh = fit.mesh.vtx2xyz.clone();
+        // λ = 1 and no handles: every stage's result is M0 itself.
+        let m0: Vec<[f64; 3]> = mesh.iter().map(|p| p.map(f64::from)).collect();
         let (w, h) = (width as f32, height as f32);
         let front = Sketch::with_default_options(&front_curves(level, &mesh), w, h)?;
         let side = Sketch::with_default_options(&side_curves(level, &SideView { frame: fit.frame }, &mesh), w, h)?;
@@ -92,7 +102,12 @@ impl Session {
             done: Vec::new(),
             undone: Vec::new(),
             exaggeration: Exaggeration::NaiveDeform,
+            exaggerated_from: lambda.clone(),
             lambda,
+            exaggerated: m0.clone(),
+            after_front: m0,
+            front_targets: Vec::new(),
+            side_targets: Vec::new(),
             mesh,
             timings: StageTimings::default(),
         })
@@ -136,11 +151,34 @@ impl Session {
         self.exaggeration.infer(&mut self.lambda);
         let caric_infer_ms = ms(t);
         let t = Instant::now();
-        let me = self.recon.exaggerate(&self.lambda)?;
-        let front = self.recon.deform(&me, View::Front, &self.targets(View::Front))?;
-        let mc = self.recon.deform(&front, View::Side, &self.targets(View::Side))?;
+        // Each solve runs only if its input changed; with no targets a
+        // view's deformation is the identity.
+        let mut changed = self.lambda != self.exaggerated_from;
+        if changed {
+            self.exaggerated = self.recon.exaggerate(&self.lambda)?;
+            self.exaggerated_from.clone_from(&self.lambda);
+        }
+        let front_targets = self.targets(View::Front);
+        if changed || front_targets != self.front_targets {
+            self.after_front = if front_targets.is_empty() {
+                self.exaggerated.clone()
+            } else {
+                self.recon.deform(&self.exaggerated, View::Front, &front_targets)?
+            };
+            self.front_targets = front_targets;
+            changed = true;
+        }
+        let side_targets = self.targets(View::Side);
+        if changed || side_targets != self.side_targets {
+            let mc = if side_targets.is_empty() {
+                self.after_front.clone()
+            } else {
+                self.recon.deform(&self.after_front, View::Side, &side_targets)?
+            };
+            self.side_targets = side_targets;
+            self.mesh = mc.iter().map(|p| p.map(|c| c as f32)).collect();
+        }
         let caric_recon_ms = ms(t);
-        self.mesh = mc.iter().map(|p| p.map(|c| c as f32)).collect();
         let level = &self.topology.refined;
         self.front.rebase(&front_curves(level, &self.mesh))?;
         self.side.rebase(&side_curves(level, &SideView { frame: self.fit.frame }, &self.mesh))?;
