@@ -11,9 +11,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use caric_imaging::{PhotoLimits, decode_photo};
-use caric_stages::replay::{self, Event};
+use caric_stages::replay;
 use caric_stages::session::{Session, SessionEvent};
-use caric_stages::sketch::{PenSample, Stroke};
 use caric_stages::{ShapeRec, ShapeRecOptions};
 
 use crate::obj::obj;
@@ -92,7 +91,7 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
     let mut session = Session::new(topology.clone(), fit.clone(), photo.width(), photo.height()).map_err(|e| e.to_string())?;
     let mut refused = 0;
     for (event, line) in script.events.iter().zip(&script.event_lines) {
-        if let Err(e) = session.apply(&session_event(event)) {
+        if let Err(e) = session.apply(&SessionEvent::from(event)) {
             eprintln!("carictl: {}: line {line}: refused: {e}", args.script.display());
             refused += 1;
         }
@@ -126,23 +125,4 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
         std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     }
     Ok(Outcome::Applied { refused })
-}
-
-fn session_event(event: &Event) -> SessionEvent {
-    match event {
-        Event::Stroke(s) => SessionEvent::Stroke {
-            view: s.view,
-            stroke: Stroke {
-                tool: s.tool,
-                samples: s
-                    .samples
-                    .iter()
-                    .map(|p| PenSample { x: p.x as f32, y: p.y as f32, pressure: p.p as f32, t_ms: p.t })
-                    .collect(),
-            },
-        },
-        Event::View { view, .. } => SessionEvent::SwitchView(*view),
-        Event::Undo { .. } => SessionEvent::Undo,
-        Event::Redo { .. } => SessionEvent::Redo,
-    }
 }

@@ -16,76 +16,14 @@ use std::time::Instant;
 use caric_geometry::{MinQuadWithFixed, bilaplacian, cotmatrix};
 use caric_imaging::{PhotoLimits, read_photo};
 use caric_stages::caric_recon::{CaricRecon, VertexTarget};
-use caric_stages::replay::{self, Event};
+use caric_stages::replay;
 use caric_stages::session::{Session, SessionEvent};
-use caric_stages::sketch::{PenSample, SideView, Sketch, Stroke, View, front_curves, side_curves, view_curves, view_vertices};
+use caric_stages::sketch::{SideView, Sketch, View, front_curves, side_curves, view_curves, view_vertices};
 use caric_stages::{CurveName, FaceFit, FaceTopology, ShapeRec, ShapeRecOptions};
 use glam::{DVec3, Vec3};
 
-/// A step that times itself and returns milliseconds, so that it can do
-/// untimed set-up (cloning a fresh state) first.
-type Step<'a> = (&'a str, Box<dyn FnMut() -> f64 + 'a>);
-
-/// Times all of `f`.
-fn timed<'a>(mut f: impl FnMut() + 'a) -> Box<dyn FnMut() -> f64 + 'a> {
-    Box::new(move || {
-        let t = Instant::now();
-        f();
-        ms(t)
-    })
-}
-
-fn ms(t: Instant) -> f64 {
-    t.elapsed().as_secs_f64() * 1e3
-}
-
-/// Runs every step once per round, in order, round after round (after a
-/// tenth as many warm-up rounds), so that all steps see the same machine
-/// noise; returns each step's median, 10th and 90th percentile in ms.
-fn time_round_robin(rounds: usize, steps: &mut [Step<'_>]) -> Vec<[f64; 3]> {
-    let mut ms = vec![Vec::with_capacity(rounds); steps.len()];
-    for round in 0..rounds + rounds / 10 {
-        for (k, (_, f)) in steps.iter_mut().enumerate() {
-            let t = f();
-            if round >= rounds / 10 {
-                ms[k].push(t);
-            }
-        }
-    }
-    ms.into_iter()
-        .map(|mut v| {
-            v.sort_by(f64::total_cmp);
-            [v[v.len() / 2], v[v.len() / 10], v[v.len() * 9 / 10]]
-        })
-        .collect()
-}
-
-fn print_table(title: &str, steps: &[Step<'_>], results: &[[f64; 3]]) {
-    println!("{title}");
-    println!();
-    println!("| step | median ms | p10 | p90 |");
-    println!("|---|---|---|---|");
-    for ((name, _), [m, lo, hi]) in steps.iter().zip(results) {
-        println!("| {name} | {m:.3} | {lo:.3} | {hi:.3} |");
-    }
-    println!();
-}
-
-/// As `carictl edit` turns a script's events into session events.
-fn session_event(event: &Event) -> SessionEvent {
-    match event {
-        Event::Stroke(s) => SessionEvent::Stroke {
-            view: s.view,
-            stroke: Stroke {
-                tool: s.tool,
-                samples: s.samples.iter().map(|p| PenSample { x: p.x as f32, y: p.y as f32, pressure: p.p as f32, t_ms: p.t }).collect(),
-            },
-        },
-        Event::View { view, .. } => SessionEvent::SwitchView(*view),
-        Event::Undo { .. } => SessionEvent::Undo,
-        Event::Redo { .. } => SessionEvent::Redo,
-    }
-}
+mod common;
+use common::{Step, ms, print_table, time_round_robin, timed};
 
 /// One event of the erase + draw + undo + undo cycle on the shared session.
 fn apply_step<'a>(session: &'a RefCell<Session>, event: &'a SessionEvent) -> Box<dyn FnMut() -> f64 + 'a> {
@@ -146,7 +84,7 @@ fn main() {
 
     // The typical strokes: the widen-jaw script's first erase and draw.
     let script = replay::read(&root.join("tests/scripts/obama_widen_jaw.jsonl")).unwrap();
-    let events: Vec<SessionEvent> = script.events.iter().map(session_event).collect();
+    let events: Vec<SessionEvent> = script.events.iter().map(SessionEvent::from).collect();
     let (SessionEvent::Stroke { stroke: erase, .. }, SessionEvent::Stroke { stroke: draw, .. }) = (&events[0], &events[1]) else {
         panic!("the script starts with an erase and a draw");
     };

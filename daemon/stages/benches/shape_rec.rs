@@ -5,7 +5,6 @@
 //! `cargo bench -p caric-stages --bench shape_rec [-- ITERATIONS]`
 
 use std::path::Path;
-use std::time::Instant;
 
 use caric_imaging::{Border, PhotoLimits, read_photo, warp_affine};
 use caric_stages::shape_rec::{FaceRoi, load_detector, load_mesh_model};
@@ -13,27 +12,8 @@ use caric_stages::sketch::{SideView, front_curves, side_curves};
 use caric_stages::{ShapeRec, ShapeRecOptions};
 use glam::Vec2;
 
-/// Runs every step once per round, round after round (after a warm-up),
-/// so that all steps see the same machine noise; returns each step's
-/// median, 10th and 90th percentile in ms.
-fn time_round_robin(rounds: usize, steps: &mut [(&str, Box<dyn FnMut() + '_>)]) -> Vec<[f64; 3]> {
-    let mut ms = vec![Vec::with_capacity(rounds); steps.len()];
-    for round in 0..rounds + rounds / 10 {
-        for (k, (_, f)) in steps.iter_mut().enumerate() {
-            let t = Instant::now();
-            f();
-            if round >= rounds / 10 {
-                ms[k].push(t.elapsed().as_secs_f64() * 1e3);
-            }
-        }
-    }
-    ms.into_iter()
-        .map(|mut v| {
-            v.sort_by(f64::total_cmp);
-            [v[v.len() / 2], v[v.len() / 10], v[v.len() * 9 / 10]]
-        })
-        .collect()
-}
+mod common;
+use common::{Step, print_table, time_round_robin, timed};
 
 fn main() {
     let n: usize = std::env::args().skip(1).find_map(|a| a.parse().ok()).unwrap_or(300);
@@ -54,30 +34,27 @@ fn main() {
     // One ShapeRec per step that needs `&mut`, sharing the process's one pool.
     let new = || ShapeRec::new(ShapeRecOptions::default()).unwrap();
     let (mut sr_det, mut sr_mesh, mut sr_total) = (new(), new(), new());
-    let mut steps: Vec<(&str, Box<dyn FnMut()>)> = vec![
-        ("decode JPEG (not part of shapeRec)", Box::new(|| drop(caric_imaging::decode_photo(&bytes, PhotoLimits::default()).unwrap()))),
-        ("BlazeFace model alone (ONNX Runtime)", Box::new(|| drop(detector.run(&det_input).unwrap()))),
-        ("landmark model alone (ONNX Runtime)", Box::new(|| drop(mesh_model.run(&mesh_input).unwrap()))),
-        ("aligned 192² crop alone (bilinear)", Box::new(|| drop(warp_affine(&photo, crop, 192, 192, Border::Replicate)))),
-        ("detection (letterbox + BlazeFace + decode + NMS)", Box::new(|| drop(sr_det.detect(&photo).unwrap()))),
-        ("mesh (aligned crop + landmark model + back-mapping)", Box::new(|| drop(sr_mesh.landmarks(&photo, &roi).unwrap()))),
-        ("frame + subdivision (468 → 6,990 vertices)", Box::new(|| {
+    let mut steps: Vec<Step> = vec![
+        ("decode JPEG (not part of shapeRec)", timed(|| drop(caric_imaging::decode_photo(&bytes, PhotoLimits::default()).unwrap()))),
+        ("BlazeFace model alone (ONNX Runtime)", timed(|| drop(detector.run(&det_input).unwrap()))),
+        ("landmark model alone (ONNX Runtime)", timed(|| drop(mesh_model.run(&mesh_input).unwrap()))),
+        ("aligned 192² crop alone (bilinear)", timed(|| drop(warp_affine(&photo, crop, 192, 192, Border::Replicate)))),
+        ("detection (letterbox + BlazeFace + decode + NMS)", timed(|| drop(sr_det.detect(&photo).unwrap()))),
+        ("mesh (aligned crop + landmark model + back-mapping)", timed(|| drop(sr_mesh.landmarks(&photo, &roi).unwrap()))),
+        ("frame + subdivision (468 → 6,990 + 144 ring vertices)", timed(|| {
             let _ = sr.frame(&lm.vtx2xyz);
             drop(sr.subdivide(&lm.vtx2xyz, &fit.frame, photo.width(), photo.height()));
         })),
-        ("sketch: front + side curves", Box::new(|| {
+        ("sketch: front + side curves", timed(|| {
             drop(front_curves(&topo.refined, &fit.mesh.vtx2xyz));
             drop(side_curves(&topo.refined, &SideView { frame: fit.frame }, &fit.mesh.vtx2xyz));
         })),
     ];
-    steps.push(("shapeRec total (`ShapeRec::run`)", Box::new(|| drop(sr_total.run(&photo).unwrap()))));
+    steps.push(("shapeRec total (`ShapeRec::run`)", timed(|| drop(sr_total.run(&photo).unwrap()))));
     let results = time_round_robin(n, &mut steps);
-    let rows: Vec<(&str, [f64; 3])> = steps.iter().map(|(name, _)| *name).zip(results).collect();
-    println!("shapeRec on obama.jpg (910×1137), {n} runs, one ONNX Runtime pool of {} threads", caric_stages::onnx::pool_threads());
-    println!();
-    println!("| step | median ms | p10 | p90 |");
-    println!("|---|---|---|---|");
-    for (name, [m, lo, hi]) in rows {
-        println!("| {name} | {m:.3} | {lo:.3} | {hi:.3} |");
-    }
+    let title = format!(
+        "shapeRec on obama.jpg (910×1137), {n} rounds, one ONNX Runtime pool of {} threads",
+        caric_stages::onnx::pool_threads()
+    );
+    print_table(&title, &steps, &results);
 }

@@ -16,8 +16,9 @@ use crate::caric_infer::Exaggeration;
 use crate::caric_recon::{CaricRecon, CaricReconError, VertexTarget};
 use crate::face_topology::FaceTopology;
 use crate::shape_rec::FaceFit;
+use crate::replay;
 use crate::sketch::{
-    EditError, FeatureCurves, SideView, Sketch, SketchError, Stroke, StrokeError, View, front_curves, side_curves, view_curves,
+    EditError, FeatureCurves, PenSample, SideView, Sketch, SketchError, Stroke, StrokeError, View, front_curves, side_curves, view_curves,
     view_vertices,
 };
 
@@ -42,6 +43,28 @@ pub enum SessionEvent {
     SwitchView(View),
     Undo,
     Redo,
+}
+
+impl From<&replay::Event> for SessionEvent {
+    /// A recorded event as a tablet sends it.
+    fn from(event: &replay::Event) -> Self {
+        match event {
+            replay::Event::Stroke(s) => SessionEvent::Stroke {
+                view: s.view,
+                stroke: Stroke {
+                    tool: s.tool,
+                    samples: s
+                        .samples
+                        .iter()
+                        .map(|p| PenSample { x: p.x as f32, y: p.y as f32, pressure: p.p as f32, t_ms: p.t })
+                        .collect(),
+                },
+            },
+            replay::Event::View { view, .. } => SessionEvent::SwitchView(*view),
+            replay::Event::Undo { .. } => SessionEvent::Undo,
+            replay::Event::Redo { .. } => SessionEvent::Redo,
+        }
+    }
 }
 
 /// Milliseconds each stage took for the last event.
