@@ -250,8 +250,10 @@ fn mirror_face(vtx2xyz: &[[f32; 3]], mirror: &[usize], frame: &FaceFrame) -> Vec
 
 /// A smooth random identity change of `vtx2xyz: #468×3` (photo px):
 /// symmetric pairs of Gaussian RBFs centred on random vertices, with offsets
-/// of a few mm and radii of 25–40 mm, in the canonical frame.
-fn identity_change(vtx2xyz: &[[f32; 3]], frame: &FaceFrame, rng: &mut Rng) -> Vec<[f32; 3]> {
+/// of a few mm and radii of 25–40 mm, in the canonical frame; then scaled
+/// about the face centre so the eye centres (means of `eyes`' vertices) stay
+/// as far apart as before, which keeps the face's size in the photo.
+fn identity_change(vtx2xyz: &[[f32; 3]], frame: &FaceFrame, eyes: [&[usize]; 2], rng: &mut Rng) -> Vec<[f32; 3]> {
     let canon: Vec<Vec3> = vtx2xyz.iter().map(|&p| frame.to_canonical(Vec3::from(p))).collect();
     let mut rbfs = Vec::with_capacity(2 * IDENTITY_PAIRS);
     for _ in 0..IDENTITY_PAIRS {
@@ -263,13 +265,16 @@ fn identity_change(vtx2xyz: &[[f32; 3]], frame: &FaceFrame, rng: &mut Rng) -> Ve
         rbfs.push((c, d, r));
         rbfs.push((c * flip, d * flip, r));
     }
-    canon
+    let moved: Vec<Vec3> = canon
         .iter()
-        .map(|&p| {
-            let shift: Vec3 = rbfs.iter().map(|&(c, d, r)| d * (-p.distance_squared(c) / (2.0 * r * r)).exp()).sum();
-            frame.to_photo(p + shift).to_array()
-        })
-        .collect()
+        .map(|&p| p + rbfs.iter().map(|&(c, d, r)| d * (-p.distance_squared(c) / (2.0 * r * r)).exp()).sum::<Vec3>())
+        .collect();
+    let eye_distance = |v: &[Vec3]| {
+        let [r, l] = eyes.map(|ids| ids.iter().map(|&i| v[i]).sum::<Vec3>() / ids.len() as f32);
+        r.distance(l)
+    };
+    let k = eye_distance(&canon) / eye_distance(&moved);
+    moved.iter().map(|&p| frame.to_photo(p * k).to_array()).collect()
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -483,7 +488,9 @@ fn fit_photos(sr: &mut ShapeRec, photos: &[PathBuf]) -> Result<Vec<BaseFace>, St
 /// Every variant of every base face: the fit, its mirror, and `k` identity
 /// changes of each; frames refitted as shapeRec would fit them.
 fn make_variants(sr: &ShapeRec, faces: &[BaseFace], k: usize, seed: u64) -> Result<Vec<Variant>, String> {
-    let mirror = &sr.topology().mirror;
+    let topology = sr.topology();
+    let eyes = [CurveName::RightEye, CurveName::LeftEye].map(|c| topology.base.curve(c).vertices.as_slice());
+    let mirror = &topology.mirror;
     let mut variants: Vec<Variant> = Vec::new();
     for (source, face, vtx2xyz, frame, size) in faces {
         for mirrored in [false, true] {
@@ -492,7 +499,7 @@ fn make_variants(sr: &ShapeRec, faces: &[BaseFace], k: usize, seed: u64) -> Resu
                 let id = variants.len();
                 let identity_seed = identity.map(|_| stream(seed, TAG_IDENTITY, id as u64));
                 let vertices = match identity_seed {
-                    Some(s) => identity_change(&base, frame, &mut Rng(s)),
+                    Some(s) => identity_change(&base, frame, eyes, &mut Rng(s)),
                     None => base.clone(),
                 };
                 let fitted = sr.frame(&vertices).ok_or_else(|| format!("{source} face {face}: variant {id} is degenerate"))?;
@@ -725,6 +732,47 @@ mod tests {
         (shape, data.chunks_exact(2).map(|c| f16::from_le_bytes([c[0], c[1]]).to_f32()).collect())
     }
 
+    /// `(S_d, S_m)` channel-first, from a variant's record in variants.json
+    /// and a sample's stored λ (`#V'`), as evaluation would rebuild them.
+    fn rebuild_sketch(
+        sr: &ShapeRec,
+        flat: &Flattener,
+        avg: &AverageFace,
+        var: &serde_json::Value,
+        lambda: &[f32],
+        view: View,
+    ) -> (Vec<f32>, Vec<f32>) {
+        let v3 = |v: &serde_json::Value| {
+            Vec3::from_slice(&v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap() as f32).collect::<Vec<_>>())
+        };
+        let f = &var["frame"];
+        let cols = f["rotation_columns"].as_array().unwrap();
+        let frame = FaceFrame {
+            rotation: glam::Mat3::from_cols(v3(&cols[0]), v3(&cols[1]), v3(&cols[2])),
+            scale: f["scale"].as_f64().unwrap() as f32,
+            translation: v3(&f["translation"]),
+        };
+        let base: Vec<[f32; 3]> = var["base_vertices"].as_array().unwrap().iter().map(|p| v3(p).to_array()).collect();
+        let size = var["photo_size"].as_array().unwrap();
+        let mesh = sr.subdivide(&base, &frame, size[0].as_u64().unwrap() as u32, size[1].as_u64().unwrap() as u32);
+        let topo = sr.topology();
+        let handles = [View::Front, View::Side].map(|v| view_vertices(&topo.refined, v));
+        let recon = CaricRecon::new(topo, &mesh.vtx2xyz, &frame, &handles[0], &handles[1]).unwrap();
+        let mut l: Vec<f64> = lambda.iter().map(|&x| f64::from(x)).collect();
+        l.resize(recon.num_vertices(), 1.0);
+        let mc = recon.exaggerate(&l).unwrap();
+        let points: Vec<SketchPoint> = handles[usize::from(view == View::Side)]
+            .iter()
+            .map(|&v| {
+                let p = Vec3::from(mc[v].map(|c| c as f32));
+                let at = if view == View::Front { [p.x, p.y] } else { SideView { frame }.project(p).to_array() };
+                SketchPoint { vtx: v, at }
+            })
+            .collect();
+        let (sd, sm) = flat.sketch_maps(view, &points, &mesh.vtx2xyz, &frame, &avg.refined);
+        (channels_first(&sd), channels_first(&sm))
+    }
+
     fn temp_dir(name: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("caricnet-{}-{name}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
@@ -753,7 +801,7 @@ mod tests {
         let mut w = NpyWriter::create(&dir.join("b.npy"), &[2, 4]).unwrap();
         w.push(&[1.0; 4]).unwrap();
         assert!(w.finish().is_err());
-        assert!(npy_header(&[7]).windows(5).any(|s| s == b"(7,)"));
+        assert!(npy_header(&[7]).windows(4).any(|s| s == b"(7,)"));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -804,8 +852,10 @@ mod tests {
         };
         let r = generate(&args("a", 5)).unwrap();
         assert_eq!((r.samples, r.variants, r.variants_used), (3, 4, 3), "fit, mirror and one identity change of each");
-        let topo = FaceTopology::bundled().unwrap();
+        let sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
+        let topo = sr.topology().clone();
         let flat = Flattener::new(&topo);
+        let avg = AverageFace::bundled(&topo).unwrap();
         let nv = topo.refined.num_vertices();
         let m = MAP_SIZE;
         for view in ["front", "side"] {
@@ -821,11 +871,18 @@ mod tests {
                 let map: Vec<[f32; 1]> = maps[s * m * m..(s + 1) * m * m].iter().map(|&v| [v]).collect();
                 let back = flat.sample(&map);
                 let truth = &lv[s * nv..(s + 1) * nv];
+                // The file holds the flattening of the stored λ, up to float16.
+                let exact = flat.sample(&flat.flatten(truth));
+                let f16_err = back.iter().zip(&exact).map(|(a, b)| (a - b).abs() / b.abs().max(1.0)).fold(0.0, f32::max);
+                assert!(f16_err < 2e-3, "λ map differs from λ's flattening by {f16_err}");
+                // And the map gives λ back as well as the 64² round trip can:
+                // the inner lips, 8 mm apart in 3D but 0.2 px apart in UV, are
+                // its worst vertices.
                 let err: Vec<f32> = back.iter().zip(truth).map(|(a, b)| (a - b).abs()).collect();
                 let mean = err.iter().sum::<f32>() / nv as f32;
                 let max = err.iter().copied().fold(0.0, f32::max);
                 eprintln!("{view} sample {s}: λ map → vertices: mean {mean:.4}, max {max:.4}");
-                assert!(mean < 0.005 && max < 0.08, "mean {mean}, max {max}");
+                assert!(mean < 0.006 && max < 0.35, "mean {mean}, max {max}");
             }
             // The sketch moved: M_c's curves are not the average face's.
             let (_, sm) = read_npy(&d.join("sm.npy"));
@@ -834,9 +891,22 @@ mod tests {
             assert_eq!(lines.lines().count(), 3);
             let first: serde_json::Value = serde_json::from_str(lines.lines().next().unwrap()).unwrap();
             assert_eq!(first["source"], "obama.jpg");
-            let variants: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("variants.json")).unwrap()).unwrap();
+            let variants: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(d.join("variants.json")).unwrap()).unwrap();
             assert_eq!(variants["variants"].as_array().unwrap().len(), 4);
             assert_eq!(variants["variants"][0]["base_vertices"].as_array().unwrap().len(), NUM_BASE_VERTICES);
+            // variants.json and lambda_vertex rebuild M0, M_c and so the sketch maps.
+            let (_, sd) = read_npy(&d.join("sd.npy"));
+            let view = if view == "front" { View::Front } else { View::Side };
+            for (s, line) in lines.lines().enumerate() {
+                let sample: serde_json::Value = serde_json::from_str(line).unwrap();
+                let var = &variants["variants"][sample["variant"].as_u64().unwrap() as usize];
+                let (sd_file, sm_file) = (&sd[s * 2 * m * m..(s + 1) * 2 * m * m], &sm[s * m * m..(s + 1) * m * m]);
+                let (sd_new, sm_new) = rebuild_sketch(&sr, &flat, &avg, var, &lv[s * nv..(s + 1) * nv], view);
+                let f16s = |v: &[f32]| v.iter().map(|&x| f16::from_f32(x)).collect::<Vec<_>>();
+                assert_eq!(f16s(sd_file), f16s(&sd_new), "{view:?} sample {s}: S_d rebuilt");
+                assert_eq!(f16s(sm_file), f16s(&sm_new), "{view:?} sample {s}: S_m rebuilt");
+            }
         }
         generate(&args("b", 5)).unwrap();
         generate(&args("c", 6)).unwrap();

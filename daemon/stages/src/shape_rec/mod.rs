@@ -87,7 +87,7 @@ pub struct FaceMesh {
     /// vertices, then the ring's ([`FaceTopology::skirt`]); triangles from
     /// [`FaceTopology::skirted_tri2vtx`], curves in [`FaceTopology::refined`].
     pub vtx2xyz: Vec<[f32; 3]>,
-    /// `#V'×2` texture coordinates into the photo: pixel position divided by
+    /// `#(V'+R)×2` texture coordinates into the photo: pixel position divided by
     /// the photo's width and height.
     pub vtx2tex: Vec<[f32; 2]>,
 }
