@@ -5,6 +5,7 @@
 use std::path::PathBuf;
 
 use caric_imaging::{PhotoLimits, read_photo};
+use caric_stages::caric_infer::Exaggeration;
 use caric_stages::session::{Session, SessionEvent};
 use caric_stages::sketch::{PenSample, Stroke, Tool, View};
 use caric_stages::{ShapeRec, ShapeRecOptions};
@@ -14,7 +15,7 @@ fn session() -> Session {
     let photo = read_photo(&path, PhotoLimits::default()).unwrap();
     let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
     let fit = sr.run(&photo).unwrap().remove(0);
-    Session::new(sr.topology().clone(), fit, photo.width(), photo.height()).unwrap()
+    Session::new(sr.topology().clone(), fit, photo.width(), photo.height(), Exaggeration::NaiveDeform).unwrap()
 }
 
 fn stroke(view: View, tool: Tool, pts: &[[f32; 2]]) -> SessionEvent {

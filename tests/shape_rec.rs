@@ -79,7 +79,7 @@ fn onnx_models_reproduce_tflite_outputs_on_fixture_crops() {
         match e["model"].as_str().unwrap() {
             "face_detection_short_range" => {
                 let input: Vec<f32> = raw.iter().map(|v| v / 127.5 - 1.0).collect();
-                let out = detector.run(&input).unwrap();
+                let out = detector.run(&[&input]).unwrap();
                 // Relative: raw values reach 1e4 in the letterbox bars.
                 let close = |r: f32, g: f32| (r - g).abs() <= 1e-3 * r.abs().max(1.0);
                 let logits = floats(&want["classificators"]);
@@ -97,7 +97,7 @@ fn onnx_models_reproduce_tflite_outputs_on_fixture_crops() {
             }
             "face_landmark" => {
                 let input: Vec<f32> = raw.iter().map(|v| v / 255.0).collect();
-                let out = mesh.run(&input).unwrap();
+                let out = mesh.run(&[&input]).unwrap();
                 let lm = floats(&want["landmarks"]);
                 assert_eq!(lm.len(), 1404);
                 let worst = lm.iter().zip(&out[0]).map(|(r, g)| (r - g).abs()).fold(0.0, f32::max);

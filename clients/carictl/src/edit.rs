@@ -9,8 +9,11 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
 
 use caric_imaging::{PhotoLimits, decode_photo};
+use caric_stages::average_face::AverageFace;
+use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, FaceCaricNet, Flattener, caricnet};
 use caric_stages::replay;
 use caric_stages::session::{Session, SessionEvent};
 use caric_stages::{ShapeRec, ShapeRecOptions};
@@ -37,9 +40,22 @@ pub struct EditArgs {
     /// Write M_c, the subdivided mesh with its anchor ring, as OBJ with UVs.
     #[arg(long, value_name = "OUT.obj")]
     mesh: Option<PathBuf>,
+    /// Where λ comes from: `caricnet` (the network) or `naive` (λ = 1,
+    /// handle deformation alone).
+    #[arg(long, value_enum, default_value_t = Infer::Naive)]
+    caricinfer: Infer,
+    /// The caricNet model (with `--caricinfer caricnet`).
+    #[arg(long, value_name = "MODEL.onnx", default_value_os_t = caricnet::default_path())]
+    caricnet: PathBuf,
     /// Refuse photos with more pixels than this.
     #[arg(long, default_value_t = PhotoLimits::default().max_pixels)]
     max_pixels: u64,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum Infer {
+    Naive,
+    Caricnet,
 }
 
 enum Outcome {
@@ -66,6 +82,11 @@ pub fn run(args: &EditArgs) -> ExitCode {
 }
 
 fn edit(args: &EditArgs) -> Result<Outcome, String> {
+    // The model first: a bad model file is reported before any work.
+    let net = match args.caricinfer {
+        Infer::Naive => None,
+        Infer::Caricnet => Some(CaricNet::load(&args.caricnet).map_err(|e| e.to_string())?),
+    };
     let script = replay::read(&args.script).map_err(|e| format!("{}: {e}", args.script.display()))?;
     let bytes = std::fs::read(&args.photo).map_err(|e| format!("cannot read {}: {e}", args.photo.display()))?;
     if replay::sha256_hex(&bytes) != script.photo.sha256 {
@@ -88,7 +109,16 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
     }
     let fit = fits.swap_remove(script.face);
     let topology = shape_rec.topology().clone();
-    let mut session = Session::new(topology.clone(), fit.clone(), photo.width(), photo.height()).map_err(|e| e.to_string())?;
+    let exaggeration = match net {
+        None => Exaggeration::NaiveDeform,
+        Some(net) => {
+            let average = AverageFace::bundled(&topology)?;
+            let context = CaricNetContext { flattener: Arc::new(Flattener::new(&topology)), average: Arc::new(average) };
+            Exaggeration::CaricNet(Box::new(FaceCaricNet::new(net, Arc::new(context), &fit.mesh.vtx2xyz, fit.frame)))
+        }
+    };
+    let mut session =
+        Session::new(topology.clone(), fit.clone(), photo.width(), photo.height(), exaggeration).map_err(|e| e.to_string())?;
     let mut refused = 0;
     for (event, line) in script.events.iter().zip(&script.event_lines) {
         if let Err(e) = session.apply(&SessionEvent::from(event)) {

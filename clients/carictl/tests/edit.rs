@@ -119,3 +119,25 @@ fn a_script_on_another_photo_is_refused() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("is not the photo"), "{}", String::from_utf8_lossy(&out.stderr));
 }
+
+#[test]
+fn a_missing_or_wrong_caricnet_model_is_named_before_any_work() {
+    let photo = repo("tests/fixtures/obama.jpg");
+    let script = repo("tests/scripts/obama_raise_brows.jsonl");
+    let wrong = repo("models/face_landmark.onnx");
+    for (model, expect) in [("no/such/caricnet.onnx", "cannot read"), (wrong.to_str().unwrap(), "has 1 inputs, expected 5")] {
+        let out = carictl(&[
+            "edit",
+            photo.to_str().unwrap(),
+            "--script",
+            script.to_str().unwrap(),
+            "--caricinfer",
+            "caricnet",
+            "--caricnet",
+            model,
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{err}");
+        assert!(err.contains(model) && err.contains(expect), "{err}");
+    }
+}

@@ -20,7 +20,7 @@ use std::time::{Duration, Instant};
 
 use caric_imaging::{PhotoLimits, read_photo};
 use caric_stages::average_face::AverageFace;
-use caric_stages::caric_infer::{Flattener, MAP_SIZE, SketchPoint};
+use caric_stages::caric_infer::{Flattener, LAMBDA_RANGE, MAP_SIZE, SketchPoint};
 use caric_stages::caric_recon::CaricRecon;
 use caric_stages::shape_rec::FaceFrame;
 use caric_stages::sketch::{SideView, View, view_vertices};
@@ -69,12 +69,11 @@ pub struct Args {
     pub variants: usize,
 }
 
-/// The λ field's recipe.
+/// The λ field's recipe (clamped to caricInfer's `LAMBDA_RANGE`).
 const FACTOR_MAX: f64 = 1.8;
 const REGION_ACTIVE: f64 = 0.75;
 const SIGMA_MM: (f64, f64) = (10.0, 25.0);
 const SMOOTH_PASSES: usize = 4;
-pub const LAMBDA_RANGE: (f32, f32) = (0.3, 3.0);
 
 /// The identity changes' recipe: symmetric pairs of Gaussian RBFs.
 const IDENTITY_PAIRS: usize = 4;
@@ -234,7 +233,7 @@ fn lambda_field(points: &[Vec3], bumps: &[Bump], nbrs: &[Vec<usize>]) -> Vec<f32
             })
             .collect();
     }
-    lambda.iter().map(|&l| f16::from_f32(l.clamp(LAMBDA_RANGE.0, LAMBDA_RANGE.1)).to_f32()).collect()
+    lambda.iter().map(|&l| f16::from_f32(l.clamp(LAMBDA_RANGE.0 as f32, LAMBDA_RANGE.1 as f32)).to_f32()).collect()
 }
 
 /// `vtx2xyz: #468×3` photo px, the mirror image: vertex i is vertex
@@ -828,7 +827,7 @@ mod tests {
             }
             let lambda = lambda_field(&points, &bumps, &nbrs);
             assert_eq!(lambda.len(), topo.refined.num_vertices());
-            assert!(lambda.iter().all(|l| l.is_finite() && (LAMBDA_RANGE.0..=LAMBDA_RANGE.1).contains(l)));
+            assert!(lambda.iter().all(|l| l.is_finite() && (LAMBDA_RANGE.0 as f32..=LAMBDA_RANGE.1 as f32).contains(l)));
         }
         // Regions sit where their names say (canonical mm, subject's right −x).
         let at = |name: &str| centres.iter().find(|c| c.0 == name).unwrap().1;

@@ -5,6 +5,7 @@
 //! `caric-datagen caricnet PHOTO... --out DIR --samples N --seed S [--view front|side|both] [--variants K]`
 
 mod average_face;
+mod evaluate;
 mod caricnet;
 
 use std::process::ExitCode;
@@ -23,6 +24,8 @@ enum Command {
     /// The average face: every face fitted in the photos, and its mirror
     /// image, in the canonical frame, averaged.
     AverageFace(average_face::Args),
+    /// Held-out vertex error and λ-map MSE of caricNet and of naiveDeform.
+    Evaluate(evaluate::Args),
     /// caricNet's synthetic training set (§4.2): random λ fields on fitted,
     /// mirrored and varied faces, their exaggerated meshes' sketches, as
     /// float16 NPY maps (models/caricnet/DATA.md).
@@ -32,6 +35,7 @@ enum Command {
 fn main() -> ExitCode {
     let result = match Cli::parse().command {
         Command::AverageFace(args) => average_face::run(&args),
+        Command::Evaluate(args) => evaluate::run(&args),
         Command::Caricnet(args) => caricnet::run(&args),
     };
     match result {

@@ -17,6 +17,7 @@ use caric_geometry::{MinQuadWithFixed, bilaplacian, cotmatrix};
 use caric_imaging::{PhotoLimits, read_photo};
 use caric_stages::caric_recon::{CaricRecon, VertexTarget};
 use caric_stages::replay;
+use caric_stages::caric_infer::Exaggeration;
 use caric_stages::session::{Session, SessionEvent};
 use caric_stages::sketch::{SideView, Sketch, View, front_curves, side_curves, view_curves, view_vertices};
 use caric_stages::{CurveName, FaceFit, FaceTopology, ShapeRec, ShapeRecOptions};
@@ -88,7 +89,7 @@ fn main() {
     let (SessionEvent::Stroke { stroke: erase, .. }, SessionEvent::Stroke { stroke: draw, .. }) = (&events[0], &events[1]) else {
         panic!("the script starts with an erase and a draw");
     };
-    let fresh = Session::new(topo.clone(), fit.clone(), w, h).unwrap();
+    let fresh = Session::new(topo.clone(), fit.clone(), w, h, Exaggeration::NaiveDeform).unwrap();
     let fresh_sketch: Sketch = fresh.sketch(View::Front).clone();
     let mut erased_sketch = fresh_sketch.clone();
     erased_sketch.apply(erase).unwrap();
@@ -147,7 +148,7 @@ fn main() {
             Box::new(|| {
                 let f = fit.clone();
                 let t = Instant::now();
-                drop(Session::new(topo.clone(), f, w, h).unwrap());
+                drop(Session::new(topo.clone(), f, w, h, Exaggeration::NaiveDeform).unwrap());
                 ms(t)
             }),
         ),
@@ -201,7 +202,7 @@ fn main() {
         (
             "replay `obama_widen_jaw.jsonl`, fresh session, per event",
             Box::new(|| {
-                let mut s = Session::new(topo.clone(), fit.clone(), w, h).unwrap();
+                let mut s = Session::new(topo.clone(), fit.clone(), w, h, Exaggeration::NaiveDeform).unwrap();
                 let t = Instant::now();
                 for e in &events {
                     s.apply(e).unwrap();

@@ -36,8 +36,8 @@ fn main() {
     let (mut sr_det, mut sr_mesh, mut sr_total) = (new(), new(), new());
     let mut steps: Vec<Step> = vec![
         ("decode JPEG (not part of shapeRec)", timed(|| drop(caric_imaging::decode_photo(&bytes, PhotoLimits::default()).unwrap()))),
-        ("BlazeFace model alone (ONNX Runtime)", timed(|| drop(detector.run(&det_input).unwrap()))),
-        ("landmark model alone (ONNX Runtime)", timed(|| drop(mesh_model.run(&mesh_input).unwrap()))),
+        ("BlazeFace model alone (ONNX Runtime)", timed(|| drop(detector.run(&[&det_input]).unwrap()))),
+        ("landmark model alone (ONNX Runtime)", timed(|| drop(mesh_model.run(&[&mesh_input]).unwrap()))),
         ("aligned 192² crop alone (bilinear)", timed(|| drop(warp_affine(&photo, crop, 192, 192, Border::Replicate)))),
         ("detection (letterbox + BlazeFace + decode + NMS)", timed(|| drop(sr_det.detect(&photo).unwrap()))),
         ("mesh (aligned crop + landmark model + back-mapping)", timed(|| drop(sr_mesh.landmarks(&photo, &roi).unwrap()))),

@@ -67,22 +67,24 @@ pub struct TensorSpec {
     pub shape: &'static [i64],
 }
 
-/// A float32 model with one input and fixed, checked outputs.
+/// A float32 model with fixed, checked inputs and outputs.
 pub struct OnnxModel {
     name: String,
     session: Session,
-    input: TensorSpec,
+    inputs: Vec<TensorSpec>,
     outputs: Vec<TensorSpec>,
 }
 
 impl OnnxModel {
+    /// Reads the model file at `path` and loads it (errors name the file).
+    pub fn load_file(path: &std::path::Path, inputs: &[TensorSpec], outputs: &[TensorSpec]) -> Result<Self, OnnxError> {
+        let name = path.display().to_string();
+        let bytes = std::fs::read(path).map_err(|e| OnnxError::Model { model: name.clone(), msg: format!("cannot read: {e}") })?;
+        Self::load(&name, &bytes, inputs, outputs)
+    }
+
     /// Builds a session from the model bytes and checks its signature.
-    pub fn load(
-        name: &str,
-        bytes: &[u8],
-        input: TensorSpec,
-        outputs: &[TensorSpec],
-    ) -> Result<Self, OnnxError> {
+    pub fn load(name: &str, bytes: &[u8], inputs: &[TensorSpec], outputs: &[TensorSpec]) -> Result<Self, OnnxError> {
         let env = environment()?;
         let err = |msg: String| OnnxError::Model { model: name.to_string(), msg };
         let cannot = |e: String| err(format!("cannot load: {e}"));
@@ -105,19 +107,27 @@ impl OnnxModel {
             }
             Ok(())
         };
-        check("input", session.inputs(), std::slice::from_ref(&input))?;
+        check("input", session.inputs(), inputs)?;
         check("output", session.outputs(), outputs)?;
-        Ok(Self { name: name.to_string(), session, input, outputs: outputs.to_vec() })
+        Ok(Self { name: name.to_string(), session, inputs: inputs.to_vec(), outputs: outputs.to_vec() })
     }
 
-    /// Runs the model on `input` (row-major, the input spec's shape) and
-    /// returns each output, in the order the outputs were specified.
-    pub fn run(&mut self, input: &[f32]) -> Result<Vec<Vec<f32>>, OnnxError> {
+    /// Runs the model on `inputs` (each row-major in its spec's shape, in the
+    /// order the inputs were specified) and returns each output, in the order
+    /// the outputs were specified.
+    pub fn run(&mut self, inputs: &[&[f32]]) -> Result<Vec<Vec<f32>>, OnnxError> {
         let model = self.name.clone();
         let err = |msg: String| OnnxError::Model { model: model.clone(), msg };
-        let shape: Vec<usize> = self.input.shape.iter().map(|&d| d as usize).collect();
-        let tensor = TensorRef::from_array_view((shape, input)).map_err(|e| err(format!("bad input: {e}")))?;
-        let outs = self.session.run(ort::inputs![self.input.name => tensor]).map_err(|e| err(format!("inference failed: {e}")))?;
+        if inputs.len() != self.inputs.len() {
+            return Err(err(format!("given {} inputs, expects {}", inputs.len(), self.inputs.len())));
+        }
+        let mut feed: Vec<(std::borrow::Cow<'_, str>, ort::session::SessionInputValue<'_>)> = Vec::with_capacity(inputs.len());
+        for (spec, data) in self.inputs.iter().zip(inputs) {
+            let shape: Vec<usize> = spec.shape.iter().map(|&d| d as usize).collect();
+            let tensor = TensorRef::from_array_view((shape, *data)).map_err(|e| err(format!("bad input {}: {e}", spec.name)))?;
+            feed.push((spec.name.into(), tensor.into()));
+        }
+        let outs = self.session.run(feed).map_err(|e| err(format!("inference failed: {e}")))?;
         self.outputs
             .iter()
             .map(|spec| {
@@ -145,13 +155,16 @@ mod tests {
     #[test]
     fn a_model_that_is_not_what_the_code_expects_fails_with_its_name() {
         let outputs = [TensorSpec { name: "regressors", shape: &[1, 896, 16] }, TensorSpec { name: "classificators", shape: &[1, 896, 1] }];
-        assert!(OnnxModel::load("detector", DETECTOR, INPUT, &outputs).is_ok());
-        let corrupt = message(OnnxModel::load("models/x.onnx", &DETECTOR[..1000], INPUT, &outputs));
+        assert!(OnnxModel::load("detector", DETECTOR, &[INPUT], &outputs).is_ok());
+        let corrupt = message(OnnxModel::load("models/x.onnx", &DETECTOR[..1000], &[INPUT], &outputs));
         assert!(corrupt.starts_with("model models/x.onnx: cannot load"), "{corrupt}");
         let wrong_input = TensorSpec { name: "input", shape: &[1, 3, 128, 128] };
-        let shape = message(OnnxModel::load("models/x.onnx", DETECTOR, wrong_input, &outputs));
+        let shape = message(OnnxModel::load("models/x.onnx", DETECTOR, &[wrong_input], &outputs));
         assert!(shape.contains("models/x.onnx") && shape.contains("[1, 3, 128, 128]"), "{shape}");
-        let missing = message(OnnxModel::load("models/x.onnx", DETECTOR, INPUT, &[outputs[0], TensorSpec { name: "scores", shape: &[1, 896, 1] }]));
+        let missing =
+            message(OnnxModel::load("models/x.onnx", DETECTOR, &[INPUT], &[outputs[0], TensorSpec { name: "scores", shape: &[1, 896, 1] }]));
+        let absent = message(OnnxModel::load_file(std::path::Path::new("models/none.onnx"), &[INPUT], &outputs));
+        assert!(absent.starts_with("model models/none.onnx: cannot read"), "{absent}");
         assert!(missing.contains("no output named \"scores\""), "{missing}");
     }
 }

@@ -2,8 +2,11 @@
 //! every event — sketch → caricInfer → caricRecon — keeping the last result
 //! of each stage.
 //!
-//! caricInfer is the naiveDeform baseline until caricNet exists: λ = 1
-//! everywhere, so M^e_c = M0 and the handle deformation alone shapes M_c.
+//! caricInfer is caricNet or the naiveDeform baseline (λ = 1 everywhere, so
+//! M^e_c = M0 and the handle deformation alone shapes M_c), chosen per
+//! session. caricNet reads the current view's sketch: the drawn points where
+//! drawn, the face's own curves elsewhere (never M_c's, which would feed its
+//! own exaggeration back to it).
 //! Each view's drawn points are handles: the front view's fix the photo x
 //! and y of their vertices, then the side view's fix the face's own z and y;
 //! every other curve vertex keeps its place. After each change both views'
@@ -12,7 +15,8 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use crate::caric_infer::Exaggeration;
+use crate::caric_infer::{Exaggeration, FaceCaricNet, SketchPoint};
+use crate::onnx::OnnxError;
 use crate::caric_recon::{CaricRecon, CaricReconError, VertexTarget};
 use crate::face_topology::FaceTopology;
 use crate::shape_rec::FaceFit;
@@ -34,6 +38,8 @@ pub enum SessionError {
     Sketch(#[from] SketchError),
     #[error(transparent)]
     Recon(#[from] CaricReconError),
+    #[error("caricInfer: {0}")]
+    Infer(#[from] OnnxError),
 }
 
 /// What a tablet sends.
@@ -105,7 +111,13 @@ pub struct Session {
 impl Session {
     /// Factorizes the face's systems and draws its curves; `width×height` is
     /// the photo (and the side view's canvas).
-    pub fn new(topology: Arc<FaceTopology>, fit: FaceFit, width: u32, height: u32) -> Result<Self, SessionError> {
+    pub fn new(
+        topology: Arc<FaceTopology>,
+        fit: FaceFit,
+        width: u32,
+        height: u32,
+        exaggeration: Exaggeration,
+    ) -> Result<Self, SessionError> {
         let level = &topology.refined;
         let recon = CaricRecon::new(&topology, &fit.mesh.vtx2xyz, &fit.frame, &view_vertices(level, View::Front), &view_vertices(level, View::Side))?;
         let mesh = fit.mesh.vtx2xyz.clone();
@@ -124,7 +136,7 @@ impl Session {
             view: View::Front,
             done: Vec::new(),
             undone: Vec::new(),
-            exaggeration: Exaggeration::NaiveDeform,
+            exaggeration,
             exaggerated_from: lambda.clone(),
             lambda,
             exaggerated: m0.clone(),
@@ -171,7 +183,11 @@ impl Session {
     /// views' curves from the new mesh.
     fn update(&mut self, sketch_ms: f64) -> Result<(), SessionError> {
         let t = Instant::now();
-        self.exaggeration.infer(&mut self.lambda);
+        if let Exaggeration::CaricNet(net) = &self.exaggeration {
+            let points = self.sketch_points(self.view, net);
+            let Exaggeration::CaricNet(net) = &mut self.exaggeration else { unreachable!() };
+            net.infer(self.view, &points, &mut self.lambda)?;
+        }
         let caric_infer_ms = ms(t);
         let t = Instant::now();
         // Each solve runs only if its input changed; with no targets a
@@ -207,6 +223,20 @@ impl Session {
         self.side.rebase(&side_curves(level, &SideView { frame: self.fit.frame }, &self.mesh))?;
         self.timings = StageTimings { sketch_ms, caric_infer_ms, caric_recon_ms };
         Ok(())
+    }
+
+    /// caricNet's sketch for `view`: every kept point, drawn or the face's own.
+    fn sketch_points(&self, view: View, net: &FaceCaricNet) -> Vec<SketchPoint> {
+        let mut out = Vec::new();
+        for ((_, vc), sc) in view_curves(&self.topology.refined, view).iter().zip(self.sketch(view).curves()) {
+            for (i, &v) in vc.vertices.iter().enumerate() {
+                if !sc.erased[i] {
+                    let at = if sc.drawn[i] { sc.points[i] } else { net.m0_point(view, v) };
+                    out.push(SketchPoint { vtx: v, at });
+                }
+            }
+        }
+        out
     }
 
     /// The drawn points of `view`'s sketch, as targets on their vertices.

@@ -127,7 +127,7 @@ pub fn load_detector() -> Result<OnnxModel, OnnxError> {
     OnnxModel::load(
         "models/face_detection_short_range.onnx",
         DETECTOR_ONNX,
-        TensorSpec { name: "input", shape: &[1, 128, 128, 3] },
+        &[TensorSpec { name: "input", shape: &[1, 128, 128, 3] }],
         &[
             TensorSpec { name: "regressors", shape: &[1, 896, 16] },
             TensorSpec { name: "classificators", shape: &[1, 896, 1] },
@@ -141,7 +141,7 @@ pub fn load_mesh_model() -> Result<OnnxModel, OnnxError> {
     OnnxModel::load(
         "models/face_landmark.onnx",
         MESH_ONNX,
-        TensorSpec { name: "input_1", shape: &[1, 192, 192, 3] },
+        &[TensorSpec { name: "input_1", shape: &[1, 192, 192, 3] }],
         &[TensorSpec { name: "conv2d_21", shape: &[1, 1, 1, 1404] }, TensorSpec { name: "conv2d_31", shape: &[1, 1, 1, 1] }],
     )
 }
@@ -206,7 +206,7 @@ impl ShapeRec {
             * Affine2::from_scale(Vec2::splat(side / n));
         let mut input = warp_affine(photo, sampling(input_to_photo), 128, 128, Border::Constant([0.0; 3]));
         input.iter_mut().for_each(|v| *v = *v / 127.5 - 1.0);
-        let out = self.detector.run(&input)?;
+        let out = self.detector.run(&[&input])?;
         let raw = blazeface::decode(&out[0], &out[1], &self.anchors, self.options.min_detection_score);
         let to_photo = |p: [f32; 2]| input_to_photo.transform_point2(Vec2::from(p) * n).to_array();
         Ok(blazeface::weighted_nms(raw, self.options.nms_iou)
@@ -226,7 +226,7 @@ impl ShapeRec {
         let crop_to_photo = roi.crop_to_photo(n);
         let mut input = warp_affine(photo, sampling(crop_to_photo), n, n, Border::Replicate);
         input.iter_mut().for_each(|v| *v /= 255.0);
-        let out = self.mesh_model.run(&input)?;
+        let out = self.mesh_model.run(&[&input])?;
         // z is in crop pixels like x; scale it by the crop's size as x is.
         let z_scale = roi.size / n as f32;
         let vtx2xyz = out[0]

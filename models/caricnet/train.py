@@ -1,0 +1,282 @@
+#!/usr/bin/env python3
+"""Train caricNet (paper §4.2): flattened sketch + face maps -> lambda map.
+
+    python3 models/caricnet/train.py --data DIR --out OUT \
+        [--epochs N] [--minutes M] [--arch branches|concat] [--seed S]
+
+DIR comes from `caric-datagen caricnet ... --view both` (models/caricnet/DATA.md):
+DIR/front and DIR/side, each with ld.npy (N,3,64,64), lm.npy (N,1,..), sd.npy (N,2,..),
+sm.npy (N,1,..), lambda.npy (N,1,..), float16, and samples.jsonl (one line per sample,
+with its source photo).
+
+One model serves both views (caricNet and caricNet-side): the view is a fifth input,
+a constant channel beside the branches' outputs. The two sets share their faces and
+lambda fields and differ only in the sketch maps, so one network learns the face's
+part (L_d, L_m) once for both.
+
+- Held-out split by source photo: every sample of a held-out photo (its mirror and
+  identity variants included) is in the test set, none in training. obama.jpg and
+  obama3.jpg are two crops of one photograph and always go together.
+- Architecture (the paper's caricNet figure, scaled for CPU): each of the four input
+  maps through its own branch of three conv+ReLU layers, concatenated into a U-Net
+  generator with skip connections; a PatchGAN discriminator on (inputs, lambda);
+  loss L1 + conditional GAN (Eq. 1-2), pix2pix weighting. `--arch concat` is the
+  ablation caricNet-w/oTransform: the inputs concatenated straight into the U-Net.
+- Fixed seeds; a checkpoint after every epoch (`--out`/checkpoint.pt), resumed
+  automatically; `--minutes` stops after the epoch that crosses the time limit.
+- Exports `--out`/caricnet.onnx (inputs sd, sm, ld, lm as 1xCx64x64 float32 and view
+  1x1 (0 front, 1 side); output lambda 1x1x64x64) and writes `--out`/metrics.json (held-out MSE of the lambda maps,
+  per epoch losses, timings).
+CPU only; torch from PyPI.
+"""
+
+import argparse
+import json
+import os
+import time
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+INPUTS = [("sd", 2), ("sm", 1), ("ld", 3), ("lm", 1)]
+# Public-domain portraits of people who appear in no other photo (the group photos
+# may share people between them, so they all stay on the training side).
+HELD_OUT = {"biden.jpg", "astronaut.png"}
+SAME_PERSON = {"obama3.jpg": "obama.jpg"}
+
+
+def conv(cin, cout, k=3, stride=1):
+    return nn.Conv2d(cin, cout, k, stride=stride, padding=k // 2)
+
+
+class Branch(nn.Module):
+    """Three conv + ReLU layers: the per-input transform of the caricNet figure."""
+
+    def __init__(self, cin, width):
+        super().__init__()
+        self.net = nn.Sequential(conv(cin, width), nn.ReLU(True), conv(width, width), nn.ReLU(True),
+                                 conv(width, width), nn.ReLU(True))
+
+    def forward(self, x):
+        return self.net(x)
+
+
+class Block(nn.Module):
+    def __init__(self, cin, cout):
+        super().__init__()
+        self.net = nn.Sequential(conv(cin, cout), nn.BatchNorm2d(cout), nn.LeakyReLU(0.2, True),
+                                 conv(cout, cout), nn.BatchNorm2d(cout), nn.LeakyReLU(0.2, True))
+
+    def forward(self, x):
+        return self.net(x)
+
+
+class Generator(nn.Module):
+    """Branches (or plain concatenation) into a 3-level U-Net; predicts log lambda."""
+
+    def __init__(self, arch="branches", width=16, base=32):
+        super().__init__()
+        self.arch = arch
+        if arch == "branches":
+            self.branches = nn.ModuleList([Branch(c, width) for _, c in INPUTS])
+            cin = width * len(INPUTS) + 1
+        else:
+            cin = sum(c for _, c in INPUTS) + 1
+        self.e1, self.e2, self.e3 = Block(cin, base), Block(base, 2 * base), Block(2 * base, 4 * base)
+        self.mid = Block(4 * base, 4 * base)
+        self.d3, self.d2, self.d1 = Block(8 * base, 2 * base), Block(4 * base, base), Block(2 * base, base)
+        self.out = nn.Conv2d(base, 1, 1)
+
+    def forward(self, sd, sm, ld, lm, view):
+        # Magnitudes to order one: S_m is in mm (tens at most), L_m in 1/mm
+        # with a long tail at the layout's rim.
+        xs = [sd, sm / 10.0, ld, torch.log1p(lm / 0.05)]
+        feats = [b(v) for b, v in zip(self.branches, xs)] if self.arch == "branches" else xs
+        # view: (B, 1), 0 front, 1 side, as a constant channel.
+        feats.append(view.reshape(-1, 1, 1, 1).expand(-1, 1, sd.shape[2], sd.shape[3]).to(sd.dtype))
+        x = torch.cat(feats, 1)
+        e1 = self.e1(x)
+        e2 = self.e2(F.max_pool2d(e1, 2))
+        e3 = self.e3(F.max_pool2d(e2, 2))
+        m = self.mid(F.max_pool2d(e3, 2))
+        up = lambda t: F.interpolate(t, scale_factor=2, mode="nearest")
+        d3 = self.d3(torch.cat([up(m), e3], 1))
+        d2 = self.d2(torch.cat([up(d3), e2], 1))
+        d1 = self.d1(torch.cat([up(d2), e1], 1))
+        return torch.exp(self.out(d1))
+
+
+class PatchGAN(nn.Module):
+    """70x70-style PatchGAN scaled to 64x64 maps: 8x8 patch verdicts."""
+
+    def __init__(self, cin, base=32):
+        super().__init__()
+        self.net = nn.Sequential(
+            nn.Conv2d(cin, base, 4, 2, 1), nn.LeakyReLU(0.2, True),
+            nn.Conv2d(base, 2 * base, 4, 2, 1), nn.BatchNorm2d(2 * base), nn.LeakyReLU(0.2, True),
+            nn.Conv2d(2 * base, 4 * base, 4, 2, 1), nn.BatchNorm2d(4 * base), nn.LeakyReLU(0.2, True),
+            nn.Conv2d(4 * base, 1, 3, 1, 1))
+
+    def forward(self, x):
+        return self.net(x)
+
+
+def condition(t):
+    """What the discriminator sees beside lambda: the inputs and the view."""
+    view = t["view"].reshape(-1, 1, 1, 1).expand(-1, 1, 64, 64)
+    return torch.cat([t[name] for name, _ in INPUTS] + [view], 1)
+
+
+def person(photo):
+    return SAME_PERSON.get(photo, photo)
+
+
+def load(data):
+    # In memory as float16 (2.3 GB a view for 30k samples): random batches
+    # from a memory map were slower than the training steps themselves.
+    parts, samples = [], []
+    for v, view in enumerate(["front", "side"]):
+        d = os.path.join(data, view)
+        part = {k: np.load(os.path.join(d, f"{k}.npy")) for k, _ in INPUTS}
+        part["lambda"] = np.load(os.path.join(d, "lambda.npy"))
+        part["view"] = np.full((len(part["lambda"]), 1), v, dtype=np.float16)
+        parts.append(part)
+        with open(os.path.join(d, "samples.jsonl")) as f:
+            samples += [json.loads(line) for line in f if line.strip()]
+    arrays = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    del parts
+    held = {person(p) for p in HELD_OUT}
+    test = np.array([i for i, s in enumerate(samples) if person(s["source"]) in held])
+    train = np.array([i for i, s in enumerate(samples) if person(s["source"]) not in held])
+    return arrays, train, test
+
+
+def batch(arrays, idx):
+    t = {k: torch.from_numpy(arrays[k][idx].astype(np.float32)) for k in arrays}
+    t = {k: v.contiguous(memory_format=torch.channels_last) if v.dim() == 4 else v for k, v in t.items()}
+    mask = (t["lambda"] > 0).float()  # the face layout; zero outside it
+    return t, mask
+
+
+def masked_mse(pred, target, mask):
+    return float((((pred - target) ** 2) * mask).sum() / mask.sum().clamp(min=1))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--data", required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--arch", default="branches", choices=["branches", "concat"])
+    ap.add_argument("--epochs", type=int, default=30)
+    ap.add_argument("--minutes", type=float, default=60.0)
+    ap.add_argument("--batch", type=int, default=32)
+    ap.add_argument("--lr", type=float, default=2e-4)
+    ap.add_argument("--l1-weight", type=float, default=100.0)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--width", type=int, default=16, help="channels of each input branch")
+    ap.add_argument("--base", type=int, default=32, help="channels of the U-Net's first level")
+    ap.add_argument("--fp32", action="store_true",
+                    help="no bfloat16 autocast (it trained 2.3x faster on this machine's CPU)")
+    args = ap.parse_args()
+    torch.manual_seed(args.seed)
+    np.random.seed(args.seed)
+    torch.set_num_threads(args.threads)
+    os.makedirs(args.out, exist_ok=True)
+    arrays, train, test = load(args.data)
+    gen = Generator(args.arch, args.width, args.base).to(memory_format=torch.channels_last)
+    disc = PatchGAN(sum(c for _, c in INPUTS) + 2, args.base).to(memory_format=torch.channels_last)
+    autocast = lambda: torch.autocast("cpu", dtype=torch.bfloat16, enabled=not args.fp32)
+    opt_g = torch.optim.Adam(gen.parameters(), lr=args.lr, betas=(0.5, 0.999))
+    opt_d = torch.optim.Adam(disc.parameters(), lr=args.lr, betas=(0.5, 0.999))
+    ckpt = os.path.join(args.out, "checkpoint.pt")
+    history, start_epoch, spent = [], 0, 0.0
+    if os.path.exists(ckpt):
+        state = torch.load(ckpt, weights_only=False)
+        gen.load_state_dict(state["gen"]); disc.load_state_dict(state["disc"])
+        opt_g.load_state_dict(state["opt_g"]); opt_d.load_state_dict(state["opt_d"])
+        history, start_epoch, spent = state["history"], state["epoch"], state["seconds"]
+        print(f"resumed after epoch {start_epoch} ({spent / 60:.1f} min)")
+    params = sum(p.numel() for p in gen.parameters())
+    print(f"{len(train)} training / {len(test)} held-out samples; generator {params / 1e6:.2f} M parameters")
+    bce = nn.BCEWithLogitsLoss()
+    for epoch in range(start_epoch, args.epochs):
+        t0 = time.time()
+        rng = np.random.default_rng(args.seed * 1000 + epoch)
+        order = rng.permutation(train)
+        gen.train(); disc.train()
+        sums = {"l1": 0.0, "gan": 0.0, "d": 0.0}
+        steps = 0
+        for k in range(0, len(order) - args.batch + 1, args.batch):
+            t, mask = batch(arrays, order[k:k + args.batch])
+            cond = condition(t)
+            with autocast():
+                fake = gen(t["sd"], t["sm"], t["ld"], t["lm"], t["view"]).float() * mask
+                # Discriminator: real (inputs, lambda) against (inputs, prediction).
+                d_real = disc(torch.cat([cond, t["lambda"]], 1)).float()
+                d_fake = disc(torch.cat([cond, fake.detach()], 1)).float()
+            loss_d = 0.5 * (bce(d_real, torch.ones_like(d_real)) + bce(d_fake, torch.zeros_like(d_fake)))
+            opt_d.zero_grad(); loss_d.backward(); opt_d.step()
+            # Generator: fool the discriminator, and L1 to the true lambda map.
+            with autocast():
+                d_fake = disc(torch.cat([cond, fake], 1)).float()
+            loss_gan = bce(d_fake, torch.ones_like(d_fake))
+            loss_l1 = (torch.abs(fake - t["lambda"]) * mask).sum() / mask.sum()
+            loss_g = loss_gan + args.l1_weight * loss_l1
+            opt_g.zero_grad(); loss_g.backward(); opt_g.step()
+            sums["l1"] += loss_l1.item(); sums["gan"] += loss_gan.item(); sums["d"] += loss_d.item()
+            steps += 1
+        test_mse = evaluate(gen, arrays, test)
+        seconds = time.time() - t0
+        spent += seconds
+        entry = {"epoch": epoch + 1, "seconds": round(seconds, 1), **{k: v / max(steps, 1) for k, v in sums.items()},
+                 "test_mse": test_mse}
+        history.append(entry)
+        print(json.dumps(entry), flush=True)
+        torch.save({"gen": gen.state_dict(), "disc": disc.state_dict(), "opt_g": opt_g.state_dict(),
+                    "opt_d": opt_d.state_dict(), "history": history, "epoch": epoch + 1, "seconds": spent}, ckpt)
+        if spent > args.minutes * 60:
+            break
+    export(gen.float().to(memory_format=torch.contiguous_format), args.out)
+    naive = evaluate(None, arrays, test)
+    with open(os.path.join(args.out, "metrics.json"), "w") as f:
+        json.dump({"arch": args.arch, "train_samples": int(len(train)), "test_samples": int(len(test)),
+                   "held_out_photos": sorted(HELD_OUT), "generator_parameters": params, "minutes": spent / 60,
+                   "width": args.width, "base": args.base, "bf16": not args.fp32, "seed": args.seed,
+                   "history": history, "test_mse": history[-1]["test_mse"] if history else None,
+                   "mse_units": "lambda (unitless) squared, averaged over the face layout's pixels",
+                   "test_mse_lambda_one": naive}, f, indent=1)
+
+
+@torch.no_grad()
+def evaluate(gen, arrays, test, chunk=256):
+    """Held-out MSE of the lambda map over the face layout, per view and in all
+    (gen None: lambda = 1, the naiveDeform baseline's lambda)."""
+    if gen is not None:
+        gen.eval()
+    sums = {"front": [0.0, 0.0], "side": [0.0, 0.0]}
+    for k in range(0, len(test), chunk):
+        t, mask = batch(arrays, test[k:k + chunk])
+        pred = torch.ones_like(t["lambda"]) if gen is None else gen(t["sd"], t["sm"], t["ld"], t["lm"], t["view"])
+        err = (((pred.float() - t["lambda"]) ** 2) * mask).sum(dim=(1, 2, 3))
+        for v, name in enumerate(["front", "side"]):
+            sel = t["view"][:, 0] == v
+            sums[name][0] += float(err[sel].sum())
+            sums[name][1] += float(mask[sel].sum())
+    out = {name: s / max(c, 1.0) for name, (s, c) in sums.items()}
+    out["all"] = sum(s for s, _ in sums.values()) / max(sum(c for _, c in sums.values()), 1.0)
+    return out
+
+
+def export(gen, out):
+    gen.eval()
+    dummy = [torch.zeros(1, c, 64, 64) for _, c in INPUTS] + [torch.zeros(1, 1)]
+    torch.onnx.export(gen, tuple(dummy), os.path.join(out, "caricnet.onnx"),
+                      input_names=[n for n, _ in INPUTS] + ["view"], output_names=["lambda"], opset_version=17,
+                      dynamo=False)
+
+
+if __name__ == "__main__":
+    main()
