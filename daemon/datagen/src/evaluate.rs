@@ -123,6 +123,8 @@ fn pixels<const C: usize>(row: &[f32]) -> Vec<[f32; C]> {
 struct Tally {
     vertex_mm: f64,
     lambda_mse: f64,
+    /// λ-map MSE with another person's L_d, L_m swapped in (personalization).
+    swapped_mse: f64,
     samples: usize,
 }
 
@@ -216,6 +218,12 @@ pub fn run(args: &Args) -> Result<(), String> {
         if let Some(net) = net.as_mut() {
             let (a, b, c, d) = (sd.read(s.index)?, sm.read(s.index)?, ld.read(s.index)?, lm.read(s.index)?);
             let pred = net.predict(&pixels::<2>(&a), &pixels::<1>(&b), &pixels::<3>(&c), &pixels::<1>(&d), view).map_err(|e| e.to_string())?;
+            // The same sketch on another person's face: the first held-out
+            // sample from another source photo.
+            let other = held.iter().find(|o| o.source != s.source).ok_or("one source photo only: no swap")?;
+            let (c2, d2) = (ld.read(other.index)?, lm.read(other.index)?);
+            let swapped = net.predict(&pixels::<2>(&a), &pixels::<1>(&b), &pixels::<3>(&c2), &pixels::<1>(&d2), view).map_err(|e| e.to_string())?;
+            caricnet.swapped_mse += map_mse(&|p| f64::from(swapped[p][0]));
             let mut lambda = vec![1.0f64; recon.num_vertices()];
             for (l, v) in lambda.iter_mut().zip(flat.sample(&pred)) {
                 *l = f64::from(v).clamp(LAMBDA_RANGE.0, LAMBDA_RANGE.1);
@@ -236,8 +244,10 @@ pub fn run(args: &Args) -> Result<(), String> {
         "naive": {"vertex_mm": nv, "lambda_mse": nm}});
     if net.is_some() {
         let (cv, cm) = caricnet.mean();
+        let swapped = caricnet.swapped_mse / caricnet.samples.max(1) as f64;
         println!("| caricNet (+ handles) | {cv:.3} | {cm:.5} |");
-        json["caricnet"] = serde_json::json!({"vertex_mm": cv, "lambda_mse": cm});
+        println!("| caricNet with another person's L_d, L_m | — | {swapped:.5} |");
+        json["caricnet"] = serde_json::json!({"vertex_mm": cv, "lambda_mse": cm, "lambda_mse_other_face": swapped});
     }
     if let Some(path) = &args.json {
         std::fs::write(path, serde_json::to_string_pretty(&json).map_err(|e| e.to_string())? + "\n").map_err(|e| e.to_string())?;

@@ -15,6 +15,8 @@ use std::time::Instant;
 
 use caric_geometry::{MinQuadWithFixed, bilaplacian, cotmatrix};
 use caric_imaging::{PhotoLimits, read_photo};
+use caric_stages::average_face::AverageFace;
+use caric_stages::caric_infer::{Flattener, SketchPoint};
 use caric_stages::caric_recon::{CaricRecon, VertexTarget};
 use caric_stages::replay;
 use caric_stages::caric_infer::Exaggeration;
@@ -60,6 +62,15 @@ fn main() {
     let tip_mm = canonical(fit.landmarks.vtx2xyz[4]);
     let bump = |p: [f32; 3]| (-(canonical(p).distance_squared(tip_mm) as f64) / (2.0 * 8.0 * 8.0)).exp();
     let lambda: Vec<f64> = fit.mesh.vtx2xyz.iter().map(|&p| 1.0 + 0.5 * bump(p)).collect();
+    let lambda32: Vec<f32> = lambda.iter().map(|&l| l as f32).collect();
+    let flattener = Flattener::new(&topo);
+    let average = AverageFace::bundled(&topo).unwrap();
+    // The front sketch as caricNet reads it: every curve point of M0.
+    let sketch_points: Vec<SketchPoint> = view_curves(&topo.refined, View::Front)
+        .iter()
+        .flat_map(|(_, c)| c.vertices.clone())
+        .map(|v| SketchPoint { vtx: v, at: [fit.mesh.vtx2xyz[v][0], fit.mesh.vtx2xyz[v][1]] })
+        .collect();
     let me = recon.exaggerate(&lambda).unwrap();
     // Front targets: the nose outline of M^e_c scaled 1.2 about its centre.
     let nose = &level.curve(CurveName::Nose).vertices;
@@ -152,6 +163,8 @@ fn main() {
                 ms(t)
             }),
         ),
+        ("flattening: `Flattener::new` (UV raster, 64²)", timed(|| drop(Flattener::new(&topo)))),
+        ("flattening: L_d, L_m of M0", timed(|| drop(flattener.laplacian_maps(&fit.mesh.vtx2xyz, &fit.frame)))),
     ];
     let results = time_round_robin(photo_rounds, &mut steps);
     print_table(&format!("Per photo, {photo_rounds} rounds"), &steps, &results);
@@ -159,6 +172,11 @@ fn main() {
     // --- per event --------------------------------------------------------------
     let apply = |k: usize| apply_step(&session, &cycle[k]);
     let mut steps: Vec<Step> = vec![
+        (
+            "flattening: S_d, S_m of the front sketch",
+            timed(|| drop(flattener.sketch_maps(View::Front, &sketch_points, &fit.mesh.vtx2xyz, &fit.frame, &average.refined))),
+        ),
+        ("flattening: λ map and back to vertices", timed(|| drop(flattener.sample(&flattener.flatten(&lambda32))))),
         ("caricRecon: `exaggerate` (λ bump on the nose)", timed(|| drop(recon.exaggerate(&lambda).unwrap()))),
         ("caricRecon: `deform`, front view", timed(|| drop(recon.deform(&me, View::Front, &front_targets).unwrap()))),
         ("caricRecon: `deform`, side view", timed(|| drop(recon.deform(&front, View::Side, &side_targets).unwrap()))),
