@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Regenerates the example session scripts in this folder from the face fit.
 
-    cargo run --release -p carictl -- fit tests/fixtures/obama.jpg --json > /tmp/fit.json
-    python3 tests/scripts/make_scripts.py /tmp/fit.json
+    cargo run --release -p carictl -- fit tests/fixtures/obama.jpg --json > target/fit.json
+    python3 tests/scripts/make_scripts.py target/fit.json
 
 Writes obama_widen_jaw.jsonl, obama_enlarge_nose.jsonl, obama_raise_brows.jsonl
 (compact form) and obama_streamed_nose.jsonl (streamed form), and prints, for
