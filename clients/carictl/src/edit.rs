@@ -40,9 +40,10 @@ pub struct EditArgs {
     /// Write M_c, the subdivided mesh with its anchor ring, as OBJ with UVs.
     #[arg(long, value_name = "OUT.obj")]
     mesh: Option<PathBuf>,
-    /// Where λ comes from: `caricnet` (the network) or `naive` (λ = 1,
-    /// handle deformation alone).
-    #[arg(long, value_enum, default_value_t = Infer::Naive)]
+    /// Where λ comes from: `caricnet` (the network; it beats naiveDeform on
+    /// held-out faces, models/caricnet/REPORT.md) or `naive` (λ = 1, handle
+    /// deformation alone).
+    #[arg(long, value_enum, default_value_t = Infer::Caricnet)]
     caricinfer: Infer,
     /// The caricNet model (with `--caricinfer caricnet`).
     #[arg(long, value_name = "MODEL.onnx", default_value_os_t = caricnet::default_path())]

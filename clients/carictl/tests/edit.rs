@@ -25,6 +25,7 @@ fn fit() -> Value {
     face(&carictl(&["fit", repo("tests/fixtures/obama.jpg").to_str().unwrap(), "--json"]))
 }
 
+/// `carictl edit` on obama.jpg; `extra` may choose the caricInfer method.
 fn edit(script: &str, extra: &[&str]) -> Value {
     let photo = repo("tests/fixtures/obama.jpg");
     let script = repo(&format!("tests/scripts/{script}"));
@@ -54,9 +55,35 @@ fn moved(a: &Value, b: &Value, key: &str) -> f64 {
 
 const UNTOUCHED_PX: f64 = 0.5;
 
+/// Handle deformation alone: what the sketch moves, and nothing else.
+const NAIVE: &[&str] = &["--caricinfer", "naive"];
+
+fn landmark(face: &Value, i: usize) -> [f64; 3] {
+    let p = &face["landmarks"][i];
+    [p[0].as_f64().unwrap(), p[1].as_f64().unwrap(), p[2].as_f64().unwrap()]
+}
+
+#[test]
+fn with_caricnet_the_enlarged_nose_grows_in_3d_and_far_regions_stay() {
+    let (before, after) = (fit(), edit("obama_enlarge_nose.jsonl", &[]));
+    // The drawn outline is met, as with naiveDeform...
+    assert!(width(&after, "nose") / width(&before, "nose") > 1.2);
+    // ...and the network exaggerates the nose in depth too: the tip (4)
+    // comes toward the camera relative to the nose's root between the eyes (168).
+    let depth = |f: &Value| landmark(f, 168)[2] - landmark(f, 4)[2];
+    assert!(depth(&after) > depth(&before) + 5.0, "nose depth {} → {} px", depth(&before), depth(&after));
+    // Far from the nose the face stays (the silhouette, the eyes' outer corners).
+    assert!(moved(&before, &after, "silhouette") < 1.0, "silhouette moved {}", moved(&before, &after, "silhouette"));
+    for i in [33, 263] {
+        let (a, b) = (landmark(&before, i), landmark(&after, i));
+        let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+        assert!(d < 1.5, "eye corner {i} moved {d} px");
+    }
+}
+
 #[test]
 fn widening_the_jaw_widens_the_silhouette_only() {
-    let (before, after) = (fit(), edit("obama_widen_jaw.jsonl", &[]));
+    let (before, after) = (fit(), edit("obama_widen_jaw.jsonl", NAIVE));
     let ratio = width(&after, "silhouette") / width(&before, "silhouette");
     assert!(ratio > 1.05, "silhouette width ×{ratio}");
     for key in ["right_eye", "left_eye", "nose", "lips_outer", "right_eyebrow", "left_eyebrow"] {
@@ -69,7 +96,7 @@ fn widening_the_jaw_widens_the_silhouette_only() {
 
 #[test]
 fn enlarging_the_nose_enlarges_it_only() {
-    let (before, after) = (fit(), edit("obama_enlarge_nose.jsonl", &[]));
+    let (before, after) = (fit(), edit("obama_enlarge_nose.jsonl", NAIVE));
     let ratio = width(&after, "nose") / width(&before, "nose");
     assert!(ratio > 1.2, "nose width ×{ratio}");
     for key in ["right_eye", "left_eye", "silhouette", "right_eyebrow", "left_eyebrow"] {
@@ -79,7 +106,7 @@ fn enlarging_the_nose_enlarges_it_only() {
 
 #[test]
 fn raising_the_brows_raises_them_only() {
-    let (before, after) = (fit(), edit("obama_raise_brows.jsonl", &[]));
+    let (before, after) = (fit(), edit("obama_raise_brows.jsonl", NAIVE));
     for key in ["right_eyebrow", "left_eyebrow"] {
         let up = mean_y(&before, key) - mean_y(&after, key);
         assert!((10.0..14.0).contains(&up), "{key} raised {up} px");
@@ -94,6 +121,8 @@ fn the_streamed_recording_gives_the_compact_result_and_writes_the_mesh() {
     let obj = std::env::temp_dir().join(format!("carictl-edit-{}.obj", std::process::id()));
     let streamed = edit("obama_streamed_nose.jsonl", &["--mesh", obj.to_str().unwrap()]);
     let compact = edit("obama_enlarge_nose.jsonl", &[]);
+    // (Both with caricNet, the default: it reads the sketch of the view the
+    // session ends in, the same front sketch in both.)
     for key in ["nose", "silhouette", "lips_outer"] {
         assert!(moved(&streamed, &compact, key) < 0.05, "{key} differs by {}", moved(&streamed, &compact, key));
     }

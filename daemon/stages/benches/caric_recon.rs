@@ -16,7 +16,7 @@ use std::time::Instant;
 use caric_geometry::{MinQuadWithFixed, bilaplacian, cotmatrix};
 use caric_imaging::{PhotoLimits, read_photo};
 use caric_stages::average_face::AverageFace;
-use caric_stages::caric_infer::{Flattener, SketchPoint};
+use caric_stages::caric_infer::{CaricNet, CaricNetContext, FaceCaricNet, Flattener, SketchPoint, caricnet};
 use caric_stages::caric_recon::{CaricRecon, VertexTarget};
 use caric_stages::replay;
 use caric_stages::caric_infer::Exaggeration;
@@ -65,6 +65,10 @@ fn main() {
     let lambda32: Vec<f32> = lambda.iter().map(|&l| l as f32).collect();
     let flattener = Flattener::new(&topo);
     let average = AverageFace::bundled(&topo).unwrap();
+    let context = Arc::new(CaricNetContext { flattener: Arc::new(Flattener::new(&topo)), average: Arc::new(average.clone()) });
+    let net = CaricNet::load(&caricnet::default_path()).unwrap();
+    let face_net = RefCell::new(FaceCaricNet::new(net, context, &fit.mesh.vtx2xyz, fit.frame));
+    let net_lambda = RefCell::new(vec![1.0f64; fit.mesh.vtx2xyz.len()]);
     // The front sketch as caricNet reads it: every curve point of M0.
     let sketch_points: Vec<SketchPoint> = view_curves(&topo.refined, View::Front)
         .iter()
@@ -177,6 +181,10 @@ fn main() {
             timed(|| drop(flattener.sketch_maps(View::Front, &sketch_points, &fit.mesh.vtx2xyz, &fit.frame, &average.refined))),
         ),
         ("flattening: λ map and back to vertices", timed(|| drop(flattener.sample(&flattener.flatten(&lambda32))))),
+        (
+            "**caricInfer: caricNet** (S maps + network + λ back to vertices)",
+            timed(|| face_net.borrow_mut().infer(View::Front, &sketch_points, &mut net_lambda.borrow_mut()).unwrap()),
+        ),
         ("caricRecon: `exaggerate` (λ bump on the nose)", timed(|| drop(recon.exaggerate(&lambda).unwrap()))),
         ("caricRecon: `deform`, front view", timed(|| drop(recon.deform(&me, View::Front, &front_targets).unwrap()))),
         ("caricRecon: `deform`, side view", timed(|| drop(recon.deform(&front, View::Side, &side_targets).unwrap()))),
