@@ -11,7 +11,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
 
-use caric_imaging::{PhotoLimits, decode_photo};
+use caric_imaging::decode_photo;
 use caric_stages::average_face::AverageFace;
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, FaceCaricNet, Flattener, caricnet};
 use caric_stages::replay;
@@ -19,7 +19,7 @@ use caric_stages::session::{Session, SessionEvent};
 use caric_stages::{ShapeRec, ShapeRecOptions};
 
 use crate::obj::obj;
-use crate::report::{self, FitJson, GREEN, GREY, ImageJson};
+use crate::report::{self, FitJson, GREEN, GREY, ImageJson, OutputArgs};
 
 #[derive(clap::Args)]
 pub struct EditArgs {
@@ -28,15 +28,8 @@ pub struct EditArgs {
     /// The recorded session (caricshop session format, version 1).
     #[arg(long, value_name = "SESSION.jsonl")]
     script: PathBuf,
-    /// Print the exaggerated face as JSON on stdout (the shape `fit` prints).
-    #[arg(long)]
-    json: bool,
-    /// Write the photo with the original curves (grey) and the edited ones.
-    #[arg(long, value_name = "OUT.png")]
-    overlay: Option<PathBuf>,
-    /// Write the side view's curves before (grey) and after.
-    #[arg(long, value_name = "OUT.png")]
-    side: Option<PathBuf>,
+    #[command(flatten)]
+    out: OutputArgs,
     /// Write M_c, the subdivided mesh with its anchor ring, as OBJ with UVs.
     #[arg(long, value_name = "OUT.obj")]
     mesh: Option<PathBuf>,
@@ -48,9 +41,6 @@ pub struct EditArgs {
     /// The caricNet model (with `--caricinfer caricnet`).
     #[arg(long, value_name = "MODEL.onnx", default_value_os_t = caricnet::default_path())]
     caricnet: PathBuf,
-    /// Refuse photos with more pixels than this.
-    #[arg(long, default_value_t = PhotoLimits::default().max_pixels)]
-    max_pixels: u64,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -98,8 +88,7 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
             script.photo.path.display()
         ));
     }
-    let limits = PhotoLimits { max_pixels: args.max_pixels, ..PhotoLimits::default() };
-    let photo = decode_photo(&bytes, limits).map_err(|e| format!("{}: {e}", args.photo.display()))?;
+    let photo = decode_photo(&bytes, args.out.limits()).map_err(|e| format!("{}: {e}", args.photo.display()))?;
     let mut shape_rec = ShapeRec::new(ShapeRecOptions::default()).map_err(|e| e.to_string())?;
     let mut fits = shape_rec.run(&photo).map_err(|e| e.to_string())?;
     if fits.is_empty() {
@@ -128,7 +117,7 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
         }
     }
     let mc = session.mesh();
-    if args.json {
+    if args.out.json {
         let out = FitJson {
             image: ImageJson { width: photo.width(), height: photo.height() },
             faces: vec![report::face_json(&topology, &fit, mc)],
@@ -138,13 +127,13 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
         let n = script.events.len();
         report::print(&format!("{}: applied {} of {n} event(s) to face {}\n", args.script.display(), n - refused, script.face))?;
     }
-    if let Some(path) = &args.overlay {
+    if let Some(path) = &args.out.overlay {
         let mut canvas = photo.clone();
         report::draw_front(&mut canvas, &topology, &fit, &fit.mesh.vtx2xyz, GREY, false);
         report::draw_front(&mut canvas, &topology, &fit, mc, GREEN, false);
         report::save(&canvas, path)?;
     }
-    if let Some(path) = &args.side {
+    if let Some(path) = &args.out.side {
         let mut canvas = report::side_canvas(photo.width(), photo.height());
         report::draw_side(&mut canvas, &topology, &fit, &fit.mesh.vtx2xyz, GREY);
         report::draw_side(&mut canvas, &topology, &fit, mc, [20, 60, 200]);

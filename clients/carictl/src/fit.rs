@@ -7,28 +7,17 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use caric_imaging::{PhotoLimits, read_photo};
+use caric_imaging::read_photo;
 use caric_stages::{ShapeRec, ShapeRecOptions};
 
-use crate::report::{self, FitJson, GREEN, ImageJson};
+use crate::report::{self, FitJson, GREEN, ImageJson, OutputArgs};
 
 #[derive(clap::Args)]
 pub struct FitArgs {
     /// The photo (PNG, JPEG, TIFF, WebP or BMP).
     photo: PathBuf,
-    /// Print the fit as JSON on stdout.
-    #[arg(long)]
-    json: bool,
-    /// Write the photo with the fitted curves drawn over it.
-    #[arg(long, value_name = "OUT.png")]
-    overlay: Option<PathBuf>,
-    /// Write the side view's curves (profile and near-side features) on a
-    /// blank canvas the size of the photo, in the side view's pixel frame.
-    #[arg(long, value_name = "OUT.png")]
-    side: Option<PathBuf>,
-    /// Refuse photos with more pixels than this.
-    #[arg(long, default_value_t = PhotoLimits::default().max_pixels)]
-    max_pixels: u64,
+    #[command(flatten)]
+    out: OutputArgs,
 }
 
 pub fn run(args: &FitArgs) -> ExitCode {
@@ -47,12 +36,11 @@ pub fn run(args: &FitArgs) -> ExitCode {
 
 /// Fits the photo, prints and draws; returns the number of faces.
 fn fit(args: &FitArgs) -> Result<usize, String> {
-    let limits = PhotoLimits { max_pixels: args.max_pixels, ..PhotoLimits::default() };
-    let photo = read_photo(&args.photo, limits).map_err(|e| e.to_string())?;
+    let photo = read_photo(&args.photo, args.out.limits()).map_err(|e| e.to_string())?;
     let mut shape_rec = ShapeRec::new(ShapeRecOptions::default()).map_err(|e| e.to_string())?;
     let fits = shape_rec.run(&photo).map_err(|e| e.to_string())?;
     let topology = shape_rec.topology().clone();
-    let text = if args.json {
+    let text = if args.out.json {
         let out = FitJson {
             image: ImageJson { width: photo.width(), height: photo.height() },
             faces: fits.iter().map(|f| report::face_json(&topology, f, &f.mesh.vtx2xyz)).collect(),
@@ -70,14 +58,14 @@ fn fit(args: &FitArgs) -> Result<usize, String> {
         t
     };
     report::print(&text)?;
-    if let Some(path) = &args.overlay {
+    if let Some(path) = &args.out.overlay {
         let mut canvas = photo.clone();
         for f in &fits {
             report::draw_front(&mut canvas, &topology, f, &f.mesh.vtx2xyz, GREEN, true);
         }
         report::save(&canvas, path)?;
     }
-    if let Some(path) = &args.side {
+    if let Some(path) = &args.out.side {
         let mut canvas = report::side_canvas(photo.width(), photo.height());
         for f in &fits {
             report::draw_side(&mut canvas, &topology, f, &f.mesh.vtx2xyz, [20, 60, 200]);

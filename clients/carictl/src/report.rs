@@ -3,14 +3,40 @@
 
 use std::collections::BTreeMap;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use caric_imaging::overlay::{draw_dot, draw_polyline};
-use caric_imaging::{RgbImage, image};
+use caric_imaging::{PhotoLimits, RgbImage, image};
 use caric_stages::FaceTopology;
 use caric_stages::shape_rec::FaceFit;
 use caric_stages::sketch::{FeatureCurves, SideView, front_curves, side_curves};
 use serde::Serialize;
+
+/// What `fit` and `edit` write, beside what each computes.
+#[derive(clap::Args)]
+pub struct OutputArgs {
+    /// Print the face(s) as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Write the photo with the face's curves drawn over it (`edit`: the
+    /// original ones in grey, the edited ones in green).
+    #[arg(long, value_name = "OUT.png")]
+    pub overlay: Option<PathBuf>,
+    /// Write the side view's curves (profile and near-side features) on a
+    /// blank canvas the size of the photo, in the side view's pixel frame
+    /// (`edit`: before in grey, after in blue).
+    #[arg(long, value_name = "OUT.png")]
+    pub side: Option<PathBuf>,
+    /// Refuse photos with more pixels than this.
+    #[arg(long, default_value_t = PhotoLimits::default().max_pixels)]
+    pub max_pixels: u64,
+}
+
+impl OutputArgs {
+    pub fn limits(&self) -> PhotoLimits {
+        PhotoLimits { max_pixels: self.max_pixels, ..PhotoLimits::default() }
+    }
+}
 
 #[derive(Serialize)]
 pub struct FitJson {
