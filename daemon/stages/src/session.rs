@@ -183,9 +183,12 @@ impl Session {
     /// views' curves from the new mesh.
     fn update(&mut self, sketch_ms: f64) -> Result<(), SessionError> {
         let t = Instant::now();
-        if let Exaggeration::CaricNet(net) = &self.exaggeration {
-            let points = self.sketch_points(self.view, net);
-            let Exaggeration::CaricNet(net) = &mut self.exaggeration else { unreachable!() };
+        if let Exaggeration::CaricNet(net) = &mut self.exaggeration {
+            let sketch = match self.view {
+                View::Front => &self.front,
+                View::Side => &self.side,
+            };
+            let points = caricnet_sketch(&self.topology, self.view, sketch, net);
             net.infer(self.view, &points, &mut self.lambda)?;
         }
         let caric_infer_ms = ms(t);
@@ -223,20 +226,6 @@ impl Session {
         self.side.rebase(&side_curves(level, &SideView { frame: self.fit.frame }, &self.mesh))?;
         self.timings = StageTimings { sketch_ms, caric_infer_ms, caric_recon_ms };
         Ok(())
-    }
-
-    /// caricNet's sketch for `view`: every kept point, drawn or the face's own.
-    fn sketch_points(&self, view: View, net: &FaceCaricNet) -> Vec<SketchPoint> {
-        let mut out = Vec::new();
-        for ((_, vc), sc) in view_curves(&self.topology.refined, view).iter().zip(self.sketch(view).curves()) {
-            for (i, &v) in vc.vertices.iter().enumerate() {
-                if !sc.erased[i] {
-                    let at = if sc.drawn[i] { sc.points[i] } else { net.m0_point(view, v) };
-                    out.push(SketchPoint { vtx: v, at });
-                }
-            }
-        }
-        out
     }
 
     /// The drawn points of `view`'s sketch, as targets on their vertices.
@@ -303,6 +292,20 @@ impl Session {
     pub fn timings(&self) -> StageTimings {
         self.timings
     }
+}
+
+/// caricNet's sketch of `view`: every kept point, drawn or the face's own.
+fn caricnet_sketch(topology: &FaceTopology, view: View, sketch: &Sketch, net: &FaceCaricNet) -> Vec<SketchPoint> {
+    let mut out = Vec::new();
+    for ((_, vc), sc) in view_curves(&topology.refined, view).iter().zip(sketch.curves()) {
+        for (i, &v) in vc.vertices.iter().enumerate() {
+            if !sc.erased[i] {
+                let at = if sc.drawn[i] { sc.points[i] } else { net.m0_point(view, v) };
+                out.push(SketchPoint { vtx: v, at });
+            }
+        }
+    }
+    out
 }
 
 fn ms(t: Instant) -> f64 {
