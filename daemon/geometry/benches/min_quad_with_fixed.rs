@@ -102,13 +102,5 @@ fn mesh() -> (Vec<[f64; 3]>, Vec<[usize; 3]>) {
             [x, y, 0.3 * (-8.0 * ((x - 0.5).powi(2) + (y - 0.5).powi(2))).exp()]
         })
         .collect();
-    let mut tri2vtx = Vec::with_capacity(2 * (N - 1) * (N - 1));
-    for j in 0..N - 1 {
-        for i in 0..N - 1 {
-            let v = j * N + i;
-            tri2vtx.push([v, v + 1, v + N + 1]);
-            tri2vtx.push([v, v + N + 1, v + N]);
-        }
-    }
-    (vtx2xyz, tri2vtx)
+    (vtx2xyz, caric_geometry::grid_tri2vtx(N, N))
 }

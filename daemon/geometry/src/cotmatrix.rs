@@ -93,15 +93,7 @@ pub(crate) mod tests {
             .flat_map(|j| (0..nx).map(move |i| (i as f64, j as f64)))
             .map(|(x, y)| [x, y, z(x, y)])
             .collect();
-        let mut tri2vtx = Vec::new();
-        for j in 0..ny - 1 {
-            for i in 0..nx - 1 {
-                let v = j * nx + i;
-                tri2vtx.push([v, v + 1, v + nx + 1]);
-                tri2vtx.push([v, v + nx + 1, v + nx]);
-            }
-        }
-        (vtx2xyz, tri2vtx)
+        (vtx2xyz, crate::grid_tri2vtx(nx, ny))
     }
 
     pub(crate) fn is_grid_boundary(v: usize, nx: usize, ny: usize) -> bool {

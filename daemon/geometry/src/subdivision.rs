@@ -236,14 +236,7 @@ mod tests {
                 v.push([x as f32, y, if y == 0.0 { 0.0 } else { 1.0 }]);
             }
         }
-        let mut t = Vec::new();
-        for r in 0..2 {
-            for c in 0..4 {
-                let (a, b, d, e) = (r * 5 + c, r * 5 + c + 1, (r + 1) * 5 + c, (r + 1) * 5 + c + 1);
-                t.push([a, b, e]);
-                t.push([a, e, d]);
-            }
-        }
+        let t = crate::grid_tri2vtx(5, 3);
         let crease: Vec<[usize; 2]> = (5..9).map(|i| [i, i + 1]).collect();
         let sub = Subdivision::new(&t, v.len(), &crease, 2).unwrap();
         let line = sub.refine_polyline(&[5, 6, 7, 8, 9], false);

@@ -115,15 +115,7 @@ mod tests {
                 uv.push([0.05 + 0.9 * i as f32 / n as f32, 0.05 + 0.9 * j as f32 / n as f32]);
             }
         }
-        let mut tris = Vec::new();
-        for j in 0..n {
-            for i in 0..n {
-                let (a, b, c, d) = (j * (n + 1) + i, j * (n + 1) + i + 1, (j + 1) * (n + 1) + i, (j + 1) * (n + 1) + i + 1);
-                tris.push([a, b, d]);
-                tris.push([a, d, c]);
-            }
-        }
-        (uv, tris)
+        (uv, crate::grid_tri2vtx(n + 1, n + 1))
     }
 
     #[test]
