@@ -3,6 +3,7 @@
 //! (`vtx2xyz: #V×3`, `tri2vtx: #F×3`). Nothing here knows about photos,
 //! networks, async runtimes or servers.
 
+pub mod arap;
 pub mod bilaplacian;
 pub mod boundary_loops;
 pub mod cotmatrix;

@@ -2,11 +2,17 @@
 //! and drawing overlays. Pixel coordinates are continuous, with pixel (i, j)
 //! covering [i, i+1)×[j, j+1) and its centre at (i+0.5, j+0.5).
 
+pub mod graphcut;
 pub mod overlay;
 pub mod photo;
+pub mod plane;
+pub mod poisson;
+pub mod rasterize;
 pub mod resample;
+pub mod sh_lighting;
 
 pub use image;
 pub use image::RgbImage;
+pub use plane::Plane;
 pub use photo::{PhotoError, PhotoLimits, decode_photo, read_photo};
 pub use resample::{Border, sample_bilinear, warp_affine};

@@ -8,14 +8,19 @@
 //! Nothing here knows about servers or async runtimes.
 
 pub mod average_face;
+pub mod bg_fusing;
 pub mod caric_infer;
 pub mod caric_recon;
+pub mod detail_enhance;
 pub mod face_topology;
 pub mod onnx;
+pub mod re_shading;
+pub mod render;
 pub mod replay;
 pub mod session;
 pub mod shape_rec;
 pub mod sketch;
+pub mod warping_3d;
 
 pub use face_topology::{CurveName, FaceTopology};
 pub use shape_rec::{FaceFit, ShapeRec, ShapeRecError, ShapeRecOptions};
