@@ -1,1 +1,187 @@
-//! (being written)
+//! Triangle rasterization with a depth buffer: which triangle is seen at each
+//! pixel centre, and where in it. Rendering the caricature (I^t_c) and
+//! resampling a photo through a deformed grid (3dWarping) are both an
+//! interpolation of per-vertex attributes over this coverage.
+
+use rayon::prelude::*;
+
+use crate::Plane;
+
+/// `tri` of an uncovered pixel.
+pub const UNCOVERED: u32 = u32::MAX;
+
+/// What [`rasterize`] saw, per pixel centre (`#width·height`, row-major).
+#[derive(Debug, Clone)]
+pub struct Coverage {
+    pub width: usize,
+    pub height: usize,
+    /// The nearest triangle covering the pixel centre, or [`UNCOVERED`].
+    pub tri: Vec<u32>,
+    /// Barycentric coordinates of the pixel centre in that triangle.
+    pub bary: Vec<[f32; 3]>,
+}
+
+/// Rasterizes `tri2vtx: #F×3` with `vtx2xyz: #V×3` in pixel coordinates (x
+/// right, y down; z depth, the smaller nearer, 0 for a flat mesh) into
+/// `width × height`. A pixel is covered when its centre lies inside or on a
+/// triangle of either winding; where several cover it, the one with the
+/// smallest interpolated z wins. Degenerate and non-finite triangles are
+/// skipped.
+pub fn rasterize(width: usize, height: usize, vtx2xyz: &[[f32; 3]], tri2vtx: &[[usize; 3]]) -> Coverage {
+    // Bin triangles by the rows they touch, then fill bands of rows in
+    // parallel: each band owns its slice of the buffers.
+    const BAND: usize = 32;
+    let nbands = height.div_ceil(BAND);
+    let mut bins: Vec<Vec<u32>> = vec![Vec::new(); nbands];
+    for (t, tri) in tri2vtx.iter().enumerate() {
+        let p = tri.map(|v| vtx2xyz[v]);
+        if p.iter().flatten().any(|c| !c.is_finite()) {
+            continue;
+        }
+        let (y0, y1) = (p[0][1].min(p[1][1]).min(p[2][1]), p[0][1].max(p[1][1]).max(p[2][1]));
+        let Some((r0, r1)) = pixel_span(y0, y1, height) else { continue };
+        for b in r0 / BAND..=r1 / BAND {
+            bins[b].push(t as u32);
+        }
+    }
+    let mut tri = vec![UNCOVERED; width * height];
+    let mut bary = vec![[0.0f32; 3]; width * height];
+    let mut depth = vec![f32::INFINITY; width * height];
+    tri.par_chunks_mut(BAND * width)
+        .zip(bary.par_chunks_mut(BAND * width))
+        .zip(depth.par_chunks_mut(BAND * width))
+        .enumerate()
+        .for_each(|(b, ((tri, bary), depth))| {
+            let rows = (b * BAND, (b * BAND + BAND).min(height));
+            for &t in &bins[b] {
+                fill(t, tri2vtx[t as usize].map(|v| vtx2xyz[v]), width, rows, tri, bary, depth);
+            }
+        });
+    Coverage { width, height, tri, bary }
+}
+
+/// The pixel rows or columns whose centres lie in `[lo, hi]`, clipped to `0..n`.
+fn pixel_span(lo: f32, hi: f32, n: usize) -> Option<(usize, usize)> {
+    let first = (lo - 0.5).ceil().max(0.0);
+    let last = (hi - 0.5).floor().min(n as f32 - 1.0);
+    (first <= last).then_some((first as usize, last as usize))
+}
+
+/// Fills triangle `t` (corners `p`) into the rows `rows.0..rows.1`, whose
+/// pixels start the band's slices.
+fn fill(
+    t: u32,
+    p: [[f32; 3]; 3],
+    width: usize,
+    rows: (usize, usize),
+    tri: &mut [u32],
+    bary: &mut [[f32; 3]],
+    depth: &mut [f32],
+) {
+    let area = (p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[2][0] - p[0][0]) * (p[1][1] - p[0][1]);
+    if area.abs() < 1e-12 {
+        return;
+    }
+    let inv = 1.0 / area;
+    let (x0, x1) = (p[0][0].min(p[1][0]).min(p[2][0]), p[0][0].max(p[1][0]).max(p[2][0]));
+    let (y0, y1) = (p[0][1].min(p[1][1]).min(p[2][1]), p[0][1].max(p[1][1]).max(p[2][1]));
+    let (Some((c0, c1)), Some((r0, r1))) = (pixel_span(x0, x1, width), pixel_span(y0, y1, rows.1)) else { return };
+    // Edge functions of the pixel centre, normalised so they sum to 1; a
+    // small tolerance keeps shared edges watertight.
+    const EPS: f32 = -1e-5;
+    for r in r0.max(rows.0)..=r1 {
+        let y = r as f32 + 0.5;
+        for c in c0..=c1 {
+            let x = c as f32 + 0.5;
+            let w0 = ((p[1][0] - x) * (p[2][1] - y) - (p[2][0] - x) * (p[1][1] - y)) * inv;
+            let w1 = ((p[2][0] - x) * (p[0][1] - y) - (p[0][0] - x) * (p[2][1] - y)) * inv;
+            let w2 = 1.0 - w0 - w1;
+            if w0 < EPS || w1 < EPS || w2 < EPS {
+                continue;
+            }
+            let z = w0 * p[0][2] + w1 * p[1][2] + w2 * p[2][2];
+            let i = (r - rows.0) * width + c;
+            if z < depth[i] {
+                depth[i] = z;
+                tri[i] = t;
+                bary[i] = [w0, w1, w2];
+            }
+        }
+    }
+}
+
+impl Coverage {
+    pub fn is_covered(&self, pixel: usize) -> bool {
+        self.tri[pixel] != UNCOVERED
+    }
+
+    /// Covered pixels.
+    pub fn mask(&self) -> Plane<bool> {
+        Plane::from_vec(self.width, self.height, self.tri.iter().map(|&t| t != UNCOVERED).collect())
+    }
+
+    /// `vtx2attr: #V×D` interpolated at every covered pixel (0 elsewhere).
+    pub fn interpolate<const D: usize>(&self, tri2vtx: &[[usize; 3]], vtx2attr: &[[f32; D]]) -> Plane<[f32; D]> {
+        let data = self
+            .tri
+            .par_iter()
+            .zip(&self.bary)
+            .map(|(&t, b)| {
+                let mut out = [0.0f32; D];
+                if t != UNCOVERED {
+                    for (k, &v) in tri2vtx[t as usize].iter().enumerate() {
+                        for (o, a) in out.iter_mut().zip(&vtx2attr[v]) {
+                            *o += b[k] * a;
+                        }
+                    }
+                }
+                out
+            })
+            .collect();
+        Plane::from_vec(self.width, self.height, data)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_square_of_two_triangles_covers_exactly_its_pixel_centres_once() {
+        // The square [2, 7]×[1, 5]: centres x 2.5..6.5, y 1.5..4.5.
+        let v = [[2.0, 1.0, 0.0], [7.0, 1.0, 0.0], [7.0, 5.0, 0.0], [2.0, 5.0, 0.0]];
+        let t = [[0, 1, 2], [0, 3, 2]]; // opposite windings
+        let cov = rasterize(10, 8, &v, &t);
+        for y in 0..8 {
+            for x in 0..10 {
+                let inside = (2..7).contains(&x) && (1..5).contains(&y);
+                assert_eq!(cov.is_covered(y * 10 + x), inside, "pixel ({x}, {y})");
+            }
+        }
+        // A linear attribute interpolates exactly.
+        let attr: Vec<[f32; 2]> = v.iter().map(|p| [p[0], 3.0 * p[1] - p[0]]).collect();
+        let at = cov.interpolate(&t, &attr);
+        let p = at.get(4, 3);
+        assert!((p[0] - 4.5).abs() < 1e-5 && (p[1] - (3.0 * 3.5 - 4.5)).abs() < 1e-4, "{p:?}");
+    }
+
+    #[test]
+    fn the_nearest_triangle_wins_and_bad_triangles_are_skipped() {
+        let v = [
+            [0.0, 0.0, 5.0],
+            [40.0, 0.0, 5.0],
+            [0.0, 40.0, 5.0],
+            [0.0, 0.0, 1.0],
+            [40.0, 0.0, 1.0],
+            [0.0, 40.0, 1.0],
+            [f32::NAN, 0.0, 0.0],
+        ];
+        let t = [[0, 1, 2], [3, 4, 5], [6, 1, 2], [0, 0, 1]];
+        let cov = rasterize(50, 50, &v, &t);
+        assert_eq!(cov.tri[5 * 50 + 5], 1);
+        assert!(!cov.is_covered(45 * 50 + 45));
+        // Spans of many bands: every row of the triangle is filled.
+        let covered_rows = (0..50).filter(|&y| cov.is_covered(y * 50)).count();
+        assert_eq!(covered_rows, 40);
+    }
+}

@@ -3,6 +3,8 @@
 use glam::{Affine2, Vec2};
 use image::RgbImage;
 
+use crate::Plane;
+
 /// What a sample outside the image reads.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Border {
@@ -14,13 +16,17 @@ pub enum Border {
 
 /// The colour (0..255, per channel) at continuous position `p` (pixel centres
 /// at half-integers), interpolated bilinearly between the four nearest pixels.
-pub fn sample_bilinear(img: &RgbImage, p: Vec2, border: Border) -> [f32; 3] {
-    let (w, h) = (img.width() as i64, img.height() as i64);
+pub fn sample_bilinear(img: &Plane<[f32; 3]>, p: Vec2, border: Border) -> [f32; 3] {
+    bilinear(img.width, img.height, p, border, |i| img.data[i])
+}
+
+/// [`sample_bilinear`] of a `w×h` image whose pixel at row-major index `i` is `pixel(i)`.
+fn bilinear(w: usize, h: usize, p: Vec2, border: Border, pixel: impl Fn(usize) -> [f32; 3]) -> [f32; 3] {
+    let (w, h) = (w as i64, h as i64);
     let (x, y) = (p.x - 0.5, p.y - 0.5);
     let (x0, y0) = (x.floor(), y.floor());
     let (fx, fy) = (x - x0, y - y0);
     let (x0, y0) = (x0 as i64, y0 as i64);
-    let raw = img.as_raw();
     let fetch = |xi: i64, yi: i64| -> [f32; 3] {
         let (xi, yi) = match border {
             Border::Replicate => (xi.clamp(0, w - 1), yi.clamp(0, h - 1)),
@@ -31,8 +37,7 @@ pub fn sample_bilinear(img: &RgbImage, p: Vec2, border: Border) -> [f32; 3] {
                 (xi, yi)
             }
         };
-        let o = ((yi * w + xi) * 3) as usize;
-        [f32::from(raw[o]), f32::from(raw[o + 1]), f32::from(raw[o + 2])]
+        pixel((yi * w + xi) as usize)
     };
     let (a, b, c, d) = (fetch(x0, y0), fetch(x0 + 1, y0), fetch(x0, y0 + 1), fetch(x0 + 1, y0 + 1));
     std::array::from_fn(|k| {
@@ -70,7 +75,7 @@ pub fn warp_affine(img: &RgbImage, dst_to_src: Affine2, width: usize, height: us
                     out.push(top + (bottom - top) * fy);
                 }
             } else {
-                out.extend(sample_bilinear(img, p + Vec2::splat(0.5), border));
+                out.extend(bilinear(w, h, p + Vec2::splat(0.5), border, |i| std::array::from_fn(|k| f32::from(raw[3 * i + k]))));
             }
         }
     }
@@ -96,7 +101,7 @@ mod tests {
 
     #[test]
     fn halfway_between_pixels_is_the_mean_and_outside_reads_the_border() {
-        let img = ramp();
+        let img = Plane::from_rgb(&ramp());
         let v = sample_bilinear(&img, Vec2::new(2.0, 0.5), Border::Replicate);
         assert_eq!(v, [15.0, 0.0, 7.0]);
         let v = sample_bilinear(&img, Vec2::new(-5.0, -5.0), Border::Constant([1.0, 2.0, 3.0]));
@@ -110,6 +115,7 @@ mod tests {
         let img = RgbImage::from_fn(40, 30, |x, y| Rgb([(x * 6) as u8, (y * 8) as u8, ((x * y) % 256) as u8]));
         let m = Affine2::from_scale_angle_translation(Vec2::new(1.3, 0.8), 0.6, Vec2::new(5.0, -8.0));
         let out = warp_affine(&img, m, 50, 45, Border::Constant([9.0, 9.0, 9.0]));
+        let img = Plane::from_rgb(&img);
         for j in 0..45 {
             for i in 0..50 {
                 let want = sample_bilinear(&img, m.transform_point2(Vec2::new(i as f32 + 0.5, j as f32 + 0.5)), Border::Constant([9.0; 3]));
