@@ -18,6 +18,7 @@ pub mod sparse_rows;
 pub mod subdivision;
 pub mod uv_raster;
 
+pub use arap::{Arap, ArapConstraint, ArapError};
 pub use bilaplacian::bilaplacian;
 pub use boundary_loops::boundary_loops;
 pub use cotmatrix::{cotmatrix, laplacian_coordinates};
