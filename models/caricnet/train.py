@@ -2,7 +2,7 @@
 """Train caricNet (paper §4.2): flattened sketch + face maps -> lambda map.
 
     python3 models/caricnet/train.py --data DIR --out OUT \
-        [--epochs N] [--minutes M] [--arch branches|concat] [--seed S]
+        [--epochs N] [--minutes M] [--arch branches|concat|vertex] [--seed S]
 
 DIR comes from `caric-datagen caricnet ... --view both` (models/caricnet/DATA.md):
 DIR/front and DIR/side, each with ld.npy (N,3,64,64), lm.npy (N,1,..), sd.npy (N,2,..),
@@ -22,15 +22,19 @@ part (L_d, L_m) once for both.
   generator with skip connections; a PatchGAN discriminator on (inputs, lambda);
   loss L1 + conditional GAN (Eq. 1-2), pix2pix weighting. `--arch concat` is the
   ablation caricNet-w/oTransform: the inputs concatenated straight into the U-Net.
+  `--arch vertex` is caricNet-Vertex: branches as caricNet, but the face enters as
+  its vertex positions flattened into a map (pos.npy, canonical mm) instead of L_d, L_m.
 - Fixed seeds; a checkpoint after every epoch (`--out`/checkpoint.pt), resumed
   automatically; `--minutes` stops after the epoch that crosses the time limit.
-- Exports `--out`/caricnet.onnx (inputs sd, sm, ld, lm as 1xCx64x64 float32 and view
-  1x1 (0 front, 1 side); output lambda 1x1x64x64) and writes `--out`/metrics.json (held-out MSE of the lambda maps,
+- Exports `--out`/caricnet.onnx after the last epoch and `--out`/epoch<N>.onnx after
+  each (inputs sd, sm, ld, lm -- or sd, sm, pos for `vertex` -- as 1xCx64x64 float32
+  and view 1x1 (0 front, 1 side); output lambda 1x1x64x64) and writes `--out`/metrics.json (held-out MSE of the lambda maps,
   per epoch losses, timings).
 CPU only; torch from PyPI.
 """
 
 import argparse
+import copy
 import json
 import os
 import time
@@ -40,7 +44,17 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-INPUTS = [("sd", 2), ("sm", 1), ("ld", 3), ("lm", 1)]
+SKETCH = [("sd", 2), ("sm", 1)]
+FACE = {"laplacian": [("ld", 3), ("lm", 1)], "position": [("pos", 3)]}
+# Magnitudes to order one: S_m is in mm (tens at most), L_m in 1/mm with a long
+# tail at the layout's rim, positions in mm (within about +-100).
+SCALE = {"sd": lambda t: t, "sm": lambda t: t / 10.0, "ld": lambda t: t,
+         "lm": lambda t: torch.log1p(t / 0.05), "pos": lambda t: t / 50.0}
+
+
+def inputs_for(arch):
+    """The maps the network takes, in the ONNX model's input order (then view)."""
+    return SKETCH + FACE["position" if arch == "vertex" else "laplacian"]
 # Public-domain portraits of people who appear in no other photo (the group photos
 # may share people between them, so they all stay on the training side).
 HELD_OUT = {"biden.jpg", "astronaut.png"}
@@ -79,22 +93,25 @@ class Generator(nn.Module):
     def __init__(self, arch="branches", width=16, base=32):
         super().__init__()
         self.arch = arch
-        if arch == "branches":
-            self.branches = nn.ModuleList([Branch(c, width) for _, c in INPUTS])
-            cin = width * len(INPUTS) + 1
+        self.inputs = inputs_for(arch)
+        if arch == "concat":
+            self.branches = None
+            cin = sum(c for _, c in self.inputs) + 1
         else:
-            cin = sum(c for _, c in INPUTS) + 1
+            self.branches = nn.ModuleList([Branch(c, width) for _, c in self.inputs])
+            cin = width * len(self.inputs) + 1
         self.e1, self.e2, self.e3 = Block(cin, base), Block(base, 2 * base), Block(2 * base, 4 * base)
         self.mid = Block(4 * base, 4 * base)
         self.d3, self.d2, self.d1 = Block(8 * base, 2 * base), Block(4 * base, base), Block(2 * base, base)
         self.out = nn.Conv2d(base, 1, 1)
 
-    def forward(self, sd, sm, ld, lm, view):
-        # Magnitudes to order one: S_m is in mm (tens at most), L_m in 1/mm
-        # with a long tail at the layout's rim.
-        xs = [sd, sm / 10.0, ld, torch.log1p(lm / 0.05)]
-        feats = [b(v) for b, v in zip(self.branches, xs)] if self.arch == "branches" else xs
-        # view: (B, 1), 0 front, 1 side, as a constant channel.
+    def forward(self, *maps_and_view):
+        """The input maps in `self.inputs` order, then the view (B, 1): 0 front, 1 side."""
+        *maps, view = maps_and_view
+        xs = [SCALE[name](t) for (name, _), t in zip(self.inputs, maps)]
+        feats = xs if self.branches is None else [b(v) for b, v in zip(self.branches, xs)]
+        sd = maps[0]
+        # The view as a constant channel.
         feats.append(view.reshape(-1, 1, 1, 1).expand(-1, 1, sd.shape[2], sd.shape[3]).to(sd.dtype))
         x = torch.cat(feats, 1)
         e1 = self.e1(x)
@@ -123,23 +140,27 @@ class PatchGAN(nn.Module):
         return self.net(x)
 
 
-def condition(t):
+def condition(t, inputs):
     """What the discriminator sees beside lambda: the inputs and the view."""
     view = t["view"].reshape(-1, 1, 1, 1).expand(-1, 1, 64, 64)
-    return torch.cat([t[name] for name, _ in INPUTS] + [view], 1)
+    return torch.cat([t[name] for name, _ in inputs] + [view], 1)
+
+
+def predict(gen, t):
+    return gen(*[t[name] for name, _ in gen.inputs], t["view"])
 
 
 def person(photo):
     return SAME_PERSON.get(photo, photo)
 
 
-def load(data):
+def load(data, inputs):
     # In memory as float16 (2.3 GB a view for 30k samples): random batches
     # from a memory map were slower than the training steps themselves.
     parts, samples = [], []
     for v, view in enumerate(["front", "side"]):
         d = os.path.join(data, view)
-        part = {k: np.load(os.path.join(d, f"{k}.npy")) for k, _ in INPUTS}
+        part = {k: np.load(os.path.join(d, f"{k}.npy")) for k, _ in inputs}
         part["lambda"] = np.load(os.path.join(d, "lambda.npy"))
         part["view"] = np.full((len(part["lambda"]), 1), v, dtype=np.float16)
         parts.append(part)
@@ -168,7 +189,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", required=True)
     ap.add_argument("--out", required=True)
-    ap.add_argument("--arch", default="branches", choices=["branches", "concat"])
+    ap.add_argument("--arch", default="branches", choices=["branches", "concat", "vertex"])
     ap.add_argument("--epochs", type=int, default=30)
     ap.add_argument("--minutes", type=float, default=60.0)
     ap.add_argument("--batch", type=int, default=32)
@@ -176,8 +197,8 @@ def main():
     ap.add_argument("--l1-weight", type=float, default=100.0)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--width", type=int, default=16, help="channels of each input branch")
-    ap.add_argument("--base", type=int, default=32, help="channels of the U-Net's first level")
+    ap.add_argument("--width", type=int, default=8, help="channels of each input branch")
+    ap.add_argument("--base", type=int, default=16, help="channels of the U-Net's first level")
     ap.add_argument("--fp32", action="store_true",
                     help="no bfloat16 autocast (it trained 2.3x faster on this machine's CPU)")
     args = ap.parse_args()
@@ -185,9 +206,10 @@ def main():
     np.random.seed(args.seed)
     torch.set_num_threads(args.threads)
     os.makedirs(args.out, exist_ok=True)
-    arrays, train, test = load(args.data)
+    inputs = inputs_for(args.arch)
+    arrays, train, test = load(args.data, inputs)
     gen = Generator(args.arch, args.width, args.base).to(memory_format=torch.channels_last)
-    disc = PatchGAN(sum(c for _, c in INPUTS) + 2, args.base).to(memory_format=torch.channels_last)
+    disc = PatchGAN(sum(c for _, c in inputs) + 2, args.base).to(memory_format=torch.channels_last)
     autocast = lambda: torch.autocast("cpu", dtype=torch.bfloat16, enabled=not args.fp32)
     opt_g = torch.optim.Adam(gen.parameters(), lr=args.lr, betas=(0.5, 0.999))
     opt_d = torch.optim.Adam(disc.parameters(), lr=args.lr, betas=(0.5, 0.999))
@@ -211,9 +233,9 @@ def main():
         steps = 0
         for k in range(0, len(order) - args.batch + 1, args.batch):
             t, mask = batch(arrays, order[k:k + args.batch])
-            cond = condition(t)
+            cond = condition(t, inputs)
             with autocast():
-                fake = gen(t["sd"], t["sm"], t["ld"], t["lm"], t["view"]).float() * mask
+                fake = predict(gen, t).float() * mask
                 # Discriminator: real (inputs, lambda) against (inputs, prediction).
                 d_real = disc(torch.cat([cond, t["lambda"]], 1)).float()
                 d_fake = disc(torch.cat([cond, fake.detach()], 1)).float()
@@ -237,9 +259,10 @@ def main():
         print(json.dumps(entry), flush=True)
         torch.save({"gen": gen.state_dict(), "disc": disc.state_dict(), "opt_g": opt_g.state_dict(),
                     "opt_d": opt_d.state_dict(), "history": history, "epoch": epoch + 1, "seconds": spent}, ckpt)
+        export(gen, os.path.join(args.out, f"epoch{epoch + 1}.onnx"))
         if spent > args.minutes * 60:
             break
-    export(gen.float().to(memory_format=torch.contiguous_format), args.out)
+    export(gen, os.path.join(args.out, "caricnet.onnx"))
     naive = evaluate(None, arrays, test)
     with open(os.path.join(args.out, "metrics.json"), "w") as f:
         json.dump({"arch": args.arch, "train_samples": int(len(train)), "test_samples": int(len(test)),
@@ -259,7 +282,7 @@ def evaluate(gen, arrays, test, chunk=256):
     sums = {"front": [0.0, 0.0], "side": [0.0, 0.0]}
     for k in range(0, len(test), chunk):
         t, mask = batch(arrays, test[k:k + chunk])
-        pred = torch.ones_like(t["lambda"]) if gen is None else gen(t["sd"], t["sm"], t["ld"], t["lm"], t["view"])
+        pred = torch.ones_like(t["lambda"]) if gen is None else predict(gen, t)
         err = (((pred.float() - t["lambda"]) ** 2) * mask).sum(dim=(1, 2, 3))
         for v, name in enumerate(["front", "side"]):
             sel = t["view"][:, 0] == v
@@ -270,12 +293,12 @@ def evaluate(gen, arrays, test, chunk=256):
     return out
 
 
-def export(gen, out):
-    gen.eval()
-    dummy = [torch.zeros(1, c, 64, 64) for _, c in INPUTS] + [torch.zeros(1, 1)]
-    torch.onnx.export(gen, tuple(dummy), os.path.join(out, "caricnet.onnx"),
-                      input_names=[n for n, _ in INPUTS] + ["view"], output_names=["lambda"], opset_version=17,
-                      dynamo=False)
+def export(gen, path):
+    # A copy: the training model keeps its channels-last layout and mode.
+    gen = copy.deepcopy(gen).float().to(memory_format=torch.contiguous_format).eval()
+    dummy = [torch.zeros(1, c, 64, 64) for _, c in gen.inputs] + [torch.zeros(1, 1)]
+    torch.onnx.export(gen, tuple(dummy), path, input_names=[n for n, _ in gen.inputs] + ["view"],
+                      output_names=["lambda"], opset_version=17, dynamo=False)
 
 
 if __name__ == "__main__":

@@ -111,7 +111,7 @@ const REGIONS: [(&str, Centre); 10] = [
 ];
 
 /// SplitMix64 (Steele, Lea and Flood 2014): tiny, and the same everywhere.
-struct Rng(u64);
+pub(crate) struct Rng(pub(crate) u64);
 
 impl Rng {
     fn next_u64(&mut self) -> u64 {
@@ -123,22 +123,22 @@ impl Rng {
     }
 
     /// Uniform in [0, 1).
-    fn unit(&mut self) -> f64 {
+    pub(crate) fn unit(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
     }
 
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
+    pub(crate) fn range(&mut self, lo: f64, hi: f64) -> f64 {
         lo + (hi - lo) * self.unit()
     }
 
     /// Uniform in 0..n (n ≥ 1), without modulo bias worth noticing at these n.
-    fn below(&mut self, n: usize) -> usize {
+    pub(crate) fn below(&mut self, n: usize) -> usize {
         ((self.unit() * n as f64) as usize).min(n - 1)
     }
 }
 
 /// The seed of an independent stream for `tag` and `index`.
-fn stream(seed: u64, tag: u64, index: u64) -> u64 {
+pub(crate) fn stream(seed: u64, tag: u64, index: u64) -> u64 {
     let a = Rng(seed).next_u64();
     let b = Rng(a ^ tag).next_u64();
     Rng(b ^ index).next_u64()
@@ -155,7 +155,7 @@ pub struct Bump {
 }
 
 /// The region centres of a face, `base: #468` canonical mm.
-fn region_centres(topology: &FaceTopology, base: &[Vec3]) -> Vec<(&'static str, Vec3)> {
+pub(crate) fn region_centres(topology: &FaceTopology, base: &[Vec3]) -> Vec<(&'static str, Vec3)> {
     REGIONS
         .iter()
         .map(|&(name, c)| {
@@ -173,7 +173,7 @@ fn region_centres(topology: &FaceTopology, base: &[Vec3]) -> Vec<(&'static str, 
 
 /// A random bump per region, some regions left out: factors log-uniform in
 /// [1/1.8, 1.8], σ uniform in [10, 25] mm.
-fn random_bumps(rng: &mut Rng, centres: &[(&'static str, Vec3)]) -> Vec<Bump> {
+pub(crate) fn random_bumps(rng: &mut Rng, centres: &[(&'static str, Vec3)]) -> Vec<Bump> {
     let mut bumps = Vec::new();
     for &(region, centre) in centres {
         // Every draw is made whether or not the region is used, so each
@@ -203,7 +203,7 @@ pub fn raw_lambda(points: &[Vec3], bumps: &[Bump]) -> Vec<f32> {
 }
 
 /// Each vertex's neighbours in `tri2vtx` over `n` vertices.
-fn neighbours(tri2vtx: &[[usize; 3]], n: usize) -> Vec<Vec<usize>> {
+pub(crate) fn neighbours(tri2vtx: &[[usize; 3]], n: usize) -> Vec<Vec<usize>> {
     let mut nbrs = vec![Vec::new(); n];
     for t in tri2vtx {
         for k in 0..3 {
@@ -221,7 +221,7 @@ fn neighbours(tri2vtx: &[[usize; 3]], n: usize) -> Vec<Vec<usize>> {
 /// The λ of a sample, `#V'`: the bumps on the refined vertices `points`,
 /// smoothed by neighbour averaging, clamped, and rounded to float16 so the
 /// stored λ is exactly the one M_c was solved with.
-fn lambda_field(points: &[Vec3], bumps: &[Bump], nbrs: &[Vec<usize>]) -> Vec<f32> {
+pub(crate) fn lambda_field(points: &[Vec3], bumps: &[Bump], nbrs: &[Vec<usize>]) -> Vec<f32> {
     let mut lambda = raw_lambda(points, bumps);
     for _ in 0..SMOOTH_PASSES {
         lambda = nbrs
@@ -408,6 +408,7 @@ struct ViewFiles {
     view: View,
     ld: NpyWriter,
     lm: NpyWriter,
+    pos: NpyWriter,
     sd: NpyWriter,
     sm: NpyWriter,
     lambda: NpyWriter,
@@ -427,6 +428,7 @@ impl ViewFiles {
             view,
             ld: NpyWriter::create(&dir.join("ld.npy"), &[n, 3, m, m])?,
             lm: NpyWriter::create(&dir.join("lm.npy"), &[n, 1, m, m])?,
+            pos: NpyWriter::create(&dir.join("pos.npy"), &[n, 3, m, m])?,
             sd: NpyWriter::create(&dir.join("sd.npy"), &[n, 2, m, m])?,
             sm: NpyWriter::create(&dir.join("sm.npy"), &[n, 1, m, m])?,
             lambda: NpyWriter::create(&dir.join("lambda.npy"), &[n, 1, m, m])?,
@@ -437,7 +439,7 @@ impl ViewFiles {
     }
 
     fn finish(mut self) -> Result<(), String> {
-        for w in [self.ld, self.lm, self.sd, self.sm, self.lambda, self.lambda_vertex] {
+        for w in [self.ld, self.lm, self.pos, self.sd, self.sm, self.lambda, self.lambda_vertex] {
             w.finish()?;
         }
         self.samples.flush().map_err(|e| format!("cannot write {}: {e}", self.samples_path.display()))
@@ -601,6 +603,7 @@ pub fn generate(args: &Args) -> Result<Report, String> {
             .map_err(|e| format!("variant {}: {e}", var.id))?;
         let (ld, lm) = flattener.laplacian_maps(&mesh.vtx2xyz, &frame);
         let (ld, lm) = (channels_first(&ld), channels_first(&lm));
+        let pos = channels_first(&flattener.position_map(&mesh.vtx2xyz, &frame));
         let base_canon: Vec<Vec3> = var.base_vertices.iter().map(|&p| frame.to_canonical(Vec3::from(p))).collect();
         let centres = region_centres(&topology, &base_canon);
         let points: Vec<Vec3> = mesh.vtx2xyz[..nv].iter().map(|&p| frame.to_canonical(Vec3::from(p))).collect();
@@ -664,6 +667,7 @@ pub fn generate(args: &Args) -> Result<Report, String> {
             for (f, (sd, sm)) in files.iter_mut().zip(&sketches) {
                 f.ld.push(&ld)?;
                 f.lm.push(&lm)?;
+                f.pos.push(&pos)?;
                 f.sd.push(sd)?;
                 f.sm.push(sm)?;
                 f.lambda.push(&lambda_map)?;
@@ -859,7 +863,7 @@ mod tests {
         let m = MAP_SIZE;
         for view in ["front", "side"] {
             let d = dir.join("a").join(view);
-            let want = [("ld", 3), ("lm", 1), ("sd", 2), ("sm", 1), ("lambda", 1)];
+            let want = [("ld", 3), ("lm", 1), ("pos", 3), ("sd", 2), ("sm", 1), ("lambda", 1)];
             for (name, c) in want {
                 assert_eq!(read_npy(&d.join(format!("{name}.npy"))).0, vec![3, c, m, m], "{view}/{name}");
             }

@@ -15,7 +15,7 @@ use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
-use caric_stages::caric_infer::{CaricNet, Flattener, LAMBDA_RANGE, MAP_SIZE};
+use caric_stages::caric_infer::{CaricNet, FaceEncoding, FaceMaps, Flattener, LAMBDA_RANGE, MAP_SIZE};
 use caric_stages::caric_recon::{CaricRecon, VertexTarget};
 use caric_stages::shape_rec::FaceFrame;
 use caric_stages::sketch::{SideView, View, view_curves, view_vertices};
@@ -31,6 +31,10 @@ pub struct Args {
     /// The caricNet model to evaluate beside naiveDeform.
     #[arg(long)]
     model: Option<PathBuf>,
+    /// How the model takes the face: `laplacian` (caricNet's L_d, L_m) or
+    /// `position` (the caricNet-Vertex ablation's pos.npy).
+    #[arg(long, value_enum, default_value_t = FaceInput::Laplacian)]
+    face: FaceInput,
     /// Source photos held out of training.
     #[arg(long, value_delimiter = ',', default_value = "biden.jpg,astronaut.png")]
     held_out: Vec<String>,
@@ -40,6 +44,12 @@ pub struct Args {
     /// Write the figures as JSON here.
     #[arg(long)]
     json: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum FaceInput {
+    Laplacian,
+    Position,
 }
 
 #[derive(Deserialize)]
@@ -152,14 +162,22 @@ pub fn run(args: &Args) -> Result<(), String> {
     if held.is_empty() {
         return Err("no held-out sample in the set".into());
     }
-    let mut net = args.model.as_deref().map(CaricNet::load).transpose().map_err(|e| e.to_string())?;
+    let encoding = match args.face {
+        FaceInput::Laplacian => FaceEncoding::Laplacian,
+        FaceInput::Position => FaceEncoding::Position,
+    };
+    let mut net = args.model.as_deref().map(|m| CaricNet::load_encoding(m, encoding)).transpose().map_err(|e| e.to_string())?;
     let sr = ShapeRec::new(ShapeRecOptions::default()).map_err(|e| e.to_string())?;
     let topo: &FaceTopology = sr.topology();
     let flat = Flattener::new(topo);
     let n = topo.refined.num_vertices();
     let open = |k: &str| Npy::open(&args.data.join(format!("{k}.npy")));
-    let (mut sd, mut sm, mut ld, mut lm, mut lam_map, mut lam_vtx) =
-        (open("sd")?, open("sm")?, open("ld")?, open("lm")?, open("lambda")?, open("lambda_vertex")?);
+    let (mut sd, mut sm, mut lam_map, mut lam_vtx) = (open("sd")?, open("sm")?, open("lambda")?, open("lambda_vertex")?);
+    // The face's maps of a sample, as the model takes them.
+    let mut face = match encoding {
+        FaceEncoding::Laplacian => FaceFiles::Laplacian(open("ld")?, open("lm")?),
+        FaceEncoding::Position => FaceFiles::Position(open("pos")?),
+    };
     let (mut naive, mut caricnet) = (Tally::default(), Tally::default());
     let handles = |v| view_vertices(&topo.refined, v);
     let mut current: Option<(usize, CaricRecon, Vec<[f64; 3]>, FaceFrame)> = None;
@@ -216,13 +234,14 @@ pub fn run(args: &Args) -> Result<(), String> {
         naive.lambda_mse += map_mse(&|_| 1.0);
         naive.samples += 1;
         if let Some(net) = net.as_mut() {
-            let (a, b, c, d) = (sd.read(s.index)?, sm.read(s.index)?, ld.read(s.index)?, lm.read(s.index)?);
-            let pred = net.predict(&pixels::<2>(&a), &pixels::<1>(&b), &pixels::<3>(&c), &pixels::<1>(&d), view).map_err(|e| e.to_string())?;
+            let (a, b) = (pixels::<2>(&sd.read(s.index)?), pixels::<1>(&sm.read(s.index)?));
+            let own = face.read(s.index)?;
+            let pred = net.predict(&a, &b, own.maps(), view).map_err(|e| e.to_string())?;
             // The same sketch on another person's face: the first held-out
             // sample from another source photo.
             let other = held.iter().find(|o| o.source != s.source).ok_or("one source photo only: no swap")?;
-            let (c2, d2) = (ld.read(other.index)?, lm.read(other.index)?);
-            let swapped = net.predict(&pixels::<2>(&a), &pixels::<1>(&b), &pixels::<3>(&c2), &pixels::<1>(&d2), view).map_err(|e| e.to_string())?;
+            let theirs = face.read(other.index)?;
+            let swapped = net.predict(&a, &b, theirs.maps(), view).map_err(|e| e.to_string())?;
             caricnet.swapped_mse += map_mse(&|p| f64::from(swapped[p][0]));
             let mut lambda = vec![1.0f64; recon.num_vertices()];
             for (l, v) in lambda.iter_mut().zip(flat.sample(&pred)) {
@@ -246,11 +265,41 @@ pub fn run(args: &Args) -> Result<(), String> {
         let (cv, cm) = caricnet.mean();
         let swapped = caricnet.swapped_mse / caricnet.samples.max(1) as f64;
         println!("| caricNet (+ handles) | {cv:.3} | {cm:.5} |");
-        println!("| caricNet with another person's L_d, L_m | — | {swapped:.5} |");
+        println!("| caricNet with another person's face maps | — | {swapped:.5} |");
         json["caricnet"] = serde_json::json!({"vertex_mm": cv, "lambda_mse": cm, "lambda_mse_other_face": swapped});
     }
     if let Some(path) = &args.json {
         std::fs::write(path, serde_json::to_string_pretty(&json).map_err(|e| e.to_string())? + "\n").map_err(|e| e.to_string())?;
     }
     Ok(())
+}
+
+/// The face-map files of a set, in a model's encoding.
+enum FaceFiles {
+    Laplacian(Npy, Npy),
+    Position(Npy),
+}
+
+/// One sample's face maps, pixel-major.
+enum FaceSample {
+    Laplacian(Vec<[f32; 3]>, Vec<[f32; 1]>),
+    Position(Vec<[f32; 3]>),
+}
+
+impl FaceFiles {
+    fn read(&mut self, index: usize) -> Result<FaceSample, String> {
+        Ok(match self {
+            FaceFiles::Laplacian(ld, lm) => FaceSample::Laplacian(pixels::<3>(&ld.read(index)?), pixels::<1>(&lm.read(index)?)),
+            FaceFiles::Position(pos) => FaceSample::Position(pixels::<3>(&pos.read(index)?)),
+        })
+    }
+}
+
+impl FaceSample {
+    fn maps(&self) -> FaceMaps<'_> {
+        match self {
+            FaceSample::Laplacian(ld, lm) => FaceMaps::Laplacian { ld, lm },
+            FaceSample::Position(pos) => FaceMaps::Position(pos),
+        }
+    }
 }

@@ -90,6 +90,14 @@ impl Flattener {
         (dir_map, self.raster.flatten(&mag))
     }
 
+    /// M0's vertex positions as a map (canonical mm), the face input of the
+    /// caricNet-Vertex ablation in place of L_d, L_m.
+    pub fn position_map(&self, vtx2xyz: &[[f32; 3]], frame: &FaceFrame) -> Vec<[f32; 3]> {
+        let canon: Vec<[f32; 3]> =
+            vtx2xyz[..self.num_vertices()].iter().map(|&p| frame.to_canonical(Vec3::from(p)).to_array()).collect();
+        self.raster.flatten(&canon)
+    }
+
     /// `(S_d, S_m)` of `points` drawn in `view`, against `average: #V'×3`
     /// (the average face, canonical mm). A front point's photo pixels are
     /// taken to the canonical frame with `frame` at the depth of its vertex

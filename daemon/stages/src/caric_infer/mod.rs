@@ -13,7 +13,7 @@ use std::sync::Arc;
 
 use glam::Vec3;
 
-pub use caricnet::CaricNet;
+pub use caricnet::{CaricNet, FaceEncoding, FaceMaps};
 pub use flatten::{Flattener, MAP_SIZE, SketchPoint};
 
 use crate::average_face::AverageFace;
@@ -62,7 +62,7 @@ impl FaceCaricNet {
     pub fn infer(&mut self, view: View, points: &[SketchPoint], lambda: &mut [f64]) -> Result<(), OnnxError> {
         let flat = &self.context.flattener;
         let (sd, sm) = flat.sketch_maps(view, points, &self.m0, &self.frame, &self.context.average.refined);
-        let map = self.net.predict(&sd, &sm, &self.ld, &self.lm, view)?;
+        let map = self.net.predict(&sd, &sm, FaceMaps::Laplacian { ld: &self.ld, lm: &self.lm }, view)?;
         let per_vertex = flat.sample(&map);
         lambda.fill(1.0);
         for (l, &v) in lambda.iter_mut().zip(&per_vertex) {
