@@ -15,6 +15,7 @@ pub mod detail_enhance;
 pub mod face_topology;
 pub mod onnx;
 pub mod re_shading;
+pub mod refinement;
 pub mod render;
 pub mod replay;
 pub mod session;
