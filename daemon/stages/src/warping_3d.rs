@@ -1,1 +1,496 @@
-//! (being written)
+//! 3dWarping (§6.1, "Warping"): the photo warped as rigidly as possible by a
+//! regular triangulation of its frame, driven by the projected displacements
+//! of M's visible, front-facing vertices from M to M_c, giving I^b_c; and
+//! the paper's "2D-Warping" baseline, the same grid driven by sketch curve
+//! points alone.
+//!
+//! Per photo, the driving points are where M's vertices lie, so the grid's
+//! system (rigidity + handles at those points, border fixed) is factored once
+//! ([`GridWarp::new`]); each stroke only changes the targets (M_c), which
+//! costs a few triangular solves plus the resampling.
+
+use caric_geometry::{Arap, ArapConstraint, ArapError, grid_tri2vtx, per_vertex_normals};
+use caric_imaging::Plane;
+use caric_imaging::rasterize::{UNCOVERED, rasterize};
+
+use crate::render::render;
+
+/// How the grid is laid out and how hard the handles pull.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WarpOptions {
+    /// Largest cell side, px. 16 at 1080p: 120×68 cells, 8,349
+    /// unknowns, whose solves cost far less than the resampling; finer
+    /// grids buy little, since the face mesh's vertices are themselves about
+    /// this far apart at 1080p.
+    pub cell: f32,
+    /// Each handle's weight in units of a cell's area: at 10 the face
+    /// follows M_c closely and the rigidity decides only between handles.
+    pub weight: f64,
+    /// Local/global iterations after the linear (R = I) solve.
+    pub iterations: usize,
+    /// How far behind the depth buffer (as a fraction of the mesh's width) a
+    /// vertex may lie and still count as visible: the z-buffer is sampled at
+    /// pixel centres, not at the vertex.
+    pub depth_tolerance: f32,
+}
+
+impl Default for WarpOptions {
+    fn default() -> Self {
+        Self { cell: 16.0, weight: 10.0, iterations: 2, depth_tolerance: 0.01 }
+    }
+}
+
+/// Why a warp could not be set up or computed.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum WarpError {
+    #[error("the photo is {width}×{height}; a warp needs at least one pixel")]
+    EmptyPhoto { width: usize, height: usize },
+    #[error("the grid cell must be a positive number of pixels, not {0}")]
+    BadCell(f32),
+    #[error("{what} has {got} rows, but {expected} are needed")]
+    Length { what: &'static str, got: usize, expected: usize },
+    #[error("triangle {tri} refers to vertex {vtx}, out of range for {n} vertices")]
+    VertexOutOfRange { tri: usize, vtx: usize, n: usize },
+    #[error("anchor {k} is vertex {vtx}, out of range for {n} vertices")]
+    AnchorOutOfRange { k: usize, vtx: usize, n: usize },
+    #[error(transparent)]
+    Arap(#[from] ArapError),
+}
+
+/// The regular triangulation of a `width × height` photo's frame, factored
+/// for handles at fixed points: the precomputation of one photo.
+#[derive(Debug)]
+pub struct GridWarp {
+    width: usize,
+    height: usize,
+    /// `#V×2` grid positions, px, row by row.
+    rest: Vec<[f32; 2]>,
+    tri2vtx: Vec<[usize; 3]>,
+    arap: Arap,
+    /// For each handle, the index of its point among those given to `new`
+    /// (points outside the photo are dropped).
+    handle2point: Vec<usize>,
+    num_points: usize,
+    iterations: usize,
+}
+
+/// A deformed grid: the displacement field of one warp. Resampling a photo
+/// through it at any size gives the warped photo at that size (the
+/// interactive preview at the client's display size).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DeformedGrid {
+    /// The frame the grid spans, px.
+    pub width: usize,
+    pub height: usize,
+    /// `#F×3`.
+    pub tri2vtx: Vec<[usize; 3]>,
+    /// `#V×2` grid vertices before the warp, px of the `width × height` frame.
+    pub rest: Vec<[f32; 2]>,
+    /// `#V×2` the same vertices after it; the frame's border stays.
+    pub deformed: Vec<[f32; 2]>,
+}
+
+impl GridWarp {
+    /// The grid of a `width × height` photo with cells of at most
+    /// `options.cell` px (the frame split evenly), border vertices fixed,
+    /// and one handle at each of `points: #P×2` (px) inside the frame.
+    pub fn new(width: usize, height: usize, points: &[[f32; 2]], options: &WarpOptions) -> Result<Self, WarpError> {
+        if width == 0 || height == 0 {
+            return Err(WarpError::EmptyPhoto { width, height });
+        }
+        if !(options.cell > 0.0 && options.cell.is_finite()) {
+            return Err(WarpError::BadCell(options.cell));
+        }
+        let (w, h) = (width as f64, height as f64);
+        let nx = (w / f64::from(options.cell)).ceil() as usize + 1;
+        let ny = (h / f64::from(options.cell)).ceil() as usize + 1;
+        let (hx, hy) = (w / (nx - 1) as f64, h / (ny - 1) as f64);
+        let vtx2xy: Vec<[f64; 2]> = (0..nx * ny).map(|v| [(v % nx) as f64 * hx, (v / nx) as f64 * hy]).collect();
+        let tri2vtx = grid_tri2vtx(nx, ny);
+        let border: Vec<usize> =
+            (0..nx * ny).filter(|&v| v % nx == 0 || v % nx == nx - 1 || v / nx == 0 || v / nx == ny - 1).collect();
+
+        let weight = options.weight * hx * hy;
+        let (handle2point, constraints): (Vec<usize>, Vec<ArapConstraint>) = points
+            .iter()
+            .enumerate()
+            .filter_map(|(k, p)| {
+                let (x, y) = (f64::from(p[0]) / hx, f64::from(p[1]) / hy);
+                // Inside the frame (NaN fails too).
+                if !(x >= 0.0 && y >= 0.0 && x <= (nx - 1) as f64 && y <= (ny - 1) as f64) {
+                    return None;
+                }
+                let (i, j) = ((x as usize).min(nx - 2), (y as usize).min(ny - 2));
+                let (u, v) = (x - i as f64, y - j as f64);
+                // grid_tri2vtx splits cell (i, j) along the diagonal from its
+                // first corner: [c, c+1, c+nx+1] below it (u ≥ v), then
+                // [c, c+nx+1, c+nx].
+                let cell = 2 * (j * (nx - 1) + i);
+                let (tri, bary) = if u >= v { (cell, [1.0 - u, u - v, v]) } else { (cell + 1, [1.0 - v, u, v - u]) };
+                Some((k, ArapConstraint { tri, bary, weight }))
+            })
+            .unzip();
+        let arap = Arap::precompute(&vtx2xy, &tri2vtx, &constraints, &border)?;
+        Ok(Self {
+            width,
+            height,
+            rest: vtx2xy.iter().map(|p| p.map(|c| c as f32)).collect(),
+            tri2vtx,
+            arap,
+            handle2point,
+            num_points: points.len(),
+            iterations: options.iterations,
+        })
+    }
+
+    /// The grid deformed so that each point given to `new` moves towards
+    /// its `targets: #P×2` (px; those of points outside the frame unused).
+    pub fn deform(&self, targets: &[[f32; 2]]) -> Result<DeformedGrid, WarpError> {
+        if targets.len() != self.num_points {
+            return Err(WarpError::Length { what: "targets", got: targets.len(), expected: self.num_points });
+        }
+        let q: Vec<[f64; 2]> = self.handle2point.iter().map(|&k| targets[k].map(f64::from)).collect();
+        let x = self.arap.solve(&q, self.iterations)?;
+        Ok(DeformedGrid {
+            width: self.width,
+            height: self.height,
+            tri2vtx: self.tri2vtx.clone(),
+            rest: self.rest.clone(),
+            deformed: x.iter().map(|p| p.map(|c| c as f32)).collect(),
+        })
+    }
+
+    /// Handles in use: the points given to `new` that lie in the frame.
+    pub fn num_handles(&self) -> usize {
+        self.handle2point.len()
+    }
+}
+
+impl DeformedGrid {
+    /// `photo` (any size: it is stretched over the grid's frame) warped
+    /// into `width × height`: each output pixel centre finds the deformed
+    /// triangle it lies in, its barycentrics give the rest position, and
+    /// the photo is sampled there bilinearly.
+    pub fn resample(&self, photo: &Plane<[f32; 3]>, width: usize, height: usize) -> Plane<[f32; 3]> {
+        let (sx, sy) = (width as f32 / self.width as f32, height as f32 / self.height as f32);
+        let (px, py) = (photo.width as f32 / self.width as f32, photo.height as f32 / self.height as f32);
+        let vtx2xyz: Vec<[f32; 3]> = self.deformed.iter().map(|p| [p[0] * sx, p[1] * sy, 0.0]).collect();
+        let vtx2uv: Vec<[f32; 2]> = self.rest.iter().map(|p| [p[0] * px, p[1] * py]).collect();
+        // The border is fixed, so the deformed triangles cover the whole
+        // frame (folds cover some pixels twice, the first triangle wins).
+        render(photo, &vtx2uv, &vtx2xyz, &self.tri2vtx, width, height).color
+    }
+}
+
+/// 3dWarping for one photo: the grid factored for handles at M's visible,
+/// front-facing vertices and its anchors.
+#[derive(Debug)]
+pub struct Warping3d {
+    grid: GridWarp,
+    /// `#H` vertices of M driving the warp, in the order of the handles.
+    drivers: Vec<usize>,
+    num_vtx: usize,
+}
+
+impl Warping3d {
+    /// Precomputes for a `width × height` photo and the mesh M,
+    /// `m: #V×3` (photo px; z as the fit gives it, negative towards the
+    /// camera), `tri2vtx: #F×3` (wound as the face mesh is), and the
+    /// `anchors` (the skirt's ring, which carries the background), which
+    /// drive the warp whether they face the camera or not.
+    pub fn new(
+        width: usize,
+        height: usize,
+        m: &[[f32; 3]],
+        tri2vtx: &[[usize; 3]],
+        anchors: &[usize],
+        options: &WarpOptions,
+    ) -> Result<Self, WarpError> {
+        if width == 0 || height == 0 {
+            return Err(WarpError::EmptyPhoto { width, height });
+        }
+        check_mesh(m.len(), tri2vtx, anchors)?;
+        let mut drivers = visible_front_facing(width, height, m, tri2vtx, options.depth_tolerance);
+        drivers.extend(anchors);
+        drivers.sort_unstable();
+        drivers.dedup();
+        let points: Vec<[f32; 2]> = drivers.iter().map(|&v| [m[v][0], m[v][1]]).collect();
+        let grid = GridWarp::new(width, height, &points, options)?;
+        Ok(Self { grid, drivers, num_vtx: m.len() })
+    }
+
+    /// The deformed grid for M_c, `mc: #V×3` (photo px): the displacement
+    /// field, for resampling at any size.
+    pub fn deform(&self, mc: &[[f32; 3]]) -> Result<DeformedGrid, WarpError> {
+        if mc.len() != self.num_vtx {
+            return Err(WarpError::Length { what: "mc", got: mc.len(), expected: self.num_vtx });
+        }
+        let targets: Vec<[f32; 2]> = self.drivers.iter().map(|&v| [mc[v][0], mc[v][1]]).collect();
+        self.grid.deform(&targets)
+    }
+
+    /// I^b_c: `photo` warped by M → M_c, at the photo's size.
+    pub fn warp(&self, photo: &Plane<[f32; 3]>, mc: &[[f32; 3]]) -> Result<Plane<[f32; 3]>, WarpError> {
+        Ok(self.deform(mc)?.resample(photo, photo.width, photo.height))
+    }
+
+    /// The vertices of M that drive the warp, sorted.
+    pub fn drivers(&self) -> &[usize] {
+        &self.drivers
+    }
+
+    /// How many of them lie in the photo and so have a handle.
+    pub fn num_handles(&self) -> usize {
+        self.grid.num_handles()
+    }
+}
+
+/// The "2D-Warping" baseline: `photo` warped by the same grid, each of
+/// `points: #P×2` (the sketch's curve points before the edit, px) pulled to
+/// its `targets: #P×2` (after it), with no 3D information.
+pub fn warp_2d(
+    photo: &Plane<[f32; 3]>,
+    points: &[[f32; 2]],
+    targets: &[[f32; 2]],
+    options: &WarpOptions,
+) -> Result<Plane<[f32; 3]>, WarpError> {
+    let grid = GridWarp::new(photo.width, photo.height, points, options)?;
+    Ok(grid.deform(targets)?.resample(photo, photo.width, photo.height))
+}
+
+/// The vertices of `m: #V×3` whose normal faces the camera (z < 0, with the
+/// face mesh's winding) and which the depth buffer of the mesh, rendered
+/// into `width × height`, does not hide: the triangle seen at its pixel is
+/// one of its own, or lies less than `depth_tolerance` of the mesh's width
+/// in front of it; sorted. (`width × height` must not be empty.)
+pub fn visible_front_facing(
+    width: usize,
+    height: usize,
+    m: &[[f32; 3]],
+    tri2vtx: &[[usize; 3]],
+    depth_tolerance: f32,
+) -> Vec<usize> {
+    let normals = per_vertex_normals(m, tri2vtx);
+    let coverage = rasterize(width, height, m, tri2vtx);
+    let vtx2z: Vec<[f32; 1]> = m.iter().map(|p| [p[2]]).collect();
+    let depth = coverage.interpolate(tri2vtx, &vtx2z);
+    let (lo, hi) = m.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), p| (lo.min(p[0]), hi.max(p[0])));
+    let tolerance = depth_tolerance * (hi - lo);
+    (0..m.len())
+        .filter(|&v| {
+            let p = m[v];
+            // Pixels outside the photo hide nothing, nor do uncovered ones,
+            // nor the vertex's own triangles (whatever the depth at the
+            // pixel centre on a steep one).
+            let hidden = p[0] >= 0.0 && p[1] >= 0.0 && (p[0] as usize) < width && (p[1] as usize) < height && {
+                let i = p[1] as usize * width + p[0] as usize;
+                let t = coverage.tri[i];
+                t != UNCOVERED && !tri2vtx[t as usize].contains(&v) && depth.data[i][0] < p[2] - tolerance
+            };
+            normals[v][2] < 0.0 && !hidden
+        })
+        .collect()
+}
+
+/// Vertex indices of `tri2vtx` and `anchors` in range for `n` vertices.
+fn check_mesh(n: usize, tri2vtx: &[[usize; 3]], anchors: &[usize]) -> Result<(), WarpError> {
+    for (tri, t) in tri2vtx.iter().enumerate() {
+        if let Some(&vtx) = t.iter().find(|&&v| v >= n) {
+            return Err(WarpError::VertexOutOfRange { tri, vtx, n });
+        }
+    }
+    match anchors.iter().position(|&v| v >= n) {
+        Some(k) => Err(WarpError::AnchorOutOfRange { k, vtx: anchors[k], n }),
+        None => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const W: usize = 200;
+    const H: usize = 150;
+
+    /// A photo with texture everywhere (so any displacement shows) and a
+    /// dark disc of radius 6 at `(100, 75)`, the feature to track.
+    fn photo() -> Plane<[f32; 3]> {
+        let data = (0..W * H)
+            .map(|i| {
+                let (x, y) = ((i % W) as f32 + 0.5, (i / W) as f32 + 0.5);
+                if (x - 100.0).hypot(y - 75.0) < 6.0 {
+                    [0.0, 0.0, 0.0]
+                } else {
+                    [150.0 + 60.0 * (0.3 * x).sin(), 150.0 + 60.0 * (0.23 * y).cos(), 128.0 + 50.0 * (0.1 * (x + y)).sin()]
+                }
+            })
+            .collect();
+        Plane::from_vec(W, H, data)
+    }
+
+    /// A 17×15 "face": vertices every 5 px over `[60, 140]×[40, 110]`, a
+    /// dome nearer the camera in the middle (z < 0), wound as the face mesh
+    /// is; its outer ring is the anchors.
+    fn face() -> (Vec<[f32; 3]>, Vec<[usize; 3]>, Vec<usize>) {
+        let (nx, ny) = (17, 15);
+        let m = (0..nx * ny)
+            .map(|v| {
+                let (x, y) = (60.0 + 5.0 * (v % nx) as f32, 40.0 + 5.0 * (v / nx) as f32);
+                let r2 = ((x - 100.0) / 40.0).powi(2) + ((y - 75.0) / 35.0).powi(2);
+                [x, y, -30.0 * (1.0 - r2).max(0.0)]
+            })
+            .collect();
+        let t = grid_tri2vtx(nx, ny).into_iter().map(|[a, b, c]| [a, c, b]).collect();
+        let ring = (0..nx * ny).filter(|&v| v % nx == 0 || v % nx == nx - 1 || v / nx == 0 || v / nx == ny - 1).collect();
+        (m, t, ring)
+    }
+
+    /// The centroid of the dark pixels.
+    fn dark_centroid(img: &Plane<[f32; 3]>) -> [f32; 2] {
+        let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
+        for (i, p) in img.data.iter().enumerate() {
+            if p.iter().sum::<f32>() < 60.0 {
+                sx += (i % img.width) as f32 + 0.5;
+                sy += (i / img.width) as f32 + 0.5;
+                n += 1.0;
+            }
+        }
+        assert!(n > 50.0, "the feature is lost");
+        [sx / n, sy / n]
+    }
+
+    fn max_abs_diff(a: &Plane<[f32; 3]>, b: &Plane<[f32; 3]>) -> f32 {
+        a.data.iter().zip(&b.data).flat_map(|(p, q)| (0..3).map(move |k| (p[k] - q[k]).abs())).fold(0.0, f32::max)
+    }
+
+    #[test]
+    fn zero_displacement_gives_back_the_photo() {
+        let (m, t, ring) = face();
+        let img = photo();
+        for cell in [7.0, 16.0] {
+            let warp = Warping3d::new(W, H, &m, &t, &ring, &WarpOptions { cell, ..Default::default() }).unwrap();
+            let out = warp.warp(&img, &m).unwrap();
+            assert_eq!((out.width, out.height), (W, H));
+            assert!(max_abs_diff(&out, &img) < 0.5, "{}", max_abs_diff(&out, &img));
+            let d = warp.deform(&m).unwrap();
+            let moved = d.rest.iter().zip(&d.deformed).map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1])).fold(0.0, f32::max);
+            assert!(moved < 1e-3, "{moved}");
+        }
+        let points: Vec<[f32; 2]> = m.iter().map(|p| [p[0], p[1]]).collect();
+        let out = warp_2d(&img, &points, &points, &WarpOptions::default()).unwrap();
+        assert!(max_abs_diff(&out, &img) < 0.5);
+    }
+
+    #[test]
+    fn a_region_pushed_right_moves_right_and_the_frame_stays() {
+        let (m, t, ring) = face();
+        let img = photo();
+        // Cells of 8 px, so that the grid can follow the 25 px wide push.
+        let warp = Warping3d::new(W, H, &m, &t, &ring, &WarpOptions { cell: 8.0, ..Default::default() }).unwrap();
+        assert!(warp.num_handles() > 200, "{}", warp.num_handles());
+        // Inside the ring, everything within 12 px of the feature moves 8 px
+        // right, less and less out to 30 px; the ring stays, as caricRecon
+        // keeps it.
+        let mc: Vec<[f32; 3]> = m
+            .iter()
+            .map(|p| {
+                let r = (p[0] - 100.0).hypot(p[1] - 75.0);
+                [p[0] + 8.0 * ((30.0 - r) / 18.0).clamp(0.0, 1.0), p[1], p[2]]
+            })
+            .collect();
+        let out = warp.warp(&img, &mc).unwrap();
+        assert!(out.data.iter().flatten().all(|c| c.is_finite()));
+        assert_eq!((out.width, out.height), (W, H));
+        let [x, y] = dark_centroid(&out);
+        let [x0, y0] = dark_centroid(&img);
+        assert!((x - x0 - 8.0).abs() < 1.5 && (y - y0).abs() < 0.5, "({x0}, {y0}) → ({x}, {y})");
+
+        let d = warp.deform(&mc).unwrap();
+        for (p, q) in d.rest.iter().zip(&d.deformed) {
+            let on_border = p[0] == 0.0 || p[1] == 0.0 || p[0] == W as f32 || p[1] == H as f32;
+            if on_border {
+                assert_eq!(p, q);
+            }
+        }
+        for &(x, y) in &[(0, 0), (W - 1, 0), (0, H - 1), (W - 1, H - 1)] {
+            let (p, q) = (out.get(x, y), img.get(x, y));
+            assert!((0..3).all(|k| (p[k] - q[k]).abs() < 1e-2), "corner ({x}, {y}): {p:?} vs {q:?}");
+        }
+        // Far from the face (beyond the ring, towards the frame) the photo
+        // changes much less than at the feature.
+        let far = (0..W).map(|x| (0..3).map(|k| (out.get(x, 5)[k] - img.get(x, 5)[k]).abs()).fold(0.0, f32::max));
+        assert!(far.fold(0.0, f32::max) < 10.0);
+
+        // The preview: the same field at half size is the photo, halved, moved
+        // by half as much.
+        let half = d.resample(&img, W / 2, H / 2);
+        assert_eq!((half.width, half.height), (W / 2, H / 2));
+        let [hx, _] = dark_centroid_at_half(&half);
+        assert!((2.0 * hx - x).abs() < 2.0, "{hx} at half size vs {x}");
+    }
+
+    /// [`dark_centroid`] for the half-size preview, whose disc covers fewer pixels.
+    fn dark_centroid_at_half(img: &Plane<[f32; 3]>) -> [f32; 2] {
+        let dark: Vec<usize> = (0..img.data.len()).filter(|&i| img.data[i].iter().sum::<f32>() < 150.0).collect();
+        assert!(dark.len() > 10);
+        let n = dark.len() as f32;
+        [dark.iter().map(|&i| (i % img.width) as f32 + 0.5).sum::<f32>() / n, dark.iter().map(|&i| (i / img.width) as f32 + 0.5).sum::<f32>() / n]
+    }
+
+    #[test]
+    fn the_2d_baseline_moves_the_points_it_is_given() {
+        let img = photo();
+        // A ring of sketch points around the feature, pulled 6 px down.
+        let points: Vec<[f32; 2]> =
+            (0..24).map(|k| (k as f32 * std::f32::consts::TAU / 24.0).sin_cos()).map(|(s, c)| [100.0 + 9.0 * c, 75.0 + 9.0 * s]).collect();
+        let targets: Vec<[f32; 2]> = points.iter().map(|p| [p[0], p[1] + 6.0]).collect();
+        let out = warp_2d(&img, &points, &targets, &WarpOptions::default()).unwrap();
+        let [x, y] = dark_centroid(&out);
+        assert!((x - 100.0).abs() < 0.5 && (y - 81.0).abs() < 1.5, "({x}, {y})");
+    }
+
+    #[test]
+    fn only_visible_front_facing_vertices_drive() {
+        let (m, t, _) = face();
+        let all = visible_front_facing(W, H, &m, &t, 0.01);
+        // The dome faces the camera everywhere but on its flat rim, which
+        // faces it too (normal straight at the camera).
+        assert_eq!(all.len(), m.len());
+        let flipped: Vec<[usize; 3]> = t.iter().map(|&[a, b, c]| [a, c, b]).collect();
+        assert!(visible_front_facing(W, H, &m, &flipped, 0.01).is_empty());
+        // A second copy 50 px behind, a little smaller so that the first
+        // covers every vertex of it: front-facing, but hidden.
+        let n = m.len();
+        let mut two = m.clone();
+        two.extend(m.iter().map(|p| [100.0 + 0.9 * (p[0] - 100.0), 75.0 + 0.9 * (p[1] - 75.0), p[2] + 50.0]));
+        let mut t2 = t.clone();
+        t2.extend(t.iter().map(|tri| tri.map(|v| v + n)));
+        let seen = visible_front_facing(W, H, &two, &t2, 0.01);
+        assert_eq!(seen, (0..n).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn bad_input_is_an_error() {
+        let (m, t, ring) = face();
+        let o = WarpOptions::default();
+        assert_eq!(Warping3d::new(0, H, &m, &t, &ring, &o).unwrap_err(), WarpError::EmptyPhoto { width: 0, height: H });
+        let bad_cell = WarpOptions { cell: -1.0, ..o };
+        assert_eq!(Warping3d::new(W, H, &m, &t, &ring, &bad_cell).unwrap_err(), WarpError::BadCell(-1.0));
+        let n = m.len();
+        assert_eq!(
+            Warping3d::new(W, H, &m, &[[0, 1, n]], &ring, &o).unwrap_err(),
+            WarpError::VertexOutOfRange { tri: 0, vtx: n, n }
+        );
+        assert_eq!(Warping3d::new(W, H, &m, &t, &[3, n + 2], &o).unwrap_err(), WarpError::AnchorOutOfRange { k: 1, vtx: n + 2, n });
+        let warp = Warping3d::new(W, H, &m, &t, &ring, &o).unwrap();
+        assert_eq!(warp.deform(&m[1..]).unwrap_err(), WarpError::Length { what: "mc", got: n - 1, expected: n });
+        let mut nan = m.clone();
+        nan[100][0] = f32::NAN;
+        assert!(matches!(warp.deform(&nan).unwrap_err(), WarpError::Arap(ArapError::NonFiniteTarget { .. })));
+        // Points outside the frame have no handle, and no points at all is
+        // the identity (the border holds the grid).
+        let grid = GridWarp::new(W, H, &[[-5.0, 3.0], [f32::NAN, 1.0], [10.0, 10.0]], &o).unwrap();
+        assert_eq!(grid.num_handles(), 1);
+        assert!(GridWarp::new(W, H, &[], &o).unwrap().deform(&[]).is_ok());
+    }
+}
