@@ -1,1 +1,311 @@
-//! (being written)
+//! bgFusing (§6.1, "Compositing"): the rendered, detail-enhanced face I^f_c
+//! fused with the 3D-aware warp of the photo I^b_c. A graph cut (Dale et al.
+//! 2011, Kwatra et al. 2003) picks the seam in a band along the edge of where
+//! the face is valid, running where the two images agree; Poisson blending
+//! then pastes the face's gradients inside the seam, giving I^c_c.
+
+use caric_imaging::Plane;
+use caric_imaging::graphcut::{GraphCutError, grid_cut};
+use caric_imaging::poisson::poisson_blend;
+
+/// How wide the seam's band is and how much a seam's length costs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FusingParams {
+    /// Band width as a fraction of the face's size (√ of `fg_mask`'s area):
+    /// at 0.08 a 380×480 face gets a band of about 30 px.
+    pub band: f32,
+    /// Cost of each edge the seam crosses on top of the colour differences
+    /// (grey levels): where the images agree everywhere, the shortest seam.
+    pub seam_cost: f32,
+}
+
+impl Default for FusingParams {
+    fn default() -> Self {
+        Self { band: 0.08, seam_cost: 1.0 }
+    }
+}
+
+/// I^c_c and the seam's choice.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fused {
+    /// `Plane<[f32; 3]>` W×H, 0–255.
+    pub image: Plane<[f32; 3]>,
+    /// `Plane<bool>` W×H: the cut's foreground side, where the face's
+    /// gradients were pasted; its edge is the seam.
+    pub foreground: Plane<bool>,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FusingError {
+    #[error("{plane} is {got_width}×{got_height}, but the photo is {width}×{height}")]
+    SizeMismatch { plane: &'static str, got_width: usize, got_height: usize, width: usize, height: usize },
+    #[error("the face mask is empty")]
+    EmptyFace,
+    #[error("band {band} and seam cost {seam_cost} must be finite and ≥ 0")]
+    InvalidParams { band: f32, seam_cost: f32 },
+    #[error("seam: {0}")]
+    Cut(#[from] GraphCutError),
+}
+
+/// Fuses `fg` (I^f_c, valid where `fg_mask`) into `bg` (I^b_c, valid
+/// everywhere); `keep_bg` marks pixels that must come from `bg` (the eyes and
+/// the mouth's interior, which the rendered face does not show well). All
+/// planes W×H.
+///
+/// The face region is `fg_mask` less `keep_bg`. Pixels outside it are forced
+/// to the background, pixels farther than the band width inside it to the
+/// foreground; the band between is cut with edge cost
+/// `|fg − bg|(p) + |fg − bg|(q) + seam_cost` (Euclidean RGB norms; a pixel
+/// outside `fg_mask` counts its neighbour's difference twice, as its own fg
+/// is not valid). Then `poisson_blend(bg, fg, foreground)`, clamped to 0–255.
+pub fn bg_fusing(
+    fg: &Plane<[f32; 3]>,
+    fg_mask: &Plane<bool>,
+    bg: &Plane<[f32; 3]>,
+    keep_bg: &Plane<bool>,
+    params: &FusingParams,
+) -> Result<Fused, FusingError> {
+    let (w, h) = (bg.width, bg.height);
+    for (plane, pw, ph) in [("fg", fg.width, fg.height), ("fg_mask", fg_mask.width, fg_mask.height), ("keep_bg", keep_bg.width, keep_bg.height)] {
+        if (pw, ph) != (w, h) {
+            return Err(FusingError::SizeMismatch { plane, got_width: pw, got_height: ph, width: w, height: h });
+        }
+    }
+    if !(params.band >= 0.0 && params.band.is_finite() && params.seam_cost >= 0.0 && params.seam_cost.is_finite()) {
+        return Err(FusingError::InvalidParams { band: params.band, seam_cost: params.seam_cost });
+    }
+    let area = fg_mask.data.iter().filter(|&&m| m).count();
+    let face: Vec<bool> = fg_mask.data.iter().zip(&keep_bg.data).map(|(&m, &k)| m && !k).collect();
+    // The cut happens inside the face's box and a ring of one pixel.
+    let (x0, y0, x1, y1) = bounding_box(&face, w).ok_or(FusingError::EmptyFace)?;
+    let (x0, y0, x1, y1) = (x0.saturating_sub(1), y0.saturating_sub(1), (x1 + 1).min(w), (y1 + 1).min(h));
+    let (bw, bh) = (x1 - x0, y1 - y0);
+    let crop = |x: usize, y: usize| (y0 + y) * w + x0 + x;
+
+    let band = (params.band * (area as f32).sqrt()).max(1.0);
+    let depth = distance_inside(&Plane::from_vec(bw, bh, (0..bw * bh).map(|i| face[crop(i % bw, i / bw)]).collect()));
+    let diff: Vec<Option<f32>> = (0..bw * bh)
+        .map(|i| {
+            let p = crop(i % bw, i / bw);
+            fg_mask.data[p].then(|| (0..3).map(|k| (fg.data[p][k] - bg.data[p][k]).powi(2)).sum::<f32>().sqrt())
+        })
+        .collect();
+    let edge = |a: usize, b: usize| {
+        params.seam_cost
+            + match (diff[a], diff[b]) {
+                (Some(da), Some(db)) => da + db,
+                (Some(d), None) | (None, Some(d)) => 2.0 * d,
+                (None, None) => 0.0,
+            }
+    };
+    let plane = |f: &dyn Fn(usize) -> f32| Plane::from_vec(bw, bh, (0..bw * bh).map(f).collect());
+    let source = plane(&|i| if depth.data[i] > band { f32::INFINITY } else { 0.0 });
+    let sink = plane(&|i| if face[crop(i % bw, i / bw)] { 0.0 } else { f32::INFINITY });
+    let right = plane(&|i| if i % bw + 1 < bw { edge(i, i + 1) } else { 0.0 });
+    let down = plane(&|i| if i + bw < bw * bh { edge(i, i + bw) } else { 0.0 });
+    let cut = grid_cut(&source, &sink, &right, &down)?;
+
+    let mut foreground = Plane::filled(w, h, false);
+    for (i, &s) in cut.source_side.data.iter().enumerate() {
+        foreground.data[crop(i % bw, i / bw)] = s;
+    }
+    let mut image = poisson_blend(bg, fg, &foreground);
+    for c in image.data.iter_mut().flatten() {
+        *c = if c.is_nan() { 0.0 } else { c.clamp(0.0, 255.0) };
+    }
+    Ok(Fused { image, foreground })
+}
+
+/// The smallest `(x0, y0, x1, y1)` with every set pixel of `mask: #W·H` in
+/// [x0, x1)×[y0, y1).
+fn bounding_box(mask: &[bool], w: usize) -> Option<(usize, usize, usize, usize)> {
+    let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
+    for (y, row) in mask.chunks(w.max(1)).enumerate() {
+        if let (Some(a), Some(b)) = (row.iter().position(|&m| m), row.iter().rposition(|&m| m)) {
+            (x0, y0, x1, y1) = (x0.min(a), y0.min(y), x1.max(b + 1), y + 1);
+        }
+    }
+    (x0 != usize::MAX).then_some((x0, y0, x1, y1))
+}
+
+/// Chamfer distance (steps 1 and √2, two passes) from each pixel of `mask` to
+/// the nearest pixel outside it, the plane's edge counting as outside; 0
+/// outside the mask.
+fn distance_inside(mask: &Plane<bool>) -> Plane<f32> {
+    let (w, h) = (mask.width, mask.height);
+    let mut d: Vec<f32> = mask.data.iter().map(|&m| if m { f32::INFINITY } else { 0.0 }).collect();
+    let at = |d: &[f32], x: isize, y: isize| {
+        if x < 0 || y < 0 || x >= w as isize || y >= h as isize { 0.0 } else { d[y as usize * w + x as usize] }
+    };
+    let steps = [(-1, 0, 1.0), (0, -1, 1.0), (-1, -1, std::f32::consts::SQRT_2), (1, -1, std::f32::consts::SQRT_2)];
+    for forward in [true, false] {
+        for j in 0..h {
+            let y = if forward { j } else { h - 1 - j };
+            for i in 0..w {
+                let x = if forward { i } else { w - 1 - i };
+                let p = y * w + x;
+                if d[p] == 0.0 {
+                    continue;
+                }
+                let sign = if forward { 1 } else { -1 };
+                let best = steps
+                    .iter()
+                    .map(|&(dx, dy, c)| at(&d, x as isize + sign * dx, y as isize + sign * dy) + c)
+                    .fold(d[p], f32::min);
+                d[p] = best;
+            }
+        }
+    }
+    Plane::from_vec(w, h, d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const W: usize = 220;
+    const H: usize = 180;
+
+    fn ellipse((cx, cy): (f32, f32), (rx, ry): (f32, f32)) -> Plane<bool> {
+        Plane::from_vec(
+            W,
+            H,
+            (0..W * H)
+                .map(|p| {
+                    let (x, y) = ((p % W) as f32 + 0.5 - cx, (p / W) as f32 + 0.5 - cy);
+                    (x / rx).powi(2) + (y / ry).powi(2) <= 1.0
+                })
+                .collect(),
+        )
+    }
+
+    fn or(a: &Plane<bool>, b: &Plane<bool>) -> Plane<bool> {
+        Plane::from_vec(W, H, a.data.iter().zip(&b.data).map(|(&p, &q)| p || q).collect())
+    }
+
+    fn photo(phase: f32) -> Plane<[f32; 3]> {
+        Plane::from_vec(
+            W,
+            H,
+            (0..W * H)
+                .map(|p| {
+                    let (x, y) = ((p % W) as f32, (p / W) as f32);
+                    [120.0 + 70.0 * (0.05 * x + phase).sin(), 90.0 + 0.5 * y, 160.0 + 50.0 * (0.04 * (x - y) - phase).cos()]
+                })
+                .collect(),
+        )
+    }
+
+    /// A face mask, two eyes to keep from bg, a bg and an fg that differs
+    /// from it inside the face (brighter, and with other stripes).
+    fn scene() -> (Plane<[f32; 3]>, Plane<bool>, Plane<[f32; 3]>, Plane<bool>) {
+        let mask = ellipse((110.0, 90.0), (60.0, 75.0));
+        let eyes = or(&ellipse((88.0, 75.0), (10.0, 6.0)), &ellipse((132.0, 75.0), (10.0, 6.0)));
+        let bg = photo(0.0);
+        let other = photo(1.3);
+        let fg = Plane::from_vec(
+            W,
+            H,
+            (0..W * H).map(|p| if mask.data[p] { other.data[p].map(|c| c + 15.0) } else { [0.0; 3] }).collect(),
+        );
+        (fg, mask, bg, eyes)
+    }
+
+    #[test]
+    fn the_foreground_stays_inside_the_mask_and_off_the_kept_pixels() {
+        let (fg, mask, bg, eyes) = scene();
+        let fused = bg_fusing(&fg, &mask, &bg, &eyes, &FusingParams::default()).unwrap();
+        let count = fused.foreground.data.iter().filter(|&&f| f).count();
+        assert!(count > 0);
+        for p in 0..W * H {
+            if fused.foreground.data[p] {
+                assert!(mask.data[p] && !eyes.data[p], "pixel {p}");
+            }
+        }
+        // The band is about 0.08·√area ≈ 9 px: the seam lies within it, so
+        // the core of the face is foreground.
+        let core = ellipse((110.0, 90.0), (45.0, 58.0));
+        let near_eyes = or(&ellipse((88.0, 75.0), (22.0, 18.0)), &ellipse((132.0, 75.0), (22.0, 18.0)));
+        for p in 0..W * H {
+            if core.data[p] && !near_eyes.data[p] {
+                assert!(fused.foreground.data[p], "core pixel {p} is not foreground");
+            }
+        }
+    }
+
+    #[test]
+    fn the_result_is_the_photos_size_finite_in_range_and_bg_far_from_the_face() {
+        let (fg, mask, bg, eyes) = scene();
+        let fused = bg_fusing(&fg, &mask, &bg, &eyes, &FusingParams::default()).unwrap();
+        assert_eq!((fused.image.width, fused.image.height), (W, H));
+        assert!(fused.image.data.iter().flatten().all(|c| c.is_finite() && (0.0..=255.0).contains(c)));
+        let grown = ellipse((110.0, 90.0), (63.0, 78.0));
+        for p in 0..W * H {
+            if !grown.data[p] {
+                assert_eq!(fused.image.data[p], bg.data[p].map(|c| c.clamp(0.0, 255.0)));
+            }
+            if eyes.data[p] {
+                assert_eq!(fused.image.data[p], bg.data[p].map(|c| c.clamp(0.0, 255.0)), "an eye pixel changed");
+            }
+        }
+        // Inside the face the face's gradients were pasted: it is not bg.
+        let p = 130 * W + 110;
+        assert!((0..3).any(|k| (fused.image.data[p][k] - bg.data[p][k]).abs() > 1.0));
+    }
+
+    #[test]
+    fn where_fg_equals_bg_the_result_is_bg() {
+        let (_, mask, bg, eyes) = scene();
+        let fused = bg_fusing(&bg, &mask, &bg, &eyes, &FusingParams::default()).unwrap();
+        for (a, b) in fused.image.data.iter().zip(&bg.data) {
+            for k in 0..3 {
+                assert!((a[k] - b[k].clamp(0.0, 255.0)).abs() < 1e-3);
+            }
+        }
+    }
+
+    #[test]
+    fn the_seam_runs_where_fg_and_bg_agree() {
+        // fg equals bg except on a ring near the mask's edge and a disc in
+        // the middle: the cut should go inside the ring (cheap there), so no
+        // ring pixel is foreground.
+        let (_, mask, bg, none) = scene();
+        let none = none.map(|_| false);
+        let ring = Plane::from_vec(
+            W,
+            H,
+            mask.data.iter().zip(&ellipse((110.0, 90.0), (56.0, 71.0)).data).map(|(&m, &inner)| m && !inner).collect(),
+        );
+        let fg = Plane::from_vec(W, H, (0..W * H).map(|p| if ring.data[p] { [255.0, 0.0, 0.0] } else { bg.data[p] }).collect());
+        let fused = bg_fusing(&fg, &mask, &bg, &none, &FusingParams::default()).unwrap();
+        for p in 0..W * H {
+            assert!(!(ring.data[p] && fused.foreground.data[p]), "ring pixel {p} is foreground");
+        }
+        // With the ring cut away, fg = bg on the foreground: the result is bg.
+        for (a, b) in fused.image.data.iter().zip(&bg.data) {
+            assert!((0..3).all(|k| (a[k] - b[k].clamp(0.0, 255.0)).abs() < 1e-2));
+        }
+    }
+
+    #[test]
+    fn bad_input_is_an_error() {
+        let (fg, mask, bg, eyes) = scene();
+        let small = Plane::filled(3, 3, false);
+        assert_eq!(
+            bg_fusing(&fg, &small, &bg, &eyes, &FusingParams::default()).unwrap_err(),
+            FusingError::SizeMismatch { plane: "fg_mask", got_width: 3, got_height: 3, width: W, height: H }
+        );
+        let empty = mask.map(|_| false);
+        assert_eq!(bg_fusing(&fg, &empty, &bg, &eyes, &FusingParams::default()).unwrap_err(), FusingError::EmptyFace);
+        let bad = FusingParams { band: f32::NAN, ..FusingParams::default() };
+        assert!(matches!(bg_fusing(&fg, &mask, &bg, &eyes, &bad).unwrap_err(), FusingError::InvalidParams { .. }));
+    }
+
+    #[test]
+    fn chamfer_distance_of_a_square() {
+        let d = distance_inside(&Plane::filled(7, 7, true));
+        assert_eq!(*d.get(0, 0), 1.0);
+        assert_eq!(*d.get(3, 3), 4.0);
+        assert_eq!(*d.get(1, 3), 2.0);
+    }
+}
