@@ -60,8 +60,9 @@ const COARSEST: usize = 4;
 /// Red-black Gauss–Seidel sweeps before and after each coarse correction.
 const SWEEPS: usize = 2;
 
-/// The smallest `(x0, y0, x1, y1)` with every mask pixel in [x0, x1)×[y0, y1).
-fn bounding_box(mask: &Plane<bool>) -> Option<(usize, usize, usize, usize)> {
+/// The smallest `(x0, y0, x1, y1)` with every pixel of `mask` (W×H) in
+/// [x0, x1)×[y0, y1), or `None` for an empty mask.
+pub fn bounding_box(mask: &Plane<bool>) -> Option<(usize, usize, usize, usize)> {
     let mut bb: Option<(usize, usize, usize, usize)> = None;
     for (y, row) in mask.data.chunks(mask.width).enumerate() {
         let (Some(a), Some(b)) = (row.iter().position(|&m| m), row.iter().rposition(|&m| m)) else { continue };

@@ -6,7 +6,7 @@
 
 use caric_imaging::Plane;
 use caric_imaging::graphcut::{GraphCutError, grid_cut};
-use caric_imaging::poisson::poisson_blend;
+use caric_imaging::poisson::{bounding_box, poisson_blend};
 
 /// How wide the seam's band is and how much a seam's length costs.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -75,15 +75,15 @@ pub fn bg_fusing(
         return Err(FusingError::InvalidParams { band: params.band, seam_cost: params.seam_cost });
     }
     let area = fg_mask.data.iter().filter(|&&m| m).count();
-    let face: Vec<bool> = fg_mask.data.iter().zip(&keep_bg.data).map(|(&m, &k)| m && !k).collect();
+    let face = Plane::from_vec(w, h, fg_mask.data.iter().zip(&keep_bg.data).map(|(&m, &k)| m && !k).collect());
     // The cut happens inside the face's box and a ring of one pixel.
-    let (x0, y0, x1, y1) = bounding_box(&face, w).ok_or(FusingError::EmptyFace)?;
+    let (x0, y0, x1, y1) = bounding_box(&face).ok_or(FusingError::EmptyFace)?;
     let (x0, y0, x1, y1) = (x0.saturating_sub(1), y0.saturating_sub(1), (x1 + 1).min(w), (y1 + 1).min(h));
     let (bw, bh) = (x1 - x0, y1 - y0);
     let crop = |x: usize, y: usize| (y0 + y) * w + x0 + x;
 
     let band = (params.band * (area as f32).sqrt()).max(1.0);
-    let depth = distance_inside(&Plane::from_vec(bw, bh, (0..bw * bh).map(|i| face[crop(i % bw, i / bw)]).collect()));
+    let depth = distance_inside(&Plane::from_vec(bw, bh, (0..bw * bh).map(|i| face.data[crop(i % bw, i / bw)]).collect()));
     let diff: Vec<Option<f32>> = (0..bw * bh)
         .map(|i| {
             let p = crop(i % bw, i / bw);
@@ -100,7 +100,7 @@ pub fn bg_fusing(
     };
     let plane = |f: &dyn Fn(usize) -> f32| Plane::from_vec(bw, bh, (0..bw * bh).map(f).collect());
     let source = plane(&|i| if depth.data[i] > band { f32::INFINITY } else { 0.0 });
-    let sink = plane(&|i| if face[crop(i % bw, i / bw)] { 0.0 } else { f32::INFINITY });
+    let sink = plane(&|i| if face.data[crop(i % bw, i / bw)] { 0.0 } else { f32::INFINITY });
     let right = plane(&|i| if i % bw + 1 < bw { edge(i, i + 1) } else { 0.0 });
     let down = plane(&|i| if i + bw < bw * bh { edge(i, i + bw) } else { 0.0 });
     let cut = grid_cut(&source, &sink, &right, &down)?;
@@ -114,18 +114,6 @@ pub fn bg_fusing(
         *c = if c.is_nan() { 0.0 } else { c.clamp(0.0, 255.0) };
     }
     Ok(Fused { image, foreground })
-}
-
-/// The smallest `(x0, y0, x1, y1)` with every set pixel of `mask: #W·H` in
-/// [x0, x1)×[y0, y1).
-fn bounding_box(mask: &[bool], w: usize) -> Option<(usize, usize, usize, usize)> {
-    let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
-    for (y, row) in mask.chunks(w.max(1)).enumerate() {
-        if let (Some(a), Some(b)) = (row.iter().position(|&m| m), row.iter().rposition(|&m| m)) {
-            (x0, y0, x1, y1) = (x0.min(a), y0.min(y), x1.max(b + 1), y + 1);
-        }
-    }
-    (x0 != usize::MAX).then_some((x0, y0, x1, y1))
 }
 
 /// Chamfer distance (steps 1 and √2, two passes) from each pixel of `mask` to
