@@ -3,10 +3,12 @@
 //!
 //! `caric-datagen average-face PHOTO... --out models/average_face.json`
 //! `caric-datagen caricnet PHOTO... --out DIR --samples N --seed S [--view front|side|both] [--variants K]`
+//! `caric-datagen detailnet PHOTO... --out DIR [--levels L] [--patches K] [--seed S]`
 
 mod average_face;
 mod evaluate;
 mod caricnet;
+mod detailnet;
 
 use std::process::ExitCode;
 
@@ -30,6 +32,9 @@ enum Command {
     /// mirrored and varied faces, their exaggerated meshes' sketches, as
     /// float16 NPY maps (models/caricnet/DATA.md).
     Caricnet(caricnet::Args),
+    /// detailNet's training pairs (§5 "Dataset"): blurry and sharp renders of
+    /// exaggerated faces, random patches as float16 NPY (models/detailnet/DATA.md).
+    Detailnet(detailnet::Args),
 }
 
 fn main() -> ExitCode {
@@ -37,6 +42,7 @@ fn main() -> ExitCode {
         Command::AverageFace(args) => average_face::run(&args),
         Command::Evaluate(args) => evaluate::run(&args),
         Command::Caricnet(args) => caricnet::run(&args),
+        Command::Detailnet(args) => detailnet::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
