@@ -10,10 +10,10 @@
 //! costs a few triangular solves plus the resampling.
 
 use caric_geometry::{Arap, ArapConstraint, ArapError, grid_tri2vtx, per_vertex_normals};
-use caric_imaging::Plane;
 use caric_imaging::rasterize::{UNCOVERED, rasterize};
-
-use crate::render::render;
+use caric_imaging::{Border, Plane, sample_bilinear};
+use glam::{DMat2, DVec2, Vec2};
+use rayon::prelude::*;
 
 /// How the grid is laid out and how hard the handles pull.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -169,17 +169,127 @@ impl GridWarp {
 impl DeformedGrid {
     /// `photo` (any size: it is stretched over the grid's frame) warped
     /// into `width × height`: each output pixel centre finds the deformed
-    /// triangle it lies in, its barycentrics give the rest position, and
-    /// the photo is sampled there bilinearly.
+    /// triangle it lies in, the triangle's affine map gives the rest
+    /// position, and the photo is sampled there bilinearly.
     pub fn resample(&self, photo: &Plane<[f32; 3]>, width: usize, height: usize) -> Plane<[f32; 3]> {
         let (sx, sy) = (width as f32 / self.width as f32, height as f32 / self.height as f32);
         let (px, py) = (photo.width as f32 / self.width as f32, photo.height as f32 / self.height as f32);
-        let vtx2xyz: Vec<[f32; 3]> = self.deformed.iter().map(|p| [p[0] * sx, p[1] * sy, 0.0]).collect();
-        let vtx2uv: Vec<[f32; 2]> = self.rest.iter().map(|p| [p[0] * px, p[1] * py]).collect();
-        // The border is fixed, so the deformed triangles cover the whole
-        // frame (folds cover some pixels twice, the first triangle wins).
-        render(photo, &vtx2uv, &vtx2xyz, &self.tri2vtx, width, height).color
+        let dst: Vec<[f32; 2]> = self.deformed.iter().map(|p| [p[0] * sx, p[1] * sy]).collect();
+        let src: Vec<[f32; 2]> = self.rest.iter().map(|p| [p[0] * px, p[1] * py]).collect();
+        resample_piecewise_affine(photo, &src, &dst, &self.tri2vtx, width, height)
     }
+}
+
+/// `photo` resampled into `width × height` through the piecewise-affine map
+/// taking each triangle of `tri2vtx: #F×3` at `vtx2dst: #V×2` (output px) to
+/// itself at `vtx2src: #V×2` (photo px). Black where no triangle covers a
+/// pixel centre; where several do (a fold), the last one wins.
+///
+/// The shared rasterizer would do this as coverage → interpolated source
+/// positions → samples, three full-size buffers; at 1080p that is several
+/// times the 15 ms budget. Here each triangle's rows are walked as spans
+/// and the source position steps by a constant along each, as
+/// `warp_affine` does, with nothing stored but the output.
+fn resample_piecewise_affine(
+    photo: &Plane<[f32; 3]>,
+    vtx2src: &[[f32; 2]],
+    vtx2dst: &[[f32; 2]],
+    tri2vtx: &[[usize; 3]],
+    width: usize,
+    height: usize,
+) -> Plane<[f32; 3]> {
+    const BAND: usize = 16;
+    let mut bins: Vec<Vec<u32>> = vec![Vec::new(); height.div_ceil(BAND)];
+    for (t, tri) in tri2vtx.iter().enumerate() {
+        let ys = tri.map(|v| vtx2dst[v][1]);
+        let (lo, hi) = (ys[0].min(ys[1]).min(ys[2]), ys[0].max(ys[1]).max(ys[2]));
+        if let Some((r0, r1)) = centres_between(lo, hi, height) {
+            for bin in &mut bins[r0 / BAND..=r1 / BAND] {
+                bin.push(t as u32);
+            }
+        }
+    }
+    let mut out = vec![[0.0f32; 3]; width * height];
+    out.par_chunks_mut(BAND * width).enumerate().for_each(|(b, band)| {
+        let rows = b * BAND..((b + 1) * BAND).min(height);
+        for &t in &bins[b] {
+            let tri = tri2vtx[t as usize];
+            let (d, s) = (tri.map(|v| vtx2dst[v]), tri.map(|v| vtx2src[v]));
+            let Some((m, origin)) = affine(d, s) else { continue };
+            let step = m.col(0).as_vec2();
+            let ys = d.map(|p| p[1]);
+            let Some((r0, r1)) = centres_between(ys[0].min(ys[1]).min(ys[2]), ys[0].max(ys[1]).max(ys[2]), height) else {
+                continue;
+            };
+            for r in r0.max(rows.start)..=r1.min(rows.end - 1) {
+                let y = r as f32 + 0.5;
+                let Some((c0, c1)) = span(d, y, width) else { continue };
+                let row = &mut band[(r - rows.start) * width..][..width];
+                let first = (m * DVec2::new(c0 as f64 + 0.5, f64::from(y)) + origin).as_vec2();
+                for (k, o) in row[c0..=c1].iter_mut().enumerate() {
+                    *o = sample(photo, first + step * k as f32);
+                }
+            }
+        }
+    });
+    Plane::from_vec(width, height, out)
+}
+
+/// The map `p ↦ m·p + origin` taking triangle `d` to triangle `s`, or `None`
+/// if `d` is degenerate (or not finite).
+fn affine(d: [[f32; 2]; 3], s: [[f32; 2]; 3]) -> Option<(DMat2, DVec2)> {
+    let v = |p: [f32; 2]| DVec2::new(f64::from(p[0]), f64::from(p[1]));
+    let dm = DMat2::from_cols(v(d[1]) - v(d[0]), v(d[2]) - v(d[0]));
+    let sm = DMat2::from_cols(v(s[1]) - v(s[0]), v(s[2]) - v(s[0]));
+    let det = dm.determinant();
+    if !(det.abs() > 1e-12 * dm.col(0).length_squared().max(dm.col(1).length_squared())) {
+        return None;
+    }
+    let m = sm * dm.inverse();
+    Some((m, v(s[0]) - m * v(d[0])))
+}
+
+/// The rows (or columns) whose pixel centres lie in `[lo, hi]`, clipped to `0..n`.
+fn centres_between(lo: f32, hi: f32, n: usize) -> Option<(usize, usize)> {
+    let first = (lo - 0.5).ceil().max(0.0);
+    let last = (hi - 0.5).floor().min(n as f32 - 1.0);
+    (first <= last).then_some((first as usize, last as usize))
+}
+
+/// The columns whose pixel centres lie in triangle `d` on the line at
+/// height `y`, clipped to `0..width`. Each edge's crossing is computed from
+/// its endpoints in a fixed order, so two triangles sharing the edge agree
+/// on it exactly and leave no gap between them.
+fn span(d: [[f32; 2]; 3], y: f32, width: usize) -> Option<(usize, usize)> {
+    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+    for k in 0..3 {
+        let (a, b) = (d[k], d[(k + 1) % 3]);
+        let (a, b) = if (a[1], a[0]) <= (b[1], b[0]) { (a, b) } else { (b, a) };
+        if a[1] <= y && y <= b[1] && a[1] < b[1] {
+            let x = a[0] + (y - a[1]) / (b[1] - a[1]) * (b[0] - a[0]);
+            lo = lo.min(x);
+            hi = hi.max(x);
+        }
+    }
+    centres_between(lo, hi, width)
+}
+
+/// Bilinear sample of `photo` at `p` (pixel centres at half-integers), the
+/// four taps read directly when they are all inside.
+fn sample(photo: &Plane<[f32; 3]>, p: Vec2) -> [f32; 3] {
+    let (x, y) = (p.x - 0.5, p.y - 0.5);
+    let (x0, y0) = (x.floor(), y.floor());
+    if !(x0 >= 0.0 && y0 >= 0.0 && (x0 as usize) + 1 < photo.width && (y0 as usize) + 1 < photo.height) {
+        return sample_bilinear(photo, p, Border::Replicate);
+    }
+    let (fx, fy) = (x - x0, y - y0);
+    let i = y0 as usize * photo.width + x0 as usize;
+    let (a, b, c, d) = (photo.data[i], photo.data[i + 1], photo.data[i + photo.width], photo.data[i + photo.width + 1]);
+    std::array::from_fn(|k| {
+        let top = a[k] + (b[k] - a[k]) * fx;
+        let bottom = c[k] + (d[k] - c[k]) * fx;
+        top + (bottom - top) * fy
+    })
 }
 
 /// 3dWarping for one photo: the grid factored for handles at M's visible,
@@ -435,6 +545,28 @@ mod tests {
         assert!(dark.len() > 10);
         let n = dark.len() as f32;
         [dark.iter().map(|&i| (i % img.width) as f32 + 0.5).sum::<f32>() / n, dark.iter().map(|&i| (i / img.width) as f32 + 0.5).sum::<f32>() / n]
+    }
+
+    #[test]
+    fn span_resampling_agrees_with_the_shared_rasterizer_and_leaves_no_gaps() {
+        let (m, t, ring) = face();
+        let img = photo();
+        let warp = Warping3d::new(W, H, &m, &t, &ring, &WarpOptions { cell: 9.0, ..Default::default() }).unwrap();
+        // A swirl of up to 6 px: no folds, every triangle sheared differently.
+        let mc: Vec<[f32; 3]> = m
+            .iter()
+            .map(|p| {
+                let (dx, dy) = (p[0] - 100.0, p[1] - 75.0);
+                let f = 0.15 * (1.0 - dx.hypot(dy) / 40.0).max(0.0);
+                [p[0] - f * dy, p[1] + f * dx, p[2]]
+            })
+            .collect();
+        let d = warp.deform(&mc).unwrap();
+        let ours = d.resample(&img, W, H);
+        let vtx2xyz: Vec<[f32; 3]> = d.deformed.iter().map(|p| [p[0], p[1], 0.0]).collect();
+        let reference = crate::render::render(&img, &d.rest, &vtx2xyz, &d.tri2vtx, W, H);
+        assert!(reference.mask.data.iter().all(|&c| c), "the deformed grid covers the frame");
+        assert!(max_abs_diff(&ours, &reference.color) < 0.05, "{}", max_abs_diff(&ours, &reference.color));
     }
 
     #[test]
