@@ -1,6 +1,7 @@
 //! `carictl edit PHOTO --script SESSION.jsonl [--json] [--overlay OUT.png]
-//! [--side OUT.png] [--mesh OUT.obj]`: replays a recorded session's edits on
-//! the photo without a daemon and reports the exaggerated face.
+//! [--side OUT.png] [--mesh OUT.obj] [--out OUT.png] [--stages DIR]
+//! [--compare DIR]`: replays a recorded session's edits on the photo without
+//! a daemon, reports the exaggerated face and synthesizes the caricature.
 //!
 //! A refused event (a stroke the sketch engine rejects) is reported on
 //! stderr with its line and reason and the rest still apply, as in a live
@@ -18,7 +19,10 @@ use caric_stages::replay;
 use caric_stages::session::{Session, SessionEvent};
 use caric_stages::{ShapeRec, ShapeRecOptions};
 
+use caric_stages::detail_enhance::{self, DetailNet};
+
 use crate::obj::obj;
+use crate::synthesis;
 use crate::report::{self, FitJson, GREEN, GREY, ImageJson, OutputArgs};
 
 #[derive(clap::Args)]
@@ -29,7 +33,7 @@ pub struct EditArgs {
     #[arg(long, value_name = "SESSION.jsonl")]
     script: PathBuf,
     #[command(flatten)]
-    out: OutputArgs,
+    report: OutputArgs,
     /// Write M_c, the subdivided mesh with its anchor ring, as OBJ with UVs.
     #[arg(long, value_name = "OUT.obj")]
     mesh: Option<PathBuf>,
@@ -41,6 +45,21 @@ pub struct EditArgs {
     /// The caricNet model (with `--caricinfer caricnet`).
     #[arg(long, value_name = "MODEL.onnx", default_value_os_t = caricnet::default_path())]
     caricnet: PathBuf,
+    /// Synthesize the caricature photo (I_c) at the photo's resolution and
+    /// write it here.
+    #[arg(long, value_name = "OUT.png")]
+    out: Option<PathBuf>,
+    /// Also write every intermediate image of the synthesis into DIR.
+    #[arg(long, value_name = "DIR")]
+    stages: Option<PathBuf>,
+    /// Write the paper's two baselines beside the result into DIR:
+    /// 2D-Warping (the sketch's curves alone drive an image warp) and
+    /// 3D-Warping (I^b_c alone).
+    #[arg(long, value_name = "DIR")]
+    compare: Option<PathBuf>,
+    /// The detailNet model (synthesis).
+    #[arg(long, value_name = "MODEL.onnx", default_value_os_t = detail_enhance::default_path())]
+    detailnet: PathBuf,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -78,6 +97,8 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
         Infer::Naive => None,
         Infer::Caricnet => Some(CaricNet::load(&args.caricnet).map_err(|e| e.to_string())?),
     };
+    let synthesize = args.out.is_some() || args.stages.is_some() || args.compare.is_some();
+    let detailnet = synthesize.then(|| DetailNet::load(&args.detailnet)).transpose().map_err(|e| e.to_string())?;
     let script = replay::read(&args.script).map_err(|e| format!("{}: {e}", args.script.display()))?;
     let bytes = std::fs::read(&args.photo).map_err(|e| format!("cannot read {}: {e}", args.photo.display()))?;
     if replay::sha256_hex(&bytes) != script.photo.sha256 {
@@ -88,7 +109,7 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
             script.photo.path.display()
         ));
     }
-    let photo = decode_photo(&bytes, args.out.limits()).map_err(|e| format!("{}: {e}", args.photo.display()))?;
+    let photo = decode_photo(&bytes, args.report.limits()).map_err(|e| format!("{}: {e}", args.photo.display()))?;
     let mut shape_rec = ShapeRec::new(ShapeRecOptions::default()).map_err(|e| e.to_string())?;
     let mut fits = shape_rec.run(&photo).map_err(|e| e.to_string())?;
     if fits.is_empty() {
@@ -117,7 +138,7 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
         }
     }
     let mc = session.mesh();
-    if args.out.json {
+    if args.report.json {
         let out = FitJson {
             image: ImageJson { width: photo.width(), height: photo.height() },
             faces: vec![report::face_json(&topology, &fit, mc)],
@@ -127,13 +148,13 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
         let n = script.events.len();
         report::print(&format!("{}: applied {} of {n} event(s) to face {}\n", args.script.display(), n - refused, script.face))?;
     }
-    if let Some(path) = &args.out.overlay {
+    if let Some(path) = &args.report.overlay {
         let mut canvas = photo.clone();
         report::draw_front(&mut canvas, &topology, &fit, &fit.mesh.vtx2xyz, GREY, false);
         report::draw_front(&mut canvas, &topology, &fit, mc, GREEN, false);
         report::save(&canvas, path)?;
     }
-    if let Some(path) = &args.out.side {
+    if let Some(path) = &args.report.side {
         let mut canvas = report::side_canvas(photo.width(), photo.height());
         report::draw_side(&mut canvas, &topology, &fit, &fit.mesh.vtx2xyz, GREY);
         report::draw_side(&mut canvas, &topology, &fit, mc, [20, 60, 200]);
@@ -143,6 +164,10 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
         let uv = topology.skirted_vtx2uv();
         let text = obj(mc, &uv, &topology.skirted_tri2vtx());
         std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    }
+    if let Some(detailnet) = &detailnet {
+        let outputs = synthesis::Outputs { out: args.out.as_deref(), stages: args.stages.as_deref(), compare: args.compare.as_deref() };
+        synthesis::write(&outputs, &topology, &fit, &photo, mc, detailnet)?;
     }
     Ok(Outcome::Applied { refused })
 }

@@ -4,6 +4,7 @@ mod edit;
 mod fit;
 mod obj;
 mod report;
+mod synthesis;
 
 use std::process::ExitCode;
 

@@ -3,7 +3,12 @@
 //!
 //! * [`shape_rec`]: photo → fitted face (468 landmarks, 3D frame, subdivided
 //!   mesh with texture coordinates);
-//! * [`sketch`]: fitted mesh → named 2D feature curves, frontal and side view.
+//! * [`sketch`]: fitted mesh → named 2D feature curves, frontal and side view;
+//! * [`caric_infer`], [`caric_recon`]: the sketch → λ → the caricature mesh M_c
+//!   ([`session`] drives them event by event);
+//! * [`synthesis`]: photo, M and M_c → the caricature photo, through
+//!   [`render`], [`detail_enhance`], [`warping_3d`], [`bg_fusing`] and
+//!   [`re_shading`]; [`refinement`] edits the result (mouth, ears).
 //!
 //! Nothing here knows about servers or async runtimes.
 
@@ -21,6 +26,7 @@ pub mod replay;
 pub mod session;
 pub mod shape_rec;
 pub mod sketch;
+pub mod synthesis;
 pub mod warping_3d;
 
 pub use face_topology::{CurveName, FaceTopology};

@@ -1,0 +1,94 @@
+//! `carictl edit --out / --stages / --compare`: the caricature photo, every
+//! intermediate image of its synthesis, and the paper's two baselines.
+
+use std::path::Path;
+
+use caric_imaging::{Plane, RgbImage};
+use caric_stages::detail_enhance::DetailNet;
+use caric_stages::synthesis::PhotoSynthesis;
+use caric_stages::warping_3d::{GridWarp, WarpOptions};
+use caric_stages::{CurveName, FaceFit, FaceTopology};
+
+use crate::report;
+
+/// Where to write what; every path optional.
+pub struct Outputs<'a> {
+    pub out: Option<&'a Path>,
+    pub stages: Option<&'a Path>,
+    pub compare: Option<&'a Path>,
+}
+
+/// Synthesizes I_c for M_c (`mc: #(V'+R)×3`) and writes the outputs asked for.
+pub fn write(
+    outputs: &Outputs,
+    topology: &FaceTopology,
+    fit: &FaceFit,
+    photo: &RgbImage,
+    mc: &[[f32; 3]],
+    detailnet: &DetailNet,
+) -> Result<(), String> {
+    let (w, h) = (photo.width() as usize, photo.height() as usize);
+    let plane = Plane::from_rgb(photo);
+    let per_photo = PhotoSynthesis::new(topology, &fit.mesh.vtx2xyz, fit.frame, w, h).map_err(|e| e.to_string())?;
+    let s = per_photo
+        .synthesize(topology, &plane, mc, detailnet, |stage, d| {
+            eprintln!("carictl: {:<13} {:>8.1} ms", stage.name(), d.as_secs_f64() * 1e3);
+        })
+        .map_err(|e| e.to_string())?;
+    if let Some(path) = outputs.out {
+        report::save(&s.result().to_rgb(), path)?;
+    }
+    if let Some(dir) = outputs.stages {
+        create(dir)?;
+        let seam = seam_overlay(&s.fused.image, &s.fused.foreground);
+        let alpha = s.reshaded.alpha.map(|&a| {
+            // log2 α: 1 is mid-grey, ×2 white, ×½ black.
+            let g = (128.0 + 127.0 * a.max(1e-3).log2()).clamp(0.0, 255.0);
+            [g; 3]
+        });
+        for (name, img) in [
+            ("1_textured_Itc.png", &s.textured.color),
+            ("2_enhanced_Ifc.png", &s.enhanced),
+            ("3_warped_Ibc.png", &s.warped),
+            ("4_fused_Icc.png", &s.fused.image),
+            ("4_seam.png", &seam),
+            ("5_alpha.png", &alpha),
+            ("6_result_Ic.png", s.result()),
+        ] {
+            report::save(&img.to_rgb(), &dir.join(name))?;
+        }
+    }
+    if let Some(dir) = outputs.compare {
+        create(dir)?;
+        // 2D-Warping: the front sketch's curve points alone, old → new.
+        let curves: Vec<usize> = CurveName::ALL.iter().flat_map(|&c| topology.refined.curve(c).vertices.clone()).collect();
+        let from: Vec<[f32; 2]> = curves.iter().map(|&v| [fit.mesh.vtx2xyz[v][0], fit.mesh.vtx2xyz[v][1]]).collect();
+        let to: Vec<[f32; 2]> = curves.iter().map(|&v| [mc[v][0], mc[v][1]]).collect();
+        let grid = GridWarp::new(w, h, &from, &WarpOptions::default()).map_err(|e| e.to_string())?;
+        let warp_2d = grid.deform(&to).map_err(|e| e.to_string())?.resample(&plane, w, h);
+        for (name, img) in [("input.png", &plane), ("2d_warping.png", &warp_2d), ("3d_warping.png", &s.warped), ("ours.png", s.result())] {
+            report::save(&img.to_rgb(), &dir.join(name))?;
+        }
+    }
+    Ok(())
+}
+
+fn create(dir: &Path) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))
+}
+
+/// `image` with the seam (the foreground region's border) drawn in green.
+fn seam_overlay(image: &Plane<[f32; 3]>, foreground: &Plane<bool>) -> Plane<[f32; 3]> {
+    let (w, h) = (image.width, image.height);
+    let mut out = image.clone();
+    for y in 0..h {
+        for x in 0..w {
+            let f = *foreground.get(x, y);
+            let edge = (x + 1 < w && *foreground.get(x + 1, y) != f) || (y + 1 < h && *foreground.get(x, y + 1) != f);
+            if edge {
+                out.data[y * w + x] = [0.0, 255.0, 0.0];
+            }
+        }
+    }
+    out
+}

@@ -1,0 +1,230 @@
+//! Caricature photo synthesis (§5–6.1): M, M_c and the photo → I_c, through
+//! render → detailEnhance → 3dWarping → bgFusing → reShading. Each stage is
+//! a function of earlier results; [`Synthesis`] keeps every intermediate
+//! image so a person (or `carictl edit --stages`) can look at each step.
+//!
+//! What depends only on the photo and M (the warp's factorization) is built
+//! once, in [`PhotoSynthesis::new`], and serves every synthesis of the photo.
+
+use std::time::{Duration, Instant};
+
+use caric_imaging::{Plane, polygon_mask};
+use glam::Vec3;
+
+use crate::bg_fusing::{Fused, FusingError, FusingParams, bg_fusing};
+use crate::detail_enhance::{DetailEnhanceError, DetailNet};
+use crate::face_topology::{CurveName, FaceTopology};
+use crate::re_shading::{ReShadingError, ReShadingParams, Reshaded, re_shading};
+use crate::render::{Rendered, render};
+use crate::shape_rec::FaceFrame;
+use crate::warping_3d::{WarpError, WarpOptions, Warping3d};
+
+/// The synthesis stages, in order, named as in the paper's Table 1 (render
+/// is the first half of its detailEnhance row).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SynthesisStage {
+    Render,
+    DetailEnhance,
+    Warping3d,
+    BgFusing,
+    ReShading,
+}
+
+impl SynthesisStage {
+    pub const ALL: [SynthesisStage; 5] = [
+        SynthesisStage::Render,
+        SynthesisStage::DetailEnhance,
+        SynthesisStage::Warping3d,
+        SynthesisStage::BgFusing,
+        SynthesisStage::ReShading,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            SynthesisStage::Render => "render",
+            SynthesisStage::DetailEnhance => "detailEnhance",
+            SynthesisStage::Warping3d => "3dWarping",
+            SynthesisStage::BgFusing => "bgFusing",
+            SynthesisStage::ReShading => "reShading",
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum SynthesisError {
+    #[error("the photo is {got:?} pixels, but the face was fitted to {expected:?}")]
+    PhotoSize { got: (usize, usize), expected: (usize, usize) },
+    #[error("{what} has {got} vertices, expected {expected}")]
+    MeshLength { what: &'static str, got: usize, expected: usize },
+    #[error("the caricature covers no pixel of the photo")]
+    NothingRendered,
+    #[error("detailEnhance: {0}")]
+    DetailEnhance(#[from] DetailEnhanceError),
+    #[error("3dWarping: {0}")]
+    Warping(#[from] WarpError),
+    #[error("bgFusing: {0}")]
+    Fusing(#[from] FusingError),
+    #[error("reShading: {0}")]
+    ReShading(#[from] ReShadingError),
+}
+
+/// Every stage's result of one synthesis.
+#[derive(Debug, Clone)]
+pub struct Synthesis {
+    /// I^t_c: M_c textured from the photo, and where it is seen from the front.
+    pub textured: Rendered,
+    /// Where I^t_c is valid: covered by a camera-facing part of M_c.
+    pub face: Plane<bool>,
+    /// I^f_c: `textured` with detailNet's residual.
+    pub enhanced: Plane<[f32; 3]>,
+    /// I^b_c: the photo warped as rigidly as possible by M → M_c.
+    pub warped: Plane<[f32; 3]>,
+    /// The eyes and the mouth's interior on M_c: taken from I^b_c.
+    pub keep_bg: Plane<bool>,
+    /// I^c_c and the seam's foreground side.
+    pub fused: Fused,
+    /// I_c, α and the photo's lighting.
+    pub reshaded: Reshaded,
+    /// Wall time per stage, in [`SynthesisStage::ALL`] order.
+    pub timings: Vec<(SynthesisStage, Duration)>,
+}
+
+impl Synthesis {
+    /// The final picture, I_c.
+    pub fn result(&self) -> &Plane<[f32; 3]> {
+        &self.reshaded.image
+    }
+}
+
+/// The per-photo part of synthesis.
+pub struct PhotoSynthesis {
+    width: usize,
+    height: usize,
+    /// M, `#(V'+R)×3` photo pixels (the skirted mesh).
+    m: Vec<[f32; 3]>,
+    frame: FaceFrame,
+    warping: Warping3d,
+    /// Per refined vertex: 1 on the nose and cheeks (the lighting fit's
+    /// samples), else 0.
+    shading_region: Vec<[f32; 1]>,
+}
+
+/// Radii (canonical mm) about the nose tip and the cheek centres of the
+/// pixels the lighting is fitted on: skin of simple albedo and varied normals.
+const NOSE_RADIUS_MM: f32 = 16.0;
+const CHEEK_RADIUS_MM: f32 = 18.0;
+/// Base vertices of the nose tip and the right and left cheek centres.
+const NOSE_TIP: usize = 4;
+const CHEEKS: [usize; 2] = [205, 425];
+
+impl PhotoSynthesis {
+    /// For a `width × height` photo and its fitted face M (`m: #(V'+R)×3`,
+    /// the skirted mesh of shapeRec, with `frame`).
+    pub fn new(
+        topology: &FaceTopology,
+        m: &[[f32; 3]],
+        frame: FaceFrame,
+        width: usize,
+        height: usize,
+    ) -> Result<Self, SynthesisError> {
+        let expected = topology.num_skirted_vertices();
+        if m.len() != expected {
+            return Err(SynthesisError::MeshLength { what: "M", got: m.len(), expected });
+        }
+        let nv = topology.refined.num_vertices();
+        let anchors: Vec<usize> = (nv..expected).collect();
+        let warping = Warping3d::new(width, height, m, &topology.skirted_tri2vtx(), &anchors, &WarpOptions::default())?;
+        let canon: Vec<Vec3> = m[..nv].iter().map(|&p| frame.to_canonical(Vec3::from(p))).collect();
+        let shading_region = canon
+            .iter()
+            .map(|p| {
+                let near = |v: usize, r: f32| p.distance(canon[v]) < r;
+                [f32::from(u8::from(near(NOSE_TIP, NOSE_RADIUS_MM) || CHEEKS.iter().any(|&c| near(c, CHEEK_RADIUS_MM))))]
+            })
+            .collect();
+        Ok(Self { width, height, m: m.to_vec(), frame, warping, shading_region })
+    }
+
+    pub fn frame(&self) -> &FaceFrame {
+        &self.frame
+    }
+
+    /// I^b_c alone: the 3D-Warping baseline, and the interactive preview.
+    pub fn warping(&self) -> &Warping3d {
+        &self.warping
+    }
+
+    /// Synthesizes I_c for `mc: #(V'+R)×3` (M_c, photo pixels) from `photo`,
+    /// calling `progress` after each stage.
+    pub fn synthesize(
+        &self,
+        topology: &FaceTopology,
+        photo: &Plane<[f32; 3]>,
+        mc: &[[f32; 3]],
+        detailnet: &DetailNet,
+        mut progress: impl FnMut(SynthesisStage, Duration),
+    ) -> Result<Synthesis, SynthesisError> {
+        if (photo.width, photo.height) != (self.width, self.height) {
+            return Err(SynthesisError::PhotoSize { got: (photo.width, photo.height), expected: (self.width, self.height) });
+        }
+        if mc.len() != self.m.len() {
+            return Err(SynthesisError::MeshLength { what: "M_c", got: mc.len(), expected: self.m.len() });
+        }
+        let (w, h) = (self.width, self.height);
+        let nv = topology.refined.num_vertices();
+        let tri = &topology.refined.tri2vtx;
+        let mut timings = Vec::with_capacity(SynthesisStage::ALL.len());
+        let mut timed = |stage: SynthesisStage, start: Instant| {
+            let d = start.elapsed();
+            timings.push((stage, d));
+            progress(stage, d);
+        };
+
+        let t = Instant::now();
+        let uv: Vec<[f32; 2]> = self.m[..nv].iter().map(|p| [p[0], p[1]]).collect();
+        let textured = render(photo, &uv, &mc[..nv], tri, w, h);
+        let n_c = textured.normals(&mc[..nv], tri);
+        let n = textured.normals(&self.m[..nv], tri);
+        // Where M_c turns away from the camera the texture is smeared along
+        // the silhouette: the warped photo is better there.
+        let face = Plane::from_vec(w, h, textured.mask.data.iter().zip(&n_c.data).map(|(&m, n)| m && n[2] < -0.1).collect());
+        if !face.data.iter().any(|&b| b) {
+            return Err(SynthesisError::NothingRendered);
+        }
+        let region = textured.coverage.interpolate(tri, &self.shading_region).map(|r| r[0] > 0.5);
+        timed(SynthesisStage::Render, t);
+
+        let t = Instant::now();
+        let enhanced = detailnet.enhance(&textured.color, &face)?;
+        timed(SynthesisStage::DetailEnhance, t);
+
+        let t = Instant::now();
+        let warped = self.warping.warp(photo, mc)?;
+        timed(SynthesisStage::Warping3d, t);
+
+        let t = Instant::now();
+        let keep_bg = openings(topology, mc, w, h);
+        let fused = bg_fusing(&enhanced, &face, &warped, &keep_bg, &FusingParams::default())?;
+        timed(SynthesisStage::BgFusing, t);
+
+        let t = Instant::now();
+        let in_face = Plane::from_vec(w, h, face.data.iter().zip(&fused.foreground.data).map(|(&a, &b)| a && b).collect());
+        let reshaded = re_shading(&fused.image, &region, &n, &n_c, &in_face, photo, &ReShadingParams::default())?;
+        timed(SynthesisStage::ReShading, t);
+
+        Ok(Synthesis { textured, face, enhanced, warped, keep_bg, fused, reshaded, timings })
+    }
+}
+
+/// The eyes and the mouth's interior of `mc` (`#V×3`, the refined vertices
+/// first): the pixels inside its eye contours and inner lips.
+fn openings(topology: &FaceTopology, mc: &[[f32; 3]], width: usize, height: usize) -> Plane<bool> {
+    let mut mask = Plane::filled(width, height, false);
+    for name in [CurveName::RightEye, CurveName::LeftEye, CurveName::LipsInner] {
+        let pts: Vec<[f32; 2]> = topology.refined.curve(name).vertices.iter().map(|&v| [mc[v][0], mc[v][1]]).collect();
+        for (o, &inside) in mask.data.iter_mut().zip(&polygon_mask(width, height, &pts).data) {
+            *o |= inside;
+        }
+    }
+    mask
+}
