@@ -295,31 +295,42 @@ impl Samples {
         let dim = k + 8;
         let mut h = vec![0.0; dim * dim];
         let mut g = vec![0.0; dim];
+        // J's rows have 12 non-zeros: 4 nodes, then L_1..8, whose 8×8 block
+        // and gradient are summed apart.
+        let mut h_ll = [[0.0f64; 8]; 8];
+        let mut g_l = [0.0f64; 8];
         for i in 0..self.pixel.len() {
             let y = &self.basis[i];
             let s = shading(y, l0, &theta[k..]);
             let a = grid.albedo(i, theta);
             let r = a * s - f64::from(self.grey[i]);
-            // The residual's 12 non-zero partial derivatives: 4 nodes, 8 of L.
             let (nodes, bw) = &grid.sample2node[i];
-            let mut idx = [0usize; 12];
-            let mut jac = [0.0f64; 12];
+            let j_node: [f64; 4] = std::array::from_fn(|c| f64::from(bw[c]) * s);
+            let j_l: [f64; 8] = std::array::from_fn(|j| a * f64::from(y[j + 1]));
+            for u in 0..8 {
+                g_l[u] += j_l[u] * r;
+                for v in 0..=u {
+                    h_ll[u][v] += j_l[u] * j_l[v];
+                }
+                let row = &mut h[(k + u) * dim..];
+                for c in 0..4 {
+                    row[nodes[c]] += j_l[u] * j_node[c];
+                }
+            }
             for c in 0..4 {
-                idx[c] = nodes[c];
-                jac[c] = f64::from(bw[c]) * s;
-            }
-            for j in 0..8 {
-                idx[4 + j] = k + j;
-                jac[4 + j] = a * f64::from(y[j + 1]);
-            }
-            for u in 0..12 {
-                g[idx[u]] += jac[u] * r;
-                for v in 0..12 {
+                g[nodes[c]] += j_node[c] * r;
+                for d in 0..4 {
                     // The lower triangle only.
-                    if idx[v] <= idx[u] {
-                        h[idx[u] * dim + idx[v]] += jac[u] * jac[v];
+                    if nodes[d] <= nodes[c] {
+                        h[nodes[c] * dim + nodes[d]] += j_node[c] * j_node[d];
                     }
                 }
+            }
+        }
+        for u in 0..8 {
+            g[k + u] += g_l[u];
+            for v in 0..=u {
+                h[(k + u) * dim + k + v] += h_ll[u][v];
             }
         }
         for &(a, b) in &grid.edges {

@@ -1,1 +1,407 @@
-//! (being written)
+//! reShading (§6.1): the photo's lighting, estimated as second-order
+//! spherical harmonics on the nose and cheeks, relights the fused image for
+//! the exaggerated normals: `I_c = α · I^c_c` with `α = L(n_c)/L(n)`, held
+//! at 1 on the face's boundary by a Poisson solve ("boundary control"),
+//! all solved downsampled and upsampled bilinearly.
+
+use caric_imaging::Plane;
+use caric_imaging::sh_lighting::{ShFitError, ShFitParams, ShLight, fit_sh_lighting, sh_basis};
+use rayon::prelude::*;
+
+use caric_imaging::poisson::{bounding_box, poisson_blend};
+
+/// How reShading downsamples and limits α.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReShadingParams {
+    /// The face's longer side, in pixels, at which the lighting and α are
+    /// solved: the downsampling factor is `k = max(1, round(side / solve_side))`.
+    pub solve_side: usize,
+    /// `[min, max]` of α, before and after boundary control: a normal that
+    /// the lighting barely reaches would otherwise make the ratio blow up.
+    pub alpha_range: [f32; 2],
+    /// The lighting fit, in pixels of the downsampled image.
+    pub fit: ShFitParams,
+}
+
+impl Default for ReShadingParams {
+    fn default() -> Self {
+        Self { solve_side: 256, alpha_range: [0.5, 2.0], fit: ShFitParams::default() }
+    }
+}
+
+/// What reShading returns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reshaded {
+    /// `I_c`: `W×H`, 0–255.
+    pub image: Plane<[f32; 3]>,
+    /// `W×H`: 1 outside the face and on its boundary.
+    pub alpha: Plane<f32>,
+    /// The photo's lighting, `L_0` fixed by the fit's prior.
+    pub light: ShLight,
+    /// The downsampling factor k the lighting and α were solved at.
+    pub factor: usize,
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ReShadingError {
+    #[error("{what} is {got:?} pixels, but the image is {expected:?}")]
+    SizeMismatch { what: &'static str, got: (usize, usize), expected: (usize, usize) },
+    #[error("the face mask is empty")]
+    EmptyFace,
+    #[error("estimating the lighting: {0}")]
+    Fit(#[from] ShFitError),
+}
+
+/// Relights `image` (`I^c_c`, `W×H`, 0–255) for the exaggerated normals.
+///
+/// * `photo`: the original photo (`W×H`), whose grey values (BT.601 luma)
+///   with the normals `n` of the fitted mesh M give the lighting;
+/// * `region`: `W×H`, nose and cheek pixels, the fit's samples (only those
+///   inside `face` are used);
+/// * `n`, `n_c`: `W×H` unit normals of M and of M_c at each pixel, in the
+///   photo's frame (x right, y down, z into the photo: a camera-facing
+///   surface has n = (0, 0, −1)); read only inside `face`;
+/// * `face`: `W×H`, where both normals exist.
+///
+/// Downsampled by k (the face's longer side / [`ReShadingParams::solve_side`]),
+/// a low-resolution pixel is in the face (region) when its whole k×k block
+/// is, and takes the normalized mean normals of its block. There
+/// `α = max(L(n_c), ε) / max(L(n), ε)`, ε = 5 % of the mean shading over
+/// the sphere, clamped to [`ReShadingParams::alpha_range`]; elsewhere α = 1.
+/// Boundary control: `poisson_blend(1, α, face eroded by one pixel, 8-connected)`,
+/// so α keeps its Laplacian inside and is exactly 1 beyond, then clamped
+/// again. Upsampled bilinearly, α is exactly 1 on every full-resolution pixel
+/// of the face's boundary and outside it (the erosion keeps every
+/// interpolation footprint that reaches a low-resolution α ≠ 1 inside the
+/// face). `I_c = α · I^c_c`, clamped to 0–255.
+pub fn re_shading(
+    image: &Plane<[f32; 3]>,
+    region: &Plane<bool>,
+    n: &Plane<[f32; 3]>,
+    n_c: &Plane<[f32; 3]>,
+    face: &Plane<bool>,
+    photo: &Plane<[f32; 3]>,
+    params: &ReShadingParams,
+) -> Result<Reshaded, ReShadingError> {
+    let (w, h) = (image.width, image.height);
+    for (what, got) in [
+        ("region", (region.width, region.height)),
+        ("n", (n.width, n.height)),
+        ("n_c", (n_c.width, n_c.height)),
+        ("face", (face.width, face.height)),
+        ("photo", (photo.width, photo.height)),
+    ] {
+        if got != (w, h) {
+            return Err(ReShadingError::SizeMismatch { what, got, expected: (w, h) });
+        }
+    }
+    let (x0, y0, x1, y1) = bounding_box(face).ok_or(ReShadingError::EmptyFace)?;
+    let side = (x1 - x0).max(y1 - y0);
+    let k = ((side + params.solve_side / 2) / params.solve_side.max(1)).max(1);
+    let lo = Downsampled::new(region, n, n_c, face, photo, k, (x0, y0, x1, y1));
+
+    let fit = fit_sh_lighting(&lo.grey, &lo.n, &lo.region, &params.fit)?;
+    let light = fit.light;
+    // L_0 Y_0: the mean shading over the sphere.
+    let eps = 0.05 * light.0[0] * sh_basis([0.0; 3])[0];
+    let [a_min, a_max] = params.alpha_range;
+    // On the solver's 0–255 scale, whose tolerance is in grey levels.
+    const SCALE: f32 = 255.0;
+    let raw: Vec<[f32; 1]> = (0..lo.face.data.len())
+        .map(|p| {
+            let a = if lo.face.data[p] {
+                (light.shading(lo.n_c.data[p]).max(eps) / light.shading(lo.n.data[p]).max(eps)).clamp(a_min, a_max)
+            } else {
+                1.0
+            };
+            [SCALE * a]
+        })
+        .collect();
+    let (wl, hl) = (lo.face.width, lo.face.height);
+    let raw = Plane::from_vec(wl, hl, raw);
+    let ones = Plane::filled(wl, hl, [SCALE]);
+    let controlled = poisson_blend(&ones, &raw, &erode(&lo.face));
+    let alpha_lo = controlled.map(|a| (a[0] / SCALE).clamp(a_min, a_max));
+
+    let alpha: Vec<f32> = (0..w * h)
+        .into_par_iter()
+        .map(|p| {
+            let u = ((p % w) as f32 + 0.5 - lo.origin[0] as f32) / k as f32 - 0.5;
+            let v = ((p / w) as f32 + 0.5 - lo.origin[1] as f32) / k as f32 - 0.5;
+            // Outside the grid, whose margin is all 1, α is 1.
+            if u > -1.0 && u < wl as f32 && v > -1.0 && v < hl as f32 { bilinear(&alpha_lo, u, v) } else { 1.0 }
+        })
+        .collect();
+    let out = image.data.par_iter().zip(&alpha).map(|(px, a)| px.map(|c| (c * a).clamp(0.0, 255.0))).collect();
+    let (out, alpha) = (Plane::from_vec(w, h, out), Plane::from_vec(w, h, alpha));
+    Ok(Reshaded { image: out, alpha, light, factor: k })
+}
+
+/// The inputs on a grid of k×k blocks over the face's bounding box plus a
+/// margin of two blocks, block (0, 0) starting at full-resolution `origin`.
+struct Downsampled {
+    origin: [isize; 2],
+    /// Blocks wholly inside the face.
+    face: Plane<bool>,
+    /// Blocks wholly inside the face and the region.
+    region: Plane<bool>,
+    /// Normalized block means of n and n_c; zero off the face.
+    n: Plane<[f32; 3]>,
+    n_c: Plane<[f32; 3]>,
+    /// Block mean of the photo's luma.
+    grey: Plane<f32>,
+}
+
+impl Downsampled {
+    fn new(
+        region: &Plane<bool>,
+        n: &Plane<[f32; 3]>,
+        n_c: &Plane<[f32; 3]>,
+        face: &Plane<bool>,
+        photo: &Plane<[f32; 3]>,
+        k: usize,
+        (x0, y0, x1, y1): (usize, usize, usize, usize),
+    ) -> Self {
+        let (w, h) = (face.width as isize, face.height as isize);
+        let origin = [x0 as isize - 2 * k as isize, y0 as isize - 2 * k as isize];
+        let (wl, hl) = ((x1 - x0).div_ceil(k) + 4, (y1 - y0).div_ceil(k) + 4);
+        let off = Block { face: false, region: false, n: [0.0; 3], n_c: [0.0; 3], grey: 0.0 };
+        let blocks: Vec<Block> = (0..wl * hl)
+            .into_par_iter()
+            .map(|b| {
+                let (bx, by) = (origin[0] + (b % wl * k) as isize, origin[1] + (b / wl * k) as isize);
+                if bx < 0 || by < 0 || bx + k as isize > w || by + k as isize > h {
+                    return off;
+                }
+                let (mut in_face, mut in_region) = (true, true);
+                let (mut sn, mut snc, mut sg) = ([0.0f32; 3], [0.0f32; 3], 0.0f32);
+                for y in by as usize..by as usize + k {
+                    for x in bx as usize..bx as usize + k {
+                        let p = y * face.width + x;
+                        in_face &= face.data[p];
+                        in_region &= region.data[p];
+                        let [r, g, b] = photo.data[p];
+                        sg += 0.299 * r + 0.587 * g + 0.114 * b;
+                        for d in 0..3 {
+                            sn[d] += n.data[p][d];
+                            snc[d] += n_c.data[p][d];
+                        }
+                    }
+                }
+                if !in_face {
+                    return off;
+                }
+                Block { face: true, region: in_region, n: normalized(sn), n_c: normalized(snc), grey: sg / (k * k) as f32 }
+            })
+            .collect();
+        let blocks = Plane::from_vec(wl, hl, blocks);
+        Self {
+            origin,
+            face: blocks.map(|b| b.face),
+            region: blocks.map(|b| b.region),
+            n: blocks.map(|b| b.n),
+            n_c: blocks.map(|b| b.n_c),
+            grey: blocks.map(|b| b.grey),
+        }
+    }
+}
+
+#[derive(Clone, Copy)]
+struct Block {
+    face: bool,
+    region: bool,
+    n: [f32; 3],
+    n_c: [f32; 3],
+    grey: f32,
+}
+
+/// `v / |v|`, or zero for a zero (or non-finite) `v`.
+fn normalized(v: [f32; 3]) -> [f32; 3] {
+    let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    if len > 0.0 && len.is_finite() { v.map(|c| c / len) } else { [0.0; 3] }
+}
+
+/// `mask` eroded by its 3×3 neighbourhood (the image's outside counts as off).
+fn erode(mask: &Plane<bool>) -> Plane<bool> {
+    let (w, h) = (mask.width, mask.height);
+    let data = (0..w * h)
+        .map(|p| {
+            let (x, y) = (p % w, p / w);
+            x > 0 && y > 0 && x + 1 < w && y + 1 < h && (y - 1..=y + 1).all(|yy| (x - 1..=x + 1).all(|xx| mask.data[yy * w + xx]))
+        })
+        .collect();
+    Plane::from_vec(w, h, data)
+}
+
+/// `p` at continuous pixel-index position (u, v) (centres at integers),
+/// bilinear, the nearest edge pixel outside.
+fn bilinear(p: &Plane<f32>, u: f32, v: f32) -> f32 {
+    let (u, v) = (u.clamp(0.0, (p.width - 1) as f32), v.clamp(0.0, (p.height - 1) as f32));
+    let (i, j) = ((u as usize).min(p.width.saturating_sub(2)), (v as usize).min(p.height.saturating_sub(2)));
+    let (fx, fy) = (u - i as f32, v - j as f32);
+    let at = |x: usize, y: usize| p.data[y.min(p.height - 1) * p.width + x.min(p.width - 1)];
+    let top = at(i, j) + (at(i + 1, j) - at(i, j)) * fx;
+    let bottom = at(i, j + 1) + (at(i + 1, j + 1) - at(i, j + 1)) * fx;
+    top + (bottom - top) * fy
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const W: usize = 150;
+    const H: usize = 180;
+
+    fn normalize(v: [f32; 3]) -> [f32; 3] {
+        normalized(v)
+    }
+
+    /// A face-like relief over an ellipse, with a nose of height `nose`
+    /// (in units of the image width); z into the photo.
+    fn depth(x: f32, y: f32, nose: f32) -> Option<f32> {
+        let (u, v) = (x / W as f32 - 0.5, y / H as f32 - 0.5);
+        let e = 1.0 - (u / 0.42).powi(2) - (v / 0.45).powi(2);
+        let g = |cx: f32, cy: f32, sx: f32, sy: f32| (-((u - cx) / sx).powi(2) - ((v - cy) / sy).powi(2)).exp();
+        (e > 0.1).then(|| -(W as f32) * (0.3 * e.sqrt() + nose * g(0.0, 0.05, 0.06, 0.16) + 0.04 * (g(-0.2, 0.1, 0.1, 0.1) + g(0.2, 0.1, 0.1, 0.1))))
+    }
+
+    /// Camera-facing normals n ∝ (∂z/∂x, ∂z/∂y, −1), and where they exist.
+    fn normals(nose: f32) -> (Plane<[f32; 3]>, Plane<bool>) {
+        let e = 0.25;
+        let n: Vec<[f32; 3]> = (0..W * H)
+            .map(|p| {
+                let (x, y) = ((p % W) as f32 + 0.5, (p / W) as f32 + 0.5);
+                match (depth(x - e, y, nose), depth(x + e, y, nose), depth(x, y - e, nose), depth(x, y + e, nose)) {
+                    (Some(l), Some(r), Some(u), Some(d)) => normalize([(r - l) / (2.0 * e), (d - u) / (2.0 * e), -1.0]),
+                    _ => [0.0; 3],
+                }
+            })
+            .collect();
+        let face = n.iter().map(|v| v[2] < 0.0).collect();
+        (Plane::from_vec(W, H, n), Plane::from_vec(W, H, face))
+    }
+
+    fn light() -> ShLight {
+        ShLight::directional(normalize([-0.6, -0.3, -0.74]), 0.8, 0.25)
+    }
+
+    /// The photo: skin albedo × the true shading inside the face, grey outside;
+    /// and the nose-and-cheeks region.
+    fn photo(n: &Plane<[f32; 3]>, face: &Plane<bool>) -> (Plane<[f32; 3]>, Plane<bool>) {
+        let light = light();
+        let img = Plane::from_vec(
+            W,
+            H,
+            (0..W * H)
+                .map(|p| if face.data[p] { [200.0, 150.0, 120.0].map(|c| c * light.shading(n.data[p])) } else { [90.0; 3] })
+                .collect(),
+        );
+        let region = (0..W * H)
+            .map(|p| {
+                let (u, v) = ((p % W) as f32 / W as f32 - 0.5, (p / W) as f32 / H as f32 - 0.5);
+                face.data[p] && v > -0.1 && v < 0.3 && u.abs() < 0.32
+            })
+            .collect();
+        (img, Plane::from_vec(W, H, region))
+    }
+
+    /// Face pixels with a 4-neighbour off the face.
+    fn on_boundary(face: &Plane<bool>, p: usize) -> bool {
+        let (x, y) = (p % W, p / W);
+        face.data[p] && [(x.wrapping_sub(1), y), (x + 1, y), (x, y.wrapping_sub(1)), (x, y + 1)].iter().any(|&(a, b)| a >= W || b >= H || !face.data[b * W + a])
+    }
+
+    fn check_outputs(out: &Reshaded, face: &Plane<bool>, params: &ReShadingParams) {
+        assert_eq!((out.image.width, out.image.height, out.alpha.width, out.alpha.height), (W, H, W, H));
+        assert!(out.image.data.iter().flatten().all(|c| c.is_finite() && (0.0..=255.0).contains(c)));
+        let [lo, hi] = params.alpha_range;
+        assert!(out.alpha.data.iter().all(|a| (lo..=hi).contains(a)));
+        for p in 0..W * H {
+            if !face.data[p] || on_boundary(face, p) {
+                assert_eq!(out.alpha.data[p], 1.0, "α at ({}, {})", p % W, p / W);
+            }
+        }
+    }
+
+    #[test]
+    fn unchanged_normals_leave_the_image_unchanged() {
+        let (n, face) = normals(0.1);
+        let (img, region) = photo(&n, &face);
+        for solve_side in [256, 50] {
+            let params = ReShadingParams { solve_side, ..Default::default() };
+            let out = re_shading(&img, &region, &n, &n, &face, &img, &params).unwrap();
+            check_outputs(&out, &face, &params);
+            assert!(out.alpha.data.iter().all(|a| (a - 1.0).abs() < 1e-5));
+            assert!(out.image.data.iter().flatten().zip(img.data.iter().flatten()).all(|(a, b)| (a - b).abs() < 1e-3));
+        }
+    }
+
+    #[test]
+    fn the_photos_lighting_is_recovered_and_alpha_is_one_on_the_boundary() {
+        let (n, face) = normals(0.1);
+        let (n_c, _) = normals(0.2);
+        let (img, region) = photo(&n, &face);
+        for (solve_side, factor) in [(256, 1), (50, 3)] {
+            let params = ReShadingParams { solve_side, ..Default::default() };
+            let out = re_shading(&img, &region, &n, &n_c, &face, &img, &params).unwrap();
+            assert_eq!(out.factor, factor);
+            check_outputs(&out, &face, &params);
+            let (a, b) = (out.light.0, light().0);
+            let cos = a.iter().zip(&b).map(|(x, y)| x * y).sum::<f32>()
+                / (a.iter().map(|x| x * x).sum::<f32>() * b.iter().map(|x| x * x).sum::<f32>()).sqrt();
+            assert!(cos > 0.99, "k = {factor}: {:?}", out.light);
+            // On the side of the bigger nose α is the true shading ratio, less
+            // the little that boundary control takes off far from the edge.
+            let p = (H / 2 + 9) * W + W / 2 - 6;
+            let want = light().shading(n_c.data[p]) / light().shading(n.data[p]);
+            assert!(want < 0.95, "a test point in the nose's shadow: {want}");
+            assert!((out.alpha.data[p] - want).abs() < 0.03, "k = {factor}: α = {} vs {want}", out.alpha.data[p]);
+        }
+    }
+
+    #[test]
+    fn normals_tilted_towards_the_light_brighten_and_away_darken() {
+        let (n, face) = normals(0.1);
+        let (img, region) = photo(&n, &face);
+        let to_light = normalize([-0.6, -0.3, -0.74]);
+        // Tilt the normals of a disk on the forehead by up to 25° towards or away from the light.
+        let tilt = |sign: f32| {
+            n.map(|v| *v).data.iter().enumerate().map(|(p, &v)| {
+                let (dx, dy) = ((p % W) as f32 - 75.0, (p / W) as f32 - 55.0);
+                let t = sign * 0.45 * (1.0 - (dx * dx + dy * dy) / 400.0).max(0.0);
+                if v[2] < 0.0 { normalize(std::array::from_fn(|d| v[d] + t * to_light[d])) } else { v }
+            }).collect::<Vec<_>>()
+        };
+        let params = ReShadingParams::default();
+        let centre = 55 * W + 75;
+        for (sign, brighter) in [(1.0, true), (-1.0, false)] {
+            let n_c = Plane::from_vec(W, H, tilt(sign));
+            let out = re_shading(&img, &region, &n, &n_c, &face, &img, &params).unwrap();
+            check_outputs(&out, &face, &params);
+            let a = out.alpha.data[centre];
+            assert!(if brighter { a > 1.1 } else { a < 0.9 }, "sign {sign}: α = {a}");
+            // Far from the disk α stays near 1.
+            assert!((out.alpha.data[140 * W + 75] - 1.0).abs() < 0.02);
+            let (before, after) = (img.data[centre][0], out.image.data[centre][0]);
+            assert!((after - a * before).abs() < 1e-2);
+        }
+    }
+
+    #[test]
+    fn bad_inputs_are_typed_errors() {
+        let (n, face) = normals(0.1);
+        let (img, region) = photo(&n, &face);
+        let p = ReShadingParams::default();
+        let small = Plane::filled(W - 1, H, true);
+        assert_eq!(
+            re_shading(&img, &region, &n, &n, &small, &img, &p),
+            Err(ReShadingError::SizeMismatch { what: "face", got: (W - 1, H), expected: (W, H) })
+        );
+        let none = Plane::filled(W, H, false);
+        assert_eq!(re_shading(&img, &region, &n, &n, &none, &img, &p), Err(ReShadingError::EmptyFace));
+        assert!(matches!(
+            re_shading(&img, &none, &n, &n, &face, &img, &p),
+            Err(ReShadingError::Fit(ShFitError::TooFewSamples { .. }))
+        ));
+    }
+}
