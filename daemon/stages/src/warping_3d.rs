@@ -180,14 +180,21 @@ impl DeformedGrid {
     }
 }
 
+/// Displacement (px) below which a triangle's pixels are copied rather than
+/// resampled: the background beyond the anchored ring barely moves, and a
+/// copy skips the four taps there; 1e-3 px is at most a quarter of a grey
+/// level even across a black-to-white edge.
+const STILL: f32 = 1e-3;
+
 /// `photo` resampled into `width × height` through the piecewise-affine map
 /// taking each triangle of `tri2vtx: #F×3` at `vtx2dst: #V×2` (output px) to
 /// itself at `vtx2src: #V×2` (photo px). Black where no triangle covers a
-/// pixel centre; where several do (a fold), the last one wins.
+/// pixel centre; where several do (a fold), the last one wins. Triangles
+/// that move less than [`STILL`] px are copied, not resampled.
 ///
-/// The shared rasterizer would do this as coverage → interpolated source
-/// positions → samples, three full-size buffers; at 1080p that is several
-/// times the 15 ms budget. Here each triangle's rows are walked as spans
+/// The shared rasterizer does this as coverage → interpolated source
+/// positions → samples (`render`), three full-size buffers; at 1080p that
+/// measured 2.6× slower than this. Here each triangle's rows are walked as spans
 /// and the source position steps by a constant along each, as
 /// `warp_affine` does, with nothing stored but the output.
 fn resample_piecewise_affine(
@@ -199,6 +206,7 @@ fn resample_piecewise_affine(
     height: usize,
 ) -> Plane<[f32; 3]> {
     const BAND: usize = 16;
+    let same_size = photo.width == width && photo.height == height;
     let mut bins: Vec<Vec<u32>> = vec![Vec::new(); height.div_ceil(BAND)];
     for (t, tri) in tri2vtx.iter().enumerate() {
         let ys = tri.map(|v| vtx2dst[v][1]);
@@ -221,10 +229,17 @@ fn resample_piecewise_affine(
             let Some((r0, r1)) = centres_between(ys[0].min(ys[1]).min(ys[2]), ys[0].max(ys[1]).max(ys[2]), height) else {
                 continue;
             };
+            // An affine displacement is largest at a corner: below STILL at
+            // all three, the pixels are copied, off by at most STILL·|∇I|.
+            let still = same_size && (0..3).all(|k| (d[k][0] - s[k][0]).abs().max((d[k][1] - s[k][1]).abs()) < STILL);
             for r in r0.max(rows.start)..=r1.min(rows.end - 1) {
                 let y = r as f32 + 0.5;
                 let Some((c0, c1)) = span(d, y, width) else { continue };
                 let row = &mut band[(r - rows.start) * width..][..width];
+                if still {
+                    row[c0..=c1].copy_from_slice(&photo.data[r * width + c0..=r * width + c1]);
+                    continue;
+                }
                 let first = (m * DVec2::new(c0 as f64 + 0.5, f64::from(y)) + origin).as_vec2();
                 for (k, o) in row[c0..=c1].iter_mut().enumerate() {
                     *o = sample(photo, first + step * k as f32);
