@@ -1,0 +1,211 @@
+//! Refinement (§6.2) on the real photos in `tests/fixtures/`: the bundled
+//! mouth templates are what their generator makes from those photos, one
+//! fills a mouth opened on a fitted face (inside only, looking like the
+//! template), a closed mouth is left alone, and sketch-based ear editing
+//! moves the traced outline onto the redrawn one and nothing far away.
+//!
+//! `CARIC_WRITE_MOUTH_TEMPLATES=1 cargo test --release -p caric-tests --test
+//! refinement generated` rewrites `models/mouth/` from the fixture photos.
+
+use std::path::{Path, PathBuf};
+
+use caric_imaging::{Plane, PhotoLimits, polygon_mask, read_photo};
+use caric_stages::refinement::{MouthTemplate, RefinementError, ear_edit, mouth_fill};
+use caric_stages::{CurveName, FaceTopology, ShapeRec, ShapeRecOptions};
+use serde_json::json;
+
+fn fixture(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(name)
+}
+
+fn photo(name: &str) -> Plane<[f32; 3]> {
+    Plane::from_rgb(&read_photo(&fixture(name), PhotoLimits::default()).unwrap())
+}
+
+/// The inner-lip loop (`LipsInner` order, px) of face `face` fitted on the
+/// fixture `name`, and the photo.
+fn inner_lips(sr: &mut ShapeRec, name: &str, face: usize) -> (Vec<[f32; 2]>, Plane<[f32; 3]>) {
+    let rgb = read_photo(&fixture(name), PhotoLimits::default()).unwrap();
+    let fit = sr.run(&rgb).unwrap().remove(face);
+    let loop_ = &sr.topology().refined.curve(CurveName::LipsInner).vertices;
+    (loop_.iter().map(|&v| [fit.mesh.vtx2xyz[v][0], fit.mesh.vtx2xyz[v][1]]).collect(), Plane::from_rgb(&rgb))
+}
+
+/// The templates' sources: id, menu name, fixture photo, face index,
+/// licence (see `tests/fixtures/PROVENANCE.md`). Of the public-domain
+/// fixtures, these are the open mouths (biden.jpg's is closed; obama3.jpg,
+/// the same sitting, only parted).
+const SOURCES: [(&str, &str, &str, usize, &str); 3] = [
+    ("obama", "Broad smile, upper teeth", "obama.jpg", 0, "public domain (US government work)"),
+    ("obama3", "Lips parted, teeth just showing", "obama3.jpg", 0, "public domain (US government work)"),
+    ("astronaut", "Smile, upper teeth (small, 59×30 px)", "astronaut.png", 0, "public domain (NASA photograph)"),
+];
+
+fn generate() -> Vec<MouthTemplate> {
+    let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
+    SOURCES
+        .iter()
+        .map(|&(id, name, file, face, _)| {
+            let (lips, img) = inner_lips(&mut sr, file, face);
+            MouthTemplate::cut(id.into(), name.into(), &img, &lips).unwrap()
+        })
+        .collect()
+}
+
+/// Writes the PNGs and `templates.json` (one line per contour, so that a
+/// diff shows which template changed).
+fn write_templates(dir: &Path, templates: &[MouthTemplate]) {
+    let entries: Vec<String> = templates
+        .iter()
+        .zip(SOURCES)
+        .map(|(t, (id, _, file, face, licence))| {
+            let png = format!("{id}.png");
+            t.image.to_rgb().save(dir.join(&png)).unwrap();
+            let contour: Vec<[f64; 2]> =
+                t.contour.iter().map(|p| p.map(|c| (f64::from(c) * 100.0).round() / 100.0)).collect();
+            let field = |k: &str, v: serde_json::Value| format!("      \"{k}\": {v}");
+            [
+                field("id", json!(t.id)),
+                field("name", json!(t.name)),
+                field("image", json!(png)),
+                field("size", json!([t.image.width, t.image.height])),
+                field("source", json!(format!("tests/fixtures/{file}"))),
+                field("face", json!(face)),
+                field("licence", json!(licence)),
+                field("contour", json!(contour)),
+            ]
+            .join(",\n")
+        })
+        .map(|e| format!("    {{\n{e}\n    }}"))
+        .collect();
+    let text = format!(
+        "{{\n  \"made_by\": \"tests/refinement.rs, generated_templates_match_the_bundled_ones\",\n  \"templates\": [\n{}\n  ]\n}}\n",
+        entries.join(",\n")
+    );
+    std::fs::write(dir.join("templates.json"), text).unwrap();
+}
+
+#[test]
+fn generated_templates_match_the_bundled_ones() {
+    let made = generate();
+    if std::env::var_os("CARIC_WRITE_MOUTH_TEMPLATES").is_some() {
+        write_templates(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/mouth"), &made);
+    }
+    let bundled = MouthTemplate::bundled();
+    assert_eq!(bundled.len(), made.len());
+    for (b, m) in bundled.iter().zip(&made) {
+        assert_eq!(b.id, m.id);
+        // Regenerating gives the same cut (ONNX Runtime's last digits may
+        // differ on another CPU, hence a tolerance on the contour).
+        assert_eq!((b.image.width, b.image.height), (m.image.width, m.image.height), "{}", b.id);
+        let worst = b.contour.iter().zip(&m.contour).map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1])).fold(0.0, f32::max);
+        assert!(worst < 0.1, "{}: contour moved by {worst} px", b.id);
+        let diff = b.image.data.iter().zip(&m.image.data).flat_map(|(p, q)| (0..3).map(move |k| (p[k] - q[k]).abs())).fold(0.0, f32::max);
+        assert!(diff <= 0.5, "{}: image differs by {diff}", b.id);
+    }
+}
+
+#[test]
+fn bundled_templates_load_with_one_contour_point_per_lips_inner_vertex() {
+    let lips_inner = FaceTopology::bundled().unwrap().refined.curve(CurveName::LipsInner).vertices.len();
+    let bundled = MouthTemplate::bundled();
+    assert!((3..=6).contains(&bundled.len()), "{}", bundled.len());
+    let mut ids: Vec<&str> = bundled.iter().map(|t| t.id.as_str()).collect();
+    ids.dedup();
+    assert_eq!(ids.len(), bundled.len(), "ids repeat");
+    for t in &bundled {
+        assert_eq!(t.contour.len(), lips_inner, "{}", t.id);
+        // An open mouth, inside the image with a margin all round.
+        let inside = polygon_mask(t.image.width, t.image.height, &t.contour).data.iter().filter(|&&v| v).count();
+        assert!(inside > 100, "{}: only {inside} pixels inside the contour", t.id);
+        let (w, h) = (t.image.width as f32, t.image.height as f32);
+        assert!(t.contour.iter().all(|p| p[0] > 2.0 && p[1] > 2.0 && p[0] < w - 2.0 && p[1] < h - 2.0), "{}", t.id);
+    }
+}
+
+/// Mean colour of `image` over `mask` (same size).
+fn mean_over(image: &Plane<[f32; 3]>, mask: &Plane<bool>) -> [f32; 3] {
+    let (mut sum, mut n) = ([0.0f64; 3], 0.0f64);
+    for (p, _) in image.data.iter().zip(&mask.data).filter(|(_, m)| **m) {
+        for k in 0..3 {
+            sum[k] += f64::from(p[k]);
+        }
+        n += 1.0;
+    }
+    assert!(n > 0.0);
+    sum.map(|s| (s / n) as f32)
+}
+
+fn colour_distance(a: [f32; 3], b: [f32; 3]) -> f32 {
+    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f32>().sqrt()
+}
+
+/// `points: #P×2` stretched vertically by `factor` about their centroid.
+fn stretched(points: &[[f32; 2]], factor: f32) -> Vec<[f32; 2]> {
+    let cy = points.iter().map(|p| p[1]).sum::<f32>() / points.len() as f32;
+    points.iter().map(|p| [p[0], cy + factor * (p[1] - cy)]).collect()
+}
+
+#[test]
+fn a_mouth_opened_on_a_fitted_face_is_filled_inside_only_and_looks_like_the_template() {
+    let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
+    let (lips, img) = inner_lips(&mut sr, "obama.jpg", 0);
+    // M_c's mouth opened three times as tall; another person's template.
+    let opened = stretched(&lips, 3.0);
+    let template = MouthTemplate::bundled().into_iter().find(|t| t.id == "astronaut").unwrap();
+    let out = mouth_fill(&img, &opened, &template).unwrap();
+    assert_eq!((out.width, out.height), (img.width, img.height));
+    let inside = polygon_mask(img.width, img.height, &opened);
+    let mut changed = 0;
+    for (k, (o, i)) in out.data.iter().zip(&img.data).enumerate() {
+        if inside.data[k] {
+            changed += usize::from(o != i);
+        } else {
+            assert_eq!(o, i, "pixel ({}, {}) outside the opening changed", k % img.width, k / img.width);
+        }
+    }
+    let n_inside = inside.data.iter().filter(|&&v| v).count();
+    assert!(changed * 10 > n_inside * 9, "{changed} of {n_inside} pixels inside changed");
+    // Inside, the colours are the template's mouth rather than what the
+    // photo had there (lips and the original teeth).
+    let want = mean_over(&template.image, &polygon_mask(template.image.width, template.image.height, &template.contour));
+    let (got, before) = (mean_over(&out, &inside), mean_over(&img, &inside));
+    assert!(
+        colour_distance(got, want) < 0.5 * colour_distance(got, before),
+        "filled {got:?}, template {want:?}, photo {before:?}"
+    );
+}
+
+#[test]
+fn a_closed_mouth_is_left_unchanged() {
+    let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
+    let (lips, img) = inner_lips(&mut sr, "obama.jpg", 0);
+    for template in MouthTemplate::bundled() {
+        assert_eq!(mouth_fill(&img, &stretched(&lips, 0.0), &template).unwrap(), img, "{}", template.id);
+    }
+}
+
+#[test]
+fn an_ear_redrawn_on_a_photo_moves_only_its_surroundings() {
+    let img = photo("obama.jpg");
+    // The outline of his right ear (the photo's left, by the face's
+    // silhouette at x ≈ 373) along its outer rim, roughly, as a user
+    // would trace it, and the same outline 10 px farther out.
+    let traced: Vec<[f32; 2]> = (0..12)
+        .map(|k| (std::f32::consts::PI * (0.5 + k as f32 / 11.0)).sin_cos())
+        .map(|(s, c)| [362.0 + 30.0 * c, 246.0 + 50.0 * s])
+        .collect();
+    let redrawn: Vec<[f32; 2]> = traced.iter().map(|p| [p[0] - 10.0, p[1]]).collect();
+    let same = ear_edit(&img, &traced, &traced).unwrap();
+    let worst = same.data.iter().zip(&img.data).flat_map(|(p, q)| (0..3).map(move |k| (p[k] - q[k]).abs())).fold(0.0, f32::max);
+    assert!(worst < 0.5, "redrawing the traced outline changed a pixel by {worst}");
+    let out = ear_edit(&img, &traced, &redrawn).unwrap();
+    let changed = |x: usize, y: usize| out.get(x, y) != img.get(x, y);
+    let moved = (221..271).filter(|&y| changed(328, y)).count();
+    assert!(moved > 40, "only {moved} of 50 pixels beside the outline changed");
+    assert!(!changed(600, 246) && !changed(362, 100) && !changed(362, 450), "far pixels moved");
+    assert_eq!(
+        ear_edit(&img, &traced, &[[0.0, 0.0], [1e9, 0.0]]).unwrap_err(),
+        RefinementError::OutsideImage { what: "redrawn", k: 1, width: img.width, height: img.height }
+    );
+}
