@@ -123,17 +123,25 @@ pub fn re_shading(
     let controlled = poisson_blend(&ones, &raw, &erode(&lo.face));
     let alpha_lo = controlled.map(|a| (a[0] / SCALE).clamp(a_min, a_max));
 
-    let alpha: Vec<f32> = (0..w * h)
-        .into_par_iter()
-        .map(|p| {
-            let u = ((p % w) as f32 + 0.5 - lo.origin[0] as f32) / k as f32 - 0.5;
-            let v = ((p / w) as f32 + 0.5 - lo.origin[1] as f32) / k as f32 - 0.5;
-            // Outside the grid, whose margin is all 1, α is 1.
-            if u > -1.0 && u < wl as f32 && v > -1.0 && v < hl as f32 { bilinear(&alpha_lo, u, v) } else { 1.0 }
-        })
-        .collect();
-    let out = image.data.par_iter().zip(&alpha).map(|(px, a)| px.map(|c| (c * a).clamp(0.0, 255.0))).collect();
-    let (out, alpha) = (Plane::from_vec(w, h, out), Plane::from_vec(w, h, alpha));
+    let mut out = image.clone();
+    let mut alpha = Plane::filled(w, h, 1.0f32);
+    // The grid's full-resolution extent; its margin is all 1, so α is 1 beyond.
+    let span = |origin: isize, cells: usize, len: usize| {
+        let clamp = |v: isize| v.clamp(0, len as isize) as usize;
+        (clamp(origin), clamp(origin + (cells * k) as isize))
+    };
+    let ((cx0, cx1), (cy0, cy1)) = (span(lo.origin[0], wl, w), span(lo.origin[1], hl, h));
+    out.data.par_chunks_mut(w).zip(alpha.data.par_chunks_mut(w)).enumerate().for_each(|(y, (row, arow))| {
+        if (cy0..cy1).contains(&y) {
+            let v = (y as f32 + 0.5 - lo.origin[1] as f32) / k as f32 - 0.5;
+            for (x, a) in arow.iter_mut().enumerate().take(cx1).skip(cx0) {
+                *a = bilinear(&alpha_lo, (x as f32 + 0.5 - lo.origin[0] as f32) / k as f32 - 0.5, v);
+            }
+        }
+        for (px, a) in row.iter_mut().zip(arow.iter()) {
+            *px = px.map(|c| (c * a).clamp(0.0, 255.0));
+        }
+    });
     Ok(Reshaded { image: out, alpha, light, factor: k })
 }
 
