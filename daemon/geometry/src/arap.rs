@@ -228,7 +228,8 @@ fn hat_gradients(p: [[f64; 2]; 3]) -> ([[f64; 2]; 3], f64) {
     let sq: f64 = (0..3).map(|k| (p[(k + 1) % 3][0] - p[k][0]).powi(2) + (p[(k + 1) % 3][1] - p[k][1]).powi(2)).sum();
     // cotmatrix's threshold, so that both see the same triangles as
     // degenerate (and NaN fails it).
-    if !(dblarea.abs() > f64::EPSILON * sq) {
+    let sound = dblarea.abs() > f64::EPSILON * sq;
+    if !sound {
         return ([[0.0; 2]; 3], 0.0);
     }
     // ∇φ_k is the edge opposite corner k turned by 90°, over twice the area.

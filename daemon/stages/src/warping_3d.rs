@@ -257,7 +257,8 @@ fn affine(d: [[f32; 2]; 3], s: [[f32; 2]; 3]) -> Option<(DMat2, DVec2)> {
     let dm = DMat2::from_cols(v(d[1]) - v(d[0]), v(d[2]) - v(d[0]));
     let sm = DMat2::from_cols(v(s[1]) - v(s[0]), v(s[2]) - v(s[0]));
     let det = dm.determinant();
-    if !(det.abs() > 1e-12 * dm.col(0).length_squared().max(dm.col(1).length_squared())) {
+    let sound = det.abs() > 1e-12 * dm.col(0).length_squared().max(dm.col(1).length_squared()); // NaN fails
+    if !sound {
         return None;
     }
     let m = sm * dm.inverse();
