@@ -254,69 +254,26 @@ fn bilinear(p: &Plane<f32>, u: f32, v: f32) -> f32 {
 }
 
 #[cfg(test)]
+#[path = "../benches/re_shading/scene.rs"]
+mod scene;
+
+#[cfg(test)]
 mod tests {
+    use super::scene::{Scene, light, normalize, scene};
     use super::*;
 
     const W: usize = 150;
     const H: usize = 180;
 
-    fn normalize(v: [f32; 3]) -> [f32; 3] {
-        normalized(v)
-    }
-
-    /// A face-like relief over an ellipse, with a nose of height `nose`
-    /// (in units of the image width); z into the photo.
-    fn depth(x: f32, y: f32, nose: f32) -> Option<f32> {
-        let (u, v) = (x / W as f32 - 0.5, y / H as f32 - 0.5);
-        let e = 1.0 - (u / 0.42).powi(2) - (v / 0.45).powi(2);
-        let g = |cx: f32, cy: f32, sx: f32, sy: f32| (-((u - cx) / sx).powi(2) - ((v - cy) / sy).powi(2)).exp();
-        (e > 0.1).then(|| -(W as f32) * (0.3 * e.sqrt() + nose * g(0.0, 0.05, 0.06, 0.16) + 0.04 * (g(-0.2, 0.1, 0.1, 0.1) + g(0.2, 0.1, 0.1, 0.1))))
-    }
-
-    /// Camera-facing normals n ∝ (∂z/∂x, ∂z/∂y, −1), and where they exist.
-    fn normals(nose: f32) -> (Plane<[f32; 3]>, Plane<bool>) {
-        let e = 0.25;
-        let n: Vec<[f32; 3]> = (0..W * H)
-            .map(|p| {
-                let (x, y) = ((p % W) as f32 + 0.5, (p / W) as f32 + 0.5);
-                match (depth(x - e, y, nose), depth(x + e, y, nose), depth(x, y - e, nose), depth(x, y + e, nose)) {
-                    (Some(l), Some(r), Some(u), Some(d)) => normalize([(r - l) / (2.0 * e), (d - u) / (2.0 * e), -1.0]),
-                    _ => [0.0; 3],
-                }
-            })
-            .collect();
-        let face = n.iter().map(|v| v[2] < 0.0).collect();
-        (Plane::from_vec(W, H, n), Plane::from_vec(W, H, face))
-    }
-
-    fn light() -> ShLight {
-        ShLight::directional(normalize([-0.6, -0.3, -0.74]), 0.8, 0.25)
-    }
-
-    /// The photo: skin albedo × the true shading inside the face, grey outside;
-    /// and the nose-and-cheeks region.
-    fn photo(n: &Plane<[f32; 3]>, face: &Plane<bool>) -> (Plane<[f32; 3]>, Plane<bool>) {
-        let light = light();
-        let img = Plane::from_vec(
-            W,
-            H,
-            (0..W * H)
-                .map(|p| if face.data[p] { [200.0, 150.0, 120.0].map(|c| c * light.shading(n.data[p])) } else { [90.0; 3] })
-                .collect(),
-        );
-        let region = (0..W * H)
-            .map(|p| {
-                let (u, v) = ((p % W) as f32 / W as f32 - 0.5, (p / W) as f32 / H as f32 - 0.5);
-                face.data[p] && v > -0.1 && v < 0.3 && u.abs() < 0.32
-            })
-            .collect();
-        (img, Plane::from_vec(W, H, region))
+    fn face_scene() -> Scene {
+        scene(W, H, 126.0)
     }
 
     /// Face pixels with a 4-neighbour off the face.
     fn on_boundary(face: &Plane<bool>, p: usize) -> bool {
         let (x, y) = (p % W, p / W);
-        face.data[p] && [(x.wrapping_sub(1), y), (x + 1, y), (x, y.wrapping_sub(1)), (x, y + 1)].iter().any(|&(a, b)| a >= W || b >= H || !face.data[b * W + a])
+        let off = |a: usize, b: usize| a >= W || b >= H || !face.data[b * W + a];
+        face.data[p] && (off(x.wrapping_sub(1), y) || off(x + 1, y) || off(x, y.wrapping_sub(1)) || off(x, y + 1))
     }
 
     fn check_outputs(out: &Reshaded, face: &Plane<bool>, params: &ReShadingParams) {
@@ -333,27 +290,25 @@ mod tests {
 
     #[test]
     fn unchanged_normals_leave_the_image_unchanged() {
-        let (n, face) = normals(0.1);
-        let (img, region) = photo(&n, &face);
+        let s = face_scene();
         for solve_side in [256, 50] {
             let params = ReShadingParams { solve_side, ..Default::default() };
-            let out = re_shading(&img, &region, &n, &n, &face, &img, &params).unwrap();
-            check_outputs(&out, &face, &params);
+            let out = re_shading(&s.photo, &s.region, &s.n, &s.n, &s.face, &s.photo, &params).unwrap();
+            check_outputs(&out, &s.face, &params);
             assert!(out.alpha.data.iter().all(|a| (a - 1.0).abs() < 1e-5));
-            assert!(out.image.data.iter().flatten().zip(img.data.iter().flatten()).all(|(a, b)| (a - b).abs() < 1e-3));
+            let pairs = out.image.data.iter().flatten().zip(s.photo.data.iter().flatten());
+            assert!(pairs.into_iter().all(|(a, b)| (a - b).abs() < 1e-3));
         }
     }
 
     #[test]
     fn the_photos_lighting_is_recovered_and_alpha_is_one_on_the_boundary() {
-        let (n, face) = normals(0.1);
-        let (n_c, _) = normals(0.2);
-        let (img, region) = photo(&n, &face);
-        for (solve_side, factor) in [(256, 1), (50, 3)] {
+        let s = face_scene();
+        for (solve_side, factor) in [(256, 1), (45, 3)] {
             let params = ReShadingParams { solve_side, ..Default::default() };
-            let out = re_shading(&img, &region, &n, &n_c, &face, &img, &params).unwrap();
+            let out = re_shading(&s.photo, &s.region, &s.n, &s.n_c, &s.face, &s.photo, &params).unwrap();
             assert_eq!(out.factor, factor);
-            check_outputs(&out, &face, &params);
+            check_outputs(&out, &s.face, &params);
             let (a, b) = (out.light.0, light().0);
             let cos = a.iter().zip(&b).map(|(x, y)| x * y).sum::<f32>()
                 / (a.iter().map(|x| x * x).sum::<f32>() * b.iter().map(|x| x * x).sum::<f32>()).sqrt();
@@ -361,7 +316,7 @@ mod tests {
             // On the side of the bigger nose α is the true shading ratio, less
             // the little that boundary control takes off far from the edge.
             let p = (H / 2 + 9) * W + W / 2 - 6;
-            let want = light().shading(n_c.data[p]) / light().shading(n.data[p]);
+            let want = light().shading(s.n_c.data[p]) / light().shading(s.n.data[p]);
             assert!(want < 0.95, "a test point in the nose's shadow: {want}");
             assert!((out.alpha.data[p] - want).abs() < 0.03, "k = {factor}: α = {} vs {want}", out.alpha.data[p]);
         }
@@ -369,46 +324,44 @@ mod tests {
 
     #[test]
     fn normals_tilted_towards_the_light_brighten_and_away_darken() {
-        let (n, face) = normals(0.1);
-        let (img, region) = photo(&n, &face);
+        let s = face_scene();
         let to_light = normalize([-0.6, -0.3, -0.74]);
         // Tilt the normals of a disk on the forehead by up to 25° towards or away from the light.
         let tilt = |sign: f32| {
-            n.map(|v| *v).data.iter().enumerate().map(|(p, &v)| {
+            let tilted = s.n.data.iter().enumerate().map(|(p, &v)| {
                 let (dx, dy) = ((p % W) as f32 - 75.0, (p / W) as f32 - 55.0);
                 let t = sign * 0.45 * (1.0 - (dx * dx + dy * dy) / 400.0).max(0.0);
                 if v[2] < 0.0 { normalize(std::array::from_fn(|d| v[d] + t * to_light[d])) } else { v }
-            }).collect::<Vec<_>>()
+            });
+            Plane::from_vec(W, H, tilted.collect())
         };
         let params = ReShadingParams::default();
         let centre = 55 * W + 75;
         for (sign, brighter) in [(1.0, true), (-1.0, false)] {
-            let n_c = Plane::from_vec(W, H, tilt(sign));
-            let out = re_shading(&img, &region, &n, &n_c, &face, &img, &params).unwrap();
-            check_outputs(&out, &face, &params);
+            let out = re_shading(&s.photo, &s.region, &s.n, &tilt(sign), &s.face, &s.photo, &params).unwrap();
+            check_outputs(&out, &s.face, &params);
             let a = out.alpha.data[centre];
             assert!(if brighter { a > 1.1 } else { a < 0.9 }, "sign {sign}: α = {a}");
             // Far from the disk α stays near 1.
             assert!((out.alpha.data[140 * W + 75] - 1.0).abs() < 0.02);
-            let (before, after) = (img.data[centre][0], out.image.data[centre][0]);
+            let (before, after) = (s.photo.data[centre][0], out.image.data[centre][0]);
             assert!((after - a * before).abs() < 1e-2);
         }
     }
 
     #[test]
     fn bad_inputs_are_typed_errors() {
-        let (n, face) = normals(0.1);
-        let (img, region) = photo(&n, &face);
+        let s = face_scene();
         let p = ReShadingParams::default();
         let small = Plane::filled(W - 1, H, true);
         assert_eq!(
-            re_shading(&img, &region, &n, &n, &small, &img, &p),
+            re_shading(&s.photo, &s.region, &s.n, &s.n, &small, &s.photo, &p),
             Err(ReShadingError::SizeMismatch { what: "face", got: (W - 1, H), expected: (W, H) })
         );
         let none = Plane::filled(W, H, false);
-        assert_eq!(re_shading(&img, &region, &n, &n, &none, &img, &p), Err(ReShadingError::EmptyFace));
+        assert_eq!(re_shading(&s.photo, &s.region, &s.n, &s.n, &none, &s.photo, &p), Err(ReShadingError::EmptyFace));
         assert!(matches!(
-            re_shading(&img, &none, &n, &n, &face, &img, &p),
+            re_shading(&s.photo, &none, &s.n, &s.n, &s.face, &s.photo, &p),
             Err(ReShadingError::Fit(ShFitError::TooFewSamples { .. }))
         ));
     }
