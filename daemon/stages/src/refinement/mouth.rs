@@ -145,17 +145,24 @@ pub fn mouth_fill(
     let ny = (bh as f32 / CELL).ceil() as usize + 1;
     let (hx, hy) = (bw as f32 / (nx - 1) as f32, bh as f32 / (ny - 1) as f32);
     let vtx2xyz: Vec<[f32; 3]> = (0..nx * ny).map(|v| [(v % nx) as f32 * hx, (v / nx) as f32 * hy, 0.0]).collect();
-    let vtx2uv: Vec<[f32; 2]> = vtx2xyz.iter().map(|p| mean_value_map(&local, &template.contour, [p[0], p[1]])).collect();
+    let vtx2uv: Vec<[f32; 2]> = vtx2xyz.par_iter().map(|p| mean_value_map(&local, &template.contour, [p[0], p[1]])).collect();
     let warped = render(&template.image, &vtx2uv, &vtx2xyz, &grid_tri2vtx(nx, ny), bw, bh).color;
 
     let inside = polygon_mask(bw, bh, &local);
     let feather = (0.25 * opening).clamp(1.0, 6.0);
     out.data.par_chunks_mut(image.width).skip(y0).take(bh).enumerate().for_each(|(j, row)| {
+        // Only the loop's edges within a feather width of this row can
+        // make the blend partial; elsewhere inside it is 1.
+        let y = j as f32 + 0.5;
+        let near: Vec<[[f32; 2]; 2]> = (0..local.len())
+            .map(|k| [local[k], local[(k + 1) % local.len()]])
+            .filter(|[a, b]| a[1].min(b[1]) - feather <= y && y <= a[1].max(b[1]) + feather)
+            .collect();
         for i in 0..bw {
             if !inside.get(i, j) {
                 continue;
             }
-            let t = (distance_to_loop([i as f32 + 0.5, j as f32 + 0.5], &local) / feather).min(1.0);
+            let t = (distance_to_segments([i as f32 + 0.5, y], &near) / feather).min(1.0);
             let alpha = t * t * (3.0 - 2.0 * t);
             let (dst, src) = (&mut row[x0 + i], warped.get(i, j));
             for k in 0..3 {
@@ -178,17 +185,21 @@ fn mean_opening(points: &[[f32; 2]]) -> f32 {
     if perimeter > 0.0 { area2.abs() / perimeter } else { 0.0 }
 }
 
-/// Distance from `p` to the closed loop `points: #P×2`.
-fn distance_to_loop(p: [f32; 2], points: &[[f32; 2]]) -> f32 {
-    (0..points.len())
-        .map(|k| {
-            let (a, b) = (points[k], points[(k + 1) % points.len()]);
+/// Distance from `p` to the nearest of `segments: #S×2×2` (infinite if
+/// there are none).
+fn distance_to_segments(p: [f32; 2], segments: &[[[f32; 2]; 2]]) -> f32 {
+    // Squared distances, one root at the end: this runs per pixel and edge.
+    segments
+        .iter()
+        .map(|[a, b]| {
             let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
             let len2 = dx * dx + dy * dy;
             let t = if len2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
-            (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
+            let (ex, ey) = (p[0] - a[0] - t * dx, p[1] - a[1] - t * dy);
+            ex * ex + ey * ey
         })
         .fold(f32::INFINITY, f32::min)
+        .sqrt()
 }
 
 /// `Σ_k λ_k(x)·values[k]`, with `λ(x)` the mean value coordinates of `x`
@@ -197,7 +208,7 @@ fn distance_to_loop(p: [f32; 2], points: &[[f32; 2]]) -> f32 {
 fn mean_value_map(polygon: &[[f32; 2]], values: &[[f32; 2]], x: [f32; 2]) -> [f32; 2] {
     let n = polygon.len();
     let s: Vec<[f64; 2]> = polygon.iter().map(|p| [f64::from(p[0] - x[0]), f64::from(p[1] - x[1])]).collect();
-    let r: Vec<f64> = s.iter().map(|v| v[0].hypot(v[1])).collect();
+    let r: Vec<f64> = s.iter().map(|v| (v[0] * v[0] + v[1] * v[1]).sqrt()).collect();
     let lerp = |a: [f32; 2], b: [f32; 2], t: f64| [0, 1].map(|d| a[d] + (t as f32) * (b[d] - a[d]));
     // tan(α_k/2), α_k the signed angle at x from s_k to s_{k+1}, by
     // whichever of the two half-angle formulas is stable.
