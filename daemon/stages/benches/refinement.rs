@@ -7,7 +7,7 @@
 //!
 //! The frame is `tests/fixtures/obama.jpg` magnified 2× about the face into
 //! 1920×1080 (a face ~480 px wide); its inner-lip loop, fitted by shapeRec,
-//! opened to three times its height (~220×100 px), and an ear outline of
+//! opened to three times its height (a 216×179 px box), and an ear outline of
 //! 100 px beside the face moved 10 px outward.
 
 use std::path::Path;
@@ -57,7 +57,7 @@ fn main() {
 
     let mut steps: Vec<Step> = vec![
         (
-            "mouth_fill, opened ~220×100 px",
+            "mouth_fill, opened 216×179 px",
             timed(|| {
                 std::hint::black_box(mouth_fill(&image, &opened, &template).unwrap());
             }),
