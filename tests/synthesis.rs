@@ -67,7 +67,7 @@ fn enlarging_the_nose_changes_the_nose_and_not_the_far_background() {
     let mut stages = Vec::new();
     let s = per_photo.synthesize(&topo, &photo, session.mesh(), &detailnet, |stage, _| stages.push(stage)).unwrap();
     assert_eq!(stages.len(), 5, "progress after every stage");
-    let out = s.result();
+    let out = &s.result;
     assert_eq!((out.width, out.height), (w, h));
     assert!(out.data.iter().flatten().all(|c| c.is_finite() && (0.0..=255.0).contains(c)));
 

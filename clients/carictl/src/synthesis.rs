@@ -36,24 +36,27 @@ pub fn write(
         })
         .map_err(|e| e.to_string())?;
     if let Some(path) = outputs.out {
-        report::save(&s.result().to_rgb(), path)?;
+        report::save(&s.result.to_rgb(), path)?;
     }
     if let Some(dir) = outputs.stages {
         create(dir)?;
-        let seam = seam_overlay(&s.fused.image, &s.fused.foreground);
-        let alpha = s.reshaded.alpha.map(|&a| {
+        // I^c_c in the photo: outside the window it is I^b_c.
+        let mut fused = s.warped.clone();
+        fused.paste(s.window, &s.fused.image);
+        let seam = seam_overlay(&fused, &s.in_photo(&s.fused.foreground, false));
+        let alpha = s.in_photo(&s.reshaded.alpha, 1.0).map(|&a| {
             // log2 α: 1 is mid-grey, ×2 white, ×½ black.
             let g = (128.0 + 127.0 * a.max(1e-3).log2()).clamp(0.0, 255.0);
             [g; 3]
         });
         for (name, img) in [
-            ("1_textured_Itc.png", &s.textured.color),
-            ("2_enhanced_Ifc.png", &s.enhanced),
+            ("1_textured_Itc.png", &s.in_photo(&s.textured.color, [0.0; 3])),
+            ("2_enhanced_Ifc.png", &s.in_photo(&s.enhanced, [0.0; 3])),
             ("3_warped_Ibc.png", &s.warped),
-            ("4_fused_Icc.png", &s.fused.image),
+            ("4_fused_Icc.png", &fused),
             ("4_seam.png", &seam),
             ("5_alpha.png", &alpha),
-            ("6_result_Ic.png", s.result()),
+            ("6_result_Ic.png", &s.result),
         ] {
             report::save(&img.to_rgb(), &dir.join(name))?;
         }
@@ -66,7 +69,7 @@ pub fn write(
         let to: Vec<[f32; 2]> = curves.iter().map(|&v| [mc[v][0], mc[v][1]]).collect();
         let grid = GridWarp::new(w, h, &from, &WarpOptions::default()).map_err(|e| e.to_string())?;
         let warp_2d = grid.deform(&to).map_err(|e| e.to_string())?.resample(&plane, w, h);
-        for (name, img) in [("input.png", &plane), ("2d_warping.png", &warp_2d), ("3d_warping.png", &s.warped), ("ours.png", s.result())] {
+        for (name, img) in [("input.png", &plane), ("2d_warping.png", &warp_2d), ("3d_warping.png", &s.warped), ("ours.png", &s.result)] {
             report::save(&img.to_rgb(), &dir.join(name))?;
         }
     }

@@ -14,7 +14,7 @@ pub mod sh_lighting;
 
 pub use image;
 pub use image::RgbImage;
-pub use plane::Plane;
+pub use plane::{Plane, Rect};
 pub use polygon_mask::polygon_mask;
 pub use photo::{PhotoError, PhotoLimits, decode_photo, read_photo};
 pub use resample::{Border, sample_bilinear, warp_affine};

@@ -19,6 +19,50 @@ impl<T: Clone> Plane<T> {
     }
 }
 
+/// A pixel rectangle `x0..x1 × y0..y1`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Rect {
+    pub x0: usize,
+    pub y0: usize,
+    pub x1: usize,
+    pub y1: usize,
+}
+
+impl Rect {
+    /// The pixels that `[lo, hi]` (continuous coordinates) touches, clipped
+    /// to `width × height`; `None` when nothing is left.
+    pub fn covering(lo: [f32; 2], hi: [f32; 2], width: usize, height: usize) -> Option<Self> {
+        let clip = |v: f32, n: usize| if v.is_nan() { 0 } else { (v.max(0.0) as usize).min(n) };
+        let (x0, y0) = (clip(lo[0].floor(), width), clip(lo[1].floor(), height));
+        let (x1, y1) = (clip(hi[0].ceil(), width), clip(hi[1].ceil(), height));
+        (x0 < x1 && y0 < y1).then_some(Self { x0, y0, x1, y1 })
+    }
+
+    pub fn width(&self) -> usize {
+        self.x1 - self.x0
+    }
+
+    pub fn height(&self) -> usize {
+        self.y1 - self.y0
+    }
+}
+
+impl<T: Copy> Plane<T> {
+    /// The pixels of `rect` (which must lie inside the plane).
+    pub fn crop(&self, rect: Rect) -> Plane<T> {
+        let data = (rect.y0..rect.y1).flat_map(|y| self.data[y * self.width + rect.x0..y * self.width + rect.x1].iter().copied()).collect();
+        Plane::from_vec(rect.width(), rect.height(), data)
+    }
+
+    /// Writes `part` over the pixels of `rect` (its size).
+    pub fn paste(&mut self, rect: Rect, part: &Plane<T>) {
+        assert_eq!((part.width, part.height), (rect.width(), rect.height()), "pasting a plane of the wrong size");
+        for (k, y) in (rect.y0..rect.y1).enumerate() {
+            self.data[y * self.width + rect.x0..y * self.width + rect.x1].copy_from_slice(&part.data[k * part.width..(k + 1) * part.width]);
+        }
+    }
+}
+
 impl<T> Plane<T> {
     /// A plane from `data: #width·height` (panics on a length mismatch: a
     /// programming error, never input).
@@ -69,5 +113,19 @@ mod tests {
         assert_eq!(p.to_rgb(), img);
         let q = Plane::from_vec(1, 1, vec![[-3.0, 300.0, f32::NAN]]);
         assert_eq!(q.to_rgb().get_pixel(0, 0).0, [0, 255, 0]);
+    }
+
+    #[test]
+    fn crop_and_paste_are_inverse_and_rects_clip() {
+        let p = Plane::from_vec(4, 3, (0..12).collect::<Vec<i32>>());
+        let r = Rect::covering([0.5, 0.2], [2.5, 1.9], 4, 3).unwrap();
+        assert_eq!(r, Rect { x0: 0, y0: 0, x1: 3, y1: 2 });
+        let c = p.crop(r);
+        assert_eq!(c.data, vec![0, 1, 2, 4, 5, 6]);
+        let mut q = Plane::filled(4, 3, -1);
+        q.paste(r, &c);
+        assert_eq!(q.data, vec![0, 1, 2, -1, 4, 5, 6, -1, -1, -1, -1, -1]);
+        assert_eq!(Rect::covering([-5.0, -5.0], [100.0, 1.0], 4, 3), Some(Rect { x0: 0, y0: 0, x1: 4, y1: 1 }));
+        assert_eq!(Rect::covering([5.0, 0.0], [9.0, 1.0], 4, 3), None);
     }
 }

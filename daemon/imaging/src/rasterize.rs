@@ -31,6 +31,9 @@ pub fn rasterize(width: usize, height: usize, vtx2xyz: &[[f32; 3]], tri2vtx: &[[
     // Bin triangles by the rows they touch, then fill bands of rows in
     // parallel: each band owns its slice of the buffers.
     const BAND: usize = 32;
+    if width == 0 || height == 0 {
+        return Coverage { width, height, tri: Vec::new(), bary: Vec::new() };
+    }
     let nbands = height.div_ceil(BAND);
     let mut bins: Vec<Vec<u32>> = vec![Vec::new(); nbands];
     for (t, tri) in tri2vtx.iter().enumerate() {
@@ -179,6 +182,7 @@ mod tests {
         let t = [[0, 1, 2], [3, 4, 5], [6, 1, 2], [0, 0, 1]];
         let cov = rasterize(50, 50, &v, &t);
         assert_eq!(cov.tri[5 * 50 + 5], 1);
+        assert!(rasterize(0, 50, &v, &t).tri.is_empty());
         assert!(!cov.is_covered(45 * 50 + 45));
         // Spans of many bands: every row of the triangle is filled.
         let covered_rows = (0..50).filter(|&y| cov.is_covered(y * 50)).count();

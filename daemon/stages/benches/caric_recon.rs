@@ -26,7 +26,7 @@ use caric_stages::{CurveName, FaceFit, FaceTopology, ShapeRec, ShapeRecOptions};
 use glam::{DVec3, Vec3};
 
 mod common;
-use common::{Step, ms, print_table, time_round_robin, timed};
+use common::{Step, ms, nose_bump, print_table, time_round_robin, timed};
 
 /// One event of the erase + draw + undo + undo cycle on the shared session.
 fn apply_step<'a>(session: &'a RefCell<Session>, event: &'a SessionEvent) -> Box<dyn FnMut() -> f64 + 'a> {
@@ -57,11 +57,7 @@ fn main() {
     let (front_handles, side_handles) = (view_vertices(level, View::Front), view_vertices(level, View::Side));
     let recon = CaricRecon::new(&topo, &fit.mesh.vtx2xyz, &fit.frame, &front_handles, &side_handles).unwrap();
 
-    // λ: a smooth bump on the nose, 1.5 at the tip, σ = 8 mm (canonical).
-    let canonical = |p: [f32; 3]| fit.frame.to_canonical(Vec3::from(p));
-    let tip_mm = canonical(fit.landmarks.vtx2xyz[4]);
-    let bump = |p: [f32; 3]| (-(canonical(p).distance_squared(tip_mm) as f64) / (2.0 * 8.0 * 8.0)).exp();
-    let lambda: Vec<f64> = fit.mesh.vtx2xyz.iter().map(|&p| 1.0 + 0.5 * bump(p)).collect();
+    let lambda = nose_bump(&fit);
     let lambda32: Vec<f32> = lambda.iter().map(|&l| l as f32).collect();
     let flattener = Flattener::new(&topo);
     let average = AverageFace::bundled(&topo).unwrap();

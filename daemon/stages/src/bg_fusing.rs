@@ -57,7 +57,8 @@ pub enum FusingError {
 /// foreground; the band between is cut with edge cost
 /// `|fg − bg|(p) + |fg − bg|(q) + seam_cost` (Euclidean RGB norms; a pixel
 /// outside `fg_mask` counts its neighbour's difference twice, as its own fg
-/// is not valid). Then `poisson_blend(bg, fg, foreground)`, clamped to 0–255.
+/// is not valid). Then `poisson_blend(bg, src, foreground)` with src = fg on
+/// the face region and bg elsewhere, clamped to 0–255.
 pub fn bg_fusing(
     fg: &Plane<[f32; 3]>,
     fg_mask: &Plane<bool>,
@@ -109,7 +110,15 @@ pub fn bg_fusing(
     for (i, &s) in cut.source_side.data.iter().enumerate() {
         foreground.data[crop(i % bw, i / bw)] = s;
     }
-    let mut image = poisson_blend(bg, fg, &foreground);
+    // The guidance field is fg's gradient where fg is valid; across the
+    // seam to a pixel where it is not (outside fg_mask, in an eye), bg
+    // stands in for it, or the black there would glow through the blend.
+    let src = Plane::from_vec(
+        w,
+        h,
+        fg.data.iter().zip(&bg.data).zip(&face.data).map(|((&f, &b), &valid)| if valid { f } else { b }).collect(),
+    );
+    let mut image = poisson_blend(bg, &src, &foreground);
     for c in image.data.iter_mut().flatten() {
         *c = if c.is_nan() { 0.0 } else { c.clamp(0.0, 255.0) };
     }
@@ -244,10 +253,16 @@ mod tests {
     #[test]
     fn where_fg_equals_bg_the_result_is_bg() {
         let (_, mask, bg, eyes) = scene();
-        let fused = bg_fusing(&bg, &mask, &bg, &eyes, &FusingParams::default()).unwrap();
-        for (a, b) in fused.image.data.iter().zip(&bg.data) {
-            for k in 0..3 {
-                assert!((a[k] - b[k].clamp(0.0, 255.0)).abs() < 1e-3);
+        // As a render gives it: black wherever it is not valid (outside the
+        // mask and in the eyes), which must not leak into the blend.
+        let valid = |p: usize| mask.data[p] && !eyes.data[p];
+        let fg = Plane::from_vec(W, H, (0..W * H).map(|p| if valid(p) { bg.data[p] } else { [0.0; 3] }).collect());
+        for fg in [&bg, &fg] {
+            let fused = bg_fusing(fg, &mask, &bg, &eyes, &FusingParams::default()).unwrap();
+            for (a, b) in fused.image.data.iter().zip(&bg.data) {
+                for k in 0..3 {
+                    assert!((a[k] - b[k].clamp(0.0, 255.0)).abs() < 1e-2, "{a:?} vs {b:?}");
+                }
             }
         }
     }

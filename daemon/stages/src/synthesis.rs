@@ -8,7 +8,7 @@
 
 use std::time::{Duration, Instant};
 
-use caric_imaging::{Plane, polygon_mask};
+use caric_imaging::{Plane, Rect, polygon_mask};
 use glam::Vec3;
 
 use crate::bg_fusing::{Fused, FusingError, FusingParams, bg_fusing};
@@ -68,31 +68,39 @@ pub enum SynthesisError {
     ReShading(#[from] ReShadingError),
 }
 
-/// Every stage's result of one synthesis.
+/// Every stage's result of one synthesis. The face's stages work in its
+/// window of the photo (`window`): their planes are the window's size.
 #[derive(Debug, Clone)]
 pub struct Synthesis {
+    pub window: Rect,
     /// I^t_c: M_c textured from the photo, and where it is seen from the front.
     pub textured: Rendered,
     /// Where I^t_c is valid: covered by a camera-facing part of M_c.
     pub face: Plane<bool>,
     /// I^f_c: `textured` with detailNet's residual.
     pub enhanced: Plane<[f32; 3]>,
-    /// I^b_c: the photo warped as rigidly as possible by M → M_c.
+    /// I^b_c: the photo warped as rigidly as possible by M → M_c (the
+    /// photo's size).
     pub warped: Plane<[f32; 3]>,
     /// The eyes and the mouth's interior on M_c: taken from I^b_c.
     pub keep_bg: Plane<bool>,
     /// I^c_c and the seam's foreground side.
     pub fused: Fused,
-    /// I_c, α and the photo's lighting.
+    /// The window's I_c, α and the photo's lighting.
     pub reshaded: Reshaded,
+    /// I_c, the photo's size: I^b_c with the window's I_c in it.
+    pub result: Plane<[f32; 3]>,
     /// Wall time per stage, in [`SynthesisStage::ALL`] order.
     pub timings: Vec<(SynthesisStage, Duration)>,
 }
 
 impl Synthesis {
-    /// The final picture, I_c.
-    pub fn result(&self) -> &Plane<[f32; 3]> {
-        &self.reshaded.image
+    /// A window-sized plane of this synthesis in the photo's frame, `outside`
+    /// elsewhere (for looking at the intermediate images).
+    pub fn in_photo<T: Copy>(&self, part: &Plane<T>, outside: T) -> Plane<T> {
+        let mut full = Plane::filled(self.result.width, self.result.height, outside);
+        full.paste(self.window, part);
+        full
     }
 }
 
@@ -170,7 +178,6 @@ impl PhotoSynthesis {
         if mc.len() != self.m.len() {
             return Err(SynthesisError::MeshLength { what: "M_c", got: mc.len(), expected: self.m.len() });
         }
-        let (w, h) = (self.width, self.height);
         let nv = topology.refined.num_vertices();
         let tri = &topology.refined.tri2vtx;
         let mut timings = Vec::with_capacity(SynthesisStage::ALL.len());
@@ -181,10 +188,17 @@ impl PhotoSynthesis {
         };
 
         let t = Instant::now();
+        // Everything but the warp works in the face's window: the pixels M or
+        // M_c cover, with room for the seam's band.
+        let window = face_window(&self.m[..nv], &mc[..nv], self.width, self.height).ok_or(SynthesisError::NothingRendered)?;
+        let (w, h) = (window.width(), window.height());
+        let shift = |p: &[f32; 3]| [p[0] - window.x0 as f32, p[1] - window.y0 as f32, p[2]];
+        let (m_w, mc_w): (Vec<[f32; 3]>, Vec<[f32; 3]>) = (self.m[..nv].iter().map(shift).collect(), mc[..nv].iter().map(shift).collect());
+        // The texture is the whole photo, read at M's own pixels.
         let uv: Vec<[f32; 2]> = self.m[..nv].iter().map(|p| [p[0], p[1]]).collect();
-        let textured = render(photo, &uv, &mc[..nv], tri, w, h);
-        let n_c = textured.normals(&mc[..nv], tri);
-        let n = textured.normals(&self.m[..nv], tri);
+        let textured = render(photo, &uv, &mc_w, tri, w, h);
+        let n_c = textured.normals(&mc_w, tri);
+        let n = textured.normals(&m_w, tri);
         // Where M_c turns away from the camera the texture is smeared along
         // the silhouette: the warped photo is better there.
         let face = Plane::from_vec(w, h, textured.mask.data.iter().zip(&n_c.data).map(|(&m, n)| m && n[2] < -0.1).collect());
@@ -203,17 +217,35 @@ impl PhotoSynthesis {
         timed(SynthesisStage::Warping3d, t);
 
         let t = Instant::now();
-        let keep_bg = openings(topology, mc, w, h);
-        let fused = bg_fusing(&enhanced, &face, &warped, &keep_bg, &FusingParams::default())?;
+        let keep_bg = openings(topology, &mc_w, w, h);
+        let fused = bg_fusing(&enhanced, &face, &warped.crop(window), &keep_bg, &FusingParams::default())?;
         timed(SynthesisStage::BgFusing, t);
 
         let t = Instant::now();
         let in_face = Plane::from_vec(w, h, face.data.iter().zip(&fused.foreground.data).map(|(&a, &b)| a && b).collect());
-        let reshaded = re_shading(&fused.image, &region, &n, &n_c, &in_face, photo, &ReShadingParams::default())?;
+        // The lighting is fitted on I^t_c with M's normals: each of its pixels
+        // shows, in the photo's own light, the surface point whose normal n is.
+        let reshaded = re_shading(&fused.image, &region, &n, &n_c, &in_face, &textured.color, &ReShadingParams::default())?;
+        let mut result = warped.clone();
+        result.paste(window, &reshaded.image);
         timed(SynthesisStage::ReShading, t);
 
-        Ok(Synthesis { textured, face, enhanced, warped, keep_bg, fused, reshaded, timings })
+        Ok(Synthesis { window, textured, face, enhanced, warped, keep_bg, fused, reshaded, result, timings })
     }
+}
+
+/// The face's window: the bounding box of M's and M_c's pixels (`#V'×3`)
+/// grown by a quarter of its longer side, clipped to the photo.
+fn face_window(m: &[[f32; 3]], mc: &[[f32; 3]], width: usize, height: usize) -> Option<Rect> {
+    let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+    for p in m.iter().chain(mc).filter(|p| p[0].is_finite() && p[1].is_finite()) {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let grow = 0.25 * (hi[0] - lo[0]).max(hi[1] - lo[1]) + 2.0;
+    Rect::covering([lo[0] - grow, lo[1] - grow], [hi[0] + grow, hi[1] + grow], width, height)
 }
 
 /// The eyes and the mouth's interior of `mc` (`#V×3`, the refined vertices

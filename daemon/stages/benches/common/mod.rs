@@ -3,6 +3,9 @@
 
 use std::time::Instant;
 
+use caric_stages::FaceFit;
+use glam::Vec3;
+
 /// A step that times itself and returns milliseconds, so that it can do
 /// untimed set-up (cloning a fresh state) first.
 pub type Step<'a> = (&'a str, Box<dyn FnMut() -> f64 + 'a>);
@@ -52,3 +55,13 @@ pub fn print_table(title: &str, steps: &[Step<'_>], results: &[[f64; 3]]) {
     println!();
 }
 
+
+/// λ for every vertex of `fit`'s skirted mesh: a smooth bump on the nose,
+/// 1.5 at the tip, σ = 8 mm (canonical), 1 far from it.
+#[allow(dead_code)] // not every bench exaggerates
+pub fn nose_bump(fit: &FaceFit) -> Vec<f64> {
+    let canonical = |p: [f32; 3]| fit.frame.to_canonical(Vec3::from(p));
+    let tip_mm = canonical(fit.landmarks.vtx2xyz[4]);
+    let bump = |p: [f32; 3]| (-(canonical(p).distance_squared(tip_mm) as f64) / (2.0 * 8.0 * 8.0)).exp();
+    fit.mesh.vtx2xyz.iter().map(|&p| 1.0 + 0.5 * bump(p)).collect()
+}

@@ -1,0 +1,71 @@
+//! Benchmark of the whole photo synthesis at 1080p (the paper's waitTime):
+//! `tests/fixtures/obama.jpg` scaled to 1080 rows and centred in a 1920×1080
+//! frame (edges replicated), its fit exaggerated by a λ bump on the nose,
+//! then render → detailEnhance → 3dWarping → bgFusing → reShading, each
+//! stage's median over interleaved rounds, and the per-photo set-up.
+//!
+//! `cargo bench -p caric-stages --bench synthesis [-- ROUNDS]` (default 20).
+
+use std::cell::RefCell;
+use std::path::Path;
+use std::time::Instant;
+
+use caric_imaging::{Border, Plane, PhotoLimits, RgbImage, read_photo, warp_affine};
+use caric_stages::caric_recon::CaricRecon;
+use caric_stages::detail_enhance::{self, DetailNet};
+use caric_stages::sketch::{View, view_vertices};
+use caric_stages::synthesis::{PhotoSynthesis, SynthesisStage};
+use caric_stages::{ShapeRec, ShapeRecOptions};
+use glam::{Affine2, Vec2};
+
+mod common;
+use common::{Step, ms, nose_bump, print_table, time_round_robin, timed};
+
+fn main() {
+    let rounds = std::env::args().skip(1).find_map(|a| a.parse().ok()).unwrap_or(20usize);
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let photo = read_photo(&root.join("tests/fixtures/obama.jpg"), PhotoLimits::default()).unwrap();
+    let (w, h) = (1920usize, 1080usize);
+    let scale = h as f32 / photo.height() as f32;
+    let offset = (w as f32 - photo.width() as f32 * scale) / 2.0;
+    let to_src = Affine2::from_scale_angle_translation(Vec2::splat(scale), 0.0, Vec2::new(offset, 0.0)).inverse();
+    let raw: Vec<u8> = warp_affine(&photo, to_src, w, h, Border::Replicate).iter().map(|&v| v.round() as u8).collect();
+    let frame = RgbImage::from_raw(w as u32, h as u32, raw).unwrap();
+
+    let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
+    let fit = sr.run(&frame).unwrap().remove(0);
+    let topo = sr.topology().clone();
+    let level = &topo.refined;
+    let recon =
+        CaricRecon::new(&topo, &fit.mesh.vtx2xyz, &fit.frame, &view_vertices(level, View::Front), &view_vertices(level, View::Side))
+            .unwrap();
+    let mc: Vec<[f32; 3]> = recon.exaggerate(&nose_bump(&fit)).unwrap().iter().map(|p| p.map(|c| c as f32)).collect();
+    let detailnet = DetailNet::load(&detail_enhance::default_path()).unwrap();
+    let plane = Plane::from_rgb(&frame);
+
+    // Each stage's times, gathered from the total's rounds.
+    let per_stage = RefCell::new(vec![Vec::new(); SynthesisStage::ALL.len()]);
+    let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, w, h).unwrap();
+    let mut steps: Vec<Step> = vec![
+        ("per photo, once: PhotoSynthesis::new (3dWarping factorization, regions)", timed(|| {
+            std::hint::black_box(PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, w, h).unwrap());
+        })),
+        ("**total wait** (all five stages)", Box::new(|| {
+            let t = Instant::now();
+            let s = per_photo.synthesize(&topo, &plane, &mc, &detailnet, |_, _| {}).unwrap();
+            let total = ms(t);
+            for (k, (_, d)) in s.timings.iter().enumerate() {
+                per_stage.borrow_mut()[k].push(d.as_secs_f64() * 1e3);
+            }
+            total
+        })),
+    ];
+    let results = time_round_robin(rounds, &mut steps);
+    print_table(&format!("synthesis at {w}×{h}, {rounds} rounds"), &steps, &results);
+    println!("| stage (from the total's rounds, warm-up included) | median ms | p10 | p90 |");
+    println!("|---|---|---|---|");
+    for (stage, v) in SynthesisStage::ALL.iter().zip(per_stage.borrow_mut().iter_mut()) {
+        v.sort_by(f64::total_cmp);
+        println!("| {} | {:.1} | {:.1} | {:.1} |", stage.name(), v[v.len() / 2], v[v.len() / 10], v[v.len() * 9 / 10]);
+    }
+}
