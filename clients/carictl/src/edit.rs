@@ -57,6 +57,16 @@ pub struct EditArgs {
     /// 3D-Warping (I^b_c alone).
     #[arg(long, value_name = "DIR")]
     compare: Option<PathBuf>,
+    /// Refinement (§6.2): fill the mouth's opening with this bundled
+    /// mouth-interior template (`obama`, `obama3`, `astronaut`; see
+    /// models/mouth/README.md) — for a mouth the sketch opened.
+    #[arg(long, value_name = "TEMPLATE")]
+    mouth: Option<String>,
+    /// Refinement (§6.2): deform an ear, given as JSON
+    /// `{"traced": [[x, y], ...], "redrawn": [[x, y], ...]}` in photo pixels
+    /// (its outline as traced, and as redrawn).
+    #[arg(long, value_name = "EAR.json")]
+    ear: Option<PathBuf>,
     /// The detailNet model (synthesis).
     #[arg(long, value_name = "MODEL.onnx", default_value_os_t = detail_enhance::default_path())]
     detailnet: PathBuf,
@@ -99,6 +109,11 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
     };
     let synthesize = args.out.is_some() || args.stages.is_some() || args.compare.is_some();
     let detailnet = synthesize.then(|| DetailNet::load(&args.detailnet)).transpose().map_err(|e| e.to_string())?;
+    // Refinements are checked before any work, like the models.
+    let refine = synthesis::Refinement::parse(args.mouth.as_deref(), args.ear.as_deref())?;
+    if !synthesize && !refine.is_empty() {
+        return Err("--mouth and --ear refine the synthesized photo: give --out, --stages or --compare too".into());
+    }
     let script = replay::read(&args.script).map_err(|e| format!("{}: {e}", args.script.display()))?;
     let bytes = std::fs::read(&args.photo).map_err(|e| format!("cannot read {}: {e}", args.photo.display()))?;
     if replay::sha256_hex(&bytes) != script.photo.sha256 {
@@ -166,7 +181,8 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
         std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     }
     if let Some(detailnet) = &detailnet {
-        let outputs = synthesis::Outputs { out: args.out.as_deref(), stages: args.stages.as_deref(), compare: args.compare.as_deref() };
+        let outputs =
+            synthesis::Outputs { out: args.out.as_deref(), stages: args.stages.as_deref(), compare: args.compare.as_deref(), refine };
         synthesis::write(&outputs, &topology, &fit, &photo, mc, detailnet)?;
     }
     Ok(Outcome::Applied { refused })

@@ -5,9 +5,12 @@ use std::path::Path;
 
 use caric_imaging::{Plane, RgbImage};
 use caric_stages::detail_enhance::DetailNet;
+use caric_stages::refinement::{MouthTemplate, ear_edit, mouth_fill};
 use caric_stages::synthesis::PhotoSynthesis;
 use caric_stages::warping_3d::{GridWarp, WarpOptions};
 use caric_stages::{CurveName, FaceFit, FaceTopology};
+
+use serde::Deserialize;
 
 use crate::report;
 
@@ -16,6 +19,59 @@ pub struct Outputs<'a> {
     pub out: Option<&'a Path>,
     pub stages: Option<&'a Path>,
     pub compare: Option<&'a Path>,
+    pub refine: Refinement,
+}
+
+/// The refinements (§6.2) asked for, applied to I_c in this order.
+pub struct Refinement {
+    mouth: Option<MouthTemplate>,
+    ear: Option<EarEdit>,
+}
+
+/// `--ear`'s file.
+#[derive(Deserialize)]
+struct EarEdit {
+    traced: Vec<[f32; 2]>,
+    redrawn: Vec<[f32; 2]>,
+}
+
+impl Refinement {
+    /// The template named `mouth` and the ear edit in the file `ear`.
+    pub fn parse(mouth: Option<&str>, ear: Option<&Path>) -> Result<Self, String> {
+        let mouth = match mouth {
+            None => None,
+            Some(id) => {
+                let all = MouthTemplate::bundled();
+                let ids: Vec<String> = all.iter().map(|t| t.id.clone()).collect();
+                let found = all.into_iter().find(|t| t.id == id);
+                Some(found.ok_or_else(|| format!("no mouth template {id:?} (there are {})", ids.join(", ")))?)
+            }
+        };
+        let ear = match ear {
+            None => None,
+            Some(path) => {
+                let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+                Some(serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?)
+            }
+        };
+        Ok(Self { mouth, ear })
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.mouth.is_none() && self.ear.is_none()
+    }
+
+    /// `image` refined; `inner_lips` is M_c's inner-lip loop in its pixels.
+    fn apply(&self, image: &Plane<[f32; 3]>, inner_lips: &[[f32; 2]]) -> Result<Plane<[f32; 3]>, String> {
+        let mut out = image.clone();
+        if let Some(t) = &self.mouth {
+            out = mouth_fill(&out, inner_lips, t).map_err(|e| format!("mouth: {e}"))?;
+        }
+        if let Some(e) = &self.ear {
+            out = ear_edit(&out, &e.traced, &e.redrawn).map_err(|e| format!("ear: {e}"))?;
+        }
+        Ok(out)
+    }
 }
 
 /// Synthesizes I_c for M_c (`mc: #(V'+R)×3`) and writes the outputs asked for.
@@ -35,8 +91,11 @@ pub fn write(
             eprintln!("carictl: {:<13} {:>8.1} ms", stage.name(), d.as_secs_f64() * 1e3);
         })
         .map_err(|e| e.to_string())?;
+    let inner_lips: Vec<[f32; 2]> = topology.refined.curve(CurveName::LipsInner).vertices.iter().map(|&v| [mc[v][0], mc[v][1]]).collect();
+    let refined = if outputs.refine.is_empty() { None } else { Some(outputs.refine.apply(&s.result, &inner_lips)?) };
+    let result = refined.as_ref().unwrap_or(&s.result);
     if let Some(path) = outputs.out {
-        report::save(&s.result.to_rgb(), path)?;
+        report::save(&result.to_rgb(), path)?;
     }
     if let Some(dir) = outputs.stages {
         create(dir)?;
@@ -60,6 +119,9 @@ pub fn write(
         ] {
             report::save(&img.to_rgb(), &dir.join(name))?;
         }
+        if let Some(r) = &refined {
+            report::save(&r.to_rgb(), &dir.join("7_refined.png"))?;
+        }
     }
     if let Some(dir) = outputs.compare {
         create(dir)?;
@@ -69,7 +131,7 @@ pub fn write(
         let to: Vec<[f32; 2]> = curves.iter().map(|&v| [mc[v][0], mc[v][1]]).collect();
         let grid = GridWarp::new(w, h, &from, &WarpOptions::default()).map_err(|e| e.to_string())?;
         let warp_2d = grid.deform(&to).map_err(|e| e.to_string())?.resample(&plane, w, h);
-        for (name, img) in [("input.png", &plane), ("2d_warping.png", &warp_2d), ("3d_warping.png", &s.warped), ("ours.png", &s.result)] {
+        for (name, img) in [("input.png", &plane), ("2d_warping.png", &warp_2d), ("3d_warping.png", &s.warped), ("ours.png", result)] {
             report::save(&img.to_rgb(), &dir.join(name))?;
         }
     }
