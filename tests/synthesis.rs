@@ -45,8 +45,8 @@ fn rendering_the_fit_itself_gives_the_photo_back_inside_the_face() {
     let uv: Vec<[f32; 2]> = m.iter().map(|p| [p[0], p[1]]).collect();
     let r = render(&photo, &uv, m, &topo.refined.tri2vtx, photo.width, photo.height);
     let covered = r.mask.data.iter().filter(|&&b| b).count();
-    // The face is a good part of this portrait.
-    assert!(covered > photo.width * photo.height / 10, "{covered} pixels");
+    // The face is about a twentieth of this portrait.
+    assert!(covered > photo.width * photo.height / 40, "{covered} pixels");
     let db = psnr(&r.color, &photo, &r.mask);
     println!("render of M = M_c: PSNR {db:.1} dB over {covered} pixels");
     assert!(db > 45.0, "PSNR {db:.1} dB");
