@@ -33,11 +33,10 @@ pub enum GraphCutError {
 /// column is unused) and `down` ((x, y) – (x, y+1); the last row unused),
 /// finite and ≥ 0.
 pub fn grid_cut(source: &Plane<f32>, sink: &Plane<f32>, right: &Plane<f32>, down: &Plane<f32>) -> Result<GridCut, GraphCutError> {
-    let (w, h) = (source.width, source.height);
-    for (plane, p) in [("sink", sink), ("right", right), ("down", down)] {
-        if (p.width, p.height) != (w, h) {
-            return Err(GraphCutError::SizeMismatch { plane, got_width: p.width, got_height: p.height, width: w, height: h });
-        }
+    let (w, h) = source.size();
+    let sizes = [("sink", sink.size()), ("right", right.size()), ("down", down.size())];
+    if let Some((plane, (got_width, got_height))) = sizes.into_iter().find(|&(_, got)| got != (w, h)) {
+        return Err(GraphCutError::SizeMismatch { plane, got_width, got_height, width: w, height: h });
     }
     for (plane, p, finite) in [("source", source, false), ("sink", sink, false), ("right", right, true), ("down", down, true)] {
         if let Some(i) = p.data.iter().position(|&c| !(c >= 0.0) || (finite && c.is_infinite())) {

@@ -56,7 +56,7 @@ impl<T: Copy> Plane<T> {
 
     /// Writes `part` over the pixels of `rect` (its size).
     pub fn paste(&mut self, rect: Rect, part: &Plane<T>) {
-        assert_eq!((part.width, part.height), (rect.width(), rect.height()), "pasting a plane of the wrong size");
+        assert_eq!(part.size(), (rect.width(), rect.height()), "pasting a plane of the wrong size");
         for (k, y) in (rect.y0..rect.y1).enumerate() {
             self.data[y * self.width + rect.x0..y * self.width + rect.x1].copy_from_slice(&part.data[k * part.width..(k + 1) * part.width]);
         }
@@ -69,6 +69,11 @@ impl<T> Plane<T> {
     pub fn from_vec(width: usize, height: usize, data: Vec<T>) -> Self {
         assert_eq!(data.len(), width * height, "plane data of the wrong length");
         Self { width, height, data }
+    }
+
+    /// `(width, height)`: what planes passed together are checked to share.
+    pub fn size(&self) -> (usize, usize) {
+        (self.width, self.height)
     }
 
     pub fn index(&self, x: usize, y: usize) -> usize {

@@ -20,8 +20,8 @@ use crate::Plane;
 /// [`TOLERANCE`] in an iteration. Everything outside the mask is copied from
 /// `dst`.
 pub fn poisson_blend<const C: usize>(dst: &Plane<[f32; C]>, src: &Plane<[f32; C]>, mask: &Plane<bool>) -> Plane<[f32; C]> {
-    let (w, h) = (dst.width, dst.height);
-    assert!(src.width == w && src.height == h && mask.width == w && mask.height == h, "poisson_blend: planes of different sizes");
+    let (w, h) = dst.size();
+    assert!(src.size() == (w, h) && mask.size() == (w, h), "poisson_blend: planes of different sizes");
     let mut out = dst.clone();
     let Some((x0, y0, x1, y1)) = bounding_box(mask) else { return out };
 

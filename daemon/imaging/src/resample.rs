@@ -1,4 +1,5 @@
-//! Bilinear resampling of an RGB image under an affine map.
+//! Bilinear sampling of a plane (grey or colour), and resampling of an RGB
+//! image under an affine map.
 
 use glam::{Affine2, Vec2};
 use image::RgbImage;
@@ -7,27 +8,46 @@ use crate::Plane;
 
 /// What a sample outside the image reads.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Border {
-    /// A constant colour (0..255 per channel).
-    Constant([f32; 3]),
+pub enum Border<T = [f32; 3]> {
+    /// A constant pixel value (a colour: 0..255 per channel).
+    Constant(T),
     /// The nearest edge pixel.
     Replicate,
 }
 
-/// The colour (0..255, per channel) at continuous position `p` (pixel centres
-/// at half-integers), interpolated bilinearly between the four nearest pixels.
-pub fn sample_bilinear(img: &Plane<[f32; 3]>, p: Vec2, border: Border) -> [f32; 3] {
+/// A pixel value that bilinear interpolation mixes: grey (`f32`) or colour
+/// (`[f32; 3]`, per channel).
+pub trait Texel: Copy {
+    /// `self + (other − self)·t`.
+    fn lerp(self, other: Self, t: f32) -> Self;
+}
+
+impl Texel for f32 {
+    fn lerp(self, other: Self, t: f32) -> Self {
+        self + (other - self) * t
+    }
+}
+
+impl Texel for [f32; 3] {
+    fn lerp(self, other: Self, t: f32) -> Self {
+        std::array::from_fn(|k| self[k].lerp(other[k], t))
+    }
+}
+
+/// The value of `img` (W×H) at continuous position `p` (pixel centres at
+/// half-integers), interpolated bilinearly between the four nearest pixels.
+pub fn sample_bilinear<T: Texel>(img: &Plane<T>, p: Vec2, border: Border<T>) -> T {
     bilinear(img.width, img.height, p, border, |i| img.data[i])
 }
 
 /// [`sample_bilinear`] of a `w×h` image whose pixel at row-major index `i` is `pixel(i)`.
-fn bilinear(w: usize, h: usize, p: Vec2, border: Border, pixel: impl Fn(usize) -> [f32; 3]) -> [f32; 3] {
+fn bilinear<T: Texel>(w: usize, h: usize, p: Vec2, border: Border<T>, pixel: impl Fn(usize) -> T) -> T {
     let (w, h) = (w as i64, h as i64);
     let (x, y) = (p.x - 0.5, p.y - 0.5);
     let (x0, y0) = (x.floor(), y.floor());
     let (fx, fy) = (x - x0, y - y0);
     let (x0, y0) = (x0 as i64, y0 as i64);
-    let fetch = |xi: i64, yi: i64| -> [f32; 3] {
+    let fetch = |xi: i64, yi: i64| -> T {
         let (xi, yi) = match border {
             Border::Replicate => (xi.clamp(0, w - 1), yi.clamp(0, h - 1)),
             Border::Constant(c) => {
@@ -40,11 +60,7 @@ fn bilinear(w: usize, h: usize, p: Vec2, border: Border, pixel: impl Fn(usize) -
         pixel((yi * w + xi) as usize)
     };
     let (a, b, c, d) = (fetch(x0, y0), fetch(x0 + 1, y0), fetch(x0, y0 + 1), fetch(x0 + 1, y0 + 1));
-    std::array::from_fn(|k| {
-        let top = a[k] + (b[k] - a[k]) * fx;
-        let bottom = c[k] + (d[k] - c[k]) * fx;
-        top + (bottom - top) * fy
-    })
+    a.lerp(b, fx).lerp(c.lerp(d, fx), fy)
 }
 
 /// Resamples `img` into a `width×height` RGB raster, row-major and
@@ -108,6 +124,10 @@ mod tests {
         assert_eq!(v, [1.0, 2.0, 3.0]);
         let v = sample_bilinear(&img, Vec2::new(100.0, 0.5), Border::Replicate);
         assert_eq!(v, [70.0, 0.0, 7.0]);
+        // Grey planes sample the same way.
+        let grey = img.map(|p| p[0] + p[1]);
+        assert_eq!(sample_bilinear(&grey, Vec2::new(2.0, 1.0), Border::Replicate), 15.0 + 10.0);
+        assert_eq!(sample_bilinear(&grey, Vec2::new(-1.0, 0.5), Border::Constant(-4.0)), -4.0);
     }
 
     #[test]

@@ -162,11 +162,9 @@ pub fn fit_sh_lighting(
     region: &Plane<bool>,
     params: &ShFitParams,
 ) -> Result<ShFit, ShFitError> {
-    let expected = (grey.width, grey.height);
-    for (what, got) in [("normal", (normal.width, normal.height)), ("region", (region.width, region.height))] {
-        if got != expected {
-            return Err(ShFitError::SizeMismatch { what, got, expected });
-        }
+    let expected = grey.size();
+    if let Some((what, got)) = [("normal", normal.size()), ("region", region.size())].into_iter().find(|&(_, got)| got != expected) {
+        return Err(ShFitError::SizeMismatch { what, got, expected });
     }
     let samples = Samples::new(grey, normal, region)?;
     let n = samples.pixel.len();

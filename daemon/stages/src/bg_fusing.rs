@@ -66,11 +66,10 @@ pub fn bg_fusing(
     keep_bg: &Plane<bool>,
     params: &FusingParams,
 ) -> Result<Fused, FusingError> {
-    let (w, h) = (bg.width, bg.height);
-    for (plane, pw, ph) in [("fg", fg.width, fg.height), ("fg_mask", fg_mask.width, fg_mask.height), ("keep_bg", keep_bg.width, keep_bg.height)] {
-        if (pw, ph) != (w, h) {
-            return Err(FusingError::SizeMismatch { plane, got_width: pw, got_height: ph, width: w, height: h });
-        }
+    let (w, h) = bg.size();
+    let sizes = [("fg", fg.size()), ("fg_mask", fg_mask.size()), ("keep_bg", keep_bg.size())];
+    if let Some((plane, (got_width, got_height))) = sizes.into_iter().find(|&(_, got)| got != (w, h)) {
+        return Err(FusingError::SizeMismatch { plane, got_width, got_height, width: w, height: h });
     }
     if !(params.band >= 0.0 && params.band.is_finite() && params.seam_cost >= 0.0 && params.seam_cost.is_finite()) {
         return Err(FusingError::InvalidParams { band: params.band, seam_cost: params.seam_cost });

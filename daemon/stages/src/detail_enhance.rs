@@ -89,8 +89,8 @@ fn enhance_with(
     mask: &Plane<bool>,
     residual: impl Fn(&[f32]) -> Result<Vec<f32>, OnnxError> + Sync,
 ) -> Result<Plane<[f32; 3]>, DetailEnhanceError> {
-    let (w, h) = (image.width, image.height);
-    if [mask.width, mask.height] != [w, h] {
+    let (w, h) = image.size();
+    if mask.size() != (w, h) {
         return Err(DetailEnhanceError::SizeMismatch { image: [w, h], mask: [mask.width, mask.height] });
     }
     let origins = patch_origins(mask);

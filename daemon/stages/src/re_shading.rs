@@ -4,8 +4,9 @@
 //! at 1 on the face's boundary by a Poisson solve ("boundary control"),
 //! all solved downsampled and upsampled bilinearly.
 
-use caric_imaging::Plane;
+use caric_imaging::{Border, Plane, sample_bilinear};
 use caric_imaging::sh_lighting::{ShFitError, ShFitParams, ShLight, fit_sh_lighting, sh_basis};
+use glam::Vec2;
 use rayon::prelude::*;
 
 use caric_imaging::poisson::{bounding_box, poisson_blend};
@@ -83,17 +84,10 @@ pub fn re_shading(
     photo: &Plane<[f32; 3]>,
     params: &ReShadingParams,
 ) -> Result<Reshaded, ReShadingError> {
-    let (w, h) = (image.width, image.height);
-    for (what, got) in [
-        ("region", (region.width, region.height)),
-        ("n", (n.width, n.height)),
-        ("n_c", (n_c.width, n_c.height)),
-        ("face", (face.width, face.height)),
-        ("photo", (photo.width, photo.height)),
-    ] {
-        if got != (w, h) {
-            return Err(ReShadingError::SizeMismatch { what, got, expected: (w, h) });
-        }
+    let (w, h) = image.size();
+    let sizes = [("region", region.size()), ("n", n.size()), ("n_c", n_c.size()), ("face", face.size()), ("photo", photo.size())];
+    if let Some((what, got)) = sizes.into_iter().find(|&(_, got)| got != (w, h)) {
+        return Err(ReShadingError::SizeMismatch { what, got, expected: (w, h) });
     }
     let (x0, y0, x1, y1) = bounding_box(face).ok_or(ReShadingError::EmptyFace)?;
     let side = (x1 - x0).max(y1 - y0);
@@ -133,9 +127,11 @@ pub fn re_shading(
     let ((cx0, cx1), (cy0, cy1)) = (span(lo.origin[0], wl, w), span(lo.origin[1], hl, h));
     out.data.par_chunks_mut(w).zip(alpha.data.par_chunks_mut(w)).enumerate().for_each(|(y, (row, arow))| {
         if (cy0..cy1).contains(&y) {
-            let v = (y as f32 + 0.5 - lo.origin[1] as f32) / k as f32 - 0.5;
+            // Full-resolution pixel centres in low-resolution pixel units.
+            let v = (y as f32 + 0.5 - lo.origin[1] as f32) / k as f32;
             for (x, a) in arow.iter_mut().enumerate().take(cx1).skip(cx0) {
-                *a = bilinear(&alpha_lo, (x as f32 + 0.5 - lo.origin[0] as f32) / k as f32 - 0.5, v);
+                let u = (x as f32 + 0.5 - lo.origin[0] as f32) / k as f32;
+                *a = sample_bilinear(&alpha_lo, Vec2::new(u, v), Border::Replicate);
             }
         }
         for (px, a) in row.iter_mut().zip(arow.iter()) {
@@ -239,18 +235,6 @@ fn erode(mask: &Plane<bool>) -> Plane<bool> {
         })
         .collect();
     Plane::from_vec(w, h, data)
-}
-
-/// `p` at continuous pixel-index position (u, v) (centres at integers),
-/// bilinear, the nearest edge pixel outside.
-fn bilinear(p: &Plane<f32>, u: f32, v: f32) -> f32 {
-    let (u, v) = (u.clamp(0.0, (p.width - 1) as f32), v.clamp(0.0, (p.height - 1) as f32));
-    let (i, j) = ((u as usize).min(p.width.saturating_sub(2)), (v as usize).min(p.height.saturating_sub(2)));
-    let (fx, fy) = (u - i as f32, v - j as f32);
-    let at = |x: usize, y: usize| p.data[y.min(p.height - 1) * p.width + x.min(p.width - 1)];
-    let top = at(i, j) + (at(i + 1, j) - at(i, j)) * fx;
-    let bottom = at(i, j + 1) + (at(i + 1, j + 1) - at(i, j + 1)) * fx;
-    top + (bottom - top) * fy
 }
 
 #[cfg(test)]
