@@ -9,9 +9,9 @@
 //! crop's border is fixed, so the deformation fades out towards it and
 //! nothing beyond it moves.
 
-use super::{RefinementError, bounds, check_points, crop, pixel_box};
+use super::{RefinementError, bounds, check_points};
 use crate::warping_3d::{WarpOptions, warp_2d};
-use caric_imaging::Plane;
+use caric_imaging::{Plane, Rect};
 
 /// Spacing of the corresponding points along the curves, px: a few per
 /// grid cell, so the warp follows the whole curve, not a few points of it.
@@ -53,21 +53,17 @@ pub fn ear_edit(image: &Plane<[f32; 3]>, traced: &[[f32; 2]], redrawn: &[[f32; 2
     let shift = from.iter().zip(&to).map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1])).fold(0.0, f32::max);
     let margin = MIN_MARGIN.max(MARGIN_PER_SHIFT * shift);
     let (lo, hi) = bounds(&[from.as_slice(), to.as_slice()].concat());
-    let region = pixel_box([lo[0] - margin, lo[1] - margin], [hi[0] + margin, hi[1] + margin], image)
+    let region = Rect::covering([lo[0] - margin, lo[1] - margin], [hi[0] + margin, hi[1] + margin], image.width, image.height)
         .expect("a margin around points of the image holds pixels");
-    let [x0, y0, x1, y1] = region;
-    let local = |c: &[[f32; 2]]| c.iter().map(|p| [p[0] - x0 as f32, p[1] - y0 as f32]).collect::<Vec<_>>();
+    let local = |c: &[[f32; 2]]| c.iter().map(|p| [p[0] - region.x0 as f32, p[1] - region.y0 as f32]).collect::<Vec<_>>();
     // About 24 cells across the region: fine enough to bend around an ear,
     // a few hundred unknowns.
-    let extent = (x1 - x0).max(y1 - y0) as f32;
+    let extent = region.width().max(region.height()) as f32;
     let options = WarpOptions { cell: (extent / 24.0).clamp(4.0, 16.0), iterations: 4, ..Default::default() };
-    let warped = warp_2d(&crop(image, region), &local(&from), &local(&to), &options)?;
+    let warped = warp_2d(&image.crop(region), &local(&from), &local(&to), &options)?;
 
     let mut out = image.clone();
-    for (j, row) in warped.data.chunks_exact(warped.width).enumerate() {
-        let start = (y0 + j) * image.width + x0;
-        out.data[start..start + row.len()].copy_from_slice(row);
-    }
+    out.paste(region, &warped);
     Ok(out)
 }
 

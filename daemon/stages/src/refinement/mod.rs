@@ -9,8 +9,6 @@ pub mod mouth;
 pub use ear::ear_edit;
 pub use mouth::{MIN_OPENING_PX, MouthTemplate, mouth_fill};
 
-use caric_imaging::Plane;
-
 use crate::warping_3d::WarpError;
 
 /// Why a refinement could not be applied.
@@ -48,19 +46,4 @@ fn bounds(points: &[[f32; 2]]) -> ([f32; 2], [f32; 2]) {
     points.iter().fold(([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]), |(lo, hi), p| {
         ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
     })
-}
-
-/// `[x0, y0, x1, y1]`: the pixels overlapping the box `lo`–`hi` (px),
-/// clipped to `image`; `None` if that leaves none.
-fn pixel_box<T>(lo: [f32; 2], hi: [f32; 2], image: &Plane<T>) -> Option<[usize; 4]> {
-    let clip = |v: f32, n: usize| (v.max(0.0) as usize).min(n);
-    let (x0, y0) = (clip(lo[0].floor(), image.width), clip(lo[1].floor(), image.height));
-    let (x1, y1) = (clip(hi[0].ceil(), image.width), clip(hi[1].ceil(), image.height));
-    (x0 < x1 && y0 < y1).then_some([x0, y0, x1, y1])
-}
-
-/// The pixels `x0..x1 × y0..y1` of `image`.
-fn crop<T: Copy>(image: &Plane<T>, [x0, y0, x1, y1]: [usize; 4]) -> Plane<T> {
-    let data = (y0..y1).flat_map(|y| image.data[y * image.width + x0..y * image.width + x1].iter().copied()).collect();
-    Plane::from_vec(x1 - x0, y1 - y0, data)
 }

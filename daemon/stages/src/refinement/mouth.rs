@@ -10,12 +10,13 @@
 //! then resamples the template through the triangles.
 
 use caric_geometry::grid_tri2vtx;
-use caric_imaging::{PhotoLimits, Plane, decode_photo, polygon_mask};
+use caric_imaging::{PhotoLimits, Plane, Rect, decode_photo, polygon_mask};
 use rayon::prelude::*;
 use serde::Deserialize;
 
-use super::{RefinementError, bounds, check_points, crop, pixel_box};
+use super::{RefinementError, bounds, check_points};
 use crate::render::render;
+use crate::sketch::edit::distance_to_segments;
 
 /// An opening whose mean height (twice its area over its perimeter) is
 /// below this, px, counts as a closed mouth: [`mouth_fill`] leaves it alone.
@@ -99,7 +100,7 @@ impl MouthTemplate {
         check_points("inner_lips", inner_lips, 3)?;
         let (lo, hi) = bounds(inner_lips);
         let margin = MARGIN * (hi[0] - lo[0]);
-        let Some([x0, y0, x1, y1]) = pixel_box([lo[0] - margin, lo[1] - margin], [hi[0] + margin, hi[1] + margin], photo)
+        let Some(rect) = Rect::covering([lo[0] - margin, lo[1] - margin], [hi[0] + margin, hi[1] + margin], photo.width, photo.height)
         else {
             return Err(RefinementError::OutsideImage {
                 what: "inner_lips",
@@ -108,8 +109,8 @@ impl MouthTemplate {
                 height: photo.height,
             });
         };
-        let contour = inner_lips.iter().map(|p| [p[0] - x0 as f32, p[1] - y0 as f32]).collect();
-        Ok(Self { id, name, image: crop(photo, [x0, y0, x1, y1]), contour })
+        let contour = inner_lips.iter().map(|p| [p[0] - rect.x0 as f32, p[1] - rect.y0 as f32]).collect();
+        Ok(Self { id, name, image: photo.crop(rect), contour })
     }
 }
 
@@ -135,7 +136,7 @@ pub fn mouth_fill(
     let mut out = image.clone();
     let opening = mean_opening(inner_lips);
     let (lo, hi) = bounds(inner_lips);
-    let Some([x0, y0, x1, y1]) = pixel_box(lo, hi, image).filter(|_| opening >= MIN_OPENING_PX) else {
+    let Some(Rect { x0, y0, x1, y1 }) = Rect::covering(lo, hi, image.width, image.height).filter(|_| opening >= MIN_OPENING_PX) else {
         return Ok(out);
     };
     let (bw, bh) = (x1 - x0, y1 - y0);
@@ -162,7 +163,7 @@ pub fn mouth_fill(
             if !inside.get(i, j) {
                 continue;
             }
-            let t = (distance_to_segments([i as f32 + 0.5, y], &near) / feather).min(1.0);
+            let t = (distance_to_segments([i as f32 + 0.5, y], near.iter().copied()) / feather).min(1.0);
             let alpha = t * t * (3.0 - 2.0 * t);
             let (dst, src) = (&mut row[x0 + i], warped.get(i, j));
             for k in 0..3 {
@@ -183,23 +184,6 @@ fn mean_opening(points: &[[f32; 2]]) -> f32 {
         perimeter += (b[0] - a[0]).hypot(b[1] - a[1]);
     }
     if perimeter > 0.0 { area2.abs() / perimeter } else { 0.0 }
-}
-
-/// Distance from `p` to the nearest of `segments: #S×2×2` (infinite if
-/// there are none).
-fn distance_to_segments(p: [f32; 2], segments: &[[[f32; 2]; 2]]) -> f32 {
-    // Squared distances, one root at the end: this runs per pixel and edge.
-    segments
-        .iter()
-        .map(|[a, b]| {
-            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-            let len2 = dx * dx + dy * dy;
-            let t = if len2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
-            let (ex, ey) = (p[0] - a[0] - t * dx, p[1] - a[1] - t * dy);
-            ex * ex + ey * ey
-        })
-        .fold(f32::INFINITY, f32::min)
-        .sqrt()
 }
 
 /// `Σ_k λ_k(x)·values[k]`, with `λ(x)` the mean value coordinates of `x`

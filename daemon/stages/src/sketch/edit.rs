@@ -803,11 +803,22 @@ fn distance_to_polyline(p: [f32; 2], poly: &[[f32; 2]], closed: bool) -> f32 {
         return distance(p, poly[0]);
     }
     let closing = (closed && poly.len() > 2).then(|| [poly[poly.len() - 1], poly[0]]);
-    poly.windows(2)
-        .map(|w| [w[0], w[1]])
-        .chain(closing)
-        .map(|[a, b]| distance(p, lerp(a, b, segment_parameter(p, a, b))))
+    distance_to_segments(p, poly.windows(2).map(|w| [w[0], w[1]]).chain(closing))
+}
+
+/// Distance from `p` to the nearest of `segments` (each `[a, b]`; infinite
+/// if there are none). Refinement's mouth blend runs it per pixel and edge.
+pub(crate) fn distance_to_segments(p: [f32; 2], segments: impl IntoIterator<Item = [[f32; 2]; 2]>) -> f32 {
+    // Squared distances, one root at the end.
+    segments
+        .into_iter()
+        .map(|[a, b]| {
+            let t = segment_parameter(p, a, b);
+            let (ex, ey) = (p[0] - a[0] - t * (b[0] - a[0]), p[1] - a[1] - t * (b[1] - a[1]));
+            ex * ex + ey * ey
+        })
         .fold(f32::INFINITY, f32::min)
+        .sqrt()
 }
 
 /// Symmetric mean distance between a stroke and an old curve, both closed
