@@ -7,10 +7,12 @@
 //! visible vertices give), pushed out by a bulge of up to about 30 px;
 //! prints a Markdown table of median (p10–p90) times.
 
+mod common;
+
 use std::hint::black_box;
-use std::time::{Duration, Instant};
 
 use caric_geometry::{Arap, ArapConstraint, grid_tri2vtx};
+use common::row;
 
 const W: f64 = 1920.0;
 const H: f64 = 1080.0;
@@ -66,19 +68,4 @@ fn main() {
         println!("{r}");
     }
     println!("\nenergy after n iterations: {}", energy.join(", "));
-}
-
-/// Times `f` `runs` times and formats a table row.
-fn row(name: &str, runs: usize, mut f: impl FnMut()) -> String {
-    f(); // warm caches and the allocator
-    let mut t: Vec<Duration> = (0..runs)
-        .map(|_| {
-            let start = Instant::now();
-            f();
-            start.elapsed()
-        })
-        .collect();
-    t.sort_unstable();
-    let ms = |d: Duration| format!("{:.3} ms", d.as_secs_f64() * 1e3);
-    format!("| {name} | {runs} | {} | {} | {} |", ms(t[runs / 2]), ms(t[runs / 10]), ms(t[runs * 9 / 10]))
 }

@@ -4,13 +4,15 @@
 //! An 84×84 bumpy, jittered grid (7,056 vertices), its boundary (332
 //! vertices) known; prints a Markdown table of median (p10–p90) times.
 
+mod common;
+
 use std::hint::black_box;
-use std::time::{Duration, Instant};
 
 use caric_geometry::{MinQuadWithFixed, cotmatrix, laplacian_coordinates};
 use faer::Par;
 use faer::sparse::linalg::matmul::sparse_sparse_matmul;
 use faer::sparse::{SparseColMat, Triplet};
+use common::row;
 
 const N: usize = 84;
 
@@ -68,21 +70,6 @@ fn main() {
         "All rows use faer::Par::Seq; this build of faer has no rayon feature, so the \
          default parallelism is Par::Seq as well and there is nothing else to compare."
     );
-}
-
-/// Times `f` `runs` times and formats a table row.
-fn row(name: &str, runs: usize, mut f: impl FnMut()) -> String {
-    f(); // warm caches and the allocator
-    let mut t: Vec<Duration> = (0..runs)
-        .map(|_| {
-            let start = Instant::now();
-            f();
-            start.elapsed()
-        })
-        .collect();
-    t.sort_unstable();
-    let ms = |d: Duration| format!("{:.3} ms", d.as_secs_f64() * 1e3);
-    format!("| {name} | {runs} | {} | {} | {} |", ms(t[runs / 2]), ms(t[runs / 10]), ms(t[runs * 9 / 10]))
 }
 
 fn on_boundary(v: usize) -> bool {

@@ -7,11 +7,14 @@
 //! uniformly random integer capacities 0–9 everywhere (harder: no structure).
 //! Prints median (p10–p90) wall-clock and on-CPU times.
 
+#[path = "../../geometry/benches/common/mod.rs"]
+mod common;
+
 use std::hint::black_box;
-use std::time::{Duration, Instant};
 
 use caric_imaging::Plane;
 use caric_imaging::graphcut::grid_cut;
+use common::{fmt_ms, time};
 
 const N: usize = 1000;
 
@@ -42,45 +45,12 @@ fn main() {
         let cut = grid_cut(s, t, r, d).unwrap();
         let side = cut.source_side.data.iter().filter(|&&b| b).count();
         let runs = 9;
-        let (wall, cpu) = times(runs, || {
+        let timing = time(runs, || {
             black_box(grid_cut(s, t, r, d).unwrap());
         });
-        println!(
-            "| {name} | {:.0} | {side} | {runs} | {} | {} | {} | {} |",
-            cut.flow,
-            ms(wall[runs / 2]),
-            ms(wall[runs / 10]),
-            ms(wall[runs * 9 / 10]),
-            ms(cpu[runs / 2])
-        );
+        let [median, p10, p90] = timing.wall.map(|d| fmt_ms(d, 1));
+        println!("| {name} | {:.0} | {side} | {runs} | {median} | {p10} | {p90} | {} |", cut.flow, fmt_ms(timing.cpu[0], 1));
     }
-}
-
-/// Sorted wall-clock and on-CPU times of `runs` calls of `f`, after one to
-/// warm caches.
-fn times(runs: usize, mut f: impl FnMut()) -> (Vec<Duration>, Vec<Duration>) {
-    f();
-    let (mut wall, mut cpu): (Vec<Duration>, Vec<Duration>) = (0..runs)
-        .map(|_| {
-            let (start, on_cpu) = (Instant::now(), thread_cpu_time());
-            f();
-            (start.elapsed(), thread_cpu_time().saturating_sub(on_cpu))
-        })
-        .unzip();
-    wall.sort_unstable();
-    cpu.sort_unstable();
-    (wall, cpu)
-}
-
-/// This thread's time on a CPU (Linux schedstat), which a machine shared with
-/// other jobs inflates far less than wall-clock time.
-fn thread_cpu_time() -> Duration {
-    let stat = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap_or_default();
-    Duration::from_nanos(stat.split_whitespace().next().and_then(|t| t.parse().ok()).unwrap_or(0))
-}
-
-fn ms(d: Duration) -> String {
-    format!("{:.1} ms", d.as_secs_f64() * 1e3)
 }
 
 /// A deterministic stream of numbers in [0, 1).

@@ -6,11 +6,14 @@
 //! images; prints median (p10–p90) times, as OpenCV's `seamlessClone` was
 //! timed for the same size (42–47 ms on this machine).
 
+#[path = "../../geometry/benches/common/mod.rs"]
+mod common;
+
 use std::hint::black_box;
-use std::time::{Duration, Instant};
 
 use caric_imaging::Plane;
 use caric_imaging::poisson::poisson_blend;
+use common::time;
 
 const W: usize = 1920;
 const H: usize = 1080;
@@ -30,41 +33,12 @@ fn main() {
     );
     let count = mask.data.iter().filter(|&&m| m).count();
     let runs = 30;
-    let (wall, cpu) = times(runs, || {
+    let t = time(runs, || {
         black_box(poisson_blend(&dst, &src, &mask));
     });
     println!("{W}×{H}, mask of {count} pixels (ellipse 380×480), 3 channels\n");
     println!("| poisson_blend, one thread | runs | median | p10 | p90 |\n|---|---:|---:|---:|---:|");
-    for (name, t) in [("wall clock", &wall), ("on CPU", &cpu)] {
-        println!("| {name} | {runs} | {} | {} | {} |", ms(t[runs / 2]), ms(t[runs / 10]), ms(t[runs * 9 / 10]));
-    }
-}
-
-/// Sorted wall-clock and on-CPU times of `runs` calls of `f`, after one to
-/// warm caches.
-fn times(runs: usize, mut f: impl FnMut()) -> (Vec<Duration>, Vec<Duration>) {
-    f();
-    let (mut wall, mut cpu): (Vec<Duration>, Vec<Duration>) = (0..runs)
-        .map(|_| {
-            let (start, on_cpu) = (Instant::now(), thread_cpu_time());
-            f();
-            (start.elapsed(), thread_cpu_time().saturating_sub(on_cpu))
-        })
-        .unzip();
-    wall.sort_unstable();
-    cpu.sort_unstable();
-    (wall, cpu)
-}
-
-/// This thread's time on a CPU (Linux schedstat), which a machine shared with
-/// other jobs inflates far less than wall-clock time.
-fn thread_cpu_time() -> Duration {
-    let stat = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap_or_default();
-    Duration::from_nanos(stat.split_whitespace().next().and_then(|t| t.parse().ok()).unwrap_or(0))
-}
-
-fn ms(d: Duration) -> String {
-    format!("{:.2} ms", d.as_secs_f64() * 1e3)
+    println!("{}\n{}", t.row("wall clock", t.wall, 2), t.row("on CPU", t.cpu, 2));
 }
 
 /// Smooth shading plus fine stripes, shifted by `phase`, so dst − src varies

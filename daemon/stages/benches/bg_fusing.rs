@@ -5,11 +5,13 @@
 //! the photo inside the mask. Prints median (p10–p90) wall-clock and on-CPU
 //! times.
 
+mod common;
+
 use std::hint::black_box;
-use std::time::{Duration, Instant};
 
 use caric_imaging::Plane;
 use caric_stages::bg_fusing::{FusingParams, bg_fusing};
+use common::time;
 
 const W: usize = 1920;
 const H: usize = 1080;
@@ -50,41 +52,12 @@ fn main() {
     let fg = photo(0.4, 1.1);
     let params = FusingParams::default();
     let runs = 15;
-    let (wall, cpu) = times(runs, || {
+    let t = time(runs, || {
         black_box(bg_fusing(&fg, &mask, &bg, &keep_bg, &params).unwrap());
     });
     let fused = bg_fusing(&fg, &mask, &bg, &keep_bg, &params).unwrap();
     let count = fused.foreground.data.iter().filter(|&&f| f).count();
     println!("{W}×{H}, face mask of {} pixels, foreground chosen: {count} pixels\n", mask.data.iter().filter(|&&m| m).count());
     println!("| bg_fusing, one thread | runs | median | p10 | p90 |\n|---|---:|---:|---:|---:|");
-    for (name, t) in [("wall clock", &wall), ("on CPU", &cpu)] {
-        println!("| {name} | {runs} | {} | {} | {} |", ms(t[runs / 2]), ms(t[runs / 10]), ms(t[runs * 9 / 10]));
-    }
-}
-
-/// Sorted wall-clock and on-CPU times of `runs` calls of `f`, after one to
-/// warm caches.
-fn times(runs: usize, mut f: impl FnMut()) -> (Vec<Duration>, Vec<Duration>) {
-    f();
-    let (mut wall, mut cpu): (Vec<Duration>, Vec<Duration>) = (0..runs)
-        .map(|_| {
-            let (start, on_cpu) = (Instant::now(), thread_cpu_time());
-            f();
-            (start.elapsed(), thread_cpu_time().saturating_sub(on_cpu))
-        })
-        .unzip();
-    wall.sort_unstable();
-    cpu.sort_unstable();
-    (wall, cpu)
-}
-
-/// This thread's time on a CPU (Linux schedstat), which a machine shared with
-/// other jobs inflates far less than wall-clock time.
-fn thread_cpu_time() -> Duration {
-    let stat = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap_or_default();
-    Duration::from_nanos(stat.split_whitespace().next().and_then(|t| t.parse().ok()).unwrap_or(0))
-}
-
-fn ms(d: Duration) -> String {
-    format!("{:.1} ms", d.as_secs_f64() * 1e3)
+    println!("{}\n{}", t.row("wall clock", t.wall, 1), t.row("on CPU", t.cpu, 1));
 }

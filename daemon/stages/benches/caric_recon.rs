@@ -79,7 +79,7 @@ fn main() {
         nose.iter().map(|&v| VertexTarget { vtx: v, target: [c.x + 1.2 * (me[v][0] - c.x), c.y + 1.2 * (me[v][1] - c.y)] }).collect();
     let front = recon.deform(&me, View::Front, &front_targets).unwrap();
     // Side targets: the profile of the front-deformed mesh, the nose pulled
-    // forward by up to 8 mm (the same bump).
+    // forward by up to 8 mm (the same bump: (λ − 1) / 0.5).
     let side_view = SideView { frame: fit.frame };
     let profile = view_curves(level, View::Side).into_iter().find(|(k, _)| *k == "profile").unwrap().1.vertices;
     let pull = 8.0 * f64::from(fit.frame.scale);
@@ -88,7 +88,7 @@ fn main() {
         .map(|&v| {
             let p32 = front[v].map(|c| c as f32);
             let q = side_view.project(Vec3::from(p32));
-            VertexTarget { vtx: v, target: [f64::from(q.x) - pull * bump(fit.mesh.vtx2xyz[v]), f64::from(q.y)] }
+            VertexTarget { vtx: v, target: [f64::from(q.x) - pull * 2.0 * (lambda[v] - 1.0), f64::from(q.y)] }
         })
         .collect();
     let mc = recon.deform(&front, View::Side, &side_targets).unwrap();

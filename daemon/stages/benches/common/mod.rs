@@ -1,7 +1,15 @@
 //! What the bench binaries share: steps timed in interleaved rounds, and
-//! their Markdown tables.
+//! their Markdown tables; [`time`] for a single step, wall-clock and
+//! on-CPU.
+
+// Each bench uses a part.
+#![allow(dead_code, unused_imports)]
 
 use std::time::Instant;
+
+#[path = "../../../geometry/benches/common/mod.rs"]
+mod timing;
+pub use timing::{Timing, time};
 
 use caric_stages::FaceFit;
 use glam::Vec3;
@@ -55,10 +63,8 @@ pub fn print_table(title: &str, steps: &[Step<'_>], results: &[[f64; 3]]) {
     println!();
 }
 
-
 /// λ for every vertex of `fit`'s skirted mesh: a smooth bump on the nose,
 /// 1.5 at the tip, σ = 8 mm (canonical), 1 far from it.
-#[allow(dead_code)] // not every bench exaggerates
 pub fn nose_bump(fit: &FaceFit) -> Vec<f64> {
     let canonical = |p: [f32; 3]| fit.frame.to_canonical(Vec3::from(p));
     let tip_mm = canonical(fit.landmarks.vtx2xyz[4]);
