@@ -37,12 +37,16 @@ import argparse
 import copy
 import json
 import os
+import sys
 import time
 
 import numpy as np
 import torch
 import torch.nn as nn
-import torch.nn.functional as F
+
+# Run as a script: models/ holds the pix2pix pieces detailNet shares.
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from pix2pix import PatchGAN, UNet, autocast, conv, gan_step, load_checkpoint, optimizers, save_checkpoint  # noqa: E402
 
 SKETCH = [("sd", 2), ("sm", 1)]
 FACE = {"laplacian": [("ld", 3), ("lm", 1)], "position": [("pos", 3)]}
@@ -61,10 +65,6 @@ HELD_OUT = {"biden.jpg", "astronaut.png"}
 SAME_PERSON = {"obama3.jpg": "obama.jpg"}
 
 
-def conv(cin, cout, k=3, stride=1):
-    return nn.Conv2d(cin, cout, k, stride=stride, padding=k // 2)
-
-
 class Branch(nn.Module):
     """Three conv + ReLU layers: the per-input transform of the caricNet figure."""
 
@@ -77,17 +77,7 @@ class Branch(nn.Module):
         return self.net(x)
 
 
-class Block(nn.Module):
-    def __init__(self, cin, cout):
-        super().__init__()
-        self.net = nn.Sequential(conv(cin, cout), nn.BatchNorm2d(cout), nn.LeakyReLU(0.2, True),
-                                 conv(cout, cout), nn.BatchNorm2d(cout), nn.LeakyReLU(0.2, True))
-
-    def forward(self, x):
-        return self.net(x)
-
-
-class Generator(nn.Module):
+class Generator(UNet):
     """Branches (or plain concatenation) into a 3-level U-Net; predicts log lambda."""
 
     def __init__(self, arch="branches", width=16, base=32):
@@ -100,10 +90,7 @@ class Generator(nn.Module):
         else:
             self.branches = nn.ModuleList([Branch(c, width) for _, c in self.inputs])
             cin = width * len(self.inputs) + 1
-        self.e1, self.e2, self.e3 = Block(cin, base), Block(base, 2 * base), Block(2 * base, 4 * base)
-        self.mid = Block(4 * base, 4 * base)
-        self.d3, self.d2, self.d1 = Block(8 * base, 2 * base), Block(4 * base, base), Block(2 * base, base)
-        self.out = nn.Conv2d(base, 1, 1)
+        self.build_unet(cin, 1, base)
 
     def forward(self, *maps_and_view):
         """The input maps in `self.inputs` order, then the view (B, 1): 0 front, 1 side."""
@@ -113,31 +100,7 @@ class Generator(nn.Module):
         sd = maps[0]
         # The view as a constant channel.
         feats.append(view.reshape(-1, 1, 1, 1).expand(-1, 1, sd.shape[2], sd.shape[3]).to(sd.dtype))
-        x = torch.cat(feats, 1)
-        e1 = self.e1(x)
-        e2 = self.e2(F.max_pool2d(e1, 2))
-        e3 = self.e3(F.max_pool2d(e2, 2))
-        m = self.mid(F.max_pool2d(e3, 2))
-        up = lambda t: F.interpolate(t, scale_factor=2, mode="nearest")
-        d3 = self.d3(torch.cat([up(m), e3], 1))
-        d2 = self.d2(torch.cat([up(d3), e2], 1))
-        d1 = self.d1(torch.cat([up(d2), e1], 1))
-        return torch.exp(self.out(d1))
-
-
-class PatchGAN(nn.Module):
-    """70x70-style PatchGAN scaled to 64x64 maps: 8x8 patch verdicts."""
-
-    def __init__(self, cin, base=32):
-        super().__init__()
-        self.net = nn.Sequential(
-            nn.Conv2d(cin, base, 4, 2, 1), nn.LeakyReLU(0.2, True),
-            nn.Conv2d(base, 2 * base, 4, 2, 1), nn.BatchNorm2d(2 * base), nn.LeakyReLU(0.2, True),
-            nn.Conv2d(2 * base, 4 * base, 4, 2, 1), nn.BatchNorm2d(4 * base), nn.LeakyReLU(0.2, True),
-            nn.Conv2d(4 * base, 1, 3, 1, 1))
-
-    def forward(self, x):
-        return self.net(x)
+        return torch.exp(self.unet(torch.cat(feats, 1)))
 
 
 def condition(t, inputs):
@@ -209,21 +172,17 @@ def main():
     inputs = inputs_for(args.arch)
     arrays, train, test = load(args.data, inputs)
     gen = Generator(args.arch, args.width, args.base).to(memory_format=torch.channels_last)
+    # 8x8 verdicts on the 64x64 maps.
     disc = PatchGAN(sum(c for _, c in inputs) + 2, args.base).to(memory_format=torch.channels_last)
-    autocast = lambda: torch.autocast("cpu", dtype=torch.bfloat16, enabled=not args.fp32)
-    opt_g = torch.optim.Adam(gen.parameters(), lr=args.lr, betas=(0.5, 0.999))
-    opt_d = torch.optim.Adam(disc.parameters(), lr=args.lr, betas=(0.5, 0.999))
+    opt_g, opt_d = optimizers(gen, disc, args.lr)
     ckpt = os.path.join(args.out, "checkpoint.pt")
     history, start_epoch, spent = [], 0, 0.0
-    if os.path.exists(ckpt):
-        state = torch.load(ckpt, weights_only=False)
-        gen.load_state_dict(state["gen"]); disc.load_state_dict(state["disc"])
-        opt_g.load_state_dict(state["opt_g"]); opt_d.load_state_dict(state["opt_d"])
+    state = load_checkpoint(ckpt, gen, disc, opt_g, opt_d)
+    if state is not None:
         history, start_epoch, spent = state["history"], state["epoch"], state["seconds"]
         print(f"resumed after epoch {start_epoch} ({spent / 60:.1f} min)")
     params = sum(p.numel() for p in gen.parameters())
     print(f"{len(train)} training / {len(test)} held-out samples; generator {params / 1e6:.2f} M parameters")
-    bce = nn.BCEWithLogitsLoss()
     for epoch in range(start_epoch, args.epochs):
         t0 = time.time()
         rng = np.random.default_rng(args.seed * 1000 + epoch)
@@ -233,22 +192,13 @@ def main():
         steps = 0
         for k in range(0, len(order) - args.batch + 1, args.batch):
             t, mask = batch(arrays, order[k:k + args.batch])
-            cond = condition(t, inputs)
-            with autocast():
+            with autocast(not args.fp32):
                 fake = predict(gen, t).float() * mask
-                # Discriminator: real (inputs, lambda) against (inputs, prediction).
-                d_real = disc(torch.cat([cond, t["lambda"]], 1)).float()
-                d_fake = disc(torch.cat([cond, fake.detach()], 1)).float()
-            loss_d = 0.5 * (bce(d_real, torch.ones_like(d_real)) + bce(d_fake, torch.zeros_like(d_fake)))
-            opt_d.zero_grad(); loss_d.backward(); opt_d.step()
-            # Generator: fool the discriminator, and L1 to the true lambda map.
-            with autocast():
-                d_fake = disc(torch.cat([cond, fake], 1)).float()
-            loss_gan = bce(d_fake, torch.ones_like(d_fake))
+            # Real (inputs, lambda) against (inputs, prediction); L1 to the true lambda map.
             loss_l1 = (torch.abs(fake - t["lambda"]) * mask).sum() / mask.sum()
-            loss_g = loss_gan + args.l1_weight * loss_l1
-            opt_g.zero_grad(); loss_g.backward(); opt_g.step()
-            sums["l1"] += loss_l1.item(); sums["gan"] += loss_gan.item(); sums["d"] += loss_d.item()
+            losses = gan_step(disc, opt_g, opt_d, condition(t, inputs), t["lambda"], fake, loss_l1, args.l1_weight,
+                              not args.fp32)
+            sums = {k: v + losses[k] for k, v in sums.items()}
             steps += 1
         test_mse = evaluate(gen, arrays, test)
         seconds = time.time() - t0
@@ -257,8 +207,7 @@ def main():
                  "test_mse": test_mse}
         history.append(entry)
         print(json.dumps(entry), flush=True)
-        torch.save({"gen": gen.state_dict(), "disc": disc.state_dict(), "opt_g": opt_g.state_dict(),
-                    "opt_d": opt_d.state_dict(), "history": history, "epoch": epoch + 1, "seconds": spent}, ckpt)
+        save_checkpoint(ckpt, gen, disc, opt_g, opt_d, history=history, epoch=epoch + 1, seconds=spent)
         export(gen, os.path.join(args.out, f"epoch{epoch + 1}.onnx"))
         if spent > args.minutes * 60:
             break

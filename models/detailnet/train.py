@@ -29,12 +29,16 @@ CPU only; torch from PyPI.
 import argparse
 import json
 import os
+import sys
 import time
 
 import numpy as np
 import torch
 import torch.nn as nn
-import torch.nn.functional as F
+
+# Run as a script: models/ holds the pix2pix pieces caricNet shares.
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from pix2pix import PatchGAN, UNet, autocast, gan_step, load_checkpoint, optimizers, save_checkpoint  # noqa: E402
 
 PATCH = 128
 # Serving's tiling (daemon/stages/src/detail_enhance.rs): 128² patches, 32 px of
@@ -42,61 +46,21 @@ PATCH = 128
 OVERLAP = 32
 
 
-def conv(cin, cout, k=3, stride=1):
-    return nn.Conv2d(cin, cout, k, stride=stride, padding=k // 2)
-
-
-class Block(nn.Module):
-    def __init__(self, cin, cout):
-        super().__init__()
-        self.net = nn.Sequential(conv(cin, cout), nn.BatchNorm2d(cout), nn.LeakyReLU(0.2, True),
-                                 conv(cout, cout), nn.BatchNorm2d(cout), nn.LeakyReLU(0.2, True))
-
-    def forward(self, x):
-        return self.net(x)
-
-
-class Generator(nn.Module):
+class Generator(UNet):
     """3-level U-Net on x in [-1, 1]; returns the sharp patch in [-1, 1] units."""
 
     def __init__(self, target="residual", base=16):
         super().__init__()
         self.target = target
-        self.e1, self.e2, self.e3 = Block(3, base), Block(base, 2 * base), Block(2 * base, 4 * base)
-        self.mid = Block(4 * base, 4 * base)
-        self.d3, self.d2, self.d1 = Block(8 * base, 2 * base), Block(4 * base, base), Block(2 * base, base)
-        self.out = nn.Conv2d(base, 3, 1)
+        self.build_unet(3, 3, base)
         if target == "residual":
             # Start from "no detail": the identity.
             nn.init.zeros_(self.out.weight)
             nn.init.zeros_(self.out.bias)
 
     def forward(self, x):
-        e1 = self.e1(x)
-        e2 = self.e2(F.max_pool2d(e1, 2))
-        e3 = self.e3(F.max_pool2d(e2, 2))
-        m = self.mid(F.max_pool2d(e3, 2))
-        up = lambda t: F.interpolate(t, scale_factor=2, mode="nearest")
-        d3 = self.d3(torch.cat([up(m), e3], 1))
-        d2 = self.d2(torch.cat([up(d3), e2], 1))
-        d1 = self.d1(torch.cat([up(d2), e1], 1))
-        y = self.out(d1)
+        y = self.unet(x)
         return x + y if self.target == "residual" else y
-
-
-class PatchGAN(nn.Module):
-    """70x70-style PatchGAN: 16x16 verdicts on a 128² patch."""
-
-    def __init__(self, cin, base=32):
-        super().__init__()
-        self.net = nn.Sequential(
-            nn.Conv2d(cin, base, 4, 2, 1), nn.LeakyReLU(0.2, True),
-            nn.Conv2d(base, 2 * base, 4, 2, 1), nn.BatchNorm2d(2 * base), nn.LeakyReLU(0.2, True),
-            nn.Conv2d(2 * base, 4 * base, 4, 2, 1), nn.BatchNorm2d(4 * base), nn.LeakyReLU(0.2, True),
-            nn.Conv2d(4 * base, 1, 3, 1, 1))
-
-    def forward(self, x):
-        return self.net(x)
 
 
 class Exported(nn.Module):
@@ -164,22 +128,18 @@ def main():
     arrays, train, test = load(args.data)
     faces = load_faces(args.data)
     gen = Generator(args.target, args.base).to(memory_format=torch.channels_last)
+    # 16x16 verdicts on a 128² patch.
     disc = PatchGAN(6).to(memory_format=torch.channels_last)
-    autocast = lambda: torch.autocast("cpu", dtype=torch.bfloat16, enabled=not args.fp32)
-    opt_g = torch.optim.Adam(gen.parameters(), lr=args.lr, betas=(0.5, 0.999))
-    opt_d = torch.optim.Adam(disc.parameters(), lr=args.lr, betas=(0.5, 0.999))
+    opt_g, opt_d = optimizers(gen, disc, args.lr)
     ckpt = os.path.join(args.out, "checkpoint.pt")
     history, step, spent = [], 0, 0.0
-    if os.path.exists(ckpt):
-        state = torch.load(ckpt, weights_only=False)
-        gen.load_state_dict(state["gen"]); disc.load_state_dict(state["disc"])
-        opt_g.load_state_dict(state["opt_g"]); opt_d.load_state_dict(state["opt_d"])
+    state = load_checkpoint(ckpt, gen, disc, opt_g, opt_d)
+    if state is not None:
         history, step, spent = state["history"], state["step"], state["seconds"]
         print(f"resumed after step {step} ({spent / 60:.1f} min)")
     params = sum(p.numel() for p in gen.parameters())
     print(f"{len(train)} training / {len(test)} held-out patches, {len(faces)} held-out faces; "
           f"generator {params / 1e6:.3f} M parameters, target {args.target}")
-    bce = nn.BCEWithLogitsLoss()
     sums = {"l1": 0.0, "gan": 0.0, "d": 0.0}
     since, t0 = 0, time.time()
     while step < args.steps and spent + (time.time() - t0) < args.minutes * 60:
@@ -187,19 +147,11 @@ def main():
         rng = np.random.default_rng([args.seed, step])
         x, y, m = batch(arrays, np.sort(rng.choice(train, args.batch, replace=False)), rng)
         gen.train(); disc.train()
-        with autocast():
+        with autocast(not args.fp32):
             fake = gen(x).float()
-            d_real = disc(torch.cat([x, y], 1)).float()
-            d_fake = disc(torch.cat([x, fake.detach()], 1)).float()
-        loss_d = 0.5 * (bce(d_real, torch.ones_like(d_real)) + bce(d_fake, torch.zeros_like(d_fake)))
-        opt_d.zero_grad(); loss_d.backward(); opt_d.step()
-        with autocast():
-            d_fake = disc(torch.cat([x, fake], 1)).float()
-        loss_gan = bce(d_fake, torch.ones_like(d_fake))
         loss_l1 = (torch.abs(fake - y) * m).sum() / (3 * m.sum()).clamp(min=1)
-        loss_g = loss_gan + args.l1_weight * loss_l1
-        opt_g.zero_grad(); loss_g.backward(); opt_g.step()
-        sums["l1"] += loss_l1.item(); sums["gan"] += loss_gan.item(); sums["d"] += loss_d.item()
+        losses = gan_step(disc, opt_g, opt_d, x, y, fake, loss_l1, args.l1_weight, not args.fp32)
+        sums = {k: v + losses[k] for k, v in sums.items()}
         step += 1; since += 1
         if step % args.eval_every == 0 or step == args.steps:
             seconds = time.time() - t0
@@ -210,8 +162,7 @@ def main():
                      "test_mse_quarter": evaluate(gen, arrays, test[::4])}
             history.append(entry)
             print(json.dumps(entry), flush=True)
-            torch.save({"gen": gen.state_dict(), "disc": disc.state_dict(), "opt_g": opt_g.state_dict(),
-                        "opt_d": opt_d.state_dict(), "history": history, "step": step, "seconds": spent}, ckpt)
+            save_checkpoint(ckpt, gen, disc, opt_g, opt_d, history=history, step=step, seconds=spent)
             sums = {k: 0.0 for k in sums}
             since, t0 = 0, time.time()
     spent += time.time() - t0
