@@ -7,11 +7,14 @@
 //! Per photo, the driving points are where M's vertices lie, so the grid's
 //! system (rigidity + handles at those points, border fixed) is factored once
 //! ([`GridWarp::new`]); each stroke only changes the targets (M_c), which
-//! costs a few triangular solves plus the resampling.
+//! costs a few triangular solves plus the resampling. For 3dWarping the grid
+//! spans the face's surroundings (the face's box grown by its size on every
+//! side), not the whole photo: the displacement has died out by then, and
+//! both the solve and the resampling cost what the face's size asks.
 
 use caric_geometry::{Arap, ArapConstraint, ArapError, grid_tri2vtx, per_vertex_normals};
 use caric_imaging::rasterize::{UNCOVERED, rasterize};
-use caric_imaging::{Border, Plane, sample_bilinear};
+use caric_imaging::{Border, Plane, Rect, sample_bilinear};
 use glam::{DMat2, DVec2, Vec2};
 use rayon::prelude::*;
 
@@ -47,6 +50,10 @@ pub enum WarpError {
     EmptyPhoto { width: usize, height: usize },
     #[error("the grid cell must be a positive number of pixels, not {0}")]
     BadCell(f32),
+    #[error("the grid's region {region:?} is empty or leaves the {width}×{height} frame")]
+    BadRegion { region: Rect, width: usize, height: usize },
+    #[error("the face lies wholly outside the photo")]
+    FaceOutside,
     #[error("{what} has {got} rows, but {expected} are needed")]
     Length { what: &'static str, got: usize, expected: usize },
     #[error("triangle {tri} refers to vertex {vtx}, out of range for {n} vertices")]
@@ -57,13 +64,15 @@ pub enum WarpError {
     Arap(#[from] ArapError),
 }
 
-/// The regular triangulation of a `width × height` photo's frame, factored
-/// for handles at fixed points: the precomputation of one photo.
+/// The regular triangulation of a region of a `width × height` photo's
+/// frame, factored for handles at fixed points: the precomputation of one
+/// photo.
 #[derive(Debug)]
 pub struct GridWarp {
     width: usize,
     height: usize,
-    /// `#V×2` grid positions, px, row by row.
+    region: Rect,
+    /// `#V×2` grid positions, px of the frame, row by row.
     rest: Vec<[f32; 2]>,
     tri2vtx: Vec<[usize; 3]>,
     arap: Arap,
@@ -79,14 +88,16 @@ pub struct GridWarp {
 /// interactive preview at the client's display size).
 #[derive(Debug, Clone, PartialEq)]
 pub struct DeformedGrid {
-    /// The frame the grid spans, px.
+    /// The frame, px.
     pub width: usize,
     pub height: usize,
+    /// The part of the frame the grid spans; the rest of the frame stays.
+    pub region: Rect,
     /// `#F×3`.
     pub tri2vtx: Vec<[usize; 3]>,
     /// `#V×2` grid vertices before the warp, px of the `width × height` frame.
     pub rest: Vec<[f32; 2]>,
-    /// `#V×2` the same vertices after it; the frame's border stays.
+    /// `#V×2` the same vertices after it; the region's border stays.
     pub deformed: Vec<[f32; 2]>,
 }
 
@@ -95,17 +106,33 @@ impl GridWarp {
     /// `options.cell` px (the frame split evenly), border vertices fixed,
     /// and one handle at each of `points: #P×2` (px) inside the frame.
     pub fn new(width: usize, height: usize, points: &[[f32; 2]], options: &WarpOptions) -> Result<Self, WarpError> {
+        Self::in_region(width, height, Rect { x0: 0, y0: 0, x1: width, y1: height }, points, options)
+    }
+
+    /// [`GridWarp::new`] over `region` of the frame only (its border fixed):
+    /// points outside it get no handle, and the rest of the frame stays.
+    pub fn in_region(
+        width: usize,
+        height: usize,
+        region: Rect,
+        points: &[[f32; 2]],
+        options: &WarpOptions,
+    ) -> Result<Self, WarpError> {
         if width == 0 || height == 0 {
             return Err(WarpError::EmptyPhoto { width, height });
+        }
+        if region.x1 > width || region.y1 > height || region.width() == 0 || region.height() == 0 {
+            return Err(WarpError::BadRegion { region, width, height });
         }
         if !(options.cell > 0.0 && options.cell.is_finite()) {
             return Err(WarpError::BadCell(options.cell));
         }
-        let (w, h) = (width as f64, height as f64);
+        let (w, h) = (region.width() as f64, region.height() as f64);
+        let (ox, oy) = (region.x0 as f64, region.y0 as f64);
         let nx = (w / f64::from(options.cell)).ceil() as usize + 1;
         let ny = (h / f64::from(options.cell)).ceil() as usize + 1;
         let (hx, hy) = (w / (nx - 1) as f64, h / (ny - 1) as f64);
-        let vtx2xy: Vec<[f64; 2]> = (0..nx * ny).map(|v| [(v % nx) as f64 * hx, (v / nx) as f64 * hy]).collect();
+        let vtx2xy: Vec<[f64; 2]> = (0..nx * ny).map(|v| [ox + (v % nx) as f64 * hx, oy + (v / nx) as f64 * hy]).collect();
         let tri2vtx = grid_tri2vtx(nx, ny);
         let border: Vec<usize> =
             (0..nx * ny).filter(|&v| v % nx == 0 || v % nx == nx - 1 || v / nx == 0 || v / nx == ny - 1).collect();
@@ -115,8 +142,8 @@ impl GridWarp {
             .iter()
             .enumerate()
             .filter_map(|(k, p)| {
-                let (x, y) = (f64::from(p[0]) / hx, f64::from(p[1]) / hy);
-                // Inside the frame (NaN fails too).
+                let (x, y) = ((f64::from(p[0]) - ox) / hx, (f64::from(p[1]) - oy) / hy);
+                // Inside the region (NaN fails too).
                 if !(x >= 0.0 && y >= 0.0 && x <= (nx - 1) as f64 && y <= (ny - 1) as f64) {
                     return None;
                 }
@@ -134,6 +161,7 @@ impl GridWarp {
         Ok(Self {
             width,
             height,
+            region,
             rest: vtx2xy.iter().map(|p| p.map(|c| c as f32)).collect(),
             tri2vtx,
             arap,
@@ -154,6 +182,7 @@ impl GridWarp {
         Ok(DeformedGrid {
             width: self.width,
             height: self.height,
+            region: self.region,
             tri2vtx: self.tri2vtx.clone(),
             rest: self.rest.clone(),
             deformed: x.iter().map(|p| p.map(|c| c as f32)).collect(),
@@ -168,29 +197,40 @@ impl GridWarp {
 
 impl DeformedGrid {
     /// `photo` (any size: it is stretched over the grid's frame) warped
-    /// into `width × height`: each output pixel centre finds the deformed
-    /// triangle it lies in, the triangle's affine map gives the rest
-    /// position, and the photo is sampled there bilinearly.
+    /// into `width × height`: each output pixel centre in a deformed
+    /// triangle that moved finds, by the triangle's affine map, the rest
+    /// position to sample the photo at bilinearly; every other pixel is the
+    /// photo's own (copied when the sizes agree, sampled when they do not).
     pub fn resample(&self, photo: &Plane<[f32; 3]>, width: usize, height: usize) -> Plane<[f32; 3]> {
         let (sx, sy) = (width as f32 / self.width as f32, height as f32 / self.height as f32);
         let (px, py) = (photo.width as f32 / self.width as f32, photo.height as f32 / self.height as f32);
         let dst: Vec<[f32; 2]> = self.deformed.iter().map(|p| [p[0] * sx, p[1] * sy]).collect();
         let src: Vec<[f32; 2]> = self.rest.iter().map(|p| [p[0] * px, p[1] * py]).collect();
-        resample_piecewise_affine(photo, &src, &dst, &self.tri2vtx, width, height)
+        let base = if (photo.width, photo.height) == (width, height) {
+            photo.clone()
+        } else {
+            let (qx, qy) = (photo.width as f32 / width as f32, photo.height as f32 / height as f32);
+            let data = (0..width * height)
+                .into_par_iter()
+                .map(|i| sample(photo, Vec2::new(((i % width) as f32 + 0.5) * qx, ((i / width) as f32 + 0.5) * qy)))
+                .collect();
+            Plane::from_vec(width, height, data)
+        };
+        resample_piecewise_affine(photo, &src, &dst, &self.tri2vtx, base)
     }
 }
 
-/// Displacement (px) below which a triangle's pixels are copied rather than
-/// resampled: the background beyond the anchored ring barely moves, and a
-/// copy skips the four taps there; 1e-3 px is at most a quarter of a grey
-/// level even across a black-to-white edge.
+/// Displacement (px) below which a triangle is left as the base has it (the
+/// photo at its own place): 1e-3 px is at most a quarter of a grey level
+/// even across a black-to-white edge.
 const STILL: f32 = 1e-3;
 
-/// `photo` resampled into `width × height` through the piecewise-affine map
-/// taking each triangle of `tri2vtx: #F×3` at `vtx2dst: #V×2` (output px) to
-/// itself at `vtx2src: #V×2` (photo px). Black where no triangle covers a
-/// pixel centre; where several do (a fold), the last one wins. Triangles
-/// that move less than [`STILL`] px are copied, not resampled.
+/// `base` (the output, `width × height`) with `photo` resampled into it
+/// through the piecewise-affine map taking each triangle of `tri2vtx: #F×3`
+/// at `vtx2dst: #V×2` (output px) to itself at `vtx2src: #V×2` (photo px).
+/// Where several triangles cover a pixel centre (a fold), the last one wins.
+/// Triangles whose corners move less than [`STILL`] px (in output pixels
+/// against the source scaled to them) are skipped.
 ///
 /// The shared rasterizer does this as coverage → interpolated source
 /// positions → samples (`render`), three full-size buffers; at 1080p that
@@ -202,23 +242,28 @@ fn resample_piecewise_affine(
     vtx2src: &[[f32; 2]],
     vtx2dst: &[[f32; 2]],
     tri2vtx: &[[usize; 3]],
-    width: usize,
-    height: usize,
+    mut base: Plane<[f32; 3]>,
 ) -> Plane<[f32; 3]> {
     const BAND: usize = 16;
-    let same_size = photo.width == width && photo.height == height;
+    let (width, height) = (base.width, base.height);
+    let (qx, qy) = (width as f32 / photo.width as f32, height as f32 / photo.height as f32);
     let mut bins: Vec<Vec<u32>> = vec![Vec::new(); height.div_ceil(BAND)];
     for (t, tri) in tri2vtx.iter().enumerate() {
+        // An affine displacement is largest at a corner: below STILL at all
+        // three, the base is right already.
+        let still = tri.iter().all(|&v| {
+            let (d, s) = (vtx2dst[v], vtx2src[v]);
+            (d[0] - s[0] * qx).abs().max((d[1] - s[1] * qy).abs()) < STILL
+        });
         let ys = tri.map(|v| vtx2dst[v][1]);
         let (lo, hi) = (ys[0].min(ys[1]).min(ys[2]), ys[0].max(ys[1]).max(ys[2]));
-        if let Some((r0, r1)) = centres_between(lo, hi, height) {
+        if let (false, Some((r0, r1))) = (still, centres_between(lo, hi, height)) {
             for bin in &mut bins[r0 / BAND..=r1 / BAND] {
                 bin.push(t as u32);
             }
         }
     }
-    let mut out = vec![[0.0f32; 3]; width * height];
-    out.par_chunks_mut(BAND * width).enumerate().for_each(|(b, band)| {
+    base.data.par_chunks_mut(BAND * width).enumerate().for_each(|(b, band)| {
         let rows = b * BAND..((b + 1) * BAND).min(height);
         for &t in &bins[b] {
             let tri = tri2vtx[t as usize];
@@ -229,17 +274,10 @@ fn resample_piecewise_affine(
             let Some((r0, r1)) = centres_between(ys[0].min(ys[1]).min(ys[2]), ys[0].max(ys[1]).max(ys[2]), height) else {
                 continue;
             };
-            // An affine displacement is largest at a corner: below STILL at
-            // all three, the pixels are copied, off by at most STILL·|∇I|.
-            let still = same_size && (0..3).all(|k| (d[k][0] - s[k][0]).abs().max((d[k][1] - s[k][1]).abs()) < STILL);
             for r in r0.max(rows.start)..=r1.min(rows.end - 1) {
                 let y = r as f32 + 0.5;
                 let Some((c0, c1)) = span(d, y, width) else { continue };
                 let row = &mut band[(r - rows.start) * width..][..width];
-                if still {
-                    row[c0..=c1].copy_from_slice(&photo.data[r * width + c0..=r * width + c1]);
-                    continue;
-                }
                 let first = (m * DVec2::new(c0 as f64 + 0.5, f64::from(y)) + origin).as_vec2();
                 for (k, o) in row[c0..=c1].iter_mut().enumerate() {
                     *o = sample(photo, first + step * k as f32);
@@ -247,7 +285,7 @@ fn resample_piecewise_affine(
             }
         }
     });
-    Plane::from_vec(width, height, out)
+    base
 }
 
 /// The map `p ↦ m·p + origin` taking triangle `d` to triangle `s`, or `None`
@@ -341,7 +379,7 @@ impl Warping3d {
         drivers.sort_unstable();
         drivers.dedup();
         let points: Vec<[f32; 2]> = drivers.iter().map(|&v| [m[v][0], m[v][1]]).collect();
-        let grid = GridWarp::new(width, height, &points, options)?;
+        let grid = GridWarp::in_region(width, height, surroundings(m, width, height)?, &points, options)?;
         Ok(Self { grid, drivers, num_vtx: m.len() })
     }
 
@@ -369,6 +407,20 @@ impl Warping3d {
     pub fn num_handles(&self) -> usize {
         self.grid.num_handles()
     }
+}
+
+/// The part of a `width × height` photo a face `m: #V×3` (px) can move:
+/// its box grown by its longer side on every side, clipped to the photo.
+fn surroundings(m: &[[f32; 3]], width: usize, height: usize) -> Result<Rect, WarpError> {
+    let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+    for p in m.iter().filter(|p| p[0].is_finite() && p[1].is_finite()) {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let grow = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+    Rect::covering([lo[0] - grow, lo[1] - grow], [hi[0] + grow, hi[1] + grow], width, height).ok_or(WarpError::FaceOutside)
 }
 
 /// The "2D-Warping" baseline: `photo` warped by the same grid, each of
@@ -505,6 +557,32 @@ mod tests {
         let points: Vec<[f32; 2]> = m.iter().map(|p| [p[0], p[1]]).collect();
         let out = warp_2d(&img, &points, &points, &WarpOptions::default()).unwrap();
         assert!(max_abs_diff(&out, &img) < 0.5);
+    }
+
+    #[test]
+    fn beyond_the_face_s_surroundings_the_photo_is_untouched() {
+        // The same face in a frame three times as large: its surroundings
+        // (its box grown by its size, 80 px) end at x = 220, y = 190.
+        let (m, t, ring) = face();
+        let (w, h) = (3 * W, 3 * H);
+        let img = Plane::from_vec(w, h, (0..w * h).map(|i| [(i % w) as f32 * 0.4, (i / w) as f32 * 0.5, 90.0]).collect());
+        let warp = Warping3d::new(w, h, &m, &t, &ring, &WarpOptions::default()).unwrap();
+        let mc: Vec<[f32; 3]> = m.iter().map(|p| [p[0] + 6.0 * (-((p[0] - 100.0).powi(2) + (p[1] - 75.0).powi(2)) / 400.0).exp(), p[1], p[2]]).collect();
+        let out = warp.warp(&img, &mc).unwrap();
+        let (mut inside, mut outside) = (0.0f32, 0.0f32);
+        for y in 0..h {
+            for x in 0..w {
+                let d = (0..3).map(|k| (out.get(x, y)[k] - img.get(x, y)[k]).abs()).fold(0.0, f32::max);
+                if x >= 220 || y >= 190 { outside = outside.max(d) } else { inside = inside.max(d) }
+            }
+        }
+        assert_eq!(outside, 0.0);
+        assert!(inside > 1.0, "{inside}");
+        // A preview at half size agrees: untouched there too, the photo scaled.
+        let half = warp.deform(&mc).unwrap().resample(&img, w / 2, h / 2);
+        let p = half.get(250, 180);
+        let q = sample(&img, Vec2::new(501.0, 361.0));
+        assert!((0..3).all(|k| (p[k] - q[k]).abs() < 1e-4), "{p:?} vs {q:?}");
     }
 
     #[test]
