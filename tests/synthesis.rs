@@ -52,62 +52,70 @@ fn rendering_the_fit_itself_gives_the_photo_back_inside_the_face() {
     assert!(db > 45.0, "PSNR {db:.1} dB");
 }
 
+/// Each example script, synthesized: the picture is the photo's size, finite
+/// and in range; where the script moved the face (pixels near the vertices
+/// that moved 2 px or more) the picture changed; beyond the face's
+/// surroundings (the box of M with its anchor ring, grown by its longer side
+/// on every side: how far the warp reaches) it is the photo exactly. Inside
+/// them the background moves with the face: a wider jaw widens the neck.
 #[test]
-fn enlarging_the_nose_changes_the_nose_and_not_the_far_background() {
+fn every_example_script_changes_the_face_where_it_edits_and_not_the_far_background() {
     let detailnet = DetailNet::load(&detail_enhance::default_path()).unwrap();
     let (sr, fit, photo) = fit("obama.jpg");
     let topo = sr.topology().clone();
-    let script = replay::read(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/obama_enlarge_nose.jsonl")).unwrap();
     let (w, h) = (photo.width, photo.height);
-    let mut session = Session::new(topo.clone(), fit.clone(), w as u32, h as u32, Exaggeration::NaiveDeform).unwrap();
-    for e in &script.events {
-        session.apply(&SessionEvent::from(e)).unwrap();
-    }
     let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, w, h).unwrap();
-    let mut stages = Vec::new();
-    let s = per_photo.synthesize(&topo, &photo, session.mesh(), &detailnet, |stage, _| stages.push(stage)).unwrap();
-    assert_eq!(stages.len(), 5, "progress after every stage");
-    let out = &s.result;
-    assert_eq!((out.width, out.height), (w, h));
-    assert!(out.data.iter().flatten().all(|c| c.is_finite() && (0.0..=255.0).contains(c)));
-
-    // The nose: pixels inside M_c's nose outline (its bounding box, shrunk).
-    let nose: Vec<[f32; 2]> =
-        topo.refined.curve(CurveName::Nose).vertices.iter().map(|&v| [session.mesh()[v][0], session.mesh()[v][1]]).collect();
-    let (x0, x1) = nose.iter().fold((f32::MAX, f32::MIN), |(a, b), p| (a.min(p[0]), b.max(p[0])));
-    let (y0, y1) = nose.iter().fold((f32::MAX, f32::MIN), |(a, b), p| (a.min(p[1]), b.max(p[1])));
-    let diff = |x: usize, y: usize| -> f32 { (0..3).map(|k| (out.get(x, y)[k] - photo.get(x, y)[k]).abs()).sum::<f32>() / 3.0 };
-    let (mut nose_diff, mut nose_n) = (0.0, 0);
-    for y in y0 as usize..y1 as usize {
-        for x in x0 as usize..x1 as usize {
-            nose_diff += diff(x, y);
-            nose_n += 1;
+    let nv = topo.refined.num_vertices();
+    let (lo, hi) = fit.mesh.vtx2xyz.iter().fold(([f32::MAX; 2], [f32::MIN; 2]), |(lo, hi), p| {
+        ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
+    });
+    let grow = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+    let beyond = |x: f32, y: f32| x < lo[0] - grow || x > hi[0] + grow || y < lo[1] - grow || y > hi[1] + grow;
+    for name in ["obama_enlarge_nose.jsonl", "obama_widen_jaw.jsonl", "obama_raise_brows.jsonl"] {
+        let script = replay::read(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts").join(name)).unwrap();
+        let mut session = Session::new(topo.clone(), fit.clone(), w as u32, h as u32, Exaggeration::NaiveDeform).unwrap();
+        for e in &script.events {
+            session.apply(&SessionEvent::from(e)).unwrap();
         }
-    }
-    let nose_diff = nose_diff / nose_n as f32;
+        let mc = session.mesh();
+        let mut stages = Vec::new();
+        let s = per_photo.synthesize(&topo, &photo, mc, &detailnet, |stage, _| stages.push(stage)).unwrap();
+        assert_eq!(stages.len(), 5, "{name}: progress after every stage");
+        let out = &s.result;
+        assert_eq!((out.width, out.height), (w, h));
+        assert!(out.data.iter().flatten().all(|c| c.is_finite() && (0.0..=255.0).contains(c)), "{name}");
 
-    // Far: more than one face width from the face's centre.
-    let sil: Vec<[f32; 3]> = topo.refined.curve(CurveName::Silhouette).vertices.iter().map(|&v| fit.mesh.vtx2xyz[v]).collect();
-    let (sx0, sx1) = sil.iter().fold((f32::MAX, f32::MIN), |(a, b), p| (a.min(p[0]), b.max(p[0])));
-    let cx = sil.iter().map(|p| p[0]).sum::<f32>() / sil.len() as f32;
-    let cy = sil.iter().map(|p| p[1]).sum::<f32>() / sil.len() as f32;
-    let far = sx1 - sx0;
-    let (mut far_max, mut far_sum, mut far_n) = (0.0f32, 0.0, 0);
-    for y in 0..h {
-        for x in 0..w {
-            if ((x as f32 - cx).powi(2) + (y as f32 - cy).powi(2)).sqrt() > far {
-                let d = diff(x, y);
-                far_max = far_max.max(d);
-                far_sum += d;
+        // Where the face moved: within 4 px of a vertex that moved 2 px or more.
+        let mut edited = Plane::filled(w, h, false);
+        for v in 0..nv {
+            let (p, q) = (fit.mesh.vtx2xyz[v], mc[v]);
+            if (p[0] - q[0]).hypot(p[1] - q[1]) >= 2.0 {
+                let (x, y) = (q[0].round() as i64, q[1].round() as i64);
+                for yy in (y - 4).max(0)..(y + 5).min(h as i64) {
+                    for xx in (x - 4).max(0)..(x + 5).min(w as i64) {
+                        edited.data[yy as usize * w + xx as usize] = true;
+                    }
+                }
+            }
+        }
+        let diff = |i: usize| -> f32 { (0..3).map(|k| (out.data[i][k] - photo.data[i][k]).abs()).sum::<f32>() / 3.0 };
+        let (mut e_sum, mut e_n, mut far_sum, mut far_n, mut far_max) = (0.0, 0, 0.0, 0, 0.0f32);
+        for i in 0..w * h {
+            let (x, y) = ((i % w) as f32 + 0.5, (i / w) as f32 + 0.5);
+            if edited.data[i] {
+                e_sum += diff(i);
+                e_n += 1;
+            } else if beyond(x, y) {
+                far_sum += diff(i);
+                far_max = far_max.max(diff(i));
                 far_n += 1;
             }
         }
+        let (edited_mean, far_mean) = (e_sum / e_n.max(1) as f32, far_sum / far_n.max(1) as f32);
+        println!("{name}: edited region ({e_n} px) mean |ΔI| {edited_mean:.2}; far background ({far_n} px) mean {far_mean:.3}, max {far_max:.2}");
+        assert!(e_n > 200, "{name}: the script moved almost nothing ({e_n} px)");
+        assert!(edited_mean > 4.0, "{name}: the edited region barely changed: {edited_mean}");
+        assert!(far_n > 10_000, "{name}: the photo has little beyond the face's surroundings ({far_n} px)");
+        assert_eq!(far_max, 0.0, "{name}: the background beyond the face's surroundings changed (mean {far_mean})");
     }
-    println!(
-        "nose region: mean |ΔI| {nose_diff:.2}; far background ({far_n} px): mean {:.3}, max {far_max:.2}",
-        far_sum / far_n as f32
-    );
-    assert!(far_n > 0);
-    assert!(nose_diff > 4.0, "the nose region barely changed: {nose_diff}");
-    assert!(far_sum / (far_n as f32) < 0.5 && far_max < 4.0, "far background changed: mean {}, max {far_max}", far_sum / far_n as f32);
 }
