@@ -11,7 +11,7 @@ use caric_stages::render::render;
 use caric_stages::replay;
 use caric_stages::session::{Session, SessionEvent};
 use caric_stages::synthesis::PhotoSynthesis;
-use caric_stages::{CurveName, FaceFit, ShapeRec, ShapeRecOptions};
+use caric_stages::{FaceFit, ShapeRec, ShapeRecOptions};
 
 fn fixture(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(name)
