@@ -119,3 +119,26 @@ fn every_example_script_changes_the_face_where_it_edits_and_not_the_far_backgrou
         assert_eq!(far_max, 0.0, "{name}: the background beyond the face's surroundings changed (mean {far_mean})");
     }
 }
+
+/// A session keeps its last synthesis: asked again with no new event it
+/// gives that one back; after an event, a new one of the new M_c.
+#[test]
+fn a_session_keeps_its_last_synthesis() {
+    let detailnet = DetailNet::load(&detail_enhance::default_path()).unwrap();
+    let (sr, fit, photo) = fit("obama.jpg");
+    let (w, h) = (photo.width as u32, photo.height as u32);
+    let mut session = Session::new(sr.topology().clone(), fit, w, h, Exaggeration::NaiveDeform).unwrap();
+    assert!(session.last_synthesis().is_none());
+    let mut runs = 0;
+    let first = session.synthesize(&photo, &detailnet, |_, _| runs += 1).unwrap().result.clone();
+    session.synthesize(&photo, &detailnet, |_, _| runs += 1).unwrap();
+    assert_eq!(runs, 5, "the second request re-ran stages");
+    let script = replay::read(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/obama_enlarge_nose.jsonl")).unwrap();
+    for e in &script.events {
+        session.apply(&SessionEvent::from(e)).unwrap();
+    }
+    let second = session.synthesize(&photo, &detailnet, |_, _| runs += 1).unwrap().result.clone();
+    assert_eq!(runs, 10);
+    assert_ne!(first, second);
+    assert_eq!(session.last_synthesis().unwrap().result, second);
+}

@@ -183,7 +183,7 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
     if let Some(detailnet) = &detailnet {
         let outputs =
             synthesis::Outputs { out: args.out.as_deref(), stages: args.stages.as_deref(), compare: args.compare.as_deref(), refine };
-        synthesis::write(&outputs, &topology, &fit, &photo, mc, detailnet)?;
+        synthesis::write(&outputs, &mut session, &photo, detailnet)?;
     }
     Ok(Outcome::Applied { refused })
 }

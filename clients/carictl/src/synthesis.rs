@@ -6,9 +6,9 @@ use std::path::Path;
 use caric_imaging::{Plane, RgbImage};
 use caric_stages::detail_enhance::DetailNet;
 use caric_stages::refinement::{MouthTemplate, ear_edit, mouth_fill};
-use caric_stages::synthesis::PhotoSynthesis;
+use caric_stages::session::Session;
 use caric_stages::warping_3d::{GridWarp, WarpOptions};
-use caric_stages::{CurveName, FaceFit, FaceTopology};
+use caric_stages::CurveName;
 
 use serde::Deserialize;
 
@@ -74,23 +74,17 @@ impl Refinement {
     }
 }
 
-/// Synthesizes I_c for M_c (`mc: #(V'+R)×3`) and writes the outputs asked for.
-pub fn write(
-    outputs: &Outputs,
-    topology: &FaceTopology,
-    fit: &FaceFit,
-    photo: &RgbImage,
-    mc: &[[f32; 3]],
-    detailnet: &DetailNet,
-) -> Result<(), String> {
+/// Synthesizes I_c for the session's M_c and writes the outputs asked for.
+pub fn write(outputs: &Outputs, session: &mut Session, photo: &RgbImage, detailnet: &DetailNet) -> Result<(), String> {
     let (w, h) = (photo.width() as usize, photo.height() as usize);
     let plane = Plane::from_rgb(photo);
-    let per_photo = PhotoSynthesis::new(topology, &fit.mesh.vtx2xyz, fit.frame, w, h).map_err(|e| e.to_string())?;
-    let s = per_photo
-        .synthesize(topology, &plane, mc, detailnet, |stage, d| {
+    session
+        .synthesize(&plane, detailnet, |stage, d| {
             eprintln!("carictl: {:<13} {:>8.1} ms", stage.name(), d.as_secs_f64() * 1e3);
         })
         .map_err(|e| e.to_string())?;
+    let (topology, fit, mc) = (session.topology(), session.fit(), session.mesh());
+    let s = session.last_synthesis().expect("synthesized above");
     let inner_lips: Vec<[f32; 2]> = topology.refined.curve(CurveName::LipsInner).vertices.iter().map(|&v| [mc[v][0], mc[v][1]]).collect();
     let refined = if outputs.refine.is_empty() { None } else { Some(outputs.refine.apply(&s.result, &inner_lips)?) };
     let result = refined.as_ref().unwrap_or(&s.result);

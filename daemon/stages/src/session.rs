@@ -11,13 +11,19 @@
 //! and y of their vertices, then the side view's fix the face's own z and y;
 //! every other curve vertex keeps its place. After each change both views'
 //! curves are redrawn from the new M_c (what the user drew stays drawn).
+//! On request, the session synthesizes the caricature photo of its M_c
+//! ([`Session::synthesize`]) and keeps that result too.
 
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
+
+use caric_imaging::Plane;
 
 use crate::caric_infer::{Exaggeration, FaceCaricNet, SketchPoint};
 use crate::onnx::OnnxError;
 use crate::caric_recon::{CaricRecon, CaricReconError, VertexTarget};
+use crate::detail_enhance::DetailNet;
+use crate::synthesis::{PhotoSynthesis, Synthesis, SynthesisError, SynthesisStage};
 use crate::face_topology::FaceTopology;
 use crate::shape_rec::FaceFit;
 use crate::replay;
@@ -40,6 +46,8 @@ pub enum SessionError {
     Recon(#[from] CaricReconError),
     #[error("caricInfer: {0}")]
     Infer(#[from] OnnxError),
+    #[error("synthesis: {0}")]
+    Synthesis(#[from] SynthesisError),
 }
 
 /// What a tablet sends.
@@ -106,6 +114,10 @@ pub struct Session {
     /// caricRecon's last result, M_c, `#V×3` photo pixels.
     mesh: Vec<[f32; 3]>,
     timings: StageTimings,
+    /// The synthesis's per-photo part, made at the first synthesis, and the
+    /// last synthesis with the M_c it was made for.
+    photo_synthesis: Option<PhotoSynthesis>,
+    synthesis: Option<(Vec<[f32; 3]>, Synthesis)>,
 }
 
 impl Session {
@@ -145,7 +157,35 @@ impl Session {
             side_targets: Vec::new(),
             mesh,
             timings: StageTimings::default(),
+            photo_synthesis: None,
+            synthesis: None,
         })
+    }
+
+    /// The caricature photo of the current M_c from `photo` (the one the face
+    /// was fitted on), every stage's result kept; `progress` hears of each
+    /// stage as it ends. A synthesis of an unchanged M_c is the last one.
+    pub fn synthesize(
+        &mut self,
+        photo: &Plane<[f32; 3]>,
+        detailnet: &DetailNet,
+        progress: impl FnMut(SynthesisStage, Duration),
+    ) -> Result<&Synthesis, SessionError> {
+        if self.synthesis.as_ref().is_none_or(|(mc, _)| *mc != self.mesh) {
+            let per_photo = match self.photo_synthesis.take() {
+                Some(p) => p,
+                None => PhotoSynthesis::new(&self.topology, &self.fit.mesh.vtx2xyz, self.fit.frame, photo.width, photo.height)?,
+            };
+            let result = per_photo.synthesize(&self.topology, photo, &self.mesh, detailnet, progress);
+            self.photo_synthesis = Some(per_photo);
+            self.synthesis = Some((self.mesh.clone(), result?));
+        }
+        Ok(&self.synthesis.as_ref().expect("set above").1)
+    }
+
+    /// The last synthesis, if any (of the M_c of that time).
+    pub fn last_synthesis(&self) -> Option<&Synthesis> {
+        self.synthesis.as_ref().map(|(_, s)| s)
     }
 
     /// Applies one event; a refused event changes nothing.
