@@ -38,6 +38,25 @@ impl Rect {
         (x0 < x1 && y0 < y1).then_some(Self { x0, y0, x1, y1 })
     }
 
+    /// The box of the finite `points` (pixels), grown on every side by
+    /// `fraction` of its longer side plus `pad` pixels, clipped like
+    /// [`Rect::covering`]; `None` without a finite point or when nothing is
+    /// left.
+    pub fn around(points: impl IntoIterator<Item = [f32; 2]>, fraction: f32, pad: f32, width: usize, height: usize) -> Option<Self> {
+        let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+        for p in points.into_iter().filter(|p| p[0].is_finite() && p[1].is_finite()) {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        if lo[0] > hi[0] {
+            return None;
+        }
+        let grow = fraction * (hi[0] - lo[0]).max(hi[1] - lo[1]) + pad;
+        Self::covering([lo[0] - grow, lo[1] - grow], [hi[0] + grow, hi[1] + grow], width, height)
+    }
+
     pub fn width(&self) -> usize {
         self.x1 - self.x0
     }
@@ -132,5 +151,9 @@ mod tests {
         assert_eq!(q.data, vec![0, 1, 2, -1, 4, 5, 6, -1, -1, -1, -1, -1]);
         assert_eq!(Rect::covering([-5.0, -5.0], [100.0, 1.0], 4, 3), Some(Rect { x0: 0, y0: 0, x1: 4, y1: 1 }));
         assert_eq!(Rect::covering([5.0, 0.0], [9.0, 1.0], 4, 3), None);
+        // A 10×4 box grown by half its longer side and 1 px: 6 px a side.
+        let r = Rect::around([[20.0, 20.0], [30.0, 24.0], [f32::NAN, 0.0]], 0.5, 1.0, 100, 100);
+        assert_eq!(r, Some(Rect { x0: 14, y0: 14, x1: 36, y1: 30 }));
+        assert_eq!(Rect::around([[f32::NAN, 1.0]], 0.5, 1.0, 100, 100), None);
     }
 }

@@ -189,8 +189,9 @@ impl PhotoSynthesis {
 
         let t = Instant::now();
         // Everything but the warp works in the face's window: the pixels M or
-        // M_c cover, with room for the seam's band.
-        let window = face_window(&self.m[..nv], &mc[..nv], self.width, self.height).ok_or(SynthesisError::NothingRendered)?;
+        // M_c cover, grown by a quarter for the seam's band.
+        let window = Rect::around(self.m[..nv].iter().chain(&mc[..nv]).map(|p| [p[0], p[1]]), 0.25, 2.0, self.width, self.height)
+            .ok_or(SynthesisError::NothingRendered)?;
         let (w, h) = (window.width(), window.height());
         let shift = |p: &[f32; 3]| [p[0] - window.x0 as f32, p[1] - window.y0 as f32, p[2]];
         let (m_w, mc_w): (Vec<[f32; 3]>, Vec<[f32; 3]>) = (self.m[..nv].iter().map(shift).collect(), mc[..nv].iter().map(shift).collect());
@@ -232,20 +233,6 @@ impl PhotoSynthesis {
 
         Ok(Synthesis { window, textured, face, enhanced, warped, keep_bg, fused, reshaded, result, timings })
     }
-}
-
-/// The face's window: the bounding box of M's and M_c's pixels (`#V'×3`)
-/// grown by a quarter of its longer side, clipped to the photo.
-fn face_window(m: &[[f32; 3]], mc: &[[f32; 3]], width: usize, height: usize) -> Option<Rect> {
-    let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
-    for p in m.iter().chain(mc).filter(|p| p[0].is_finite() && p[1].is_finite()) {
-        for k in 0..2 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
-        }
-    }
-    let grow = 0.25 * (hi[0] - lo[0]).max(hi[1] - lo[1]) + 2.0;
-    Rect::covering([lo[0] - grow, lo[1] - grow], [hi[0] + grow, hi[1] + grow], width, height)
 }
 
 /// The eyes and the mouth's interior of `mc` (`#V×3`, the refined vertices

@@ -379,7 +379,9 @@ impl Warping3d {
         drivers.sort_unstable();
         drivers.dedup();
         let points: Vec<[f32; 2]> = drivers.iter().map(|&v| [m[v][0], m[v][1]]).collect();
-        let grid = GridWarp::in_region(width, height, surroundings(m, width, height)?, &points, options)?;
+        // The face's surroundings: its box grown by its longer side.
+        let region = Rect::around(m.iter().map(|p| [p[0], p[1]]), 1.0, 0.0, width, height).ok_or(WarpError::FaceOutside)?;
+        let grid = GridWarp::in_region(width, height, region, &points, options)?;
         Ok(Self { grid, drivers, num_vtx: m.len() })
     }
 
@@ -407,20 +409,6 @@ impl Warping3d {
     pub fn num_handles(&self) -> usize {
         self.grid.num_handles()
     }
-}
-
-/// The part of a `width × height` photo a face `m: #V×3` (px) can move:
-/// its box grown by its longer side on every side, clipped to the photo.
-fn surroundings(m: &[[f32; 3]], width: usize, height: usize) -> Result<Rect, WarpError> {
-    let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
-    for p in m.iter().filter(|p| p[0].is_finite() && p[1].is_finite()) {
-        for k in 0..2 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
-        }
-    }
-    let grow = (hi[0] - lo[0]).max(hi[1] - lo[1]);
-    Rect::covering([lo[0] - grow, lo[1] - grow], [hi[0] + grow, hi[1] + grow], width, height).ok_or(WarpError::FaceOutside)
 }
 
 /// The "2D-Warping" baseline: `photo` warped by the same grid, each of
