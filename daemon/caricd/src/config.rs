@@ -1,0 +1,61 @@
+//! caricd's configuration: flags, each also read from a `CARICD_*`
+//! environment variable.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use caric_stages::caric_infer::caricnet;
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct Config {
+    /// Address to serve gRPC on.
+    #[arg(long, env = "CARICD_LISTEN", default_value = "127.0.0.1:50051")]
+    pub listen: SocketAddr,
+    /// Largest gRPC message accepted or sent, in bytes (an Open carries the
+    /// whole photo): 32 MiB.
+    #[arg(long, env = "CARICD_MAX_MESSAGE_BYTES", default_value_t = 32 << 20)]
+    pub max_message_bytes: usize,
+    /// Most pixels (width × height) a photo may have: 50 megapixels.
+    #[arg(long, env = "CARICD_MAX_PHOTO_PIXELS", default_value_t = 50_000_000)]
+    pub max_photo_pixels: u64,
+    /// Most drawing sessions open at once, those being opened included.
+    #[arg(long, env = "CARICD_MAX_SESSIONS", default_value_t = 64)]
+    pub max_sessions: usize,
+    /// Most client events one drawing stream may send (each pen-sample
+    /// batch counts): a million, hours of drawing at 120 samples a second.
+    #[arg(long, env = "CARICD_MAX_EVENTS_PER_SESSION", default_value_t = 1_000_000)]
+    pub max_events_per_session: u64,
+    /// Most pen samples in one stroke: 10,000 (over a minute at 120 a
+    /// second).
+    #[arg(long, env = "CARICD_MAX_STROKE_SAMPLES", default_value_t = 10_000)]
+    pub max_stroke_samples: usize,
+    /// A drawing stream with no event for this many seconds is closed
+    /// (DEADLINE_EXCEEDED) and its session dropped: 15 minutes.
+    #[arg(long, env = "CARICD_IDLE_TIMEOUT_S", default_value_t = 900)]
+    pub idle_timeout_s: u64,
+    /// The caricNet model that infers λ; `--naive` uses naiveDeform (λ = 1)
+    /// instead.
+    #[arg(long, env = "CARICD_CARICNET", default_value_os_t = caricnet::default_path())]
+    pub caricnet: PathBuf,
+    /// caricInfer by naiveDeform (handle deformation alone), no caricNet.
+    #[arg(long, env = "CARICD_NAIVE")]
+    pub naive: bool,
+}
+
+impl Config {
+    pub fn idle_timeout(&self) -> Duration {
+        Duration::from_secs(self.idle_timeout_s)
+    }
+}
+
+impl Default for Config {
+    /// The configuration with no flags given (`CARICD_*` variables still
+    /// apply).
+    fn default() -> Self {
+        use clap::{Args, FromArgMatches};
+        let command = Config::augment_args(clap::Command::new("caricd").no_binary_name(true));
+        let matches = command.try_get_matches_from(std::iter::empty::<&str>()).expect("the flags' defaults parse");
+        Config::from_arg_matches(&matches).expect("the flags' defaults parse")
+    }
+}

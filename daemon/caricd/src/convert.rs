@@ -1,0 +1,81 @@
+//! Between the wire's messages and the pipeline's types: client fields
+//! checked into domain values, results written as server events.
+
+use caric_stages::session::StageTimings;
+use caric_stages::sketch::{FeatureCurves, PenSample, Tool, View};
+use caric_wire::v1 as wire;
+use caric_wire::v1::server_event::Event;
+
+use crate::error::Refusal;
+use crate::hub::Opened;
+use crate::pipeline::Update;
+
+pub fn view(value: i32) -> Result<View, Refusal> {
+    match wire::View::try_from(value) {
+        Ok(wire::View::Front) => Ok(View::Front),
+        Ok(wire::View::Side) => Ok(View::Side),
+        _ => Err(Refusal::BadEvent(format!("view {value} is not VIEW_FRONT (1) or VIEW_SIDE (2)"))),
+    }
+}
+
+pub fn tool(value: i32) -> Result<Tool, Refusal> {
+    match wire::Tool::try_from(value) {
+        Ok(wire::Tool::Erase) => Ok(Tool::Erase),
+        Ok(wire::Tool::Draw) => Ok(Tool::Draw),
+        _ => Err(Refusal::BadEvent(format!("tool {value} is not TOOL_ERASE (1) or TOOL_DRAW (2)"))),
+    }
+}
+
+/// The sketch engine checks the values (finite, in the view, time order).
+pub fn sample(s: &wire::PenSample) -> PenSample {
+    PenSample { x: s.x, y: s.y, pressure: s.pressure, t_ms: s.t_ms }
+}
+
+fn view_curves(view: View, curves: &FeatureCurves) -> wire::ViewCurves {
+    let wire_view = match view {
+        View::Front => wire::View::Front,
+        View::Side => wire::View::Side,
+    };
+    let curves = curves
+        .curves
+        .iter()
+        .map(|(name, c)| wire::Curve { name: (*name).into(), closed: c.closed, xy: c.points.concat() })
+        .collect();
+    wire::ViewCurves { view: wire_view.into(), curves }
+}
+
+fn timings(t: &StageTimings) -> Vec<wire::StageTiming> {
+    [("sketch", t.sketch_ms), ("caricInfer", t.caric_infer_ms), ("caricRecon", t.caric_recon_ms)]
+        .into_iter()
+        .map(|(stage, ms)| wire::StageTiming { stage: stage.into(), ms })
+        .collect()
+}
+
+pub fn opened(o: &Opened) -> wire::ServerEvent {
+    let faces = o
+        .face
+        .faces
+        .iter()
+        .map(|&([x0, y0, x1, y1], score)| wire::Face { x: x0, y: y0, width: x1 - x0, height: y1 - y0, score })
+        .collect();
+    let opened = wire::Opened {
+        session_id: o.id.to_string(),
+        photo_size: Some(wire::Size { width: o.face.width, height: o.face.height }),
+        faces,
+        front: Some(view_curves(View::Front, &o.update.front)),
+        side: Some(view_curves(View::Side, &o.update.side)),
+    };
+    wire::ServerEvent { event: Some(Event::Opened(opened)) }
+}
+
+pub fn updated(event_index: u64, u: &Update) -> wire::ServerEvent {
+    let updated = wire::Updated {
+        event_index,
+        front: Some(view_curves(View::Front, &u.front)),
+        side: Some(view_curves(View::Side, &u.side)),
+        // Previews come with the 3D-aware warp at the client's size (next).
+        preview_jpeg: Vec::new(),
+        timings: timings(&u.timings),
+    };
+    wire::ServerEvent { event: Some(Event::Updated(updated)) }
+}

@@ -1,0 +1,97 @@
+//! caricd's errors and the one place they become wire answers: a refused
+//! event (`Refused`, the stream goes on) or a `tonic::Status` (the call
+//! ends).
+
+use std::time::Duration;
+
+use caric_imaging::PhotoError;
+use caric_stages::ShapeRecError;
+use caric_stages::onnx::OnnxError;
+use caric_stages::session::SessionError;
+use caric_stages::sketch::EditError;
+use caric_wire::v1::{RefusalCode, Refused, ServerEvent, server_event};
+
+/// Why one client event was refused; the session is unchanged.
+#[derive(Debug, thiserror::Error)]
+pub enum Refusal {
+    #[error("no session is open on this stream: send Open first")]
+    NotOpen,
+    #[error("the session is already open; open another stream for another photo")]
+    AlreadyOpen,
+    #[error("photo: {0}")]
+    Photo(#[from] PhotoError),
+    #[error("no face found in the photo")]
+    NoFace,
+    #[error("face {index} asked for, but the photo has {count} face(s)")]
+    NoSuchFace { index: u32, count: usize },
+    #[error("{0}")]
+    BadEvent(String),
+    #[error("{0}")]
+    StrokeOrder(&'static str),
+    #[error(transparent)]
+    Session(#[from] SessionError),
+    #[error("{0}")]
+    Limit(String),
+    #[error("{0} come(s) next in caricd (issue 6); this daemon does not serve it yet")]
+    Unimplemented(&'static str),
+    #[error("shapeRec: {0}")]
+    ShapeRec(#[from] ShapeRecError),
+    #[error("caricInfer: {0}")]
+    Infer(#[from] OnnxError),
+    #[error("internal error: {0}")]
+    Internal(String),
+}
+
+impl Refusal {
+    pub fn code(&self) -> RefusalCode {
+        match self {
+            Refusal::NotOpen => RefusalCode::NotOpen,
+            Refusal::AlreadyOpen => RefusalCode::AlreadyOpen,
+            Refusal::Photo(PhotoError::TooLarge { .. }) => RefusalCode::PhotoTooLarge,
+            Refusal::Photo(_) => RefusalCode::BadPhoto,
+            Refusal::NoFace | Refusal::NoSuchFace { .. } => RefusalCode::NoFace,
+            Refusal::BadEvent(_) => RefusalCode::BadEvent,
+            Refusal::StrokeOrder(_) => RefusalCode::StrokeOrder,
+            Refusal::Session(SessionError::Edit(EditError::NothingToUndo)) => RefusalCode::NothingToUndo,
+            Refusal::Session(SessionError::Edit(EditError::NothingToRedo)) => RefusalCode::NothingToRedo,
+            Refusal::Session(SessionError::WrongView { .. } | SessionError::Stroke(_) | SessionError::Sketch(_)) => {
+                RefusalCode::BadStroke
+            }
+            Refusal::Limit(_) => RefusalCode::Limit,
+            Refusal::Unimplemented(_) => RefusalCode::Unimplemented,
+            // The pipeline's own failures (caricRecon, caricInfer, synthesis).
+            Refusal::Session(_)
+            | Refusal::ShapeRec(_)
+            | Refusal::Infer(_)
+            | Refusal::Internal(_) => RefusalCode::Internal,
+        }
+    }
+
+    /// The answer to event `event_index`.
+    pub fn to_event(&self, event_index: u64) -> ServerEvent {
+        let refused = Refused { event_index, code: self.code().into(), message: self.to_string() };
+        ServerEvent { event: Some(server_event::Event::Refused(refused)) }
+    }
+}
+
+/// Why a call ends.
+#[derive(Debug, thiserror::Error)]
+pub enum CallError {
+    #[error("no event for {0:?}: the session is closed")]
+    Idle(Duration),
+    #[error("the daemon is shutting down")]
+    ShuttingDown,
+    #[error("{0} come(s) next in caricd (issue 6); this daemon does not serve it yet")]
+    Unimplemented(&'static str),
+}
+
+impl From<CallError> for tonic::Status {
+    fn from(e: CallError) -> Self {
+        let message = e.to_string();
+        match e {
+            CallError::Idle(_) => tonic::Status::deadline_exceeded(message),
+            CallError::ShuttingDown => tonic::Status::unavailable(message),
+            CallError::Unimplemented(_) => tonic::Status::unimplemented(message),
+        }
+    }
+}

@@ -1,0 +1,76 @@
+//! caricd, the caricshop daemon: drawing sessions over gRPC streaming
+//! (`caricshop.v1.Caric/Draw`), with grpc.health.v1 and server reflection.
+//!
+//! Layout: `service` (thin gRPC handlers) → `draw` (one stream: checks at
+//! the edge, stroke assembly) → `hub` (the one task owning the sessions,
+//! driven by commands) → `pipeline` (shapeRec and the session's stages, on
+//! blocking threads). `error` maps every error to its wire answer.
+
+pub mod config;
+mod convert;
+mod draw;
+mod error;
+mod hub;
+mod pipeline;
+mod service;
+
+use std::sync::Arc;
+
+use caric_wire::v1::caric_server::CaricServer;
+use caric_wire::v1::monitor_server::MonitorServer;
+use tokio::net::TcpListener;
+use tokio_stream::wrappers::TcpListenerStream;
+
+pub use config::Config;
+pub use pipeline::PipelineError;
+
+use crate::draw::DrawLimits;
+use crate::hub::Hub;
+use crate::pipeline::Pipeline;
+use crate::service::{CaricService, MonitorService};
+
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    #[error("loading the models: {0}")]
+    Pipeline(#[from] PipelineError),
+    #[error("loading the models: {0}")]
+    Load(#[from] tokio::task::JoinError),
+    #[error("server reflection: {0}")]
+    Reflection(#[from] tonic_reflection::server::Error),
+    #[error("{0}")]
+    Transport(#[from] tonic::transport::Error),
+}
+
+/// Loads the models, then serves on `listener` until the transport fails.
+pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeError> {
+    let pipeline = {
+        let config = config.clone();
+        tokio::task::spawn_blocking(move || Pipeline::load(&config)).await??
+    };
+    let hub = Hub::spawn(Arc::new(pipeline), config.max_sessions);
+    let limits = DrawLimits {
+        max_events: config.max_events_per_session,
+        max_stroke_samples: config.max_stroke_samples,
+        idle_timeout: config.idle_timeout(),
+    };
+    let size = config.max_message_bytes;
+    let caric = CaricServer::new(CaricService { hub, limits }).max_decoding_message_size(size).max_encoding_message_size(size);
+    let monitor = MonitorServer::new(MonitorService);
+    let (health, health_service) = tonic_health::server::health_reporter();
+    health.set_serving::<CaricServer<CaricService>>().await;
+    let reflection = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(caric_wire::v1::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        .build_v1()?;
+    if let Ok(addr) = listener.local_addr() {
+        tracing::info!(%addr, caricinfer = if config.naive { "naive" } else { "caricnet" }, "serving caricshop.v1");
+    }
+    tonic::transport::Server::builder()
+        .add_service(health_service)
+        .add_service(reflection)
+        .add_service(caric)
+        .add_service(monitor)
+        .serve_with_incoming(TcpListenerStream::new(listener))
+        .await?;
+    Ok(())
+}

@@ -1,0 +1,265 @@
+//! caricd on 127.0.0.1: a drawing stream gives the curves the offline
+//! session gives; refused events (before open, not a photo, NaN and far-off
+//! samples, what comes next) name their event and leave the session usable;
+//! the health service answers.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use caric_imaging::{PhotoLimits, decode_photo};
+use caric_stages::average_face::AverageFace;
+use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, FaceCaricNet, Flattener, caricnet};
+use caric_stages::replay;
+use caric_stages::session::{Session, SessionEvent};
+use caric_stages::sketch::View;
+use caric_stages::{ShapeRec, ShapeRecOptions};
+use caric_wire::v1::caric_client::CaricClient;
+use caric_wire::v1::client_event::Event;
+use caric_wire::v1::server_event::Event as Answer;
+use caric_wire::v1::{
+    ClientEvent, MouthTemplate, Open, Opened, PenSample, RefusalCode, Refused, ServerEvent, StrokeBegin, StrokeEnd,
+    StrokeMove, SynthesizeRequest, Undo, Updated, ViewCurves, open,
+};
+use tokio::sync::mpsc;
+use tokio_stream::wrappers::ReceiverStream;
+use tonic::Streaming;
+use tonic::transport::Channel;
+
+fn fixture(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(name)
+}
+
+async fn start() -> SocketAddr {
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    tokio::spawn(async move { caricd::serve(listener, caricd::Config::default()).await.unwrap() });
+    addr
+}
+
+async fn client(addr: SocketAddr) -> CaricClient<Channel> {
+    CaricClient::connect(format!("http://{addr}")).await.unwrap()
+}
+
+/// One drawing stream, its events sent one by one.
+struct Draw {
+    tx: mpsc::Sender<ClientEvent>,
+    rx: Streaming<ServerEvent>,
+}
+
+impl Draw {
+    async fn new(client: &mut CaricClient<Channel>) -> Self {
+        let (tx, rx) = mpsc::channel(64);
+        let rx = client.draw(ReceiverStream::new(rx)).await.unwrap().into_inner();
+        Self { tx, rx }
+    }
+
+    async fn send(&self, event: Event) {
+        self.tx.send(ClientEvent { event: Some(event) }).await.unwrap();
+    }
+
+    async fn answer(&mut self) -> Answer {
+        self.rx.message().await.unwrap().unwrap().event.unwrap()
+    }
+
+    async fn open(&mut self, photo: Vec<u8>) -> Answer {
+        self.send(Event::Open(Open { photo: Some(open::Photo::PhotoBytes(photo)), face_index: 0, preview_size: None })).await;
+        self.answer().await
+    }
+
+    /// Sends `stroke` as pen-down, moves and pen-up.
+    async fn stroke(&mut self, view: View, stroke: &caric_stages::sketch::Stroke) -> Answer {
+        let samples: Vec<PenSample> =
+            stroke.samples.iter().map(|s| PenSample { x: s.x, y: s.y, pressure: s.pressure, t_ms: s.t_ms }).collect();
+        let (first, rest) = samples.split_first().unwrap();
+        let (last, middle) = rest.split_last().unwrap();
+        let view = match view {
+            View::Front => caric_wire::v1::View::Front,
+            View::Side => caric_wire::v1::View::Side,
+        };
+        let tool = match stroke.tool {
+            caric_stages::sketch::Tool::Erase => caric_wire::v1::Tool::Erase,
+            caric_stages::sketch::Tool::Draw => caric_wire::v1::Tool::Draw,
+        };
+        self.send(Event::StrokeBegin(StrokeBegin { tool: tool.into(), view: view.into(), sample: Some(*first) })).await;
+        self.send(Event::StrokeMove(StrokeMove { samples: middle.to_vec() })).await;
+        self.send(Event::StrokeEnd(StrokeEnd { samples: vec![*last] })).await;
+        self.answer().await
+    }
+}
+
+fn photo_bytes() -> Vec<u8> {
+    std::fs::read(fixture("fixtures/obama.jpg")).unwrap()
+}
+
+/// The first stroke pair of the nose script (erase, then redraw), as the
+/// tablet sends them.
+fn nose_strokes() -> Vec<(View, caric_stages::sketch::Stroke)> {
+    let script = replay::read(&fixture("scripts/obama_enlarge_nose.jsonl")).unwrap();
+    script.events[..2]
+        .iter()
+        .map(|e| match SessionEvent::from(e) {
+            SessionEvent::Stroke { view, stroke } => (view, stroke),
+            other => panic!("the script starts with two strokes, not {other:?}"),
+        })
+        .collect()
+}
+
+/// The session caricd opens on the photo, built here without it: caricNet
+/// as `carictl edit` builds it.
+fn offline_session(photo: &[u8]) -> Session {
+    let photo = decode_photo(photo, PhotoLimits::default()).unwrap();
+    let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
+    let fit = sr.run(&photo).unwrap().remove(0);
+    let topology = sr.topology().clone();
+    let average = AverageFace::bundled(&topology).unwrap();
+    let context = CaricNetContext { flattener: Arc::new(Flattener::new(&topology)), average: Arc::new(average) };
+    let net = CaricNet::load(&caricnet::default_path()).unwrap();
+    let exaggeration = Exaggeration::CaricNet(Box::new(FaceCaricNet::new(net, Arc::new(context), &fit.mesh.vtx2xyz, fit.frame)));
+    Session::new(topology, fit, photo.width(), photo.height(), exaggeration).unwrap()
+}
+
+fn curve<'a>(curves: &'a Option<ViewCurves>, name: &str) -> &'a [f32] {
+    &curves.as_ref().unwrap().curves.iter().find(|c| c.name == name).unwrap().xy
+}
+
+fn max_distance(wire: &[f32], offline: &[[f32; 2]]) -> f32 {
+    assert_eq!(wire.len(), 2 * offline.len());
+    wire.chunks(2).zip(offline).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f32::max)
+}
+
+fn opened(answer: Answer) -> Opened {
+    match answer {
+        Answer::Opened(o) => o,
+        other => panic!("expected Opened, got {other:?}"),
+    }
+}
+
+fn updated(answer: Answer) -> Updated {
+    match answer {
+        Answer::Updated(u) => u,
+        other => panic!("expected Updated, got {other:?}"),
+    }
+}
+
+fn refused(answer: Answer) -> Refused {
+    match answer {
+        Answer::Refused(r) => r,
+        other => panic!("expected Refused, got {other:?}"),
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_stroke_pair_through_the_daemon_gives_the_offline_session_s_curves() {
+    let addr = start().await;
+    let mut draw = Draw::new(&mut client(addr).await).await;
+    let photo = photo_bytes();
+    let mut offline = offline_session(&photo);
+
+    let o = opened(draw.open(photo).await);
+    assert_eq!(o.session_id.len(), 32);
+    assert!(o.session_id.chars().all(|c| c.is_ascii_hexdigit()));
+    let image = decode_photo(&photo_bytes(), PhotoLimits::default()).unwrap();
+    let size = o.photo_size.unwrap();
+    assert_eq!((size.width, size.height), (image.width(), image.height()));
+    assert!(!o.faces.is_empty() && o.faces[0].width > 50.0 && o.faces[0].score > 0.5);
+    let nose0 = curve(&o.front, "nose").to_vec();
+    assert!(max_distance(&nose0, &offline.curves(View::Front).get("nose").unwrap().points) < 1e-3);
+    assert!(!curve(&o.side, "profile").is_empty());
+
+    let strokes = nose_strokes();
+    let mut last = None;
+    for (k, (view, stroke)) in strokes.iter().enumerate() {
+        let u = updated(draw.stroke(*view, stroke).await);
+        // Open is event 0; each stroke is begin, move, end.
+        assert_eq!(u.event_index, 3 * k as u64 + 3);
+        assert_eq!(u.timings.iter().map(|t| t.stage.as_str()).collect::<Vec<_>>(), ["sketch", "caricInfer", "caricRecon"]);
+        offline.apply(&SessionEvent::Stroke { view: *view, stroke: stroke.clone() }).unwrap();
+        last = Some(u);
+    }
+    let u = last.unwrap();
+    let nose = curve(&u.front, "nose");
+    let expected = offline.curves(View::Front);
+    let d = max_distance(nose, &expected.get("nose").unwrap().points);
+    assert!(d < 1e-3, "the daemon's nose is {d} px from the offline session's");
+    // The redraw moved the nose (the comparison is not of two unedited faces).
+    let moved = nose.iter().zip(&nose0).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    assert!(moved > 2.0, "the nose moved only {moved} px");
+    let side = offline.curves(View::Side);
+    assert!(max_distance(curve(&u.side, "profile"), &side.get("profile").unwrap().points) < 1e-3);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn events_before_open_are_refused_and_the_stream_stays_usable() {
+    let addr = start().await;
+    let mut client = client(addr).await;
+    let mut draw = Draw::new(&mut client).await;
+    draw.send(Event::Undo(Undo {})).await;
+    let r = refused(draw.answer().await);
+    assert_eq!((r.event_index, r.code()), (0, RefusalCode::NotOpen));
+    assert!(r.message.contains("Open"), "{}", r.message);
+    let (view, stroke) = &nose_strokes()[0];
+    let r = refused(draw.stroke(*view, stroke).await);
+    assert_eq!((r.event_index, r.code()), (1, RefusalCode::NotOpen), "the stroke's begin is refused first");
+    // Its move and end are refused too, each by its own index.
+    for index in [2, 3] {
+        assert_eq!(refused(draw.answer().await).event_index, index);
+    }
+    opened(draw.open(photo_bytes()).await);
+    let r = refused({
+        draw.send(Event::Undo(Undo {})).await;
+        draw.answer().await
+    });
+    assert_eq!((r.event_index, r.code()), (5, RefusalCode::NothingToUndo));
+    // What comes next is refused by name, not faked.
+    draw.send(Event::MouthTemplate(MouthTemplate { id: "obama".into() })).await;
+    assert_eq!(refused(draw.answer().await).code(), RefusalCode::Unimplemented);
+    updated(draw.stroke(*view, stroke).await);
+    let status = client.synthesize(SynthesizeRequest::default()).await.unwrap_err();
+    assert_eq!(status.code(), tonic::Code::Unimplemented);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_non_image_photo_is_refused_with_a_clear_message() {
+    let addr = start().await;
+    let mut draw = Draw::new(&mut client(addr).await).await;
+    let r = refused(draw.open(b"GIF? no: plain text, not a photo".to_vec()).await);
+    assert_eq!(r.code(), RefusalCode::BadPhoto);
+    assert!(r.message.contains("not an image"), "{}", r.message);
+    let mut truncated = photo_bytes();
+    truncated.truncate(truncated.len() / 2);
+    let r = refused(draw.open(truncated).await);
+    assert_eq!((r.event_index, r.code()), (1, RefusalCode::BadPhoto));
+    assert!(r.message.contains("end-of-image"), "{}", r.message);
+    opened(draw.open(photo_bytes()).await);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn nan_and_far_off_samples_are_refused_and_the_session_stays_usable() {
+    let addr = start().await;
+    let mut draw = Draw::new(&mut client(addr).await).await;
+    opened(draw.open(photo_bytes()).await);
+    let (view, stroke) = &nose_strokes()[0];
+    for (bad, says) in [(f32::NAN, "not finite"), (1e30, "outside")] {
+        let mut s = stroke.clone();
+        s.samples[5].x = bad;
+        let r = refused(draw.stroke(*view, &s).await);
+        assert_eq!(r.code(), RefusalCode::BadStroke);
+        assert!(r.message.contains(says) && r.message.contains("sample 5"), "{}", r.message);
+    }
+    let u = updated(draw.stroke(*view, stroke).await);
+    assert_eq!(u.event_index, 9);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_health_service_answers_serving() {
+    use tonic_health::pb::health_check_response::ServingStatus;
+    use tonic_health::pb::{HealthCheckRequest, health_client::HealthClient};
+    let addr = start().await;
+    let channel = Channel::from_shared(format!("http://{addr}")).unwrap().connect().await.unwrap();
+    let mut health = HealthClient::new(channel);
+    for service in ["", "caricshop.v1.Caric"] {
+        let status = health.check(HealthCheckRequest { service: service.into() }).await.unwrap().into_inner().status();
+        assert_eq!(status, ServingStatus::Serving, "{service:?}");
+    }
+}
