@@ -3,121 +3,17 @@
 //! samples, what comes next) name their event and leave the session usable;
 //! the health service answers.
 
-use std::net::SocketAddr;
-use std::path::PathBuf;
-use std::sync::Arc;
+#[path = "../daemon/caricd/benches/client/mod.rs"]
+mod client;
 
 use caric_imaging::{PhotoLimits, decode_photo};
-use caric_stages::average_face::AverageFace;
-use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, FaceCaricNet, Flattener, caricnet};
-use caric_stages::replay;
-use caric_stages::session::{Session, SessionEvent};
+use caric_stages::session::SessionEvent;
 use caric_stages::sketch::View;
-use caric_stages::{ShapeRec, ShapeRecOptions};
-use caric_wire::v1::caric_client::CaricClient;
 use caric_wire::v1::client_event::Event;
 use caric_wire::v1::server_event::Event as Answer;
-use caric_wire::v1::{
-    ClientEvent, MouthTemplate, Open, Opened, PenSample, RefusalCode, Refused, ServerEvent, StrokeBegin, StrokeEnd,
-    StrokeMove, SynthesizeRequest, Undo, Updated, ViewCurves, open,
-};
-use tokio::sync::mpsc;
-use tokio_stream::wrappers::ReceiverStream;
-use tonic::Streaming;
+use caric_wire::v1::{MouthTemplate, Opened, RefusalCode, Refused, SynthesizeRequest, Undo, Updated, ViewCurves};
+use client::{Draw, nose_strokes, offline_session, photo_bytes, start};
 use tonic::transport::Channel;
-
-fn fixture(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(name)
-}
-
-async fn start() -> SocketAddr {
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let addr = listener.local_addr().unwrap();
-    tokio::spawn(async move { caricd::serve(listener, caricd::Config::default()).await.unwrap() });
-    addr
-}
-
-async fn client(addr: SocketAddr) -> CaricClient<Channel> {
-    CaricClient::connect(format!("http://{addr}")).await.unwrap()
-}
-
-/// One drawing stream, its events sent one by one.
-struct Draw {
-    tx: mpsc::Sender<ClientEvent>,
-    rx: Streaming<ServerEvent>,
-}
-
-impl Draw {
-    async fn new(client: &mut CaricClient<Channel>) -> Self {
-        let (tx, rx) = mpsc::channel(64);
-        let rx = client.draw(ReceiverStream::new(rx)).await.unwrap().into_inner();
-        Self { tx, rx }
-    }
-
-    async fn send(&self, event: Event) {
-        self.tx.send(ClientEvent { event: Some(event) }).await.unwrap();
-    }
-
-    async fn answer(&mut self) -> Answer {
-        self.rx.message().await.unwrap().unwrap().event.unwrap()
-    }
-
-    async fn open(&mut self, photo: Vec<u8>) -> Answer {
-        self.send(Event::Open(Open { photo: Some(open::Photo::PhotoBytes(photo)), face_index: 0, preview_size: None })).await;
-        self.answer().await
-    }
-
-    /// Sends `stroke` as pen-down, moves and pen-up.
-    async fn stroke(&mut self, view: View, stroke: &caric_stages::sketch::Stroke) -> Answer {
-        let samples: Vec<PenSample> =
-            stroke.samples.iter().map(|s| PenSample { x: s.x, y: s.y, pressure: s.pressure, t_ms: s.t_ms }).collect();
-        let (first, rest) = samples.split_first().unwrap();
-        let (last, middle) = rest.split_last().unwrap();
-        let view = match view {
-            View::Front => caric_wire::v1::View::Front,
-            View::Side => caric_wire::v1::View::Side,
-        };
-        let tool = match stroke.tool {
-            caric_stages::sketch::Tool::Erase => caric_wire::v1::Tool::Erase,
-            caric_stages::sketch::Tool::Draw => caric_wire::v1::Tool::Draw,
-        };
-        self.send(Event::StrokeBegin(StrokeBegin { tool: tool.into(), view: view.into(), sample: Some(*first) })).await;
-        self.send(Event::StrokeMove(StrokeMove { samples: middle.to_vec() })).await;
-        self.send(Event::StrokeEnd(StrokeEnd { samples: vec![*last] })).await;
-        self.answer().await
-    }
-}
-
-fn photo_bytes() -> Vec<u8> {
-    std::fs::read(fixture("fixtures/obama.jpg")).unwrap()
-}
-
-/// The first stroke pair of the nose script (erase, then redraw), as the
-/// tablet sends them.
-fn nose_strokes() -> Vec<(View, caric_stages::sketch::Stroke)> {
-    let script = replay::read(&fixture("scripts/obama_enlarge_nose.jsonl")).unwrap();
-    script.events[..2]
-        .iter()
-        .map(|e| match SessionEvent::from(e) {
-            SessionEvent::Stroke { view, stroke } => (view, stroke),
-            other => panic!("the script starts with two strokes, not {other:?}"),
-        })
-        .collect()
-}
-
-/// The session caricd opens on the photo, built here without it: caricNet
-/// as `carictl edit` builds it.
-fn offline_session(photo: &[u8]) -> Session {
-    let photo = decode_photo(photo, PhotoLimits::default()).unwrap();
-    let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
-    let fit = sr.run(&photo).unwrap().remove(0);
-    let topology = sr.topology().clone();
-    let average = AverageFace::bundled(&topology).unwrap();
-    let context = CaricNetContext { flattener: Arc::new(Flattener::new(&topology)), average: Arc::new(average) };
-    let net = CaricNet::load(&caricnet::default_path()).unwrap();
-    let exaggeration = Exaggeration::CaricNet(Box::new(FaceCaricNet::new(net, Arc::new(context), &fit.mesh.vtx2xyz, fit.frame)));
-    Session::new(topology, fit, photo.width(), photo.height(), exaggeration).unwrap()
-}
 
 fn curve<'a>(curves: &'a Option<ViewCurves>, name: &str) -> &'a [f32] {
     &curves.as_ref().unwrap().curves.iter().find(|c| c.name == name).unwrap().xy
@@ -151,8 +47,8 @@ fn refused(answer: Answer) -> Refused {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_stroke_pair_through_the_daemon_gives_the_offline_session_s_curves() {
-    let addr = start().await;
-    let mut draw = Draw::new(&mut client(addr).await).await;
+    let (_, mut client) = start().await;
+    let mut draw = Draw::new(&mut client).await;
     let photo = photo_bytes();
     let mut offline = offline_session(&photo);
 
@@ -191,8 +87,7 @@ async fn a_stroke_pair_through_the_daemon_gives_the_offline_session_s_curves() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn events_before_open_are_refused_and_the_stream_stays_usable() {
-    let addr = start().await;
-    let mut client = client(addr).await;
+    let (_, mut client) = start().await;
     let mut draw = Draw::new(&mut client).await;
     draw.send(Event::Undo(Undo {})).await;
     let r = refused(draw.answer().await);
@@ -221,8 +116,8 @@ async fn events_before_open_are_refused_and_the_stream_stays_usable() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_non_image_photo_is_refused_with_a_clear_message() {
-    let addr = start().await;
-    let mut draw = Draw::new(&mut client(addr).await).await;
+    let (_, mut client) = start().await;
+    let mut draw = Draw::new(&mut client).await;
     let r = refused(draw.open(b"GIF? no: plain text, not a photo".to_vec()).await);
     assert_eq!(r.code(), RefusalCode::BadPhoto);
     assert!(r.message.contains("not an image"), "{}", r.message);
@@ -236,8 +131,8 @@ async fn a_non_image_photo_is_refused_with_a_clear_message() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn nan_and_far_off_samples_are_refused_and_the_session_stays_usable() {
-    let addr = start().await;
-    let mut draw = Draw::new(&mut client(addr).await).await;
+    let (_, mut client) = start().await;
+    let mut draw = Draw::new(&mut client).await;
     opened(draw.open(photo_bytes()).await);
     let (view, stroke) = &nose_strokes()[0];
     for (bad, says) in [(f32::NAN, "not finite"), (1e30, "outside")] {
@@ -255,7 +150,7 @@ async fn nan_and_far_off_samples_are_refused_and_the_session_stays_usable() {
 async fn the_health_service_answers_serving() {
     use tonic_health::pb::health_check_response::ServingStatus;
     use tonic_health::pb::{HealthCheckRequest, health_client::HealthClient};
-    let addr = start().await;
+    let (addr, _) = start().await;
     let channel = Channel::from_shared(format!("http://{addr}")).unwrap().connect().await.unwrap();
     let mut health = HealthClient::new(channel);
     for service in ["", "caricshop.v1.Caric"] {

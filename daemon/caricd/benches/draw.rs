@@ -1,0 +1,67 @@
+//! Round trips of a drawing stream through caricd on 127.0.0.1, beside the
+//! same edits applied to an offline session (the difference is what the
+//! transport, the hub and the blocking hand-off add):
+//! `cargo bench -p caricd --bench draw [-- ROUNDS]`.
+//!
+//! One round is the first stroke pair of `tests/scripts/obama_enlarge_nose.jsonl`
+//! (erase, redraw) and two undos, back to the unedited face: four events,
+//! each sent and its answer awaited. Prints a Markdown table of wall-clock
+//! medians (p10, p90).
+
+#[path = "../../geometry/benches/common/mod.rs"]
+mod common;
+mod client;
+
+use caric_stages::session::SessionEvent;
+use caric_wire::v1::Undo;
+use caric_wire::v1::client_event::Event;
+use caric_wire::v1::server_event::Event as Answer;
+use client::{Draw, nose_strokes, offline_session, photo_bytes, start};
+use common::row;
+
+fn main() {
+    let rounds: usize = std::env::args().skip(1).find_map(|a| a.parse().ok()).unwrap_or(50);
+    let photo = photo_bytes();
+    let strokes = nose_strokes();
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
+    let (_, mut client) = rt.block_on(start());
+    let mut stream = rt.block_on(async {
+        let mut draw = Draw::new(&mut client).await;
+        assert!(matches!(draw.open(photo.clone()).await, Answer::Opened(_)));
+        draw
+    });
+    let mut session = offline_session(&photo);
+
+    let rows = [
+        row("daemon: Open (decode + shapeRec + session), new stream", rounds.min(20), || {
+            rt.block_on(async {
+                let mut draw = Draw::new(&mut client).await;
+                assert!(matches!(draw.open(photo.clone()).await, Answer::Opened(_)));
+            });
+        }),
+        row("daemon: erase + redraw + 2 undos (4 round trips)", rounds, || {
+            rt.block_on(async {
+                for (view, stroke) in &strokes {
+                    assert!(matches!(stream.stroke(*view, stroke).await, Answer::Updated(_)));
+                }
+                for _ in 0..2 {
+                    stream.send(Event::Undo(Undo {})).await;
+                    assert!(matches!(stream.answer().await, Answer::Updated(_)));
+                }
+            });
+        }),
+        row("offline: the same 4 events, `Session::apply`", rounds, || {
+            for (view, stroke) in &strokes {
+                session.apply(&SessionEvent::Stroke { view: *view, stroke: stroke.clone() }).unwrap();
+            }
+            for _ in 0..2 {
+                session.apply(&SessionEvent::Undo).unwrap();
+            }
+        }),
+    ];
+    println!("caricd Draw on obama.jpg (910×1137), loopback, caricNet\n");
+    println!("| step | runs | median | p10 | p90 |\n|---|---|---|---|---|");
+    for r in rows {
+        println!("{r}");
+    }
+}
