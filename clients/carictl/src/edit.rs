@@ -13,8 +13,7 @@ use std::process::ExitCode;
 use std::sync::Arc;
 
 use caric_imaging::decode_photo;
-use caric_stages::average_face::AverageFace;
-use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, FaceCaricNet, Flattener, caricnet};
+use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, caricnet};
 use caric_stages::replay;
 use caric_stages::session::{Session, SessionEvent};
 use caric_stages::{ShapeRec, ShapeRecOptions};
@@ -137,11 +136,7 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
     let topology = shape_rec.topology().clone();
     let exaggeration = match net {
         None => Exaggeration::NaiveDeform,
-        Some(net) => {
-            let average = AverageFace::bundled(&topology)?;
-            let context = CaricNetContext { flattener: Arc::new(Flattener::new(&topology)), average: Arc::new(average) };
-            Exaggeration::CaricNet(Box::new(FaceCaricNet::new(net, Arc::new(context), &fit.mesh.vtx2xyz, fit.frame)))
-        }
+        Some(net) => Exaggeration::caricnet(net, Arc::new(CaricNetContext::bundled(&topology)?), &fit),
     };
     let mut session =
         Session::new(topology.clone(), fit.clone(), photo.width(), photo.height(), exaggeration).map_err(|e| e.to_string())?;

@@ -7,8 +7,7 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
 use caric_imaging::{PhotoLimits, decode_photo};
-use caric_stages::average_face::AverageFace;
-use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, FaceCaricNet, Flattener};
+use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration};
 use caric_stages::session::{Session, SessionEvent, StageTimings};
 use caric_stages::sketch::{FeatureCurves, View};
 use caric_stages::{FaceTopology, ShapeRec, ShapeRecError, ShapeRecOptions};
@@ -60,8 +59,7 @@ impl Pipeline {
             None
         } else {
             load_caricnet(&config.caricnet)?;
-            let average = AverageFace::bundled(&topology).map_err(PipelineError::AverageFace)?;
-            let context = CaricNetContext { flattener: Arc::new(Flattener::new(&topology)), average: Arc::new(average) };
+            let context = CaricNetContext::bundled(&topology).map_err(PipelineError::AverageFace)?;
             Some((config.caricnet.clone(), Arc::new(context)))
         };
         let limits = PhotoLimits { max_pixels: config.max_photo_pixels, ..PhotoLimits::default() };
@@ -98,7 +96,7 @@ impl Pipeline {
             None => Exaggeration::NaiveDeform,
             Some((path, context)) => {
                 let net = load_caricnet(path).map_err(|e| Refusal::Internal(e.to_string()))?;
-                Exaggeration::CaricNet(Box::new(FaceCaricNet::new(net, context.clone(), &fit.mesh.vtx2xyz, fit.frame)))
+                Exaggeration::caricnet(net, context.clone(), &fit)
             }
         };
         let session = Session::new(self.topology.clone(), fit, image.width(), image.height(), exaggeration)?;

@@ -9,8 +9,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use caric_imaging::{PhotoLimits, decode_photo};
-use caric_stages::average_face::AverageFace;
-use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, FaceCaricNet, Flattener, caricnet};
+use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, caricnet};
 use caric_stages::replay;
 use caric_stages::session::{Session, SessionEvent};
 use caric_stages::sketch::{Stroke, Tool, View};
@@ -110,9 +109,7 @@ pub fn offline_session(photo: &[u8]) -> Session {
     let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
     let fit = sr.run(&photo).unwrap().remove(0);
     let topology = sr.topology().clone();
-    let average = AverageFace::bundled(&topology).unwrap();
-    let context = CaricNetContext { flattener: Arc::new(Flattener::new(&topology)), average: Arc::new(average) };
-    let net = CaricNet::load(&caricnet::default_path()).unwrap();
-    let exaggeration = Exaggeration::CaricNet(Box::new(FaceCaricNet::new(net, Arc::new(context), &fit.mesh.vtx2xyz, fit.frame)));
+    let context = Arc::new(CaricNetContext::bundled(&topology).unwrap());
+    let exaggeration = Exaggeration::caricnet(CaricNet::load(&caricnet::default_path()).unwrap(), context, &fit);
     Session::new(topology, fit, photo.width(), photo.height(), exaggeration).unwrap()
 }

@@ -18,7 +18,8 @@ pub use flatten::{Flattener, MAP_SIZE, SketchPoint};
 
 use crate::average_face::AverageFace;
 use crate::onnx::OnnxError;
-use crate::shape_rec::FaceFrame;
+use crate::face_topology::FaceTopology;
+use crate::shape_rec::{FaceFit, FaceFrame};
 use crate::sketch::View;
 
 /// What caricNet needs that does not depend on the photo, built once.
@@ -27,12 +28,26 @@ pub struct CaricNetContext {
     pub average: Arc<AverageFace>,
 }
 
+impl CaricNetContext {
+    /// The flattening of `topology` and the bundled average face.
+    pub fn bundled(topology: &FaceTopology) -> Result<Self, String> {
+        Ok(Self { flattener: Arc::new(Flattener::new(topology)), average: Arc::new(AverageFace::bundled(topology)?) })
+    }
+}
+
 /// Where λ comes from.
 pub enum Exaggeration {
     /// λ = 1: handle deformation alone (the paper's naiveDeform).
     NaiveDeform,
     /// caricNet on this face.
     CaricNet(Box<FaceCaricNet>),
+}
+
+impl Exaggeration {
+    /// caricNet on the face `fit`.
+    pub fn caricnet(net: CaricNet, context: Arc<CaricNetContext>, fit: &FaceFit) -> Self {
+        Exaggeration::CaricNet(Box::new(FaceCaricNet::new(net, context, &fit.mesh.vtx2xyz, fit.frame)))
+    }
 }
 
 /// caricNet on one fitted face: its own maps, flattened once per photo.
