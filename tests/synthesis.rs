@@ -4,7 +4,8 @@
 
 use std::path::PathBuf;
 
-use caric_imaging::{Plane, PhotoLimits, read_photo};
+use caric_imaging::{Border, Plane, PhotoLimits, read_photo, sample_bilinear};
+use glam::Vec2;
 use caric_stages::caric_infer::Exaggeration;
 use caric_stages::detail_enhance::{self, DetailNet};
 use caric_stages::render::render;
@@ -141,4 +142,43 @@ fn a_session_keeps_its_last_synthesis() {
     assert_eq!(runs, 10);
     assert_ne!(first, second);
     assert_eq!(session.last_synthesis().unwrap().result, second);
+}
+
+/// The interactive preview: the warped photo at the client's size — the
+/// photo itself scaled before any edit, and after one, the half-size image
+/// of the full-size 3dWarping result.
+#[test]
+fn the_preview_is_the_warp_at_the_clients_size() {
+    let (sr, fit, photo) = fit("obama.jpg");
+    let (w, h) = (photo.width, photo.height);
+    let mut session = Session::new(sr.topology().clone(), fit, w as u32, h as u32, Exaggeration::NaiveDeform).unwrap();
+    let (pw, ph) = (w / 2, h / 2);
+    let before = session.preview(&photo, pw, ph).unwrap();
+    assert_eq!((before.width, before.height), (pw, ph));
+    let at = |p: &Plane<[f32; 3]>, x: usize, y: usize| p.get(x, y).iter().sum::<f32>() / 3.0;
+    // Unedited: the photo scaled, sampled bilinearly at each preview pixel's centre.
+    let (qx, qy) = (w as f32 / pw as f32, h as f32 / ph as f32);
+    for (x, y) in [(10, 10), (pw / 2, ph / 3), (pw - 5, ph - 5)] {
+        let want = sample_bilinear(&photo, Vec2::new((x as f32 + 0.5) * qx, (y as f32 + 0.5) * qy), Border::Replicate);
+        let got = before.get(x, y);
+        assert!((0..3).all(|k| (got[k] - want[k]).abs() < 0.01), "({x}, {y}): {got:?} vs {want:?}");
+    }
+    let script = replay::read(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/obama_enlarge_nose.jsonl")).unwrap();
+    for e in &script.events {
+        session.apply(&SessionEvent::from(e)).unwrap();
+    }
+    let after = session.preview(&photo, pw, ph).unwrap();
+    let full = session.preview(&photo, w, h).unwrap();
+    let changed = (0..pw * ph).filter(|&i| (0..3).any(|k| (after.data[i][k] - before.data[i][k]).abs() > 2.0)).count();
+    assert!(changed > 1000, "the nose edit changed {changed} preview pixels");
+    // Half size agrees with the full-size warp, block for block, on the mean.
+    let (mut d, mut n) = (0.0f32, 0);
+    for y in 0..ph {
+        for x in 0..pw {
+            let block = (at(&full, 2 * x, 2 * y) + at(&full, 2 * x + 1, 2 * y) + at(&full, 2 * x, 2 * y + 1) + at(&full, 2 * x + 1, 2 * y + 1)) / 4.0;
+            d += (at(&after, x, y) - block).abs();
+            n += 1;
+        }
+    }
+    assert!(d / (n as f32) < 1.5, "mean |half − full/2| {}", d / n as f32);
 }

@@ -183,6 +183,19 @@ impl Session {
         Ok(&self.synthesis.as_ref().expect("set above").1)
     }
 
+    /// The interactive preview of the current M_c (DESIGN.md): `photo` (the
+    /// one the face was fitted on) warped by 3dWarping, resampled at
+    /// `width × height`, the size the client displays.
+    pub fn preview(&mut self, photo: &Plane<[f32; 3]>, width: usize, height: usize) -> Result<Plane<[f32; 3]>, SessionError> {
+        let per_photo = match self.photo_synthesis.take() {
+            Some(p) => p,
+            None => PhotoSynthesis::new(&self.topology, &self.fit.mesh.vtx2xyz, self.fit.frame, photo.width, photo.height)?,
+        };
+        let grid = per_photo.warping().deform(&self.mesh).map_err(SynthesisError::from);
+        self.photo_synthesis = Some(per_photo);
+        Ok(grid?.resample(photo, width, height))
+    }
+
     /// The last synthesis, if any (of the M_c of that time).
     pub fn last_synthesis(&self) -> Option<&Synthesis> {
         self.synthesis.as_ref().map(|(_, s)| s)
