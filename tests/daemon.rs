@@ -6,7 +6,7 @@
 #[path = "../daemon/caricd/benches/client/mod.rs"]
 mod client;
 
-use caric_imaging::{PhotoLimits, decode_photo};
+use caric_imaging::{Plane, PhotoLimits, decode_photo};
 use caric_stages::session::SessionEvent;
 use caric_stages::sketch::View;
 use caric_wire::v1::client_event::Event;
@@ -156,5 +156,29 @@ async fn the_health_service_answers_serving() {
     for service in ["", "caricshop.v1.Caric"] {
         let status = health.check(HealthCheckRequest { service: service.into() }).await.unwrap().into_inner().status();
         assert_eq!(status, ServingStatus::Serving, "{service:?}");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_session_opened_with_a_preview_size_gets_the_warped_photo_at_that_size() {
+    let (_, mut client) = start().await;
+    let mut draw = Draw::new(&mut client).await;
+    // A bad size is refused and the stream stays usable.
+    let r = refused(draw.open_with_preview(photo_bytes(), Some((0, 300))).await);
+    assert!(r.message.contains("preview size"), "{}", r.message);
+    opened(draw.open_with_preview(photo_bytes(), Some((455, 568))).await);
+    let mut offline = offline_session(&photo_bytes());
+    let photo = Plane::from_rgb(&decode_photo(&photo_bytes(), PhotoLimits::default()).unwrap());
+    for (view, stroke) in nose_strokes() {
+        let u = updated(draw.stroke(view, &stroke).await);
+        offline.apply(&SessionEvent::Stroke { view, stroke }).unwrap();
+        let frame = caric_imaging::image::load_from_memory(&u.preview_jpeg).unwrap().to_rgb8();
+        assert_eq!(frame.dimensions(), (455, 568));
+        assert!(u.timings.iter().any(|t| t.stage == "preview"));
+        // The offline session's own preview, up to JPEG's loss.
+        let want = offline.preview(&photo, 455, 568).unwrap().to_rgb();
+        let mean: f64 = frame.as_raw().iter().zip(want.as_raw()).map(|(&a, &b)| f64::from(a.abs_diff(b))).sum::<f64>()
+            / frame.as_raw().len() as f64;
+        assert!(mean < 3.0, "mean |JPEG − offline preview| {mean}");
     }
 }

@@ -1,7 +1,6 @@
 //! Between the wire's messages and the pipeline's types: client fields
 //! checked into domain values, results written as server events.
 
-use caric_stages::session::StageTimings;
 use caric_stages::sketch::{FeatureCurves, PenSample, Tool, View};
 use caric_wire::v1 as wire;
 use caric_wire::v1::server_event::Event;
@@ -44,9 +43,11 @@ fn view_curves(view: View, curves: &FeatureCurves) -> wire::ViewCurves {
     wire::ViewCurves { view: wire_view.into(), curves }
 }
 
-fn timings(t: &StageTimings) -> Vec<wire::StageTiming> {
+fn timings(u: &Update) -> Vec<wire::StageTiming> {
+    let t = &u.timings;
     [("sketch", t.sketch_ms), ("caricInfer", t.caric_infer_ms), ("caricRecon", t.caric_recon_ms)]
         .into_iter()
+        .chain(u.preview_ms.map(|ms| ("preview", ms)))
         .map(|(stage, ms)| wire::StageTiming { stage: stage.into(), ms })
         .collect()
 }
@@ -73,9 +74,8 @@ pub fn updated(event_index: u64, u: &Update) -> wire::ServerEvent {
         event_index,
         front: Some(view_curves(View::Front, &u.front)),
         side: Some(view_curves(View::Side, &u.side)),
-        // Previews come with the 3D-aware warp at the client's size (next).
-        preview_jpeg: Vec::new(),
-        timings: timings(&u.timings),
+        preview_jpeg: u.preview_jpeg.clone(),
+        timings: timings(u),
     };
     wire::ServerEvent { event: Some(Event::Updated(updated)) }
 }

@@ -104,13 +104,14 @@ impl DrawStream {
         if self.session.is_some() {
             return Ok(Err(Refusal::AlreadyOpen));
         }
-        // Open.preview_size waits for the preview frames.
         let photo = match open.photo {
             Some(open::Photo::PhotoBytes(bytes)) => bytes,
             Some(open::Photo::PhotoId(_)) => return Ok(Err(Refusal::Unimplemented("photo uploads (Open by photo_id)"))),
             None => return Ok(Err(Refusal::BadEvent("Open needs photo_bytes or photo_id".into()))),
         };
-        let opened = self.hub.open(photo, open.face_index).await?;
+        // No size (or 0×0): no previews.
+        let preview = open.preview_size.filter(|s| s.width != 0 || s.height != 0).map(|s| (s.width, s.height));
+        let opened = self.hub.open(photo, open.face_index, preview).await?;
         Ok(opened.map(|opened| {
             tracing::info!(session = %opened.id, width = opened.face.width, height = opened.face.height, "opened");
             self.session = Some(opened.id);

@@ -7,11 +7,11 @@ use std::collections::HashMap;
 use std::fmt;
 use std::sync::Arc;
 
-use caric_stages::session::{Session, SessionEvent};
+use caric_stages::session::SessionEvent;
 use tokio::sync::{mpsc, oneshot};
 
 use crate::error::{CallError, Refusal};
-use crate::pipeline::{OpenedFace, Pipeline, Update, apply};
+use crate::pipeline::{DrawSession, OpenedFace, Pipeline, Update, apply};
 
 /// 128 random bits, written as 32 lowercase hex digits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -40,17 +40,17 @@ pub struct Opened {
 type Reply<T> = oneshot::Sender<Result<T, Refusal>>;
 
 enum Command {
-    Open { photo: Vec<u8>, face_index: u32, reply: Reply<Opened> },
+    Open { photo: Vec<u8>, face_index: u32, preview: Option<(u32, u32)>, reply: Reply<Opened> },
     Apply { id: SessionId, event: SessionEvent, reply: Reply<Update> },
     Close { id: SessionId },
     // Pipeline work coming back.
-    OpenDone { result: Result<(Box<Session>, OpenedFace, Update), Refusal>, reply: Reply<Opened> },
+    OpenDone { result: Result<(Box<DrawSession>, OpenedFace, Update), Refusal>, reply: Reply<Opened> },
     /// `session` is `None` when the work panicked: the session is lost.
-    ApplyDone { id: SessionId, session: Option<Box<Session>>, result: Result<Update, Refusal>, reply: Reply<Update> },
+    ApplyDone { id: SessionId, session: Option<Box<DrawSession>>, result: Result<Update, Refusal>, reply: Reply<Update> },
 }
 
 enum Slot {
-    Idle(Box<Session>),
+    Idle(Box<DrawSession>),
     /// On a blocking thread, applying an event.
     Busy,
 }
@@ -70,9 +70,10 @@ impl Hub {
         Self { tx }
     }
 
-    /// Opens a session on face `face_index` of the encoded photo.
-    pub async fn open(&self, photo: Vec<u8>, face_index: u32) -> Result<Result<Opened, Refusal>, CallError> {
-        self.call(|reply| Command::Open { photo, face_index, reply }).await
+    /// Opens a session on face `face_index` of the encoded photo, with
+    /// previews at `preview` (width, height) if given.
+    pub async fn open(&self, photo: Vec<u8>, face_index: u32, preview: Option<(u32, u32)>) -> Result<Result<Opened, Refusal>, CallError> {
+        self.call(|reply| Command::Open { photo, face_index, preview, reply }).await
     }
 
     /// Applies `event` to session `id`.
@@ -113,7 +114,7 @@ impl State {
 
     fn handle(&mut self, command: Command) {
         match command {
-            Command::Open { photo, face_index, reply } => {
+            Command::Open { photo, face_index, preview, reply } => {
                 if self.sessions.len() + self.opening >= self.max_sessions {
                     let limit = Refusal::Limit(format!("{} sessions are open, the most this daemon serves", self.max_sessions));
                     let _ = reply.send(Err(limit));
@@ -122,7 +123,7 @@ impl State {
                 self.opening += 1;
                 let pipeline = self.pipeline.clone();
                 self.off_runtime(
-                    move || pipeline.open(&photo, face_index),
+                    move || pipeline.open(&photo, face_index, preview),
                     |done| Command::OpenDone { result: done.unwrap_or_else(|_| Err(panicked())), reply },
                 );
             }

@@ -6,7 +6,10 @@
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
-use caric_imaging::{PhotoLimits, decode_photo};
+use std::time::Instant;
+
+use caric_imaging::image::codecs::jpeg::JpegEncoder;
+use caric_imaging::{Plane, PhotoLimits, decode_photo};
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration};
 use caric_stages::session::{Session, SessionEvent, StageTimings};
 use caric_stages::sketch::{FeatureCurves, View};
@@ -34,12 +37,30 @@ pub struct OpenedFace {
     pub faces: Vec<([f32; 4], f32)>,
 }
 
-/// M_c's curves in both views after an event, and what it took.
+/// M_c's curves in both views after an event, the preview frame, and what
+/// they took.
 pub struct Update {
     pub front: FeatureCurves,
     pub side: FeatureCurves,
     pub timings: StageTimings,
+    /// JPEG at the size the client asked for, and what it took; empty and
+    /// `None` when it asked for none.
+    pub preview_jpeg: Vec<u8>,
+    pub preview_ms: Option<f64>,
 }
+
+/// A drawing session with the photo its previews are warped from.
+pub struct DrawSession {
+    pub session: Session,
+    photo: Plane<[f32; 3]>,
+    /// The client's display size, if it wants previews.
+    preview: Option<(usize, usize)>,
+}
+
+/// The largest preview side served: a display, not a print.
+pub const MAX_PREVIEW_SIDE: u32 = 4096;
+/// JPEG quality of the previews.
+const PREVIEW_QUALITY: u8 = 85;
 
 pub struct Pipeline {
     limits: PhotoLimits,
@@ -67,8 +88,14 @@ impl Pipeline {
     }
 
     /// Decodes `photo` (an encoded image), fits its faces and opens a
-    /// session on face `face_index`, its curves drawn.
-    pub fn open(&self, photo: &[u8], face_index: u32) -> Result<(Box<Session>, OpenedFace, Update), Refusal> {
+    /// session on face `face_index`, its curves drawn; previews at
+    /// `preview` (width, height) after every event, if given.
+    pub fn open(&self, photo: &[u8], face_index: u32, preview: Option<(u32, u32)>) -> Result<(Box<DrawSession>, OpenedFace, Update), Refusal> {
+        if let Some((w, h)) = preview
+            && (w == 0 || h == 0 || w > MAX_PREVIEW_SIDE || h > MAX_PREVIEW_SIDE)
+        {
+            return Err(Refusal::BadEvent(format!("preview size {w}×{h}: each side must be 1 to {MAX_PREVIEW_SIDE}")));
+        }
         let image = decode_photo(photo, self.limits)?;
         let mut fits = {
             let pooled = self.shape_recs.lock().map_err(|_| Refusal::Internal("the shapeRec pool is poisoned".into()))?.pop();
@@ -101,19 +128,40 @@ impl Pipeline {
         };
         let session = Session::new(self.topology.clone(), fit, image.width(), image.height(), exaggeration)?;
         let opened = OpenedFace { width: image.width(), height: image.height(), faces };
-        let update = update(&session);
-        Ok((Box::new(session), opened, update))
+        let preview = preview.map(|(w, h)| (w as usize, h as usize));
+        let mut draw = Box::new(DrawSession { session, photo: Plane::from_rgb(&image), preview });
+        let update = update(&mut draw)?;
+        Ok((draw, opened, update))
     }
 }
 
 /// Applies `event`; a refused event leaves `session` as it was.
-pub fn apply(session: &mut Session, event: &SessionEvent) -> Result<Update, Refusal> {
-    session.apply(event)?;
-    Ok(update(session))
+pub fn apply(draw: &mut DrawSession, event: &SessionEvent) -> Result<Update, Refusal> {
+    draw.session.apply(event)?;
+    update(draw)
 }
 
-fn update(session: &Session) -> Update {
-    Update { front: session.curves(View::Front), side: session.curves(View::Side), timings: session.timings() }
+fn update(draw: &mut DrawSession) -> Result<Update, Refusal> {
+    let t = Instant::now();
+    let preview_jpeg = match draw.preview {
+        None => Vec::new(),
+        Some((w, h)) => {
+            let frame = draw.session.preview(&draw.photo, w, h)?.to_rgb();
+            let mut jpeg = Vec::new();
+            JpegEncoder::new_with_quality(&mut jpeg, PREVIEW_QUALITY)
+                .encode_image(&frame)
+                .map_err(|e| Refusal::Internal(format!("preview JPEG: {e}")))?;
+            jpeg
+        }
+    };
+    let s = &draw.session;
+    Ok(Update {
+        front: s.curves(View::Front),
+        side: s.curves(View::Side),
+        timings: s.timings(),
+        preview_jpeg,
+        preview_ms: draw.preview.map(|_| t.elapsed().as_secs_f64() * 1e3),
+    })
 }
 
 fn load_caricnet(path: &std::path::Path) -> Result<CaricNet, PipelineError> {

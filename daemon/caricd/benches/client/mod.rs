@@ -17,7 +17,7 @@ use caric_stages::{ShapeRec, ShapeRecOptions};
 use caric_wire::v1::caric_client::CaricClient;
 use caric_wire::v1::client_event::Event;
 use caric_wire::v1::server_event::Event as Answer;
-use caric_wire::v1::{ClientEvent, Open, PenSample, ServerEvent, StrokeBegin, StrokeEnd, StrokeMove, open};
+use caric_wire::v1::{ClientEvent, Open, PenSample, ServerEvent, Size, StrokeBegin, StrokeEnd, StrokeMove, open};
 use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::Streaming;
@@ -53,9 +53,16 @@ impl Draw {
         self.rx.message().await.unwrap().unwrap().event.unwrap()
     }
 
-    /// Opens face 0 of the encoded `photo`; its answer.
+    /// Opens face 0 of the encoded `photo`, without previews; its answer.
     pub async fn open(&mut self, photo: Vec<u8>) -> Answer {
-        self.send(Event::Open(Open { photo: Some(open::Photo::PhotoBytes(photo)), face_index: 0, preview_size: None })).await;
+        self.open_with_preview(photo, None).await
+    }
+
+    /// Opens face 0 of the encoded `photo`, with previews at `preview`
+    /// (width, height) if given; its answer.
+    pub async fn open_with_preview(&mut self, photo: Vec<u8>, preview: Option<(u32, u32)>) -> Answer {
+        let preview_size = preview.map(|(width, height)| Size { width, height });
+        self.send(Event::Open(Open { photo: Some(open::Photo::PhotoBytes(photo)), face_index: 0, preview_size })).await;
         self.answer().await
     }
 
