@@ -25,11 +25,27 @@ fn main() {
     let strokes = nose_strokes();
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
     let (_, mut client) = rt.block_on(start());
-    let mut stream = rt.block_on(async {
-        let mut draw = Draw::new(&mut client).await;
-        assert!(matches!(draw.open(photo.clone()).await, Answer::Opened(_)));
-        draw
-    });
+    // One stream without previews, one with them at half the photo's size.
+    let mut opened = |preview| {
+        rt.block_on(async {
+            let mut draw = Draw::new(&mut client).await;
+            assert!(matches!(draw.open_with_preview(photo.clone(), preview).await, Answer::Opened(_)));
+            draw
+        })
+    };
+    let mut stream = opened(None);
+    let mut previewed = opened(Some((455, 568)));
+    let four_events = |draw: &mut Draw| {
+        rt.block_on(async {
+            for (view, stroke) in &strokes {
+                assert!(matches!(draw.stroke(*view, stroke).await, Answer::Updated(_)));
+            }
+            for _ in 0..2 {
+                draw.send(Event::Undo(Undo {})).await;
+                assert!(matches!(draw.answer().await, Answer::Updated(_)));
+            }
+        })
+    };
     let mut session = offline_session(&photo);
 
     let rows = [
@@ -39,17 +55,8 @@ fn main() {
                 assert!(matches!(draw.open(photo.clone()).await, Answer::Opened(_)));
             });
         }),
-        row("daemon: erase + redraw + 2 undos (4 round trips)", rounds, || {
-            rt.block_on(async {
-                for (view, stroke) in &strokes {
-                    assert!(matches!(stream.stroke(*view, stroke).await, Answer::Updated(_)));
-                }
-                for _ in 0..2 {
-                    stream.send(Event::Undo(Undo {})).await;
-                    assert!(matches!(stream.answer().await, Answer::Updated(_)));
-                }
-            });
-        }),
+        row("daemon: erase + redraw + 2 undos (4 round trips)", rounds, || four_events(&mut stream)),
+        row("daemon: the same with a 455×568 JPEG preview after each", rounds, || four_events(&mut previewed)),
         row("offline: the same 4 events, `Session::apply`", rounds, || {
             for (view, stroke) in &strokes {
                 session.apply(&SessionEvent::Stroke { view: *view, stroke: stroke.clone() }).unwrap();
