@@ -19,6 +19,7 @@ use std::sync::Arc;
 use caric_wire::v1::caric_server::CaricServer;
 use caric_wire::v1::monitor_server::MonitorServer;
 use tokio::net::TcpListener;
+use tokio_stream::StreamExt;
 use tokio_stream::wrappers::TcpListenerStream;
 
 pub use config::Config;
@@ -40,6 +41,9 @@ pub enum ServeError {
     #[error("{0}")]
     Transport(#[from] tonic::transport::Error),
 }
+
+/// HTTP/2 flow-control window of a stream, bytes: a few preview frames.
+const PREVIEW_WINDOW: u32 = 1 << 20;
 
 /// Loads the models, then serves on `listener` until the transport fails.
 pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeError> {
@@ -65,12 +69,18 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
     if let Ok(addr) = listener.local_addr() {
         tracing::info!(%addr, caricinfer = if config.naive { "naive" } else { "caricnet" }, "serving caricshop.v1");
     }
+    // Answers go out at once (no Nagle wait behind a delayed ACK), and a
+    // preview frame fits the stream's flow-control window without waiting
+    // for the client's window update.
+    let incoming = TcpListenerStream::new(listener).map(|s| s.and_then(|s| s.set_nodelay(true).map(|()| s)));
     tonic::transport::Server::builder()
+        .initial_stream_window_size(PREVIEW_WINDOW)
+        .initial_connection_window_size(2 * PREVIEW_WINDOW)
         .add_service(health_service)
         .add_service(reflection)
         .add_service(caric)
         .add_service(monitor)
-        .serve_with_incoming(TcpListenerStream::new(listener))
+        .serve_with_incoming(incoming)
         .await?;
     Ok(())
 }
