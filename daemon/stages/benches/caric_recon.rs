@@ -57,7 +57,7 @@ fn main() {
     let (front_handles, side_handles) = (view_vertices(level, View::Front), view_vertices(level, View::Side));
     let recon = CaricRecon::new(&topo, &fit.mesh.vtx2xyz, &fit.frame, &front_handles, &side_handles).unwrap();
 
-    let lambda = nose_bump(&fit);
+    let lambda = nose_bump(&fit, 0.5, 8.0);
     let lambda32: Vec<f32> = lambda.iter().map(|&l| l as f32).collect();
     let flattener = Flattener::new(&topo);
     let average = AverageFace::bundled(&topo).unwrap();

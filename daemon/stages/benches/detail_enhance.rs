@@ -16,10 +16,9 @@ use caric_stages::detail_enhance::{DetailNet, OVERLAP, PATCH, default_path, patc
 use caric_stages::render::render;
 use caric_stages::sketch::{View, view_vertices};
 use caric_stages::{ShapeRec, ShapeRecOptions};
-use glam::Vec3;
 
 mod common;
-use common::{Step, print_table, time_round_robin, timed};
+use common::{Step, nose_bump, print_table, time_round_robin, timed};
 
 fn main() {
     let rounds = std::env::args().skip(1).find_map(|a| a.parse().ok()).unwrap_or(20);
@@ -36,12 +35,8 @@ fn main() {
     let nv = refined.num_vertices();
     let recon = CaricRecon::new(&topo, &fit.mesh.vtx2xyz, &fit.frame, &view_vertices(refined, View::Front), &view_vertices(refined, View::Side))
         .unwrap();
-    let canon = |p: [f32; 3]| fit.frame.to_canonical(Vec3::from(p));
-    let tip = canon(fit.landmarks.vtx2xyz[4]);
-    let lambda: Vec<f64> = (0..recon.num_vertices())
-        .map(|v| if v < nv { 1.0 + 0.6 * f64::from((-canon(fit.mesh.vtx2xyz[v]).distance_squared(tip) / 800.0).exp()) } else { 1.0 })
-        .collect();
-    let mc: Vec<[f32; 3]> = recon.exaggerate(&lambda).unwrap().iter().map(|p| p.map(|c| c as f32)).collect();
+    // The ring's λ is unused: exaggeration keeps it in place.
+    let mc: Vec<[f32; 3]> = recon.exaggerate(&nose_bump(&fit, 0.6, 20.0)).unwrap().iter().map(|p| p.map(|c| c as f32)).collect();
     let uv: Vec<[f32; 2]> = fit.mesh.vtx2xyz[..nv].iter().map(|p| [p[0], p[1]]).collect();
     let texture = Plane::from_rgb(&photo);
     let face = render(&texture, &uv, &mc[..nv], &refined.tri2vtx, 1920, 1080);

@@ -39,7 +39,7 @@ fn main() {
     let recon =
         CaricRecon::new(&topo, &fit.mesh.vtx2xyz, &fit.frame, &view_vertices(level, View::Front), &view_vertices(level, View::Side))
             .unwrap();
-    let mc: Vec<[f32; 3]> = recon.exaggerate(&nose_bump(&fit)).unwrap().iter().map(|p| p.map(|c| c as f32)).collect();
+    let mc: Vec<[f32; 3]> = recon.exaggerate(&nose_bump(&fit, 0.5, 8.0)).unwrap().iter().map(|p| p.map(|c| c as f32)).collect();
     let detailnet = DetailNet::load(&detail_enhance::default_path()).unwrap();
     let plane = Plane::from_rgb(&frame);
 

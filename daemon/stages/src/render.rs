@@ -49,8 +49,13 @@ impl Rendered {
     /// triangles (M_c's own, or M's at the same surface points), interpolated
     /// from its vertex normals; zero where uncovered.
     pub fn normals(&self, vtx2xyz: &[[f32; 3]], tri2vtx: &[[usize; 3]]) -> Plane<[f32; 3]> {
-        let n = self.coverage.interpolate(tri2vtx, &per_vertex_normals(vtx2xyz, tri2vtx));
-        n.map(|v| {
+        self.interpolate_normals(&per_vertex_normals(vtx2xyz, tri2vtx), tri2vtx)
+    }
+
+    /// [`Rendered::normals`] from the vertex normals `vtx2normal: #V×3`
+    /// (for a mesh whose normals are known already).
+    pub fn interpolate_normals(&self, vtx2normal: &[[f32; 3]], tri2vtx: &[[usize; 3]]) -> Plane<[f32; 3]> {
+        self.coverage.interpolate(tri2vtx, vtx2normal).map(|v| {
             let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
             if len > 0.0 { v.map(|c| c / len) } else { [0.0; 3] }
         })

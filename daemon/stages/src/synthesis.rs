@@ -8,6 +8,7 @@
 
 use std::time::{Duration, Instant};
 
+use caric_geometry::per_vertex_normals;
 use caric_imaging::{Plane, Rect, polygon_mask};
 use glam::Vec3;
 
@@ -110,6 +111,10 @@ pub struct PhotoSynthesis {
     height: usize,
     /// M, `#(V'+R)×3` photo pixels (the skirted mesh).
     m: Vec<[f32; 3]>,
+    /// M's refined vertices as texture coordinates into the photo, `#V'×2`,
+    /// and their unit normals, `#V'×3`: they do not change with M_c.
+    vtx2uv: Vec<[f32; 2]>,
+    m_normals: Vec<[f32; 3]>,
     frame: FaceFrame,
     warping: Warping3d,
     /// Per refined vertex: 1 on the nose and cheeks (the lighting fit's
@@ -150,7 +155,9 @@ impl PhotoSynthesis {
                 [f32::from(u8::from(near(NOSE_TIP, NOSE_RADIUS_MM) || CHEEKS.iter().any(|&c| near(c, CHEEK_RADIUS_MM))))]
             })
             .collect();
-        Ok(Self { width, height, m: m.to_vec(), frame, warping, shading_region })
+        let vtx2uv = m[..nv].iter().map(|p| [p[0], p[1]]).collect();
+        let m_normals = per_vertex_normals(&m[..nv], &topology.refined.tri2vtx);
+        Ok(Self { width, height, m: m.to_vec(), vtx2uv, m_normals, frame, warping, shading_region })
     }
 
     pub fn frame(&self) -> &FaceFrame {
@@ -193,13 +200,11 @@ impl PhotoSynthesis {
         let window = Rect::around(self.m[..nv].iter().chain(&mc[..nv]).map(|p| [p[0], p[1]]), 0.25, 2.0, self.width, self.height)
             .ok_or(SynthesisError::NothingRendered)?;
         let (w, h) = (window.width(), window.height());
-        let shift = |p: &[f32; 3]| [p[0] - window.x0 as f32, p[1] - window.y0 as f32, p[2]];
-        let (m_w, mc_w): (Vec<[f32; 3]>, Vec<[f32; 3]>) = (self.m[..nv].iter().map(shift).collect(), mc[..nv].iter().map(shift).collect());
+        let mc_w: Vec<[f32; 3]> = mc[..nv].iter().map(|p| [p[0] - window.x0 as f32, p[1] - window.y0 as f32, p[2]]).collect();
         // The texture is the whole photo, read at M's own pixels.
-        let uv: Vec<[f32; 2]> = self.m[..nv].iter().map(|p| [p[0], p[1]]).collect();
-        let textured = render(photo, &uv, &mc_w, tri, w, h);
+        let textured = render(photo, &self.vtx2uv, &mc_w, tri, w, h);
         let n_c = textured.normals(&mc_w, tri);
-        let n = textured.normals(&m_w, tri);
+        let n = textured.interpolate_normals(&self.m_normals, tri);
         // Where M_c turns away from the camera the texture is smeared along
         // the silhouette: the warped photo is better there.
         let face = Plane::from_vec(w, h, textured.mask.data.iter().zip(&n_c.data).map(|(&m, n)| m && n[2] < -0.1).collect());

@@ -64,10 +64,10 @@ pub fn print_table(title: &str, steps: &[Step<'_>], results: &[[f64; 3]]) {
 }
 
 /// λ for every vertex of `fit`'s skirted mesh: a smooth bump on the nose,
-/// 1.5 at the tip, σ = 8 mm (canonical), 1 far from it.
-pub fn nose_bump(fit: &FaceFit) -> Vec<f64> {
+/// `1 + gain` at the tip, `sigma_mm` wide (canonical mm), 1 far from it.
+pub fn nose_bump(fit: &FaceFit, gain: f64, sigma_mm: f64) -> Vec<f64> {
     let canonical = |p: [f32; 3]| fit.frame.to_canonical(Vec3::from(p));
     let tip_mm = canonical(fit.landmarks.vtx2xyz[4]);
-    let bump = |p: [f32; 3]| (-(canonical(p).distance_squared(tip_mm) as f64) / (2.0 * 8.0 * 8.0)).exp();
-    fit.mesh.vtx2xyz.iter().map(|&p| 1.0 + 0.5 * bump(p)).collect()
+    let bump = |p: [f32; 3]| (-f64::from(canonical(p).distance_squared(tip_mm)) / (2.0 * sigma_mm * sigma_mm)).exp();
+    fit.mesh.vtx2xyz.iter().map(|&p| 1.0 + gain * bump(p)).collect()
 }
