@@ -65,6 +65,7 @@ pub fn opened(o: &Opened) -> wire::ServerEvent {
         faces,
         front: Some(view_curves(View::Front, &o.update.front)),
         side: Some(view_curves(View::Side, &o.update.side)),
+        ..Default::default()
     };
     wire::ServerEvent { event: Some(Event::Opened(opened)) }
 }
@@ -76,6 +77,7 @@ pub fn updated(event_index: u64, u: &Update) -> wire::ServerEvent {
         side: Some(view_curves(View::Side, &u.side)),
         preview_jpeg: u.preview_jpeg.clone(),
         timings: timings(u),
+        ..Default::default()
     };
     wire::ServerEvent { event: Some(Event::Updated(updated)) }
 }

@@ -91,6 +91,7 @@ impl DrawStream {
             Event::Redo(_) => self.between_strokes().map(|()| SessionEvent::Redo),
             Event::MouthTemplate(_) => Err(Refusal::Unimplemented("mouth templates")),
             Event::EarEdit(_) => Err(Refusal::Unimplemented("ear edits")),
+            Event::Resume(_) => Err(Refusal::Unimplemented("resuming sessions")),
         };
         let (edit, id) = match (edit, self.session) {
             (Ok(edit), Some(id)) => (edit, id),

@@ -13,6 +13,7 @@ mod error;
 mod hub;
 mod pipeline;
 mod service;
+mod web;
 
 use std::sync::Arc;
 
@@ -73,13 +74,17 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
     // preview frame fits the stream's flow-control window without waiting
     // for the client's window update.
     let incoming = TcpListenerStream::new(listener).map(|s| s.and_then(|s| s.set_nodelay(true).map(|()| s)));
+    let mut grpc = tonic::service::Routes::builder();
+    grpc.add_service(health_service).add_service(reflection).add_service(caric).add_service(monitor);
+    // One port for tablets: gRPC, gRPC-Web (HTTP/1.1, for browsers) and
+    // the tablet page itself.
+    let routes = tonic::service::Routes::from(grpc.routes().into_axum_router().merge(web::router()));
     tonic::transport::Server::builder()
         .initial_stream_window_size(PREVIEW_WINDOW)
         .initial_connection_window_size(2 * PREVIEW_WINDOW)
-        .add_service(health_service)
-        .add_service(reflection)
-        .add_service(caric)
-        .add_service(monitor)
+        .accept_http1(true)
+        .layer(tonic_web::GrpcWebLayer::new())
+        .add_routes(routes)
         .serve_with_incoming(incoming)
         .await?;
     Ok(())
