@@ -41,6 +41,27 @@ pub struct Config {
     /// caricInfer by naiveDeform (handle deformation alone), no caricNet.
     #[arg(long, env = "CARICD_NAIVE")]
     pub naive: bool,
+    /// The photo the tablet page opens when its user picks none.
+    #[arg(long, env = "CARICD_PHOTO")]
+    pub photo: Option<PathBuf>,
+    /// Where each session's photo and accepted edits are journalled, to be
+    /// restored when the daemon starts again.
+    #[arg(long, env = "CARICD_JOURNAL", default_value = "caricd-journal")]
+    pub journal: PathBuf,
+    /// TLS certificate chain (PEM); with `--tls-key`, caricd speaks TLS.
+    #[arg(long, env = "CARICD_TLS_CERT", requires = "tls_key")]
+    pub tls_cert: Option<PathBuf>,
+    /// TLS private key (PEM) of `--tls-cert`.
+    #[arg(long, env = "CARICD_TLS_KEY", requires = "tls_cert")]
+    pub tls_key: Option<PathBuf>,
+    /// The bearer token every call must carry (`authorization: Bearer
+    /// TOKEN`).
+    #[arg(long, env = "CARICD_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+    /// Serves an address off loopback without TLS or without a token (a
+    /// trusted network only); otherwise both are required there.
+    #[arg(long, env = "CARICD_INSECURE")]
+    pub insecure: bool,
 }
 
 impl Config {
