@@ -2,7 +2,7 @@
 
 use caric_wire::v1::caric_server::Caric;
 use caric_wire::v1::monitor_server::Monitor;
-use caric_wire::v1::{ClientEvent, PhotoChunk, ServerEvent, Snapshot, SynthesisProgress, SynthesizeRequest, Uploaded, WatchRequest};
+use caric_wire::v1::{ClientEvent, PhotoChunk, SendReply, SendRequest, ServerEvent, Snapshot, SynthesisProgress, SynthesizeRequest, Uploaded, WatchRequest};
 use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Request, Response, Status, Streaming};
@@ -28,6 +28,16 @@ impl Caric for CaricService {
         let span = tracing::info_span!("draw", ?peer);
         tokio::spawn(draw::serve(self.hub.clone(), self.limits, request.into_inner(), tx).instrument(span));
         Ok(Response::new(ReceiverStream::new(rx)))
+    }
+
+    type AttachStream = ReceiverStream<Result<ServerEvent, Status>>;
+
+    async fn attach(&self, _: Request<ClientEvent>) -> Result<Response<Self::AttachStream>, Status> {
+        Err(CallError::Unimplemented("Attach").into())
+    }
+
+    async fn send(&self, _: Request<SendRequest>) -> Result<Response<SendReply>, Status> {
+        Err(CallError::Unimplemented("Send").into())
     }
 
     async fn upload(&self, _: Request<Streaming<PhotoChunk>>) -> Result<Response<Uploaded>, Status> {
