@@ -39,6 +39,8 @@ pub enum ServeError {
     Load(#[from] tokio::task::JoinError),
     #[error("server reflection: {0}")]
     Reflection(#[from] tonic_reflection::server::Error),
+    #[error("the tablet page's photo {path}: {source}")]
+    Photo { path: std::path::PathBuf, source: std::io::Error },
     #[error("{0}")]
     Transport(#[from] tonic::transport::Error),
 }
@@ -74,11 +76,15 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
     // preview frame fits the stream's flow-control window without waiting
     // for the client's window update.
     let incoming = TcpListenerStream::new(listener).map(|s| s.and_then(|s| s.set_nodelay(true).map(|()| s)));
+    let default_photo = match &config.photo {
+        None => None,
+        Some(path) => Some(std::fs::read(path).map_err(|source| ServeError::Photo { path: path.clone(), source })?.into()),
+    };
     let mut grpc = tonic::service::Routes::builder();
     grpc.add_service(health_service).add_service(reflection).add_service(caric).add_service(monitor);
     // One port for tablets: gRPC, gRPC-Web (HTTP/1.1, for browsers) and
     // the tablet page itself.
-    let routes = tonic::service::Routes::from(grpc.routes().into_axum_router().merge(web::router()));
+    let routes = tonic::service::Routes::from(grpc.routes().into_axum_router().merge(web::router(default_photo)));
     tonic::transport::Server::builder()
         .initial_stream_window_size(PREVIEW_WINDOW)
         .initial_connection_window_size(2 * PREVIEW_WINDOW)
