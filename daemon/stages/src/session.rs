@@ -15,7 +15,7 @@
 //! ([`Session::synthesize`]) and keeps that result too.
 
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use caric_imaging::Plane;
 
@@ -23,7 +23,7 @@ use crate::caric_infer::{Exaggeration, FaceCaricNet, SketchPoint};
 use crate::onnx::OnnxError;
 use crate::caric_recon::{CaricRecon, CaricReconError, VertexTarget};
 use crate::detail_enhance::DetailNet;
-use crate::synthesis::{PhotoSynthesis, Synthesis, SynthesisError, SynthesisStage};
+use crate::synthesis::{PhotoSynthesis, Progress, Synthesis, SynthesisError};
 use crate::face_topology::FaceTopology;
 use crate::shape_rec::FaceFit;
 use crate::replay;
@@ -114,6 +114,8 @@ pub struct Session {
     /// caricRecon's last result, M_c, `#V×3` photo pixels.
     mesh: Vec<[f32; 3]>,
     timings: StageTimings,
+    /// Sketch time of the edits since the last exaggeration.
+    pending_sketch_ms: f64,
     /// The synthesis's per-photo part, made at the first synthesis, and the
     /// last synthesis with the M_c it was made for.
     photo_synthesis: Option<PhotoSynthesis>,
@@ -157,6 +159,7 @@ impl Session {
             side_targets: Vec::new(),
             mesh,
             timings: StageTimings::default(),
+            pending_sketch_ms: 0.0,
             photo_synthesis: None,
             synthesis: None,
         })
@@ -169,7 +172,7 @@ impl Session {
         &mut self,
         photo: &Plane<[f32; 3]>,
         detailnet: &DetailNet,
-        progress: impl FnMut(SynthesisStage, Duration),
+        progress: impl Progress,
     ) -> Result<&Synthesis, SessionError> {
         if self.synthesis.as_ref().is_none_or(|(mc, _)| *mc != self.mesh) {
             let per_photo = match self.photo_synthesis.take() {
@@ -203,6 +206,15 @@ impl Session {
 
     /// Applies one event; a refused event changes nothing.
     pub fn apply(&mut self, event: &SessionEvent) -> Result<StageTimings, SessionError> {
+        self.edit(event)?;
+        self.exaggerate()
+    }
+
+    /// Applies one event to the sketches alone (a refused event changes
+    /// nothing); [`Session::exaggerate`] brings M_c up to date. Several
+    /// edits may go before one exaggeration (a client that drew faster than
+    /// the pipeline: only the newest state is worth exaggerating).
+    pub fn edit(&mut self, event: &SessionEvent) -> Result<(), SessionError> {
         let t = Instant::now();
         match event {
             SessionEvent::Stroke { view, stroke } => {
@@ -227,7 +239,15 @@ impl Session {
                 self.done.push(view);
             }
         }
-        let sketch_ms = ms(t);
+        self.pending_sketch_ms += ms(t);
+        Ok(())
+    }
+
+    /// Re-runs caricInfer and caricRecon from the sketches as edited so far
+    /// and redraws both views' curves from the new mesh; what it took, the
+    /// edits' sketch time included.
+    pub fn exaggerate(&mut self) -> Result<StageTimings, SessionError> {
+        let sketch_ms = std::mem::take(&mut self.pending_sketch_ms);
         self.update(sketch_ms)?;
         Ok(self.timings)
     }

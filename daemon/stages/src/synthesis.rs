@@ -6,6 +6,7 @@
 //! What depends only on the photo and M (the warp's factorization) is built
 //! once, in [`PhotoSynthesis::new`], and serves every synthesis of the photo.
 
+use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
 
 use caric_geometry::per_vertex_normals;
@@ -67,6 +68,22 @@ pub enum SynthesisError {
     Fusing(#[from] FusingError),
     #[error("reShading: {0}")]
     ReShading(#[from] ReShadingError),
+    #[error("cancelled after {}", after.name())]
+    Cancelled { after: SynthesisStage },
+}
+
+/// Hears of each synthesis stage as it ends, and may stop the synthesis
+/// there (its client is gone). Any `FnMut(SynthesisStage, Duration)` is
+/// one that never stops it.
+pub trait Progress {
+    fn stage_done(&mut self, stage: SynthesisStage, took: Duration) -> ControlFlow<()>;
+}
+
+impl<F: FnMut(SynthesisStage, Duration)> Progress for F {
+    fn stage_done(&mut self, stage: SynthesisStage, took: Duration) -> ControlFlow<()> {
+        self(stage, took);
+        ControlFlow::Continue(())
+    }
 }
 
 /// Every stage's result of one synthesis. The face's stages work in its
@@ -170,14 +187,14 @@ impl PhotoSynthesis {
     }
 
     /// Synthesizes I_c for `mc: #(V'+R)×3` (M_c, photo pixels) from `photo`,
-    /// calling `progress` after each stage.
+    /// telling `progress` after each stage (which may cancel the rest).
     pub fn synthesize(
         &self,
         topology: &FaceTopology,
         photo: &Plane<[f32; 3]>,
         mc: &[[f32; 3]],
         detailnet: &DetailNet,
-        mut progress: impl FnMut(SynthesisStage, Duration),
+        mut progress: impl Progress,
     ) -> Result<Synthesis, SynthesisError> {
         if (photo.width, photo.height) != (self.width, self.height) {
             return Err(SynthesisError::PhotoSize { got: (photo.width, photo.height), expected: (self.width, self.height) });
@@ -191,7 +208,10 @@ impl PhotoSynthesis {
         let mut timed = |stage: SynthesisStage, start: Instant| {
             let d = start.elapsed();
             timings.push((stage, d));
-            progress(stage, d);
+            match progress.stage_done(stage, d) {
+                ControlFlow::Continue(()) => Ok(()),
+                ControlFlow::Break(()) => Err(SynthesisError::Cancelled { after: stage }),
+            }
         };
 
         let t = Instant::now();
@@ -212,20 +232,20 @@ impl PhotoSynthesis {
             return Err(SynthesisError::NothingRendered);
         }
         let region = textured.coverage.interpolate(tri, &self.shading_region).map(|r| r[0] > 0.5);
-        timed(SynthesisStage::Render, t);
+        timed(SynthesisStage::Render, t)?;
 
         let t = Instant::now();
         let enhanced = detailnet.enhance(&textured.color, &face)?;
-        timed(SynthesisStage::DetailEnhance, t);
+        timed(SynthesisStage::DetailEnhance, t)?;
 
         let t = Instant::now();
         let warped = self.warping.warp(photo, mc)?;
-        timed(SynthesisStage::Warping3d, t);
+        timed(SynthesisStage::Warping3d, t)?;
 
         let t = Instant::now();
         let keep_bg = openings(topology, &mc_w, w, h);
         let fused = bg_fusing(&enhanced, &face, &warped.crop(window), &keep_bg, &FusingParams::default())?;
-        timed(SynthesisStage::BgFusing, t);
+        timed(SynthesisStage::BgFusing, t)?;
 
         let t = Instant::now();
         let in_face = Plane::from_vec(w, h, face.data.iter().zip(&fused.foreground.data).map(|(&a, &b)| a && b).collect());
@@ -234,7 +254,7 @@ impl PhotoSynthesis {
         let reshaded = re_shading(&fused.image, &region, &n, &n_c, &in_face, &textured.color, &ReShadingParams::default())?;
         let mut result = warped.clone();
         result.paste(window, &reshaded.image);
-        timed(SynthesisStage::ReShading, t);
+        timed(SynthesisStage::ReShading, t)?;
 
         Ok(Synthesis { window, textured, face, enhanced, warped, keep_bg, fused, reshaded, result, timings })
     }
