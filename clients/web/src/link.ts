@@ -1,0 +1,189 @@
+// The one place that does I/O: the daemon (gRPC-Web on the page's own
+// origin), files, image decoding and animation frames. It carries out the
+// reducer's effects and reports what happened as actions.
+
+import { create } from "@bufbuild/protobuf";
+import { type Client, ConnectError, createClient } from "@connectrpc/connect";
+import { createGrpcWebTransport } from "@connectrpc/connect-web";
+import { Caric, type ClientEvent, ImageFormat, SendRequestSchema } from "./gen/caricshop/v1/caricshop_pb";
+import type { Action, Effect, Numbered } from "./state";
+
+type Dispatch = (action: Action) => void;
+
+export class Link {
+  private readonly caric: Client<typeof Caric>;
+  private attached: Attached | null = null;
+  private synthesis: AbortController | null = null;
+  private frameAsked = false;
+
+  constructor(private readonly dispatch: Dispatch) {
+    this.caric = createClient(Caric, createGrpcWebTransport({ baseUrl: location.origin }));
+  }
+
+  perform(effect: Effect): void {
+    switch (effect.kind) {
+      case "loadPhoto":
+        void this.loadPhoto(effect.file);
+        return;
+      case "attach":
+        // A new session ends the old one: its stream, its queue and its synthesis.
+        this.attached?.close();
+        this.synthesis?.abort();
+        this.attached = new Attached(this.caric, this.dispatch, effect.event);
+        return;
+      case "send":
+        this.attached?.send(effect.events);
+        return;
+      case "decodePreview": {
+        const { jpeg, eventIndex } = effect;
+        createImageBitmap(new Blob([jpeg as BlobPart], { type: "image/jpeg" })).then(
+          (image) => this.dispatch({ kind: "preview", image, eventIndex }),
+          // A frame that does not decode is skipped; the next one replaces it.
+          () => undefined,
+        );
+        return;
+      }
+      case "frame":
+        if (this.frameAsked) return;
+        this.frameAsked = true;
+        requestAnimationFrame(() => {
+          this.frameAsked = false;
+          this.dispatch({ kind: "frame" });
+        });
+        return;
+      case "synthesize":
+        this.synthesis?.abort();
+        this.synthesis = new AbortController();
+        void this.synthesize(effect.sessionId, effect.token, this.synthesis.signal);
+        return;
+    }
+  }
+
+  private async loadPhoto(file: File | null): Promise<void> {
+    try {
+      const bytes = file ? new Uint8Array(await file.arrayBuffer()) : await fetchPhoto();
+      const image = await createImageBitmap(new Blob([bytes as BlobPart]));
+      this.dispatch({ kind: "photo", photo: { bytes, image, size: { width: image.width, height: image.height } } });
+    } catch (e) {
+      this.dispatch({ kind: "photoFailed", error: e instanceof PhotoError ? e.message : `the photo does not decode: ${describe(e)}` });
+    }
+  }
+
+  /** Progress per stage, then the picture's chunks placed by offset. */
+  private async synthesize(sessionId: string, token: string, signal: AbortSignal): Promise<void> {
+    let picture: Uint8Array | null = null;
+    let received = 0;
+    try {
+      for await (const p of this.caric.synthesize({ sessionId, token, format: ImageFormat.PNG }, { signal })) {
+        switch (p.progress.case) {
+          case "stageDone":
+            this.dispatch({ kind: "synthStage", stage: p.progress.value.stage, ms: p.progress.value.ms });
+            break;
+          case "picture": {
+            const { offset, totalBytes, data } = p.progress.value;
+            const total = Number(totalBytes);
+            picture ??= new Uint8Array(total);
+            const at = Number(offset);
+            if (picture.length !== total || at + data.length > total) throw new Error(`picture chunk ${at}+${data.length} outside its ${total} bytes`);
+            picture.set(data, at);
+            received += data.length;
+            this.dispatch({ kind: "synthBytes", received, total });
+            break;
+          }
+          case "done": {
+            const done = p.progress.value;
+            if (!picture || received !== picture.length) throw new Error(`the picture came incomplete: ${received} of ${picture?.length ?? 0} bytes`);
+            const url = URL.createObjectURL(new Blob([picture as BlobPart], { type: "image/png" }));
+            const size = { width: done.pictureSize?.width ?? 0, height: done.pictureSize?.height ?? 0 };
+            this.dispatch({ kind: "synthDone", url, size, totalMs: done.totalMs });
+            return;
+          }
+          case "mesh":
+          case undefined:
+            break;
+        }
+      }
+      throw new Error("the synthesis ended before Done");
+    } catch (e) {
+      if (!signal.aborted) this.dispatch({ kind: "synthFailed", error: describe(e) });
+    }
+  }
+}
+
+/** One Attach stream's session: its answers, and the events after its
+ * first, sent in order with one Send in flight at a time. */
+class Attached {
+  private readonly abort = new AbortController();
+  private session: { id: string; token: string } | null = null;
+  private queue: Numbered[] = [];
+  private sending = false;
+
+  constructor(
+    private readonly caric: Client<typeof Caric>,
+    private readonly dispatch: Dispatch,
+    first: ClientEvent,
+  ) {
+    void this.listen(first);
+  }
+
+  close(): void {
+    this.abort.abort();
+  }
+
+  send(events: Numbered[]): void {
+    this.queue.push(...events);
+    void this.pump();
+  }
+
+  private async listen(first: ClientEvent): Promise<void> {
+    const signal = this.abort.signal;
+    try {
+      for await (const event of this.caric.attach(first, { signal })) {
+        if (event.event.case === "opened") {
+          this.session = { id: event.event.value.sessionId, token: event.event.value.token };
+          void this.pump();
+        }
+        this.dispatch({ kind: "server", event, at: performance.now() });
+      }
+      if (!signal.aborted) this.dispatch({ kind: "streamEnded", error: null });
+    } catch (e) {
+      if (!signal.aborted) this.dispatch({ kind: "streamEnded", error: `the drawing stream broke: ${describe(e)}` });
+    }
+  }
+
+  /** Sends everything queued as one batch once the previous Send is done;
+   * events wait here until Opened names the session. */
+  private async pump(): Promise<void> {
+    if (this.sending || !this.session || this.queue.length === 0 || this.abort.signal.aborted) return;
+    const batch = this.queue.splice(0);
+    this.sending = true;
+    try {
+      const request = create(SendRequestSchema, {
+        sessionId: this.session.id,
+        token: this.session.token,
+        firstEventIndex: BigInt(batch[0].index),
+        events: batch.map((n) => n.event),
+      });
+      await this.caric.send(request, { signal: this.abort.signal });
+    } catch (e) {
+      if (!this.abort.signal.aborted) this.dispatch({ kind: "sendFailed", error: describe(e) });
+    } finally {
+      this.sending = false;
+    }
+    void this.pump();
+  }
+}
+
+class PhotoError extends Error {}
+
+async function fetchPhoto(): Promise<Uint8Array> {
+  const response = await fetch("/photo");
+  if (response.status === 404) throw new PhotoError("the daemon has no default photo: pick one");
+  if (!response.ok) throw new PhotoError(`GET /photo: ${response.status} ${response.statusText}`);
+  return new Uint8Array(await response.arrayBuffer());
+}
+
+function describe(e: unknown): string {
+  if (e instanceof ConnectError) return e.message;
+  return e instanceof Error ? e.message : String(e);
+}

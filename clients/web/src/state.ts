@@ -1,0 +1,380 @@
+// The page's state and the one pure function that changes it: every input
+// (a pen sample, a button, a daemon's answer) is an Action; `reduce` returns
+// the next state and the effects for the I/O loop (link.ts) to carry out.
+
+import { create, type MessageInitShape } from "@bufbuild/protobuf";
+import {
+  ClientEventSchema,
+  RefusalCode,
+  type ClientEvent,
+  type Face,
+  type ServerEvent,
+  Tool,
+  View,
+  type ViewCurves,
+} from "./gen/caricshop/v1/caricshop_pb";
+
+/** Width and height, in whatever unit the field names. */
+export interface Size {
+  width: number;
+  height: number;
+}
+
+/** One pen sample in the current view's pixels (photo pixels). */
+export interface Sample {
+  x: number;
+  y: number;
+  pressure: number;
+  tMs: number;
+}
+
+/** The photo the page draws on, decoded by the browser. */
+export interface Photo {
+  bytes: Uint8Array;
+  image: ImageBitmap;
+  size: Size;
+}
+
+/** An edit sent and not yet answered, for its round trip and its refusal. */
+interface Pending {
+  kind: "stroke" | "view" | "undo" | "redo";
+  sentAt: number;
+  viewBefore: View;
+}
+
+/** The stroke being drawn: all its samples, and those not yet sent. */
+interface Stroke {
+  tool: Tool;
+  points: Sample[];
+  unsent: Sample[];
+}
+
+/** What the last answer on the drawing stream was. */
+export type AnswerKind = "none" | "opened" | "updated" | "superseded" | "refused";
+
+export interface Synthesis {
+  running: boolean;
+  stages: { stage: string; ms: number }[];
+  received: number;
+  total: number;
+  /** The picture's Blob URL and size once it is whole. */
+  picture: { url: string; size: Size; totalMs: number } | null;
+  error: string | null;
+}
+
+export interface State {
+  /** The room the canvas may fill (CSS px) and the screen's pixel ratio. */
+  box: Size;
+  dpr: number;
+  photo: Photo | null;
+  faceIndex: number;
+  /** Asked for at Open: the canvas's size in device pixels, capped. */
+  previewSize: Size;
+  connection: "none" | "opening" | "open" | "closed";
+  sessionId: string;
+  token: string;
+  faces: Face[];
+  front: ViewCurves | null;
+  side: ViewCurves | null;
+  /** The newest preview decoded, and the event it answers. */
+  preview: { image: ImageBitmap; eventIndex: number } | null;
+  view: View;
+  tool: Tool;
+  stroke: Stroke | null;
+  /** The stream index the next event gets (the Attach's Open is 0). */
+  nextIndex: number;
+  pending: ReadonlyMap<number, Pending>;
+  lastAnswer: AnswerKind;
+  counts: { updated: number; superseded: number; refused: number; previewDropped: number };
+  roundTripMs: number | null;
+  refusal: { eventIndex: number; code: string; message: string } | null;
+  message: string;
+  error: string | null;
+  synthesis: Synthesis | null;
+}
+
+export type Action =
+  | { kind: "resize"; box: Size; dpr: number }
+  | { kind: "pickPhoto"; file: File | null }
+  | { kind: "photo"; photo: Photo }
+  | { kind: "photoFailed"; error: string }
+  | { kind: "face"; index: number }
+  | { kind: "server"; event: ServerEvent; at: number }
+  | { kind: "streamEnded"; error: string | null }
+  | { kind: "sendFailed"; error: string }
+  | { kind: "preview"; image: ImageBitmap; eventIndex: number }
+  | { kind: "penDown"; sample: Sample }
+  | { kind: "penMove"; samples: Sample[] }
+  | { kind: "penUp"; samples: Sample[]; at: number }
+  | { kind: "frame" }
+  | { kind: "tool"; tool: Tool }
+  | { kind: "view"; view: View; at: number }
+  | { kind: "undo"; at: number }
+  | { kind: "redo"; at: number }
+  | { kind: "create" }
+  | { kind: "synthStage"; stage: string; ms: number }
+  | { kind: "synthBytes"; received: number; total: number }
+  | { kind: "synthDone"; url: string; size: Size; totalMs: number }
+  | { kind: "synthFailed"; error: string };
+
+/** An event numbered for the stream (SendRequest.first_event_index). */
+export interface Numbered {
+  index: number;
+  event: ClientEvent;
+}
+
+export type Effect =
+  /** Load the daemon's default photo (null) or a picked file. */
+  | { kind: "loadPhoto"; file: File | null }
+  /** End the current session, if any, and open one with this Attach. */
+  | { kind: "attach"; event: ClientEvent }
+  | { kind: "send"; events: Numbered[] }
+  | { kind: "decodePreview"; jpeg: Uint8Array; eventIndex: number }
+  /** Run one animation frame, then reduce `frame` (batches pen moves). */
+  | { kind: "frame" }
+  | { kind: "synthesize"; sessionId: string; token: string };
+
+/** The longest side a preview is asked for at, device px. */
+export const PREVIEW_CAP = 2048;
+
+export function initial(box: Size, dpr: number): State {
+  return {
+    box,
+    dpr,
+    photo: null,
+    faceIndex: 0,
+    previewSize: { width: 0, height: 0 },
+    connection: "none",
+    sessionId: "",
+    token: "",
+    faces: [],
+    front: null,
+    side: null,
+    preview: null,
+    view: View.FRONT,
+    tool: Tool.DRAW,
+    stroke: null,
+    nextIndex: 0,
+    pending: new Map(),
+    lastAnswer: "none",
+    counts: { updated: 0, superseded: 0, refused: 0, previewDropped: 0 },
+    roundTripMs: null,
+    refusal: null,
+    message: "loading the photo…",
+    error: null,
+    synthesis: null,
+  };
+}
+
+/** The canvas's CSS size: the photo scaled to fit `box`, aspect kept. */
+export function fit(photo: Size, box: Size): Size {
+  const scale = Math.min(box.width / photo.width, box.height / photo.height);
+  const s = Number.isFinite(scale) && scale > 0 ? scale : 1;
+  return { width: Math.max(1, Math.round(photo.width * s)), height: Math.max(1, Math.round(photo.height * s)) };
+}
+
+/** The preview size to ask for: the canvas in device pixels, no larger
+ * than the photo nor PREVIEW_CAP, aspect kept. */
+export function previewSize(photo: Size, box: Size, dpr: number): Size {
+  const css = fit(photo, box);
+  const want = Math.min(css.width * dpr, photo.width, (PREVIEW_CAP * photo.width) / Math.max(photo.width, photo.height));
+  const k = want / photo.width;
+  return { width: Math.max(1, Math.round(photo.width * k)), height: Math.max(1, Math.round(photo.height * k)) };
+}
+
+/** A point on the canvas (client px) in photo pixels: the canvas shows the
+ * whole photo frame, whichever view it draws. */
+export function toPhoto(clientX: number, clientY: number, rect: DOMRectReadOnly, photo: Size): { x: number; y: number } {
+  return { x: ((clientX - rect.left) / rect.width) * photo.width, y: ((clientY - rect.top) / rect.height) * photo.height };
+}
+
+const none: Effect[] = [];
+
+export function reduce(state: State, action: Action): [State, Effect[]] {
+  switch (action.kind) {
+    case "resize":
+      return [{ ...state, box: action.box, dpr: action.dpr }, none];
+    case "pickPhoto":
+      return [{ ...state, message: "loading the photo…", error: null }, [{ kind: "loadPhoto", file: action.file }]];
+    case "photo":
+      return open({ ...state, photo: action.photo }, 0);
+    case "photoFailed":
+      return [{ ...state, error: action.error }, none];
+    case "face":
+      return state.photo && action.index !== state.faceIndex && action.index < state.faces.length ? open(state, action.index) : [state, none];
+    case "server":
+      return answer(state, action.event, action.at);
+    case "streamEnded":
+      return [
+        { ...state, connection: "closed", stroke: null, error: action.error ?? state.error, message: "the session ended: pick a photo to start another" },
+        none,
+      ];
+    case "sendFailed":
+      return [{ ...state, error: `sending events failed: ${action.error}` }, none];
+    case "preview":
+      // Decodes may finish out of order: keep the newest event's frame.
+      if (state.preview && state.preview.eventIndex > action.eventIndex) return [state, none];
+      return [{ ...state, preview: { image: action.image, eventIndex: action.eventIndex } }, none];
+    case "penDown": {
+      if (state.connection !== "open" || state.stroke) return [state, none];
+      const stroke = { tool: state.tool, points: [action.sample], unsent: [] };
+      return emit({ ...state, stroke }, { case: "strokeBegin", value: { tool: state.tool, view: state.view, sample: action.sample } });
+    }
+    case "penMove": {
+      const stroke = state.stroke;
+      if (!stroke || action.samples.length === 0) return [state, none];
+      const next = { ...state, stroke: { ...stroke, points: [...stroke.points, ...action.samples], unsent: [...stroke.unsent, ...action.samples] } };
+      // The first unsent sample asks for a frame; the others ride along.
+      return [next, stroke.unsent.length === 0 ? [{ kind: "frame" }] : none];
+    }
+    case "frame": {
+      const stroke = state.stroke;
+      if (!stroke || stroke.unsent.length === 0) return [state, none];
+      return emit({ ...state, stroke: { ...stroke, unsent: [] } }, { case: "strokeMove", value: { samples: stroke.unsent } });
+    }
+    case "penUp": {
+      const stroke = state.stroke;
+      if (!stroke) return [state, none];
+      const pending = withPending(state, "stroke", action.at);
+      return emit({ ...state, stroke: null, pending }, { case: "strokeEnd", value: { samples: [...stroke.unsent, ...action.samples] } });
+    }
+    case "tool":
+      return [{ ...state, tool: action.tool }, none];
+    case "view":
+      if (state.connection !== "open" || state.stroke || action.view === state.view) return [state, none];
+      return emit({ ...state, view: action.view, pending: withPending(state, "view", action.at) }, { case: "setView", value: { view: action.view } });
+    case "undo":
+    case "redo":
+      if (state.connection !== "open" || state.stroke) return [state, none];
+      return emit({ ...state, pending: withPending(state, action.kind, action.at) }, { case: action.kind, value: {} });
+    case "create": {
+      if (state.connection !== "open" || state.synthesis?.running) return [state, none];
+      const synthesis: Synthesis = { running: true, stages: [], received: 0, total: 0, picture: null, error: null };
+      return [{ ...state, synthesis }, [{ kind: "synthesize", sessionId: state.sessionId, token: state.token }]];
+    }
+    case "synthStage":
+      return synthesis(state, (s) => ({ ...s, stages: [...s.stages, { stage: action.stage, ms: action.ms }] }));
+    case "synthBytes":
+      return synthesis(state, (s) => ({ ...s, received: action.received, total: action.total }));
+    case "synthDone":
+      return synthesis(state, (s) => ({ ...s, running: false, picture: { url: action.url, size: action.size, totalMs: action.totalMs } }));
+    case "synthFailed":
+      return synthesis(state, (s) => ({ ...s, running: false, error: action.error }));
+  }
+}
+
+/** A new session on the state's photo, face `faceIndex`: the old one ends
+ * with its Attach stream. */
+function open(state: State, faceIndex: number): [State, Effect[]] {
+  const photo = state.photo;
+  if (!photo) return [state, none];
+  const size = previewSize(photo.size, state.box, state.dpr);
+  const event = create(ClientEventSchema, {
+    event: { case: "open", value: { photo: { case: "photoBytes", value: photo.bytes }, faceIndex, previewSize: size } },
+  });
+  const next: State = {
+    ...initial(state.box, state.dpr),
+    photo,
+    faceIndex,
+    faces: state.faces,
+    previewSize: size,
+    tool: state.tool,
+    connection: "opening",
+    nextIndex: 1,
+    message: "finding the face…",
+  };
+  return [next, [{ kind: "attach", event }]];
+}
+
+/** Appends one event to the stream: numbered, and handed to the link. */
+function emit(state: State, event: MessageInitShape<typeof ClientEventSchema>["event"]): [State, Effect[]] {
+  const numbered = { index: state.nextIndex, event: create(ClientEventSchema, { event }) };
+  return [{ ...state, nextIndex: state.nextIndex + 1 }, [{ kind: "send", events: [numbered] }]];
+}
+
+function withPending(state: State, kind: Pending["kind"], at: number): ReadonlyMap<number, Pending> {
+  return new Map(state.pending).set(state.nextIndex, { kind, sentAt: at, viewBefore: state.view });
+}
+
+function synthesis(state: State, change: (s: Synthesis) => Synthesis): [State, Effect[]] {
+  return state.synthesis ? [{ ...state, synthesis: change(state.synthesis) }, none] : [state, none];
+}
+
+function answer(state: State, event: ServerEvent, at: number): [State, Effect[]] {
+  switch (event.event.case) {
+    case "opened": {
+      const o = event.event.value;
+      const message = `session ${o.sessionId.slice(0, 8)}… on face ${state.faceIndex + 1} of ${o.faces.length}: draw on the curves`;
+      const next: State = {
+        ...state,
+        connection: "open",
+        sessionId: o.sessionId,
+        token: o.token,
+        faces: o.faces,
+        front: o.front ?? null,
+        side: o.side ?? null,
+        lastAnswer: "opened",
+        message,
+        error: null,
+      };
+      return [next, none];
+    }
+    case "updated": {
+      const u = event.event.value;
+      const index = Number(u.eventIndex);
+      const [pending, roundTripMs] = settle(state, index, at);
+      const counts = { ...state.counts };
+      if (u.superseded) {
+        // Its curves are empty: the newer edit's answer carries them.
+        counts.superseded += 1;
+        return [{ ...state, pending, roundTripMs, counts, lastAnswer: "superseded", refusal: null, error: null }, none];
+      }
+      counts.updated += 1;
+      if (u.previewDropped) counts.previewDropped += 1;
+      const next: State = {
+        ...state,
+        pending,
+        roundTripMs,
+        counts,
+        front: u.front ?? state.front,
+        side: u.side ?? state.side,
+        lastAnswer: "updated",
+        refusal: null,
+        error: null,
+        message: timings(u.timings),
+      };
+      const effects: Effect[] = u.previewJpeg.length > 0 ? [{ kind: "decodePreview", jpeg: u.previewJpeg, eventIndex: index }] : none;
+      return [next, effects];
+    }
+    case "refused": {
+      const r = event.event.value;
+      const index = Number(r.eventIndex);
+      const was = state.pending.get(index);
+      const [pending, roundTripMs] = settle(state, index, at);
+      const code = RefusalCode[r.code] ?? String(r.code);
+      const counts = { ...state.counts, refused: state.counts.refused + 1 };
+      // A refused view switch left the session in the view it had.
+      const view = was?.kind === "view" ? was.viewBefore : state.view;
+      const refusal = { eventIndex: index, code, message: r.message };
+      // The Open itself refused: there is no session to draw on.
+      const connection = index === 0 ? "closed" : state.connection;
+      const next: State = { ...state, pending, roundTripMs, counts, view, connection, refusal, lastAnswer: "refused", error: `refused event ${index} (${code}): ${r.message}` };
+      return [next, none];
+    }
+    case undefined:
+      return [state, none];
+  }
+}
+
+/** The pending map without `index`, and the round trip it took. */
+function settle(state: State, index: number, at: number): [ReadonlyMap<number, Pending>, number | null] {
+  const was = state.pending.get(index);
+  if (!was) return [state.pending, state.roundTripMs];
+  const pending = new Map(state.pending);
+  pending.delete(index);
+  return [pending, at - was.sentAt];
+}
+
+function timings(stages: { stage: string; ms: number }[]): string {
+  return stages.map((t) => `${t.stage} ${t.ms.toFixed(1)}`).join(" · ");
+}

@@ -1,0 +1,211 @@
+// The page as a function of the state: the canvas (photo or preview, the
+// view's curves, the stroke being drawn), the controls, the status line,
+// the synthesis panel, and the state as JSON for tests and the curious.
+
+import { Tool, View, type ViewCurves } from "./gen/caricshop/v1/caricshop_pb";
+import { fit, type State } from "./state";
+
+/** The page's elements render writes to (index.html). */
+export interface Dom {
+  canvas: HTMLCanvasElement;
+  draw: HTMLButtonElement;
+  erase: HTMLButtonElement;
+  front: HTMLButtonElement;
+  side: HTMLButtonElement;
+  undo: HTMLButtonElement;
+  redo: HTMLButtonElement;
+  faces: HTMLSelectElement;
+  create: HTMLButtonElement;
+  status: HTMLElement;
+  progress: HTMLOListElement;
+  picture: HTMLImageElement;
+  download: HTMLAnchorElement;
+  state: HTMLElement;
+}
+
+export function dom(): Dom {
+  const get = <T extends HTMLElement>(id: string) => {
+    const el = document.getElementById(id);
+    if (!el) throw new Error(`index.html lacks #${id}`);
+    return el as T;
+  };
+  return {
+    canvas: get("canvas"),
+    draw: get("tool-draw"),
+    erase: get("tool-erase"),
+    front: get("view-front"),
+    side: get("view-side"),
+    undo: get("undo"),
+    redo: get("redo"),
+    faces: get("faces"),
+    create: get("create"),
+    status: get("status"),
+    progress: get("progress"),
+    picture: get("picture"),
+    download: get("download"),
+    state: get("state"),
+  };
+}
+
+const SIDE_PAPER = "#f3efe6";
+const CURVE = "#19e3ff";
+const INK = { [Tool.DRAW]: "rgba(60, 255, 120, 0.9)", [Tool.ERASE]: "rgba(255, 60, 60, 0.55)" } as Record<Tool, string>;
+
+export function render(state: State, d: Dom): void {
+  drawCanvas(state, d.canvas);
+  const open = state.connection === "open";
+  const idle = open && !state.stroke;
+  press(d.draw, state.tool === Tool.DRAW);
+  press(d.erase, state.tool === Tool.ERASE);
+  press(d.front, state.view === View.FRONT);
+  press(d.side, state.view === View.SIDE);
+  for (const b of [d.front, d.side, d.undo, d.redo]) b.disabled = !idle;
+  d.create.disabled = !open || (state.synthesis?.running ?? false);
+  renderFaces(state, d.faces);
+  d.status.textContent = statusLine(state);
+  d.status.classList.toggle("error", state.error !== null);
+  renderSynthesis(state, d);
+  setText(d.state, JSON.stringify(exposed(state)));
+}
+
+function drawCanvas(state: State, canvas: HTMLCanvasElement): void {
+  const photo = state.photo;
+  if (!photo) return;
+  const css = fit(photo.size, state.box);
+  const w = Math.round(css.width * state.dpr);
+  const h = Math.round(css.height * state.dpr);
+  if (canvas.width !== w || canvas.height !== h) {
+    canvas.width = w;
+    canvas.height = h;
+    canvas.style.width = `${css.width}px`;
+    canvas.style.height = `${css.height}px`;
+  }
+  const ctx = canvas.getContext("2d");
+  if (!ctx) return;
+  ctx.setTransform(1, 0, 0, 1, 0, 0);
+  if (state.view === View.FRONT) {
+    ctx.drawImage(state.preview?.image ?? photo.image, 0, 0, w, h);
+  } else {
+    // There is no side preview: the profile's curves on paper.
+    ctx.fillStyle = SIDE_PAPER;
+    ctx.fillRect(0, 0, w, h);
+  }
+  // From here on, photo pixels; line widths in device px over the scale.
+  const scale = w / photo.size.width;
+  ctx.setTransform(scale, 0, 0, scale, 0, 0);
+  ctx.lineJoin = "round";
+  ctx.lineCap = "round";
+  const curves = state.view === View.FRONT ? state.front : state.side;
+  ctx.strokeStyle = state.view === View.FRONT ? CURVE : "#1b5fd0";
+  ctx.lineWidth = (1.5 * state.dpr) / scale;
+  for (const c of curves?.curves ?? []) {
+    ctx.beginPath();
+    for (let k = 0; k + 1 < c.xy.length; k += 2) {
+      if (k === 0) ctx.moveTo(c.xy[k], c.xy[k + 1]);
+      else ctx.lineTo(c.xy[k], c.xy[k + 1]);
+    }
+    if (c.closed) ctx.closePath();
+    ctx.stroke();
+  }
+  const stroke = state.stroke;
+  if (stroke) {
+    ctx.strokeStyle = INK[stroke.tool] ?? CURVE;
+    for (let k = 1; k < stroke.points.length; k++) {
+      const a = stroke.points[k - 1];
+      const b = stroke.points[k];
+      ctx.lineWidth = ((stroke.tool === Tool.ERASE ? 10 : 2) * state.dpr * (0.5 + b.pressure)) / scale;
+      ctx.beginPath();
+      ctx.moveTo(a.x, a.y);
+      ctx.lineTo(b.x, b.y);
+      ctx.stroke();
+    }
+  }
+}
+
+function press(button: HTMLButtonElement, on: boolean): void {
+  const v = String(on);
+  if (button.getAttribute("aria-pressed") !== v) button.setAttribute("aria-pressed", v);
+}
+
+function setText(el: HTMLElement, text: string): void {
+  if (el.textContent !== text) el.textContent = text;
+}
+
+function renderFaces(state: State, select: HTMLSelectElement): void {
+  const labels = state.faces.map((f, k) => `face ${k + 1} (${Math.round(f.width)}×${Math.round(f.height)} px, ${Math.round(f.score * 100)} %)`);
+  const have = Array.from(select.options, (o) => o.text);
+  if (have.join("\n") !== labels.join("\n")) select.replaceChildren(...labels.map((text, k) => new Option(text, String(k))));
+  select.value = String(state.faceIndex);
+  select.hidden = state.faces.length < 2;
+  select.disabled = state.connection === "opening";
+}
+
+function statusLine(state: State): string {
+  const parts: string[] = [];
+  if (state.roundTripMs !== null) parts.push(`round trip ${Math.round(state.roundTripMs)} ms`);
+  if (state.error) parts.push(state.error);
+  else parts.push(state.message);
+  const c = state.counts;
+  if (c.superseded + c.previewDropped > 0) parts.push(`superseded ${c.superseded}, previews dropped ${c.previewDropped}`);
+  return parts.join(" — ");
+}
+
+function renderSynthesis(state: State, d: Dom): void {
+  const s = state.synthesis;
+  const lines = s ? s.stages.map((t) => `${t.stage} ${t.ms.toFixed(0)} ms`) : [];
+  if (s?.running) lines.push(s.total > 0 ? `picture ${Math.round((100 * s.received) / s.total)} %` : "working…");
+  if (s?.error) lines.push(`failed: ${s.error}`);
+  if (s?.picture) lines.push(`done in ${s.picture.totalMs.toFixed(0)} ms`);
+  const have = Array.from(d.progress.children, (li) => li.textContent ?? "");
+  if (have.join("\n") !== lines.join("\n")) {
+    d.progress.replaceChildren(
+      ...lines.map((text) => {
+        const li = document.createElement("li");
+        li.textContent = text;
+        return li;
+      }),
+    );
+  }
+  const url = s?.picture?.url ?? "";
+  if (d.picture.getAttribute("src") !== url) {
+    if (url) d.picture.src = url;
+    else d.picture.removeAttribute("src");
+    d.download.href = url;
+  }
+  d.picture.hidden = !url;
+  d.download.hidden = !url;
+}
+
+/** What a test (or a person in the inspector) reads: `<pre id="state">`. */
+function exposed(state: State) {
+  const curves = (v: ViewCurves | null) => Object.fromEntries((v?.curves ?? []).map((c) => [c.name, { closed: c.closed, xy: c.xy.map((x) => Math.round(x * 100) / 100) }]));
+  return {
+    connection: state.connection,
+    sessionId: state.sessionId,
+    photo: state.photo?.size ?? null,
+    previewSize: state.previewSize,
+    faces: state.faces.length,
+    faceIndex: state.faceIndex,
+    view: View[state.view],
+    tool: Tool[state.tool],
+    drawing: state.stroke !== null,
+    nextIndex: state.nextIndex,
+    unanswered: state.pending.size,
+    lastAnswer: state.lastAnswer,
+    counts: state.counts,
+    roundTripMs: state.roundTripMs,
+    refusal: state.refusal,
+    error: state.error,
+    preview: state.preview?.eventIndex ?? null,
+    curves: { front: curves(state.front), side: curves(state.side) },
+    synthesis: state.synthesis && {
+      running: state.synthesis.running,
+      stages: state.synthesis.stages.map((t) => t.stage),
+      received: state.synthesis.received,
+      total: state.synthesis.total,
+      picture: state.synthesis.picture && { size: state.synthesis.picture.size, totalMs: state.synthesis.picture.totalMs },
+      error: state.synthesis.error,
+    },
+  };
+}
+

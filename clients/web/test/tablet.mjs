@@ -1,0 +1,204 @@
+// The tablet page against a running caricd, in headless Chromium driven by
+// playwright-core: open, a refused stroke, erase and redraw the nose with
+// real pointer events, side view and back, undo and redo, create.
+//
+//   CARICD_URL=http://127.0.0.1:PORT PHOTO=tests/fixtures/obama.jpg \
+//     SHOTS=dir node test/tablet.mjs
+// (test.sh starts the daemon and runs this.)
+
+import assert from "node:assert/strict";
+import { mkdir, readFile } from "node:fs/promises";
+import { join } from "node:path";
+import { chromium } from "playwright-core";
+
+const url = process.env.CARICD_URL ?? assert.fail("CARICD_URL names the daemon");
+const photoPath = process.env.PHOTO ?? assert.fail("PHOTO names the daemon's --photo");
+const shots = process.env.SHOTS ?? "target/web-test";
+const chromiumPath = process.env.CHROMIUM ?? "/usr/bin/chromium";
+/** shapeRec on open and the synthesis take seconds on two cores. */
+const SLOW = 180_000;
+
+/** The photo's size from its JPEG frame header, independently of any decoder. */
+function jpegSize(bytes) {
+  for (let i = 2; i + 9 < bytes.length; ) {
+    assert.equal(bytes[i], 0xff, "a JPEG marker");
+    const marker = bytes[i + 1];
+    const length = (bytes[i + 2] << 8) | bytes[i + 3];
+    if (marker >= 0xc0 && marker <= 0xcf && ![0xc4, 0xc8, 0xcc].includes(marker)) {
+      return { height: (bytes[i + 5] << 8) | bytes[i + 6], width: (bytes[i + 7] << 8) | bytes[i + 8] };
+    }
+    i += 2 + length;
+  }
+  throw new Error("no JPEG frame header");
+}
+
+const points = (curve) => Array.from({ length: curve.xy.length / 2 }, (_, k) => [curve.xy[2 * k], curve.xy[2 * k + 1]]);
+const bbox = (pts) => {
+  const xs = pts.map((p) => p[0]);
+  const ys = pts.map((p) => p[1]);
+  return { width: Math.max(...xs) - Math.min(...xs), height: Math.max(...ys) - Math.min(...ys), top: Math.min(...ys) };
+};
+const maxDistance = (a, b) => {
+  assert.equal(a.length, b.length, "same point count");
+  return Math.max(...a.map((p, k) => Math.hypot(p[0] - b[k][0], p[1] - b[k][1])));
+};
+
+/** A closed path through `pts` resampled every `step` px (as tests/scripts/make_scripts.py). */
+function resample(pts, step) {
+  const out = [pts[0]];
+  let carry = 0;
+  for (let k = 1; k < pts.length; k++) {
+    const [ax, ay] = pts[k - 1];
+    const [bx, by] = pts[k];
+    const len = Math.hypot(bx - ax, by - ay);
+    let d = step - carry;
+    while (d <= len) {
+      out.push([ax + ((bx - ax) * d) / len, ay + ((by - ay) * d) / len]);
+      d += step;
+    }
+    carry = len - (d - step);
+  }
+  out.push(pts[pts.length - 1]);
+  return out;
+}
+
+const browser = await chromium.launch({ executablePath: chromiumPath, args: ["--no-sandbox"] });
+const failures = [];
+try {
+  await mkdir(shots, { recursive: true });
+  const page = await browser.newPage({ viewport: { width: 1280, height: 900 }, deviceScaleFactor: 1 });
+  page.on("pageerror", (e) => failures.push(`page error: ${e.message}`));
+  page.on("console", (m) => m.type() === "error" && failures.push(`console: ${m.text()}`));
+
+  const state = async () => JSON.parse((await page.textContent("#state")) || "{}");
+  /** Waits until the page's state satisfies `predicate` (a function source over `s`). */
+  const until = async (predicate, what, timeout = 60_000) => {
+    try {
+      await page.waitForFunction((p) => new Function("s", `return ${p}`)(JSON.parse(document.getElementById("state").textContent || "{}")), predicate, { timeout, polling: 50 });
+    } catch (e) {
+      throw new Error(`waiting for ${what} (${predicate}): ${e.message}\nstate: ${JSON.stringify(await state()).slice(0, 600)}`);
+    }
+    return state();
+  };
+  const canvas = page.locator("#canvas");
+  /** Photo pixels to page pixels, through the canvas's box. */
+  const toPage = async (s) => {
+    const box = await canvas.boundingBox();
+    return ([x, y]) => [box.x + (x / s.photo.width) * box.width, box.y + (y / s.photo.height) * box.height];
+  };
+  /** One stroke by real pointer events: down, a move per point, up. */
+  const stroke = async (tool, pts) => {
+    await page.click(`#tool-${tool}`);
+    const at = await toPage(await state());
+    const [x0, y0] = at(pts[0]);
+    await page.mouse.move(x0, y0);
+    await page.mouse.down();
+    for (const p of pts.slice(1)) await page.mouse.move(...at(p));
+    await page.mouse.up();
+  };
+  /** The canvas's colour at a photo pixel. */
+  const pixel = (s, [x, y]) =>
+    page.evaluate(
+      ({ x, y, w, h }) => {
+        const c = document.getElementById("canvas");
+        return Array.from(c.getContext("2d").getImageData(Math.floor((x / w) * c.width), Math.floor((y / h) * c.height), 1, 1).data);
+      },
+      { x, y, w: s.photo.width, h: s.photo.height },
+    );
+  const isCurveColour = ([r, g, b]) => r < 90 && g > 170 && b > 200;
+
+  // Open: the default photo, its curves drawn over it.
+  await page.goto(url);
+  const photoSize = jpegSize(await readFile(photoPath));
+  let s = await until("s.connection === 'open' || s.error", "Opened", SLOW);
+  assert.equal(s.connection, "open", `opened: ${s.error}`);
+  assert.match(s.sessionId, /^[0-9a-f]{32}$/);
+  assert.deepEqual(s.photo, photoSize, "the page decoded the daemon's photo");
+  assert.ok(s.previewSize.width > 0 && s.previewSize.width <= photoSize.width, `preview ${JSON.stringify(s.previewSize)}`);
+  const nose0 = points(s.curves.front.nose);
+  assert.ok(nose0.length >= 16, `nose has ${nose0.length} points`);
+  assert.ok(s.curves.side.profile, "side curves came with Opened");
+  await page.waitForTimeout(100); // one frame for the canvas
+  const onCurve = await Promise.all(nose0.slice(0, 8).map((p) => pixel(s, p)));
+  assert.ok(onCurve.filter(isCurveColour).length >= 6, `nose points drawn in the curve colour: ${JSON.stringify(onCurve)}`);
+  await page.screenshot({ path: join(shots, "1-opened.png") });
+
+  // A stroke on no curve is refused, named, and the session goes on.
+  await stroke("draw", [[20, 20], [40, 22], [60, 25], [80, 30]]);
+  s = await until("s.lastAnswer === 'refused'", "a refusal");
+  assert.equal(s.refusal.code, "BAD_STROKE");
+  assert.equal(s.refusal.eventIndex, s.nextIndex - 1, "the refusal names the stroke's StrokeEnd");
+  assert.match(await page.textContent("#status"), /refused event \d+ \(BAD_STROKE\)/);
+  assert.deepEqual(points(s.curves.front.nose), nose0, "a refused stroke changes nothing");
+
+  // Erase the whole nose 1.5 px inside it, then redraw it 25 % wider and 30 % taller.
+  const n = nose0.length;
+  const cx = nose0.reduce((a, p) => a + p[0], 0) / n;
+  const cy = nose0.reduce((a, p) => a + p[1], 0) / n;
+  const inset = nose0.map(([x, y]) => {
+    const d = Math.hypot(x - cx, y - cy);
+    const k = d > 0 ? 1.5 / d : 0;
+    return [x + (cx - x) * k, y + (cy - y) * k];
+  });
+  await stroke("erase", resample([...inset, inset[0]], 3));
+  s = await until("s.counts.updated >= 1 && s.unanswered === 0", "the erase's answer");
+  assert.equal(s.counts.refused, 1, `the erase applied: ${s.error}`);
+  const erased = points(s.curves.front.nose);
+  const top = bbox(nose0).top;
+  const grown = nose0.map(([x, y]) => [cx + (x - cx) * 1.25, top + (y - top) * 1.3]);
+  await stroke("draw", resample([...grown, grown[0]], 3));
+  s = await until("s.counts.updated + s.counts.superseded >= 2 && s.unanswered === 0 && s.lastAnswer === 'updated'", "the draw's answer");
+  assert.equal(s.counts.refused, 1, `the draw applied: ${s.error}`);
+  const drawn = points(s.curves.front.nose);
+  const [b0, b1] = [bbox(nose0), bbox(drawn)];
+  assert.ok(b1.width > 1.1 * b0.width && b1.height > 1.1 * b0.height, `the nose grew: ${JSON.stringify(b0)} → ${JSON.stringify(b1)}`);
+  assert.match(await page.textContent("#status"), /round trip \d+ ms/);
+  s = await until("s.preview !== null", "a preview frame");
+  await page.screenshot({ path: join(shots, "2-nose-redrawn.png") });
+
+  // Side view: the profile on paper; then back to the front.
+  await page.click("#view-side");
+  s = await until("s.view === 'SIDE' && s.unanswered === 0 && s.lastAnswer === 'updated'", "the side view");
+  await page.waitForTimeout(100);
+  const paper = await pixel(s, [2, 2]);
+  assert.deepEqual(paper.slice(0, 3), [0xf3, 0xef, 0xe6], "the side view draws on paper, not the photo");
+  await page.screenshot({ path: join(shots, "3-side.png") });
+  await page.click("#view-front");
+  s = await until("s.view === 'FRONT' && s.unanswered === 0 && s.lastAnswer === 'updated'", "the front view again");
+  assert.ok(maxDistance(points(s.curves.front.nose), drawn) < 0.5, "switching views changes no curve");
+
+  // Undo takes back the draw (the erase remains); redo puts it back.
+  await page.click("#undo");
+  s = await until(`s.counts.updated >= ${s.counts.updated + 1} && s.unanswered === 0`, "the undo's answer");
+  assert.ok(maxDistance(points(s.curves.front.nose), erased) < 0.5, "undo restores the curves before the draw");
+  await page.click("#redo");
+  s = await until(`s.counts.updated >= ${s.counts.updated + 1} && s.unanswered === 0`, "the redo's answer");
+  assert.ok(maxDistance(points(s.curves.front.nose), drawn) < 0.5, "redo restores the drawn nose");
+
+  // Create: progress per stage, then the picture at the photo's size.
+  await page.click("#create");
+  s = await until("s.synthesis && !s.synthesis.running", "the synthesis", SLOW);
+  assert.equal(s.synthesis.error, null, "the synthesis succeeded");
+  assert.ok(s.synthesis.stages.length >= 3, `stages: ${s.synthesis.stages}`);
+  assert.equal(s.synthesis.received, s.synthesis.total);
+  assert.deepEqual(s.synthesis.picture.size, photoSize, "Done names the photo's size");
+  const progress = await page.locator("#progress li").allTextContents();
+  assert.ok(progress.length >= s.synthesis.stages.length, `progress lines: ${progress}`);
+  const picture = await page.waitForFunction(() => {
+    const img = document.getElementById("picture");
+    return img.complete && img.naturalWidth > 0 && { width: img.naturalWidth, height: img.naturalHeight };
+  }, null, { timeout: 10_000 });
+  assert.deepEqual(await picture.jsonValue(), photoSize, "the picture decodes at the photo's size");
+  assert.match((await page.getAttribute("#download", "href")) ?? "", /^blob:/);
+  await page.screenshot({ path: join(shots, "4-created.png") });
+} catch (e) {
+  failures.push(e.stack ?? String(e));
+} finally {
+  await browser.close();
+}
+if (failures.length > 0) {
+  console.error(failures.join("\n"));
+  console.log("tablet: 0 passed, 1 failed");
+  process.exit(1);
+}
+console.log("tablet: 1 passed, 0 failed");
