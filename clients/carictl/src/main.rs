@@ -1,8 +1,11 @@
-//! carictl: caricshop's command-line client.
+//! carictl: caricshop's command-line client. `fit` and `edit` work on a
+//! photo without a daemon; `replay` streams a recorded session to caricd
+//! (through the library's client, `carictl::drive`).
 
 mod edit;
 mod fit;
 mod obj;
+mod replay;
 mod report;
 mod synthesis;
 
@@ -23,11 +26,16 @@ enum Command {
     Fit(fit::FitArgs),
     /// Apply a recorded session's edits to a photo and report the exaggerated face.
     Edit(edit::EditArgs),
+    /// Stream a recorded session to a daemon (caricd) over Caric.Draw, in
+    /// real time or as fast as possible; print each answer's round trip and
+    /// write the results.
+    Replay(replay::ReplayArgs),
 }
 
 fn main() -> ExitCode {
     match Cli::parse().command {
         Command::Fit(args) => fit::run(&args),
         Command::Edit(args) => edit::run(&args),
+        Command::Replay(args) => replay::run(&args),
     }
 }

@@ -2,11 +2,13 @@
 //! intermediate image of its synthesis, and the paper's two baselines.
 
 use std::path::Path;
+use std::time::Duration;
 
 use caric_imaging::{Plane, RgbImage};
 use caric_stages::detail_enhance::DetailNet;
 use caric_stages::refinement::{MouthTemplate, ear_edit, mouth_fill};
 use caric_stages::session::Session;
+use caric_stages::synthesis::SynthesisStage;
 use caric_stages::warping_3d::{GridWarp, WarpOptions};
 use caric_stages::CurveName;
 
@@ -79,7 +81,7 @@ pub fn write(outputs: &Outputs, session: &mut Session, photo: &RgbImage, detailn
     let (w, h) = (photo.width() as usize, photo.height() as usize);
     let plane = Plane::from_rgb(photo);
     session
-        .synthesize(&plane, detailnet, |stage, d| {
+        .synthesize(&plane, detailnet, |stage: SynthesisStage, d: Duration| {
             eprintln!("carictl: {:<13} {:>8.1} ms", stage.name(), d.as_secs_f64() * 1e3);
         })
         .map_err(|e| e.to_string())?;
