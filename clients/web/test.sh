@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The tablet page's tests: the reducer's unit tests, then the page in
 # headless Chromium against a real caricd on a free loopback port.
-# Installs what is missing (Debian's chromium, node_modules); screenshots go
+# Installs what is missing (Debian's chromium, node_modules, ONNX Runtime); screenshots go
 # to target/web-test/. Exits non-zero on any failure.
 set -euo pipefail
 
@@ -21,6 +21,7 @@ fi
 npm run --silent unit
 
 cd "$root"
+models/install-onnxruntime.sh
 cargo build --release -p caricd
 port=$(node -e 'const s = require("net").createServer().listen(0, "127.0.0.1", () => { console.log(s.address().port); s.close(); })')
 journal=$(mktemp -d)
