@@ -244,15 +244,15 @@ impl DrawSession {
     }
 
     /// Closes the stream (which ends the session) and checks that the
-    /// daemon ends it cleanly, with nothing more to say.
-    pub async fn close(self) -> Result<(), ClientError> {
-        let Self { tx, mut answers, answer_timeout, .. } = self;
+    /// daemon ends it cleanly, with nothing more to say; the ledger.
+    pub async fn close(self) -> Result<Ledger, ClientError> {
+        let Self { tx, mut answers, answer_timeout, ledger, .. } = self;
         drop(tx);
         let last = tokio::time::timeout(answer_timeout, answers.message())
             .await
             .map_err(|_| ClientError::Unexpected("the stream did not end after the client closed it".into()))??;
         match last {
-            None => Ok(()),
+            None => Ok(ledger),
             Some(extra) => Err(ClientError::Unexpected(format!("an answer after every event was answered: {extra:?}"))),
         }
     }

@@ -8,8 +8,10 @@ pub mod drive;
 pub mod plan;
 pub mod synthesize;
 
+use std::str::FromStr;
+
 use caric_wire::connect::ConnectError;
-use caric_wire::v1::RefusalCode;
+use caric_wire::v1::{RefusalCode, Size};
 
 /// Why talking to the daemon failed (a refused edit is not an error: it is
 /// an answer, counted in [`drive::Ledger`]).
@@ -29,6 +31,20 @@ pub enum ClientError {
     Unexpected(String),
 }
 
+/// A preview size as given on a command line: `WIDTHxHEIGHT`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PreviewSize(pub Size);
+
+impl FromStr for PreviewSize {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("{s:?} is not WIDTHxHEIGHT, e.g. 455x568");
+        let (w, h) = s.split_once(['x', '×']).ok_or_else(bad)?;
+        let (width, height) = (w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?);
+        Ok(Self(Size { width, height }))
+    }
+}
+
 /// The `q`-quantile (0 to 1, nearest rank) of `sorted`, ascending; NaN
 /// when it is empty.
 pub fn quantile(sorted: &[f64], q: f64) -> f64 {
@@ -41,7 +57,15 @@ pub fn quantile(sorted: &[f64], q: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
-    use super::quantile;
+    use super::*;
+
+    #[test]
+    fn preview_sizes_parse_as_width_x_height() {
+        assert_eq!("455x568".parse::<PreviewSize>().unwrap().0, Size { width: 455, height: 568 });
+        for bad in ["455", "x568", "455x", "-1x2", "455x568x3"] {
+            assert!(bad.parse::<PreviewSize>().unwrap_err().contains("WIDTHxHEIGHT"), "{bad}");
+        }
+    }
 
     #[test]
     fn quantiles_are_nearest_rank() {

@@ -55,19 +55,21 @@ pub struct Edit {
     pub events: Vec<Timed>,
 }
 
-/// The script's edits; the samples of a stroke after its first go out in
-/// batches spanning less than `batch_ms` each (0: one sample a batch).
+/// The script's edits; see [`edit`].
 pub fn edits(script: &SessionScript, batch_ms: f64) -> Vec<Edit> {
-    script
-        .events
-        .iter()
-        .map(|event| match event {
-            Recorded::Stroke(stroke) => stroke_edit(stroke, batch_ms),
-            &Recorded::View { t, view } => single(t, Kind::SetView, Event::SetView(wire::SetView { view: wire_view(view).into() })),
-            &Recorded::Undo { t } => single(t, Kind::Undo, Event::Undo(wire::Undo {})),
-            &Recorded::Redo { t } => single(t, Kind::Redo, Event::Redo(wire::Redo {})),
-        })
-        .collect()
+    script.events.iter().map(|event| edit(event, batch_ms)).collect()
+}
+
+/// One recorded event as an edit; the samples of a stroke after its first
+/// go out in batches spanning less than `batch_ms` each (0: one sample a
+/// batch).
+pub fn edit(event: &Recorded, batch_ms: f64) -> Edit {
+    match event {
+        Recorded::Stroke(stroke) => stroke_edit(stroke, batch_ms),
+        &Recorded::View { t, view } => single(t, Kind::SetView, Event::SetView(wire::SetView { view: wire_view(view).into() })),
+        &Recorded::Undo { t } => single(t, Kind::Undo, Event::Undo(wire::Undo {})),
+        &Recorded::Redo { t } => single(t, Kind::Redo, Event::Redo(wire::Redo {})),
+    }
 }
 
 fn single(t: f64, kind: Kind, event: Event) -> Edit {
@@ -77,7 +79,7 @@ fn single(t: f64, kind: Kind, event: Event) -> Edit {
 /// A stroke as pen-down with its first sample, moves, and pen-up with the
 /// last batch: each batch goes out at its last sample's time, pen-up at the
 /// stroke's end.
-pub fn stroke_edit(stroke: &RecordedStroke, batch_ms: f64) -> Edit {
+fn stroke_edit(stroke: &RecordedStroke, batch_ms: f64) -> Edit {
     let t0 = stroke.t_begin;
     let (first, rest) = stroke.samples.split_first().expect("the replay format: a stroke has a sample");
     let mut events = vec![Timed {

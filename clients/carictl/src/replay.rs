@@ -9,15 +9,14 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::str::FromStr;
 use std::time::Duration;
 
 use caric_stages::replay;
 use caric_wire::connect::Target;
-use caric_wire::v1::{Open, Size, ViewCurves, open};
+use caric_wire::v1::{Open, ViewCurves, open};
 use carictl::drive::{DrawSession, Ledger, Pace, Reply, Verdict};
 use carictl::plan;
-use carictl::{ClientError, quantile, synthesize};
+use carictl::{ClientError, PreviewSize, quantile, synthesize};
 use serde::Serialize;
 
 #[derive(clap::Args)]
@@ -54,20 +53,6 @@ pub struct ReplayArgs {
     /// Give up when an answer takes longer than this, in seconds.
     #[arg(long, value_name = "S", default_value_t = 120)]
     timeout: u64,
-}
-
-/// `--preview WxH`.
-#[derive(Debug, Clone, Copy)]
-struct PreviewSize(Size);
-
-impl FromStr for PreviewSize {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        let bad = || format!("{s:?} is not WIDTHxHEIGHT, e.g. 455x568");
-        let (w, h) = s.split_once(['x', '×']).ok_or_else(bad)?;
-        let (width, height) = (w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?);
-        Ok(Self(Size { width, height }))
-    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -139,10 +124,8 @@ async fn replay(args: &ReplayArgs) -> Result<usize, Error> {
             }
         }
     }
-    let refused = session.ledger.refused();
     // The synthesis needs the session, which closing the stream ends.
-    session.close().await?;
-    Ok(refused)
+    Ok(session.close().await?.refused())
 }
 
 /// One answer as printed: index, kind, round trip, verdict.

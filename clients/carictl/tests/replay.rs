@@ -1,0 +1,122 @@
+//! `carictl replay` against a caricd serving in this process: the curves it
+//! writes are the offline session's, and a refused event is printed and
+//! fails the run.
+
+#[path = "../../../daemon/caricd/benches/client/mod.rs"]
+mod client;
+
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+use caric_stages::replay;
+use caric_stages::session::SessionEvent;
+use caric_stages::sketch::View;
+use client::{offline_session, photo_bytes, tests_dir};
+use serde_json::Value;
+
+/// One caricd for every test here, on a free port, journalling into a
+/// directory of its own.
+fn daemon() -> SocketAddr {
+    static ADDR: OnceLock<SocketAddr> = OnceLock::new();
+    *ADDR.get_or_init(|| {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
+            rt.block_on(async {
+                let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+                tx.send(listener.local_addr().unwrap()).unwrap();
+                let config = caricd::Config { journal: scratch("journal"), ..Default::default() };
+                caricd::serve(listener, config).await.unwrap();
+            });
+        });
+        rx.recv().unwrap()
+    })
+}
+
+/// A fresh directory under the target dir's tmp.
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("carictl-replay-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn replay(script: &Path, out: &Path) -> Output {
+    let output = Command::new(env!("CARGO_BIN_EXE_carictl"))
+        .args(["replay", "--fast", "--addr", &format!("http://{}", daemon())])
+        .arg(script)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    eprintln!("{}{}", String::from_utf8_lossy(&output.stdout), String::from_utf8_lossy(&output.stderr));
+    output
+}
+
+/// The largest distance between `written`'s points (curves.json's
+/// `[[x, y], ...]`) and `expected`'s.
+fn max_distance(written: &Value, expected: &[[f32; 2]]) -> f64 {
+    let points = written.as_array().unwrap();
+    assert_eq!(points.len(), expected.len());
+    points
+        .iter()
+        .zip(expected)
+        .map(|(p, q)| (p[0].as_f64().unwrap() - f64::from(q[0])).hypot(p[1].as_f64().unwrap() - f64::from(q[1])))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn replaying_the_nose_script_writes_the_offline_session_s_curves() {
+    let script_path = tests_dir().join("scripts/obama_enlarge_nose.jsonl");
+    let out = scratch("nose");
+    let output = replay(&script_path, &out);
+    assert_eq!(output.status.code(), Some(0));
+    let stdout = String::from_utf8(output.stdout).unwrap();
+    assert!(stdout.contains("answered 2: 0 refused"), "{stdout}");
+
+    let mut offline = offline_session(&photo_bytes());
+    let before = offline.curves(View::Front).get("nose").unwrap().points.clone();
+    for event in &replay::read(&script_path).unwrap().events {
+        offline.apply(&SessionEvent::from(event)).unwrap();
+    }
+    let written: Value = serde_json::from_str(&std::fs::read_to_string(out.join("curves.json")).unwrap()).unwrap();
+    for (view, key) in [(View::Front, "front"), (View::Side, "side")] {
+        let expected = offline.curves(view);
+        let curves = written[key].as_array().unwrap();
+        assert_eq!(curves.len(), expected.curves.len(), "{key}");
+        for (name, curve) in &expected.curves {
+            let c = curves.iter().find(|c| c["name"] == *name).unwrap_or_else(|| panic!("{key} has no {name}"));
+            assert_eq!(c["closed"], curve.closed, "{key} {name}");
+            let d = max_distance(&c["points"], &curve.points);
+            assert!(d < 1e-3, "{key} {name} is {d} px from the offline session's");
+        }
+    }
+    // The script moved the nose: equal curves are not two unedited faces.
+    let nose = &written["front"].as_array().unwrap().iter().find(|c| c["name"] == "nose").unwrap()["points"];
+    assert!(max_distance(nose, &before) > 2.0);
+}
+
+#[test]
+fn a_refused_event_is_printed_and_fails_the_run() {
+    let dir = scratch("refused");
+    let photo = tests_dir().join("fixtures/obama.jpg");
+    let header = format!(
+        "{}\n{{\"photo\":{{\"path\":{},\"sha256\":\"{}\"}}}}\n",
+        replay::HEADER_LINE,
+        serde_json::to_string(&photo.canonicalize().unwrap()).unwrap(),
+        replay::sha256_hex(&photo_bytes())
+    );
+    // Nothing to undo on a fresh session; the redo after it is refused too.
+    std::fs::write(dir.join("undo.jsonl"), header + "{\"undo\":{}}\n{\"redo\":{}}\n").unwrap();
+    let output = replay(&dir.join("undo.jsonl"), &dir.join("out"));
+    assert_eq!(output.status.code(), Some(3));
+    let stdout = String::from_utf8(output.stdout).unwrap();
+    let refused: Vec<&str> = stdout.lines().filter(|l| l.contains(" refused REFUSAL_CODE_")).collect();
+    assert_eq!(refused.len(), 2, "{stdout}");
+    assert!(refused[0].trim_start().starts_with("1 undo") && refused[0].contains("NOTHING_TO_UNDO"), "{stdout}");
+    assert!(refused[1].trim_start().starts_with("2 redo") && refused[1].contains("NOTHING_TO_REDO"), "{stdout}");
+    assert!(stdout.contains("2 refused"), "{stdout}");
+    assert!(String::from_utf8_lossy(&output.stderr).contains("2 event(s) refused"));
+}
