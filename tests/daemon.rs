@@ -69,7 +69,7 @@ async fn a_stroke_pair_through_the_daemon_gives_the_offline_session_s_curves() {
         let u = updated(draw.stroke(*view, stroke).await);
         // Open is event 0; each stroke is begin, move, end.
         assert_eq!(u.event_index, 3 * k as u64 + 3);
-        assert_eq!(u.timings.iter().map(|t| t.stage.as_str()).collect::<Vec<_>>(), ["sketch", "caricInfer", "caricRecon"]);
+        assert_eq!(u.timings.iter().map(|t| t.stage.as_str()).collect::<Vec<_>>(), ["sketch", "caricInfer", "caricRecon", "journal"]);
         offline.apply(&SessionEvent::Stroke { view: *view, stroke: stroke.clone() }).unwrap();
         last = Some(u);
     }
@@ -111,7 +111,7 @@ async fn events_before_open_are_refused_and_the_stream_stays_usable() {
     assert_eq!(refused(draw.answer().await).code(), RefusalCode::Unimplemented);
     updated(draw.stroke(*view, stroke).await);
     let status = client.synthesize(SynthesizeRequest::default()).await.unwrap_err();
-    assert_eq!(status.code(), tonic::Code::Unimplemented);
+    assert_eq!(status.code(), tonic::Code::NotFound, "no such session");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -19,6 +19,9 @@ pub struct Config {
     /// Most pixels (width × height) a photo may have: 50 megapixels.
     #[arg(long, env = "CARICD_MAX_PHOTO_PIXELS", default_value_t = 50_000_000)]
     pub max_photo_pixels: u64,
+    /// Largest photo Upload takes, in bytes: 64 MiB.
+    #[arg(long, env = "CARICD_MAX_UPLOAD_BYTES", default_value_t = 64 << 20)]
+    pub max_upload_bytes: u64,
     /// Most drawing sessions open at once, those being opened included.
     #[arg(long, env = "CARICD_MAX_SESSIONS", default_value_t = 64)]
     pub max_sessions: usize,
@@ -31,7 +34,9 @@ pub struct Config {
     #[arg(long, env = "CARICD_MAX_STROKE_SAMPLES", default_value_t = 10_000)]
     pub max_stroke_samples: usize,
     /// A drawing stream with no event for this many seconds is closed
-    /// (DEADLINE_EXCEEDED) and its session dropped: 15 minutes.
+    /// (DEADLINE_EXCEEDED); a session with no stream for as long is ended
+    /// and its journal deleted, an uploaded photo unused as long forgotten:
+    /// 15 minutes.
     #[arg(long, env = "CARICD_IDLE_TIMEOUT_S", default_value_t = 900)]
     pub idle_timeout_s: u64,
     /// The caricNet model that infers λ; `--naive` uses naiveDeform (λ = 1)

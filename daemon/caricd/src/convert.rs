@@ -7,7 +7,7 @@ use caric_wire::v1::server_event::Event;
 
 use crate::error::Refusal;
 use crate::hub::Opened;
-use crate::pipeline::Update;
+use crate::pipeline::{Applied, Update};
 
 pub fn view(value: i32) -> Result<View, Refusal> {
     match wire::View::try_from(value) {
@@ -44,12 +44,7 @@ fn view_curves(view: View, curves: &FeatureCurves) -> wire::ViewCurves {
 }
 
 fn timings(u: &Update) -> Vec<wire::StageTiming> {
-    let t = &u.timings;
-    [("sketch", t.sketch_ms), ("caricInfer", t.caric_infer_ms), ("caricRecon", t.caric_recon_ms)]
-        .into_iter()
-        .chain(u.preview_ms.map(|ms| ("preview", ms)))
-        .map(|(stage, ms)| wire::StageTiming { stage: stage.into(), ms })
-        .collect()
+    u.stage_timings().into_iter().map(|(stage, ms)| wire::StageTiming { stage: stage.into(), ms }).collect()
 }
 
 pub fn opened(o: &Opened) -> wire::ServerEvent {
@@ -65,19 +60,25 @@ pub fn opened(o: &Opened) -> wire::ServerEvent {
         faces,
         front: Some(view_curves(View::Front, &o.update.front)),
         side: Some(view_curves(View::Side, &o.update.side)),
-        ..Default::default()
+        token: o.token.to_string(),
+        edits: o.edits,
     };
     wire::ServerEvent { event: Some(Event::Opened(opened)) }
 }
 
-pub fn updated(event_index: u64, u: &Update) -> wire::ServerEvent {
-    let updated = wire::Updated {
-        event_index,
-        front: Some(view_curves(View::Front, &u.front)),
-        side: Some(view_curves(View::Side, &u.side)),
-        preview_jpeg: u.preview_jpeg.clone(),
-        timings: timings(u),
-        ..Default::default()
+/// The answer to an accepted edit, event `event_index`.
+pub fn updated(event_index: u64, applied: &Applied) -> wire::ServerEvent {
+    let updated = match applied {
+        Applied::Superseded => wire::Updated { event_index, superseded: true, ..Default::default() },
+        Applied::Updated(u) => wire::Updated {
+            event_index,
+            front: Some(view_curves(View::Front, &u.front)),
+            side: Some(view_curves(View::Side, &u.side)),
+            preview_jpeg: u.preview_jpeg.clone(),
+            timings: timings(u),
+            superseded: false,
+            preview_dropped: false,
+        },
     };
     wire::ServerEvent { event: Some(Event::Updated(updated)) }
 }

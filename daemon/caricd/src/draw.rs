@@ -1,19 +1,24 @@
-//! One `Draw` stream: events in order, checked at the edge, strokes
-//! assembled from their samples, each edit sent to the hub and answered
-//! with `Updated` or `Refused`.
+//! One drawing stream (a `Draw` call, or an `Attach` call fed by `Send`):
+//! events in order, checked at the edge, strokes assembled from their
+//! samples, each edit queued at the hub without waiting for the one before,
+//! and every answer sent in the order of the events it answers.
 
-use std::time::Duration;
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
 
 use caric_stages::session::SessionEvent;
 use caric_stages::sketch::{Stroke, View};
 use caric_wire::v1::client_event::Event;
+use caric_wire::v1::server_event::Event as Out;
 use caric_wire::v1::{ClientEvent, ServerEvent, open};
 use tokio::sync::mpsc;
-use tonic::{Status, Streaming};
+use tokio_stream::{Stream, StreamExt};
+use tonic::Status;
 
 use crate::convert;
 use crate::error::{CallError, Refusal};
-use crate::hub::{Hub, SessionId};
+use crate::hub::{Answer, Attachment, Hub, Observed, Opened, PhotoSource};
+use crate::key::Key;
 
 /// The per-stream limits.
 #[derive(Debug, Clone, Copy)]
@@ -23,101 +28,214 @@ pub struct DrawLimits {
     pub idle_timeout: Duration,
 }
 
-/// Serves one stream until the client closes it, then drops its session.
-pub async fn serve(hub: Hub, limits: DrawLimits, mut inbound: Streaming<ClientEvent>, out: mpsc::Sender<Result<ServerEvent, Status>>) {
-    let mut stream = DrawStream { hub, limits, session: None, stroke: None, events: 0 };
+/// Where a stream's answers go, bounded: a client that reads too slowly
+/// loses preview frames, and then holds up its own stream.
+pub type Outbox = mpsc::Sender<Result<ServerEvent, Status>>;
+
+/// Serves one stream until it ends. `mailbox`: for an Attach stream, the
+/// sender Send delivers to (`inbound` is its receiver).
+pub async fn serve(
+    hub: Hub,
+    limits: DrawLimits,
+    peer: String,
+    mut inbound: impl Stream<Item = Result<ClientEvent, Status>> + Unpin,
+    mailbox: Option<mpsc::Sender<ClientEvent>>,
+    out: Outbox,
+) {
+    let mut stream = DrawStream { hub, limits, peer, mailbox, session: None, answers: None, stroke: None, events: 0, pending: VecDeque::new() };
     let result = stream.run(&mut inbound, &out).await;
-    if let Some(id) = stream.session {
-        stream.hub.close(id).await;
-        tracing::info!(session = %id, events = stream.events, "closed");
+    if let Some((id, serial)) = stream.session {
+        // A clean end (the client closed its side) ends the session; any
+        // other leaves it to be resumed.
+        let ended = result.is_ok();
+        stream.hub.detach(id, serial, ended).await;
+        tracing::info!(session = ?id, events = stream.events, "{}", if ended { "closed" } else { "detached" });
     }
-    if let Err(status) = result {
+    if let Err(Some(status)) = result {
         let _ = out.send(Err(status)).await;
     }
+}
+
+/// An answered event, waiting for the events before it to be answered.
+struct Pending {
+    index: u64,
+    received: Instant,
+    answer: Option<ServerEvent>,
 }
 
 struct DrawStream {
     hub: Hub,
     limits: DrawLimits,
-    session: Option<SessionId>,
+    peer: String,
+    mailbox: Option<mpsc::Sender<ClientEvent>>,
+    /// The session and this stream's attachment serial.
+    session: Option<(Key, u64)>,
+    answers: Option<mpsc::UnboundedReceiver<Answer>>,
     /// The stroke being drawn, and its view.
     stroke: Option<(View, Stroke)>,
     /// Events received so far (the next one's index).
     events: u64,
+    /// Events to be answered, in order.
+    pending: VecDeque<Pending>,
 }
 
 impl DrawStream {
-    async fn run(&mut self, inbound: &mut Streaming<ClientEvent>, out: &mpsc::Sender<Result<ServerEvent, Status>>) -> Result<(), Status> {
+    /// `Ok` when the client closed its side and every answer went out;
+    /// `Err(None)` when the client went away, `Err(Some(status))` to end the
+    /// call with that status.
+    async fn run(&mut self, inbound: &mut (impl Stream<Item = Result<ClientEvent, Status>> + Unpin), out: &Outbox) -> Result<(), Option<Status>> {
         let idle = self.limits.idle_timeout;
+        let mut deadline = tokio::time::Instant::now() + idle;
+        let mut reading = true;
         loop {
-            let next = tokio::time::timeout(idle, inbound.message()).await.map_err(|_| CallError::Idle(idle))?;
-            let Some(event) = next? else { return Ok(()) };
-            let index = self.events;
-            self.events += 1;
-            let answer = if index >= self.limits.max_events {
-                Some(Err(Refusal::Limit(format!("a session takes at most {} events", self.limits.max_events))))
-            } else {
-                self.handle(index, event).await?
-            };
-            let answer = match answer {
-                None => continue,
-                Some(Ok(event)) => event,
-                Some(Err(refusal)) => {
-                    tracing::debug!(session = ?self.session.map(|id| id.to_string()), index, "refused: {refusal}");
-                    refusal.to_event(index)
-                }
-            };
-            if out.send(Ok(answer)).await.is_err() {
-                // The client is gone.
+            if !reading && self.pending.is_empty() {
                 return Ok(());
             }
+            tokio::select! {
+                next = inbound.next(), if reading => match next {
+                    None => reading = false,
+                    Some(Err(status)) => {
+                        tracing::debug!("the stream broke: {status}");
+                        return Err(None);
+                    }
+                    Some(Ok(event)) => {
+                        deadline = tokio::time::Instant::now() + idle;
+                        self.receive(event).await.map_err(|e| Some(e.into()))?;
+                    }
+                },
+                answer = next_answer(&mut self.answers) => match answer {
+                    Some(answer) => self.answered(answer),
+                    // The hub let go of this stream: the session was resumed
+                    // on another, or lost.
+                    None => return Err(Some(Status::aborted("the session was taken up by another stream (Resume), or lost"))),
+                },
+                () = tokio::time::sleep_until(deadline), if reading => return Err(Some(CallError::Idle(idle).into())),
+                () = out.closed() => return Err(None),
+            }
+            self.flush(out).await.map_err(|()| None)?;
         }
     }
 
-    /// Event `index`'s answer, if it has one (pen-down and moves have none
-    /// unless refused).
-    async fn handle(&mut self, index: u64, event: ClientEvent) -> Result<Option<Result<ServerEvent, Refusal>>, CallError> {
+    /// Handles event `self.events`: answered at once, queued at the hub, or
+    /// (pen-down and moves) not answered unless refused.
+    async fn receive(&mut self, event: ClientEvent) -> Result<(), CallError> {
+        let index = self.events;
+        self.events += 1;
+        let received = Instant::now();
+        let result = if index >= self.limits.max_events {
+            Err(Refusal::Limit(format!("a session takes at most {} events", self.limits.max_events)))
+        } else {
+            self.handle(event).await?
+        };
+        let id = self.session.map(|(id, _)| id);
+        self.hub.observe(id, Observed::Event { drawing: self.stroke.is_some() }).await;
+        let answer = match result {
+            Ok(Handled::Quiet) => return Ok(()),
+            Ok(Handled::Answer(event)) => Some(event),
+            Ok(Handled::Edit(edit)) => {
+                let (id, serial) = self.session.ok_or(CallError::Internal("an edit without a session".into()))?;
+                self.hub.submit(id, serial, index, edit).await?;
+                None
+            }
+            Err(refusal) => {
+                tracing::debug!(session = ?id, index, "refused: {refusal}");
+                self.hub.observe(id, Observed::Refused).await;
+                Some(refusal.to_event(index))
+            }
+        };
+        self.pending.push_back(Pending { index, received, answer });
+        Ok(())
+    }
+
+    fn answered(&mut self, answer: Answer) {
+        let event = match &answer.result {
+            Ok(applied) => convert::updated(answer.index, applied),
+            Err(refusal) => refusal.to_event(answer.index),
+        };
+        if let Some(p) = self.pending.iter_mut().find(|p| p.index == answer.index) {
+            p.answer = Some(event);
+        }
+    }
+
+    /// Sends the answers that are next in order. `Err` if the client is gone.
+    async fn flush(&mut self, out: &Outbox) -> Result<(), ()> {
+        while self.pending.front().is_some_and(|p| p.answer.is_some()) {
+            let p = self.pending.pop_front().expect("checked above");
+            let mut event = p.answer.expect("checked above");
+            let id = self.session.map(|(id, _)| id);
+            if out.capacity() == 0
+                && let Some(Out::Updated(updated)) = &mut event.event
+                && !updated.preview_jpeg.is_empty()
+            {
+                updated.preview_jpeg = Vec::new();
+                updated.preview_dropped = true;
+                self.hub.observe(id, Observed::PreviewDrop).await;
+            }
+            let refused = matches!(event.event, Some(Out::Refused(_)));
+            out.send(Ok(event)).await.map_err(|_| ())?;
+            if !refused {
+                self.hub.observe(id, Observed::RoundTrip(p.received.elapsed())).await;
+            }
+        }
+        Ok(())
+    }
+
+    async fn handle(&mut self, event: ClientEvent) -> Result<Result<Handled, Refusal>, CallError> {
         let Some(event) = event.event else {
-            return Ok(Some(Err(Refusal::BadEvent("the event is empty".into()))));
+            return Ok(Err(Refusal::BadEvent("the event is empty".into())));
         };
         let edit = match event {
-            Event::Open(open) => return Ok(Some(self.open(open).await?)),
-            _ if self.session.is_none() => return Ok(Some(Err(Refusal::NotOpen))),
-            Event::StrokeBegin(begin) => return Ok(self.begin(&begin).err().map(Err)),
-            Event::StrokeMove(moved) => return Ok(self.extend(&moved.samples).err().map(Err)),
+            Event::Open(open) => return self.open(open).await,
+            Event::Resume(resume) => return self.resume(resume).await,
+            _ if self.session.is_none() => return Ok(Err(Refusal::NotOpen)),
+            Event::StrokeBegin(begin) => return Ok(self.begin(&begin).map(|()| Handled::Quiet)),
+            Event::StrokeMove(moved) => return Ok(self.extend(&moved.samples).map(|()| Handled::Quiet)),
             Event::StrokeEnd(end) => self.end(&end.samples),
             Event::SetView(v) => self.between_strokes().and_then(|()| convert::view(v.view)).map(SessionEvent::SwitchView),
             Event::Undo(_) => self.between_strokes().map(|()| SessionEvent::Undo),
             Event::Redo(_) => self.between_strokes().map(|()| SessionEvent::Redo),
             Event::MouthTemplate(_) => Err(Refusal::Unimplemented("mouth templates")),
             Event::EarEdit(_) => Err(Refusal::Unimplemented("ear edits")),
-            Event::Resume(_) => Err(Refusal::Unimplemented("resuming sessions")),
         };
-        let (edit, id) = match (edit, self.session) {
-            (Ok(edit), Some(id)) => (edit, id),
-            (Err(refusal), _) => return Ok(Some(Err(refusal))),
-            (Ok(_), None) => return Ok(Some(Err(Refusal::NotOpen))),
-        };
-        Ok(Some(self.hub.apply(id, edit).await?.map(|update| convert::updated(index, &update))))
+        Ok(edit.map(Handled::Edit))
     }
 
-    async fn open(&mut self, open: caric_wire::v1::Open) -> Result<Result<ServerEvent, Refusal>, CallError> {
+    async fn open(&mut self, open: caric_wire::v1::Open) -> Result<Result<Handled, Refusal>, CallError> {
         if self.session.is_some() {
             return Ok(Err(Refusal::AlreadyOpen));
         }
         let photo = match open.photo {
-            Some(open::Photo::PhotoBytes(bytes)) => bytes,
-            Some(open::Photo::PhotoId(_)) => return Ok(Err(Refusal::Unimplemented("photo uploads (Open by photo_id)"))),
+            Some(open::Photo::PhotoBytes(bytes)) => PhotoSource::Bytes(bytes),
+            Some(open::Photo::PhotoId(id)) => PhotoSource::Uploaded(id),
             None => return Ok(Err(Refusal::BadEvent("Open needs photo_bytes or photo_id".into()))),
         };
-        // No size (or 0×0): no previews.
-        let preview = open.preview_size.filter(|s| s.width != 0 || s.height != 0).map(|s| (s.width, s.height));
-        let opened = self.hub.open(photo, open.face_index, preview).await?;
-        Ok(opened.map(|opened| {
-            tracing::info!(session = %opened.id, width = opened.face.width, height = opened.face.height, "opened");
-            self.session = Some(opened.id);
-            convert::opened(&opened)
-        }))
+        let (attach, answers) = self.attachment();
+        let opened = self.hub.open(photo, open.face_index, preview_size(open.preview_size), attach).await?;
+        Ok(opened.map(|opened| self.opened(opened, answers, "opened")))
+    }
+
+    async fn resume(&mut self, resume: caric_wire::v1::Resume) -> Result<Result<Handled, Refusal>, CallError> {
+        if self.session.is_some() {
+            return Ok(Err(Refusal::AlreadyOpen));
+        }
+        let (Some(id), Some(token)) = (Key::parse(&resume.session_id), Key::parse(&resume.token)) else {
+            return Ok(Err(Refusal::NoSession));
+        };
+        let (attach, answers) = self.attachment();
+        let resumed = self.hub.resume(id, token, preview_size(resume.preview_size), attach).await?;
+        Ok(resumed.map(|opened| self.opened(opened, answers, "resumed")))
+    }
+
+    fn attachment(&self) -> (Attachment, mpsc::UnboundedReceiver<Answer>) {
+        let (tx, rx) = mpsc::unbounded_channel();
+        (Attachment { peer: self.peer.clone(), answers: tx, mailbox: self.mailbox.clone() }, rx)
+    }
+
+    fn opened(&mut self, opened: Opened, answers: mpsc::UnboundedReceiver<Answer>, what: &str) -> Handled {
+        tracing::info!(session = ?opened.id, width = opened.face.width, height = opened.face.height, edits = opened.edits, "{what}");
+        self.session = Some((opened.id, opened.stream));
+        self.answers = Some(answers);
+        Handled::Answer(convert::opened(&opened))
     }
 
     fn begin(&mut self, begin: &caric_wire::v1::StrokeBegin) -> Result<(), Refusal> {
@@ -155,5 +273,27 @@ impl DrawStream {
             Some(_) => Err(Refusal::StrokeOrder("a stroke is being drawn: end it first")),
             None => Ok(()),
         }
+    }
+}
+
+/// What became of an event.
+enum Handled {
+    /// Pen-down or moves: no answer.
+    Quiet,
+    /// Answered now (Opened).
+    Answer(ServerEvent),
+    /// An edit for the session's pipeline, answered when it is done.
+    Edit(SessionEvent),
+}
+
+/// No size (or 0×0): no previews.
+fn preview_size(size: Option<caric_wire::v1::Size>) -> Option<(u32, u32)> {
+    size.filter(|s| s.width != 0 || s.height != 0).map(|s| (s.width, s.height))
+}
+
+async fn next_answer(answers: &mut Option<mpsc::UnboundedReceiver<Answer>>) -> Option<Answer> {
+    match answers {
+        Some(rx) => rx.recv().await,
+        None => std::future::pending().await,
     }
 }

@@ -38,6 +38,8 @@ pub enum Refusal {
     ShapeRec(#[from] ShapeRecError),
     #[error("caricInfer: {0}")]
     Infer(#[from] OnnxError),
+    #[error("no such session, or a wrong token")]
+    NoSession,
     #[error("internal error: {0}")]
     Internal(String),
 }
@@ -59,6 +61,7 @@ impl Refusal {
             }
             Refusal::Limit(_) => RefusalCode::Limit,
             Refusal::Unimplemented(_) => RefusalCode::Unimplemented,
+            Refusal::NoSession => RefusalCode::NoSession,
             // The pipeline's own failures (caricRecon, caricInfer, synthesis).
             Refusal::Session(_)
             | Refusal::ShapeRec(_)
@@ -74,24 +77,52 @@ impl Refusal {
     }
 }
 
-/// Why a call ends.
+/// Why a call ends (or is refused whole).
 #[derive(Debug, thiserror::Error)]
 pub enum CallError {
-    #[error("no event for {0:?}: the session is closed")]
+    #[error("no event for {0:?}: the stream is closed (its session can be resumed until the idle timeout)")]
     Idle(Duration),
     #[error("the daemon is shutting down")]
     ShuttingDown,
-    #[error("{0} come(s) next in caricd (issue 6); this daemon does not serve it yet")]
-    Unimplemented(&'static str),
+    #[error("no such session, or a wrong token")]
+    NoSession,
+    #[error("the session has no Attach stream to deliver to (Send is for Attach sessions, while their stream is open)")]
+    NotAttached,
+    #[error("Send starts at event {got}, but the session's next event is {expected}")]
+    OutOfOrder { expected: u64, got: u64 },
+    #[error("{0}")]
+    BadRequest(String),
+    #[error("{0}")]
+    Limit(String),
+    #[error("a missing or wrong bearer token")]
+    Unauthenticated,
+    #[error("internal error: {0}")]
+    Internal(String),
+    /// A synthesis that failed: the refusal says why.
+    #[error("{0}")]
+    Refused(#[from] Refusal),
 }
 
 impl From<CallError> for tonic::Status {
     fn from(e: CallError) -> Self {
-        let message = e.to_string();
-        match e {
-            CallError::Idle(_) => tonic::Status::deadline_exceeded(message),
-            CallError::ShuttingDown => tonic::Status::unavailable(message),
-            CallError::Unimplemented(_) => tonic::Status::unimplemented(message),
-        }
+        use tonic::Code;
+        let code = match &e {
+            CallError::Idle(_) => Code::DeadlineExceeded,
+            CallError::ShuttingDown => Code::Unavailable,
+            CallError::NoSession => Code::NotFound,
+            CallError::NotAttached | CallError::OutOfOrder { .. } => Code::FailedPrecondition,
+            CallError::BadRequest(_) => Code::InvalidArgument,
+            CallError::Limit(_) => Code::ResourceExhausted,
+            CallError::Unauthenticated => Code::Unauthenticated,
+            CallError::Internal(_) => Code::Internal,
+            CallError::Refused(r) => match r.code() {
+                RefusalCode::BadPhoto | RefusalCode::BadEvent | RefusalCode::NoFace => Code::InvalidArgument,
+                RefusalCode::PhotoTooLarge | RefusalCode::Limit => Code::ResourceExhausted,
+                RefusalCode::Unimplemented => Code::Unimplemented,
+                RefusalCode::NoSession => Code::NotFound,
+                _ => Code::Internal,
+            },
+        };
+        tonic::Status::new(code, e.to_string())
     }
 }

@@ -1,58 +1,174 @@
-//! The hub: the one task that owns the drawing sessions, driven by typed
-//! commands over a bounded channel. Pipeline work leaves it for blocking
-//! threads (the session moves there and back), so the hub only ever does
-//! bookkeeping and never waits on the pipeline.
+//! The hub: the one task that owns the sessions and uploaded photos,
+//! driven by typed commands over a bounded channel. Pipeline work leaves it
+//! for blocking threads (the session moves there and back), so the hub only
+//! ever does bookkeeping and never waits on the pipeline.
+//!
+//! Each session has a queue of work (edits, syntheses, resumes), run one
+//! item at a time; edits waiting together run as one batch, exaggerated
+//! once for the newest (`pipeline::apply_batch`): the newest edit always
+//! wins, none is lost. A session is attached to at most one stream; its
+//! answers go to that stream. A stream that breaks leaves its session
+//! detached, to be resumed with its token until the idle timeout.
 
-use std::collections::HashMap;
-use std::fmt;
+use std::collections::{HashMap, VecDeque};
+use std::ops::ControlFlow;
 use std::sync::Arc;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use caric_stages::session::SessionEvent;
+use caric_stages::synthesis::{Progress, SynthesisStage};
+use caric_wire::v1 as wire;
+use caric_wire::v1::ClientEvent;
 use tokio::sync::{mpsc, oneshot};
 
 use crate::error::{CallError, Refusal};
-use crate::pipeline::{DrawSession, OpenedFace, Pipeline, Update, apply};
+use crate::journal::{Journal, Meta, SessionJournal};
+use crate::key::Key;
+use crate::pipeline::{self, Applied, DrawSession, OpenedFace, Pipeline, PictureFormat, Synthesized, Update};
+use crate::stats::Stats;
 
-/// 128 random bits, written as 32 lowercase hex digits.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub struct SessionId([u8; 16]);
-
-impl SessionId {
-    fn random() -> Result<Self, getrandom::Error> {
-        let mut bytes = [0; 16];
-        getrandom::fill(&mut bytes)?;
-        Ok(Self(bytes))
-    }
+/// An edit's answer, for the stream attached to its session.
+pub struct Answer {
+    pub index: u64,
+    pub result: Result<Applied, Refusal>,
 }
 
-impl fmt::Display for SessionId {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        self.0.iter().try_for_each(|b| write!(f, "{b:02x}"))
-    }
+/// A stream taking a session: where its answers go and, for an Attach
+/// stream, where Send delivers its events.
+pub struct Attachment {
+    pub peer: String,
+    pub answers: mpsc::UnboundedSender<Answer>,
+    pub mailbox: Option<mpsc::Sender<ClientEvent>>,
 }
 
+/// A session opened or resumed.
 pub struct Opened {
-    pub id: SessionId,
+    pub id: Key,
+    pub token: Key,
     pub face: OpenedFace,
     pub update: Update,
+    /// Accepted edits the session holds.
+    pub edits: u64,
+    /// The attachment's serial: the stream names itself by it.
+    pub stream: u64,
+}
+
+/// Where an Open's photo comes from.
+pub enum PhotoSource {
+    Bytes(Vec<u8>),
+    Uploaded(String),
+}
+
+/// A photo kept by Upload.
+pub struct Uploaded {
+    pub id: Key,
+    pub sha256: String,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// What a synthesis sends its client: progress, then the result.
+pub type SynthesisSink = mpsc::Sender<SynthesisEvent>;
+
+pub enum SynthesisEvent {
+    StageDone(&'static str, Duration),
+    Finished(Result<Box<Synthesized>, Refusal>),
+}
+
+/// What a stream tells the hub it saw, for the monitor.
+pub enum Observed {
+    /// An event received; `drawing` if a stroke is open after it.
+    Event { drawing: bool },
+    Refused,
+    PreviewDrop,
+    RoundTrip(Duration),
 }
 
 type Reply<T> = oneshot::Sender<Result<T, Refusal>>;
+type CallReply<T> = oneshot::Sender<Result<T, CallError>>;
 
 enum Command {
-    Open { photo: Vec<u8>, face_index: u32, preview: Option<(u32, u32)>, reply: Reply<Opened> },
-    Apply { id: SessionId, event: SessionEvent, reply: Reply<Update> },
-    Close { id: SessionId },
+    Open { photo: PhotoSource, face_index: u32, preview: Option<(u32, u32)>, attach: Attachment, reply: Reply<Opened> },
+    Resume { id: Key, token: Key, preview: Option<(u32, u32)>, attach: Attachment, reply: Reply<Opened> },
+    Submit { id: Key, stream: u64, index: u64, edit: SessionEvent },
+    Detach { id: Key, stream: u64, ended: bool },
+    Deliver { id: Key, token: Key, first_index: u64, events: Vec<ClientEvent>, reply: CallReply<()> },
+    Synthesize { id: Key, token: Key, format: PictureFormat, mesh: bool, sink: SynthesisSink, reply: CallReply<()> },
+    Upload { photo: Arc<Vec<u8>>, sha256: String, width: u32, height: u32, reply: CallReply<Uploaded> },
+    Observe { id: Option<Key>, what: Observed },
+    Snapshot { reply: oneshot::Sender<(wire::Snapshot, u64)> },
+    Sweep,
     // Pipeline work coming back.
-    OpenDone { result: Result<(Box<DrawSession>, OpenedFace, Update), Refusal>, reply: Reply<Opened> },
-    /// `session` is `None` when the work panicked: the session is lost.
-    ApplyDone { id: SessionId, session: Option<Box<DrawSession>>, result: Result<Update, Refusal>, reply: Reply<Update> },
+    OpenDone { id: Key, token: Key, attach: Attachment, result: Result<(Box<Live>, OpenedFace, Update), Refusal>, reply: Reply<Opened> },
+    /// `live` is `None` when the work panicked: the session is lost.
+    WorkDone { id: Key, live: Option<Box<Live>>, outcome: Outcome },
+}
+
+/// A session's pipeline state and its journal, which travel together to
+/// the blocking threads.
+pub struct Live {
+    draw: Box<DrawSession>,
+    journal: SessionJournal,
+}
+
+enum Work {
+    Edit { stream: u64, index: u64, edit: SessionEvent },
+    Synthesize { format: PictureFormat, mesh: bool, sink: SynthesisSink },
+    Resume { stream: u64, preview: Option<(u32, u32)>, reply: Reply<Opened> },
+}
+
+enum Outcome {
+    Edits { stream: u64, answers: Vec<(u64, Result<Applied, Refusal>)> },
+    Synthesis { cancelled: bool, timings: Vec<(&'static str, Duration)> },
+    Resumed { stream: u64, result: Result<(Update, u64), Refusal>, reply: Reply<Opened> },
 }
 
 enum Slot {
-    Idle(Box<DrawSession>),
-    /// On a blocking thread, applying an event.
+    Idle(Box<Live>),
+    /// On a blocking thread.
     Busy,
+}
+
+struct Session {
+    token: Key,
+    slot: Slot,
+    queue: VecDeque<Work>,
+    /// The stream it answers, with its serial.
+    attached: Option<(u64, Attachment)>,
+    /// The next index Send must start at (Attach streams).
+    next_index: u64,
+    face: OpenedFace,
+    info: Info,
+}
+
+/// A session as the console sees it.
+#[derive(Default)]
+struct Info {
+    peer: String,
+    events: u64,
+    refused: u64,
+    superseded: u64,
+    preview_drops: u64,
+    drawing: bool,
+    synthesizing: bool,
+    last_timings: Vec<(&'static str, f64)>,
+    last_event: Option<Instant>,
+}
+
+/// A session read back from the journal, ready to serve.
+pub struct RestoredSession {
+    pub id: Key,
+    pub token: Key,
+    pub draw: Box<DrawSession>,
+    pub face: OpenedFace,
+    pub journal: SessionJournal,
+}
+
+/// The limits the hub keeps.
+#[derive(Debug, Clone, Copy)]
+pub struct HubLimits {
+    pub max_sessions: usize,
+    pub idle_timeout: Duration,
 }
 
 /// A handle to the hub; cheap to clone.
@@ -62,44 +178,137 @@ pub struct Hub {
 }
 
 impl Hub {
-    /// Starts the hub task; it ends when every handle is dropped.
-    pub fn spawn(pipeline: Arc<Pipeline>, max_sessions: usize) -> Self {
-        let (tx, rx) = mpsc::channel(256);
-        let state = State { pipeline, max_sessions, sessions: HashMap::new(), opening: 0, tx: tx.downgrade() };
+    /// Starts the hub task with the sessions restored from `journal`; it
+    /// ends when every handle is dropped.
+    pub fn spawn(pipeline: Arc<Pipeline>, journal: Journal, limits: HubLimits, restored: Vec<RestoredSession>) -> Self {
+        let (tx, rx) = mpsc::channel(1024);
+        let now = Instant::now();
+        let sessions = restored
+            .into_iter()
+            .map(|r| {
+                let token = r.token;
+                let info = Info { last_event: Some(now), ..Info::default() };
+                let live = Box::new(Live { draw: r.draw, journal: r.journal });
+                (r.id, Session { token, slot: Slot::Idle(live), queue: VecDeque::new(), attached: None, next_index: 1, face: r.face, info })
+            })
+            .collect();
+        let state = State {
+            pipeline,
+            journal,
+            limits,
+            sessions,
+            photos: HashMap::new(),
+            opening: 0,
+            serials: 0,
+            stats: Stats::default(),
+            cancelled: 0,
+            started: now,
+            tx: tx.downgrade(),
+        };
         tokio::spawn(state.run(rx));
+        let sweeper = tx.downgrade();
+        tokio::spawn(async move {
+            let mut tick = tokio::time::interval(Duration::from_secs(1));
+            loop {
+                tick.tick().await;
+                match sweeper.upgrade() {
+                    Some(tx) if tx.send(Command::Sweep).await.is_ok() => {}
+                    _ => return,
+                }
+            }
+        });
         Self { tx }
     }
 
-    /// Opens a session on face `face_index` of the encoded photo, with
-    /// previews at `preview` (width, height) if given.
-    pub async fn open(&self, photo: Vec<u8>, face_index: u32, preview: Option<(u32, u32)>) -> Result<Result<Opened, Refusal>, CallError> {
-        self.call(|reply| Command::Open { photo, face_index, preview, reply }).await
+    /// Opens a session on face `face_index` of the photo, with previews at
+    /// `preview` (width, height) if given, attached to `attach`.
+    pub async fn open(&self, photo: PhotoSource, face_index: u32, preview: Option<(u32, u32)>, attach: Attachment) -> Result<Result<Opened, Refusal>, CallError> {
+        self.call(|reply| Command::Open { photo, face_index, preview, attach, reply }).await
     }
 
-    /// Applies `event` to session `id`.
-    pub async fn apply(&self, id: SessionId, event: SessionEvent) -> Result<Result<Update, Refusal>, CallError> {
-        self.call(|reply| Command::Apply { id, event, reply }).await
+    /// Takes up session `id` (its token `token`) on a new stream.
+    pub async fn resume(&self, id: Key, token: Key, preview: Option<(u32, u32)>, attach: Attachment) -> Result<Result<Opened, Refusal>, CallError> {
+        self.call(|reply| Command::Resume { id, token, preview, attach, reply }).await
     }
 
-    /// Drops session `id` (a no-op if it is gone).
-    pub async fn close(&self, id: SessionId) {
+    /// Queues `edit` (event `index` of stream `stream`); its answer comes
+    /// to the stream's attachment.
+    pub async fn submit(&self, id: Key, stream: u64, index: u64, edit: SessionEvent) -> Result<(), CallError> {
+        self.send(Command::Submit { id, stream, index, edit }).await
+    }
+
+    /// Stream `stream` let go of session `id`: `ended` when its client
+    /// closed it (the session ends), otherwise it broke (the session waits
+    /// for Resume).
+    pub async fn detach(&self, id: Key, stream: u64, ended: bool) {
         // A hub that is gone has dropped its sessions already.
-        let _ = self.tx.send(Command::Close { id }).await;
+        let _ = self.send(Command::Detach { id, stream, ended }).await;
+    }
+
+    /// Delivers Send's events to session `id`'s Attach stream.
+    pub async fn deliver(&self, id: Key, token: Key, first_index: u64, events: Vec<ClientEvent>) -> Result<(), CallError> {
+        self.call_checked(|reply| Command::Deliver { id, token, first_index, events, reply }).await
+    }
+
+    /// Queues a synthesis of session `id`; progress and the result go to
+    /// `sink`.
+    pub async fn synthesize(&self, id: Key, token: Key, format: PictureFormat, mesh: bool, sink: SynthesisSink) -> Result<(), CallError> {
+        self.call_checked(|reply| Command::Synthesize { id, token, format, mesh, sink, reply }).await
+    }
+
+    /// Keeps an uploaded photo (checked and hashed already).
+    pub async fn upload(&self, photo: Vec<u8>, sha256: String, (width, height): (u32, u32)) -> Result<Uploaded, CallError> {
+        let photo = Arc::new(photo);
+        self.call_checked(|reply| Command::Upload { photo, sha256, width, height, reply }).await
+    }
+
+    pub async fn observe(&self, id: Option<Key>, what: Observed) {
+        let _ = self.send(Command::Observe { id, what }).await;
+    }
+
+    /// The daemon's state now, and the events received since it started
+    /// (events_per_second is left for the watcher to fill in).
+    pub async fn snapshot(&self) -> Result<(wire::Snapshot, u64), CallError> {
+        let (reply, answer) = oneshot::channel();
+        self.send(Command::Snapshot { reply }).await?;
+        answer.await.map_err(|_| CallError::ShuttingDown)
+    }
+
+    async fn send(&self, command: Command) -> Result<(), CallError> {
+        self.tx.send(command).await.map_err(|_| CallError::ShuttingDown)
     }
 
     async fn call<T>(&self, command: impl FnOnce(Reply<T>) -> Command) -> Result<Result<T, Refusal>, CallError> {
         let (reply, answer) = oneshot::channel();
-        self.tx.send(command(reply)).await.map_err(|_| CallError::ShuttingDown)?;
+        self.send(command(reply)).await?;
         answer.await.map_err(|_| CallError::ShuttingDown)
     }
+
+    async fn call_checked<T>(&self, command: impl FnOnce(CallReply<T>) -> Command) -> Result<T, CallError> {
+        let (reply, answer) = oneshot::channel();
+        self.send(command(reply)).await?;
+        answer.await.map_err(|_| CallError::ShuttingDown)?
+    }
+}
+
+struct StoredPhoto {
+    bytes: Arc<Vec<u8>>,
+    last_used: Instant,
 }
 
 struct State {
     pipeline: Arc<Pipeline>,
-    max_sessions: usize,
-    sessions: HashMap<SessionId, Slot>,
+    journal: Journal,
+    limits: HubLimits,
+    sessions: HashMap<Key, Session>,
+    photos: HashMap<Key, StoredPhoto>,
     /// Sessions being opened, counted against `max_sessions`.
     opening: usize,
+    /// The last attachment serial given out.
+    serials: u64,
+    stats: Stats,
+    cancelled: u64,
+    started: Instant,
     /// For pipeline work to report back; weak so that the hub ends with its
     /// last handle.
     tx: mpsc::WeakSender<Command>,
@@ -114,66 +323,377 @@ impl State {
 
     fn handle(&mut self, command: Command) {
         match command {
-            Command::Open { photo, face_index, preview, reply } => {
-                if self.sessions.len() + self.opening >= self.max_sessions {
-                    let limit = Refusal::Limit(format!("{} sessions are open, the most this daemon serves", self.max_sessions));
-                    let _ = reply.send(Err(limit));
-                    return;
-                }
-                self.opening += 1;
-                let pipeline = self.pipeline.clone();
-                self.off_runtime(
-                    move || pipeline.open(&photo, face_index, preview),
-                    |done| Command::OpenDone { result: done.unwrap_or_else(|_| Err(panicked())), reply },
-                );
-            }
-            Command::OpenDone { result, reply } => {
+            Command::Open { photo, face_index, preview, attach, reply } => self.open(photo, face_index, preview, attach, reply),
+            Command::OpenDone { id, token, attach, result, reply } => {
                 self.opening -= 1;
-                let opened = result.and_then(|(session, face, update)| {
-                    let id = SessionId::random().map_err(|e| Refusal::Internal(format!("no random session id: {e}")))?;
-                    self.sessions.insert(id, Slot::Idle(session));
-                    Ok(Opened { id, face, update })
+                let opened = result.map(|(live, face, update)| {
+                    self.stats.record("shapeRec", face.shape_rec_ms);
+                    let stream = self.attach_serial();
+                    let info = Info { peer: attach.peer.clone(), last_event: Some(Instant::now()), ..Info::default() };
+                    let opened = Opened { id, token, face: face.clone(), update, edits: 0, stream };
+                    let session = Session { token, slot: Slot::Idle(live), queue: VecDeque::new(), attached: Some((stream, attach)), next_index: 1, face, info };
+                    self.sessions.insert(id, session);
+                    opened
                 });
-                let id = opened.as_ref().ok().map(|o| o.id);
+                let opened_id = opened.as_ref().ok().map(|o| o.id);
                 // The stream that asked is gone: so is its session.
                 if reply.send(opened).is_err()
-                    && let Some(id) = id
+                    && let Some(id) = opened_id
                 {
-                    self.sessions.remove(&id);
+                    self.end(id);
                 }
             }
-            Command::Apply { id, event, reply } => match self.sessions.get_mut(&id).map(|s| std::mem::replace(s, Slot::Busy)) {
-                Some(Slot::Idle(mut session)) => self.off_runtime(
-                    move || {
-                        let result = apply(&mut session, &event);
-                        (session, result)
-                    },
-                    move |done| match done {
-                        Ok((session, result)) => Command::ApplyDone { id, session: Some(session), result, reply },
-                        Err(_) => Command::ApplyDone { id, session: None, result: Err(panicked()), reply },
-                    },
-                ),
-                // A stream waits for each answer before its next event.
-                Some(Slot::Busy) => {
-                    let _ = reply.send(Err(Refusal::Internal("the session is busy with an earlier event".into())));
-                }
-                None => {
-                    let _ = reply.send(Err(Refusal::NotOpen));
-                }
-            },
-            Command::ApplyDone { id, session, result, reply } => {
-                match (self.sessions.get_mut(&id), session) {
-                    (Some(slot), Some(session)) => *slot = Slot::Idle(session),
-                    // Lost to a panic; or closed while it worked, and dropped.
-                    _ => {
-                        self.sessions.remove(&id);
+            Command::Resume { id, token, preview, attach, reply } => {
+                let stream = self.attach_serial();
+                match self.sessions.get_mut(&id).filter(|s| s.token.matches(&token)) {
+                    None => {
+                        let _ = reply.send(Err(Refusal::NoSession));
+                    }
+                    Some(session) => {
+                        // The token proves the session is the client's: a
+                        // stream still attached is a broken one not yet
+                        // noticed, and loses it.
+                        session.info.peer = attach.peer.clone();
+                        session.attached = Some((stream, attach));
+                        session.next_index = 1;
+                        session.queue.push_back(Work::Resume { stream, preview, reply });
+                        self.pump(id);
                     }
                 }
-                let _ = reply.send(result);
             }
-            Command::Close { id } => {
+            Command::Submit { id, stream, index, edit } => {
+                if let Some(session) = self.sessions.get_mut(&id) {
+                    session.queue.push_back(Work::Edit { stream, index, edit });
+                    self.pump(id);
+                }
+            }
+            Command::Detach { id, stream, ended } => {
+                let Some(session) = self.sessions.get_mut(&id) else { return };
+                if session.attached.as_ref().is_some_and(|(s, _)| *s == stream) {
+                    session.attached = None;
+                    session.info.drawing = false;
+                    if ended {
+                        self.end(id);
+                    }
+                }
+            }
+            Command::Deliver { id, token, first_index, events, reply } => {
+                let _ = reply.send(self.deliver(id, token, first_index, events));
+            }
+            Command::Synthesize { id, token, format, mesh, sink, reply } => {
+                match self.sessions.get_mut(&id).filter(|s| s.token.matches(&token)) {
+                    None => {
+                        let _ = reply.send(Err(CallError::NoSession));
+                    }
+                    Some(session) => {
+                        session.queue.push_back(Work::Synthesize { format, mesh, sink });
+                        let _ = reply.send(Ok(()));
+                        self.pump(id);
+                    }
+                }
+            }
+            Command::Upload { photo, sha256, width, height, reply } => {
+                let answer = if self.photos.len() >= self.limits.max_sessions {
+                    Err(CallError::Limit(format!("{} uploaded photos are kept, the most this daemon keeps", self.limits.max_sessions)))
+                } else {
+                    Key::random().map_err(|e| CallError::Internal(format!("no random photo id: {e}"))).map(|id| {
+                        self.photos.insert(id, StoredPhoto { bytes: photo, last_used: Instant::now() });
+                        Uploaded { id, sha256, width, height }
+                    })
+                };
+                let _ = reply.send(answer);
+            }
+            Command::Observe { id, what } => {
+                let info = id.and_then(|id| self.sessions.get_mut(&id)).map(|s| &mut s.info);
+                match what {
+                    Observed::Event { drawing } => {
+                        self.stats.events += 1;
+                        if let Some(info) = info {
+                            info.events += 1;
+                            info.drawing = drawing;
+                            info.last_event = Some(Instant::now());
+                        }
+                    }
+                    Observed::Refused => {
+                        self.stats.refused += 1;
+                        if let Some(info) = info {
+                            info.refused += 1;
+                        }
+                    }
+                    Observed::PreviewDrop => {
+                        self.stats.preview_drops += 1;
+                        if let Some(info) = info {
+                            info.preview_drops += 1;
+                        }
+                    }
+                    Observed::RoundTrip(d) => self.stats.record("roundTrip", ms(d)),
+                }
+            }
+            Command::Snapshot { reply } => {
+                let _ = reply.send((self.snapshot(), self.stats.events));
+            }
+            Command::Sweep => self.sweep(),
+            Command::WorkDone { id, live, outcome } => self.work_done(id, live, outcome),
+        }
+    }
+
+    fn attach_serial(&mut self) -> u64 {
+        self.serials += 1;
+        self.serials
+    }
+
+    fn open(&mut self, photo: PhotoSource, face_index: u32, preview: Option<(u32, u32)>, attach: Attachment, reply: Reply<Opened>) {
+        if self.sessions.len() + self.opening >= self.limits.max_sessions {
+            let limit = Refusal::Limit(format!("{} sessions are open, the most this daemon serves", self.limits.max_sessions));
+            let _ = reply.send(Err(limit));
+            return;
+        }
+        let photo = match photo {
+            PhotoSource::Bytes(bytes) => Arc::new(bytes),
+            PhotoSource::Uploaded(id) => match Key::parse(&id).and_then(|id| self.photos.get_mut(&id)) {
+                Some(stored) => {
+                    stored.last_used = Instant::now();
+                    stored.bytes.clone()
+                }
+                None => {
+                    let _ = reply.send(Err(Refusal::BadEvent(format!("no uploaded photo {id:?} (kept {} s after its last use)", self.limits.idle_timeout.as_secs()))));
+                    return;
+                }
+            },
+        };
+        let keys = Key::random().and_then(|id| Ok((id, Key::random()?)));
+        let Ok((id, token)) = keys else {
+            let _ = reply.send(Err(Refusal::Internal("no random session id".into())));
+            return;
+        };
+        self.opening += 1;
+        let pipeline = self.pipeline.clone();
+        let journal = self.journal.clone();
+        self.off_runtime(
+            move || {
+                let (draw, face, update) = pipeline.open(&photo, face_index, preview)?;
+                let meta = Meta { token: token.to_string(), face_index, preview };
+                let journal = journal.create(id, &meta, &photo).map_err(|e| Refusal::Internal(e.to_string()))?;
+                Ok((Box::new(Live { draw, journal }), face, update))
+            },
+            move |done| Command::OpenDone { id, token, attach, result: done.unwrap_or_else(|_| Err(panicked())), reply },
+        );
+    }
+
+    fn deliver(&mut self, id: Key, token: Key, first_index: u64, events: Vec<ClientEvent>) -> Result<(), CallError> {
+        let session = self.sessions.get_mut(&id).filter(|s| s.token.matches(&token)).ok_or(CallError::NoSession)?;
+        let mailbox = match &session.attached {
+            Some((_, Attachment { mailbox: Some(mailbox), .. })) => mailbox,
+            _ => return Err(CallError::NotAttached),
+        };
+        if first_index != session.next_index {
+            return Err(CallError::OutOfOrder { expected: session.next_index, got: first_index });
+        }
+        if mailbox.capacity() < events.len() {
+            return Err(CallError::Limit(format!("{} events are waiting for the session already: send fewer at a time", mailbox.max_capacity() - mailbox.capacity())));
+        }
+        session.next_index += events.len() as u64;
+        for event in events {
+            // Capacity was checked, and this task is the only sender.
+            mailbox.try_send(event).map_err(|_| CallError::NotAttached)?;
+        }
+        Ok(())
+    }
+
+    /// Starts the session's next work if it is idle.
+    fn pump(&mut self, id: Key) {
+        let Some(session) = self.sessions.get_mut(&id) else { return };
+        if matches!(session.slot, Slot::Busy) || session.queue.is_empty() {
+            return;
+        }
+        let Slot::Idle(mut live) = std::mem::replace(&mut session.slot, Slot::Busy) else { unreachable!("checked above") };
+        let work = session.queue.pop_front().expect("checked above");
+        let lost = move |id| move |done: Result<_, _>| match done {
+            Ok((live, outcome)) => Command::WorkDone { id, live: Some(live), outcome },
+            Err(_) => Command::WorkDone { id, live: None, outcome: Outcome::Synthesis { cancelled: false, timings: Vec::new() } },
+        };
+        match work {
+            Work::Edit { stream, index, edit } => {
+                let mut batch = vec![(index, edit)];
+                while let Some(Work::Edit { stream: s, .. }) = session.queue.front()
+                    && *s == stream
+                {
+                    let Some(Work::Edit { index, edit, .. }) = session.queue.pop_front() else { unreachable!("matched above") };
+                    batch.push((index, edit));
+                }
+                session.info.last_timings.clear();
+                let indices: Vec<u64> = batch.iter().map(|(i, _)| *i).collect();
+                self.off_runtime(
+                    move || {
+                        let answers = pipeline::apply_batch(&mut live.draw, &mut live.journal, &batch);
+                        (live, Outcome::Edits { stream, answers })
+                    },
+                    move |done| match done {
+                        Ok((live, outcome)) => Command::WorkDone { id, live: Some(live), outcome },
+                        Err(_) => {
+                            let answers = indices.into_iter().map(|i| (i, Err(panicked()))).collect();
+                            Command::WorkDone { id, live: None, outcome: Outcome::Edits { stream, answers } }
+                        }
+                    },
+                );
+            }
+            Work::Synthesize { format, mesh, sink } => {
+                session.info.synthesizing = true;
+                let pipeline = self.pipeline.clone();
+                self.off_runtime(
+                    move || {
+                        let result = pipeline.synthesize(&mut live.draw, format, mesh, SinkProgress(&sink));
+                        let cancelled = sink.is_closed();
+                        let timings = result.as_ref().map(|s| s.timings.clone()).unwrap_or_default();
+                        let _ = sink.try_send(SynthesisEvent::Finished(result.map(Box::new)));
+                        (live, Outcome::Synthesis { cancelled, timings })
+                    },
+                    lost(id),
+                );
+            }
+            Work::Resume { stream, preview, reply } => self.off_runtime(
+                move || {
+                    let result = pipeline::resume(&mut live.draw, preview).map(|u| (u, live.journal.count()));
+                    (live, Outcome::Resumed { stream, result, reply })
+                },
+                lost(id),
+            ),
+        }
+    }
+
+    fn work_done(&mut self, id: Key, live: Option<Box<Live>>, outcome: Outcome) {
+        let Some(session) = self.sessions.get_mut(&id) else {
+            // It ended while this work ran.
+            if let Some(live) = live {
+                remove_journal(live.journal);
+            }
+            return;
+        };
+        let answers_to = |session: &Session, stream: u64| session.attached.as_ref().filter(|(s, _)| *s == stream).map(|(_, a)| a.answers.clone());
+        match outcome {
+            Outcome::Edits { stream, answers } => {
+                let sink = answers_to(session, stream);
+                for (index, result) in answers {
+                    match &result {
+                        Ok(Applied::Superseded) => {
+                            session.info.superseded += 1;
+                            self.stats.superseded += 1;
+                        }
+                        Ok(Applied::Updated(update)) => {
+                            session.info.last_timings = update.stage_timings();
+                            for &(stage, ms) in &session.info.last_timings {
+                                self.stats.record(stage, ms);
+                            }
+                        }
+                        Err(Refusal::Internal(_)) => self.stats.errors += 1,
+                        Err(_) => {}
+                    }
+                    // A stream that has gone (or was taken over) is not
+                    // answered; its edits are kept all the same.
+                    if let Some(sink) = &sink {
+                        let _ = sink.send(Answer { index, result });
+                    }
+                }
+            }
+            Outcome::Synthesis { cancelled, timings } => {
+                session.info.synthesizing = false;
+                for (stage, took) in timings {
+                    self.stats.record(stage, ms(took));
+                }
+                if cancelled {
+                    self.cancelled += 1;
+                    tracing::info!(session = ?id, "synthesis cancelled: its client left");
+                }
+            }
+            Outcome::Resumed { stream, result, reply } => {
+                let resumed = result.map(|(update, edits)| Opened { id, token: session.token, face: session.face.clone(), update, edits, stream });
+                if reply.send(resumed).is_err() && answers_to(session, stream).is_some() {
+                    session.attached = None;
+                }
+            }
+        }
+        match live {
+            Some(live) => {
+                session.slot = Slot::Idle(live);
+                self.pump(id);
+            }
+            None => {
+                tracing::error!(session = ?id, "the session was lost to a panic");
+                self.stats.errors += 1;
                 self.sessions.remove(&id);
             }
+        }
+    }
+
+    /// Ends session `id`: dropped, its journal deleted once its work is
+    /// back (a busy session's journal goes with its `Live`).
+    fn end(&mut self, id: Key) {
+        if let Some(session) = self.sessions.remove(&id)
+            && let Slot::Idle(live) = session.slot
+        {
+            remove_journal(live.journal);
+        }
+    }
+
+    /// Ends sessions detached for longer than the idle timeout and forgets
+    /// photos unused as long.
+    fn sweep(&mut self) {
+        let timeout = self.limits.idle_timeout;
+        let expired: Vec<Key> = self
+            .sessions
+            .iter()
+            .filter(|(_, s)| s.attached.is_none() && s.queue.is_empty() && s.info.last_event.is_none_or(|t| t.elapsed() > timeout))
+            .map(|(id, _)| *id)
+            .collect();
+        for id in expired {
+            tracing::info!(session = ?id, "ended: detached for longer than the idle timeout");
+            self.end(id);
+        }
+        self.photos.retain(|_, p| p.last_used.elapsed() <= timeout);
+    }
+
+    fn snapshot(&self) -> wire::Snapshot {
+        let unix_ms = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_millis() as u64);
+        let sessions = self
+            .sessions
+            .iter()
+            .map(|(id, s)| {
+                let state = if s.attached.is_none() {
+                    wire::SessionState::Detached
+                } else if s.info.synthesizing {
+                    wire::SessionState::Synthesizing
+                } else if matches!(s.slot, Slot::Busy) {
+                    wire::SessionState::Updating
+                } else if s.info.drawing {
+                    wire::SessionState::Drawing
+                } else {
+                    wire::SessionState::Idle
+                };
+                wire::SessionInfo {
+                    session_id: id.to_string(),
+                    peer: s.info.peer.clone(),
+                    photo_size: Some(wire::Size { width: s.face.width, height: s.face.height }),
+                    events: s.info.events,
+                    refused: s.info.refused,
+                    last_timings: s.info.last_timings.iter().map(|&(stage, ms)| wire::StageTiming { stage: stage.into(), ms }).collect(),
+                    state: state.into(),
+                    idle_ms: s.info.last_event.map_or(0.0, |t| ms(t.elapsed())),
+                    superseded: s.info.superseded,
+                    preview_drops: s.info.preview_drops,
+                }
+            })
+            .collect();
+        wire::Snapshot {
+            unix_ms,
+            sessions,
+            stages: self.stats.histograms(),
+            events_per_second: 0.0,
+            preview_drops: self.stats.preview_drops,
+            refused: self.stats.refused,
+            errors: self.stats.errors,
+            superseded: self.stats.superseded,
+            uptime_s: self.started.elapsed().as_secs_f64(),
+            cancelled: self.cancelled,
         }
     }
 
@@ -195,6 +715,31 @@ impl State {
             }
         });
     }
+}
+
+/// Sends a synthesis's progress to its client, and stops the synthesis
+/// when the client has left.
+struct SinkProgress<'a>(&'a SynthesisSink);
+
+impl Progress for SinkProgress<'_> {
+    fn stage_done(&mut self, stage: SynthesisStage, took: Duration) -> ControlFlow<()> {
+        // Full only if the client stopped reading: progress is not worth
+        // waiting for.
+        let _ = self.0.try_send(SynthesisEvent::StageDone(stage.name(), took));
+        if self.0.is_closed() { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+    }
+}
+
+fn remove_journal(journal: SessionJournal) {
+    tokio::task::spawn_blocking(move || {
+        if let Err(e) = journal.remove() {
+            tracing::warn!("{e}");
+        }
+    });
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
 }
 
 fn panicked() -> Refusal {

@@ -1,21 +1,30 @@
 //! caricd, the caricshop daemon: drawing sessions over gRPC streaming
-//! (`caricshop.v1.Caric/Draw`), with grpc.health.v1 and server reflection.
+//! (`caricshop.v1.Caric/Draw`, or Attach and Send for browsers), the final
+//! synthesis, uploads and the Monitor stream, with grpc.health.v1, server
+//! reflection, gRPC-Web and the tablet page on one port.
 //!
 //! Layout: `service` (thin gRPC handlers) → `draw` (one stream: checks at
-//! the edge, stroke assembly) → `hub` (the one task owning the sessions,
-//! driven by commands) → `pipeline` (shapeRec and the session's stages, on
-//! blocking threads). `error` maps every error to its wire answer.
+//! the edge, stroke assembly, answers in order) → `hub` (the one task owning
+//! the sessions, driven by commands; `stats` for the console) → `pipeline`
+//! (shapeRec and the session's stages, on blocking threads) with `journal`
+//! (what a restart restores). `auth` holds the token and TLS; `error` maps
+//! every error to its wire answer.
 
+mod auth;
 pub mod config;
 mod convert;
 mod draw;
 mod error;
 mod hub;
+mod journal;
+mod key;
 mod pipeline;
 mod service;
+mod stats;
 mod web;
 
 use std::sync::Arc;
+use std::time::Duration;
 
 use caric_wire::v1::caric_server::CaricServer;
 use caric_wire::v1::monitor_server::MonitorServer;
@@ -23,11 +32,16 @@ use tokio::net::TcpListener;
 use tokio_stream::StreamExt;
 use tokio_stream::wrappers::TcpListenerStream;
 
+pub use auth::SecurityError;
 pub use config::Config;
+pub use journal::JournalError;
 pub use pipeline::PipelineError;
 
+use crate::auth::Bearer;
 use crate::draw::DrawLimits;
-use crate::hub::Hub;
+use crate::hub::{Hub, HubLimits, RestoredSession};
+use crate::journal::Journal;
+use crate::key::Key;
 use crate::pipeline::Pipeline;
 use crate::service::{CaricService, MonitorService};
 
@@ -37,61 +51,122 @@ pub enum ServeError {
     Pipeline(#[from] PipelineError),
     #[error("loading the models: {0}")]
     Load(#[from] tokio::task::JoinError),
+    #[error(transparent)]
+    Security(#[from] SecurityError),
+    #[error(transparent)]
+    Journal(#[from] JournalError),
     #[error("server reflection: {0}")]
     Reflection(#[from] tonic_reflection::server::Error),
     #[error("the tablet page's photo {path}: {source}")]
     Photo { path: std::path::PathBuf, source: std::io::Error },
     #[error("{0}")]
     Transport(#[from] tonic::transport::Error),
+    #[error("the listener's address: {0}")]
+    Address(std::io::Error),
 }
 
 /// HTTP/2 flow-control window of a stream, bytes: a few preview frames.
 const PREVIEW_WINDOW: u32 = 1 << 20;
+/// A tablet that vanished (no TCP close) is noticed within about a minute,
+/// its session left to be resumed.
+const KEEPALIVE: Duration = Duration::from_secs(30);
 
-/// Loads the models, then serves on `listener` until the transport fails.
+/// Loads the models, restores the journalled sessions, then serves on
+/// `listener` until the transport fails.
 pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeError> {
-    let pipeline = {
+    let addr = listener.local_addr().map_err(ServeError::Address)?;
+    let tls = auth::tls(&config, addr)?;
+    let bearer = Bearer::new(&config)?;
+    let journal = Journal::open(&config.journal)?;
+    let (pipeline, restored) = {
         let config = config.clone();
-        tokio::task::spawn_blocking(move || Pipeline::load(&config)).await??
+        let journal = journal.clone();
+        tokio::task::spawn_blocking(move || {
+            let pipeline = Pipeline::load(&config)?;
+            let restored = restore(&pipeline, &journal)?;
+            Ok::<_, ServeError>((pipeline, restored))
+        })
+        .await??
     };
-    let hub = Hub::spawn(Arc::new(pipeline), config.max_sessions);
+    let pipeline = Arc::new(pipeline);
+    let limits = HubLimits { max_sessions: config.max_sessions, idle_timeout: config.idle_timeout() };
+    let hub = Hub::spawn(pipeline.clone(), journal, limits, restored);
     let limits = DrawLimits {
         max_events: config.max_events_per_session,
         max_stroke_samples: config.max_stroke_samples,
         idle_timeout: config.idle_timeout(),
     };
     let size = config.max_message_bytes;
-    let caric = CaricServer::new(CaricService { hub, limits }).max_decoding_message_size(size).max_encoding_message_size(size);
-    let monitor = MonitorServer::new(MonitorService);
+    let caric = CaricService { hub: hub.clone(), pipeline, limits, max_upload_bytes: config.max_upload_bytes };
+    let caric = CaricServer::new(caric).max_decoding_message_size(size).max_encoding_message_size(size);
+    let monitor = MonitorServer::new(MonitorService { hub });
     let (health, health_service) = tonic_health::server::health_reporter();
     health.set_serving::<CaricServer<CaricService>>().await;
     let reflection = tonic_reflection::server::Builder::configure()
         .register_encoded_file_descriptor_set(caric_wire::v1::FILE_DESCRIPTOR_SET)
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
         .build_v1()?;
-    if let Ok(addr) = listener.local_addr() {
-        tracing::info!(%addr, caricinfer = if config.naive { "naive" } else { "caricnet" }, "serving caricshop.v1");
-    }
-    // Answers go out at once (no Nagle wait behind a delayed ACK), and a
-    // preview frame fits the stream's flow-control window without waiting
-    // for the client's window update.
-    let incoming = TcpListenerStream::new(listener).map(|s| s.and_then(|s| s.set_nodelay(true).map(|()| s)));
     let default_photo = match &config.photo {
         None => None,
         Some(path) => Some(std::fs::read(path).map_err(|source| ServeError::Photo { path: path.clone(), source })?.into()),
     };
+    tracing::info!(
+        %addr,
+        tls = tls.is_some(),
+        token = config.token.is_some(),
+        caricinfer = if config.naive { "naive" } else { "caricnet" },
+        "serving caricshop.v1"
+    );
+    // Health stays open to load balancers; everything else wants the token.
     let mut grpc = tonic::service::Routes::builder();
-    grpc.add_service(health_service).add_service(reflection).add_service(caric).add_service(monitor);
+    grpc.add_service(health_service)
+        .add_service(tonic::service::interceptor::InterceptedService::new(reflection, bearer.clone()))
+        .add_service(tonic::service::interceptor::InterceptedService::new(caric, bearer.clone()))
+        .add_service(tonic::service::interceptor::InterceptedService::new(monitor, bearer));
     // One port for tablets: gRPC, gRPC-Web (HTTP/1.1, for browsers) and
     // the tablet page itself.
     let routes = tonic::service::Routes::from(grpc.routes().into_axum_router().merge(web::router(default_photo)));
-    tonic::transport::Server::builder()
+    // Answers go out at once (no Nagle wait behind a delayed ACK), and a
+    // preview frame fits the stream's flow-control window without waiting
+    // for the client's window update.
+    let incoming = TcpListenerStream::new(listener).map(|s| s.and_then(|s| s.set_nodelay(true).map(|()| s)));
+    let mut server = tonic::transport::Server::builder();
+    if let Some(tls) = tls {
+        server = server.tls_config(tls)?;
+    }
+    server
         .initial_stream_window_size(PREVIEW_WINDOW)
         .initial_connection_window_size(2 * PREVIEW_WINDOW)
+        .http2_keepalive_interval(Some(KEEPALIVE))
+        .http2_keepalive_timeout(Some(KEEPALIVE))
         .accept_http1(true)
         .layer(tonic_web::GrpcWebLayer::new())
         .add_routes(routes)
         .serve_with_incoming(incoming)
         .await?;
     Ok(())
+}
+
+/// The journalled sessions, replayed; one that cannot be is reported and
+/// left on disk for a person to look at.
+fn restore(pipeline: &Pipeline, journal: &Journal) -> Result<Vec<RestoredSession>, JournalError> {
+    let (sessions, unreadable) = journal.restore_all()?;
+    for e in unreadable {
+        tracing::error!("not restored: {e}");
+    }
+    let mut restored = Vec::new();
+    for r in sessions {
+        let Some(token) = Key::parse(&r.meta.token) else {
+            tracing::error!(session = ?r.id, "not restored: its journal's token is not 32 hex digits");
+            continue;
+        };
+        match pipeline::restore(pipeline, &r) {
+            Ok((draw, face)) => {
+                tracing::info!(session = ?r.id, edits = r.entries.len(), "restored");
+                restored.push(RestoredSession { id: r.id, token, draw, face, journal: r.journal });
+            }
+            Err(e) => tracing::error!(session = ?r.id, "not restored: {e}"),
+        }
+    }
+    Ok(restored)
 }

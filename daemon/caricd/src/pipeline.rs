@@ -1,22 +1,27 @@
 //! The pipeline work of a drawing session, run on blocking threads: opening
-//! a photo (decode, shapeRec, the face's session) and applying an event.
+//! a photo (decode, shapeRec, the face's session), applying a batch of
+//! edits (the newest one exaggerated), the final synthesis, and restoring a
+//! journalled session.
 //! Models are loaded once; shapeRec instances are pooled, since each holds
 //! its own ONNX sessions and runs one photo at a time.
 
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
-
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use caric_imaging::image::codecs::jpeg::JpegEncoder;
+use caric_imaging::image::{ImageEncoder, codecs::png::PngEncoder};
 use caric_imaging::{Plane, PhotoLimits, decode_photo};
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration};
+use caric_stages::detail_enhance::{self, DetailNet};
 use caric_stages::session::{Session, SessionEvent, StageTimings};
 use caric_stages::sketch::{FeatureCurves, View};
+use caric_stages::synthesis::Progress;
 use caric_stages::{FaceTopology, ShapeRec, ShapeRecError, ShapeRecOptions};
 
 use crate::config::Config;
 use crate::error::Refusal;
+use crate::journal::{self, SessionJournal};
 
 #[derive(Debug, thiserror::Error)]
 pub enum PipelineError {
@@ -26,15 +31,20 @@ pub enum PipelineError {
     CaricNet { path: PathBuf, message: String },
     #[error("average face: {0}")]
     AverageFace(String),
+    #[error("detailNet {path}: {message}")]
+    DetailNet { path: PathBuf, message: String },
 }
 
 /// A session's photo and face, as the client learns them on open.
+#[derive(Debug, Clone)]
 pub struct OpenedFace {
     pub width: u32,
     pub height: u32,
     /// Every face found: `[x_min, y_min, x_max, y_max]` and the detector's
     /// score.
     pub faces: Vec<([f32; 4], f32)>,
+    /// What shapeRec took on the photo.
+    pub shape_rec_ms: f64,
 }
 
 /// M_c's curves in both views after an event, the preview frame, and what
@@ -47,6 +57,20 @@ pub struct Update {
     /// `None` when it asked for none.
     pub preview_jpeg: Vec<u8>,
     pub preview_ms: Option<f64>,
+    /// Syncing the edits to the journal, for an edit's answer.
+    pub journal_ms: Option<f64>,
+}
+
+impl Update {
+    /// Each stage's time, by its Table 1 name.
+    pub fn stage_timings(&self) -> Vec<(&'static str, f64)> {
+        let t = &self.timings;
+        [("sketch", t.sketch_ms), ("caricInfer", t.caric_infer_ms), ("caricRecon", t.caric_recon_ms)]
+            .into_iter()
+            .chain(self.preview_ms.map(|ms| ("preview", ms)))
+            .chain(self.journal_ms.map(|ms| ("journal", ms)))
+            .collect()
+    }
 }
 
 /// A drawing session with the photo its previews are warped from.
@@ -68,6 +92,7 @@ pub struct Pipeline {
     shape_recs: Mutex<Vec<ShapeRec>>,
     /// caricNet's model and what its sessions share; `None` for naiveDeform.
     caricnet: Option<(PathBuf, Arc<CaricNetContext>)>,
+    detailnet: DetailNet,
 }
 
 impl Pipeline {
@@ -83,20 +108,19 @@ impl Pipeline {
             let context = CaricNetContext::bundled(&topology).map_err(PipelineError::AverageFace)?;
             Some((config.caricnet.clone(), Arc::new(context)))
         };
+        let path = detail_enhance::default_path();
+        let detailnet = DetailNet::load(&path).map_err(|e| PipelineError::DetailNet { path, message: e.to_string() })?;
         let limits = PhotoLimits { max_pixels: config.max_photo_pixels, ..PhotoLimits::default() };
-        Ok(Self { limits, topology, shape_recs: Mutex::new(vec![shape_rec]), caricnet })
+        Ok(Self { limits, topology, shape_recs: Mutex::new(vec![shape_rec]), caricnet, detailnet })
     }
 
     /// Decodes `photo` (an encoded image), fits its faces and opens a
     /// session on face `face_index`, its curves drawn; previews at
     /// `preview` (width, height) after every event, if given.
     pub fn open(&self, photo: &[u8], face_index: u32, preview: Option<(u32, u32)>) -> Result<(Box<DrawSession>, OpenedFace, Update), Refusal> {
-        if let Some((w, h)) = preview
-            && (w == 0 || h == 0 || w > MAX_PREVIEW_SIDE || h > MAX_PREVIEW_SIDE)
-        {
-            return Err(Refusal::BadEvent(format!("preview size {w}×{h}: each side must be 1 to {MAX_PREVIEW_SIDE}")));
-        }
+        let preview = checked_preview(preview)?;
         let image = decode_photo(photo, self.limits)?;
+        let t = Instant::now();
         let mut fits = {
             let pooled = self.shape_recs.lock().map_err(|_| Refusal::Internal("the shapeRec pool is poisoned".into()))?.pop();
             let mut shape_rec = match pooled {
@@ -112,6 +136,7 @@ impl Pipeline {
         if fits.is_empty() {
             return Err(Refusal::NoFace);
         }
+        let shape_rec_ms = t.elapsed().as_secs_f64() * 1e3;
         let faces = fits.iter().map(|f| (f.detection.bbox, f.detection.score)).collect();
         let count = fits.len();
         let fit = usize::try_from(face_index)
@@ -127,18 +152,129 @@ impl Pipeline {
             }
         };
         let session = Session::new(self.topology.clone(), fit, image.width(), image.height(), exaggeration)?;
-        let opened = OpenedFace { width: image.width(), height: image.height(), faces };
-        let preview = preview.map(|(w, h)| (w as usize, h as usize));
+        let opened = OpenedFace { width: image.width(), height: image.height(), faces, shape_rec_ms };
         let mut draw = Box::new(DrawSession { session, photo: Plane::from_rgb(&image), preview });
         let update = update(&mut draw)?;
         Ok((draw, opened, update))
     }
 }
 
-/// Applies `event`; a refused event leaves `session` as it was.
-pub fn apply(draw: &mut DrawSession, event: &SessionEvent) -> Result<Update, Refusal> {
-    draw.session.apply(event)?;
+/// What an accepted edit of a batch is answered with.
+pub enum Applied {
+    /// The batch's newest accepted edit: M_c after it.
+    Updated(Update),
+    /// An older one: applied, but not exaggerated on its own.
+    Superseded,
+}
+
+impl Pipeline {
+    /// The photo's size, if it decodes within the limits.
+    pub fn check_photo(&self, photo: &[u8]) -> Result<(u32, u32), Refusal> {
+        Ok(decode_photo(photo, self.limits)?.dimensions())
+    }
+}
+
+/// Applies a batch of edits in order (each refused one changes nothing)
+/// and exaggerates once, after the newest accepted; the accepted ones are
+/// journalled before any is answered. One answer per edit, in order.
+pub fn apply_batch(draw: &mut DrawSession, journal: &mut SessionJournal, edits: &[(u64, SessionEvent)]) -> Vec<(u64, Result<Applied, Refusal>)> {
+    let mut answers = Vec::with_capacity(edits.len());
+    let mut entries = Vec::new();
+    for (index, edit) in edits {
+        match draw.session.edit(edit) {
+            Ok(()) => {
+                entries.push(journal::Entry { edit: edit.into(), exaggerated: false });
+                answers.push((*index, Ok(Applied::Superseded)));
+            }
+            Err(e) => answers.push((*index, Err(e.into()))),
+        }
+    }
+    let Some(last) = entries.last_mut() else { return answers };
+    last.exaggerated = true;
+    let newest = answers.iter().rposition(|(_, a)| a.is_ok()).expect("an edit was accepted");
+    let t = Instant::now();
+    let result = journal.append(&entries).map_err(|e| Refusal::Internal(e.to_string())).and_then(|()| {
+        let journal_ms = t.elapsed().as_secs_f64() * 1e3;
+        draw.session.exaggerate()?;
+        Ok(Update { journal_ms: Some(journal_ms), ..update(draw)? })
+    });
+    answers[newest].1 = result.map(Applied::Updated);
+    answers
+}
+
+/// Restores a journalled session: opens its photo and replays its edits,
+/// exaggerating where it did.
+pub fn restore(pipeline: &Pipeline, restored: &journal::Restored) -> Result<(Box<DrawSession>, OpenedFace), Refusal> {
+    let meta = &restored.meta;
+    let (mut draw, face, _) = pipeline.open(&restored.photo, meta.face_index, None)?;
+    for entry in &restored.entries {
+        draw.session.edit(&(&entry.edit).into())?;
+        if entry.exaggerated {
+            draw.session.exaggerate()?;
+        }
+    }
+    draw.preview = checked_preview(meta.preview)?;
+    Ok((draw, face))
+}
+
+/// The session's curves and a preview at `preview` (its new client's
+/// size), for a client resuming it.
+pub fn resume(draw: &mut DrawSession, preview: Option<(u32, u32)>) -> Result<Update, Refusal> {
+    draw.preview = checked_preview(preview)?;
     update(draw)
+}
+
+/// The final synthesis of a session, encoded.
+pub struct Synthesized {
+    pub picture: Vec<u8>,
+    pub width: u32,
+    pub height: u32,
+    /// M_c as OBJ text, if asked for.
+    pub mesh: Option<String>,
+    /// What each stage took, then encoding the picture (and the mesh).
+    pub timings: Vec<(&'static str, Duration)>,
+}
+
+/// Picture formats a synthesis is sent in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PictureFormat {
+    Png,
+    Jpeg,
+}
+
+/// JPEG quality of synthesized pictures: for keeping, not previewing.
+const PICTURE_QUALITY: u8 = 95;
+
+impl Pipeline {
+    /// Synthesizes the session's caricature photo, telling `progress` of each
+    /// stage (which may cancel it), then encodes it.
+    pub fn synthesize(&self, draw: &mut DrawSession, format: PictureFormat, mesh: bool, progress: impl Progress) -> Result<Synthesized, Refusal> {
+        let synthesis = draw.session.synthesize(&draw.photo, &self.detailnet, progress)?;
+        let mut timings: Vec<_> = synthesis.timings.iter().map(|&(stage, d)| (stage.name(), d)).collect();
+        let result = synthesis.result.to_rgb();
+        let t = Instant::now();
+        let (width, height) = result.dimensions();
+        let mut picture = Vec::new();
+        let encoded = match format {
+            PictureFormat::Png => PngEncoder::new(&mut picture).write_image(&result, width, height, caric_imaging::image::ExtendedColorType::Rgb8),
+            PictureFormat::Jpeg => JpegEncoder::new_with_quality(&mut picture, PICTURE_QUALITY).encode_image(&result),
+        };
+        encoded.map_err(|e| Refusal::Internal(format!("encoding the picture: {e}")))?;
+        let topology = draw.session.topology();
+        let mesh = mesh.then(|| caric_geometry::obj(draw.session.mesh(), &topology.skirted_vtx2uv(), &topology.skirted_tri2vtx()));
+        timings.push(("encode", t.elapsed()));
+        Ok(Synthesized { picture, width, height, mesh, timings })
+    }
+}
+
+fn checked_preview(preview: Option<(u32, u32)>) -> Result<Option<(usize, usize)>, Refusal> {
+    match preview {
+        None => Ok(None),
+        Some((w, h)) if w == 0 || h == 0 || w > MAX_PREVIEW_SIDE || h > MAX_PREVIEW_SIDE => {
+            Err(Refusal::BadEvent(format!("preview size {w}×{h}: each side must be 1 to {MAX_PREVIEW_SIDE}")))
+        }
+        Some((w, h)) => Ok(Some((w as usize, h as usize))),
+    }
 }
 
 fn update(draw: &mut DrawSession) -> Result<Update, Refusal> {
@@ -161,6 +297,7 @@ fn update(draw: &mut DrawSession) -> Result<Update, Refusal> {
         timings: s.timings(),
         preview_jpeg,
         preview_ms: draw.preview.map(|_| t.elapsed().as_secs_f64() * 1e3),
+        journal_ms: None,
     })
 }
 

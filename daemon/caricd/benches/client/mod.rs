@@ -24,12 +24,38 @@ use tonic::Streaming;
 use tonic::transport::Channel;
 
 /// caricd serving on 127.0.0.1 (a free port) with the default
-/// configuration, and a client of it.
+/// configuration and a journal of its own, and a client of it.
 pub async fn start() -> (std::net::SocketAddr, CaricClient<Channel>) {
+    start_with(config()).await
+}
+
+/// The default configuration with a fresh journal directory.
+pub fn config() -> caricd::Config {
+    caricd::Config { journal: temp_dir("journal"), ..caricd::Config::default() }
+}
+
+/// A new, empty directory under the target's scratch space.
+pub fn temp_dir(what: &str) -> PathBuf {
+    static NEXT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().subsec_nanos();
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{what}-{}-{nanos}-{n}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// caricd serving `config` on 127.0.0.1 (a free port), and a client of it.
+pub async fn start_with(config: caricd::Config) -> (std::net::SocketAddr, CaricClient<Channel>) {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();
-    tokio::spawn(async move { caricd::serve(listener, caricd::Config::default()).await.unwrap() });
-    (addr, CaricClient::connect(format!("http://{addr}")).await.unwrap())
+    tokio::spawn(async move { caricd::serve(listener, config).await.unwrap() });
+    (addr, connect(addr).await)
+}
+
+/// A client of the daemon at `addr`, once it answers (it loads its models
+/// first).
+pub async fn connect(addr: std::net::SocketAddr) -> CaricClient<Channel> {
+    CaricClient::connect(format!("http://{addr}")).await.unwrap()
 }
 
 /// One drawing stream, its events sent one by one.

@@ -1,0 +1,71 @@
+//! Security for tablets on a network: the bearer token every call must
+//! carry, TLS, and the rule that both are off only on loopback.
+
+use std::net::SocketAddr;
+use std::sync::Arc;
+
+use tonic::service::Interceptor;
+use tonic::transport::{Identity, ServerTlsConfig};
+use tonic::{Request, Status};
+
+use crate::config::Config;
+use crate::error::CallError;
+
+#[derive(Debug, thiserror::Error)]
+pub enum SecurityError {
+    #[error(
+        "{addr} is not a loopback address, so caricd needs TLS (--tls-cert, --tls-key) and a bearer token (--token) there; \
+         --insecure serves without them (a trusted network only)"
+    )]
+    Exposed { addr: SocketAddr },
+    #[error("TLS {path}: {source}")]
+    Read { path: std::path::PathBuf, source: std::io::Error },
+    #[error("an empty or non-ASCII --token: it travels in an HTTP header")]
+    Token,
+}
+
+/// Checks `authorization: Bearer TOKEN` on every call when a token is set.
+#[derive(Clone)]
+pub struct Bearer(Option<Arc<[u8]>>);
+
+impl Bearer {
+    pub fn new(config: &Config) -> Result<Self, SecurityError> {
+        match &config.token {
+            None => Ok(Self(None)),
+            Some(t) if t.is_empty() || !t.bytes().all(|b| b.is_ascii_graphic()) => Err(SecurityError::Token),
+            Some(t) => Ok(Self(Some(t.as_bytes().into()))),
+        }
+    }
+}
+
+impl Interceptor for Bearer {
+    fn call(&mut self, request: Request<()>) -> Result<Request<()>, Status> {
+        let Some(token) = &self.0 else { return Ok(request) };
+        let given = request.metadata().get("authorization").and_then(|v| v.to_str().ok()).and_then(|v| v.strip_prefix("Bearer "));
+        match given {
+            Some(given) if same(given.as_bytes(), token) => Ok(request),
+            _ => Err(CallError::Unauthenticated.into()),
+        }
+    }
+}
+
+/// Equal, in time that does not depend on where they differ.
+fn same(a: &[u8], b: &[u8]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).fold(0, |acc, (x, y)| acc | (x ^ y)) == 0
+}
+
+/// The TLS configuration, if any; refuses to serve off loopback without
+/// TLS and a token unless `--insecure`.
+pub fn tls(config: &Config, addr: SocketAddr) -> Result<Option<ServerTlsConfig>, SecurityError> {
+    let tls = match (&config.tls_cert, &config.tls_key) {
+        (Some(cert), Some(key)) => {
+            let read = |path: &std::path::PathBuf| std::fs::read(path).map_err(|source| SecurityError::Read { path: path.clone(), source });
+            Some(ServerTlsConfig::new().identity(Identity::from_pem(read(cert)?, read(key)?)))
+        }
+        _ => None,
+    };
+    if !addr.ip().is_loopback() && !config.insecure && (tls.is_none() || config.token.is_none()) {
+        return Err(SecurityError::Exposed { addr });
+    }
+    Ok(tls)
+}

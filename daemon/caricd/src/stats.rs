@@ -1,0 +1,111 @@
+//! What the console watches: per-stage latency histograms and the daemon's
+//! counters. Kept by the hub; written out as `Monitor` snapshots.
+
+use caric_wire::v1 as wire;
+
+/// Bucket upper bounds in ms (the last, +inf, is implied): fine where the
+/// budgets are (1–150 ms), coarse beyond.
+const UPPER_MS: [f64; 17] = [0.5, 1.0, 2.0, 3.0, 5.0, 7.5, 10.0, 15.0, 20.0, 30.0, 50.0, 75.0, 100.0, 150.0, 250.0, 500.0, 1000.0];
+
+/// The stages timed, with their budgets (DESIGN.md, "The pipeline"; the
+/// round trip's is the drawing loop's goal). `roundTrip`: an edit's last
+/// event received to its answer sent.
+const STAGES: [(&str, f64); 13] = [
+    ("shapeRec", 10.0),
+    ("sketch", 1.0),
+    ("caricInfer", 10.0),
+    ("caricRecon", 3.0),
+    ("preview", 15.0),
+    ("journal", 5.0),
+    ("roundTrip", 30.0),
+    ("render", 150.0),
+    ("detailEnhance", 150.0),
+    ("3dWarping", 15.0),
+    ("bgFusing", 100.0),
+    ("reShading", 60.0),
+    ("encode", 100.0),
+];
+
+#[derive(Debug, Clone)]
+struct Histogram {
+    counts: [u64; UPPER_MS.len() + 1],
+}
+
+impl Histogram {
+    fn record(&mut self, ms: f64) {
+        let k = UPPER_MS.iter().position(|&u| ms <= u).unwrap_or(UPPER_MS.len());
+        self.counts[k] += 1;
+    }
+}
+
+/// Everything counted since the daemon started.
+#[derive(Debug, Clone)]
+pub struct Stats {
+    stages: Vec<Histogram>,
+    pub events: u64,
+    pub refused: u64,
+    pub errors: u64,
+    pub superseded: u64,
+    pub preview_drops: u64,
+}
+
+impl Default for Stats {
+    fn default() -> Self {
+        Self {
+            stages: vec![Histogram { counts: [0; UPPER_MS.len() + 1] }; STAGES.len()],
+            events: 0,
+            refused: 0,
+            errors: 0,
+            superseded: 0,
+            preview_drops: 0,
+        }
+    }
+}
+
+impl Stats {
+    /// Records `ms` for `stage` (one of the stages timed; others are
+    /// ignored, so a new stage shows once it is added above).
+    pub fn record(&mut self, stage: &str, ms: f64) {
+        if let Some(i) = STAGES.iter().position(|(s, _)| *s == stage) {
+            self.stages[i].record(ms);
+        }
+    }
+
+    pub fn histograms(&self) -> Vec<wire::StageHistogram> {
+        let mut upper_ms = UPPER_MS.to_vec();
+        upper_ms.push(f64::INFINITY);
+        STAGES
+            .iter()
+            .zip(&self.stages)
+            .map(|(&(stage, budget_ms), h)| wire::StageHistogram {
+                stage: stage.into(),
+                upper_ms: upper_ms.clone(),
+                counts: h.counts.to_vec(),
+                budget_ms,
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn latencies_fall_in_their_buckets() {
+        let mut stats = Stats::default();
+        for ms in [0.2, 0.5, 0.51, 29.0, 30.0, 31.0, 5000.0] {
+            stats.record("roundTrip", ms);
+        }
+        stats.record("no such stage", 1.0);
+        let h = stats.histograms().into_iter().find(|h| h.stage == "roundTrip").unwrap();
+        let count_in = |upper: f64| h.counts[h.upper_ms.iter().position(|&u| u == upper).unwrap()];
+        assert_eq!(count_in(0.5), 2);
+        assert_eq!(count_in(1.0), 1);
+        assert_eq!(count_in(30.0), 2);
+        assert_eq!(count_in(50.0), 1);
+        assert_eq!(count_in(f64::INFINITY), 1);
+        assert_eq!(h.counts.iter().sum::<u64>(), 7);
+        assert_eq!(h.budget_ms, 30.0);
+    }
+}
