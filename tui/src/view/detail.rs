@@ -26,7 +26,7 @@ pub fn draw(frame: &mut Frame, area: Rect, app: &App, id: &str) {
     let [counters, timings] = Layout::vertical([Constraint::Length(3), Constraint::Fill(1)]).areas(inner);
     let lines = vec![
         Line::from(format!(
-            " peer {} · photo {} · {} · idle {}",
+            " peer {} · photo {} · state {} · idle for {}",
             s.peer,
             format::size(s.photo_size.as_ref()),
             format::state(s.state),

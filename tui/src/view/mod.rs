@@ -56,11 +56,12 @@ fn draw_header(frame: &mut Frame, area: Rect, app: &App) {
     let rates: Vec<f64> = app.rates.iter().rev().take(RATE_SPARK).rev().copied().collect();
     let counters = app.snapshot.as_ref().map_or(String::new(), |s| {
         format!(
-            "  preview drops {} · refused {} · errors {} · superseded {} · sessions {}",
+            "  preview drops {} · refused {} · errors {} · superseded {} · cancelled {} · sessions {}",
             s.preview_drops,
             s.refused,
             s.errors,
             s.superseded,
+            s.cancelled,
             s.sessions.len()
         )
     });
