@@ -90,7 +90,7 @@ fn bench(args: &Args) -> Result<bool, String> {
     // Settled after loading the models.
     std::thread::sleep(Duration::from_millis(500));
     let idle = daemon.pid().map(|pid| proc_status(pid, "VmRSS"));
-    let cpu_before = daemon.pid().map(cpu_seconds);
+    let cpu_before = daemon.pid().and_then(cpu_seconds);
     let sampler = daemon.pid().map(RssSampler::start);
 
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().map_err(|e| e.to_string())?;
@@ -102,7 +102,7 @@ fn bench(args: &Args) -> Result<bool, String> {
     std::thread::sleep(Duration::from_millis(500));
     let end = daemon.pid().map(|pid| proc_status(pid, "VmRSS"));
     let hwm = daemon.pid().map(|pid| proc_status(pid, "VmHWM"));
-    let cpu = daemon.pid().zip(cpu_before).map(|(pid, before)| cpu_seconds(pid) - before);
+    let cpu = daemon.pid().and_then(cpu_seconds).zip(cpu_before).map(|(now, before)| now - before);
     drop(daemon);
 
     let report = Report::new(&outcomes);
@@ -122,7 +122,7 @@ fn bench(args: &Args) -> Result<bool, String> {
     report.print();
     let mib = |kib: Option<Option<u64>>| kib.flatten().map_or("n/a".into(), |k| format!("{:.0} MiB", k as f64 / 1024.0));
     println!("{:<32} {} / {} (VmHWM {}) / {}", "daemon RSS idle / peak / end", mib(idle), mib(peak_sampled.map(Some)), mib(hwm), mib(end));
-    match cpu.flatten() {
+    match cpu {
         Some(s) => println!("{:<32} {s:.1} s over {:.1} s ({:.2} cores)", "daemon CPU (user + system)", wall.as_secs_f64(), s / wall.as_secs_f64()),
         None => println!("{:<32} n/a", "daemon CPU (user + system)"),
     }
@@ -173,7 +173,7 @@ async fn tablet(target: Target, open: Open, barrier: Arc<Barrier>, cycle: Arc<Ve
     };
     let open_ms = Some(session.open_time.as_secs_f64() * 1e3);
     let deadline = Instant::now() + Duration::from_secs_f64(seconds);
-    let edits = std::iter::repeat(()).flat_map(|()| cycle.iter().cloned()).take_while(|_| Instant::now() < deadline);
+    let edits = (0..).map(|i| cycle[i % cycle.len()].clone()).take_while(|_| Instant::now() < deadline);
     if let Err(e) = session.run(edits, Pace::AfterAnswer, |_| {}).await {
         return Outcome { ledger: Some(session.ledger), open_ms, error: Some(e) };
     }
