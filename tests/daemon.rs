@@ -10,40 +10,9 @@ use caric_imaging::{Plane, PhotoLimits, decode_photo};
 use caric_stages::session::SessionEvent;
 use caric_stages::sketch::View;
 use caric_wire::v1::client_event::Event;
-use caric_wire::v1::server_event::Event as Answer;
-use caric_wire::v1::{MouthTemplate, Opened, RefusalCode, Refused, SynthesizeRequest, Undo, Updated, ViewCurves};
-use client::{Draw, nose_strokes, offline_session, photo_bytes, start};
+use caric_wire::v1::{MouthTemplate, RefusalCode, SynthesizeRequest, Undo};
+use client::{Draw, curve, max_distance, nose_strokes, offline_session, opened, photo_bytes, refused, start, updated};
 use tonic::transport::Channel;
-
-fn curve<'a>(curves: &'a Option<ViewCurves>, name: &str) -> &'a [f32] {
-    &curves.as_ref().unwrap().curves.iter().find(|c| c.name == name).unwrap().xy
-}
-
-fn max_distance(wire: &[f32], offline: &[[f32; 2]]) -> f32 {
-    assert_eq!(wire.len(), 2 * offline.len());
-    wire.chunks(2).zip(offline).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f32::max)
-}
-
-fn opened(answer: Answer) -> Opened {
-    match answer {
-        Answer::Opened(o) => o,
-        other => panic!("expected Opened, got {other:?}"),
-    }
-}
-
-fn updated(answer: Answer) -> Updated {
-    match answer {
-        Answer::Updated(u) => u,
-        other => panic!("expected Updated, got {other:?}"),
-    }
-}
-
-fn refused(answer: Answer) -> Refused {
-    match answer {
-        Answer::Refused(r) => r,
-        other => panic!("expected Refused, got {other:?}"),
-    }
-}
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_stroke_pair_through_the_daemon_gives_the_offline_session_s_curves() {

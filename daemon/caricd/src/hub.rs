@@ -521,7 +521,6 @@ impl State {
                     let Some(Work::Edit { index, edit, .. }) = session.queue.pop_front() else { unreachable!("matched above") };
                     batch.push((index, edit));
                 }
-                session.info.last_timings.clear();
                 let indices: Vec<u64> = batch.iter().map(|(i, _)| *i).collect();
                 self.off_runtime(
                     move || {
@@ -585,8 +584,13 @@ impl State {
                                 self.stats.record(stage, ms);
                             }
                         }
-                        Err(Refusal::Internal(_)) => self.stats.errors += 1,
-                        Err(_) => {}
+                        Err(refusal) => {
+                            session.info.refused += 1;
+                            self.stats.refused += 1;
+                            if matches!(refusal, Refusal::Internal(_)) {
+                                self.stats.errors += 1;
+                            }
+                        }
                     }
                     // A stream that has gone (or was taken over) is not
                     // answered; its edits are kept all the same.

@@ -17,7 +17,7 @@ use caric_stages::{ShapeRec, ShapeRecOptions};
 use caric_wire::v1::caric_client::CaricClient;
 use caric_wire::v1::client_event::Event;
 use caric_wire::v1::server_event::Event as Answer;
-use caric_wire::v1::{ClientEvent, Open, PenSample, ServerEvent, Size, StrokeBegin, StrokeEnd, StrokeMove, open};
+use caric_wire::v1::{ClientEvent, Open, Opened, PenSample, Refused, Resume, ServerEvent, Size, StrokeBegin, StrokeEnd, StrokeMove, Updated, ViewCurves, open};
 use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::Streaming;
@@ -58,9 +58,42 @@ pub async fn connect(addr: std::net::SocketAddr) -> CaricClient<Channel> {
     CaricClient::connect(format!("http://{addr}")).await.unwrap()
 }
 
+/// caricd in a runtime of its own, so that it can be stopped the way a
+/// crash stops it: every task and socket dropped, nothing closed cleanly.
+pub struct Daemon {
+    pub addr: std::net::SocketAddr,
+    runtime: Option<tokio::runtime::Runtime>,
+}
+
+impl Daemon {
+    pub fn start(config: caricd::Config) -> Self {
+        let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let addr = listener.local_addr().unwrap();
+        listener.set_nonblocking(true).unwrap();
+        runtime.spawn(async move {
+            let listener = tokio::net::TcpListener::from_std(listener).unwrap();
+            caricd::serve(listener, config).await.unwrap()
+        });
+        Self { addr, runtime: Some(runtime) }
+    }
+
+    pub fn kill(mut self) {
+        self.runtime.take().unwrap().shutdown_background();
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        if let Some(runtime) = self.runtime.take() {
+            runtime.shutdown_background();
+        }
+    }
+}
+
 /// One drawing stream, its events sent one by one.
 pub struct Draw {
-    tx: mpsc::Sender<ClientEvent>,
+    tx: Option<mpsc::Sender<ClientEvent>>,
     rx: Streaming<ServerEvent>,
 }
 
@@ -68,15 +101,26 @@ impl Draw {
     pub async fn new(client: &mut CaricClient<Channel>) -> Self {
         let (tx, rx) = mpsc::channel(64);
         let rx = client.draw(ReceiverStream::new(rx)).await.unwrap().into_inner();
-        Self { tx, rx }
+        Self { tx: Some(tx), rx }
     }
 
     pub async fn send(&self, event: Event) {
-        self.tx.send(ClientEvent { event: Some(event) }).await.unwrap();
+        self.tx.as_ref().expect("the stream is open").send(ClientEvent { event: Some(event) }).await.unwrap();
     }
 
     pub async fn answer(&mut self) -> Answer {
         self.rx.message().await.unwrap().unwrap().event.unwrap()
+    }
+
+    /// The next message, or how the stream ended.
+    pub async fn next(&mut self) -> Result<Option<ServerEvent>, tonic::Status> {
+        self.rx.message().await
+    }
+
+    /// Closes the client's side: the daemon answers what was sent, then
+    /// ends the session.
+    pub fn close(&mut self) {
+        self.tx = None;
     }
 
     /// Opens face 0 of the encoded `photo`, without previews; its answer.
@@ -92,25 +136,78 @@ impl Draw {
         self.answer().await
     }
 
-    /// Sends `stroke` as pen-down, moves and pen-up; the first answer.
-    pub async fn stroke(&mut self, view: View, stroke: &Stroke) -> Answer {
-        let samples: Vec<PenSample> =
-            stroke.samples.iter().map(|s| PenSample { x: s.x, y: s.y, pressure: s.pressure, t_ms: s.t_ms }).collect();
-        let (first, rest) = samples.split_first().unwrap();
-        let (last, middle) = rest.split_last().unwrap();
-        let view = match view {
-            View::Front => caric_wire::v1::View::Front,
-            View::Side => caric_wire::v1::View::Side,
-        };
-        let tool = match stroke.tool {
-            Tool::Erase => caric_wire::v1::Tool::Erase,
-            Tool::Draw => caric_wire::v1::Tool::Draw,
-        };
-        self.send(Event::StrokeBegin(StrokeBegin { tool: tool.into(), view: view.into(), sample: Some(*first) })).await;
-        self.send(Event::StrokeMove(StrokeMove { samples: middle.to_vec() })).await;
-        self.send(Event::StrokeEnd(StrokeEnd { samples: vec![*last] })).await;
+    /// Takes up session `session_id`; the answer.
+    pub async fn resume(&mut self, session_id: &str, token: &str) -> Answer {
+        self.send(Event::Resume(Resume { session_id: session_id.into(), token: token.into(), preview_size: None })).await;
         self.answer().await
     }
+
+    /// Sends `stroke` as pen-down, moves and pen-up; the first answer.
+    pub async fn stroke(&mut self, view: View, stroke: &Stroke) -> Answer {
+        self.send_stroke(view, stroke).await;
+        self.answer().await
+    }
+
+    /// Sends `stroke` as pen-down, moves and pen-up, not waiting for its
+    /// answer.
+    pub async fn send_stroke(&self, view: View, stroke: &Stroke) {
+        for event in stroke_events(view, stroke) {
+            self.send(event).await;
+        }
+    }
+}
+
+/// `stroke` as pen-down, one move with the middle samples, and pen-up.
+pub fn stroke_events(view: View, stroke: &Stroke) -> Vec<Event> {
+    let samples: Vec<PenSample> = stroke.samples.iter().map(|s| PenSample { x: s.x, y: s.y, pressure: s.pressure, t_ms: s.t_ms }).collect();
+    let (first, rest) = samples.split_first().unwrap();
+    let (last, middle) = rest.split_last().unwrap();
+    let view = match view {
+        View::Front => caric_wire::v1::View::Front,
+        View::Side => caric_wire::v1::View::Side,
+    };
+    let tool = match stroke.tool {
+        Tool::Erase => caric_wire::v1::Tool::Erase,
+        Tool::Draw => caric_wire::v1::Tool::Draw,
+    };
+    vec![
+        Event::StrokeBegin(StrokeBegin { tool: tool.into(), view: view.into(), sample: Some(*first) }),
+        Event::StrokeMove(StrokeMove { samples: middle.to_vec() }),
+        Event::StrokeEnd(StrokeEnd { samples: vec![*last] }),
+    ]
+}
+
+pub fn opened(answer: Answer) -> Opened {
+    match answer {
+        Answer::Opened(o) => o,
+        other => panic!("expected Opened, got {other:?}"),
+    }
+}
+
+pub fn updated(answer: Answer) -> Updated {
+    match answer {
+        Answer::Updated(u) => u,
+        other => panic!("expected Updated, got {other:?}"),
+    }
+}
+
+pub fn refused(answer: Answer) -> Refused {
+    match answer {
+        Answer::Refused(r) => r,
+        other => panic!("expected Refused, got {other:?}"),
+    }
+}
+
+/// Curve `name`'s points, `[x0, y0, x1, …]`.
+pub fn curve<'a>(curves: &'a Option<ViewCurves>, name: &str) -> &'a [f32] {
+    &curves.as_ref().unwrap().curves.iter().find(|c| c.name == name).unwrap().xy
+}
+
+/// The largest distance between matching points of a wire curve and an
+/// offline one.
+pub fn max_distance(wire: &[f32], offline: &[[f32; 2]]) -> f32 {
+    assert_eq!(wire.len(), 2 * offline.len());
+    wire.chunks(2).zip(offline).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f32::max)
 }
 
 /// The repository's `tests/`, from the bench (daemon/caricd) or from it.

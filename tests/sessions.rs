@@ -1,0 +1,309 @@
+//! caricd's sessions through a real daemon on 127.0.0.1: edits sent without
+//! waiting (the newest wins, none is lost), a crash and restart in the
+//! middle of a session (nothing accepted is lost), two sessions that never
+//! see each other, Attach and Send, Upload, Synthesize (and a client that
+//! leaves in the middle of one), and the Monitor stream.
+
+#[path = "../daemon/caricd/benches/client/mod.rs"]
+mod client;
+
+use std::time::Duration;
+
+use caric_imaging::{PhotoLimits, decode_photo};
+use caric_stages::session::SessionEvent;
+use caric_stages::sketch::View;
+use caric_wire::v1::client_event::Event;
+use caric_wire::v1::monitor_client::MonitorClient;
+use caric_wire::v1::synthesis_progress::Progress;
+use caric_wire::v1::{
+    ClientEvent, ImageFormat, Open, PhotoChunk, RefusalCode, SendRequest, SetView, Snapshot, SynthesizeRequest, Undo, Updated, WatchRequest, open,
+};
+use client::{Daemon, Draw, config, connect, curve, max_distance, nose_strokes, offline_session, opened, photo_bytes, refused, start, stroke_events, updated};
+use tokio_stream::StreamExt;
+use tonic::Code;
+use tonic::transport::Channel;
+
+/// The nose after `u`, against the offline session's.
+fn nose_distance(u: &Updated, offline: &caric_stages::session::Session) -> f32 {
+    max_distance(curve(&u.front, "nose"), &offline.curves(View::Front).get("nose").unwrap().points)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn strokes_sent_without_waiting_are_all_applied_and_the_newest_wins() {
+    let (_, mut client) = start().await;
+    let mut draw = Draw::new(&mut client).await;
+    let photo = photo_bytes();
+    opened(draw.open(photo.clone()).await);
+    let strokes = nose_strokes();
+    // Both strokes, then an undo and a redo, before reading any answer.
+    for (view, stroke) in &strokes {
+        draw.send_stroke(*view, stroke).await;
+    }
+    draw.send(Event::Undo(Undo {})).await;
+    draw.send(Event::Redo(caric_wire::v1::Redo {})).await;
+    let mut answers = Vec::new();
+    for _ in 0..4 {
+        answers.push(updated(draw.answer().await));
+    }
+    assert_eq!(answers.iter().map(|u| u.event_index).collect::<Vec<_>>(), [3, 6, 7, 8], "one answer an edit, in order");
+    // The newest always carries the curves.
+    let last = answers.last().unwrap();
+    assert!(!last.superseded && last.front.is_some());
+    for u in &answers {
+        assert_eq!(u.superseded, u.front.is_none(), "a superseded answer carries no curves, any other does");
+    }
+    // Replayed offline with the exaggerations where the daemon made them,
+    // the curves are the same: no edit was lost or applied twice.
+    let mut offline = offline_session(&photo);
+    let edits: Vec<SessionEvent> = strokes
+        .iter()
+        .map(|(view, stroke)| SessionEvent::Stroke { view: *view, stroke: stroke.clone() })
+        .chain([SessionEvent::Undo, SessionEvent::Redo])
+        .collect();
+    for (edit, u) in edits.iter().zip(&answers) {
+        offline.edit(edit).unwrap();
+        if !u.superseded {
+            offline.exaggerate().unwrap();
+        }
+    }
+    assert!(nose_distance(last, &offline) < 1e-3);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_crash_in_the_middle_of_a_session_loses_no_accepted_stroke() {
+    let config = config();
+    let photo = photo_bytes();
+    let strokes = nose_strokes();
+    let mut offline = offline_session(&photo);
+
+    let first = Daemon::start(config.clone());
+    let mut draw = Draw::new(&mut connect(first.addr).await).await;
+    let o = opened(draw.open(photo.clone()).await);
+    let (view, stroke) = &strokes[0];
+    let before_crash = updated(draw.stroke(*view, stroke).await);
+    offline.apply(&SessionEvent::Stroke { view: *view, stroke: stroke.clone() }).unwrap();
+    first.kill();
+    assert!(draw.next().await.is_err(), "the stream breaks with the daemon");
+
+    // The same journal, a new daemon (and port).
+    let second = Daemon::start(config);
+    let mut draw = Draw::new(&mut connect(second.addr).await).await;
+    let resumed = opened(draw.resume(&o.session_id, &o.token).await);
+    assert_eq!(resumed.edits, 1, "the accepted stroke is there");
+    assert_eq!(resumed.session_id, o.session_id);
+    assert_eq!(curve(&resumed.front, "nose"), curve(&before_crash.front, "nose"), "and M_c is as its client last saw it");
+    let (view, stroke) = &strokes[1];
+    let u = updated(draw.stroke(*view, stroke).await);
+    assert_eq!(u.event_index, 3, "the resumed stream counts its own events from 0");
+    offline.apply(&SessionEvent::Stroke { view: *view, stroke: stroke.clone() }).unwrap();
+    assert!(nose_distance(&u, &offline) < 1e-3, "the session goes on where it was");
+
+    // A clean close ends the session: it cannot be resumed any more.
+    draw.close();
+    assert!(draw.next().await.unwrap().is_none());
+    let mut again = Draw::new(&mut connect(second.addr).await).await;
+    assert_eq!(refused(again.resume(&o.session_id, &o.token).await).code(), RefusalCode::NoSession);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn two_sessions_never_see_each_other() {
+    let (addr, mut client) = start().await;
+    let photo = photo_bytes();
+    let mut a = Draw::new(&mut client).await;
+    let mut b = Draw::new(&mut client).await;
+    let oa = opened(a.open(photo.clone()).await);
+    let ob = opened(b.open(photo.clone()).await);
+    assert_ne!(oa.session_id, ob.session_id);
+    assert_ne!(oa.token, ob.token);
+    assert_ne!(oa.token, oa.session_id);
+    let mut ua = None;
+    for (view, stroke) in nose_strokes() {
+        ua = Some(updated(a.stroke(view, &stroke).await));
+    }
+    assert_ne!(curve(&ua.unwrap().front, "nose"), curve(&ob.front, "nose"), "A's nose moved");
+    // B's curves are its own: switching view is an edit, and B's answer is
+    // the unedited face's after it, as an offline session of its own gives.
+    b.send(Event::SetView(SetView { view: caric_wire::v1::View::Side.into() })).await;
+    let ub = updated(b.answer().await);
+    let mut offline = offline_session(&photo);
+    offline.apply(&SessionEvent::SwitchView(View::Side)).unwrap();
+    assert!(nose_distance(&ub, &offline) < 1e-3);
+    // B's token opens nothing of A's.
+    let mut thief = Draw::new(&mut client).await;
+    assert_eq!(refused(thief.resume(&oa.session_id, &ob.token).await).code(), RefusalCode::NoSession);
+    let steal = SynthesizeRequest { session_id: oa.session_id.clone(), token: ob.token.clone(), ..Default::default() };
+    assert_eq!(client.synthesize(steal).await.unwrap_err().code(), Code::NotFound);
+    let send = SendRequest { session_id: oa.session_id.clone(), token: ob.token.clone(), first_event_index: 1, events: vec![] };
+    assert_eq!(client.send(send).await.unwrap_err().code(), Code::NotFound);
+    // The console sees both sessions, and neither token.
+    let snapshot = first_snapshot(addr, |s| s.sessions.len() >= 2).await;
+    let text = format!("{snapshot:?}");
+    assert!(text.contains(&oa.session_id) && text.contains(&ob.session_id));
+    assert!(!text.contains(&oa.token) && !text.contains(&ob.token));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn attach_and_send_drive_a_session_as_draw_does() {
+    let (_, mut client) = start().await;
+    let photo = photo_bytes();
+    let open = Open { photo: Some(open::Photo::PhotoBytes(photo.clone())), ..Default::default() };
+    let mut answers = client.attach(ClientEvent { event: Some(Event::Open(open)) }).await.unwrap().into_inner();
+    let next = |m: Option<caric_wire::v1::ServerEvent>| m.unwrap().event.unwrap();
+    let o = opened(next(answers.message().await.unwrap()));
+    let mut index = 1;
+    let mut offline = offline_session(&photo);
+    for (view, stroke) in nose_strokes() {
+        let events: Vec<ClientEvent> = stroke_events(view, &stroke).into_iter().map(|e| ClientEvent { event: Some(e) }).collect();
+        let n = events.len() as u64;
+        let send = SendRequest { session_id: o.session_id.clone(), token: o.token.clone(), first_event_index: index, events };
+        client.send(send).await.unwrap();
+        index += n;
+        let u = updated(next(answers.message().await.unwrap()));
+        assert_eq!(u.event_index, index - 1);
+        offline.apply(&SessionEvent::Stroke { view, stroke }).unwrap();
+        assert!(nose_distance(&u, &offline) < 1e-3);
+    }
+    // A Send sent twice (or lost) is refused whole.
+    let undo = || vec![ClientEvent { event: Some(Event::Undo(Undo {})) }];
+    let stale = SendRequest { session_id: o.session_id.clone(), token: o.token.clone(), first_event_index: index - 1, events: undo() };
+    assert_eq!(client.send(stale).await.unwrap_err().code(), Code::FailedPrecondition);
+    let good = SendRequest { session_id: o.session_id.clone(), token: o.token.clone(), first_event_index: index, events: undo() };
+    client.send(good).await.unwrap();
+    assert_eq!(updated(next(answers.message().await.unwrap())).event_index, index);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_uploaded_photo_opens_sessions_by_id() {
+    let (_, mut client) = start().await;
+    let photo = photo_bytes();
+    let chunks: Vec<PhotoChunk> =
+        photo.chunks(64 << 10).map(|data| PhotoChunk { total_bytes: photo.len() as u64, data: data.to_vec() }).collect();
+    let uploaded = client.upload(tokio_stream::iter(chunks)).await.unwrap().into_inner();
+    let sha256 = "0930e3aa8cae5920329c0c8cbc6a2ab70f47b0e67b432875beaa95cbf7e741f6";
+    assert_eq!(uploaded.sha256, sha256, "the replay format's checksum of obama.jpg");
+    let size = uploaded.photo_size.unwrap();
+    let image = decode_photo(&photo, PhotoLimits::default()).unwrap();
+    assert_eq!((size.width, size.height), image.dimensions());
+    for _ in 0..2 {
+        let mut draw = Draw::new(&mut client).await;
+        draw.send(Event::Open(Open { photo: Some(open::Photo::PhotoId(uploaded.photo_id.clone())), ..Default::default() })).await;
+        opened(draw.answer().await);
+    }
+    let mut draw = Draw::new(&mut client).await;
+    draw.send(Event::Open(Open { photo: Some(open::Photo::PhotoId("0".repeat(32))), ..Default::default() })).await;
+    let r = refused(draw.answer().await);
+    assert_eq!(r.code(), RefusalCode::BadEvent);
+    assert!(r.message.contains("no uploaded photo"), "{}", r.message);
+    // Not a photo, and fewer bytes than announced, are refused.
+    let text = PhotoChunk { total_bytes: 11, data: b"not a photo".to_vec() };
+    assert_eq!(client.upload(tokio_stream::iter([text])).await.unwrap_err().code(), Code::InvalidArgument);
+    let short = PhotoChunk { total_bytes: 1000, data: photo[..10].to_vec() };
+    assert_eq!(client.upload(tokio_stream::iter([short])).await.unwrap_err().code(), Code::InvalidArgument);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn synthesize_streams_each_stage_then_the_picture_and_the_mesh() {
+    let (_, mut client) = start().await;
+    let photo = photo_bytes();
+    let mut draw = Draw::new(&mut client).await;
+    let o = opened(draw.open(photo.clone()).await);
+    for (view, stroke) in nose_strokes() {
+        updated(draw.stroke(view, &stroke).await);
+    }
+    let request =
+        SynthesizeRequest { session_id: o.session_id.clone(), token: o.token.clone(), format: ImageFormat::Png.into(), include_mesh: true };
+    let mut progress = client.synthesize(request).await.unwrap().into_inner();
+    let (mut stages, mut picture, mut mesh, mut done) = (Vec::new(), Vec::new(), Vec::new(), None);
+    while let Some(p) = progress.message().await.unwrap() {
+        assert!(done.is_none(), "nothing after Done");
+        match p.progress.unwrap() {
+            Progress::StageDone(t) => stages.push(t.stage),
+            Progress::Picture(c) => {
+                assert_eq!(c.offset, picture.len() as u64, "chunks in order");
+                picture.extend(c.data);
+                assert!(picture.len() as u64 <= c.total_bytes);
+            }
+            Progress::Mesh(c) => {
+                assert_eq!(c.offset, mesh.len() as u64);
+                mesh.extend(c.data);
+            }
+            Progress::Done(d) => done = Some(d),
+        }
+    }
+    assert_eq!(stages, ["render", "detailEnhance", "3dWarping", "bgFusing", "reShading"]);
+    let done = done.expect("Done ends the stream");
+    let image = caric_imaging::image::load_from_memory_with_format(&picture, caric_imaging::image::ImageFormat::Png).unwrap().to_rgb8();
+    let photo_image = decode_photo(&photo, PhotoLimits::default()).unwrap();
+    assert_eq!(image.dimensions(), photo_image.dimensions(), "the photo's full resolution");
+    let size = done.picture_size.unwrap();
+    assert_eq!((size.width, size.height), image.dimensions());
+    // The face changed, the corners did not.
+    let changed = image.as_raw().iter().zip(photo_image.as_raw()).filter(|(a, b)| a.abs_diff(**b) > 8).count();
+    assert!(changed > 1000, "only {changed} samples changed");
+    assert_eq!(image.get_pixel(0, 0), photo_image.get_pixel(0, 0));
+    let mesh = String::from_utf8(mesh).unwrap();
+    let vertices = mesh.lines().filter(|l| l.starts_with("v ")).count();
+    assert_eq!(vertices, mesh.lines().filter(|l| l.starts_with("vt ")).count());
+    assert!(vertices > 1000 && mesh.lines().any(|l| l.starts_with("f ")));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_client_that_leaves_in_the_middle_of_a_synthesis_cancels_it() {
+    let (addr, mut client) = start().await;
+    let mut draw = Draw::new(&mut client).await;
+    let o = opened(draw.open(photo_bytes()).await);
+    let (view, stroke) = &nose_strokes()[0];
+    updated(draw.stroke(*view, stroke).await);
+    let request = SynthesizeRequest { session_id: o.session_id.clone(), token: o.token.clone(), ..Default::default() };
+    let mut progress = client.synthesize(request).await.unwrap().into_inner();
+    assert!(matches!(progress.message().await.unwrap().unwrap().progress, Some(Progress::StageDone(_))));
+    drop(progress);
+    let snapshot = first_snapshot(addr, |s| s.cancelled >= 1).await;
+    assert_eq!(snapshot.cancelled, 1);
+    // The session goes on.
+    draw.send(Event::Undo(Undo {})).await;
+    updated(draw.answer().await);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_monitor_shows_sessions_latencies_and_counts() {
+    let (addr, mut client) = start().await;
+    let mut draw = Draw::new(&mut client).await;
+    let o = opened(draw.open(photo_bytes()).await);
+    for (view, stroke) in nose_strokes() {
+        updated(draw.stroke(view, &stroke).await);
+    }
+    draw.send(Event::Redo(caric_wire::v1::Redo {})).await;
+    refused(draw.answer().await);
+    let snapshot = first_snapshot(addr, |s| s.sessions.iter().any(|i| i.events >= 8)).await;
+    let info = snapshot.sessions.iter().find(|i| i.session_id == o.session_id).unwrap();
+    assert_eq!((info.events, info.refused), (8, 1), "open, two strokes of three events, one redo");
+    assert!(info.peer.starts_with("127.0.0.1:"), "{}", info.peer);
+    assert_eq!(info.photo_size.unwrap().width, decode_photo(&photo_bytes(), PhotoLimits::default()).unwrap().width());
+    assert!(info.last_timings.iter().any(|t| t.stage == "caricInfer" && t.ms > 0.0));
+    let count = |stage: &str| snapshot.stages.iter().find(|h| h.stage == stage).map(|h| h.counts.iter().sum::<u64>()).unwrap();
+    assert_eq!(count("caricRecon"), 2);
+    assert_eq!(count("roundTrip"), 3, "Opened and two strokes (refusals are not timed)");
+    assert_eq!(count("shapeRec"), 1);
+    assert!(snapshot.refused >= 1 && snapshot.uptime_s > 0.0);
+    // Closing the stream ends the session: the next snapshots lose it.
+    draw.close();
+    assert!(draw.next().await.unwrap().is_none());
+    first_snapshot(addr, |s| s.sessions.iter().all(|i| i.session_id != o.session_id)).await;
+}
+
+/// The first Monitor snapshot for which `wanted` holds (within 20 s).
+async fn first_snapshot(addr: std::net::SocketAddr, wanted: impl Fn(&Snapshot) -> bool) -> Snapshot {
+    let channel = Channel::from_shared(format!("http://{addr}")).unwrap().connect().await.unwrap();
+    let mut watch = MonitorClient::new(channel).watch(WatchRequest { interval_ms: 50 }).await.unwrap().into_inner();
+    let found = tokio::time::timeout(Duration::from_secs(20), async {
+        while let Some(s) = watch.next().await {
+            let s = s.unwrap();
+            if wanted(&s) {
+                return s;
+            }
+        }
+        panic!("the monitor stream ended");
+    });
+    found.await.expect("no snapshot showed it within 20 s")
+}
