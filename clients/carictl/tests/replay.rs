@@ -1,6 +1,6 @@
-//! `carictl replay` against a caricd serving in this process: the curves it
-//! writes are the offline session's, and a refused event is printed and
-//! fails the run.
+//! `carictl replay` against a caricd serving in this process: the curves and
+//! the caricature mesh it writes are the offline session's, the picture is
+//! the photo's size, and a refused event is printed and fails the run.
 
 #[path = "../../../daemon/caricd/benches/client/mod.rs"]
 mod client;
@@ -43,12 +43,13 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-fn replay(script: &Path, out: &Path) -> Output {
+fn replay(script: &Path, out: &Path, more: &[&str]) -> Output {
     let output = Command::new(env!("CARGO_BIN_EXE_carictl"))
         .args(["replay", "--fast", "--addr", &format!("http://{}", daemon())])
         .arg(script)
         .arg("--out")
         .arg(out)
+        .args(more)
         .output()
         .unwrap();
     eprintln!("{}{}", String::from_utf8_lossy(&output.stdout), String::from_utf8_lossy(&output.stderr));
@@ -68,13 +69,14 @@ fn max_distance(written: &Value, expected: &[[f32; 2]]) -> f64 {
 }
 
 #[test]
-fn replaying_the_nose_script_writes_the_offline_session_s_curves() {
+fn replaying_the_nose_script_writes_the_offline_session_s_curves_and_mesh() {
     let script_path = tests_dir().join("scripts/obama_enlarge_nose.jsonl");
     let out = scratch("nose");
-    let output = replay(&script_path, &out);
+    let output = replay(&script_path, &out, &["--synthesize", "--mesh"]);
     assert_eq!(output.status.code(), Some(0));
     let stdout = String::from_utf8(output.stdout).unwrap();
     assert!(stdout.contains("answered 2: 0 refused"), "{stdout}");
+    assert!(stdout.lines().any(|l| l.starts_with("synthesis total")), "{stdout}");
 
     let mut offline = offline_session(&photo_bytes());
     let before = offline.curves(View::Front).get("nose").unwrap().points.clone();
@@ -96,6 +98,24 @@ fn replaying_the_nose_script_writes_the_offline_session_s_curves() {
     // The script moved the nose: equal curves are not two unedited faces.
     let nose = &written["front"].as_array().unwrap().iter().find(|c| c["name"] == "nose").unwrap()["points"];
     assert!(max_distance(nose, &before) > 2.0);
+
+    let picture = image::open(out.join("caricature.png")).unwrap();
+    let photo = image::load_from_memory(&photo_bytes()).unwrap();
+    assert_eq!((picture.width(), picture.height()), (photo.width(), photo.height()));
+    // OBJ is y up, z toward the viewer: (x, -y, -z) of M_c's photo pixels.
+    let obj = std::fs::read_to_string(out.join("caricature.obj")).unwrap();
+    let vertices: Vec<[f32; 3]> = obj
+        .lines()
+        .filter_map(|l| l.strip_prefix("v "))
+        .map(|l| {
+            let v: Vec<f32> = l.split(' ').map(|x| x.parse().unwrap()).collect();
+            [v[0], -v[1], -v[2]]
+        })
+        .collect();
+    let mc = offline.mesh();
+    assert_eq!(vertices.len(), mc.len());
+    let d = vertices.iter().zip(mc).map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0, f32::max)).fold(0.0, f32::max);
+    assert!(d < 1e-3, "the mesh is {d} px from the offline session's M_c");
 }
 
 #[test]
@@ -110,7 +130,7 @@ fn a_refused_event_is_printed_and_fails_the_run() {
     );
     // Nothing to undo on a fresh session; the redo after it is refused too.
     std::fs::write(dir.join("undo.jsonl"), header + "{\"undo\":{}}\n{\"redo\":{}}\n").unwrap();
-    let output = replay(&dir.join("undo.jsonl"), &dir.join("out"));
+    let output = replay(&dir.join("undo.jsonl"), &dir.join("out"), &[]);
     assert_eq!(output.status.code(), Some(3));
     let stdout = String::from_utf8(output.stdout).unwrap();
     let refused: Vec<&str> = stdout.lines().filter(|l| l.contains(" refused REFUSAL_CODE_")).collect();
