@@ -3,7 +3,7 @@
 // reducer's effects and reports what happened as actions.
 
 import { create } from "@bufbuild/protobuf";
-import { type Client, ConnectError, createClient } from "@connectrpc/connect";
+import { type Client, Code, ConnectError, createClient, type Interceptor } from "@connectrpc/connect";
 import { createGrpcWebTransport } from "@connectrpc/connect-web";
 import { Caric, type ClientEvent, ImageFormat, SendRequestSchema } from "./gen/caricshop/v1/caricshop_pb";
 import type { Action, Effect, Numbered } from "./state";
@@ -17,7 +17,14 @@ export class Link {
   private frameAsked = false;
 
   constructor(private readonly dispatch: Dispatch) {
-    this.caric = createClient(Caric, createGrpcWebTransport({ baseUrl: location.origin }));
+    // Off loopback the daemon wants a bearer token: the page's address
+    // carries it as `#token=…` (a fragment never reaches a server or its logs).
+    const token = new URLSearchParams(location.hash.slice(1)).get("token");
+    const bearer: Interceptor = (next) => (request) => {
+      if (token) request.header.set("authorization", `Bearer ${token}`);
+      return next(request);
+    };
+    this.caric = createClient(Caric, createGrpcWebTransport({ baseUrl: location.origin, interceptors: [bearer] }));
   }
 
   perform(effect: Effect): void {
@@ -184,6 +191,7 @@ async function fetchPhoto(): Promise<Uint8Array> {
 }
 
 function describe(e: unknown): string {
+  if (e instanceof ConnectError && e.code === Code.Unauthenticated) return `${e.message}: open the page as ${location.origin}/#token=TOKEN`;
   if (e instanceof ConnectError) return e.message;
   return e instanceof Error ? e.message : String(e);
 }
