@@ -16,7 +16,7 @@ use ratatui::widgets::Paragraph;
 use crate::app::{App, Link, View};
 
 /// Events-per-second samples the header's sparkline shows.
-const RATE_SPARK: usize = 30;
+const RATE_SPARK: usize = 20;
 
 /// Draws the whole screen.
 pub fn draw(frame: &mut Frame, app: &App) {
@@ -56,13 +56,8 @@ fn draw_header(frame: &mut Frame, area: Rect, app: &App) {
     let rates: Vec<f64> = app.rates.iter().rev().take(RATE_SPARK).rev().copied().collect();
     let counters = app.snapshot.as_ref().map_or(String::new(), |s| {
         format!(
-            "  preview drops {} · refused {} · errors {} · superseded {} · cancelled {} · sessions {}",
-            s.preview_drops,
-            s.refused,
-            s.errors,
-            s.superseded,
-            s.cancelled,
-            s.sessions.len()
+            "  preview drops {} · refused {} · errors {} · superseded {} · cancelled {}",
+            s.preview_drops, s.refused, s.errors, s.superseded, s.cancelled
         )
     });
     let second = Line::from_iter([
