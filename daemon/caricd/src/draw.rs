@@ -94,9 +94,11 @@ impl DrawStream {
             tokio::select! {
                 next = inbound.next(), if reading => match next {
                     None => reading = false,
+                    // A message over the size limit, or the stream broke:
+                    // the client hears which, if it is still there.
                     Some(Err(status)) => {
                         tracing::debug!("the stream broke: {status}");
-                        return Err(None);
+                        return Err(Some(status));
                     }
                     Some(Ok(event)) => {
                         deadline = tokio::time::Instant::now() + idle;
