@@ -31,12 +31,21 @@ mkdir -p "$target/web-test"
 daemon=$!
 trap 'kill "$daemon" 2>/dev/null || true; wait "$daemon" 2>/dev/null || true; rm -rf "$journal"' EXIT
 
-# Ready when it serves the page (after loading its models).
+# Ready when it serves the page over HTTP/1.1, as a browser asks for it
+# (after loading its models): two minutes at most.
+ready=no
 for _ in $(seq 1 240); do
   kill -0 "$daemon" 2>/dev/null || { cat "$log"; echo "caricd exited before serving" >&2; exit 1; }
-  node -e 'fetch(process.argv[1]).then((r) => process.exit(r.ok ? 0 : 1), () => process.exit(1))' "http://127.0.0.1:$port/" && break
+  if node -e 'fetch(process.argv[1]).then((r) => process.exit(r.ok ? 0 : 1), () => process.exit(1))' "http://127.0.0.1:$port/"; then
+    ready=yes
+    break
+  fi
   sleep 0.5
 done
+if [ "$ready" != yes ]; then
+  echo "caricd on port $port did not serve the page (GET / over HTTP/1.1) within two minutes; its log: $log" >&2
+  exit 1
+fi
 
 CARICD_URL="http://127.0.0.1:$port" PHOTO=tests/fixtures/obama.jpg SHOTS="$target/web-test" CHROMIUM="$chromium" \
   node "$web/test/tablet.mjs" || { echo "caricd's log: $log" >&2; exit 1; }

@@ -154,6 +154,7 @@ try {
   assert.ok(b1.width > 1.1 * b0.width && b1.height > 1.1 * b0.height, `the nose grew: ${JSON.stringify(b0)} → ${JSON.stringify(b1)}`);
   assert.match(await page.textContent("#status"), /round trip \d+ ms/);
   s = await until("s.preview !== null", "a preview frame");
+  const trips = { draw: s.roundTripMs };
   await page.screenshot({ path: join(shots, "2-nose-redrawn.png") });
 
   // Side view: the profile on paper; then back to the front.
@@ -171,9 +172,11 @@ try {
   await page.click("#undo");
   s = await until(`s.counts.updated >= ${s.counts.updated + 1} && s.unanswered === 0`, "the undo's answer");
   assert.ok(maxDistance(points(s.curves.front.nose), erased) < 0.5, "undo restores the curves before the draw");
+  trips.undo = s.roundTripMs;
   await page.click("#redo");
   s = await until(`s.counts.updated >= ${s.counts.updated + 1} && s.unanswered === 0`, "the redo's answer");
   assert.ok(maxDistance(points(s.curves.front.nose), drawn) < 0.5, "redo restores the drawn nose");
+  trips.redo = s.roundTripMs;
 
   // Create: progress per stage, then the picture at the photo's size.
   await page.click("#create");
@@ -191,6 +194,8 @@ try {
   assert.deepEqual(await picture.jsonValue(), photoSize, "the picture decodes at the photo's size");
   assert.match((await page.getAttribute("#download", "href")) ?? "", /^blob:/);
   await page.screenshot({ path: join(shots, "4-created.png") });
+  // For the record, not asserted: what a person at this page waited.
+  console.log(`round trips (pen lift or click to answer, ms): ${JSON.stringify(trips)}; synthesis ${s.synthesis.picture.totalMs.toFixed(0)} ms`);
 } catch (e) {
   failures.push(e.stack ?? String(e));
 } finally {
