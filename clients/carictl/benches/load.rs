@@ -91,6 +91,7 @@ fn bench(args: &Args) -> Result<bool, String> {
     std::thread::sleep(Duration::from_millis(500));
     let idle = daemon.pid().map(|pid| proc_status(pid, "VmRSS"));
     let cpu_before = daemon.pid().and_then(cpu_seconds);
+    let own_before = cpu_seconds(std::process::id());
     let sampler = daemon.pid().map(RssSampler::start);
 
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().map_err(|e| e.to_string())?;
@@ -103,6 +104,7 @@ fn bench(args: &Args) -> Result<bool, String> {
     let end = daemon.pid().map(|pid| proc_status(pid, "VmRSS"));
     let hwm = daemon.pid().map(|pid| proc_status(pid, "VmHWM"));
     let cpu = daemon.pid().and_then(cpu_seconds).zip(cpu_before).map(|(now, before)| now - before);
+    let own = cpu_seconds(std::process::id()).zip(own_before).map(|(now, before)| now - before);
     drop(daemon);
 
     let report = Report::new(&outcomes);
@@ -122,9 +124,12 @@ fn bench(args: &Args) -> Result<bool, String> {
     report.print();
     let mib = |kib: Option<Option<u64>>| kib.flatten().map_or("n/a".into(), |k| format!("{:.0} MiB", k as f64 / 1024.0));
     println!("{:<32} {} / {} (VmHWM {}) / {}", "daemon RSS idle / peak / end", mib(idle), mib(peak_sampled.map(Some)), mib(hwm), mib(end));
-    match cpu {
-        Some(s) => println!("{:<32} {s:.1} s over {:.1} s ({:.2} cores)", "daemon CPU (user + system)", wall.as_secs_f64(), s / wall.as_secs_f64()),
-        None => println!("{:<32} n/a", "daemon CPU (user + system)"),
+    // The clients share the machine with the daemon: their CPU too.
+    for (name, seconds) in [("daemon CPU (user + system)", cpu), ("clients' CPU (this bench)", own)] {
+        match seconds {
+            Some(s) => println!("{name:<32} {s:.1} s over {:.1} s ({:.2} cores)", wall.as_secs_f64(), s / wall.as_secs_f64()),
+            None => println!("{name:<32} n/a"),
+        }
     }
     Ok(report.clean())
 }

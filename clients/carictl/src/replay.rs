@@ -4,8 +4,13 @@
 //! trip, then a summary; writes the final curves (and the last preview, the
 //! synthesized caricature and its mesh) to DIR.
 //!
+//! Real time (the default) sends each edit at its recorded time after the
+//! first, its samples batched as a tablet reports them, without waiting for
+//! answers; `--fast` sends everything at once. Each answer's round trip runs
+//! from the last event it answers going out to the answer coming in.
+//!
 //! Exit codes: 0 when every event applied, 3 when some were refused, 1 when
-//! the stream or a call failed.
+//! the Open was refused or the stream or a call failed.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
