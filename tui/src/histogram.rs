@@ -32,7 +32,9 @@ pub fn quantile(h: &StageHistogram, q: f64) -> Result<Option<Estimate>, Histogra
     if counts.len() != bounds.len() && counts.len() != bounds.len() + 1 {
         return Err(HistogramError::Shape { bounds: bounds.len(), counts: counts.len() });
     }
-    if bounds.windows(2).any(|w| !(w[0] < w[1])) || bounds.first().is_some_and(|&b| !(b >= 0.0)) {
+    // NaN bounds fail both tests.
+    let increasing = bounds.windows(2).all(|w| w[0] < w[1]) && bounds.first().is_none_or(|&b| b >= 0.0);
+    if !increasing {
         return Err(HistogramError::Unordered);
     }
     let total: u64 = counts.iter().sum();

@@ -5,7 +5,7 @@
 use std::time::Duration;
 
 use caric_wire::connect::{ConnectError, Target};
-use caric_wire::v1::WatchRequest;
+use caric_wire::v1::{Snapshot, WatchRequest};
 use caric_wire::v1::monitor_client::MonitorClient;
 use tokio::sync::mpsc;
 
@@ -16,8 +16,9 @@ use crate::app::Action;
 pub enum WatchError {
     #[error(transparent)]
     Connect(#[from] ConnectError),
+    // Not a source: a Status's own text is a debug dump.
     #[error("{:?}: {}", .0.code(), .0.message())]
-    Status(#[from] tonic::Status),
+    Status(tonic::Status),
     #[error("the daemon ended the stream")]
     Ended,
     #[error("no answer for {0:?}")]
@@ -70,7 +71,7 @@ impl Watch {
             };
             attempt += 1;
             let retry_in = self.backoff.delay(attempt);
-            let disconnected = Action::Disconnected { error: error.to_string(), retry_in, attempt };
+            let disconnected = Action::Disconnected { error: report(&error), retry_in, attempt };
             if actions.send(disconnected).await.is_err() {
                 return;
             }
@@ -94,7 +95,7 @@ impl Watch {
         loop {
             let snapshot = match tokio::time::timeout(stall, stream.message()).await {
                 Err(_) => return WatchError::Stalled(stall),
-                Ok(Err(status)) => return status.into(),
+                Ok(Err(status)) => return WatchError::Status(status),
                 Ok(Ok(None)) => return WatchError::Ended,
                 Ok(Ok(Some(snapshot))) => snapshot,
             };
@@ -104,10 +105,26 @@ impl Watch {
         }
     }
 
-    async fn open(&self) -> Result<tonic::Streaming<caric_wire::v1::Snapshot>, WatchError> {
+    async fn open(&self) -> Result<tonic::Streaming<Snapshot>, WatchError> {
         let mut client = MonitorClient::new(self.target.connect().await?);
-        Ok(client.watch(WatchRequest { interval_ms: self.interval_ms }).await?.into_inner())
+        let watch = client.watch(WatchRequest { interval_ms: self.interval_ms }).await.map_err(WatchError::Status)?;
+        Ok(watch.into_inner())
     }
+}
+
+/// An error with its causes, `a: b: c`, each cause once (transport errors
+/// say little at the top and repeat their source in their own text).
+fn report(error: &dyn std::error::Error) -> String {
+    let mut text = error.to_string();
+    let mut cause = error.source();
+    while let Some(e) = cause {
+        let more = e.to_string();
+        if !text.ends_with(&more) {
+            text = format!("{text}: {more}");
+        }
+        cause = e.source();
+    }
+    text
 }
 
 #[cfg(test)]
@@ -121,5 +138,17 @@ mod tests {
         assert_eq!(delays, [250, 500, 1000, 2000, 4000, 8000, 8000, 8000]);
         // No overflow however long the daemon stays away.
         assert_eq!(b.delay(u32::MAX), Duration::from_secs(8));
+    }
+
+    #[test]
+    fn a_report_names_each_cause_once() {
+        #[derive(Debug, thiserror::Error)]
+        #[error("connecting: {0}")]
+        struct Outer(#[source] Inner);
+        #[derive(Debug, thiserror::Error)]
+        #[error("transport error")]
+        struct Inner(#[source] std::io::Error);
+        let refused = std::io::Error::new(std::io::ErrorKind::ConnectionRefused, "connection refused");
+        assert_eq!(report(&Outer(Inner(refused))), "connecting: transport error: connection refused");
     }
 }

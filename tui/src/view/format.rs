@@ -77,7 +77,8 @@ pub fn spark(values: &[f64]) -> String {
 /// budget where the bar does not reach it; green within the budget, red
 /// over it; cut at twice the budget, with `›` at the end.
 pub fn budget_bar(p50: f64, p99: f64, budget: f64, width: usize) -> Line<'static> {
-    if !(budget > 0.0) || width < 2 {
+    // A NaN budget is none either.
+    if budget.is_nan() || budget <= 0.0 || width < 2 {
         return Line::from(" ".repeat(width));
     }
     let budget_cell = width / 2;

@@ -20,7 +20,7 @@ const RATE_SPARK: usize = 20;
 
 /// Draws the whole screen.
 pub fn draw(frame: &mut Frame, app: &App) {
-    let [header, body, help] = Layout::vertical([Constraint::Length(3), Constraint::Fill(1), Constraint::Length(1)]).areas(frame.area());
+    let [header, body, help] = Layout::vertical([Constraint::Length(4), Constraint::Fill(1), Constraint::Length(1)]).areas(frame.area());
     draw_header(frame, header, app);
     if app.snapshot.is_none() {
         let waiting = format!("waiting for the first snapshot from {}", app.addr);
@@ -49,10 +49,8 @@ fn draw_header(frame: &mut Frame, area: Rect, app: &App) {
     let tabs = [("sessions", matches!(app.view, View::Sessions)), ("detail", matches!(app.view, View::Detail(_))), ("stages", app.view == View::Stages)]
         .into_iter()
         .flat_map(|(name, on)| [Span::raw(" "), if on { name.reversed().bold() } else { name.into() }]);
-    // The link last: a long error is cut at the screen's edge.
     let mut first = vec![" caricd ".bold(), app.addr.clone().into(), format!(" · up {uptime} ·").into()];
     first.extend(tabs);
-    first.extend([" · ".into(), link]);
     let rates: Vec<f64> = app.rates.iter().rev().take(RATE_SPARK).rev().copied().collect();
     let counters = app.snapshot.as_ref().map_or(String::new(), |s| {
         format!(
@@ -66,7 +64,7 @@ fn draw_header(frame: &mut Frame, area: Rect, app: &App) {
         Span::raw(counters),
     ]);
     let rule = Line::from("─".repeat(area.width.into())).dim();
-    frame.render_widget(Paragraph::new(vec![Line::from(first), second, rule]), area);
+    frame.render_widget(Paragraph::new(vec![Line::from(first), Line::from(vec![" ".into(), link]), second, rule]), area);
 }
 
 /// Style of a value against its budget: within, or over.
