@@ -87,6 +87,26 @@ fn watch(port: u16, token: &str) -> Watch {
     Watch { target, interval_ms: 20, backoff }
 }
 
+/// A fake daemon on a free port (snapshots marked uptime 1 s), and a
+/// monitor task watching it with `token`.
+struct Watched {
+    server: Server,
+    port: u16,
+    actions: mpsc::Receiver<Action>,
+    monitor: JoinHandle<()>,
+}
+
+impl Watched {
+    async fn start(token: &str, hung: bool) -> Self {
+        let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let port = listener.local_addr().unwrap().port();
+        let server = Server::start(listener, 1.0, hung);
+        let (tx, actions) = mpsc::channel(16);
+        let monitor = tokio::spawn(watch(port, token).run(tx));
+        Self { server, port, actions, monitor }
+    }
+}
+
 async fn next(actions: &mut mpsc::Receiver<Action>) -> Action {
     let action = tokio::time::timeout(Duration::from_secs(5), actions.recv()).await;
     action.expect("an action within 5 s").expect("the monitor task is running")
@@ -113,11 +133,7 @@ async fn next_snapshot(actions: &mut mpsc::Receiver<Action>) -> f64 {
 
 #[tokio::test]
 async fn reconnects_with_growing_back_off_when_the_daemon_restarts() {
-    let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let port = listener.local_addr().unwrap().port();
-    let first = Server::start(listener, 1.0, false);
-    let (tx, mut actions) = mpsc::channel(16);
-    let monitor = tokio::spawn(watch(port, TOKEN).run(tx));
+    let Watched { server: first, port, mut actions, monitor } = Watched::start(TOKEN, false).await;
 
     // Connected at once: snapshots, and no disconnection before them.
     for _ in 0..3 {
@@ -155,11 +171,7 @@ async fn reconnects_with_growing_back_off_when_the_daemon_restarts() {
 
 #[tokio::test]
 async fn a_wrong_token_is_reported_and_gets_no_snapshot() {
-    let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let port = listener.local_addr().unwrap().port();
-    let server = Server::start(listener, 1.0, false);
-    let (tx, mut actions) = mpsc::channel(16);
-    let monitor = tokio::spawn(watch(port, "wrong").run(tx));
+    let Watched { server, mut actions, monitor, .. } = Watched::start("wrong", false).await;
     for expected_attempt in 1..=2 {
         match next(&mut actions).await {
             Action::Disconnected { error, attempt, .. } => {
@@ -175,11 +187,7 @@ async fn a_wrong_token_is_reported_and_gets_no_snapshot() {
 
 #[tokio::test]
 async fn a_daemon_that_hangs_counts_as_gone() {
-    let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let port = listener.local_addr().unwrap().port();
-    let server = Server::start(listener, 1.0, true);
-    let (tx, mut actions) = mpsc::channel(16);
-    let monitor = tokio::spawn(watch(port, TOKEN).run(tx));
+    let Watched { server, mut actions, monitor, .. } = Watched::start(TOKEN, true).await;
     // Five 20 ms intervals without a snapshot.
     match next(&mut actions).await {
         Action::Disconnected { error, attempt: 1, .. } => assert_eq!(error, "no answer for 100ms"),
