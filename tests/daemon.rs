@@ -75,9 +75,11 @@ async fn events_before_open_are_refused_and_the_stream_stays_usable() {
         draw.answer().await
     });
     assert_eq!((r.event_index, r.code()), (5, RefusalCode::NothingToUndo));
-    // What comes next is refused by name, not faked.
-    draw.send(Event::MouthTemplate(MouthTemplate { id: "obama".into() })).await;
-    assert_eq!(refused(draw.answer().await).code(), RefusalCode::Unimplemented);
+    // A mouth template that is not bundled is refused by name.
+    draw.send(Event::MouthTemplate(MouthTemplate { id: "nobody".into() })).await;
+    let r = refused(draw.answer().await);
+    assert_eq!(r.code(), RefusalCode::BadEvent);
+    assert!(r.message.contains("obama"), "it names those there are: {}", r.message);
     updated(draw.stroke(*view, stroke).await);
     let status = client.synthesize(SynthesizeRequest::default()).await.unwrap_err();
     assert_eq!(status.code(), tonic::Code::NotFound, "no such session");

@@ -1,6 +1,7 @@
 //! Between the wire's messages and the pipeline's types: client fields
 //! checked into domain values, results written as server events.
 
+use caric_stages::refinement::EarOutlines;
 use caric_stages::sketch::{FeatureCurves, PenSample, Tool, View};
 use caric_wire::v1 as wire;
 use caric_wire::v1::server_event::Event;
@@ -23,6 +24,13 @@ pub fn tool(value: i32) -> Result<Tool, Refusal> {
         Ok(wire::Tool::Draw) => Ok(Tool::Draw),
         _ => Err(Refusal::BadEvent(format!("tool {value} is not TOOL_ERASE (1) or TOOL_DRAW (2)"))),
     }
+}
+
+/// An EarEdit's outlines; both empty: no ear edit. The pipeline checks
+/// the points.
+pub fn ear(e: &wire::EarEdit) -> Option<EarOutlines> {
+    let points = |p: &[wire::Point]| p.iter().map(|p| [p.x, p.y]).collect();
+    (!e.traced.is_empty() || !e.redrawn.is_empty()).then(|| EarOutlines { traced: points(&e.traced), redrawn: points(&e.redrawn) })
 }
 
 /// The sketch engine checks the values (finite, in the view, time order).

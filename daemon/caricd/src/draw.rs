@@ -19,6 +19,7 @@ use crate::convert;
 use crate::error::{CallError, Refusal};
 use crate::hub::{Answer, Attachment, Hub, Observed, Opened, PhotoSource};
 use crate::key::Key;
+use crate::pipeline::DrawEdit;
 
 /// The per-stream limits.
 #[derive(Debug, Clone, Copy)]
@@ -196,10 +197,10 @@ impl DrawStream {
             Event::SetView(v) => self.between_strokes().and_then(|()| convert::view(v.view)).map(SessionEvent::SwitchView),
             Event::Undo(_) => self.between_strokes().map(|()| SessionEvent::Undo),
             Event::Redo(_) => self.between_strokes().map(|()| SessionEvent::Redo),
-            Event::MouthTemplate(_) => Err(Refusal::Unimplemented("mouth templates")),
-            Event::EarEdit(_) => Err(Refusal::Unimplemented("ear edits")),
+            Event::MouthTemplate(m) => return Ok(self.between_strokes().map(|()| Handled::Edit(DrawEdit::Mouth(m.id)))),
+            Event::EarEdit(e) => return Ok(self.between_strokes().map(|()| Handled::Edit(DrawEdit::Ear(convert::ear(&e))))),
         };
-        Ok(edit.map(Handled::Edit))
+        Ok(edit.map(|e| Handled::Edit(DrawEdit::Sketch(e))))
     }
 
     async fn open(&mut self, open: caric_wire::v1::Open) -> Result<Result<Handled, Refusal>, CallError> {
@@ -285,7 +286,7 @@ enum Handled {
     /// Answered now (Opened).
     Answer(ServerEvent),
     /// An edit for the session's pipeline, answered when it is done.
-    Edit(SessionEvent),
+    Edit(DrawEdit),
 }
 
 /// No size (or 0×0): no previews.

@@ -32,8 +32,6 @@ pub enum Refusal {
     Session(#[from] SessionError),
     #[error("{0}")]
     Limit(String),
-    #[error("{0} come(s) next in caricd (issue 6); this daemon does not serve it yet")]
-    Unimplemented(&'static str),
     #[error("shapeRec: {0}")]
     ShapeRec(#[from] ShapeRecError),
     #[error("caricInfer: {0}")]
@@ -60,7 +58,6 @@ impl Refusal {
                 RefusalCode::BadStroke
             }
             Refusal::Limit(_) => RefusalCode::Limit,
-            Refusal::Unimplemented(_) => RefusalCode::Unimplemented,
             Refusal::NoSession => RefusalCode::NoSession,
             // The pipeline's own failures (caricRecon, caricInfer, synthesis).
             Refusal::Session(_)

@@ -15,8 +15,6 @@ use std::ops::ControlFlow;
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use caric_stages::session::SessionEvent;
-use caric_stages::synthesis::{Progress, SynthesisStage};
 use caric_wire::v1 as wire;
 use caric_wire::v1::ClientEvent;
 use tokio::sync::{mpsc, oneshot};
@@ -24,7 +22,7 @@ use tokio::sync::{mpsc, oneshot};
 use crate::error::{CallError, Refusal};
 use crate::journal::{Journal, Meta, SessionJournal};
 use crate::key::Key;
-use crate::pipeline::{self, Applied, DrawSession, OpenedFace, Pipeline, PictureFormat, Synthesized, Update};
+use crate::pipeline::{self, Applied, DrawEdit, DrawSession, OpenedFace, Pipeline, PictureFormat, Synthesized, Update};
 use crate::stats::Stats;
 
 /// An edit's answer, for the stream attached to its session.
@@ -90,7 +88,7 @@ type CallReply<T> = oneshot::Sender<Result<T, CallError>>;
 enum Command {
     Open { photo: PhotoSource, face_index: u32, preview: Option<(u32, u32)>, attach: Attachment, reply: Reply<Opened> },
     Resume { id: Key, token: Key, preview: Option<(u32, u32)>, attach: Attachment, reply: Reply<Opened> },
-    Submit { id: Key, stream: u64, index: u64, edit: SessionEvent },
+    Submit { id: Key, stream: u64, index: u64, edit: DrawEdit },
     Detach { id: Key, stream: u64, ended: bool },
     Deliver { id: Key, token: Key, first_index: u64, events: Vec<ClientEvent>, reply: CallReply<()> },
     Synthesize { id: Key, token: Key, format: PictureFormat, mesh: bool, sink: SynthesisSink, reply: CallReply<()> },
@@ -112,7 +110,7 @@ pub struct Live {
 }
 
 enum Work {
-    Edit { stream: u64, index: u64, edit: SessionEvent },
+    Edit { stream: u64, index: u64, edit: DrawEdit },
     Synthesize { format: PictureFormat, mesh: bool, sink: SynthesisSink },
     Resume { stream: u64, preview: Option<(u32, u32)>, reply: Reply<Opened> },
 }
@@ -233,7 +231,7 @@ impl Hub {
 
     /// Queues `edit` (event `index` of stream `stream`); its answer comes
     /// to the stream's attachment.
-    pub async fn submit(&self, id: Key, stream: u64, index: u64, edit: SessionEvent) -> Result<(), CallError> {
+    pub async fn submit(&self, id: Key, stream: u64, index: u64, edit: DrawEdit) -> Result<(), CallError> {
         self.send(Command::Submit { id, stream, index, edit }).await
     }
 
@@ -522,9 +520,10 @@ impl State {
                     batch.push((index, edit));
                 }
                 let indices: Vec<u64> = batch.iter().map(|(i, _)| *i).collect();
+                let pipeline = self.pipeline.clone();
                 self.off_runtime(
                     move || {
-                        let answers = pipeline::apply_batch(&mut live.draw, &mut live.journal, &batch);
+                        let answers = pipeline::apply_batch(&pipeline, &mut live.draw, &mut live.journal, &batch);
                         (live, Outcome::Edits { stream, answers })
                     },
                     move |done| match done {
@@ -541,7 +540,14 @@ impl State {
                 let pipeline = self.pipeline.clone();
                 self.off_runtime(
                     move || {
-                        let result = pipeline.synthesize(&mut live.draw, format, mesh, SinkProgress(&sink));
+                        let progress = |stage, took| {
+                            // Full only if the client stopped reading:
+                            // progress is not worth waiting for. Closed if it
+                            // left: the rest is not worth doing.
+                            let _ = sink.try_send(SynthesisEvent::StageDone(stage, took));
+                            if sink.is_closed() { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+                        };
+                        let result = pipeline.synthesize(&mut live.draw, format, mesh, progress);
                         let cancelled = sink.is_closed();
                         let timings = result.as_ref().map(|s| s.timings.clone()).unwrap_or_default();
                         let _ = sink.try_send(SynthesisEvent::Finished(result.map(Box::new)));
@@ -718,19 +724,6 @@ impl State {
                 let _ = tx.send(done(result)).await;
             }
         });
-    }
-}
-
-/// Sends a synthesis's progress to its client, and stops the synthesis
-/// when the client has left.
-struct SinkProgress<'a>(&'a SynthesisSink);
-
-impl Progress for SinkProgress<'_> {
-    fn stage_done(&mut self, stage: SynthesisStage, took: Duration) -> ControlFlow<()> {
-        // Full only if the client stopped reading: progress is not worth
-        // waiting for.
-        let _ = self.0.try_send(SynthesisEvent::StageDone(stage.name(), took));
-        if self.0.is_closed() { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
     }
 }
 

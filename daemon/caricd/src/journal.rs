@@ -15,11 +15,13 @@ use std::fs::{self, File, OpenOptions};
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
+use caric_stages::refinement::EarOutlines;
 use caric_stages::session::SessionEvent;
 use caric_stages::sketch::{PenSample, Stroke, Tool, View};
 use serde::{Deserialize, Serialize};
 
 use crate::key::Key;
+use crate::pipeline::DrawEdit;
 
 #[derive(Debug, thiserror::Error)]
 pub enum JournalError {
@@ -44,7 +46,7 @@ pub struct Entry {
     pub exaggerated: bool,
 }
 
-/// A `SessionEvent` as written: samples as `[x, y, pressure, t_ms]`.
+/// A `DrawEdit` as written: samples as `[x, y, pressure, t_ms]`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Edit {
@@ -52,36 +54,43 @@ pub enum Edit {
     View(View),
     Undo,
     Redo,
+    /// A mouth template's id; empty for none.
+    Mouth(String),
+    Ear(Option<EarOutlines>),
 }
 
-impl From<&SessionEvent> for Edit {
-    fn from(event: &SessionEvent) -> Self {
-        match event {
-            SessionEvent::Stroke { view, stroke } => Edit::Stroke {
+impl From<&DrawEdit> for Edit {
+    fn from(edit: &DrawEdit) -> Self {
+        match edit {
+            DrawEdit::Mouth(id) => Edit::Mouth(id.clone()),
+            DrawEdit::Ear(ear) => Edit::Ear(ear.clone()),
+            DrawEdit::Sketch(SessionEvent::Stroke { view, stroke }) => Edit::Stroke {
                 view: *view,
                 tool: stroke.tool,
                 samples: stroke.samples.iter().map(|s| (s.x, s.y, s.pressure, s.t_ms)).collect(),
             },
-            SessionEvent::SwitchView(view) => Edit::View(*view),
-            SessionEvent::Undo => Edit::Undo,
-            SessionEvent::Redo => Edit::Redo,
+            DrawEdit::Sketch(SessionEvent::SwitchView(view)) => Edit::View(*view),
+            DrawEdit::Sketch(SessionEvent::Undo) => Edit::Undo,
+            DrawEdit::Sketch(SessionEvent::Redo) => Edit::Redo,
         }
     }
 }
 
-impl From<&Edit> for SessionEvent {
+impl From<&Edit> for DrawEdit {
     fn from(edit: &Edit) -> Self {
         match edit {
-            Edit::Stroke { view, tool, samples } => SessionEvent::Stroke {
+            Edit::Mouth(id) => DrawEdit::Mouth(id.clone()),
+            Edit::Ear(ear) => DrawEdit::Ear(ear.clone()),
+            Edit::Stroke { view, tool, samples } => DrawEdit::Sketch(SessionEvent::Stroke {
                 view: *view,
                 stroke: Stroke {
                     tool: *tool,
                     samples: samples.iter().map(|&(x, y, pressure, t_ms)| PenSample { x, y, pressure, t_ms }).collect(),
                 },
-            },
-            Edit::View(view) => SessionEvent::SwitchView(*view),
-            Edit::Undo => SessionEvent::Undo,
-            Edit::Redo => SessionEvent::Redo,
+            }),
+            Edit::View(view) => DrawEdit::Sketch(SessionEvent::SwitchView(*view)),
+            Edit::Undo => DrawEdit::Sketch(SessionEvent::Undo),
+            Edit::Redo => DrawEdit::Sketch(SessionEvent::Redo),
         }
     }
 }

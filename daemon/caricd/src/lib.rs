@@ -124,8 +124,10 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
         .add_service(tonic::service::interceptor::InterceptedService::new(caric, bearer.clone()))
         .add_service(tonic::service::interceptor::InterceptedService::new(monitor, bearer));
     // One port for tablets: gRPC, gRPC-Web (HTTP/1.1, for browsers) and
-    // the tablet page itself.
-    let routes = tonic::service::Routes::from(grpc.routes().into_axum_router().merge(web::router(default_photo)));
+    // the tablet page itself. gRPC-Web's layer answers any other HTTP/1.1
+    // request with 400, so it wraps the gRPC routes only.
+    let grpc = grpc.routes().into_axum_router().layer(tonic_web::GrpcWebLayer::new());
+    let routes = tonic::service::Routes::from(grpc.merge(web::router(default_photo)));
     // Answers go out at once (no Nagle wait behind a delayed ACK), and a
     // preview frame fits the stream's flow-control window without waiting
     // for the client's window update.
@@ -140,7 +142,6 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
         .http2_keepalive_interval(Some(KEEPALIVE))
         .http2_keepalive_timeout(Some(KEEPALIVE))
         .accept_http1(true)
-        .layer(tonic_web::GrpcWebLayer::new())
         .add_routes(routes)
         .serve_with_incoming(incoming)
         .await?;

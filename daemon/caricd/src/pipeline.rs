@@ -6,6 +6,7 @@
 //! its own ONNX sessions and runs one photo at a time.
 
 use std::path::PathBuf;
+use std::ops::ControlFlow;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -14,9 +15,10 @@ use caric_imaging::image::{ImageEncoder, codecs::png::PngEncoder};
 use caric_imaging::{Plane, PhotoLimits, decode_photo};
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration};
 use caric_stages::detail_enhance::{self, DetailNet};
+use caric_stages::refinement::{EarOutlines, MouthTemplate, Refinement, ear_edit};
 use caric_stages::session::{Session, SessionEvent, StageTimings};
 use caric_stages::sketch::{FeatureCurves, View};
-use caric_stages::synthesis::Progress;
+use caric_stages::synthesis::{Progress, SynthesisStage};
 use caric_stages::{FaceTopology, ShapeRec, ShapeRecError, ShapeRecOptions};
 
 use crate::config::Config;
@@ -73,10 +75,22 @@ impl Update {
     }
 }
 
+/// An edit of a drawing session: of its sketches, or of the refinements
+/// (§6.2) its synthesis applies.
+#[derive(Debug, Clone)]
+pub enum DrawEdit {
+    Sketch(SessionEvent),
+    /// A bundled mouth template's id; empty for none.
+    Mouth(String),
+    /// An ear's outlines; `None` for no ear edit.
+    Ear(Option<EarOutlines>),
+}
+
 /// A drawing session with the photo its previews are warped from.
 pub struct DrawSession {
     pub session: Session,
     photo: Plane<[f32; 3]>,
+    refinement: Refinement,
     /// The client's display size, if it wants previews.
     preview: Option<(usize, usize)>,
 }
@@ -93,6 +107,7 @@ pub struct Pipeline {
     /// caricNet's model and what its sessions share; `None` for naiveDeform.
     caricnet: Option<(PathBuf, Arc<CaricNetContext>)>,
     detailnet: DetailNet,
+    mouths: Vec<MouthTemplate>,
 }
 
 impl Pipeline {
@@ -111,7 +126,8 @@ impl Pipeline {
         let path = detail_enhance::default_path();
         let detailnet = DetailNet::load(&path).map_err(|e| PipelineError::DetailNet { path, message: e.to_string() })?;
         let limits = PhotoLimits { max_pixels: config.max_photo_pixels, ..PhotoLimits::default() };
-        Ok(Self { limits, topology, shape_recs: Mutex::new(vec![shape_rec]), caricnet, detailnet })
+        let mouths = MouthTemplate::bundled();
+        Ok(Self { limits, topology, shape_recs: Mutex::new(vec![shape_rec]), caricnet, detailnet, mouths })
     }
 
     /// Decodes `photo` (an encoded image), fits its faces and opens a
@@ -153,7 +169,7 @@ impl Pipeline {
         };
         let session = Session::new(self.topology.clone(), fit, image.width(), image.height(), exaggeration)?;
         let opened = OpenedFace { width: image.width(), height: image.height(), faces, shape_rec_ms };
-        let mut draw = Box::new(DrawSession { session, photo: Plane::from_rgb(&image), preview });
+        let mut draw = Box::new(DrawSession { session, photo: Plane::from_rgb(&image), refinement: Refinement::default(), preview });
         let update = update(&mut draw)?;
         Ok((draw, opened, update))
     }
@@ -168,6 +184,29 @@ pub enum Applied {
 }
 
 impl Pipeline {
+    /// Applies one edit, without exaggerating; a refused one changes
+    /// nothing.
+    fn edit(&self, draw: &mut DrawSession, edit: &DrawEdit) -> Result<(), Refusal> {
+        match edit {
+            DrawEdit::Sketch(event) => draw.session.edit(event)?,
+            DrawEdit::Mouth(id) if id.is_empty() => draw.refinement.mouth = None,
+            DrawEdit::Mouth(id) => {
+                let found = self.mouths.iter().find(|t| t.id == *id);
+                let ids: Vec<&str> = self.mouths.iter().map(|t| t.id.as_str()).collect();
+                let template = found.ok_or_else(|| Refusal::BadEvent(format!("no mouth template {id:?} (there are {})", ids.join(", "))))?;
+                draw.refinement.mouth = Some(template.clone());
+            }
+            DrawEdit::Ear(None) => draw.refinement.ear = None,
+            DrawEdit::Ear(Some(ear)) => {
+                // Tried on the photo now, so that a bad outline is refused
+                // here and not at the synthesis.
+                ear_edit(&draw.photo, &ear.traced, &ear.redrawn).map_err(|e| Refusal::BadEvent(format!("ear edit: {e}")))?;
+                draw.refinement.ear = Some(ear.clone());
+            }
+        }
+        Ok(())
+    }
+
     /// The photo's size, if it decodes within the limits.
     pub fn check_photo(&self, photo: &[u8]) -> Result<(u32, u32), Refusal> {
         Ok(decode_photo(photo, self.limits)?.dimensions())
@@ -177,25 +216,29 @@ impl Pipeline {
 /// Applies a batch of edits in order (each refused one changes nothing)
 /// and exaggerates once, after the newest accepted; the accepted ones are
 /// journalled before any is answered. One answer per edit, in order.
-pub fn apply_batch(draw: &mut DrawSession, journal: &mut SessionJournal, edits: &[(u64, SessionEvent)]) -> Vec<(u64, Result<Applied, Refusal>)> {
+pub fn apply_batch(pipeline: &Pipeline, draw: &mut DrawSession, journal: &mut SessionJournal, edits: &[(u64, DrawEdit)]) -> Vec<(u64, Result<Applied, Refusal>)> {
     let mut answers = Vec::with_capacity(edits.len());
     let mut entries = Vec::new();
+    let mut sketched = false;
     for (index, edit) in edits {
-        match draw.session.edit(edit) {
+        match pipeline.edit(draw, edit) {
             Ok(()) => {
+                sketched |= matches!(edit, DrawEdit::Sketch(_));
                 entries.push(journal::Entry { edit: edit.into(), exaggerated: false });
                 answers.push((*index, Ok(Applied::Superseded)));
             }
-            Err(e) => answers.push((*index, Err(e.into()))),
+            Err(e) => answers.push((*index, Err(e))),
         }
     }
     let Some(last) = entries.last_mut() else { return answers };
-    last.exaggerated = true;
+    last.exaggerated = sketched;
     let newest = answers.iter().rposition(|(_, a)| a.is_ok()).expect("an edit was accepted");
     let t = Instant::now();
     let result = journal.append(&entries).map_err(|e| Refusal::Internal(e.to_string())).and_then(|()| {
         let journal_ms = t.elapsed().as_secs_f64() * 1e3;
-        draw.session.exaggerate()?;
+        if sketched {
+            draw.session.exaggerate()?;
+        }
         Ok(Update { journal_ms: Some(journal_ms), ..update(draw)? })
     });
     answers[newest].1 = result.map(Applied::Updated);
@@ -208,7 +251,7 @@ pub fn restore(pipeline: &Pipeline, restored: &journal::Restored) -> Result<(Box
     let meta = &restored.meta;
     let (mut draw, face, _) = pipeline.open(&restored.photo, meta.face_index, None)?;
     for entry in &restored.entries {
-        draw.session.edit(&(&entry.edit).into())?;
+        pipeline.edit(&mut draw, &(&entry.edit).into())?;
         if entry.exaggerated {
             draw.session.exaggerate()?;
         }
@@ -246,12 +289,27 @@ pub enum PictureFormat {
 const PICTURE_QUALITY: u8 = 95;
 
 impl Pipeline {
-    /// Synthesizes the session's caricature photo, telling `progress` of each
-    /// stage (which may cancel it), then encodes it.
-    pub fn synthesize(&self, draw: &mut DrawSession, format: PictureFormat, mesh: bool, progress: impl Progress) -> Result<Synthesized, Refusal> {
-        let synthesis = draw.session.synthesize(&draw.photo, &self.detailnet, progress)?;
+    /// Synthesizes the session's caricature photo, refines it, telling
+    /// `progress` of each stage (it may cancel the rest), then encodes it.
+    pub fn synthesize(
+        &self,
+        draw: &mut DrawSession,
+        format: PictureFormat,
+        mesh: bool,
+        mut progress: impl FnMut(&'static str, Duration) -> ControlFlow<()>,
+    ) -> Result<Synthesized, Refusal> {
+        let synthesis = draw.session.synthesize(&draw.photo, &self.detailnet, Named(&mut progress))?;
         let mut timings: Vec<_> = synthesis.timings.iter().map(|&(stage, d)| (stage.name(), d)).collect();
-        let result = synthesis.result.to_rgb();
+        let mut result = synthesis.result.clone();
+        if !draw.refinement.is_empty() {
+            let t = Instant::now();
+            result = draw.refinement.apply(&result, draw.session.topology(), draw.session.mesh()).map_err(|e| Refusal::Internal(format!("refinement: {e}")))?;
+            timings.push(("refinement", t.elapsed()));
+            if progress("refinement", t.elapsed()).is_break() {
+                return Err(Refusal::Internal("cancelled".into()));
+            }
+        }
+        let result = result.to_rgb();
         let t = Instant::now();
         let (width, height) = result.dimensions();
         let mut picture = Vec::new();
@@ -264,6 +322,15 @@ impl Pipeline {
         let mesh = mesh.then(|| caric_geometry::obj(draw.session.mesh(), &topology.skirted_vtx2uv(), &topology.skirted_tri2vtx()));
         timings.push(("encode", t.elapsed()));
         Ok(Synthesized { picture, width, height, mesh, timings })
+    }
+}
+
+/// Synthesis stages to `progress` by name.
+struct Named<'a, F>(&'a mut F);
+
+impl<F: FnMut(&'static str, Duration) -> ControlFlow<()>> Progress for Named<'_, F> {
+    fn stage_done(&mut self, stage: SynthesisStage, took: Duration) -> ControlFlow<()> {
+        (self.0)(stage.name(), took)
     }
 }
 

@@ -9,7 +9,45 @@ pub mod mouth;
 pub use ear::ear_edit;
 pub use mouth::{MIN_OPENING_PX, MouthTemplate, mouth_fill};
 
+use caric_imaging::Plane;
+
+use crate::face_topology::{CurveName, FaceTopology};
 use crate::warping_3d::WarpError;
+
+/// The refinements asked for, applied to I_c in this order: the mouth
+/// filled from a template, then an ear deformed.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Refinement {
+    pub mouth: Option<MouthTemplate>,
+    pub ear: Option<EarOutlines>,
+}
+
+/// An ear as traced on the photo and as redrawn, both `#P×2` photo pixels.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EarOutlines {
+    pub traced: Vec<[f32; 2]>,
+    pub redrawn: Vec<[f32; 2]>,
+}
+
+impl Refinement {
+    pub fn is_empty(&self) -> bool {
+        self.mouth.is_none() && self.ear.is_none()
+    }
+
+    /// `image` (I_c, the photo's size) refined; `mc: #V×3` is M_c in its
+    /// pixels, whose inner-lip loop the mouth template fills.
+    pub fn apply(&self, image: &Plane<[f32; 3]>, topology: &FaceTopology, mc: &[[f32; 3]]) -> Result<Plane<[f32; 3]>, RefinementError> {
+        let mut out = image.clone();
+        if let Some(t) = &self.mouth {
+            let inner_lips: Vec<[f32; 2]> = topology.refined.curve(CurveName::LipsInner).vertices.iter().map(|&v| [mc[v][0], mc[v][1]]).collect();
+            out = mouth_fill(&out, &inner_lips, t)?;
+        }
+        if let Some(e) = &self.ear {
+            out = ear_edit(&out, &e.traced, &e.redrawn)?;
+        }
+        Ok(out)
+    }
+}
 
 /// Why a refinement could not be applied.
 #[derive(Debug, thiserror::Error, PartialEq)]
