@@ -379,8 +379,11 @@ export const RedoSchema: GenMessage<Redo> = /*@__PURE__*/
   messageDesc(file_caricshop_v1_caricshop, 10);
 
 /**
- * Refinement (§6.2): fills the mouth's opening with a bundled mouth-interior
- * template (`obama`, `obama3`, `astronaut`; models/mouth/README.md).
+ * Refinement (§6.2): the synthesized photo's mouth opening is filled with a
+ * bundled mouth-interior template (`obama`, `obama3`, `astronaut`;
+ * models/mouth/README.md); an empty id fills none. Refinements change the
+ * synthesized photo only, not the curves or the preview, and undo does not
+ * take them back (send another).
  *
  * @generated from message caricshop.v1.MouthTemplate
  */
@@ -399,8 +402,9 @@ export const MouthTemplateSchema: GenMessage<MouthTemplate> = /*@__PURE__*/
   messageDesc(file_caricshop_v1_caricshop, 11);
 
 /**
- * Refinement (§6.2): deforms an ear, given as its outline traced on the photo
- * and as redrawn, both in photo pixels.
+ * Refinement (§6.2): the synthesized photo's ear is deformed, given as its
+ * outline traced on the photo and as redrawn, both in photo pixels (at least
+ * 2 points each, finite, inside the photo); both empty: no ear edit.
  *
  * @generated from message caricshop.v1.EarEdit
  */
@@ -1375,7 +1379,7 @@ export enum RefusalCode {
   LIMIT = 11,
 
   /**
-   * The daemon does not serve this event yet.
+   * The daemon does not serve this event (an older daemon than the client).
    *
    * @generated from enum value: REFUSAL_CODE_UNIMPLEMENTED = 12;
    */
