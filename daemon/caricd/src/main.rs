@@ -1,5 +1,6 @@
-//! `caricd [--listen ADDR] [limits…]`: serves caricshop.v1 until Ctrl-C.
-//! Logs go to stderr, filtered by `RUST_LOG` (default `info`).
+//! `caricd [--listen ADDR] [--photo PATH] [limits…]`: serves caricshop.v1
+//! and the tablet page until Ctrl-C, printing the page's address. Logs go
+//! to stderr, filtered by `RUST_LOG` (default `info`).
 
 use std::process::ExitCode;
 
@@ -27,6 +28,11 @@ async fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
+    let scheme = if cli.config.tls_cert.is_some() { "https" } else { "http" };
+    let addr = listener.local_addr().map_or_else(|_| cli.config.listen.to_string(), |a| a.to_string());
+    let token = if cli.config.token.is_some() { "#token=YOUR_TOKEN" } else { "" };
+    println!("caricd: the tablet page is at {scheme}://{addr}/{token} once the models are loaded (a few seconds)");
+    println!("caricd: the console: cargo run --release -p caric-tui -- --addr {scheme}://{addr}");
     tokio::select! {
         served = caricd::serve(listener, cli.config) => match served {
             Ok(()) => ExitCode::SUCCESS,
