@@ -148,14 +148,17 @@ impl Ledger {
         self.replies.iter().filter(|r| pick(&r.verdict)).count()
     }
 
+    /// Answers that refused their event.
     pub fn refused(&self) -> usize {
         self.count(|v| matches!(v, Verdict::Refused { .. }))
     }
 
+    /// Edits answered as superseded.
     pub fn superseded(&self) -> usize {
         self.count(|v| matches!(v, Verdict::Superseded { .. }))
     }
 
+    /// Answers whose preview frame the daemon dropped.
     pub fn previews_dropped(&self) -> usize {
         self.count(|v| matches!(v, Verdict::Applied { preview_dropped: true, .. } | Verdict::Superseded { preview_dropped: true }))
     }

@@ -19,6 +19,7 @@ pub enum Kind {
 }
 
 impl Kind {
+    /// The event's name as printed (the oneof field's name).
     pub fn name(self) -> &'static str {
         match self {
             Kind::Open => "open",
@@ -81,14 +82,16 @@ fn single(t: f64, kind: Kind, event: Event) -> Edit {
 /// stroke's end.
 fn stroke_edit(stroke: &RecordedStroke, batch_ms: f64) -> Edit {
     let t0 = stroke.t_begin;
-    let (first, rest) = stroke.samples.split_first().expect("the replay format: a stroke has a sample");
+    // The format gives every stroke a sample; one without is sent as it
+    // is, for the daemon to refuse.
+    let (first, rest) = stroke.samples.split_first().map_or((None, &[][..]), |(f, r)| (Some(f), r));
     let mut events = vec![Timed {
-        at_ms: first.t - t0,
+        at_ms: first.map_or(0.0, |f| f.t - t0),
         kind: Kind::StrokeBegin,
         event: Event::StrokeBegin(wire::StrokeBegin {
             tool: wire_tool(stroke.tool).into(),
             view: wire_view(stroke.view).into(),
-            sample: Some(sample(first)),
+            sample: first.map(sample),
         }),
     }];
     let mut batches: Vec<Vec<&caric_stages::replay::Sample>> = Vec::new();
@@ -125,6 +128,7 @@ fn sample(s: &caric_stages::replay::Sample) -> wire::PenSample {
     wire::PenSample { x: s.x as f32, y: s.y as f32, pressure: s.p as f32, t_ms: s.t }
 }
 
+/// The format's view as the wire's.
 pub fn wire_view(view: View) -> wire::View {
     match view {
         View::Front => wire::View::Front,
@@ -186,6 +190,12 @@ mod tests {
         let one = stroke_edit(&stroke(&[100.0]), 8.0);
         assert_eq!(one.events.iter().map(|t| t.kind).collect::<Vec<_>>(), [Kind::StrokeBegin, Kind::StrokeEnd]);
         assert_eq!(xs(&one), [0.0]);
+        // No sample (not a valid script): sent without, not a panic.
+        let mut none = stroke(&[100.0]);
+        none.samples.clear();
+        let e = stroke_edit(&none, 8.0);
+        assert!(matches!(&e.events[0].event, Event::StrokeBegin(b) if b.sample.is_none()));
+        assert_eq!(e.events.len(), 2);
     }
 
     #[test]

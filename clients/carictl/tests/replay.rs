@@ -11,7 +11,7 @@ use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 use caric_stages::replay;
-use caric_stages::session::SessionEvent;
+use caric_stages::session::{Session, SessionEvent};
 use caric_stages::sketch::View;
 use client::{offline_session, photo_bytes, tests_dir};
 use serde_json::Value;
@@ -68,19 +68,10 @@ fn max_distance(written: &Value, expected: &[[f32; 2]]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-#[test]
-fn replaying_the_nose_script_writes_the_offline_session_s_curves_and_mesh() {
-    let script_path = tests_dir().join("scripts/obama_enlarge_nose.jsonl");
-    let out = scratch("nose");
-    let output = replay(&script_path, &out, &["--synthesize", "--mesh"]);
-    assert_eq!(output.status.code(), Some(0));
-    let stdout = String::from_utf8(output.stdout).unwrap();
-    assert!(stdout.contains("answered 2: 0 refused"), "{stdout}");
-    assert!(stdout.lines().any(|l| l.starts_with("synthesis total")), "{stdout}");
-
-    let mut offline = offline_session(&photo_bytes());
-    let before = offline.curves(View::Front).get("nose").unwrap().points.clone();
-    for event in &replay::read(&script_path).unwrap().events {
+/// Applies the script's events to `offline` and checks that `out`'s
+/// curves.json holds its curves, every one of both views; the JSON.
+fn assert_offline_curves(out: &Path, offline: &mut Session, script: &Path) -> Value {
+    for event in &replay::read(script).unwrap().events {
         offline.apply(&SessionEvent::from(event)).unwrap();
     }
     let written: Value = serde_json::from_str(&std::fs::read_to_string(out.join("curves.json")).unwrap()).unwrap();
@@ -95,6 +86,41 @@ fn replaying_the_nose_script_writes_the_offline_session_s_curves_and_mesh() {
             assert!(d < 1e-3, "{key} {name} is {d} px from the offline session's");
         }
     }
+    written
+}
+
+/// `dir/name`: a script on the test photo (by its absolute path) with
+/// these event lines.
+fn script_with(dir: &Path, name: &str, events: &[&str]) -> PathBuf {
+    let photo = tests_dir().join("fixtures/obama.jpg");
+    let mut text = format!(
+        "{}\n{{\"photo\":{{\"path\":{},\"sha256\":\"{}\"}}}}\n",
+        replay::HEADER_LINE,
+        serde_json::to_string(&photo.canonicalize().unwrap()).unwrap(),
+        replay::sha256_hex(&photo_bytes())
+    );
+    for line in events {
+        text += line;
+        text += "\n";
+    }
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn replaying_the_nose_script_writes_the_offline_session_s_curves_and_mesh() {
+    let script_path = tests_dir().join("scripts/obama_enlarge_nose.jsonl");
+    let out = scratch("nose");
+    let output = replay(&script_path, &out, &["--synthesize", "--mesh"]);
+    assert_eq!(output.status.code(), Some(0));
+    let stdout = String::from_utf8(output.stdout).unwrap();
+    assert!(stdout.contains("answered 2: 0 refused"), "{stdout}");
+    assert!(stdout.lines().any(|l| l.starts_with("synthesis total")), "{stdout}");
+
+    let mut offline = offline_session(&photo_bytes());
+    let before = offline.curves(View::Front).get("nose").unwrap().points.clone();
+    let written = assert_offline_curves(&out, &mut offline, &script_path);
     // The script moved the nose: equal curves are not two unedited faces.
     let nose = &written["front"].as_array().unwrap().iter().find(|c| c["name"] == "nose").unwrap()["points"];
     assert!(max_distance(nose, &before) > 2.0);
@@ -121,16 +147,9 @@ fn replaying_the_nose_script_writes_the_offline_session_s_curves_and_mesh() {
 #[test]
 fn a_refused_event_is_printed_and_fails_the_run() {
     let dir = scratch("refused");
-    let photo = tests_dir().join("fixtures/obama.jpg");
-    let header = format!(
-        "{}\n{{\"photo\":{{\"path\":{},\"sha256\":\"{}\"}}}}\n",
-        replay::HEADER_LINE,
-        serde_json::to_string(&photo.canonicalize().unwrap()).unwrap(),
-        replay::sha256_hex(&photo_bytes())
-    );
     // Nothing to undo on a fresh session; the redo after it is refused too.
-    std::fs::write(dir.join("undo.jsonl"), header + "{\"undo\":{}}\n{\"redo\":{}}\n").unwrap();
-    let output = replay(&dir.join("undo.jsonl"), &dir.join("out"), &[]);
+    let script = script_with(&dir, "undo.jsonl", &["{\"undo\":{}}", "{\"redo\":{}}"]);
+    let output = replay(&script, &dir.join("out"), &[]);
     assert_eq!(output.status.code(), Some(3));
     let stdout = String::from_utf8(output.stdout).unwrap();
     let refused: Vec<&str> = stdout.lines().filter(|l| l.contains(" refused REFUSAL_CODE_")).collect();
@@ -139,4 +158,24 @@ fn a_refused_event_is_printed_and_fails_the_run() {
     assert!(refused[1].trim_start().starts_with("2 redo") && refused[1].contains("NOTHING_TO_REDO"), "{stdout}");
     assert!(stdout.contains("2 refused"), "{stdout}");
     assert!(String::from_utf8_lossy(&output.stderr).contains("2 event(s) refused"));
+}
+
+#[test]
+fn a_flood_of_undo_and_redo_loses_nothing_and_ends_on_the_newest_curves() {
+    // Sent at once, most of these wait behind each other: the daemon may
+    // answer them superseded, but answers every one, and the last answer
+    // carries the curves of the whole sequence.
+    let dir = scratch("flood");
+    let nose = std::fs::read_to_string(tests_dir().join("scripts/obama_enlarge_nose.jsonl")).unwrap();
+    let strokes: Vec<&str> = nose.lines().filter(|l| l.starts_with("{\"stroke\"")).collect();
+    assert_eq!(strokes.len(), 2);
+    let flood = ["{\"undo\":{}}", "{\"redo\":{}}"].repeat(10);
+    let script = script_with(&dir, "flood.jsonl", &[strokes, flood].concat());
+    let output = replay(&script, &dir.join("out"), &[]);
+    assert_eq!(output.status.code(), Some(0));
+    let stdout = String::from_utf8(output.stdout).unwrap();
+    assert!(stdout.contains("answered 22: 0 refused"), "{stdout}");
+    let applied = stdout.lines().filter(|l| l.contains(" applied")).count();
+    assert_eq!(applied, 22, "{stdout}");
+    assert_offline_curves(&dir.join("out"), &mut offline_session(&photo_bytes()), &script);
 }
