@@ -15,7 +15,10 @@ use crate::app::Action;
 #[derive(Debug, thiserror::Error)]
 pub enum WatchError {
     #[error(transparent)]
-    Connect(#[from] ConnectError),
+    Connect(ConnectError),
+    // Without the address that ConnectError names: the header shows it.
+    #[error("cannot connect")]
+    Unreachable(#[source] tonic::transport::Error),
     // Not a source: a Status's own text is a debug dump.
     #[error("{:?}: {}", .0.code(), .0.message())]
     Status(tonic::Status),
@@ -23,6 +26,15 @@ pub enum WatchError {
     Ended,
     #[error("no answer for {0:?}")]
     Stalled(Duration),
+}
+
+impl From<ConnectError> for WatchError {
+    fn from(e: ConnectError) -> Self {
+        match e {
+            ConnectError::Connect { source, .. } => WatchError::Unreachable(source),
+            e => WatchError::Connect(e),
+        }
+    }
 }
 
 /// Delays between tries: `initial`, doubling up to `max`, back to

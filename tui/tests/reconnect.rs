@@ -149,7 +149,10 @@ async fn reconnects_with_growing_back_off_when_the_daemon_restarts() {
     for expected_attempt in 1..=5 {
         let (error, retry_in, attempt) = next_disconnection(&mut actions).await;
         assert_eq!(attempt, expected_attempt, "{error}");
-        assert!(!error.is_empty());
+        // The stream ends first; then nothing listens on the port.
+        if attempt > 1 {
+            assert!(error.starts_with("cannot connect: ") && error.contains("refused"), "{error}");
+        }
         delays.push(retry_in.as_millis());
     }
     assert_eq!(delays, [50, 100, 200, 400, 400]);
