@@ -69,8 +69,10 @@ pub struct Watch {
 }
 
 /// Snapshot intervals without an answer (a connection, a snapshot) before
-/// the daemon counts as gone: one that hangs keeps its connection open.
+/// the daemon counts as gone, one that hangs keeping its connection open;
+/// but never under `MIN_STALL`, room for a TLS handshake over a network.
 const STALL_INTERVALS: u32 = 5;
+const MIN_STALL: Duration = Duration::from_secs(2);
 
 impl Watch {
     /// Watches until `actions`' receiver is dropped.
@@ -98,7 +100,7 @@ impl Watch {
     /// resets `attempt`.
     async fn watch_once(&self, actions: &mpsc::Sender<Action>, attempt: &mut u32) -> WatchError {
         let interval = Duration::from_millis(if self.interval_ms == 0 { 1000 } else { self.interval_ms.into() });
-        let stall = interval * STALL_INTERVALS;
+        let stall = (interval * STALL_INTERVALS).max(MIN_STALL);
         let mut stream = match tokio::time::timeout(stall, self.open()).await {
             Err(_) => return WatchError::Stalled(stall),
             Ok(Err(e)) => return e,

@@ -191,9 +191,9 @@ async fn a_wrong_token_is_reported_and_gets_no_snapshot() {
 #[tokio::test]
 async fn a_daemon_that_hangs_counts_as_gone() {
     let Watched { server, mut actions, monitor, .. } = Watched::start(TOKEN, true).await;
-    // Five 20 ms intervals without a snapshot.
+    // Five 20 ms intervals without a snapshot, but 2 s at the least.
     match next(&mut actions).await {
-        Action::Disconnected { error, attempt: 1, .. } => assert_eq!(error, "no answer for 100ms"),
+        Action::Disconnected { error, attempt: 1, .. } => assert_eq!(error, "no answer for 2s"),
         other => panic!("expected a disconnection, got {other:?}"),
     }
     monitor.abort();
