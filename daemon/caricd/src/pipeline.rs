@@ -10,7 +10,6 @@ use std::ops::ControlFlow;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use caric_imaging::image::codecs::jpeg::JpegEncoder;
 use caric_imaging::image::{ImageEncoder, codecs::png::PngEncoder};
 use caric_imaging::{Plane, PhotoLimits, decode_photo};
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration};
@@ -314,8 +313,10 @@ impl Pipeline {
         let (width, height) = result.dimensions();
         let mut picture = Vec::new();
         let encoded = match format {
-            PictureFormat::Png => PngEncoder::new(&mut picture).write_image(&result, width, height, caric_imaging::image::ExtendedColorType::Rgb8),
-            PictureFormat::Jpeg => JpegEncoder::new_with_quality(&mut picture, PICTURE_QUALITY).encode_image(&result),
+            PictureFormat::Png => {
+                PngEncoder::new(&mut picture).write_image(&result, width, height, caric_imaging::image::ExtendedColorType::Rgb8).map_err(|e| e.to_string())
+            }
+            PictureFormat::Jpeg => jpeg(&mut picture, &result, PICTURE_QUALITY),
         };
         encoded.map_err(|e| Refusal::Internal(format!("encoding the picture: {e}")))?;
         let topology = draw.session.topology();
@@ -334,6 +335,15 @@ impl<F: FnMut(&'static str, Duration) -> ControlFlow<()>> Progress for Named<'_,
     }
 }
 
+/// `image` as JPEG at `quality`, by jpeg-encoder: 2.7× faster than the
+/// `image` crate's encoder on previews (`cargo bench -p caricd --bench
+/// preview`, BENCHMARKS.md).
+fn jpeg(out: &mut Vec<u8>, image: &caric_imaging::RgbImage, quality: u8) -> Result<(), String> {
+    let (w, h) = image.dimensions();
+    let side = |s: u32| u16::try_from(s).map_err(|_| format!("{w}×{h} is over JPEG's 65,535 pixels a side"));
+    jpeg_encoder::Encoder::new(out, quality).encode(image.as_raw(), side(w)?, side(h)?, jpeg_encoder::ColorType::Rgb).map_err(|e| e.to_string())
+}
+
 fn checked_preview(preview: Option<(u32, u32)>) -> Result<Option<(usize, usize)>, Refusal> {
     match preview {
         None => Ok(None),
@@ -350,11 +360,9 @@ fn update(draw: &mut DrawSession) -> Result<Update, Refusal> {
         None => Vec::new(),
         Some((w, h)) => {
             let frame = draw.session.preview(&draw.photo, w, h)?.to_rgb();
-            let mut jpeg = Vec::new();
-            JpegEncoder::new_with_quality(&mut jpeg, PREVIEW_QUALITY)
-                .encode_image(&frame)
-                .map_err(|e| Refusal::Internal(format!("preview JPEG: {e}")))?;
-            jpeg
+            let mut bytes = Vec::new();
+            jpeg(&mut bytes, &frame, PREVIEW_QUALITY).map_err(|e| Refusal::Internal(format!("preview JPEG: {e}")))?;
+            bytes
         }
     };
     let s = &draw.session;

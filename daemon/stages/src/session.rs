@@ -24,6 +24,7 @@ use crate::onnx::OnnxError;
 use crate::caric_recon::{CaricRecon, CaricReconError, VertexTarget};
 use crate::detail_enhance::DetailNet;
 use crate::synthesis::{PhotoSynthesis, Progress, Synthesis, SynthesisError};
+use crate::warping_3d::scaled;
 use crate::face_topology::FaceTopology;
 use crate::shape_rec::FaceFit;
 use crate::replay;
@@ -120,6 +121,8 @@ pub struct Session {
     /// last synthesis with the M_c it was made for.
     photo_synthesis: Option<PhotoSynthesis>,
     synthesis: Option<(Vec<[f32; 3]>, Synthesis)>,
+    /// The photo at the last preview's size.
+    preview_base: Option<Plane<[f32; 3]>>,
 }
 
 impl Session {
@@ -162,6 +165,7 @@ impl Session {
             pending_sketch_ms: 0.0,
             photo_synthesis: None,
             synthesis: None,
+            preview_base: None,
         })
     }
 
@@ -196,7 +200,14 @@ impl Session {
         };
         let grid = per_photo.warping().deform(&self.mesh).map_err(SynthesisError::from);
         self.photo_synthesis = Some(per_photo);
-        Ok(grid?.resample(photo, width, height))
+        // The photo at the preview's size is the same for every frame.
+        let base = match self.preview_base.take() {
+            Some(b) if (b.width, b.height) == (width, height) => b,
+            _ => scaled(photo, width, height),
+        };
+        let frame = grid?.resample_onto(photo, base.clone());
+        self.preview_base = Some(base);
+        Ok(frame)
     }
 
     /// The last synthesis, if any (of the M_c of that time).

@@ -202,22 +202,34 @@ impl DeformedGrid {
     /// position to sample the photo at bilinearly; every other pixel is the
     /// photo's own (copied when the sizes agree, sampled when they do not).
     pub fn resample(&self, photo: &Plane<[f32; 3]>, width: usize, height: usize) -> Plane<[f32; 3]> {
+        self.resample_onto(photo, scaled(photo, width, height))
+    }
+
+    /// As [`DeformedGrid::resample`], onto `base`: `photo` already scaled
+    /// to the output size by [`scaled`] (which a caller showing many frames
+    /// at one size keeps).
+    pub fn resample_onto(&self, photo: &Plane<[f32; 3]>, base: Plane<[f32; 3]>) -> Plane<[f32; 3]> {
+        let (width, height) = (base.width, base.height);
         let (sx, sy) = (width as f32 / self.width as f32, height as f32 / self.height as f32);
         let (px, py) = (photo.width as f32 / self.width as f32, photo.height as f32 / self.height as f32);
         let dst: Vec<[f32; 2]> = self.deformed.iter().map(|p| [p[0] * sx, p[1] * sy]).collect();
         let src: Vec<[f32; 2]> = self.rest.iter().map(|p| [p[0] * px, p[1] * py]).collect();
-        let base = if (photo.width, photo.height) == (width, height) {
-            photo.clone()
-        } else {
-            let (qx, qy) = (photo.width as f32 / width as f32, photo.height as f32 / height as f32);
-            let data = (0..width * height)
-                .into_par_iter()
-                .map(|i| sample(photo, Vec2::new(((i % width) as f32 + 0.5) * qx, ((i / width) as f32 + 0.5) * qy)))
-                .collect();
-            Plane::from_vec(width, height, data)
-        };
         resample_piecewise_affine(photo, &src, &dst, &self.tri2vtx, base)
     }
+}
+
+/// `photo` at `width × height`: itself when the sizes agree, else sampled
+/// bilinearly at each output pixel's centre.
+pub fn scaled(photo: &Plane<[f32; 3]>, width: usize, height: usize) -> Plane<[f32; 3]> {
+    if (photo.width, photo.height) == (width, height) {
+        return photo.clone();
+    }
+    let (qx, qy) = (photo.width as f32 / width as f32, photo.height as f32 / height as f32);
+    let data = (0..width * height)
+        .into_par_iter()
+        .map(|i| sample(photo, Vec2::new(((i % width) as f32 + 0.5) * qx, ((i / width) as f32 + 0.5) * qy)))
+        .collect();
+    Plane::from_vec(width, height, data)
 }
 
 /// Displacement (px) below which a triangle is left as the base has it (the
