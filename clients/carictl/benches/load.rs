@@ -159,7 +159,8 @@ async fn run_sessions(args: &Args, addr: String, photo: Vec<u8>, strokes: Vec<Re
         .collect();
     let mut outcomes = Vec::new();
     for task in tasks {
-        outcomes.push(task.await.unwrap_or_else(|e| Outcome { ledger: None, open_ms: None, error: Some(ClientError::Unexpected(format!("the session task failed: {e}"))) }));
+        let failed = |e| Outcome { ledger: None, open_ms: None, error: Some(ClientError::Unexpected(format!("the session task failed: {e}"))) };
+        outcomes.push(task.await.unwrap_or_else(failed));
     }
     outcomes
 }

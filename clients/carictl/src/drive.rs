@@ -332,7 +332,8 @@ mod tests {
 
     fn updated(index: u64, superseded: bool) -> Answer {
         let curves = (!superseded).then(ViewCurves::default);
-        Answer::Updated(Updated { event_index: index, front: curves.clone(), side: curves, superseded, preview_jpeg: vec![1, 2, 3], ..Default::default() })
+        let preview_jpeg = vec![1, 2, 3];
+        Answer::Updated(Updated { event_index: index, front: curves.clone(), side: curves, superseded, preview_jpeg, ..Default::default() })
     }
 
     fn refused(index: u64) -> Answer {

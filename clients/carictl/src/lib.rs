@@ -19,7 +19,7 @@ use caric_wire::v1::{RefusalCode, Size};
 pub enum ClientError {
     #[error(transparent)]
     Connect(#[from] ConnectError),
-    #[error("the call failed: {}: {}", .0.code(), .0.message())]
+    #[error("the call failed: {:?}: {}", .0.code(), .0.message())]
     Call(#[from] tonic::Status),
     #[error("the Open was refused: {}: {message}", code.as_str_name())]
     OpenRefused { code: RefusalCode, message: String },

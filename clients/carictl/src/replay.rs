@@ -75,7 +75,8 @@ enum Error {
 }
 
 pub fn run(args: &ReplayArgs) -> ExitCode {
-    let replayed = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(Error::Runtime).and_then(|rt| rt.block_on(replay(args)));
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(Error::Runtime);
+    let replayed = runtime.and_then(|rt| rt.block_on(replay(args)));
     match replayed {
         Ok(0) => ExitCode::SUCCESS,
         Ok(refused) => {
