@@ -7,9 +7,11 @@ use caric_wire::v1 as wire;
 /// budgets are (1–150 ms), coarse beyond.
 const UPPER_MS: [f64; 17] = [0.5, 1.0, 2.0, 3.0, 5.0, 7.5, 10.0, 15.0, 20.0, 30.0, 50.0, 75.0, 100.0, 150.0, 250.0, 500.0, 1000.0];
 
-/// The stages timed, with their budgets (DESIGN.md, "The pipeline"; the
-/// round trip's is the drawing loop's goal). `roundTrip`: an edit's last
-/// event received to its answer sent.
+/// The stages timed, with their budgets: DESIGN.md's "The pipeline" table,
+/// render sharing detailEnhance's row; `roundTrip` (an edit's last event
+/// received to its answer sent) has the drawing loop's 30 ms goal; preview,
+/// journal and encode, which the table does not list, budgets of our own
+/// (half the round trip's goal for the preview).
 const STAGES: [(&str, f64); 13] = [
     ("shapeRec", 10.0),
     ("sketch", 1.0),
