@@ -12,6 +12,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
 
+use caric_geometry::obj;
 use caric_imaging::decode_photo;
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, caricnet};
 use caric_stages::replay;
@@ -20,7 +21,6 @@ use caric_stages::{ShapeRec, ShapeRecOptions};
 
 use caric_stages::detail_enhance::{self, DetailNet};
 
-use crate::obj::obj;
 use crate::synthesis;
 use crate::report::{self, FitJson, GREEN, GREY, ImageJson, OutputArgs};
 

@@ -4,7 +4,6 @@
 
 mod edit;
 mod fit;
-mod obj;
 mod replay;
 mod report;
 mod synthesis;
