@@ -109,7 +109,7 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
     let synthesize = args.out.is_some() || args.stages.is_some() || args.compare.is_some();
     let detailnet = synthesize.then(|| DetailNet::load(&args.detailnet)).transpose().map_err(|e| e.to_string())?;
     // Refinements are checked before any work, like the models.
-    let refine = synthesis::Refinement::parse(args.mouth.as_deref(), args.ear.as_deref())?;
+    let refine = synthesis::refinement(args.mouth.as_deref(), args.ear.as_deref())?;
     if !synthesize && !refine.is_empty() {
         return Err("--mouth and --ear refine the synthesized photo: give --out, --stages or --compare too".into());
     }

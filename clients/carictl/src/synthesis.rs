@@ -6,13 +6,11 @@ use std::time::Duration;
 
 use caric_imaging::{Plane, RgbImage};
 use caric_stages::detail_enhance::DetailNet;
-use caric_stages::refinement::{MouthTemplate, ear_edit, mouth_fill};
+use caric_stages::refinement::{EarOutlines, MouthTemplate, Refinement};
 use caric_stages::session::Session;
 use caric_stages::synthesis::SynthesisStage;
 use caric_stages::warping_3d::{GridWarp, WarpOptions};
 use caric_stages::CurveName;
-
-use serde::Deserialize;
 
 use crate::report;
 
@@ -24,56 +22,26 @@ pub struct Outputs<'a> {
     pub refine: Refinement,
 }
 
-/// The refinements (§6.2) asked for, applied to I_c in this order.
-pub struct Refinement {
-    mouth: Option<MouthTemplate>,
-    ear: Option<EarEdit>,
-}
-
-/// `--ear`'s file.
-#[derive(Deserialize)]
-struct EarEdit {
-    traced: Vec<[f32; 2]>,
-    redrawn: Vec<[f32; 2]>,
-}
-
-impl Refinement {
-    /// The template named `mouth` and the ear edit in the file `ear`.
-    pub fn parse(mouth: Option<&str>, ear: Option<&Path>) -> Result<Self, String> {
-        let mouth = match mouth {
-            None => None,
-            Some(id) => {
-                let all = MouthTemplate::bundled();
-                let ids: Vec<String> = all.iter().map(|t| t.id.clone()).collect();
-                let found = all.into_iter().find(|t| t.id == id);
-                Some(found.ok_or_else(|| format!("no mouth template {id:?} (there are {})", ids.join(", ")))?)
-            }
-        };
-        let ear = match ear {
-            None => None,
-            Some(path) => {
-                let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-                Some(serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?)
-            }
-        };
-        Ok(Self { mouth, ear })
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.mouth.is_none() && self.ear.is_none()
-    }
-
-    /// `image` refined; `inner_lips` is M_c's inner-lip loop in its pixels.
-    fn apply(&self, image: &Plane<[f32; 3]>, inner_lips: &[[f32; 2]]) -> Result<Plane<[f32; 3]>, String> {
-        let mut out = image.clone();
-        if let Some(t) = &self.mouth {
-            out = mouth_fill(&out, inner_lips, t).map_err(|e| format!("mouth: {e}"))?;
+/// The refinements (§6.2) of `--mouth` and `--ear`.
+pub fn refinement(mouth: Option<&str>, ear: Option<&Path>) -> Result<Refinement, String> {
+    let mouth = match mouth {
+        None => None,
+        Some(id) => {
+            let all = MouthTemplate::bundled();
+            let ids: Vec<String> = all.iter().map(|t| t.id.clone()).collect();
+            let found = all.into_iter().find(|t| t.id == id);
+            Some(found.ok_or_else(|| format!("no mouth template {id:?} (there are {})", ids.join(", ")))?)
         }
-        if let Some(e) = &self.ear {
-            out = ear_edit(&out, &e.traced, &e.redrawn).map_err(|e| format!("ear: {e}"))?;
+    };
+    // `--ear`'s file: `{"traced": [[x, y], …], "redrawn": [[x, y], …]}`.
+    let ear = match ear {
+        None => None,
+        Some(path) => {
+            let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+            Some(serde_json::from_str::<EarOutlines>(&text).map_err(|e| format!("{}: {e}", path.display()))?)
         }
-        Ok(out)
-    }
+    };
+    Ok(Refinement { mouth, ear })
 }
 
 /// Synthesizes I_c for the session's M_c and writes the outputs asked for.
@@ -87,8 +55,11 @@ pub fn write(outputs: &Outputs, session: &mut Session, photo: &RgbImage, detailn
         .map_err(|e| e.to_string())?;
     let (topology, fit, mc) = (session.topology(), session.fit(), session.mesh());
     let s = session.last_synthesis().expect("synthesized above");
-    let inner_lips: Vec<[f32; 2]> = topology.refined.curve(CurveName::LipsInner).vertices.iter().map(|&v| [mc[v][0], mc[v][1]]).collect();
-    let refined = if outputs.refine.is_empty() { None } else { Some(outputs.refine.apply(&s.result, &inner_lips)?) };
+    let refined = if outputs.refine.is_empty() {
+        None
+    } else {
+        Some(outputs.refine.apply(&s.result, topology, mc).map_err(|e| format!("refinement: {e}"))?)
+    };
     let result = refined.as_ref().unwrap_or(&s.result);
     if let Some(path) = outputs.out {
         report::save(&result.to_rgb(), path)?;
