@@ -51,6 +51,9 @@ export function listen(d: Dom, photoSize: () => Size | null, dispatch: Dispatch,
 
   d.draw.addEventListener("click", () => dispatch({ kind: "tool", tool: Tool.DRAW }));
   d.erase.addEventListener("click", () => dispatch({ kind: "tool", tool: Tool.ERASE }));
+  d.ear.addEventListener("click", () => dispatch({ kind: "tool", tool: "ear" }));
+  d.clearEar.addEventListener("click", () => dispatch({ kind: "clearEar", at: performance.now() }));
+  d.mouth.addEventListener("change", () => dispatch({ kind: "mouth", id: d.mouth.value, at: performance.now() }));
   d.front.addEventListener("click", () => dispatch({ kind: "view", view: View.FRONT, at: performance.now() }));
   d.side.addEventListener("click", () => dispatch({ kind: "view", view: View.SIDE, at: performance.now() }));
   d.undo.addEventListener("click", () => dispatch({ kind: "undo", at: performance.now() }));
@@ -71,6 +74,7 @@ export function listen(d: Dom, photoSize: () => Size | null, dispatch: Dispatch,
     else if (e.ctrlKey || e.metaKey || e.altKey) return;
     else if (key === "d") dispatch({ kind: "tool", tool: Tool.DRAW });
     else if (key === "e") dispatch({ kind: "tool", tool: Tool.ERASE });
+    else if (key === "a") dispatch({ kind: "tool", tool: "ear" });
     else if (key === "f") dispatch({ kind: "view", view: View.FRONT, at });
     else if (key === "s") dispatch({ kind: "view", view: View.SIDE, at });
     else return;

@@ -35,16 +35,40 @@ export interface Photo {
   size: Size;
 }
 
-/** An edit sent and not yet answered, for its round trip and its refusal. */
-interface Pending {
-  kind: "stroke" | "view" | "undo" | "redo";
-  sentAt: number;
-  viewBefore: View;
+/** A point in photo pixels. */
+export interface Point {
+  x: number;
+  y: number;
 }
 
-/** The stroke being drawn: all its samples, and those not yet sent. */
+/** An ear edit (§6.2): the ear's outline traced on the photo, and as
+ * redrawn, photo pixels. */
+export interface Ear {
+  traced: Point[];
+  redrawn: Point[];
+}
+
+/** The most points an ear outline is sent with (the stroke decimated). */
+export const EAR_POINTS = 200;
+
+/** What the pen does: the sketch engine's tools, or tracing an ear, which
+ * stays on the page until both outlines are drawn. */
+export type PenTool = Tool.DRAW | Tool.ERASE | "ear";
+
+/** What a refusal puts back: the session as it was before the event. */
+type Undone = Pick<State, "view" | "mouth" | "ear">;
+
+/** An edit sent and not yet answered, for its round trip and its refusal. */
+interface Pending {
+  kind: "stroke" | "view" | "undo" | "redo" | "mouth" | "ear";
+  sentAt: number;
+  before: Undone;
+}
+
+/** The stroke being drawn: all its samples, and those not yet sent (an
+ * ear stroke sends none). */
 interface Stroke {
-  tool: Tool;
+  tool: PenTool;
   points: Sample[];
   unsent: Sample[];
 }
@@ -79,8 +103,15 @@ export interface State {
   /** The newest preview decoded, and the event it answers. */
   preview: { image: ImageBitmap; eventIndex: number } | null;
   view: View;
-  tool: Tool;
+  tool: PenTool;
   stroke: Stroke | null;
+  /** The mouth template asked for ("" none): refinements are session edits
+   * that only Synthesize applies, and undo leaves them. */
+  mouth: string;
+  /** The ear edit asked for, drawn faintly over the photo until cleared. */
+  ear: Ear | null;
+  /** The ear's traced outline, kept until its redrawn one is drawn. */
+  earTraced: Point[] | null;
   /** The stream index the next event gets (the Attach's Open is 0). */
   nextIndex: number;
   pending: ReadonlyMap<number, Pending>;
@@ -107,7 +138,9 @@ export type Action =
   | { kind: "penMove"; samples: Sample[] }
   | { kind: "penUp"; samples: Sample[]; at: number }
   | { kind: "frame" }
-  | { kind: "tool"; tool: Tool }
+  | { kind: "tool"; tool: PenTool }
+  | { kind: "mouth"; id: string; at: number }
+  | { kind: "clearEar"; at: number }
   | { kind: "view"; view: View; at: number }
   | { kind: "undo"; at: number }
   | { kind: "redo"; at: number }
@@ -154,6 +187,9 @@ export function initial(box: Size, dpr: number): State {
     view: View.FRONT,
     tool: Tool.DRAW,
     stroke: null,
+    mouth: "",
+    ear: null,
+    earTraced: null,
     nextIndex: 0,
     pending: new Map(),
     lastAnswer: "none",
@@ -217,12 +253,19 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
       return [{ ...state, preview: { image: action.image, eventIndex: action.eventIndex } }, none];
     case "penDown": {
       if (state.connection !== "open" || state.stroke) return [state, none];
-      const stroke = { tool: state.tool, points: [action.sample], unsent: [] };
-      return emit({ ...state, stroke }, { case: "strokeBegin", value: { tool: state.tool, view: state.view, sample: action.sample } });
+      const tool = state.tool;
+      if (tool === "ear") {
+        // The ear is traced on the photo, which only the front view shows.
+        if (state.view !== View.FRONT) return [state, none];
+        return [{ ...state, stroke: { tool, points: [action.sample], unsent: [] } }, none];
+      }
+      const stroke = { tool, points: [action.sample], unsent: [] };
+      return emit({ ...state, stroke }, { case: "strokeBegin", value: { tool, view: state.view, sample: action.sample } });
     }
     case "penMove": {
       const stroke = state.stroke;
       if (!stroke || action.samples.length === 0) return [state, none];
+      if (stroke.tool === "ear") return [{ ...state, stroke: { ...stroke, points: [...stroke.points, ...action.samples] } }, none];
       const next = { ...state, stroke: { ...stroke, points: [...stroke.points, ...action.samples], unsent: [...stroke.unsent, ...action.samples] } };
       // The first unsent sample asks for a frame; the others ride along.
       return [next, stroke.unsent.length === 0 ? [{ kind: "frame" }] : none];
@@ -235,11 +278,20 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
     case "penUp": {
       const stroke = state.stroke;
       if (!stroke) return [state, none];
+      if (stroke.tool === "ear") return earStroke({ ...state, stroke: null }, [...stroke.points, ...action.samples], action.at);
       const pending = withPending(state, "stroke", action.at);
       return emit({ ...state, stroke: null, pending }, { case: "strokeEnd", value: { samples: [...stroke.unsent, ...action.samples] } });
     }
     case "tool":
       return [{ ...state, tool: action.tool }, none];
+    case "mouth":
+      if (state.connection !== "open" || state.stroke || action.id === state.mouth) return [state, none];
+      return emit({ ...state, mouth: action.id, pending: withPending(state, "mouth", action.at) }, { case: "mouthTemplate", value: { id: action.id } });
+    case "clearEar":
+      if (state.connection !== "open" || state.stroke) return [state, none];
+      // A traced outline alone never left the page.
+      if (!state.ear) return [{ ...state, earTraced: null }, none];
+      return emit({ ...state, ear: null, earTraced: null, pending: withPending(state, "ear", action.at) }, { case: "earEdit", value: {} });
     case "view":
       if (state.connection !== "open" || state.stroke || action.view === state.view) return [state, none];
       return emit({ ...state, view: action.view, pending: withPending(state, "view", action.at) }, { case: "setView", value: { view: action.view } });
@@ -293,7 +345,34 @@ function emit(state: State, event: MessageInitShape<typeof ClientEventSchema>["e
 }
 
 function withPending(state: State, kind: Pending["kind"], at: number): ReadonlyMap<number, Pending> {
-  return new Map(state.pending).set(state.nextIndex, { kind, sentAt: at, viewBefore: state.view });
+  const before = { view: state.view, mouth: state.mouth, ear: state.ear };
+  return new Map(state.pending).set(state.nextIndex, { kind, sentAt: at, before });
+}
+
+/** An ear stroke ended: the first one traces the ear's outline, the
+ * second redraws it and sends both. */
+function earStroke(state: State, samples: Sample[], at: number): [State, Effect[]] {
+  const photo = state.photo;
+  if (!photo) return [state, none];
+  // The pen may leave the canvas while captured; the daemon wants points inside the photo.
+  const inside = samples.map((p) => ({ x: clamp(p.x, photo.size.width), y: clamp(p.y, photo.size.height) }));
+  const outline = decimate(inside, EAR_POINTS);
+  if (outline.length < 2) return [state, none];
+  if (!state.earTraced) return [{ ...state, earTraced: outline }, none];
+  const ear = { traced: state.earTraced, redrawn: outline };
+  return emit({ ...state, ear, earTraced: null, pending: withPending(state, "ear", at) }, { case: "earEdit", value: ear });
+}
+
+function clamp(v: number, max: number): number {
+  return Math.min(Math.max(v, 0), max);
+}
+
+/** `points` without repeats of the point before, then at most `max` of
+ * them evenly spaced by index, the first and the last kept. */
+export function decimate(points: Point[], max: number): Point[] {
+  const distinct = points.filter((p, k) => k === 0 || p.x !== points[k - 1].x || p.y !== points[k - 1].y);
+  if (distinct.length <= max) return distinct;
+  return Array.from({ length: max }, (_, k) => distinct[Math.round((k * (distinct.length - 1)) / (max - 1))]);
 }
 
 function synthesis(state: State, change: (s: Synthesis) => Synthesis): [State, Effect[]] {
@@ -353,16 +432,29 @@ function answer(state: State, event: ServerEvent, at: number): [State, Effect[]]
       const [pending, roundTripMs] = settle(state, index, at);
       const code = RefusalCode[r.code] ?? String(r.code);
       const counts = { ...state.counts, refused: state.counts.refused + 1 };
-      // A refused view switch left the session in the view it had.
-      const view = was?.kind === "view" ? was.viewBefore : state.view;
       const refusal = { eventIndex: index, code, message: r.message };
       // The Open itself refused: there is no session to draw on.
       const connection = index === 0 ? "closed" : state.connection;
-      const next: State = { ...state, pending, roundTripMs, counts, view, connection, refusal, lastAnswer: "refused", error: `refused event ${index} (${code}): ${r.message}` };
+      const next: State = { ...state, ...undone(was), pending, roundTripMs, counts, connection, refusal, lastAnswer: "refused", error: `refused event ${index} (${code}): ${r.message}` };
       return [next, none];
     }
     case undefined:
       return [state, none];
+  }
+}
+
+/** What a refused view switch or refinement puts back: the session kept
+ * what it had. */
+function undone(was: Pending | undefined): Partial<Undone> {
+  switch (was?.kind) {
+    case "view":
+      return { view: was.before.view };
+    case "mouth":
+      return { mouth: was.before.mouth };
+    case "ear":
+      return { ear: was.before.ear };
+    default:
+      return {};
   }
 }
 

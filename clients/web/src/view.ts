@@ -3,13 +3,16 @@
 // the synthesis panel, and the state as JSON for tests and the curious.
 
 import { Tool, View, type ViewCurves } from "./gen/caricshop/v1/caricshop_pb";
-import { fit, type State } from "./state";
+import { type Point, fit, type State } from "./state";
 
 /** The page's elements render writes to (index.html). */
 export interface Dom {
   canvas: HTMLCanvasElement;
   draw: HTMLButtonElement;
   erase: HTMLButtonElement;
+  ear: HTMLButtonElement;
+  clearEar: HTMLButtonElement;
+  mouth: HTMLSelectElement;
   front: HTMLButtonElement;
   side: HTMLButtonElement;
   undo: HTMLButtonElement;
@@ -33,6 +36,9 @@ export function dom(): Dom {
     canvas: get("canvas"),
     draw: get("tool-draw"),
     erase: get("tool-erase"),
+    ear: get("tool-ear"),
+    clearEar: get("ear-clear"),
+    mouth: get("mouth"),
     front: get("view-front"),
     side: get("view-side"),
     undo: get("undo"),
@@ -49,7 +55,14 @@ export function dom(): Dom {
 
 const SIDE_PAPER = "#f3efe6";
 const CURVE = "#19e3ff";
-const INK = { [Tool.DRAW]: "rgba(60, 255, 120, 0.9)", [Tool.ERASE]: "rgba(255, 60, 60, 0.55)" } as Record<Tool, string>;
+const INK = { [Tool.DRAW]: "rgba(60, 255, 120, 0.9)", [Tool.ERASE]: "rgba(255, 60, 60, 0.55)", ear: "rgba(255, 200, 60, 0.9)" } as Record<State["tool"], string>;
+/** The ear's outlines over the photo, faint: traced, and as redrawn. */
+const EAR_TRACED = "rgba(255, 200, 60, 0.45)";
+const EAR_REDRAWN = "rgba(255, 120, 220, 0.5)";
+
+/** The menu's mouth-interior templates (MouthTemplate.id; models/mouth/),
+ * "" for none. */
+const MOUTH_TEMPLATES = ["", "obama", "obama3", "astronaut"];
 
 export function render(state: State, d: Dom): void {
   drawCanvas(state, d.canvas);
@@ -57,9 +70,12 @@ export function render(state: State, d: Dom): void {
   const idle = open && !state.stroke;
   press(d.draw, state.tool === Tool.DRAW);
   press(d.erase, state.tool === Tool.ERASE);
+  press(d.ear, state.tool === "ear");
   press(d.front, state.view === View.FRONT);
   press(d.side, state.view === View.SIDE);
   for (const b of [d.front, d.side, d.undo, d.redo]) b.disabled = !idle;
+  d.clearEar.disabled = !idle || (state.ear === null && state.earTraced === null);
+  renderMouth(state, d.mouth, idle);
   d.create.disabled = !open || (state.synthesis?.running ?? false);
   renderFaces(state, d.faces);
   d.status.textContent = statusLine(state);
@@ -107,6 +123,13 @@ function drawCanvas(state: State, canvas: HTMLCanvasElement): void {
     if (c.closed) ctx.closePath();
     ctx.stroke();
   }
+  if (state.view === View.FRONT) {
+    ctx.lineWidth = (2 * state.dpr) / scale;
+    polyline(ctx, state.ear?.traced ?? [], EAR_TRACED);
+    polyline(ctx, state.ear?.redrawn ?? [], EAR_REDRAWN);
+    // A new ear being traced, before its redrawn outline replaces the edit.
+    polyline(ctx, state.earTraced ?? [], EAR_TRACED);
+  }
   const stroke = state.stroke;
   if (stroke) {
     ctx.strokeStyle = INK[stroke.tool] ?? CURVE;
@@ -120,6 +143,15 @@ function drawCanvas(state: State, canvas: HTMLCanvasElement): void {
       ctx.stroke();
     }
   }
+}
+
+function polyline(ctx: CanvasRenderingContext2D, points: Point[], colour: string): void {
+  if (points.length < 2) return;
+  ctx.strokeStyle = colour;
+  ctx.beginPath();
+  ctx.moveTo(points[0].x, points[0].y);
+  for (const p of points.slice(1)) ctx.lineTo(p.x, p.y);
+  ctx.stroke();
 }
 
 function press(button: HTMLButtonElement, on: boolean): void {
@@ -140,8 +172,16 @@ function renderFaces(state: State, select: HTMLSelectElement): void {
   select.disabled = state.connection === "opening";
 }
 
+function renderMouth(state: State, select: HTMLSelectElement, idle: boolean): void {
+  if (select.options.length === 0) select.replaceChildren(...MOUTH_TEMPLATES.map((id) => new Option(id || "none", id)));
+  select.value = state.mouth;
+  select.disabled = !idle;
+}
+
 function statusLine(state: State): string {
   const parts: string[] = [];
+  // The ear tool's next step, beside whatever the last answer said.
+  if (state.tool === "ear") parts.push(state.earTraced ? "ear: draw its new outline" : "ear: trace its outline");
   if (state.roundTripMs !== null) parts.push(`round trip ${Math.round(state.roundTripMs)} ms`);
   if (state.error) parts.push(state.error);
   else parts.push(state.message);
@@ -187,7 +227,7 @@ function exposed(state: State) {
     faces: state.faces.length,
     faceIndex: state.faceIndex,
     view: View[state.view],
-    tool: Tool[state.tool],
+    tool: state.tool === "ear" ? "EAR" : Tool[state.tool],
     drawing: state.stroke !== null,
     nextIndex: state.nextIndex,
     unanswered: state.pending.size,
@@ -197,6 +237,9 @@ function exposed(state: State) {
     refusal: state.refusal,
     error: state.error,
     preview: state.preview?.eventIndex ?? null,
+    mouth: state.mouth,
+    ear: state.ear,
+    earTraced: state.earTraced?.length ?? null,
     curves: { front: curves(state.front), side: curves(state.side) },
     synthesis: state.synthesis && {
       running: state.synthesis.running,

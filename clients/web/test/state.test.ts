@@ -1,11 +1,12 @@
 // The reducer alone (node --test, bundled by esbuild): event numbering, move
-// batching, which answer's curves show, refusals, the preview size.
+// batching, which answer's curves show, refusals, the preview size, the
+// refinements (mouth template, ear edit).
 
 import assert from "node:assert/strict";
 import { test } from "node:test";
 import { create } from "@bufbuild/protobuf";
 import { ServerEventSchema, Tool, View, type ClientEvent } from "../src/gen/caricshop/v1/caricshop_pb";
-import { type Action, type Effect, type State, fit, initial, previewSize, reduce } from "../src/state";
+import { type Action, type Effect, type State, decimate, fit, initial, previewSize, reduce } from "../src/state";
 
 const box = { width: 700, height: 800 };
 const photo = { bytes: new Uint8Array([1, 2, 3]), image: {} as ImageBitmap, size: { width: 910, height: 1137 } };
@@ -107,4 +108,85 @@ test("the preview is the canvas in device pixels, capped by the photo and 2048",
   assert.deepEqual(previewSize({ width: 910, height: 1137 }, { width: 700, height: 800 }, 1), { width: 640, height: 800 });
   assert.deepEqual(previewSize({ width: 910, height: 1137 }, { width: 700, height: 800 }, 2), { width: 910, height: 1137 });
   assert.deepEqual(previewSize({ width: 8000, height: 4000 }, { width: 3000, height: 3000 }, 2), { width: 2048, height: 1024 });
+});
+
+const updated = (index: number) => ({ kind: "server", at: 0, event: create(ServerEventSchema, { event: { case: "updated", value: { eventIndex: BigInt(index), front: curves(View.FRONT, 100) } } }) }) as Action;
+const refused = (index: number, message: string) =>
+  ({ kind: "server", at: 0, event: create(ServerEventSchema, { event: { case: "refused", value: { eventIndex: BigInt(index), code: 6, message } } }) }) as Action;
+const mouths = (effects: Effect[]) => sent(effects).flatMap((n) => (n.event.event.case === "mouthTemplate" ? [n.event.event.value.id] : []));
+/** One pen stroke through `pts`, as input.ts dispatches it. */
+const penStroke = (pts: [number, number][]): Action[] => [
+  { kind: "penDown", sample: s(...pts[0]) },
+  { kind: "penMove", samples: pts.slice(1).map((p) => s(...p)) },
+  { kind: "frame" },
+  { kind: "penUp", samples: [], at: 0 },
+];
+
+test("a mouth template is an event of the stream; a refused one puts the menu back, undo leaves it", () => {
+  const [a, effects] = run(opened(), [{ kind: "mouth", id: "obama", at: 0 }, { kind: "mouth", id: "obama", at: 0 }]);
+  const events = sent(effects);
+  assert.deepEqual(events.map((n) => n.index), [1], "the same choice again sends nothing");
+  assert.deepEqual(mouths(effects), ["obama"]);
+  assert.equal(a.mouth, "obama");
+  const [b, more] = run(a, [updated(1), { kind: "undo", at: 0 }, updated(2), { kind: "mouth", id: "moon", at: 0 }, refused(3, "no mouth template \"moon\"")]);
+  assert.deepEqual(cases(sent(more)), ["undo", "mouthTemplate"]);
+  assert.equal(b.mouth, "obama", "the refused template left the session's own");
+  assert.equal(b.pending.size, 0);
+  assert.deepEqual(b.refusal, { eventIndex: 3, code: "BAD_EVENT", message: 'no mouth template "moon"' });
+  assert.match(b.error ?? "", /refused event 3 \(BAD_EVENT\)/);
+  const [c, none] = run(b, [{ kind: "mouth", id: "", at: 0 }]);
+  assert.deepEqual(mouths(none), [""], "none is the empty id");
+  assert.equal(c.mouth, "");
+});
+
+test("the ear tool: two strokes make one EarEdit in photo pixels, decimated, and no stroke events", () => {
+  // 500 samples along the traced outline, one of them off the photo (910×1137).
+  const traced: [number, number][] = Array.from({ length: 500 }, (_, k) => [300 + Math.sin(k / 80) * 10, 300 + k * 0.24]);
+  traced[250] = [-5, 2000];
+  const [a, first] = run(opened(), [{ kind: "tool", tool: "ear" }, ...penStroke(traced)]);
+  assert.deepEqual(first, [], "tracing sends nothing and asks for no frame");
+  assert.equal(a.earTraced?.length, 200);
+  assert.deepEqual(a.earTraced?.[0], { x: 300, y: 300 });
+  assert.deepEqual(a.earTraced?.[199], { x: traced[499][0], y: traced[499][1] });
+  assert.ok(a.earTraced?.every((p) => p.x >= 0 && p.x <= 910 && p.y >= 0 && p.y <= 1137), "clamped into the photo");
+  const [b, second] = run(a, penStroke([[320, 300], [330, 360], [320, 420]]));
+  const events = sent(second);
+  assert.deepEqual(events.map((n) => n.index), [1], "the first event after Open");
+  const edit = events[0].event.event;
+  assert.ok(edit.case === "earEdit");
+  assert.deepEqual(edit.value.traced.map((p) => [p.x, p.y]), a.earTraced?.map((p) => [p.x, p.y]));
+  assert.deepEqual(edit.value.redrawn.map((p) => [p.x, p.y]), [[320, 300], [330, 360], [320, 420]]);
+  assert.equal(b.earTraced, null);
+  assert.deepEqual(b.ear?.redrawn.length, 3);
+  assert.equal(b.nextIndex, 2);
+
+  // A refused ear edit puts the session's own back; "clear ear" sends an empty one.
+  const [c] = run(b, [updated(1), ...penStroke([[10, 10], [20, 20]]), ...penStroke([[30, 30], [40, 40]]), refused(2, "ear edit: bad")]);
+  assert.deepEqual(c.ear, b.ear);
+  assert.equal(c.refusal?.eventIndex, 2);
+  const [d, clear] = run(c, [{ kind: "clearEar", at: 0 }]);
+  const cleared = sent(clear)[0].event.event;
+  assert.ok(cleared.case === "earEdit");
+  assert.deepEqual([cleared.value.traced.length, cleared.value.redrawn.length], [0, 0]);
+  assert.equal(d.ear, null);
+  const [, again] = run(d, [...penStroke([[10, 10], [20, 20]]), { kind: "clearEar", at: 0 }]);
+  assert.deepEqual(sent(again), [], "a traced outline alone is cleared on the page");
+});
+
+test("the ear tool ignores taps and the side view", () => {
+  const [a, effects] = run(opened(), [{ kind: "tool", tool: "ear" }, ...penStroke([[5, 5], [5, 5]])]);
+  assert.equal(a.earTraced, null, "a tap is not an outline");
+  const [b, more] = run({ ...a, view: View.SIDE }, penStroke([[5, 5], [50, 50]]));
+  assert.equal(b.earTraced, null);
+  assert.equal(b.stroke, null);
+  assert.deepEqual([...effects, ...more], []);
+});
+
+test("decimation keeps the ends and at most max points, dropping repeats", () => {
+  const pts = Array.from({ length: 1001 }, (_, k) => ({ x: k, y: -k }));
+  const d = decimate(pts, 200);
+  assert.equal(d.length, 200);
+  assert.deepEqual([d[0], d[199]], [pts[0], pts[1000]]);
+  assert.ok(d.every((p, k) => k === 0 || p.x > d[k - 1].x), "in order, no point twice");
+  assert.deepEqual(decimate([{ x: 1, y: 1 }, { x: 1, y: 1 }, { x: 2, y: 1 }, { x: 1, y: 1 }], 200), [{ x: 1, y: 1 }, { x: 2, y: 1 }, { x: 1, y: 1 }]);
 });

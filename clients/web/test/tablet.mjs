@@ -1,13 +1,14 @@
 // The tablet page against a running caricd, in headless Chromium driven by
 // playwright-core: open, a refused stroke, erase and redraw the nose with
-// real pointer events, side view and back, undo and redo, create.
+// real pointer events, side view and back, undo and redo, create; then the
+// refinements (a mouth template, an ear traced and redrawn) and create again.
 //
 //   CARICD_URL=http://127.0.0.1:PORT PHOTO=tests/fixtures/obama.jpg \
 //     SHOTS=dir node test/tablet.mjs
 // (test.sh starts the daemon and runs this.)
 
 import assert from "node:assert/strict";
-import { mkdir, readFile } from "node:fs/promises";
+import { mkdir, readFile, writeFile } from "node:fs/promises";
 import { join } from "node:path";
 import { chromium } from "playwright-core";
 
@@ -106,6 +107,30 @@ try {
       { x, y, w: s.photo.width, h: s.photo.height },
     );
   const isCurveColour = ([r, g, b]) => r < 90 && g > 170 && b > 200;
+  /** Waits for the picture other than `before` (a src) to load; its src and
+   * the RGB of each rect ({x, y, width, height}, picture pixels), row by row. */
+  const picture = async (before, rects) => {
+    const handle = await page.waitForFunction(
+      ({ before, rects }) => {
+        const img = document.getElementById("picture");
+        if (!img.src || img.src === before || !img.complete || img.naturalWidth === 0) return false;
+        const c = new OffscreenCanvas(img.naturalWidth, img.naturalHeight);
+        const ctx = c.getContext("2d");
+        ctx.drawImage(img, 0, 0);
+        const rgb = (r) => Array.from(ctx.getImageData(r.x, r.y, r.width, r.height).data).filter((_, k) => k % 4 !== 3);
+        return { src: img.src, size: { width: img.naturalWidth, height: img.naturalHeight }, rects: rects.map(rgb) };
+      },
+      { before, rects },
+      { timeout: 10_000 },
+    );
+    return handle.jsonValue();
+  };
+  /** Keeps the picture shown (a blob: URL) beside the screenshots, to look at. */
+  const savePicture = async (src, name) => {
+    const bytes = await page.evaluate(async (src) => Array.from(new Uint8Array(await (await fetch(src)).arrayBuffer())), src);
+    await writeFile(join(shots, name), Uint8Array.from(bytes));
+  };
+  const meanDifference = (a, b) => a.reduce((sum, v, k) => sum + Math.abs(v - b[k]), 0) / a.length;
 
   // Open: the default photo, its curves drawn over it.
   await page.goto(url);
@@ -187,15 +212,84 @@ try {
   assert.deepEqual(s.synthesis.picture.size, photoSize, "Done names the photo's size");
   const progress = await page.locator("#progress li").allTextContents();
   assert.ok(progress.length >= s.synthesis.stages.length, `progress lines: ${progress}`);
-  const picture = await page.waitForFunction(() => {
-    const img = document.getElementById("picture");
-    return img.complete && img.naturalWidth > 0 && { width: img.naturalWidth, height: img.naturalHeight };
-  }, null, { timeout: 10_000 });
-  assert.deepEqual(await picture.jsonValue(), photoSize, "the picture decodes at the photo's size");
+  // Where the refinements must change the picture (the lips' opening), where
+  // the ear edit must, and where neither may (the lower right corner's suit and
+  // background, far from both).
+  const lips = points(s.curves.front.lips_inner);
+  const rect = (pts) => {
+    const [x0, y0] = [Math.floor(Math.min(...pts.map((p) => p[0]))), Math.floor(Math.min(...pts.map((p) => p[1])))];
+    return { x: x0, y: y0, width: Math.ceil(Math.max(...pts.map((p) => p[0]))) - x0, height: Math.ceil(Math.max(...pts.map((p) => p[1]))) - y0 };
+  };
+  const mouthBox = rect(lips);
+  assert.ok(mouthBox.width >= 20 && mouthBox.height >= 5, `the lips' opening ${JSON.stringify(mouthBox)}`);
+  // The subject's right ear (the photo's left of the face), and as redrawn 14 px further out.
+  const earTraced = Array.from({ length: 41 }, (_, k) => [352 - 10 * Math.sin((Math.PI * k) / 40), 195 + 2 * k]);
+  const earRedrawn = earTraced.map(([x, y]) => [x - 14 - 6 * Math.sin((Math.PI * (y - 195)) / 80), y]);
+  const earBox = rect([...earTraced, ...earRedrawn]);
+  assert.ok(earBox.x + earBox.width + 4 * 20 < mouthBox.x, "the ear edit's region (its outlines, a margin of 4× their shift) stays off the mouth");
+  const still = { x: photoSize.width - 80, y: photoSize.height - 80, width: 60, height: 60 };
+  const plain = await picture("", [mouthBox, earBox, still]);
+  assert.deepEqual(plain.size, photoSize, "the picture decodes at the photo's size");
   assert.match((await page.getAttribute("#download", "href")) ?? "", /^blob:/);
   await page.screenshot({ path: join(shots, "4-created.png") });
+  const plainTotalMs = s.synthesis.picture.totalMs;
+
+  // The mouth template: sent through Send like any edit, answered Updated, shown by the menu.
+  const edits = s.counts.updated;
+  await page.selectOption("#mouth", "obama");
+  s = await until(`s.counts.updated + s.counts.superseded > ${edits} && s.unanswered === 0`, "the mouth template's answer");
+  assert.equal(s.lastAnswer, "updated", `the template applied: ${s.error}`);
+  assert.equal(s.mouth, "obama");
+  assert.equal(await page.inputValue("#mouth"), "obama");
+  assert.ok(maxDistance(points(s.curves.front.nose), drawn) < 0.5, "a refinement changes no curve");
+
+  // The ear: traced, then redrawn, with the ear tool; no stroke goes to the sketch engine.
+  const before = s.nextIndex;
+  await page.click("#tool-ear");
+  const at = await toPage(s);
+  for (const outline of [earTraced, earRedrawn]) {
+    await page.mouse.move(...at(outline[0]));
+    await page.mouse.down();
+    for (const p of outline.slice(1)) await page.mouse.move(...at(p));
+    await page.mouse.up();
+  }
+  s = await until(`s.counts.updated + s.counts.superseded > ${edits + 1} && s.unanswered === 0`, "the ear edit's answer");
+  assert.equal(s.lastAnswer, "updated", `the ear edit applied: ${s.error}`);
+  assert.equal(s.nextIndex, before + 1, "two ear strokes are one event");
+  assert.ok(s.ear.traced.length >= 2 && s.ear.traced.length <= 200 && s.ear.redrawn.length >= 2, `ear outlines: ${s.ear.traced.length}, ${s.ear.redrawn.length}`);
+  assert.ok(Math.abs(s.ear.traced[0].x - earTraced[0][0]) < 2 && Math.abs(s.ear.redrawn[0].x - earRedrawn[0][0]) < 2, "the outlines in photo pixels");
+  await page.waitForTimeout(100);
+  const faint = await pixel(s, earRedrawn[20]);
+  assert.ok(faint[0] > 150 && faint[2] > 120, `the redrawn outline is drawn over the photo: ${faint}`);
+  await page.screenshot({ path: join(shots, "5-refined.png") });
+
+  // Create again: the refinement stage runs, the picture keeps the photo's
+  // size, and differs from the plain one at the mouth and the ear, not elsewhere.
+  await page.click("#create");
+  s = await until("s.synthesis && !s.synthesis.running && (s.synthesis.error || s.synthesis.stages.includes('refinement'))", "the refined synthesis", SLOW);
+  assert.equal(s.synthesis.error, null, "the refined synthesis succeeded");
+  assert.deepEqual(s.synthesis.picture.size, photoSize);
+  const refined = await picture(plain.src, [mouthBox, earBox, still]);
+  assert.deepEqual(refined.size, photoSize, "the refined picture decodes at the photo's size");
+  const [mouthDiff, earDiff, stillDiff] = refined.rects.map((r, k) => meanDifference(r, plain.rects[k]));
+  // obama's template is cut from this very photo, so it changes the opening
+  // by the caricature's reshaping of it, not by other teeth: a few levels.
+  assert.ok(mouthDiff > 2, `the mouth template changed the lips' opening: mean |Δ| ${mouthDiff.toFixed(2)}`);
+  assert.ok(earDiff > 1, `the ear edit changed the ear: mean |Δ| ${earDiff.toFixed(2)}`);
+  assert.ok(stillDiff < 0.5, `away from both the pictures agree: mean |Δ| ${stillDiff.toFixed(2)}`);
+  await page.screenshot({ path: join(shots, "6-refined-created.png") });
+  await savePicture(plain.src, "picture-plain.png");
+  await savePicture(refined.src, "picture-refined.png");
+
+  // "clear ear" sends an empty EarEdit, answered; the outlines leave the canvas.
+  await page.click("#ear-clear");
+  s = await until(`s.ear === null && s.unanswered === 0 && s.counts.updated + s.counts.superseded > ${edits + 2}`, "the cleared ear's answer");
+  assert.equal(s.lastAnswer, "updated", `the ear cleared: ${s.error}`);
   // For the record, not asserted: what a person at this page waited.
-  console.log(`round trips (pen lift or click to answer, ms): ${JSON.stringify(trips)}; synthesis ${s.synthesis.picture.totalMs.toFixed(0)} ms`);
+  console.log(
+    `round trips (pen lift or click to answer, ms): ${JSON.stringify(trips)}; synthesis ${plainTotalMs.toFixed(0)} ms, refined ${s.synthesis.picture.totalMs.toFixed(0)} ms; ` +
+      `refined vs plain, mean |Δ| per channel: mouth ${mouthDiff.toFixed(1)}, ear ${earDiff.toFixed(1)}, elsewhere ${stillDiff.toFixed(2)}`,
+  );
 } catch (e) {
   failures.push(e.stack ?? String(e));
 } finally {
