@@ -7,7 +7,7 @@
 
 use std::path::PathBuf;
 use std::ops::ControlFlow;
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 use caric_imaging::image::{ImageEncoder, codecs::png::PngEncoder};
@@ -18,7 +18,7 @@ use caric_stages::refinement::{EarOutlines, MouthTemplate, Refinement, ear_edit}
 use caric_stages::session::{Session, SessionEvent, StageTimings};
 use caric_stages::sketch::{FeatureCurves, View};
 use caric_stages::synthesis::{Progress, SynthesisStage};
-use caric_stages::{FaceTopology, ShapeRec, ShapeRecError, ShapeRecOptions};
+use caric_stages::{FaceFit, FaceTopology, ShapeRec, ShapeRecError, ShapeRecOptions};
 
 use crate::config::Config;
 use crate::error::Refusal;
@@ -102,7 +102,7 @@ const PREVIEW_QUALITY: u8 = 85;
 pub struct Pipeline {
     limits: PhotoLimits,
     topology: Arc<FaceTopology>,
-    shape_recs: Mutex<Vec<ShapeRec>>,
+    shape_recs: ShapeRecPool,
     /// caricNet's model and what its sessions share; `None` for naiveDeform.
     caricnet: Option<(PathBuf, Arc<CaricNetContext>)>,
     detailnet: DetailNet,
@@ -126,7 +126,7 @@ impl Pipeline {
         let detailnet = DetailNet::load(&path).map_err(|e| PipelineError::DetailNet { path, message: e.to_string() })?;
         let limits = PhotoLimits { max_pixels: config.max_photo_pixels, ..PhotoLimits::default() };
         let mouths = MouthTemplate::bundled();
-        Ok(Self { limits, topology, shape_recs: Mutex::new(vec![shape_rec]), caricnet, detailnet, mouths })
+        Ok(Self { limits, topology, shape_recs: ShapeRecPool::new(shape_rec), caricnet, detailnet, mouths })
     }
 
     /// Decodes `photo` (an encoded image), fits its faces and opens a
@@ -135,23 +135,10 @@ impl Pipeline {
     pub fn open(&self, photo: &[u8], face_index: u32, preview: Option<(u32, u32)>) -> Result<(Box<DrawSession>, OpenedFace, Update), Refusal> {
         let preview = checked_preview(preview)?;
         let image = decode_photo(photo, self.limits)?;
-        let t = Instant::now();
-        let mut fits = {
-            let pooled = self.shape_recs.lock().map_err(|_| Refusal::Internal("the shapeRec pool is poisoned".into()))?.pop();
-            let mut shape_rec = match pooled {
-                Some(s) => s,
-                None => ShapeRec::new(ShapeRecOptions::default())?,
-            };
-            let fits = shape_rec.run(&image);
-            if let Ok(mut pool) = self.shape_recs.lock() {
-                pool.push(shape_rec);
-            }
-            fits?
-        };
+        let (mut fits, shape_rec_ms) = self.shape_recs.run(&image)?;
         if fits.is_empty() {
             return Err(Refusal::NoFace);
         }
-        let shape_rec_ms = t.elapsed().as_secs_f64() * 1e3;
         let faces = fits.iter().map(|f| (f.detection.bbox, f.detection.score)).collect();
         let count = fits.len();
         let fit = usize::try_from(face_index)
@@ -264,6 +251,80 @@ pub fn restore(pipeline: &Pipeline, restored: &journal::Restored) -> Result<(Box
 pub fn resume(draw: &mut DrawSession, preview: Option<(u32, u32)>) -> Result<Update, Refusal> {
     draw.preview = checked_preview(preview)?;
     update(draw)
+}
+
+/// shapeRec instances, each with its own ONNX sessions and one photo at a
+/// time: at most one a core, since more would only share the cores, and
+/// would hold their memory (tens of MB each) after a burst of opens.
+struct ShapeRecPool {
+    /// The idle instances, and how many there are in all.
+    idle: Mutex<(Vec<ShapeRec>, usize)>,
+    returned: Condvar,
+    max: usize,
+}
+
+impl ShapeRecPool {
+    fn new(first: ShapeRec) -> Self {
+        let max = std::thread::available_parallelism().map_or(2, |n| n.get());
+        Self { idle: Mutex::new((vec![first], 1)), returned: Condvar::new(), max }
+    }
+
+    /// The faces of `image`, and what shapeRec took (not the wait for an
+    /// instance).
+    fn run(&self, image: &caric_imaging::RgbImage) -> Result<(Vec<FaceFit>, f64), Refusal> {
+        let mut lease = self.lease()?;
+        let t = Instant::now();
+        let fits = lease.0.as_mut().expect("leased").1.run(image)?;
+        Ok((fits, t.elapsed().as_secs_f64() * 1e3))
+    }
+
+    /// An idle instance, a new one if fewer than `max` exist, or the next
+    /// one returned.
+    fn lease(&self) -> Result<Lease<'_>, Refusal> {
+        let poisoned = || Refusal::Internal("the shapeRec pool is poisoned".into());
+        let mut idle = self.idle.lock().map_err(|_| poisoned())?;
+        loop {
+            if let Some(s) = idle.0.pop() {
+                return Ok(Lease(Some((self, s))));
+            }
+            if idle.1 < self.max {
+                idle.1 += 1;
+                drop(idle);
+                return match ShapeRec::new(ShapeRecOptions::default()) {
+                    Ok(s) => Ok(Lease(Some((self, s)))),
+                    Err(e) => {
+                        self.forget();
+                        Err(e.into())
+                    }
+                };
+            }
+            idle = self.returned.wait(idle).map_err(|_| poisoned())?;
+        }
+    }
+
+    /// One instance fewer (lost to a failure): another may be made.
+    fn forget(&self) {
+        if let Ok(mut idle) = self.idle.lock() {
+            idle.1 -= 1;
+        }
+        self.returned.notify_one();
+    }
+}
+
+/// A shapeRec instance out of its pool: back when dropped, or, after a
+/// panic, forgotten so that another can be made.
+struct Lease<'a>(Option<(&'a ShapeRecPool, ShapeRec)>);
+
+impl Drop for Lease<'_> {
+    fn drop(&mut self) {
+        let Some((pool, shape_rec)) = self.0.take() else { return };
+        if std::thread::panicking() {
+            pool.forget();
+        } else if let Ok(mut idle) = pool.idle.lock() {
+            idle.0.push(shape_rec);
+            pool.returned.notify_one();
+        }
+    }
 }
 
 /// The final synthesis of a session, encoded.
