@@ -222,9 +222,11 @@ try {
   };
   const mouthBox = rect(lips);
   assert.ok(mouthBox.width >= 20 && mouthBox.height >= 5, `the lips' opening ${JSON.stringify(mouthBox)}`);
-  // The subject's right ear (the photo's left of the face), and as redrawn 14 px further out.
-  const earTraced = Array.from({ length: 41 }, (_, k) => [352 - 10 * Math.sin((Math.PI * k) / 40), 195 + 2 * k]);
-  const earRedrawn = earTraced.map(([x, y]) => [x - 14 - 6 * Math.sin((Math.PI * (y - 195)) / 80), y]);
+  // The outer edge of the subject's right ear (left of the face in the
+  // photo), and as redrawn sticking out up to 14 px further.
+  const bulge = (k) => Math.sin((Math.PI * k) / 40);
+  const earTraced = Array.from({ length: 41 }, (_, k) => [345 - 25 * bulge(k), 195 + 2.4 * k]);
+  const earRedrawn = earTraced.map(([x, y], k) => [x - 4 - 10 * bulge(k), y]);
   const earBox = rect([...earTraced, ...earRedrawn]);
   assert.ok(earBox.x + earBox.width + 4 * 20 < mouthBox.x, "the ear edit's region (its outlines, a margin of 4× their shift) stays off the mouth");
   const still = { x: photoSize.width - 80, y: photoSize.height - 80, width: 60, height: 60 };
