@@ -247,14 +247,8 @@ try {
 
   // The ear: traced, then redrawn, with the ear tool; no stroke goes to the sketch engine.
   const before = s.nextIndex;
-  await page.click("#tool-ear");
-  const at = await toPage(s);
-  for (const outline of [earTraced, earRedrawn]) {
-    await page.mouse.move(...at(outline[0]));
-    await page.mouse.down();
-    for (const p of outline.slice(1)) await page.mouse.move(...at(p));
-    await page.mouse.up();
-  }
+  await stroke("ear", earTraced);
+  await stroke("ear", earRedrawn);
   s = await until(`s.counts.updated + s.counts.superseded > ${edits + 1} && s.unanswered === 0`, "the ear edit's answer");
   assert.equal(s.lastAnswer, "updated", `the ear edit applied: ${s.error}`);
   assert.equal(s.nextIndex, before + 1, "two ear strokes are one event");
