@@ -923,7 +923,8 @@ export type SynthesisProgress = Message<"caricshop.v1.SynthesisProgress"> & {
   progress: {
     /**
      * A stage finished (render, detailEnhance, 3dWarping, bgFusing,
-     * reShading, refinement).
+     * reShading, refinement). A session whose caricature has not changed
+     * since its last synthesis reuses it: only refinement runs again.
      *
      * @generated from field: caricshop.v1.StageTiming stage_done = 1;
      */
