@@ -1,12 +1,13 @@
 //! Load benchmark: `cargo bench -p carictl --bench load -- [--sessions 16]
 //! [--seconds 60] [--rate 120] [--batch-ms 0] [--preview 455x568]
-//! [--addr URL]`.
+//! [--stagger-ms 1000] [--addr URL]`.
 //!
 //! Each session is a tablet on loopback with an artist at it: it opens the
 //! test photo with previews on, then draws the strokes of
 //! `tests/scripts/obama_enlarge_nose.jsonl` at `rate` samples a second (the
 //! points as recorded, retimed), each stroke sent only after the answer to
-//! the one before, then undoes them all, and again until the time is up;
+//! the one before, then undoes them all, and again until the time is up
+//! (the tablets starting at moments spread over `stagger-ms`);
 //! every edit must apply. Without `--addr` it spawns the release `caricd`
 //! (`cargo build --release -p caricd` first) on a free port with a
 //! temporary journal, and reads its memory and CPU time from /proc.
@@ -47,6 +48,11 @@ struct Args {
     /// The preview frame each session asks for.
     #[arg(long, default_value = "455x568")]
     preview: PreviewSize,
+    /// Tablets start drawing at evenly spread moments over this many ms
+    /// once all have opened (artists are not in step); 0: all at once, in
+    /// step, the worst case.
+    #[arg(long, default_value_t = 1000.0)]
+    stagger_ms: f64,
     /// A daemon already serving; without it, one is spawned.
     #[arg(long)]
     addr: Option<String>,
@@ -150,11 +156,12 @@ async fn run_sessions(args: &Args, addr: String, photo: Vec<u8>, strokes: Vec<Re
     let cycle = strokes.iter().cloned().map(Recorded::Stroke).chain(undos);
     let cycle: Arc<Vec<Edit>> = Arc::new(cycle.map(|e| plan::edit(&e, args.batch_ms)).collect());
     let tasks: Vec<_> = (0..args.sessions)
-        .map(|_| {
+        .map(|k| {
+            let start = Duration::from_secs_f64(args.stagger_ms * 1e-3 * k as f64 / args.sessions as f64);
             let open = Open { photo: Some(open::Photo::PhotoBytes(photo.clone())), face_index: 0, preview_size: Some(args.preview.0) };
             let (target, barrier, cycle) = (Target::new(addr.clone()), barrier.clone(), cycle.clone());
             let (seconds, timeout) = (args.seconds, Duration::from_secs(args.timeout));
-            tokio::spawn(async move { tablet(target, open, barrier, cycle, seconds, timeout).await })
+            tokio::spawn(async move { tablet(target, open, barrier, start, cycle, seconds, timeout).await })
         })
         .collect();
     let mut outcomes = Vec::new();
@@ -165,14 +172,15 @@ async fn run_sessions(args: &Args, addr: String, photo: Vec<u8>, strokes: Vec<Re
     outcomes
 }
 
-/// One tablet: open, wait for the others, draw the cycle until `seconds`
-/// are up.
-async fn tablet(target: Target, open: Open, barrier: Arc<Barrier>, cycle: Arc<Vec<Edit>>, seconds: f64, timeout: Duration) -> Outcome {
+/// One tablet: open, wait for the others, wait `start`, draw the cycle
+/// until `seconds` are up.
+async fn tablet(target: Target, open: Open, barrier: Arc<Barrier>, start: Duration, cycle: Arc<Vec<Edit>>, seconds: f64, timeout: Duration) -> Outcome {
     let opened = match target.connect().await {
         Ok(connection) => DrawSession::open(connection, open, timeout).await,
         Err(e) => Err(e.into()),
     };
     barrier.wait().await;
+    tokio::time::sleep(start).await;
     let mut session = match opened {
         Ok(s) => s,
         Err(e) => return Outcome { ledger: None, open_ms: None, error: Some(e) },

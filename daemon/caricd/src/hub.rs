@@ -121,6 +121,15 @@ enum Outcome {
     Resumed { stream: u64, result: Result<(Update, u64), Refusal>, reply: Reply<Opened> },
 }
 
+/// Which turns a pipeline job waits for.
+#[derive(Clone, Copy)]
+enum Lane {
+    /// Edits and resumes: the drawing loop.
+    Edit,
+    /// Opens and syntheses: a tenth of a second and more.
+    Long,
+}
+
 enum Slot {
     Idle(Box<Live>),
     /// On a blocking thread.
@@ -181,6 +190,7 @@ impl Hub {
     pub fn spawn(pipeline: Arc<Pipeline>, journal: Journal, limits: HubLimits, restored: Vec<RestoredSession>) -> Self {
         let (tx, rx) = mpsc::channel(1024);
         let now = Instant::now();
+        let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
         let sessions = restored
             .into_iter()
             .map(|r| {
@@ -201,6 +211,8 @@ impl Hub {
             stats: Stats::default(),
             cancelled: 0,
             started: now,
+            edit_turns: Arc::new(tokio::sync::Semaphore::new(cores)),
+            long_turns: Arc::new(tokio::sync::Semaphore::new(cores.saturating_sub(1).max(1))),
             tx: tx.downgrade(),
         };
         tokio::spawn(state.run(rx));
@@ -307,6 +319,13 @@ struct State {
     stats: Stats,
     cancelled: u64,
     started: Instant,
+    /// Pipeline work runs first come first served, an edit lane with one
+    /// turn a core (16 sessions' edits sharing 2 cores all at once would
+    /// each take 8 times as long) and a lane for the long jobs (opens,
+    /// syntheses) with one turn fewer, so that they never hold every core
+    /// while edits wait.
+    edit_turns: Arc<tokio::sync::Semaphore>,
+    long_turns: Arc<tokio::sync::Semaphore>,
     /// For pipeline work to report back; weak so that the hub ends with its
     /// last handle.
     tx: mpsc::WeakSender<Command>,
@@ -468,6 +487,7 @@ impl State {
         let pipeline = self.pipeline.clone();
         let journal = self.journal.clone();
         self.off_runtime(
+            Lane::Long,
             move || {
                 let (draw, face, update) = pipeline.open(&photo, face_index, preview)?;
                 let meta = Meta { token: token.to_string(), face_index, preview };
@@ -522,6 +542,7 @@ impl State {
                 let indices: Vec<u64> = batch.iter().map(|(i, _)| *i).collect();
                 let pipeline = self.pipeline.clone();
                 self.off_runtime(
+                    Lane::Edit,
                     move || {
                         let answers = pipeline::apply_batch(&pipeline, &mut live.draw, &mut live.journal, &batch);
                         (live, Outcome::Edits { stream, answers })
@@ -539,6 +560,7 @@ impl State {
                 session.info.synthesizing = true;
                 let pipeline = self.pipeline.clone();
                 self.off_runtime(
+                    Lane::Long,
                     move || {
                         let progress = |stage, took| {
                             // Full only if the client stopped reading:
@@ -557,6 +579,7 @@ impl State {
                 );
             }
             Work::Resume { stream, preview, reply } => self.off_runtime(
+                Lane::Edit,
                 move || {
                     let result = pipeline::resume(&mut live.draw, preview).map(|u| (u, live.journal.count()));
                     (live, Outcome::Resumed { stream, result, reply })
@@ -707,15 +730,22 @@ impl State {
         }
     }
 
-    /// Runs `work` on a blocking thread and sends `done(its result)` back to
-    /// the hub (an `Err` if it panicked).
+    /// Runs `work` on a blocking thread when its lane has a turn free, and
+    /// sends `done(its result)` back to the hub (an `Err` if it panicked).
     fn off_runtime<T: Send + 'static>(
         &self,
+        lane: Lane,
         work: impl FnOnce() -> T + Send + 'static,
         done: impl FnOnce(Result<T, tokio::task::JoinError>) -> Command + Send + 'static,
     ) {
         let tx = self.tx.clone();
+        let turns = match lane {
+            Lane::Edit => self.edit_turns.clone(),
+            Lane::Long => self.long_turns.clone(),
+        };
         tokio::spawn(async move {
+            // Closed never: the hub owns the semaphores.
+            let _turn = turns.acquire_owned().await;
             let result = tokio::task::spawn_blocking(work).await;
             if let Err(e) = &result {
                 tracing::error!("pipeline work panicked: {e}");
