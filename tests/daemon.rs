@@ -1,7 +1,8 @@
 //! caricd on 127.0.0.1: a drawing stream gives the curves the offline
 //! session gives; refused events (before open, not a photo, NaN and far-off
-//! samples, what comes next) name their event and leave the session usable;
-//! the health service answers.
+//! samples, an unknown mouth template) name their event and leave the
+//! session usable; the health service answers, and reflection lists the
+//! services.
 
 #[path = "../daemon/caricd/benches/client/mod.rs"]
 mod client;
@@ -127,6 +128,25 @@ async fn the_health_service_answers_serving() {
     for service in ["", "caricshop.v1.Caric"] {
         let status = health.check(HealthCheckRequest { service: service.into() }).await.unwrap().into_inner().status();
         assert_eq!(status, ServingStatus::Serving, "{service:?}");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn server_reflection_lists_the_services() {
+    use tonic_reflection::pb::v1::server_reflection_client::ServerReflectionClient;
+    use tonic_reflection::pb::v1::server_reflection_request::MessageRequest;
+    use tonic_reflection::pb::v1::server_reflection_response::MessageResponse;
+    use tonic_reflection::pb::v1::ServerReflectionRequest;
+    let (addr, _) = start().await;
+    let channel = Channel::from_shared(format!("http://{addr}")).unwrap().connect().await.unwrap();
+    let request = ServerReflectionRequest { host: String::new(), message_request: Some(MessageRequest::ListServices(String::new())) };
+    let mut answers = ServerReflectionClient::new(channel).server_reflection_info(tokio_stream::iter([request])).await.unwrap().into_inner();
+    let Some(MessageResponse::ListServicesResponse(list)) = answers.message().await.unwrap().unwrap().message_response else {
+        panic!("not a service list");
+    };
+    let names: Vec<&str> = list.service.iter().map(|s| s.name.as_str()).collect();
+    for service in ["caricshop.v1.Caric", "caricshop.v1.Monitor", "grpc.health.v1.Health"] {
+        assert!(names.contains(&service), "{service} not in {names:?}");
     }
 }
 
