@@ -238,11 +238,11 @@ try {
 
   // The mouth template: sent through Send like any edit, answered Updated, shown by the menu.
   const edits = s.counts.updated;
-  await page.selectOption("#mouth", "obama");
+  await page.selectOption("#mouth", "astronaut");
   s = await until(`s.counts.updated + s.counts.superseded > ${edits} && s.unanswered === 0`, "the mouth template's answer");
   assert.equal(s.lastAnswer, "updated", `the template applied: ${s.error}`);
-  assert.equal(s.mouth, "obama");
-  assert.equal(await page.inputValue("#mouth"), "obama");
+  assert.equal(s.mouth, "astronaut");
+  assert.equal(await page.inputValue("#mouth"), "astronaut");
   assert.ok(maxDistance(points(s.curves.front.nose), drawn) < 0.5, "a refinement changes no curve");
 
   // The ear: traced, then redrawn, with the ear tool; no stroke goes to the sketch engine.
@@ -268,9 +268,8 @@ try {
   const refined = await picture(plain.src, [mouthBox, earBox, still]);
   assert.deepEqual(refined.size, photoSize, "the refined picture decodes at the photo's size");
   const [mouthDiff, earDiff, stillDiff] = refined.rects.map((r, k) => meanDifference(r, plain.rects[k]));
-  // obama's template is cut from this very photo, so it changes the opening
-  // by the caricature's reshaping of it, not by other teeth: a few levels.
-  assert.ok(mouthDiff > 2, `the mouth template changed the lips' opening: mean |Δ| ${mouthDiff.toFixed(2)}`);
+  // Another person's teeth in the opening.
+  assert.ok(mouthDiff > 4, `the mouth template changed the lips' opening: mean |Δ| ${mouthDiff.toFixed(2)}`);
   assert.ok(earDiff > 1, `the ear edit changed the ear: mean |Δ| ${earDiff.toFixed(2)}`);
   assert.ok(stillDiff < 0.5, `away from both the pictures agree: mean |Δ| ${stillDiff.toFixed(2)}`);
   await page.screenshot({ path: join(shots, "6-refined-created.png") });
