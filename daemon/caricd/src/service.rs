@@ -155,6 +155,8 @@ async fn send_synthesis(mut events: mpsc::Receiver<SynthesisEvent>, tx: mpsc::Se
             }
         }
     }
+    // The work ended without a result: it panicked, and the hub has said so.
+    let _ = tx.send(Err(CallError::Internal("the synthesis failed; the session is lost".into()).into())).await;
 }
 
 fn chunks(bytes: &[u8]) -> impl Iterator<Item = Chunk> + '_ {
