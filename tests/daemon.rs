@@ -81,6 +81,16 @@ async fn events_before_open_are_refused_and_the_stream_stays_usable() {
     let r = refused(draw.answer().await);
     assert_eq!(r.code(), RefusalCode::BadEvent);
     assert!(r.message.contains("obama"), "it names those there are: {}", r.message);
+    // An ear outline that cannot be warped is refused when sent, not at the
+    // synthesis: one point, or a point off the photo.
+    let point = |x, y| caric_wire::v1::Point { x, y };
+    let outline = vec![point(300.0, 200.0), point(305.0, 260.0)];
+    for (traced, says) in [(vec![point(300.0, 200.0)], "at least 2"), (vec![point(300.0, 200.0), point(1e5, 260.0)], "outside")] {
+        draw.send(Event::EarEdit(caric_wire::v1::EarEdit { traced, redrawn: outline.clone() })).await;
+        let r = refused(draw.answer().await);
+        assert_eq!(r.code(), RefusalCode::BadEvent);
+        assert!(r.message.contains(says), "{}", r.message);
+    }
     updated(draw.stroke(*view, stroke).await);
     let status = client.synthesize(SynthesizeRequest::default()).await.unwrap_err();
     assert_eq!(status.code(), tonic::Code::NotFound, "no such session");

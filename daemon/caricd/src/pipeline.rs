@@ -14,7 +14,7 @@ use caric_imaging::image::{ImageEncoder, codecs::png::PngEncoder};
 use caric_imaging::{Plane, PhotoLimits, decode_photo};
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration};
 use caric_stages::detail_enhance::{self, DetailNet};
-use caric_stages::refinement::{EarOutlines, MouthTemplate, Refinement, ear_edit};
+use caric_stages::refinement::{EarOutlines, MouthTemplate, Refinement, check_outlines};
 use caric_stages::session::{Session, SessionEvent, StageTimings};
 use caric_stages::sketch::{FeatureCurves, View};
 use caric_stages::synthesis::{Progress, SynthesisStage};
@@ -177,16 +177,18 @@ impl Pipeline {
             DrawEdit::Sketch(event) => draw.session.edit(event)?,
             DrawEdit::Mouth(id) if id.is_empty() => draw.refinement.mouth = None,
             DrawEdit::Mouth(id) => {
-                let found = self.mouths.iter().find(|t| t.id == *id);
-                let ids: Vec<&str> = self.mouths.iter().map(|t| t.id.as_str()).collect();
-                let template = found.ok_or_else(|| Refusal::BadEvent(format!("no mouth template {id:?} (there are {})", ids.join(", "))))?;
+                let template = self.mouths.iter().find(|t| t.id == *id).ok_or_else(|| {
+                    let ids: Vec<&str> = self.mouths.iter().map(|t| t.id.as_str()).collect();
+                    Refusal::BadEvent(format!("no mouth template {id:?} (there are {})", ids.join(", ")))
+                })?;
                 draw.refinement.mouth = Some(template.clone());
             }
             DrawEdit::Ear(None) => draw.refinement.ear = None,
             DrawEdit::Ear(Some(ear)) => {
-                // Tried on the photo now, so that a bad outline is refused
-                // here and not at the synthesis.
-                ear_edit(&draw.photo, &ear.traced, &ear.redrawn).map_err(|e| Refusal::BadEvent(format!("ear edit: {e}")))?;
+                // Checked now, so that a bad outline is refused here and
+                // not at the synthesis (which warps; this does not).
+                check_outlines(&ear.traced, &ear.redrawn, draw.photo.width, draw.photo.height)
+                    .map_err(|e| Refusal::BadEvent(format!("ear edit: {e}")))?;
                 draw.refinement.ear = Some(ear.clone());
             }
         }

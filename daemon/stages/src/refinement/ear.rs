@@ -34,19 +34,7 @@ const MARGIN_PER_SHIFT: f32 = 4.0;
 /// displacement if more) from both curves' bounding box are left exactly as
 /// they were.
 pub fn ear_edit(image: &Plane<[f32; 3]>, traced: &[[f32; 2]], redrawn: &[[f32; 2]]) -> Result<Plane<[f32; 3]>, RefinementError> {
-    let mut longest = 0.0f32;
-    for (what, curve) in [("traced", traced), ("redrawn", redrawn)] {
-        check_points(what, curve, 2)?;
-        let outside = |p: &[f32; 2]| !(p[0] >= 0.0 && p[1] >= 0.0 && p[0] <= image.width as f32 && p[1] <= image.height as f32);
-        if let Some(k) = curve.iter().position(outside) {
-            return Err(RefinementError::OutsideImage { what, k, width: image.width, height: image.height });
-        }
-        let length = arc_lengths(curve)[curve.len() - 1];
-        if length == 0.0 {
-            return Err(RefinementError::ZeroLength { what });
-        }
-        longest = longest.max(length);
-    }
+    let longest = check_outlines(traced, redrawn, image.width, image.height)?;
     let n = ((longest / SPACING).ceil() as usize + 1).min(MAX_POINTS);
     let (from, to) = (resample_by_arc_length(traced, n), resample_by_arc_length(redrawn, n));
 
@@ -65,6 +53,26 @@ pub fn ear_edit(image: &Plane<[f32; 3]>, traced: &[[f32; 2]], redrawn: &[[f32; 2
     let mut out = image.clone();
     out.paste(region, &warped);
     Ok(out)
+}
+
+/// What [`ear_edit`] asks of its outlines in a `width × height` image (at
+/// least 2 finite points each, inside it, of some length), checked without
+/// the warp; the longer outline's length.
+pub fn check_outlines(traced: &[[f32; 2]], redrawn: &[[f32; 2]], width: usize, height: usize) -> Result<f32, RefinementError> {
+    let mut longest = 0.0f32;
+    for (what, curve) in [("traced", traced), ("redrawn", redrawn)] {
+        check_points(what, curve, 2)?;
+        let outside = |p: &[f32; 2]| !(p[0] >= 0.0 && p[1] >= 0.0 && p[0] <= width as f32 && p[1] <= height as f32);
+        if let Some(k) = curve.iter().position(outside) {
+            return Err(RefinementError::OutsideImage { what, k, width, height });
+        }
+        let length = arc_lengths(curve)[curve.len() - 1];
+        if length == 0.0 {
+            return Err(RefinementError::ZeroLength { what });
+        }
+        longest = longest.max(length);
+    }
+    Ok(longest)
 }
 
 /// `#P`: the arc length at each point of `points: #P×2`, from 0.

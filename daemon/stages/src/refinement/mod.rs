@@ -6,7 +6,7 @@
 pub mod ear;
 pub mod mouth;
 
-pub use ear::ear_edit;
+pub use ear::{check_outlines, ear_edit};
 pub use mouth::{MIN_OPENING_PX, MouthTemplate, mouth_fill};
 
 use caric_imaging::Plane;
