@@ -115,7 +115,6 @@ impl From<CallError> for tonic::Status {
             CallError::Refused(r) => match r.code() {
                 RefusalCode::BadPhoto | RefusalCode::BadEvent | RefusalCode::NoFace => Code::InvalidArgument,
                 RefusalCode::PhotoTooLarge | RefusalCode::Limit => Code::ResourceExhausted,
-                RefusalCode::Unimplemented => Code::Unimplemented,
                 RefusalCode::NoSession => Code::NotFound,
                 _ => Code::Internal,
             },

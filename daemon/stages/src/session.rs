@@ -179,13 +179,10 @@ impl Session {
         progress: impl Progress,
     ) -> Result<&Synthesis, SessionError> {
         if self.synthesis.as_ref().is_none_or(|(mc, _)| *mc != self.mesh) {
-            let per_photo = match self.photo_synthesis.take() {
-                Some(p) => p,
-                None => PhotoSynthesis::new(&self.topology, &self.fit.mesh.vtx2xyz, self.fit.frame, photo.width, photo.height)?,
-            };
-            let result = per_photo.synthesize(&self.topology, photo, &self.mesh, detailnet, progress);
-            self.photo_synthesis = Some(per_photo);
-            self.synthesis = Some((self.mesh.clone(), result?));
+            self.make_photo_synthesis(photo)?;
+            let per_photo = self.photo_synthesis.as_ref().expect("made above");
+            let result = per_photo.synthesize(&self.topology, photo, &self.mesh, detailnet, progress)?;
+            self.synthesis = Some((self.mesh.clone(), result));
         }
         Ok(&self.synthesis.as_ref().expect("set above").1)
     }
@@ -194,20 +191,23 @@ impl Session {
     /// one the face was fitted on) warped by 3dWarping, resampled at
     /// `width × height`, the size the client displays.
     pub fn preview(&mut self, photo: &Plane<[f32; 3]>, width: usize, height: usize) -> Result<Plane<[f32; 3]>, SessionError> {
-        let per_photo = match self.photo_synthesis.take() {
-            Some(p) => p,
-            None => PhotoSynthesis::new(&self.topology, &self.fit.mesh.vtx2xyz, self.fit.frame, photo.width, photo.height)?,
-        };
-        let grid = per_photo.warping().deform(&self.mesh).map_err(SynthesisError::from);
-        self.photo_synthesis = Some(per_photo);
+        self.make_photo_synthesis(photo)?;
+        let per_photo = self.photo_synthesis.as_ref().expect("made above");
+        let grid = per_photo.warping().deform(&self.mesh).map_err(SynthesisError::from)?;
         // The photo at the preview's size is the same for every frame.
-        let base = match self.preview_base.take() {
-            Some(b) if (b.width, b.height) == (width, height) => b,
-            _ => scaled(photo, width, height),
-        };
-        let frame = grid?.resample_onto(photo, base.clone());
-        self.preview_base = Some(base);
-        Ok(frame)
+        if self.preview_base.as_ref().is_none_or(|b| (b.width, b.height) != (width, height)) {
+            self.preview_base = Some(scaled(photo, width, height));
+        }
+        Ok(grid.resample_onto(photo, self.preview_base.clone().expect("set above")))
+    }
+
+    /// Makes the synthesis's per-photo part at its first use.
+    fn make_photo_synthesis(&mut self, photo: &Plane<[f32; 3]>) -> Result<(), SessionError> {
+        if self.photo_synthesis.is_none() {
+            let fit = &self.fit;
+            self.photo_synthesis = Some(PhotoSynthesis::new(&self.topology, &fit.mesh.vtx2xyz, fit.frame, photo.width, photo.height)?);
+        }
+        Ok(())
     }
 
     /// The last synthesis, if any (of the M_c of that time).
