@@ -5,6 +5,7 @@
 
 pub mod arap;
 pub mod bilaplacian;
+pub mod bounded_distortion;
 pub mod boundary_loops;
 pub mod cotmatrix;
 pub mod edge_topology;
@@ -21,6 +22,7 @@ pub mod uv_raster;
 
 pub use arap::{Arap, ArapConstraint, ArapError};
 pub use bilaplacian::bilaplacian;
+pub use bounded_distortion::{DistortionLimits, DistortionReport, bounded_distortion, deformation_gradient};
 pub use boundary_loops::boundary_loops;
 pub use cotmatrix::{cotmatrix, laplacian_coordinates};
 pub use edge_topology::{EdgeTopology, TopologyError};

@@ -4,6 +4,18 @@
 //! the paper's "2D-Warping" baseline, the same grid driven by sketch curve
 //! points alone.
 //!
+//! The warp never folds: after the solve, [`bounded_distortion`] relaxes the
+//! displacement wherever a cell would invert, collapse below a fifth of its
+//! area or stretch so that neighbouring pixels' displacements differ by more
+//! than a pixel ([`WarpOptions::limits`]). Where the face grows over its
+//! surroundings, the background is bent out of the way no further than that,
+//! and the depth-buffered face render covers the rest through the fusion.
+//! The anchor ring (which caricRecon holds still) drives the warp with the
+//! displacement of the nearest visible face vertex, so the background beside
+//! the face follows its new outline and the displacement dies out smoothly
+//! towards the region's fixed border, instead of tearing between the moved
+//! silhouette and a ring pinned just outside it.
+//!
 //! Per photo, the driving points are where M's vertices lie, so the grid's
 //! system (rigidity + handles at those points, border fixed) is factored once
 //! ([`GridWarp::new`]); each stroke only changes the targets (M_c), which
@@ -12,7 +24,9 @@
 //! side), not the whole photo: the displacement has died out by then, and
 //! both the solve and the resampling cost what the face's size asks.
 
-use caric_geometry::{Arap, ArapConstraint, ArapError, grid_tri2vtx, per_vertex_normals};
+use caric_geometry::{
+    Arap, ArapConstraint, ArapError, DistortionLimits, DistortionReport, bounded_distortion, grid_tri2vtx, per_vertex_normals,
+};
 use caric_imaging::rasterize::{UNCOVERED, rasterize};
 use caric_imaging::{Border, Plane, Rect, sample_bilinear};
 use glam::{DMat2, DVec2, Vec2};
@@ -35,11 +49,14 @@ pub struct WarpOptions {
     /// vertex may lie and still count as visible: the z-buffer is sampled at
     /// pixel centres, not at the vertex.
     pub depth_tolerance: f32,
+    /// What the warp may do to each cell: the Jacobian determinant at least
+    /// 0.2, neighbouring pixels' displacements at most 1 px apart.
+    pub limits: DistortionLimits,
 }
 
 impl Default for WarpOptions {
     fn default() -> Self {
-        Self { cell: 16.0, weight: 10.0, iterations: 2, depth_tolerance: 0.01 }
+        Self { cell: 16.0, weight: 10.0, iterations: 2, depth_tolerance: 0.01, limits: DistortionLimits { min_det: 0.2, max_jump: 1.0 } }
     }
 }
 
@@ -75,12 +92,16 @@ pub struct GridWarp {
     /// `#V×2` grid positions, px of the frame, row by row.
     rest: Vec<[f32; 2]>,
     tri2vtx: Vec<[usize; 3]>,
+    columns: usize,
     arap: Arap,
     /// For each handle, the index of its point among those given to `new`
     /// (points outside the photo are dropped).
     handle2point: Vec<usize>,
     num_points: usize,
     iterations: usize,
+    /// `#V`: the region's border, which stays.
+    fixed: Vec<bool>,
+    limits: DistortionLimits,
 }
 
 /// A deformed grid: the displacement field of one warp. Resampling a photo
@@ -93,12 +114,16 @@ pub struct DeformedGrid {
     pub height: usize,
     /// The part of the frame the grid spans; the rest of the frame stays.
     pub region: Rect,
-    /// `#F×3`.
+    /// `#F×3`, [`grid_tri2vtx`] of a grid `columns` vertices wide.
     pub tri2vtx: Vec<[usize; 3]>,
-    /// `#V×2` grid vertices before the warp, px of the `width × height` frame.
+    pub columns: usize,
+    /// `#V×2` grid vertices before the warp, px of the `width × height` frame,
+    /// row by row.
     pub rest: Vec<[f32; 2]>,
     /// `#V×2` the same vertices after it; the region's border stays.
     pub deformed: Vec<[f32; 2]>,
+    /// What keeping the warp within its limits took.
+    pub distortion: DistortionReport,
 }
 
 impl GridWarp {
@@ -158,34 +183,45 @@ impl GridWarp {
             })
             .unzip();
         let arap = Arap::precompute(&vtx2xy, &tri2vtx, &constraints, &border)?;
+        let mut fixed = vec![false; nx * ny];
+        for &v in &border {
+            fixed[v] = true;
+        }
         Ok(Self {
             width,
             height,
             region,
             rest: vtx2xy.iter().map(|p| p.map(|c| c as f32)).collect(),
             tri2vtx,
+            columns: nx,
             arap,
             handle2point,
             num_points: points.len(),
             iterations: options.iterations,
+            fixed,
+            limits: options.limits,
         })
     }
 
     /// The grid deformed so that each point given to `new` moves towards
-    /// its `targets: #P×2` (px; those of points outside the frame unused).
+    /// its `targets: #P×2` (px; those of points outside the frame unused),
+    /// then brought within the options' distortion limits.
     pub fn deform(&self, targets: &[[f32; 2]]) -> Result<DeformedGrid, WarpError> {
         if targets.len() != self.num_points {
             return Err(WarpError::Length { what: "targets", got: targets.len(), expected: self.num_points });
         }
         let q: Vec<[f64; 2]> = self.handle2point.iter().map(|&k| targets[k].map(f64::from)).collect();
-        let x = self.arap.solve(&q, self.iterations)?;
+        let mut x = self.arap.solve(&q, self.iterations)?;
+        let distortion = bounded_distortion(self.arap.rest(), &mut x, &self.tri2vtx, &self.fixed, &self.limits);
         Ok(DeformedGrid {
             width: self.width,
             height: self.height,
             region: self.region,
             tri2vtx: self.tri2vtx.clone(),
+            columns: self.columns,
             rest: self.rest.clone(),
             deformed: x.iter().map(|p| p.map(|c| c as f32)).collect(),
+            distortion,
         })
     }
 
@@ -196,6 +232,27 @@ impl GridWarp {
 }
 
 impl DeformedGrid {
+    /// Where the warp takes the point `p` (px of the frame): `p` itself
+    /// outside the region, else by the affine map of the grid triangle it
+    /// lies in.
+    pub fn forward(&self, p: [f32; 2]) -> [f32; 2] {
+        let r = self.region;
+        let (nx, ny) = (self.columns, self.rest.len() / self.columns);
+        let (hx, hy) = (r.width() as f32 / (nx - 1) as f32, r.height() as f32 / (ny - 1) as f32);
+        let (x, y) = ((p[0] - r.x0 as f32) / hx, (p[1] - r.y0 as f32) / hy);
+        if !(x >= 0.0 && y >= 0.0 && x <= (nx - 1) as f32 && y <= (ny - 1) as f32) {
+            return p;
+        }
+        let (i, j) = ((x as usize).min(nx - 2), (y as usize).min(ny - 2));
+        let (u, v) = (x - i as f32, y - j as f32);
+        // As in `GridWarp::in_region`: [c, c+1, c+nx+1] where u ≥ v, else
+        // [c, c+nx+1, c+nx].
+        let c = j * nx + i;
+        let (corners, bary) =
+            if u >= v { ([c, c + 1, c + nx + 1], [1.0 - u, u - v, v]) } else { ([c, c + nx + 1, c + nx], [1.0 - v, u, v - u]) };
+        std::array::from_fn(|d| (0..3).map(|k| bary[k] * self.deformed[corners[k]][d]).sum())
+    }
+
     /// `photo` (any size: it is stretched over the grid's frame) warped
     /// into `width × height`: each output pixel centre in a deformed
     /// triangle that moved finds, by the triangle's affine map, the rest
@@ -240,7 +297,9 @@ const STILL: f32 = 1e-3;
 /// `base` (the output, `width × height`) with `photo` resampled into it
 /// through the piecewise-affine map taking each triangle of `tri2vtx: #F×3`
 /// at `vtx2dst: #V×2` (output px) to itself at `vtx2src: #V×2` (photo px).
-/// Where several triangles cover a pixel centre (a fold), the last one wins.
+/// The map is injective (the grid never folds, [`GridWarp::deform`]) and
+/// neighbouring triangles agree exactly on their shared edges, so each pixel
+/// centre is written once.
 /// Triangles whose corners move less than [`STILL`] px (in output pixels
 /// against the source scaled to them) are skipped.
 ///
@@ -365,7 +424,13 @@ pub struct Warping3d {
     grid: GridWarp,
     /// `#H` vertices of M driving the warp, in the order of the handles.
     drivers: Vec<usize>,
-    num_vtx: usize,
+    /// `#H×2`: where they lie in M, px.
+    points: Vec<[f32; 2]>,
+    /// `#H`: the vertex whose displacement each driver takes: itself, or for
+    /// an anchor the nearest visible face vertex in the photo.
+    follow: Vec<usize>,
+    /// `#V×2`: M, px.
+    m: Vec<[f32; 2]>,
 }
 
 impl Warping3d {
@@ -373,7 +438,8 @@ impl Warping3d {
     /// `m: #V×3` (photo px; z as the fit gives it, negative towards the
     /// camera), `tri2vtx: #F×3` (wound as the face mesh is), and the
     /// `anchors` (the skirt's ring, which carries the background), which
-    /// drive the warp whether they face the camera or not.
+    /// drive the warp whether they face the camera or not, each moved as the
+    /// nearest visible vertex that is not an anchor moves.
     pub fn new(
         width: usize,
         height: usize,
@@ -386,24 +452,43 @@ impl Warping3d {
             return Err(WarpError::EmptyPhoto { width, height });
         }
         check_mesh(m.len(), tri2vtx, anchors)?;
-        let mut drivers = visible_front_facing(width, height, m, tri2vtx, options.depth_tolerance);
-        drivers.extend(anchors);
+        let mut is_anchor = vec![false; m.len()];
+        for &a in anchors {
+            is_anchor[a] = true;
+        }
+        let visible: Vec<usize> =
+            visible_front_facing(width, height, m, tri2vtx, options.depth_tolerance).into_iter().filter(|&v| !is_anchor[v]).collect();
+        let mut drivers: Vec<usize> = visible.iter().chain(anchors).copied().collect();
         drivers.sort_unstable();
         drivers.dedup();
-        let points: Vec<[f32; 2]> = drivers.iter().map(|&v| [m[v][0], m[v][1]]).collect();
+        let m2: Vec<[f32; 2]> = m.iter().map(|p| [p[0], p[1]]).collect();
+        let points: Vec<[f32; 2]> = drivers.iter().map(|&v| m2[v]).collect();
+        let dist2 = |a: [f32; 2], b: [f32; 2]| (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2);
+        let follow = drivers
+            .iter()
+            .map(|&v| match is_anchor[v] {
+                true => visible.iter().copied().min_by(|&a, &b| dist2(m2[a], m2[v]).total_cmp(&dist2(m2[b], m2[v]))).unwrap_or(v),
+                false => v,
+            })
+            .collect();
         // The face's surroundings: its box grown by its longer side.
         let region = Rect::around(m.iter().map(|p| [p[0], p[1]]), 1.0, 0.0, width, height).ok_or(WarpError::FaceOutside)?;
         let grid = GridWarp::in_region(width, height, region, &points, options)?;
-        Ok(Self { grid, drivers, num_vtx: m.len() })
+        Ok(Self { grid, drivers, points, follow, m: m2 })
     }
 
     /// The deformed grid for M_c, `mc: #V×3` (photo px): the displacement
     /// field, for resampling at any size.
     pub fn deform(&self, mc: &[[f32; 3]]) -> Result<DeformedGrid, WarpError> {
-        if mc.len() != self.num_vtx {
-            return Err(WarpError::Length { what: "mc", got: mc.len(), expected: self.num_vtx });
+        if mc.len() != self.m.len() {
+            return Err(WarpError::Length { what: "mc", got: mc.len(), expected: self.m.len() });
         }
-        let targets: Vec<[f32; 2]> = self.drivers.iter().map(|&v| [mc[v][0], mc[v][1]]).collect();
+        let targets: Vec<[f32; 2]> = self
+            .points
+            .iter()
+            .zip(&self.follow)
+            .map(|(p, &f)| [p[0] + mc[f][0] - self.m[f][0], p[1] + mc[f][1] - self.m[f][1]])
+            .collect();
         self.grid.deform(&targets)
     }
 
