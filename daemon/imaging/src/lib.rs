@@ -2,7 +2,9 @@
 //! and drawing overlays. Pixel coordinates are continuous, with pixel (i, j)
 //! covering [i, i+1)×[j, j+1) and its centre at (i+0.5, j+0.5).
 
+pub mod fill_holes;
 pub mod graphcut;
+pub mod lab;
 pub mod overlay;
 pub mod photo;
 pub mod plane;
@@ -14,6 +16,7 @@ pub mod sh_lighting;
 
 pub use image;
 pub use image::RgbImage;
+pub use fill_holes::fill_holes;
 pub use plane::{Plane, Rect};
 pub use polygon_mask::polygon_mask;
 pub use photo::{PhotoError, PhotoLimits, decode_photo, read_photo};

@@ -2,14 +2,19 @@
 //! spherical harmonics on the nose and cheeks, relights the fused image for
 //! the exaggerated normals: `I_c = α · I^c_c` with `α = L(n_c)/L(n)`, held
 //! at 1 on the face's boundary by a Poisson solve ("boundary control"),
-//! all solved downsampled and upsampled bilinearly.
+//! all solved downsampled and upsampled bilinearly. α changes brightness
+//! only: it is applied to CIELAB's L*, a* and b* kept.
 
+use caric_imaging::lab::scale_luminance;
 use caric_imaging::{Border, Plane, sample_bilinear};
 use caric_imaging::sh_lighting::{ShFitError, ShFitParams, ShLight, fit_sh_lighting, sh_basis};
 use glam::Vec2;
 use rayon::prelude::*;
 
 use caric_imaging::poisson::{bounding_box, poisson_blend};
+
+/// The display gamma relating a grey level to luminance.
+const GAMMA: f32 = 2.2;
 
 /// How reShading downsamples and limits α.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -74,7 +79,11 @@ pub enum ReShadingError {
 /// again. Upsampled bilinearly, α is exactly 1 on every full-resolution pixel
 /// of the face's boundary and outside it (the erosion keeps every
 /// interpolation footprint that reaches a low-resolution α ≠ 1 inside the
-/// face). `I_c = α · I^c_c`, clamped to 0–255.
+/// face). `I_c` is `I^c_c` with each pixel's brightness scaled by α and its
+/// hue and chroma kept: α is a ratio of (gamma-encoded) grey values, so the
+/// pixel's luminance is scaled by `α^2.2` in CIELAB with a* and b* held
+/// ([`scale_luminance`]). Scaling the three channels by α instead tints
+/// wherever one channel clips (a bright nose bridge turns grey-green).
 pub fn re_shading(
     image: &Plane<[f32; 3]>,
     region: &Plane<bool>,
@@ -134,8 +143,8 @@ pub fn re_shading(
                 *a = sample_bilinear(&alpha_lo, Vec2::new(u, v), Border::Replicate);
             }
         }
-        for (px, a) in row.iter_mut().zip(arow.iter()) {
-            *px = px.map(|c| (c * a).clamp(0.0, 255.0));
+        for (px, &a) in row.iter_mut().zip(arow.iter()) {
+            *px = scale_luminance(*px, a.powf(GAMMA));
         }
     });
     Ok(Reshaded { image: out, alpha, light, factor: k })
@@ -245,6 +254,7 @@ mod scene;
 mod tests {
     use super::scene::{Scene, light, normalize, scene};
     use super::*;
+    use caric_imaging::lab::{chroma_distance, srgb_to_lab};
 
     const W: usize = 150;
     const H: usize = 180;
@@ -328,9 +338,39 @@ mod tests {
             assert!(if brighter { a > 1.1 } else { a < 0.9 }, "sign {sign}: α = {a}");
             // Far from the disk α stays near 1.
             assert!((out.alpha.data[140 * W + 75] - 1.0).abs() < 0.02);
-            let (before, after) = (s.photo.data[centre][0], out.image.data[centre][0]);
-            assert!((after - a * before).abs() < 1e-2);
+            // The luminance scales by α^2.2, the chroma stays.
+            let (before, after) = (s.photo.data[centre], out.image.data[centre]);
+            let y = |c: [f32; 3]| ((srgb_to_lab(c)[0] + 16.0) / 116.0).powi(3);
+            assert!((y(after) / y(before) / a.powf(GAMMA) - 1.0).abs() < 1e-2, "{before:?} → {after:?} at α = {a}");
+            assert!(chroma_distance(before, after) < 0.5);
         }
+    }
+
+    /// Bright skin relit brighter: scaling the channels clips red and turns
+    /// the skin grey-green; scaling its luminance keeps hue and chroma.
+    #[test]
+    fn relighting_bright_skin_keeps_its_colour() {
+        let s = face_scene();
+        let to_light = normalize([-0.6, -0.3, -0.74]);
+        let n_c = Plane::from_vec(
+            W,
+            H,
+            s.n.data.iter().map(|&v| if v[2] < 0.0 { normalize(std::array::from_fn(|d| v[d] + 0.5 * to_light[d])) } else { v }).collect(),
+        );
+        let skin = Plane::filled(W, H, [236.0, 188.0, 160.0]);
+        let out = re_shading(&skin, &s.region, &s.n, &n_c, &s.face, &s.photo, &ReShadingParams::default()).unwrap();
+        let relit: Vec<usize> = (0..W * H).filter(|&p| out.alpha.data[p] > 1.05).collect();
+        assert!(relit.len() > 300, "{} pixels brightened", relit.len());
+        let p95 = |mut v: Vec<f32>| {
+            v.sort_by(f32::total_cmp);
+            v[(v.len() - 1) * 95 / 100]
+        };
+        let ours = p95(relit.iter().map(|&p| chroma_distance(skin.data[p], out.image.data[p])).collect());
+        let channels =
+            p95(relit.iter().map(|&p| chroma_distance(skin.data[p], skin.data[p].map(|c| (c * out.alpha.data[p]).min(255.0)))).collect());
+        assert!(ours < 1.0 && channels > 3.0, "p95 Δab: ours {ours:.2}, channels scaled {channels:.2}");
+        let brighter = relit.iter().filter(|&&p| srgb_to_lab(out.image.data[p])[0] > srgb_to_lab(skin.data[p])[0] + 1.0).count();
+        assert!(brighter * 10 > relit.len() * 9, "{brighter} of {} brighter", relit.len());
     }
 
     #[test]
