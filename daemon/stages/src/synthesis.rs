@@ -10,7 +10,7 @@ use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
 
 use caric_geometry::per_vertex_normals;
-use caric_imaging::{Plane, Rect, polygon_mask};
+use caric_imaging::{Plane, Rect, fill_holes, polygon_mask};
 use glam::Vec3;
 
 use crate::bg_fusing::{Fused, FusingError, FusingParams, bg_fusing};
@@ -225,9 +225,12 @@ impl PhotoSynthesis {
         let textured = render(photo, &self.vtx2uv, &mc_w, tri, w, h);
         let n_c = textured.normals(&mc_w, tri);
         let n = textured.interpolate_normals(&self.m_normals, tri);
-        // Where M_c turns away from the camera the texture is smeared along
-        // the silhouette: the warped photo is better there.
-        let face = Plane::from_vec(w, h, textured.mask.data.iter().zip(&n_c.data).map(|(&m, n)| m && n[2] < -0.1).collect());
+        // Where M_c turns away from the camera along its outline the texture
+        // is smeared: the warped photo is better there. Inside the face (the
+        // sides of a grown nose) the warped photo shows the old shape, so
+        // steep parts that do not reach the outline stay the render's.
+        let facing = Plane::from_vec(w, h, textured.mask.data.iter().zip(&n_c.data).map(|(&m, n)| m && n[2] < -0.1).collect());
+        let face = Plane::from_vec(w, h, fill_holes(&facing).data.iter().zip(&textured.mask.data).map(|(&f, &m)| f && m).collect());
         if !face.data.iter().any(|&b| b) {
             return Err(SynthesisError::NothingRendered);
         }
