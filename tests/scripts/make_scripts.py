@@ -93,8 +93,11 @@ def idx_run(n, first, last):
 
 
 class Checker:
-    def __init__(self, curves):
+    def __init__(self, curves, silhouette=None):
+        """`curves` of one view; the eraser's radius comes from the front
+        view's `silhouette` (by default `curves`' own)."""
         self.curves = curves
+        self.silhouette = silhouette or curves["silhouette"]
         self.report = []
 
     def erase(self, name, curve, run, stroke):
@@ -123,7 +126,7 @@ class Checker:
         own_far = min((d for g, d in own if g > KEEP_AWAY_PX), default=float("inf"))
         # the sketch engine's default eraser radius: 2.5 % of the silhouette's
         # longer bounding-box side (sketch::edit::SketchOptions::ERASER_FRACTION)
-        sil = self.curves["silhouette"]
+        sil = self.silhouette
         extent = max(max(p[k] for p in sil) - min(p[k] for p in sil) for k in (0, 1))
         radius = 0.025 * extent
         extra = sum(1 for g, d in own if d <= radius)
@@ -146,12 +149,12 @@ class Checker:
         assert a <= 20 and b <= 20, line
 
 
-def compact(tool, pts, pressure=None):
+def compact(tool, pts, pressure=None, view="front"):
     if pressure is None:
         points = [[r1(x), r1(y)] for x, y in pts]
     else:
         points = [[r1(x), r1(y), round(p, 2)] for (x, y), p in zip(pts, pressure)]
-    return {"stroke": {"tool": tool, "view": "front", "points": points}}
+    return {"stroke": {"tool": tool, "view": view, "points": points}}
 
 
 def header_lines(sha):

@@ -1,0 +1,339 @@
+//! The synthesis under strong caricature edits, on every fixture portrait:
+//! `tests/scripts/<photo>_strong.jsonl` (nose 30 % wider and 35 % longer, jaw
+//! 18 % wider), `<photo>_extreme.jsonl` (80 %, 60 %, 35 %) and
+//! `<photo>_nose_forward.jsonl` (in the side view, the nose's tip drawn 12 mm
+//! further forward), made by `tests/scripts/make_strong_edits.py`. Each synthesis is checked for what
+//! shows in a picture that is not photorealistic:
+//!
+//! - tears and folds: I^b_c's displacement field, sampled at every pixel of
+//!   the warped region, has a Jacobian determinant ≥ 0.2 on every grid
+//!   triangle and no two neighbouring pixels' displacements more than 1 px
+//!   apart;
+//! - a visible seam: across the seam (pixel pairs with one side pasted, the
+//!   other not), the 95th percentile of the result's step is at most 1.5× that
+//!   of the warped photo's own differences across the same pairs (at least 2
+//!   grey levels, JPEG's noise);
+//! - a colour cast: in the relit face, the 95th percentile of CIELAB
+//!   Δ(a*, b*) between I_c and I^c_c is at most 3;
+//! - the drawing not shown (front-view edits): M_c's curves lie on the
+//!   drawing (0.5 px), and the project's own face fit on I_c finds the
+//!   silhouette within 2 % of the face box's width (median distance to the
+//!   drawn curves) of where the same fit on the unedited synthesis finds it
+//!   against the photo's own curves (the fitter's own error); the nose within
+//!   2 % of the larger of that and what the fit finds on the paper's
+//!   2D-Warping baseline of the same edit (the photo's own pixels pulled onto
+//!   the drawing), since the fit under-reads a much grown nose even there.
+
+use std::path::PathBuf;
+
+use caric_geometry::deformation_gradient;
+use caric_imaging::lab::chroma_distance;
+use caric_imaging::{PhotoLimits, Plane, read_photo};
+use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, caricnet};
+use caric_stages::detail_enhance::{self, DetailNet};
+use caric_stages::replay;
+use caric_stages::session::{Session, SessionEvent};
+use caric_stages::sketch::{View, front_curves};
+use caric_stages::synthesis::{PhotoSynthesis, Synthesis};
+use caric_stages::warping_3d::{DeformedGrid, WarpOptions, warp_2d};
+use caric_stages::{CurveName, FaceFit, FaceTopology, ShapeRec, ShapeRecOptions};
+use std::sync::Arc;
+
+const PHOTOS: [&str; 5] = [
+    "obama.jpg",
+    "obama3.jpg",
+    "biden.jpg",
+    "astronaut.png",
+    "obama_tilted.jpg",
+];
+
+fn here(rel: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(rel)
+}
+
+fn p95(mut v: Vec<f32>) -> f32 {
+    assert!(!v.is_empty());
+    v.sort_by(f32::total_cmp);
+    v[(v.len() - 1) * 95 / 100]
+}
+
+fn median(mut v: Vec<f32>) -> f32 {
+    v.sort_by(f32::total_cmp);
+    v[v.len() / 2]
+}
+
+/// The smallest Jacobian determinant over the grid's triangles, and the
+/// largest difference between neighbouring pixels' displacements over the
+/// warped region (pixel centres mapped by [`DeformedGrid::forward`]), and
+/// the fraction of its pixels torn (a neighbour's displacement more than
+/// 0.75 px away).
+fn warp_measures(grid: &DeformedGrid) -> (f64, f32, f32) {
+    let f64s = |p: [f32; 2]| p.map(f64::from);
+    let min_det = grid
+        .tri2vtx
+        .iter()
+        .filter_map(|t| {
+            deformation_gradient(
+                t.map(|v| f64s(grid.rest[v])),
+                t.map(|v| f64s(grid.deformed[v])),
+            )
+        })
+        .map(|j| j[0][0] * j[1][1] - j[0][1] * j[1][0])
+        .fold(f64::INFINITY, f64::min);
+    let r = grid.region;
+    let (w, h) = (r.width(), r.height());
+    let disp: Vec<[f32; 2]> = (0..w * h)
+        .map(|i| {
+            let p = [(r.x0 + i % w) as f32 + 0.5, (r.y0 + i / w) as f32 + 0.5];
+            let q = grid.forward(p);
+            [q[0] - p[0], q[1] - p[1]]
+        })
+        .collect();
+    let jump = |a: [f32; 2], b: [f32; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+    let mut max_jump = 0.0f32;
+    for y in 0..h {
+        for x in 0..w {
+            let d = disp[y * w + x];
+            if x + 1 < w {
+                max_jump = max_jump.max(jump(d, disp[y * w + x + 1]));
+            }
+            if y + 1 < h {
+                max_jump = max_jump.max(jump(d, disp[(y + 1) * w + x]));
+            }
+        }
+    }
+    let torn = (0..w * h)
+        .filter(|&i| {
+            let (x, y) = (i % w, i / w);
+            (x + 1 < w && jump(disp[i], disp[i + 1]) > 0.75) || (y + 1 < h && jump(disp[i], disp[i + w]) > 0.75)
+        })
+        .count();
+    (min_det, max_jump, torn as f32 / (w * h) as f32)
+}
+
+/// (p95 of I_c's step across the seam, p95 of I^b_c's across the same pairs).
+fn seam_measures(s: &Synthesis) -> (f32, f32) {
+    let fg = &s.fused.foreground;
+    let (w, h) = fg.size();
+    let (out, bg) = (&s.reshaded.image, s.warped.crop(s.window));
+    let step = |img: &Plane<[f32; 3]>, a: usize, b: usize| {
+        (0..3)
+            .map(|k| (img.data[a][k] - img.data[b][k]).powi(2))
+            .sum::<f32>()
+            .sqrt()
+    };
+    let (mut ours, mut photo) = (Vec::new(), Vec::new());
+    for y in 0..h {
+        for x in 0..w {
+            let a = y * w + x;
+            for b in [(x + 1 < w).then_some(a + 1), (y + 1 < h).then_some(a + w)]
+                .into_iter()
+                .flatten()
+            {
+                if fg.data[a] != fg.data[b] {
+                    ours.push(step(out, a, b));
+                    photo.push(step(&bg, a, b));
+                }
+            }
+        }
+    }
+    (p95(ours), p95(photo))
+}
+
+/// p95 of Δ(a*, b*) between I_c and I^c_c where reShading relit (α ≠ 1).
+fn chroma_measure(s: &Synthesis) -> f32 {
+    let relit: Vec<f32> = (0..s.reshaded.image.data.len())
+        .filter(|&i| s.reshaded.alpha.data[i] != 1.0)
+        .map(|i| chroma_distance(s.reshaded.image.data[i], s.fused.image.data[i]))
+        .collect();
+    if relit.is_empty() { 0.0 } else { p95(relit) }
+}
+
+/// Distance from `p` to the closed polyline `poly`.
+fn to_closed(p: [f32; 2], poly: &[[f32; 2]]) -> f32 {
+    (0..poly.len())
+        .map(|i| {
+            let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let l2 = dx * dx + dy * dy;
+            let u = if l2 > 0.0 {
+                (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (p[0] - a[0] - u * dx).hypot(p[1] - a[1] - u * dy)
+        })
+        .fold(f32::INFINITY, f32::min)
+}
+
+/// The median distance of the silhouette and the nose of the face fitted
+/// to `picture` (the one nearest `near`'s nose tip) to `curves`' (key, points).
+fn curve_error(
+    sr: &mut ShapeRec,
+    topo: &FaceTopology,
+    picture: &Plane<[f32; 3]>,
+    near: [f32; 2],
+    curves: &[(&str, Vec<[f32; 2]>)],
+) -> [f32; 2] {
+    let fits = sr
+        .run(&picture.to_rgb())
+        .expect("the face fit runs on the synthesized photo");
+    let nose_tip = |f: &FaceFit| f.mesh.vtx2xyz[4];
+    let refit = fits
+        .iter()
+        .min_by(|a, b| {
+            let d = |f: &FaceFit| (nose_tip(f)[0] - near[0]).hypot(nose_tip(f)[1] - near[1]);
+            d(a).total_cmp(&d(b))
+        })
+        .expect("a face is found on the synthesized photo");
+    let fitted = front_curves(&topo.refined, &refit.mesh.vtx2xyz);
+    ["silhouette", "nose"].map(|key| {
+        let drawn = &curves.iter().find(|(k, _)| *k == key).unwrap().1;
+        median(
+            fitted
+                .get(key)
+                .unwrap()
+                .points
+                .iter()
+                .map(|&p| to_closed(p, drawn))
+                .collect(),
+        )
+    })
+}
+
+#[test]
+fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_was_drawn() {
+    let detailnet = DetailNet::load(&detail_enhance::default_path()).unwrap();
+    let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
+    let topo = sr.topology().clone();
+    let context = Arc::new(CaricNetContext::bundled(&topo).unwrap());
+    let mut failures = Vec::new();
+    for photo_name in PHOTOS {
+        let rgb = read_photo(&here("fixtures").join(photo_name), PhotoLimits::default()).unwrap();
+        let photo = Plane::from_rgb(&rgb);
+        let fit = sr.run(&rgb).unwrap().remove(0);
+        let (w, h) = (photo.width, photo.height);
+        let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, w, h).unwrap();
+        let nose_tip = [fit.mesh.vtx2xyz[4][0], fit.mesh.vtx2xyz[4][1]];
+        let own = front_curves(&topo.refined, &fit.mesh.vtx2xyz);
+        let own: Vec<(&str, Vec<[f32; 2]>)> = own
+            .curves
+            .iter()
+            .map(|(k, c)| (*k, c.points.clone()))
+            .collect();
+        let width = fit.detection.bbox[2] - fit.detection.bbox[0];
+        // The fitter's own error: the unedited synthesis against the photo's curves.
+        let unedited = per_photo
+            .synthesize(&topo, &photo, &fit.mesh.vtx2xyz, &detailnet, |_, _| ())
+            .unwrap();
+        let base = curve_error(&mut sr, &topo, &unedited.result, nose_tip, &own);
+        for edit in ["strong", "extreme", "nose_forward"] {
+            let name = format!("{}_{edit}", photo_name.split('.').next().unwrap());
+            let script = replay::read(&here("scripts").join(format!("{name}.jsonl"))).unwrap();
+            let exaggeration = Exaggeration::caricnet(
+                CaricNet::load(&caricnet::default_path()).unwrap(),
+                context.clone(),
+                &fit,
+            );
+            let mut session =
+                Session::new(topo.clone(), fit.clone(), w as u32, h as u32, exaggeration).unwrap();
+            for e in &script.events {
+                session
+                    .apply(&SessionEvent::from(e))
+                    .unwrap_or_else(|err| panic!("{name}: {err}"));
+            }
+            let mc = session.mesh();
+            let s = per_photo
+                .synthesize(&topo, &photo, mc, &detailnet, |_, _| ())
+                .unwrap();
+            let grid = per_photo.warping().deform(mc).unwrap();
+            let (min_det, max_jump, torn) = warp_measures(&grid);
+            let (seam, seam_photo) = seam_measures(&s);
+            let chroma = chroma_measure(&s);
+            let drawn: Vec<(&str, Vec<[f32; 2]>)> = session
+                .sketch(View::Front)
+                .curves()
+                .into_iter()
+                .map(|c| (c.key, c.points))
+                .collect();
+            // The side view's edit is drawn on the profile, which the front
+            // view's fit cannot be held to.
+            let front = edit != "nose_forward";
+            let err = if front { curve_error(&mut sr, &topo, &s.result, nose_tip, &drawn) } else { base };
+            // The paper's 2D-Warping baseline of the same edit: the photo's own
+            // pixels pulled onto the drawing, for what the fit can see there.
+            let curve_vtx: Vec<usize> = CurveName::ALL.iter().flat_map(|&c| topo.refined.curve(c).vertices.clone()).collect();
+            let from: Vec<[f32; 2]> = curve_vtx.iter().map(|&v| [fit.mesh.vtx2xyz[v][0], fit.mesh.vtx2xyz[v][1]]).collect();
+            let to: Vec<[f32; 2]> = curve_vtx.iter().map(|&v| [mc[v][0], mc[v][1]]).collect();
+            let baseline = warp_2d(&photo, &from, &to, &WarpOptions::default()).unwrap();
+            let err_2d = if front { curve_error(&mut sr, &topo, &baseline, nose_tip, &drawn) } else { base };
+            let mesh_curves = session.curves(View::Front);
+            let mesh_err = ["silhouette", "nose"].map(|key| {
+                let d = &drawn.iter().find(|(k, _)| *k == key).unwrap().1;
+                median(mesh_curves.get(key).unwrap().points.iter().map(|&p| to_closed(p, d)).collect())
+            });
+            let excess_2d = [err_2d[0] - base[0], err_2d[1] - base[1]].map(|e| e / width);
+            let excess = [err[0] - base[0], err[1] - base[1]].map(|e| e / width);
+            println!(
+                "{name}: warp min det {min_det:.3}, max jump {max_jump:.3} px, torn {:.2} % ({} folds relaxed in {} rounds, scale {:.2}); \
+                 seam p95 {seam:.1} vs photo {seam_photo:.1}; chroma p95 {chroma:.2}; \
+                 curves: silhouette {:.1} px (unedited {:.1}), nose {:.1} px (unedited {:.1}), excess {:.1} % / {:.1} % of the {width:.0} px face box (2D-Warping {:.1} % / {:.1} %)",
+                100.0 * torn,
+                grid.distortion.violations,
+                grid.distortion.rounds,
+                grid.distortion.scale,
+                err[0],
+                base[0],
+                err[1],
+                base[1],
+                100.0 * excess[0],
+                100.0 * excess[1],
+                100.0 * excess_2d[0],
+                100.0 * excess_2d[1],
+            );
+            let mut check = |ok: bool, what: String| {
+                if !ok {
+                    failures.push(format!("{name}: {what}"));
+                }
+            };
+            check(
+                min_det >= 0.2,
+                format!("the warp collapses a triangle to {min_det:.3} of its area"),
+            );
+            check(
+                max_jump <= 1.0,
+                format!("neighbouring pixels' displacements differ by {max_jump:.2} px"),
+            );
+            check(
+                seam <= 1.5 * seam_photo.max(2.0),
+                format!("the seam's step {seam:.1} against the photo's {seam_photo:.1}"),
+            );
+            check(
+                chroma <= 3.0,
+                format!("reShading shifts the face's chroma by {chroma:.2} (p95 Δab)"),
+            );
+            check(
+                excess[0] <= 0.02,
+                format!(
+                    "the silhouette lies {:.1} % of the face box's width further from the drawing",
+                    100.0 * excess[0]
+                ),
+            );
+            check(mesh_err.iter().all(|&e| e <= 0.5), format!("M_c's own curves lie {mesh_err:?} px from the drawing"));
+            // The fit, a regressor trained on real faces, reads a nose drawn
+            // much wider as narrower than it is even where the photo's own
+            // pixels were pulled onto the drawing (2D-Warping): the nose is
+            // held to the larger of the unedited error and that reading.
+            let nose_reference = excess_2d[1].max(0.0);
+            check(
+                excess[1] - nose_reference <= 0.02,
+                format!(
+                    "the nose lies {:.1} % of the face box's width further from the drawing ({:.1} % on 2D-Warping)",
+                    100.0 * excess[1],
+                    100.0 * nose_reference
+                ),
+            );
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
