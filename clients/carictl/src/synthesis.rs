@@ -9,7 +9,7 @@ use caric_stages::detail_enhance::DetailNet;
 use caric_stages::refinement::{EarOutlines, MouthTemplate, Refinement};
 use caric_stages::session::Session;
 use caric_stages::synthesis::SynthesisStage;
-use caric_stages::warping_3d::{GridWarp, WarpOptions};
+use caric_stages::warping_3d::{WarpOptions, warp_2d};
 use caric_stages::CurveName;
 
 use crate::report;
@@ -46,7 +46,6 @@ pub fn refinement(mouth: Option<&str>, ear: Option<&Path>) -> Result<Refinement,
 
 /// Synthesizes I_c for the session's M_c and writes the outputs asked for.
 pub fn write(outputs: &Outputs, session: &mut Session, photo: &RgbImage, detailnet: &DetailNet) -> Result<(), String> {
-    let (w, h) = (photo.width() as usize, photo.height() as usize);
     let plane = Plane::from_rgb(photo);
     session
         .synthesize(&plane, detailnet, |stage: SynthesisStage, d: Duration| {
@@ -96,8 +95,7 @@ pub fn write(outputs: &Outputs, session: &mut Session, photo: &RgbImage, detailn
         let curves: Vec<usize> = CurveName::ALL.iter().flat_map(|&c| topology.refined.curve(c).vertices.clone()).collect();
         let from: Vec<[f32; 2]> = curves.iter().map(|&v| [fit.mesh.vtx2xyz[v][0], fit.mesh.vtx2xyz[v][1]]).collect();
         let to: Vec<[f32; 2]> = curves.iter().map(|&v| [mc[v][0], mc[v][1]]).collect();
-        let grid = GridWarp::new(w, h, &from, &WarpOptions::default()).map_err(|e| e.to_string())?;
-        let warp_2d = grid.deform(&to).map_err(|e| e.to_string())?.resample(&plane, w, h);
+        let warp_2d = warp_2d(&plane, &from, &to, &WarpOptions::default()).map_err(|e| e.to_string())?;
         for (name, img) in [("input.png", &plane), ("2d_warping.png", &warp_2d), ("3d_warping.png", &s.warped), ("ours.png", result)] {
             report::save(&img.to_rgb(), &dir.join(name))?;
         }

@@ -40,6 +40,11 @@ pub struct WarpOptions {
     /// grids buy little, since the face mesh's vertices are themselves about
     /// this far apart at 1080p.
     pub cell: f32,
+    /// For 3dWarping, at least this many cells across the face's longer
+    /// side: the grid follows only displacements that vary over several
+    /// cells, so a small face gets a finer grid (the astronaut's 150 px
+    /// mesh, 6 px cells; a 1080p portrait's face keeps 16 px).
+    pub cells_per_face: f32,
     /// Each handle's weight in units of a cell's area: at 10 the face
     /// follows M_c closely and the rigidity decides only between handles.
     pub weight: f64,
@@ -56,7 +61,14 @@ pub struct WarpOptions {
 
 impl Default for WarpOptions {
     fn default() -> Self {
-        Self { cell: 16.0, weight: 10.0, iterations: 2, depth_tolerance: 0.01, limits: DistortionLimits { min_det: 0.2, max_jump: 1.0 } }
+        Self {
+            cell: 16.0,
+            cells_per_face: 24.0,
+            weight: 10.0,
+            iterations: 2,
+            depth_tolerance: 0.01,
+            limits: DistortionLimits { min_det: 0.2, max_jump: 1.0 },
+        }
     }
 }
 
@@ -438,8 +450,13 @@ impl Warping3d {
     /// `m: #V×3` (photo px; z as the fit gives it, negative towards the
     /// camera), `tri2vtx: #F×3` (wound as the face mesh is), and the
     /// `anchors` (the skirt's ring, which carries the background), which
-    /// drive the warp whether they face the camera or not, each moved as the
-    /// nearest visible vertex that is not an anchor moves.
+    /// drive the warp whether they face the camera or not. Each anchor moves
+    /// as the silhouette vertex it extends (the nearest vertex that is not an
+    /// anchor) moves, and that vertex drives the warp too, when the depth
+    /// buffer does not hide it: the photo's outline goes where M_c's is, even
+    /// where M turns away from the camera. An anchor whose silhouette vertex
+    /// is hidden (the far cheek of a turned face) moves as the nearest
+    /// visible front-facing vertex does.
     pub fn new(
         width: usize,
         height: usize,
@@ -456,24 +473,36 @@ impl Warping3d {
         for &a in anchors {
             is_anchor[a] = true;
         }
-        let visible: Vec<usize> =
-            visible_front_facing(width, height, m, tri2vtx, options.depth_tolerance).into_iter().filter(|&v| !is_anchor[v]).collect();
-        let mut drivers: Vec<usize> = visible.iter().chain(anchors).copied().collect();
+        let normals = per_vertex_normals(m, tri2vtx);
+        let open = unhidden(width, height, m, tri2vtx, options.depth_tolerance);
+        let m2: Vec<[f32; 2]> = m.iter().map(|p| [p[0], p[1]]).collect();
+        let dist2 = |a: [f32; 2], b: [f32; 2]| (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2);
+        let nearest = |v: usize, among: &mut dyn Iterator<Item = usize>| {
+            among.min_by(|&a, &b| dist2(m2[a], m2[v]).total_cmp(&dist2(m2[b], m2[v])))
+        };
+        let visible: Vec<usize> = (0..m.len()).filter(|&v| !is_anchor[v] && open[v] && normals[v][2] < 0.0).collect();
+        // Each anchor's silhouette vertex, where it is seen.
+        let outline: Vec<Option<usize>> =
+            anchors.iter().map(|&a| nearest(a, &mut (0..m.len()).filter(|&v| !is_anchor[v])).filter(|&v| open[v])).collect();
+        let mut drivers: Vec<usize> = visible.iter().chain(anchors).chain(outline.iter().flatten()).copied().collect();
         drivers.sort_unstable();
         drivers.dedup();
-        let m2: Vec<[f32; 2]> = m.iter().map(|p| [p[0], p[1]]).collect();
         let points: Vec<[f32; 2]> = drivers.iter().map(|&v| m2[v]).collect();
-        let dist2 = |a: [f32; 2], b: [f32; 2]| (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2);
         let follow = drivers
             .iter()
-            .map(|&v| match is_anchor[v] {
-                true => visible.iter().copied().min_by(|&a, &b| dist2(m2[a], m2[v]).total_cmp(&dist2(m2[b], m2[v]))).unwrap_or(v),
-                false => v,
+            .map(|&v| match anchors.iter().position(|&a| a == v) {
+                Some(k) => outline[k].or_else(|| nearest(v, &mut visible.iter().copied())).unwrap_or(v),
+                None => v,
             })
             .collect();
         // The face's surroundings: its box grown by its longer side.
         let region = Rect::around(m.iter().map(|p| [p[0], p[1]]), 1.0, 0.0, width, height).ok_or(WarpError::FaceOutside)?;
-        let grid = GridWarp::in_region(width, height, region, &points, options)?;
+        let (lo, hi) = m2.iter().fold(([f32::MAX; 2], [f32::MIN; 2]), |(lo, hi), p| {
+            ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
+        });
+        let side = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+        let cell = options.cell.min(side / options.cells_per_face);
+        let grid = GridWarp::in_region(width, height, region, &points, &WarpOptions { cell, ..*options })?;
         Ok(Self { grid, drivers, points, follow, m: m2 })
     }
 
@@ -522,10 +551,8 @@ pub fn warp_2d(
 }
 
 /// The vertices of `m: #V×3` whose normal faces the camera (z < 0, with the
-/// face mesh's winding) and which the depth buffer of the mesh, rendered
-/// into `width × height`, does not hide: the triangle seen at its pixel is
-/// one of its own, or lies less than `depth_tolerance` of the mesh's width
-/// in front of it; sorted. (`width × height` must not be empty.)
+/// face mesh's winding) and which the depth buffer does not hide
+/// ([`unhidden`]); sorted. (`width × height` must not be empty.)
 pub fn visible_front_facing(
     width: usize,
     height: usize,
@@ -534,13 +561,22 @@ pub fn visible_front_facing(
     depth_tolerance: f32,
 ) -> Vec<usize> {
     let normals = per_vertex_normals(m, tri2vtx);
+    let open = unhidden(width, height, m, tri2vtx, depth_tolerance);
+    (0..m.len()).filter(|&v| normals[v][2] < 0.0 && open[v]).collect()
+}
+
+/// `#V`: whether each vertex of `m: #V×3` is seen, whichever way it faces:
+/// the depth buffer of the mesh, rendered into `width × height`, shows at its
+/// pixel one of its own triangles, or one less than `depth_tolerance` of the
+/// mesh's width in front of it, or nothing.
+pub fn unhidden(width: usize, height: usize, m: &[[f32; 3]], tri2vtx: &[[usize; 3]], depth_tolerance: f32) -> Vec<bool> {
     let coverage = rasterize(width, height, m, tri2vtx);
     let vtx2z: Vec<[f32; 1]> = m.iter().map(|p| [p[2]]).collect();
     let depth = coverage.interpolate(tri2vtx, &vtx2z);
     let (lo, hi) = m.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), p| (lo.min(p[0]), hi.max(p[0])));
     let tolerance = depth_tolerance * (hi - lo);
     (0..m.len())
-        .filter(|&v| {
+        .map(|v| {
             let p = m[v];
             // Pixels outside the photo hide nothing, nor do uncovered ones,
             // nor the vertex's own triangles (whatever the depth at the
@@ -550,7 +586,7 @@ pub fn visible_front_facing(
                 let t = coverage.tri[i];
                 t != UNCOVERED && !tri2vtx[t as usize].contains(&v) && depth.data[i][0] < p[2] - tolerance
             };
-            normals[v][2] < 0.0 && !hidden
+            !hidden
         })
         .collect()
 }
