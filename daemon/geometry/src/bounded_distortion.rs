@@ -15,7 +15,7 @@ pub struct DistortionLimits {
     pub max_jump: f64,
 }
 
-/// What [`bounded_distortion`] did.
+/// What [`BoundedDistortion::apply`] did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DistortionReport {
     /// Triangles outside the limits before.
@@ -70,129 +70,113 @@ const MAX_ROUNDS: usize = 400;
 /// Rounds per ring the active set grows by while triangles stay outside.
 const ROUNDS_PER_RING: usize = 8;
 
-/// Brings `deformed: #V×2` (the mesh `rest: #V×2`, `tri2vtx: #F×3`
-/// deformed) within `limits` on every triangle, moving only vertices not
-/// `fixed` (`#V`).
+/// Brings a deformation of the mesh `rest: #V×2`, `tri2vtx: #F×3` within
+/// [`DistortionLimits`] on every triangle, moving only vertices not `fixed`;
+/// what depends on the mesh alone (its vertex adjacency) is built once, in
+/// [`BoundedDistortion::new`], for every deformation [`BoundedDistortion::apply`]
+/// is given.
 ///
 /// Each round finds the triangles outside the limits (each tightened by 5 %),
 /// takes their vertices and those within a ring of them (a ring more every
 /// few rounds that some remain), and sets their displacement to the mean of
 /// their neighbours' (uniform weights, one Gauss–Seidel sweep), so that the
-/// smallest neighbourhood that can absorb the distortion does. Relaxing the whole
-/// mesh would end at the harmonic extension of the fixed vertices'
+/// smallest neighbourhood that can absorb the distortion does. Relaxing the
+/// whole mesh would end at the harmonic extension of the fixed vertices'
 /// displacement, which for a convex fixed border at rest is the rest mesh
 /// itself (Tutte): the process moves towards a map that is within limits.
 /// If rounds run out, the whole displacement is scaled by the largest
 /// factor in [0, 1] (bisected) that is within the limits, which exists as
 /// the rest mesh is. Degenerate rest triangles are ignored.
-pub fn bounded_distortion(
-    rest: &[[f64; 2]],
-    deformed: &mut [[f64; 2]],
-    tri2vtx: &[[usize; 3]],
-    fixed: &[bool],
-    limits: &DistortionLimits,
-) -> DistortionReport {
-    assert_eq!(
-        rest.len(),
-        deformed.len(),
-        "rest and deformed differ in length"
-    );
-    assert_eq!(rest.len(), fixed.len(), "fixed has the wrong length");
-    let n = rest.len();
-    let mut vtx2vtx: Vec<Vec<usize>> = vec![Vec::new(); n];
-    for t in tri2vtx {
-        for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            if !vtx2vtx[a].contains(&b) {
-                vtx2vtx[a].push(b);
-                vtx2vtx[b].push(a);
-            }
-        }
-    }
-    let bad_tris = |x: &[[f64; 2]], margin: f64| -> Vec<usize> {
-        (0..tri2vtx.len())
-            .filter(|&t| {
-                let tri = tri2vtx[t];
-                deformation_gradient(tri.map(|v| rest[v]), tri.map(|v| x[v]))
-                    .is_some_and(|j| !limits.admits(j, margin))
-            })
-            .collect()
-    };
-    let violations = bad_tris(deformed, 1.0).len();
-    let mut disp: Vec<[f64; 2]> = deformed
-        .iter()
-        .zip(rest)
-        .map(|(q, p)| [q[0] - p[0], q[1] - p[1]])
-        .collect();
-    let mut active = vec![false; n];
-    let mut rounds = 0;
-    let mut settled = false;
-    while rounds < MAX_ROUNDS {
-        let x: Vec<[f64; 2]> = rest
-            .iter()
-            .zip(&disp)
-            .map(|(p, d)| [p[0] + d[0], p[1] + d[1]])
-            .collect();
-        let bad = bad_tris(&x, MARGIN);
-        if bad.is_empty() {
-            settled = true;
-            break;
-        }
-        rounds += 1;
-        active.iter_mut().for_each(|a| *a = false);
-        let mut frontier: Vec<usize> = bad.iter().flat_map(|&t| tri2vtx[t]).collect();
-        for &v in &frontier {
-            active[v] = true;
-        }
-        for _ in 0..1 + rounds / ROUNDS_PER_RING {
-            let mut next = Vec::new();
-            for &v in &frontier {
-                for &w in &vtx2vtx[v] {
-                    if !active[w] {
-                        active[w] = true;
-                        next.push(w);
-                    }
+#[derive(Debug, Clone)]
+pub struct BoundedDistortion {
+    rest: Vec<[f64; 2]>,
+    tri2vtx: Vec<[usize; 3]>,
+    /// `#V`: each vertex's neighbours along the triangles' edges.
+    vtx2vtx: Vec<Vec<usize>>,
+    fixed: Vec<bool>,
+    limits: DistortionLimits,
+}
+
+impl BoundedDistortion {
+    /// For the mesh `rest: #V×2`, `tri2vtx: #F×3` (indices below #V) with
+    /// the vertices `fixed: #V` held.
+    pub fn new(rest: &[[f64; 2]], tri2vtx: &[[usize; 3]], fixed: &[bool], limits: DistortionLimits) -> Self {
+        assert_eq!(rest.len(), fixed.len(), "fixed has the wrong length");
+        let mut vtx2vtx: Vec<Vec<usize>> = vec![Vec::new(); rest.len()];
+        for t in tri2vtx {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                if !vtx2vtx[a].contains(&b) {
+                    vtx2vtx[a].push(b);
+                    vtx2vtx[b].push(a);
                 }
             }
-            frontier = next;
         }
-        let order: Vec<usize> = (0..n)
-            .filter(|&v| active[v] && !fixed[v] && !vtx2vtx[v].is_empty())
-            .collect();
-        for &v in &order {
-            let nb = &vtx2vtx[v];
-            let s = nb
-                .iter()
-                .fold([0.0; 2], |s, &w| [s[0] + disp[w][0], s[1] + disp[w][1]]);
-            disp[v] = [s[0] / nb.len() as f64, s[1] / nb.len() as f64];
-        }
+        Self { rest: rest.to_vec(), tri2vtx: tri2vtx.to_vec(), vtx2vtx, fixed: fixed.to_vec(), limits }
     }
-    let mut scale = 1.0;
-    if !settled {
-        let at = |t: f64| -> Vec<[f64; 2]> {
-            rest.iter()
-                .zip(&disp)
-                .map(|(p, d)| [p[0] + t * d[0], p[1] + t * d[1]])
+
+    /// `deformed: #V×2` brought within the limits, in place.
+    pub fn apply(&self, deformed: &mut [[f64; 2]]) -> DistortionReport {
+        let (rest, n) = (&self.rest, self.rest.len());
+        assert_eq!(n, deformed.len(), "rest and deformed differ in length");
+        let bad_tris = |x: &[[f64; 2]], margin: f64| -> Vec<usize> {
+            (0..self.tri2vtx.len())
+                .filter(|&t| {
+                    let tri = self.tri2vtx[t];
+                    deformation_gradient(tri.map(|v| rest[v]), tri.map(|v| x[v])).is_some_and(|j| !self.limits.admits(j, margin))
+                })
                 .collect()
         };
-        let (mut lo, mut hi) = (0.0, 1.0);
-        for _ in 0..30 {
-            let mid = 0.5 * (lo + hi);
-            if bad_tris(&at(mid), MARGIN).is_empty() {
-                lo = mid
-            } else {
-                hi = mid
+        let violations = bad_tris(deformed, 1.0).len();
+        let mut disp: Vec<[f64; 2]> = deformed.iter().zip(rest).map(|(q, p)| [q[0] - p[0], q[1] - p[1]]).collect();
+        let mut active = vec![false; n];
+        let mut rounds = 0;
+        let mut settled = false;
+        while rounds < MAX_ROUNDS {
+            let x: Vec<[f64; 2]> = rest.iter().zip(&disp).map(|(p, d)| [p[0] + d[0], p[1] + d[1]]).collect();
+            let bad = bad_tris(&x, MARGIN);
+            if bad.is_empty() {
+                settled = true;
+                break;
+            }
+            rounds += 1;
+            active.iter_mut().for_each(|a| *a = false);
+            let mut frontier: Vec<usize> = bad.iter().flat_map(|&t| self.tri2vtx[t]).collect();
+            for &v in &frontier {
+                active[v] = true;
+            }
+            for _ in 0..1 + rounds / ROUNDS_PER_RING {
+                let mut next = Vec::new();
+                for &v in &frontier {
+                    for &w in &self.vtx2vtx[v] {
+                        if !active[w] {
+                            active[w] = true;
+                            next.push(w);
+                        }
+                    }
+                }
+                frontier = next;
+            }
+            for v in (0..n).filter(|&v| active[v] && !self.fixed[v] && !self.vtx2vtx[v].is_empty()) {
+                let nb = &self.vtx2vtx[v];
+                let s = nb.iter().fold([0.0; 2], |s, &w| [s[0] + disp[w][0], s[1] + disp[w][1]]);
+                disp[v] = [s[0] / nb.len() as f64, s[1] / nb.len() as f64];
             }
         }
-        scale = lo;
-    }
-    for ((q, p), d) in deformed.iter_mut().zip(rest).zip(&disp) {
-        *q = [p[0] + scale * d[0], p[1] + scale * d[1]];
-    }
-    DistortionReport {
-        violations,
-        rounds,
-        scale,
+        let mut scale = 1.0;
+        if !settled {
+            let at = |t: f64| -> Vec<[f64; 2]> { rest.iter().zip(&disp).map(|(p, d)| [p[0] + t * d[0], p[1] + t * d[1]]).collect() };
+            let (mut lo, mut hi) = (0.0, 1.0);
+            for _ in 0..30 {
+                let mid = 0.5 * (lo + hi);
+                if bad_tris(&at(mid), MARGIN).is_empty() { lo = mid } else { hi = mid }
+            }
+            scale = lo;
+        }
+        for ((q, p), d) in deformed.iter_mut().zip(rest).zip(&disp) {
+            *q = [p[0] + scale * d[0], p[1] + scale * d[1]];
+        }
+        DistortionReport { violations, rounds, scale }
     }
 }
 
@@ -259,7 +243,7 @@ mod tests {
         }
         let before = worst(&rest, &x, &t);
         assert!(before.0 < 0.0, "{before:?}");
-        let report = bounded_distortion(&rest, &mut x, &t, &fixed, &LIMITS);
+        let report = BoundedDistortion::new(&rest, &t, &fixed, LIMITS).apply(&mut x);
         assert!(report.violations > 0 && report.scale == 1.0, "{report:?}");
         let (det, jump) = worst(&rest, &x, &t);
         assert!(det >= 0.2 && jump <= 1.0, "det {det}, jump {jump}");
@@ -286,7 +270,7 @@ mod tests {
             })
             .collect();
         let want = x.clone();
-        let report = bounded_distortion(&rest, &mut x, &t, &fixed, &LIMITS);
+        let report = BoundedDistortion::new(&rest, &t, &fixed, LIMITS).apply(&mut x);
         assert_eq!(
             report,
             DistortionReport {
@@ -304,7 +288,7 @@ mod tests {
         // One vertex pulled 6 cells up: its triangles stretch 7×.
         let mut x = rest.clone();
         x[15 * 31 + 15][1] -= 6.0;
-        bounded_distortion(&rest, &mut x, &t, &fixed, &LIMITS);
+        BoundedDistortion::new(&rest, &t, &fixed, LIMITS).apply(&mut x);
         let (det, jump) = worst(&rest, &x, &t);
         assert!(det >= 0.2 && jump <= 1.0, "det {det}, jump {jump}");
     }

@@ -22,7 +22,7 @@ pub mod uv_raster;
 
 pub use arap::{Arap, ArapConstraint, ArapError};
 pub use bilaplacian::bilaplacian;
-pub use bounded_distortion::{DistortionLimits, DistortionReport, bounded_distortion, deformation_gradient};
+pub use bounded_distortion::{BoundedDistortion, DistortionLimits, DistortionReport, deformation_gradient};
 pub use boundary_loops::boundary_loops;
 pub use cotmatrix::{cotmatrix, laplacian_coordinates};
 pub use edge_topology::{EdgeTopology, TopologyError};

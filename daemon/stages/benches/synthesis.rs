@@ -2,16 +2,25 @@
 //! `tests/fixtures/obama.jpg` scaled to 1080 rows and centred in a 1920×1080
 //! frame (edges replicated), its fit exaggerated by a λ bump on the nose,
 //! then render → detailEnhance → 3dWarping → bgFusing → reShading, each
-//! stage's median over interleaved rounds, and the per-photo set-up.
+//! stage's median over interleaved rounds, and the per-photo set-up. Then the
+//! extreme edits of two fixtures at their own size (`tests/scripts/
+//! obama_extreme.jsonl` on the 910×1137 portrait, `obama3_extreme.jsonl` on
+//! the 1434×2333 one: nose 80 % wider and 60 % longer, jaw 35 % wider, through
+//! caricNet as a session applies them), where the warp has folds to relax
+//! and the fused face is largest.
 //!
 //! `cargo bench -p caric-stages --bench synthesis [-- ROUNDS]` (default 20).
 
 use std::cell::RefCell;
 use std::path::Path;
+use std::sync::Arc;
 use std::time::Instant;
 
 use caric_imaging::{Border, Plane, PhotoLimits, RgbImage, read_photo, warp_affine};
+use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, caricnet};
 use caric_stages::caric_recon::CaricRecon;
+use caric_stages::replay;
+use caric_stages::session::{Session, SessionEvent};
 use caric_stages::detail_enhance::{self, DetailNet};
 use caric_stages::sketch::{View, view_vertices};
 use caric_stages::synthesis::{PhotoSynthesis, SynthesisStage};
@@ -62,10 +71,46 @@ fn main() {
     ];
     let results = time_round_robin(rounds, &mut steps);
     print_table(&format!("synthesis at {w}×{h}, {rounds} rounds"), &steps, &results);
+    print_stages(&mut per_stage.borrow_mut());
+
+    for (photo_name, script) in [("obama.jpg", "obama_extreme.jsonl"), ("obama3.jpg", "obama3_extreme.jsonl")] {
+        let photo = read_photo(&root.join("tests/fixtures").join(photo_name), PhotoLimits::default()).unwrap();
+        let fit = sr.run(&photo).unwrap().remove(0);
+        let (w, h) = (photo.width(), photo.height());
+        let net = CaricNet::load(&caricnet::default_path()).unwrap();
+        let context = Arc::new(CaricNetContext::bundled(&topo).unwrap());
+        let mut session = Session::new(topo.clone(), fit.clone(), w, h, Exaggeration::caricnet(net, context, &fit)).unwrap();
+        for e in &replay::read(&root.join("tests/scripts").join(script)).unwrap().events {
+            session.apply(&SessionEvent::from(e)).unwrap();
+        }
+        let plane = Plane::from_rgb(&photo);
+        let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, w as usize, h as usize).unwrap();
+        let per_stage = RefCell::new(vec![Vec::new(); SynthesisStage::ALL.len()]);
+        let mut steps: Vec<Step> = vec![(
+            "**total wait** (all five stages)",
+            Box::new(|| {
+                let t = Instant::now();
+                let s = per_photo.synthesize(&topo, &plane, session.mesh(), &detailnet, |_, _| {}).unwrap();
+                let total = ms(t);
+                for (k, (_, d)) in s.timings.iter().enumerate() {
+                    per_stage.borrow_mut()[k].push(d.as_secs_f64() * 1e3);
+                }
+                total
+            }),
+        )];
+        let results = time_round_robin(rounds, &mut steps);
+        print_table(&format!("{script} on {photo_name} ({w}×{h}), {rounds} rounds"), &steps, &results);
+        print_stages(&mut per_stage.borrow_mut());
+    }
+}
+
+/// Each stage's median, p10 and p90 over `per_stage: #stages × rounds` ms.
+fn print_stages(per_stage: &mut [Vec<f64>]) {
     println!("| stage (from the total's rounds, warm-up included) | median ms | p10 | p90 |");
     println!("|---|---|---|---|");
-    for (stage, v) in SynthesisStage::ALL.iter().zip(per_stage.borrow_mut().iter_mut()) {
+    for (stage, v) in SynthesisStage::ALL.iter().zip(per_stage.iter_mut()) {
         v.sort_by(f64::total_cmp);
         println!("| {} | {:.1} | {:.1} | {:.1} |", stage.name(), v[v.len() / 2], v[v.len() / 10], v[v.len() * 9 / 10]);
     }
+    println!();
 }

@@ -4,7 +4,7 @@
 //! the paper's "2D-Warping" baseline, the same grid driven by sketch curve
 //! points alone.
 //!
-//! The warp never folds: after the solve, [`bounded_distortion`] relaxes the
+//! The warp never folds: after the solve, [`BoundedDistortion`] relaxes the
 //! displacement wherever a cell would invert, collapse below a fifth of its
 //! area or stretch so that neighbouring pixels' displacements differ by more
 //! than a pixel ([`WarpOptions::limits`]). Where the face grows over its
@@ -25,7 +25,7 @@
 //! both the solve and the resampling cost what the face's size asks.
 
 use caric_geometry::{
-    Arap, ArapConstraint, ArapError, DistortionLimits, DistortionReport, bounded_distortion, grid_tri2vtx, per_vertex_normals,
+    Arap, ArapConstraint, ArapError, BoundedDistortion, DistortionLimits, DistortionReport, grid_tri2vtx, per_vertex_normals,
 };
 use caric_imaging::rasterize::{UNCOVERED, rasterize};
 use caric_imaging::{Border, Plane, Rect, sample_bilinear};
@@ -111,9 +111,8 @@ pub struct GridWarp {
     handle2point: Vec<usize>,
     num_points: usize,
     iterations: usize,
-    /// `#V`: the region's border, which stays.
-    fixed: Vec<bool>,
-    limits: DistortionLimits,
+    /// Keeps each deformation within the options' limits, the border fixed.
+    bound: BoundedDistortion,
 }
 
 /// A deformed grid: the displacement field of one warp. Resampling a photo
@@ -199,6 +198,7 @@ impl GridWarp {
         for &v in &border {
             fixed[v] = true;
         }
+        let bound = BoundedDistortion::new(&vtx2xy, &tri2vtx, &fixed, options.limits);
         Ok(Self {
             width,
             height,
@@ -210,8 +210,7 @@ impl GridWarp {
             handle2point,
             num_points: points.len(),
             iterations: options.iterations,
-            fixed,
-            limits: options.limits,
+            bound,
         })
     }
 
@@ -224,7 +223,7 @@ impl GridWarp {
         }
         let q: Vec<[f64; 2]> = self.handle2point.iter().map(|&k| targets[k].map(f64::from)).collect();
         let mut x = self.arap.solve(&q, self.iterations)?;
-        let distortion = bounded_distortion(self.arap.rest(), &mut x, &self.tri2vtx, &self.fixed, &self.limits);
+        let distortion = self.bound.apply(&mut x);
         Ok(DeformedGrid {
             width: self.width,
             height: self.height,
