@@ -24,7 +24,7 @@ use caric_stages::session::{Session, SessionEvent};
 use caric_stages::detail_enhance::{self, DetailNet};
 use caric_stages::sketch::{View, view_vertices};
 use caric_stages::synthesis::{PhotoSynthesis, SynthesisStage};
-use caric_stages::{ShapeRec, ShapeRecOptions};
+use caric_stages::{FaceTopology, ShapeRec, ShapeRecOptions};
 use glam::{Affine2, Vec2};
 
 mod common;
@@ -59,15 +59,7 @@ fn main() {
         ("per photo, once: PhotoSynthesis::new (3dWarping factorization, regions)", timed(|| {
             std::hint::black_box(PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, w, h).unwrap());
         })),
-        ("**total wait** (all five stages)", Box::new(|| {
-            let t = Instant::now();
-            let s = per_photo.synthesize(&topo, &plane, &mc, &detailnet, |_, _| {}).unwrap();
-            let total = ms(t);
-            for (k, (_, d)) in s.timings.iter().enumerate() {
-                per_stage.borrow_mut()[k].push(d.as_secs_f64() * 1e3);
-            }
-            total
-        })),
+        ("**total wait** (all five stages)", total_wait(&per_photo, &topo, &plane, &mc, &detailnet, &per_stage)),
     ];
     let results = time_round_robin(rounds, &mut steps);
     print_table(&format!("synthesis at {w}×{h}, {rounds} rounds"), &steps, &results);
@@ -86,22 +78,33 @@ fn main() {
         let plane = Plane::from_rgb(&photo);
         let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, w as usize, h as usize).unwrap();
         let per_stage = RefCell::new(vec![Vec::new(); SynthesisStage::ALL.len()]);
-        let mut steps: Vec<Step> = vec![(
-            "**total wait** (all five stages)",
-            Box::new(|| {
-                let t = Instant::now();
-                let s = per_photo.synthesize(&topo, &plane, session.mesh(), &detailnet, |_, _| {}).unwrap();
-                let total = ms(t);
-                for (k, (_, d)) in s.timings.iter().enumerate() {
-                    per_stage.borrow_mut()[k].push(d.as_secs_f64() * 1e3);
-                }
-                total
-            }),
-        )];
+        let mut steps: Vec<Step> =
+            vec![("**total wait** (all five stages)", total_wait(&per_photo, &topo, &plane, session.mesh(), &detailnet, &per_stage))];
         let results = time_round_robin(rounds, &mut steps);
         print_table(&format!("{script} on {photo_name} ({w}×{h}), {rounds} rounds"), &steps, &results);
         print_stages(&mut per_stage.borrow_mut());
     }
+}
+
+/// A step timing one whole synthesis of `mc`, each stage's time pushed to
+/// `per_stage`.
+fn total_wait<'a>(
+    per_photo: &'a PhotoSynthesis,
+    topo: &'a FaceTopology,
+    plane: &'a Plane<[f32; 3]>,
+    mc: &'a [[f32; 3]],
+    detailnet: &'a DetailNet,
+    per_stage: &'a RefCell<Vec<Vec<f64>>>,
+) -> Box<dyn FnMut() -> f64 + 'a> {
+    Box::new(move || {
+        let t = Instant::now();
+        let s = per_photo.synthesize(topo, plane, mc, detailnet, |_, _| {}).unwrap();
+        let total = ms(t);
+        for (k, (_, d)) in s.timings.iter().enumerate() {
+            per_stage.borrow_mut()[k].push(d.as_secs_f64() * 1e3);
+        }
+        total
+    })
 }
 
 /// Each stage's median, p10 and p90 over `per_stage: #stages × rounds` ms.
