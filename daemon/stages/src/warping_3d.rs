@@ -11,10 +11,14 @@
 //! surroundings, the background is bent out of the way no further than that,
 //! and the depth-buffered face render covers the rest through the fusion.
 //! The anchor ring (which caricRecon holds still) drives the warp with the
-//! displacement of the nearest visible face vertex, so the background beside
-//! the face follows its new outline and the displacement dies out smoothly
-//! towards the region's fixed border, instead of tearing between the moved
-//! silhouette and a ring pinned just outside it.
+//! displacement of the silhouette vertex it extends (where that is hidden,
+//! of the nearest visible face vertex), and the seen silhouette drives it
+//! too, so the photo's outline goes where M_c's is, the background beside
+//! the face follows it, and the displacement dies out smoothly towards the
+//! region's fixed border, instead of tearing between the moved silhouette
+//! and a ring pinned just outside it. The grid has at least
+//! [`WarpOptions::cells_per_face`] cells across the face, so that a small
+//! face's warp can follow its edit.
 //!
 //! Per photo, the driving points are where M's vertices lie, so the grid's
 //! system (rigidity + handles at those points, border fixed) is factored once
@@ -438,7 +442,7 @@ pub struct Warping3d {
     /// `#H×2`: where they lie in M, px.
     points: Vec<[f32; 2]>,
     /// `#H`: the vertex whose displacement each driver takes: itself, or for
-    /// an anchor the nearest visible face vertex in the photo.
+    /// an anchor its silhouette vertex (the nearest visible one if hidden).
     follow: Vec<usize>,
     /// `#V×2`: M, px.
     m: Vec<[f32; 2]>,
