@@ -81,7 +81,7 @@ fn on_a_held_out_face_the_enhanced_render_is_closer_to_the_sharp_one() {
     let x: Vec<[f32; 3]> =
         recon.exaggerate(&lambda).unwrap().iter().map(|p| (c + zoom * (Vec3::from(p.map(|v| v as f32)) - c)).to_array()).collect();
     let m2xy: Vec<[f32; 2]> = fit.mesh.vtx2xyz[..nv].iter().map(|p| [p[0], p[1]]).collect();
-    let pair = training_pair(&photo, &m2xy, &x, &refined.tri2vtx, f64::from(zoom));
+    let pair = training_pair(&photo, &m2xy, &x, &refined.tri2vtx, [f64::from(zoom); 2]);
 
     let net = DetailNet::load(&default_path()).unwrap();
     let out = net.enhance(&pair.blurry, &pair.mask).unwrap();

@@ -46,6 +46,13 @@ pub struct Args {
     /// Largest zoom of X about the face centre (log-uniform from 1).
     #[arg(long, default_value_t = 2.5)]
     pub max_zoom: f64,
+    /// Share of the levels whose face is also stretched along one axis (x or
+    /// y, at random), as a caricature stretches skin: by a factor
+    /// log-uniform in [1.5, `--max-stretch`].
+    #[arg(long, default_value_t = 0.5)]
+    pub stretch_share: f64,
+    #[arg(long, default_value_t = 3.0)]
+    pub max_stretch: f64,
     /// Photos whose faces are held out (file names).
     #[arg(long, value_delimiter = ',', default_value = "biden.jpg,astronaut.png")]
     pub held_out: Vec<String>,
@@ -55,6 +62,9 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
 }
+
+/// The smallest one-axis stretch of a stretched level.
+const STRETCH_MIN: f64 = 1.5;
 
 /// Purposes of the PRNG streams (caricNet's tags are 1–3).
 const TAG_LEVEL: u64 = 11;
@@ -67,8 +77,11 @@ struct PatchLine<'a> {
     face: usize,
     level: usize,
     split: &'static str,
-    /// The level s: the factor I_d is downsampled by.
+    /// The level s: the factor I_d is downsampled by (the larger of the two
+    /// axes').
     scale: f32,
+    /// The one-axis stretch on top of the zoom: `[x, y]`, one of them 1.
+    stretch: [f32; 2],
     /// The exaggeration's own part of s (mean sqrt of area ratios before zoom).
     exaggeration: f32,
     zoom: f32,
@@ -83,7 +96,7 @@ struct WholeLine<'a> {
     source: &'a str,
     face: usize,
     level: usize,
-    scale: f32,
+    scale: [f32; 2],
     width: usize,
     height: usize,
     blurry: String,
@@ -142,6 +155,9 @@ pub fn run(args: &Args) -> Result<(), String> {
     if args.levels == 0 || args.patches == 0 || p == 0 || args.max_zoom < 1.0 {
         return Err("--levels, --patches and --patch must be at least 1, --max-zoom at least 1".into());
     }
+    if !(0.0..=1.0).contains(&args.stretch_share) || !(args.max_stretch >= STRETCH_MIN) {
+        return Err(format!("--stretch-share must be in [0, 1] and --max-stretch at least {STRETCH_MIN}"));
+    }
     let mut sr = ShapeRec::new(ShapeRecOptions::default()).map_err(|e| e.to_string())?;
     let topology = sr.topology().clone();
     let refined = &topology.refined;
@@ -198,9 +214,17 @@ pub fn run(args: &Args) -> Result<(), String> {
                 .map(|q| (centre + zoom * (Vec3::from(q.map(|c| c as f32)) - centre)).to_array())
                 .collect();
             let exaggeration = (mean_scale(mesh, &x, &refined.tri2vtx) / f64::from(zoom)) as f32;
+            // A one-axis stretch about the face centre on top.
+            let mut stretch = [1.0f32; 2];
+            if rng.range(0.0, 1.0) < args.stretch_share {
+                let axis = usize::from(rng.range(0.0, 1.0) < 0.5);
+                stretch[axis] = rng.range(STRETCH_MIN.ln(), args.max_stretch.ln()).exp() as f32;
+            }
+            let x: Vec<[f32; 3]> =
+                x.iter().map(|q| [centre.x + stretch[0] * (q[0] - centre.x), centre.y + stretch[1] * (q[1] - centre.y), q[2]]).collect();
             // Below 1 the photo would be upsampled: nothing to enhance.
-            let s = (f64::from(exaggeration) * f64::from(zoom)).max(1.0);
-            scales.push(s);
+            let s = stretch.map(|a| (f64::from(exaggeration) * f64::from(zoom) * f64::from(a)).max(1.0));
+            scales.push(s[0].max(s[1]));
             let mut pair = training_pair(photo, &m2xy, &x, &refined.tri2vtx, s);
             // Patches need a P×P canvas: pad small pairs with black, unmasked.
             if pair.mask.width < p || pair.mask.height < p {
@@ -232,7 +256,8 @@ pub fn run(args: &Args) -> Result<(), String> {
                     face: *face,
                     level,
                     split,
-                    scale: s as f32,
+                    scale: s[0].max(s[1]) as f32,
+                    stretch,
                     exaggeration,
                     zoom,
                     at,
@@ -249,7 +274,8 @@ pub fn run(args: &Args) -> Result<(), String> {
                 write_whole(&dir.join(&names[1]), &pair.sharp)?;
                 write_whole(&dir.join(&names[2]), &m1)?;
                 let [b, s_, m] = names;
-                let rec = WholeLine { source, face: *face, level, scale: s as f32, width: w, height: h, blurry: b, sharp: s_, mask: m };
+                let rec =
+                    WholeLine { source, face: *face, level, scale: s.map(|v| v as f32), width: w, height: h, blurry: b, sharp: s_, mask: m };
                 writeln!(whole, "{}", serde_json::to_string(&rec).map_err(|e| e.to_string())?).map_err(write_err)?;
             }
         }

@@ -171,14 +171,16 @@ fn patch(image: &Plane<[f32; 3]>, at: [usize; 2]) -> Vec<f32> {
     out
 }
 
-/// A §5 "Dataset" pair of one exaggerated face X at level `s`, `w × h`.
+/// A §5 "Dataset" pair of one exaggerated face X at level `s` (per axis),
+/// `w × h`.
 #[derive(Debug, Clone)]
 pub struct TrainingPair {
-    /// I_b: X textured from the photo downsampled by `s` (I_d), at I_d's scale.
+    /// I_b: X textured from the photo downsampled by `s` (I_d; by `s[0]`
+    /// along x and `s[1]` along y), at I_d's scale.
     pub blurry: Plane<[f32; 3]>,
     /// I_s: X textured from the full photo at the same scale, each pixel the
-    /// mean of k×k samples over its footprint (k = ⌈s⌉, at least 2), so it
-    /// does not alias.
+    /// mean of k×k samples over its footprint (k = ⌈max s⌉, at least 2), so
+    /// it does not alias.
     pub sharp: Plane<[f32; 3]>,
     /// Pixels X covers (the same in both).
     pub mask: Plane<bool>,
@@ -189,11 +191,13 @@ const PAIR_MARGIN: f32 = 4.0;
 /// Margin of the photo crop around M, photo px.
 const CROP_MARGIN: f32 = 16.0;
 
-/// The pair of X (`x2xyz: #V×3` photo px) at level `s ≥ 1`, textured through
-/// M's photo positions `m2xy: #V×2` from `photo`, for `tri2vtx: #F×3`; the
-/// window is X's bounding box at I_d's scale plus a small margin.
-pub fn training_pair(photo: &RgbImage, m2xy: &[[f32; 2]], x2xyz: &[[f32; 3]], tri2vtx: &[[usize; 3]], s: f64) -> TrainingPair {
-    let s = s as f32;
+/// The pair of X (`x2xyz: #V×3` photo px) at level `s` (each ≥ 1: x, y),
+/// textured through M's photo positions `m2xy: #V×2` from `photo`, for
+/// `tri2vtx: #F×3`; the window is X's bounding box at I_d's scale plus a
+/// small margin. Unequal levels stand for skin stretched along one axis: I_b
+/// lacks more detail along it.
+pub fn training_pair(photo: &RgbImage, m2xy: &[[f32; 2]], x2xyz: &[[f32; 3]], tri2vtx: &[[usize; 3]], s: [f64; 2]) -> TrainingPair {
+    let s = s.map(|v| v as f32);
     let x2xyz = &x2xyz[..m2xy.len()];
     let bounds = |v: &mut dyn Iterator<Item = [f32; 2]>| {
         v.fold([[f32::INFINITY; 2], [f32::NEG_INFINITY; 2]], |[lo, hi], p| {
@@ -207,17 +211,17 @@ pub fn training_pair(photo: &RgbImage, m2xy: &[[f32; 2]], x2xyz: &[[f32; 3]], tr
     let hi = [0, 1].map(|k| (mhi[k] + CROP_MARGIN).ceil().clamp(lo[k] + 1.0, size[k]));
     let crop = imageops::crop_imm(photo, lo[0] as u32, lo[1] as u32, (hi[0] - lo[0]) as u32, (hi[1] - lo[1]) as u32).to_image();
     let (cw, ch) = (crop.width() as f32, crop.height() as f32);
-    let (dw, dh) = ((cw / s).round().max(1.0), (ch / s).round().max(1.0));
+    let (dw, dh) = ((cw / s[0]).round().max(1.0), (ch / s[1]).round().max(1.0));
     // The triangle filter widens with the ratio: an area-weighted downsample.
     let small = Plane::from_rgb(&imageops::resize(&crop, dw as u32, dh as u32, FilterType::Triangle));
     let uv_full: Vec<[f32; 2]> = m2xy.iter().map(|p| [p[0] - lo[0], p[1] - lo[1]]).collect();
     let uv_small: Vec<[f32; 2]> = uv_full.iter().map(|p| [p[0] * dw / cw, p[1] * dh / ch]).collect();
-    let [xlo, xhi] = bounds(&mut x2xyz.iter().map(|p| [p[0] / s, p[1] / s]));
+    let [xlo, xhi] = bounds(&mut x2xyz.iter().map(|p| [p[0] / s[0], p[1] / s[1]]));
     let o = xlo.map(|v| v.floor() - PAIR_MARGIN);
     let (w, h) = ((xhi[0].ceil() + PAIR_MARGIN - o[0]) as usize, (xhi[1].ceil() + PAIR_MARGIN - o[1]) as usize);
-    let at_small: Vec<[f32; 3]> = x2xyz.iter().map(|p| [p[0] / s - o[0], p[1] / s - o[1], p[2] / s]).collect();
+    let at_small: Vec<[f32; 3]> = x2xyz.iter().map(|p| [p[0] / s[0] - o[0], p[1] / s[1] - o[1], p[2] / s[0]]).collect();
     let b = render(&small, &uv_small, &at_small, tri2vtx, w, h);
-    let k = (s.ceil() as usize).max(2);
+    let k = (s[0].max(s[1]).ceil() as usize).max(2);
     let at_fine: Vec<[f32; 3]> = at_small.iter().map(|p| p.map(|c| c * k as f32)).collect();
     let fine = render(&Plane::from_rgb(&crop), &uv_full, &at_fine, tri2vtx, w * k, h * k);
     let sharp = (0..w * h)
