@@ -318,8 +318,12 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
             let curve_vtx: Vec<usize> = CurveName::ALL.iter().flat_map(|&c| topo.refined.curve(c).vertices.clone()).collect();
             let from: Vec<[f32; 2]> = curve_vtx.iter().map(|&v| [fit.mesh.vtx2xyz[v][0], fit.mesh.vtx2xyz[v][1]]).collect();
             let to: Vec<[f32; 2]> = curve_vtx.iter().map(|&v| [mc[v][0], mc[v][1]]).collect();
-            let baseline = warp_2d(&photo, &from, &to, &WarpOptions::default()).unwrap();
-            let err_2d = if front { curve_error(&mut sr, &topo, &baseline, nose_tip, &drawn) } else { base };
+            let err_2d = if front {
+                let baseline = warp_2d(&photo, &from, &to, &WarpOptions::default()).unwrap();
+                curve_error(&mut sr, &topo, &baseline, nose_tip, &drawn)
+            } else {
+                base
+            };
             if let Some((textured, enhanced)) = detail_measures(&s, &topo, &fit.mesh.vtx2xyz, mc) {
                 println!(
                     "{name}: high-frequency energy where stretched ≥ 1.5×, over the face's unstretched skin: \
@@ -371,32 +375,36 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
                 chroma <= 3.0,
                 format!("reShading shifts the face's chroma by {chroma:.2} (p95 Δab)"),
             );
-            // The issue's goal, 2 %, holds for every strong edit; on the
-            // extreme ones the fit reads the silhouette up to 2.5 % off
-            // (biden, the astronaut's 95 px face), and the bound is what was
-            // reached, to catch a regression.
-            let silhouette_bound = if edit == "extreme" { 0.0275 } else { 0.02 };
-            check(
-                excess[0] <= silhouette_bound,
-                format!(
-                    "the silhouette lies {:.1} % of the face box's width further from the drawing",
-                    100.0 * excess[0]
-                ),
-            );
             check(mesh_err.iter().all(|&e| e <= 0.5), format!("M_c's own curves lie {mesh_err:?} px from the drawing"));
-            // The fit, a regressor trained on real faces, reads a nose drawn
-            // much wider as narrower than it is even where the photo's own
-            // pixels were pulled onto the drawing (2D-Warping): the nose is
-            // held to the larger of the unedited error and that reading.
-            let nose_reference = excess_2d[1].max(0.0);
-            check(
-                excess[1] - nose_reference <= 0.02,
-                format!(
-                    "the nose lies {:.1} % of the face box's width further from the drawing ({:.1} % on 2D-Warping)",
-                    100.0 * excess[1],
-                    100.0 * nose_reference
-                ),
-            );
+            // The fit's readings are held to the drawing only for front-view
+            // edits (the side view's is drawn on the profile).
+            if front {
+                // The issue's goal, 2 %, holds for every strong edit; on the
+                // extreme ones the fit reads the silhouette up to 2.6 % off
+                // (biden, the astronaut's 95 px face), and the bound is what was
+                // reached, to catch a regression.
+                let silhouette_bound = if edit == "extreme" { 0.0275 } else { 0.02 };
+                check(
+                    excess[0] <= silhouette_bound,
+                    format!(
+                        "the silhouette lies {:.1} % of the face box's width further from the drawing",
+                        100.0 * excess[0]
+                    ),
+                );
+                // The fit, a regressor trained on real faces, reads a nose drawn
+                // much wider as narrower than it is even where the photo's own
+                // pixels were pulled onto the drawing (2D-Warping): the nose is
+                // held to the larger of the unedited error and that reading.
+                let nose_reference = excess_2d[1].max(0.0);
+                check(
+                    excess[1] - nose_reference <= 0.02,
+                    format!(
+                        "the nose lies {:.1} % of the face box's width further from the drawing ({:.1} % on 2D-Warping)",
+                        100.0 * excess[1],
+                        100.0 * nose_reference
+                    ),
+                );
+            }
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));

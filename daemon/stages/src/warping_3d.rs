@@ -182,18 +182,7 @@ impl GridWarp {
             .iter()
             .enumerate()
             .filter_map(|(k, p)| {
-                let (x, y) = ((f64::from(p[0]) - ox) / hx, (f64::from(p[1]) - oy) / hy);
-                // Inside the region (NaN fails too).
-                if !(x >= 0.0 && y >= 0.0 && x <= (nx - 1) as f64 && y <= (ny - 1) as f64) {
-                    return None;
-                }
-                let (i, j) = ((x as usize).min(nx - 2), (y as usize).min(ny - 2));
-                let (u, v) = (x - i as f64, y - j as f64);
-                // grid_tri2vtx splits cell (i, j) along the diagonal from its
-                // first corner: [c, c+1, c+nx+1] below it (u ≥ v), then
-                // [c, c+nx+1, c+nx].
-                let cell = 2 * (j * (nx - 1) + i);
-                let (tri, bary) = if u >= v { (cell, [1.0 - u, u - v, v]) } else { (cell + 1, [1.0 - v, u, v - u]) };
+                let (tri, bary) = grid_triangle((f64::from(p[0]) - ox) / hx, (f64::from(p[1]) - oy) / hy, nx, ny)?;
                 Some((k, ArapConstraint { tri, bary, weight }))
             })
             .unzip();
@@ -254,18 +243,10 @@ impl DeformedGrid {
         let r = self.region;
         let (nx, ny) = (self.columns, self.rest.len() / self.columns);
         let (hx, hy) = (r.width() as f32 / (nx - 1) as f32, r.height() as f32 / (ny - 1) as f32);
-        let (x, y) = ((p[0] - r.x0 as f32) / hx, (p[1] - r.y0 as f32) / hy);
-        if !(x >= 0.0 && y >= 0.0 && x <= (nx - 1) as f32 && y <= (ny - 1) as f32) {
-            return p;
-        }
-        let (i, j) = ((x as usize).min(nx - 2), (y as usize).min(ny - 2));
-        let (u, v) = (x - i as f32, y - j as f32);
-        // As in `GridWarp::in_region`: [c, c+1, c+nx+1] where u ≥ v, else
-        // [c, c+nx+1, c+nx].
-        let c = j * nx + i;
-        let (corners, bary) =
-            if u >= v { ([c, c + 1, c + nx + 1], [1.0 - u, u - v, v]) } else { ([c, c + nx + 1, c + nx], [1.0 - v, u, v - u]) };
-        std::array::from_fn(|d| (0..3).map(|k| bary[k] * self.deformed[corners[k]][d]).sum())
+        let (x, y) = (f64::from(p[0] - r.x0 as f32) / f64::from(hx), f64::from(p[1] - r.y0 as f32) / f64::from(hy));
+        let Some((tri, bary)) = grid_triangle(x, y, nx, ny) else { return p };
+        let corners = self.tri2vtx[tri];
+        std::array::from_fn(|d| (0..3).map(|k| bary[k] as f32 * self.deformed[corners[k]][d]).sum())
     }
 
     /// `photo` (any size: it is stretched over the grid's frame) warped
@@ -288,6 +269,21 @@ impl DeformedGrid {
         let src: Vec<[f32; 2]> = self.rest.iter().map(|p| [p[0] * px, p[1] * py]).collect();
         resample_piecewise_affine(photo, &src, &dst, &self.tri2vtx, base)
     }
+}
+
+/// The triangle of an `nx × ny` [`grid_tri2vtx`] grid holding the point at
+/// `(x, y)` (in cells from the first vertex), and its barycentric
+/// coordinates there; `None` outside the grid (or not finite).
+fn grid_triangle(x: f64, y: f64, nx: usize, ny: usize) -> Option<(usize, [f64; 3])> {
+    if !(x >= 0.0 && y >= 0.0 && x <= (nx - 1) as f64 && y <= (ny - 1) as f64) {
+        return None;
+    }
+    let (i, j) = ((x as usize).min(nx - 2), (y as usize).min(ny - 2));
+    let (u, v) = (x - i as f64, y - j as f64);
+    // grid_tri2vtx splits cell (i, j) along the diagonal from its first
+    // corner: [c, c+1, c+nx+1] below it (u ≥ v), then [c, c+nx+1, c+nx].
+    let cell = 2 * (j * (nx - 1) + i);
+    Some(if u >= v { (cell, [1.0 - u, u - v, v]) } else { (cell + 1, [1.0 - v, u, v - u]) })
 }
 
 /// `photo` at `width × height`: itself when the sizes agree, else sampled
