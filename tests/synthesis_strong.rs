@@ -9,6 +9,9 @@
 //!   the warped region, has a Jacobian determinant ≥ 0.2 on every grid
 //!   triangle and no two neighbouring pixels' displacements more than 1 px
 //!   apart;
+//! - steps along strong edges: the warp's gradient changes gradually (its
+//!   change from a pixel to the next, p99.9, times the face box's width, at
+//!   most 36; a piecewise-affine warp of the solved grid reached 38–69);
 //! - a visible seam: across the seam (pixel pairs with one side pasted, the
 //!   other not), the 95th percentile of the result's step is at most 1.5× that
 //!   of the warped photo's own differences across the same pairs (at least 2
@@ -63,12 +66,24 @@ fn median(mut v: Vec<f32>) -> f32 {
     v[v.len() / 2]
 }
 
-/// The smallest Jacobian determinant over the grid's triangles, and the
-/// largest difference between neighbouring pixels' displacements over the
-/// warped region (pixel centres mapped by [`DeformedGrid::forward`]), and
-/// the fraction of its pixels torn (a neighbour's displacement more than
-/// 0.75 px away).
-fn warp_measures(grid: &DeformedGrid) -> (f64, f32, f32) {
+/// The warp's measures over its region, from the displacement at every
+/// pixel centre (mapped by [`DeformedGrid::forward`]):
+/// the smallest Jacobian determinant over the grid's triangles, the largest
+/// difference between neighbouring pixels' displacements, the fraction of
+/// pixels torn (a neighbour's displacement more than 0.75 px away), and the
+/// bend: the 99.9th percentile of how much the warp's gradient (by
+/// differences of neighbouring pixels) changes from a pixel to the next
+/// (Frobenius norm), per px. A piecewise-affine warp on coarse cells
+/// changes it at once at each cell edge, which shows as steps along a
+/// strong edge such as the jaw's outline with its rim light.
+struct WarpMeasures {
+    min_det: f64,
+    max_jump: f32,
+    torn: f32,
+    bend: f32,
+}
+
+fn warp_measures(grid: &DeformedGrid) -> WarpMeasures {
     let f64s = |p: [f32; 2]| p.map(f64::from);
     let min_det = grid
         .tri2vtx
@@ -109,7 +124,23 @@ fn warp_measures(grid: &DeformedGrid) -> (f64, f32, f32) {
             (x + 1 < w && jump(disp[i], disp[i + 1]) > 0.75) || (y + 1 < h && jump(disp[i], disp[i + w]) > 0.75)
         })
         .count();
-    (min_det, max_jump, torn as f32 / (w * h) as f32)
+    // The displacement's gradient at each pixel but the last row and column.
+    let gradient = |i: usize| {
+        let (d, dx, dy) = (disp[i], disp[i + 1], disp[i + w]);
+        [dx[0] - d[0], dx[1] - d[1], dy[0] - d[0], dy[1] - d[1]]
+    };
+    let mut bends = Vec::new();
+    for y in 0..h.saturating_sub(2) {
+        for x in 0..w.saturating_sub(2) {
+            let g = gradient(y * w + x);
+            for n in [gradient(y * w + x + 1), gradient((y + 1) * w + x)] {
+                bends.push((0..4).map(|k| (g[k] - n[k]).powi(2)).sum::<f32>().sqrt());
+            }
+        }
+    }
+    bends.sort_by(f32::total_cmp);
+    let bend = bends[(bends.len() - 1) * 999 / 1000];
+    WarpMeasures { min_det, max_jump, torn: torn as f32 / (w * h) as f32, bend }
 }
 
 /// (p95 of I_c's step across the seam, p95 of I^b_c's across the same pairs).
@@ -299,8 +330,8 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
             let s = per_photo
                 .synthesize(&topo, &photo, mc, &detailnet, |_, _| ())
                 .unwrap();
-            let grid = per_photo.warping().deform(mc).unwrap();
-            let (min_det, max_jump, torn) = warp_measures(&grid);
+            let WarpMeasures { min_det, max_jump, torn, bend } = warp_measures(&s.grid);
+            let grid = &s.grid;
             let (seam, seam_photo) = seam_measures(&s);
             let chroma = chroma_measure(&s);
             let drawn: Vec<(&str, Vec<[f32; 2]>)> = session
@@ -338,9 +369,10 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
             let excess_2d = [err_2d[0] - base[0], err_2d[1] - base[1]].map(|e| e / width);
             let excess = [err[0] - base[0], err[1] - base[1]].map(|e| e / width);
             println!(
-                "{name}: warp min det {min_det:.3}, max jump {max_jump:.3} px, torn {:.2} % ({} folds relaxed in {} rounds, scale {:.2}); \
+                "{name}: warp min det {min_det:.3}, max jump {max_jump:.3} px, bend {:.1} per face width, torn {:.2} % ({} folds relaxed in {} rounds, scale {:.2}); \
                  seam p95 {seam:.1} vs photo {seam_photo:.1}; chroma p95 {chroma:.2}; \
                  curves: silhouette {:.1} px (unedited {:.1}), nose {:.1} px (unedited {:.1}), excess {:.1} % / {:.1} % of the {width:.0} px face box (2D-Warping {:.1} % / {:.1} %)",
+                bend * width,
                 100.0 * torn,
                 grid.distortion.violations,
                 grid.distortion.rounds,
@@ -366,6 +398,14 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
             check(
                 max_jump <= 1.0,
                 format!("neighbouring pixels' displacements differ by {max_jump:.2} px"),
+            );
+            // A smooth warp bends a line gradually; on the solved grid's
+            // cells (piecewise affine) the strong and extreme edits of the
+            // four larger faces reached 38–69, and showed steps along the
+            // jaw's rim light and an ear's edge.
+            check(
+                bend * width <= 36.0,
+                format!("the warp's gradient changes by {:.1} per face width from a pixel to the next (p99.9)", bend * width),
             );
             check(
                 seam <= 1.5 * seam_photo.max(2.0),

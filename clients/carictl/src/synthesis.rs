@@ -9,7 +9,8 @@ use caric_stages::detail_enhance::DetailNet;
 use caric_stages::refinement::{EarOutlines, MouthTemplate, Refinement};
 use caric_stages::session::Session;
 use caric_stages::synthesis::SynthesisStage;
-use caric_stages::warping_3d::{WarpOptions, warp_2d};
+use caric_stages::warping_3d::{DeformedGrid, WarpOptions, warp_2d};
+use caric_imaging::overlay::draw_polyline;
 use caric_stages::CurveName;
 
 use crate::report;
@@ -85,6 +86,7 @@ pub fn write(outputs: &Outputs, session: &mut Session, photo: &RgbImage, detailn
         ] {
             report::save(&img.to_rgb(), &dir.join(name))?;
         }
+        report::save(&grid_overlay(&s.warped, &s.grid), &dir.join("3_grid.png"))?;
         if let Some(r) = &refined {
             report::save(&r.to_rgb(), &dir.join("7_refined.png"))?;
         }
@@ -105,6 +107,30 @@ pub fn write(outputs: &Outputs, session: &mut Session, photo: &RgbImage, detailn
 
 fn create(dir: &Path) -> Result<(), String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))
+}
+
+/// `image` (I^b_c) with 3dWarping's deformed grid over it: the solved
+/// grid's rows and columns, in yellow, through the smooth grid's vertices,
+/// so that a fold or a step in the warped photo can be matched to the grid
+/// that made it.
+fn grid_overlay(image: &Plane<[f32; 3]>, grid: &DeformedGrid) -> RgbImage {
+    let mut out = image.to_rgb();
+    let (nx, k) = (grid.columns, grid.subdivision);
+    let ny = grid.deformed.len() / nx;
+    let moved = |v: usize| (grid.deformed[v][0] - grid.rest[v][0]).abs().max((grid.deformed[v][1] - grid.rest[v][1]).abs()) > 0.05;
+    let mut draw = |line: Vec<usize>| {
+        if line.iter().any(|&v| moved(v)) {
+            let pts: Vec<[f32; 2]> = line.iter().map(|&v| grid.deformed[v]).collect();
+            draw_polyline(&mut out, &pts, false, 0.6, [255, 220, 0]);
+        }
+    };
+    for j in (0..ny).step_by(k) {
+        draw((0..nx).map(|i| j * nx + i).collect());
+    }
+    for i in (0..nx).step_by(k) {
+        draw((0..ny).map(|j| j * nx + i).collect());
+    }
+    out
 }
 
 /// `image` with the seam (the foreground region's border) drawn in green.

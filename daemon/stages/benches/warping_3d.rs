@@ -1,6 +1,8 @@
 //! Benchmark of 3dWarping at 1080p: the per-photo precompute (visibility,
 //! grid factorization) and the per-stroke warp (ARAP solve, resampling),
-//! for several grid cells; medians over interleaved rounds, printed as
+//! for several grid cells and smoothings (a smooth cell as large as the
+//! cell is the piecewise-affine warp of the solved grid itself); medians
+//! over interleaved rounds, printed as
 //! Markdown tables for BENCHMARKS.md.
 //!
 //! `cargo bench -p caric-stages --bench warping_3d [-- ROUNDS]` (default 40
@@ -61,8 +63,8 @@ fn main() {
         anchors.len(),
         tri2vtx.len()
     );
-    for cell in [10.0, 16.0, 20.0] {
-        let options = WarpOptions { cell, ..Default::default() };
+    for (cell, smooth_cell) in [(10.0, 4.0), (16.0, 16.0), (16.0, 4.0), (16.0, 2.0), (20.0, 4.0)] {
+        let options = WarpOptions { cell, smooth_cell, ..Default::default() };
         let warp = Warping3d::new(W, H, &m, &tri2vtx, &anchors, &options).unwrap();
         let grid = warp.deform(&mc).unwrap();
         let (nx, ny) = ((W as f32 / cell).ceil() as usize, (H as f32 / cell).ceil() as usize);
@@ -89,6 +91,10 @@ fn main() {
             })),
         ];
         let results = time_round_robin(rounds, &mut steps);
-        print_table(&format!("cell {cell} px: {nx}×{ny} cells, {} handles", warp.num_handles()), &steps, &results);
+        print_table(
+            &format!("cell {cell} px, smooth cell {smooth_cell} px: {nx}×{ny} cells, {} handles", warp.num_handles()),
+            &steps,
+            &results,
+        );
     }
 }

@@ -193,7 +193,8 @@ impl Session {
     pub fn preview(&mut self, photo: &Plane<[f32; 3]>, width: usize, height: usize) -> Result<Plane<[f32; 3]>, SessionError> {
         self.make_photo_synthesis(photo)?;
         let per_photo = self.photo_synthesis.as_ref().expect("made above");
-        let grid = per_photo.warping().deform(&self.mesh).map_err(SynthesisError::from)?;
+        let scale = (width as f32 / photo.width as f32).max(height as f32 / photo.height as f32);
+        let grid = per_photo.warping().deform_for(&self.mesh, scale).map_err(SynthesisError::from)?;
         // The photo at the preview's size is the same for every frame.
         if self.preview_base.as_ref().is_none_or(|b| (b.width, b.height) != (width, height)) {
             self.preview_base = Some(scaled(photo, width, height));

@@ -19,7 +19,7 @@ use crate::face_topology::{CurveName, FaceTopology};
 use crate::re_shading::{ReShadingError, ReShadingParams, Reshaded, re_shading};
 use crate::render::{Rendered, render};
 use crate::shape_rec::FaceFrame;
-use crate::warping_3d::{WarpError, WarpOptions, Warping3d};
+use crate::warping_3d::{DeformedGrid, WarpError, WarpOptions, Warping3d};
 
 /// The synthesis stages, in order, named as in the paper's Table 1 (render
 /// is the first half of its detailEnhance row).
@@ -97,8 +97,10 @@ pub struct Synthesis {
     pub face: Plane<bool>,
     /// I^f_c: `textured` with detailNet's residual.
     pub enhanced: Plane<[f32; 3]>,
+    /// 3dWarping's displacement field: the grid M → M_c deformed.
+    pub grid: DeformedGrid,
     /// I^b_c: the photo warped as rigidly as possible by M → M_c (the
-    /// photo's size).
+    /// photo's size), resampled through `grid`.
     pub warped: Plane<[f32; 3]>,
     /// The eyes and the mouth's interior on M_c: taken from I^b_c.
     pub keep_bg: Plane<bool>,
@@ -242,7 +244,8 @@ impl PhotoSynthesis {
         timed(SynthesisStage::DetailEnhance, t)?;
 
         let t = Instant::now();
-        let warped = self.warping.warp(photo, mc)?;
+        let grid = self.warping.deform(mc)?;
+        let warped = grid.resample(photo, photo.width, photo.height);
         timed(SynthesisStage::Warping3d, t)?;
 
         let t = Instant::now();
@@ -259,7 +262,7 @@ impl PhotoSynthesis {
         result.paste(window, &reshaded.image);
         timed(SynthesisStage::ReShading, t)?;
 
-        Ok(Synthesis { window, textured, face, enhanced, warped, keep_bg, fused, reshaded, result, timings })
+        Ok(Synthesis { window, textured, face, enhanced, grid, warped, keep_bg, fused, reshaded, result, timings })
     }
 }
 

@@ -4,6 +4,12 @@
 //! the paper's "2D-Warping" baseline, the same grid driven by sketch curve
 //! points alone.
 //!
+//! The warp is smooth: the solved grid's displacement is resampled by its
+//! cubic B-spline onto cells of about 4 px ([`WarpOptions::smooth_cell`]),
+//! so that a strong edge crossing the grid (a jaw's outline, an ear's rim)
+//! bends gradually instead of stepping at every cell edge, as a
+//! piecewise-affine warp of the solved cells makes it.
+//!
 //! The warp never folds: after the solve, [`BoundedDistortion`] relaxes the
 //! displacement wherever a cell would invert, collapse below a fifth of its
 //! area or stretch so that neighbouring pixels' displacements differ by more
@@ -29,8 +35,10 @@
 //! both the solve and the resampling cost what the face's size asks.
 
 use caric_geometry::{
-    Arap, ArapConstraint, ArapError, BoundedDistortion, DistortionLimits, DistortionReport, grid_tri2vtx, per_vertex_normals,
+    Arap, ArapConstraint, ArapError, BoundedDistortion, DistortionLimits, DistortionReport, grid_spline, grid_tri2vtx,
+    per_vertex_normals,
 };
+use std::sync::{Arc, Mutex};
 use caric_imaging::rasterize::{UNCOVERED, rasterize};
 use caric_imaging::{Border, Plane, Rect, sample_bilinear};
 use glam::{DMat2, DVec2, Vec2};
@@ -61,6 +69,11 @@ pub struct WarpOptions {
     /// What the warp may do to each cell: the Jacobian determinant at least
     /// 0.2, neighbouring pixels' displacements at most 1 px apart.
     pub limits: DistortionLimits,
+    /// The solved grid's displacement is resampled, by its cubic B-spline
+    /// ([`grid_spline`]), onto cells of at most this side, px: a
+    /// piecewise-affine warp on the solved cells bends a strong edge (a
+    /// jaw's outline with its rim light) into visible steps at their edges.
+    pub smooth_cell: f32,
 }
 
 impl Default for WarpOptions {
@@ -72,6 +85,7 @@ impl Default for WarpOptions {
             iterations: 2,
             depth_tolerance: 0.01,
             limits: DistortionLimits { min_det: 0.2, max_jump: 1.0 },
+            smooth_cell: 4.0,
         }
     }
 }
@@ -83,6 +97,8 @@ pub enum WarpError {
     EmptyPhoto { width: usize, height: usize },
     #[error("the grid cell must be a positive number of pixels, not {0}")]
     BadCell(f32),
+    #[error("the smoothed grid's cell must be a positive number of pixels, not {0}")]
+    BadSmoothCell(f32),
     #[error("the grid's region {region:?} is empty or leaves the {width}×{height} frame")]
     BadRegion { region: Rect, width: usize, height: usize },
     #[error("the face lies wholly outside the photo")]
@@ -105,10 +121,17 @@ pub struct GridWarp {
     width: usize,
     height: usize,
     region: Rect,
-    /// `#V×2` grid positions, px of the frame, row by row.
-    rest: Vec<[f32; 2]>,
-    tri2vtx: Vec<[usize; 3]>,
+    /// `#V×2` the solved grid's positions, px of the frame, row by row,
+    /// `columns` wide.
+    rest: Vec<[f64; 2]>,
     columns: usize,
+    /// The solved grid's cell, px.
+    cell: [f64; 2],
+    /// [`WarpOptions::smooth_cell`].
+    smooth_cell: f32,
+    /// The smooth grids' layouts made so far, by subdivision (one for the
+    /// photo's size, one for each preview size in use).
+    fine: Mutex<Vec<Arc<FineGrid>>>,
     arap: Arap,
     /// For each handle, the index of its point among those given to `new`
     /// (points outside the photo are dropped).
@@ -119,9 +142,20 @@ pub struct GridWarp {
     bound: BoundedDistortion,
 }
 
-/// A deformed grid: the displacement field of one warp. Resampling a photo
-/// through it at any size gives the warped photo at that size (the
-/// interactive preview at the client's display size).
+/// A smooth grid's layout: every solved cell split `subdivision ×
+/// subdivision`; shared by every deformation of one [`GridWarp`] at it.
+#[derive(Debug)]
+struct FineGrid {
+    subdivision: usize,
+    columns: usize,
+    rest: Arc<[[f32; 2]]>,
+    tri2vtx: Arc<[[usize; 3]]>,
+}
+
+/// A deformed grid: the displacement field of one warp, on the smooth
+/// (fine) grid. Resampling a photo through it at any size gives the warped
+/// photo at that size (the interactive preview at the client's display
+/// size).
 #[derive(Debug, Clone, PartialEq)]
 pub struct DeformedGrid {
     /// The frame, px.
@@ -130,11 +164,14 @@ pub struct DeformedGrid {
     /// The part of the frame the grid spans; the rest of the frame stays.
     pub region: Rect,
     /// `#F×3`, [`grid_tri2vtx`] of a grid `columns` vertices wide.
-    pub tri2vtx: Vec<[usize; 3]>,
+    pub tri2vtx: Arc<[[usize; 3]]>,
     pub columns: usize,
+    /// Every `subdivision`-th row and column of vertices is the solved
+    /// grid's; those between are its cubic B-spline.
+    pub subdivision: usize,
     /// `#V×2` grid vertices before the warp, px of the `width × height` frame,
     /// row by row.
-    pub rest: Vec<[f32; 2]>,
+    pub rest: Arc<[[f32; 2]]>,
     /// `#V×2` the same vertices after it; the region's border stays.
     pub deformed: Vec<[f32; 2]>,
     /// What keeping the warp within its limits took.
@@ -167,6 +204,9 @@ impl GridWarp {
         if !(options.cell > 0.0 && options.cell.is_finite()) {
             return Err(WarpError::BadCell(options.cell));
         }
+        if !(options.smooth_cell > 0.0 && options.smooth_cell.is_finite()) {
+            return Err(WarpError::BadSmoothCell(options.smooth_cell));
+        }
         let (w, h) = (region.width() as f64, region.height() as f64);
         let (ox, oy) = (region.x0 as f64, region.y0 as f64);
         let nx = (w / f64::from(options.cell)).ceil() as usize + 1;
@@ -196,9 +236,11 @@ impl GridWarp {
             width,
             height,
             region,
-            rest: vtx2xy.iter().map(|p| p.map(|c| c as f32)).collect(),
-            tri2vtx,
+            rest: vtx2xy,
             columns: nx,
+            cell: [hx, hy],
+            smooth_cell: options.smooth_cell,
+            fine: Mutex::new(Vec::new()),
             arap,
             handle2point,
             num_points: points.len(),
@@ -209,24 +251,63 @@ impl GridWarp {
 
     /// The grid deformed so that each point given to `new` moves towards
     /// its `targets: #P×2` (px; those of points outside the frame unused),
-    /// then brought within the options' distortion limits.
+    /// brought within the options' distortion limits, and smoothed onto
+    /// cells of at most [`WarpOptions::smooth_cell`] px.
     pub fn deform(&self, targets: &[[f32; 2]]) -> Result<DeformedGrid, WarpError> {
+        self.deform_smoothed(targets, self.smooth_cell)
+    }
+
+    /// As [`GridWarp::deform`], smoothed onto cells of at most `smooth_cell`
+    /// px of the frame (larger for a preview shown smaller: what matters is
+    /// the cells' size on the screen, and smaller ones cost resampling time).
+    pub fn deform_smoothed(&self, targets: &[[f32; 2]], smooth_cell: f32) -> Result<DeformedGrid, WarpError> {
         if targets.len() != self.num_points {
             return Err(WarpError::Length { what: "targets", got: targets.len(), expected: self.num_points });
+        }
+        if !(smooth_cell > 0.0 && smooth_cell.is_finite()) {
+            return Err(WarpError::BadSmoothCell(smooth_cell));
         }
         let q: Vec<[f64; 2]> = self.handle2point.iter().map(|&k| targets[k].map(f64::from)).collect();
         let mut x = self.arap.solve(&q, self.iterations)?;
         let distortion = self.bound.apply(&mut x);
+        let displacement: Vec<[f64; 2]> = x.iter().zip(&self.rest).map(|(p, r)| [p[0] - r[0], p[1] - r[1]]).collect();
+        let fine = self.fine_grid((self.cell[0].max(self.cell[1]) / f64::from(smooth_cell)).ceil().max(1.0) as usize);
+        let smooth = grid_spline(self.columns, self.rest.len() / self.columns, &displacement, fine.subdivision);
         Ok(DeformedGrid {
             width: self.width,
             height: self.height,
             region: self.region,
-            tri2vtx: self.tri2vtx.clone(),
-            columns: self.columns,
-            rest: self.rest.clone(),
-            deformed: x.iter().map(|p| p.map(|c| c as f32)).collect(),
+            tri2vtx: fine.tri2vtx.clone(),
+            columns: fine.columns,
+            subdivision: fine.subdivision,
+            deformed: smooth.iter().zip(fine.rest.iter()).map(|(d, r)| [r[0] + d[0] as f32, r[1] + d[1] as f32]).collect(),
+            rest: fine.rest.clone(),
             distortion,
         })
+    }
+
+    /// The layout of the grid with each solved cell split `k × k`, made at
+    /// its first use.
+    fn fine_grid(&self, k: usize) -> Arc<FineGrid> {
+        let mut made = self.fine.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        if let Some(f) = made.iter().find(|f| f.subdivision == k) {
+            return f.clone();
+        }
+        let nx = self.columns;
+        let ny = self.rest.len() / nx;
+        let (fx, fy) = ((nx - 1) * k + 1, (ny - 1) * k + 1);
+        let (hx, hy) = (self.cell[0] / k as f64, self.cell[1] / k as f64);
+        let origin = self.rest[0];
+        let fine = Arc::new(FineGrid {
+            subdivision: k,
+            columns: fx,
+            rest: (0..fx * fy)
+                .map(|v| [(origin[0] + (v % fx) as f64 * hx) as f32, (origin[1] + (v / fx) as f64 * hy) as f32])
+                .collect(),
+            tri2vtx: grid_tri2vtx(fx, fy).into(),
+        });
+        made.push(fine.clone());
+        fine
     }
 
     /// Handles in use: the points given to `new` that lie in the frame.
@@ -508,6 +589,13 @@ impl Warping3d {
     /// The deformed grid for M_c, `mc: #V×3` (photo px): the displacement
     /// field, for resampling at any size.
     pub fn deform(&self, mc: &[[f32; 3]]) -> Result<DeformedGrid, WarpError> {
+        self.deform_for(mc, 1.0)
+    }
+
+    /// As [`Warping3d::deform`], for resampling at `scale` (≤ 1) times the
+    /// photo's size: smoothed onto cells of [`WarpOptions::smooth_cell`]
+    /// px at that size, not the photo's.
+    pub fn deform_for(&self, mc: &[[f32; 3]], scale: f32) -> Result<DeformedGrid, WarpError> {
         if mc.len() != self.m.len() {
             return Err(WarpError::Length { what: "mc", got: mc.len(), expected: self.m.len() });
         }
@@ -517,7 +605,8 @@ impl Warping3d {
             .zip(&self.follow)
             .map(|(p, &f)| [p[0] + mc[f][0] - self.m[f][0], p[1] + mc[f][1] - self.m[f][1]])
             .collect();
-        self.grid.deform(&targets)
+        let scale = if scale > 0.0 && scale < 1.0 { scale } else { 1.0 };
+        self.grid.deform_smoothed(&targets, self.grid.smooth_cell / scale)
     }
 
     /// I^b_c: `photo` warped by M → M_c, at the photo's size.
@@ -783,6 +872,47 @@ mod tests {
         assert!(max_abs_diff(&ours, &reference.color) < 0.05, "{}", max_abs_diff(&ours, &reference.color));
     }
 
+    /// The largest turn (radians) between consecutive segments of the
+    /// horizontal line `y` of the frame mapped by `grid`, sampled every px.
+    fn sharpest_turn(grid: &DeformedGrid, y: f32) -> f32 {
+        let pts: Vec<[f32; 2]> = (20..180).map(|x| grid.forward([x as f32 + 0.5, y])).collect();
+        pts.windows(3)
+            .map(|w| {
+                let (a, b) = ([w[1][0] - w[0][0], w[1][1] - w[0][1]], [w[2][0] - w[1][0], w[2][1] - w[1][1]]);
+                (a[0] * b[1] - a[1] * b[0]).atan2(a[0] * b[0] + a[1] * b[1]).abs()
+            })
+            .fold(0.0, f32::max)
+    }
+
+    #[test]
+    fn a_straight_line_bends_gradually_where_the_piecewise_warp_kinks_it() {
+        // Points on a line pulled alternately up and down by 4 px: the
+        // solved grid (16 px cells) takes each cell's own affine map.
+        let points: Vec<[f32; 2]> = (0..9).map(|k| [40.0 + 15.0 * k as f32, 75.0]).collect();
+        let targets: Vec<[f32; 2]> = points.iter().enumerate().map(|(k, p)| [p[0], p[1] + if k % 2 == 0 { 4.0 } else { -4.0 }]).collect();
+        let options = WarpOptions { cell: 16.0, ..Default::default() };
+        let smooth = GridWarp::new(W, H, &points, &options).unwrap().deform(&targets).unwrap();
+        let piecewise = GridWarp::new(W, H, &points, &WarpOptions { smooth_cell: 16.0, ..options }).unwrap().deform(&targets).unwrap();
+        assert_eq!((piecewise.subdivision, smooth.subdivision), (1, 4));
+        for y in [70.5, 75.5, 80.5] {
+            let (s, p) = (sharpest_turn(&smooth, y), sharpest_turn(&piecewise, y));
+            assert!(s < 0.5 * p, "line {y}: turns by {s} rad smoothed, {p} piecewise");
+        }
+        // The smoothing keeps the warp within its limits and its border still.
+        for g in [&smooth, &piecewise] {
+            for t in g.tri2vtx.iter() {
+                let j = caric_geometry::deformation_gradient(t.map(|v| g.rest[v].map(f64::from)), t.map(|v| g.deformed[v].map(f64::from)));
+                assert!(j.is_some_and(|j| options.limits.admits(j, 1.0)), "{j:?}");
+            }
+        }
+        for (r, d) in smooth.rest.iter().zip(&smooth.deformed) {
+            let on_border = [r[0], r[1]].iter().zip([W, H]).any(|(&c, n)| c.abs() < 1e-3 || (c - n as f32).abs() < 1e-3);
+            if on_border {
+                assert!((r[0] - d[0]).abs() < 1e-4 && (r[1] - d[1]).abs() < 1e-4, "{r:?} → {d:?}");
+            }
+        }
+    }
+
     #[test]
     fn the_2d_baseline_moves_the_points_it_is_given() {
         let img = photo();
@@ -822,6 +952,8 @@ mod tests {
         assert_eq!(Warping3d::new(0, H, &m, &t, &ring, &o).unwrap_err(), WarpError::EmptyPhoto { width: 0, height: H });
         let bad_cell = WarpOptions { cell: -1.0, ..o };
         assert_eq!(Warping3d::new(W, H, &m, &t, &ring, &bad_cell).unwrap_err(), WarpError::BadCell(-1.0));
+        let bad_smooth = WarpOptions { smooth_cell: f32::NAN, ..o };
+        assert!(matches!(Warping3d::new(W, H, &m, &t, &ring, &bad_smooth).unwrap_err(), WarpError::BadSmoothCell(c) if c.is_nan()));
         let n = m.len();
         assert_eq!(
             Warping3d::new(W, H, &m, &[[0, 1, n]], &ring, &o).unwrap_err(),

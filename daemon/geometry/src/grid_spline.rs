@@ -1,0 +1,150 @@
+//! A field on a regular grid made smooth: its uniform cubic B-spline,
+//! sampled on a grid `k` times finer.
+//!
+//! A piecewise-affine map over a coarse grid bends every straight line at
+//! the cell edges where its gradient changes; on a warped photo a strong
+//! edge (a jaw's outline, an ear's rim) shows those bends as steps. The
+//! cubic B-spline of the same vertex values is C², and its sampling on a
+//! finer grid bends lines only by the fine cells' small angles.
+
+/// `#((nx−1)k+1)·((ny−1)k+1)×2`: the uniform cubic B-spline of
+/// `vtx2val: #(nx·ny)×2` (values at an `nx × ny` grid's vertices, row by
+/// row, zero on the grid's border) at the vertices of the grid with each
+/// cell split into `k × k`, row by row.
+///
+/// Beyond the border the values are continued oddly (`val(−i) = −val(i)`),
+/// so the spline is zero along the whole border, as the values are there.
+/// The spline's finite differences along x (and along y) between the fine
+/// vertices are convex combinations of the coarse ones along the same axis,
+/// so any bound on those (a norm of the difference of neighbouring
+/// displacements) holds for the fine grid too.
+///
+/// Panics if `vtx2val` does not have `nx·ny` rows, or `nx`, `ny` or `k` is 0.
+pub fn grid_spline(nx: usize, ny: usize, vtx2val: &[[f64; 2]], k: usize) -> Vec<[f64; 2]> {
+    assert!(nx > 0 && ny > 0 && k > 0, "an empty grid or subdivision");
+    assert_eq!(vtx2val.len(), nx * ny, "vtx2val has the wrong number of rows");
+    let (fx, fy) = ((nx - 1) * k + 1, (ny - 1) * k + 1);
+    // Along x for every coarse row, then along y for every fine column.
+    let mut rows = vec![[0.0; 2]; fx * ny];
+    for j in 0..ny {
+        let line = &vtx2val[j * nx..(j + 1) * nx];
+        for (a, out) in rows[j * fx..(j + 1) * fx].iter_mut().enumerate() {
+            *out = spline_at(line, a, k);
+        }
+    }
+    let mut out = vec![[0.0; 2]; fx * fy];
+    let mut column = vec![[0.0; 2]; ny];
+    for i in 0..fx {
+        for (j, c) in column.iter_mut().enumerate() {
+            *c = rows[j * fx + i];
+        }
+        for b in 0..fy {
+            out[b * fx + i] = spline_at(&column, b, k);
+        }
+    }
+    out
+}
+
+/// The B-spline of `line` (oddly continued past both ends) at fine index
+/// `a` (coarse index `a / k`).
+fn spline_at(line: &[[f64; 2]], a: usize, k: usize) -> [f64; 2] {
+    let n = line.len() as isize;
+    let (i, t) = ((a / k) as isize, (a % k) as f64 / k as f64);
+    let value = |m: isize| -> [f64; 2] {
+        if n == 1 {
+            return line[0];
+        }
+        // Odd continuation about each end: val(−m) = −val(m) there.
+        let (m, sign) = if m < 0 {
+            (-m, -1.0)
+        } else if m >= n {
+            (2 * (n - 1) - m, -1.0)
+        } else {
+            (m, 1.0)
+        };
+        let m = m.clamp(0, n - 1) as usize;
+        line[m].map(|c| sign * c)
+    };
+    let s = 1.0 - t;
+    let w = [s * s * s / 6.0, (3.0 * t * t * t - 6.0 * t * t + 4.0) / 6.0, (-3.0 * t * t * t + 3.0 * t * t + 3.0 * t + 1.0) / 6.0, t * t * t / 6.0];
+    let mut out = [0.0; 2];
+    for (d, wd) in w.iter().enumerate() {
+        let v = value(i - 1 + d as isize);
+        out[0] += wd * v[0];
+        out[1] += wd * v[1];
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn field(nx: usize, ny: usize, f: impl Fn(usize, usize) -> [f64; 2]) -> Vec<[f64; 2]> {
+        (0..nx * ny).map(|v| f(v % nx, v / nx)).collect()
+    }
+
+    #[test]
+    fn zero_on_the_border_and_a_constant_reproduced_inside() {
+        // 1 inside, 0 on the border: the spline is 0 on the whole fine border.
+        let (nx, ny, k) = (7, 6, 3);
+        let v = field(nx, ny, |i, j| if i == 0 || j == 0 || i == nx - 1 || j == ny - 1 { [0.0; 2] } else { [1.0, -2.0] });
+        let s = grid_spline(nx, ny, &v, k);
+        let (fx, fy) = ((nx - 1) * k + 1, (ny - 1) * k + 1);
+        assert_eq!(s.len(), fx * fy);
+        for b in 0..fy {
+            for a in 0..fx {
+                if a == 0 || b == 0 || a == fx - 1 || b == fy - 1 {
+                    assert!(s[b * fx + a].iter().all(|c| c.abs() < 1e-12), "{a},{b}: {:?}", s[b * fx + a]);
+                }
+            }
+        }
+        // Two cells in from the border the constant is reproduced (the
+        // spline reproduces constants where its support sees only them).
+        let centre = s[(3 * k) * fx + 3 * k];
+        assert!((centre[0] - 1.0).abs() < 1e-12 && (centre[1] + 2.0).abs() < 1e-12, "{centre:?}");
+    }
+
+    #[test]
+    fn linear_fields_are_reproduced_away_from_the_border() {
+        let (nx, ny, k) = (9, 8, 4);
+        let v = field(nx, ny, |i, j| [2.0 * i as f64 - j as f64, 0.5 * j as f64]);
+        let s = grid_spline(nx, ny, &v, k);
+        let fx = (nx - 1) * k + 1;
+        for b in 2 * k..=(ny - 3) * k {
+            for a in 2 * k..=(nx - 3) * k {
+                let (x, y) = (a as f64 / k as f64, b as f64 / k as f64);
+                let got = s[b * fx + a];
+                assert!((got[0] - (2.0 * x - y)).abs() < 1e-9 && (got[1] - 0.5 * y).abs() < 1e-9, "{a},{b}: {got:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn neighbouring_differences_stay_within_the_coarse_ones() {
+        // A field with a sharp bump: no fine difference along x (or y)
+        // exceeds, scaled to a coarse step, the largest coarse one.
+        let (nx, ny, k) = (10, 9, 4);
+        let v = field(nx, ny, |i, j| {
+            if (i, j) == (4, 4) { [3.0, -1.0] } else if (i, j) == (5, 4) { [-2.0, 2.0] } else { [0.0; 2] }
+        });
+        let s = grid_spline(nx, ny, &v, k);
+        let fx = (nx - 1) * k + 1;
+        let diff = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+        let coarse = (0..nx * ny)
+            .flat_map(|p| {
+                let (i, j) = (p % nx, p / nx);
+                [(i + 1 < nx).then(|| diff(v[p], v[p + 1])), (j + 1 < ny).then(|| diff(v[p], v[p + nx]))]
+            })
+            .flatten()
+            .fold(0.0, f64::max);
+        let fine = (0..s.len())
+            .flat_map(|p| {
+                let a = p % fx;
+                [(a + 1 < fx).then(|| diff(s[p], s[p + 1])), (p + fx < s.len()).then(|| diff(s[p], s[p + fx]))]
+            })
+            .flatten()
+            .fold(0.0, f64::max);
+        assert!(fine * k as f64 <= coarse + 1e-9, "fine {fine} × {k} against coarse {coarse}");
+    }
+}
