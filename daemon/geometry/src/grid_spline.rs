@@ -24,56 +24,63 @@ pub fn grid_spline(nx: usize, ny: usize, vtx2val: &[[f64; 2]], k: usize) -> Vec<
     assert!(nx > 0 && ny > 0 && k > 0, "an empty grid or subdivision");
     assert_eq!(vtx2val.len(), nx * ny, "vtx2val has the wrong number of rows");
     let (fx, fy) = ((nx - 1) * k + 1, (ny - 1) * k + 1);
+    let weights = phase_weights(k);
     // Along x for every coarse row, then along y for every fine column.
     let mut rows = vec![[0.0; 2]; fx * ny];
+    let mut line = Vec::with_capacity(nx + 3);
     for j in 0..ny {
-        let line = &vtx2val[j * nx..(j + 1) * nx];
-        for (a, out) in rows[j * fx..(j + 1) * fx].iter_mut().enumerate() {
-            *out = spline_at(line, a, k);
-        }
+        continued(&mut line, (0..nx).map(|i| vtx2val[j * nx + i]));
+        spline_line(&line, &weights, |a, v| rows[j * fx + a] = v);
     }
     let mut out = vec![[0.0; 2]; fx * fy];
-    let mut column = vec![[0.0; 2]; ny];
     for i in 0..fx {
-        for (j, c) in column.iter_mut().enumerate() {
-            *c = rows[j * fx + i];
-        }
-        for b in 0..fy {
-            out[b * fx + i] = spline_at(&column, b, k);
-        }
+        continued(&mut line, (0..ny).map(|j| rows[j * fx + i]));
+        spline_line(&line, &weights, |b, v| out[b * fx + i] = v);
     }
     out
 }
 
-/// The B-spline of `line` (oddly continued past both ends) at fine index
-/// `a` (coarse index `a / k`).
-fn spline_at(line: &[[f64; 2]], a: usize, k: usize) -> [f64; 2] {
-    let n = line.len() as isize;
-    let (i, t) = ((a / k) as isize, (a % k) as f64 / k as f64);
-    let value = |m: isize| -> [f64; 2] {
-        if n == 1 {
-            return line[0];
+/// The cubic B-spline's four weights at each of the `k` phases `t = a/k`.
+fn phase_weights(k: usize) -> Vec<[f64; 4]> {
+    (0..k)
+        .map(|a| {
+            let t = a as f64 / k as f64;
+            let s = 1.0 - t;
+            let (t2, t3) = (t * t, t * t * t);
+            [s * s * s / 6.0, (3.0 * t3 - 6.0 * t2 + 4.0) / 6.0, (-3.0 * t3 + 3.0 * t2 + 3.0 * t + 1.0) / 6.0, t3 / 6.0]
+        })
+        .collect()
+}
+
+/// `line` set to `values` with the odd continuation the spline's support
+/// reaches: one value before (`−values[1]`), one after (`−values[n−2]`),
+/// and a last that only ever gets weight 0 (the last coarse value is
+/// taken at phase 0); a single value is continued as itself.
+fn continued(line: &mut Vec<[f64; 2]>, values: impl Iterator<Item = [f64; 2]>) {
+    line.clear();
+    line.push([0.0; 2]);
+    line.extend(values);
+    let n = line.len() - 1;
+    let (before, after) = if n == 1 { (line[1], line[1]) } else { (line[2].map(|c| -c), line[n - 1].map(|c| -c)) };
+    line[0] = before;
+    line.push(after);
+    line.push([0.0; 2]);
+}
+
+/// The spline of a [`continued`] line at every fine index `a` (coarse index
+/// `a / k`, `k = weights.len()`), up to the last coarse value.
+fn spline_line(line: &[[f64; 2]], weights: &[[f64; 4]], mut put: impl FnMut(usize, [f64; 2])) {
+    let (k, n) = (weights.len(), line.len() - 3);
+    for i in 0..n {
+        let phases = if i + 1 == n { 1 } else { k };
+        // Control values i−1 ..= i+2 are line[i] ..= line[i+3].
+        let c = &line[i..i + 4];
+        for (p, w) in weights[..phases].iter().enumerate() {
+            let x = w[0] * c[0][0] + w[1] * c[1][0] + w[2] * c[2][0] + w[3] * c[3][0];
+            let y = w[0] * c[0][1] + w[1] * c[1][1] + w[2] * c[2][1] + w[3] * c[3][1];
+            put(i * k + p, [x, y]);
         }
-        // Odd continuation about each end: val(−m) = −val(m) there.
-        let (m, sign) = if m < 0 {
-            (-m, -1.0)
-        } else if m >= n {
-            (2 * (n - 1) - m, -1.0)
-        } else {
-            (m, 1.0)
-        };
-        let m = m.clamp(0, n - 1) as usize;
-        line[m].map(|c| sign * c)
-    };
-    let s = 1.0 - t;
-    let w = [s * s * s / 6.0, (3.0 * t * t * t - 6.0 * t * t + 4.0) / 6.0, (-3.0 * t * t * t + 3.0 * t * t + 3.0 * t + 1.0) / 6.0, t * t * t / 6.0];
-    let mut out = [0.0; 2];
-    for (d, wd) in w.iter().enumerate() {
-        let v = value(i - 1 + d as isize);
-        out[0] += wd * v[0];
-        out[1] += wd * v[1];
     }
-    out
 }
 
 #[cfg(test)]

@@ -81,8 +81,8 @@ fn main() {
             ("per stroke: warp (deform + resample) = 3dWarping", timed(|| {
                 std::hint::black_box(warp.warp(&photo, &mc).unwrap());
             })),
-            ("preview: resample at 960×540", timed(|| {
-                std::hint::black_box(grid.resample(&photo, W / 2, H / 2));
+            ("preview: deform for ½ scale + resample at 960×540", timed(|| {
+                std::hint::black_box(warp.deform_for(&mc, 0.5).unwrap().resample(&photo, W / 2, H / 2));
             })),
             // The same per-pixel work without a mesh, one thread: the
             // machine's load at the time, for comparing with cv2.remap.

@@ -410,17 +410,25 @@ fn resample_piecewise_affine(
     const BAND: usize = 16;
     let (width, height) = (base.width, base.height);
     let (qx, qy) = (width as f32 / photo.width as f32, height as f32 / photo.height as f32);
+    // Each triangle's rows, found in parallel (a smooth grid has hundreds
+    // of thousands), then binned by band.
+    let rows: Vec<Option<(usize, usize)>> = tri2vtx
+        .par_iter()
+        .map(|tri| {
+            // An affine displacement is largest at a corner: below STILL at
+            // all three, the base is right already.
+            let still = tri.iter().all(|&v| {
+                let (d, s) = (vtx2dst[v], vtx2src[v]);
+                (d[0] - s[0] * qx).abs().max((d[1] - s[1] * qy).abs()) < STILL
+            });
+            let ys = tri.map(|v| vtx2dst[v][1]);
+            let (lo, hi) = (ys[0].min(ys[1]).min(ys[2]), ys[0].max(ys[1]).max(ys[2]));
+            if still { None } else { centres_between(lo, hi, height) }
+        })
+        .collect();
     let mut bins: Vec<Vec<u32>> = vec![Vec::new(); height.div_ceil(BAND)];
-    for (t, tri) in tri2vtx.iter().enumerate() {
-        // An affine displacement is largest at a corner: below STILL at all
-        // three, the base is right already.
-        let still = tri.iter().all(|&v| {
-            let (d, s) = (vtx2dst[v], vtx2src[v]);
-            (d[0] - s[0] * qx).abs().max((d[1] - s[1] * qy).abs()) < STILL
-        });
-        let ys = tri.map(|v| vtx2dst[v][1]);
-        let (lo, hi) = (ys[0].min(ys[1]).min(ys[2]), ys[0].max(ys[1]).max(ys[2]));
-        if let (false, Some((r0, r1))) = (still, centres_between(lo, hi, height)) {
+    for (t, r) in rows.iter().enumerate() {
+        if let Some((r0, r1)) = *r {
             for bin in &mut bins[r0 / BAND..=r1 / BAND] {
                 bin.push(t as u32);
             }
