@@ -124,9 +124,14 @@ fn enhance_with(
 
 /// Top-left corners of serving's patches over `mask` (W×H), row by row;
 /// none for an empty mask.
+/// A patch of the box that holds no pixel of the mask (a corner of an
+/// oval face's box) is left out: only the mask's pixels take residuals.
 pub fn patch_origins(mask: &Plane<bool>) -> Vec<[usize; 2]> {
     let Some([cols, rows]) = tiles(mask, PATCH - OVERLAP) else { return Vec::new() };
-    rows.iter().flat_map(|&y| cols.iter().map(move |&x| [x, y])).collect()
+    let touches = |at: [usize; 2]| {
+        (at[1]..(at[1] + PATCH).min(mask.height)).any(|y| mask.data[y * mask.width + at[0]..][..PATCH.min(mask.width - at[0])].contains(&true))
+    };
+    rows.iter().flat_map(|&y| cols.iter().map(move |&x| [x, y])).filter(|&at| touches(at)).collect()
 }
 
 /// Blending weight at `t` px into a patch along one axis: a linear ramp over
@@ -275,6 +280,21 @@ mod tests {
         let (_, corner) = scene(150, 100, [140.0, 10.0], 8.0);
         assert_eq!(tiles(&corner, PATCH - OVERLAP).unwrap(), [vec![22], vec![0]]);
         assert!(tiles(&Plane::filled(10, 10, false), 96).is_none());
+    }
+
+    #[test]
+    fn patches_cover_every_mask_pixel_and_skip_the_box_s_empty_corners() {
+        let (_, mask) = scene(1400, 1400, [700.0, 700.0], 600.0);
+        let [cols, rows] = tiles(&mask, PATCH - OVERLAP).unwrap();
+        let origins = patch_origins(&mask);
+        assert!(origins.len() < cols.len() * rows.len(), "{} of {}", origins.len(), cols.len() * rows.len());
+        let covered = |x: usize, y: usize| origins.iter().any(|o| (o[0]..o[0] + PATCH).contains(&x) && (o[1]..o[1] + PATCH).contains(&y));
+        for y in (0..1400).step_by(7) {
+            for x in (0..1400).step_by(7) {
+                assert!(!mask.data[y * 1400 + x] || covered(x, y), "({x}, {y})");
+            }
+        }
+        assert!(!covered(101, 101), "the box's corner holds no mask pixel");
     }
 
     #[test]
