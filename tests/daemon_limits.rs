@@ -52,7 +52,7 @@ async fn sessions_and_events_over_their_limits_are_refused_by_name() {
     let r = refused(first.answer().await);
     assert_eq!((r.event_index, r.code()), (4, RefusalCode::Limit));
     // Once the first session ends, another may open.
-    first.close();
+    first.end().await;
     assert!(first.next().await.unwrap().is_none());
     opened(second.open(photo_bytes()).await);
 }
@@ -264,7 +264,7 @@ proptest! {
             sent += events.len() as u64;
             draw.send(Event::Undo(Undo {})).await;
             let last = sent;
-            draw.close();
+            draw.end().await;
             let mut previous = None;
             let mut answered_last = false;
             while let Some(message) = draw.next().await.expect("the stream ends cleanly") {

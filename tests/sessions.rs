@@ -18,7 +18,10 @@ use caric_wire::v1::synthesis_progress::Progress;
 use caric_wire::v1::{
     ClientEvent, ImageFormat, Open, PhotoChunk, RefusalCode, SendRequest, SetView, Snapshot, SynthesizeRequest, Undo, Updated, WatchRequest, open,
 };
-use client::{Daemon, Draw, config, connect, curve, max_distance, nose_strokes, offline_session, opened, photo_bytes, refused, start, stroke_events, updated};
+use client::{
+    Daemon, Draw, config, connect, curve, max_distance, nose_strokes, offline_session, opened, photo_bytes, refused, start, start_with, stroke_events,
+    updated,
+};
 use tokio_stream::StreamExt;
 use tonic::Code;
 use tonic::transport::Channel;
@@ -98,8 +101,8 @@ async fn a_crash_in_the_middle_of_a_session_loses_no_accepted_stroke() {
     offline.apply(&SessionEvent::Stroke { view: *view, stroke: stroke.clone() }).unwrap();
     assert!(nose_distance(&u, &offline) < 1e-3, "the session goes on where it was");
 
-    // A clean close ends the session: it cannot be resumed any more.
-    draw.close();
+    // End ends the session: it cannot be resumed any more.
+    draw.end().await;
     assert!(draw.next().await.unwrap().is_none());
     let mut again = Draw::new(&mut connect(second.addr).await).await;
     assert_eq!(refused(again.resume(&o.session_id, &o.token).await).code(), RefusalCode::NoSession);
@@ -286,8 +289,8 @@ async fn the_monitor_shows_sessions_latencies_and_counts() {
     assert_eq!(count("roundTrip"), 3, "Opened and two strokes (refusals are not timed)");
     assert_eq!(count("shapeRec"), 1);
     assert!(snapshot.refused >= 1 && snapshot.uptime_s > 0.0);
-    // Closing the stream ends the session: the next snapshots lose it.
-    draw.close();
+    // End ends the session: the next snapshots lose it.
+    draw.end().await;
     assert!(draw.next().await.unwrap().is_none());
     first_snapshot(addr, |s| s.sessions.iter().all(|i| i.session_id != o.session_id)).await;
 }
@@ -338,4 +341,147 @@ async fn a_journalled_session_keeps_its_face_when_the_faces_are_renumbered() {
     let resumed = opened(draw.resume(&o.session_id, &o.token).await);
     assert_eq!(resumed.face_index, 2, "found again by its box");
     assert_eq!(curve(&resumed.front, "silhouette"), curve(&o.front, "silhouette"));
+}
+
+/// Waits until the Monitor shows session `id` detached: the daemon has seen
+/// its stream stop.
+async fn detached(addr: std::net::SocketAddr, id: &str) {
+    let state = caric_wire::v1::SessionState::Detached as i32;
+    first_snapshot(addr, |s| s.sessions.iter().any(|i| i.session_id == id && i.state == state)).await;
+}
+
+/// Whether `path` is gone within 5 s (a journal is deleted off the hub's
+/// task).
+async fn gone(path: &std::path::Path) -> bool {
+    for _ in 0..100 {
+        if !path.exists() {
+            return true;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    false
+}
+
+/// Resumes `o` on a stream of a new connection: it holds `edits` edits.
+/// Then End ends it: its journal goes, and it cannot be resumed again.
+async fn resumes_then_ends(addr: std::net::SocketAddr, journal: &std::path::Path, o: &caric_wire::v1::Opened, edits: u64, how: &str) {
+    let mut draw = Draw::new(&mut connect(addr).await).await;
+    let resumed = opened(draw.resume(&o.session_id, &o.token).await);
+    assert_eq!(resumed.edits, edits, "{how}: the session is there to resume, its stroke in it");
+    assert!(journal.join(&o.session_id).is_dir(), "{how}: and its journal");
+    draw.end().await;
+    assert!(draw.next().await.expect("End ends the stream cleanly").is_none(), "{how}: nothing after End");
+    let mut again = Draw::new(&mut connect(addr).await).await;
+    assert_eq!(refused(again.resume(&o.session_id, &o.token).await).code(), RefusalCode::NoSession, "{how}: End ended it");
+    assert!(gone(&journal.join(&o.session_id)).await, "{how}: its journal is deleted");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_session_ends_only_on_end_however_its_stream_stops() {
+    let config = config();
+    let journal = config.journal.clone();
+    let (addr, _) = start_with(config).await;
+    let photo = photo_bytes();
+    let (view, stroke) = nose_strokes().remove(0);
+
+    // The client cancels its call (an HTTP/2 reset, CANCEL): the response
+    // stream dropped, the connection kept.
+    let mut client = connect(addr).await;
+    let mut draw = Draw::new(&mut client).await;
+    let o = opened(draw.open(photo.clone()).await);
+    updated(draw.stroke(view, &stroke).await);
+    drop(draw);
+    detached(addr, &o.session_id).await;
+    resumes_then_ends(addr, &journal, &o, 1, "cancelled").await;
+
+    // The client closes its side without End, and reads the stream to its end.
+    let mut draw = Draw::new(&mut client).await;
+    let o = opened(draw.open(photo.clone()).await);
+    updated(draw.stroke(view, &stroke).await);
+    draw.close();
+    assert!(draw.next().await.unwrap().is_none(), "the daemon ends the stream");
+    detached(addr, &o.session_id).await;
+    resumes_then_ends(addr, &journal, &o, 1, "closed without End").await;
+
+    // The call's deadline passes.
+    let (tx, rx) = tokio::sync::mpsc::channel(8);
+    let mut request = tonic::Request::new(tokio_stream::wrappers::ReceiverStream::new(rx));
+    request.set_timeout(Duration::from_secs(3));
+    let mut answers = client.draw(request).await.unwrap().into_inner();
+    let open = Open { photo: Some(open::Photo::PhotoBytes(photo.clone())), ..Default::default() };
+    tx.send(ClientEvent { event: Some(Event::Open(open)) }).await.unwrap();
+    let o = opened(answers.message().await.unwrap().unwrap().event.unwrap());
+    for e in stroke_events(view, &stroke) {
+        tx.send(ClientEvent { event: Some(e) }).await.unwrap();
+    }
+    updated(answers.message().await.unwrap().unwrap().event.unwrap());
+    // At its deadline a gRPC client gives up on the call (grpc-go, grpcio and
+    // grpc-web reset the stream); tonic's leaves that to its caller.
+    assert!(tokio::time::timeout(Duration::from_secs(3), answers.message()).await.is_err(), "nothing more to answer");
+    drop((answers, tx));
+    detached(addr, &o.session_id).await;
+    resumes_then_ends(addr, &journal, &o, 1, "past its deadline").await;
+
+    // The client's connection closes under it (its channel closed, its
+    // process gone): the client talks through a TCP relay that is dropped.
+    let relay = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let relay_addr = relay.local_addr().unwrap();
+    let relaying = tokio::spawn(async move {
+        let (mut near, _) = relay.accept().await.unwrap();
+        let mut far = tokio::net::TcpStream::connect(addr).await.unwrap();
+        let _ = tokio::io::copy_bidirectional(&mut near, &mut far).await;
+    });
+    let mut draw = Draw::new(&mut connect(relay_addr).await).await;
+    let o = opened(draw.open(photo.clone()).await);
+    updated(draw.stroke(view, &stroke).await);
+    relaying.abort();
+    // The daemon does not see this stream stop (hyper leaves its call
+    // pending until the stream's idle timeout): Resume takes the session
+    // over from it, and it is all there.
+    resumes_then_ends(addr, &journal, &o, 1, "connection closed").await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_attach_session_left_without_end_is_ended_after_the_grace_unless_resumed() {
+    let config = caricd::Config { detach_grace_s: 2, ..config() };
+    let journal = config.journal.clone();
+    let (addr, mut client) = start_with(config).await;
+    let photo = photo_bytes();
+    let attach = |client: &mut caric_wire::v1::caric_client::CaricClient<Channel>| {
+        let open = Open { photo: Some(open::Photo::PhotoBytes(photo.clone())), ..Default::default() };
+        let mut client = client.clone();
+        async move { client.attach(ClientEvent { event: Some(Event::Open(open)) }).await.unwrap().into_inner() }
+    };
+
+    // A tab closed: its Attach stream cancelled. Within the grace a reload
+    // resumes the session (through Attach, as the page would)…
+    let mut answers = attach(&mut client).await;
+    let o = opened(answers.message().await.unwrap().unwrap().event.unwrap());
+    drop(answers);
+    detached(addr, &o.session_id).await;
+    let resume = caric_wire::v1::Resume { session_id: o.session_id.clone(), token: o.token.clone(), preview_size: None };
+    let mut again = client.attach(ClientEvent { event: Some(Event::Resume(resume)) }).await.unwrap().into_inner();
+    assert_eq!(opened(again.message().await.unwrap().unwrap().event.unwrap()).session_id, o.session_id, "a reload within the grace resumes it");
+    // …and the resumed one, left again, is ended once the grace is over:
+    // its slot, its memory and its photo on disk given back.
+    drop(again);
+    detached(addr, &o.session_id).await;
+    first_snapshot(addr, |s| s.sessions.iter().all(|i| i.session_id != o.session_id)).await;
+    assert!(gone(&journal.join(&o.session_id)).await, "its journal is deleted");
+
+    // A Draw session is not a tab: left without End, it outlasts the grace.
+    let mut draw = Draw::new(&mut client).await;
+    let d = opened(draw.open(photo.clone()).await);
+    drop(draw);
+    detached(addr, &d.session_id).await;
+    tokio::time::sleep(Duration::from_secs(4)).await;
+    resumes_then_ends(addr, &journal, &d, 0, "a Draw session past the grace").await;
+
+    // End sent through Send ends an Attach session at once.
+    let mut answers = attach(&mut client).await;
+    let o = opened(answers.message().await.unwrap().unwrap().event.unwrap());
+    let end = SendRequest { session_id: o.session_id.clone(), token: o.token.clone(), first_event_index: 1, events: vec![ClientEvent { event: Some(Event::End(caric_wire::v1::End {})) }] };
+    client.send(end).await.unwrap();
+    assert!(answers.message().await.unwrap().is_none(), "End ends the Attach stream cleanly");
+    assert!(gone(&journal.join(&o.session_id)).await, "and the session with its journal");
 }

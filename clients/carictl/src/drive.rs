@@ -10,7 +10,7 @@ use caric_wire::connect::Connection;
 use caric_wire::v1::caric_client::CaricClient;
 use caric_wire::v1::client_event::Event;
 use caric_wire::v1::server_event::Event as Answer;
-use caric_wire::v1::{ClientEvent, Open, Opened, RefusalCode, ServerEvent, StageTiming, ViewCurves};
+use caric_wire::v1::{ClientEvent, End, Open, Opened, RefusalCode, ServerEvent, StageTiming, ViewCurves};
 use tokio::sync::mpsc;
 use tokio::time::sleep_until;
 use tokio_stream::wrappers::ReceiverStream;
@@ -246,10 +246,11 @@ impl DrawSession {
         }
     }
 
-    /// Closes the stream (which ends the session) and checks that the
-    /// daemon ends it cleanly, with nothing more to say; the ledger.
+    /// Ends the session (End) and checks that the daemon ends the stream
+    /// cleanly, with nothing more to say; the ledger.
     pub async fn close(self) -> Result<Ledger, ClientError> {
         let Self { tx, mut answers, answer_timeout, ledger, .. } = self;
+        tx.send(ClientEvent { event: Some(Event::End(End {})) }).await.map_err(|_| ClientError::Ended { pending: ledger.pending })?;
         drop(tx);
         let last = tokio::time::timeout(answer_timeout, answers.message())
             .await

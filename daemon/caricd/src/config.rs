@@ -39,6 +39,11 @@ pub struct Config {
     /// 15 minutes.
     #[arg(long, env = "CARICD_IDLE_TIMEOUT_S", default_value_t = 900)]
     pub idle_timeout_s: u64,
+    /// A tablet page's session (Attach) whose stream stopped without End —
+    /// its tab closed — is ended after this many seconds unless resumed
+    /// (a reload): 60.
+    #[arg(long, env = "CARICD_DETACH_GRACE_S", default_value_t = 60)]
+    pub detach_grace_s: u64,
     /// The caricNet model that infers λ; `--naive` uses naiveDeform (λ = 1)
     /// instead.
     #[arg(long, env = "CARICD_CARICNET", default_value_os_t = caricnet::default_path())]
@@ -76,6 +81,10 @@ pub struct Config {
 impl Config {
     pub fn idle_timeout(&self) -> Duration {
         Duration::from_secs(self.idle_timeout_s)
+    }
+
+    pub fn detach_grace(&self) -> Duration {
+        Duration::from_secs(self.detach_grace_s)
     }
 }
 

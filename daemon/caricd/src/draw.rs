@@ -43,12 +43,13 @@ pub async fn serve(
     mailbox: Option<mpsc::Sender<ClientEvent>>,
     out: Outbox,
 ) {
-    let mut stream = DrawStream { hub, limits, peer, mailbox, session: None, answers: None, stroke: None, events: 0, pending: VecDeque::new() };
+    let mut stream =
+        DrawStream { hub, limits, peer, mailbox, session: None, answers: None, stroke: None, events: 0, pending: VecDeque::new(), ending: false };
     let result = stream.run(&mut inbound, &out).await;
     if let Some((id, serial)) = stream.session {
-        // A clean end (the client closed its side) ends the session; any
-        // other leaves it to be resumed.
-        let ended = result.is_ok();
+        // Only End ends the session; a stream that stopped any other way
+        // (closed, cancelled, timed out, broken) leaves it to be resumed.
+        let ended = result.is_ok() && stream.ending;
         stream.hub.detach(id, serial, ended).await;
         tracing::info!(session = ?id, events = stream.events, "{}", if ended { "closed" } else { "detached" });
     }
@@ -78,10 +79,14 @@ struct DrawStream {
     events: u64,
     /// Events to be answered, in order.
     pending: VecDeque<Pending>,
+    /// End was received: nothing more is read, and once every answer is out
+    /// the session ends.
+    ending: bool,
 }
 
 impl DrawStream {
-    /// `Ok` when the client closed its side and every answer went out;
+    /// `Ok` when the client sent End or closed its side and every answer
+    /// went out;
     /// `Err(None)` when the client went away, `Err(Some(status))` to end the
     /// call with that status.
     async fn run(&mut self, inbound: &mut (impl Stream<Item = Result<ClientEvent, Status>> + Unpin), out: &Outbox) -> Result<(), Option<Status>> {
@@ -104,6 +109,7 @@ impl DrawStream {
                     Some(Ok(event)) => {
                         deadline = tokio::time::Instant::now() + idle;
                         self.receive(event).await.map_err(|e| Some(e.into()))?;
+                        reading = !self.ending;
                     }
                 },
                 answer = next_answer(&mut self.answers) => match answer {
@@ -125,7 +131,9 @@ impl DrawStream {
         let index = self.events;
         self.events += 1;
         let received = Instant::now();
-        let result = if index >= self.limits.max_events {
+        // End is never over a limit: a client can always let go.
+        let ends = matches!(event.event, Some(Event::End(_)));
+        let result = if index >= self.limits.max_events && !ends {
             Err(Refusal::Limit(format!("a session takes at most {} events", self.limits.max_events)))
         } else {
             self.handle(event).await?
@@ -134,6 +142,10 @@ impl DrawStream {
         self.hub.observe(id, Observed::Event { drawing: self.stroke.is_some() }).await;
         let answer = match result {
             Ok(Handled::Quiet) => return Ok(()),
+            Ok(Handled::End) => {
+                self.ending = true;
+                return Ok(());
+            }
             Ok(Handled::Answer(event)) => Some(event),
             Ok(Handled::Edit(edit)) => {
                 let (id, serial) = self.session.ok_or(CallError::Internal("an edit without a session".into()))?;
@@ -190,6 +202,9 @@ impl DrawStream {
         let edit = match event {
             Event::Open(open) => return self.open(open).await,
             Event::Resume(resume) => return self.resume(resume).await,
+            // A stroke being drawn is dropped with the session; on a stream
+            // that opened none, End just ends the stream.
+            Event::End(_) => return Ok(Ok(Handled::End)),
             _ if self.session.is_none() => return Ok(Err(Refusal::NotOpen)),
             Event::StrokeBegin(begin) => return Ok(self.begin(&begin).map(|()| Handled::Quiet)),
             Event::StrokeMove(moved) => return Ok(self.extend(&moved.samples).map(|()| Handled::Quiet)),
@@ -291,6 +306,8 @@ enum Handled {
     Answer(ServerEvent),
     /// An edit for the session's pipeline, answered when it is done.
     Edit(DrawEdit),
+    /// End: the session ends once the events before it are answered.
+    End,
 }
 
 /// No size (or 0×0): no previews.

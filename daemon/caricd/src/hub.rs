@@ -145,6 +145,9 @@ struct Session {
     attached: Option<(u64, Attachment)>,
     /// The next index Send must start at (Attach streams).
     next_index: u64,
+    /// When an Attach session left without End is ended (a closed tab),
+    /// unless resumed first.
+    grace_until: Option<Instant>,
     face: OpenedFace,
     info: Info,
 }
@@ -177,6 +180,9 @@ pub struct RestoredSession {
 pub struct HubLimits {
     pub max_sessions: usize,
     pub idle_timeout: Duration,
+    /// How long an Attach session whose stream stopped without End waits
+    /// to be resumed.
+    pub detach_grace: Duration,
 }
 
 /// A handle to the hub; cheap to clone.
@@ -198,7 +204,7 @@ impl Hub {
                 let token = r.token;
                 let info = Info { last_event: Some(now), ..Info::default() };
                 let live = Box::new(Live { draw: r.draw, journal: r.journal });
-                (r.id, Session { token, slot: Slot::Idle(live), queue: VecDeque::new(), attached: None, next_index: 1, face: r.face, info })
+                (r.id, Session { token, slot: Slot::Idle(live), queue: VecDeque::new(), attached: None, next_index: 1, grace_until: None, face: r.face, info })
             })
             .collect();
         let state = State {
@@ -349,7 +355,7 @@ impl State {
                     let stream = self.attach_serial();
                     let info = Info { peer: attach.peer.clone(), last_event: Some(Instant::now()), ..Info::default() };
                     let opened = Opened { id, token, face: face.clone(), update, edits: 0, stream };
-                    let session = Session { token, slot: Slot::Idle(live), queue: VecDeque::new(), attached: Some((stream, attach)), next_index: 1, face, info };
+                    let session = Session { token, slot: Slot::Idle(live), queue: VecDeque::new(), attached: Some((stream, attach)), next_index: 1, grace_until: None, face, info };
                     self.sessions.insert(id, session);
                     opened
                 });
@@ -374,6 +380,7 @@ impl State {
                         session.info.peer = attach.peer.clone();
                         session.attached = Some((stream, attach));
                         session.next_index = 1;
+                        session.grace_until = None;
                         session.queue.push_back(Work::Resume { stream, preview, reply });
                         self.pump(id);
                     }
@@ -388,10 +395,12 @@ impl State {
             Command::Detach { id, stream, ended } => {
                 let Some(session) = self.sessions.get_mut(&id) else { return };
                 if session.attached.as_ref().is_some_and(|(s, _)| *s == stream) {
-                    session.attached = None;
+                    let (_, attach) = session.attached.take().expect("checked above");
                     session.info.drawing = false;
                     if ended {
                         self.end(id);
+                    } else if attach.mailbox.is_some() {
+                        session.grace_until = Some(Instant::now() + self.limits.detach_grace);
                     }
                 }
             }
@@ -670,18 +679,28 @@ impl State {
         }
     }
 
-    /// Ends sessions detached for longer than the idle timeout and forgets
-    /// photos unused as long.
+    /// Ends sessions detached for longer than the idle timeout, and Attach
+    /// sessions left without End for longer than the detach grace, and
+    /// forgets photos unused as long as the idle timeout.
     fn sweep(&mut self) {
         let timeout = self.limits.idle_timeout;
-        let expired: Vec<Key> = self
+        let now = Instant::now();
+        let expired: Vec<(Key, &'static str)> = self
             .sessions
             .iter()
-            .filter(|(_, s)| s.attached.is_none() && s.queue.is_empty() && s.info.last_event.is_none_or(|t| t.elapsed() > timeout))
-            .map(|(id, _)| *id)
+            .filter(|(_, s)| s.attached.is_none() && s.queue.is_empty())
+            .filter_map(|(id, s)| {
+                if s.grace_until.is_some_and(|t| now >= t) {
+                    Some((*id, "ended: its Attach stream stopped without End and it was not resumed within the detach grace"))
+                } else if s.info.last_event.is_none_or(|t| t.elapsed() > timeout) {
+                    Some((*id, "ended: detached for longer than the idle timeout"))
+                } else {
+                    None
+                }
+            })
             .collect();
-        for id in expired {
-            tracing::info!(session = ?id, "ended: detached for longer than the idle timeout");
+        for (id, why) in expired {
+            tracing::info!(session = ?id, "{why}");
             self.end(id);
         }
         self.photos.retain(|_, p| p.last_used.elapsed() <= timeout);

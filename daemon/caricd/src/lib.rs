@@ -90,7 +90,7 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
         .await??
     };
     let pipeline = Arc::new(pipeline);
-    let limits = HubLimits { max_sessions: config.max_sessions, idle_timeout: config.idle_timeout() };
+    let limits = HubLimits { max_sessions: config.max_sessions, idle_timeout: config.idle_timeout(), detach_grace: config.detach_grace() };
     let hub = Hub::spawn(pipeline.clone(), journal, limits, restored);
     let limits = DrawLimits {
         max_events: config.max_events_per_session,

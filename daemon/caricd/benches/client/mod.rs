@@ -17,7 +17,7 @@ use caric_stages::{ShapeRec, ShapeRecOptions};
 use caric_wire::v1::caric_client::CaricClient;
 use caric_wire::v1::client_event::Event;
 use caric_wire::v1::server_event::Event as Answer;
-use caric_wire::v1::{ClientEvent, Open, Opened, PenSample, Refused, Resume, ServerEvent, Size, StrokeBegin, StrokeEnd, StrokeMove, Updated, ViewCurves, open};
+use caric_wire::v1::{ClientEvent, End, Open, Opened, PenSample, Refused, Resume, ServerEvent, Size, StrokeBegin, StrokeEnd, StrokeMove, Updated, ViewCurves, open};
 use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::Streaming;
@@ -117,10 +117,17 @@ impl Draw {
         self.rx.message().await
     }
 
-    /// Closes the client's side: the daemon answers what was sent, then
-    /// ends the session.
+    /// Closes the client's side without End: the daemon answers what was
+    /// sent and ends the stream, and the session stays to be resumed.
     pub fn close(&mut self) {
         self.tx = None;
+    }
+
+    /// Sends End and closes the client's side: the daemon answers what was
+    /// sent before, then ends the session and the stream.
+    pub async fn end(&mut self) {
+        self.send(Event::End(End {})).await;
+        self.close();
     }
 
     /// Opens face 0 of the encoded `photo`, without previews; its answer.
