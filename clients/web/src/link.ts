@@ -5,8 +5,12 @@
 import { create } from "@bufbuild/protobuf";
 import { type Client, Code, ConnectError, createClient, type Interceptor } from "@connectrpc/connect";
 import { createGrpcWebTransport } from "@connectrpc/connect-web";
-import { Caric, type ClientEvent, ImageFormat, SendRequestSchema } from "./gen/caricshop/v1/caricshop_pb";
-import type { Action, Effect, Numbered } from "./state";
+import { Caric, type ClientEvent, ClientEventSchema, ImageFormat, SendRequestSchema } from "./gen/caricshop/v1/caricshop_pb";
+import type { Action, Effect, Numbered, Saved } from "./state";
+
+/** Where a tab keeps its session on the daemon's photo for a reload
+ * (sessionStorage: this tab only, gone with it). */
+const SAVED = "caricshop.session";
 
 type Dispatch = (action: Action) => void;
 
@@ -15,6 +19,8 @@ export class Link {
   private attached: Attached | null = null;
   private synthesis: AbortController | null = null;
   private frameAsked = false;
+  /** The photo is the daemon's own (`/photo`), which a reload loads again. */
+  private daemonPhoto = false;
 
   constructor(private readonly dispatch: Dispatch) {
     // Off loopback the daemon wants a bearer token: the page's address
@@ -33,10 +39,15 @@ export class Link {
         void this.loadPhoto(effect.file);
         return;
       case "attach":
-        // A new session ends the old one: its stream, its queue and its synthesis.
-        this.attached?.close();
+        // A new session ends the old one (End, after what it queued), its
+        // synthesis with it.
+        this.attached?.end();
         this.synthesis?.abort();
         this.attached = new Attached(this.caric, this.dispatch, effect.event);
+        return;
+      case "save":
+        if (effect.saved && this.daemonPhoto) sessionStorage.setItem(SAVED, JSON.stringify(effect.saved));
+        else sessionStorage.removeItem(SAVED);
         return;
       case "send":
         this.attached?.send(effect.events);
@@ -70,7 +81,9 @@ export class Link {
     try {
       const bytes = file ? new Uint8Array(await file.arrayBuffer()) : await fetchPhoto();
       const image = await createImageBitmap(new Blob([bytes as BlobPart]));
-      this.dispatch({ kind: "photo", photo: { bytes, image, size: { width: image.width, height: image.height } } });
+      this.daemonPhoto = !file;
+      const saved = file ? null : savedSession();
+      this.dispatch({ kind: "photo", photo: { bytes, image, size: { width: image.width, height: image.height } }, saved });
     } catch (e) {
       this.dispatch({ kind: "photoFailed", error: e instanceof PhotoError ? e.message : `the photo does not decode: ${describe(e)}` });
     }
@@ -124,6 +137,10 @@ class Attached {
   private session: { id: string; token: string } | null = null;
   private queue: Numbered[] = [];
   private sending = false;
+  /** The index End gets: after every event handed over. */
+  private nextIndex = 1;
+  /** End is on its way: nothing more is reported. */
+  private ending = false;
 
   constructor(
     private readonly caric: Client<typeof Caric>,
@@ -133,12 +150,24 @@ class Attached {
     void this.listen(first);
   }
 
-  close(): void {
-    this.abort.abort();
+  /** Ends the session on purpose: End after everything queued, then the
+   * stream is let go. A stream that never opened is just dropped (the
+   * daemon ends a session whose opener is gone). */
+  end(): void {
+    if (this.ending) return;
+    this.ending = true;
+    if (!this.session) {
+      this.abort.abort();
+      return;
+    }
+    this.queue.push({ index: this.nextIndex, event: create(ClientEventSchema, { event: { case: "end", value: {} } }) });
+    void this.pump();
   }
 
   send(events: Numbered[]): void {
+    if (this.ending || events.length === 0) return;
     this.queue.push(...events);
+    this.nextIndex = events[events.length - 1].index + 1;
     void this.pump();
   }
 
@@ -150,11 +179,11 @@ class Attached {
           this.session = { id: event.event.value.sessionId, token: event.event.value.token };
           void this.pump();
         }
-        this.dispatch({ kind: "server", event, at: performance.now() });
+        if (!this.ending) this.dispatch({ kind: "server", event, at: performance.now() });
       }
-      if (!signal.aborted) this.dispatch({ kind: "streamEnded", error: null });
+      if (!signal.aborted && !this.ending) this.dispatch({ kind: "streamEnded", error: null });
     } catch (e) {
-      if (!signal.aborted) this.dispatch({ kind: "streamEnded", error: `the drawing stream broke: ${describe(e)}` });
+      if (!signal.aborted && !this.ending) this.dispatch({ kind: "streamEnded", error: `the drawing stream broke: ${describe(e)}` });
     }
   }
 
@@ -173,15 +202,30 @@ class Attached {
       });
       await this.caric.send(request, { signal: this.abort.signal });
     } catch (e) {
-      if (!this.abort.signal.aborted) this.dispatch({ kind: "sendFailed", error: describe(e) });
+      if (!this.abort.signal.aborted && !this.ending) this.dispatch({ kind: "sendFailed", error: describe(e) });
     } finally {
       this.sending = false;
+    }
+    // End delivered (or not deliverable): the stream is let go.
+    if (this.ending && this.queue.length === 0) {
+      this.abort.abort();
+      return;
     }
     void this.pump();
   }
 }
 
 class PhotoError extends Error {}
+
+/** The session this tab saved for a reload, if any. */
+function savedSession(): Saved | null {
+  try {
+    const saved = JSON.parse(sessionStorage.getItem(SAVED) ?? "null");
+    return typeof saved?.sessionId === "string" && typeof saved?.token === "string" ? { sessionId: saved.sessionId, token: saved.token } : null;
+  } catch {
+    return null;
+  }
+}
 
 /** The bearer token the page's address carries as `#token=…`, if any. */
 function pageToken(): string | null {

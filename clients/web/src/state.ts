@@ -35,6 +35,12 @@ export interface Photo {
   size: Size;
 }
 
+/** A session this tab drew in, to resume after a reload. */
+export interface Saved {
+  sessionId: string;
+  token: string;
+}
+
 /** A point in photo pixels. */
 export interface Point {
   x: number;
@@ -95,6 +101,8 @@ export interface State {
   /** Asked for at Open: the canvas's size in device pixels, capped. */
   previewSize: Size;
   connection: "none" | "opening" | "open" | "closed";
+  /** The stream's first event is a Resume of a saved session. */
+  resuming: boolean;
   sessionId: string;
   token: string;
   faces: Face[];
@@ -127,7 +135,8 @@ export interface State {
 export type Action =
   | { kind: "resize"; box: Size; dpr: number }
   | { kind: "pickPhoto"; file: File | null }
-  | { kind: "photo"; photo: Photo }
+  /** `saved`: the session this tab last drew on this photo in, if any. */
+  | { kind: "photo"; photo: Photo; saved: Saved | null }
   | { kind: "photoFailed"; error: string }
   | { kind: "face"; index: number }
   | { kind: "server"; event: ServerEvent; at: number }
@@ -161,6 +170,8 @@ export type Effect =
   | { kind: "loadPhoto"; file: File | null }
   /** End the current session, if any, and open one with this Attach. */
   | { kind: "attach"; event: ClientEvent }
+  /** Keep the session for a reload of this tab to resume; or forget it. */
+  | { kind: "save"; saved: Saved | null }
   | { kind: "send"; events: Numbered[] }
   | { kind: "decodePreview"; jpeg: Uint8Array; eventIndex: number }
   /** Run one animation frame, then reduce `frame` (batches pen moves). */
@@ -178,6 +189,7 @@ export function initial(box: Size, dpr: number): State {
     faceIndex: 0,
     previewSize: { width: 0, height: 0 },
     connection: "none",
+    resuming: false,
     sessionId: "",
     token: "",
     faces: [],
@@ -233,7 +245,7 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
     case "pickPhoto":
       return [{ ...state, message: "loading the photo…", error: null }, [{ kind: "loadPhoto", file: action.file }]];
     case "photo":
-      return open({ ...state, photo: action.photo }, 0);
+      return open({ ...state, photo: action.photo }, 0, action.saved);
     case "photoFailed":
       return [{ ...state, error: action.error }, none];
     case "face":
@@ -331,13 +343,17 @@ export function faceAt(state: State, p: { x: number; y: number }): number | null
   return k >= 0 ? k : null;
 }
 
-function open(state: State, faceIndex: number): [State, Effect[]] {
+/** A new session on face `faceIndex` of the photo, or `saved` taken up
+ * (a reload); the current one, if any, is ended. */
+function open(state: State, faceIndex: number, saved: Saved | null = null): [State, Effect[]] {
   const photo = state.photo;
   if (!photo) return [state, none];
   const size = previewSize(photo.size, state.box, state.dpr);
-  const event = create(ClientEventSchema, {
-    event: { case: "open", value: { photo: { case: "photoBytes", value: photo.bytes }, faceIndex, previewSize: size } },
-  });
+  const event = saved
+    ? create(ClientEventSchema, { event: { case: "resume", value: { sessionId: saved.sessionId, token: saved.token, previewSize: size } } })
+    : create(ClientEventSchema, {
+        event: { case: "open", value: { photo: { case: "photoBytes", value: photo.bytes }, faceIndex, previewSize: size } },
+      });
   const next: State = {
     ...initial(state.box, state.dpr),
     photo,
@@ -346,8 +362,9 @@ function open(state: State, faceIndex: number): [State, Effect[]] {
     previewSize: size,
     tool: state.tool,
     connection: "opening",
+    resuming: saved !== null,
     nextIndex: 1,
-    message: "finding the face…",
+    message: saved ? "taking up the session…" : "finding the face…",
   };
   return [next, [{ kind: "attach", event }]];
 }
@@ -397,9 +414,13 @@ function answer(state: State, event: ServerEvent, at: number): [State, Effect[]]
   switch (event.event.case) {
     case "opened": {
       const o = event.event.value;
-      const message = `session ${o.sessionId.slice(0, 8)}… on face ${state.faceIndex + 1} of ${o.faces.length}: draw on the curves`;
+      const faceIndex = o.faceIndex;
+      const taken = state.resuming ? ` (taken up: ${o.edits} edits)` : "";
+      const message = `session ${o.sessionId.slice(0, 8)}…${taken} on face ${faceIndex + 1} of ${o.faces.length}: draw on the curves`;
       const next: State = {
         ...state,
+        faceIndex,
+        resuming: false,
         connection: "open",
         sessionId: o.sessionId,
         token: o.token,
@@ -410,7 +431,7 @@ function answer(state: State, event: ServerEvent, at: number): [State, Effect[]]
         message,
         error: null,
       };
-      return [next, none];
+      return [next, [{ kind: "save", saved: { sessionId: o.sessionId, token: o.token } }]];
     }
     case "updated": {
       const u = event.event.value;
@@ -447,6 +468,11 @@ function answer(state: State, event: ServerEvent, at: number): [State, Effect[]]
       const code = RefusalCode[r.code] ?? String(r.code);
       const counts = { ...state.counts, refused: state.counts.refused + 1 };
       const refusal = { eventIndex: index, code, message: r.message };
+      // The saved session is gone (ended, or the daemon forgot it): a new one.
+      if (index === 0 && state.resuming) {
+        const [next, effects] = open({ ...state, resuming: false }, state.faceIndex);
+        return [next, [{ kind: "save", saved: null }, ...effects]];
+      }
       // The Open itself refused: there is no session to draw on.
       const connection = index === 0 ? "closed" : state.connection;
       const next: State = { ...state, ...undone(was), pending, roundTripMs, counts, connection, refusal, lastAnswer: "refused", error: `refused event ${index} (${code}): ${r.message}` };

@@ -255,6 +255,7 @@ function exposed(state: State) {
     counts: state.counts,
     roundTripMs: state.roundTripMs,
     refusal: state.refusal,
+    message: state.message,
     error: state.error,
     preview: state.preview?.eventIndex ?? null,
     mouth: state.mouth,

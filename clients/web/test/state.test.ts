@@ -29,7 +29,7 @@ const cases = (events: { event: ClientEvent }[]) => events.map((n) => n.event.ev
 
 function opened(): State {
   const [state, effects] = run(initial(box, 2), [
-    { kind: "photo", photo },
+    { kind: "photo", photo, saved: null },
     { kind: "server", at: 0, event: create(ServerEventSchema, { event: { case: "opened", value: { sessionId: "ab", token: "cd", front: curves(View.FRONT, 100), side: curves(View.SIDE, 50), faces: [{}] } } }) },
   ]);
   const attach = effects.find((e) => e.kind === "attach");
@@ -96,7 +96,7 @@ test("a refused view switch puts the view back and names the event", () => {
 });
 
 test("nothing is sent before Opened, nor view switches inside a stroke", () => {
-  const [before] = run(initial(box, 1), [{ kind: "photo", photo }]);
+  const [before] = run(initial(box, 1), [{ kind: "photo", photo, saved: null }]);
   const [, none] = run(before, [{ kind: "penDown", sample: s(1, 1) }, { kind: "undo", at: 0 }]);
   assert.deepEqual(sent(none), []);
   const [, effects] = run(opened(), [{ kind: "penDown", sample: s(1, 1) }, { kind: "view", view: View.SIDE, at: 0 }, { kind: "undo", at: 0 }]);
@@ -197,7 +197,7 @@ test("in a group photo the pen put down on another face's box opens that face, a
     { x: 600, y: 150, width: 120, height: 120, score: 1 },
   ];
   const [group] = run(initial(box, 2), [
-    { kind: "photo", photo },
+    { kind: "photo", photo, saved: null },
     { kind: "server", at: 0, event: create(ServerEventSchema, { event: { case: "opened", value: { sessionId: "ab", token: "cd", front: curves(View.FRONT, 100), faces } } }) },
   ]);
   // On the open face: a stroke.
@@ -211,4 +211,27 @@ test("in a group photo the pen put down on another face's box opens that face, a
   assert.equal(attach.event.event.value.faceIndex, 1);
   assert.equal(next.faceIndex, 1);
   assert.equal(faceAt(group, s(50, 50)), null, "outside every box");
+});
+
+test("a reload takes up the saved session, and opens a new one if it is gone", () => {
+  const saved = { sessionId: "ab", token: "cd" };
+  const [resuming, effects] = run(initial(box, 2), [{ kind: "photo", photo, saved }]);
+  const attach = effects.find((e) => e.kind === "attach");
+  assert.ok(attach && attach.kind === "attach" && attach.event.event.case === "resume");
+  assert.deepEqual([attach.event.event.value.sessionId, attach.event.event.value.token], ["ab", "cd"]);
+  assert.ok(resuming.resuming);
+  // Taken up: its face and curves as the daemon has them, saved again.
+  const opened = create(ServerEventSchema, { event: { case: "opened", value: { sessionId: "ab", token: "cd", front: curves(View.FRONT, 100), faces: [{}, {}], faceIndex: 1, edits: 3n } } });
+  const [open, after] = run(resuming, [{ kind: "server", at: 0, event: opened }]);
+  assert.equal(open.connection, "open");
+  assert.equal(open.faceIndex, 1);
+  assert.deepEqual(after.filter((e) => e.kind === "save"), [{ kind: "save", saved }]);
+  // Gone: the Resume refused, the saved session forgotten, a new one opened.
+  const gone = create(ServerEventSchema, { event: { case: "refused", value: { eventIndex: 0n, message: "no such session" } } });
+  const [fresh, next] = run(resuming, [{ kind: "server", at: 0, event: gone }]);
+  assert.deepEqual(next.filter((e) => e.kind === "save"), [{ kind: "save", saved: null }]);
+  const reopen = next.find((e) => e.kind === "attach");
+  assert.ok(reopen && reopen.kind === "attach" && reopen.event.event.case === "open");
+  assert.equal(fresh.connection, "opening");
+  assert.ok(!fresh.resuming);
 });

@@ -1,7 +1,8 @@
 // The tablet page against a running caricd, in headless Chromium driven by
 // playwright-core: open, a refused stroke, erase and redraw the nose with
 // real pointer events, side view and back, undo and redo, create; then the
-// refinements (a mouth template, an ear traced and redrawn) and create again.
+// refinements (a mouth template, an ear traced and redrawn) and create again;
+// last, a reload takes the session up again.
 //
 //   CARICD_URL=http://127.0.0.1:PORT PHOTO=tests/fixtures/obama.jpg \
 //     SHOTS=dir node test/tablet.mjs
@@ -285,6 +286,17 @@ try {
     `round trips (pen lift or click to answer, ms): ${JSON.stringify(trips)}; synthesis ${plainTotalMs.toFixed(0)} ms, refined ${s.synthesis.picture.totalMs.toFixed(0)} ms; ` +
       `refined vs plain, mean |Δ| per channel: mouth ${mouthDiff.toFixed(1)}, ear ${earDiff.toFixed(1)}, elsewhere ${stillDiff.toFixed(2)}`,
   );
+
+  // A reload takes the session up again (its tab kept it): the same
+  // session, every edit in it.
+  const kept = { id: s.sessionId, nose: points(s.curves.front.nose) };
+  await page.reload();
+  s = await until("s.connection === 'open' || s.error", "the session taken up after a reload", SLOW);
+  assert.equal(s.connection, "open", `resumed: ${s.error}`);
+  assert.equal(s.sessionId, kept.id, "the reload resumed the same session");
+  assert.ok(maxDistance(points(s.curves.front.nose), kept.nose) < 0.5, "with its drawn nose");
+  assert.match(s.message, /taken up/);
+  await page.screenshot({ path: join(shots, "7-reloaded.png") });
 } catch (e) {
   failures.push(e.stack ?? String(e));
 } finally {

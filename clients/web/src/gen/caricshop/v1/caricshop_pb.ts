@@ -33,7 +33,7 @@ import type { Message } from "@bufbuild/protobuf";
  * Describes the file caricshop/v1/caricshop.proto.
  */
 export const file_caricshop_v1_caricshop: GenFile = /*@__PURE__*/
-  fileDesc("ChxjYXJpY3Nob3AvdjEvY2FyaWNzaG9wLnByb3RvEgxjYXJpY3Nob3AudjEiygMKC0NsaWVudEV2ZW50EiIKBG9wZW4YASABKAsyEi5jYXJpY3Nob3AudjEuT3BlbkgAEjEKDHN0cm9rZV9iZWdpbhgCIAEoCzIZLmNhcmljc2hvcC52MS5TdHJva2VCZWdpbkgAEi8KC3N0cm9rZV9tb3ZlGAMgASgLMhguY2FyaWNzaG9wLnYxLlN0cm9rZU1vdmVIABItCgpzdHJva2VfZW5kGAQgASgLMhcuY2FyaWNzaG9wLnYxLlN0cm9rZUVuZEgAEikKCHNldF92aWV3GAUgASgLMhUuY2FyaWNzaG9wLnYxLlNldFZpZXdIABIiCgR1bmRvGAYgASgLMhIuY2FyaWNzaG9wLnYxLlVuZG9IABIiCgRyZWRvGAcgASgLMhIuY2FyaWNzaG9wLnYxLlJlZG9IABI1Cg5tb3V0aF90ZW1wbGF0ZRgIIAEoCzIbLmNhcmljc2hvcC52MS5Nb3V0aFRlbXBsYXRlSAASKQoIZWFyX2VkaXQYCSABKAsyFS5jYXJpY3Nob3AudjEuRWFyRWRpdEgAEiYKBnJlc3VtZRgKIAEoCzIULmNhcmljc2hvcC52MS5SZXN1bWVIAEIHCgVldmVudCJVCgZSZXN1bWUSEgoKc2Vzc2lvbl9pZBgBIAEoCRINCgV0b2tlbhgCIAEoCRIoCgxwcmV2aWV3X3NpemUYAyABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZSKeAQoET3BlbhIVCgtwaG90b19ieXRlcxgBIAEoDEgAEhIKCHBob3RvX2lkGAIgASgJSAASEgoKZmFjZV9pbmRleBgDIAEoDRIoCgxwcmV2aWV3X3NpemUYBCABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZRIkCghmYWNlX2JveBgFIAEoCzISLmNhcmljc2hvcC52MS5GYWNlQgcKBXBob3RvIiUKBFNpemUSDQoFd2lkdGgYASABKA0SDgoGaGVpZ2h0GAIgASgNIkEKCVBlblNhbXBsZRIJCgF4GAEgASgCEgkKAXkYAiABKAISEAoIcHJlc3N1cmUYAyABKAISDAoEdF9tcxgEIAEoASJ6CgtTdHJva2VCZWdpbhIgCgR0b29sGAEgASgOMhIuY2FyaWNzaG9wLnYxLlRvb2wSIAoEdmlldxgCIAEoDjISLmNhcmljc2hvcC52MS5WaWV3EicKBnNhbXBsZRgDIAEoCzIXLmNhcmljc2hvcC52MS5QZW5TYW1wbGUiNgoKU3Ryb2tlTW92ZRIoCgdzYW1wbGVzGAEgAygLMhcuY2FyaWNzaG9wLnYxLlBlblNhbXBsZSI1CglTdHJva2VFbmQSKAoHc2FtcGxlcxgBIAMoCzIXLmNhcmljc2hvcC52MS5QZW5TYW1wbGUiKwoHU2V0VmlldxIgCgR2aWV3GAEgASgOMhIuY2FyaWNzaG9wLnYxLlZpZXciBgoEVW5kbyIGCgRSZWRvIhsKDU1vdXRoVGVtcGxhdGUSCgoCaWQYASABKAkiVAoHRWFyRWRpdBIjCgZ0cmFjZWQYASADKAsyEy5jYXJpY3Nob3AudjEuUG9pbnQSJAoHcmVkcmF3bhgCIAMoCzITLmNhcmljc2hvcC52MS5Qb2ludCIdCgVQb2ludBIJCgF4GAEgASgCEgkKAXkYAiABKAIidgoLU2VuZFJlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCRINCgV0b2tlbhgCIAEoCRIZChFmaXJzdF9ldmVudF9pbmRleBgDIAEoBBIpCgZldmVudHMYBCADKAsyGS5jYXJpY3Nob3AudjEuQ2xpZW50RXZlbnQiCwoJU2VuZFJlcGx5IpIBCgtTZXJ2ZXJFdmVudBImCgZvcGVuZWQYASABKAsyFC5jYXJpY3Nob3AudjEuT3BlbmVkSAASKAoHdXBkYXRlZBgCIAEoCzIVLmNhcmljc2hvcC52MS5VcGRhdGVkSAASKAoHcmVmdXNlZBgDIAEoCzIVLmNhcmljc2hvcC52MS5SZWZ1c2VkSABCBwoFZXZlbnQi6gEKBk9wZW5lZBISCgpzZXNzaW9uX2lkGAEgASgJEiYKCnBob3RvX3NpemUYAiABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZRIhCgVmYWNlcxgDIAMoCzISLmNhcmljc2hvcC52MS5GYWNlEicKBWZyb250GAQgASgLMhguY2FyaWNzaG9wLnYxLlZpZXdDdXJ2ZXMSJgoEc2lkZRgFIAEoCzIYLmNhcmljc2hvcC52MS5WaWV3Q3VydmVzEg0KBXRva2VuGAYgASgJEg0KBWVkaXRzGAcgASgEEhIKCmZhY2VfaW5kZXgYCCABKA0iSgoERmFjZRIJCgF4GAEgASgCEgkKAXkYAiABKAISDQoFd2lkdGgYAyABKAISDgoGaGVpZ2h0GAQgASgCEg0KBXNjb3JlGAUgASgCIlMKClZpZXdDdXJ2ZXMSIAoEdmlldxgBIAEoDjISLmNhcmljc2hvcC52MS5WaWV3EiMKBmN1cnZlcxgCIAMoCzITLmNhcmljc2hvcC52MS5DdXJ2ZSIxCgVDdXJ2ZRIMCgRuYW1lGAEgASgJEg4KBmNsb3NlZBgCIAEoCBIKCgJ4eRgDIAMoAiLeAQoHVXBkYXRlZBITCgtldmVudF9pbmRleBgBIAEoBBInCgVmcm9udBgCIAEoCzIYLmNhcmljc2hvcC52MS5WaWV3Q3VydmVzEiYKBHNpZGUYAyABKAsyGC5jYXJpY3Nob3AudjEuVmlld0N1cnZlcxIUCgxwcmV2aWV3X2pwZWcYBCABKAwSKgoHdGltaW5ncxgFIAMoCzIZLmNhcmljc2hvcC52MS5TdGFnZVRpbWluZxISCgpzdXBlcnNlZGVkGAYgASgIEhcKD3ByZXZpZXdfZHJvcHBlZBgHIAEoCCIoCgtTdGFnZVRpbWluZxINCgVzdGFnZRgBIAEoCRIKCgJtcxgCIAEoASJYCgdSZWZ1c2VkEhMKC2V2ZW50X2luZGV4GAEgASgEEicKBGNvZGUYAiABKA4yGS5jYXJpY3Nob3AudjEuUmVmdXNhbENvZGUSDwoHbWVzc2FnZRgDIAEoCSIvCgpQaG90b0NodW5rEhMKC3RvdGFsX2J5dGVzGAEgASgEEgwKBGRhdGEYAiABKAwiVAoIVXBsb2FkZWQSEAoIcGhvdG9faWQYASABKAkSDgoGc2hhMjU2GAIgASgJEiYKCnBob3RvX3NpemUYAyABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZSJ3ChFTeW50aGVzaXplUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJEg0KBXRva2VuGAQgASgJEikKBmZvcm1hdBgCIAEoDjIZLmNhcmljc2hvcC52MS5JbWFnZUZvcm1hdBIUCgxpbmNsdWRlX21lc2gYAyABKAgiygEKEVN5bnRoZXNpc1Byb2dyZXNzEi8KCnN0YWdlX2RvbmUYASABKAsyGS5jYXJpY3Nob3AudjEuU3RhZ2VUaW1pbmdIABImCgdwaWN0dXJlGAIgASgLMhMuY2FyaWNzaG9wLnYxLkNodW5rSAASIwoEbWVzaBgDIAEoCzITLmNhcmljc2hvcC52MS5DaHVua0gAEisKBGRvbmUYBCABKAsyGy5jYXJpY3Nob3AudjEuU3ludGhlc2lzRG9uZUgAQgoKCHByb2dyZXNzIjoKBUNodW5rEg4KBm9mZnNldBgBIAEoBBITCgt0b3RhbF9ieXRlcxgCIAEoBBIMCgRkYXRhGAMgASgMInYKDVN5bnRoZXNpc0RvbmUSKAoMcGljdHVyZV9zaXplGAEgASgLMhIuY2FyaWNzaG9wLnYxLlNpemUSKQoGZm9ybWF0GAIgASgOMhkuY2FyaWNzaG9wLnYxLkltYWdlRm9ybWF0EhAKCHRvdGFsX21zGAMgASgBIiMKDFdhdGNoUmVxdWVzdBITCgtpbnRlcnZhbF9tcxgBIAEoDSKCAgoIU25hcHNob3QSDwoHdW5peF9tcxgBIAEoBBIrCghzZXNzaW9ucxgCIAMoCzIZLmNhcmljc2hvcC52MS5TZXNzaW9uSW5mbxIsCgZzdGFnZXMYAyADKAsyHC5jYXJpY3Nob3AudjEuU3RhZ2VIaXN0b2dyYW0SGQoRZXZlbnRzX3Blcl9zZWNvbmQYBCABKAESFQoNcHJldmlld19kcm9wcxgFIAEoBBIPCgdyZWZ1c2VkGAYgASgEEg4KBmVycm9ycxgHIAEoBBISCgpzdXBlcnNlZGVkGAggASgEEhAKCHVwdGltZV9zGAkgASgBEhEKCWNhbmNlbGxlZBgKIAEoBCKQAgoLU2Vzc2lvbkluZm8SEgoKc2Vzc2lvbl9pZBgBIAEoCRIMCgRwZWVyGAIgASgJEiYKCnBob3RvX3NpemUYAyABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZRIOCgZldmVudHMYBCABKAQSDwoHcmVmdXNlZBgFIAEoBBIvCgxsYXN0X3RpbWluZ3MYBiADKAsyGS5jYXJpY3Nob3AudjEuU3RhZ2VUaW1pbmcSKQoFc3RhdGUYByABKA4yGi5jYXJpY3Nob3AudjEuU2Vzc2lvblN0YXRlEg8KB2lkbGVfbXMYCCABKAESEgoKc3VwZXJzZWRlZBgJIAEoBBIVCg1wcmV2aWV3X2Ryb3BzGAogASgEIlQKDlN0YWdlSGlzdG9ncmFtEg0KBXN0YWdlGAEgASgJEhAKCHVwcGVyX21zGAIgAygBEg4KBmNvdW50cxgDIAMoBBIRCglidWRnZXRfbXMYBCABKAEqOwoEVmlldxIUChBWSUVXX1VOU1BFQ0lGSUVEEAASDgoKVklFV19GUk9OVBABEg0KCVZJRVdfU0lERRACKjsKBFRvb2wSFAoQVE9PTF9VTlNQRUNJRklFRBAAEg4KClRPT0xfRVJBU0UQARINCglUT09MX0RSQVcQAirJAwoLUmVmdXNhbENvZGUSHAoYUkVGVVNBTF9DT0RFX1VOU1BFQ0lGSUVEEAASGQoVUkVGVVNBTF9DT0RFX05PVF9PUEVOEAESHQoZUkVGVVNBTF9DT0RFX0FMUkVBRFlfT1BFThACEhoKFlJFRlVTQUxfQ09ERV9CQURfUEhPVE8QAxIgChxSRUZVU0FMX0NPREVfUEhPVE9fVE9PX0xBUkdFEAQSGAoUUkVGVVNBTF9DT0RFX05PX0ZBQ0UQBRIaChZSRUZVU0FMX0NPREVfQkFEX0VWRU5UEAYSHQoZUkVGVVNBTF9DT0RFX1NUUk9LRV9PUkRFUhAHEhsKF1JFRlVTQUxfQ09ERV9CQURfU1RST0tFEAgSIAocUkVGVVNBTF9DT0RFX05PVEhJTkdfVE9fVU5ETxAJEiAKHFJFRlVTQUxfQ09ERV9OT1RISU5HX1RPX1JFRE8QChIWChJSRUZVU0FMX0NPREVfTElNSVQQCxIeChpSRUZVU0FMX0NPREVfVU5JTVBMRU1FTlRFRBAMEhkKFVJFRlVTQUxfQ09ERV9JTlRFUk5BTBANEhsKF1JFRlVTQUxfQ09ERV9OT19TRVNTSU9OEA4qWAoLSW1hZ2VGb3JtYXQSHAoYSU1BR0VfRk9STUFUX1VOU1BFQ0lGSUVEEAASFAoQSU1BR0VfRk9STUFUX1BORxABEhUKEUlNQUdFX0ZPUk1BVF9KUEVHEAIq0wEKDFNlc3Npb25TdGF0ZRIdChlTRVNTSU9OX1NUQVRFX1VOU1BFQ0lGSUVEEAASGQoVU0VTU0lPTl9TVEFURV9PUEVOSU5HEAESFgoSU0VTU0lPTl9TVEFURV9JRExFEAISGQoVU0VTU0lPTl9TVEFURV9EUkFXSU5HEAMSGgoWU0VTU0lPTl9TVEFURV9VUERBVElORxAEEh4KGlNFU1NJT05fU1RBVEVfU1lOVEhFU0laSU5HEAUSGgoWU0VTU0lPTl9TVEFURV9ERVRBQ0hFRBAGMtcCCgVDYXJpYxJACgREcmF3EhkuY2FyaWNzaG9wLnYxLkNsaWVudEV2ZW50GhkuY2FyaWNzaG9wLnYxLlNlcnZlckV2ZW50KAEwARJACgZBdHRhY2gSGS5jYXJpY3Nob3AudjEuQ2xpZW50RXZlbnQaGS5jYXJpY3Nob3AudjEuU2VydmVyRXZlbnQwARI6CgRTZW5kEhkuY2FyaWNzaG9wLnYxLlNlbmRSZXF1ZXN0GhcuY2FyaWNzaG9wLnYxLlNlbmRSZXBseRI8CgZVcGxvYWQSGC5jYXJpY3Nob3AudjEuUGhvdG9DaHVuaxoWLmNhcmljc2hvcC52MS5VcGxvYWRlZCgBElAKClN5bnRoZXNpemUSHy5jYXJpY3Nob3AudjEuU3ludGhlc2l6ZVJlcXVlc3QaHy5jYXJpY3Nob3AudjEuU3ludGhlc2lzUHJvZ3Jlc3MwATJICgdNb25pdG9yEj0KBVdhdGNoEhouY2FyaWNzaG9wLnYxLldhdGNoUmVxdWVzdBoWLmNhcmljc2hvcC52MS5TbmFwc2hvdDABYgZwcm90bzM");
+  fileDesc("ChxjYXJpY3Nob3AvdjEvY2FyaWNzaG9wLnByb3RvEgxjYXJpY3Nob3AudjEi7AMKC0NsaWVudEV2ZW50EiIKBG9wZW4YASABKAsyEi5jYXJpY3Nob3AudjEuT3BlbkgAEjEKDHN0cm9rZV9iZWdpbhgCIAEoCzIZLmNhcmljc2hvcC52MS5TdHJva2VCZWdpbkgAEi8KC3N0cm9rZV9tb3ZlGAMgASgLMhguY2FyaWNzaG9wLnYxLlN0cm9rZU1vdmVIABItCgpzdHJva2VfZW5kGAQgASgLMhcuY2FyaWNzaG9wLnYxLlN0cm9rZUVuZEgAEikKCHNldF92aWV3GAUgASgLMhUuY2FyaWNzaG9wLnYxLlNldFZpZXdIABIiCgR1bmRvGAYgASgLMhIuY2FyaWNzaG9wLnYxLlVuZG9IABIiCgRyZWRvGAcgASgLMhIuY2FyaWNzaG9wLnYxLlJlZG9IABI1Cg5tb3V0aF90ZW1wbGF0ZRgIIAEoCzIbLmNhcmljc2hvcC52MS5Nb3V0aFRlbXBsYXRlSAASKQoIZWFyX2VkaXQYCSABKAsyFS5jYXJpY3Nob3AudjEuRWFyRWRpdEgAEiYKBnJlc3VtZRgKIAEoCzIULmNhcmljc2hvcC52MS5SZXN1bWVIABIgCgNlbmQYCyABKAsyES5jYXJpY3Nob3AudjEuRW5kSABCBwoFZXZlbnQiBQoDRW5kIlUKBlJlc3VtZRISCgpzZXNzaW9uX2lkGAEgASgJEg0KBXRva2VuGAIgASgJEigKDHByZXZpZXdfc2l6ZRgDIAEoCzISLmNhcmljc2hvcC52MS5TaXplIp4BCgRPcGVuEhUKC3Bob3RvX2J5dGVzGAEgASgMSAASEgoIcGhvdG9faWQYAiABKAlIABISCgpmYWNlX2luZGV4GAMgASgNEigKDHByZXZpZXdfc2l6ZRgEIAEoCzISLmNhcmljc2hvcC52MS5TaXplEiQKCGZhY2VfYm94GAUgASgLMhIuY2FyaWNzaG9wLnYxLkZhY2VCBwoFcGhvdG8iJQoEU2l6ZRINCgV3aWR0aBgBIAEoDRIOCgZoZWlnaHQYAiABKA0iQQoJUGVuU2FtcGxlEgkKAXgYASABKAISCQoBeRgCIAEoAhIQCghwcmVzc3VyZRgDIAEoAhIMCgR0X21zGAQgASgBInoKC1N0cm9rZUJlZ2luEiAKBHRvb2wYASABKA4yEi5jYXJpY3Nob3AudjEuVG9vbBIgCgR2aWV3GAIgASgOMhIuY2FyaWNzaG9wLnYxLlZpZXcSJwoGc2FtcGxlGAMgASgLMhcuY2FyaWNzaG9wLnYxLlBlblNhbXBsZSI2CgpTdHJva2VNb3ZlEigKB3NhbXBsZXMYASADKAsyFy5jYXJpY3Nob3AudjEuUGVuU2FtcGxlIjUKCVN0cm9rZUVuZBIoCgdzYW1wbGVzGAEgAygLMhcuY2FyaWNzaG9wLnYxLlBlblNhbXBsZSIrCgdTZXRWaWV3EiAKBHZpZXcYASABKA4yEi5jYXJpY3Nob3AudjEuVmlldyIGCgRVbmRvIgYKBFJlZG8iGwoNTW91dGhUZW1wbGF0ZRIKCgJpZBgBIAEoCSJUCgdFYXJFZGl0EiMKBnRyYWNlZBgBIAMoCzITLmNhcmljc2hvcC52MS5Qb2ludBIkCgdyZWRyYXduGAIgAygLMhMuY2FyaWNzaG9wLnYxLlBvaW50Ih0KBVBvaW50EgkKAXgYASABKAISCQoBeRgCIAEoAiJ2CgtTZW5kUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJEg0KBXRva2VuGAIgASgJEhkKEWZpcnN0X2V2ZW50X2luZGV4GAMgASgEEikKBmV2ZW50cxgEIAMoCzIZLmNhcmljc2hvcC52MS5DbGllbnRFdmVudCILCglTZW5kUmVwbHkikgEKC1NlcnZlckV2ZW50EiYKBm9wZW5lZBgBIAEoCzIULmNhcmljc2hvcC52MS5PcGVuZWRIABIoCgd1cGRhdGVkGAIgASgLMhUuY2FyaWNzaG9wLnYxLlVwZGF0ZWRIABIoCgdyZWZ1c2VkGAMgASgLMhUuY2FyaWNzaG9wLnYxLlJlZnVzZWRIAEIHCgVldmVudCLqAQoGT3BlbmVkEhIKCnNlc3Npb25faWQYASABKAkSJgoKcGhvdG9fc2l6ZRgCIAEoCzISLmNhcmljc2hvcC52MS5TaXplEiEKBWZhY2VzGAMgAygLMhIuY2FyaWNzaG9wLnYxLkZhY2USJwoFZnJvbnQYBCABKAsyGC5jYXJpY3Nob3AudjEuVmlld0N1cnZlcxImCgRzaWRlGAUgASgLMhguY2FyaWNzaG9wLnYxLlZpZXdDdXJ2ZXMSDQoFdG9rZW4YBiABKAkSDQoFZWRpdHMYByABKAQSEgoKZmFjZV9pbmRleBgIIAEoDSJKCgRGYWNlEgkKAXgYASABKAISCQoBeRgCIAEoAhINCgV3aWR0aBgDIAEoAhIOCgZoZWlnaHQYBCABKAISDQoFc2NvcmUYBSABKAIiUwoKVmlld0N1cnZlcxIgCgR2aWV3GAEgASgOMhIuY2FyaWNzaG9wLnYxLlZpZXcSIwoGY3VydmVzGAIgAygLMhMuY2FyaWNzaG9wLnYxLkN1cnZlIjEKBUN1cnZlEgwKBG5hbWUYASABKAkSDgoGY2xvc2VkGAIgASgIEgoKAnh5GAMgAygCIt4BCgdVcGRhdGVkEhMKC2V2ZW50X2luZGV4GAEgASgEEicKBWZyb250GAIgASgLMhguY2FyaWNzaG9wLnYxLlZpZXdDdXJ2ZXMSJgoEc2lkZRgDIAEoCzIYLmNhcmljc2hvcC52MS5WaWV3Q3VydmVzEhQKDHByZXZpZXdfanBlZxgEIAEoDBIqCgd0aW1pbmdzGAUgAygLMhkuY2FyaWNzaG9wLnYxLlN0YWdlVGltaW5nEhIKCnN1cGVyc2VkZWQYBiABKAgSFwoPcHJldmlld19kcm9wcGVkGAcgASgIIigKC1N0YWdlVGltaW5nEg0KBXN0YWdlGAEgASgJEgoKAm1zGAIgASgBIlgKB1JlZnVzZWQSEwoLZXZlbnRfaW5kZXgYASABKAQSJwoEY29kZRgCIAEoDjIZLmNhcmljc2hvcC52MS5SZWZ1c2FsQ29kZRIPCgdtZXNzYWdlGAMgASgJIi8KClBob3RvQ2h1bmsSEwoLdG90YWxfYnl0ZXMYASABKAQSDAoEZGF0YRgCIAEoDCJUCghVcGxvYWRlZBIQCghwaG90b19pZBgBIAEoCRIOCgZzaGEyNTYYAiABKAkSJgoKcGhvdG9fc2l6ZRgDIAEoCzISLmNhcmljc2hvcC52MS5TaXplIncKEVN5bnRoZXNpemVSZXF1ZXN0EhIKCnNlc3Npb25faWQYASABKAkSDQoFdG9rZW4YBCABKAkSKQoGZm9ybWF0GAIgASgOMhkuY2FyaWNzaG9wLnYxLkltYWdlRm9ybWF0EhQKDGluY2x1ZGVfbWVzaBgDIAEoCCLKAQoRU3ludGhlc2lzUHJvZ3Jlc3MSLwoKc3RhZ2VfZG9uZRgBIAEoCzIZLmNhcmljc2hvcC52MS5TdGFnZVRpbWluZ0gAEiYKB3BpY3R1cmUYAiABKAsyEy5jYXJpY3Nob3AudjEuQ2h1bmtIABIjCgRtZXNoGAMgASgLMhMuY2FyaWNzaG9wLnYxLkNodW5rSAASKwoEZG9uZRgEIAEoCzIbLmNhcmljc2hvcC52MS5TeW50aGVzaXNEb25lSABCCgoIcHJvZ3Jlc3MiOgoFQ2h1bmsSDgoGb2Zmc2V0GAEgASgEEhMKC3RvdGFsX2J5dGVzGAIgASgEEgwKBGRhdGEYAyABKAwidgoNU3ludGhlc2lzRG9uZRIoCgxwaWN0dXJlX3NpemUYASABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZRIpCgZmb3JtYXQYAiABKA4yGS5jYXJpY3Nob3AudjEuSW1hZ2VGb3JtYXQSEAoIdG90YWxfbXMYAyABKAEiIwoMV2F0Y2hSZXF1ZXN0EhMKC2ludGVydmFsX21zGAEgASgNIoICCghTbmFwc2hvdBIPCgd1bml4X21zGAEgASgEEisKCHNlc3Npb25zGAIgAygLMhkuY2FyaWNzaG9wLnYxLlNlc3Npb25JbmZvEiwKBnN0YWdlcxgDIAMoCzIcLmNhcmljc2hvcC52MS5TdGFnZUhpc3RvZ3JhbRIZChFldmVudHNfcGVyX3NlY29uZBgEIAEoARIVCg1wcmV2aWV3X2Ryb3BzGAUgASgEEg8KB3JlZnVzZWQYBiABKAQSDgoGZXJyb3JzGAcgASgEEhIKCnN1cGVyc2VkZWQYCCABKAQSEAoIdXB0aW1lX3MYCSABKAESEQoJY2FuY2VsbGVkGAogASgEIpACCgtTZXNzaW9uSW5mbxISCgpzZXNzaW9uX2lkGAEgASgJEgwKBHBlZXIYAiABKAkSJgoKcGhvdG9fc2l6ZRgDIAEoCzISLmNhcmljc2hvcC52MS5TaXplEg4KBmV2ZW50cxgEIAEoBBIPCgdyZWZ1c2VkGAUgASgEEi8KDGxhc3RfdGltaW5ncxgGIAMoCzIZLmNhcmljc2hvcC52MS5TdGFnZVRpbWluZxIpCgVzdGF0ZRgHIAEoDjIaLmNhcmljc2hvcC52MS5TZXNzaW9uU3RhdGUSDwoHaWRsZV9tcxgIIAEoARISCgpzdXBlcnNlZGVkGAkgASgEEhUKDXByZXZpZXdfZHJvcHMYCiABKAQiVAoOU3RhZ2VIaXN0b2dyYW0SDQoFc3RhZ2UYASABKAkSEAoIdXBwZXJfbXMYAiADKAESDgoGY291bnRzGAMgAygEEhEKCWJ1ZGdldF9tcxgEIAEoASo7CgRWaWV3EhQKEFZJRVdfVU5TUEVDSUZJRUQQABIOCgpWSUVXX0ZST05UEAESDQoJVklFV19TSURFEAIqOwoEVG9vbBIUChBUT09MX1VOU1BFQ0lGSUVEEAASDgoKVE9PTF9FUkFTRRABEg0KCVRPT0xfRFJBVxACKskDCgtSZWZ1c2FsQ29kZRIcChhSRUZVU0FMX0NPREVfVU5TUEVDSUZJRUQQABIZChVSRUZVU0FMX0NPREVfTk9UX09QRU4QARIdChlSRUZVU0FMX0NPREVfQUxSRUFEWV9PUEVOEAISGgoWUkVGVVNBTF9DT0RFX0JBRF9QSE9UTxADEiAKHFJFRlVTQUxfQ09ERV9QSE9UT19UT09fTEFSR0UQBBIYChRSRUZVU0FMX0NPREVfTk9fRkFDRRAFEhoKFlJFRlVTQUxfQ09ERV9CQURfRVZFTlQQBhIdChlSRUZVU0FMX0NPREVfU1RST0tFX09SREVSEAcSGwoXUkVGVVNBTF9DT0RFX0JBRF9TVFJPS0UQCBIgChxSRUZVU0FMX0NPREVfTk9USElOR19UT19VTkRPEAkSIAocUkVGVVNBTF9DT0RFX05PVEhJTkdfVE9fUkVETxAKEhYKElJFRlVTQUxfQ09ERV9MSU1JVBALEh4KGlJFRlVTQUxfQ09ERV9VTklNUExFTUVOVEVEEAwSGQoVUkVGVVNBTF9DT0RFX0lOVEVSTkFMEA0SGwoXUkVGVVNBTF9DT0RFX05PX1NFU1NJT04QDipYCgtJbWFnZUZvcm1hdBIcChhJTUFHRV9GT1JNQVRfVU5TUEVDSUZJRUQQABIUChBJTUFHRV9GT1JNQVRfUE5HEAESFQoRSU1BR0VfRk9STUFUX0pQRUcQAirTAQoMU2Vzc2lvblN0YXRlEh0KGVNFU1NJT05fU1RBVEVfVU5TUEVDSUZJRUQQABIZChVTRVNTSU9OX1NUQVRFX09QRU5JTkcQARIWChJTRVNTSU9OX1NUQVRFX0lETEUQAhIZChVTRVNTSU9OX1NUQVRFX0RSQVdJTkcQAxIaChZTRVNTSU9OX1NUQVRFX1VQREFUSU5HEAQSHgoaU0VTU0lPTl9TVEFURV9TWU5USEVTSVpJTkcQBRIaChZTRVNTSU9OX1NUQVRFX0RFVEFDSEVEEAYy1wIKBUNhcmljEkAKBERyYXcSGS5jYXJpY3Nob3AudjEuQ2xpZW50RXZlbnQaGS5jYXJpY3Nob3AudjEuU2VydmVyRXZlbnQoATABEkAKBkF0dGFjaBIZLmNhcmljc2hvcC52MS5DbGllbnRFdmVudBoZLmNhcmljc2hvcC52MS5TZXJ2ZXJFdmVudDABEjoKBFNlbmQSGS5jYXJpY3Nob3AudjEuU2VuZFJlcXVlc3QaFy5jYXJpY3Nob3AudjEuU2VuZFJlcGx5EjwKBlVwbG9hZBIYLmNhcmljc2hvcC52MS5QaG90b0NodW5rGhYuY2FyaWNzaG9wLnYxLlVwbG9hZGVkKAESUAoKU3ludGhlc2l6ZRIfLmNhcmljc2hvcC52MS5TeW50aGVzaXplUmVxdWVzdBofLmNhcmljc2hvcC52MS5TeW50aGVzaXNQcm9ncmVzczABMkgKB01vbml0b3ISPQoFV2F0Y2gSGi5jYXJpY3Nob3AudjEuV2F0Y2hSZXF1ZXN0GhYuY2FyaWNzaG9wLnYxLlNuYXBzaG90MAFiBnByb3RvMw");
 
 /**
  * What a tablet sends. Events are numbered from 0 in the order sent; that
@@ -107,6 +107,16 @@ export type ClientEvent = Message<"caricshop.v1.ClientEvent"> & {
      */
     value: Resume;
     case: "resume";
+  } | {
+    /**
+     * Ends the session: once every event before it is answered, the session
+     * ends (its journal is deleted) and the server ends the stream (status
+     * OK). Nothing after it is read.
+     *
+     * @generated from field: caricshop.v1.End end = 11;
+     */
+    value: End;
+    case: "end";
   } | { case: undefined; value?: undefined };
 };
 
@@ -116,6 +126,19 @@ export type ClientEvent = Message<"caricshop.v1.ClientEvent"> & {
  */
 export const ClientEventSchema: GenMessage<ClientEvent> = /*@__PURE__*/
   messageDesc(file_caricshop_v1_caricshop, 0);
+
+/**
+ * @generated from message caricshop.v1.End
+ */
+export type End = Message<"caricshop.v1.End"> & {
+};
+
+/**
+ * Describes the message caricshop.v1.End.
+ * Use `create(EndSchema)` to create a new message.
+ */
+export const EndSchema: GenMessage<End> = /*@__PURE__*/
+  messageDesc(file_caricshop_v1_caricshop, 1);
 
 /**
  * The first event of a stream that takes up an open session; answered with
@@ -147,7 +170,7 @@ export type Resume = Message<"caricshop.v1.Resume"> & {
  * Use `create(ResumeSchema)` to create a new message.
  */
 export const ResumeSchema: GenMessage<Resume> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 1);
+  messageDesc(file_caricshop_v1_caricshop, 2);
 
 /**
  * The first event of a stream: the photo and which face to draw on.
@@ -208,7 +231,7 @@ export type Open = Message<"caricshop.v1.Open"> & {
  * Use `create(OpenSchema)` to create a new message.
  */
 export const OpenSchema: GenMessage<Open> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 2);
+  messageDesc(file_caricshop_v1_caricshop, 3);
 
 /**
  * @generated from message caricshop.v1.Size
@@ -230,7 +253,7 @@ export type Size = Message<"caricshop.v1.Size"> & {
  * Use `create(SizeSchema)` to create a new message.
  */
 export const SizeSchema: GenMessage<Size> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 3);
+  messageDesc(file_caricshop_v1_caricshop, 4);
 
 /**
  * One pen sample.
@@ -269,7 +292,7 @@ export type PenSample = Message<"caricshop.v1.PenSample"> & {
  * Use `create(PenSampleSchema)` to create a new message.
  */
 export const PenSampleSchema: GenMessage<PenSample> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 4);
+  messageDesc(file_caricshop_v1_caricshop, 5);
 
 /**
  * The pen touched down: starts a stroke in `view` with `tool`. The view must
@@ -299,7 +322,7 @@ export type StrokeBegin = Message<"caricshop.v1.StrokeBegin"> & {
  * Use `create(StrokeBeginSchema)` to create a new message.
  */
 export const StrokeBeginSchema: GenMessage<StrokeBegin> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 5);
+  messageDesc(file_caricshop_v1_caricshop, 6);
 
 /**
  * More samples of the stroke being drawn (one or a batch).
@@ -318,7 +341,7 @@ export type StrokeMove = Message<"caricshop.v1.StrokeMove"> & {
  * Use `create(StrokeMoveSchema)` to create a new message.
  */
 export const StrokeMoveSchema: GenMessage<StrokeMove> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 6);
+  messageDesc(file_caricshop_v1_caricshop, 7);
 
 /**
  * The pen lifted: the stroke, with these last samples (possibly none), is
@@ -338,7 +361,7 @@ export type StrokeEnd = Message<"caricshop.v1.StrokeEnd"> & {
  * Use `create(StrokeEndSchema)` to create a new message.
  */
 export const StrokeEndSchema: GenMessage<StrokeEnd> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 7);
+  messageDesc(file_caricshop_v1_caricshop, 8);
 
 /**
  * Switches the view strokes are drawn in.
@@ -357,7 +380,7 @@ export type SetView = Message<"caricshop.v1.SetView"> & {
  * Use `create(SetViewSchema)` to create a new message.
  */
 export const SetViewSchema: GenMessage<SetView> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 8);
+  messageDesc(file_caricshop_v1_caricshop, 9);
 
 /**
  * Undoes the last stroke (in whichever view it was drawn).
@@ -372,7 +395,7 @@ export type Undo = Message<"caricshop.v1.Undo"> & {
  * Use `create(UndoSchema)` to create a new message.
  */
 export const UndoSchema: GenMessage<Undo> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 9);
+  messageDesc(file_caricshop_v1_caricshop, 10);
 
 /**
  * Redoes the last undone stroke.
@@ -387,7 +410,7 @@ export type Redo = Message<"caricshop.v1.Redo"> & {
  * Use `create(RedoSchema)` to create a new message.
  */
 export const RedoSchema: GenMessage<Redo> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 10);
+  messageDesc(file_caricshop_v1_caricshop, 11);
 
 /**
  * Refinement (§6.2): the synthesized photo's mouth opening is filled with a
@@ -410,7 +433,7 @@ export type MouthTemplate = Message<"caricshop.v1.MouthTemplate"> & {
  * Use `create(MouthTemplateSchema)` to create a new message.
  */
 export const MouthTemplateSchema: GenMessage<MouthTemplate> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 11);
+  messageDesc(file_caricshop_v1_caricshop, 12);
 
 /**
  * Refinement (§6.2): the synthesized photo's ear is deformed, given as its
@@ -436,7 +459,7 @@ export type EarEdit = Message<"caricshop.v1.EarEdit"> & {
  * Use `create(EarEditSchema)` to create a new message.
  */
 export const EarEditSchema: GenMessage<EarEdit> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 12);
+  messageDesc(file_caricshop_v1_caricshop, 13);
 
 /**
  * @generated from message caricshop.v1.Point
@@ -458,7 +481,7 @@ export type Point = Message<"caricshop.v1.Point"> & {
  * Use `create(PointSchema)` to create a new message.
  */
 export const PointSchema: GenMessage<Point> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 13);
+  messageDesc(file_caricshop_v1_caricshop, 14);
 
 /**
  * Events for an Attach stream's session.
@@ -496,7 +519,7 @@ export type SendRequest = Message<"caricshop.v1.SendRequest"> & {
  * Use `create(SendRequestSchema)` to create a new message.
  */
 export const SendRequestSchema: GenMessage<SendRequest> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 14);
+  messageDesc(file_caricshop_v1_caricshop, 15);
 
 /**
  * The events were queued for the session (their answers come on the Attach
@@ -512,7 +535,7 @@ export type SendReply = Message<"caricshop.v1.SendReply"> & {
  * Use `create(SendReplySchema)` to create a new message.
  */
 export const SendReplySchema: GenMessage<SendReply> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 15);
+  messageDesc(file_caricshop_v1_caricshop, 16);
 
 /**
  * What the daemon sends on a drawing stream.
@@ -549,7 +572,7 @@ export type ServerEvent = Message<"caricshop.v1.ServerEvent"> & {
  * Use `create(ServerEventSchema)` to create a new message.
  */
 export const ServerEventSchema: GenMessage<ServerEvent> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 16);
+  messageDesc(file_caricshop_v1_caricshop, 17);
 
 /**
  * The session is open.
@@ -617,7 +640,7 @@ export type Opened = Message<"caricshop.v1.Opened"> & {
  * Use `create(OpenedSchema)` to create a new message.
  */
 export const OpenedSchema: GenMessage<Opened> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 17);
+  messageDesc(file_caricshop_v1_caricshop, 18);
 
 /**
  * A face found in the photo: its detection box in photo pixels.
@@ -658,7 +681,7 @@ export type Face = Message<"caricshop.v1.Face"> & {
  * Use `create(FaceSchema)` to create a new message.
  */
 export const FaceSchema: GenMessage<Face> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 18);
+  messageDesc(file_caricshop_v1_caricshop, 19);
 
 /**
  * The named feature curves of one view, in a fixed order. Front view names
@@ -685,7 +708,7 @@ export type ViewCurves = Message<"caricshop.v1.ViewCurves"> & {
  * Use `create(ViewCurvesSchema)` to create a new message.
  */
 export const ViewCurvesSchema: GenMessage<ViewCurves> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 19);
+  messageDesc(file_caricshop_v1_caricshop, 20);
 
 /**
  * A polyline; point k is (xy[2k], xy[2k+1]).
@@ -714,7 +737,7 @@ export type Curve = Message<"caricshop.v1.Curve"> & {
  * Use `create(CurveSchema)` to create a new message.
  */
 export const CurveSchema: GenMessage<Curve> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 20);
+  messageDesc(file_caricshop_v1_caricshop, 21);
 
 /**
  * The answer to an applied event (a stroke, a view switch, undo, redo, a
@@ -781,7 +804,7 @@ export type Updated = Message<"caricshop.v1.Updated"> & {
  * Use `create(UpdatedSchema)` to create a new message.
  */
 export const UpdatedSchema: GenMessage<Updated> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 21);
+  messageDesc(file_caricshop_v1_caricshop, 22);
 
 /**
  * @generated from message caricshop.v1.StageTiming
@@ -807,7 +830,7 @@ export type StageTiming = Message<"caricshop.v1.StageTiming"> & {
  * Use `create(StageTimingSchema)` to create a new message.
  */
 export const StageTimingSchema: GenMessage<StageTiming> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 22);
+  messageDesc(file_caricshop_v1_caricshop, 23);
 
 /**
  * @generated from message caricshop.v1.Refused
@@ -836,7 +859,7 @@ export type Refused = Message<"caricshop.v1.Refused"> & {
  * Use `create(RefusedSchema)` to create a new message.
  */
 export const RefusedSchema: GenMessage<Refused> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 23);
+  messageDesc(file_caricshop_v1_caricshop, 24);
 
 /**
  * A piece of a photo; the first names its size, the pieces come in order.
@@ -862,7 +885,7 @@ export type PhotoChunk = Message<"caricshop.v1.PhotoChunk"> & {
  * Use `create(PhotoChunkSchema)` to create a new message.
  */
 export const PhotoChunkSchema: GenMessage<PhotoChunk> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 24);
+  messageDesc(file_caricshop_v1_caricshop, 25);
 
 /**
  * @generated from message caricshop.v1.Uploaded
@@ -893,7 +916,7 @@ export type Uploaded = Message<"caricshop.v1.Uploaded"> & {
  * Use `create(UploadedSchema)` to create a new message.
  */
 export const UploadedSchema: GenMessage<Uploaded> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 25);
+  messageDesc(file_caricshop_v1_caricshop, 26);
 
 /**
  * @generated from message caricshop.v1.SynthesizeRequest
@@ -929,7 +952,7 @@ export type SynthesizeRequest = Message<"caricshop.v1.SynthesizeRequest"> & {
  * Use `create(SynthesizeRequestSchema)` to create a new message.
  */
 export const SynthesizeRequestSchema: GenMessage<SynthesizeRequest> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 26);
+  messageDesc(file_caricshop_v1_caricshop, 27);
 
 /**
  * @generated from message caricshop.v1.SynthesisProgress
@@ -980,7 +1003,7 @@ export type SynthesisProgress = Message<"caricshop.v1.SynthesisProgress"> & {
  * Use `create(SynthesisProgressSchema)` to create a new message.
  */
 export const SynthesisProgressSchema: GenMessage<SynthesisProgress> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 27);
+  messageDesc(file_caricshop_v1_caricshop, 28);
 
 /**
  * @generated from message caricshop.v1.Chunk
@@ -1009,7 +1032,7 @@ export type Chunk = Message<"caricshop.v1.Chunk"> & {
  * Use `create(ChunkSchema)` to create a new message.
  */
 export const ChunkSchema: GenMessage<Chunk> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 28);
+  messageDesc(file_caricshop_v1_caricshop, 29);
 
 /**
  * @generated from message caricshop.v1.SynthesisDone
@@ -1038,7 +1061,7 @@ export type SynthesisDone = Message<"caricshop.v1.SynthesisDone"> & {
  * Use `create(SynthesisDoneSchema)` to create a new message.
  */
 export const SynthesisDoneSchema: GenMessage<SynthesisDone> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 29);
+  messageDesc(file_caricshop_v1_caricshop, 30);
 
 /**
  * @generated from message caricshop.v1.WatchRequest
@@ -1057,7 +1080,7 @@ export type WatchRequest = Message<"caricshop.v1.WatchRequest"> & {
  * Use `create(WatchRequestSchema)` to create a new message.
  */
 export const WatchRequestSchema: GenMessage<WatchRequest> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 30);
+  messageDesc(file_caricshop_v1_caricshop, 31);
 
 /**
  * The daemon's state at one moment.
@@ -1137,7 +1160,7 @@ export type Snapshot = Message<"caricshop.v1.Snapshot"> & {
  * Use `create(SnapshotSchema)` to create a new message.
  */
 export const SnapshotSchema: GenMessage<Snapshot> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 31);
+  messageDesc(file_caricshop_v1_caricshop, 32);
 
 /**
  * @generated from message caricshop.v1.SessionInfo
@@ -1210,7 +1233,7 @@ export type SessionInfo = Message<"caricshop.v1.SessionInfo"> & {
  * Use `create(SessionInfoSchema)` to create a new message.
  */
 export const SessionInfoSchema: GenMessage<SessionInfo> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 32);
+  messageDesc(file_caricshop_v1_caricshop, 33);
 
 /**
  * Counts of latencies falling into buckets: bucket k holds latencies in
@@ -1250,7 +1273,7 @@ export type StageHistogram = Message<"caricshop.v1.StageHistogram"> & {
  * Use `create(StageHistogramSchema)` to create a new message.
  */
 export const StageHistogramSchema: GenMessage<StageHistogram> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 33);
+  messageDesc(file_caricshop_v1_caricshop, 34);
 
 /**
  * @generated from enum caricshop.v1.View
@@ -1517,10 +1540,11 @@ export const Caric: GenService<{
   /**
    * One drawing session: the client opens it on a photo, then streams pen
    * samples, view switches and undo/redo; every completed stroke (and every
-   * other edit) is answered with Updated or Refused, in order. A stream the
-   * client closes ends its session; one that breaks (the network, a daemon
-   * restart) leaves the session, journalled, to be resumed until the idle
-   * timeout.
+   * other edit) is answered with Updated or Refused, in order. A session
+   * ends only when its client sends End (or after the daemon's idle
+   * timeout): a stream that stops any other way — closed without End,
+   * cancelled, past its deadline, its channel closed, the network or the
+   * daemon gone — leaves the session, journalled, to be resumed.
    *
    * @generated from rpc caricshop.v1.Caric.Draw
    */
@@ -1533,7 +1557,10 @@ export const Caric: GenService<{
    * Draw for browsers, whose gRPC-Web has no client streaming: Attach sends
    * the first event (Open or Resume) and returns the stream Draw would
    * answer on; Send delivers the events after it, in order, to be answered
-   * there. The session ends as a Draw session does, with the Attach stream.
+   * there. An Attach session ends on End like a Draw session; one whose
+   * Attach stream stops without End (a closed tab) is ended after the
+   * daemon's detach grace (default 60 s: long enough for a reload to
+   * resume it), unless resumed before.
    *
    * @generated from rpc caricshop.v1.Caric.Attach
    */
