@@ -66,9 +66,12 @@ impl Interceptor for Bearer {
     }
 }
 
-/// Equal, in time that does not depend on where they differ.
+/// Equal, in time that depends neither on where they differ nor on their
+/// lengths: their SHA-256 digests compared in constant time.
 fn same(a: &[u8], b: &[u8]) -> bool {
-    a.len() == b.len() && a.iter().zip(b).fold(0, |acc, (x, y)| acc | (x ^ y)) == 0
+    use sha2::{Digest, Sha256};
+    use subtle::ConstantTimeEq;
+    Sha256::digest(a).ct_eq(&Sha256::digest(b)).into()
 }
 
 /// The TLS configuration, if any; refuses to serve off loopback without

@@ -28,7 +28,7 @@ impl Key {
     /// Whether `other` is this key, in time that does not depend on where
     /// they differ (for tokens).
     pub fn matches(&self, other: &Key) -> bool {
-        self.0.iter().zip(&other.0).fold(0, |acc, (a, b)| acc | (a ^ b)) == 0
+        subtle::ConstantTimeEq::ct_eq(&self.0[..], &other.0[..]).into()
     }
 }
 
