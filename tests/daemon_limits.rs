@@ -13,7 +13,7 @@ use caric_wire::v1::client_event::Event;
 use caric_wire::v1::server_event::Event as Answer;
 use caric_wire::v1::{
     ClientEvent, EarEdit, MouthTemplate, Open, PenSample, Point, Redo, RefusalCode, Resume, SetView, Size, StrokeBegin, StrokeEnd, StrokeMove,
-    Undo, open,
+    Undo, View, open,
 };
 use client::{Daemon, Draw, config, connect, opened, photo_bytes, refused, start, start_with, temp_dir, updated};
 use proptest::prelude::*;
@@ -35,8 +35,32 @@ async fn a_message_over_the_size_limit_ends_its_call_and_the_daemon_goes_on() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_session_s_edits_are_limited_over_all_its_streams() {
+    let (_, mut client) = start_with(caricd::Config { max_edits_per_session: 2, ..config() }).await;
+    let view = |v: View| Event::SetView(SetView { view: v as i32 });
+    let mut draw = Draw::new(&mut client).await;
+    let o = opened(draw.open(photo_bytes()).await);
+    draw.send(view(View::Side)).await;
+    updated(draw.answer().await);
+    draw.send(view(View::Front)).await;
+    updated(draw.answer().await);
+    draw.send(view(View::Side)).await;
+    let r = refused(draw.answer().await);
+    assert_eq!((r.event_index, r.code()), (3, RefusalCode::Limit), "{}", r.message);
+    assert!(r.message.contains("at most 2 edits"), "{}", r.message);
+    // A new stream does not start a new count.
+    draw.close();
+    assert!(draw.next().await.unwrap().is_none());
+    let mut again = Draw::new(&mut client).await;
+    assert_eq!(opened(again.resume(&o.session_id, &o.token).await).edits, 2);
+    again.send(view(View::Side)).await;
+    assert_eq!(refused(again.answer().await).code(), RefusalCode::Limit, "the session's third edit, on its second stream");
+    again.end().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn sessions_and_events_over_their_limits_are_refused_by_name() {
-    let (_, mut client) = start_with(caricd::Config { max_sessions: 1, max_events_per_session: 4, ..config() }).await;
+    let (_, mut client) = start_with(caricd::Config { max_sessions: 1, max_events_per_stream: 4, ..config() }).await;
     let mut first = Draw::new(&mut client).await;
     opened(first.open(photo_bytes()).await);
     let mut second = Draw::new(&mut client).await;

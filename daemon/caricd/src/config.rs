@@ -27,8 +27,16 @@ pub struct Config {
     pub max_sessions: usize,
     /// Most client events one drawing stream may send (each pen-sample
     /// batch counts): a million, hours of drawing at 120 samples a second.
-    #[arg(long, env = "CARICD_MAX_EVENTS_PER_SESSION", default_value_t = 1_000_000)]
-    pub max_events_per_session: u64,
+    #[arg(long, env = "CARICD_MAX_EVENTS_PER_STREAM", default_value_t = 1_000_000)]
+    pub max_events_per_stream: u64,
+    /// Most accepted edits a session holds, over all its streams and the
+    /// daemon's restarts: 20,000 (its journal's length, and what a restart
+    /// replays).
+    #[arg(long, env = "CARICD_MAX_EDITS_PER_SESSION", default_value_t = 20_000)]
+    pub max_edits_per_session: u64,
+    /// Most MiB of edits a session's journal holds: 64.
+    #[arg(long, env = "CARICD_MAX_JOURNAL_MIB", default_value_t = 64)]
+    pub max_journal_mib: u64,
     /// Most pen samples in one stroke: 10,000 (over a minute at 120 a
     /// second).
     #[arg(long, env = "CARICD_MAX_STROKE_SAMPLES", default_value_t = 10_000)]

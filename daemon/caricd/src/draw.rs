@@ -134,7 +134,7 @@ impl DrawStream {
         // End is never over a limit: a client can always let go.
         let ends = matches!(event.event, Some(Event::End(_)));
         let result = if index >= self.limits.max_events && !ends {
-            Err(Refusal::Limit(format!("a session takes at most {} events", self.limits.max_events)))
+            Err(Refusal::Limit(format!("a stream takes at most {} events", self.limits.max_events)))
         } else {
             self.handle(event).await?
         };

@@ -50,6 +50,15 @@ pub struct Entry {
     pub exaggerated: bool,
 }
 
+impl Entry {
+    /// The entry as its journal line, newline included.
+    pub fn line(&self) -> Vec<u8> {
+        let mut line = serde_json::to_vec(self).expect("Entry serializes");
+        line.push(b'\n');
+        line
+    }
+}
+
 /// A `DrawEdit` as written: samples as `[x, y, pressure, t_ms]`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -110,8 +119,9 @@ pub struct Journal {
 pub struct SessionJournal {
     dir: PathBuf,
     edits: File,
-    /// Accepted edits written so far.
+    /// Accepted edits written so far, and their bytes.
     count: u64,
+    bytes: u64,
 }
 
 /// A session read back from the journal.
@@ -140,7 +150,7 @@ impl Journal {
         let path = dir.join("edits.jsonl");
         let edits = File::create(&path).map_err(|source| JournalError::Io { path, source })?;
         sync_dir(&dir)?;
-        Ok(SessionJournal { dir, edits, count: 0 })
+        Ok(SessionJournal { dir, edits, count: 0, bytes: 0 })
     }
 
     /// Every session in the journal; those that cannot be read are
@@ -169,19 +179,24 @@ impl SessionJournal {
         }
         let mut text = Vec::new();
         for entry in entries {
-            serde_json::to_writer(&mut text, entry).expect("Entry serializes");
-            text.push(b'\n');
+            text.extend(entry.line());
         }
         let path = || self.dir.join("edits.jsonl");
         self.edits.write_all(&text).map_err(|source| JournalError::Io { path: path(), source })?;
         self.edits.sync_data().map_err(|source| JournalError::Io { path: path(), source })?;
         self.count += entries.len() as u64;
+        self.bytes += text.len() as u64;
         Ok(())
     }
 
     /// Accepted edits in the journal.
     pub fn count(&self) -> u64 {
         self.count
+    }
+
+    /// Bytes of the journal's edits.
+    pub fn bytes(&self) -> u64 {
+        self.bytes
     }
 
     /// Deletes the session's journal (it ended).
@@ -212,17 +227,13 @@ fn read_session(id: Key, dir: &Path) -> Result<Restored, JournalError> {
         }
     }
     // Rewrite without a cut last line, so appends start on a fresh line.
-    let mut clean = Vec::new();
-    for entry in &entries {
-        serde_json::to_writer(&mut clean, entry).expect("Entry serializes");
-        clean.push(b'\n');
-    }
+    let clean: Vec<u8> = entries.iter().flat_map(Entry::line).collect();
     if clean != text {
         write_synced(&path, &clean)?;
     }
     let edits = OpenOptions::new().append(true).open(&path).map_err(|source| JournalError::Io { path: path.clone(), source })?;
-    let count = entries.len() as u64;
-    Ok(Restored { id, meta, photo, entries, journal: SessionJournal { dir: dir.to_path_buf(), edits, count } })
+    let (count, bytes) = (entries.len() as u64, clean.len() as u64);
+    Ok(Restored { id, meta, photo, entries, journal: SessionJournal { dir: dir.to_path_buf(), edits, count, bytes } })
 }
 
 fn create_private_dir(path: &Path) -> Result<(), JournalError> {

@@ -93,7 +93,7 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
     let limits = HubLimits { max_sessions: config.max_sessions, idle_timeout: config.idle_timeout(), detach_grace: config.detach_grace() };
     let hub = Hub::spawn(pipeline.clone(), journal, limits, restored);
     let limits = DrawLimits {
-        max_events: config.max_events_per_session,
+        max_events: config.max_events_per_stream,
         max_stroke_samples: config.max_stroke_samples,
         idle_timeout: config.idle_timeout(),
     };

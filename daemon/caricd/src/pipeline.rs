@@ -101,8 +101,17 @@ pub const MAX_PREVIEW_SIDE: u32 = 4096;
 /// JPEG quality of the previews.
 const PREVIEW_QUALITY: u8 = 85;
 
+/// What one session may hold, across its streams and the daemon's
+/// restarts (its journal counts).
+#[derive(Debug, Clone, Copy)]
+pub struct SessionLimits {
+    pub max_edits: u64,
+    pub max_journal_bytes: u64,
+}
+
 pub struct Pipeline {
     limits: PhotoLimits,
+    session_limits: SessionLimits,
     topology: Arc<FaceTopology>,
     shape_recs: ShapeRecPool,
     /// caricNet's model and what its sessions share; `None` for naiveDeform.
@@ -128,7 +137,8 @@ impl Pipeline {
         let detailnet = DetailNet::load(&path).map_err(|e| PipelineError::DetailNet { path, message: e.to_string() })?;
         let limits = PhotoLimits { max_pixels: config.max_photo_pixels, ..PhotoLimits::default() };
         let mouths = MouthTemplate::bundled();
-        Ok(Self { limits, topology, shape_recs: ShapeRecPool::new(shape_rec), caricnet, detailnet, mouths })
+        let session_limits = SessionLimits { max_edits: config.max_edits_per_session, max_journal_bytes: config.max_journal_mib << 20 };
+        Ok(Self { limits, session_limits, topology, shape_recs: ShapeRecPool::new(shape_rec), caricnet, detailnet, mouths })
     }
 
     /// Decodes `photo` (an encoded image), fits its faces and opens a
@@ -209,12 +219,25 @@ impl Pipeline {
 pub fn apply_batch(pipeline: &Pipeline, draw: &mut DrawSession, journal: &mut SessionJournal, edits: &[(u64, DrawEdit)]) -> Vec<(u64, Result<Applied, Refusal>)> {
     let mut answers = Vec::with_capacity(edits.len());
     let mut entries = Vec::new();
+    let mut bytes = journal.bytes();
     let mut sketched = false;
+    let SessionLimits { max_edits, max_journal_bytes } = pipeline.session_limits;
     for (index, edit) in edits {
-        match pipeline.edit(draw, edit) {
+        // Over a session's limits an edit is refused before it is applied.
+        let entry = journal::Entry { edit: edit.into(), exaggerated: false };
+        let size = entry.line().len() as u64;
+        let applied = if journal.count() + entries.len() as u64 >= max_edits {
+            Err(Refusal::Limit(format!("a session takes at most {max_edits} edits")))
+        } else if bytes + size > max_journal_bytes {
+            Err(Refusal::Limit(format!("a session's journal takes at most {} MiB of edits", max_journal_bytes >> 20)))
+        } else {
+            pipeline.edit(draw, edit)
+        };
+        match applied {
             Ok(()) => {
                 sketched |= matches!(edit, DrawEdit::Sketch(_));
-                entries.push(journal::Entry { edit: edit.into(), exaggerated: false });
+                bytes += size;
+                entries.push(entry);
                 answers.push((*index, Ok(Applied::Superseded)));
             }
             Err(e) => answers.push((*index, Err(e))),
