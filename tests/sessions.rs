@@ -485,3 +485,30 @@ async fn an_attach_session_left_without_end_is_ended_after_the_grace_unless_resu
     assert!(answers.message().await.unwrap().is_none(), "End ends the Attach stream cleanly");
     assert!(gone(&journal.join(&o.session_id)).await, "and the session with its journal");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_session_that_does_not_restore_is_set_aside_and_the_others_serve() {
+    let config = config();
+    let journal = config.journal.clone();
+    let photo = photo_bytes();
+    let (view, stroke) = nose_strokes().remove(0);
+    let first = Daemon::start(config.clone());
+    let mut a = Draw::new(&mut connect(first.addr).await).await;
+    let oa = opened(a.open(photo.clone()).await);
+    updated(a.stroke(view, &stroke).await);
+    let mut b = Draw::new(&mut connect(first.addr).await).await;
+    let ob = opened(b.open(photo.clone()).await);
+    first.kill();
+    // B's journal still reads, but its replay cannot open its photo.
+    std::fs::write(journal.join(&ob.session_id).join("photo"), b"not a photo").unwrap();
+
+    let second = Daemon::start(config);
+    let mut again = Draw::new(&mut connect(second.addr).await).await;
+    assert_eq!(opened(again.resume(&oa.session_id, &oa.token).await).edits, 1, "A is restored");
+    let mut lost = Draw::new(&mut connect(second.addr).await).await;
+    assert_eq!(refused(lost.resume(&ob.session_id, &ob.token).await).code(), RefusalCode::NoSession, "B is not served");
+    assert!(journal.join(&ob.session_id).is_dir(), "B's journal is kept, to be looked at");
+    let snapshot = first_snapshot(second.addr, |s| s.sessions.iter().any(|i| i.session_id == oa.session_id)).await;
+    assert_eq!(snapshot.set_aside, 1, "the console hears of it");
+    again.end().await;
+}

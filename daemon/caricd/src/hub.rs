@@ -192,9 +192,9 @@ pub struct Hub {
 }
 
 impl Hub {
-    /// Starts the hub task with the sessions restored from `journal`; it
-    /// ends when every handle is dropped.
-    pub fn spawn(pipeline: Arc<Pipeline>, journal: Journal, limits: HubLimits, restored: Vec<RestoredSession>) -> Self {
+    /// Starts the hub task with the sessions restored from `journal` (and
+    /// the count of those set aside); it ends when every handle is dropped.
+    pub fn spawn(pipeline: Arc<Pipeline>, journal: Journal, limits: HubLimits, restored: Vec<RestoredSession>, set_aside: u64) -> Self {
         let (tx, rx) = mpsc::channel(1024);
         let now = Instant::now();
         let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
@@ -217,6 +217,7 @@ impl Hub {
             serials: 0,
             stats: Stats::default(),
             cancelled: 0,
+            set_aside,
             started: now,
             edit_turns: Arc::new(tokio::sync::Semaphore::new(cores)),
             long_turns: Arc::new(tokio::sync::Semaphore::new(cores.saturating_sub(1).max(1))),
@@ -325,6 +326,8 @@ struct State {
     serials: u64,
     stats: Stats,
     cancelled: u64,
+    /// Journalled sessions not restored at start.
+    set_aside: u64,
     started: Instant,
     /// Pipeline work runs first come first served, an edit lane with one
     /// turn a core (16 sessions' edits sharing 2 cores all at once would
@@ -748,6 +751,7 @@ impl State {
             superseded: self.stats.superseded,
             uptime_s: self.started.elapsed().as_secs_f64(),
             cancelled: self.cancelled,
+            set_aside: self.set_aside,
         }
     }
 

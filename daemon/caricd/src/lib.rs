@@ -91,7 +91,8 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
     };
     let pipeline = Arc::new(pipeline);
     let limits = HubLimits { max_sessions: config.max_sessions, idle_timeout: config.idle_timeout(), detach_grace: config.detach_grace() };
-    let hub = Hub::spawn(pipeline.clone(), journal, limits, restored);
+    let (restored, set_aside) = restored;
+    let hub = Hub::spawn(pipeline.clone(), journal, limits, restored, set_aside);
     let limits = DrawLimits {
         max_events: config.max_events_per_stream,
         max_stroke_samples: config.max_stroke_samples,
@@ -157,24 +158,37 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
 
 /// The journalled sessions, replayed; one that cannot be is reported and
 /// left on disk for a person to look at.
-fn restore(pipeline: &Pipeline, journal: &Journal) -> Result<Vec<RestoredSession>, JournalError> {
+/// The journalled sessions, each restored on its own: one whose journal
+/// does not read, or whose replay fails or panics, is set aside (its
+/// journal kept, the reason logged) and the rest serve. Also how many were
+/// set aside.
+fn restore(pipeline: &Pipeline, journal: &Journal) -> Result<(Vec<RestoredSession>, u64), JournalError> {
     let (sessions, unreadable) = journal.restore_all()?;
+    let mut set_aside = unreadable.len() as u64;
     for e in unreadable {
-        tracing::error!("not restored: {e}");
+        tracing::error!("set aside: {e}");
     }
     let mut restored = Vec::new();
     for r in sessions {
         let Some(token) = Key::parse(&r.meta.token) else {
-            tracing::error!(session = ?r.id, "not restored: its journal's token is not 32 hex digits");
+            tracing::error!(session = ?r.id, "set aside: its journal's token is not 32 hex digits");
+            set_aside += 1;
             continue;
         };
-        match pipeline::restore(pipeline, &r) {
-            Ok((draw, face)) => {
+        match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| pipeline::restore(pipeline, &r))) {
+            Ok(Ok((draw, face))) => {
                 tracing::info!(session = ?r.id, edits = r.entries.len(), "restored");
                 restored.push(RestoredSession { id: r.id, token, draw, face, journal: r.journal });
             }
-            Err(e) => tracing::error!(session = ?r.id, "not restored: {e}"),
+            Ok(Err(e)) => {
+                tracing::error!(session = ?r.id, "set aside: its replay failed: {e}");
+                set_aside += 1;
+            }
+            Err(_) => {
+                tracing::error!(session = ?r.id, "set aside: its replay panicked");
+                set_aside += 1;
+            }
         }
     }
-    Ok(restored)
+    Ok((restored, set_aside))
 }

@@ -54,8 +54,14 @@ fn draw_header(frame: &mut Frame, area: Rect, app: &App) {
     let rates: Vec<f64> = app.rates.iter().rev().take(RATE_SPARK).rev().copied().collect();
     let counters = app.snapshot.as_ref().map_or(String::new(), |s| {
         format!(
-            "  preview drops {} · refused {} · errors {} · superseded {} · cancelled {}",
-            s.preview_drops, s.refused, s.errors, s.superseded, s.cancelled
+            "  preview drops {} · refused {} · errors {} · superseded {} · cancelled {}{}",
+            s.preview_drops,
+            s.refused,
+            s.errors,
+            s.superseded,
+            s.cancelled,
+            // Shown only when there are some: the operator has journals to look at.
+            if s.set_aside > 0 { format!(" · set aside {} (see the log)", s.set_aside) } else { String::new() }
         )
     });
     let second = Line::from_iter([

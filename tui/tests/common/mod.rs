@@ -73,5 +73,6 @@ pub fn snapshot() -> Snapshot {
         superseded: 17,
         uptime_s: 3_725.0,
         cancelled: 1,
+        set_aside: 0,
     }
 }
