@@ -512,3 +512,20 @@ async fn a_session_that_does_not_restore_is_set_aside_and_the_others_serve() {
     assert_eq!(snapshot.set_aside, 1, "the console hears of it");
     again.end().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_journalled_photo_keeps_its_pixels_and_loses_its_metadata() {
+    let config = config();
+    let journal = config.journal.clone();
+    let (_, mut client) = start_with(config).await;
+    let photo = photo_bytes();
+    let has = |hay: &[u8], needle: &[u8]| hay.windows(needle.len()).any(|w| w == needle);
+    assert!(has(&photo, b"Exif") && has(&photo, b"ns.adobe.com/xap"), "the fixture carries EXIF and XMP");
+    let mut draw = Draw::new(&mut client).await;
+    let o = opened(draw.open(photo.clone()).await);
+    let kept = std::fs::read(journal.join(&o.session_id).join("photo")).unwrap();
+    assert!(!has(&kept, b"Exif") && !has(&kept, b"ns.adobe.com/xap"), "neither is kept");
+    let limits = PhotoLimits::default();
+    assert_eq!(decode_photo(&kept, limits).unwrap(), decode_photo(&photo, limits).unwrap(), "the same pixels");
+    draw.end().await;
+}

@@ -505,7 +505,7 @@ impl State {
                 let (draw, face, update) = pipeline.open(&photo, &face, preview)?;
                 let face_index = u32::try_from(face.chosen).expect("at most ShapeRecOptions::max_faces faces");
                 let meta = Meta { token: token.to_string(), face_index, face_box: Some(face.faces[face.chosen].0), preview };
-                let journal = journal.create(id, &meta, &photo).map_err(|e| Refusal::journal(&e))?;
+                let journal = journal.create(id, &meta, &pipeline.kept_photo(&photo)?).map_err(|e| Refusal::journal(&e))?;
                 Ok((Box::new(Live { draw, journal }), face, update))
             },
             move |done| Command::OpenDone { id, token, attach, result: done.unwrap_or_else(|_| Err(panicked())), reply },

@@ -207,6 +207,12 @@ impl Pipeline {
         Ok(())
     }
 
+    /// `photo` as the journal keeps it: without the metadata a camera
+    /// writes (GPS, time, device), its orientation kept.
+    pub fn kept_photo(&self, photo: &[u8]) -> Result<Vec<u8>, Refusal> {
+        Ok(caric_imaging::without_metadata(photo, self.limits)?)
+    }
+
     /// The photo's size, if it decodes within the limits.
     pub fn check_photo(&self, photo: &[u8]) -> Result<(u32, u32), Refusal> {
         Ok(decode_photo(photo, self.limits)?.dimensions())

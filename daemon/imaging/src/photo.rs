@@ -2,6 +2,8 @@
 //! memory: the format is sniffed from the bytes, the size is checked from the
 //! header before any pixel is decoded, EXIF orientation is applied, grey and
 //! 16-bit images are converted, and transparency is composited onto white.
+//! And the photo as it is kept ([`without_metadata`]): what the camera
+//! wrote about where and when stripped, its orientation kept.
 
 use std::io::Cursor;
 use std::path::Path;
@@ -102,6 +104,83 @@ fn to_rgb8(img: DynamicImage) -> RgbImage {
     out
 }
 
+/// `bytes` (a photo [`decode_photo`] accepts) as it is kept on disk, with
+/// nothing of what the camera or an editor wrote about it — EXIF (GPS, time,
+/// device), XMP, IPTC, comments — but its orientation, so that it decodes to
+/// the same pixels. A JPEG keeps its compressed data (its APP1, APP13 and
+/// COM segments dropped; an orientation other than upright re-tagged in an
+/// EXIF segment of its own); any other format is stored as the decoded
+/// pixels in PNG, which carries no metadata.
+pub fn without_metadata(bytes: &[u8], limits: PhotoLimits) -> Result<Vec<u8>, PhotoError> {
+    let reader = ImageReader::new(Cursor::new(bytes)).with_guessed_format().map_err(|e| PhotoError::Decode(e.to_string()))?;
+    if reader.format() == Some(ImageFormat::Jpeg) {
+        let orientation = reader.into_decoder().and_then(|mut d| d.orientation()).map_err(|e| PhotoError::Decode(e.to_string()))?;
+        return jpeg_without_metadata(bytes, orientation.to_exif())
+            .ok_or_else(|| PhotoError::Decode("the JPEG's segments do not parse".into()));
+    }
+    let mut png = Vec::new();
+    decode_photo(bytes, limits)?
+        .write_to(&mut Cursor::new(&mut png), ImageFormat::Png)
+        .map_err(|e| PhotoError::Decode(format!("cannot re-encode as PNG: {e}")))?;
+    Ok(png)
+}
+
+/// The JPEG without its APP1 (EXIF, XMP), APP13 (IPTC) and COM segments
+/// before the first scan, and with an EXIF segment holding only
+/// `orientation` unless it is 1 (upright); `None` if the segments do not
+/// parse. From the first scan on the data is copied as it is.
+fn jpeg_without_metadata(bytes: &[u8], orientation: u8) -> Option<Vec<u8>> {
+    const SOS: u8 = 0xDA;
+    let body = bytes.strip_prefix(&[0xFF, 0xD8])?;
+    let mut out = vec![0xFF, 0xD8];
+    if orientation != 1 {
+        out.extend(exif_orientation_segment(orientation));
+    }
+    let mut i = 0;
+    loop {
+        if *body.get(i)? != 0xFF {
+            return None;
+        }
+        match *body.get(i + 1)? {
+            // Fill bytes before a marker.
+            0xFF => i += 1,
+            SOS => {
+                out.extend(&body[i..]);
+                return Some(out);
+            }
+            // Markers without a length.
+            0x01 | 0xD0..=0xD7 => {
+                out.extend(&body[i..i + 2]);
+                i += 2;
+            }
+            marker => {
+                let len = usize::from(u16::from_be_bytes([*body.get(i + 2)?, *body.get(i + 3)?]));
+                let segment = body.get(i..i + 2 + len).filter(|_| len >= 2)?;
+                if !matches!(marker, 0xE1 | 0xED | 0xFE) {
+                    out.extend(segment);
+                }
+                i += 2 + len;
+            }
+        }
+    }
+}
+
+/// An APP1 segment whose EXIF holds one tag: Orientation (0x0112) =
+/// `orientation` (big-endian TIFF, one IFD).
+fn exif_orientation_segment(orientation: u8) -> Vec<u8> {
+    let mut tiff = b"MM\0\x2a".to_vec();
+    tiff.extend(8u32.to_be_bytes()); // IFD0 right after the header
+    tiff.extend(1u16.to_be_bytes()); // one entry:
+    tiff.extend(0x0112u16.to_be_bytes()); // Orientation,
+    tiff.extend(3u16.to_be_bytes()); // SHORT,
+    tiff.extend(1u32.to_be_bytes()); // one value,
+    tiff.extend([0, orientation, 0, 0]); // left-justified in the field;
+    tiff.extend(0u32.to_be_bytes()); // no next IFD.
+    let payload = [b"Exif\0\0".as_slice(), &tiff].concat();
+    let len = u16::try_from(payload.len() + 2).expect("a few dozen bytes");
+    [[0xFF, 0xE1].as_slice(), &len.to_be_bytes(), &payload].concat()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -190,5 +269,51 @@ mod tests {
             }
         }
         !crc
+    }
+
+    #[test]
+    fn kept_photos_lose_their_metadata_but_not_their_orientation_or_pixels() {
+        use image::ImageEncoder;
+        use image::codecs::jpeg::JpegEncoder;
+        let img = RgbImage::from_fn(60, 40, |x, y| Rgb([(x * 4) as u8, (y * 6) as u8, 128]));
+        // EXIF: Orientation = 6 and Make = "SECRETCAM" (what a camera writes
+        // beside GPS), big-endian TIFF, the string after the IFD.
+        let mut exif = b"MM\x00\x2a\x00\x00\x00\x08\x00\x02".to_vec();
+        exif.extend([0x01, 0x12, 0x00, 0x03, 0x00, 0x00, 0x00, 0x01, 0x00, 0x06, 0x00, 0x00]);
+        exif.extend([0x01, 0x0F, 0x00, 0x02, 0x00, 0x00, 0x00, 0x0A, 0x00, 0x00, 0x00, 0x26]);
+        exif.extend([0, 0, 0, 0]);
+        exif.extend(b"SECRETCAM\0");
+        let mut jpeg = Vec::new();
+        let mut enc = JpegEncoder::new_with_quality(&mut jpeg, 95);
+        enc.set_exif_metadata(exif).unwrap();
+        enc.write_image(img.as_raw(), 60, 40, image::ExtendedColorType::Rgb8).unwrap();
+        // A comment segment after SOI, as editors write them.
+        let comment = [&[0xFF, 0xFE, 0x00, 0x0C][..], b"a comment!"].concat();
+        let jpeg = [&jpeg[..2], &comment, &jpeg[2..]].concat();
+        let has = |hay: &[u8], needle: &[u8]| hay.windows(needle.len()).any(|w| w == needle);
+        assert!(has(&jpeg, b"SECRETCAM") && has(&jpeg, b"a comment!"));
+
+        let kept = without_metadata(&jpeg, PhotoLimits::default()).unwrap();
+        assert!(!has(&kept, b"SECRETCAM") && !has(&kept, b"a comment!"), "the metadata is gone");
+        let (before, after) = (decode_photo(&jpeg, PhotoLimits::default()).unwrap(), decode_photo(&kept, PhotoLimits::default()).unwrap());
+        assert_eq!(after.dimensions(), (40, 60), "still turned upright");
+        assert_eq!(before, after, "the same pixels: the compressed data is untouched");
+        let scan = |b: &[u8]| b.windows(2).position(|w| w == [0xFF, 0xDA]).map(|i| b[i..].to_vec());
+        assert_eq!(scan(&kept), scan(&jpeg), "from the first scan on, byte for byte");
+
+        // Upright: no EXIF segment at all.
+        let mut plain = Vec::new();
+        JpegEncoder::new_with_quality(&mut plain, 90).write_image(img.as_raw(), 60, 40, image::ExtendedColorType::Rgb8).unwrap();
+        let plain = [&plain[..2], &comment, &plain[2..]].concat();
+        let kept = without_metadata(&plain, PhotoLimits::default()).unwrap();
+        assert!(!has(&kept, b"Exif") && !has(&kept, b"a comment!"));
+        assert_eq!(decode_photo(&kept, PhotoLimits::default()).unwrap(), decode_photo(&plain, PhotoLimits::default()).unwrap());
+
+        // Another format is kept as its pixels in PNG.
+        let bmp = encode(DynamicImage::ImageRgb8(img.clone()), ImageFormat::Bmp);
+        let kept = without_metadata(&bmp, PhotoLimits::default()).unwrap();
+        assert!(kept.starts_with(b"\x89PNG"));
+        assert_eq!(decode_photo(&kept, PhotoLimits::default()).unwrap(), img);
+        assert!(without_metadata(&[0xFF, 0xD8, 0xFF, 0xE1, 0xFF], PhotoLimits::default()).is_err(), "a broken JPEG is an error");
     }
 }
