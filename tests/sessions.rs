@@ -529,3 +529,23 @@ async fn the_journalled_photo_keeps_its_pixels_and_loses_its_metadata() {
     assert_eq!(decode_photo(&kept, limits).unwrap(), decode_photo(&photo, limits).unwrap(), "the same pixels");
     draw.end().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_resumed_session_s_opened_carries_its_preview() {
+    let (addr, mut client) = start().await;
+    let photo = photo_bytes();
+    let (view, stroke) = nose_strokes().remove(0);
+    let mut draw = Draw::new(&mut client).await;
+    let o = opened(draw.open_with_preview(photo.clone(), Some((455, 568))).await);
+    assert_eq!(caric_imaging::image::load_from_memory(&o.preview_jpeg).unwrap().width(), 455, "Opened shows the photo at the size asked");
+    let u = updated(draw.stroke(view, &stroke).await);
+    draw.close();
+    assert!(draw.next().await.unwrap().is_none());
+    let mut again = Draw::new(&mut connect(addr).await).await;
+    let resume = caric_wire::v1::Resume { session_id: o.session_id.clone(), token: o.token.clone(), preview_size: Some(caric_wire::v1::Size { width: 455, height: 568 }) };
+    again.send(Event::Resume(resume)).await;
+    let r = opened(again.answer().await);
+    assert_eq!(r.preview_jpeg, u.preview_jpeg, "the resumed session's preview is its last, with the stroke");
+    assert_ne!(r.preview_jpeg, o.preview_jpeg);
+    again.end().await;
+}

@@ -431,7 +431,9 @@ function answer(state: State, event: ServerEvent, at: number): [State, Effect[]]
         message,
         error: null,
       };
-      return [next, [{ kind: "save", saved: { sessionId: o.sessionId, token: o.token } }]];
+      const save: Effect = { kind: "save", saved: { sessionId: o.sessionId, token: o.token } };
+      // A resumed session already has edits: its preview shows them.
+      return [next, o.previewJpeg.length > 0 ? [save, { kind: "decodePreview", jpeg: o.previewJpeg, eventIndex: 0 }] : [save]];
     }
     case "updated": {
       const u = event.event.value;

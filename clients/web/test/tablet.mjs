@@ -296,6 +296,7 @@ try {
   assert.equal(s.sessionId, kept.id, "the reload resumed the same session");
   assert.ok(maxDistance(points(s.curves.front.nose), kept.nose) < 0.5, "with its drawn nose");
   assert.match(s.message, /taken up/);
+  s = await until("s.preview === 0", "the resumed session's preview (sent with Opened)");
   await page.screenshot({ path: join(shots, "7-reloaded.png") });
 } catch (e) {
   failures.push(e.stack ?? String(e));

@@ -84,6 +84,7 @@ pub fn opened(o: &Opened) -> wire::ServerEvent {
         token: o.token.to_string(),
         edits: o.edits,
         face_index: u32::try_from(o.face.chosen).unwrap_or(u32::MAX),
+        preview_jpeg: o.update.preview_jpeg.clone(),
     };
     wire::ServerEvent { event: Some(Event::Opened(opened)) }
 }
