@@ -5,7 +5,7 @@
 import { create } from "@bufbuild/protobuf";
 import { type Client, Code, ConnectError, createClient, type Interceptor } from "@connectrpc/connect";
 import { createGrpcWebTransport } from "@connectrpc/connect-web";
-import { Caric, type ClientEvent, ClientEventSchema, ImageFormat, SendRequestSchema } from "./gen/caricshop/v1/caricshop_pb";
+import { Caric, type ClientEvent, ImageFormat, SendRequestSchema } from "./gen/caricshop/v1/caricshop_pb";
 import type { Action, Effect, Numbered, Saved } from "./state";
 
 /** Where a tab keeps its session on the daemon's photo for a reload
@@ -39,9 +39,9 @@ export class Link {
         void this.loadPhoto(effect.file);
         return;
       case "attach":
-        // A new session ends the old one (End, after what it queued), its
-        // synthesis with it.
-        this.attached?.end();
+        // A new session lets the old stream go (its End, sent just before,
+        // delivered first) and its synthesis.
+        this.attached?.release();
         this.synthesis?.abort();
         this.attached = new Attached(this.caric, this.dispatch, effect.event);
         return;
@@ -137,9 +137,8 @@ class Attached {
   private session: { id: string; token: string } | null = null;
   private queue: Numbered[] = [];
   private sending = false;
-  /** The index End gets: after every event handed over. */
-  private nextIndex = 1;
-  /** End is on its way: nothing more is reported. */
+  /** Let go: nothing more is reported, and once what was queued is
+   * delivered the stream is dropped. */
   private ending = false;
 
   constructor(
@@ -150,24 +149,16 @@ class Attached {
     void this.listen(first);
   }
 
-  /** Ends the session on purpose: End after everything queued, then the
-   * stream is let go. A stream that never opened is just dropped (the
-   * daemon ends a session whose opener is gone). */
-  end(): void {
-    if (this.ending) return;
+  /** Stops reporting; the stream is dropped once its queue (the End the
+   * reducer sent last) is delivered, at once if nothing is queued. */
+  release(): void {
     this.ending = true;
-    if (!this.session) {
-      this.abort.abort();
-      return;
-    }
-    this.queue.push({ index: this.nextIndex, event: create(ClientEventSchema, { event: { case: "end", value: {} } }) });
-    void this.pump();
+    if (this.queue.length === 0 && !this.sending) this.abort.abort();
   }
 
   send(events: Numbered[]): void {
-    if (this.ending || events.length === 0) return;
+    if (this.ending) return;
     this.queue.push(...events);
-    this.nextIndex = events[events.length - 1].index + 1;
     void this.pump();
   }
 

@@ -168,7 +168,8 @@ export interface Numbered {
 export type Effect =
   /** Load the daemon's default photo (null) or a picked file. */
   | { kind: "loadPhoto"; file: File | null }
-  /** End the current session, if any, and open one with this Attach. */
+  /** Let the current stream go (once what it was sent is delivered) and
+   * open one with this Attach. */
   | { kind: "attach"; event: ClientEvent }
   /** Keep the session for a reload of this tab to resume; or forget it. */
   | { kind: "save"; saved: Saved | null }
@@ -366,7 +367,9 @@ function open(state: State, faceIndex: number, saved: Saved | null = null): [Sta
     nextIndex: 1,
     message: saved ? "taking up the session…" : "finding the face…",
   };
-  return [next, [{ kind: "attach", event }]];
+  // The session being left is ended on purpose: End, after what it was sent.
+  const [, ending] = state.connection === "open" || state.connection === "opening" ? emit(state, { case: "end", value: {} }) : [state, none];
+  return [next, [...ending, { kind: "attach", event }]];
 }
 
 /** Appends one event to the stream: numbered, and handed to the link. */

@@ -203,9 +203,12 @@ test("in a group photo the pen put down on another face's box opens that face, a
   // On the open face: a stroke.
   const [, own] = run(group, [{ kind: "penDown", sample: s(200, 200) }]);
   assert.deepEqual(cases(sent(own)), ["strokeBegin"]);
-  // On the other face: no stroke, a new stream opened on face 1.
+  // On the other face: no stroke; the session left is ended (End, numbered
+  // after what it was sent, before the new stream) and one opened on face 1.
   const [next, effects] = run(group, [{ kind: "penDown", sample: s(650, 200) }]);
-  assert.deepEqual(sent(effects), []);
+  assert.deepEqual(cases(sent(effects)), ["end"]);
+  assert.deepEqual(sent(effects).map((n) => n.index), [group.nextIndex]);
+  assert.deepEqual(effects.map((e) => e.kind), ["send", "attach"]);
   const attach = effects.find((e) => e.kind === "attach");
   assert.ok(attach && attach.kind === "attach" && attach.event.event.case === "open");
   assert.equal(attach.event.event.value.faceIndex, 1);
