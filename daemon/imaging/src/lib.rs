@@ -9,6 +9,7 @@ pub mod overlay;
 pub mod photo;
 pub mod plane;
 pub mod poisson;
+pub mod poisson_coarse;
 pub mod polygon_mask;
 pub mod rasterize;
 pub mod resample;

@@ -377,11 +377,11 @@ fn precondition<const C: usize>(levels: &mut [Level<C>], r: &[[f32; C]]) -> Vec<
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// A deterministic stream of numbers in [0, 1).
-    fn noise(seed: u64) -> impl FnMut() -> f32 {
+    pub(crate) fn noise(seed: u64) -> impl FnMut() -> f32 {
         let mut s = seed;
         move || {
             s ^= s << 13;
@@ -391,7 +391,7 @@ mod tests {
         }
     }
 
-    fn ellipse(w: usize, h: usize, (cx, cy): (f32, f32), (rx, ry): (f32, f32)) -> Plane<bool> {
+    pub(crate) fn ellipse(w: usize, h: usize, (cx, cy): (f32, f32), (rx, ry): (f32, f32)) -> Plane<bool> {
         let data = (0..w * h)
             .map(|p| {
                 let (x, y) = ((p % w) as f32 + 0.5 - cx, (p / w) as f32 + 0.5 - cy);
@@ -401,7 +401,7 @@ mod tests {
         Plane::from_vec(w, h, data)
     }
 
-    fn textured(w: usize, h: usize, seed: u64) -> Plane<[f32; 3]> {
+    pub(crate) fn textured(w: usize, h: usize, seed: u64) -> Plane<[f32; 3]> {
         let mut rnd = noise(seed);
         let data = (0..w * h)
             .map(|p| {
@@ -412,7 +412,7 @@ mod tests {
         Plane::from_vec(w, h, data)
     }
 
-    fn max_diff(a: &Plane<[f32; 3]>, b: &Plane<[f32; 3]>) -> f32 {
+    pub(crate) fn max_diff(a: &Plane<[f32; 3]>, b: &Plane<[f32; 3]>) -> f32 {
         a.data.iter().zip(&b.data).flat_map(|(p, q)| (0..3).map(move |k| (p[k] - q[k]).abs())).fold(0.0, f32::max)
     }
 

@@ -11,7 +11,8 @@
 //! portrait at 2160×2880 (face about 1,100 px), back to back: how the wait
 //! grows with the photo (issue: at most 3× for 16× the pixels).
 //!
-//! `cargo bench -p caric-stages --bench synthesis [-- ROUNDS]` (default 20).
+//! `cargo bench -p caric-stages --bench synthesis [-- ROUNDS] [sizes]`
+//! (default 20 rounds; `sizes`: only the two sizes of one portrait).
 
 use std::cell::RefCell;
 use std::path::Path;
@@ -37,6 +38,12 @@ fn main() {
     let rounds = std::env::args().skip(1).find_map(|a| a.parse().ok()).unwrap_or(20usize);
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let photo = read_photo(&root.join("tests/fixtures/obama.jpg"), PhotoLimits::default()).unwrap();
+    let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
+    let topo = sr.topology().clone();
+    let detailnet = DetailNet::load(&detail_enhance::default_path()).unwrap();
+    if std::env::args().any(|a| a == "sizes") {
+        return sizes(&mut sr, &topo, &detailnet, &photo, rounds);
+    }
     let (w, h) = (1920usize, 1080usize);
     let scale = h as f32 / photo.height() as f32;
     let offset = (w as f32 - photo.width() as f32 * scale) / 2.0;
@@ -44,15 +51,12 @@ fn main() {
     let raw: Vec<u8> = warp_affine(&photo, to_src, w, h, Border::Replicate).iter().map(|&v| v.round() as u8).collect();
     let frame = RgbImage::from_raw(w as u32, h as u32, raw).unwrap();
 
-    let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
     let fit = sr.run(&frame).unwrap().remove(0);
-    let topo = sr.topology().clone();
     let level = &topo.refined;
     let recon =
         CaricRecon::new(&topo, &fit.mesh.vtx2xyz, &fit.frame, &view_vertices(level, View::Front), &view_vertices(level, View::Side))
             .unwrap();
     let mc: Vec<[f32; 3]> = recon.exaggerate(&nose_bump(&fit, 0.5, 8.0)).unwrap().iter().map(|p| p.map(|c| c as f32)).collect();
-    let detailnet = DetailNet::load(&detail_enhance::default_path()).unwrap();
     let plane = Plane::from_rgb(&frame);
 
     // Each stage's times, gathered from the total's rounds.

@@ -9,7 +9,8 @@
 
 use caric_imaging::Plane;
 use caric_imaging::graphcut::{GraphCutError, grid_cut};
-use caric_imaging::poisson::{bounding_box, poisson_blend};
+use caric_imaging::poisson::bounding_box;
+use caric_imaging::poisson_coarse::poisson_blend_coarse;
 
 /// How wide the seam's band is and how much a seam's length costs.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -128,7 +129,8 @@ pub fn bg_fusing(
                 })
             })
         };
-        (0..bw * bh).map(|i| settled(cell_of(i)).then(|| coarse[cell_of(i)])).collect()
+        let settled: Vec<Option<bool>> = (0..cw * ch).map(|c| settled(c).then_some(coarse[c])).collect();
+        (0..bw * bh).map(|i| settled[cell_of(i)]).collect()
     };
     let source_side = seam_cut(bw, bh, &face_box, &diff, band, params.seam_cost, &fixed)?;
     let mut foreground = Plane::filled(w, h, false);
@@ -143,7 +145,7 @@ pub fn bg_fusing(
         h,
         fg.data.iter().zip(&bg.data).zip(&face.data).map(|((&f, &b), &valid)| if valid { f } else { b }).collect(),
     );
-    let mut image = poisson_blend(bg, &src, &foreground);
+    let mut image = poisson_blend_coarse(bg, &src, &foreground, k);
     for c in image.data.iter_mut().flatten() {
         *c = if c.is_nan() { 0.0 } else { c.clamp(0.0, 255.0) };
     }
@@ -165,12 +167,29 @@ fn seam_cut(w: usize, h: usize, face: &[bool], diff: &[Option<f32>], band: f32, 
                 (None, None) => 0.0,
             }
     };
+    // The side a pixel is held to, if any: fixed, outside the face (bg), or
+    // deeper inside than the band (face).
+    let pinned: Vec<Option<bool>> = (0..w * h)
+        .map(|i| fixed[i].or((!face[i]).then_some(false)).or((depth.data[i] > band).then_some(true)))
+        .collect();
+    // A pinned pixel whose 4 neighbours are pinned to its side never borders
+    // the cut: it is left out of the graph (no capacities), so the max-flow's
+    // trees do not grow through the whole of the held regions.
+    let neighbours = |i: usize| {
+        let (x, y) = (i % w, i / w);
+        [(x > 0).then(|| i - 1), (x + 1 < w).then(|| i + 1), (y > 0).then(|| i - w), (y + 1 < h).then(|| i + w)]
+    };
+    let inert: Vec<bool> =
+        (0..w * h).map(|i| pinned[i].is_some() && neighbours(i).iter().flatten().all(|&n| pinned[n] == pinned[i])).collect();
     let plane = |f: &dyn Fn(usize) -> f32| Plane::from_vec(w, h, (0..w * h).map(f).collect());
-    let source = plane(&|i| if fixed[i] == Some(true) || (fixed[i].is_none() && depth.data[i] > band) { f32::INFINITY } else { 0.0 });
-    let sink = plane(&|i| if fixed[i] == Some(false) || !face[i] { f32::INFINITY } else { 0.0 });
-    let right = plane(&|i| if i % w + 1 < w { edge(i, i + 1) } else { 0.0 });
-    let down = plane(&|i| if i + w < w * h { edge(i, i + w) } else { 0.0 });
-    Ok(grid_cut(&source, &sink, &right, &down)?.source_side.data)
+    let terminal = |i: usize, side: bool| if !inert[i] && pinned[i] == Some(side) { f32::INFINITY } else { 0.0 };
+    let link = |a: usize, b: usize| if inert[a] || inert[b] { 0.0 } else { edge(a, b) };
+    let source = plane(&|i| terminal(i, true));
+    let sink = plane(&|i| terminal(i, false));
+    let right = plane(&|i| if i % w + 1 < w { link(i, i + 1) } else { 0.0 });
+    let down = plane(&|i| if i + w < w * h { link(i, i + w) } else { 0.0 });
+    let cut = grid_cut(&source, &sink, &right, &down)?.source_side.data;
+    Ok(cut.iter().zip(&pinned).map(|(&s, &p)| p.unwrap_or(s)).collect())
 }
 
 /// Chamfer distance (steps 1 and √2, two passes) from each pixel of `mask` to
