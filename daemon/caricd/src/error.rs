@@ -52,7 +52,7 @@ impl Refusal {
     /// only what failed.
     pub fn journal(e: &JournalError) -> Self {
         tracing::error!("journal: {e}");
-        Refusal::Internal("the session's journal could not be written (the daemon's log says why)".into())
+        Refusal::Internal(JOURNAL_FAILED.into())
     }
 
     pub fn code(&self) -> RefusalCode {
@@ -85,6 +85,9 @@ impl Refusal {
         ServerEvent { event: Some(server_event::Event::Refused(refused)) }
     }
 }
+
+/// What a client learns of a journal that could not be written.
+pub const JOURNAL_FAILED: &str = "the session's journal could not be written (the daemon's log says why)";
 
 /// Why a call ends (or is refused whole).
 #[derive(Debug, thiserror::Error)]

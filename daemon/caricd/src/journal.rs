@@ -118,10 +118,12 @@ pub struct Journal {
 #[derive(Debug)]
 pub struct SessionJournal {
     dir: PathBuf,
-    edits: File,
+    edits: Box<dyn EditsFile>,
     /// Accepted edits written so far, and their bytes.
     count: u64,
     bytes: u64,
+    /// A failed append could not be cut off.
+    broken: bool,
 }
 
 /// A session read back from the journal.
@@ -144,13 +146,14 @@ impl Journal {
     pub fn create(&self, id: Key, meta: &Meta, photo: &[u8]) -> Result<SessionJournal, JournalError> {
         let dir = self.root.join(id.to_string());
         create_private_dir(&dir)?;
+        sync_dir(&self.root)?;
         write_synced(&dir.join("photo"), photo)?;
         let json = serde_json::to_vec(meta).expect("Meta serializes");
         write_synced(&dir.join("session.json"), &json)?;
         let path = dir.join("edits.jsonl");
-        let edits = File::create(&path).map_err(|source| JournalError::Io { path, source })?;
+        let edits = OpenOptions::new().append(true).create(true).open(&path).map_err(|source| JournalError::Io { path, source })?;
         sync_dir(&dir)?;
-        Ok(SessionJournal { dir, edits, count: 0, bytes: 0 })
+        Ok(SessionJournal { dir, edits: Box::new(edits), count: 0, bytes: 0, broken: false })
     }
 
     /// Every session in the journal; those that cannot be read are
@@ -172,18 +175,27 @@ impl Journal {
 }
 
 impl SessionJournal {
-    /// Appends `entries` and syncs them to disk.
+    /// Appends `entries` and syncs them to disk, all or none: a failed
+    /// append is cut off again, so the file holds only what was answered
+    /// as accepted. If even that fails, the journal refuses every later
+    /// append (its end is no longer known).
     pub fn append(&mut self, entries: &[Entry]) -> Result<(), JournalError> {
         if entries.is_empty() {
             return Ok(());
+        }
+        let path = self.dir.join("edits.jsonl");
+        if self.broken {
+            let message = "an earlier append failed and could not be taken back".to_string();
+            return Err(JournalError::Io { path, source: io::Error::other(message) });
         }
         let mut text = Vec::new();
         for entry in entries {
             text.extend(entry.line());
         }
-        let path = || self.dir.join("edits.jsonl");
-        self.edits.write_all(&text).map_err(|source| JournalError::Io { path: path(), source })?;
-        self.edits.sync_data().map_err(|source| JournalError::Io { path: path(), source })?;
+        if let Err(source) = self.edits.append(&text) {
+            self.broken = self.edits.truncate(self.bytes).is_err();
+            return Err(JournalError::Io { path, source });
+        }
         self.count += entries.len() as u64;
         self.bytes += text.len() as u64;
         Ok(())
@@ -202,6 +214,28 @@ impl SessionJournal {
     /// Deletes the session's journal (it ended).
     pub fn remove(self) -> Result<(), JournalError> {
         fs::remove_dir_all(&self.dir).map_err(|source| JournalError::Io { path: self.dir.clone(), source })
+    }
+}
+
+/// Where a session's edits are appended: the file, or in tests one that
+/// fails as a full disk does.
+trait EditsFile: Send + std::fmt::Debug {
+    /// Writes `bytes` at the end and syncs them.
+    fn append(&mut self, bytes: &[u8]) -> io::Result<()>;
+    /// Cuts the file to `len` bytes and syncs it.
+    fn truncate(&mut self, len: u64) -> io::Result<()>;
+}
+
+/// Opened for appending: once cut, the next write goes to the new end.
+impl EditsFile for File {
+    fn append(&mut self, bytes: &[u8]) -> io::Result<()> {
+        self.write_all(bytes)?;
+        self.sync_data()
+    }
+
+    fn truncate(&mut self, len: u64) -> io::Result<()> {
+        self.set_len(len)?;
+        self.sync_data()
     }
 }
 
@@ -229,11 +263,15 @@ fn read_session(id: Key, dir: &Path) -> Result<Restored, JournalError> {
     // Rewrite without a cut last line, so appends start on a fresh line.
     let clean: Vec<u8> = entries.iter().flat_map(Entry::line).collect();
     if clean != text {
-        write_synced(&path, &clean)?;
+        // Through a new file: a crash during the rewrite leaves one whole.
+        let new = dir.join("edits.jsonl.new");
+        write_synced(&new, &clean)?;
+        fs::rename(&new, &path).map_err(|source| JournalError::Io { path: path.clone(), source })?;
+        sync_dir(dir)?;
     }
     let edits = OpenOptions::new().append(true).open(&path).map_err(|source| JournalError::Io { path: path.clone(), source })?;
     let (count, bytes) = (entries.len() as u64, clean.len() as u64);
-    Ok(Restored { id, meta, photo, entries, journal: SessionJournal { dir: dir.to_path_buf(), edits, count, bytes } })
+    Ok(Restored { id, meta, photo, entries, journal: SessionJournal { dir: dir.to_path_buf(), edits: Box::new(edits), count, bytes, broken: false } })
 }
 
 fn create_private_dir(path: &Path) -> Result<(), JournalError> {
@@ -255,3 +293,168 @@ fn sync_dir(dir: &Path) -> Result<(), JournalError> {
     File::open(dir).and_then(|d| d.sync_all()).map_err(|source| JournalError::Io { path: dir.to_path_buf(), source })
 }
 
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    /// A fresh directory under the system's temporary one.
+    pub(crate) fn scratch(name: &str) -> PathBuf {
+        static NEXT: AtomicUsize = AtomicUsize::new(0);
+        let dir = std::env::temp_dir().join(format!("caricd-{name}-{}-{}", std::process::id(), NEXT.fetch_add(1, Ordering::Relaxed)));
+        let _ = fs::remove_dir_all(&dir);
+        dir
+    }
+
+    /// The edits file on a disk that fills up: the next `failures` appends
+    /// write half their bytes and fail; cutting the file back works unless
+    /// `stuck`.
+    #[derive(Debug)]
+    struct FullDisk {
+        file: File,
+        failures: usize,
+        stuck: bool,
+    }
+
+    impl EditsFile for FullDisk {
+        fn append(&mut self, bytes: &[u8]) -> io::Result<()> {
+            if self.failures == 0 {
+                return self.file.append(bytes);
+            }
+            self.failures -= 1;
+            self.file.write_all(&bytes[..bytes.len() / 2])?;
+            Err(io::Error::new(io::ErrorKind::StorageFull, "no space left on device"))
+        }
+
+        fn truncate(&mut self, len: u64) -> io::Result<()> {
+            if self.stuck { Err(io::Error::other("the disk is gone")) } else { self.file.truncate(len) }
+        }
+    }
+
+    impl SessionJournal {
+        /// This journal, its next `failures` appends failing as on a full
+        /// disk (and their cutting back too if `stuck`).
+        pub(crate) fn on_full_disk(mut self, failures: usize, stuck: bool) -> Self {
+            let file = OpenOptions::new().append(true).open(self.dir.join("edits.jsonl")).expect("the edits file opens");
+            self.edits = Box::new(FullDisk { file, failures, stuck });
+            self
+        }
+    }
+
+    fn meta() -> Meta {
+        Meta { token: "t".into(), face_index: 0, face_box: Some([1.0, 2.0, 3.0, 4.0]), preview: None }
+    }
+
+    fn stroke(x: f32) -> Entry {
+        let samples = vec![(x, 10.0, 0.5, 0.0), (x + 5.0, 12.0, 0.5, 16.0)];
+        Entry { edit: Edit::Stroke { view: View::Front, tool: Tool::Draw, samples }, exaggerated: true }
+    }
+
+    fn xs(entries: &[Entry]) -> Vec<f32> {
+        entries
+            .iter()
+            .map(|e| match &e.edit {
+                Edit::Stroke { samples, .. } => samples[0].0,
+                _ => f32::NAN,
+            })
+            .collect()
+    }
+
+    /// The journal at `root`, with one session of strokes at `xs`.
+    fn journal_with(root: &Path, xs: &[f32]) -> (Journal, Key, PathBuf) {
+        let journal = Journal::open(root).unwrap();
+        let id = Key::random().unwrap();
+        let mut session = journal.create(id, &meta(), b"photo bytes").unwrap();
+        let entries: Vec<Entry> = xs.iter().map(|&x| stroke(x)).collect();
+        session.append(&entries).unwrap();
+        (journal, id, root.join(id.to_string()))
+    }
+
+    fn restore_one(journal: &Journal) -> Restored {
+        let (mut restored, failed) = journal.restore_all().unwrap();
+        assert!(failed.is_empty(), "{:?}", failed.iter().map(ToString::to_string).collect::<Vec<_>>());
+        assert_eq!(restored.len(), 1);
+        restored.remove(0)
+    }
+
+    #[test]
+    fn a_session_reads_back_as_written() {
+        let root = scratch("journal");
+        let (journal, id, _) = journal_with(&root, &[1.0, 2.0, 3.0]);
+        let r = restore_one(&journal);
+        assert_eq!((r.id, r.photo.as_slice(), r.meta.face_box), (id, &b"photo bytes"[..], Some([1.0, 2.0, 3.0, 4.0])));
+        assert_eq!(xs(&r.entries), [1.0, 2.0, 3.0]);
+        assert_eq!(r.journal.count(), 3);
+        fs::remove_dir_all(root).unwrap();
+    }
+
+    #[test]
+    fn a_torn_last_line_is_dropped_and_the_next_append_starts_a_fresh_line() {
+        let root = scratch("journal");
+        let (journal, _, dir) = journal_with(&root, &[1.0, 2.0]);
+        let path = dir.join("edits.jsonl");
+        let torn = &stroke(3.0).line()[..20];
+        OpenOptions::new().append(true).open(&path).unwrap().write_all(torn).unwrap();
+        let mut r = restore_one(&journal);
+        assert_eq!(xs(&r.entries), [1.0, 2.0]);
+        assert!(!dir.join("edits.jsonl.new").exists(), "the rewrite's file is renamed into place");
+        r.journal.append(&[stroke(4.0)]).unwrap();
+        drop(r);
+        assert_eq!(xs(&restore_one(&journal).entries), [1.0, 2.0, 4.0]);
+        fs::remove_dir_all(root).unwrap();
+    }
+
+    #[test]
+    fn a_corrupt_middle_line_or_a_missing_file_sets_the_session_aside_and_the_others_restore() {
+        let root = scratch("journal");
+        let (journal, _, corrupt) = journal_with(&root, &[1.0, 2.0, 3.0]);
+        let path = corrupt.join("edits.jsonl");
+        let text = String::from_utf8(fs::read(&path).unwrap()).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        fs::write(&path, format!("{}\n{{\"edit\":\n{}\n", lines[0], lines[2])).unwrap();
+        let (_, _, missing) = journal_with(&root, &[5.0]);
+        fs::remove_file(missing.join("session.json")).unwrap();
+        let (_, good_id, _) = journal_with(&root, &[7.0]);
+
+        let (restored, failed) = journal.restore_all().unwrap();
+        assert_eq!(restored.iter().map(|r| r.id).collect::<Vec<_>>(), [good_id]);
+        assert_eq!(failed.len(), 2);
+        assert!(failed.iter().any(|e| matches!(e, JournalError::Corrupt { line: 2, .. })), "{failed:?}");
+        assert!(failed.iter().any(|e| matches!(e, JournalError::Io { path, .. } if path.ends_with("session.json"))), "{failed:?}");
+        // Left where they are, for an operator to look at.
+        assert!(path.exists() && missing.join("photo").exists());
+        fs::remove_dir_all(root).unwrap();
+    }
+
+    #[test]
+    fn a_failed_append_leaves_nothing_of_itself_and_the_next_one_lands() {
+        let root = scratch("journal");
+        let (journal, _, _) = journal_with(&root, &[1.0]);
+        let mut session = restore_one(&journal).journal.on_full_disk(1, false);
+        let err = session.append(&[stroke(2.0), stroke(3.0)]).unwrap_err();
+        assert!(matches!(&err, JournalError::Io { source, .. } if source.kind() == io::ErrorKind::StorageFull), "{err}");
+        assert_eq!(session.count(), 1);
+        session.append(&[stroke(4.0)]).unwrap();
+        drop(session);
+        assert_eq!(xs(&restore_one(&journal).entries), [1.0, 4.0]);
+        fs::remove_dir_all(root).unwrap();
+    }
+
+    #[test]
+    fn a_journal_that_cannot_be_cut_back_refuses_every_later_append() {
+        let root = scratch("journal");
+        let (journal, _, dir) = journal_with(&root, &[1.0]);
+        let mut session = restore_one(&journal).journal.on_full_disk(1, true);
+        session.append(&[stroke(2.0)]).unwrap_err();
+        let len = fs::metadata(dir.join("edits.jsonl")).unwrap().len();
+        let err = session.append(&[stroke(3.0)]).unwrap_err();
+        assert!(err.to_string().contains("could not be taken back"), "{err}");
+        assert_eq!(fs::metadata(dir.join("edits.jsonl")).unwrap().len(), len, "nothing more is written");
+        // What is on disk is what was accepted, and the torn half-line goes
+        // at the next start.
+        drop(session);
+        assert_eq!(xs(&restore_one(&journal).entries), [1.0]);
+        fs::remove_dir_all(root).unwrap();
+    }
+}

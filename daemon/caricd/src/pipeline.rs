@@ -21,7 +21,7 @@ use caric_stages::synthesis::{Progress, SynthesisStage};
 use caric_stages::{FaceChoice, FaceFit, FaceTopology, ShapeRec, ShapeRecError, ShapeRecOptions, choose_face};
 
 use crate::config::Config;
-use crate::error::Refusal;
+use crate::error::{JOURNAL_FAILED, Refusal};
 use crate::journal::{self, SessionJournal};
 
 #[derive(Debug, thiserror::Error)]
@@ -225,6 +225,8 @@ impl Pipeline {
 pub fn apply_batch(pipeline: &Pipeline, draw: &mut DrawSession, journal: &mut SessionJournal, edits: &[(u64, DrawEdit)]) -> Vec<(u64, Result<Applied, Refusal>)> {
     let mut answers = Vec::with_capacity(edits.len());
     let mut entries = Vec::new();
+    // What the batch's edits are taken back to if their journal fails.
+    let before = (draw.session.mark(), draw.refinement.clone());
     let mut bytes = journal.bytes();
     let mut sketched = false;
     let SessionLimits { max_edits, max_journal_bytes } = pipeline.session_limits;
@@ -253,13 +255,28 @@ pub fn apply_batch(pipeline: &Pipeline, draw: &mut DrawSession, journal: &mut Se
     last.exaggerated = sketched;
     let newest = answers.iter().rposition(|(_, a)| a.is_ok()).expect("an edit was accepted");
     let t = Instant::now();
-    let result = journal.append(&entries).map_err(|e| Refusal::journal(&e)).and_then(|()| {
-        let journal_ms = t.elapsed().as_secs_f64() * 1e3;
+    if let Err(e) = journal.append(&entries) {
+        // Not durable, so not accepted: the edits are taken back, and each
+        // is refused.
+        tracing::error!("journal: {e}");
+        let (mark, refinement) = before;
+        let rewound = draw.session.rewind(mark);
+        draw.refinement = refinement;
+        for (_, answer) in answers.iter_mut().filter(|(_, a)| a.is_ok()) {
+            *answer = Err(Refusal::Internal(match &rewound {
+                Ok(()) => JOURNAL_FAILED.into(),
+                Err(e) => format!("{JOURNAL_FAILED}; {e}"),
+            }));
+        }
+        return answers;
+    }
+    let journal_ms = t.elapsed().as_secs_f64() * 1e3;
+    let result = (|| {
         if sketched {
             draw.session.exaggerate()?;
         }
         Ok(Update { journal_ms: Some(journal_ms), ..update(draw)? })
-    });
+    })();
     answers[newest].1 = result.map(Applied::Updated);
     answers
 }
@@ -473,4 +490,60 @@ fn update(draw: &mut DrawSession) -> Result<Update, Refusal> {
 
 fn load_caricnet(path: &std::path::Path) -> Result<CaricNet, PipelineError> {
     CaricNet::load(path).map_err(|e| PipelineError::CaricNet { path: path.to_path_buf(), message: e.to_string() })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::journal::{Journal, Meta};
+    use crate::key::Key;
+    use caric_stages::sketch::{PenSample, Stroke, Tool};
+
+    /// An erase stroke along points `from..to` of the front view's jaw line.
+    fn erase(draw: &DrawSession, from: usize, to: usize) -> DrawEdit {
+        let curves = draw.session.curves(View::Front);
+        let points = &curves.curves[0].1.points[from..to];
+        let samples = points.iter().enumerate().map(|(i, p)| PenSample { x: p[0], y: p[1], pressure: 0.5, t_ms: 16.0 * i as f64 }).collect();
+        DrawEdit::Sketch(SessionEvent::Stroke { view: View::Front, stroke: Stroke { tool: Tool::Erase, samples } })
+    }
+
+    #[test]
+    fn edits_whose_journal_fails_are_taken_back_and_refused() {
+        let pipeline = Pipeline::load(&Config::default()).unwrap();
+        let photo = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/obama.jpg")).unwrap();
+        let (mut draw, _, _) = pipeline.open(&photo, &FaceChoice { index: 0, bbox: None }, None).unwrap();
+        let root = crate::journal::tests::scratch("pipeline");
+        let meta = Meta { token: "t".into(), face_index: 0, face_box: None, preview: None };
+        let mut journal = Journal::open(&root).unwrap().create(Key::random().unwrap(), &meta, &photo).unwrap();
+
+        let first = erase(&draw, 2, 8);
+        let answers = apply_batch(&pipeline, &mut draw, &mut journal, &[(0, first)]);
+        assert!(matches!(answers[0].1, Ok(Applied::Updated(_))));
+        let state = |draw: &DrawSession| (draw.session.sketch(View::Front).curves(), draw.session.mesh().to_vec());
+        let accepted = state(&draw);
+
+        // A batch the disk cannot take: a stroke, two undos (of it and of
+        // the accepted one), a mouth.
+        let mut journal = journal.on_full_disk(1, false);
+        let undo = || DrawEdit::Sketch(SessionEvent::Undo);
+        let batch = [(1, erase(&draw, 10, 16)), (2, undo()), (3, undo()), (4, DrawEdit::Mouth(pipeline.mouths[0].id.clone()))];
+        let answers = apply_batch(&pipeline, &mut draw, &mut journal, &batch);
+        for (index, answer) in &answers {
+            let Err(e) = answer else { panic!("edit {index} accepted without its journal") };
+            assert!(e.to_string().contains(JOURNAL_FAILED), "edit {index}: {e}");
+        }
+        assert!(state(&draw) == accepted, "the refused edits changed nothing");
+        assert!(draw.refinement.mouth.is_none());
+        assert_eq!(journal.count(), 1);
+
+        // The history is the accepted one: the first stroke can be undone
+        // once, and nothing redone.
+        let front = |draw: &DrawSession| (draw.session.sketch(View::Front).can_undo(), draw.session.sketch(View::Front).can_redo());
+        assert_eq!(front(&draw), (true, false));
+        let answers = apply_batch(&pipeline, &mut draw, &mut journal, &[(5, undo())]);
+        assert!(answers[0].1.is_ok());
+        assert_eq!(front(&draw), (false, true));
+        assert_eq!(journal.count(), 2);
+        std::fs::remove_dir_all(root).unwrap();
+    }
 }

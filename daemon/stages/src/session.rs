@@ -49,6 +49,8 @@ pub enum SessionError {
     Infer(#[from] OnnxError),
     #[error("synthesis: {0}")]
     Synthesis(#[from] SynthesisError),
+    #[error("an edit mark taken before the last exaggeration cannot be rewound to")]
+    StaleMark,
 }
 
 /// What a tablet sends.
@@ -83,6 +85,18 @@ impl From<&replay::Event> for SessionEvent {
 }
 
 /// Milliseconds each stage took for the last event.
+/// A session's sketches at one moment ([`Session::mark`]).
+#[derive(Debug, Clone)]
+pub struct EditMark {
+    front: Sketch,
+    side: Sketch,
+    view: View,
+    done: Vec<View>,
+    undone: Vec<View>,
+    pending_sketch_ms: f64,
+    exaggerations: u64,
+}
+
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StageTimings {
     pub sketch_ms: f64,
@@ -117,6 +131,8 @@ pub struct Session {
     timings: StageTimings,
     /// Sketch time of the edits since the last exaggeration.
     pending_sketch_ms: f64,
+    /// Exaggerations so far, which an [`EditMark`] must not outlive.
+    exaggerations: u64,
     /// The synthesis's per-photo part, made at the first synthesis, and the
     /// last synthesis with the M_c it was made for.
     photo_synthesis: Option<PhotoSynthesis>,
@@ -163,6 +179,7 @@ impl Session {
             mesh,
             timings: StageTimings::default(),
             pending_sketch_ms: 0.0,
+            exaggerations: 0,
             photo_synthesis: None,
             synthesis: None,
             preview_base: None,
@@ -255,11 +272,43 @@ impl Session {
         Ok(())
     }
 
+    /// The sketches as they are now, for [`Session::rewind`]: a client's
+    /// edits applied but then refused (their journal failed) are taken back
+    /// with it. Cheap: the sketches' undo history is shared, not copied.
+    pub fn mark(&self) -> EditMark {
+        EditMark {
+            front: self.front.clone(),
+            side: self.side.clone(),
+            view: self.view,
+            done: self.done.clone(),
+            undone: self.undone.clone(),
+            pending_sketch_ms: self.pending_sketch_ms,
+            exaggerations: self.exaggerations,
+        }
+    }
+
+    /// Puts the sketches back as they were at `mark`, which must have been
+    /// taken since the last [`Session::exaggerate`] (an exaggeration rebases
+    /// the sketches on the new M_c).
+    pub fn rewind(&mut self, mark: EditMark) -> Result<(), SessionError> {
+        if mark.exaggerations != self.exaggerations {
+            return Err(SessionError::StaleMark);
+        }
+        self.front = mark.front;
+        self.side = mark.side;
+        self.view = mark.view;
+        self.done = mark.done;
+        self.undone = mark.undone;
+        self.pending_sketch_ms = mark.pending_sketch_ms;
+        Ok(())
+    }
+
     /// Re-runs caricInfer and caricRecon from the sketches as edited so far
     /// and redraws both views' curves from the new mesh; what it took, the
     /// edits' sketch time included.
     pub fn exaggerate(&mut self) -> Result<StageTimings, SessionError> {
         let sketch_ms = std::mem::take(&mut self.pending_sketch_ms);
+        self.exaggerations += 1;
         self.update(sketch_ms)?;
         Ok(self.timings)
     }

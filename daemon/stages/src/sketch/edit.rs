@@ -12,6 +12,8 @@
 //! touch the erased marks and the drawn positions, so they stay exact across a
 //! rebase.
 
+use std::sync::Arc;
+
 use super::curves::{FeatureCurves, Polyline};
 
 /// Which end of the pen made a stroke.
@@ -273,8 +275,10 @@ pub struct Sketch {
     height: f32,
     options: SketchOptions,
     curves: Vec<CurveState>,
-    undo: Vec<Step>,
-    redo: Vec<Step>,
+    /// Shared, so that a copy of the sketch (a session's mark to rewind to)
+    /// costs its curves, not its history.
+    undo: Vec<Arc<Step>>,
+    redo: Vec<Arc<Step>>,
 }
 
 impl Sketch {
@@ -378,7 +382,7 @@ impl Sketch {
         };
         self.set(&step, true);
         let edit = self.edit_of(&step);
-        self.undo.push(step);
+        self.undo.push(Arc::new(step));
         self.redo.clear();
         Ok(edit)
     }
