@@ -192,6 +192,80 @@ async fn over_tls_a_client_that_trusts_the_certificate_draws() {
     assert!(plain.check(tonic_health::pb::HealthCheckRequest::default()).await.is_err());
 }
 
+/// Whether the daemon closes `stream` (EOF or reset) within `within`.
+async fn closed_within(stream: &mut tokio::net::TcpStream, within: std::time::Duration) -> bool {
+    use tokio::io::AsyncReadExt;
+    let mut byte = [0u8; 1];
+    matches!(tokio::time::timeout(within, stream.read(&mut byte)).await, Ok(Ok(0) | Err(_)))
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_connection_over_the_cap_is_closed_at_once_and_a_freed_slot_serves() {
+    use std::time::Duration;
+    let daemon = Daemon::start(caricd::Config { max_connections: 2, ..config() });
+    let addr = daemon.addr;
+    health(Target::new(format!("http://{addr}"))).await;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    // Two silent connections hold both slots; a third is closed.
+    let mut held = vec![tokio::net::TcpStream::connect(addr).await.unwrap(), tokio::net::TcpStream::connect(addr).await.unwrap()];
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let mut third = tokio::net::TcpStream::connect(addr).await.unwrap();
+    assert!(closed_within(&mut third, Duration::from_secs(5)).await, "the third connection is closed");
+    assert!(!closed_within(&mut held[0], Duration::from_millis(300)).await, "the held ones stay open");
+    // One closes: a client is served again.
+    held.pop();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    health(Target::new(format!("http://{addr}"))).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_connection_s_open_calls_are_capped_and_the_next_waits_its_turn() {
+    use std::time::Duration;
+    let (_, mut client) = start_with(caricd::Config { max_streams_per_connection: 1, ..config() }).await;
+    let mut first = Draw::new(&mut client).await;
+    first.send(Event::Undo(Undo {})).await;
+    assert_eq!(refused(first.answer().await).code(), RefusalCode::NotOpen);
+    // A second call on the same connection is held back by HTTP/2 itself.
+    let mut same = client.clone();
+    let second = tokio::spawn(async move {
+        let mut draw = Draw::new(&mut same).await;
+        draw.send(Event::Undo(Undo {})).await;
+        refused(draw.answer().await).code()
+    });
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    assert!(!second.is_finished(), "the second call waits while the first is open");
+    first.close();
+    assert!(first.next().await.unwrap().is_none());
+    let code = tokio::time::timeout(Duration::from_secs(5), second).await.expect("served once the first ended").unwrap();
+    assert_eq!(code, RefusalCode::NotOpen);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_tls_handshake_that_does_not_finish_is_dropped() {
+    use std::time::{Duration, Instant};
+    let dir = temp_dir("tls-timeout");
+    let cert = rcgen::generate_simple_self_signed(vec!["localhost".into()]).unwrap();
+    let (cert_path, key_path) = (dir.join("cert.pem"), dir.join("key.pem"));
+    std::fs::write(&cert_path, cert.cert.pem()).unwrap();
+    std::fs::write(&key_path, cert.signing_key.serialize_pem()).unwrap();
+    let config = caricd::Config {
+        tls_cert: Some(cert_path.clone()),
+        tls_key: Some(key_path),
+        tls_handshake_timeout_s: 1,
+        token: Some("t0ken".into()),
+        ..config()
+    };
+    let daemon = Daemon::start(config);
+    let target = Target { ca: Some(cert_path), token: Some("t0ken".into()), ..Target::new(format!("https://localhost:{}", daemon.addr.port())) };
+    health(target.clone()).await;
+    // A client that connects and says nothing.
+    let mut silent = tokio::net::TcpStream::connect(daemon.addr).await.unwrap();
+    let t = Instant::now();
+    assert!(closed_within(&mut silent, Duration::from_secs(5)).await, "the silent handshake is dropped");
+    assert!(t.elapsed() >= Duration::from_millis(900), "not before its timeout: {:?}", t.elapsed());
+    health(target).await;
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn off_loopback_the_daemon_will_not_serve_without_tls_and_a_token() {
     for config in [config(), caricd::Config { token: Some("t".into()), ..config() }] {

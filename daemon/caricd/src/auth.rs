@@ -80,7 +80,8 @@ pub fn tls(config: &Config, addr: SocketAddr) -> Result<Option<ServerTlsConfig>,
     let tls = match (&config.tls_cert, &config.tls_key) {
         (Some(cert), Some(key)) => {
             let read = |path: &std::path::PathBuf| std::fs::read(path).map_err(|source| SecurityError::Read { path: path.clone(), source });
-            Some(ServerTlsConfig::new().identity(Identity::from_pem(read(cert)?, read(key)?)))
+            let timeout = std::time::Duration::from_secs(config.tls_handshake_timeout_s);
+            Some(ServerTlsConfig::new().identity(Identity::from_pem(read(cert)?, read(key)?)).timeout(timeout))
         }
         _ => None,
     };

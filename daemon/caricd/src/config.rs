@@ -22,6 +22,17 @@ pub struct Config {
     /// Largest photo Upload takes, in bytes: 64 MiB.
     #[arg(long, env = "CARICD_MAX_UPLOAD_BYTES", default_value_t = 64 << 20)]
     pub max_upload_bytes: u64,
+    /// Most client connections open at once: 256; one over it is closed
+    /// as soon as it is accepted.
+    #[arg(long, env = "CARICD_MAX_CONNECTIONS", default_value_t = 256)]
+    pub max_connections: usize,
+    /// Most HTTP/2 streams (calls) open at once on one connection: 16 (a
+    /// tablet needs two or three).
+    #[arg(long, env = "CARICD_MAX_STREAMS_PER_CONNECTION", default_value_t = 16)]
+    pub max_streams_per_connection: u32,
+    /// A TLS handshake not done in this many seconds is dropped: 10.
+    #[arg(long, env = "CARICD_TLS_HANDSHAKE_TIMEOUT_S", default_value_t = 10)]
+    pub tls_handshake_timeout_s: u64,
     /// Most drawing sessions open at once, those being opened included.
     #[arg(long, env = "CARICD_MAX_SESSIONS", default_value_t = 64)]
     pub max_sessions: usize,

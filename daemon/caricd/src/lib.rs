@@ -18,6 +18,7 @@ mod error;
 mod hub;
 mod journal;
 mod key;
+mod listen;
 mod pipeline;
 mod service;
 mod stats;
@@ -29,8 +30,6 @@ use std::time::Duration;
 use caric_wire::v1::caric_server::CaricServer;
 use caric_wire::v1::monitor_server::MonitorServer;
 use tokio::net::TcpListener;
-use tokio_stream::StreamExt;
-use tokio_stream::wrappers::TcpListenerStream;
 
 pub use auth::SecurityError;
 pub use config::Config;
@@ -136,15 +135,15 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
     // request with 400, so it wraps the gRPC routes only.
     let grpc = grpc.routes().into_axum_router().layer(tonic_web::GrpcWebLayer::new());
     let routes = tonic::service::Routes::from(grpc.merge(web::router(default_photo, bearer)));
-    // Answers go out at once (no Nagle wait behind a delayed ACK), and a
-    // preview frame fits the stream's flow-control window without waiting
-    // for the client's window update.
-    let incoming = TcpListenerStream::new(listener).map(|s| s.and_then(|s| s.set_nodelay(true).map(|()| s)));
+    // A preview frame fits the stream's flow-control window without
+    // waiting for the client's window update.
+    let incoming = listen::incoming(listener, config.max_connections);
     let mut server = tonic::transport::Server::builder();
     if let Some(tls) = tls {
         server = server.tls_config(tls)?;
     }
     server
+        .max_concurrent_streams(config.max_streams_per_connection)
         .initial_stream_window_size(PREVIEW_WINDOW)
         .initial_connection_window_size(2 * PREVIEW_WINDOW)
         .http2_keepalive_interval(Some(KEEPALIVE))
@@ -156,8 +155,6 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
     Ok(())
 }
 
-/// The journalled sessions, replayed; one that cannot be is reported and
-/// left on disk for a person to look at.
 /// The journalled sessions, each restored on its own: one whose journal
 /// does not read, or whose replay fails or panics, is set aside (its
 /// journal kept, the reason logged) and the rest serve. Also how many were
