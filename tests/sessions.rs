@@ -269,6 +269,44 @@ async fn a_client_that_leaves_in_the_middle_of_a_synthesis_cancels_it() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn syntheses_are_one_a_session_and_capped_over_the_daemon() {
+    let (_, mut client) = start_with(caricd::Config { max_syntheses: 1, ..config() }).await;
+    let (mut a, mut b) = (Draw::new(&mut client).await, Draw::new(&mut client).await);
+    let (oa, ob) = (opened(a.open(photo_bytes()).await), opened(b.open(photo_bytes()).await));
+    let (view, stroke) = &nose_strokes()[0];
+    updated(a.stroke(*view, stroke).await);
+    let request = |o: &caric_wire::v1::Opened| SynthesizeRequest { session_id: o.session_id.clone(), token: o.token.clone(), ..Default::default() };
+    let mut running = client.synthesize(request(&oa)).await.unwrap().into_inner();
+    assert!(matches!(running.message().await.unwrap().unwrap().progress, Some(Progress::StageDone(_))));
+    let again = client.synthesize(request(&oa)).await.unwrap_err();
+    assert_eq!(again.code(), Code::ResourceExhausted, "{again}");
+    assert!(again.message().contains("under way already"), "{again}");
+    let other = client.synthesize(request(&ob)).await.unwrap_err();
+    assert_eq!(other.code(), Code::ResourceExhausted, "{other}");
+    assert!(other.message().contains("syntheses are waiting or running"), "{other}");
+    // Once the first is done (the daemon learns it just after its client
+    // does), both may ask again.
+    while running.message().await.unwrap().is_some() {}
+    for o in [&ob, &oa] {
+        let mut tries = 0;
+        let mut progress = loop {
+            match client.synthesize(request(o)).await {
+                Ok(p) => break p.into_inner(),
+                Err(e) if e.code() == Code::ResourceExhausted && tries < 40 => tries += 1,
+                Err(e) => panic!("{e}"),
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        };
+        while let Some(p) = progress.message().await.unwrap() {
+            if let Some(Progress::Done(_)) = p.progress {
+                break;
+            }
+        }
+        while progress.message().await.unwrap().is_some() {}
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_monitor_shows_sessions_latencies_and_counts() {
     let (addr, mut client) = start().await;
     let mut draw = Draw::new(&mut client).await;

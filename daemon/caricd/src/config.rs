@@ -33,6 +33,10 @@ pub struct Config {
     /// A TLS handshake not done in this many seconds is dropped: 10.
     #[arg(long, env = "CARICD_TLS_HANDSHAKE_TIMEOUT_S", default_value_t = 10)]
     pub tls_handshake_timeout_s: u64,
+    /// Most syntheses waiting or running at once over all sessions: 8 (one
+    /// a session); one over it is refused, to be asked again.
+    #[arg(long, env = "CARICD_MAX_SYNTHESES", default_value_t = 8)]
+    pub max_syntheses: usize,
     /// Most drawing sessions open at once, those being opened included.
     #[arg(long, env = "CARICD_MAX_SESSIONS", default_value_t = 64)]
     pub max_sessions: usize,

@@ -127,8 +127,10 @@ enum Outcome {
 enum Lane {
     /// Edits and resumes: the drawing loop.
     Edit,
-    /// Opens and syntheses: a tenth of a second and more.
-    Long,
+    /// Opens: a tenth of a second and more.
+    Open,
+    /// Syntheses: up to seconds.
+    Synthesis,
 }
 
 enum Slot {
@@ -150,6 +152,13 @@ struct Session {
     grace_until: Option<Instant>,
     face: OpenedFace,
     info: Info,
+}
+
+impl Session {
+    /// Its syntheses waiting or running.
+    fn syntheses(&self) -> usize {
+        usize::from(self.info.synthesizing) + self.queue.iter().filter(|w| matches!(w, Work::Synthesize { .. })).count()
+    }
 }
 
 /// A session as the console sees it.
@@ -183,6 +192,8 @@ pub struct HubLimits {
     /// How long an Attach session whose stream stopped without End waits
     /// to be resumed.
     pub detach_grace: Duration,
+    /// Most syntheses queued or running over all sessions (one a session).
+    pub max_syntheses: usize,
 }
 
 /// A handle to the hub; cheap to clone.
@@ -220,7 +231,8 @@ impl Hub {
             set_aside,
             started: now,
             edit_turns: Arc::new(tokio::sync::Semaphore::new(cores)),
-            long_turns: Arc::new(tokio::sync::Semaphore::new(cores.saturating_sub(1).max(1))),
+            open_turns: Arc::new(tokio::sync::Semaphore::new(cores.saturating_sub(1).max(1))),
+            synthesis_turns: Arc::new(tokio::sync::Semaphore::new(cores.saturating_sub(1).max(1))),
             tx: tx.downgrade(),
         };
         tokio::spawn(state.run(rx));
@@ -329,13 +341,14 @@ struct State {
     /// Journalled sessions not restored at start.
     set_aside: u64,
     started: Instant,
-    /// Pipeline work runs first come first served, an edit lane with one
-    /// turn a core (16 sessions' edits sharing 2 cores all at once would
-    /// each take 8 times as long) and a lane for the long jobs (opens,
-    /// syntheses) with one turn fewer, so that they never hold every core
-    /// while edits wait.
+    /// Pipeline work runs first come first served in three lanes: edits
+    /// with one turn a core (16 sessions' edits sharing 2 cores all at once
+    /// would each take 8 times as long), and opens and syntheses each with
+    /// one turn fewer, so that neither kind holds every core while edits
+    /// wait, and an open never waits behind seconds of syntheses.
     edit_turns: Arc<tokio::sync::Semaphore>,
-    long_turns: Arc<tokio::sync::Semaphore>,
+    open_turns: Arc<tokio::sync::Semaphore>,
+    synthesis_turns: Arc<tokio::sync::Semaphore>,
     /// For pipeline work to report back; weak so that the hub ends with its
     /// last handle.
     tx: mpsc::WeakSender<Command>,
@@ -411,9 +424,17 @@ impl State {
                 let _ = reply.send(self.deliver(id, token, first_index, events));
             }
             Command::Synthesize { id, token, format, mesh, sink, reply } => {
+                let syntheses = self.sessions.values().map(Session::syntheses).sum::<usize>();
                 match self.sessions.get_mut(&id).filter(|s| s.token.matches(&token)) {
                     None => {
                         let _ = reply.send(Err(CallError::NoSession));
+                    }
+                    Some(session) if session.syntheses() > 0 => {
+                        let _ = reply.send(Err(CallError::Limit("a synthesis of this session is under way already".into())));
+                    }
+                    Some(_) if syntheses >= self.limits.max_syntheses => {
+                        let why = format!("{syntheses} syntheses are waiting or running, the most this daemon queues: try again shortly");
+                        let _ = reply.send(Err(CallError::Limit(why)));
                     }
                     Some(session) => {
                         session.queue.push_back(Work::Synthesize { format, mesh, sink });
@@ -500,7 +521,7 @@ impl State {
         let pipeline = self.pipeline.clone();
         let journal = self.journal.clone();
         self.off_runtime(
-            Lane::Long,
+            Lane::Open,
             move || {
                 let (draw, face, update) = pipeline.open(&photo, &face, preview)?;
                 let face_index = u32::try_from(face.chosen).expect("at most ShapeRecOptions::max_faces faces");
@@ -574,8 +595,12 @@ impl State {
                 session.info.synthesizing = true;
                 let pipeline = self.pipeline.clone();
                 self.off_runtime(
-                    Lane::Long,
+                    Lane::Synthesis,
                     move || {
+                        // Its client left while it waited.
+                        if sink.is_closed() {
+                            return (live, Outcome::Synthesis { cancelled: true, timings: Vec::new() });
+                        }
                         let progress = |stage, took| {
                             // Full only if the client stopped reading:
                             // progress is not worth waiting for. Closed if it
@@ -583,7 +608,7 @@ impl State {
                             let _ = sink.try_send(SynthesisEvent::StageDone(stage, took));
                             if sink.is_closed() { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
                         };
-                        let result = pipeline.synthesize(&mut live.draw, format, mesh, progress);
+                        let result = pipeline.synthesize(&mut live.draw, format, mesh, progress, || !sink.is_closed());
                         let cancelled = sink.is_closed();
                         let timings = result.as_ref().map(|s| s.timings.clone()).unwrap_or_default();
                         let _ = sink.try_send(SynthesisEvent::Finished(result.map(Box::new)));
@@ -766,7 +791,8 @@ impl State {
         let tx = self.tx.clone();
         let turns = match lane {
             Lane::Edit => self.edit_turns.clone(),
-            Lane::Long => self.long_turns.clone(),
+            Lane::Open => self.open_turns.clone(),
+            Lane::Synthesis => self.synthesis_turns.clone(),
         };
         tokio::spawn(async move {
             // Closed never: the hub owns the semaphores.

@@ -89,7 +89,7 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
         .await??
     };
     let pipeline = Arc::new(pipeline);
-    let limits = HubLimits { max_sessions: config.max_sessions, idle_timeout: config.idle_timeout(), detach_grace: config.detach_grace() };
+    let limits = HubLimits { max_sessions: config.max_sessions, idle_timeout: config.idle_timeout(), detach_grace: config.detach_grace(), max_syntheses: config.max_syntheses };
     let (restored, set_aside) = restored;
     let hub = Hub::spawn(pipeline.clone(), journal, limits, restored, set_aside);
     let limits = DrawLimits {

@@ -401,15 +401,18 @@ const PICTURE_QUALITY: u8 = 95;
 
 impl Pipeline {
     /// Synthesizes the session's caricature photo, refines it, telling
-    /// `progress` of each stage (it may cancel the rest), then encodes it.
+    /// `progress` of each stage (it may cancel the rest), then encodes it
+    /// if it is still `wanted`.
     pub fn synthesize(
         &self,
         draw: &mut DrawSession,
         format: PictureFormat,
         mesh: bool,
         mut progress: impl FnMut(&'static str, Duration) -> ControlFlow<()>,
+        wanted: impl Fn() -> bool,
     ) -> Result<Synthesized, Refusal> {
         let synthesis = draw.session.synthesize(&draw.photo, &self.detailnet, Named(&mut progress))?;
+        let cancelled = || Err(Refusal::Internal("cancelled: its client left".into()));
         let mut timings: Vec<_> = synthesis.timings.iter().map(|&(stage, d)| (stage.name(), d)).collect();
         let mut result = synthesis.result.clone();
         if !draw.refinement.is_empty() {
@@ -417,8 +420,13 @@ impl Pipeline {
             result = draw.refinement.apply(&result, draw.session.topology(), draw.session.mesh()).map_err(|e| Refusal::Internal(format!("refinement: {e}")))?;
             timings.push(("refinement", t.elapsed()));
             if progress("refinement", t.elapsed()).is_break() {
-                return Err(Refusal::Internal("cancelled".into()));
+                return cancelled();
             }
+        }
+        // A picture nobody waits for is not encoded (an unchanged M_c's
+        // synthesis is the last one, with no stage to report).
+        if !wanted() {
+            return cancelled();
         }
         let result = result.to_rgb();
         let t = Instant::now();
