@@ -304,6 +304,18 @@ impl Hub {
         answer.await.map_err(|_| CallError::ShuttingDown)
     }
 
+    /// A handle to a hub whose task has stopped.
+    #[cfg(test)]
+    pub fn stopped_for_tests() -> Self {
+        Self { tx: mpsc::channel(1).0 }
+    }
+
+    /// Waits until the hub's task has stopped (a panic in it; it never
+    /// stops otherwise while a handle lives).
+    pub async fn stopped(&self) {
+        self.tx.closed().await;
+    }
+
     async fn send(&self, command: Command) -> Result<(), CallError> {
         self.tx.send(command).await.map_err(|_| CallError::ShuttingDown)
     }

@@ -100,10 +100,11 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
     let size = config.max_message_bytes;
     let caric = CaricService { hub: hub.clone(), pipeline, limits, max_upload_bytes: config.max_upload_bytes };
     let caric = CaricServer::new(caric).max_decoding_message_size(size).max_encoding_message_size(size);
-    let monitor = MonitorServer::new(MonitorService { hub });
+    let monitor = MonitorServer::new(MonitorService { hub: hub.clone() });
     let (health, health_service) = tonic_health::server::health_reporter();
     health.set_serving::<CaricServer<CaricService>>().await;
     health.set_serving::<MonitorServer<MonitorService>>().await;
+    tokio::spawn(not_serving_once_stopped(hub.clone(), health));
     // Both reflection versions: stock clients (grpcio-reflection, older
     // grpcurl) still speak v1alpha.
     let reflection = || {
@@ -155,6 +156,17 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
     Ok(())
 }
 
+/// Health says NOT_SERVING (for the daemon and each service) once the hub
+/// has stopped: every call would fail, so load balancers should look
+/// elsewhere.
+async fn not_serving_once_stopped(hub: Hub, health: tonic_health::server::HealthReporter) {
+    hub.stopped().await;
+    tracing::error!("the session hub stopped (a panic): health is NOT_SERVING");
+    health.set_service_status("", tonic_health::ServingStatus::NotServing).await;
+    health.set_not_serving::<CaricServer<CaricService>>().await;
+    health.set_not_serving::<MonitorServer<MonitorService>>().await;
+}
+
 /// The journalled sessions, each restored on its own: one whose journal
 /// does not read, or whose replay fails or panics, is set aside (its
 /// journal kept, the reason logged) and the rest serve. Also how many were
@@ -188,4 +200,28 @@ fn restore(pipeline: &Pipeline, journal: &Journal) -> Result<(Vec<RestoredSessio
         }
     }
     Ok((restored, set_aside))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tonic_health::pb::health_server::Health;
+    use tonic_health::pb::{HealthCheckRequest, health_check_response::ServingStatus};
+
+    #[tokio::test]
+    async fn health_says_not_serving_once_the_hub_has_stopped() {
+        let health = tonic_health::server::HealthReporter::new();
+        let service = tonic_health::server::HealthService::from_health_reporter(health.clone());
+        health.set_serving::<CaricServer<CaricService>>().await;
+        let status = |name: &str| {
+            let request = tonic::Request::new(HealthCheckRequest { service: name.into() });
+            let service = &service;
+            async move { service.check(request).await.unwrap().into_inner().status() }
+        };
+        assert_eq!(status("caricshop.v1.Caric").await, ServingStatus::Serving);
+        tokio::time::timeout(Duration::from_secs(5), not_serving_once_stopped(Hub::stopped_for_tests(), health)).await.unwrap();
+        for name in ["", "caricshop.v1.Caric", "caricshop.v1.Monitor"] {
+            assert_eq!(status(name).await, ServingStatus::NotServing, "{name:?}");
+        }
+    }
 }
