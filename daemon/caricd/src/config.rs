@@ -67,6 +67,11 @@ pub struct Config {
     /// (a reload): 60.
     #[arg(long, env = "CARICD_DETACH_GRACE_S", default_value_t = 60)]
     pub detach_grace_s: u64,
+    /// A session set aside (its journal did not read or replay, or its work
+    /// panicked) keeps its directory this many days for an operator to look
+    /// at, then it is deleted: 7.
+    #[arg(long, env = "CARICD_SET_ASIDE_RETENTION_DAYS", default_value_t = 7, value_parser = clap::value_parser!(u64).range(1..))]
+    pub set_aside_retention_days: u64,
     /// The caricNet model that infers λ; `--naive` uses naiveDeform (λ = 1)
     /// instead.
     #[arg(long, env = "CARICD_CARICNET", default_value_os_t = caricnet::default_path())]
@@ -108,6 +113,10 @@ impl Config {
 
     pub fn detach_grace(&self) -> Duration {
         Duration::from_secs(self.detach_grace_s)
+    }
+
+    pub fn set_aside_retention(&self) -> Duration {
+        Duration::from_secs(self.set_aside_retention_days * 24 * 3600)
     }
 }
 

@@ -194,6 +194,8 @@ pub struct HubLimits {
     pub detach_grace: Duration,
     /// Most syntheses queued or running over all sessions (one a session).
     pub max_syntheses: usize,
+    /// How long a set-aside session's journal is kept.
+    pub set_aside_retention: Duration,
 }
 
 /// A handle to the hub; cheap to clone.
@@ -230,6 +232,7 @@ impl Hub {
             cancelled: 0,
             set_aside,
             started: now,
+            set_aside_swept: now,
             edit_turns: Arc::new(tokio::sync::Semaphore::new(cores)),
             open_turns: Arc::new(tokio::sync::Semaphore::new(cores.saturating_sub(1).max(1))),
             synthesis_turns: Arc::new(tokio::sync::Semaphore::new(cores.saturating_sub(1).max(1))),
@@ -353,6 +356,8 @@ struct State {
     /// Journalled sessions not restored at start.
     set_aside: u64,
     started: Instant,
+    /// When set-aside journals past their retention were last deleted.
+    set_aside_swept: Instant,
     /// Pipeline work runs first come first served in three lanes: edits
     /// with one turn a core (16 sessions' edits sharing 2 cores all at once
     /// would each take 8 times as long), and opens and syntheses each with
@@ -702,8 +707,9 @@ impl State {
                 self.pump(id);
             }
             None => {
-                tracing::error!(session = ?id, "the session was lost to a panic");
+                tracing::error!(session = ?id, "the session was lost to a panic; its journal is set aside");
                 self.stats.errors += 1;
+                self.set_aside += 1;
                 self.sessions.remove(&id);
             }
         }
@@ -744,6 +750,12 @@ impl State {
             self.end(id);
         }
         self.photos.retain(|_, p| p.last_used.elapsed() <= timeout);
+        if self.set_aside_swept.elapsed() >= SET_ASIDE_SWEEP {
+            self.set_aside_swept = now;
+            let (journal, retention) = (self.journal.clone(), self.limits.set_aside_retention);
+            let serving = self.sessions.keys().copied().collect();
+            tokio::task::spawn_blocking(move || journal.remove_set_aside_and_log(&serving, retention));
+        }
     }
 
     fn snapshot(&self) -> wire::Snapshot {
@@ -819,6 +831,10 @@ impl State {
         });
     }
 }
+
+/// How often journals set aside past their retention are looked for (and
+/// at start).
+const SET_ASIDE_SWEEP: Duration = Duration::from_secs(3600);
 
 fn remove_journal(journal: SessionJournal) {
     tokio::task::spawn_blocking(move || {

@@ -11,9 +11,11 @@
 //! A session restored from it replays the same edits with the same
 //! exaggerations, so its M_c is the one its client last saw.
 
+use std::collections::HashSet;
 use std::fs::{self, File, OpenOptions};
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
+use std::time::{Duration, SystemTime};
 
 use caric_stages::refinement::EarOutlines;
 use caric_stages::session::SessionEvent;
@@ -172,6 +174,54 @@ impl Journal {
         }
         Ok((restored, failed))
     }
+
+    /// Deletes the session directories not in `serving` whose files were
+    /// last written more than `retention` ago (sessions set aside: their
+    /// journal did not read or replay, or their work panicked); the ids
+    /// deleted, and what could not be.
+    pub fn remove_set_aside(&self, serving: &HashSet<Key>, retention: Duration) -> (Vec<Key>, Vec<JournalError>) {
+        let io = |path: &Path, source| JournalError::Io { path: path.to_path_buf(), source };
+        let (mut removed, mut failed) = (Vec::new(), Vec::new());
+        let dirs = match fs::read_dir(&self.root) {
+            Ok(dirs) => dirs,
+            Err(e) => return (removed, vec![io(&self.root, e)]),
+        };
+        for dir in dirs.flatten().map(|d| d.path()) {
+            let Some(id) = dir.file_name().and_then(|n| n.to_str()).and_then(Key::parse) else { continue };
+            if serving.contains(&id) {
+                continue;
+            }
+            match last_written(&dir) {
+                Ok(t) if t.elapsed().is_ok_and(|age| age > retention) => match fs::remove_dir_all(&dir) {
+                    Ok(()) => removed.push(id),
+                    Err(e) => failed.push(io(&dir, e)),
+                },
+                Ok(_) => {}
+                Err(e) => failed.push(io(&dir, e)),
+            }
+        }
+        (removed, failed)
+    }
+
+    /// [`Journal::remove_set_aside`], each removal and failure logged.
+    pub fn remove_set_aside_and_log(&self, serving: &HashSet<Key>, retention: Duration) {
+        let (removed, failed) = self.remove_set_aside(serving, retention);
+        for id in removed {
+            tracing::info!(session = ?id, "a session set aside for longer than the retention was deleted");
+        }
+        for e in failed {
+            tracing::warn!("a session set aside could not be deleted: {e}");
+        }
+    }
+}
+
+/// The newest modification time of `dir` and the files in it.
+fn last_written(dir: &Path) -> io::Result<SystemTime> {
+    let mut newest = fs::metadata(dir)?.modified()?;
+    for entry in fs::read_dir(dir)? {
+        newest = newest.max(entry?.metadata()?.modified()?);
+    }
+    Ok(newest)
 }
 
 impl SessionJournal {
@@ -424,6 +474,26 @@ pub(crate) mod tests {
         assert!(failed.iter().any(|e| matches!(e, JournalError::Io { path, .. } if path.ends_with("session.json"))), "{failed:?}");
         // Left where they are, for an operator to look at.
         assert!(path.exists() && missing.join("photo").exists());
+        fs::remove_dir_all(root).unwrap();
+    }
+
+    #[test]
+    fn set_aside_sessions_are_removed_after_their_retention_and_the_others_kept() {
+        let root = scratch("journal");
+        let (journal, old, old_dir) = journal_with(&root, &[1.0]);
+        let (_, recent, _) = journal_with(&root, &[2.0]);
+        let (_, serving, serving_dir) = journal_with(&root, &[3.0]);
+        let week_ago = SystemTime::now() - Duration::from_secs(8 * 24 * 3600);
+        for dir in [&old_dir, &serving_dir] {
+            for entry in fs::read_dir(dir).unwrap() {
+                File::options().write(true).open(entry.unwrap().path()).unwrap().set_modified(week_ago).unwrap();
+            }
+            File::open(dir).unwrap().set_modified(week_ago).unwrap();
+        }
+        let (removed, failed) = journal.remove_set_aside(&HashSet::from([serving]), Duration::from_secs(7 * 24 * 3600));
+        assert!(failed.is_empty(), "{failed:?}");
+        assert_eq!(removed, [old]);
+        assert!(!old_dir.exists() && serving_dir.exists() && root.join(recent.to_string()).exists());
         fs::remove_dir_all(root).unwrap();
     }
 

@@ -84,12 +84,20 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
         tokio::task::spawn_blocking(move || {
             let pipeline = Pipeline::load(&config)?;
             let restored = restore(&pipeline, &journal)?;
+            let serving = restored.0.iter().map(|r| r.id).collect();
+            journal.remove_set_aside_and_log(&serving, config.set_aside_retention());
             Ok::<_, ServeError>((pipeline, restored))
         })
         .await??
     };
     let pipeline = Arc::new(pipeline);
-    let limits = HubLimits { max_sessions: config.max_sessions, idle_timeout: config.idle_timeout(), detach_grace: config.detach_grace(), max_syntheses: config.max_syntheses };
+    let limits = HubLimits {
+        max_sessions: config.max_sessions,
+        idle_timeout: config.idle_timeout(),
+        detach_grace: config.detach_grace(),
+        max_syntheses: config.max_syntheses,
+        set_aside_retention: config.set_aside_retention(),
+    };
     let (restored, set_aside) = restored;
     let hub = Hub::spawn(pipeline.clone(), journal, limits, restored, set_aside);
     let limits = DrawLimits {
