@@ -62,7 +62,10 @@ pub fn decode_photo(bytes: &[u8], limits: PhotoLimits) -> Result<RgbImage, Photo
         Some(_) => {}
     }
     let mut decoder_limits = Limits::default();
-    // Room for the decoded image at 16 bits per channel with alpha, twice over.
+    // Room for the decoded image at 16 bits per channel with alpha, twice
+    // over. This binds the decoder's own allocations; `from_decoder`'s main
+    // buffer (at most 8 bytes a pixel) is bound by the pixel check below,
+    // made before it is allocated.
     decoder_limits.max_alloc = Some(limits.max_pixels.saturating_mul(16));
     reader.limits(decoder_limits);
     let mut decoder = reader.into_decoder().map_err(|e| PhotoError::Decode(e.to_string()))?;
