@@ -12,7 +12,7 @@ use caric_wire::v1::caric_client::CaricClient;
 use caric_wire::v1::client_event::Event;
 use caric_wire::v1::server_event::Event as Answer;
 use caric_wire::v1::{
-    ClientEvent, EarEdit, MouthTemplate, Open, PenSample, Point, Redo, RefusalCode, Resume, SetView, Size, StrokeBegin, StrokeEnd, StrokeMove,
+    ClientEvent, EarEdit, MouthTemplate, Open, PenSample, PhotoChunk, Point, Redo, RefusalCode, Resume, SetView, Size, StrokeBegin, StrokeEnd, StrokeMove,
     Undo, View, open,
 };
 use client::{Daemon, Draw, config, connect, opened, photo_bytes, refused, start, start_with, temp_dir, updated};
@@ -216,6 +216,47 @@ async fn a_connection_over_the_cap_is_closed_at_once_and_a_freed_slot_serves() {
     held.pop();
     tokio::time::sleep(Duration::from_millis(300)).await;
     health(Target::new(format!("http://{addr}"))).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_open_over_the_memory_budget_is_refused_until_a_session_ends() {
+    // obama.jpg (1.03 MP) is charged about 143 MiB: one fits, two do not.
+    let (_, mut client) = start_with(caricd::Config { memory_budget_mib: 200, ..config() }).await;
+    let mut first = Draw::new(&mut client).await;
+    opened(first.open(photo_bytes()).await);
+    let mut second = Draw::new(&mut client).await;
+    let r = refused(second.open(photo_bytes()).await);
+    assert_eq!(r.code(), RefusalCode::Limit, "{}", r.message);
+    assert!(r.message.contains("of its 200 MiB"), "{}", r.message);
+    first.end().await;
+    assert!(first.next().await.unwrap().is_none());
+    let mut third = Draw::new(&mut client).await;
+    opened(third.open(photo_bytes()).await);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn uploads_are_capped_at_once_and_in_the_bytes_kept() {
+    let (_, mut client) = start_with(caricd::Config { max_concurrent_uploads: 1, max_stored_photos_mib: 1, ..config() }).await;
+    let photo = photo_bytes();
+    let whole = || tokio_stream::iter([PhotoChunk { total_bytes: photo.len() as u64, data: photo.clone() }]);
+    // An upload that has sent its first chunk and waits holds the one slot.
+    let (tx, rx) = tokio::sync::mpsc::channel(1);
+    tx.send(PhotoChunk { total_bytes: photo.len() as u64, data: photo[..1000].to_vec() }).await.unwrap();
+    let mut slow = client.clone();
+    let held = tokio::spawn(async move { slow.upload(tokio_stream::wrappers::ReceiverStream::new(rx)).await });
+    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+    let busy = client.upload(whole()).await.unwrap_err();
+    assert_eq!(busy.code(), Code::ResourceExhausted, "{busy}");
+    tx.send(PhotoChunk { total_bytes: photo.len() as u64, data: photo[1000..].to_vec() }).await.unwrap();
+    drop(tx);
+    held.await.unwrap().unwrap();
+    // 1 MiB of 280 kB photos: three are kept in all (one already), the next refused.
+    for _ in 0..2 {
+        client.upload(whole()).await.unwrap();
+    }
+    let full = client.upload(whole()).await.unwrap_err();
+    assert_eq!(full.code(), Code::ResourceExhausted, "{full}");
+    assert!(full.message().contains("up to 1 MiB"), "{full}");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -37,6 +37,17 @@ pub struct Config {
     /// a session); one over it is refused, to be asked again.
     #[arg(long, env = "CARICD_MAX_SYNTHESES", default_value_t = 8)]
     pub max_syntheses: usize,
+    /// The memory the sessions may hold in all, MiB: 12,288. Each is
+    /// charged what a session on its photo's size holds at its peak (about
+    /// 1 GiB at 12 MP); an Open over it is refused.
+    #[arg(long, env = "CARICD_MEMORY_BUDGET_MIB", default_value_t = 12 << 10)]
+    pub memory_budget_mib: u64,
+    /// Most uploads being received at once: 4.
+    #[arg(long, env = "CARICD_MAX_CONCURRENT_UPLOADS", default_value_t = 4)]
+    pub max_concurrent_uploads: usize,
+    /// Most MiB of uploaded photos kept in all: 1,024.
+    #[arg(long, env = "CARICD_MAX_STORED_PHOTOS_MIB", default_value_t = 1 << 10)]
+    pub max_stored_photos_mib: u64,
     /// Most drawing sessions open at once, those being opened included.
     #[arg(long, env = "CARICD_MAX_SESSIONS", default_value_t = 64)]
     pub max_sessions: usize,

@@ -98,7 +98,8 @@ enum Command {
     Snapshot { reply: oneshot::Sender<(wire::Snapshot, u64)> },
     Sweep,
     // Pipeline work coming back.
-    OpenDone { id: Key, token: Key, attach: Attachment, result: Result<(Box<Live>, OpenedFace, Update), Refusal>, reply: Reply<Opened> },
+    /// `charged`: the memory it was charged while it opened.
+    OpenDone { id: Key, token: Key, charged: u64, attach: Attachment, result: Result<(Box<Live>, OpenedFace, Update), Refusal>, reply: Reply<Opened> },
     /// `live` is `None` when the work panicked: the session is lost.
     WorkDone { id: Key, live: Option<Box<Live>>, outcome: Outcome },
 }
@@ -151,6 +152,8 @@ struct Session {
     /// unless resumed first.
     grace_until: Option<Instant>,
     face: OpenedFace,
+    /// The memory it is charged ([`pipeline::session_bytes`]).
+    charged: u64,
     info: Info,
 }
 
@@ -196,6 +199,11 @@ pub struct HubLimits {
     pub max_syntheses: usize,
     /// How long a set-aside session's journal is kept.
     pub set_aside_retention: Duration,
+    /// The memory the sessions may hold in all, bytes, each charged by
+    /// its photo's size ([`pipeline::session_bytes`]).
+    pub memory_budget: u64,
+    /// The bytes of uploaded photos kept in all.
+    pub max_stored_photo_bytes: u64,
 }
 
 /// A handle to the hub; cheap to clone.
@@ -217,7 +225,10 @@ impl Hub {
                 let token = r.token;
                 let info = Info { last_event: Some(now), ..Info::default() };
                 let live = Box::new(Live { draw: r.draw, journal: r.journal });
-                (r.id, Session { token, slot: Slot::Idle(live), queue: VecDeque::new(), attached: None, next_index: 1, grace_until: None, face: r.face, info })
+                let charged = pipeline::session_bytes(u64::from(r.face.width) * u64::from(r.face.height));
+                let session =
+                    Session { token, slot: Slot::Idle(live), queue: VecDeque::new(), attached: None, next_index: 1, grace_until: None, face: r.face, charged, info };
+                (r.id, session)
             })
             .collect();
         let state = State {
@@ -227,6 +238,7 @@ impl Hub {
             sessions,
             photos: HashMap::new(),
             opening: 0,
+            opening_charged: 0,
             serials: 0,
             stats: Stats::default(),
             cancelled: 0,
@@ -349,6 +361,8 @@ struct State {
     photos: HashMap<Key, StoredPhoto>,
     /// Sessions being opened, counted against `max_sessions`.
     opening: usize,
+    /// The memory the sessions being opened are charged.
+    opening_charged: u64,
     /// The last attachment serial given out.
     serials: u64,
     stats: Stats,
@@ -381,14 +395,16 @@ impl State {
     fn handle(&mut self, command: Command) {
         match command {
             Command::Open { photo, face, preview, attach, reply } => self.open(photo, face, preview, attach, reply),
-            Command::OpenDone { id, token, attach, result, reply } => {
+            Command::OpenDone { id, token, charged, attach, result, reply } => {
                 self.opening -= 1;
+                self.opening_charged -= charged;
                 let opened = result.map(|(live, face, update)| {
                     self.stats.record("shapeRec", face.shape_rec_ms);
                     let stream = self.attach_serial();
                     let info = Info { peer: attach.peer.clone(), last_event: Some(Instant::now()), ..Info::default() };
                     let opened = Opened { id, token, face: face.clone(), update, edits: 0, stream };
-                    let session = Session { token, slot: Slot::Idle(live), queue: VecDeque::new(), attached: Some((stream, attach)), next_index: 1, grace_until: None, face, info };
+                    let attached = Some((stream, attach));
+                    let session = Session { token, slot: Slot::Idle(live), queue: VecDeque::new(), attached, next_index: 1, grace_until: None, face, charged, info };
                     self.sessions.insert(id, session);
                     opened
                 });
@@ -461,8 +477,12 @@ impl State {
                 }
             }
             Command::Upload { photo, sha256, width, height, reply } => {
+                let stored = self.photos.values().map(|p| p.bytes.len() as u64).sum::<u64>();
                 let answer = if self.photos.len() >= self.limits.max_sessions {
                     Err(CallError::Limit(format!("{} uploaded photos are kept, the most this daemon keeps", self.limits.max_sessions)))
+                } else if stored + photo.len() as u64 > self.limits.max_stored_photo_bytes {
+                    let why = format!("uploaded photos are kept up to {} MiB in all, {} MiB held: try later", self.limits.max_stored_photo_bytes >> 20, stored >> 20);
+                    Err(CallError::Limit(why))
                 } else {
                     Key::random().map_err(|e| CallError::Internal(format!("no random photo id: {e}"))).map(|id| {
                         self.photos.insert(id, StoredPhoto { bytes: photo, last_used: Instant::now() });
@@ -529,12 +549,28 @@ impl State {
                 }
             },
         };
+        // Charged by the size its header declares; one that has none fails
+        // its decode with the reason.
+        let charged = caric_imaging::photo_size(&photo).map_or(0, |(w, h)| pipeline::session_bytes(u64::from(w) * u64::from(h)));
+        let held = self.sessions.values().map(|s| s.charged).sum::<u64>() + self.opening_charged;
+        if held + charged > self.limits.memory_budget {
+            let mib = |b: u64| b >> 20;
+            let why = format!(
+                "this photo's session needs about {} MiB and the daemon's sessions hold {} of its {} MiB: try a smaller photo, or later",
+                mib(charged),
+                mib(held),
+                mib(self.limits.memory_budget)
+            );
+            let _ = reply.send(Err(Refusal::Limit(why)));
+            return;
+        }
         let keys = Key::random().and_then(|id| Ok((id, Key::random()?)));
         let Ok((id, token)) = keys else {
             let _ = reply.send(Err(Refusal::Internal("no random session id".into())));
             return;
         };
         self.opening += 1;
+        self.opening_charged += charged;
         let pipeline = self.pipeline.clone();
         let journal = self.journal.clone();
         self.off_runtime(
@@ -546,7 +582,7 @@ impl State {
                 let journal = journal.create(id, &meta, &pipeline.kept_photo(&photo)?).map_err(|e| Refusal::journal(&e))?;
                 Ok((Box::new(Live { draw, journal }), face, update))
             },
-            move |done| Command::OpenDone { id, token, attach, result: done.unwrap_or_else(|_| Err(panicked())), reply },
+            move |done| Command::OpenDone { id, token, charged, attach, result: done.unwrap_or_else(|_| Err(panicked())), reply },
         );
     }
 

@@ -97,6 +97,8 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
         detach_grace: config.detach_grace(),
         max_syntheses: config.max_syntheses,
         set_aside_retention: config.set_aside_retention(),
+        memory_budget: config.memory_budget_mib << 20,
+        max_stored_photo_bytes: config.max_stored_photos_mib << 20,
     };
     let (restored, set_aside) = restored;
     let hub = Hub::spawn(pipeline.clone(), journal, limits, restored, set_aside);
@@ -106,7 +108,14 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
         idle_timeout: config.idle_timeout(),
     };
     let size = config.max_message_bytes;
-    let caric = CaricService { hub: hub.clone(), pipeline, limits, max_upload_bytes: config.max_upload_bytes };
+    let caric = CaricService {
+        hub: hub.clone(),
+        pipeline,
+        limits,
+        max_upload_bytes: config.max_upload_bytes,
+        uploads: Arc::new(tokio::sync::Semaphore::new(config.max_concurrent_uploads)),
+        max_concurrent_uploads: config.max_concurrent_uploads,
+    };
     let caric = CaricServer::new(caric).max_decoding_message_size(size).max_encoding_message_size(size);
     let monitor = MonitorServer::new(MonitorService { hub: hub.clone() });
     let (health, health_service) = tonic_health::server::health_reporter();

@@ -96,6 +96,16 @@ pub struct DrawSession {
     preview: Option<(usize, usize)>,
 }
 
+/// What a session on a photo of `pixels` holds at its peak (its synthesis
+/// running), bytes: measured (BENCHMARKS.md, "caricd's memory per session"),
+/// rounded up.
+pub fn session_bytes(pixels: u64) -> u64 {
+    SESSION_BASE_BYTES + SESSION_BYTES_PER_PIXEL * pixels
+}
+
+const SESSION_BASE_BYTES: u64 = 64 << 20;
+const SESSION_BYTES_PER_PIXEL: u64 = 80;
+
 /// The largest preview side served: a display, not a print.
 pub const MAX_PREVIEW_SIDE: u32 = 4096;
 /// JPEG quality of the previews.

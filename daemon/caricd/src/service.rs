@@ -35,7 +35,14 @@ pub struct CaricService {
     pub pipeline: std::sync::Arc<Pipeline>,
     pub limits: DrawLimits,
     pub max_upload_bytes: u64,
+    /// One permit an upload being received (and checked), of
+    /// `max_concurrent_uploads`.
+    pub uploads: std::sync::Arc<tokio::sync::Semaphore>,
+    pub max_concurrent_uploads: usize,
 }
+
+/// An upload that sends no chunk for this long is ended.
+const UPLOAD_CHUNK_TIMEOUT: Duration = Duration::from_secs(30);
 
 #[tonic::async_trait]
 impl Caric for CaricService {
@@ -70,10 +77,14 @@ impl Caric for CaricService {
     }
 
     async fn upload(&self, request: Request<Streaming<PhotoChunk>>) -> Result<Response<Uploaded>, Status> {
+        let _permit = self.uploads.clone().try_acquire_owned().map_err(|_| {
+            CallError::Limit(format!("{} uploads are being received, the most this daemon takes at once: try again shortly", self.max_concurrent_uploads))
+        })?;
         let mut chunks = request.into_inner();
         let mut photo = Vec::new();
         let mut total = None;
-        while let Some(chunk) = chunks.message().await? {
+        let stalled = |_| Status::deadline_exceeded(format!("no chunk of the upload for {} s", UPLOAD_CHUNK_TIMEOUT.as_secs()));
+        while let Some(chunk) = tokio::time::timeout(UPLOAD_CHUNK_TIMEOUT, chunks.message()).await.map_err(stalled)?? {
             let expected = *total.get_or_insert(chunk.total_bytes);
             if expected > self.max_upload_bytes {
                 return Err(CallError::Limit(format!("a photo of {expected} bytes: uploads take at most {}", self.max_upload_bytes)).into());

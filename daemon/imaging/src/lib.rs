@@ -20,5 +20,5 @@ pub use image::RgbImage;
 pub use fill_holes::fill_holes;
 pub use plane::{Plane, Rect};
 pub use polygon_mask::polygon_mask;
-pub use photo::{PhotoError, PhotoLimits, decode_photo, read_photo, without_metadata};
+pub use photo::{PhotoError, PhotoLimits, decode_photo, photo_size, read_photo, without_metadata};
 pub use resample::{Border, sample_bilinear, warp_affine};

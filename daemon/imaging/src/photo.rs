@@ -83,6 +83,16 @@ pub fn decode_photo(bytes: &[u8], limits: PhotoLimits) -> Result<RgbImage, Photo
     Ok(to_rgb8(img))
 }
 
+/// The width and height an encoded photo declares, from its header alone
+/// (nothing decoded; before its orientation is applied).
+pub fn photo_size(bytes: &[u8]) -> Result<(u32, u32), PhotoError> {
+    let reader = ImageReader::new(Cursor::new(bytes)).with_guessed_format().map_err(|e| PhotoError::Decode(e.to_string()))?;
+    if reader.format().is_none() {
+        return Err(PhotoError::UnknownFormat);
+    }
+    reader.into_dimensions().map_err(|e| PhotoError::Decode(e.to_string()))
+}
+
 /// Whether an end-of-image marker follows the last start-of-scan marker. The
 /// JPEG decoder fills a truncated scan with grey instead of failing, which
 /// would hand a half-grey photo to the face detector without a word.
@@ -244,6 +254,8 @@ mod tests {
         assert!(matches!(decode_photo(&jpeg[..jpeg.len() * 2 / 3], limits), Err(PhotoError::Decode(_))));
         let tiny = encode(DynamicImage::ImageRgb8(RgbImage::new(1, 1)), ImageFormat::Png);
         assert!(matches!(decode_photo(&tiny, limits), Err(PhotoError::TooSmall { width: 1, height: 1, .. })));
+        assert_eq!(photo_size(&jpeg).unwrap(), decode_photo(&jpeg, limits).unwrap().dimensions());
+        assert!(matches!(photo_size(b"hello, not an image"), Err(PhotoError::UnknownFormat)));
         let small_limit = PhotoLimits { max_pixels: 1000, ..limits };
         assert!(matches!(decode_photo(&png, small_limit), Err(PhotoError::TooLarge { pixels: 4096, .. })));
     }
