@@ -307,6 +307,31 @@ async fn syntheses_are_one_a_session_and_capped_over_the_daemon() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_resumed_session_tells_its_view_mouth_and_ear() {
+    use caric_wire::v1::{EarEdit, MouthTemplate, Point, View as WireView};
+    let (_, mut client) = start().await;
+    let mut draw = Draw::new(&mut client).await;
+    let o = opened(draw.open(photo_bytes()).await);
+    assert_eq!((o.view(), o.mouth_template.as_str(), o.ear.clone()), (WireView::Front, "", None));
+    let point = |x, y| Point { x, y };
+    let ear = EarEdit { traced: vec![point(300.0, 200.0), point(305.0, 260.0)], redrawn: vec![point(292.0, 198.0), point(296.0, 262.0)] };
+    for event in [
+        Event::MouthTemplate(MouthTemplate { id: "obama".into() }),
+        Event::EarEdit(ear.clone()),
+        Event::SetView(SetView { view: WireView::Side.into() }),
+    ] {
+        draw.send(event).await;
+        updated(draw.answer().await);
+    }
+    draw.close();
+    assert!(draw.next().await.unwrap().is_none());
+    let mut again = Draw::new(&mut client).await;
+    let r = opened(again.resume(&o.session_id, &o.token).await);
+    assert_eq!((r.view(), r.mouth_template.as_str(), r.ear), (WireView::Side, "obama", Some(ear)));
+    again.end().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_monitor_shows_sessions_latencies_and_counts() {
     let (addr, mut client) = start().await;
     let mut draw = Draw::new(&mut client).await;

@@ -430,6 +430,12 @@ function answer(state: State, event: ServerEvent, at: number): [State, Effect[]]
         faces: o.faces,
         front: o.front ?? null,
         side: o.side ?? null,
+        // A resumed session's own view, mouth and ear (a new one's are the
+        // defaults).
+        view: o.view === View.SIDE ? View.SIDE : View.FRONT,
+        mouth: o.mouthTemplate,
+        ear: o.ear && o.ear.traced.length > 0 ? { traced: o.ear.traced.map(({ x, y }) => ({ x, y })), redrawn: o.ear.redrawn.map(({ x, y }) => ({ x, y })) } : null,
+        earTraced: null,
         lastAnswer: "opened",
         message,
         error: null,

@@ -139,6 +139,20 @@ test("a mouth template is an event of the stream; a refused one puts the menu ba
   assert.equal(c.mouth, "");
 });
 
+test("a resumed session's view, mouth and ear come back with its Opened", () => {
+  const ear = { traced: [{ x: 300, y: 200 }, { x: 305, y: 260 }], redrawn: [{ x: 292, y: 198 }, { x: 296, y: 262 }] };
+  const value = { sessionId: "ab", token: "cd", front: curves(View.FRONT, 100), side: curves(View.SIDE, 50), faces: [{}], view: View.SIDE, mouthTemplate: "obama", ear };
+  const [state] = run(initial(box, 2), [
+    { kind: "photo", photo, saved: { sessionId: "ab", token: "cd" } },
+    { kind: "server", at: 0, event: create(ServerEventSchema, { event: { case: "opened", value } }) },
+  ]);
+  assert.equal(state.view, View.SIDE);
+  assert.equal(state.mouth, "obama");
+  assert.deepEqual(state.ear, ear);
+  const [fresh] = run(opened(), []);
+  assert.deepEqual([fresh.view, fresh.mouth, fresh.ear], [View.FRONT, "", null], "a new session's defaults");
+});
+
 test("the ear tool: two strokes make one EarEdit in photo pixels, decimated, and no stroke events", () => {
   // 500 samples along the traced outline, one of them off the photo (910×1137).
   const traced: [number, number][] = Array.from({ length: 500 }, (_, k) => [300 + Math.sin(k / 80) * 10, 300 + k * 0.24]);

@@ -39,17 +39,20 @@ pub fn sample(s: &wire::PenSample) -> PenSample {
     PenSample { x: s.x, y: s.y, pressure: s.pressure, t_ms: s.t_ms }
 }
 
-fn view_curves(view: View, curves: &FeatureCurves) -> wire::ViewCurves {
-    let wire_view = match view {
+fn wire_view(view: View) -> wire::View {
+    match view {
         View::Front => wire::View::Front,
         View::Side => wire::View::Side,
-    };
+    }
+}
+
+fn view_curves(view: View, curves: &FeatureCurves) -> wire::ViewCurves {
     let curves = curves
         .curves
         .iter()
         .map(|(name, c)| wire::Curve { name: (*name).into(), closed: c.closed, xy: c.points.concat() })
         .collect();
-    wire::ViewCurves { view: wire_view.into(), curves }
+    wire::ViewCurves { view: wire_view(view).into(), curves }
 }
 
 fn timings(u: &Update) -> Vec<wire::StageTiming> {
@@ -85,6 +88,12 @@ pub fn opened(o: &Opened) -> wire::ServerEvent {
         edits: o.edits,
         face_index: u32::try_from(o.face.chosen).unwrap_or(u32::MAX),
         preview_jpeg: o.update.preview_jpeg.clone(),
+        view: wire_view(o.choices.view).into(),
+        mouth_template: o.choices.mouth.clone(),
+        ear: o.choices.ear.as_ref().map(|ear| {
+            let points = |p: &[[f32; 2]]| p.iter().map(|&[x, y]| wire::Point { x, y }).collect();
+            wire::EarEdit { traced: points(&ear.traced), redrawn: points(&ear.redrawn) }
+        }),
     };
     wire::ServerEvent { event: Some(Event::Opened(opened)) }
 }

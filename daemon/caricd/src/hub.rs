@@ -23,7 +23,7 @@ use tokio::sync::{mpsc, oneshot};
 use crate::error::{CallError, Refusal};
 use crate::journal::{Journal, Meta, SessionJournal};
 use crate::key::Key;
-use crate::pipeline::{self, Applied, DrawEdit, DrawSession, OpenedFace, Pipeline, PictureFormat, Synthesized, Update};
+use crate::pipeline::{self, Applied, Choices, DrawEdit, DrawSession, OpenedFace, Pipeline, PictureFormat, Synthesized, Update};
 use crate::stats::Stats;
 
 /// An edit's answer, for the stream attached to its session.
@@ -46,6 +46,7 @@ pub struct Opened {
     pub token: Key,
     pub face: OpenedFace,
     pub update: Update,
+    pub choices: Choices,
     /// Accepted edits the session holds.
     pub edits: u64,
     /// The attachment's serial: the stream names itself by it.
@@ -120,7 +121,7 @@ enum Work {
 enum Outcome {
     Edits { stream: u64, answers: Vec<(u64, Result<Applied, Refusal>)> },
     Synthesis { cancelled: bool, timings: Vec<(&'static str, Duration)> },
-    Resumed { stream: u64, result: Result<(Update, u64), Refusal>, reply: Reply<Opened> },
+    Resumed { stream: u64, result: Result<(Update, Choices, u64), Refusal>, reply: Reply<Opened> },
 }
 
 /// Which turns a pipeline job waits for.
@@ -402,7 +403,7 @@ impl State {
                     self.stats.record("shapeRec", face.shape_rec_ms);
                     let stream = self.attach_serial();
                     let info = Info { peer: attach.peer.clone(), last_event: Some(Instant::now()), ..Info::default() };
-                    let opened = Opened { id, token, face: face.clone(), update, edits: 0, stream };
+                    let opened = Opened { id, token, face: face.clone(), update, choices: live.draw.choices(), edits: 0, stream };
                     let attached = Some((stream, attach));
                     let session = Session { token, slot: Slot::Idle(live), queue: VecDeque::new(), attached, next_index: 1, grace_until: None, face, charged, info };
                     self.sessions.insert(id, session);
@@ -673,7 +674,7 @@ impl State {
             Work::Resume { stream, preview, reply } => self.off_runtime(
                 Lane::Edit,
                 move || {
-                    let result = pipeline::resume(&mut live.draw, preview).map(|u| (u, live.journal.count()));
+                    let result = pipeline::resume(&mut live.draw, preview).map(|u| (u, live.draw.choices(), live.journal.count()));
                     (live, Outcome::Resumed { stream, result, reply })
                 },
                 lost(id),
@@ -731,7 +732,8 @@ impl State {
                 }
             }
             Outcome::Resumed { stream, result, reply } => {
-                let resumed = result.map(|(update, edits)| Opened { id, token: session.token, face: session.face.clone(), update, edits, stream });
+                let resumed =
+                    result.map(|(update, choices, edits)| Opened { id, token: session.token, face: session.face.clone(), update, choices, edits, stream });
                 if reply.send(resumed).is_err() && answers_to(session, stream).is_some() {
                     session.attached = None;
                 }

@@ -50,6 +50,26 @@ pub struct OpenedFace {
     pub shape_rec_ms: f64,
 }
 
+/// What a session's edits have set that its curves do not show.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Choices {
+    /// The view strokes go to.
+    pub view: View,
+    /// The mouth template's id, empty for none.
+    pub mouth: String,
+    pub ear: Option<EarOutlines>,
+}
+
+impl DrawSession {
+    pub fn choices(&self) -> Choices {
+        Choices {
+            view: self.session.view(),
+            mouth: self.refinement.mouth.as_ref().map(|t| t.id.clone()).unwrap_or_default(),
+            ear: self.refinement.ear.clone(),
+        }
+    }
+}
+
 /// M_c's curves in both views after an event, the preview frame, and what
 /// they took.
 pub struct Update {
