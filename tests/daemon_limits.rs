@@ -220,14 +220,14 @@ async fn a_connection_over_the_cap_is_closed_at_once_and_a_freed_slot_serves() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_open_over_the_memory_budget_is_refused_until_a_session_ends() {
-    // obama.jpg (1.03 MP) is charged about 143 MiB: one fits, two do not.
-    let (_, mut client) = start_with(caricd::Config { memory_budget_mib: 200, ..config() }).await;
+    // obama.jpg (1.03 MP) is charged about 255 MiB: one fits, two do not.
+    let (_, mut client) = start_with(caricd::Config { memory_budget_mib: 400, ..config() }).await;
     let mut first = Draw::new(&mut client).await;
     opened(first.open(photo_bytes()).await);
     let mut second = Draw::new(&mut client).await;
     let r = refused(second.open(photo_bytes()).await);
     assert_eq!(r.code(), RefusalCode::Limit, "{}", r.message);
-    assert!(r.message.contains("of its 200 MiB"), "{}", r.message);
+    assert!(r.message.contains("of its 400 MiB"), "{}", r.message);
     first.end().await;
     assert!(first.next().await.unwrap().is_none());
     let mut third = Draw::new(&mut client).await;

@@ -38,8 +38,9 @@ pub struct Config {
     #[arg(long, env = "CARICD_MAX_SYNTHESES", default_value_t = 8)]
     pub max_syntheses: usize,
     /// The memory the sessions may hold in all, MiB: 12,288. Each is
-    /// charged what a session on its photo's size holds at its peak (about
-    /// 1 GiB at 12 MP); an Open over it is refused.
+    /// charged what a session on its photo's size holds at its peak (160
+    /// MiB + 96 bytes a pixel: 1.23 GiB at 12 MP); an Open over it is
+    /// refused.
     #[arg(long, env = "CARICD_MEMORY_BUDGET_MIB", default_value_t = 12 << 10)]
     pub memory_budget_mib: u64,
     /// Most uploads being received at once: 4.

@@ -117,14 +117,15 @@ pub struct DrawSession {
 }
 
 /// What a session on a photo of `pixels` holds at its peak (its synthesis
-/// running), bytes: measured (BENCHMARKS.md, "caricd's memory per session"),
-/// rounded up.
+/// running), bytes: above every peak measured from 0.65 to 24 MP
+/// (BENCHMARKS.md, "caricd's memory per session": 123 MiB at 0.65 MP,
+/// 1,081 at 12, 1,956 at 24; this gives 220, 1,259 and 2,357).
 pub fn session_bytes(pixels: u64) -> u64 {
     SESSION_BASE_BYTES + SESSION_BYTES_PER_PIXEL * pixels
 }
 
-const SESSION_BASE_BYTES: u64 = 64 << 20;
-const SESSION_BYTES_PER_PIXEL: u64 = 80;
+const SESSION_BASE_BYTES: u64 = 160 << 20;
+const SESSION_BYTES_PER_PIXEL: u64 = 96;
 
 /// The largest preview side served: a display, not a print.
 pub const MAX_PREVIEW_SIDE: u32 = 4096;
