@@ -1,5 +1,8 @@
 //! The hub: the one task that owns the sessions and uploaded photos,
-//! driven by typed commands over a bounded channel. Pipeline work leaves it
+//! driven by typed messages over bounded channels, one a source — calls
+//! from the streams and gRPC handlers ([`Call`]), what the streams saw and
+//! the console's asking ([`Watch`]), pipeline work coming back ([`Done`]) —
+//! and a timer for the timeouts. Pipeline work leaves it
 //! for blocking threads (the session moves there and back), so the hub only
 //! ever does bookkeeping and never waits on the pipeline.
 //!
@@ -25,6 +28,7 @@ use crate::journal::{Journal, Meta, SessionJournal};
 use crate::key::Key;
 use crate::pipeline::{self, Applied, Choices, DrawEdit, DrawSession, OpenedFace, Pipeline, PictureFormat, Synthesized, Update};
 use crate::stats::Stats;
+use crate::uploads::Uploads;
 
 /// An edit's answer, for the stream attached to its session.
 pub struct Answer {
@@ -87,7 +91,8 @@ pub enum Observed {
 type Reply<T> = oneshot::Sender<Result<T, Refusal>>;
 type CallReply<T> = oneshot::Sender<Result<T, CallError>>;
 
-enum Command {
+/// What the streams and the gRPC handlers ask of the hub.
+enum Call {
     Open { photo: PhotoSource, face: FaceChoice, preview: Option<(u32, u32)>, attach: Attachment, reply: Reply<Opened> },
     Resume { id: Key, token: Key, preview: Option<(u32, u32)>, attach: Attachment, reply: Reply<Opened> },
     Submit { id: Key, stream: u64, index: u64, edit: DrawEdit },
@@ -95,14 +100,20 @@ enum Command {
     Deliver { id: Key, token: Key, first_index: u64, events: Vec<ClientEvent>, reply: CallReply<()> },
     Synthesize { id: Key, token: Key, format: PictureFormat, mesh: bool, sink: SynthesisSink, reply: CallReply<()> },
     Upload { photo: Arc<Vec<u8>>, sha256: String, width: u32, height: u32, reply: CallReply<Uploaded> },
+}
+
+/// What the streams saw, and the console's asking: statistics only.
+enum Watch {
     Observe { id: Option<Key>, what: Observed },
     Snapshot { reply: oneshot::Sender<(wire::Snapshot, u64)> },
-    Sweep,
-    // Pipeline work coming back.
+}
+
+/// Pipeline work coming back from the blocking threads.
+enum Done {
     /// `charged`: the memory it was charged while it opened.
-    OpenDone { id: Key, token: Key, charged: u64, attach: Attachment, result: Result<(Box<Live>, OpenedFace, Update), Refusal>, reply: Reply<Opened> },
+    Opened { id: Key, token: Key, charged: u64, attach: Attachment, result: Result<(Box<Live>, OpenedFace, Update), Refusal>, reply: Reply<Opened> },
     /// `live` is `None` when the work panicked: the session is lost.
-    WorkDone { id: Key, live: Option<Box<Live>>, outcome: Outcome },
+    Work { id: Key, live: Option<Box<Live>>, outcome: Outcome },
 }
 
 /// A session's pipeline state and its journal, which travel together to
@@ -210,14 +221,17 @@ pub struct HubLimits {
 /// A handle to the hub; cheap to clone.
 #[derive(Clone)]
 pub struct Hub {
-    tx: mpsc::Sender<Command>,
+    calls: mpsc::Sender<Call>,
+    watch: mpsc::Sender<Watch>,
 }
 
 impl Hub {
     /// Starts the hub task with the sessions restored from `journal` (and
     /// the count of those set aside); it ends when every handle is dropped.
     pub fn spawn(pipeline: Arc<Pipeline>, journal: Journal, limits: HubLimits, restored: Vec<RestoredSession>, set_aside: u64) -> Self {
-        let (tx, rx) = mpsc::channel(1024);
+        let (calls, calls_rx) = mpsc::channel(1024);
+        let (watch, watch_rx) = mpsc::channel(1024);
+        let (done, done_rx) = mpsc::channel(1024);
         let now = Instant::now();
         let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
         let sessions = restored
@@ -237,7 +251,7 @@ impl Hub {
             journal,
             limits,
             sessions,
-            photos: HashMap::new(),
+            uploads: Uploads::new(limits.max_sessions, limits.max_stored_photo_bytes, limits.idle_timeout),
             opening: 0,
             opening_charged: 0,
             serials: 0,
@@ -249,38 +263,27 @@ impl Hub {
             edit_turns: Arc::new(tokio::sync::Semaphore::new(cores)),
             open_turns: Arc::new(tokio::sync::Semaphore::new(cores.saturating_sub(1).max(1))),
             synthesis_turns: Arc::new(tokio::sync::Semaphore::new(cores.saturating_sub(1).max(1))),
-            tx: tx.downgrade(),
+            done,
         };
-        tokio::spawn(state.run(rx));
-        let sweeper = tx.downgrade();
-        tokio::spawn(async move {
-            let mut tick = tokio::time::interval(Duration::from_secs(1));
-            loop {
-                tick.tick().await;
-                match sweeper.upgrade() {
-                    Some(tx) if tx.send(Command::Sweep).await.is_ok() => {}
-                    _ => return,
-                }
-            }
-        });
-        Self { tx }
+        tokio::spawn(state.run(calls_rx, watch_rx, done_rx));
+        Self { calls, watch }
     }
 
     /// Opens a session on face `face_index` of the photo, with previews at
     /// `preview` (width, height) if given, attached to `attach`.
     pub async fn open(&self, photo: PhotoSource, face: FaceChoice, preview: Option<(u32, u32)>, attach: Attachment) -> Result<Result<Opened, Refusal>, CallError> {
-        self.call(|reply| Command::Open { photo, face, preview, attach, reply }).await
+        self.call(|reply| Call::Open { photo, face, preview, attach, reply }).await
     }
 
     /// Takes up session `id` (its token `token`) on a new stream.
     pub async fn resume(&self, id: Key, token: Key, preview: Option<(u32, u32)>, attach: Attachment) -> Result<Result<Opened, Refusal>, CallError> {
-        self.call(|reply| Command::Resume { id, token, preview, attach, reply }).await
+        self.call(|reply| Call::Resume { id, token, preview, attach, reply }).await
     }
 
     /// Queues `edit` (event `index` of stream `stream`); its answer comes
     /// to the stream's attachment.
     pub async fn submit(&self, id: Key, stream: u64, index: u64, edit: DrawEdit) -> Result<(), CallError> {
-        self.send(Command::Submit { id, stream, index, edit }).await
+        self.send(Call::Submit { id, stream, index, edit }).await
     }
 
     /// Stream `stream` let go of session `id`: `ended` when its client
@@ -288,70 +291,65 @@ impl Hub {
     /// for Resume).
     pub async fn detach(&self, id: Key, stream: u64, ended: bool) {
         // A hub that is gone has dropped its sessions already.
-        let _ = self.send(Command::Detach { id, stream, ended }).await;
+        let _ = self.send(Call::Detach { id, stream, ended }).await;
     }
 
     /// Delivers Send's events to session `id`'s Attach stream.
     pub async fn deliver(&self, id: Key, token: Key, first_index: u64, events: Vec<ClientEvent>) -> Result<(), CallError> {
-        self.call_checked(|reply| Command::Deliver { id, token, first_index, events, reply }).await
+        self.call_checked(|reply| Call::Deliver { id, token, first_index, events, reply }).await
     }
 
     /// Queues a synthesis of session `id`; progress and the result go to
     /// `sink`.
     pub async fn synthesize(&self, id: Key, token: Key, format: PictureFormat, mesh: bool, sink: SynthesisSink) -> Result<(), CallError> {
-        self.call_checked(|reply| Command::Synthesize { id, token, format, mesh, sink, reply }).await
+        self.call_checked(|reply| Call::Synthesize { id, token, format, mesh, sink, reply }).await
     }
 
     /// Keeps an uploaded photo (checked and hashed already).
     pub async fn upload(&self, photo: Vec<u8>, sha256: String, (width, height): (u32, u32)) -> Result<Uploaded, CallError> {
         let photo = Arc::new(photo);
-        self.call_checked(|reply| Command::Upload { photo, sha256, width, height, reply }).await
+        self.call_checked(|reply| Call::Upload { photo, sha256, width, height, reply }).await
     }
 
     pub async fn observe(&self, id: Option<Key>, what: Observed) {
-        let _ = self.send(Command::Observe { id, what }).await;
+        let _ = self.watch.send(Watch::Observe { id, what }).await;
     }
 
     /// The daemon's state now, and the events received since it started
     /// (events_per_second is left for the watcher to fill in).
     pub async fn snapshot(&self) -> Result<(wire::Snapshot, u64), CallError> {
         let (reply, answer) = oneshot::channel();
-        self.send(Command::Snapshot { reply }).await?;
+        self.watch.send(Watch::Snapshot { reply }).await.map_err(|_| CallError::ShuttingDown)?;
         answer.await.map_err(|_| CallError::ShuttingDown)
     }
 
     /// A handle to a hub whose task has stopped.
     #[cfg(test)]
     pub fn stopped_for_tests() -> Self {
-        Self { tx: mpsc::channel(1).0 }
+        Self { calls: mpsc::channel(1).0, watch: mpsc::channel(1).0 }
     }
 
     /// Waits until the hub's task has stopped (a panic in it; it never
     /// stops otherwise while a handle lives).
     pub async fn stopped(&self) {
-        self.tx.closed().await;
+        self.calls.closed().await;
     }
 
-    async fn send(&self, command: Command) -> Result<(), CallError> {
-        self.tx.send(command).await.map_err(|_| CallError::ShuttingDown)
+    async fn send(&self, call: Call) -> Result<(), CallError> {
+        self.calls.send(call).await.map_err(|_| CallError::ShuttingDown)
     }
 
-    async fn call<T>(&self, command: impl FnOnce(Reply<T>) -> Command) -> Result<Result<T, Refusal>, CallError> {
+    async fn call<T>(&self, command: impl FnOnce(Reply<T>) -> Call) -> Result<Result<T, Refusal>, CallError> {
         let (reply, answer) = oneshot::channel();
         self.send(command(reply)).await?;
         answer.await.map_err(|_| CallError::ShuttingDown)
     }
 
-    async fn call_checked<T>(&self, command: impl FnOnce(CallReply<T>) -> Command) -> Result<T, CallError> {
+    async fn call_checked<T>(&self, command: impl FnOnce(CallReply<T>) -> Call) -> Result<T, CallError> {
         let (reply, answer) = oneshot::channel();
         self.send(command(reply)).await?;
         answer.await.map_err(|_| CallError::ShuttingDown)?
     }
-}
-
-struct StoredPhoto {
-    bytes: Arc<Vec<u8>>,
-    last_used: Instant,
 }
 
 struct State {
@@ -359,7 +357,7 @@ struct State {
     journal: Journal,
     limits: HubLimits,
     sessions: HashMap<Key, Session>,
-    photos: HashMap<Key, StoredPhoto>,
+    uploads: Uploads,
     /// Sessions being opened, counted against `max_sessions`.
     opening: usize,
     /// The memory the sessions being opened are charged.
@@ -381,148 +379,158 @@ struct State {
     edit_turns: Arc<tokio::sync::Semaphore>,
     open_turns: Arc<tokio::sync::Semaphore>,
     synthesis_turns: Arc<tokio::sync::Semaphore>,
-    /// For pipeline work to report back; weak so that the hub ends with its
-    /// last handle.
-    tx: mpsc::WeakSender<Command>,
+    /// For pipeline work to report back.
+    done: mpsc::Sender<Done>,
 }
 
 impl State {
-    async fn run(mut self, mut rx: mpsc::Receiver<Command>) {
-        while let Some(command) = rx.recv().await {
-            self.handle(command);
+    /// Serves until every handle is gone: one method a source, one a kind
+    /// of message.
+    async fn run(mut self, mut calls: mpsc::Receiver<Call>, mut watch: mpsc::Receiver<Watch>, mut done: mpsc::Receiver<Done>) {
+        let mut tick = tokio::time::interval(SWEEP);
+        loop {
+            tokio::select! {
+                call = calls.recv() => match call {
+                    Some(call) => self.call(call),
+                    None => return,
+                },
+                Some(watched) = watch.recv() => self.watch(watched),
+                Some(finished) = done.recv() => self.done(finished),
+                _ = tick.tick() => self.sweep(),
+            }
         }
     }
 
-    fn handle(&mut self, command: Command) {
-        match command {
-            Command::Open { photo, face, preview, attach, reply } => self.open(photo, face, preview, attach, reply),
-            Command::OpenDone { id, token, charged, attach, result, reply } => {
-                self.opening -= 1;
-                self.opening_charged -= charged;
-                let opened = result.map(|(live, face, update)| {
-                    self.stats.record("shapeRec", face.shape_rec_ms);
-                    let stream = self.attach_serial();
-                    let info = Info { peer: attach.peer.clone(), last_event: Some(Instant::now()), ..Info::default() };
-                    let opened = Opened { id, token, face: face.clone(), update, choices: live.draw.choices(), edits: 0, stream };
-                    let attached = Some((stream, attach));
-                    let session = Session { token, slot: Slot::Idle(live), queue: VecDeque::new(), attached, next_index: 1, grace_until: None, face, charged, info };
-                    self.sessions.insert(id, session);
-                    opened
-                });
-                let opened_id = opened.as_ref().ok().map(|o| o.id);
-                // The stream that asked is gone: so is its session.
-                if reply.send(opened).is_err()
-                    && let Some(id) = opened_id
-                {
-                    self.end(id);
-                }
-            }
-            Command::Resume { id, token, preview, attach, reply } => {
-                let stream = self.attach_serial();
-                match self.sessions.get_mut(&id).filter(|s| s.token.matches(&token)) {
-                    None => {
-                        let _ = reply.send(Err(Refusal::NoSession));
-                    }
-                    Some(session) => {
-                        // The token proves the session is the client's: a
-                        // stream still attached is a broken one not yet
-                        // noticed, and loses it.
-                        session.info.peer = attach.peer.clone();
-                        session.attached = Some((stream, attach));
-                        session.next_index = 1;
-                        session.grace_until = None;
-                        session.queue.push_back(Work::Resume { stream, preview, reply });
-                        self.pump(id);
-                    }
-                }
-            }
-            Command::Submit { id, stream, index, edit } => {
-                if let Some(session) = self.sessions.get_mut(&id) {
-                    session.queue.push_back(Work::Edit { stream, index, edit });
-                    self.pump(id);
-                }
-            }
-            Command::Detach { id, stream, ended } => {
-                let Some(session) = self.sessions.get_mut(&id) else { return };
-                if session.attached.as_ref().is_some_and(|(s, _)| *s == stream) {
-                    let (_, attach) = session.attached.take().expect("checked above");
-                    session.info.drawing = false;
-                    if ended {
-                        self.end(id);
-                    } else if attach.mailbox.is_some() {
-                        session.grace_until = Some(Instant::now() + self.limits.detach_grace);
-                    }
-                }
-            }
-            Command::Deliver { id, token, first_index, events, reply } => {
+    fn call(&mut self, call: Call) {
+        match call {
+            Call::Open { photo, face, preview, attach, reply } => self.open(photo, face, preview, attach, reply),
+            Call::Resume { id, token, preview, attach, reply } => self.resume(id, token, preview, attach, reply),
+            Call::Submit { id, stream, index, edit } => self.submit(id, stream, index, edit),
+            Call::Detach { id, stream, ended } => self.detach(id, stream, ended),
+            Call::Deliver { id, token, first_index, events, reply } => {
                 let _ = reply.send(self.deliver(id, token, first_index, events));
             }
-            Command::Synthesize { id, token, format, mesh, sink, reply } => {
-                let syntheses = self.sessions.values().map(Session::syntheses).sum::<usize>();
-                match self.sessions.get_mut(&id).filter(|s| s.token.matches(&token)) {
-                    None => {
-                        let _ = reply.send(Err(CallError::NoSession));
-                    }
-                    Some(session) if session.syntheses() > 0 => {
-                        let _ = reply.send(Err(CallError::Limit("a synthesis of this session is under way already".into())));
-                    }
-                    Some(_) if syntheses >= self.limits.max_syntheses => {
-                        let why = format!("{syntheses} syntheses are waiting or running, the most this daemon queues: try again shortly");
-                        let _ = reply.send(Err(CallError::Limit(why)));
-                    }
-                    Some(session) => {
-                        session.queue.push_back(Work::Synthesize { format, mesh, sink });
-                        let _ = reply.send(Ok(()));
-                        self.pump(id);
-                    }
-                }
+            Call::Synthesize { id, token, format, mesh, sink, reply } => {
+                let _ = reply.send(self.synthesize(id, token, format, mesh, sink));
             }
-            Command::Upload { photo, sha256, width, height, reply } => {
-                let stored = self.photos.values().map(|p| p.bytes.len() as u64).sum::<u64>();
-                let answer = if self.photos.len() >= self.limits.max_sessions {
-                    Err(CallError::Limit(format!("{} uploaded photos are kept, the most this daemon keeps", self.limits.max_sessions)))
-                } else if stored + photo.len() as u64 > self.limits.max_stored_photo_bytes {
-                    let why = format!("uploaded photos are kept up to {} MiB in all, {} MiB held: try later", self.limits.max_stored_photo_bytes >> 20, stored >> 20);
-                    Err(CallError::Limit(why))
-                } else {
-                    Key::random().map_err(|e| CallError::Internal(format!("no random photo id: {e}"))).map(|id| {
-                        self.photos.insert(id, StoredPhoto { bytes: photo, last_used: Instant::now() });
-                        Uploaded { id, sha256, width, height }
-                    })
-                };
-                let _ = reply.send(answer);
+            Call::Upload { photo, sha256, width, height, reply } => {
+                let _ = reply.send(self.uploads.keep(photo).map(|id| Uploaded { id, sha256, width, height }));
             }
-            Command::Observe { id, what } => {
-                let info = id.and_then(|id| self.sessions.get_mut(&id)).map(|s| &mut s.info);
-                match what {
-                    Observed::Event { drawing } => {
-                        self.stats.events += 1;
-                        if let Some(info) = info {
-                            info.events += 1;
-                            info.drawing = drawing;
-                            info.last_event = Some(Instant::now());
-                        }
-                    }
-                    Observed::Refused => {
-                        self.stats.refused += 1;
-                        if let Some(info) = info {
-                            info.refused += 1;
-                        }
-                    }
-                    Observed::PreviewDrop => {
-                        self.stats.preview_drops += 1;
-                        if let Some(info) = info {
-                            info.preview_drops += 1;
-                        }
-                    }
-                    Observed::RoundTrip(d) => self.stats.record("roundTrip", ms(d)),
-                }
-            }
-            Command::Snapshot { reply } => {
+        }
+    }
+
+    fn watch(&mut self, watched: Watch) {
+        match watched {
+            Watch::Observe { id, what } => self.observe(id, what),
+            Watch::Snapshot { reply } => {
                 let _ = reply.send((self.snapshot(), self.stats.events));
             }
-            Command::Sweep => self.sweep(),
-            Command::WorkDone { id, live, outcome } => self.work_done(id, live, outcome),
+        }
+    }
+
+    fn done(&mut self, finished: Done) {
+        match finished {
+            Done::Opened { id, token, charged, attach, result, reply } => self.open_done(id, token, charged, attach, result, reply),
+            Done::Work { id, live, outcome } => self.work_done(id, live, outcome),
+        }
+    }
+
+    fn open_done(&mut self, id: Key, token: Key, charged: u64, attach: Attachment, result: Result<(Box<Live>, OpenedFace, Update), Refusal>, reply: Reply<Opened>) {
+        self.opening -= 1;
+        self.opening_charged -= charged;
+        let opened = result.map(|(live, face, update)| {
+            self.stats.record("shapeRec", face.shape_rec_ms);
+            let stream = self.attach_serial();
+            let info = Info { peer: attach.peer.clone(), last_event: Some(Instant::now()), ..Info::default() };
+            let opened = Opened { id, token, face: face.clone(), update, choices: live.draw.choices(), edits: 0, stream };
+            let attached = Some((stream, attach));
+            let session = Session { token, slot: Slot::Idle(live), queue: VecDeque::new(), attached, next_index: 1, grace_until: None, face, charged, info };
+            self.sessions.insert(id, session);
+            opened
+        });
+        let opened_id = opened.as_ref().ok().map(|o| o.id);
+        // The stream that asked is gone: so is its session.
+        if reply.send(opened).is_err()
+            && let Some(id) = opened_id
+        {
+            self.end(id);
+        }
+    }
+
+    fn resume(&mut self, id: Key, token: Key, preview: Option<(u32, u32)>, attach: Attachment, reply: Reply<Opened>) {
+        let stream = self.attach_serial();
+        let Some(session) = self.sessions.get_mut(&id).filter(|s| s.token.matches(&token)) else {
+            let _ = reply.send(Err(Refusal::NoSession));
+            return;
+        };
+        // The token proves the session is the client's: a stream still
+        // attached is a broken one not yet noticed, and loses it.
+        session.info.peer = attach.peer.clone();
+        session.attached = Some((stream, attach));
+        session.next_index = 1;
+        session.grace_until = None;
+        session.queue.push_back(Work::Resume { stream, preview, reply });
+        self.pump(id);
+    }
+
+    fn submit(&mut self, id: Key, stream: u64, index: u64, edit: DrawEdit) {
+        if let Some(session) = self.sessions.get_mut(&id) {
+            session.queue.push_back(Work::Edit { stream, index, edit });
+            self.pump(id);
+        }
+    }
+
+    fn detach(&mut self, id: Key, stream: u64, ended: bool) {
+        let Some(session) = self.sessions.get_mut(&id) else { return };
+        if session.attached.as_ref().is_some_and(|(s, _)| *s == stream) {
+            let (_, attach) = session.attached.take().expect("checked above");
+            session.info.drawing = false;
+            if ended {
+                self.end(id);
+            } else if attach.mailbox.is_some() {
+                session.grace_until = Some(Instant::now() + self.limits.detach_grace);
+            }
+        }
+    }
+
+    fn synthesize(&mut self, id: Key, token: Key, format: PictureFormat, mesh: bool, sink: SynthesisSink) -> Result<(), CallError> {
+        let syntheses = self.sessions.values().map(Session::syntheses).sum::<usize>();
+        let session = self.sessions.get_mut(&id).filter(|s| s.token.matches(&token)).ok_or(CallError::NoSession)?;
+        if session.syntheses() > 0 {
+            return Err(CallError::Limit("a synthesis of this session is under way already".into()));
+        }
+        if syntheses >= self.limits.max_syntheses {
+            return Err(CallError::Limit(format!("{syntheses} syntheses are waiting or running, the most this daemon queues: try again shortly")));
+        }
+        session.queue.push_back(Work::Synthesize { format, mesh, sink });
+        self.pump(id);
+        Ok(())
+    }
+
+    fn observe(&mut self, id: Option<Key>, what: Observed) {
+        let info = id.and_then(|id| self.sessions.get_mut(&id)).map(|s| &mut s.info);
+        match what {
+            Observed::Event { drawing } => {
+                self.stats.events += 1;
+                if let Some(info) = info {
+                    info.events += 1;
+                    info.drawing = drawing;
+                    info.last_event = Some(Instant::now());
+                }
+            }
+            Observed::Refused => {
+                self.stats.refused += 1;
+                if let Some(info) = info {
+                    info.refused += 1;
+                }
+            }
+            Observed::PreviewDrop => {
+                self.stats.preview_drops += 1;
+                if let Some(info) = info {
+                    info.preview_drops += 1;
+                }
+            }
+            Observed::RoundTrip(d) => self.stats.record("roundTrip", ms(d)),
         }
     }
 
@@ -539,13 +547,10 @@ impl State {
         }
         let photo = match photo {
             PhotoSource::Bytes(bytes) => Arc::new(bytes),
-            PhotoSource::Uploaded(id) => match Key::parse(&id).and_then(|id| self.photos.get_mut(&id)) {
-                Some(stored) => {
-                    stored.last_used = Instant::now();
-                    stored.bytes.clone()
-                }
-                None => {
-                    let _ = reply.send(Err(Refusal::BadEvent(format!("no uploaded photo {id:?} (kept {} s after its last use)", self.limits.idle_timeout.as_secs()))));
+            PhotoSource::Uploaded(id) => match self.uploads.get(&id) {
+                Ok(bytes) => bytes,
+                Err(refusal) => {
+                    let _ = reply.send(Err(refusal));
                     return;
                 }
             },
@@ -583,7 +588,7 @@ impl State {
                 let journal = journal.create(id, &meta, &pipeline.kept_photo(&photo)?).map_err(|e| Refusal::journal(&e))?;
                 Ok((Box::new(Live { draw, journal }), face, update))
             },
-            move |done| Command::OpenDone { id, token, charged, attach, result: done.unwrap_or_else(|_| Err(panicked())), reply },
+            move |done| Done::Opened { id, token, charged, attach, result: done.unwrap_or_else(|_| Err(panicked())), reply },
         );
     }
 
@@ -616,8 +621,8 @@ impl State {
         let Slot::Idle(mut live) = std::mem::replace(&mut session.slot, Slot::Busy) else { unreachable!("checked above") };
         let work = session.queue.pop_front().expect("checked above");
         let lost = move |id| move |done: Result<_, _>| match done {
-            Ok((live, outcome)) => Command::WorkDone { id, live: Some(live), outcome },
-            Err(_) => Command::WorkDone { id, live: None, outcome: Outcome::Synthesis { cancelled: false, timings: Vec::new() } },
+            Ok((live, outcome)) => Done::Work { id, live: Some(live), outcome },
+            Err(_) => Done::Work { id, live: None, outcome: Outcome::Synthesis { cancelled: false, timings: Vec::new() } },
         };
         match work {
             Work::Edit { stream, index, edit } => {
@@ -637,10 +642,10 @@ impl State {
                         (live, Outcome::Edits { stream, answers })
                     },
                     move |done| match done {
-                        Ok((live, outcome)) => Command::WorkDone { id, live: Some(live), outcome },
+                        Ok((live, outcome)) => Done::Work { id, live: Some(live), outcome },
                         Err(_) => {
                             let answers = indices.into_iter().map(|i| (i, Err(panicked()))).collect();
-                            Command::WorkDone { id, live: None, outcome: Outcome::Edits { stream, answers } }
+                            Done::Work { id, live: None, outcome: Outcome::Edits { stream, answers } }
                         }
                     },
                 );
@@ -787,7 +792,7 @@ impl State {
             tracing::info!(session = ?id, "{why}");
             self.end(id);
         }
-        self.photos.retain(|_, p| p.last_used.elapsed() <= timeout);
+        self.uploads.forget_unused();
         if self.set_aside_swept.elapsed() >= SET_ASIDE_SWEEP {
             self.set_aside_swept = now;
             let (journal, retention) = (self.journal.clone(), self.limits.set_aside_retention);
@@ -843,14 +848,14 @@ impl State {
     }
 
     /// Runs `work` on a blocking thread when its lane has a turn free, and
-    /// sends `done(its result)` back to the hub (an `Err` if it panicked).
+    /// sends `report(its result)` back to the hub (an `Err` if it panicked).
     fn off_runtime<T: Send + 'static>(
         &self,
         lane: Lane,
         work: impl FnOnce() -> T + Send + 'static,
-        done: impl FnOnce(Result<T, tokio::task::JoinError>) -> Command + Send + 'static,
+        report: impl FnOnce(Result<T, tokio::task::JoinError>) -> Done + Send + 'static,
     ) {
-        let tx = self.tx.clone();
+        let done = self.done.clone();
         let turns = match lane {
             Lane::Edit => self.edit_turns.clone(),
             Lane::Open => self.open_turns.clone(),
@@ -863,12 +868,14 @@ impl State {
             if let Err(e) = &result {
                 tracing::error!("pipeline work panicked: {e}");
             }
-            if let Some(tx) = tx.upgrade() {
-                let _ = tx.send(done(result)).await;
-            }
+            // A hub that has stopped has dropped the session already.
+            let _ = done.send(report(result)).await;
         });
     }
 }
+
+/// How often the sessions' timeouts are looked at.
+const SWEEP: Duration = Duration::from_secs(1);
 
 /// How often journals set aside past their retention are looked for (and
 /// at start).
@@ -888,4 +895,83 @@ fn ms(d: Duration) -> f64 {
 
 fn panicked() -> Refusal {
     Refusal::Internal("the pipeline panicked on this event; the session is lost".into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use caric_stages::session::SessionEvent;
+
+    /// A hub on a fresh journal, with the default limits but `limits`.
+    fn hub(root: &std::path::Path, limits: impl FnOnce(&mut HubLimits)) -> Hub {
+        let config = Config::default();
+        let pipeline = Arc::new(Pipeline::load(&config).unwrap());
+        let mut hub_limits = HubLimits {
+            max_sessions: 4,
+            idle_timeout: Duration::from_secs(60),
+            detach_grace: Duration::from_secs(60),
+            max_syntheses: 1,
+            set_aside_retention: Duration::from_secs(3600),
+            memory_budget: 4 << 30,
+            max_stored_photo_bytes: 1 << 30,
+        };
+        limits(&mut hub_limits);
+        Hub::spawn(pipeline, Journal::open(root).unwrap(), hub_limits, Vec::new(), 0)
+    }
+
+    fn attachment() -> (Attachment, mpsc::UnboundedReceiver<Answer>) {
+        let (answers, rx) = mpsc::unbounded_channel();
+        (Attachment { peer: "test".into(), answers, mailbox: None }, rx)
+    }
+
+    fn photo() -> Vec<u8> {
+        std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/obama.jpg")).unwrap()
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_session_answers_its_stream_survives_a_broken_one_and_ends_on_end() {
+        let root = crate::journal::tests::scratch("hub");
+        let hub = hub(&root, |_| {});
+        let (attach, mut answers) = attachment();
+        let o = hub.open(PhotoSource::Bytes(photo()), FaceChoice { index: 0, bbox: None }, None, attach).await.unwrap().unwrap();
+        assert_eq!((o.edits, o.choices.view), (0, caric_stages::sketch::View::Front));
+        assert!(root.join(o.id.to_string()).join("edits.jsonl").exists(), "journalled at open");
+        hub.submit(o.id, o.stream, 1, DrawEdit::Sketch(SessionEvent::SwitchView(caric_stages::sketch::View::Side))).await.unwrap();
+        let answer = answers.recv().await.unwrap();
+        assert!(matches!((answer.index, &answer.result), (1, Ok(Applied::Updated(_)))));
+        // A stream that broke leaves the session to be resumed, with its edit.
+        hub.detach(o.id, o.stream, false).await;
+        let (attach, _answers) = attachment();
+        let wrong = hub.resume(o.id, o.id, None, attachment().0).await.unwrap();
+        assert!(matches!(wrong, Err(Refusal::NoSession)), "another key is not its token");
+        let r = hub.resume(o.id, o.token, None, attach).await.unwrap().unwrap();
+        assert_eq!((r.edits, r.choices.view), (1, caric_stages::sketch::View::Side));
+        // End ends it: its journal goes, and it cannot be resumed.
+        hub.detach(o.id, r.stream, true).await;
+        let gone = hub.resume(o.id, o.token, None, attachment().0).await.unwrap();
+        assert!(matches!(gone, Err(Refusal::NoSession)));
+        for _ in 0..50 {
+            if !root.join(o.id.to_string()).exists() {
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        assert!(!root.join(o.id.to_string()).exists(), "its journal is deleted");
+        std::fs::remove_dir_all(root).unwrap();
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn opens_are_held_to_the_memory_budget_until_a_session_ends() {
+        let root = crate::journal::tests::scratch("hub");
+        // obama.jpg is charged about 255 MiB.
+        let hub = hub(&root, |l| l.memory_budget = 300 << 20);
+        let face = || FaceChoice { index: 0, bbox: None };
+        let first = hub.open(PhotoSource::Bytes(photo()), face(), None, attachment().0).await.unwrap().unwrap();
+        let over = hub.open(PhotoSource::Bytes(photo()), face(), None, attachment().0).await.unwrap();
+        assert!(matches!(&over, Err(Refusal::Limit(m)) if m.contains("of its 300 MiB")), "{:?}", over.err().map(|e| e.to_string()));
+        hub.detach(first.id, first.stream, true).await;
+        hub.open(PhotoSource::Bytes(photo()), face(), None, attachment().0).await.unwrap().unwrap();
+        std::fs::remove_dir_all(root).unwrap();
+    }
 }

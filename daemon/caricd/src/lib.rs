@@ -5,7 +5,8 @@
 //!
 //! Layout: `service` (thin gRPC handlers) → `draw` (one stream: checks at
 //! the edge, stroke assembly, answers in order) → `hub` (the one task owning
-//! the sessions, driven by commands; `stats` for the console) → `pipeline`
+//! the sessions, driven by typed messages from each source; `stats` for the
+//! console, `uploads` for the photos kept by Upload) → `pipeline`
 //! (shapeRec and the session's stages, on blocking threads) with `journal`
 //! (what a restart restores). `auth` holds the token and TLS; `error` maps
 //! every error to its wire answer.
@@ -22,6 +23,7 @@ mod listen;
 mod pipeline;
 mod service;
 mod stats;
+mod uploads;
 mod web;
 
 use std::sync::Arc;
