@@ -146,7 +146,7 @@ impl DrawStream {
                 self.ending = true;
                 return Ok(());
             }
-            Ok(Handled::Answer(event)) => Some(event),
+            Ok(Handled::Answer(event)) => Some(*event),
             Ok(Handled::Edit(edit)) => {
                 let (id, serial) = self.session.ok_or(CallError::Internal("an edit without a session".into()))?;
                 self.hub.submit(id, serial, index, edit).await?;
@@ -257,7 +257,7 @@ impl DrawStream {
         tracing::info!(session = ?opened.id, width = opened.face.width, height = opened.face.height, edits = opened.edits, "{what}");
         self.session = Some((opened.id, opened.stream));
         self.answers = Some(answers);
-        Handled::Answer(convert::opened(&opened))
+        Handled::Answer(Box::new(convert::opened(&opened)))
     }
 
     fn begin(&mut self, begin: &caric_wire::v1::StrokeBegin) -> Result<(), Refusal> {
@@ -303,7 +303,7 @@ enum Handled {
     /// Pen-down or moves: no answer.
     Quiet,
     /// Answered now (Opened).
-    Answer(ServerEvent),
+    Answer(Box<ServerEvent>),
     /// An edit for the session's pipeline, answered when it is done.
     Edit(DrawEdit),
     /// End: the session ends once the events before it are answered.
