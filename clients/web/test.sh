@@ -27,7 +27,8 @@ port=$(node -e 'const s = require("net").createServer().listen(0, "127.0.0.1", (
 journal=$(mktemp -d)
 log="$target/web-test/caricd.log"
 mkdir -p "$target/web-test"
-"$target/release/caricd" --listen "127.0.0.1:$port" --photo tests/fixtures/obama.jpg --journal "$journal" >"$log" 2>&1 &
+grace=8
+"$target/release/caricd" --listen "127.0.0.1:$port" --photo tests/fixtures/obama.jpg --journal "$journal" --detach-grace-s "$grace" >"$log" 2>&1 &
 daemon=$!
 trap 'kill "$daemon" 2>/dev/null || true; wait "$daemon" 2>/dev/null || true; rm -rf "$journal"' EXIT
 
@@ -47,5 +48,5 @@ if [ "$ready" != yes ]; then
   exit 1
 fi
 
-CARICD_URL="http://127.0.0.1:$port" PHOTO=tests/fixtures/obama.jpg SHOTS="$target/web-test" CHROMIUM="$chromium" \
+CARICD_URL="http://127.0.0.1:$port" PHOTO=tests/fixtures/obama.jpg SHOTS="$target/web-test" CHROMIUM="$chromium" JOURNAL="$journal" GRACE_S="$grace" \
   node "$web/test/tablet.mjs" || { echo "caricd's log: $log" >&2; exit 1; }

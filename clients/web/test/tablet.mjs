@@ -2,14 +2,15 @@
 // playwright-core: open, a refused stroke, erase and redraw the nose with
 // real pointer events, side view and back, undo and redo, create; then the
 // refinements (a mouth template, an ear traced and redrawn) and create again;
-// last, a reload takes the session up again.
+// a reload takes the session up again (its mouth template with it); last,
+// the tab closed, the session ends after the daemon's detach grace.
 //
 //   CARICD_URL=http://127.0.0.1:PORT PHOTO=tests/fixtures/obama.jpg \
-//     SHOTS=dir node test/tablet.mjs
+//     JOURNAL=its-journal-dir GRACE_S=its-detach-grace SHOTS=dir node test/tablet.mjs
 // (test.sh starts the daemon and runs this.)
 
 import assert from "node:assert/strict";
-import { mkdir, readFile, writeFile } from "node:fs/promises";
+import { mkdir, readFile, stat, writeFile } from "node:fs/promises";
 import { join } from "node:path";
 import { chromium } from "playwright-core";
 
@@ -17,6 +18,8 @@ const url = process.env.CARICD_URL ?? assert.fail("CARICD_URL names the daemon")
 const photoPath = process.env.PHOTO ?? assert.fail("PHOTO names the daemon's --photo");
 const shots = process.env.SHOTS ?? "target/web-test";
 const chromiumPath = process.env.CHROMIUM ?? "/usr/bin/chromium";
+const journal = process.env.JOURNAL ?? assert.fail("JOURNAL names the daemon's --journal");
+const GRACE_S = Number(process.env.GRACE_S ?? assert.fail("GRACE_S is the daemon's --detach-grace-s"));
 /** shapeRec on open and the synthesis take seconds on two cores. */
 const SLOW = 180_000;
 
@@ -297,7 +300,26 @@ try {
   assert.ok(maxDistance(points(s.curves.front.nose), kept.nose) < 0.5, "with its drawn nose");
   assert.match(s.message, /taken up/);
   s = await until("s.preview === 0", "the resumed session's preview (sent with Opened)");
+  assert.equal(s.mouth, "astronaut", "the resumed session's mouth template (sent with Opened)");
+  assert.equal(await page.inputValue("#mouth"), "astronaut", "shown by the menu");
+  assert.equal(s.ear, null, "its ear edit, cleared before the reload");
   await page.screenshot({ path: join(shots, "7-reloaded.png") });
+
+  // Closing the tab sends no End: the session waits out the detach grace
+  // (for a reload), then ends, its journal deleted.
+  const sessionDir = join(journal, s.sessionId);
+  await stat(sessionDir);
+  await page.close();
+  const closed = Date.now();
+  await new Promise((r) => setTimeout(r, 1000));
+  await stat(sessionDir).catch(() => assert.fail("the session ended at once, before its grace"));
+  let gone = false;
+  while (!gone && Date.now() - closed < (GRACE_S + 15) * 1000) {
+    gone = await stat(sessionDir).then(() => false, () => true);
+    if (!gone) await new Promise((r) => setTimeout(r, 250));
+  }
+  assert.ok(gone, `the closed tab's session ended within its grace (${GRACE_S} s) and a margin`);
+  assert.ok(Date.now() - closed >= (GRACE_S - 1) * 1000, "not before its grace");
 } catch (e) {
   failures.push(e.stack ?? String(e));
 } finally {
