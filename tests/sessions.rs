@@ -498,9 +498,9 @@ async fn a_session_ends_only_on_end_however_its_stream_stops() {
     let o = opened(draw.open(photo.clone()).await);
     updated(draw.stroke(view, &stroke).await);
     relaying.abort();
-    // The daemon does not see this stream stop (hyper leaves its call
-    // pending until the stream's idle timeout): Resume takes the session
-    // over from it, and it is all there.
+    // The daemon sees the connection close (HTTP/2 fails its open streams),
+    // and the session waits for Resume with all of it there.
+    detached(addr, &o.session_id).await;
     resumes_then_ends(addr, &journal, &o, 1, "connection closed").await;
 }
 
