@@ -227,8 +227,15 @@ pub struct Hub {
 
 impl Hub {
     /// Starts the hub task with the sessions restored from `journal` (and
-    /// the count of those set aside); it ends when every handle is dropped.
-    pub fn spawn(pipeline: Arc<Pipeline>, journal: Journal, limits: HubLimits, restored: Vec<RestoredSession>, set_aside: u64) -> Self {
+    /// the count of those set aside); it ends when every handle is dropped
+    /// (or it panics: its task's handle says which).
+    pub fn spawn(
+        pipeline: Arc<Pipeline>,
+        journal: Journal,
+        limits: HubLimits,
+        restored: Vec<RestoredSession>,
+        set_aside: u64,
+    ) -> (Self, tokio::task::JoinHandle<()>) {
         let (calls, calls_rx) = mpsc::channel(1024);
         let (watch, watch_rx) = mpsc::channel(1024);
         let (done, done_rx) = mpsc::channel(1024);
@@ -265,8 +272,8 @@ impl Hub {
             synthesis_turns: Arc::new(tokio::sync::Semaphore::new(cores.saturating_sub(1).max(1))),
             done,
         };
-        tokio::spawn(state.run(calls_rx, watch_rx, done_rx));
-        Self { calls, watch }
+        let task = tokio::spawn(state.run(calls_rx, watch_rx, done_rx));
+        (Self { calls, watch }, task)
     }
 
     /// Opens a session on face `face_index` of the photo, with previews at
@@ -321,18 +328,6 @@ impl Hub {
         let (reply, answer) = oneshot::channel();
         self.watch.send(Watch::Snapshot { reply }).await.map_err(|_| CallError::ShuttingDown)?;
         answer.await.map_err(|_| CallError::ShuttingDown)
-    }
-
-    /// A handle to a hub whose task has stopped.
-    #[cfg(test)]
-    pub fn stopped_for_tests() -> Self {
-        Self { calls: mpsc::channel(1).0, watch: mpsc::channel(1).0 }
-    }
-
-    /// Waits until the hub's task has stopped (a panic in it; it never
-    /// stops otherwise while a handle lives).
-    pub async fn stopped(&self) {
-        self.calls.closed().await;
     }
 
     async fn send(&self, call: Call) -> Result<(), CallError> {
@@ -917,7 +912,7 @@ mod tests {
             max_stored_photo_bytes: 1 << 30,
         };
         limits(&mut hub_limits);
-        Hub::spawn(pipeline, Journal::open(root).unwrap(), hub_limits, Vec::new(), 0)
+        Hub::spawn(pipeline, Journal::open(root).unwrap(), hub_limits, Vec::new(), 0).0
     }
 
     fn attachment() -> (Attachment, mpsc::UnboundedReceiver<Answer>) {

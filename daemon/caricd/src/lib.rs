@@ -103,7 +103,7 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
         max_stored_photo_bytes: config.max_stored_photos_mib << 20,
     };
     let (restored, set_aside) = restored;
-    let hub = Hub::spawn(pipeline.clone(), journal, limits, restored, set_aside);
+    let (hub, hub_task) = Hub::spawn(pipeline.clone(), journal, limits, restored, set_aside);
     let limits = DrawLimits {
         max_events: config.max_events_per_stream,
         max_stroke_samples: config.max_stroke_samples,
@@ -123,7 +123,7 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
     let (health, health_service) = tonic_health::server::health_reporter();
     health.set_serving::<CaricServer<CaricService>>().await;
     health.set_serving::<MonitorServer<MonitorService>>().await;
-    tokio::spawn(not_serving_once_stopped(hub.clone(), health));
+    tokio::spawn(not_serving_once_stopped(hub_task, health));
     // Both reflection versions: stock clients (grpcio-reflection, older
     // grpcurl) still speak v1alpha.
     let reflection = || {
@@ -178,9 +178,11 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
 /// Health says NOT_SERVING (for the daemon and each service) once the hub
 /// has stopped: every call would fail, so load balancers should look
 /// elsewhere.
-async fn not_serving_once_stopped(hub: Hub, health: tonic_health::server::HealthReporter) {
-    hub.stopped().await;
-    tracing::error!("the session hub stopped (a panic): health is NOT_SERVING");
+async fn not_serving_once_stopped(hub_task: tokio::task::JoinHandle<()>, health: tonic_health::server::HealthReporter) {
+    match hub_task.await {
+        Err(e) if e.is_panic() => tracing::error!("the session hub panicked: health is NOT_SERVING"),
+        _ => tracing::info!("the session hub stopped: health is NOT_SERVING"),
+    }
     health.set_service_status("", tonic_health::ServingStatus::NotServing).await;
     health.set_not_serving::<CaricServer<CaricService>>().await;
     health.set_not_serving::<MonitorServer<MonitorService>>().await;
@@ -238,7 +240,8 @@ mod tests {
             async move { service.check(request).await.unwrap().into_inner().status() }
         };
         assert_eq!(status("caricshop.v1.Caric").await, ServingStatus::Serving);
-        tokio::time::timeout(Duration::from_secs(5), not_serving_once_stopped(Hub::stopped_for_tests(), health)).await.unwrap();
+        let panicking = tokio::spawn(async { panic!("a hub that panics") });
+        tokio::time::timeout(Duration::from_secs(5), not_serving_once_stopped(panicking, health)).await.unwrap();
         for name in ["", "caricshop.v1.Caric", "caricshop.v1.Monitor"] {
             assert_eq!(status(name).await, ServingStatus::NotServing, "{name:?}");
         }
