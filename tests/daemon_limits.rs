@@ -235,8 +235,9 @@ async fn an_open_over_the_memory_budget_is_refused_until_a_session_ends() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn uploads_are_capped_at_once_and_in_the_bytes_kept() {
-    let (_, mut client) = start_with(caricd::Config { max_concurrent_uploads: 1, max_stored_photos_mib: 1, ..config() }).await;
+async fn uploads_are_capped_at_once_in_time_and_in_the_bytes_kept() {
+    let config = caricd::Config { max_concurrent_uploads: 1, max_stored_photos_mib: 1, upload_chunk_timeout_s: 3, ..config() };
+    let (_, mut client) = start_with(config).await;
     let photo = photo_bytes();
     let whole = || tokio_stream::iter([PhotoChunk { total_bytes: photo.len() as u64, data: photo.clone() }]);
     // An upload that has sent its first chunk and waits holds the one slot.
@@ -244,12 +245,20 @@ async fn uploads_are_capped_at_once_and_in_the_bytes_kept() {
     tx.send(PhotoChunk { total_bytes: photo.len() as u64, data: photo[..1000].to_vec() }).await.unwrap();
     let mut slow = client.clone();
     let held = tokio::spawn(async move { slow.upload(tokio_stream::wrappers::ReceiverStream::new(rx)).await });
-    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+    tokio::time::sleep(std::time::Duration::from_secs(1)).await;
     let busy = client.upload(whole()).await.unwrap_err();
     assert_eq!(busy.code(), Code::ResourceExhausted, "{busy}");
     tx.send(PhotoChunk { total_bytes: photo.len() as u64, data: photo[1000..].to_vec() }).await.unwrap();
     drop(tx);
     held.await.unwrap().unwrap();
+    // An upload that stops sending is ended after its chunk timeout.
+    let (stall, rx) = tokio::sync::mpsc::channel(1);
+    stall.send(PhotoChunk { total_bytes: photo.len() as u64, data: photo[..1000].to_vec() }).await.unwrap();
+    let started = std::time::Instant::now();
+    let stalled = client.upload(tokio_stream::wrappers::ReceiverStream::new(rx)).await.unwrap_err();
+    assert_eq!(stalled.code(), Code::DeadlineExceeded, "{stalled}");
+    assert!(started.elapsed() >= std::time::Duration::from_millis(2900), "not before its timeout");
+    drop(stall);
     // 1 MiB of 280 kB photos: three are kept in all (one already), the next refused.
     for _ in 0..2 {
         client.upload(whole()).await.unwrap();

@@ -27,7 +27,7 @@ port=$(node -e 'const s = require("net").createServer().listen(0, "127.0.0.1", (
 journal=$(mktemp -d)
 log="$target/web-test/caricd.log"
 mkdir -p "$target/web-test"
-grace=8
+grace=15
 "$target/release/caricd" --listen "127.0.0.1:$port" --photo tests/fixtures/obama.jpg --journal "$journal" --detach-grace-s "$grace" >"$log" 2>&1 &
 daemon=$!
 trap 'kill "$daemon" 2>/dev/null || true; wait "$daemon" 2>/dev/null || true; rm -rf "$journal"' EXIT

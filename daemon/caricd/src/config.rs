@@ -46,6 +46,9 @@ pub struct Config {
     /// Most uploads being received at once: 4.
     #[arg(long, env = "CARICD_MAX_CONCURRENT_UPLOADS", default_value_t = 4)]
     pub max_concurrent_uploads: usize,
+    /// An upload that sends no chunk for this many seconds is ended: 30.
+    #[arg(long, env = "CARICD_UPLOAD_CHUNK_TIMEOUT_S", default_value_t = 30)]
+    pub upload_chunk_timeout_s: u64,
     /// Most MiB of uploaded photos kept in all: 1,024.
     #[arg(long, env = "CARICD_MAX_STORED_PHOTOS_MIB", default_value_t = 1 << 10)]
     pub max_stored_photos_mib: u64,

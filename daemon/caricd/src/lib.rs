@@ -117,6 +117,7 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
         max_upload_bytes: config.max_upload_bytes,
         uploads: Arc::new(tokio::sync::Semaphore::new(config.max_concurrent_uploads)),
         max_concurrent_uploads: config.max_concurrent_uploads,
+        upload_chunk_timeout: Duration::from_secs(config.upload_chunk_timeout_s),
     };
     let caric = CaricServer::new(caric).max_decoding_message_size(size).max_encoding_message_size(size);
     let monitor = MonitorServer::new(MonitorService { hub: hub.clone() });

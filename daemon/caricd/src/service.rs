@@ -39,10 +39,9 @@ pub struct CaricService {
     /// `max_concurrent_uploads`.
     pub uploads: std::sync::Arc<tokio::sync::Semaphore>,
     pub max_concurrent_uploads: usize,
+    /// An upload that sends no chunk for this long is ended.
+    pub upload_chunk_timeout: Duration,
 }
-
-/// An upload that sends no chunk for this long is ended.
-const UPLOAD_CHUNK_TIMEOUT: Duration = Duration::from_secs(30);
 
 #[tonic::async_trait]
 impl Caric for CaricService {
@@ -83,8 +82,9 @@ impl Caric for CaricService {
         let mut chunks = request.into_inner();
         let mut photo = Vec::new();
         let mut total = None;
-        let stalled = |_| Status::deadline_exceeded(format!("no chunk of the upload for {} s", UPLOAD_CHUNK_TIMEOUT.as_secs()));
-        while let Some(chunk) = tokio::time::timeout(UPLOAD_CHUNK_TIMEOUT, chunks.message()).await.map_err(stalled)?? {
+        let timeout = self.upload_chunk_timeout;
+        let stalled = |_| Status::deadline_exceeded(format!("no chunk of the upload for {} s", timeout.as_secs()));
+        while let Some(chunk) = tokio::time::timeout(timeout, chunks.message()).await.map_err(stalled)?? {
             let expected = *total.get_or_insert(chunk.total_bytes);
             if expected > self.max_upload_bytes {
                 return Err(CallError::Limit(format!("a photo of {expected} bytes: uploads take at most {}", self.max_upload_bytes)).into());
