@@ -8,7 +8,7 @@
 //!
 //! Each session has a queue of work (edits, syntheses, resumes), run one
 //! item at a time; edits waiting together run as one batch, exaggerated
-//! once for the newest (`pipeline::apply_batch`): the newest edit always
+//! once for the newest (`Live::apply_batch`): the newest edit always
 //! wins, none is lost. A session is attached to at most one stream; its
 //! answers go to that stream. A stream that breaks leaves its session
 //! detached, to be resumed with its token until the idle timeout.
@@ -26,6 +26,7 @@ use tokio::sync::{mpsc, oneshot};
 use crate::error::{CallError, Refusal};
 use crate::journal::{Journal, Meta, SessionJournal};
 use crate::key::Key;
+use crate::live::Live;
 use crate::pipeline::{self, Applied, Choices, DrawEdit, DrawSession, OpenedFace, Pipeline, PictureFormat, Synthesized, Update};
 use crate::stats::Stats;
 use crate::uploads::Uploads;
@@ -114,13 +115,6 @@ enum Done {
     Opened { id: Key, token: Key, charged: u64, attach: Attachment, result: Result<(Box<Live>, OpenedFace, Update), Refusal>, reply: Reply<Opened> },
     /// `live` is `None` when the work panicked: the session is lost.
     Work { id: Key, live: Option<Box<Live>>, outcome: Outcome },
-}
-
-/// A session's pipeline state and its journal, which travel together to
-/// the blocking threads.
-pub struct Live {
-    draw: Box<DrawSession>,
-    journal: SessionJournal,
 }
 
 enum Work {
@@ -633,7 +627,7 @@ impl State {
                 self.off_runtime(
                     Lane::Edit,
                     move || {
-                        let answers = pipeline::apply_batch(&pipeline, &mut live.draw, &mut live.journal, &batch);
+                        let answers = live.apply_batch(&pipeline, &batch);
                         (live, Outcome::Edits { stream, answers })
                     },
                     move |done| match done {

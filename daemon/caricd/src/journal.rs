@@ -18,12 +18,10 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, SystemTime};
 
 use caric_stages::refinement::EarOutlines;
-use caric_stages::session::SessionEvent;
-use caric_stages::sketch::{PenSample, Stroke, Tool, View};
+use caric_stages::sketch::{Tool, View};
 use serde::{Deserialize, Serialize};
 
 use crate::key::Key;
-use crate::pipeline::DrawEdit;
 
 #[derive(Debug, thiserror::Error)]
 pub enum JournalError {
@@ -72,42 +70,6 @@ pub enum Edit {
     /// A mouth template's id; empty for none.
     Mouth(String),
     Ear(Option<EarOutlines>),
-}
-
-impl From<&DrawEdit> for Edit {
-    fn from(edit: &DrawEdit) -> Self {
-        match edit {
-            DrawEdit::Mouth(id) => Edit::Mouth(id.clone()),
-            DrawEdit::Ear(ear) => Edit::Ear(ear.clone()),
-            DrawEdit::Sketch(SessionEvent::Stroke { view, stroke }) => Edit::Stroke {
-                view: *view,
-                tool: stroke.tool,
-                samples: stroke.samples.iter().map(|s| (s.x, s.y, s.pressure, s.t_ms)).collect(),
-            },
-            DrawEdit::Sketch(SessionEvent::SwitchView(view)) => Edit::View(*view),
-            DrawEdit::Sketch(SessionEvent::Undo) => Edit::Undo,
-            DrawEdit::Sketch(SessionEvent::Redo) => Edit::Redo,
-        }
-    }
-}
-
-impl From<&Edit> for DrawEdit {
-    fn from(edit: &Edit) -> Self {
-        match edit {
-            Edit::Mouth(id) => DrawEdit::Mouth(id.clone()),
-            Edit::Ear(ear) => DrawEdit::Ear(ear.clone()),
-            Edit::Stroke { view, tool, samples } => DrawEdit::Sketch(SessionEvent::Stroke {
-                view: *view,
-                stroke: Stroke {
-                    tool: *tool,
-                    samples: samples.iter().map(|&(x, y, pressure, t_ms)| PenSample { x, y, pressure, t_ms }).collect(),
-                },
-            }),
-            Edit::View(view) => DrawEdit::Sketch(SessionEvent::SwitchView(*view)),
-            Edit::Undo => DrawEdit::Sketch(SessionEvent::Undo),
-            Edit::Redo => DrawEdit::Sketch(SessionEvent::Redo),
-        }
-    }
 }
 
 /// The journal's directory.
@@ -385,10 +347,9 @@ pub(crate) mod tests {
     impl SessionJournal {
         /// This journal, its next `failures` appends failing as on a full
         /// disk (and their cutting back too if `stuck`).
-        pub(crate) fn on_full_disk(mut self, failures: usize, stuck: bool) -> Self {
+        pub(crate) fn on_full_disk(&mut self, failures: usize, stuck: bool) {
             let file = OpenOptions::new().append(true).open(self.dir.join("edits.jsonl")).expect("the edits file opens");
             self.edits = Box::new(FullDisk { file, failures, stuck });
-            self
         }
     }
 
@@ -501,7 +462,8 @@ pub(crate) mod tests {
     fn a_failed_append_leaves_nothing_of_itself_and_the_next_one_lands() {
         let root = scratch("journal");
         let (journal, _, _) = journal_with(&root, &[1.0]);
-        let mut session = restore_one(&journal).journal.on_full_disk(1, false);
+        let mut session = restore_one(&journal).journal;
+        session.on_full_disk(1, false);
         let err = session.append(&[stroke(2.0), stroke(3.0)]).unwrap_err();
         assert!(matches!(&err, JournalError::Io { source, .. } if source.kind() == io::ErrorKind::StorageFull), "{err}");
         assert_eq!(session.count(), 1);
@@ -515,7 +477,8 @@ pub(crate) mod tests {
     fn a_journal_that_cannot_be_cut_back_refuses_every_later_append() {
         let root = scratch("journal");
         let (journal, _, dir) = journal_with(&root, &[1.0]);
-        let mut session = restore_one(&journal).journal.on_full_disk(1, true);
+        let mut session = restore_one(&journal).journal;
+        session.on_full_disk(1, true);
         session.append(&[stroke(2.0)]).unwrap_err();
         let len = fs::metadata(dir.join("edits.jsonl")).unwrap().len();
         let err = session.append(&[stroke(3.0)]).unwrap_err();

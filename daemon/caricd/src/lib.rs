@@ -6,10 +6,13 @@
 //! Layout: `service` (thin gRPC handlers) → `draw` (one stream: checks at
 //! the edge, stroke assembly, answers in order) → `hub` (the one task owning
 //! the sessions, driven by typed messages from each source; `stats` for the
-//! console, `uploads` for the photos kept by Upload) → `pipeline`
-//! (shapeRec and the session's stages, on blocking threads) with `journal`
-//! (what a restart restores). `auth` holds the token and TLS; `error` maps
-//! every error to its wire answer.
+//! console, `uploads` for the photos kept by Upload) → `live` (a session's
+//! pipeline state with its journal: apply → journal → exaggerate, and the
+//! replay at start) → `pipeline` (shapeRec and the session's stages, on
+//! blocking threads; it only computes) and `journal` (what a restart
+//! restores; it only writes and reads). `listen` caps the connections,
+//! `auth` holds the token and TLS; `error` maps every error to its wire
+//! answer.
 
 mod auth;
 pub mod config;
@@ -20,6 +23,7 @@ mod hub;
 mod journal;
 mod key;
 mod listen;
+mod live;
 mod pipeline;
 mod service;
 mod stats;
@@ -206,7 +210,7 @@ fn restore(pipeline: &Pipeline, journal: &Journal) -> Result<(Vec<RestoredSessio
             set_aside += 1;
             continue;
         };
-        match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| pipeline::restore(pipeline, &r))) {
+        match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| live::restore(pipeline, &r))) {
             Ok(Ok((draw, face))) => {
                 tracing::info!(session = ?r.id, edits = r.entries.len(), "restored");
                 restored.push(RestoredSession { id: r.id, token, draw, face, journal: r.journal });

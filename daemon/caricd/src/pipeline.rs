@@ -1,7 +1,7 @@
 //! The pipeline work of a drawing session, run on blocking threads: opening
-//! a photo (decode, shapeRec, the face's session), applying a batch of
-//! edits (the newest one exaggerated), the final synthesis, and restoring a
-//! journalled session.
+//! a photo (decode, shapeRec, the face's session), applying an edit, the
+//! curves and preview after it, and the final synthesis. It computes only:
+//! `live` puts it together with the journal.
 //! Models are loaded once; shapeRec instances are pooled, since each holds
 //! its own ONNX sessions and runs one photo at a time.
 
@@ -15,14 +15,13 @@ use caric_imaging::{Plane, PhotoLimits, decode_photo};
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration};
 use caric_stages::detail_enhance::{self, DetailNet};
 use caric_stages::refinement::{EarOutlines, MouthTemplate, Refinement, check_outlines};
-use caric_stages::session::{Session, SessionEvent, StageTimings};
+use caric_stages::session::{EditMark, Session, SessionEvent, StageTimings};
 use caric_stages::sketch::{FeatureCurves, View};
 use caric_stages::synthesis::{Progress, SynthesisStage};
 use caric_stages::{FaceChoice, FaceFit, FaceTopology, ShapeRec, ShapeRecError, ShapeRecOptions, choose_face};
 
 use crate::config::Config;
-use crate::error::{JOURNAL_FAILED, Refusal};
-use crate::journal::{self, SessionJournal};
+use crate::error::Refusal;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PipelineError {
@@ -60,7 +59,30 @@ pub struct Choices {
     pub ear: Option<EarOutlines>,
 }
 
+/// A drawing session's edits at one moment ([`DrawSession::mark`]).
+pub struct DrawMark {
+    session: EditMark,
+    refinement: Refinement,
+}
+
 impl DrawSession {
+    /// Its edits as they are now, to be rewound to before the next
+    /// exaggeration (a batch whose journal failed).
+    pub fn mark(&self) -> DrawMark {
+        DrawMark { session: self.session.mark(), refinement: self.refinement.clone() }
+    }
+
+    pub fn rewind(&mut self, mark: DrawMark) -> Result<(), Refusal> {
+        self.refinement = mark.refinement;
+        Ok(self.session.rewind(mark.session)?)
+    }
+
+    /// Previews at `preview` (width, height) from now on, if given.
+    pub fn set_preview(&mut self, preview: Option<(u32, u32)>) -> Result<(), Refusal> {
+        self.preview = checked_preview(preview)?;
+        Ok(())
+    }
+
     pub fn choices(&self) -> Choices {
         Choices {
             view: self.session.view(),
@@ -215,7 +237,7 @@ pub enum Applied {
 impl Pipeline {
     /// Applies one edit, without exaggerating; a refused one changes
     /// nothing.
-    fn edit(&self, draw: &mut DrawSession, edit: &DrawEdit) -> Result<(), Refusal> {
+    pub fn edit(&self, draw: &mut DrawSession, edit: &DrawEdit) -> Result<(), Refusal> {
         match edit {
             DrawEdit::Sketch(event) => draw.session.edit(event)?,
             DrawEdit::Mouth(id) if id.is_empty() => draw.refinement.mouth = None,
@@ -238,6 +260,11 @@ impl Pipeline {
         Ok(())
     }
 
+    /// What one session may hold.
+    pub fn session_limits(&self) -> SessionLimits {
+        self.session_limits
+    }
+
     /// `photo` as the journal keeps it: without the metadata a camera
     /// writes (GPS, time, device), its orientation kept.
     pub fn kept_photo(&self, photo: &[u8]) -> Result<Vec<u8>, Refusal> {
@@ -250,88 +277,10 @@ impl Pipeline {
     }
 }
 
-/// Applies a batch of edits in order (each refused one changes nothing)
-/// and exaggerates once, after the newest accepted; the accepted ones are
-/// journalled before any is answered. One answer per edit, in order.
-pub fn apply_batch(pipeline: &Pipeline, draw: &mut DrawSession, journal: &mut SessionJournal, edits: &[(u64, DrawEdit)]) -> Vec<(u64, Result<Applied, Refusal>)> {
-    let mut answers = Vec::with_capacity(edits.len());
-    let mut entries = Vec::new();
-    // What the batch's edits are taken back to if their journal fails.
-    let before = (draw.session.mark(), draw.refinement.clone());
-    let mut bytes = journal.bytes();
-    let mut sketched = false;
-    let SessionLimits { max_edits, max_journal_bytes } = pipeline.session_limits;
-    for (index, edit) in edits {
-        // Over a session's limits an edit is refused before it is applied.
-        let entry = journal::Entry { edit: edit.into(), exaggerated: false };
-        let size = entry.line().len() as u64;
-        let applied = if journal.count() + entries.len() as u64 >= max_edits {
-            Err(Refusal::Limit(format!("a session takes at most {max_edits} edits")))
-        } else if bytes + size > max_journal_bytes {
-            Err(Refusal::Limit(format!("a session's journal takes at most {} MiB of edits", max_journal_bytes >> 20)))
-        } else {
-            pipeline.edit(draw, edit)
-        };
-        match applied {
-            Ok(()) => {
-                sketched |= matches!(edit, DrawEdit::Sketch(_));
-                bytes += size;
-                entries.push(entry);
-                answers.push((*index, Ok(Applied::Superseded)));
-            }
-            Err(e) => answers.push((*index, Err(e))),
-        }
-    }
-    let Some(last) = entries.last_mut() else { return answers };
-    last.exaggerated = sketched;
-    let newest = answers.iter().rposition(|(_, a)| a.is_ok()).expect("an edit was accepted");
-    let t = Instant::now();
-    if let Err(e) = journal.append(&entries) {
-        // Not durable, so not accepted: the edits are taken back, and each
-        // is refused.
-        tracing::error!("journal: {e}");
-        let (mark, refinement) = before;
-        let rewound = draw.session.rewind(mark);
-        draw.refinement = refinement;
-        for (_, answer) in answers.iter_mut().filter(|(_, a)| a.is_ok()) {
-            *answer = Err(Refusal::Internal(match &rewound {
-                Ok(()) => JOURNAL_FAILED.into(),
-                Err(e) => format!("{JOURNAL_FAILED}; {e}"),
-            }));
-        }
-        return answers;
-    }
-    let journal_ms = t.elapsed().as_secs_f64() * 1e3;
-    let result = (|| {
-        if sketched {
-            draw.session.exaggerate()?;
-        }
-        Ok(Update { journal_ms: Some(journal_ms), ..update(draw)? })
-    })();
-    answers[newest].1 = result.map(Applied::Updated);
-    answers
-}
-
-/// Restores a journalled session: opens its photo and replays its edits,
-/// exaggerating where it did.
-pub fn restore(pipeline: &Pipeline, restored: &journal::Restored) -> Result<(Box<DrawSession>, OpenedFace), Refusal> {
-    let meta = &restored.meta;
-    let choice = FaceChoice { index: meta.face_index as usize, bbox: meta.face_box };
-    let (mut draw, face, _) = pipeline.open(&restored.photo, &choice, None)?;
-    for entry in &restored.entries {
-        pipeline.edit(&mut draw, &(&entry.edit).into())?;
-        if entry.exaggerated {
-            draw.session.exaggerate()?;
-        }
-    }
-    draw.preview = checked_preview(meta.preview)?;
-    Ok((draw, face))
-}
-
 /// The session's curves and a preview at `preview` (its new client's
 /// size), for a client resuming it.
 pub fn resume(draw: &mut DrawSession, preview: Option<(u32, u32)>) -> Result<Update, Refusal> {
-    draw.preview = checked_preview(preview)?;
+    draw.set_preview(preview)?;
     update(draw)
 }
 
@@ -505,7 +454,7 @@ fn checked_preview(preview: Option<(u32, u32)>) -> Result<Option<(usize, usize)>
     }
 }
 
-fn update(draw: &mut DrawSession) -> Result<Update, Refusal> {
+pub fn update(draw: &mut DrawSession) -> Result<Update, Refusal> {
     let t = Instant::now();
     let preview_jpeg = match draw.preview {
         None => Vec::new(),
@@ -529,60 +478,4 @@ fn update(draw: &mut DrawSession) -> Result<Update, Refusal> {
 
 fn load_caricnet(path: &std::path::Path) -> Result<CaricNet, PipelineError> {
     CaricNet::load(path).map_err(|e| PipelineError::CaricNet { path: path.to_path_buf(), message: e.to_string() })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::journal::{Journal, Meta};
-    use crate::key::Key;
-    use caric_stages::sketch::{PenSample, Stroke, Tool};
-
-    /// An erase stroke along points `from..to` of the front view's jaw line.
-    fn erase(draw: &DrawSession, from: usize, to: usize) -> DrawEdit {
-        let curves = draw.session.curves(View::Front);
-        let points = &curves.curves[0].1.points[from..to];
-        let samples = points.iter().enumerate().map(|(i, p)| PenSample { x: p[0], y: p[1], pressure: 0.5, t_ms: 16.0 * i as f64 }).collect();
-        DrawEdit::Sketch(SessionEvent::Stroke { view: View::Front, stroke: Stroke { tool: Tool::Erase, samples } })
-    }
-
-    #[test]
-    fn edits_whose_journal_fails_are_taken_back_and_refused() {
-        let pipeline = Pipeline::load(&Config::default()).unwrap();
-        let photo = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/obama.jpg")).unwrap();
-        let (mut draw, _, _) = pipeline.open(&photo, &FaceChoice { index: 0, bbox: None }, None).unwrap();
-        let root = crate::journal::tests::scratch("pipeline");
-        let meta = Meta { token: "t".into(), face_index: 0, face_box: None, preview: None };
-        let mut journal = Journal::open(&root).unwrap().create(Key::random().unwrap(), &meta, &photo).unwrap();
-
-        let first = erase(&draw, 2, 8);
-        let answers = apply_batch(&pipeline, &mut draw, &mut journal, &[(0, first)]);
-        assert!(matches!(answers[0].1, Ok(Applied::Updated(_))));
-        let state = |draw: &DrawSession| (draw.session.sketch(View::Front).curves(), draw.session.mesh().to_vec());
-        let accepted = state(&draw);
-
-        // A batch the disk cannot take: a stroke, two undos (of it and of
-        // the accepted one), a mouth.
-        let mut journal = journal.on_full_disk(1, false);
-        let undo = || DrawEdit::Sketch(SessionEvent::Undo);
-        let batch = [(1, erase(&draw, 10, 16)), (2, undo()), (3, undo()), (4, DrawEdit::Mouth(pipeline.mouths[0].id.clone()))];
-        let answers = apply_batch(&pipeline, &mut draw, &mut journal, &batch);
-        for (index, answer) in &answers {
-            let Err(e) = answer else { panic!("edit {index} accepted without its journal") };
-            assert!(e.to_string().contains(JOURNAL_FAILED), "edit {index}: {e}");
-        }
-        assert!(state(&draw) == accepted, "the refused edits changed nothing");
-        assert!(draw.refinement.mouth.is_none());
-        assert_eq!(journal.count(), 1);
-
-        // The history is the accepted one: the first stroke can be undone
-        // once, and nothing redone.
-        let front = |draw: &DrawSession| (draw.session.sketch(View::Front).can_undo(), draw.session.sketch(View::Front).can_redo());
-        assert_eq!(front(&draw), (true, false));
-        let answers = apply_batch(&pipeline, &mut draw, &mut journal, &[(5, undo())]);
-        assert!(answers[0].1.is_ok());
-        assert_eq!(front(&draw), (false, true));
-        assert_eq!(journal.count(), 2);
-        std::fs::remove_dir_all(root).unwrap();
-    }
 }
