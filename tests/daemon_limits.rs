@@ -173,13 +173,20 @@ async fn with_a_token_every_call_but_health_needs_it() {
     draw_once(right).await;
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn over_tls_a_client_that_trusts_the_certificate_draws() {
-    let dir = temp_dir("tls");
+/// A self-signed certificate for `localhost` and its key, as PEM files in a
+/// fresh directory named after `name`.
+fn self_signed(name: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    let dir = temp_dir(name);
     let cert = rcgen::generate_simple_self_signed(vec!["localhost".into()]).unwrap();
     let (cert_path, key_path) = (dir.join("cert.pem"), dir.join("key.pem"));
     std::fs::write(&cert_path, cert.cert.pem()).unwrap();
     std::fs::write(&key_path, cert.signing_key.serialize_pem()).unwrap();
+    (cert_path, key_path)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn over_tls_a_client_that_trusts_the_certificate_draws() {
+    let (cert_path, key_path) = self_signed("tls");
     let config = caricd::Config { tls_cert: Some(cert_path.clone()), tls_key: Some(key_path), token: Some("t0ken".into()), ..config() };
     let daemon = Daemon::start(config);
     let port = daemon.addr.port();
@@ -293,11 +300,7 @@ async fn a_connection_s_open_calls_are_capped_and_the_next_waits_its_turn() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_tls_handshake_that_does_not_finish_is_dropped() {
     use std::time::{Duration, Instant};
-    let dir = temp_dir("tls-timeout");
-    let cert = rcgen::generate_simple_self_signed(vec!["localhost".into()]).unwrap();
-    let (cert_path, key_path) = (dir.join("cert.pem"), dir.join("key.pem"));
-    std::fs::write(&cert_path, cert.cert.pem()).unwrap();
-    std::fs::write(&key_path, cert.signing_key.serialize_pem()).unwrap();
+    let (cert_path, key_path) = self_signed("tls-timeout");
     let config = caricd::Config {
         tls_cert: Some(cert_path.clone()),
         tls_key: Some(key_path),

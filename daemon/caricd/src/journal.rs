@@ -458,12 +458,20 @@ pub(crate) mod tests {
         fs::remove_dir_all(root).unwrap();
     }
 
+    /// A journal with one session of one stroke, read back, and that
+    /// session's journal on a full disk (that cannot be cut back if `stuck`):
+    /// the scratch root, the journal, the session's directory and journal.
+    fn on_full_disk(stuck: bool) -> (PathBuf, Journal, PathBuf, SessionJournal) {
+        let root = scratch("journal");
+        let (journal, _, dir) = journal_with(&root, &[1.0]);
+        let mut session = restore_one(&journal).journal;
+        session.on_full_disk(1, stuck);
+        (root, journal, dir, session)
+    }
+
     #[test]
     fn a_failed_append_leaves_nothing_of_itself_and_the_next_one_lands() {
-        let root = scratch("journal");
-        let (journal, _, _) = journal_with(&root, &[1.0]);
-        let mut session = restore_one(&journal).journal;
-        session.on_full_disk(1, false);
+        let (root, journal, _, mut session) = on_full_disk(false);
         let err = session.append(&[stroke(2.0), stroke(3.0)]).unwrap_err();
         assert!(matches!(&err, JournalError::Io { source, .. } if source.kind() == io::ErrorKind::StorageFull), "{err}");
         assert_eq!(session.count(), 1);
@@ -475,10 +483,7 @@ pub(crate) mod tests {
 
     #[test]
     fn a_journal_that_cannot_be_cut_back_refuses_every_later_append() {
-        let root = scratch("journal");
-        let (journal, _, dir) = journal_with(&root, &[1.0]);
-        let mut session = restore_one(&journal).journal;
-        session.on_full_disk(1, true);
+        let (root, journal, dir, mut session) = on_full_disk(true);
         session.append(&[stroke(2.0)]).unwrap_err();
         let len = fs::metadata(dir.join("edits.jsonl")).unwrap().len();
         let err = session.append(&[stroke(3.0)]).unwrap_err();
