@@ -31,7 +31,7 @@ pub fn refinement(mouth: Option<&str>, ear: Option<&Path>) -> Result<Refinement,
             let all = MouthTemplate::bundled();
             let ids: Vec<String> = all.iter().map(|t| t.id.clone()).collect();
             let found = all.into_iter().find(|t| t.id == id);
-            Some(found.ok_or_else(|| format!("no mouth template {id:?} (there are {})", ids.join(", ")))?)
+            Some(std::sync::Arc::new(found.ok_or_else(|| format!("no mouth template {id:?} (there are {})", ids.join(", ")))?))
         }
     };
     // `--ear`'s file: `{"traced": [[x, y], …], "redrawn": [[x, y], …]}`.

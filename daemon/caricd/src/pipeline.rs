@@ -170,7 +170,7 @@ pub struct Pipeline {
     /// caricNet's model and what its sessions share; `None` for naiveDeform.
     caricnet: Option<(PathBuf, Arc<CaricNetContext>)>,
     detailnet: DetailNet,
-    mouths: Vec<MouthTemplate>,
+    mouths: Vec<Arc<MouthTemplate>>,
 }
 
 impl Pipeline {
@@ -189,7 +189,7 @@ impl Pipeline {
         let path = detail_enhance::default_path();
         let detailnet = DetailNet::load(&path).map_err(|e| PipelineError::DetailNet { path, message: e.to_string() })?;
         let limits = PhotoLimits { max_pixels: config.max_photo_pixels, ..PhotoLimits::default() };
-        let mouths = MouthTemplate::bundled();
+        let mouths = MouthTemplate::bundled().into_iter().map(Arc::new).collect();
         let session_limits = SessionLimits { max_edits: config.max_edits_per_session, max_journal_bytes: config.max_journal_mib << 20 };
         Ok(Self { limits, session_limits, topology, shape_recs: ShapeRecPool::new(shape_rec), caricnet, detailnet, mouths })
     }

@@ -9,6 +9,8 @@ pub mod mouth;
 pub use ear::{check_outlines, ear_edit};
 pub use mouth::{MIN_OPENING_PX, MouthTemplate, mouth_fill};
 
+use std::sync::Arc;
+
 use caric_imaging::Plane;
 
 use crate::face_topology::{CurveName, FaceTopology};
@@ -18,7 +20,9 @@ use crate::warping_3d::WarpError;
 /// filled from a template, then an ear deformed.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Refinement {
-    pub mouth: Option<MouthTemplate>,
+    /// Shared: a template is read-only, and a session's refinement is
+    /// copied (kept to be put back if its edits are refused).
+    pub mouth: Option<Arc<MouthTemplate>>,
     pub ear: Option<EarOutlines>,
 }
 
