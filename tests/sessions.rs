@@ -108,6 +108,54 @@ async fn a_crash_in_the_middle_of_a_session_loses_no_accepted_stroke() {
     assert_eq!(refused(again.resume(&o.session_id, &o.token).await).code(), RefusalCode::NoSession);
 }
 
+/// A crashed session's journal is a session script that rebuilds, offline
+/// (as `carictl edit` does), exactly the M_c its client last saw: the
+/// exaggerations where the daemon made them, its mouth and its face.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_crashed_session_s_journal_replays_offline_to_what_its_client_saw() {
+    use caric_wire::v1::MouthTemplate;
+    let config = config();
+    let photo = photo_bytes();
+    let first = Daemon::start(config.clone());
+    let mut draw = Draw::new(&mut connect(first.addr).await).await;
+    let o = opened(draw.open(photo.clone()).await);
+    // Sent without waiting, so the daemon may exaggerate several at once.
+    for (view, stroke) in &nose_strokes() {
+        draw.send_stroke(*view, stroke).await;
+    }
+    for _ in 0..3 {
+        draw.send(Event::Undo(Undo {})).await;
+        draw.send(Event::Redo(caric_wire::v1::Redo {})).await;
+    }
+    let answers: Vec<Updated> = updates(&mut draw, 8).await;
+    let last = answers.last().unwrap().clone();
+    draw.send(Event::MouthTemplate(MouthTemplate { id: "obama".into() })).await;
+    updated(draw.answer().await);
+    first.kill();
+
+    let path = config.journal.join(&o.session_id).join("session.jsonl");
+    let script = caric_session::read(&path).unwrap_or_else(|e| panic!("the journal is a session script: {e}"));
+    let exaggerations = script.events.iter().filter(|e| matches!(e, caric_session::Event::Exaggerate { .. })).count();
+    assert_eq!(exaggerations, answers.iter().filter(|u| !u.superseded).count(), "one mark an exaggeration");
+    let mut offline = offline_session(&photo);
+    let replayed = offline.replay(&script);
+    assert!(replayed.refused.is_empty(), "{:?}", replayed.refused);
+    assert_eq!(replayed.mouth.as_deref(), Some("obama"));
+    for name in ["nose", "silhouette", "lips_outer"] {
+        let d = max_distance(curve(&last.front, name), &offline.curves(View::Front).get(name).unwrap().points);
+        assert!(d < 1e-3, "{name}: {d} px from what the client saw");
+    }
+}
+
+/// The next `n` answers, each an update.
+async fn updates(draw: &mut Draw, n: usize) -> Vec<Updated> {
+    let mut out = Vec::with_capacity(n);
+    for _ in 0..n {
+        out.push(updated(draw.answer().await));
+    }
+    out
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn two_sessions_never_see_each_other() {
     let (addr, mut client) = start().await;
@@ -392,12 +440,14 @@ async fn a_journalled_session_keeps_its_face_when_the_faces_are_renumbered() {
     assert_eq!(o.face_index, 2);
     first.kill();
 
-    let meta_path = config.journal.join(&o.session_id).join("session.json");
-    let mut meta: serde_json::Value = serde_json::from_slice(&std::fs::read(&meta_path).unwrap()).unwrap();
-    let b = meta["face_box"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap() as f32).collect::<Vec<_>>();
-    assert_eq!(b, vec![f.x, f.y, f.x + f.width, f.y + f.height], "the journal records the face's box");
-    meta["face_index"] = serde_json::json!(0);
-    std::fs::write(&meta_path, serde_json::to_vec(&meta).unwrap()).unwrap();
+    let dir = config.journal.join(&o.session_id);
+    let script_path = dir.join("session.jsonl");
+    let text = std::fs::read_to_string(&script_path).unwrap();
+    let script = caric_session::parse(&text, &dir).unwrap();
+    assert_eq!(script.face, 2);
+    assert_eq!(script.face_box, Some([f.x, f.y, f.x + f.width, f.y + f.height]), "the journal records the face's box");
+    std::fs::write(&script_path, text.replace("{\"face\":2}", "{\"face\":0}")).unwrap();
+    assert_eq!(caric_session::parse(&std::fs::read_to_string(&script_path).unwrap(), &dir).unwrap().face, 0);
 
     let second = Daemon::start(config);
     let mut draw = Draw::new(&mut connect(second.addr).await).await;

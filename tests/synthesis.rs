@@ -9,8 +9,7 @@ use glam::Vec2;
 use caric_stages::caric_infer::Exaggeration;
 use caric_stages::detail_enhance::{self, DetailNet};
 use caric_stages::render::render;
-use caric_stages::replay;
-use caric_stages::session::{Session, SessionEvent};
+use caric_stages::session::Session;
 use caric_stages::synthesis::PhotoSynthesis;
 use caric_stages::{FaceFit, ShapeRec, ShapeRecOptions};
 
@@ -73,11 +72,9 @@ fn every_example_script_changes_the_face_where_it_edits_and_not_the_far_backgrou
     let grow = (hi[0] - lo[0]).max(hi[1] - lo[1]);
     let beyond = |x: f32, y: f32| x < lo[0] - grow || x > hi[0] + grow || y < lo[1] - grow || y > hi[1] + grow;
     for name in ["obama_enlarge_nose.jsonl", "obama_widen_jaw.jsonl", "obama_raise_brows.jsonl"] {
-        let script = replay::read(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts").join(name)).unwrap();
+        let script = caric_session::read(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts").join(name)).unwrap();
         let mut session = Session::new(topo.clone(), fit.clone(), w as u32, h as u32, Exaggeration::NaiveDeform).unwrap();
-        for e in &script.events {
-            session.apply(&SessionEvent::from(e)).unwrap();
-        }
+        assert!(session.replay(&script).refused.is_empty(), "{name}");
         let mc = session.mesh();
         let mut stages = Vec::new();
         let s = per_photo.synthesize(&topo, &photo, mc, &detailnet, |stage, _| stages.push(stage)).unwrap();
@@ -134,10 +131,8 @@ fn a_session_keeps_its_last_synthesis() {
     let first = session.synthesize(&photo, &detailnet, |_, _| runs += 1).unwrap().result.clone();
     session.synthesize(&photo, &detailnet, |_, _| runs += 1).unwrap();
     assert_eq!(runs, 5, "the second request re-ran stages");
-    let script = replay::read(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/obama_enlarge_nose.jsonl")).unwrap();
-    for e in &script.events {
-        session.apply(&SessionEvent::from(e)).unwrap();
-    }
+    let script = caric_session::read(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/obama_enlarge_nose.jsonl")).unwrap();
+    assert!(session.replay(&script).refused.is_empty());
     let second = session.synthesize(&photo, &detailnet, |_, _| runs += 1).unwrap().result.clone();
     assert_eq!(runs, 10);
     assert_ne!(first, second);
@@ -163,10 +158,8 @@ fn the_preview_is_the_warp_at_the_clients_size() {
         let got = before.get(x, y);
         assert!((0..3).all(|k| (got[k] - want[k]).abs() < 0.01), "({x}, {y}): {got:?} vs {want:?}");
     }
-    let script = replay::read(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/obama_enlarge_nose.jsonl")).unwrap();
-    for e in &script.events {
-        session.apply(&SessionEvent::from(e)).unwrap();
-    }
+    let script = caric_session::read(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/obama_enlarge_nose.jsonl")).unwrap();
+    assert!(session.replay(&script).refused.is_empty());
     let after = session.preview(&photo, pw, ph).unwrap();
     let full = session.preview(&photo, w, h).unwrap();
     let changed = (0..pw * ph).filter(|&i| (0..3).any(|k| (after.data[i][k] - before.data[i][k]).abs() > 2.0)).count();

@@ -35,8 +35,7 @@ use caric_imaging::lab::chroma_distance;
 use caric_imaging::{PhotoLimits, Plane, read_photo};
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, caricnet};
 use caric_stages::detail_enhance::{self, DetailNet};
-use caric_stages::replay;
-use caric_stages::session::{Session, SessionEvent};
+use caric_stages::session::Session;
 use caric_stages::sketch::{View, front_curves};
 use caric_stages::synthesis::{PhotoSynthesis, Synthesis};
 use caric_stages::warping_3d::{DeformedGrid, WarpOptions, warp_2d};
@@ -313,7 +312,7 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
         let base = curve_error(&mut sr, &topo, &unedited.result, nose_tip, &own);
         for edit in ["strong", "extreme", "nose_forward"] {
             let name = format!("{}_{edit}", photo_name.split('.').next().unwrap());
-            let script = replay::read(&here("scripts").join(format!("{name}.jsonl"))).unwrap();
+            let script = caric_session::read(&here("scripts").join(format!("{name}.jsonl"))).unwrap();
             let exaggeration = Exaggeration::caricnet(
                 CaricNet::load(&caricnet::default_path()).unwrap(),
                 context.clone(),
@@ -321,11 +320,8 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
             );
             let mut session =
                 Session::new(topo.clone(), fit.clone(), w as u32, h as u32, exaggeration).unwrap();
-            for e in &script.events {
-                session
-                    .apply(&SessionEvent::from(e))
-                    .unwrap_or_else(|err| panic!("{name}: {err}"));
-            }
+            let replayed = session.replay(&script);
+            assert!(replayed.refused.is_empty(), "{name}: {:?}", replayed.refused);
             let mc = session.mesh();
             let s = per_photo
                 .synthesize(&topo, &photo, mc, &detailnet, |_, _| ())

@@ -11,7 +11,7 @@ every erase stroke, how close it comes to the points it erases (should be
 curve's own kept points are listed separately, see README.md).
 
 The output is formatted exactly as the Rust writer in
-daemon/stages/src/replay.rs formats it (no spaces, keys in its order,
+caric-session (daemon/session) formats it (no spaces, keys in its order,
 shortest float repr), so the files also serve as byte-exact round-trip tests.
 """
 

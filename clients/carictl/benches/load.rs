@@ -22,7 +22,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use caric_stages::replay::{self, Event as Recorded, RecordedStroke};
+use caric_session::{self, Event as Recorded, RecordedStroke};
 use caric_wire::connect::Target;
 use caric_wire::v1::{Open, open};
 use carictl::drive::{DrawSession, Ledger, Pace, Verdict};
@@ -79,7 +79,7 @@ fn main() -> ExitCode {
 /// Runs the load; whether every edit applied and every session ended cleanly.
 fn bench(args: &Args) -> Result<bool, String> {
     let script_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/scripts/obama_enlarge_nose.jsonl");
-    let script = replay::read(&script_path).map_err(|e| format!("{}: {e}", script_path.display()))?;
+    let script = caric_session::read(&script_path).map_err(|e| format!("{}: {e}", script_path.display()))?;
     let photo = script.photo.load().map_err(|e| e.to_string())?;
     let strokes: Vec<RecordedStroke> = script
         .events
@@ -154,7 +154,7 @@ async fn run_sessions(args: &Args, addr: String, photo: Vec<u8>, strokes: Vec<Re
     let barrier = Arc::new(Barrier::new(args.sessions));
     let undos = strokes.iter().map(|_| Recorded::Undo { t: 0.0 });
     let cycle = strokes.iter().cloned().map(Recorded::Stroke).chain(undos);
-    let cycle: Arc<Vec<Edit>> = Arc::new(cycle.map(|e| plan::edit(&e, args.batch_ms)).collect());
+    let cycle: Arc<Vec<Edit>> = Arc::new(cycle.filter_map(|e| plan::edit(&e, args.batch_ms)).collect());
     let tasks: Vec<_> = (0..args.sessions)
         .map(|k| {
             let start = Duration::from_secs_f64(args.stagger_ms * 1e-3 * k as f64 / args.sessions as f64);

@@ -15,8 +15,8 @@ use std::sync::Arc;
 use caric_geometry::obj;
 use caric_imaging::decode_photo;
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, caricnet};
-use caric_stages::replay;
-use caric_stages::session::{Session, SessionEvent};
+use caric_stages::refinement::Refinement;
+use caric_stages::session::Session;
 use caric_stages::{FaceChoice, ShapeRec, ShapeRecOptions, choose_face};
 
 use caric_stages::detail_enhance::{self, DetailNet};
@@ -58,12 +58,14 @@ pub struct EditArgs {
     compare: Option<PathBuf>,
     /// Refinement (§6.2): fill the mouth's opening with this bundled
     /// mouth-interior template (`obama`, `obama3`, `astronaut`; see
-    /// models/mouth/README.md) — for a mouth the sketch opened.
+    /// models/mouth/README.md) — for a mouth the sketch opened. Instead of
+    /// the script's last `mouth` record, if it has one.
     #[arg(long, value_name = "TEMPLATE")]
     mouth: Option<String>,
     /// Refinement (§6.2): deform an ear, given as JSON
     /// `{"traced": [[x, y], ...], "redrawn": [[x, y], ...]}` in photo pixels
-    /// (its outline as traced, and as redrawn).
+    /// (its outline as traced, and as redrawn). Instead of the script's last
+    /// `ear` record, if it has one.
     #[arg(long, value_name = "EAR.json")]
     ear: Option<PathBuf>,
     /// The detailNet model (synthesis).
@@ -109,13 +111,14 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
     let synthesize = args.out.is_some() || args.stages.is_some() || args.compare.is_some();
     let detailnet = synthesize.then(|| DetailNet::load(&args.detailnet)).transpose().map_err(|e| e.to_string())?;
     // Refinements are checked before any work, like the models.
-    let refine = synthesis::refinement(args.mouth.as_deref(), args.ear.as_deref())?;
-    if !synthesize && !refine.is_empty() {
+    let mouth = args.mouth.as_deref().map(synthesis::mouth_template).transpose()?;
+    let ear = args.ear.as_deref().map(synthesis::read_ear).transpose()?;
+    if !synthesize && (mouth.is_some() || ear.is_some()) {
         return Err("--mouth and --ear refine the synthesized photo: give --out, --stages or --compare too".into());
     }
-    let script = replay::read(&args.script).map_err(|e| format!("{}: {e}", args.script.display()))?;
+    let script = caric_session::read(&args.script).map_err(|e| format!("{}: {e}", args.script.display()))?;
     let bytes = std::fs::read(&args.photo).map_err(|e| format!("cannot read {}: {e}", args.photo.display()))?;
-    if replay::sha256_hex(&bytes) != script.photo.sha256 {
+    if caric_session::sha256_hex(&bytes) != script.photo.sha256 {
         return Err(format!(
             "{} is not the photo {} was recorded on ({})",
             args.photo.display(),
@@ -144,13 +147,17 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
     };
     let mut session =
         Session::new(topology.clone(), fit.clone(), photo.width(), photo.height(), exaggeration).map_err(|e| e.to_string())?;
-    let mut refused = 0;
-    for (event, line) in script.events.iter().zip(&script.event_lines) {
-        if let Err(e) = session.apply(&SessionEvent::from(event)) {
-            eprintln!("carictl: {}: line {line}: refused: {e}", args.script.display());
-            refused += 1;
-        }
+    let replayed = session.replay(&script);
+    for (line, e) in &replayed.refused {
+        eprintln!("carictl: {}: line {line}: refused: {e}", args.script.display());
     }
+    let refused = replayed.refused.len();
+    // The flags first, then what the script chose last.
+    let mouth = match mouth {
+        Some(m) => Some(m),
+        None => replayed.mouth.as_deref().map(synthesis::mouth_template).transpose()?,
+    };
+    let refine = Refinement { mouth, ear: ear.or(replayed.ear) };
     let mc = session.mesh();
     if args.report.json {
         let out = FitJson {
@@ -159,7 +166,7 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
         };
         report::print(&report::to_json(&out)?)?;
     } else {
-        let n = script.events.len();
+        let n = script.events.iter().filter(|e| !matches!(e, caric_session::Event::Exaggerate { .. })).count();
         report::print(&format!("{}: applied {} of {n} event(s) to face {}\n", args.script.display(), n - refused, chosen))?;
     }
     if let Some(path) = &args.report.overlay {

@@ -1,8 +1,9 @@
 //! A recorded session as a tablet sends it: each edit (a stroke, a view
-//! switch, an undo, a redo) as wire events with the time each goes out,
-//! pen samples batched the way a tablet flushes them.
+//! switch, an undo, a redo, a mouth, an ear) as wire events with the time
+//! each goes out, pen samples batched the way a tablet flushes them. The
+//! script's exaggerations are not sent: the daemon decides its own.
 
-use caric_stages::replay::{Event as Recorded, RecordedStroke, SessionScript, Tool, View};
+use caric_session::{EarOutlines, Event as Recorded, PenSample, RecordedStroke, SessionScript, Tool, View};
 use caric_wire::v1 as wire;
 use caric_wire::v1::client_event::Event;
 
@@ -16,6 +17,8 @@ pub enum Kind {
     SetView,
     Undo,
     Redo,
+    Mouth,
+    Ear,
 }
 
 impl Kind {
@@ -29,6 +32,8 @@ impl Kind {
             Kind::SetView => "view",
             Kind::Undo => "undo",
             Kind::Redo => "redo",
+            Kind::Mouth => "mouth_template",
+            Kind::Ear => "ear_edit",
         }
     }
 
@@ -58,19 +63,31 @@ pub struct Edit {
 
 /// The script's edits; see [`edit`].
 pub fn edits(script: &SessionScript, batch_ms: f64) -> Vec<Edit> {
-    script.events.iter().map(|event| edit(event, batch_ms)).collect()
+    script.events.iter().filter_map(|event| edit(event, batch_ms)).collect()
 }
 
-/// One recorded event as an edit; the samples of a stroke after its first
-/// go out in batches spanning less than `batch_ms` each (0: one sample a
-/// batch).
-pub fn edit(event: &Recorded, batch_ms: f64) -> Edit {
-    match event {
+/// One recorded event as an edit (`None` for an exaggeration, which is not
+/// sent); the samples of a stroke after its first go out in batches
+/// spanning less than `batch_ms` each (0: one sample a batch).
+pub fn edit(event: &Recorded, batch_ms: f64) -> Option<Edit> {
+    Some(match event {
         Recorded::Stroke(stroke) => stroke_edit(stroke, batch_ms),
         &Recorded::View { t, view } => single(t, Kind::SetView, Event::SetView(wire::SetView { view: wire_view(view).into() })),
         &Recorded::Undo { t } => single(t, Kind::Undo, Event::Undo(wire::Undo {})),
         &Recorded::Redo { t } => single(t, Kind::Redo, Event::Redo(wire::Redo {})),
-    }
+        Recorded::Mouth { t, template } => {
+            let id = template.clone().unwrap_or_default();
+            single(*t, Kind::Mouth, Event::MouthTemplate(wire::MouthTemplate { id }))
+        }
+        Recorded::Ear { t, outlines } => single(*t, Kind::Ear, Event::EarEdit(wire_ear(outlines.as_ref()))),
+        Recorded::Exaggerate { .. } => return None,
+    })
+}
+
+/// An ear edit as the wire's: both outlines empty for none.
+fn wire_ear(outlines: Option<&EarOutlines>) -> wire::EarEdit {
+    let points = |ps: &[[f32; 2]]| ps.iter().map(|&[x, y]| wire::Point { x, y }).collect();
+    outlines.map_or_else(wire::EarEdit::default, |o| wire::EarEdit { traced: points(&o.traced), redrawn: points(&o.redrawn) })
 }
 
 fn single(t: f64, kind: Kind, event: Event) -> Edit {
@@ -86,7 +103,7 @@ fn stroke_edit(stroke: &RecordedStroke, batch_ms: f64) -> Edit {
     // is, for the daemon to refuse.
     let (first, rest) = stroke.samples.split_first().map_or((None, &[][..]), |(f, r)| (Some(f), r));
     let mut events = vec![Timed {
-        at_ms: first.map_or(0.0, |f| f.t - t0),
+        at_ms: first.map_or(0.0, |f| f.t_ms - t0),
         kind: Kind::StrokeBegin,
         event: Event::StrokeBegin(wire::StrokeBegin {
             tool: wire_tool(stroke.tool).into(),
@@ -94,16 +111,16 @@ fn stroke_edit(stroke: &RecordedStroke, batch_ms: f64) -> Edit {
             sample: first.map(sample),
         }),
     }];
-    let mut batches: Vec<Vec<&caric_stages::replay::Sample>> = Vec::new();
+    let mut batches: Vec<Vec<&PenSample>> = Vec::new();
     for s in rest {
         match batches.last_mut() {
-            Some(batch) if s.t < batch[0].t + batch_ms => batch.push(s),
+            Some(batch) if s.t_ms < batch[0].t_ms + batch_ms => batch.push(s),
             _ => batches.push(vec![s]),
         }
     }
     let last = batches.pop().unwrap_or_default();
     for batch in batches {
-        let at_ms = batch[batch.len() - 1].t - t0;
+        let at_ms = batch[batch.len() - 1].t_ms - t0;
         let samples = batch.into_iter().map(sample).collect();
         events.push(Timed { at_ms, kind: Kind::StrokeMove, event: Event::StrokeMove(wire::StrokeMove { samples }) });
     }
@@ -118,14 +135,14 @@ fn stroke_edit(stroke: &RecordedStroke, batch_ms: f64) -> Edit {
 pub fn retimed(stroke: &RecordedStroke, rate: f64) -> RecordedStroke {
     let mut out = stroke.clone();
     for (i, s) in out.samples.iter_mut().enumerate() {
-        s.t = stroke.t_begin + i as f64 * 1000.0 / rate;
+        s.t_ms = stroke.t_begin + i as f64 * 1000.0 / rate;
     }
-    out.t_end = out.samples.last().map_or(out.t_begin, |s| s.t);
+    out.t_end = out.samples.last().map_or(out.t_begin, |s| s.t_ms);
     out
 }
 
-fn sample(s: &caric_stages::replay::Sample) -> wire::PenSample {
-    wire::PenSample { x: s.x as f32, y: s.y as f32, pressure: s.p as f32, t_ms: s.t }
+fn sample(s: &PenSample) -> wire::PenSample {
+    wire::PenSample { x: s.x, y: s.y, pressure: s.pressure, t_ms: s.t_ms }
 }
 
 /// The format's view as the wire's.
@@ -145,12 +162,10 @@ fn wire_tool(tool: Tool) -> wire::Tool {
 
 #[cfg(test)]
 mod tests {
-    use caric_stages::replay::Sample;
-
     use super::*;
 
     fn stroke(times: &[f64]) -> RecordedStroke {
-        let samples = times.iter().enumerate().map(|(i, &t)| Sample { t, x: i as f64, y: 2.0 * i as f64, p: 0.5 }).collect();
+        let samples = times.iter().enumerate().map(|(i, &t_ms)| PenSample { t_ms, x: i as f32, y: 2.0 * i as f32, pressure: 0.5 }).collect();
         RecordedStroke { tool: Tool::Draw, view: View::Side, t_begin: 100.0, t_end: times[times.len() - 1] + 4.0, samples }
     }
 
@@ -202,8 +217,8 @@ mod tests {
     fn retiming_spaces_samples_at_the_rate_and_keeps_the_points() {
         let s = stroke(&[100.0, 110.0, 120.0, 130.0]);
         let r = retimed(&s, 125.0);
-        assert_eq!(r.samples.iter().map(|s| s.t).collect::<Vec<_>>(), [100.0, 108.0, 116.0, 124.0]);
+        assert_eq!(r.samples.iter().map(|s| s.t_ms).collect::<Vec<_>>(), [100.0, 108.0, 116.0, 124.0]);
         assert_eq!(r.t_end, 124.0);
-        assert!(r.samples.iter().zip(&s.samples).all(|(a, b)| (a.x, a.y, a.p) == (b.x, b.y, b.p)));
+        assert!(r.samples.iter().zip(&s.samples).all(|(a, b)| (a.x, a.y, a.pressure) == (b.x, b.y, b.pressure)));
     }
 }

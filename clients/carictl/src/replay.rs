@@ -16,7 +16,6 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
 
-use caric_stages::replay;
 use caric_wire::connect::Target;
 use caric_wire::v1::{Face, Open, ViewCurves, open};
 use carictl::drive::{DrawSession, Ledger, Pace, Reply, Verdict};
@@ -63,7 +62,7 @@ pub struct ReplayArgs {
 #[derive(Debug, thiserror::Error)]
 enum Error {
     #[error("{}: {source}", path.display())]
-    Script { path: PathBuf, source: replay::ReplayError },
+    Script { path: PathBuf, source: caric_session::ScriptError },
     #[error(transparent)]
     Client(#[from] ClientError),
     #[error("cannot write {}: {source}", path.display())]
@@ -93,7 +92,7 @@ pub fn run(args: &ReplayArgs) -> ExitCode {
 /// Replays the script; the number of refused events.
 async fn replay(args: &ReplayArgs) -> Result<usize, Error> {
     let bad_script = |source| Error::Script { path: args.script.clone(), source };
-    let script = replay::read(&args.script).map_err(bad_script)?;
+    let script = caric_session::read(&args.script).map_err(bad_script)?;
     let photo = script.photo.load().map_err(bad_script)?;
     let connection = args.target.connect().await.map_err(ClientError::from)?;
     let open = Open {

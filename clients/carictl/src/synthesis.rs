@@ -2,6 +2,7 @@
 //! intermediate image of its synthesis, and the paper's two baselines.
 
 use std::path::Path;
+use std::sync::Arc;
 use std::time::Duration;
 
 use caric_imaging::{Plane, RgbImage};
@@ -23,26 +24,18 @@ pub struct Outputs<'a> {
     pub refine: Refinement,
 }
 
-/// The refinements (§6.2) of `--mouth` and `--ear`.
-pub fn refinement(mouth: Option<&str>, ear: Option<&Path>) -> Result<Refinement, String> {
-    let mouth = match mouth {
-        None => None,
-        Some(id) => {
-            let all = MouthTemplate::bundled();
-            let ids: Vec<String> = all.iter().map(|t| t.id.clone()).collect();
-            let found = all.into_iter().find(|t| t.id == id);
-            Some(std::sync::Arc::new(found.ok_or_else(|| format!("no mouth template {id:?} (there are {})", ids.join(", ")))?))
-        }
-    };
-    // `--ear`'s file: `{"traced": [[x, y], …], "redrawn": [[x, y], …]}`.
-    let ear = match ear {
-        None => None,
-        Some(path) => {
-            let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-            Some(serde_json::from_str::<EarOutlines>(&text).map_err(|e| format!("{}: {e}", path.display()))?)
-        }
-    };
-    Ok(Refinement { mouth, ear })
+/// The bundled mouth-interior template `id` (§6.2).
+pub fn mouth_template(id: &str) -> Result<Arc<MouthTemplate>, String> {
+    let all = MouthTemplate::bundled();
+    let ids: Vec<String> = all.iter().map(|t| t.id.clone()).collect();
+    let found = all.into_iter().find(|t| t.id == id);
+    Ok(Arc::new(found.ok_or_else(|| format!("no mouth template {id:?} (there are {})", ids.join(", ")))?))
+}
+
+/// `--ear`'s file: `{"traced": [[x, y], …], "redrawn": [[x, y], …]}`.
+pub fn read_ear(path: &Path) -> Result<EarOutlines, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    serde_json::from_str::<EarOutlines>(&text).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// Synthesizes I_c for the session's M_c and writes the outputs asked for.

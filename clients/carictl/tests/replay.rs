@@ -10,8 +10,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
 
-use caric_stages::replay;
-use caric_stages::session::{Session, SessionEvent};
+use caric_stages::session::Session;
 use caric_stages::sketch::View;
 use client::{offline_session, photo_bytes, tests_dir};
 use serde_json::Value;
@@ -71,9 +70,7 @@ fn max_distance(written: &Value, expected: &[[f32; 2]]) -> f64 {
 /// Applies the script's events to `offline` and checks that `out`'s
 /// curves.json holds its curves, every one of both views; the JSON.
 fn assert_offline_curves(out: &Path, offline: &mut Session, script: &Path) -> Value {
-    for event in &replay::read(script).unwrap().events {
-        offline.apply(&SessionEvent::from(event)).unwrap();
-    }
+    assert!(offline.replay(&caric_session::read(script).unwrap()).refused.is_empty());
     let written: Value = serde_json::from_str(&std::fs::read_to_string(out.join("curves.json")).unwrap()).unwrap();
     for (view, key) in [(View::Front, "front"), (View::Side, "side")] {
         let expected = offline.curves(view);
@@ -95,9 +92,9 @@ fn script_with(dir: &Path, name: &str, events: &[&str]) -> PathBuf {
     let photo = tests_dir().join("fixtures/obama.jpg");
     let mut text = format!(
         "{}\n{{\"photo\":{{\"path\":{},\"sha256\":\"{}\"}}}}\n",
-        replay::HEADER_LINE,
+        caric_session::HEADER_LINE,
         serde_json::to_string(&photo.canonicalize().unwrap()).unwrap(),
-        replay::sha256_hex(&photo_bytes())
+        caric_session::sha256_hex(&photo_bytes())
     );
     for line in events {
         text += line;

@@ -24,7 +24,7 @@ use caric_wire::v1::ClientEvent;
 use tokio::sync::{mpsc, oneshot};
 
 use crate::error::{CallError, Refusal};
-use crate::journal::{Journal, Meta, SessionJournal};
+use crate::journal::{ClientMeta, Journal, JournalFace, SessionJournal};
 use crate::key::Key;
 use crate::live::Live;
 use crate::pipeline::{self, Applied, Choices, DrawEdit, DrawSession, OpenedFace, Pipeline, PictureFormat, Synthesized, Update};
@@ -572,9 +572,9 @@ impl State {
             Lane::Open,
             move || {
                 let (draw, face, update) = pipeline.open(&photo, &face, preview)?;
-                let face_index = u32::try_from(face.chosen).expect("at most ShapeRecOptions::max_faces faces");
-                let meta = Meta { token: token.to_string(), face_index, face_box: Some(face.faces[face.chosen].0), preview };
-                let journal = journal.create(id, &meta, &pipeline.kept_photo(&photo)?).map_err(|e| Refusal::journal(&e))?;
+                let meta = ClientMeta { token: token.to_string(), preview };
+                let chosen = JournalFace { index: face.chosen, bbox: face.faces[face.chosen].0 };
+                let journal = journal.create(id, &meta, &pipeline.kept_photo(&photo)?, chosen).map_err(|e| Refusal::journal(&e))?;
                 Ok((Box::new(Live { draw, journal }), face, update))
             },
             move |done| Done::Opened { id, token, charged, attach, result: done.unwrap_or_else(|_| Err(panicked())), reply },
@@ -925,7 +925,7 @@ mod tests {
         let (attach, mut answers) = attachment();
         let o = hub.open(PhotoSource::Bytes(photo()), FaceChoice { index: 0, bbox: None }, None, attach).await.unwrap().unwrap();
         assert_eq!((o.edits, o.choices.view), (0, caric_stages::sketch::View::Front));
-        assert!(root.join(o.id.to_string()).join("edits.jsonl").exists(), "journalled at open");
+        assert!(root.join(o.id.to_string()).join("session.jsonl").exists(), "journalled at open");
         hub.submit(o.id, o.stream, 1, DrawEdit::Sketch(SessionEvent::SwitchView(caric_stages::sketch::View::Side))).await.unwrap();
         let answer = answers.recv().await.unwrap();
         assert!(matches!((answer.index, &answer.result), (1, Ok(Applied::Updated(_)))));

@@ -1,24 +1,25 @@
 //! The sessions' journal: so that a crash or a restart loses no accepted
 //! edit. One directory a session, named by its id:
 //!
-//! - `photo`: the encoded photo as the client sent it;
-//! - `session.json`: its token, face and preview size;
-//! - `edits.jsonl`: every accepted edit, one JSON object a line, each
-//!   flagged with whether the pipeline exaggerated after it (several edits
-//!   may share one exaggeration), synced to disk before the edit is
-//!   answered.
+//! - `photo`: the photo as the journal keeps it (its metadata stripped);
+//! - `client.json`: the daemon's own: the session's token and preview size;
+//! - `session.jsonl`: the session as a session script (version 2 of
+//!   `caric-session`'s FORMAT.md, whose "Journals" section says what is
+//!   written when): the photo and face, then every accepted edit and where
+//!   the pipeline exaggerated (several edits may share one exaggeration),
+//!   synced to disk before the edits are answered.
 //!
 //! A session restored from it replays the same edits with the same
-//! exaggerations, so its M_c is the one its client last saw.
+//! exaggerations, so its M_c is the one its client last saw; so does
+//! `carictl edit DIR/photo --script DIR/session.jsonl`.
 
 use std::collections::HashSet;
 use std::fs::{self, File, OpenOptions};
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
-use std::time::{Duration, SystemTime};
+use std::time::{Duration, Instant, SystemTime};
 
-use caric_stages::refinement::EarOutlines;
-use caric_stages::sketch::{Tool, View};
+use caric_session::{Event, Record, ScriptError, ScriptReader, ScriptWriter, SessionScript, Sequence, sha256_hex};
 use serde::{Deserialize, Serialize};
 
 use crate::key::Key;
@@ -27,50 +28,33 @@ use crate::key::Key;
 pub enum JournalError {
     #[error("journal {path}: {source}")]
     Io { path: PathBuf, source: io::Error },
-    #[error("journal {path}, line {line}: {message}")]
-    Corrupt { path: PathBuf, line: usize, message: String },
+    #[error("journal {path}: {source}")]
+    Script { path: PathBuf, source: ScriptError },
+    #[error("journal {path}: written by an older caricd (an unversioned edits.jsonl); set aside")]
+    Older { path: PathBuf },
 }
 
-/// What a session was opened with.
+/// The daemon's own part of a session's journal: what the session script
+/// does not hold.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Meta {
+#[serde(deny_unknown_fields)]
+pub struct ClientMeta {
     pub token: String,
-    pub face_index: u32,
-    /// The face's detector box, which finds it again where a newer shapeRec
-    /// numbers the faces differently (absent in journals written before).
-    #[serde(default)]
-    pub face_box: Option<[f32; 4]>,
     pub preview: Option<(u32, u32)>,
 }
 
-/// One accepted edit and whether the pipeline exaggerated after it.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Entry {
-    pub edit: Edit,
-    pub exaggerated: bool,
+/// The face a session edits, as its script records it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JournalFace {
+    pub index: usize,
+    /// The face's detector box, which finds it again where a newer shapeRec
+    /// numbers the faces differently.
+    pub bbox: [f32; 4],
 }
 
-impl Entry {
-    /// The entry as its journal line, newline included.
-    pub fn line(&self) -> Vec<u8> {
-        let mut line = serde_json::to_vec(self).expect("Entry serializes");
-        line.push(b'\n');
-        line
-    }
-}
-
-/// A `DrawEdit` as written: samples as `[x, y, pressure, t_ms]`.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Edit {
-    Stroke { view: View, tool: Tool, samples: Vec<(f32, f32, f32, f64)> },
-    View(View),
-    Undo,
-    Redo,
-    /// A mouth template's id; empty for none.
-    Mouth(String),
-    Ear(Option<EarOutlines>),
-}
+const PHOTO: &str = "photo";
+const CLIENT: &str = "client.json";
+const SCRIPT: &str = "session.jsonl";
 
 /// The journal's directory.
 #[derive(Debug, Clone)]
@@ -82,8 +66,14 @@ pub struct Journal {
 #[derive(Debug)]
 pub struct SessionJournal {
     dir: PathBuf,
-    edits: Box<dyn EditsFile>,
-    /// Accepted edits written so far, and their bytes.
+    script: Box<dyn ScriptFile>,
+    /// The script's order state after what is on disk: the next records
+    /// are checked against it.
+    sequence: Sequence,
+    /// The session's clock: `clock_ms` at `since`.
+    since: Instant,
+    clock_ms: f64,
+    /// Accepted edits written so far, and the script's bytes.
     count: u64,
     bytes: u64,
     /// A failed append could not be cut off.
@@ -93,9 +83,9 @@ pub struct SessionJournal {
 /// A session read back from the journal.
 pub struct Restored {
     pub id: Key,
-    pub meta: Meta,
+    pub meta: ClientMeta,
     pub photo: Vec<u8>,
-    pub entries: Vec<Entry>,
+    pub script: SessionScript,
     pub journal: SessionJournal,
 }
 
@@ -106,18 +96,32 @@ impl Journal {
         Ok(Self { root: root.to_path_buf() })
     }
 
-    /// Starts session `id`'s journal with its photo and `meta`.
-    pub fn create(&self, id: Key, meta: &Meta, photo: &[u8]) -> Result<SessionJournal, JournalError> {
+    /// Starts session `id`'s journal with its photo, the face it edits and
+    /// `meta`.
+    pub fn create(&self, id: Key, meta: &ClientMeta, photo: &[u8], face: JournalFace) -> Result<SessionJournal, JournalError> {
         let dir = self.root.join(id.to_string());
         create_private_dir(&dir)?;
         sync_dir(&self.root)?;
-        write_synced(&dir.join("photo"), photo)?;
-        let json = serde_json::to_vec(meta).expect("Meta serializes");
-        write_synced(&dir.join("session.json"), &json)?;
-        let path = dir.join("edits.jsonl");
-        let edits = OpenOptions::new().append(true).create(true).open(&path).map_err(|source| JournalError::Io { path, source })?;
+        write_synced(&dir.join(PHOTO), photo)?;
+        let json = serde_json::to_vec(meta).expect("ClientMeta serializes");
+        write_synced(&dir.join(CLIENT), &json)?;
+        let path = dir.join(SCRIPT);
+        let script_error = |source| JournalError::Script { path: path.clone(), source };
+        let mut writer = ScriptWriter::new(Vec::new()).map_err(script_error)?;
+        for record in [
+            Record::Photo { path: PHOTO.into(), sha256: sha256_hex(photo) },
+            Record::Face(face.index),
+            Record::FaceBox(face.bbox),
+        ] {
+            writer.write(&record).map_err(script_error)?;
+        }
+        let sequence = writer.sequence().clone();
+        let preamble = writer.finish().map_err(script_error)?;
+        write_synced(&path, &preamble)?;
+        let script = OpenOptions::new().append(true).open(&path).map_err(|source| JournalError::Io { path: path.clone(), source })?;
         sync_dir(&dir)?;
-        Ok(SessionJournal { dir, edits: Box::new(edits), count: 0, bytes: 0, broken: false })
+        let bytes = preamble.len() as u64;
+        Ok(SessionJournal { dir, script: Box::new(script), sequence, since: Instant::now(), clock_ms: 0.0, count: 0, bytes, broken: false })
     }
 
     /// Every session in the journal; those that cannot be read are
@@ -187,30 +191,44 @@ fn last_written(dir: &Path) -> io::Result<SystemTime> {
 }
 
 impl SessionJournal {
-    /// Appends `entries` and syncs them to disk, all or none: a failed
-    /// append is cut off again, so the file holds only what was answered
-    /// as accepted. If even that fails, the journal refuses every later
-    /// append (its end is no longer known).
-    pub fn append(&mut self, entries: &[Entry]) -> Result<(), JournalError> {
-        if entries.is_empty() {
+    /// Appends `events` (accepted edits, and an [`Event::Exaggerate`] where
+    /// the pipeline exaggerated) and syncs them to disk, all or none: a
+    /// failed append is cut off again, so the file holds only what was
+    /// answered as accepted. If even that fails, the journal refuses every
+    /// later append (its end is no longer known). The events' times are
+    /// replaced by the session's clock (FORMAT.md, "Journals").
+    pub fn append(&mut self, events: &[Event]) -> Result<(), JournalError> {
+        if events.is_empty() {
             return Ok(());
         }
-        let path = self.dir.join("edits.jsonl");
+        let path = self.dir.join(SCRIPT);
         if self.broken {
             let message = "an earlier append failed and could not be taken back".to_string();
             return Err(JournalError::Io { path, source: io::Error::other(message) });
         }
-        let mut text = Vec::new();
-        for entry in entries {
-            text.extend(entry.line());
+        let now = self.clock_ms + self.since.elapsed().as_secs_f64() * 1e3;
+        let mut writer = ScriptWriter::resume(Vec::new(), self.sequence.clone());
+        for event in events {
+            for record in on_clock(event, now, writer.sequence().clock()) {
+                writer.write(&record).map_err(|source| JournalError::Script { path: path.clone(), source })?;
+            }
         }
-        if let Err(source) = self.edits.append(&text) {
-            self.broken = self.edits.truncate(self.bytes).is_err();
+        let sequence = writer.sequence().clone();
+        let text = writer.finish().map_err(|source| JournalError::Script { path: path.clone(), source })?;
+        if let Err(source) = self.script.append(&text) {
+            self.broken = self.script.truncate(self.bytes).is_err();
             return Err(JournalError::Io { path, source });
         }
-        self.count += entries.len() as u64;
+        self.sequence = sequence;
+        self.count += events.iter().filter(|e| !matches!(e, Event::Exaggerate { .. })).count() as u64;
         self.bytes += text.len() as u64;
         Ok(())
+    }
+
+    /// About the bytes `event` takes in the journal (its times written as
+    /// they are, not as the clock will make them).
+    pub fn size_of(event: &Event) -> u64 {
+        records(event).iter().map(|r| r.to_line().len() as u64 + 1).sum()
     }
 
     /// Accepted edits in the journal.
@@ -229,9 +247,54 @@ impl SessionJournal {
     }
 }
 
-/// Where a session's edits are appended: the file, or in tests one that
+/// `event`'s records, with the times of the session's clock: `now` (ms),
+/// but never before `clock`, the script's time so far. A stroke keeps its
+/// samples' intervals and is placed to end at `now`.
+fn on_clock(event: &Event, now: f64, clock: f64) -> Vec<Record> {
+    let at = now.max(clock);
+    let retimed = match event {
+        Event::Stroke(s) => {
+            let (first, last) = (s.samples.first().map_or(0.0, |p| p.t_ms), s.samples.last().map_or(0.0, |p| p.t_ms));
+            let shift = (at - last).max(clock - first);
+            let mut s = s.clone();
+            // Adding one shift keeps the samples' order; the max keeps the
+            // first from rounding below the clock.
+            for p in &mut s.samples {
+                p.t_ms = (p.t_ms + shift).max(clock);
+            }
+            s.t_begin = s.samples.first().map_or(at, |p| p.t_ms);
+            s.t_end = s.samples.last().map_or(at, |p| p.t_ms);
+            Event::Stroke(s)
+        }
+        Event::View { view, .. } => Event::View { t: at, view: *view },
+        Event::Undo { .. } => Event::Undo { t: at },
+        Event::Redo { .. } => Event::Redo { t: at },
+        Event::Mouth { template, .. } => Event::Mouth { t: at, template: template.clone() },
+        Event::Ear { outlines, .. } => Event::Ear { t: at, outlines: outlines.clone() },
+        Event::Exaggerate { .. } => Event::Exaggerate { t: at },
+    };
+    records(&retimed)
+}
+
+/// `event` as script records, streamed if a stroke.
+fn records(event: &Event) -> Vec<Record> {
+    match event {
+        Event::Stroke(s) => std::iter::once(Record::StrokeBegin { t: s.t_begin, tool: s.tool, view: s.view })
+            .chain(s.samples.iter().copied().map(Record::Sample))
+            .chain([Record::StrokeEnd { t: s.t_end }])
+            .collect(),
+        Event::View { t, view } => vec![Record::View { view: *view, t: Some(*t) }],
+        Event::Undo { t } => vec![Record::Undo { t: Some(*t) }],
+        Event::Redo { t } => vec![Record::Redo { t: Some(*t) }],
+        Event::Mouth { t, template } => vec![Record::Mouth { template: template.clone(), t: Some(*t) }],
+        Event::Ear { t, outlines } => vec![Record::Ear { outlines: outlines.clone(), t: Some(*t) }],
+        Event::Exaggerate { t } => vec![Record::Exaggerate { t: Some(*t) }],
+    }
+}
+
+/// Where a session's script is appended: the file, or in tests one that
 /// fails as a full disk does.
-trait EditsFile: Send + std::fmt::Debug {
+trait ScriptFile: Send + std::fmt::Debug {
     /// Writes `bytes` at the end and syncs them.
     fn append(&mut self, bytes: &[u8]) -> io::Result<()>;
     /// Cuts the file to `len` bytes and syncs it.
@@ -239,7 +302,7 @@ trait EditsFile: Send + std::fmt::Debug {
 }
 
 /// Opened for appending: once cut, the next write goes to the new end.
-impl EditsFile for File {
+impl ScriptFile for File {
     fn append(&mut self, bytes: &[u8]) -> io::Result<()> {
         self.write_all(bytes)?;
         self.sync_data()
@@ -256,34 +319,64 @@ fn read_session(id: Key, dir: &Path) -> Result<Restored, JournalError> {
         let path = dir.join(name);
         fs::read(&path).map_err(|source| JournalError::Io { path, source })
     };
-    let photo = read("photo")?;
-    let meta: Meta = serde_json::from_slice(&read("session.json")?)
-        .map_err(|e| JournalError::Corrupt { path: dir.join("session.json"), line: 1, message: e.to_string() })?;
-    let path = dir.join("edits.jsonl");
-    let text = read("edits.jsonl")?;
-    let mut entries = Vec::new();
-    let lines: Vec<&[u8]> = text.split(|&b| b == b'\n').filter(|l| !l.is_empty()).collect();
-    for (i, line) in lines.iter().enumerate() {
-        match serde_json::from_slice::<Entry>(line) {
-            Ok(entry) => entries.push(entry),
-            // A crash in the middle of an append leaves its last line cut:
-            // that edit was never answered, so it was never accepted.
-            Err(_) if i + 1 == lines.len() && !text.ends_with(b"\n") => break,
-            Err(e) => return Err(JournalError::Corrupt { path, line: i + 1, message: e.to_string() }),
-        }
+    let path = dir.join(SCRIPT);
+    if !path.exists() && dir.join("edits.jsonl").exists() {
+        return Err(JournalError::Older { path: dir.to_path_buf() });
     }
-    // Rewrite without a cut last line, so appends start on a fresh line.
-    let clean: Vec<u8> = entries.iter().flat_map(Entry::line).collect();
-    if clean != text {
+    let photo = read(PHOTO)?;
+    let meta: ClientMeta = serde_json::from_slice(&read(CLIENT)?).map_err(|e| JournalError::Io {
+        path: dir.join(CLIENT),
+        source: io::Error::new(io::ErrorKind::InvalidData, e),
+    })?;
+    let text = read(SCRIPT)?;
+    let script_error = |source| JournalError::Script { path: path.clone(), source };
+    let text = String::from_utf8(text).map_err(|e| JournalError::Io { path: path.clone(), source: io::Error::new(io::ErrorKind::InvalidData, e) })?;
+    let clean = whole_appends(&text).map_err(script_error)?;
+    // Rewrite without what a crash cut, so appends start on a fresh line.
+    if clean.len() != text.len() {
         // Through a new file: a crash during the rewrite leaves one whole.
-        let new = dir.join("edits.jsonl.new");
-        write_synced(&new, &clean)?;
+        let new = dir.join(format!("{SCRIPT}.new"));
+        write_synced(&new, clean.as_bytes())?;
         fs::rename(&new, &path).map_err(|source| JournalError::Io { path: path.clone(), source })?;
         sync_dir(dir)?;
     }
-    let edits = OpenOptions::new().append(true).open(&path).map_err(|source| JournalError::Io { path: path.clone(), source })?;
-    let (count, bytes) = (entries.len() as u64, clean.len() as u64);
-    Ok(Restored { id, meta, photo, entries, journal: SessionJournal { dir: dir.to_path_buf(), edits: Box::new(edits), count, bytes, broken: false } })
+    let script = caric_session::parse(clean, dir).map_err(script_error)?;
+    let mut reader = ScriptReader::new(clean.as_bytes());
+    reader.by_ref().try_for_each(|r| r.map(drop)).map_err(script_error)?;
+    let sequence = reader.into_sequence();
+    if script.photo.sha256 != sha256_hex(&photo) {
+        let message = format!("the photo's sha256 is {}, its script says {}", sha256_hex(&photo), script.photo.sha256);
+        return Err(JournalError::Io { path: dir.join(PHOTO), source: io::Error::new(io::ErrorKind::InvalidData, message) });
+    }
+    let file = OpenOptions::new().append(true).open(&path).map_err(|source| JournalError::Io { path: path.clone(), source })?;
+    let count = script.events.iter().filter(|e| !matches!(e, Event::Exaggerate { .. })).count() as u64;
+    let journal = SessionJournal {
+        dir: dir.to_path_buf(),
+        script: Box::new(file),
+        clock_ms: sequence.clock(),
+        sequence,
+        since: Instant::now(),
+        count,
+        bytes: clean.len() as u64,
+        broken: false,
+    };
+    Ok(Restored { id, meta, photo, script, journal })
+}
+
+/// The part of a journal's `text` that whole appends wrote: every append
+/// ends with a line ending, so what follows the last one was never
+/// acknowledged, and nor was a stroke begun and not ended. Any other error
+/// is the journal's.
+fn whole_appends(text: &str) -> Result<&str, ScriptError> {
+    let text = &text[..text.rfind('\n').map_or(0, |i| i + 1)];
+    match caric_session::parse(text, Path::new("")) {
+        Err(ScriptError::UnterminatedStroke { line }) => {
+            let cut = text.split_inclusive('\n').take(line - 1).map(str::len).sum();
+            Ok(&text[..cut])
+        }
+        Err(e) => Err(e),
+        Ok(_) => Ok(text),
+    }
 }
 
 fn create_private_dir(path: &Path) -> Result<(), JournalError> {
@@ -309,6 +402,7 @@ fn sync_dir(dir: &Path) -> Result<(), JournalError> {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use caric_session::{EarOutlines, PenSample, RecordedStroke, Tool, View};
     use std::sync::atomic::{AtomicUsize, Ordering};
 
     /// A fresh directory under the system's temporary one.
@@ -329,7 +423,7 @@ pub(crate) mod tests {
         stuck: bool,
     }
 
-    impl EditsFile for FullDisk {
+    impl ScriptFile for FullDisk {
         fn append(&mut self, bytes: &[u8]) -> io::Result<()> {
             if self.failures == 0 {
                 return self.file.append(bytes);
@@ -348,26 +442,41 @@ pub(crate) mod tests {
         /// This journal, its next `failures` appends failing as on a full
         /// disk (and their cutting back too if `stuck`).
         pub(crate) fn on_full_disk(&mut self, failures: usize, stuck: bool) {
-            let file = OpenOptions::new().append(true).open(self.dir.join("edits.jsonl")).expect("the edits file opens");
-            self.edits = Box::new(FullDisk { file, failures, stuck });
+            let file = OpenOptions::new().append(true).open(self.dir.join(SCRIPT)).expect("the script opens");
+            self.script = Box::new(FullDisk { file, failures, stuck });
         }
     }
 
-    fn meta() -> Meta {
-        Meta { token: "t".into(), face_index: 0, face_box: Some([1.0, 2.0, 3.0, 4.0]), preview: None }
+    fn meta() -> ClientMeta {
+        ClientMeta { token: "t".into(), preview: None }
     }
 
-    fn stroke(x: f32) -> Entry {
-        let samples = vec![(x, 10.0, 0.5, 0.0), (x + 5.0, 12.0, 0.5, 16.0)];
-        Entry { edit: Edit::Stroke { view: View::Front, tool: Tool::Draw, samples }, exaggerated: true }
+    const FACE: JournalFace = JournalFace { index: 0, bbox: [1.0, 2.0, 3.0, 4.0] };
+
+    /// A stroke of two samples from `x`, its client's times from `t0`.
+    fn stroke_at(x: f32, t0: f64) -> Event {
+        let sample = |dx: f32, t_ms| PenSample { t_ms, x: x + dx, y: 10.0, pressure: 0.5 };
+        Event::Stroke(RecordedStroke {
+            tool: Tool::Draw,
+            view: View::Front,
+            t_begin: t0,
+            t_end: t0 + 16.0,
+            samples: vec![sample(0.0, t0), sample(5.0, t0 + 16.0)],
+        })
     }
 
-    fn xs(entries: &[Entry]) -> Vec<f32> {
-        entries
+    fn stroke(x: f32) -> Event {
+        stroke_at(x, 0.0)
+    }
+
+    /// The first x of each stroke.
+    fn xs(script: &SessionScript) -> Vec<f32> {
+        script
+            .events
             .iter()
-            .map(|e| match &e.edit {
-                Edit::Stroke { samples, .. } => samples[0].0,
-                _ => f32::NAN,
+            .filter_map(|e| match e {
+                Event::Stroke(s) => Some(s.samples[0].x),
+                _ => None,
             })
             .collect()
     }
@@ -376,9 +485,9 @@ pub(crate) mod tests {
     fn journal_with(root: &Path, xs: &[f32]) -> (Journal, Key, PathBuf) {
         let journal = Journal::open(root).unwrap();
         let id = Key::random().unwrap();
-        let mut session = journal.create(id, &meta(), b"photo bytes").unwrap();
-        let entries: Vec<Entry> = xs.iter().map(|&x| stroke(x)).collect();
-        session.append(&entries).unwrap();
+        let mut session = journal.create(id, &meta(), b"photo bytes", FACE).unwrap();
+        let events: Vec<Event> = xs.iter().map(|&x| stroke(x)).collect();
+        session.append(&events).unwrap();
         (journal, id, root.join(id.to_string()))
     }
 
@@ -394,8 +503,8 @@ pub(crate) mod tests {
         let root = scratch("journal");
         let (journal, id, _) = journal_with(&root, &[1.0, 2.0, 3.0]);
         let r = restore_one(&journal);
-        assert_eq!((r.id, r.photo.as_slice(), r.meta.face_box), (id, &b"photo bytes"[..], Some([1.0, 2.0, 3.0, 4.0])));
-        assert_eq!(xs(&r.entries), [1.0, 2.0, 3.0]);
+        assert_eq!((r.id, r.photo.as_slice(), r.script.face, r.script.face_box), (id, &b"photo bytes"[..], 0, Some(FACE.bbox)));
+        assert_eq!(xs(&r.script), [1.0, 2.0, 3.0]);
         assert_eq!(r.journal.count(), 3);
         fs::remove_dir_all(root).unwrap();
     }
@@ -404,15 +513,85 @@ pub(crate) mod tests {
     fn a_torn_last_line_is_dropped_and_the_next_append_starts_a_fresh_line() {
         let root = scratch("journal");
         let (journal, _, dir) = journal_with(&root, &[1.0, 2.0]);
-        let path = dir.join("edits.jsonl");
-        let torn = &stroke(3.0).line()[..20];
-        OpenOptions::new().append(true).open(&path).unwrap().write_all(torn).unwrap();
+        let path = dir.join(SCRIPT);
+        let torn = &records(&stroke(3.0))[0].to_line()[..20];
+        OpenOptions::new().append(true).open(&path).unwrap().write_all(torn.as_bytes()).unwrap();
         let mut r = restore_one(&journal);
-        assert_eq!(xs(&r.entries), [1.0, 2.0]);
-        assert!(!dir.join("edits.jsonl.new").exists(), "the rewrite's file is renamed into place");
+        assert_eq!(xs(&r.script), [1.0, 2.0]);
+        assert!(!dir.join("session.jsonl.new").exists(), "the rewrite's file is renamed into place");
         r.journal.append(&[stroke(4.0)]).unwrap();
         drop(r);
-        assert_eq!(xs(&restore_one(&journal).entries), [1.0, 2.0, 4.0]);
+        assert_eq!(xs(&restore_one(&journal).script), [1.0, 2.0, 4.0]);
+        fs::remove_dir_all(root).unwrap();
+    }
+
+    #[test]
+    fn a_stroke_a_crash_cut_before_its_end_is_dropped() {
+        let root = scratch("journal");
+        let (journal, _, dir) = journal_with(&root, &[1.0, 2.0]);
+        let path = dir.join(SCRIPT);
+        // Whole lines of an append that did not finish: a stroke's begin and
+        // one sample.
+        let cut: String = records(&stroke_at(3.0, 1e6))[..2].iter().map(|r| r.to_line() + "\n").collect();
+        OpenOptions::new().append(true).open(&path).unwrap().write_all(cut.as_bytes()).unwrap();
+        let mut r = restore_one(&journal);
+        assert_eq!((xs(&r.script), r.journal.count()), (vec![1.0, 2.0], 2));
+        r.journal.append(&[stroke(4.0)]).unwrap();
+        drop(r);
+        assert_eq!(xs(&restore_one(&journal).script), [1.0, 2.0, 4.0]);
+        fs::remove_dir_all(root).unwrap();
+    }
+
+    #[test]
+    fn the_journal_is_a_session_script_on_the_sessions_clock() {
+        let root = scratch("journal");
+        let journal = Journal::open(&root).unwrap();
+        let id = Key::random().unwrap();
+        let mut session = journal.create(id, &meta(), b"photo bytes", FACE).unwrap();
+        let ear = EarOutlines { traced: vec![[1.0, 2.0], [3.0, 4.0]], redrawn: vec![[1.5, 2.0], [3.5, 4.0]] };
+        // A page's clock at 5 s, then a reloaded page's, restarted at 0.
+        session.append(&[stroke_at(1.0, 5000.0), Event::Exaggerate { t: 0.0 }]).unwrap();
+        session.append(&[Event::Mouth { t: 0.0, template: Some("obama".into()) }, Event::Ear { t: 0.0, outlines: Some(ear.clone()) }]).unwrap();
+        session.append(&[stroke_at(2.0, 10.0), Event::View { t: 0.0, view: View::Side }, Event::Exaggerate { t: 0.0 }]).unwrap();
+        assert_eq!(session.count(), 5, "the exaggerations are not edits");
+        drop(session);
+
+        // It reads as a script on its own, the photo beside it.
+        let script = caric_session::read(&root.join(id.to_string()).join(SCRIPT)).unwrap();
+        assert_eq!((script.face, script.face_box, script.photo.written.as_str()), (0, Some(FACE.bbox), PHOTO));
+        assert!(script.marks_exaggerations());
+        let kinds: Vec<&str> = script.to_records()[4..].iter().map(Record::kind).collect();
+        assert_eq!(kinds[..5], ["stroke_begin", "sample", "sample", "stroke_end", "exaggerate"]);
+        assert_eq!(kinds[5..], ["mouth", "ear", "stroke_begin", "sample", "sample", "stroke_end", "view", "exaggerate"]);
+        let Event::Ear { outlines, .. } = &script.events[3] else { panic!("{:?}", script.events[3]) };
+        assert_eq!(outlines.as_ref(), Some(&ear));
+        // Times never go back, though the page's clock did, and a stroke
+        // keeps its samples' interval.
+        let times: Vec<f64> = script.events.iter().map(Event::t).collect();
+        assert!(times.windows(2).all(|w| w[0] <= w[1]), "{times:?}");
+        for e in &script.events {
+            if let Event::Stroke(s) = e {
+                assert_eq!(s.samples[1].t_ms - s.samples[0].t_ms, 16.0);
+            }
+        }
+        // Restored, it goes on from where its clock was.
+        let mut r = restore_one(&journal);
+        assert_eq!(r.script.events, script.events);
+        r.journal.append(&[Event::Undo { t: 0.0 }]).unwrap();
+        drop(r);
+        let again = restore_one(&journal).script;
+        assert!(again.events.last().unwrap().t() >= times[times.len() - 1]);
+        fs::remove_dir_all(root).unwrap();
+    }
+
+    #[test]
+    fn a_journal_of_an_older_caricd_is_set_aside_as_such() {
+        let root = scratch("journal");
+        let (journal, _, dir) = journal_with(&root, &[1.0]);
+        fs::rename(dir.join(SCRIPT), dir.join("edits.jsonl")).unwrap();
+        let (restored, failed) = journal.restore_all().unwrap();
+        assert!(restored.is_empty());
+        assert!(matches!(&failed[..], [JournalError::Older { .. }]), "{failed:?}");
         fs::remove_dir_all(root).unwrap();
     }
 
@@ -420,19 +599,22 @@ pub(crate) mod tests {
     fn a_corrupt_middle_line_or_a_missing_file_sets_the_session_aside_and_the_others_restore() {
         let root = scratch("journal");
         let (journal, _, corrupt) = journal_with(&root, &[1.0, 2.0, 3.0]);
-        let path = corrupt.join("edits.jsonl");
+        let path = corrupt.join(SCRIPT);
         let text = String::from_utf8(fs::read(&path).unwrap()).unwrap();
-        let lines: Vec<&str> = text.lines().collect();
-        fs::write(&path, format!("{}\n{{\"edit\":\n{}\n", lines[0], lines[2])).unwrap();
+        let mut lines: Vec<&str> = text.lines().collect();
+        // The first stroke's first sample (line 6, after the preamble's
+        // four lines and its stroke_begin).
+        lines[5] = "{\"sample\":";
+        fs::write(&path, lines.join("\n") + "\n").unwrap();
         let (_, _, missing) = journal_with(&root, &[5.0]);
-        fs::remove_file(missing.join("session.json")).unwrap();
+        fs::remove_file(missing.join(CLIENT)).unwrap();
         let (_, good_id, _) = journal_with(&root, &[7.0]);
 
         let (restored, failed) = journal.restore_all().unwrap();
         assert_eq!(restored.iter().map(|r| r.id).collect::<Vec<_>>(), [good_id]);
         assert_eq!(failed.len(), 2);
-        assert!(failed.iter().any(|e| matches!(e, JournalError::Corrupt { line: 2, .. })), "{failed:?}");
-        assert!(failed.iter().any(|e| matches!(e, JournalError::Io { path, .. } if path.ends_with("session.json"))), "{failed:?}");
+        assert!(failed.iter().any(|e| matches!(e, JournalError::Script { source, .. } if source.line() == Some(6))), "{failed:?}");
+        assert!(failed.iter().any(|e| matches!(e, JournalError::Io { path, .. } if path.ends_with(CLIENT))), "{failed:?}");
         // Left where they are, for an operator to look at.
         assert!(path.exists() && missing.join("photo").exists());
         fs::remove_dir_all(root).unwrap();
@@ -477,7 +659,7 @@ pub(crate) mod tests {
         assert_eq!(session.count(), 1);
         session.append(&[stroke(4.0)]).unwrap();
         drop(session);
-        assert_eq!(xs(&restore_one(&journal).entries), [1.0, 4.0]);
+        assert_eq!(xs(&restore_one(&journal).script), [1.0, 4.0]);
         fs::remove_dir_all(root).unwrap();
     }
 
@@ -485,14 +667,14 @@ pub(crate) mod tests {
     fn a_journal_that_cannot_be_cut_back_refuses_every_later_append() {
         let (root, journal, dir, mut session) = on_full_disk(true);
         session.append(&[stroke(2.0)]).unwrap_err();
-        let len = fs::metadata(dir.join("edits.jsonl")).unwrap().len();
+        let len = fs::metadata(dir.join(SCRIPT)).unwrap().len();
         let err = session.append(&[stroke(3.0)]).unwrap_err();
         assert!(err.to_string().contains("could not be taken back"), "{err}");
-        assert_eq!(fs::metadata(dir.join("edits.jsonl")).unwrap().len(), len, "nothing more is written");
+        assert_eq!(fs::metadata(dir.join(SCRIPT)).unwrap().len(), len, "nothing more is written");
         // What is on disk is what was accepted, and the torn half-line goes
         // at the next start.
         drop(session);
-        assert_eq!(xs(&restore_one(&journal).entries), [1.0]);
+        assert_eq!(xs(&restore_one(&journal).script), [1.0]);
         fs::remove_dir_all(root).unwrap();
     }
 }

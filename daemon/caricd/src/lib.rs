@@ -212,7 +212,7 @@ fn restore(pipeline: &Pipeline, journal: &Journal) -> Result<(Vec<RestoredSessio
         };
         match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| live::restore(pipeline, &r))) {
             Ok(Ok((draw, face))) => {
-                tracing::info!(session = ?r.id, edits = r.entries.len(), "restored");
+                tracing::info!(session = ?r.id, edits = r.journal.count(), "restored");
                 restored.push(RestoredSession { id: r.id, token, draw, face, journal: r.journal });
             }
             Ok(Err(e)) => {

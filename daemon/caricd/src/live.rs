@@ -5,12 +5,12 @@
 
 use std::time::Instant;
 
+use caric_session::{Event, RecordedStroke};
 use caric_stages::FaceChoice;
 use caric_stages::session::SessionEvent;
-use caric_stages::sketch::{PenSample, Stroke};
 
 use crate::error::{JOURNAL_FAILED, Refusal};
-use crate::journal::{self, Edit, SessionJournal};
+use crate::journal::{self, SessionJournal};
 use crate::pipeline::{Applied, DrawEdit, DrawSession, OpenedFace, Pipeline, SessionLimits, Update, update};
 
 pub struct Live {
@@ -27,16 +27,16 @@ impl Live {
     pub fn apply_batch(&mut self, pipeline: &Pipeline, edits: &[(u64, DrawEdit)]) -> Vec<(u64, Result<Applied, Refusal>)> {
         let Live { draw, journal } = self;
         let mut answers = Vec::with_capacity(edits.len());
-        let mut entries = Vec::new();
+        let mut events = Vec::new();
         let before = draw.mark();
         let mut bytes = journal.bytes();
         let mut sketched = false;
         let SessionLimits { max_edits, max_journal_bytes } = pipeline.session_limits();
         for (index, edit) in edits {
             // Over a session's limits an edit is refused before it is applied.
-            let entry = journal::Entry { edit: edit.into(), exaggerated: false };
-            let size = entry.line().len() as u64;
-            let applied = if journal.count() + entries.len() as u64 >= max_edits {
+            let event = recorded(edit);
+            let size = SessionJournal::size_of(&event);
+            let applied = if journal.count() + events.len() as u64 >= max_edits {
                 Err(Refusal::Limit(format!("a session takes at most {max_edits} edits")))
             } else if bytes + size > max_journal_bytes {
                 Err(Refusal::Limit(format!("a session's journal takes at most {} MiB of edits", max_journal_bytes >> 20)))
@@ -47,17 +47,21 @@ impl Live {
                 Ok(()) => {
                     sketched |= matches!(edit, DrawEdit::Sketch(_));
                     bytes += size;
-                    entries.push(entry);
+                    events.push(event);
                     answers.push((*index, Ok(Applied::Superseded)));
                 }
                 Err(e) => answers.push((*index, Err(e))),
             }
         }
-        let Some(last) = entries.last_mut() else { return answers };
-        last.exaggerated = sketched;
+        if events.is_empty() {
+            return answers;
+        }
+        if sketched {
+            events.push(Event::Exaggerate { t: 0.0 });
+        }
         let newest = answers.iter().rposition(|(_, a)| a.is_ok()).expect("an edit was accepted");
         let t = Instant::now();
-        if let Err(e) = journal.append(&entries) {
+        if let Err(e) = journal.append(&events) {
             // Not durable, so not accepted: the edits are taken back, and
             // each is refused.
             tracing::error!("journal: {e}");
@@ -82,55 +86,39 @@ impl Live {
     }
 }
 
-/// Restores a journalled session: opens its photo and replays its edits,
-/// exaggerating where it did.
+/// Restores a journalled session: opens its photo and replays its
+/// script, exaggerating where it did. An edit the replay refuses means the
+/// journal is not the session's.
 pub fn restore(pipeline: &Pipeline, restored: &journal::Restored) -> Result<(Box<DrawSession>, OpenedFace), Refusal> {
-    let meta = &restored.meta;
-    let choice = FaceChoice { index: meta.face_index as usize, bbox: meta.face_box };
+    let script = &restored.script;
+    let choice = FaceChoice { index: script.face, bbox: script.face_box };
     let (mut draw, face, _) = pipeline.open(&restored.photo, &choice, None)?;
-    for entry in &restored.entries {
-        pipeline.edit(&mut draw, &(&entry.edit).into())?;
-        if entry.exaggerated {
-            draw.session.exaggerate()?;
-        }
+    let replayed = draw.session.replay(script);
+    if let Some((line, e)) = replayed.refused.first() {
+        return Err(Refusal::Internal(format!("the journal's line {line} was refused on replay: {e}")));
     }
-    draw.set_preview(meta.preview)?;
+    pipeline.edit(&mut draw, &DrawEdit::Mouth(replayed.mouth.unwrap_or_default()))?;
+    pipeline.edit(&mut draw, &DrawEdit::Ear(replayed.ear))?;
+    draw.set_preview(restored.meta.preview)?;
     Ok((draw, face))
 }
 
-impl From<&DrawEdit> for Edit {
-    fn from(edit: &DrawEdit) -> Self {
-        match edit {
-            DrawEdit::Mouth(id) => Edit::Mouth(id.clone()),
-            DrawEdit::Ear(ear) => Edit::Ear(ear.clone()),
-            DrawEdit::Sketch(SessionEvent::Stroke { view, stroke }) => Edit::Stroke {
-                view: *view,
-                tool: stroke.tool,
-                samples: stroke.samples.iter().map(|s| (s.x, s.y, s.pressure, s.t_ms)).collect(),
-            },
-            DrawEdit::Sketch(SessionEvent::SwitchView(view)) => Edit::View(*view),
-            DrawEdit::Sketch(SessionEvent::Undo) => Edit::Undo,
-            DrawEdit::Sketch(SessionEvent::Redo) => Edit::Redo,
-        }
-    }
-}
-
-impl From<&Edit> for DrawEdit {
-    fn from(edit: &Edit) -> Self {
-        match edit {
-            Edit::Mouth(id) => DrawEdit::Mouth(id.clone()),
-            Edit::Ear(ear) => DrawEdit::Ear(ear.clone()),
-            Edit::Stroke { view, tool, samples } => DrawEdit::Sketch(SessionEvent::Stroke {
-                view: *view,
-                stroke: Stroke {
-                    tool: *tool,
-                    samples: samples.iter().map(|&(x, y, pressure, t_ms)| PenSample { x, y, pressure, t_ms }).collect(),
-                },
-            }),
-            Edit::View(view) => DrawEdit::Sketch(SessionEvent::SwitchView(*view)),
-            Edit::Undo => DrawEdit::Sketch(SessionEvent::Undo),
-            Edit::Redo => DrawEdit::Sketch(SessionEvent::Redo),
-        }
+/// `edit` as the journal records it (its times are the journal's to set).
+fn recorded(edit: &DrawEdit) -> Event {
+    let t = 0.0;
+    match edit {
+        DrawEdit::Mouth(id) => Event::Mouth { t, template: (!id.is_empty()).then(|| id.clone()) },
+        DrawEdit::Ear(ear) => Event::Ear { t, outlines: ear.clone() },
+        DrawEdit::Sketch(SessionEvent::Stroke { view, stroke }) => Event::Stroke(RecordedStroke {
+            tool: stroke.tool,
+            view: *view,
+            t_begin: t,
+            t_end: t,
+            samples: stroke.samples.clone(),
+        }),
+        DrawEdit::Sketch(SessionEvent::SwitchView(view)) => Event::View { t, view: *view },
+        DrawEdit::Sketch(SessionEvent::Undo) => Event::Undo { t },
+        DrawEdit::Sketch(SessionEvent::Redo) => Event::Redo { t },
     }
 }
 
@@ -138,9 +126,9 @@ impl From<&Edit> for DrawEdit {
 mod tests {
     use super::*;
     use crate::config::Config;
-    use crate::journal::{Journal, Meta};
+    use crate::journal::{ClientMeta, Journal, JournalFace};
     use crate::key::Key;
-    use caric_stages::sketch::{Tool, View};
+    use caric_stages::sketch::{PenSample, Stroke, Tool, View};
 
     /// An erase stroke along points `from..to` of the front view's jaw line.
     fn erase(draw: &DrawSession, from: usize, to: usize) -> DrawEdit {
@@ -156,8 +144,9 @@ mod tests {
         let photo = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/obama.jpg")).unwrap();
         let (draw, _, _) = pipeline.open(&photo, &FaceChoice { index: 0, bbox: None }, None).unwrap();
         let root = crate::journal::tests::scratch("live");
-        let meta = Meta { token: "t".into(), face_index: 0, face_box: None, preview: None };
-        let journal = Journal::open(&root).unwrap().create(Key::random().unwrap(), &meta, &photo).unwrap();
+        let meta = ClientMeta { token: "t".into(), preview: None };
+        let face = JournalFace { index: 0, bbox: [0.0, 0.0, 1.0, 1.0] };
+        let journal = Journal::open(&root).unwrap().create(Key::random().unwrap(), &meta, &photo, face).unwrap();
         let mut live = Live { draw, journal };
 
         let first = erase(&live.draw, 2, 8);

@@ -18,7 +18,6 @@ use caric_imaging::{PhotoLimits, read_photo};
 use caric_stages::average_face::AverageFace;
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, FaceCaricNet, Flattener, SketchPoint, caricnet};
 use caric_stages::caric_recon::{CaricRecon, VertexTarget};
-use caric_stages::replay;
 use caric_stages::caric_infer::Exaggeration;
 use caric_stages::session::{Session, SessionEvent};
 use caric_stages::sketch::{SideView, Sketch, View, front_curves, side_curves, view_curves, view_vertices};
@@ -95,8 +94,8 @@ fn main() {
     let mc32: Vec<[f32; 3]> = mc.iter().map(|p| p.map(|c| c as f32)).collect();
 
     // The typical strokes: the widen-jaw script's first erase and draw.
-    let script = replay::read(&root.join("tests/scripts/obama_widen_jaw.jsonl")).unwrap();
-    let events: Vec<SessionEvent> = script.events.iter().map(SessionEvent::from).collect();
+    let script = caric_session::read(&root.join("tests/scripts/obama_widen_jaw.jsonl")).unwrap();
+    let events: Vec<SessionEvent> = script.events.iter().filter_map(SessionEvent::from_recorded).collect();
     let (SessionEvent::Stroke { stroke: erase, .. }, SessionEvent::Stroke { stroke: draw, .. }) = (&events[0], &events[1]) else {
         panic!("the script starts with an erase and a draw");
     };

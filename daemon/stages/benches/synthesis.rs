@@ -23,8 +23,7 @@ use caric_imaging::{Border, Plane, PhotoLimits, RgbImage, read_photo, warp_affin
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, caricnet};
 use caric_stages::bg_fusing::{FusingParams, bg_fusing};
 use caric_stages::caric_recon::CaricRecon;
-use caric_stages::replay;
-use caric_stages::session::{Session, SessionEvent};
+use caric_stages::session::Session;
 use caric_stages::detail_enhance::{self, DetailNet};
 use caric_stages::sketch::{View, view_vertices};
 use caric_stages::synthesis::{PhotoSynthesis, SynthesisStage};
@@ -79,9 +78,8 @@ fn main() {
         let net = CaricNet::load(&caricnet::default_path()).unwrap();
         let context = Arc::new(CaricNetContext::bundled(&topo).unwrap());
         let mut session = Session::new(topo.clone(), fit.clone(), w, h, Exaggeration::caricnet(net, context, &fit)).unwrap();
-        for e in &replay::read(&root.join("tests/scripts").join(script)).unwrap().events {
-            session.apply(&SessionEvent::from(e)).unwrap();
-        }
+        let replayed = session.replay(&caric_session::read(&root.join("tests/scripts").join(script)).unwrap());
+        assert!(replayed.refused.is_empty(), "{script}: {:?}", replayed.refused);
         let plane = Plane::from_rgb(&photo);
         let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, w as usize, h as usize).unwrap();
         let per_stage = RefCell::new(vec![Vec::new(); SynthesisStage::ALL.len()]);

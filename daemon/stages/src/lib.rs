@@ -22,7 +22,6 @@ pub mod onnx;
 pub mod re_shading;
 pub mod refinement;
 pub mod render;
-pub mod replay;
 pub mod session;
 pub mod shape_rec;
 pub mod sketch;

@@ -18,6 +18,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use caric_imaging::Plane;
+use caric_session::{EarOutlines, Event, SessionScript};
 
 use crate::caric_infer::{Exaggeration, FaceCaricNet, SketchPoint};
 use crate::onnx::OnnxError;
@@ -27,9 +28,8 @@ use crate::synthesis::{PhotoSynthesis, Progress, Synthesis, SynthesisError};
 use crate::warping_3d::scaled;
 use crate::face_topology::FaceTopology;
 use crate::shape_rec::FaceFit;
-use crate::replay;
 use crate::sketch::{
-    EditError, FeatureCurves, PenSample, SideView, Sketch, SketchError, Stroke, StrokeError, View, front_curves, side_curves, view_curves,
+    EditError, FeatureCurves, SideView, Sketch, SketchError, Stroke, StrokeError, View, front_curves, side_curves, view_curves,
     view_vertices,
 };
 
@@ -62,29 +62,30 @@ pub enum SessionEvent {
     Redo,
 }
 
-impl From<&replay::Event> for SessionEvent {
-    /// A recorded event as a tablet sends it.
-    fn from(event: &replay::Event) -> Self {
-        match event {
-            replay::Event::Stroke(s) => SessionEvent::Stroke {
-                view: s.view,
-                stroke: Stroke {
-                    tool: s.tool,
-                    samples: s
-                        .samples
-                        .iter()
-                        .map(|p| PenSample { x: p.x as f32, y: p.y as f32, pressure: p.p as f32, t_ms: p.t })
-                        .collect(),
-                },
-            },
-            replay::Event::View { view, .. } => SessionEvent::SwitchView(*view),
-            replay::Event::Undo { .. } => SessionEvent::Undo,
-            replay::Event::Redo { .. } => SessionEvent::Redo,
-        }
+impl SessionEvent {
+    /// A recorded event as a tablet sends it; `None` for the events that
+    /// are not sketch edits (a mouth, an ear, an exaggeration).
+    pub fn from_recorded(event: &Event) -> Option<Self> {
+        Some(match event {
+            Event::Stroke(s) => SessionEvent::Stroke { view: s.view, stroke: Stroke { tool: s.tool, samples: s.samples.clone() } },
+            Event::View { view, .. } => SessionEvent::SwitchView(*view),
+            Event::Undo { .. } => SessionEvent::Undo,
+            Event::Redo { .. } => SessionEvent::Redo,
+            Event::Mouth { .. } | Event::Ear { .. } | Event::Exaggerate { .. } => return None,
+        })
     }
 }
 
-/// Milliseconds each stage took for the last event.
+/// What replaying a script ([`Session::replay`]) leaves beside M_c: the
+/// events refused, with their lines, and the refinements it chose last.
+#[derive(Debug, Default)]
+pub struct Replayed {
+    pub refused: Vec<(usize, SessionError)>,
+    /// The mouth template's id, if the script chose one.
+    pub mouth: Option<String>,
+    pub ear: Option<EarOutlines>,
+}
+
 /// A session's sketches at one moment ([`Session::mark`]).
 #[derive(Debug, Clone)]
 pub struct EditMark {
@@ -97,6 +98,7 @@ pub struct EditMark {
     exaggerations: u64,
 }
 
+/// Milliseconds each stage took for the last event.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StageTimings {
     pub sketch_ms: f64,
@@ -231,6 +233,32 @@ impl Session {
     /// The last synthesis, if any (of the M_c of that time).
     pub fn last_synthesis(&self) -> Option<&Synthesis> {
         self.synthesis.as_ref().map(|(_, s)| s)
+    }
+
+    /// Applies `script`'s events as a tablet sent them, bringing M_c up to
+    /// date where the script says (FORMAT.md, "Exaggerate"); a refused event
+    /// changes nothing and the rest still apply, as in a live session.
+    pub fn replay(&mut self, script: &SessionScript) -> Replayed {
+        let mut out = Replayed::default();
+        for (line, event, exaggerate) in script.steps() {
+            let edited = match (event, SessionEvent::from_recorded(event)) {
+                (_, Some(edit)) => self.edit(&edit),
+                (Event::Mouth { template, .. }, None) => {
+                    out.mouth.clone_from(template);
+                    Ok(())
+                }
+                (Event::Ear { outlines, .. }, None) => {
+                    out.ear.clone_from(outlines);
+                    Ok(())
+                }
+                _ => Ok(()),
+            };
+            let result = edited.and_then(|()| if exaggerate { self.exaggerate().map(drop) } else { Ok(()) });
+            if let Err(e) = result {
+                out.refused.push((line, e));
+            }
+        }
+        out
     }
 
     /// Applies one event; a refused event changes nothing.

@@ -10,7 +10,6 @@ use std::sync::Arc;
 
 use caric_imaging::{PhotoLimits, decode_photo};
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, caricnet};
-use caric_stages::replay;
 use caric_stages::session::{Session, SessionEvent};
 use caric_stages::sketch::{Stroke, Tool, View};
 use caric_stages::{ShapeRec, ShapeRecOptions};
@@ -229,11 +228,11 @@ pub fn photo_bytes() -> Vec<u8> {
 
 /// The first stroke pair of the nose script (erase, then redraw).
 pub fn nose_strokes() -> Vec<(View, Stroke)> {
-    let script = replay::read(&tests_dir().join("scripts/obama_enlarge_nose.jsonl")).unwrap();
+    let script = caric_session::read(&tests_dir().join("scripts/obama_enlarge_nose.jsonl")).unwrap();
     script.events[..2]
         .iter()
-        .map(|e| match SessionEvent::from(e) {
-            SessionEvent::Stroke { view, stroke } => (view, stroke),
+        .map(|e| match SessionEvent::from_recorded(e) {
+            Some(SessionEvent::Stroke { view, stroke }) => (view, stroke),
             other => panic!("the script starts with two strokes, not {other:?}"),
         })
         .collect()

@@ -27,11 +27,7 @@ pub struct Refinement {
 }
 
 /// An ear as traced on the photo and as redrawn, both `#P×2` photo pixels.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct EarOutlines {
-    pub traced: Vec<[f32; 2]>,
-    pub redrawn: Vec<[f32; 2]>,
-}
+pub use caric_session::EarOutlines;
 
 impl Refinement {
     pub fn is_empty(&self) -> bool {

@@ -53,26 +53,7 @@ impl SideView {
     }
 }
 
-/// The two views a person draws in.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum View {
-    /// The photo itself.
-    #[default]
-    Front,
-    /// The face turned to show its profile (§4.1, caricNet-side).
-    Side,
-}
-
-impl View {
-    /// The name used in files and on the wire.
-    pub fn name(self) -> &'static str {
-        match self {
-            View::Front => "front",
-            View::Side => "side",
-        }
-    }
-}
+pub use caric_session::View;
 
 /// The curves `view` shows, as vertex lists of `level`: the front view's
 /// are [`CurveName::ALL`]; the side view's are `profile` (the midline,

@@ -16,25 +16,7 @@ use std::sync::Arc;
 
 use super::curves::{FeatureCurves, Polyline};
 
-/// Which end of the pen made a stroke.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Tool {
-    Erase,
-    Draw,
-}
-
-/// One pen event.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PenSample {
-    /// View pixels, x right and y down.
-    pub x: f32,
-    pub y: f32,
-    /// In [0, 1]. Checked but not used: lines have no width here.
-    pub pressure: f32,
-    /// Milliseconds on any clock; never decreasing within a stroke.
-    pub t_ms: f64,
-}
+pub use caric_session::{PenSample, Tool};
 
 /// Pen down to pen up.
 #[derive(Debug, Clone, PartialEq)]

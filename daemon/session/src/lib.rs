@@ -1,0 +1,50 @@
+//! The caricshop session format: the recorded, replayable form of a drawing
+//! session, specified in `FORMAT.md` beside this crate (version 2; version 1
+//! still read), and the pen's types it records.
+//!
+//! It is a leaf: the stages, caricd and carictl all read and write sessions
+//! through it, and it knows nothing of meshes, models or servers.
+//!
+//! * [`ScriptReader`] reads a script one line at a time, checking every rule,
+//!   and yields each [`Record`] with its line number: for streaming a script
+//!   to a daemon as it is read.
+//! * [`parse`] and [`read`] assemble a whole script into a [`SessionScript`]:
+//!   the photo, the face and the [`Event`]s, streamed strokes assembled into
+//!   one [`RecordedStroke`] each, every time resolved.
+//! * [`Record::to_line`], [`write_line`] and [`ScriptWriter`] write records;
+//!   [`SessionScript::to_records`] and [`SessionScript::to_jsonl`] write a
+//!   whole script back (reading that gives the same events).
+//! * [`Sequence`] holds the order rules, shared by the reader and the writer
+//!   so that what one writes the other reads.
+
+mod error;
+mod json;
+mod pen;
+mod reader;
+mod record;
+mod script;
+mod sequence;
+mod writer;
+
+pub use error::ScriptError;
+pub use pen::{EarOutlines, PenSample, Tool, View};
+pub use reader::{ScriptReader, parse, read};
+pub use record::{CompactStroke, Point, Record, write_line};
+pub use script::{Event, PhotoRef, RecordedStroke, SessionScript, sha256_hex};
+pub use sequence::Sequence;
+pub use writer::ScriptWriter;
+
+/// The format version this crate writes.
+pub const VERSION: u64 = 2;
+/// The versions this crate reads.
+pub const READS: [u64; 2] = [1, 2];
+
+/// The header line of a script of the current version.
+pub const HEADER_LINE: &str = r#"{"caricshop":"session","version":2}"#;
+
+/// Milliseconds between the synthesised samples of a compact stroke, and
+/// between the time before it and its first sample when it gives no `t`.
+pub const COMPACT_SAMPLE_INTERVAL_MS: f64 = 10.0;
+
+#[cfg(test)]
+mod tests;
