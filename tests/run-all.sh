@@ -7,4 +7,11 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 models/install-onnxruntime.sh
 cargo test --release --workspace
+# carictl's library is a client of the daemon alone: it builds without the
+# pipeline, and nothing it pulls in is ONNX Runtime or faer.
+cargo build --release -p carictl --lib --no-default-features
+if cargo tree -p carictl --no-default-features -e normal --prefix none | grep -E '^(ort|faer) '; then
+    echo "carictl's library (no default features) depends on ort or faer" >&2
+    exit 1
+fi
 clients/web/test.sh

@@ -177,3 +177,61 @@ fn a_missing_or_wrong_caricnet_model_is_named_before_any_work() {
         assert!(err.contains(model) && err.contains(expect), "{err}");
     }
 }
+
+/// The nose script as version 2 with `more` records after it, in a
+/// temporary file named after `name` (the photo by its absolute path).
+fn nose_script_with(name: &str, more: &[&str]) -> PathBuf {
+    let text = std::fs::read_to_string(repo("tests/scripts/obama_enlarge_nose.jsonl")).unwrap();
+    let photo = serde_json::to_string(&repo("tests/fixtures/obama.jpg").canonicalize().unwrap()).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    lines[0] = caric_session::HEADER_LINE.into();
+    lines[1] = lines[1].replace("\"../fixtures/obama.jpg\"", &photo);
+    lines.extend(more.iter().map(|s| s.to_string()));
+    let path = std::env::temp_dir().join(format!("carictl-edit-{}-{name}.jsonl", std::process::id()));
+    std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+    path
+}
+
+#[test]
+fn the_script_s_mouth_refines_the_synthesis_and_an_unknown_one_is_named() {
+    let photo = repo("tests/fixtures/obama.jpg");
+    let run = |script: &Path, out: &Path| {
+        carictl(&["edit", photo.to_str().unwrap(), "--script", script.to_str().unwrap(), "--out", out.to_str().unwrap()])
+    };
+    let out = |name: &str| std::env::temp_dir().join(format!("carictl-edit-{}-{name}.png", std::process::id()));
+    let unknown = run(&nose_script_with("nosuch", &[r#"{"mouth":{"template":"nosuch"}}"#]), &out("nosuch"));
+    let err = String::from_utf8_lossy(&unknown.stderr);
+    assert_eq!(unknown.status.code(), Some(1), "{err}");
+    assert!(err.contains("no mouth template \"nosuch\"") && err.contains("obama"), "{err}");
+
+    let plain = run(&nose_script_with("plain", &[]), &out("plain"));
+    assert!(plain.status.success(), "{}", String::from_utf8_lossy(&plain.stderr));
+    // Chosen, then taken back, then chosen again: the last one counts.
+    let mouth = [r#"{"mouth":{"template":"astronaut"}}"#, r#"{"mouth":{"template":null}}"#, r#"{"mouth":{"template":"obama"}}"#];
+    let refined = run(&nose_script_with("mouth", &mouth), &out("mouth"));
+    assert!(refined.status.success(), "{}", String::from_utf8_lossy(&refined.stderr));
+    let flagged = carictl(&[
+        "edit",
+        photo.to_str().unwrap(),
+        "--script",
+        nose_script_with("flag", &[]).to_str().unwrap(),
+        "--out",
+        out("flag").to_str().unwrap(),
+        "--mouth",
+        "obama",
+    ]);
+    assert!(flagged.status.success(), "{}", String::from_utf8_lossy(&flagged.stderr));
+    let (a, b, c) = (image::open(out("plain")).unwrap().to_rgb8(), image::open(out("mouth")).unwrap().to_rgb8(), image::open(out("flag")).unwrap().to_rgb8());
+    // The mouth (closed here: a narrow opening) changed, and nothing else.
+    let lips = points(&edit("obama_enlarge_nose.jsonl", &[]), "lips_outer");
+    let (lo, hi) = lips.iter().fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), p| ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])]));
+    let changed: Vec<(u32, u32)> = a
+        .enumerate_pixels()
+        .filter(|&(x, y, p)| p.0.iter().zip(b.get_pixel(x, y).0).any(|(u, v)| u.abs_diff(v) > 8))
+        .map(|(x, y, _)| (x, y))
+        .collect();
+    assert!(changed.len() > 20, "the script's mouth changed {} pixels", changed.len());
+    let near = |v: u32, lo: f64, hi: f64| (lo - 4.0..=hi + 4.0).contains(&f64::from(v));
+    assert!(changed.iter().all(|&(x, y)| near(x, lo[0], hi[0]) && near(y, lo[1], hi[1])), "only inside the lips {lo:?}..{hi:?}");
+    assert!(b == c, "the script's last mouth is the one --mouth gives");
+}
