@@ -56,7 +56,7 @@ fn view_curves(view: View, curves: &FeatureCurves) -> wire::ViewCurves {
 }
 
 fn timings(u: &Update) -> Vec<wire::StageTiming> {
-    u.stage_timings().into_iter().map(|(stage, ms)| wire::StageTiming { stage: stage.into(), ms }).collect()
+    u.stage_timings().into_iter().map(|(stage, ms)| wire::StageTiming { stage: stage.name().into(), ms }).collect()
 }
 
 /// The face an Open names: its index, or its box where one is given, which

@@ -18,6 +18,7 @@ use std::ops::ControlFlow;
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+use caric_session::Stage;
 use caric_stages::FaceChoice;
 use caric_wire::v1 as wire;
 use caric_wire::v1::ClientEvent;
@@ -76,7 +77,7 @@ pub struct Uploaded {
 pub type SynthesisSink = mpsc::Sender<SynthesisEvent>;
 
 pub enum SynthesisEvent {
-    StageDone(&'static str, Duration),
+    StageDone(Stage, Duration),
     Finished(Result<Box<Synthesized>, Refusal>),
 }
 
@@ -125,7 +126,7 @@ enum Work {
 
 enum Outcome {
     Edits { stream: u64, answers: Vec<(u64, Result<Applied, Refusal>)> },
-    Synthesis { cancelled: bool, timings: Vec<(&'static str, Duration)> },
+    Synthesis { cancelled: bool, timings: Vec<(Stage, Duration)> },
     Resumed { stream: u64, result: Result<(Update, Choices, u64), Refusal>, reply: Reply<Opened> },
 }
 
@@ -180,7 +181,7 @@ struct Info {
     preview_drops: u64,
     drawing: bool,
     synthesizing: bool,
-    last_timings: Vec<(&'static str, f64)>,
+    last_timings: Vec<(Stage, f64)>,
     last_event: Option<Instant>,
 }
 
@@ -428,7 +429,7 @@ impl State {
         self.opening -= 1;
         self.opening_charged -= charged;
         let opened = result.map(|(live, face, update)| {
-            self.stats.record("shapeRec", face.shape_rec_ms);
+            self.stats.record(Stage::ShapeRec, face.shape_rec_ms);
             let stream = self.attach_serial();
             let info = Info { peer: attach.peer.clone(), last_event: Some(Instant::now()), ..Info::default() };
             let opened = Opened { id, token, face: face.clone(), update, choices: live.draw.choices(), edits: 0, stream };
@@ -519,7 +520,7 @@ impl State {
                     info.preview_drops += 1;
                 }
             }
-            Observed::RoundTrip(d) => self.stats.record("roundTrip", ms(d)),
+            Observed::RoundTrip(d) => self.stats.record(Stage::RoundTrip, ms(d)),
         }
     }
 
@@ -813,7 +814,7 @@ impl State {
                     photo_size: Some(wire::Size { width: s.face.width, height: s.face.height }),
                     events: s.info.events,
                     refused: s.info.refused,
-                    last_timings: s.info.last_timings.iter().map(|&(stage, ms)| wire::StageTiming { stage: stage.into(), ms }).collect(),
+                    last_timings: s.info.last_timings.iter().map(|&(stage, ms)| wire::StageTiming { stage: stage.name().into(), ms }).collect(),
                     state: state.into(),
                     idle_ms: s.info.last_event.map_or(0.0, |t| ms(t.elapsed())),
                     superseded: s.info.superseded,

@@ -17,6 +17,7 @@ use caric_stages::detail_enhance::{self, DetailNet};
 use caric_stages::refinement::{EarOutlines, MouthTemplate, Refinement, check_outlines};
 use caric_stages::session::{EditMark, Session, SessionEvent, StageTimings};
 use caric_stages::sketch::{FeatureCurves, View};
+use caric_session::Stage;
 use caric_stages::synthesis::{Progress, SynthesisStage};
 use caric_stages::{FaceChoice, FaceFit, FaceTopology, ShapeRec, ShapeRecError, ShapeRecOptions, choose_face};
 
@@ -107,13 +108,13 @@ pub struct Update {
 }
 
 impl Update {
-    /// Each stage's time, by its Table 1 name.
-    pub fn stage_timings(&self) -> Vec<(&'static str, f64)> {
+    /// Each stage's time.
+    pub fn stage_timings(&self) -> Vec<(Stage, f64)> {
         let t = &self.timings;
-        [("sketch", t.sketch_ms), ("caricInfer", t.caric_infer_ms), ("caricRecon", t.caric_recon_ms)]
+        [(Stage::Sketch, t.sketch_ms), (Stage::CaricInfer, t.caric_infer_ms), (Stage::CaricRecon, t.caric_recon_ms)]
             .into_iter()
-            .chain(self.preview_ms.map(|ms| ("preview", ms)))
-            .chain(self.journal_ms.map(|ms| ("journal", ms)))
+            .chain(self.preview_ms.map(|ms| (Stage::Preview, ms)))
+            .chain(self.journal_ms.map(|ms| (Stage::Journal, ms)))
             .collect()
     }
 }
@@ -366,7 +367,7 @@ pub struct Synthesized {
     /// M_c as OBJ text, if asked for.
     pub mesh: Option<String>,
     /// What each stage took, then encoding the picture (and the mesh).
-    pub timings: Vec<(&'static str, Duration)>,
+    pub timings: Vec<(Stage, Duration)>,
 }
 
 /// Picture formats a synthesis is sent in.
@@ -388,18 +389,18 @@ impl Pipeline {
         draw: &mut DrawSession,
         format: PictureFormat,
         mesh: bool,
-        mut progress: impl FnMut(&'static str, Duration) -> ControlFlow<()>,
+        mut progress: impl FnMut(Stage, Duration) -> ControlFlow<()>,
         wanted: impl Fn() -> bool,
     ) -> Result<Synthesized, Refusal> {
         let synthesis = draw.session.synthesize(&draw.photo, &self.detailnet, Named(&mut progress))?;
         let cancelled = || Err(Refusal::Internal("cancelled: its client left".into()));
-        let mut timings: Vec<_> = synthesis.timings.iter().map(|&(stage, d)| (stage.name(), d)).collect();
+        let mut timings: Vec<_> = synthesis.timings.iter().map(|&(stage, d)| (stage.into(), d)).collect();
         let mut result = synthesis.result.clone();
         if !draw.refinement.is_empty() {
             let t = Instant::now();
             result = draw.refinement.apply(&result, draw.session.topology(), draw.session.mesh()).map_err(|e| Refusal::Internal(format!("refinement: {e}")))?;
-            timings.push(("refinement", t.elapsed()));
-            if progress("refinement", t.elapsed()).is_break() {
+            timings.push((Stage::Refinement, t.elapsed()));
+            if progress(Stage::Refinement, t.elapsed()).is_break() {
                 return cancelled();
             }
         }
@@ -421,17 +422,17 @@ impl Pipeline {
         encoded.map_err(|e| Refusal::Internal(format!("encoding the picture: {e}")))?;
         let topology = draw.session.topology();
         let mesh = mesh.then(|| caric_geometry::obj(draw.session.mesh(), &topology.skirted_vtx2uv(), &topology.skirted_tri2vtx()));
-        timings.push(("encode", t.elapsed()));
+        timings.push((Stage::Encode, t.elapsed()));
         Ok(Synthesized { picture, width, height, mesh, timings })
     }
 }
 
-/// Synthesis stages to `progress` by name.
+/// Synthesis stages to `progress` as [`Stage`]s.
 struct Named<'a, F>(&'a mut F);
 
-impl<F: FnMut(&'static str, Duration) -> ControlFlow<()>> Progress for Named<'_, F> {
+impl<F: FnMut(Stage, Duration) -> ControlFlow<()>> Progress for Named<'_, F> {
     fn stage_done(&mut self, stage: SynthesisStage, took: Duration) -> ControlFlow<()> {
-        (self.0)(stage.name(), took)
+        (self.0)(stage.into(), took)
     }
 }
 

@@ -137,7 +137,7 @@ async fn send_synthesis(mut events: mpsc::Receiver<SynthesisEvent>, tx: mpsc::Se
     while let Some(event) = events.recv().await {
         match event {
             SynthesisEvent::StageDone(stage, took) => {
-                if send(Progress::StageDone(StageTiming { stage: stage.into(), ms: took.as_secs_f64() * 1e3 })).await.is_err() {
+                if send(Progress::StageDone(StageTiming { stage: stage.name().into(), ms: took.as_secs_f64() * 1e3 })).await.is_err() {
                     return;
                 }
             }

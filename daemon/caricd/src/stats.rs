@@ -1,32 +1,35 @@
 //! What the console watches: per-stage latency histograms and the daemon's
 //! counters. Kept by the hub; written out as `Monitor` snapshots.
 
+use caric_session::Stage;
 use caric_wire::v1 as wire;
 
 /// Bucket upper bounds in ms (the last, +inf, is implied): fine where the
 /// budgets are (1–150 ms), coarse beyond.
 const UPPER_MS: [f64; 17] = [0.5, 1.0, 2.0, 3.0, 5.0, 7.5, 10.0, 15.0, 20.0, 30.0, 50.0, 75.0, 100.0, 150.0, 250.0, 500.0, 1000.0];
 
-/// The stages timed, with their budgets: DESIGN.md's "The pipeline" table,
-/// render sharing detailEnhance's row; `roundTrip` (an edit's last event
-/// received to its answer sent) has the drawing loop's 30 ms goal; preview,
-/// journal and encode, which the table does not list, budgets of our own
-/// (half the round trip's goal for the preview).
-const STAGES: [(&str, f64); 13] = [
-    ("shapeRec", 10.0),
-    ("sketch", 1.0),
-    ("caricInfer", 10.0),
-    ("caricRecon", 3.0),
-    ("preview", 15.0),
-    ("journal", 5.0),
-    ("roundTrip", 30.0),
-    ("render", 150.0),
-    ("detailEnhance", 150.0),
-    ("3dWarping", 15.0),
-    ("bgFusing", 100.0),
-    ("reShading", 60.0),
-    ("encode", 100.0),
-];
+/// Each stage's budget, ms: the time budgets of the paper's Table 1 rows as
+/// BENCHMARKS.md lists them beside the paper's times (render sharing
+/// detailEnhance's row, refinement with §6.2's own); `roundTrip` has the
+/// drawing loop's 30 ms goal; preview, journal and encode, which it does not list,
+/// budgets of our own (half the round trip's goal for the preview).
+fn budget_ms(stage: Stage) -> f64 {
+    match stage {
+        Stage::ShapeRec => 10.0,
+        Stage::Sketch => 1.0,
+        Stage::CaricInfer => 10.0,
+        Stage::CaricRecon => 3.0,
+        Stage::Preview => 15.0,
+        Stage::Journal => 5.0,
+        Stage::RoundTrip => 30.0,
+        Stage::Render | Stage::DetailEnhance => 150.0,
+        Stage::Warping3d => 15.0,
+        Stage::BgFusing => 100.0,
+        Stage::ReShading => 60.0,
+        Stage::Refinement => 50.0,
+        Stage::Encode => 100.0,
+    }
+}
 
 #[derive(Debug, Clone)]
 struct Histogram {
@@ -54,7 +57,7 @@ pub struct Stats {
 impl Default for Stats {
     fn default() -> Self {
         Self {
-            stages: vec![Histogram { counts: [0; UPPER_MS.len() + 1] }; STAGES.len()],
+            stages: vec![Histogram { counts: [0; UPPER_MS.len() + 1] }; Stage::ALL.len()],
             events: 0,
             refused: 0,
             errors: 0,
@@ -65,25 +68,23 @@ impl Default for Stats {
 }
 
 impl Stats {
-    /// Records `ms` for `stage` (one of the stages timed; others are
-    /// ignored, so a new stage shows once it is added above).
-    pub fn record(&mut self, stage: &str, ms: f64) {
-        if let Some(i) = STAGES.iter().position(|(s, _)| *s == stage) {
-            self.stages[i].record(ms);
-        }
+    /// Records `ms` for `stage`.
+    pub fn record(&mut self, stage: Stage, ms: f64) {
+        let i = Stage::ALL.iter().position(|&s| s == stage).expect("ALL lists every stage");
+        self.stages[i].record(ms);
     }
 
     pub fn histograms(&self) -> Vec<wire::StageHistogram> {
         let mut upper_ms = UPPER_MS.to_vec();
         upper_ms.push(f64::INFINITY);
-        STAGES
+        Stage::ALL
             .iter()
             .zip(&self.stages)
-            .map(|(&(stage, budget_ms), h)| wire::StageHistogram {
-                stage: stage.into(),
+            .map(|(&stage, h)| wire::StageHistogram {
+                stage: stage.name().into(),
                 upper_ms: upper_ms.clone(),
                 counts: h.counts.to_vec(),
-                budget_ms,
+                budget_ms: budget_ms(stage),
             })
             .collect()
     }
@@ -97,9 +98,9 @@ mod tests {
     fn latencies_fall_in_their_buckets() {
         let mut stats = Stats::default();
         for ms in [0.2, 0.5, 0.51, 29.0, 30.0, 31.0, 5000.0] {
-            stats.record("roundTrip", ms);
+            stats.record(Stage::RoundTrip, ms);
         }
-        stats.record("no such stage", 1.0);
+        stats.record(Stage::Refinement, 1.0);
         let h = stats.histograms().into_iter().find(|h| h.stage == "roundTrip").unwrap();
         let count_in = |upper: f64| h.counts[h.upper_ms.iter().position(|&u| u == upper).unwrap()];
         assert_eq!(count_in(0.5), 2);
@@ -109,5 +110,9 @@ mod tests {
         assert_eq!(count_in(f64::INFINITY), 1);
         assert_eq!(h.counts.iter().sum::<u64>(), 7);
         assert_eq!(h.budget_ms, 30.0);
+        // Every stage has its histogram, the refinement's too.
+        let all = stats.histograms();
+        assert_eq!(all.len(), Stage::ALL.len());
+        assert_eq!(all.iter().find(|h| h.stage == "refinement").unwrap().counts.iter().sum::<u64>(), 1);
     }
 }

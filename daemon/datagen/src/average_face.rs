@@ -1,4 +1,4 @@
-//! The average face of DESIGN.md ("Units"): the mean, in the canonical frame
+//! The average face: the mean, in the canonical frame
 //! (rotation removed, centred, 63 mm between the eye centres), of every face
 //! fitted in the given photos and of each one's mirror image, on the
 //! 468-vertex base mesh.

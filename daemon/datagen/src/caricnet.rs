@@ -1,5 +1,5 @@
 //! caricNet's synthetic training set (paper §4.2 "Dataset and Training";
-//! DESIGN.md "The two networks"; format in `models/caricnet/DATA.md`).
+//! format in `models/caricnet/DATA.md`).
 //!
 //! Base faces are the fits of real photos, their mirror images, and smooth
 //! random identity changes of both ("variants"). Each sample takes a variant

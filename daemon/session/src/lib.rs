@@ -1,6 +1,7 @@
 //! The caricshop session format: the recorded, replayable form of a drawing
 //! session, specified in `FORMAT.md` beside this crate (version 2; version 1
-//! still read), and the pen's types it records.
+//! still read), the pen's types it records, and the [`Stage`]s a session's
+//! timings name.
 //!
 //! It is a leaf: the stages, caricd and carictl all read and write sessions
 //! through it, and it knows nothing of meshes, models or servers.
@@ -24,6 +25,7 @@ mod reader;
 mod record;
 mod script;
 mod sequence;
+mod stage;
 mod writer;
 
 pub use error::ScriptError;
@@ -32,6 +34,7 @@ pub use reader::{ScriptReader, parse, read};
 pub use record::{CompactStroke, Point, Record, write_line};
 pub use script::{Event, PhotoRef, RecordedStroke, SessionScript, sha256_hex};
 pub use sequence::Sequence;
+pub use stage::Stage;
 pub use writer::ScriptWriter;
 
 /// The format version this crate writes.

@@ -1,4 +1,6 @@
-//! The average face (DESIGN.md, "Units"): `models/average_face.json`, made by
+//! The average face, the mean of the fitted faces in the canonical frame
+//! ([`crate::shape_rec::frame`]: millimetres, 63 mm between the eye
+//! centres): `models/average_face.json`, made by
 //! `caric-datagen average-face` from the photos at hand. caricNet's sketch
 //! inputs are displacements from its curves.
 

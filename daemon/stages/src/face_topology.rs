@@ -104,7 +104,7 @@ pub struct FaceTopology {
 
 /// A ring of vertices just outside the silhouette, joined to it by a strip of
 /// triangles. The mesh has no back of the head, where the paper puts its
-/// position constraints; the ring is anchored instead (DESIGN.md), reaching
+/// position constraints; the ring is anchored instead, reaching
 /// into hair, ears and neck, so the silhouette itself stays free to move.
 /// Ring vertex `k` has index `refined.num_vertices() + k`.
 #[derive(Debug, Clone)]

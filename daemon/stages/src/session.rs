@@ -206,7 +206,8 @@ impl Session {
         Ok(&self.synthesis.as_ref().expect("set above").1)
     }
 
-    /// The interactive preview of the current M_c (DESIGN.md): `photo` (the
+    /// The interactive preview of the current M_c, the 3D-aware warp of the
+    /// photo (3dWarping, factored once per photo): `photo` (the
     /// one the face was fitted on) warped by 3dWarping, resampled at
     /// `width × height`, the size the client displays.
     pub fn preview(&mut self, photo: &Plane<[f32; 3]>, width: usize, height: usize) -> Result<Plane<[f32; 3]>, SessionError> {

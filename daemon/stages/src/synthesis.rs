@@ -6,6 +6,7 @@
 //! What depends only on the photo and M (the warp's factorization) is built
 //! once, in [`PhotoSynthesis::new`], and serves every synthesis of the photo.
 
+use caric_session::Stage;
 use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
 
@@ -42,12 +43,18 @@ impl SynthesisStage {
     ];
 
     pub fn name(self) -> &'static str {
-        match self {
-            SynthesisStage::Render => "render",
-            SynthesisStage::DetailEnhance => "detailEnhance",
-            SynthesisStage::Warping3d => "3dWarping",
-            SynthesisStage::BgFusing => "bgFusing",
-            SynthesisStage::ReShading => "reShading",
+        Stage::from(self).name()
+    }
+}
+
+impl From<SynthesisStage> for Stage {
+    fn from(stage: SynthesisStage) -> Stage {
+        match stage {
+            SynthesisStage::Render => Stage::Render,
+            SynthesisStage::DetailEnhance => Stage::DetailEnhance,
+            SynthesisStage::Warping3d => Stage::Warping3d,
+            SynthesisStage::BgFusing => Stage::BgFusing,
+            SynthesisStage::ReShading => Stage::ReShading,
         }
     }
 }

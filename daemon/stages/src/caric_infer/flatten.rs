@@ -23,8 +23,9 @@ use crate::shape_rec::FaceFrame;
 use crate::sketch::{View, view_curves};
 
 /// Side of every map: the λ field is smooth, and caricNet's budget (10 ms on
-/// two cores) fits a 64² input (DESIGN.md: 2.5–3.3 ms for a 2M-parameter
-/// U-Net at 64²).
+/// two cores) fits a 64² input (a 2M-parameter U-Net at 64² ran in
+/// 2.5–3.3 ms through onnxruntime on two threads, against 7.5–8.3 ms at
+/// 128²; models/caricnet/REPORT.md has the network as trained).
 pub const MAP_SIZE: usize = 64;
 
 /// Pixels of dilation beyond the layout's edge, so bilinear sampling at

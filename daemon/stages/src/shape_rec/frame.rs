@@ -1,7 +1,8 @@
 //! A canonical 3D frame for a fitted face: rotation, scale and translation
-//! that take the face from photo pixels to the canonical face frame of
-//! DESIGN.md ("Units"): rotation removed, centred, millimetres with a 63 mm
-//! distance between the eye centres.
+//! that take the face from photo pixels to the canonical face frame:
+//! rotation removed, centred, millimetres with a 63 mm distance between the
+//! eye centres (an adult average; every "mm" in the project means this
+//! frame).
 //!
 //! Built from the mesh's own symmetry, so no template is needed: the x axis
 //! is the mean direction from each right-side vertex to its mirror on the

@@ -1296,7 +1296,8 @@ export type StageHistogram = Message<"caricshop.v1.StageHistogram"> & {
   counts: bigint[];
 
   /**
-   * The stage's budget (DESIGN.md, "The pipeline").
+   * The stage's time budget on two CPU cores, ms (BENCHMARKS.md lists each
+   * beside the paper's Table 1).
    *
    * @generated from field: double budget_ms = 4;
    */
