@@ -21,8 +21,14 @@ fn fitted(name: &str) -> (FaceFit, std::sync::Arc<FaceTopology>) {
 }
 
 fn recon(fit: &FaceFit, topo: &FaceTopology) -> CaricRecon {
-    CaricRecon::new(topo, &fit.mesh.vtx2xyz, &fit.frame, &view_vertices(&topo.refined, View::Front), &view_vertices(&topo.refined, View::Side))
-        .unwrap()
+    CaricRecon::new(
+        topo,
+        &fit.mesh.vtx2xyz,
+        &fit.frame,
+        &view_vertices(&topo.refined, View::Front),
+        &view_vertices(&topo.refined, View::Side),
+    )
+    .unwrap()
 }
 
 fn m0(fit: &FaceFit) -> Vec<[f64; 3]> {
@@ -37,7 +43,9 @@ fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
 fn region(fit: &FaceFit, topo: &FaceTopology, centre: usize, radius_mm: f32) -> Vec<bool> {
     let c = |p: [f32; 3]| fit.frame.to_canonical(Vec3::from(p));
     let at = c(fit.landmarks.vtx2xyz[centre]);
-    (0..fit.mesh.vtx2xyz.len()).map(|v| v < topo.refined.num_vertices() && c(fit.mesh.vtx2xyz[v]).distance(at) < radius_mm).collect()
+    (0..fit.mesh.vtx2xyz.len())
+        .map(|v| v < topo.refined.num_vertices() && c(fit.mesh.vtx2xyz[v]).distance(at) < radius_mm)
+        .collect()
 }
 
 #[test]
@@ -67,12 +75,23 @@ fn lambda_above_one_on_the_nose_sharpens_it_and_leaves_far_regions() {
     let x0 = m0(&fit);
     // The nose tip comes forward (toward the camera: z decreases).
     let tip = 4; // base vertex 4 is vertex 4 of the refined mesh
-    assert!(x[tip][2] < x0[tip][2] - 2.0, "nose tip z {} → {}", x0[tip][2], x[tip][2]);
+    assert!(
+        x[tip][2] < x0[tip][2] - 2.0,
+        "nose tip z {} → {}",
+        x0[tip][2],
+        x[tip][2]
+    );
     // Far from the nose (over 45 mm away) vertices move, as a membrane
     // anchored at the ring does, but by under 30 % of the nose's own motion.
     let far = region(&fit, &topo, 4, 45.0);
-    let worst_far = (0..topo.refined.num_vertices()).filter(|&v| !far[v]).map(|v| dist(x[v], x0[v])).fold(0.0, f64::max);
-    let moved_near = (0..topo.refined.num_vertices()).filter(|&v| nose[v]).map(|v| dist(x[v], x0[v])).fold(0.0, f64::max);
+    let worst_far = (0..topo.refined.num_vertices())
+        .filter(|&v| !far[v])
+        .map(|v| dist(x[v], x0[v]))
+        .fold(0.0, f64::max);
+    let moved_near = (0..topo.refined.num_vertices())
+        .filter(|&v| nose[v])
+        .map(|v| dist(x[v], x0[v]))
+        .fold(0.0, f64::max);
     eprintln!("λ bump 1.5 on the nose: nose moves up to {moved_near:.1} px, far regions up to {worst_far:.2} px");
     assert!(moved_near > 10.0 && worst_far < 0.3 * moved_near);
     // Curvature (the Laplacian's magnitude, on M0's Laplacian) rises where λ does.
@@ -80,7 +99,9 @@ fn lambda_above_one_on_the_nose_sharpens_it_and_leaves_far_regions() {
     let (d0, d1) = (laplacian_coordinates(&l, &x0), laplacian_coordinates(&l, &x));
     let norm = |d: &[f64; 3]| DVec3::from(*d).length();
     let mean_ratio = |sel: &dyn Fn(usize) -> bool| {
-        let (a, b) = (0..topo.refined.num_vertices()).filter(|&v| sel(v)).fold((0.0, 0.0), |(a, b), v| (a + norm(&d1[v]), b + norm(&d0[v])));
+        let (a, b) = (0..topo.refined.num_vertices())
+            .filter(|&v| sel(v))
+            .fold((0.0, 0.0), |(a, b), v| (a + norm(&d1[v]), b + norm(&d0[v])));
         a / b
     };
     let near_ratio = mean_ratio(&|v| nose[v]);
@@ -99,7 +120,10 @@ fn handles_are_met_exactly_in_the_front_view() {
     let c = nose.iter().map(|&v| DVec3::from(x0[v])).sum::<DVec3>() / nose.len() as f64;
     let targets: Vec<VertexTarget> = nose
         .iter()
-        .map(|&v| VertexTarget { vtx: v, target: [c.x + 1.15 * (x0[v][0] - c.x), c.y + 1.15 * (x0[v][1] - c.y)] })
+        .map(|&v| VertexTarget {
+            vtx: v,
+            target: [c.x + 1.15 * (x0[v][0] - c.x), c.y + 1.15 * (x0[v][1] - c.y)],
+        })
         .collect();
     let x = r.deform(&x0, View::Front, &targets).unwrap();
     for t in &targets {
@@ -116,8 +140,14 @@ fn handles_are_met_exactly_in_the_front_view() {
     // Inside the nose outline the surface follows: the tip moves little,
     // vertices between the outline and the cheeks move smoothly (no spikes).
     let worst = (0..x.len()).map(|v| dist(x[v], x0[v])).fold(0.0, f64::max);
-    let biggest_target = targets.iter().map(|t| ((t.target[0] - x0[t.vtx][0]).powi(2) + (t.target[1] - x0[t.vtx][1]).powi(2)).sqrt()).fold(0.0, f64::max);
-    assert!(worst <= biggest_target * 1.2, "a vertex moved {worst} px for targets of at most {biggest_target} px");
+    let biggest_target = targets
+        .iter()
+        .map(|t| ((t.target[0] - x0[t.vtx][0]).powi(2) + (t.target[1] - x0[t.vtx][1]).powi(2)).sqrt())
+        .fold(0.0, f64::max);
+    assert!(
+        worst <= biggest_target * 1.2,
+        "a vertex moved {worst} px for targets of at most {biggest_target} px"
+    );
 }
 
 #[test]
@@ -131,13 +161,23 @@ fn handles_are_met_exactly_in_the_side_view() {
     let tip = 4;
     let p = project(x0[tip]);
     let pull = 8.0 * fit.frame.scale;
-    let targets = [VertexTarget { vtx: tip, target: [(p.x - pull) as f64, p.y as f64] }];
+    let targets = [VertexTarget {
+        vtx: tip,
+        target: [(p.x - pull) as f64, p.y as f64],
+    }];
     let x = r.deform(&x0, View::Side, &targets).unwrap();
     let q = project(x[tip]);
-    assert!((q.x - (p.x - pull)).abs() < 1e-3 && (q.y - p.y).abs() < 1e-3, "{q:?} vs target");
+    assert!(
+        (q.x - (p.x - pull)).abs() < 1e-3 && (q.y - p.y).abs() < 1e-3,
+        "{q:?} vs target"
+    );
     // The tip moved toward the camera; its sideways position (the face's own
     // x) is untouched by a side-view edit.
-    let own_x = |p: [f64; 3]| fit.frame.to_canonical(Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32)).x;
+    let own_x = |p: [f64; 3]| {
+        fit.frame
+            .to_canonical(Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32))
+            .x
+    };
     assert!((own_x(x[tip]) - own_x(x0[tip])).abs() < 1e-3);
     assert!(x[tip][2] < x0[tip][2] - 0.8 * pull as f64);
 }

@@ -7,7 +7,7 @@
 #[path = "../daemon/caricd/benches/client/mod.rs"]
 mod client;
 
-use caric_imaging::{Plane, PhotoLimits, decode_photo};
+use caric_imaging::{PhotoLimits, Plane, decode_photo};
 use caric_stages::session::SessionEvent;
 use caric_stages::sketch::View;
 use caric_wire::v1::client_event::Event;
@@ -39,8 +39,16 @@ async fn a_stroke_pair_through_the_daemon_gives_the_offline_session_s_curves() {
         let u = updated(draw.stroke(*view, stroke).await);
         // Open is event 0; each stroke is begin, move, end.
         assert_eq!(u.event_index, 3 * k as u64 + 3);
-        assert_eq!(u.timings.iter().map(|t| t.stage.as_str()).collect::<Vec<_>>(), ["sketch", "caricInfer", "caricRecon", "journal"]);
-        offline.apply(&SessionEvent::Stroke { view: *view, stroke: stroke.clone() }).unwrap();
+        assert_eq!(
+            u.timings.iter().map(|t| t.stage.as_str()).collect::<Vec<_>>(),
+            ["sketch", "caricInfer", "caricRecon", "journal"]
+        );
+        offline
+            .apply(&SessionEvent::Stroke {
+                view: *view,
+                stroke: stroke.clone(),
+            })
+            .unwrap();
         last = Some(u);
     }
     let u = last.unwrap();
@@ -65,7 +73,11 @@ async fn events_before_open_are_refused_and_the_stream_stays_usable() {
     assert!(r.message.contains("Open"), "{}", r.message);
     let (view, stroke) = &nose_strokes()[0];
     let r = refused(draw.stroke(*view, stroke).await);
-    assert_eq!((r.event_index, r.code()), (1, RefusalCode::NotOpen), "the stroke's begin is refused first");
+    assert_eq!(
+        (r.event_index, r.code()),
+        (1, RefusalCode::NotOpen),
+        "the stroke's begin is refused first"
+    );
     // Its move and end are refused too, each by its own index.
     for index in [2, 3] {
         assert_eq!(refused(draw.answer().await).event_index, index);
@@ -77,7 +89,8 @@ async fn events_before_open_are_refused_and_the_stream_stays_usable() {
     });
     assert_eq!((r.event_index, r.code()), (5, RefusalCode::NothingToUndo));
     // A mouth template that is not bundled is refused by name.
-    draw.send(Event::MouthTemplate(MouthTemplate { id: "nobody".into() })).await;
+    draw.send(Event::MouthTemplate(MouthTemplate { id: "nobody".into() }))
+        .await;
     let r = refused(draw.answer().await);
     assert_eq!(r.code(), RefusalCode::BadEvent);
     assert!(r.message.contains("obama"), "it names those there are: {}", r.message);
@@ -85,8 +98,15 @@ async fn events_before_open_are_refused_and_the_stream_stays_usable() {
     // synthesis: one point, or a point off the photo.
     let point = |x, y| caric_wire::v1::Point { x, y };
     let outline = vec![point(300.0, 200.0), point(305.0, 260.0)];
-    for (traced, says) in [(vec![point(300.0, 200.0)], "at least 2"), (vec![point(300.0, 200.0), point(1e5, 260.0)], "outside")] {
-        draw.send(Event::EarEdit(caric_wire::v1::EarEdit { traced, redrawn: outline.clone() })).await;
+    for (traced, says) in [
+        (vec![point(300.0, 200.0)], "at least 2"),
+        (vec![point(300.0, 200.0), point(1e5, 260.0)], "outside"),
+    ] {
+        draw.send(Event::EarEdit(caric_wire::v1::EarEdit {
+            traced,
+            redrawn: outline.clone(),
+        }))
+        .await;
         let r = refused(draw.answer().await);
         assert_eq!(r.code(), RefusalCode::BadEvent);
         assert!(r.message.contains(says), "{}", r.message);
@@ -122,7 +142,11 @@ async fn nan_and_far_off_samples_are_refused_and_the_session_stays_usable() {
         s.samples[5].x = bad;
         let r = refused(draw.stroke(*view, &s).await);
         assert_eq!(r.code(), RefusalCode::BadStroke);
-        assert!(r.message.contains(says) && r.message.contains("sample 5"), "{}", r.message);
+        assert!(
+            r.message.contains(says) && r.message.contains("sample 5"),
+            "{}",
+            r.message
+        );
     }
     let u = updated(draw.stroke(*view, stroke).await);
     assert_eq!(u.event_index, 9);
@@ -133,10 +157,21 @@ async fn the_health_service_answers_serving() {
     use tonic_health::pb::health_check_response::ServingStatus;
     use tonic_health::pb::{HealthCheckRequest, health_client::HealthClient};
     let (addr, _) = start().await;
-    let channel = Channel::from_shared(format!("http://{addr}")).unwrap().connect().await.unwrap();
+    let channel = Channel::from_shared(format!("http://{addr}"))
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
     let mut health = HealthClient::new(channel);
     for service in ["", "caricshop.v1.Caric", "caricshop.v1.Monitor"] {
-        let status = health.check(HealthCheckRequest { service: service.into() }).await.unwrap().into_inner().status();
+        let status = health
+            .check(HealthCheckRequest {
+                service: service.into(),
+            })
+            .await
+            .unwrap()
+            .into_inner()
+            .status();
         assert_eq!(status, ServingStatus::Serving, "{service:?}");
     }
 }
@@ -145,15 +180,28 @@ async fn the_health_service_answers_serving() {
 /// (v1 and v1alpha have the same shape in different modules).
 macro_rules! assert_reflection_lists_the_services {
     ($version:ident) => {{
+        use tonic_reflection::pb::$version::ServerReflectionRequest;
         use tonic_reflection::pb::$version::server_reflection_client::ServerReflectionClient;
         use tonic_reflection::pb::$version::server_reflection_request::MessageRequest;
         use tonic_reflection::pb::$version::server_reflection_response::MessageResponse;
-        use tonic_reflection::pb::$version::ServerReflectionRequest;
         let (addr, _) = start().await;
-        let channel = Channel::from_shared(format!("http://{addr}")).unwrap().connect().await.unwrap();
-        let request = ServerReflectionRequest { host: String::new(), message_request: Some(MessageRequest::ListServices(String::new())) };
-        let mut answers = ServerReflectionClient::new(channel).server_reflection_info(tokio_stream::iter([request])).await.unwrap().into_inner();
-        let Some(MessageResponse::ListServicesResponse(list)) = answers.message().await.unwrap().unwrap().message_response else {
+        let channel = Channel::from_shared(format!("http://{addr}"))
+            .unwrap()
+            .connect()
+            .await
+            .unwrap();
+        let request = ServerReflectionRequest {
+            host: String::new(),
+            message_request: Some(MessageRequest::ListServices(String::new())),
+        };
+        let mut answers = ServerReflectionClient::new(channel)
+            .server_reflection_info(tokio_stream::iter([request]))
+            .await
+            .unwrap()
+            .into_inner();
+        let Some(MessageResponse::ListServicesResponse(list)) =
+            answers.message().await.unwrap().unwrap().message_response
+        else {
             panic!("not a service list");
         };
         let names: Vec<&str> = list.service.iter().map(|s| s.name.as_str()).collect();
@@ -188,12 +236,19 @@ async fn a_session_opened_with_a_preview_size_gets_the_warped_photo_at_that_size
     for (view, stroke) in nose_strokes() {
         let u = updated(draw.stroke(view, &stroke).await);
         offline.apply(&SessionEvent::Stroke { view, stroke }).unwrap();
-        let frame = caric_imaging::image::load_from_memory(&u.preview_jpeg).unwrap().to_rgb8();
+        let frame = caric_imaging::image::load_from_memory(&u.preview_jpeg)
+            .unwrap()
+            .to_rgb8();
         assert_eq!(frame.dimensions(), (455, 568));
         assert!(u.timings.iter().any(|t| t.stage == "preview"));
         // The offline session's own preview, up to JPEG's loss.
         let want = offline.preview(&photo, 455, 568).unwrap().to_rgb();
-        let mean: f64 = frame.as_raw().iter().zip(want.as_raw()).map(|(&a, &b)| f64::from(a.abs_diff(b))).sum::<f64>()
+        let mean: f64 = frame
+            .as_raw()
+            .iter()
+            .zip(want.as_raw())
+            .map(|(&a, &b)| f64::from(a.abs_diff(b)))
+            .sum::<f64>()
             / frame.as_raw().len() as f64;
         assert!(mean < 3.0, "mean |JPEG − offline preview| {mean}");
     }
@@ -213,18 +268,42 @@ async fn a_face_box_opens_the_face_it_overlaps() {
     assert_eq!(first.face_index, 0);
     let f = first.faces[2];
     let mut draw = Draw::new(&mut client).await;
-    let open_at = |face_box: Face| Event::Open(Open { photo: Some(open::Photo::PhotoBytes(group.clone())), face_index: 0, preview_size: None, face_box: Some(face_box) });
-    draw.send(open_at(Face { x: 5.0, y: 5.0, width: 20.0, height: 20.0, score: 0.0 })).await;
+    let open_at = |face_box: Face| {
+        Event::Open(Open {
+            photo: Some(open::Photo::PhotoBytes(group.clone())),
+            face_index: 0,
+            preview_size: None,
+            face_box: Some(face_box),
+        })
+    };
+    draw.send(open_at(Face {
+        x: 5.0,
+        y: 5.0,
+        width: 20.0,
+        height: 20.0,
+        score: 0.0,
+    }))
+    .await;
     let r = refused(draw.answer().await);
     assert_eq!(r.code(), RefusalCode::NoFace);
     assert!(r.message.contains("overlaps the box"), "{}", r.message);
     draw.send(open_at(Face { width: -1.0, ..f })).await;
     assert!(refused(draw.answer().await).message.contains("positive size"));
-    draw.send(open_at(Face { x: f.x + 0.1 * f.width, ..f })).await;
+    draw.send(open_at(Face {
+        x: f.x + 0.1 * f.width,
+        ..f
+    }))
+    .await;
     let second = opened(draw.answer().await);
     assert_eq!(second.face_index, 2);
     // The session is on that face: its silhouette lies around the box.
     let sil = curve(&second.front, "silhouette");
-    let (cx, cy) = (sil.iter().step_by(2).sum::<f32>() / (sil.len() / 2) as f32, sil.iter().skip(1).step_by(2).sum::<f32>() / (sil.len() / 2) as f32);
-    assert!((cx - (f.x + f.width / 2.0)).abs() < 0.5 * f.width && (cy - (f.y + f.height / 2.0)).abs() < 0.6 * f.height, "silhouette centre ({cx}, {cy}) for box {f:?}");
+    let (cx, cy) = (
+        sil.iter().step_by(2).sum::<f32>() / (sil.len() / 2) as f32,
+        sil.iter().skip(1).step_by(2).sum::<f32>() / (sil.len() / 2) as f32,
+    );
+    assert!(
+        (cx - (f.x + f.width / 2.0)).abs() < 0.5 * f.width && (cy - (f.y + f.height / 2.0)).abs() < 0.6 * f.height,
+        "silhouette centre ({cx}, {cy}) for box {f:?}"
+    );
 }

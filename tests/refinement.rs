@@ -9,7 +9,7 @@
 
 use std::path::{Path, PathBuf};
 
-use caric_imaging::{Plane, PhotoLimits, polygon_mask, read_photo};
+use caric_imaging::{PhotoLimits, Plane, polygon_mask, read_photo};
 use caric_stages::refinement::{MouthTemplate, RefinementError, ear_edit, mouth_fill};
 use caric_stages::{CurveName, FaceTopology, ShapeRec, ShapeRecOptions};
 use serde_json::json;
@@ -28,7 +28,13 @@ fn inner_lips(sr: &mut ShapeRec, name: &str, face: usize) -> (Vec<[f32; 2]>, Pla
     let rgb = read_photo(&fixture(name), PhotoLimits::default()).unwrap();
     let fit = sr.run(&rgb).unwrap().remove(face);
     let loop_ = &sr.topology().refined.curve(CurveName::LipsInner).vertices;
-    (loop_.iter().map(|&v| [fit.mesh.vtx2xyz[v][0], fit.mesh.vtx2xyz[v][1]]).collect(), Plane::from_rgb(&rgb))
+    (
+        loop_
+            .iter()
+            .map(|&v| [fit.mesh.vtx2xyz[v][0], fit.mesh.vtx2xyz[v][1]])
+            .collect(),
+        Plane::from_rgb(&rgb),
+    )
 }
 
 /// The templates' sources: id, menu name, fixture photo, face index,
@@ -36,9 +42,27 @@ fn inner_lips(sr: &mut ShapeRec, name: &str, face: usize) -> (Vec<[f32; 2]>, Pla
 /// fixtures, these are the open mouths (biden.jpg's is closed; obama3.jpg,
 /// the same sitting, only parted).
 const SOURCES: [(&str, &str, &str, usize, &str); 3] = [
-    ("obama", "Broad smile, upper teeth", "obama.jpg", 0, "public domain (US government work)"),
-    ("obama3", "Lips parted, teeth just showing", "obama3.jpg", 0, "public domain (US government work)"),
-    ("astronaut", "Smile, upper teeth (small, 59×30 px)", "astronaut.png", 0, "public domain (NASA photograph)"),
+    (
+        "obama",
+        "Broad smile, upper teeth",
+        "obama.jpg",
+        0,
+        "public domain (US government work)",
+    ),
+    (
+        "obama3",
+        "Lips parted, teeth just showing",
+        "obama3.jpg",
+        0,
+        "public domain (US government work)",
+    ),
+    (
+        "astronaut",
+        "Smile, upper teeth (small, 59×30 px)",
+        "astronaut.png",
+        0,
+        "public domain (NASA photograph)",
+    ),
 ];
 
 fn generate() -> Vec<MouthTemplate> {
@@ -61,8 +85,11 @@ fn write_templates(dir: &Path, templates: &[MouthTemplate]) {
         .map(|(t, (id, _, file, face, licence))| {
             let png = format!("{id}.png");
             t.image.to_rgb().save(dir.join(&png)).unwrap();
-            let contour: Vec<[f64; 2]> =
-                t.contour.iter().map(|p| p.map(|c| (f64::from(c) * 100.0).round() / 100.0)).collect();
+            let contour: Vec<[f64; 2]> = t
+                .contour
+                .iter()
+                .map(|p| p.map(|c| (f64::from(c) * 100.0).round() / 100.0))
+                .collect();
             let field = |k: &str, v: serde_json::Value| format!("      \"{k}\": {v}");
             [
                 field("id", json!(t.id)),
@@ -89,7 +116,10 @@ fn write_templates(dir: &Path, templates: &[MouthTemplate]) {
 fn generated_templates_match_the_bundled_ones() {
     let made = generate();
     if std::env::var_os("CARIC_WRITE_MOUTH_TEMPLATES").is_some() {
-        write_templates(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/mouth"), &made);
+        write_templates(
+            &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/mouth"),
+            &made,
+        );
     }
     let bundled = MouthTemplate::bundled();
     assert_eq!(bundled.len(), made.len());
@@ -97,17 +127,38 @@ fn generated_templates_match_the_bundled_ones() {
         assert_eq!(b.id, m.id);
         // Regenerating gives the same cut (ONNX Runtime's last digits may
         // differ on another CPU, hence a tolerance on the contour).
-        assert_eq!((b.image.width, b.image.height), (m.image.width, m.image.height), "{}", b.id);
-        let worst = b.contour.iter().zip(&m.contour).map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1])).fold(0.0, f32::max);
+        assert_eq!(
+            (b.image.width, b.image.height),
+            (m.image.width, m.image.height),
+            "{}",
+            b.id
+        );
+        let worst = b
+            .contour
+            .iter()
+            .zip(&m.contour)
+            .map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1]))
+            .fold(0.0, f32::max);
         assert!(worst < 0.1, "{}: contour moved by {worst} px", b.id);
-        let diff = b.image.data.iter().zip(&m.image.data).flat_map(|(p, q)| (0..3).map(move |k| (p[k] - q[k]).abs())).fold(0.0, f32::max);
+        let diff = b
+            .image
+            .data
+            .iter()
+            .zip(&m.image.data)
+            .flat_map(|(p, q)| (0..3).map(move |k| (p[k] - q[k]).abs()))
+            .fold(0.0, f32::max);
         assert!(diff <= 0.5, "{}: image differs by {diff}", b.id);
     }
 }
 
 #[test]
 fn bundled_templates_load_with_one_contour_point_per_lips_inner_vertex() {
-    let lips_inner = FaceTopology::bundled().unwrap().refined.curve(CurveName::LipsInner).vertices.len();
+    let lips_inner = FaceTopology::bundled()
+        .unwrap()
+        .refined
+        .curve(CurveName::LipsInner)
+        .vertices
+        .len();
     let bundled = MouthTemplate::bundled();
     assert!((3..=6).contains(&bundled.len()), "{}", bundled.len());
     let mut ids: Vec<&str> = bundled.iter().map(|t| t.id.as_str()).collect();
@@ -116,10 +167,20 @@ fn bundled_templates_load_with_one_contour_point_per_lips_inner_vertex() {
     for t in &bundled {
         assert_eq!(t.contour.len(), lips_inner, "{}", t.id);
         // An open mouth, inside the image with a margin all round.
-        let inside = polygon_mask(t.image.width, t.image.height, &t.contour).data.iter().filter(|&&v| v).count();
+        let inside = polygon_mask(t.image.width, t.image.height, &t.contour)
+            .data
+            .iter()
+            .filter(|&&v| v)
+            .count();
         assert!(inside > 100, "{}: only {inside} pixels inside the contour", t.id);
         let (w, h) = (t.image.width as f32, t.image.height as f32);
-        assert!(t.contour.iter().all(|p| p[0] > 2.0 && p[1] > 2.0 && p[0] < w - 2.0 && p[1] < h - 2.0), "{}", t.id);
+        assert!(
+            t.contour
+                .iter()
+                .all(|p| p[0] > 2.0 && p[1] > 2.0 && p[0] < w - 2.0 && p[1] < h - 2.0),
+            "{}",
+            t.id
+        );
     }
 }
 
@@ -152,7 +213,10 @@ fn a_mouth_opened_on_a_fitted_face_is_filled_inside_only_and_looks_like_the_temp
     let (lips, img) = inner_lips(&mut sr, "obama.jpg", 0);
     // M_c's mouth opened three times as tall; another person's template.
     let opened = stretched(&lips, 3.0);
-    let template = MouthTemplate::bundled().into_iter().find(|t| t.id == "astronaut").unwrap();
+    let template = MouthTemplate::bundled()
+        .into_iter()
+        .find(|t| t.id == "astronaut")
+        .unwrap();
     let out = mouth_fill(&img, &opened, &template).unwrap();
     assert_eq!((out.width, out.height), (img.width, img.height));
     let inside = polygon_mask(img.width, img.height, &opened);
@@ -161,14 +225,26 @@ fn a_mouth_opened_on_a_fitted_face_is_filled_inside_only_and_looks_like_the_temp
         if inside.data[k] {
             changed += usize::from(o != i);
         } else {
-            assert_eq!(o, i, "pixel ({}, {}) outside the opening changed", k % img.width, k / img.width);
+            assert_eq!(
+                o,
+                i,
+                "pixel ({}, {}) outside the opening changed",
+                k % img.width,
+                k / img.width
+            );
         }
     }
     let n_inside = inside.data.iter().filter(|&&v| v).count();
-    assert!(changed * 10 > n_inside * 9, "{changed} of {n_inside} pixels inside changed");
+    assert!(
+        changed * 10 > n_inside * 9,
+        "{changed} of {n_inside} pixels inside changed"
+    );
     // Inside, the colours are the template's mouth rather than what the
     // photo had there (lips and the original teeth).
-    let want = mean_over(&template.image, &polygon_mask(template.image.width, template.image.height, &template.contour));
+    let want = mean_over(
+        &template.image,
+        &polygon_mask(template.image.width, template.image.height, &template.contour),
+    );
     let (got, before) = (mean_over(&out, &inside), mean_over(&img, &inside));
     assert!(
         colour_distance(got, want) < 0.5 * colour_distance(got, before),
@@ -181,7 +257,12 @@ fn a_closed_mouth_is_left_unchanged() {
     let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
     let (lips, img) = inner_lips(&mut sr, "obama.jpg", 0);
     for template in MouthTemplate::bundled() {
-        assert_eq!(mouth_fill(&img, &stretched(&lips, 0.0), &template).unwrap(), img, "{}", template.id);
+        assert_eq!(
+            mouth_fill(&img, &stretched(&lips, 0.0), &template).unwrap(),
+            img,
+            "{}",
+            template.id
+        );
     }
 }
 
@@ -197,15 +278,28 @@ fn an_ear_redrawn_on_a_photo_moves_only_its_surroundings() {
         .collect();
     let redrawn: Vec<[f32; 2]> = traced.iter().map(|p| [p[0] - 10.0, p[1]]).collect();
     let same = ear_edit(&img, &traced, &traced).unwrap();
-    let worst = same.data.iter().zip(&img.data).flat_map(|(p, q)| (0..3).map(move |k| (p[k] - q[k]).abs())).fold(0.0, f32::max);
+    let worst = same
+        .data
+        .iter()
+        .zip(&img.data)
+        .flat_map(|(p, q)| (0..3).map(move |k| (p[k] - q[k]).abs()))
+        .fold(0.0, f32::max);
     assert!(worst < 0.5, "redrawing the traced outline changed a pixel by {worst}");
     let out = ear_edit(&img, &traced, &redrawn).unwrap();
     let changed = |x: usize, y: usize| out.get(x, y) != img.get(x, y);
     let moved = (221..271).filter(|&y| changed(328, y)).count();
     assert!(moved > 40, "only {moved} of 50 pixels beside the outline changed");
-    assert!(!changed(600, 246) && !changed(362, 100) && !changed(362, 450), "far pixels moved");
+    assert!(
+        !changed(600, 246) && !changed(362, 100) && !changed(362, 450),
+        "far pixels moved"
+    );
     assert_eq!(
         ear_edit(&img, &traced, &[[0.0, 0.0], [1e9, 0.0]]).unwrap_err(),
-        RefinementError::OutsideImage { what: "redrawn", k: 1, width: img.width, height: img.height }
+        RefinementError::OutsideImage {
+            what: "redrawn",
+            k: 1,
+            width: img.width,
+            height: img.height
+        }
     );
 }

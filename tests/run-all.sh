@@ -1,11 +1,14 @@
 #!/usr/bin/env bash
-# Every test: ONNX Runtime from PyPI (once), the workspace's Rust tests, then
-# the tablet page in headless Chromium against a real caricd
-# (clients/web/test.sh installs Debian's chromium and the page's npm
-# packages if they are missing).
+# Every test: ONNX Runtime from PyPI (once), the lint gate, the workspace's
+# Rust tests, then the tablet page in headless Chromium against a real caricd
+# (clients/web/test.sh installs Debian's chromium and the page's npm packages
+# if they are missing).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 models/install-onnxruntime.sh
+# The lint gate first: formatting (rustfmt.toml) and every clippy warning.
+cargo fmt --all --check
+cargo clippy --workspace --all-targets -- -D warnings
 cargo test --release --workspace
 # carictl's library is a client of the daemon alone: it builds without the
 # pipeline, and nothing it pulls in is ONNX Runtime or faer.

@@ -15,12 +15,31 @@ fn session() -> Session {
     let photo = read_photo(&path, PhotoLimits::default()).unwrap();
     let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
     let fit = sr.run(&photo).unwrap().remove(0);
-    Session::new(sr.topology().clone(), fit, photo.width(), photo.height(), Exaggeration::NaiveDeform).unwrap()
+    Session::new(
+        sr.topology().clone(),
+        fit,
+        photo.width(),
+        photo.height(),
+        Exaggeration::NaiveDeform,
+    )
+    .unwrap()
 }
 
 fn stroke(view: View, tool: Tool, pts: &[[f32; 2]]) -> SessionEvent {
-    let samples = pts.iter().enumerate().map(|(i, p)| PenSample { x: p[0], y: p[1], pressure: 0.8, t_ms: i as f64 * 8.0 }).collect();
-    SessionEvent::Stroke { view, stroke: Stroke { tool, samples } }
+    let samples = pts
+        .iter()
+        .enumerate()
+        .map(|(i, p)| PenSample {
+            x: p[0],
+            y: p[1],
+            pressure: 0.8,
+            t_ms: i as f64 * 8.0,
+        })
+        .collect();
+    SessionEvent::Stroke {
+        view,
+        stroke: Stroke { tool, samples },
+    }
 }
 
 fn curve(s: &Session, view: View, key: &str) -> Vec<[f32; 2]> {
@@ -35,7 +54,10 @@ fn along(points: &[[f32; 2]], from: usize, to: usize, centre: [f32; 2], scale: f
     let mut i = from;
     loop {
         let p = points[i];
-        out.push([centre[0] + scale * (p[0] - centre[0]), centre[1] + scale * (p[1] - centre[1])]);
+        out.push([
+            centre[0] + scale * (p[0] - centre[0]),
+            centre[1] + scale * (p[1] - centre[1]),
+        ]);
         if i == to {
             break;
         }
@@ -46,7 +68,10 @@ fn along(points: &[[f32; 2]], from: usize, to: usize, centre: [f32; 2], scale: f
 
 fn centre(points: &[[f32; 2]]) -> [f32; 2] {
     let n = points.len() as f32;
-    [points.iter().map(|p| p[0]).sum::<f32>() / n, points.iter().map(|p| p[1]).sum::<f32>() / n]
+    [
+        points.iter().map(|p| p[0]).sum::<f32>() / n,
+        points.iter().map(|p| p[1]).sum::<f32>() / n,
+    ]
 }
 
 #[test]
@@ -58,9 +83,12 @@ fn redrawing_the_jaw_wider_moves_the_mesh_to_the_stroke() {
     let n = sil.len();
     // The lower half of the silhouette, on the subject's left (image right):
     // points whose y is below the centre and x right of it.
-    let lower_right: Vec<usize> = (0..n).filter(|&i| sil[i][1] > c[1] + 20.0 && sil[i][0] > c[0] + 30.0).collect();
+    let lower_right: Vec<usize> = (0..n)
+        .filter(|&i| sil[i][1] > c[1] + 20.0 && sil[i][0] > c[0] + 30.0)
+        .collect();
     let (a, b) = (*lower_right.first().unwrap(), *lower_right.last().unwrap());
-    s.apply(&stroke(View::Front, Tool::Erase, &along(&sil, a, b, c, 1.0))).unwrap();
+    s.apply(&stroke(View::Front, Tool::Erase, &along(&sil, a, b, c, 1.0)))
+        .unwrap();
     // Redraw from the kept neighbour before the run to the one after it, 12 % wider.
     let redraw = along(&sil, (a + n - 1) % n, (b + 1) % n, c, 1.0);
     let widened: Vec<[f32; 2]> = redraw.iter().map(|p| [c[0] + 1.12 * (p[0] - c[0]), p[1]]).collect();
@@ -75,7 +103,10 @@ fn redrawing_the_jaw_wider_moves_the_mesh_to_the_stroke() {
     assert!(moved > 5.0, "jaw moved {moved} px");
     let far_left: Vec<usize> = (0..n).filter(|&i| sil[i][0] < c[0] - 30.0).collect();
     for &i in &far_left {
-        assert!((after[i][0] - sil[i][0]).abs() < 0.5 && (after[i][1] - sil[i][1]).abs() < 0.5, "point {i} moved");
+        assert!(
+            (after[i][0] - sil[i][0]).abs() < 0.5 && (after[i][1] - sil[i][1]).abs() < 0.5,
+            "point {i} moved"
+        );
     }
     // The mesh is where the sketch says: M_c's curve is the sketch's curve.
     let sketched = &s.sketch(View::Front).curves()[0];
@@ -86,13 +117,23 @@ fn redrawing_the_jaw_wider_moves_the_mesh_to_the_stroke() {
     // Undo twice: back to M0.
     s.apply(&SessionEvent::Undo).unwrap();
     s.apply(&SessionEvent::Undo).unwrap();
-    let worst = s.mesh().iter().zip(&m0).map(|(p, q)| (0..3).map(|k| (p[k] - q[k]).abs()).fold(0.0, f32::max)).fold(0.0, f32::max);
+    let worst = s
+        .mesh()
+        .iter()
+        .zip(&m0)
+        .map(|(p, q)| (0..3).map(|k| (p[k] - q[k]).abs()).fold(0.0, f32::max))
+        .fold(0.0, f32::max);
     assert!(worst < 1e-3, "undo left the mesh {worst} px from M0");
     assert!(s.apply(&SessionEvent::Undo).is_err());
     s.apply(&SessionEvent::Redo).unwrap();
     s.apply(&SessionEvent::Redo).unwrap();
     let redone = curve(&s, View::Front, "silhouette");
-    assert!(redone.iter().zip(&after).all(|(p, q)| (p[0] - q[0]).abs() < 1e-3 && (p[1] - q[1]).abs() < 1e-3));
+    assert!(
+        redone
+            .iter()
+            .zip(&after)
+            .all(|(p, q)| (p[0] - q[0]).abs() < 1e-3 && (p[1] - q[1]).abs() < 1e-3)
+    );
 }
 
 #[test]
@@ -104,9 +145,15 @@ fn refused_events_change_nothing() {
     // photo; a side-view stroke while the front is shown.
     assert!(s.apply(&stroke(View::Front, Tool::Draw, &nose[..5])).is_err());
     assert!(s.apply(&stroke(View::Front, Tool::Erase, &nose[..1])).is_err());
-    assert!(s.apply(&stroke(View::Front, Tool::Erase, &[[-5.0, 10.0], [20.0, 10.0]])).is_err());
+    assert!(
+        s.apply(&stroke(View::Front, Tool::Erase, &[[-5.0, 10.0], [20.0, 10.0]]))
+            .is_err()
+    );
     assert!(s.apply(&stroke(View::Side, Tool::Erase, &nose[..5])).is_err());
-    assert!(s.apply(&stroke(View::Front, Tool::Erase, &[[f32::NAN, 1.0], [2.0, 2.0]])).is_err());
+    assert!(
+        s.apply(&stroke(View::Front, Tool::Erase, &[[f32::NAN, 1.0], [2.0, 2.0]]))
+            .is_err()
+    );
     assert_eq!(s.mesh(), &before[..]);
     // Still usable afterwards.
     s.apply(&stroke(View::Front, Tool::Erase, &nose[2..6])).unwrap();
@@ -120,9 +167,12 @@ fn the_side_view_edits_depth() {
     let profile = curve(&s, View::Side, "profile");
     // The nose part of the profile: its most forward (smallest u) point and
     // a few on each side.
-    let tip = (0..profile.len()).min_by(|&a, &b| profile[a][0].total_cmp(&profile[b][0])).unwrap();
+    let tip = (0..profile.len())
+        .min_by(|&a, &b| profile[a][0].total_cmp(&profile[b][0]))
+        .unwrap();
     let run: Vec<[f32; 2]> = profile[tip - 6..=tip + 6].to_vec();
-    s.apply(&stroke(View::Side, Tool::Erase, &run[1..run.len() - 1])).unwrap();
+    s.apply(&stroke(View::Side, Tool::Erase, &run[1..run.len() - 1]))
+        .unwrap();
     // Redraw the nose 10 px further forward, joining the same neighbours.
     let mut redraw = vec![run[0]];
     for (k, p) in run[1..run.len() - 1].iter().enumerate() {
@@ -139,7 +189,12 @@ fn the_side_view_edits_depth() {
     for (p, q) in sketched.points.iter().zip(&after) {
         assert!((p[0] - q[0]).abs() < 1e-3 && (p[1] - q[1]).abs() < 1e-3);
     }
-    assert!(after[tip][0] < profile[tip][0] - 3.0, "tip u {} → {}", profile[tip][0], after[tip][0]);
+    assert!(
+        after[tip][0] < profile[tip][0] - 3.0,
+        "tip u {} → {}",
+        profile[tip][0],
+        after[tip][0]
+    );
     // The nose tip came toward the camera in the photo's own depth.
     let base_tip = 4;
     assert!(s.mesh()[base_tip][2] < m0[base_tip][2] - 3.0);

@@ -16,11 +16,12 @@ use caric_wire::v1::client_event::Event;
 use caric_wire::v1::monitor_client::MonitorClient;
 use caric_wire::v1::synthesis_progress::Progress;
 use caric_wire::v1::{
-    ClientEvent, ImageFormat, Open, PhotoChunk, RefusalCode, SendRequest, SetView, Snapshot, SynthesizeRequest, Undo, Updated, WatchRequest, open,
+    ClientEvent, ImageFormat, Open, PhotoChunk, RefusalCode, SendRequest, SetView, Snapshot, SynthesizeRequest, Undo,
+    Updated, WatchRequest, open,
 };
 use client::{
-    Daemon, Draw, config, connect, curve, max_distance, nose_strokes, offline_session, opened, photo_bytes, refused, start, start_with, stroke_events,
-    updated,
+    Daemon, Draw, config, connect, curve, max_distance, nose_strokes, offline_session, opened, photo_bytes, refused,
+    start, start_with, stroke_events, updated,
 };
 use tokio_stream::StreamExt;
 use tonic::Code;
@@ -28,7 +29,10 @@ use tonic::transport::Channel;
 
 /// The nose after `u`, against the offline session's.
 fn nose_distance(u: &Updated, offline: &caric_stages::session::Session) -> f32 {
-    max_distance(curve(&u.front, "nose"), &offline.curves(View::Front).get("nose").unwrap().points)
+    max_distance(
+        curve(&u.front, "nose"),
+        &offline.curves(View::Front).get("nose").unwrap().points,
+    )
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -48,19 +52,30 @@ async fn strokes_sent_without_waiting_are_all_applied_and_the_newest_wins() {
     for _ in 0..4 {
         answers.push(updated(draw.answer().await));
     }
-    assert_eq!(answers.iter().map(|u| u.event_index).collect::<Vec<_>>(), [3, 6, 7, 8], "one answer an edit, in order");
+    assert_eq!(
+        answers.iter().map(|u| u.event_index).collect::<Vec<_>>(),
+        [3, 6, 7, 8],
+        "one answer an edit, in order"
+    );
     // The newest always carries the curves.
     let last = answers.last().unwrap();
     assert!(!last.superseded && last.front.is_some());
     for u in &answers {
-        assert_eq!(u.superseded, u.front.is_none(), "a superseded answer carries no curves, any other does");
+        assert_eq!(
+            u.superseded,
+            u.front.is_none(),
+            "a superseded answer carries no curves, any other does"
+        );
     }
     // Replayed offline with the exaggerations where the daemon made them,
     // the curves are the same: no edit was lost or applied twice.
     let mut offline = offline_session(&photo);
     let edits: Vec<SessionEvent> = strokes
         .iter()
-        .map(|(view, stroke)| SessionEvent::Stroke { view: *view, stroke: stroke.clone() })
+        .map(|(view, stroke)| SessionEvent::Stroke {
+            view: *view,
+            stroke: stroke.clone(),
+        })
         .chain([SessionEvent::Undo, SessionEvent::Redo])
         .collect();
     for (edit, u) in edits.iter().zip(&answers) {
@@ -84,7 +99,12 @@ async fn a_crash_in_the_middle_of_a_session_loses_no_accepted_stroke() {
     let o = opened(draw.open(photo.clone()).await);
     let (view, stroke) = &strokes[0];
     let before_crash = updated(draw.stroke(*view, stroke).await);
-    offline.apply(&SessionEvent::Stroke { view: *view, stroke: stroke.clone() }).unwrap();
+    offline
+        .apply(&SessionEvent::Stroke {
+            view: *view,
+            stroke: stroke.clone(),
+        })
+        .unwrap();
     first.kill();
     assert!(draw.next().await.is_err(), "the stream breaks with the daemon");
 
@@ -94,18 +114,30 @@ async fn a_crash_in_the_middle_of_a_session_loses_no_accepted_stroke() {
     let resumed = opened(draw.resume(&o.session_id, &o.token).await);
     assert_eq!(resumed.edits, 1, "the accepted stroke is there");
     assert_eq!(resumed.session_id, o.session_id);
-    assert_eq!(curve(&resumed.front, "nose"), curve(&before_crash.front, "nose"), "and M_c is as its client last saw it");
+    assert_eq!(
+        curve(&resumed.front, "nose"),
+        curve(&before_crash.front, "nose"),
+        "and M_c is as its client last saw it"
+    );
     let (view, stroke) = &strokes[1];
     let u = updated(draw.stroke(*view, stroke).await);
     assert_eq!(u.event_index, 3, "the resumed stream counts its own events from 0");
-    offline.apply(&SessionEvent::Stroke { view: *view, stroke: stroke.clone() }).unwrap();
+    offline
+        .apply(&SessionEvent::Stroke {
+            view: *view,
+            stroke: stroke.clone(),
+        })
+        .unwrap();
     assert!(nose_distance(&u, &offline) < 1e-3, "the session goes on where it was");
 
     // End ends the session: it cannot be resumed any more.
     draw.end().await;
     assert!(draw.next().await.unwrap().is_none());
     let mut again = Draw::new(&mut connect(second.addr).await).await;
-    assert_eq!(refused(again.resume(&o.session_id, &o.token).await).code(), RefusalCode::NoSession);
+    assert_eq!(
+        refused(again.resume(&o.session_id, &o.token).await).code(),
+        RefusalCode::NoSession
+    );
 }
 
 /// A crashed session's journal is a session script that rebuilds, offline
@@ -129,20 +161,32 @@ async fn a_crashed_session_s_journal_replays_offline_to_what_its_client_saw() {
     }
     let answers: Vec<Updated> = updates(&mut draw, 8).await;
     let last = answers.last().unwrap().clone();
-    draw.send(Event::MouthTemplate(MouthTemplate { id: "obama".into() })).await;
+    draw.send(Event::MouthTemplate(MouthTemplate { id: "obama".into() }))
+        .await;
     updated(draw.answer().await);
     first.kill();
 
     let path = config.journal.join(&o.session_id).join("session.jsonl");
     let script = caric_session::read(&path).unwrap_or_else(|e| panic!("the journal is a session script: {e}"));
-    let exaggerations = script.events.iter().filter(|e| matches!(e, caric_session::Event::Exaggerate { .. })).count();
-    assert_eq!(exaggerations, answers.iter().filter(|u| !u.superseded).count(), "one mark an exaggeration");
+    let exaggerations = script
+        .events
+        .iter()
+        .filter(|e| matches!(e, caric_session::Event::Exaggerate { .. }))
+        .count();
+    assert_eq!(
+        exaggerations,
+        answers.iter().filter(|u| !u.superseded).count(),
+        "one mark an exaggeration"
+    );
     let mut offline = offline_session(&photo);
     let replayed = offline.replay(&script);
     assert!(replayed.refused.is_empty(), "{:?}", replayed.refused);
     assert_eq!(replayed.mouth.as_deref(), Some("obama"));
     for name in ["nose", "silhouette", "lips_outer"] {
-        let d = max_distance(curve(&last.front, name), &offline.curves(View::Front).get(name).unwrap().points);
+        let d = max_distance(
+            curve(&last.front, name),
+            &offline.curves(View::Front).get(name).unwrap().points,
+        );
         assert!(d < 1e-3, "{name}: {d} px from what the client saw");
     }
 }
@@ -171,20 +215,39 @@ async fn two_sessions_never_see_each_other() {
     for (view, stroke) in nose_strokes() {
         ua = Some(updated(a.stroke(view, &stroke).await));
     }
-    assert_ne!(curve(&ua.unwrap().front, "nose"), curve(&ob.front, "nose"), "A's nose moved");
+    assert_ne!(
+        curve(&ua.unwrap().front, "nose"),
+        curve(&ob.front, "nose"),
+        "A's nose moved"
+    );
     // B's curves are its own: switching view is an edit, and B's answer is
     // the unedited face's after it, as an offline session of its own gives.
-    b.send(Event::SetView(SetView { view: caric_wire::v1::View::Side.into() })).await;
+    b.send(Event::SetView(SetView {
+        view: caric_wire::v1::View::Side.into(),
+    }))
+    .await;
     let ub = updated(b.answer().await);
     let mut offline = offline_session(&photo);
     offline.apply(&SessionEvent::SwitchView(View::Side)).unwrap();
     assert!(nose_distance(&ub, &offline) < 1e-3);
     // B's token opens nothing of A's.
     let mut thief = Draw::new(&mut client).await;
-    assert_eq!(refused(thief.resume(&oa.session_id, &ob.token).await).code(), RefusalCode::NoSession);
-    let steal = SynthesizeRequest { session_id: oa.session_id.clone(), token: ob.token.clone(), ..Default::default() };
+    assert_eq!(
+        refused(thief.resume(&oa.session_id, &ob.token).await).code(),
+        RefusalCode::NoSession
+    );
+    let steal = SynthesizeRequest {
+        session_id: oa.session_id.clone(),
+        token: ob.token.clone(),
+        ..Default::default()
+    };
     assert_eq!(client.synthesize(steal).await.unwrap_err().code(), Code::NotFound);
-    let send = SendRequest { session_id: oa.session_id.clone(), token: ob.token.clone(), first_event_index: 1, events: vec![] };
+    let send = SendRequest {
+        session_id: oa.session_id.clone(),
+        token: ob.token.clone(),
+        first_event_index: 1,
+        events: vec![],
+    };
     assert_eq!(client.send(send).await.unwrap_err().code(), Code::NotFound);
     // The console sees both sessions, and neither token.
     let snapshot = first_snapshot(addr, |s| s.sessions.len() >= 2).await;
@@ -197,16 +260,33 @@ async fn two_sessions_never_see_each_other() {
 async fn attach_and_send_drive_a_session_as_draw_does() {
     let (_, mut client) = start().await;
     let photo = photo_bytes();
-    let open = Open { photo: Some(open::Photo::PhotoBytes(photo.clone())), ..Default::default() };
-    let mut answers = client.attach(ClientEvent { event: Some(Event::Open(open)) }).await.unwrap().into_inner();
+    let open = Open {
+        photo: Some(open::Photo::PhotoBytes(photo.clone())),
+        ..Default::default()
+    };
+    let mut answers = client
+        .attach(ClientEvent {
+            event: Some(Event::Open(open)),
+        })
+        .await
+        .unwrap()
+        .into_inner();
     let next = |m: Option<caric_wire::v1::ServerEvent>| m.unwrap().event.unwrap();
     let o = opened(next(answers.message().await.unwrap()));
     let mut index = 1;
     let mut offline = offline_session(&photo);
     for (view, stroke) in nose_strokes() {
-        let events: Vec<ClientEvent> = stroke_events(view, &stroke).into_iter().map(|e| ClientEvent { event: Some(e) }).collect();
+        let events: Vec<ClientEvent> = stroke_events(view, &stroke)
+            .into_iter()
+            .map(|e| ClientEvent { event: Some(e) })
+            .collect();
         let n = events.len() as u64;
-        let send = SendRequest { session_id: o.session_id.clone(), token: o.token.clone(), first_event_index: index, events };
+        let send = SendRequest {
+            session_id: o.session_id.clone(),
+            token: o.token.clone(),
+            first_event_index: index,
+            events,
+        };
         client.send(send).await.unwrap();
         index += n;
         let u = updated(next(answers.message().await.unwrap()));
@@ -215,10 +295,24 @@ async fn attach_and_send_drive_a_session_as_draw_does() {
         assert!(nose_distance(&u, &offline) < 1e-3);
     }
     // A Send sent twice (or lost) is refused whole.
-    let undo = || vec![ClientEvent { event: Some(Event::Undo(Undo {})) }];
-    let stale = SendRequest { session_id: o.session_id.clone(), token: o.token.clone(), first_event_index: index - 1, events: undo() };
+    let undo = || {
+        vec![ClientEvent {
+            event: Some(Event::Undo(Undo {})),
+        }]
+    };
+    let stale = SendRequest {
+        session_id: o.session_id.clone(),
+        token: o.token.clone(),
+        first_event_index: index - 1,
+        events: undo(),
+    };
     assert_eq!(client.send(stale).await.unwrap_err().code(), Code::FailedPrecondition);
-    let good = SendRequest { session_id: o.session_id.clone(), token: o.token.clone(), first_event_index: index, events: undo() };
+    let good = SendRequest {
+        session_id: o.session_id.clone(),
+        token: o.token.clone(),
+        first_event_index: index,
+        events: undo(),
+    };
     client.send(good).await.unwrap();
     assert_eq!(updated(next(answers.message().await.unwrap())).event_index, index);
 }
@@ -227,8 +321,13 @@ async fn attach_and_send_drive_a_session_as_draw_does() {
 async fn an_uploaded_photo_opens_sessions_by_id() {
     let (_, mut client) = start().await;
     let photo = photo_bytes();
-    let chunks: Vec<PhotoChunk> =
-        photo.chunks(64 << 10).map(|data| PhotoChunk { total_bytes: photo.len() as u64, data: data.to_vec() }).collect();
+    let chunks: Vec<PhotoChunk> = photo
+        .chunks(64 << 10)
+        .map(|data| PhotoChunk {
+            total_bytes: photo.len() as u64,
+            data: data.to_vec(),
+        })
+        .collect();
     let uploaded = client.upload(tokio_stream::iter(chunks)).await.unwrap().into_inner();
     let sha256 = "0930e3aa8cae5920329c0c8cbc6a2ab70f47b0e67b432875beaa95cbf7e741f6";
     assert_eq!(uploaded.sha256, sha256, "the replay format's checksum of obama.jpg");
@@ -237,19 +336,39 @@ async fn an_uploaded_photo_opens_sessions_by_id() {
     assert_eq!((size.width, size.height), image.dimensions());
     for _ in 0..2 {
         let mut draw = Draw::new(&mut client).await;
-        draw.send(Event::Open(Open { photo: Some(open::Photo::PhotoId(uploaded.photo_id.clone())), ..Default::default() })).await;
+        draw.send(Event::Open(Open {
+            photo: Some(open::Photo::PhotoId(uploaded.photo_id.clone())),
+            ..Default::default()
+        }))
+        .await;
         opened(draw.answer().await);
     }
     let mut draw = Draw::new(&mut client).await;
-    draw.send(Event::Open(Open { photo: Some(open::Photo::PhotoId("0".repeat(32))), ..Default::default() })).await;
+    draw.send(Event::Open(Open {
+        photo: Some(open::Photo::PhotoId("0".repeat(32))),
+        ..Default::default()
+    }))
+    .await;
     let r = refused(draw.answer().await);
     assert_eq!(r.code(), RefusalCode::BadEvent);
     assert!(r.message.contains("no uploaded photo"), "{}", r.message);
     // Not a photo, and fewer bytes than announced, are refused.
-    let text = PhotoChunk { total_bytes: 11, data: b"not a photo".to_vec() };
-    assert_eq!(client.upload(tokio_stream::iter([text])).await.unwrap_err().code(), Code::InvalidArgument);
-    let short = PhotoChunk { total_bytes: 1000, data: photo[..10].to_vec() };
-    assert_eq!(client.upload(tokio_stream::iter([short])).await.unwrap_err().code(), Code::InvalidArgument);
+    let text = PhotoChunk {
+        total_bytes: 11,
+        data: b"not a photo".to_vec(),
+    };
+    assert_eq!(
+        client.upload(tokio_stream::iter([text])).await.unwrap_err().code(),
+        Code::InvalidArgument
+    );
+    let short = PhotoChunk {
+        total_bytes: 1000,
+        data: photo[..10].to_vec(),
+    };
+    assert_eq!(
+        client.upload(tokio_stream::iter([short])).await.unwrap_err().code(),
+        Code::InvalidArgument
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -261,8 +380,12 @@ async fn synthesize_streams_each_stage_then_the_picture_and_the_mesh() {
     for (view, stroke) in nose_strokes() {
         updated(draw.stroke(view, &stroke).await);
     }
-    let request =
-        SynthesizeRequest { session_id: o.session_id.clone(), token: o.token.clone(), format: ImageFormat::Png.into(), include_mesh: true };
+    let request = SynthesizeRequest {
+        session_id: o.session_id.clone(),
+        token: o.token.clone(),
+        format: ImageFormat::Png.into(),
+        include_mesh: true,
+    };
     let mut progress = client.synthesize(request).await.unwrap().into_inner();
     let (mut stages, mut picture, mut mesh, mut done) = (Vec::new(), Vec::new(), Vec::new(), None);
     while let Some(p) = progress.message().await.unwrap() {
@@ -281,15 +404,29 @@ async fn synthesize_streams_each_stage_then_the_picture_and_the_mesh() {
             Progress::Done(d) => done = Some(d),
         }
     }
-    assert_eq!(stages, ["render", "detailEnhance", "3dWarping", "bgFusing", "reShading"]);
+    assert_eq!(
+        stages,
+        ["render", "detailEnhance", "3dWarping", "bgFusing", "reShading"]
+    );
     let done = done.expect("Done ends the stream");
-    let image = caric_imaging::image::load_from_memory_with_format(&picture, caric_imaging::image::ImageFormat::Png).unwrap().to_rgb8();
+    let image = caric_imaging::image::load_from_memory_with_format(&picture, caric_imaging::image::ImageFormat::Png)
+        .unwrap()
+        .to_rgb8();
     let photo_image = decode_photo(&photo, PhotoLimits::default()).unwrap();
-    assert_eq!(image.dimensions(), photo_image.dimensions(), "the photo's full resolution");
+    assert_eq!(
+        image.dimensions(),
+        photo_image.dimensions(),
+        "the photo's full resolution"
+    );
     let size = done.picture_size.unwrap();
     assert_eq!((size.width, size.height), image.dimensions());
     // The face changed, the corners did not.
-    let changed = image.as_raw().iter().zip(photo_image.as_raw()).filter(|(a, b)| a.abs_diff(**b) > 8).count();
+    let changed = image
+        .as_raw()
+        .iter()
+        .zip(photo_image.as_raw())
+        .filter(|(a, b)| a.abs_diff(**b) > 8)
+        .count();
     assert!(changed > 1000, "only {changed} samples changed");
     assert_eq!(image.get_pixel(0, 0), photo_image.get_pixel(0, 0));
     let mesh = String::from_utf8(mesh).unwrap();
@@ -305,9 +442,16 @@ async fn a_client_that_leaves_in_the_middle_of_a_synthesis_cancels_it() {
     let o = opened(draw.open(photo_bytes()).await);
     let (view, stroke) = &nose_strokes()[0];
     updated(draw.stroke(*view, stroke).await);
-    let request = SynthesizeRequest { session_id: o.session_id.clone(), token: o.token.clone(), ..Default::default() };
+    let request = SynthesizeRequest {
+        session_id: o.session_id.clone(),
+        token: o.token.clone(),
+        ..Default::default()
+    };
     let mut progress = client.synthesize(request).await.unwrap().into_inner();
-    assert!(matches!(progress.message().await.unwrap().unwrap().progress, Some(Progress::StageDone(_))));
+    assert!(matches!(
+        progress.message().await.unwrap().unwrap().progress,
+        Some(Progress::StageDone(_))
+    ));
     drop(progress);
     let snapshot = first_snapshot(addr, |s| s.cancelled >= 1).await;
     assert_eq!(snapshot.cancelled, 1);
@@ -318,14 +462,25 @@ async fn a_client_that_leaves_in_the_middle_of_a_synthesis_cancels_it() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn syntheses_are_one_a_session_and_capped_over_the_daemon() {
-    let (_, mut client) = start_with(caricd::Config { max_syntheses: 1, ..config() }).await;
+    let (_, mut client) = start_with(caricd::Config {
+        max_syntheses: 1,
+        ..config()
+    })
+    .await;
     let (mut a, mut b) = (Draw::new(&mut client).await, Draw::new(&mut client).await);
     let (oa, ob) = (opened(a.open(photo_bytes()).await), opened(b.open(photo_bytes()).await));
     let (view, stroke) = &nose_strokes()[0];
     updated(a.stroke(*view, stroke).await);
-    let request = |o: &caric_wire::v1::Opened| SynthesizeRequest { session_id: o.session_id.clone(), token: o.token.clone(), ..Default::default() };
+    let request = |o: &caric_wire::v1::Opened| SynthesizeRequest {
+        session_id: o.session_id.clone(),
+        token: o.token.clone(),
+        ..Default::default()
+    };
     let mut running = client.synthesize(request(&oa)).await.unwrap().into_inner();
-    assert!(matches!(running.message().await.unwrap().unwrap().progress, Some(Progress::StageDone(_))));
+    assert!(matches!(
+        running.message().await.unwrap().unwrap().progress,
+        Some(Progress::StageDone(_))
+    ));
     let again = client.synthesize(request(&oa)).await.unwrap_err();
     assert_eq!(again.code(), Code::ResourceExhausted, "{again}");
     assert!(again.message().contains("under way already"), "{again}");
@@ -360,13 +515,21 @@ async fn a_resumed_session_tells_its_view_mouth_and_ear() {
     let (_, mut client) = start().await;
     let mut draw = Draw::new(&mut client).await;
     let o = opened(draw.open(photo_bytes()).await);
-    assert_eq!((o.view(), o.mouth_template.as_str(), o.ear.clone()), (WireView::Front, "", None));
+    assert_eq!(
+        (o.view(), o.mouth_template.as_str(), o.ear.clone()),
+        (WireView::Front, "", None)
+    );
     let point = |x, y| Point { x, y };
-    let ear = EarEdit { traced: vec![point(300.0, 200.0), point(305.0, 260.0)], redrawn: vec![point(292.0, 198.0), point(296.0, 262.0)] };
+    let ear = EarEdit {
+        traced: vec![point(300.0, 200.0), point(305.0, 260.0)],
+        redrawn: vec![point(292.0, 198.0), point(296.0, 262.0)],
+    };
     for event in [
         Event::MouthTemplate(MouthTemplate { id: "obama".into() }),
         Event::EarEdit(ear.clone()),
-        Event::SetView(SetView { view: WireView::Side.into() }),
+        Event::SetView(SetView {
+            view: WireView::Side.into(),
+        }),
     ] {
         draw.send(event).await;
         updated(draw.answer().await);
@@ -375,7 +538,10 @@ async fn a_resumed_session_tells_its_view_mouth_and_ear() {
     assert!(draw.next().await.unwrap().is_none());
     let mut again = Draw::new(&mut client).await;
     let r = opened(again.resume(&o.session_id, &o.token).await);
-    assert_eq!((r.view(), r.mouth_template.as_str(), r.ear), (WireView::Side, "obama", Some(ear)));
+    assert_eq!(
+        (r.view(), r.mouth_template.as_str(), r.ear),
+        (WireView::Side, "obama", Some(ear))
+    );
     again.end().await;
 }
 
@@ -391,11 +557,25 @@ async fn the_monitor_shows_sessions_latencies_and_counts() {
     refused(draw.answer().await);
     let snapshot = first_snapshot(addr, |s| s.sessions.iter().any(|i| i.events >= 8)).await;
     let info = snapshot.sessions.iter().find(|i| i.session_id == o.session_id).unwrap();
-    assert_eq!((info.events, info.refused), (8, 1), "open, two strokes of three events, one redo");
+    assert_eq!(
+        (info.events, info.refused),
+        (8, 1),
+        "open, two strokes of three events, one redo"
+    );
     assert!(info.peer.starts_with("127.0.0.1:"), "{}", info.peer);
-    assert_eq!(info.photo_size.unwrap().width, decode_photo(&photo_bytes(), PhotoLimits::default()).unwrap().width());
+    assert_eq!(
+        info.photo_size.unwrap().width,
+        decode_photo(&photo_bytes(), PhotoLimits::default()).unwrap().width()
+    );
     assert!(info.last_timings.iter().any(|t| t.stage == "caricInfer" && t.ms > 0.0));
-    let count = |stage: &str| snapshot.stages.iter().find(|h| h.stage == stage).map(|h| h.counts.iter().sum::<u64>()).unwrap();
+    let count = |stage: &str| {
+        snapshot
+            .stages
+            .iter()
+            .find(|h| h.stage == stage)
+            .map(|h| h.counts.iter().sum::<u64>())
+            .unwrap()
+    };
     assert_eq!(count("caricRecon"), 2);
     assert_eq!(count("roundTrip"), 3, "Opened and two strokes (refusals are not timed)");
     assert_eq!(count("shapeRec"), 1);
@@ -408,8 +588,16 @@ async fn the_monitor_shows_sessions_latencies_and_counts() {
 
 /// The first Monitor snapshot for which `wanted` holds (within 20 s).
 async fn first_snapshot(addr: std::net::SocketAddr, wanted: impl Fn(&Snapshot) -> bool) -> Snapshot {
-    let channel = Channel::from_shared(format!("http://{addr}")).unwrap().connect().await.unwrap();
-    let mut watch = MonitorClient::new(channel).watch(WatchRequest { interval_ms: 50 }).await.unwrap().into_inner();
+    let channel = Channel::from_shared(format!("http://{addr}"))
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    let mut watch = MonitorClient::new(channel)
+        .watch(WatchRequest { interval_ms: 50 })
+        .await
+        .unwrap()
+        .into_inner();
     let found = tokio::time::timeout(Duration::from_secs(20), async {
         while let Some(s) = watch.next().await {
             let s = s.unwrap();
@@ -435,7 +623,13 @@ async fn a_journalled_session_keeps_its_face_when_the_faces_are_renumbered() {
     let probe = opened(draw.open(group.clone()).await);
     let f: Face = probe.faces[2];
     let mut draw = Draw::new(&mut connect(first.addr).await).await;
-    draw.send(Event::Open(Open { photo: Some(open::Photo::PhotoBytes(group)), face_index: 2, preview_size: None, face_box: None })).await;
+    draw.send(Event::Open(Open {
+        photo: Some(open::Photo::PhotoBytes(group)),
+        face_index: 2,
+        preview_size: None,
+        face_box: None,
+    }))
+    .await;
     let o = opened(draw.answer().await);
     assert_eq!(o.face_index, 2);
     first.kill();
@@ -445,9 +639,18 @@ async fn a_journalled_session_keeps_its_face_when_the_faces_are_renumbered() {
     let text = std::fs::read_to_string(&script_path).unwrap();
     let script = caric_session::parse(&text, &dir).unwrap();
     assert_eq!(script.face, 2);
-    assert_eq!(script.face_box, Some([f.x, f.y, f.x + f.width, f.y + f.height]), "the journal records the face's box");
+    assert_eq!(
+        script.face_box,
+        Some([f.x, f.y, f.x + f.width, f.y + f.height]),
+        "the journal records the face's box"
+    );
     std::fs::write(&script_path, text.replace("{\"face\":2}", "{\"face\":0}")).unwrap();
-    assert_eq!(caric_session::parse(&std::fs::read_to_string(&script_path).unwrap(), &dir).unwrap().face, 0);
+    assert_eq!(
+        caric_session::parse(&std::fs::read_to_string(&script_path).unwrap(), &dir)
+            .unwrap()
+            .face,
+        0
+    );
 
     let second = Daemon::start(config);
     let mut draw = Draw::new(&mut connect(second.addr).await).await;
@@ -460,7 +663,10 @@ async fn a_journalled_session_keeps_its_face_when_the_faces_are_renumbered() {
 /// its stream stop.
 async fn detached(addr: std::net::SocketAddr, id: &str) {
     let state = caric_wire::v1::SessionState::Detached as i32;
-    first_snapshot(addr, |s| s.sessions.iter().any(|i| i.session_id == id && i.state == state)).await;
+    first_snapshot(addr, |s| {
+        s.sessions.iter().any(|i| i.session_id == id && i.state == state)
+    })
+    .await;
 }
 
 /// Whether `path` is gone within 5 s (a journal is deleted off the hub's
@@ -477,16 +683,35 @@ async fn gone(path: &std::path::Path) -> bool {
 
 /// Resumes `o` on a stream of a new connection: it holds `edits` edits.
 /// Then End ends it: its journal goes, and it cannot be resumed again.
-async fn resumes_then_ends(addr: std::net::SocketAddr, journal: &std::path::Path, o: &caric_wire::v1::Opened, edits: u64, how: &str) {
+async fn resumes_then_ends(
+    addr: std::net::SocketAddr,
+    journal: &std::path::Path,
+    o: &caric_wire::v1::Opened,
+    edits: u64,
+    how: &str,
+) {
     let mut draw = Draw::new(&mut connect(addr).await).await;
     let resumed = opened(draw.resume(&o.session_id, &o.token).await);
-    assert_eq!(resumed.edits, edits, "{how}: the session is there to resume, its stroke in it");
+    assert_eq!(
+        resumed.edits, edits,
+        "{how}: the session is there to resume, its stroke in it"
+    );
     assert!(journal.join(&o.session_id).is_dir(), "{how}: and its journal");
     draw.end().await;
-    assert!(draw.next().await.expect("End ends the stream cleanly").is_none(), "{how}: nothing after End");
+    assert!(
+        draw.next().await.expect("End ends the stream cleanly").is_none(),
+        "{how}: nothing after End"
+    );
     let mut again = Draw::new(&mut connect(addr).await).await;
-    assert_eq!(refused(again.resume(&o.session_id, &o.token).await).code(), RefusalCode::NoSession, "{how}: End ended it");
-    assert!(gone(&journal.join(&o.session_id)).await, "{how}: its journal is deleted");
+    assert_eq!(
+        refused(again.resume(&o.session_id, &o.token).await).code(),
+        RefusalCode::NoSession,
+        "{how}: End ended it"
+    );
+    assert!(
+        gone(&journal.join(&o.session_id)).await,
+        "{how}: its journal is deleted"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -521,8 +746,15 @@ async fn a_session_ends_only_on_end_however_its_stream_stops() {
     let mut request = tonic::Request::new(tokio_stream::wrappers::ReceiverStream::new(rx));
     request.set_timeout(Duration::from_secs(3));
     let mut answers = client.draw(request).await.unwrap().into_inner();
-    let open = Open { photo: Some(open::Photo::PhotoBytes(photo.clone())), ..Default::default() };
-    tx.send(ClientEvent { event: Some(Event::Open(open)) }).await.unwrap();
+    let open = Open {
+        photo: Some(open::Photo::PhotoBytes(photo.clone())),
+        ..Default::default()
+    };
+    tx.send(ClientEvent {
+        event: Some(Event::Open(open)),
+    })
+    .await
+    .unwrap();
     let o = opened(answers.message().await.unwrap().unwrap().event.unwrap());
     for e in stroke_events(view, &stroke) {
         tx.send(ClientEvent { event: Some(e) }).await.unwrap();
@@ -530,7 +762,12 @@ async fn a_session_ends_only_on_end_however_its_stream_stops() {
     updated(answers.message().await.unwrap().unwrap().event.unwrap());
     // At its deadline a gRPC client gives up on the call (grpc-go, grpcio and
     // grpc-web reset the stream); tonic's leaves that to its caller.
-    assert!(tokio::time::timeout(Duration::from_secs(3), answers.message()).await.is_err(), "nothing more to answer");
+    assert!(
+        tokio::time::timeout(Duration::from_secs(3), answers.message())
+            .await
+            .is_err(),
+        "nothing more to answer"
+    );
     drop((answers, tx));
     detached(addr, &o.session_id).await;
     resumes_then_ends(addr, &journal, &o, 1, "past its deadline").await;
@@ -556,14 +793,28 @@ async fn a_session_ends_only_on_end_however_its_stream_stops() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_attach_session_left_without_end_is_ended_after_the_grace_unless_resumed() {
-    let config = caricd::Config { detach_grace_s: 2, ..config() };
+    let config = caricd::Config {
+        detach_grace_s: 2,
+        ..config()
+    };
     let journal = config.journal.clone();
     let (addr, mut client) = start_with(config).await;
     let photo = photo_bytes();
     let attach = |client: &mut caric_wire::v1::caric_client::CaricClient<Channel>| {
-        let open = Open { photo: Some(open::Photo::PhotoBytes(photo.clone())), ..Default::default() };
+        let open = Open {
+            photo: Some(open::Photo::PhotoBytes(photo.clone())),
+            ..Default::default()
+        };
         let mut client = client.clone();
-        async move { client.attach(ClientEvent { event: Some(Event::Open(open)) }).await.unwrap().into_inner() }
+        async move {
+            client
+                .attach(ClientEvent {
+                    event: Some(Event::Open(open)),
+                })
+                .await
+                .unwrap()
+                .into_inner()
+        }
     };
 
     // A tab closed: its Attach stream cancelled. Within the grace a reload
@@ -572,9 +823,23 @@ async fn an_attach_session_left_without_end_is_ended_after_the_grace_unless_resu
     let o = opened(answers.message().await.unwrap().unwrap().event.unwrap());
     drop(answers);
     detached(addr, &o.session_id).await;
-    let resume = caric_wire::v1::Resume { session_id: o.session_id.clone(), token: o.token.clone(), preview_size: None };
-    let mut again = client.attach(ClientEvent { event: Some(Event::Resume(resume)) }).await.unwrap().into_inner();
-    assert_eq!(opened(again.message().await.unwrap().unwrap().event.unwrap()).session_id, o.session_id, "a reload within the grace resumes it");
+    let resume = caric_wire::v1::Resume {
+        session_id: o.session_id.clone(),
+        token: o.token.clone(),
+        preview_size: None,
+    };
+    let mut again = client
+        .attach(ClientEvent {
+            event: Some(Event::Resume(resume)),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(
+        opened(again.message().await.unwrap().unwrap().event.unwrap()).session_id,
+        o.session_id,
+        "a reload within the grace resumes it"
+    );
     // …and the resumed one, left again, is ended once the grace is over:
     // its slot, its memory and its photo on disk given back.
     drop(again);
@@ -593,10 +858,23 @@ async fn an_attach_session_left_without_end_is_ended_after_the_grace_unless_resu
     // End sent through Send ends an Attach session at once.
     let mut answers = attach(&mut client).await;
     let o = opened(answers.message().await.unwrap().unwrap().event.unwrap());
-    let end = SendRequest { session_id: o.session_id.clone(), token: o.token.clone(), first_event_index: 1, events: vec![ClientEvent { event: Some(Event::End(caric_wire::v1::End {})) }] };
+    let end = SendRequest {
+        session_id: o.session_id.clone(),
+        token: o.token.clone(),
+        first_event_index: 1,
+        events: vec![ClientEvent {
+            event: Some(Event::End(caric_wire::v1::End {})),
+        }],
+    };
     client.send(end).await.unwrap();
-    assert!(answers.message().await.unwrap().is_none(), "End ends the Attach stream cleanly");
-    assert!(gone(&journal.join(&o.session_id)).await, "and the session with its journal");
+    assert!(
+        answers.message().await.unwrap().is_none(),
+        "End ends the Attach stream cleanly"
+    );
+    assert!(
+        gone(&journal.join(&o.session_id)).await,
+        "and the session with its journal"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -617,11 +895,25 @@ async fn a_session_that_does_not_restore_is_set_aside_and_the_others_serve() {
 
     let second = Daemon::start(config);
     let mut again = Draw::new(&mut connect(second.addr).await).await;
-    assert_eq!(opened(again.resume(&oa.session_id, &oa.token).await).edits, 1, "A is restored");
+    assert_eq!(
+        opened(again.resume(&oa.session_id, &oa.token).await).edits,
+        1,
+        "A is restored"
+    );
     let mut lost = Draw::new(&mut connect(second.addr).await).await;
-    assert_eq!(refused(lost.resume(&ob.session_id, &ob.token).await).code(), RefusalCode::NoSession, "B is not served");
-    assert!(journal.join(&ob.session_id).is_dir(), "B's journal is kept, to be looked at");
-    let snapshot = first_snapshot(second.addr, |s| s.sessions.iter().any(|i| i.session_id == oa.session_id)).await;
+    assert_eq!(
+        refused(lost.resume(&ob.session_id, &ob.token).await).code(),
+        RefusalCode::NoSession,
+        "B is not served"
+    );
+    assert!(
+        journal.join(&ob.session_id).is_dir(),
+        "B's journal is kept, to be looked at"
+    );
+    let snapshot = first_snapshot(second.addr, |s| {
+        s.sessions.iter().any(|i| i.session_id == oa.session_id)
+    })
+    .await;
     assert_eq!(snapshot.set_aside, 1, "the console hears of it");
     again.end().await;
 }
@@ -633,13 +925,23 @@ async fn the_journalled_photo_keeps_its_pixels_and_loses_its_metadata() {
     let (_, mut client) = start_with(config).await;
     let photo = photo_bytes();
     let has = |hay: &[u8], needle: &[u8]| hay.windows(needle.len()).any(|w| w == needle);
-    assert!(has(&photo, b"Exif") && has(&photo, b"ns.adobe.com/xap"), "the fixture carries EXIF and XMP");
+    assert!(
+        has(&photo, b"Exif") && has(&photo, b"ns.adobe.com/xap"),
+        "the fixture carries EXIF and XMP"
+    );
     let mut draw = Draw::new(&mut client).await;
     let o = opened(draw.open(photo.clone()).await);
     let kept = std::fs::read(journal.join(&o.session_id).join("photo")).unwrap();
-    assert!(!has(&kept, b"Exif") && !has(&kept, b"ns.adobe.com/xap"), "neither is kept");
+    assert!(
+        !has(&kept, b"Exif") && !has(&kept, b"ns.adobe.com/xap"),
+        "neither is kept"
+    );
     let limits = PhotoLimits::default();
-    assert_eq!(decode_photo(&kept, limits).unwrap(), decode_photo(&photo, limits).unwrap(), "the same pixels");
+    assert_eq!(
+        decode_photo(&kept, limits).unwrap(),
+        decode_photo(&photo, limits).unwrap(),
+        "the same pixels"
+    );
     draw.end().await;
 }
 
@@ -650,15 +952,29 @@ async fn a_resumed_session_s_opened_carries_its_preview() {
     let (view, stroke) = nose_strokes().remove(0);
     let mut draw = Draw::new(&mut client).await;
     let o = opened(draw.open_with_preview(photo.clone(), Some((455, 568))).await);
-    assert_eq!(caric_imaging::image::load_from_memory(&o.preview_jpeg).unwrap().width(), 455, "Opened shows the photo at the size asked");
+    assert_eq!(
+        caric_imaging::image::load_from_memory(&o.preview_jpeg).unwrap().width(),
+        455,
+        "Opened shows the photo at the size asked"
+    );
     let u = updated(draw.stroke(view, &stroke).await);
     draw.close();
     assert!(draw.next().await.unwrap().is_none());
     let mut again = Draw::new(&mut connect(addr).await).await;
-    let resume = caric_wire::v1::Resume { session_id: o.session_id.clone(), token: o.token.clone(), preview_size: Some(caric_wire::v1::Size { width: 455, height: 568 }) };
+    let resume = caric_wire::v1::Resume {
+        session_id: o.session_id.clone(),
+        token: o.token.clone(),
+        preview_size: Some(caric_wire::v1::Size {
+            width: 455,
+            height: 568,
+        }),
+    };
     again.send(Event::Resume(resume)).await;
     let r = opened(again.answer().await);
-    assert_eq!(r.preview_jpeg, u.preview_jpeg, "the resumed session's preview is its last, with the stroke");
+    assert_eq!(
+        r.preview_jpeg, u.preview_jpeg,
+        "the resumed session's preview is its last, with the stroke"
+    );
     assert_ne!(r.preview_jpeg, o.preview_jpeg);
     again.end().await;
 }

@@ -4,14 +4,14 @@
 
 use std::path::PathBuf;
 
-use caric_imaging::{Border, Plane, PhotoLimits, read_photo, sample_bilinear};
-use glam::Vec2;
+use caric_imaging::{Border, PhotoLimits, Plane, read_photo, sample_bilinear};
 use caric_stages::caric_infer::Exaggeration;
 use caric_stages::detail_enhance::{self, DetailNet};
 use caric_stages::render::render;
 use caric_stages::session::Session;
 use caric_stages::synthesis::PhotoSynthesis;
 use caric_stages::{FaceFit, ShapeRec, ShapeRecOptions};
+use glam::Vec2;
 
 fn fixture(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(name)
@@ -66,27 +66,44 @@ fn every_example_script_changes_the_face_where_it_edits_and_not_the_far_backgrou
     let (w, h) = (photo.width, photo.height);
     let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, w, h).unwrap();
     let nv = topo.refined.num_vertices();
-    let (lo, hi) = fit.mesh.vtx2xyz.iter().fold(([f32::MAX; 2], [f32::MIN; 2]), |(lo, hi), p| {
-        ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
-    });
+    let (lo, hi) = fit
+        .mesh
+        .vtx2xyz
+        .iter()
+        .fold(([f32::MAX; 2], [f32::MIN; 2]), |(lo, hi), p| {
+            ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
+        });
     let grow = (hi[0] - lo[0]).max(hi[1] - lo[1]);
     let beyond = |x: f32, y: f32| x < lo[0] - grow || x > hi[0] + grow || y < lo[1] - grow || y > hi[1] + grow;
-    for name in ["obama_enlarge_nose.jsonl", "obama_widen_jaw.jsonl", "obama_raise_brows.jsonl"] {
-        let script = caric_session::read(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts").join(name)).unwrap();
-        let mut session = Session::new(topo.clone(), fit.clone(), w as u32, h as u32, Exaggeration::NaiveDeform).unwrap();
+    for name in [
+        "obama_enlarge_nose.jsonl",
+        "obama_widen_jaw.jsonl",
+        "obama_raise_brows.jsonl",
+    ] {
+        let script =
+            caric_session::read(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts").join(name)).unwrap();
+        let mut session =
+            Session::new(topo.clone(), fit.clone(), w as u32, h as u32, Exaggeration::NaiveDeform).unwrap();
         assert!(session.replay(&script).refused.is_empty(), "{name}");
         let mc = session.mesh();
         let mut stages = Vec::new();
-        let s = per_photo.synthesize(&topo, &photo, mc, &detailnet, |stage, _| stages.push(stage)).unwrap();
+        let s = per_photo
+            .synthesize(&topo, &photo, mc, &detailnet, |stage, _| stages.push(stage))
+            .unwrap();
         assert_eq!(stages.len(), 5, "{name}: progress after every stage");
         let out = &s.result;
         assert_eq!((out.width, out.height), (w, h));
-        assert!(out.data.iter().flatten().all(|c| c.is_finite() && (0.0..=255.0).contains(c)), "{name}");
+        assert!(
+            out.data
+                .iter()
+                .flatten()
+                .all(|c| c.is_finite() && (0.0..=255.0).contains(c)),
+            "{name}"
+        );
 
         // Where the face moved: within 4 px of a vertex that moved 2 px or more.
         let mut edited = Plane::filled(w, h, false);
-        for v in 0..nv {
-            let (p, q) = (fit.mesh.vtx2xyz[v], mc[v]);
+        for (p, q) in fit.mesh.vtx2xyz.iter().zip(&mc[..nv]) {
             if (p[0] - q[0]).hypot(p[1] - q[1]) >= 2.0 {
                 let (x, y) = (q[0].round() as i64, q[1].round() as i64);
                 for yy in (y - 4).max(0)..(y + 5).min(h as i64) {
@@ -110,11 +127,22 @@ fn every_example_script_changes_the_face_where_it_edits_and_not_the_far_backgrou
             }
         }
         let (edited_mean, far_mean) = (e_sum / e_n.max(1) as f32, far_sum / far_n.max(1) as f32);
-        println!("{name}: edited region ({e_n} px) mean |ΔI| {edited_mean:.2}; far background ({far_n} px) mean {far_mean:.3}, max {far_max:.2}");
+        println!(
+            "{name}: edited region ({e_n} px) mean |ΔI| {edited_mean:.2}; far background ({far_n} px) mean {far_mean:.3}, max {far_max:.2}"
+        );
         assert!(e_n > 200, "{name}: the script moved almost nothing ({e_n} px)");
-        assert!(edited_mean > 4.0, "{name}: the edited region barely changed: {edited_mean}");
-        assert!(far_n > 10_000, "{name}: the photo has little beyond the face's surroundings ({far_n} px)");
-        assert_eq!(far_max, 0.0, "{name}: the background beyond the face's surroundings changed (mean {far_mean})");
+        assert!(
+            edited_mean > 4.0,
+            "{name}: the edited region barely changed: {edited_mean}"
+        );
+        assert!(
+            far_n > 10_000,
+            "{name}: the photo has little beyond the face's surroundings ({far_n} px)"
+        );
+        assert_eq!(
+            far_max, 0.0,
+            "{name}: the background beyond the face's surroundings changed (mean {far_mean})"
+        );
     }
 }
 
@@ -128,12 +156,22 @@ fn a_session_keeps_its_last_synthesis() {
     let mut session = Session::new(sr.topology().clone(), fit, w, h, Exaggeration::NaiveDeform).unwrap();
     assert!(session.last_synthesis().is_none());
     let mut runs = 0;
-    let first = session.synthesize(&photo, &detailnet, |_, _| runs += 1).unwrap().result.clone();
+    let first = session
+        .synthesize(&photo, &detailnet, |_, _| runs += 1)
+        .unwrap()
+        .result
+        .clone();
     session.synthesize(&photo, &detailnet, |_, _| runs += 1).unwrap();
     assert_eq!(runs, 5, "the second request re-ran stages");
-    let script = caric_session::read(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/obama_enlarge_nose.jsonl")).unwrap();
+    let script =
+        caric_session::read(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/obama_enlarge_nose.jsonl"))
+            .unwrap();
     assert!(session.replay(&script).refused.is_empty());
-    let second = session.synthesize(&photo, &detailnet, |_, _| runs += 1).unwrap().result.clone();
+    let second = session
+        .synthesize(&photo, &detailnet, |_, _| runs += 1)
+        .unwrap()
+        .result
+        .clone();
     assert_eq!(runs, 10);
     assert_ne!(first, second);
     assert_eq!(session.last_synthesis().unwrap().result, second);
@@ -146,7 +184,14 @@ fn a_session_keeps_its_last_synthesis() {
 fn the_preview_is_the_warp_at_the_clients_size() {
     let (sr, fit, photo) = fit("obama.jpg");
     let (w, h) = (photo.width, photo.height);
-    let mut session = Session::new(sr.topology().clone(), fit, w as u32, h as u32, Exaggeration::NaiveDeform).unwrap();
+    let mut session = Session::new(
+        sr.topology().clone(),
+        fit,
+        w as u32,
+        h as u32,
+        Exaggeration::NaiveDeform,
+    )
+    .unwrap();
     let (pw, ph) = (w / 2, h / 2);
     let before = session.preview(&photo, pw, ph).unwrap();
     assert_eq!((before.width, before.height), (pw, ph));
@@ -154,21 +199,36 @@ fn the_preview_is_the_warp_at_the_clients_size() {
     // Unedited: the photo scaled, sampled bilinearly at each preview pixel's centre.
     let (qx, qy) = (w as f32 / pw as f32, h as f32 / ph as f32);
     for (x, y) in [(10, 10), (pw / 2, ph / 3), (pw - 5, ph - 5)] {
-        let want = sample_bilinear(&photo, Vec2::new((x as f32 + 0.5) * qx, (y as f32 + 0.5) * qy), Border::Replicate);
+        let want = sample_bilinear(
+            &photo,
+            Vec2::new((x as f32 + 0.5) * qx, (y as f32 + 0.5) * qy),
+            Border::Replicate,
+        );
         let got = before.get(x, y);
-        assert!((0..3).all(|k| (got[k] - want[k]).abs() < 0.01), "({x}, {y}): {got:?} vs {want:?}");
+        assert!(
+            (0..3).all(|k| (got[k] - want[k]).abs() < 0.01),
+            "({x}, {y}): {got:?} vs {want:?}"
+        );
     }
-    let script = caric_session::read(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/obama_enlarge_nose.jsonl")).unwrap();
+    let script =
+        caric_session::read(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/obama_enlarge_nose.jsonl"))
+            .unwrap();
     assert!(session.replay(&script).refused.is_empty());
     let after = session.preview(&photo, pw, ph).unwrap();
     let full = session.preview(&photo, w, h).unwrap();
-    let changed = (0..pw * ph).filter(|&i| (0..3).any(|k| (after.data[i][k] - before.data[i][k]).abs() > 2.0)).count();
+    let changed = (0..pw * ph)
+        .filter(|&i| (0..3).any(|k| (after.data[i][k] - before.data[i][k]).abs() > 2.0))
+        .count();
     assert!(changed > 1000, "the nose edit changed {changed} preview pixels");
     // Half size agrees with the full-size warp, block for block, on the mean.
     let (mut d, mut n) = (0.0f32, 0);
     for y in 0..ph {
         for x in 0..pw {
-            let block = (at(&full, 2 * x, 2 * y) + at(&full, 2 * x + 1, 2 * y) + at(&full, 2 * x, 2 * y + 1) + at(&full, 2 * x + 1, 2 * y + 1)) / 4.0;
+            let block = (at(&full, 2 * x, 2 * y)
+                + at(&full, 2 * x + 1, 2 * y)
+                + at(&full, 2 * x, 2 * y + 1)
+                + at(&full, 2 * x + 1, 2 * y + 1))
+                / 4.0;
             d += (at(&after, x, y) - block).abs();
             n += 1;
         }
@@ -190,29 +250,55 @@ fn a_large_photo_synthesizes_at_full_size_and_its_coarse_cut_fuses_as_the_full_o
     use glam::Vec3;
 
     let small = read_photo(&fixture("obama.jpg"), PhotoLimits::default()).unwrap();
-    let img = imageops::resize(&small, small.width() * 5 / 2, small.height() * 5 / 2, imageops::FilterType::Triangle);
+    let img = imageops::resize(
+        &small,
+        small.width() * 5 / 2,
+        small.height() * 5 / 2,
+        imageops::FilterType::Triangle,
+    );
     let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
     let fit = sr.run(&img).unwrap().remove(0);
     let topo = sr.topology().clone();
     let photo = Plane::from_rgb(&img);
     let (w, h) = (photo.width, photo.height);
     let level = &topo.refined;
-    let recon = CaricRecon::new(&topo, &fit.mesh.vtx2xyz, &fit.frame, &view_vertices(level, View::Front), &view_vertices(level, View::Side)).unwrap();
+    let recon = CaricRecon::new(
+        &topo,
+        &fit.mesh.vtx2xyz,
+        &fit.frame,
+        &view_vertices(level, View::Front),
+        &view_vertices(level, View::Side),
+    )
+    .unwrap();
     // λ: the nose and the jaw exaggerated (bumps in canonical mm).
     let canon = |p: [f32; 3]| fit.frame.to_canonical(Vec3::from(p));
     let (tip, chin) = (canon(fit.landmarks.vtx2xyz[4]), canon(fit.landmarks.vtx2xyz[152]));
     let bump = |p: Vec3, c: Vec3, s: f32| f64::from((-(p.distance_squared(c)) / (2.0 * s * s)).exp());
-    let lambda: Vec<f64> = fit.mesh.vtx2xyz.iter().map(|&p| 1.0 + 1.0 * bump(canon(p), tip, 10.0) + 0.6 * bump(canon(p), chin, 30.0)).collect();
-    let mc: Vec<[f32; 3]> = recon.exaggerate(&lambda).unwrap().iter().map(|p| p.map(|c| c as f32)).collect();
+    let lambda: Vec<f64> = fit
+        .mesh
+        .vtx2xyz
+        .iter()
+        .map(|&p| 1.0 + 1.0 * bump(canon(p), tip, 10.0) + 0.6 * bump(canon(p), chin, 30.0))
+        .collect();
+    let mc: Vec<[f32; 3]> = recon
+        .exaggerate(&lambda)
+        .unwrap()
+        .iter()
+        .map(|p| p.map(|c| c as f32))
+        .collect();
     let detailnet = DetailNet::load(&detail_enhance::default_path()).unwrap();
     let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, w, h).unwrap();
     let s = per_photo.synthesize(&topo, &photo, &mc, &detailnet, |_, _| ()).unwrap();
     assert_eq!((s.result.width, s.result.height), (w, h));
     let window = s.window;
     // Beyond the mesh's box grown by its own size, as for the portrait.
-    let (lo, hi) = fit.mesh.vtx2xyz.iter().fold(([f32::MAX; 2], [f32::MIN; 2]), |(lo, hi), p| {
-        ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
-    });
+    let (lo, hi) = fit
+        .mesh
+        .vtx2xyz
+        .iter()
+        .fold(([f32::MAX; 2], [f32::MIN; 2]), |(lo, hi), p| {
+            ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
+        });
     let grow = (hi[0] - lo[0]).max(hi[1] - lo[1]);
     let far: Vec<usize> = (0..w * h)
         .filter(|&i| {
@@ -221,24 +307,63 @@ fn a_large_photo_synthesizes_at_full_size_and_its_coarse_cut_fuses_as_the_full_o
         })
         .collect();
     assert!(far.len() > 50_000, "{} far pixels", far.len());
-    let far_max = far.iter().map(|&i| (0..3).map(|k| (s.result.data[i][k] - photo.data[i][k]).abs()).fold(0.0, f32::max)).fold(0.0, f32::max);
+    let far_max = far
+        .iter()
+        .map(|&i| {
+            (0..3)
+                .map(|k| (s.result.data[i][k] - photo.data[i][k]).abs())
+                .fold(0.0, f32::max)
+        })
+        .fold(0.0, f32::max);
     assert_eq!(far_max, 0.0, "the background far from the face changed");
 
     // The face's box is well over the cut size: the coarse cut ran.
     let face_side = window.width().max(window.height());
-    assert!(face_side > 2 * FusingParams::default().cut_size, "window {face_side} px");
+    assert!(
+        face_side > 2 * FusingParams::default().cut_size,
+        "window {face_side} px"
+    );
     let bg = s.warped.crop(window);
-    let full = bg_fusing(&s.enhanced, &s.face, &bg, &s.keep_bg, &FusingParams { cut_size: usize::MAX, ..FusingParams::default() }).unwrap();
+    let full = bg_fusing(
+        &s.enhanced,
+        &s.face,
+        &bg,
+        &s.keep_bg,
+        &FusingParams {
+            cut_size: usize::MAX,
+            ..FusingParams::default()
+        },
+    )
+    .unwrap();
     let coarse = &s.fused;
-    let mut d: Vec<f32> = full.image.data.iter().zip(&coarse.image.data).map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).abs()).sum::<f32>() / 3.0).collect();
+    let mut d: Vec<f32> = full
+        .image
+        .data
+        .iter()
+        .zip(&coarse.image.data)
+        .map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).abs()).sum::<f32>() / 3.0)
+        .collect();
     let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("large-photo");
     std::fs::create_dir_all(&out).unwrap();
-    for (name, plane) in [("fused_coarse_cut.png", &coarse.image), ("fused_full_cut.png", &full.image), ("result.png", &s.result)] {
+    for (name, plane) in [
+        ("fused_coarse_cut.png", &coarse.image),
+        ("fused_full_cut.png", &full.image),
+        ("result.png", &s.result),
+    ] {
         plane.to_rgb().save(out.join(name)).unwrap();
     }
     let mean = d.iter().sum::<f32>() / d.len() as f32;
     d.sort_by(f32::total_cmp);
     let p99 = d[d.len() * 99 / 100];
-    println!("coarse vs full cut over the {}×{} window: mean |Δ| {mean:.3}, p99 {p99:.2}, max {:.1} (pictures in {})", window.width(), window.height(), d[d.len() - 1], out.display());
-    assert!(mean < 0.5 && p99 < 4.0, "coarse cut fuses unlike the full one: mean {mean}, p99 {p99}");
+    println!(
+        "coarse vs full cut over the {}×{} window: mean |Δ| {mean:.3}, p99 {p99:.2}, max {:.1} (pictures in {})",
+        window.width(),
+        window.height(),
+        d[d.len() - 1],
+        out.display()
+    );
+    assert!(
+        mean < 0.5 && p99 < 4.0,
+        "coarse cut fuses unlike the full one: mean {mean}, p99 {p99}"
+    );
 }

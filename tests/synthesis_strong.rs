@@ -87,12 +87,7 @@ fn warp_measures(grid: &DeformedGrid) -> WarpMeasures {
     let min_det = grid
         .tri2vtx
         .iter()
-        .filter_map(|t| {
-            deformation_gradient(
-                t.map(|v| f64s(grid.rest[v])),
-                t.map(|v| f64s(grid.deformed[v])),
-            )
-        })
+        .filter_map(|t| deformation_gradient(t.map(|v| f64s(grid.rest[v])), t.map(|v| f64s(grid.deformed[v]))))
         .map(|j| j[0][0] * j[1][1] - j[0][1] * j[1][0])
         .fold(f64::INFINITY, f64::min);
     let r = grid.region;
@@ -139,7 +134,12 @@ fn warp_measures(grid: &DeformedGrid) -> WarpMeasures {
     }
     bends.sort_by(f32::total_cmp);
     let bend = bends[(bends.len() - 1) * 999 / 1000];
-    WarpMeasures { min_det, max_jump, torn: torn as f32 / (w * h) as f32, bend }
+    WarpMeasures {
+        min_det,
+        max_jump,
+        torn: torn as f32 / (w * h) as f32,
+        bend,
+    }
 }
 
 /// (p95 of I_c's step across the seam, p95 of I^b_c's across the same pairs).
@@ -205,7 +205,10 @@ fn detail_measures(s: &Synthesis, topo: &FaceTopology, m: &[[f32; 3]], mc: &[[f3
     let grey = |img: &Plane<[f32; 3]>, i: usize| img.data[i].iter().sum::<f32>() / 3.0;
     let hf = |img: &Plane<[f32; 3]>, i: usize| {
         let (x, y) = (i % w, i / w);
-        let mean = (0..9).map(|k| grey(img, (y + k / 3 - 1) * w + x + k % 3 - 1)).sum::<f32>() / 9.0;
+        let mean = (0..9)
+            .map(|k| grey(img, (y + k / 3 - 1) * w + x + k % 3 - 1))
+            .sum::<f32>()
+            / 9.0;
         (grey(img, i) - mean).powi(2)
     };
     let (mut sums, mut counts) = ([[0.0f64; 2]; 2], [0usize; 2]);
@@ -299,11 +302,7 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
         let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, w, h).unwrap();
         let nose_tip = [fit.mesh.vtx2xyz[4][0], fit.mesh.vtx2xyz[4][1]];
         let own = front_curves(&topo.refined, &fit.mesh.vtx2xyz);
-        let own: Vec<(&str, Vec<[f32; 2]>)> = own
-            .curves
-            .iter()
-            .map(|(k, c)| (*k, c.points.clone()))
-            .collect();
+        let own: Vec<(&str, Vec<[f32; 2]>)> = own.curves.iter().map(|(k, c)| (*k, c.points.clone())).collect();
         let width = fit.detection.bbox[2] - fit.detection.bbox[0];
         // The fitter's own error: the unedited synthesis against the photo's curves.
         let unedited = per_photo
@@ -318,15 +317,17 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
                 context.clone(),
                 &fit,
             );
-            let mut session =
-                Session::new(topo.clone(), fit.clone(), w as u32, h as u32, exaggeration).unwrap();
+            let mut session = Session::new(topo.clone(), fit.clone(), w as u32, h as u32, exaggeration).unwrap();
             let replayed = session.replay(&script);
             assert!(replayed.refused.is_empty(), "{name}: {:?}", replayed.refused);
             let mc = session.mesh();
-            let s = per_photo
-                .synthesize(&topo, &photo, mc, &detailnet, |_, _| ())
-                .unwrap();
-            let WarpMeasures { min_det, max_jump, torn, bend } = warp_measures(&s.grid);
+            let s = per_photo.synthesize(&topo, &photo, mc, &detailnet, |_, _| ()).unwrap();
+            let WarpMeasures {
+                min_det,
+                max_jump,
+                torn,
+                bend,
+            } = warp_measures(&s.grid);
             let grid = &s.grid;
             let (seam, seam_photo) = seam_measures(&s);
             let chroma = chroma_measure(&s);
@@ -339,11 +340,21 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
             // The side view's edit is drawn on the profile, which the front
             // view's fit cannot be held to.
             let front = edit != "nose_forward";
-            let err = if front { curve_error(&mut sr, &topo, &s.result, nose_tip, &drawn) } else { base };
+            let err = if front {
+                curve_error(&mut sr, &topo, &s.result, nose_tip, &drawn)
+            } else {
+                base
+            };
             // The paper's 2D-Warping baseline of the same edit: the photo's own
             // pixels pulled onto the drawing, for what the fit can see there.
-            let curve_vtx: Vec<usize> = CurveName::ALL.iter().flat_map(|&c| topo.refined.curve(c).vertices.clone()).collect();
-            let from: Vec<[f32; 2]> = curve_vtx.iter().map(|&v| [fit.mesh.vtx2xyz[v][0], fit.mesh.vtx2xyz[v][1]]).collect();
+            let curve_vtx: Vec<usize> = CurveName::ALL
+                .iter()
+                .flat_map(|&c| topo.refined.curve(c).vertices.clone())
+                .collect();
+            let from: Vec<[f32; 2]> = curve_vtx
+                .iter()
+                .map(|&v| [fit.mesh.vtx2xyz[v][0], fit.mesh.vtx2xyz[v][1]])
+                .collect();
             let to: Vec<[f32; 2]> = curve_vtx.iter().map(|&v| [mc[v][0], mc[v][1]]).collect();
             let err_2d = if front {
                 let baseline = warp_2d(&photo, &from, &to, &WarpOptions::default()).unwrap();
@@ -360,7 +371,15 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
             let mesh_curves = session.curves(View::Front);
             let mesh_err = ["silhouette", "nose"].map(|key| {
                 let d = &drawn.iter().find(|(k, _)| *k == key).unwrap().1;
-                median(mesh_curves.get(key).unwrap().points.iter().map(|&p| to_closed(p, d)).collect())
+                median(
+                    mesh_curves
+                        .get(key)
+                        .unwrap()
+                        .points
+                        .iter()
+                        .map(|&p| to_closed(p, d))
+                        .collect(),
+                )
             });
             let excess_2d = [err_2d[0] - base[0], err_2d[1] - base[1]].map(|e| e / width);
             let excess = [err[0] - base[0], err[1] - base[1]].map(|e| e / width);
@@ -401,7 +420,10 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
             // jaw's rim light and an ear's edge.
             check(
                 bend * width <= 36.0,
-                format!("the warp's gradient changes by {:.1} per face width from a pixel to the next (p99.9)", bend * width),
+                format!(
+                    "the warp's gradient changes by {:.1} per face width from a pixel to the next (p99.9)",
+                    bend * width
+                ),
             );
             check(
                 seam <= 1.5 * seam_photo.max(2.0),
@@ -411,7 +433,10 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
                 chroma <= 3.0,
                 format!("reShading shifts the face's chroma by {chroma:.2} (p95 Δab)"),
             );
-            check(mesh_err.iter().all(|&e| e <= 0.5), format!("M_c's own curves lie {mesh_err:?} px from the drawing"));
+            check(
+                mesh_err.iter().all(|&e| e <= 0.5),
+                format!("M_c's own curves lie {mesh_err:?} px from the drawing"),
+            );
             // The fit's readings are held to the drawing only for front-view
             // edits (the side view's is drawn on the profile).
             if front {

@@ -15,7 +15,11 @@ pub enum Action {
     /// The daemon's newest snapshot.
     Snapshot(Snapshot),
     /// The monitor stream failed or ended; the next try is in `retry_in`.
-    Disconnected { error: String, retry_in: Duration, attempt: u32 },
+    Disconnected {
+        error: String,
+        retry_in: Duration,
+        attempt: u32,
+    },
     /// `elapsed` passed since the last tick.
     Tick(Duration),
     Up,
@@ -49,7 +53,11 @@ pub enum Link {
     /// Snapshots are arriving.
     Live,
     /// The stream broke; the monitor task tries again in `retry_in`.
-    Reconnecting { error: String, retry_in: Duration, attempt: u32 },
+    Reconnecting {
+        error: String,
+        retry_in: Duration,
+        attempt: u32,
+    },
 }
 
 /// The selected row of the sessions table: by id, so that it follows its
@@ -102,13 +110,20 @@ impl App {
     /// Selects row `index`, clamped to the table (none when it is empty).
     fn select(&mut self, index: usize) {
         let index = index.min(self.sessions().len().saturating_sub(1));
-        self.selected = self.sessions().get(index).map(|s| Selection { id: s.session_id.clone(), index });
+        self.selected = self.sessions().get(index).map(|s| Selection {
+            id: s.session_id.clone(),
+            index,
+        });
     }
 
     /// Moves the selection by `step` rows, clamped to the table; in the
     /// detail view, the detail follows it.
     fn step(&mut self, step: isize) {
-        self.select(self.selected.as_ref().map_or(0, |s| s.index.saturating_add_signed(step)));
+        self.select(
+            self.selected
+                .as_ref()
+                .map_or(0, |s| s.index.saturating_add_signed(step)),
+        );
         if let (View::Detail(id), Some(s)) = (&mut self.view, &self.selected) {
             id.clone_from(&s.id);
         }
@@ -127,7 +142,11 @@ impl App {
         // the same row (clamped); with none selected, take the first.
         let index = match &self.selected {
             None => 0,
-            Some(s) => self.sessions().iter().position(|i| i.session_id == s.id).unwrap_or(s.index),
+            Some(s) => self
+                .sessions()
+                .iter()
+                .position(|i| i.session_id == s.id)
+                .unwrap_or(s.index),
         };
         self.select(index);
     }
@@ -137,7 +156,17 @@ impl App {
 pub fn update(app: &mut App, action: Action) {
     match action {
         Action::Snapshot(snapshot) => app.receive(snapshot),
-        Action::Disconnected { error, retry_in, attempt } => app.link = Link::Reconnecting { error, retry_in, attempt },
+        Action::Disconnected {
+            error,
+            retry_in,
+            attempt,
+        } => {
+            app.link = Link::Reconnecting {
+                error,
+                retry_in,
+                attempt,
+            }
+        }
         Action::Tick(elapsed) => {
             if let Link::Reconnecting { retry_in, .. } = &mut app.link {
                 *retry_in = retry_in.saturating_sub(elapsed);

@@ -38,7 +38,11 @@ pub async fn run(watch: Watch) -> Result<(), ConsoleError> {
     Ok(result?)
 }
 
-async fn event_loop(terminal: &mut DefaultTerminal, mut app: App, mut received: mpsc::Receiver<Action>) -> std::io::Result<()> {
+async fn event_loop(
+    terminal: &mut DefaultTerminal,
+    mut app: App,
+    mut received: mpsc::Receiver<Action>,
+) -> std::io::Result<()> {
     let mut keys = EventStream::new();
     let mut tick = tokio::time::interval(TICK);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);

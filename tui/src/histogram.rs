@@ -30,7 +30,10 @@ pub enum HistogramError {
 pub fn quantile(h: &StageHistogram, q: f64) -> Result<Option<Estimate>, HistogramError> {
     let (bounds, counts) = (&h.upper_ms, &h.counts);
     if counts.len() != bounds.len() && counts.len() != bounds.len() + 1 {
-        return Err(HistogramError::Shape { bounds: bounds.len(), counts: counts.len() });
+        return Err(HistogramError::Shape {
+            bounds: bounds.len(),
+            counts: counts.len(),
+        });
     }
     // NaN bounds fail both tests.
     let increasing = bounds.windows(2).all(|w| w[0] < w[1]) && bounds.first().is_none_or(|&b| b >= 0.0);
@@ -54,10 +57,14 @@ pub fn quantile(h: &StageHistogram, q: f64) -> Result<Option<Estimate>, Histogra
         }
         below += count;
     }
-    let Some((k, below, count)) = holding else { return Ok(None) };
+    let Some((k, below, count)) = holding else {
+        return Ok(None);
+    };
     let lower = if k == 0 { 0.0 } else { bounds[k - 1] };
     Ok(Some(match bounds.get(k) {
-        Some(&upper) if upper.is_finite() => Estimate::Ms(lower + (upper - lower) * (rank - below as f64) / count as f64),
+        Some(&upper) if upper.is_finite() => {
+            Estimate::Ms(lower + (upper - lower) * (rank - below as f64) / count as f64)
+        }
         _ => Estimate::Above(lower),
     }))
 }
@@ -67,7 +74,12 @@ mod tests {
     use super::*;
 
     fn histogram(upper_ms: &[f64], counts: &[u64]) -> StageHistogram {
-        StageHistogram { stage: "sketch".into(), upper_ms: upper_ms.to_vec(), counts: counts.to_vec(), budget_ms: 1.0 }
+        StageHistogram {
+            stage: "sketch".into(),
+            upper_ms: upper_ms.to_vec(),
+            counts: counts.to_vec(),
+            budget_ms: 1.0,
+        }
     }
 
     /// Asserts an in-bucket estimate, to rounding.
@@ -122,7 +134,13 @@ mod tests {
             quantile(&histogram(&[1.0], &[1, 2, 3]), 0.5),
             Err(HistogramError::Shape { bounds: 1, counts: 3 })
         );
-        assert_eq!(quantile(&histogram(&[2.0, 1.0], &[1, 1]), 0.5), Err(HistogramError::Unordered));
-        assert_eq!(quantile(&histogram(&[f64::NAN, 1.0], &[1, 1]), 0.5), Err(HistogramError::Unordered));
+        assert_eq!(
+            quantile(&histogram(&[2.0, 1.0], &[1, 1]), 0.5),
+            Err(HistogramError::Unordered)
+        );
+        assert_eq!(
+            quantile(&histogram(&[f64::NAN, 1.0], &[1, 1]), 0.5),
+            Err(HistogramError::Unordered)
+        );
     }
 }

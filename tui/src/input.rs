@@ -37,7 +37,10 @@ mod tests {
         assert_eq!(press(KeyCode::Char('x')), None);
         // Ctrl-C quits (raw mode delivers it as a key, not a signal); a
         // plain `c` does nothing.
-        assert_eq!(action(KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL)), Some(Action::Quit));
+        assert_eq!(
+            action(KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL)),
+            Some(Action::Quit)
+        );
         assert_eq!(press(KeyCode::Char('c')), None);
         let mut release = KeyEvent::new(KeyCode::Char('q'), KeyModifiers::NONE);
         release.kind = KeyEventKind::Release;

@@ -8,7 +8,11 @@ use caric_wire::connect::Target;
 use clap::Parser;
 
 #[derive(Parser)]
-#[command(name = "caric-tui", version, about = "caricshop's operator console: a caricd's sessions and stage timings.")]
+#[command(
+    name = "caric-tui",
+    version,
+    about = "caricshop's operator console: a caricd's sessions and stage timings."
+)]
 struct Cli {
     #[command(flatten)]
     target: Target,
@@ -26,7 +30,11 @@ async fn main() -> ExitCode {
         eprintln!("caric-tui: {e}");
         return ExitCode::from(2);
     }
-    let watch = Watch { target: cli.target, interval_ms: cli.interval_ms, backoff: Backoff::default() };
+    let watch = Watch {
+        target: cli.target,
+        interval_ms: cli.interval_ms,
+        backoff: Backoff::default(),
+    };
     match caric_tui::console::run(watch).await {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

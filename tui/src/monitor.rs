@@ -5,8 +5,8 @@
 use std::time::Duration;
 
 use caric_wire::connect::{ConnectError, Target};
-use caric_wire::v1::{Snapshot, WatchRequest};
 use caric_wire::v1::monitor_client::MonitorClient;
+use caric_wire::v1::{Snapshot, WatchRequest};
 use tokio::sync::mpsc;
 
 use crate::app::Action;
@@ -47,7 +47,10 @@ pub struct Backoff {
 
 impl Default for Backoff {
     fn default() -> Self {
-        Self { initial: Duration::from_millis(250), max: Duration::from_secs(8) }
+        Self {
+            initial: Duration::from_millis(250),
+            max: Duration::from_secs(8),
+        }
     }
 }
 
@@ -85,7 +88,11 @@ impl Watch {
             };
             attempt += 1;
             let retry_in = self.backoff.delay(attempt);
-            let disconnected = Action::Disconnected { error: report(&error), retry_in, attempt };
+            let disconnected = Action::Disconnected {
+                error: report(&error),
+                retry_in,
+                attempt,
+            };
             if actions.send(disconnected).await.is_err() {
                 return;
             }
@@ -99,7 +106,11 @@ impl Watch {
     /// One connection: delivers snapshots until it fails; the first one
     /// resets `attempt`.
     async fn watch_once(&self, actions: &mpsc::Sender<Action>, attempt: &mut u32) -> WatchError {
-        let interval = Duration::from_millis(if self.interval_ms == 0 { 1000 } else { self.interval_ms.into() });
+        let interval = Duration::from_millis(if self.interval_ms == 0 {
+            1000
+        } else {
+            self.interval_ms.into()
+        });
         let stall = (interval * STALL_INTERVALS).max(MIN_STALL);
         let mut stream = match tokio::time::timeout(stall, self.open()).await {
             Err(_) => return WatchError::Stalled(stall),
@@ -121,7 +132,12 @@ impl Watch {
 
     async fn open(&self) -> Result<tonic::Streaming<Snapshot>, WatchError> {
         let mut client = MonitorClient::new(self.target.connect().await?);
-        let watch = client.watch(WatchRequest { interval_ms: self.interval_ms }).await.map_err(WatchError::Status)?;
+        let watch = client
+            .watch(WatchRequest {
+                interval_ms: self.interval_ms,
+            })
+            .await
+            .map_err(WatchError::Status)?;
         Ok(watch.into_inner())
     }
 }
@@ -163,6 +179,9 @@ mod tests {
         #[error("transport error")]
         struct Inner(#[source] std::io::Error);
         let refused = std::io::Error::new(std::io::ErrorKind::ConnectionRefused, "connection refused");
-        assert_eq!(report(&Outer(Inner(refused))), "connecting: transport error: connection refused");
+        assert_eq!(
+            report(&Outer(Inner(refused))),
+            "connecting: transport error: connection refused"
+        );
     }
 }

@@ -64,12 +64,18 @@ struct Server {
 impl Server {
     fn start(listener: TcpListener, uptime_s: f64, hung: bool) -> Self {
         let (stop, stopped) = watch::channel(false);
-        let service = MonitorServer::new(FakeMonitor { uptime_s, hung, stop: stopped.clone() });
+        let service = MonitorServer::new(FakeMonitor {
+            uptime_s,
+            hung,
+            stop: stopped.clone(),
+        });
         let mut stopped = stopped;
         let served = tokio::spawn(
-            tonic::transport::Server::builder().add_service(service).serve_with_incoming_shutdown(TcpListenerStream::new(listener), async move {
-                let _ = stopped.changed().await;
-            }),
+            tonic::transport::Server::builder()
+                .add_service(service)
+                .serve_with_incoming_shutdown(TcpListenerStream::new(listener), async move {
+                    let _ = stopped.changed().await;
+                }),
         );
         Self { stop, served }
     }
@@ -77,14 +83,27 @@ impl Server {
     async fn stop(self) {
         self.stop.send_replace(true);
         let served = tokio::time::timeout(Duration::from_secs(5), self.served).await;
-        served.expect("the server stops").expect("the server task").expect("the server ran");
+        served
+            .expect("the server stops")
+            .expect("the server task")
+            .expect("the server ran");
     }
 }
 
 fn watch(port: u16, token: &str) -> Watch {
-    let target = Target { token: Some(token.into()), ..Target::new(format!("http://127.0.0.1:{port}")) };
-    let backoff = Backoff { initial: Duration::from_millis(50), max: Duration::from_millis(400) };
-    Watch { target, interval_ms: 20, backoff }
+    let target = Target {
+        token: Some(token.into()),
+        ..Target::new(format!("http://127.0.0.1:{port}"))
+    };
+    let backoff = Backoff {
+        initial: Duration::from_millis(50),
+        max: Duration::from_millis(400),
+    };
+    Watch {
+        target,
+        interval_ms: 20,
+        backoff,
+    }
 }
 
 /// A fake daemon on a free port (snapshots marked uptime 1 s), and a
@@ -103,20 +122,32 @@ impl Watched {
         let server = Server::start(listener, 1.0, hung);
         let (tx, actions) = mpsc::channel(16);
         let monitor = tokio::spawn(watch(port, token).run(tx));
-        Self { server, port, actions, monitor }
+        Self {
+            server,
+            port,
+            actions,
+            monitor,
+        }
     }
 }
 
 async fn next(actions: &mut mpsc::Receiver<Action>) -> Action {
     let action = tokio::time::timeout(Duration::from_secs(5), actions.recv()).await;
-    action.expect("an action within 5 s").expect("the monitor task is running")
+    action
+        .expect("an action within 5 s")
+        .expect("the monitor task is running")
 }
 
 /// Skips snapshots still in flight; the next disconnection's
 /// (error, retry_in, attempt).
 async fn next_disconnection(actions: &mut mpsc::Receiver<Action>) -> (String, Duration, u32) {
     loop {
-        if let Action::Disconnected { error, retry_in, attempt } = next(actions).await {
+        if let Action::Disconnected {
+            error,
+            retry_in,
+            attempt,
+        } = next(actions).await
+        {
             return (error, retry_in, attempt);
         }
     }
@@ -133,7 +164,12 @@ async fn next_snapshot(actions: &mut mpsc::Receiver<Action>) -> f64 {
 
 #[tokio::test]
 async fn reconnects_with_growing_back_off_when_the_daemon_restarts() {
-    let Watched { server: first, port, mut actions, monitor } = Watched::start(TOKEN, false).await;
+    let Watched {
+        server: first,
+        port,
+        mut actions,
+        monitor,
+    } = Watched::start(TOKEN, false).await;
 
     // Connected at once: snapshots, and no disconnection before them.
     for _ in 0..3 {
@@ -151,14 +187,19 @@ async fn reconnects_with_growing_back_off_when_the_daemon_restarts() {
         assert_eq!(attempt, expected_attempt, "{error}");
         // The stream ends first; then nothing listens on the port.
         if attempt > 1 {
-            assert!(error.starts_with("cannot connect: ") && error.contains("refused"), "{error}");
+            assert!(
+                error.starts_with("cannot connect: ") && error.contains("refused"),
+                "{error}"
+            );
         }
         delays.push(retry_in.as_millis());
     }
     assert_eq!(delays, [50, 100, 200, 400, 400]);
 
     // A new daemon on the same port: the task finds it and delivers again.
-    let listener = TcpListener::bind(("127.0.0.1", port)).await.expect("the port is free again");
+    let listener = TcpListener::bind(("127.0.0.1", port))
+        .await
+        .expect("the port is free again");
     let second = Server::start(listener, 2.0, false);
     assert_eq!(next_snapshot(&mut actions).await, 2.0);
 
@@ -169,17 +210,28 @@ async fn reconnects_with_growing_back_off_when_the_daemon_restarts() {
 
     // Dropping the console's end stops the task.
     drop(actions);
-    tokio::time::timeout(Duration::from_secs(5), monitor).await.expect("the task ends").unwrap();
+    tokio::time::timeout(Duration::from_secs(5), monitor)
+        .await
+        .expect("the task ends")
+        .unwrap();
 }
 
 #[tokio::test]
 async fn a_wrong_token_is_reported_and_gets_no_snapshot() {
-    let Watched { server, mut actions, monitor, .. } = Watched::start("wrong", false).await;
+    let Watched {
+        server,
+        mut actions,
+        monitor,
+        ..
+    } = Watched::start("wrong", false).await;
     for expected_attempt in 1..=2 {
         match next(&mut actions).await {
             Action::Disconnected { error, attempt, .. } => {
                 assert_eq!(attempt, expected_attempt);
-                assert!(error.contains("Unauthenticated") && error.contains("bearer token"), "{error}");
+                assert!(
+                    error.contains("Unauthenticated") && error.contains("bearer token"),
+                    "{error}"
+                );
             }
             other => panic!("expected a disconnection, got {other:?}"),
         }
@@ -190,7 +242,12 @@ async fn a_wrong_token_is_reported_and_gets_no_snapshot() {
 
 #[tokio::test]
 async fn a_daemon_that_hangs_counts_as_gone() {
-    let Watched { server, mut actions, monitor, .. } = Watched::start(TOKEN, true).await;
+    let Watched {
+        server,
+        mut actions,
+        monitor,
+        ..
+    } = Watched::start(TOKEN, true).await;
     // Five 20 ms intervals without a snapshot, but 2 s at the least.
     match next(&mut actions).await {
         Action::Disconnected { error, attempt: 1, .. } => assert_eq!(error, "no answer for 2s"),

@@ -8,7 +8,10 @@ use caric_wire::v1::Snapshot;
 
 fn with_sessions(ids: &[&str]) -> Snapshot {
     let sessions = ids.iter().map(|id| common::session(id, "127.0.0.1:1")).collect();
-    Snapshot { sessions, ..common::snapshot() }
+    Snapshot {
+        sessions,
+        ..common::snapshot()
+    }
 }
 
 fn app_with(ids: &[&str]) -> App {
@@ -18,7 +21,9 @@ fn app_with(ids: &[&str]) -> App {
 }
 
 fn selected(app: &App) -> Option<(&str, usize)> {
-    app.selected.as_ref().map(|Selection { id, index }| (id.as_str(), *index))
+    app.selected
+        .as_ref()
+        .map(|Selection { id, index }| (id.as_str(), *index))
 }
 
 #[test]
@@ -135,7 +140,13 @@ fn tab_cycles_the_views_and_q_quits() {
 fn the_rate_history_is_bounded() {
     let mut app = App::new("http://127.0.0.1:50051");
     for k in 0..caric_tui::app::RATE_HISTORY + 10 {
-        update(&mut app, Action::Snapshot(Snapshot { events_per_second: k as f64, ..common::snapshot() }));
+        update(
+            &mut app,
+            Action::Snapshot(Snapshot {
+                events_per_second: k as f64,
+                ..common::snapshot()
+            }),
+        );
     }
     assert_eq!(app.rates.len(), caric_tui::app::RATE_HISTORY);
     assert_eq!(app.rates.back(), Some(&((caric_tui::app::RATE_HISTORY + 9) as f64)));

@@ -17,10 +17,20 @@ const HEIGHT: u16 = 16;
 /// The screen as text, one line a row, trailing blanks cut.
 fn render(app: &App) -> String {
     let mut terminal = Terminal::new(TestBackend::new(WIDTH, HEIGHT)).expect("a test terminal");
-    terminal.draw(|frame| view::draw(frame, app)).expect("drawing into memory");
+    terminal
+        .draw(|frame| view::draw(frame, app))
+        .expect("drawing into memory");
     let buffer = terminal.backend().buffer();
     let rows = buffer.content().chunks(usize::from(WIDTH));
-    rows.map(|row| row.iter().map(|cell| cell.symbol()).collect::<String>().trim_end().to_owned() + "\n").collect()
+    rows.map(|row| {
+        row.iter()
+            .map(|cell| cell.symbol())
+            .collect::<String>()
+            .trim_end()
+            .to_owned()
+            + "\n"
+    })
+    .collect()
 }
 
 fn assert_screen(name: &str, app: &App) {
@@ -30,8 +40,12 @@ fn assert_screen(name: &str, app: &App) {
         std::fs::write(&path, &screen).expect("writing the snapshot");
         return;
     }
-    let expected = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e} (UPDATE_SNAPSHOTS=1 writes it)"));
-    assert!(screen == expected, "{name}: the screen differs from {path}\n--- expected\n{expected}--- drawn\n{screen}");
+    let expected =
+        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e} (UPDATE_SNAPSHOTS=1 writes it)"));
+    assert!(
+        screen == expected,
+        "{name}: the screen differs from {path}\n--- expected\n{expected}--- drawn\n{screen}"
+    );
 }
 
 /// The fixture after a few snapshots (for the events-per-second
@@ -39,7 +53,13 @@ fn assert_screen(name: &str, app: &App) {
 fn live() -> App {
     let mut app = App::new("http://127.0.0.1:50051");
     for rate in [0.0, 40.0, 90.0, 120.0, 60.0] {
-        update(&mut app, Action::Snapshot(caric_wire::v1::Snapshot { events_per_second: rate, ..common::snapshot() }));
+        update(
+            &mut app,
+            Action::Snapshot(caric_wire::v1::Snapshot {
+                events_per_second: rate,
+                ..common::snapshot()
+            }),
+        );
     }
     update(&mut app, Action::Snapshot(common::snapshot()));
     update(&mut app, Action::Down);
@@ -59,7 +79,13 @@ fn sessions_table() {
 #[test]
 fn sessions_table_without_sessions() {
     let mut app = App::new("http://127.0.0.1:50051");
-    update(&mut app, Action::Snapshot(caric_wire::v1::Snapshot { sessions: vec![], ..common::snapshot() }));
+    update(
+        &mut app,
+        Action::Snapshot(caric_wire::v1::Snapshot {
+            sessions: vec![],
+            ..common::snapshot()
+        }),
+    );
     assert_screen("sessions_empty", &app);
 }
 
@@ -94,7 +120,14 @@ fn stages() {
 fn reconnecting_keeps_the_last_snapshot_and_counts_down() {
     let mut app = live();
     let error = "Unavailable: tcp connect error: Connection refused (os error 111)".to_owned();
-    update(&mut app, Action::Disconnected { error, retry_in: Duration::from_secs(2), attempt: 4 });
+    update(
+        &mut app,
+        Action::Disconnected {
+            error,
+            retry_in: Duration::from_secs(2),
+            attempt: 4,
+        },
+    );
     update(&mut app, Action::Tick(Duration::from_millis(500)));
     assert!(matches!(app.link, Link::Reconnecting { retry_in, .. } if retry_in == Duration::from_millis(1500)));
     assert_screen("reconnecting", &app);

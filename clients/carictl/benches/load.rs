@@ -100,7 +100,11 @@ fn bench(args: &Args) -> Result<bool, String> {
     let own_before = cpu_seconds(std::process::id());
     let sampler = daemon.pid().map(RssSampler::start);
 
-    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().map_err(|e| e.to_string())?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .map_err(|e| e.to_string())?;
     let started = Instant::now();
     let outcomes = rt.block_on(run_sessions(args, daemon.addr(), photo, strokes));
     let wall = started.elapsed();
@@ -109,8 +113,14 @@ fn bench(args: &Args) -> Result<bool, String> {
     std::thread::sleep(Duration::from_millis(500));
     let end = daemon.pid().map(|pid| proc_status(pid, "VmRSS"));
     let hwm = daemon.pid().map(|pid| proc_status(pid, "VmHWM"));
-    let cpu = daemon.pid().and_then(cpu_seconds).zip(cpu_before).map(|(now, before)| now - before);
-    let own = cpu_seconds(std::process::id()).zip(own_before).map(|(now, before)| now - before);
+    let cpu = daemon
+        .pid()
+        .and_then(cpu_seconds)
+        .zip(cpu_before)
+        .map(|(now, before)| now - before);
+    let own = cpu_seconds(std::process::id())
+        .zip(own_before)
+        .map(|(now, before)| now - before);
     drop(daemon);
 
     let report = Report::new(&outcomes);
@@ -119,7 +129,11 @@ fn bench(args: &Args) -> Result<bool, String> {
         args.sessions,
         args.seconds,
         args.rate,
-        if args.batch_ms > 0.0 { format!("{} ms batches", args.batch_ms) } else { "one StrokeMove a sample".into() },
+        if args.batch_ms > 0.0 {
+            format!("{} ms batches", args.batch_ms)
+        } else {
+            "one StrokeMove a sample".into()
+        },
         args.preview.0.width,
         args.preview.0.height,
         match &args.addr {
@@ -128,12 +142,26 @@ fn bench(args: &Args) -> Result<bool, String> {
         }
     );
     report.print();
-    let mib = |kib: Option<Option<u64>>| kib.flatten().map_or("n/a".into(), |k| format!("{:.0} MiB", k as f64 / 1024.0));
-    println!("{:<32} {} / {} (VmHWM {}) / {}", "daemon RSS idle / peak / end", mib(idle), mib(peak_sampled.map(Some)), mib(hwm), mib(end));
+    let mib = |kib: Option<Option<u64>>| {
+        kib.flatten()
+            .map_or("n/a".into(), |k| format!("{:.0} MiB", k as f64 / 1024.0))
+    };
+    println!(
+        "{:<32} {} / {} (VmHWM {}) / {}",
+        "daemon RSS idle / peak / end",
+        mib(idle),
+        mib(peak_sampled.map(Some)),
+        mib(hwm),
+        mib(end)
+    );
     // The clients share the machine with the daemon: their CPU too.
     for (name, seconds) in [("daemon CPU (user + system)", cpu), ("clients' CPU (this bench)", own)] {
         match seconds {
-            Some(s) => println!("{name:<32} {s:.1} s over {:.1} s ({:.2} cores)", wall.as_secs_f64(), s / wall.as_secs_f64()),
+            Some(s) => println!(
+                "{name:<32} {s:.1} s over {:.1} s ({:.2} cores)",
+                wall.as_secs_f64(),
+                s / wall.as_secs_f64()
+            ),
             None => println!("{name:<32} n/a"),
         }
     }
@@ -158,7 +186,12 @@ async fn run_sessions(args: &Args, addr: String, photo: Vec<u8>, strokes: Vec<Re
     let tasks: Vec<_> = (0..args.sessions)
         .map(|k| {
             let start = Duration::from_secs_f64(args.stagger_ms * 1e-3 * k as f64 / args.sessions as f64);
-            let open = Open { photo: Some(open::Photo::PhotoBytes(photo.clone())), face_index: 0, preview_size: Some(args.preview.0), face_box: None };
+            let open = Open {
+                photo: Some(open::Photo::PhotoBytes(photo.clone())),
+                face_index: 0,
+                preview_size: Some(args.preview.0),
+                face_box: None,
+            };
             let (target, barrier, cycle) = (Target::new(addr.clone()), barrier.clone(), cycle.clone());
             let (seconds, timeout) = (args.seconds, Duration::from_secs(args.timeout));
             tokio::spawn(async move { tablet(target, open, barrier, start, cycle, seconds, timeout).await })
@@ -166,7 +199,11 @@ async fn run_sessions(args: &Args, addr: String, photo: Vec<u8>, strokes: Vec<Re
         .collect();
     let mut outcomes = Vec::new();
     for task in tasks {
-        let failed = |e| Outcome { ledger: None, open_ms: None, error: Some(ClientError::Unexpected(format!("the session task failed: {e}"))) };
+        let failed = |e| Outcome {
+            ledger: None,
+            open_ms: None,
+            error: Some(ClientError::Unexpected(format!("the session task failed: {e}"))),
+        };
         outcomes.push(task.await.unwrap_or_else(failed));
     }
     outcomes
@@ -174,7 +211,15 @@ async fn run_sessions(args: &Args, addr: String, photo: Vec<u8>, strokes: Vec<Re
 
 /// One tablet: open, wait for the others, wait `start`, draw the cycle
 /// until `seconds` are up.
-async fn tablet(target: Target, open: Open, barrier: Arc<Barrier>, start: Duration, cycle: Arc<Vec<Edit>>, seconds: f64, timeout: Duration) -> Outcome {
+async fn tablet(
+    target: Target,
+    open: Open,
+    barrier: Arc<Barrier>,
+    start: Duration,
+    cycle: Arc<Vec<Edit>>,
+    seconds: f64,
+    timeout: Duration,
+) -> Outcome {
     let opened = match target.connect().await {
         Ok(connection) => DrawSession::open(connection, open, timeout).await,
         Err(e) => Err(e.into()),
@@ -183,17 +228,37 @@ async fn tablet(target: Target, open: Open, barrier: Arc<Barrier>, start: Durati
     tokio::time::sleep(start).await;
     let mut session = match opened {
         Ok(s) => s,
-        Err(e) => return Outcome { ledger: None, open_ms: None, error: Some(e) },
+        Err(e) => {
+            return Outcome {
+                ledger: None,
+                open_ms: None,
+                error: Some(e),
+            };
+        }
     };
     let open_ms = Some(session.open_time.as_secs_f64() * 1e3);
     let deadline = Instant::now() + Duration::from_secs_f64(seconds);
-    let edits = (0..).map(|i| cycle[i % cycle.len()].clone()).take_while(|_| Instant::now() < deadline);
+    let edits = (0..)
+        .map(|i| cycle[i % cycle.len()].clone())
+        .take_while(|_| Instant::now() < deadline);
     if let Err(e) = session.run(edits, Pace::AfterAnswer, |_| {}).await {
-        return Outcome { ledger: Some(session.ledger), open_ms, error: Some(e) };
+        return Outcome {
+            ledger: Some(session.ledger),
+            open_ms,
+            error: Some(e),
+        };
     }
     match session.close().await {
-        Ok(ledger) => Outcome { ledger: Some(ledger), open_ms, error: None },
-        Err(e) => Outcome { ledger: None, open_ms, error: Some(e) },
+        Ok(ledger) => Outcome {
+            ledger: Some(ledger),
+            open_ms,
+            error: None,
+        },
+        Err(e) => Outcome {
+            ledger: None,
+            open_ms,
+            error: Some(e),
+        },
     }
 }
 
@@ -228,7 +293,10 @@ impl Report {
             previews_dropped: 0,
             previews_missing: 0,
             refusals: Vec::new(),
-            errors: outcomes.iter().filter_map(|o| o.error.as_ref().map(|e| e.to_string())).collect(),
+            errors: outcomes
+                .iter()
+                .filter_map(|o| o.error.as_ref().map(|e| e.to_string()))
+                .collect(),
         };
         for l in outcomes.iter().filter_map(|o| o.ledger.as_ref()) {
             let answering = [Kind::StrokeEnd, Kind::Undo];
@@ -246,9 +314,12 @@ impl Report {
                         r.previews_missing += usize::from(*preview_bytes == 0);
                     }
                     (Verdict::Applied { .. }, _) => r.undos.push(ms),
-                    (Verdict::Refused { code, message }, kind) => {
-                        r.refusals.push(format!("event {} ({}): {}: {message}", reply.index, kind.name(), code.as_str_name()))
-                    }
+                    (Verdict::Refused { code, message }, kind) => r.refusals.push(format!(
+                        "event {} ({}): {}: {message}",
+                        reply.index,
+                        kind.name(),
+                        code.as_str_name()
+                    )),
                     (Verdict::Superseded { .. }, _) => {}
                 }
             }
@@ -264,10 +335,24 @@ impl Report {
     }
 
     fn print(&self) {
-        println!("{:<32} {:>8} {:>8} {:>8} {:>8} {:>7}", "round trip (ms)", "p50", "p90", "p99", "max", "n");
-        for (name, v) in [("stroke (StrokeEnd → Updated)", &self.strokes), ("undo", &self.undos), ("open (shapeRec)", &self.opens)] {
+        println!(
+            "{:<32} {:>8} {:>8} {:>8} {:>8} {:>7}",
+            "round trip (ms)", "p50", "p90", "p99", "max", "n"
+        );
+        for (name, v) in [
+            ("stroke (StrokeEnd → Updated)", &self.strokes),
+            ("undo", &self.undos),
+            ("open (shapeRec)", &self.opens),
+        ] {
             let q = |q| quantile(v, q);
-            println!("{name:<32} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>7}", q(0.5), q(0.9), q(0.99), q(1.0), v.len());
+            println!(
+                "{name:<32} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>7}",
+                q(0.5),
+                q(0.9),
+                q(0.99),
+                q(1.0),
+                v.len()
+            );
         }
         println!(
             "{:<32} {} / {} (lost {})",
@@ -276,9 +361,15 @@ impl Report {
             self.strokes_answered,
             self.strokes_sent - self.strokes_answered.min(self.strokes_sent)
         );
-        println!("{:<32} {} / {}", "edits sent / answered", self.edits_sent, self.edits_answered);
+        println!(
+            "{:<32} {} / {}",
+            "edits sent / answered", self.edits_sent, self.edits_answered
+        );
         println!("{:<32} {}", "superseded", self.superseded);
-        println!("{:<32} {} dropped, {} missing", "preview frames", self.previews_dropped, self.previews_missing);
+        println!(
+            "{:<32} {} dropped, {} missing",
+            "preview frames", self.previews_dropped, self.previews_missing
+        );
         println!("{:<32} {}", "refused", self.refusals.len());
         println!("{:<32} {}", "failed sessions", self.errors.len());
         for line in self.refusals.iter().chain(&self.errors).take(8) {
@@ -290,7 +381,11 @@ impl Report {
 /// The daemon under load: given, or spawned here (and killed when dropped).
 enum Daemon {
     Given(String),
-    Spawned { child: Child, addr: String, journal: PathBuf },
+    Spawned {
+        child: Child,
+        addr: String,
+        journal: PathBuf,
+    },
 }
 
 impl Daemon {
@@ -299,9 +394,17 @@ impl Daemon {
     fn spawn() -> Result<Self, String> {
         // The bench runs from target/release/deps; caricd is in target/release.
         let exe = std::env::current_exe().map_err(|e| e.to_string())?;
-        let bin = exe.parent().and_then(Path::parent).map(|d| d.join("caricd")).filter(|b| b.is_file());
-        let bin = bin.ok_or("no release caricd beside this bench: build it first with `cargo build --release -p caricd`")?;
-        let port = std::net::TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr()).map_err(|e| e.to_string())?.port();
+        let bin = exe
+            .parent()
+            .and_then(Path::parent)
+            .map(|d| d.join("caricd"))
+            .filter(|b| b.is_file());
+        let bin =
+            bin.ok_or("no release caricd beside this bench: build it first with `cargo build --release -p caricd`")?;
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .map_err(|e| e.to_string())?
+            .port();
         let journal = std::env::temp_dir().join(format!("caricd-load-{}", std::process::id()));
         let mut child = Command::new(&bin)
             .arg("--listen")
@@ -334,7 +437,11 @@ impl Daemon {
                 let _ = tx.send(Err(last.join("\n")));
             }
         });
-        let daemon = Daemon::Spawned { child, addr: format!("http://127.0.0.1:{port}"), journal };
+        let daemon = Daemon::Spawned {
+            child,
+            addr: format!("http://127.0.0.1:{port}"),
+            journal,
+        };
         match rx.recv_timeout(Duration::from_secs(300)) {
             Ok(Ok(())) => Ok(daemon),
             Ok(Err(log)) => Err(format!("caricd exited before serving:\n{log}")),
@@ -369,8 +476,15 @@ impl Drop for Daemon {
 /// A `kB` field of /proc/PID/status (VmRSS, VmHWM), in KiB.
 fn proc_status(pid: u32, field: &str) -> Option<u64> {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    let line = status.lines().find(|l| l.starts_with(field) && l[field.len()..].starts_with(':'))?;
-    line[field.len() + 1..].trim().trim_end_matches("kB").trim().parse().ok()
+    let line = status
+        .lines()
+        .find(|l| l.starts_with(field) && l[field.len()..].starts_with(':'))?;
+    line[field.len() + 1..]
+        .trim()
+        .trim_end_matches("kB")
+        .trim()
+        .parse()
+        .ok()
 }
 
 /// User plus system CPU seconds of `pid` (/proc/PID/stat, fields 14 and 15).
@@ -385,7 +499,9 @@ fn cpu_seconds(pid: u32) -> Option<f64> {
 /// The kernel's clock ticks a second (`getconf CLK_TCK`; 100 on Linux).
 fn clock_ticks() -> f64 {
     let out = Command::new("getconf").arg("CLK_TCK").output().ok();
-    out.and_then(|o| String::from_utf8(o.stdout).ok()).and_then(|s| s.trim().parse().ok()).unwrap_or(100.0)
+    out.and_then(|o| String::from_utf8(o.stdout).ok())
+        .and_then(|s| s.trim().parse().ok())
+        .unwrap_or(100.0)
 }
 
 /// Samples a process's VmRSS every 200 ms; keeps the largest.

@@ -38,10 +38,19 @@ pub enum Pace {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Verdict {
     /// Applied; the curves (and the preview, unless dropped) came with it.
-    Applied { preview_bytes: usize, preview_dropped: bool, timings: Vec<StageTiming> },
+    Applied {
+        preview_bytes: usize,
+        preview_dropped: bool,
+        timings: Vec<StageTiming>,
+    },
     /// Applied, but a newer edit's answer carries the curves.
-    Superseded { preview_dropped: bool },
-    Refused { code: RefusalCode, message: String },
+    Superseded {
+        preview_dropped: bool,
+    },
+    Refused {
+        code: RefusalCode,
+        message: String,
+    },
 }
 
 /// One answer, matched to its event.
@@ -77,8 +86,18 @@ impl Ledger {
     /// A ledger for a stream whose Open (event 0) went out at `opened_at`
     /// and was answered with `opened`.
     fn new(opened_at: Instant, opened: &Opened) -> Self {
-        let curves = (opened.front.clone().unwrap_or_default(), opened.side.clone().unwrap_or_default());
-        Self { sent: vec![(Kind::Open, opened_at, true)], pending: 0, replies: Vec::new(), curves, preview: None, curves_stale: false }
+        let curves = (
+            opened.front.clone().unwrap_or_default(),
+            opened.side.clone().unwrap_or_default(),
+        );
+        Self {
+            sent: vec![(Kind::Open, opened_at, true)],
+            pending: 0,
+            replies: Vec::new(),
+            curves,
+            preview: None,
+            curves_stale: false,
+        }
     }
 
     /// Notes event `kind` going out now; its index.
@@ -90,7 +109,10 @@ impl Ledger {
 
     /// The oldest always-answered event still unanswered.
     fn oldest_pending(&self) -> Option<u64> {
-        self.sent.iter().position(|&(kind, _, answered)| kind.always_answered() && !answered).map(|i| i as u64)
+        self.sent
+            .iter()
+            .position(|&(kind, _, answered)| kind.always_answered() && !answered)
+            .map(|i| i as u64)
     }
 
     /// Matches `answer` to its event; the reply it makes.
@@ -99,15 +121,29 @@ impl Ledger {
             Answer::Opened(_) => return Err(ClientError::Unexpected("a second Opened".into())),
             Answer::Refused(r) => {
                 let code = r.code();
-                (r.event_index, Verdict::Refused { code, message: r.message })
+                (
+                    r.event_index,
+                    Verdict::Refused {
+                        code,
+                        message: r.message,
+                    },
+                )
             }
             Answer::Updated(u) if u.superseded => {
                 self.curves_stale = true;
-                (u.event_index, Verdict::Superseded { preview_dropped: u.preview_dropped })
+                (
+                    u.event_index,
+                    Verdict::Superseded {
+                        preview_dropped: u.preview_dropped,
+                    },
+                )
             }
             Answer::Updated(u) => {
                 let (Some(front), Some(side)) = (u.front, u.side) else {
-                    return Err(ClientError::Unexpected(format!("the answer to event {} has no curves", u.event_index)));
+                    return Err(ClientError::Unexpected(format!(
+                        "the answer to event {} has no curves",
+                        u.event_index
+                    )));
                 };
                 self.curves = (front, side);
                 self.curves_stale = false;
@@ -115,21 +151,38 @@ impl Ledger {
                 if preview_bytes > 0 {
                     self.preview = Some(u.preview_jpeg);
                 }
-                (u.event_index, Verdict::Applied { preview_bytes, preview_dropped: u.preview_dropped, timings: u.timings })
+                (
+                    u.event_index,
+                    Verdict::Applied {
+                        preview_bytes,
+                        preview_dropped: u.preview_dropped,
+                        timings: u.timings,
+                    },
+                )
             }
         };
         let Some((kind, at, answered)) = usize::try_from(index).ok().and_then(|i| self.sent.get_mut(i)) else {
-            return Err(ClientError::Unexpected(format!("an answer to event {index}, which was never sent")));
+            return Err(ClientError::Unexpected(format!(
+                "an answer to event {index}, which was never sent"
+            )));
         };
         if *answered {
             return Err(ClientError::Unexpected(format!("a second answer to event {index}")));
         }
         if !kind.always_answered() && !matches!(verdict, Verdict::Refused { .. }) {
-            return Err(ClientError::Unexpected(format!("event {index} ({}) answered as applied", kind.name())));
+            return Err(ClientError::Unexpected(format!(
+                "event {index} ({}) answered as applied",
+                kind.name()
+            )));
         }
         *answered = true;
         self.pending -= usize::from(kind.always_answered());
-        self.replies.push(Reply { index, kind: *kind, round_trip: at.elapsed(), verdict });
+        self.replies.push(Reply {
+            index,
+            kind: *kind,
+            round_trip: at.elapsed(),
+            verdict,
+        });
         Ok(self.replies.last().expect("pushed above"))
     }
 
@@ -160,13 +213,25 @@ impl Ledger {
 
     /// Answers whose preview frame the daemon dropped.
     pub fn previews_dropped(&self) -> usize {
-        self.count(|v| matches!(v, Verdict::Applied { preview_dropped: true, .. } | Verdict::Superseded { preview_dropped: true }))
+        self.count(|v| {
+            matches!(
+                v,
+                Verdict::Applied {
+                    preview_dropped: true,
+                    ..
+                } | Verdict::Superseded { preview_dropped: true }
+            )
+        })
     }
 
     /// Round trips of the answers to events of `kind`, in ms, ascending.
     pub fn round_trips_ms(&self, kind: Option<Kind>) -> Vec<f64> {
-        let mut ms: Vec<f64> =
-            self.replies.iter().filter(|r| kind.is_none_or(|k| r.kind == k)).map(|r| r.round_trip.as_secs_f64() * 1e3).collect();
+        let mut ms: Vec<f64> = self
+            .replies
+            .iter()
+            .filter(|r| kind.is_none_or(|k| r.kind == k))
+            .map(|r| r.round_trip.as_secs_f64() * 1e3)
+            .collect();
         ms.sort_by(f64::total_cmp);
         ms
     }
@@ -192,17 +257,37 @@ impl DrawSession {
         // answers meanwhile.
         let (tx, rx) = mpsc::channel(64);
         let started = Instant::now();
-        tx.send(ClientEvent { event: Some(Event::Open(open)) }).await.map_err(|_| ClientError::Ended { pending: 1 })?;
-        let mut answers = CaricClient::new(connection).draw(ReceiverStream::new(rx)).await?.into_inner();
+        tx.send(ClientEvent {
+            event: Some(Event::Open(open)),
+        })
+        .await
+        .map_err(|_| ClientError::Ended { pending: 1 })?;
+        let mut answers = CaricClient::new(connection)
+            .draw(ReceiverStream::new(rx))
+            .await?
+            .into_inner();
         let first = tokio::time::timeout(answer_timeout, answers.message())
             .await
-            .map_err(|_| ClientError::NoAnswer { index: 0, seconds: answer_timeout.as_secs() })??;
+            .map_err(|_| ClientError::NoAnswer {
+                index: 0,
+                seconds: answer_timeout.as_secs(),
+            })??;
         match first.and_then(|e| e.event) {
             Some(Answer::Opened(opened)) => {
                 let ledger = Ledger::new(started, &opened);
-                Ok(Self { tx, answers, opened, open_time: started.elapsed(), ledger, answer_timeout })
+                Ok(Self {
+                    tx,
+                    answers,
+                    opened,
+                    open_time: started.elapsed(),
+                    ledger,
+                    answer_timeout,
+                })
             }
-            Some(Answer::Refused(r)) => Err(ClientError::OpenRefused { code: r.code(), message: r.message }),
+            Some(Answer::Refused(r)) => Err(ClientError::OpenRefused {
+                code: r.code(),
+                message: r.message,
+            }),
             Some(other) => Err(ClientError::Unexpected(format!("{other:?} before Opened"))),
             None => Err(ClientError::Ended { pending: 1 }),
         }
@@ -210,9 +295,26 @@ impl DrawSession {
 
     /// Sends `edits` at `pace` until every one is sent and every event that
     /// needs an answer has one; `on_reply` sees each answer as it comes.
-    pub async fn run(&mut self, edits: impl IntoIterator<Item = Edit>, pace: Pace, mut on_reply: impl FnMut(&Reply)) -> Result<(), ClientError> {
-        let mut schedule = Schedule { edits: edits.into_iter(), current: None, pace, clock: Instant::now(), first_ms: None };
-        let Self { tx, answers, ledger, answer_timeout, .. } = self;
+    pub async fn run(
+        &mut self,
+        edits: impl IntoIterator<Item = Edit>,
+        pace: Pace,
+        mut on_reply: impl FnMut(&Reply),
+    ) -> Result<(), ClientError> {
+        let mut schedule = Schedule {
+            edits: edits.into_iter(),
+            current: None,
+            pace,
+            clock: Instant::now(),
+            first_ms: None,
+        };
+        let Self {
+            tx,
+            answers,
+            ledger,
+            answer_timeout,
+            ..
+        } = self;
         let mut progress = Instant::now();
         loop {
             let now = Instant::now();
@@ -249,15 +351,29 @@ impl DrawSession {
     /// Ends the session (End) and checks that the daemon ends the stream
     /// cleanly, with nothing more to say; the ledger.
     pub async fn close(self) -> Result<Ledger, ClientError> {
-        let Self { tx, mut answers, answer_timeout, ledger, .. } = self;
-        tx.send(ClientEvent { event: Some(Event::End(End {})) }).await.map_err(|_| ClientError::Ended { pending: ledger.pending })?;
+        let Self {
+            tx,
+            mut answers,
+            answer_timeout,
+            ledger,
+            ..
+        } = self;
+        tx.send(ClientEvent {
+            event: Some(Event::End(End {})),
+        })
+        .await
+        .map_err(|_| ClientError::Ended {
+            pending: ledger.pending,
+        })?;
         drop(tx);
         let last = tokio::time::timeout(answer_timeout, answers.message())
             .await
             .map_err(|_| ClientError::Unexpected("the stream did not end after the client closed it".into()))??;
         match last {
             None => Ok(ledger),
-            Some(extra) => Err(ClientError::Unexpected(format!("an answer after every event was answered: {extra:?}"))),
+            Some(extra) => Err(ClientError::Unexpected(format!(
+                "an answer after every event was answered: {extra:?}"
+            ))),
         }
     }
 }
@@ -289,7 +405,9 @@ impl<I: Iterator<Item = Edit>> Schedule<I> {
             if self.pace == Pace::AfterAnswer && pending > 0 {
                 return Next::Blocked;
             }
-            let Some(edit) = self.edits.find(|e| !e.events.is_empty()) else { return Next::Done };
+            let Some(edit) = self.edits.find(|e| !e.events.is_empty()) else {
+                return Next::Done;
+            };
             let start = match self.pace {
                 Pace::Recorded => {
                     let first = *self.first_ms.get_or_insert(edit.start_ms);
@@ -334,11 +452,22 @@ mod tests {
     fn updated(index: u64, superseded: bool) -> Answer {
         let curves = (!superseded).then(ViewCurves::default);
         let preview_jpeg = vec![1, 2, 3];
-        Answer::Updated(Updated { event_index: index, front: curves.clone(), side: curves, superseded, preview_jpeg, ..Default::default() })
+        Answer::Updated(Updated {
+            event_index: index,
+            front: curves.clone(),
+            side: curves,
+            superseded,
+            preview_jpeg,
+            ..Default::default()
+        })
     }
 
     fn refused(index: u64) -> Answer {
-        Answer::Refused(Refused { event_index: index, code: RefusalCode::BadStroke.into(), message: "no".into() })
+        Answer::Refused(Refused {
+            event_index: index,
+            code: RefusalCode::BadStroke.into(),
+            message: "no".into(),
+        })
     }
 
     #[test]
@@ -348,7 +477,10 @@ mod tests {
             l.send(kind);
         }
         assert_eq!((l.pending, l.oldest_pending()), (2, Some(3)));
-        assert!(matches!(l.answer(updated(3, true)).unwrap().verdict, Verdict::Superseded { .. }));
+        assert!(matches!(
+            l.answer(updated(3, true)).unwrap().verdict,
+            Verdict::Superseded { .. }
+        ));
         assert!(l.curves_stale);
         let r = l.answer(updated(4, false)).unwrap();
         assert_eq!((r.index, r.kind), (4, Kind::Undo));
@@ -365,16 +497,38 @@ mod tests {
         l.send(Kind::StrokeEnd);
         assert_eq!(l.answer(refused(2)).unwrap().kind, Kind::StrokeMove);
         assert_eq!(l.pending, 1, "a refused move leaves the stroke's end outstanding");
-        assert!(l.answer(refused(2)).unwrap_err().to_string().contains("second answer to event 2"));
-        assert!(l.answer(updated(1, false)).unwrap_err().to_string().contains("answered as applied"));
-        assert!(l.answer(updated(9, false)).unwrap_err().to_string().contains("never sent"));
+        assert!(
+            l.answer(refused(2))
+                .unwrap_err()
+                .to_string()
+                .contains("second answer to event 2")
+        );
+        assert!(
+            l.answer(updated(1, false))
+                .unwrap_err()
+                .to_string()
+                .contains("answered as applied")
+        );
+        assert!(
+            l.answer(updated(9, false))
+                .unwrap_err()
+                .to_string()
+                .contains("never sent")
+        );
         assert!(l.answer(Answer::Opened(Opened::default())).is_err());
         l.answer(refused(3)).unwrap();
         assert_eq!((l.pending, l.refused()), (0, 2));
     }
 
     fn edit(start_ms: f64, offsets: &[f64]) -> Edit {
-        let events = offsets.iter().map(|&at_ms| Timed { at_ms, kind: Kind::Undo, event: Event::Undo(Default::default()) }).collect();
+        let events = offsets
+            .iter()
+            .map(|&at_ms| Timed {
+                at_ms,
+                kind: Kind::Undo,
+                event: Event::Undo(Default::default()),
+            })
+            .collect();
         Edit { start_ms, events }
     }
 
@@ -382,7 +536,13 @@ mod tests {
     fn the_schedule_keeps_recorded_times_and_waits_for_answers_when_asked() {
         let t0 = Instant::now();
         let edits = vec![edit(1000.0, &[0.0, 5.0]), edit(1100.0, &[0.0])];
-        let mut s = Schedule { edits: edits.clone().into_iter(), current: None, pace: Pace::Recorded, clock: t0, first_ms: None };
+        let mut s = Schedule {
+            edits: edits.clone().into_iter(),
+            current: None,
+            pace: Pace::Recorded,
+            clock: t0,
+            first_ms: None,
+        };
         let mut due = Vec::new();
         while let Next::Due(at) = s.next(7, t0) {
             due.push(at - t0);
@@ -390,7 +550,13 @@ mod tests {
         }
         assert_eq!(due, [ms(0.0), ms(5.0), ms(100.0)]);
 
-        let mut s = Schedule { edits: edits.into_iter(), current: None, pace: Pace::AfterAnswer, clock: t0, first_ms: None };
+        let mut s = Schedule {
+            edits: edits.into_iter(),
+            current: None,
+            pace: Pace::AfterAnswer,
+            clock: t0,
+            first_ms: None,
+        };
         assert!(matches!(s.next(0, t0), Next::Due(at) if at == t0));
         s.pop();
         let later = t0 + ms(50.0);

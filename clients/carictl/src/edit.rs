@@ -21,8 +21,8 @@ use caric_stages::{FaceChoice, ShapeRec, ShapeRecOptions, choose_face};
 
 use caric_stages::detail_enhance::{self, DetailNet};
 
-use crate::synthesis;
 use crate::report::{self, FitJson, GREEN, GREY, ImageJson, OutputArgs};
+use crate::synthesis;
 
 #[derive(clap::Args)]
 pub struct EditArgs {
@@ -109,7 +109,10 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
         Infer::Caricnet => Some(CaricNet::load(&args.caricnet).map_err(|e| e.to_string())?),
     };
     let synthesize = args.out.is_some() || args.stages.is_some() || args.compare.is_some();
-    let detailnet = synthesize.then(|| DetailNet::load(&args.detailnet)).transpose().map_err(|e| e.to_string())?;
+    let detailnet = synthesize
+        .then(|| DetailNet::load(&args.detailnet))
+        .transpose()
+        .map_err(|e| e.to_string())?;
     // Refinements are checked before any work, like the models.
     let mouth = args.mouth.as_deref().map(synthesis::mouth_template).transpose()?;
     let ear = args.ear.as_deref().map(synthesis::read_ear).transpose()?;
@@ -132,11 +135,21 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
     if fits.is_empty() {
         return Ok(Outcome::NoFace);
     }
-    let choice = FaceChoice { index: script.face, bbox: script.face_box };
+    let choice = FaceChoice {
+        index: script.face,
+        bbox: script.face_box,
+    };
     let Some(chosen) = choose_face(&fits, &choice) else {
         return Err(match script.face_box {
-            Some(b) => format!("no face of the photo overlaps the script's face_box {b:?} ({} face(s) found)", fits.len()),
-            None => format!("the script edits face {} but the photo has {} face(s)", script.face, fits.len()),
+            Some(b) => format!(
+                "no face of the photo overlaps the script's face_box {b:?} ({} face(s) found)",
+                fits.len()
+            ),
+            None => format!(
+                "the script edits face {} but the photo has {} face(s)",
+                script.face,
+                fits.len()
+            ),
         });
     };
     let fit = fits.swap_remove(chosen);
@@ -145,8 +158,14 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
         None => Exaggeration::NaiveDeform,
         Some(net) => Exaggeration::caricnet(net, Arc::new(CaricNetContext::bundled(&topology)?), &fit),
     };
-    let mut session =
-        Session::new(topology.clone(), fit.clone(), photo.width(), photo.height(), exaggeration).map_err(|e| e.to_string())?;
+    let mut session = Session::new(
+        topology.clone(),
+        fit.clone(),
+        photo.width(),
+        photo.height(),
+        exaggeration,
+    )
+    .map_err(|e| e.to_string())?;
     let replayed = session.replay(&script);
     for (line, e) in &replayed.refused {
         eprintln!("carictl: {}: line {line}: refused: {e}", args.script.display());
@@ -157,17 +176,32 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
         Some(m) => Some(m),
         None => replayed.mouth.as_deref().map(synthesis::mouth_template).transpose()?,
     };
-    let refine = Refinement { mouth, ear: ear.or(replayed.ear) };
+    let refine = Refinement {
+        mouth,
+        ear: ear.or(replayed.ear),
+    };
     let mc = session.mesh();
     if args.report.json {
         let out = FitJson {
-            image: ImageJson { width: photo.width(), height: photo.height() },
+            image: ImageJson {
+                width: photo.width(),
+                height: photo.height(),
+            },
             faces: vec![report::face_json(&topology, &fit, mc)],
         };
         report::print(&report::to_json(&out)?)?;
     } else {
-        let n = script.events.iter().filter(|e| !matches!(e, caric_session::Event::Exaggerate { .. })).count();
-        report::print(&format!("{}: applied {} of {n} event(s) to face {}\n", args.script.display(), n - refused, chosen))?;
+        let n = script
+            .events
+            .iter()
+            .filter(|e| !matches!(e, caric_session::Event::Exaggerate { .. }))
+            .count();
+        report::print(&format!(
+            "{}: applied {} of {n} event(s) to face {}\n",
+            args.script.display(),
+            n - refused,
+            chosen
+        ))?;
     }
     if let Some(path) = &args.report.overlay {
         let mut canvas = photo.clone();
@@ -187,8 +221,12 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
         std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     }
     if let Some(detailnet) = &detailnet {
-        let outputs =
-            synthesis::Outputs { out: args.out.as_deref(), stages: args.stages.as_deref(), compare: args.compare.as_deref(), refine };
+        let outputs = synthesis::Outputs {
+            out: args.out.as_deref(),
+            stages: args.stages.as_deref(),
+            compare: args.compare.as_deref(),
+            refine,
+        };
         synthesis::write(&outputs, &mut session, &photo, detailnet)?;
     }
     Ok(Outcome::Applied { refused })

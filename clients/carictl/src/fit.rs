@@ -48,18 +48,34 @@ fn fit(args: &FitArgs) -> Result<usize, String> {
     if !(args.min_face.is_finite() && args.min_face >= 1.0) {
         return Err(format!("--min-face {} is not a width of at least 1 px", args.min_face));
     }
-    let options = ShapeRecOptions { min_face_px: args.min_face, second_pass: !args.single_pass, ..ShapeRecOptions::default() };
+    let options = ShapeRecOptions {
+        min_face_px: args.min_face,
+        second_pass: !args.single_pass,
+        ..ShapeRecOptions::default()
+    };
     let mut shape_rec = ShapeRec::new(options).map_err(|e| e.to_string())?;
     let fits = shape_rec.run(&photo).map_err(|e| e.to_string())?;
     let topology = shape_rec.topology().clone();
     let text = if args.out.json {
         let out = FitJson {
-            image: ImageJson { width: photo.width(), height: photo.height() },
-            faces: fits.iter().map(|f| report::face_json(&topology, f, &f.mesh.vtx2xyz)).collect(),
+            image: ImageJson {
+                width: photo.width(),
+                height: photo.height(),
+            },
+            faces: fits
+                .iter()
+                .map(|f| report::face_json(&topology, f, &f.mesh.vtx2xyz))
+                .collect(),
         };
         report::to_json(&out)?
     } else {
-        let mut t = format!("{}: {}×{}, {} face(s)\n", args.photo.display(), photo.width(), photo.height(), fits.len());
+        let mut t = format!(
+            "{}: {}×{}, {} face(s)\n",
+            args.photo.display(),
+            photo.width(),
+            photo.height(),
+            fits.len()
+        );
         for (i, f) in fits.iter().enumerate() {
             let b = f.detection.bbox;
             t += &format!(

@@ -61,16 +61,33 @@ mod tests {
 
     #[test]
     fn preview_sizes_parse_as_width_x_height() {
-        assert_eq!("455x568".parse::<PreviewSize>().unwrap().0, Size { width: 455, height: 568 });
+        assert_eq!(
+            "455x568".parse::<PreviewSize>().unwrap().0,
+            Size {
+                width: 455,
+                height: 568
+            }
+        );
         for bad in ["455", "x568", "455x", "-1x2", "455x568x3"] {
-            assert!(bad.parse::<PreviewSize>().unwrap_err().contains("WIDTHxHEIGHT"), "{bad}");
+            assert!(
+                bad.parse::<PreviewSize>().unwrap_err().contains("WIDTHxHEIGHT"),
+                "{bad}"
+            );
         }
     }
 
     #[test]
     fn quantiles_are_nearest_rank() {
         let v: Vec<f64> = (1..=100).map(f64::from).collect();
-        assert_eq!((quantile(&v, 0.5), quantile(&v, 0.9), quantile(&v, 0.99), quantile(&v, 1.0)), (50.0, 90.0, 99.0, 100.0));
+        assert_eq!(
+            (
+                quantile(&v, 0.5),
+                quantile(&v, 0.9),
+                quantile(&v, 0.99),
+                quantile(&v, 1.0)
+            ),
+            (50.0, 90.0, 99.0, 100.0)
+        );
         assert_eq!(quantile(&[7.0], 0.5), 7.0);
         assert_eq!(quantile(&[1.0, 2.0], 0.0), 1.0);
         assert!(quantile(&[], 0.5).is_nan());

@@ -72,7 +72,13 @@ pub fn edits(script: &SessionScript, batch_ms: f64) -> Vec<Edit> {
 pub fn edit(event: &Recorded, batch_ms: f64) -> Option<Edit> {
     Some(match event {
         Recorded::Stroke(stroke) => stroke_edit(stroke, batch_ms),
-        &Recorded::View { t, view } => single(t, Kind::SetView, Event::SetView(wire::SetView { view: wire_view(view).into() })),
+        &Recorded::View { t, view } => single(
+            t,
+            Kind::SetView,
+            Event::SetView(wire::SetView {
+                view: wire_view(view).into(),
+            }),
+        ),
         &Recorded::Undo { t } => single(t, Kind::Undo, Event::Undo(wire::Undo {})),
         &Recorded::Redo { t } => single(t, Kind::Redo, Event::Redo(wire::Redo {})),
         Recorded::Mouth { t, template } => {
@@ -87,11 +93,21 @@ pub fn edit(event: &Recorded, batch_ms: f64) -> Option<Edit> {
 /// An ear edit as the wire's: both outlines empty for none.
 fn wire_ear(outlines: Option<&EarOutlines>) -> wire::EarEdit {
     let points = |ps: &[[f32; 2]]| ps.iter().map(|&[x, y]| wire::Point { x, y }).collect();
-    outlines.map_or_else(wire::EarEdit::default, |o| wire::EarEdit { traced: points(&o.traced), redrawn: points(&o.redrawn) })
+    outlines.map_or_else(wire::EarEdit::default, |o| wire::EarEdit {
+        traced: points(&o.traced),
+        redrawn: points(&o.redrawn),
+    })
 }
 
 fn single(t: f64, kind: Kind, event: Event) -> Edit {
-    Edit { start_ms: t, events: vec![Timed { at_ms: 0.0, kind, event }] }
+    Edit {
+        start_ms: t,
+        events: vec![Timed {
+            at_ms: 0.0,
+            kind,
+            event,
+        }],
+    }
 }
 
 /// A stroke as pen-down with its first sample, moves, and pen-up with the
@@ -101,7 +117,10 @@ fn stroke_edit(stroke: &RecordedStroke, batch_ms: f64) -> Edit {
     let t0 = stroke.t_begin;
     // The format gives every stroke a sample; one without is sent as it
     // is, for the daemon to refuse.
-    let (first, rest) = stroke.samples.split_first().map_or((None, &[][..]), |(f, r)| (Some(f), r));
+    let (first, rest) = stroke
+        .samples
+        .split_first()
+        .map_or((None, &[][..]), |(f, r)| (Some(f), r));
     let mut events = vec![Timed {
         at_ms: first.map_or(0.0, |f| f.t_ms - t0),
         kind: Kind::StrokeBegin,
@@ -122,10 +141,18 @@ fn stroke_edit(stroke: &RecordedStroke, batch_ms: f64) -> Edit {
     for batch in batches {
         let at_ms = batch[batch.len() - 1].t_ms - t0;
         let samples = batch.into_iter().map(sample).collect();
-        events.push(Timed { at_ms, kind: Kind::StrokeMove, event: Event::StrokeMove(wire::StrokeMove { samples }) });
+        events.push(Timed {
+            at_ms,
+            kind: Kind::StrokeMove,
+            event: Event::StrokeMove(wire::StrokeMove { samples }),
+        });
     }
     let samples = last.into_iter().map(sample).collect();
-    let end = Timed { at_ms: stroke.t_end - t0, kind: Kind::StrokeEnd, event: Event::StrokeEnd(wire::StrokeEnd { samples }) };
+    let end = Timed {
+        at_ms: stroke.t_end - t0,
+        kind: Kind::StrokeEnd,
+        event: Event::StrokeEnd(wire::StrokeEnd { samples }),
+    };
     events.push(end);
     Edit { start_ms: t0, events }
 }
@@ -142,7 +169,12 @@ pub fn retimed(stroke: &RecordedStroke, rate: f64) -> RecordedStroke {
 }
 
 fn sample(s: &PenSample) -> wire::PenSample {
-    wire::PenSample { x: s.x, y: s.y, pressure: s.pressure, t_ms: s.t_ms }
+    wire::PenSample {
+        x: s.x,
+        y: s.y,
+        pressure: s.pressure,
+        t_ms: s.t_ms,
+    }
 }
 
 /// The format's view as the wire's.
@@ -165,8 +197,23 @@ mod tests {
     use super::*;
 
     fn stroke(times: &[f64]) -> RecordedStroke {
-        let samples = times.iter().enumerate().map(|(i, &t_ms)| PenSample { t_ms, x: i as f32, y: 2.0 * i as f32, pressure: 0.5 }).collect();
-        RecordedStroke { tool: Tool::Draw, view: View::Side, t_begin: 100.0, t_end: times[times.len() - 1] + 4.0, samples }
+        let samples = times
+            .iter()
+            .enumerate()
+            .map(|(i, &t_ms)| PenSample {
+                t_ms,
+                x: i as f32,
+                y: 2.0 * i as f32,
+                pressure: 0.5,
+            })
+            .collect();
+        RecordedStroke {
+            tool: Tool::Draw,
+            view: View::Side,
+            t_begin: 100.0,
+            t_end: times[times.len() - 1] + 4.0,
+            samples,
+        }
     }
 
     /// Every sample's x, in the order sent.
@@ -188,22 +235,42 @@ mod tests {
         let e = stroke_edit(&s, 8.0);
         let kinds: Vec<Kind> = e.events.iter().map(|t| t.kind).collect();
         // 103..110 (under 8 ms from 103), 116 alone, 125..130 with the pen-up.
-        assert_eq!(kinds, [Kind::StrokeBegin, Kind::StrokeMove, Kind::StrokeMove, Kind::StrokeEnd]);
+        assert_eq!(
+            kinds,
+            [Kind::StrokeBegin, Kind::StrokeMove, Kind::StrokeMove, Kind::StrokeEnd]
+        );
         assert_eq!(xs(&e), [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
         let at: Vec<f64> = e.events.iter().map(|t| t.at_ms).collect();
         assert_eq!(at, [0.0, 10.0, 16.0, 34.0]);
-        let Event::StrokeBegin(b) = &e.events[0].event else { panic!() };
-        assert_eq!((b.view(), b.tool(), b.sample.unwrap().t_ms), (wire::View::Side, wire::Tool::Draw, 100.0));
+        let Event::StrokeBegin(b) = &e.events[0].event else {
+            panic!()
+        };
+        assert_eq!(
+            (b.view(), b.tool(), b.sample.unwrap().t_ms),
+            (wire::View::Side, wire::Tool::Draw, 100.0)
+        );
     }
 
     #[test]
     fn batch_zero_sends_one_sample_a_move_and_a_lone_sample_ends_empty() {
         let e = stroke_edit(&stroke(&[100.0, 101.0, 102.0, 103.0]), 0.0);
-        let sizes: Vec<usize> = e.events[1..].iter().map(|t| xs(&Edit { start_ms: 0.0, events: vec![t.clone()] }).len()).collect();
+        let sizes: Vec<usize> = e.events[1..]
+            .iter()
+            .map(|t| {
+                xs(&Edit {
+                    start_ms: 0.0,
+                    events: vec![t.clone()],
+                })
+                .len()
+            })
+            .collect();
         assert_eq!(sizes, [1, 1, 1]);
         assert_eq!(e.events.last().unwrap().kind, Kind::StrokeEnd);
         let one = stroke_edit(&stroke(&[100.0]), 8.0);
-        assert_eq!(one.events.iter().map(|t| t.kind).collect::<Vec<_>>(), [Kind::StrokeBegin, Kind::StrokeEnd]);
+        assert_eq!(
+            one.events.iter().map(|t| t.kind).collect::<Vec<_>>(),
+            [Kind::StrokeBegin, Kind::StrokeEnd]
+        );
         assert_eq!(xs(&one), [0.0]);
         // No sample (not a valid script): sent without, not a panic.
         let mut none = stroke(&[100.0]);
@@ -217,8 +284,16 @@ mod tests {
     fn retiming_spaces_samples_at_the_rate_and_keeps_the_points() {
         let s = stroke(&[100.0, 110.0, 120.0, 130.0]);
         let r = retimed(&s, 125.0);
-        assert_eq!(r.samples.iter().map(|s| s.t_ms).collect::<Vec<_>>(), [100.0, 108.0, 116.0, 124.0]);
+        assert_eq!(
+            r.samples.iter().map(|s| s.t_ms).collect::<Vec<_>>(),
+            [100.0, 108.0, 116.0, 124.0]
+        );
         assert_eq!(r.t_end, 124.0);
-        assert!(r.samples.iter().zip(&s.samples).all(|(a, b)| (a.x, a.y, a.pressure) == (b.x, b.y, b.pressure)));
+        assert!(
+            r.samples
+                .iter()
+                .zip(&s.samples)
+                .all(|(a, b)| (a.x, a.y, a.pressure) == (b.x, b.y, b.pressure))
+        );
     }
 }

@@ -62,7 +62,10 @@ pub struct ReplayArgs {
 #[derive(Debug, thiserror::Error)]
 enum Error {
     #[error("{}: {source}", path.display())]
-    Script { path: PathBuf, source: caric_session::ScriptError },
+    Script {
+        path: PathBuf,
+        source: caric_session::ScriptError,
+    },
     #[error(transparent)]
     Client(#[from] ClientError),
     #[error("cannot write {}: {source}", path.display())]
@@ -74,7 +77,10 @@ enum Error {
 }
 
 pub fn run(args: &ReplayArgs) -> ExitCode {
-    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(Error::Runtime);
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(Error::Runtime);
     let replayed = runtime.and_then(|rt| rt.block_on(replay(args)));
     match replayed {
         Ok(0) => ExitCode::SUCCESS,
@@ -91,7 +97,10 @@ pub fn run(args: &ReplayArgs) -> ExitCode {
 
 /// Replays the script; the number of refused events.
 async fn replay(args: &ReplayArgs) -> Result<usize, Error> {
-    let bad_script = |source| Error::Script { path: args.script.clone(), source };
+    let bad_script = |source| Error::Script {
+        path: args.script.clone(),
+        source,
+    };
     let script = caric_session::read(&args.script).map_err(bad_script)?;
     let photo = script.photo.load().map_err(bad_script)?;
     let connection = args.target.connect().await.map_err(ClientError::from)?;
@@ -99,7 +108,13 @@ async fn replay(args: &ReplayArgs) -> Result<usize, Error> {
         photo: Some(open::Photo::PhotoBytes(photo)),
         face_index: script.face as u32,
         preview_size: args.preview.map(|p| p.0),
-        face_box: script.face_box.map(|[x0, y0, x1, y1]| Face { x: x0, y: y0, width: x1 - x0, height: y1 - y0, score: 0.0 }),
+        face_box: script.face_box.map(|[x0, y0, x1, y1]| Face {
+            x: x0,
+            y: y0,
+            width: x1 - x0,
+            height: y1 - y0,
+            score: 0.0,
+        }),
     };
     let timeout = Duration::from_secs(args.timeout);
     let mut session = DrawSession::open(connection.clone(), open, timeout).await?;
@@ -114,7 +129,11 @@ async fn replay(args: &ReplayArgs) -> Result<usize, Error> {
         o.face_index
     );
     let pace = if args.fast { Pace::Fast } else { Pace::Recorded };
-    session.run(plan::edits(&script, args.batch_ms), pace, |reply| println!("{}", reply_line(reply))).await?;
+    session
+        .run(plan::edits(&script, args.batch_ms), pace, |reply| {
+            println!("{}", reply_line(reply))
+        })
+        .await?;
     println!("{}", summary(&session.ledger));
     if let Some(dir) = &args.out {
         write_outputs(dir, &session.ledger, args.preview.is_some())?;
@@ -123,7 +142,10 @@ async fn replay(args: &ReplayArgs) -> Result<usize, Error> {
                 println!("synthesis {:<13} {:>9.1} ms", stage.stage, stage.ms);
             })
             .await?;
-            println!("synthesis {:<13} {:>9.1} ms ({}×{})", "total", done.total_ms, done.picture_size.width, done.picture_size.height);
+            println!(
+                "synthesis {:<13} {:>9.1} ms ({}×{})",
+                "total", done.total_ms, done.picture_size.width, done.picture_size.height
+            );
             write(&dir.join("caricature.png"), &done.picture)?;
             if let Some(mesh) = &done.mesh {
                 write(&dir.join("caricature.obj"), mesh)?;
@@ -136,13 +158,30 @@ async fn replay(args: &ReplayArgs) -> Result<usize, Error> {
 
 /// One answer as printed: index, kind, round trip, verdict.
 fn reply_line(r: &Reply) -> String {
-    let head = format!("{:>6} {:<12} {:>9.1} ms", r.index, r.kind.name(), r.round_trip.as_secs_f64() * 1e3);
+    let head = format!(
+        "{:>6} {:<12} {:>9.1} ms",
+        r.index,
+        r.kind.name(),
+        r.round_trip.as_secs_f64() * 1e3
+    );
     let dropped = |d: bool| if d { ", preview dropped" } else { "" };
     match &r.verdict {
-        Verdict::Applied { preview_bytes, preview_dropped, timings } => {
+        Verdict::Applied {
+            preview_bytes,
+            preview_dropped,
+            timings,
+        } => {
             let stages: Vec<String> = timings.iter().map(|t| format!("{} {:.1}", t.stage, t.ms)).collect();
-            let preview = if *preview_bytes > 0 { format!(", preview {:.1} kB", *preview_bytes as f64 / 1e3) } else { String::new() };
-            format!("{head}  applied{preview}{}  [{}]", dropped(*preview_dropped), stages.join(", "))
+            let preview = if *preview_bytes > 0 {
+                format!(", preview {:.1} kB", *preview_bytes as f64 / 1e3)
+            } else {
+                String::new()
+            };
+            format!(
+                "{head}  applied{preview}{}  [{}]",
+                dropped(*preview_dropped),
+                stages.join(", ")
+            )
         }
         Verdict::Superseded { preview_dropped } => format!("{head}  applied, superseded{}", dropped(*preview_dropped)),
         Verdict::Refused { code, message } => format!("{head}  refused {}: {message}", code.as_str_name()),
@@ -180,7 +219,11 @@ struct CurveJson {
 fn curves_json(v: &ViewCurves) -> Vec<CurveJson> {
     v.curves
         .iter()
-        .map(|c| CurveJson { name: c.name.clone(), closed: c.closed, points: c.xy.chunks_exact(2).map(|p| [p[0], p[1]]).collect() })
+        .map(|c| CurveJson {
+            name: c.name.clone(),
+            closed: c.closed,
+            points: c.xy.chunks_exact(2).map(|p| [p[0], p[1]]).collect(),
+        })
         .collect()
 }
 
@@ -188,8 +231,14 @@ fn write_outputs(dir: &Path, l: &Ledger, preview: bool) -> Result<(), Error> {
     if l.curves_stale {
         return Err(Error::StaleCurves);
     }
-    std::fs::create_dir_all(dir).map_err(|source| Error::Write { path: dir.to_path_buf(), source })?;
-    let json = CurvesJson { front: curves_json(&l.curves.0), side: curves_json(&l.curves.1) };
+    std::fs::create_dir_all(dir).map_err(|source| Error::Write {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let json = CurvesJson {
+        front: curves_json(&l.curves.0),
+        side: curves_json(&l.curves.1),
+    };
     let text = serde_json::to_string_pretty(&json).expect("curves serialize") + "\n";
     write(&dir.join("curves.json"), text.as_bytes())?;
     if let (true, Some(jpeg)) = (preview, &l.preview) {
@@ -199,5 +248,8 @@ fn write_outputs(dir: &Path, l: &Ledger, preview: bool) -> Result<(), Error> {
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<(), Error> {
-    std::fs::write(path, bytes).map_err(|source| Error::Write { path: path.to_path_buf(), source })
+    std::fs::write(path, bytes).map_err(|source| Error::Write {
+        path: path.to_path_buf(),
+        source,
+    })
 }

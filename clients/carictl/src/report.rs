@@ -34,7 +34,10 @@ pub struct OutputArgs {
 
 impl OutputArgs {
     pub fn limits(&self) -> PhotoLimits {
-        PhotoLimits { max_pixels: self.max_pixels, ..PhotoLimits::default() }
+        PhotoLimits {
+            max_pixels: self.max_pixels,
+            ..PhotoLimits::default()
+        }
     }
 }
 
@@ -86,7 +89,10 @@ fn round2(v: f32) -> f32 {
 }
 
 fn curves_json(c: &FeatureCurves) -> BTreeMap<&'static str, Vec<[f32; 2]>> {
-    c.curves.iter().map(|(k, p)| (*k, p.points.iter().map(|q| q.map(round2)).collect())).collect()
+    c.curves
+        .iter()
+        .map(|(k, p)| (*k, p.points.iter().map(|q| q.map(round2)).collect()))
+        .collect()
 }
 
 /// The face `f` with its mesh at `mesh: #V×3` (the fit's own, or M_c): the
@@ -120,14 +126,27 @@ pub const GREY: [u8; 3] = [150, 150, 150];
 
 /// Draws the front curves of `mesh` (and, with `dots`, its 468 landmarks and
 /// the detector's box) over `canvas`.
-pub fn draw_front(canvas: &mut RgbImage, topology: &FaceTopology, f: &FaceFit, mesh: &[[f32; 3]], color: [u8; 3], dots: bool) {
+pub fn draw_front(
+    canvas: &mut RgbImage,
+    topology: &FaceTopology,
+    f: &FaceFit,
+    mesh: &[[f32; 3]],
+    color: [u8; 3],
+    dots: bool,
+) {
     let pen = pen_width(f);
     if dots {
         for p in &mesh[..topology.base.num_vertices()] {
             draw_dot(canvas, [p[0], p[1]], pen * 0.5, [255, 230, 0]);
         }
         let b = f.detection.bbox;
-        draw_polyline(canvas, &[[b[0], b[1]], [b[2], b[1]], [b[2], b[3]], [b[0], b[3]]], true, pen * 0.6, [0, 160, 255]);
+        draw_polyline(
+            canvas,
+            &[[b[0], b[1]], [b[2], b[1]], [b[2], b[3]], [b[0], b[3]]],
+            true,
+            pen * 0.6,
+            [0, 160, 255],
+        );
     }
     for (_, curve) in &front_curves(&topology.refined, mesh).curves {
         draw_polyline(canvas, &curve.points, curve.closed, pen, color);
@@ -148,7 +167,9 @@ pub fn side_canvas(width: u32, height: u32) -> RgbImage {
 }
 
 pub fn save(canvas: &RgbImage, path: &Path) -> Result<(), String> {
-    canvas.save(path).map_err(|e| format!("cannot write {}: {e}", path.display()))
+    canvas
+        .save(path)
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
 
 /// Writes `text` to stdout; a reader that stops early (`| head`) is not an

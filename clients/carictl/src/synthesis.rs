@@ -5,14 +5,14 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Duration;
 
+use caric_imaging::overlay::draw_polyline;
 use caric_imaging::{Plane, RgbImage};
+use caric_stages::CurveName;
 use caric_stages::detail_enhance::DetailNet;
 use caric_stages::refinement::{EarOutlines, MouthTemplate, Refinement};
 use caric_stages::session::Session;
 use caric_stages::synthesis::SynthesisStage;
 use caric_stages::warping_3d::{DeformedGrid, WarpOptions, warp_2d};
-use caric_imaging::overlay::draw_polyline;
-use caric_stages::CurveName;
 
 use crate::report;
 
@@ -29,7 +29,9 @@ pub fn mouth_template(id: &str) -> Result<Arc<MouthTemplate>, String> {
     let all = MouthTemplate::bundled();
     let ids: Vec<String> = all.iter().map(|t| t.id.clone()).collect();
     let found = all.into_iter().find(|t| t.id == id);
-    Ok(Arc::new(found.ok_or_else(|| format!("no mouth template {id:?} (there are {})", ids.join(", ")))?))
+    Ok(Arc::new(found.ok_or_else(|| {
+        format!("no mouth template {id:?} (there are {})", ids.join(", "))
+    })?))
 }
 
 /// `--ear`'s file: `{"traced": [[x, y], …], "redrawn": [[x, y], …]}`.
@@ -51,7 +53,12 @@ pub fn write(outputs: &Outputs, session: &mut Session, photo: &RgbImage, detailn
     let refined = if outputs.refine.is_empty() {
         None
     } else {
-        Some(outputs.refine.apply(&s.result, topology, mc).map_err(|e| format!("refinement: {e}"))?)
+        Some(
+            outputs
+                .refine
+                .apply(&s.result, topology, mc)
+                .map_err(|e| format!("refinement: {e}"))?,
+        )
     };
     let result = refined.as_ref().unwrap_or(&s.result);
     if let Some(path) = outputs.out {
@@ -87,11 +94,22 @@ pub fn write(outputs: &Outputs, session: &mut Session, photo: &RgbImage, detailn
     if let Some(dir) = outputs.compare {
         create(dir)?;
         // 2D-Warping: the front sketch's curve points alone, old → new.
-        let curves: Vec<usize> = CurveName::ALL.iter().flat_map(|&c| topology.refined.curve(c).vertices.clone()).collect();
-        let from: Vec<[f32; 2]> = curves.iter().map(|&v| [fit.mesh.vtx2xyz[v][0], fit.mesh.vtx2xyz[v][1]]).collect();
+        let curves: Vec<usize> = CurveName::ALL
+            .iter()
+            .flat_map(|&c| topology.refined.curve(c).vertices.clone())
+            .collect();
+        let from: Vec<[f32; 2]> = curves
+            .iter()
+            .map(|&v| [fit.mesh.vtx2xyz[v][0], fit.mesh.vtx2xyz[v][1]])
+            .collect();
         let to: Vec<[f32; 2]> = curves.iter().map(|&v| [mc[v][0], mc[v][1]]).collect();
         let warp_2d = warp_2d(&plane, &from, &to, &WarpOptions::default()).map_err(|e| e.to_string())?;
-        for (name, img) in [("input.png", &plane), ("2d_warping.png", &warp_2d), ("3d_warping.png", &s.warped), ("ours.png", result)] {
+        for (name, img) in [
+            ("input.png", &plane),
+            ("2d_warping.png", &warp_2d),
+            ("3d_warping.png", &s.warped),
+            ("ours.png", result),
+        ] {
             report::save(&img.to_rgb(), &dir.join(name))?;
         }
     }
@@ -110,7 +128,12 @@ fn grid_overlay(image: &Plane<[f32; 3]>, grid: &DeformedGrid) -> RgbImage {
     let mut out = image.to_rgb();
     let (nx, k) = (grid.columns, grid.subdivision);
     let ny = grid.deformed.len() / nx;
-    let moved = |v: usize| (grid.deformed[v][0] - grid.rest[v][0]).abs().max((grid.deformed[v][1] - grid.rest[v][1]).abs()) > 0.05;
+    let moved = |v: usize| {
+        (grid.deformed[v][0] - grid.rest[v][0])
+            .abs()
+            .max((grid.deformed[v][1] - grid.rest[v][1]).abs())
+            > 0.05
+    };
     let mut draw = |line: Vec<usize>| {
         if line.iter().any(|&v| moved(v)) {
             let pts: Vec<[f32; 2]> = line.iter().map(|&v| grid.deformed[v]).collect();

@@ -45,12 +45,22 @@ pub async fn synthesize(
             Some(Progress::Done(done)) => {
                 let format = done.format();
                 let mesh = match (include_mesh, mesh.finish("mesh")?) {
-                    (true, None) => return Err(ClientError::Unexpected("the mesh was asked for but never came".into())),
+                    (true, None) => {
+                        return Err(ClientError::Unexpected("the mesh was asked for but never came".into()));
+                    }
                     (_, mesh) => mesh,
                 };
-                let picture = picture.finish("picture")?.ok_or_else(|| ClientError::Unexpected("Done before any picture".into()))?;
+                let picture = picture
+                    .finish("picture")?
+                    .ok_or_else(|| ClientError::Unexpected("Done before any picture".into()))?;
                 let picture_size = done.picture_size.unwrap_or_default();
-                return Ok(Synthesis { picture, picture_size, format, mesh, total_ms: done.total_ms });
+                return Ok(Synthesis {
+                    picture,
+                    picture_size,
+                    format,
+                    mesh,
+                    total_ms: done.total_ms,
+                });
             }
             None => return Err(ClientError::Unexpected("an empty SynthesisProgress".into())),
         }
@@ -71,7 +81,10 @@ impl Assembly {
         let bad = |why: String| ClientError::Unexpected(format!("{what} chunk at {}: {why}", chunk.offset));
         let total = *self.total.get_or_insert(chunk.total_bytes);
         if chunk.total_bytes != total {
-            return Err(bad(format!("says the whole is {} bytes, an earlier one {total}", chunk.total_bytes)));
+            return Err(bad(format!(
+                "says the whole is {} bytes, an earlier one {total}",
+                chunk.total_bytes
+            )));
         }
         if chunk.offset != self.bytes.len() as u64 {
             return Err(bad(format!("expected the chunk at {}", self.bytes.len())));
@@ -88,7 +101,10 @@ impl Assembly {
         match self.total {
             None => Ok(None),
             Some(total) if total == self.bytes.len() as u64 => Ok(Some(std::mem::take(&mut self.bytes))),
-            Some(total) => Err(ClientError::Unexpected(format!("{what}: {} of {total} bytes came", self.bytes.len()))),
+            Some(total) => Err(ClientError::Unexpected(format!(
+                "{what}: {} of {total} bytes came",
+                self.bytes.len()
+            ))),
         }
     }
 }
@@ -98,7 +114,11 @@ mod tests {
     use super::*;
 
     fn chunk(offset: u64, total_bytes: u64, data: &[u8]) -> Chunk {
-        Chunk { offset, total_bytes, data: data.to_vec() }
+        Chunk {
+            offset,
+            total_bytes,
+            data: data.to_vec(),
+        }
     }
 
     #[test]

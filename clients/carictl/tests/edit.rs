@@ -22,20 +22,35 @@ fn face(out: &Output) -> Value {
 }
 
 fn fit() -> Value {
-    face(&carictl(&["fit", repo("tests/fixtures/obama.jpg").to_str().unwrap(), "--json"]))
+    face(&carictl(&[
+        "fit",
+        repo("tests/fixtures/obama.jpg").to_str().unwrap(),
+        "--json",
+    ]))
 }
 
 /// `carictl edit` on obama.jpg; `extra` may choose the caricInfer method.
 fn edit(script: &str, extra: &[&str]) -> Value {
     let photo = repo("tests/fixtures/obama.jpg");
     let script = repo(&format!("tests/scripts/{script}"));
-    let mut args = vec!["edit", photo.to_str().unwrap(), "--script", script.to_str().unwrap(), "--json"];
+    let mut args = vec![
+        "edit",
+        photo.to_str().unwrap(),
+        "--script",
+        script.to_str().unwrap(),
+        "--json",
+    ];
     args.extend(extra);
     face(&carictl(&args))
 }
 
 fn points(face: &Value, key: &str) -> Vec<[f64; 2]> {
-    face["curves"][key].as_array().unwrap().iter().map(|p| [p[0].as_f64().unwrap(), p[1].as_f64().unwrap()]).collect()
+    face["curves"][key]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| [p[0].as_f64().unwrap(), p[1].as_f64().unwrap()])
+        .collect()
 }
 
 fn width(face: &Value, key: &str) -> f64 {
@@ -50,7 +65,11 @@ fn mean_y(face: &Value, key: &str) -> f64 {
 
 /// Largest distance a curve's points moved between two faces.
 fn moved(a: &Value, b: &Value, key: &str) -> f64 {
-    points(a, key).iter().zip(points(b, key)).map(|(p, q)| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt()).fold(0.0, f64::max)
+    points(a, key)
+        .iter()
+        .zip(points(b, key))
+        .map(|(p, q)| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt())
+        .fold(0.0, f64::max)
 }
 
 const UNTOUCHED_PX: f64 = 0.5;
@@ -71,9 +90,18 @@ fn with_caricnet_the_enlarged_nose_grows_in_3d_and_far_regions_stay() {
     // ...and the network exaggerates the nose in depth too: the tip (4)
     // comes toward the camera relative to the nose's root between the eyes (168).
     let depth = |f: &Value| landmark(f, 168)[2] - landmark(f, 4)[2];
-    assert!(depth(&after) > depth(&before) + 5.0, "nose depth {} → {} px", depth(&before), depth(&after));
+    assert!(
+        depth(&after) > depth(&before) + 5.0,
+        "nose depth {} → {} px",
+        depth(&before),
+        depth(&after)
+    );
     // Far from the nose the face stays (the silhouette, the eyes' outer corners).
-    assert!(moved(&before, &after, "silhouette") < 1.0, "silhouette moved {}", moved(&before, &after, "silhouette"));
+    assert!(
+        moved(&before, &after, "silhouette") < 1.0,
+        "silhouette moved {}",
+        moved(&before, &after, "silhouette")
+    );
     for i in [33, 263] {
         let (a, b) = (landmark(&before, i), landmark(&after, i));
         let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
@@ -93,8 +121,19 @@ fn widening_the_jaw_widens_the_silhouette_only() {
     };
     let ratio = jaw(&after) / jaw(&before);
     assert!(ratio > 1.05, "jaw width ×{ratio}");
-    for key in ["right_eye", "left_eye", "nose", "lips_outer", "right_eyebrow", "left_eyebrow"] {
-        assert!(moved(&before, &after, key) < UNTOUCHED_PX, "{key} moved {}", moved(&before, &after, key));
+    for key in [
+        "right_eye",
+        "left_eye",
+        "nose",
+        "lips_outer",
+        "right_eyebrow",
+        "left_eyebrow",
+    ] {
+        assert!(
+            moved(&before, &after, key) < UNTOUCHED_PX,
+            "{key} moved {}",
+            moved(&before, &after, key)
+        );
     }
     // Landmarks follow the mesh: the jaw angles (58, 288) moved outward.
     let x = |f: &Value, i: usize| f["landmarks"][i][0].as_f64().unwrap();
@@ -107,7 +146,11 @@ fn enlarging_the_nose_enlarges_it_only() {
     let ratio = width(&after, "nose") / width(&before, "nose");
     assert!(ratio > 1.2, "nose width ×{ratio}");
     for key in ["right_eye", "left_eye", "silhouette", "right_eyebrow", "left_eyebrow"] {
-        assert!(moved(&before, &after, key) < UNTOUCHED_PX, "{key} moved {}", moved(&before, &after, key));
+        assert!(
+            moved(&before, &after, key) < UNTOUCHED_PX,
+            "{key} moved {}",
+            moved(&before, &after, key)
+        );
     }
 }
 
@@ -119,7 +162,11 @@ fn raising_the_brows_raises_them_only() {
         assert!((10.0..14.0).contains(&up), "{key} raised {up} px");
     }
     for key in ["right_eye", "left_eye", "nose", "lips_outer", "silhouette"] {
-        assert!(moved(&before, &after, key) < UNTOUCHED_PX, "{key} moved {}", moved(&before, &after, key));
+        assert!(
+            moved(&before, &after, key) < UNTOUCHED_PX,
+            "{key} moved {}",
+            moved(&before, &after, key)
+        );
     }
 }
 
@@ -131,7 +178,11 @@ fn the_streamed_recording_gives_the_compact_result_and_writes_the_mesh() {
     // (Both with caricNet, the default: it reads the sketch of the view the
     // session ends in, the same front sketch in both.)
     for key in ["nose", "silhouette", "lips_outer"] {
-        assert!(moved(&streamed, &compact, key) < 0.05, "{key} differs by {}", moved(&streamed, &compact, key));
+        assert!(
+            moved(&streamed, &compact, key) < 0.05,
+            "{key} differs by {}",
+            moved(&streamed, &compact, key)
+        );
     }
     let text = std::fs::read_to_string(&obj).unwrap();
     let count = |prefix: &str| text.lines().filter(|l| l.starts_with(prefix)).count();
@@ -139,7 +190,10 @@ fn the_streamed_recording_gives_the_compact_result_and_writes_the_mesh() {
     assert_eq!(count("vt "), 6990 + 144);
     assert_eq!(count("f "), 13632 + 288);
     // The first 468 vertices are the exaggerated landmarks, in OBJ's y-up frame.
-    let v0: Vec<f64> = text.lines().find(|l| l.starts_with("v ")).unwrap()[2..].split(' ').map(|x| x.parse().unwrap()).collect();
+    let v0: Vec<f64> = text.lines().find(|l| l.starts_with("v ")).unwrap()[2..]
+        .split(' ')
+        .map(|x| x.parse().unwrap())
+        .collect();
     let lm0 = &streamed["landmarks"][0];
     assert!((v0[0] - lm0[0].as_f64().unwrap()).abs() < 0.01 && (v0[1] + lm0[1].as_f64().unwrap()).abs() < 0.01);
 }
@@ -153,7 +207,11 @@ fn a_script_on_another_photo_is_refused() {
         repo("tests/scripts/obama_raise_brows.jsonl").to_str().unwrap(),
     ]);
     assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("is not the photo"), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("is not the photo"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 #[test]
@@ -161,7 +219,10 @@ fn a_missing_or_wrong_caricnet_model_is_named_before_any_work() {
     let photo = repo("tests/fixtures/obama.jpg");
     let script = repo("tests/scripts/obama_raise_brows.jsonl");
     let wrong = repo("models/face_landmark.onnx");
-    for (model, expect) in [("no/such/caricnet.onnx", "cannot read"), (wrong.to_str().unwrap(), "has 1 inputs, expected 5")] {
+    for (model, expect) in [
+        ("no/such/caricnet.onnx", "cannot read"),
+        (wrong.to_str().unwrap(), "has 1 inputs, expected 5"),
+    ] {
         let out = carictl(&[
             "edit",
             photo.to_str().unwrap(),
@@ -196,18 +257,35 @@ fn nose_script_with(name: &str, more: &[&str]) -> PathBuf {
 fn the_script_s_mouth_refines_the_synthesis_and_an_unknown_one_is_named() {
     let photo = repo("tests/fixtures/obama.jpg");
     let run = |script: &Path, out: &Path| {
-        carictl(&["edit", photo.to_str().unwrap(), "--script", script.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        carictl(&[
+            "edit",
+            photo.to_str().unwrap(),
+            "--script",
+            script.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
     };
     let out = |name: &str| std::env::temp_dir().join(format!("carictl-edit-{}-{name}.png", std::process::id()));
-    let unknown = run(&nose_script_with("nosuch", &[r#"{"mouth":{"template":"nosuch"}}"#]), &out("nosuch"));
+    let unknown = run(
+        &nose_script_with("nosuch", &[r#"{"mouth":{"template":"nosuch"}}"#]),
+        &out("nosuch"),
+    );
     let err = String::from_utf8_lossy(&unknown.stderr);
     assert_eq!(unknown.status.code(), Some(1), "{err}");
-    assert!(err.contains("no mouth template \"nosuch\"") && err.contains("obama"), "{err}");
+    assert!(
+        err.contains("no mouth template \"nosuch\"") && err.contains("obama"),
+        "{err}"
+    );
 
     let plain = run(&nose_script_with("plain", &[]), &out("plain"));
     assert!(plain.status.success(), "{}", String::from_utf8_lossy(&plain.stderr));
     // Chosen, then taken back, then chosen again: the last one counts.
-    let mouth = [r#"{"mouth":{"template":"astronaut"}}"#, r#"{"mouth":{"template":null}}"#, r#"{"mouth":{"template":"obama"}}"#];
+    let mouth = [
+        r#"{"mouth":{"template":"astronaut"}}"#,
+        r#"{"mouth":{"template":null}}"#,
+        r#"{"mouth":{"template":"obama"}}"#,
+    ];
     let refined = run(&nose_script_with("mouth", &mouth), &out("mouth"));
     assert!(refined.status.success(), "{}", String::from_utf8_lossy(&refined.stderr));
     let flagged = carictl(&[
@@ -221,17 +299,32 @@ fn the_script_s_mouth_refines_the_synthesis_and_an_unknown_one_is_named() {
         "obama",
     ]);
     assert!(flagged.status.success(), "{}", String::from_utf8_lossy(&flagged.stderr));
-    let (a, b, c) = (image::open(out("plain")).unwrap().to_rgb8(), image::open(out("mouth")).unwrap().to_rgb8(), image::open(out("flag")).unwrap().to_rgb8());
+    let (a, b, c) = (
+        image::open(out("plain")).unwrap().to_rgb8(),
+        image::open(out("mouth")).unwrap().to_rgb8(),
+        image::open(out("flag")).unwrap().to_rgb8(),
+    );
     // The mouth (closed here: a narrow opening) changed, and nothing else.
     let lips = points(&edit("obama_enlarge_nose.jsonl", &[]), "lips_outer");
-    let (lo, hi) = lips.iter().fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), p| ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])]));
+    let (lo, hi) = lips.iter().fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), p| {
+        ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
+    });
     let changed: Vec<(u32, u32)> = a
         .enumerate_pixels()
         .filter(|&(x, y, p)| p.0.iter().zip(b.get_pixel(x, y).0).any(|(u, v)| u.abs_diff(v) > 8))
         .map(|(x, y, _)| (x, y))
         .collect();
-    assert!(changed.len() > 20, "the script's mouth changed {} pixels", changed.len());
+    assert!(
+        changed.len() > 20,
+        "the script's mouth changed {} pixels",
+        changed.len()
+    );
     let near = |v: u32, lo: f64, hi: f64| (lo - 4.0..=hi + 4.0).contains(&f64::from(v));
-    assert!(changed.iter().all(|&(x, y)| near(x, lo[0], hi[0]) && near(y, lo[1], hi[1])), "only inside the lips {lo:?}..{hi:?}");
+    assert!(
+        changed
+            .iter()
+            .all(|&(x, y)| near(x, lo[0], hi[0]) && near(y, lo[1], hi[1])),
+        "only inside the lips {lo:?}..{hi:?}"
+    );
     assert!(b == c, "the script's last mouth is the one --mouth gives");
 }

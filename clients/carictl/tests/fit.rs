@@ -7,7 +7,9 @@ use std::process::{Command, Output};
 use serde_json::Value;
 
 fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/fixtures")
+        .join(name)
 }
 
 fn scratch(name: &str) -> PathBuf {
@@ -36,7 +38,12 @@ fn json_has_the_documented_shape() {
     let f = &faces[0];
     let score = f["score"].as_f64().unwrap();
     assert!((0.9..=1.0).contains(&score));
-    let b: Vec<f64> = f["box"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let b: Vec<f64> = f["box"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
     assert!(b.len() == 4 && b[0] < b[2] && b[1] < b[3]);
     let lm = f["landmarks"].as_array().unwrap();
     assert_eq!(lm.len(), 468);
@@ -44,12 +51,24 @@ fn json_has_the_documented_shape() {
     // Nose tip (vertex 1) nearer the camera than the face's outline (234, 454).
     let z = |i: usize| lm[i][2].as_f64().unwrap();
     assert!(z(1) < z(234) && z(1) < z(454));
-    for key in ["silhouette", "right_eye", "left_eye", "right_eyebrow", "left_eyebrow", "nose", "lips_outer", "lips_inner"] {
+    for key in [
+        "silhouette",
+        "right_eye",
+        "left_eye",
+        "right_eyebrow",
+        "left_eyebrow",
+        "nose",
+        "lips_outer",
+        "lips_inner",
+    ] {
         let c = f["curves"][key].as_array().unwrap_or_else(|| panic!("no curve {key}"));
         assert!(c.len() >= 40, "{key} has {} points", c.len());
         for p in c {
             let (x, y) = (p[0].as_f64().unwrap(), p[1].as_f64().unwrap());
-            assert!(x > b[0] - 50.0 && x < b[2] + 50.0 && y > b[1] - 80.0 && y < b[3] + 50.0, "{key}: ({x}, {y})");
+            assert!(
+                x > b[0] - 50.0 && x < b[2] + 50.0 && y > b[1] - 80.0 && y < b[3] + 50.0,
+                "{key}: ({x}, {y})"
+            );
         }
     }
     // The subject's left eye is on the image's right.
@@ -61,18 +80,29 @@ fn json_has_the_documented_shape() {
     // Side view: the profile runs from forehead down to chin, nose in front (−u).
     let profile = f["side"]["profile"].as_array().unwrap();
     assert!(profile.len() > 50);
-    let (top, bottom) = (profile[0][1].as_f64().unwrap(), profile[profile.len() - 1][1].as_f64().unwrap());
+    let (top, bottom) = (
+        profile[0][1].as_f64().unwrap(),
+        profile[profile.len() - 1][1].as_f64().unwrap(),
+    );
     assert!(top < bottom);
     let us: Vec<f64> = profile.iter().map(|p| p[0].as_f64().unwrap()).collect();
     let nose_u = us.iter().copied().fold(f64::MAX, f64::min);
-    assert!(nose_u < us[0] && nose_u < us[us.len() - 1], "the nose sticks out of the profile");
+    assert!(
+        nose_u < us[0] && nose_u < us[us.len() - 1],
+        "the nose sticks out of the profile"
+    );
     assert!(f["side"]["left_eye"].is_array() && f["side"]["right_eye"].is_null());
 }
 
 #[test]
 fn overlay_draws_the_curves_on_a_copy_of_the_photo() {
     let out_png = scratch("overlay.png");
-    let out = carictl(&["fit", fixture("astronaut.png").to_str().unwrap(), "--overlay", out_png.to_str().unwrap()]);
+    let out = carictl(&[
+        "fit",
+        fixture("astronaut.png").to_str().unwrap(),
+        "--overlay",
+        out_png.to_str().unwrap(),
+    ]);
     assert!(out.status.success(), "{}", stderr(&out));
     assert!(String::from_utf8_lossy(&out.stdout).contains("1 face(s)"));
     let drawn = image::open(&out_png).unwrap().into_rgb8();
@@ -91,7 +121,9 @@ fn overlay_draws_the_curves_on_a_copy_of_the_photo() {
 #[test]
 fn a_photo_without_a_face_exits_with_code_two() {
     let path = scratch("grey.png");
-    image::RgbImage::from_pixel(300, 200, image::Rgb([120, 130, 140])).save(&path).unwrap();
+    image::RgbImage::from_pixel(300, 200, image::Rgb([120, 130, 140]))
+        .save(&path)
+        .unwrap();
     let out = carictl(&["fit", path.to_str().unwrap(), "--json"]);
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     assert!(stderr(&out).contains("no face found"));
@@ -121,7 +153,11 @@ fn bad_photos_are_refused_clearly() {
 
     let out = carictl(&["fit", fixture("obama.jpg").to_str().unwrap(), "--max-pixels", "1000000"]);
     assert_eq!(out.status.code(), Some(1));
-    assert!(stderr(&out).contains("over the limit of 1000000 pixels"), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("over the limit of 1000000 pixels"),
+        "{}",
+        stderr(&out)
+    );
 
     let out = carictl(&["fit", "no/such/photo.jpg"]);
     assert_eq!(out.status.code(), Some(1));
@@ -137,6 +173,9 @@ fn a_missing_onnx_runtime_is_named_not_a_crash() {
         .unwrap();
     assert_eq!(out.status.code(), Some(1));
     let err = stderr(&out);
-    assert!(err.contains("ONNX Runtime library not found at /nonexistent/libonnxruntime.so"), "{err}");
+    assert!(
+        err.contains("ONNX Runtime library not found at /nonexistent/libonnxruntime.so"),
+        "{err}"
+    );
     assert!(err.contains("models/install-onnxruntime.sh"));
 }

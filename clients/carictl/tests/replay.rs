@@ -22,11 +22,18 @@ fn daemon() -> SocketAddr {
     *ADDR.get_or_init(|| {
         let (tx, rx) = std::sync::mpsc::channel();
         std::thread::spawn(move || {
-            let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
+            let rt = tokio::runtime::Builder::new_multi_thread()
+                .worker_threads(2)
+                .enable_all()
+                .build()
+                .unwrap();
             rt.block_on(async {
                 let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
                 tx.send(listener.local_addr().unwrap()).unwrap();
-                let config = caricd::Config { journal: scratch("journal"), ..Default::default() };
+                let config = caricd::Config {
+                    journal: scratch("journal"),
+                    ..Default::default()
+                };
                 caricd::serve(listener, config).await.unwrap();
             });
         });
@@ -51,7 +58,11 @@ fn replay(script: &Path, out: &Path, more: &[&str]) -> Output {
         .args(more)
         .output()
         .unwrap();
-    eprintln!("{}{}", String::from_utf8_lossy(&output.stdout), String::from_utf8_lossy(&output.stderr));
+    eprintln!(
+        "{}{}",
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    );
     output
 }
 
@@ -77,7 +88,10 @@ fn assert_offline_curves(out: &Path, offline: &mut Session, script: &Path) -> Va
         let curves = written[key].as_array().unwrap();
         assert_eq!(curves.len(), expected.curves.len(), "{key}");
         for (name, curve) in &expected.curves {
-            let c = curves.iter().find(|c| c["name"] == *name).unwrap_or_else(|| panic!("{key} has no {name}"));
+            let c = curves
+                .iter()
+                .find(|c| c["name"] == *name)
+                .unwrap_or_else(|| panic!("{key} has no {name}"));
             assert_eq!(c["closed"], curve.closed, "{key} {name}");
             let d = max_distance(&c["points"], &curve.points);
             assert!(d < 1e-3, "{key} {name} is {d} px from the offline session's");
@@ -119,7 +133,12 @@ fn replaying_the_nose_script_writes_the_offline_session_s_curves_and_mesh() {
     let before = offline.curves(View::Front).get("nose").unwrap().points.clone();
     let written = assert_offline_curves(&out, &mut offline, &script_path);
     // The script moved the nose: equal curves are not two unedited faces.
-    let nose = &written["front"].as_array().unwrap().iter().find(|c| c["name"] == "nose").unwrap()["points"];
+    let nose = &written["front"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"] == "nose")
+        .unwrap()["points"];
     assert!(max_distance(nose, &before) > 2.0);
 
     let picture = image::open(out.join("caricature.png")).unwrap();
@@ -137,7 +156,11 @@ fn replaying_the_nose_script_writes_the_offline_session_s_curves_and_mesh() {
         .collect();
     let mc = offline.mesh();
     assert_eq!(vertices.len(), mc.len());
-    let d = vertices.iter().zip(mc).map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0, f32::max)).fold(0.0, f32::max);
+    let d = vertices
+        .iter()
+        .zip(mc)
+        .map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0, f32::max))
+        .fold(0.0, f32::max);
     assert!(d < 1e-3, "the mesh is {d} px from the offline session's M_c");
 }
 
@@ -149,10 +172,19 @@ fn a_refused_event_is_printed_and_fails_the_run() {
     let output = replay(&script, &dir.join("out"), &[]);
     assert_eq!(output.status.code(), Some(3));
     let stdout = String::from_utf8(output.stdout).unwrap();
-    let refused: Vec<&str> = stdout.lines().filter(|l| l.contains(" refused REFUSAL_CODE_")).collect();
+    let refused: Vec<&str> = stdout
+        .lines()
+        .filter(|l| l.contains(" refused REFUSAL_CODE_"))
+        .collect();
     assert_eq!(refused.len(), 2, "{stdout}");
-    assert!(refused[0].trim_start().starts_with("1 undo") && refused[0].contains("NOTHING_TO_UNDO"), "{stdout}");
-    assert!(refused[1].trim_start().starts_with("2 redo") && refused[1].contains("NOTHING_TO_REDO"), "{stdout}");
+    assert!(
+        refused[0].trim_start().starts_with("1 undo") && refused[0].contains("NOTHING_TO_UNDO"),
+        "{stdout}"
+    );
+    assert!(
+        refused[1].trim_start().starts_with("2 redo") && refused[1].contains("NOTHING_TO_REDO"),
+        "{stdout}"
+    );
     assert!(stdout.contains("2 refused"), "{stdout}");
     assert!(String::from_utf8_lossy(&output.stderr).contains("2 event(s) refused"));
 }

@@ -8,9 +8,9 @@
 //! each sent and its answer awaited. Prints a Markdown table of wall-clock
 //! medians (p10, p90).
 
+mod client;
 #[path = "../../geometry/benches/common/mod.rs"]
 mod common;
-mod client;
 
 use caric_stages::session::SessionEvent;
 use caric_wire::v1::Undo;
@@ -23,13 +23,20 @@ fn main() {
     let rounds: usize = std::env::args().skip(1).find_map(|a| a.parse().ok()).unwrap_or(50);
     let photo = photo_bytes();
     let strokes = nose_strokes();
-    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
     let (_, mut client) = rt.block_on(start());
     // One stream without previews, one with them at half the photo's size.
     let mut opened = |preview| {
         rt.block_on(async {
             let mut draw = Draw::new(&mut client).await;
-            assert!(matches!(draw.open_with_preview(photo.clone(), preview).await, Answer::Opened(_)));
+            assert!(matches!(
+                draw.open_with_preview(photo.clone(), preview).await,
+                Answer::Opened(_)
+            ));
             draw
         })
     };
@@ -49,17 +56,32 @@ fn main() {
     let mut session = offline_session(&photo);
 
     let rows = [
-        row("daemon: Open (decode + shapeRec + session), new stream", rounds.min(20), || {
-            rt.block_on(async {
-                let mut draw = Draw::new(&mut client).await;
-                assert!(matches!(draw.open(photo.clone()).await, Answer::Opened(_)));
-            });
+        row(
+            "daemon: Open (decode + shapeRec + session), new stream",
+            rounds.min(20),
+            || {
+                rt.block_on(async {
+                    let mut draw = Draw::new(&mut client).await;
+                    assert!(matches!(draw.open(photo.clone()).await, Answer::Opened(_)));
+                });
+            },
+        ),
+        row("daemon: erase + redraw + 2 undos (4 round trips)", rounds, || {
+            four_events(&mut stream)
         }),
-        row("daemon: erase + redraw + 2 undos (4 round trips)", rounds, || four_events(&mut stream)),
-        row("daemon: the same with a 455×568 JPEG preview after each", rounds, || four_events(&mut previewed)),
+        row(
+            "daemon: the same with a 455×568 JPEG preview after each",
+            rounds,
+            || four_events(&mut previewed),
+        ),
         row("offline: the same 4 events, `Session::apply`", rounds, || {
             for (view, stroke) in &strokes {
-                session.apply(&SessionEvent::Stroke { view: *view, stroke: stroke.clone() }).unwrap();
+                session
+                    .apply(&SessionEvent::Stroke {
+                        view: *view,
+                        stroke: stroke.clone(),
+                    })
+                    .unwrap();
             }
             for _ in 0..2 {
                 session.apply(&SessionEvent::Undo).unwrap();

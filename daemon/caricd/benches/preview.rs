@@ -3,12 +3,12 @@
 //! encoding by `image` beside `jpeg-encoder`:
 //! `cargo bench -p caricd --bench preview [-- RUNS]`.
 
+mod client;
 #[path = "../../geometry/benches/common/mod.rs"]
 mod common;
-mod client;
 
 use caric_imaging::image::codecs::jpeg::JpegEncoder;
-use caric_imaging::{Plane, PhotoLimits, decode_photo};
+use caric_imaging::{PhotoLimits, Plane, decode_photo};
 use caric_stages::session::SessionEvent;
 use client::{nose_strokes, offline_session, photo_bytes};
 use common::time;
@@ -31,10 +31,16 @@ fn main() {
     });
     let jpeg_encoder = time(runs, || {
         let mut jpeg = Vec::new();
-        jpeg_encoder::Encoder::new(&mut jpeg, 85).encode(rgb.as_raw(), w as u16, h as u16, jpeg_encoder::ColorType::Rgb).unwrap();
+        jpeg_encoder::Encoder::new(&mut jpeg, 85)
+            .encode(rgb.as_raw(), w as u16, h as u16, jpeg_encoder::ColorType::Rgb)
+            .unwrap();
     });
     println!("| preview part, {w}×{h} | runs | wall median | p10 | p90 | CPU median |\n|---|---|---|---|---|---|");
-    for (name, t) in [("3dWarping resample", &warp), ("JPEG q85, image 0.25", &image_crate), ("JPEG q85, jpeg-encoder 0.7", &jpeg_encoder)] {
+    for (name, t) in [
+        ("3dWarping resample", &warp),
+        ("JPEG q85, image 0.25", &image_crate),
+        ("JPEG q85, jpeg-encoder 0.7", &jpeg_encoder),
+    ] {
         println!("{} {} |", t.row(name, t.wall, 2), common::fmt_ms(t.cpu[0], 2));
     }
 }

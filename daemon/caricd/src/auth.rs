@@ -19,11 +19,17 @@ pub enum SecurityError {
     )]
     Exposed { addr: SocketAddr },
     #[error("TLS {path}: {source}")]
-    Read { path: std::path::PathBuf, source: std::io::Error },
+    Read {
+        path: std::path::PathBuf,
+        source: std::io::Error,
+    },
     #[error("an empty or non-ASCII --token: it travels in an HTTP header")]
     Token,
     #[error("--token-file {path}: {source}")]
-    TokenFile { path: std::path::PathBuf, source: std::io::Error },
+    TokenFile {
+        path: std::path::PathBuf,
+        source: std::io::Error,
+    },
 }
 
 /// `config` with `--token-file`'s first line as its token.
@@ -54,7 +60,9 @@ impl Bearer {
     /// always when no token is set. The scheme is case-insensitive (RFC 7235).
     pub fn admits(&self, authorization: Option<&str>) -> bool {
         let Some(token) = &self.0 else { return true };
-        let given = authorization.and_then(|v| v.split_once(' ')).filter(|(scheme, _)| scheme.eq_ignore_ascii_case("bearer"));
+        let given = authorization
+            .and_then(|v| v.split_once(' '))
+            .filter(|(scheme, _)| scheme.eq_ignore_ascii_case("bearer"));
         given.is_some_and(|(_, given)| same(given.trim_start_matches(' ').as_bytes(), token))
     }
 }
@@ -62,7 +70,11 @@ impl Bearer {
 impl Interceptor for Bearer {
     fn call(&mut self, request: Request<()>) -> Result<Request<()>, Status> {
         let given = request.metadata().get("authorization").and_then(|v| v.to_str().ok());
-        if self.admits(given) { Ok(request) } else { Err(CallError::Unauthenticated.into()) }
+        if self.admits(given) {
+            Ok(request)
+        } else {
+            Err(CallError::Unauthenticated.into())
+        }
     }
 }
 
@@ -79,9 +91,18 @@ fn same(a: &[u8], b: &[u8]) -> bool {
 pub fn tls(config: &Config, addr: SocketAddr) -> Result<Option<ServerTlsConfig>, SecurityError> {
     let tls = match (&config.tls_cert, &config.tls_key) {
         (Some(cert), Some(key)) => {
-            let read = |path: &std::path::PathBuf| std::fs::read(path).map_err(|source| SecurityError::Read { path: path.clone(), source });
+            let read = |path: &std::path::PathBuf| {
+                std::fs::read(path).map_err(|source| SecurityError::Read {
+                    path: path.clone(),
+                    source,
+                })
+            };
             let timeout = std::time::Duration::from_secs(config.tls_handshake_timeout_s);
-            Some(ServerTlsConfig::new().identity(Identity::from_pem(read(cert)?, read(key)?)).timeout(timeout))
+            Some(
+                ServerTlsConfig::new()
+                    .identity(Identity::from_pem(read(cert)?, read(key)?))
+                    .timeout(timeout),
+            )
         }
         _ => None,
     };
@@ -96,7 +117,11 @@ mod tests {
     use super::*;
 
     fn bearer(token: Option<&str>) -> Bearer {
-        Bearer::new(&Config { token: token.map(str::to_string), ..Config::default() }).unwrap()
+        Bearer::new(&Config {
+            token: token.map(str::to_string),
+            ..Config::default()
+        })
+        .unwrap()
     }
 
     #[test]
@@ -105,13 +130,27 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("token");
         std::fs::write(&path, "s3cret\nignored\n").unwrap();
-        let config = read_token_file(Config { token_file: Some(path.clone()), ..Config::default() }).unwrap();
+        let config = read_token_file(Config {
+            token_file: Some(path.clone()),
+            ..Config::default()
+        })
+        .unwrap();
         assert_eq!(config.token.as_deref(), Some("s3cret"));
         assert!(Bearer::new(&config).unwrap().admits(Some("Bearer s3cret")));
         std::fs::write(&path, "\n").unwrap();
-        let empty = read_token_file(Config { token_file: Some(path.clone()), ..Config::default() }).unwrap();
-        assert!(matches!(Bearer::new(&empty), Err(SecurityError::Token)), "an empty file is refused as an empty token");
-        let missing = read_token_file(Config { token_file: Some(dir.join("none")), ..Config::default() });
+        let empty = read_token_file(Config {
+            token_file: Some(path.clone()),
+            ..Config::default()
+        })
+        .unwrap();
+        assert!(
+            matches!(Bearer::new(&empty), Err(SecurityError::Token)),
+            "an empty file is refused as an empty token"
+        );
+        let missing = read_token_file(Config {
+            token_file: Some(dir.join("none")),
+            ..Config::default()
+        });
         assert!(matches!(missing, Err(SecurityError::TokenFile { .. })));
         std::fs::remove_dir_all(&dir).unwrap();
     }
@@ -122,7 +161,14 @@ mod tests {
         for ok in ["Bearer s3cret", "bearer s3cret", "BEARER s3cret", "Bearer  s3cret"] {
             assert!(b.admits(Some(ok)), "{ok}");
         }
-        for bad in ["Bearer s3cre", "Bearer s3cret2", "Basic s3cret", "s3cret", "Bearers3cret", ""] {
+        for bad in [
+            "Bearer s3cre",
+            "Bearer s3cret2",
+            "Basic s3cret",
+            "s3cret",
+            "Bearers3cret",
+            "",
+        ] {
             assert!(!b.admits(Some(bad)), "{bad}");
         }
         assert!(!b.admits(None));

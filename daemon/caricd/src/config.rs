@@ -141,7 +141,9 @@ impl Default for Config {
     fn default() -> Self {
         use clap::{Args, FromArgMatches};
         let command = Config::augment_args(clap::Command::new("caricd").no_binary_name(true));
-        let matches = command.try_get_matches_from(std::iter::empty::<&str>()).expect("the flags' defaults parse");
+        let matches = command
+            .try_get_matches_from(std::iter::empty::<&str>())
+            .expect("the flags' defaults parse");
         Config::from_arg_matches(&matches).expect("the flags' defaults parse")
     }
 }

@@ -15,7 +15,9 @@ pub fn view(value: i32) -> Result<View, Refusal> {
     match wire::View::try_from(value) {
         Ok(wire::View::Front) => Ok(View::Front),
         Ok(wire::View::Side) => Ok(View::Side),
-        _ => Err(Refusal::BadEvent(format!("view {value} is not VIEW_FRONT (1) or VIEW_SIDE (2)"))),
+        _ => Err(Refusal::BadEvent(format!(
+            "view {value} is not VIEW_FRONT (1) or VIEW_SIDE (2)"
+        ))),
     }
 }
 
@@ -23,7 +25,9 @@ pub fn tool(value: i32) -> Result<Tool, Refusal> {
     match wire::Tool::try_from(value) {
         Ok(wire::Tool::Erase) => Ok(Tool::Erase),
         Ok(wire::Tool::Draw) => Ok(Tool::Draw),
-        _ => Err(Refusal::BadEvent(format!("tool {value} is not TOOL_ERASE (1) or TOOL_DRAW (2)"))),
+        _ => Err(Refusal::BadEvent(format!(
+            "tool {value} is not TOOL_ERASE (1) or TOOL_DRAW (2)"
+        ))),
     }
 }
 
@@ -31,12 +35,20 @@ pub fn tool(value: i32) -> Result<Tool, Refusal> {
 /// the points.
 pub fn ear(e: &wire::EarEdit) -> Option<EarOutlines> {
     let points = |p: &[wire::Point]| p.iter().map(|p| [p.x, p.y]).collect();
-    (!e.traced.is_empty() || !e.redrawn.is_empty()).then(|| EarOutlines { traced: points(&e.traced), redrawn: points(&e.redrawn) })
+    (!e.traced.is_empty() || !e.redrawn.is_empty()).then(|| EarOutlines {
+        traced: points(&e.traced),
+        redrawn: points(&e.redrawn),
+    })
 }
 
 /// The sketch engine checks the values (finite, in the view, time order).
 pub fn sample(s: &wire::PenSample) -> PenSample {
-    PenSample { x: s.x, y: s.y, pressure: s.pressure, t_ms: s.t_ms }
+    PenSample {
+        x: s.x,
+        y: s.y,
+        pressure: s.pressure,
+        t_ms: s.t_ms,
+    }
 }
 
 fn wire_view(view: View) -> wire::View {
@@ -50,25 +62,45 @@ fn view_curves(view: View, curves: &FeatureCurves) -> wire::ViewCurves {
     let curves = curves
         .curves
         .iter()
-        .map(|(name, c)| wire::Curve { name: (*name).into(), closed: c.closed, xy: c.points.concat() })
+        .map(|(name, c)| wire::Curve {
+            name: (*name).into(),
+            closed: c.closed,
+            xy: c.points.concat(),
+        })
         .collect();
-    wire::ViewCurves { view: wire_view(view).into(), curves }
+    wire::ViewCurves {
+        view: wire_view(view).into(),
+        curves,
+    }
 }
 
 fn timings(u: &Update) -> Vec<wire::StageTiming> {
-    u.stage_timings().into_iter().map(|(stage, ms)| wire::StageTiming { stage: stage.name().into(), ms }).collect()
+    u.stage_timings()
+        .into_iter()
+        .map(|(stage, ms)| wire::StageTiming {
+            stage: stage.name().into(),
+            ms,
+        })
+        .collect()
 }
 
 /// The face an Open names: its index, or its box where one is given, which
 /// must be a finite box of positive size.
 pub fn face_choice(open: &wire::Open) -> Result<FaceChoice, Refusal> {
     let index = usize::try_from(open.face_index).unwrap_or(usize::MAX);
-    let Some(b) = &open.face_box else { return Ok(FaceChoice { index, bbox: None }) };
+    let Some(b) = &open.face_box else {
+        return Ok(FaceChoice { index, bbox: None });
+    };
     let bbox = [b.x, b.y, b.x + b.width, b.y + b.height];
     if !(bbox.iter().all(|v| v.is_finite()) && b.width > 0.0 && b.height > 0.0) {
-        return Err(Refusal::BadEvent(format!("face_box {b:?} is not a finite box of positive size")));
+        return Err(Refusal::BadEvent(format!(
+            "face_box {b:?} is not a finite box of positive size"
+        )));
     }
-    Ok(FaceChoice { index, bbox: Some(bbox) })
+    Ok(FaceChoice {
+        index,
+        bbox: Some(bbox),
+    })
 }
 
 pub fn opened(o: &Opened) -> wire::ServerEvent {
@@ -76,11 +108,20 @@ pub fn opened(o: &Opened) -> wire::ServerEvent {
         .face
         .faces
         .iter()
-        .map(|&([x0, y0, x1, y1], score)| wire::Face { x: x0, y: y0, width: x1 - x0, height: y1 - y0, score })
+        .map(|&([x0, y0, x1, y1], score)| wire::Face {
+            x: x0,
+            y: y0,
+            width: x1 - x0,
+            height: y1 - y0,
+            score,
+        })
         .collect();
     let opened = wire::Opened {
         session_id: o.id.to_string(),
-        photo_size: Some(wire::Size { width: o.face.width, height: o.face.height }),
+        photo_size: Some(wire::Size {
+            width: o.face.width,
+            height: o.face.height,
+        }),
         faces,
         front: Some(view_curves(View::Front, &o.update.front)),
         side: Some(view_curves(View::Side, &o.update.side)),
@@ -92,16 +133,25 @@ pub fn opened(o: &Opened) -> wire::ServerEvent {
         mouth_template: o.choices.mouth.clone(),
         ear: o.choices.ear.as_ref().map(|ear| {
             let points = |p: &[[f32; 2]]| p.iter().map(|&[x, y]| wire::Point { x, y }).collect();
-            wire::EarEdit { traced: points(&ear.traced), redrawn: points(&ear.redrawn) }
+            wire::EarEdit {
+                traced: points(&ear.traced),
+                redrawn: points(&ear.redrawn),
+            }
         }),
     };
-    wire::ServerEvent { event: Some(Event::Opened(opened)) }
+    wire::ServerEvent {
+        event: Some(Event::Opened(opened)),
+    }
 }
 
 /// The answer to an accepted edit, event `event_index`.
 pub fn updated(event_index: u64, applied: &Applied) -> wire::ServerEvent {
     let updated = match applied {
-        Applied::Superseded => wire::Updated { event_index, superseded: true, ..Default::default() },
+        Applied::Superseded => wire::Updated {
+            event_index,
+            superseded: true,
+            ..Default::default()
+        },
         Applied::Updated(u) => wire::Updated {
             event_index,
             front: Some(view_curves(View::Front, &u.front)),
@@ -112,5 +162,7 @@ pub fn updated(event_index: u64, applied: &Applied) -> wire::ServerEvent {
             preview_dropped: false,
         },
     };
-    wire::ServerEvent { event: Some(Event::Updated(updated)) }
+    wire::ServerEvent {
+        event: Some(Event::Updated(updated)),
+    }
 }

@@ -43,8 +43,18 @@ pub async fn serve(
     mailbox: Option<mpsc::Sender<ClientEvent>>,
     out: Outbox,
 ) {
-    let mut stream =
-        DrawStream { hub, limits, peer, mailbox, session: None, answers: None, stroke: None, events: 0, pending: VecDeque::new(), ending: false };
+    let mut stream = DrawStream {
+        hub,
+        limits,
+        peer,
+        mailbox,
+        session: None,
+        answers: None,
+        stroke: None,
+        events: 0,
+        pending: VecDeque::new(),
+        ending: false,
+    };
     let result = stream.run(&mut inbound, &out).await;
     if let Some((id, serial)) = stream.session {
         // Only End ends the session; a stream that stopped any other way
@@ -89,7 +99,11 @@ impl DrawStream {
     /// went out;
     /// `Err(None)` when the client went away, `Err(Some(status))` to end the
     /// call with that status.
-    async fn run(&mut self, inbound: &mut (impl Stream<Item = Result<ClientEvent, Status>> + Unpin), out: &Outbox) -> Result<(), Option<Status>> {
+    async fn run(
+        &mut self,
+        inbound: &mut (impl Stream<Item = Result<ClientEvent, Status>> + Unpin),
+        out: &Outbox,
+    ) -> Result<(), Option<Status>> {
         let idle = self.limits.idle_timeout;
         let mut deadline = tokio::time::Instant::now() + idle;
         let mut reading = true;
@@ -134,12 +148,22 @@ impl DrawStream {
         // End is never over a limit: a client can always let go.
         let ends = matches!(event.event, Some(Event::End(_)));
         let result = if index >= self.limits.max_events && !ends {
-            Err(Refusal::Limit(format!("a stream takes at most {} events", self.limits.max_events)))
+            Err(Refusal::Limit(format!(
+                "a stream takes at most {} events",
+                self.limits.max_events
+            )))
         } else {
             self.handle(event).await?
         };
         let id = self.session.map(|(id, _)| id);
-        self.hub.observe(id, Observed::Event { drawing: self.stroke.is_some() }).await;
+        self.hub
+            .observe(
+                id,
+                Observed::Event {
+                    drawing: self.stroke.is_some(),
+                },
+            )
+            .await;
         let answer = match result {
             Ok(Handled::Quiet) => return Ok(()),
             Ok(Handled::End) => {
@@ -148,7 +172,9 @@ impl DrawStream {
             }
             Ok(Handled::Answer(event)) => Some(*event),
             Ok(Handled::Edit(edit)) => {
-                let (id, serial) = self.session.ok_or(CallError::Internal("an edit without a session".into()))?;
+                let (id, serial) = self
+                    .session
+                    .ok_or(CallError::Internal("an edit without a session".into()))?;
                 self.hub.submit(id, serial, index, edit).await?;
                 None
             }
@@ -158,7 +184,11 @@ impl DrawStream {
                 Some(refusal.to_event(index))
             }
         };
-        self.pending.push_back(Pending { index, received, answer });
+        self.pending.push_back(Pending {
+            index,
+            received,
+            answer,
+        });
         Ok(())
     }
 
@@ -209,11 +239,20 @@ impl DrawStream {
             Event::StrokeBegin(begin) => return Ok(self.begin(&begin).map(|()| Handled::Quiet)),
             Event::StrokeMove(moved) => return Ok(self.extend(&moved.samples).map(|()| Handled::Quiet)),
             Event::StrokeEnd(end) => self.end(&end.samples),
-            Event::SetView(v) => self.between_strokes().and_then(|()| convert::view(v.view)).map(SessionEvent::SwitchView),
+            Event::SetView(v) => self
+                .between_strokes()
+                .and_then(|()| convert::view(v.view))
+                .map(SessionEvent::SwitchView),
             Event::Undo(_) => self.between_strokes().map(|()| SessionEvent::Undo),
             Event::Redo(_) => self.between_strokes().map(|()| SessionEvent::Redo),
-            Event::MouthTemplate(m) => return Ok(self.between_strokes().map(|()| Handled::Edit(DrawEdit::Mouth(m.id)))),
-            Event::EarEdit(e) => return Ok(self.between_strokes().map(|()| Handled::Edit(DrawEdit::Ear(convert::ear(&e))))),
+            Event::MouthTemplate(m) => {
+                return Ok(self.between_strokes().map(|()| Handled::Edit(DrawEdit::Mouth(m.id))));
+            }
+            Event::EarEdit(e) => {
+                return Ok(self
+                    .between_strokes()
+                    .map(|()| Handled::Edit(DrawEdit::Ear(convert::ear(&e)))));
+            }
         };
         Ok(edit.map(|e| Handled::Edit(DrawEdit::Sketch(e))))
     }
@@ -232,7 +271,10 @@ impl DrawStream {
             None => return Ok(Err(Refusal::BadEvent("Open needs photo_bytes or photo_id".into()))),
         };
         let (attach, answers) = self.attachment();
-        let opened = self.hub.open(photo, face, preview_size(open.preview_size), attach).await?;
+        let opened = self
+            .hub
+            .open(photo, face, preview_size(open.preview_size), attach)
+            .await?;
         Ok(opened.map(|opened| self.opened(opened, answers, "opened")))
     }
 
@@ -244,13 +286,23 @@ impl DrawStream {
             return Ok(Err(Refusal::NoSession));
         };
         let (attach, answers) = self.attachment();
-        let resumed = self.hub.resume(id, token, preview_size(resume.preview_size), attach).await?;
+        let resumed = self
+            .hub
+            .resume(id, token, preview_size(resume.preview_size), attach)
+            .await?;
         Ok(resumed.map(|opened| self.opened(opened, answers, "resumed")))
     }
 
     fn attachment(&self) -> (Attachment, mpsc::UnboundedReceiver<Answer>) {
         let (tx, rx) = mpsc::unbounded_channel();
-        (Attachment { peer: self.peer.clone(), answers: tx, mailbox: self.mailbox.clone() }, rx)
+        (
+            Attachment {
+                peer: self.peer.clone(),
+                answers: tx,
+                mailbox: self.mailbox.clone(),
+            },
+            rx,
+        )
     }
 
     fn opened(&mut self, opened: Opened, answers: mpsc::UnboundedReceiver<Answer>, what: &str) -> Handled {
@@ -264,14 +316,26 @@ impl DrawStream {
         self.between_strokes()?;
         let view = convert::view(begin.view)?;
         let tool = convert::tool(begin.tool)?;
-        let sample = begin.sample.as_ref().ok_or_else(|| Refusal::BadEvent("StrokeBegin needs its first sample".into()))?;
-        self.stroke = Some((view, Stroke { tool, samples: vec![convert::sample(sample)] }));
+        let sample = begin
+            .sample
+            .as_ref()
+            .ok_or_else(|| Refusal::BadEvent("StrokeBegin needs its first sample".into()))?;
+        self.stroke = Some((
+            view,
+            Stroke {
+                tool,
+                samples: vec![convert::sample(sample)],
+            },
+        ));
         Ok(())
     }
 
     fn extend(&mut self, samples: &[caric_wire::v1::PenSample]) -> Result<(), Refusal> {
         let max = self.limits.max_stroke_samples;
-        let (_, stroke) = self.stroke.as_mut().ok_or(Refusal::StrokeOrder("pen samples without StrokeBegin"))?;
+        let (_, stroke) = self
+            .stroke
+            .as_mut()
+            .ok_or(Refusal::StrokeOrder("pen samples without StrokeBegin"))?;
         if stroke.samples.len() + samples.len() > max {
             return Err(Refusal::Limit(format!("a stroke takes at most {max} samples")));
         }
@@ -312,7 +376,8 @@ enum Handled {
 
 /// No size (or 0×0): no previews.
 fn preview_size(size: Option<caric_wire::v1::Size>) -> Option<(u32, u32)> {
-    size.filter(|s| s.width != 0 || s.height != 0).map(|s| (s.width, s.height))
+    size.filter(|s| s.width != 0 || s.height != 0)
+        .map(|s| (s.width, s.height))
 }
 
 async fn next_answer(answers: &mut Option<mpsc::UnboundedReceiver<Answer>>) -> Option<Answer> {

@@ -72,17 +72,22 @@ impl Refusal {
             Refusal::Limit(_) => RefusalCode::Limit,
             Refusal::NoSession => RefusalCode::NoSession,
             // The pipeline's own failures (caricRecon, caricInfer, synthesis).
-            Refusal::Session(_)
-            | Refusal::ShapeRec(_)
-            | Refusal::Infer(_)
-            | Refusal::Internal(_) => RefusalCode::Internal,
+            Refusal::Session(_) | Refusal::ShapeRec(_) | Refusal::Infer(_) | Refusal::Internal(_) => {
+                RefusalCode::Internal
+            }
         }
     }
 
     /// The answer to event `event_index`.
     pub fn to_event(&self, event_index: u64) -> ServerEvent {
-        let refused = Refused { event_index, code: self.code().into(), message: self.to_string() };
-        ServerEvent { event: Some(server_event::Event::Refused(refused)) }
+        let refused = Refused {
+            event_index,
+            code: self.code().into(),
+            message: self.to_string(),
+        };
+        ServerEvent {
+            event: Some(server_event::Event::Refused(refused)),
+        }
     }
 }
 
@@ -144,11 +149,17 @@ mod tests {
 
     #[test]
     fn a_journal_failure_tells_the_client_what_failed_but_not_where() {
-        let e = JournalError::Io { path: "/var/lib/caricd/0123abcd/edits.jsonl".into(), source: std::io::Error::other("disk full") };
+        let e = JournalError::Io {
+            path: "/var/lib/caricd/0123abcd/edits.jsonl".into(),
+            source: std::io::Error::other("disk full"),
+        };
         let refusal = Refusal::journal(&e);
         assert_eq!(refusal.code(), RefusalCode::Internal);
         let message = refusal.to_string();
         assert!(message.contains("journal could not be written"), "{message}");
-        assert!(!message.contains("/var/lib") && !message.contains("0123abcd"), "{message}");
+        assert!(
+            !message.contains("/var/lib") && !message.contains("0123abcd"),
+            "{message}"
+        );
     }
 }

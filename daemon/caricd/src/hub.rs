@@ -28,7 +28,9 @@ use crate::error::{CallError, Refusal};
 use crate::journal::{ClientMeta, Journal, JournalFace, SessionJournal};
 use crate::key::Key;
 use crate::live::Live;
-use crate::pipeline::{self, Applied, Choices, DrawEdit, DrawSession, OpenedFace, Pipeline, PictureFormat, Synthesized, Update};
+use crate::pipeline::{
+    self, Applied, Choices, DrawEdit, DrawSession, OpenedFace, PictureFormat, Pipeline, Synthesized, Update,
+};
 use crate::stats::Stats;
 use crate::uploads::Uploads;
 
@@ -84,7 +86,9 @@ pub enum SynthesisEvent {
 /// What a stream tells the hub it saw, for the monitor.
 pub enum Observed {
     /// An event received; `drawing` if a stroke is open after it.
-    Event { drawing: bool },
+    Event {
+        drawing: bool,
+    },
     Refused,
     PreviewDrop,
     RoundTrip(Duration),
@@ -95,39 +99,117 @@ type CallReply<T> = oneshot::Sender<Result<T, CallError>>;
 
 /// What the streams and the gRPC handlers ask of the hub.
 enum Call {
-    Open { photo: PhotoSource, face: FaceChoice, preview: Option<(u32, u32)>, attach: Attachment, reply: Reply<Opened> },
-    Resume { id: Key, token: Key, preview: Option<(u32, u32)>, attach: Attachment, reply: Reply<Opened> },
-    Submit { id: Key, stream: u64, index: u64, edit: DrawEdit },
-    Detach { id: Key, stream: u64, ended: bool },
-    Deliver { id: Key, token: Key, first_index: u64, events: Vec<ClientEvent>, reply: CallReply<()> },
-    Synthesize { id: Key, token: Key, format: PictureFormat, mesh: bool, sink: SynthesisSink, reply: CallReply<()> },
-    Upload { photo: Arc<Vec<u8>>, sha256: String, width: u32, height: u32, reply: CallReply<Uploaded> },
+    Open {
+        photo: PhotoSource,
+        face: FaceChoice,
+        preview: Option<(u32, u32)>,
+        attach: Attachment,
+        reply: Reply<Opened>,
+    },
+    Resume {
+        id: Key,
+        token: Key,
+        preview: Option<(u32, u32)>,
+        attach: Attachment,
+        reply: Reply<Opened>,
+    },
+    Submit {
+        id: Key,
+        stream: u64,
+        index: u64,
+        edit: DrawEdit,
+    },
+    Detach {
+        id: Key,
+        stream: u64,
+        ended: bool,
+    },
+    Deliver {
+        id: Key,
+        token: Key,
+        first_index: u64,
+        events: Vec<ClientEvent>,
+        reply: CallReply<()>,
+    },
+    Synthesize {
+        id: Key,
+        token: Key,
+        format: PictureFormat,
+        mesh: bool,
+        sink: SynthesisSink,
+        reply: CallReply<()>,
+    },
+    Upload {
+        photo: Arc<Vec<u8>>,
+        sha256: String,
+        width: u32,
+        height: u32,
+        reply: CallReply<Uploaded>,
+    },
 }
 
 /// What the streams saw, and the console's asking: statistics only.
 enum Watch {
-    Observe { id: Option<Key>, what: Observed },
-    Snapshot { reply: oneshot::Sender<(wire::Snapshot, u64)> },
+    Observe {
+        id: Option<Key>,
+        what: Observed,
+    },
+    Snapshot {
+        reply: oneshot::Sender<(wire::Snapshot, u64)>,
+    },
 }
 
 /// Pipeline work coming back from the blocking threads.
 enum Done {
     /// `charged`: the memory it was charged while it opened.
-    Opened { id: Key, token: Key, charged: u64, attach: Attachment, result: Result<(Box<Live>, OpenedFace, Update), Refusal>, reply: Reply<Opened> },
+    Opened {
+        id: Key,
+        token: Key,
+        charged: u64,
+        attach: Attachment,
+        result: Result<(Box<Live>, OpenedFace, Update), Refusal>,
+        reply: Reply<Opened>,
+    },
     /// `live` is `None` when the work panicked: the session is lost.
-    Work { id: Key, live: Option<Box<Live>>, outcome: Outcome },
+    Work {
+        id: Key,
+        live: Option<Box<Live>>,
+        outcome: Outcome,
+    },
 }
 
 enum Work {
-    Edit { stream: u64, index: u64, edit: DrawEdit },
-    Synthesize { format: PictureFormat, mesh: bool, sink: SynthesisSink },
-    Resume { stream: u64, preview: Option<(u32, u32)>, reply: Reply<Opened> },
+    Edit {
+        stream: u64,
+        index: u64,
+        edit: DrawEdit,
+    },
+    Synthesize {
+        format: PictureFormat,
+        mesh: bool,
+        sink: SynthesisSink,
+    },
+    Resume {
+        stream: u64,
+        preview: Option<(u32, u32)>,
+        reply: Reply<Opened>,
+    },
 }
 
 enum Outcome {
-    Edits { stream: u64, answers: Vec<(u64, Result<Applied, Refusal>)> },
-    Synthesis { cancelled: bool, timings: Vec<(Stage, Duration)> },
-    Resumed { stream: u64, result: Result<(Update, Choices, u64), Refusal>, reply: Reply<Opened> },
+    Edits {
+        stream: u64,
+        answers: Vec<(u64, Result<Applied, Refusal>)>,
+    },
+    Synthesis {
+        cancelled: bool,
+        timings: Vec<(Stage, Duration)>,
+    },
+    Resumed {
+        stream: u64,
+        result: Result<(Update, Choices, u64), Refusal>,
+        reply: Reply<Opened>,
+    },
 }
 
 /// Which turns a pipeline job waits for.
@@ -167,7 +249,12 @@ struct Session {
 impl Session {
     /// Its syntheses waiting or running.
     fn syntheses(&self) -> usize {
-        usize::from(self.info.synthesizing) + self.queue.iter().filter(|w| matches!(w, Work::Synthesize { .. })).count()
+        usize::from(self.info.synthesizing)
+            + self
+                .queue
+                .iter()
+                .filter(|w| matches!(w, Work::Synthesize { .. }))
+                .count()
     }
 }
 
@@ -240,11 +327,26 @@ impl Hub {
             .into_iter()
             .map(|r| {
                 let token = r.token;
-                let info = Info { last_event: Some(now), ..Info::default() };
-                let live = Box::new(Live { draw: r.draw, journal: r.journal });
+                let info = Info {
+                    last_event: Some(now),
+                    ..Info::default()
+                };
+                let live = Box::new(Live {
+                    draw: r.draw,
+                    journal: r.journal,
+                });
                 let charged = pipeline::session_bytes(u64::from(r.face.width) * u64::from(r.face.height));
-                let session =
-                    Session { token, slot: Slot::Idle(live), queue: VecDeque::new(), attached: None, next_index: 1, grace_until: None, face: r.face, charged, info };
+                let session = Session {
+                    token,
+                    slot: Slot::Idle(live),
+                    queue: VecDeque::new(),
+                    attached: None,
+                    next_index: 1,
+                    grace_until: None,
+                    face: r.face,
+                    charged,
+                    info,
+                };
                 (r.id, session)
             })
             .collect();
@@ -273,19 +375,51 @@ impl Hub {
 
     /// Opens a session on face `face_index` of the photo, with previews at
     /// `preview` (width, height) if given, attached to `attach`.
-    pub async fn open(&self, photo: PhotoSource, face: FaceChoice, preview: Option<(u32, u32)>, attach: Attachment) -> Result<Result<Opened, Refusal>, CallError> {
-        self.call(|reply| Call::Open { photo, face, preview, attach, reply }).await
+    pub async fn open(
+        &self,
+        photo: PhotoSource,
+        face: FaceChoice,
+        preview: Option<(u32, u32)>,
+        attach: Attachment,
+    ) -> Result<Result<Opened, Refusal>, CallError> {
+        self.call(|reply| Call::Open {
+            photo,
+            face,
+            preview,
+            attach,
+            reply,
+        })
+        .await
     }
 
     /// Takes up session `id` (its token `token`) on a new stream.
-    pub async fn resume(&self, id: Key, token: Key, preview: Option<(u32, u32)>, attach: Attachment) -> Result<Result<Opened, Refusal>, CallError> {
-        self.call(|reply| Call::Resume { id, token, preview, attach, reply }).await
+    pub async fn resume(
+        &self,
+        id: Key,
+        token: Key,
+        preview: Option<(u32, u32)>,
+        attach: Attachment,
+    ) -> Result<Result<Opened, Refusal>, CallError> {
+        self.call(|reply| Call::Resume {
+            id,
+            token,
+            preview,
+            attach,
+            reply,
+        })
+        .await
     }
 
     /// Queues `edit` (event `index` of stream `stream`); its answer comes
     /// to the stream's attachment.
     pub async fn submit(&self, id: Key, stream: u64, index: u64, edit: DrawEdit) -> Result<(), CallError> {
-        self.send(Call::Submit { id, stream, index, edit }).await
+        self.send(Call::Submit {
+            id,
+            stream,
+            index,
+            edit,
+        })
+        .await
     }
 
     /// Stream `stream` let go of session `id`: `ended` when its client
@@ -297,20 +431,60 @@ impl Hub {
     }
 
     /// Delivers Send's events to session `id`'s Attach stream.
-    pub async fn deliver(&self, id: Key, token: Key, first_index: u64, events: Vec<ClientEvent>) -> Result<(), CallError> {
-        self.call_checked(|reply| Call::Deliver { id, token, first_index, events, reply }).await
+    pub async fn deliver(
+        &self,
+        id: Key,
+        token: Key,
+        first_index: u64,
+        events: Vec<ClientEvent>,
+    ) -> Result<(), CallError> {
+        self.call_checked(|reply| Call::Deliver {
+            id,
+            token,
+            first_index,
+            events,
+            reply,
+        })
+        .await
     }
 
     /// Queues a synthesis of session `id`; progress and the result go to
     /// `sink`.
-    pub async fn synthesize(&self, id: Key, token: Key, format: PictureFormat, mesh: bool, sink: SynthesisSink) -> Result<(), CallError> {
-        self.call_checked(|reply| Call::Synthesize { id, token, format, mesh, sink, reply }).await
+    pub async fn synthesize(
+        &self,
+        id: Key,
+        token: Key,
+        format: PictureFormat,
+        mesh: bool,
+        sink: SynthesisSink,
+    ) -> Result<(), CallError> {
+        self.call_checked(|reply| Call::Synthesize {
+            id,
+            token,
+            format,
+            mesh,
+            sink,
+            reply,
+        })
+        .await
     }
 
     /// Keeps an uploaded photo (checked and hashed already).
-    pub async fn upload(&self, photo: Vec<u8>, sha256: String, (width, height): (u32, u32)) -> Result<Uploaded, CallError> {
+    pub async fn upload(
+        &self,
+        photo: Vec<u8>,
+        sha256: String,
+        (width, height): (u32, u32),
+    ) -> Result<Uploaded, CallError> {
         let photo = Arc::new(photo);
-        self.call_checked(|reply| Call::Upload { photo, sha256, width, height, reply }).await
+        self.call_checked(|reply| Call::Upload {
+            photo,
+            sha256,
+            width,
+            height,
+            reply,
+        })
+        .await
     }
 
     pub async fn observe(&self, id: Option<Key>, what: Observed) {
@@ -321,7 +495,10 @@ impl Hub {
     /// (events_per_second is left for the watcher to fill in).
     pub async fn snapshot(&self) -> Result<(wire::Snapshot, u64), CallError> {
         let (reply, answer) = oneshot::channel();
-        self.watch.send(Watch::Snapshot { reply }).await.map_err(|_| CallError::ShuttingDown)?;
+        self.watch
+            .send(Watch::Snapshot { reply })
+            .await
+            .map_err(|_| CallError::ShuttingDown)?;
         answer.await.map_err(|_| CallError::ShuttingDown)
     }
 
@@ -376,7 +553,12 @@ struct State {
 impl State {
     /// Serves until every handle is gone: one method a source, one a kind
     /// of message.
-    async fn run(mut self, mut calls: mpsc::Receiver<Call>, mut watch: mpsc::Receiver<Watch>, mut done: mpsc::Receiver<Done>) {
+    async fn run(
+        mut self,
+        mut calls: mpsc::Receiver<Call>,
+        mut watch: mpsc::Receiver<Watch>,
+        mut done: mpsc::Receiver<Done>,
+    ) {
         let mut tick = tokio::time::interval(SWEEP);
         loop {
             tokio::select! {
@@ -393,18 +575,59 @@ impl State {
 
     fn call(&mut self, call: Call) {
         match call {
-            Call::Open { photo, face, preview, attach, reply } => self.open(photo, face, preview, attach, reply),
-            Call::Resume { id, token, preview, attach, reply } => self.resume(id, token, preview, attach, reply),
-            Call::Submit { id, stream, index, edit } => self.submit(id, stream, index, edit),
+            Call::Open {
+                photo,
+                face,
+                preview,
+                attach,
+                reply,
+            } => self.open(photo, face, preview, attach, reply),
+            Call::Resume {
+                id,
+                token,
+                preview,
+                attach,
+                reply,
+            } => self.resume(id, token, preview, attach, reply),
+            Call::Submit {
+                id,
+                stream,
+                index,
+                edit,
+            } => self.submit(id, stream, index, edit),
             Call::Detach { id, stream, ended } => self.detach(id, stream, ended),
-            Call::Deliver { id, token, first_index, events, reply } => {
+            Call::Deliver {
+                id,
+                token,
+                first_index,
+                events,
+                reply,
+            } => {
                 let _ = reply.send(self.deliver(id, token, first_index, events));
             }
-            Call::Synthesize { id, token, format, mesh, sink, reply } => {
+            Call::Synthesize {
+                id,
+                token,
+                format,
+                mesh,
+                sink,
+                reply,
+            } => {
                 let _ = reply.send(self.synthesize(id, token, format, mesh, sink));
             }
-            Call::Upload { photo, sha256, width, height, reply } => {
-                let _ = reply.send(self.uploads.keep(photo).map(|id| Uploaded { id, sha256, width, height }));
+            Call::Upload {
+                photo,
+                sha256,
+                width,
+                height,
+                reply,
+            } => {
+                let _ = reply.send(self.uploads.keep(photo).map(|id| Uploaded {
+                    id,
+                    sha256,
+                    width,
+                    height,
+                }));
             }
         }
     }
@@ -420,21 +643,58 @@ impl State {
 
     fn done(&mut self, finished: Done) {
         match finished {
-            Done::Opened { id, token, charged, attach, result, reply } => self.open_done(id, token, charged, attach, result, reply),
+            Done::Opened {
+                id,
+                token,
+                charged,
+                attach,
+                result,
+                reply,
+            } => self.open_done(id, token, charged, attach, result, reply),
             Done::Work { id, live, outcome } => self.work_done(id, live, outcome),
         }
     }
 
-    fn open_done(&mut self, id: Key, token: Key, charged: u64, attach: Attachment, result: Result<(Box<Live>, OpenedFace, Update), Refusal>, reply: Reply<Opened>) {
+    fn open_done(
+        &mut self,
+        id: Key,
+        token: Key,
+        charged: u64,
+        attach: Attachment,
+        result: Result<(Box<Live>, OpenedFace, Update), Refusal>,
+        reply: Reply<Opened>,
+    ) {
         self.opening -= 1;
         self.opening_charged -= charged;
         let opened = result.map(|(live, face, update)| {
             self.stats.record(Stage::ShapeRec, face.shape_rec_ms);
             let stream = self.attach_serial();
-            let info = Info { peer: attach.peer.clone(), last_event: Some(Instant::now()), ..Info::default() };
-            let opened = Opened { id, token, face: face.clone(), update, choices: live.draw.choices(), edits: 0, stream };
+            let info = Info {
+                peer: attach.peer.clone(),
+                last_event: Some(Instant::now()),
+                ..Info::default()
+            };
+            let opened = Opened {
+                id,
+                token,
+                face: face.clone(),
+                update,
+                choices: live.draw.choices(),
+                edits: 0,
+                stream,
+            };
             let attached = Some((stream, attach));
-            let session = Session { token, slot: Slot::Idle(live), queue: VecDeque::new(), attached, next_index: 1, grace_until: None, face, charged, info };
+            let session = Session {
+                token,
+                slot: Slot::Idle(live),
+                queue: VecDeque::new(),
+                attached,
+                next_index: 1,
+                grace_until: None,
+                face,
+                charged,
+                info,
+            };
             self.sessions.insert(id, session);
             opened
         });
@@ -471,7 +731,9 @@ impl State {
     }
 
     fn detach(&mut self, id: Key, stream: u64, ended: bool) {
-        let Some(session) = self.sessions.get_mut(&id) else { return };
+        let Some(session) = self.sessions.get_mut(&id) else {
+            return;
+        };
         if session.attached.as_ref().is_some_and(|(s, _)| *s == stream) {
             let (_, attach) = session.attached.take().expect("checked above");
             session.info.drawing = false;
@@ -483,14 +745,29 @@ impl State {
         }
     }
 
-    fn synthesize(&mut self, id: Key, token: Key, format: PictureFormat, mesh: bool, sink: SynthesisSink) -> Result<(), CallError> {
+    fn synthesize(
+        &mut self,
+        id: Key,
+        token: Key,
+        format: PictureFormat,
+        mesh: bool,
+        sink: SynthesisSink,
+    ) -> Result<(), CallError> {
         let syntheses = self.sessions.values().map(Session::syntheses).sum::<usize>();
-        let session = self.sessions.get_mut(&id).filter(|s| s.token.matches(&token)).ok_or(CallError::NoSession)?;
+        let session = self
+            .sessions
+            .get_mut(&id)
+            .filter(|s| s.token.matches(&token))
+            .ok_or(CallError::NoSession)?;
         if session.syntheses() > 0 {
-            return Err(CallError::Limit("a synthesis of this session is under way already".into()));
+            return Err(CallError::Limit(
+                "a synthesis of this session is under way already".into(),
+            ));
         }
         if syntheses >= self.limits.max_syntheses {
-            return Err(CallError::Limit(format!("{syntheses} syntheses are waiting or running, the most this daemon queues: try again shortly")));
+            return Err(CallError::Limit(format!(
+                "{syntheses} syntheses are waiting or running, the most this daemon queues: try again shortly"
+            )));
         }
         session.queue.push_back(Work::Synthesize { format, mesh, sink });
         self.pump(id);
@@ -529,9 +806,19 @@ impl State {
         self.serials
     }
 
-    fn open(&mut self, photo: PhotoSource, face: FaceChoice, preview: Option<(u32, u32)>, attach: Attachment, reply: Reply<Opened>) {
+    fn open(
+        &mut self,
+        photo: PhotoSource,
+        face: FaceChoice,
+        preview: Option<(u32, u32)>,
+        attach: Attachment,
+        reply: Reply<Opened>,
+    ) {
         if self.sessions.len() + self.opening >= self.limits.max_sessions {
-            let limit = Refusal::Limit(format!("{} sessions are open, the most this daemon serves", self.limits.max_sessions));
+            let limit = Refusal::Limit(format!(
+                "{} sessions are open, the most this daemon serves",
+                self.limits.max_sessions
+            ));
             let _ = reply.send(Err(limit));
             return;
         }
@@ -547,7 +834,8 @@ impl State {
         };
         // Charged by the size its header declares; one that has none fails
         // its decode with the reason.
-        let charged = caric_imaging::photo_size(&photo).map_or(0, |(w, h)| pipeline::session_bytes(u64::from(w) * u64::from(h)));
+        let charged =
+            caric_imaging::photo_size(&photo).map_or(0, |(w, h)| pipeline::session_bytes(u64::from(w) * u64::from(h)));
         let held = self.sessions.values().map(|s| s.charged).sum::<u64>() + self.opening_charged;
         if held + charged > self.limits.memory_budget {
             let mib = |b: u64| b >> 20;
@@ -573,26 +861,56 @@ impl State {
             Lane::Open,
             move || {
                 let (draw, face, update) = pipeline.open(&photo, &face, preview)?;
-                let meta = ClientMeta { token: token.to_string(), preview };
-                let chosen = JournalFace { index: face.chosen, bbox: face.faces[face.chosen].0 };
-                let journal = journal.create(id, &meta, &pipeline.kept_photo(&photo)?, chosen).map_err(|e| Refusal::journal(&e))?;
+                let meta = ClientMeta {
+                    token: token.to_string(),
+                    preview,
+                };
+                let chosen = JournalFace {
+                    index: face.chosen,
+                    bbox: face.faces[face.chosen].0,
+                };
+                let journal = journal
+                    .create(id, &meta, &pipeline.kept_photo(&photo)?, chosen)
+                    .map_err(|e| Refusal::journal(&e))?;
                 Ok((Box::new(Live { draw, journal }), face, update))
             },
-            move |done| Done::Opened { id, token, charged, attach, result: done.unwrap_or_else(|_| Err(panicked())), reply },
+            move |done| Done::Opened {
+                id,
+                token,
+                charged,
+                attach,
+                result: done.unwrap_or_else(|_| Err(panicked())),
+                reply,
+            },
         );
     }
 
     fn deliver(&mut self, id: Key, token: Key, first_index: u64, events: Vec<ClientEvent>) -> Result<(), CallError> {
-        let session = self.sessions.get_mut(&id).filter(|s| s.token.matches(&token)).ok_or(CallError::NoSession)?;
+        let session = self
+            .sessions
+            .get_mut(&id)
+            .filter(|s| s.token.matches(&token))
+            .ok_or(CallError::NoSession)?;
         let mailbox = match &session.attached {
-            Some((_, Attachment { mailbox: Some(mailbox), .. })) => mailbox,
+            Some((
+                _,
+                Attachment {
+                    mailbox: Some(mailbox), ..
+                },
+            )) => mailbox,
             _ => return Err(CallError::NotAttached),
         };
         if first_index != session.next_index {
-            return Err(CallError::OutOfOrder { expected: session.next_index, got: first_index });
+            return Err(CallError::OutOfOrder {
+                expected: session.next_index,
+                got: first_index,
+            });
         }
         if mailbox.capacity() < events.len() {
-            return Err(CallError::Limit(format!("{} events are waiting for the session already: send fewer at a time", mailbox.max_capacity() - mailbox.capacity())));
+            return Err(CallError::Limit(format!(
+                "{} events are waiting for the session already: send fewer at a time",
+                mailbox.max_capacity() - mailbox.capacity()
+            )));
         }
         session.next_index += events.len() as u64;
         for event in events {
@@ -604,15 +922,32 @@ impl State {
 
     /// Starts the session's next work if it is idle.
     fn pump(&mut self, id: Key) {
-        let Some(session) = self.sessions.get_mut(&id) else { return };
+        let Some(session) = self.sessions.get_mut(&id) else {
+            return;
+        };
         if matches!(session.slot, Slot::Busy) || session.queue.is_empty() {
             return;
         }
-        let Slot::Idle(mut live) = std::mem::replace(&mut session.slot, Slot::Busy) else { unreachable!("checked above") };
+        let Slot::Idle(mut live) = std::mem::replace(&mut session.slot, Slot::Busy) else {
+            unreachable!("checked above")
+        };
         let work = session.queue.pop_front().expect("checked above");
-        let lost = move |id| move |done: Result<_, _>| match done {
-            Ok((live, outcome)) => Done::Work { id, live: Some(live), outcome },
-            Err(_) => Done::Work { id, live: None, outcome: Outcome::Synthesis { cancelled: false, timings: Vec::new() } },
+        let lost = move |id| {
+            move |done: Result<_, _>| match done {
+                Ok((live, outcome)) => Done::Work {
+                    id,
+                    live: Some(live),
+                    outcome,
+                },
+                Err(_) => Done::Work {
+                    id,
+                    live: None,
+                    outcome: Outcome::Synthesis {
+                        cancelled: false,
+                        timings: Vec::new(),
+                    },
+                },
+            }
         };
         match work {
             Work::Edit { stream, index, edit } => {
@@ -620,7 +955,9 @@ impl State {
                 while let Some(Work::Edit { stream: s, .. }) = session.queue.front()
                     && *s == stream
                 {
-                    let Some(Work::Edit { index, edit, .. }) = session.queue.pop_front() else { unreachable!("matched above") };
+                    let Some(Work::Edit { index, edit, .. }) = session.queue.pop_front() else {
+                        unreachable!("matched above")
+                    };
                     batch.push((index, edit));
                 }
                 let indices: Vec<u64> = batch.iter().map(|(i, _)| *i).collect();
@@ -632,10 +969,18 @@ impl State {
                         (live, Outcome::Edits { stream, answers })
                     },
                     move |done| match done {
-                        Ok((live, outcome)) => Done::Work { id, live: Some(live), outcome },
+                        Ok((live, outcome)) => Done::Work {
+                            id,
+                            live: Some(live),
+                            outcome,
+                        },
                         Err(_) => {
                             let answers = indices.into_iter().map(|i| (i, Err(panicked()))).collect();
-                            Done::Work { id, live: None, outcome: Outcome::Edits { stream, answers } }
+                            Done::Work {
+                                id,
+                                live: None,
+                                outcome: Outcome::Edits { stream, answers },
+                            }
                         }
                     },
                 );
@@ -648,14 +993,24 @@ impl State {
                     move || {
                         // Its client left while it waited.
                         if sink.is_closed() {
-                            return (live, Outcome::Synthesis { cancelled: true, timings: Vec::new() });
+                            return (
+                                live,
+                                Outcome::Synthesis {
+                                    cancelled: true,
+                                    timings: Vec::new(),
+                                },
+                            );
                         }
                         let progress = |stage, took| {
                             // Full only if the client stopped reading:
                             // progress is not worth waiting for. Closed if it
                             // left: the rest is not worth doing.
                             let _ = sink.try_send(SynthesisEvent::StageDone(stage, took));
-                            if sink.is_closed() { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+                            if sink.is_closed() {
+                                ControlFlow::Break(())
+                            } else {
+                                ControlFlow::Continue(())
+                            }
                         };
                         let result = pipeline.synthesize(&mut live.draw, format, mesh, progress, || !sink.is_closed());
                         let cancelled = sink.is_closed();
@@ -669,7 +1024,8 @@ impl State {
             Work::Resume { stream, preview, reply } => self.off_runtime(
                 Lane::Edit,
                 move || {
-                    let result = pipeline::resume(&mut live.draw, preview).map(|u| (u, live.draw.choices(), live.journal.count()));
+                    let result = pipeline::resume(&mut live.draw, preview)
+                        .map(|u| (u, live.draw.choices(), live.journal.count()));
                     (live, Outcome::Resumed { stream, result, reply })
                 },
                 lost(id),
@@ -685,7 +1041,13 @@ impl State {
             }
             return;
         };
-        let answers_to = |session: &Session, stream: u64| session.attached.as_ref().filter(|(s, _)| *s == stream).map(|(_, a)| a.answers.clone());
+        let answers_to = |session: &Session, stream: u64| {
+            session
+                .attached
+                .as_ref()
+                .filter(|(s, _)| *s == stream)
+                .map(|(_, a)| a.answers.clone())
+        };
         match outcome {
             Outcome::Edits { stream, answers } => {
                 let sink = answers_to(session, stream);
@@ -727,8 +1089,15 @@ impl State {
                 }
             }
             Outcome::Resumed { stream, result, reply } => {
-                let resumed =
-                    result.map(|(update, choices, edits)| Opened { id, token: session.token, face: session.face.clone(), update, choices, edits, stream });
+                let resumed = result.map(|(update, choices, edits)| Opened {
+                    id,
+                    token: session.token,
+                    face: session.face.clone(),
+                    update,
+                    choices,
+                    edits,
+                    stream,
+                });
                 if reply.send(resumed).is_err() && answers_to(session, stream).is_some() {
                     session.attached = None;
                 }
@@ -770,7 +1139,10 @@ impl State {
             .filter(|(_, s)| s.attached.is_none() && s.queue.is_empty())
             .filter_map(|(id, s)| {
                 if s.grace_until.is_some_and(|t| now >= t) {
-                    Some((*id, "ended: its Attach stream stopped without End and it was not resumed within the detach grace"))
+                    Some((
+                        *id,
+                        "ended: its Attach stream stopped without End and it was not resumed within the detach grace",
+                    ))
                 } else if s.info.last_event.is_none_or(|t| t.elapsed() > timeout) {
                     Some((*id, "ended: detached for longer than the idle timeout"))
                 } else {
@@ -792,7 +1164,9 @@ impl State {
     }
 
     fn snapshot(&self) -> wire::Snapshot {
-        let unix_ms = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_millis() as u64);
+        let unix_ms = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map_or(0, |d| d.as_millis() as u64);
         let sessions = self
             .sessions
             .iter()
@@ -811,10 +1185,21 @@ impl State {
                 wire::SessionInfo {
                     session_id: id.to_string(),
                     peer: s.info.peer.clone(),
-                    photo_size: Some(wire::Size { width: s.face.width, height: s.face.height }),
+                    photo_size: Some(wire::Size {
+                        width: s.face.width,
+                        height: s.face.height,
+                    }),
                     events: s.info.events,
                     refused: s.info.refused,
-                    last_timings: s.info.last_timings.iter().map(|&(stage, ms)| wire::StageTiming { stage: stage.name().into(), ms }).collect(),
+                    last_timings: s
+                        .info
+                        .last_timings
+                        .iter()
+                        .map(|&(stage, ms)| wire::StageTiming {
+                            stage: stage.name().into(),
+                            ms,
+                        })
+                        .collect(),
                     state: state.into(),
                     idle_ms: s.info.last_event.map_or(0.0, |t| ms(t.elapsed())),
                     superseded: s.info.superseded,
@@ -912,7 +1297,14 @@ mod tests {
 
     fn attachment() -> (Attachment, mpsc::UnboundedReceiver<Answer>) {
         let (answers, rx) = mpsc::unbounded_channel();
-        (Attachment { peer: "test".into(), answers, mailbox: None }, rx)
+        (
+            Attachment {
+                peer: "test".into(),
+                answers,
+                mailbox: None,
+            },
+            rx,
+        )
     }
 
     fn photo() -> Vec<u8> {
@@ -924,10 +1316,29 @@ mod tests {
         let root = crate::journal::tests::scratch("hub");
         let hub = hub(&root, |_| {});
         let (attach, mut answers) = attachment();
-        let o = hub.open(PhotoSource::Bytes(photo()), FaceChoice { index: 0, bbox: None }, None, attach).await.unwrap().unwrap();
+        let o = hub
+            .open(
+                PhotoSource::Bytes(photo()),
+                FaceChoice { index: 0, bbox: None },
+                None,
+                attach,
+            )
+            .await
+            .unwrap()
+            .unwrap();
         assert_eq!((o.edits, o.choices.view), (0, caric_stages::sketch::View::Front));
-        assert!(root.join(o.id.to_string()).join("session.jsonl").exists(), "journalled at open");
-        hub.submit(o.id, o.stream, 1, DrawEdit::Sketch(SessionEvent::SwitchView(caric_stages::sketch::View::Side))).await.unwrap();
+        assert!(
+            root.join(o.id.to_string()).join("session.jsonl").exists(),
+            "journalled at open"
+        );
+        hub.submit(
+            o.id,
+            o.stream,
+            1,
+            DrawEdit::Sketch(SessionEvent::SwitchView(caric_stages::sketch::View::Side)),
+        )
+        .await
+        .unwrap();
         let answer = answers.recv().await.unwrap();
         assert!(matches!((answer.index, &answer.result), (1, Ok(Applied::Updated(_)))));
         // A stream that broke leaves the session to be resumed, with its edit.
@@ -957,11 +1368,25 @@ mod tests {
         // obama.jpg is charged about 255 MiB.
         let hub = hub(&root, |l| l.memory_budget = 300 << 20);
         let face = || FaceChoice { index: 0, bbox: None };
-        let first = hub.open(PhotoSource::Bytes(photo()), face(), None, attachment().0).await.unwrap().unwrap();
-        let over = hub.open(PhotoSource::Bytes(photo()), face(), None, attachment().0).await.unwrap();
-        assert!(matches!(&over, Err(Refusal::Limit(m)) if m.contains("of its 300 MiB")), "{:?}", over.err().map(|e| e.to_string()));
+        let first = hub
+            .open(PhotoSource::Bytes(photo()), face(), None, attachment().0)
+            .await
+            .unwrap()
+            .unwrap();
+        let over = hub
+            .open(PhotoSource::Bytes(photo()), face(), None, attachment().0)
+            .await
+            .unwrap();
+        assert!(
+            matches!(&over, Err(Refusal::Limit(m)) if m.contains("of its 300 MiB")),
+            "{:?}",
+            over.err().map(|e| e.to_string())
+        );
         hub.detach(first.id, first.stream, true).await;
-        hub.open(PhotoSource::Bytes(photo()), face(), None, attachment().0).await.unwrap().unwrap();
+        hub.open(PhotoSource::Bytes(photo()), face(), None, attachment().0)
+            .await
+            .unwrap()
+            .unwrap();
         std::fs::remove_dir_all(root).unwrap();
     }
 }

@@ -19,7 +19,7 @@ use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime};
 
-use caric_session::{Event, Record, ScriptError, ScriptReader, ScriptWriter, SessionScript, Sequence, sha256_hex};
+use caric_session::{Event, Record, ScriptError, ScriptReader, ScriptWriter, Sequence, SessionScript, sha256_hex};
 use serde::{Deserialize, Serialize};
 
 use crate::key::Key;
@@ -93,12 +93,20 @@ impl Journal {
     /// The journal at `root`, made (private to this user) if missing.
     pub fn open(root: &Path) -> Result<Self, JournalError> {
         create_private_dir(root)?;
-        Ok(Self { root: root.to_path_buf() })
+        Ok(Self {
+            root: root.to_path_buf(),
+        })
     }
 
     /// Starts session `id`'s journal with its photo, the face it edits and
     /// `meta`.
-    pub fn create(&self, id: Key, meta: &ClientMeta, photo: &[u8], face: JournalFace) -> Result<SessionJournal, JournalError> {
+    pub fn create(
+        &self,
+        id: Key,
+        meta: &ClientMeta,
+        photo: &[u8],
+        face: JournalFace,
+    ) -> Result<SessionJournal, JournalError> {
         let dir = self.root.join(id.to_string());
         create_private_dir(&dir)?;
         sync_dir(&self.root)?;
@@ -106,10 +114,16 @@ impl Journal {
         let json = serde_json::to_vec(meta).expect("ClientMeta serializes");
         write_synced(&dir.join(CLIENT), &json)?;
         let path = dir.join(SCRIPT);
-        let script_error = |source| JournalError::Script { path: path.clone(), source };
+        let script_error = |source| JournalError::Script {
+            path: path.clone(),
+            source,
+        };
         let mut writer = ScriptWriter::new(Vec::new()).map_err(script_error)?;
         for record in [
-            Record::Photo { path: PHOTO.into(), sha256: sha256_hex(photo) },
+            Record::Photo {
+                path: PHOTO.into(),
+                sha256: sha256_hex(photo),
+            },
             Record::Face(face.index),
             Record::FaceBox(face.bbox),
         ] {
@@ -118,21 +132,41 @@ impl Journal {
         let sequence = writer.sequence().clone();
         let preamble = writer.finish().map_err(script_error)?;
         write_synced(&path, &preamble)?;
-        let script = OpenOptions::new().append(true).open(&path).map_err(|source| JournalError::Io { path: path.clone(), source })?;
+        let script = OpenOptions::new()
+            .append(true)
+            .open(&path)
+            .map_err(|source| JournalError::Io {
+                path: path.clone(),
+                source,
+            })?;
         sync_dir(&dir)?;
         let bytes = preamble.len() as u64;
-        Ok(SessionJournal { dir, script: Box::new(script), sequence, since: Instant::now(), clock_ms: 0.0, count: 0, bytes, broken: false })
+        Ok(SessionJournal {
+            dir,
+            script: Box::new(script),
+            sequence,
+            since: Instant::now(),
+            clock_ms: 0.0,
+            count: 0,
+            bytes,
+            broken: false,
+        })
     }
 
     /// Every session in the journal; those that cannot be read are
     /// reported and left where they are.
     pub fn restore_all(&self) -> Result<(Vec<Restored>, Vec<JournalError>), JournalError> {
-        let io = |source| JournalError::Io { path: self.root.clone(), source };
+        let io = |source| JournalError::Io {
+            path: self.root.clone(),
+            source,
+        };
         let mut restored = Vec::new();
         let mut failed = Vec::new();
         for dir in fs::read_dir(&self.root).map_err(io)? {
             let dir = dir.map_err(io)?.path();
-            let Some(id) = dir.file_name().and_then(|n| n.to_str()).and_then(Key::parse) else { continue };
+            let Some(id) = dir.file_name().and_then(|n| n.to_str()).and_then(Key::parse) else {
+                continue;
+            };
             match read_session(id, &dir) {
                 Ok(r) => restored.push(r),
                 Err(e) => failed.push(e),
@@ -146,14 +180,19 @@ impl Journal {
     /// journal did not read or replay, or their work panicked); the ids
     /// deleted, and what could not be.
     pub fn remove_set_aside(&self, serving: &HashSet<Key>, retention: Duration) -> (Vec<Key>, Vec<JournalError>) {
-        let io = |path: &Path, source| JournalError::Io { path: path.to_path_buf(), source };
+        let io = |path: &Path, source| JournalError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
         let (mut removed, mut failed) = (Vec::new(), Vec::new());
         let dirs = match fs::read_dir(&self.root) {
             Ok(dirs) => dirs,
             Err(e) => return (removed, vec![io(&self.root, e)]),
         };
         for dir in dirs.flatten().map(|d| d.path()) {
-            let Some(id) = dir.file_name().and_then(|n| n.to_str()).and_then(Key::parse) else { continue };
+            let Some(id) = dir.file_name().and_then(|n| n.to_str()).and_then(Key::parse) else {
+                continue;
+            };
             if serving.contains(&id) {
                 continue;
             }
@@ -204,17 +243,26 @@ impl SessionJournal {
         let path = self.dir.join(SCRIPT);
         if self.broken {
             let message = "an earlier append failed and could not be taken back".to_string();
-            return Err(JournalError::Io { path, source: io::Error::other(message) });
+            return Err(JournalError::Io {
+                path,
+                source: io::Error::other(message),
+            });
         }
         let now = self.clock_ms + self.since.elapsed().as_secs_f64() * 1e3;
         let mut writer = ScriptWriter::resume(Vec::new(), self.sequence.clone());
         for event in events {
             for record in on_clock(event, now, writer.sequence().clock()) {
-                writer.write(&record).map_err(|source| JournalError::Script { path: path.clone(), source })?;
+                writer.write(&record).map_err(|source| JournalError::Script {
+                    path: path.clone(),
+                    source,
+                })?;
             }
         }
         let sequence = writer.sequence().clone();
-        let text = writer.finish().map_err(|source| JournalError::Script { path: path.clone(), source })?;
+        let text = writer.finish().map_err(|source| JournalError::Script {
+            path: path.clone(),
+            source,
+        })?;
         if let Err(source) = self.script.append(&text) {
             self.broken = self.script.truncate(self.bytes).is_err();
             return Err(JournalError::Io { path, source });
@@ -243,7 +291,10 @@ impl SessionJournal {
 
     /// Deletes the session's journal (it ended).
     pub fn remove(self) -> Result<(), JournalError> {
-        fs::remove_dir_all(&self.dir).map_err(|source| JournalError::Io { path: self.dir.clone(), source })
+        fs::remove_dir_all(&self.dir).map_err(|source| JournalError::Io {
+            path: self.dir.clone(),
+            source,
+        })
     }
 }
 
@@ -254,7 +305,10 @@ fn on_clock(event: &Event, now: f64, clock: f64) -> Vec<Record> {
     let at = now.max(clock);
     let retimed = match event {
         Event::Stroke(s) => {
-            let (first, last) = (s.samples.first().map_or(0.0, |p| p.t_ms), s.samples.last().map_or(0.0, |p| p.t_ms));
+            let (first, last) = (
+                s.samples.first().map_or(0.0, |p| p.t_ms),
+                s.samples.last().map_or(0.0, |p| p.t_ms),
+            );
             let shift = (at - last).max(clock - first);
             let mut s = s.clone();
             // Adding one shift keeps the samples' order; the max keeps the
@@ -269,8 +323,14 @@ fn on_clock(event: &Event, now: f64, clock: f64) -> Vec<Record> {
         Event::View { view, .. } => Event::View { t: at, view: *view },
         Event::Undo { .. } => Event::Undo { t: at },
         Event::Redo { .. } => Event::Redo { t: at },
-        Event::Mouth { template, .. } => Event::Mouth { t: at, template: template.clone() },
-        Event::Ear { outlines, .. } => Event::Ear { t: at, outlines: outlines.clone() },
+        Event::Mouth { template, .. } => Event::Mouth {
+            t: at,
+            template: template.clone(),
+        },
+        Event::Ear { outlines, .. } => Event::Ear {
+            t: at,
+            outlines: outlines.clone(),
+        },
         Event::Exaggerate { .. } => Event::Exaggerate { t: at },
     };
     records(&retimed)
@@ -279,15 +339,28 @@ fn on_clock(event: &Event, now: f64, clock: f64) -> Vec<Record> {
 /// `event` as script records, streamed if a stroke.
 fn records(event: &Event) -> Vec<Record> {
     match event {
-        Event::Stroke(s) => std::iter::once(Record::StrokeBegin { t: s.t_begin, tool: s.tool, view: s.view })
-            .chain(s.samples.iter().copied().map(Record::Sample))
-            .chain([Record::StrokeEnd { t: s.t_end }])
-            .collect(),
-        Event::View { t, view } => vec![Record::View { view: *view, t: Some(*t) }],
+        Event::Stroke(s) => std::iter::once(Record::StrokeBegin {
+            t: s.t_begin,
+            tool: s.tool,
+            view: s.view,
+        })
+        .chain(s.samples.iter().copied().map(Record::Sample))
+        .chain([Record::StrokeEnd { t: s.t_end }])
+        .collect(),
+        Event::View { t, view } => vec![Record::View {
+            view: *view,
+            t: Some(*t),
+        }],
         Event::Undo { t } => vec![Record::Undo { t: Some(*t) }],
         Event::Redo { t } => vec![Record::Redo { t: Some(*t) }],
-        Event::Mouth { t, template } => vec![Record::Mouth { template: template.clone(), t: Some(*t) }],
-        Event::Ear { t, outlines } => vec![Record::Ear { outlines: outlines.clone(), t: Some(*t) }],
+        Event::Mouth { t, template } => vec![Record::Mouth {
+            template: template.clone(),
+            t: Some(*t),
+        }],
+        Event::Ear { t, outlines } => vec![Record::Ear {
+            outlines: outlines.clone(),
+            t: Some(*t),
+        }],
         Event::Exaggerate { t } => vec![Record::Exaggerate { t: Some(*t) }],
     }
 }
@@ -321,7 +394,9 @@ fn read_session(id: Key, dir: &Path) -> Result<Restored, JournalError> {
     };
     let path = dir.join(SCRIPT);
     if !path.exists() && dir.join("edits.jsonl").exists() {
-        return Err(JournalError::Older { path: dir.to_path_buf() });
+        return Err(JournalError::Older {
+            path: dir.to_path_buf(),
+        });
     }
     let photo = read(PHOTO)?;
     let meta: ClientMeta = serde_json::from_slice(&read(CLIENT)?).map_err(|e| JournalError::Io {
@@ -329,15 +404,24 @@ fn read_session(id: Key, dir: &Path) -> Result<Restored, JournalError> {
         source: io::Error::new(io::ErrorKind::InvalidData, e),
     })?;
     let text = read(SCRIPT)?;
-    let script_error = |source| JournalError::Script { path: path.clone(), source };
-    let text = String::from_utf8(text).map_err(|e| JournalError::Io { path: path.clone(), source: io::Error::new(io::ErrorKind::InvalidData, e) })?;
+    let script_error = |source| JournalError::Script {
+        path: path.clone(),
+        source,
+    };
+    let text = String::from_utf8(text).map_err(|e| JournalError::Io {
+        path: path.clone(),
+        source: io::Error::new(io::ErrorKind::InvalidData, e),
+    })?;
     let clean = whole_appends(&text).map_err(script_error)?;
     // Rewrite without what a crash cut, so appends start on a fresh line.
     if clean.len() != text.len() {
         // Through a new file: a crash during the rewrite leaves one whole.
         let new = dir.join(format!("{SCRIPT}.new"));
         write_synced(&new, clean.as_bytes())?;
-        fs::rename(&new, &path).map_err(|source| JournalError::Io { path: path.clone(), source })?;
+        fs::rename(&new, &path).map_err(|source| JournalError::Io {
+            path: path.clone(),
+            source,
+        })?;
         sync_dir(dir)?;
     }
     let script = caric_session::parse(clean, dir).map_err(script_error)?;
@@ -345,11 +429,28 @@ fn read_session(id: Key, dir: &Path) -> Result<Restored, JournalError> {
     reader.by_ref().try_for_each(|r| r.map(drop)).map_err(script_error)?;
     let sequence = reader.into_sequence();
     if script.photo.sha256 != sha256_hex(&photo) {
-        let message = format!("the photo's sha256 is {}, its script says {}", sha256_hex(&photo), script.photo.sha256);
-        return Err(JournalError::Io { path: dir.join(PHOTO), source: io::Error::new(io::ErrorKind::InvalidData, message) });
+        let message = format!(
+            "the photo's sha256 is {}, its script says {}",
+            sha256_hex(&photo),
+            script.photo.sha256
+        );
+        return Err(JournalError::Io {
+            path: dir.join(PHOTO),
+            source: io::Error::new(io::ErrorKind::InvalidData, message),
+        });
     }
-    let file = OpenOptions::new().append(true).open(&path).map_err(|source| JournalError::Io { path: path.clone(), source })?;
-    let count = script.events.iter().filter(|e| !matches!(e, Event::Exaggerate { .. })).count() as u64;
+    let file = OpenOptions::new()
+        .append(true)
+        .open(&path)
+        .map_err(|source| JournalError::Io {
+            path: path.clone(),
+            source,
+        })?;
+    let count = script
+        .events
+        .iter()
+        .filter(|e| !matches!(e, Event::Exaggerate { .. }))
+        .count() as u64;
     let journal = SessionJournal {
         dir: dir.to_path_buf(),
         script: Box::new(file),
@@ -360,7 +461,13 @@ fn read_session(id: Key, dir: &Path) -> Result<Restored, JournalError> {
         bytes: clean.len() as u64,
         broken: false,
     };
-    Ok(Restored { id, meta, photo, script, journal })
+    Ok(Restored {
+        id,
+        meta,
+        photo,
+        script,
+        journal,
+    })
 }
 
 /// The part of a journal's `text` that whole appends wrote: every append
@@ -384,20 +491,30 @@ fn create_private_dir(path: &Path) -> Result<(), JournalError> {
     builder.recursive(true);
     #[cfg(unix)]
     std::os::unix::fs::DirBuilderExt::mode(&mut builder, 0o700);
-    builder.create(path).map_err(|source| JournalError::Io { path: path.to_path_buf(), source })
+    builder.create(path).map_err(|source| JournalError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 fn write_synced(path: &Path, bytes: &[u8]) -> Result<(), JournalError> {
-    let io = |source| JournalError::Io { path: path.to_path_buf(), source };
+    let io = |source| JournalError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
     let mut file = File::create(path).map_err(io)?;
     file.write_all(bytes).map_err(io)?;
     file.sync_all().map_err(io)
 }
 
 fn sync_dir(dir: &Path) -> Result<(), JournalError> {
-    File::open(dir).and_then(|d| d.sync_all()).map_err(|source| JournalError::Io { path: dir.to_path_buf(), source })
+    File::open(dir)
+        .and_then(|d| d.sync_all())
+        .map_err(|source| JournalError::Io {
+            path: dir.to_path_buf(),
+            source,
+        })
 }
-
 
 #[cfg(test)]
 pub(crate) mod tests {
@@ -408,7 +525,11 @@ pub(crate) mod tests {
     /// A fresh directory under the system's temporary one.
     pub(crate) fn scratch(name: &str) -> PathBuf {
         static NEXT: AtomicUsize = AtomicUsize::new(0);
-        let dir = std::env::temp_dir().join(format!("caricd-{name}-{}-{}", std::process::id(), NEXT.fetch_add(1, Ordering::Relaxed)));
+        let dir = std::env::temp_dir().join(format!(
+            "caricd-{name}-{}-{}",
+            std::process::id(),
+            NEXT.fetch_add(1, Ordering::Relaxed)
+        ));
         let _ = fs::remove_dir_all(&dir);
         dir
     }
@@ -434,7 +555,11 @@ pub(crate) mod tests {
         }
 
         fn truncate(&mut self, len: u64) -> io::Result<()> {
-            if self.stuck { Err(io::Error::other("the disk is gone")) } else { self.file.truncate(len) }
+            if self.stuck {
+                Err(io::Error::other("the disk is gone"))
+            } else {
+                self.file.truncate(len)
+            }
         }
     }
 
@@ -442,20 +567,34 @@ pub(crate) mod tests {
         /// This journal, its next `failures` appends failing as on a full
         /// disk (and their cutting back too if `stuck`).
         pub(crate) fn on_full_disk(&mut self, failures: usize, stuck: bool) {
-            let file = OpenOptions::new().append(true).open(self.dir.join(SCRIPT)).expect("the script opens");
+            let file = OpenOptions::new()
+                .append(true)
+                .open(self.dir.join(SCRIPT))
+                .expect("the script opens");
             self.script = Box::new(FullDisk { file, failures, stuck });
         }
     }
 
     fn meta() -> ClientMeta {
-        ClientMeta { token: "t".into(), preview: None }
+        ClientMeta {
+            token: "t".into(),
+            preview: None,
+        }
     }
 
-    const FACE: JournalFace = JournalFace { index: 0, bbox: [1.0, 2.0, 3.0, 4.0] };
+    const FACE: JournalFace = JournalFace {
+        index: 0,
+        bbox: [1.0, 2.0, 3.0, 4.0],
+    };
 
     /// A stroke of two samples from `x`, its client's times from `t0`.
     fn stroke_at(x: f32, t0: f64) -> Event {
-        let sample = |dx: f32, t_ms| PenSample { t_ms, x: x + dx, y: 10.0, pressure: 0.5 };
+        let sample = |dx: f32, t_ms| PenSample {
+            t_ms,
+            x: x + dx,
+            y: 10.0,
+            pressure: 0.5,
+        };
         Event::Stroke(RecordedStroke {
             tool: Tool::Draw,
             view: View::Front,
@@ -493,7 +632,11 @@ pub(crate) mod tests {
 
     fn restore_one(journal: &Journal) -> Restored {
         let (mut restored, failed) = journal.restore_all().unwrap();
-        assert!(failed.is_empty(), "{:?}", failed.iter().map(ToString::to_string).collect::<Vec<_>>());
+        assert!(
+            failed.is_empty(),
+            "{:?}",
+            failed.iter().map(ToString::to_string).collect::<Vec<_>>()
+        );
         assert_eq!(restored.len(), 1);
         restored.remove(0)
     }
@@ -503,7 +646,10 @@ pub(crate) mod tests {
         let root = scratch("journal");
         let (journal, id, _) = journal_with(&root, &[1.0, 2.0, 3.0]);
         let r = restore_one(&journal);
-        assert_eq!((r.id, r.photo.as_slice(), r.script.face, r.script.face_box), (id, &b"photo bytes"[..], 0, Some(FACE.bbox)));
+        assert_eq!(
+            (r.id, r.photo.as_slice(), r.script.face, r.script.face_box),
+            (id, &b"photo bytes"[..], 0, Some(FACE.bbox))
+        );
         assert_eq!(xs(&r.script), [1.0, 2.0, 3.0]);
         assert_eq!(r.journal.count(), 3);
         fs::remove_dir_all(root).unwrap();
@@ -515,10 +661,18 @@ pub(crate) mod tests {
         let (journal, _, dir) = journal_with(&root, &[1.0, 2.0]);
         let path = dir.join(SCRIPT);
         let torn = &records(&stroke(3.0))[0].to_line()[..20];
-        OpenOptions::new().append(true).open(&path).unwrap().write_all(torn.as_bytes()).unwrap();
+        OpenOptions::new()
+            .append(true)
+            .open(&path)
+            .unwrap()
+            .write_all(torn.as_bytes())
+            .unwrap();
         let mut r = restore_one(&journal);
         assert_eq!(xs(&r.script), [1.0, 2.0]);
-        assert!(!dir.join("session.jsonl.new").exists(), "the rewrite's file is renamed into place");
+        assert!(
+            !dir.join("session.jsonl.new").exists(),
+            "the rewrite's file is renamed into place"
+        );
         r.journal.append(&[stroke(4.0)]).unwrap();
         drop(r);
         assert_eq!(xs(&restore_one(&journal).script), [1.0, 2.0, 4.0]);
@@ -532,8 +686,16 @@ pub(crate) mod tests {
         let path = dir.join(SCRIPT);
         // Whole lines of an append that did not finish: a stroke's begin and
         // one sample.
-        let cut: String = records(&stroke_at(3.0, 1e6))[..2].iter().map(|r| r.to_line() + "\n").collect();
-        OpenOptions::new().append(true).open(&path).unwrap().write_all(cut.as_bytes()).unwrap();
+        let cut: String = records(&stroke_at(3.0, 1e6))[..2]
+            .iter()
+            .map(|r| r.to_line() + "\n")
+            .collect();
+        OpenOptions::new()
+            .append(true)
+            .open(&path)
+            .unwrap()
+            .write_all(cut.as_bytes())
+            .unwrap();
         let mut r = restore_one(&journal);
         assert_eq!((xs(&r.script), r.journal.count()), (vec![1.0, 2.0], 2));
         r.journal.append(&[stroke(4.0)]).unwrap();
@@ -548,22 +710,67 @@ pub(crate) mod tests {
         let journal = Journal::open(&root).unwrap();
         let id = Key::random().unwrap();
         let mut session = journal.create(id, &meta(), b"photo bytes", FACE).unwrap();
-        let ear = EarOutlines { traced: vec![[1.0, 2.0], [3.0, 4.0]], redrawn: vec![[1.5, 2.0], [3.5, 4.0]] };
+        let ear = EarOutlines {
+            traced: vec![[1.0, 2.0], [3.0, 4.0]],
+            redrawn: vec![[1.5, 2.0], [3.5, 4.0]],
+        };
         // A page's clock at 5 s, then a reloaded page's, restarted at 0.
-        session.append(&[stroke_at(1.0, 5000.0), Event::Exaggerate { t: 0.0 }]).unwrap();
-        session.append(&[Event::Mouth { t: 0.0, template: Some("obama".into()) }, Event::Ear { t: 0.0, outlines: Some(ear.clone()) }]).unwrap();
-        session.append(&[stroke_at(2.0, 10.0), Event::View { t: 0.0, view: View::Side }, Event::Exaggerate { t: 0.0 }]).unwrap();
+        session
+            .append(&[stroke_at(1.0, 5000.0), Event::Exaggerate { t: 0.0 }])
+            .unwrap();
+        session
+            .append(&[
+                Event::Mouth {
+                    t: 0.0,
+                    template: Some("obama".into()),
+                },
+                Event::Ear {
+                    t: 0.0,
+                    outlines: Some(ear.clone()),
+                },
+            ])
+            .unwrap();
+        session
+            .append(&[
+                stroke_at(2.0, 10.0),
+                Event::View {
+                    t: 0.0,
+                    view: View::Side,
+                },
+                Event::Exaggerate { t: 0.0 },
+            ])
+            .unwrap();
         assert_eq!(session.count(), 5, "the exaggerations are not edits");
         drop(session);
 
         // It reads as a script on its own, the photo beside it.
         let script = caric_session::read(&root.join(id.to_string()).join(SCRIPT)).unwrap();
-        assert_eq!((script.face, script.face_box, script.photo.written.as_str()), (0, Some(FACE.bbox), PHOTO));
+        assert_eq!(
+            (script.face, script.face_box, script.photo.written.as_str()),
+            (0, Some(FACE.bbox), PHOTO)
+        );
         assert!(script.marks_exaggerations());
         let kinds: Vec<&str> = script.to_records()[4..].iter().map(Record::kind).collect();
-        assert_eq!(kinds[..5], ["stroke_begin", "sample", "sample", "stroke_end", "exaggerate"]);
-        assert_eq!(kinds[5..], ["mouth", "ear", "stroke_begin", "sample", "sample", "stroke_end", "view", "exaggerate"]);
-        let Event::Ear { outlines, .. } = &script.events[3] else { panic!("{:?}", script.events[3]) };
+        assert_eq!(
+            kinds[..5],
+            ["stroke_begin", "sample", "sample", "stroke_end", "exaggerate"]
+        );
+        assert_eq!(
+            kinds[5..],
+            [
+                "mouth",
+                "ear",
+                "stroke_begin",
+                "sample",
+                "sample",
+                "stroke_end",
+                "view",
+                "exaggerate"
+            ]
+        );
+        let Event::Ear { outlines, .. } = &script.events[3] else {
+            panic!("{:?}", script.events[3])
+        };
         assert_eq!(outlines.as_ref(), Some(&ear));
         // Times never go back, though the page's clock did, and a stroke
         // keeps its samples' interval.
@@ -613,8 +820,18 @@ pub(crate) mod tests {
         let (restored, failed) = journal.restore_all().unwrap();
         assert_eq!(restored.iter().map(|r| r.id).collect::<Vec<_>>(), [good_id]);
         assert_eq!(failed.len(), 2);
-        assert!(failed.iter().any(|e| matches!(e, JournalError::Script { source, .. } if source.line() == Some(6))), "{failed:?}");
-        assert!(failed.iter().any(|e| matches!(e, JournalError::Io { path, .. } if path.ends_with(CLIENT))), "{failed:?}");
+        assert!(
+            failed
+                .iter()
+                .any(|e| matches!(e, JournalError::Script { source, .. } if source.line() == Some(6))),
+            "{failed:?}"
+        );
+        assert!(
+            failed
+                .iter()
+                .any(|e| matches!(e, JournalError::Io { path, .. } if path.ends_with(CLIENT))),
+            "{failed:?}"
+        );
         // Left where they are, for an operator to look at.
         assert!(path.exists() && missing.join("photo").exists());
         fs::remove_dir_all(root).unwrap();
@@ -629,7 +846,12 @@ pub(crate) mod tests {
         let week_ago = SystemTime::now() - Duration::from_secs(8 * 24 * 3600);
         for dir in [&old_dir, &serving_dir] {
             for entry in fs::read_dir(dir).unwrap() {
-                File::options().write(true).open(entry.unwrap().path()).unwrap().set_modified(week_ago).unwrap();
+                File::options()
+                    .write(true)
+                    .open(entry.unwrap().path())
+                    .unwrap()
+                    .set_modified(week_ago)
+                    .unwrap();
             }
             File::open(dir).unwrap().set_modified(week_ago).unwrap();
         }
@@ -655,7 +877,10 @@ pub(crate) mod tests {
     fn a_failed_append_leaves_nothing_of_itself_and_the_next_one_lands() {
         let (root, journal, _, mut session) = on_full_disk(false);
         let err = session.append(&[stroke(2.0), stroke(3.0)]).unwrap_err();
-        assert!(matches!(&err, JournalError::Io { source, .. } if source.kind() == io::ErrorKind::StorageFull), "{err}");
+        assert!(
+            matches!(&err, JournalError::Io { source, .. } if source.kind() == io::ErrorKind::StorageFull),
+            "{err}"
+        );
         assert_eq!(session.count(), 1);
         session.append(&[stroke(4.0)]).unwrap();
         drop(session);
@@ -670,7 +895,11 @@ pub(crate) mod tests {
         let len = fs::metadata(dir.join(SCRIPT)).unwrap().len();
         let err = session.append(&[stroke(3.0)]).unwrap_err();
         assert!(err.to_string().contains("could not be taken back"), "{err}");
-        assert_eq!(fs::metadata(dir.join(SCRIPT)).unwrap().len(), len, "nothing more is written");
+        assert_eq!(
+            fs::metadata(dir.join(SCRIPT)).unwrap().len(),
+            len,
+            "nothing more is written"
+        );
         // What is on disk is what was accepted, and the torn half-line goes
         // at the next start.
         drop(session);

@@ -56,7 +56,14 @@ mod tests {
         assert_eq!(Key::parse(&k.to_string()), Some(k));
         assert!(k.matches(&k));
         assert!(!k.matches(&Key::random().unwrap()));
-        for bad in ["", "0", &"g".repeat(32), &"0".repeat(31), &"0".repeat(33), &"é".repeat(16)] {
+        for bad in [
+            "",
+            "0",
+            &"g".repeat(32),
+            &"0".repeat(31),
+            &"0".repeat(33),
+            &"é".repeat(16),
+        ] {
             assert_eq!(Key::parse(bad), None, "{bad:?}");
         }
     }

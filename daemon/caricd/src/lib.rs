@@ -63,7 +63,10 @@ pub enum ServeError {
     #[error("server reflection: {0}")]
     Reflection(#[from] tonic_reflection::server::Error),
     #[error("the tablet page's photo {path}: {source}")]
-    Photo { path: std::path::PathBuf, source: std::io::Error },
+    Photo {
+        path: std::path::PathBuf,
+        source: std::io::Error,
+    },
     #[error("{0}")]
     Transport(#[from] tonic::transport::Error),
     #[error("the listener's address: {0}")]
@@ -123,7 +126,9 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
         max_concurrent_uploads: config.max_concurrent_uploads,
         upload_chunk_timeout: Duration::from_secs(config.upload_chunk_timeout_s),
     };
-    let caric = CaricServer::new(caric).max_decoding_message_size(size).max_encoding_message_size(size);
+    let caric = CaricServer::new(caric)
+        .max_decoding_message_size(size)
+        .max_encoding_message_size(size);
     let monitor = MonitorServer::new(MonitorService { hub: hub.clone() });
     let (health, health_service) = tonic_health::server::health_reporter();
     health.set_serving::<CaricServer<CaricService>>().await;
@@ -139,7 +144,14 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
     let (reflection, reflection_v1alpha) = (reflection().build_v1()?, reflection().build_v1alpha()?);
     let default_photo = match &config.photo {
         None => None,
-        Some(path) => Some(std::fs::read(path).map_err(|source| ServeError::Photo { path: path.clone(), source })?.into()),
+        Some(path) => Some(
+            std::fs::read(path)
+                .map_err(|source| ServeError::Photo {
+                    path: path.clone(),
+                    source,
+                })?
+                .into(),
+        ),
     };
     tracing::info!(
         %addr,
@@ -151,10 +163,22 @@ pub async fn serve(listener: TcpListener, config: Config) -> Result<(), ServeErr
     // Health stays open to load balancers; everything else wants the token.
     let mut grpc = tonic::service::Routes::builder();
     grpc.add_service(health_service)
-        .add_service(tonic::service::interceptor::InterceptedService::new(reflection, bearer.clone()))
-        .add_service(tonic::service::interceptor::InterceptedService::new(reflection_v1alpha, bearer.clone()))
-        .add_service(tonic::service::interceptor::InterceptedService::new(caric, bearer.clone()))
-        .add_service(tonic::service::interceptor::InterceptedService::new(monitor, bearer.clone()));
+        .add_service(tonic::service::interceptor::InterceptedService::new(
+            reflection,
+            bearer.clone(),
+        ))
+        .add_service(tonic::service::interceptor::InterceptedService::new(
+            reflection_v1alpha,
+            bearer.clone(),
+        ))
+        .add_service(tonic::service::interceptor::InterceptedService::new(
+            caric,
+            bearer.clone(),
+        ))
+        .add_service(tonic::service::interceptor::InterceptedService::new(
+            monitor,
+            bearer.clone(),
+        ));
     // One port for tablets: gRPC, gRPC-Web (HTTP/1.1, for browsers) and
     // the tablet page itself. gRPC-Web's layer answers any other HTTP/1.1
     // request with 400, so it wraps the gRPC routes only.
@@ -188,7 +212,9 @@ async fn not_serving_once_stopped(hub_task: tokio::task::JoinHandle<()>, health:
         Err(e) if e.is_panic() => tracing::error!("the session hub panicked: health is NOT_SERVING"),
         _ => tracing::info!("the session hub stopped: health is NOT_SERVING"),
     }
-    health.set_service_status("", tonic_health::ServingStatus::NotServing).await;
+    health
+        .set_service_status("", tonic_health::ServingStatus::NotServing)
+        .await;
     health.set_not_serving::<CaricServer<CaricService>>().await;
     health.set_not_serving::<MonitorServer<MonitorService>>().await;
 }
@@ -213,7 +239,13 @@ fn restore(pipeline: &Pipeline, journal: &Journal) -> Result<(Vec<RestoredSessio
         match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| live::restore(pipeline, &r))) {
             Ok(Ok((draw, face))) => {
                 tracing::info!(session = ?r.id, edits = r.journal.count(), "restored");
-                restored.push(RestoredSession { id: r.id, token, draw, face, journal: r.journal });
+                restored.push(RestoredSession {
+                    id: r.id,
+                    token,
+                    draw,
+                    face,
+                    journal: r.journal,
+                });
             }
             Ok(Err(e)) => {
                 tracing::error!(session = ?r.id, "set aside: its replay failed: {e}");
@@ -246,7 +278,9 @@ mod tests {
         };
         assert_eq!(status("caricshop.v1.Caric").await, ServingStatus::Serving);
         let panicking = tokio::spawn(async { panic!("a hub that panics") });
-        tokio::time::timeout(Duration::from_secs(5), not_serving_once_stopped(panicking, health)).await.unwrap();
+        tokio::time::timeout(Duration::from_secs(5), not_serving_once_stopped(panicking, health))
+            .await
+            .unwrap();
         for name in ["", "caricshop.v1.Caric", "caricshop.v1.Monitor"] {
             assert_eq!(status(name).await, ServingStatus::NotServing, "{name:?}");
         }

@@ -30,7 +30,10 @@ pub fn incoming(listener: TcpListener, max: usize) -> impl Stream<Item = io::Res
             Err(e) => return Some(Err(e)),
         };
         match permits.clone().try_acquire_owned() {
-            Ok(permit) => Some(Ok(Counted { stream, _permit: permit })),
+            Ok(permit) => Some(Ok(Counted {
+                stream,
+                _permit: permit,
+            })),
             Err(_) => {
                 tracing::warn!(peer = ?stream.peer_addr().ok(), max, "a connection over the cap closed");
                 None
@@ -58,7 +61,11 @@ impl AsyncWrite for Counted {
         Pin::new(&mut self.stream).poll_write(cx, buf)
     }
 
-    fn poll_write_vectored(mut self: Pin<&mut Self>, cx: &mut Context<'_>, bufs: &[io::IoSlice<'_>]) -> Poll<io::Result<usize>> {
+    fn poll_write_vectored(
+        mut self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+        bufs: &[io::IoSlice<'_>],
+    ) -> Poll<io::Result<usize>> {
         Pin::new(&mut self.stream).poll_write_vectored(cx, bufs)
     }
 

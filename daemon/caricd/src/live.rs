@@ -24,14 +24,21 @@ impl Live {
     /// accepted ones are journalled before any is answered, and if their
     /// journal fails they are taken back and refused. One answer per edit,
     /// in order.
-    pub fn apply_batch(&mut self, pipeline: &Pipeline, edits: &[(u64, DrawEdit)]) -> Vec<(u64, Result<Applied, Refusal>)> {
+    pub fn apply_batch(
+        &mut self,
+        pipeline: &Pipeline,
+        edits: &[(u64, DrawEdit)],
+    ) -> Vec<(u64, Result<Applied, Refusal>)> {
         let Live { draw, journal } = self;
         let mut answers = Vec::with_capacity(edits.len());
         let mut events = Vec::new();
         let before = draw.mark();
         let mut bytes = journal.bytes();
         let mut sketched = false;
-        let SessionLimits { max_edits, max_journal_bytes } = pipeline.session_limits();
+        let SessionLimits {
+            max_edits,
+            max_journal_bytes,
+        } = pipeline.session_limits();
         for (index, edit) in edits {
             // Over a session's limits an edit is refused before it is applied.
             let event = recorded(edit);
@@ -39,7 +46,10 @@ impl Live {
             let applied = if journal.count() + events.len() as u64 >= max_edits {
                 Err(Refusal::Limit(format!("a session takes at most {max_edits} edits")))
             } else if bytes + size > max_journal_bytes {
-                Err(Refusal::Limit(format!("a session's journal takes at most {} MiB of edits", max_journal_bytes >> 20)))
+                Err(Refusal::Limit(format!(
+                    "a session's journal takes at most {} MiB of edits",
+                    max_journal_bytes >> 20
+                )))
             } else {
                 pipeline.edit(draw, edit)
             };
@@ -59,7 +69,10 @@ impl Live {
         if sketched {
             events.push(Event::Exaggerate { t: 0.0 });
         }
-        let newest = answers.iter().rposition(|(_, a)| a.is_ok()).expect("an edit was accepted");
+        let newest = answers
+            .iter()
+            .rposition(|(_, a)| a.is_ok())
+            .expect("an edit was accepted");
         let t = Instant::now();
         if let Err(e) = journal.append(&events) {
             // Not durable, so not accepted: the edits are taken back, and
@@ -79,7 +92,10 @@ impl Live {
             if sketched {
                 draw.session.exaggerate()?;
             }
-            Ok(Update { journal_ms: Some(journal_ms), ..update(draw)? })
+            Ok(Update {
+                journal_ms: Some(journal_ms),
+                ..update(draw)?
+            })
         })();
         answers[newest].1 = result.map(Applied::Updated);
         answers
@@ -91,11 +107,16 @@ impl Live {
 /// journal is not the session's.
 pub fn restore(pipeline: &Pipeline, restored: &journal::Restored) -> Result<(Box<DrawSession>, OpenedFace), Refusal> {
     let script = &restored.script;
-    let choice = FaceChoice { index: script.face, bbox: script.face_box };
+    let choice = FaceChoice {
+        index: script.face,
+        bbox: script.face_box,
+    };
     let (mut draw, face, _) = pipeline.open(&restored.photo, &choice, None)?;
     let replayed = draw.session.replay(script);
     if let Some((line, e)) = replayed.refused.first() {
-        return Err(Refusal::Internal(format!("the journal's line {line} was refused on replay: {e}")));
+        return Err(Refusal::Internal(format!(
+            "the journal's line {line} was refused on replay: {e}"
+        )));
     }
     pipeline.edit(&mut draw, &DrawEdit::Mouth(replayed.mouth.unwrap_or_default()))?;
     pipeline.edit(&mut draw, &DrawEdit::Ear(replayed.ear))?;
@@ -107,8 +128,14 @@ pub fn restore(pipeline: &Pipeline, restored: &journal::Restored) -> Result<(Box
 fn recorded(edit: &DrawEdit) -> Event {
     let t = 0.0;
     match edit {
-        DrawEdit::Mouth(id) => Event::Mouth { t, template: (!id.is_empty()).then(|| id.clone()) },
-        DrawEdit::Ear(ear) => Event::Ear { t, outlines: ear.clone() },
+        DrawEdit::Mouth(id) => Event::Mouth {
+            t,
+            template: (!id.is_empty()).then(|| id.clone()),
+        },
+        DrawEdit::Ear(ear) => Event::Ear {
+            t,
+            outlines: ear.clone(),
+        },
         DrawEdit::Sketch(SessionEvent::Stroke { view, stroke }) => Event::Stroke(RecordedStroke {
             tool: stroke.tool,
             view: *view,
@@ -134,43 +161,90 @@ mod tests {
     fn erase(draw: &DrawSession, from: usize, to: usize) -> DrawEdit {
         let curves = draw.session.curves(View::Front);
         let points = &curves.curves[0].1.points[from..to];
-        let samples = points.iter().enumerate().map(|(i, p)| PenSample { x: p[0], y: p[1], pressure: 0.5, t_ms: 16.0 * i as f64 }).collect();
-        DrawEdit::Sketch(SessionEvent::Stroke { view: View::Front, stroke: Stroke { tool: Tool::Erase, samples } })
+        let samples = points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| PenSample {
+                x: p[0],
+                y: p[1],
+                pressure: 0.5,
+                t_ms: 16.0 * i as f64,
+            })
+            .collect();
+        DrawEdit::Sketch(SessionEvent::Stroke {
+            view: View::Front,
+            stroke: Stroke {
+                tool: Tool::Erase,
+                samples,
+            },
+        })
     }
 
     #[test]
     fn edits_whose_journal_fails_are_taken_back_and_refused() {
         let pipeline = Pipeline::load(&Config::default()).unwrap();
         let photo = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/obama.jpg")).unwrap();
-        let (draw, _, _) = pipeline.open(&photo, &FaceChoice { index: 0, bbox: None }, None).unwrap();
+        let (draw, _, _) = pipeline
+            .open(&photo, &FaceChoice { index: 0, bbox: None }, None)
+            .unwrap();
         let root = crate::journal::tests::scratch("live");
-        let meta = ClientMeta { token: "t".into(), preview: None };
-        let face = JournalFace { index: 0, bbox: [0.0, 0.0, 1.0, 1.0] };
-        let journal = Journal::open(&root).unwrap().create(Key::random().unwrap(), &meta, &photo, face).unwrap();
+        let meta = ClientMeta {
+            token: "t".into(),
+            preview: None,
+        };
+        let face = JournalFace {
+            index: 0,
+            bbox: [0.0, 0.0, 1.0, 1.0],
+        };
+        let journal = Journal::open(&root)
+            .unwrap()
+            .create(Key::random().unwrap(), &meta, &photo, face)
+            .unwrap();
         let mut live = Live { draw, journal };
 
         let first = erase(&live.draw, 2, 8);
         let answers = live.apply_batch(&pipeline, &[(0, first)]);
         assert!(matches!(answers[0].1, Ok(Applied::Updated(_))));
-        let state = |draw: &DrawSession| (draw.session.sketch(View::Front).curves(), draw.session.mesh().to_vec(), draw.choices());
+        let state = |draw: &DrawSession| {
+            (
+                draw.session.sketch(View::Front).curves(),
+                draw.session.mesh().to_vec(),
+                draw.choices(),
+            )
+        };
         let accepted = state(&live.draw);
 
         // A batch the disk cannot take: a stroke, two undos (of it and of
         // the accepted one), a mouth.
         live.journal.on_full_disk(1, false);
         let undo = || DrawEdit::Sketch(SessionEvent::Undo);
-        let batch = [(1, erase(&live.draw, 10, 16)), (2, undo()), (3, undo()), (4, DrawEdit::Mouth("obama".into()))];
+        let batch = [
+            (1, erase(&live.draw, 10, 16)),
+            (2, undo()),
+            (3, undo()),
+            (4, DrawEdit::Mouth("obama".into())),
+        ];
         let answers = live.apply_batch(&pipeline, &batch);
         for (index, answer) in &answers {
-            let Err(e) = answer else { panic!("edit {index} accepted without its journal") };
+            let Err(e) = answer else {
+                panic!("edit {index} accepted without its journal")
+            };
             assert!(e.to_string().contains(JOURNAL_FAILED), "edit {index}: {e}");
         }
-        assert!(state(&live.draw) == accepted, "the refused edits changed nothing, the mouth included");
+        assert!(
+            state(&live.draw) == accepted,
+            "the refused edits changed nothing, the mouth included"
+        );
         assert_eq!(live.journal.count(), 1);
 
         // The history is the accepted one: the first stroke can be undone
         // once, and nothing redone.
-        let front = |draw: &DrawSession| (draw.session.sketch(View::Front).can_undo(), draw.session.sketch(View::Front).can_redo());
+        let front = |draw: &DrawSession| {
+            (
+                draw.session.sketch(View::Front).can_undo(),
+                draw.session.sketch(View::Front).can_redo(),
+            )
+        };
         assert_eq!(front(&live.draw), (true, false));
         let answers = live.apply_batch(&pipeline, &[(5, undo())]);
         assert!(answers[0].1.is_ok());

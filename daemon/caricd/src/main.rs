@@ -8,7 +8,11 @@ use clap::Parser;
 use tracing_subscriber::EnvFilter;
 
 #[derive(Parser)]
-#[command(name = "caricd", version, about = "The caricshop daemon: drawing sessions over gRPC.")]
+#[command(
+    name = "caricd",
+    version,
+    about = "The caricshop daemon: drawing sessions over gRPC."
+)]
 struct Cli {
     #[command(flatten)]
     config: caricd::Config,
@@ -29,8 +33,14 @@ async fn main() -> ExitCode {
         }
     };
     let scheme = if cli.config.tls_cert.is_some() { "https" } else { "http" };
-    let addr = listener.local_addr().map_or_else(|_| cli.config.listen.to_string(), |a| a.to_string());
-    let token = if cli.config.token.is_some() { "#token=YOUR_TOKEN" } else { "" };
+    let addr = listener
+        .local_addr()
+        .map_or_else(|_| cli.config.listen.to_string(), |a| a.to_string());
+    let token = if cli.config.token.is_some() {
+        "#token=YOUR_TOKEN"
+    } else {
+        ""
+    };
     println!("caricd: the tablet page is at {scheme}://{addr}/{token} once the models are loaded (a few seconds)");
     println!("caricd: the console: cargo run --release -p caric-tui -- --addr {scheme}://{addr}");
     tokio::select! {

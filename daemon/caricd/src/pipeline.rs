@@ -5,19 +5,19 @@
 //! Models are loaded once; shapeRec instances are pooled, since each holds
 //! its own ONNX sessions and runs one photo at a time.
 
-use std::path::PathBuf;
 use std::ops::ControlFlow;
+use std::path::PathBuf;
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 use caric_imaging::image::{ImageEncoder, codecs::png::PngEncoder};
-use caric_imaging::{Plane, PhotoLimits, decode_photo};
+use caric_imaging::{PhotoLimits, Plane, decode_photo};
+use caric_session::Stage;
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration};
 use caric_stages::detail_enhance::{self, DetailNet};
 use caric_stages::refinement::{EarOutlines, MouthTemplate, Refinement, check_outlines};
 use caric_stages::session::{EditMark, Session, SessionEvent, StageTimings};
 use caric_stages::sketch::{FeatureCurves, View};
-use caric_session::Stage;
 use caric_stages::synthesis::{Progress, SynthesisStage};
 use caric_stages::{FaceChoice, FaceFit, FaceTopology, ShapeRec, ShapeRecError, ShapeRecOptions, choose_face};
 
@@ -70,7 +70,10 @@ impl DrawSession {
     /// Its edits as they are now, to be rewound to before the next
     /// exaggeration (a batch whose journal failed).
     pub fn mark(&self) -> DrawMark {
-        DrawMark { session: self.session.mark(), refinement: self.refinement.clone() }
+        DrawMark {
+            session: self.session.mark(),
+            refinement: self.refinement.clone(),
+        }
     }
 
     pub fn rewind(&mut self, mark: DrawMark) -> Result<(), Refusal> {
@@ -111,11 +114,15 @@ impl Update {
     /// Each stage's time.
     pub fn stage_timings(&self) -> Vec<(Stage, f64)> {
         let t = &self.timings;
-        [(Stage::Sketch, t.sketch_ms), (Stage::CaricInfer, t.caric_infer_ms), (Stage::CaricRecon, t.caric_recon_ms)]
-            .into_iter()
-            .chain(self.preview_ms.map(|ms| (Stage::Preview, ms)))
-            .chain(self.journal_ms.map(|ms| (Stage::Journal, ms)))
-            .collect()
+        [
+            (Stage::Sketch, t.sketch_ms),
+            (Stage::CaricInfer, t.caric_infer_ms),
+            (Stage::CaricRecon, t.caric_recon_ms),
+        ]
+        .into_iter()
+        .chain(self.preview_ms.map(|ms| (Stage::Preview, ms)))
+        .chain(self.journal_ms.map(|ms| (Stage::Journal, ms)))
+        .collect()
     }
 }
 
@@ -188,17 +195,39 @@ impl Pipeline {
             Some((config.caricnet.clone(), Arc::new(context)))
         };
         let path = detail_enhance::default_path();
-        let detailnet = DetailNet::load(&path).map_err(|e| PipelineError::DetailNet { path, message: e.to_string() })?;
-        let limits = PhotoLimits { max_pixels: config.max_photo_pixels, ..PhotoLimits::default() };
+        let detailnet = DetailNet::load(&path).map_err(|e| PipelineError::DetailNet {
+            path,
+            message: e.to_string(),
+        })?;
+        let limits = PhotoLimits {
+            max_pixels: config.max_photo_pixels,
+            ..PhotoLimits::default()
+        };
         let mouths = MouthTemplate::bundled().into_iter().map(Arc::new).collect();
-        let session_limits = SessionLimits { max_edits: config.max_edits_per_session, max_journal_bytes: config.max_journal_mib << 20 };
-        Ok(Self { limits, session_limits, topology, shape_recs: ShapeRecPool::new(shape_rec), caricnet, detailnet, mouths })
+        let session_limits = SessionLimits {
+            max_edits: config.max_edits_per_session,
+            max_journal_bytes: config.max_journal_mib << 20,
+        };
+        Ok(Self {
+            limits,
+            session_limits,
+            topology,
+            shape_recs: ShapeRecPool::new(shape_rec),
+            caricnet,
+            detailnet,
+            mouths,
+        })
     }
 
     /// Decodes `photo` (an encoded image), fits its faces and opens a
     /// session on the face `face` names, its curves drawn; previews at
     /// `preview` (width, height) after every event, if given.
-    pub fn open(&self, photo: &[u8], face: &FaceChoice, preview: Option<(u32, u32)>) -> Result<(Box<DrawSession>, OpenedFace, Update), Refusal> {
+    pub fn open(
+        &self,
+        photo: &[u8],
+        face: &FaceChoice,
+        preview: Option<(u32, u32)>,
+    ) -> Result<(Box<DrawSession>, OpenedFace, Update), Refusal> {
         let preview = checked_preview(preview)?;
         let image = decode_photo(photo, self.limits)?;
         let (mut fits, shape_rec_ms) = self.shape_recs.run(&image)?;
@@ -209,7 +238,10 @@ impl Pipeline {
         let count = fits.len();
         let chosen = choose_face(&fits, face).ok_or(match face.bbox {
             Some(bbox) => Refusal::NoFaceAtBox { bbox, count },
-            None => Refusal::NoSuchFace { index: u32::try_from(face.index).unwrap_or(u32::MAX), count },
+            None => Refusal::NoSuchFace {
+                index: u32::try_from(face.index).unwrap_or(u32::MAX),
+                count,
+            },
         })?;
         let fit = fits.swap_remove(chosen);
         let exaggeration = match &self.caricnet {
@@ -220,8 +252,19 @@ impl Pipeline {
             }
         };
         let session = Session::new(self.topology.clone(), fit, image.width(), image.height(), exaggeration)?;
-        let opened = OpenedFace { width: image.width(), height: image.height(), faces, chosen, shape_rec_ms };
-        let mut draw = Box::new(DrawSession { session, photo: Plane::from_rgb(&image), refinement: Refinement::default(), preview });
+        let opened = OpenedFace {
+            width: image.width(),
+            height: image.height(),
+            faces,
+            chosen,
+            shape_rec_ms,
+        };
+        let mut draw = Box::new(DrawSession {
+            session,
+            photo: Plane::from_rgb(&image),
+            refinement: Refinement::default(),
+            preview,
+        });
         let update = update(&mut draw)?;
         Ok((draw, opened, update))
     }
@@ -298,7 +341,11 @@ struct ShapeRecPool {
 impl ShapeRecPool {
     fn new(first: ShapeRec) -> Self {
         let max = std::thread::available_parallelism().map_or(2, |n| n.get());
-        Self { idle: Mutex::new((vec![first], 1)), returned: Condvar::new(), max }
+        Self {
+            idle: Mutex::new((vec![first], 1)),
+            returned: Condvar::new(),
+            max,
+        }
     }
 
     /// The faces of `image`, and what shapeRec took (not the wait for an
@@ -392,13 +439,18 @@ impl Pipeline {
         mut progress: impl FnMut(Stage, Duration) -> ControlFlow<()>,
         wanted: impl Fn() -> bool,
     ) -> Result<Synthesized, Refusal> {
-        let synthesis = draw.session.synthesize(&draw.photo, &self.detailnet, Named(&mut progress))?;
+        let synthesis = draw
+            .session
+            .synthesize(&draw.photo, &self.detailnet, Named(&mut progress))?;
         let cancelled = || Err(Refusal::Internal("cancelled: its client left".into()));
         let mut timings: Vec<_> = synthesis.timings.iter().map(|&(stage, d)| (stage.into(), d)).collect();
         let mut result = synthesis.result.clone();
         if !draw.refinement.is_empty() {
             let t = Instant::now();
-            result = draw.refinement.apply(&result, draw.session.topology(), draw.session.mesh()).map_err(|e| Refusal::Internal(format!("refinement: {e}")))?;
+            result = draw
+                .refinement
+                .apply(&result, draw.session.topology(), draw.session.mesh())
+                .map_err(|e| Refusal::Internal(format!("refinement: {e}")))?;
             timings.push((Stage::Refinement, t.elapsed()));
             if progress(Stage::Refinement, t.elapsed()).is_break() {
                 return cancelled();
@@ -414,16 +466,28 @@ impl Pipeline {
         let (width, height) = result.dimensions();
         let mut picture = Vec::new();
         let encoded = match format {
-            PictureFormat::Png => {
-                PngEncoder::new(&mut picture).write_image(&result, width, height, caric_imaging::image::ExtendedColorType::Rgb8).map_err(|e| e.to_string())
-            }
+            PictureFormat::Png => PngEncoder::new(&mut picture)
+                .write_image(&result, width, height, caric_imaging::image::ExtendedColorType::Rgb8)
+                .map_err(|e| e.to_string()),
             PictureFormat::Jpeg => jpeg(&mut picture, &result, PICTURE_QUALITY),
         };
         encoded.map_err(|e| Refusal::Internal(format!("encoding the picture: {e}")))?;
         let topology = draw.session.topology();
-        let mesh = mesh.then(|| caric_geometry::obj(draw.session.mesh(), &topology.skirted_vtx2uv(), &topology.skirted_tri2vtx()));
+        let mesh = mesh.then(|| {
+            caric_geometry::obj(
+                draw.session.mesh(),
+                &topology.skirted_vtx2uv(),
+                &topology.skirted_tri2vtx(),
+            )
+        });
         timings.push((Stage::Encode, t.elapsed()));
-        Ok(Synthesized { picture, width, height, mesh, timings })
+        Ok(Synthesized {
+            picture,
+            width,
+            height,
+            mesh,
+            timings,
+        })
     }
 }
 
@@ -442,15 +506,17 @@ impl<F: FnMut(Stage, Duration) -> ControlFlow<()>> Progress for Named<'_, F> {
 fn jpeg(out: &mut Vec<u8>, image: &caric_imaging::RgbImage, quality: u8) -> Result<(), String> {
     let (w, h) = image.dimensions();
     let side = |s: u32| u16::try_from(s).map_err(|_| format!("{w}×{h} is over JPEG's 65,535 pixels a side"));
-    jpeg_encoder::Encoder::new(out, quality).encode(image.as_raw(), side(w)?, side(h)?, jpeg_encoder::ColorType::Rgb).map_err(|e| e.to_string())
+    jpeg_encoder::Encoder::new(out, quality)
+        .encode(image.as_raw(), side(w)?, side(h)?, jpeg_encoder::ColorType::Rgb)
+        .map_err(|e| e.to_string())
 }
 
 fn checked_preview(preview: Option<(u32, u32)>) -> Result<Option<(usize, usize)>, Refusal> {
     match preview {
         None => Ok(None),
-        Some((w, h)) if w == 0 || h == 0 || w > MAX_PREVIEW_SIDE || h > MAX_PREVIEW_SIDE => {
-            Err(Refusal::BadEvent(format!("preview size {w}×{h}: each side must be 1 to {MAX_PREVIEW_SIDE}")))
-        }
+        Some((w, h)) if w == 0 || h == 0 || w > MAX_PREVIEW_SIDE || h > MAX_PREVIEW_SIDE => Err(Refusal::BadEvent(
+            format!("preview size {w}×{h}: each side must be 1 to {MAX_PREVIEW_SIDE}"),
+        )),
         Some((w, h)) => Ok(Some((w as usize, h as usize))),
     }
 }
@@ -478,5 +544,8 @@ pub fn update(draw: &mut DrawSession) -> Result<Update, Refusal> {
 }
 
 fn load_caricnet(path: &std::path::Path) -> Result<CaricNet, PipelineError> {
-    CaricNet::load(path).map_err(|e| PipelineError::CaricNet { path: path.to_path_buf(), message: e.to_string() })
+    CaricNet::load(path).map_err(|e| PipelineError::CaricNet {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
 }

@@ -6,8 +6,8 @@ use std::time::{Duration, Instant};
 use caric_wire::v1::caric_server::Caric;
 use caric_wire::v1::monitor_server::Monitor;
 use caric_wire::v1::{
-    Chunk, ClientEvent, ImageFormat, PhotoChunk, SendReply, SendRequest, ServerEvent, Size, Snapshot, StageTiming, SynthesisDone,
-    SynthesisProgress, SynthesizeRequest, Uploaded, WatchRequest, synthesis_progress,
+    Chunk, ClientEvent, ImageFormat, PhotoChunk, SendReply, SendRequest, ServerEvent, Size, Snapshot, StageTiming,
+    SynthesisDone, SynthesisProgress, SynthesizeRequest, Uploaded, WatchRequest, synthesis_progress,
 };
 use sha2::{Digest, Sha256};
 use tokio::sync::mpsc;
@@ -60,7 +60,9 @@ impl Caric for CaricService {
     async fn attach(&self, request: Request<ClientEvent>) -> Result<Response<Self::AttachStream>, Status> {
         let peer = peer(&request);
         let (mailbox, events) = mpsc::channel(MAILBOX);
-        mailbox.try_send(request.into_inner()).map_err(|_| CallError::Internal("a new mailbox is full".into()))?;
+        mailbox
+            .try_send(request.into_inner())
+            .map_err(|_| CallError::Internal("a new mailbox is full".into()))?;
         let (tx, rx) = mpsc::channel(DRAW_OUTBOX);
         let span = tracing::info_span!("attach", %peer);
         let inbound = ReceiverStream::new(events).map(Ok);
@@ -77,25 +79,42 @@ impl Caric for CaricService {
 
     async fn upload(&self, request: Request<Streaming<PhotoChunk>>) -> Result<Response<Uploaded>, Status> {
         let _permit = self.uploads.clone().try_acquire_owned().map_err(|_| {
-            CallError::Limit(format!("{} uploads are being received, the most this daemon takes at once: try again shortly", self.max_concurrent_uploads))
+            CallError::Limit(format!(
+                "{} uploads are being received, the most this daemon takes at once: try again shortly",
+                self.max_concurrent_uploads
+            ))
         })?;
         let mut chunks = request.into_inner();
         let mut photo = Vec::new();
         let mut total = None;
         let timeout = self.upload_chunk_timeout;
         let stalled = |_| Status::deadline_exceeded(format!("no chunk of the upload for {} s", timeout.as_secs()));
-        while let Some(chunk) = tokio::time::timeout(timeout, chunks.message()).await.map_err(stalled)?? {
+        while let Some(chunk) = tokio::time::timeout(timeout, chunks.message())
+            .await
+            .map_err(stalled)??
+        {
             let expected = *total.get_or_insert(chunk.total_bytes);
             if expected > self.max_upload_bytes {
-                return Err(CallError::Limit(format!("a photo of {expected} bytes: uploads take at most {}", self.max_upload_bytes)).into());
+                return Err(CallError::Limit(format!(
+                    "a photo of {expected} bytes: uploads take at most {}",
+                    self.max_upload_bytes
+                ))
+                .into());
             }
             if photo.len() as u64 + chunk.data.len() as u64 > expected {
-                return Err(CallError::BadRequest(format!("more bytes than the {expected} the first chunk announced")).into());
+                return Err(
+                    CallError::BadRequest(format!("more bytes than the {expected} the first chunk announced")).into(),
+                );
             }
             photo.extend_from_slice(&chunk.data);
         }
         if total != Some(photo.len() as u64) {
-            return Err(CallError::BadRequest(format!("{} bytes came, {} were announced", photo.len(), total.unwrap_or(0))).into());
+            return Err(CallError::BadRequest(format!(
+                "{} bytes came, {} were announced",
+                photo.len(),
+                total.unwrap_or(0)
+            ))
+            .into());
         }
         let pipeline = self.pipeline.clone();
         let (photo, sha256, size) = tokio::task::spawn_blocking(move || {
@@ -106,24 +125,40 @@ impl Caric for CaricService {
         .await
         .map_err(|e| CallError::Internal(e.to_string()))??;
         let u = self.hub.upload(photo, sha256, size).await?;
-        Ok(Response::new(Uploaded { photo_id: u.id.to_string(), sha256: u.sha256, photo_size: Some(Size { width: u.width, height: u.height }) }))
+        Ok(Response::new(Uploaded {
+            photo_id: u.id.to_string(),
+            sha256: u.sha256,
+            photo_size: Some(Size {
+                width: u.width,
+                height: u.height,
+            }),
+        }))
     }
 
     type SynthesizeStream = ReceiverStream<Result<SynthesisProgress, Status>>;
 
-    async fn synthesize(&self, request: Request<SynthesizeRequest>) -> Result<Response<Self::SynthesizeStream>, Status> {
+    async fn synthesize(
+        &self,
+        request: Request<SynthesizeRequest>,
+    ) -> Result<Response<Self::SynthesizeStream>, Status> {
         let r = request.into_inner();
         let (id, token) = keys(&r.session_id, &r.token)?;
         let format = match ImageFormat::try_from(r.format) {
             Ok(ImageFormat::Png | ImageFormat::Unspecified) => PictureFormat::Png,
             Ok(ImageFormat::Jpeg) => PictureFormat::Jpeg,
-            Err(_) => return Err(CallError::BadRequest(format!("image format {} is not PNG (1) or JPEG (2)", r.format)).into()),
+            Err(_) => {
+                return Err(
+                    CallError::BadRequest(format!("image format {} is not PNG (1) or JPEG (2)", r.format)).into(),
+                );
+            }
         };
         let (sink, events) = mpsc::channel(16);
         let started = Instant::now();
         self.hub.synthesize(id, token, format, r.include_mesh, sink).await?;
         let (tx, rx) = mpsc::channel(4);
-        tokio::spawn(send_synthesis(events, tx, format, started).instrument(tracing::info_span!("synthesize", session = ?id)));
+        tokio::spawn(
+            send_synthesis(events, tx, format, started).instrument(tracing::info_span!("synthesize", session = ?id)),
+        );
         Ok(Response::new(ReceiverStream::new(rx)))
     }
 }
@@ -131,13 +166,24 @@ impl Caric for CaricService {
 /// Forwards a synthesis's progress, then its picture and mesh in chunks.
 /// Returning early (the client left) drops `events`, which cancels the
 /// synthesis at its next stage.
-async fn send_synthesis(mut events: mpsc::Receiver<SynthesisEvent>, tx: mpsc::Sender<Result<SynthesisProgress, Status>>, format: PictureFormat, started: Instant) {
+async fn send_synthesis(
+    mut events: mpsc::Receiver<SynthesisEvent>,
+    tx: mpsc::Sender<Result<SynthesisProgress, Status>>,
+    format: PictureFormat,
+    started: Instant,
+) {
     use synthesis_progress::Progress;
     let send = |p: Progress| tx.send(Ok(SynthesisProgress { progress: Some(p) }));
     while let Some(event) = events.recv().await {
         match event {
             SynthesisEvent::StageDone(stage, took) => {
-                if send(Progress::StageDone(StageTiming { stage: stage.name().into(), ms: took.as_secs_f64() * 1e3 })).await.is_err() {
+                if send(Progress::StageDone(StageTiming {
+                    stage: stage.name().into(),
+                    ms: took.as_secs_f64() * 1e3,
+                }))
+                .await
+                .is_err()
+                {
                     return;
                 }
             }
@@ -146,8 +192,18 @@ async fn send_synthesis(mut events: mpsc::Receiver<SynthesisEvent>, tx: mpsc::Se
                 return;
             }
             SynthesisEvent::Finished(Ok(s)) => {
-                for (chunk, picture) in chunks(&s.picture).map(|c| (c, true)).chain(s.mesh.as_deref().into_iter().flat_map(|m| chunks(m.as_bytes())).map(|c| (c, false))) {
-                    let p = if picture { Progress::Picture(chunk) } else { Progress::Mesh(chunk) };
+                for (chunk, picture) in chunks(&s.picture).map(|c| (c, true)).chain(
+                    s.mesh
+                        .as_deref()
+                        .into_iter()
+                        .flat_map(|m| chunks(m.as_bytes()))
+                        .map(|c| (c, false)),
+                ) {
+                    let p = if picture {
+                        Progress::Picture(chunk)
+                    } else {
+                        Progress::Mesh(chunk)
+                    };
                     if send(p).await.is_err() {
                         return;
                     }
@@ -157,7 +213,10 @@ async fn send_synthesis(mut events: mpsc::Receiver<SynthesisEvent>, tx: mpsc::Se
                     PictureFormat::Jpeg => ImageFormat::Jpeg,
                 };
                 let done = SynthesisDone {
-                    picture_size: Some(Size { width: s.width, height: s.height }),
+                    picture_size: Some(Size {
+                        width: s.width,
+                        height: s.height,
+                    }),
                     format: format.into(),
                     total_ms: started.elapsed().as_secs_f64() * 1e3,
                 };
@@ -167,12 +226,21 @@ async fn send_synthesis(mut events: mpsc::Receiver<SynthesisEvent>, tx: mpsc::Se
         }
     }
     // The work ended without a result: it panicked, and the hub has said so.
-    let _ = tx.send(Err(CallError::Internal("the synthesis failed; the session is lost".into()).into())).await;
+    let _ = tx
+        .send(Err(CallError::Internal(
+            "the synthesis failed; the session is lost".into(),
+        )
+        .into()))
+        .await;
 }
 
 fn chunks(bytes: &[u8]) -> impl Iterator<Item = Chunk> + '_ {
     let total_bytes = bytes.len() as u64;
-    bytes.chunks(CHUNK_BYTES).enumerate().map(move |(i, data)| Chunk { offset: (i * CHUNK_BYTES) as u64, total_bytes, data: data.to_vec() })
+    bytes.chunks(CHUNK_BYTES).enumerate().map(move |(i, data)| Chunk {
+        offset: (i * CHUNK_BYTES) as u64,
+        total_bytes,
+        data: data.to_vec(),
+    })
 }
 
 pub struct MonitorService {
@@ -198,7 +266,9 @@ impl Monitor for MonitorService {
             let mut last: Option<(Instant, u64)> = None;
             loop {
                 tick.tick().await;
-                let Ok((mut snapshot, events)) = hub.snapshot().await else { return };
+                let Ok((mut snapshot, events)) = hub.snapshot().await else {
+                    return;
+                };
                 let now = Instant::now();
                 if let Some((then, before)) = last {
                     snapshot.events_per_second = (events - before) as f64 / (now - then).as_secs_f64();
@@ -214,9 +284,13 @@ impl Monitor for MonitorService {
 }
 
 fn keys(session_id: &str, token: &str) -> Result<(Key, Key), CallError> {
-    Key::parse(session_id).zip(Key::parse(token)).ok_or(CallError::NoSession)
+    Key::parse(session_id)
+        .zip(Key::parse(token))
+        .ok_or(CallError::NoSession)
 }
 
 fn peer<T>(request: &Request<T>) -> String {
-    request.remote_addr().map_or_else(|| "unknown".into(), |a| a.to_string())
+    request
+        .remote_addr()
+        .map_or_else(|| "unknown".into(), |a| a.to_string())
 }

@@ -6,7 +6,9 @@ use caric_wire::v1 as wire;
 
 /// Bucket upper bounds in ms (the last, +inf, is implied): fine where the
 /// budgets are (1–150 ms), coarse beyond.
-const UPPER_MS: [f64; 17] = [0.5, 1.0, 2.0, 3.0, 5.0, 7.5, 10.0, 15.0, 20.0, 30.0, 50.0, 75.0, 100.0, 150.0, 250.0, 500.0, 1000.0];
+const UPPER_MS: [f64; 17] = [
+    0.5, 1.0, 2.0, 3.0, 5.0, 7.5, 10.0, 15.0, 20.0, 30.0, 50.0, 75.0, 100.0, 150.0, 250.0, 500.0, 1000.0,
+];
 
 /// Each stage's budget, ms: the time budgets of the paper's Table 1 rows as
 /// BENCHMARKS.md lists them beside the paper's times (render sharing
@@ -57,7 +59,12 @@ pub struct Stats {
 impl Default for Stats {
     fn default() -> Self {
         Self {
-            stages: vec![Histogram { counts: [0; UPPER_MS.len() + 1] }; Stage::ALL.len()],
+            stages: vec![
+                Histogram {
+                    counts: [0; UPPER_MS.len() + 1]
+                };
+                Stage::ALL.len()
+            ],
             events: 0,
             refused: 0,
             errors: 0,
@@ -70,7 +77,10 @@ impl Default for Stats {
 impl Stats {
     /// Records `ms` for `stage`.
     pub fn record(&mut self, stage: Stage, ms: f64) {
-        let i = Stage::ALL.iter().position(|&s| s == stage).expect("ALL lists every stage");
+        let i = Stage::ALL
+            .iter()
+            .position(|&s| s == stage)
+            .expect("ALL lists every stage");
         self.stages[i].record(ms);
     }
 
@@ -113,6 +123,14 @@ mod tests {
         // Every stage has its histogram, the refinement's too.
         let all = stats.histograms();
         assert_eq!(all.len(), Stage::ALL.len());
-        assert_eq!(all.iter().find(|h| h.stage == "refinement").unwrap().counts.iter().sum::<u64>(), 1);
+        assert_eq!(
+            all.iter()
+                .find(|h| h.stage == "refinement")
+                .unwrap()
+                .counts
+                .iter()
+                .sum::<u64>(),
+            1
+        );
     }
 }

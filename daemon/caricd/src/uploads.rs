@@ -23,21 +23,39 @@ struct Stored {
 
 impl Uploads {
     pub fn new(max_count: usize, max_bytes: u64, idle: Duration) -> Self {
-        Self { photos: HashMap::new(), max_count, max_bytes, idle }
+        Self {
+            photos: HashMap::new(),
+            max_count,
+            max_bytes,
+            idle,
+        }
     }
 
     /// Keeps `photo` (checked already) under a new id.
     pub fn keep(&mut self, photo: Arc<Vec<u8>>) -> Result<Key, CallError> {
         let held = self.photos.values().map(|p| p.bytes.len() as u64).sum::<u64>();
         if self.photos.len() >= self.max_count {
-            return Err(CallError::Limit(format!("{} uploaded photos are kept, the most this daemon keeps", self.max_count)));
+            return Err(CallError::Limit(format!(
+                "{} uploaded photos are kept, the most this daemon keeps",
+                self.max_count
+            )));
         }
         if held + photo.len() as u64 > self.max_bytes {
-            let why = format!("uploaded photos are kept up to {} MiB in all, {} MiB held: try later", self.max_bytes >> 20, held >> 20);
+            let why = format!(
+                "uploaded photos are kept up to {} MiB in all, {} MiB held: try later",
+                self.max_bytes >> 20,
+                held >> 20
+            );
             return Err(CallError::Limit(why));
         }
         let id = Key::random().map_err(|e| CallError::Internal(format!("no random photo id: {e}")))?;
-        self.photos.insert(id, Stored { bytes: photo, last_used: Instant::now() });
+        self.photos.insert(
+            id,
+            Stored {
+                bytes: photo,
+                last_used: Instant::now(),
+            },
+        );
         Ok(id)
     }
 
@@ -48,7 +66,10 @@ impl Uploads {
                 stored.last_used = Instant::now();
                 Ok(stored.bytes.clone())
             }
-            None => Err(Refusal::BadEvent(format!("no uploaded photo {id:?} (kept {} s after its last use)", self.idle.as_secs()))),
+            None => Err(Refusal::BadEvent(format!(
+                "no uploaded photo {id:?} (kept {} s after its last use)",
+                self.idle.as_secs()
+            ))),
         }
     }
 
@@ -69,7 +90,9 @@ mod tests {
         let a = uploads.keep(Arc::new(vec![1; 60])).unwrap();
         assert!(matches!(uploads.keep(Arc::new(vec![2; 50])), Err(CallError::Limit(m)) if m.contains("up to 0 MiB")));
         let b = uploads.keep(Arc::new(vec![3; 40])).unwrap();
-        assert!(matches!(uploads.keep(Arc::new(vec![4; 1])), Err(CallError::Limit(m)) if m.contains("2 uploaded photos")));
+        assert!(
+            matches!(uploads.keep(Arc::new(vec![4; 1])), Err(CallError::Limit(m)) if m.contains("2 uploaded photos"))
+        );
         assert_eq!(uploads.get(&a.to_string()).unwrap()[0], 1);
         assert_eq!(uploads.get(&b.to_string()).unwrap()[0], 3);
         assert!(matches!(uploads.get(&"0".repeat(32)), Err(Refusal::BadEvent(m)) if m.contains("no uploaded photo")));

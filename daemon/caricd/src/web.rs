@@ -17,9 +17,18 @@ struct Asset {
     content_type: &'static str,
 }
 
-const INDEX: Asset = Asset { bytes: include_bytes!("../../../clients/web/dist/index.html"), content_type: "text/html; charset=utf-8" };
-const SCRIPT: Asset = Asset { bytes: include_bytes!("../../../clients/web/dist/app.js"), content_type: "text/javascript; charset=utf-8" };
-const STYLE: Asset = Asset { bytes: include_bytes!("../../../clients/web/dist/app.css"), content_type: "text/css; charset=utf-8" };
+const INDEX: Asset = Asset {
+    bytes: include_bytes!("../../../clients/web/dist/index.html"),
+    content_type: "text/html; charset=utf-8",
+};
+const SCRIPT: Asset = Asset {
+    bytes: include_bytes!("../../../clients/web/dist/app.js"),
+    content_type: "text/javascript; charset=utf-8",
+};
+const STYLE: Asset = Asset {
+    bytes: include_bytes!("../../../clients/web/dist/app.css"),
+    content_type: "text/css; charset=utf-8",
+};
 
 /// The tablet page's routes; `default_photo` (encoded bytes) is the photo
 /// the page opens when its user picks none, served to requests `bearer`
@@ -44,13 +53,27 @@ pub fn router(default_photo: Option<Arc<[u8]>>, bearer: Bearer) -> axum::Router 
 
 fn asset(asset: &Asset) -> Response {
     // no-cache: a browser revalidates, so a rebuilt daemon serves its own page.
-    ([(header::CONTENT_TYPE, asset.content_type), (header::CACHE_CONTROL, "no-cache")], asset.bytes).into_response()
+    (
+        [
+            (header::CONTENT_TYPE, asset.content_type),
+            (header::CACHE_CONTROL, "no-cache"),
+        ],
+        asset.bytes,
+    )
+        .into_response()
 }
 
 fn photo(bytes: Option<&[u8]>) -> Response {
     match bytes {
         None => (StatusCode::NOT_FOUND, "caricd serves no default photo (--photo)").into_response(),
-        Some(bytes) => ([(header::CONTENT_TYPE, image_type(bytes)), (header::CACHE_CONTROL, "no-cache")], bytes.to_vec()).into_response(),
+        Some(bytes) => (
+            [
+                (header::CONTENT_TYPE, image_type(bytes)),
+                (header::CACHE_CONTROL, "no-cache"),
+            ],
+            bytes.to_vec(),
+        )
+            .into_response(),
     }
 }
 
@@ -88,7 +111,9 @@ mod tests {
 
     /// Serves `router` on a loopback port for the test's lifetime.
     async fn serve(router: axum::Router) -> SocketAddr {
-        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.expect("a loopback port");
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+            .await
+            .expect("a loopback port");
         let addr = listener.local_addr().expect("its address");
         tokio::spawn(async move { axum::serve(listener, router).await });
         addr
@@ -114,14 +139,26 @@ mod tests {
         let split = raw.windows(4).position(|w| w == b"\r\n\r\n").expect("a header block");
         let head = String::from_utf8(raw[..split].to_vec()).expect("ASCII headers");
         let mut lines = head.split("\r\n");
-        let status = lines.next().and_then(|l| l.split(' ').nth(1)).and_then(|s| s.parse().ok()).expect("a status line");
+        let status = lines
+            .next()
+            .and_then(|l| l.split(' ').nth(1))
+            .and_then(|s| s.parse().ok())
+            .expect("a status line");
         let headers = lines
             .filter_map(|l| l.split_once(':'))
             .map(|(n, v)| (n.trim().to_ascii_lowercase(), v.trim().to_owned()))
             .collect::<Vec<_>>();
-        let got = Got { status, headers, body: raw[split + 4..].to_vec() };
+        let got = Got {
+            status,
+            headers,
+            body: raw[split + 4..].to_vec(),
+        };
         // Bodies come whole (content-length), never chunked: the checks below compare bytes.
-        assert_eq!(got.header("content-length").map(|l| l.parse::<usize>().ok()), Some(Some(got.body.len())), "{path}: length");
+        assert_eq!(
+            got.header("content-length").map(|l| l.parse::<usize>().ok()),
+            Some(Some(got.body.len())),
+            "{path}: length"
+        );
         got
     }
 
@@ -136,13 +173,18 @@ mod tests {
         }
         // The page loads exactly the bundle's two other files.
         let index = String::from_utf8(get(addr, "/").await.body).expect("UTF-8 HTML");
-        assert!(index.contains("src=\"app.js\"") && index.contains("href=\"app.css\""), "{index}");
+        assert!(
+            index.contains("src=\"app.js\"") && index.contains("href=\"app.css\""),
+            "{index}"
+        );
         assert_eq!(get(addr, "/app.mjs").await.status, 404);
     }
 
     #[tokio::test]
     async fn serves_the_default_photo_or_404() {
-        let jpeg: Arc<[u8]> = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/obama.jpg")).expect("the fixture").into();
+        let jpeg: Arc<[u8]> = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/obama.jpg"))
+            .expect("the fixture")
+            .into();
         let addr = serve(router(Some(jpeg.clone()), open())).await;
         let got = get(addr, "/photo").await;
         assert_eq!((got.status, got.header("content-type")), (200, Some("image/jpeg")));
@@ -153,14 +195,26 @@ mod tests {
 
     #[tokio::test]
     async fn with_a_token_the_photo_wants_it_and_the_page_does_not() {
-        let jpeg: Arc<[u8]> = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/obama.jpg")).expect("the fixture").into();
-        let config = crate::Config { token: Some("s3cret".into()), ..crate::Config::default() };
+        let jpeg: Arc<[u8]> = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/obama.jpg"))
+            .expect("the fixture")
+            .into();
+        let config = crate::Config {
+            token: Some("s3cret".into()),
+            ..crate::Config::default()
+        };
         let addr = serve(router(Some(jpeg.clone()), Bearer::new(&config).unwrap())).await;
         assert_eq!(get(addr, "/photo").await.status, 401);
-        assert_eq!(get_with(addr, "/photo", "Authorization: Bearer wrong\r\n").await.status, 401);
+        assert_eq!(
+            get_with(addr, "/photo", "Authorization: Bearer wrong\r\n").await.status,
+            401
+        );
         let got = get_with(addr, "/photo", "Authorization: bearer s3cret\r\n").await;
         assert_eq!((got.status, got.body), (200, jpeg.to_vec()));
-        assert_eq!(get(addr, "/").await.status, 200, "the page itself carries nothing private");
+        assert_eq!(
+            get(addr, "/").await.status,
+            200,
+            "the page itself carries nothing private"
+        );
     }
 
     fn open() -> Bearer {

@@ -32,7 +32,12 @@ pub fn run(args: &Args) -> Result<(), String> {
         let photo = read_photo(path, PhotoLimits::default()).map_err(|e| format!("{}: {e}", path.display()))?;
         let fits = sr.run(&photo).map_err(|e| e.to_string())?;
         for f in &fits {
-            let canon: Vec<Vec3> = f.landmarks.vtx2xyz.iter().map(|&p| f.frame.to_canonical(Vec3::from(p))).collect();
+            let canon: Vec<Vec3> = f
+                .landmarks
+                .vtx2xyz
+                .iter()
+                .map(|&p| f.frame.to_canonical(Vec3::from(p)))
+                .collect();
             for (i, s) in sum.iter_mut().enumerate() {
                 // The face and its mirror image: vertex i of the mirror is
                 // vertex mirror[i] reflected across x = 0.
@@ -41,14 +46,24 @@ pub fn run(args: &Args) -> Result<(), String> {
             }
             count += 2;
         }
-        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
         eprintln!("{name}: {} face(s)", fits.len());
-        sources.push(AverageFaceSource { file: name, sha256: format!("{:x}", Sha256::digest(&bytes)), faces: fits.len() });
+        sources.push(AverageFaceSource {
+            file: name,
+            sha256: format!("{:x}", Sha256::digest(&bytes)),
+            faces: fits.len(),
+        });
     }
     if count == 0 {
         return Err("no face found in any photo".into());
     }
-    let vertices = sum.iter().map(|s| (*s / count as f32).to_array().map(|v| (v * 1000.0).round() / 1000.0)).collect();
+    let vertices = sum
+        .iter()
+        .map(|s| (*s / count as f32).to_array().map(|v| (v * 1000.0).round() / 1000.0))
+        .collect();
     let file = AverageFaceFile {
         format: FORMAT.into(),
         about: "Mean of every face fitted in the sources and of its mirror image, in the canonical frame \

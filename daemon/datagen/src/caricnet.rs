@@ -182,7 +182,12 @@ pub(crate) fn random_bumps(rng: &mut Rng, centres: &[(&'static str, Vec3)]) -> V
         let factor = rng.range(-FACTOR_MAX.ln(), FACTOR_MAX.ln()).exp() as f32;
         let sigma_mm = rng.range(SIGMA_MM.0, SIGMA_MM.1) as f32;
         if active {
-            bumps.push(Bump { region, centre, factor, sigma_mm });
+            bumps.push(Bump {
+                region,
+                centre,
+                factor,
+                sigma_mm,
+            });
         }
     }
     bumps
@@ -228,12 +233,19 @@ pub(crate) fn lambda_field(points: &[Vec3], bumps: &[Bump], nbrs: &[Vec<usize>])
             .iter()
             .enumerate()
             .map(|(i, nb)| {
-                let mean = if nb.is_empty() { lambda[i] } else { nb.iter().map(|&j| lambda[j]).sum::<f32>() / nb.len() as f32 };
+                let mean = if nb.is_empty() {
+                    lambda[i]
+                } else {
+                    nb.iter().map(|&j| lambda[j]).sum::<f32>() / nb.len() as f32
+                };
                 0.5 * (lambda[i] + mean)
             })
             .collect();
     }
-    lambda.iter().map(|&l| f16::from_f32(l.clamp(LAMBDA_RANGE.0 as f32, LAMBDA_RANGE.1 as f32)).to_f32()).collect()
+    lambda
+        .iter()
+        .map(|&l| f16::from_f32(l.clamp(LAMBDA_RANGE.0 as f32, LAMBDA_RANGE.1 as f32)).to_f32())
+        .collect()
 }
 
 /// `vtx2xyz: #468×3` photo px, the mirror image: vertex i is vertex
@@ -266,7 +278,12 @@ fn identity_change(vtx2xyz: &[[f32; 3]], frame: &FaceFrame, eyes: [&[usize]; 2],
     }
     let moved: Vec<Vec3> = canon
         .iter()
-        .map(|&p| p + rbfs.iter().map(|&(c, d, r)| d * (-p.distance_squared(c) / (2.0 * r * r)).exp()).sum::<Vec3>())
+        .map(|&p| {
+            p + rbfs
+                .iter()
+                .map(|&(c, d, r)| d * (-p.distance_squared(c) / (2.0 * r * r)).exp())
+                .sum::<Vec3>()
+        })
         .collect();
     let eye_distance = |v: &[Vec3]| {
         let [r, l] = eyes.map(|ids| ids.iter().map(|&i| v[i]).sum::<Vec3>() / ids.len() as f32);
@@ -358,7 +375,11 @@ pub struct NpyWriter {
 /// multiple of 64 bytes.
 pub fn npy_header(shape: &[usize]) -> Vec<u8> {
     let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
-    let tuple = if dims.len() == 1 { format!("({},)", dims[0]) } else { format!("({})", dims.join(", ")) };
+    let tuple = if dims.len() == 1 {
+        format!("({},)", dims[0])
+    } else {
+        format!("({})", dims.join(", "))
+    };
     let mut dict = format!("{{'descr': '<f2', 'fortran_order': False, 'shape': {tuple}, }}");
     let unpadded = 10 + dict.len() + 1;
     dict.push_str(&" ".repeat(unpadded.next_multiple_of(64) - unpadded));
@@ -373,18 +394,31 @@ impl NpyWriter {
     pub fn create(path: &Path, shape: &[usize]) -> Result<Self, String> {
         let file = File::create(path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
         let mut out = BufWriter::with_capacity(1 << 20, file);
-        out.write_all(&npy_header(shape)).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-        Ok(Self { out, path: path.to_owned(), shape: shape.to_vec(), written: 0 })
+        out.write_all(&npy_header(shape))
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        Ok(Self {
+            out,
+            path: path.to_owned(),
+            shape: shape.to_vec(),
+            written: 0,
+        })
     }
 
     /// Appends one entry (`shape[1..]` values, C order), rounded to float16.
     pub fn push(&mut self, values: &[f32]) -> Result<(), String> {
         let want: usize = self.shape[1..].iter().product();
         if values.len() != want || self.written == self.shape[0] {
-            return Err(format!("{}: entry {} of {} values, expected {want}", self.path.display(), self.written, values.len()));
+            return Err(format!(
+                "{}: entry {} of {} values, expected {want}",
+                self.path.display(),
+                self.written,
+                values.len()
+            ));
         }
         let bytes: Vec<u8> = values.iter().flat_map(|&v| f16::from_f32(v).to_le_bytes()).collect();
-        self.out.write_all(&bytes).map_err(|e| format!("cannot write {}: {e}", self.path.display()))?;
+        self.out
+            .write_all(&bytes)
+            .map_err(|e| format!("cannot write {}: {e}", self.path.display()))?;
         self.written += 1;
         Ok(())
     }
@@ -392,9 +426,16 @@ impl NpyWriter {
     /// Checks that every promised entry was written, and flushes.
     pub fn finish(mut self) -> Result<(), String> {
         if self.written != self.shape[0] {
-            return Err(format!("{}: {} entries written, header says {}", self.path.display(), self.written, self.shape[0]));
+            return Err(format!(
+                "{}: {} entries written, header says {}",
+                self.path.display(),
+                self.written,
+                self.shape[0]
+            ));
         }
-        self.out.flush().map_err(|e| format!("cannot write {}: {e}", self.path.display()))
+        self.out
+            .flush()
+            .map_err(|e| format!("cannot write {}: {e}", self.path.display()))
     }
 }
 
@@ -423,7 +464,8 @@ impl ViewFiles {
         std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
         let m = MAP_SIZE;
         let samples_path = dir.join("samples.jsonl");
-        let samples = File::create(&samples_path).map_err(|e| format!("cannot create {}: {e}", samples_path.display()))?;
+        let samples =
+            File::create(&samples_path).map_err(|e| format!("cannot create {}: {e}", samples_path.display()))?;
         Ok(Self {
             view,
             ld: NpyWriter::create(&dir.join("ld.npy"), &[n, 3, m, m])?,
@@ -439,10 +481,20 @@ impl ViewFiles {
     }
 
     fn finish(mut self) -> Result<(), String> {
-        for w in [self.ld, self.lm, self.pos, self.sd, self.sm, self.lambda, self.lambda_vertex] {
+        for w in [
+            self.ld,
+            self.lm,
+            self.pos,
+            self.sd,
+            self.sm,
+            self.lambda,
+            self.lambda_vertex,
+        ] {
             w.finish()?;
         }
-        self.samples.flush().map_err(|e| format!("cannot write {}: {e}", self.samples_path.display()))
+        self.samples
+            .flush()
+            .map_err(|e| format!("cannot write {}: {e}", self.samples_path.display()))
     }
 }
 
@@ -477,10 +529,19 @@ fn fit_photos(sr: &mut ShapeRec, photos: &[PathBuf]) -> Result<Vec<BaseFace>, St
     for path in photos {
         let photo = read_photo(path, PhotoLimits::default()).map_err(|e| format!("{}: {e}", path.display()))?;
         let fits = sr.run(&photo).map_err(|e| format!("{}: {e}", path.display()))?;
-        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
         eprintln!("{name}: {} face(s)", fits.len());
         for (k, f) in fits.into_iter().enumerate() {
-            faces.push((name.clone(), k, f.landmarks.vtx2xyz, f.frame, [photo.width(), photo.height()]));
+            faces.push((
+                name.clone(),
+                k,
+                f.landmarks.vtx2xyz,
+                f.frame,
+                [photo.width(), photo.height()],
+            ));
         }
     }
     Ok(faces)
@@ -495,7 +556,11 @@ fn make_variants(sr: &ShapeRec, faces: &[BaseFace], k: usize, seed: u64) -> Resu
     let mut variants: Vec<Variant> = Vec::new();
     for (source, face, vtx2xyz, frame, size) in faces {
         for mirrored in [false, true] {
-            let base = if mirrored { mirror_face(vtx2xyz, mirror, frame) } else { vtx2xyz.clone() };
+            let base = if mirrored {
+                mirror_face(vtx2xyz, mirror, frame)
+            } else {
+                vtx2xyz.clone()
+            };
             for identity in std::iter::once(None).chain((1..=k).map(Some)) {
                 let id = variants.len();
                 let identity_seed = identity.map(|_| stream(seed, TAG_IDENTITY, id as u64));
@@ -503,7 +568,9 @@ fn make_variants(sr: &ShapeRec, faces: &[BaseFace], k: usize, seed: u64) -> Resu
                     Some(s) => identity_change(&base, frame, eyes, &mut Rng(s)),
                     None => base.clone(),
                 };
-                let fitted = sr.frame(&vertices).ok_or_else(|| format!("{source} face {face}: variant {id} is degenerate"))?;
+                let fitted = sr
+                    .frame(&vertices)
+                    .ok_or_else(|| format!("{source} face {face}: variant {id} is degenerate"))?;
                 let kind = match (mirrored, identity) {
                     (false, None) => "original".to_string(),
                     (true, None) => "mirror".to_string(),
@@ -568,8 +635,10 @@ pub fn generate(args: &Args) -> Result<Report, String> {
     let nbrs = neighbours(&refined.tri2vtx, nv);
     let handles = [View::Front, View::Side].map(|v| view_vertices(refined, v));
     let views = args.view.list();
-    let mut files: Vec<ViewFiles> =
-        views.iter().map(|&v| ViewFiles::create(&args.out, v, args.samples, nv)).collect::<Result<_, _>>()?;
+    let mut files: Vec<ViewFiles> = views
+        .iter()
+        .map(|&v| ViewFiles::create(&args.out, v, args.samples, nv))
+        .collect::<Result<_, _>>()?;
     let variants_text = serde_json::to_string(&VariantsFile {
         format: "caricshop.caricnet-variants/1",
         seed: args.seed,
@@ -580,7 +649,8 @@ pub fn generate(args: &Args) -> Result<Report, String> {
     .map_err(|e| e.to_string())?;
     for f in &files {
         let path = args.out.join(f.view.name()).join("variants.json");
-        std::fs::write(&path, format!("{variants_text}\n")).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        std::fs::write(&path, format!("{variants_text}\n"))
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     }
     eprintln!(
         "{} base faces, {} variants; {} samples, views {:?}",
@@ -604,9 +674,16 @@ pub fn generate(args: &Args) -> Result<Report, String> {
         let (ld, lm) = flattener.laplacian_maps(&mesh.vtx2xyz, &frame);
         let (ld, lm) = (channels_first(&ld), channels_first(&lm));
         let pos = channels_first(&flattener.position_map(&mesh.vtx2xyz, &frame));
-        let base_canon: Vec<Vec3> = var.base_vertices.iter().map(|&p| frame.to_canonical(Vec3::from(p))).collect();
+        let base_canon: Vec<Vec3> = var
+            .base_vertices
+            .iter()
+            .map(|&p| frame.to_canonical(Vec3::from(p)))
+            .collect();
         let centres = region_centres(&topology, &base_canon);
-        let points: Vec<Vec3> = mesh.vtx2xyz[..nv].iter().map(|&p| frame.to_canonical(Vec3::from(p))).collect();
+        let points: Vec<Vec3> = mesh.vtx2xyz[..nv]
+            .iter()
+            .map(|&p| frame.to_canonical(Vec3::from(p)))
+            .collect();
         timing.variants += t.elapsed();
 
         for _ in 0..var.samples {
@@ -679,14 +756,24 @@ pub fn generate(args: &Args) -> Result<Report, String> {
         }
         if index >= next_report || index == args.samples {
             let secs = gen_start.elapsed().as_secs_f64();
-            eprintln!("{index}/{} samples, {:.0} per minute", args.samples, index as f64 / secs.max(1e-9) * 60.0);
+            eprintln!(
+                "{index}/{} samples, {:.0} per minute",
+                args.samples,
+                index as f64 / secs.max(1e-9) * 60.0
+            );
             next_report = index + args.samples.div_ceil(20);
         }
     }
     for f in files {
         f.finish()?;
     }
-    Ok(Report { samples: index, variants: variants.len(), variants_used, elapsed: start.elapsed(), timing })
+    Ok(Report {
+        samples: index,
+        variants: variants.len(),
+        variants_used,
+        elapsed: start.elapsed(),
+        timing,
+    })
 }
 
 pub fn run(args: &Args) -> Result<(), String> {
@@ -729,10 +816,25 @@ mod tests {
         let dict = std::str::from_utf8(&bytes[10..10 + len]).unwrap();
         assert!(dict.ends_with('\n') && dict.contains("'descr': '<f2'") && dict.contains("'fortran_order': False"));
         let inner = dict.split("'shape': (").nth(1).unwrap().split(')').next().unwrap();
-        let shape: Vec<usize> = inner.split(',').map(str::trim).filter(|s| !s.is_empty()).map(|s| s.parse().unwrap()).collect();
+        let shape: Vec<usize> = inner
+            .split(',')
+            .map(str::trim)
+            .filter(|s| !s.is_empty())
+            .map(|s| s.parse().unwrap())
+            .collect();
         let data = &bytes[10 + len..];
-        assert_eq!(data.len(), 2 * shape.iter().product::<usize>(), "{}: data matches the header", path.display());
-        (shape, data.chunks_exact(2).map(|c| f16::from_le_bytes([c[0], c[1]]).to_f32()).collect())
+        assert_eq!(
+            data.len(),
+            2 * shape.iter().product::<usize>(),
+            "{}: data matches the header",
+            path.display()
+        );
+        (
+            shape,
+            data.chunks_exact(2)
+                .map(|c| f16::from_le_bytes([c[0], c[1]]).to_f32())
+                .collect(),
+        )
     }
 
     /// `(S_d, S_m)` channel-first, from a variant's record in variants.json
@@ -746,7 +848,13 @@ mod tests {
         view: View,
     ) -> (Vec<f32>, Vec<f32>) {
         let v3 = |v: &serde_json::Value| {
-            Vec3::from_slice(&v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap() as f32).collect::<Vec<_>>())
+            Vec3::from_slice(
+                &v.as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap() as f32)
+                    .collect::<Vec<_>>(),
+            )
         };
         let f = &var["frame"];
         let cols = f["rotation_columns"].as_array().unwrap();
@@ -755,9 +863,19 @@ mod tests {
             scale: f["scale"].as_f64().unwrap() as f32,
             translation: v3(&f["translation"]),
         };
-        let base: Vec<[f32; 3]> = var["base_vertices"].as_array().unwrap().iter().map(|p| v3(p).to_array()).collect();
+        let base: Vec<[f32; 3]> = var["base_vertices"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| v3(p).to_array())
+            .collect();
         let size = var["photo_size"].as_array().unwrap();
-        let mesh = sr.subdivide(&base, &frame, size[0].as_u64().unwrap() as u32, size[1].as_u64().unwrap() as u32);
+        let mesh = sr.subdivide(
+            &base,
+            &frame,
+            size[0].as_u64().unwrap() as u32,
+            size[1].as_u64().unwrap() as u32,
+        );
         let topo = sr.topology();
         let handles = [View::Front, View::Side].map(|v| view_vertices(&topo.refined, v));
         let recon = CaricRecon::new(topo, &mesh.vtx2xyz, &frame, &handles[0], &handles[1]).unwrap();
@@ -768,7 +886,11 @@ mod tests {
             .iter()
             .map(|&v| {
                 let p = Vec3::from(mc[v].map(|c| c as f32));
-                let at = if view == View::Front { [p.x, p.y] } else { SideView { frame }.project(p).to_array() };
+                let at = if view == View::Front {
+                    [p.x, p.y]
+                } else {
+                    SideView { frame }.project(p).to_array()
+                };
                 SketchPoint { vtx: v, at }
             })
             .collect();
@@ -822,16 +944,26 @@ mod tests {
             for b in &bumps {
                 assert!((1.0 / 1.8 - 1e-5..=1.8 + 1e-5).contains(&b.factor) && (10.0..=25.0).contains(&b.sigma_mm));
             }
-            assert!(raw_lambda(&far, &bumps).iter().all(|&l| (l - 1.0).abs() < 1e-6), "1 far from every centre");
+            assert!(
+                raw_lambda(&far, &bumps).iter().all(|&l| (l - 1.0).abs() < 1e-6),
+                "1 far from every centre"
+            );
             // Alone, a region's bump is its factor at its centre and near it.
             for b in &bumps {
-                let lone = raw_lambda(&[b.centre, b.centre + Vec3::new(1.0, 0.0, 0.0)], std::slice::from_ref(b));
+                let lone = raw_lambda(
+                    &[b.centre, b.centre + Vec3::new(1.0, 0.0, 0.0)],
+                    std::slice::from_ref(b),
+                );
                 assert!((lone[0] - b.factor).abs() < 1e-6);
                 assert!((lone[1] - b.factor).abs() < 0.01 * (b.factor - 1.0).abs().max(1e-3));
             }
             let lambda = lambda_field(&points, &bumps, &nbrs);
             assert_eq!(lambda.len(), topo.refined.num_vertices());
-            assert!(lambda.iter().all(|l| l.is_finite() && (LAMBDA_RANGE.0 as f32..=LAMBDA_RANGE.1 as f32).contains(l)));
+            assert!(
+                lambda
+                    .iter()
+                    .all(|l| l.is_finite() && (LAMBDA_RANGE.0 as f32..=LAMBDA_RANGE.1 as f32).contains(l))
+            );
         }
         // Regions sit where their names say (canonical mm, subject's right −x).
         let at = |name: &str| centres.iter().find(|c| c.0 == name).unwrap().1;
@@ -854,7 +986,11 @@ mod tests {
             variants: 1,
         };
         let r = generate(&args("a", 5)).unwrap();
-        assert_eq!((r.samples, r.variants, r.variants_used), (3, 4, 3), "fit, mirror and one identity change of each");
+        assert_eq!(
+            (r.samples, r.variants, r.variants_used),
+            (3, 4, 3),
+            "fit, mirror and one identity change of each"
+        );
         let sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
         let topo = sr.topology().clone();
         let flat = Flattener::new(&topo);
@@ -865,7 +1001,11 @@ mod tests {
             let d = dir.join("a").join(view);
             let want = [("ld", 3), ("lm", 1), ("pos", 3), ("sd", 2), ("sm", 1), ("lambda", 1)];
             for (name, c) in want {
-                assert_eq!(read_npy(&d.join(format!("{name}.npy"))).0, vec![3, c, m, m], "{view}/{name}");
+                assert_eq!(
+                    read_npy(&d.join(format!("{name}.npy"))).0,
+                    vec![3, c, m, m],
+                    "{view}/{name}"
+                );
             }
             let (shape, lv) = read_npy(&d.join("lambda_vertex.npy"));
             assert_eq!(shape, vec![3, nv]);
@@ -876,7 +1016,11 @@ mod tests {
                 let truth = &lv[s * nv..(s + 1) * nv];
                 // The file holds the flattening of the stored λ, up to float16.
                 let exact = flat.sample(&flat.flatten(truth));
-                let f16_err = back.iter().zip(&exact).map(|(a, b)| (a - b).abs() / b.abs().max(1.0)).fold(0.0, f32::max);
+                let f16_err = back
+                    .iter()
+                    .zip(&exact)
+                    .map(|(a, b)| (a - b).abs() / b.abs().max(1.0))
+                    .fold(0.0, f32::max);
                 assert!(f16_err < 2e-3, "λ map differs from λ's flattening by {f16_err}");
                 // And the map gives λ back as well as the 64² round trip can:
                 // the inner lips, 8 mm apart in 3D but 0.2 px apart in UV, are
@@ -897,7 +1041,10 @@ mod tests {
             let variants: serde_json::Value =
                 serde_json::from_str(&std::fs::read_to_string(d.join("variants.json")).unwrap()).unwrap();
             assert_eq!(variants["variants"].as_array().unwrap().len(), 4);
-            assert_eq!(variants["variants"][0]["base_vertices"].as_array().unwrap().len(), NUM_BASE_VERTICES);
+            assert_eq!(
+                variants["variants"][0]["base_vertices"].as_array().unwrap().len(),
+                NUM_BASE_VERTICES
+            );
             // variants.json and lambda_vertex rebuild M0, M_c and so the sketch maps.
             let (_, sd) = read_npy(&d.join("sd.npy"));
             let view = if view == "front" { View::Front } else { View::Side };

@@ -123,7 +123,9 @@ fn mean_scale(from: &[[f32; 3]], to: &[[f32; 3]], tri2vtx: &[[usize; 3]]) -> f64
 
 /// The `p × p` window of `plane` at `at`, channel-first.
 fn window<const C: usize>(plane: &Plane<[f32; C]>, at: [usize; 2], p: usize) -> Vec<f32> {
-    (0..C).flat_map(|c| (0..p).flat_map(move |y| (0..p).map(move |x| plane.get(at[0] + x, at[1] + y)[c]))).collect()
+    (0..C)
+        .flat_map(|c| (0..p).flat_map(move |y| (0..p).map(move |x| plane.get(at[0] + x, at[1] + y)[c])))
+        .collect()
 }
 
 fn grey(mask: &Plane<bool>) -> Plane<[f32; 1]> {
@@ -144,7 +146,8 @@ fn padded<T: Clone>(plane: &Plane<T>, w: usize, h: usize, fill: T) -> Plane<T> {
     let mut out = Plane::filled(w, h, fill);
     for y in 0..plane.height {
         let row = out.index(0, y);
-        out.data[row..row + plane.width].clone_from_slice(&plane.data[plane.index(0, y)..plane.index(0, y) + plane.width]);
+        out.data[row..row + plane.width]
+            .clone_from_slice(&plane.data[plane.index(0, y)..plane.index(0, y) + plane.width]);
     }
     out
 }
@@ -155,8 +158,10 @@ pub fn run(args: &Args) -> Result<(), String> {
     if args.levels == 0 || args.patches == 0 || p == 0 || args.max_zoom < 1.0 {
         return Err("--levels, --patches and --patch must be at least 1, --max-zoom at least 1".into());
     }
-    if !(0.0..=1.0).contains(&args.stretch_share) || !(args.max_stretch >= STRETCH_MIN) {
-        return Err(format!("--stretch-share must be in [0, 1] and --max-stretch at least {STRETCH_MIN}"));
+    if !(0.0..=1.0).contains(&args.stretch_share) || args.max_stretch.is_nan() || args.max_stretch < STRETCH_MIN {
+        return Err(format!(
+            "--stretch-share must be in [0, 1] and --max-stretch at least {STRETCH_MIN}"
+        ));
     }
     let mut sr = ShapeRec::new(ShapeRecOptions::default()).map_err(|e| e.to_string())?;
     let topology = sr.topology().clone();
@@ -170,23 +175,33 @@ pub fn run(args: &Args) -> Result<(), String> {
     for path in &args.photos {
         let photo = read_photo(path, PhotoLimits::default()).map_err(|e| format!("{}: {e}", path.display()))?;
         let fits = sr.run(&photo).map_err(|e| format!("{}: {e}", path.display()))?;
-        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
         eprintln!("{name}: {} face(s)", fits.len());
         let photo = std::rc::Rc::new(photo);
-        faces.extend(fits.into_iter().enumerate().map(|(k, f)| (name.clone(), k, f, photo.clone())));
+        faces.extend(
+            fits.into_iter()
+                .enumerate()
+                .map(|(k, f)| (name.clone(), k, f, photo.clone())),
+        );
     }
     if faces.is_empty() {
         return Err("no face found in any photo".into());
     }
     let n = faces.len() * args.levels * args.patches;
-    std::fs::create_dir_all(args.out.join("heldout")).map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
+    std::fs::create_dir_all(args.out.join("heldout"))
+        .map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
     let mut blurry = NpyWriter::create(&args.out.join("blurry.npy"), &[n, 3, p, p])?;
     let mut sharp = NpyWriter::create(&args.out.join("sharp.npy"), &[n, 3, p, p])?;
     let mut mask = NpyWriter::create(&args.out.join("mask.npy"), &[n, 1, p, p])?;
     let lines_path = args.out.join("samples.jsonl");
-    let mut lines = BufWriter::new(File::create(&lines_path).map_err(|e| format!("cannot create {}: {e}", lines_path.display()))?);
+    let mut lines =
+        BufWriter::new(File::create(&lines_path).map_err(|e| format!("cannot create {}: {e}", lines_path.display()))?);
     let whole_path = args.out.join("heldout").join("faces.jsonl");
-    let mut whole = BufWriter::new(File::create(&whole_path).map_err(|e| format!("cannot create {}: {e}", whole_path.display()))?);
+    let mut whole =
+        BufWriter::new(File::create(&whole_path).map_err(|e| format!("cannot create {}: {e}", whole_path.display()))?);
     let write_err = |e: std::io::Error| format!("cannot write to {}: {e}", args.out.display());
 
     let mut index = 0usize;
@@ -195,16 +210,28 @@ pub fn run(args: &Args) -> Result<(), String> {
         let held = args.held_out.iter().any(|h| h == source);
         let split = if held { "test" } else { "train" };
         let mesh = &fit.mesh.vtx2xyz;
-        let recon = CaricRecon::new(&topology, mesh, &fit.frame, &handles[0], &handles[1]).map_err(|e| format!("{source} face {face}: {e}"))?;
-        let base: Vec<Vec3> = fit.landmarks.vtx2xyz.iter().map(|&q| fit.frame.to_canonical(Vec3::from(q))).collect();
+        let recon = CaricRecon::new(&topology, mesh, &fit.frame, &handles[0], &handles[1])
+            .map_err(|e| format!("{source} face {face}: {e}"))?;
+        let base: Vec<Vec3> = fit
+            .landmarks
+            .vtx2xyz
+            .iter()
+            .map(|&q| fit.frame.to_canonical(Vec3::from(q)))
+            .collect();
         let centres = region_centres(&topology, &base);
-        let points: Vec<Vec3> = mesh[..nv].iter().map(|&q| fit.frame.to_canonical(Vec3::from(q))).collect();
+        let points: Vec<Vec3> = mesh[..nv]
+            .iter()
+            .map(|&q| fit.frame.to_canonical(Vec3::from(q)))
+            .collect();
         let m2xy: Vec<[f32; 2]> = mesh[..nv].iter().map(|q| [q[0], q[1]]).collect();
         let centre = fit.frame.translation;
         for level in 0..args.levels {
             let mut rng = Rng(stream(args.seed, TAG_LEVEL, (fi * args.levels + level) as u64));
             let bumps = random_bumps(&mut rng, &centres);
-            let mut lambda: Vec<f64> = lambda_field(&points, &bumps, &nbrs).iter().map(|&l| f64::from(l)).collect();
+            let mut lambda: Vec<f64> = lambda_field(&points, &bumps, &nbrs)
+                .iter()
+                .map(|&l| f64::from(l))
+                .collect();
             lambda.resize(recon.num_vertices(), 1.0);
             let zoom = rng.range(0.0, args.max_zoom.ln()).exp() as f32;
             let x: Vec<[f32; 3]> = recon
@@ -220,8 +247,16 @@ pub fn run(args: &Args) -> Result<(), String> {
                 let axis = usize::from(rng.range(0.0, 1.0) < 0.5);
                 stretch[axis] = rng.range(STRETCH_MIN.ln(), args.max_stretch.ln()).exp() as f32;
             }
-            let x: Vec<[f32; 3]> =
-                x.iter().map(|q| [centre.x + stretch[0] * (q[0] - centre.x), centre.y + stretch[1] * (q[1] - centre.y), q[2]]).collect();
+            let x: Vec<[f32; 3]> = x
+                .iter()
+                .map(|q| {
+                    [
+                        centre.x + stretch[0] * (q[0] - centre.x),
+                        centre.y + stretch[1] * (q[1] - centre.y),
+                        q[2],
+                    ]
+                })
+                .collect();
             // Below 1 the photo would be upsampled: nothing to enhance.
             let s = stretch.map(|a| (f64::from(exaggeration) * f64::from(zoom) * f64::from(a)).max(1.0));
             scales.push(s[0].max(s[1]));
@@ -238,14 +273,19 @@ pub fn run(args: &Args) -> Result<(), String> {
             let (w, h) = (pair.mask.width, pair.mask.height);
             let inside: Vec<usize> = (0..w * h).filter(|&i| pair.mask.data[i]).collect();
             if inside.is_empty() {
-                return Err(format!("{source} face {face} level {level}: the render covers no pixel"));
+                return Err(format!(
+                    "{source} face {face} level {level}: the render covers no pixel"
+                ));
             }
             let m1 = grey(&pair.mask);
             for _ in 0..args.patches {
                 let mut prng = Rng(stream(args.seed, TAG_PATCH, index as u64));
                 // Centred on a random face pixel, moved inside the canvas.
                 let c = inside[prng.below(inside.len())];
-                let at = [(c % w).saturating_sub(p / 2).min(w - p), (c / w).saturating_sub(p / 2).min(h - p)];
+                let at = [
+                    (c % w).saturating_sub(p / 2).min(w - p),
+                    (c / w).saturating_sub(p / 2).min(h - p),
+                ];
                 let mw = window(&m1, at, p);
                 blurry.push(&window(&pair.blurry, at, p))?;
                 sharp.push(&window(&pair.sharp, at, p))?;
@@ -274,12 +314,25 @@ pub fn run(args: &Args) -> Result<(), String> {
                 write_whole(&dir.join(&names[1]), &pair.sharp)?;
                 write_whole(&dir.join(&names[2]), &m1)?;
                 let [b, s_, m] = names;
-                let rec =
-                    WholeLine { source, face: *face, level, scale: s.map(|v| v as f32), width: w, height: h, blurry: b, sharp: s_, mask: m };
+                let rec = WholeLine {
+                    source,
+                    face: *face,
+                    level,
+                    scale: s.map(|v| v as f32),
+                    width: w,
+                    height: h,
+                    blurry: b,
+                    sharp: s_,
+                    mask: m,
+                };
                 writeln!(whole, "{}", serde_json::to_string(&rec).map_err(|e| e.to_string())?).map_err(write_err)?;
             }
         }
-        eprintln!("{source} face {face} ({split}): {} levels, {index} patches so far, {:.0} s", args.levels, start.elapsed().as_secs_f64());
+        eprintln!(
+            "{source} face {face} ({split}): {} levels, {index} patches so far, {:.0} s",
+            args.levels,
+            start.elapsed().as_secs_f64()
+        );
     }
     blurry.finish()?;
     sharp.finish()?;

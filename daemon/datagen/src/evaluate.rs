@@ -91,13 +91,15 @@ impl Npy {
     fn open(path: &Path) -> Result<Self, String> {
         let mut file = File::open(path).map_err(|e| format!("cannot open {}: {e}", path.display()))?;
         let mut pre = [0u8; 10];
-        file.read_exact(&mut pre).map_err(|e| format!("{}: {e}", path.display()))?;
+        file.read_exact(&mut pre)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
         if &pre[..6] != b"\x93NUMPY" || pre[6] != 1 {
             return Err(format!("{}: not an NPY v1 file", path.display()));
         }
         let len = u16::from_le_bytes([pre[8], pre[9]]) as usize;
         let mut header = vec![0u8; len];
-        file.read_exact(&mut header).map_err(|e| format!("{}: {e}", path.display()))?;
+        file.read_exact(&mut header)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
         let header = String::from_utf8_lossy(&header).into_owned();
         if !header.contains("'descr': '<f2'") {
             return Err(format!("{}: expected float16 data, header {header}", path.display()));
@@ -109,7 +111,12 @@ impl Npy {
             .map(|s| s.split(',').filter_map(|d| d.trim().parse().ok()).collect())
             .ok_or_else(|| format!("{}: no shape in header", path.display()))?;
         let rows = *dims.first().ok_or_else(|| format!("{}: empty shape", path.display()))?;
-        Ok(Self { file, offset: 10 + len as u64, row: dims[1..].iter().product(), rows })
+        Ok(Self {
+            file,
+            offset: 10 + len as u64,
+            row: dims[1..].iter().product(),
+            rows,
+        })
     }
 
     fn read(&mut self, i: usize) -> Result<Vec<f32>, String> {
@@ -117,9 +124,14 @@ impl Npy {
             return Err(format!("row {i} of {}", self.rows));
         }
         let mut bytes = vec![0u8; self.row * 2];
-        self.file.seek(SeekFrom::Start(self.offset + (i * self.row * 2) as u64)).map_err(|e| e.to_string())?;
+        self.file
+            .seek(SeekFrom::Start(self.offset + (i * self.row * 2) as u64))
+            .map_err(|e| e.to_string())?;
         self.file.read_exact(&mut bytes).map_err(|e| e.to_string())?;
-        Ok(bytes.chunks_exact(2).map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32()).collect())
+        Ok(bytes
+            .chunks_exact(2)
+            .map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32())
+            .collect())
     }
 }
 
@@ -149,16 +161,26 @@ pub fn run(args: &Args) -> Result<(), String> {
     let view = match args.data.file_name().and_then(|n| n.to_str()) {
         Some("front") => View::Front,
         Some("side") => View::Side,
-        _ => return Err(format!("{}: expected a folder named front or side", args.data.display())),
+        _ => {
+            return Err(format!(
+                "{}: expected a folder named front or side",
+                args.data.display()
+            ));
+        }
     };
     let read = |name: &str| std::fs::read_to_string(args.data.join(name)).map_err(|e| format!("{name}: {e}"));
-    let variants: VariantsFile = serde_json::from_str(&read("variants.json")?).map_err(|e| format!("variants.json: {e}"))?;
+    let variants: VariantsFile =
+        serde_json::from_str(&read("variants.json")?).map_err(|e| format!("variants.json: {e}"))?;
     let samples: Vec<SampleRecord> = read("samples.jsonl")?
         .lines()
         .filter(|l| !l.trim().is_empty())
         .map(|l| serde_json::from_str(l).map_err(|e| format!("samples.jsonl: {e}")))
         .collect::<Result<_, _>>()?;
-    let held: Vec<&SampleRecord> = samples.iter().filter(|s| args.held_out.contains(&s.source)).step_by(args.every.max(1)).collect();
+    let held: Vec<&SampleRecord> = samples
+        .iter()
+        .filter(|s| args.held_out.contains(&s.source))
+        .step_by(args.every.max(1))
+        .collect();
     if held.is_empty() {
         return Err("no held-out sample in the set".into());
     }
@@ -166,13 +188,19 @@ pub fn run(args: &Args) -> Result<(), String> {
         FaceInput::Laplacian => FaceEncoding::Laplacian,
         FaceInput::Position => FaceEncoding::Position,
     };
-    let mut net = args.model.as_deref().map(|m| CaricNet::load_encoding(m, encoding)).transpose().map_err(|e| e.to_string())?;
+    let mut net = args
+        .model
+        .as_deref()
+        .map(|m| CaricNet::load_encoding(m, encoding))
+        .transpose()
+        .map_err(|e| e.to_string())?;
     let sr = ShapeRec::new(ShapeRecOptions::default()).map_err(|e| e.to_string())?;
     let topo: &FaceTopology = sr.topology();
     let flat = Flattener::new(topo);
     let n = topo.refined.num_vertices();
     let open = |k: &str| Npy::open(&args.data.join(format!("{k}.npy")));
-    let (mut sd, mut sm, mut lam_map, mut lam_vtx) = (open("sd")?, open("sm")?, open("lambda")?, open("lambda_vertex")?);
+    let (mut sd, mut sm, mut lam_map, mut lam_vtx) =
+        (open("sd")?, open("sm")?, open("lambda")?, open("lambda_vertex")?);
     // The face's maps of a sample, as the model takes them.
     let mut face = match encoding {
         FaceEncoding::Laplacian => FaceFiles::Laplacian(open("ld")?, open("lm")?),
@@ -183,7 +211,11 @@ pub fn run(args: &Args) -> Result<(), String> {
     let mut current: Option<(usize, CaricRecon, Vec<[f64; 3]>, FaceFrame)> = None;
     for s in &held {
         if current.as_ref().is_none_or(|c| c.0 != s.variant) {
-            let v = variants.variants.iter().find(|v| v.id == s.variant).ok_or_else(|| format!("no variant {}", s.variant))?;
+            let v = variants
+                .variants
+                .iter()
+                .find(|v| v.id == s.variant)
+                .ok_or_else(|| format!("no variant {}", s.variant))?;
             let c = v.frame.rotation_columns;
             let frame = FaceFrame {
                 rotation: Mat3::from_cols(Vec3::from(c[0]), Vec3::from(c[1]), Vec3::from(c[2])),
@@ -191,7 +223,8 @@ pub fn run(args: &Args) -> Result<(), String> {
                 translation: Vec3::from(v.frame.translation),
             };
             let m0 = sr.subdivide(&v.base_vertices, &frame, v.photo_size[0], v.photo_size[1]);
-            let recon = CaricRecon::new(topo, &m0.vtx2xyz, &frame, &handles(View::Front), &handles(View::Side)).map_err(|e| e.to_string())?;
+            let recon = CaricRecon::new(topo, &m0.vtx2xyz, &frame, &handles(View::Front), &handles(View::Side))
+                .map_err(|e| e.to_string())?;
             let x0 = m0.vtx2xyz.iter().map(|p| p.map(f64::from)).collect();
             current = Some((s.variant, recon, x0, frame));
         }
@@ -210,13 +243,20 @@ pub fn run(args: &Args) -> Result<(), String> {
                 let p = truth[v];
                 let at = match view {
                     View::Front => [p[0], p[1]],
-                    View::Side => side.project(Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32)).as_dvec2().to_array(),
+                    View::Side => side
+                        .project(Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32))
+                        .as_dvec2()
+                        .to_array(),
                 };
                 VertexTarget { vtx: v, target: at }
             })
             .collect();
         let error_mm = |m: &[[f64; 3]]| -> f64 {
-            (0..n).map(|v| (0..3).map(|k| (m[v][k] - truth[v][k]).powi(2)).sum::<f64>().sqrt()).sum::<f64>() / n as f64 / f64::from(frame.scale)
+            (0..n)
+                .map(|v| (0..3).map(|k| (m[v][k] - truth[v][k]).powi(2)).sum::<f64>().sqrt())
+                .sum::<f64>()
+                / n as f64
+                / f64::from(frame.scale)
         };
         let true_map = lam_map.read(s.index)?;
         let map_mse = |pred: &dyn Fn(usize) -> f64| -> f64 {
@@ -239,7 +279,10 @@ pub fn run(args: &Args) -> Result<(), String> {
             let pred = net.predict(&a, &b, own.maps(), view).map_err(|e| e.to_string())?;
             // The same sketch on another person's face: the first held-out
             // sample from another source photo.
-            let other = held.iter().find(|o| o.source != s.source).ok_or("one source photo only: no swap")?;
+            let other = held
+                .iter()
+                .find(|o| o.source != s.source)
+                .ok_or("one source photo only: no swap")?;
             let theirs = face.read(other.index)?;
             let swapped = net.predict(&a, &b, theirs.maps(), view).map_err(|e| e.to_string())?;
             caricnet.swapped_mse += map_mse(&|p| f64::from(swapped[p][0]));
@@ -255,7 +298,10 @@ pub fn run(args: &Args) -> Result<(), String> {
         }
     }
     let (nv, nm) = naive.mean();
-    println!("{} held-out samples ({:?} view, sources {:?})", naive.samples, view, args.held_out);
+    println!(
+        "{} held-out samples ({:?} view, sources {:?})",
+        naive.samples, view, args.held_out
+    );
     println!("| method | vertex error, mm | λ-map MSE |");
     println!("|---|---|---|");
     println!("| naiveDeform (λ = 1 + handles) | {nv:.3} | {nm:.5} |");
@@ -269,7 +315,11 @@ pub fn run(args: &Args) -> Result<(), String> {
         json["caricnet"] = serde_json::json!({"vertex_mm": cv, "lambda_mse": cm, "lambda_mse_other_face": swapped});
     }
     if let Some(path) = &args.json {
-        std::fs::write(path, serde_json::to_string_pretty(&json).map_err(|e| e.to_string())? + "\n").map_err(|e| e.to_string())?;
+        std::fs::write(
+            path,
+            serde_json::to_string_pretty(&json).map_err(|e| e.to_string())? + "\n",
+        )
+        .map_err(|e| e.to_string())?;
     }
     Ok(())
 }
@@ -289,7 +339,9 @@ enum FaceSample {
 impl FaceFiles {
     fn read(&mut self, index: usize) -> Result<FaceSample, String> {
         Ok(match self {
-            FaceFiles::Laplacian(ld, lm) => FaceSample::Laplacian(pixels::<3>(&ld.read(index)?), pixels::<1>(&lm.read(index)?)),
+            FaceFiles::Laplacian(ld, lm) => {
+                FaceSample::Laplacian(pixels::<3>(&ld.read(index)?), pixels::<1>(&lm.read(index)?))
+            }
             FaceFiles::Position(pos) => FaceSample::Position(pixels::<3>(&pos.read(index)?)),
         })
     }

@@ -6,9 +6,9 @@
 //! `caric-datagen detailnet PHOTO... --out DIR [--levels L] [--patches K] [--seed S]`
 
 mod average_face;
-mod evaluate;
 mod caricnet;
 mod detailnet;
+mod evaluate;
 
 use std::process::ExitCode;
 

@@ -9,10 +9,10 @@ mod common;
 use std::hint::black_box;
 
 use caric_geometry::{MinQuadWithFixed, cotmatrix, laplacian_coordinates};
+use common::row;
 use faer::Par;
 use faer::sparse::linalg::matmul::sparse_sparse_matmul;
 use faer::sparse::{SparseColMat, Triplet};
-use common::row;
 
 const N: usize = 84;
 
@@ -29,7 +29,10 @@ fn main() {
         SparseColMat::try_new_from_triplets(l.nrows(), l.ncols(), &t).unwrap()
     };
     let delta = laplacian_coordinates(&l, &x0);
-    let b_ltl: Vec<[f64; 3]> = laplacian_coordinates(&l, &delta).iter().map(|v| v.map(|x| -x)).collect();
+    let b_ltl: Vec<[f64; 3]> = laplacian_coordinates(&l, &delta)
+        .iter()
+        .map(|v| v.map(|x| -x))
+        .collect();
     let b_zero = vec![[0.0; 3]; x0.len()];
 
     let mut rows = vec![
@@ -41,17 +44,28 @@ fn main() {
         }),
     ];
     for (name, a, b) in [("A = LᵀL", &ltl, &b_ltl), ("A = −L", &neg_l, &b_zero)] {
-        rows.push(row(&format!("{name}: precompute (split, symbolic + numeric LLᵀ, probe solve)"), 50, || {
-            black_box(MinQuadWithFixed::precompute(a, &known).unwrap());
-        }));
+        rows.push(row(
+            &format!("{name}: precompute (split, symbolic + numeric LLᵀ, probe solve)"),
+            50,
+            || {
+                black_box(MinQuadWithFixed::precompute(a, &known).unwrap());
+            },
+        ));
         let solver = MinQuadWithFixed::precompute(a, &known).unwrap();
         rows.push(row(&format!("{name}: solve, 3 right-hand sides"), 300, || {
             black_box(solver.solve(b, &y).unwrap());
         }));
     }
 
-    let x = MinQuadWithFixed::precompute(&ltl, &known).unwrap().solve(&b_ltl, &y).unwrap();
-    let err = x.iter().zip(&x0).flat_map(|(p, q)| (0..3).map(move |d| (p[d] - q[d]).abs())).fold(0.0, f64::max);
+    let x = MinQuadWithFixed::precompute(&ltl, &known)
+        .unwrap()
+        .solve(&b_ltl, &y)
+        .unwrap();
+    let err = x
+        .iter()
+        .zip(&x0)
+        .flat_map(|(p, q)| (0..3).map(move |d| (p[d] - q[d]).abs()))
+        .fold(0.0, f64::max);
 
     println!(
         "{} vertices, {} triangles, {} known; nnz(L) = {}, nnz(LᵀL) = {}\n",
@@ -84,7 +98,11 @@ fn mesh() -> (Vec<[f64; 3]>, Vec<[usize; 3]>) {
     let vtx2xyz = (0..N * N)
         .map(|v| {
             let (i, j) = ((v % N) as f64, (v / N) as f64);
-            let jitter = if on_boundary(v) { [0.0; 2] } else { [(v as f64 * 1.3).sin(), (v as f64 * 2.1).cos()] };
+            let jitter = if on_boundary(v) {
+                [0.0; 2]
+            } else {
+                [(v as f64 * 1.3).sin(), (v as f64 * 2.1).cos()]
+            };
             let (x, y) = ((i + 0.2 * jitter[0]) * h, (j + 0.2 * jitter[1]) * h);
             [x, y, 0.3 * (-8.0 * ((x - 0.5).powi(2) + (y - 0.5).powi(2))).exp()]
         })

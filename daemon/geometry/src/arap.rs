@@ -97,18 +97,25 @@ impl Arap {
         }
         for (k, c) in constraints.iter().enumerate() {
             if c.tri >= tri2vtx.len() {
-                return Err(ArapError::ConstraintOutOfRange { k, tri: c.tri, n: tri2vtx.len() });
+                return Err(ArapError::ConstraintOutOfRange {
+                    k,
+                    tri: c.tri,
+                    n: tri2vtx.len(),
+                });
             }
             if !(c.weight >= 0.0 && c.weight.is_finite() && c.bary.iter().all(|b| b.is_finite())) {
                 return Err(ArapError::BadConstraint { k });
             }
         }
 
-        let (tri2grad, tri2area): (Vec<_>, Vec<_>) = tri2vtx.iter().map(|t| hat_gradients(t.map(|v| vtx2xy[v]))).unzip();
+        let (tri2grad, tri2area): (Vec<_>, Vec<_>) =
+            tri2vtx.iter().map(|t| hat_gradients(t.map(|v| vtx2xy[v]))).unzip();
 
         let vtx2xyz: Vec<[f64; 3]> = vtx2xy.iter().map(|p| [p[0], p[1], 0.0]).collect();
-        let mut entries: Vec<Triplet<usize, usize, f64>> =
-            cotmatrix(&vtx2xyz, tri2vtx).triplet_iter().map(|t| Triplet::new(t.row, t.col, -t.val)).collect();
+        let mut entries: Vec<Triplet<usize, usize, f64>> = cotmatrix(&vtx2xyz, tri2vtx)
+            .triplet_iter()
+            .map(|t| Triplet::new(t.row, t.col, -t.val))
+            .collect();
         for c in constraints {
             let t = tri2vtx[c.tri];
             for (k, &i) in t.iter().enumerate() {
@@ -156,7 +163,10 @@ impl Arap {
             .map(|t| {
                 let j = self.jacobian(t, vtx2xy);
                 let r = closest_rotation(j);
-                self.tri2area[t] * (0..2).flat_map(|d| (0..2).map(move |e| (j[d][e] - r[d][e]).powi(2))).sum::<f64>()
+                self.tri2area[t]
+                    * (0..2)
+                        .flat_map(|d| (0..2).map(move |e| (j[d][e] - r[d][e]).powi(2)))
+                        .sum::<f64>()
             })
             .sum();
         let handles: f64 = self
@@ -184,7 +194,10 @@ impl Arap {
 
     fn check_targets(&self, targets: &[[f64; 2]]) -> Result<(), ArapError> {
         if targets.len() != self.constraints.len() {
-            return Err(ArapError::TargetsLength { got: targets.len(), expected: self.constraints.len() });
+            return Err(ArapError::TargetsLength {
+                got: targets.len(),
+                expected: self.constraints.len(),
+            });
         }
         match targets.iter().position(|q| !q[0].is_finite() || !q[1].is_finite()) {
             Some(k) => Err(ArapError::NonFiniteTarget { k }),
@@ -203,7 +216,13 @@ impl Arap {
         // E = xᵀ(−L + Σ w b bᵀ)x − 2xᵀr + const, minimised where A x = r:
         // MinQuadWithFixed's ½xᵀAx + xᵀb with b = −r.
         let mut b = vec![[0.0; 2]; self.rest.len()];
-        for (((tri, g), &area), r) in self.tri2vtx.iter().zip(&self.tri2grad).zip(&self.tri2area).zip(rotations) {
+        for (((tri, g), &area), r) in self
+            .tri2vtx
+            .iter()
+            .zip(&self.tri2grad)
+            .zip(&self.tri2area)
+            .zip(rotations)
+        {
             for k in 0..3 {
                 for d in 0..2 {
                     b[tri[k]][d] -= area * (r[d][0] * g[k][0] + r[d][1] * g[k][1]);
@@ -225,7 +244,9 @@ impl Arap {
 /// its three hat functions, or zeros (and zero area) if it is degenerate.
 fn hat_gradients(p: [[f64; 2]; 3]) -> ([[f64; 2]; 3], f64) {
     let dblarea = (p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[2][0] - p[0][0]) * (p[1][1] - p[0][1]);
-    let sq: f64 = (0..3).map(|k| (p[(k + 1) % 3][0] - p[k][0]).powi(2) + (p[(k + 1) % 3][1] - p[k][1]).powi(2)).sum();
+    let sq: f64 = (0..3)
+        .map(|k| (p[(k + 1) % 3][0] - p[k][0]).powi(2) + (p[(k + 1) % 3][1] - p[k][1]).powi(2))
+        .sum();
     // cotmatrix's threshold, so that both see the same triangles as
     // degenerate (and NaN fails it).
     let sound = dblarea.abs() > f64::EPSILON * sq;
@@ -256,26 +277,46 @@ mod tests {
 
     /// An `nx × ny` grid of spacing `h` and, in every `stride`-th triangle,
     /// one constraint of weight `weight` at a point that varies inside it.
-    fn setup(nx: usize, ny: usize, h: f64, stride: usize, weight: f64) -> (Vec<[f64; 2]>, Vec<[usize; 3]>, Vec<ArapConstraint>) {
-        let vtx2xy = (0..nx * ny).map(|v| [(v % nx) as f64 * h, (v / nx) as f64 * h]).collect();
+    fn setup(
+        nx: usize,
+        ny: usize,
+        h: f64,
+        stride: usize,
+        weight: f64,
+    ) -> (Vec<[f64; 2]>, Vec<[usize; 3]>, Vec<ArapConstraint>) {
+        let vtx2xy = (0..nx * ny)
+            .map(|v| [(v % nx) as f64 * h, (v / nx) as f64 * h])
+            .collect();
         let tri2vtx = grid_tri2vtx(nx, ny);
         let constraints = (0..tri2vtx.len())
             .step_by(stride)
             .map(|tri| {
-                let (a, b) = (0.1 + 0.8 * (tri as f64 * 0.618).fract(), 0.1 + 0.8 * (tri as f64 * 0.377).fract());
+                let (a, b) = (
+                    0.1 + 0.8 * (tri as f64 * 0.618).fract(),
+                    0.1 + 0.8 * (tri as f64 * 0.377).fract(),
+                );
                 let (a, b) = (a * (1.0 - 0.5 * b), 0.5 * b);
-                ArapConstraint { tri, bary: [1.0 - a - b, a, b], weight }
+                ArapConstraint {
+                    tri,
+                    bary: [1.0 - a - b, a, b],
+                    weight,
+                }
             })
             .collect();
         (vtx2xy, tri2vtx, constraints)
     }
 
     fn boundary(nx: usize, ny: usize) -> Vec<usize> {
-        (0..nx * ny).filter(|&v| v % nx == 0 || v / nx == 0 || v % nx == nx - 1 || v / nx == ny - 1).collect()
+        (0..nx * ny)
+            .filter(|&v| v % nx == 0 || v / nx == 0 || v % nx == nx - 1 || v / nx == ny - 1)
+            .collect()
     }
 
     fn max_dist(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
-        a.iter().zip(b).map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1])).fold(0.0, f64::max)
+        a.iter()
+            .zip(b)
+            .map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1]))
+            .fold(0.0, f64::max)
     }
 
     fn rest_targets(arap: &Arap, cs: &[ArapConstraint]) -> Vec<[f64; 2]> {
@@ -297,7 +338,10 @@ mod tests {
         let (x0, t, cs) = setup(10, 8, 10.0, 5, 50.0);
         let arap = Arap::precompute(&x0, &t, &cs, &[]).unwrap();
         let shift = [13.0, -7.5];
-        let q: Vec<_> = rest_targets(&arap, &cs).iter().map(|p| [p[0] + shift[0], p[1] + shift[1]]).collect();
+        let q: Vec<_> = rest_targets(&arap, &cs)
+            .iter()
+            .map(|p| [p[0] + shift[0], p[1] + shift[1]])
+            .collect();
         let want: Vec<_> = x0.iter().map(|p| [p[0] + shift[0], p[1] + shift[1]]).collect();
         for iterations in [0, 3] {
             let x = arap.solve(&q, iterations).unwrap();
@@ -311,11 +355,18 @@ mod tests {
         // solve shrinks the mesh, the iterations must find the rotation.
         let (nx, ny, h) = (9, 7, 10.0);
         let (x0, t, _) = setup(nx, ny, h, 1, 0.0);
-        let cs = [ArapConstraint { tri: 0, bary: [1.0, 0.0, 0.0], weight: 1e4 }, ArapConstraint {
-            tri: t.len() - 2,
-            bary: [0.0, 0.0, 1.0],
-            weight: 1e4,
-        }];
+        let cs = [
+            ArapConstraint {
+                tri: 0,
+                bary: [1.0, 0.0, 0.0],
+                weight: 1e4,
+            },
+            ArapConstraint {
+                tri: t.len() - 2,
+                bary: [0.0, 0.0, 1.0],
+                weight: 1e4,
+            },
+        ];
         let arap = Arap::precompute(&x0, &t, &cs, &[]).unwrap();
         let (s, c) = 0.5f64.sin_cos(); // about 29°
         let centre = [40.0, 30.0];
@@ -328,7 +379,11 @@ mod tests {
         let linear = max_dist(&arap.solve(&q, 0).unwrap(), &want);
         let x = arap.solve(&q, 200).unwrap();
         assert!(linear > 1.0, "the linear solve is already rigid: {linear}");
-        assert!(max_dist(&x, &want) < 1e-3 * h, "{} (linear {linear})", max_dist(&x, &want));
+        assert!(
+            max_dist(&x, &want) < 1e-3 * h,
+            "{} (linear {linear})",
+            max_dist(&x, &want)
+        );
     }
 
     #[test]
@@ -358,13 +413,18 @@ mod tests {
         for weight in [10.0, 1e5] {
             cs.iter_mut().for_each(|c| c.weight = weight);
             let arap = Arap::precompute(&x0, &t, &cs, &boundary(nx, ny)).unwrap();
-            let energies: Vec<f64> = (0..8).map(|it| arap.energy(&arap.solve(&q, it).unwrap(), &q).unwrap()).collect();
+            let energies: Vec<f64> = (0..8)
+                .map(|it| arap.energy(&arap.solve(&q, it).unwrap(), &q).unwrap())
+                .collect();
             for e in energies.windows(2) {
                 assert!(e[1] <= e[0] * (1.0 + 1e-9), "{energies:?}");
             }
             // The fitted rotations do better than R = I, and the iterations settle.
             assert!(energies[1] < 0.995 * energies[0], "{energies:?}");
-            assert!(energies[6] - energies[7] < 1e-3 * (energies[0] - energies[1]), "{energies:?}");
+            assert!(
+                energies[6] - energies[7] < 1e-3 * (energies[0] - energies[1]),
+                "{energies:?}"
+            );
             let x = arap.solve(&q, 8).unwrap();
             let miss = cs.iter().zip(&q).map(|(c, q)| {
                 let p = arap.point(c, &x);
@@ -387,7 +447,11 @@ mod tests {
     #[test]
     fn bad_input_is_an_error_not_a_panic() {
         let (x0, t, cs) = setup(4, 4, 1.0, 2, 1.0);
-        let c = |tri, weight| ArapConstraint { tri, bary: [0.2, 0.3, 0.5], weight };
+        let c = |tri, weight| ArapConstraint {
+            tri,
+            bary: [0.2, 0.3, 0.5],
+            weight,
+        };
         assert_eq!(
             Arap::precompute(&x0, &[[0, 1, 16]], &[], &[0]).unwrap_err(),
             ArapError::VertexOutOfRange { tri: 0, vtx: 16, n: 16 }
@@ -396,18 +460,33 @@ mod tests {
             Arap::precompute(&x0, &t, &[c(18, 1.0)], &[]).unwrap_err(),
             ArapError::ConstraintOutOfRange { k: 0, tri: 18, n: 18 }
         );
-        assert_eq!(Arap::precompute(&x0, &t, &[c(1, -1.0)], &[]).unwrap_err(), ArapError::BadConstraint { k: 0 });
-        assert_eq!(Arap::precompute(&x0, &t, &[c(1, f64::NAN)], &[]).unwrap_err(), ArapError::BadConstraint { k: 0 });
+        assert_eq!(
+            Arap::precompute(&x0, &t, &[c(1, -1.0)], &[]).unwrap_err(),
+            ArapError::BadConstraint { k: 0 }
+        );
+        assert_eq!(
+            Arap::precompute(&x0, &t, &[c(1, f64::NAN)], &[]).unwrap_err(),
+            ArapError::BadConstraint { k: 0 }
+        );
         let mut nan = x0.clone();
         nan[3][1] = f64::INFINITY;
-        assert_eq!(Arap::precompute(&nan, &t, &cs, &[]).unwrap_err(), ArapError::NonFiniteRest);
+        assert_eq!(
+            Arap::precompute(&nan, &t, &cs, &[]).unwrap_err(),
+            ArapError::NonFiniteRest
+        );
         // Nothing holds the mesh in place.
         assert_eq!(
             Arap::precompute(&x0, &t, &[], &[]).unwrap_err(),
             ArapError::Solve(SolveError::NotPositiveDefinite)
         );
         let arap = Arap::precompute(&x0, &t, &cs, &[]).unwrap();
-        assert_eq!(arap.solve(&[[0.0; 2]], 1).unwrap_err(), ArapError::TargetsLength { got: 1, expected: cs.len() });
+        assert_eq!(
+            arap.solve(&[[0.0; 2]], 1).unwrap_err(),
+            ArapError::TargetsLength {
+                got: 1,
+                expected: cs.len()
+            }
+        );
         let mut q = rest_targets(&arap, &cs);
         q[2][0] = f64::NAN;
         assert_eq!(arap.solve(&q, 1).unwrap_err(), ArapError::NonFiniteTarget { k: 2 });

@@ -22,7 +22,13 @@ mod tests {
 
     #[test]
     fn applying_it_equals_applying_the_laplacian_twice() {
-        let v = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.2], [0.0, 1.0, -0.1], [1.0, 1.2, 0.3], [2.0, 0.5, 0.0]];
+        let v = [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.2],
+            [0.0, 1.0, -0.1],
+            [1.0, 1.2, 0.3],
+            [2.0, 0.5, 0.0],
+        ];
         let t = [[0, 1, 2], [1, 3, 2], [1, 4, 3]];
         let l = cotmatrix(&v, &t);
         let a = bilaplacian(&l).unwrap();

@@ -15,7 +15,10 @@ pub fn boundary_loops(tri2vtx: &[[usize; 3]], topo: &EdgeTopology) -> Vec<Vec<us
             continue;
         }
         let Some(t) = tris[0] else { continue };
-        let k = topo.tri2edge[t].iter().position(|&x| x == e).expect("tri2edge is consistent");
+        let k = topo.tri2edge[t]
+            .iter()
+            .position(|&x| x == e)
+            .expect("tri2edge is consistent");
         next.insert(tri2vtx[t][(k + 1) % 3], tri2vtx[t][(k + 2) % 3]);
     }
     let mut starts: Vec<usize> = next.keys().copied().collect();

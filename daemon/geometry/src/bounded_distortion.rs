@@ -35,7 +35,9 @@ pub fn deformation_gradient(p: [[f64; 2]; 3], q: [[f64; 2]; 3]) -> Option<[[f64;
         [p[2][0] - p[0][0], p[2][1] - p[0][1]],
     );
     let det = a[0] * b[1] - b[0] * a[1];
-    if !(det.abs() > f64::EPSILON * (a[0] * a[0] + a[1] * a[1] + b[0] * b[0] + b[1] * b[1])) {
+    let tiny = f64::EPSILON * (a[0] * a[0] + a[1] * a[1] + b[0] * b[0] + b[1] * b[1]);
+    // Not above the threshold, a NaN included.
+    if det.abs().partial_cmp(&tiny) != Some(std::cmp::Ordering::Greater) {
         return None;
     }
     let (c, d) = (
@@ -55,9 +57,7 @@ impl DistortionLimits {
     /// tightened by `margin` (≥ 1).
     pub fn admits(&self, j: [[f64; 2]; 2], margin: f64) -> bool {
         let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
-        let jump = |e: usize| {
-            (j[0][e] - f64::from(u8::from(e == 0))).hypot(j[1][e] - f64::from(u8::from(e == 1)))
-        };
+        let jump = |e: usize| (j[0][e] - f64::from(u8::from(e == 0))).hypot(j[1][e] - f64::from(u8::from(e == 1)));
         det >= self.min_det * margin && jump(0).max(jump(1)) * margin <= self.max_jump
     }
 }
@@ -112,7 +112,13 @@ impl BoundedDistortion {
                 }
             }
         }
-        Self { rest: rest.to_vec(), tri2vtx: tri2vtx.to_vec(), vtx2vtx, fixed: fixed.to_vec(), limits }
+        Self {
+            rest: rest.to_vec(),
+            tri2vtx: tri2vtx.to_vec(),
+            vtx2vtx,
+            fixed: fixed.to_vec(),
+            limits,
+        }
     }
 
     /// `deformed: #V×2` brought within the limits, in place.
@@ -123,17 +129,26 @@ impl BoundedDistortion {
             (0..self.tri2vtx.len())
                 .filter(|&t| {
                     let tri = self.tri2vtx[t];
-                    deformation_gradient(tri.map(|v| rest[v]), tri.map(|v| x[v])).is_some_and(|j| !self.limits.admits(j, margin))
+                    deformation_gradient(tri.map(|v| rest[v]), tri.map(|v| x[v]))
+                        .is_some_and(|j| !self.limits.admits(j, margin))
                 })
                 .collect()
         };
         let violations = bad_tris(deformed, 1.0).len();
-        let mut disp: Vec<[f64; 2]> = deformed.iter().zip(rest).map(|(q, p)| [q[0] - p[0], q[1] - p[1]]).collect();
+        let mut disp: Vec<[f64; 2]> = deformed
+            .iter()
+            .zip(rest)
+            .map(|(q, p)| [q[0] - p[0], q[1] - p[1]])
+            .collect();
         let mut active = vec![false; n];
         let mut rounds = 0;
         let mut settled = false;
         while rounds < MAX_ROUNDS {
-            let x: Vec<[f64; 2]> = rest.iter().zip(&disp).map(|(p, d)| [p[0] + d[0], p[1] + d[1]]).collect();
+            let x: Vec<[f64; 2]> = rest
+                .iter()
+                .zip(&disp)
+                .map(|(p, d)| [p[0] + d[0], p[1] + d[1]])
+                .collect();
             let bad = bad_tris(&x, MARGIN);
             if bad.is_empty() {
                 settled = true;
@@ -165,18 +180,31 @@ impl BoundedDistortion {
         }
         let mut scale = 1.0;
         if !settled {
-            let at = |t: f64| -> Vec<[f64; 2]> { rest.iter().zip(&disp).map(|(p, d)| [p[0] + t * d[0], p[1] + t * d[1]]).collect() };
+            let at = |t: f64| -> Vec<[f64; 2]> {
+                rest.iter()
+                    .zip(&disp)
+                    .map(|(p, d)| [p[0] + t * d[0], p[1] + t * d[1]])
+                    .collect()
+            };
             let (mut lo, mut hi) = (0.0, 1.0);
             for _ in 0..30 {
                 let mid = 0.5 * (lo + hi);
-                if bad_tris(&at(mid), MARGIN).is_empty() { lo = mid } else { hi = mid }
+                if bad_tris(&at(mid), MARGIN).is_empty() {
+                    lo = mid
+                } else {
+                    hi = mid
+                }
             }
             scale = lo;
         }
         for ((q, p), d) in deformed.iter_mut().zip(rest).zip(&disp) {
             *q = [p[0] + scale * d[0], p[1] + scale * d[1]];
         }
-        DistortionReport { violations, rounds, scale }
+        DistortionReport {
+            violations,
+            rounds,
+            scale,
+        }
     }
 }
 
@@ -191,9 +219,7 @@ mod tests {
     };
 
     fn grid(n: usize) -> (Vec<[f64; 2]>, Vec<[usize; 3]>, Vec<bool>) {
-        let rest = (0..n * n)
-            .map(|v| [(v % n) as f64, (v / n) as f64])
-            .collect();
+        let rest = (0..n * n).map(|v| [(v % n) as f64, (v / n) as f64]).collect();
         let border = (0..n * n)
             .map(|v| v % n == 0 || v / n == 0 || v % n == n - 1 || v / n == n - 1)
             .collect();
@@ -204,9 +230,7 @@ mod tests {
         t.iter().fold((f64::INFINITY, 0.0f64), |(d, jmp), tri| {
             let j = deformation_gradient(tri.map(|v| rest[v]), tri.map(|v| x[v])).unwrap();
             let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
-            let jump = (j[0][0] - 1.0)
-                .hypot(j[1][0])
-                .max(j[0][1].hypot(j[1][1] - 1.0));
+            let jump = (j[0][0] - 1.0).hypot(j[1][0]).max(j[0][1].hypot(j[1][1] - 1.0));
             (d.min(det), jmp.max(jump))
         })
     }
@@ -235,10 +259,10 @@ mod tests {
         let (rest, t, fixed) = grid(21);
         // The middle column pushed 3 cells right: the cells it crosses fold.
         let mut x = rest.clone();
-        for v in 0..x.len() {
+        for (v, p) in x.iter_mut().enumerate() {
             let (i, j) = (v % 21, v / 21);
             if i == 10 && (5..=15).contains(&j) {
-                x[v][0] += 3.0;
+                p[0] += 3.0;
             }
         }
         let before = worst(&rest, &x, &t);

@@ -70,7 +70,11 @@ pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 }
 
 pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -116,7 +120,10 @@ pub(crate) mod tests {
     #[test]
     fn right_triangle_matches_hand_computed_cotangents() {
         // Right angle at 0, 45° at 1 and 2 (cot 0 and cot 1).
-        let l = dense(&cotmatrix(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], &[[0, 1, 2]]));
+        let l = dense(&cotmatrix(
+            &[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            &[[0, 1, 2]],
+        ));
         let expected = [[-1.0, 0.5, 0.5], [0.5, -0.5, 0.0], [0.5, 0.0, -0.5]];
         for i in 0..3 {
             for j in 0..3 {
@@ -177,7 +184,9 @@ pub(crate) mod tests {
         // x, whatever the signs of the weights; check on a few vectors.
         for s in 1..4 {
             let x: Vec<f64> = (0..l.len()).map(|i| ((i * s) as f64 * 0.37).sin()).collect();
-            let q: f64 = (0..l.len()).map(|i| x[i] * (0..l.len()).map(|j| l[i][j] * x[j]).sum::<f64>()).sum();
+            let q: f64 = (0..l.len())
+                .map(|i| x[i] * (0..l.len()).map(|j| l[i][j] * x[j]).sum::<f64>())
+                .sum();
             assert!(q < 0.0);
         }
     }
@@ -211,7 +220,13 @@ pub(crate) mod tests {
     #[test]
     fn degenerate_triangles_contribute_zeros() {
         // Triangle 1 is collinear, triangle 2 has a repeated position.
-        let vtx2xyz = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [2.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        let vtx2xyz = [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [2.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+        ];
         let tri2vtx = [[0, 1, 2], [0, 1, 3], [2, 4, 1]];
         let l = cotmatrix(&vtx2xyz, &tri2vtx);
         assert!(l.val().iter().all(|x| x.is_finite()));

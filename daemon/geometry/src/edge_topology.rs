@@ -35,7 +35,11 @@ impl EdgeTopology {
         for (t, tri) in tri2vtx.iter().enumerate() {
             for &v in tri {
                 if v >= num_vtx {
-                    return Err(TopologyError::VertexOutOfRange { tri: t, vtx: v, num_vtx });
+                    return Err(TopologyError::VertexOutOfRange {
+                        tri: t,
+                        vtx: v,
+                        num_vtx,
+                    });
                 }
             }
             if tri[0] == tri[1] || tri[1] == tri[2] || tri[2] == tri[0] {
@@ -47,8 +51,7 @@ impl EdgeTopology {
         }
         pairs.sort_unstable();
         pairs.dedup();
-        let index: HashMap<(usize, usize), usize> =
-            pairs.iter().enumerate().map(|(e, &p)| (p, e)).collect();
+        let index: HashMap<(usize, usize), usize> = pairs.iter().enumerate().map(|(e, &p)| (p, e)).collect();
         let mut edge2tri = vec![[None, None]; pairs.len()];
         let mut tri2edge = vec![[0; 3]; tri2vtx.len()];
         for (t, tri) in tri2vtx.iter().enumerate() {
@@ -66,7 +69,12 @@ impl EdgeTopology {
                 }
             }
         }
-        Ok(Self { edge2vtx: pairs.into_iter().map(|(a, b)| [a, b]).collect(), edge2tri, tri2edge, index })
+        Ok(Self {
+            edge2vtx: pairs.into_iter().map(|(a, b)| [a, b]).collect(),
+            edge2tri,
+            tri2edge,
+            index,
+        })
     }
 
     /// The edge between `a` and `b`, if there is one.
@@ -106,11 +114,17 @@ mod tests {
     #[test]
     fn rejects_non_manifold_and_bad_indices() {
         let fan = [[0, 1, 2], [1, 0, 3], [0, 1, 4]];
-        assert_eq!(EdgeTopology::new(&fan, 5).unwrap_err(), TopologyError::NonManifoldEdge(0, 1));
+        assert_eq!(
+            EdgeTopology::new(&fan, 5).unwrap_err(),
+            TopologyError::NonManifoldEdge(0, 1)
+        );
         assert!(matches!(
             EdgeTopology::new(&[[0, 1, 7]], 3),
             Err(TopologyError::VertexOutOfRange { vtx: 7, .. })
         ));
-        assert_eq!(EdgeTopology::new(&[[0, 1, 1]], 3).unwrap_err(), TopologyError::DegenerateTriangle { tri: 0 });
+        assert_eq!(
+            EdgeTopology::new(&[[0, 1, 1]], 3).unwrap_err(),
+            TopologyError::DegenerateTriangle { tri: 0 }
+        );
     }
 }

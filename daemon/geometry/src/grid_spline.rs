@@ -47,7 +47,12 @@ fn phase_weights(k: usize) -> Vec<[f64; 4]> {
             let t = a as f64 / k as f64;
             let s = 1.0 - t;
             let (t2, t3) = (t * t, t * t * t);
-            [s * s * s / 6.0, (3.0 * t3 - 6.0 * t2 + 4.0) / 6.0, (-3.0 * t3 + 3.0 * t2 + 3.0 * t + 1.0) / 6.0, t3 / 6.0]
+            [
+                s * s * s / 6.0,
+                (3.0 * t3 - 6.0 * t2 + 4.0) / 6.0,
+                (-3.0 * t3 + 3.0 * t2 + 3.0 * t + 1.0) / 6.0,
+                t3 / 6.0,
+            ]
         })
         .collect()
 }
@@ -61,7 +66,11 @@ fn continued(line: &mut Vec<[f64; 2]>, values: impl Iterator<Item = [f64; 2]>) {
     line.push([0.0; 2]);
     line.extend(values);
     let n = line.len() - 1;
-    let (before, after) = if n == 1 { (line[1], line[1]) } else { (line[2].map(|c| -c), line[n - 1].map(|c| -c)) };
+    let (before, after) = if n == 1 {
+        (line[1], line[1])
+    } else {
+        (line[2].map(|c| -c), line[n - 1].map(|c| -c))
+    };
     line[0] = before;
     line.push(after);
     line.push([0.0; 2]);
@@ -95,21 +104,34 @@ mod tests {
     fn zero_on_the_border_and_a_constant_reproduced_inside() {
         // 1 inside, 0 on the border: the spline is 0 on the whole fine border.
         let (nx, ny, k) = (7, 6, 3);
-        let v = field(nx, ny, |i, j| if i == 0 || j == 0 || i == nx - 1 || j == ny - 1 { [0.0; 2] } else { [1.0, -2.0] });
+        let v = field(nx, ny, |i, j| {
+            if i == 0 || j == 0 || i == nx - 1 || j == ny - 1 {
+                [0.0; 2]
+            } else {
+                [1.0, -2.0]
+            }
+        });
         let s = grid_spline(nx, ny, &v, k);
         let (fx, fy) = ((nx - 1) * k + 1, (ny - 1) * k + 1);
         assert_eq!(s.len(), fx * fy);
         for b in 0..fy {
             for a in 0..fx {
                 if a == 0 || b == 0 || a == fx - 1 || b == fy - 1 {
-                    assert!(s[b * fx + a].iter().all(|c| c.abs() < 1e-12), "{a},{b}: {:?}", s[b * fx + a]);
+                    assert!(
+                        s[b * fx + a].iter().all(|c| c.abs() < 1e-12),
+                        "{a},{b}: {:?}",
+                        s[b * fx + a]
+                    );
                 }
             }
         }
         // Two cells in from the border the constant is reproduced (the
         // spline reproduces constants where its support sees only them).
         let centre = s[(3 * k) * fx + 3 * k];
-        assert!((centre[0] - 1.0).abs() < 1e-12 && (centre[1] + 2.0).abs() < 1e-12, "{centre:?}");
+        assert!(
+            (centre[0] - 1.0).abs() < 1e-12 && (centre[1] + 2.0).abs() < 1e-12,
+            "{centre:?}"
+        );
     }
 
     #[test]
@@ -122,7 +144,10 @@ mod tests {
             for a in 2 * k..=(nx - 3) * k {
                 let (x, y) = (a as f64 / k as f64, b as f64 / k as f64);
                 let got = s[b * fx + a];
-                assert!((got[0] - (2.0 * x - y)).abs() < 1e-9 && (got[1] - 0.5 * y).abs() < 1e-9, "{a},{b}: {got:?}");
+                assert!(
+                    (got[0] - (2.0 * x - y)).abs() < 1e-9 && (got[1] - 0.5 * y).abs() < 1e-9,
+                    "{a},{b}: {got:?}"
+                );
             }
         }
     }
@@ -133,7 +158,13 @@ mod tests {
         // exceeds, scaled to a coarse step, the largest coarse one.
         let (nx, ny, k) = (10, 9, 4);
         let v = field(nx, ny, |i, j| {
-            if (i, j) == (4, 4) { [3.0, -1.0] } else if (i, j) == (5, 4) { [-2.0, 2.0] } else { [0.0; 2] }
+            if (i, j) == (4, 4) {
+                [3.0, -1.0]
+            } else if (i, j) == (5, 4) {
+                [-2.0, 2.0]
+            } else {
+                [0.0; 2]
+            }
         });
         let s = grid_spline(nx, ny, &v, k);
         let fx = (nx - 1) * k + 1;
@@ -141,17 +172,26 @@ mod tests {
         let coarse = (0..nx * ny)
             .flat_map(|p| {
                 let (i, j) = (p % nx, p / nx);
-                [(i + 1 < nx).then(|| diff(v[p], v[p + 1])), (j + 1 < ny).then(|| diff(v[p], v[p + nx]))]
+                [
+                    (i + 1 < nx).then(|| diff(v[p], v[p + 1])),
+                    (j + 1 < ny).then(|| diff(v[p], v[p + nx])),
+                ]
             })
             .flatten()
             .fold(0.0, f64::max);
         let fine = (0..s.len())
             .flat_map(|p| {
                 let a = p % fx;
-                [(a + 1 < fx).then(|| diff(s[p], s[p + 1])), (p + fx < s.len()).then(|| diff(s[p], s[p + fx]))]
+                [
+                    (a + 1 < fx).then(|| diff(s[p], s[p + 1])),
+                    (p + fx < s.len()).then(|| diff(s[p], s[p + fx])),
+                ]
             })
             .flatten()
             .fold(0.0, f64::max);
-        assert!(fine * k as f64 <= coarse + 1e-9, "fine {fine} × {k} against coarse {coarse}");
+        assert!(
+            fine * k as f64 <= coarse + 1e-9,
+            "fine {fine} × {k} against coarse {coarse}"
+        );
     }
 }

@@ -5,8 +5,8 @@
 
 pub mod arap;
 pub mod bilaplacian;
-pub mod bounded_distortion;
 pub mod boundary_loops;
+pub mod bounded_distortion;
 pub mod cotmatrix;
 pub mod edge_topology;
 pub mod euler_characteristic;
@@ -23,8 +23,8 @@ pub mod uv_raster;
 
 pub use arap::{Arap, ArapConstraint, ArapError};
 pub use bilaplacian::bilaplacian;
-pub use bounded_distortion::{BoundedDistortion, DistortionLimits, DistortionReport, deformation_gradient};
 pub use boundary_loops::boundary_loops;
+pub use bounded_distortion::{BoundedDistortion, DistortionLimits, DistortionReport, deformation_gradient};
 pub use cotmatrix::{cotmatrix, laplacian_coordinates};
 pub use edge_topology::{EdgeTopology, TopologyError};
 pub use euler_characteristic::euler_characteristic;

@@ -24,7 +24,10 @@ mod tests {
 
     #[test]
     fn single_triangle_splits_its_area_in_thirds() {
-        let m = massmatrix_barycentric(&[[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [0.0, 2.0, 0.0], [9.0, 9.0, 9.0]], &[[0, 1, 2]]);
+        let m = massmatrix_barycentric(
+            &[[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [0.0, 2.0, 0.0], [9.0, 9.0, 9.0]],
+            &[[0, 1, 2]],
+        );
         assert_eq!(m, vec![1.0, 1.0, 1.0, 0.0]);
     }
 

@@ -131,17 +131,30 @@ impl MinQuadWithFixed {
         if !recovers_a_probe(&a_uu, &symbolic, &factor) {
             return Err(SolveError::NotPositiveDefinite);
         }
-        Ok(Self { num_vtx: n, unknown, known: known.to_vec(), a_uk, symbolic, factor })
+        Ok(Self {
+            num_vtx: n,
+            unknown,
+            known: known.to_vec(),
+            a_uk,
+            symbolic,
+            factor,
+        })
     }
 
     /// The minimiser `x: #V×D` for `b: #V×D` and known values `y: #K×D`
     /// (`y[k]` for vertex `known[k]`); all `D` columns share the factorization.
     pub fn solve<const D: usize>(&self, b: &[[f64; D]], y: &[[f64; D]]) -> Result<Vec<[f64; D]>, SolveError> {
         if b.len() != self.num_vtx {
-            return Err(SolveError::BLength { got: b.len(), expected: self.num_vtx });
+            return Err(SolveError::BLength {
+                got: b.len(),
+                expected: self.num_vtx,
+            });
         }
         if y.len() != self.known.len() {
-            return Err(SolveError::YLength { got: y.len(), expected: self.known.len() });
+            return Err(SolveError::YLength {
+                got: y.len(),
+                expected: self.known.len(),
+            });
         }
         let a_uk_y = sparse_times_dense(self.a_uk.as_ref(), y);
         let mut rhs = Mat::<f64>::from_fn(self.unknown.len(), D, |p, d| -(b[self.unknown[p]][d] + a_uk_y[p][d]));
@@ -235,7 +248,10 @@ mod tests {
     }
 
     fn scaled(a: &SparseColMat<usize, f64>, s: f64) -> SparseColMat<usize, f64> {
-        let entries: Vec<_> = a.triplet_iter().map(|t| Triplet::new(t.row, t.col, s * t.val)).collect();
+        let entries: Vec<_> = a
+            .triplet_iter()
+            .map(|t| Triplet::new(t.row, t.col, s * t.val))
+            .collect();
         SparseColMat::try_new_from_triplets(a.nrows(), a.ncols(), &entries).unwrap()
     }
 
@@ -282,7 +298,10 @@ mod tests {
         let l = cotmatrix(&x0, &tri2vtx);
         let a = bilaplacian(&l).unwrap();
         let delta = laplacian_coordinates(&l, &x0);
-        let b: Vec<[f64; 3]> = laplacian_coordinates(&l, &delta).iter().map(|v| v.map(|x| -x)).collect();
+        let b: Vec<[f64; 3]> = laplacian_coordinates(&l, &delta)
+            .iter()
+            .map(|v| v.map(|x| -x))
+            .collect();
         let known: Vec<usize> = (0..x0.len()).filter(|&v| is_grid_boundary(v, nx, ny)).collect();
         let y: Vec<[f64; 3]> = known.iter().map(|&v| x0[v]).collect();
         let x = MinQuadWithFixed::precompute(&a, &known).unwrap().solve(&b, &y).unwrap();
@@ -307,7 +326,10 @@ mod tests {
         let a = scaled(&cotmatrix(&vtx2xyz, &tri2vtx), -1.0);
         let known: Vec<usize> = (0..vtx2xyz.len()).filter(|&v| is_grid_boundary(v, nx, ny)).collect();
         let y: Vec<[f64; 1]> = known.iter().map(|&v| [f(vtx2xyz[v])]).collect();
-        let x = MinQuadWithFixed::precompute(&a, &known).unwrap().solve(&vec![[0.0]; vtx2xyz.len()], &y).unwrap();
+        let x = MinQuadWithFixed::precompute(&a, &known)
+            .unwrap()
+            .solve(&vec![[0.0]; vtx2xyz.len()], &y)
+            .unwrap();
         for (v, p) in vtx2xyz.iter().enumerate() {
             assert!((x[v][0] - f(*p)).abs() < 1e-10, "vertex {v}: {} != {}", x[v][0], f(*p));
         }
@@ -324,7 +346,9 @@ mod tests {
             1 => -1.0,
             _ => 0.0,
         };
-        let dense: Vec<Vec<f64>> = (0..n).map(|i| (0..n).map(|j| stencil(i, j) / (h * h)).collect()).collect();
+        let dense: Vec<Vec<f64>> = (0..n)
+            .map(|i| (0..n).map(|j| stencil(i, j) / (h * h)).collect())
+            .collect();
         let exact = |t: f64| t * (1.0 - t) / 2.0 + 3.0 + 2.0 * t;
         let solver = MinQuadWithFixed::precompute(&from_dense(&dense), &[n - 1, 0]).unwrap();
         let x = solver.solve(&vec![[-1.0]; n], &[[exact(1.0)], [exact(0.0)]]).unwrap();
@@ -338,18 +362,34 @@ mod tests {
         let n = 30;
         let mut rnd = noise(0x9e37_79b9_7f4a_7c15);
         // A = BᵀB + I with a sparse B, so A is SPD with a sparse pattern.
-        let b_mat: Vec<Vec<f64>> =
-            (0..n).map(|_| (0..n).map(|_| rnd()).map(|x| if x.abs() < 0.15 { 7.0 * x } else { 0.0 }).collect()).collect();
+        let b_mat: Vec<Vec<f64>> = (0..n)
+            .map(|_| {
+                (0..n)
+                    .map(|_| rnd())
+                    .map(|x| if x.abs() < 0.15 { 7.0 * x } else { 0.0 })
+                    .collect()
+            })
+            .collect();
         let a: Vec<Vec<f64>> = (0..n)
-            .map(|i| (0..n).map(|j| (0..n).map(|k| b_mat[k][i] * b_mat[k][j]).sum::<f64>() + if i == j { 1.0 } else { 0.0 }).collect())
+            .map(|i| {
+                (0..n)
+                    .map(|j| (0..n).map(|k| b_mat[k][i] * b_mat[k][j]).sum::<f64>() + if i == j { 1.0 } else { 0.0 })
+                    .collect()
+            })
             .collect();
         let known = [17, 3, 25, 8, 11, 29, 0];
         let b: Vec<[f64; 2]> = (0..n).map(|_| [rnd(), rnd()]).collect();
         let y: Vec<[f64; 2]> = known.iter().map(|_| [rnd(), rnd()]).collect();
-        let x = MinQuadWithFixed::precompute(&from_dense(&a), &known).unwrap().solve(&b, &y).unwrap();
+        let x = MinQuadWithFixed::precompute(&from_dense(&a), &known)
+            .unwrap()
+            .solve(&b, &y)
+            .unwrap();
 
         let unknown: Vec<usize> = (0..n).filter(|v| !known.contains(v)).collect();
-        let a_uu: Vec<Vec<f64>> = unknown.iter().map(|&i| unknown.iter().map(|&j| a[i][j]).collect()).collect();
+        let a_uu: Vec<Vec<f64>> = unknown
+            .iter()
+            .map(|&i| unknown.iter().map(|&j| a[i][j]).collect())
+            .collect();
         for d in 0..2 {
             let r: Vec<f64> = unknown
                 .iter()
@@ -373,7 +413,10 @@ mod tests {
                 skewed[j][i] -= 0.3 * a[i][j] + 0.1;
             }
         }
-        let x2 = MinQuadWithFixed::precompute(&from_dense(&skewed), &known).unwrap().solve(&b, &y).unwrap();
+        let x2 = MinQuadWithFixed::precompute(&from_dense(&skewed), &known)
+            .unwrap()
+            .solve(&b, &y)
+            .unwrap();
         for (p, q) in x.iter().zip(&x2) {
             assert!((p[0] - q[0]).abs() < 1e-10 && (p[1] - q[1]).abs() < 1e-10);
         }
@@ -392,7 +435,10 @@ mod tests {
             let first: Vec<usize> = (0..n).filter(|&v| is_grid_boundary(v, nx, ny)).collect();
             let both: Vec<usize> = first.iter().flat_map(|&v| [v, v + n]).collect();
             for a in [scaled(&l, -1.0), bilaplacian(&l).unwrap()] {
-                assert_eq!(MinQuadWithFixed::precompute(&a, &first).unwrap_err(), SolveError::NotPositiveDefinite);
+                assert_eq!(
+                    MinQuadWithFixed::precompute(&a, &first).unwrap_err(),
+                    SolveError::NotPositiveDefinite
+                );
                 assert!(MinQuadWithFixed::precompute(&a, &both).is_ok());
             }
         }
@@ -404,8 +450,14 @@ mod tests {
         let all = MinQuadWithFixed::precompute(&a, &[1, 0]).unwrap();
         assert_eq!(all.solve(&[[5.0], [6.0]], &[[1.0], [2.0]]).unwrap(), vec![[2.0], [1.0]]);
         // Nothing known: A x = −b.
-        let none = MinQuadWithFixed::precompute(&a, &[]).unwrap().solve(&[[-2.0], [8.0]], &[]).unwrap();
-        assert!((none[0][0] - 1.0).abs() < 1e-15 && (none[1][0] + 2.0).abs() < 1e-15, "{none:?}");
+        let none = MinQuadWithFixed::precompute(&a, &[])
+            .unwrap()
+            .solve(&[[-2.0], [8.0]], &[])
+            .unwrap();
+        assert!(
+            (none[0][0] - 1.0).abs() < 1e-15 && (none[1][0] + 2.0).abs() < 1e-15,
+            "{none:?}"
+        );
     }
 
     #[test]
@@ -413,30 +465,52 @@ mod tests {
         let (vtx2xyz, tri2vtx) = grid(4, 4, |_, _| 0.0);
         let l = cotmatrix(&vtx2xyz, &tri2vtx);
         let rect = SparseColMat::<usize, f64>::try_new_from_triplets(3, 4, &[Triplet::new(0, 0, 1.0)]).unwrap();
-        assert_eq!(MinQuadWithFixed::precompute(&rect, &[]).unwrap_err(), SolveError::NotSquare { nrows: 3, ncols: 4 });
+        assert_eq!(
+            MinQuadWithFixed::precompute(&rect, &[]).unwrap_err(),
+            SolveError::NotSquare { nrows: 3, ncols: 4 }
+        );
         assert_eq!(
             MinQuadWithFixed::precompute(&l, &[0, 16]).unwrap_err(),
             SolveError::KnownOutOfRange { k: 1, vtx: 16, n: 16 }
         );
-        assert_eq!(MinQuadWithFixed::precompute(&l, &[3, 0, 3]).unwrap_err(), SolveError::KnownRepeated { vtx: 3 });
+        assert_eq!(
+            MinQuadWithFixed::precompute(&l, &[3, 0, 3]).unwrap_err(),
+            SolveError::KnownRepeated { vtx: 3 }
+        );
         // L itself is negative definite on the interior: the sign is wrong.
         let known: Vec<usize> = (0..16).filter(|&v| is_grid_boundary(v, 4, 4)).collect();
-        assert_eq!(MinQuadWithFixed::precompute(&l, &known).unwrap_err(), SolveError::NotPositiveDefinite);
+        assert_eq!(
+            MinQuadWithFixed::precompute(&l, &known).unwrap_err(),
+            SolveError::NotPositiveDefinite
+        );
         // A vertex in no triangle has an empty row: singular, not a panic.
         let mut with_isolated = vtx2xyz.clone();
         with_isolated.push([9.0, 9.0, 0.0]);
         let l_iso = scaled(&cotmatrix(&with_isolated, &tri2vtx), -1.0);
-        assert_eq!(MinQuadWithFixed::precompute(&l_iso, &known).unwrap_err(), SolveError::NotPositiveDefinite);
+        assert_eq!(
+            MinQuadWithFixed::precompute(&l_iso, &known).unwrap_err(),
+            SolveError::NotPositiveDefinite
+        );
         let nan = from_dense(&[vec![f64::NAN, 0.0], vec![0.0, 1.0]]);
-        assert_eq!(MinQuadWithFixed::precompute(&nan, &[]).unwrap_err(), SolveError::NotPositiveDefinite);
+        assert_eq!(
+            MinQuadWithFixed::precompute(&nan, &[]).unwrap_err(),
+            SolveError::NotPositiveDefinite
+        );
 
         let solver = MinQuadWithFixed::precompute(&scaled(&l, -1.0), &known).unwrap();
         let y = vec![[0.0; 3]; known.len()];
-        assert_eq!(solver.solve(&[[0.0; 3]; 15], &y).unwrap_err(), SolveError::BLength { got: 15, expected: 16 });
+        assert_eq!(
+            solver.solve(&[[0.0; 3]; 15], &y).unwrap_err(),
+            SolveError::BLength { got: 15, expected: 16 }
+        );
         assert_eq!(
             solver.solve(&[[0.0; 3]; 16], &y[1..]).unwrap_err(),
             SolveError::YLength { got: 11, expected: 12 }
         );
-        assert!(SolveError::NotPositiveDefinite.to_string().contains("positive definite"));
+        assert!(
+            SolveError::NotPositiveDefinite
+                .to_string()
+                .contains("positive definite")
+        );
     }
 }

@@ -29,7 +29,11 @@ mod tests {
 
     #[test]
     fn writes_one_based_faces_and_flips_to_y_up() {
-        let text = obj(&[[1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [7.0, 8.0, 9.0]], &[[0.0, 0.0], [1.0, 0.25], [0.5, 1.0]], &[[0, 1, 2]]);
+        let text = obj(
+            &[[1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [7.0, 8.0, 9.0]],
+            &[[0.0, 0.0], [1.0, 0.25], [0.5, 1.0]],
+            &[[0, 1, 2]],
+        );
         assert!(text.contains("\nv 1 -2 -3\n"));
         assert!(text.contains("\nvt 1 0.75\n"));
         assert!(text.ends_with("f 1/1 2/2 3/3\n"));

@@ -7,7 +7,9 @@ use std::collections::HashSet;
 /// directions (the mesh is consistently oriented).
 pub fn is_consistently_oriented(tri2vtx: &[[usize; 3]]) -> bool {
     let mut seen = HashSet::with_capacity(tri2vtx.len() * 3);
-    tri2vtx.iter().all(|t| (0..3).all(|k| seen.insert((t[k], t[(k + 1) % 3]))))
+    tri2vtx
+        .iter()
+        .all(|t| (0..3).all(|k| seen.insert((t[k], t[(k + 1) % 3]))))
 }
 
 #[cfg(test)]

@@ -11,7 +11,11 @@ pub fn per_vertex_normals(vtx2xyz: &[[f32; 3]], tri2vtx: &[[usize; 3]]) -> Vec<[
     for tri in tri2vtx {
         let p = tri.map(|v| vtx2xyz[v].map(f64::from));
         let (a, b) = (sub(p[1], p[0]), sub(p[2], p[0]));
-        let n = [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+        let n = [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ];
         for &v in tri {
             for k in 0..3 {
                 acc[v][k] += n[k];
@@ -21,7 +25,11 @@ pub fn per_vertex_normals(vtx2xyz: &[[f32; 3]], tri2vtx: &[[usize; 3]]) -> Vec<[
     acc.iter()
         .map(|n| {
             let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-            if len > 0.0 && len.is_finite() { n.map(|c| (c / len) as f32) } else { [0.0; 3] }
+            if len > 0.0 && len.is_finite() {
+                n.map(|c| (c / len) as f32)
+            } else {
+                [0.0; 3]
+            }
         })
         .collect()
 }
@@ -40,7 +48,13 @@ mod tests {
         let n = per_vertex_normals(&[[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]], &[[0, 1, 2]]);
         assert_eq!(n, vec![[0.0, 0.0, -1.0]; 3]);
         // A unit corner: three right triangles around the origin, outward.
-        let v = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [9.0, 9.0, 9.0]];
+        let v = [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [9.0, 9.0, 9.0],
+        ];
         let t = [[0, 2, 1], [0, 1, 3], [0, 3, 2]];
         let n = per_vertex_normals(&v, &t);
         let s = -1.0 / 3f32.sqrt();

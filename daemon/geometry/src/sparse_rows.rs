@@ -14,12 +14,22 @@ pub struct SparseRows {
 impl SparseRows {
     /// The identity on `n` vertices.
     pub fn identity(n: usize) -> Self {
-        Self { row2start: (0..=n).collect(), col: (0..n).collect(), weight: vec![1.0; n], num_cols: n }
+        Self {
+            row2start: (0..=n).collect(),
+            col: (0..n).collect(),
+            weight: vec![1.0; n],
+            num_cols: n,
+        }
     }
 
     /// From one list of `(column, weight)` per row; columns must be `< num_cols`.
     pub fn from_rows(rows: impl IntoIterator<Item = Vec<(usize, f32)>>, num_cols: usize) -> Self {
-        let mut out = Self { row2start: vec![0], col: Vec::new(), weight: Vec::new(), num_cols };
+        let mut out = Self {
+            row2start: vec![0],
+            col: Vec::new(),
+            weight: Vec::new(),
+            num_cols,
+        };
         for row in rows {
             for (j, w) in row {
                 debug_assert!(j < num_cols);
@@ -81,7 +91,11 @@ impl SparseRows {
             }
             touched.sort_unstable();
             touched.dedup();
-            let row: Vec<(usize, f32)> = touched.iter().map(|&j| (j, dense[j])).filter(|&(_, w)| w != 0.0).collect();
+            let row: Vec<(usize, f32)> = touched
+                .iter()
+                .map(|&j| (j, dense[j]))
+                .filter(|&(_, w)| w != 0.0)
+                .collect();
             for &j in &touched {
                 dense[j] = 0.0;
             }

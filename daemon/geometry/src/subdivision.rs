@@ -53,7 +53,12 @@ impl Subdivision {
             n = level.num_vtx;
             maps.push(level.edge2new);
         }
-        Ok(Self { tri2vtx: tris, smooth, linear, levels: maps })
+        Ok(Self {
+            tri2vtx: tris,
+            smooth,
+            linear,
+            levels: maps,
+        })
     }
 
     pub fn num_vertices(&self) -> usize {
@@ -89,8 +94,11 @@ impl Subdivision {
     pub fn refine_set(&self, set: &[usize]) -> Vec<usize> {
         let mut cur: HashSet<usize> = set.iter().copied().collect();
         for map in &self.levels {
-            let added: Vec<usize> =
-                map.iter().filter(|((a, b), _)| cur.contains(a) && cur.contains(b)).map(|(_, &m)| m).collect();
+            let added: Vec<usize> = map
+                .iter()
+                .filter(|((a, b), _)| cur.contains(a) && cur.contains(b))
+                .map(|(_, &m)| m)
+                .collect();
             cur.extend(added);
         }
         let mut out: Vec<usize> = cur.into_iter().collect();
@@ -131,7 +139,10 @@ fn refine_once(tri2vtx: &[[usize; 3]], n: usize, crease: &HashSet<(usize, usize)
         }
     };
     let opposite = |t: usize, e: usize| -> usize {
-        let k = topo.tri2edge[t].iter().position(|&x| x == e).expect("tri2edge is consistent");
+        let k = topo.tri2edge[t]
+            .iter()
+            .position(|&x| x == e)
+            .expect("tri2edge is consistent");
         tri2vtx[t][k]
     };
     // The vertex across edge (p, q) from the triangle `t` that holds it, if
@@ -164,7 +175,9 @@ fn refine_once(tri2vtx: &[[usize; 3]], n: usize, crease: &HashSet<(usize, usize)
                 _ => vec![(a, 0.5), (b, 0.5)],
             }
         } else {
-            let [Some(t0), Some(t1)] = topo.edge2tri[e] else { unreachable!("interior edge has two triangles") };
+            let [Some(t0), Some(t1)] = topo.edge2tri[e] else {
+                unreachable!("interior edge has two triangles")
+            };
             let (c, d) = (opposite(t0, e), opposite(t1, e));
             let wings = [wing(t0, a, c), wing(t0, b, c), wing(t1, a, d), wing(t1, b, d)];
             if let [Some(w0), Some(w1), Some(w2), Some(w3)] = wings {
@@ -204,8 +217,24 @@ mod tests {
 
     /// An octahedron: closed, every vertex of valence 4.
     fn octahedron() -> (Vec<[f32; 3]>, Vec<[usize; 3]>) {
-        let v = vec![[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]];
-        let t = vec![[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]];
+        let v = vec![
+            [1.0, 0.0, 0.0],
+            [-1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, -1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [0.0, 0.0, -1.0],
+        ];
+        let t = vec![
+            [0, 2, 4],
+            [2, 1, 4],
+            [1, 3, 4],
+            [3, 0, 4],
+            [2, 0, 5],
+            [1, 2, 5],
+            [3, 1, 5],
+            [0, 3, 5],
+        ];
         (v, t)
     }
 
@@ -246,7 +275,11 @@ mod tests {
             assert!(p[w[0]][0] < p[w[1]][0]);
         }
         for &i in &line {
-            assert!(p[i][1].abs() < 1e-6 && p[i][2].abs() < 1e-6, "crease vertex {i} left the line: {:?}", p[i]);
+            assert!(
+                p[i][1].abs() < 1e-6 && p[i][2].abs() < 1e-6,
+                "crease vertex {i} left the line: {:?}",
+                p[i]
+            );
         }
         let topo = EdgeTopology::new(&sub.tri2vtx, sub.num_vertices()).unwrap();
         assert_eq!(boundary_loops(&sub.tri2vtx, &topo).len(), 1);

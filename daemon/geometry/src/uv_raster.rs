@@ -53,7 +53,10 @@ impl UvRaster {
                         continue;
                     }
                     let neighbours = [(i.wrapping_sub(1), j), (i + 1, j), (i, j.wrapping_sub(1)), (i, j + 1)];
-                    if let Some(&(x, y)) = neighbours.iter().find(|&&(x, y)| x < size && y < size && !prev[y * size + x].is_empty()) {
+                    if let Some(&(x, y)) = neighbours
+                        .iter()
+                        .find(|&&(x, y)| x < size && y < size && !prev[y * size + x].is_empty())
+                    {
                         rows[j * size + i] = prev[y * size + x].clone();
                     }
                 }
@@ -62,7 +65,12 @@ impl UvRaster {
         let filled: Vec<bool> = rows.iter().map(|r| !r.is_empty()).collect();
         let from_rows = vtx2uv.iter().map(|uv| bilinear_taps(*uv, size, &filled));
         let from_map = SparseRows::from_rows(from_rows.collect::<Vec<_>>(), n);
-        Self { size, to_map: SparseRows::from_rows(rows, vtx2uv.len()), from_map, covered }
+        Self {
+            size,
+            to_map: SparseRows::from_rows(rows, vtx2uv.len()),
+            from_map,
+            covered,
+        }
     }
 
     /// Rasterizes `vtx2val: #V×D` into a `size×size×D` map (row-major).
@@ -88,7 +96,12 @@ fn bilinear_taps(uv: [f32; 2], size: usize, filled: &[bool]) -> Vec<(usize, f32)
     let (x0, y0) = (x.floor(), y.floor());
     let (fx, fy) = (x - x0, y - y0);
     let mut taps = Vec::with_capacity(4);
-    for (dx, dy, w) in [(0, 0, (1.0 - fx) * (1.0 - fy)), (1, 0, fx * (1.0 - fy)), (0, 1, (1.0 - fx) * fy), (1, 1, fx * fy)] {
+    for (dx, dy, w) in [
+        (0, 0, (1.0 - fx) * (1.0 - fy)),
+        (1, 0, fx * (1.0 - fy)),
+        (0, 1, (1.0 - fx) * fy),
+        (1, 1, fx * fy),
+    ] {
         let (xi, yi) = (x0 as i64 + dx, y0 as i64 + dy);
         if xi < 0 || yi < 0 || xi >= size as i64 || yi >= size as i64 || w <= 0.0 {
             continue;
@@ -134,20 +147,34 @@ mod tests {
             }
         }
         let back = r.sample(&map);
-        let worst = f.iter().zip(&back).map(|(a, b)| (a[0] - b[0]).abs()).fold(0.0, f32::max);
+        let worst = f
+            .iter()
+            .zip(&back)
+            .map(|(a, b)| (a[0] - b[0]).abs())
+            .fold(0.0, f32::max);
         // Interior vertices are exact; boundary ones read dilated (constant) pixels.
         assert!(worst < 0.05, "round-trip error {worst}");
         let outside = (0..64 * 64).filter(|&k| !r.covered[k]).count();
-        assert!(outside > 0 && r.to_map.row(0).0.is_empty(), "corners outside the layout stay empty");
+        assert!(
+            outside > 0 && r.to_map.row(0).0.is_empty(),
+            "corners outside the layout stay empty"
+        );
     }
 
     #[test]
     fn a_smooth_bump_round_trips_within_a_percent() {
         let (uv, tris) = grid(40);
         let r = UvRaster::new(&uv, &tris, 64, 2);
-        let f: Vec<[f32; 1]> = uv.iter().map(|p| [1.0 + 0.5 * (-((p[0] - 0.5).powi(2) + (p[1] - 0.4).powi(2)) / 0.02).exp()]).collect();
+        let f: Vec<[f32; 1]> = uv
+            .iter()
+            .map(|p| [1.0 + 0.5 * (-((p[0] - 0.5).powi(2) + (p[1] - 0.4).powi(2)) / 0.02).exp()])
+            .collect();
         let back = r.sample(&r.flatten(&f));
-        let worst = f.iter().zip(&back).map(|(a, b)| (a[0] - b[0]).abs() / a[0]).fold(0.0, f32::max);
+        let worst = f
+            .iter()
+            .zip(&back)
+            .map(|(a, b)| (a[0] - b[0]).abs() / a[0])
+            .fold(0.0, f32::max);
         assert!(worst < 0.01, "relative round-trip error {worst}");
     }
 }

@@ -29,7 +29,13 @@ fn main() {
         .collect();
     let plane = |f: &dyn Fn(usize) -> f32| Plane::from_vec(N, N, (0..N * N).map(f).collect());
     let prob = |p: usize| image[p].clamp(0.05, 0.95);
-    let link = |p: usize, q: usize| if q < N * N { 20.0 * (-(image[p] - image[q]).powi(2) / (2.0 * 0.01)).exp() } else { 0.0 };
+    let link = |p: usize, q: usize| {
+        if q < N * N {
+            20.0 * (-(image[p] - image[q]).powi(2) / (2.0 * 0.01)).exp()
+        } else {
+            0.0
+        }
+    };
     let segmentation = [
         plane(&|p| -10.0 * (1.0 - prob(p)).ln()),
         plane(&|p| -10.0 * prob(p).ln()),
@@ -40,7 +46,9 @@ fn main() {
     let random = [random(), random(), random(), random()];
 
     println!("{N}×{N} grid, 4-connected\n");
-    println!("| capacities | flow | source side | runs | median | p10 | p90 | on CPU, median |\n|---|---:|---:|---:|---:|---:|---:|---:|");
+    println!(
+        "| capacities | flow | source side | runs | median | p10 | p90 | on CPU, median |\n|---|---:|---:|---:|---:|---:|---:|---:|"
+    );
     for (name, [s, t, r, d]) in [("segmentation", &segmentation), ("uniform random 0–9", &random)] {
         let cut = grid_cut(s, t, r, d).unwrap();
         let side = cut.source_side.data.iter().filter(|&&b| b).count();
@@ -49,7 +57,11 @@ fn main() {
             black_box(grid_cut(s, t, r, d).unwrap());
         });
         let [median, p10, p90] = timing.wall.map(|d| fmt_ms(d, 1));
-        println!("| {name} | {:.0} | {side} | {runs} | {median} | {p10} | {p90} | {} |", cut.flow, fmt_ms(timing.cpu[0], 1));
+        println!(
+            "| {name} | {:.0} | {side} | {runs} | {median} | {p10} | {p90} | {} |",
+            cut.flow,
+            fmt_ms(timing.cpu[0], 1)
+        );
     }
 }
 

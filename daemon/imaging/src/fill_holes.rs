@@ -10,9 +10,7 @@ pub fn fill_holes(mask: &Plane<bool>) -> Plane<bool> {
     // Outside: reached from the edge through false pixels.
     let mut outside = vec![false; w * h];
     let mut stack: Vec<usize> = (0..w * h)
-        .filter(|&i| {
-            !mask.data[i] && (i % w == 0 || i % w == w - 1 || i / w == 0 || i / w == h - 1)
-        })
+        .filter(|&i| !mask.data[i] && (i % w == 0 || i % w == w - 1 || i / w == 0 || i / w == h - 1))
         .collect();
     for &i in &stack {
         outside[i] = true;
@@ -51,13 +49,7 @@ mod tests {
             "#.......#",
             "####.####",
         ];
-        let mask = Plane::from_vec(
-            9,
-            7,
-            rows.iter()
-                .flat_map(|r| r.chars().map(|c| c == '#'))
-                .collect(),
-        );
+        let mask = Plane::from_vec(9, 7, rows.iter().flat_map(|r| r.chars().map(|c| c == '#')).collect());
         let filled = fill_holes(&mask);
         assert!(filled.get(4, 3), "the enclosed hole is filled");
         // The corridor inside the outer ring reaches the edge through the
@@ -67,9 +59,6 @@ mod tests {
             mask.data.iter().zip(&filled.data).all(|(&m, &f)| !m || f),
             "nothing of the mask is lost"
         );
-        assert_eq!(
-            fill_holes(&Plane::filled(3, 3, false)),
-            Plane::filled(3, 3, false)
-        );
+        assert_eq!(fill_holes(&Plane::filled(3, 3, false)), Plane::filled(3, 3, false));
     }
 }

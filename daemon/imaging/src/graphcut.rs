@@ -20,9 +20,20 @@ pub struct GridCut {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum GraphCutError {
     #[error("{plane} is {got_width}×{got_height}, but the grid is {width}×{height}")]
-    SizeMismatch { plane: &'static str, got_width: usize, got_height: usize, width: usize, height: usize },
+    SizeMismatch {
+        plane: &'static str,
+        got_width: usize,
+        got_height: usize,
+        width: usize,
+        height: usize,
+    },
     #[error("{plane} at pixel ({x}, {y}) is {value}: capacities must be ≥ 0 (and finite between pixels)")]
-    BadCapacity { plane: &'static str, x: usize, y: usize, value: f32 },
+    BadCapacity {
+        plane: &'static str,
+        x: usize,
+        y: usize,
+        value: f32,
+    },
     #[error("pixel ({x}, {y}) is tied to both terminals with infinite capacity")]
     TiedToBoth { x: usize, y: usize },
 }
@@ -32,15 +43,36 @@ pub enum GraphCutError {
 /// and symmetric n-link capacities `right` (pixel (x, y) – (x+1, y); the last
 /// column is unused) and `down` ((x, y) – (x, y+1); the last row unused),
 /// finite and ≥ 0.
-pub fn grid_cut(source: &Plane<f32>, sink: &Plane<f32>, right: &Plane<f32>, down: &Plane<f32>) -> Result<GridCut, GraphCutError> {
+pub fn grid_cut(
+    source: &Plane<f32>,
+    sink: &Plane<f32>,
+    right: &Plane<f32>,
+    down: &Plane<f32>,
+) -> Result<GridCut, GraphCutError> {
     let (w, h) = source.size();
     let sizes = [("sink", sink.size()), ("right", right.size()), ("down", down.size())];
     if let Some((plane, (got_width, got_height))) = sizes.into_iter().find(|&(_, got)| got != (w, h)) {
-        return Err(GraphCutError::SizeMismatch { plane, got_width, got_height, width: w, height: h });
+        return Err(GraphCutError::SizeMismatch {
+            plane,
+            got_width,
+            got_height,
+            width: w,
+            height: h,
+        });
     }
-    for (plane, p, finite) in [("source", source, false), ("sink", sink, false), ("right", right, true), ("down", down, true)] {
-        if let Some(i) = p.data.iter().position(|&c| !(c >= 0.0) || (finite && c.is_infinite())) {
-            return Err(GraphCutError::BadCapacity { plane, x: i % w, y: i / w, value: p.data[i] });
+    for (plane, p, finite) in [
+        ("source", source, false),
+        ("sink", sink, false),
+        ("right", right, true),
+        ("down", down, true),
+    ] {
+        if let Some(i) = p.data.iter().position(|&c| c.is_nan() || c < 0.0 || (finite && c.is_infinite())) {
+            return Err(GraphCutError::BadCapacity {
+                plane,
+                x: i % w,
+                y: i / w,
+                value: p.data[i],
+            });
         }
     }
     if let Some(i) = (0..w * h).find(|&i| source.data[i].is_infinite() && sink.data[i].is_infinite()) {
@@ -49,8 +81,13 @@ pub fn grid_cut(source: &Plane<f32>, sink: &Plane<f32>, right: &Plane<f32>, down
     let mut bk = Bk::new(source, sink, right, down);
     bk.max_flow();
     let s = w + 2;
-    let source_side = (0..w * h).map(|i| bk.tree[(i / w + 1) * s + i % w + 1] == SOURCE).collect();
-    Ok(GridCut { flow: bk.flow, source_side: Plane::from_vec(w, h, source_side) })
+    let source_side = (0..w * h)
+        .map(|i| bk.tree[(i / w + 1) * s + i % w + 1] == SOURCE)
+        .collect();
+    Ok(GridCut {
+        flow: bk.flow,
+        source_side: Plane::from_vec(w, h, source_side),
+    })
 }
 
 // Trees.
@@ -154,7 +191,11 @@ impl Bk {
     /// `d` when `p` is on the `tree` side (towards the sink), else the arc
     /// the other way.
     fn towards_sink(&self, tree: u8, p: usize, d: u8) -> f32 {
-        if tree == SOURCE { self.cap[p][d as usize] } else { self.cap[self.neighbour(p, d)][(d ^ 2) as usize] }
+        if tree == SOURCE {
+            self.cap[p][d as usize]
+        } else {
+            self.cap[self.neighbour(p, d)][(d ^ 2) as usize]
+        }
     }
 
     fn max_flow(&mut self) {
@@ -212,7 +253,11 @@ impl Bk {
     /// parent (sink tree): `(node, direction)` of its residual capacity.
     fn parent_arc(&self, tree: u8, p: usize) -> (usize, usize) {
         let e = self.parent[p];
-        if tree == SOURCE { (self.neighbour(p, e), (e ^ 2) as usize) } else { (p, e as usize) }
+        if tree == SOURCE {
+            (self.neighbour(p, e), (e ^ 2) as usize)
+        } else {
+            (p, e as usize)
+        }
     }
 
     /// Pushes the bottleneck along source → … → from →(d) … → sink.
@@ -264,10 +309,10 @@ impl Bk {
                 if self.tree[y] != tree || self.towards_sink(tree, y, e ^ 2) <= 0.0 {
                     continue;
                 }
-                if let Some(d) = self.rooted_distance(y) {
-                    if best.is_none_or(|(_, b)| d < b) {
-                        best = Some((e, d));
-                    }
+                if let Some(d) = self.rooted_distance(y)
+                    && best.is_none_or(|(_, b)| d < b)
+                {
+                    best = Some((e, d));
                 }
             }
             if let Some((e, d)) = best {
@@ -349,8 +394,19 @@ mod tests {
 
     /// Integer capacities in 0..10 (a third of them 0), so sums are exact.
     fn random_grid(w: usize, h: usize, rnd: &mut impl FnMut() -> f32) -> Grid {
-        let mut plane = || Plane::from_vec(w, h, (0..w * h).map(|_| ((rnd() * 15.0) as i32 - 5).max(0) as f32).collect());
-        Grid { source: plane(), sink: plane(), right: plane(), down: plane() }
+        let mut plane = || {
+            Plane::from_vec(
+                w,
+                h,
+                (0..w * h).map(|_| ((rnd() * 15.0) as i32 - 5).max(0) as f32).collect(),
+            )
+        };
+        Grid {
+            source: plane(),
+            sink: plane(),
+            right: plane(),
+            down: plane(),
+        }
     }
 
     /// Capacity of the cut with `side[p]` = on the source's side.
@@ -386,7 +442,11 @@ mod tests {
                     .fold(f64::INFINITY, f64::min);
                 let c = cut(&g);
                 assert_eq!(c.flow, brute, "{w}×{h}");
-                assert_eq!(cut_capacity(&g, &c.source_side.data), c.flow, "{w}×{h}: the labels are not a minimum cut");
+                assert_eq!(
+                    cut_capacity(&g, &c.source_side.data),
+                    c.flow,
+                    "{w}×{h}: the labels are not a minimum cut"
+                );
             }
         }
     }
@@ -463,16 +523,39 @@ mod tests {
         let small = Plane::filled(2, 2, 1.0);
         assert_eq!(
             grid_cut(&ok, &ok, &small, &ok).unwrap_err(),
-            GraphCutError::SizeMismatch { plane: "right", got_width: 2, got_height: 2, width: 3, height: 2 }
+            GraphCutError::SizeMismatch {
+                plane: "right",
+                got_width: 2,
+                got_height: 2,
+                width: 3,
+                height: 2
+            }
         );
         let mut bad = ok.clone();
         bad.data[4] = f32::NAN;
-        assert!(matches!(grid_cut(&ok, &bad, &ok, &ok).unwrap_err(), GraphCutError::BadCapacity { plane: "sink", x: 1, y: 1, .. }));
+        assert!(matches!(
+            grid_cut(&ok, &bad, &ok, &ok).unwrap_err(),
+            GraphCutError::BadCapacity {
+                plane: "sink",
+                x: 1,
+                y: 1,
+                ..
+            }
+        ));
         bad.data[4] = -1.0;
-        assert!(matches!(grid_cut(&bad, &ok, &ok, &ok).unwrap_err(), GraphCutError::BadCapacity { plane: "source", .. }));
+        assert!(matches!(
+            grid_cut(&bad, &ok, &ok, &ok).unwrap_err(),
+            GraphCutError::BadCapacity { plane: "source", .. }
+        ));
         bad.data[4] = f32::INFINITY;
-        assert!(matches!(grid_cut(&ok, &ok, &ok, &bad).unwrap_err(), GraphCutError::BadCapacity { plane: "down", .. }));
-        assert_eq!(grid_cut(&bad, &bad, &ok, &ok).unwrap_err(), GraphCutError::TiedToBoth { x: 1, y: 1 });
+        assert!(matches!(
+            grid_cut(&ok, &ok, &ok, &bad).unwrap_err(),
+            GraphCutError::BadCapacity { plane: "down", .. }
+        ));
+        assert_eq!(
+            grid_cut(&bad, &bad, &ok, &ok).unwrap_err(),
+            GraphCutError::TiedToBoth { x: 1, y: 1 }
+        );
         // An empty grid is a valid, empty cut.
         let empty = Plane::filled(0, 0, 0.0);
         assert_eq!(grid_cut(&empty, &empty, &empty, &empty).unwrap().flow, 0.0);

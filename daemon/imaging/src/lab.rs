@@ -7,9 +7,7 @@ use palette::{FromColor, Lab, LinSrgb, Srgb};
 
 /// `[L*, a*, b*]` of an sRGB pixel (0–255 per channel).
 pub fn srgb_to_lab(rgb: [f32; 3]) -> [f32; 3] {
-    let lab = Lab::from_color(
-        Srgb::new(rgb[0] / 255.0, rgb[1] / 255.0, rgb[2] / 255.0).into_linear::<f32>(),
-    );
+    let lab = Lab::from_color(Srgb::new(rgb[0] / 255.0, rgb[1] / 255.0, rgb[2] / 255.0).into_linear::<f32>());
     [lab.l, lab.a, lab.b]
 }
 
@@ -55,11 +53,7 @@ pub fn scale_luminance(rgb: [f32; 3], gain: f32) -> [f32; 3] {
     let (mut lo, mut hi) = (0.0f32, 1.0f32);
     for _ in 0..12 {
         let mid = 0.5 * (lo + hi);
-        if at(mid).is_some() {
-            lo = mid
-        } else {
-            hi = mid
-        }
+        if at(mid).is_some() { lo = mid } else { hi = mid }
     }
     at(lo).unwrap_or(rgb)
 }
@@ -85,21 +79,12 @@ mod tests {
         // sRGB red is L* 53.24, a* 80.09, b* 67.20.
         let red = srgb_to_lab([255.0, 0.0, 0.0]);
         assert!(
-            (red[0] - 53.24).abs() < 0.1
-                && (red[1] - 80.09).abs() < 0.2
-                && (red[2] - 67.20).abs() < 0.2,
+            (red[0] - 53.24).abs() < 0.1 && (red[1] - 80.09).abs() < 0.2 && (red[2] - 67.20).abs() < 0.2,
             "{red:?}"
         );
-        for c in [
-            [200.0, 150.0, 120.0],
-            [10.0, 40.0, 30.0],
-            [128.0, 128.0, 128.0],
-        ] {
+        for c in [[200.0, 150.0, 120.0], [10.0, 40.0, 30.0], [128.0, 128.0, 128.0]] {
             let back = lab_to_srgb(srgb_to_lab(c)).unwrap();
-            assert!(
-                (0..3).all(|k| (back[k] - c[k]).abs() < 0.05),
-                "{c:?} → {back:?}"
-            );
+            assert!((0..3).all(|k| (back[k] - c[k]).abs() < 0.05), "{c:?} → {back:?}");
         }
     }
 

@@ -15,10 +15,10 @@ pub mod rasterize;
 pub mod resample;
 pub mod sh_lighting;
 
+pub use fill_holes::fill_holes;
 pub use image;
 pub use image::RgbImage;
-pub use fill_holes::fill_holes;
+pub use photo::{PhotoError, PhotoLimits, decode_photo, photo_size, read_photo, without_metadata};
 pub use plane::{Plane, Rect};
 pub use polygon_mask::polygon_mask;
-pub use photo::{PhotoError, PhotoLimits, decode_photo, photo_size, read_photo, without_metadata};
 pub use resample::{Border, sample_bilinear, warp_affine};

@@ -39,7 +39,11 @@ fn draw_segment(img: &mut RgbImage, a: Vec2, b: Vec2, r: f32, color: [u8; 3]) {
     for y in y0..=y1 {
         for x in x0..=x1 {
             let p = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
-            let t = if len2 > 0.0 { ((p - a).dot(ab) / len2).clamp(0.0, 1.0) } else { 0.0 };
+            let t = if len2 > 0.0 {
+                ((p - a).dot(ab) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             let d = (p - (a + ab * t)).length();
             let cover = (r + 0.5 - d).clamp(0.0, 1.0);
             if cover > 0.0 {
@@ -64,6 +68,12 @@ mod tests {
         assert_eq!(img.get_pixel(20, 25)[0], 0);
         assert_eq!(img.get_pixel(2, 20)[0], 0);
         // Out-of-image and non-finite points are ignored, not a panic.
-        draw_polyline(&mut img, &[[-50.0, -50.0], [f32::NAN, 3.0], [1e9, 1e9]], true, 2.0, [0, 255, 0]);
+        draw_polyline(
+            &mut img,
+            &[[-50.0, -50.0], [f32::NAN, 3.0], [1e9, 1e9]],
+            true,
+            2.0,
+            [0, 255, 0],
+        );
     }
 }

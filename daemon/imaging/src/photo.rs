@@ -22,7 +22,10 @@ pub struct PhotoLimits {
 impl Default for PhotoLimits {
     /// 50 megapixels (a full-frame camera's photo), at least 32 pixels a side.
     fn default() -> Self {
-        Self { max_pixels: 50_000_000, min_side: 32 }
+        Self {
+            max_pixels: 50_000_000,
+            min_side: 32,
+        }
     }
 }
 
@@ -35,7 +38,12 @@ pub enum PhotoError {
     #[error("not an image in a supported format (PNG, JPEG, TIFF, WebP, BMP)")]
     UnknownFormat,
     #[error("photo is {width}×{height} = {pixels} pixels, over the limit of {max} pixels")]
-    TooLarge { width: u32, height: u32, pixels: u64, max: u64 },
+    TooLarge {
+        width: u32,
+        height: u32,
+        pixels: u64,
+        max: u64,
+    },
     #[error("photo is {width}×{height} pixels; the smallest accepted is {min}×{min}")]
     TooSmall { width: u32, height: u32, min: u32 },
     #[error("cannot decode the image (truncated or corrupt?): {0}")]
@@ -44,7 +52,10 @@ pub enum PhotoError {
 
 /// Reads and decodes the photo at `path`.
 pub fn read_photo(path: &Path, limits: PhotoLimits) -> Result<RgbImage, PhotoError> {
-    let bytes = std::fs::read(path).map_err(|source| PhotoError::Io { path: path.display().to_string(), source })?;
+    let bytes = std::fs::read(path).map_err(|source| PhotoError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
     decode_photo(&bytes, limits)
 }
 
@@ -53,11 +64,15 @@ pub fn decode_photo(bytes: &[u8], limits: PhotoLimits) -> Result<RgbImage, Photo
     if bytes.is_empty() {
         return Err(PhotoError::Empty);
     }
-    let mut reader = ImageReader::new(Cursor::new(bytes)).with_guessed_format().map_err(|e| PhotoError::Decode(e.to_string()))?;
+    let mut reader = ImageReader::new(Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| PhotoError::Decode(e.to_string()))?;
     match reader.format() {
         None => return Err(PhotoError::UnknownFormat),
         Some(ImageFormat::Jpeg) if !jpeg_is_complete(bytes) => {
-            return Err(PhotoError::Decode("the JPEG data ends before its end-of-image marker".into()));
+            return Err(PhotoError::Decode(
+                "the JPEG data ends before its end-of-image marker".into(),
+            ));
         }
         Some(_) => {}
     }
@@ -72,10 +87,19 @@ pub fn decode_photo(bytes: &[u8], limits: PhotoLimits) -> Result<RgbImage, Photo
     let (width, height) = decoder.dimensions();
     let pixels = u64::from(width) * u64::from(height);
     if pixels > limits.max_pixels {
-        return Err(PhotoError::TooLarge { width, height, pixels, max: limits.max_pixels });
+        return Err(PhotoError::TooLarge {
+            width,
+            height,
+            pixels,
+            max: limits.max_pixels,
+        });
     }
     if width < limits.min_side || height < limits.min_side {
-        return Err(PhotoError::TooSmall { width, height, min: limits.min_side });
+        return Err(PhotoError::TooSmall {
+            width,
+            height,
+            min: limits.min_side,
+        });
     }
     let orientation = decoder.orientation().map_err(|e| PhotoError::Decode(e.to_string()))?;
     let mut img = DynamicImage::from_decoder(decoder).map_err(|e| PhotoError::Decode(e.to_string()))?;
@@ -86,7 +110,9 @@ pub fn decode_photo(bytes: &[u8], limits: PhotoLimits) -> Result<RgbImage, Photo
 /// The width and height an encoded photo declares, from its header alone
 /// (nothing decoded; before its orientation is applied).
 pub fn photo_size(bytes: &[u8]) -> Result<(u32, u32), PhotoError> {
-    let reader = ImageReader::new(Cursor::new(bytes)).with_guessed_format().map_err(|e| PhotoError::Decode(e.to_string()))?;
+    let reader = ImageReader::new(Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| PhotoError::Decode(e.to_string()))?;
     if reader.format().is_none() {
         return Err(PhotoError::UnknownFormat);
     }
@@ -125,9 +151,14 @@ fn to_rgb8(img: DynamicImage) -> RgbImage {
 /// EXIF segment of its own); any other format is stored as the decoded
 /// pixels in PNG, which carries no metadata.
 pub fn without_metadata(bytes: &[u8], limits: PhotoLimits) -> Result<Vec<u8>, PhotoError> {
-    let reader = ImageReader::new(Cursor::new(bytes)).with_guessed_format().map_err(|e| PhotoError::Decode(e.to_string()))?;
+    let reader = ImageReader::new(Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| PhotoError::Decode(e.to_string()))?;
     if reader.format() == Some(ImageFormat::Jpeg) {
-        let orientation = reader.into_decoder().and_then(|mut d| d.orientation()).map_err(|e| PhotoError::Decode(e.to_string()))?;
+        let orientation = reader
+            .into_decoder()
+            .and_then(|mut d| d.orientation())
+            .map_err(|e| PhotoError::Decode(e.to_string()))?;
         return jpeg_without_metadata(bytes, orientation.to_exif())
             .ok_or_else(|| PhotoError::Decode("the JPEG's segments do not parse".into()));
     }
@@ -207,14 +238,28 @@ mod tests {
 
     #[test]
     fn grey_sixteen_bit_and_transparent_pngs_become_rgb() {
-        let grey16: ImageBuffer<Luma<u16>, _> = ImageBuffer::from_fn(40, 40, |x, _| Luma([if x < 20 { 0 } else { 65535 }]));
-        let rgb = decode_photo(&encode(DynamicImage::ImageLuma16(grey16), ImageFormat::Png), PhotoLimits::default()).unwrap();
+        let grey16: ImageBuffer<Luma<u16>, _> =
+            ImageBuffer::from_fn(40, 40, |x, _| Luma([if x < 20 { 0 } else { 65535 }]));
+        let rgb = decode_photo(
+            &encode(DynamicImage::ImageLuma16(grey16), ImageFormat::Png),
+            PhotoLimits::default(),
+        )
+        .unwrap();
         assert_eq!(rgb.get_pixel(0, 0), &Rgb([0, 0, 0]));
         assert_eq!(rgb.get_pixel(39, 0), &Rgb([255, 255, 255]));
 
-        let la: ImageBuffer<LumaA<u8>, _> = ImageBuffer::from_fn(40, 40, |x, _| LumaA([0, if x < 20 { 0 } else { 255 }]));
-        let rgb = decode_photo(&encode(DynamicImage::ImageLumaA8(la), ImageFormat::Png), PhotoLimits::default()).unwrap();
-        assert_eq!(rgb.get_pixel(0, 0), &Rgb([255, 255, 255]), "transparent is composited onto white");
+        let la: ImageBuffer<LumaA<u8>, _> =
+            ImageBuffer::from_fn(40, 40, |x, _| LumaA([0, if x < 20 { 0 } else { 255 }]));
+        let rgb = decode_photo(
+            &encode(DynamicImage::ImageLumaA8(la), ImageFormat::Png),
+            PhotoLimits::default(),
+        )
+        .unwrap();
+        assert_eq!(
+            rgb.get_pixel(0, 0),
+            &Rgb([255, 255, 255]),
+            "transparent is composited onto white"
+        );
         assert_eq!(rgb.get_pixel(39, 0), &Rgb([0, 0, 0]));
     }
 
@@ -223,18 +268,25 @@ mod tests {
         use image::ImageEncoder;
         use image::codecs::jpeg::JpegEncoder;
         // 60 wide, 40 high, left half black, right half white.
-        let img = RgbImage::from_fn(60, 40, |x, _| if x < 30 { Rgb([0, 0, 0]) } else { Rgb([255, 255, 255]) });
+        let img = RgbImage::from_fn(
+            60,
+            40,
+            |x, _| if x < 30 { Rgb([0, 0, 0]) } else { Rgb([255, 255, 255]) },
+        );
         // A minimal big-endian TIFF block with one entry: Orientation = 6 (rotate 90° clockwise).
         let exif: Vec<u8> = [
             &b"MM\x00\x2a\x00\x00\x00\x08"[..],
-            &[0x00, 0x01, 0x01, 0x12, 0x00, 0x03, 0x00, 0x00, 0x00, 0x01, 0x00, 0x06, 0x00, 0x00],
+            &[
+                0x00, 0x01, 0x01, 0x12, 0x00, 0x03, 0x00, 0x00, 0x00, 0x01, 0x00, 0x06, 0x00, 0x00,
+            ],
             &[0x00, 0x00, 0x00, 0x00],
         ]
         .concat();
         let mut buf = Vec::new();
         let mut enc = JpegEncoder::new_with_quality(&mut buf, 95);
         enc.set_exif_metadata(exif).unwrap();
-        enc.write_image(img.as_raw(), 60, 40, image::ExtendedColorType::Rgb8).unwrap();
+        enc.write_image(img.as_raw(), 60, 40, image::ExtendedColorType::Rgb8)
+            .unwrap();
         let rgb = decode_photo(&buf, PhotoLimits::default()).unwrap();
         assert_eq!(rgb.dimensions(), (40, 60), "portrait after rotation");
         // Rotating clockwise puts the original left (black) half on top.
@@ -245,19 +297,49 @@ mod tests {
     fn bad_input_is_refused_with_a_reason() {
         let limits = PhotoLimits::default();
         assert!(matches!(decode_photo(&[], limits), Err(PhotoError::Empty)));
-        assert!(matches!(decode_photo(b"hello, not an image", limits), Err(PhotoError::UnknownFormat)));
+        assert!(matches!(
+            decode_photo(b"hello, not an image", limits),
+            Err(PhotoError::UnknownFormat)
+        ));
         let png = encode(DynamicImage::ImageRgb8(RgbImage::new(64, 64)), ImageFormat::Png);
-        assert!(matches!(decode_photo(&png[..png.len() / 2], limits), Err(PhotoError::Decode(_))));
-        let noise = RgbImage::from_fn(64, 64, |x, y| Rgb([(x * 37 % 251) as u8, (y * 91 % 241) as u8, ((x * y) % 255) as u8]));
+        assert!(matches!(
+            decode_photo(&png[..png.len() / 2], limits),
+            Err(PhotoError::Decode(_))
+        ));
+        let noise = RgbImage::from_fn(64, 64, |x, y| {
+            Rgb([(x * 37 % 251) as u8, (y * 91 % 241) as u8, ((x * y) % 255) as u8])
+        });
         let jpeg = encode(DynamicImage::ImageRgb8(noise), ImageFormat::Jpeg);
         assert!(decode_photo(&jpeg, limits).is_ok());
-        assert!(matches!(decode_photo(&jpeg[..jpeg.len() * 2 / 3], limits), Err(PhotoError::Decode(_))));
+        assert!(matches!(
+            decode_photo(&jpeg[..jpeg.len() * 2 / 3], limits),
+            Err(PhotoError::Decode(_))
+        ));
         let tiny = encode(DynamicImage::ImageRgb8(RgbImage::new(1, 1)), ImageFormat::Png);
-        assert!(matches!(decode_photo(&tiny, limits), Err(PhotoError::TooSmall { width: 1, height: 1, .. })));
-        assert_eq!(photo_size(&jpeg).unwrap(), decode_photo(&jpeg, limits).unwrap().dimensions());
-        assert!(matches!(photo_size(b"hello, not an image"), Err(PhotoError::UnknownFormat)));
-        let small_limit = PhotoLimits { max_pixels: 1000, ..limits };
-        assert!(matches!(decode_photo(&png, small_limit), Err(PhotoError::TooLarge { pixels: 4096, .. })));
+        assert!(matches!(
+            decode_photo(&tiny, limits),
+            Err(PhotoError::TooSmall {
+                width: 1,
+                height: 1,
+                ..
+            })
+        ));
+        assert_eq!(
+            photo_size(&jpeg).unwrap(),
+            decode_photo(&jpeg, limits).unwrap().dimensions()
+        );
+        assert!(matches!(
+            photo_size(b"hello, not an image"),
+            Err(PhotoError::UnknownFormat)
+        ));
+        let small_limit = PhotoLimits {
+            max_pixels: 1000,
+            ..limits
+        };
+        assert!(matches!(
+            decode_photo(&png, small_limit),
+            Err(PhotoError::TooLarge { pixels: 4096, .. })
+        ));
     }
 
     #[test]
@@ -270,7 +352,11 @@ mod tests {
         png[29..33].copy_from_slice(&crc.to_be_bytes());
         assert!(matches!(
             decode_photo(&png, PhotoLimits::default()),
-            Err(PhotoError::TooLarge { width: 100_000, height: 100_000, .. })
+            Err(PhotoError::TooLarge {
+                width: 100_000,
+                height: 100_000,
+                ..
+            })
         ));
     }
 
@@ -280,7 +366,11 @@ mod tests {
         for &b in bytes {
             crc ^= u32::from(b);
             for _ in 0..8 {
-                crc = if crc & 1 == 1 { (crc >> 1) ^ 0xEDB8_8320 } else { crc >> 1 };
+                crc = if crc & 1 == 1 {
+                    (crc >> 1) ^ 0xEDB8_8320
+                } else {
+                    crc >> 1
+                };
             }
         }
         !crc
@@ -301,7 +391,8 @@ mod tests {
         let mut jpeg = Vec::new();
         let mut enc = JpegEncoder::new_with_quality(&mut jpeg, 95);
         enc.set_exif_metadata(exif).unwrap();
-        enc.write_image(img.as_raw(), 60, 40, image::ExtendedColorType::Rgb8).unwrap();
+        enc.write_image(img.as_raw(), 60, 40, image::ExtendedColorType::Rgb8)
+            .unwrap();
         // A comment segment after SOI, as editors write them.
         let comment = [&[0xFF, 0xFE, 0x00, 0x0C][..], b"a comment!"].concat();
         let jpeg = [&jpeg[..2], &comment, &jpeg[2..]].concat();
@@ -309,8 +400,14 @@ mod tests {
         assert!(has(&jpeg, b"SECRETCAM") && has(&jpeg, b"a comment!"));
 
         let kept = without_metadata(&jpeg, PhotoLimits::default()).unwrap();
-        assert!(!has(&kept, b"SECRETCAM") && !has(&kept, b"a comment!"), "the metadata is gone");
-        let (before, after) = (decode_photo(&jpeg, PhotoLimits::default()).unwrap(), decode_photo(&kept, PhotoLimits::default()).unwrap());
+        assert!(
+            !has(&kept, b"SECRETCAM") && !has(&kept, b"a comment!"),
+            "the metadata is gone"
+        );
+        let (before, after) = (
+            decode_photo(&jpeg, PhotoLimits::default()).unwrap(),
+            decode_photo(&kept, PhotoLimits::default()).unwrap(),
+        );
         assert_eq!(after.dimensions(), (40, 60), "still turned upright");
         assert_eq!(before, after, "the same pixels: the compressed data is untouched");
         let scan = |b: &[u8]| b.windows(2).position(|w| w == [0xFF, 0xDA]).map(|i| b[i..].to_vec());
@@ -318,17 +415,25 @@ mod tests {
 
         // Upright: no EXIF segment at all.
         let mut plain = Vec::new();
-        JpegEncoder::new_with_quality(&mut plain, 90).write_image(img.as_raw(), 60, 40, image::ExtendedColorType::Rgb8).unwrap();
+        JpegEncoder::new_with_quality(&mut plain, 90)
+            .write_image(img.as_raw(), 60, 40, image::ExtendedColorType::Rgb8)
+            .unwrap();
         let plain = [&plain[..2], &comment, &plain[2..]].concat();
         let kept = without_metadata(&plain, PhotoLimits::default()).unwrap();
         assert!(!has(&kept, b"Exif") && !has(&kept, b"a comment!"));
-        assert_eq!(decode_photo(&kept, PhotoLimits::default()).unwrap(), decode_photo(&plain, PhotoLimits::default()).unwrap());
+        assert_eq!(
+            decode_photo(&kept, PhotoLimits::default()).unwrap(),
+            decode_photo(&plain, PhotoLimits::default()).unwrap()
+        );
 
         // Another format is kept as its pixels in PNG.
         let bmp = encode(DynamicImage::ImageRgb8(img.clone()), ImageFormat::Bmp);
         let kept = without_metadata(&bmp, PhotoLimits::default()).unwrap();
         assert!(kept.starts_with(b"\x89PNG"));
         assert_eq!(decode_photo(&kept, PhotoLimits::default()).unwrap(), img);
-        assert!(without_metadata(&[0xFF, 0xD8, 0xFF, 0xE1, 0xFF], PhotoLimits::default()).is_err(), "a broken JPEG is an error");
+        assert!(
+            without_metadata(&[0xFF, 0xD8, 0xFF, 0xE1, 0xFF], PhotoLimits::default()).is_err(),
+            "a broken JPEG is an error"
+        );
     }
 }

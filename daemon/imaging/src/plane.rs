@@ -15,7 +15,11 @@ pub struct Plane<T> {
 impl<T: Clone> Plane<T> {
     /// A plane of `width × height` copies of `value`.
     pub fn filled(width: usize, height: usize, value: T) -> Self {
-        Self { width, height, data: vec![value; width * height] }
+        Self {
+            width,
+            height,
+            data: vec![value; width * height],
+        }
     }
 }
 
@@ -42,7 +46,13 @@ impl Rect {
     /// `fraction` of its longer side plus `pad` pixels, clipped like
     /// [`Rect::covering`]; `None` without a finite point or when nothing is
     /// left.
-    pub fn around(points: impl IntoIterator<Item = [f32; 2]>, fraction: f32, pad: f32, width: usize, height: usize) -> Option<Self> {
+    pub fn around(
+        points: impl IntoIterator<Item = [f32; 2]>,
+        fraction: f32,
+        pad: f32,
+        width: usize,
+        height: usize,
+    ) -> Option<Self> {
         let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
         for p in points.into_iter().filter(|p| p[0].is_finite() && p[1].is_finite()) {
             for k in 0..2 {
@@ -54,7 +64,12 @@ impl Rect {
             return None;
         }
         let grow = fraction * (hi[0] - lo[0]).max(hi[1] - lo[1]) + pad;
-        Self::covering([lo[0] - grow, lo[1] - grow], [hi[0] + grow, hi[1] + grow], width, height)
+        Self::covering(
+            [lo[0] - grow, lo[1] - grow],
+            [hi[0] + grow, hi[1] + grow],
+            width,
+            height,
+        )
     }
 
     pub fn width(&self) -> usize {
@@ -69,15 +84,26 @@ impl Rect {
 impl<T: Copy> Plane<T> {
     /// The pixels of `rect` (which must lie inside the plane).
     pub fn crop(&self, rect: Rect) -> Plane<T> {
-        let data = (rect.y0..rect.y1).flat_map(|y| self.data[y * self.width + rect.x0..y * self.width + rect.x1].iter().copied()).collect();
+        let data = (rect.y0..rect.y1)
+            .flat_map(|y| {
+                self.data[y * self.width + rect.x0..y * self.width + rect.x1]
+                    .iter()
+                    .copied()
+            })
+            .collect();
         Plane::from_vec(rect.width(), rect.height(), data)
     }
 
     /// Writes `part` over the pixels of `rect` (its size).
     pub fn paste(&mut self, rect: Rect, part: &Plane<T>) {
-        assert_eq!(part.size(), (rect.width(), rect.height()), "pasting a plane of the wrong size");
+        assert_eq!(
+            part.size(),
+            (rect.width(), rect.height()),
+            "pasting a plane of the wrong size"
+        );
         for (k, y) in (rect.y0..rect.y1).enumerate() {
-            self.data[y * self.width + rect.x0..y * self.width + rect.x1].copy_from_slice(&part.data[k * part.width..(k + 1) * part.width]);
+            self.data[y * self.width + rect.x0..y * self.width + rect.x1]
+                .copy_from_slice(&part.data[k * part.width..(k + 1) * part.width]);
         }
     }
 }
@@ -104,14 +130,22 @@ impl<T> Plane<T> {
     }
 
     pub fn map<U>(&self, f: impl Fn(&T) -> U) -> Plane<U> {
-        Plane { width: self.width, height: self.height, data: self.data.iter().map(f).collect() }
+        Plane {
+            width: self.width,
+            height: self.height,
+            data: self.data.iter().map(f).collect(),
+        }
     }
 }
 
 impl Plane<[f32; 3]> {
     pub fn from_rgb(img: &RgbImage) -> Self {
         let data = img.pixels().map(|p| p.0.map(f32::from)).collect();
-        Self { width: img.width() as usize, height: img.height() as usize, data }
+        Self {
+            width: img.width() as usize,
+            height: img.height() as usize,
+            data,
+        }
     }
 
     /// Rounded and clamped to 0–255 (a NaN becomes 0).
@@ -143,17 +177,41 @@ mod tests {
     fn crop_and_paste_are_inverse_and_rects_clip() {
         let p = Plane::from_vec(4, 3, (0..12).collect::<Vec<i32>>());
         let r = Rect::covering([0.5, 0.2], [2.5, 1.9], 4, 3).unwrap();
-        assert_eq!(r, Rect { x0: 0, y0: 0, x1: 3, y1: 2 });
+        assert_eq!(
+            r,
+            Rect {
+                x0: 0,
+                y0: 0,
+                x1: 3,
+                y1: 2
+            }
+        );
         let c = p.crop(r);
         assert_eq!(c.data, vec![0, 1, 2, 4, 5, 6]);
         let mut q = Plane::filled(4, 3, -1);
         q.paste(r, &c);
         assert_eq!(q.data, vec![0, 1, 2, -1, 4, 5, 6, -1, -1, -1, -1, -1]);
-        assert_eq!(Rect::covering([-5.0, -5.0], [100.0, 1.0], 4, 3), Some(Rect { x0: 0, y0: 0, x1: 4, y1: 1 }));
+        assert_eq!(
+            Rect::covering([-5.0, -5.0], [100.0, 1.0], 4, 3),
+            Some(Rect {
+                x0: 0,
+                y0: 0,
+                x1: 4,
+                y1: 1
+            })
+        );
         assert_eq!(Rect::covering([5.0, 0.0], [9.0, 1.0], 4, 3), None);
         // A 10×4 box grown by half its longer side and 1 px: 6 px a side.
         let r = Rect::around([[20.0, 20.0], [30.0, 24.0], [f32::NAN, 0.0]], 0.5, 1.0, 100, 100);
-        assert_eq!(r, Some(Rect { x0: 14, y0: 14, x1: 36, y1: 30 }));
+        assert_eq!(
+            r,
+            Some(Rect {
+                x0: 14,
+                y0: 14,
+                x1: 36,
+                y1: 30
+            })
+        );
         assert_eq!(Rect::around([[f32::NAN, 1.0]], 0.5, 1.0, 100, 100), None);
     }
 }

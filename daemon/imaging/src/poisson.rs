@@ -19,11 +19,20 @@ use crate::Plane;
 /// preconditioned by a V-cycle until no value changes by more than
 /// [`TOLERANCE`] in an iteration. Everything outside the mask is copied from
 /// `dst`.
-pub fn poisson_blend<const C: usize>(dst: &Plane<[f32; C]>, src: &Plane<[f32; C]>, mask: &Plane<bool>) -> Plane<[f32; C]> {
+pub fn poisson_blend<const C: usize>(
+    dst: &Plane<[f32; C]>,
+    src: &Plane<[f32; C]>,
+    mask: &Plane<bool>,
+) -> Plane<[f32; C]> {
     let (w, h) = dst.size();
-    assert!(src.size() == (w, h) && mask.size() == (w, h), "poisson_blend: planes of different sizes");
+    assert!(
+        src.size() == (w, h) && mask.size() == (w, h),
+        "poisson_blend: planes of different sizes"
+    );
     let mut out = dst.clone();
-    let Some((x0, y0, x1, y1)) = bounding_box(mask) else { return out };
+    let Some((x0, y0, x1, y1)) = bounding_box(mask) else {
+        return out;
+    };
 
     let mut levels = vec![Level::finest(dst, src, mask, (x0, y0, x1, y1))];
     while levels.last().is_some_and(|l| l.nx.max(l.ny) > COARSEST) {
@@ -65,7 +74,9 @@ const SWEEPS: usize = 2;
 pub fn bounding_box(mask: &Plane<bool>) -> Option<(usize, usize, usize, usize)> {
     let mut bb: Option<(usize, usize, usize, usize)> = None;
     for (y, row) in mask.data.chunks(mask.width).enumerate() {
-        let (Some(a), Some(b)) = (row.iter().position(|&m| m), row.iter().rposition(|&m| m)) else { continue };
+        let (Some(a), Some(b)) = (row.iter().position(|&m| m), row.iter().rposition(|&m| m)) else {
+            continue;
+        };
         bb = Some(match bb {
             None => (a, y, b + 1, y + 1),
             Some((x0, y0, x1, _)) => (x0.min(a), y0, x1.max(b + 1), y + 1),
@@ -116,7 +127,12 @@ impl<const C: usize> Level<C> {
 
     /// The mask's bounding box `[x0, x1)×[y0, y1)` of the image with a ring
     /// of one pixel, the boundary values d = dst − src moved into `b`.
-    fn finest(dst: &Plane<[f32; C]>, src: &Plane<[f32; C]>, mask: &Plane<bool>, (x0, y0, x1, y1): (usize, usize, usize, usize)) -> Self {
+    fn finest(
+        dst: &Plane<[f32; C]>,
+        src: &Plane<[f32; C]>,
+        mask: &Plane<bool>,
+        (x0, y0, x1, y1): (usize, usize, usize, usize),
+    ) -> Self {
         let (nx, ny) = (x1 - x0, y1 - y0);
         // Image pixel of padded cell (i, j), if inside the image.
         let pixel = |i: usize, j: usize| {
@@ -156,13 +172,25 @@ impl<const C: usize> Level<C> {
             for x in 1..=nx {
                 let q = y * s + x;
                 if kind[q] == Kind::Unknown {
-                    diag[q] = [q - 1, q + 1, q - s, q + s].iter().filter(|&&n| kind[n] != Kind::Absent).count() as f32;
+                    diag[q] = [q - 1, q + 1, q - s, q + s]
+                        .iter()
+                        .filter(|&&n| kind[n] != Kind::Absent)
+                        .count() as f32;
                 }
             }
         }
         let inv_diag = diag.iter().map(|&d| if d > 0.0 { 1.0 / d } else { 0.0 }).collect();
         let zeros = vec![[0.0; C]; kind.len()];
-        Self { nx, ny, kind, diag, inv_diag, u: zeros.clone(), b: zeros.clone(), r: zeros }
+        Self {
+            nx,
+            ny,
+            kind,
+            diag,
+            inv_diag,
+            u: zeros.clone(),
+            b: zeros.clone(),
+            r: zeros,
+        }
     }
 
     /// The next coarser level: cell (X, Y) over fine cells (2X..2X+1,
@@ -203,7 +231,9 @@ impl<const C: usize> Level<C> {
                     let (up, down) = (&above[(y - 1) * s..], &below[..s]);
                     let (b, inv) = (&self.b[y * s..(y + 1) * s], &self.inv_diag[y * s..(y + 1) * s]);
                     for x in (1 + (y + colour) % 2..=nx).step_by(2) {
-                        row[x] = std::array::from_fn(|k| (b[x][k] + row[x - 1][k] + row[x + 1][k] + up[x][k] + down[x][k]) * inv[x]);
+                        row[x] = std::array::from_fn(|k| {
+                            (b[x][k] + row[x - 1][k] + row[x + 1][k] + up[x][k] + down[x][k]) * inv[x]
+                        });
                     }
                 }
             }
@@ -217,7 +247,8 @@ impl<const C: usize> Level<C> {
             for q in y * s + 1..=y * s + self.nx {
                 if self.inv_diag[q] != 0.0 {
                     let d = self.diag[q];
-                    out[q] = std::array::from_fn(|k| d * v[q][k] - v[q - 1][k] - v[q + 1][k] - v[q - s][k] - v[q + s][k]);
+                    out[q] =
+                        std::array::from_fn(|k| d * v[q][k] - v[q - 1][k] - v[q + 1][k] - v[q - s][k] - v[q + s][k]);
                 }
             }
         }
@@ -288,7 +319,9 @@ fn prolong_add<const C: usize>(coarse: &Level<C>, fine: &mut Level<C>) {
 /// One V-cycle on `levels[0]` with the right-hand side it holds, from its
 /// current `u`; from `u = 0` it is a symmetric approximate inverse of A.
 fn v_cycle<const C: usize>(levels: &mut [Level<C>]) {
-    let Some((fine, coarser)) = levels.split_first_mut() else { return };
+    let Some((fine, coarser)) = levels.split_first_mut() else {
+        return;
+    };
     let Some(coarse) = coarser.first_mut() else {
         // The coarsest grid has a few dozen cells: sweep it to convergence.
         fine.smooth(50, false);
@@ -406,14 +439,22 @@ pub(crate) mod tests {
         let data = (0..w * h)
             .map(|p| {
                 let (x, y) = ((p % w) as f32, (p / w) as f32);
-                [128.0 + 60.0 * (0.07 * x).sin() + 20.0 * rnd(), 90.0 + 0.3 * y + 30.0 * rnd(), 200.0 - 40.0 * (0.05 * (x + y)).cos()]
+                [
+                    128.0 + 60.0 * (0.07 * x).sin() + 20.0 * rnd(),
+                    90.0 + 0.3 * y + 30.0 * rnd(),
+                    200.0 - 40.0 * (0.05 * (x + y)).cos(),
+                ]
             })
             .collect();
         Plane::from_vec(w, h, data)
     }
 
     pub(crate) fn max_diff(a: &Plane<[f32; 3]>, b: &Plane<[f32; 3]>) -> f32 {
-        a.data.iter().zip(&b.data).flat_map(|(p, q)| (0..3).map(move |k| (p[k] - q[k]).abs())).fold(0.0, f32::max)
+        a.data
+            .iter()
+            .zip(&b.data)
+            .flat_map(|(p, q)| (0..3).map(move |k| (p[k] - q[k]).abs()))
+            .fold(0.0, f32::max)
     }
 
     /// Largest |Δf − Δsrc| over the mask, with the 5-point Laplacian and
@@ -429,7 +470,10 @@ pub(crate) mod tests {
                 let nbrs = [(x.wrapping_sub(1), y), (x + 1, y), (x, y.wrapping_sub(1)), (x, y + 1)];
                 for k in 0..3 {
                     let lap = |img: &Plane<[f32; 3]>| {
-                        nbrs.iter().filter(|&&(i, j)| i < w && j < h).map(|&(i, j)| img.get(i, j)[k] - img.get(x, y)[k]).sum::<f32>()
+                        nbrs.iter()
+                            .filter(|&&(i, j)| i < w && j < h)
+                            .map(|&(i, j)| img.get(i, j)[k] - img.get(x, y)[k])
+                            .sum::<f32>()
                     };
                     worst = worst.max((lap(f) - lap(src)).abs());
                 }
@@ -479,7 +523,10 @@ pub(crate) mod tests {
         let dst = Plane::from_vec(w, h, (0..w * h).map(|p| ramp((p % w) as f32, (p / w) as f32)).collect());
         let src = Plane::filled(w, h, [128.0; 3]);
         // A non-convex domain: two overlapping ellipses.
-        let (a, b) = (ellipse(w, h, (60.0, 50.0), (45.0, 30.0)), ellipse(w, h, (90.0, 62.0), (25.0, 40.0)));
+        let (a, b) = (
+            ellipse(w, h, (60.0, 50.0), (45.0, 30.0)),
+            ellipse(w, h, (90.0, 62.0), (25.0, 40.0)),
+        );
         let mask = Plane::from_vec(w, h, a.data.iter().zip(&b.data).map(|(&p, &q)| p || q).collect());
         let f = poisson_blend(&dst, &src, &mask);
         assert!(max_diff(&f, &dst) < 2e-2, "{}", max_diff(&f, &dst));

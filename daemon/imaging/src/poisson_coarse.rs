@@ -24,26 +24,44 @@ use crate::poisson::{TOLERANCE, bounding_box, poisson_blend};
 /// [`poisson_blend`] itself.
 ///
 /// Planes as for [`poisson_blend`] (W×H; sizes must agree).
-pub fn poisson_blend_coarse<const C: usize>(dst: &Plane<[f32; C]>, src: &Plane<[f32; C]>, mask: &Plane<bool>, k: usize) -> Plane<[f32; C]> {
+pub fn poisson_blend_coarse<const C: usize>(
+    dst: &Plane<[f32; C]>,
+    src: &Plane<[f32; C]>,
+    mask: &Plane<bool>,
+    k: usize,
+) -> Plane<[f32; C]> {
     if k <= 1 {
         return poisson_blend(dst, src, mask);
     }
     let (w, h) = dst.size();
-    assert!(src.size() == (w, h) && mask.size() == (w, h), "poisson_blend_coarse: planes of different sizes");
+    assert!(
+        src.size() == (w, h) && mask.size() == (w, h),
+        "poisson_blend_coarse: planes of different sizes"
+    );
     let mut out = dst.clone();
-    let Some((x0, y0, x1, y1)) = bounding_box(mask) else { return out };
+    let Some((x0, y0, x1, y1)) = bounding_box(mask) else {
+        return out;
+    };
     // The region: the mask's box and a ring of one cell, inside the image.
     let (rx0, ry0) = (x0.saturating_sub(k), y0.saturating_sub(k));
-    let region = Region { k, w: (x1 + k).min(w) - rx0, h: (y1 + k).min(h) - ry0 };
+    let region = Region {
+        k,
+        w: (x1 + k).min(w) - rx0,
+        h: (y1 + k).min(h) - ry0,
+    };
     let pixel = |l: usize| (ry0 + l / region.w) * w + rx0 + l % region.w;
     let n = region.w * region.h;
-    let m: Vec<bool> = (ry0..ry0 + region.h).flat_map(|y| &mask.data[y * w + rx0..][..region.w]).copied().collect();
+    let m: Vec<bool> = (ry0..ry0 + region.h)
+        .flat_map(|y| &mask.data[y * w + rx0..][..region.w])
+        .copied()
+        .collect();
     // d is known outside the mask next to it (the boundary values) and,
     // once solved, in the mask.
     let mut d: Vec<Option<[f32; C]>> = (0..n)
         .map(|l| {
             let p = pixel(l);
-            (!m[l] && region.neighbours(l).into_iter().flatten().any(|q| m[q])).then(|| std::array::from_fn(|c| dst.data[p][c] - src.data[p][c]))
+            (!m[l] && region.neighbours(l).into_iter().flatten().any(|q| m[q]))
+                .then(|| std::array::from_fn(|c| dst.data[p][c] - src.data[p][c]))
         })
         .collect();
     let (band, deep) = ((4 * k + 2) as u32, (k + 1) as u32);
@@ -68,7 +86,9 @@ pub fn poisson_blend_coarse<const C: usize>(dst: &Plane<[f32; C]>, src: &Plane<[
     let later = Cells::new(cw, ch, later, &region);
 
     // At full resolution: the band, and any pixel the cells do not surround.
-    let unknown: Vec<usize> = (0..n).filter(|&l| m[l] && (steps[l] <= band || (steps[l] <= reach && !later.surround(&region, l)))).collect();
+    let unknown: Vec<usize> = (0..n)
+        .filter(|&l| m[l] && (steps[l] <= band || (steps[l] <= reach && !later.surround(&region, l))))
+        .collect();
     let system = Band::new(&unknown, &m, &region);
     let (mut cells, mut coarse) = (&first, first.solve(&d));
     // The band starts from the first cells' membrane where they reach.
@@ -77,7 +97,11 @@ pub fn poisson_blend_coarse<const C: usize>(dst: &Plane<[f32; C]>, src: &Plane<[
     }
     for _ in 0..MAX_ROUNDS {
         for &l in &system.held {
-            d[l] = Some(cells.interpolate(&region, &coarse, l).expect("the cells surround a pixel off the band"));
+            d[l] = Some(
+                cells
+                    .interpolate(&region, &coarse, l)
+                    .expect("the cells surround a pixel off the band"),
+            );
         }
         let mut change = 0.0f32;
         for (&l, v) in unknown.iter().zip(system.solve(&d)) {
@@ -99,7 +123,9 @@ pub fn poisson_blend_coarse<const C: usize>(dst: &Plane<[f32; C]>, src: &Plane<[
         for x in 0..region.w {
             let l = y * region.w + x;
             if m[l] {
-                let v = d[l].or_else(|| cells.interpolate(&region, &coarse, l)).expect("the cells surround a pixel deep in the mask");
+                let v = d[l]
+                    .or_else(|| cells.interpolate(&region, &coarse, l))
+                    .expect("the cells surround a pixel deep in the mask");
                 let p = (ry0 + y) * w + rx0 + x;
                 row[rx0 + x] = std::array::from_fn(|c| src.data[p][c] + v[c]);
             }
@@ -126,7 +152,12 @@ impl Region {
     /// The 4-neighbours of pixel `l` (−x, +x, −y, +y), None past the edge.
     fn neighbours(&self, l: usize) -> [Option<usize>; 4] {
         let (x, y) = (l % self.w, l / self.w);
-        [(x > 0).then(|| l - 1), (x + 1 < self.w).then(|| l + 1), (y > 0).then(|| l - self.w), (y + 1 < self.h).then(|| l + self.w)]
+        [
+            (x > 0).then(|| l - 1),
+            (x + 1 < self.w).then(|| l + 1),
+            (y > 0).then(|| l - self.w),
+            (y + 1 < self.h).then(|| l + self.w),
+        ]
     }
 
     /// Steps (4-connected) from the pixels where `boundary` is known into
@@ -166,18 +197,30 @@ impl Cells {
             .filter(|&c| {
                 let (x, y) = (c % cw, c / cw);
                 !unknown[c]
-                    && [(x > 0).then(|| c - 1), (x + 1 < cw).then(|| c + 1), (y > 0).then(|| c - cw), (y + 1 < ch).then(|| c + cw)]
-                        .into_iter()
-                        .flatten()
-                        .any(|q| unknown[q])
+                    && [
+                        (x > 0).then(|| c - 1),
+                        (x + 1 < cw).then(|| c + 1),
+                        (y > 0).then(|| c - cw),
+                        (y + 1 < ch).then(|| c + cw),
+                    ]
+                    .into_iter()
+                    .flatten()
+                    .any(|q| unknown[q])
             })
             .map(|c| {
                 let (x, y) = (c % cw * k, c / cw * k);
-                let pixels = (y..(y + k).min(region.h)).flat_map(|py| (x..(x + k).min(region.w)).map(move |px| py * region.w + px)).collect();
+                let pixels = (y..(y + k).min(region.h))
+                    .flat_map(|py| (x..(x + k).min(region.w)).map(move |px| py * region.w + px))
+                    .collect();
                 (c, pixels)
             })
             .collect();
-        Self { cw, ch, unknown, holders }
+        Self {
+            cw,
+            ch,
+            unknown,
+            holders,
+        }
     }
 
     /// The cells' membrane, held to the mean of `d` over each holder's pixels.
@@ -193,7 +236,11 @@ impl Cells {
                 fixed.data[*c] = sum.map(|s| s / count as f32);
             }
         }
-        poisson_blend(&fixed, &Plane::filled(self.cw, self.ch, [0.0; C]), &Plane::from_vec(self.cw, self.ch, self.unknown.clone()))
+        poisson_blend(
+            &fixed,
+            &Plane::filled(self.cw, self.ch, [0.0; C]),
+            &Plane::from_vec(self.cw, self.ch, self.unknown.clone()),
+        )
     }
 
     /// Bilinear weights at pixel `l` over the centres of the cells around it
@@ -207,7 +254,15 @@ impl Cells {
         let (fu, fv) = (u - i, v - j);
         let mut out = [(0, 0.0); 4];
         let mut total = 0.0;
-        for (slot, (di, dj, wt)) in [(0, 0, (1.0 - fu) * (1.0 - fv)), (1, 0, fu * (1.0 - fv)), (0, 1, (1.0 - fu) * fv), (1, 1, fu * fv)].into_iter().enumerate() {
+        for (slot, (di, dj, wt)) in [
+            (0, 0, (1.0 - fu) * (1.0 - fv)),
+            (1, 0, fu * (1.0 - fv)),
+            (0, 1, (1.0 - fu) * fv),
+            (1, 1, fu * fv),
+        ]
+        .into_iter()
+        .enumerate()
+        {
             // Past the grid's edge (the image's) the edge cell stands in.
             let ci = (i as isize + di).clamp(0, self.cw as isize - 1) as usize;
             let cj = (j as isize + dj).clamp(0, self.ch as isize - 1) as usize;
@@ -276,7 +331,13 @@ impl Band {
         let mut held: Vec<usize> = dirichlet.iter().map(|&(_, q)| q).filter(|&q| mask[q]).collect();
         held.sort_unstable();
         held.dedup();
-        Self { nbrs, diag, dirichlet, unknown: unknown.to_vec(), held }
+        Self {
+            nbrs,
+            diag,
+            dirichlet,
+            unknown: unknown.to_vec(),
+            held,
+        }
     }
 
     /// The band's values for the held ones in `d` (every neighbour off the
@@ -313,7 +374,11 @@ impl Band {
         };
         let mut q = vec![[0.0f32; C]; n];
         apply(&x, &mut q);
-        let mut r: Vec<[f32; C]> = b.iter().zip(&q).map(|(b, q)| std::array::from_fn(|c| b[c] - q[c])).collect();
+        let mut r: Vec<[f32; C]> = b
+            .iter()
+            .zip(&q)
+            .map(|(b, q)| std::array::from_fn(|c| b[c] - q[c]))
+            .collect();
         let mut z = Vec::with_capacity(n);
         precondition(&r, &mut z);
         let mut rz = dot(&r, &z);
@@ -359,11 +424,20 @@ mod tests {
         let (dst, src) = (textured(w, h, 8), textured(w, h, 9));
         let blob = ellipse(w, h, (200.0, 190.0), (150.0, 170.0));
         let notch = ellipse(w, h, (330.0, 200.0), (40.0, 30.0));
-        let mask = Plane::from_vec(w, h, blob.data.iter().zip(&notch.data).map(|(&b, &n)| b && !n).collect());
+        let mask = Plane::from_vec(
+            w,
+            h,
+            blob.data.iter().zip(&notch.data).map(|(&b, &n)| b && !n).collect(),
+        );
         let full = poisson_blend(&dst, &src, &mask);
         for k in [2, 3, 5] {
             let coarse = poisson_blend_coarse(&dst, &src, &mask, k);
-            let diffs: Vec<f32> = full.data.iter().zip(&coarse.data).flat_map(|(a, b)| (0..3).map(move |c| (a[c] - b[c]).abs())).collect();
+            let diffs: Vec<f32> = full
+                .data
+                .iter()
+                .zip(&coarse.data)
+                .flat_map(|(a, b)| (0..3).map(move |c| (a[c] - b[c]).abs()))
+                .collect();
             let mean = diffs.iter().sum::<f32>() / diffs.len() as f32;
             let max = diffs.iter().copied().fold(0.0, f32::max);
             assert!(mean < 0.02 && max < 0.25, "k = {k}: mean |Δ| {mean}, max {max}");
@@ -375,7 +449,12 @@ mod tests {
         }
         // And on the image's border (Neumann there), and k = 1 is the full solve.
         let corner = ellipse(w, h, (30.0, 40.0), (120.0, 100.0));
-        assert!(max_diff(&poisson_blend_coarse(&dst, &src, &corner, 3), &poisson_blend(&dst, &src, &corner)) < 0.25);
+        assert!(
+            max_diff(
+                &poisson_blend_coarse(&dst, &src, &corner, 3),
+                &poisson_blend(&dst, &src, &corner)
+            ) < 0.25
+        );
         assert_eq!(poisson_blend_coarse(&dst, &src, &mask, 1), full);
     }
 }

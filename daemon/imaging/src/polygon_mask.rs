@@ -11,7 +11,9 @@ pub fn polygon_mask(width: usize, height: usize, pts: &[[f32; 2]]) -> Plane<bool
     if pts.len() < 3 || pts.iter().flatten().any(|c| !c.is_finite()) {
         return mask;
     }
-    let (y0, y1) = pts.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), p| (a.min(p[1]), b.max(p[1])));
+    let (y0, y1) = pts.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), p| {
+        (a.min(p[1]), b.max(p[1]))
+    });
     let (first, last) = ((y0 - 0.5).ceil().max(0.0), (y1 - 0.5).floor().min(height as f32 - 1.0));
     if last < first {
         return mask;
@@ -66,7 +68,17 @@ mod tests {
         let m = polygon_mask(8, 8, &[[-10.0, -10.0], [30.0, -10.0], [30.0, 30.0], [-10.0, 30.0]]);
         assert!(m.data.iter().all(|&b| b));
         assert!(polygon_mask(8, 8, &[[1.0, 1.0], [5.0, 5.0]]).data.iter().all(|&b| !b));
-        assert!(polygon_mask(8, 8, &[[1.0, 1.0], [f32::NAN, 5.0], [5.0, 1.0]]).data.iter().all(|&b| !b));
-        assert!(polygon_mask(8, 8, &[[1.0, 20.0], [5.0, 30.0], [5.0, 20.0]]).data.iter().all(|&b| !b));
+        assert!(
+            polygon_mask(8, 8, &[[1.0, 1.0], [f32::NAN, 5.0], [5.0, 1.0]])
+                .data
+                .iter()
+                .all(|&b| !b)
+        );
+        assert!(
+            polygon_mask(8, 8, &[[1.0, 20.0], [5.0, 30.0], [5.0, 20.0]])
+                .data
+                .iter()
+                .all(|&b| !b)
+        );
     }
 }

@@ -32,7 +32,12 @@ pub fn rasterize(width: usize, height: usize, vtx2xyz: &[[f32; 3]], tri2vtx: &[[
     // parallel: each band owns its slice of the buffers.
     const BAND: usize = 32;
     if width == 0 || height == 0 {
-        return Coverage { width, height, tri: Vec::new(), bary: Vec::new() };
+        return Coverage {
+            width,
+            height,
+            tri: Vec::new(),
+            bary: Vec::new(),
+        };
     }
     let nbands = height.div_ceil(BAND);
     let mut bins: Vec<Vec<u32>> = vec![Vec::new(); nbands];
@@ -42,9 +47,11 @@ pub fn rasterize(width: usize, height: usize, vtx2xyz: &[[f32; 3]], tri2vtx: &[[
             continue;
         }
         let (y0, y1) = (p[0][1].min(p[1][1]).min(p[2][1]), p[0][1].max(p[1][1]).max(p[2][1]));
-        let Some((r0, r1)) = pixel_span(y0, y1, height) else { continue };
-        for b in r0 / BAND..=r1 / BAND {
-            bins[b].push(t as u32);
+        let Some((r0, r1)) = pixel_span(y0, y1, height) else {
+            continue;
+        };
+        for bin in &mut bins[r0 / BAND..=r1 / BAND] {
+            bin.push(t as u32);
         }
     }
     let mut tri = vec![UNCOVERED; width * height];
@@ -57,10 +64,23 @@ pub fn rasterize(width: usize, height: usize, vtx2xyz: &[[f32; 3]], tri2vtx: &[[
         .for_each(|(b, ((tri, bary), depth))| {
             let rows = (b * BAND, (b * BAND + BAND).min(height));
             for &t in &bins[b] {
-                fill(t, tri2vtx[t as usize].map(|v| vtx2xyz[v]), width, rows, tri, bary, depth);
+                fill(
+                    t,
+                    tri2vtx[t as usize].map(|v| vtx2xyz[v]),
+                    width,
+                    rows,
+                    tri,
+                    bary,
+                    depth,
+                );
             }
         });
-    Coverage { width, height, tri, bary }
+    Coverage {
+        width,
+        height,
+        tri,
+        bary,
+    }
 }
 
 /// The pixel rows or columns whose centres lie in `[lo, hi]`, clipped to `0..n`.
@@ -88,7 +108,9 @@ fn fill(
     let inv = 1.0 / area;
     let (x0, x1) = (p[0][0].min(p[1][0]).min(p[2][0]), p[0][0].max(p[1][0]).max(p[2][0]));
     let (y0, y1) = (p[0][1].min(p[1][1]).min(p[2][1]), p[0][1].max(p[1][1]).max(p[2][1]));
-    let (Some((c0, c1)), Some((r0, r1))) = (pixel_span(x0, x1, width), pixel_span(y0, y1, rows.1)) else { return };
+    let (Some((c0, c1)), Some((r0, r1))) = (pixel_span(x0, x1, width), pixel_span(y0, y1, rows.1)) else {
+        return;
+    };
     // Edge functions of the pixel centre, normalised so they sum to 1; a
     // small tolerance keeps shared edges watertight.
     const EPS: f32 = -1e-5;
@@ -120,7 +142,11 @@ impl Coverage {
 
     /// Covered pixels.
     pub fn mask(&self) -> Plane<bool> {
-        Plane::from_vec(self.width, self.height, self.tri.iter().map(|&t| t != UNCOVERED).collect())
+        Plane::from_vec(
+            self.width,
+            self.height,
+            self.tri.iter().map(|&t| t != UNCOVERED).collect(),
+        )
     }
 
     /// `vtx2attr: #V×D` interpolated at every covered pixel (0 elsewhere).
@@ -165,7 +191,10 @@ mod tests {
         let attr: Vec<[f32; 2]> = v.iter().map(|p| [p[0], 3.0 * p[1] - p[0]]).collect();
         let at = cov.interpolate(&t, &attr);
         let p = at.get(4, 3);
-        assert!((p[0] - 4.5).abs() < 1e-5 && (p[1] - (3.0 * 3.5 - 4.5)).abs() < 1e-4, "{p:?}");
+        assert!(
+            (p[0] - 4.5).abs() < 1e-5 && (p[1] - (3.0 * 3.5 - 4.5)).abs() < 1e-4,
+            "{p:?}"
+        );
     }
 
     #[test]

@@ -59,7 +59,12 @@ fn bilinear<T: Texel>(w: usize, h: usize, p: Vec2, border: Border<T>, pixel: imp
         };
         pixel((yi * w + xi) as usize)
     };
-    let (a, b, c, d) = (fetch(x0, y0), fetch(x0 + 1, y0), fetch(x0, y0 + 1), fetch(x0 + 1, y0 + 1));
+    let (a, b, c, d) = (
+        fetch(x0, y0),
+        fetch(x0 + 1, y0),
+        fetch(x0, y0 + 1),
+        fetch(x0 + 1, y0 + 1),
+    );
     a.lerp(b, fx).lerp(c.lerp(d, fx), fy)
 }
 
@@ -91,7 +96,9 @@ pub fn warp_affine(img: &RgbImage, dst_to_src: Affine2, width: usize, height: us
                     out.push(top + (bottom - top) * fy);
                 }
             } else {
-                out.extend(bilinear(w, h, p + Vec2::splat(0.5), border, |i| std::array::from_fn(|k| f32::from(raw[3 * i + k]))));
+                out.extend(bilinear(w, h, p + Vec2::splat(0.5), border, |i| {
+                    std::array::from_fn(|k| f32::from(raw[3 * i + k]))
+                }));
             }
         }
     }
@@ -126,19 +133,31 @@ mod tests {
         assert_eq!(v, [70.0, 0.0, 7.0]);
         // Grey planes sample the same way.
         let grey = img.map(|p| p[0] + p[1]);
-        assert_eq!(sample_bilinear(&grey, Vec2::new(2.0, 1.0), Border::Replicate), 15.0 + 10.0);
-        assert_eq!(sample_bilinear(&grey, Vec2::new(-1.0, 0.5), Border::Constant(-4.0)), -4.0);
+        assert_eq!(
+            sample_bilinear(&grey, Vec2::new(2.0, 1.0), Border::Replicate),
+            15.0 + 10.0
+        );
+        assert_eq!(
+            sample_bilinear(&grey, Vec2::new(-1.0, 0.5), Border::Constant(-4.0)),
+            -4.0
+        );
     }
 
     #[test]
     fn the_fast_path_agrees_with_per_pixel_sampling_under_rotation() {
-        let img = RgbImage::from_fn(40, 30, |x, y| Rgb([(x * 6) as u8, (y * 8) as u8, ((x * y) % 256) as u8]));
+        let img = RgbImage::from_fn(40, 30, |x, y| {
+            Rgb([(x * 6) as u8, (y * 8) as u8, ((x * y) % 256) as u8])
+        });
         let m = Affine2::from_scale_angle_translation(Vec2::new(1.3, 0.8), 0.6, Vec2::new(5.0, -8.0));
         let out = warp_affine(&img, m, 50, 45, Border::Constant([9.0, 9.0, 9.0]));
         let img = Plane::from_rgb(&img);
         for j in 0..45 {
             for i in 0..50 {
-                let want = sample_bilinear(&img, m.transform_point2(Vec2::new(i as f32 + 0.5, j as f32 + 0.5)), Border::Constant([9.0; 3]));
+                let want = sample_bilinear(
+                    &img,
+                    m.transform_point2(Vec2::new(i as f32 + 0.5, j as f32 + 0.5)),
+                    Border::Constant([9.0; 3]),
+                );
                 let got = &out[(j * 50 + i) * 3..(j * 50 + i) * 3 + 3];
                 for k in 0..3 {
                     // Up to rounding of the source position on steep gradients.

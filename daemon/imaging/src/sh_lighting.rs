@@ -27,7 +27,17 @@ const C4: f32 = 0.546_274_2;
 /// `C0, C1·y, C1·z, C1·x, C2·xy, C2·yz, C3·(3z² − 1), C2·xz, C4·(x² − y²)`.
 pub fn sh_basis(n: [f32; 3]) -> [f32; 9] {
     let [x, y, z] = n;
-    [C0, C1 * y, C1 * z, C1 * x, C2 * x * y, C2 * y * z, C3 * (3.0 * z * z - 1.0), C2 * x * z, C4 * (x * x - y * y)]
+    [
+        C0,
+        C1 * y,
+        C1 * z,
+        C1 * x,
+        C2 * x * y,
+        C2 * y * z,
+        C3 * (3.0 * z * z - 1.0),
+        C2 * x * z,
+        C4 * (x * x - y * y),
+    ]
 }
 
 /// Global lighting: the nine SH coefficients of the irradiance, in the order
@@ -115,7 +125,11 @@ pub struct ShFit {
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum ShFitError {
     #[error("{what} is {got:?} pixels, but the grey image is {expected:?}")]
-    SizeMismatch { what: &'static str, got: (usize, usize), expected: (usize, usize) },
+    SizeMismatch {
+        what: &'static str,
+        got: (usize, usize),
+        expected: (usize, usize),
+    },
     #[error("{got} usable samples (region pixels with a unit normal), at least {min} needed")]
     TooFewSamples { got: usize, min: usize },
     #[error("the samples' normals spread by {spread_deg:.2}° (rms angle to their mean), at least {min_deg}° needed")]
@@ -163,7 +177,10 @@ pub fn fit_sh_lighting(
     params: &ShFitParams,
 ) -> Result<ShFit, ShFitError> {
     let expected = grey.size();
-    if let Some((what, got)) = [("normal", normal.size()), ("region", region.size())].into_iter().find(|&(_, got)| got != expected) {
+    if let Some((what, got)) = [("normal", normal.size()), ("region", region.size())]
+        .into_iter()
+        .find(|&(_, got)| got != expected)
+    {
         return Err(ShFitError::SizeMismatch { what, got, expected });
     }
     let samples = Samples::new(grey, normal, region)?;
@@ -182,7 +199,12 @@ pub fn fit_sh_lighting(
     // θ = (a_1..K, L_1..8).
     let l0 = f64::from(params.prior.0[0]);
     let prior: [f64; 8] = std::array::from_fn(|j| f64::from(params.prior.0[j + 1]));
-    let mean_shading = samples.basis.iter().map(|y| dot9(y, &params.prior.0) as f64).sum::<f64>() / n as f64;
+    let mean_shading = samples
+        .basis
+        .iter()
+        .map(|y| dot9(y, &params.prior.0) as f64)
+        .sum::<f64>()
+        / n as f64;
     let mut theta = vec![mean_grey / mean_shading.max(1e-3); k];
     theta.extend(prior);
     let mut energy = samples.energy(&grid, &theta, l0, &prior, &weights);
@@ -210,15 +232,25 @@ pub fn fit_sh_lighting(
         }
     }
 
-    let light = ShLight(std::array::from_fn(|j| if j == 0 { l0 as f32 } else { theta[k + j - 1] as f32 }));
+    let light = ShLight(std::array::from_fn(|j| {
+        if j == 0 { l0 as f32 } else { theta[k + j - 1] as f32 }
+    }));
     let mut albedo = Plane::filled(grey.width, grey.height, 0.0);
     for (i, &p) in samples.pixel.iter().enumerate() {
         albedo.data[p] = grid.albedo(i, &theta) as f32;
     }
     let data_sq: f64 = (0..n)
-        .map(|i| (f64::from(samples.grey[i]) - grid.albedo(i, &theta) * f64::from(dot9(&samples.basis[i], &light.0))).powi(2))
+        .map(|i| {
+            (f64::from(samples.grey[i]) - grid.albedo(i, &theta) * f64::from(dot9(&samples.basis[i], &light.0))).powi(2)
+        })
         .sum();
-    Ok(ShFit { light, albedo, samples: n, iterations, rms_residual: (data_sq / n as f64).sqrt() as f32 })
+    Ok(ShFit {
+        light,
+        albedo,
+        samples: n,
+        iterations,
+        rms_residual: (data_sq / n as f64).sqrt() as f32,
+    })
 }
 
 fn dot9(a: &[f32; 9], b: &[f32; 9]) -> f32 {
@@ -259,10 +291,17 @@ impl Samples {
             unit.push(n.map(|c| c / len));
         }
         if pixel.len() < MIN_SAMPLES {
-            return Err(ShFitError::TooFewSamples { got: pixel.len(), min: MIN_SAMPLES });
+            return Err(ShFitError::TooFewSamples {
+                got: pixel.len(),
+                min: MIN_SAMPLES,
+            });
         }
-        let mean = unit.iter().fold([0.0f64; 3], |m, n| std::array::from_fn(|d| m[d] + f64::from(n[d])));
-        let len = (mean[0] * mean[0] + mean[1] * mean[1] + mean[2] * mean[2]).sqrt().max(1e-12);
+        let mean = unit
+            .iter()
+            .fold([0.0f64; 3], |m, n| std::array::from_fn(|d| m[d] + f64::from(n[d])));
+        let len = (mean[0] * mean[0] + mean[1] * mean[1] + mean[2] * mean[2])
+            .sqrt()
+            .max(1e-12);
         // Mean of sin² of the angle to the mean normal.
         let sin2 = unit
             .iter()
@@ -271,16 +310,25 @@ impl Samples {
             / unit.len() as f64;
         let spread_deg = sin2.max(0.0).sqrt().asin().to_degrees() as f32;
         if spread_deg < MIN_NORMAL_SPREAD_DEG {
-            return Err(ShFitError::NormalsTooUniform { spread_deg, min_deg: MIN_NORMAL_SPREAD_DEG });
+            return Err(ShFitError::NormalsTooUniform {
+                spread_deg,
+                min_deg: MIN_NORMAL_SPREAD_DEG,
+            });
         }
-        Ok(Self { pixel, grey: grey_s, basis: unit.into_iter().map(sh_basis).collect() })
+        Ok(Self {
+            pixel,
+            grey: grey_s,
+            basis: unit.into_iter().map(sh_basis).collect(),
+        })
     }
 
     /// `E(θ)` of [`fit_sh_lighting`].
     fn energy(&self, grid: &AlbedoGrid, theta: &[f64], l0: f64, prior: &[f64; 8], w: &Weights) -> f64 {
         let k = grid.nodes;
         let data: f64 = (0..self.pixel.len())
-            .map(|i| (f64::from(self.grey[i]) - grid.albedo(i, theta) * shading(&self.basis[i], l0, &theta[k..])).powi(2))
+            .map(|i| {
+                (f64::from(self.grey[i]) - grid.albedo(i, theta) * shading(&self.basis[i], l0, &theta[k..])).powi(2)
+            })
             .sum();
         let smooth: f64 = grid.edges.iter().map(|&(a, b)| (theta[a] - theta[b]).powi(2)).sum();
         let prior: f64 = theta[k..].iter().zip(prior).map(|(x, p)| (x - p).powi(2)).sum();
@@ -396,7 +444,10 @@ impl AlbedoGrid {
                 let (i, fx) = cell(((p % width - x0) as f32 + 0.5) / h, nx);
                 let (j, fy) = cell(((p / width - y0) as f32 + 0.5) / h, ny);
                 let n = j * nx + i;
-                ([n, n + 1, n + nx, n + nx + 1], [(1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy])
+                (
+                    [n, n + 1, n + nx, n + nx + 1],
+                    [(1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy],
+                )
             })
             .collect();
         let mut compact = vec![usize::MAX; nx * ny];
@@ -432,7 +483,12 @@ impl AlbedoGrid {
                 .unwrap_or(c)
                 .min(c);
         }
-        Self { nodes, sample2node, edges, first }
+        Self {
+            nodes,
+            sample2node,
+            edges,
+            first,
+        }
     }
 
     /// `a(p)` of sample `i` for nodes `theta[..K]`.
@@ -451,7 +507,11 @@ fn envelope_cholesky_solve(a: &mut [f64], n: usize, first: &[usize], b: &mut [f6
             let lo = first[i].max(first[j]);
             let dot: f64 = (lo..j).map(|k| a[i * n + k] * a[j * n + k]).sum();
             let v = a[i * n + j] - dot;
-            a[i * n + j] = if i == j { v.max(f64::MIN_POSITIVE).sqrt() } else { v / a[j * n + j] };
+            a[i * n + j] = if i == j {
+                v.max(f64::MIN_POSITIVE).sqrt()
+            } else {
+                v / a[j * n + j]
+            };
         }
     }
     for i in 0..n {
@@ -486,7 +546,9 @@ mod tests {
                 .map(|p| {
                     let (x, y) = ((p % w) as f32 + 0.5, (p / w) as f32 + 0.5);
                     match (depth(x - h, y), depth(x + h, y), depth(x, y - h), depth(x, y + h)) {
-                        (Some(l), Some(r), Some(u), Some(d)) => normalize([(r - l) / (2.0 * h), (d - u) / (2.0 * h), -1.0]),
+                        (Some(l), Some(r), Some(u), Some(d)) => {
+                            normalize([(r - l) / (2.0 * h), (d - u) / (2.0 * h), -1.0])
+                        }
                         _ => [0.0; 3],
                     }
                 })
@@ -508,7 +570,9 @@ mod tests {
     /// and eye sockets, normals within about 50° of the view direction.
     fn face(w: usize) -> Plane<[f32; 3]> {
         let s = w as f32;
-        let g = |x: f32, y: f32, cx: f32, cy: f32, sx: f32, sy: f32| (-((x - cx) / sx).powi(2) - ((y - cy) / sy).powi(2)).exp();
+        let g = |x: f32, y: f32, cx: f32, cy: f32, sx: f32, sy: f32| {
+            (-((x - cx) / sx).powi(2) - ((y - cy) / sy).powi(2)).exp()
+        };
         normals_of(w, |x, y| {
             let (u, v) = (x / s - 0.5, y / s - 0.5);
             let e = 1.0 - (u / 0.45).powi(2) - (v / 0.5).powi(2);
@@ -595,10 +659,10 @@ mod tests {
                 }
             }
         }
-        for j in 0..9 {
-            for k in 0..9 {
+        for (j, row) in gram.iter().enumerate() {
+            for (k, &g) in row.iter().enumerate() {
                 let want = if j == k { 1.0 } else { 0.0 };
-                assert!((gram[j][k] - want).abs() < 1e-3, "⟨Y{j}, Y{k}⟩ = {}", gram[j][k]);
+                assert!((g - want).abs() < 1e-3, "⟨Y{j}, Y{k}⟩ = {g}");
             }
         }
     }
@@ -640,7 +704,12 @@ mod tests {
         let normal = face(128);
         let truth = side_light();
         // Albedo varies by ±15 % across the face, slowly.
-        let (grey, region) = render(&normal, &truth, |x, y| 160.0 * (1.0 + 0.15 * ((x + 0.5 * y) / 60.0).sin()), 0.0);
+        let (grey, region) = render(
+            &normal,
+            &truth,
+            |x, y| 160.0 * (1.0 + 0.15 * ((x + 0.5 * y) / 60.0).sin()),
+            0.0,
+        );
         let fit = fit_sh_lighting(&grey, &normal, &region, &ShFitParams::default()).unwrap();
         let err = worst_ratio_error(&fit.light, &truth, &normal, &region);
         assert!(cosine(&fit.light, &truth) > 0.99, "{:?} vs {truth:?}", fit.light);
@@ -660,7 +729,11 @@ mod tests {
             let err = worst_ratio_error(&fit.light, &truth, &normal, &region);
             assert!(cosine(&fit.light, &truth) > 0.98, "noise {noise}: {:?}", fit.light);
             assert!(err < 0.02 + 0.01 * noise, "noise {noise}: worst ratio error {err}");
-            assert!((fit.rms_residual - noise).abs() < 0.1 * noise + 0.5, "noise {noise}: rms {}", fit.rms_residual);
+            assert!(
+                (fit.rms_residual - noise).abs() < 0.1 * noise + 0.5,
+                "noise {noise}: rms {}",
+                fit.rms_residual
+            );
             last = err;
         }
         assert!(last > 0.0);
@@ -673,26 +746,42 @@ mod tests {
         let p = ShFitParams::default();
 
         let few = Plane::from_vec(32, 32, (0..32 * 32).map(|p| region.data[p] && p % 32 == 16).collect());
-        assert!(matches!(fit_sh_lighting(&grey, &normal, &few, &p), Err(ShFitError::TooFewSamples { .. })));
+        assert!(matches!(
+            fit_sh_lighting(&grey, &normal, &few, &p),
+            Err(ShFitError::TooFewSamples { .. })
+        ));
 
         let flat = normal.map(|_| [0.0, 0.0, -1.0]);
-        assert!(matches!(fit_sh_lighting(&grey, &flat, &region, &p), Err(ShFitError::NormalsTooUniform { .. })));
+        assert!(matches!(
+            fit_sh_lighting(&grey, &flat, &region, &p),
+            Err(ShFitError::NormalsTooUniform { .. })
+        ));
 
         let dark = grey.map(|_| 0.0);
-        assert!(matches!(fit_sh_lighting(&dark, &normal, &region, &p), Err(ShFitError::TooDark { .. })));
+        assert!(matches!(
+            fit_sh_lighting(&dark, &normal, &region, &p),
+            Err(ShFitError::TooDark { .. })
+        ));
 
         let mut nan = grey.clone();
         let inside = region.data.iter().position(|&r| r).unwrap();
         nan.data[inside] = f32::NAN;
         assert_eq!(
             fit_sh_lighting(&nan, &normal, &region, &p),
-            Err(ShFitError::NonFiniteIntensity { x: inside % 32, y: inside / 32 })
+            Err(ShFitError::NonFiniteIntensity {
+                x: inside % 32,
+                y: inside / 32
+            })
         );
 
         let small = Plane::filled(31, 32, true);
         assert_eq!(
             fit_sh_lighting(&grey, &normal, &small, &p),
-            Err(ShFitError::SizeMismatch { what: "region", got: (31, 32), expected: (32, 32) })
+            Err(ShFitError::SizeMismatch {
+                what: "region",
+                got: (31, 32),
+                expected: (32, 32)
+            })
         );
     }
 }

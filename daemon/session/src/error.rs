@@ -36,15 +36,18 @@ pub enum ScriptError {
     #[error("line {line}: expected the session header {HEADER_LINE}{}", if found.is_empty() { String::new() } else { format!(" ({found})") })]
     MissingHeader { line: usize, found: String },
     /// A header of another version.
-    #[error(
-        "line {line}: session format version {found} is not supported; this reader supports versions 1 and 2"
-    )]
+    #[error("line {line}: session format version {found} is not supported; this reader supports versions 1 and 2")]
     UnsupportedVersion { line: usize, found: String },
     /// A time earlier than the one before it.
     #[error(
         "line {line}: time {t} ms is earlier than {previous} ms, the time reached at line {previous_line}; times must never decrease"
     )]
-    TimeBackwards { line: usize, t: f64, previous: f64, previous_line: usize },
+    TimeBackwards {
+        line: usize,
+        t: f64,
+        previous: f64,
+        previous_line: usize,
+    },
     /// The file ends inside the stroke begun at `line`.
     #[error("line {line}: the stroke begun here never ends (the file ends inside it)")]
     UnterminatedStroke { line: usize },
@@ -58,7 +61,12 @@ pub enum ScriptError {
     },
     /// The photo named at `line` is not the one the script was made on.
     #[error("line {line}: the photo {} has sha256 {actual}, but the script says {expected}", path.display())]
-    PhotoHash { line: usize, path: PathBuf, expected: String, actual: String },
+    PhotoHash {
+        line: usize,
+        path: PathBuf,
+        expected: String,
+        actual: String,
+    },
 }
 
 impl ScriptError {
@@ -79,4 +87,3 @@ impl ScriptError {
         }
     }
 }
-

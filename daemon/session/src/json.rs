@@ -67,7 +67,9 @@ pub(crate) fn strict_json(text: &str) -> Result<Value, String> {
             let mut out = Map::new();
             while let Some(key) = map.next_key::<String>()? {
                 if out.contains_key(&key) {
-                    return Err(de::Error::custom(format_args!("the key `{key}` appears twice in one object")));
+                    return Err(de::Error::custom(format_args!(
+                        "the key `{key}` appears twice in one object"
+                    )));
                 }
                 let Strict(v) = map.next_value()?;
                 out.insert(key, v);
@@ -100,4 +102,3 @@ pub(crate) fn typed<T: for<'de> Deserialize<'de>>(what: &str, value: Value) -> R
 pub(crate) fn some_f64<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
     f64::deserialize(d).map(Some)
 }
-

@@ -23,7 +23,12 @@ pub struct ScriptReader<R> {
 
 impl<R: BufRead> ScriptReader<R> {
     pub fn new(reader: R) -> Self {
-        ScriptReader { lines: reader.lines(), line: 0, sequence: Sequence::new(), done: false }
+        ScriptReader {
+            lines: reader.lines(),
+            line: 0,
+            sequence: Sequence::new(),
+            done: false,
+        }
     }
 
     /// The order state after the records yielded so far.
@@ -42,7 +47,12 @@ impl<R: BufRead> ScriptReader<R> {
         loop {
             let text = match self.lines.next() {
                 None => return self.sequence.finish(self.line).err().map(Err),
-                Some(Err(source)) => return Some(Err(ScriptError::Stream { line: self.line + 1, source })),
+                Some(Err(source)) => {
+                    return Some(Err(ScriptError::Stream {
+                        line: self.line + 1,
+                        source,
+                    }));
+                }
                 Some(Ok(text)) => text,
             };
             self.line += 1;
@@ -50,7 +60,10 @@ impl<R: BufRead> ScriptReader<R> {
             let header_expected = !self.sequence.has_header();
             if text.trim_matches([' ', '\t']).is_empty() {
                 if header_expected {
-                    return Some(Err(ScriptError::MissingHeader { line, found: "found a blank line".into() }));
+                    return Some(Err(ScriptError::MissingHeader {
+                        line,
+                        found: "found a blank line".into(),
+                    }));
                 }
                 continue;
             }
@@ -72,7 +85,10 @@ fn header_error(text: &str, line: usize, error: ScriptError) -> ScriptError {
         && let Some(version) = o.get("version")
         && !version.as_u64().is_some_and(|v| READS.contains(&v))
     {
-        return ScriptError::UnsupportedVersion { line, found: version.to_string() };
+        return ScriptError::UnsupportedVersion {
+            line,
+            found: version.to_string(),
+        };
     }
     let found = match error {
         ScriptError::Syntax { message, .. } | ScriptError::Value { message, .. } => message,
@@ -113,12 +129,23 @@ pub fn parse(text: &str, base_dir: &Path) -> Result<SessionScript, ScriptError> 
         match record {
             Record::Header { .. } => {}
             Record::Photo { path, sha256 } => {
-                photo = Some(PhotoRef { path: base_dir.join(&path), sha256, written: path, line });
+                photo = Some(PhotoRef {
+                    path: base_dir.join(&path),
+                    sha256,
+                    written: path,
+                    line,
+                });
             }
             Record::Face(f) => face = f,
             Record::FaceBox(b) => face_box = Some(b),
             Record::StrokeBegin { t, tool, view } => {
-                open = Some(RecordedStroke { tool, view, t_begin: t, t_end: t, samples: Vec::new() });
+                open = Some(RecordedStroke {
+                    tool,
+                    view,
+                    t_begin: t,
+                    t_end: t,
+                    samples: Vec::new(),
+                });
                 event_lines.push(line);
             }
             Record::Sample(s) => open.as_mut().expect("checked: inside a stroke").samples.push(s),
@@ -133,14 +160,28 @@ pub fn parse(text: &str, base_dir: &Path) -> Result<SessionScript, ScriptError> 
                     .points
                     .iter()
                     .enumerate()
-                    .map(|(i, p)| PenSample { t_ms: compact_time(start, i), x: p.x, y: p.y, pressure: p.p.unwrap_or(1.0) })
+                    .map(|(i, p)| PenSample {
+                        t_ms: compact_time(start, i),
+                        x: p.x,
+                        y: p.y,
+                        pressure: p.p.unwrap_or(1.0),
+                    })
                     .collect();
                 let t_end = samples.last().expect("checked: at least one point").t_ms;
-                events.push(Event::Stroke(RecordedStroke { tool: s.tool, view: s.view, t_begin: start, t_end, samples }));
+                events.push(Event::Stroke(RecordedStroke {
+                    tool: s.tool,
+                    view: s.view,
+                    t_begin: start,
+                    t_end,
+                    samples,
+                }));
                 event_lines.push(line);
             }
             Record::View { view, t } => {
-                events.push(Event::View { t: t.unwrap_or(clock), view });
+                events.push(Event::View {
+                    t: t.unwrap_or(clock),
+                    view,
+                });
                 event_lines.push(line);
             }
             Record::Undo { t } => {
@@ -152,11 +193,17 @@ pub fn parse(text: &str, base_dir: &Path) -> Result<SessionScript, ScriptError> 
                 event_lines.push(line);
             }
             Record::Mouth { template, t } => {
-                events.push(Event::Mouth { t: t.unwrap_or(clock), template });
+                events.push(Event::Mouth {
+                    t: t.unwrap_or(clock),
+                    template,
+                });
                 event_lines.push(line);
             }
             Record::Ear { outlines, t } => {
-                events.push(Event::Ear { t: t.unwrap_or(clock), outlines });
+                events.push(Event::Ear {
+                    t: t.unwrap_or(clock),
+                    outlines,
+                });
                 event_lines.push(line);
             }
             Record::Exaggerate { t } => {
@@ -167,13 +214,22 @@ pub fn parse(text: &str, base_dir: &Path) -> Result<SessionScript, ScriptError> 
         clock = reader.sequence().clock();
     }
     let photo = photo.expect("checked: the reader refuses a script without a photo");
-    Ok(SessionScript { photo, face, face_box, events, event_lines })
+    Ok(SessionScript {
+        photo,
+        face,
+        face_box,
+        events,
+        event_lines,
+    })
 }
 
 /// Reads the script at `path`, parses it with the photo path relative to
 /// its directory, and checks that the photo is there with the right hash.
 pub fn read(path: &Path) -> Result<SessionScript, ScriptError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ScriptError::Io { path: path.to_owned(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| ScriptError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
     let base = path.parent().unwrap_or(Path::new(""));
     let script = parse(&text, base)?;
     script.photo.load()?;

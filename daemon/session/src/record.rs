@@ -12,7 +12,8 @@ use crate::json::{json_type, some_f64, strict_json, typed};
 use crate::{EarOutlines, PenSample, ScriptError, Tool, VERSION, View};
 
 /// The record types of the current version, by their JSON key.
-const RECORD_KEYS: &str = "photo, face, face_box, stroke_begin, sample, stroke_end, stroke, view, undo, redo, mouth, ear, exaggerate";
+const RECORD_KEYS: &str =
+    "photo, face, face_box, stroke_begin, sample, stroke_end, stroke, view, undo, redo, mouth, ear, exaggerate";
 
 /// One point of a compact stroke: `[x, y]` (pressure `None`, meaning 1) or
 /// `[x, y, p]`.
@@ -64,7 +65,10 @@ pub enum Record {
     /// `{"mouth":{"template":..,"t"?:..}}` (version 2); `None`: no template.
     Mouth { template: Option<String>, t: Option<f64> },
     /// `{"ear":{"outlines":..,"t"?:..}}` (version 2); `None`: no ear edit.
-    Ear { outlines: Option<EarOutlines>, t: Option<f64> },
+    Ear {
+        outlines: Option<EarOutlines>,
+        t: Option<f64>,
+    },
     /// `{"exaggerate":{"t"?:..}}` (version 2).
     Exaggerate { t: Option<f64> },
 }
@@ -129,7 +133,9 @@ impl Record {
                 if b.iter().all(|v| v.is_finite()) && b[2] > b[0] && b[3] > b[1] {
                     Ok(())
                 } else {
-                    Err(format!("face_box: {b:?} is not [x_min, y_min, x_max, y_max], finite, of positive size"))
+                    Err(format!(
+                        "face_box: {b:?} is not [x_min, y_min, x_max, y_max], finite, of positive size"
+                    ))
                 }
             }
             Record::Photo { path, sha256 } => {
@@ -140,17 +146,24 @@ impl Record {
                     return Err("photo: path contains a NUL character".into());
                 }
                 if sha256.len() != 64 || !sha256.bytes().all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b)) {
-                    return Err(format!("photo: sha256 must be 64 lowercase hexadecimal digits, found {sha256:?}"));
+                    return Err(format!(
+                        "photo: sha256 must be 64 lowercase hexadecimal digits, found {sha256:?}"
+                    ));
                 }
                 Ok(())
             }
             Record::StrokeBegin { t, .. } | Record::StrokeEnd { t } => check_time(self.kind(), *t),
-            Record::View { t, .. } | Record::Undo { t } | Record::Redo { t } | Record::Exaggerate { t } | Record::Mouth { t, .. } => {
-                check_optional_time(self.kind(), *t)
-            }
+            Record::View { t, .. }
+            | Record::Undo { t }
+            | Record::Redo { t }
+            | Record::Exaggerate { t }
+            | Record::Mouth { t, .. } => check_optional_time(self.kind(), *t),
             Record::Ear { outlines, t } => {
                 check_optional_time("ear", *t)?;
-                for (name, points) in outlines.iter().flat_map(|o| [("traced", &o.traced), ("redrawn", &o.redrawn)]) {
+                for (name, points) in outlines
+                    .iter()
+                    .flat_map(|o| [("traced", &o.traced), ("redrawn", &o.redrawn)])
+                {
                     for (i, p) in points.iter().enumerate() {
                         check_position(&format!("ear: {name} point {i}"), p[0], p[1])?;
                     }
@@ -187,7 +200,9 @@ fn check_time(what: &str, t: f64) -> Result<(), String> {
         return Err(format!("{what}: t is not finite"));
     }
     if t < 0.0 {
-        return Err(format!("{what}: t = {t} ms is negative (times count from the session's start)"));
+        return Err(format!(
+            "{what}: t = {t} ms is negative (times count from the session's start)"
+        ));
     }
     Ok(())
 }
@@ -225,7 +240,10 @@ fn from_object(mut object: Map<String, Value>) -> Result<Record, String> {
     }
     if keys.contains("caricshop") || keys.contains("version") {
         if keys.len() != 2 || !keys.contains("caricshop") || !keys.contains("version") {
-            return Err(format!("a header has exactly the keys `caricshop` and `version`, found {}", key_list()));
+            return Err(format!(
+                "a header has exactly the keys `caricshop` and `version`, found {}",
+                key_list()
+            ));
         }
         let caricshop = object.remove("caricshop").unwrap_or_default();
         if caricshop != Value::String("session".into()) {
@@ -236,7 +254,9 @@ fn from_object(mut object: Map<String, Value>) -> Result<Record, String> {
     }
     if keys.contains("view") {
         if let Some(other) = keys.iter().find(|k| *k != "view" && *k != "t") {
-            return Err(format!("a view record has the keys `view` and, optionally, `t`; found `{other}` too"));
+            return Err(format!(
+                "a view record has the keys `view` and, optionally, `t`; found `{other}` too"
+            ));
         }
         let view = typed::<View>("view", object.remove("view").unwrap_or_default())?;
         let t = match object.remove("t") {
@@ -258,28 +278,49 @@ fn from_object(mut object: Map<String, Value>) -> Result<Record, String> {
     Ok(match key.as_str() {
         "photo" => {
             let b: PhotoBody = typed("photo", body)?;
-            Record::Photo { path: b.path, sha256: b.sha256 }
+            Record::Photo {
+                path: b.path,
+                sha256: b.sha256,
+            }
         }
         "face" => Record::Face(typed("face", body)?),
         "face_box" => Record::FaceBox(typed("face_box", body)?),
         "stroke_begin" => {
             let b: BeginBody = typed("stroke_begin", body)?;
-            Record::StrokeBegin { t: b.t, tool: b.tool, view: b.view }
+            Record::StrokeBegin {
+                t: b.t,
+                tool: b.tool,
+                view: b.view,
+            }
         }
         "sample" => Record::Sample(typed("sample", body)?),
-        "stroke_end" => Record::StrokeEnd { t: typed::<EndBody>("stroke_end", body)?.t },
+        "stroke_end" => Record::StrokeEnd {
+            t: typed::<EndBody>("stroke_end", body)?.t,
+        },
         "stroke" => Record::Stroke(typed("stroke", body)?),
-        "undo" => Record::Undo { t: typed::<OptionalTime>("undo", body)?.t },
-        "redo" => Record::Redo { t: typed::<OptionalTime>("redo", body)?.t },
+        "undo" => Record::Undo {
+            t: typed::<OptionalTime>("undo", body)?.t,
+        },
+        "redo" => Record::Redo {
+            t: typed::<OptionalTime>("redo", body)?.t,
+        },
         "mouth" => {
             let b: MouthBody = typed("mouth", body)?;
-            Record::Mouth { template: b.template, t: b.t }
+            Record::Mouth {
+                template: b.template,
+                t: b.t,
+            }
         }
         "ear" => {
             let b: EarBody = typed("ear", body)?;
-            Record::Ear { outlines: b.outlines, t: b.t }
+            Record::Ear {
+                outlines: b.outlines,
+                t: b.t,
+            }
         }
-        "exaggerate" => Record::Exaggerate { t: typed::<OptionalTime>("exaggerate", body)?.t },
+        "exaggerate" => Record::Exaggerate {
+            t: typed::<OptionalTime>("exaggerate", body)?.t,
+        },
         "t" => return Err("a `t` alone is not a record".into()),
         other => {
             return Err(format!(
@@ -297,14 +338,23 @@ impl Serialize for Record {
                 m.serialize_entry("caricshop", "session")?;
                 m.serialize_entry("version", version)?;
             }
-            Record::Photo { path, sha256 } => {
-                m.serialize_entry("photo", &PhotoBody { path: path.clone(), sha256: sha256.clone() })?
-            }
+            Record::Photo { path, sha256 } => m.serialize_entry(
+                "photo",
+                &PhotoBody {
+                    path: path.clone(),
+                    sha256: sha256.clone(),
+                },
+            )?,
             Record::Face(face) => m.serialize_entry("face", face)?,
             Record::FaceBox(b) => m.serialize_entry("face_box", b)?,
-            Record::StrokeBegin { t, tool, view } => {
-                m.serialize_entry("stroke_begin", &BeginBody { t: *t, tool: *tool, view: *view })?
-            }
+            Record::StrokeBegin { t, tool, view } => m.serialize_entry(
+                "stroke_begin",
+                &BeginBody {
+                    t: *t,
+                    tool: *tool,
+                    view: *view,
+                },
+            )?,
             Record::Sample(sample) => m.serialize_entry("sample", sample)?,
             Record::StrokeEnd { t } => m.serialize_entry("stroke_end", &EndBody { t: *t })?,
             Record::Stroke(stroke) => m.serialize_entry("stroke", stroke)?,
@@ -316,8 +366,20 @@ impl Serialize for Record {
             }
             Record::Undo { t } => m.serialize_entry("undo", &OptionalTime { t: *t })?,
             Record::Redo { t } => m.serialize_entry("redo", &OptionalTime { t: *t })?,
-            Record::Mouth { template, t } => m.serialize_entry("mouth", &MouthBody { template: template.clone(), t: *t })?,
-            Record::Ear { outlines, t } => m.serialize_entry("ear", &EarBody { outlines: outlines.clone(), t: *t })?,
+            Record::Mouth { template, t } => m.serialize_entry(
+                "mouth",
+                &MouthBody {
+                    template: template.clone(),
+                    t: *t,
+                },
+            )?,
+            Record::Ear { outlines, t } => m.serialize_entry(
+                "ear",
+                &EarBody {
+                    outlines: outlines.clone(),
+                    t: *t,
+                },
+            )?,
             Record::Exaggerate { t } => m.serialize_entry("exaggerate", &OptionalTime { t: *t })?,
         }
         m.end()
@@ -342,9 +404,20 @@ impl<'de> Deserialize<'de> for Point {
         // infinite and is refused by the check, with its point named.
         let v = Vec::<f64>::deserialize(d)?;
         match v[..] {
-            [x, y] => Ok(Point { x: x as f32, y: y as f32, p: None }),
-            [x, y, p] => Ok(Point { x: x as f32, y: y as f32, p: Some(p as f32) }),
-            _ => Err(de::Error::custom(format_args!("a point is [x, y] or [x, y, p], found {} numbers", v.len()))),
+            [x, y] => Ok(Point {
+                x: x as f32,
+                y: y as f32,
+                p: None,
+            }),
+            [x, y, p] => Ok(Point {
+                x: x as f32,
+                y: y as f32,
+                p: Some(p as f32),
+            }),
+            _ => Err(de::Error::custom(format_args!(
+                "a point is [x, y] or [x, y, p], found {} numbers",
+                v.len()
+            ))),
         }
     }
 }

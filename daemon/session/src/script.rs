@@ -106,7 +106,10 @@ impl Event {
     /// Whether the event changes the sketches, after which the caricature
     /// is brought up to date (FORMAT.md, "Exaggerate").
     pub fn is_sketch_edit(&self) -> bool {
-        matches!(self, Event::Stroke(_) | Event::View { .. } | Event::Undo { .. } | Event::Redo { .. })
+        matches!(
+            self,
+            Event::Stroke(_) | Event::View { .. } | Event::Undo { .. } | Event::Redo { .. }
+        )
     }
 }
 
@@ -151,22 +154,38 @@ impl SessionScript {
     pub fn to_records(&self) -> Vec<Record> {
         let mut out = vec![
             Record::Header { version: VERSION },
-            Record::Photo { path: self.photo.written.clone(), sha256: self.photo.sha256.clone() },
+            Record::Photo {
+                path: self.photo.written.clone(),
+                sha256: self.photo.sha256.clone(),
+            },
             Record::Face(self.face),
         ];
         out.extend(self.face_box.map(Record::FaceBox));
         for event in &self.events {
             match event {
                 Event::Stroke(s) => {
-                    out.push(Record::StrokeBegin { t: s.t_begin, tool: s.tool, view: s.view });
+                    out.push(Record::StrokeBegin {
+                        t: s.t_begin,
+                        tool: s.tool,
+                        view: s.view,
+                    });
                     out.extend(s.samples.iter().copied().map(Record::Sample));
                     out.push(Record::StrokeEnd { t: s.t_end });
                 }
-                Event::View { t, view } => out.push(Record::View { view: *view, t: Some(*t) }),
+                Event::View { t, view } => out.push(Record::View {
+                    view: *view,
+                    t: Some(*t),
+                }),
                 Event::Undo { t } => out.push(Record::Undo { t: Some(*t) }),
                 Event::Redo { t } => out.push(Record::Redo { t: Some(*t) }),
-                Event::Mouth { t, template } => out.push(Record::Mouth { template: template.clone(), t: Some(*t) }),
-                Event::Ear { t, outlines } => out.push(Record::Ear { outlines: outlines.clone(), t: Some(*t) }),
+                Event::Mouth { t, template } => out.push(Record::Mouth {
+                    template: template.clone(),
+                    t: Some(*t),
+                }),
+                Event::Ear { t, outlines } => out.push(Record::Ear {
+                    outlines: outlines.clone(),
+                    t: Some(*t),
+                }),
                 Event::Exaggerate { t } => out.push(Record::Exaggerate { t: Some(*t) }),
             }
         }
@@ -182,4 +201,3 @@ impl SessionScript {
         String::from_utf8(out).expect("JSON is UTF-8")
     }
 }
-

@@ -104,8 +104,14 @@ impl Sequence {
                     *self = next;
                     Ok(())
                 }
-                Record::Header { version } => Err(ScriptError::UnsupportedVersion { line, found: version.to_string() }),
-                _ => Err(ScriptError::MissingHeader { line, found: format!("found a `{kind}` record") }),
+                Record::Header { version } => Err(ScriptError::UnsupportedVersion {
+                    line,
+                    found: version.to_string(),
+                }),
+                _ => Err(ScriptError::MissingHeader {
+                    line,
+                    found: format!("found a `{kind}` record"),
+                }),
             };
         };
 
@@ -131,7 +137,9 @@ impl Sequence {
             Record::Header { .. } => return Err(order("a second header; the header is line 1 only".into())),
             _ if record.since_version() > version => {
                 let since = record.since_version();
-                return Err(order(format!("{kind} is a version-{since} record; this script's header says version {version}")));
+                return Err(order(format!(
+                    "{kind} is a version-{since} record; this script's header says version {version}"
+                )));
             }
             Record::Photo { .. } | Record::Face(_) | Record::FaceBox(_) => {
                 let seen = match record {
@@ -149,7 +157,9 @@ impl Sequence {
             }
             _ => {
                 if self.photo_line.is_none() {
-                    return Err(order(format!("{kind} before the photo line; the photo must come before any event")));
+                    return Err(order(format!(
+                        "{kind} before the photo line; the photo must come before any event"
+                    )));
                 }
                 next.first_event_line.get_or_insert(line);
             }
@@ -187,7 +197,10 @@ impl Sequence {
                     return Err(order("stroke_end outside a stroke (no stroke_begin before it)".into()));
                 };
                 if open.samples == 0 {
-                    return Err(order(format!("the stroke begun on line {} ends without any sample", open.line)));
+                    return Err(order(format!(
+                        "the stroke begun on line {} ends without any sample",
+                        open.line
+                    )));
                 }
                 advance(&mut next, *t)?;
             }
@@ -203,7 +216,11 @@ impl Sequence {
                 }
                 next.view = *view;
             }
-            Record::Undo { t } | Record::Redo { t } | Record::Mouth { t, .. } | Record::Ear { t, .. } | Record::Exaggerate { t } => {
+            Record::Undo { t }
+            | Record::Redo { t }
+            | Record::Mouth { t, .. }
+            | Record::Ear { t, .. }
+            | Record::Exaggerate { t } => {
                 if let Some(t) = t {
                     advance(&mut next, *t)?;
                 }
@@ -217,13 +234,19 @@ impl Sequence {
     /// stroke left open. `last_line` is the file's last line, for the errors.
     pub fn finish(&self, last_line: usize) -> Result<(), ScriptError> {
         if self.version.is_none() {
-            return Err(ScriptError::MissingHeader { line: last_line.max(1), found: "the file is empty".into() });
+            return Err(ScriptError::MissingHeader {
+                line: last_line.max(1),
+                found: "the file is empty".into(),
+            });
         }
         if let Some(open) = self.stroke {
             return Err(ScriptError::UnterminatedStroke { line: open.line });
         }
         if self.photo_line.is_none() {
-            return Err(ScriptError::Order { line: last_line, message: "the file ends without a photo line".into() });
+            return Err(ScriptError::Order {
+                line: last_line,
+                message: "the file ends without a photo line".into(),
+            });
         }
         Ok(())
     }

@@ -67,7 +67,11 @@ fn example_scripts_read_and_match_the_photo() {
         assert_eq!(s.photo.written, "../fixtures/obama.jpg", "{name}");
         assert_eq!(s.photo.sha256, OBAMA_SHA256, "{name}");
         assert_eq!(s.photo.line, 2, "{name}");
-        assert!(s.photo.path.ends_with("tests/scripts/../fixtures/obama.jpg"), "{name}: {:?}", s.photo.path);
+        assert!(
+            s.photo.path.ends_with("tests/scripts/../fixtures/obama.jpg"),
+            "{name}: {:?}",
+            s.photo.path
+        );
         assert_eq!(sha256_hex(&s.photo.load().unwrap()), OBAMA_SHA256);
         assert_eq!(s.face, 0, "{name}");
         assert_eq!(s.events.len(), s.event_lines.len());
@@ -76,7 +80,10 @@ fn example_scripts_read_and_match_the_photo() {
             assert_eq!(st.view, View::Front);
             // in the 910×1137 photo, on the face
             for p in &st.samples {
-                assert!((350.0..650.0).contains(&p.x) && (100.0..450.0).contains(&p.y), "{name}: {p:?}");
+                assert!(
+                    (350.0..650.0).contains(&p.x) && (100.0..450.0).contains(&p.y),
+                    "{name}: {p:?}"
+                );
                 assert!((0.0..=1.0).contains(&p.pressure));
             }
         }
@@ -88,7 +95,10 @@ fn widen_jaw_is_erase_draw_per_side_in_compact_time() {
     let s = example("obama_widen_jaw.jsonl");
     let st = strokes(&s);
     assert_eq!(s.events.len(), 4);
-    assert_eq!(st.iter().map(|s| s.tool).collect::<Vec<_>>(), [Tool::Erase, Tool::Draw, Tool::Erase, Tool::Draw]);
+    assert_eq!(
+        st.iter().map(|s| s.tool).collect::<Vec<_>>(),
+        [Tool::Erase, Tool::Draw, Tool::Erase, Tool::Draw]
+    );
     assert_eq!(s.event_lines, [4, 5, 6, 7]);
     // compact times: 10 ms after the previous event, 10 ms a point
     let mut clock = 0.0;
@@ -110,7 +120,10 @@ fn widen_jaw_is_erase_draw_per_side_in_compact_time() {
 fn raise_brows_draws_are_higher_and_closed() {
     let s = example("obama_raise_brows.jsonl");
     let st = strokes(&s);
-    assert_eq!(st.iter().map(|s| s.tool).collect::<Vec<_>>(), [Tool::Erase, Tool::Draw, Tool::Erase, Tool::Draw]);
+    assert_eq!(
+        st.iter().map(|s| s.tool).collect::<Vec<_>>(),
+        [Tool::Erase, Tool::Draw, Tool::Erase, Tool::Draw]
+    );
     for pair in st.chunks(2) {
         let mean_y = |s: &RecordedStroke| s.samples.iter().map(|p| p.y).sum::<f32>() / s.samples.len() as f32;
         let dy = mean_y(pair[0]) - mean_y(pair[1]);
@@ -209,7 +222,10 @@ fn written_scripts_read_back_to_the_same_events() {
 
 #[test]
 fn a_face_box_is_read_written_and_only_in_version_2() {
-    let s = parse_str(&script("{\"face\":1}\n{\"face_box\":[10,20.5,110,140]}\n{\"undo\":{}}\n")).unwrap();
+    let s = parse_str(&script(
+        "{\"face\":1}\n{\"face_box\":[10,20.5,110,140]}\n{\"undo\":{}}\n",
+    ))
+    .unwrap();
     assert_eq!((s.face, s.face_box), (1, Some([10.0, 20.5, 110.0, 140.0])));
     let again = parse_str(&s.to_jsonl()).unwrap();
     assert_eq!(again, s);
@@ -218,11 +234,27 @@ fn a_face_box_is_read_written_and_only_in_version_2() {
     let v1 = "{\"caricshop\":\"session\",\"version\":1}\n";
     let photo = format!("{{\"photo\":{{\"path\":\"p.jpg\",\"sha256\":\"{ZEROS}\"}}}}\n");
     assert_eq!(parse_str(&format!("{v1}{photo}{{\"face\":1}}\n")).unwrap().face, 1);
-    fails(&format!("{v1}{photo}{{\"face_box\":[0,0,1,1]}}\n"), 3, "face_box is a version-2 record");
-    fails(&script("{\"face_box\":[0,0,0,1]}\n"), 3, "not [x_min, y_min, x_max, y_max]");
+    fails(
+        &format!("{v1}{photo}{{\"face_box\":[0,0,1,1]}}\n"),
+        3,
+        "face_box is a version-2 record",
+    );
+    fails(
+        &script("{\"face_box\":[0,0,0,1]}\n"),
+        3,
+        "not [x_min, y_min, x_max, y_max]",
+    );
     fails(&script("{\"face_box\":[0,0,1]}\n"), 3, "face_box");
-    fails(&script("{\"face_box\":[0,0,1,1]}\n{\"face_box\":[0,0,1,1]}\n"), 4, "a second face_box line (the first is line 3)");
-    fails(&script("{\"undo\":{}}\n{\"face_box\":[0,0,1,1]}\n"), 4, "face_box must come before the first event (line 3)");
+    fails(
+        &script("{\"face_box\":[0,0,1,1]}\n{\"face_box\":[0,0,1,1]}\n"),
+        4,
+        "a second face_box line (the first is line 3)",
+    );
+    fails(
+        &script("{\"undo\":{}}\n{\"face_box\":[0,0,1,1]}\n"),
+        4,
+        "face_box must come before the first event (line 3)",
+    );
 }
 
 #[test]
@@ -232,13 +264,22 @@ fn mouths_ears_and_exaggerations_are_read_written_and_only_in_version_2() {
         "{{\"undo\":{{\"t\":5}}}}\n{{\"mouth\":{{\"template\":\"obama\"}}}}\n{ear}\n{{\"exaggerate\":{{}}}}\n{{\"mouth\":{{\"template\":null}}}}\n{{\"ear\":{{\"outlines\":null}}}}\n"
     ));
     let s = parse_str(&text).unwrap();
-    let outlines = EarOutlines { traced: vec![[1.0, 2.0], [3.0, 4.0]], redrawn: vec![[1.0, 2.5], [3.0, 4.5]] };
+    let outlines = EarOutlines {
+        traced: vec![[1.0, 2.0], [3.0, 4.0]],
+        redrawn: vec![[1.0, 2.5], [3.0, 4.5]],
+    };
     assert_eq!(
         s.events,
         [
             Event::Undo { t: 5.0 },
-            Event::Mouth { t: 5.0, template: Some("obama".into()) },
-            Event::Ear { t: 7.0, outlines: Some(outlines) },
+            Event::Mouth {
+                t: 5.0,
+                template: Some("obama".into())
+            },
+            Event::Ear {
+                t: 7.0,
+                outlines: Some(outlines)
+            },
             Event::Exaggerate { t: 7.0 },
             Event::Mouth { t: 7.0, template: None },
             Event::Ear { t: 7.0, outlines: None },
@@ -246,26 +287,47 @@ fn mouths_ears_and_exaggerations_are_read_written_and_only_in_version_2() {
     );
     assert_eq!(parse_str(&s.to_jsonl()).unwrap().events, s.events);
 
-    let v1 = format!("{{\"caricshop\":\"session\",\"version\":1}}\n{{\"photo\":{{\"path\":\"p.jpg\",\"sha256\":\"{ZEROS}\"}}}}\n");
+    let v1 = format!(
+        "{{\"caricshop\":\"session\",\"version\":1}}\n{{\"photo\":{{\"path\":\"p.jpg\",\"sha256\":\"{ZEROS}\"}}}}\n"
+    );
     for record in ["{\"mouth\":{\"template\":null}}", ear, "{\"exaggerate\":{}}"] {
         let kind = record[2..].split('"').next().unwrap();
-        fails(&format!("{v1}{record}\n"), 3, &format!("{kind} is a version-2 record; this script's header says version 1"));
-        let inside = script(&format!("{{\"stroke_begin\":{{\"t\":1,\"tool\":\"draw\",\"view\":\"front\"}}}}\n{record}\n"));
+        fails(
+            &format!("{v1}{record}\n"),
+            3,
+            &format!("{kind} is a version-2 record; this script's header says version 1"),
+        );
+        let inside = script(&format!(
+            "{{\"stroke_begin\":{{\"t\":1,\"tool\":\"draw\",\"view\":\"front\"}}}}\n{record}\n"
+        ));
         fails(&inside, 4, &format!("{kind} inside the stroke begun on line 3"));
     }
     fails(&script("{\"mouth\":{}}\n"), 3, "missing field `template`");
     fails(&script("{\"mouth\":{\"template\":3}}\n"), 3, "mouth");
     fails(&script("{\"ear\":{}}\n"), 3, "missing field `outlines`");
     fails(&script("{\"ear\":{\"outlines\":{\"traced\":[[1,2]]}}}\n"), 3, "redrawn");
-    fails(&script("{\"ear\":{\"outlines\":{\"traced\":[[1,2]],\"redrawn\":[[1e39,2]]}}}\n"), 3, "ear: redrawn point 0");
-    fails(&script("{\"ear\":{\"outlines\":null,\"side\":\"left\"}}\n"), 3, "unknown field `side`");
-    fails(&script("{\"undo\":{\"t\":9}}\n{\"exaggerate\":{\"t\":8}}\n"), 4, "time 8 ms is earlier than 9 ms");
+    fails(
+        &script("{\"ear\":{\"outlines\":{\"traced\":[[1,2]],\"redrawn\":[[1e39,2]]}}}\n"),
+        3,
+        "ear: redrawn point 0",
+    );
+    fails(
+        &script("{\"ear\":{\"outlines\":null,\"side\":\"left\"}}\n"),
+        3,
+        "unknown field `side`",
+    );
+    fails(
+        &script("{\"undo\":{\"t\":9}}\n{\"exaggerate\":{\"t\":8}}\n"),
+        4,
+        "time 8 ms is earlier than 9 ms",
+    );
 }
 
 #[test]
 fn the_caricature_is_brought_up_to_date_at_the_marks_or_after_every_sketch_edit() {
     let stroke = "{\"stroke\":{\"tool\":\"erase\",\"view\":\"front\",\"points\":[[1,2]]}}";
-    let edits = format!("{stroke}\n{{\"view\":\"side\"}}\n{{\"mouth\":{{\"template\":\"obama\"}}}}\n{{\"undo\":{{}}}}\n");
+    let edits =
+        format!("{stroke}\n{{\"view\":\"side\"}}\n{{\"mouth\":{{\"template\":\"obama\"}}}}\n{{\"undo\":{{}}}}\n");
     let after = |s: &SessionScript| s.steps().map(|(line, _, up)| (line, up)).collect::<Vec<_>>();
     // Unmarked: after each stroke, view, undo and redo, not after a mouth.
     let unmarked = parse_str(&script(&edits)).unwrap();
@@ -274,7 +336,10 @@ fn the_caricature_is_brought_up_to_date_at_the_marks_or_after_every_sketch_edit(
     // Marked (a journal's batches): only at the marks.
     let marked = parse_str(&script(&format!("{edits}{{\"exaggerate\":{{}}}}\n{{\"redo\":{{}}}}\n"))).unwrap();
     assert!(marked.marks_exaggerations());
-    assert_eq!(after(&marked), [(3, false), (4, false), (5, false), (6, false), (7, true), (8, false)]);
+    assert_eq!(
+        after(&marked),
+        [(3, false), (4, false), (5, false), (6, false), (7, true), (8, false)]
+    );
 }
 
 // --- what the format means -----------------------------------------------
@@ -292,16 +357,37 @@ fn implicit_times_follow_the_clock() {
     )))
     .unwrap();
     assert_eq!(s.face, 0, "face defaults to 0");
-    assert_eq!(s.events[0], Event::View { t: 0.0, view: View::Front });
+    assert_eq!(
+        s.events[0],
+        Event::View {
+            t: 0.0,
+            view: View::Front
+        }
+    );
     let Event::Stroke(a) = &s.events[1] else { panic!() };
     check_compact_times(a, 10.0);
-    assert_eq!(a.samples.iter().map(|p| p.pressure).collect::<Vec<_>>(), [1.0, 0.5, 1.0]);
+    assert_eq!(
+        a.samples.iter().map(|p| p.pressure).collect::<Vec<_>>(),
+        [1.0, 0.5, 1.0]
+    );
     assert_eq!(s.events[2], Event::Undo { t: 30.0 });
     assert_eq!(s.events[3], Event::Redo { t: 35.0 });
     let Event::Stroke(b) = &s.events[4] else { panic!() };
     check_compact_times(b, 40.0);
-    assert_eq!(s.events[5], Event::View { t: 55.5, view: View::Side });
-    assert_eq!(s.events[6], Event::View { t: 55.5, view: View::Front });
+    assert_eq!(
+        s.events[5],
+        Event::View {
+            t: 55.5,
+            view: View::Side
+        }
+    );
+    assert_eq!(
+        s.events[6],
+        Event::View {
+            t: 55.5,
+            view: View::Front
+        }
+    );
     assert_eq!(s.event_lines, [3, 4, 5, 6, 7, 8, 9]);
 }
 
@@ -317,38 +403,82 @@ fn blank_lines_and_crlf_are_accepted() {
 
 #[test]
 fn header_errors() {
-    fails("", 1, "expected the session header {\"caricshop\":\"session\",\"version\":2}");
+    fails(
+        "",
+        1,
+        "expected the session header {\"caricshop\":\"session\",\"version\":2}",
+    );
     fails(&format!("\n{HEADER_LINE}\n"), 1, "blank line");
-    fails(&format!("{{\"photo\":{{\"path\":\"p.jpg\",\"sha256\":\"{ZEROS}\"}}}}\n"), 1, "found a `photo` record");
+    fails(
+        &format!("{{\"photo\":{{\"path\":\"p.jpg\",\"sha256\":\"{ZEROS}\"}}}}\n"),
+        1,
+        "found a `photo` record",
+    );
     fails("{\"caricshop\":\"project\",\"version\":1}\n", 1, "must be \"session\"");
     fails("{\"caricshop\":\"session\"}\n", 1, "expected the session header");
-    fails("{\"caricshop\":\"session\",\"version\":1,\"x\":2}\n", 1, "expected the session header");
+    fails(
+        "{\"caricshop\":\"session\",\"version\":1,\"x\":2}\n",
+        1,
+        "expected the session header",
+    );
     fails("not json\n", 1, "expected the session header");
-    let e = fails("{\"caricshop\":\"session\",\"version\":4}\n", 1, "version 4 is not supported");
+    let e = fails(
+        "{\"caricshop\":\"session\",\"version\":4}\n",
+        1,
+        "version 4 is not supported",
+    );
     assert!(e.to_string().contains("supports versions 1 and 2"), "{e}");
     assert!(matches!(e, ScriptError::UnsupportedVersion { .. }));
     // a newer header may hold more: still a version message
-    fails("{\"caricshop\":\"session\",\"version\":3,\"created\":\"today\"}\n", 1, "version 3 is not supported");
-    fails("{\"caricshop\":\"session\",\"version\":1.5}\n", 1, "version 1.5 is not supported");
+    fails(
+        "{\"caricshop\":\"session\",\"version\":3,\"created\":\"today\"}\n",
+        1,
+        "version 3 is not supported",
+    );
+    fails(
+        "{\"caricshop\":\"session\",\"version\":1.5}\n",
+        1,
+        "version 1.5 is not supported",
+    );
     fails(&script(&format!("{HEADER_LINE}\n")), 3, "a second header");
 }
 
 #[test]
 fn syntax_errors() {
     fails(&script("// a comment\n"), 3, "not valid JSON");
-    fails(&script("{\"undo\":{}} {\"redo\":{}}\n"), 3, "not valid JSON: trailing characters");
+    fails(
+        &script("{\"undo\":{}} {\"redo\":{}}\n"),
+        3,
+        "not valid JSON: trailing characters",
+    );
     fails(&script("[1,2]\n"), 3, "a record is a JSON object, found an array");
     fails(&script("{}\n"), 3, "empty object");
     fails(&script("{\"scribble\":{}}\n"), 3, "unknown record type `scribble`");
-    fails(&script("{\"undo\":{},\"redo\":{}}\n"), 3, "one record per line, found `redo`, `undo`");
+    fails(
+        &script("{\"undo\":{},\"redo\":{}}\n"),
+        3,
+        "one record per line, found `redo`, `undo`",
+    );
     fails(&script("{\"undo\":{},\"t\":5}\n"), 3, "only for `view`");
     fails(&script("{\"t\":5}\n"), 3, "a `t` alone is not a record");
-    fails(&script("{\"view\":\"side\",\"tool\":\"draw\"}\n"), 3, "found `tool` too");
+    fails(
+        &script("{\"view\":\"side\",\"tool\":\"draw\"}\n"),
+        3,
+        "found `tool` too",
+    );
     fails(&script("{\"view\":\"top\"}\n"), 3, "view: unknown variant `top`");
     fails(&script("{\"undo\":{\"t\":null}}\n"), 3, "undo: invalid type: null");
     fails(&script("{\"undo\":{\"when\":1}}\n"), 3, "undo: unknown field `when`");
-    fails(&script("{\"undo\":{\"t\":1,\"t\":2}}\n"), 3, "the key `t` appears twice");
-    fails(&script("{\"undo\":{},\"undo\":{}}\n"), 3, "the key `undo` appears twice");
+    fails(
+        &script("{\"undo\":{\"t\":1,\"t\":2}}\n"),
+        3,
+        "the key `t` appears twice",
+    );
+    fails(
+        &script("{\"undo\":{},\"undo\":{}}\n"),
+        3,
+        "the key `undo` appears twice",
+    );
     fails(&script("{\"face\":0.0}\n"), 3, "face: invalid type: floating point");
     fails(&script("{\"face\":-1}\n"), 3, "face: invalid value");
     fails(
@@ -356,7 +486,11 @@ fn syntax_errors() {
         3,
         "unknown variant `pencil`",
     );
-    fails(&script("{\"stroke_begin\":{\"t\":0,\"tool\":\"draw\"}}\n"), 3, "stroke_begin: missing field `view`");
+    fails(
+        &script("{\"stroke_begin\":{\"t\":0,\"tool\":\"draw\"}}\n"),
+        3,
+        "stroke_begin: missing field `view`",
+    );
     let text = script(
         "{\"stroke_begin\":{\"t\":0,\"tool\":\"draw\",\"view\":\"front\"}}\n{\"sample\":{\"t\":1,\"x\":1,\"y\":2,\"q\":1}}\n",
     );
@@ -374,32 +508,56 @@ fn syntax_errors() {
         3,
         "found 4 numbers",
     );
-    fails(&script("{\"stroke\":{\"tool\":\"draw\",\"view\":\"front\",\"points\":[[1]]}}\n"), 3, "found 1 numbers");
+    fails(
+        &script("{\"stroke\":{\"tool\":\"draw\",\"view\":\"front\",\"points\":[[1]]}}\n"),
+        3,
+        "found 1 numbers",
+    );
     fails(
         &script("{\"stroke\":{\"tool\":\"draw\",\"view\":\"front\",\"points\":[[1,2]],\"width\":3}}\n"),
         3,
         "unknown field `width`",
     );
-    fails(&format!("{HEADER_LINE}\n{{\"photo\":{{\"path\":\"p.jpg\"}}}}\n"), 2, "photo: missing field `sha256`");
+    fails(
+        &format!("{HEADER_LINE}\n{{\"photo\":{{\"path\":\"p.jpg\"}}}}\n"),
+        2,
+        "photo: missing field `sha256`",
+    );
 }
 
 #[test]
 fn value_errors() {
     let begin = "{\"stroke_begin\":{\"t\":0,\"tool\":\"draw\",\"view\":\"front\"}}\n";
     let e = fails(
-        &script(&format!("{begin}{{\"sample\":{{\"t\":1,\"x\":1,\"y\":2,\"p\":1.5}}}}\n")),
+        &script(&format!(
+            "{begin}{{\"sample\":{{\"t\":1,\"x\":1,\"y\":2,\"p\":1.5}}}}\n"
+        )),
         4,
         "pressure p = 1.5 is outside 0..1",
     );
     assert!(matches!(e, ScriptError::Value { .. }));
-    fails(&script(&format!("{begin}{{\"sample\":{{\"t\":1,\"x\":1,\"y\":2,\"p\":-0.1}}}}\n")), 4, "outside 0..1");
+    fails(
+        &script(&format!(
+            "{begin}{{\"sample\":{{\"t\":1,\"x\":1,\"y\":2,\"p\":-0.1}}}}\n"
+        )),
+        4,
+        "outside 0..1",
+    );
     fails(
         &script("{\"stroke_begin\":{\"t\":-1,\"tool\":\"draw\",\"view\":\"front\"}}\n"),
         3,
         "t = -1 ms is negative",
     );
-    fails(&script("{\"view\":\"side\",\"t\":-0.5}\n"), 3, "view: t = -0.5 ms is negative");
-    fails(&script("{\"stroke\":{\"tool\":\"draw\",\"view\":\"front\",\"points\":[]}}\n"), 3, "at least one point");
+    fails(
+        &script("{\"view\":\"side\",\"t\":-0.5}\n"),
+        3,
+        "view: t = -0.5 ms is negative",
+    );
+    fails(
+        &script("{\"stroke\":{\"tool\":\"draw\",\"view\":\"front\",\"points\":[]}}\n"),
+        3,
+        "at least one point",
+    );
     fails(
         &script("{\"stroke\":{\"tool\":\"draw\",\"view\":\"front\",\"points\":[[1,2],[3,4,2]]}}\n"),
         3,
@@ -415,7 +573,11 @@ fn value_errors() {
         2,
         "64 lowercase hexadecimal digits",
     );
-    fails(&format!("{HEADER_LINE}\n{{\"photo\":{{\"path\":\"\",\"sha256\":\"{ZEROS}\"}}}}\n"), 2, "path is empty");
+    fails(
+        &format!("{HEADER_LINE}\n{{\"photo\":{{\"path\":\"\",\"sha256\":\"{ZEROS}\"}}}}\n"),
+        2,
+        "path is empty",
+    );
 }
 
 #[test]
@@ -425,34 +587,87 @@ fn order_errors() {
     let end = "{\"stroke_end\":{\"t\":2}}\n";
     let photo = format!("{{\"photo\":{{\"path\":\"p.jpg\",\"sha256\":\"{ZEROS}\"}}}}\n");
     // preamble
-    fails(&format!("{HEADER_LINE}\n{{\"undo\":{{}}}}\n{photo}"), 2, "undo before the photo line");
-    fails(&format!("{HEADER_LINE}\n{begin}"), 2, "stroke_begin before the photo line");
-    fails(&format!("{HEADER_LINE}\n{{\"face\":1}}\n"), 2, "the file ends without a photo line");
+    fails(
+        &format!("{HEADER_LINE}\n{{\"undo\":{{}}}}\n{photo}"),
+        2,
+        "undo before the photo line",
+    );
+    fails(
+        &format!("{HEADER_LINE}\n{begin}"),
+        2,
+        "stroke_begin before the photo line",
+    );
+    fails(
+        &format!("{HEADER_LINE}\n{{\"face\":1}}\n"),
+        2,
+        "the file ends without a photo line",
+    );
     fails(&format!("{HEADER_LINE}\n"), 1, "the file ends without a photo line");
     fails(&script(&photo), 3, "a second photo line (the first is line 2)");
-    fails(&script("{\"face\":0}\n{\"face\":1}\n"), 4, "a second face line (the first is line 3)");
-    fails(&script("{\"undo\":{}}\n{\"face\":1}\n"), 4, "face must come before the first event (line 3)");
+    fails(
+        &script("{\"face\":0}\n{\"face\":1}\n"),
+        4,
+        "a second face line (the first is line 3)",
+    );
+    fails(
+        &script("{\"undo\":{}}\n{\"face\":1}\n"),
+        4,
+        "face must come before the first event (line 3)",
+    );
     // strokes
     let e = fails(&script(&format!("\n\n\n\n{sample}")), 7, "sample outside a stroke");
-    assert_eq!(e.to_string(), "line 7: sample outside a stroke (no stroke_begin before it)");
+    assert_eq!(
+        e.to_string(),
+        "line 7: sample outside a stroke (no stroke_begin before it)"
+    );
     fails(&script(end), 3, "stroke_end outside a stroke");
-    fails(&script(&format!("{begin}{sample}{end}{sample}")), 6, "sample outside a stroke");
+    fails(
+        &script(&format!("{begin}{sample}{end}{sample}")),
+        6,
+        "sample outside a stroke",
+    );
     fails(
         &script(&format!("{begin}{sample}{begin}")),
         5,
         "stroke_begin inside the stroke begun on line 3; strokes do not nest",
     );
     fails(
-        &script(&format!("{begin}{{\"stroke\":{{\"tool\":\"draw\",\"view\":\"front\",\"points\":[[1,2]]}}}}\n")),
+        &script(&format!(
+            "{begin}{{\"stroke\":{{\"tool\":\"draw\",\"view\":\"front\",\"points\":[[1,2]]}}}}\n"
+        )),
         4,
         "stroke inside the stroke begun on line 3",
     );
-    fails(&script(&format!("{begin}{sample}{{\"view\":\"side\"}}\n")), 5, "view inside the stroke begun on line 3");
-    fails(&script(&format!("{begin}{{\"undo\":{{}}}}\n")), 4, "undo inside the stroke begun on line 3");
-    fails(&script(&format!("{begin}{{\"redo\":{{}}}}\n")), 4, "redo inside the stroke begun on line 3");
-    fails(&script(&format!("{begin}{{\"face\":0}}\n")), 4, "face inside the stroke begun on line 3");
-    fails(&script(&format!("{begin}{end}")), 4, "the stroke begun on line 3 ends without any sample");
-    let e = fails(&script(&format!("{begin}{sample}{sample}\n\n")), 3, "the stroke begun here never ends");
+    fails(
+        &script(&format!("{begin}{sample}{{\"view\":\"side\"}}\n")),
+        5,
+        "view inside the stroke begun on line 3",
+    );
+    fails(
+        &script(&format!("{begin}{{\"undo\":{{}}}}\n")),
+        4,
+        "undo inside the stroke begun on line 3",
+    );
+    fails(
+        &script(&format!("{begin}{{\"redo\":{{}}}}\n")),
+        4,
+        "redo inside the stroke begun on line 3",
+    );
+    fails(
+        &script(&format!("{begin}{{\"face\":0}}\n")),
+        4,
+        "face inside the stroke begun on line 3",
+    );
+    fails(
+        &script(&format!("{begin}{end}")),
+        4,
+        "the stroke begun on line 3 ends without any sample",
+    );
+    let e = fails(
+        &script(&format!("{begin}{sample}{sample}\n\n")),
+        3,
+        "the stroke begun here never ends",
+    );
     assert!(matches!(e, ScriptError::UnterminatedStroke { line: 3 }));
     // views
     fails(
@@ -477,10 +692,29 @@ fn time_errors() {
         5,
         "time 5.5 ms is earlier than 6 ms, the time reached at line 4",
     );
-    assert!(matches!(e, ScriptError::TimeBackwards { line: 5, previous_line: 4, .. }));
-    fails(&script(&format!("{}{}", begin(5.0), sample(4.0))), 4, "earlier than 5 ms");
-    fails(&script(&format!("{}{}{}", begin(5.0), sample(6.0), end(5.0))), 5, "earlier than 6 ms");
-    fails(&script(&format!("{}{}{}{}", begin(5.0), sample(6.0), end(7.0), begin(6.5))), 6, "earlier than 7 ms");
+    assert!(matches!(
+        e,
+        ScriptError::TimeBackwards {
+            line: 5,
+            previous_line: 4,
+            ..
+        }
+    ));
+    fails(
+        &script(&format!("{}{}", begin(5.0), sample(4.0))),
+        4,
+        "earlier than 5 ms",
+    );
+    fails(
+        &script(&format!("{}{}{}", begin(5.0), sample(6.0), end(5.0))),
+        5,
+        "earlier than 6 ms",
+    );
+    fails(
+        &script(&format!("{}{}{}{}", begin(5.0), sample(6.0), end(7.0), begin(6.5))),
+        6,
+        "earlier than 7 ms",
+    );
     fails(
         &script("{\"undo\":{\"t\":20}}\n{\"view\":\"side\",\"t\":19}\n"),
         4,
@@ -539,9 +773,8 @@ fn read_checks_the_photo() {
     std::fs::write(dir.0.join("img/face.jpg"), b"not really a jpeg").unwrap();
     let good = sha256_hex(b"not really a jpeg");
     let write_script = |sha: &str, path: &str| {
-        let text = format!(
-            "{HEADER_LINE}\n{{\"photo\":{{\"path\":\"{path}\",\"sha256\":\"{sha}\"}}}}\n{{\"undo\":{{}}}}\n"
-        );
+        let text =
+            format!("{HEADER_LINE}\n{{\"photo\":{{\"path\":\"{path}\",\"sha256\":\"{sha}\"}}}}\n{{\"undo\":{{}}}}\n");
         std::fs::write(dir.0.join("s.jsonl"), text).unwrap();
     };
     write_script(&good, "img/face.jpg");
@@ -551,10 +784,14 @@ fn read_checks_the_photo() {
 
     write_script(ZEROS, "img/face.jpg");
     let e = read(&dir.0.join("s.jsonl")).unwrap_err();
-    assert!(matches!(&e, ScriptError::PhotoHash { line: 2, actual, .. } if *actual == good), "{e}");
+    assert!(
+        matches!(&e, ScriptError::PhotoHash { line: 2, actual, .. } if *actual == good),
+        "{e}"
+    );
     assert!(
         e.to_string().starts_with("line 2: the photo ")
-            && e.to_string().contains(&format!("has sha256 {good}, but the script says {ZEROS}")),
+            && e.to_string()
+                .contains(&format!("has sha256 {good}, but the script says {ZEROS}")),
         "{e}"
     );
 
@@ -567,7 +804,10 @@ fn read_checks_the_photo() {
     );
 
     let e = read(&dir.0.join("absent.jsonl")).unwrap_err();
-    assert!(matches!(e, ScriptError::Io { .. }) && e.to_string().contains("absent.jsonl"), "{e}");
+    assert!(
+        matches!(e, ScriptError::Io { .. }) && e.to_string().contains("absent.jsonl"),
+        "{e}"
+    );
 }
 
 // --- streaming -------------------------------------------------------------
@@ -588,20 +828,48 @@ fn reader_yields_numbered_records_and_stops_at_the_first_error() {
 
 #[test]
 fn writer_checks_and_resumes_a_journal() {
-    let photo = Record::Photo { path: "p.jpg".into(), sha256: ZEROS.into() };
+    let photo = Record::Photo {
+        path: "p.jpg".into(),
+        sha256: ZEROS.into(),
+    };
     let mut w = ScriptWriter::new(Vec::new()).unwrap();
     w.write(&photo).unwrap();
-    w.write(&Record::StrokeBegin { t: 10.0, tool: Tool::Draw, view: View::Front }).unwrap();
-    w.write(&Record::Sample(PenSample { t_ms: 11.0, x: 1.0, y: 2.0, pressure: 0.5 })).unwrap();
+    w.write(&Record::StrokeBegin {
+        t: 10.0,
+        tool: Tool::Draw,
+        view: View::Front,
+    })
+    .unwrap();
+    w.write(&Record::Sample(PenSample {
+        t_ms: 11.0,
+        x: 1.0,
+        y: 2.0,
+        pressure: 0.5,
+    }))
+    .unwrap();
     // refused records write nothing and change nothing
     let e = w.write(&Record::Undo { t: None }).unwrap_err();
     assert_eq!(
         e.to_string(),
         "line 5: undo inside the stroke begun on line 3; only sample and stroke_end may come before its stroke_end"
     );
-    let e = w.write(&Record::Sample(PenSample { t_ms: f64::NAN, x: 1.0, y: 2.0, pressure: 0.5 })).unwrap_err();
+    let e = w
+        .write(&Record::Sample(PenSample {
+            t_ms: f64::NAN,
+            x: 1.0,
+            y: 2.0,
+            pressure: 0.5,
+        }))
+        .unwrap_err();
     assert!(matches!(e, ScriptError::Value { line: 5, .. }), "{e}");
-    let e = w.write(&Record::Sample(PenSample { t_ms: 10.5, x: 1.0, y: 2.0, pressure: 0.5 })).unwrap_err();
+    let e = w
+        .write(&Record::Sample(PenSample {
+            t_ms: 10.5,
+            x: 1.0,
+            y: 2.0,
+            pressure: 0.5,
+        }))
+        .unwrap_err();
     assert!(matches!(e, ScriptError::TimeBackwards { line: 5, .. }), "{e}");
     assert_eq!(w.sequence().open_stroke(), Some(3));
     assert_eq!(w.sequence().clock(), 11.0);
@@ -616,13 +884,21 @@ fn writer_checks_and_resumes_a_journal() {
     let records: Vec<Record> = reader.by_ref().map(|r| r.unwrap().1).collect();
     assert_eq!(records.len(), 5);
     let mut w = ScriptWriter::resume(bytes.clone(), reader.into_sequence());
-    w.write(&Record::View { view: View::Side, t: None }).unwrap();
+    w.write(&Record::View {
+        view: View::Side,
+        t: None,
+    })
+    .unwrap();
     let e = w
         .write(&Record::Stroke(CompactStroke {
             tool: Tool::Draw,
             view: View::Front,
             t: None,
-            points: vec![Point { x: 0.0, y: 0.0, p: None }],
+            points: vec![Point {
+                x: 0.0,
+                y: 0.0,
+                p: None,
+            }],
         }))
         .unwrap_err();
     assert!(e.to_string().starts_with("line 7: a stroke in the front view"), "{e}");
@@ -630,7 +906,11 @@ fn writer_checks_and_resumes_a_journal() {
         tool: Tool::Erase,
         view: View::Side,
         t: None,
-        points: vec![Point { x: 0.0, y: 0.0, p: Some(0.2) }],
+        points: vec![Point {
+            x: 0.0,
+            y: 0.0,
+            p: Some(0.2),
+        }],
     }))
     .unwrap();
     let text = String::from_utf8(w.finish().unwrap()).unwrap();
@@ -638,7 +918,15 @@ fn writer_checks_and_resumes_a_journal() {
     assert_eq!(s.events.len(), 3);
     assert_eq!(s.event_lines, [3, 6, 7]);
     let Event::Stroke(last) = &s.events[2] else { panic!() };
-    assert_eq!(last.samples, [PenSample { t_ms: 22.0, x: 0.0, y: 0.0, pressure: 0.2 }]);
+    assert_eq!(
+        last.samples,
+        [PenSample {
+            t_ms: 22.0,
+            x: 0.0,
+            y: 0.0,
+            pressure: 0.2
+        }]
+    );
     // a writer cannot finish a script without a photo
     let w = ScriptWriter::new(Vec::new()).unwrap();
     assert!(w.finish().unwrap_err().to_string().contains("without a photo line"));
@@ -649,17 +937,32 @@ fn write_line_formats_every_record() {
     let records = [
         (Record::Header { version: 2 }, HEADER_LINE.to_string()),
         (
-            Record::Photo { path: "a/b.jpg".into(), sha256: ZEROS.into() },
+            Record::Photo {
+                path: "a/b.jpg".into(),
+                sha256: ZEROS.into(),
+            },
             format!("{{\"photo\":{{\"path\":\"a/b.jpg\",\"sha256\":\"{ZEROS}\"}}}}"),
         ),
         (Record::Face(3), "{\"face\":3}".into()),
-        (Record::FaceBox([1.0, 2.5, 30.0, 40.0]), "{\"face_box\":[1.0,2.5,30.0,40.0]}".into()),
         (
-            Record::StrokeBegin { t: 1.0, tool: Tool::Erase, view: View::Side },
+            Record::FaceBox([1.0, 2.5, 30.0, 40.0]),
+            "{\"face_box\":[1.0,2.5,30.0,40.0]}".into(),
+        ),
+        (
+            Record::StrokeBegin {
+                t: 1.0,
+                tool: Tool::Erase,
+                view: View::Side,
+            },
             "{\"stroke_begin\":{\"t\":1.0,\"tool\":\"erase\",\"view\":\"side\"}}".into(),
         ),
         (
-            Record::Sample(PenSample { t_ms: 1.5, x: -2.0, y: 3.25, pressure: 0.0 }),
+            Record::Sample(PenSample {
+                t_ms: 1.5,
+                x: -2.0,
+                y: 3.25,
+                pressure: 0.0,
+            }),
             "{\"sample\":{\"t\":1.5,\"x\":-2.0,\"y\":3.25,\"p\":0.0}}".into(),
         ),
         (Record::StrokeEnd { t: 2.0 }, "{\"stroke_end\":{\"t\":2.0}}".into()),
@@ -668,22 +971,68 @@ fn write_line_formats_every_record() {
                 tool: Tool::Draw,
                 view: View::Front,
                 t: Some(4.0),
-                points: vec![Point { x: 1.0, y: 2.0, p: None }, Point { x: 3.0, y: 4.0, p: Some(0.5) }],
+                points: vec![
+                    Point {
+                        x: 1.0,
+                        y: 2.0,
+                        p: None,
+                    },
+                    Point {
+                        x: 3.0,
+                        y: 4.0,
+                        p: Some(0.5),
+                    },
+                ],
             }),
-            "{\"stroke\":{\"tool\":\"draw\",\"view\":\"front\",\"t\":4.0,\"points\":[[1.0,2.0],[3.0,4.0,0.5]]}}"
-                .into(),
+            "{\"stroke\":{\"tool\":\"draw\",\"view\":\"front\",\"t\":4.0,\"points\":[[1.0,2.0],[3.0,4.0,0.5]]}}".into(),
         ),
-        (Record::View { view: View::Side, t: None }, "{\"view\":\"side\"}".into()),
-        (Record::View { view: View::Front, t: Some(9.0) }, "{\"view\":\"front\",\"t\":9.0}".into()),
+        (
+            Record::View {
+                view: View::Side,
+                t: None,
+            },
+            "{\"view\":\"side\"}".into(),
+        ),
+        (
+            Record::View {
+                view: View::Front,
+                t: Some(9.0),
+            },
+            "{\"view\":\"front\",\"t\":9.0}".into(),
+        ),
         (Record::Undo { t: None }, "{\"undo\":{}}".into()),
         (Record::Redo { t: Some(0.125) }, "{\"redo\":{\"t\":0.125}}".into()),
-        (Record::Mouth { template: Some("obama".into()), t: None }, "{\"mouth\":{\"template\":\"obama\"}}".into()),
-        (Record::Mouth { template: None, t: Some(3.0) }, "{\"mouth\":{\"template\":null,\"t\":3.0}}".into()),
         (
-            Record::Ear { outlines: Some(EarOutlines { traced: vec![[1.0, 2.0]], redrawn: vec![[3.5, 4.0]] }), t: None },
+            Record::Mouth {
+                template: Some("obama".into()),
+                t: None,
+            },
+            "{\"mouth\":{\"template\":\"obama\"}}".into(),
+        ),
+        (
+            Record::Mouth {
+                template: None,
+                t: Some(3.0),
+            },
+            "{\"mouth\":{\"template\":null,\"t\":3.0}}".into(),
+        ),
+        (
+            Record::Ear {
+                outlines: Some(EarOutlines {
+                    traced: vec![[1.0, 2.0]],
+                    redrawn: vec![[3.5, 4.0]],
+                }),
+                t: None,
+            },
             "{\"ear\":{\"outlines\":{\"traced\":[[1.0,2.0]],\"redrawn\":[[3.5,4.0]]}}}".into(),
         ),
-        (Record::Ear { outlines: None, t: Some(5.0) }, "{\"ear\":{\"outlines\":null,\"t\":5.0}}".into()),
+        (
+            Record::Ear {
+                outlines: None,
+                t: Some(5.0),
+            },
+            "{\"ear\":{\"outlines\":null,\"t\":5.0}}".into(),
+        ),
         (Record::Exaggerate { t: None }, "{\"exaggerate\":{}}".into()),
     ];
     for (record, line) in records {
@@ -706,5 +1055,11 @@ fn the_documented_example_parses() {
     let Event::Stroke(draw) = &s.events[1] else { panic!() };
     assert_eq!((draw.t_begin, draw.t_end, draw.samples.len()), (900.0, 912.0, 2));
     assert_eq!(s.events[2], Event::Undo { t: 912.0 });
-    assert_eq!(s.events[3], Event::View { t: 2000.0, view: View::Side });
+    assert_eq!(
+        s.events[3],
+        Event::View {
+            t: 2000.0,
+            view: View::Side
+        }
+    );
 }

@@ -14,7 +14,10 @@ pub struct ScriptWriter<W> {
 impl<W: Write> ScriptWriter<W> {
     /// Starts a script: writes the header line.
     pub fn new(writer: W) -> Result<Self, ScriptError> {
-        let mut w = ScriptWriter { writer, sequence: Sequence::new() };
+        let mut w = ScriptWriter {
+            writer,
+            sequence: Sequence::new(),
+        };
         w.write(&Record::Header { version: VERSION })?;
         Ok(w)
     }
@@ -50,7 +53,9 @@ impl<W: Write> ScriptWriter<W> {
     pub fn finish(mut self) -> Result<W, ScriptError> {
         self.sequence.finish(self.sequence.line)?;
         let line = self.sequence.line;
-        self.writer.flush().map_err(|source| ScriptError::Stream { line, source })?;
+        self.writer
+            .flush()
+            .map_err(|source| ScriptError::Stream { line, source })?;
         Ok(self.writer)
     }
 }

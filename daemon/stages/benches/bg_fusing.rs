@@ -30,7 +30,11 @@ fn main() {
         )
     };
     let mask = ellipse((960.0, 540.0), (190.0, 240.0));
-    let holes = [ellipse((890.0, 470.0), (35.0, 15.0)), ellipse((1030.0, 470.0), (35.0, 15.0)), ellipse((960.0, 660.0), (50.0, 12.0))];
+    let holes = [
+        ellipse((890.0, 470.0), (35.0, 15.0)),
+        ellipse((1030.0, 470.0), (35.0, 15.0)),
+        ellipse((960.0, 660.0), (50.0, 12.0)),
+    ];
     let keep_bg = Plane::from_vec(W, H, (0..W * H).map(|p| holes.iter().any(|h| h.data[p])).collect());
     let photo = |phase: f32, gain: f32| {
         Plane::from_vec(
@@ -57,7 +61,10 @@ fn main() {
     });
     let fused = bg_fusing(&fg, &mask, &bg, &keep_bg, &params).unwrap();
     let count = fused.foreground.data.iter().filter(|&&f| f).count();
-    println!("{W}×{H}, face mask of {} pixels, foreground chosen: {count} pixels\n", mask.data.iter().filter(|&&m| m).count());
+    println!(
+        "{W}×{H}, face mask of {} pixels, foreground chosen: {count} pixels\n",
+        mask.data.iter().filter(|&&m| m).count()
+    );
     println!("| bg_fusing, one thread | runs | median | p10 | p90 |\n|---|---:|---:|---:|---:|");
     println!("{}\n{}", t.row("wall clock", t.wall, 1), t.row("on CPU", t.cpu, 1));
 }

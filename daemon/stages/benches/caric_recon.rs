@@ -16,9 +16,9 @@ use std::time::Instant;
 use caric_geometry::{MinQuadWithFixed, bilaplacian, cotmatrix};
 use caric_imaging::{PhotoLimits, read_photo};
 use caric_stages::average_face::AverageFace;
+use caric_stages::caric_infer::Exaggeration;
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, FaceCaricNet, Flattener, SketchPoint, caricnet};
 use caric_stages::caric_recon::{CaricRecon, VertexTarget};
-use caric_stages::caric_infer::Exaggeration;
 use caric_stages::session::{Session, SessionEvent};
 use caric_stages::sketch::{SideView, Sketch, View, front_curves, side_curves, view_curves, view_vertices};
 use caric_stages::{CurveName, FaceFit, FaceTopology, ShapeRec, ShapeRecOptions};
@@ -60,7 +60,10 @@ fn main() {
     let lambda32: Vec<f32> = lambda.iter().map(|&l| l as f32).collect();
     let flattener = Flattener::new(&topo);
     let average = AverageFace::bundled(&topo).unwrap();
-    let context = Arc::new(CaricNetContext { flattener: Arc::new(Flattener::new(&topo)), average: Arc::new(average.clone()) });
+    let context = Arc::new(CaricNetContext {
+        flattener: Arc::new(Flattener::new(&topo)),
+        average: Arc::new(average.clone()),
+    });
     let net = CaricNet::load(&caricnet::default_path()).unwrap();
     let face_net = RefCell::new(FaceCaricNet::new(net, context, &fit.mesh.vtx2xyz, fit.frame));
     let net_lambda = RefCell::new(vec![1.0f64; fit.mesh.vtx2xyz.len()]);
@@ -68,26 +71,42 @@ fn main() {
     let sketch_points: Vec<SketchPoint> = view_curves(&topo.refined, View::Front)
         .iter()
         .flat_map(|(_, c)| c.vertices.clone())
-        .map(|v| SketchPoint { vtx: v, at: [fit.mesh.vtx2xyz[v][0], fit.mesh.vtx2xyz[v][1]] })
+        .map(|v| SketchPoint {
+            vtx: v,
+            at: [fit.mesh.vtx2xyz[v][0], fit.mesh.vtx2xyz[v][1]],
+        })
         .collect();
     let me = recon.exaggerate(&lambda).unwrap();
     // Front targets: the nose outline of M^e_c scaled 1.2 about its centre.
     let nose = &level.curve(CurveName::Nose).vertices;
     let c = nose.iter().map(|&v| DVec3::from(me[v])).sum::<DVec3>() / nose.len() as f64;
-    let front_targets: Vec<VertexTarget> =
-        nose.iter().map(|&v| VertexTarget { vtx: v, target: [c.x + 1.2 * (me[v][0] - c.x), c.y + 1.2 * (me[v][1] - c.y)] }).collect();
+    let front_targets: Vec<VertexTarget> = nose
+        .iter()
+        .map(|&v| VertexTarget {
+            vtx: v,
+            target: [c.x + 1.2 * (me[v][0] - c.x), c.y + 1.2 * (me[v][1] - c.y)],
+        })
+        .collect();
     let front = recon.deform(&me, View::Front, &front_targets).unwrap();
     // Side targets: the profile of the front-deformed mesh, the nose pulled
     // forward by up to 8 mm (the same bump: (λ − 1) / 0.5).
     let side_view = SideView { frame: fit.frame };
-    let profile = view_curves(level, View::Side).into_iter().find(|(k, _)| *k == "profile").unwrap().1.vertices;
+    let profile = view_curves(level, View::Side)
+        .into_iter()
+        .find(|(k, _)| *k == "profile")
+        .unwrap()
+        .1
+        .vertices;
     let pull = 8.0 * f64::from(fit.frame.scale);
     let side_targets: Vec<VertexTarget> = profile
         .iter()
         .map(|&v| {
             let p32 = front[v].map(|c| c as f32);
             let q = side_view.project(Vec3::from(p32));
-            VertexTarget { vtx: v, target: [f64::from(q.x) - pull * 2.0 * (lambda[v] - 1.0), f64::from(q.y)] }
+            VertexTarget {
+                vtx: v,
+                target: [f64::from(q.x) - pull * 2.0 * (lambda[v] - 1.0), f64::from(q.y)],
+            }
         })
         .collect();
     let mc = recon.deform(&front, View::Side, &side_targets).unwrap();
@@ -96,19 +115,30 @@ fn main() {
     // The typical strokes: the widen-jaw script's first erase and draw.
     let script = caric_session::read(&root.join("tests/scripts/obama_widen_jaw.jsonl")).unwrap();
     let events: Vec<SessionEvent> = script.events.iter().filter_map(SessionEvent::from_recorded).collect();
-    let (SessionEvent::Stroke { stroke: erase, .. }, SessionEvent::Stroke { stroke: draw, .. }) = (&events[0], &events[1]) else {
+    let (SessionEvent::Stroke { stroke: erase, .. }, SessionEvent::Stroke { stroke: draw, .. }) =
+        (&events[0], &events[1])
+    else {
         panic!("the script starts with an erase and a draw");
     };
     let fresh = Session::new(topo.clone(), fit.clone(), w, h, Exaggeration::NaiveDeform).unwrap();
     let fresh_sketch: Sketch = fresh.sketch(View::Front).clone();
     let mut erased_sketch = fresh_sketch.clone();
     erased_sketch.apply(erase).unwrap();
-    let erased_points = erased_sketch.curves().iter().map(|c| c.erased.iter().filter(|&&e| e).count()).sum::<usize>();
+    let erased_points = erased_sketch
+        .curves()
+        .iter()
+        .map(|c| c.erased.iter().filter(|&&e| e).count())
+        .sum::<usize>();
     erased_sketch.clone().apply(draw).unwrap();
     let mut rebase_front = fresh_sketch.clone();
     let mut rebase_side = fresh.sketch(View::Side).clone();
     let session = RefCell::new(fresh);
-    let cycle = [events[0].clone(), events[1].clone(), SessionEvent::Undo, SessionEvent::Undo];
+    let cycle = [
+        events[0].clone(),
+        events[1].clone(),
+        SessionEvent::Undo,
+        SessionEvent::Undo,
+    ];
     let mut draw_timings = Vec::new();
     {
         // Once through: the cycle applies and brings the session back to M0.
@@ -119,8 +149,16 @@ fn main() {
                 draw_timings.push(t);
             }
         }
-        let worst = s.mesh().iter().zip(&fit.mesh.vtx2xyz).map(|(p, q)| (0..3).map(|k| (p[k] - q[k]).abs()).fold(0.0, f32::max)).fold(0.0, f32::max);
-        assert!(worst < 1e-3, "erase + draw + undo + undo left the mesh {worst} px from M0");
+        let worst = s
+            .mesh()
+            .iter()
+            .zip(&fit.mesh.vtx2xyz)
+            .map(|(p, q)| (0..3).map(|k| (p[k] - q[k]).abs()).fold(0.0, f32::max))
+            .fold(0.0, f32::max);
+        assert!(
+            worst < 1e-3,
+            "erase + draw + undo + undo left the mesh {worst} px from M0"
+        );
     }
 
     println!(
@@ -146,12 +184,23 @@ fn main() {
     let a = bilaplacian(&cotmatrix(&x0, &tri2vtx)).unwrap();
     let known_front: Vec<usize> = ring.iter().chain(recon.handle_vertices(View::Front)).copied().collect();
     let mut steps: Vec<Step> = vec![
-        ("cotangent Laplacian + LᵀL", timed(|| drop(bilaplacian(&cotmatrix(&x0, &tri2vtx)).unwrap()))),
-        ("one factorization: ring fixed (exaggerate's)", timed(|| drop(MinQuadWithFixed::precompute(&a, &ring).unwrap()))),
-        ("one factorization: ring + front handles fixed", timed(|| drop(MinQuadWithFixed::precompute(&a, &known_front).unwrap()))),
+        (
+            "cotangent Laplacian + LᵀL",
+            timed(|| drop(bilaplacian(&cotmatrix(&x0, &tri2vtx)).unwrap())),
+        ),
+        (
+            "one factorization: ring fixed (exaggerate's)",
+            timed(|| drop(MinQuadWithFixed::precompute(&a, &ring).unwrap())),
+        ),
+        (
+            "one factorization: ring + front handles fixed",
+            timed(|| drop(MinQuadWithFixed::precompute(&a, &known_front).unwrap())),
+        ),
         (
             "**`CaricRecon::new`** (L, LᵀL, 3 factorizations)",
-            timed(|| drop(CaricRecon::new(&topo, &fit.mesh.vtx2xyz, &fit.frame, &front_handles, &side_handles).unwrap())),
+            timed(|| {
+                drop(CaricRecon::new(&topo, &fit.mesh.vtx2xyz, &fit.frame, &front_handles, &side_handles).unwrap())
+            }),
         ),
         (
             "**`Session::new`** (`CaricRecon::new` + curves + 2 sketches)",
@@ -162,8 +211,14 @@ fn main() {
                 ms(t)
             }),
         ),
-        ("flattening: `Flattener::new` (UV raster, 64²)", timed(|| drop(Flattener::new(&topo)))),
-        ("flattening: L_d, L_m of M0", timed(|| drop(flattener.laplacian_maps(&fit.mesh.vtx2xyz, &fit.frame)))),
+        (
+            "flattening: `Flattener::new` (UV raster, 64²)",
+            timed(|| drop(Flattener::new(&topo))),
+        ),
+        (
+            "flattening: L_d, L_m of M0",
+            timed(|| drop(flattener.laplacian_maps(&fit.mesh.vtx2xyz, &fit.frame))),
+        ),
     ];
     let results = time_round_robin(photo_rounds, &mut steps);
     print_table(&format!("Per photo, {photo_rounds} rounds"), &steps, &results);
@@ -173,16 +228,41 @@ fn main() {
     let mut steps: Vec<Step> = vec![
         (
             "flattening: S_d, S_m of the front sketch",
-            timed(|| drop(flattener.sketch_maps(View::Front, &sketch_points, &fit.mesh.vtx2xyz, &fit.frame, &average.refined))),
+            timed(|| {
+                drop(flattener.sketch_maps(
+                    View::Front,
+                    &sketch_points,
+                    &fit.mesh.vtx2xyz,
+                    &fit.frame,
+                    &average.refined,
+                ))
+            }),
         ),
-        ("flattening: λ map and back to vertices", timed(|| drop(flattener.sample(&flattener.flatten(&lambda32))))),
+        (
+            "flattening: λ map and back to vertices",
+            timed(|| drop(flattener.sample(&flattener.flatten(&lambda32)))),
+        ),
         (
             "**caricInfer: caricNet** (S maps + network + λ back to vertices)",
-            timed(|| face_net.borrow_mut().infer(View::Front, &sketch_points, &mut net_lambda.borrow_mut()).unwrap()),
+            timed(|| {
+                face_net
+                    .borrow_mut()
+                    .infer(View::Front, &sketch_points, &mut net_lambda.borrow_mut())
+                    .unwrap()
+            }),
         ),
-        ("caricRecon: `exaggerate` (λ bump on the nose)", timed(|| drop(recon.exaggerate(&lambda).unwrap()))),
-        ("caricRecon: `deform`, front view", timed(|| drop(recon.deform(&me, View::Front, &front_targets).unwrap()))),
-        ("caricRecon: `deform`, side view", timed(|| drop(recon.deform(&front, View::Side, &side_targets).unwrap()))),
+        (
+            "caricRecon: `exaggerate` (λ bump on the nose)",
+            timed(|| drop(recon.exaggerate(&lambda).unwrap())),
+        ),
+        (
+            "caricRecon: `deform`, front view",
+            timed(|| drop(recon.deform(&me, View::Front, &front_targets).unwrap())),
+        ),
+        (
+            "caricRecon: `deform`, side view",
+            timed(|| drop(recon.deform(&front, View::Side, &side_targets).unwrap())),
+        ),
         (
             "**caricRecon per event** (exaggerate + front + side)",
             timed(|| {
@@ -233,7 +313,11 @@ fn main() {
         ),
     ];
     let results = time_round_robin(rounds, &mut steps);
-    print_table(&format!("Per event, {rounds} rounds ({} events in the replay)", events.len()), &steps, &results);
+    print_table(
+        &format!("Per event, {rounds} rounds ({} events in the replay)", events.len()),
+        &steps,
+        &results,
+    );
     let t = draw_timings[0];
     println!(
         "`Session`'s own timings of one draw (a single sample): sketch {:.3} ms, caricInfer {:.4} ms, caricRecon {:.3} ms",

@@ -29,13 +29,33 @@ fn main() {
     let raw = lo.n.map(|v| [255.0 * (1.0 + 0.2 * v[0])]);
 
     let params = ReShadingParams::default();
-    let out = re_shading(&full.photo, &full.region, &full.n, &full.n_c, &full.face, &full.photo, &params).unwrap();
+    let out = re_shading(
+        &full.photo,
+        &full.region,
+        &full.n,
+        &full.n_c,
+        &full.face,
+        &full.photo,
+        &params,
+    )
+    .unwrap();
     let changed = out.alpha.data.iter().filter(|&&a| a != 1.0).count();
     let mut steps: Vec<Step<'_>> = vec![
         (
             "re_shading, 1920×1080, face 640×800",
             timed(|| {
-                black_box(re_shading(&full.photo, &full.region, &full.n, &full.n_c, &full.face, &full.photo, &params).unwrap());
+                black_box(
+                    re_shading(
+                        &full.photo,
+                        &full.region,
+                        &full.n,
+                        &full.n_c,
+                        &full.face,
+                        &full.photo,
+                        &params,
+                    )
+                    .unwrap(),
+                );
             }),
         ),
         (

@@ -25,10 +25,14 @@ const H: usize = 1080;
 
 fn main() {
     let rounds = std::env::args().skip(1).find_map(|a| a.parse().ok()).unwrap_or(40);
-    let photo = read_photo(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/obama.jpg"), PhotoLimits::default())
-        .unwrap();
+    let photo = read_photo(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/obama.jpg"),
+        PhotoLimits::default(),
+    )
+    .unwrap();
     // Output (960, 540) reads the face's centre, (492, 273), at half scale.
-    let dst_to_src = Affine2::from_translation(Vec2::new(492.0, 273.0)) * Affine2::from_scale(Vec2::splat(0.5))
+    let dst_to_src = Affine2::from_translation(Vec2::new(492.0, 273.0))
+        * Affine2::from_scale(Vec2::splat(0.5))
         * Affine2::from_translation(Vec2::new(-960.0, -540.0));
     let raw = warp_affine(&photo, dst_to_src, W, H, Border::Replicate);
     let data = raw.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
@@ -37,18 +41,28 @@ fn main() {
 
     let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
     let fit = sr.run(&rgb).unwrap().remove(0);
-    let lips: Vec<[f32; 2]> =
-        sr.topology().refined.curve(CurveName::LipsInner).vertices.iter().map(|&v| [fit.mesh.vtx2xyz[v][0], fit.mesh.vtx2xyz[v][1]]).collect();
+    let lips: Vec<[f32; 2]> = sr
+        .topology()
+        .refined
+        .curve(CurveName::LipsInner)
+        .vertices
+        .iter()
+        .map(|&v| [fit.mesh.vtx2xyz[v][0], fit.mesh.vtx2xyz[v][1]])
+        .collect();
     let cy = lips.iter().map(|p| p[1]).sum::<f32>() / lips.len() as f32;
     let opened: Vec<[f32; 2]> = lips.iter().map(|p| [p[0], cy + 3.0 * (p[1] - cy)]).collect();
     let closed: Vec<[f32; 2]> = lips.iter().map(|p| [p[0], cy]).collect();
     let template = MouthTemplate::bundled().into_iter().next().unwrap();
 
     // The face's left edge, as the silhouette's leftmost point.
-    let left = sr.topology().refined.curve(CurveName::Silhouette).vertices.iter().map(|&v| fit.mesh.vtx2xyz[v]).fold(
-        [f32::INFINITY, 0.0],
-        |a, p| if p[0] < a[0] { [p[0], p[1]] } else { a },
-    );
+    let left = sr
+        .topology()
+        .refined
+        .curve(CurveName::Silhouette)
+        .vertices
+        .iter()
+        .map(|&v| fit.mesh.vtx2xyz[v])
+        .fold([f32::INFINITY, 0.0], |a, p| if p[0] < a[0] { [p[0], p[1]] } else { a });
     let traced: Vec<[f32; 2]> = (0..16)
         .map(|k| (std::f32::consts::PI * (0.5 + k as f32 / 15.0)).sin_cos())
         .map(|(s, c)| [left[0] + 30.0 * c, left[1] + 50.0 * s])

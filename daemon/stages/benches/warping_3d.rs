@@ -13,9 +13,9 @@
 //! a dome in depth; M_c bulges the middle of the face out by up to ~25 px.
 
 use caric_imaging::{Border, Plane, warp_affine};
-use glam::Affine2;
 use caric_stages::FaceTopology;
 use caric_stages::warping_3d::{WarpOptions, Warping3d, visible_front_facing};
+use glam::Affine2;
 
 mod common;
 use common::{Step, print_table, time_round_robin, timed};
@@ -48,7 +48,15 @@ fn main() {
     let photo = Plane::from_vec(
         W,
         H,
-        (0..W * H).map(|i| [(i % W) as f32 % 256.0, (i / W) as f32 % 256.0, ((i % W + i / W) % 256) as f32]).collect(),
+        (0..W * H)
+            .map(|i| {
+                [
+                    (i % W) as f32 % 256.0,
+                    (i / W) as f32 % 256.0,
+                    ((i % W + i / W) % 256) as f32,
+                ]
+            })
+            .collect(),
     );
 
     let rgb = photo.to_rgb();
@@ -64,35 +72,60 @@ fn main() {
         tri2vtx.len()
     );
     for (cell, smooth_cell) in [(10.0, 4.0), (16.0, 16.0), (16.0, 4.0), (16.0, 2.0), (20.0, 4.0)] {
-        let options = WarpOptions { cell, smooth_cell, ..Default::default() };
+        let options = WarpOptions {
+            cell,
+            smooth_cell,
+            ..Default::default()
+        };
         let warp = Warping3d::new(W, H, &m, &tri2vtx, &anchors, &options).unwrap();
         let grid = warp.deform(&mc).unwrap();
         let (nx, ny) = ((W as f32 / cell).ceil() as usize, (H as f32 / cell).ceil() as usize);
         let mut steps: Vec<Step> = vec![
-            ("precompute: Warping3d::new (visibility + factorization)", timed(|| {
-                std::hint::black_box(Warping3d::new(W, H, &m, &tri2vtx, &anchors, &options).unwrap());
-            })),
-            ("per stroke: deform (ARAP solve, linear + 2 iterations)", timed(|| {
-                std::hint::black_box(warp.deform(&mc).unwrap());
-            })),
-            ("per stroke: resample at 1920×1080", timed(|| {
-                std::hint::black_box(grid.resample(&photo, W, H));
-            })),
-            ("per stroke: warp (deform + resample) = 3dWarping", timed(|| {
-                std::hint::black_box(warp.warp(&photo, &mc).unwrap());
-            })),
-            ("preview: deform for ½ scale + resample at 960×540", timed(|| {
-                std::hint::black_box(warp.deform_for(&mc, 0.5).unwrap().resample(&photo, W / 2, H / 2));
-            })),
+            (
+                "precompute: Warping3d::new (visibility + factorization)",
+                timed(|| {
+                    std::hint::black_box(Warping3d::new(W, H, &m, &tri2vtx, &anchors, &options).unwrap());
+                }),
+            ),
+            (
+                "per stroke: deform (ARAP solve, linear + 2 iterations)",
+                timed(|| {
+                    std::hint::black_box(warp.deform(&mc).unwrap());
+                }),
+            ),
+            (
+                "per stroke: resample at 1920×1080",
+                timed(|| {
+                    std::hint::black_box(grid.resample(&photo, W, H));
+                }),
+            ),
+            (
+                "per stroke: warp (deform + resample) = 3dWarping",
+                timed(|| {
+                    std::hint::black_box(warp.warp(&photo, &mc).unwrap());
+                }),
+            ),
+            (
+                "preview: deform for ½ scale + resample at 960×540",
+                timed(|| {
+                    std::hint::black_box(warp.deform_for(&mc, 0.5).unwrap().resample(&photo, W / 2, H / 2));
+                }),
+            ),
             // The same per-pixel work without a mesh, one thread: the
             // machine's load at the time, for comparing with cv2.remap.
-            ("calibration: warp_affine (identity, 1 thread) at 1920×1080", timed(|| {
-                std::hint::black_box(warp_affine(&rgb, Affine2::IDENTITY, W, H, Border::Replicate));
-            })),
+            (
+                "calibration: warp_affine (identity, 1 thread) at 1920×1080",
+                timed(|| {
+                    std::hint::black_box(warp_affine(&rgb, Affine2::IDENTITY, W, H, Border::Replicate));
+                }),
+            ),
         ];
         let results = time_round_robin(rounds, &mut steps);
         print_table(
-            &format!("cell {cell} px, smooth cell {smooth_cell} px: {nx}×{ny} cells, {} handles", warp.num_handles()),
+            &format!(
+                "cell {cell} px, smooth cell {smooth_cell} px: {nx}×{ny} cells, {} handles",
+                warp.num_handles()
+            ),
             &steps,
             &results,
         );

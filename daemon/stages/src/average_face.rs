@@ -49,9 +49,14 @@ impl AverageFace {
     pub fn from_json(text: &str, topology: &FaceTopology) -> Result<Self, String> {
         let file: AverageFaceFile = serde_json::from_str(text).map_err(|e| format!("models/average_face.json: {e}"))?;
         if file.format != FORMAT || file.vertices.len() != NUM_BASE_VERTICES {
-            return Err(format!("models/average_face.json: expected {FORMAT} with {NUM_BASE_VERTICES} vertices"));
+            return Err(format!(
+                "models/average_face.json: expected {FORMAT} with {NUM_BASE_VERTICES} vertices"
+            ));
         }
         let refined = topology.subdivision.smooth.apply(&file.vertices);
-        Ok(Self { base: file.vertices, refined })
+        Ok(Self {
+            base: file.vertices,
+            refined,
+        })
     }
 }

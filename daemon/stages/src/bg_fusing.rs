@@ -30,7 +30,11 @@ pub struct FusingParams {
 impl Default for FusingParams {
     /// A 1,100-px face's cut took 0.7 s at full resolution.
     fn default() -> Self {
-        Self { band: 0.08, seam_cost: 1.0, cut_size: 400 }
+        Self {
+            band: 0.08,
+            seam_cost: 1.0,
+            cut_size: 400,
+        }
     }
 }
 
@@ -47,7 +51,13 @@ pub struct Fused {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FusingError {
     #[error("{plane} is {got_width}×{got_height}, but the photo is {width}×{height}")]
-    SizeMismatch { plane: &'static str, got_width: usize, got_height: usize, width: usize, height: usize },
+    SizeMismatch {
+        plane: &'static str,
+        got_width: usize,
+        got_height: usize,
+        width: usize,
+        height: usize,
+    },
     #[error("the face mask is empty")]
     EmptyFace,
     #[error("band {band} and seam cost {seam_cost} must be finite and ≥ 0, the cut size {cut_size} ≥ 1")]
@@ -76,18 +86,46 @@ pub fn bg_fusing(
     params: &FusingParams,
 ) -> Result<Fused, FusingError> {
     let (w, h) = bg.size();
-    let sizes = [("fg", fg.size()), ("fg_mask", fg_mask.size()), ("keep_bg", keep_bg.size())];
+    let sizes = [
+        ("fg", fg.size()),
+        ("fg_mask", fg_mask.size()),
+        ("keep_bg", keep_bg.size()),
+    ];
     if let Some((plane, (got_width, got_height))) = sizes.into_iter().find(|&(_, got)| got != (w, h)) {
-        return Err(FusingError::SizeMismatch { plane, got_width, got_height, width: w, height: h });
+        return Err(FusingError::SizeMismatch {
+            plane,
+            got_width,
+            got_height,
+            width: w,
+            height: h,
+        });
     }
-    if !(params.band >= 0.0 && params.band.is_finite() && params.seam_cost >= 0.0 && params.seam_cost.is_finite() && params.cut_size >= 1) {
-        return Err(FusingError::InvalidParams { band: params.band, seam_cost: params.seam_cost, cut_size: params.cut_size });
+    if !(params.band >= 0.0
+        && params.band.is_finite()
+        && params.seam_cost >= 0.0
+        && params.seam_cost.is_finite()
+        && params.cut_size >= 1)
+    {
+        return Err(FusingError::InvalidParams {
+            band: params.band,
+            seam_cost: params.seam_cost,
+            cut_size: params.cut_size,
+        });
     }
     let area = fg_mask.data.iter().filter(|&&m| m).count();
-    let face = Plane::from_vec(w, h, fg_mask.data.iter().zip(&keep_bg.data).map(|(&m, &k)| m && !k).collect());
+    let face = Plane::from_vec(
+        w,
+        h,
+        fg_mask.data.iter().zip(&keep_bg.data).map(|(&m, &k)| m && !k).collect(),
+    );
     // The cut happens inside the face's box and a ring of one pixel.
     let (x0, y0, x1, y1) = bounding_box(&face).ok_or(FusingError::EmptyFace)?;
-    let (x0, y0, x1, y1) = (x0.saturating_sub(1), y0.saturating_sub(1), (x1 + 1).min(w), (y1 + 1).min(h));
+    let (x0, y0, x1, y1) = (
+        x0.saturating_sub(1),
+        y0.saturating_sub(1),
+        (x1 + 1).min(w),
+        (y1 + 1).min(h),
+    );
     let (bw, bh) = (x1 - x0, y1 - y0);
     // Per pixel of the box: inside the face, and |fg − bg| where fg is valid.
     let at = |i: usize| (y0 + i / bw) * w + x0 + i % bw;
@@ -95,7 +133,12 @@ pub fn bg_fusing(
     let diff: Vec<Option<f32>> = (0..bw * bh)
         .map(|i| {
             let p = at(i);
-            fg_mask.data[p].then(|| (0..3).map(|q| (fg.data[p][q] - bg.data[p][q]).powi(2)).sum::<f32>().sqrt())
+            fg_mask.data[p].then(|| {
+                (0..3)
+                    .map(|q| (fg.data[p][q] - bg.data[p][q]).powi(2))
+                    .sum::<f32>()
+                    .sqrt()
+            })
         })
         .collect();
     let band = (params.band * (area as f32).sqrt()).max(1.0);
@@ -118,14 +161,26 @@ pub fn bg_fusing(
             }
         }
         let cell_diff: Vec<Option<f32>> = sums.iter().map(|&(s, n)| (n > 0).then(|| s / n as f32)).collect();
-        let coarse = seam_cut(cw, ch, &cell_face, &cell_diff, band / k as f32, params.seam_cost, &vec![None; cw * ch])?;
+        let coarse = seam_cut(
+            cw,
+            ch,
+            &cell_face,
+            &cell_diff,
+            band / k as f32,
+            params.seam_cost,
+            &vec![None; cw * ch],
+        )?;
         // A cell is settled when its 3×3 neighbourhood is all on its side.
         let settled = |c: usize| {
             let (cx, cy) = ((c % cw) as isize, (c / cw) as isize);
             (-1..=1).all(|dy| {
                 (-1..=1).all(|dx| {
                     let (nx, ny) = (cx + dx, cy + dy);
-                    nx < 0 || ny < 0 || nx >= cw as isize || ny >= ch as isize || coarse[ny as usize * cw + nx as usize] == coarse[c]
+                    nx < 0
+                        || ny < 0
+                        || nx >= cw as isize
+                        || ny >= ch as isize
+                        || coarse[ny as usize * cw + nx as usize] == coarse[c]
                 })
             })
         };
@@ -143,7 +198,12 @@ pub fn bg_fusing(
     let src = Plane::from_vec(
         w,
         h,
-        fg.data.iter().zip(&bg.data).zip(&face.data).map(|((&f, &b), &valid)| if valid { f } else { b }).collect(),
+        fg.data
+            .iter()
+            .zip(&bg.data)
+            .zip(&face.data)
+            .map(|((&f, &b), &valid)| if valid { f } else { b })
+            .collect(),
     );
     let mut image = poisson_blend_coarse(bg, &src, &foreground, k);
     for c in image.data.iter_mut().flatten() {
@@ -157,7 +217,15 @@ pub fn bg_fusing(
 /// their given side, the rest by the cheapest seam, each edge costing
 /// `|fg − bg|(p) + |fg − bg|(q) + seam_cost` from `diff` (a pixel without a
 /// valid fg counts its neighbour's difference twice). True: the source side.
-fn seam_cut(w: usize, h: usize, face: &[bool], diff: &[Option<f32>], band: f32, seam_cost: f32, fixed: &[Option<bool>]) -> Result<Vec<bool>, FusingError> {
+fn seam_cut(
+    w: usize,
+    h: usize,
+    face: &[bool],
+    diff: &[Option<f32>],
+    band: f32,
+    seam_cost: f32,
+    fixed: &[Option<bool>],
+) -> Result<Vec<bool>, FusingError> {
     let depth = distance_inside(&Plane::from_vec(w, h, face.to_vec()));
     let edge = |a: usize, b: usize| {
         seam_cost
@@ -170,19 +238,35 @@ fn seam_cut(w: usize, h: usize, face: &[bool], diff: &[Option<f32>], band: f32, 
     // The side a pixel is held to, if any: fixed, outside the face (bg), or
     // deeper inside than the band (face).
     let pinned: Vec<Option<bool>> = (0..w * h)
-        .map(|i| fixed[i].or((!face[i]).then_some(false)).or((depth.data[i] > band).then_some(true)))
+        .map(|i| {
+            fixed[i]
+                .or((!face[i]).then_some(false))
+                .or((depth.data[i] > band).then_some(true))
+        })
         .collect();
     // A pinned pixel whose 4 neighbours are pinned to its side never borders
     // the cut: it is left out of the graph (no capacities), so the max-flow's
     // trees do not grow through the whole of the held regions.
     let neighbours = |i: usize| {
         let (x, y) = (i % w, i / w);
-        [(x > 0).then(|| i - 1), (x + 1 < w).then(|| i + 1), (y > 0).then(|| i - w), (y + 1 < h).then(|| i + w)]
+        [
+            (x > 0).then(|| i - 1),
+            (x + 1 < w).then(|| i + 1),
+            (y > 0).then(|| i - w),
+            (y + 1 < h).then(|| i + w),
+        ]
     };
-    let inert: Vec<bool> =
-        (0..w * h).map(|i| pinned[i].is_some() && neighbours(i).iter().flatten().all(|&n| pinned[n] == pinned[i])).collect();
+    let inert: Vec<bool> = (0..w * h)
+        .map(|i| pinned[i].is_some() && neighbours(i).iter().flatten().all(|&n| pinned[n] == pinned[i]))
+        .collect();
     let plane = |f: &dyn Fn(usize) -> f32| Plane::from_vec(w, h, (0..w * h).map(f).collect());
-    let terminal = |i: usize, side: bool| if !inert[i] && pinned[i] == Some(side) { f32::INFINITY } else { 0.0 };
+    let terminal = |i: usize, side: bool| {
+        if !inert[i] && pinned[i] == Some(side) {
+            f32::INFINITY
+        } else {
+            0.0
+        }
+    };
     let link = |a: usize, b: usize| if inert[a] || inert[b] { 0.0 } else { edge(a, b) };
     let source = plane(&|i| terminal(i, true));
     let sink = plane(&|i| terminal(i, false));
@@ -199,9 +283,18 @@ fn distance_inside(mask: &Plane<bool>) -> Plane<f32> {
     let (w, h) = (mask.width, mask.height);
     let mut d: Vec<f32> = mask.data.iter().map(|&m| if m { f32::INFINITY } else { 0.0 }).collect();
     let at = |d: &[f32], x: isize, y: isize| {
-        if x < 0 || y < 0 || x >= w as isize || y >= h as isize { 0.0 } else { d[y as usize * w + x as usize] }
+        if x < 0 || y < 0 || x >= w as isize || y >= h as isize {
+            0.0
+        } else {
+            d[y as usize * w + x as usize]
+        }
     };
-    let steps = [(-1, 0, 1.0), (0, -1, 1.0), (-1, -1, std::f32::consts::SQRT_2), (1, -1, std::f32::consts::SQRT_2)];
+    let steps = [
+        (-1, 0, 1.0),
+        (0, -1, 1.0),
+        (-1, -1, std::f32::consts::SQRT_2),
+        (1, -1, std::f32::consts::SQRT_2),
+    ];
     for forward in [true, false] {
         for j in 0..h {
             let y = if forward { j } else { h - 1 - j };
@@ -254,23 +347,41 @@ mod tests {
             (0..W * H)
                 .map(|p| {
                     let (x, y) = ((p % W) as f32, (p / W) as f32);
-                    [120.0 + 70.0 * (0.05 * x + phase).sin(), 90.0 + 0.5 * y, 160.0 + 50.0 * (0.04 * (x - y) - phase).cos()]
+                    [
+                        120.0 + 70.0 * (0.05 * x + phase).sin(),
+                        90.0 + 0.5 * y,
+                        160.0 + 50.0 * (0.04 * (x - y) - phase).cos(),
+                    ]
                 })
                 .collect(),
         )
     }
 
+    /// fg, mask, bg, eyes.
+    type Scene = (Plane<[f32; 3]>, Plane<bool>, Plane<[f32; 3]>, Plane<bool>);
+
     /// A face mask, two eyes to keep from bg, a bg and an fg that differs
     /// from it inside the face (brighter, and with other stripes).
-    fn scene() -> (Plane<[f32; 3]>, Plane<bool>, Plane<[f32; 3]>, Plane<bool>) {
+    fn scene() -> Scene {
         let mask = ellipse((110.0, 90.0), (60.0, 75.0));
-        let eyes = or(&ellipse((88.0, 75.0), (10.0, 6.0)), &ellipse((132.0, 75.0), (10.0, 6.0)));
+        let eyes = or(
+            &ellipse((88.0, 75.0), (10.0, 6.0)),
+            &ellipse((132.0, 75.0), (10.0, 6.0)),
+        );
         let bg = photo(0.0);
         let other = photo(1.3);
         let fg = Plane::from_vec(
             W,
             H,
-            (0..W * H).map(|p| if mask.data[p] { other.data[p].map(|c| c + 15.0) } else { [0.0; 3] }).collect(),
+            (0..W * H)
+                .map(|p| {
+                    if mask.data[p] {
+                        other.data[p].map(|c| c + 15.0)
+                    } else {
+                        [0.0; 3]
+                    }
+                })
+                .collect(),
         );
         (fg, mask, bg, eyes)
     }
@@ -289,7 +400,10 @@ mod tests {
         // The band is about 0.08·√area ≈ 9 px: the seam lies within it, so
         // the core of the face is foreground.
         let core = ellipse((110.0, 90.0), (45.0, 58.0));
-        let near_eyes = or(&ellipse((88.0, 75.0), (22.0, 18.0)), &ellipse((132.0, 75.0), (22.0, 18.0)));
+        let near_eyes = or(
+            &ellipse((88.0, 75.0), (22.0, 18.0)),
+            &ellipse((132.0, 75.0), (22.0, 18.0)),
+        );
         for p in 0..W * H {
             if core.data[p] && !near_eyes.data[p] {
                 assert!(fused.foreground.data[p], "core pixel {p} is not foreground");
@@ -302,14 +416,25 @@ mod tests {
         let (fg, mask, bg, eyes) = scene();
         let fused = bg_fusing(&fg, &mask, &bg, &eyes, &FusingParams::default()).unwrap();
         assert_eq!((fused.image.width, fused.image.height), (W, H));
-        assert!(fused.image.data.iter().flatten().all(|c| c.is_finite() && (0.0..=255.0).contains(c)));
+        assert!(
+            fused
+                .image
+                .data
+                .iter()
+                .flatten()
+                .all(|c| c.is_finite() && (0.0..=255.0).contains(c))
+        );
         let grown = ellipse((110.0, 90.0), (63.0, 78.0));
         for p in 0..W * H {
             if !grown.data[p] {
                 assert_eq!(fused.image.data[p], bg.data[p].map(|c| c.clamp(0.0, 255.0)));
             }
             if eyes.data[p] {
-                assert_eq!(fused.image.data[p], bg.data[p].map(|c| c.clamp(0.0, 255.0)), "an eye pixel changed");
+                assert_eq!(
+                    fused.image.data[p],
+                    bg.data[p].map(|c| c.clamp(0.0, 255.0)),
+                    "an eye pixel changed"
+                );
             }
         }
         // Inside the face the face's gradients were pasted: it is not bg.
@@ -323,7 +448,13 @@ mod tests {
         // As a render gives it: black wherever it is not valid (outside the
         // mask and in the eyes), which must not leak into the blend.
         let valid = |p: usize| mask.data[p] && !eyes.data[p];
-        let fg = Plane::from_vec(W, H, (0..W * H).map(|p| if valid(p) { bg.data[p] } else { [0.0; 3] }).collect());
+        let fg = Plane::from_vec(
+            W,
+            H,
+            (0..W * H)
+                .map(|p| if valid(p) { bg.data[p] } else { [0.0; 3] })
+                .collect(),
+        );
         for fg in [&bg, &fg] {
             let fused = bg_fusing(fg, &mask, &bg, &eyes, &FusingParams::default()).unwrap();
             for (a, b) in fused.image.data.iter().zip(&bg.data) {
@@ -344,12 +475,25 @@ mod tests {
         let ring = Plane::from_vec(
             W,
             H,
-            mask.data.iter().zip(&ellipse((110.0, 90.0), (56.0, 71.0)).data).map(|(&m, &inner)| m && !inner).collect(),
+            mask.data
+                .iter()
+                .zip(&ellipse((110.0, 90.0), (56.0, 71.0)).data)
+                .map(|(&m, &inner)| m && !inner)
+                .collect(),
         );
-        let fg = Plane::from_vec(W, H, (0..W * H).map(|p| if ring.data[p] { [255.0, 0.0, 0.0] } else { bg.data[p] }).collect());
+        let fg = Plane::from_vec(
+            W,
+            H,
+            (0..W * H)
+                .map(|p| if ring.data[p] { [255.0, 0.0, 0.0] } else { bg.data[p] })
+                .collect(),
+        );
         let fused = bg_fusing(&fg, &mask, &bg, &none, &FusingParams::default()).unwrap();
         for p in 0..W * H {
-            assert!(!(ring.data[p] && fused.foreground.data[p]), "ring pixel {p} is foreground");
+            assert!(
+                !(ring.data[p] && fused.foreground.data[p]),
+                "ring pixel {p} is foreground"
+            );
         }
         // With the ring cut away, fg = bg on the foreground: the result is bg.
         for (a, b) in fused.image.data.iter().zip(&bg.data) {
@@ -365,23 +509,54 @@ mod tests {
         let ring = Plane::from_vec(
             W,
             H,
-            mask.data.iter().zip(&ellipse((110.0, 90.0), (52.0, 67.0)).data).map(|(&m, &inner)| m && !inner).collect(),
+            mask.data
+                .iter()
+                .zip(&ellipse((110.0, 90.0), (52.0, 67.0)).data)
+                .map(|(&m, &inner)| m && !inner)
+                .collect(),
         );
-        let fg = Plane::from_vec(W, H, (0..W * H).map(|p| if ring.data[p] { [255.0, 0.0, 0.0] } else { bg.data[p] }).collect());
-        let coarse = FusingParams { cut_size: 50, ..FusingParams::default() };
+        let fg = Plane::from_vec(
+            W,
+            H,
+            (0..W * H)
+                .map(|p| if ring.data[p] { [255.0, 0.0, 0.0] } else { bg.data[p] })
+                .collect(),
+        );
+        let coarse = FusingParams {
+            cut_size: 50,
+            ..FusingParams::default()
+        };
         let fused = bg_fusing(&fg, &mask, &bg, &eyes, &coarse).unwrap();
         let full = bg_fusing(&fg, &mask, &bg, &eyes, &FusingParams::default()).unwrap();
         let count = |f: &Fused| f.foreground.data.iter().filter(|&&b| b).count() as f32;
-        assert!(count(&fused) > 0.8 * count(&full), "{} vs {} foreground pixels", count(&fused), count(&full));
+        assert!(
+            count(&fused) > 0.8 * count(&full),
+            "{} vs {} foreground pixels",
+            count(&fused),
+            count(&full)
+        );
         // The seam lies within a cell of where it would run: no foreground
         // deeper than 3 px into the ring, none outside the face.
         let inner = ellipse((110.0, 90.0), (55.0, 70.0));
         for p in 0..W * H {
             let fg_here = fused.foreground.data[p];
-            assert!(!(fg_here && ((ring.data[p] && !inner.data[p]) || !mask.data[p] || eyes.data[p])), "pixel {p}");
+            assert!(
+                !(fg_here && ((ring.data[p] && !inner.data[p]) || !mask.data[p] || eyes.data[p])),
+                "pixel {p}"
+            );
         }
-        let off: f32 = fused.image.data.iter().zip(&bg.data).map(|(a, b)| (0..3).map(|k| (a[k] - b[k].clamp(0.0, 255.0)).abs()).sum::<f32>()).sum();
-        assert!(off / (3 * W * H) as f32 <= 0.5, "mean difference from bg {}", off / (3 * W * H) as f32);
+        let off: f32 = fused
+            .image
+            .data
+            .iter()
+            .zip(&bg.data)
+            .map(|(a, b)| (0..3).map(|k| (a[k] - b[k].clamp(0.0, 255.0)).abs()).sum::<f32>())
+            .sum();
+        assert!(
+            off / (3 * W * H) as f32 <= 0.5,
+            "mean difference from bg {}",
+            off / (3 * W * H) as f32
+        );
     }
 
     #[test]
@@ -390,12 +565,27 @@ mod tests {
         let small = Plane::filled(3, 3, false);
         assert_eq!(
             bg_fusing(&fg, &small, &bg, &eyes, &FusingParams::default()).unwrap_err(),
-            FusingError::SizeMismatch { plane: "fg_mask", got_width: 3, got_height: 3, width: W, height: H }
+            FusingError::SizeMismatch {
+                plane: "fg_mask",
+                got_width: 3,
+                got_height: 3,
+                width: W,
+                height: H
+            }
         );
         let empty = mask.map(|_| false);
-        assert_eq!(bg_fusing(&fg, &empty, &bg, &eyes, &FusingParams::default()).unwrap_err(), FusingError::EmptyFace);
-        let bad = FusingParams { band: f32::NAN, ..FusingParams::default() };
-        assert!(matches!(bg_fusing(&fg, &mask, &bg, &eyes, &bad).unwrap_err(), FusingError::InvalidParams { .. }));
+        assert_eq!(
+            bg_fusing(&fg, &empty, &bg, &eyes, &FusingParams::default()).unwrap_err(),
+            FusingError::EmptyFace
+        );
+        let bad = FusingParams {
+            band: f32::NAN,
+            ..FusingParams::default()
+        };
+        assert!(matches!(
+            bg_fusing(&fg, &mask, &bg, &eyes, &bad).unwrap_err(),
+            FusingError::InvalidParams { .. }
+        ));
     }
 
     #[test]

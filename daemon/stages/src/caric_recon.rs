@@ -89,7 +89,10 @@ impl CaricRecon {
             handles.dedup();
             handles.retain(|&v| v < n);
             let known: Vec<usize> = ring.iter().chain(&handles).copied().collect();
-            Ok(ViewSolve { solve: MinQuadWithFixed::precompute(&a, &known)?, handles })
+            Ok(ViewSolve {
+                solve: MinQuadWithFixed::precompute(&a, &known)?,
+                handles,
+            })
         };
         Ok(Self {
             exaggerate: MinQuadWithFixed::precompute(&a, &ring)?,
@@ -112,13 +115,19 @@ impl CaricRecon {
     /// coordinates of M0 scaled per vertex, anchors fixed.
     pub fn exaggerate(&self, lambda: &[f64]) -> Result<Vec<[f64; 3]>, CaricReconError> {
         if lambda.len() != self.num_vertices() {
-            return Err(CaricReconError::LambdaLength { got: lambda.len(), expected: self.num_vertices() });
+            return Err(CaricReconError::LambdaLength {
+                got: lambda.len(),
+                expected: self.num_vertices(),
+            });
         }
         if let Some((i, &v)) = lambda.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v > 0.0)) {
             return Err(CaricReconError::BadLambda(i, v));
         }
         let scaled: Vec<[f64; 3]> = self.delta0.iter().zip(lambda).map(|(d, &s)| d.map(|c| c * s)).collect();
-        let b: Vec<[f64; 3]> = laplacian_coordinates(&self.l, &scaled).into_iter().map(|v| v.map(|c| -c)).collect();
+        let b: Vec<[f64; 3]> = laplacian_coordinates(&self.l, &scaled)
+            .into_iter()
+            .map(|v| v.map(|c| -c))
+            .collect();
         Ok(self.exaggerate.solve(&b, &self.ring_xyz)?)
     }
 
@@ -137,7 +146,12 @@ impl CaricRecon {
     /// `M_c` from `me: #V×3` (M^e_c) and `targets` in `view`'s pixels.
     /// Handle vertices without a target keep their place in M^e_c; targets
     /// on other vertices are ignored.
-    pub fn deform(&self, me: &[[f64; 3]], view: View, targets: &[VertexTarget]) -> Result<Vec<[f64; 3]>, CaricReconError> {
+    pub fn deform(
+        &self,
+        me: &[[f64; 3]],
+        view: View,
+        targets: &[VertexTarget],
+    ) -> Result<Vec<[f64; 3]>, CaricReconError> {
         let vs = self.view(view);
         // Work where the view's two coordinates are separate unknowns: the
         // photo frame for the front, the face's own axes for the side.

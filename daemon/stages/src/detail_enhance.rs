@@ -57,10 +57,18 @@ impl DetailNet {
     /// output `residual` 1×3×128×128, both RGB 0–255 channel-first. A
     /// missing, corrupt or wrong-shaped file is an error naming it.
     pub fn load(path: &Path) -> Result<Self, OnnxError> {
-        let bytes = std::fs::read(path)
-            .map_err(|e| OnnxError::Model { model: path.display().to_string(), msg: format!("cannot read: {e}") })?;
-        let inputs = [TensorSpec { name: "patch", shape: &[1, 3, P, P] }];
-        let outputs = [TensorSpec { name: "residual", shape: &[1, 3, P, P] }];
+        let bytes = std::fs::read(path).map_err(|e| OnnxError::Model {
+            model: path.display().to_string(),
+            msg: format!("cannot read: {e}"),
+        })?;
+        let inputs = [TensorSpec {
+            name: "patch",
+            shape: &[1, 3, P, P],
+        }];
+        let outputs = [TensorSpec {
+            name: "residual",
+            shape: &[1, 3, P, P],
+        }];
         let name = path.display().to_string();
         let sessions = (0..rayon::current_num_threads().max(1))
             .map(|_| OnnxModel::load(&name, &bytes, &inputs, &outputs).map(Mutex::new))
@@ -91,7 +99,10 @@ fn enhance_with(
 ) -> Result<Plane<[f32; 3]>, DetailEnhanceError> {
     let (w, h) = image.size();
     if mask.size() != (w, h) {
-        return Err(DetailEnhanceError::SizeMismatch { image: [w, h], mask: [mask.width, mask.height] });
+        return Err(DetailEnhanceError::SizeMismatch {
+            image: [w, h],
+            mask: [mask.width, mask.height],
+        });
     }
     let origins = patch_origins(mask);
     if origins.is_empty() {
@@ -116,7 +127,11 @@ fn enhance_with(
     let data = (0..w * h)
         .map(|i| {
             let p = image.data[i];
-            if mask.data[i] && weight[i] > 0.0 { std::array::from_fn(|c| (p[c] + acc[i][c] / weight[i]).clamp(0.0, 255.0)) } else { p }
+            if mask.data[i] && weight[i] > 0.0 {
+                std::array::from_fn(|c| (p[c] + acc[i][c] / weight[i]).clamp(0.0, 255.0))
+            } else {
+                p
+            }
         })
         .collect();
     Ok(Plane::from_vec(w, h, data))
@@ -127,11 +142,17 @@ fn enhance_with(
 /// A patch of the box that holds no pixel of the mask (a corner of an
 /// oval face's box) is left out: only the mask's pixels take residuals.
 pub fn patch_origins(mask: &Plane<bool>) -> Vec<[usize; 2]> {
-    let Some([cols, rows]) = tiles(mask, PATCH - OVERLAP) else { return Vec::new() };
-    let touches = |at: [usize; 2]| {
-        (at[1]..(at[1] + PATCH).min(mask.height)).any(|y| mask.data[y * mask.width + at[0]..][..PATCH.min(mask.width - at[0])].contains(&true))
+    let Some([cols, rows]) = tiles(mask, PATCH - OVERLAP) else {
+        return Vec::new();
     };
-    rows.iter().flat_map(|&y| cols.iter().map(move |&x| [x, y])).filter(|&at| touches(at)).collect()
+    let touches = |at: [usize; 2]| {
+        (at[1]..(at[1] + PATCH).min(mask.height))
+            .any(|y| mask.data[y * mask.width + at[0]..][..PATCH.min(mask.width - at[0])].contains(&true))
+    };
+    rows.iter()
+        .flat_map(|&y| cols.iter().map(move |&x| [x, y]))
+        .filter(|&at| touches(at))
+        .collect()
 }
 
 /// Blending weight at `t` px into a patch along one axis: a linear ramp over
@@ -201,7 +222,13 @@ const CROP_MARGIN: f32 = 16.0;
 /// `tri2vtx: #F×3`; the window is X's bounding box at I_d's scale plus a
 /// small margin. Unequal levels stand for skin stretched along one axis: I_b
 /// lacks more detail along it.
-pub fn training_pair(photo: &RgbImage, m2xy: &[[f32; 2]], x2xyz: &[[f32; 3]], tri2vtx: &[[usize; 3]], s: [f64; 2]) -> TrainingPair {
+pub fn training_pair(
+    photo: &RgbImage,
+    m2xy: &[[f32; 2]],
+    x2xyz: &[[f32; 3]],
+    tri2vtx: &[[usize; 3]],
+    s: [f64; 2],
+) -> TrainingPair {
     let s = s.map(|v| v as f32);
     let x2xyz = &x2xyz[..m2xy.len()];
     let bounds = |v: &mut dyn Iterator<Item = [f32; 2]>| {
@@ -214,7 +241,14 @@ pub fn training_pair(photo: &RgbImage, m2xy: &[[f32; 2]], x2xyz: &[[f32; 3]], tr
     let size = [photo.width() as f32, photo.height() as f32];
     let lo = [0, 1].map(|k| (mlo[k] - CROP_MARGIN).floor().clamp(0.0, size[k] - 1.0));
     let hi = [0, 1].map(|k| (mhi[k] + CROP_MARGIN).ceil().clamp(lo[k] + 1.0, size[k]));
-    let crop = imageops::crop_imm(photo, lo[0] as u32, lo[1] as u32, (hi[0] - lo[0]) as u32, (hi[1] - lo[1]) as u32).to_image();
+    let crop = imageops::crop_imm(
+        photo,
+        lo[0] as u32,
+        lo[1] as u32,
+        (hi[0] - lo[0]) as u32,
+        (hi[1] - lo[1]) as u32,
+    )
+    .to_image();
     let (cw, ch) = (crop.width() as f32, crop.height() as f32);
     let (dw, dh) = ((cw / s[0]).round().max(1.0), (ch / s[1]).round().max(1.0));
     // The triangle filter widens with the ratio: an area-weighted downsample.
@@ -223,8 +257,14 @@ pub fn training_pair(photo: &RgbImage, m2xy: &[[f32; 2]], x2xyz: &[[f32; 3]], tr
     let uv_small: Vec<[f32; 2]> = uv_full.iter().map(|p| [p[0] * dw / cw, p[1] * dh / ch]).collect();
     let [xlo, xhi] = bounds(&mut x2xyz.iter().map(|p| [p[0] / s[0], p[1] / s[1]]));
     let o = xlo.map(|v| v.floor() - PAIR_MARGIN);
-    let (w, h) = ((xhi[0].ceil() + PAIR_MARGIN - o[0]) as usize, (xhi[1].ceil() + PAIR_MARGIN - o[1]) as usize);
-    let at_small: Vec<[f32; 3]> = x2xyz.iter().map(|p| [p[0] / s[0] - o[0], p[1] / s[1] - o[1], p[2] / s[0]]).collect();
+    let (w, h) = (
+        (xhi[0].ceil() + PAIR_MARGIN - o[0]) as usize,
+        (xhi[1].ceil() + PAIR_MARGIN - o[1]) as usize,
+    );
+    let at_small: Vec<[f32; 3]> = x2xyz
+        .iter()
+        .map(|p| [p[0] / s[0] - o[0], p[1] / s[1] - o[1], p[2] / s[0]])
+        .collect();
     let b = render(&small, &uv_small, &at_small, tri2vtx, w, h);
     let k = (s[0].max(s[1]).ceil() as usize).max(2);
     let at_fine: Vec<[f32; 3]> = at_small.iter().map(|p| p.map(|c| c * k as f32)).collect();
@@ -249,7 +289,11 @@ pub fn training_pair(photo: &RgbImage, m2xy: &[[f32; 2]], x2xyz: &[[f32; 3]], tr
             if n > 0.0 { sum.map(|v| v / n) } else { b.color.data[i] }
         })
         .collect();
-    TrainingPair { blurry: b.color, sharp: Plane::from_vec(w, h, sharp), mask: b.mask }
+    TrainingPair {
+        blurry: b.color,
+        sharp: Plane::from_vec(w, h, sharp),
+        mask: b.mask,
+    }
 }
 
 #[cfg(test)]
@@ -258,11 +302,19 @@ mod tests {
 
     /// A `w × h` image with a pattern and a disc-shaped mask.
     fn scene(w: usize, h: usize, centre: [f32; 2], radius: f32) -> (Plane<[f32; 3]>, Plane<bool>) {
-        let img = Plane::from_vec(w, h, (0..w * h).map(|i| [(i % w) as f32 % 256.0, (i / w) as f32 % 256.0, 200.0]).collect());
+        let img = Plane::from_vec(
+            w,
+            h,
+            (0..w * h)
+                .map(|i| [(i % w) as f32 % 256.0, (i / w) as f32 % 256.0, 200.0])
+                .collect(),
+        );
         let mask = Plane::from_vec(
             w,
             h,
-            (0..w * h).map(|i| ((i % w) as f32 + 0.5 - centre[0]).hypot((i / w) as f32 + 0.5 - centre[1]) < radius).collect(),
+            (0..w * h)
+                .map(|i| ((i % w) as f32 + 0.5 - centre[0]).hypot((i / w) as f32 + 0.5 - centre[1]) < radius)
+                .collect(),
         );
         (img, mask)
     }
@@ -274,7 +326,10 @@ mod tests {
         assert_eq!((cols[0], *cols.last().unwrap() + PATCH), (100, 400), "{cols:?}");
         assert_eq!((rows[0], *rows.last().unwrap() + PATCH), (30, 330), "{rows:?}");
         for s in [&cols, &rows] {
-            assert!(s.windows(2).all(|p| p[1] > p[0] && p[1] - p[0] <= PATCH - OVERLAP), "{s:?}");
+            assert!(
+                s.windows(2).all(|p| p[1] > p[0] && p[1] - p[0] <= PATCH - OVERLAP),
+                "{s:?}"
+            );
         }
         // A small face near a corner of a small image: one patch, inside when it can be.
         let (_, corner) = scene(150, 100, [140.0, 10.0], 8.0);
@@ -287,8 +342,17 @@ mod tests {
         let (_, mask) = scene(1400, 1400, [700.0, 700.0], 600.0);
         let [cols, rows] = tiles(&mask, PATCH - OVERLAP).unwrap();
         let origins = patch_origins(&mask);
-        assert!(origins.len() < cols.len() * rows.len(), "{} of {}", origins.len(), cols.len() * rows.len());
-        let covered = |x: usize, y: usize| origins.iter().any(|o| (o[0]..o[0] + PATCH).contains(&x) && (o[1]..o[1] + PATCH).contains(&y));
+        assert!(
+            origins.len() < cols.len() * rows.len(),
+            "{} of {}",
+            origins.len(),
+            cols.len() * rows.len()
+        );
+        let covered = |x: usize, y: usize| {
+            origins
+                .iter()
+                .any(|o| (o[0]..o[0] + PATCH).contains(&x) && (o[1]..o[1] + PATCH).contains(&y))
+        };
         for y in (0..1400).step_by(7) {
             for x in (0..1400).step_by(7) {
                 assert!(!mask.data[y * 1400 + x] || covered(x, y), "({x}, {y})");
@@ -303,13 +367,23 @@ mod tests {
             let (img, mask) = scene(w, h, [w as f32 * 0.5, h as f32 * 0.45], w.min(h) as f32 * 0.4);
             let out = enhance_with(&img, &mask, |p| Ok(vec![10.0; p.len()])).unwrap();
             for i in 0..w * h {
-                let want = if mask.data[i] { img.data[i].map(|c| (c + 10.0).min(255.0)) } else { img.data[i] };
-                assert!((0..3).all(|c| (out.data[i][c] - want[c]).abs() < 1e-3), "{w}×{h} pixel {i}");
+                let want = if mask.data[i] {
+                    img.data[i].map(|c| (c + 10.0).min(255.0))
+                } else {
+                    img.data[i]
+                };
+                assert!(
+                    (0..3).all(|c| (out.data[i][c] - want[c]).abs() < 1e-3),
+                    "{w}×{h} pixel {i}"
+                );
             }
         }
         let (img, _) = scene(64, 64, [32.0, 32.0], 20.0);
         let small = Plane::filled(63, 64, false);
-        assert!(matches!(enhance_with(&img, &small, |p| Ok(p.to_vec())), Err(DetailEnhanceError::SizeMismatch { .. })));
+        assert!(matches!(
+            enhance_with(&img, &small, |p| Ok(p.to_vec())),
+            Err(DetailEnhanceError::SizeMismatch { .. })
+        ));
         // The ramps: symmetric, full weight past the overlap, never zero.
         assert!((0..PATCH).all(|t| ramp_weight(t) == ramp_weight(PATCH - 1 - t) && ramp_weight(t) > 0.0));
         assert!(ramp_weight(OVERLAP) == 1.0 && ramp_weight(0) < ramp_weight(OVERLAP / 2));

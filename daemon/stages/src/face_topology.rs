@@ -85,7 +85,12 @@ impl MeshLevel {
     }
 
     pub fn curve(&self, name: CurveName) -> &VertexCurve {
-        &self.curves.iter().find(|(n, _)| *n == name).expect("every curve is present").1
+        &self
+            .curves
+            .iter()
+            .find(|(n, _)| *n == name)
+            .expect("every curve is present")
+            .1
     }
 }
 
@@ -137,7 +142,10 @@ impl Skirt {
             tri2vtx.push([s1, s0, r0]);
             tri2vtx.push([s1, r0, r1]);
         }
-        Ok(Self { ring2vtx: outer, tri2vtx })
+        Ok(Self {
+            ring2vtx: outer,
+            tri2vtx,
+        })
     }
 }
 
@@ -186,13 +194,27 @@ impl FaceTopology {
     pub fn skirted_vtx2uv(&self) -> Vec<[f32; 2]> {
         let uv = &self.refined.vtx2uv;
         let ring = &self.skirt.ring2vtx;
-        let c = ring.iter().fold([0.0f32; 2], |a, &v| [a[0] + uv[v][0], a[1] + uv[v][1]]).map(|x| x / ring.len() as f32);
-        uv.iter().copied().chain(ring.iter().map(|&v| [c[0] + 1.1 * (uv[v][0] - c[0]), c[1] + 1.1 * (uv[v][1] - c[1])])).collect()
+        let c = ring
+            .iter()
+            .fold([0.0f32; 2], |a, &v| [a[0] + uv[v][0], a[1] + uv[v][1]])
+            .map(|x| x / ring.len() as f32);
+        uv.iter()
+            .copied()
+            .chain(
+                ring.iter()
+                    .map(|&v| [c[0] + 1.1 * (uv[v][0] - c[0]), c[1] + 1.1 * (uv[v][1] - c[1])]),
+            )
+            .collect()
     }
 
     /// Triangles of the skirted mesh (`#F'+2R × 3`).
     pub fn skirted_tri2vtx(&self) -> Vec<[usize; 3]> {
-        self.refined.tri2vtx.iter().chain(&self.skirt.tri2vtx).copied().collect()
+        self.refined
+            .tri2vtx
+            .iter()
+            .chain(&self.skirt.tri2vtx)
+            .copied()
+            .collect()
     }
 
     /// The topology bundled with this build.
@@ -208,16 +230,27 @@ impl FaceTopology {
         }
         let n = raw.num_vertices;
         if n != NUM_BASE_VERTICES || raw.uv.len() != n || raw.mirror.len() != n {
-            return Err(invalid(format!("expected {NUM_BASE_VERTICES} vertices, UVs and mirrors")));
+            return Err(invalid(format!(
+                "expected {NUM_BASE_VERTICES} vertices, UVs and mirrors"
+            )));
         }
         let in_range = |v: &usize| *v < n;
         let mut curves = Vec::new();
         for name in CurveName::ALL {
-            let c = raw.curves.get(name.key()).ok_or_else(|| invalid(format!("missing curve {}", name.key())))?;
+            let c = raw
+                .curves
+                .get(name.key())
+                .ok_or_else(|| invalid(format!("missing curve {}", name.key())))?;
             if c.vertices.len() < 2 || !c.vertices.iter().all(in_range) {
                 return Err(invalid(format!("curve {} has bad vertices", name.key())));
             }
-            curves.push((name, VertexCurve { closed: c.closed, vertices: c.vertices.clone() }));
+            curves.push((
+                name,
+                VertexCurve {
+                    closed: c.closed,
+                    vertices: c.vertices.clone(),
+                },
+            ));
         }
         if !raw.mirror.iter().all(in_range)
             || !raw.midline.chains.iter().flatten().all(in_range)
@@ -249,14 +282,34 @@ impl FaceTopology {
                 .curves
                 .iter()
                 .map(|(name, c)| {
-                    (*name, VertexCurve { closed: c.closed, vertices: subdivision.refine_polyline(&c.vertices, c.closed) })
+                    (
+                        *name,
+                        VertexCurve {
+                            closed: c.closed,
+                            vertices: subdivision.refine_polyline(&c.vertices, c.closed),
+                        },
+                    )
                 })
                 .collect(),
-            midline: base.midline.iter().map(|c| subdivision.refine_polyline(c, false)).collect(),
-            sets: base.sets.iter().map(|(k, s)| (k.clone(), subdivision.refine_set(s))).collect(),
+            midline: base
+                .midline
+                .iter()
+                .map(|c| subdivision.refine_polyline(c, false))
+                .collect(),
+            sets: base
+                .sets
+                .iter()
+                .map(|(k, s)| (k.clone(), subdivision.refine_set(s)))
+                .collect(),
         };
         let skirt = Skirt::new(&refined)?;
-        Ok(Self { base, refined, subdivision, mirror: raw.mirror, skirt })
+        Ok(Self {
+            base,
+            refined,
+            subdivision,
+            mirror: raw.mirror,
+            skirt,
+        })
     }
 }
 
@@ -271,12 +324,20 @@ mod tests {
         for level in [&topo.base, &topo.refined] {
             let n = level.num_vertices();
             let edges = EdgeTopology::new(&level.tri2vtx, n).expect("edge-manifold");
-            assert_eq!(euler_characteristic(n, &level.tri2vtx, &edges), -2, "disc with three holes");
+            assert_eq!(
+                euler_characteristic(n, &level.tri2vtx, &edges),
+                -2,
+                "disc with three holes"
+            );
             assert!(is_consistently_oriented(&level.tri2vtx));
             let mut sizes: Vec<usize> = boundary_loops(&level.tri2vtx, &edges).iter().map(Vec::len).collect();
             sizes.sort_unstable();
             let k = if n == NUM_BASE_VERTICES { 1 } else { 4 };
-            assert_eq!(sizes, vec![16 * k, 16 * k, 20 * k, 36 * k], "eyes, inner lips, outer ring");
+            assert_eq!(
+                sizes,
+                vec![16 * k, 16 * k, 20 * k, 36 * k],
+                "eyes, inner lips, outer ring"
+            );
             // Every vertex is used by a triangle.
             let mut used = vec![false; n];
             level.tri2vtx.iter().flatten().for_each(|&v| used[v] = true);
@@ -293,10 +354,17 @@ mod tests {
         let tris = topo.skirted_tri2vtx();
         assert_eq!(n, 6990 + 144);
         let edges = EdgeTopology::new(&tris, n).expect("edge-manifold");
-        assert_eq!(euler_characteristic(n, &tris, &edges), -2, "an annulus added changes nothing");
+        assert_eq!(
+            euler_characteristic(n, &tris, &edges),
+            -2,
+            "an annulus added changes nothing"
+        );
         assert!(is_consistently_oriented(&tris));
         let loops = boundary_loops(&tris, &edges);
-        let outer = loops.iter().find(|l| l.len() == 144 && l[0] >= 6990).expect("the ring is the new outer boundary");
+        let outer = loops
+            .iter()
+            .find(|l| l.len() == 144 && l[0] >= 6990)
+            .expect("the ring is the new outer boundary");
         assert!(outer.iter().all(|&v| v >= 6990));
         let mut sil = topo.skirt.ring2vtx.clone();
         sil.sort_unstable();
@@ -313,17 +381,38 @@ mod tests {
             // The base vertices, in order, then one new vertex per base edge per level.
             let k = base.vertices.len();
             let segments = if base.closed { k } else { k - 1 };
-            assert_eq!(fine.vertices.len(), segments * 4 + usize::from(!base.closed), "{}", name.key());
-            assert_eq!(fine.vertices.iter().step_by(4).copied().collect::<Vec<_>>(), base.vertices, "{}", name.key());
-            let pairs = if fine.closed { fine.vertices.len() } else { fine.vertices.len() - 1 };
+            assert_eq!(
+                fine.vertices.len(),
+                segments * 4 + usize::from(!base.closed),
+                "{}",
+                name.key()
+            );
+            assert_eq!(
+                fine.vertices.iter().step_by(4).copied().collect::<Vec<_>>(),
+                base.vertices,
+                "{}",
+                name.key()
+            );
+            let pairs = if fine.closed {
+                fine.vertices.len()
+            } else {
+                fine.vertices.len() - 1
+            };
             for i in 0..pairs {
                 let (a, b) = (fine.vertices[i], fine.vertices[(i + 1) % fine.vertices.len()]);
-                assert!(refined_edges.edge(a, b).is_some(), "{}: {a}-{b} is not an edge", name.key());
+                assert!(
+                    refined_edges.edge(a, b).is_some(),
+                    "{}: {a}-{b} is not an edge",
+                    name.key()
+                );
             }
         }
         for (set, base) in &topo.base.sets {
             let fine = &topo.refined.sets[set];
-            assert!(base.iter().all(|v| fine.binary_search(v).is_ok()), "{set} lost a vertex");
+            assert!(
+                base.iter().all(|v| fine.binary_search(v).is_ok()),
+                "{set} lost a vertex"
+            );
             assert!(fine.len() > base.len(), "{set} gained its edge vertices");
         }
         assert!(topo.refined.vtx2uv.iter().flatten().all(|&t| (0.0..=1.0).contains(&t)));

@@ -6,8 +6,8 @@
 //! only: it is applied to CIELAB's L*, a* and b* kept.
 
 use caric_imaging::lab::scale_luminance;
-use caric_imaging::{Border, Plane, sample_bilinear};
 use caric_imaging::sh_lighting::{ShFitError, ShFitParams, ShLight, fit_sh_lighting, sh_basis};
+use caric_imaging::{Border, Plane, sample_bilinear};
 use glam::Vec2;
 use rayon::prelude::*;
 
@@ -31,7 +31,11 @@ pub struct ReShadingParams {
 
 impl Default for ReShadingParams {
     fn default() -> Self {
-        Self { solve_side: 256, alpha_range: [0.5, 2.0], fit: ShFitParams::default() }
+        Self {
+            solve_side: 256,
+            alpha_range: [0.5, 2.0],
+            fit: ShFitParams::default(),
+        }
     }
 }
 
@@ -51,7 +55,11 @@ pub struct Reshaded {
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum ReShadingError {
     #[error("{what} is {got:?} pixels, but the image is {expected:?}")]
-    SizeMismatch { what: &'static str, got: (usize, usize), expected: (usize, usize) },
+    SizeMismatch {
+        what: &'static str,
+        got: (usize, usize),
+        expected: (usize, usize),
+    },
     #[error("the face mask is empty")]
     EmptyFace,
     #[error("estimating the lighting: {0}")]
@@ -94,9 +102,19 @@ pub fn re_shading(
     params: &ReShadingParams,
 ) -> Result<Reshaded, ReShadingError> {
     let (w, h) = image.size();
-    let sizes = [("region", region.size()), ("n", n.size()), ("n_c", n_c.size()), ("face", face.size()), ("photo", photo.size())];
+    let sizes = [
+        ("region", region.size()),
+        ("n", n.size()),
+        ("n_c", n_c.size()),
+        ("face", face.size()),
+        ("photo", photo.size()),
+    ];
     if let Some((what, got)) = sizes.into_iter().find(|&(_, got)| got != (w, h)) {
-        return Err(ReShadingError::SizeMismatch { what, got, expected: (w, h) });
+        return Err(ReShadingError::SizeMismatch {
+            what,
+            got,
+            expected: (w, h),
+        });
     }
     let (x0, y0, x1, y1) = bounding_box(face).ok_or(ReShadingError::EmptyFace)?;
     let side = (x1 - x0).max(y1 - y0);
@@ -134,20 +152,29 @@ pub fn re_shading(
         (clamp(origin), clamp(origin + (cells * k) as isize))
     };
     let ((cx0, cx1), (cy0, cy1)) = (span(lo.origin[0], wl, w), span(lo.origin[1], hl, h));
-    out.data.par_chunks_mut(w).zip(alpha.data.par_chunks_mut(w)).enumerate().for_each(|(y, (row, arow))| {
-        if (cy0..cy1).contains(&y) {
-            // Full-resolution pixel centres in low-resolution pixel units.
-            let v = (y as f32 + 0.5 - lo.origin[1] as f32) / k as f32;
-            for (x, a) in arow.iter_mut().enumerate().take(cx1).skip(cx0) {
-                let u = (x as f32 + 0.5 - lo.origin[0] as f32) / k as f32;
-                *a = sample_bilinear(&alpha_lo, Vec2::new(u, v), Border::Replicate);
+    out.data
+        .par_chunks_mut(w)
+        .zip(alpha.data.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(y, (row, arow))| {
+            if (cy0..cy1).contains(&y) {
+                // Full-resolution pixel centres in low-resolution pixel units.
+                let v = (y as f32 + 0.5 - lo.origin[1] as f32) / k as f32;
+                for (x, a) in arow.iter_mut().enumerate().take(cx1).skip(cx0) {
+                    let u = (x as f32 + 0.5 - lo.origin[0] as f32) / k as f32;
+                    *a = sample_bilinear(&alpha_lo, Vec2::new(u, v), Border::Replicate);
+                }
             }
-        }
-        for (px, &a) in row.iter_mut().zip(arow.iter()) {
-            *px = scale_luminance(*px, a.powf(GAMMA));
-        }
-    });
-    Ok(Reshaded { image: out, alpha, light, factor: k })
+            for (px, &a) in row.iter_mut().zip(arow.iter()) {
+                *px = scale_luminance(*px, a.powf(GAMMA));
+            }
+        });
+    Ok(Reshaded {
+        image: out,
+        alpha,
+        light,
+        factor: k,
+    })
 }
 
 /// The inputs on a grid of k×k blocks over the face's bounding box plus a
@@ -178,7 +205,13 @@ impl Downsampled {
         let (w, h) = (face.width as isize, face.height as isize);
         let origin = [x0 as isize - 2 * k as isize, y0 as isize - 2 * k as isize];
         let (wl, hl) = ((x1 - x0).div_ceil(k) + 4, (y1 - y0).div_ceil(k) + 4);
-        let off = Block { face: false, region: false, n: [0.0; 3], n_c: [0.0; 3], grey: 0.0 };
+        let off = Block {
+            face: false,
+            region: false,
+            n: [0.0; 3],
+            n_c: [0.0; 3],
+            grey: 0.0,
+        };
         let blocks: Vec<Block> = (0..wl * hl)
             .into_par_iter()
             .map(|b| {
@@ -204,7 +237,13 @@ impl Downsampled {
                 if !in_face {
                     return off;
                 }
-                Block { face: true, region: in_region, n: normalized(sn), n_c: normalized(snc), grey: sg / (k * k) as f32 }
+                Block {
+                    face: true,
+                    region: in_region,
+                    n: normalized(sn),
+                    n_c: normalized(snc),
+                    grey: sg / (k * k) as f32,
+                }
             })
             .collect();
         let blocks = Plane::from_vec(wl, hl, blocks);
@@ -231,7 +270,11 @@ struct Block {
 /// `v / |v|`, or zero for a zero (or non-finite) `v`.
 fn normalized(v: [f32; 3]) -> [f32; 3] {
     let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    if len > 0.0 && len.is_finite() { v.map(|c| c / len) } else { [0.0; 3] }
+    if len > 0.0 && len.is_finite() {
+        v.map(|c| c / len)
+    } else {
+        [0.0; 3]
+    }
 }
 
 /// `mask` eroded by its 3×3 neighbourhood (the image's outside counts as off).
@@ -240,7 +283,11 @@ fn erode(mask: &Plane<bool>) -> Plane<bool> {
     let data = (0..w * h)
         .map(|p| {
             let (x, y) = (p % w, p / w);
-            x > 0 && y > 0 && x + 1 < w && y + 1 < h && (y - 1..=y + 1).all(|yy| (x - 1..=x + 1).all(|xx| mask.data[yy * w + xx]))
+            x > 0
+                && y > 0
+                && x + 1 < w
+                && y + 1 < h
+                && (y - 1..=y + 1).all(|yy| (x - 1..=x + 1).all(|xx| mask.data[yy * w + xx]))
         })
         .collect();
     Plane::from_vec(w, h, data)
@@ -271,8 +318,17 @@ mod tests {
     }
 
     fn check_outputs(out: &Reshaded, face: &Plane<bool>, params: &ReShadingParams) {
-        assert_eq!((out.image.width, out.image.height, out.alpha.width, out.alpha.height), (W, H, W, H));
-        assert!(out.image.data.iter().flatten().all(|c| c.is_finite() && (0.0..=255.0).contains(c)));
+        assert_eq!(
+            (out.image.width, out.image.height, out.alpha.width, out.alpha.height),
+            (W, H, W, H)
+        );
+        assert!(
+            out.image
+                .data
+                .iter()
+                .flatten()
+                .all(|c| c.is_finite() && (0.0..=255.0).contains(c))
+        );
         let [lo, hi] = params.alpha_range;
         assert!(out.alpha.data.iter().all(|a| (lo..=hi).contains(a)));
         for p in 0..W * H {
@@ -286,7 +342,10 @@ mod tests {
     fn unchanged_normals_leave_the_image_unchanged() {
         let s = face_scene();
         for solve_side in [256, 50] {
-            let params = ReShadingParams { solve_side, ..Default::default() };
+            let params = ReShadingParams {
+                solve_side,
+                ..Default::default()
+            };
             let out = re_shading(&s.photo, &s.region, &s.n, &s.n, &s.face, &s.photo, &params).unwrap();
             check_outputs(&out, &s.face, &params);
             assert!(out.alpha.data.iter().all(|a| (a - 1.0).abs() < 1e-5));
@@ -299,7 +358,10 @@ mod tests {
     fn the_photos_lighting_is_recovered_and_alpha_is_one_on_the_boundary() {
         let s = face_scene();
         for (solve_side, factor) in [(256, 1), (45, 3)] {
-            let params = ReShadingParams { solve_side, ..Default::default() };
+            let params = ReShadingParams {
+                solve_side,
+                ..Default::default()
+            };
             let out = re_shading(&s.photo, &s.region, &s.n, &s.n_c, &s.face, &s.photo, &params).unwrap();
             assert_eq!(out.factor, factor);
             check_outputs(&out, &s.face, &params);
@@ -312,7 +374,11 @@ mod tests {
             let p = (H / 2 + 9) * W + W / 2 - 6;
             let want = light().shading(s.n_c.data[p]) / light().shading(s.n.data[p]);
             assert!(want < 0.95, "a test point in the nose's shadow: {want}");
-            assert!((out.alpha.data[p] - want).abs() < 0.03, "k = {factor}: α = {} vs {want}", out.alpha.data[p]);
+            assert!(
+                (out.alpha.data[p] - want).abs() < 0.03,
+                "k = {factor}: α = {} vs {want}",
+                out.alpha.data[p]
+            );
         }
     }
 
@@ -325,7 +391,11 @@ mod tests {
             let tilted = s.n.data.iter().enumerate().map(|(p, &v)| {
                 let (dx, dy) = ((p % W) as f32 - 75.0, (p / W) as f32 - 55.0);
                 let t = sign * 0.45 * (1.0 - (dx * dx + dy * dy) / 400.0).max(0.0);
-                if v[2] < 0.0 { normalize(std::array::from_fn(|d| v[d] + t * to_light[d])) } else { v }
+                if v[2] < 0.0 {
+                    normalize(std::array::from_fn(|d| v[d] + t * to_light[d]))
+                } else {
+                    v
+                }
             });
             Plane::from_vec(W, H, tilted.collect())
         };
@@ -341,7 +411,10 @@ mod tests {
             // The luminance scales by α^2.2, the chroma stays.
             let (before, after) = (s.photo.data[centre], out.image.data[centre]);
             let y = |c: [f32; 3]| ((srgb_to_lab(c)[0] + 16.0) / 116.0).powi(3);
-            assert!((y(after) / y(before) / a.powf(GAMMA) - 1.0).abs() < 1e-2, "{before:?} → {after:?} at α = {a}");
+            assert!(
+                (y(after) / y(before) / a.powf(GAMMA) - 1.0).abs() < 1e-2,
+                "{before:?} → {after:?} at α = {a}"
+            );
             assert!(chroma_distance(before, after) < 0.5);
         }
     }
@@ -355,22 +428,55 @@ mod tests {
         let n_c = Plane::from_vec(
             W,
             H,
-            s.n.data.iter().map(|&v| if v[2] < 0.0 { normalize(std::array::from_fn(|d| v[d] + 0.5 * to_light[d])) } else { v }).collect(),
+            s.n.data
+                .iter()
+                .map(|&v| {
+                    if v[2] < 0.0 {
+                        normalize(std::array::from_fn(|d| v[d] + 0.5 * to_light[d]))
+                    } else {
+                        v
+                    }
+                })
+                .collect(),
         );
         let skin = Plane::filled(W, H, [236.0, 188.0, 160.0]);
-        let out = re_shading(&skin, &s.region, &s.n, &n_c, &s.face, &s.photo, &ReShadingParams::default()).unwrap();
+        let out = re_shading(
+            &skin,
+            &s.region,
+            &s.n,
+            &n_c,
+            &s.face,
+            &s.photo,
+            &ReShadingParams::default(),
+        )
+        .unwrap();
         let relit: Vec<usize> = (0..W * H).filter(|&p| out.alpha.data[p] > 1.05).collect();
         assert!(relit.len() > 300, "{} pixels brightened", relit.len());
         let p95 = |mut v: Vec<f32>| {
             v.sort_by(f32::total_cmp);
             v[(v.len() - 1) * 95 / 100]
         };
-        let ours = p95(relit.iter().map(|&p| chroma_distance(skin.data[p], out.image.data[p])).collect());
-        let channels =
-            p95(relit.iter().map(|&p| chroma_distance(skin.data[p], skin.data[p].map(|c| (c * out.alpha.data[p]).min(255.0)))).collect());
-        assert!(ours < 1.0 && channels > 3.0, "p95 Δab: ours {ours:.2}, channels scaled {channels:.2}");
-        let brighter = relit.iter().filter(|&&p| srgb_to_lab(out.image.data[p])[0] > srgb_to_lab(skin.data[p])[0] + 1.0).count();
-        assert!(brighter * 10 > relit.len() * 9, "{brighter} of {} brighter", relit.len());
+        let ours = p95(relit
+            .iter()
+            .map(|&p| chroma_distance(skin.data[p], out.image.data[p]))
+            .collect());
+        let channels = p95(relit
+            .iter()
+            .map(|&p| chroma_distance(skin.data[p], skin.data[p].map(|c| (c * out.alpha.data[p]).min(255.0))))
+            .collect());
+        assert!(
+            ours < 1.0 && channels > 3.0,
+            "p95 Δab: ours {ours:.2}, channels scaled {channels:.2}"
+        );
+        let brighter = relit
+            .iter()
+            .filter(|&&p| srgb_to_lab(out.image.data[p])[0] > srgb_to_lab(skin.data[p])[0] + 1.0)
+            .count();
+        assert!(
+            brighter * 10 > relit.len() * 9,
+            "{brighter} of {} brighter",
+            relit.len()
+        );
     }
 
     #[test]
@@ -380,10 +486,17 @@ mod tests {
         let small = Plane::filled(W - 1, H, true);
         assert_eq!(
             re_shading(&s.photo, &s.region, &s.n, &s.n, &small, &s.photo, &p),
-            Err(ReShadingError::SizeMismatch { what: "face", got: (W - 1, H), expected: (W, H) })
+            Err(ReShadingError::SizeMismatch {
+                what: "face",
+                got: (W - 1, H),
+                expected: (W, H)
+            })
         );
         let none = Plane::filled(W, H, false);
-        assert_eq!(re_shading(&s.photo, &s.region, &s.n, &s.n, &none, &s.photo, &p), Err(ReShadingError::EmptyFace));
+        assert_eq!(
+            re_shading(&s.photo, &s.region, &s.n, &s.n, &none, &s.photo, &p),
+            Err(ReShadingError::EmptyFace)
+        );
         assert!(matches!(
             re_shading(&s.photo, &none, &s.n, &s.n, &s.face, &s.photo, &p),
             Err(ReShadingError::Fit(ShFitError::TooFewSamples { .. }))

@@ -39,9 +39,19 @@ pub fn render(
         .data
         .par_iter()
         .zip(&mask.data)
-        .map(|(&p, &m)| if m { sample_bilinear(texture, Vec2::from(p), Border::Replicate) } else { [0.0; 3] })
+        .map(|(&p, &m)| {
+            if m {
+                sample_bilinear(texture, Vec2::from(p), Border::Replicate)
+            } else {
+                [0.0; 3]
+            }
+        })
         .collect();
-    Rendered { color: Plane::from_vec(width, height, color), mask, coverage }
+    Rendered {
+        color: Plane::from_vec(width, height, color),
+        mask,
+        coverage,
+    }
 }
 
 impl Rendered {
@@ -70,12 +80,16 @@ mod tests {
     /// A flat grid mesh over `[8, 56]²` of a 64² image, vertices every 8 px,
     /// wound as the face mesh is (counter-clockwise on screen).
     fn grid() -> (Vec<[f32; 3]>, Vec<[usize; 3]>) {
-        let v = (0..7).flat_map(|j| (0..7).map(move |i| [8.0 + 8.0 * i as f32, 8.0 + 8.0 * j as f32, 0.0])).collect();
+        let v = (0..7)
+            .flat_map(|j| (0..7).map(move |i| [8.0 + 8.0 * i as f32, 8.0 + 8.0 * j as f32, 0.0]))
+            .collect();
         (v, grid_tri2vtx(7, 7).into_iter().map(|[a, b, c]| [a, c, b]).collect())
     }
 
     fn texture() -> Plane<[f32; 3]> {
-        let data = (0..64 * 64).map(|i| [(i % 64) as f32 * 3.0, (i / 64) as f32 * 2.0, 100.0]).collect();
+        let data = (0..64 * 64)
+            .map(|i| [(i % 64) as f32 * 3.0, (i / 64) as f32 * 2.0, 100.0])
+            .collect();
         Plane::from_vec(64, 64, data)
     }
 
@@ -116,7 +130,10 @@ mod tests {
         let n = r.normals(&tilted, &t);
         let p = n.get(40, 30);
         let s = 0.5f32.sqrt();
-        assert!((p[0] - s).abs() < 1e-4 && p[1].abs() < 1e-4 && (p[2] + s).abs() < 1e-4, "{p:?}");
+        assert!(
+            (p[0] - s).abs() < 1e-4 && p[1].abs() < 1e-4 && (p[2] + s).abs() < 1e-4,
+            "{p:?}"
+        );
         assert_eq!(*n.get(1, 1), [0.0; 3]);
     }
 }

@@ -21,17 +21,17 @@ use caric_imaging::Plane;
 use caric_session::{EarOutlines, Event, SessionScript};
 
 use crate::caric_infer::{Exaggeration, FaceCaricNet, SketchPoint};
-use crate::onnx::OnnxError;
 use crate::caric_recon::{CaricRecon, CaricReconError, VertexTarget};
 use crate::detail_enhance::DetailNet;
-use crate::synthesis::{PhotoSynthesis, Progress, Synthesis, SynthesisError};
-use crate::warping_3d::scaled;
 use crate::face_topology::FaceTopology;
+use crate::onnx::OnnxError;
 use crate::shape_rec::FaceFit;
 use crate::sketch::{
-    EditError, FeatureCurves, SideView, Sketch, SketchError, Stroke, StrokeError, View, front_curves, side_curves, view_curves,
-    view_vertices,
+    EditError, FeatureCurves, SideView, Sketch, SketchError, Stroke, StrokeError, View, front_curves, side_curves,
+    view_curves, view_vertices,
 };
+use crate::synthesis::{PhotoSynthesis, Progress, Synthesis, SynthesisError};
+use crate::warping_3d::scaled;
 
 #[derive(Debug, thiserror::Error)]
 pub enum SessionError {
@@ -67,7 +67,13 @@ impl SessionEvent {
     /// are not sketch edits (a mouth, an ear, an exaggeration).
     pub fn from_recorded(event: &Event) -> Option<Self> {
         Some(match event {
-            Event::Stroke(s) => SessionEvent::Stroke { view: s.view, stroke: Stroke { tool: s.tool, samples: s.samples.clone() } },
+            Event::Stroke(s) => SessionEvent::Stroke {
+                view: s.view,
+                stroke: Stroke {
+                    tool: s.tool,
+                    samples: s.samples.clone(),
+                },
+            },
             Event::View { view, .. } => SessionEvent::SwitchView(*view),
             Event::Undo { .. } => SessionEvent::Undo,
             Event::Redo { .. } => SessionEvent::Redo,
@@ -154,7 +160,13 @@ impl Session {
         exaggeration: Exaggeration,
     ) -> Result<Self, SessionError> {
         let level = &topology.refined;
-        let recon = CaricRecon::new(&topology, &fit.mesh.vtx2xyz, &fit.frame, &view_vertices(level, View::Front), &view_vertices(level, View::Side))?;
+        let recon = CaricRecon::new(
+            &topology,
+            &fit.mesh.vtx2xyz,
+            &fit.frame,
+            &view_vertices(level, View::Front),
+            &view_vertices(level, View::Side),
+        )?;
         let mesh = fit.mesh.vtx2xyz.clone();
         // λ = 1 and no handles: every stage's result is M0 itself.
         let m0: Vec<[f64; 3]> = mesh.iter().map(|p| p.map(f64::from)).collect();
@@ -210,13 +222,25 @@ impl Session {
     /// photo (3dWarping, factored once per photo): `photo` (the
     /// one the face was fitted on) warped by 3dWarping, resampled at
     /// `width × height`, the size the client displays.
-    pub fn preview(&mut self, photo: &Plane<[f32; 3]>, width: usize, height: usize) -> Result<Plane<[f32; 3]>, SessionError> {
+    pub fn preview(
+        &mut self,
+        photo: &Plane<[f32; 3]>,
+        width: usize,
+        height: usize,
+    ) -> Result<Plane<[f32; 3]>, SessionError> {
         self.make_photo_synthesis(photo)?;
         let per_photo = self.photo_synthesis.as_ref().expect("made above");
         let scale = (width as f32 / photo.width as f32).max(height as f32 / photo.height as f32);
-        let grid = per_photo.warping().deform_for(&self.mesh, scale).map_err(SynthesisError::from)?;
+        let grid = per_photo
+            .warping()
+            .deform_for(&self.mesh, scale)
+            .map_err(SynthesisError::from)?;
         // The photo at the preview's size is the same for every frame.
-        if self.preview_base.as_ref().is_none_or(|b| (b.width, b.height) != (width, height)) {
+        if self
+            .preview_base
+            .as_ref()
+            .is_none_or(|b| (b.width, b.height) != (width, height))
+        {
             self.preview_base = Some(scaled(photo, width, height));
         }
         Ok(grid.resample_onto(photo, self.preview_base.clone().expect("set above")))
@@ -226,7 +250,13 @@ impl Session {
     fn make_photo_synthesis(&mut self, photo: &Plane<[f32; 3]>) -> Result<(), SessionError> {
         if self.photo_synthesis.is_none() {
             let fit = &self.fit;
-            self.photo_synthesis = Some(PhotoSynthesis::new(&self.topology, &fit.mesh.vtx2xyz, fit.frame, photo.width, photo.height)?);
+            self.photo_synthesis = Some(PhotoSynthesis::new(
+                &self.topology,
+                &fit.mesh.vtx2xyz,
+                fit.frame,
+                photo.width,
+                photo.height,
+            )?);
         }
         Ok(())
     }
@@ -254,7 +284,13 @@ impl Session {
                 }
                 _ => Ok(()),
             };
-            let result = edited.and_then(|()| if exaggerate { self.exaggerate().map(drop) } else { Ok(()) });
+            let result = edited.and_then(|()| {
+                if exaggerate {
+                    self.exaggerate().map(drop)
+                } else {
+                    Ok(())
+                }
+            });
             if let Err(e) = result {
                 out.refused.push((line, e));
             }
@@ -277,7 +313,10 @@ impl Session {
         match event {
             SessionEvent::Stroke { view, stroke } => {
                 if *view != self.view {
-                    return Err(SessionError::WrongView { stroke: *view, current: self.view });
+                    return Err(SessionError::WrongView {
+                        stroke: *view,
+                        current: self.view,
+                    });
                 }
                 self.sketch_mut(*view).apply(stroke)?;
                 self.done.push(*view);
@@ -386,8 +425,13 @@ impl Session {
         let caric_recon_ms = ms(t);
         let level = &self.topology.refined;
         self.front.rebase(&front_curves(level, &self.mesh))?;
-        self.side.rebase(&side_curves(level, &SideView { frame: self.fit.frame }, &self.mesh))?;
-        self.timings = StageTimings { sketch_ms, caric_infer_ms, caric_recon_ms };
+        self.side
+            .rebase(&side_curves(level, &SideView { frame: self.fit.frame }, &self.mesh))?;
+        self.timings = StageTimings {
+            sketch_ms,
+            caric_infer_ms,
+            caric_recon_ms,
+        };
         Ok(())
     }
 
@@ -401,7 +445,10 @@ impl Session {
         for ((_, vc), sc) in view_curves(&self.topology.refined, view).iter().zip(sketch.curves()) {
             for (i, &v) in vc.vertices.iter().enumerate() {
                 if sc.drawn[i] && !sc.erased[i] {
-                    out.push(VertexTarget { vtx: v, target: sc.points[i].map(f64::from) });
+                    out.push(VertexTarget {
+                        vtx: v,
+                        target: sc.points[i].map(f64::from),
+                    });
                 }
             }
         }
@@ -463,7 +510,11 @@ fn caricnet_sketch(topology: &FaceTopology, view: View, sketch: &Sketch, net: &F
     for ((_, vc), sc) in view_curves(&topology.refined, view).iter().zip(sketch.curves()) {
         for (i, &v) in vc.vertices.iter().enumerate() {
             if !sc.erased[i] {
-                let at = if sc.drawn[i] { sc.points[i] } else { net.m0_point(view, v) };
+                let at = if sc.drawn[i] {
+                    sc.points[i]
+                } else {
+                    net.m0_point(view, v)
+                };
                 out.push(SketchPoint { vtx: v, at });
             }
         }

@@ -62,9 +62,16 @@ impl From<SynthesisStage> for Stage {
 #[derive(Debug, thiserror::Error)]
 pub enum SynthesisError {
     #[error("the photo is {got:?} pixels, but the face was fitted to {expected:?}")]
-    PhotoSize { got: (usize, usize), expected: (usize, usize) },
+    PhotoSize {
+        got: (usize, usize),
+        expected: (usize, usize),
+    },
     #[error("{what} has {got} vertices, expected {expected}")]
-    MeshLength { what: &'static str, got: usize, expected: usize },
+    MeshLength {
+        what: &'static str,
+        got: usize,
+        expected: usize,
+    },
     #[error("the caricature covers no pixel of the photo")]
     NothingRendered,
     #[error("detailEnhance: {0}")]
@@ -168,22 +175,44 @@ impl PhotoSynthesis {
     ) -> Result<Self, SynthesisError> {
         let expected = topology.num_skirted_vertices();
         if m.len() != expected {
-            return Err(SynthesisError::MeshLength { what: "M", got: m.len(), expected });
+            return Err(SynthesisError::MeshLength {
+                what: "M",
+                got: m.len(),
+                expected,
+            });
         }
         let nv = topology.refined.num_vertices();
         let anchors: Vec<usize> = (nv..expected).collect();
-        let warping = Warping3d::new(width, height, m, &topology.skirted_tri2vtx(), &anchors, &WarpOptions::default())?;
+        let warping = Warping3d::new(
+            width,
+            height,
+            m,
+            &topology.skirted_tri2vtx(),
+            &anchors,
+            &WarpOptions::default(),
+        )?;
         let canon: Vec<Vec3> = m[..nv].iter().map(|&p| frame.to_canonical(Vec3::from(p))).collect();
         let shading_region = canon
             .iter()
             .map(|p| {
                 let near = |v: usize, r: f32| p.distance(canon[v]) < r;
-                [f32::from(u8::from(near(NOSE_TIP, NOSE_RADIUS_MM) || CHEEKS.iter().any(|&c| near(c, CHEEK_RADIUS_MM))))]
+                [f32::from(u8::from(
+                    near(NOSE_TIP, NOSE_RADIUS_MM) || CHEEKS.iter().any(|&c| near(c, CHEEK_RADIUS_MM)),
+                ))]
             })
             .collect();
         let vtx2uv = m[..nv].iter().map(|p| [p[0], p[1]]).collect();
         let m_normals = per_vertex_normals(&m[..nv], &topology.refined.tri2vtx);
-        Ok(Self { width, height, m: m.to_vec(), vtx2uv, m_normals, frame, warping, shading_region })
+        Ok(Self {
+            width,
+            height,
+            m: m.to_vec(),
+            vtx2uv,
+            m_normals,
+            frame,
+            warping,
+            shading_region,
+        })
     }
 
     pub fn frame(&self) -> &FaceFrame {
@@ -206,10 +235,17 @@ impl PhotoSynthesis {
         mut progress: impl Progress,
     ) -> Result<Synthesis, SynthesisError> {
         if (photo.width, photo.height) != (self.width, self.height) {
-            return Err(SynthesisError::PhotoSize { got: (photo.width, photo.height), expected: (self.width, self.height) });
+            return Err(SynthesisError::PhotoSize {
+                got: (photo.width, photo.height),
+                expected: (self.width, self.height),
+            });
         }
         if mc.len() != self.m.len() {
-            return Err(SynthesisError::MeshLength { what: "M_c", got: mc.len(), expected: self.m.len() });
+            return Err(SynthesisError::MeshLength {
+                what: "M_c",
+                got: mc.len(),
+                expected: self.m.len(),
+            });
         }
         let nv = topology.refined.num_vertices();
         let tri = &topology.refined.tri2vtx;
@@ -226,10 +262,19 @@ impl PhotoSynthesis {
         let t = Instant::now();
         // Everything but the warp works in the face's window: the pixels M or
         // M_c cover, grown by a quarter for the seam's band.
-        let window = Rect::around(self.m[..nv].iter().chain(&mc[..nv]).map(|p| [p[0], p[1]]), 0.25, 2.0, self.width, self.height)
-            .ok_or(SynthesisError::NothingRendered)?;
+        let window = Rect::around(
+            self.m[..nv].iter().chain(&mc[..nv]).map(|p| [p[0], p[1]]),
+            0.25,
+            2.0,
+            self.width,
+            self.height,
+        )
+        .ok_or(SynthesisError::NothingRendered)?;
         let (w, h) = (window.width(), window.height());
-        let mc_w: Vec<[f32; 3]> = mc[..nv].iter().map(|p| [p[0] - window.x0 as f32, p[1] - window.y0 as f32, p[2]]).collect();
+        let mc_w: Vec<[f32; 3]> = mc[..nv]
+            .iter()
+            .map(|p| [p[0] - window.x0 as f32, p[1] - window.y0 as f32, p[2]])
+            .collect();
         // The texture is the whole photo, read at M's own pixels.
         let textured = render(photo, &self.vtx2uv, &mc_w, tri, w, h);
         let n_c = textured.normals(&mc_w, tri);
@@ -238,12 +283,34 @@ impl PhotoSynthesis {
         // is smeared: the warped photo is better there. Inside the face (the
         // sides of a grown nose) the warped photo shows the old shape, so
         // steep parts that do not reach the outline stay the render's.
-        let facing = Plane::from_vec(w, h, textured.mask.data.iter().zip(&n_c.data).map(|(&m, n)| m && n[2] < -0.1).collect());
-        let face = Plane::from_vec(w, h, fill_holes(&facing).data.iter().zip(&textured.mask.data).map(|(&f, &m)| f && m).collect());
+        let facing = Plane::from_vec(
+            w,
+            h,
+            textured
+                .mask
+                .data
+                .iter()
+                .zip(&n_c.data)
+                .map(|(&m, n)| m && n[2] < -0.1)
+                .collect(),
+        );
+        let face = Plane::from_vec(
+            w,
+            h,
+            fill_holes(&facing)
+                .data
+                .iter()
+                .zip(&textured.mask.data)
+                .map(|(&f, &m)| f && m)
+                .collect(),
+        );
         if !face.data.iter().any(|&b| b) {
             return Err(SynthesisError::NothingRendered);
         }
-        let region = textured.coverage.interpolate(tri, &self.shading_region).map(|r| r[0] > 0.5);
+        let region = textured
+            .coverage
+            .interpolate(tri, &self.shading_region)
+            .map(|r| r[0] > 0.5);
         timed(SynthesisStage::Render, t)?;
 
         let t = Instant::now();
@@ -257,19 +324,53 @@ impl PhotoSynthesis {
 
         let t = Instant::now();
         let keep_bg = openings(topology, &mc_w, w, h);
-        let fused = bg_fusing(&enhanced, &face, &warped.crop(window), &keep_bg, &FusingParams::default())?;
+        let fused = bg_fusing(
+            &enhanced,
+            &face,
+            &warped.crop(window),
+            &keep_bg,
+            &FusingParams::default(),
+        )?;
         timed(SynthesisStage::BgFusing, t)?;
 
         let t = Instant::now();
-        let in_face = Plane::from_vec(w, h, face.data.iter().zip(&fused.foreground.data).map(|(&a, &b)| a && b).collect());
+        let in_face = Plane::from_vec(
+            w,
+            h,
+            face.data
+                .iter()
+                .zip(&fused.foreground.data)
+                .map(|(&a, &b)| a && b)
+                .collect(),
+        );
         // The lighting is fitted on I^t_c with M's normals: each of its pixels
         // shows, in the photo's own light, the surface point whose normal n is.
-        let reshaded = re_shading(&fused.image, &region, &n, &n_c, &in_face, &textured.color, &ReShadingParams::default())?;
+        let reshaded = re_shading(
+            &fused.image,
+            &region,
+            &n,
+            &n_c,
+            &in_face,
+            &textured.color,
+            &ReShadingParams::default(),
+        )?;
         let mut result = warped.clone();
         result.paste(window, &reshaded.image);
         timed(SynthesisStage::ReShading, t)?;
 
-        Ok(Synthesis { window, textured, face, enhanced, grid, warped, keep_bg, fused, reshaded, result, timings })
+        Ok(Synthesis {
+            window,
+            textured,
+            face,
+            enhanced,
+            grid,
+            warped,
+            keep_bg,
+            fused,
+            reshaded,
+            result,
+            timings,
+        })
     }
 }
 
@@ -278,7 +379,13 @@ impl PhotoSynthesis {
 fn openings(topology: &FaceTopology, mc: &[[f32; 3]], width: usize, height: usize) -> Plane<bool> {
     let mut mask = Plane::filled(width, height, false);
     for name in [CurveName::RightEye, CurveName::LeftEye, CurveName::LipsInner] {
-        let pts: Vec<[f32; 2]> = topology.refined.curve(name).vertices.iter().map(|&v| [mc[v][0], mc[v][1]]).collect();
+        let pts: Vec<[f32; 2]> = topology
+            .refined
+            .curve(name)
+            .vertices
+            .iter()
+            .map(|&v| [mc[v][0], mc[v][1]])
+            .collect();
         for (o, &inside) in mask.data.iter_mut().zip(&polygon_mask(width, height, &pts).data) {
             *o |= inside;
         }

@@ -38,11 +38,11 @@ use caric_geometry::{
     Arap, ArapConstraint, ArapError, BoundedDistortion, DistortionLimits, DistortionReport, grid_spline, grid_tri2vtx,
     per_vertex_normals,
 };
-use std::sync::{Arc, Mutex};
 use caric_imaging::rasterize::{UNCOVERED, rasterize};
 use caric_imaging::{Border, Plane, Rect, sample_bilinear};
 use glam::{DMat2, DVec2, Vec2};
 use rayon::prelude::*;
+use std::sync::{Arc, Mutex};
 
 /// How the grid is laid out and how hard the handles pull.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -84,7 +84,10 @@ impl Default for WarpOptions {
             weight: 10.0,
             iterations: 2,
             depth_tolerance: 0.01,
-            limits: DistortionLimits { min_det: 0.2, max_jump: 1.0 },
+            limits: DistortionLimits {
+                min_det: 0.2,
+                max_jump: 1.0,
+            },
             smooth_cell: 4.0,
         }
     }
@@ -104,7 +107,11 @@ pub enum WarpError {
     #[error("the face lies wholly outside the photo")]
     FaceOutside,
     #[error("{what} has {got} rows, but {expected} are needed")]
-    Length { what: &'static str, got: usize, expected: usize },
+    Length {
+        what: &'static str,
+        got: usize,
+        expected: usize,
+    },
     #[error("triangle {tri} refers to vertex {vtx}, out of range for {n} vertices")]
     VertexOutOfRange { tri: usize, vtx: usize, n: usize },
     #[error("anchor {k} is vertex {vtx}, out of range for {n} vertices")]
@@ -183,7 +190,18 @@ impl GridWarp {
     /// `options.cell` px (the frame split evenly), border vertices fixed,
     /// and one handle at each of `points: #P×2` (px) inside the frame.
     pub fn new(width: usize, height: usize, points: &[[f32; 2]], options: &WarpOptions) -> Result<Self, WarpError> {
-        Self::in_region(width, height, Rect { x0: 0, y0: 0, x1: width, y1: height }, points, options)
+        Self::in_region(
+            width,
+            height,
+            Rect {
+                x0: 0,
+                y0: 0,
+                x1: width,
+                y1: height,
+            },
+            points,
+            options,
+        )
     }
 
     /// [`GridWarp::new`] over `region` of the frame only (its border fixed):
@@ -212,10 +230,13 @@ impl GridWarp {
         let nx = (w / f64::from(options.cell)).ceil() as usize + 1;
         let ny = (h / f64::from(options.cell)).ceil() as usize + 1;
         let (hx, hy) = (w / (nx - 1) as f64, h / (ny - 1) as f64);
-        let vtx2xy: Vec<[f64; 2]> = (0..nx * ny).map(|v| [ox + (v % nx) as f64 * hx, oy + (v / nx) as f64 * hy]).collect();
+        let vtx2xy: Vec<[f64; 2]> = (0..nx * ny)
+            .map(|v| [ox + (v % nx) as f64 * hx, oy + (v / nx) as f64 * hy])
+            .collect();
         let tri2vtx = grid_tri2vtx(nx, ny);
-        let border: Vec<usize> =
-            (0..nx * ny).filter(|&v| v % nx == 0 || v % nx == nx - 1 || v / nx == 0 || v / nx == ny - 1).collect();
+        let border: Vec<usize> = (0..nx * ny)
+            .filter(|&v| v % nx == 0 || v % nx == nx - 1 || v / nx == 0 || v / nx == ny - 1)
+            .collect();
 
         let weight = options.weight * hx * hy;
         let (handle2point, constraints): (Vec<usize>, Vec<ArapConstraint>) = points
@@ -262,7 +283,11 @@ impl GridWarp {
     /// the cells' size on the screen, and smaller ones cost resampling time).
     pub fn deform_smoothed(&self, targets: &[[f32; 2]], smooth_cell: f32) -> Result<DeformedGrid, WarpError> {
         if targets.len() != self.num_points {
-            return Err(WarpError::Length { what: "targets", got: targets.len(), expected: self.num_points });
+            return Err(WarpError::Length {
+                what: "targets",
+                got: targets.len(),
+                expected: self.num_points,
+            });
         }
         if !(smooth_cell > 0.0 && smooth_cell.is_finite()) {
             return Err(WarpError::BadSmoothCell(smooth_cell));
@@ -270,9 +295,22 @@ impl GridWarp {
         let q: Vec<[f64; 2]> = self.handle2point.iter().map(|&k| targets[k].map(f64::from)).collect();
         let mut x = self.arap.solve(&q, self.iterations)?;
         let distortion = self.bound.apply(&mut x);
-        let displacement: Vec<[f64; 2]> = x.iter().zip(&self.rest).map(|(p, r)| [p[0] - r[0], p[1] - r[1]]).collect();
-        let fine = self.fine_grid((self.cell[0].max(self.cell[1]) / f64::from(smooth_cell)).ceil().max(1.0) as usize);
-        let smooth = grid_spline(self.columns, self.rest.len() / self.columns, &displacement, fine.subdivision);
+        let displacement: Vec<[f64; 2]> = x
+            .iter()
+            .zip(&self.rest)
+            .map(|(p, r)| [p[0] - r[0], p[1] - r[1]])
+            .collect();
+        let fine = self.fine_grid(
+            (self.cell[0].max(self.cell[1]) / f64::from(smooth_cell))
+                .ceil()
+                .max(1.0) as usize,
+        );
+        let smooth = grid_spline(
+            self.columns,
+            self.rest.len() / self.columns,
+            &displacement,
+            fine.subdivision,
+        );
         Ok(DeformedGrid {
             width: self.width,
             height: self.height,
@@ -280,7 +318,11 @@ impl GridWarp {
             tri2vtx: fine.tri2vtx.clone(),
             columns: fine.columns,
             subdivision: fine.subdivision,
-            deformed: smooth.iter().zip(fine.rest.iter()).map(|(d, r)| [r[0] + d[0] as f32, r[1] + d[1] as f32]).collect(),
+            deformed: smooth
+                .iter()
+                .zip(fine.rest.iter())
+                .map(|(d, r)| [r[0] + d[0] as f32, r[1] + d[1] as f32])
+                .collect(),
             rest: fine.rest.clone(),
             distortion,
         })
@@ -302,7 +344,12 @@ impl GridWarp {
             subdivision: k,
             columns: fx,
             rest: (0..fx * fy)
-                .map(|v| [(origin[0] + (v % fx) as f64 * hx) as f32, (origin[1] + (v / fx) as f64 * hy) as f32])
+                .map(|v| {
+                    [
+                        (origin[0] + (v % fx) as f64 * hx) as f32,
+                        (origin[1] + (v / fx) as f64 * hy) as f32,
+                    ]
+                })
                 .collect(),
             tri2vtx: grid_tri2vtx(fx, fy).into(),
         });
@@ -324,8 +371,13 @@ impl DeformedGrid {
         let r = self.region;
         let (nx, ny) = (self.columns, self.rest.len() / self.columns);
         let (hx, hy) = (r.width() as f32 / (nx - 1) as f32, r.height() as f32 / (ny - 1) as f32);
-        let (x, y) = (f64::from(p[0] - r.x0 as f32) / f64::from(hx), f64::from(p[1] - r.y0 as f32) / f64::from(hy));
-        let Some((tri, bary)) = grid_triangle(x, y, nx, ny) else { return p };
+        let (x, y) = (
+            f64::from(p[0] - r.x0 as f32) / f64::from(hx),
+            f64::from(p[1] - r.y0 as f32) / f64::from(hy),
+        );
+        let Some((tri, bary)) = grid_triangle(x, y, nx, ny) else {
+            return p;
+        };
         let corners = self.tri2vtx[tri];
         std::array::from_fn(|d| (0..3).map(|k| bary[k] as f32 * self.deformed[corners[k]][d]).sum())
     }
@@ -345,7 +397,10 @@ impl DeformedGrid {
     pub fn resample_onto(&self, photo: &Plane<[f32; 3]>, base: Plane<[f32; 3]>) -> Plane<[f32; 3]> {
         let (width, height) = (base.width, base.height);
         let (sx, sy) = (width as f32 / self.width as f32, height as f32 / self.height as f32);
-        let (px, py) = (photo.width as f32 / self.width as f32, photo.height as f32 / self.height as f32);
+        let (px, py) = (
+            photo.width as f32 / self.width as f32,
+            photo.height as f32 / self.height as f32,
+        );
         let dst: Vec<[f32; 2]> = self.deformed.iter().map(|p| [p[0] * sx, p[1] * sy]).collect();
         let src: Vec<[f32; 2]> = self.rest.iter().map(|p| [p[0] * px, p[1] * py]).collect();
         resample_piecewise_affine(photo, &src, &dst, &self.tri2vtx, base)
@@ -364,7 +419,11 @@ fn grid_triangle(x: f64, y: f64, nx: usize, ny: usize) -> Option<(usize, [f64; 3
     // grid_tri2vtx splits cell (i, j) along the diagonal from its first
     // corner: [c, c+1, c+nx+1] below it (u ≥ v), then [c, c+nx+1, c+nx].
     let cell = 2 * (j * (nx - 1) + i);
-    Some(if u >= v { (cell, [1.0 - u, u - v, v]) } else { (cell + 1, [1.0 - v, u, v - u]) })
+    Some(if u >= v {
+        (cell, [1.0 - u, u - v, v])
+    } else {
+        (cell + 1, [1.0 - v, u, v - u])
+    })
 }
 
 /// `photo` at `width × height`: itself when the sizes agree, else sampled
@@ -376,7 +435,12 @@ pub fn scaled(photo: &Plane<[f32; 3]>, width: usize, height: usize) -> Plane<[f3
     let (qx, qy) = (photo.width as f32 / width as f32, photo.height as f32 / height as f32);
     let data = (0..width * height)
         .into_par_iter()
-        .map(|i| sample(photo, Vec2::new(((i % width) as f32 + 0.5) * qx, ((i / width) as f32 + 0.5) * qy)))
+        .map(|i| {
+            sample(
+                photo,
+                Vec2::new(((i % width) as f32 + 0.5) * qx, ((i / width) as f32 + 0.5) * qy),
+            )
+        })
         .collect();
     Plane::from_vec(width, height, data)
 }
@@ -434,28 +498,32 @@ fn resample_piecewise_affine(
             }
         }
     }
-    base.data.par_chunks_mut(BAND * width).enumerate().for_each(|(b, band)| {
-        let rows = b * BAND..((b + 1) * BAND).min(height);
-        for &t in &bins[b] {
-            let tri = tri2vtx[t as usize];
-            let (d, s) = (tri.map(|v| vtx2dst[v]), tri.map(|v| vtx2src[v]));
-            let Some((m, origin)) = affine(d, s) else { continue };
-            let step = m.col(0).as_vec2();
-            let ys = d.map(|p| p[1]);
-            let Some((r0, r1)) = centres_between(ys[0].min(ys[1]).min(ys[2]), ys[0].max(ys[1]).max(ys[2]), height) else {
-                continue;
-            };
-            for r in r0.max(rows.start)..=r1.min(rows.end - 1) {
-                let y = r as f32 + 0.5;
-                let Some((c0, c1)) = span(d, y, width) else { continue };
-                let row = &mut band[(r - rows.start) * width..][..width];
-                let first = (m * DVec2::new(c0 as f64 + 0.5, f64::from(y)) + origin).as_vec2();
-                for (k, o) in row[c0..=c1].iter_mut().enumerate() {
-                    *o = sample(photo, first + step * k as f32);
+    base.data
+        .par_chunks_mut(BAND * width)
+        .enumerate()
+        .for_each(|(b, band)| {
+            let rows = b * BAND..((b + 1) * BAND).min(height);
+            for &t in &bins[b] {
+                let tri = tri2vtx[t as usize];
+                let (d, s) = (tri.map(|v| vtx2dst[v]), tri.map(|v| vtx2src[v]));
+                let Some((m, origin)) = affine(d, s) else { continue };
+                let step = m.col(0).as_vec2();
+                let ys = d.map(|p| p[1]);
+                let Some((r0, r1)) = centres_between(ys[0].min(ys[1]).min(ys[2]), ys[0].max(ys[1]).max(ys[2]), height)
+                else {
+                    continue;
+                };
+                for r in r0.max(rows.start)..=r1.min(rows.end - 1) {
+                    let y = r as f32 + 0.5;
+                    let Some((c0, c1)) = span(d, y, width) else { continue };
+                    let row = &mut band[(r - rows.start) * width..][..width];
+                    let first = (m * DVec2::new(c0 as f64 + 0.5, f64::from(y)) + origin).as_vec2();
+                    for (k, o) in row[c0..=c1].iter_mut().enumerate() {
+                        *o = sample(photo, first + step * k as f32);
+                    }
                 }
             }
-        }
-    });
+        });
     base
 }
 
@@ -509,7 +577,12 @@ fn sample(photo: &Plane<[f32; 3]>, p: Vec2) -> [f32; 3] {
     }
     let (fx, fy) = (x - x0, y - y0);
     let i = y0 as usize * photo.width + x0 as usize;
-    let (a, b, c, d) = (photo.data[i], photo.data[i + 1], photo.data[i + photo.width], photo.data[i + photo.width + 1]);
+    let (a, b, c, d) = (
+        photo.data[i],
+        photo.data[i + 1],
+        photo.data[i + photo.width],
+        photo.data[i + photo.width + 1],
+    );
     std::array::from_fn(|k| {
         let top = a[k] + (b[k] - a[k]) * fx;
         let bottom = c[k] + (d[k] - c[k]) * fx;
@@ -568,30 +641,48 @@ impl Warping3d {
         let nearest = |v: usize, among: &mut dyn Iterator<Item = usize>| {
             among.min_by(|&a, &b| dist2(m2[a], m2[v]).total_cmp(&dist2(m2[b], m2[v])))
         };
-        let visible: Vec<usize> = (0..m.len()).filter(|&v| !is_anchor[v] && open[v] && normals[v][2] < 0.0).collect();
+        let visible: Vec<usize> = (0..m.len())
+            .filter(|&v| !is_anchor[v] && open[v] && normals[v][2] < 0.0)
+            .collect();
         // Each anchor's silhouette vertex, where it is seen.
-        let outline: Vec<Option<usize>> =
-            anchors.iter().map(|&a| nearest(a, &mut (0..m.len()).filter(|&v| !is_anchor[v])).filter(|&v| open[v])).collect();
-        let mut drivers: Vec<usize> = visible.iter().chain(anchors).chain(outline.iter().flatten()).copied().collect();
+        let outline: Vec<Option<usize>> = anchors
+            .iter()
+            .map(|&a| nearest(a, &mut (0..m.len()).filter(|&v| !is_anchor[v])).filter(|&v| open[v]))
+            .collect();
+        let mut drivers: Vec<usize> = visible
+            .iter()
+            .chain(anchors)
+            .chain(outline.iter().flatten())
+            .copied()
+            .collect();
         drivers.sort_unstable();
         drivers.dedup();
         let points: Vec<[f32; 2]> = drivers.iter().map(|&v| m2[v]).collect();
         let follow = drivers
             .iter()
             .map(|&v| match anchors.iter().position(|&a| a == v) {
-                Some(k) => outline[k].or_else(|| nearest(v, &mut visible.iter().copied())).unwrap_or(v),
+                Some(k) => outline[k]
+                    .or_else(|| nearest(v, &mut visible.iter().copied()))
+                    .unwrap_or(v),
                 None => v,
             })
             .collect();
         // The face's surroundings: its box grown by its longer side.
-        let region = Rect::around(m.iter().map(|p| [p[0], p[1]]), 1.0, 0.0, width, height).ok_or(WarpError::FaceOutside)?;
+        let region =
+            Rect::around(m.iter().map(|p| [p[0], p[1]]), 1.0, 0.0, width, height).ok_or(WarpError::FaceOutside)?;
         let (lo, hi) = m2.iter().fold(([f32::MAX; 2], [f32::MIN; 2]), |(lo, hi), p| {
             ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
         });
         let side = (hi[0] - lo[0]).max(hi[1] - lo[1]);
         let cell = options.cell.min(side / options.cells_per_face);
         let grid = GridWarp::in_region(width, height, region, &points, &WarpOptions { cell, ..*options })?;
-        Ok(Self { grid, drivers, points, follow, m: m2 })
+        Ok(Self {
+            grid,
+            drivers,
+            points,
+            follow,
+            m: m2,
+        })
     }
 
     /// The deformed grid for M_c, `mc: #V×3` (photo px): the displacement
@@ -605,7 +696,11 @@ impl Warping3d {
     /// px at that size, not the photo's.
     pub fn deform_for(&self, mc: &[[f32; 3]], scale: f32) -> Result<DeformedGrid, WarpError> {
         if mc.len() != self.m.len() {
-            return Err(WarpError::Length { what: "mc", got: mc.len(), expected: self.m.len() });
+            return Err(WarpError::Length {
+                what: "mc",
+                got: mc.len(),
+                expected: self.m.len(),
+            });
         }
         let targets: Vec<[f32; 2]> = self
             .points
@@ -665,11 +760,19 @@ pub fn visible_front_facing(
 /// the depth buffer of the mesh, rendered into `width × height`, shows at its
 /// pixel one of its own triangles, or one less than `depth_tolerance` of the
 /// mesh's width in front of it, or nothing.
-pub fn unhidden(width: usize, height: usize, m: &[[f32; 3]], tri2vtx: &[[usize; 3]], depth_tolerance: f32) -> Vec<bool> {
+pub fn unhidden(
+    width: usize,
+    height: usize,
+    m: &[[f32; 3]],
+    tri2vtx: &[[usize; 3]],
+    depth_tolerance: f32,
+) -> Vec<bool> {
     let coverage = rasterize(width, height, m, tri2vtx);
     let vtx2z: Vec<[f32; 1]> = m.iter().map(|p| [p[2]]).collect();
     let depth = coverage.interpolate(tri2vtx, &vtx2z);
-    let (lo, hi) = m.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), p| (lo.min(p[0]), hi.max(p[0])));
+    let (lo, hi) = m.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), p| {
+        (lo.min(p[0]), hi.max(p[0]))
+    });
     let tolerance = depth_tolerance * (hi - lo);
     (0..m.len())
         .map(|v| {
@@ -716,7 +819,11 @@ mod tests {
                 if (x - 100.0).hypot(y - 75.0) < 6.0 {
                     [0.0, 0.0, 0.0]
                 } else {
-                    [150.0 + 60.0 * (0.3 * x).sin(), 150.0 + 60.0 * (0.23 * y).cos(), 128.0 + 50.0 * (0.1 * (x + y)).sin()]
+                    [
+                        150.0 + 60.0 * (0.3 * x).sin(),
+                        150.0 + 60.0 * (0.23 * y).cos(),
+                        128.0 + 50.0 * (0.1 * (x + y)).sin(),
+                    ]
                 }
             })
             .collect();
@@ -736,7 +843,9 @@ mod tests {
             })
             .collect();
         let t = grid_tri2vtx(nx, ny).into_iter().map(|[a, b, c]| [a, c, b]).collect();
-        let ring = (0..nx * ny).filter(|&v| v % nx == 0 || v % nx == nx - 1 || v / nx == 0 || v / nx == ny - 1).collect();
+        let ring = (0..nx * ny)
+            .filter(|&v| v % nx == 0 || v % nx == nx - 1 || v / nx == 0 || v / nx == ny - 1)
+            .collect();
         (m, t, ring)
     }
 
@@ -755,7 +864,11 @@ mod tests {
     }
 
     fn max_abs_diff(a: &Plane<[f32; 3]>, b: &Plane<[f32; 3]>) -> f32 {
-        a.data.iter().zip(&b.data).flat_map(|(p, q)| (0..3).map(move |k| (p[k] - q[k]).abs())).fold(0.0, f32::max)
+        a.data
+            .iter()
+            .zip(&b.data)
+            .flat_map(|(p, q)| (0..3).map(move |k| (p[k] - q[k]).abs()))
+            .fold(0.0, f32::max)
     }
 
     #[test]
@@ -763,12 +876,28 @@ mod tests {
         let (m, t, ring) = face();
         let img = photo();
         for cell in [7.0, 16.0] {
-            let warp = Warping3d::new(W, H, &m, &t, &ring, &WarpOptions { cell, ..Default::default() }).unwrap();
+            let warp = Warping3d::new(
+                W,
+                H,
+                &m,
+                &t,
+                &ring,
+                &WarpOptions {
+                    cell,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
             let out = warp.warp(&img, &m).unwrap();
             assert_eq!((out.width, out.height), (W, H));
             assert!(max_abs_diff(&out, &img) < 0.5, "{}", max_abs_diff(&out, &img));
             let d = warp.deform(&m).unwrap();
-            let moved = d.rest.iter().zip(&d.deformed).map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1])).fold(0.0, f32::max);
+            let moved = d
+                .rest
+                .iter()
+                .zip(&d.deformed)
+                .map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1]))
+                .fold(0.0, f32::max);
             assert!(moved < 1e-3, "{moved}");
         }
         let points: Vec<[f32; 2]> = m.iter().map(|p| [p[0], p[1]]).collect();
@@ -782,15 +911,36 @@ mod tests {
         // (its box grown by its size, 80 px) end at x = 220, y = 190.
         let (m, t, ring) = face();
         let (w, h) = (3 * W, 3 * H);
-        let img = Plane::from_vec(w, h, (0..w * h).map(|i| [(i % w) as f32 * 0.4, (i / w) as f32 * 0.5, 90.0]).collect());
+        let img = Plane::from_vec(
+            w,
+            h,
+            (0..w * h)
+                .map(|i| [(i % w) as f32 * 0.4, (i / w) as f32 * 0.5, 90.0])
+                .collect(),
+        );
         let warp = Warping3d::new(w, h, &m, &t, &ring, &WarpOptions::default()).unwrap();
-        let mc: Vec<[f32; 3]> = m.iter().map(|p| [p[0] + 6.0 * (-((p[0] - 100.0).powi(2) + (p[1] - 75.0).powi(2)) / 400.0).exp(), p[1], p[2]]).collect();
+        let mc: Vec<[f32; 3]> = m
+            .iter()
+            .map(|p| {
+                [
+                    p[0] + 6.0 * (-((p[0] - 100.0).powi(2) + (p[1] - 75.0).powi(2)) / 400.0).exp(),
+                    p[1],
+                    p[2],
+                ]
+            })
+            .collect();
         let out = warp.warp(&img, &mc).unwrap();
         let (mut inside, mut outside) = (0.0f32, 0.0f32);
         for y in 0..h {
             for x in 0..w {
-                let d = (0..3).map(|k| (out.get(x, y)[k] - img.get(x, y)[k]).abs()).fold(0.0, f32::max);
-                if x >= 220 || y >= 190 { outside = outside.max(d) } else { inside = inside.max(d) }
+                let d = (0..3)
+                    .map(|k| (out.get(x, y)[k] - img.get(x, y)[k]).abs())
+                    .fold(0.0, f32::max);
+                if x >= 220 || y >= 190 {
+                    outside = outside.max(d)
+                } else {
+                    inside = inside.max(d)
+                }
             }
         }
         assert_eq!(outside, 0.0);
@@ -807,7 +957,18 @@ mod tests {
         let (m, t, ring) = face();
         let img = photo();
         // Cells of 8 px, so that the grid can follow the 25 px wide push.
-        let warp = Warping3d::new(W, H, &m, &t, &ring, &WarpOptions { cell: 8.0, ..Default::default() }).unwrap();
+        let warp = Warping3d::new(
+            W,
+            H,
+            &m,
+            &t,
+            &ring,
+            &WarpOptions {
+                cell: 8.0,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         assert!(warp.num_handles() > 200, "{}", warp.num_handles());
         // Inside the ring, everything within 12 px of the feature moves 8 px
         // right, less and less out to 30 px; the ring stays, as caricRecon
@@ -824,7 +985,10 @@ mod tests {
         assert_eq!((out.width, out.height), (W, H));
         let [x, y] = dark_centroid(&out);
         let [x0, y0] = dark_centroid(&img);
-        assert!((x - x0 - 8.0).abs() < 1.5 && (y - y0).abs() < 0.5, "({x0}, {y0}) → ({x}, {y})");
+        assert!(
+            (x - x0 - 8.0).abs() < 1.5 && (y - y0).abs() < 0.5,
+            "({x0}, {y0}) → ({x}, {y})"
+        );
 
         let d = warp.deform(&mc).unwrap();
         for (p, q) in d.rest.iter().zip(&d.deformed) {
@@ -835,11 +999,18 @@ mod tests {
         }
         for &(x, y) in &[(0, 0), (W - 1, 0), (0, H - 1), (W - 1, H - 1)] {
             let (p, q) = (out.get(x, y), img.get(x, y));
-            assert!((0..3).all(|k| (p[k] - q[k]).abs() < 1e-2), "corner ({x}, {y}): {p:?} vs {q:?}");
+            assert!(
+                (0..3).all(|k| (p[k] - q[k]).abs() < 1e-2),
+                "corner ({x}, {y}): {p:?} vs {q:?}"
+            );
         }
         // Far from the face (beyond the ring, towards the frame) the photo
         // changes much less than at the feature.
-        let far = (0..W).map(|x| (0..3).map(|k| (out.get(x, 5)[k] - img.get(x, 5)[k]).abs()).fold(0.0, f32::max));
+        let far = (0..W).map(|x| {
+            (0..3)
+                .map(|k| (out.get(x, 5)[k] - img.get(x, 5)[k]).abs())
+                .fold(0.0, f32::max)
+        });
         assert!(far.fold(0.0, f32::max) < 10.0);
 
         // The preview: the same field at half size is the photo, halved, moved
@@ -852,17 +1023,33 @@ mod tests {
 
     /// [`dark_centroid`] for the half-size preview, whose disc covers fewer pixels.
     fn dark_centroid_at_half(img: &Plane<[f32; 3]>) -> [f32; 2] {
-        let dark: Vec<usize> = (0..img.data.len()).filter(|&i| img.data[i].iter().sum::<f32>() < 150.0).collect();
+        let dark: Vec<usize> = (0..img.data.len())
+            .filter(|&i| img.data[i].iter().sum::<f32>() < 150.0)
+            .collect();
         assert!(dark.len() > 10);
         let n = dark.len() as f32;
-        [dark.iter().map(|&i| (i % img.width) as f32 + 0.5).sum::<f32>() / n, dark.iter().map(|&i| (i / img.width) as f32 + 0.5).sum::<f32>() / n]
+        [
+            dark.iter().map(|&i| (i % img.width) as f32 + 0.5).sum::<f32>() / n,
+            dark.iter().map(|&i| (i / img.width) as f32 + 0.5).sum::<f32>() / n,
+        ]
     }
 
     #[test]
     fn span_resampling_agrees_with_the_shared_rasterizer_and_leaves_no_gaps() {
         let (m, t, ring) = face();
         let img = photo();
-        let warp = Warping3d::new(W, H, &m, &t, &ring, &WarpOptions { cell: 9.0, ..Default::default() }).unwrap();
+        let warp = Warping3d::new(
+            W,
+            H,
+            &m,
+            &t,
+            &ring,
+            &WarpOptions {
+                cell: 9.0,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         // A swirl of up to 6 px: no folds, every triangle sheared differently.
         let mc: Vec<[f32; 3]> = m
             .iter()
@@ -876,8 +1063,15 @@ mod tests {
         let ours = d.resample(&img, W, H);
         let vtx2xyz: Vec<[f32; 3]> = d.deformed.iter().map(|p| [p[0], p[1], 0.0]).collect();
         let reference = crate::render::render(&img, &d.rest, &vtx2xyz, &d.tri2vtx, W, H);
-        assert!(reference.mask.data.iter().all(|&c| c), "the deformed grid covers the frame");
-        assert!(max_abs_diff(&ours, &reference.color) < 0.05, "{}", max_abs_diff(&ours, &reference.color));
+        assert!(
+            reference.mask.data.iter().all(|&c| c),
+            "the deformed grid covers the frame"
+        );
+        assert!(
+            max_abs_diff(&ours, &reference.color) < 0.05,
+            "{}",
+            max_abs_diff(&ours, &reference.color)
+        );
     }
 
     /// The largest turn (radians) between consecutive segments of the
@@ -886,7 +1080,10 @@ mod tests {
         let pts: Vec<[f32; 2]> = (20..180).map(|x| grid.forward([x as f32 + 0.5, y])).collect();
         pts.windows(3)
             .map(|w| {
-                let (a, b) = ([w[1][0] - w[0][0], w[1][1] - w[0][1]], [w[2][0] - w[1][0], w[2][1] - w[1][1]]);
+                let (a, b) = (
+                    [w[1][0] - w[0][0], w[1][1] - w[0][1]],
+                    [w[2][0] - w[1][0], w[2][1] - w[1][1]],
+                );
                 (a[0] * b[1] - a[1] * b[0]).atan2(a[0] * b[0] + a[1] * b[1]).abs()
             })
             .fold(0.0, f32::max)
@@ -897,10 +1094,31 @@ mod tests {
         // Points on a line pulled alternately up and down by 4 px: the
         // solved grid (16 px cells) takes each cell's own affine map.
         let points: Vec<[f32; 2]> = (0..9).map(|k| [40.0 + 15.0 * k as f32, 75.0]).collect();
-        let targets: Vec<[f32; 2]> = points.iter().enumerate().map(|(k, p)| [p[0], p[1] + if k % 2 == 0 { 4.0 } else { -4.0 }]).collect();
-        let options = WarpOptions { cell: 16.0, ..Default::default() };
-        let smooth = GridWarp::new(W, H, &points, &options).unwrap().deform(&targets).unwrap();
-        let piecewise = GridWarp::new(W, H, &points, &WarpOptions { smooth_cell: 16.0, ..options }).unwrap().deform(&targets).unwrap();
+        let targets: Vec<[f32; 2]> = points
+            .iter()
+            .enumerate()
+            .map(|(k, p)| [p[0], p[1] + if k % 2 == 0 { 4.0 } else { -4.0 }])
+            .collect();
+        let options = WarpOptions {
+            cell: 16.0,
+            ..Default::default()
+        };
+        let smooth = GridWarp::new(W, H, &points, &options)
+            .unwrap()
+            .deform(&targets)
+            .unwrap();
+        let piecewise = GridWarp::new(
+            W,
+            H,
+            &points,
+            &WarpOptions {
+                smooth_cell: 16.0,
+                ..options
+            },
+        )
+        .unwrap()
+        .deform(&targets)
+        .unwrap();
         assert_eq!((piecewise.subdivision, smooth.subdivision), (1, 4));
         for y in [70.5, 75.5, 80.5] {
             let (s, p) = (sharpest_turn(&smooth, y), sharpest_turn(&piecewise, y));
@@ -909,14 +1127,23 @@ mod tests {
         // The smoothing keeps the warp within its limits and its border still.
         for g in [&smooth, &piecewise] {
             for t in g.tri2vtx.iter() {
-                let j = caric_geometry::deformation_gradient(t.map(|v| g.rest[v].map(f64::from)), t.map(|v| g.deformed[v].map(f64::from)));
+                let j = caric_geometry::deformation_gradient(
+                    t.map(|v| g.rest[v].map(f64::from)),
+                    t.map(|v| g.deformed[v].map(f64::from)),
+                );
                 assert!(j.is_some_and(|j| options.limits.admits(j, 1.0)), "{j:?}");
             }
         }
         for (r, d) in smooth.rest.iter().zip(&smooth.deformed) {
-            let on_border = [r[0], r[1]].iter().zip([W, H]).any(|(&c, n)| c.abs() < 1e-3 || (c - n as f32).abs() < 1e-3);
+            let on_border = [r[0], r[1]]
+                .iter()
+                .zip([W, H])
+                .any(|(&c, n)| c.abs() < 1e-3 || (c - n as f32).abs() < 1e-3);
             if on_border {
-                assert!((r[0] - d[0]).abs() < 1e-4 && (r[1] - d[1]).abs() < 1e-4, "{r:?} → {d:?}");
+                assert!(
+                    (r[0] - d[0]).abs() < 1e-4 && (r[1] - d[1]).abs() < 1e-4,
+                    "{r:?} → {d:?}"
+                );
             }
         }
     }
@@ -925,8 +1152,10 @@ mod tests {
     fn the_2d_baseline_moves_the_points_it_is_given() {
         let img = photo();
         // A ring of sketch points around the feature, pulled 6 px down.
-        let points: Vec<[f32; 2]> =
-            (0..24).map(|k| (k as f32 * std::f32::consts::TAU / 24.0).sin_cos()).map(|(s, c)| [100.0 + 9.0 * c, 75.0 + 9.0 * s]).collect();
+        let points: Vec<[f32; 2]> = (0..24)
+            .map(|k| (k as f32 * std::f32::consts::TAU / 24.0).sin_cos())
+            .map(|(s, c)| [100.0 + 9.0 * c, 75.0 + 9.0 * s])
+            .collect();
         let targets: Vec<[f32; 2]> = points.iter().map(|p| [p[0], p[1] + 6.0]).collect();
         let out = warp_2d(&img, &points, &targets, &WarpOptions::default()).unwrap();
         let [x, y] = dark_centroid(&out);
@@ -946,7 +1175,10 @@ mod tests {
         // covers every vertex of it: front-facing, but hidden.
         let n = m.len();
         let mut two = m.clone();
-        two.extend(m.iter().map(|p| [100.0 + 0.9 * (p[0] - 100.0), 75.0 + 0.9 * (p[1] - 75.0), p[2] + 50.0]));
+        two.extend(
+            m.iter()
+                .map(|p| [100.0 + 0.9 * (p[0] - 100.0), 75.0 + 0.9 * (p[1] - 75.0), p[2] + 50.0]),
+        );
         let mut t2 = t.clone();
         t2.extend(t.iter().map(|tri| tri.map(|v| v + n)));
         let seen = visible_front_facing(W, H, &two, &t2, 0.01);
@@ -957,22 +1189,46 @@ mod tests {
     fn bad_input_is_an_error() {
         let (m, t, ring) = face();
         let o = WarpOptions::default();
-        assert_eq!(Warping3d::new(0, H, &m, &t, &ring, &o).unwrap_err(), WarpError::EmptyPhoto { width: 0, height: H });
+        assert_eq!(
+            Warping3d::new(0, H, &m, &t, &ring, &o).unwrap_err(),
+            WarpError::EmptyPhoto { width: 0, height: H }
+        );
         let bad_cell = WarpOptions { cell: -1.0, ..o };
-        assert_eq!(Warping3d::new(W, H, &m, &t, &ring, &bad_cell).unwrap_err(), WarpError::BadCell(-1.0));
-        let bad_smooth = WarpOptions { smooth_cell: f32::NAN, ..o };
-        assert!(matches!(Warping3d::new(W, H, &m, &t, &ring, &bad_smooth).unwrap_err(), WarpError::BadSmoothCell(c) if c.is_nan()));
+        assert_eq!(
+            Warping3d::new(W, H, &m, &t, &ring, &bad_cell).unwrap_err(),
+            WarpError::BadCell(-1.0)
+        );
+        let bad_smooth = WarpOptions {
+            smooth_cell: f32::NAN,
+            ..o
+        };
+        assert!(
+            matches!(Warping3d::new(W, H, &m, &t, &ring, &bad_smooth).unwrap_err(), WarpError::BadSmoothCell(c) if c.is_nan())
+        );
         let n = m.len();
         assert_eq!(
             Warping3d::new(W, H, &m, &[[0, 1, n]], &ring, &o).unwrap_err(),
             WarpError::VertexOutOfRange { tri: 0, vtx: n, n }
         );
-        assert_eq!(Warping3d::new(W, H, &m, &t, &[3, n + 2], &o).unwrap_err(), WarpError::AnchorOutOfRange { k: 1, vtx: n + 2, n });
+        assert_eq!(
+            Warping3d::new(W, H, &m, &t, &[3, n + 2], &o).unwrap_err(),
+            WarpError::AnchorOutOfRange { k: 1, vtx: n + 2, n }
+        );
         let warp = Warping3d::new(W, H, &m, &t, &ring, &o).unwrap();
-        assert_eq!(warp.deform(&m[1..]).unwrap_err(), WarpError::Length { what: "mc", got: n - 1, expected: n });
+        assert_eq!(
+            warp.deform(&m[1..]).unwrap_err(),
+            WarpError::Length {
+                what: "mc",
+                got: n - 1,
+                expected: n
+            }
+        );
         let mut nan = m.clone();
         nan[100][0] = f32::NAN;
-        assert!(matches!(warp.deform(&nan).unwrap_err(), WarpError::Arap(ArapError::NonFiniteTarget { .. })));
+        assert!(matches!(
+            warp.deform(&nan).unwrap_err(),
+            WarpError::Arap(ArapError::NonFiniteTarget { .. })
+        ));
         // Points outside the frame have no handle, and no points at all is
         // the identity (the border holds the grid).
         let grid = GridWarp::new(W, H, &[[-5.0, 3.0], [f32::NAN, 1.0], [10.0, 10.0]], &o).unwrap();

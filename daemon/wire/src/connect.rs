@@ -17,7 +17,10 @@ pub type Connection = InterceptedService<Channel, Bearer>;
 #[derive(Debug, thiserror::Error)]
 pub enum ConnectError {
     #[error("address {addr}: {source}")]
-    Address { addr: String, source: tonic::transport::Error },
+    Address {
+        addr: String,
+        source: tonic::transport::Error,
+    },
     #[error("CA certificate {path}: {source}")]
     Ca { path: PathBuf, source: std::io::Error },
     #[error("the token is not valid in an HTTP header (printable ASCII only)")]
@@ -25,7 +28,10 @@ pub enum ConnectError {
     #[error("TLS: {0}")]
     Tls(tonic::transport::Error),
     #[error("connecting to {addr}: {source}")]
-    Connect { addr: String, source: tonic::transport::Error },
+    Connect {
+        addr: String,
+        source: tonic::transport::Error,
+    },
 }
 
 /// Where a daemon is and how to reach it: the flags every client takes.
@@ -33,7 +39,10 @@ pub enum ConnectError {
 #[cfg_attr(feature = "clap", derive(clap::Args))]
 pub struct Target {
     /// The daemon: `http://HOST:PORT`, or `https://HOST:PORT` for TLS.
-    #[cfg_attr(feature = "clap", arg(long, env = "CARICD_ADDR", default_value = "http://127.0.0.1:50051"))]
+    #[cfg_attr(
+        feature = "clap",
+        arg(long, env = "CARICD_ADDR", default_value = "http://127.0.0.1:50051")
+    )]
     pub addr: String,
     /// PEM file of the CA that signed the daemon's certificate (for a
     /// self-signed one); without it, the public web roots.
@@ -47,13 +56,20 @@ pub struct Target {
 impl Target {
     /// The daemon at `addr`, with no CA file and no token.
     pub fn new(addr: impl Into<String>) -> Self {
-        Self { addr: addr.into(), ca: None, token: None }
+        Self {
+            addr: addr.into(),
+            ca: None,
+            token: None,
+        }
     }
 
     /// Connects now (an error if the daemon is not there).
     pub async fn connect(&self) -> Result<Connection, ConnectError> {
         let endpoint = self.endpoint()?;
-        let channel = endpoint.connect().await.map_err(|source| ConnectError::Connect { addr: self.addr.clone(), source })?;
+        let channel = endpoint.connect().await.map_err(|source| ConnectError::Connect {
+            addr: self.addr.clone(),
+            source,
+        })?;
         Ok(InterceptedService::new(channel, self.bearer()?))
     }
 
@@ -64,12 +80,20 @@ impl Target {
     }
 
     fn endpoint(&self) -> Result<Endpoint, ConnectError> {
-        let address = |source| ConnectError::Address { addr: self.addr.clone(), source };
-        let mut endpoint = Endpoint::from_shared(self.addr.clone()).map_err(address)?.tcp_nodelay(true);
+        let address = |source| ConnectError::Address {
+            addr: self.addr.clone(),
+            source,
+        };
+        let mut endpoint = Endpoint::from_shared(self.addr.clone())
+            .map_err(address)?
+            .tcp_nodelay(true);
         if self.addr.starts_with("https://") {
             let tls = match &self.ca {
                 Some(path) => {
-                    let pem = std::fs::read(path).map_err(|source| ConnectError::Ca { path: path.clone(), source })?;
+                    let pem = std::fs::read(path).map_err(|source| ConnectError::Ca {
+                        path: path.clone(),
+                        source,
+                    })?;
                     ClientTlsConfig::new().ca_certificate(Certificate::from_pem(pem))
                 }
                 None => ClientTlsConfig::new().with_webpki_roots(),

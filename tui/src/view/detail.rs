@@ -42,12 +42,25 @@ pub fn draw(frame: &mut Frame, area: Rect, app: &App, id: &str) {
         frame.render_widget(Paragraph::new(" no edit applied yet").dim(), timings);
         return;
     }
-    let budget = |stage: &str| app.snapshot.as_ref()?.stages.iter().find(|h| h.stage == stage).map(|h| h.budget_ms);
+    let budget = |stage: &str| {
+        app.snapshot
+            .as_ref()?
+            .stages
+            .iter()
+            .find(|h| h.stage == stage)
+            .map(|h| h.budget_ms)
+    };
     let header = Row::new(["stage", "ms", "budget", "of budget", "against the budget (┊)"]).style(super::heading());
     let rows = s.last_timings.iter().map(|t| timing_row(t, budget(&t.stage)));
     let total: f64 = s.last_timings.iter().map(|t| t.ms).sum();
     let total = Row::new(["total".to_owned(), format::ms(total)]).bold();
-    let widths = [Constraint::Length(14), Constraint::Length(7), Constraint::Length(7), Constraint::Length(9), Constraint::Length(BAR)];
+    let widths = [
+        Constraint::Length(14),
+        Constraint::Length(7),
+        Constraint::Length(7),
+        Constraint::Length(9),
+        Constraint::Length(BAR),
+    ];
     frame.render_widget(Table::new(rows.chain([total]), widths).header(header), timings);
 }
 

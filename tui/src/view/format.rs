@@ -66,7 +66,11 @@ pub fn spark(values: &[f64]) -> String {
     values
         .iter()
         .map(|&v| {
-            let level = if top > 0.0 && v.is_finite() { (v.max(0.0) / top * 7.0).round() as usize } else { 0 };
+            let level = if top > 0.0 && v.is_finite() {
+                (v.max(0.0) / top * 7.0).round() as usize
+            } else {
+                0
+            };
             BLOCKS[level.min(7)]
         })
         .collect()
@@ -82,7 +86,13 @@ pub fn budget_bar(p50: f64, p99: f64, budget: f64, width: usize) -> Line<'static
         return Line::from(" ".repeat(width));
     }
     let budget_cell = width / 2;
-    let cells = |ms: f64| if ms.is_finite() { (ms.max(0.0) / budget * budget_cell as f64).round() as usize } else { 0 };
+    let cells = |ms: f64| {
+        if ms.is_finite() {
+            (ms.max(0.0) / budget * budget_cell as f64).round() as usize
+        } else {
+            0
+        }
+    };
     let (solid, shaded) = (cells(p50).min(width), cells(p99.max(p50)).min(width));
     let over = p99.max(p50) > 2.0 * budget;
     let bar: String = (0..width)
@@ -94,7 +104,13 @@ pub fn budget_bar(p50: f64, p99: f64, budget: f64, width: usize) -> Line<'static
             _ => ' ',
         })
         .collect();
-    let color = if p99.max(p50) <= budget { Color::Green } else if p50 <= budget { Color::Yellow } else { Color::Red };
+    let color = if p99.max(p50) <= budget {
+        Color::Green
+    } else if p50 <= budget {
+        Color::Yellow
+    } else {
+        Color::Red
+    };
     Line::from(Span::styled(bar, Style::new().fg(color)))
 }
 

@@ -26,7 +26,12 @@ const COLUMNS: [(&str, Constraint, Alignment); 10] = [
 
 /// One row's cells, each aligned as its column.
 fn aligned(cells: [String; 10]) -> Row<'static> {
-    Row::new(cells.into_iter().zip(COLUMNS).map(|(text, (_, _, alignment))| Line::from(text).alignment(alignment)))
+    Row::new(
+        cells
+            .into_iter()
+            .zip(COLUMNS)
+            .map(|(text, (_, _, alignment))| Line::from(text).alignment(alignment)),
+    )
 }
 
 pub fn draw(frame: &mut Frame, area: Rect, app: &App) {
@@ -49,7 +54,11 @@ pub fn draw(frame: &mut Frame, area: Rect, app: &App) {
 }
 
 fn row(s: &SessionInfo) -> Row<'static> {
-    let last = if s.last_timings.is_empty() { "—".into() } else { format::ms(s.last_timings.iter().map(|t| t.ms).sum()) };
+    let last = if s.last_timings.is_empty() {
+        "—".into()
+    } else {
+        format::ms(s.last_timings.iter().map(|t| t.ms).sum())
+    };
     aligned([
         format::short_id(&s.session_id).to_owned(),
         s.peer.clone(),

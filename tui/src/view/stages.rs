@@ -53,7 +53,15 @@ fn row(h: &StageHistogram) -> Row<'static> {
     };
     let [p50, p99, bar] = cells;
     let shape = format::spark(&h.counts.iter().map(|&c| c as f64).collect::<Vec<_>>());
-    Row::new([h.stage.clone().into(), Line::from(count.to_string()), p50, p99, Line::from(format::ms(h.budget_ms)), bar, Line::from(shape).cyan()])
+    Row::new([
+        h.stage.clone().into(),
+        Line::from(count.to_string()),
+        p50,
+        p99,
+        Line::from(format::ms(h.budget_ms)),
+        bar,
+        Line::from(shape).cyan(),
+    ])
 }
 
 fn lower_ms(e: Estimate) -> f64 {

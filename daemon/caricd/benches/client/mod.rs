@@ -16,7 +16,10 @@ use caric_stages::{ShapeRec, ShapeRecOptions};
 use caric_wire::v1::caric_client::CaricClient;
 use caric_wire::v1::client_event::Event;
 use caric_wire::v1::server_event::Event as Answer;
-use caric_wire::v1::{ClientEvent, End, Open, Opened, PenSample, Refused, Resume, ServerEvent, Size, StrokeBegin, StrokeEnd, StrokeMove, Updated, ViewCurves, open};
+use caric_wire::v1::{
+    ClientEvent, End, Open, Opened, PenSample, Refused, Resume, ServerEvent, Size, StrokeBegin, StrokeEnd, StrokeMove,
+    Updated, ViewCurves, open,
+};
 use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::Streaming;
@@ -30,14 +33,20 @@ pub async fn start() -> (std::net::SocketAddr, CaricClient<Channel>) {
 
 /// The default configuration with a fresh journal directory.
 pub fn config() -> caricd::Config {
-    caricd::Config { journal: temp_dir("journal"), ..caricd::Config::default() }
+    caricd::Config {
+        journal: temp_dir("journal"),
+        ..caricd::Config::default()
+    }
 }
 
 /// A new, empty directory under the target's scratch space.
 pub fn temp_dir(what: &str) -> PathBuf {
     static NEXT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
     let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().subsec_nanos();
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .subsec_nanos();
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{what}-{}-{nanos}-{n}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     dir
@@ -66,7 +75,11 @@ pub struct Daemon {
 
 impl Daemon {
     pub fn start(config: caricd::Config) -> Self {
-        let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_all()
+            .build()
+            .unwrap();
         let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
         let addr = listener.local_addr().unwrap();
         listener.set_nonblocking(true).unwrap();
@@ -74,7 +87,10 @@ impl Daemon {
             let listener = tokio::net::TcpListener::from_std(listener).unwrap();
             caricd::serve(listener, config).await.unwrap()
         });
-        Self { addr, runtime: Some(runtime) }
+        Self {
+            addr,
+            runtime: Some(runtime),
+        }
     }
 
     pub fn kill(mut self) {
@@ -104,7 +120,12 @@ impl Draw {
     }
 
     pub async fn send(&self, event: Event) {
-        self.tx.as_ref().expect("the stream is open").send(ClientEvent { event: Some(event) }).await.unwrap();
+        self.tx
+            .as_ref()
+            .expect("the stream is open")
+            .send(ClientEvent { event: Some(event) })
+            .await
+            .unwrap();
     }
 
     pub async fn answer(&mut self) -> Answer {
@@ -138,13 +159,24 @@ impl Draw {
     /// (width, height) if given; its answer.
     pub async fn open_with_preview(&mut self, photo: Vec<u8>, preview: Option<(u32, u32)>) -> Answer {
         let preview_size = preview.map(|(width, height)| Size { width, height });
-        self.send(Event::Open(Open { photo: Some(open::Photo::PhotoBytes(photo)), face_index: 0, preview_size, face_box: None })).await;
+        self.send(Event::Open(Open {
+            photo: Some(open::Photo::PhotoBytes(photo)),
+            face_index: 0,
+            preview_size,
+            face_box: None,
+        }))
+        .await;
         self.answer().await
     }
 
     /// Takes up session `session_id`; the answer.
     pub async fn resume(&mut self, session_id: &str, token: &str) -> Answer {
-        self.send(Event::Resume(Resume { session_id: session_id.into(), token: token.into(), preview_size: None })).await;
+        self.send(Event::Resume(Resume {
+            session_id: session_id.into(),
+            token: token.into(),
+            preview_size: None,
+        }))
+        .await;
         self.answer().await
     }
 
@@ -165,7 +197,16 @@ impl Draw {
 
 /// `stroke` as pen-down, one move with the middle samples, and pen-up.
 pub fn stroke_events(view: View, stroke: &Stroke) -> Vec<Event> {
-    let samples: Vec<PenSample> = stroke.samples.iter().map(|s| PenSample { x: s.x, y: s.y, pressure: s.pressure, t_ms: s.t_ms }).collect();
+    let samples: Vec<PenSample> = stroke
+        .samples
+        .iter()
+        .map(|s| PenSample {
+            x: s.x,
+            y: s.y,
+            pressure: s.pressure,
+            t_ms: s.t_ms,
+        })
+        .collect();
     let (first, rest) = samples.split_first().unwrap();
     let (last, middle) = rest.split_last().unwrap();
     let view = match view {
@@ -177,8 +218,14 @@ pub fn stroke_events(view: View, stroke: &Stroke) -> Vec<Event> {
         Tool::Draw => caric_wire::v1::Tool::Draw,
     };
     vec![
-        Event::StrokeBegin(StrokeBegin { tool: tool.into(), view: view.into(), sample: Some(*first) }),
-        Event::StrokeMove(StrokeMove { samples: middle.to_vec() }),
+        Event::StrokeBegin(StrokeBegin {
+            tool: tool.into(),
+            view: view.into(),
+            sample: Some(*first),
+        }),
+        Event::StrokeMove(StrokeMove {
+            samples: middle.to_vec(),
+        }),
         Event::StrokeEnd(StrokeEnd { samples: vec![*last] }),
     ]
 }
@@ -206,20 +253,34 @@ pub fn refused(answer: Answer) -> Refused {
 
 /// Curve `name`'s points, `[x0, y0, x1, …]`.
 pub fn curve<'a>(curves: &'a Option<ViewCurves>, name: &str) -> &'a [f32] {
-    &curves.as_ref().unwrap().curves.iter().find(|c| c.name == name).unwrap().xy
+    &curves
+        .as_ref()
+        .unwrap()
+        .curves
+        .iter()
+        .find(|c| c.name == name)
+        .unwrap()
+        .xy
 }
 
 /// The largest distance between matching points of a wire curve and an
 /// offline one.
 pub fn max_distance(wire: &[f32], offline: &[[f32; 2]]) -> f32 {
     assert_eq!(wire.len(), 2 * offline.len());
-    wire.chunks(2).zip(offline).map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1])).fold(0.0, f32::max)
+    wire.chunks(2)
+        .zip(offline)
+        .map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1]))
+        .fold(0.0, f32::max)
 }
 
 /// The repository's `tests/`, from the bench (daemon/caricd) or from it.
 pub fn tests_dir() -> PathBuf {
     let here = Path::new(env!("CARGO_MANIFEST_DIR"));
-    if here.ends_with("tests") { here.to_path_buf() } else { here.join("../../tests") }
+    if here.ends_with("tests") {
+        here.to_path_buf()
+    } else {
+        here.join("../../tests")
+    }
 }
 
 pub fn photo_bytes() -> Vec<u8> {

@@ -31,7 +31,11 @@ pub fn time(runs: usize, mut f: impl FnMut()) -> Timing {
             (wall, thread_cpu_time().saturating_sub(on_cpu))
         })
         .unzip();
-    Timing { runs, wall: quantiles(wall), cpu: quantiles(cpu) }
+    Timing {
+        runs,
+        wall: quantiles(wall),
+        cpu: quantiles(cpu),
+    }
 }
 
 impl Timing {

@@ -30,7 +30,11 @@ pub fn scene(w: usize, h: usize, fw: f32) -> Scene {
         let (u, v) = ((x - cx) / fw, (y - cy) / fh);
         let e = 1.0 - (u / 0.5).powi(2) - (v / 0.5).powi(2);
         let g = |ux: f32, vy: f32, sx: f32, sy: f32| (-((u - ux) / sx).powi(2) - ((v - vy) / sy).powi(2)).exp();
-        (e > 0.1).then(|| -fw * (0.3 * e.sqrt() + nose * g(0.0, 0.05, 0.06, 0.16) + 0.04 * (g(-0.2, 0.1, 0.1, 0.1) + g(0.2, 0.1, 0.1, 0.1))))
+        (e > 0.1).then(|| {
+            -fw * (0.3 * e.sqrt()
+                + nose * g(0.0, 0.05, 0.06, 0.16)
+                + 0.04 * (g(-0.2, 0.1, 0.1, 0.1) + g(0.2, 0.1, 0.1, 0.1)))
+        })
     };
     let normals = |nose: f32| {
         Plane::from_vec(
@@ -39,7 +43,12 @@ pub fn scene(w: usize, h: usize, fw: f32) -> Scene {
             (0..w * h)
                 .map(|p| {
                     let (x, y) = ((p % w) as f32 + 0.5, (p / w) as f32 + 0.5);
-                    match (depth(x - 0.5, y, nose), depth(x + 0.5, y, nose), depth(x, y - 0.5, nose), depth(x, y + 0.5, nose)) {
+                    match (
+                        depth(x - 0.5, y, nose),
+                        depth(x + 0.5, y, nose),
+                        depth(x, y - 0.5, nose),
+                        depth(x, y + 0.5, nose),
+                    ) {
                         (Some(l), Some(r), Some(u), Some(d)) => normalize([r - l, d - u, -1.0]),
                         _ => [0.0; 3],
                     }
@@ -53,7 +62,15 @@ pub fn scene(w: usize, h: usize, fw: f32) -> Scene {
     let photo = Plane::from_vec(
         w,
         h,
-        (0..w * h).map(|p| if face.data[p] { [200.0, 150.0, 120.0].map(|c| c * light.shading(n.data[p])) } else { [90.0; 3] }).collect(),
+        (0..w * h)
+            .map(|p| {
+                if face.data[p] {
+                    [200.0, 150.0, 120.0].map(|c| c * light.shading(n.data[p]))
+                } else {
+                    [90.0; 3]
+                }
+            })
+            .collect(),
     );
     let region = Plane::from_vec(
         w,
@@ -65,6 +82,11 @@ pub fn scene(w: usize, h: usize, fw: f32) -> Scene {
             })
             .collect(),
     );
-    Scene { photo, region, n, n_c, face }
+    Scene {
+        photo,
+        region,
+        n,
+        n_c,
+        face,
+    }
 }
-

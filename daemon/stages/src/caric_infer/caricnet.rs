@@ -52,16 +52,44 @@ impl CaricNet {
     /// `Position`: `pos` 1×3×64×64 in place of `ld`, `lm`).
     pub fn load_encoding(path: &Path, encoding: FaceEncoding) -> Result<Self, OnnxError> {
         let face: &[TensorSpec] = match encoding {
-            FaceEncoding::Laplacian => {
-                &[TensorSpec { name: "ld", shape: &[1, 3, M, M] }, TensorSpec { name: "lm", shape: &[1, 1, M, M] }]
-            }
-            FaceEncoding::Position => &[TensorSpec { name: "pos", shape: &[1, 3, M, M] }],
+            FaceEncoding::Laplacian => &[
+                TensorSpec {
+                    name: "ld",
+                    shape: &[1, 3, M, M],
+                },
+                TensorSpec {
+                    name: "lm",
+                    shape: &[1, 1, M, M],
+                },
+            ],
+            FaceEncoding::Position => &[TensorSpec {
+                name: "pos",
+                shape: &[1, 3, M, M],
+            }],
         };
-        let mut inputs = vec![TensorSpec { name: "sd", shape: &[1, 2, M, M] }, TensorSpec { name: "sm", shape: &[1, 1, M, M] }];
+        let mut inputs = vec![
+            TensorSpec {
+                name: "sd",
+                shape: &[1, 2, M, M],
+            },
+            TensorSpec {
+                name: "sm",
+                shape: &[1, 1, M, M],
+            },
+        ];
         inputs.extend_from_slice(face);
-        inputs.push(TensorSpec { name: "view", shape: &[1, 1] });
-        let outputs = [TensorSpec { name: "lambda", shape: &[1, 1, M, M] }];
-        Ok(Self { model: OnnxModel::load_file(path, &inputs, &outputs)?, encoding })
+        inputs.push(TensorSpec {
+            name: "view",
+            shape: &[1, 1],
+        });
+        let outputs = [TensorSpec {
+            name: "lambda",
+            shape: &[1, 1, M, M],
+        }];
+        Ok(Self {
+            model: OnnxModel::load_file(path, &inputs, &outputs)?,
+            encoding,
+        })
     }
 
     pub fn encoding(&self) -> FaceEncoding {
@@ -70,14 +98,22 @@ impl CaricNet {
 
     /// The λ map (`#64²`, row-major) for one view's maps (pixel-major, as
     /// [`super::Flattener`] makes them); `face` must be of the model's encoding.
-    pub fn predict(&mut self, sd: &[[f32; 2]], sm: &[[f32; 1]], face: FaceMaps, view: View) -> Result<Vec<[f32; 1]>, OnnxError> {
+    pub fn predict(
+        &mut self,
+        sd: &[[f32; 2]],
+        sm: &[[f32; 1]],
+        face: FaceMaps,
+        view: View,
+    ) -> Result<Vec<[f32; 1]>, OnnxError> {
         let v = [match view {
             View::Front => 0.0,
             View::Side => 1.0,
         }];
         let mut inputs = vec![channels_first(sd), channels_first(sm)];
         match (face, self.encoding) {
-            (FaceMaps::Laplacian { ld, lm }, FaceEncoding::Laplacian) => inputs.extend([channels_first(ld), channels_first(lm)]),
+            (FaceMaps::Laplacian { ld, lm }, FaceEncoding::Laplacian) => {
+                inputs.extend([channels_first(ld), channels_first(lm)])
+            }
             (FaceMaps::Position(pos), FaceEncoding::Position) => inputs.push(channels_first(pos)),
             _ => {
                 return Err(OnnxError::Model {

@@ -52,7 +52,12 @@ pub struct Flattener {
 impl Flattener {
     pub fn new(topology: &FaceTopology) -> Self {
         let level = &topology.refined;
-        let curves = [View::Front, View::Side].map(|v| view_curves(level, v).into_iter().map(|(_, c)| (c.closed, c.vertices)).collect());
+        let curves = [View::Front, View::Side].map(|v| {
+            view_curves(level, v)
+                .into_iter()
+                .map(|(_, c)| (c.closed, c.vertices))
+                .collect()
+        });
         Self {
             raster: UvRaster::new(&level.vtx2uv, &level.tri2vtx, MAP_SIZE, DILATE),
             vtx2uv: level.vtx2uv.clone(),
@@ -73,8 +78,10 @@ impl Flattener {
     /// `(L_d, L_m)` of the refined mesh `vtx2xyz: #V'×3` (photo pixels; a
     /// skirted mesh's ring is ignored) with `frame`.
     pub fn laplacian_maps(&self, vtx2xyz: &[[f32; 3]], frame: &FaceFrame) -> (Vec<[f32; 3]>, Vec<[f32; 1]>) {
-        let canon: Vec<[f64; 3]> =
-            vtx2xyz[..self.num_vertices()].iter().map(|&p| frame.to_canonical(Vec3::from(p)).as_dvec3().to_array()).collect();
+        let canon: Vec<[f64; 3]> = vtx2xyz[..self.num_vertices()]
+            .iter()
+            .map(|&p| frame.to_canonical(Vec3::from(p)).as_dvec3().to_array())
+            .collect();
         let l = cotmatrix(&canon, &self.tri2vtx);
         let area = massmatrix_barycentric(&canon, &self.tri2vtx);
         let delta = laplacian_coordinates(&l, &canon);
@@ -87,15 +94,22 @@ impl Flattener {
             })
             .unzip();
         // Interpolating unit vectors shortens them: renormalize per pixel.
-        let dir_map = self.raster.flatten(&dir).into_iter().map(|d| Vec3::from(d).normalize_or_zero().to_array()).collect();
+        let dir_map = self
+            .raster
+            .flatten(&dir)
+            .into_iter()
+            .map(|d| Vec3::from(d).normalize_or_zero().to_array())
+            .collect();
         (dir_map, self.raster.flatten(&mag))
     }
 
     /// M0's vertex positions as a map (canonical mm), the face input of the
     /// caricNet-Vertex ablation in place of L_d, L_m.
     pub fn position_map(&self, vtx2xyz: &[[f32; 3]], frame: &FaceFrame) -> Vec<[f32; 3]> {
-        let canon: Vec<[f32; 3]> =
-            vtx2xyz[..self.num_vertices()].iter().map(|&p| frame.to_canonical(Vec3::from(p)).to_array()).collect();
+        let canon: Vec<[f32; 3]> = vtx2xyz[..self.num_vertices()]
+            .iter()
+            .map(|&p| frame.to_canonical(Vec3::from(p)).to_array())
+            .collect();
         self.raster.flatten(&canon)
     }
 
@@ -144,8 +158,13 @@ impl Flattener {
             let pairs = if *closed { k } else { k - 1 };
             for i in 0..pairs {
                 let (a, b) = (vertices[i], vertices[(i + 1) % k]);
-                let (Some(da), Some(db)) = (disp[a], disp[b]) else { continue };
-                let (ua, ub) = (Vec2::from(self.vtx2uv[a]) * size as f32, Vec2::from(self.vtx2uv[b]) * size as f32);
+                let (Some(da), Some(db)) = (disp[a], disp[b]) else {
+                    continue;
+                };
+                let (ua, ub) = (
+                    Vec2::from(self.vtx2uv[a]) * size as f32,
+                    Vec2::from(self.vtx2uv[b]) * size as f32,
+                );
                 // Half-pixel steps along the segment in the map.
                 let steps = ((ub - ua).length() * 2.0).ceil().max(1.0) as usize;
                 for s in 0..=steps {
@@ -191,7 +210,11 @@ mod tests {
     }
 
     /// The frame in which photo pixels are canonical mm.
-    const IDENTITY: FaceFrame = FaceFrame { rotation: Mat3::IDENTITY, scale: 1.0, translation: Vec3::ZERO };
+    const IDENTITY: FaceFrame = FaceFrame {
+        rotation: Mat3::IDENTITY,
+        scale: 1.0,
+        translation: Vec3::ZERO,
+    };
 
     #[test]
     fn a_smooth_lambda_field_round_trips_through_its_map() {
@@ -208,7 +231,10 @@ mod tests {
             .collect();
         let back = flat.sample(&flat.flatten(&lambda));
         let err: Vec<f32> = lambda.iter().zip(&back).map(|(a, b)| (a - b).abs()).collect();
-        let (mean, max) = (err.iter().sum::<f32>() / err.len() as f32, err.iter().copied().fold(0.0, f32::max));
+        let (mean, max) = (
+            err.iter().sum::<f32>() / err.len() as f32,
+            err.iter().copied().fold(0.0, f32::max),
+        );
         eprintln!("λ round trip at {MAP_SIZE}²: mean {mean:.5}, max {max:.4}");
         assert!(mean < 0.002 && max < 0.03, "mean {mean}, max {max}");
         // Off the layout the map is zero.
@@ -224,7 +250,11 @@ mod tests {
         assert!(covered.len() > MAP_SIZE * MAP_SIZE / 3);
         for &k in &covered {
             let d = Vec3::from(dir[k]);
-            assert!((d.length() - 1.0).abs() < 1e-3 || mag[k][0] < 1e-6, "pixel {k}: |d| {}", d.length());
+            assert!(
+                (d.length() - 1.0).abs() < 1e-3 || mag[k][0] < 1e-6,
+                "pixel {k}: |d| {}",
+                d.length()
+            );
             assert!(mag[k][0].is_finite() && mag[k][0] >= 0.0);
         }
         // The face is convex toward the camera on the whole: the mean
@@ -245,11 +275,17 @@ mod tests {
             view_curves(&topo.refined, View::Front)
                 .iter()
                 .flat_map(|(_, c)| c.vertices.clone())
-                .map(|v| SketchPoint { vtx: v, at: [avg.refined[v][0] + dx, avg.refined[v][1] + dy] })
+                .map(|v| SketchPoint {
+                    vtx: v,
+                    at: [avg.refined[v][0] + dx, avg.refined[v][1] + dy],
+                })
                 .collect()
         };
         let (_, mag0) = flat.sketch_maps(View::Front, &points(0.0, 0.0), &avg.refined, &IDENTITY, &avg.refined);
-        assert!(mag0.iter().all(|m| m[0].abs() < 1e-4), "the average face's own curves are no displacement");
+        assert!(
+            mag0.iter().all(|m| m[0].abs() < 1e-4),
+            "the average face's own curves are no displacement"
+        );
         let (dir, mag) = flat.sketch_maps(View::Front, &points(4.0, -3.0), &avg.refined, &IDENTITY, &avg.refined);
         let on: Vec<usize> = (0..mag.len()).filter(|&k| mag[k][0] > 0.0).collect();
         assert!(on.len() > 200, "curves cover {} pixels", on.len());
@@ -263,7 +299,10 @@ mod tests {
             .1
             .vertices
             .iter()
-            .map(|&v| SketchPoint { vtx: v, at: [avg.refined[v][2] - 2.0, avg.refined[v][1]] })
+            .map(|&v| SketchPoint {
+                vtx: v,
+                at: [avg.refined[v][2] - 2.0, avg.refined[v][1]],
+            })
             .collect();
         let (sdir, smag) = flat.sketch_maps(View::Side, &side, &avg.refined, &IDENTITY, &avg.refined);
         let k = (0..smag.len()).find(|&k| smag[k][0] > 0.0).unwrap();

@@ -17,8 +17,8 @@ pub use caricnet::{CaricNet, FaceEncoding, FaceMaps};
 pub use flatten::{Flattener, MAP_SIZE, SketchPoint};
 
 use crate::average_face::AverageFace;
-use crate::onnx::OnnxError;
 use crate::face_topology::FaceTopology;
+use crate::onnx::OnnxError;
 use crate::shape_rec::{FaceFit, FaceFrame};
 use crate::sketch::View;
 
@@ -31,7 +31,10 @@ pub struct CaricNetContext {
 impl CaricNetContext {
     /// The flattening of `topology` and the bundled average face.
     pub fn bundled(topology: &FaceTopology) -> Result<Self, String> {
-        Ok(Self { flattener: Arc::new(Flattener::new(topology)), average: Arc::new(AverageFace::bundled(topology)?) })
+        Ok(Self {
+            flattener: Arc::new(Flattener::new(topology)),
+            average: Arc::new(AverageFace::bundled(topology)?),
+        })
     }
 }
 
@@ -70,18 +73,37 @@ impl FaceCaricNet {
     pub fn new(net: CaricNet, context: Arc<CaricNetContext>, m0: &[[f32; 3]], frame: FaceFrame) -> Self {
         let n = context.flattener.num_vertices();
         let (ld, lm) = context.flattener.laplacian_maps(&m0[..n], &frame);
-        Self { net, context, m0: m0[..n].to_vec(), frame, ld, lm }
+        Self {
+            net,
+            context,
+            m0: m0[..n].to_vec(),
+            frame,
+            ld,
+            lm,
+        }
     }
 
     /// λ (`lambda: #V`, ring entries set to 1) for `points` drawn in `view`.
     pub fn infer(&mut self, view: View, points: &[SketchPoint], lambda: &mut [f64]) -> Result<(), OnnxError> {
         let flat = &self.context.flattener;
         let (sd, sm) = flat.sketch_maps(view, points, &self.m0, &self.frame, &self.context.average.refined);
-        let map = self.net.predict(&sd, &sm, FaceMaps::Laplacian { ld: &self.ld, lm: &self.lm }, view)?;
+        let map = self.net.predict(
+            &sd,
+            &sm,
+            FaceMaps::Laplacian {
+                ld: &self.ld,
+                lm: &self.lm,
+            },
+            view,
+        )?;
         let per_vertex = flat.sample(&map);
         lambda.fill(1.0);
         for (l, &v) in lambda.iter_mut().zip(&per_vertex) {
-            *l = if v.is_finite() { f64::from(v).clamp(LAMBDA_RANGE.0, LAMBDA_RANGE.1) } else { 1.0 };
+            *l = if v.is_finite() {
+                f64::from(v).clamp(LAMBDA_RANGE.0, LAMBDA_RANGE.1)
+            } else {
+                1.0
+            };
         }
         Ok(())
     }
@@ -91,7 +113,9 @@ impl FaceCaricNet {
         let p = self.m0[vtx];
         match view {
             View::Front => [p[0], p[1]],
-            View::Side => crate::sketch::SideView { frame: self.frame }.project(Vec3::from(p)).to_array(),
+            View::Side => crate::sketch::SideView { frame: self.frame }
+                .project(Vec3::from(p))
+                .to_array(),
         }
     }
 }

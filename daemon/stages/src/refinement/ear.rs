@@ -33,21 +33,42 @@ const MARGIN_PER_SHIFT: f32 = 4.0;
 /// possible. Pixels farther than a margin (24 px, or four times the largest
 /// displacement if more) from both curves' bounding box are left exactly as
 /// they were.
-pub fn ear_edit(image: &Plane<[f32; 3]>, traced: &[[f32; 2]], redrawn: &[[f32; 2]]) -> Result<Plane<[f32; 3]>, RefinementError> {
+pub fn ear_edit(
+    image: &Plane<[f32; 3]>,
+    traced: &[[f32; 2]],
+    redrawn: &[[f32; 2]],
+) -> Result<Plane<[f32; 3]>, RefinementError> {
     let longest = check_outlines(traced, redrawn, image.width, image.height)?;
     let n = ((longest / SPACING).ceil() as usize + 1).min(MAX_POINTS);
     let (from, to) = (resample_by_arc_length(traced, n), resample_by_arc_length(redrawn, n));
 
-    let shift = from.iter().zip(&to).map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1])).fold(0.0, f32::max);
+    let shift = from
+        .iter()
+        .zip(&to)
+        .map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1]))
+        .fold(0.0, f32::max);
     let margin = MIN_MARGIN.max(MARGIN_PER_SHIFT * shift);
     let (lo, hi) = bounds(&[from.as_slice(), to.as_slice()].concat());
-    let region = Rect::covering([lo[0] - margin, lo[1] - margin], [hi[0] + margin, hi[1] + margin], image.width, image.height)
-        .expect("a margin around points of the image holds pixels");
-    let local = |c: &[[f32; 2]]| c.iter().map(|p| [p[0] - region.x0 as f32, p[1] - region.y0 as f32]).collect::<Vec<_>>();
+    let region = Rect::covering(
+        [lo[0] - margin, lo[1] - margin],
+        [hi[0] + margin, hi[1] + margin],
+        image.width,
+        image.height,
+    )
+    .expect("a margin around points of the image holds pixels");
+    let local = |c: &[[f32; 2]]| {
+        c.iter()
+            .map(|p| [p[0] - region.x0 as f32, p[1] - region.y0 as f32])
+            .collect::<Vec<_>>()
+    };
     // About 24 cells across the region: fine enough to bend around an ear,
     // a few hundred unknowns.
     let extent = region.width().max(region.height()) as f32;
-    let options = WarpOptions { cell: (extent / 24.0).clamp(4.0, 16.0), iterations: 4, ..Default::default() };
+    let options = WarpOptions {
+        cell: (extent / 24.0).clamp(4.0, 16.0),
+        iterations: 4,
+        ..Default::default()
+    };
     let warped = warp_2d(&image.crop(region), &local(&from), &local(&to), &options)?;
 
     let mut out = image.clone();
@@ -58,7 +79,12 @@ pub fn ear_edit(image: &Plane<[f32; 3]>, traced: &[[f32; 2]], redrawn: &[[f32; 2
 /// What [`ear_edit`] asks of its outlines in a `width × height` image (at
 /// least 2 finite points each, inside it, of some length), checked without
 /// the warp; the longer outline's length.
-pub fn check_outlines(traced: &[[f32; 2]], redrawn: &[[f32; 2]], width: usize, height: usize) -> Result<f32, RefinementError> {
+pub fn check_outlines(
+    traced: &[[f32; 2]],
+    redrawn: &[[f32; 2]],
+    width: usize,
+    height: usize,
+) -> Result<f32, RefinementError> {
     let mut longest = 0.0f32;
     for (what, curve) in [("traced", traced), ("redrawn", redrawn)] {
         check_points(what, curve, 2)?;
@@ -100,7 +126,11 @@ fn resample_by_arc_length(points: &[[f32; 2]], n: usize) -> Vec<[f32; 2]> {
             }
             let (a, b) = (points[seg], points[seg + 1]);
             let len = s[seg + 1] - s[seg];
-            let t = if len > 0.0 { ((at - s[seg]) / len).clamp(0.0, 1.0) } else { 0.0 };
+            let t = if len > 0.0 {
+                ((at - s[seg]) / len).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
         })
         .collect()
@@ -121,7 +151,11 @@ mod tests {
                 if (x - dot[0]).hypot(y - dot[1]) < 3.0 {
                     [0.0; 3]
                 } else {
-                    [150.0 + 60.0 * (0.3 * x).sin(), 150.0 + 60.0 * (0.23 * y).cos(), 128.0 + 50.0 * (0.1 * (x + y)).sin()]
+                    [
+                        150.0 + 60.0 * (0.3 * x).sin(),
+                        150.0 + 60.0 * (0.23 * y).cos(),
+                        128.0 + 50.0 * (0.1 * (x + y)).sin(),
+                    ]
                 }
             })
             .collect();
@@ -137,7 +171,9 @@ mod tests {
     }
 
     fn dark_centroid(img: &Plane<[f32; 3]>) -> [f32; 2] {
-        let dark: Vec<usize> = (0..img.data.len()).filter(|&i| img.data[i].iter().sum::<f32>() < 60.0).collect();
+        let dark: Vec<usize> = (0..img.data.len())
+            .filter(|&i| img.data[i].iter().sum::<f32>() < 60.0)
+            .collect();
         assert!(dark.len() > 10, "the dot is lost");
         let n = dark.len() as f32;
         [
@@ -159,7 +195,12 @@ mod tests {
     fn redrawing_the_traced_curve_is_the_identity() {
         let img = image([140.0, 100.0]);
         let out = ear_edit(&img, &rim(0.0), &rim(0.0)).unwrap();
-        let worst = out.data.iter().zip(&img.data).flat_map(|(p, q)| (0..3).map(move |k| (p[k] - q[k]).abs())).fold(0.0, f32::max);
+        let worst = out
+            .data
+            .iter()
+            .zip(&img.data)
+            .flat_map(|(p, q)| (0..3).map(move |k| (p[k] - q[k]).abs()))
+            .fold(0.0, f32::max);
         assert!(worst < 0.5, "{worst}");
     }
 
@@ -184,17 +225,32 @@ mod tests {
         let ok = rim(0.0);
         assert_eq!(
             ear_edit(&img, &ok[..1], &ok).unwrap_err(),
-            RefinementError::TooFewPoints { what: "traced", got: 1, min: 2 }
+            RefinementError::TooFewPoints {
+                what: "traced",
+                got: 1,
+                min: 2
+            }
         );
         let mut nan = ok.clone();
         nan[3][0] = f32::NAN;
-        assert_eq!(ear_edit(&img, &ok, &nan).unwrap_err(), RefinementError::NonFinite { what: "redrawn", k: 3 });
+        assert_eq!(
+            ear_edit(&img, &ok, &nan).unwrap_err(),
+            RefinementError::NonFinite { what: "redrawn", k: 3 }
+        );
         let mut off = ok.clone();
         off[8][1] = -1.0;
         assert_eq!(
             ear_edit(&img, &off, &ok).unwrap_err(),
-            RefinementError::OutsideImage { what: "traced", k: 8, width: W, height: H }
+            RefinementError::OutsideImage {
+                what: "traced",
+                k: 8,
+                width: W,
+                height: H
+            }
         );
-        assert_eq!(ear_edit(&img, &ok, &[[5.0, 5.0], [5.0, 5.0]]).unwrap_err(), RefinementError::ZeroLength { what: "redrawn" });
+        assert_eq!(
+            ear_edit(&img, &ok, &[[5.0, 5.0], [5.0, 5.0]]).unwrap_err(),
+            RefinementError::ZeroLength { what: "redrawn" }
+        );
     }
 }

@@ -36,10 +36,21 @@ impl Refinement {
 
     /// `image` (I_c, the photo's size) refined; `mc: #V×3` is M_c in its
     /// pixels, whose inner-lip loop the mouth template fills.
-    pub fn apply(&self, image: &Plane<[f32; 3]>, topology: &FaceTopology, mc: &[[f32; 3]]) -> Result<Plane<[f32; 3]>, RefinementError> {
+    pub fn apply(
+        &self,
+        image: &Plane<[f32; 3]>,
+        topology: &FaceTopology,
+        mc: &[[f32; 3]],
+    ) -> Result<Plane<[f32; 3]>, RefinementError> {
         let mut out = image.clone();
         if let Some(t) = &self.mouth {
-            let inner_lips: Vec<[f32; 2]> = topology.refined.curve(CurveName::LipsInner).vertices.iter().map(|&v| [mc[v][0], mc[v][1]]).collect();
+            let inner_lips: Vec<[f32; 2]> = topology
+                .refined
+                .curve(CurveName::LipsInner)
+                .vertices
+                .iter()
+                .map(|&v| [mc[v][0], mc[v][1]])
+                .collect();
             out = mouth_fill(&out, &inner_lips, t)?;
         }
         if let Some(e) = &self.ear {
@@ -57,11 +68,20 @@ pub enum RefinementError {
     #[error("{what} point {k} is not finite")]
     NonFinite { what: &'static str, k: usize },
     #[error("{what} point {k} lies outside the {width}×{height} image")]
-    OutsideImage { what: &'static str, k: usize, width: usize, height: usize },
+    OutsideImage {
+        what: &'static str,
+        k: usize,
+        width: usize,
+        height: usize,
+    },
     #[error("{what} has zero length")]
     ZeroLength { what: &'static str },
     #[error("{what} has {got} points, but {expected} are needed (one per point of the template's contour)")]
-    Length { what: &'static str, got: usize, expected: usize },
+    Length {
+        what: &'static str,
+        got: usize,
+        expected: usize,
+    },
     #[error("mouth template {id}: {reason}")]
     BadTemplate { id: String, reason: String },
     #[error(transparent)]
@@ -71,7 +91,11 @@ pub enum RefinementError {
 /// `points: #P×2` checked to have at least `min` points, all finite.
 fn check_points(what: &'static str, points: &[[f32; 2]], min: usize) -> Result<(), RefinementError> {
     if points.len() < min {
-        return Err(RefinementError::TooFewPoints { what, got: points.len(), min });
+        return Err(RefinementError::TooFewPoints {
+            what,
+            got: points.len(),
+            min,
+        });
     }
     match points.iter().position(|p| !p[0].is_finite() || !p[1].is_finite()) {
         Some(k) => Err(RefinementError::NonFinite { what, k }),
@@ -81,7 +105,9 @@ fn check_points(what: &'static str, points: &[[f32; 2]], min: usize) -> Result<(
 
 /// Component-wise min and max of `points: #P×2` (not empty).
 fn bounds(points: &[[f32; 2]]) -> ([f32; 2], [f32; 2]) {
-    points.iter().fold(([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]), |(lo, hi), p| {
-        ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
-    })
+    points
+        .iter()
+        .fold(([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]), |(lo, hi), p| {
+            ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
+        })
 }

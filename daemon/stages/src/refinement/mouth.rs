@@ -65,7 +65,10 @@ const MANIFEST: &str = include_str!("../../../../models/mouth/templates.json");
 const IMAGES: [(&str, &[u8]); 3] = [
     ("obama.png", include_bytes!("../../../../models/mouth/obama.png")),
     ("obama3.png", include_bytes!("../../../../models/mouth/obama3.png")),
-    ("astronaut.png", include_bytes!("../../../../models/mouth/astronaut.png")),
+    (
+        "astronaut.png",
+        include_bytes!("../../../../models/mouth/astronaut.png"),
+    ),
 ];
 
 impl MouthTemplate {
@@ -77,7 +80,11 @@ impl MouthTemplate {
             .templates
             .into_iter()
             .map(|e| {
-                let png = IMAGES.iter().find(|(name, _)| *name == e.image).expect("every bundled template image is included").1;
+                let png = IMAGES
+                    .iter()
+                    .find(|(name, _)| *name == e.image)
+                    .expect("every bundled template image is included")
+                    .1;
                 Self::from_png(e.id, e.name, png, e.contour).expect("the bundled mouth templates are valid")
             })
             .collect()
@@ -86,22 +93,45 @@ impl MouthTemplate {
     /// A template from an encoded image (PNG or any format
     /// [`decode_photo`] reads) and its `contour: #N×2` (px of that image).
     pub fn from_png(id: String, name: String, png: &[u8], contour: Vec<[f32; 2]>) -> Result<Self, RefinementError> {
-        let rgb = decode_photo(png, PhotoLimits { min_side: 1, ..Default::default() })
-            .map_err(|e| RefinementError::BadTemplate { id: id.clone(), reason: e.to_string() })?;
+        let rgb = decode_photo(
+            png,
+            PhotoLimits {
+                min_side: 1,
+                ..Default::default()
+            },
+        )
+        .map_err(|e| RefinementError::BadTemplate {
+            id: id.clone(),
+            reason: e.to_string(),
+        })?;
         check_points("template contour", &contour, 3)?;
-        Ok(Self { id, name, image: Plane::from_rgb(&rgb), contour })
+        Ok(Self {
+            id,
+            name,
+            image: Plane::from_rgb(&rgb),
+            contour,
+        })
     }
 
     /// A template cut from `photo` (W×H, 0–255) around its open mouth,
     /// `inner_lips: #N×2` (px, the fitted mesh's `LipsInner` loop): the
     /// loop's bounding box with a margin of a quarter of its width on every
     /// side, clipped to the photo; the contour moves with the cut.
-    pub fn cut(id: String, name: String, photo: &Plane<[f32; 3]>, inner_lips: &[[f32; 2]]) -> Result<Self, RefinementError> {
+    pub fn cut(
+        id: String,
+        name: String,
+        photo: &Plane<[f32; 3]>,
+        inner_lips: &[[f32; 2]],
+    ) -> Result<Self, RefinementError> {
         check_points("inner_lips", inner_lips, 3)?;
         let (lo, hi) = bounds(inner_lips);
         let margin = MARGIN * (hi[0] - lo[0]);
-        let Some(rect) = Rect::covering([lo[0] - margin, lo[1] - margin], [hi[0] + margin, hi[1] + margin], photo.width, photo.height)
-        else {
+        let Some(rect) = Rect::covering(
+            [lo[0] - margin, lo[1] - margin],
+            [hi[0] + margin, hi[1] + margin],
+            photo.width,
+            photo.height,
+        ) else {
             return Err(RefinementError::OutsideImage {
                 what: "inner_lips",
                 k: 0,
@@ -109,8 +139,16 @@ impl MouthTemplate {
                 height: photo.height,
             });
         };
-        let contour = inner_lips.iter().map(|p| [p[0] - rect.x0 as f32, p[1] - rect.y0 as f32]).collect();
-        Ok(Self { id, name, image: photo.crop(rect), contour })
+        let contour = inner_lips
+            .iter()
+            .map(|p| [p[0] - rect.x0 as f32, p[1] - rect.y0 as f32])
+            .collect();
+        Ok(Self {
+            id,
+            name,
+            image: photo.crop(rect),
+            contour,
+        })
     }
 }
 
@@ -130,47 +168,66 @@ pub fn mouth_fill(
 ) -> Result<Plane<[f32; 3]>, RefinementError> {
     check_points("inner_lips", inner_lips, 3)?;
     if inner_lips.len() != template.contour.len() {
-        return Err(RefinementError::Length { what: "inner_lips", got: inner_lips.len(), expected: template.contour.len() });
+        return Err(RefinementError::Length {
+            what: "inner_lips",
+            got: inner_lips.len(),
+            expected: template.contour.len(),
+        });
     }
     check_points("template contour", &template.contour, 3)?;
     let mut out = image.clone();
     let opening = mean_opening(inner_lips);
     let (lo, hi) = bounds(inner_lips);
-    let Some(Rect { x0, y0, x1, y1 }) = Rect::covering(lo, hi, image.width, image.height).filter(|_| opening >= MIN_OPENING_PX) else {
+    let Some(Rect { x0, y0, x1, y1 }) =
+        Rect::covering(lo, hi, image.width, image.height).filter(|_| opening >= MIN_OPENING_PX)
+    else {
         return Ok(out);
     };
     let (bw, bh) = (x1 - x0, y1 - y0);
-    let local: Vec<[f32; 2]> = inner_lips.iter().map(|p| [p[0] - x0 as f32, p[1] - y0 as f32]).collect();
+    let local: Vec<[f32; 2]> = inner_lips
+        .iter()
+        .map(|p| [p[0] - x0 as f32, p[1] - y0 as f32])
+        .collect();
 
     let nx = (bw as f32 / CELL).ceil() as usize + 1;
     let ny = (bh as f32 / CELL).ceil() as usize + 1;
     let (hx, hy) = (bw as f32 / (nx - 1) as f32, bh as f32 / (ny - 1) as f32);
-    let vtx2xyz: Vec<[f32; 3]> = (0..nx * ny).map(|v| [(v % nx) as f32 * hx, (v / nx) as f32 * hy, 0.0]).collect();
-    let vtx2uv: Vec<[f32; 2]> = vtx2xyz.par_iter().map(|p| mean_value_map(&local, &template.contour, [p[0], p[1]])).collect();
+    let vtx2xyz: Vec<[f32; 3]> = (0..nx * ny)
+        .map(|v| [(v % nx) as f32 * hx, (v / nx) as f32 * hy, 0.0])
+        .collect();
+    let vtx2uv: Vec<[f32; 2]> = vtx2xyz
+        .par_iter()
+        .map(|p| mean_value_map(&local, &template.contour, [p[0], p[1]]))
+        .collect();
     let warped = render(&template.image, &vtx2uv, &vtx2xyz, &grid_tri2vtx(nx, ny), bw, bh).color;
 
     let inside = polygon_mask(bw, bh, &local);
     let feather = (0.25 * opening).clamp(1.0, 6.0);
-    out.data.par_chunks_mut(image.width).skip(y0).take(bh).enumerate().for_each(|(j, row)| {
-        // Only the loop's edges within a feather width of this row can
-        // make the blend partial; elsewhere inside it is 1.
-        let y = j as f32 + 0.5;
-        let near: Vec<[[f32; 2]; 2]> = (0..local.len())
-            .map(|k| [local[k], local[(k + 1) % local.len()]])
-            .filter(|[a, b]| a[1].min(b[1]) - feather <= y && y <= a[1].max(b[1]) + feather)
-            .collect();
-        for i in 0..bw {
-            if !inside.get(i, j) {
-                continue;
+    out.data
+        .par_chunks_mut(image.width)
+        .skip(y0)
+        .take(bh)
+        .enumerate()
+        .for_each(|(j, row)| {
+            // Only the loop's edges within a feather width of this row can
+            // make the blend partial; elsewhere inside it is 1.
+            let y = j as f32 + 0.5;
+            let near: Vec<[[f32; 2]; 2]> = (0..local.len())
+                .map(|k| [local[k], local[(k + 1) % local.len()]])
+                .filter(|[a, b]| a[1].min(b[1]) - feather <= y && y <= a[1].max(b[1]) + feather)
+                .collect();
+            for i in 0..bw {
+                if !inside.get(i, j) {
+                    continue;
+                }
+                let t = (distance_to_segments([i as f32 + 0.5, y], near.iter().copied()) / feather).min(1.0);
+                let alpha = t * t * (3.0 - 2.0 * t);
+                let (dst, src) = (&mut row[x0 + i], warped.get(i, j));
+                for k in 0..3 {
+                    dst[k] += alpha * (src[k] - dst[k]);
+                }
             }
-            let t = (distance_to_segments([i as f32 + 0.5, y], near.iter().copied()) / feather).min(1.0);
-            let alpha = t * t * (3.0 - 2.0 * t);
-            let (dst, src) = (&mut row[x0 + i], warped.get(i, j));
-            for k in 0..3 {
-                dst[k] += alpha * (src[k] - dst[k]);
-            }
-        }
-    });
+        });
     Ok(out)
 }
 
@@ -191,7 +248,10 @@ fn mean_opening(points: &[[f32; 2]]) -> f32 {
 /// loop's points, linear along its edges, smooth elsewhere (also outside).
 fn mean_value_map(polygon: &[[f32; 2]], values: &[[f32; 2]], x: [f32; 2]) -> [f32; 2] {
     let n = polygon.len();
-    let s: Vec<[f64; 2]> = polygon.iter().map(|p| [f64::from(p[0] - x[0]), f64::from(p[1] - x[1])]).collect();
+    let s: Vec<[f64; 2]> = polygon
+        .iter()
+        .map(|p| [f64::from(p[0] - x[0]), f64::from(p[1] - x[1])])
+        .collect();
     let r: Vec<f64> = s.iter().map(|v| (v[0] * v[0] + v[1] * v[1]).sqrt()).collect();
     let lerp = |a: [f32; 2], b: [f32; 2], t: f64| [0, 1].map(|d| a[d] + (t as f32) * (b[d] - a[d]));
     // tan(α_k/2), α_k the signed angle at x from s_k to s_{k+1}, by
@@ -208,7 +268,11 @@ fn mean_value_map(polygon: &[[f32; 2]], values: &[[f32; 2]], x: [f32; 2]) -> [f3
         if dot < 0.0 && cross.abs() <= 1e-9 * rr {
             return lerp(values[k], values[l], r[k] / (r[k] + r[l]));
         }
-        tan_half[k] = if dot >= 0.0 { cross / (rr + dot) } else { (rr - dot) / cross };
+        tan_half[k] = if dot >= 0.0 {
+            cross / (rr + dot)
+        } else {
+            (rr - dot) / cross
+        };
     }
     let (mut sum, mut acc) = (0.0f64, [0.0f64; 2]);
     for k in 0..n {
@@ -225,7 +289,10 @@ mod tests {
 
     /// A 24-point ellipse about `c` with semi-axes `a`, `b`.
     fn ellipse(c: [f32; 2], a: f32, b: f32) -> Vec<[f32; 2]> {
-        (0..24).map(|k| (k as f32 * std::f32::consts::TAU / 24.0).sin_cos()).map(|(s, co)| [c[0] + a * co, c[1] + b * s]).collect()
+        (0..24)
+            .map(|k| (k as f32 * std::f32::consts::TAU / 24.0).sin_cos())
+            .map(|(s, co)| [c[0] + a * co, c[1] + b * s])
+            .collect()
     }
 
     #[test]
@@ -236,9 +303,18 @@ mod tests {
         poly[6][1] = 36.0;
         let f = |p: [f32; 2]| [2.0 * p[0] - 0.5 * p[1] + 3.0, 0.25 * p[0] + 1.5 * p[1] - 7.0];
         let values: Vec<[f32; 2]> = poly.iter().map(|&p| f(p)).collect();
-        for &x in &[[50.0, 40.0], [30.0, 45.0], [60.0, 30.5], [95.0, 40.0], [poly[3][0], poly[3][1]]] {
+        for &x in &[
+            [50.0, 40.0],
+            [30.0, 45.0],
+            [60.0, 30.5],
+            [95.0, 40.0],
+            [poly[3][0], poly[3][1]],
+        ] {
             let (got, want) = (mean_value_map(&poly, &values, x), f(x));
-            assert!((got[0] - want[0]).abs() < 1e-3 && (got[1] - want[1]).abs() < 1e-3, "{x:?}: {got:?} vs {want:?}");
+            assert!(
+                (got[0] - want[0]).abs() < 1e-3 && (got[1] - want[1]).abs() < 1e-3,
+                "{x:?}: {got:?} vs {want:?}"
+            );
         }
         // On an edge: the linear interpolation of its ends.
         let mid = [0.5 * (poly[0][0] + poly[1][0]), 0.5 * (poly[0][1] + poly[1][1])];
@@ -258,8 +334,12 @@ mod tests {
                 t.data[y * 40 + x] = [0.0, 0.0, 250.0];
             }
         }
-        let template =
-            MouthTemplate { id: "t".into(), name: "test".into(), image: t, contour: ellipse([20.0, 15.0], 16.0, 10.0) };
+        let template = MouthTemplate {
+            id: "t".into(),
+            name: "test".into(),
+            image: t,
+            contour: ellipse([20.0, 15.0], 16.0, 10.0),
+        };
         (image, template)
     }
 
@@ -277,7 +357,11 @@ mod tests {
         }
         // Well inside: the template's red, the stripe where its middle lands.
         assert!((out.get(45, 40)[0] - 200.0).abs() < 1.0, "{:?}", out.get(45, 40));
-        assert!(out.get(60, 40)[2] > 150.0 && out.get(64, 40)[2] < 30.0, "{:?}", out.get(60, 40));
+        assert!(
+            out.get(60, 40)[2] > 150.0 && out.get(64, 40)[2] < 30.0,
+            "{:?}",
+            out.get(60, 40)
+        );
         // Near the loop, the blend is partial.
         let edge = out.get(50, 27)[0];
         assert!(edge > 100.0 && edge < 199.0, "{edge}");
@@ -293,14 +377,28 @@ mod tests {
         let mut lips = ellipse([60.0, 40.0], 32.0, 15.0);
         assert_eq!(
             mouth_fill(&image, &lips[..20], &template).unwrap_err(),
-            RefinementError::Length { what: "inner_lips", got: 20, expected: 24 }
+            RefinementError::Length {
+                what: "inner_lips",
+                got: 20,
+                expected: 24
+            }
         );
         assert_eq!(
             mouth_fill(&image, &lips[..2], &template).unwrap_err(),
-            RefinementError::TooFewPoints { what: "inner_lips", got: 2, min: 3 }
+            RefinementError::TooFewPoints {
+                what: "inner_lips",
+                got: 2,
+                min: 3
+            }
         );
         lips[5][1] = f32::INFINITY;
-        assert_eq!(mouth_fill(&image, &lips, &template).unwrap_err(), RefinementError::NonFinite { what: "inner_lips", k: 5 });
+        assert_eq!(
+            mouth_fill(&image, &lips, &template).unwrap_err(),
+            RefinementError::NonFinite {
+                what: "inner_lips",
+                k: 5
+            }
+        );
         assert!(matches!(
             MouthTemplate::from_png("x".into(), "x".into(), b"not a png", template.contour.clone()),
             Err(RefinementError::BadTemplate { .. })
@@ -309,7 +407,13 @@ mod tests {
 
     #[test]
     fn a_cut_template_holds_its_contour_over_the_same_pixels() {
-        let image = Plane::from_vec(120, 80, (0..120 * 80).map(|i| [(i % 120) as f32, (i / 120) as f32, 0.0]).collect());
+        let image = Plane::from_vec(
+            120,
+            80,
+            (0..120 * 80)
+                .map(|i| [(i % 120) as f32, (i / 120) as f32, 0.0])
+                .collect(),
+        );
         let lips = ellipse([60.0, 40.0], 20.0, 8.0);
         let t = MouthTemplate::cut("c".into(), "cut".into(), &image, &lips).unwrap();
         // Width 40 + 2·10 margin, height 16 + 2·10.

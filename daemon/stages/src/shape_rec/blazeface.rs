@@ -77,7 +77,11 @@ pub fn decode(regressors: &[f32], logits: &[f32], anchors: &[[f32; 2]], min_scor
             continue;
         }
         let keypoints = std::array::from_fn(|k| [r[4 + 2 * k] + a[0], r[5 + 2 * k] + a[1]]);
-        out.push(Detection { score, bbox: [cx - w / 2.0, cy - h / 2.0, cx + w / 2.0, cy + h / 2.0], keypoints });
+        out.push(Detection {
+            score,
+            bbox: [cx - w / 2.0, cy - h / 2.0, cx + w / 2.0, cy + h / 2.0],
+            keypoints,
+        });
     }
     out
 }
@@ -91,10 +95,16 @@ pub fn weighted_nms(mut dets: Vec<Detection>, min_iou: f32) -> Vec<Detection> {
     let mut out = Vec::new();
     while !dets.is_empty() {
         let best = dets[0].clone();
-        let (group, rest): (Vec<Detection>, Vec<Detection>) = dets.into_iter().partition(|d| iou(&best.bbox, &d.bbox) > min_iou || d == &best);
+        let (group, rest): (Vec<Detection>, Vec<Detection>) = dets
+            .into_iter()
+            .partition(|d| iou(&best.bbox, &d.bbox) > min_iou || d == &best);
         dets = rest;
         let total: f32 = group.iter().map(|d| d.score).sum();
-        let mut merged = Detection { score: best.score, bbox: [0.0; 4], keypoints: [[0.0; 2]; 6] };
+        let mut merged = Detection {
+            score: best.score,
+            bbox: [0.0; 4],
+            keypoints: [[0.0; 2]; 6],
+        };
         for d in &group {
             let w = d.score / total;
             for k in 0..4 {
@@ -184,7 +194,11 @@ mod tests {
     }
 
     fn det(score: f32, bbox: [f32; 4]) -> Detection {
-        Detection { score, bbox, keypoints: [[bbox[0], bbox[1]]; 6] }
+        Detection {
+            score,
+            bbox,
+            keypoints: [[bbox[0], bbox[1]]; 6],
+        }
     }
 
     #[test]
@@ -208,7 +222,11 @@ mod tests {
 
     #[test]
     fn a_box_mostly_inside_another_is_the_same_face_and_a_neighbour_is_not() {
-        let (eye, face, neighbour) = ([30.0, 30.0, 50.0, 50.0], [0.0, 0.0, 100.0, 100.0], [90.0, 0.0, 190.0, 100.0]);
+        let (eye, face, neighbour) = (
+            [30.0, 30.0, 50.0, 50.0],
+            [0.0, 0.0, 100.0, 100.0],
+            [90.0, 0.0, 190.0, 100.0],
+        );
         assert!(overlapping(&eye, &face, 0.3) && overlapping(&face, &eye, 0.3));
         assert!(!overlapping(&face, &neighbour, 0.3));
         assert!(overlapping(&face, &[10.0, 0.0, 110.0, 100.0], 0.3));

@@ -72,7 +72,11 @@ impl FaceFrame {
             return None;
         }
         let translation = vtx2xyz.iter().map(|&v| Vec3::from(v)).sum::<Vec3>() / vtx2xyz.len() as f32;
-        Some(Self { rotation: Mat3::from_cols(x, y, z), scale: interocular / INTEROCULAR_MM, translation })
+        Some(Self {
+            rotation: Mat3::from_cols(x, y, z),
+            scale: interocular / INTEROCULAR_MM,
+            translation,
+        })
     }
 
     /// Photo coordinates → canonical mm.

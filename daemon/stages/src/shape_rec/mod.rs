@@ -175,7 +175,12 @@ pub fn choose_face(fits: &[FaceFit], choice: &FaceChoice) -> Option<usize> {
 /// Whether `landmarks` (with `frame`) are the face already fitted as `fit`.
 fn same_face(fit: &FaceFit, landmarks: &Landmarks, frame: &FaceFrame, max_distance: f32) -> bool {
     let (a, b) = (&fit.landmarks.vtx2xyz, &landmarks.vtx2xyz);
-    let mean = a.iter().zip(b).map(|(p, q)| Vec2::new(p[0] - q[0], p[1] - q[1]).length()).sum::<f32>() / a.len() as f32;
+    let mean = a
+        .iter()
+        .zip(b)
+        .map(|(p, q)| Vec2::new(p[0] - q[0], p[1] - q[1]).length())
+        .sum::<f32>()
+        / a.len() as f32;
     let interocular = frame::INTEROCULAR_MM * fit.frame.scale.max(frame.scale);
     mean < max_distance * interocular
 }
@@ -206,11 +211,23 @@ pub fn load_refit_model() -> Result<OnnxModel, OnnxError> {
     OnnxModel::load(
         "models/face_landmarks_detector.onnx",
         REFIT_ONNX,
-        &[TensorSpec { name: "input_12", shape: &[1, 256, 256, 3] }],
+        &[TensorSpec {
+            name: "input_12",
+            shape: &[1, 256, 256, 3],
+        }],
         &[
-            TensorSpec { name: "Identity", shape: &[1, 1, 1, 1434] },
-            TensorSpec { name: "Identity_1", shape: &[1, 1, 1, 1] },
-            TensorSpec { name: "Identity_2", shape: &[1, 1] },
+            TensorSpec {
+                name: "Identity",
+                shape: &[1, 1, 1, 1434],
+            },
+            TensorSpec {
+                name: "Identity_1",
+                shape: &[1, 1, 1, 1],
+            },
+            TensorSpec {
+                name: "Identity_2",
+                shape: &[1, 1],
+            },
         ],
     )
 }
@@ -234,7 +251,11 @@ fn run_landmarks(model: &mut OnnxModel, n: usize, photo: &RgbImage, roi: &FaceRo
         .collect();
     let irises = vtx2xyz.split_off(NUM_BASE_VERTICES);
     let presence = 1.0 / (1.0 + (-out[1][0]).exp());
-    Ok(Landmarks { presence, vtx2xyz, irises })
+    Ok(Landmarks {
+        presence,
+        vtx2xyz,
+        irises,
+    })
 }
 
 /// RGB values (0..255, `#H×#W×3`) of the `width×height` part of `img` from
@@ -247,7 +268,10 @@ fn window_pixels(img: &RgbImage, origin: [usize; 2], width: usize, height: usize
         let row = (origin[1] + y) * iw;
         let n = width.min(iw.saturating_sub(origin[0]));
         let src = &raw[(row + origin[0]) * 3..(row + origin[0] + n) * 3];
-        out[y * width * 3..(y * width + n) * 3].iter_mut().zip(src).for_each(|(o, &v)| *o = v as f32);
+        out[y * width * 3..(y * width + n) * 3]
+            .iter_mut()
+            .zip(src)
+            .for_each(|(o, &v)| *o = v as f32);
     }
     out
 }
@@ -259,8 +283,20 @@ pub fn load_detector() -> Result<OnnxModel, OnnxError> {
     OnnxModel::load(
         "models/face_detection_short_range.onnx",
         DETECTOR_ONNX,
-        &[TensorSpec { name: "input", shape: &[1, -1, -1, 3] }],
-        &[TensorSpec { name: "regressors", shape: &[1, -1, 16] }, TensorSpec { name: "classificators", shape: &[1, -1, 1] }],
+        &[TensorSpec {
+            name: "input",
+            shape: &[1, -1, -1, 3],
+        }],
+        &[
+            TensorSpec {
+                name: "regressors",
+                shape: &[1, -1, 16],
+            },
+            TensorSpec {
+                name: "classificators",
+                shape: &[1, -1, 1],
+            },
+        ],
     )
 }
 
@@ -270,8 +306,20 @@ pub fn load_mesh_model() -> Result<OnnxModel, OnnxError> {
     OnnxModel::load(
         "models/face_landmark.onnx",
         MESH_ONNX,
-        &[TensorSpec { name: "input_1", shape: &[1, 192, 192, 3] }],
-        &[TensorSpec { name: "conv2d_21", shape: &[1, 1, 1, 1404] }, TensorSpec { name: "conv2d_31", shape: &[1, 1, 1, 1] }],
+        &[TensorSpec {
+            name: "input_1",
+            shape: &[1, 192, 192, 3],
+        }],
+        &[
+            TensorSpec {
+                name: "conv2d_21",
+                shape: &[1, 1, 1, 1404],
+            },
+            TensorSpec {
+                name: "conv2d_31",
+                shape: &[1, 1, 1, 1],
+            },
+        ],
     )
 }
 
@@ -321,13 +369,24 @@ impl ShapeRec {
                     continue;
                 }
             }
-            let Some(frame) = self.frame(&landmarks.vtx2xyz) else { continue };
+            let Some(frame) = self.frame(&landmarks.vtx2xyz) else {
+                continue;
+            };
             // Two detections of one face give one fit: keep the better-scored.
-            if fits.iter().any(|f: &FaceFit| same_face(f, &landmarks, &frame, self.options.duplicate_distance)) {
+            if fits
+                .iter()
+                .any(|f: &FaceFit| same_face(f, &landmarks, &frame, self.options.duplicate_distance))
+            {
                 continue;
             }
             let mesh = self.subdivide(&landmarks.vtx2xyz, &frame, photo.width(), photo.height());
-            fits.push(FaceFit { detection: det, roi, landmarks, frame, mesh });
+            fits.push(FaceFit {
+                detection: det,
+                roi,
+                landmarks,
+                frame,
+                mesh,
+            });
         }
         fits.sort_by(|a, b| b.detection.area().total_cmp(&a.detection.area()));
         fits.truncate(self.options.max_faces);
@@ -354,7 +413,13 @@ impl ShapeRec {
         let mut level_found = Vec::new();
         for (w, win) in plan.windows.iter().enumerate() {
             let mut input = match win.source {
-                pyramid::Source::Letterbox => warp_affine(photo, sampling(win.input_to_photo), win.width, win.height, Border::Constant([0.0; 3])),
+                pyramid::Source::Letterbox => warp_affine(
+                    photo,
+                    sampling(win.input_to_photo),
+                    win.width,
+                    win.height,
+                    Border::Constant([0.0; 3]),
+                ),
                 pyramid::Source::Level { level, origin } => {
                     let img = levels[level].as_ref().expect("level image");
                     window_pixels(img, origin, win.width, win.height)
@@ -373,12 +438,22 @@ impl ShapeRec {
                 }
                 let [bx0, by0] = to_photo([d.bbox[0], d.bbox[1]]);
                 let [bx1, by1] = to_photo([d.bbox[2], d.bbox[3]]);
-                level_found.push(Detection { score: d.score, bbox: [bx0, by0, bx1, by1], keypoints: d.keypoints.map(to_photo) });
+                level_found.push(Detection {
+                    score: d.score,
+                    bbox: [bx0, by0, bx1, by1],
+                    keypoints: d.keypoints.map(to_photo),
+                });
             }
-            let level_ends = plan.windows.get(w + 1).is_none_or(|next| level_of(next) != level_of(win));
+            let level_ends = plan
+                .windows
+                .get(w + 1)
+                .is_none_or(|next| level_of(next) != level_of(win));
             if level_ends {
                 for d in blazeface::weighted_nms(std::mem::take(&mut level_found), self.options.nms_iou) {
-                    if !found.iter().any(|k| blazeface::overlapping(&k.bbox, &d.bbox, self.options.nms_iou)) {
+                    if !found
+                        .iter()
+                        .any(|k| blazeface::overlapping(&k.bbox, &d.bbox, self.options.nms_iou))
+                    {
                         found.push(d);
                     }
                 }

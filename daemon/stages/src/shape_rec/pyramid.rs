@@ -72,11 +72,19 @@ pub fn plan(width: u32, height: u32, min_face_px: f32) -> Pyramid {
     let side = w.max(h);
     let n = INPUT_SIZE as f32;
     // Level 0, as MediaPipe letterboxes (see `super::sampling` for the 0.5).
-    let letterbox = Affine2::from_translation(Vec2::new(w, h) * 0.5 + Vec2::splat(0.5 - side / 2.0)) * Affine2::from_scale(Vec2::splat(side / n));
+    let letterbox = Affine2::from_translation(Vec2::new(w, h) * 0.5 + Vec2::splat(0.5 - side / 2.0))
+        * Affine2::from_scale(Vec2::splat(side / n));
     let all = [f32::NEG_INFINITY, f32::NEG_INFINITY, f32::INFINITY, f32::INFINITY];
     let mut pyramid = Pyramid {
         levels: vec![[0, 0]],
-        windows: vec![Window { source: Source::Letterbox, width: INPUT_SIZE, height: INPUT_SIZE, input_to_photo: letterbox, keep: all, max_face: None }],
+        windows: vec![Window {
+            source: Source::Letterbox,
+            width: INPUT_SIZE,
+            height: INPUT_SIZE,
+            input_to_photo: letterbox,
+            keep: all,
+            max_face: None,
+        }],
     };
     let coarsest = n / side;
     let mut scale = (FACE_INPUT_PX / min_face_px.max(1.0)).min(1.0);
@@ -93,9 +101,13 @@ pub fn plan(width: u32, height: u32, min_face_px: f32) -> Pyramid {
         let (sx, sy) = (lw as f32 / w, lh as f32 / h);
         for (x0, ww, kx0, kx1) in spans(lw) {
             for (y0, wh, ky0, ky1) in spans(lh) {
-                let input_to_photo = Affine2::from_scale(Vec2::new(1.0 / sx, 1.0 / sy)) * Affine2::from_translation(Vec2::new(x0 as f32, y0 as f32));
+                let input_to_photo = Affine2::from_scale(Vec2::new(1.0 / sx, 1.0 / sy))
+                    * Affine2::from_translation(Vec2::new(x0 as f32, y0 as f32));
                 pyramid.windows.push(Window {
-                    source: Source::Level { level, origin: [x0, y0] },
+                    source: Source::Level {
+                        level,
+                        origin: [x0, y0],
+                    },
                     width: ww,
                     height: wh,
                     input_to_photo,
@@ -122,8 +134,16 @@ fn spans(len: usize) -> Vec<(usize, usize, f32, f32)> {
     (0..count)
         .map(|i| {
             let s = starts[i];
-            let from = if i == 0 { f32::NEG_INFINITY } else { (starts[i - 1] + size + s) as f32 / 2.0 - s as f32 };
-            let to = if i + 1 == count { f32::INFINITY } else { (s + size + starts[i + 1]) as f32 / 2.0 - s as f32 };
+            let from = if i == 0 {
+                f32::NEG_INFINITY
+            } else {
+                (starts[i - 1] + size + s) as f32 / 2.0 - s as f32
+            };
+            let to = if i + 1 == count {
+                f32::INFINITY
+            } else {
+                (s + size + starts[i + 1]) as f32 / 2.0 - s as f32
+            };
             (s, size, from, to)
         })
         .collect()
@@ -149,7 +169,17 @@ mod tests {
         assert_eq!(p.levels.len(), 4);
         assert_eq!(p.levels[3], [800, 533]);
         assert_eq!(p.levels[1], [200, 133]);
-        let finest = p.windows.iter().find(|w| w.source == Source::Level { level: 3, origin: [0, 0] }).unwrap();
+        let finest = p
+            .windows
+            .iter()
+            .find(|w| {
+                w.source
+                    == Source::Level {
+                        level: 3,
+                        origin: [0, 0],
+                    }
+            })
+            .unwrap();
         assert_eq!((finest.width, finest.height), (800, 544));
         // A 48-px face maps to 20 input pixels there.
         let across = finest.input_to_photo.transform_vector2(Vec2::new(FACE_INPUT_PX, 0.0)).x;
@@ -165,7 +195,11 @@ mod tests {
         let finest = p.levels.len() - 1;
         let [lw, lh] = p.levels[finest];
         assert_eq!([lw, lh], [1667, 1250]);
-        let wins: Vec<&Window> = p.windows.iter().filter(|w| matches!(w.source, Source::Level { level, .. } if level == finest)).collect();
+        let wins: Vec<&Window> = p
+            .windows
+            .iter()
+            .filter(|w| matches!(w.source, Source::Level { level, .. } if level == finest))
+            .collect();
         assert_eq!(wins.len(), 4, "2×2 windows of at most {MAX_WINDOW}");
         for w in &wins {
             assert!(w.width <= MAX_WINDOW && w.height <= MAX_WINDOW && w.width % STRIDE == 0 && w.height % STRIDE == 0);
@@ -178,14 +212,18 @@ mod tests {
                 let owners: Vec<&&Window> = wins
                     .iter()
                     .filter(|w| {
-                        let Source::Level { origin, .. } = w.source else { unreachable!() };
+                        let Source::Level { origin, .. } = w.source else {
+                            unreachable!()
+                        };
                         let (u, v) = (px - origin[0] as f32, py - origin[1] as f32);
                         u >= w.keep[0] && u < w.keep[2] && v >= w.keep[1] && v < w.keep[3]
                     })
                     .collect();
                 assert_eq!(owners.len(), 1, "level pixel ({x}, {y})");
                 let w = owners[0];
-                let Source::Level { origin, .. } = w.source else { unreachable!() };
+                let Source::Level { origin, .. } = w.source else {
+                    unreachable!()
+                };
                 let (u, v) = (px - origin[0] as f32, py - origin[1] as f32);
                 let half = MAX_FACE_INPUT_PX / 2.0;
                 // Cut only where the level image itself ends.

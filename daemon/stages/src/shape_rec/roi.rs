@@ -30,7 +30,11 @@ impl FaceRoi {
         // The subject's right eye is on the image's left: the crop's x axis
         // runs from it to the left eye.
         let d = left_eye - right_eye;
-        Self { center, size, rotation: d.y.atan2(d.x) }
+        Self {
+            center,
+            size,
+            rotation: d.y.atan2(d.x),
+        }
     }
 
     /// From a fit's landmarks (`vtx2xyz: #468×3`, photo pixels): rotated so
@@ -49,7 +53,11 @@ impl FaceRoi {
             hi = hi.max(q);
         }
         let side = hi - lo;
-        Self { center: Mat2::from_angle(rotation) * (lo + hi) * 0.5, size: BOX_SCALE * side.x.max(side.y), rotation }
+        Self {
+            center: Mat2::from_angle(rotation) * (lo + hi) * 0.5,
+            size: BOX_SCALE * side.x.max(side.y),
+            rotation,
+        }
     }
 
     /// Maps a point of an `n×n` crop (crop pixels, continuous) to the photo.
@@ -57,7 +65,10 @@ impl FaceRoi {
         let rot = Mat2::from_angle(self.rotation);
         let s = self.size / n as f32;
         // photo = centre + R · s · (q − n/2)
-        Affine2::from_mat2_translation(rot * Mat2::from_diagonal(Vec2::splat(s)), self.center - rot * Vec2::splat(s * n as f32 / 2.0))
+        Affine2::from_mat2_translation(
+            rot * Mat2::from_diagonal(Vec2::splat(s)),
+            self.center - rot * Vec2::splat(s * n as f32 / 2.0),
+        )
     }
 }
 
@@ -67,7 +78,11 @@ mod tests {
 
     #[test]
     fn crop_corners_land_on_the_rotated_square() {
-        let roi = FaceRoi::from_detection([100.0, 200.0, 200.0, 260.0], Vec2::new(120.0, 220.0), Vec2::new(180.0, 280.0));
+        let roi = FaceRoi::from_detection(
+            [100.0, 200.0, 200.0, 260.0],
+            Vec2::new(120.0, 220.0),
+            Vec2::new(180.0, 280.0),
+        );
         assert_eq!(roi.center, Vec2::new(150.0, 230.0));
         assert_eq!(roi.size, 150.0);
         assert!((roi.rotation - std::f32::consts::FRAC_PI_4).abs() < 1e-6);

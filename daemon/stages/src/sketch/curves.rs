@@ -35,8 +35,13 @@ impl FeatureCurves {
 
 /// Curves the side view shows: the profile and the features on the side
 /// facing its camera.
-pub const SIDE_CURVES: [CurveName; 5] =
-    [CurveName::LeftEye, CurveName::LeftEyebrow, CurveName::Nose, CurveName::LipsOuter, CurveName::LipsInner];
+pub const SIDE_CURVES: [CurveName; 5] = [
+    CurveName::LeftEye,
+    CurveName::LeftEyebrow,
+    CurveName::Nose,
+    CurveName::LipsOuter,
+    CurveName::LipsInner,
+];
 
 /// The side view's camera for a face.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -62,15 +67,24 @@ pub use caric_session::View;
 pub fn view_curves(level: &MeshLevel, view: View) -> Vec<(&'static str, VertexCurve)> {
     match view {
         View::Front => level.curves.iter().map(|(name, c)| (name.key(), c.clone())).collect(),
-        View::Side => std::iter::once(("profile", VertexCurve { closed: false, vertices: level.midline.concat() }))
-            .chain(SIDE_CURVES.iter().map(|&name| (name.key(), level.curve(name).clone())))
-            .collect(),
+        View::Side => std::iter::once((
+            "profile",
+            VertexCurve {
+                closed: false,
+                vertices: level.midline.concat(),
+            },
+        ))
+        .chain(SIDE_CURVES.iter().map(|&name| (name.key(), level.curve(name).clone())))
+        .collect(),
     }
 }
 
 /// Every vertex a view's curves run through (its handles).
 pub fn view_vertices(level: &MeshLevel, view: View) -> Vec<usize> {
-    let mut v: Vec<usize> = view_curves(level, view).into_iter().flat_map(|(_, c)| c.vertices).collect();
+    let mut v: Vec<usize> = view_curves(level, view)
+        .into_iter()
+        .flat_map(|(_, c)| c.vertices)
+        .collect();
     v.sort_unstable();
     v.dedup();
     v
@@ -79,7 +93,15 @@ pub fn view_vertices(level: &MeshLevel, view: View) -> Vec<usize> {
 fn project(level: &MeshLevel, view: View, to_2d: impl Fn(usize) -> [f32; 2]) -> FeatureCurves {
     let curves = view_curves(level, view)
         .into_iter()
-        .map(|(key, c)| (key, Polyline { closed: c.closed, points: c.vertices.iter().map(|&i| to_2d(i)).collect() }))
+        .map(|(key, c)| {
+            (
+                key,
+                Polyline {
+                    closed: c.closed,
+                    points: c.vertices.iter().map(|&i| to_2d(i)).collect(),
+                },
+            )
+        })
         .collect();
     FeatureCurves { curves }
 }
@@ -102,7 +124,11 @@ mod tests {
 
     #[test]
     fn side_view_turns_depth_into_image_x() {
-        let frame = FaceFrame { rotation: Mat3::IDENTITY, scale: 2.0, translation: Vec3::new(100.0, 200.0, 0.0) };
+        let frame = FaceFrame {
+            rotation: Mat3::IDENTITY,
+            scale: 2.0,
+            translation: Vec3::new(100.0, 200.0, 0.0),
+        };
         let view = SideView { frame };
         // A point 30 px toward the camera (z < 0) and 10 px below the centre.
         assert_eq!(view.project(Vec3::new(140.0, 210.0, -30.0)), Vec2::new(70.0, 210.0));

@@ -50,7 +50,11 @@ impl SketchOptions {
     pub fn relative_to(curves: &FeatureCurves) -> Self {
         let points: Vec<[f32; 2]> = match curves.get("silhouette") {
             Some(s) => s.points.clone(),
-            None => curves.curves.iter().flat_map(|(_, c)| c.points.iter().copied()).collect(),
+            None => curves
+                .curves
+                .iter()
+                .flat_map(|(_, c)| c.points.iter().copied())
+                .collect(),
         };
         let extent = bounding_box(&points).map_or(0.0, |(lo, hi)| (hi[0] - lo[0]).max(hi[1] - lo[1]));
         let extent = if extent.is_finite() { extent } else { 0.0 };
@@ -79,7 +83,11 @@ pub enum SketchError {
     #[error("curve {key:?} is not in this sketch")]
     UnexpectedCurve { key: &'static str },
     #[error("curve {key:?} has {got} points, the sketch has {expected}: the points must stay one per mesh vertex")]
-    PointCountChanged { key: &'static str, expected: usize, got: usize },
+    PointCountChanged {
+        key: &'static str,
+        expected: usize,
+        got: usize,
+    },
     #[error("curve {key:?} changed between open and closed")]
     ClosednessChanged { key: &'static str },
 }
@@ -94,7 +102,13 @@ pub enum StrokeError {
     #[error("sample {index}: pressure {pressure} is outside [0, 1]")]
     PressureOutOfRange { index: usize, pressure: f32 },
     #[error("sample {index}: ({x}, {y}) is outside the {width}×{height} view")]
-    OutsideView { index: usize, x: f32, y: f32, width: f32, height: f32 },
+    OutsideView {
+        index: usize,
+        x: f32,
+        y: f32,
+        width: f32,
+        height: f32,
+    },
     #[error("sample {index}: time {t_ms} ms is before the previous sample's {previous_ms} ms")]
     TimeBackwards { index: usize, t_ms: f64, previous_ms: f64 },
     #[error("the eraser erased nothing: no visible curve point within {radius} px of its path")]
@@ -153,25 +167,37 @@ impl SketchCurve {
     pub fn segments(&self) -> Vec<Polyline> {
         let n = self.points.len();
         let Some(first_erased) = self.erased.iter().position(|&e| e) else {
-            return vec![Polyline { closed: self.closed, points: self.points.clone() }];
+            return vec![Polyline {
+                closed: self.closed,
+                points: self.points.clone(),
+            }];
         };
         // A closed curve's run may wrap past the last index: start the walk
         // just after an erased point so every run ends inside it.
-        let order: Vec<usize> =
-            if self.closed { (1..=n).map(|j| (first_erased + j) % n).collect() } else { (0..n).collect() };
+        let order: Vec<usize> = if self.closed {
+            (1..=n).map(|j| (first_erased + j) % n).collect()
+        } else {
+            (0..n).collect()
+        };
         let mut segments = Vec::new();
         let mut run = Vec::new();
         for i in order {
             if self.erased[i] {
                 if !run.is_empty() {
-                    segments.push(Polyline { closed: false, points: std::mem::take(&mut run) });
+                    segments.push(Polyline {
+                        closed: false,
+                        points: std::mem::take(&mut run),
+                    });
                 }
             } else {
                 run.push(self.points[i]);
             }
         }
         if !run.is_empty() {
-            segments.push(Polyline { closed: false, points: run });
+            segments.push(Polyline {
+                closed: false,
+                points: run,
+            });
         }
         segments
     }
@@ -208,7 +234,10 @@ impl CurveState {
     }
 
     fn state(&self, i: usize) -> PointState {
-        PointState { erased: self.erased[i], drawn: self.drawn[i] }
+        PointState {
+            erased: self.erased[i],
+            drawn: self.drawn[i],
+        }
     }
 }
 
@@ -271,9 +300,15 @@ impl Sketch {
         if !(width.is_finite() && height.is_finite() && width > 0.0 && height > 0.0) {
             return Err(SketchError::InvalidView { width, height });
         }
-        let SketchOptions { eraser_radius, snap_distance } = options;
+        let SketchOptions {
+            eraser_radius,
+            snap_distance,
+        } = options;
         if !(eraser_radius.is_finite() && snap_distance.is_finite() && eraser_radius > 0.0 && snap_distance > 0.0) {
-            return Err(SketchError::InvalidOptions { eraser_radius, snap_distance });
+            return Err(SketchError::InvalidOptions {
+                eraser_radius,
+                snap_distance,
+            });
         }
         let mut states: Vec<CurveState> = Vec::with_capacity(curves.curves.len());
         for &(key, ref curve) in &curves.curves {
@@ -293,7 +328,14 @@ impl Sketch {
                 erased: vec![false; n],
             });
         }
-        Ok(Sketch { width, height, options, curves: states, undo: Vec::new(), redo: Vec::new() })
+        Ok(Sketch {
+            width,
+            height,
+            options,
+            curves: states,
+            undo: Vec::new(),
+            redo: Vec::new(),
+        })
     }
 
     /// [`Sketch::new`] with [`SketchOptions::relative_to`] the curves.
@@ -455,13 +497,26 @@ impl Sketch {
                 return non_finite("time");
             }
             if !(0.0..=1.0).contains(&s.pressure) {
-                return Err(StrokeError::PressureOutOfRange { index, pressure: s.pressure });
+                return Err(StrokeError::PressureOutOfRange {
+                    index,
+                    pressure: s.pressure,
+                });
             }
             if !(0.0..=self.width).contains(&s.x) || !(0.0..=self.height).contains(&s.y) {
-                return Err(StrokeError::OutsideView { index, x: s.x, y: s.y, width: self.width, height: self.height });
+                return Err(StrokeError::OutsideView {
+                    index,
+                    x: s.x,
+                    y: s.y,
+                    width: self.width,
+                    height: self.height,
+                });
             }
             if index > 0 && s.t_ms < samples[index - 1].t_ms {
-                return Err(StrokeError::TimeBackwards { index, t_ms: s.t_ms, previous_ms: samples[index - 1].t_ms });
+                return Err(StrokeError::TimeBackwards {
+                    index,
+                    t_ms: s.t_ms,
+                    previous_ms: samples[index - 1].t_ms,
+                });
             }
         }
         Ok(())
@@ -478,17 +533,36 @@ impl Sketch {
                 continue;
             }
             let before: Vec<PointState> = indices.iter().map(|&i| c.state(i)).collect();
-            let after = before.iter().map(|s| PointState { erased: true, drawn: s.drawn }).collect();
-            changes.push(Change { curve: ci, indices, before, after });
+            let after = before
+                .iter()
+                .map(|s| PointState {
+                    erased: true,
+                    drawn: s.drawn,
+                })
+                .collect();
+            changes.push(Change {
+                curve: ci,
+                indices,
+                before,
+                after,
+            });
         }
         if changes.is_empty() {
             return Err(StrokeError::ErasedNothing { radius });
         }
-        Ok(Step { tool: Tool::Erase, changes })
+        Ok(Step {
+            tool: Tool::Erase,
+            changes,
+        })
     }
 
     fn plan_draw(&self, path: &[[f32; 2]]) -> Result<Step, StrokeError> {
-        let gaps: Vec<Gap> = self.curves.iter().enumerate().flat_map(|(ci, c)| gaps_of(ci, c)).collect();
+        let gaps: Vec<Gap> = self
+            .curves
+            .iter()
+            .enumerate()
+            .flat_map(|(ci, c)| gaps_of(ci, c))
+            .collect();
         if gaps.is_empty() {
             return Err(StrokeError::NoGap);
         }
@@ -506,15 +580,29 @@ impl Sketch {
             }
         }
         let Some((gap, fit)) = best else {
-            return Err(StrokeError::NoGapNear { distance: nearest, snap_distance });
+            return Err(StrokeError::NoGapNear {
+                distance: nearest,
+                snap_distance,
+            });
         };
         let c = &self.curves[gap.curve];
         let placed = self.fill(gap, path, fit.reversed);
         let before = gap.run.iter().map(|&i| c.state(i)).collect();
-        let after = placed.into_iter().map(|p| PointState { erased: false, drawn: Some(p) }).collect();
+        let after = placed
+            .into_iter()
+            .map(|p| PointState {
+                erased: false,
+                drawn: Some(p),
+            })
+            .collect();
         Ok(Step {
             tool: Tool::Draw,
-            changes: vec![Change { curve: gap.curve, indices: gap.run.clone(), before, after }],
+            changes: vec![Change {
+                curve: gap.curve,
+                indices: gap.run.clone(),
+                before,
+                after,
+            }],
         })
     }
 
@@ -528,24 +616,40 @@ impl Sketch {
                 // which way round the stroke goes.
                 let (da, db) = (distance(a, s), distance(b, s));
                 let old = self.old_polyline(gap);
-                Fit { cost: da + db, reach: da.max(db), reversed: opposite_winding(path, &old) }
+                Fit {
+                    cost: da + db,
+                    reach: da.max(db),
+                    reversed: opposite_winding(path, &old),
+                }
             }
             (Some(s), Some(e)) => {
                 let forward = (distance(a, s), distance(b, e));
                 let backward = (distance(b, s), distance(a, e));
                 let reversed = backward.0 + backward.1 < forward.0 + forward.1;
                 let (d0, d1) = if reversed { backward } else { forward };
-                Fit { cost: d0 + d1, reach: d0.max(d1), reversed }
+                Fit {
+                    cost: d0 + d1,
+                    reach: d0.max(d1),
+                    reversed,
+                }
             }
             // The stroke's end nearer the neighbour attaches to it; the other
             // becomes the curve's free end.
             (None, Some(e)) => {
                 let (da, db) = (distance(a, e), distance(b, e));
-                Fit { cost: da.min(db), reach: da.min(db), reversed: da < db }
+                Fit {
+                    cost: da.min(db),
+                    reach: da.min(db),
+                    reversed: da < db,
+                }
             }
             (Some(s), None) => {
                 let (da, db) = (distance(a, s), distance(b, s));
-                Fit { cost: da.min(db), reach: da.min(db), reversed: db < da }
+                Fit {
+                    cost: da.min(db),
+                    reach: da.min(db),
+                    reversed: db < da,
+                }
             }
             (None, None) => {
                 let old = self.old_polyline(gap);
@@ -556,7 +660,11 @@ impl Sketch {
                     let (o0, o1) = (old[0], old[old.len() - 1]);
                     distance(b, o0) + distance(a, o1) < distance(a, o0) + distance(b, o1)
                 };
-                Fit { cost: d, reach: d, reversed }
+                Fit {
+                    cost: d,
+                    reach: d,
+                    reversed,
+                }
             }
         }
     }
@@ -565,7 +673,12 @@ impl Sketch {
     /// the ends where it has them.
     fn old_polyline(&self, gap: &Gap) -> Vec<[f32; 2]> {
         let c = &self.curves[gap.curve];
-        gap.before.iter().chain(&gap.run).chain(&gap.after).map(|&i| c.position(i)).collect()
+        gap.before
+            .iter()
+            .chain(&gap.run)
+            .chain(&gap.after)
+            .map(|&i| c.position(i))
+            .collect()
     }
 
     /// New positions for the gap's points, in its order: the stroke oriented
@@ -589,7 +702,10 @@ impl Sketch {
         let offset = usize::from(start.is_some());
         let cum = cumulative_lengths(&stroke);
         let total = cum[cum.len() - 1];
-        fractions[offset..offset + gap.run.len()].iter().map(|&f| point_at(&stroke, &cum, f * total)).collect()
+        fractions[offset..offset + gap.run.len()]
+            .iter()
+            .map(|&f| point_at(&stroke, &cum, f * total))
+            .collect()
     }
 
     fn set(&mut self, step: &Step, forward: bool) {
@@ -607,9 +723,15 @@ impl Sketch {
         let changes = step
             .changes
             .iter()
-            .map(|ch| CurveChange { curve: self.curves[ch.curve].key, indices: ch.indices.clone() })
+            .map(|ch| CurveChange {
+                curve: self.curves[ch.curve].key,
+                indices: ch.indices.clone(),
+            })
             .collect();
-        Edit { tool: step.tool, changes }
+        Edit {
+            tool: step.tool,
+            changes,
+        }
     }
 }
 
@@ -624,7 +746,12 @@ fn check_finite(key: &'static str, points: &[[f32; 2]]) -> Result<(), SketchErro
 fn gaps_of(ci: usize, c: &CurveState) -> Vec<Gap> {
     let n = c.erased.len();
     let Some(first_kept) = c.erased.iter().position(|&e| !e) else {
-        return vec![Gap { curve: ci, run: (0..n).collect(), before: None, after: None }];
+        return vec![Gap {
+            curve: ci,
+            run: (0..n).collect(),
+            before: None,
+            after: None,
+        }];
     };
     let mut gaps = Vec::new();
     let mut run = Vec::new();
@@ -638,7 +765,12 @@ fn gaps_of(ci: usize, c: &CurveState) -> Vec<Gap> {
                 run.push(i);
             } else {
                 if !run.is_empty() {
-                    gaps.push(Gap { curve: ci, run: std::mem::take(&mut run), before: Some(previous), after: Some(i) });
+                    gaps.push(Gap {
+                        curve: ci,
+                        run: std::mem::take(&mut run),
+                        before: Some(previous),
+                        after: Some(i),
+                    });
                 }
                 previous = i;
             }
@@ -649,12 +781,22 @@ fn gaps_of(ci: usize, c: &CurveState) -> Vec<Gap> {
                 run.push(i);
             } else if !run.is_empty() {
                 let before = run[0].checked_sub(1);
-                gaps.push(Gap { curve: ci, run: std::mem::take(&mut run), before, after: Some(i) });
+                gaps.push(Gap {
+                    curve: ci,
+                    run: std::mem::take(&mut run),
+                    before,
+                    after: Some(i),
+                });
             }
         }
         if !run.is_empty() {
             let before = run[0].checked_sub(1);
-            gaps.push(Gap { curve: ci, run, before, after: None });
+            gaps.push(Gap {
+                curve: ci,
+                run,
+                before,
+                after: None,
+            });
         }
     }
     gaps
@@ -670,7 +812,11 @@ fn snap(stroke: &mut [[f32; 2]], start: Option<[f32; 2]>, end: Option<[f32; 2]>)
     let cum = cumulative_lengths(stroke);
     let total = cum[last];
     for (i, p) in stroke.iter_mut().enumerate() {
-        let u = if total > 0.0 { cum[i] / total } else { i as f32 / last as f32 };
+        let u = if total > 0.0 {
+            cum[i] / total
+        } else {
+            i as f32 / last as f32
+        };
         p[0] += (1.0 - u) * d0[0] + u * d1[0];
         p[1] += (1.0 - u) * d0[1] + u * d1[1];
     }
@@ -779,7 +925,11 @@ fn lerp(a: [f32; 2], b: [f32; 2], t: f32) -> [f32; 2] {
 fn segment_parameter(p: [f32; 2], a: [f32; 2], b: [f32; 2]) -> f32 {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let length2 = dx * dx + dy * dy;
-    if length2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / length2).clamp(0.0, 1.0) } else { 0.0 }
+    if length2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / length2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    }
 }
 
 /// Distance from `p` to the segments of `poly` (closed: with the segment
@@ -837,11 +987,9 @@ fn opposite_winding(a: &[[f32; 2]], b: &[[f32; 2]]) -> bool {
 /// `(min, max)` corners of the points' bounding box; `None` when empty.
 fn bounding_box(points: &[[f32; 2]]) -> Option<([f32; 2], [f32; 2])> {
     let first = *points.first()?;
-    Some(
-        points.iter().fold((first, first), |(lo, hi), p| {
-            ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
-        }),
-    )
+    Some(points.iter().fold((first, first), |(lo, hi), p| {
+        ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
+    }))
 }
 
 #[cfg(test)]
@@ -852,7 +1000,10 @@ mod tests {
 
     const W: f32 = 400.0;
     const H: f32 = 400.0;
-    const OPTIONS: SketchOptions = SketchOptions { eraser_radius: 5.0, snap_distance: 20.0 };
+    const OPTIONS: SketchOptions = SketchOptions {
+        eraser_radius: 5.0,
+        snap_distance: 20.0,
+    };
 
     /// `n` points on a circle, counter-clockwise in angle, point 0 at angle 0.
     fn circle(center: [f32; 2], radius: f32, n: usize) -> Polyline {
@@ -868,8 +1019,13 @@ mod tests {
     /// A closed 40-point silhouette (9° apart) and an open 20-point brow
     /// along y = 40, x = 100, 110, ..., 290.
     fn curves() -> FeatureCurves {
-        let brow = Polyline { closed: false, points: (0..20).map(|i| [100.0 + 10.0 * i as f32, 40.0]).collect() };
-        FeatureCurves { curves: vec![("silhouette", circle([200.0, 200.0], 100.0, 40)), ("brow", brow)] }
+        let brow = Polyline {
+            closed: false,
+            points: (0..20).map(|i| [100.0 + 10.0 * i as f32, 40.0]).collect(),
+        };
+        FeatureCurves {
+            curves: vec![("silhouette", circle([200.0, 200.0], 100.0, 40)), ("brow", brow)],
+        }
     }
 
     fn sketch() -> Sketch {
@@ -880,7 +1036,12 @@ mod tests {
         let samples = points
             .iter()
             .enumerate()
-            .map(|(i, p)| PenSample { x: p[0], y: p[1], pressure: 0.5, t_ms: 8.0 * i as f64 })
+            .map(|(i, p)| PenSample {
+                x: p[0],
+                y: p[1],
+                pressure: 0.5,
+                t_ms: 8.0 * i as f64,
+            })
             .collect();
         Stroke { tool, samples }
     }
@@ -924,7 +1085,10 @@ mod tests {
             edit,
             Edit {
                 tool: Tool::Erase,
-                changes: vec![CurveChange { curve: "silhouette", indices: vec![0, 1, 2, 38, 39] }]
+                changes: vec![CurveChange {
+                    curve: "silhouette",
+                    indices: vec![0, 1, 2, 38, 39]
+                }]
             }
         );
         assert!(s.has_pending_gaps());
@@ -933,12 +1097,17 @@ mod tests {
         let sil = curve(&old, "silhouette");
         let (start, end) = (sil.points[37], sil.points[3]);
         let offset = [4.0, -3.0];
-        let edit = s.apply(&stroke(Tool::Draw, &line(add(end, offset), add(start, offset), 30))).unwrap();
+        let edit = s
+            .apply(&stroke(Tool::Draw, &line(add(end, offset), add(start, offset), 30)))
+            .unwrap();
         assert_eq!(
             edit,
             Edit {
                 tool: Tool::Draw,
-                changes: vec![CurveChange { curve: "silhouette", indices: vec![38, 39, 0, 1, 2] }]
+                changes: vec![CurveChange {
+                    curve: "silhouette",
+                    indices: vec![38, 39, 0, 1, 2]
+                }]
             }
         );
 
@@ -951,7 +1120,11 @@ mod tests {
         assert_eq!((sil.points[37], sil.points[3]), (start, end));
         for (k, &i) in [38, 39, 0, 1, 2].iter().enumerate() {
             let want = lerp(start, end, (k + 1) as f32 / 6.0);
-            assert!(distance(sil.points[i], want) < 1e-3, "point {i}: {:?} vs {want:?}", sil.points[i]);
+            assert!(
+                distance(sil.points[i], want) < 1e-3,
+                "point {i}: {:?} vs {want:?}",
+                sil.points[i]
+            );
             assert!(sil.drawn[i] && !sil.erased[i]);
         }
         // Untouched points are untouched.
@@ -964,13 +1137,19 @@ mod tests {
         let mut s = sketch();
         s.apply(&stroke(Tool::Erase, &arc(-20.0, 20.0, 40))).unwrap();
         let old = s.curves();
-        let (start, end) = (curve(&old, "silhouette").points[37], curve(&old, "silhouette").points[3]);
+        let (start, end) = (
+            curve(&old, "silhouette").points[37],
+            curve(&old, "silhouette").points[3],
+        );
         // The chord between the neighbours, bulged 20 px outward, drawn 6 px
         // to the right of both of them.
         let samples: Vec<[f32; 2]> = (0..=50)
             .map(|i| {
                 let t = i as f32 / 50.0;
-                add(lerp(start, end, t), [6.0 + 20.0 * (std::f32::consts::PI * t).sin(), 0.0])
+                add(
+                    lerp(start, end, t),
+                    [6.0 + 20.0 * (std::f32::consts::PI * t).sin(), 0.0],
+                )
             })
             .collect();
         s.apply(&stroke(Tool::Draw, &samples)).unwrap();
@@ -978,10 +1157,17 @@ mod tests {
         let sil = curve(&now, "silhouette");
         let order = [37, 38, 39, 0, 1, 2, 3];
         let ys: Vec<f32> = order.iter().map(|&i| sil.points[i][1]).collect();
-        assert!(ys.windows(2).all(|w| w[0] < w[1]), "points out of order along the stroke: {ys:?}");
+        assert!(
+            ys.windows(2).all(|w| w[0] < w[1]),
+            "points out of order along the stroke: {ys:?}"
+        );
         // Equal offsets at both ends shift the whole stroke: the bulge
         // survives, and the middle point sits on its crest.
-        assert!((sil.points[0][0] - (start[0] + 20.0)).abs() < 1e-2, "{:?}", sil.points[0]);
+        assert!(
+            (sil.points[0][0] - (start[0] + 20.0)).abs() < 1e-2,
+            "{:?}",
+            sil.points[0]
+        );
         assert!((sil.points[0][1] - 200.0).abs() < 1e-2, "{:?}", sil.points[0]);
     }
 
@@ -989,23 +1175,38 @@ mod tests {
     fn an_open_curve_end_attaches_one_end_and_keeps_the_other_free() {
         let mut s = sketch();
         // Points 16..=19 (x = 260..290); point 15 at x = 250 is 6 px away.
-        let edit = s.apply(&stroke(Tool::Erase, &line([256.0, 40.0], [300.0, 40.0], 10))).unwrap();
-        assert_eq!(edit.changes, vec![CurveChange { curve: "brow", indices: vec![16, 17, 18, 19] }]);
+        let edit = s
+            .apply(&stroke(Tool::Erase, &line([256.0, 40.0], [300.0, 40.0], 10)))
+            .unwrap();
+        assert_eq!(
+            edit.changes,
+            vec![CurveChange {
+                curve: "brow",
+                indices: vec![16, 17, 18, 19]
+            }]
+        );
         // Drawn free end first: the end near point 15 attaches.
-        s.apply(&stroke(Tool::Draw, &line([330.0, 80.0], [252.0, 42.0], 20))).unwrap();
+        s.apply(&stroke(Tool::Draw, &line([330.0, 80.0], [252.0, 42.0], 20)))
+            .unwrap();
         let now = s.curves();
         let brow = curve(&now, "brow");
         assert_eq!(brow.points.len(), 20);
         assert_eq!(brow.points[19], [330.0, 80.0], "the free end is the stroke's, exactly");
         for (k, i) in (16..20).enumerate() {
             let want = lerp([250.0, 40.0], [330.0, 80.0], (k + 1) as f32 / 4.0);
-            assert!(distance(brow.points[i], want) < 1e-3, "point {i}: {:?} vs {want:?}", brow.points[i]);
+            assert!(
+                distance(brow.points[i], want) < 1e-3,
+                "point {i}: {:?} vs {want:?}",
+                brow.points[i]
+            );
         }
 
         // The start of the curve: the stroke's end nearer point 3 attaches.
-        s.apply(&stroke(Tool::Erase, &line([90.0, 40.0], [124.0, 40.0], 10))).unwrap();
+        s.apply(&stroke(Tool::Erase, &line([90.0, 40.0], [124.0, 40.0], 10)))
+            .unwrap();
         assert_eq!(erased_indices(&s, "brow"), vec![0, 1, 2]);
-        s.apply(&stroke(Tool::Draw, &line([133.0, 41.0], [80.0, 20.0], 10))).unwrap();
+        s.apply(&stroke(Tool::Draw, &line([133.0, 41.0], [80.0, 20.0], 10)))
+            .unwrap();
         let now = s.curves();
         let brow = curve(&now, "brow");
         assert_eq!(brow.points[0], [80.0, 20.0]);
@@ -1016,10 +1217,12 @@ mod tests {
     #[test]
     fn a_fully_erased_open_curve_takes_a_stroke_near_it_in_its_own_direction() {
         let mut s = sketch();
-        s.apply(&stroke(Tool::Erase, &line([95.0, 40.0], [295.0, 40.0], 50))).unwrap();
+        s.apply(&stroke(Tool::Erase, &line([95.0, 40.0], [295.0, 40.0], 50)))
+            .unwrap();
         assert_eq!(erased_indices(&s, "brow").len(), 20);
         // Drawn right to left, 8 px higher: point 0 goes to the left end.
-        s.apply(&stroke(Tool::Draw, &line([290.0, 32.0], [100.0, 32.0], 40))).unwrap();
+        s.apply(&stroke(Tool::Draw, &line([290.0, 32.0], [100.0, 32.0], 40)))
+            .unwrap();
         let now = s.curves();
         let brow = curve(&now, "brow");
         for (i, p) in brow.points.iter().enumerate() {
@@ -1040,7 +1243,10 @@ mod tests {
         // Over points that are already erased, it erases nothing either.
         s.apply(&stroke(Tool::Erase, &arc(-5.0, 5.0, 4))).unwrap();
         let before = s.curves();
-        assert!(matches!(s.apply(&stroke(Tool::Erase, &arc(-3.0, 3.0, 4))), Err(StrokeError::ErasedNothing { .. })));
+        assert!(matches!(
+            s.apply(&stroke(Tool::Erase, &arc(-3.0, 3.0, 4))),
+            Err(StrokeError::ErasedNothing { .. })
+        ));
         assert_eq!(s.curves(), before);
     }
 
@@ -1057,7 +1263,10 @@ mod tests {
     fn drawing_with_nothing_erased_is_refused() {
         let mut s = sketch();
         let before = s.curves();
-        assert_eq!(s.apply(&stroke(Tool::Draw, &line([100.0, 100.0], [200.0, 100.0], 5))), Err(StrokeError::NoGap));
+        assert_eq!(
+            s.apply(&stroke(Tool::Draw, &line([100.0, 100.0], [200.0, 100.0], 5))),
+            Err(StrokeError::NoGap)
+        );
         assert_eq!(s.curves(), before);
     }
 
@@ -1068,14 +1277,28 @@ mod tests {
         let before = s.curves();
         let sil = curve(&before, "silhouette");
         let (start, end) = (sil.points[37], sil.points[3]);
-        let err = s.apply(&stroke(Tool::Draw, &line(add(start, [50.0, 0.0]), add(end, [50.0, 0.0]), 10))).unwrap_err();
-        let StrokeError::NoGapNear { distance, snap_distance } = err else { panic!("{err:?}") };
+        let err = s
+            .apply(&stroke(
+                Tool::Draw,
+                &line(add(start, [50.0, 0.0]), add(end, [50.0, 0.0]), 10),
+            ))
+            .unwrap_err();
+        let StrokeError::NoGapNear {
+            distance,
+            snap_distance,
+        } = err
+        else {
+            panic!("{err:?}")
+        };
         assert!((distance - 50.0).abs() < 1e-3, "{distance}");
         assert_eq!(snap_distance, 20.0);
         assert_eq!(s.curves(), before);
         assert!(err.to_string().contains("50"), "{err}");
         // A stroke of no length is refused too.
-        assert_eq!(s.apply(&stroke(Tool::Draw, &[start, start])), Err(StrokeError::NoLength));
+        assert_eq!(
+            s.apply(&stroke(Tool::Draw, &[start, start])),
+            Err(StrokeError::NoLength)
+        );
         assert_eq!(s.curves(), before);
     }
 
@@ -1092,17 +1315,51 @@ mod tests {
         };
         type Expect = fn(&StrokeError) -> bool;
         let cases: Vec<(Stroke, Expect)> = vec![
-            (with(&|v| v.truncate(1)), |e| matches!(e, StrokeError::TooFewSamples { got: 1 })),
-            (with(&|v| v.clear()), |e| matches!(e, StrokeError::TooFewSamples { got: 0 })),
-            (with(&|v| v[3].x = f32::NAN), |e| matches!(e, StrokeError::NonFinite { index: 3, field: "position" })),
-            (with(&|v| v[2].pressure = f32::NAN), |e| {
-                matches!(e, StrokeError::NonFinite { index: 2, field: "pressure" })
+            (with(&|v| v.truncate(1)), |e| {
+                matches!(e, StrokeError::TooFewSamples { got: 1 })
             }),
-            (with(&|v| v[4].t_ms = f64::INFINITY), |e| matches!(e, StrokeError::NonFinite { index: 4, field: "time" })),
-            (with(&|v| v[1].pressure = 1.5), |e| matches!(e, StrokeError::PressureOutOfRange { index: 1, .. })),
-            (with(&|v| v[5].x = -0.5), |e| matches!(e, StrokeError::OutsideView { index: 5, .. })),
-            (with(&|v| v[6].y = H + 1.0), |e| matches!(e, StrokeError::OutsideView { index: 6, .. })),
-            (with(&|v| v[7].t_ms = v[6].t_ms - 1.0), |e| matches!(e, StrokeError::TimeBackwards { index: 7, .. })),
+            (with(&|v| v.clear()), |e| {
+                matches!(e, StrokeError::TooFewSamples { got: 0 })
+            }),
+            (with(&|v| v[3].x = f32::NAN), |e| {
+                matches!(
+                    e,
+                    StrokeError::NonFinite {
+                        index: 3,
+                        field: "position"
+                    }
+                )
+            }),
+            (with(&|v| v[2].pressure = f32::NAN), |e| {
+                matches!(
+                    e,
+                    StrokeError::NonFinite {
+                        index: 2,
+                        field: "pressure"
+                    }
+                )
+            }),
+            (with(&|v| v[4].t_ms = f64::INFINITY), |e| {
+                matches!(
+                    e,
+                    StrokeError::NonFinite {
+                        index: 4,
+                        field: "time"
+                    }
+                )
+            }),
+            (with(&|v| v[1].pressure = 1.5), |e| {
+                matches!(e, StrokeError::PressureOutOfRange { index: 1, .. })
+            }),
+            (with(&|v| v[5].x = -0.5), |e| {
+                matches!(e, StrokeError::OutsideView { index: 5, .. })
+            }),
+            (with(&|v| v[6].y = H + 1.0), |e| {
+                matches!(e, StrokeError::OutsideView { index: 6, .. })
+            }),
+            (with(&|v| v[7].t_ms = v[6].t_ms - 1.0), |e| {
+                matches!(e, StrokeError::TimeBackwards { index: 7, .. })
+            }),
         ];
         for (st, expected) in cases {
             for tool in [Tool::Erase, Tool::Draw] {
@@ -1128,7 +1385,10 @@ mod tests {
         let s1 = s.curves();
         let sil = curve(&s0, "silhouette");
         let draw = s
-            .apply(&stroke(Tool::Draw, &line(add(sil.points[3], [5.0, 1.0]), add(sil.points[37], [5.0, -1.0]), 9)))
+            .apply(&stroke(
+                Tool::Draw,
+                &line(add(sil.points[3], [5.0, 1.0]), add(sil.points[37], [5.0, -1.0]), 9),
+            ))
             .unwrap();
         let s2 = s.curves();
         assert_ne!(s1, s2);
@@ -1169,18 +1429,39 @@ mod tests {
         let sil = curve(&old, "silhouette").clone();
         s.apply(&stroke(Tool::Erase, &arc(-20.0, 20.0, 40))).unwrap();
         s.apply(&stroke(Tool::Erase, &arc(160.0, 200.0, 40))).unwrap();
-        assert_eq!(erased_indices(&s, "silhouette"), vec![0, 1, 2, 18, 19, 20, 21, 22, 38, 39]);
+        assert_eq!(
+            erased_indices(&s, "silhouette"),
+            vec![0, 1, 2, 18, 19, 20, 21, 22, 38, 39]
+        );
 
         // The left gap first (neighbours 17 and 23), drawn bottom to top.
         let edit = s
-            .apply(&stroke(Tool::Draw, &line(add(sil.points[23], [-8.0, 0.0]), add(sil.points[17], [-8.0, 0.0]), 12)))
+            .apply(&stroke(
+                Tool::Draw,
+                &line(add(sil.points[23], [-8.0, 0.0]), add(sil.points[17], [-8.0, 0.0]), 12),
+            ))
             .unwrap();
-        assert_eq!(edit.changes, vec![CurveChange { curve: "silhouette", indices: vec![18, 19, 20, 21, 22] }]);
+        assert_eq!(
+            edit.changes,
+            vec![CurveChange {
+                curve: "silhouette",
+                indices: vec![18, 19, 20, 21, 22]
+            }]
+        );
         assert_eq!(erased_indices(&s, "silhouette"), vec![0, 1, 2, 38, 39]);
         let edit = s
-            .apply(&stroke(Tool::Draw, &line(add(sil.points[37], [9.0, 0.0]), add(sil.points[3], [9.0, 0.0]), 12)))
+            .apply(&stroke(
+                Tool::Draw,
+                &line(add(sil.points[37], [9.0, 0.0]), add(sil.points[3], [9.0, 0.0]), 12),
+            ))
             .unwrap();
-        assert_eq!(edit.changes, vec![CurveChange { curve: "silhouette", indices: vec![38, 39, 0, 1, 2] }]);
+        assert_eq!(
+            edit.changes,
+            vec![CurveChange {
+                curve: "silhouette",
+                indices: vec![38, 39, 0, 1, 2]
+            }]
+        );
         assert!(!s.has_pending_gaps());
         let now = s.curves();
         let left = curve(&now, "silhouette").points[20];
@@ -1190,7 +1471,9 @@ mod tests {
     #[test]
     fn a_fully_erased_closed_curve_is_redrawn_as_a_loop() {
         let eye = circle([300.0, 300.0], 20.0, 16);
-        let fc = FeatureCurves { curves: vec![("eye", eye.clone())] };
+        let fc = FeatureCurves {
+            curves: vec![("eye", eye.clone())],
+        };
         let mut s = Sketch::new(&fc, W, H, OPTIONS).unwrap();
         let trace: Vec<[f32; 2]> = (0..=64)
             .map(|i| {
@@ -1230,7 +1513,9 @@ mod tests {
     #[test]
     fn a_closed_curve_keeping_one_point_is_redrawn_round_it() {
         let eye = circle([300.0, 300.0], 20.0, 16);
-        let fc = FeatureCurves { curves: vec![("eye", eye.clone())] };
+        let fc = FeatureCurves {
+            curves: vec![("eye", eye.clone())],
+        };
         let mut s = Sketch::new(&fc, W, H, OPTIONS).unwrap();
         // All but point 0 (at angle 0).
         let trace: Vec<[f32; 2]> = (0..=60)
@@ -1255,7 +1540,11 @@ mod tests {
         assert_eq!(new[0], eye.points[0]);
         assert!(signed_area(new) * signed_area(&eye.points) > 0.0);
         for (i, p) in new.iter().enumerate() {
-            assert!(distance(*p, eye.points[i]) < 1.5, "point {i}: {p:?} vs {:?}", eye.points[i]);
+            assert!(
+                distance(*p, eye.points[i]) < 1.5,
+                "point {i}: {p:?} vs {:?}",
+                eye.points[i]
+            );
         }
     }
 
@@ -1266,13 +1555,18 @@ mod tests {
         s.apply(&stroke(Tool::Erase, &arc(-20.0, 20.0, 40))).unwrap();
         let handles = s.handles();
         assert_eq!(handles.len(), 55);
-        assert!(!handles.iter().any(|h| h.curve == "silhouette" && [38, 39, 0, 1, 2].contains(&h.index)));
+        assert!(
+            !handles
+                .iter()
+                .any(|h| h.curve == "silhouette" && [38, 39, 0, 1, 2].contains(&h.index))
+        );
         let now = s.curves();
         for h in &handles {
             assert_eq!(h.target, curve(&now, h.curve).points[h.index]);
         }
         let sil = curve(&now, "silhouette");
-        s.apply(&stroke(Tool::Draw, &line(sil.points[3], sil.points[37], 9))).unwrap();
+        s.apply(&stroke(Tool::Draw, &line(sil.points[3], sil.points[37], 9)))
+            .unwrap();
         let now = s.curves();
         let handles = s.handles();
         assert_eq!(handles.len(), 60);
@@ -1285,10 +1579,14 @@ mod tests {
         let now = s.curves();
         assert_eq!(
             curve(&now, "silhouette").segments(),
-            vec![Polyline { closed: true, points: curve(&now, "silhouette").points.clone() }]
+            vec![Polyline {
+                closed: true,
+                points: curve(&now, "silhouette").points.clone()
+            }]
         );
         s.apply(&stroke(Tool::Erase, &arc(-20.0, 20.0, 40))).unwrap();
-        s.apply(&stroke(Tool::Erase, &line([150.0, 40.0], [170.0, 40.0], 4))).unwrap();
+        s.apply(&stroke(Tool::Erase, &line([150.0, 40.0], [170.0, 40.0], 4)))
+            .unwrap();
         let now = s.curves();
         let sil = curve(&now, "silhouette");
         let segs = sil.segments();
@@ -1306,8 +1604,11 @@ mod tests {
         s.apply(&stroke(Tool::Erase, &arc(-20.0, 20.0, 40))).unwrap();
         let now = s.curves();
         let sil = curve(&now, "silhouette");
-        s.apply(&stroke(Tool::Draw, &line(add(sil.points[3], [3.0, 0.0]), add(sil.points[37], [3.0, 0.0]), 9)))
-            .unwrap();
+        s.apply(&stroke(
+            Tool::Draw,
+            &line(add(sil.points[3], [3.0, 0.0]), add(sil.points[37], [3.0, 0.0]), 9),
+        ))
+        .unwrap();
         s.apply(&stroke(Tool::Erase, &arc(80.0, 100.0, 10))).unwrap();
         let before = s.curves();
 
@@ -1330,13 +1631,23 @@ mod tests {
         s.undo().unwrap();
         s.undo().unwrap();
         let undone = s.curves();
-        assert_eq!(curve(&undone, "silhouette").points, moved.get("silhouette").unwrap().points);
+        assert_eq!(
+            curve(&undone, "silhouette").points,
+            moved.get("silhouette").unwrap().points
+        );
 
         // Curves that no longer correspond are refused, leaving it as it was.
         let state = s.curves();
         let mut short = moved.clone();
         short.curves[1].1.points.pop();
-        assert_eq!(s.rebase(&short), Err(SketchError::PointCountChanged { key: "brow", expected: 20, got: 19 }));
+        assert_eq!(
+            s.rebase(&short),
+            Err(SketchError::PointCountChanged {
+                key: "brow",
+                expected: 20,
+                got: 19
+            })
+        );
         let mut missing = moved.clone();
         missing.curves.pop();
         assert_eq!(s.rebase(&missing), Err(SketchError::MissingCurve { key: "brow" }));
@@ -1345,26 +1656,53 @@ mod tests {
         assert_eq!(s.rebase(&extra), Err(SketchError::UnexpectedCurve { key: "nose" }));
         let mut nan = moved.clone();
         nan.curves[0].1.points[7][1] = f32::NAN;
-        assert_eq!(s.rebase(&nan), Err(SketchError::NonFinitePoint { key: "silhouette", index: 7 }));
+        assert_eq!(
+            s.rebase(&nan),
+            Err(SketchError::NonFinitePoint {
+                key: "silhouette",
+                index: 7
+            })
+        );
         let mut opened = moved;
         opened.curves[0].1.closed = false;
-        assert_eq!(s.rebase(&opened), Err(SketchError::ClosednessChanged { key: "silhouette" }));
+        assert_eq!(
+            s.rebase(&opened),
+            Err(SketchError::ClosednessChanged { key: "silhouette" })
+        );
         assert_eq!(s.curves(), state);
     }
 
     #[test]
     fn construction_checks_its_input() {
         let c = curves();
-        assert!(matches!(Sketch::new(&c, 0.0, H, OPTIONS), Err(SketchError::InvalidView { .. })));
-        assert!(matches!(Sketch::new(&c, W, f32::NAN, OPTIONS), Err(SketchError::InvalidView { .. })));
-        let bad = SketchOptions { eraser_radius: -1.0, ..OPTIONS };
-        assert!(matches!(Sketch::new(&c, W, H, bad), Err(SketchError::InvalidOptions { .. })));
+        assert!(matches!(
+            Sketch::new(&c, 0.0, H, OPTIONS),
+            Err(SketchError::InvalidView { .. })
+        ));
+        assert!(matches!(
+            Sketch::new(&c, W, f32::NAN, OPTIONS),
+            Err(SketchError::InvalidView { .. })
+        ));
+        let bad = SketchOptions {
+            eraser_radius: -1.0,
+            ..OPTIONS
+        };
+        assert!(matches!(
+            Sketch::new(&c, W, H, bad),
+            Err(SketchError::InvalidOptions { .. })
+        ));
         let mut dup = c.clone();
         dup.curves.push(dup.curves[0].clone());
-        assert_eq!(Sketch::new(&dup, W, H, OPTIONS).unwrap_err(), SketchError::DuplicateCurve { key: "silhouette" });
+        assert_eq!(
+            Sketch::new(&dup, W, H, OPTIONS).unwrap_err(),
+            SketchError::DuplicateCurve { key: "silhouette" }
+        );
         let mut empty = c.clone();
         empty.curves[1].1.points.clear();
-        assert_eq!(Sketch::new(&empty, W, H, OPTIONS).unwrap_err(), SketchError::EmptyCurve { key: "brow" });
+        assert_eq!(
+            Sketch::new(&empty, W, H, OPTIONS).unwrap_err(),
+            SketchError::EmptyCurve { key: "brow" }
+        );
         let mut nan = c;
         nan.curves[1].1.points[3][0] = f32::INFINITY;
         assert_eq!(
@@ -1379,10 +1717,18 @@ mod tests {
         assert!((o.eraser_radius - 200.0 * SketchOptions::ERASER_FRACTION).abs() < 1e-3);
         assert!((o.snap_distance - 200.0 * SketchOptions::SNAP_FRACTION).abs() < 1e-3);
         // Without a silhouette (the side view) all curves count.
-        let side = FeatureCurves { curves: vec![curves().curves[1].clone()] };
+        let side = FeatureCurves {
+            curves: vec![curves().curves[1].clone()],
+        };
         assert!((SketchOptions::relative_to(&side).snap_distance - 190.0 * SketchOptions::SNAP_FRACTION).abs() < 1e-3);
         let none = SketchOptions::relative_to(&FeatureCurves { curves: vec![] });
-        assert_eq!(none, SketchOptions { eraser_radius: 1.0, snap_distance: 2.0 });
+        assert_eq!(
+            none,
+            SketchOptions {
+                eraser_radius: 1.0,
+                snap_distance: 2.0
+            }
+        );
     }
 
     #[test]
@@ -1390,8 +1736,11 @@ mod tests {
         let topo = FaceTopology::bundled().unwrap();
         let level = &topo.refined;
         // The UV layout is a flattened face: good enough as a frontal view.
-        let xyz: Vec<[f32; 3]> =
-            level.vtx2uv.iter().map(|uv| [40.0 + 500.0 * uv[0], 40.0 + 500.0 * uv[1], 0.0]).collect();
+        let xyz: Vec<[f32; 3]> = level
+            .vtx2uv
+            .iter()
+            .map(|uv| [40.0 + 500.0 * uv[0], 40.0 + 500.0 * uv[1], 0.0])
+            .collect();
         let fc = front_curves(level, &xyz);
         let mut s = Sketch::with_default_options(&fc, 580.0, 580.0).unwrap();
         let sil = fc.get("silhouette").unwrap();
@@ -1408,7 +1757,8 @@ mod tests {
         let (before, after) = (gap[0] - 1, gap[gap.len() - 1] + 1);
         // Redraw straight between the neighbours, reversed and a bit off.
         let (a, b) = (sil.points[after], sil.points[before]);
-        s.apply(&stroke(Tool::Draw, &line(add(a, [2.0, 2.0]), add(b, [2.0, 2.0]), 25))).unwrap();
+        s.apply(&stroke(Tool::Draw, &line(add(a, [2.0, 2.0]), add(b, [2.0, 2.0]), 25)))
+            .unwrap();
         let now = s.curves();
         assert_eq!(now.iter().map(|c| c.points.len()).collect::<Vec<_>>(), counts);
         assert!(!curve(&now, "silhouette").erased.contains(&true));
@@ -1424,7 +1774,10 @@ mod tests {
 
     impl Lcg {
         fn next(&mut self) -> f32 {
-            self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (self.0 >> 40) as f32 / (1u64 << 24) as f32
         }
 
@@ -1492,13 +1845,20 @@ mod tests {
             let now = s.curves();
             assert_eq!(now.iter().map(|c| c.points.len()).collect::<Vec<_>>(), counts);
             for c in &now {
-                assert!(c.points.iter().all(|p| p[0].is_finite() && p[1].is_finite()), "{}", c.key);
+                assert!(
+                    c.points.iter().all(|p| p[0].is_finite() && p[1].is_finite()),
+                    "{}",
+                    c.key
+                );
                 assert_eq!((c.erased.len(), c.drawn.len()), (c.points.len(), c.points.len()));
             }
             let kept: usize = now.iter().map(|c| c.erased.iter().filter(|&&e| !e).count()).sum();
             assert_eq!(s.handles().len(), kept);
         }
-        assert!(applied > 100 && drawn > 30, "too few strokes took effect: {applied} applied, {drawn} draws");
+        assert!(
+            applied > 100 && drawn > 30,
+            "too few strokes took effect: {applied} applied, {drawn} draws"
+        );
         let last = s.curves();
         let mut undone = 0;
         while s.undo().is_ok() {

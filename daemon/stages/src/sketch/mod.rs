@@ -6,6 +6,6 @@ pub mod edit;
 
 pub use curves::{FeatureCurves, Polyline, SideView, View, front_curves, side_curves, view_curves, view_vertices};
 pub use edit::{
-    CurveChange, Edit, EditError, Handle, PenSample, Sketch, SketchCurve, SketchError, SketchOptions, Stroke, StrokeError,
-    Tool,
+    CurveChange, Edit, EditError, Handle, PenSample, Sketch, SketchCurve, SketchError, SketchOptions, Stroke,
+    StrokeError, Tool,
 };
