@@ -4,15 +4,14 @@
 //! session usable; the health service answers, and reflection lists the
 //! services.
 
-#[path = "../daemon/caricd/benches/client/mod.rs"]
-mod client;
-
 use caric_imaging::{PhotoLimits, Plane, decode_photo};
 use caric_stages::session::SessionEvent;
 use caric_stages::sketch::View;
+use caric_testkit::client::{
+    Draw, curve, max_distance, nose_strokes, offline_session, opened, photo_bytes, refused, start, updated,
+};
 use caric_wire::v1::client_event::Event;
 use caric_wire::v1::{MouthTemplate, RefusalCode, SynthesizeRequest, Undo};
-use client::{Draw, curve, max_distance, nose_strokes, offline_session, opened, photo_bytes, refused, start, updated};
 use tonic::transport::Channel;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -260,7 +259,7 @@ async fn a_session_opened_with_a_preview_size_gets_the_warped_photo_at_that_size
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_face_box_opens_the_face_it_overlaps() {
     use caric_wire::v1::{Face, Open, open};
-    let group = std::fs::read(client::tests_dir().join("fixtures/group.jpg")).unwrap();
+    let group = std::fs::read(caric_testkit::client::tests_dir().join("fixtures/group.jpg")).unwrap();
     let (_, mut client) = start().await;
     let mut draw = Draw::new(&mut client).await;
     let first = opened(draw.open(group.clone()).await);

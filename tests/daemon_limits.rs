@@ -4,9 +4,9 @@
 //! them; and a fuzz of the event handling (proptest). Every bad input gets
 //! its status or refusal, and the daemon goes on serving.
 
-#[path = "../daemon/caricd/benches/client/mod.rs"]
-mod client;
-
+use caric_testkit::client::{
+    Daemon, Draw, config, connect, opened, photo_bytes, refused, start, start_with, temp_dir, updated,
+};
 use caric_wire::connect::Target;
 use caric_wire::v1::caric_client::CaricClient;
 use caric_wire::v1::client_event::Event;
@@ -15,7 +15,6 @@ use caric_wire::v1::{
     ClientEvent, EarEdit, MouthTemplate, Open, PenSample, PhotoChunk, Point, Redo, RefusalCode, Resume, SetView, Size,
     StrokeBegin, StrokeEnd, StrokeMove, Undo, View, open,
 };
-use client::{Daemon, Draw, config, connect, opened, photo_bytes, refused, start, start_with, temp_dir, updated};
 use proptest::prelude::*;
 use tonic::Code;
 

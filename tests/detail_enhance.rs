@@ -10,11 +10,8 @@ use caric_stages::caric_recon::CaricRecon;
 use caric_stages::detail_enhance::{DetailNet, default_path, training_pair};
 use caric_stages::sketch::{View, view_vertices};
 use caric_stages::{ShapeRec, ShapeRecOptions};
+use caric_testkit::fixtures::fixture;
 use glam::Vec3;
-
-fn fixture(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(name)
-}
 
 fn load_error(path: &std::path::Path) -> String {
     match DetailNet::load(path) {

@@ -12,11 +12,8 @@ use std::path::{Path, PathBuf};
 use caric_imaging::{PhotoLimits, Plane, polygon_mask, read_photo};
 use caric_stages::refinement::{MouthTemplate, RefinementError, ear_edit, mouth_fill};
 use caric_stages::{CurveName, FaceTopology, ShapeRec, ShapeRecOptions};
+use caric_testkit::fixtures::fixture;
 use serde_json::json;
-
-fn fixture(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(name)
-}
 
 fn photo(name: &str) -> Plane<[f32; 3]> {
     Plane::from_rgb(&read_photo(&fixture(name), PhotoLimits::default()).unwrap())

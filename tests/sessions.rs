@@ -4,24 +4,21 @@
 //! see each other, Attach and Send, Upload, Synthesize (and a client that
 //! leaves in the middle of one), and the Monitor stream.
 
-#[path = "../daemon/caricd/benches/client/mod.rs"]
-mod client;
-
 use std::time::Duration;
 
 use caric_imaging::{PhotoLimits, decode_photo};
 use caric_stages::session::SessionEvent;
 use caric_stages::sketch::View;
+use caric_testkit::client::{
+    Daemon, Draw, config, connect, curve, max_distance, nose_strokes, offline_session, opened, photo_bytes, refused,
+    start, start_with, stroke_events, updated,
+};
 use caric_wire::v1::client_event::Event;
 use caric_wire::v1::monitor_client::MonitorClient;
 use caric_wire::v1::synthesis_progress::Progress;
 use caric_wire::v1::{
     ClientEvent, ImageFormat, Open, PhotoChunk, RefusalCode, SendRequest, SetView, Snapshot, SynthesizeRequest, Undo,
     Updated, WatchRequest, open,
-};
-use client::{
-    Daemon, Draw, config, connect, curve, max_distance, nose_strokes, offline_session, opened, photo_bytes, refused,
-    start, start_with, stroke_events, updated,
 };
 use tokio_stream::StreamExt;
 use tonic::Code;
@@ -617,7 +614,7 @@ async fn first_snapshot(addr: std::net::SocketAddr, wanted: impl Fn(&Snapshot) -
 async fn a_journalled_session_keeps_its_face_when_the_faces_are_renumbered() {
     use caric_wire::v1::{Face, Open, client_event::Event, open};
     let config = config();
-    let group = std::fs::read(client::tests_dir().join("fixtures/group.jpg")).unwrap();
+    let group = std::fs::read(caric_testkit::client::tests_dir().join("fixtures/group.jpg")).unwrap();
     let first = Daemon::start(config.clone());
     let mut draw = Draw::new(&mut connect(first.addr).await).await;
     let probe = opened(draw.open(group.clone()).await);

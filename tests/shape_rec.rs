@@ -8,12 +8,9 @@ use std::path::PathBuf;
 use caric_imaging::{Border, PhotoLimits, RgbImage, read_photo, warp_affine};
 use caric_stages::shape_rec::{FaceFit, FaceRoi, load_detector, load_mesh_model, load_refit_model};
 use caric_stages::{CurveName, ShapeRec, ShapeRecOptions};
+use caric_testkit::fixtures::fixture;
 use glam::{Affine2, Vec2, Vec3};
 use serde_json::Value;
-
-fn fixture(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(name)
-}
 
 fn photo(name: &str) -> RgbImage {
     read_photo(&fixture(name), PhotoLimits::default()).unwrap()

@@ -11,11 +11,8 @@ use caric_stages::render::render;
 use caric_stages::session::Session;
 use caric_stages::synthesis::PhotoSynthesis;
 use caric_stages::{FaceFit, ShapeRec, ShapeRecOptions};
+use caric_testkit::fixtures::fixture;
 use glam::Vec2;
-
-fn fixture(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(name)
-}
 
 fn fit(name: &str) -> (ShapeRec, FaceFit, Plane<[f32; 3]>) {
     let photo = read_photo(&fixture(name), PhotoLimits::default()).unwrap();

@@ -21,8 +21,8 @@ use caric_stages::{FaceChoice, ShapeRec, ShapeRecOptions, choose_face};
 
 use caric_stages::detail_enhance::{self, DetailNet};
 
+use crate::edit_outputs;
 use crate::report::{self, FitJson, GREEN, GREY, ImageJson, OutputArgs};
-use crate::synthesis;
 
 #[derive(clap::Args)]
 pub struct EditArgs {
@@ -114,8 +114,8 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
         .transpose()
         .map_err(|e| e.to_string())?;
     // Refinements are checked before any work, like the models.
-    let mouth = args.mouth.as_deref().map(synthesis::mouth_template).transpose()?;
-    let ear = args.ear.as_deref().map(synthesis::read_ear).transpose()?;
+    let mouth = args.mouth.as_deref().map(edit_outputs::mouth_template).transpose()?;
+    let ear = args.ear.as_deref().map(edit_outputs::read_ear).transpose()?;
     if !synthesize && (mouth.is_some() || ear.is_some()) {
         return Err("--mouth and --ear refine the synthesized photo: give --out, --stages or --compare too".into());
     }
@@ -174,7 +174,11 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
     // The flags first, then what the script chose last.
     let mouth = match mouth {
         Some(m) => Some(m),
-        None => replayed.mouth.as_deref().map(synthesis::mouth_template).transpose()?,
+        None => replayed
+            .mouth
+            .as_deref()
+            .map(edit_outputs::mouth_template)
+            .transpose()?,
     };
     let refine = Refinement {
         mouth,
@@ -221,13 +225,13 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
         std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     }
     if let Some(detailnet) = &detailnet {
-        let outputs = synthesis::Outputs {
+        let outputs = edit_outputs::Outputs {
             out: args.out.as_deref(),
             stages: args.stages.as_deref(),
             compare: args.compare.as_deref(),
             refine,
         };
-        synthesis::write(&outputs, &mut session, &photo, detailnet)?;
+        edit_outputs::write(&outputs, &mut session, &photo, detailnet)?;
     }
     Ok(Outcome::Applied { refused })
 }

@@ -3,10 +3,10 @@
 //! (through the library's client, `carictl::drive`).
 
 mod edit;
+mod edit_outputs;
 mod fit;
 mod replay;
 mod report;
-mod synthesis;
 
 use std::process::ExitCode;
 

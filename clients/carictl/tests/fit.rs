@@ -1,16 +1,11 @@
 //! `carictl fit` as a user runs it: JSON shape, overlay, and every kind of
 //! bad input answered with a clear message and an exit code, never a panic.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Command, Output};
 
+use caric_testkit::fixtures::fixture;
 use serde_json::Value;
-
-fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests/fixtures")
-        .join(name)
-}
 
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("carictl-test-{}", std::process::id()));

@@ -2,9 +2,6 @@
 //! the caricature mesh it writes are the offline session's, the picture is
 //! the photo's size, and a refused event is printed and fails the run.
 
-#[path = "../../../daemon/caricd/benches/client/mod.rs"]
-mod client;
-
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -12,7 +9,7 @@ use std::sync::OnceLock;
 
 use caric_stages::session::Session;
 use caric_stages::sketch::View;
-use client::{offline_session, photo_bytes, tests_dir};
+use caric_testkit::client::{offline_session, photo_bytes, tests_dir};
 use serde_json::Value;
 
 /// One caricd for every test here, on a free port, journalling into a

@@ -8,16 +8,12 @@
 //! each sent and its answer awaited. Prints a Markdown table of wall-clock
 //! medians (p10, p90).
 
-mod client;
-#[path = "../../geometry/benches/common/mod.rs"]
-mod common;
-
 use caric_stages::session::SessionEvent;
+use caric_testkit::client::{Draw, nose_strokes, offline_session, photo_bytes, start};
+use caric_testkit::timing::row;
 use caric_wire::v1::Undo;
 use caric_wire::v1::client_event::Event;
 use caric_wire::v1::server_event::Event as Answer;
-use client::{Draw, nose_strokes, offline_session, photo_bytes, start};
-use common::row;
 
 fn main() {
     let rounds: usize = std::env::args().skip(1).find_map(|a| a.parse().ok()).unwrap_or(50);

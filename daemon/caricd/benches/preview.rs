@@ -3,15 +3,11 @@
 //! encoding by `image` beside `jpeg-encoder`:
 //! `cargo bench -p caricd --bench preview [-- RUNS]`.
 
-mod client;
-#[path = "../../geometry/benches/common/mod.rs"]
-mod common;
-
 use caric_imaging::image::codecs::jpeg::JpegEncoder;
 use caric_imaging::{PhotoLimits, Plane, decode_photo};
 use caric_stages::session::SessionEvent;
-use client::{nose_strokes, offline_session, photo_bytes};
-use common::time;
+use caric_testkit::client::{nose_strokes, offline_session, photo_bytes};
+use caric_testkit::timing::{fmt_ms, time};
 
 fn main() {
     let runs: usize = std::env::args().skip(1).find_map(|a| a.parse().ok()).unwrap_or(50);
@@ -41,6 +37,6 @@ fn main() {
         ("JPEG q85, image 0.25", &image_crate),
         ("JPEG q85, jpeg-encoder 0.7", &jpeg_encoder),
     ] {
-        println!("{} {} |", t.row(name, t.wall, 2), common::fmt_ms(t.cpu[0], 2));
+        println!("{} {} |", t.row(name, t.wall, 2), fmt_ms(t.cpu[0], 2));
     }
 }

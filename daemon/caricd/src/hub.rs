@@ -8,10 +8,15 @@
 //!
 //! Each session has a queue of work (edits, syntheses, resumes), run one
 //! item at a time; edits waiting together run as one batch, exaggerated
-//! once for the newest (`Live::apply_batch`): the newest edit always
+//! once for the newest (`LiveSession::apply_batch`): the newest edit always
 //! wins, none is lost. A session is attached to at most one stream; its
 //! answers go to that stream. A stream that breaks leaves its session
 //! detached, to be resumed with its token until the idle timeout.
+//!
+//! A session is layered: the stages' `Session` (sketches → M_c), inside a
+//! [`DrawSession`] (with its photo, preview and refinements; `pipeline`),
+//! inside a [`LiveSession`] (with its journal; `live`), inside the hub's
+//! [`HeldSession`] (with its queue, its stream and what the console sees).
 
 use std::collections::{HashMap, VecDeque};
 use std::ops::ControlFlow;
@@ -27,7 +32,7 @@ use tokio::sync::{mpsc, oneshot};
 use crate::error::{CallError, Refusal};
 use crate::journal::{ClientMeta, Journal, JournalFace, SessionJournal};
 use crate::key::Key;
-use crate::live::Live;
+use crate::live::LiveSession;
 use crate::pipeline::{
     self, Applied, Choices, DrawEdit, DrawSession, OpenedFace, PictureFormat, Pipeline, Synthesized, Update,
 };
@@ -167,18 +172,18 @@ enum Done {
         token: Key,
         charged: u64,
         attach: Attachment,
-        result: Result<(Box<Live>, OpenedFace, Update), Refusal>,
+        result: Result<(Box<LiveSession>, OpenedFace, Update), Refusal>,
         reply: Reply<Opened>,
     },
     /// `live` is `None` when the work panicked: the session is lost.
-    Work {
+    QueuedWork {
         id: Key,
-        live: Option<Box<Live>>,
-        outcome: Outcome,
+        live: Option<Box<LiveSession>>,
+        outcome: WorkDone,
     },
 }
 
-enum Work {
+enum QueuedWork {
     Edit {
         stream: u64,
         index: u64,
@@ -196,7 +201,7 @@ enum Work {
     },
 }
 
-enum Outcome {
+enum WorkDone {
     Edits {
         stream: u64,
         answers: Vec<(u64, Result<Applied, Refusal>)>,
@@ -214,7 +219,7 @@ enum Outcome {
 
 /// Which turns a pipeline job waits for.
 #[derive(Clone, Copy)]
-enum Lane {
+enum ThreadLane {
     /// Edits and resumes: the drawing loop.
     Edit,
     /// Opens: a tenth of a second and more.
@@ -223,16 +228,16 @@ enum Lane {
     Synthesis,
 }
 
-enum Slot {
-    Idle(Box<Live>),
+enum LiveSlot {
+    Idle(Box<LiveSession>),
     /// On a blocking thread.
     Busy,
 }
 
-struct Session {
+struct HeldSession {
     token: Key,
-    slot: Slot,
-    queue: VecDeque<Work>,
+    slot: LiveSlot,
+    queue: VecDeque<QueuedWork>,
     /// The stream it answers, with its serial.
     attached: Option<(u64, Attachment)>,
     /// The next index Send must start at (Attach streams).
@@ -243,24 +248,24 @@ struct Session {
     face: OpenedFace,
     /// The memory it is charged ([`pipeline::session_bytes`]).
     charged: u64,
-    info: Info,
+    info: ConsoleInfo,
 }
 
-impl Session {
+impl HeldSession {
     /// Its syntheses waiting or running.
     fn syntheses(&self) -> usize {
         usize::from(self.info.synthesizing)
             + self
                 .queue
                 .iter()
-                .filter(|w| matches!(w, Work::Synthesize { .. }))
+                .filter(|w| matches!(w, QueuedWork::Synthesize { .. }))
                 .count()
     }
 }
 
 /// A session as the console sees it.
 #[derive(Default)]
-struct Info {
+struct ConsoleInfo {
     peer: String,
     events: u64,
     refused: u64,
@@ -327,18 +332,18 @@ impl Hub {
             .into_iter()
             .map(|r| {
                 let token = r.token;
-                let info = Info {
+                let info = ConsoleInfo {
                     last_event: Some(now),
-                    ..Info::default()
+                    ..ConsoleInfo::default()
                 };
-                let live = Box::new(Live {
+                let live = Box::new(LiveSession {
                     draw: r.draw,
                     journal: r.journal,
                 });
                 let charged = pipeline::session_bytes(u64::from(r.face.width) * u64::from(r.face.height));
-                let session = Session {
+                let session = HeldSession {
                     token,
-                    slot: Slot::Idle(live),
+                    slot: LiveSlot::Idle(live),
                     queue: VecDeque::new(),
                     attached: None,
                     next_index: 1,
@@ -523,7 +528,7 @@ struct State {
     pipeline: Arc<Pipeline>,
     journal: Journal,
     limits: HubLimits,
-    sessions: HashMap<Key, Session>,
+    sessions: HashMap<Key, HeldSession>,
     uploads: Uploads,
     /// Sessions being opened, counted against `max_sessions`.
     opening: usize,
@@ -651,7 +656,7 @@ impl State {
                 result,
                 reply,
             } => self.open_done(id, token, charged, attach, result, reply),
-            Done::Work { id, live, outcome } => self.work_done(id, live, outcome),
+            Done::QueuedWork { id, live, outcome } => self.work_done(id, live, outcome),
         }
     }
 
@@ -661,7 +666,7 @@ impl State {
         token: Key,
         charged: u64,
         attach: Attachment,
-        result: Result<(Box<Live>, OpenedFace, Update), Refusal>,
+        result: Result<(Box<LiveSession>, OpenedFace, Update), Refusal>,
         reply: Reply<Opened>,
     ) {
         self.opening -= 1;
@@ -669,10 +674,10 @@ impl State {
         let opened = result.map(|(live, face, update)| {
             self.stats.record(Stage::ShapeRec, face.shape_rec_ms);
             let stream = self.attach_serial();
-            let info = Info {
+            let info = ConsoleInfo {
                 peer: attach.peer.clone(),
                 last_event: Some(Instant::now()),
-                ..Info::default()
+                ..ConsoleInfo::default()
             };
             let opened = Opened {
                 id,
@@ -684,9 +689,9 @@ impl State {
                 stream,
             };
             let attached = Some((stream, attach));
-            let session = Session {
+            let session = HeldSession {
                 token,
-                slot: Slot::Idle(live),
+                slot: LiveSlot::Idle(live),
                 queue: VecDeque::new(),
                 attached,
                 next_index: 1,
@@ -719,13 +724,13 @@ impl State {
         session.attached = Some((stream, attach));
         session.next_index = 1;
         session.grace_until = None;
-        session.queue.push_back(Work::Resume { stream, preview, reply });
+        session.queue.push_back(QueuedWork::Resume { stream, preview, reply });
         self.pump(id);
     }
 
     fn submit(&mut self, id: Key, stream: u64, index: u64, edit: DrawEdit) {
         if let Some(session) = self.sessions.get_mut(&id) {
-            session.queue.push_back(Work::Edit { stream, index, edit });
+            session.queue.push_back(QueuedWork::Edit { stream, index, edit });
             self.pump(id);
         }
     }
@@ -753,7 +758,7 @@ impl State {
         mesh: bool,
         sink: SynthesisSink,
     ) -> Result<(), CallError> {
-        let syntheses = self.sessions.values().map(Session::syntheses).sum::<usize>();
+        let syntheses = self.sessions.values().map(HeldSession::syntheses).sum::<usize>();
         let session = self
             .sessions
             .get_mut(&id)
@@ -769,7 +774,7 @@ impl State {
                 "{syntheses} syntheses are waiting or running, the most this daemon queues: try again shortly"
             )));
         }
-        session.queue.push_back(Work::Synthesize { format, mesh, sink });
+        session.queue.push_back(QueuedWork::Synthesize { format, mesh, sink });
         self.pump(id);
         Ok(())
     }
@@ -858,7 +863,7 @@ impl State {
         let pipeline = self.pipeline.clone();
         let journal = self.journal.clone();
         self.off_runtime(
-            Lane::Open,
+            ThreadLane::Open,
             move || {
                 let (draw, face, update) = pipeline.open(&photo, &face, preview)?;
                 let meta = ClientMeta {
@@ -872,7 +877,7 @@ impl State {
                 let journal = journal
                     .create(id, &meta, &pipeline.kept_photo(&photo)?, chosen)
                     .map_err(|e| Refusal::journal(&e))?;
-                Ok((Box::new(Live { draw, journal }), face, update))
+                Ok((Box::new(LiveSession { draw, journal }), face, update))
             },
             move |done| Done::Opened {
                 id,
@@ -925,24 +930,24 @@ impl State {
         let Some(session) = self.sessions.get_mut(&id) else {
             return;
         };
-        if matches!(session.slot, Slot::Busy) || session.queue.is_empty() {
+        if matches!(session.slot, LiveSlot::Busy) || session.queue.is_empty() {
             return;
         }
-        let Slot::Idle(mut live) = std::mem::replace(&mut session.slot, Slot::Busy) else {
+        let LiveSlot::Idle(mut live) = std::mem::replace(&mut session.slot, LiveSlot::Busy) else {
             unreachable!("checked above")
         };
         let work = session.queue.pop_front().expect("checked above");
         let lost = move |id| {
             move |done: Result<_, _>| match done {
-                Ok((live, outcome)) => Done::Work {
+                Ok((live, outcome)) => Done::QueuedWork {
                     id,
                     live: Some(live),
                     outcome,
                 },
-                Err(_) => Done::Work {
+                Err(_) => Done::QueuedWork {
                     id,
                     live: None,
-                    outcome: Outcome::Synthesis {
+                    outcome: WorkDone::Synthesis {
                         cancelled: false,
                         timings: Vec::new(),
                     },
@@ -950,12 +955,12 @@ impl State {
             }
         };
         match work {
-            Work::Edit { stream, index, edit } => {
+            QueuedWork::Edit { stream, index, edit } => {
                 let mut batch = vec![(index, edit)];
-                while let Some(Work::Edit { stream: s, .. }) = session.queue.front()
+                while let Some(QueuedWork::Edit { stream: s, .. }) = session.queue.front()
                     && *s == stream
                 {
-                    let Some(Work::Edit { index, edit, .. }) = session.queue.pop_front() else {
+                    let Some(QueuedWork::Edit { index, edit, .. }) = session.queue.pop_front() else {
                         unreachable!("matched above")
                     };
                     batch.push((index, edit));
@@ -963,39 +968,39 @@ impl State {
                 let indices: Vec<u64> = batch.iter().map(|(i, _)| *i).collect();
                 let pipeline = self.pipeline.clone();
                 self.off_runtime(
-                    Lane::Edit,
+                    ThreadLane::Edit,
                     move || {
                         let answers = live.apply_batch(&pipeline, &batch);
-                        (live, Outcome::Edits { stream, answers })
+                        (live, WorkDone::Edits { stream, answers })
                     },
                     move |done| match done {
-                        Ok((live, outcome)) => Done::Work {
+                        Ok((live, outcome)) => Done::QueuedWork {
                             id,
                             live: Some(live),
                             outcome,
                         },
                         Err(_) => {
                             let answers = indices.into_iter().map(|i| (i, Err(panicked()))).collect();
-                            Done::Work {
+                            Done::QueuedWork {
                                 id,
                                 live: None,
-                                outcome: Outcome::Edits { stream, answers },
+                                outcome: WorkDone::Edits { stream, answers },
                             }
                         }
                     },
                 );
             }
-            Work::Synthesize { format, mesh, sink } => {
+            QueuedWork::Synthesize { format, mesh, sink } => {
                 session.info.synthesizing = true;
                 let pipeline = self.pipeline.clone();
                 self.off_runtime(
-                    Lane::Synthesis,
+                    ThreadLane::Synthesis,
                     move || {
                         // Its client left while it waited.
                         if sink.is_closed() {
                             return (
                                 live,
-                                Outcome::Synthesis {
+                                WorkDone::Synthesis {
                                     cancelled: true,
                                     timings: Vec::new(),
                                 },
@@ -1016,24 +1021,24 @@ impl State {
                         let cancelled = sink.is_closed();
                         let timings = result.as_ref().map(|s| s.timings.clone()).unwrap_or_default();
                         let _ = sink.try_send(SynthesisEvent::Finished(result.map(Box::new)));
-                        (live, Outcome::Synthesis { cancelled, timings })
+                        (live, WorkDone::Synthesis { cancelled, timings })
                     },
                     lost(id),
                 );
             }
-            Work::Resume { stream, preview, reply } => self.off_runtime(
-                Lane::Edit,
+            QueuedWork::Resume { stream, preview, reply } => self.off_runtime(
+                ThreadLane::Edit,
                 move || {
                     let result = pipeline::resume(&mut live.draw, preview)
                         .map(|u| (u, live.draw.choices(), live.journal.count()));
-                    (live, Outcome::Resumed { stream, result, reply })
+                    (live, WorkDone::Resumed { stream, result, reply })
                 },
                 lost(id),
             ),
         }
     }
 
-    fn work_done(&mut self, id: Key, live: Option<Box<Live>>, outcome: Outcome) {
+    fn work_done(&mut self, id: Key, live: Option<Box<LiveSession>>, outcome: WorkDone) {
         let Some(session) = self.sessions.get_mut(&id) else {
             // It ended while this work ran.
             if let Some(live) = live {
@@ -1041,7 +1046,7 @@ impl State {
             }
             return;
         };
-        let answers_to = |session: &Session, stream: u64| {
+        let answers_to = |session: &HeldSession, stream: u64| {
             session
                 .attached
                 .as_ref()
@@ -1049,7 +1054,7 @@ impl State {
                 .map(|(_, a)| a.answers.clone())
         };
         match outcome {
-            Outcome::Edits { stream, answers } => {
+            WorkDone::Edits { stream, answers } => {
                 let sink = answers_to(session, stream);
                 for (index, result) in answers {
                     match &result {
@@ -1078,7 +1083,7 @@ impl State {
                     }
                 }
             }
-            Outcome::Synthesis { cancelled, timings } => {
+            WorkDone::Synthesis { cancelled, timings } => {
                 session.info.synthesizing = false;
                 for (stage, took) in timings {
                     self.stats.record(stage, ms(took));
@@ -1088,7 +1093,7 @@ impl State {
                     tracing::info!(session = ?id, "synthesis cancelled: its client left");
                 }
             }
-            Outcome::Resumed { stream, result, reply } => {
+            WorkDone::Resumed { stream, result, reply } => {
                 let resumed = result.map(|(update, choices, edits)| Opened {
                     id,
                     token: session.token,
@@ -1105,7 +1110,7 @@ impl State {
         }
         match live {
             Some(live) => {
-                session.slot = Slot::Idle(live);
+                session.slot = LiveSlot::Idle(live);
                 self.pump(id);
             }
             None => {
@@ -1118,10 +1123,10 @@ impl State {
     }
 
     /// Ends session `id`: dropped, its journal deleted once its work is
-    /// back (a busy session's journal goes with its `Live`).
+    /// back (a busy session's journal goes with its `LiveSession`).
     fn end(&mut self, id: Key) {
         if let Some(session) = self.sessions.remove(&id)
-            && let Slot::Idle(live) = session.slot
+            && let LiveSlot::Idle(live) = session.slot
         {
             remove_journal(live.journal);
         }
@@ -1175,7 +1180,7 @@ impl State {
                     wire::SessionState::Detached
                 } else if s.info.synthesizing {
                     wire::SessionState::Synthesizing
-                } else if matches!(s.slot, Slot::Busy) {
+                } else if matches!(s.slot, LiveSlot::Busy) {
                     wire::SessionState::Updating
                 } else if s.info.drawing {
                     wire::SessionState::Drawing
@@ -1226,15 +1231,15 @@ impl State {
     /// sends `report(its result)` back to the hub (an `Err` if it panicked).
     fn off_runtime<T: Send + 'static>(
         &self,
-        lane: Lane,
+        lane: ThreadLane,
         work: impl FnOnce() -> T + Send + 'static,
         report: impl FnOnce(Result<T, tokio::task::JoinError>) -> Done + Send + 'static,
     ) {
         let done = self.done.clone();
         let turns = match lane {
-            Lane::Edit => self.edit_turns.clone(),
-            Lane::Open => self.open_turns.clone(),
-            Lane::Synthesis => self.synthesis_turns.clone(),
+            ThreadLane::Edit => self.edit_turns.clone(),
+            ThreadLane::Open => self.open_turns.clone(),
+            ThreadLane::Synthesis => self.synthesis_turns.clone(),
         };
         tokio::spawn(async move {
             // Closed never: the hub owns the semaphores.

@@ -81,7 +81,7 @@ pub struct SessionJournal {
 }
 
 /// A session read back from the journal.
-pub struct Restored {
+pub struct JournalledSession {
     pub id: Key,
     pub meta: ClientMeta,
     pub photo: Vec<u8>,
@@ -155,7 +155,7 @@ impl Journal {
 
     /// Every session in the journal; those that cannot be read are
     /// reported and left where they are.
-    pub fn restore_all(&self) -> Result<(Vec<Restored>, Vec<JournalError>), JournalError> {
+    pub fn restore_all(&self) -> Result<(Vec<JournalledSession>, Vec<JournalError>), JournalError> {
         let io = |source| JournalError::Io {
             path: self.root.clone(),
             source,
@@ -387,7 +387,7 @@ impl ScriptFile for File {
     }
 }
 
-fn read_session(id: Key, dir: &Path) -> Result<Restored, JournalError> {
+fn read_session(id: Key, dir: &Path) -> Result<JournalledSession, JournalError> {
     let read = |name: &str| {
         let path = dir.join(name);
         fs::read(&path).map_err(|source| JournalError::Io { path, source })
@@ -461,7 +461,7 @@ fn read_session(id: Key, dir: &Path) -> Result<Restored, JournalError> {
         bytes: clean.len() as u64,
         broken: false,
     };
-    Ok(Restored {
+    Ok(JournalledSession {
         id,
         meta,
         photo,
@@ -630,7 +630,7 @@ pub(crate) mod tests {
         (journal, id, root.join(id.to_string()))
     }
 
-    fn restore_one(journal: &Journal) -> Restored {
+    fn restore_one(journal: &Journal) -> JournalledSession {
         let (mut restored, failed) = journal.restore_all().unwrap();
         assert!(
             failed.is_empty(),

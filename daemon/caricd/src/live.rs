@@ -11,14 +11,14 @@ use caric_stages::session::SessionEvent;
 
 use crate::error::{JOURNAL_FAILED, Refusal};
 use crate::journal::{self, SessionJournal};
-use crate::pipeline::{Applied, DrawEdit, DrawSession, OpenedFace, Pipeline, SessionLimits, Update, update};
+use crate::pipeline::{Applied, DrawEdit, DrawSession, OpenedFace, Pipeline, SessionLimits, Update, encode_update};
 
-pub struct Live {
+pub struct LiveSession {
     pub draw: Box<DrawSession>,
     pub journal: SessionJournal,
 }
 
-impl Live {
+impl LiveSession {
     /// Applies a batch of edits in order (each refused one changes
     /// nothing) and exaggerates once, after the newest accepted; the
     /// accepted ones are journalled before any is answered, and if their
@@ -29,7 +29,7 @@ impl Live {
         pipeline: &Pipeline,
         edits: &[(u64, DrawEdit)],
     ) -> Vec<(u64, Result<Applied, Refusal>)> {
-        let Live { draw, journal } = self;
+        let LiveSession { draw, journal } = self;
         let mut answers = Vec::with_capacity(edits.len());
         let mut events = Vec::new();
         let before = draw.mark();
@@ -94,7 +94,7 @@ impl Live {
             }
             Ok(Update {
                 journal_ms: Some(journal_ms),
-                ..update(draw)?
+                ..encode_update(draw)?
             })
         })();
         answers[newest].1 = result.map(Applied::Updated);
@@ -105,7 +105,10 @@ impl Live {
 /// Restores a journalled session: opens its photo and replays its
 /// script, exaggerating where it did. An edit the replay refuses means the
 /// journal is not the session's.
-pub fn restore(pipeline: &Pipeline, restored: &journal::Restored) -> Result<(Box<DrawSession>, OpenedFace), Refusal> {
+pub fn restore(
+    pipeline: &Pipeline,
+    restored: &journal::JournalledSession,
+) -> Result<(Box<DrawSession>, OpenedFace), Refusal> {
     let script = &restored.script;
     let choice = FaceChoice {
         index: script.face,
@@ -200,7 +203,7 @@ mod tests {
             .unwrap()
             .create(Key::random().unwrap(), &meta, &photo, face)
             .unwrap();
-        let mut live = Live { draw, journal };
+        let mut live = LiveSession { draw, journal };
 
         let first = erase(&live.draw, 2, 8);
         let answers = live.apply_batch(&pipeline, &[(0, first)]);

@@ -265,7 +265,7 @@ impl Pipeline {
             refinement: Refinement::default(),
             preview,
         });
-        let update = update(&mut draw)?;
+        let update = encode_update(&mut draw)?;
         Ok((draw, opened, update))
     }
 }
@@ -325,7 +325,7 @@ impl Pipeline {
 /// size), for a client resuming it.
 pub fn resume(draw: &mut DrawSession, preview: Option<(u32, u32)>) -> Result<Update, Refusal> {
     draw.set_preview(preview)?;
-    update(draw)
+    encode_update(draw)
 }
 
 /// shapeRec instances, each with its own ONNX sessions and one photo at a
@@ -521,7 +521,9 @@ fn checked_preview(preview: Option<(u32, u32)>) -> Result<Option<(usize, usize)>
     }
 }
 
-pub fn update(draw: &mut DrawSession) -> Result<Update, Refusal> {
+/// The session's answer to an edit as it is now: its curves and, if its
+/// client asked for them, a preview frame warped and encoded as JPEG.
+pub fn encode_update(draw: &mut DrawSession) -> Result<Update, Refusal> {
     let t = Instant::now();
     let preview_jpeg = match draw.preview {
         None => Vec::new(),

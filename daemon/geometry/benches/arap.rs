@@ -7,12 +7,10 @@
 //! visible vertices give), pushed out by a bulge of up to about 30 px;
 //! prints a Markdown table of median (p10–p90) times.
 
-mod common;
-
 use std::hint::black_box;
 
 use caric_geometry::{Arap, ArapConstraint, grid_tri2vtx};
-use common::row;
+use caric_testkit::timing::row;
 
 const W: f64 = 1920.0;
 const H: f64 = 1080.0;

@@ -4,12 +4,10 @@
 //! An 84×84 bumpy, jittered grid (7,056 vertices), its boundary (332
 //! vertices) known; prints a Markdown table of median (p10–p90) times.
 
-mod common;
-
 use std::hint::black_box;
 
 use caric_geometry::{MinQuadWithFixed, cotmatrix, laplacian_coordinates};
-use common::row;
+use caric_testkit::timing::row;
 use faer::Par;
 use faer::sparse::linalg::matmul::sparse_sparse_matmul;
 use faer::sparse::{SparseColMat, Triplet};

@@ -17,6 +17,7 @@ pub mod min_quad_with_fixed;
 pub mod obj;
 pub mod orientation;
 pub mod per_vertex_normals;
+pub mod polyline2;
 pub mod sparse_rows;
 pub mod subdivision;
 pub mod uv_raster;

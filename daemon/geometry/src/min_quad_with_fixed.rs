@@ -237,6 +237,7 @@ mod tests {
     use super::*;
     use crate::cotmatrix::tests::{grid, is_grid_boundary};
     use crate::{bilaplacian, cotmatrix, laplacian_coordinates};
+    use caric_testkit::noise::signed_f64 as noise;
 
     fn from_dense(a: &[Vec<f64>]) -> SparseColMat<usize, f64> {
         let entries: Vec<_> = (0..a.len())
@@ -277,17 +278,6 @@ mod tests {
             x[i] = (r[i] - (i + 1..n).map(|j| a[i][j] * x[j]).sum::<f64>()) / a[i][i];
         }
         x
-    }
-
-    /// A deterministic stream of numbers in [−1, 1).
-    fn noise(seed: u64) -> impl FnMut() -> f64 {
-        let mut s = seed;
-        move || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-        }
     }
 
     #[test]

@@ -7,14 +7,12 @@
 //! uniformly random integer capacities 0–9 everywhere (harder: no structure).
 //! Prints median (p10–p90) wall-clock and on-CPU times.
 
-#[path = "../../geometry/benches/common/mod.rs"]
-mod common;
-
 use std::hint::black_box;
 
 use caric_imaging::Plane;
 use caric_imaging::graphcut::grid_cut;
-use common::{fmt_ms, time};
+use caric_testkit::noise::unit_f32 as noise;
+use caric_testkit::timing::{fmt_ms, time};
 
 const N: usize = 1000;
 
@@ -62,16 +60,5 @@ fn main() {
             cut.flow,
             fmt_ms(timing.cpu[0], 1)
         );
-    }
-}
-
-/// A deterministic stream of numbers in [0, 1).
-fn noise(seed: u64) -> impl FnMut() -> f32 {
-    let mut s = seed;
-    move || {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        (s >> 40) as f32 / (1u64 << 24) as f32
     }
 }

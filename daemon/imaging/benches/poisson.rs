@@ -6,14 +6,11 @@
 //! images; prints median (p10–p90) times, as OpenCV's `seamlessClone` was
 //! timed for the same size (42–47 ms on this machine).
 
-#[path = "../../geometry/benches/common/mod.rs"]
-mod common;
-
 use std::hint::black_box;
 
 use caric_imaging::Plane;
 use caric_imaging::poisson::poisson_blend;
-use common::time;
+use caric_testkit::timing::time;
 
 const W: usize = 1920;
 const H: usize = 1080;

@@ -66,7 +66,11 @@ pub fn grid_cut(
         ("right", right, true),
         ("down", down, true),
     ] {
-        if let Some(i) = p.data.iter().position(|&c| c.is_nan() || c < 0.0 || (finite && c.is_infinite())) {
+        if let Some(i) = p
+            .data
+            .iter()
+            .position(|&c| c.is_nan() || c < 0.0 || (finite && c.is_infinite()))
+        {
             return Err(GraphCutError::BadCapacity {
                 plane,
                 x: i % w,
@@ -373,17 +377,7 @@ impl Bk {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A deterministic stream of numbers in [0, 1).
-    fn noise(seed: u64) -> impl FnMut() -> f32 {
-        let mut s = seed | 1;
-        move || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 40) as f32 / (1u64 << 24) as f32
-        }
-    }
+    use caric_testkit::noise::unit_f32 as noise;
 
     struct Grid {
         source: Plane<f32>,

@@ -33,6 +33,32 @@ pub struct Rect {
 }
 
 impl Rect {
+    /// The smallest rectangle holding every pixel of `mask` (W×H), or `None`
+    /// for an empty mask.
+    pub fn bounding(mask: &Plane<bool>) -> Option<Self> {
+        let mut bb: Option<Rect> = None;
+        for (y, row) in mask.data.chunks(mask.width).enumerate() {
+            let (Some(a), Some(b)) = (row.iter().position(|&m| m), row.iter().rposition(|&m| m)) else {
+                continue;
+            };
+            bb = Some(match bb {
+                None => Rect {
+                    x0: a,
+                    y0: y,
+                    x1: b + 1,
+                    y1: y + 1,
+                },
+                Some(r) => Rect {
+                    x0: r.x0.min(a),
+                    y0: r.y0,
+                    x1: r.x1.max(b + 1),
+                    y1: y + 1,
+                },
+            });
+        }
+        bb
+    }
+
     /// The pixels that `[lo, hi]` (continuous coordinates) touches, clipped
     /// to `width × height`; `None` when nothing is left.
     pub fn covering(lo: [f32; 2], hi: [f32; 2], width: usize, height: usize) -> Option<Self> {

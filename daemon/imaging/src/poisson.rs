@@ -1,7 +1,7 @@
 //! Poisson image editing (Pérez et al. 2003): pasting the gradients of one
 //! image into another with the other's values on the seam.
 
-use crate::Plane;
+use crate::{Plane, Rect};
 
 /// Finds f with Δf = Δsrc inside `mask` and f = dst elsewhere (Dirichlet
 /// values from dst on the mask's outer boundary), per channel.
@@ -30,7 +30,7 @@ pub fn poisson_blend<const C: usize>(
         "poisson_blend: planes of different sizes"
     );
     let mut out = dst.clone();
-    let Some((x0, y0, x1, y1)) = bounding_box(mask) else {
+    let Some(Rect { x0, y0, x1, y1 }) = Rect::bounding(mask) else {
         return out;
     };
 
@@ -68,22 +68,6 @@ const COARSEST: usize = 4;
 
 /// Red-black Gauss–Seidel sweeps before and after each coarse correction.
 const SWEEPS: usize = 2;
-
-/// The smallest `(x0, y0, x1, y1)` with every pixel of `mask` (W×H) in
-/// [x0, x1)×[y0, y1), or `None` for an empty mask.
-pub fn bounding_box(mask: &Plane<bool>) -> Option<(usize, usize, usize, usize)> {
-    let mut bb: Option<(usize, usize, usize, usize)> = None;
-    for (y, row) in mask.data.chunks(mask.width).enumerate() {
-        let (Some(a), Some(b)) = (row.iter().position(|&m| m), row.iter().rposition(|&m| m)) else {
-            continue;
-        };
-        bb = Some(match bb {
-            None => (a, y, b + 1, y + 1),
-            Some((x0, y0, x1, _)) => (x0.min(a), y0, x1.max(b + 1), y + 1),
-        });
-    }
-    bb
-}
 
 /// What a cell of a level is; coarse cells take the largest of their
 /// children's, so the coarse domain covers the fine one.
@@ -412,17 +396,7 @@ fn precondition<const C: usize>(levels: &mut [Level<C>], r: &[[f32; C]]) -> Vec<
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-
-    /// A deterministic stream of numbers in [0, 1).
-    pub(crate) fn noise(seed: u64) -> impl FnMut() -> f32 {
-        let mut s = seed;
-        move || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 40) as f32 / (1u64 << 24) as f32
-        }
-    }
+    use caric_testkit::noise::unit_f32 as noise;
 
     pub(crate) fn ellipse(w: usize, h: usize, (cx, cy): (f32, f32), (rx, ry): (f32, f32)) -> Plane<bool> {
         let data = (0..w * h)

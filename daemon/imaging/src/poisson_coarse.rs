@@ -10,8 +10,8 @@ use std::collections::VecDeque;
 
 use rayon::prelude::*;
 
-use crate::Plane;
-use crate::poisson::{TOLERANCE, bounding_box, poisson_blend};
+use crate::poisson::{TOLERANCE, poisson_blend};
+use crate::{Plane, Rect};
 
 /// [`poisson_blend`] with the membrane solved on cells of `k×k` pixels deep
 /// inside `mask` (interpolated bilinearly between their centres) and at full
@@ -39,7 +39,7 @@ pub fn poisson_blend_coarse<const C: usize>(
         "poisson_blend_coarse: planes of different sizes"
     );
     let mut out = dst.clone();
-    let Some((x0, y0, x1, y1)) = bounding_box(mask) else {
+    let Some(Rect { x0, y0, x1, y1 }) = Rect::bounding(mask) else {
         return out;
     };
     // The region: the mask's box and a ring of one cell, inside the image.

@@ -529,6 +529,7 @@ fn envelope_cholesky_solve(a: &mut [f64], n: usize, first: &[usize], b: &mut [f6
 #[cfg(test)]
 mod tests {
     use super::*;
+    use caric_testkit::noise::gaussian_f32;
 
     fn normalize(v: [f32; 3]) -> [f32; 3] {
         let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
@@ -590,20 +591,6 @@ mod tests {
         ShLight::directional(normalize([-0.6, -0.3, -0.74]), 0.8, 0.25)
     }
 
-    /// A deterministic standard normal sequence (xorshift + Box–Muller).
-    fn gaussians(mut state: u64) -> impl FnMut() -> f32 {
-        move || {
-            let mut u = || {
-                state ^= state << 13;
-                state ^= state >> 7;
-                state ^= state << 17;
-                ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-            };
-            let (a, b) = (u(), u());
-            ((-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()) as f32
-        }
-    }
-
     /// The image `albedo(x, y) · S(n) + noise` and the region where `n` exists.
     fn render(
         normal: &Plane<[f32; 3]>,
@@ -611,7 +598,7 @@ mod tests {
         albedo: impl Fn(f32, f32) -> f32,
         noise: f32,
     ) -> (Plane<f32>, Plane<bool>) {
-        let mut gauss = gaussians(0x9e37_79b9_7f4a_7c15);
+        let mut gauss = gaussian_f32(0x9e37_79b9_7f4a_7c15);
         let w = normal.width;
         let grey = (0..normal.data.len())
             .map(|p| {

@@ -14,10 +14,8 @@ use caric_imaging::sh_lighting::{ShFitParams, fit_sh_lighting};
 use caric_stages::re_shading::{ReShadingParams, re_shading};
 
 mod common;
+use caric_testkit::re_shading_scene::scene;
 use common::{Step, print_table, time_round_robin, timed};
-#[path = "re_shading/scene.rs"]
-mod scene;
-use scene::scene;
 
 fn main() {
     let rounds: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(40);

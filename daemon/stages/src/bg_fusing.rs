@@ -7,10 +7,9 @@
 //! only near that seam (a banded cut): its course is low-frequency, its exact
 //! pixels are not, and the full cut of a 1,100-px face took over a second.
 
-use caric_imaging::Plane;
 use caric_imaging::graphcut::{GraphCutError, grid_cut};
-use caric_imaging::poisson::bounding_box;
 use caric_imaging::poisson_coarse::poisson_blend_coarse;
+use caric_imaging::{Plane, Rect};
 
 /// How wide the seam's band is and how much a seam's length costs.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -119,7 +118,7 @@ pub fn bg_fusing(
         fg_mask.data.iter().zip(&keep_bg.data).map(|(&m, &k)| m && !k).collect(),
     );
     // The cut happens inside the face's box and a ring of one pixel.
-    let (x0, y0, x1, y1) = bounding_box(&face).ok_or(FusingError::EmptyFace)?;
+    let Rect { x0, y0, x1, y1 } = Rect::bounding(&face).ok_or(FusingError::EmptyFace)?;
     let (x0, y0, x1, y1) = (
         x0.saturating_sub(1),
         y0.saturating_sub(1),

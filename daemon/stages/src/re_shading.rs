@@ -7,11 +7,11 @@
 
 use caric_imaging::lab::scale_luminance;
 use caric_imaging::sh_lighting::{ShFitError, ShFitParams, ShLight, fit_sh_lighting, sh_basis};
-use caric_imaging::{Border, Plane, sample_bilinear};
+use caric_imaging::{Border, Plane, Rect, sample_bilinear};
 use glam::Vec2;
 use rayon::prelude::*;
 
-use caric_imaging::poisson::{bounding_box, poisson_blend};
+use caric_imaging::poisson::poisson_blend;
 
 /// The display gamma relating a grey level to luminance.
 const GAMMA: f32 = 2.2;
@@ -116,7 +116,7 @@ pub fn re_shading(
             expected: (w, h),
         });
     }
-    let (x0, y0, x1, y1) = bounding_box(face).ok_or(ReShadingError::EmptyFace)?;
+    let Rect { x0, y0, x1, y1 } = Rect::bounding(face).ok_or(ReShadingError::EmptyFace)?;
     let side = (x1 - x0).max(y1 - y0);
     let k = ((side + params.solve_side / 2) / params.solve_side.max(1)).max(1);
     let lo = Downsampled::new(region, n, n_c, face, photo, k, (x0, y0, x1, y1));
@@ -294,14 +294,10 @@ fn erode(mask: &Plane<bool>) -> Plane<bool> {
 }
 
 #[cfg(test)]
-#[path = "../benches/re_shading/scene.rs"]
-mod scene;
-
-#[cfg(test)]
 mod tests {
-    use super::scene::{Scene, light, normalize, scene};
     use super::*;
     use caric_imaging::lab::{chroma_distance, srgb_to_lab};
+    use caric_testkit::re_shading_scene::{Scene, light, normalize, scene};
 
     const W: usize = 150;
     const H: usize = 180;

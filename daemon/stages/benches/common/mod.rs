@@ -7,9 +7,7 @@
 
 use std::time::Instant;
 
-#[path = "../../../geometry/benches/common/mod.rs"]
-mod timing;
-pub use timing::{Timing, time};
+pub use caric_testkit::timing::{Timing, time};
 
 use caric_stages::FaceFit;
 use glam::Vec3;

@@ -16,7 +16,7 @@ use serde::Deserialize;
 
 use super::{RefinementError, bounds, check_points};
 use crate::render::render;
-use crate::sketch::edit::distance_to_segments;
+use caric_geometry::polyline2::distance_to_segments;
 
 /// An opening whose mean height (twice its area over its perimeter) is
 /// below this, px, counts as a closed mouth: [`mouth_fill`] leaves it alone.

@@ -12,6 +12,10 @@
 //! touch the erased marks and the drawn positions, so they stay exact across a
 //! rebase.
 
+use caric_geometry::polyline2::{
+    arc_fractions, bounding_box, cumulative_lengths, distance, distance_to_polyline, mean_curve_distance,
+    opposite_winding, point_at, polyline_length, project_onto,
+};
 use std::sync::Arc;
 
 use super::curves::{FeatureCurves, Polyline};
@@ -256,6 +260,14 @@ struct Step {
     changes: Vec<Change>,
 }
 
+/// Which side of a [`Step`]: as the points were before it (undo) or after it
+/// (apply, redo).
+#[derive(Debug, Clone, Copy)]
+enum StepEnd {
+    Before,
+    After,
+}
+
 /// A maximal run of erased points of one curve, with the kept points just
 /// before and after it (`None` past an open curve's end, or when the whole
 /// curve is erased; both the same point when a closed curve keeps only one).
@@ -404,7 +416,7 @@ impl Sketch {
             Tool::Erase => self.plan_erase(&path)?,
             Tool::Draw => self.plan_draw(&path)?,
         };
-        self.set(&step, true);
+        self.put(&step, StepEnd::After);
         let edit = self.edit_of(&step);
         self.undo.push(Arc::new(step));
         self.redo.clear();
@@ -414,7 +426,7 @@ impl Sketch {
     /// Takes back the latest stroke, returning what it changes back.
     pub fn undo(&mut self) -> Result<Edit, EditError> {
         let step = self.undo.pop().ok_or(EditError::NothingToUndo)?;
-        self.set(&step, false);
+        self.put(&step, StepEnd::Before);
         let edit = self.edit_of(&step);
         self.redo.push(step);
         Ok(edit)
@@ -424,7 +436,7 @@ impl Sketch {
     /// keeps its positions even if a rebase has moved its neighbours since).
     pub fn redo(&mut self) -> Result<Edit, EditError> {
         let step = self.redo.pop().ok_or(EditError::NothingToRedo)?;
-        self.set(&step, true);
+        self.put(&step, StepEnd::After);
         let edit = self.edit_of(&step);
         self.undo.push(step);
         Ok(edit)
@@ -708,10 +720,14 @@ impl Sketch {
             .collect()
     }
 
-    fn set(&mut self, step: &Step, forward: bool) {
+    /// Puts the points `step` changed as they were at its `end`.
+    fn put(&mut self, step: &Step, end: StepEnd) {
         for change in &step.changes {
             let c = &mut self.curves[change.curve];
-            let states = if forward { &change.after } else { &change.before };
+            let states = match end {
+                StepEnd::Before => &change.before,
+                StepEnd::After => &change.after,
+            };
             for (&i, s) in change.indices.iter().zip(states) {
                 c.erased[i] = s.erased;
                 c.drawn[i] = s.drawn;
@@ -851,152 +867,13 @@ fn fill_loop(stroke: &[[f32; 2]], old: &[[f32; 2]]) -> Vec<[f32; 2]> {
         .collect()
 }
 
-/// `#P` cumulative arc lengths of a `#P×2` polyline, starting at 0.
-fn cumulative_lengths(poly: &[[f32; 2]]) -> Vec<f32> {
-    let mut cum = Vec::with_capacity(poly.len());
-    let mut total = 0.0;
-    cum.push(0.0);
-    for w in poly.windows(2) {
-        total += distance(w[0], w[1]);
-        cum.push(total);
-    }
-    cum
-}
-
-fn polyline_length(poly: &[[f32; 2]]) -> f32 {
-    poly.windows(2).map(|w| distance(w[0], w[1])).sum()
-}
-
-/// `#P` fractions of arc length in [0, 1], uniform when the polyline has no
-/// length (coincident points).
-fn arc_fractions(poly: &[[f32; 2]]) -> Vec<f32> {
-    let cum = cumulative_lengths(poly);
-    let total = cum[cum.len() - 1];
-    let last = (poly.len().max(2) - 1) as f32;
-    if total > 1e-6 {
-        cum.iter().map(|&s| s / total).collect()
-    } else {
-        (0..poly.len()).map(|i| i as f32 / last).collect()
-    }
-}
-
-/// The point at arc length `s` along `poly`, whose cumulative lengths are
-/// `cum`; clamped to the ends, which come back exactly.
-fn point_at(poly: &[[f32; 2]], cum: &[f32], s: f32) -> [f32; 2] {
-    if poly.len() == 1 {
-        return poly[0];
-    }
-    let k = cum.partition_point(|&c| c <= s).clamp(1, poly.len() - 1) - 1;
-    let length = cum[k + 1] - cum[k];
-    let t = if length > 0.0 { (s - cum[k]) / length } else { 0.0 };
-    let (a, b) = (poly[k], poly[k + 1]);
-    if t <= 0.0 {
-        a
-    } else if t >= 1.0 {
-        b
-    } else {
-        [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
-    }
-}
-
-/// The arc length along `poly` of its point nearest `p`.
-fn project_onto(p: [f32; 2], poly: &[[f32; 2]], cum: &[f32]) -> f32 {
-    let mut best = (f32::INFINITY, 0.0);
-    for (k, w) in poly.windows(2).enumerate() {
-        let t = segment_parameter(p, w[0], w[1]);
-        let q = lerp(w[0], w[1], t);
-        let d = distance(p, q);
-        if d < best.0 {
-            best = (d, cum[k] + t * (cum[k + 1] - cum[k]));
-        }
-    }
-    best.1
-}
-
-fn distance(a: [f32; 2], b: [f32; 2]) -> f32 {
-    (a[0] - b[0]).hypot(a[1] - b[1])
-}
-
-fn lerp(a: [f32; 2], b: [f32; 2], t: f32) -> [f32; 2] {
-    [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
-}
-
-/// Where the point of segment `a`–`b` nearest `p` lies, in [0, 1].
-fn segment_parameter(p: [f32; 2], a: [f32; 2], b: [f32; 2]) -> f32 {
-    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    let length2 = dx * dx + dy * dy;
-    if length2 > 0.0 {
-        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / length2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    }
-}
-
-/// Distance from `p` to the segments of `poly` (closed: with the segment
-/// from its last point back to its first).
-fn distance_to_polyline(p: [f32; 2], poly: &[[f32; 2]], closed: bool) -> f32 {
-    if poly.len() == 1 {
-        return distance(p, poly[0]);
-    }
-    let closing = (closed && poly.len() > 2).then(|| [poly[poly.len() - 1], poly[0]]);
-    distance_to_segments(p, poly.windows(2).map(|w| [w[0], w[1]]).chain(closing))
-}
-
-/// Distance from `p` to the nearest of `segments` (each `[a, b]`; infinite
-/// if there are none). Refinement's mouth blend runs it per pixel and edge.
-pub(crate) fn distance_to_segments(p: [f32; 2], segments: impl IntoIterator<Item = [[f32; 2]; 2]>) -> f32 {
-    // Squared distances, one root at the end.
-    segments
-        .into_iter()
-        .map(|[a, b]| {
-            let t = segment_parameter(p, a, b);
-            let (ex, ey) = (p[0] - a[0] - t * (b[0] - a[0]), p[1] - a[1] - t * (b[1] - a[1]));
-            ex * ex + ey * ey
-        })
-        .fold(f32::INFINITY, f32::min)
-        .sqrt()
-}
-
-/// Symmetric mean distance between a stroke and an old curve, both closed
-/// when the curve is: how near the stroke is to the curve's old extent.
-fn mean_curve_distance(stroke: &[[f32; 2]], old: &[[f32; 2]], closed: bool) -> f32 {
-    let mean = |from: &[[f32; 2]], to: &[[f32; 2]]| {
-        from.iter().map(|&p| distance_to_polyline(p, to, closed)).sum::<f32>() / from.len() as f32
-    };
-    0.5 * (mean(stroke, old) + mean(old, stroke))
-}
-
-/// Twice the signed area of a polygon (positive when counter-clockwise in a
-/// y-up frame), taken about its first point to keep f32 rounding small.
-fn signed_area(poly: &[[f32; 2]]) -> f32 {
-    let Some(&o) = poly.first() else { return 0.0 };
-    let n = poly.len();
-    (0..n)
-        .map(|i| {
-            let (a, b) = (poly[i], poly[(i + 1) % n]);
-            (a[0] - o[0]) * (b[1] - o[1]) - (b[0] - o[0]) * (a[1] - o[1])
-        })
-        .sum()
-}
-
-/// Whether two loops wind opposite ways; a degenerate one winds no way.
-fn opposite_winding(a: &[[f32; 2]], b: &[[f32; 2]]) -> bool {
-    signed_area(a) * signed_area(b) < 0.0
-}
-
-/// `(min, max)` corners of the points' bounding box; `None` when empty.
-fn bounding_box(points: &[[f32; 2]]) -> Option<([f32; 2], [f32; 2])> {
-    let first = *points.first()?;
-    Some(points.iter().fold((first, first), |(lo, hi), p| {
-        ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
-    }))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::face_topology::FaceTopology;
     use crate::sketch::curves::front_curves;
+    use caric_geometry::polyline2::{lerp, segment_parameter, signed_area};
+    use caric_testkit::noise::Lcg;
 
     const W: f32 = 400.0;
     const H: f32 = 400.0;
@@ -1769,23 +1646,6 @@ mod tests {
         }
     }
 
-    /// A tiny deterministic generator (Knuth's MMIX LCG).
-    struct Lcg(u64);
-
-    impl Lcg {
-        fn next(&mut self) -> f32 {
-            self.0 = self
-                .0
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (self.0 >> 40) as f32 / (1u64 << 24) as f32
-        }
-
-        fn below(&mut self, n: usize) -> usize {
-            ((self.next() * n as f32) as usize).min(n - 1)
-        }
-    }
-
     #[test]
     fn random_strokes_keep_the_invariants() {
         let mut rng = Lcg(0x5eed);
@@ -1798,11 +1658,11 @@ mod tests {
             let curves = s.curves();
             let c = &curves[rng.below(curves.len())];
             let n = c.points.len();
-            let roll = rng.next();
+            let roll = rng.next_f32();
             let path: Vec<[f32; 2]> = if roll < 0.45 {
                 // An eraser pass near a random point.
                 let p = c.points[rng.below(n)];
-                let d = [rng.next() * 30.0 - 15.0, rng.next() * 30.0 - 15.0];
+                let d = [rng.next_f32() * 30.0 - 15.0, rng.next_f32() * 30.0 - 15.0];
                 line(p, add(p, d), 1 + rng.below(6))
             } else if roll < 0.8 {
                 // A draw between the ends of some gap, with noise and a bend.
@@ -1814,12 +1674,13 @@ mod tests {
                     }
                     None => (c.points[rng.below(n)], c.points[rng.below(n)]),
                 };
-                let jitter = |p: [f32; 2], r: &mut Lcg| add(p, [r.next() * 24.0 - 12.0, r.next() * 24.0 - 12.0]);
+                let jitter =
+                    |p: [f32; 2], r: &mut Lcg| add(p, [r.next_f32() * 24.0 - 12.0, r.next_f32() * 24.0 - 12.0]);
                 let (a, b) = (jitter(a, &mut rng), jitter(b, &mut rng));
                 let mid = jitter(lerp(a, b, 0.5), &mut rng);
                 let mut path = line(a, mid, 1 + rng.below(5));
                 path.extend(line(mid, b, 1 + rng.below(5)).into_iter().skip(1));
-                if rng.next() < 0.5 {
+                if rng.next_f32() < 0.5 {
                     path.reverse();
                 }
                 path

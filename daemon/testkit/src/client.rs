@@ -1,11 +1,7 @@
-//! A drawing-stream client and the offline session to compare it with,
-//! shared by caricd's bench and `tests/daemon.rs` (which includes this file
-//! by path).
+//! A drawing-stream client of a caricd in this process, and the offline
+//! session to compare it with: for caricd's bench, carictl's tests and the
+//! workspace's.
 
-// Each includer uses a part.
-#![allow(dead_code)]
-
-use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use caric_imaging::{PhotoLimits, decode_photo};
@@ -25,6 +21,8 @@ use tokio_stream::wrappers::ReceiverStream;
 use tonic::Streaming;
 use tonic::transport::Channel;
 
+pub use crate::fixtures::{temp_dir, tests_dir};
+
 /// caricd serving on 127.0.0.1 (a free port) with the default
 /// configuration and a journal of its own, and a client of it.
 pub async fn start() -> (std::net::SocketAddr, CaricClient<Channel>) {
@@ -37,19 +35,6 @@ pub fn config() -> caricd::Config {
         journal: temp_dir("journal"),
         ..caricd::Config::default()
     }
-}
-
-/// A new, empty directory under the target's scratch space.
-pub fn temp_dir(what: &str) -> PathBuf {
-    static NEXT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
-    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap()
-        .subsec_nanos();
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{what}-{}-{nanos}-{n}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 /// caricd serving `config` on 127.0.0.1 (a free port), and a client of it.
@@ -271,16 +256,6 @@ pub fn max_distance(wire: &[f32], offline: &[[f32; 2]]) -> f32 {
         .zip(offline)
         .map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1]))
         .fold(0.0, f32::max)
-}
-
-/// The repository's `tests/`, from the bench (daemon/caricd) or from it.
-pub fn tests_dir() -> PathBuf {
-    let here = Path::new(env!("CARGO_MANIFEST_DIR"));
-    if here.ends_with("tests") {
-        here.to_path_buf()
-    } else {
-        here.join("../../tests")
-    }
 }
 
 pub fn photo_bytes() -> Vec<u8> {

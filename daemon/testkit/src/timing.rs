@@ -1,9 +1,5 @@
 //! Timing for the bench binaries: medians of repeated runs, wall-clock and
-//! on-CPU, and their Markdown rows. Only std, so caric-imaging's and
-//! caric-stages' benches include this file by path.
-
-// Each bench uses a part.
-#![allow(dead_code)]
+//! on-CPU, and their Markdown rows.
 
 use std::time::{Duration, Instant};
 
