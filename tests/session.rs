@@ -202,3 +202,55 @@ fn the_side_view_edits_depth() {
     s.apply(&SessionEvent::SwitchView(View::Front)).unwrap();
     assert_eq!(s.view(), View::Front);
 }
+
+#[test]
+fn a_session_opens_on_the_face_asked_for_or_says_why_not() {
+    use caric_stages::FaceChoice;
+    use caric_stages::session::{Infer, OpenError};
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/group.jpg");
+    let photo = read_photo(&path, PhotoLimits::default()).unwrap();
+    let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
+    let fits = sr.run(&photo).unwrap();
+    let count = fits.len();
+    assert!(count >= 3, "{count} faces");
+    let open = |fits: Vec<_>, choice: FaceChoice| {
+        Session::on_face(
+            sr.topology().clone(),
+            fits,
+            &choice,
+            photo.width(),
+            photo.height(),
+            Infer::Naive,
+        )
+    };
+    // By number, and by a box that finds the same face whatever its number.
+    let (session, chosen) = open(fits.clone(), FaceChoice { index: 2, bbox: None }).unwrap();
+    assert_eq!((chosen, session.fit().detection.bbox), (2, fits[2].detection.bbox));
+    let (_, by_box) = open(
+        fits.clone(),
+        FaceChoice {
+            index: 0,
+            bbox: Some(fits[2].detection.bbox),
+        },
+    )
+    .unwrap();
+    assert_eq!(by_box, 2);
+    assert!(
+        matches!(open(fits.clone(), FaceChoice { index: count, bbox: None }), Err(OpenError::NoSuchFace { index, count: c }) if index == count && c == count)
+    );
+    let far = [-500.0, -500.0, -400.0, -400.0];
+    assert!(matches!(
+        open(
+            fits.clone(),
+            FaceChoice {
+                index: 0,
+                bbox: Some(far)
+            }
+        ),
+        Err(OpenError::NoFaceAtBox { .. })
+    ));
+    assert!(matches!(
+        open(Vec::new(), FaceChoice { index: 0, bbox: None }),
+        Err(OpenError::NoFace)
+    ));
+}

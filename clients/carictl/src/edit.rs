@@ -14,10 +14,10 @@ use std::sync::Arc;
 
 use caric_geometry::obj;
 use caric_imaging::decode_photo;
-use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, caricnet};
+use caric_stages::caric_infer::{CaricNet, CaricNetContext, caricnet};
 use caric_stages::refinement::Refinement;
-use caric_stages::session::Session;
-use caric_stages::{FaceChoice, ShapeRec, ShapeRecOptions, choose_face};
+use caric_stages::session::{self, OpenError, Session};
+use caric_stages::{FaceChoice, ShapeRec, ShapeRecOptions};
 
 use caric_stages::detail_enhance::{self, DetailNet};
 
@@ -131,41 +131,23 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
     }
     let photo = decode_photo(&bytes, args.report.limits()).map_err(|e| format!("{}: {e}", args.photo.display()))?;
     let mut shape_rec = ShapeRec::new(ShapeRecOptions::default()).map_err(|e| e.to_string())?;
-    let mut fits = shape_rec.run(&photo).map_err(|e| e.to_string())?;
-    if fits.is_empty() {
-        return Ok(Outcome::NoFace);
-    }
+    let fits = shape_rec.run(&photo).map_err(|e| e.to_string())?;
     let choice = FaceChoice {
         index: script.face,
         bbox: script.face_box,
     };
-    let Some(chosen) = choose_face(&fits, &choice) else {
-        return Err(match script.face_box {
-            Some(b) => format!(
-                "no face of the photo overlaps the script's face_box {b:?} ({} face(s) found)",
-                fits.len()
-            ),
-            None => format!(
-                "the script edits face {} but the photo has {} face(s)",
-                script.face,
-                fits.len()
-            ),
-        });
-    };
-    let fit = fits.swap_remove(chosen);
     let topology = shape_rec.topology().clone();
-    let exaggeration = match net {
-        None => Exaggeration::NaiveDeform,
-        Some(net) => Exaggeration::caricnet(net, Arc::new(CaricNetContext::bundled(&topology)?), &fit),
+    let infer = match net {
+        None => session::Infer::Naive,
+        Some(net) => session::Infer::CaricNet(net, Arc::new(CaricNetContext::bundled(&topology)?)),
     };
-    let mut session = Session::new(
-        topology.clone(),
-        fit.clone(),
-        photo.width(),
-        photo.height(),
-        exaggeration,
-    )
-    .map_err(|e| e.to_string())?;
+    let (mut session, chosen) =
+        match Session::on_face(topology.clone(), fits, &choice, photo.width(), photo.height(), infer) {
+            Ok(opened) => opened,
+            Err(OpenError::NoFace) => return Ok(Outcome::NoFace),
+            Err(e) => return Err(format!("{}: {e}", args.script.display())),
+        };
+    let fit = session.fit().clone();
     let replayed = session.replay(&script);
     for (line, e) in &replayed.refused {
         eprintln!("carictl: {}: line {line}: refused: {e}", args.script.display());

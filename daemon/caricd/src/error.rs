@@ -7,7 +7,7 @@ use std::time::Duration;
 use caric_imaging::PhotoError;
 use caric_stages::ShapeRecError;
 use caric_stages::onnx::OnnxError;
-use caric_stages::session::SessionError;
+use caric_stages::session::{OpenError, SessionError};
 use caric_stages::sketch::EditError;
 use caric_wire::v1::{RefusalCode, Refused, ServerEvent, server_event};
 
@@ -44,6 +44,20 @@ pub enum Refusal {
     NoSession,
     #[error("internal error: {0}")]
     Internal(String),
+}
+
+impl From<OpenError> for Refusal {
+    fn from(e: OpenError) -> Self {
+        match e {
+            OpenError::NoFace => Refusal::NoFace,
+            OpenError::NoSuchFace { index, count } => Refusal::NoSuchFace {
+                index: u32::try_from(index).unwrap_or(u32::MAX),
+                count,
+            },
+            OpenError::NoFaceAtBox { bbox, count } => Refusal::NoFaceAtBox { bbox, count },
+            OpenError::Session(e) => Refusal::Session(e),
+        }
+    }
 }
 
 impl Refusal {

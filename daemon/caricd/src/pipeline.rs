@@ -13,13 +13,13 @@ use std::time::{Duration, Instant};
 use caric_imaging::image::{ImageEncoder, codecs::png::PngEncoder};
 use caric_imaging::{PhotoLimits, Plane, decode_photo};
 use caric_session::Stage;
-use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration};
+use caric_stages::caric_infer::{CaricNet, CaricNetContext};
 use caric_stages::detail_enhance::{self, DetailNet};
 use caric_stages::refinement::{EarOutlines, MouthTemplate, Refinement, check_outlines};
-use caric_stages::session::{EditMark, Session, SessionEvent, StageTimings};
+use caric_stages::session::{EditMark, Infer, Session, SessionEvent, StageTimings};
 use caric_stages::sketch::{FeatureCurves, View};
 use caric_stages::synthesis::{Progress, SynthesisStage};
-use caric_stages::{FaceChoice, FaceFit, FaceTopology, ShapeRec, ShapeRecError, ShapeRecOptions, choose_face};
+use caric_stages::{FaceChoice, FaceFit, FaceTopology, ShapeRec, ShapeRecError, ShapeRecOptions};
 
 use crate::config::Config;
 use crate::error::Refusal;
@@ -230,28 +230,17 @@ impl Pipeline {
     ) -> Result<(Box<DrawSession>, OpenedFace, Update), Refusal> {
         let preview = checked_preview(preview)?;
         let image = decode_photo(photo, self.limits)?;
-        let (mut fits, shape_rec_ms) = self.shape_recs.run(&image)?;
-        if fits.is_empty() {
-            return Err(Refusal::NoFace);
-        }
+        let (fits, shape_rec_ms) = self.shape_recs.run(&image)?;
         let faces = fits.iter().map(|f| (f.detection.bbox, f.detection.score)).collect();
-        let count = fits.len();
-        let chosen = choose_face(&fits, face).ok_or(match face.bbox {
-            Some(bbox) => Refusal::NoFaceAtBox { bbox, count },
-            None => Refusal::NoSuchFace {
-                index: u32::try_from(face.index).unwrap_or(u32::MAX),
-                count,
-            },
-        })?;
-        let fit = fits.swap_remove(chosen);
-        let exaggeration = match &self.caricnet {
-            None => Exaggeration::NaiveDeform,
-            Some((path, context)) => {
-                let net = load_caricnet(path).map_err(|e| Refusal::Internal(e.to_string()))?;
-                Exaggeration::caricnet(net, context.clone(), &fit)
-            }
+        let infer = match &self.caricnet {
+            None => Infer::Naive,
+            Some((path, context)) => Infer::CaricNet(
+                load_caricnet(path).map_err(|e| Refusal::Internal(e.to_string()))?,
+                context.clone(),
+            ),
         };
-        let session = Session::new(self.topology.clone(), fit, image.width(), image.height(), exaggeration)?;
+        let (session, chosen) =
+            Session::on_face(self.topology.clone(), fits, face, image.width(), image.height(), infer)?;
         let opened = OpenedFace {
             width: image.width(),
             height: image.height(),

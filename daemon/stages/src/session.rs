@@ -20,12 +20,12 @@ use std::time::Instant;
 use caric_imaging::Plane;
 use caric_session::{EarOutlines, Event, SessionScript};
 
-use crate::caric_infer::{Exaggeration, FaceCaricNet, SketchPoint};
+use crate::caric_infer::{CaricNet, CaricNetContext, Exaggeration, FaceCaricNet, SketchPoint};
 use crate::caric_recon::{CaricRecon, CaricReconError, VertexTarget};
 use crate::detail_enhance::DetailNet;
 use crate::face_topology::FaceTopology;
 use crate::onnx::OnnxError;
-use crate::shape_rec::FaceFit;
+use crate::shape_rec::{FaceChoice, FaceFit, choose_face};
 use crate::sketch::{
     EditError, FeatureCurves, SideView, Sketch, SketchError, Stroke, StrokeError, View, front_curves, side_curves,
     view_curves, view_vertices,
@@ -51,6 +51,27 @@ pub enum SessionError {
     Synthesis(#[from] SynthesisError),
     #[error("an edit mark taken before the last exaggeration cannot be rewound to")]
     StaleMark,
+}
+
+/// Where a session's λ will come from, before its face is chosen.
+pub enum Infer {
+    /// λ = 1 everywhere: handle deformation alone (naiveDeform).
+    Naive,
+    /// caricNet, set up for the face once chosen.
+    CaricNet(CaricNet, Arc<CaricNetContext>),
+}
+
+/// Why a session did not open on the face asked for.
+#[derive(Debug, thiserror::Error)]
+pub enum OpenError {
+    #[error("no face found in the photo")]
+    NoFace,
+    #[error("face {index} was asked for, but the photo has {count} face(s)")]
+    NoSuchFace { index: usize, count: usize },
+    #[error("none of the photo's {count} face(s) overlaps the box {bbox:?}")]
+    NoFaceAtBox { bbox: [f32; 4], count: usize },
+    #[error(transparent)]
+    Session(#[from] SessionError),
 }
 
 /// What a tablet sends.
@@ -198,6 +219,37 @@ impl Session {
             synthesis: None,
             preview_base: None,
         })
+    }
+
+    /// A session on the face `choice` names among `fits` (shapeRec's for a
+    /// `width×height` photo, largest first), λ from `infer`: how the daemon,
+    /// `carictl edit` and the tests open a session on a photo. Also the
+    /// chosen face's index.
+    pub fn on_face(
+        topology: Arc<FaceTopology>,
+        mut fits: Vec<FaceFit>,
+        choice: &FaceChoice,
+        width: u32,
+        height: u32,
+        infer: Infer,
+    ) -> Result<(Self, usize), OpenError> {
+        let count = fits.len();
+        if count == 0 {
+            return Err(OpenError::NoFace);
+        }
+        let chosen = choose_face(&fits, choice).ok_or(match choice.bbox {
+            Some(bbox) => OpenError::NoFaceAtBox { bbox, count },
+            None => OpenError::NoSuchFace {
+                index: choice.index,
+                count,
+            },
+        })?;
+        let fit = fits.swap_remove(chosen);
+        let exaggeration = match infer {
+            Infer::Naive => Exaggeration::NaiveDeform,
+            Infer::CaricNet(net, context) => Exaggeration::caricnet(net, context, &fit),
+        };
+        Ok((Self::new(topology, fit, width, height, exaggeration)?, chosen))
     }
 
     /// The caricature photo of the current M_c from `photo` (the one the face

@@ -5,10 +5,10 @@
 use std::sync::Arc;
 
 use caric_imaging::{PhotoLimits, decode_photo};
-use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, caricnet};
-use caric_stages::session::{Session, SessionEvent};
+use caric_stages::caric_infer::{CaricNet, CaricNetContext, caricnet};
+use caric_stages::session::{Infer, Session, SessionEvent};
 use caric_stages::sketch::{Stroke, Tool, View};
-use caric_stages::{ShapeRec, ShapeRecOptions};
+use caric_stages::{FaceChoice, ShapeRec, ShapeRecOptions};
 use caric_wire::v1::caric_client::CaricClient;
 use caric_wire::v1::client_event::Event;
 use caric_wire::v1::server_event::Event as Answer;
@@ -279,9 +279,12 @@ pub fn nose_strokes() -> Vec<(View, Stroke)> {
 pub fn offline_session(photo: &[u8]) -> Session {
     let photo = decode_photo(photo, PhotoLimits::default()).unwrap();
     let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
-    let fit = sr.run(&photo).unwrap().remove(0);
+    let fits = sr.run(&photo).unwrap();
     let topology = sr.topology().clone();
     let context = Arc::new(CaricNetContext::bundled(&topology).unwrap());
-    let exaggeration = Exaggeration::caricnet(CaricNet::load(&caricnet::default_path()).unwrap(), context, &fit);
-    Session::new(topology, fit, photo.width(), photo.height(), exaggeration).unwrap()
+    let infer = Infer::CaricNet(CaricNet::load(&caricnet::default_path()).unwrap(), context);
+    let choice = FaceChoice { index: 0, bbox: None };
+    Session::on_face(topology, fits, &choice, photo.width(), photo.height(), infer)
+        .unwrap()
+        .0
 }
