@@ -276,7 +276,7 @@ impl SessionJournal {
     /// About the bytes `event` takes in the journal (its times written as
     /// they are, not as the clock will make them).
     pub fn size_of(event: &Event) -> u64 {
-        records(event).iter().map(|r| r.to_line().len() as u64 + 1).sum()
+        event.to_records().iter().map(|r| r.to_line().len() as u64 + 1).sum()
     }
 
     /// Accepted edits in the journal.
@@ -333,36 +333,7 @@ fn on_clock(event: &Event, now: f64, clock: f64) -> Vec<Record> {
         },
         Event::Exaggerate { .. } => Event::Exaggerate { t: at },
     };
-    records(&retimed)
-}
-
-/// `event` as script records, streamed if a stroke.
-fn records(event: &Event) -> Vec<Record> {
-    match event {
-        Event::Stroke(s) => std::iter::once(Record::StrokeBegin {
-            t: s.t_begin,
-            tool: s.tool,
-            view: s.view,
-        })
-        .chain(s.samples.iter().copied().map(Record::Sample))
-        .chain([Record::StrokeEnd { t: s.t_end }])
-        .collect(),
-        Event::View { t, view } => vec![Record::View {
-            view: *view,
-            t: Some(*t),
-        }],
-        Event::Undo { t } => vec![Record::Undo { t: Some(*t) }],
-        Event::Redo { t } => vec![Record::Redo { t: Some(*t) }],
-        Event::Mouth { t, template } => vec![Record::Mouth {
-            template: template.clone(),
-            t: Some(*t),
-        }],
-        Event::Ear { t, outlines } => vec![Record::Ear {
-            outlines: outlines.clone(),
-            t: Some(*t),
-        }],
-        Event::Exaggerate { t } => vec![Record::Exaggerate { t: Some(*t) }],
-    }
+    retimed.to_records()
 }
 
 /// Where a session's script is appended: the file, or in tests one that
@@ -660,7 +631,7 @@ pub(crate) mod tests {
         let root = scratch("journal");
         let (journal, _, dir) = journal_with(&root, &[1.0, 2.0]);
         let path = dir.join(SCRIPT);
-        let torn = &records(&stroke(3.0))[0].to_line()[..20];
+        let torn = &stroke(3.0).to_records()[0].to_line()[..20];
         OpenOptions::new()
             .append(true)
             .open(&path)
@@ -686,7 +657,7 @@ pub(crate) mod tests {
         let path = dir.join(SCRIPT);
         // Whole lines of an append that did not finish: a stroke's begin and
         // one sample.
-        let cut: String = records(&stroke_at(3.0, 1e6))[..2]
+        let cut: String = stroke_at(3.0, 1e6).to_records()[..2]
             .iter()
             .map(|r| r.to_line() + "\n")
             .collect();

@@ -103,6 +103,35 @@ impl Event {
         }
     }
 
+    /// The event as script records (a stroke streamed), every time explicit.
+    pub fn to_records(&self) -> Vec<Record> {
+        match self {
+            Event::Stroke(s) => std::iter::once(Record::StrokeBegin {
+                t: s.t_begin,
+                tool: s.tool,
+                view: s.view,
+            })
+            .chain(s.samples.iter().copied().map(Record::Sample))
+            .chain([Record::StrokeEnd { t: s.t_end }])
+            .collect(),
+            Event::View { t, view } => vec![Record::View {
+                view: *view,
+                t: Some(*t),
+            }],
+            Event::Undo { t } => vec![Record::Undo { t: Some(*t) }],
+            Event::Redo { t } => vec![Record::Redo { t: Some(*t) }],
+            Event::Mouth { t, template } => vec![Record::Mouth {
+                template: template.clone(),
+                t: Some(*t),
+            }],
+            Event::Ear { t, outlines } => vec![Record::Ear {
+                outlines: outlines.clone(),
+                t: Some(*t),
+            }],
+            Event::Exaggerate { t } => vec![Record::Exaggerate { t: Some(*t) }],
+        }
+    }
+
     /// Whether the event changes the sketches, after which the caricature
     /// is brought up to date (FORMAT.md, "Exaggerate").
     pub fn is_sketch_edit(&self) -> bool {
@@ -161,34 +190,7 @@ impl SessionScript {
             Record::Face(self.face),
         ];
         out.extend(self.face_box.map(Record::FaceBox));
-        for event in &self.events {
-            match event {
-                Event::Stroke(s) => {
-                    out.push(Record::StrokeBegin {
-                        t: s.t_begin,
-                        tool: s.tool,
-                        view: s.view,
-                    });
-                    out.extend(s.samples.iter().copied().map(Record::Sample));
-                    out.push(Record::StrokeEnd { t: s.t_end });
-                }
-                Event::View { t, view } => out.push(Record::View {
-                    view: *view,
-                    t: Some(*t),
-                }),
-                Event::Undo { t } => out.push(Record::Undo { t: Some(*t) }),
-                Event::Redo { t } => out.push(Record::Redo { t: Some(*t) }),
-                Event::Mouth { t, template } => out.push(Record::Mouth {
-                    template: template.clone(),
-                    t: Some(*t),
-                }),
-                Event::Ear { t, outlines } => out.push(Record::Ear {
-                    outlines: outlines.clone(),
-                    t: Some(*t),
-                }),
-                Event::Exaggerate { t } => out.push(Record::Exaggerate { t: Some(*t) }),
-            }
-        }
+        out.extend(self.events.iter().flat_map(Event::to_records));
         out
     }
 
