@@ -10,6 +10,7 @@ use caric_stages::detail_enhance::{self, DetailNet};
 use caric_stages::render::render;
 use caric_stages::session::Session;
 use caric_stages::synthesis::PhotoSynthesis;
+use caric_stages::warping_3d::{WarpOptions, Warping3d};
 use caric_stages::{FaceFit, ShapeRec, ShapeRecOptions};
 use caric_testkit::fixtures::fixture;
 use glam::Vec2;
@@ -320,7 +321,7 @@ fn a_large_photo_synthesizes_at_full_size_and_its_coarse_cut_fuses_as_the_full_o
         face_side > 2 * FusingParams::default().cut_size,
         "window {face_side} px"
     );
-    let bg = s.warped.crop(window);
+    let bg = s.warped.clone();
     let full = bg_fusing(
         &s.enhanced,
         &s.face,
@@ -362,5 +363,55 @@ fn a_large_photo_synthesizes_at_full_size_and_its_coarse_cut_fuses_as_the_full_o
     assert!(
         mean < 0.5 && p99 < 4.0,
         "coarse cut fuses unlike the full one: mean {mean}, p99 {p99}"
+    );
+
+    // A face this large is warped on cells that grow with it (40 across):
+    // the photo must still go where M_c's visible vertices do (the outline
+    // among them), about as closely as on 16 px cells (56 across it).
+    let nv = topo.refined.num_vertices();
+    let ring: Vec<usize> = (nv..fit.mesh.vtx2xyz.len()).collect();
+    let side = window.width().max(window.height()) as f32;
+    let warping = |cells_per_face: f32| {
+        Warping3d::new(
+            w,
+            h,
+            &fit.mesh.vtx2xyz,
+            &topo.skirted_tri2vtx(),
+            &ring,
+            &WarpOptions {
+                max_cells_per_face: cells_per_face,
+                ..WarpOptions::default()
+            },
+        )
+        .unwrap()
+    };
+    let fine = warping(side / 16.0);
+    let seen: Vec<usize> = fine.drivers().iter().copied().filter(|&v| v < nv).collect();
+    // How far the warp takes those vertices from M_c's, px: median, p90.
+    let misses = |grid: &caric_stages::warping_3d::DeformedGrid| {
+        let mut d: Vec<f32> = seen
+            .iter()
+            .map(|&v| {
+                let (p, q) = (fit.mesh.vtx2xyz[v], mc[v]);
+                let f = grid.forward([p[0], p[1]]);
+                (f[0] - q[0]).hypot(f[1] - q[1])
+            })
+            .collect();
+        d.sort_by(f32::total_cmp);
+        [d[d.len() / 2], d[d.len() * 9 / 10]]
+    };
+    let moved = seen
+        .iter()
+        .map(|&v| (mc[v][0] - fit.mesh.vtx2xyz[v][0]).hypot(mc[v][1] - fit.mesh.vtx2xyz[v][1]))
+        .fold(0.0f32, f32::max);
+    let (grown, fine) = (misses(&s.grid), misses(&fine.deform(&mc).unwrap()));
+    println!(
+        "M_c's vertices missed on 40 cells across the face by {grown:?} px, on 16 px cells {fine:?} px, of moves up to {moved:.1} px"
+    );
+    assert!(moved > 20.0, "the edit moved the outline {moved} px");
+    assert!(
+        // 24 across (a 1080p face's count) missed by twice the p90.
+        grown[0] <= fine[0] + 0.5 && grown[1] <= 1.25 * fine[1] + 0.5,
+        "the warp on grown cells misses the outline: {grown:?} px against {fine:?}"
     );
 }

@@ -146,7 +146,7 @@ fn warp_measures(grid: &DeformedGrid) -> WarpMeasures {
 fn seam_measures(s: &Synthesis) -> (f32, f32) {
     let fg = &s.fused.foreground;
     let (w, h) = fg.size();
-    let (out, bg) = (&s.reshaded.image, s.warped.crop(s.window));
+    let (out, bg) = (&s.reshaded.image, &s.warped);
     let step = |img: &Plane<[f32; 3]>, a: usize, b: usize| {
         (0..3)
             .map(|k| (img.data[a][k] - img.data[b][k]).powi(2))
@@ -163,7 +163,7 @@ fn seam_measures(s: &Synthesis) -> (f32, f32) {
             {
                 if fg.data[a] != fg.data[b] {
                     ours.push(step(out, a, b));
-                    photo.push(step(&bg, a, b));
+                    photo.push(step(bg, a, b));
                 }
             }
         }

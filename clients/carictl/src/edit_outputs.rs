@@ -66,8 +66,9 @@ pub fn write(outputs: &Outputs, session: &mut Session, photo: &RgbImage, detailn
     }
     if let Some(dir) = outputs.stages {
         create(dir)?;
+        let warped = s.warped_photo();
         // I^c_c in the photo: outside the window it is I^b_c.
-        let mut fused = s.warped.clone();
+        let mut fused = warped.clone();
         fused.paste(s.window, &s.fused.image);
         let seam = seam_overlay(&fused, &s.in_photo(&s.fused.foreground, false));
         let alpha = s.in_photo(&s.reshaded.alpha, 1.0).map(|&a| {
@@ -78,7 +79,7 @@ pub fn write(outputs: &Outputs, session: &mut Session, photo: &RgbImage, detailn
         for (name, img) in [
             ("1_textured_Itc.png", &s.in_photo(&s.textured.color, [0.0; 3])),
             ("2_enhanced_Ifc.png", &s.in_photo(&s.enhanced, [0.0; 3])),
-            ("3_warped_Ibc.png", &s.warped),
+            ("3_warped_Ibc.png", &warped),
             ("4_fused_Icc.png", &fused),
             ("4_seam.png", &seam),
             ("5_alpha.png", &alpha),
@@ -86,7 +87,7 @@ pub fn write(outputs: &Outputs, session: &mut Session, photo: &RgbImage, detailn
         ] {
             report::save(&img.to_rgb(), &dir.join(name))?;
         }
-        report::save(&grid_overlay(&s.warped, &s.grid), &dir.join("3_grid.png"))?;
+        report::save(&grid_overlay(&warped, &s.grid), &dir.join("3_grid.png"))?;
         if let Some(r) = &refined {
             report::save(&r.to_rgb(), &dir.join("7_refined.png"))?;
         }
@@ -107,7 +108,7 @@ pub fn write(outputs: &Outputs, session: &mut Session, photo: &RgbImage, detailn
         for (name, img) in [
             ("input.png", &plane),
             ("2d_warping.png", &warp_2d),
-            ("3d_warping.png", &s.warped),
+            ("3d_warping.png", &s.warped_photo()),
             ("ours.png", result),
         ] {
             report::save(&img.to_rgb(), &dir.join(name))?;

@@ -151,20 +151,34 @@ impl Coverage {
 
     /// `vtx2attr: #V×D` interpolated at every covered pixel (0 elsewhere).
     pub fn interpolate<const D: usize>(&self, tri2vtx: &[[usize; 3]], vtx2attr: &[[f32; D]]) -> Plane<[f32; D]> {
+        self.interpolate_map(tri2vtx, vtx2attr, |v| v, [0.0; D])
+    }
+
+    /// `f` of `vtx2attr: #V×D` interpolated at every covered pixel,
+    /// `uncovered` elsewhere: one pass and one plane where
+    /// [`Coverage::interpolate`] and a map would make two.
+    pub fn interpolate_map<const D: usize, T: Copy + Send + Sync>(
+        &self,
+        tri2vtx: &[[usize; 3]],
+        vtx2attr: &[[f32; D]],
+        f: impl Fn([f32; D]) -> T + Sync,
+        uncovered: T,
+    ) -> Plane<T> {
         let data = self
             .tri
             .par_iter()
             .zip(&self.bary)
             .map(|(&t, b)| {
+                if t == UNCOVERED {
+                    return uncovered;
+                }
                 let mut out = [0.0f32; D];
-                if t != UNCOVERED {
-                    for (k, &v) in tri2vtx[t as usize].iter().enumerate() {
-                        for (o, a) in out.iter_mut().zip(&vtx2attr[v]) {
-                            *o += b[k] * a;
-                        }
+                for (k, &v) in tri2vtx[t as usize].iter().enumerate() {
+                    for (o, a) in out.iter_mut().zip(&vtx2attr[v]) {
+                        *o += b[k] * a;
                     }
                 }
-                out
+                f(out)
             })
             .collect();
         Plane::from_vec(self.width, self.height, data)

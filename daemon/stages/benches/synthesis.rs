@@ -202,7 +202,7 @@ fn sizes(sr: &mut ShapeRec, topo: &FaceTopology, detailnet: &DetailNet, portrait
     // resolution against the coarse cut with its refinement (the default).
     let (_, plane, mc, per_photo) = &prepared[1];
     let s = per_photo.synthesize(topo, plane, mc, detailnet, |_, _| ()).unwrap();
-    let bg = s.warped.crop(s.window);
+    let bg = s.warped.clone();
     let full = FusingParams {
         cut_size: usize::MAX,
         ..FusingParams::default()

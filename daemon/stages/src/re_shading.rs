@@ -165,7 +165,8 @@ pub fn re_shading(
                     *a = sample_bilinear(&alpha_lo, Vec2::new(u, v), Border::Replicate);
                 }
             }
-            for (px, &a) in row.iter_mut().zip(arow.iter()) {
+            // α is exactly 1 away from the face: nothing to scale there.
+            for (px, &a) in row.iter_mut().zip(arow.iter()).filter(|(_, a)| **a != 1.0) {
                 *px = scale_luminance(*px, a.powf(GAMMA));
             }
         });

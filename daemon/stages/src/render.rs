@@ -7,7 +7,6 @@ use caric_geometry::per_vertex_normals;
 use caric_imaging::rasterize::{Coverage, rasterize};
 use caric_imaging::{Border, Plane, sample_bilinear};
 use glam::Vec2;
-use rayon::prelude::*;
 
 /// A textured render.
 #[derive(Debug, Clone)]
@@ -33,23 +32,15 @@ pub fn render(
     height: usize,
 ) -> Rendered {
     let coverage = rasterize(width, height, vtx2xyz, tri2vtx);
-    let uv = coverage.interpolate(tri2vtx, vtx2uv);
-    let mask = coverage.mask();
-    let color = uv
-        .data
-        .par_iter()
-        .zip(&mask.data)
-        .map(|(&p, &m)| {
-            if m {
-                sample_bilinear(texture, Vec2::from(p), Border::Replicate)
-            } else {
-                [0.0; 3]
-            }
-        })
-        .collect();
+    let color = coverage.interpolate_map(
+        tri2vtx,
+        vtx2uv,
+        |p| sample_bilinear(texture, Vec2::from(p), Border::Replicate),
+        [0.0; 3],
+    );
     Rendered {
-        color: Plane::from_vec(width, height, color),
-        mask,
+        color,
+        mask: coverage.mask(),
         coverage,
     }
 }
@@ -65,10 +56,11 @@ impl Rendered {
     /// [`Rendered::normals`] from the vertex normals `vtx2normal: #V×3`
     /// (for a mesh whose normals are known already).
     pub fn interpolate_normals(&self, vtx2normal: &[[f32; 3]], tri2vtx: &[[usize; 3]]) -> Plane<[f32; 3]> {
-        self.coverage.interpolate(tri2vtx, vtx2normal).map(|v| {
+        let unit = |v: [f32; 3]| {
             let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
             if len > 0.0 { v.map(|c| c / len) } else { [0.0; 3] }
-        })
+        };
+        self.coverage.interpolate_map(tri2vtx, vtx2normal, unit, [0.0; 3])
     }
 }
 

@@ -113,8 +113,9 @@ pub struct Synthesis {
     pub enhanced: Plane<[f32; 3]>,
     /// 3dWarping's displacement field: the grid M → M_c deformed.
     pub grid: DeformedGrid,
-    /// I^b_c: the photo warped as rigidly as possible by M → M_c (the
-    /// photo's size), resampled through `grid`.
+    /// I^b_c in the window: the photo warped as rigidly as possible by
+    /// M → M_c, resampled through `grid` (the whole of it:
+    /// [`Synthesis::warped_photo`]).
     pub warped: Plane<[f32; 3]>,
     /// The eyes and the mouth's interior on M_c: taken from I^b_c.
     pub keep_bg: Plane<bool>,
@@ -122,7 +123,8 @@ pub struct Synthesis {
     pub fused: Fused,
     /// The window's I_c, α and the photo's lighting.
     pub reshaded: Reshaded,
-    /// I_c, the photo's size: I^b_c with the window's I_c in it.
+    /// I_c, the photo's size: I^b_c with the window's I_c in it. (The warp
+    /// reaches beyond the window, so outside it this is I^b_c.)
     pub result: Plane<[f32; 3]>,
     /// Wall time per stage, in [`SynthesisStage::ALL`] order.
     pub timings: Vec<(SynthesisStage, Duration)>,
@@ -134,6 +136,16 @@ impl Synthesis {
     pub fn in_photo<T: Copy>(&self, part: &Plane<T>, outside: T) -> Plane<T> {
         let mut full = Plane::filled(self.result.width, self.result.height, outside);
         full.paste(self.window, part);
+        full
+    }
+
+    /// I^b_c, the photo's size (the 3D-warping baseline): `result` with the
+    /// window's I^b_c in it. Kept as the window alone, as every face stage
+    /// is: a second photo-sized plane per synthesis costs a 6 MP photo
+    /// tens of milliseconds in copying and page faults.
+    pub fn warped_photo(&self) -> Plane<[f32; 3]> {
+        let mut full = self.result.clone();
+        full.paste(self.window, &self.warped);
         full
     }
 }
@@ -309,8 +321,7 @@ impl PhotoSynthesis {
         }
         let region = textured
             .coverage
-            .interpolate(tri, &self.shading_region)
-            .map(|r| r[0] > 0.5);
+            .interpolate_map(tri, &self.shading_region, |r| r[0] > 0.5, false);
         timed(SynthesisStage::Render, t)?;
 
         let t = Instant::now();
@@ -319,18 +330,15 @@ impl PhotoSynthesis {
 
         let t = Instant::now();
         let grid = self.warping.deform(mc)?;
-        let warped = grid.resample(photo, photo.width, photo.height);
+        // The whole photo warped (the warp reaches beyond the window), and
+        // its window for the face's stages.
+        let warped_photo = grid.resample(photo, photo.width, photo.height);
+        let warped = warped_photo.crop(window);
         timed(SynthesisStage::Warping3d, t)?;
 
         let t = Instant::now();
         let keep_bg = openings(topology, &mc_w, w, h);
-        let fused = bg_fusing(
-            &enhanced,
-            &face,
-            &warped.crop(window),
-            &keep_bg,
-            &FusingParams::default(),
-        )?;
+        let fused = bg_fusing(&enhanced, &face, &warped, &keep_bg, &FusingParams::default())?;
         timed(SynthesisStage::BgFusing, t)?;
 
         let t = Instant::now();
@@ -354,7 +362,7 @@ impl PhotoSynthesis {
             &textured.color,
             &ReShadingParams::default(),
         )?;
-        let mut result = warped.clone();
+        let mut result = warped_photo;
         result.paste(window, &reshaded.image);
         timed(SynthesisStage::ReShading, t)?;
 

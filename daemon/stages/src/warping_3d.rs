@@ -5,10 +5,10 @@
 //! points alone.
 //!
 //! The warp is smooth: the solved grid's displacement is resampled by its
-//! cubic B-spline onto cells of about 4 px ([`WarpOptions::smooth_cell`]),
-//! so that a strong edge crossing the grid (a jaw's outline, an ear's rim)
-//! bends gradually instead of stepping at every cell edge, as a
-//! piecewise-affine warp of the solved cells makes it.
+//! cubic B-spline onto cells of about 4 px ([`WarpOptions::smooth_cell`];
+//! larger for a large face), so that a strong edge crossing the grid (a
+//! jaw's outline, an ear's rim) bends gradually instead of stepping at
+//! every cell edge, as a piecewise-affine warp of the solved cells makes it.
 //!
 //! The warp never folds: after the solve, [`BoundedDistortion`] relaxes the
 //! displacement wherever a cell would invert, collapse below a fifth of its
@@ -24,7 +24,9 @@
 //! region's fixed border, instead of tearing between the moved silhouette
 //! and a ring pinned just outside it. The grid has at least
 //! [`WarpOptions::cells_per_face`] cells across the face, so that a small
-//! face's warp can follow its edit.
+//! face's warp can follow its edit, and at most
+//! [`WarpOptions::max_cells_per_face`], so that a large one's costs what
+//! the face's size asks, not the photo's.
 //!
 //! Per photo, the driving points are where M's vertices lie, so the grid's
 //! system (rigidity + handles at those points, border fixed) is factored once
@@ -47,16 +49,26 @@ use std::sync::{Arc, Mutex};
 /// How the grid is laid out and how hard the handles pull.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WarpOptions {
-    /// Largest cell side, px. 16 at 1080p: 120×68 cells, 8,349
-    /// unknowns, whose solves cost far less than the resampling; finer
-    /// grids buy little, since the face mesh's vertices are themselves about
-    /// this far apart at 1080p.
+    /// Largest cell side, px (but for a large face in 3dWarping, see
+    /// `max_cells_per_face`). 16 at 1080p: 120×68 cells over the frame, 8,349
+    /// unknowns, whose solves cost far less than the resampling; finer grids
+    /// buy little, since the face mesh's vertices are themselves about this
+    /// far apart at 1080p.
     pub cell: f32,
     /// For 3dWarping, at least this many cells across the face's longer
     /// side: the grid follows only displacements that vary over several
     /// cells, so a small face gets a finer grid (the astronaut's 150 px
     /// mesh, 6 px cells; a 1080p portrait's face keeps 16 px).
     pub cells_per_face: f32,
+    /// For 3dWarping, at most this many cells across the face's longer
+    /// side: the cells of a face over 640 px grow with it (a 6 MP
+    /// portrait's 1,500 px: 38 px cells), and the smoothed cells by the same
+    /// factor; the resampling stays at full resolution. This is the warp's
+    /// working resolution: on 40 cells across, M_c's visible vertices are
+    /// followed within a few pixels of what 16 px cells give (`tests/
+    /// synthesis.rs`, the large photo), at a tenth of the solve and a third
+    /// of the resampling.
+    pub max_cells_per_face: f32,
     /// Each handle's weight in units of a cell's area: at 10 the face
     /// follows M_c closely and the rigidity decides only between handles.
     pub weight: f64,
@@ -81,6 +93,7 @@ impl Default for WarpOptions {
         Self {
             cell: 16.0,
             cells_per_face: 24.0,
+            max_cells_per_face: 40.0,
             weight: 10.0,
             iterations: 2,
             depth_tolerance: 0.01,
@@ -571,12 +584,13 @@ fn span(d: [[f32; 2]; 3], y: f32, width: usize) -> Option<(usize, usize)> {
 /// four taps read directly when they are all inside.
 fn sample(photo: &Plane<[f32; 3]>, p: Vec2) -> [f32; 3] {
     let (x, y) = (p.x - 0.5, p.y - 0.5);
-    let (x0, y0) = (x.floor(), y.floor());
-    if !(x0 >= 0.0 && y0 >= 0.0 && (x0 as usize) + 1 < photo.width && (y0 as usize) + 1 < photo.height) {
+    // Truncation is the floor here (x, y ≥ 0), and no libm call.
+    let (x0, y0) = (x as usize, y as usize);
+    if !(x >= 0.0 && y >= 0.0 && x0 + 1 < photo.width && y0 + 1 < photo.height) {
         return sample_bilinear(photo, p, Border::Replicate);
     }
-    let (fx, fy) = (x - x0, y - y0);
-    let i = y0 as usize * photo.width + x0 as usize;
+    let (fx, fy) = (x - x0 as f32, y - y0 as f32);
+    let i = y0 * photo.width + x0;
     let (a, b, c, d) = (
         photo.data[i],
         photo.data[i + 1],
@@ -604,6 +618,10 @@ pub struct Warping3d {
     follow: Vec<usize>,
     /// `#V×2`: M, px.
     m: Vec<[f32; 2]>,
+    /// The smoothed field's cell at the photo's size, px:
+    /// [`WarpOptions::smooth_cell`], grown with a face whose solved cells
+    /// are larger than [`WarpOptions::cell`].
+    smooth_cell: f32,
 }
 
 impl Warping3d {
@@ -674,7 +692,10 @@ impl Warping3d {
             ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
         });
         let side = (hi[0] - lo[0]).max(hi[1] - lo[1]);
-        let cell = options.cell.min(side / options.cells_per_face);
+        let cell = options
+            .cell
+            .min(side / options.cells_per_face)
+            .max(side / options.max_cells_per_face);
         let grid = GridWarp::in_region(width, height, region, &points, &WarpOptions { cell, ..*options })?;
         Ok(Self {
             grid,
@@ -682,6 +703,7 @@ impl Warping3d {
             points,
             follow,
             m: m2,
+            smooth_cell: options.smooth_cell * (cell / options.cell).max(1.0),
         })
     }
 
@@ -693,7 +715,8 @@ impl Warping3d {
 
     /// As [`Warping3d::deform`], for resampling at `scale` (≤ 1) times the
     /// photo's size: smoothed onto cells of [`WarpOptions::smooth_cell`]
-    /// px at that size, not the photo's.
+    /// px at that size, not the photo's (or, for a large face, of its
+    /// coarsened cell at the photo's size, whichever is larger).
     pub fn deform_for(&self, mc: &[[f32; 3]], scale: f32) -> Result<DeformedGrid, WarpError> {
         if mc.len() != self.m.len() {
             return Err(WarpError::Length {
@@ -709,7 +732,8 @@ impl Warping3d {
             .map(|(p, &f)| [p[0] + mc[f][0] - self.m[f][0], p[1] + mc[f][1] - self.m[f][1]])
             .collect();
         let scale = if scale > 0.0 && scale < 1.0 { scale } else { 1.0 };
-        self.grid.deform_smoothed(&targets, self.grid.smooth_cell / scale)
+        self.grid
+            .deform_smoothed(&targets, self.smooth_cell.max(self.grid.smooth_cell / scale))
     }
 
     /// I^b_c: `photo` warped by M → M_c, at the photo's size.
