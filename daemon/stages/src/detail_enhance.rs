@@ -33,8 +33,13 @@ pub fn default_path() -> PathBuf {
 
 /// Side of detailNet's square patch, px.
 pub const PATCH: usize = 128;
-/// Overlap of neighbouring patches, px.
-pub const OVERLAP: usize = 32;
+/// Overlap of neighbouring patches, px. 16 rather than 32: a quarter fewer
+/// patches (a 6 MP face's detailEnhance 0.9 → 0.7 s), the held-out face's
+/// MSE to the sharp render the same to two decimals (`tests/
+/// detail_enhance.rs`), and the enhanced face of the fixtures' extreme edits
+/// 0.08–0.11 grey levels from 32's on average (p99 1 level, after 8-bit
+/// rounding): the blend of residuals hides patch borders either way.
+pub const OVERLAP: usize = 16;
 
 const P: i64 = PATCH as i64;
 

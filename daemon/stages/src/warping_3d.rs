@@ -692,6 +692,9 @@ impl Warping3d {
             ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
         });
         let side = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+        if !(options.cell > 0.0 && options.cell.is_finite()) {
+            return Err(WarpError::BadCell(options.cell));
+        }
         let cell = options
             .cell
             .min(side / options.cells_per_face)
