@@ -42,6 +42,19 @@ import task_file  # noqa: E402
 ROOT = Path(__file__).resolve().parents[2]
 FIXDIR = ROOT / "tests" / "fixtures" / "model_ref"
 DET, LM, LM478 = "face_detection_short_range", "face_landmark", "face_landmarks_detector"
+# The blendshape model: not an image model, checked on landmarks (blendshape_parity).
+BS = "face_blendshapes"
+# The Face Landmarker's 478 landmarks its blendshape model reads, in its order
+# (MediaPipe's face_blendshapes_graph.cc, kLandmarksSubsetIdxs), x and y in
+# pixels of the image the landmarks are in.
+BS_SUBSET = (
+    0, 1, 4, 5, 6, 7, 8, 10, 13, 14, 17, 21, 33, 37, 39, 40, 46, 52, 53, 54, 55, 58, 61, 63, 65, 66, 67, 70, 78, 80,
+    81, 82, 84, 87, 88, 91, 93, 95, 103, 105, 107, 109, 127, 132, 133, 136, 144, 145, 146, 148, 149, 150, 152, 153,
+    154, 155, 157, 158, 159, 160, 161, 162, 163, 168, 172, 173, 176, 178, 181, 185, 191, 195, 197, 234, 246, 249, 251,
+    263, 267, 269, 270, 276, 282, 283, 284, 285, 288, 291, 293, 295, 296, 297, 300, 308, 310, 311, 312, 314, 317, 318,
+    321, 323, 324, 332, 334, 336, 338, 356, 361, 362, 365, 373, 374, 375, 377, 378, 379, 380, 381, 382, 384, 385, 386,
+    387, 388, 389, 390, 397, 398, 400, 402, 405, 409, 415, 454, 466, 468, 469, 470, 471, 472, 473, 474, 475, 476, 477)
+MEDIAPIPE_REF = ROOT / "tests" / "fixtures" / "mediapipe_ref.json"
 MODELS = (DET, LM, LM478)
 SIZE = {DET: 128, LM: 192, LM478: 256}
 # The landmark models' outputs: x, y, z per point (468 mesh vertices; the
@@ -348,6 +361,50 @@ def check_reference(entry, outs):
     return float(d)
 
 
+def blendshape_parity(onnx_dir, threads, verbose):
+    """The blendshape model against TFLite on MediaPipe's own Face Landmarker
+    landmarks of the fixture photos (tests/fixtures/mediapipe_ref.json) and 2
+    seeded float-noise point sets; and, fed those landmarks, against the
+    scores MediaPipe's FaceLandmarker reported for them (its own pipeline end
+    to end, which checks how the model is fed)."""
+    ref = json.loads(MEDIAPIPE_REF.read_text())
+    items = []
+    for photo, entry in ref["photos"].items():
+        for k, face in enumerate(entry["landmarker_faces"]):
+            pts = np.array([face["landmarks"][i][:2] for i in BS_SUBSET], np.float32)[None]
+            items.append((f"{photo}#{k}", pts, face["blendshapes"]))
+    for seed in (0, 1):
+        pts = np.random.default_rng(seed).uniform(0, 1000, (1, len(BS_SUBSET), 2)).astype(np.float32)
+        items.append((f"float_noise_{seed}", pts, None))
+    tfl, tref = TFLite(BS, threads), TFLite(BS, threads, reference_kernels=True)
+    onx = Onnx(Path(onnx_dir) / f"{BS}.onnx", threads)
+    r = {"inputs": [], "max_abs_diff": {}, "max_rel_diff": {}, "max_abs_diff_vs_tflite_reference_kernels": {},
+         "output_range": {}, "mediapipe_end_to_end_max_abs_diff": 0.0}
+    for label, x, scores in items:
+        a, b, c = tfl(x), tref(x), onx(x)
+        r["inputs"].append(label)
+        for k in a:
+            d = float(np.abs(a[k] - c[k]).max())
+            r["max_abs_diff"][k] = max(r["max_abs_diff"].get(k, 0.0), d)
+            r["max_rel_diff"][k] = max(r["max_rel_diff"].get(k, 0.0),
+                                       float((np.abs(a[k] - c[k]) / np.maximum(np.abs(a[k]), 1.0)).max()))
+            r["max_abs_diff_vs_tflite_reference_kernels"][k] = max(
+                r["max_abs_diff_vs_tflite_reference_kernels"].get(k, 0.0), float(np.abs(b[k] - c[k]).max()))
+            lo, hi = r["output_range"].get(k, (np.inf, -np.inf))
+            r["output_range"][k] = (min(lo, float(a[k].min())), max(hi, float(a[k].max())))
+        extra = ""
+        if scores is not None:
+            (out,) = c.values()
+            mp_scores = np.array(list(scores.values()), np.float32)
+            e2e = float(np.abs(out - mp_scores).max())
+            r["mediapipe_end_to_end_max_abs_diff"] = max(r["mediapipe_end_to_end_max_abs_diff"], e2e)
+            extra = f"vs MediaPipe's FaceLandmarker {e2e:.3g}"
+        if verbose:
+            print(f"{BS:28s} {label:26s} " + " ".join(f"{k} {float(np.abs(a[k] - c[k]).max()):.3g}" for k in a)
+                  + "  " + extra)
+    return r
+
+
 def run_parity(onnx_dir=ROOT / "models", threads=2, timing=0, verbose=True):
     ref = json.loads((FIXDIR / "reference.json").read_text())
     by_png = {e["png"]: e for e in ref["entries"]}
@@ -404,6 +461,7 @@ def run_parity(onnx_dir=ROOT / "models", threads=2, timing=0, verbose=True):
             print(f"{model:28s} {label:26s} " + " ".join(f"{k} {v:.3g}" for k, v in diffs.items()) + "  " + extra)
     for m in presence:
         res[m]["presence_logit_tflite_onnx"] = presence[m]
+    res[BS] = blendshape_parity(onnx_dir, threads, verbose)
     for m in res:
         res[m]["output_range"] = {k: [f32(lo), f32(hi)] for k, (lo, hi) in res[m]["output_range"].items()}
     if timing:

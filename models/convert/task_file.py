@@ -23,6 +23,7 @@ ROOT = Path(__file__).resolve().parents[2]
 # logical name -> member of the task file
 MODELS = {
     "face_landmarks_detector": "face_landmarks_detector.tflite",
+    "face_blendshapes": "face_blendshapes.tflite",
 }
 
 

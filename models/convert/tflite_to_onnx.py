@@ -3,10 +3,12 @@
 
 Written for this project on top of the `tflite` flatbuffer reader and the `onnx`
 helpers; it covers the operators used by MediaPipe's BlazeFace short-range
-detector and the face-mesh landmark model (DEQUANTIZE, CONV_2D,
-DEPTHWISE_CONV_2D, PRELU, ADD, RELU, MAX_POOL_2D, PAD, RESHAPE, CONCATENATION)
-plus a few trivially related ones (MUL, RELU6, LOGISTIC, TANH, AVERAGE_POOL_2D; these
-are not exercised by the two models) and refuses anything else.
+detector and the face-mesh landmark models (DEQUANTIZE, CONV_2D,
+DEPTHWISE_CONV_2D, PRELU, ADD, RELU, MAX_POOL_2D, PAD, RESHAPE, CONCATENATION),
+the Face Landmarker's blendshape model, an MLP-Mixer (MEAN, SUM, SUB, MUL, DIV,
+SQRT, RSQRT, NEG, SQUARED_DIFFERENCE, TRANSPOSE, STRIDED_SLICE, LOGISTIC), plus
+a few trivially related ones (RELU6, TANH, AVERAGE_POOL_2D; not exercised by
+these models) and refuses anything else.
 
 Layout: the ONNX graph keeps the TFLite graph's input and output names and their
 NHWC shapes. One Transpose after each 4-D input moves to NCHW; convolutions,
@@ -329,15 +331,17 @@ class Converter:
     def op_AVERAGE_POOL_2D(self, op, ins, outs):
         self._pool("AveragePool", op, ins, outs)
 
-    def _elementwise(self, onnx_op, ins, outs, act):
-        if self.rank(outs[0]) == 4:
+    def _operands(self, ins, out):
+        """The layout an element-wise op of `ins` into `out` runs in, and its inputs."""
+        if self.rank(out) == 4:
             # run in NCHW unless every non-constant operand is already NHWC
             act_ins = [i for i in ins if self.const(i) is None]
             layout = NHWC if act_ins and all(self.layout[i] == NHWC for i in act_ins) else NCHW
-            args = [self.value(i, layout) for i in ins]
-        else:
-            layout = NHWC
-            args = [self.value(i) for i in ins]
+            return layout, [self.value(i, layout) for i in ins]
+        return NHWC, [self.value(i) for i in ins]
+
+    def _elementwise(self, onnx_op, ins, outs, act):
+        layout, args = self._operands(ins, outs[0])
         self.emit(onnx_op, args, outs[0], layout, act=act)
 
     def op_ADD(self, op, ins, outs):
@@ -368,11 +372,14 @@ class Converter:
         self.node("Add", [pos, scaled], [base])
         self.set_output(outs[0], base, layout)
 
-    def _unary(self, onnx_op, ins, outs, extra_inputs=()):
-        i = ins[0]
+    def _operand(self, i):
+        """The layout a unary op of tensor `i` runs in, and its input."""
         layout = self.layout.get(i, NHWC) if self.rank(i) == 4 else NHWC
-        self.emit(onnx_op, [self.value(i, layout if self.rank(i) == 4 else None)] + list(extra_inputs),
-                  outs[0], layout)
+        return layout, self.value(i, layout if self.rank(i) == 4 else None)
+
+    def _unary(self, onnx_op, ins, outs, extra_inputs=()):
+        layout, x = self._operand(ins[0])
+        self.emit(onnx_op, [x] + list(extra_inputs), outs[0], layout)
 
     def op_RELU(self, op, ins, outs):
         self._unary("Relu", ins, outs)
@@ -412,6 +419,96 @@ class Converter:
         shape = self.shape(outs[0])  # static output shape, exact (no -1)
         sn = self.add_init(self.names[outs[0]] + "__shape", np.array(shape, dtype=np.int64))
         self.emit("Reshape", [xv, sn], outs[0], NHWC)
+
+    def op_SUB(self, op, ins, outs):
+        o = _options(op, tflite.SubOptions)
+        self._elementwise("Sub", ins, outs, o.FusedActivationFunction() if o else _ACT_NONE)
+
+    def op_DIV(self, op, ins, outs):
+        o = _options(op, tflite.DivOptions)
+        self._elementwise("Div", ins, outs, o.FusedActivationFunction() if o else _ACT_NONE)
+
+    def op_SQUARED_DIFFERENCE(self, op, ins, outs):
+        # (a - b)², as TFLite computes it: the difference, then its square.
+        layout, args = self._operands(ins, outs[0])
+        d = self.node("Sub", args, [self.fresh(self.names[outs[0]] + "__diff")])
+        self.emit("Mul", [d, d], outs[0], layout)
+
+    def op_NEG(self, op, ins, outs):
+        self._unary("Neg", ins, outs)
+
+    def op_SQRT(self, op, ins, outs):
+        self._unary("Sqrt", ins, outs)
+
+    def op_RSQRT(self, op, ins, outs):
+        layout, x = self._operand(ins[0])
+        root = self.node("Sqrt", [x], [self.fresh(self.names[outs[0]] + "__sqrt")])
+        self.emit("Reciprocal", [root], outs[0], layout)
+
+    def _reduce(self, onnx_op, op, ins, outs):
+        o = _options(op, tflite.ReducerOptions)
+        axes = self.const(ins[1])
+        if axes is None:
+            raise ConversionError("non-constant reduction axes")
+        r = self.rank(ins[0])
+        axes = sorted(int(a) % r for a in np.atleast_1d(axes))
+        keep = bool(o.KeepDims()) if o else False
+        x = ins[0]
+        layout = self.layout.get(x, NHWC) if r == 4 and keep else NHWC
+        if r == 4 and layout == NCHW:
+            axes = sorted(TO_NCHW.index(a) for a in axes)
+        xv = self.value(x, layout if r == 4 else None)
+        if onnx_op == "ReduceSum":  # opset 13: axes as an input
+            an = self.add_init(self.fresh(self.names[outs[0]] + "__axes"), np.array(axes, dtype=np.int64))
+            self.emit("ReduceSum", [xv, an], outs[0], layout, keepdims=int(keep))
+        else:
+            self.emit(onnx_op, [xv], outs[0], layout, axes=axes, keepdims=int(keep))
+
+    def op_MEAN(self, op, ins, outs):
+        self._reduce("ReduceMean", op, ins, outs)
+
+    def op_SUM(self, op, ins, outs):
+        self._reduce("ReduceSum", op, ins, outs)
+
+    def op_TRANSPOSE(self, op, ins, outs):
+        perm = self.const(ins[1])
+        if perm is None:
+            raise ConversionError("non-constant TRANSPOSE permutation")
+        x = ins[0]
+        xv = self.value(x, NHWC if self.rank(x) == 4 else None)
+        self.emit("Transpose", [xv], outs[0], NHWC, perm=[int(p) for p in perm])
+
+    def op_STRIDED_SLICE(self, op, ins, outs):
+        o = _options(op, tflite.StridedSliceOptions)
+        if o.EllipsisMask() or o.NewAxisMask():
+            raise ConversionError("STRIDED_SLICE with an ellipsis or new axes is not supported")
+        begin, end, strides = (self.const(i) for i in ins[1:4])
+        if begin is None or end is None or strides is None:
+            raise ConversionError("non-constant STRIDED_SLICE bounds")
+        shape = self.shape(ins[0])
+        starts, ends = [], []
+        for a, n in enumerate(shape):
+            b = 0 if o.BeginMask() >> a & 1 else int(begin[a])
+            e = n if o.EndMask() >> a & 1 else int(end[a])
+            if o.ShrinkAxisMask() >> a & 1:
+                e = b + 1
+            starts.append(b)
+            ends.append(e)
+        x = ins[0]
+        xv = self.value(x, NHWC if len(shape) == 4 else None)
+        name = self.names[outs[0]]
+        args = [xv] + [
+            self.add_init(self.fresh(f"{name}__{what}"), np.array(v, dtype=np.int64))
+            for what, v in (("starts", starts), ("ends", ends), ("axes", list(range(len(shape)))),
+                            ("steps", [int(v) for v in strides]))
+        ]
+        shrink = [a for a in range(len(shape)) if o.ShrinkAxisMask() >> a & 1]
+        if not shrink:
+            self.emit("Slice", args, outs[0], NHWC)
+            return
+        sliced = self.node("Slice", args, [self.fresh(name + "__unshrunk")])
+        axes = self.add_init(self.fresh(name + "__shrink"), np.array(shrink, dtype=np.int64))
+        self.emit("Squeeze", [sliced, axes], outs[0], NHWC)
 
     def op_CONCATENATION(self, op, ins, outs):
         o = _options(op, tflite.ConcatenationOptions)

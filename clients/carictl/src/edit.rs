@@ -173,7 +173,7 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
                 width: photo.width(),
                 height: photo.height(),
             },
-            faces: vec![report::face_json(&topology, &fit, mc)],
+            faces: vec![report::face_json(&topology, &fit, mc, None)],
         };
         report::print(&report::to_json(&out)?)?;
     } else {

@@ -9,6 +9,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use caric_imaging::read_photo;
+use caric_stages::expression::{BlendshapeNet, blendshapes};
 use caric_stages::{ShapeRec, ShapeRecOptions};
 
 use crate::report::{self, FitJson, GREEN, ImageJson, OutputArgs};
@@ -23,7 +24,8 @@ pub struct FitArgs {
     #[arg(long, value_name = "PX", default_value_t = ShapeRecOptions::default().min_face_px)]
     min_face: f32,
     /// Fit each face once from its detection, as MediaPipe's static-image
-    /// pipeline does, without the refit from the first landmarks.
+    /// pipeline does, without the refit from the first landmarks (and so
+    /// without irises or the expression read from them).
     #[arg(long)]
     single_pass: bool,
 }
@@ -57,6 +59,16 @@ fn fit(args: &FitArgs) -> Result<usize, String> {
     let fits = shape_rec.run(&photo).map_err(|e| e.to_string())?;
     let topology = shape_rec.topology().clone();
     let text = if args.out.json {
+        // The expression needs the refit's irises: a single pass has none.
+        let expression = if args.single_pass {
+            vec![None; fits.len()]
+        } else {
+            let net = BlendshapeNet::load(&blendshapes::default_path()).map_err(|e| e.to_string())?;
+            fits.iter()
+                .map(|f| net.measure_landmarks(&f.landmarks).map(Some))
+                .collect::<Result<_, _>>()
+                .map_err(|e| e.to_string())?
+        };
         let out = FitJson {
             image: ImageJson {
                 width: photo.width(),
@@ -64,7 +76,8 @@ fn fit(args: &FitArgs) -> Result<usize, String> {
             },
             faces: fits
                 .iter()
-                .map(|f| report::face_json(&topology, f, &f.mesh.vtx2xyz))
+                .zip(&expression)
+                .map(|(f, e)| report::face_json(&topology, f, &f.mesh.vtx2xyz, e.as_ref()))
                 .collect(),
         };
         report::to_json(&out)?

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use caric_imaging::overlay::{draw_dot, draw_polyline};
 use caric_imaging::{PhotoLimits, RgbImage, image};
 use caric_stages::FaceTopology;
+use caric_stages::expression::Blendshapes;
 use caric_stages::shape_rec::FaceFit;
 use caric_stages::sketch::{FeatureCurves, SideView, front_curves, side_curves};
 use serde::Serialize;
@@ -68,6 +69,12 @@ pub struct FaceJson {
     /// iris centre and 4 contour points, then the left's); empty when fitted
     /// in one pass.
     irises: Vec<[f32; 3]>,
+    /// The photo's expression: MediaPipe's blendshape scores (in [0, 1]) by
+    /// their names, read from the fit's landmarks; absent where they have no
+    /// irises (fitted in one pass) or for a caricature (its expression is
+    /// not measured yet).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    expression: Option<BTreeMap<&'static str, f32>>,
     /// Frontal feature curves from the subdivided mesh, photo pixels.
     curves: BTreeMap<&'static str, Vec<[f32; 2]>>,
     /// Side-view curves, in the side view's pixel frame (see `caric_stages::sketch::curves`).
@@ -97,7 +104,12 @@ fn curves_json(c: &FeatureCurves) -> BTreeMap<&'static str, Vec<[f32; 2]>> {
 
 /// The face `f` with its mesh at `mesh: #V×3` (the fit's own, or M_c): the
 /// landmarks are the mesh's first 468 vertices, the base mesh's.
-pub fn face_json(topology: &FaceTopology, f: &FaceFit, mesh: &[[f32; 3]]) -> FaceJson {
+pub fn face_json(
+    topology: &FaceTopology,
+    f: &FaceFit,
+    mesh: &[[f32; 3]],
+    expression: Option<&Blendshapes>,
+) -> FaceJson {
     let base = topology.base.num_vertices();
     FaceJson {
         score: f.landmarks.presence,
@@ -105,6 +117,7 @@ pub fn face_json(topology: &FaceTopology, f: &FaceFit, mesh: &[[f32; 3]]) -> Fac
         bbox: f.detection.bbox.map(round2),
         landmarks: mesh[..base].iter().map(|p| p.map(round2)).collect(),
         irises: f.landmarks.irises.iter().map(|p| p.map(round2)).collect(),
+        expression: expression.map(|e| e.named().map(|(n, w)| (n, (w * 1e4).round() / 1e4)).collect()),
         curves: curves_json(&front_curves(&topology.refined, mesh)),
         side: curves_json(&side_curves(&topology.refined, &SideView { frame: f.frame }, mesh)),
         frame: FrameJson {

@@ -43,6 +43,13 @@ fn json_has_the_documented_shape() {
     let lm = f["landmarks"].as_array().unwrap();
     assert_eq!(lm.len(), 468);
     assert!(lm.iter().all(|p| p.as_array().unwrap().len() == 3));
+    // The photo's expression by MediaPipe's names: the smile MediaPipe reads
+    // (0.95, 0.93 in tests/fixtures/mediapipe_ref.json), the mouth closed.
+    let e = f["expression"].as_object().unwrap();
+    assert_eq!(e.len(), 51);
+    let w = |n: &str| e[n].as_f64().unwrap();
+    assert!(w("mouthSmileLeft") > 0.8 && w("mouthSmileRight") > 0.8 && w("jawOpen") < 0.3, "{e:?}");
+    assert!(e.values().all(|v| (0.0..=1.0).contains(&v.as_f64().unwrap())));
     // Nose tip (vertex 1) nearer the camera than the face's outline (234, 454).
     let z = |i: usize| lm[i][2].as_f64().unwrap();
     assert!(z(1) < z(234) && z(1) < z(454));

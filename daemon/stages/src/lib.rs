@@ -2,7 +2,8 @@
 //! Table 1 and are functions of earlier stages' results:
 //!
 //! * [`shape_rec`]: photo → fitted face (468 landmarks, 3D frame, subdivided
-//!   mesh with texture coordinates);
+//!   mesh with texture coordinates); [`expression`]: its landmarks → the
+//!   photo's expression (blendshape scores);
 //! * [`sketch`]: fitted mesh → named 2D feature curves, frontal and side view;
 //! * [`caric_infer`], [`caric_recon`]: the sketch → λ → the caricature mesh M_c
 //!   ([`session`] drives them event by event);
@@ -17,6 +18,7 @@ pub mod bg_fusing;
 pub mod caric_infer;
 pub mod caric_recon;
 pub mod detail_enhance;
+pub mod expression;
 pub mod face_topology;
 pub mod onnx;
 pub mod re_shading;
