@@ -48,7 +48,10 @@ fn json_has_the_documented_shape() {
     let e = f["expression"].as_object().unwrap();
     assert_eq!(e.len(), 51);
     let w = |n: &str| e[n].as_f64().unwrap();
-    assert!(w("mouthSmileLeft") > 0.8 && w("mouthSmileRight") > 0.8 && w("jawOpen") < 0.3, "{e:?}");
+    assert!(
+        w("mouthSmileLeft") > 0.8 && w("mouthSmileRight") > 0.8 && w("jawOpen") < 0.3,
+        "{e:?}"
+    );
     assert!(e.values().all(|v| (0.0..=1.0).contains(&v.as_f64().unwrap())));
     // Nose tip (vertex 1) nearer the camera than the face's outline (234, 454).
     let z = |i: usize| lm[i][2].as_f64().unwrap();

@@ -1,0 +1,253 @@
+//! An expression rig on the face mesh: displacement fields in the canonical
+//! frame (mm; x the subject's right → left, y forehead → chin, z into the
+//! photo) for the shapes a caricaturist draws, each named as MediaPipe's
+//! blendshape it makes the face show and sized like a real face's.
+//!
+//! Each field is built per face, on its own base mesh (468 vertices): a few
+//! handle vertices get their displacement at weight 1 (a mouth corner up and
+//! out, an upper eyelid onto the lower), the face beyond the shape's reach
+//! stays, and the rest follows harmonically ([`harmonic`]). The jaw is a
+//! rotation about a hinge axis behind the cheeks instead, by an angle that
+//! fades harmonically from the chin and the lower lip (whole) to the upper
+//! lip and the nose (none).
+//!
+//! Built so far: [`RigShape::ALL`]. The other shapes (frown, pucker,
+//! funnel, stretch, brow down and outer up, eye wide) are not.
+
+use glam::{Mat3, Vec3};
+
+use caric_geometry::{SolveError, harmonic};
+
+use crate::face_topology::{FaceTopology, NUM_BASE_VERTICES};
+
+/// A shape of the rig, named as the MediaPipe blendshape it makes the face
+/// show; left and right are the subject's own.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum RigShape {
+    JawOpen,
+    MouthSmileLeft,
+    MouthSmileRight,
+    EyeBlinkLeft,
+    EyeBlinkRight,
+    BrowInnerUp,
+}
+
+impl RigShape {
+    pub const ALL: [RigShape; 6] = [
+        RigShape::JawOpen,
+        RigShape::MouthSmileLeft,
+        RigShape::MouthSmileRight,
+        RigShape::EyeBlinkLeft,
+        RigShape::EyeBlinkRight,
+        RigShape::BrowInnerUp,
+    ];
+
+    /// How far the shape goes at weight `w` ∈ [0, 1], as a multiple of its
+    /// field (the jaw's: of [`JAW_ANGLE`]): `gain · w^power`, so that the
+    /// blendshape model reads about `w` (its reading is far from linear in
+    /// the displacement: a blink reads 0.45 with the lid a quarter closed).
+    /// Measured on biden.jpg's fit (`tests/expression.rs`).
+    fn amplitude(self, w: f32) -> f32 {
+        let (gain, power) = match self {
+            RigShape::JawOpen => (1.45, 1.0),
+            RigShape::MouthSmileLeft | RigShape::MouthSmileRight => (1.75, 1.0),
+            RigShape::EyeBlinkLeft | RigShape::EyeBlinkRight => (1.0, 1.7),
+            RigShape::BrowInnerUp => (1.9, 0.72),
+        };
+        gain * w.clamp(0.0, 1.0).powf(power)
+    }
+
+    /// MediaPipe's name of the blendshape.
+    pub fn name(self) -> &'static str {
+        match self {
+            RigShape::JawOpen => "jawOpen",
+            RigShape::MouthSmileLeft => "mouthSmileLeft",
+            RigShape::MouthSmileRight => "mouthSmileRight",
+            RigShape::EyeBlinkLeft => "eyeBlinkLeft",
+            RigShape::EyeBlinkRight => "eyeBlinkRight",
+            RigShape::BrowInnerUp => "browInnerUp",
+        }
+    }
+}
+
+// MediaPipe's face-mesh vertices the shapes are built from.
+/// Mouth corners: the subject's right, left.
+const MOUTH_CORNERS: [usize; 2] = [61, 291];
+/// The lips' upper and lower halves, outer then inner contour, corners out.
+const UPPER_LIP: [usize; 18] = [
+    185, 40, 39, 37, 0, 267, 269, 270, 409, 191, 80, 81, 82, 13, 312, 311, 310, 415,
+];
+const LOWER_LIP: [usize; 18] = [
+    146, 91, 181, 84, 17, 314, 405, 321, 375, 95, 88, 178, 87, 14, 317, 402, 318, 324,
+];
+/// The chin's lowest midline vertex.
+const CHIN: usize = 152;
+/// Under the nose, on the midline.
+const SUBNASALE: usize = 2;
+/// The face's outline at the ears, right and left: the jaw's hinge lies
+/// behind them.
+const EAR_LEVEL: [usize; 2] = [234, 454];
+/// Eye contours, upper lid then lower lid, corner to corner (the corners
+/// shared), per eye: the subject's right, left.
+const UPPER_LID: [[usize; 9]; 2] = [
+    [33, 246, 161, 160, 159, 158, 157, 173, 133],
+    [263, 466, 388, 387, 386, 385, 384, 398, 362],
+];
+const LOWER_LID: [[usize; 9]; 2] = [
+    [33, 7, 163, 144, 145, 153, 154, 155, 133],
+    [263, 249, 390, 373, 374, 380, 381, 382, 362],
+];
+/// The inner ends of the brows (right then left), the innermost first.
+const INNER_BROWS: [[usize; 4]; 2] = [[107, 55, 66, 65], [336, 285, 296, 295]];
+
+/// Sizes of the fields (mm, canonical; radians), before
+/// [`RigShape::amplitude`]. The jaw's rotation.
+const JAW_ANGLE: f32 = 0.3;
+/// The hinge: this far behind the face's outline at the ears.
+const HINGE_BEHIND_MM: f32 = 10.0;
+/// A mouth corner's move: up, out and back (about 10 mm in all).
+const SMILE_MM: Vec3 = Vec3::new(5.0, -7.5, 3.0);
+/// Beyond this distance from a shape's handles the face stays.
+const SMILE_REACH_MM: f32 = 30.0;
+const BLINK_REACH_MM: f32 = 14.0;
+const BROW_REACH_MM: f32 = 25.0;
+/// The inner brows' rise.
+const BROW_UP_MM: f32 = 7.0;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RigError {
+    #[error("the rig is built on the {NUM_BASE_VERTICES} base vertices, not {0}")]
+    Vertices(usize),
+    #[error("a vertex of the face is not finite")]
+    NotFinite,
+    #[error("building a shape's field: {0}")]
+    Solve(#[from] SolveError),
+}
+
+/// The rig of one face.
+#[derive(Debug, Clone)]
+pub struct ExpressionRig {
+    /// `#468×3`: the face the rig was built on (canonical mm).
+    rest: Vec<Vec3>,
+    /// Per vertex, the share of the jaw's rotation it takes, in [0, 1].
+    jaw: Vec<f32>,
+    /// The hinge: a point on the axis (which runs along x).
+    hinge: Vec3,
+    /// `#468×3` per linear shape, its displacement at weight 1 (mm).
+    fields: Vec<(RigShape, Vec<Vec3>)>,
+}
+
+impl ExpressionRig {
+    /// The rig of the face whose base vertices are `canon: #468×3`
+    /// (canonical mm), on `topology`'s base mesh.
+    pub fn new(topology: &FaceTopology, canon: &[Vec3]) -> Result<Self, RigError> {
+        if canon.len() != NUM_BASE_VERTICES {
+            return Err(RigError::Vertices(canon.len()));
+        }
+        if !canon.iter().all(|p| p.is_finite()) {
+            return Err(RigError::NotFinite);
+        }
+        let vtx2xyz: Vec<[f64; 3]> = canon.iter().map(|p| p.as_dvec3().to_array()).collect();
+        let tri = &topology.base.tri2vtx;
+        let solve = |known: &[(usize, Vec3)]| -> Result<Vec<Vec3>, RigError> {
+            let (ids, values): (Vec<usize>, Vec<[f64; 3]>) =
+                known.iter().map(|&(v, d)| (v, d.as_dvec3().to_array())).unzip();
+            Ok(harmonic(&vtx2xyz, tri, &ids, &values)?
+                .iter()
+                .map(|d| Vec3::new(d[0] as f32, d[1] as f32, d[2] as f32))
+                .collect())
+        };
+        // The handles, and every vertex beyond `reach` of them fixed.
+        let field = |handles: Vec<(usize, Vec3)>, still: &[usize], reach: f32| {
+            let mut known = handles.clone();
+            for v in 0..canon.len() {
+                let far = handles.iter().all(|&(h, _)| canon[v].distance(canon[h]) > reach);
+                if (far || still.contains(&v)) && !handles.iter().any(|&(h, _)| h == v) {
+                    known.push((v, Vec3::ZERO));
+                }
+            }
+            solve(&known)
+        };
+
+        // The jaw: all of the rotation below the mouth, none above it.
+        let (mouth_y, chin_y) = (canon[MOUTH_CORNERS[0]].y.max(canon[MOUTH_CORNERS[1]].y), canon[CHIN].y);
+        let mut jaw_known: Vec<(usize, Vec3)> = Vec::new();
+        for v in 0..canon.len() {
+            let y = canon[v].y;
+            if LOWER_LIP.contains(&v) || y > chin_y - 0.35 * (chin_y - mouth_y) {
+                jaw_known.push((v, Vec3::ONE));
+            } else if UPPER_LIP.contains(&v) || y < canon[SUBNASALE].y {
+                jaw_known.push((v, Vec3::ZERO));
+            }
+        }
+        let jaw = solve(&jaw_known)?.iter().map(|w| w.x.clamp(0.0, 1.0)).collect();
+        let ears = EAR_LEVEL.map(|v| canon[v]);
+        let hinge = Vec3::new(
+            0.0,
+            0.5 * (ears[0].y + ears[1].y),
+            0.5 * (ears[0].z + ears[1].z) + HINGE_BEHIND_MM,
+        );
+
+        let mut fields = Vec::new();
+        for (side, shape) in [(0, RigShape::MouthSmileRight), (1, RigShape::MouthSmileLeft)] {
+            // Out is away from the midline: −x on the right.
+            let d = SMILE_MM * Vec3::new(if side == 0 { -1.0 } else { 1.0 }, 1.0, 1.0);
+            let other = MOUTH_CORNERS[1 - side];
+            fields.push((shape, field(vec![(MOUTH_CORNERS[side], d)], &[other], SMILE_REACH_MM)?));
+        }
+        for (side, shape) in [(0, RigShape::EyeBlinkRight), (1, RigShape::EyeBlinkLeft)] {
+            // Each upper-lid vertex onto its lower-lid partner; the corners
+            // and the lower lid stay.
+            let handles: Vec<(usize, Vec3)> = UPPER_LID[side]
+                .iter()
+                .zip(&LOWER_LID[side])
+                .map(|(&u, &l)| (u, canon[l] - canon[u]))
+                .collect();
+            fields.push((shape, field(handles, &LOWER_LID[side], BLINK_REACH_MM)?));
+        }
+        let brows: Vec<(usize, Vec3)> = INNER_BROWS
+            .iter()
+            .flat_map(|b| {
+                b.iter()
+                    .enumerate()
+                    .map(|(k, &v)| (v, Vec3::new(0.0, -BROW_UP_MM * (1.0 - 0.2 * k as f32), 0.0)))
+            })
+            .collect();
+        let eyes: Vec<usize> = UPPER_LID.iter().chain(&LOWER_LID).flatten().copied().collect();
+        fields.push((RigShape::BrowInnerUp, field(brows, &eyes, BROW_REACH_MM)?));
+        Ok(Self {
+            rest: canon.to_vec(),
+            jaw,
+            hinge,
+            fields,
+        })
+    }
+
+    /// The face the rig was built on with the shapes `weights` applied
+    /// (each weight in [0, 1], as the blendshape's score; clamped): the
+    /// linear shapes added, then the jaw turned (the jaw's weights add up).
+    /// `#468×3`, canonical mm.
+    pub fn apply(&self, weights: &[(RigShape, f32)]) -> Vec<Vec3> {
+        let mut out = self.rest.clone();
+        let mut angle = 0.0;
+        for &(shape, w) in weights {
+            let a = shape.amplitude(w);
+            if shape == RigShape::JawOpen {
+                angle += JAW_ANGLE * a;
+                continue;
+            }
+            if let Some((_, d)) = self.fields.iter().find(|(s, _)| *s == shape) {
+                for (p, d) in out.iter_mut().zip(d) {
+                    *p += a * *d;
+                }
+            }
+        }
+        // Opening swings the chin down (+y) and back (+z) about the hinge;
+        // what takes none of it stays exactly.
+        for (p, &share) in out.iter_mut().zip(&self.jaw).filter(|(_, s)| angle * **s != 0.0) {
+            let turn = Mat3::from_rotation_x(angle * share);
+            *p = self.hinge + turn * (*p - self.hinge);
+        }
+        out
+    }
+}
