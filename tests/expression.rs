@@ -255,3 +255,53 @@ fn a_rig_is_refused_on_a_face_it_cannot_be_built_on() {
     base[10].x = f32::NAN;
     assert!(matches!(ExpressionRig::new(&topology, &base), Err(RigError::NotFinite)));
 }
+
+/// M⁰: the smiling fixtures' smiles taken off until the model reads every
+/// rig shape as neutral, their mouth corners lowered; a face that reads
+/// neutral already is left exactly as it is.
+#[test]
+fn the_neutral_face_takes_the_photo_s_expression_off() {
+    use caric_stages::expression::{ExpressionRig, RigShape, neutral_face, neutral_reading};
+    let net = BlendshapeNet::load(&default_path()).unwrap();
+    let topology = ShapeRec::new(ShapeRecOptions::default()).unwrap().topology().clone();
+    for photo in ["obama.jpg", "astronaut.png", "biden.jpg", "obama3.jpg"] {
+        let (base, irises, frame) = canonical_face(photo);
+        let rig = ExpressionRig::new(&topology, &base).unwrap();
+        let m0 = neutral_face(&rig, &irises, &frame, &net).unwrap();
+        let show = |b: &Blendshapes| {
+            RigShape::ALL
+                .map(|s| format!("{} {:.2}", s.name(), b.get(s.name()).unwrap()))
+                .join(", ")
+        };
+        println!(
+            "{photo}: photo {}\n    M⁰ {} by {:?}",
+            show(&m0.photo),
+            show(&m0.neutral),
+            m0.weights
+        );
+        for s in RigShape::ALL {
+            assert!(
+                m0.neutral.get(s.name()).unwrap() < neutral_reading(s),
+                "{photo}: M⁰ {}",
+                show(&m0.neutral)
+            );
+        }
+        // The lips' outline does not fold: the outer corners stay outside the inner.
+        let width = |a: usize, b: usize| m0.vtx2xyz[b].x - m0.vtx2xyz[a].x;
+        assert!(width(61, 291) > width(78, 308) + 1.0, "{photo}: corners cross");
+        let smiling = m0.photo.get("mouthSmileLeft").unwrap() > 0.5;
+        if smiling {
+            // The corners come down (y grows towards the chin).
+            for c in [61, 291] {
+                assert!(
+                    m0.vtx2xyz[c].y > base[c].y + 2.0,
+                    "{photo}: corner {c} {} → {}",
+                    base[c].y,
+                    m0.vtx2xyz[c].y
+                );
+            }
+        } else {
+            assert_eq!(m0.vtx2xyz, base, "{photo} reads neutral: M⁰ is M");
+        }
+    }
+}

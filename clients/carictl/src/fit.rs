@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use caric_imaging::read_photo;
-use caric_stages::expression::{BlendshapeNet, blendshapes};
+use caric_stages::expression::{BlendshapeNet, Blendshapes, blendshapes, neutral_of_fit};
 use caric_stages::{ShapeRec, ShapeRecOptions};
 
 use crate::report::{self, FitJson, GREEN, ImageJson, OutputArgs};
@@ -60,12 +60,12 @@ fn fit(args: &FitArgs) -> Result<usize, String> {
     let topology = shape_rec.topology().clone();
     let text = if args.out.json {
         // The expression needs the refit's irises: a single pass has none.
-        let expression = if args.single_pass {
+        let expression: Vec<Option<(Blendshapes, Vec<[f32; 3]>)>> = if args.single_pass {
             vec![None; fits.len()]
         } else {
             let net = BlendshapeNet::load(&blendshapes::default_path()).map_err(|e| e.to_string())?;
             fits.iter()
-                .map(|f| net.measure_landmarks(&f.landmarks).map(Some))
+                .map(|f| neutral_of_fit(&topology, f, &net).map(|(m0, px)| Some((m0.photo, px))))
                 .collect::<Result<_, _>>()
                 .map_err(|e| e.to_string())?
         };
@@ -77,7 +77,7 @@ fn fit(args: &FitArgs) -> Result<usize, String> {
             faces: fits
                 .iter()
                 .zip(&expression)
-                .map(|(f, e)| report::face_json(&topology, f, &f.mesh.vtx2xyz, e.as_ref()))
+                .map(|(f, e)| report::face_json(&topology, f, &f.mesh.vtx2xyz, e.as_ref().map(|(b, px)| (b, &px[..]))))
                 .collect(),
         };
         report::to_json(&out)?

@@ -75,6 +75,11 @@ pub struct FaceJson {
     /// not measured yet).
     #[serde(skip_serializing_if = "Option::is_none")]
     expression: Option<BTreeMap<&'static str, f32>>,
+    /// M⁰, the neutral face: the 468 base vertices with that expression
+    /// taken off through the expression rig, like `landmarks`; absent with
+    /// `expression`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    neutral: Option<Vec<[f32; 3]>>,
     /// Frontal feature curves from the subdivided mesh, photo pixels.
     curves: BTreeMap<&'static str, Vec<[f32; 2]>>,
     /// Side-view curves, in the side view's pixel frame (see `caric_stages::sketch::curves`).
@@ -108,7 +113,7 @@ pub fn face_json(
     topology: &FaceTopology,
     f: &FaceFit,
     mesh: &[[f32; 3]],
-    expression: Option<&Blendshapes>,
+    expression: Option<(&Blendshapes, &[[f32; 3]])>,
 ) -> FaceJson {
     let base = topology.base.num_vertices();
     FaceJson {
@@ -117,7 +122,8 @@ pub fn face_json(
         bbox: f.detection.bbox.map(round2),
         landmarks: mesh[..base].iter().map(|p| p.map(round2)).collect(),
         irises: f.landmarks.irises.iter().map(|p| p.map(round2)).collect(),
-        expression: expression.map(|e| e.named().map(|(n, w)| (n, (w * 1e4).round() / 1e4)).collect()),
+        expression: expression.map(|(e, _)| e.named().map(|(n, w)| (n, (w * 1e4).round() / 1e4)).collect()),
+        neutral: expression.map(|(_, m0)| m0.iter().map(|p| p.map(round2)).collect()),
         curves: curves_json(&front_curves(&topology.refined, mesh)),
         side: curves_json(&side_curves(&topology.refined, &SideView { frame: f.frame }, mesh)),
         frame: FrameJson {

@@ -53,6 +53,12 @@ fn json_has_the_documented_shape() {
         "{e:?}"
     );
     assert!(e.values().all(|v| (0.0..=1.0).contains(&v.as_f64().unwrap())));
+    // M⁰, the smile taken off: the mouth corners lower, the nose where it was.
+    let m0 = f["neutral"].as_array().unwrap();
+    assert_eq!(m0.len(), 468);
+    let y = |p: &Value| p[1].as_f64().unwrap();
+    assert!(y(&m0[61]) > y(&lm[61]) + 3.0 && y(&m0[291]) > y(&lm[291]) + 3.0);
+    assert_eq!(m0[1], lm[1]);
     // Nose tip (vertex 1) nearer the camera than the face's outline (234, 454).
     let z = |i: usize| lm[i][2].as_f64().unwrap();
     assert!(z(1) < z(234) && z(1) < z(454));

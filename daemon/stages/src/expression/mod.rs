@@ -4,12 +4,14 @@
 //! own blendshape model ([`blendshapes`]).
 //!
 //! An expression rig ([`rig`]) puts expressions on the mesh, sized like a
-//! real face's and checked with that model. Not built yet: the neutral face
-//! M⁰ (the photo's expression taken off through the rig), its exaggeration
-//! with the expression put back, and expression from the sketch.
+//! real face's and checked with that model, and takes the photo's off: the
+//! neutral face M⁰ ([`neutral`]). Not built yet: M⁰ exaggerated with the
+//! expression put back, and expression from the sketch.
 
 pub mod blendshapes;
+pub mod neutral;
 pub mod rig;
 
 pub use blendshapes::{BLENDSHAPE_NAMES, BlendshapeError, BlendshapeNet, Blendshapes, LANDMARK_SUBSET};
+pub use neutral::{NeutralError, NeutralFace, neutral_face, neutral_of_fit, neutral_reading};
 pub use rig::{ExpressionRig, RigError, RigShape};

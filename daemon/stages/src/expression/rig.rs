@@ -42,19 +42,21 @@ impl RigShape {
         RigShape::BrowInnerUp,
     ];
 
-    /// How far the shape goes at weight `w` ∈ [0, 1], as a multiple of its
+    /// How far the shape goes at weight `w` ∈ [−[`MAX_TAKE_OFF`], 1], as a multiple of its
     /// field (the jaw's: of [`JAW_ANGLE`]): `gain · w^power`, so that the
     /// blendshape model reads about `w` (its reading is far from linear in
     /// the displacement: a blink reads 0.45 with the lid a quarter closed).
-    /// Measured on biden.jpg's fit (`tests/expression.rs`).
+    /// Measured on biden.jpg's fit (`tests/expression.rs`). A negative
+    /// weight runs the shape backwards, taking off as much of it.
     fn amplitude(self, w: f32) -> f32 {
         let (gain, power) = match self {
             RigShape::JawOpen => (1.45, 1.0),
-            RigShape::MouthSmileLeft | RigShape::MouthSmileRight => (1.75, 1.0),
+            RigShape::MouthSmileLeft | RigShape::MouthSmileRight => (1.4, 1.0),
             RigShape::EyeBlinkLeft | RigShape::EyeBlinkRight => (1.0, 1.7),
             RigShape::BrowInnerUp => (1.9, 0.72),
         };
-        gain * w.clamp(0.0, 1.0).powf(power)
+        let w = w.clamp(-MAX_TAKE_OFF, 1.0);
+        gain * w.signum() * w.abs().powf(power)
     }
 
     /// MediaPipe's name of the blendshape.
@@ -71,8 +73,9 @@ impl RigShape {
 }
 
 // MediaPipe's face-mesh vertices the shapes are built from.
-/// Mouth corners: the subject's right, left.
-const MOUTH_CORNERS: [usize; 2] = [61, 291];
+/// Mouth corners: the subject's right, left; outer then inner (a corner
+/// moves as one, or the lips' outline folds over itself).
+const MOUTH_CORNERS: [[usize; 2]; 2] = [[61, 78], [291, 308]];
 /// The lips' upper and lower halves, outer then inner contour, corners out.
 const UPPER_LIP: [usize; 18] = [
     185, 40, 39, 37, 0, 267, 269, 270, 409, 191, 80, 81, 82, 13, 312, 311, 310, 415,
@@ -99,6 +102,10 @@ const LOWER_LID: [[usize; 9]; 2] = [
 ];
 /// The inner ends of the brows (right then left), the innermost first.
 const INNER_BROWS: [[usize; 4]; 2] = [[107, 55, 66, 65], [336, 285, 296, 295]];
+
+/// How far below 0 a weight may go: a photo's expression can be stronger
+/// than the rig's own at 1 (obama.jpg's smile takes about 1.2 to take off).
+pub const MAX_TAKE_OFF: f32 = 1.5;
 
 /// Sizes of the fields (mm, canonical; radians), before
 /// [`RigShape::amplitude`]. The jaw's rotation.
@@ -170,7 +177,10 @@ impl ExpressionRig {
         };
 
         // The jaw: all of the rotation below the mouth, none above it.
-        let (mouth_y, chin_y) = (canon[MOUTH_CORNERS[0]].y.max(canon[MOUTH_CORNERS[1]].y), canon[CHIN].y);
+        let (mouth_y, chin_y) = (
+            canon[MOUTH_CORNERS[0][0]].y.max(canon[MOUTH_CORNERS[1][0]].y),
+            canon[CHIN].y,
+        );
         let mut jaw_known: Vec<(usize, Vec3)> = Vec::new();
         for v in 0..canon.len() {
             let y = canon[v].y;
@@ -192,8 +202,8 @@ impl ExpressionRig {
         for (side, shape) in [(0, RigShape::MouthSmileRight), (1, RigShape::MouthSmileLeft)] {
             // Out is away from the midline: −x on the right.
             let d = SMILE_MM * Vec3::new(if side == 0 { -1.0 } else { 1.0 }, 1.0, 1.0);
-            let other = MOUTH_CORNERS[1 - side];
-            fields.push((shape, field(vec![(MOUTH_CORNERS[side], d)], &[other], SMILE_REACH_MM)?));
+            let handles = MOUTH_CORNERS[side].iter().map(|&c| (c, d)).collect();
+            fields.push((shape, field(handles, &MOUTH_CORNERS[1 - side], SMILE_REACH_MM)?));
         }
         for (side, shape) in [(0, RigShape::EyeBlinkRight), (1, RigShape::EyeBlinkLeft)] {
             // Each upper-lid vertex onto its lower-lid partner; the corners
@@ -224,7 +234,8 @@ impl ExpressionRig {
     }
 
     /// The face the rig was built on with the shapes `weights` applied
-    /// (each weight in [0, 1], as the blendshape's score; clamped): the
+    /// (each weight in [−[`MAX_TAKE_OFF`], 1], as the blendshape's score;
+    /// clamped): the
     /// linear shapes added, then the jaw turned (the jaw's weights add up).
     /// `#468×3`, canonical mm.
     pub fn apply(&self, weights: &[(RigShape, f32)]) -> Vec<Vec3> {
