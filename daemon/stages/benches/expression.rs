@@ -30,7 +30,9 @@ fn main() {
     let mut steps: Vec<Step> = vec![
         (
             "blendshape model on the refit's 478 landmarks",
-            timed(|| drop(net.measure_landmarks(&fit.landmarks).unwrap())),
+            timed(|| {
+                std::hint::black_box(net.measure_landmarks(&fit.landmarks).unwrap());
+            }),
         ),
         (
             "expression rig built on the face (6 shapes, harmonic fields)",
