@@ -173,11 +173,12 @@ fn canonical_face(photo: &str) -> (Vec<glam::Vec3>, Vec<glam::Vec3>, caric_stage
 
 /// Each rig shape applied to a face of little expression (biden.jpg's fit;
 /// its eyes, open, read a blink of 0.25–0.28), read back by the blendshape
-/// model. What the issue asks and what holds: jawOpen and browInnerUp read
-/// w ± 0.15 at w = 0.5 and 1; a smile reads that on its side, but the other
-/// side's smile rises with it (by up to 0.45); a blink reads w ± 0.15 at 0.5
-/// and 0.81–0.84 with the lids closed at 1 (the most closed lids read on this
-/// face). Every other rig shape stays within 0.15 of its neutral reading.
+/// model. What the issue asks and what holds: jawOpen, browInnerUp, pucker
+/// and eye wide read w ± 0.15 at w = 0.5 and 1; a smile reads that on its
+/// side, but the other side's smile rises with it (by up to 0.45); a blink
+/// reads w ± 0.15 at 0.5 and 0.81–0.84 with the lids closed at 1 (the most
+/// closed lids read on this face). Every other rig shape stays within 0.15
+/// of its neutral reading.
 #[test]
 fn each_shape_of_the_rig_reads_as_itself() {
     use caric_stages::expression::{ExpressionRig, RigShape};

@@ -33,10 +33,12 @@ pub struct NeutralFace {
 }
 
 /// The shapes taken off together, a side's with the other's.
-const GROUPS: [&[RigShape]; 4] = [
+const GROUPS: [&[RigShape]; 6] = [
     &[RigShape::JawOpen],
     &[RigShape::MouthSmileLeft, RigShape::MouthSmileRight],
+    &[RigShape::MouthPucker],
     &[RigShape::EyeBlinkLeft, RigShape::EyeBlinkRight],
+    &[RigShape::EyeWideLeft, RigShape::EyeWideRight],
     &[RigShape::BrowInnerUp],
 ];
 

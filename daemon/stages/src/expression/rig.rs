@@ -11,8 +11,10 @@
 //! fades harmonically from the chin and the lower lip (whole) to the upper
 //! lip and the nose (none).
 //!
-//! Built so far: [`RigShape::ALL`]. The other shapes (frown, pucker,
-//! funnel, stretch, brow down and outer up, eye wide) are not.
+//! Built so far: [`RigShape::ALL`]. Not built: funnel, mouth stretch and
+//! brow outer up; frown and brow down were tried and left out: the model
+//! reads a frown only with the corners some 20 mm down, and reads a brow
+//! down of 0.7 on faces at rest (biden.jpg), so neither reads its weight.
 
 use glam::{Mat3, Vec3};
 
@@ -30,16 +32,22 @@ pub enum RigShape {
     EyeBlinkLeft,
     EyeBlinkRight,
     BrowInnerUp,
+    MouthPucker,
+    EyeWideLeft,
+    EyeWideRight,
 }
 
 impl RigShape {
-    pub const ALL: [RigShape; 6] = [
+    pub const ALL: [RigShape; 9] = [
         RigShape::JawOpen,
         RigShape::MouthSmileLeft,
         RigShape::MouthSmileRight,
         RigShape::EyeBlinkLeft,
         RigShape::EyeBlinkRight,
         RigShape::BrowInnerUp,
+        RigShape::MouthPucker,
+        RigShape::EyeWideLeft,
+        RigShape::EyeWideRight,
     ];
 
     /// How far the shape goes at weight `w` ∈ [−[`MAX_TAKE_OFF`], 1], as a multiple of its
@@ -54,6 +62,8 @@ impl RigShape {
             RigShape::MouthSmileLeft | RigShape::MouthSmileRight => (1.4, 1.0),
             RigShape::EyeBlinkLeft | RigShape::EyeBlinkRight => (1.0, 1.7),
             RigShape::BrowInnerUp => (1.9, 0.72),
+            RigShape::MouthPucker => (2.3, 0.67),
+            RigShape::EyeWideLeft | RigShape::EyeWideRight => (2.8, 0.6),
         };
         let w = w.clamp(-MAX_TAKE_OFF, 1.0);
         gain * w.signum() * w.abs().powf(power)
@@ -68,6 +78,9 @@ impl RigShape {
             RigShape::EyeBlinkLeft => "eyeBlinkLeft",
             RigShape::EyeBlinkRight => "eyeBlinkRight",
             RigShape::BrowInnerUp => "browInnerUp",
+            RigShape::MouthPucker => "mouthPucker",
+            RigShape::EyeWideLeft => "eyeWideLeft",
+            RigShape::EyeWideRight => "eyeWideRight",
         }
     }
 }
@@ -102,6 +115,8 @@ const LOWER_LID: [[usize; 9]; 2] = [
 ];
 /// The inner ends of the brows (right then left), the innermost first.
 const INNER_BROWS: [[usize; 4]; 2] = [[107, 55, 66, 65], [336, 285, 296, 295]];
+/// The lips' middle, outer and inner, upper then lower.
+const LIPS_MIDDLE: [usize; 4] = [0, 13, 14, 17];
 
 /// How far below 0 a weight may go: a photo's expression can be stronger
 /// than the rig's own at 1 (obama.jpg's smile takes about 1.2 to take off).
@@ -120,6 +135,11 @@ const BLINK_REACH_MM: f32 = 14.0;
 const BROW_REACH_MM: f32 = 25.0;
 /// The inner brows' rise.
 const BROW_UP_MM: f32 = 7.0;
+/// A pucker: the corners in towards the midline, the lips' middle forward.
+const PUCKER_IN_MM: f32 = 8.0;
+const PUCKER_FORWARD_MM: f32 = 5.0;
+/// An upper lid raised off the eye.
+const WIDE_MM: f32 = 3.0;
 
 #[derive(Debug, thiserror::Error)]
 pub enum RigError {
@@ -225,6 +245,30 @@ impl ExpressionRig {
             .collect();
         let eyes: Vec<usize> = UPPER_LID.iter().chain(&LOWER_LID).flatten().copied().collect();
         fields.push((RigShape::BrowInnerUp, field(brows, &eyes, BROW_REACH_MM)?));
+        let pucker: Vec<(usize, Vec3)> = MOUTH_CORNERS
+            .iter()
+            .enumerate()
+            .flat_map(|(side, cs)| {
+                let inward = Vec3::new(
+                    if side == 0 { PUCKER_IN_MM } else { -PUCKER_IN_MM },
+                    0.0,
+                    -0.5 * PUCKER_FORWARD_MM,
+                );
+                cs.iter().map(move |&c| (c, inward))
+            })
+            .chain(
+                LIPS_MIDDLE
+                    .iter()
+                    .map(|&v| (v, Vec3::new(0.0, 0.0, -PUCKER_FORWARD_MM))),
+            )
+            .collect();
+        fields.push((RigShape::MouthPucker, field(pucker, &[], SMILE_REACH_MM)?));
+        for (side, shape) in [(0, RigShape::EyeWideRight), (1, RigShape::EyeWideLeft)] {
+            // The upper lid up off the eye, its corners and the lower lid kept.
+            let lid = &UPPER_LID[side][1..UPPER_LID[side].len() - 1];
+            let handles = lid.iter().map(|&u| (u, Vec3::new(0.0, -WIDE_MM, 0.0))).collect();
+            fields.push((shape, field(handles, &LOWER_LID[side], BLINK_REACH_MM)?));
+        }
         Ok(Self {
             rest: canon.to_vec(),
             jaw,
