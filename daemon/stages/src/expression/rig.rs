@@ -119,7 +119,7 @@ const INNER_BROWS: [[usize; 4]; 2] = [[107, 55, 66, 65], [336, 285, 296, 295]];
 const LIPS_MIDDLE: [usize; 4] = [0, 13, 14, 17];
 
 /// How far below 0 a weight may go: a photo's expression can be stronger
-/// than the rig's own at 1 (obama.jpg's smile takes about 1.2 to take off).
+/// than the rig's own at 1 (obama.jpg's smile takes about 1.1 to take off).
 pub const MAX_TAKE_OFF: f32 = 1.5;
 
 /// Sizes of the fields (mm, canonical; radians), before
