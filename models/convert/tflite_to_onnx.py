@@ -344,13 +344,22 @@ class Converter:
         layout, args = self._operands(ins, outs[0])
         self.emit(onnx_op, args, outs[0], layout, act=act)
 
+    def _arithmetic(self, onnx_op, options, op, ins, outs):
+        """A binary TFLite op with an optional fused activation in `options`."""
+        o = _options(op, options)
+        self._elementwise(onnx_op, ins, outs, o.FusedActivationFunction() if o else _ACT_NONE)
+
     def op_ADD(self, op, ins, outs):
-        o = _options(op, tflite.AddOptions)
-        self._elementwise("Add", ins, outs, o.FusedActivationFunction() if o else _ACT_NONE)
+        self._arithmetic("Add", tflite.AddOptions, op, ins, outs)
 
     def op_MUL(self, op, ins, outs):
-        o = _options(op, tflite.MulOptions)
-        self._elementwise("Mul", ins, outs, o.FusedActivationFunction() if o else _ACT_NONE)
+        self._arithmetic("Mul", tflite.MulOptions, op, ins, outs)
+
+    def op_SUB(self, op, ins, outs):
+        self._arithmetic("Sub", tflite.SubOptions, op, ins, outs)
+
+    def op_DIV(self, op, ins, outs):
+        self._arithmetic("Div", tflite.DivOptions, op, ins, outs)
 
     def op_PRELU(self, op, ins, outs):
         if self.prelu_op:
@@ -419,14 +428,6 @@ class Converter:
         shape = self.shape(outs[0])  # static output shape, exact (no -1)
         sn = self.add_init(self.names[outs[0]] + "__shape", np.array(shape, dtype=np.int64))
         self.emit("Reshape", [xv, sn], outs[0], NHWC)
-
-    def op_SUB(self, op, ins, outs):
-        o = _options(op, tflite.SubOptions)
-        self._elementwise("Sub", ins, outs, o.FusedActivationFunction() if o else _ACT_NONE)
-
-    def op_DIV(self, op, ins, outs):
-        o = _options(op, tflite.DivOptions)
-        self._elementwise("Div", ins, outs, o.FusedActivationFunction() if o else _ACT_NONE)
 
     def op_SQUARED_DIFFERENCE(self, op, ins, outs):
         # (a - b)², as TFLite computes it: the difference, then its square.
