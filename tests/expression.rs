@@ -186,17 +186,7 @@ fn each_shape_of_the_rig_reads_as_itself() {
     let topology = ShapeRec::new(ShapeRecOptions::default()).unwrap().topology().clone();
     let (base, irises, frame) = canonical_face("biden.jpg");
     let rig = ExpressionRig::new(&topology, &base).unwrap();
-    let read = |face: &[glam::Vec3]| {
-        let points: Vec<[f32; 2]> = face
-            .iter()
-            .chain(&irises)
-            .map(|&c| {
-                let p = frame.to_photo(c);
-                [p.x, p.y]
-            })
-            .collect();
-        net.measure(&points).unwrap()
-    };
+    let read = |face: &[glam::Vec3]| net.measure_canonical(&frame, face, &irises).unwrap();
     let neutral = read(&rig.apply(&[]));
     assert_eq!(rig.apply(&[]), base, "no weights, no change");
 

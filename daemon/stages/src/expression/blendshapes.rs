@@ -7,8 +7,10 @@
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
+use glam::Vec3;
+
 use crate::onnx::{OnnxError, OnnxModel, TensorSpec};
-use crate::shape_rec::{Landmarks, NUM_IRIS_POINTS};
+use crate::shape_rec::{FaceFrame, Landmarks, NUM_IRIS_POINTS};
 
 /// The bundled model, relative to the repository.
 pub const BLENDSHAPES_FILE: &str = "models/face_blendshapes.onnx";
@@ -163,6 +165,25 @@ impl BlendshapeNet {
         let mut model = self.model.lock().unwrap_or_else(|e| e.into_inner());
         let out = model.run(&[&input])?.remove(0);
         Ok(Blendshapes(std::array::from_fn(|k| out[k])))
+    }
+
+    /// [`BlendshapeNet::measure`] of a face in the canonical frame (`base:
+    /// #468×3` and `irises: #10×3`, mm), seen in the photo through `frame`.
+    pub fn measure_canonical(
+        &self,
+        frame: &FaceFrame,
+        base: &[Vec3],
+        irises: &[Vec3],
+    ) -> Result<Blendshapes, BlendshapeError> {
+        let points: Vec<[f32; 2]> = base
+            .iter()
+            .chain(irises)
+            .map(|&c| {
+                let p = frame.to_photo(c);
+                [p.x, p.y]
+            })
+            .collect();
+        self.measure(&points)
     }
 
     /// [`BlendshapeNet::measure`] of a fit's landmarks; refused for

@@ -59,18 +59,7 @@ pub fn neutral_face(
     frame: &FaceFrame,
     net: &BlendshapeNet,
 ) -> Result<NeutralFace, BlendshapeError> {
-    let read = |weights: &[(RigShape, f32)]| {
-        let points: Vec<[f32; 2]> = rig
-            .apply(weights)
-            .iter()
-            .chain(irises)
-            .map(|&c| {
-                let p = frame.to_photo(c);
-                [p.x, p.y]
-            })
-            .collect();
-        net.measure(&points)
-    };
+    let read = |weights: &[(RigShape, f32)]| net.measure_canonical(frame, &rig.apply(weights), irises);
     let photo = read(&[])?;
     let mut weights: Vec<(RigShape, f32)> = Vec::new();
     let mut now = photo;
