@@ -29,7 +29,7 @@ function dispatch(action: Action): void {
   for (const effect of effects) link.perform(effect);
 }
 
-listen(d, () => state.photo?.size ?? null, dispatch, file);
+listen(d, () => (state.photo ? state.camera : null), dispatch, file);
 new ResizeObserver(() => dispatch({ kind: "resize", box: box(), dpr: window.devicePixelRatio || 1 })).observe(stage);
 render(state, d);
 drawn = true;

@@ -13,12 +13,9 @@ import {
   View,
   type ViewCurves,
 } from "./gen/caricshop/v1/caricshop_pb";
+import { type Camera, fitFace, fitPhoto, panBy, type Point, recentre, type Size, zoomAt } from "./camera";
 
-/** Width and height, in whatever unit the field names. */
-export interface Size {
-  width: number;
-  height: number;
-}
+export type { Point, Size } from "./camera";
 
 /** One pen sample in the current view's pixels (photo pixels). */
 export interface Sample {
@@ -39,12 +36,6 @@ export interface Photo {
 export interface Saved {
   sessionId: string;
   token: string;
-}
-
-/** A point in photo pixels. */
-export interface Point {
-  x: number;
-  y: number;
 }
 
 /** An ear edit (§6.2): the ear's outline traced on the photo, and as
@@ -93,9 +84,12 @@ export interface Synthesis {
 }
 
 export interface State {
-  /** The room the canvas may fill (CSS px) and the screen's pixel ratio. */
+  /** The canvas's size (CSS px) and the screen's pixel ratio. */
   box: Size;
   dpr: number;
+  /** What part of the photo the canvas shows: the whole photo until a face
+   * is open, then that face. */
+  camera: Camera;
   photo: Photo | null;
   faceIndex: number;
   /** Asked for at Open: the canvas's size in device pixels, capped. */
@@ -143,7 +137,14 @@ export type Action =
   | { kind: "streamEnded"; error: string | null }
   | { kind: "sendFailed"; error: string }
   | { kind: "preview"; image: ImageBitmap; eventIndex: number }
-  | { kind: "penDown"; sample: Sample }
+  /** `eraser`: the pen's eraser end, which erases whatever the tool. */
+  | { kind: "penDown"; sample: Sample; eraser?: boolean }
+  /** A touch that did not move: on another face's box, it opens that face. */
+  | { kind: "tap"; at: Point }
+  /** Zoom by `factor` about `at`, pan by (dx, dy): canvas CSS px. */
+  | { kind: "zoom"; factor: number; at: Point }
+  | { kind: "pan"; dx: number; dy: number }
+  | { kind: "fit"; to: "face" | "photo" }
   | { kind: "penMove"; samples: Sample[] }
   | { kind: "penUp"; samples: Sample[]; at: number }
   | { kind: "frame" }
@@ -179,13 +180,17 @@ export type Effect =
   | { kind: "frame" }
   | { kind: "synthesize"; sessionId: string; token: string };
 
-/** The longest side a preview is asked for at, device px. */
+/** The longest side a preview is asked for at, px. */
 export const PREVIEW_CAP = 2048;
+/** The most pixels a preview is asked for with: enough for the face zoomed
+ * to fill the canvas, and one JPEG encode per edit the daemon can afford. */
+export const PREVIEW_PIXELS = 1_000_000;
 
 export function initial(box: Size, dpr: number): State {
   return {
     box,
     dpr,
+    camera: { scale: 1, x: 0, y: 0 },
     photo: null,
     faceIndex: 0,
     previewSize: { width: 0, height: 0 },
@@ -215,38 +220,26 @@ export function initial(box: Size, dpr: number): State {
   };
 }
 
-/** The canvas's CSS size: the photo scaled to fit `box`, aspect kept. */
-export function fit(photo: Size, box: Size): Size {
-  const scale = Math.min(box.width / photo.width, box.height / photo.height);
-  const s = Number.isFinite(scale) && scale > 0 ? scale : 1;
-  return { width: Math.max(1, Math.round(photo.width * s)), height: Math.max(1, Math.round(photo.height * s)) };
-}
-
-/** The preview size to ask for: the canvas in device pixels, no larger
- * than the photo nor PREVIEW_CAP, aspect kept. */
-export function previewSize(photo: Size, box: Size, dpr: number): Size {
-  const css = fit(photo, box);
-  const want = Math.min(css.width * dpr, photo.width, (PREVIEW_CAP * photo.width) / Math.max(photo.width, photo.height));
-  const k = want / photo.width;
+/** The preview size to ask for: the photo, no larger than PREVIEW_PIXELS
+ * nor PREVIEW_CAP on its longer side, aspect kept. It is asked for at Open,
+ * before the face (and so the zoom) is known; the page scales it. */
+export function previewSize(photo: Size): Size {
+  const k = Math.min(1, PREVIEW_CAP / Math.max(photo.width, photo.height), Math.sqrt(PREVIEW_PIXELS / (photo.width * photo.height)));
   return { width: Math.max(1, Math.round(photo.width * k)), height: Math.max(1, Math.round(photo.height * k)) };
-}
-
-/** A point on the canvas (client px) in photo pixels: the canvas shows the
- * whole photo frame, whichever view it draws. */
-export function toPhoto(clientX: number, clientY: number, rect: DOMRectReadOnly, photo: Size): { x: number; y: number } {
-  return { x: ((clientX - rect.left) / rect.width) * photo.width, y: ((clientY - rect.top) / rect.height) * photo.height };
 }
 
 const none: Effect[] = [];
 
 export function reduce(state: State, action: Action): [State, Effect[]] {
   switch (action.kind) {
-    case "resize":
-      return [{ ...state, box: action.box, dpr: action.dpr }, none];
+    case "resize": {
+      const camera = state.photo ? recentre(state.camera, state.box, action.box, state.photo.size) : state.camera;
+      return [{ ...state, box: action.box, dpr: action.dpr, camera }, none];
+    }
     case "pickPhoto":
       return [{ ...state, message: "loading the photo…", error: null }, [{ kind: "loadPhoto", file: action.file }]];
     case "photo":
-      return open({ ...state, photo: action.photo }, 0, action.saved);
+      return open({ ...state, photo: action.photo, camera: fitPhoto(action.photo.size, state.box) }, 0, action.saved);
     case "photoFailed":
       return [{ ...state, error: action.error }, none];
     case "face":
@@ -270,7 +263,7 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
       // curve of this face is there to draw on.
       const other = state.view === View.FRONT ? faceAt(state, action.sample) : null;
       if (other !== null) return open(state, other);
-      const tool = state.tool;
+      const tool = action.eraser ? Tool.ERASE : state.tool;
       if (tool === "ear") {
         // The ear is traced on the photo, which only the front view shows.
         if (state.view !== View.FRONT) return [state, none];
@@ -299,6 +292,14 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
       const pending = withPending(state, "stroke", action.at);
       return emit({ ...state, stroke: null, pending }, { case: "strokeEnd", value: { samples: [...stroke.unsent, ...action.samples] } });
     }
+    case "tap": {
+      const other = state.connection === "open" && state.view === View.FRONT ? faceAt(state, action.at) : null;
+      return other !== null ? open(state, other) : [state, none];
+    }
+    case "zoom":
+    case "pan":
+    case "fit":
+      return navigate(state, action);
     case "tool":
       return [{ ...state, tool: action.tool }, none];
     case "mouth":
@@ -332,8 +333,19 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
   }
 }
 
-/** A new session on the state's photo, face `faceIndex`: the old one ends
- * with its Attach stream. */
+/** The camera moved by a gesture or a fit button; not while a stroke is
+ * drawn (a palm on the screen must not move the photo under the pen). */
+function navigate(state: State, action: Extract<Action, { kind: "zoom" | "pan" | "fit" }>): [State, Effect[]] {
+  const photo = state.photo;
+  if (!photo || state.stroke) return [state, none];
+  const face = state.faces[state.faceIndex];
+  let camera: Camera;
+  if (action.kind === "zoom") camera = zoomAt(state.camera, action.factor, action.at, photo.size, state.box);
+  else if (action.kind === "pan") camera = panBy(state.camera, action.dx, action.dy, photo.size, state.box);
+  else camera = action.to === "face" && face ? fitFace(face, state.box) : fitPhoto(photo.size, state.box);
+  return [{ ...state, camera }, none];
+}
+
 /** The face whose box holds `p` (photo pixels), if it is not the face being
  * drawn on and `p` is not in that face's box too. */
 export function faceAt(state: State, p: { x: number; y: number }): number | null {
@@ -349,7 +361,7 @@ export function faceAt(state: State, p: { x: number; y: number }): number | null
 function open(state: State, faceIndex: number, saved: Saved | null = null): [State, Effect[]] {
   const photo = state.photo;
   if (!photo) return [state, none];
-  const size = previewSize(photo.size, state.box, state.dpr);
+  const size = previewSize(photo.size);
   const event = saved
     ? create(ClientEventSchema, { event: { case: "resume", value: { sessionId: saved.sessionId, token: saved.token, previewSize: size } } })
     : create(ClientEventSchema, {
@@ -357,6 +369,7 @@ function open(state: State, faceIndex: number, saved: Saved | null = null): [Sta
       });
   const next: State = {
     ...initial(state.box, state.dpr),
+    camera: state.camera,
     photo,
     faceIndex,
     faces: state.faces,
@@ -420,8 +433,11 @@ function answer(state: State, event: ServerEvent, at: number): [State, Effect[]]
       const faceIndex = o.faceIndex;
       const taken = state.resuming ? ` (taken up: ${o.edits} edits)` : "";
       const message = `session ${o.sessionId.slice(0, 8)}…${taken} on face ${faceIndex + 1} of ${o.faces.length}: draw on the curves`;
+      const face = o.faces[faceIndex];
       const next: State = {
         ...state,
+        // The chosen face fills the canvas.
+        camera: face && face.width > 0 && face.height > 0 ? fitFace(face, state.box) : state.camera,
         faceIndex,
         resuming: false,
         connection: "open",

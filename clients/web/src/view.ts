@@ -3,7 +3,7 @@
 // the synthesis panel, and the state as JSON for tests and the curious.
 
 import { Tool, View, type ViewCurves } from "./gen/caricshop/v1/caricshop_pb";
-import { type Point, fit, type State } from "./state";
+import { type Point, type State } from "./state";
 
 /** The page's elements render writes to (index.html). */
 export interface Dom {
@@ -15,6 +15,8 @@ export interface Dom {
   mouth: HTMLSelectElement;
   front: HTMLButtonElement;
   side: HTMLButtonElement;
+  fitFace: HTMLButtonElement;
+  fitPhoto: HTMLButtonElement;
   undo: HTMLButtonElement;
   redo: HTMLButtonElement;
   faces: HTMLSelectElement;
@@ -41,6 +43,8 @@ export function dom(): Dom {
     mouth: get("mouth"),
     front: get("view-front"),
     side: get("view-side"),
+    fitFace: get("fit-face"),
+    fitPhoto: get("fit-photo"),
     undo: get("undo"),
     redo: get("redo"),
     faces: get("faces"),
@@ -54,6 +58,8 @@ export function dom(): Dom {
 }
 
 const SIDE_PAPER = "#f3efe6";
+/** The canvas beyond the photo's edge. */
+const OUTSIDE = "#111";
 const CURVE = "#19e3ff";
 const INK = { [Tool.DRAW]: "rgba(60, 255, 120, 0.9)", [Tool.ERASE]: "rgba(255, 60, 60, 0.55)", ear: "rgba(255, 200, 60, 0.9)" } as Record<State["tool"], string>;
 /** The ear's outlines over the photo, faint: traced, and as redrawn. */
@@ -75,6 +81,8 @@ export function render(state: State, d: Dom): void {
   press(d.front, state.view === View.FRONT);
   press(d.side, state.view === View.SIDE);
   for (const b of [d.front, d.side, d.undo, d.redo]) b.disabled = !idle;
+  d.fitFace.disabled = !state.faces[state.faceIndex] || state.stroke !== null;
+  d.fitPhoto.disabled = !state.photo || state.stroke !== null;
   d.clearEar.disabled = !idle || (state.ear === null && state.earTraced === null);
   renderMouth(state, d.mouth, idle);
   d.create.disabled = !open || (state.synthesis?.running ?? false);
@@ -88,28 +96,32 @@ export function render(state: State, d: Dom): void {
 function drawCanvas(state: State, canvas: HTMLCanvasElement): void {
   const photo = state.photo;
   if (!photo) return;
-  const css = fit(photo.size, state.box);
-  const w = Math.round(css.width * state.dpr);
-  const h = Math.round(css.height * state.dpr);
+  const w = Math.max(1, Math.round(state.box.width * state.dpr));
+  const h = Math.max(1, Math.round(state.box.height * state.dpr));
   if (canvas.width !== w || canvas.height !== h) {
     canvas.width = w;
     canvas.height = h;
-    canvas.style.width = `${css.width}px`;
-    canvas.style.height = `${css.height}px`;
+    canvas.style.width = `${state.box.width}px`;
+    canvas.style.height = `${state.box.height}px`;
   }
   const ctx = canvas.getContext("2d");
   if (!ctx) return;
   ctx.setTransform(1, 0, 0, 1, 0, 0);
+  ctx.fillStyle = OUTSIDE;
+  ctx.fillRect(0, 0, w, h);
+  // From here on, photo pixels: device px = (photo px − camera origin) · scale · dpr.
+  const cam = state.camera;
+  const scale = cam.scale * state.dpr;
+  ctx.setTransform(scale, 0, 0, scale, -cam.x * scale, -cam.y * scale);
   if (state.view === View.FRONT) {
-    ctx.drawImage(state.preview?.image ?? photo.image, 0, 0, w, h);
+    // The preview is smaller than the photo: drawn over the photo's frame.
+    ctx.imageSmoothingQuality = "high";
+    ctx.drawImage(state.preview?.image ?? photo.image, 0, 0, photo.size.width, photo.size.height);
   } else {
     // There is no side preview: the profile's curves on paper.
     ctx.fillStyle = SIDE_PAPER;
-    ctx.fillRect(0, 0, w, h);
+    ctx.fillRect(0, 0, photo.size.width, photo.size.height);
   }
-  // From here on, photo pixels; line widths in device px over the scale.
-  const scale = w / photo.size.width;
-  ctx.setTransform(scale, 0, 0, scale, 0, 0);
   ctx.lineJoin = "round";
   ctx.lineCap = "round";
   const curves = state.view === View.FRONT ? state.front : state.side;
@@ -243,9 +255,13 @@ function exposed(state: State) {
     connection: state.connection,
     sessionId: state.sessionId,
     photo: state.photo?.size ?? null,
+    box: state.box,
+    dpr: state.dpr,
+    camera: state.camera,
     previewSize: state.previewSize,
     faces: state.faces.length,
     faceIndex: state.faceIndex,
+    faceBox: state.faces[state.faceIndex] ? { x: state.faces[state.faceIndex].x, y: state.faces[state.faceIndex].y, width: state.faces[state.faceIndex].width, height: state.faces[state.faceIndex].height } : null,
     view: View[state.view],
     tool: state.tool === "ear" ? "EAR" : Tool[state.tool],
     drawing: state.stroke !== null,

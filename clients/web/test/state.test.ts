@@ -6,7 +6,8 @@ import assert from "node:assert/strict";
 import { test } from "node:test";
 import { create } from "@bufbuild/protobuf";
 import { ServerEventSchema, Tool, View, type ClientEvent } from "../src/gen/caricshop/v1/caricshop_pb";
-import { type Action, type Effect, type State, decimate, faceAt, fit, initial, previewSize, reduce } from "../src/state";
+import { FACE_FILL, MAX_SCALE, toCanvas, toPhoto } from "../src/camera";
+import { type Action, type Effect, type State, decimate, faceAt, initial, previewSize, reduce } from "../src/state";
 
 const box = { width: 700, height: 800 };
 const photo = { bytes: new Uint8Array([1, 2, 3]), image: {} as ImageBitmap, size: { width: 910, height: 1137 } };
@@ -36,7 +37,7 @@ function opened(): State {
   assert.ok(attach && attach.kind === "attach");
   const open = attach.event.event;
   assert.equal(open.case, "open");
-  assert.deepEqual(open.value.previewSize && { w: open.value.previewSize.width, h: open.value.previewSize.height }, { w: 910, h: 1137 });
+  assert.deepEqual(open.value.previewSize && { w: open.value.previewSize.width, h: open.value.previewSize.height }, { w: 895, h: 1118 });
   return state;
 }
 
@@ -103,11 +104,83 @@ test("nothing is sent before Opened, nor view switches inside a stroke", () => {
   assert.deepEqual(cases(sent(effects)), ["strokeBegin"]);
 });
 
-test("the preview is the canvas in device pixels, capped by the photo and 2048", () => {
-  assert.deepEqual(fit({ width: 910, height: 1137 }, { width: 700, height: 800 }), { width: 640, height: 800 });
-  assert.deepEqual(previewSize({ width: 910, height: 1137 }, { width: 700, height: 800 }, 1), { width: 640, height: 800 });
-  assert.deepEqual(previewSize({ width: 910, height: 1137 }, { width: 700, height: 800 }, 2), { width: 910, height: 1137 });
-  assert.deepEqual(previewSize({ width: 8000, height: 4000 }, { width: 3000, height: 3000 }, 2), { width: 2048, height: 1024 });
+test("the preview is the photo, capped at a megapixel and 2048 px", () => {
+  assert.deepEqual(previewSize({ width: 910, height: 1137 }), { width: 895, height: 1118 });
+  assert.deepEqual(previewSize({ width: 640, height: 480 }), { width: 640, height: 480 });
+  assert.deepEqual(previewSize({ width: 8000, height: 4000 }), { width: 1414, height: 707 });
+  assert.deepEqual(previewSize({ width: 4000, height: 200 }), { width: 2048, height: 102 });
+});
+
+const near = (a: number, b: number, what: string) => assert.ok(Math.abs(a - b) < 1e-6, `${what}: ${a} vs ${b}`);
+/** Opened on face `index` of these two boxes (photo pixels). */
+function groupOpened(index = 0): State {
+  const faces = [
+    { x: 100, y: 100, width: 300, height: 300, score: 1 },
+    { x: 600, y: 150, width: 120, height: 120, score: 1 },
+  ];
+  const [state] = run(initial(box, 2), [
+    { kind: "photo", photo, saved: null },
+    { kind: "server", at: 0, event: create(ServerEventSchema, { event: { case: "opened", value: { sessionId: "ab", token: "cd", front: curves(View.FRONT, 100), faces, faceIndex: index } } }) },
+  ]);
+  return state;
+}
+
+test("the photo opens whole, then zoomed to the chosen face: its box centred, filling most of the canvas", () => {
+  const [loading] = run(initial(box, 2), [{ kind: "photo", photo, saved: null }]);
+  // 910×1137 in 700×800: height-bound, centred across.
+  near(loading.camera.scale, 800 / 1137, "the whole photo fits");
+  near(toCanvas(loading.camera, { x: 455, y: 0 }).x, 350, "centred");
+  for (const [index, face] of [[0, { x: 100, y: 100, width: 300, height: 300 }], [1, { x: 600, y: 150, width: 120, height: 120 }]] as const) {
+    const state = groupOpened(index);
+    const centre = toCanvas(state.camera, { x: face.x + face.width / 2, y: face.y + face.height / 2 });
+    near(centre.x, box.width / 2, `face ${index} centred across`);
+    near(centre.y, box.height / 2, `face ${index} centred down`);
+    near((face.width * state.camera.scale) / box.width, FACE_FILL, `face ${index}'s box fills ${FACE_FILL} of the canvas`);
+  }
+});
+
+test("zoom keeps the photo point under the pointer; pan follows the hand; fit goes back", () => {
+  const start = groupOpened();
+  const at = { x: 123, y: 456 };
+  const under = toPhoto(start.camera, at);
+  const [zoomed] = run(start, [{ kind: "zoom", factor: 2, at }]);
+  near(zoomed.camera.scale, 2 * start.camera.scale, "twice the scale");
+  near(toPhoto(zoomed.camera, at).x, under.x, "same point under the pointer (x)");
+  near(toPhoto(zoomed.camera, at).y, under.y, "same point under the pointer (y)");
+  const [panned] = run(zoomed, [{ kind: "pan", dx: 30, dy: -20 }]);
+  const moved = toCanvas(panned.camera, under);
+  near(moved.x, at.x + 30, "the photo moved with the hand (x)");
+  near(moved.y, at.y - 20, "the photo moved with the hand (y)");
+  const [deep] = run(start, Array.from({ length: 40 }, () => ({ kind: "zoom", factor: 2, at }) as Action));
+  near(deep.camera.scale, MAX_SCALE, "zoom stops at its deepest");
+  const [whole] = run(panned, [{ kind: "fit", to: "photo" }]);
+  near(whole.camera.scale, 800 / 1137, "fit photo");
+  const [face] = run(whole, [{ kind: "fit", to: "face" }]);
+  assert.deepEqual(face.camera, start.camera, "fit face");
+});
+
+test("the photo cannot be panned off the canvas, nor moved while a stroke is drawn", () => {
+  const start = groupOpened();
+  const [far] = run(start, [{ kind: "pan", dx: 1e6, dy: -1e6 }]);
+  // A quarter of the canvas still shows the photo each way.
+  const topLeft = toCanvas(far.camera, { x: 0, y: 0 });
+  const bottomRight = toCanvas(far.camera, { x: 910, y: 1137 });
+  near(box.width - topLeft.x, box.width / 4, "the photo's left edge three quarters across");
+  near(bottomRight.y, box.height / 4, "its bottom edge a quarter down");
+  const [drawing] = run(start, [{ kind: "penDown", sample: s(200, 200) }, { kind: "zoom", factor: 3, at: { x: 10, y: 10 } }, { kind: "pan", dx: 50, dy: 50 }]);
+  assert.deepEqual(drawing.camera, start.camera, "a palm's touch moves nothing under the pen");
+});
+
+test("the pen's eraser end erases whatever the tool; a tap on another face opens it, on its own does nothing", () => {
+  const [, erase] = run(groupOpened(), [{ kind: "penDown", sample: s(200, 200), eraser: true }]);
+  const begin = sent(erase)[0].event.event;
+  assert.ok(begin.case === "strokeBegin" && begin.value.tool === Tool.ERASE);
+  const [, own] = run(groupOpened(), [{ kind: "tap", at: { x: 200, y: 200 } }]);
+  assert.deepEqual(own, []);
+  const [next, effects] = run(groupOpened(), [{ kind: "tap", at: { x: 650, y: 200 } }]);
+  const attach = effects.find((e) => e.kind === "attach");
+  assert.ok(attach && attach.kind === "attach" && attach.event.event.case === "open" && attach.event.event.value.faceIndex === 1);
+  assert.equal(next.faceIndex, 1);
 });
 
 const updated = (index: number) => ({ kind: "server", at: 0, event: create(ServerEventSchema, { event: { case: "updated", value: { eventIndex: BigInt(index), front: curves(View.FRONT, 100) } } }) }) as Action;

@@ -86,10 +86,17 @@ try {
     return state();
   };
   const canvas = page.locator("#canvas");
-  /** Photo pixels to page pixels, through the canvas's box. */
+  /** Photo pixels to page pixels, through the canvas's box and the page's
+   * camera (what part of the photo the canvas shows); every point must be on
+   * the canvas. */
   const toPage = async (s) => {
     const box = await canvas.boundingBox();
-    return ([x, y]) => [box.x + (x / s.photo.width) * box.width, box.y + (y / s.photo.height) * box.height];
+    const { scale, x: x0, y: y0 } = s.camera;
+    return ([x, y]) => {
+      const p = [box.x + (x - x0) * scale, box.y + (y - y0) * scale];
+      assert.ok(p[0] >= box.x && p[0] < box.x + box.width && p[1] >= box.y && p[1] < box.y + box.height, `photo point ${[x, y]} is on the canvas`);
+      return p;
+    };
   };
   /** One stroke by real pointer events: down, a move per point, up. */
   const stroke = async (tool, pts) => {
@@ -104,11 +111,12 @@ try {
   /** The canvas's colour at a photo pixel. */
   const pixel = (s, [x, y]) =>
     page.evaluate(
-      ({ x, y, w, h }) => {
+      ({ x, y, cam, dpr }) => {
         const c = document.getElementById("canvas");
-        return Array.from(c.getContext("2d").getImageData(Math.floor((x / w) * c.width), Math.floor((y / h) * c.height), 1, 1).data);
+        const at = (v, origin) => Math.floor((v - origin) * cam.scale * dpr);
+        return Array.from(c.getContext("2d").getImageData(at(x, cam.x), at(y, cam.y), 1, 1).data);
       },
-      { x, y, w: s.photo.width, h: s.photo.height },
+      { x, y, cam: s.camera, dpr: s.dpr },
     );
   const isCurveColour = ([r, g, b]) => r < 90 && g > 170 && b > 200;
   /** Waits for the picture other than `before` (a src) to load; its src and
@@ -147,18 +155,55 @@ try {
   const nose0 = points(s.curves.front.nose);
   assert.ok(nose0.length >= 16, `nose has ${nose0.length} points`);
   assert.ok(s.curves.side.profile, "side curves came with Opened");
+  // Opened zoomed to the face: its box centred, filling most of the canvas.
+  const face = s.faceBox;
+  const fill = Math.max((face.width * s.camera.scale) / s.box.width, (face.height * s.camera.scale) / s.box.height);
+  assert.ok(fill > 0.6 && fill < 0.8, `the face's box fills ${fill.toFixed(2)} of the canvas`);
+  const faceCentre = [(face.x + face.width / 2 - s.camera.x) * s.camera.scale, (face.y + face.height / 2 - s.camera.y) * s.camera.scale];
+  assert.ok(Math.abs(faceCentre[0] - s.box.width / 2) < 2 && Math.abs(faceCentre[1] - s.box.height / 2) < 2, `the face centred: ${faceCentre}`);
   await page.waitForTimeout(100); // one frame for the canvas
   const onCurve = await Promise.all(nose0.slice(0, 8).map((p) => pixel(s, p)));
   assert.ok(onCurve.filter(isCurveColour).length >= 6, `nose points drawn in the curve colour: ${JSON.stringify(onCurve)}`);
   await page.screenshot({ path: join(shots, "1-opened.png") });
 
-  // A stroke on no curve is refused, named, and the session goes on.
+  // The wheel zooms about the pointer: the photo point under it stays.
+  const zoomedAt = await toPage(s);
+  const [wx, wy] = zoomedAt(nose0[0]);
+  await page.mouse.move(wx, wy);
+  await page.mouse.wheel(0, -300);
+  s = await until(`s.camera.scale > ${s.camera.scale * 1.5}`, "the wheel's zoom");
+  const under = await toPage(s);
+  const [ux, uy] = under(nose0[0]);
+  assert.ok(Math.hypot(ux - wx, uy - wy) < 2, `the nose point stayed under the pointer: ${[wx, wy]} → ${[ux, uy]}`);
+  // Touch pans and pinches (Chromium's own touch points), and draws nothing.
+  const cdp = await page.context().newCDPSession(page);
+  const touch = (type, pts) => cdp.send("Input.dispatchTouchEvent", { type, touchPoints: pts.map(([x, y], id) => ({ x, y, id })) });
+  const beforeTouch = { camera: s.camera, next: s.nextIndex };
+  await touch("touchStart", [[wx, wy]]);
+  for (let k = 1; k <= 5; k++) await touch("touchMove", [[wx + 8 * k, wy + 4 * k]]);
+  await touch("touchEnd", []);
+  s = await until(`s.camera.x < ${beforeTouch.camera.x - 1}`, "the touch's pan");
+  const panned = (await toPage(s))(nose0[0]);
+  assert.ok(Math.hypot(panned[0] - (wx + 40), panned[1] - (wy + 20)) < 2, `the photo followed the finger: ${panned}`);
+  const canvasBox = await canvas.boundingBox();
+  const [px, py] = [canvasBox.x + s.box.width / 2, canvasBox.y + s.box.height / 2];
+  await touch("touchStart", [[px - 50, py], [px + 50, py]]);
+  for (let k = 1; k <= 5; k++) await touch("touchMove", [[px - 50 - 10 * k, py], [px + 50 + 10 * k, py]]);
+  await touch("touchEnd", []);
+  s = await until(`s.camera.scale > ${s.camera.scale * 1.8}`, "the pinch's zoom");
+  assert.equal(s.nextIndex, beforeTouch.next, "touch sent no stroke");
+  // "fit photo" shows it whole; a stroke on no curve there is refused,
+  // named, and the session goes on; "fit face" goes back.
+  await page.click("#fit-photo");
+  s = await until(`Math.abs(s.camera.scale - Math.min(s.box.width / s.photo.width, s.box.height / s.photo.height)) < 1e-6`, "the whole photo");
   await stroke("draw", [[20, 20], [40, 22], [60, 25], [80, 30]]);
   s = await until("s.lastAnswer === 'refused'", "a refusal");
   assert.equal(s.refusal.code, "BAD_STROKE");
   assert.equal(s.refusal.eventIndex, s.nextIndex - 1, "the refusal names the stroke's StrokeEnd");
   assert.match(await page.textContent("#status"), /refused event \d+ \(BAD_STROKE\)/);
   assert.deepEqual(points(s.curves.front.nose), nose0, "a refused stroke changes nothing");
+  await page.click("#fit-face");
+  s = await until(`s.camera.scale > ${s.camera.scale * 1.5}`, "the face again");
 
   // Erase the whole nose 1.5 px inside it, then redraw it 25 % wider and 30 % taller.
   const n = nose0.length;
@@ -190,7 +235,7 @@ try {
   await page.click("#view-side");
   s = await until("s.view === 'SIDE' && s.unanswered === 0 && s.lastAnswer === 'updated'", "the side view");
   await page.waitForTimeout(100);
-  const paper = await pixel(s, [2, 2]);
+  const paper = await pixel(s, [face.x + 2, face.y + 2]);
   assert.deepEqual(paper.slice(0, 3), [0xf3, 0xef, 0xe6], "the side view draws on paper, not the photo");
   await page.screenshot({ path: join(shots, "3-side.png") });
   await page.click("#view-front");
