@@ -48,5 +48,5 @@ if [ "$ready" != yes ]; then
   exit 1
 fi
 
-CARICD_URL="http://127.0.0.1:$port" PHOTO=tests/fixtures/obama.jpg SHOTS="$target/web-test" CHROMIUM="$chromium" JOURNAL="$journal" GRACE_S="$grace" \
+CARICD_URL="http://127.0.0.1:$port" PHOTO=tests/fixtures/obama.jpg GROUP_PHOTO=tests/fixtures/group.jpg SHOTS="$target/web-test" CHROMIUM="$chromium" JOURNAL="$journal" GRACE_S="$grace" \
   node "$web/test/tablet.mjs" || { echo "caricd's log: $log" >&2; exit 1; }

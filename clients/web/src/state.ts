@@ -90,6 +90,12 @@ export interface State {
   /** What part of the photo the canvas shows: the whole photo until a face
    * is open, then that face. */
   camera: Camera;
+  /** What the camera was last fitted to, kept through a resize until the
+   * user zooms or pans. */
+  fitted: "photo" | "face" | null;
+  /** A group photo is shown whole, every face's box drawn, until one is
+   * chosen (tapped, drawn on, or from the menu); then it is zoomed to. */
+  choosing: boolean;
   photo: Photo | null;
   faceIndex: number;
   /** Asked for at Open: the canvas's size in device pixels, capped. */
@@ -191,6 +197,8 @@ export function initial(box: Size, dpr: number): State {
     box,
     dpr,
     camera: { scale: 1, x: 0, y: 0 },
+    fitted: null,
+    choosing: false,
     photo: null,
     faceIndex: 0,
     previewSize: { width: 0, height: 0 },
@@ -233,17 +241,20 @@ const none: Effect[] = [];
 export function reduce(state: State, action: Action): [State, Effect[]] {
   switch (action.kind) {
     case "resize": {
+      const resized = { ...state, box: action.box, dpr: action.dpr };
+      if (state.fitted) return [framed(resized, state.fitted), none];
       const camera = state.photo ? recentre(state.camera, state.box, action.box, state.photo.size) : state.camera;
-      return [{ ...state, box: action.box, dpr: action.dpr, camera }, none];
+      return [{ ...resized, camera }, none];
     }
     case "pickPhoto":
       return [{ ...state, message: "loading the photo…", error: null }, [{ kind: "loadPhoto", file: action.file }]];
     case "photo":
-      return open({ ...state, photo: action.photo, camera: fitPhoto(action.photo.size, state.box) }, 0, action.saved);
+      return open(framed({ ...state, photo: action.photo }, "photo"), 0, action.saved, true);
     case "photoFailed":
       return [{ ...state, error: action.error }, none];
     case "face":
       return state.photo && action.index !== state.faceIndex && action.index < state.faces.length ? open(state, action.index) : [state, none];
+
     case "server":
       return answer(state, action.event, action.at);
     case "streamEnded":
@@ -263,6 +274,7 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
       // curve of this face is there to draw on.
       const other = state.view === View.FRONT ? faceAt(state, action.sample) : null;
       if (other !== null) return open(state, other);
+      if (state.choosing && inBox(state.faces[state.faceIndex], action.sample)) return chosen(state);
       const tool = action.eraser ? Tool.ERASE : state.tool;
       if (tool === "ear") {
         // The ear is traced on the photo, which only the front view shows.
@@ -293,8 +305,10 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
       return emit({ ...state, stroke: null, pending }, { case: "strokeEnd", value: { samples: [...stroke.unsent, ...action.samples] } });
     }
     case "tap": {
-      const other = state.connection === "open" && state.view === View.FRONT ? faceAt(state, action.at) : null;
-      return other !== null ? open(state, other) : [state, none];
+      if (state.connection !== "open" || state.view !== View.FRONT) return [state, none];
+      const other = faceAt(state, action.at);
+      if (other !== null) return open(state, other);
+      return state.choosing && inBox(state.faces[state.faceIndex], action.at) ? chosen(state) : [state, none];
     }
     case "zoom":
     case "pan":
@@ -338,27 +352,43 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
 function navigate(state: State, action: Extract<Action, { kind: "zoom" | "pan" | "fit" }>): [State, Effect[]] {
   const photo = state.photo;
   if (!photo || state.stroke) return [state, none];
+  if (action.kind === "fit") return action.to === "face" ? chosen(state) : [framed(state, "photo"), none];
+  const camera =
+    action.kind === "zoom" ? zoomAt(state.camera, action.factor, action.at, photo.size, state.box) : panBy(state.camera, action.dx, action.dy, photo.size, state.box);
+  return [{ ...state, camera, fitted: null }, none];
+}
+
+/** The camera fitted to the whole photo or to the open face (where there is
+ * one with a box), and remembered as fitted. */
+function framed(state: State, to: "photo" | "face"): State {
   const face = state.faces[state.faceIndex];
-  let camera: Camera;
-  if (action.kind === "zoom") camera = zoomAt(state.camera, action.factor, action.at, photo.size, state.box);
-  else if (action.kind === "pan") camera = panBy(state.camera, action.dx, action.dy, photo.size, state.box);
-  else camera = action.to === "face" && face ? fitFace(face, state.box) : fitPhoto(photo.size, state.box);
-  return [{ ...state, camera }, none];
+  if (to === "face" && face && face.width > 0 && face.height > 0) return { ...state, camera: fitFace(face, state.box), fitted: "face" };
+  if (!state.photo) return state;
+  return { ...state, camera: fitPhoto(state.photo.size, state.box), fitted: "photo" };
 }
 
 /** The face whose box holds `p` (photo pixels), if it is not the face being
  * drawn on and `p` is not in that face's box too. */
-export function faceAt(state: State, p: { x: number; y: number }): number | null {
-  const inside = (f: Face) => p.x >= f.x && p.x < f.x + f.width && p.y >= f.y && p.y < f.y + f.height;
+export function faceAt(state: State, p: Point): number | null {
   const current = state.faces[state.faceIndex];
-  if (!current || inside(current)) return null;
-  const k = state.faces.findIndex(inside);
+  if (!current || inBox(current, p)) return null;
+  const k = state.faces.findIndex((f) => inBox(f, p));
   return k >= 0 ? k : null;
 }
 
+function inBox(f: Face | undefined, p: Point): boolean {
+  return f !== undefined && p.x >= f.x && p.x < f.x + f.width && p.y >= f.y && p.y < f.y + f.height;
+}
+
+/** The open face chosen in a group photo: zoomed to. */
+function chosen(state: State): [State, Effect[]] {
+  return [framed({ ...state, choosing: false }, "face"), none];
+}
+
 /** A new session on face `faceIndex` of the photo, or `saved` taken up
- * (a reload); the current one, if any, is ended. */
-function open(state: State, faceIndex: number, saved: Saved | null = null): [State, Effect[]] {
+ * (a reload); the current one, if any, is ended. A face asked for by number
+ * (not the first open of a photo) is chosen: it is zoomed to once open. */
+function open(state: State, faceIndex: number, saved: Saved | null = null, first = false): [State, Effect[]] {
   const photo = state.photo;
   if (!photo) return [state, none];
   const size = previewSize(photo.size);
@@ -370,6 +400,8 @@ function open(state: State, faceIndex: number, saved: Saved | null = null): [Sta
   const next: State = {
     ...initial(state.box, state.dpr),
     camera: state.camera,
+    fitted: state.fitted,
+    choosing: first && saved === null,
     photo,
     faceIndex,
     faces: state.faces,
@@ -432,12 +464,16 @@ function answer(state: State, event: ServerEvent, at: number): [State, Effect[]]
       const o = event.event.value;
       const faceIndex = o.faceIndex;
       const taken = state.resuming ? ` (taken up: ${o.edits} edits)` : "";
-      const message = `session ${o.sessionId.slice(0, 8)}…${taken} on face ${faceIndex + 1} of ${o.faces.length}: draw on the curves`;
-      const face = o.faces[faceIndex];
+      const message =
+        state.choosing && o.faces.length > 1
+          ? `${o.faces.length} faces: tap one, or put the pen on it, to draw on it (face 1 is open)`
+          : `session ${o.sessionId.slice(0, 8)}…${taken} on face ${faceIndex + 1} of ${o.faces.length}: draw on the curves`;
+      // A group photo's first open waits, whole, for a face to be chosen;
+      // otherwise the face fills the canvas.
+      const choosing = state.choosing && o.faces.length > 1;
       const next: State = {
         ...state,
-        // The chosen face fills the canvas.
-        camera: face && face.width > 0 && face.height > 0 ? fitFace(face, state.box) : state.camera,
+        choosing,
         faceIndex,
         resuming: false,
         connection: "open",
@@ -458,7 +494,7 @@ function answer(state: State, event: ServerEvent, at: number): [State, Effect[]]
       };
       const save: Effect = { kind: "save", saved: { sessionId: o.sessionId, token: o.token } };
       // A resumed session already has edits: its preview shows them.
-      return [next, o.previewJpeg.length > 0 ? [save, { kind: "decodePreview", jpeg: o.previewJpeg, eventIndex: 0 }] : [save]];
+      return [choosing ? next : framed(next, "face"), o.previewJpeg.length > 0 ? [save, { kind: "decodePreview", jpeg: o.previewJpeg, eventIndex: 0 }] : [save]];
     }
     case "updated": {
       const u = event.event.value;

@@ -159,8 +159,9 @@ function drawCanvas(state: State, canvas: HTMLCanvasElement): void {
   }
 }
 
-/** In a group photo, every other face's box, numbered as the menu numbers
- * them: the pen put down in one chooses it. */
+/** In a group photo, every other face's box (and the open one's while a
+ * face is being chosen), numbered as the menu numbers them: a tap or the pen
+ * put down in one chooses it. */
 function drawFaceBoxes(ctx: CanvasRenderingContext2D, state: State, scale: number): void {
   if (state.faces.length < 2) return;
   ctx.save();
@@ -170,7 +171,7 @@ function drawFaceBoxes(ctx: CanvasRenderingContext2D, state: State, scale: numbe
   ctx.setLineDash([(6 * state.dpr) / scale, (4 * state.dpr) / scale]);
   ctx.font = `${(14 * state.dpr) / scale}px sans-serif`;
   state.faces.forEach((f, k) => {
-    if (k === state.faceIndex) return;
+    if (k === state.faceIndex && !state.choosing) return;
     ctx.strokeRect(f.x, f.y, f.width, f.height);
     ctx.fillText(`face ${k + 1}`, f.x, f.y - (4 * state.dpr) / scale);
   });
@@ -260,8 +261,9 @@ function exposed(state: State) {
     camera: state.camera,
     previewSize: state.previewSize,
     faces: state.faces.length,
+    faceBoxes: state.faces.map(({ x, y, width, height }) => ({ x, y, width, height })),
     faceIndex: state.faceIndex,
-    faceBox: state.faces[state.faceIndex] ? { x: state.faces[state.faceIndex].x, y: state.faces[state.faceIndex].y, width: state.faces[state.faceIndex].width, height: state.faces[state.faceIndex].height } : null,
+    choosing: state.choosing,
     view: View[state.view],
     tool: state.tool === "ear" ? "EAR" : Tool[state.tool],
     drawing: state.stroke !== null,

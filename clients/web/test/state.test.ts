@@ -112,35 +112,55 @@ test("the preview is the photo, capped at a megapixel and 2048 px", () => {
 });
 
 const near = (a: number, b: number, what: string) => assert.ok(Math.abs(a - b) < 1e-6, `${what}: ${a} vs ${b}`);
-/** Opened on face `index` of these two boxes (photo pixels). */
-function groupOpened(index = 0): State {
-  const faces = [
-    { x: 100, y: 100, width: 300, height: 300, score: 1 },
-    { x: 600, y: 150, width: 120, height: 120, score: 1 },
-  ];
-  const [state] = run(initial(box, 2), [
-    { kind: "photo", photo, saved: null },
-    { kind: "server", at: 0, event: create(ServerEventSchema, { event: { case: "opened", value: { sessionId: "ab", token: "cd", front: curves(View.FRONT, 100), faces, faceIndex: index } } }) },
-  ]);
+const faces = [
+  { x: 100, y: 100, width: 300, height: 300, score: 1 },
+  { x: 600, y: 150, width: 120, height: 120, score: 1 },
+];
+const openedOn = (faceIndex: number) =>
+  ({ kind: "server", at: 0, event: create(ServerEventSchema, { event: { case: "opened", value: { sessionId: "ab", token: "cd", front: curves(View.FRONT, 100), faces, faceIndex } } }) }) as Action;
+/** A photo with these two faces (photo pixels) opened: face 0's session. */
+function groupOpened(): State {
+  return run(initial(box, 2), [{ kind: "photo", photo, saved: null }, openedOn(0)])[0];
+}
+/** The group photo with face `index` chosen by a tap on it. */
+function groupChosen(index: number): State {
+  const f = faces[index];
+  const [state] = run(groupOpened(), [{ kind: "tap", at: { x: f.x + f.width / 2, y: f.y + f.height / 2 } }, ...(index > 0 ? [openedOn(index)] : [])]);
   return state;
 }
 
-test("the photo opens whole, then zoomed to the chosen face: its box centred, filling most of the canvas", () => {
-  const [loading] = run(initial(box, 2), [{ kind: "photo", photo, saved: null }]);
+test("a group photo stays whole until a face is chosen; the chosen face is zoomed to, its box centred, filling most of the canvas", () => {
+  const whole = groupOpened();
   // 910×1137 in 700×800: height-bound, centred across.
-  near(loading.camera.scale, 800 / 1137, "the whole photo fits");
-  near(toCanvas(loading.camera, { x: 455, y: 0 }).x, 350, "centred");
-  for (const [index, face] of [[0, { x: 100, y: 100, width: 300, height: 300 }], [1, { x: 600, y: 150, width: 120, height: 120 }]] as const) {
-    const state = groupOpened(index);
+  near(whole.camera.scale, 800 / 1137, "the whole photo fits");
+  near(toCanvas(whole.camera, { x: 455, y: 0 }).x, 350, "centred");
+  assert.ok(whole.choosing);
+  assert.match(whole.message, /2 faces: tap one/);
+  for (const index of [0, 1]) {
+    const state = groupChosen(index);
+    const face = faces[index];
+    assert.equal(state.faceIndex, index);
+    assert.ok(!state.choosing);
     const centre = toCanvas(state.camera, { x: face.x + face.width / 2, y: face.y + face.height / 2 });
     near(centre.x, box.width / 2, `face ${index} centred across`);
     near(centre.y, box.height / 2, `face ${index} centred down`);
     near((face.width * state.camera.scale) / box.width, FACE_FILL, `face ${index}'s box fills ${FACE_FILL} of the canvas`);
   }
+  // One face: zoomed to at once.
+  const [single] = run(initial(box, 2), [
+    { kind: "photo", photo, saved: null },
+    { kind: "server", at: 0, event: create(ServerEventSchema, { event: { case: "opened", value: { sessionId: "ab", token: "cd", faces: [faces[0]] } } }) },
+  ]);
+  assert.ok(!single.choosing);
+  near((300 * single.camera.scale) / box.width, FACE_FILL, "a lone face fills the canvas");
+  // The pen put down on the open face while choosing chooses it, and draws nothing.
+  const [penned, effects] = run(groupOpened(), [{ kind: "penDown", sample: s(200, 200) }]);
+  assert.deepEqual(sent(effects), []);
+  assert.deepEqual(penned.camera, groupChosen(0).camera);
 });
 
 test("zoom keeps the photo point under the pointer; pan follows the hand; fit goes back", () => {
-  const start = groupOpened();
+  const start = groupChosen(0);
   const at = { x: 123, y: 456 };
   const under = toPhoto(start.camera, at);
   const [zoomed] = run(start, [{ kind: "zoom", factor: 2, at }]);
@@ -157,10 +177,18 @@ test("zoom keeps the photo point under the pointer; pan follows the hand; fit go
   near(whole.camera.scale, 800 / 1137, "fit photo");
   const [face] = run(whole, [{ kind: "fit", to: "face" }]);
   assert.deepEqual(face.camera, start.camera, "fit face");
+  // A resize keeps a fit; once zoomed or panned, it keeps the canvas's centre.
+  const wide = { width: 1000, height: 500 };
+  const [refit] = run(face, [{ kind: "resize", box: wide, dpr: 2 }]);
+  near((300 * refit.camera.scale) / wide.height, FACE_FILL, "the face refitted to the new canvas");
+  const centre = toPhoto(panned.camera, { x: box.width / 2, y: box.height / 2 });
+  const [kept] = run(panned, [{ kind: "resize", box: wide, dpr: 2 }]);
+  near(kept.camera.scale, panned.camera.scale, "the zoom kept");
+  near(toPhoto(kept.camera, { x: wide.width / 2, y: wide.height / 2 }).x, centre.x, "the centre kept");
 });
 
 test("the photo cannot be panned off the canvas, nor moved while a stroke is drawn", () => {
-  const start = groupOpened();
+  const start = groupChosen(0);
   const [far] = run(start, [{ kind: "pan", dx: 1e6, dy: -1e6 }]);
   // A quarter of the canvas still shows the photo each way.
   const topLeft = toCanvas(far.camera, { x: 0, y: 0 });
@@ -172,12 +200,12 @@ test("the photo cannot be panned off the canvas, nor moved while a stroke is dra
 });
 
 test("the pen's eraser end erases whatever the tool; a tap on another face opens it, on its own does nothing", () => {
-  const [, erase] = run(groupOpened(), [{ kind: "penDown", sample: s(200, 200), eraser: true }]);
+  const [, erase] = run(groupChosen(0), [{ kind: "penDown", sample: s(200, 200), eraser: true }]);
   const begin = sent(erase)[0].event.event;
   assert.ok(begin.case === "strokeBegin" && begin.value.tool === Tool.ERASE);
-  const [, own] = run(groupOpened(), [{ kind: "tap", at: { x: 200, y: 200 } }]);
+  const [, own] = run(groupChosen(0), [{ kind: "tap", at: { x: 200, y: 200 } }]);
   assert.deepEqual(own, []);
-  const [next, effects] = run(groupOpened(), [{ kind: "tap", at: { x: 650, y: 200 } }]);
+  const [next, effects] = run(groupChosen(0), [{ kind: "tap", at: { x: 650, y: 200 } }]);
   const attach = effects.find((e) => e.kind === "attach");
   assert.ok(attach && attach.kind === "attach" && attach.event.event.case === "open" && attach.event.event.value.faceIndex === 1);
   assert.equal(next.faceIndex, 1);
@@ -279,15 +307,8 @@ test("decimation keeps the ends and at most max points, dropping repeats", () =>
 });
 
 test("in a group photo the pen put down on another face's box opens that face, and draws on its own", () => {
-  const faces = [
-    { x: 100, y: 100, width: 300, height: 300, score: 1 },
-    { x: 600, y: 150, width: 120, height: 120, score: 1 },
-  ];
-  const [group] = run(initial(box, 2), [
-    { kind: "photo", photo, saved: null },
-    { kind: "server", at: 0, event: create(ServerEventSchema, { event: { case: "opened", value: { sessionId: "ab", token: "cd", front: curves(View.FRONT, 100), faces } } }) },
-  ]);
-  // On the open face: a stroke.
+  const group = groupChosen(0);
+  // On the open face, once chosen: a stroke.
   const [, own] = run(group, [{ kind: "penDown", sample: s(200, 200) }]);
   assert.deepEqual(cases(sent(own)), ["strokeBegin"]);
   // On the other face: no stroke; the session left is ended (End, numbered

@@ -18,6 +18,7 @@ const url = process.env.CARICD_URL ?? assert.fail("CARICD_URL names the daemon")
 const photoPath = process.env.PHOTO ?? assert.fail("PHOTO names the daemon's --photo");
 const shots = process.env.SHOTS ?? "target/web-test";
 const chromiumPath = process.env.CHROMIUM ?? "/usr/bin/chromium";
+const groupPhoto = process.env.GROUP_PHOTO ?? assert.fail("GROUP_PHOTO names a photo of several faces");
 const journal = process.env.JOURNAL ?? assert.fail("JOURNAL names the daemon's --journal");
 const GRACE_S = Number(process.env.GRACE_S ?? assert.fail("GRACE_S is the daemon's --detach-grace-s"));
 /** shapeRec on open and the synthesis take seconds on two cores. */
@@ -156,7 +157,7 @@ try {
   assert.ok(nose0.length >= 16, `nose has ${nose0.length} points`);
   assert.ok(s.curves.side.profile, "side curves came with Opened");
   // Opened zoomed to the face: its box centred, filling most of the canvas.
-  const face = s.faceBox;
+  const face = s.faceBoxes[s.faceIndex];
   const fill = Math.max((face.width * s.camera.scale) / s.box.width, (face.height * s.camera.scale) / s.box.height);
   assert.ok(fill > 0.6 && fill < 0.8, `the face's box fills ${fill.toFixed(2)} of the canvas`);
   const faceCentre = [(face.x + face.width / 2 - s.camera.x) * s.camera.scale, (face.y + face.height / 2 - s.camera.y) * s.camera.scale];
@@ -365,6 +366,40 @@ try {
   }
   assert.ok(gone, `the closed tab's session ended within its grace (${GRACE_S} s) and a margin`);
   assert.ok(Date.now() - closed >= (GRACE_S - 1) * 1000, "not before its grace");
+
+  // A group photo picked: shown whole with every face's box until a finger
+  // taps one, which opens that face and zooms to it.
+  const group = await browser.newPage({ viewport: { width: 1280, height: 900 }, deviceScaleFactor: 1 });
+  group.on("pageerror", (e) => failures.push(`group page error: ${e.message}`));
+  const groupState = async () => JSON.parse((await group.textContent("#state")) || "{}");
+  const groupUntil = async (predicate, what) => {
+    await group.waitForFunction((p) => new Function("s", `return ${p}`)(JSON.parse(document.getElementById("state").textContent || "{}")), predicate, { timeout: SLOW, polling: 50 }).catch(async (e) => {
+      throw new Error(`waiting for ${what} (${predicate}): ${e.message}\nstate: ${JSON.stringify(await groupState()).slice(0, 600)}`);
+    });
+    return groupState();
+  };
+  await group.goto(url);
+  await groupUntil("s.connection === 'open'", "the default photo");
+  await group.setInputFiles("#file", groupPhoto);
+  s = await groupUntil("s.connection === 'open' && s.photo.width === 1600", "the group photo open");
+  assert.ok(s.choosing && s.faces >= 5, `choosing among ${s.faces} faces`);
+  assert.ok(Math.abs(s.camera.scale - Math.min(s.box.width / 1600, s.box.height / 1000)) < 1e-6, `shown whole: ${JSON.stringify([s.camera, s.box])}`);
+  assert.match(await group.textContent("#status"), /faces: tap one/);
+  await group.waitForTimeout(100);
+  await group.screenshot({ path: join(shots, "8-group-choosing.png") });
+  const boxes = await group.evaluate(() => JSON.parse(document.getElementById("state").textContent).faceBoxes);
+  const tapped = boxes[1];
+  const groupCanvas = await group.locator("#canvas").boundingBox();
+  const at = [groupCanvas.x + (tapped.x + tapped.width / 2 - s.camera.x) * s.camera.scale, groupCanvas.y + (tapped.y + tapped.height / 2 - s.camera.y) * s.camera.scale];
+  const groupCdp = await group.context().newCDPSession(group);
+  await groupCdp.send("Input.dispatchTouchEvent", { type: "touchStart", touchPoints: [{ x: at[0], y: at[1] }] });
+  await groupCdp.send("Input.dispatchTouchEvent", { type: "touchEnd", touchPoints: [] });
+  s = await groupUntil("s.connection === 'open' && s.faceIndex === 1 && !s.choosing", "face 2 opened by a tap");
+  const zoomedFill = Math.max((tapped.width * s.camera.scale) / s.box.width, (tapped.height * s.camera.scale) / s.box.height);
+  assert.ok(zoomedFill > 0.6 && zoomedFill < 0.8, `the tapped face's box fills ${zoomedFill.toFixed(2)} of the canvas`);
+  await group.waitForTimeout(100);
+  await group.screenshot({ path: join(shots, "9-group-face-2.png") });
+  await group.close();
 } catch (e) {
   failures.push(e.stack ?? String(e));
 } finally {
