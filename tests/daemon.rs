@@ -11,7 +11,7 @@ use caric_testkit::client::{
     Draw, curve, max_distance, nose_strokes, offline_session, opened, photo_bytes, refused, start, updated,
 };
 use caric_wire::v1::client_event::Event;
-use caric_wire::v1::{MouthTemplate, RefusalCode, SynthesizeRequest, Undo};
+use caric_wire::v1::{MouthTemplate, PreviewKind, RefusalCode, SynthesizeRequest, Undo};
 use tonic::transport::Channel;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -227,9 +227,15 @@ async fn a_session_opened_with_a_preview_size_gets_the_warped_photo_at_that_size
     let (_, mut client) = start().await;
     let mut draw = Draw::new(&mut client).await;
     // A bad size is refused and the stream stays usable.
-    let r = refused(draw.open_with_preview(photo_bytes(), Some((0, 300))).await);
+    let r = refused(
+        draw.open_with_preview(photo_bytes(), Some((0, 300)), PreviewKind::Jpeg)
+            .await,
+    );
     assert!(r.message.contains("preview size"), "{}", r.message);
-    opened(draw.open_with_preview(photo_bytes(), Some((455, 568))).await);
+    opened(
+        draw.open_with_preview(photo_bytes(), Some((455, 568)), PreviewKind::Jpeg)
+            .await,
+    );
     let mut offline = offline_session(&photo_bytes());
     let photo = Plane::from_rgb(&decode_photo(&photo_bytes(), PhotoLimits::default()).unwrap());
     for (view, stroke) in nose_strokes() {
@@ -253,6 +259,87 @@ async fn a_session_opened_with_a_preview_size_gets_the_warped_photo_at_that_size
     }
 }
 
+/// A client that draws the preview itself (the tablet page) asks for the
+/// warp field: no JPEG comes, and the field, smoothed as the protocol says,
+/// warps the photo into the daemon's own preview.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_session_asking_for_the_warp_field_gets_what_draws_the_preview() {
+    let (_, mut client) = start().await;
+    let mut draw = Draw::new(&mut client).await;
+    let open = |kind: i32| caric_wire::v1::Open {
+        photo: Some(caric_wire::v1::open::Photo::PhotoBytes(photo_bytes())),
+        preview_size: Some(caric_wire::v1::Size {
+            width: 455,
+            height: 568,
+        }),
+        preview_kind: kind,
+        ..Default::default()
+    };
+    draw.send(Event::Open(open(7))).await;
+    let r = refused(draw.answer().await);
+    assert!(r.message.contains("preview kind 7"), "{}", r.message);
+    draw.send(Event::Open(open(PreviewKind::WarpField.into()))).await;
+    let o = opened(draw.answer().await);
+    assert!(o.preview_jpeg.is_empty(), "no JPEG for a warp-field client");
+    let unedited = field(o.warp.as_ref().expect("Opened carries the warp"));
+    assert!(
+        unedited.displacement.iter().flatten().all(|d| d.abs() < 1e-3),
+        "nothing drawn yet: no warp"
+    );
+    let mut offline = offline_session(&photo_bytes());
+    let photo = Plane::from_rgb(&decode_photo(&photo_bytes(), PhotoLimits::default()).unwrap());
+    for (view, stroke) in nose_strokes() {
+        let u = updated(draw.stroke(view, &stroke).await);
+        offline.apply(&SessionEvent::Stroke { view, stroke }).unwrap();
+        assert!(u.preview_jpeg.is_empty());
+        assert!(u.timings.iter().any(|t| t.stage == "preview"));
+        let f = field(u.warp.as_ref().expect("Updated carries the warp"));
+        assert!(
+            f.displacement.iter().flatten().any(|d| d.abs() > 1.0),
+            "the nose edit warps the photo"
+        );
+        // Smoothed onto 8 px cells, as the daemon's JPEG preview at about
+        // half the photo's size is: that preview, to float rounding.
+        let ours = f.smoothed(2).resample(&photo, 455, 568);
+        let want = offline.preview(&photo, 455, 568).unwrap();
+        let mean = ours
+            .data
+            .iter()
+            .zip(&want.data)
+            .map(|(a, b)| (0..3).map(|c| f64::from((a[c] - b[c]).abs())).sum::<f64>())
+            .sum::<f64>()
+            / (3 * ours.data.len()) as f64;
+        assert!(mean < 0.05, "mean |field's warp − daemon's preview| {mean}");
+    }
+}
+
+/// The wire's warp field as the stages hold it, for obama.jpg (910×1137).
+fn field(w: &caric_wire::v1::WarpField) -> caric_stages::warping_3d::WarpField {
+    assert_eq!(w.displacement.len(), 2 * (w.columns * w.rows) as usize);
+    caric_stages::warping_3d::WarpField {
+        width: 910,
+        height: 1137,
+        region: caric_imaging::Rect {
+            x0: w.x0 as usize,
+            y0: w.y0 as usize,
+            x1: w.x1 as usize,
+            y1: w.y1 as usize,
+        },
+        columns: w.columns as usize,
+        rows: w.rows as usize,
+        displacement: w
+            .displacement
+            .chunks(2)
+            .map(|d| [f64::from(d[0]), f64::from(d[1])])
+            .collect(),
+        distortion: caric_geometry::DistortionReport {
+            violations: 0,
+            rounds: 0,
+            scale: 1.0,
+        },
+    }
+}
+
 /// Open's face_box names the face by overlap whatever face_index says, and
 /// Opened says which face that is; a box over no face, or not a box, is
 /// refused and the stream stays usable.
@@ -273,6 +360,7 @@ async fn a_face_box_opens_the_face_it_overlaps() {
             face_index: 0,
             preview_size: None,
             face_box: Some(face_box),
+            ..Default::default()
         })
     };
     draw.send(open_at(Face {

@@ -17,8 +17,8 @@ use caric_wire::v1::client_event::Event;
 use caric_wire::v1::monitor_client::MonitorClient;
 use caric_wire::v1::synthesis_progress::Progress;
 use caric_wire::v1::{
-    ClientEvent, ImageFormat, Open, PhotoChunk, RefusalCode, SendRequest, SetView, Snapshot, SynthesizeRequest, Undo,
-    Updated, WatchRequest, open,
+    ClientEvent, ImageFormat, Open, PhotoChunk, PreviewKind, RefusalCode, SendRequest, SetView, Snapshot,
+    SynthesizeRequest, Undo, Updated, WatchRequest, open,
 };
 use tokio_stream::StreamExt;
 use tonic::Code;
@@ -625,6 +625,7 @@ async fn a_journalled_session_keeps_its_face_when_the_faces_are_renumbered() {
         face_index: 2,
         preview_size: None,
         face_box: None,
+        ..Default::default()
     }))
     .await;
     let o = opened(draw.answer().await);
@@ -824,6 +825,7 @@ async fn an_attach_session_left_without_end_is_ended_after_the_grace_unless_resu
         session_id: o.session_id.clone(),
         token: o.token.clone(),
         preview_size: None,
+        ..Default::default()
     };
     let mut again = client
         .attach(ClientEvent {
@@ -948,7 +950,10 @@ async fn a_resumed_session_s_opened_carries_its_preview() {
     let photo = photo_bytes();
     let (view, stroke) = nose_strokes().remove(0);
     let mut draw = Draw::new(&mut client).await;
-    let o = opened(draw.open_with_preview(photo.clone(), Some((455, 568))).await);
+    let o = opened(
+        draw.open_with_preview(photo.clone(), Some((455, 568)), PreviewKind::Jpeg)
+            .await,
+    );
     assert_eq!(
         caric_imaging::image::load_from_memory(&o.preview_jpeg).unwrap().width(),
         455,
@@ -965,6 +970,7 @@ async fn a_resumed_session_s_opened_carries_its_preview() {
             width: 455,
             height: 568,
         }),
+        ..Default::default()
     };
     again.send(Event::Resume(resume)).await;
     let r = opened(again.answer().await);

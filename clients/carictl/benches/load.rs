@@ -1,5 +1,5 @@
 //! Load benchmark: `cargo bench -p carictl --bench load -- [--sessions 16]
-//! [--seconds 60] [--rate 120] [--batch-ms 0] [--preview 455x568]
+//! [--seconds 60] [--rate 120] [--batch-ms 0] [--preview 455x568] [--previews jpeg|warp-field]
 //! [--stagger-ms 1000] [--addr URL]`.
 //!
 //! Each session is a tablet on loopback with an artist at it: it opens the
@@ -24,7 +24,7 @@ use std::time::{Duration, Instant};
 
 use caric_session::{self, Event as Recorded, RecordedStroke};
 use caric_wire::connect::Target;
-use caric_wire::v1::{Open, open};
+use caric_wire::v1::{Open, PreviewKind, open};
 use carictl::drive::{DrawSession, Ledger, Pace, Verdict};
 use carictl::plan::{self, Edit, Kind};
 use carictl::{ClientError, PreviewSize, quantile};
@@ -48,6 +48,10 @@ struct Args {
     /// The preview frame each session asks for.
     #[arg(long, default_value = "455x568")]
     preview: PreviewSize,
+    /// How previews come: JPEG frames (carictl's way), or the warp field a
+    /// client that draws the preview itself asks for (the tablet page's).
+    #[arg(long, value_enum, default_value_t = Previews::Jpeg)]
+    previews: Previews,
     /// Tablets start drawing at evenly spread moments over this many ms
     /// once all have opened (artists are not in step); 0: all at once, in
     /// step, the worst case.
@@ -62,6 +66,12 @@ struct Args {
     /// Passed by `cargo bench`.
     #[arg(long, hide = true)]
     bench: bool,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum Previews {
+    Jpeg,
+    WarpField,
 }
 
 fn main() -> ExitCode {
@@ -125,7 +135,7 @@ fn bench(args: &Args) -> Result<bool, String> {
 
     let report = Report::new(&outcomes);
     println!(
-        "caricd load: {} session(s) × {:.0} s, {:.0} samples/s ({}), preview {}×{}, {}",
+        "caricd load: {} session(s) × {:.0} s, {:.0} samples/s ({}), preview {}×{} as {:?}, {}",
         args.sessions,
         args.seconds,
         args.rate,
@@ -136,6 +146,7 @@ fn bench(args: &Args) -> Result<bool, String> {
         },
         args.preview.0.width,
         args.preview.0.height,
+        args.previews,
         match &args.addr {
             Some(addr) => format!("daemon at {addr}"),
             None => "daemon spawned".into(),
@@ -165,6 +176,13 @@ fn bench(args: &Args) -> Result<bool, String> {
             None => println!("{name:<32} n/a"),
         }
     }
+    if let Some(s) = cpu.filter(|_| report.edits_answered > 0) {
+        println!(
+            "{:<32} {:.1} ms",
+            "daemon CPU an edit",
+            1e3 * s / report.edits_answered as f64
+        );
+    }
     Ok(report.clean())
 }
 
@@ -191,6 +209,11 @@ async fn run_sessions(args: &Args, addr: String, photo: Vec<u8>, strokes: Vec<Re
                 face_index: 0,
                 preview_size: Some(args.preview.0),
                 face_box: None,
+                preview_kind: match args.previews {
+                    Previews::Jpeg => PreviewKind::Jpeg,
+                    Previews::WarpField => PreviewKind::WarpField,
+                }
+                .into(),
             };
             let (target, barrier, cycle) = (Target::new(addr.clone()), barrier.clone(), cycle.clone());
             let (seconds, timeout) = (args.seconds, Duration::from_secs(args.timeout));

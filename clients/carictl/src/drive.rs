@@ -147,7 +147,9 @@ impl Ledger {
                 };
                 self.curves = (front, side);
                 self.curves_stale = false;
-                let preview_bytes = u.preview_jpeg.len();
+                // A warp field's size, for a client that asked for those: its
+                // displacements' bytes.
+                let preview_bytes = u.preview_jpeg.len() + u.warp.as_ref().map_or(0, |w| 4 * w.displacement.len());
                 if preview_bytes > 0 {
                     self.preview = Some(u.preview_jpeg);
                 }

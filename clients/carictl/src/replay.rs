@@ -17,7 +17,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use caric_wire::connect::Target;
-use caric_wire::v1::{Face, Open, ViewCurves, open};
+use caric_wire::v1::{Face, Open, PreviewKind, ViewCurves, open};
 use carictl::drive::{DrawSession, Ledger, Pace, Reply, Verdict};
 use carictl::plan;
 use carictl::{ClientError, PreviewSize, quantile, synthesize};
@@ -115,6 +115,7 @@ async fn replay(args: &ReplayArgs) -> Result<usize, Error> {
             height: y1 - y0,
             score: 0.0,
         }),
+        preview_kind: PreviewKind::Jpeg.into(),
     };
     let timeout = Duration::from_secs(args.timeout);
     let mut session = DrawSession::open(connection.clone(), open, timeout).await?;

@@ -11,9 +11,9 @@
 use caric_stages::session::SessionEvent;
 use caric_testkit::client::{Draw, nose_strokes, offline_session, photo_bytes, start};
 use caric_testkit::timing::row;
-use caric_wire::v1::Undo;
 use caric_wire::v1::client_event::Event;
 use caric_wire::v1::server_event::Event as Answer;
+use caric_wire::v1::{PreviewKind, Undo};
 
 fn main() {
     let rounds: usize = std::env::args().skip(1).find_map(|a| a.parse().ok()).unwrap_or(50);
@@ -30,7 +30,7 @@ fn main() {
         rt.block_on(async {
             let mut draw = Draw::new(&mut client).await;
             assert!(matches!(
-                draw.open_with_preview(photo.clone(), preview).await,
+                draw.open_with_preview(photo.clone(), preview, PreviewKind::Jpeg).await,
                 Answer::Opened(_)
             ));
             draw

@@ -9,7 +9,8 @@ use caric_wire::v1::server_event::Event;
 
 use crate::error::Refusal;
 use crate::hub::Opened;
-use crate::pipeline::{Applied, Update};
+use crate::pipeline::{Applied, Preview, Update};
+use crate::preview::{PreviewKind, PreviewRequest};
 
 pub fn view(value: i32) -> Result<View, Refusal> {
     match wire::View::try_from(value) {
@@ -18,6 +19,45 @@ pub fn view(value: i32) -> Result<View, Refusal> {
         _ => Err(Refusal::BadEvent(format!(
             "view {value} is not VIEW_FRONT (1) or VIEW_SIDE (2)"
         ))),
+    }
+}
+
+/// Previews as an Open or Resume asks for them: none without a size (or at
+/// 0×0); the pipeline checks the size.
+pub fn preview(size: Option<wire::Size>, kind: i32) -> Result<Option<PreviewRequest>, Refusal> {
+    let kind = match wire::PreviewKind::try_from(kind) {
+        Ok(wire::PreviewKind::Unspecified | wire::PreviewKind::Jpeg) => PreviewKind::Jpeg,
+        Ok(wire::PreviewKind::WarpField) => PreviewKind::WarpField,
+        Err(_) => {
+            return Err(Refusal::BadEvent(format!(
+                "preview kind {kind} is not PREVIEW_KIND_JPEG (1) or PREVIEW_KIND_WARP_FIELD (2)"
+            )));
+        }
+    };
+    Ok(size.filter(|s| s.width != 0 || s.height != 0).map(|s| PreviewRequest {
+        width: s.width,
+        height: s.height,
+        kind,
+    }))
+}
+
+/// The preview's JPEG bytes and warp field as the wire carries them.
+fn preview_parts(preview: &Preview) -> (Vec<u8>, Option<wire::WarpField>) {
+    match preview {
+        Preview::None => (Vec::new(), None),
+        Preview::Jpeg(bytes) => (bytes.clone(), None),
+        Preview::Field(f) => (
+            Vec::new(),
+            Some(wire::WarpField {
+                x0: f.region.x0 as f32,
+                y0: f.region.y0 as f32,
+                x1: f.region.x1 as f32,
+                y1: f.region.y1 as f32,
+                columns: u32::try_from(f.columns).unwrap_or(u32::MAX),
+                rows: u32::try_from(f.rows).unwrap_or(u32::MAX),
+                displacement: f.displacement.iter().flat_map(|d| d.map(|c| c as f32)).collect(),
+            }),
+        ),
     }
 }
 
@@ -116,6 +156,7 @@ pub fn opened(o: &Opened) -> wire::ServerEvent {
             score,
         })
         .collect();
+    let (preview_jpeg, warp) = preview_parts(&o.update.preview);
     let opened = wire::Opened {
         session_id: o.id.to_string(),
         photo_size: Some(wire::Size {
@@ -128,7 +169,8 @@ pub fn opened(o: &Opened) -> wire::ServerEvent {
         token: o.token.to_string(),
         edits: o.edits,
         face_index: u32::try_from(o.face.chosen).unwrap_or(u32::MAX),
-        preview_jpeg: o.update.preview_jpeg.clone(),
+        preview_jpeg,
+        warp,
         view: wire_view(o.choices.view).into(),
         mouth_template: o.choices.mouth.clone(),
         ear: o.choices.ear.as_ref().map(|ear| {
@@ -152,15 +194,19 @@ pub fn updated(event_index: u64, applied: &Applied) -> wire::ServerEvent {
             superseded: true,
             ..Default::default()
         },
-        Applied::Updated(u) => wire::Updated {
-            event_index,
-            front: Some(view_curves(View::Front, &u.front)),
-            side: Some(view_curves(View::Side, &u.side)),
-            preview_jpeg: u.preview_jpeg.clone(),
-            timings: timings(u),
-            superseded: false,
-            preview_dropped: false,
-        },
+        Applied::Updated(u) => {
+            let (preview_jpeg, warp) = preview_parts(&u.preview);
+            wire::Updated {
+                event_index,
+                front: Some(view_curves(View::Front, &u.front)),
+                side: Some(view_curves(View::Side, &u.side)),
+                preview_jpeg,
+                timings: timings(u),
+                superseded: false,
+                preview_dropped: false,
+                warp,
+            }
+        }
     };
     wire::ServerEvent {
         event: Some(Event::Updated(updated)),

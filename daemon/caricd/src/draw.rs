@@ -210,9 +210,10 @@ impl DrawStream {
             let id = self.session.map(|(id, _)| id);
             if out.capacity() == 0
                 && let Some(Out::Updated(updated)) = &mut event.event
-                && !updated.preview_jpeg.is_empty()
+                && (!updated.preview_jpeg.is_empty() || updated.warp.is_some())
             {
                 updated.preview_jpeg = Vec::new();
+                updated.warp = None;
                 updated.preview_dropped = true;
                 self.hub.observe(id, Observed::PreviewDrop).await;
             }
@@ -270,11 +271,12 @@ impl DrawStream {
             Some(open::Photo::PhotoId(id)) => PhotoSource::Uploaded(id),
             None => return Ok(Err(Refusal::BadEvent("Open needs photo_bytes or photo_id".into()))),
         };
+        let preview = match convert::preview(open.preview_size, open.preview_kind) {
+            Ok(preview) => preview,
+            Err(refusal) => return Ok(Err(refusal)),
+        };
         let (attach, answers) = self.attachment();
-        let opened = self
-            .hub
-            .open(photo, face, preview_size(open.preview_size), attach)
-            .await?;
+        let opened = self.hub.open(photo, face, preview, attach).await?;
         Ok(opened.map(|opened| self.opened(opened, answers, "opened")))
     }
 
@@ -285,11 +287,12 @@ impl DrawStream {
         let (Some(id), Some(token)) = (Key::parse(&resume.session_id), Key::parse(&resume.token)) else {
             return Ok(Err(Refusal::NoSession));
         };
+        let preview = match convert::preview(resume.preview_size, resume.preview_kind) {
+            Ok(preview) => preview,
+            Err(refusal) => return Ok(Err(refusal)),
+        };
         let (attach, answers) = self.attachment();
-        let resumed = self
-            .hub
-            .resume(id, token, preview_size(resume.preview_size), attach)
-            .await?;
+        let resumed = self.hub.resume(id, token, preview, attach).await?;
         Ok(resumed.map(|opened| self.opened(opened, answers, "resumed")))
     }
 
@@ -372,12 +375,6 @@ enum Handled {
     Edit(DrawEdit),
     /// End: the session ends once the events before it are answered.
     End,
-}
-
-/// No size (or 0×0): no previews.
-fn preview_size(size: Option<caric_wire::v1::Size>) -> Option<(u32, u32)> {
-    size.filter(|s| s.width != 0 || s.height != 0)
-        .map(|s| (s.width, s.height))
 }
 
 async fn next_answer(answers: &mut Option<mpsc::UnboundedReceiver<Answer>>) -> Option<Answer> {

@@ -36,6 +36,7 @@ use crate::live::LiveSession;
 use crate::pipeline::{
     self, Applied, Choices, DrawEdit, DrawSession, OpenedFace, PictureFormat, Pipeline, Synthesized, Update,
 };
+use crate::preview::PreviewRequest;
 use crate::stats::Stats;
 use crate::uploads::Uploads;
 
@@ -107,14 +108,14 @@ enum Call {
     Open {
         photo: PhotoSource,
         face: FaceChoice,
-        preview: Option<(u32, u32)>,
+        preview: Option<PreviewRequest>,
         attach: Attachment,
         reply: Reply<Opened>,
     },
     Resume {
         id: Key,
         token: Key,
-        preview: Option<(u32, u32)>,
+        preview: Option<PreviewRequest>,
         attach: Attachment,
         reply: Reply<Opened>,
     },
@@ -196,7 +197,7 @@ enum QueuedWork {
     },
     Resume {
         stream: u64,
-        preview: Option<(u32, u32)>,
+        preview: Option<PreviewRequest>,
         reply: Reply<Opened>,
     },
 }
@@ -384,7 +385,7 @@ impl Hub {
         &self,
         photo: PhotoSource,
         face: FaceChoice,
-        preview: Option<(u32, u32)>,
+        preview: Option<PreviewRequest>,
         attach: Attachment,
     ) -> Result<Result<Opened, Refusal>, CallError> {
         self.call(|reply| Call::Open {
@@ -402,7 +403,7 @@ impl Hub {
         &self,
         id: Key,
         token: Key,
-        preview: Option<(u32, u32)>,
+        preview: Option<PreviewRequest>,
         attach: Attachment,
     ) -> Result<Result<Opened, Refusal>, CallError> {
         self.call(|reply| Call::Resume {
@@ -712,7 +713,14 @@ impl State {
         }
     }
 
-    fn resume(&mut self, id: Key, token: Key, preview: Option<(u32, u32)>, attach: Attachment, reply: Reply<Opened>) {
+    fn resume(
+        &mut self,
+        id: Key,
+        token: Key,
+        preview: Option<PreviewRequest>,
+        attach: Attachment,
+        reply: Reply<Opened>,
+    ) {
         let stream = self.attach_serial();
         let Some(session) = self.sessions.get_mut(&id).filter(|s| s.token.matches(&token)) else {
             let _ = reply.send(Err(Refusal::NoSession));
@@ -815,7 +823,7 @@ impl State {
         &mut self,
         photo: PhotoSource,
         face: FaceChoice,
-        preview: Option<(u32, u32)>,
+        preview: Option<PreviewRequest>,
         attach: Attachment,
         reply: Reply<Opened>,
     ) {
@@ -866,10 +874,7 @@ impl State {
             ThreadLane::Open,
             move || {
                 let (draw, face, update) = pipeline.open(&photo, &face, preview)?;
-                let meta = ClientMeta {
-                    token: token.to_string(),
-                    preview,
-                };
+                let meta = ClientMeta::new(token.to_string(), preview);
                 let chosen = JournalFace {
                     index: face.chosen,
                     bbox: face.faces[face.chosen].0,

@@ -23,6 +23,7 @@ use caric_session::{Event, Record, ScriptError, ScriptReader, ScriptWriter, Sequ
 use serde::{Deserialize, Serialize};
 
 use crate::key::Key;
+use crate::preview::{PreviewKind, PreviewRequest};
 
 #[derive(Debug, thiserror::Error)]
 pub enum JournalError {
@@ -40,7 +41,30 @@ pub enum JournalError {
 #[serde(deny_unknown_fields)]
 pub struct ClientMeta {
     pub token: String,
-    pub preview: Option<(u32, u32)>,
+    /// The preview's size, if the client asked for previews.
+    preview: Option<(u32, u32)>,
+    /// Absent in journals from before warp-field previews: JPEG.
+    #[serde(default, skip_serializing_if = "PreviewKind::is_jpeg")]
+    preview_kind: PreviewKind,
+}
+
+impl ClientMeta {
+    pub fn new(token: String, preview: Option<PreviewRequest>) -> Self {
+        Self {
+            token,
+            preview: preview.map(|p| (p.width, p.height)),
+            preview_kind: preview.map(|p| p.kind).unwrap_or_default(),
+        }
+    }
+
+    /// The previews the session's last client asked for.
+    pub fn preview(&self) -> Option<PreviewRequest> {
+        self.preview.map(|(width, height)| PreviewRequest {
+            width,
+            height,
+            kind: self.preview_kind,
+        })
+    }
 }
 
 /// The face a session edits, as its script records it.
@@ -546,11 +570,33 @@ pub(crate) mod tests {
         }
     }
 
+    #[test]
+    fn client_meta_reads_journals_from_before_warp_fields_and_keeps_the_kind() {
+        let jpeg = PreviewRequest {
+            width: 455,
+            height: 568,
+            kind: PreviewKind::Jpeg,
+        };
+        let old = r#"{"token":"t","preview":[455,568]}"#;
+        assert_eq!(serde_json::from_str::<ClientMeta>(old).unwrap().preview(), Some(jpeg));
+        assert_eq!(
+            serde_json::to_string(&ClientMeta::new("t".into(), Some(jpeg))).unwrap(),
+            old
+        );
+        let field = ClientMeta::new(
+            "t".into(),
+            Some(PreviewRequest {
+                kind: PreviewKind::WarpField,
+                ..jpeg
+            }),
+        );
+        let back: ClientMeta = serde_json::from_slice(&serde_json::to_vec(&field).unwrap()).unwrap();
+        assert_eq!(back.preview(), field.preview());
+        assert_eq!(ClientMeta::new("t".into(), None).preview(), None);
+    }
+
     fn meta() -> ClientMeta {
-        ClientMeta {
-            token: "t".into(),
-            preview: None,
-        }
+        ClientMeta::new("t".into(), None)
     }
 
     const FACE: JournalFace = JournalFace {

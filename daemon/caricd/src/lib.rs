@@ -25,6 +25,7 @@ mod key;
 mod listen;
 mod live;
 mod pipeline;
+mod preview;
 mod service;
 mod stats;
 mod uploads;

@@ -123,7 +123,7 @@ pub fn restore(
     }
     pipeline.edit(&mut draw, &DrawEdit::Mouth(replayed.mouth.unwrap_or_default()))?;
     pipeline.edit(&mut draw, &DrawEdit::Ear(replayed.ear))?;
-    draw.set_preview(restored.meta.preview)?;
+    draw.set_preview(restored.meta.preview())?;
     Ok((draw, face))
 }
 
@@ -191,10 +191,7 @@ mod tests {
             .open(&photo, &FaceChoice { index: 0, bbox: None }, None)
             .unwrap();
         let root = crate::journal::tests::scratch("live");
-        let meta = ClientMeta {
-            token: "t".into(),
-            preview: None,
-        };
+        let meta = ClientMeta::new("t".into(), None);
         let face = JournalFace {
             index: 0,
             bbox: [0.0, 0.0, 1.0, 1.0],

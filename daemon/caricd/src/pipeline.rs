@@ -19,10 +19,12 @@ use caric_stages::refinement::{EarOutlines, MouthTemplate, Refinement, check_out
 use caric_stages::session::{EditMark, Infer, Session, SessionEvent, StageTimings};
 use caric_stages::sketch::{FeatureCurves, View};
 use caric_stages::synthesis::{Progress, SynthesisStage};
+use caric_stages::warping_3d::WarpField;
 use caric_stages::{FaceChoice, FaceFit, FaceTopology, ShapeRec, ShapeRecError, ShapeRecOptions};
 
 use crate::config::Config;
 use crate::error::Refusal;
+use crate::preview::{PreviewKind, PreviewRequest};
 
 #[derive(Debug, thiserror::Error)]
 pub enum PipelineError {
@@ -81,8 +83,8 @@ impl DrawSession {
         Ok(self.session.rewind(mark.session)?)
     }
 
-    /// Previews at `preview` (width, height) from now on, if given.
-    pub fn set_preview(&mut self, preview: Option<(u32, u32)>) -> Result<(), Refusal> {
+    /// Previews as `preview` asks from now on, if given.
+    pub fn set_preview(&mut self, preview: Option<PreviewRequest>) -> Result<(), Refusal> {
         self.preview = checked_preview(preview)?;
         Ok(())
     }
@@ -96,15 +98,15 @@ impl DrawSession {
     }
 }
 
-/// M_c's curves in both views after an event, the preview frame, and what
-/// they took.
+/// M_c's curves in both views after an event, the preview, and what they
+/// took.
 pub struct Update {
     pub front: FeatureCurves,
     pub side: FeatureCurves,
     pub timings: StageTimings,
-    /// JPEG at the size the client asked for, and what it took; empty and
-    /// `None` when it asked for none.
-    pub preview_jpeg: Vec<u8>,
+    /// What the client asked its previews as (empty when it asked for
+    /// none), and what it took (`None` then).
+    pub preview: Preview,
     pub preview_ms: Option<f64>,
     /// Syncing the edits to the journal, for an edit's answer.
     pub journal_ms: Option<f64>,
@@ -126,6 +128,15 @@ impl Update {
     }
 }
 
+/// A preview as its client asked for it.
+pub enum Preview {
+    None,
+    /// At the size asked for.
+    Jpeg(Vec<u8>),
+    /// For the client to draw (`PreviewKind::WarpField`).
+    Field(Box<WarpField>),
+}
+
 /// An edit of a drawing session: of its sketches, or of the refinements
 /// (§6.2) its synthesis applies.
 #[derive(Debug, Clone)]
@@ -142,8 +153,8 @@ pub struct DrawSession {
     pub session: Session,
     photo: Plane<[f32; 3]>,
     refinement: Refinement,
-    /// The client's display size, if it wants previews.
-    preview: Option<(usize, usize)>,
+    /// What the client wants its previews as, if it wants them.
+    preview: Option<PreviewRequest>,
 }
 
 /// What a session on a photo of `pixels` holds at its peak (its synthesis
@@ -220,13 +231,13 @@ impl Pipeline {
     }
 
     /// Decodes `photo` (an encoded image), fits its faces and opens a
-    /// session on the face `face` names, its curves drawn; previews at
-    /// `preview` (width, height) after every event, if given.
+    /// session on the face `face` names, its curves drawn; previews as
+    /// `preview` asks after every event, if given.
     pub fn open(
         &self,
         photo: &[u8],
         face: &FaceChoice,
-        preview: Option<(u32, u32)>,
+        preview: Option<PreviewRequest>,
     ) -> Result<(Box<DrawSession>, OpenedFace, Update), Refusal> {
         let preview = checked_preview(preview)?;
         let image = decode_photo(photo, self.limits)?;
@@ -312,7 +323,7 @@ impl Pipeline {
 
 /// The session's curves and a preview at `preview` (its new client's
 /// size), for a client resuming it.
-pub fn resume(draw: &mut DrawSession, preview: Option<(u32, u32)>) -> Result<Update, Refusal> {
+pub fn resume(draw: &mut DrawSession, preview: Option<PreviewRequest>) -> Result<Update, Refusal> {
     draw.set_preview(preview)?;
     encode_update(draw)
 }
@@ -500,27 +511,36 @@ fn jpeg(out: &mut Vec<u8>, image: &caric_imaging::RgbImage, quality: u8) -> Resu
         .map_err(|e| e.to_string())
 }
 
-fn checked_preview(preview: Option<(u32, u32)>) -> Result<Option<(usize, usize)>, Refusal> {
+fn checked_preview(preview: Option<PreviewRequest>) -> Result<Option<PreviewRequest>, Refusal> {
     match preview {
-        None => Ok(None),
-        Some((w, h)) if w == 0 || h == 0 || w > MAX_PREVIEW_SIDE || h > MAX_PREVIEW_SIDE => Err(Refusal::BadEvent(
-            format!("preview size {w}×{h}: each side must be 1 to {MAX_PREVIEW_SIDE}"),
-        )),
-        Some((w, h)) => Ok(Some((w as usize, h as usize))),
+        Some(PreviewRequest {
+            width: w, height: h, ..
+        }) if w == 0 || h == 0 || w > MAX_PREVIEW_SIDE || h > MAX_PREVIEW_SIDE => Err(Refusal::BadEvent(format!(
+            "preview size {w}×{h}: each side must be 1 to {MAX_PREVIEW_SIDE}"
+        ))),
+        checked => Ok(checked),
     }
 }
 
 /// The session's answer to an edit as it is now: its curves and, if its
-/// client asked for them, a preview frame warped and encoded as JPEG.
+/// client asked for them, a preview frame warped and encoded as JPEG, or the
+/// warp for the client to draw.
 pub fn encode_update(draw: &mut DrawSession) -> Result<Update, Refusal> {
     let t = Instant::now();
-    let preview_jpeg = match draw.preview {
-        None => Vec::new(),
-        Some((w, h)) => {
-            let frame = draw.session.preview(&draw.photo, w, h)?.to_rgb();
+    let preview = match draw.preview {
+        None => Preview::None,
+        Some(PreviewRequest {
+            kind: PreviewKind::WarpField,
+            ..
+        }) => Preview::Field(Box::new(draw.session.preview_field(&draw.photo)?)),
+        Some(PreviewRequest { width, height, .. }) => {
+            let frame = draw
+                .session
+                .preview(&draw.photo, width as usize, height as usize)?
+                .to_rgb();
             let mut bytes = Vec::new();
             jpeg(&mut bytes, &frame, PREVIEW_QUALITY).map_err(|e| Refusal::Internal(format!("preview JPEG: {e}")))?;
-            bytes
+            Preview::Jpeg(bytes)
         }
     };
     let s = &draw.session;
@@ -528,7 +548,7 @@ pub fn encode_update(draw: &mut DrawSession) -> Result<Update, Refusal> {
         front: s.curves(View::Front),
         side: s.curves(View::Side),
         timings: s.timings(),
-        preview_jpeg,
+        preview,
         preview_ms: draw.preview.map(|_| t.elapsed().as_secs_f64() * 1e3),
         journal_ms: None,
     })

@@ -31,7 +31,7 @@ use crate::sketch::{
     view_curves, view_vertices,
 };
 use crate::synthesis::{PhotoSynthesis, Progress, Synthesis, SynthesisError};
-use crate::warping_3d::scaled;
+use crate::warping_3d::{WarpField, scaled};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SessionError {
@@ -296,6 +296,15 @@ impl Session {
             self.preview_base = Some(scaled(photo, width, height));
         }
         Ok(grid.resample_onto(photo, self.preview_base.clone().expect("set above")))
+    }
+
+    /// The interactive preview's warp for a client that draws it: 3dWarping's
+    /// field for the current M_c, before its smoothing (see [`WarpField`]).
+    /// `photo` is the one the face was fitted on.
+    pub fn preview_field(&mut self, photo: &Plane<[f32; 3]>) -> Result<WarpField, SessionError> {
+        self.make_photo_synthesis(photo)?;
+        let per_photo = self.photo_synthesis.as_ref().expect("made above");
+        Ok(per_photo.warping().field(&self.mesh).map_err(SynthesisError::from)?)
     }
 
     /// Makes the synthesis's per-photo part at its first use.

@@ -172,6 +172,70 @@ struct FineGrid {
     tri2vtx: Arc<[[usize; 3]]>,
 }
 
+impl FineGrid {
+    /// The regular `nx × ny` grid over `region` with each cell split `k × k`.
+    fn new(region: Rect, nx: usize, ny: usize, k: usize) -> Self {
+        let (fx, fy) = ((nx - 1) * k + 1, (ny - 1) * k + 1);
+        let hx = region.width() as f64 / (fx - 1) as f64;
+        let hy = region.height() as f64 / (fy - 1) as f64;
+        let (ox, oy) = (region.x0 as f64, region.y0 as f64);
+        Self {
+            subdivision: k,
+            columns: fx,
+            rest: (0..fx * fy)
+                .map(|v| [(ox + (v % fx) as f64 * hx) as f32, (oy + (v / fx) as f64 * hy) as f32])
+                .collect(),
+            tri2vtx: grid_tri2vtx(fx, fy).into(),
+        }
+    }
+}
+
+/// The warp as solved, before its smoothing: the displacement of a regular
+/// grid's vertices over `region` of the `width × height` frame. Vertex
+/// `(i, j)` (`i < columns`, `j < rows`) rests at `(x0 + i·w/(columns − 1),
+/// y0 + j·h/(rows − 1))` for the region's `w × h`; the warp is the field's
+/// uniform cubic B-spline ([`grid_spline`]: zero along the border), what a
+/// client holding the photo needs to draw the warp itself.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WarpField {
+    pub width: usize,
+    pub height: usize,
+    pub region: Rect,
+    pub columns: usize,
+    pub rows: usize,
+    /// `#V×2` (`V = columns·rows`), px, row by row; zero on the border.
+    pub displacement: Vec<[f64; 2]>,
+    /// What keeping the warp within its limits took.
+    pub distortion: DistortionReport,
+}
+
+impl WarpField {
+    /// The warp drawn on the grid with each cell split `k × k` (≥ 1): the
+    /// field's B-spline there, as [`GridWarp::deform`] makes it.
+    pub fn smoothed(&self, k: usize) -> DeformedGrid {
+        self.on(&FineGrid::new(self.region, self.columns, self.rows, k.max(1)))
+    }
+
+    fn on(&self, fine: &FineGrid) -> DeformedGrid {
+        let smooth = grid_spline(self.columns, self.rows, &self.displacement, fine.subdivision);
+        DeformedGrid {
+            width: self.width,
+            height: self.height,
+            region: self.region,
+            tri2vtx: fine.tri2vtx.clone(),
+            columns: fine.columns,
+            subdivision: fine.subdivision,
+            deformed: smooth
+                .iter()
+                .zip(fine.rest.iter())
+                .map(|(d, r)| [r[0] + d[0] as f32, r[1] + d[1] as f32])
+                .collect(),
+            rest: fine.rest.clone(),
+            distortion: self.distortion,
+        }
+    }
+}
+
 /// A deformed grid: the displacement field of one warp, on the smooth
 /// (fine) grid. Resampling a photo through it at any size gives the warped
 /// photo at that size (the interactive preview at the client's display
@@ -295,6 +359,15 @@ impl GridWarp {
     /// px of the frame (larger for a preview shown smaller: what matters is
     /// the cells' size on the screen, and smaller ones cost resampling time).
     pub fn deform_smoothed(&self, targets: &[[f32; 2]], smooth_cell: f32) -> Result<DeformedGrid, WarpError> {
+        if !(smooth_cell > 0.0 && smooth_cell.is_finite()) {
+            return Err(WarpError::BadSmoothCell(smooth_cell));
+        }
+        Ok(self.smoothed(&self.solve(targets)?, smooth_cell))
+    }
+
+    /// The solved grid's displacement for `targets` (as [`GridWarp::deform`]),
+    /// within the distortion limits, before its smoothing.
+    pub fn solve(&self, targets: &[[f32; 2]]) -> Result<WarpField, WarpError> {
         if targets.len() != self.num_points {
             return Err(WarpError::Length {
                 what: "targets",
@@ -302,43 +375,31 @@ impl GridWarp {
                 expected: self.num_points,
             });
         }
-        if !(smooth_cell > 0.0 && smooth_cell.is_finite()) {
-            return Err(WarpError::BadSmoothCell(smooth_cell));
-        }
         let q: Vec<[f64; 2]> = self.handle2point.iter().map(|&k| targets[k].map(f64::from)).collect();
         let mut x = self.arap.solve(&q, self.iterations)?;
         let distortion = self.bound.apply(&mut x);
-        let displacement: Vec<[f64; 2]> = x
-            .iter()
-            .zip(&self.rest)
-            .map(|(p, r)| [p[0] - r[0], p[1] - r[1]])
-            .collect();
-        let fine = self.fine_grid(
-            (self.cell[0].max(self.cell[1]) / f64::from(smooth_cell))
-                .ceil()
-                .max(1.0) as usize,
-        );
-        let smooth = grid_spline(
-            self.columns,
-            self.rest.len() / self.columns,
-            &displacement,
-            fine.subdivision,
-        );
-        Ok(DeformedGrid {
+        Ok(WarpField {
             width: self.width,
             height: self.height,
             region: self.region,
-            tri2vtx: fine.tri2vtx.clone(),
-            columns: fine.columns,
-            subdivision: fine.subdivision,
-            deformed: smooth
+            columns: self.columns,
+            rows: self.rest.len() / self.columns,
+            displacement: x
                 .iter()
-                .zip(fine.rest.iter())
-                .map(|(d, r)| [r[0] + d[0] as f32, r[1] + d[1] as f32])
+                .zip(&self.rest)
+                .map(|(p, r)| [p[0] - r[0], p[1] - r[1]])
                 .collect(),
-            rest: fine.rest.clone(),
             distortion,
         })
+    }
+
+    /// `field` (this grid's, from [`GridWarp::solve`]) smoothed by its
+    /// cubic B-spline onto cells of at most `smooth_cell` px (> 0).
+    fn smoothed(&self, field: &WarpField, smooth_cell: f32) -> DeformedGrid {
+        let k = (self.cell[0].max(self.cell[1]) / f64::from(smooth_cell))
+            .ceil()
+            .max(1.0) as usize;
+        field.on(&self.fine_grid(k))
     }
 
     /// The layout of the grid with each solved cell split `k × k`, made at
@@ -348,24 +409,12 @@ impl GridWarp {
         if let Some(f) = made.iter().find(|f| f.subdivision == k) {
             return f.clone();
         }
-        let nx = self.columns;
-        let ny = self.rest.len() / nx;
-        let (fx, fy) = ((nx - 1) * k + 1, (ny - 1) * k + 1);
-        let (hx, hy) = (self.cell[0] / k as f64, self.cell[1] / k as f64);
-        let origin = self.rest[0];
-        let fine = Arc::new(FineGrid {
-            subdivision: k,
-            columns: fx,
-            rest: (0..fx * fy)
-                .map(|v| {
-                    [
-                        (origin[0] + (v % fx) as f64 * hx) as f32,
-                        (origin[1] + (v / fx) as f64 * hy) as f32,
-                    ]
-                })
-                .collect(),
-            tri2vtx: grid_tri2vtx(fx, fy).into(),
-        });
+        let fine = Arc::new(FineGrid::new(
+            self.region,
+            self.columns,
+            self.rest.len() / self.columns,
+            k,
+        ));
         made.push(fine.clone());
         fine
     }
@@ -721,6 +770,19 @@ impl Warping3d {
     /// px at that size, not the photo's (or, for a large face, of its
     /// coarsened cell at the photo's size, whichever is larger).
     pub fn deform_for(&self, mc: &[[f32; 3]], scale: f32) -> Result<DeformedGrid, WarpError> {
+        let targets = self.targets(mc)?;
+        let scale = if scale > 0.0 && scale < 1.0 { scale } else { 1.0 };
+        self.grid
+            .deform_smoothed(&targets, self.smooth_cell.max(self.grid.smooth_cell / scale))
+    }
+
+    /// The warp M → M_c as solved, before its smoothing (see [`WarpField`]).
+    pub fn field(&self, mc: &[[f32; 3]]) -> Result<WarpField, WarpError> {
+        self.grid.solve(&self.targets(mc)?)
+    }
+
+    /// Where each handle point goes: moved as its vertex of M moves in M_c.
+    fn targets(&self, mc: &[[f32; 3]]) -> Result<Vec<[f32; 2]>, WarpError> {
         if mc.len() != self.m.len() {
             return Err(WarpError::Length {
                 what: "mc",
@@ -728,15 +790,12 @@ impl Warping3d {
                 expected: self.m.len(),
             });
         }
-        let targets: Vec<[f32; 2]> = self
+        Ok(self
             .points
             .iter()
             .zip(&self.follow)
             .map(|(p, &f)| [p[0] + mc[f][0] - self.m[f][0], p[1] + mc[f][1] - self.m[f][1]])
-            .collect();
-        let scale = if scale > 0.0 && scale < 1.0 { scale } else { 1.0 };
-        self.grid
-            .deform_smoothed(&targets, self.smooth_cell.max(self.grid.smooth_cell / scale))
+            .collect())
     }
 
     /// I^b_c: `photo` warped by M → M_c, at the photo's size.
@@ -1099,6 +1158,37 @@ mod tests {
             "{}",
             max_abs_diff(&ours, &reference.color)
         );
+    }
+
+    #[test]
+    fn the_solved_field_smoothed_by_its_client_is_the_deformed_grid() {
+        // What a client drawing the warp itself gets (the field, before its
+        // smoothing) gives, smoothed at the same subdivision, the grid the
+        // daemon resamples; and at another subdivision, the same spline.
+        let points: Vec<[f32; 2]> = (0..9).map(|k| [40.0 + 15.0 * k as f32, 75.0]).collect();
+        let targets: Vec<[f32; 2]> = points
+            .iter()
+            .enumerate()
+            .map(|(k, p)| [p[0] + k as f32, p[1] + 3.0])
+            .collect();
+        let grid = GridWarp::new(W, H, &points, &WarpOptions::default()).unwrap();
+        let field = grid.solve(&targets).unwrap();
+        assert_eq!(field.displacement.len(), field.columns * field.rows);
+        assert!(
+            field.displacement.iter().any(|d| d[0].abs() > 1.0),
+            "the points moved the grid"
+        );
+        let daemon = grid.deform(&targets).unwrap();
+        assert_eq!(field.smoothed(daemon.subdivision), daemon);
+        let twice = field.smoothed(2 * daemon.subdivision);
+        for (v, p) in daemon.deformed.iter().enumerate() {
+            let (i, j) = (v % daemon.columns, v / daemon.columns);
+            let q = twice.deformed[2 * j * twice.columns + 2 * i];
+            assert!(
+                (p[0] - q[0]).abs() < 1e-4 && (p[1] - q[1]).abs() < 1e-4,
+                "{p:?} vs {q:?}"
+            );
+        }
     }
 
     /// The largest turn (radians) between consecutive segments of the

@@ -13,8 +13,8 @@ use caric_wire::v1::caric_client::CaricClient;
 use caric_wire::v1::client_event::Event;
 use caric_wire::v1::server_event::Event as Answer;
 use caric_wire::v1::{
-    ClientEvent, End, Open, Opened, PenSample, Refused, Resume, ServerEvent, Size, StrokeBegin, StrokeEnd, StrokeMove,
-    Updated, ViewCurves, open,
+    ClientEvent, End, Open, Opened, PenSample, PreviewKind, Refused, Resume, ServerEvent, Size, StrokeBegin, StrokeEnd,
+    StrokeMove, Updated, ViewCurves, open,
 };
 use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
@@ -137,18 +137,24 @@ impl Draw {
 
     /// Opens face 0 of the encoded `photo`, without previews; its answer.
     pub async fn open(&mut self, photo: Vec<u8>) -> Answer {
-        self.open_with_preview(photo, None).await
+        self.open_with_preview(photo, None, PreviewKind::Jpeg).await
     }
 
     /// Opens face 0 of the encoded `photo`, with previews at `preview`
-    /// (width, height) if given; its answer.
-    pub async fn open_with_preview(&mut self, photo: Vec<u8>, preview: Option<(u32, u32)>) -> Answer {
+    /// (width, height) if given, as `kind`; its answer.
+    pub async fn open_with_preview(
+        &mut self,
+        photo: Vec<u8>,
+        preview: Option<(u32, u32)>,
+        kind: PreviewKind,
+    ) -> Answer {
         let preview_size = preview.map(|(width, height)| Size { width, height });
         self.send(Event::Open(Open {
             photo: Some(open::Photo::PhotoBytes(photo)),
             face_index: 0,
             preview_size,
             face_box: None,
+            preview_kind: kind.into(),
         }))
         .await;
         self.answer().await
@@ -160,6 +166,7 @@ impl Draw {
             session_id: session_id.into(),
             token: token.into(),
             preview_size: None,
+            preview_kind: PreviewKind::Unspecified.into(),
         }))
         .await;
         self.answer().await
