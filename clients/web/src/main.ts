@@ -1,17 +1,19 @@
 // The tablet page: state, the I/O loop and the view, wired together. Every
 // action goes through `reduce`; the page is redrawn once per frame at most.
 
+import { PhotoLayer } from "./gl";
 import { listen } from "./input";
 import { Link } from "./link";
 import { type Action, initial, reduce, type Size } from "./state";
 import { dom, render } from "./view";
 
-const d = dom();
+const layer = PhotoLayer.create(document.getElementById("photo-layer") as HTMLCanvasElement);
+const d = dom(layer);
 const stage = document.getElementById("stage") as HTMLElement;
 const file = document.getElementById("file") as HTMLInputElement;
 
 const box = (): Size => ({ width: stage.clientWidth, height: stage.clientHeight });
-let state = initial(box(), window.devicePixelRatio || 1);
+let state = initial(box(), window.devicePixelRatio || 1, layer?.maxTexture ?? 0);
 let drawn = false;
 
 const link = new Link(dispatch);

@@ -5,6 +5,7 @@
 import { create, type MessageInitShape } from "@bufbuild/protobuf";
 import {
   ClientEventSchema,
+  PreviewKind,
   RefusalCode,
   type ClientEvent,
   type Face,
@@ -12,6 +13,7 @@ import {
   Tool,
   View,
   type ViewCurves,
+  type WarpField,
 } from "./gen/caricshop/v1/caricshop_pb";
 import { type Camera, fitFace, fitPhoto, panBy, type Point, recentre, type Size, zoomAt } from "./camera";
 
@@ -108,8 +110,14 @@ export interface State {
   faces: Face[];
   front: ViewCurves | null;
   side: ViewCurves | null;
-  /** The newest preview decoded, and the event it answers. */
+  /** The longest photo side the page can draw the warp of itself (WebGL
+   * 2's texture limit; 0 without WebGL 2): a photo within it gets the warp
+   * field, others JPEG previews. */
+  maxTexture: number;
+  /** The newest preview decoded (JPEG previews), and the event it answers. */
   preview: { image: ImageBitmap; eventIndex: number } | null;
+  /** The newest warp (warp-field previews), and the event it answers. */
+  warp: { field: WarpField; eventIndex: number } | null;
   view: View;
   tool: PenTool;
   stroke: Stroke | null;
@@ -192,10 +200,11 @@ export const PREVIEW_CAP = 2048;
  * to fill the canvas, and one JPEG encode per edit the daemon can afford. */
 export const PREVIEW_PIXELS = 1_000_000;
 
-export function initial(box: Size, dpr: number): State {
+export function initial(box: Size, dpr: number, maxTexture = 0): State {
   return {
     box,
     dpr,
+    maxTexture,
     camera: { scale: 1, x: 0, y: 0 },
     fitted: null,
     choosing: false,
@@ -210,6 +219,7 @@ export function initial(box: Size, dpr: number): State {
     front: null,
     side: null,
     preview: null,
+    warp: null,
     view: View.FRONT,
     tool: Tool.DRAW,
     stroke: null,
@@ -226,6 +236,13 @@ export function initial(box: Size, dpr: number): State {
     error: null,
     synthesis: null,
   };
+}
+
+/** Whether the page draws the preview itself (the warp field) for the
+ * state's photo. */
+export function drawsWarp(state: State): boolean {
+  const p = state.photo?.size;
+  return p !== undefined && Math.max(p.width, p.height) <= state.maxTexture;
 }
 
 /** The preview size to ask for: the photo, no larger than PREVIEW_PIXELS
@@ -392,13 +409,14 @@ function open(state: State, faceIndex: number, saved: Saved | null = null, first
   const photo = state.photo;
   if (!photo) return [state, none];
   const size = previewSize(photo.size);
+  const previewKind = drawsWarp(state) ? PreviewKind.WARP_FIELD : PreviewKind.JPEG;
   const event = saved
-    ? create(ClientEventSchema, { event: { case: "resume", value: { sessionId: saved.sessionId, token: saved.token, previewSize: size } } })
+    ? create(ClientEventSchema, { event: { case: "resume", value: { sessionId: saved.sessionId, token: saved.token, previewSize: size, previewKind } } })
     : create(ClientEventSchema, {
-        event: { case: "open", value: { photo: { case: "photoBytes", value: photo.bytes }, faceIndex, previewSize: size } },
+        event: { case: "open", value: { photo: { case: "photoBytes", value: photo.bytes }, faceIndex, previewSize: size, previewKind } },
       });
   const next: State = {
-    ...initial(state.box, state.dpr),
+    ...initial(state.box, state.dpr, state.maxTexture),
     camera: state.camera,
     fitted: state.fitted,
     choosing: first && saved === null,
@@ -491,6 +509,7 @@ function answer(state: State, event: ServerEvent, at: number): [State, Effect[]]
         lastAnswer: "opened",
         message,
         error: null,
+        warp: o.warp ? { field: o.warp, eventIndex: 0 } : state.warp,
       };
       const save: Effect = { kind: "save", saved: { sessionId: o.sessionId, token: o.token } };
       // A resumed session already has edits: its preview shows them.
@@ -519,6 +538,7 @@ function answer(state: State, event: ServerEvent, at: number): [State, Effect[]]
         refusal: null,
         error: null,
         message: timings(u.timings),
+        warp: u.warp ? { field: u.warp, eventIndex: index } : state.warp,
       };
       const effects: Effect[] = u.previewJpeg.length > 0 ? [{ kind: "decodePreview", jpeg: u.previewJpeg, eventIndex: index }] : none;
       return [next, effects];

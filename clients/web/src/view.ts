@@ -2,12 +2,17 @@
 // view's curves, the stroke being drawn), the controls, the status line,
 // the synthesis panel, and the state as JSON for tests and the curious.
 
-import { Tool, View, type ViewCurves } from "./gen/caricshop/v1/caricshop_pb";
-import { type Point, type State } from "./state";
+import type { PhotoLayer } from "./gl";
+import { Tool, View, type ViewCurves, type WarpField } from "./gen/caricshop/v1/caricshop_pb";
+import { drawsWarp, type Point, type State } from "./state";
+import { subdivision, type WarpMesh, warpMesh } from "./warp";
 
 /** The page's elements render writes to (index.html). */
 export interface Dom {
   canvas: HTMLCanvasElement;
+  /** Under the canvas: the photo and its warp in WebGL, where the page
+   * draws the preview itself (null: the canvas draws JPEG previews). */
+  layer: PhotoLayer | null;
   draw: HTMLButtonElement;
   erase: HTMLButtonElement;
   ear: HTMLButtonElement;
@@ -28,7 +33,7 @@ export interface Dom {
   state: HTMLElement;
 }
 
-export function dom(): Dom {
+export function dom(layer: PhotoLayer | null): Dom {
   const get = <T extends HTMLElement>(id: string) => {
     const el = document.getElementById(id);
     if (!el) throw new Error(`index.html lacks #${id}`);
@@ -36,6 +41,7 @@ export function dom(): Dom {
   };
   return {
     canvas: get("canvas"),
+    layer,
     draw: get("tool-draw"),
     erase: get("tool-erase"),
     ear: get("tool-ear"),
@@ -73,6 +79,7 @@ const MOUTH_TEMPLATES = ["", "obama", "obama3", "astronaut"];
 
 export function render(state: State, d: Dom): void {
   drawCanvas(state, d.canvas);
+  drawLayer(state, d.layer);
   const open = state.connection === "open";
   const idle = open && !state.stroke;
   press(d.draw, state.tool === Tool.DRAW);
@@ -113,7 +120,12 @@ function drawCanvas(state: State, canvas: HTMLCanvasElement): void {
   const cam = state.camera;
   const scale = cam.scale * state.dpr;
   ctx.setTransform(scale, 0, 0, scale, -cam.x * scale, -cam.y * scale);
-  if (state.view === View.FRONT) {
+  if (state.view === View.FRONT && drawsWarp(state)) {
+    // The photo layer under the canvas shows the photo and its warp.
+    ctx.setTransform(1, 0, 0, 1, 0, 0);
+    ctx.clearRect(0, 0, w, h);
+    ctx.setTransform(scale, 0, 0, scale, -cam.x * scale, -cam.y * scale);
+  } else if (state.view === View.FRONT) {
     // The preview is smaller than the photo: drawn over the photo's frame.
     ctx.imageSmoothingQuality = "high";
     ctx.drawImage(state.preview?.image ?? photo.image, 0, 0, photo.size.width, photo.size.height);
@@ -157,6 +169,23 @@ function drawCanvas(state: State, canvas: HTMLCanvasElement): void {
       ctx.stroke();
     }
   }
+}
+
+/** The triangles of the newest warp at the subdivision the zoom needs,
+ * made again only when either changes. */
+let meshMade: { field: WarpField; k: number; mesh: WarpMesh } | null = null;
+
+function drawLayer(state: State, layer: PhotoLayer | null): void {
+  const photo = state.photo;
+  if (!layer || !photo || !drawsWarp(state) || state.view !== View.FRONT) return;
+  const field = state.warp?.field;
+  let mesh: WarpMesh | null = null;
+  if (field && field.columns > 1 && field.rows > 1 && field.displacement.length === 2 * field.columns * field.rows) {
+    const k = subdivision(field, state.camera.scale * state.dpr);
+    if (meshMade === null || meshMade.field !== field || meshMade.k !== k) meshMade = { field, k, mesh: warpMesh(field, k) };
+    mesh = meshMade.mesh;
+  }
+  layer.draw(photo, mesh, state.camera, state.box, state.dpr);
 }
 
 /** In a group photo, every other face's box (and the open one's while a
@@ -275,7 +304,8 @@ function exposed(state: State) {
     refusal: state.refusal,
     message: state.message,
     error: state.error,
-    preview: state.preview?.eventIndex ?? null,
+    preview: (drawsWarp(state) ? state.warp?.eventIndex : state.preview?.eventIndex) ?? null,
+    previewKind: drawsWarp(state) ? "warp" : "jpeg",
     mouth: state.mouth,
     ear: state.ear,
     earTraced: state.earTraced?.length ?? null,

@@ -5,9 +5,9 @@
 import assert from "node:assert/strict";
 import { test } from "node:test";
 import { create } from "@bufbuild/protobuf";
-import { ServerEventSchema, Tool, View, type ClientEvent } from "../src/gen/caricshop/v1/caricshop_pb";
+import { PreviewKind, ServerEventSchema, Tool, View, type ClientEvent } from "../src/gen/caricshop/v1/caricshop_pb";
 import { FACE_FILL, MAX_SCALE, toCanvas, toPhoto } from "../src/camera";
-import { type Action, type Effect, type State, decimate, faceAt, initial, previewSize, reduce } from "../src/state";
+import { type Action, type Effect, type State, decimate, drawsWarp, faceAt, initial, previewSize, reduce } from "../src/state";
 
 const box = { width: 700, height: 800 };
 const photo = { bytes: new Uint8Array([1, 2, 3]), image: {} as ImageBitmap, size: { width: 910, height: 1137 } };
@@ -345,4 +345,32 @@ test("a reload takes up the saved session, and opens a new one if it is gone", (
   assert.ok(reopen && reopen.kind === "attach" && reopen.event.event.case === "open");
   assert.equal(fresh.connection, "opening");
   assert.ok(!fresh.resuming);
+});
+
+test("with WebGL 2 the page asks for the warp field and keeps the newest; a photo over its textures gets JPEG", () => {
+  const kind = (effects: Effect[]) => {
+    const attach = effects.find((e) => e.kind === "attach");
+    assert.ok(attach && attach.kind === "attach" && attach.event.event.case === "open");
+    return attach.event.event.value.previewKind;
+  };
+  const [gl, effects] = run(initial(box, 2, 8192), [{ kind: "photo", photo, saved: null }]);
+  assert.equal(kind(effects), PreviewKind.WARP_FIELD);
+  assert.ok(drawsWarp(gl));
+  const warp = (columns: number) => ({ x0: 0, y0: 0, x1: 100, y1: 100, columns, rows: 2, displacement: new Array(4 * columns).fill(0) });
+  const [open] = run(gl, [
+    { kind: "server", at: 0, event: create(ServerEventSchema, { event: { case: "opened", value: { sessionId: "ab", token: "cd", faces: [{}], warp: warp(2) } } }) },
+  ]);
+  assert.equal(open.warp?.eventIndex, 0);
+  const [edited] = run(open, [
+    { kind: "undo", at: 0 },
+    { kind: "server", at: 1, event: create(ServerEventSchema, { event: { case: "updated", value: { eventIndex: 1n, front: curves(View.FRONT, 100), warp: warp(3) } } }) },
+    { kind: "redo", at: 2 },
+    { kind: "server", at: 3, event: create(ServerEventSchema, { event: { case: "updated", value: { eventIndex: 2n, superseded: true } } }) },
+  ]);
+  assert.deepEqual([edited.warp?.eventIndex, edited.warp?.field.columns], [1, 3], "a superseded answer keeps the warp shown");
+  const [small, jpeg] = run(initial(box, 2, 1024), [{ kind: "photo", photo, saved: null }]);
+  assert.equal(kind(jpeg), PreviewKind.JPEG, "1137 px is over a 1024-px texture");
+  assert.ok(!drawsWarp(small));
+  const [, none] = run(initial(box, 2), [{ kind: "photo", photo, saved: null }]);
+  assert.equal(kind(none), PreviewKind.JPEG, "no WebGL 2");
 });

@@ -120,6 +120,35 @@ try {
       { x, y, cam: s.camera, dpr: s.dpr },
     );
   const isCurveColour = ([r, g, b]) => r < 90 && g > 170 && b > 200;
+  /** The mean RGB of the photo layer (WebGL) over a rect of photo pixels,
+   * through the page's camera; and of the daemon's photo itself there. */
+  const layerPixels = (s, r) =>
+    page.evaluate(
+      ({ r, cam, dpr }) => {
+        const gl = document.getElementById("photo-layer");
+        const c = new OffscreenCanvas(gl.width, gl.height);
+        const ctx = c.getContext("2d");
+        ctx.drawImage(gl, 0, 0);
+        const at = (v, origin) => Math.round((v - origin) * cam.scale * dpr);
+        const [x0, y0, x1, y1] = [at(r.x, cam.x), at(r.y, cam.y), at(r.x + r.width, cam.x), at(r.y + r.height, cam.y)];
+        return Array.from(ctx.getImageData(x0, y0, x1 - x0, y1 - y0).data).filter((_, k) => k % 4 !== 3);
+      },
+      { r, cam: s.camera, dpr: s.dpr },
+    );
+  const rgbMean = (px) => [0, 1, 2].map((k) => px.filter((_, i) => i % 3 === k).reduce((a, v) => a + v, 0) / (px.length / 3));
+  const layerMean = async (s, r) => rgbMean(await layerPixels(s, r));
+  const photoMean = (r) =>
+    page.evaluate(async (r) => {
+      const image = await createImageBitmap(await (await fetch("/photo")).blob());
+      const c = new OffscreenCanvas(image.width, image.height);
+      const ctx = c.getContext("2d");
+      ctx.drawImage(image, 0, 0);
+      const d = ctx.getImageData(Math.round(r.x), Math.round(r.y), Math.round(r.width), Math.round(r.height)).data;
+      const m = [0, 0, 0];
+      for (let i = 0; i < d.length; i += 4) for (let k = 0; k < 3; k++) m[k] += d[i + k] / (d.length / 4);
+      return m;
+    }, r);
+  const rgbDistance = (a, b) => Math.max(...a.map((v, k) => Math.abs(v - b[k])));
   /** Waits for the picture other than `before` (a src) to load; its src and
    * the RGB of each rect ({x, y, width, height}, picture pixels), row by row. */
   const picture = async (before, rects) => {
@@ -163,6 +192,13 @@ try {
   const faceCentre = [(face.x + face.width / 2 - s.camera.x) * s.camera.scale, (face.y + face.height / 2 - s.camera.y) * s.camera.scale];
   assert.ok(Math.abs(faceCentre[0] - s.box.width / 2) < 2 && Math.abs(faceCentre[1] - s.box.height / 2) < 2, `the face centred: ${faceCentre}`);
   await page.waitForTimeout(100); // one frame for the canvas
+  // The page draws the preview itself (WebGL): unedited, its photo layer is
+  // the photo where the camera says (the face box's mean colour).
+  assert.equal(s.previewKind, "warp", "WebGL 2 in Chromium: the warp field, no JPEG");
+  assert.equal(s.preview, 0, "Opened's warp");
+  const facePhoto = await photoMean(face);
+  const faceLayer = await layerMean(s, face);
+  assert.ok(rgbDistance(facePhoto, faceLayer) < 3, `the layer shows the photo: ${faceLayer} vs ${facePhoto}`);
   const onCurve = await Promise.all(nose0.slice(0, 8).map((p) => pixel(s, p)));
   assert.ok(onCurve.filter(isCurveColour).length >= 6, `nose points drawn in the curve colour: ${JSON.stringify(onCurve)}`);
   await page.screenshot({ path: join(shots, "1-opened.png") });
@@ -207,6 +243,12 @@ try {
   s = await until(`s.camera.scale > ${s.camera.scale * 1.5}`, "the face again");
 
   // Erase the whole nose 1.5 px inside it, then redraw it 25 % wider and 30 % taller.
+  const noseBox = (() => {
+    const b = bbox(nose0);
+    const xs = nose0.map((p) => p[0]);
+    return { x: Math.min(...xs) - 10, y: b.top - 10, width: b.width + 20, height: b.height + 40 };
+  })();
+  const noseBefore = await layerPixels(s, noseBox);
   const n = nose0.length;
   const cx = nose0.reduce((a, p) => a + p[0], 0) / n;
   const cy = nose0.reduce((a, p) => a + p[1], 0) / n;
@@ -228,7 +270,10 @@ try {
   const [b0, b1] = [bbox(nose0), bbox(drawn)];
   assert.ok(b1.width > 1.1 * b0.width && b1.height > 1.1 * b0.height, `the nose grew: ${JSON.stringify(b0)} → ${JSON.stringify(b1)}`);
   assert.match(await page.textContent("#status"), /round trip \d+ ms/);
-  s = await until("s.preview !== null", "a preview frame");
+  s = await until(`s.preview !== null && s.preview > 0`, "a warp after the edit");
+  await page.waitForTimeout(100);
+  const noseMoved = meanDifference(noseBefore, await layerPixels(s, noseBox));
+  assert.ok(noseMoved > 4, `the warp moved the photo around the nose: mean |Δ| ${noseMoved.toFixed(2)}`);
   const trips = { draw: s.roundTripMs };
   await page.screenshot({ path: join(shots, "2-nose-redrawn.png") });
 

@@ -194,4 +194,37 @@ mod tests {
             "fine {fine} × {k} against coarse {coarse}"
         );
     }
+
+    /// `tests/fixtures/grid_spline.json`: a field and its spline as this
+    /// function computes them, which the tablet page's port (its `warp.ts`,
+    /// drawing the preview's warp) is tested against. Rewritten with
+    /// `CARIC_WRITE_FIXTURES=1`; otherwise it must be this spline's, byte
+    /// for byte.
+    #[test]
+    fn the_tablet_page_s_fixture_is_this_spline() {
+        let (nx, ny, k) = (6, 5, 3);
+        let v = field(nx, ny, |i, j| {
+            if i == 0 || j == 0 || i == nx - 1 || j == ny - 1 {
+                [0.0; 2]
+            } else {
+                [(i as f64 * 1.7).sin() * 5.0 + j as f64, (j as f64 * 0.9).cos() * 3.0 - i as f64 * 0.25]
+            }
+        });
+        let s = grid_spline(nx, ny, &v, k);
+        let list = |vals: &[[f64; 2]]| vals.iter().flatten().map(|x| format!("{x:?}")).collect::<Vec<_>>().join(",");
+        let json = format!(
+            "{{\"nx\":{nx},\"ny\":{ny},\"k\":{k},\"values\":[{}],\"spline\":[{}]}}\n",
+            list(&v),
+            list(&s)
+        );
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/grid_spline.json");
+        if std::env::var_os("CARIC_WRITE_FIXTURES").is_some() {
+            std::fs::write(path, &json).unwrap();
+        }
+        let committed = std::fs::read_to_string(path).unwrap_or_default();
+        assert!(
+            committed == json,
+            "{path} is not this spline's: rewrite it with CARIC_WRITE_FIXTURES=1 cargo test -p caric-geometry grid_spline"
+        );
+    }
 }
