@@ -132,6 +132,15 @@ export function listen(d: Dom, camera: () => Camera | null, dispatch: Dispatch, 
   );
 
   d.fitFace.addEventListener("click", () => dispatch({ kind: "fit", to: "face" }));
+  // "before" is held: the photo as it was while the button is down.
+  d.before.addEventListener("pointerdown", (e) => {
+    d.before.setPointerCapture(e.pointerId);
+    dispatch({ kind: "before", on: true });
+  });
+  for (const up of ["pointerup", "pointercancel"]) d.before.addEventListener(up, () => dispatch({ kind: "before", on: false }));
+  d.showResult.addEventListener("click", () => dispatch({ kind: "show", what: d.showResult.getAttribute("aria-pressed") === "true" ? "sketch" : "result" }));
+  d.picture.addEventListener("click", () => dispatch({ kind: "show", what: "result" }));
+  d.downloadJpeg.addEventListener("click", () => dispatch({ kind: "downloadJpeg" }));
   d.fitPhoto.addEventListener("click", () => dispatch({ kind: "fit", to: "photo" }));
   d.draw.addEventListener("click", () => dispatch({ kind: "tool", tool: Tool.DRAW }));
   d.erase.addEventListener("click", () => dispatch({ kind: "tool", tool: Tool.ERASE }));
@@ -151,6 +160,7 @@ export function listen(d: Dom, camera: () => Camera | null, dispatch: Dispatch, 
 
   document.addEventListener("keyup", (e) => {
     if (e.key === " ") space = false;
+    if (e.key === "\\") dispatch({ kind: "before", on: false });
   });
   window.addEventListener("blur", () => {
     space = false;
@@ -163,7 +173,10 @@ export function listen(d: Dom, camera: () => Camera | null, dispatch: Dispatch, 
     if ((e.ctrlKey || e.metaKey) && key === "z") dispatch(e.shiftKey ? { kind: "redo", at } : { kind: "undo", at });
     else if ((e.ctrlKey || e.metaKey) && key === "y") dispatch({ kind: "redo", at });
     else if (e.ctrlKey || e.metaKey || e.altKey) return;
-    else if (key === "d") dispatch({ kind: "tool", tool: Tool.DRAW });
+    else if (key === "d" || key === "b") dispatch({ kind: "tool", tool: Tool.DRAW });
+    else if (key === "\\") dispatch({ kind: "before", on: true });
+    else if (key === "r") dispatch({ kind: "show", what: "result" });
+    else if (key === "escape") dispatch({ kind: "show", what: "sketch" });
     else if (key === "e") dispatch({ kind: "tool", tool: Tool.ERASE });
     else if (key === "a") dispatch({ kind: "tool", tool: "ear" });
     else if (key === "f") dispatch({ kind: "view", view: View.FRONT, at });

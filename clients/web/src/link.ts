@@ -69,12 +69,27 @@ export class Link {
           this.dispatch({ kind: "frame" });
         });
         return;
+      case "saveJpeg":
+        void this.saveJpeg(effect.image, effect.name);
+        return;
       case "synthesize":
         this.synthesis?.abort();
         this.synthesis = new AbortController();
         void this.synthesize(effect.sessionId, effect.token, this.synthesis.signal);
         return;
     }
+  }
+
+  /** `image` at its full size as a JPEG file the browser downloads. */
+  private async saveJpeg(image: ImageBitmap, name: string): Promise<void> {
+    const canvas = new OffscreenCanvas(image.width, image.height);
+    canvas.getContext("2d")?.drawImage(image, 0, 0);
+    const url = URL.createObjectURL(await canvas.convertToBlob({ type: "image/jpeg", quality: 0.92 }));
+    const a = document.createElement("a");
+    a.href = url;
+    a.download = name;
+    a.click();
+    setTimeout(() => URL.revokeObjectURL(url), 60_000);
   }
 
   private async loadPhoto(file: File | null): Promise<void> {
@@ -89,36 +104,37 @@ export class Link {
     }
   }
 
-  /** Progress per stage, then the picture's chunks placed by offset. */
+  /** Progress per stage, then the picture's chunks placed by offset, then
+   * M_c's (OBJ). */
   private async synthesize(sessionId: string, token: string, signal: AbortSignal): Promise<void> {
-    let picture: Uint8Array | null = null;
-    let received = 0;
+    const picture = new Assembly("picture");
+    const mesh = new Assembly("mesh");
     try {
-      for await (const p of this.caric.synthesize({ sessionId, token, format: ImageFormat.PNG }, { signal })) {
+      for await (const p of this.caric.synthesize({ sessionId, token, format: ImageFormat.PNG, includeMesh: true }, { signal })) {
         switch (p.progress.case) {
           case "stageDone":
             this.dispatch({ kind: "synthStage", stage: p.progress.value.stage, ms: p.progress.value.ms });
             break;
-          case "picture": {
-            const { offset, totalBytes, data } = p.progress.value;
-            const total = Number(totalBytes);
-            picture ??= new Uint8Array(total);
-            const at = Number(offset);
-            if (picture.length !== total || at + data.length > total) throw new Error(`picture chunk ${at}+${data.length} outside its ${total} bytes`);
-            picture.set(data, at);
-            received += data.length;
-            this.dispatch({ kind: "synthBytes", received, total });
+          case "picture":
+            picture.add(p.progress.value);
+            this.dispatch({ kind: "synthBytes", received: picture.received, total: picture.total });
             break;
-          }
+          case "mesh":
+            mesh.add(p.progress.value);
+            break;
           case "done": {
             const done = p.progress.value;
-            if (!picture || received !== picture.length) throw new Error(`the picture came incomplete: ${received} of ${picture?.length ?? 0} bytes`);
-            const url = URL.createObjectURL(new Blob([picture as BlobPart], { type: "image/png" }));
+            const png = picture.whole();
+            if (!png) throw new Error("the synthesis sent no picture");
+            const blob = new Blob([png as BlobPart], { type: "image/png" });
+            const image = await createImageBitmap(blob);
+            const url = URL.createObjectURL(blob);
+            const obj = mesh.whole();
+            const meshUrl = obj ? URL.createObjectURL(new Blob([obj as BlobPart], { type: "model/obj" })) : null;
             const size = { width: done.pictureSize?.width ?? 0, height: done.pictureSize?.height ?? 0 };
-            this.dispatch({ kind: "synthDone", url, size, totalMs: done.totalMs });
+            this.dispatch({ kind: "synthDone", url, image, size, totalMs: done.totalMs, meshUrl });
             return;
           }
-          case "mesh":
           case undefined:
             break;
         }
@@ -207,6 +223,33 @@ class Attached {
 }
 
 class PhotoError extends Error {}
+
+/** A whole put together from Chunks placed by offset. */
+class Assembly {
+  private bytes: Uint8Array | null = null;
+  received = 0;
+
+  constructor(private readonly what: string) {}
+
+  add(chunk: { offset: bigint; totalBytes: bigint; data: Uint8Array }): void {
+    const total = Number(chunk.totalBytes);
+    this.bytes ??= new Uint8Array(total);
+    const at = Number(chunk.offset);
+    if (this.bytes.length !== total || at + chunk.data.length > total) throw new Error(`${this.what} chunk ${at}+${chunk.data.length} outside its ${total} bytes`);
+    this.bytes.set(chunk.data, at);
+    this.received += chunk.data.length;
+  }
+
+  get total(): number {
+    return this.bytes?.length ?? 0;
+  }
+
+  /** The whole, if any came; an error if it came in part. */
+  whole(): Uint8Array | null {
+    if (this.bytes && this.received !== this.bytes.length) throw new Error(`the ${this.what} came incomplete: ${this.received} of ${this.bytes.length} bytes`);
+    return this.bytes;
+  }
+}
 
 /** The session this tab saved for a reload, if any. */
 function savedSession(): Saved | null {

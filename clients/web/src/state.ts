@@ -62,6 +62,8 @@ interface Pending {
   kind: "stroke" | "view" | "undo" | "redo" | "mouth" | "ear";
   sentAt: number;
   before: Undone;
+  /** A stroke's points (photo px, its view), shown where it was if refused. */
+  points?: Point[];
 }
 
 /** The stroke being drawn: all its samples, and those not yet sent (an
@@ -80,8 +82,9 @@ export interface Synthesis {
   stages: { stage: string; ms: number }[];
   received: number;
   total: number;
-  /** The picture's Blob URL and size once it is whole. */
-  picture: { url: string; size: Size; totalMs: number } | null;
+  /** The picture once it is whole: its PNG's Blob URL, decoded image and
+   * size, and M_c as OBJ (a Blob URL) when it came. */
+  picture: { url: string; image: ImageBitmap; size: Size; totalMs: number; meshUrl: string | null } | null;
   error: string | null;
 }
 
@@ -138,6 +141,15 @@ export interface State {
   message: string;
   error: string | null;
   synthesis: Synthesis | null;
+  /** The canvas shows the sketch (the photo, its warp, the curves) or the
+   * synthesized picture beside the photo, split at `split` (a share of the
+   * canvas's width: photo left of it, picture right). */
+  showing: "sketch" | "result";
+  split: number;
+  /** The original photo shown while held ("before"), no warp nor curves. */
+  before: boolean;
+  /** The last refused stroke, shown where it was until the next one. */
+  refusedStroke: { view: View; points: Point[] } | null;
 }
 
 export type Action =
@@ -171,7 +183,12 @@ export type Action =
   | { kind: "create" }
   | { kind: "synthStage"; stage: string; ms: number }
   | { kind: "synthBytes"; received: number; total: number }
-  | { kind: "synthDone"; url: string; size: Size; totalMs: number }
+  | { kind: "synthDone"; url: string; image: ImageBitmap; size: Size; totalMs: number; meshUrl: string | null }
+  | { kind: "show"; what: "sketch" | "result" }
+  /** Where the result's split is: canvas CSS px from its left. */
+  | { kind: "split"; x: number }
+  | { kind: "before"; on: boolean }
+  | { kind: "downloadJpeg" }
   | { kind: "synthFailed"; error: string };
 
 /** An event numbered for the stream (SendRequest.first_event_index). */
@@ -192,7 +209,9 @@ export type Effect =
   | { kind: "decodePreview"; jpeg: Uint8Array; eventIndex: number }
   /** Run one animation frame, then reduce `frame` (batches pen moves). */
   | { kind: "frame" }
-  | { kind: "synthesize"; sessionId: string; token: string };
+  | { kind: "synthesize"; sessionId: string; token: string }
+  /** The picture at full resolution as a JPEG file, named `name`. */
+  | { kind: "saveJpeg"; image: ImageBitmap; name: string };
 
 /** The longest side a preview is asked for at, px. */
 export const PREVIEW_CAP = 2048;
@@ -235,6 +254,10 @@ export function initial(box: Size, dpr: number, maxTexture = 0): State {
     message: "loading the photo…",
     error: null,
     synthesis: null,
+    showing: "sketch",
+    split: 0.5,
+    before: false,
+    refusedStroke: null,
   };
 }
 
@@ -286,6 +309,7 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
       if (state.preview && state.preview.eventIndex > action.eventIndex) return [state, none];
       return [{ ...state, preview: { image: action.image, eventIndex: action.eventIndex } }, none];
     case "penDown": {
+      if (state.showing === "result") return [{ ...state, split: splitAt(state, action.sample) }, none];
       if (state.connection !== "open" || state.stroke) return [state, none];
       // In a group photo, the pen put down on another face chooses it: no
       // curve of this face is there to draw on.
@@ -302,6 +326,7 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
       return emit({ ...state, stroke }, { case: "strokeBegin", value: { tool, view: state.view, sample: action.sample } });
     }
     case "penMove": {
+      if (state.showing === "result" && action.samples.length > 0) return [{ ...state, split: splitAt(state, action.samples[action.samples.length - 1]) }, none];
       const stroke = state.stroke;
       if (!stroke || action.samples.length === 0) return [state, none];
       if (stroke.tool === "ear") return [{ ...state, stroke: { ...stroke, points: [...stroke.points, ...action.samples] } }, none];
@@ -318,8 +343,9 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
       const stroke = state.stroke;
       if (!stroke) return [state, none];
       if (stroke.tool === "ear") return earStroke({ ...state, stroke: null }, [...stroke.points, ...action.samples], action.at);
-      const pending = withPending(state, "stroke", action.at);
-      return emit({ ...state, stroke: null, pending }, { case: "strokeEnd", value: { samples: [...stroke.unsent, ...action.samples] } });
+      const points = [...stroke.points, ...action.samples].map(({ x, y }) => ({ x, y }));
+      const pending = withPending(state, "stroke", action.at, points);
+      return emit({ ...state, stroke: null, pending, refusedStroke: null }, { case: "strokeEnd", value: { samples: [...stroke.unsent, ...action.samples] } });
     }
     case "tap": {
       if (state.connection !== "open" || state.view !== View.FRONT) return [state, none];
@@ -357,8 +383,23 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
       return synthesis(state, (s) => ({ ...s, stages: [...s.stages, { stage: action.stage, ms: action.ms }] }));
     case "synthBytes":
       return synthesis(state, (s) => ({ ...s, received: action.received, total: action.total }));
-    case "synthDone":
-      return synthesis(state, (s) => ({ ...s, running: false, picture: { url: action.url, size: action.size, totalMs: action.totalMs } }));
+    case "synthDone": {
+      const picture = { url: action.url, image: action.image, size: action.size, totalMs: action.totalMs, meshUrl: action.meshUrl };
+      // The result opens large, beside the photo.
+      const [next, effects] = synthesis(state, (s) => ({ ...s, running: false, picture }));
+      return [next.synthesis ? { ...next, showing: "result", split: 0.5, stroke: null } : next, effects];
+    }
+    case "show":
+      if (action.what === "result" && !state.synthesis?.picture) return [state, none];
+      return [{ ...state, showing: action.what }, none];
+    case "split":
+      return state.showing === "result" ? [{ ...state, split: clamp(action.x / Math.max(1, state.box.width), 1) }, none] : [state, none];
+    case "before":
+      return [{ ...state, before: action.on && state.showing === "sketch" }, none];
+    case "downloadJpeg": {
+      const picture = state.synthesis?.picture;
+      return picture ? [state, [{ kind: "saveJpeg", image: picture.image, name: "caricature.jpg" }]] : [state, none];
+    }
     case "synthFailed":
       return synthesis(state, (s) => ({ ...s, running: false, error: action.error }));
   }
@@ -441,9 +482,14 @@ function emit(state: State, event: MessageInitShape<typeof ClientEventSchema>["e
   return [{ ...state, nextIndex: state.nextIndex + 1 }, [{ kind: "send", events: [numbered] }]];
 }
 
-function withPending(state: State, kind: Pending["kind"], at: number): ReadonlyMap<number, Pending> {
+function withPending(state: State, kind: Pending["kind"], at: number, points?: Point[]): ReadonlyMap<number, Pending> {
   const before = { view: state.view, mouth: state.mouth, ear: state.ear };
-  return new Map(state.pending).set(state.nextIndex, { kind, sentAt: at, before });
+  return new Map(state.pending).set(state.nextIndex, { kind, sentAt: at, before, points });
+}
+
+/** The split (a share of the canvas's width) at a photo point. */
+function splitAt(state: State, p: Point): number {
+  return clamp(((p.x - state.camera.x) * state.camera.scale) / Math.max(1, state.box.width), 1);
 }
 
 /** An ear stroke ended: the first one traces the ear's outline, the
@@ -558,7 +604,8 @@ function answer(state: State, event: ServerEvent, at: number): [State, Effect[]]
       }
       // The Open itself refused: there is no session to draw on.
       const connection = index === 0 ? "closed" : state.connection;
-      const next: State = { ...state, ...undone(was), pending, roundTripMs, counts, connection, refusal, lastAnswer: "refused", error: `refused event ${index} (${code}): ${r.message}` };
+      const refusedStroke = was?.points ? { view: was.before.view, points: was.points } : state.refusedStroke;
+      const next: State = { ...state, ...undone(was), pending, roundTripMs, counts, connection, refusal, refusedStroke, lastAnswer: "refused", error: `refused event ${index} (${code}): ${r.message}` };
       return [next, none];
     }
     case undefined:

@@ -22,6 +22,10 @@ export interface Dom {
   side: HTMLButtonElement;
   fitFace: HTMLButtonElement;
   fitPhoto: HTMLButtonElement;
+  before: HTMLButtonElement;
+  showResult: HTMLButtonElement;
+  downloadJpeg: HTMLButtonElement;
+  downloadMesh: HTMLAnchorElement;
   undo: HTMLButtonElement;
   redo: HTMLButtonElement;
   faces: HTMLSelectElement;
@@ -51,6 +55,10 @@ export function dom(layer: PhotoLayer | null): Dom {
     side: get("view-side"),
     fitFace: get("fit-face"),
     fitPhoto: get("fit-photo"),
+    before: get("before"),
+    showResult: get("show-result"),
+    downloadJpeg: get("download-jpeg"),
+    downloadMesh: get("download-mesh"),
     undo: get("undo"),
     redo: get("redo"),
     faces: get("faces"),
@@ -72,6 +80,9 @@ const INK = { [Tool.DRAW]: "rgba(60, 255, 120, 0.9)", [Tool.ERASE]: "rgba(255, 6
 const EAR_TRACED = "rgba(255, 200, 60, 0.45)";
 const FACE_BOX = "rgba(255, 255, 255, 0.8)";
 const EAR_REDRAWN = "rgba(255, 120, 220, 0.5)";
+/** A stroke the daemon refused, where it was drawn. */
+const REFUSED = "rgba(255, 70, 70, 0.95)";
+const SPLIT = "rgba(255, 255, 255, 0.9)";
 
 /** The menu's mouth-interior templates (MouthTemplate.id; models/mouth/),
  * "" for none. */
@@ -90,6 +101,11 @@ export function render(state: State, d: Dom): void {
   for (const b of [d.front, d.side, d.undo, d.redo]) b.disabled = !idle;
   d.fitFace.disabled = !state.faces[state.faceIndex] || state.stroke !== null;
   d.fitPhoto.disabled = !state.photo || state.stroke !== null;
+  d.before.disabled = !state.photo || state.showing === "result";
+  press(d.before, state.before);
+  d.showResult.disabled = !state.synthesis?.picture;
+  press(d.showResult, state.showing === "result");
+  d.canvas.classList.toggle("busy", state.connection === "opening" || state.pending.size > 0 || (state.synthesis?.running ?? false));
   d.clearEar.disabled = !idle || (state.ear === null && state.earTraced === null);
   renderMouth(state, d.mouth, idle);
   d.create.disabled = !open || (state.synthesis?.running ?? false);
@@ -120,6 +136,20 @@ function drawCanvas(state: State, canvas: HTMLCanvasElement): void {
   const cam = state.camera;
   const scale = cam.scale * state.dpr;
   ctx.setTransform(scale, 0, 0, scale, -cam.x * scale, -cam.y * scale);
+  const picture = state.synthesis?.picture;
+  if (state.showing === "result" && picture) {
+    drawResult(ctx, state, picture.image, w, scale);
+    return;
+  }
+  if (state.before) {
+    // The photo as it was, nothing over it.
+    if (!drawsWarp(state)) ctx.drawImage(photo.image, 0, 0, photo.size.width, photo.size.height);
+    else {
+      ctx.setTransform(1, 0, 0, 1, 0, 0);
+      ctx.clearRect(0, 0, w, h);
+    }
+    return;
+  }
   if (state.view === View.FRONT && drawsWarp(state)) {
     // The photo layer under the canvas shows the photo and its warp.
     ctx.setTransform(1, 0, 0, 1, 0, 0);
@@ -156,6 +186,16 @@ function drawCanvas(state: State, canvas: HTMLCanvasElement): void {
     // A new ear being traced, before its redrawn outline replaces the edit.
     polyline(ctx, state.earTraced ?? [], EAR_TRACED);
   }
+  // A refused stroke stays where it was, dashed, until the next one.
+  const refused = state.refusedStroke;
+  if (refused && refused.view === state.view && refused.points.length > 1) {
+    ctx.save();
+    ctx.strokeStyle = REFUSED;
+    ctx.lineWidth = (3 * state.dpr) / scale;
+    ctx.setLineDash([(6 * state.dpr) / scale, (4 * state.dpr) / scale]);
+    polyline(ctx, refused.points, REFUSED);
+    ctx.restore();
+  }
   const stroke = state.stroke;
   if (stroke) {
     ctx.strokeStyle = INK[stroke.tool] ?? CURVE;
@@ -171,14 +211,38 @@ function drawCanvas(state: State, canvas: HTMLCanvasElement): void {
   }
 }
 
+/** The synthesized picture right of the split, the photo left of it (both
+ * in photo pixels, through the camera), and the split's line. */
+function drawResult(ctx: CanvasRenderingContext2D, state: State, picture: ImageBitmap, w: number, scale: number): void {
+  const photo = state.photo;
+  if (!photo) return;
+  const { width: pw, height: ph } = photo.size;
+  const cam = state.camera;
+  // The split in photo x: canvas device px w·split.
+  const x = cam.x + (state.split * w) / scale;
+  ctx.drawImage(picture, 0, 0, pw, ph);
+  ctx.save();
+  ctx.beginPath();
+  ctx.rect(0, 0, Math.max(0, Math.min(pw, x)), ph);
+  ctx.clip();
+  ctx.drawImage(photo.image, 0, 0, pw, ph);
+  ctx.restore();
+  ctx.strokeStyle = SPLIT;
+  ctx.lineWidth = (2 * state.dpr) / scale;
+  ctx.beginPath();
+  ctx.moveTo(x, cam.y);
+  ctx.lineTo(x, cam.y + ctx.canvas.height / scale);
+  ctx.stroke();
+}
+
 /** The triangles of the newest warp at the subdivision the zoom needs,
  * made again only when either changes. */
 let meshMade: { field: WarpField; k: number; mesh: WarpMesh } | null = null;
 
 function drawLayer(state: State, layer: PhotoLayer | null): void {
   const photo = state.photo;
-  if (!layer || !photo || !drawsWarp(state) || state.view !== View.FRONT) return;
-  const field = state.warp?.field;
+  if (!layer || !photo || !drawsWarp(state) || state.view !== View.FRONT || state.showing === "result") return;
+  const field = state.before ? undefined : state.warp?.field;
   let mesh: WarpMesh | null = null;
   if (field && field.columns > 1 && field.rows > 1 && field.displacement.length === 2 * field.columns * field.rows) {
     const k = subdivision(field, state.camera.scale * state.dpr);
@@ -276,6 +340,10 @@ function renderSynthesis(state: State, d: Dom): void {
   }
   d.picture.hidden = !url;
   d.download.hidden = !url;
+  d.downloadJpeg.hidden = !url;
+  const mesh = s?.picture?.meshUrl ?? "";
+  if (d.downloadMesh.getAttribute("href") !== mesh) d.downloadMesh.href = mesh;
+  d.downloadMesh.hidden = !mesh;
 }
 
 /** What a test (or a person in the inspector) reads: `<pre id="state">`. */
@@ -307,6 +375,10 @@ function exposed(state: State) {
     preview: (drawsWarp(state) ? state.warp?.eventIndex : state.preview?.eventIndex) ?? null,
     previewKind: drawsWarp(state) ? "warp" : "jpeg",
     mouth: state.mouth,
+    showing: state.showing,
+    split: state.split,
+    before: state.before,
+    refusedStroke: state.refusedStroke?.points.length ?? null,
     ear: state.ear,
     earTraced: state.earTraced?.length ?? null,
     curves: { front: curves(state.front), side: curves(state.side) },
@@ -315,7 +387,7 @@ function exposed(state: State) {
       stages: state.synthesis.stages.map((t) => t.stage),
       received: state.synthesis.received,
       total: state.synthesis.total,
-      picture: state.synthesis.picture && { size: state.synthesis.picture.size, totalMs: state.synthesis.picture.totalMs },
+      picture: state.synthesis.picture && { size: state.synthesis.picture.size, totalMs: state.synthesis.picture.totalMs, mesh: state.synthesis.picture.meshUrl !== null },
       error: state.synthesis.error,
     },
   };

@@ -374,3 +374,35 @@ test("with WebGL 2 the page asks for the warp field and keeps the newest; a phot
   const [, none] = run(initial(box, 2), [{ kind: "photo", photo, saved: null }]);
   assert.equal(kind(none), PreviewKind.JPEG, "no WebGL 2");
 });
+
+test("a refused stroke stays where it was; the result opens large beside the photo; before shows the photo as it was", () => {
+  const start = opened();
+  const [refusedState] = run(start, [...penStroke([[10, 10], [30, 12], [50, 15]]), refused(3, "no curve there")]);
+  assert.deepEqual(refusedState.refusedStroke?.points, [{ x: 10, y: 10 }, { x: 30, y: 12 }, { x: 50, y: 15 }]);
+  assert.equal(refusedState.refusedStroke?.view, View.FRONT);
+  const [next] = run(refusedState, [{ kind: "penDown", sample: s(200, 200) }, { kind: "penUp", samples: [], at: 0 }]);
+  assert.equal(next.refusedStroke, null, "the next stroke clears it");
+  // before: held, then let go; not over the result.
+  const [held] = run(start, [{ kind: "before", on: true }]);
+  assert.ok(held.before);
+  const [letGo] = run(held, [{ kind: "before", on: false }]);
+  assert.ok(!letGo.before);
+  // create → done: the result is shown, split in the middle; the pen moves the split.
+  const picture = { kind: "synthDone", url: "blob:x", image: {} as ImageBitmap, size: { width: 910, height: 1137 }, totalMs: 200, meshUrl: "blob:m" } as Action;
+  const [shown, effects] = run(start, [{ kind: "create" }, picture]);
+  assert.deepEqual(effects.map((e) => e.kind), ["synthesize"]);
+  assert.equal(shown.showing, "result");
+  assert.equal(shown.split, 0.5);
+  const at = toPhoto(shown.camera, { x: box.width / 4, y: 100 });
+  const [moved, none] = run(shown, [{ kind: "penDown", sample: s(at.x, at.y) }, { kind: "penMove", samples: [s(at.x, at.y)] }, { kind: "penUp", samples: [], at: 0 }]);
+  near(moved.split, 0.25, "the split follows the pen");
+  assert.deepEqual(sent(none), [], "no stroke on the result");
+  const [notOver] = run(moved, [{ kind: "before", on: true }]);
+  assert.ok(!notOver.before, "the result already shows the photo beside it");
+  const [back] = run(moved, [{ kind: "show", what: "sketch" }]);
+  assert.equal(back.showing, "sketch");
+  const [jpeg] = [run(moved, [{ kind: "downloadJpeg" }])[1]];
+  assert.deepEqual(jpeg.map((e) => e.kind), ["saveJpeg"]);
+  const [noResult] = run(start, [{ kind: "show", what: "result" }]);
+  assert.equal(noResult.showing, "sketch", "no picture yet: nothing to show");
+});

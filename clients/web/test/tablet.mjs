@@ -239,6 +239,11 @@ try {
   assert.equal(s.refusal.eventIndex, s.nextIndex - 1, "the refusal names the stroke's StrokeEnd");
   assert.match(await page.textContent("#status"), /refused event \d+ \(BAD_STROKE\)/);
   assert.deepEqual(points(s.curves.front.nose), nose0, "a refused stroke changes nothing");
+  // Shown where it was drawn, dashed red, until the next stroke.
+  assert.equal(s.refusedStroke, 4);
+  await page.waitForTimeout(100);
+  const refusedInk = await pixel(s, [60, 25]);
+  assert.ok(refusedInk[0] > 200 && refusedInk[1] < 130, `the refused stroke is drawn where it was: ${refusedInk}`);
   await page.click("#fit-face");
   s = await until(`s.camera.scale > ${s.camera.scale * 1.5}`, "the face again");
 
@@ -267,6 +272,7 @@ try {
   s = await until("s.counts.updated + s.counts.superseded >= 2 && s.unanswered === 0 && s.lastAnswer === 'updated'", "the draw's answer");
   assert.equal(s.counts.refused, 1, `the draw applied: ${s.error}`);
   const drawn = points(s.curves.front.nose);
+  const drawnNose = () => drawn;
   const [b0, b1] = [bbox(nose0), bbox(drawn)];
   assert.ok(b1.width > 1.1 * b0.width && b1.height > 1.1 * b0.height, `the nose grew: ${JSON.stringify(b0)} → ${JSON.stringify(b1)}`);
   assert.match(await page.textContent("#status"), /round trip \d+ ms/);
@@ -274,6 +280,20 @@ try {
   await page.waitForTimeout(100);
   const noseMoved = meanDifference(noseBefore, await layerPixels(s, noseBox));
   assert.ok(noseMoved > 4, `the warp moved the photo around the nose: mean |Δ| ${noseMoved.toFixed(2)}`);
+  // "before", held: the photo as it was, without curves; let go, the edit again.
+  await page.hover("#before");
+  await page.mouse.down();
+  s = await until("s.before", "before, held");
+  await page.waitForTimeout(100);
+  const asItWas = meanDifference(noseBefore, await layerPixels(s, noseBox));
+  assert.ok(asItWas < 1, `held, the layer is the photo as it was: mean |Δ| ${asItWas.toFixed(2)}`);
+  assert.ok(!isCurveColour(await pixel(s, drawnNose()[0])), "no curves over the photo as it was");
+  await page.screenshot({ path: join(shots, "2b-before.png") });
+  await page.mouse.up();
+  s = await until("!s.before", "before, let go");
+  await page.waitForTimeout(100);
+  const again = meanDifference(noseBefore, await layerPixels(s, noseBox));
+  assert.ok(again > 4, `let go, the warp again: mean |Δ| ${again.toFixed(2)}`);
   const trips = { draw: s.roundTripMs };
   await page.screenshot({ path: join(shots, "2-nose-redrawn.png") });
 
@@ -307,6 +327,27 @@ try {
   assert.deepEqual(s.synthesis.picture.size, photoSize, "Done names the photo's size");
   const progress = await page.locator("#progress li").allTextContents();
   assert.ok(progress.length >= s.synthesis.stages.length, `progress lines: ${progress}`);
+  // The result opens large beside the photo, split in the middle; the pen
+  // moves the split; downloads: the PNG, a JPEG made at full size, M_c as OBJ.
+  assert.equal(s.showing, "result", "the result opens large");
+  assert.equal(s.split, 0.5);
+  await page.waitForTimeout(100);
+  await page.screenshot({ path: join(shots, "4a-result-split.png") });
+  const resultBox = await canvas.boundingBox();
+  await page.mouse.move(resultBox.x + resultBox.width / 4, resultBox.y + resultBox.height / 2);
+  await page.mouse.down();
+  await page.mouse.move(resultBox.x + resultBox.width / 4 + 1, resultBox.y + resultBox.height / 2);
+  await page.mouse.up();
+  s = await until("Math.abs(s.split - 0.25) < 0.01", "the split moved by the pen");
+  assert.ok(s.synthesis.picture.mesh, "the OBJ came with the picture");
+  const obj = await page.evaluate(async () => (await (await fetch(document.getElementById("download-mesh").href)).text()).slice(0, 2000));
+  assert.match(obj, /^v [-\d.]+ [-\d.]+ [-\d.]+/m, "the OBJ download holds vertices");
+  const [download] = await Promise.all([page.waitForEvent("download"), page.click("#download-jpeg")]);
+  const jpegBytes = await readFile(await download.path());
+  assert.deepEqual([...jpegBytes.subarray(0, 2)], [0xff, 0xd8], "a JPEG");
+  assert.deepEqual(jpegSize(jpegBytes), photoSize, "at the photo's full size");
+  await page.click("#show-result");
+  s = await until("s.showing === 'sketch'", "back to the sketch");
   // Where the refinements must change the picture (the lips' opening), where
   // the ear edit must, and where neither may (the lower right corner's suit and
   // background, far from both).
