@@ -261,7 +261,9 @@ async fn a_session_opened_with_a_preview_size_gets_the_warped_photo_at_that_size
 
 /// A client that draws the preview itself (the tablet page) asks for the
 /// warp field: no JPEG comes, and the field, smoothed as the protocol says,
-/// warps the photo into the daemon's own preview.
+/// warps the photo into the daemon's own preview. Asking for the mesh too,
+/// it gets the face mesh once and M_c with every answer, the offline
+/// session's.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_session_asking_for_the_warp_field_gets_what_draws_the_preview() {
     let (_, mut client) = start().await;
@@ -273,6 +275,7 @@ async fn a_session_asking_for_the_warp_field_gets_what_draws_the_preview() {
             height: 568,
         }),
         preview_kind: kind,
+        mesh: true,
         ..Default::default()
     };
     draw.send(Event::Open(open(7))).await;
@@ -281,6 +284,12 @@ async fn a_session_asking_for_the_warp_field_gets_what_draws_the_preview() {
     draw.send(Event::Open(open(PreviewKind::WarpField.into()))).await;
     let o = opened(draw.answer().await);
     assert!(o.preview_jpeg.is_empty(), "no JPEG for a warp-field client");
+    let mesh = o.mesh.as_ref().expect("Opened carries the face mesh");
+    let n = mesh.photo_xyz.len() / 3;
+    assert!(n > 1000 && mesh.photo_xyz.len() == 3 * n, "{n} vertices");
+    assert!(mesh.triangles.len() % 3 == 0 && mesh.triangles.iter().all(|&v| (v as usize) < n));
+    assert_eq!((mesh.axes.len(), mesh.centre.len()), (9, 3));
+    assert_eq!(o.mesh_xyz, mesh.photo_xyz, "unedited, M_c is M");
     let unedited = field(o.warp.as_ref().expect("Opened carries the warp"));
     assert!(
         unedited.displacement.iter().flatten().all(|d| d.abs() < 1e-3),
@@ -293,6 +302,8 @@ async fn a_session_asking_for_the_warp_field_gets_what_draws_the_preview() {
         offline.apply(&SessionEvent::Stroke { view, stroke }).unwrap();
         assert!(u.preview_jpeg.is_empty());
         assert!(u.timings.iter().any(|t| t.stage == "preview"));
+        let offline_mc: Vec<f32> = offline.mesh()[..n].iter().flatten().copied().collect();
+        assert_eq!(u.mesh_xyz, offline_mc, "M_c with the answer, the offline session's");
         let f = field(u.warp.as_ref().expect("Updated carries the warp"));
         assert!(
             f.displacement.iter().flatten().any(|d| d.abs() > 1.0),

@@ -214,6 +214,7 @@ async fn run_sessions(args: &Args, addr: String, photo: Vec<u8>, strokes: Vec<Re
                     Previews::WarpField => PreviewKind::WarpField,
                 }
                 .into(),
+                mesh: false,
             };
             let (target, barrier, cycle) = (Target::new(addr.clone()), barrier.clone(), cycle.clone());
             let (seconds, timeout) = (args.seconds, Duration::from_secs(args.timeout));

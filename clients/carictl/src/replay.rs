@@ -116,6 +116,7 @@ async fn replay(args: &ReplayArgs) -> Result<usize, Error> {
             score: 0.0,
         }),
         preview_kind: PreviewKind::Jpeg.into(),
+        mesh: false,
     };
     let timeout = Duration::from_secs(args.timeout);
     let mut session = DrawSession::open(connection.clone(), open, timeout).await?;

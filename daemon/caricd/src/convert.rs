@@ -24,7 +24,7 @@ pub fn view(value: i32) -> Result<View, Refusal> {
 
 /// Previews as an Open or Resume asks for them: none without a size (or at
 /// 0×0); the pipeline checks the size.
-pub fn preview(size: Option<wire::Size>, kind: i32) -> Result<Option<PreviewRequest>, Refusal> {
+pub fn preview(size: Option<wire::Size>, kind: i32, mesh: bool) -> Result<Option<PreviewRequest>, Refusal> {
     let kind = match wire::PreviewKind::try_from(kind) {
         Ok(wire::PreviewKind::Unspecified | wire::PreviewKind::Jpeg) => PreviewKind::Jpeg,
         Ok(wire::PreviewKind::WarpField) => PreviewKind::WarpField,
@@ -38,6 +38,7 @@ pub fn preview(size: Option<wire::Size>, kind: i32) -> Result<Option<PreviewRequ
         width: s.width,
         height: s.height,
         kind,
+        mesh,
     }))
 }
 
@@ -171,6 +172,13 @@ pub fn opened(o: &Opened) -> wire::ServerEvent {
         face_index: u32::try_from(o.face.chosen).unwrap_or(u32::MAX),
         preview_jpeg,
         warp,
+        mesh: o.mesh.as_ref().map(|m| wire::FaceMesh {
+            triangles: m.triangles.clone(),
+            photo_xyz: m.photo_xyz.clone(),
+            axes: m.axes.to_vec(),
+            centre: m.centre.to_vec(),
+        }),
+        mesh_xyz: o.update.mesh_xyz.clone().unwrap_or_default(),
         view: wire_view(o.choices.view).into(),
         mouth_template: o.choices.mouth.clone(),
         ear: o.choices.ear.as_ref().map(|ear| {
@@ -205,6 +213,7 @@ pub fn updated(event_index: u64, applied: &Applied) -> wire::ServerEvent {
                 superseded: false,
                 preview_dropped: false,
                 warp,
+                mesh_xyz: u.mesh_xyz.clone().unwrap_or_default(),
             }
         }
     };

@@ -271,7 +271,7 @@ impl DrawStream {
             Some(open::Photo::PhotoId(id)) => PhotoSource::Uploaded(id),
             None => return Ok(Err(Refusal::BadEvent("Open needs photo_bytes or photo_id".into()))),
         };
-        let preview = match convert::preview(open.preview_size, open.preview_kind) {
+        let preview = match convert::preview(open.preview_size, open.preview_kind, open.mesh) {
             Ok(preview) => preview,
             Err(refusal) => return Ok(Err(refusal)),
         };
@@ -287,7 +287,7 @@ impl DrawStream {
         let (Some(id), Some(token)) = (Key::parse(&resume.session_id), Key::parse(&resume.token)) else {
             return Ok(Err(Refusal::NoSession));
         };
-        let preview = match convert::preview(resume.preview_size, resume.preview_kind) {
+        let preview = match convert::preview(resume.preview_size, resume.preview_kind, resume.mesh) {
             Ok(preview) => preview,
             Err(refusal) => return Ok(Err(refusal)),
         };

@@ -34,7 +34,7 @@ use crate::journal::{ClientMeta, Journal, JournalFace, SessionJournal};
 use crate::key::Key;
 use crate::live::LiveSession;
 use crate::pipeline::{
-    self, Applied, Choices, DrawEdit, DrawSession, OpenedFace, PictureFormat, Pipeline, Synthesized, Update,
+    self, Applied, Choices, DrawEdit, DrawSession, FaceMesh, OpenedFace, PictureFormat, Pipeline, Synthesized, Update,
 };
 use crate::preview::PreviewRequest;
 use crate::stats::Stats;
@@ -61,6 +61,8 @@ pub struct Opened {
     pub face: OpenedFace,
     pub update: Update,
     pub choices: Choices,
+    /// The face mesh, for a client that asked for it.
+    pub mesh: Option<FaceMesh>,
     /// Accepted edits the session holds.
     pub edits: u64,
     /// The attachment's serial: the stream names itself by it.
@@ -213,7 +215,7 @@ enum WorkDone {
     },
     Resumed {
         stream: u64,
-        result: Result<(Update, Choices, u64), Refusal>,
+        result: Result<(Update, Choices, Option<FaceMesh>, u64), Refusal>,
         reply: Reply<Opened>,
     },
 }
@@ -686,6 +688,7 @@ impl State {
                 face: face.clone(),
                 update,
                 choices: live.draw.choices(),
+                mesh: live.draw.face_mesh(),
                 edits: 0,
                 stream,
             };
@@ -1035,7 +1038,7 @@ impl State {
                 ThreadLane::Edit,
                 move || {
                     let result = pipeline::resume(&mut live.draw, preview)
-                        .map(|u| (u, live.draw.choices(), live.journal.count()));
+                        .map(|u| (u, live.draw.choices(), live.draw.face_mesh(), live.journal.count()));
                     (live, WorkDone::Resumed { stream, result, reply })
                 },
                 lost(id),
@@ -1099,12 +1102,13 @@ impl State {
                 }
             }
             WorkDone::Resumed { stream, result, reply } => {
-                let resumed = result.map(|(update, choices, edits)| Opened {
+                let resumed = result.map(|(update, choices, mesh, edits)| Opened {
                     id,
                     token: session.token,
                     face: session.face.clone(),
                     update,
                     choices,
+                    mesh,
                     edits,
                     stream,
                 });

@@ -46,6 +46,8 @@ pub struct ClientMeta {
     /// Absent in journals from before warp-field previews: JPEG.
     #[serde(default, skip_serializing_if = "PreviewKind::is_jpeg")]
     preview_kind: PreviewKind,
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    preview_mesh: bool,
 }
 
 impl ClientMeta {
@@ -54,6 +56,7 @@ impl ClientMeta {
             token,
             preview: preview.map(|p| (p.width, p.height)),
             preview_kind: preview.map(|p| p.kind).unwrap_or_default(),
+            preview_mesh: preview.is_some_and(|p| p.mesh),
         }
     }
 
@@ -63,6 +66,7 @@ impl ClientMeta {
             width,
             height,
             kind: self.preview_kind,
+            mesh: self.preview_mesh,
         })
     }
 }
@@ -576,6 +580,7 @@ pub(crate) mod tests {
             width: 455,
             height: 568,
             kind: PreviewKind::Jpeg,
+            mesh: false,
         };
         let old = r#"{"token":"t","preview":[455,568]}"#;
         assert_eq!(serde_json::from_str::<ClientMeta>(old).unwrap().preview(), Some(jpeg));
@@ -587,6 +592,7 @@ pub(crate) mod tests {
             "t".into(),
             Some(PreviewRequest {
                 kind: PreviewKind::WarpField,
+                mesh: true,
                 ..jpeg
             }),
         );

@@ -89,6 +89,27 @@ impl DrawSession {
         Ok(())
     }
 
+    /// The face mesh, if the client asked for it.
+    pub fn face_mesh(&self) -> Option<FaceMesh> {
+        self.preview.filter(|p| p.mesh)?;
+        let s = &self.session;
+        let n = s.topology().refined.num_vertices();
+        let frame = s.fit().frame;
+        Some(FaceMesh {
+            triangles: s
+                .topology()
+                .refined
+                .tri2vtx
+                .iter()
+                .flatten()
+                .map(|&v| v as u32)
+                .collect(),
+            photo_xyz: s.fit().mesh.vtx2xyz[..n].iter().flatten().copied().collect(),
+            axes: frame.rotation.to_cols_array(),
+            centre: frame.translation.to_array(),
+        })
+    }
+
     pub fn choices(&self) -> Choices {
         Choices {
             view: self.session.view(),
@@ -107,6 +128,9 @@ pub struct Update {
     /// What the client asked its previews as (empty when it asked for
     /// none), and what it took (`None` then).
     pub preview: Preview,
+    /// M_c's vertices of [`FaceMesh`] (three floats a vertex, photo px),
+    /// when the client asked for the mesh.
+    pub mesh_xyz: Option<Vec<f32>>,
     pub preview_ms: Option<f64>,
     /// Syncing the edits to the journal, for an edit's answer.
     pub journal_ms: Option<f64>,
@@ -126,6 +150,18 @@ impl Update {
         .chain(self.journal_ms.map(|ms| (Stage::Journal, ms)))
         .collect()
     }
+}
+
+/// The face mesh a client that draws the 3D face gets once a session: the
+/// refined mesh (without its anchor ring), M on the photo, and the frame.
+pub struct FaceMesh {
+    /// `#F×3` vertex indices.
+    pub triangles: Vec<u32>,
+    /// M, `#V×3` photo px.
+    pub photo_xyz: Vec<f32>,
+    /// The frame's axes, column by column, and its centre.
+    pub axes: [f32; 9],
+    pub centre: [f32; 3],
 }
 
 /// A preview as its client asked for it.
@@ -544,11 +580,17 @@ pub fn encode_update(draw: &mut DrawSession) -> Result<Update, Refusal> {
         }
     };
     let s = &draw.session;
+    let n = s.topology().refined.num_vertices();
+    let mesh_xyz = draw
+        .preview
+        .filter(|p| p.mesh)
+        .map(|_| s.mesh()[..n].iter().flatten().copied().collect());
     Ok(Update {
         front: s.curves(View::Front),
         side: s.curves(View::Side),
         timings: s.timings(),
         preview,
+        mesh_xyz,
         preview_ms: draw.preview.map(|_| t.elapsed().as_secs_f64() * 1e3),
         journal_ms: None,
     })

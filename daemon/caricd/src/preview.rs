@@ -1,6 +1,6 @@
-//! What a client asked its previews as: the size it shows them at, and
-//! whether the daemon draws them (JPEG) or sends the warp for the client to
-//! draw. The hub passes it along, the journal keeps it for a restart, the
+//! What a client asked its previews as: the size it shows them at, whether
+//! the daemon draws them (JPEG) or sends the warp for the client to draw,
+//! and whether it draws the 3D face too. The hub passes it along, the journal keeps it for a restart, the
 //! pipeline makes what it asks for.
 
 use serde::{Deserialize, Serialize};
@@ -10,6 +10,8 @@ pub struct PreviewRequest {
     pub width: u32,
     pub height: u32,
     pub kind: PreviewKind,
+    /// Also the face mesh once and M_c's vertices with every answer.
+    pub mesh: bool,
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]

@@ -207,11 +207,20 @@ mod tests {
             if i == 0 || j == 0 || i == nx - 1 || j == ny - 1 {
                 [0.0; 2]
             } else {
-                [(i as f64 * 1.7).sin() * 5.0 + j as f64, (j as f64 * 0.9).cos() * 3.0 - i as f64 * 0.25]
+                [
+                    (i as f64 * 1.7).sin() * 5.0 + j as f64,
+                    (j as f64 * 0.9).cos() * 3.0 - i as f64 * 0.25,
+                ]
             }
         });
         let s = grid_spline(nx, ny, &v, k);
-        let list = |vals: &[[f64; 2]]| vals.iter().flatten().map(|x| format!("{x:?}")).collect::<Vec<_>>().join(",");
+        let list = |vals: &[[f64; 2]]| {
+            vals.iter()
+                .flatten()
+                .map(|x| format!("{x:?}"))
+                .collect::<Vec<_>>()
+                .join(",")
+        };
         let json = format!(
             "{{\"nx\":{nx},\"ny\":{ny},\"k\":{k},\"values\":[{}],\"spline\":[{}]}}\n",
             list(&v),

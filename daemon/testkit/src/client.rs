@@ -155,6 +155,7 @@ impl Draw {
             preview_size,
             face_box: None,
             preview_kind: kind.into(),
+            mesh: false,
         }))
         .await;
         self.answer().await
@@ -167,6 +168,7 @@ impl Draw {
             token: token.into(),
             preview_size: None,
             preview_kind: PreviewKind::Unspecified.into(),
+            mesh: false,
         }))
         .await;
         self.answer().await
