@@ -215,7 +215,7 @@ enum WorkDone {
     },
     Resumed {
         stream: u64,
-        result: Result<(Update, Choices, Option<FaceMesh>, u64), Refusal>,
+        result: Result<Box<(Update, Choices, Option<FaceMesh>, u64)>, Refusal>,
         reply: Reply<Opened>,
     },
 }
@@ -1038,7 +1038,7 @@ impl State {
                 ThreadLane::Edit,
                 move || {
                     let result = pipeline::resume(&mut live.draw, preview)
-                        .map(|u| (u, live.draw.choices(), live.draw.face_mesh(), live.journal.count()));
+                        .map(|u| Box::new((u, live.draw.choices(), live.draw.face_mesh(), live.journal.count())));
                     (live, WorkDone::Resumed { stream, result, reply })
                 },
                 lost(id),
@@ -1102,15 +1102,18 @@ impl State {
                 }
             }
             WorkDone::Resumed { stream, result, reply } => {
-                let resumed = result.map(|(update, choices, mesh, edits)| Opened {
-                    id,
-                    token: session.token,
-                    face: session.face.clone(),
-                    update,
-                    choices,
-                    mesh,
-                    edits,
-                    stream,
+                let resumed = result.map(|resumed| {
+                    let (update, choices, mesh, edits) = *resumed;
+                    Opened {
+                        id,
+                        token: session.token,
+                        face: session.face.clone(),
+                        update,
+                        choices,
+                        mesh,
+                        edits,
+                        stream,
+                    }
                 });
                 if reply.send(resumed).is_err() && answers_to(session, stream).is_some() {
                     session.attached = None;
