@@ -204,6 +204,14 @@ enum QueuedWork {
     },
 }
 
+/// What a resumed session answers its new client with.
+struct Resumption {
+    update: Update,
+    choices: Choices,
+    mesh: Option<FaceMesh>,
+    edits: u64,
+}
+
 enum WorkDone {
     Edits {
         stream: u64,
@@ -215,7 +223,7 @@ enum WorkDone {
     },
     Resumed {
         stream: u64,
-        result: Result<Box<(Update, Choices, Option<FaceMesh>, u64)>, Refusal>,
+        result: Result<Box<Resumption>, Refusal>,
         reply: Reply<Opened>,
     },
 }
@@ -1037,8 +1045,14 @@ impl State {
             QueuedWork::Resume { stream, preview, reply } => self.off_runtime(
                 ThreadLane::Edit,
                 move || {
-                    let result = pipeline::resume(&mut live.draw, preview)
-                        .map(|u| Box::new((u, live.draw.choices(), live.draw.face_mesh(), live.journal.count())));
+                    let result = pipeline::resume(&mut live.draw, preview).map(|update| {
+                        Box::new(Resumption {
+                            update,
+                            choices: live.draw.choices(),
+                            mesh: live.draw.face_mesh(),
+                            edits: live.journal.count(),
+                        })
+                    });
                     (live, WorkDone::Resumed { stream, result, reply })
                 },
                 lost(id),
@@ -1103,7 +1117,12 @@ impl State {
             }
             WorkDone::Resumed { stream, result, reply } => {
                 let resumed = result.map(|resumed| {
-                    let (update, choices, mesh, edits) = *resumed;
+                    let Resumption {
+                        update,
+                        choices,
+                        mesh,
+                        edits,
+                    } = *resumed;
                     Opened {
                         id,
                         token: session.token,
