@@ -4,6 +4,7 @@
 // above it on the 2D canvas.
 
 import type { Camera, Size } from "./camera";
+import type { FaceDraw } from "./face";
 import type { WarpMesh } from "./warp";
 
 const VERTEX = `#version 300 es
@@ -30,6 +31,53 @@ void main() {
   colour = texture(u_photo_texture, v_uv);
 }`;
 
+// The 3D face: M_c turned by the view about the face's centre, through the
+// page's camera; textured from the photo where M faced its camera, a skin
+// tone elsewhere, lit from the viewer.
+const FACE_VERTEX = `#version 300 es
+in vec3 a_xyz;
+in vec3 a_normal;
+in vec2 a_photo;
+in float a_seen;
+uniform mat3 u_axes;
+uniform vec3 u_centre;
+uniform mat3 u_view;
+uniform vec2 u_origin;
+uniform float u_scale;
+uniform vec2 u_box;
+uniform vec2 u_photo;
+uniform float u_depth;
+out vec2 v_uv;
+out float v_seen;
+out float v_light;
+void main() {
+  vec3 q = u_view * (transpose(u_axes) * (a_xyz - u_centre));
+  vec2 css = (u_centre.xy + q.xy - u_origin) * u_scale;
+  vec2 ndc = css / u_box * 2.0 - 1.0;
+  gl_Position = vec4(ndc.x, -ndc.y, q.z / u_depth, 1.0);
+  v_uv = a_photo / u_photo;
+  v_seen = a_seen;
+  v_light = max(0.0, -(u_view * (transpose(u_axes) * a_normal)).z);
+}`;
+
+const FACE_FRAGMENT = `#version 300 es
+precision highp float;
+in vec2 v_uv;
+in float v_seen;
+in float v_light;
+uniform sampler2D u_photo_texture;
+uniform vec3 u_skin;
+out vec4 colour;
+void main() {
+  vec3 base = mix(u_skin, texture(u_photo_texture, v_uv).rgb, v_seen);
+  colour = vec4(base * (0.45 + 0.55 * v_light), 1.0);
+}`;
+
+/** The side and 3D views' paper (as view.ts's SIDE_PAPER), and the face's
+ * colour where the photo did not see it. */
+const PAPER = [0xf3 / 255, 0xef / 255, 0xe6 / 255, 1] as const;
+const SKIN = [0.78, 0.62, 0.52] as const;
+
 /** The canvas beyond the photo's edge (as view.ts's OUTSIDE). */
 const OUTSIDE = [0x11 / 255, 0x11 / 255, 0x11 / 255, 1] as const;
 
@@ -46,7 +94,9 @@ export class PhotoLayer {
   private photo: { image: ImageBitmap; size: Size } | null = null;
   private whole: Buffers | null = null;
   private warp: { mesh: WarpMesh; buffers: Buffers } | null = null;
-  private last: { image: ImageBitmap; mesh: WarpMesh | null; camera: Camera; box: Size; dpr: number } | null = null;
+  private last: { image: ImageBitmap; mesh: WarpMesh | FaceDraw | null; camera: Camera; box: Size; dpr: number; view?: Float32Array } | null = null;
+  private readonly faceProgram: WebGLProgram;
+  private face: { draw: FaceDraw; buffers: WebGLBuffer[]; indices: WebGLBuffer; count: number } | null = null;
 
   /** The layer on `canvas`, or null where WebGL 2 is not to be had (the
    * page then asks the daemon for JPEG previews). */
@@ -66,6 +116,7 @@ export class PhotoLayer {
 
   private constructor(private readonly gl: WebGL2RenderingContext) {
     this.program = link(gl, VERTEX, FRAGMENT);
+    this.faceProgram = link(gl, FACE_VERTEX, FACE_FRAGMENT);
     this.maxTexture = gl.getParameter(gl.MAX_TEXTURE_SIZE) as number;
   }
 
@@ -78,19 +129,7 @@ export class PhotoLayer {
     if (last && last.image === photo.image && last.mesh === mesh && last.camera === camera && last.box === box && last.dpr === dpr) return;
     this.last = { image: photo.image, mesh, camera, box, dpr };
     const gl = this.gl;
-    const canvas = gl.canvas as HTMLCanvasElement;
-    const w = Math.max(1, Math.round(box.width * dpr));
-    const h = Math.max(1, Math.round(box.height * dpr));
-    if (canvas.width !== w || canvas.height !== h) {
-      canvas.width = w;
-      canvas.height = h;
-      canvas.style.width = `${box.width}px`;
-      canvas.style.height = `${box.height}px`;
-    }
-    if (this.photo?.image !== photo.image) this.upload(photo);
-    gl.viewport(0, 0, w, h);
-    gl.clearColor(...OUTSIDE);
-    gl.clear(gl.COLOR_BUFFER_BIT);
+    this.begin(photo, box, dpr);
     gl.useProgram(this.program);
     const at = (name: string) => gl.getUniformLocation(this.program, name);
     gl.uniform2f(at("u_origin"), camera.x, camera.y);
@@ -108,6 +147,96 @@ export class PhotoLayer {
       }
       this.triangles(this.warp.buffers);
     }
+  }
+
+  /** The face `face` turned by `view` (column-major 3×3 on the face's own
+   * axes) on paper over the photo's frame, through the camera. */
+  drawFace(photo: { image: ImageBitmap; size: Size }, face: FaceDraw, view: Float32Array, camera: Camera, box: Size, dpr: number): void {
+    const last = this.last;
+    if (last && last.image === photo.image && last.mesh === face && last.view === view && last.camera === camera && last.box === box && last.dpr === dpr) return;
+    this.last = { image: photo.image, mesh: face, camera, box, dpr, view };
+    const gl = this.gl;
+    this.begin(photo, box, dpr);
+    // Paper over the photo's frame, as the side curves are drawn on.
+    const x0 = Math.round(-camera.x * camera.scale * dpr);
+    const y0 = Math.round(-camera.y * camera.scale * dpr);
+    const pw = Math.round(photo.size.width * camera.scale * dpr);
+    const ph = Math.round(photo.size.height * camera.scale * dpr);
+    gl.enable(gl.SCISSOR_TEST);
+    gl.scissor(x0, (gl.canvas as HTMLCanvasElement).height - (y0 + ph), pw, ph);
+    gl.clearColor(...PAPER);
+    gl.clear(gl.COLOR_BUFFER_BIT);
+    gl.disable(gl.SCISSOR_TEST);
+    if (this.face?.draw !== face) this.faceBuffers(face);
+    const program = this.faceProgram;
+    gl.useProgram(program);
+    const at = (name: string) => gl.getUniformLocation(program, name);
+    gl.uniformMatrix3fv(at("u_axes"), false, face.axes);
+    gl.uniform3fv(at("u_centre"), face.centre);
+    gl.uniformMatrix3fv(at("u_view"), false, view);
+    gl.uniform2f(at("u_origin"), camera.x, camera.y);
+    gl.uniform1f(at("u_scale"), camera.scale);
+    gl.uniform2f(at("u_box"), box.width, box.height);
+    gl.uniform2f(at("u_photo"), photo.size.width, photo.size.height);
+    gl.uniform1f(at("u_depth"), 4 * Math.max(photo.size.width, photo.size.height));
+    gl.uniform3f(at("u_skin"), ...SKIN);
+    gl.uniform1i(at("u_photo_texture"), 0);
+    gl.activeTexture(gl.TEXTURE0);
+    gl.bindTexture(gl.TEXTURE_2D, this.texture);
+    const f = this.face;
+    if (!f) return;
+    const names = ["a_xyz", "a_normal", "a_photo", "a_seen"];
+    const sizes = [3, 3, 2, 1];
+    names.forEach((name, k) => {
+      const loc = gl.getAttribLocation(program, name);
+      gl.bindBuffer(gl.ARRAY_BUFFER, f.buffers[k]);
+      gl.enableVertexAttribArray(loc);
+      // M on the photo is three floats a vertex; its x, y are the texture's.
+      gl.vertexAttribPointer(loc, sizes[k], gl.FLOAT, false, name === "a_photo" ? 12 : 0, 0);
+    });
+    gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, f.indices);
+    gl.enable(gl.DEPTH_TEST);
+    gl.drawElements(gl.TRIANGLES, f.count, gl.UNSIGNED_INT, 0);
+    gl.disable(gl.DEPTH_TEST);
+    for (const name of names) gl.disableVertexAttribArray(gl.getAttribLocation(program, name));
+  }
+
+  /** The canvas at the box's device size, the photo's texture current,
+   * cleared to the colour beyond the photo. */
+  private begin(photo: { image: ImageBitmap; size: Size }, box: Size, dpr: number): void {
+    const gl = this.gl;
+    const canvas = gl.canvas as HTMLCanvasElement;
+    const w = Math.max(1, Math.round(box.width * dpr));
+    const h = Math.max(1, Math.round(box.height * dpr));
+    if (canvas.width !== w || canvas.height !== h) {
+      canvas.width = w;
+      canvas.height = h;
+      canvas.style.width = `${box.width}px`;
+      canvas.style.height = `${box.height}px`;
+    }
+    if (this.photo?.image !== photo.image) this.upload(photo);
+    gl.viewport(0, 0, w, h);
+    gl.clearColor(...OUTSIDE);
+    gl.clearDepth(1);
+    gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
+  }
+
+  private faceBuffers(face: FaceDraw): void {
+    const gl = this.gl;
+    if (this.face) {
+      for (const b of this.face.buffers) gl.deleteBuffer(b);
+      gl.deleteBuffer(this.face.indices);
+    }
+    const buffers = [face.xyz, face.normals, face.photo, face.seen].map((data) => {
+      const b = gl.createBuffer();
+      gl.bindBuffer(gl.ARRAY_BUFFER, b);
+      gl.bufferData(gl.ARRAY_BUFFER, data, gl.STATIC_DRAW);
+      return b;
+    });
+    const indices = gl.createBuffer();
+    gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, indices);
+    gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, face.triangles, gl.STATIC_DRAW);
+    this.face = { draw: face, buffers, indices, count: face.triangles.length };
   }
 
   /** The photo as a mipmapped texture (a zoomed-out photo is not aliased),
@@ -160,6 +289,7 @@ export class PhotoLayer {
     }
     gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, b.indices);
     gl.drawElements(gl.TRIANGLES, b.count, gl.UNSIGNED_INT, 0);
+    for (const name of ["a_pos", "a_rest"]) gl.disableVertexAttribArray(gl.getAttribLocation(this.program, name));
   }
 }
 

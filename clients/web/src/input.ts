@@ -140,6 +140,7 @@ export function listen(d: Dom, camera: () => Camera | null, dispatch: Dispatch, 
   for (const up of ["pointerup", "pointercancel"]) d.before.addEventListener(up, () => dispatch({ kind: "before", on: false }));
   d.showResult.addEventListener("click", () => dispatch({ kind: "show", what: d.showResult.getAttribute("aria-pressed") === "true" ? "sketch" : "result" }));
   d.picture.addEventListener("click", () => dispatch({ kind: "show", what: "result" }));
+  d.turn.addEventListener("click", () => dispatch({ kind: "show", what: d.turn.getAttribute("aria-pressed") === "true" ? "sketch" : "turn" }));
   d.downloadJpeg.addEventListener("click", () => dispatch({ kind: "downloadJpeg" }));
   d.fitPhoto.addEventListener("click", () => dispatch({ kind: "fit", to: "photo" }));
   d.draw.addEventListener("click", () => dispatch({ kind: "tool", tool: Tool.DRAW }));
@@ -176,6 +177,7 @@ export function listen(d: Dom, camera: () => Camera | null, dispatch: Dispatch, 
     else if (key === "d" || key === "b") dispatch({ kind: "tool", tool: Tool.DRAW });
     else if (key === "\\") dispatch({ kind: "before", on: true });
     else if (key === "r") dispatch({ kind: "show", what: "result" });
+    else if (key === "t") dispatch({ kind: "show", what: "turn" });
     else if (key === "escape") dispatch({ kind: "show", what: "sketch" });
     else if (key === "e") dispatch({ kind: "tool", tool: Tool.ERASE });
     else if (key === "a") dispatch({ kind: "tool", tool: "ear" });

@@ -12,10 +12,11 @@ import {
   type ServerEvent,
   Tool,
   View,
+  type FaceMesh,
   type ViewCurves,
   type WarpField,
 } from "./gen/caricshop/v1/caricshop_pb";
-import { type Camera, fitFace, fitPhoto, panBy, type Point, recentre, type Size, zoomAt } from "./camera";
+import { type Camera, fitFace, fitPhoto, panBy, type Point, recentre, type Size, toCanvas, zoomAt } from "./camera";
 
 export type { Point, Size } from "./camera";
 
@@ -144,8 +145,16 @@ export interface State {
   /** The canvas shows the sketch (the photo, its warp, the curves) or the
    * synthesized picture beside the photo, split at `split` (a share of the
    * canvas's width: photo left of it, picture right). */
-  showing: "sketch" | "result";
+  showing: "sketch" | "result" | "turn";
   split: number;
+  /** The face mesh (once a session) and M_c now, where the page draws the
+   * 3D face (the side view's face, the 3D view). */
+  faceMesh: FaceMesh | null;
+  meshXyz: number[] | null;
+  /** The 3D view's turn (radians): about the face's vertical axis, then its
+   * horizontal one; and where a drag that turns it last was (canvas CSS px). */
+  orbit: { yaw: number; pitch: number };
+  orbitFrom: Point | null;
   /** The original photo shown while held ("before"), no warp nor curves. */
   before: boolean;
   /** The last refused stroke, shown where it was until the next one. */
@@ -184,7 +193,7 @@ export type Action =
   | { kind: "synthStage"; stage: string; ms: number }
   | { kind: "synthBytes"; received: number; total: number }
   | { kind: "synthDone"; url: string; image: ImageBitmap; size: Size; totalMs: number; meshUrl: string | null }
-  | { kind: "show"; what: "sketch" | "result" }
+  | { kind: "show"; what: "sketch" | "result" | "turn" }
   /** Where the result's split is: canvas CSS px from its left. */
   | { kind: "split"; x: number }
   | { kind: "before"; on: boolean }
@@ -212,6 +221,11 @@ export type Effect =
   | { kind: "synthesize"; sessionId: string; token: string }
   /** The picture at full resolution as a JPEG file, named `name`. */
   | { kind: "saveJpeg"; image: ImageBitmap; name: string };
+
+/** The 3D view's turn when it opens: the face three quarters on. */
+export const ORBIT_YAW = 0.6;
+/** Radians the 3D view turns per CSS px dragged. */
+export const ORBIT_RATE = 0.01;
 
 /** The longest side a preview is asked for at, px. */
 export const PREVIEW_CAP = 2048;
@@ -256,6 +270,10 @@ export function initial(box: Size, dpr: number, maxTexture = 0): State {
     synthesis: null,
     showing: "sketch",
     split: 0.5,
+    faceMesh: null,
+    meshXyz: null,
+    orbit: { yaw: ORBIT_YAW, pitch: 0 },
+    orbitFrom: null,
     before: false,
     refusedStroke: null,
   };
@@ -310,6 +328,7 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
       return [{ ...state, preview: { image: action.image, eventIndex: action.eventIndex } }, none];
     case "penDown": {
       if (state.showing === "result") return [{ ...state, split: splitAt(state, action.sample) }, none];
+      if (state.showing === "turn") return [{ ...state, orbitFrom: toCanvas(state.camera, action.sample) }, none];
       if (state.connection !== "open" || state.stroke) return [state, none];
       // In a group photo, the pen put down on another face chooses it: no
       // curve of this face is there to draw on.
@@ -327,6 +346,7 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
     }
     case "penMove": {
       if (state.showing === "result" && action.samples.length > 0) return [{ ...state, split: splitAt(state, action.samples[action.samples.length - 1]) }, none];
+      if (state.showing === "turn") return [turned(state, action.samples), none];
       const stroke = state.stroke;
       if (!stroke || action.samples.length === 0) return [state, none];
       if (stroke.tool === "ear") return [{ ...state, stroke: { ...stroke, points: [...stroke.points, ...action.samples] } }, none];
@@ -340,6 +360,7 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
       return emit({ ...state, stroke: { ...stroke, unsent: [] } }, { case: "strokeMove", value: { samples: stroke.unsent } });
     }
     case "penUp": {
+      if (state.orbitFrom) return [{ ...state, orbitFrom: null }, none];
       const stroke = state.stroke;
       if (!stroke) return [state, none];
       if (stroke.tool === "ear") return earStroke({ ...state, stroke: null }, [...stroke.points, ...action.samples], action.at);
@@ -368,6 +389,7 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
       if (!state.ear) return [{ ...state, earTraced: null }, none];
       return emit({ ...state, ear: null, earTraced: null, pending: withPending(state, "ear", action.at) }, { case: "earEdit", value: {} });
     case "view":
+      if (state.showing !== "sketch" && !state.stroke) state = { ...state, showing: "sketch" };
       if (state.connection !== "open" || state.stroke || action.view === state.view) return [state, none];
       return emit({ ...state, view: action.view, pending: withPending(state, "view", action.at) }, { case: "setView", value: { view: action.view } });
     case "undo":
@@ -391,7 +413,9 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
     }
     case "show":
       if (action.what === "result" && !state.synthesis?.picture) return [state, none];
-      return [{ ...state, showing: action.what }, none];
+      if (action.what === "turn" && !(state.faceMesh && state.meshXyz)) return [state, none];
+      if (state.stroke) return [state, none];
+      return [{ ...state, showing: action.what, orbit: action.what === "turn" && state.showing !== "turn" ? { yaw: ORBIT_YAW, pitch: 0 } : state.orbit }, none];
     case "split":
       return state.showing === "result" ? [{ ...state, split: clamp(action.x / Math.max(1, state.box.width), 1) }, none] : [state, none];
     case "before":
@@ -452,9 +476,9 @@ function open(state: State, faceIndex: number, saved: Saved | null = null, first
   const size = previewSize(photo.size);
   const previewKind = drawsWarp(state) ? PreviewKind.WARP_FIELD : PreviewKind.JPEG;
   const event = saved
-    ? create(ClientEventSchema, { event: { case: "resume", value: { sessionId: saved.sessionId, token: saved.token, previewSize: size, previewKind } } })
+    ? create(ClientEventSchema, { event: { case: "resume", value: { sessionId: saved.sessionId, token: saved.token, previewSize: size, previewKind, mesh: drawsWarp(state) } } })
     : create(ClientEventSchema, {
-        event: { case: "open", value: { photo: { case: "photoBytes", value: photo.bytes }, faceIndex, previewSize: size, previewKind } },
+        event: { case: "open", value: { photo: { case: "photoBytes", value: photo.bytes }, faceIndex, previewSize: size, previewKind, mesh: drawsWarp(state) } },
       });
   const next: State = {
     ...initial(state.box, state.dpr, state.maxTexture),
@@ -485,6 +509,16 @@ function emit(state: State, event: MessageInitShape<typeof ClientEventSchema>["e
 function withPending(state: State, kind: Pending["kind"], at: number, points?: Point[]): ReadonlyMap<number, Pending> {
   const before = { view: state.view, mouth: state.mouth, ear: state.ear };
   return new Map(state.pending).set(state.nextIndex, { kind, sentAt: at, before, points });
+}
+
+/** The 3D view turned by a drag to the last of `samples` (photo px). */
+function turned(state: State, samples: Sample[]): State {
+  const from = state.orbitFrom;
+  const last = samples[samples.length - 1];
+  if (!from || !last) return state;
+  const to = toCanvas(state.camera, last);
+  const pitch = clamp(state.orbit.pitch + (to.y - from.y) * ORBIT_RATE + Math.PI / 2, Math.PI) - Math.PI / 2;
+  return { ...state, orbit: { yaw: state.orbit.yaw + (to.x - from.x) * ORBIT_RATE, pitch }, orbitFrom: to };
 }
 
 /** The split (a share of the canvas's width) at a photo point. */
@@ -556,6 +590,8 @@ function answer(state: State, event: ServerEvent, at: number): [State, Effect[]]
         message,
         error: null,
         warp: o.warp ? { field: o.warp, eventIndex: 0 } : state.warp,
+        faceMesh: o.mesh ?? null,
+        meshXyz: o.meshXyz.length > 0 ? o.meshXyz : null,
       };
       const save: Effect = { kind: "save", saved: { sessionId: o.sessionId, token: o.token } };
       // A resumed session already has edits: its preview shows them.
@@ -585,6 +621,7 @@ function answer(state: State, event: ServerEvent, at: number): [State, Effect[]]
         error: null,
         message: timings(u.timings),
         warp: u.warp ? { field: u.warp, eventIndex: index } : state.warp,
+        meshXyz: u.meshXyz.length > 0 ? u.meshXyz : state.meshXyz,
       };
       const effects: Effect[] = u.previewJpeg.length > 0 ? [{ kind: "decodePreview", jpeg: u.previewJpeg, eventIndex: index }] : none;
       return [next, effects];

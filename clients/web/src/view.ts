@@ -5,6 +5,7 @@
 import type { PhotoLayer } from "./gl";
 import { Tool, View, type ViewCurves, type WarpField } from "./gen/caricshop/v1/caricshop_pb";
 import { drawsWarp, type Point, type State } from "./state";
+import { type FaceDraw, faceDraw, orbitView, SIDE_VIEW } from "./face";
 import { subdivision, type WarpMesh, warpMesh } from "./warp";
 
 /** The page's elements render writes to (index.html). */
@@ -24,6 +25,7 @@ export interface Dom {
   fitPhoto: HTMLButtonElement;
   before: HTMLButtonElement;
   showResult: HTMLButtonElement;
+  turn: HTMLButtonElement;
   downloadJpeg: HTMLButtonElement;
   downloadMesh: HTMLAnchorElement;
   undo: HTMLButtonElement;
@@ -57,6 +59,7 @@ export function dom(layer: PhotoLayer | null): Dom {
     fitPhoto: get("fit-photo"),
     before: get("before"),
     showResult: get("show-result"),
+    turn: get("view-3d"),
     downloadJpeg: get("download-jpeg"),
     downloadMesh: get("download-mesh"),
     undo: get("undo"),
@@ -105,6 +108,8 @@ export function render(state: State, d: Dom): void {
   press(d.before, state.before);
   d.showResult.disabled = !state.synthesis?.picture;
   press(d.showResult, state.showing === "result");
+  d.turn.disabled = !facesDrawn(state) || state.stroke !== null;
+  press(d.turn, state.showing === "turn");
   d.canvas.classList.toggle("busy", state.connection === "opening" || state.pending.size > 0 || (state.synthesis?.running ?? false));
   d.clearEar.disabled = !idle || (state.ear === null && state.earTraced === null);
   renderMouth(state, d.mouth, idle);
@@ -141,6 +146,12 @@ function drawCanvas(state: State, canvas: HTMLCanvasElement): void {
     drawResult(ctx, state, picture.image, w, scale);
     return;
   }
+  if (state.showing === "turn") {
+    // The 3D face, drawn by the photo layer; nothing over it.
+    ctx.setTransform(1, 0, 0, 1, 0, 0);
+    ctx.clearRect(0, 0, w, h);
+    return;
+  }
   if (state.before) {
     // The photo as it was, nothing over it.
     if (!drawsWarp(state)) ctx.drawImage(photo.image, 0, 0, photo.size.width, photo.size.height);
@@ -150,8 +161,9 @@ function drawCanvas(state: State, canvas: HTMLCanvasElement): void {
     }
     return;
   }
-  if (state.view === View.FRONT && drawsWarp(state)) {
-    // The photo layer under the canvas shows the photo and its warp.
+  if ((state.view === View.FRONT || facesDrawn(state)) && drawsWarp(state)) {
+    // The photo layer under the canvas shows the photo and its warp, or
+    // (side view) the caricature in profile on paper.
     ctx.setTransform(1, 0, 0, 1, 0, 0);
     ctx.clearRect(0, 0, w, h);
     ctx.setTransform(scale, 0, 0, scale, -cam.x * scale, -cam.y * scale);
@@ -239,9 +251,27 @@ function drawResult(ctx: CanvasRenderingContext2D, state: State, picture: ImageB
  * made again only when either changes. */
 let meshMade: { field: WarpField; k: number; mesh: WarpMesh } | null = null;
 
+/** M_c as the photo layer draws it, made again when the mesh or M_c
+ * changes; and the 3D view's turn for the state's orbit. */
+let faceMade: { xyz: number[]; draw: FaceDraw } | null = null;
+let orbitMade: { orbit: State["orbit"]; view: Float32Array } | null = null;
+
+/** The side view and the 3D view draw the face (the page has its mesh). */
+function facesDrawn(state: State): boolean {
+  return state.faceMesh !== null && state.meshXyz !== null && drawsWarp(state);
+}
+
 function drawLayer(state: State, layer: PhotoLayer | null): void {
   const photo = state.photo;
-  if (!layer || !photo || !drawsWarp(state) || state.view !== View.FRONT || state.showing === "result") return;
+  if (!layer || !photo || !drawsWarp(state) || state.showing === "result") return;
+  const turning = state.showing === "turn";
+  if ((turning || state.view === View.SIDE) && state.faceMesh && state.meshXyz) {
+    if (faceMade?.xyz !== state.meshXyz) faceMade = { xyz: state.meshXyz, draw: faceDraw(state.faceMesh, state.meshXyz) };
+    if (orbitMade?.orbit !== state.orbit) orbitMade = { orbit: state.orbit, view: orbitView(state.orbit.yaw, state.orbit.pitch) };
+    layer.drawFace(photo, faceMade.draw, turning ? orbitMade.view : SIDE_VIEW, state.camera, state.box, state.dpr);
+    return;
+  }
+  if (state.view !== View.FRONT) return;
   const field = state.before ? undefined : state.warp?.field;
   let mesh: WarpMesh | null = null;
   if (field && field.columns > 1 && field.rows > 1 && field.displacement.length === 2 * field.columns * field.rows) {
@@ -376,6 +406,8 @@ function exposed(state: State) {
     previewKind: drawsWarp(state) ? "warp" : "jpeg",
     mouth: state.mouth,
     showing: state.showing,
+    orbit: state.orbit,
+    faceMesh: state.faceMesh ? state.faceMesh.photoXyz.length / 3 : null,
     split: state.split,
     before: state.before,
     refusedStroke: state.refusedStroke?.points.length ?? null,

@@ -406,3 +406,20 @@ test("a refused stroke stays where it was; the result opens large beside the pho
   const [noResult] = run(start, [{ kind: "show", what: "result" }]);
   assert.equal(noResult.showing, "sketch", "no picture yet: nothing to show");
 });
+
+test("the 3D view opens where the page has the mesh, turns with a drag, and a view button goes back", () => {
+  const start = opened();
+  const [none] = run(start, [{ kind: "show", what: "turn" }]);
+  assert.equal(none.showing, "sketch", "no mesh: no 3D view");
+  const withMesh = { ...start, faceMesh: { photoXyz: [0, 0, 0], triangles: [], axes: [], centre: [] } as never, meshXyz: [0, 0, 0] };
+  const [turn] = run(withMesh, [{ kind: "show", what: "turn" }]);
+  assert.equal(turn.showing, "turn");
+  const a = toPhoto(turn.camera, { x: 100, y: 100 });
+  const b = toPhoto(turn.camera, { x: 150, y: 80 });
+  const [dragged, effects] = run(turn, [{ kind: "penDown", sample: s(a.x, a.y) }, { kind: "penMove", samples: [s(b.x, b.y)] }, { kind: "penUp", samples: [], at: 0 }]);
+  near(dragged.orbit.yaw, turn.orbit.yaw + 50 * 0.01, "yaw follows the drag across");
+  near(dragged.orbit.pitch, -20 * 0.01, "pitch follows it down");
+  assert.deepEqual(sent(effects), [], "turning sends nothing");
+  const [back] = run(dragged, [{ kind: "view", view: View.FRONT, at: 0 }]);
+  assert.equal(back.showing, "sketch");
+});

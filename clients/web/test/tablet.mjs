@@ -301,12 +301,40 @@ try {
   await page.click("#view-side");
   s = await until("s.view === 'SIDE' && s.unanswered === 0 && s.lastAnswer === 'updated'", "the side view");
   await page.waitForTimeout(100);
-  const paper = await pixel(s, [face.x + 2, face.y + 2]);
-  assert.deepEqual(paper.slice(0, 3), [0xf3, 0xef, 0xe6], "the side view draws on paper, not the photo");
+  // The caricature in profile, drawn by the page (WebGL) on paper under its
+  // curves: paper at the face box's corner, the face just behind the profile.
+  assert.ok(s.faceMesh > 1000, `the page has the face mesh: ${s.faceMesh} vertices`);
+  const paperAt = await layerPixels(s, { x: face.x + 2, y: face.y + 2, width: 2, height: 2 });
+  assert.deepEqual(paperAt.slice(0, 3), [0xf3, 0xef, 0xe6], "the side view draws on paper, not the photo");
+  const profile = points(s.curves.side.profile);
+  const mid = profile[Math.floor(profile.length / 2)];
+  const behind = rgbMean(await layerPixels(s, { x: mid[0] + 15, y: mid[1] - 3, width: 6, height: 6 }));
+  assert.ok(rgbDistance(behind, [0xf3, 0xef, 0xe6]) > 25, `the face is drawn behind the profile: ${behind}`);
   await page.screenshot({ path: join(shots, "3-side.png") });
   await page.click("#view-front");
   s = await until("s.view === 'FRONT' && s.unanswered === 0 && s.lastAnswer === 'updated'", "the front view again");
   assert.ok(maxDistance(points(s.curves.front.nose), drawn) < 0.5, "switching views changes no curve");
+  // The 3D view: the caricature turned three quarters; a drag turns it on
+  // the page alone (no event sent), and the picture changes.
+  const sentBefore = s.nextIndex;
+  await page.click("#view-3d");
+  s = await until("s.showing === 'turn'", "the 3D view");
+  await page.waitForTimeout(100);
+  const turnedFrom = await layerPixels(s, face);
+  await page.screenshot({ path: join(shots, "3b-3d.png") });
+  const box3d = await canvas.boundingBox();
+  await page.mouse.move(box3d.x + box3d.width / 2, box3d.y + box3d.height / 2);
+  await page.mouse.down();
+  for (let k = 1; k <= 6; k++) await page.mouse.move(box3d.x + box3d.width / 2 - 20 * k, box3d.y + box3d.height / 2 + 3 * k);
+  await page.mouse.up();
+  s = await until(`s.orbit.yaw < ${0.6 - 0.9}`, "the drag's turn");
+  await page.waitForTimeout(100);
+  const turnedTo = meanDifference(turnedFrom, await layerPixels(s, face));
+  assert.ok(turnedTo > 8, `turned, the face looks different: mean |Δ| ${turnedTo.toFixed(2)}`);
+  assert.equal(s.nextIndex, sentBefore, "turning sends nothing");
+  await page.screenshot({ path: join(shots, "3c-3d-turned.png") });
+  await page.click("#view-3d");
+  s = await until("s.showing === 'sketch'", "back from the 3D view");
 
   // Undo takes back the draw (the erase remains); redo puts it back.
   await page.click("#undo");

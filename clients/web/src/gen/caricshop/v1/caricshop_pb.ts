@@ -33,7 +33,7 @@ import type { Message } from "@bufbuild/protobuf";
  * Describes the file caricshop/v1/caricshop.proto.
  */
 export const file_caricshop_v1_caricshop: GenFile = /*@__PURE__*/
-  fileDesc("ChxjYXJpY3Nob3AvdjEvY2FyaWNzaG9wLnByb3RvEgxjYXJpY3Nob3AudjEi7AMKC0NsaWVudEV2ZW50EiIKBG9wZW4YASABKAsyEi5jYXJpY3Nob3AudjEuT3BlbkgAEjEKDHN0cm9rZV9iZWdpbhgCIAEoCzIZLmNhcmljc2hvcC52MS5TdHJva2VCZWdpbkgAEi8KC3N0cm9rZV9tb3ZlGAMgASgLMhguY2FyaWNzaG9wLnYxLlN0cm9rZU1vdmVIABItCgpzdHJva2VfZW5kGAQgASgLMhcuY2FyaWNzaG9wLnYxLlN0cm9rZUVuZEgAEikKCHNldF92aWV3GAUgASgLMhUuY2FyaWNzaG9wLnYxLlNldFZpZXdIABIiCgR1bmRvGAYgASgLMhIuY2FyaWNzaG9wLnYxLlVuZG9IABIiCgRyZWRvGAcgASgLMhIuY2FyaWNzaG9wLnYxLlJlZG9IABI1Cg5tb3V0aF90ZW1wbGF0ZRgIIAEoCzIbLmNhcmljc2hvcC52MS5Nb3V0aFRlbXBsYXRlSAASKQoIZWFyX2VkaXQYCSABKAsyFS5jYXJpY3Nob3AudjEuRWFyRWRpdEgAEiYKBnJlc3VtZRgKIAEoCzIULmNhcmljc2hvcC52MS5SZXN1bWVIABIgCgNlbmQYCyABKAsyES5jYXJpY3Nob3AudjEuRW5kSABCBwoFZXZlbnQiBQoDRW5kIoYBCgZSZXN1bWUSEgoKc2Vzc2lvbl9pZBgBIAEoCRINCgV0b2tlbhgCIAEoCRIoCgxwcmV2aWV3X3NpemUYAyABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZRIvCgxwcmV2aWV3X2tpbmQYBCABKA4yGS5jYXJpY3Nob3AudjEuUHJldmlld0tpbmQizwEKBE9wZW4SFQoLcGhvdG9fYnl0ZXMYASABKAxIABISCghwaG90b19pZBgCIAEoCUgAEhIKCmZhY2VfaW5kZXgYAyABKA0SKAoMcHJldmlld19zaXplGAQgASgLMhIuY2FyaWNzaG9wLnYxLlNpemUSJAoIZmFjZV9ib3gYBSABKAsyEi5jYXJpY3Nob3AudjEuRmFjZRIvCgxwcmV2aWV3X2tpbmQYBiABKA4yGS5jYXJpY3Nob3AudjEuUHJldmlld0tpbmRCBwoFcGhvdG8icAoJV2FycEZpZWxkEgoKAngwGAEgASgCEgoKAnkwGAIgASgCEgoKAngxGAMgASgCEgoKAnkxGAQgASgCEg8KB2NvbHVtbnMYBSABKA0SDAoEcm93cxgGIAEoDRIUCgxkaXNwbGFjZW1lbnQYByADKAIiJQoEU2l6ZRINCgV3aWR0aBgBIAEoDRIOCgZoZWlnaHQYAiABKA0iQQoJUGVuU2FtcGxlEgkKAXgYASABKAISCQoBeRgCIAEoAhIQCghwcmVzc3VyZRgDIAEoAhIMCgR0X21zGAQgASgBInoKC1N0cm9rZUJlZ2luEiAKBHRvb2wYASABKA4yEi5jYXJpY3Nob3AudjEuVG9vbBIgCgR2aWV3GAIgASgOMhIuY2FyaWNzaG9wLnYxLlZpZXcSJwoGc2FtcGxlGAMgASgLMhcuY2FyaWNzaG9wLnYxLlBlblNhbXBsZSI2CgpTdHJva2VNb3ZlEigKB3NhbXBsZXMYASADKAsyFy5jYXJpY3Nob3AudjEuUGVuU2FtcGxlIjUKCVN0cm9rZUVuZBIoCgdzYW1wbGVzGAEgAygLMhcuY2FyaWNzaG9wLnYxLlBlblNhbXBsZSIrCgdTZXRWaWV3EiAKBHZpZXcYASABKA4yEi5jYXJpY3Nob3AudjEuVmlldyIGCgRVbmRvIgYKBFJlZG8iGwoNTW91dGhUZW1wbGF0ZRIKCgJpZBgBIAEoCSJUCgdFYXJFZGl0EiMKBnRyYWNlZBgBIAMoCzITLmNhcmljc2hvcC52MS5Qb2ludBIkCgdyZWRyYXduGAIgAygLMhMuY2FyaWNzaG9wLnYxLlBvaW50Ih0KBVBvaW50EgkKAXgYASABKAISCQoBeRgCIAEoAiJ2CgtTZW5kUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJEg0KBXRva2VuGAIgASgJEhkKEWZpcnN0X2V2ZW50X2luZGV4GAMgASgEEikKBmV2ZW50cxgEIAMoCzIZLmNhcmljc2hvcC52MS5DbGllbnRFdmVudCILCglTZW5kUmVwbHkikgEKC1NlcnZlckV2ZW50EiYKBm9wZW5lZBgBIAEoCzIULmNhcmljc2hvcC52MS5PcGVuZWRIABIoCgd1cGRhdGVkGAIgASgLMhUuY2FyaWNzaG9wLnYxLlVwZGF0ZWRIABIoCgdyZWZ1c2VkGAMgASgLMhUuY2FyaWNzaG9wLnYxLlJlZnVzZWRIAEIHCgVldmVudCKFAwoGT3BlbmVkEhIKCnNlc3Npb25faWQYASABKAkSJgoKcGhvdG9fc2l6ZRgCIAEoCzISLmNhcmljc2hvcC52MS5TaXplEiEKBWZhY2VzGAMgAygLMhIuY2FyaWNzaG9wLnYxLkZhY2USJwoFZnJvbnQYBCABKAsyGC5jYXJpY3Nob3AudjEuVmlld0N1cnZlcxImCgRzaWRlGAUgASgLMhguY2FyaWNzaG9wLnYxLlZpZXdDdXJ2ZXMSDQoFdG9rZW4YBiABKAkSDQoFZWRpdHMYByABKAQSEgoKZmFjZV9pbmRleBgIIAEoDRIUCgxwcmV2aWV3X2pwZWcYCSABKAwSIAoEdmlldxgKIAEoDjISLmNhcmljc2hvcC52MS5WaWV3EhYKDm1vdXRoX3RlbXBsYXRlGAsgASgJEiIKA2VhchgMIAEoCzIVLmNhcmljc2hvcC52MS5FYXJFZGl0EiUKBHdhcnAYDSABKAsyFy5jYXJpY3Nob3AudjEuV2FycEZpZWxkIkoKBEZhY2USCQoBeBgBIAEoAhIJCgF5GAIgASgCEg0KBXdpZHRoGAMgASgCEg4KBmhlaWdodBgEIAEoAhINCgVzY29yZRgFIAEoAiJTCgpWaWV3Q3VydmVzEiAKBHZpZXcYASABKA4yEi5jYXJpY3Nob3AudjEuVmlldxIjCgZjdXJ2ZXMYAiADKAsyEy5jYXJpY3Nob3AudjEuQ3VydmUiMQoFQ3VydmUSDAoEbmFtZRgBIAEoCRIOCgZjbG9zZWQYAiABKAgSCgoCeHkYAyADKAIihQIKB1VwZGF0ZWQSEwoLZXZlbnRfaW5kZXgYASABKAQSJwoFZnJvbnQYAiABKAsyGC5jYXJpY3Nob3AudjEuVmlld0N1cnZlcxImCgRzaWRlGAMgASgLMhguY2FyaWNzaG9wLnYxLlZpZXdDdXJ2ZXMSFAoMcHJldmlld19qcGVnGAQgASgMEioKB3RpbWluZ3MYBSADKAsyGS5jYXJpY3Nob3AudjEuU3RhZ2VUaW1pbmcSEgoKc3VwZXJzZWRlZBgGIAEoCBIXCg9wcmV2aWV3X2Ryb3BwZWQYByABKAgSJQoEd2FycBgIIAEoCzIXLmNhcmljc2hvcC52MS5XYXJwRmllbGQiKAoLU3RhZ2VUaW1pbmcSDQoFc3RhZ2UYASABKAkSCgoCbXMYAiABKAEiWAoHUmVmdXNlZBITCgtldmVudF9pbmRleBgBIAEoBBInCgRjb2RlGAIgASgOMhkuY2FyaWNzaG9wLnYxLlJlZnVzYWxDb2RlEg8KB21lc3NhZ2UYAyABKAkiLwoKUGhvdG9DaHVuaxITCgt0b3RhbF9ieXRlcxgBIAEoBBIMCgRkYXRhGAIgASgMIlQKCFVwbG9hZGVkEhAKCHBob3RvX2lkGAEgASgJEg4KBnNoYTI1NhgCIAEoCRImCgpwaG90b19zaXplGAMgASgLMhIuY2FyaWNzaG9wLnYxLlNpemUidwoRU3ludGhlc2l6ZVJlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCRINCgV0b2tlbhgEIAEoCRIpCgZmb3JtYXQYAiABKA4yGS5jYXJpY3Nob3AudjEuSW1hZ2VGb3JtYXQSFAoMaW5jbHVkZV9tZXNoGAMgASgIIsoBChFTeW50aGVzaXNQcm9ncmVzcxIvCgpzdGFnZV9kb25lGAEgASgLMhkuY2FyaWNzaG9wLnYxLlN0YWdlVGltaW5nSAASJgoHcGljdHVyZRgCIAEoCzITLmNhcmljc2hvcC52MS5DaHVua0gAEiMKBG1lc2gYAyABKAsyEy5jYXJpY3Nob3AudjEuQ2h1bmtIABIrCgRkb25lGAQgASgLMhsuY2FyaWNzaG9wLnYxLlN5bnRoZXNpc0RvbmVIAEIKCghwcm9ncmVzcyI6CgVDaHVuaxIOCgZvZmZzZXQYASABKAQSEwoLdG90YWxfYnl0ZXMYAiABKAQSDAoEZGF0YRgDIAEoDCJ2Cg1TeW50aGVzaXNEb25lEigKDHBpY3R1cmVfc2l6ZRgBIAEoCzISLmNhcmljc2hvcC52MS5TaXplEikKBmZvcm1hdBgCIAEoDjIZLmNhcmljc2hvcC52MS5JbWFnZUZvcm1hdBIQCgh0b3RhbF9tcxgDIAEoASIjCgxXYXRjaFJlcXVlc3QSEwoLaW50ZXJ2YWxfbXMYASABKA0ilQIKCFNuYXBzaG90Eg8KB3VuaXhfbXMYASABKAQSKwoIc2Vzc2lvbnMYAiADKAsyGS5jYXJpY3Nob3AudjEuU2Vzc2lvbkluZm8SLAoGc3RhZ2VzGAMgAygLMhwuY2FyaWNzaG9wLnYxLlN0YWdlSGlzdG9ncmFtEhkKEWV2ZW50c19wZXJfc2Vjb25kGAQgASgBEhUKDXByZXZpZXdfZHJvcHMYBSABKAQSDwoHcmVmdXNlZBgGIAEoBBIOCgZlcnJvcnMYByABKAQSEgoKc3VwZXJzZWRlZBgIIAEoBBIQCgh1cHRpbWVfcxgJIAEoARIRCgljYW5jZWxsZWQYCiABKAQSEQoJc2V0X2FzaWRlGAsgASgEIpACCgtTZXNzaW9uSW5mbxISCgpzZXNzaW9uX2lkGAEgASgJEgwKBHBlZXIYAiABKAkSJgoKcGhvdG9fc2l6ZRgDIAEoCzISLmNhcmljc2hvcC52MS5TaXplEg4KBmV2ZW50cxgEIAEoBBIPCgdyZWZ1c2VkGAUgASgEEi8KDGxhc3RfdGltaW5ncxgGIAMoCzIZLmNhcmljc2hvcC52MS5TdGFnZVRpbWluZxIpCgVzdGF0ZRgHIAEoDjIaLmNhcmljc2hvcC52MS5TZXNzaW9uU3RhdGUSDwoHaWRsZV9tcxgIIAEoARISCgpzdXBlcnNlZGVkGAkgASgEEhUKDXByZXZpZXdfZHJvcHMYCiABKAQiVAoOU3RhZ2VIaXN0b2dyYW0SDQoFc3RhZ2UYASABKAkSEAoIdXBwZXJfbXMYAiADKAESDgoGY291bnRzGAMgAygEEhEKCWJ1ZGdldF9tcxgEIAEoASpfCgtQcmV2aWV3S2luZBIcChhQUkVWSUVXX0tJTkRfVU5TUEVDSUZJRUQQABIVChFQUkVWSUVXX0tJTkRfSlBFRxABEhsKF1BSRVZJRVdfS0lORF9XQVJQX0ZJRUxEEAIqOwoEVmlldxIUChBWSUVXX1VOU1BFQ0lGSUVEEAASDgoKVklFV19GUk9OVBABEg0KCVZJRVdfU0lERRACKjsKBFRvb2wSFAoQVE9PTF9VTlNQRUNJRklFRBAAEg4KClRPT0xfRVJBU0UQARINCglUT09MX0RSQVcQAirJAwoLUmVmdXNhbENvZGUSHAoYUkVGVVNBTF9DT0RFX1VOU1BFQ0lGSUVEEAASGQoVUkVGVVNBTF9DT0RFX05PVF9PUEVOEAESHQoZUkVGVVNBTF9DT0RFX0FMUkVBRFlfT1BFThACEhoKFlJFRlVTQUxfQ09ERV9CQURfUEhPVE8QAxIgChxSRUZVU0FMX0NPREVfUEhPVE9fVE9PX0xBUkdFEAQSGAoUUkVGVVNBTF9DT0RFX05PX0ZBQ0UQBRIaChZSRUZVU0FMX0NPREVfQkFEX0VWRU5UEAYSHQoZUkVGVVNBTF9DT0RFX1NUUk9LRV9PUkRFUhAHEhsKF1JFRlVTQUxfQ09ERV9CQURfU1RST0tFEAgSIAocUkVGVVNBTF9DT0RFX05PVEhJTkdfVE9fVU5ETxAJEiAKHFJFRlVTQUxfQ09ERV9OT1RISU5HX1RPX1JFRE8QChIWChJSRUZVU0FMX0NPREVfTElNSVQQCxIeChpSRUZVU0FMX0NPREVfVU5JTVBMRU1FTlRFRBAMEhkKFVJFRlVTQUxfQ09ERV9JTlRFUk5BTBANEhsKF1JFRlVTQUxfQ09ERV9OT19TRVNTSU9OEA4qWAoLSW1hZ2VGb3JtYXQSHAoYSU1BR0VfRk9STUFUX1VOU1BFQ0lGSUVEEAASFAoQSU1BR0VfRk9STUFUX1BORxABEhUKEUlNQUdFX0ZPUk1BVF9KUEVHEAIq0wEKDFNlc3Npb25TdGF0ZRIdChlTRVNTSU9OX1NUQVRFX1VOU1BFQ0lGSUVEEAASGQoVU0VTU0lPTl9TVEFURV9PUEVOSU5HEAESFgoSU0VTU0lPTl9TVEFURV9JRExFEAISGQoVU0VTU0lPTl9TVEFURV9EUkFXSU5HEAMSGgoWU0VTU0lPTl9TVEFURV9VUERBVElORxAEEh4KGlNFU1NJT05fU1RBVEVfU1lOVEhFU0laSU5HEAUSGgoWU0VTU0lPTl9TVEFURV9ERVRBQ0hFRBAGMtcCCgVDYXJpYxJACgREcmF3EhkuY2FyaWNzaG9wLnYxLkNsaWVudEV2ZW50GhkuY2FyaWNzaG9wLnYxLlNlcnZlckV2ZW50KAEwARJACgZBdHRhY2gSGS5jYXJpY3Nob3AudjEuQ2xpZW50RXZlbnQaGS5jYXJpY3Nob3AudjEuU2VydmVyRXZlbnQwARI6CgRTZW5kEhkuY2FyaWNzaG9wLnYxLlNlbmRSZXF1ZXN0GhcuY2FyaWNzaG9wLnYxLlNlbmRSZXBseRI8CgZVcGxvYWQSGC5jYXJpY3Nob3AudjEuUGhvdG9DaHVuaxoWLmNhcmljc2hvcC52MS5VcGxvYWRlZCgBElAKClN5bnRoZXNpemUSHy5jYXJpY3Nob3AudjEuU3ludGhlc2l6ZVJlcXVlc3QaHy5jYXJpY3Nob3AudjEuU3ludGhlc2lzUHJvZ3Jlc3MwATJICgdNb25pdG9yEj0KBVdhdGNoEhouY2FyaWNzaG9wLnYxLldhdGNoUmVxdWVzdBoWLmNhcmljc2hvcC52MS5TbmFwc2hvdDABYgZwcm90bzM");
+  fileDesc("ChxjYXJpY3Nob3AvdjEvY2FyaWNzaG9wLnByb3RvEgxjYXJpY3Nob3AudjEi7AMKC0NsaWVudEV2ZW50EiIKBG9wZW4YASABKAsyEi5jYXJpY3Nob3AudjEuT3BlbkgAEjEKDHN0cm9rZV9iZWdpbhgCIAEoCzIZLmNhcmljc2hvcC52MS5TdHJva2VCZWdpbkgAEi8KC3N0cm9rZV9tb3ZlGAMgASgLMhguY2FyaWNzaG9wLnYxLlN0cm9rZU1vdmVIABItCgpzdHJva2VfZW5kGAQgASgLMhcuY2FyaWNzaG9wLnYxLlN0cm9rZUVuZEgAEikKCHNldF92aWV3GAUgASgLMhUuY2FyaWNzaG9wLnYxLlNldFZpZXdIABIiCgR1bmRvGAYgASgLMhIuY2FyaWNzaG9wLnYxLlVuZG9IABIiCgRyZWRvGAcgASgLMhIuY2FyaWNzaG9wLnYxLlJlZG9IABI1Cg5tb3V0aF90ZW1wbGF0ZRgIIAEoCzIbLmNhcmljc2hvcC52MS5Nb3V0aFRlbXBsYXRlSAASKQoIZWFyX2VkaXQYCSABKAsyFS5jYXJpY3Nob3AudjEuRWFyRWRpdEgAEiYKBnJlc3VtZRgKIAEoCzIULmNhcmljc2hvcC52MS5SZXN1bWVIABIgCgNlbmQYCyABKAsyES5jYXJpY3Nob3AudjEuRW5kSABCBwoFZXZlbnQiBQoDRW5kIpQBCgZSZXN1bWUSEgoKc2Vzc2lvbl9pZBgBIAEoCRINCgV0b2tlbhgCIAEoCRIoCgxwcmV2aWV3X3NpemUYAyABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZRIvCgxwcmV2aWV3X2tpbmQYBCABKA4yGS5jYXJpY3Nob3AudjEuUHJldmlld0tpbmQSDAoEbWVzaBgFIAEoCCLdAQoET3BlbhIVCgtwaG90b19ieXRlcxgBIAEoDEgAEhIKCHBob3RvX2lkGAIgASgJSAASEgoKZmFjZV9pbmRleBgDIAEoDRIoCgxwcmV2aWV3X3NpemUYBCABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZRIkCghmYWNlX2JveBgFIAEoCzISLmNhcmljc2hvcC52MS5GYWNlEi8KDHByZXZpZXdfa2luZBgGIAEoDjIZLmNhcmljc2hvcC52MS5QcmV2aWV3S2luZBIMCgRtZXNoGAcgASgIQgcKBXBob3RvIk4KCEZhY2VNZXNoEhEKCXRyaWFuZ2xlcxgBIAMoDRIRCglwaG90b194eXoYAiADKAISDAoEYXhlcxgDIAMoAhIOCgZjZW50cmUYBCADKAIicAoJV2FycEZpZWxkEgoKAngwGAEgASgCEgoKAnkwGAIgASgCEgoKAngxGAMgASgCEgoKAnkxGAQgASgCEg8KB2NvbHVtbnMYBSABKA0SDAoEcm93cxgGIAEoDRIUCgxkaXNwbGFjZW1lbnQYByADKAIiJQoEU2l6ZRINCgV3aWR0aBgBIAEoDRIOCgZoZWlnaHQYAiABKA0iQQoJUGVuU2FtcGxlEgkKAXgYASABKAISCQoBeRgCIAEoAhIQCghwcmVzc3VyZRgDIAEoAhIMCgR0X21zGAQgASgBInoKC1N0cm9rZUJlZ2luEiAKBHRvb2wYASABKA4yEi5jYXJpY3Nob3AudjEuVG9vbBIgCgR2aWV3GAIgASgOMhIuY2FyaWNzaG9wLnYxLlZpZXcSJwoGc2FtcGxlGAMgASgLMhcuY2FyaWNzaG9wLnYxLlBlblNhbXBsZSI2CgpTdHJva2VNb3ZlEigKB3NhbXBsZXMYASADKAsyFy5jYXJpY3Nob3AudjEuUGVuU2FtcGxlIjUKCVN0cm9rZUVuZBIoCgdzYW1wbGVzGAEgAygLMhcuY2FyaWNzaG9wLnYxLlBlblNhbXBsZSIrCgdTZXRWaWV3EiAKBHZpZXcYASABKA4yEi5jYXJpY3Nob3AudjEuVmlldyIGCgRVbmRvIgYKBFJlZG8iGwoNTW91dGhUZW1wbGF0ZRIKCgJpZBgBIAEoCSJUCgdFYXJFZGl0EiMKBnRyYWNlZBgBIAMoCzITLmNhcmljc2hvcC52MS5Qb2ludBIkCgdyZWRyYXduGAIgAygLMhMuY2FyaWNzaG9wLnYxLlBvaW50Ih0KBVBvaW50EgkKAXgYASABKAISCQoBeRgCIAEoAiJ2CgtTZW5kUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJEg0KBXRva2VuGAIgASgJEhkKEWZpcnN0X2V2ZW50X2luZGV4GAMgASgEEikKBmV2ZW50cxgEIAMoCzIZLmNhcmljc2hvcC52MS5DbGllbnRFdmVudCILCglTZW5kUmVwbHkikgEKC1NlcnZlckV2ZW50EiYKBm9wZW5lZBgBIAEoCzIULmNhcmljc2hvcC52MS5PcGVuZWRIABIoCgd1cGRhdGVkGAIgASgLMhUuY2FyaWNzaG9wLnYxLlVwZGF0ZWRIABIoCgdyZWZ1c2VkGAMgASgLMhUuY2FyaWNzaG9wLnYxLlJlZnVzZWRIAEIHCgVldmVudCK9AwoGT3BlbmVkEhIKCnNlc3Npb25faWQYASABKAkSJgoKcGhvdG9fc2l6ZRgCIAEoCzISLmNhcmljc2hvcC52MS5TaXplEiEKBWZhY2VzGAMgAygLMhIuY2FyaWNzaG9wLnYxLkZhY2USJwoFZnJvbnQYBCABKAsyGC5jYXJpY3Nob3AudjEuVmlld0N1cnZlcxImCgRzaWRlGAUgASgLMhguY2FyaWNzaG9wLnYxLlZpZXdDdXJ2ZXMSDQoFdG9rZW4YBiABKAkSDQoFZWRpdHMYByABKAQSEgoKZmFjZV9pbmRleBgIIAEoDRIUCgxwcmV2aWV3X2pwZWcYCSABKAwSIAoEdmlldxgKIAEoDjISLmNhcmljc2hvcC52MS5WaWV3EhYKDm1vdXRoX3RlbXBsYXRlGAsgASgJEiIKA2VhchgMIAEoCzIVLmNhcmljc2hvcC52MS5FYXJFZGl0EiUKBHdhcnAYDSABKAsyFy5jYXJpY3Nob3AudjEuV2FycEZpZWxkEiQKBG1lc2gYDiABKAsyFi5jYXJpY3Nob3AudjEuRmFjZU1lc2gSEAoIbWVzaF94eXoYDyADKAIiSgoERmFjZRIJCgF4GAEgASgCEgkKAXkYAiABKAISDQoFd2lkdGgYAyABKAISDgoGaGVpZ2h0GAQgASgCEg0KBXNjb3JlGAUgASgCIlMKClZpZXdDdXJ2ZXMSIAoEdmlldxgBIAEoDjISLmNhcmljc2hvcC52MS5WaWV3EiMKBmN1cnZlcxgCIAMoCzITLmNhcmljc2hvcC52MS5DdXJ2ZSIxCgVDdXJ2ZRIMCgRuYW1lGAEgASgJEg4KBmNsb3NlZBgCIAEoCBIKCgJ4eRgDIAMoAiKXAgoHVXBkYXRlZBITCgtldmVudF9pbmRleBgBIAEoBBInCgVmcm9udBgCIAEoCzIYLmNhcmljc2hvcC52MS5WaWV3Q3VydmVzEiYKBHNpZGUYAyABKAsyGC5jYXJpY3Nob3AudjEuVmlld0N1cnZlcxIUCgxwcmV2aWV3X2pwZWcYBCABKAwSKgoHdGltaW5ncxgFIAMoCzIZLmNhcmljc2hvcC52MS5TdGFnZVRpbWluZxISCgpzdXBlcnNlZGVkGAYgASgIEhcKD3ByZXZpZXdfZHJvcHBlZBgHIAEoCBIlCgR3YXJwGAggASgLMhcuY2FyaWNzaG9wLnYxLldhcnBGaWVsZBIQCghtZXNoX3h5ehgJIAMoAiIoCgtTdGFnZVRpbWluZxINCgVzdGFnZRgBIAEoCRIKCgJtcxgCIAEoASJYCgdSZWZ1c2VkEhMKC2V2ZW50X2luZGV4GAEgASgEEicKBGNvZGUYAiABKA4yGS5jYXJpY3Nob3AudjEuUmVmdXNhbENvZGUSDwoHbWVzc2FnZRgDIAEoCSIvCgpQaG90b0NodW5rEhMKC3RvdGFsX2J5dGVzGAEgASgEEgwKBGRhdGEYAiABKAwiVAoIVXBsb2FkZWQSEAoIcGhvdG9faWQYASABKAkSDgoGc2hhMjU2GAIgASgJEiYKCnBob3RvX3NpemUYAyABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZSJ3ChFTeW50aGVzaXplUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJEg0KBXRva2VuGAQgASgJEikKBmZvcm1hdBgCIAEoDjIZLmNhcmljc2hvcC52MS5JbWFnZUZvcm1hdBIUCgxpbmNsdWRlX21lc2gYAyABKAgiygEKEVN5bnRoZXNpc1Byb2dyZXNzEi8KCnN0YWdlX2RvbmUYASABKAsyGS5jYXJpY3Nob3AudjEuU3RhZ2VUaW1pbmdIABImCgdwaWN0dXJlGAIgASgLMhMuY2FyaWNzaG9wLnYxLkNodW5rSAASIwoEbWVzaBgDIAEoCzITLmNhcmljc2hvcC52MS5DaHVua0gAEisKBGRvbmUYBCABKAsyGy5jYXJpY3Nob3AudjEuU3ludGhlc2lzRG9uZUgAQgoKCHByb2dyZXNzIjoKBUNodW5rEg4KBm9mZnNldBgBIAEoBBITCgt0b3RhbF9ieXRlcxgCIAEoBBIMCgRkYXRhGAMgASgMInYKDVN5bnRoZXNpc0RvbmUSKAoMcGljdHVyZV9zaXplGAEgASgLMhIuY2FyaWNzaG9wLnYxLlNpemUSKQoGZm9ybWF0GAIgASgOMhkuY2FyaWNzaG9wLnYxLkltYWdlRm9ybWF0EhAKCHRvdGFsX21zGAMgASgBIiMKDFdhdGNoUmVxdWVzdBITCgtpbnRlcnZhbF9tcxgBIAEoDSKVAgoIU25hcHNob3QSDwoHdW5peF9tcxgBIAEoBBIrCghzZXNzaW9ucxgCIAMoCzIZLmNhcmljc2hvcC52MS5TZXNzaW9uSW5mbxIsCgZzdGFnZXMYAyADKAsyHC5jYXJpY3Nob3AudjEuU3RhZ2VIaXN0b2dyYW0SGQoRZXZlbnRzX3Blcl9zZWNvbmQYBCABKAESFQoNcHJldmlld19kcm9wcxgFIAEoBBIPCgdyZWZ1c2VkGAYgASgEEg4KBmVycm9ycxgHIAEoBBISCgpzdXBlcnNlZGVkGAggASgEEhAKCHVwdGltZV9zGAkgASgBEhEKCWNhbmNlbGxlZBgKIAEoBBIRCglzZXRfYXNpZGUYCyABKAQikAIKC1Nlc3Npb25JbmZvEhIKCnNlc3Npb25faWQYASABKAkSDAoEcGVlchgCIAEoCRImCgpwaG90b19zaXplGAMgASgLMhIuY2FyaWNzaG9wLnYxLlNpemUSDgoGZXZlbnRzGAQgASgEEg8KB3JlZnVzZWQYBSABKAQSLwoMbGFzdF90aW1pbmdzGAYgAygLMhkuY2FyaWNzaG9wLnYxLlN0YWdlVGltaW5nEikKBXN0YXRlGAcgASgOMhouY2FyaWNzaG9wLnYxLlNlc3Npb25TdGF0ZRIPCgdpZGxlX21zGAggASgBEhIKCnN1cGVyc2VkZWQYCSABKAQSFQoNcHJldmlld19kcm9wcxgKIAEoBCJUCg5TdGFnZUhpc3RvZ3JhbRINCgVzdGFnZRgBIAEoCRIQCgh1cHBlcl9tcxgCIAMoARIOCgZjb3VudHMYAyADKAQSEQoJYnVkZ2V0X21zGAQgASgBKl8KC1ByZXZpZXdLaW5kEhwKGFBSRVZJRVdfS0lORF9VTlNQRUNJRklFRBAAEhUKEVBSRVZJRVdfS0lORF9KUEVHEAESGwoXUFJFVklFV19LSU5EX1dBUlBfRklFTEQQAio7CgRWaWV3EhQKEFZJRVdfVU5TUEVDSUZJRUQQABIOCgpWSUVXX0ZST05UEAESDQoJVklFV19TSURFEAIqOwoEVG9vbBIUChBUT09MX1VOU1BFQ0lGSUVEEAASDgoKVE9PTF9FUkFTRRABEg0KCVRPT0xfRFJBVxACKskDCgtSZWZ1c2FsQ29kZRIcChhSRUZVU0FMX0NPREVfVU5TUEVDSUZJRUQQABIZChVSRUZVU0FMX0NPREVfTk9UX09QRU4QARIdChlSRUZVU0FMX0NPREVfQUxSRUFEWV9PUEVOEAISGgoWUkVGVVNBTF9DT0RFX0JBRF9QSE9UTxADEiAKHFJFRlVTQUxfQ09ERV9QSE9UT19UT09fTEFSR0UQBBIYChRSRUZVU0FMX0NPREVfTk9fRkFDRRAFEhoKFlJFRlVTQUxfQ09ERV9CQURfRVZFTlQQBhIdChlSRUZVU0FMX0NPREVfU1RST0tFX09SREVSEAcSGwoXUkVGVVNBTF9DT0RFX0JBRF9TVFJPS0UQCBIgChxSRUZVU0FMX0NPREVfTk9USElOR19UT19VTkRPEAkSIAocUkVGVVNBTF9DT0RFX05PVEhJTkdfVE9fUkVETxAKEhYKElJFRlVTQUxfQ09ERV9MSU1JVBALEh4KGlJFRlVTQUxfQ09ERV9VTklNUExFTUVOVEVEEAwSGQoVUkVGVVNBTF9DT0RFX0lOVEVSTkFMEA0SGwoXUkVGVVNBTF9DT0RFX05PX1NFU1NJT04QDipYCgtJbWFnZUZvcm1hdBIcChhJTUFHRV9GT1JNQVRfVU5TUEVDSUZJRUQQABIUChBJTUFHRV9GT1JNQVRfUE5HEAESFQoRSU1BR0VfRk9STUFUX0pQRUcQAirTAQoMU2Vzc2lvblN0YXRlEh0KGVNFU1NJT05fU1RBVEVfVU5TUEVDSUZJRUQQABIZChVTRVNTSU9OX1NUQVRFX09QRU5JTkcQARIWChJTRVNTSU9OX1NUQVRFX0lETEUQAhIZChVTRVNTSU9OX1NUQVRFX0RSQVdJTkcQAxIaChZTRVNTSU9OX1NUQVRFX1VQREFUSU5HEAQSHgoaU0VTU0lPTl9TVEFURV9TWU5USEVTSVpJTkcQBRIaChZTRVNTSU9OX1NUQVRFX0RFVEFDSEVEEAYy1wIKBUNhcmljEkAKBERyYXcSGS5jYXJpY3Nob3AudjEuQ2xpZW50RXZlbnQaGS5jYXJpY3Nob3AudjEuU2VydmVyRXZlbnQoATABEkAKBkF0dGFjaBIZLmNhcmljc2hvcC52MS5DbGllbnRFdmVudBoZLmNhcmljc2hvcC52MS5TZXJ2ZXJFdmVudDABEjoKBFNlbmQSGS5jYXJpY3Nob3AudjEuU2VuZFJlcXVlc3QaFy5jYXJpY3Nob3AudjEuU2VuZFJlcGx5EjwKBlVwbG9hZBIYLmNhcmljc2hvcC52MS5QaG90b0NodW5rGhYuY2FyaWNzaG9wLnYxLlVwbG9hZGVkKAESUAoKU3ludGhlc2l6ZRIfLmNhcmljc2hvcC52MS5TeW50aGVzaXplUmVxdWVzdBofLmNhcmljc2hvcC52MS5TeW50aGVzaXNQcm9ncmVzczABMkgKB01vbml0b3ISPQoFV2F0Y2gSGi5jYXJpY3Nob3AudjEuV2F0Y2hSZXF1ZXN0GhYuY2FyaWNzaG9wLnYxLlNuYXBzaG90MAFiBnByb3RvMw");
 
 /**
  * What a tablet sends. Events are numbered from 0 in the order sent; that
@@ -168,6 +168,13 @@ export type Resume = Message<"caricshop.v1.Resume"> & {
    * @generated from field: caricshop.v1.PreviewKind preview_kind = 4;
    */
   previewKind: PreviewKind;
+
+  /**
+   * As Open.mesh.
+   *
+   * @generated from field: bool mesh = 5;
+   */
+  mesh: boolean;
 };
 
 /**
@@ -236,6 +243,15 @@ export type Open = Message<"caricshop.v1.Open"> & {
    * @generated from field: caricshop.v1.PreviewKind preview_kind = 6;
    */
   previewKind: PreviewKind;
+
+  /**
+   * Also the face mesh (Opened.mesh) and M_c's vertices with every answer
+   * (mesh_xyz), for a client that draws the 3D face itself; needs a
+   * preview_size, like any preview.
+   *
+   * @generated from field: bool mesh = 7;
+   */
+  mesh: boolean;
 };
 
 /**
@@ -244,6 +260,55 @@ export type Open = Message<"caricshop.v1.Open"> & {
  */
 export const OpenSchema: GenMessage<Open> = /*@__PURE__*/
   messageDesc(file_caricshop_v1_caricshop, 3);
+
+/**
+ * The caricature's face mesh, sent once a session (Opened.mesh): its
+ * triangles, the fitted face M (the photo's texture coordinates: a vertex's
+ * x/width, y/height), and the face's frame, which the side view turns by.
+ *
+ * @generated from message caricshop.v1.FaceMesh
+ */
+export type FaceMesh = Message<"caricshop.v1.FaceMesh"> & {
+  /**
+   * Three vertex indices a triangle, counter-clockwise as the face is seen in
+   * the photo (y down).
+   *
+   * @generated from field: repeated uint32 triangles = 1;
+   */
+  triangles: number[];
+
+  /**
+   * M: three floats a vertex, photo pixels (z: depth, away from the camera,
+   * in pixels).
+   *
+   * @generated from field: repeated float photo_xyz = 2;
+   */
+  photoXyz: number[];
+
+  /**
+   * The face's own axes in photo coordinates, x (subject's right → left),
+   * y (forehead → chin), z (into the photo): nine floats, axis by axis.
+   *
+   * @generated from field: repeated float axes = 3;
+   */
+  axes: number[];
+
+  /**
+   * The face's centre t, photo pixels. The side view shows a point p at
+   * (t_x + c_z, t_y + c_y), c = (axes)ᵀ(p − t): the subject's left cheek
+   * toward the camera.
+   *
+   * @generated from field: repeated float centre = 4;
+   */
+  centre: number[];
+};
+
+/**
+ * Describes the message caricshop.v1.FaceMesh.
+ * Use `create(FaceMeshSchema)` to create a new message.
+ */
+export const FaceMeshSchema: GenMessage<FaceMesh> = /*@__PURE__*/
+  messageDesc(file_caricshop_v1_caricshop, 4);
 
 /**
  * The preview's warp (3dWarping of the photo by the current caricature), as
@@ -305,7 +370,7 @@ export type WarpField = Message<"caricshop.v1.WarpField"> & {
  * Use `create(WarpFieldSchema)` to create a new message.
  */
 export const WarpFieldSchema: GenMessage<WarpField> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 4);
+  messageDesc(file_caricshop_v1_caricshop, 5);
 
 /**
  * @generated from message caricshop.v1.Size
@@ -327,7 +392,7 @@ export type Size = Message<"caricshop.v1.Size"> & {
  * Use `create(SizeSchema)` to create a new message.
  */
 export const SizeSchema: GenMessage<Size> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 5);
+  messageDesc(file_caricshop_v1_caricshop, 6);
 
 /**
  * One pen sample.
@@ -366,7 +431,7 @@ export type PenSample = Message<"caricshop.v1.PenSample"> & {
  * Use `create(PenSampleSchema)` to create a new message.
  */
 export const PenSampleSchema: GenMessage<PenSample> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 6);
+  messageDesc(file_caricshop_v1_caricshop, 7);
 
 /**
  * The pen touched down: starts a stroke in `view` with `tool`. The view must
@@ -396,7 +461,7 @@ export type StrokeBegin = Message<"caricshop.v1.StrokeBegin"> & {
  * Use `create(StrokeBeginSchema)` to create a new message.
  */
 export const StrokeBeginSchema: GenMessage<StrokeBegin> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 7);
+  messageDesc(file_caricshop_v1_caricshop, 8);
 
 /**
  * More samples of the stroke being drawn (one or a batch).
@@ -415,7 +480,7 @@ export type StrokeMove = Message<"caricshop.v1.StrokeMove"> & {
  * Use `create(StrokeMoveSchema)` to create a new message.
  */
 export const StrokeMoveSchema: GenMessage<StrokeMove> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 8);
+  messageDesc(file_caricshop_v1_caricshop, 9);
 
 /**
  * The pen lifted: the stroke, with these last samples (possibly none), is
@@ -435,7 +500,7 @@ export type StrokeEnd = Message<"caricshop.v1.StrokeEnd"> & {
  * Use `create(StrokeEndSchema)` to create a new message.
  */
 export const StrokeEndSchema: GenMessage<StrokeEnd> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 9);
+  messageDesc(file_caricshop_v1_caricshop, 10);
 
 /**
  * Switches the view strokes are drawn in.
@@ -454,7 +519,7 @@ export type SetView = Message<"caricshop.v1.SetView"> & {
  * Use `create(SetViewSchema)` to create a new message.
  */
 export const SetViewSchema: GenMessage<SetView> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 10);
+  messageDesc(file_caricshop_v1_caricshop, 11);
 
 /**
  * Undoes the last stroke (in whichever view it was drawn).
@@ -469,7 +534,7 @@ export type Undo = Message<"caricshop.v1.Undo"> & {
  * Use `create(UndoSchema)` to create a new message.
  */
 export const UndoSchema: GenMessage<Undo> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 11);
+  messageDesc(file_caricshop_v1_caricshop, 12);
 
 /**
  * Redoes the last undone stroke.
@@ -484,7 +549,7 @@ export type Redo = Message<"caricshop.v1.Redo"> & {
  * Use `create(RedoSchema)` to create a new message.
  */
 export const RedoSchema: GenMessage<Redo> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 12);
+  messageDesc(file_caricshop_v1_caricshop, 13);
 
 /**
  * Refinement (§6.2): the synthesized photo's mouth opening is filled with a
@@ -507,7 +572,7 @@ export type MouthTemplate = Message<"caricshop.v1.MouthTemplate"> & {
  * Use `create(MouthTemplateSchema)` to create a new message.
  */
 export const MouthTemplateSchema: GenMessage<MouthTemplate> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 13);
+  messageDesc(file_caricshop_v1_caricshop, 14);
 
 /**
  * Refinement (§6.2): the synthesized photo's ear is deformed, given as its
@@ -533,7 +598,7 @@ export type EarEdit = Message<"caricshop.v1.EarEdit"> & {
  * Use `create(EarEditSchema)` to create a new message.
  */
 export const EarEditSchema: GenMessage<EarEdit> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 14);
+  messageDesc(file_caricshop_v1_caricshop, 15);
 
 /**
  * @generated from message caricshop.v1.Point
@@ -555,7 +620,7 @@ export type Point = Message<"caricshop.v1.Point"> & {
  * Use `create(PointSchema)` to create a new message.
  */
 export const PointSchema: GenMessage<Point> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 15);
+  messageDesc(file_caricshop_v1_caricshop, 16);
 
 /**
  * Events for an Attach stream's session.
@@ -593,7 +658,7 @@ export type SendRequest = Message<"caricshop.v1.SendRequest"> & {
  * Use `create(SendRequestSchema)` to create a new message.
  */
 export const SendRequestSchema: GenMessage<SendRequest> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 16);
+  messageDesc(file_caricshop_v1_caricshop, 17);
 
 /**
  * The events were queued for the session (their answers come on the Attach
@@ -609,7 +674,7 @@ export type SendReply = Message<"caricshop.v1.SendReply"> & {
  * Use `create(SendReplySchema)` to create a new message.
  */
 export const SendReplySchema: GenMessage<SendReply> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 17);
+  messageDesc(file_caricshop_v1_caricshop, 18);
 
 /**
  * What the daemon sends on a drawing stream.
@@ -646,7 +711,7 @@ export type ServerEvent = Message<"caricshop.v1.ServerEvent"> & {
  * Use `create(ServerEventSchema)` to create a new message.
  */
 export const ServerEventSchema: GenMessage<ServerEvent> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 18);
+  messageDesc(file_caricshop_v1_caricshop, 19);
 
 /**
  * The session is open.
@@ -741,6 +806,19 @@ export type Opened = Message<"caricshop.v1.Opened"> & {
    * @generated from field: caricshop.v1.WarpField warp = 13;
    */
   warp?: WarpField | undefined;
+
+  /**
+   * When Open.mesh (or Resume.mesh) asked for it: the face mesh, and M_c now
+   * (three floats a vertex of mesh, photo pixels).
+   *
+   * @generated from field: caricshop.v1.FaceMesh mesh = 14;
+   */
+  mesh?: FaceMesh | undefined;
+
+  /**
+   * @generated from field: repeated float mesh_xyz = 15;
+   */
+  meshXyz: number[];
 };
 
 /**
@@ -748,7 +826,7 @@ export type Opened = Message<"caricshop.v1.Opened"> & {
  * Use `create(OpenedSchema)` to create a new message.
  */
 export const OpenedSchema: GenMessage<Opened> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 19);
+  messageDesc(file_caricshop_v1_caricshop, 20);
 
 /**
  * A face found in the photo: its detection box in photo pixels.
@@ -789,7 +867,7 @@ export type Face = Message<"caricshop.v1.Face"> & {
  * Use `create(FaceSchema)` to create a new message.
  */
 export const FaceSchema: GenMessage<Face> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 20);
+  messageDesc(file_caricshop_v1_caricshop, 21);
 
 /**
  * The named feature curves of one view, in a fixed order. Front view names
@@ -816,7 +894,7 @@ export type ViewCurves = Message<"caricshop.v1.ViewCurves"> & {
  * Use `create(ViewCurvesSchema)` to create a new message.
  */
 export const ViewCurvesSchema: GenMessage<ViewCurves> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 21);
+  messageDesc(file_caricshop_v1_caricshop, 22);
 
 /**
  * A polyline; point k is (xy[2k], xy[2k+1]).
@@ -845,7 +923,7 @@ export type Curve = Message<"caricshop.v1.Curve"> & {
  * Use `create(CurveSchema)` to create a new message.
  */
 export const CurveSchema: GenMessage<Curve> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 22);
+  messageDesc(file_caricshop_v1_caricshop, 23);
 
 /**
  * The answer to an applied event (a stroke, a view switch, undo, redo, a
@@ -913,6 +991,14 @@ export type Updated = Message<"caricshop.v1.Updated"> & {
    * @generated from field: caricshop.v1.WarpField warp = 8;
    */
   warp?: WarpField | undefined;
+
+  /**
+   * M_c after the event, when Open.mesh asked for it: three floats a vertex
+   * of Opened.mesh, photo pixels.
+   *
+   * @generated from field: repeated float mesh_xyz = 9;
+   */
+  meshXyz: number[];
 };
 
 /**
@@ -920,7 +1006,7 @@ export type Updated = Message<"caricshop.v1.Updated"> & {
  * Use `create(UpdatedSchema)` to create a new message.
  */
 export const UpdatedSchema: GenMessage<Updated> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 23);
+  messageDesc(file_caricshop_v1_caricshop, 24);
 
 /**
  * @generated from message caricshop.v1.StageTiming
@@ -946,7 +1032,7 @@ export type StageTiming = Message<"caricshop.v1.StageTiming"> & {
  * Use `create(StageTimingSchema)` to create a new message.
  */
 export const StageTimingSchema: GenMessage<StageTiming> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 24);
+  messageDesc(file_caricshop_v1_caricshop, 25);
 
 /**
  * @generated from message caricshop.v1.Refused
@@ -975,7 +1061,7 @@ export type Refused = Message<"caricshop.v1.Refused"> & {
  * Use `create(RefusedSchema)` to create a new message.
  */
 export const RefusedSchema: GenMessage<Refused> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 25);
+  messageDesc(file_caricshop_v1_caricshop, 26);
 
 /**
  * A piece of a photo; the first names its size, the pieces come in order.
@@ -1001,7 +1087,7 @@ export type PhotoChunk = Message<"caricshop.v1.PhotoChunk"> & {
  * Use `create(PhotoChunkSchema)` to create a new message.
  */
 export const PhotoChunkSchema: GenMessage<PhotoChunk> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 26);
+  messageDesc(file_caricshop_v1_caricshop, 27);
 
 /**
  * @generated from message caricshop.v1.Uploaded
@@ -1032,7 +1118,7 @@ export type Uploaded = Message<"caricshop.v1.Uploaded"> & {
  * Use `create(UploadedSchema)` to create a new message.
  */
 export const UploadedSchema: GenMessage<Uploaded> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 27);
+  messageDesc(file_caricshop_v1_caricshop, 28);
 
 /**
  * @generated from message caricshop.v1.SynthesizeRequest
@@ -1068,7 +1154,7 @@ export type SynthesizeRequest = Message<"caricshop.v1.SynthesizeRequest"> & {
  * Use `create(SynthesizeRequestSchema)` to create a new message.
  */
 export const SynthesizeRequestSchema: GenMessage<SynthesizeRequest> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 28);
+  messageDesc(file_caricshop_v1_caricshop, 29);
 
 /**
  * @generated from message caricshop.v1.SynthesisProgress
@@ -1119,7 +1205,7 @@ export type SynthesisProgress = Message<"caricshop.v1.SynthesisProgress"> & {
  * Use `create(SynthesisProgressSchema)` to create a new message.
  */
 export const SynthesisProgressSchema: GenMessage<SynthesisProgress> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 29);
+  messageDesc(file_caricshop_v1_caricshop, 30);
 
 /**
  * @generated from message caricshop.v1.Chunk
@@ -1148,7 +1234,7 @@ export type Chunk = Message<"caricshop.v1.Chunk"> & {
  * Use `create(ChunkSchema)` to create a new message.
  */
 export const ChunkSchema: GenMessage<Chunk> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 30);
+  messageDesc(file_caricshop_v1_caricshop, 31);
 
 /**
  * @generated from message caricshop.v1.SynthesisDone
@@ -1177,7 +1263,7 @@ export type SynthesisDone = Message<"caricshop.v1.SynthesisDone"> & {
  * Use `create(SynthesisDoneSchema)` to create a new message.
  */
 export const SynthesisDoneSchema: GenMessage<SynthesisDone> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 31);
+  messageDesc(file_caricshop_v1_caricshop, 32);
 
 /**
  * @generated from message caricshop.v1.WatchRequest
@@ -1196,7 +1282,7 @@ export type WatchRequest = Message<"caricshop.v1.WatchRequest"> & {
  * Use `create(WatchRequestSchema)` to create a new message.
  */
 export const WatchRequestSchema: GenMessage<WatchRequest> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 32);
+  messageDesc(file_caricshop_v1_caricshop, 33);
 
 /**
  * The daemon's state at one moment.
@@ -1284,7 +1370,7 @@ export type Snapshot = Message<"caricshop.v1.Snapshot"> & {
  * Use `create(SnapshotSchema)` to create a new message.
  */
 export const SnapshotSchema: GenMessage<Snapshot> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 33);
+  messageDesc(file_caricshop_v1_caricshop, 34);
 
 /**
  * @generated from message caricshop.v1.SessionInfo
@@ -1357,7 +1443,7 @@ export type SessionInfo = Message<"caricshop.v1.SessionInfo"> & {
  * Use `create(SessionInfoSchema)` to create a new message.
  */
 export const SessionInfoSchema: GenMessage<SessionInfo> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 34);
+  messageDesc(file_caricshop_v1_caricshop, 35);
 
 /**
  * Counts of latencies falling into buckets: bucket k holds latencies in
@@ -1398,7 +1484,7 @@ export type StageHistogram = Message<"caricshop.v1.StageHistogram"> & {
  * Use `create(StageHistogramSchema)` to create a new message.
  */
 export const StageHistogramSchema: GenMessage<StageHistogram> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 35);
+  messageDesc(file_caricshop_v1_caricshop, 36);
 
 /**
  * @generated from enum caricshop.v1.PreviewKind
