@@ -48,8 +48,9 @@ struct Args {
     /// The preview frame each session asks for.
     #[arg(long, default_value = "455x568")]
     preview: PreviewSize,
-    /// How previews come: JPEG frames (carictl's way), or the warp field a
-    /// client that draws the preview itself asks for (the tablet page's).
+    /// How previews come: JPEG frames (carictl's way), or the warp field and
+    /// M_c's vertices a client that draws the preview and the 3D face
+    /// itself asks for (the tablet page's).
     #[arg(long, value_enum, default_value_t = Previews::Jpeg)]
     previews: Previews,
     /// Tablets start drawing at evenly spread moments over this many ms
@@ -214,7 +215,8 @@ async fn run_sessions(args: &Args, addr: String, photo: Vec<u8>, strokes: Vec<Re
                     Previews::WarpField => PreviewKind::WarpField,
                 }
                 .into(),
-                mesh: false,
+                // The page asks for M_c with every answer too.
+                mesh: matches!(args.previews, Previews::WarpField),
             };
             let (target, barrier, cycle) = (Target::new(addr.clone()), barrier.clone(), cycle.clone());
             let (seconds, timeout) = (args.seconds, Duration::from_secs(args.timeout));
