@@ -16,6 +16,16 @@ const WHEEL_ZOOM = 0.002;
 const ERASER_BUTTON = 5;
 const ERASER_BUTTONS = 32;
 
+/** Keeps `e`'s pointer on `el` until it lifts, where the browser knows the
+ * pointer (a synthetic event's is not: it is simply not captured). */
+function capture(el: Element, e: PointerEvent): void {
+  try {
+    el.setPointerCapture(e.pointerId);
+  } catch {
+    // NotFoundError: no active pointer with that id.
+  }
+}
+
 /** Wires the page's inputs to `dispatch`; `camera` maps the canvas to photo
  * pixels at each event. The pen (and the mouse) draws; touch pans and
  * zooms, so a palm resting on the screen draws nothing; the wheel zooms
@@ -74,14 +84,14 @@ export function listen(d: Dom, camera: () => Camera | null, dispatch: Dispatch, 
       touches.set(e.pointerId, { ...at, start: at, moved: touches.size > 0 });
       // A second finger makes the first one's touch a gesture, not a tap.
       for (const [id, t] of touches) touches.set(id, { ...t, moved: t.moved || touches.size > 1 });
-      d.canvas.setPointerCapture(e.pointerId);
+      capture(d.canvas, e);
       e.preventDefault();
       return;
     }
     const eraser = e.button === ERASER_BUTTON || (e.buttons & ERASER_BUTTONS) !== 0;
     if (e.button === 1 || (space && e.button === 0)) {
       panning.set(e.pointerId, onCanvas(e));
-      d.canvas.setPointerCapture(e.pointerId);
+      capture(d.canvas, e);
       e.preventDefault();
       return;
     }
@@ -89,7 +99,7 @@ export function listen(d: Dom, camera: () => Camera | null, dispatch: Dispatch, 
     const s = sample(e);
     if (!s) return;
     pointer = e.pointerId;
-    d.canvas.setPointerCapture(e.pointerId);
+    capture(d.canvas, e);
     e.preventDefault();
     dispatch({ kind: "penDown", sample: s, eraser });
   });
@@ -134,7 +144,7 @@ export function listen(d: Dom, camera: () => Camera | null, dispatch: Dispatch, 
   d.fitFace.addEventListener("click", () => dispatch({ kind: "fit", to: "face" }));
   // "before" is held: the photo as it was while the button is down.
   d.before.addEventListener("pointerdown", (e) => {
-    d.before.setPointerCapture(e.pointerId);
+    capture(d.before, e);
     dispatch({ kind: "before", on: true });
   });
   for (const up of ["pointerup", "pointercancel"]) d.before.addEventListener(up, () => dispatch({ kind: "before", on: false }));

@@ -394,6 +394,7 @@ function exposed(state: State) {
     view: View[state.view],
     tool: state.tool === "ear" ? "EAR" : Tool[state.tool],
     drawing: state.stroke !== null,
+    strokeTool: state.stroke ? (state.stroke.tool === "ear" ? "EAR" : Tool[state.stroke.tool]) : null,
     nextIndex: state.nextIndex,
     unanswered: state.pending.size,
     lastAnswer: state.lastAnswer,

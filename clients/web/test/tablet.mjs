@@ -297,6 +297,31 @@ try {
   const trips = { draw: s.roundTripMs };
   await page.screenshot({ path: join(shots, "2-nose-redrawn.png") });
 
+  // The pen's eraser end (a synthetic pen PointerEvent with the eraser
+  // button, which the browser cannot emulate) erases whatever the tool;
+  // undone at once.
+  const penAt = (await toPage(s))(drawn[Math.floor(drawn.length / 2)]);
+  const pen = (type, [x, y], buttons) =>
+    page.evaluate(
+      ({ type, x, y, buttons }) =>
+        document.getElementById("canvas").dispatchEvent(
+          new PointerEvent(type, { pointerId: 77, pointerType: "pen", isPrimary: true, clientX: x, clientY: y, button: type === "pointerdown" ? 5 : -1, buttons, pressure: 0.6, bubbles: true }),
+        ),
+      { type, x, y, buttons },
+    );
+  await page.click("#tool-draw");
+  const erasing = s.counts.updated;
+  await pen("pointerdown", penAt, 32);
+  s = await until("s.drawing", "the pen's stroke");
+  assert.equal(s.strokeTool, "ERASE", "the eraser end erases though the tool is draw");
+  assert.equal(s.tool, "DRAW");
+  for (let k = 1; k <= 5; k++) await pen("pointermove", [penAt[0] + 2 * k, penAt[1] + k], 32);
+  await pen("pointerup", [penAt[0] + 10, penAt[1] + 5], 0);
+  s = await until(`s.unanswered === 0 && !s.drawing && s.counts.updated + s.counts.refused > ${erasing + 1}`, "the eraser's answer");
+  await page.click("#undo");
+  s = await until(`s.unanswered === 0 && s.lastAnswer === 'updated' && s.counts.updated > ${s.counts.updated}`, "the eraser undone");
+  assert.ok(maxDistance(points(s.curves.front.nose), drawn) < 0.5, "undo gives the drawn nose back");
+
   // Side view: the profile on paper; then back to the front.
   await page.click("#view-side");
   s = await until("s.view === 'SIDE' && s.unanswered === 0 && s.lastAnswer === 'updated'", "the side view");
