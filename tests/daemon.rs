@@ -11,7 +11,7 @@ use caric_testkit::client::{
     Draw, curve, max_distance, nose_strokes, offline_session, opened, photo_bytes, refused, start, updated,
 };
 use caric_wire::v1::client_event::Event;
-use caric_wire::v1::{MouthTemplate, PreviewKind, RefusalCode, SynthesizeRequest, Undo};
+use caric_wire::v1::{Auto, MouthTemplate, PreviewKind, RefusalCode, SynthesizeRequest, Undo};
 use tonic::transport::Channel;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -60,6 +60,48 @@ async fn a_stroke_pair_through_the_daemon_gives_the_offline_session_s_curves() {
     assert!(moved > 2.0, "the nose moved only {moved} px");
     let side = offline.curves(View::Side);
     assert!(max_distance(curve(&u.side, "profile"), &side.get("profile").unwrap().points) < 1e-3);
+}
+
+/// "auto" through the daemon: both views' curves as the offline session's
+/// auto gives them; a strength out of range is refused and changes nothing;
+/// one Undo takes the auto back.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_auto_is_answered_with_the_offline_session_s_curves_and_undone_in_one_step() {
+    let (_, mut client) = start().await;
+    let mut draw = Draw::new(&mut client).await;
+    let o = opened(draw.open(photo_bytes()).await);
+    draw.send(Event::Auto(Auto { strength: 5.0 })).await;
+    let r = refused(draw.answer().await);
+    assert_eq!(r.code(), RefusalCode::BadEvent);
+    assert!(r.message.contains("auto strength 5"), "{}", r.message);
+    draw.send(Event::Auto(Auto { strength: 0.8 })).await;
+    let u = updated(draw.answer().await);
+    let mut offline = offline_session(&photo_bytes());
+    offline.apply(&SessionEvent::Auto { strength: 0.8 }).unwrap();
+    for (got, view, key) in [(&u.front, View::Front, "nose"), (&u.side, View::Side, "profile")] {
+        let want = offline.curves(view);
+        assert!(
+            max_distance(curve(got, key), &want.get(key).unwrap().points) < 1e-3,
+            "{key}"
+        );
+    }
+    let pairs = |flat: &[f32]| flat.chunks(2).map(|p| [p[0], p[1]]).collect::<Vec<_>>();
+    let opened_silhouette = pairs(curve(&o.front, "silhouette"));
+    assert!(
+        max_distance(curve(&u.front, "silhouette"), &opened_silhouette) > 2.0,
+        "the auto moved the face"
+    );
+    draw.send(Event::Undo(Undo {})).await;
+    let back = updated(draw.answer().await);
+    // As the offline session undone (caricNet's λ of the unedited sketch).
+    offline.apply(&SessionEvent::Undo).unwrap();
+    let undone = offline.curves(View::Front);
+    assert!(max_distance(curve(&back.front, "nose"), &undone.get("nose").unwrap().points) < 1e-3);
+    assert!(
+        max_distance(curve(&back.front, "silhouette"), &opened_silhouette) < 1.0,
+        "one undo takes it back"
+    );
+    draw.end().await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

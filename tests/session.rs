@@ -254,3 +254,68 @@ fn a_session_opens_on_the_face_asked_for_or_says_why_not() {
         Err(OpenError::NoFace)
     ));
 }
+
+/// The largest distance between matching points of two curves, px.
+fn moved(a: &[[f32; 2]], b: &[[f32; 2]]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1]))
+        .fold(0.0, f32::max)
+}
+
+#[test]
+fn auto_draws_the_face_s_difference_from_the_average_exaggerated_as_one_undoable_edit() {
+    let mut s = session();
+    let keys = [
+        (View::Front, "nose"),
+        (View::Front, "silhouette"),
+        (View::Side, "profile"),
+    ];
+    let before: Vec<_> = keys.iter().map(|&(v, k)| curve(&s, v, k)).collect();
+    // Strength 0: the face itself, drawn (an undo step that moves nothing).
+    let (front0, side0) = s.auto_curves(0.0).unwrap();
+    for (&(view, key), b) in keys.iter().zip(&before) {
+        let c = if view == View::Front { &front0 } else { &side0 };
+        assert!(moved(&c.get(key).unwrap().points, b) < 1e-2, "{key} at strength 0");
+    }
+    // The difference grows with the strength, linearly.
+    let (f1, s1) = s.auto_curves(0.5).unwrap();
+    let (f2, s2) = s.auto_curves(1.0).unwrap();
+    for (&(view, key), b) in keys.iter().zip(&before) {
+        let (a, c) = if view == View::Front { (&f1, &f2) } else { (&s1, &s2) };
+        let (half, whole) = (
+            moved(&a.get(key).unwrap().points, b),
+            moved(&c.get(key).unwrap().points, b),
+        );
+        assert!(half > 1.0, "{key} moves at strength 0.5: {half} px");
+        assert!(
+            (whole / half - 2.0).abs() < 0.05,
+            "{key}: {whole} px at 1, {half} px at 0.5"
+        );
+    }
+    // Applied: both views' curves of M_c where auto drew them, in one edit.
+    s.apply(&SessionEvent::Auto { strength: 1.0 }).unwrap();
+    for (&(view, key), b) in keys.iter().zip(&before) {
+        let want = if view == View::Front { &f2 } else { &s2 };
+        let got = curve(&s, view, key);
+        assert!(
+            moved(&got, &want.get(key).unwrap().points) < 1.0,
+            "{key} follows the auto curves"
+        );
+        assert!(moved(&got, b) > 1.0, "{key} changed");
+    }
+    // One undo takes both views back; redo puts both again.
+    s.apply(&SessionEvent::Undo).unwrap();
+    for (&(view, key), b) in keys.iter().zip(&before) {
+        assert!(moved(&curve(&s, view, key), b) < 1e-2, "{key} after undo");
+    }
+    assert!(s.apply(&SessionEvent::Undo).is_err(), "the auto was the only edit");
+    s.apply(&SessionEvent::Redo).unwrap();
+    assert!(moved(&curve(&s, View::Front, "nose"), &f2.get("nose").unwrap().points) < 1.0);
+    // Out of range: refused, nothing changes.
+    let now = curve(&s, View::Front, "nose");
+    for bad in [-0.5, 2.5, f64::NAN] {
+        assert!(s.apply(&SessionEvent::Auto { strength: bad }).is_err(), "{bad}");
+    }
+    assert_eq!(curve(&s, View::Front, "nose"), now);
+}

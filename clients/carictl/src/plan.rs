@@ -19,6 +19,7 @@ pub enum Kind {
     Redo,
     Mouth,
     Ear,
+    Auto,
 }
 
 impl Kind {
@@ -34,6 +35,7 @@ impl Kind {
             Kind::Redo => "redo",
             Kind::Mouth => "mouth_template",
             Kind::Ear => "ear_edit",
+            Kind::Auto => "auto",
         }
     }
 
@@ -86,6 +88,7 @@ pub fn edit(event: &Recorded, batch_ms: f64) -> Option<Edit> {
             single(*t, Kind::Mouth, Event::MouthTemplate(wire::MouthTemplate { id }))
         }
         Recorded::Ear { t, outlines } => single(*t, Kind::Ear, Event::EarEdit(wire_ear(outlines.as_ref()))),
+        &Recorded::Auto { t, strength } => single(t, Kind::Auto, Event::Auto(wire::Auto { strength })),
         Recorded::Exaggerate { .. } => return None,
     })
 }

@@ -62,6 +62,18 @@ fn preview_parts(preview: &Preview) -> (Vec<u8>, Option<wire::WarpField>) {
     }
 }
 
+/// An Auto's strength, checked as the session format checks it.
+pub fn auto_strength(strength: f64) -> Result<f64, Refusal> {
+    if strength.is_finite() && (0.0..=caric_session::MAX_AUTO_STRENGTH).contains(&strength) {
+        Ok(strength)
+    } else {
+        Err(Refusal::BadEvent(format!(
+            "auto strength {strength} must be from 0 to {}",
+            caric_session::MAX_AUTO_STRENGTH
+        )))
+    }
+}
+
 pub fn tool(value: i32) -> Result<Tool, Refusal> {
     match wire::Tool::try_from(value) {
         Ok(wire::Tool::Erase) => Ok(Tool::Erase),

@@ -245,6 +245,10 @@ impl DrawStream {
                 .and_then(|()| convert::view(v.view))
                 .map(SessionEvent::SwitchView),
             Event::Undo(_) => self.between_strokes().map(|()| SessionEvent::Undo),
+            Event::Auto(a) => self
+                .between_strokes()
+                .and_then(|()| convert::auto_strength(a.strength))
+                .map(|strength| SessionEvent::Auto { strength }),
             Event::Redo(_) => self.between_strokes().map(|()| SessionEvent::Redo),
             Event::MouthTemplate(m) => {
                 return Ok(self.between_strokes().map(|()| Handled::Edit(DrawEdit::Mouth(m.id))));

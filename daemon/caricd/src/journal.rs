@@ -350,6 +350,10 @@ fn on_clock(event: &Event, now: f64, clock: f64) -> Vec<Record> {
         }
         Event::View { view, .. } => Event::View { t: at, view: *view },
         Event::Undo { .. } => Event::Undo { t: at },
+        Event::Auto { strength, .. } => Event::Auto {
+            t: at,
+            strength: *strength,
+        },
         Event::Redo { .. } => Event::Redo { t: at },
         Event::Mouth { template, .. } => Event::Mouth {
             t: at,

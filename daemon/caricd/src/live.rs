@@ -149,6 +149,7 @@ fn recorded(edit: &DrawEdit) -> Event {
         DrawEdit::Sketch(SessionEvent::SwitchView(view)) => Event::View { t, view: *view },
         DrawEdit::Sketch(SessionEvent::Undo) => Event::Undo { t },
         DrawEdit::Sketch(SessionEvent::Redo) => Event::Redo { t },
+        DrawEdit::Sketch(SessionEvent::Auto { strength }) => Event::Auto { t, strength: *strength },
     }
 }
 

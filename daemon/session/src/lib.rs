@@ -42,6 +42,10 @@ pub const VERSION: u64 = 2;
 /// The versions this crate reads.
 pub const READS: [u64; 2] = [1, 2];
 
+/// The strongest "auto" (`{"auto":{"strength":S}}`): the face's difference
+/// from the average face at most tripled on top of itself.
+pub const MAX_AUTO_STRENGTH: f64 = 2.0;
+
 /// The header line of a script of the current version.
 pub const HEADER_LINE: &str = r#"{"caricshop":"session","version":2}"#;
 

@@ -210,6 +210,13 @@ pub fn parse(text: &str, base_dir: &Path) -> Result<SessionScript, ScriptError> 
                 events.push(Event::Exaggerate { t: t.unwrap_or(clock) });
                 event_lines.push(line);
             }
+            Record::Auto { strength, t } => {
+                events.push(Event::Auto {
+                    t: t.unwrap_or(clock),
+                    strength,
+                });
+                event_lines.push(line);
+            }
         }
         clock = reader.sequence().clock();
     }

@@ -9,11 +9,11 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
 use crate::json::{json_type, some_f64, strict_json, typed};
-use crate::{EarOutlines, PenSample, ScriptError, Tool, VERSION, View};
+use crate::{EarOutlines, MAX_AUTO_STRENGTH, PenSample, ScriptError, Tool, VERSION, View};
 
 /// The record types of the current version, by their JSON key.
 const RECORD_KEYS: &str =
-    "photo, face, face_box, stroke_begin, sample, stroke_end, stroke, view, undo, redo, mouth, ear, exaggerate";
+    "photo, face, face_box, stroke_begin, sample, stroke_end, stroke, view, undo, redo, mouth, ear, exaggerate, auto";
 
 /// One point of a compact stroke: `[x, y]` (pressure `None`, meaning 1) or
 /// `[x, y, p]`.
@@ -71,6 +71,9 @@ pub enum Record {
     },
     /// `{"exaggerate":{"t"?:..}}` (version 2).
     Exaggerate { t: Option<f64> },
+    /// `{"auto":{"strength":S,"t"?:..}}` (version 2): the caricature the
+    /// face's difference from the average face suggests, drawn as one edit.
+    Auto { strength: f64, t: Option<f64> },
 }
 
 impl Record {
@@ -91,13 +94,18 @@ impl Record {
             Record::Mouth { .. } => "mouth",
             Record::Ear { .. } => "ear",
             Record::Exaggerate { .. } => "exaggerate",
+            Record::Auto { .. } => "auto",
         }
     }
 
     /// The version that introduced this record type.
     pub fn since_version(&self) -> u64 {
         match self {
-            Record::FaceBox(_) | Record::Mouth { .. } | Record::Ear { .. } | Record::Exaggerate { .. } => 2,
+            Record::FaceBox(_)
+            | Record::Mouth { .. }
+            | Record::Ear { .. }
+            | Record::Exaggerate { .. }
+            | Record::Auto { .. } => 2,
             _ => 1,
         }
     }
@@ -158,6 +166,15 @@ impl Record {
             | Record::Redo { t }
             | Record::Exaggerate { t }
             | Record::Mouth { t, .. } => check_optional_time(self.kind(), *t),
+            Record::Auto { strength, t } => {
+                check_optional_time("auto", *t)?;
+                if !(strength.is_finite() && (0.0..=MAX_AUTO_STRENGTH).contains(strength)) {
+                    return Err(format!(
+                        "auto: strength {strength} must be from 0 to {MAX_AUTO_STRENGTH}"
+                    ));
+                }
+                Ok(())
+            }
             Record::Ear { outlines, t } => {
                 check_optional_time("ear", *t)?;
                 for (name, points) in outlines
@@ -321,6 +338,13 @@ fn from_object(mut object: Map<String, Value>) -> Result<Record, String> {
         "exaggerate" => Record::Exaggerate {
             t: typed::<OptionalTime>("exaggerate", body)?.t,
         },
+        "auto" => {
+            let b: AutoBody = typed("auto", body)?;
+            Record::Auto {
+                strength: b.strength,
+                t: b.t,
+            }
+        }
         "t" => return Err("a `t` alone is not a record".into()),
         other => {
             return Err(format!(
@@ -381,6 +405,13 @@ impl Serialize for Record {
                 },
             )?,
             Record::Exaggerate { t } => m.serialize_entry("exaggerate", &OptionalTime { t: *t })?,
+            Record::Auto { strength, t } => m.serialize_entry(
+                "auto",
+                &AutoBody {
+                    strength: *strength,
+                    t: *t,
+                },
+            )?,
         }
         m.end()
     }
@@ -457,6 +488,14 @@ struct OptionalTime {
 struct MouthBody {
     #[serde(deserialize_with = "required")]
     template: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none", deserialize_with = "some_f64")]
+    t: Option<f64>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AutoBody {
+    strength: f64,
     #[serde(default, skip_serializing_if = "Option::is_none", deserialize_with = "some_f64")]
     t: Option<f64>,
 }

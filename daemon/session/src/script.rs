@@ -87,6 +87,12 @@ pub enum Event {
     Exaggerate {
         t: f64,
     },
+    /// "auto": the face's difference from the average face, exaggerated by
+    /// `strength`, drawn as one sketch edit.
+    Auto {
+        t: f64,
+        strength: f64,
+    },
 }
 
 impl Event {
@@ -99,7 +105,8 @@ impl Event {
             | Event::Redo { t }
             | Event::Mouth { t, .. }
             | Event::Ear { t, .. }
-            | Event::Exaggerate { t } => *t,
+            | Event::Exaggerate { t }
+            | Event::Auto { t, .. } => *t,
         }
     }
 
@@ -129,6 +136,10 @@ impl Event {
                 t: Some(*t),
             }],
             Event::Exaggerate { t } => vec![Record::Exaggerate { t: Some(*t) }],
+            Event::Auto { t, strength } => vec![Record::Auto {
+                strength: *strength,
+                t: Some(*t),
+            }],
         }
     }
 
@@ -137,7 +148,7 @@ impl Event {
     pub fn is_sketch_edit(&self) -> bool {
         matches!(
             self,
-            Event::Stroke(_) | Event::View { .. } | Event::Undo { .. } | Event::Redo { .. }
+            Event::Stroke(_) | Event::View { .. } | Event::Undo { .. } | Event::Redo { .. } | Event::Auto { .. }
         )
     }
 }

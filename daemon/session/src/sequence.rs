@@ -220,7 +220,8 @@ impl Sequence {
             | Record::Redo { t }
             | Record::Mouth { t, .. }
             | Record::Ear { t, .. }
-            | Record::Exaggerate { t } => {
+            | Record::Exaggerate { t }
+            | Record::Auto { t, .. } => {
                 if let Some(t) = t {
                     advance(&mut next, *t)?;
                 }

@@ -1063,3 +1063,42 @@ fn the_documented_example_parses() {
         }
     );
 }
+
+#[test]
+fn autos_are_read_written_sketch_edits_only_in_version_2_and_their_strength_is_checked() {
+    let text = script("{\"auto\":{\"strength\":0.6,\"t\":4}}\n{\"auto\":{\"strength\":0}}\n");
+    let s = parse_str(&text).unwrap();
+    assert_eq!(
+        s.events,
+        [
+            Event::Auto { t: 4.0, strength: 0.6 },
+            Event::Auto { t: 4.0, strength: 0.0 }
+        ]
+    );
+    assert!(
+        s.events.iter().all(Event::is_sketch_edit),
+        "an auto is exaggerated after, like a stroke"
+    );
+    assert_eq!(parse_str(&s.to_jsonl()).unwrap().events, s.events);
+    let v1 = format!(
+        "{{\"caricshop\":\"session\",\"version\":1}}\n{{\"photo\":{{\"path\":\"p.jpg\",\"sha256\":\"{ZEROS}\"}}}}\n"
+    );
+    fails(
+        &format!("{v1}{{\"auto\":{{\"strength\":1}}}}\n"),
+        3,
+        "auto is a version-2 record; this script's header says version 1",
+    );
+    let inside =
+        script("{\"stroke_begin\":{\"t\":1,\"tool\":\"draw\",\"view\":\"front\"}}\n{\"auto\":{\"strength\":1}}\n");
+    fails(&inside, 4, "auto inside the stroke begun on line 3");
+    for bad in ["-0.1", "2.5", "1e400"] {
+        let e = parse_str(&script(&format!("{{\"auto\":{{\"strength\":{bad}}}}}\n"))).expect_err(bad);
+        assert_eq!(e.line(), Some(3), "{e}");
+    }
+    fails(&script("{\"auto\":{}}\n"), 3, "missing field `strength`");
+    fails(
+        &script("{\"auto\":{\"strength\":1,\"face\":2}}\n"),
+        3,
+        "unknown field `face`",
+    );
+}

@@ -18,8 +18,10 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use caric_imaging::Plane;
-use caric_session::{EarOutlines, Event, SessionScript};
+use caric_session::{EarOutlines, Event, MAX_AUTO_STRENGTH, SessionScript};
+use glam::Vec3;
 
+use crate::average_face::AverageFace;
 use crate::caric_infer::{CaricNet, CaricNetContext, Exaggeration, FaceCaricNet, SketchPoint};
 use crate::caric_recon::{CaricRecon, CaricReconError, VertexTarget};
 use crate::detail_enhance::DetailNet;
@@ -51,6 +53,10 @@ pub enum SessionError {
     Synthesis(#[from] SynthesisError),
     #[error("an edit mark taken before the last exaggeration cannot be rewound to")]
     StaleMark,
+    #[error("auto: strength {0} must be from 0 to {MAX_AUTO_STRENGTH}")]
+    AutoStrength(f64),
+    #[error("auto: {0}")]
+    AverageFace(String),
 }
 
 /// Where a session's λ will come from, before its face is chosen.
@@ -77,10 +83,19 @@ pub enum OpenError {
 /// What a tablet sends.
 #[derive(Debug, Clone, PartialEq)]
 pub enum SessionEvent {
-    Stroke { view: View, stroke: Stroke },
+    Stroke {
+        view: View,
+        stroke: Stroke,
+    },
     SwitchView(View),
     Undo,
     Redo,
+    /// "auto" ([`Session::auto_curves`]): both views' curves drawn where
+    /// the face's difference from the average face, `strength` times over,
+    /// puts them; one undo step. `strength` in 0..=[`MAX_AUTO_STRENGTH`].
+    Auto {
+        strength: f64,
+    },
 }
 
 impl SessionEvent {
@@ -98,6 +113,7 @@ impl SessionEvent {
             Event::View { view, .. } => SessionEvent::SwitchView(*view),
             Event::Undo { .. } => SessionEvent::Undo,
             Event::Redo { .. } => SessionEvent::Redo,
+            Event::Auto { strength, .. } => SessionEvent::Auto { strength: *strength },
             Event::Mouth { .. } | Event::Ear { .. } | Event::Exaggerate { .. } => return None,
         })
     }
@@ -119,8 +135,8 @@ pub struct EditMark {
     front: Sketch,
     side: Sketch,
     view: View,
-    done: Vec<View>,
-    undone: Vec<View>,
+    done: Vec<Touched>,
+    undone: Vec<Touched>,
     pending_sketch_ms: f64,
     exaggerations: u64,
 }
@@ -140,10 +156,10 @@ pub struct Session {
     front: Sketch,
     side: Sketch,
     view: View,
-    /// Which view each undoable stroke went to, oldest first, and the
+    /// Which views each undoable edit changed, oldest first, and the
     /// undone ones that redo can bring back.
-    done: Vec<View>,
-    undone: Vec<View>,
+    done: Vec<Touched>,
+    undone: Vec<Touched>,
     exaggeration: Exaggeration,
     /// caricInfer's last result, `#V`.
     lambda: Vec<f64>,
@@ -168,6 +184,25 @@ pub struct Session {
     synthesis: Option<(Vec<[f32; 3]>, Synthesis)>,
     /// The photo at the last preview's size.
     preview_base: Option<Plane<[f32; 3]>>,
+    /// The average face, read at the first "auto".
+    average: Option<AverageFace>,
+}
+
+/// The views one undoable edit changed: a stroke's, or both (an auto).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Touched {
+    One(View),
+    Both,
+}
+
+impl Touched {
+    fn views(self) -> &'static [View] {
+        match self {
+            Touched::One(View::Front) => &[View::Front],
+            Touched::One(View::Side) => &[View::Side],
+            Touched::Both => &[View::Front, View::Side],
+        }
+    }
 }
 
 impl Session {
@@ -218,6 +253,7 @@ impl Session {
             photo_synthesis: None,
             synthesis: None,
             preview_base: None,
+            average: None,
         })
     }
 
@@ -380,25 +416,69 @@ impl Session {
                     });
                 }
                 self.sketch_mut(*view).apply(stroke)?;
-                self.done.push(*view);
+                self.done.push(Touched::One(*view));
+                self.undone.clear();
+            }
+            SessionEvent::Auto { strength } => {
+                let (front, side) = self.auto_curves(*strength)?;
+                // Both or neither: the side's is checked on a copy first.
+                let mut side_sketch = self.side.clone();
+                side_sketch.apply_drawn(&side)?;
+                self.front.apply_drawn(&front)?;
+                self.side = side_sketch;
+                self.done.push(Touched::Both);
                 self.undone.clear();
             }
             SessionEvent::SwitchView(view) => self.view = *view,
             SessionEvent::Undo => {
-                let view = *self.done.last().ok_or(EditError::NothingToUndo)?;
-                self.sketch_mut(view).undo()?;
+                let touched = *self.done.last().ok_or(EditError::NothingToUndo)?;
+                for &view in touched.views() {
+                    self.sketch_mut(view).undo()?;
+                }
                 self.done.pop();
-                self.undone.push(view);
+                self.undone.push(touched);
             }
             SessionEvent::Redo => {
-                let view = *self.undone.last().ok_or(EditError::NothingToRedo)?;
-                self.sketch_mut(view).redo()?;
+                let touched = *self.undone.last().ok_or(EditError::NothingToRedo)?;
+                for &view in touched.views() {
+                    self.sketch_mut(view).redo()?;
+                }
                 self.undone.pop();
-                self.done.push(view);
+                self.done.push(touched);
             }
         }
         self.pending_sketch_ms += ms(t);
         Ok(())
+    }
+
+    /// What "auto" draws (Brennan's caricature generator, 1985): the fitted
+    /// face M moved from the average face A by `strength` times its
+    /// difference, `M + s·(M − A)` in the face's own frame (canonical mm),
+    /// back in the photo; its curves in the front and the side view.
+    pub fn auto_curves(&mut self, strength: f64) -> Result<(FeatureCurves, FeatureCurves), SessionError> {
+        if !(strength.is_finite() && (0.0..=MAX_AUTO_STRENGTH).contains(&strength)) {
+            return Err(SessionError::AutoStrength(strength));
+        }
+        if self.average.is_none() {
+            self.average = Some(AverageFace::bundled(&self.topology).map_err(SessionError::AverageFace)?);
+        }
+        let average = self.average.as_ref().expect("read above");
+        let frame = self.fit.frame;
+        let s = strength as f32;
+        let auto: Vec<[f32; 3]> = average
+            .refined
+            .iter()
+            .zip(&self.fit.mesh.vtx2xyz)
+            .map(|(a, m)| {
+                let c = frame.to_canonical(Vec3::from(*m));
+                frame.to_photo(c + s * (c - Vec3::from(*a))).to_array()
+            })
+            .collect();
+        let level = &self.topology.refined;
+        Ok((
+            front_curves(level, &auto),
+            side_curves(level, &SideView { frame }, &auto),
+        ))
     }
 
     /// The sketches as they are now, for [`Session::rewind`]: a client's

@@ -423,6 +423,56 @@ impl Sketch {
         Ok(edit)
     }
 
+    /// Draws every point of the curves `curves` names at its position there
+    /// (same keys and point counts as this sketch's; others are ignored), as
+    /// one undo step like a stroke's: what "auto" proposes, which later
+    /// strokes refine. On error nothing changes.
+    pub fn apply_drawn(&mut self, curves: &FeatureCurves) -> Result<Edit, SketchError> {
+        let mut changes = Vec::new();
+        for (k, c) in self.curves.iter().enumerate() {
+            let Some((_, new)) = curves.curves.iter().find(|(key, _)| *key == c.key) else {
+                continue;
+            };
+            if new.points.len() != c.model.len() {
+                return Err(SketchError::PointCountChanged {
+                    key: c.key,
+                    expected: c.model.len(),
+                    got: new.points.len(),
+                });
+            }
+            check_finite(c.key, &new.points)?;
+            let indices: Vec<usize> = (0..c.model.len()).collect();
+            changes.push(Change {
+                curve: k,
+                before: indices
+                    .iter()
+                    .map(|&i| PointState {
+                        erased: c.erased[i],
+                        drawn: c.drawn[i],
+                    })
+                    .collect(),
+                after: new
+                    .points
+                    .iter()
+                    .map(|&p| PointState {
+                        erased: false,
+                        drawn: Some(p),
+                    })
+                    .collect(),
+                indices,
+            });
+        }
+        let step = Step {
+            tool: Tool::Draw,
+            changes,
+        };
+        self.put(&step, StepEnd::After);
+        let edit = self.edit_of(&step);
+        self.undo.push(Arc::new(step));
+        self.redo.clear();
+        Ok(edit)
+    }
+
     /// Takes back the latest stroke, returning what it changes back.
     pub fn undo(&mut self) -> Result<Edit, EditError> {
         let step = self.undo.pop().ok_or(EditError::NothingToUndo)?;
