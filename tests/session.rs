@@ -319,3 +319,40 @@ fn auto_draws_the_face_s_difference_from_the_average_exaggerated_as_one_undoable
     }
     assert_eq!(curve(&s, View::Front, "nose"), now);
 }
+
+#[test]
+fn auto_leaves_what_the_user_drew_or_erased_theirs() {
+    let mut s = session();
+    let sil = curve(&s, View::Front, "silhouette");
+    let c = centre(&sil);
+    let n = sil.len();
+    // Erase and redraw the lower right jaw 12 % wider, as above.
+    let run: Vec<usize> = (0..n)
+        .filter(|&i| sil[i][1] > c[1] + 20.0 && sil[i][0] > c[0] + 30.0)
+        .collect();
+    let (a, b) = (*run.first().unwrap(), *run.last().unwrap());
+    s.apply(&stroke(View::Front, Tool::Erase, &along(&sil, a, b, c, 1.0)))
+        .unwrap();
+    let redraw = along(&sil, (a + n - 1) % n, (b + 1) % n, c, 1.0);
+    let mut pts = vec![redraw[0]];
+    pts.extend(
+        redraw[1..redraw.len() - 1]
+            .iter()
+            .map(|p| [c[0] + 1.12 * (p[0] - c[0]), p[1]]),
+    );
+    pts.push(*redraw.last().unwrap());
+    s.apply(&stroke(View::Front, Tool::Draw, &pts)).unwrap();
+    let drawn = curve(&s, View::Front, "silhouette");
+    s.apply(&SessionEvent::Auto { strength: 1.5 }).unwrap();
+    let after = curve(&s, View::Front, "silhouette");
+    for &i in &run {
+        let d = (after[i][0] - drawn[i][0]).hypot(after[i][1] - drawn[i][1]);
+        // Within a pixel: the side view's handles (all drawn by the auto)
+        // move the face's depth, which shifts a turned face's photo x a little.
+        assert!(d < 1.0, "drawn point {i} moved {d} px");
+    }
+    let others = (0..n)
+        .filter(|i| !run.contains(i))
+        .map(|i| (after[i][0] - drawn[i][0]).hypot(after[i][1] - drawn[i][1]));
+    assert!(others.fold(0.0, f32::max) > 1.0, "the rest of the jaw took the auto");
+}

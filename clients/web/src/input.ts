@@ -161,6 +161,7 @@ export function listen(d: Dom, camera: () => Camera | null, dispatch: Dispatch, 
   d.front.addEventListener("click", () => dispatch({ kind: "view", view: View.FRONT, at: performance.now() }));
   d.side.addEventListener("click", () => dispatch({ kind: "view", view: View.SIDE, at: performance.now() }));
   d.undo.addEventListener("click", () => dispatch({ kind: "undo", at: performance.now() }));
+  d.auto.addEventListener("click", () => dispatch({ kind: "auto", strength: Number(d.autoStrength.value), at: performance.now() }));
   d.redo.addEventListener("click", () => dispatch({ kind: "redo", at: performance.now() }));
   d.create.addEventListener("click", () => dispatch({ kind: "create" }));
   d.faces.addEventListener("change", () => dispatch({ kind: "face", index: Number(d.faces.value) }));

@@ -60,7 +60,7 @@ type Undone = Pick<State, "view" | "mouth" | "ear">;
 
 /** An edit sent and not yet answered, for its round trip and its refusal. */
 interface Pending {
-  kind: "stroke" | "view" | "undo" | "redo" | "mouth" | "ear";
+  kind: "stroke" | "view" | "undo" | "redo" | "mouth" | "ear" | "auto";
   sentAt: number;
   before: Undone;
   /** A stroke's points (photo px, its view), shown where it was if refused. */
@@ -188,6 +188,8 @@ export type Action =
   | { kind: "clearEar"; at: number }
   | { kind: "view"; view: View; at: number }
   | { kind: "undo"; at: number }
+  /** "auto" at `strength` (0–2): one sketch edit the daemon draws. */
+  | { kind: "auto"; strength: number; at: number }
   | { kind: "redo"; at: number }
   | { kind: "create" }
   | { kind: "synthStage"; stage: string; ms: number }
@@ -221,6 +223,9 @@ export type Effect =
   | { kind: "synthesize"; sessionId: string; token: string }
   /** The picture at full resolution as a JPEG file, named `name`. */
   | { kind: "saveJpeg"; image: ImageBitmap; name: string };
+
+/** The strongest auto (the session format's MAX_AUTO_STRENGTH). */
+export const MAX_AUTO_STRENGTH = 2;
 
 /** The 3D view's turn when it opens: the face three quarters on. */
 export const ORBIT_YAW = 0.6;
@@ -392,6 +397,9 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
       if (state.showing !== "sketch" && !state.stroke) state = { ...state, showing: "sketch" };
       if (state.connection !== "open" || state.stroke || action.view === state.view) return [state, none];
       return emit({ ...state, view: action.view, pending: withPending(state, "view", action.at) }, { case: "setView", value: { view: action.view } });
+    case "auto":
+      if (state.connection !== "open" || state.stroke || !(action.strength >= 0 && action.strength <= MAX_AUTO_STRENGTH)) return [state, none];
+      return emit({ ...state, showing: "sketch", pending: withPending(state, "auto", action.at) }, { case: "auto", value: { strength: action.strength } });
     case "undo":
     case "redo":
       if (state.connection !== "open" || state.stroke) return [state, none];

@@ -26,6 +26,8 @@ export interface Dom {
   before: HTMLButtonElement;
   showResult: HTMLButtonElement;
   turn: HTMLButtonElement;
+  auto: HTMLButtonElement;
+  autoStrength: HTMLInputElement;
   downloadJpeg: HTMLButtonElement;
   downloadMesh: HTMLAnchorElement;
   undo: HTMLButtonElement;
@@ -60,6 +62,8 @@ export function dom(layer: PhotoLayer | null): Dom {
     before: get("before"),
     showResult: get("show-result"),
     turn: get("view-3d"),
+    auto: get("auto"),
+    autoStrength: get("auto-strength"),
     downloadJpeg: get("download-jpeg"),
     downloadMesh: get("download-mesh"),
     undo: get("undo"),
@@ -101,7 +105,7 @@ export function render(state: State, d: Dom): void {
   press(d.ear, state.tool === "ear");
   press(d.front, state.view === View.FRONT);
   press(d.side, state.view === View.SIDE);
-  for (const b of [d.front, d.side, d.undo, d.redo]) b.disabled = !idle;
+  for (const b of [d.front, d.side, d.undo, d.redo, d.auto]) b.disabled = !idle;
   d.fitFace.disabled = !state.faces[state.faceIndex] || state.stroke !== null;
   d.fitPhoto.disabled = !state.photo || state.stroke !== null;
   d.before.disabled = !state.photo || state.showing === "result";

@@ -423,3 +423,12 @@ test("the 3D view opens where the page has the mesh, turns with a drag, and a vi
   const [back] = run(dragged, [{ kind: "view", view: View.FRONT, at: 0 }]);
   assert.equal(back.showing, "sketch");
 });
+
+test("auto is one event of the stream at the strength picked; out of range, nothing is sent", () => {
+  const [state, effects] = run(opened(), [{ kind: "auto", strength: 0.6, at: 0 }, { kind: "auto", strength: 3, at: 0 }]);
+  const events = sent(effects);
+  assert.deepEqual(cases(events), ["auto"]);
+  const e = events[0].event.event;
+  assert.ok(e.case === "auto" && e.value.strength === 0.6);
+  assert.deepEqual([...state.pending.keys()], [1]);
+});

@@ -371,6 +371,25 @@ try {
   assert.ok(maxDistance(points(s.curves.front.nose), drawn) < 0.5, "redo restores the drawn nose");
   trips.redo = s.roundTripMs;
 
+  // auto: a head start the daemon draws as one edit; one undo takes it back.
+  const beforeAuto = { silhouette: points(s.curves.front.silhouette), updated: s.counts.updated };
+  await page.fill("#auto-strength", "0.8");
+  await page.click("#auto");
+  s = await until(`s.unanswered === 0 && s.counts.updated > ${beforeAuto.updated}`, "the auto's answer");
+  assert.equal(s.lastAnswer, "updated", `auto applied: ${s.error}`);
+  const autoMoved = maxDistance(points(s.curves.front.silhouette), beforeAuto.silhouette);
+  assert.ok(autoMoved > 2, `auto moved the silhouette ${autoMoved.toFixed(1)} px`);
+  // Within 2 px: the auto's side-view curves move the nose's depth, which
+  // shifts its photo position a little where the face is turned.
+  const noseKept = maxDistance(points(s.curves.front.nose), drawn);
+  assert.ok(noseKept < 2, `the nose the user drew stays theirs: ${noseKept.toFixed(2)} px`);
+  await page.waitForTimeout(100);
+  await page.screenshot({ path: join(shots, "3d-auto.png") });
+  await page.click("#undo");
+  s = await until(`s.unanswered === 0 && s.counts.updated > ${beforeAuto.updated + 1}`, "the auto undone");
+  assert.ok(maxDistance(points(s.curves.front.silhouette), beforeAuto.silhouette) < 1, "one undo takes the auto back");
+  assert.ok(maxDistance(points(s.curves.front.nose), drawn) < 0.5, "and keeps the drawn nose");
+
   // Create: progress per stage, then the picture at the photo's size.
   await page.click("#create");
   s = await until("s.synthesis && !s.synthesis.running", "the synthesis", SLOW);

@@ -92,7 +92,8 @@ pub enum SessionEvent {
     Redo,
     /// "auto" ([`Session::auto_curves`]): both views' curves drawn where
     /// the face's difference from the average face, `strength` times over,
-    /// puts them; one undo step. `strength` in 0..=[`MAX_AUTO_STRENGTH`].
+    /// puts them (points drawn or erased stay, and a feature drawn in the
+    /// front view is not drawn in the side view); one undo step. `strength` in 0..=[`MAX_AUTO_STRENGTH`].
     Auto {
         strength: f64,
     },
@@ -187,6 +188,9 @@ pub struct Session {
     /// The average face, read at the first "auto".
     average: Option<AverageFace>,
 }
+
+/// The front curves the side view's profile runs through.
+const PROFILE_CROSSES: [&str; 4] = ["silhouette", "nose", "lips_outer", "lips_inner"];
 
 /// The views one undoable edit changed: a stroke's, or both (an auto).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -420,7 +424,23 @@ impl Session {
                 self.undone.clear();
             }
             SessionEvent::Auto { strength } => {
-                let (front, side) = self.auto_curves(*strength)?;
+                let (front, mut side) = self.auto_curves(*strength)?;
+                // A feature the user drew in the front view keeps its shape in
+                // the side view too: its side curve is not drawn there, nor the
+                // profile through it (the side's handles would move the drawn
+                // front points' depth and height, and a turned face's photo
+                // position with them).
+                let mut mine: Vec<&str> = self
+                    .front
+                    .curves()
+                    .into_iter()
+                    .filter(|c| c.drawn.contains(&true) || c.erased.contains(&true))
+                    .map(|c| c.key)
+                    .collect();
+                if mine.iter().any(|k| PROFILE_CROSSES.contains(k)) {
+                    mine.push("profile");
+                }
+                side.curves.retain(|(key, _)| !mine.contains(key));
                 // Both or neither: the side's is checked on a copy first.
                 let mut side_sketch = self.side.clone();
                 side_sketch.apply_drawn(&side)?;

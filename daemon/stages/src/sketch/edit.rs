@@ -424,9 +424,10 @@ impl Sketch {
     }
 
     /// Draws every point of the curves `curves` names at its position there
-    /// (same keys and point counts as this sketch's; others are ignored), as
-    /// one undo step like a stroke's: what "auto" proposes, which later
-    /// strokes refine. On error nothing changes.
+    /// (same keys and point counts as this sketch's; others are ignored),
+    /// except those the user drew or erased, which stay theirs, as one undo
+    /// step like a stroke's: what "auto" proposes, which later strokes
+    /// refine. On error nothing changes.
     pub fn apply_drawn(&mut self, curves: &FeatureCurves) -> Result<Edit, SketchError> {
         let mut changes = Vec::new();
         for (k, c) in self.curves.iter().enumerate() {
@@ -441,22 +442,23 @@ impl Sketch {
                 });
             }
             check_finite(c.key, &new.points)?;
-            let indices: Vec<usize> = (0..c.model.len()).collect();
+            let indices: Vec<usize> = (0..c.model.len())
+                .filter(|&i| c.drawn[i].is_none() && !c.erased[i])
+                .collect();
             changes.push(Change {
                 curve: k,
-                before: indices
+                before: vec![
+                    PointState {
+                        erased: false,
+                        drawn: None,
+                    };
+                    indices.len()
+                ],
+                after: indices
                     .iter()
                     .map(|&i| PointState {
-                        erased: c.erased[i],
-                        drawn: c.drawn[i],
-                    })
-                    .collect(),
-                after: new
-                    .points
-                    .iter()
-                    .map(|&p| PointState {
                         erased: false,
-                        drawn: Some(p),
+                        drawn: Some(new.points[i]),
                     })
                     .collect(),
                 indices,
