@@ -331,6 +331,11 @@ async fn a_session_asking_for_the_warp_field_gets_what_draws_the_preview() {
     assert!(n > 1000 && mesh.photo_xyz.len() == 3 * n, "{n} vertices");
     assert!(mesh.triangles.len().is_multiple_of(3) && mesh.triangles.iter().all(|&v| (v as usize) < n));
     assert_eq!((mesh.axes.len(), mesh.centre.len()), (9, 3));
+    assert!(
+        mesh.px_per_mm > 0.5 && mesh.px_per_mm < 10.0,
+        "obama: {} px a mm",
+        mesh.px_per_mm
+    );
     assert_eq!(o.mesh_xyz, mesh.photo_xyz, "unedited, M_c is M");
     let unedited = field(o.warp.as_ref().expect("Opened carries the warp"));
     assert!(

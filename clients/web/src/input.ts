@@ -152,6 +152,7 @@ export function listen(d: Dom, camera: () => Camera | null, dispatch: Dispatch, 
   d.picture.addEventListener("click", () => dispatch({ kind: "show", what: "result" }));
   d.turn.addEventListener("click", () => dispatch({ kind: "show", what: d.turn.getAttribute("aria-pressed") === "true" ? "sketch" : "turn" }));
   d.downloadJpeg.addEventListener("click", () => dispatch({ kind: "downloadJpeg" }));
+  d.downloadGlb.addEventListener("click", () => dispatch({ kind: "downloadGlb" }));
   d.fitPhoto.addEventListener("click", () => dispatch({ kind: "fit", to: "photo" }));
   d.draw.addEventListener("click", () => dispatch({ kind: "tool", tool: Tool.DRAW }));
   d.erase.addEventListener("click", () => dispatch({ kind: "tool", tool: Tool.ERASE }));

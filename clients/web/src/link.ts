@@ -6,6 +6,7 @@ import { create } from "@bufbuild/protobuf";
 import { type Client, Code, ConnectError, createClient, type Interceptor } from "@connectrpc/connect";
 import { createGrpcWebTransport } from "@connectrpc/connect-web";
 import { Caric, type ClientEvent, ImageFormat, SendRequestSchema } from "./gen/caricshop/v1/caricshop_pb";
+import { caricatureGlb } from "./gltf";
 import type { Action, Effect, Numbered, Saved } from "./state";
 
 /** Where a tab keeps its session on the daemon's photo for a reload
@@ -72,6 +73,9 @@ export class Link {
       case "saveJpeg":
         void this.saveJpeg(effect.image, effect.name);
         return;
+      case "saveGlb":
+        void this.saveGlb(effect);
+        return;
       case "synthesize":
         this.synthesis?.abort();
         this.synthesis = new AbortController();
@@ -84,12 +88,13 @@ export class Link {
   private async saveJpeg(image: ImageBitmap, name: string): Promise<void> {
     const canvas = new OffscreenCanvas(image.width, image.height);
     canvas.getContext("2d")?.drawImage(image, 0, 0);
-    const url = URL.createObjectURL(await canvas.convertToBlob({ type: "image/jpeg", quality: 0.92 }));
-    const a = document.createElement("a");
-    a.href = url;
-    a.download = name;
-    a.click();
-    setTimeout(() => URL.revokeObjectURL(url), 60_000);
+    download(await canvas.convertToBlob({ type: "image/jpeg", quality: 0.92 }), name);
+  }
+
+  /** The 3D caricature as a GLB file the browser downloads. */
+  private async saveGlb(e: Extract<Effect, { kind: "saveGlb" }>): Promise<void> {
+    const png = new Uint8Array(await (await fetch(e.url)).arrayBuffer());
+    download(new Blob([caricatureGlb(e.mesh, e.xyz, png, e.size) as BlobPart], { type: "model/gltf-binary" }), e.name);
   }
 
   private async loadPhoto(file: File | null): Promise<void> {
@@ -223,6 +228,16 @@ class Attached {
 }
 
 class PhotoError extends Error {}
+
+/** `blob` as a file the browser downloads, named `name`. */
+function download(blob: Blob, name: string): void {
+  const url = URL.createObjectURL(blob);
+  const a = document.createElement("a");
+  a.href = url;
+  a.download = name;
+  a.click();
+  setTimeout(() => URL.revokeObjectURL(url), 60_000);
+}
 
 /** A whole put together from Chunks placed by offset. */
 class Assembly {

@@ -85,7 +85,7 @@ export interface Synthesis {
   total: number;
   /** The picture once it is whole: its PNG's Blob URL, decoded image and
    * size, and M_c as OBJ (a Blob URL) when it came. */
-  picture: { url: string; image: ImageBitmap; size: Size; totalMs: number; meshUrl: string | null } | null;
+  picture: { url: string; image: ImageBitmap; size: Size; totalMs: number; meshUrl: string | null; xyz: number[] | null } | null;
   error: string | null;
 }
 
@@ -200,6 +200,7 @@ export type Action =
   | { kind: "split"; x: number }
   | { kind: "before"; on: boolean }
   | { kind: "downloadJpeg" }
+  | { kind: "downloadGlb" }
   | { kind: "synthFailed"; error: string };
 
 /** An event numbered for the stream (SendRequest.first_event_index). */
@@ -222,7 +223,9 @@ export type Effect =
   | { kind: "frame" }
   | { kind: "synthesize"; sessionId: string; token: string }
   /** The picture at full resolution as a JPEG file, named `name`. */
-  | { kind: "saveJpeg"; image: ImageBitmap; name: string };
+  | { kind: "saveJpeg"; image: ImageBitmap; name: string }
+  /** The 3D caricature as glTF (GLB), textured with the picture at `url`. */
+  | { kind: "saveGlb"; mesh: FaceMesh; xyz: number[]; url: string; size: Size; name: string };
 
 /** The strongest auto (the session format's MAX_AUTO_STRENGTH). */
 export const MAX_AUTO_STRENGTH = 2;
@@ -414,7 +417,8 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
     case "synthBytes":
       return synthesis(state, (s) => ({ ...s, received: action.received, total: action.total }));
     case "synthDone": {
-      const picture = { url: action.url, image: action.image, size: action.size, totalMs: action.totalMs, meshUrl: action.meshUrl };
+      // M_c as the picture shows it, for its glTF.
+      const picture = { url: action.url, image: action.image, size: action.size, totalMs: action.totalMs, meshUrl: action.meshUrl, xyz: state.meshXyz };
       // The result opens large, beside the photo.
       const [next, effects] = synthesis(state, (s) => ({ ...s, running: false, picture }));
       return [next.synthesis ? { ...next, showing: "result", split: 0.5, stroke: null } : next, effects];
@@ -428,6 +432,11 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
       return state.showing === "result" ? [{ ...state, split: clamp(action.x / Math.max(1, state.box.width), 1) }, none] : [state, none];
     case "before":
       return [{ ...state, before: action.on && state.showing === "sketch" }, none];
+    case "downloadGlb": {
+      const picture = state.synthesis?.picture;
+      if (!picture?.xyz || !state.faceMesh) return [state, none];
+      return [state, [{ kind: "saveGlb", mesh: state.faceMesh, xyz: picture.xyz, url: picture.url, size: picture.size, name: "caricature.glb" }]];
+    }
     case "downloadJpeg": {
       const picture = state.synthesis?.picture;
       return picture ? [state, [{ kind: "saveJpeg", image: picture.image, name: "caricature.jpg" }]] : [state, none];

@@ -30,6 +30,7 @@ export interface Dom {
   autoStrength: HTMLInputElement;
   downloadJpeg: HTMLButtonElement;
   downloadMesh: HTMLAnchorElement;
+  downloadGlb: HTMLButtonElement;
   undo: HTMLButtonElement;
   redo: HTMLButtonElement;
   faces: HTMLSelectElement;
@@ -66,6 +67,7 @@ export function dom(layer: PhotoLayer | null): Dom {
     autoStrength: get("auto-strength"),
     downloadJpeg: get("download-jpeg"),
     downloadMesh: get("download-mesh"),
+    downloadGlb: get("download-glb"),
     undo: get("undo"),
     redo: get("redo"),
     faces: get("faces"),
@@ -378,6 +380,7 @@ function renderSynthesis(state: State, d: Dom): void {
   const mesh = s?.picture?.meshUrl ?? "";
   if (d.downloadMesh.getAttribute("href") !== mesh) d.downloadMesh.href = mesh;
   d.downloadMesh.hidden = !mesh;
+  d.downloadGlb.hidden = !(s?.picture?.xyz && state.faceMesh);
 }
 
 /** What a test (or a person in the inspector) reads: `<pre id="state">`. */

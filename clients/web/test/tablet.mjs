@@ -418,6 +418,12 @@ try {
   const jpegBytes = await readFile(await download.path());
   assert.deepEqual([...jpegBytes.subarray(0, 2)], [0xff, 0xd8], "a JPEG");
   assert.deepEqual(jpegSize(jpegBytes), photoSize, "at the photo's full size");
+  const [glbDownload] = await Promise.all([page.waitForEvent("download"), page.click("#download-glb")]);
+  const glb = await readFile(await glbDownload.path());
+  assert.equal(glb.toString("latin1", 0, 4), "glTF", "a binary glTF");
+  const glbJson = JSON.parse(glb.toString("utf8", 20, 20 + glb.readUInt32LE(12)));
+  assert.equal(glbJson.accessors[0].count, s.faceMesh, "M_c's vertices");
+  assert.equal(glbJson.images[0].mimeType, "image/png", "textured with the picture");
   await page.click("#show-result");
   s = await until("s.showing === 'sketch'", "back to the sketch");
   // Where the refinements must change the picture (the lips' opening), where

@@ -189,6 +189,7 @@ pub fn opened(o: &Opened) -> wire::ServerEvent {
             photo_xyz: m.photo_xyz.clone(),
             axes: m.axes.to_vec(),
             centre: m.centre.to_vec(),
+            px_per_mm: m.px_per_mm,
         }),
         mesh_xyz: o.update.mesh_xyz.clone().unwrap_or_default(),
         view: wire_view(o.choices.view).into(),

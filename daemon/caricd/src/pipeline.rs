@@ -107,6 +107,7 @@ impl DrawSession {
             photo_xyz: s.fit().mesh.vtx2xyz[..n].iter().flatten().copied().collect(),
             axes: frame.rotation.to_cols_array(),
             centre: frame.translation.to_array(),
+            px_per_mm: frame.scale,
         })
     }
 
@@ -159,9 +160,11 @@ pub struct FaceMesh {
     pub triangles: Vec<u32>,
     /// M, `#V×3` photo px.
     pub photo_xyz: Vec<f32>,
-    /// The frame's axes, column by column, and its centre.
+    /// The frame's axes, column by column, its centre, and its photo px
+    /// per mm.
     pub axes: [f32; 9],
     pub centre: [f32; 3],
+    pub px_per_mm: f32,
 }
 
 /// A preview as its client asked for it.
