@@ -64,7 +64,7 @@ fn preview_parts(preview: &Preview) -> (Vec<u8>, Option<wire::WarpField>) {
 
 /// An Auto's strength, checked as the session format checks it.
 pub fn auto_strength(strength: f64) -> Result<f64, Refusal> {
-    if strength.is_finite() && (0.0..=caric_session::MAX_AUTO_STRENGTH).contains(&strength) {
+    if caric_session::is_auto_strength(strength) {
         Ok(strength)
     } else {
         Err(Refusal::BadEvent(format!(

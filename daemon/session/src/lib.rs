@@ -46,6 +46,11 @@ pub const READS: [u64; 2] = [1, 2];
 /// from the average face at most tripled on top of itself.
 pub const MAX_AUTO_STRENGTH: f64 = 2.0;
 
+/// Whether `strength` is an auto's: finite, from 0 to [`MAX_AUTO_STRENGTH`].
+pub fn is_auto_strength(strength: f64) -> bool {
+    strength.is_finite() && (0.0..=MAX_AUTO_STRENGTH).contains(&strength)
+}
+
 /// The header line of a script of the current version.
 pub const HEADER_LINE: &str = r#"{"caricshop":"session","version":2}"#;
 

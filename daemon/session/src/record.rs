@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
 use crate::json::{json_type, some_f64, strict_json, typed};
-use crate::{EarOutlines, MAX_AUTO_STRENGTH, PenSample, ScriptError, Tool, VERSION, View};
+use crate::{EarOutlines, MAX_AUTO_STRENGTH, PenSample, ScriptError, Tool, VERSION, View, is_auto_strength};
 
 /// The record types of the current version, by their JSON key.
 const RECORD_KEYS: &str =
@@ -168,7 +168,7 @@ impl Record {
             | Record::Mouth { t, .. } => check_optional_time(self.kind(), *t),
             Record::Auto { strength, t } => {
                 check_optional_time("auto", *t)?;
-                if !(strength.is_finite() && (0.0..=MAX_AUTO_STRENGTH).contains(strength)) {
+                if !is_auto_strength(*strength) {
                     return Err(format!(
                         "auto: strength {strength} must be from 0 to {MAX_AUTO_STRENGTH}"
                     ));

@@ -18,7 +18,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use caric_imaging::Plane;
-use caric_session::{EarOutlines, Event, MAX_AUTO_STRENGTH, SessionScript};
+use caric_session::{EarOutlines, Event, MAX_AUTO_STRENGTH, SessionScript, is_auto_strength};
 use glam::Vec3;
 
 use crate::average_face::AverageFace;
@@ -476,7 +476,7 @@ impl Session {
     /// difference, `M + s·(M − A)` in the face's own frame (canonical mm),
     /// back in the photo; its curves in the front and the side view.
     pub fn auto_curves(&mut self, strength: f64) -> Result<(FeatureCurves, FeatureCurves), SessionError> {
-        if !(strength.is_finite() && (0.0..=MAX_AUTO_STRENGTH).contains(&strength)) {
+        if !is_auto_strength(strength) {
             return Err(SessionError::AutoStrength(strength));
         }
         if self.average.is_none() {
