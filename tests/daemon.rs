@@ -289,7 +289,7 @@ async fn a_session_opened_with_a_preview_size_gets_the_warped_photo_at_that_size
         assert_eq!(frame.dimensions(), (455, 568));
         assert!(u.timings.iter().any(|t| t.stage == "preview"));
         // The offline session's own preview, up to JPEG's loss.
-        let want = offline.preview(&photo, 455, 568).unwrap().to_rgb();
+        let want = offline.preview(&photo, 455, 568, None).unwrap().to_rgb();
         let mean: f64 = frame
             .as_raw()
             .iter()
@@ -299,6 +299,59 @@ async fn a_session_opened_with_a_preview_size_gets_the_warped_photo_at_that_size
             / frame.as_raw().len() as f64;
         assert!(mean < 3.0, "mean |JPEG − offline preview| {mean}");
     }
+}
+
+/// JPEG previews are capped at a megapixel; a client zoomed in asks for the
+/// part it shows (`preview_region`), which is that part of the whole
+/// preview, at the size asked; a region off the photo is refused.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_preview_region_is_that_part_of_the_warped_photo_and_previews_are_capped() {
+    let (_, mut client) = start().await;
+    let mut draw = Draw::new(&mut client).await;
+    let open = |w: u32, h: u32, region: Option<[f32; 4]>| caric_wire::v1::Open {
+        photo: Some(caric_wire::v1::open::Photo::PhotoBytes(photo_bytes())),
+        preview_size: Some(caric_wire::v1::Size { width: w, height: h }),
+        preview_region: region.map(|[x0, y0, x1, y1]| caric_wire::v1::Region { x0, y0, x1, y1 }),
+        ..Default::default()
+    };
+    draw.send(Event::Open(open(1100, 1000, None))).await;
+    let r = refused(draw.answer().await);
+    assert!(r.message.contains("1048576 pixels"), "{}", r.message);
+    draw.send(Event::Open(open(400, 500, Some([300.0, 200.0, 700.0, 1200.0]))))
+        .await;
+    let r = refused(draw.answer().await);
+    assert!(r.message.contains("must lie in the 910×1137 photo"), "{}", r.message);
+    let region = [300.0, 200.0, 700.0, 700.0];
+    draw.send(Event::Open(open(400, 500, Some(region)))).await;
+    opened(draw.answer().await);
+    let mut offline = offline_session(&photo_bytes());
+    let photo = Plane::from_rgb(&decode_photo(&photo_bytes(), PhotoLimits::default()).unwrap());
+    let (view, stroke) = nose_strokes().remove(0);
+    let u = updated(draw.stroke(view, &stroke).await);
+    offline.apply(&SessionEvent::Stroke { view, stroke }).unwrap();
+    let frame = caric_imaging::image::load_from_memory(&u.preview_jpeg)
+        .unwrap()
+        .to_rgb8();
+    assert_eq!(frame.dimensions(), (400, 500));
+    let part = offline.preview(&photo, 400, 500, Some(region)).unwrap();
+    let mean_jpeg = frame
+        .as_raw()
+        .iter()
+        .zip(part.to_rgb().as_raw())
+        .map(|(&a, &b)| f64::from(a.abs_diff(b)))
+        .sum::<f64>()
+        / frame.as_raw().len() as f64;
+    assert!(mean_jpeg < 3.0, "mean |JPEG − offline region preview| {mean_jpeg}");
+    // The region at 1:1 is the whole preview's pixels there.
+    let whole = offline.preview(&photo, 910, 1137, None).unwrap();
+    let mut worst = 0.0f32;
+    for y in 0..500 {
+        for x in 0..400 {
+            let (a, b) = (part.data[y * 400 + x], whole.data[(200 + y) * 910 + 300 + x]);
+            worst = worst.max((0..3).map(|c| (a[c] - b[c]).abs()).fold(0.0, f32::max));
+        }
+    }
+    assert!(worst < 0.5, "the region is the whole preview's part: max |Δ| {worst}");
 }
 
 /// A client that draws the preview itself (the tablet page) asks for the
@@ -359,7 +412,7 @@ async fn a_session_asking_for_the_warp_field_gets_what_draws_the_preview() {
         // Smoothed onto 8 px cells, as the daemon's JPEG preview at about
         // half the photo's size is: that preview, to float rounding.
         let ours = f.smoothed(2).resample(&photo, 455, 568);
-        let want = offline.preview(&photo, 455, 568).unwrap();
+        let want = offline.preview(&photo, 455, 568, None).unwrap();
         let mean = ours
             .data
             .iter()

@@ -568,9 +568,9 @@ fn event() -> impl Strategy<Value = ClientEvent> {
         1 => ".{0,8}".prop_map(|id| Event::MouthTemplate(MouthTemplate { id })),
         1 => Just(Event::EarEdit(EarEdit { traced: vec![Point { x: 1.0, y: 2.0 }], redrawn: vec![] })),
         1 => (".{0,40}", ".{0,40}", enum_value.clone())
-            .prop_map(|(session_id, token, preview_kind)| Event::Resume(Resume { session_id, token, preview_size: None, preview_kind, mesh: true })),
+            .prop_map(|(session_id, token, preview_kind)| Event::Resume(Resume { session_id, token, preview_size: None, preview_kind, mesh: true, preview_region: None })),
         1 => (proptest::collection::vec(any::<u8>(), 0..64), 0u32..3, 0u32..5000, 0u32..5000, enum_value.clone()).prop_map(|(bytes, face_index, width, height, preview_kind)| {
-            Event::Open(Open { photo: Some(open::Photo::PhotoBytes(bytes)), face_index, preview_size: Some(Size { width, height }), face_box: None, preview_kind, mesh: face_index == 1 })
+            Event::Open(Open { photo: Some(open::Photo::PhotoBytes(bytes)), face_index, preview_size: Some(Size { width, height }), face_box: None, preview_kind, mesh: face_index == 1, preview_region: (face_index == 2).then_some(caric_wire::v1::Region { x0: 10.0, y0: 10.0, x1: width as f32, y1: height as f32 }) })
         }),
     ];
     proptest::option::weighted(0.97, event).prop_map(|event| ClientEvent { event })

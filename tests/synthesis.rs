@@ -191,7 +191,7 @@ fn the_preview_is_the_warp_at_the_clients_size() {
     )
     .unwrap();
     let (pw, ph) = (w / 2, h / 2);
-    let before = session.preview(&photo, pw, ph).unwrap();
+    let before = session.preview(&photo, pw, ph, None).unwrap();
     assert_eq!((before.width, before.height), (pw, ph));
     let at = |p: &Plane<[f32; 3]>, x: usize, y: usize| p.get(x, y).iter().sum::<f32>() / 3.0;
     // Unedited: the photo scaled, sampled bilinearly at each preview pixel's centre.
@@ -212,8 +212,8 @@ fn the_preview_is_the_warp_at_the_clients_size() {
         caric_session::read(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/obama_enlarge_nose.jsonl"))
             .unwrap();
     assert!(session.replay(&script).refused.is_empty());
-    let after = session.preview(&photo, pw, ph).unwrap();
-    let full = session.preview(&photo, w, h).unwrap();
+    let after = session.preview(&photo, pw, ph, None).unwrap();
+    let full = session.preview(&photo, w, h, None).unwrap();
     let changed = (0..pw * ph)
         .filter(|&i| (0..3).any(|k| (after.data[i][k] - before.data[i][k]).abs() > 2.0))
         .count();

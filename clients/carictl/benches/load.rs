@@ -217,6 +217,7 @@ async fn run_sessions(args: &Args, addr: String, photo: Vec<u8>, strokes: Vec<Re
                 .into(),
                 // The page asks for M_c with every answer too.
                 mesh: matches!(args.previews, Previews::WarpField),
+                preview_region: None,
             };
             let (target, barrier, cycle) = (Target::new(addr.clone()), barrier.clone(), cycle.clone());
             let (seconds, timeout) = (args.seconds, Duration::from_secs(args.timeout));

@@ -117,6 +117,7 @@ async fn replay(args: &ReplayArgs) -> Result<usize, Error> {
         }),
         preview_kind: PreviewKind::Jpeg.into(),
         mesh: false,
+        preview_region: None,
     };
     let timeout = Duration::from_secs(args.timeout);
     let mut session = DrawSession::open(connection.clone(), open, timeout).await?;

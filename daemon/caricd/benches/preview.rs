@@ -19,7 +19,7 @@ fn main() {
     }
     let (w, h) = (455, 568);
     let mut frame = None;
-    let warp = time(runs, || frame = Some(session.preview(&photo, w, h).unwrap()));
+    let warp = time(runs, || frame = Some(session.preview(&photo, w, h, None).unwrap()));
     let rgb = frame.unwrap().to_rgb();
     let image_crate = time(runs, || {
         let mut jpeg = Vec::new();

@@ -24,7 +24,12 @@ pub fn view(value: i32) -> Result<View, Refusal> {
 
 /// Previews as an Open or Resume asks for them: none without a size (or at
 /// 0×0); the pipeline checks the size.
-pub fn preview(size: Option<wire::Size>, kind: i32, mesh: bool) -> Result<Option<PreviewRequest>, Refusal> {
+pub fn preview(
+    size: Option<wire::Size>,
+    kind: i32,
+    mesh: bool,
+    region: Option<wire::Region>,
+) -> Result<Option<PreviewRequest>, Refusal> {
     let kind = match wire::PreviewKind::try_from(kind) {
         Ok(wire::PreviewKind::Unspecified | wire::PreviewKind::Jpeg) => PreviewKind::Jpeg,
         Ok(wire::PreviewKind::WarpField) => PreviewKind::WarpField,
@@ -34,11 +39,20 @@ pub fn preview(size: Option<wire::Size>, kind: i32, mesh: bool) -> Result<Option
             )));
         }
     };
+    let region = region.map(|r| [r.x0, r.y0, r.x1, r.y1]);
+    if let Some(r @ [x0, y0, x1, y1]) = region
+        && !(r.iter().all(|c| c.is_finite()) && x0 < x1 && y0 < y1)
+    {
+        return Err(Refusal::BadEvent(format!(
+            "preview region {r:?} must be finite with x0 < x1 and y0 < y1"
+        )));
+    }
     Ok(size.filter(|s| s.width != 0 || s.height != 0).map(|s| PreviewRequest {
         width: s.width,
         height: s.height,
         kind,
         mesh,
+        region,
     }))
 }
 

@@ -275,7 +275,7 @@ impl DrawStream {
             Some(open::Photo::PhotoId(id)) => PhotoSource::Uploaded(id),
             None => return Ok(Err(Refusal::BadEvent("Open needs photo_bytes or photo_id".into()))),
         };
-        let preview = match convert::preview(open.preview_size, open.preview_kind, open.mesh) {
+        let preview = match convert::preview(open.preview_size, open.preview_kind, open.mesh, open.preview_region) {
             Ok(preview) => preview,
             Err(refusal) => return Ok(Err(refusal)),
         };
@@ -291,7 +291,12 @@ impl DrawStream {
         let (Some(id), Some(token)) = (Key::parse(&resume.session_id), Key::parse(&resume.token)) else {
             return Ok(Err(Refusal::NoSession));
         };
-        let preview = match convert::preview(resume.preview_size, resume.preview_kind, resume.mesh) {
+        let preview = match convert::preview(
+            resume.preview_size,
+            resume.preview_kind,
+            resume.mesh,
+            resume.preview_region,
+        ) {
             Ok(preview) => preview,
             Err(refusal) => return Ok(Err(refusal)),
         };

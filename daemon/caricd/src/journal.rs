@@ -48,6 +48,8 @@ pub struct ClientMeta {
     preview_kind: PreviewKind,
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     preview_mesh: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    preview_region: Option<[f32; 4]>,
 }
 
 impl ClientMeta {
@@ -57,6 +59,7 @@ impl ClientMeta {
             preview: preview.map(|p| (p.width, p.height)),
             preview_kind: preview.map(|p| p.kind).unwrap_or_default(),
             preview_mesh: preview.is_some_and(|p| p.mesh),
+            preview_region: preview.and_then(|p| p.region),
         }
     }
 
@@ -67,6 +70,7 @@ impl ClientMeta {
             height,
             kind: self.preview_kind,
             mesh: self.preview_mesh,
+            region: self.preview_region,
         })
     }
 }
@@ -585,6 +589,7 @@ pub(crate) mod tests {
             height: 568,
             kind: PreviewKind::Jpeg,
             mesh: false,
+            region: None,
         };
         let old = r#"{"token":"t","preview":[455,568]}"#;
         assert_eq!(serde_json::from_str::<ClientMeta>(old).unwrap().preview(), Some(jpeg));
@@ -597,6 +602,7 @@ pub(crate) mod tests {
             Some(PreviewRequest {
                 kind: PreviewKind::WarpField,
                 mesh: true,
+                region: Some([10.0, 20.0, 300.0, 400.5]),
                 ..jpeg
             }),
         );

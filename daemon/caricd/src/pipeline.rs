@@ -85,7 +85,7 @@ impl DrawSession {
 
     /// Previews as `preview` asks from now on, if given.
     pub fn set_preview(&mut self, preview: Option<PreviewRequest>) -> Result<(), Refusal> {
-        self.preview = checked_preview(preview)?;
+        self.preview = checked_preview(preview, self.photo.width as u32, self.photo.height as u32)?;
         Ok(())
     }
 
@@ -207,8 +207,10 @@ pub fn session_bytes(pixels: u64) -> u64 {
 const SESSION_BASE_BYTES: u64 = 160 << 20;
 const SESSION_BYTES_PER_PIXEL: u64 = 96;
 
-/// The largest preview side served: a display, not a print.
+/// The largest preview side and size served: a display, not a print (a
+/// client zoomed in asks for the part it shows, `PreviewRequest::region`).
 pub const MAX_PREVIEW_SIDE: u32 = 4096;
+pub const MAX_PREVIEW_PIXELS: u64 = 1 << 20;
 /// JPEG quality of the previews.
 const PREVIEW_QUALITY: u8 = 85;
 
@@ -278,8 +280,14 @@ impl Pipeline {
         face: &FaceChoice,
         preview: Option<PreviewRequest>,
     ) -> Result<(Box<DrawSession>, OpenedFace, Update), Refusal> {
-        let preview = checked_preview(preview)?;
+        // The size first, before the photo is decoded; the region once its size is known.
+        checked_preview(
+            preview.map(|p| PreviewRequest { region: None, ..p }),
+            u32::MAX,
+            u32::MAX,
+        )?;
         let image = decode_photo(photo, self.limits)?;
+        let preview = checked_preview(preview, image.width(), image.height())?;
         let (fits, shape_rec_ms) = self.shape_recs.run(&image)?;
         let faces = fits.iter().map(|f| (f.detection.bbox, f.detection.score)).collect();
         let infer = match &self.caricnet {
@@ -550,15 +558,33 @@ fn jpeg(out: &mut Vec<u8>, image: &caric_imaging::RgbImage, quality: u8) -> Resu
         .map_err(|e| e.to_string())
 }
 
-fn checked_preview(preview: Option<PreviewRequest>) -> Result<Option<PreviewRequest>, Refusal> {
-    match preview {
-        Some(PreviewRequest {
-            width: w, height: h, ..
-        }) if w == 0 || h == 0 || w > MAX_PREVIEW_SIDE || h > MAX_PREVIEW_SIDE => Err(Refusal::BadEvent(format!(
-            "preview size {w}×{h}: each side must be 1 to {MAX_PREVIEW_SIDE}"
-        ))),
-        checked => Ok(checked),
+/// `preview` if its size is one served and its region lies in the
+/// `width × height` photo.
+fn checked_preview(
+    preview: Option<PreviewRequest>,
+    width: u32,
+    height: u32,
+) -> Result<Option<PreviewRequest>, Refusal> {
+    let Some(p) = preview else { return Ok(None) };
+    let (w, h) = (p.width, p.height);
+    if w == 0
+        || h == 0
+        || w > MAX_PREVIEW_SIDE
+        || h > MAX_PREVIEW_SIDE
+        || u64::from(w) * u64::from(h) > MAX_PREVIEW_PIXELS
+    {
+        return Err(Refusal::BadEvent(format!(
+            "preview size {w}×{h}: each side must be 1 to {MAX_PREVIEW_SIDE}, and at most {MAX_PREVIEW_PIXELS} pixels"
+        )));
     }
+    if let Some(r @ [x0, y0, x1, y1]) = p.region
+        && !(x0 >= 0.0 && y0 >= 0.0 && x1 <= width as f32 && y1 <= height as f32)
+    {
+        return Err(Refusal::BadEvent(format!(
+            "preview region {r:?} must lie in the {width}×{height} photo"
+        )));
+    }
+    Ok(Some(p))
 }
 
 /// The session's answer to an edit as it is now: its curves and, if its
@@ -572,10 +598,12 @@ pub fn encode_update(draw: &mut DrawSession) -> Result<Update, Refusal> {
             kind: PreviewKind::WarpField,
             ..
         }) => Preview::Field(Box::new(draw.session.preview_field(&draw.photo)?)),
-        Some(PreviewRequest { width, height, .. }) => {
+        Some(PreviewRequest {
+            width, height, region, ..
+        }) => {
             let frame = draw
                 .session
-                .preview(&draw.photo, width as usize, height as usize)?
+                .preview(&draw.photo, width as usize, height as usize, region)?
                 .to_rgb();
             let mut bytes = Vec::new();
             jpeg(&mut bytes, &frame, PREVIEW_QUALITY).map_err(|e| Refusal::Internal(format!("preview JPEG: {e}")))?;

@@ -5,13 +5,16 @@
 
 use serde::{Deserialize, Serialize};
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PreviewRequest {
     pub width: u32,
     pub height: u32,
     pub kind: PreviewKind,
     /// Also the face mesh once and M_c's vertices with every answer.
     pub mesh: bool,
+    /// JPEG previews of this part of the photo, `[x0, y0, x1, y1]` photo
+    /// px (`None`: all of it).
+    pub region: Option<[f32; 4]>,
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]

@@ -33,7 +33,7 @@ use crate::sketch::{
     view_curves, view_vertices,
 };
 use crate::synthesis::{PhotoSynthesis, Progress, Synthesis, SynthesisError};
-use crate::warping_3d::{WarpField, scaled};
+use crate::warping_3d::{WarpField, scaled_region};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SessionError {
@@ -183,8 +183,8 @@ pub struct Session {
     /// last synthesis with the M_c it was made for.
     photo_synthesis: Option<PhotoSynthesis>,
     synthesis: Option<(Vec<[f32; 3]>, Synthesis)>,
-    /// The photo at the last preview's size.
-    preview_base: Option<Plane<[f32; 3]>>,
+    /// The photo's part at the last preview's size, and which part.
+    preview_base: Option<([f32; 4], Plane<[f32; 3]>)>,
     /// The average face, read at the first "auto".
     average: Option<AverageFace>,
 }
@@ -311,31 +311,35 @@ impl Session {
     }
 
     /// The interactive preview of the current M_c, the 3D-aware warp of the
-    /// photo (3dWarping, factored once per photo): `photo` (the
-    /// one the face was fitted on) warped by 3dWarping, resampled at
+    /// photo (3dWarping, factored once per photo): `photo` (the one the face
+    /// was fitted on) warped by 3dWarping, its part `region` (`[x0, y0, x1,
+    /// y1]` photo px, inside the photo; `None`: all of it) resampled at
     /// `width × height`, the size the client displays.
     pub fn preview(
         &mut self,
         photo: &Plane<[f32; 3]>,
         width: usize,
         height: usize,
+        region: Option<[f32; 4]>,
     ) -> Result<Plane<[f32; 3]>, SessionError> {
         self.make_photo_synthesis(photo)?;
         let per_photo = self.photo_synthesis.as_ref().expect("made above");
-        let scale = (width as f32 / photo.width as f32).max(height as f32 / photo.height as f32);
+        let region = region.unwrap_or([0.0, 0.0, photo.width as f32, photo.height as f32]);
+        let scale = (width as f32 / (region[2] - region[0])).max(height as f32 / (region[3] - region[1]));
         let grid = per_photo
             .warping()
             .deform_for(&self.mesh, scale)
             .map_err(SynthesisError::from)?;
-        // The photo at the preview's size is the same for every frame.
+        // The photo's part at the preview's size is the same for every frame.
         if self
             .preview_base
             .as_ref()
-            .is_none_or(|b| (b.width, b.height) != (width, height))
+            .is_none_or(|(r, b)| (*r, b.width, b.height) != (region, width, height))
         {
-            self.preview_base = Some(scaled(photo, width, height));
+            self.preview_base = Some((region, scaled_region(photo, region, width, height)));
         }
-        Ok(grid.resample_onto(photo, self.preview_base.clone().expect("set above")))
+        let base = self.preview_base.as_ref().expect("set above").1.clone();
+        Ok(grid.resample_region_onto(photo, region, base))
     }
 
     /// The interactive preview's warp for a client that draws it: 3dWarping's

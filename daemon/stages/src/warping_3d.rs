@@ -457,15 +457,33 @@ impl DeformedGrid {
     /// to the output size by [`scaled`] (which a caller showing many frames
     /// at one size keeps).
     pub fn resample_onto(&self, photo: &Plane<[f32; 3]>, base: Plane<[f32; 3]>) -> Plane<[f32; 3]> {
-        let (width, height) = (base.width, base.height);
-        let (sx, sy) = (width as f32 / self.width as f32, height as f32 / self.height as f32);
+        let whole = [0.0, 0.0, self.width as f32, self.height as f32];
+        self.resample_region_onto(photo, whole, base)
+    }
+
+    /// As [`DeformedGrid::resample_onto`], for the part `region: [x0, y0,
+    /// x1, y1]` (px of the frame) of the warped photo: `base` is that part
+    /// of `photo` at the output's size ([`scaled_region`]).
+    pub fn resample_region_onto(
+        &self,
+        photo: &Plane<[f32; 3]>,
+        region: [f32; 4],
+        base: Plane<[f32; 3]>,
+    ) -> Plane<[f32; 3]> {
+        let [x0, y0, x1, y1] = region;
+        let (sx, sy) = (base.width as f32 / (x1 - x0), base.height as f32 / (y1 - y0));
         let (px, py) = (
             photo.width as f32 / self.width as f32,
             photo.height as f32 / self.height as f32,
         );
-        let dst: Vec<[f32; 2]> = self.deformed.iter().map(|p| [p[0] * sx, p[1] * sy]).collect();
+        let dst: Vec<[f32; 2]> = self
+            .deformed
+            .iter()
+            .map(|p| [(p[0] - x0) * sx, (p[1] - y0) * sy])
+            .collect();
         let src: Vec<[f32; 2]> = self.rest.iter().map(|p| [p[0] * px, p[1] * py]).collect();
-        resample_piecewise_affine(photo, &src, &dst, &self.tri2vtx, base)
+        let base_of = |s: [f32; 2]| [(s[0] / px - x0) * sx, (s[1] / py - y0) * sy];
+        resample_piecewise_affine(photo, &src, &dst, &self.tri2vtx, base, base_of)
     }
 }
 
@@ -494,13 +512,28 @@ pub fn scaled(photo: &Plane<[f32; 3]>, width: usize, height: usize) -> Plane<[f3
     if (photo.width, photo.height) == (width, height) {
         return photo.clone();
     }
-    let (qx, qy) = (photo.width as f32 / width as f32, photo.height as f32 / height as f32);
+    scaled_region(
+        photo,
+        [0.0, 0.0, photo.width as f32, photo.height as f32],
+        width,
+        height,
+    )
+}
+
+/// The part `region: [x0, y0, x1, y1]` (photo px) of `photo` at `width ×
+/// height`, sampled bilinearly at each output pixel's centre.
+pub fn scaled_region(photo: &Plane<[f32; 3]>, region: [f32; 4], width: usize, height: usize) -> Plane<[f32; 3]> {
+    let [x0, y0, x1, y1] = region;
+    let (qx, qy) = ((x1 - x0) / width as f32, (y1 - y0) / height as f32);
     let data = (0..width * height)
         .into_par_iter()
         .map(|i| {
             sample(
                 photo,
-                Vec2::new(((i % width) as f32 + 0.5) * qx, ((i / width) as f32 + 0.5) * qy),
+                Vec2::new(
+                    x0 + ((i % width) as f32 + 0.5) * qx,
+                    y0 + ((i / width) as f32 + 0.5) * qy,
+                ),
             )
         })
         .collect();
@@ -518,8 +551,8 @@ const STILL: f32 = 1e-3;
 /// The map is injective (the grid never folds, [`GridWarp::deform`]) and
 /// neighbouring triangles agree exactly on their shared edges, so each pixel
 /// centre is written once.
-/// Triangles whose corners move less than [`STILL`] px (in output pixels
-/// against the source scaled to them) are skipped.
+/// Triangles whose corners move less than [`STILL`] px (in output pixels,
+/// from where `base_of` says the base holds their source point) are skipped.
 ///
 /// The shared rasterizer does this as coverage → interpolated source
 /// positions → samples (`render`), three full-size buffers; at 1080p that
@@ -532,10 +565,10 @@ fn resample_piecewise_affine(
     vtx2dst: &[[f32; 2]],
     tri2vtx: &[[usize; 3]],
     mut base: Plane<[f32; 3]>,
+    base_of: impl Fn([f32; 2]) -> [f32; 2] + Sync,
 ) -> Plane<[f32; 3]> {
     const BAND: usize = 16;
     let (width, height) = (base.width, base.height);
-    let (qx, qy) = (width as f32 / photo.width as f32, height as f32 / photo.height as f32);
     // Each triangle's rows, found in parallel (a smooth grid has hundreds
     // of thousands), then binned by band.
     let rows: Vec<Option<(usize, usize)>> = tri2vtx
@@ -544,8 +577,8 @@ fn resample_piecewise_affine(
             // An affine displacement is largest at a corner: below STILL at
             // all three, the base is right already.
             let still = tri.iter().all(|&v| {
-                let (d, s) = (vtx2dst[v], vtx2src[v]);
-                (d[0] - s[0] * qx).abs().max((d[1] - s[1] * qy).abs()) < STILL
+                let (d, b) = (vtx2dst[v], base_of(vtx2src[v]));
+                (d[0] - b[0]).abs().max((d[1] - b[1]).abs()) < STILL
             });
             let ys = tri.map(|v| vtx2dst[v][1]);
             let (lo, hi) = (ys[0].min(ys[1]).min(ys[2]), ys[0].max(ys[1]).max(ys[2]));

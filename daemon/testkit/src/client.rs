@@ -156,6 +156,7 @@ impl Draw {
             face_box: None,
             preview_kind: kind.into(),
             mesh: false,
+            preview_region: None,
         }))
         .await;
         self.answer().await
@@ -169,6 +170,7 @@ impl Draw {
             preview_size: None,
             preview_kind: PreviewKind::Unspecified.into(),
             mesh: false,
+            preview_region: None,
         }))
         .await;
         self.answer().await
