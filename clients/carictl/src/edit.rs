@@ -14,7 +14,9 @@ use std::sync::Arc;
 
 use caric_geometry::obj;
 use caric_imaging::decode_photo;
+use caric_stages::FaceFit;
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, caricnet};
+use caric_stages::expression::{BlendshapeNet, blendshapes, neutral_of_fit};
 use caric_stages::refinement::Refinement;
 use caric_stages::session::{self, OpenError, Session};
 use caric_stages::{FaceChoice, ShapeRec, ShapeRecOptions};
@@ -168,12 +170,26 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
     };
     let mc = session.mesh();
     if args.report.json {
+        // M_c's expression and neutral face, read as the photo's are (a
+        // single-pass fit has no irises to read them with).
+        let expression = match fit.landmarks.irises.is_empty() {
+            true => None,
+            false => {
+                let net = BlendshapeNet::load(&blendshapes::default_path()).map_err(|e| e.to_string())?;
+                Some(neutral_of_fit(&topology, &caricature_fit(&fit, mc), &net).map_err(|e| e.to_string())?)
+            }
+        };
         let out = FitJson {
             image: ImageJson {
                 width: photo.width(),
                 height: photo.height(),
             },
-            faces: vec![report::face_json(&topology, &fit, mc, None)],
+            faces: vec![report::face_json(
+                &topology,
+                &fit,
+                mc,
+                expression.as_ref().map(|(m0, px)| (&m0.photo, &px[..])),
+            )],
         };
         report::print(&report::to_json(&out)?)?;
     } else {
@@ -216,4 +232,23 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
         edit_outputs::write(&outputs, &mut session, &photo, detailnet)?;
     }
     Ok(Outcome::Applied { refused })
+}
+
+/// The fit as M_c has it: its base vertices M_c's, each iris point moved as
+/// the base vertex nearest it in the photo moved (the caricature has no
+/// irises of its own).
+fn caricature_fit(fit: &FaceFit, mc: &[[f32; 3]]) -> FaceFit {
+    let m = &fit.landmarks.vtx2xyz;
+    let mut out = fit.clone();
+    out.landmarks.vtx2xyz = mc[..m.len()].to_vec();
+    for p in &mut out.landmarks.irises {
+        let near = (0..m.len())
+            .min_by(|&a, &b| {
+                let d = |v: usize| (m[v][0] - p[0]).hypot(m[v][1] - p[1]);
+                d(a).total_cmp(&d(b))
+            })
+            .expect("a fit has base vertices");
+        *p = std::array::from_fn(|k| p[k] + mc[near][k] - m[near][k]);
+    }
+    out
 }

@@ -69,10 +69,9 @@ pub struct FaceJson {
     /// iris centre and 4 contour points, then the left's); empty when fitted
     /// in one pass.
     irises: Vec<[f32; 3]>,
-    /// The photo's expression: MediaPipe's blendshape scores (in [0, 1]) by
-    /// their names, read from the fit's landmarks; absent where they have no
-    /// irises (fitted in one pass) or for a caricature (its expression is
-    /// not measured yet).
+    /// The face's expression: MediaPipe's blendshape scores (in [0, 1]) by
+    /// their names, read from its landmarks (the photo's fit, or M_c for
+    /// `carictl edit`); absent where they have no irises (fitted in one pass).
     #[serde(skip_serializing_if = "Option::is_none")]
     expression: Option<BTreeMap<&'static str, f32>>,
     /// M⁰, the neutral face: the 468 base vertices with that expression

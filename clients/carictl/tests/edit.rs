@@ -328,3 +328,31 @@ fn the_script_s_mouth_refines_the_synthesis_and_an_unknown_one_is_named() {
     );
     assert!(b == c, "the script's last mouth is the one --mouth gives");
 }
+
+/// `--json` gives M_c's expression (MediaPipe's names) and neutral face, read
+/// as `carictl fit` reads the photo's: a nose edit on the smiling face keeps
+/// the smile within 0.1 of the photo's (the measure), and M⁰ of the
+/// caricature takes the smile off.
+#[test]
+fn edit_json_gives_the_caricature_s_expression_and_neutral_face() {
+    let (photo, caricature) = (fit(), edit("obama_enlarge_nose.jsonl", &[]));
+    let (e0, e1) = (
+        photo["expression"].as_object().unwrap(),
+        caricature["expression"].as_object().unwrap(),
+    );
+    assert_eq!(e1.len(), 51);
+    for name in ["mouthSmileLeft", "mouthSmileRight", "jawOpen"] {
+        let (a, b) = (e0[name].as_f64().unwrap(), e1[name].as_f64().unwrap());
+        assert!((a - b).abs() <= 0.1, "{name}: photo {a}, caricature {b}");
+    }
+    let (lm, m0) = (
+        caricature["landmarks"].as_array().unwrap(),
+        caricature["neutral"].as_array().unwrap(),
+    );
+    assert_eq!(m0.len(), 468);
+    let y = |p: &Value| p[1].as_f64().unwrap();
+    assert!(
+        y(&m0[61]) > y(&lm[61]) + 3.0 && y(&m0[291]) > y(&lm[291]) + 3.0,
+        "the caricature's smile comes off in M⁰"
+    );
+}
