@@ -227,15 +227,8 @@ export class PhotoLayer {
       for (const b of this.face.buffers) gl.deleteBuffer(b);
       gl.deleteBuffer(this.face.indices);
     }
-    const buffers = [face.xyz, face.normals, face.photo, face.seen].map((data) => {
-      const b = gl.createBuffer();
-      gl.bindBuffer(gl.ARRAY_BUFFER, b);
-      gl.bufferData(gl.ARRAY_BUFFER, data, gl.STATIC_DRAW);
-      return b;
-    });
-    const indices = gl.createBuffer();
-    gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, indices);
-    gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, face.triangles, gl.STATIC_DRAW);
+    const buffers = [face.xyz, face.normals, face.photo, face.seen].map((data) => bufferOf(gl, gl.ARRAY_BUFFER, data));
+    const indices = bufferOf(gl, gl.ELEMENT_ARRAY_BUFFER, face.triangles);
     this.face = { draw: face, buffers, indices, count: face.triangles.length };
   }
 
@@ -261,16 +254,12 @@ export class PhotoLayer {
 
   private buffers(mesh: WarpMesh): Buffers {
     const gl = this.gl;
-    const array = (data: Float32Array) => {
-      const b = gl.createBuffer();
-      gl.bindBuffer(gl.ARRAY_BUFFER, b);
-      gl.bufferData(gl.ARRAY_BUFFER, data, gl.STATIC_DRAW);
-      return b;
+    return {
+      positions: bufferOf(gl, gl.ARRAY_BUFFER, mesh.positions),
+      rest: bufferOf(gl, gl.ARRAY_BUFFER, mesh.rest),
+      indices: bufferOf(gl, gl.ELEMENT_ARRAY_BUFFER, mesh.indices),
+      count: mesh.indices.length,
     };
-    const indices = gl.createBuffer();
-    gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, indices);
-    gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, mesh.indices, gl.STATIC_DRAW);
-    return { positions: array(mesh.positions), rest: array(mesh.rest), indices, count: mesh.indices.length };
   }
 
   private release(b: Buffers): void {
@@ -291,6 +280,14 @@ export class PhotoLayer {
     gl.drawElements(gl.TRIANGLES, b.count, gl.UNSIGNED_INT, 0);
     for (const name of ["a_pos", "a_rest"]) gl.disableVertexAttribArray(gl.getAttribLocation(this.program, name));
   }
+}
+
+/** `data` in a new buffer bound at `target` (vertex data or indices). */
+function bufferOf(gl: WebGL2RenderingContext, target: number, data: Float32Array | Uint32Array): WebGLBuffer {
+  const b = gl.createBuffer();
+  gl.bindBuffer(target, b);
+  gl.bufferData(target, data, gl.STATIC_DRAW);
+  return b;
 }
 
 function link(gl: WebGL2RenderingContext, vertex: string, fragment: string): WebGLProgram {

@@ -33,7 +33,7 @@ import type { Message } from "@bufbuild/protobuf";
  * Describes the file caricshop/v1/caricshop.proto.
  */
 export const file_caricshop_v1_caricshop: GenFile = /*@__PURE__*/
-  fileDesc("ChxjYXJpY3Nob3AvdjEvY2FyaWNzaG9wLnByb3RvEgxjYXJpY3Nob3AudjEikAQKC0NsaWVudEV2ZW50EiIKBG9wZW4YASABKAsyEi5jYXJpY3Nob3AudjEuT3BlbkgAEjEKDHN0cm9rZV9iZWdpbhgCIAEoCzIZLmNhcmljc2hvcC52MS5TdHJva2VCZWdpbkgAEi8KC3N0cm9rZV9tb3ZlGAMgASgLMhguY2FyaWNzaG9wLnYxLlN0cm9rZU1vdmVIABItCgpzdHJva2VfZW5kGAQgASgLMhcuY2FyaWNzaG9wLnYxLlN0cm9rZUVuZEgAEikKCHNldF92aWV3GAUgASgLMhUuY2FyaWNzaG9wLnYxLlNldFZpZXdIABIiCgR1bmRvGAYgASgLMhIuY2FyaWNzaG9wLnYxLlVuZG9IABIiCgRyZWRvGAcgASgLMhIuY2FyaWNzaG9wLnYxLlJlZG9IABI1Cg5tb3V0aF90ZW1wbGF0ZRgIIAEoCzIbLmNhcmljc2hvcC52MS5Nb3V0aFRlbXBsYXRlSAASKQoIZWFyX2VkaXQYCSABKAsyFS5jYXJpY3Nob3AudjEuRWFyRWRpdEgAEiYKBnJlc3VtZRgKIAEoCzIULmNhcmljc2hvcC52MS5SZXN1bWVIABIgCgNlbmQYCyABKAsyES5jYXJpY3Nob3AudjEuRW5kSAASIgoEYXV0bxgMIAEoCzISLmNhcmljc2hvcC52MS5BdXRvSABCBwoFZXZlbnQiGAoEQXV0bxIQCghzdHJlbmd0aBgBIAEoASIFCgNFbmQilAEKBlJlc3VtZRISCgpzZXNzaW9uX2lkGAEgASgJEg0KBXRva2VuGAIgASgJEigKDHByZXZpZXdfc2l6ZRgDIAEoCzISLmNhcmljc2hvcC52MS5TaXplEi8KDHByZXZpZXdfa2luZBgEIAEoDjIZLmNhcmljc2hvcC52MS5QcmV2aWV3S2luZBIMCgRtZXNoGAUgASgIIt0BCgRPcGVuEhUKC3Bob3RvX2J5dGVzGAEgASgMSAASEgoIcGhvdG9faWQYAiABKAlIABISCgpmYWNlX2luZGV4GAMgASgNEigKDHByZXZpZXdfc2l6ZRgEIAEoCzISLmNhcmljc2hvcC52MS5TaXplEiQKCGZhY2VfYm94GAUgASgLMhIuY2FyaWNzaG9wLnYxLkZhY2USLwoMcHJldmlld19raW5kGAYgASgOMhkuY2FyaWNzaG9wLnYxLlByZXZpZXdLaW5kEgwKBG1lc2gYByABKAhCBwoFcGhvdG8iYQoIRmFjZU1lc2gSEQoJdHJpYW5nbGVzGAEgAygNEhEKCXBob3RvX3h5ehgCIAMoAhIMCgRheGVzGAMgAygCEg4KBmNlbnRyZRgEIAMoAhIRCglweF9wZXJfbW0YBSABKAIicAoJV2FycEZpZWxkEgoKAngwGAEgASgCEgoKAnkwGAIgASgCEgoKAngxGAMgASgCEgoKAnkxGAQgASgCEg8KB2NvbHVtbnMYBSABKA0SDAoEcm93cxgGIAEoDRIUCgxkaXNwbGFjZW1lbnQYByADKAIiJQoEU2l6ZRINCgV3aWR0aBgBIAEoDRIOCgZoZWlnaHQYAiABKA0iQQoJUGVuU2FtcGxlEgkKAXgYASABKAISCQoBeRgCIAEoAhIQCghwcmVzc3VyZRgDIAEoAhIMCgR0X21zGAQgASgBInoKC1N0cm9rZUJlZ2luEiAKBHRvb2wYASABKA4yEi5jYXJpY3Nob3AudjEuVG9vbBIgCgR2aWV3GAIgASgOMhIuY2FyaWNzaG9wLnYxLlZpZXcSJwoGc2FtcGxlGAMgASgLMhcuY2FyaWNzaG9wLnYxLlBlblNhbXBsZSI2CgpTdHJva2VNb3ZlEigKB3NhbXBsZXMYASADKAsyFy5jYXJpY3Nob3AudjEuUGVuU2FtcGxlIjUKCVN0cm9rZUVuZBIoCgdzYW1wbGVzGAEgAygLMhcuY2FyaWNzaG9wLnYxLlBlblNhbXBsZSIrCgdTZXRWaWV3EiAKBHZpZXcYASABKA4yEi5jYXJpY3Nob3AudjEuVmlldyIGCgRVbmRvIgYKBFJlZG8iGwoNTW91dGhUZW1wbGF0ZRIKCgJpZBgBIAEoCSJUCgdFYXJFZGl0EiMKBnRyYWNlZBgBIAMoCzITLmNhcmljc2hvcC52MS5Qb2ludBIkCgdyZWRyYXduGAIgAygLMhMuY2FyaWNzaG9wLnYxLlBvaW50Ih0KBVBvaW50EgkKAXgYASABKAISCQoBeRgCIAEoAiJ2CgtTZW5kUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJEg0KBXRva2VuGAIgASgJEhkKEWZpcnN0X2V2ZW50X2luZGV4GAMgASgEEikKBmV2ZW50cxgEIAMoCzIZLmNhcmljc2hvcC52MS5DbGllbnRFdmVudCILCglTZW5kUmVwbHkikgEKC1NlcnZlckV2ZW50EiYKBm9wZW5lZBgBIAEoCzIULmNhcmljc2hvcC52MS5PcGVuZWRIABIoCgd1cGRhdGVkGAIgASgLMhUuY2FyaWNzaG9wLnYxLlVwZGF0ZWRIABIoCgdyZWZ1c2VkGAMgASgLMhUuY2FyaWNzaG9wLnYxLlJlZnVzZWRIAEIHCgVldmVudCK9AwoGT3BlbmVkEhIKCnNlc3Npb25faWQYASABKAkSJgoKcGhvdG9fc2l6ZRgCIAEoCzISLmNhcmljc2hvcC52MS5TaXplEiEKBWZhY2VzGAMgAygLMhIuY2FyaWNzaG9wLnYxLkZhY2USJwoFZnJvbnQYBCABKAsyGC5jYXJpY3Nob3AudjEuVmlld0N1cnZlcxImCgRzaWRlGAUgASgLMhguY2FyaWNzaG9wLnYxLlZpZXdDdXJ2ZXMSDQoFdG9rZW4YBiABKAkSDQoFZWRpdHMYByABKAQSEgoKZmFjZV9pbmRleBgIIAEoDRIUCgxwcmV2aWV3X2pwZWcYCSABKAwSIAoEdmlldxgKIAEoDjISLmNhcmljc2hvcC52MS5WaWV3EhYKDm1vdXRoX3RlbXBsYXRlGAsgASgJEiIKA2VhchgMIAEoCzIVLmNhcmljc2hvcC52MS5FYXJFZGl0EiUKBHdhcnAYDSABKAsyFy5jYXJpY3Nob3AudjEuV2FycEZpZWxkEiQKBG1lc2gYDiABKAsyFi5jYXJpY3Nob3AudjEuRmFjZU1lc2gSEAoIbWVzaF94eXoYDyADKAIiSgoERmFjZRIJCgF4GAEgASgCEgkKAXkYAiABKAISDQoFd2lkdGgYAyABKAISDgoGaGVpZ2h0GAQgASgCEg0KBXNjb3JlGAUgASgCIlMKClZpZXdDdXJ2ZXMSIAoEdmlldxgBIAEoDjISLmNhcmljc2hvcC52MS5WaWV3EiMKBmN1cnZlcxgCIAMoCzITLmNhcmljc2hvcC52MS5DdXJ2ZSIxCgVDdXJ2ZRIMCgRuYW1lGAEgASgJEg4KBmNsb3NlZBgCIAEoCBIKCgJ4eRgDIAMoAiKXAgoHVXBkYXRlZBITCgtldmVudF9pbmRleBgBIAEoBBInCgVmcm9udBgCIAEoCzIYLmNhcmljc2hvcC52MS5WaWV3Q3VydmVzEiYKBHNpZGUYAyABKAsyGC5jYXJpY3Nob3AudjEuVmlld0N1cnZlcxIUCgxwcmV2aWV3X2pwZWcYBCABKAwSKgoHdGltaW5ncxgFIAMoCzIZLmNhcmljc2hvcC52MS5TdGFnZVRpbWluZxISCgpzdXBlcnNlZGVkGAYgASgIEhcKD3ByZXZpZXdfZHJvcHBlZBgHIAEoCBIlCgR3YXJwGAggASgLMhcuY2FyaWNzaG9wLnYxLldhcnBGaWVsZBIQCghtZXNoX3h5ehgJIAMoAiIoCgtTdGFnZVRpbWluZxINCgVzdGFnZRgBIAEoCRIKCgJtcxgCIAEoASJYCgdSZWZ1c2VkEhMKC2V2ZW50X2luZGV4GAEgASgEEicKBGNvZGUYAiABKA4yGS5jYXJpY3Nob3AudjEuUmVmdXNhbENvZGUSDwoHbWVzc2FnZRgDIAEoCSIvCgpQaG90b0NodW5rEhMKC3RvdGFsX2J5dGVzGAEgASgEEgwKBGRhdGEYAiABKAwiVAoIVXBsb2FkZWQSEAoIcGhvdG9faWQYASABKAkSDgoGc2hhMjU2GAIgASgJEiYKCnBob3RvX3NpemUYAyABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZSJ3ChFTeW50aGVzaXplUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJEg0KBXRva2VuGAQgASgJEikKBmZvcm1hdBgCIAEoDjIZLmNhcmljc2hvcC52MS5JbWFnZUZvcm1hdBIUCgxpbmNsdWRlX21lc2gYAyABKAgiygEKEVN5bnRoZXNpc1Byb2dyZXNzEi8KCnN0YWdlX2RvbmUYASABKAsyGS5jYXJpY3Nob3AudjEuU3RhZ2VUaW1pbmdIABImCgdwaWN0dXJlGAIgASgLMhMuY2FyaWNzaG9wLnYxLkNodW5rSAASIwoEbWVzaBgDIAEoCzITLmNhcmljc2hvcC52MS5DaHVua0gAEisKBGRvbmUYBCABKAsyGy5jYXJpY3Nob3AudjEuU3ludGhlc2lzRG9uZUgAQgoKCHByb2dyZXNzIjoKBUNodW5rEg4KBm9mZnNldBgBIAEoBBITCgt0b3RhbF9ieXRlcxgCIAEoBBIMCgRkYXRhGAMgASgMInYKDVN5bnRoZXNpc0RvbmUSKAoMcGljdHVyZV9zaXplGAEgASgLMhIuY2FyaWNzaG9wLnYxLlNpemUSKQoGZm9ybWF0GAIgASgOMhkuY2FyaWNzaG9wLnYxLkltYWdlRm9ybWF0EhAKCHRvdGFsX21zGAMgASgBIiMKDFdhdGNoUmVxdWVzdBITCgtpbnRlcnZhbF9tcxgBIAEoDSKVAgoIU25hcHNob3QSDwoHdW5peF9tcxgBIAEoBBIrCghzZXNzaW9ucxgCIAMoCzIZLmNhcmljc2hvcC52MS5TZXNzaW9uSW5mbxIsCgZzdGFnZXMYAyADKAsyHC5jYXJpY3Nob3AudjEuU3RhZ2VIaXN0b2dyYW0SGQoRZXZlbnRzX3Blcl9zZWNvbmQYBCABKAESFQoNcHJldmlld19kcm9wcxgFIAEoBBIPCgdyZWZ1c2VkGAYgASgEEg4KBmVycm9ycxgHIAEoBBISCgpzdXBlcnNlZGVkGAggASgEEhAKCHVwdGltZV9zGAkgASgBEhEKCWNhbmNlbGxlZBgKIAEoBBIRCglzZXRfYXNpZGUYCyABKAQikAIKC1Nlc3Npb25JbmZvEhIKCnNlc3Npb25faWQYASABKAkSDAoEcGVlchgCIAEoCRImCgpwaG90b19zaXplGAMgASgLMhIuY2FyaWNzaG9wLnYxLlNpemUSDgoGZXZlbnRzGAQgASgEEg8KB3JlZnVzZWQYBSABKAQSLwoMbGFzdF90aW1pbmdzGAYgAygLMhkuY2FyaWNzaG9wLnYxLlN0YWdlVGltaW5nEikKBXN0YXRlGAcgASgOMhouY2FyaWNzaG9wLnYxLlNlc3Npb25TdGF0ZRIPCgdpZGxlX21zGAggASgBEhIKCnN1cGVyc2VkZWQYCSABKAQSFQoNcHJldmlld19kcm9wcxgKIAEoBCJUCg5TdGFnZUhpc3RvZ3JhbRINCgVzdGFnZRgBIAEoCRIQCgh1cHBlcl9tcxgCIAMoARIOCgZjb3VudHMYAyADKAQSEQoJYnVkZ2V0X21zGAQgASgBKl8KC1ByZXZpZXdLaW5kEhwKGFBSRVZJRVdfS0lORF9VTlNQRUNJRklFRBAAEhUKEVBSRVZJRVdfS0lORF9KUEVHEAESGwoXUFJFVklFV19LSU5EX1dBUlBfRklFTEQQAio7CgRWaWV3EhQKEFZJRVdfVU5TUEVDSUZJRUQQABIOCgpWSUVXX0ZST05UEAESDQoJVklFV19TSURFEAIqOwoEVG9vbBIUChBUT09MX1VOU1BFQ0lGSUVEEAASDgoKVE9PTF9FUkFTRRABEg0KCVRPT0xfRFJBVxACKskDCgtSZWZ1c2FsQ29kZRIcChhSRUZVU0FMX0NPREVfVU5TUEVDSUZJRUQQABIZChVSRUZVU0FMX0NPREVfTk9UX09QRU4QARIdChlSRUZVU0FMX0NPREVfQUxSRUFEWV9PUEVOEAISGgoWUkVGVVNBTF9DT0RFX0JBRF9QSE9UTxADEiAKHFJFRlVTQUxfQ09ERV9QSE9UT19UT09fTEFSR0UQBBIYChRSRUZVU0FMX0NPREVfTk9fRkFDRRAFEhoKFlJFRlVTQUxfQ09ERV9CQURfRVZFTlQQBhIdChlSRUZVU0FMX0NPREVfU1RST0tFX09SREVSEAcSGwoXUkVGVVNBTF9DT0RFX0JBRF9TVFJPS0UQCBIgChxSRUZVU0FMX0NPREVfTk9USElOR19UT19VTkRPEAkSIAocUkVGVVNBTF9DT0RFX05PVEhJTkdfVE9fUkVETxAKEhYKElJFRlVTQUxfQ09ERV9MSU1JVBALEh4KGlJFRlVTQUxfQ09ERV9VTklNUExFTUVOVEVEEAwSGQoVUkVGVVNBTF9DT0RFX0lOVEVSTkFMEA0SGwoXUkVGVVNBTF9DT0RFX05PX1NFU1NJT04QDipYCgtJbWFnZUZvcm1hdBIcChhJTUFHRV9GT1JNQVRfVU5TUEVDSUZJRUQQABIUChBJTUFHRV9GT1JNQVRfUE5HEAESFQoRSU1BR0VfRk9STUFUX0pQRUcQAirTAQoMU2Vzc2lvblN0YXRlEh0KGVNFU1NJT05fU1RBVEVfVU5TUEVDSUZJRUQQABIZChVTRVNTSU9OX1NUQVRFX09QRU5JTkcQARIWChJTRVNTSU9OX1NUQVRFX0lETEUQAhIZChVTRVNTSU9OX1NUQVRFX0RSQVdJTkcQAxIaChZTRVNTSU9OX1NUQVRFX1VQREFUSU5HEAQSHgoaU0VTU0lPTl9TVEFURV9TWU5USEVTSVpJTkcQBRIaChZTRVNTSU9OX1NUQVRFX0RFVEFDSEVEEAYy1wIKBUNhcmljEkAKBERyYXcSGS5jYXJpY3Nob3AudjEuQ2xpZW50RXZlbnQaGS5jYXJpY3Nob3AudjEuU2VydmVyRXZlbnQoATABEkAKBkF0dGFjaBIZLmNhcmljc2hvcC52MS5DbGllbnRFdmVudBoZLmNhcmljc2hvcC52MS5TZXJ2ZXJFdmVudDABEjoKBFNlbmQSGS5jYXJpY3Nob3AudjEuU2VuZFJlcXVlc3QaFy5jYXJpY3Nob3AudjEuU2VuZFJlcGx5EjwKBlVwbG9hZBIYLmNhcmljc2hvcC52MS5QaG90b0NodW5rGhYuY2FyaWNzaG9wLnYxLlVwbG9hZGVkKAESUAoKU3ludGhlc2l6ZRIfLmNhcmljc2hvcC52MS5TeW50aGVzaXplUmVxdWVzdBofLmNhcmljc2hvcC52MS5TeW50aGVzaXNQcm9ncmVzczABMkgKB01vbml0b3ISPQoFV2F0Y2gSGi5jYXJpY3Nob3AudjEuV2F0Y2hSZXF1ZXN0GhYuY2FyaWNzaG9wLnYxLlNuYXBzaG90MAFiBnByb3RvMw");
+  fileDesc("ChxjYXJpY3Nob3AvdjEvY2FyaWNzaG9wLnByb3RvEgxjYXJpY3Nob3AudjEikAQKC0NsaWVudEV2ZW50EiIKBG9wZW4YASABKAsyEi5jYXJpY3Nob3AudjEuT3BlbkgAEjEKDHN0cm9rZV9iZWdpbhgCIAEoCzIZLmNhcmljc2hvcC52MS5TdHJva2VCZWdpbkgAEi8KC3N0cm9rZV9tb3ZlGAMgASgLMhguY2FyaWNzaG9wLnYxLlN0cm9rZU1vdmVIABItCgpzdHJva2VfZW5kGAQgASgLMhcuY2FyaWNzaG9wLnYxLlN0cm9rZUVuZEgAEikKCHNldF92aWV3GAUgASgLMhUuY2FyaWNzaG9wLnYxLlNldFZpZXdIABIiCgR1bmRvGAYgASgLMhIuY2FyaWNzaG9wLnYxLlVuZG9IABIiCgRyZWRvGAcgASgLMhIuY2FyaWNzaG9wLnYxLlJlZG9IABI1Cg5tb3V0aF90ZW1wbGF0ZRgIIAEoCzIbLmNhcmljc2hvcC52MS5Nb3V0aFRlbXBsYXRlSAASKQoIZWFyX2VkaXQYCSABKAsyFS5jYXJpY3Nob3AudjEuRWFyRWRpdEgAEiYKBnJlc3VtZRgKIAEoCzIULmNhcmljc2hvcC52MS5SZXN1bWVIABIgCgNlbmQYCyABKAsyES5jYXJpY3Nob3AudjEuRW5kSAASIgoEYXV0bxgMIAEoCzISLmNhcmljc2hvcC52MS5BdXRvSABCBwoFZXZlbnQiGAoEQXV0bxIQCghzdHJlbmd0aBgBIAEoASIFCgNFbmQiwgEKBlJlc3VtZRISCgpzZXNzaW9uX2lkGAEgASgJEg0KBXRva2VuGAIgASgJEigKDHByZXZpZXdfc2l6ZRgDIAEoCzISLmNhcmljc2hvcC52MS5TaXplEi8KDHByZXZpZXdfa2luZBgEIAEoDjIZLmNhcmljc2hvcC52MS5QcmV2aWV3S2luZBIMCgRtZXNoGAUgASgIEiwKDnByZXZpZXdfcmVnaW9uGAYgASgLMhQuY2FyaWNzaG9wLnYxLlJlZ2lvbiI4CgZSZWdpb24SCgoCeDAYASABKAISCgoCeTAYAiABKAISCgoCeDEYAyABKAISCgoCeTEYBCABKAIiiwIKBE9wZW4SFQoLcGhvdG9fYnl0ZXMYASABKAxIABISCghwaG90b19pZBgCIAEoCUgAEhIKCmZhY2VfaW5kZXgYAyABKA0SKAoMcHJldmlld19zaXplGAQgASgLMhIuY2FyaWNzaG9wLnYxLlNpemUSJAoIZmFjZV9ib3gYBSABKAsyEi5jYXJpY3Nob3AudjEuRmFjZRIvCgxwcmV2aWV3X2tpbmQYBiABKA4yGS5jYXJpY3Nob3AudjEuUHJldmlld0tpbmQSDAoEbWVzaBgHIAEoCBIsCg5wcmV2aWV3X3JlZ2lvbhgIIAEoCzIULmNhcmljc2hvcC52MS5SZWdpb25CBwoFcGhvdG8iYQoIRmFjZU1lc2gSEQoJdHJpYW5nbGVzGAEgAygNEhEKCXBob3RvX3h5ehgCIAMoAhIMCgRheGVzGAMgAygCEg4KBmNlbnRyZRgEIAMoAhIRCglweF9wZXJfbW0YBSABKAIicAoJV2FycEZpZWxkEgoKAngwGAEgASgCEgoKAnkwGAIgASgCEgoKAngxGAMgASgCEgoKAnkxGAQgASgCEg8KB2NvbHVtbnMYBSABKA0SDAoEcm93cxgGIAEoDRIUCgxkaXNwbGFjZW1lbnQYByADKAIiJQoEU2l6ZRINCgV3aWR0aBgBIAEoDRIOCgZoZWlnaHQYAiABKA0iQQoJUGVuU2FtcGxlEgkKAXgYASABKAISCQoBeRgCIAEoAhIQCghwcmVzc3VyZRgDIAEoAhIMCgR0X21zGAQgASgBInoKC1N0cm9rZUJlZ2luEiAKBHRvb2wYASABKA4yEi5jYXJpY3Nob3AudjEuVG9vbBIgCgR2aWV3GAIgASgOMhIuY2FyaWNzaG9wLnYxLlZpZXcSJwoGc2FtcGxlGAMgASgLMhcuY2FyaWNzaG9wLnYxLlBlblNhbXBsZSI2CgpTdHJva2VNb3ZlEigKB3NhbXBsZXMYASADKAsyFy5jYXJpY3Nob3AudjEuUGVuU2FtcGxlIjUKCVN0cm9rZUVuZBIoCgdzYW1wbGVzGAEgAygLMhcuY2FyaWNzaG9wLnYxLlBlblNhbXBsZSIrCgdTZXRWaWV3EiAKBHZpZXcYASABKA4yEi5jYXJpY3Nob3AudjEuVmlldyIGCgRVbmRvIgYKBFJlZG8iGwoNTW91dGhUZW1wbGF0ZRIKCgJpZBgBIAEoCSJUCgdFYXJFZGl0EiMKBnRyYWNlZBgBIAMoCzITLmNhcmljc2hvcC52MS5Qb2ludBIkCgdyZWRyYXduGAIgAygLMhMuY2FyaWNzaG9wLnYxLlBvaW50Ih0KBVBvaW50EgkKAXgYASABKAISCQoBeRgCIAEoAiJ2CgtTZW5kUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJEg0KBXRva2VuGAIgASgJEhkKEWZpcnN0X2V2ZW50X2luZGV4GAMgASgEEikKBmV2ZW50cxgEIAMoCzIZLmNhcmljc2hvcC52MS5DbGllbnRFdmVudCILCglTZW5kUmVwbHkikgEKC1NlcnZlckV2ZW50EiYKBm9wZW5lZBgBIAEoCzIULmNhcmljc2hvcC52MS5PcGVuZWRIABIoCgd1cGRhdGVkGAIgASgLMhUuY2FyaWNzaG9wLnYxLlVwZGF0ZWRIABIoCgdyZWZ1c2VkGAMgASgLMhUuY2FyaWNzaG9wLnYxLlJlZnVzZWRIAEIHCgVldmVudCK9AwoGT3BlbmVkEhIKCnNlc3Npb25faWQYASABKAkSJgoKcGhvdG9fc2l6ZRgCIAEoCzISLmNhcmljc2hvcC52MS5TaXplEiEKBWZhY2VzGAMgAygLMhIuY2FyaWNzaG9wLnYxLkZhY2USJwoFZnJvbnQYBCABKAsyGC5jYXJpY3Nob3AudjEuVmlld0N1cnZlcxImCgRzaWRlGAUgASgLMhguY2FyaWNzaG9wLnYxLlZpZXdDdXJ2ZXMSDQoFdG9rZW4YBiABKAkSDQoFZWRpdHMYByABKAQSEgoKZmFjZV9pbmRleBgIIAEoDRIUCgxwcmV2aWV3X2pwZWcYCSABKAwSIAoEdmlldxgKIAEoDjISLmNhcmljc2hvcC52MS5WaWV3EhYKDm1vdXRoX3RlbXBsYXRlGAsgASgJEiIKA2VhchgMIAEoCzIVLmNhcmljc2hvcC52MS5FYXJFZGl0EiUKBHdhcnAYDSABKAsyFy5jYXJpY3Nob3AudjEuV2FycEZpZWxkEiQKBG1lc2gYDiABKAsyFi5jYXJpY3Nob3AudjEuRmFjZU1lc2gSEAoIbWVzaF94eXoYDyADKAIiSgoERmFjZRIJCgF4GAEgASgCEgkKAXkYAiABKAISDQoFd2lkdGgYAyABKAISDgoGaGVpZ2h0GAQgASgCEg0KBXNjb3JlGAUgASgCIlMKClZpZXdDdXJ2ZXMSIAoEdmlldxgBIAEoDjISLmNhcmljc2hvcC52MS5WaWV3EiMKBmN1cnZlcxgCIAMoCzITLmNhcmljc2hvcC52MS5DdXJ2ZSIxCgVDdXJ2ZRIMCgRuYW1lGAEgASgJEg4KBmNsb3NlZBgCIAEoCBIKCgJ4eRgDIAMoAiKXAgoHVXBkYXRlZBITCgtldmVudF9pbmRleBgBIAEoBBInCgVmcm9udBgCIAEoCzIYLmNhcmljc2hvcC52MS5WaWV3Q3VydmVzEiYKBHNpZGUYAyABKAsyGC5jYXJpY3Nob3AudjEuVmlld0N1cnZlcxIUCgxwcmV2aWV3X2pwZWcYBCABKAwSKgoHdGltaW5ncxgFIAMoCzIZLmNhcmljc2hvcC52MS5TdGFnZVRpbWluZxISCgpzdXBlcnNlZGVkGAYgASgIEhcKD3ByZXZpZXdfZHJvcHBlZBgHIAEoCBIlCgR3YXJwGAggASgLMhcuY2FyaWNzaG9wLnYxLldhcnBGaWVsZBIQCghtZXNoX3h5ehgJIAMoAiIoCgtTdGFnZVRpbWluZxINCgVzdGFnZRgBIAEoCRIKCgJtcxgCIAEoASJYCgdSZWZ1c2VkEhMKC2V2ZW50X2luZGV4GAEgASgEEicKBGNvZGUYAiABKA4yGS5jYXJpY3Nob3AudjEuUmVmdXNhbENvZGUSDwoHbWVzc2FnZRgDIAEoCSIvCgpQaG90b0NodW5rEhMKC3RvdGFsX2J5dGVzGAEgASgEEgwKBGRhdGEYAiABKAwiVAoIVXBsb2FkZWQSEAoIcGhvdG9faWQYASABKAkSDgoGc2hhMjU2GAIgASgJEiYKCnBob3RvX3NpemUYAyABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZSJ3ChFTeW50aGVzaXplUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJEg0KBXRva2VuGAQgASgJEikKBmZvcm1hdBgCIAEoDjIZLmNhcmljc2hvcC52MS5JbWFnZUZvcm1hdBIUCgxpbmNsdWRlX21lc2gYAyABKAgiygEKEVN5bnRoZXNpc1Byb2dyZXNzEi8KCnN0YWdlX2RvbmUYASABKAsyGS5jYXJpY3Nob3AudjEuU3RhZ2VUaW1pbmdIABImCgdwaWN0dXJlGAIgASgLMhMuY2FyaWNzaG9wLnYxLkNodW5rSAASIwoEbWVzaBgDIAEoCzITLmNhcmljc2hvcC52MS5DaHVua0gAEisKBGRvbmUYBCABKAsyGy5jYXJpY3Nob3AudjEuU3ludGhlc2lzRG9uZUgAQgoKCHByb2dyZXNzIjoKBUNodW5rEg4KBm9mZnNldBgBIAEoBBITCgt0b3RhbF9ieXRlcxgCIAEoBBIMCgRkYXRhGAMgASgMInYKDVN5bnRoZXNpc0RvbmUSKAoMcGljdHVyZV9zaXplGAEgASgLMhIuY2FyaWNzaG9wLnYxLlNpemUSKQoGZm9ybWF0GAIgASgOMhkuY2FyaWNzaG9wLnYxLkltYWdlRm9ybWF0EhAKCHRvdGFsX21zGAMgASgBIiMKDFdhdGNoUmVxdWVzdBITCgtpbnRlcnZhbF9tcxgBIAEoDSKVAgoIU25hcHNob3QSDwoHdW5peF9tcxgBIAEoBBIrCghzZXNzaW9ucxgCIAMoCzIZLmNhcmljc2hvcC52MS5TZXNzaW9uSW5mbxIsCgZzdGFnZXMYAyADKAsyHC5jYXJpY3Nob3AudjEuU3RhZ2VIaXN0b2dyYW0SGQoRZXZlbnRzX3Blcl9zZWNvbmQYBCABKAESFQoNcHJldmlld19kcm9wcxgFIAEoBBIPCgdyZWZ1c2VkGAYgASgEEg4KBmVycm9ycxgHIAEoBBISCgpzdXBlcnNlZGVkGAggASgEEhAKCHVwdGltZV9zGAkgASgBEhEKCWNhbmNlbGxlZBgKIAEoBBIRCglzZXRfYXNpZGUYCyABKAQikAIKC1Nlc3Npb25JbmZvEhIKCnNlc3Npb25faWQYASABKAkSDAoEcGVlchgCIAEoCRImCgpwaG90b19zaXplGAMgASgLMhIuY2FyaWNzaG9wLnYxLlNpemUSDgoGZXZlbnRzGAQgASgEEg8KB3JlZnVzZWQYBSABKAQSLwoMbGFzdF90aW1pbmdzGAYgAygLMhkuY2FyaWNzaG9wLnYxLlN0YWdlVGltaW5nEikKBXN0YXRlGAcgASgOMhouY2FyaWNzaG9wLnYxLlNlc3Npb25TdGF0ZRIPCgdpZGxlX21zGAggASgBEhIKCnN1cGVyc2VkZWQYCSABKAQSFQoNcHJldmlld19kcm9wcxgKIAEoBCJUCg5TdGFnZUhpc3RvZ3JhbRINCgVzdGFnZRgBIAEoCRIQCgh1cHBlcl9tcxgCIAMoARIOCgZjb3VudHMYAyADKAQSEQoJYnVkZ2V0X21zGAQgASgBKl8KC1ByZXZpZXdLaW5kEhwKGFBSRVZJRVdfS0lORF9VTlNQRUNJRklFRBAAEhUKEVBSRVZJRVdfS0lORF9KUEVHEAESGwoXUFJFVklFV19LSU5EX1dBUlBfRklFTEQQAio7CgRWaWV3EhQKEFZJRVdfVU5TUEVDSUZJRUQQABIOCgpWSUVXX0ZST05UEAESDQoJVklFV19TSURFEAIqOwoEVG9vbBIUChBUT09MX1VOU1BFQ0lGSUVEEAASDgoKVE9PTF9FUkFTRRABEg0KCVRPT0xfRFJBVxACKskDCgtSZWZ1c2FsQ29kZRIcChhSRUZVU0FMX0NPREVfVU5TUEVDSUZJRUQQABIZChVSRUZVU0FMX0NPREVfTk9UX09QRU4QARIdChlSRUZVU0FMX0NPREVfQUxSRUFEWV9PUEVOEAISGgoWUkVGVVNBTF9DT0RFX0JBRF9QSE9UTxADEiAKHFJFRlVTQUxfQ09ERV9QSE9UT19UT09fTEFSR0UQBBIYChRSRUZVU0FMX0NPREVfTk9fRkFDRRAFEhoKFlJFRlVTQUxfQ09ERV9CQURfRVZFTlQQBhIdChlSRUZVU0FMX0NPREVfU1RST0tFX09SREVSEAcSGwoXUkVGVVNBTF9DT0RFX0JBRF9TVFJPS0UQCBIgChxSRUZVU0FMX0NPREVfTk9USElOR19UT19VTkRPEAkSIAocUkVGVVNBTF9DT0RFX05PVEhJTkdfVE9fUkVETxAKEhYKElJFRlVTQUxfQ09ERV9MSU1JVBALEh4KGlJFRlVTQUxfQ09ERV9VTklNUExFTUVOVEVEEAwSGQoVUkVGVVNBTF9DT0RFX0lOVEVSTkFMEA0SGwoXUkVGVVNBTF9DT0RFX05PX1NFU1NJT04QDipYCgtJbWFnZUZvcm1hdBIcChhJTUFHRV9GT1JNQVRfVU5TUEVDSUZJRUQQABIUChBJTUFHRV9GT1JNQVRfUE5HEAESFQoRSU1BR0VfRk9STUFUX0pQRUcQAirTAQoMU2Vzc2lvblN0YXRlEh0KGVNFU1NJT05fU1RBVEVfVU5TUEVDSUZJRUQQABIZChVTRVNTSU9OX1NUQVRFX09QRU5JTkcQARIWChJTRVNTSU9OX1NUQVRFX0lETEUQAhIZChVTRVNTSU9OX1NUQVRFX0RSQVdJTkcQAxIaChZTRVNTSU9OX1NUQVRFX1VQREFUSU5HEAQSHgoaU0VTU0lPTl9TVEFURV9TWU5USEVTSVpJTkcQBRIaChZTRVNTSU9OX1NUQVRFX0RFVEFDSEVEEAYy1wIKBUNhcmljEkAKBERyYXcSGS5jYXJpY3Nob3AudjEuQ2xpZW50RXZlbnQaGS5jYXJpY3Nob3AudjEuU2VydmVyRXZlbnQoATABEkAKBkF0dGFjaBIZLmNhcmljc2hvcC52MS5DbGllbnRFdmVudBoZLmNhcmljc2hvcC52MS5TZXJ2ZXJFdmVudDABEjoKBFNlbmQSGS5jYXJpY3Nob3AudjEuU2VuZFJlcXVlc3QaFy5jYXJpY3Nob3AudjEuU2VuZFJlcGx5EjwKBlVwbG9hZBIYLmNhcmljc2hvcC52MS5QaG90b0NodW5rGhYuY2FyaWNzaG9wLnYxLlVwbG9hZGVkKAESUAoKU3ludGhlc2l6ZRIfLmNhcmljc2hvcC52MS5TeW50aGVzaXplUmVxdWVzdBofLmNhcmljc2hvcC52MS5TeW50aGVzaXNQcm9ncmVzczABMkgKB01vbml0b3ISPQoFV2F0Y2gSGi5jYXJpY3Nob3AudjEuV2F0Y2hSZXF1ZXN0GhYuY2FyaWNzaG9wLnYxLlNuYXBzaG90MAFiBnByb3RvMw");
 
 /**
  * What a tablet sends. Events are numbered from 0 in the order sent; that
@@ -204,6 +204,13 @@ export type Resume = Message<"caricshop.v1.Resume"> & {
    * @generated from field: bool mesh = 5;
    */
   mesh: boolean;
+
+  /**
+   * As Open.preview_region.
+   *
+   * @generated from field: caricshop.v1.Region preview_region = 6;
+   */
+  previewRegion?: Region | undefined;
 };
 
 /**
@@ -212,6 +219,40 @@ export type Resume = Message<"caricshop.v1.Resume"> & {
  */
 export const ResumeSchema: GenMessage<Resume> = /*@__PURE__*/
   messageDesc(file_caricshop_v1_caricshop, 3);
+
+/**
+ * A rectangle of the photo, photo pixels: x0 < x1, y0 < y1.
+ *
+ * @generated from message caricshop.v1.Region
+ */
+export type Region = Message<"caricshop.v1.Region"> & {
+  /**
+   * @generated from field: float x0 = 1;
+   */
+  x0: number;
+
+  /**
+   * @generated from field: float y0 = 2;
+   */
+  y0: number;
+
+  /**
+   * @generated from field: float x1 = 3;
+   */
+  x1: number;
+
+  /**
+   * @generated from field: float y1 = 4;
+   */
+  y1: number;
+};
+
+/**
+ * Describes the message caricshop.v1.Region.
+ * Use `create(RegionSchema)` to create a new message.
+ */
+export const RegionSchema: GenMessage<Region> = /*@__PURE__*/
+  messageDesc(file_caricshop_v1_caricshop, 4);
 
 /**
  * The first event of a stream: the photo and which face to draw on.
@@ -249,7 +290,8 @@ export type Open = Message<"caricshop.v1.Open"> & {
   faceIndex: number;
 
   /**
-   * The size the client displays the preview at; 0×0 means no preview.
+   * The size the client displays the preview at (at most 1,048,576 pixels,
+   * 4,096 a side); 0×0 means no preview.
    *
    * @generated from field: caricshop.v1.Size preview_size = 4;
    */
@@ -281,6 +323,14 @@ export type Open = Message<"caricshop.v1.Open"> & {
    * @generated from field: bool mesh = 7;
    */
   mesh: boolean;
+
+  /**
+   * JPEG previews of this part of the photo only (inside it), e.g. what a
+   * zoomed-in client shows, at preview_size; absent: the whole photo.
+   *
+   * @generated from field: caricshop.v1.Region preview_region = 8;
+   */
+  previewRegion?: Region | undefined;
 };
 
 /**
@@ -288,7 +338,7 @@ export type Open = Message<"caricshop.v1.Open"> & {
  * Use `create(OpenSchema)` to create a new message.
  */
 export const OpenSchema: GenMessage<Open> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 4);
+  messageDesc(file_caricshop_v1_caricshop, 5);
 
 /**
  * The caricature's face mesh, sent once a session (Opened.mesh): its
@@ -344,7 +394,7 @@ export type FaceMesh = Message<"caricshop.v1.FaceMesh"> & {
  * Use `create(FaceMeshSchema)` to create a new message.
  */
 export const FaceMeshSchema: GenMessage<FaceMesh> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 5);
+  messageDesc(file_caricshop_v1_caricshop, 6);
 
 /**
  * The preview's warp (3dWarping of the photo by the current caricature), as
@@ -406,7 +456,7 @@ export type WarpField = Message<"caricshop.v1.WarpField"> & {
  * Use `create(WarpFieldSchema)` to create a new message.
  */
 export const WarpFieldSchema: GenMessage<WarpField> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 6);
+  messageDesc(file_caricshop_v1_caricshop, 7);
 
 /**
  * @generated from message caricshop.v1.Size
@@ -428,7 +478,7 @@ export type Size = Message<"caricshop.v1.Size"> & {
  * Use `create(SizeSchema)` to create a new message.
  */
 export const SizeSchema: GenMessage<Size> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 7);
+  messageDesc(file_caricshop_v1_caricshop, 8);
 
 /**
  * One pen sample.
@@ -467,7 +517,7 @@ export type PenSample = Message<"caricshop.v1.PenSample"> & {
  * Use `create(PenSampleSchema)` to create a new message.
  */
 export const PenSampleSchema: GenMessage<PenSample> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 8);
+  messageDesc(file_caricshop_v1_caricshop, 9);
 
 /**
  * The pen touched down: starts a stroke in `view` with `tool`. The view must
@@ -497,7 +547,7 @@ export type StrokeBegin = Message<"caricshop.v1.StrokeBegin"> & {
  * Use `create(StrokeBeginSchema)` to create a new message.
  */
 export const StrokeBeginSchema: GenMessage<StrokeBegin> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 9);
+  messageDesc(file_caricshop_v1_caricshop, 10);
 
 /**
  * More samples of the stroke being drawn (one or a batch).
@@ -516,7 +566,7 @@ export type StrokeMove = Message<"caricshop.v1.StrokeMove"> & {
  * Use `create(StrokeMoveSchema)` to create a new message.
  */
 export const StrokeMoveSchema: GenMessage<StrokeMove> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 10);
+  messageDesc(file_caricshop_v1_caricshop, 11);
 
 /**
  * The pen lifted: the stroke, with these last samples (possibly none), is
@@ -536,7 +586,7 @@ export type StrokeEnd = Message<"caricshop.v1.StrokeEnd"> & {
  * Use `create(StrokeEndSchema)` to create a new message.
  */
 export const StrokeEndSchema: GenMessage<StrokeEnd> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 11);
+  messageDesc(file_caricshop_v1_caricshop, 12);
 
 /**
  * Switches the view strokes are drawn in.
@@ -555,7 +605,7 @@ export type SetView = Message<"caricshop.v1.SetView"> & {
  * Use `create(SetViewSchema)` to create a new message.
  */
 export const SetViewSchema: GenMessage<SetView> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 12);
+  messageDesc(file_caricshop_v1_caricshop, 13);
 
 /**
  * Undoes the last stroke (in whichever view it was drawn).
@@ -570,7 +620,7 @@ export type Undo = Message<"caricshop.v1.Undo"> & {
  * Use `create(UndoSchema)` to create a new message.
  */
 export const UndoSchema: GenMessage<Undo> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 13);
+  messageDesc(file_caricshop_v1_caricshop, 14);
 
 /**
  * Redoes the last undone stroke.
@@ -585,7 +635,7 @@ export type Redo = Message<"caricshop.v1.Redo"> & {
  * Use `create(RedoSchema)` to create a new message.
  */
 export const RedoSchema: GenMessage<Redo> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 14);
+  messageDesc(file_caricshop_v1_caricshop, 15);
 
 /**
  * Refinement (§6.2): the synthesized photo's mouth opening is filled with a
@@ -608,7 +658,7 @@ export type MouthTemplate = Message<"caricshop.v1.MouthTemplate"> & {
  * Use `create(MouthTemplateSchema)` to create a new message.
  */
 export const MouthTemplateSchema: GenMessage<MouthTemplate> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 15);
+  messageDesc(file_caricshop_v1_caricshop, 16);
 
 /**
  * Refinement (§6.2): the synthesized photo's ear is deformed, given as its
@@ -634,7 +684,7 @@ export type EarEdit = Message<"caricshop.v1.EarEdit"> & {
  * Use `create(EarEditSchema)` to create a new message.
  */
 export const EarEditSchema: GenMessage<EarEdit> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 16);
+  messageDesc(file_caricshop_v1_caricshop, 17);
 
 /**
  * @generated from message caricshop.v1.Point
@@ -656,7 +706,7 @@ export type Point = Message<"caricshop.v1.Point"> & {
  * Use `create(PointSchema)` to create a new message.
  */
 export const PointSchema: GenMessage<Point> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 17);
+  messageDesc(file_caricshop_v1_caricshop, 18);
 
 /**
  * Events for an Attach stream's session.
@@ -694,7 +744,7 @@ export type SendRequest = Message<"caricshop.v1.SendRequest"> & {
  * Use `create(SendRequestSchema)` to create a new message.
  */
 export const SendRequestSchema: GenMessage<SendRequest> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 18);
+  messageDesc(file_caricshop_v1_caricshop, 19);
 
 /**
  * The events were queued for the session (their answers come on the Attach
@@ -710,7 +760,7 @@ export type SendReply = Message<"caricshop.v1.SendReply"> & {
  * Use `create(SendReplySchema)` to create a new message.
  */
 export const SendReplySchema: GenMessage<SendReply> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 19);
+  messageDesc(file_caricshop_v1_caricshop, 20);
 
 /**
  * What the daemon sends on a drawing stream.
@@ -747,7 +797,7 @@ export type ServerEvent = Message<"caricshop.v1.ServerEvent"> & {
  * Use `create(ServerEventSchema)` to create a new message.
  */
 export const ServerEventSchema: GenMessage<ServerEvent> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 20);
+  messageDesc(file_caricshop_v1_caricshop, 21);
 
 /**
  * The session is open.
@@ -862,7 +912,7 @@ export type Opened = Message<"caricshop.v1.Opened"> & {
  * Use `create(OpenedSchema)` to create a new message.
  */
 export const OpenedSchema: GenMessage<Opened> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 21);
+  messageDesc(file_caricshop_v1_caricshop, 22);
 
 /**
  * A face found in the photo: its detection box in photo pixels.
@@ -903,7 +953,7 @@ export type Face = Message<"caricshop.v1.Face"> & {
  * Use `create(FaceSchema)` to create a new message.
  */
 export const FaceSchema: GenMessage<Face> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 22);
+  messageDesc(file_caricshop_v1_caricshop, 23);
 
 /**
  * The named feature curves of one view, in a fixed order. Front view names
@@ -930,7 +980,7 @@ export type ViewCurves = Message<"caricshop.v1.ViewCurves"> & {
  * Use `create(ViewCurvesSchema)` to create a new message.
  */
 export const ViewCurvesSchema: GenMessage<ViewCurves> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 23);
+  messageDesc(file_caricshop_v1_caricshop, 24);
 
 /**
  * A polyline; point k is (xy[2k], xy[2k+1]).
@@ -959,7 +1009,7 @@ export type Curve = Message<"caricshop.v1.Curve"> & {
  * Use `create(CurveSchema)` to create a new message.
  */
 export const CurveSchema: GenMessage<Curve> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 24);
+  messageDesc(file_caricshop_v1_caricshop, 25);
 
 /**
  * The answer to an applied event (a stroke, a view switch, undo, redo, a
@@ -1042,7 +1092,7 @@ export type Updated = Message<"caricshop.v1.Updated"> & {
  * Use `create(UpdatedSchema)` to create a new message.
  */
 export const UpdatedSchema: GenMessage<Updated> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 25);
+  messageDesc(file_caricshop_v1_caricshop, 26);
 
 /**
  * @generated from message caricshop.v1.StageTiming
@@ -1068,7 +1118,7 @@ export type StageTiming = Message<"caricshop.v1.StageTiming"> & {
  * Use `create(StageTimingSchema)` to create a new message.
  */
 export const StageTimingSchema: GenMessage<StageTiming> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 26);
+  messageDesc(file_caricshop_v1_caricshop, 27);
 
 /**
  * @generated from message caricshop.v1.Refused
@@ -1097,7 +1147,7 @@ export type Refused = Message<"caricshop.v1.Refused"> & {
  * Use `create(RefusedSchema)` to create a new message.
  */
 export const RefusedSchema: GenMessage<Refused> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 27);
+  messageDesc(file_caricshop_v1_caricshop, 28);
 
 /**
  * A piece of a photo; the first names its size, the pieces come in order.
@@ -1123,7 +1173,7 @@ export type PhotoChunk = Message<"caricshop.v1.PhotoChunk"> & {
  * Use `create(PhotoChunkSchema)` to create a new message.
  */
 export const PhotoChunkSchema: GenMessage<PhotoChunk> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 28);
+  messageDesc(file_caricshop_v1_caricshop, 29);
 
 /**
  * @generated from message caricshop.v1.Uploaded
@@ -1154,7 +1204,7 @@ export type Uploaded = Message<"caricshop.v1.Uploaded"> & {
  * Use `create(UploadedSchema)` to create a new message.
  */
 export const UploadedSchema: GenMessage<Uploaded> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 29);
+  messageDesc(file_caricshop_v1_caricshop, 30);
 
 /**
  * @generated from message caricshop.v1.SynthesizeRequest
@@ -1190,7 +1240,7 @@ export type SynthesizeRequest = Message<"caricshop.v1.SynthesizeRequest"> & {
  * Use `create(SynthesizeRequestSchema)` to create a new message.
  */
 export const SynthesizeRequestSchema: GenMessage<SynthesizeRequest> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 30);
+  messageDesc(file_caricshop_v1_caricshop, 31);
 
 /**
  * @generated from message caricshop.v1.SynthesisProgress
@@ -1241,7 +1291,7 @@ export type SynthesisProgress = Message<"caricshop.v1.SynthesisProgress"> & {
  * Use `create(SynthesisProgressSchema)` to create a new message.
  */
 export const SynthesisProgressSchema: GenMessage<SynthesisProgress> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 31);
+  messageDesc(file_caricshop_v1_caricshop, 32);
 
 /**
  * @generated from message caricshop.v1.Chunk
@@ -1270,7 +1320,7 @@ export type Chunk = Message<"caricshop.v1.Chunk"> & {
  * Use `create(ChunkSchema)` to create a new message.
  */
 export const ChunkSchema: GenMessage<Chunk> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 32);
+  messageDesc(file_caricshop_v1_caricshop, 33);
 
 /**
  * @generated from message caricshop.v1.SynthesisDone
@@ -1299,7 +1349,7 @@ export type SynthesisDone = Message<"caricshop.v1.SynthesisDone"> & {
  * Use `create(SynthesisDoneSchema)` to create a new message.
  */
 export const SynthesisDoneSchema: GenMessage<SynthesisDone> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 33);
+  messageDesc(file_caricshop_v1_caricshop, 34);
 
 /**
  * @generated from message caricshop.v1.WatchRequest
@@ -1318,7 +1368,7 @@ export type WatchRequest = Message<"caricshop.v1.WatchRequest"> & {
  * Use `create(WatchRequestSchema)` to create a new message.
  */
 export const WatchRequestSchema: GenMessage<WatchRequest> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 34);
+  messageDesc(file_caricshop_v1_caricshop, 35);
 
 /**
  * The daemon's state at one moment.
@@ -1406,7 +1456,7 @@ export type Snapshot = Message<"caricshop.v1.Snapshot"> & {
  * Use `create(SnapshotSchema)` to create a new message.
  */
 export const SnapshotSchema: GenMessage<Snapshot> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 35);
+  messageDesc(file_caricshop_v1_caricshop, 36);
 
 /**
  * @generated from message caricshop.v1.SessionInfo
@@ -1479,7 +1529,7 @@ export type SessionInfo = Message<"caricshop.v1.SessionInfo"> & {
  * Use `create(SessionInfoSchema)` to create a new message.
  */
 export const SessionInfoSchema: GenMessage<SessionInfo> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 36);
+  messageDesc(file_caricshop_v1_caricshop, 37);
 
 /**
  * Counts of latencies falling into buckets: bucket k holds latencies in
@@ -1520,7 +1570,7 @@ export type StageHistogram = Message<"caricshop.v1.StageHistogram"> & {
  * Use `create(StageHistogramSchema)` to create a new message.
  */
 export const StageHistogramSchema: GenMessage<StageHistogram> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 37);
+  messageDesc(file_caricshop_v1_caricshop, 38);
 
 /**
  * @generated from enum caricshop.v1.PreviewKind
