@@ -74,15 +74,13 @@ fn centre(points: &[[f32; 2]]) -> [f32; 2] {
     ]
 }
 
-#[test]
-fn redrawing_the_jaw_wider_moves_the_mesh_to_the_stroke() {
-    let mut s = session();
-    let m0 = s.mesh().to_vec();
-    let sil = curve(&s, View::Front, "silhouette");
+/// Erases the lower half of the silhouette on the subject's left (image
+/// right: points below the centre and right of it) and redraws it 12 %
+/// wider; the indices of the run, and the draw's timings.
+fn widen_lower_right_jaw(s: &mut Session) -> (Vec<usize>, caric_stages::session::StageTimings) {
+    let sil = curve(s, View::Front, "silhouette");
     let c = centre(&sil);
     let n = sil.len();
-    // The lower half of the silhouette, on the subject's left (image right):
-    // points whose y is below the centre and x right of it.
     let lower_right: Vec<usize> = (0..n)
         .filter(|&i| sil[i][1] > c[1] + 20.0 && sil[i][0] > c[0] + 30.0)
         .collect();
@@ -96,6 +94,17 @@ fn redrawing_the_jaw_wider_moves_the_mesh_to_the_stroke() {
     stroke_pts.extend(&widened[1..widened.len() - 1]);
     stroke_pts.push(*redraw.last().unwrap());
     let timings = s.apply(&stroke(View::Front, Tool::Draw, &stroke_pts)).unwrap();
+    (lower_right, timings)
+}
+
+#[test]
+fn redrawing_the_jaw_wider_moves_the_mesh_to_the_stroke() {
+    let mut s = session();
+    let m0 = s.mesh().to_vec();
+    let sil = curve(&s, View::Front, "silhouette");
+    let c = centre(&sil);
+    let n = sil.len();
+    let (lower_right, timings) = widen_lower_right_jaw(&mut s);
     assert!(timings.caric_recon_ms > 0.0);
     let after = curve(&s, View::Front, "silhouette");
     // The redrawn points moved outward; the others stayed (within 0.5 px).
@@ -323,26 +332,9 @@ fn auto_draws_the_face_s_difference_from_the_average_exaggerated_as_one_undoable
 #[test]
 fn auto_leaves_what_the_user_drew_or_erased_theirs() {
     let mut s = session();
-    let sil = curve(&s, View::Front, "silhouette");
-    let c = centre(&sil);
-    let n = sil.len();
-    // Erase and redraw the lower right jaw 12 % wider, as above.
-    let run: Vec<usize> = (0..n)
-        .filter(|&i| sil[i][1] > c[1] + 20.0 && sil[i][0] > c[0] + 30.0)
-        .collect();
-    let (a, b) = (*run.first().unwrap(), *run.last().unwrap());
-    s.apply(&stroke(View::Front, Tool::Erase, &along(&sil, a, b, c, 1.0)))
-        .unwrap();
-    let redraw = along(&sil, (a + n - 1) % n, (b + 1) % n, c, 1.0);
-    let mut pts = vec![redraw[0]];
-    pts.extend(
-        redraw[1..redraw.len() - 1]
-            .iter()
-            .map(|p| [c[0] + 1.12 * (p[0] - c[0]), p[1]]),
-    );
-    pts.push(*redraw.last().unwrap());
-    s.apply(&stroke(View::Front, Tool::Draw, &pts)).unwrap();
+    let (run, _) = widen_lower_right_jaw(&mut s);
     let drawn = curve(&s, View::Front, "silhouette");
+    let n = drawn.len();
     s.apply(&SessionEvent::Auto { strength: 1.5 }).unwrap();
     let after = curve(&s, View::Front, "silhouette");
     for &i in &run {
