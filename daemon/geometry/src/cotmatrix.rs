@@ -52,7 +52,7 @@ pub(crate) fn sparse_times_dense<const D: usize>(a: SparseColMatRef<'_, usize, f
 
 /// `cot` of the angle at each corner of a triangle, or zeros if it is
 /// degenerate.
-fn corner_cotangents(p: [[f64; 3]; 3]) -> [f64; 3] {
+pub(crate) fn corner_cotangents(p: [[f64; 3]; 3]) -> [f64; 3] {
     let e = [0, 1, 2].map(|k| sub(p[(k + 2) % 3], p[(k + 1) % 3])); // e[k] is opposite corner k
     let dblarea = norm(cross(e[1], e[2]));
     let sq = e.map(|v| dot(v, v));

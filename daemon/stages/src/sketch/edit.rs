@@ -279,6 +279,9 @@ struct Gap {
     after: Option<usize>,
 }
 
+/// Gaps whose end distances differ by at most this (px) tie for a stroke.
+const ENDS_TIE_PX: f32 = 0.5;
+
 /// How well a stroke fits a gap.
 #[derive(Debug, Clone, Copy)]
 struct Fit {
@@ -639,7 +642,21 @@ impl Sketch {
         for gap in &gaps {
             let fit = self.fit(gap, path);
             nearest = nearest.min(fit.reach);
-            if fit.reach <= snap_distance && best.is_none_or(|(_, b)| fit.cost < b.cost) {
+            if fit.reach > snap_distance {
+                continue;
+            }
+            // Gaps between the same kept points (a closed mouth's inner lips
+            // erased but for their corners) tie on their ends: the stroke
+            // goes to the one it runs along.
+            let better = best.is_none_or(|(g, b)| {
+                if (fit.cost - b.cost).abs() <= ENDS_TIE_PX {
+                    let along = |g: &Gap| mean_curve_distance(path, &self.old_polyline(g), false);
+                    along(gap) < along(g)
+                } else {
+                    fit.cost < b.cost
+                }
+            });
+            if better {
                 best = Some((gap, fit));
             }
         }
@@ -1059,6 +1076,47 @@ mod tests {
         // Untouched points are untouched.
         assert_eq!(sil.points[4..38], curve(&old, "silhouette").points[4..38]);
         assert!(!sil.drawn[37] && !sil.drawn[3]);
+    }
+
+    #[test]
+    fn of_two_gaps_between_the_same_points_a_stroke_fills_the_one_it_runs_along() {
+        // A closed mouth's inner lips: the upper and lower halves nearly
+        // coincide, so one eraser pass takes both but the corners.
+        let lip = Polyline {
+            closed: true,
+            points: (0..12)
+                .map(|i| {
+                    let a = std::f32::consts::TAU * i as f32 / 12.0;
+                    [200.0 + 40.0 * a.cos(), 300.0 + 2.0 * a.sin()]
+                })
+                .collect(),
+        };
+        let curves = FeatureCurves {
+            curves: vec![("lips_inner", lip.clone())],
+        };
+        let mut s = Sketch::new(&curves, W, H, OPTIONS).unwrap();
+        s.apply(&stroke(Tool::Erase, &line([170.0, 300.0], [230.0, 300.0], 30)))
+            .unwrap();
+        assert_eq!(erased_indices(&s, "lips_inner"), vec![1, 2, 3, 4, 5, 7, 8, 9, 10, 11]);
+        // The upper half (y down: points 7..=11, the second gap along the
+        // curve) redrawn 12 px higher, corner to corner.
+        let (left, right) = (lip.points[6], lip.points[0]);
+        let mut high = line(left, [200.0, 286.0], 10);
+        high.extend(line([200.0, 286.0], right, 10));
+        s.apply(&stroke(Tool::Draw, &high)).unwrap();
+        let now = s.curves();
+        let c = curve(&now, "lips_inner");
+        for i in 7..=11 {
+            assert!(
+                c.drawn[i] && c.points[i][1] < lip.points[i][1],
+                "upper point {i}: {:?}",
+                c.points[i]
+            );
+        }
+        assert!(c.points[9][1] < 288.0, "the middle at {:?}", c.points[9]);
+        for i in 1..=5 {
+            assert!(c.erased[i], "lower point {i} should still be erased");
+        }
     }
 
     #[test]
