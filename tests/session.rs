@@ -21,6 +21,7 @@ fn session() -> Session {
         photo.width(),
         photo.height(),
         Exaggeration::NaiveDeform,
+        None,
     )
     .unwrap()
 }
@@ -230,6 +231,7 @@ fn a_session_opens_on_the_face_asked_for_or_says_why_not() {
             photo.width(),
             photo.height(),
             Infer::Naive,
+            None,
         )
     };
     // By number, and by a box that finds the same face whatever its number.

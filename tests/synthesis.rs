@@ -80,8 +80,15 @@ fn every_example_script_changes_the_face_where_it_edits_and_not_the_far_backgrou
     ] {
         let script =
             caric_session::read(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts").join(name)).unwrap();
-        let mut session =
-            Session::new(topo.clone(), fit.clone(), w as u32, h as u32, Exaggeration::NaiveDeform).unwrap();
+        let mut session = Session::new(
+            topo.clone(),
+            fit.clone(),
+            w as u32,
+            h as u32,
+            Exaggeration::NaiveDeform,
+            None,
+        )
+        .unwrap();
         assert!(session.replay(&script).refused.is_empty(), "{name}");
         let mc = session.mesh();
         let mut stages = Vec::new();
@@ -151,7 +158,7 @@ fn a_session_keeps_its_last_synthesis() {
     let detailnet = DetailNet::load(&detail_enhance::default_path()).unwrap();
     let (sr, fit, photo) = fit("obama.jpg");
     let (w, h) = (photo.width as u32, photo.height as u32);
-    let mut session = Session::new(sr.topology().clone(), fit, w, h, Exaggeration::NaiveDeform).unwrap();
+    let mut session = Session::new(sr.topology().clone(), fit, w, h, Exaggeration::NaiveDeform, None).unwrap();
     assert!(session.last_synthesis().is_none());
     let mut runs = 0;
     let first = session
@@ -188,6 +195,7 @@ fn the_preview_is_the_warp_at_the_clients_size() {
         w as u32,
         h as u32,
         Exaggeration::NaiveDeform,
+        None,
     )
     .unwrap();
     let (pw, ph) = (w / 2, h / 2);

@@ -35,6 +35,7 @@ use caric_imaging::lab::chroma_distance;
 use caric_imaging::{PhotoLimits, Plane, read_photo};
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, caricnet};
 use caric_stages::detail_enhance::{self, DetailNet};
+use caric_stages::expression::{BlendshapeNet, blendshapes};
 use caric_stages::session::Session;
 use caric_stages::sketch::{View, front_curves};
 use caric_stages::synthesis::{PhotoSynthesis, Synthesis};
@@ -290,6 +291,7 @@ fn curve_error(
 #[test]
 fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_was_drawn() {
     let detailnet = DetailNet::load(&detail_enhance::default_path()).unwrap();
+    let blendshapes = BlendshapeNet::load(&blendshapes::default_path()).unwrap();
     let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
     let topo = sr.topology().clone();
     let context = Arc::new(CaricNetContext::bundled(&topo).unwrap());
@@ -317,7 +319,15 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
                 context.clone(),
                 &fit,
             );
-            let mut session = Session::new(topo.clone(), fit.clone(), w as u32, h as u32, exaggeration).unwrap();
+            let mut session = Session::new(
+                topo.clone(),
+                fit.clone(),
+                w as u32,
+                h as u32,
+                exaggeration,
+                Some(&blendshapes),
+            )
+            .unwrap();
             let replayed = session.replay(&script);
             assert!(replayed.refused.is_empty(), "{name}: {:?}", replayed.refused);
             let mc = session.mesh();

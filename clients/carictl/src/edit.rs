@@ -14,7 +14,6 @@ use std::sync::Arc;
 
 use caric_geometry::obj;
 use caric_imaging::decode_photo;
-use caric_stages::FaceFit;
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, caricnet};
 use caric_stages::expression::{BlendshapeNet, blendshapes, neutral_of_fit};
 use caric_stages::refinement::Refinement;
@@ -143,12 +142,20 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
         None => session::Infer::Naive,
         Some(net) => session::Infer::CaricNet(net, Arc::new(CaricNetContext::bundled(&topology)?)),
     };
-    let (mut session, chosen) =
-        match Session::on_face(topology.clone(), fits, &choice, photo.width(), photo.height(), infer) {
-            Ok(opened) => opened,
-            Err(OpenError::NoFace) => return Ok(Outcome::NoFace),
-            Err(e) => return Err(format!("{}: {e}", args.script.display())),
-        };
+    let blendshapes = BlendshapeNet::load(&blendshapes::default_path()).map_err(|e| e.to_string())?;
+    let (mut session, chosen) = match Session::on_face(
+        topology.clone(),
+        fits,
+        &choice,
+        photo.width(),
+        photo.height(),
+        infer,
+        Some(&blendshapes),
+    ) {
+        Ok(opened) => opened,
+        Err(OpenError::NoFace) => return Ok(Outcome::NoFace),
+        Err(e) => return Err(format!("{}: {e}", args.script.display())),
+    };
     let fit = session.fit().clone();
     let replayed = session.replay(&script);
     for (line, e) in &replayed.refused {
@@ -175,8 +182,7 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
         let expression = match fit.landmarks.irises.is_empty() {
             true => None,
             false => {
-                let net = BlendshapeNet::load(&blendshapes::default_path()).map_err(|e| e.to_string())?;
-                Some(neutral_of_fit(&topology, &caricature_fit(&fit, mc), &net).map_err(|e| e.to_string())?)
+                Some(neutral_of_fit(&topology, &fit.with_caricature(mc), &blendshapes).map_err(|e| e.to_string())?)
             }
         };
         let out = FitJson {
@@ -232,23 +238,4 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
         edit_outputs::write(&outputs, &mut session, &photo, detailnet)?;
     }
     Ok(Outcome::Applied { refused })
-}
-
-/// The fit as M_c has it: its base vertices M_c's, each iris point moved as
-/// the base vertex nearest it in the photo moved (the caricature has no
-/// irises of its own).
-fn caricature_fit(fit: &FaceFit, mc: &[[f32; 3]]) -> FaceFit {
-    let m = &fit.landmarks.vtx2xyz;
-    let mut out = fit.clone();
-    out.landmarks.vtx2xyz = mc[..m.len()].to_vec();
-    for p in &mut out.landmarks.irises {
-        let near = (0..m.len())
-            .min_by(|&a, &b| {
-                let d = |v: usize| (m[v][0] - p[0]).hypot(m[v][1] - p[1]);
-                d(a).total_cmp(&d(b))
-            })
-            .expect("a fit has base vertices");
-        *p = std::array::from_fn(|k| p[k] + mc[near][k] - m[near][k]);
-    }
-    out
 }

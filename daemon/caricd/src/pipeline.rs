@@ -15,6 +15,7 @@ use caric_imaging::{PhotoLimits, Plane, decode_photo};
 use caric_session::Stage;
 use caric_stages::caric_infer::{CaricNet, CaricNetContext};
 use caric_stages::detail_enhance::{self, DetailNet};
+use caric_stages::expression::{BlendshapeNet, blendshapes};
 use caric_stages::refinement::{EarOutlines, MouthTemplate, Refinement, check_outlines};
 use caric_stages::session::{EditMark, Infer, Session, SessionEvent, StageTimings};
 use caric_stages::sketch::{FeatureCurves, View};
@@ -36,6 +37,8 @@ pub enum PipelineError {
     AverageFace(String),
     #[error("detailNet {path}: {message}")]
     DetailNet { path: PathBuf, message: String },
+    #[error("the blendshape model {path}: {message}")]
+    Blendshapes { path: PathBuf, message: String },
 }
 
 /// A session's photo and face, as the client learns them on open.
@@ -230,6 +233,8 @@ pub struct Pipeline {
     /// caricNet's model and what its sessions share; `None` for naiveDeform.
     caricnet: Option<(PathBuf, Arc<CaricNetContext>)>,
     detailnet: DetailNet,
+    /// Reads the photo's expression, which each session takes off its face.
+    blendshapes: BlendshapeNet,
     mouths: Vec<Arc<MouthTemplate>>,
 }
 
@@ -251,6 +256,11 @@ impl Pipeline {
             path,
             message: e.to_string(),
         })?;
+        let path = blendshapes::default_path();
+        let blendshapes = BlendshapeNet::load(&path).map_err(|e| PipelineError::Blendshapes {
+            path,
+            message: e.to_string(),
+        })?;
         let limits = PhotoLimits {
             max_pixels: config.max_photo_pixels,
             ..PhotoLimits::default()
@@ -267,6 +277,7 @@ impl Pipeline {
             shape_recs: ShapeRecPool::new(shape_rec),
             caricnet,
             detailnet,
+            blendshapes,
             mouths,
         })
     }
@@ -297,8 +308,15 @@ impl Pipeline {
                 context.clone(),
             ),
         };
-        let (session, chosen) =
-            Session::on_face(self.topology.clone(), fits, face, image.width(), image.height(), infer)?;
+        let (session, chosen) = Session::on_face(
+            self.topology.clone(),
+            fits,
+            face,
+            image.width(),
+            image.height(),
+            infer,
+            Some(&self.blendshapes),
+        )?;
         let opened = OpenedFace {
             width: image.width(),
             height: image.height(),

@@ -102,7 +102,7 @@ fn inverse(m: [[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
     let det = m[0][0] * cof(0, 0) + m[0][1] * cof(0, 1) + m[0][2] * cof(0, 2);
     let scale = m.iter().flatten().map(|c| c * c).sum::<f64>();
     // Relative threshold (det scales as the cube of the lengths); rejects NaN.
-    if !(det.abs() > 1e-12 * scale.powf(1.5)) {
+    if det.abs().partial_cmp(&(1e-12 * scale.powf(1.5))) != Some(std::cmp::Ordering::Greater) {
         return None;
     }
     Some(std::array::from_fn(|r| std::array::from_fn(|c| cof(c, r) / det)))

@@ -120,7 +120,7 @@ fn main() {
     else {
         panic!("the script starts with an erase and a draw");
     };
-    let fresh = Session::new(topo.clone(), fit.clone(), w, h, Exaggeration::NaiveDeform).unwrap();
+    let fresh = Session::new(topo.clone(), fit.clone(), w, h, Exaggeration::NaiveDeform, None).unwrap();
     let fresh_sketch: Sketch = fresh.sketch(View::Front).clone();
     let mut erased_sketch = fresh_sketch.clone();
     erased_sketch.apply(erase).unwrap();
@@ -207,7 +207,7 @@ fn main() {
             Box::new(|| {
                 let f = fit.clone();
                 let t = Instant::now();
-                drop(Session::new(topo.clone(), f, w, h, Exaggeration::NaiveDeform).unwrap());
+                drop(Session::new(topo.clone(), f, w, h, Exaggeration::NaiveDeform, None).unwrap());
                 ms(t)
             }),
         ),
@@ -303,7 +303,7 @@ fn main() {
         (
             "replay `obama_widen_jaw.jsonl`, fresh session, per event",
             Box::new(|| {
-                let mut s = Session::new(topo.clone(), fit.clone(), w, h, Exaggeration::NaiveDeform).unwrap();
+                let mut s = Session::new(topo.clone(), fit.clone(), w, h, Exaggeration::NaiveDeform, None).unwrap();
                 let t = Instant::now();
                 for e in &events {
                     s.apply(e).unwrap();

@@ -1,15 +1,23 @@
 //! Benchmark of the photo's expression on a fitted portrait
 //! (`tests/fixtures/obama.jpg`, which smiles): the blendshape model on the
 //! refit's landmarks, the expression rig built on the face, and M⁰ (the
-//! smile taken off, some 60 model readings), each a median over interleaved
-//! rounds. All of it is per photo, not per stroke.
+//! smile taken off, some 60 model readings) once per photo; then per
+//! stroke, the sketch's read of the expression (the mouth and eye curves
+//! posed by the rig, fitted back) and its transfer onto M⁰_c (the
+//! deformation gradients, when the weights change, and the solve, on every
+//! new λ). Each a median over interleaved rounds.
 //!
 //! `cargo bench -p caric-stages --bench expression [-- ROUNDS]` (default 50).
 
 use std::path::Path;
 
 use caric_imaging::{PhotoLimits, read_photo};
-use caric_stages::expression::{BlendshapeNet, ExpressionRig, blendshapes, neutral_face};
+use caric_stages::caric_recon::CaricRecon;
+use caric_stages::expression::{
+    BlendshapeNet, DrawnPoint, EXPRESSION_CURVES, ExpressionRig, FaceExpression, RigShape, blendshapes, neutral_face,
+};
+use caric_stages::session::curve_normal;
+use caric_stages::sketch::{View, view_curves, view_vertices};
 use caric_stages::{ShapeRec, ShapeRecOptions};
 use glam::Vec3;
 
@@ -27,6 +35,51 @@ fn main() {
     let canon = |v: &[[f32; 3]]| -> Vec<Vec3> { v.iter().map(|&p| fit.frame.to_canonical(Vec3::from(p))).collect() };
     let (base, irises) = (canon(&fit.landmarks.vtx2xyz), canon(&fit.landmarks.irises));
     let rig = ExpressionRig::new(&topology, &base).unwrap();
+    // Per stroke: the face's expression, M⁰, and a pose's curves to read.
+    let expression = FaceExpression::new(&topology, &fit, Some(&net)).unwrap();
+    let m: Vec<[f64; 3]> = fit.mesh.vtx2xyz.iter().map(|p| p.map(f64::from)).collect();
+    let add = |a: &[[f64; 3]], d: &[[f64; 3]]| -> Vec<[f64; 3]> {
+        a.iter()
+            .zip(d)
+            .map(|(p, q)| [p[0] + q[0], p[1] + q[1], p[2] + q[2]])
+            .collect()
+    };
+    let neutral = add(&m, &expression.displacement(&topology, expression.take_off()));
+    let neutral32: Vec<[f32; 3]> = neutral.iter().map(|p| p.map(|c| c as f32)).collect();
+    let level = &topology.refined;
+    let recon = CaricRecon::new(
+        &topology,
+        &neutral32,
+        &fit.frame,
+        &view_vertices(level, View::Front),
+        &view_vertices(level, View::Side),
+    )
+    .unwrap();
+    let pose = [(RigShape::JawOpen, 0.3), (RigShape::MouthSmileRight, 0.5)];
+    let posed = add(&m, &expression.displacement(&topology, &pose));
+    let drawn: Vec<DrawnPoint> = view_curves(level, View::Front)
+        .iter()
+        .filter(|(k, _)| EXPRESSION_CURVES.contains(k))
+        .flat_map(|(_, c)| {
+            let pts: Vec<[f32; 2]> = c
+                .vertices
+                .iter()
+                .map(|&v| [posed[v][0] as f32, posed[v][1] as f32])
+                .collect();
+            (0..pts.len())
+                .map(|i| DrawnPoint {
+                    vtx: c.vertices[i],
+                    target: pts[i].map(f64::from),
+                    normal: curve_normal(&pts, c.closed, i),
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let lambda: Vec<f64> = (0..recon.num_vertices())
+        .map(|i| 1.0 + 0.2 * ((i % 7) as f64 / 7.0))
+        .collect();
+    let m0c = recon.exaggerate(&lambda).unwrap();
+    let gradients = recon.gradients(&posed);
     let mut steps: Vec<Step> = vec![
         (
             "blendshape model on the refit's 478 landmarks",
@@ -42,7 +95,24 @@ fn main() {
             "M⁰: the photo's smile taken off (bisection on the model's reading)",
             timed(|| drop(neutral_face(&rig, &irises, &fit.frame, &net).unwrap())),
         ),
+        (
+            "per stroke: the sketch's read (mouth and eyes drawn, all points)",
+            timed(|| drop(expression.fit_drawn(&topology, &[], &drawn, &m))),
+        ),
+        (
+            "per stroke: the expression's gradients (when its weights change)",
+            timed(|| drop(recon.gradients(&posed))),
+        ),
+        (
+            "per stroke: the transfer onto M⁰_c (on every new λ)",
+            timed(|| drop(recon.restore(&m0c, &gradients, &posed).unwrap())),
+        ),
+        (
+            "per stroke, for comparison: M⁰_c from λ (caricRecon's exaggeration)",
+            timed(|| drop(recon.exaggerate(&lambda).unwrap())),
+        ),
     ];
+    println!("the sketch's read: {} drawn points", drawn.len());
     let results = time_round_robin(rounds, &mut steps);
     print_table(
         &format!("the photo's expression, obama.jpg, {rounds} rounds"),

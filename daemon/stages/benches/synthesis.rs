@@ -24,6 +24,7 @@ use caric_stages::bg_fusing::{FusingParams, bg_fusing};
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, caricnet};
 use caric_stages::caric_recon::CaricRecon;
 use caric_stages::detail_enhance::{self, DetailNet};
+use caric_stages::expression::{BlendshapeNet, blendshapes};
 use caric_stages::session::Session;
 use caric_stages::sketch::{View, view_vertices};
 use caric_stages::synthesis::{PhotoSynthesis, SynthesisStage};
@@ -40,6 +41,7 @@ fn main() {
     let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
     let topo = sr.topology().clone();
     let detailnet = DetailNet::load(&detail_enhance::default_path()).unwrap();
+    let blendshapes = BlendshapeNet::load(&blendshapes::default_path()).unwrap();
     if std::env::args().any(|a| a == "sizes") {
         return sizes(&mut sr, &topo, &detailnet, &photo, rounds);
     }
@@ -105,6 +107,7 @@ fn main() {
             w,
             h,
             Exaggeration::caricnet(net, context, &fit),
+            Some(&blendshapes),
         )
         .unwrap();
         let replayed = session.replay(&caric_session::read(&root.join("tests/scripts").join(script)).unwrap());

@@ -2,10 +2,19 @@
 //! per-vertex scaling λ of its Laplacian coordinates, and the sketch's
 //! handles.
 //!
-//! 1. Exaggeration: `M^e_c = argmin ‖L x − λ⊙δ0‖²` with the anchor ring
+//! M0 is the neutral face M⁰ (the photo's expression taken off, see
+//! [`crate::expression`]).
+//!
+//! 1. Exaggeration: `M⁰_c = argmin ‖L x − λ⊙δ0‖²` with the anchor ring
 //!    fixed, where L is the cotangent Laplacian of M0 and δ0 = L·M0; λ = 1
 //!    gives M0 back.
-//! 2. Handle-based deformation (as in DeepSketch2Face): `M_c = argmin
+//! 2. The expression put back: deformation transfer (Sumner & Popović
+//!    2004) of M⁰ → M^e (the photo's face, or its expression changed) onto
+//!    M⁰_c, `M^e_c = argmin ‖L x − δ_e‖²` with δ_e the Laplacian
+//!    coordinates of M⁰_c's triangles deformed as M⁰'s are
+//!    ([`DeformationTransfer`]) and the ring where M^e has it: λ = 1 gives
+//!    M^e back.
+//! 3. Handle-based deformation (as in DeepSketch2Face): `M_c = argmin
 //!    ‖L x − L·M^e_c‖²` with the ring and the current view's curve vertices
 //!    fixed where the sketch puts them (hard constraints, so the mesh matches
 //!    the drawn lines exactly), the other coordinates left as M^e_c has them.
@@ -15,7 +24,9 @@
 //! L is fixed per photo, so every system is factorized once
 //! ([`CaricRecon::new`]) and each stroke costs back-substitutions only.
 
-use caric_geometry::{MinQuadWithFixed, SolveError, bilaplacian, cotmatrix, laplacian_coordinates};
+use caric_geometry::{
+    DeformationTransfer, Gradients, MinQuadWithFixed, SolveError, bilaplacian, cotmatrix, laplacian_coordinates,
+};
 use faer::sparse::SparseColMat;
 use glam::{DMat3, DVec3};
 
@@ -51,6 +62,7 @@ pub struct CaricRecon {
     ring: Vec<usize>,
     ring_xyz: Vec<[f64; 3]>,
     exaggerate: MinQuadWithFixed,
+    transfer: DeformationTransfer,
     /// Per view: the curve vertices it constrains, and the solve with the
     /// ring and those vertices known (ring first).
     front: ViewSolve,
@@ -77,7 +89,8 @@ impl CaricRecon {
         side_handles: &[usize],
     ) -> Result<Self, CaricReconError> {
         let x0: Vec<[f64; 3]> = vtx2xyz.iter().map(|p| p.map(f64::from)).collect();
-        let l = cotmatrix(&x0, &topology.skirted_tri2vtx());
+        let tri2vtx = topology.skirted_tri2vtx();
+        let l = cotmatrix(&x0, &tri2vtx);
         let delta0 = laplacian_coordinates(&l, &x0);
         let a = bilaplacian(&l).ok_or(CaricReconError::OutOfMemory)?;
         let n = topology.refined.num_vertices();
@@ -96,6 +109,7 @@ impl CaricRecon {
         };
         Ok(Self {
             exaggerate: MinQuadWithFixed::precompute(&a, &ring)?,
+            transfer: DeformationTransfer::new(&x0, &tri2vtx),
             front: view(front_handles)?,
             side: view(side_handles)?,
             l,
@@ -111,7 +125,7 @@ impl CaricRecon {
         self.delta0.len()
     }
 
-    /// `M^e_c` for `lambda: #V` (ring entries ignored): the Laplacian
+    /// `M⁰_c` for `lambda: #V` (ring entries ignored): the Laplacian
     /// coordinates of M0 scaled per vertex, anchors fixed.
     pub fn exaggerate(&self, lambda: &[f64]) -> Result<Vec<[f64; 3]>, CaricReconError> {
         if lambda.len() != self.num_vertices() {
@@ -124,11 +138,35 @@ impl CaricRecon {
             return Err(CaricReconError::BadLambda(i, v));
         }
         let scaled: Vec<[f64; 3]> = self.delta0.iter().zip(lambda).map(|(d, &s)| d.map(|c| c * s)).collect();
-        let b: Vec<[f64; 3]> = laplacian_coordinates(&self.l, &scaled)
+        self.meet_coordinates(&scaled, &self.ring_xyz)
+    }
+
+    /// The deformation gradients of M0 → `me: #V×3` (the face with its
+    /// expression), for [`CaricRecon::restore`].
+    pub fn gradients(&self, me: &[[f64; 3]]) -> Gradients {
+        self.transfer.gradients(me)
+    }
+
+    /// `M^e_c`: `m0c: #V×3` (M⁰_c) deformed as `gradients` deform M0, the
+    /// ring where `me: #V×3` (the face they were taken from) has it.
+    pub fn restore(
+        &self,
+        m0c: &[[f64; 3]],
+        gradients: &[[[f64; 3]; 3]],
+        me: &[[f64; 3]],
+    ) -> Result<Vec<[f64; 3]>, CaricReconError> {
+        let delta = self.transfer.laplacian_coordinates(gradients, m0c);
+        let ring: Vec<[f64; 3]> = self.ring.iter().map(|&v| me[v]).collect();
+        self.meet_coordinates(&delta, &ring)
+    }
+
+    /// `argmin ‖L x − δ‖²` for `delta: #V×3`, the ring at `ring_xyz`.
+    fn meet_coordinates(&self, delta: &[[f64; 3]], ring_xyz: &[[f64; 3]]) -> Result<Vec<[f64; 3]>, CaricReconError> {
+        let b: Vec<[f64; 3]> = laplacian_coordinates(&self.l, delta)
             .into_iter()
             .map(|v| v.map(|c| -c))
             .collect();
-        Ok(self.exaggerate.solve(&b, &self.ring_xyz)?)
+        Ok(self.exaggerate.solve(&b, ring_xyz)?)
     }
 
     /// The vertices whose positions `view`'s handles fix.

@@ -2,6 +2,10 @@
 //! every event — sketch → caricInfer → caricRecon — keeping the last result
 //! of each stage.
 //!
+//! caricRecon exaggerates the neutral face M⁰ and puts the expression back
+//! ([`crate::caric_recon`]): the photo's, or as the sketch's mouth, eyes and
+//! brows redraw it ([`FaceExpression::fit_drawn`]).
+//!
 //! caricInfer is caricNet or the naiveDeform baseline (λ = 1 everywhere, so
 //! M^e_c = M0 and the handle deformation alone shapes M_c), chosen per
 //! session. caricNet reads the current view's sketch: the drawn points where
@@ -25,6 +29,9 @@ use crate::average_face::AverageFace;
 use crate::caric_infer::{CaricNet, CaricNetContext, Exaggeration, FaceCaricNet, SketchPoint};
 use crate::caric_recon::{CaricRecon, CaricReconError, VertexTarget};
 use crate::detail_enhance::DetailNet;
+use crate::expression::{
+    BlendshapeNet, DrawnPoint, EXPRESSION_CURVES, FaceExpression, NeutralError, RigShape, RigWeights,
+};
 use crate::face_topology::FaceTopology;
 use crate::onnx::OnnxError;
 use crate::shape_rec::{FaceChoice, FaceFit, choose_face};
@@ -57,6 +64,8 @@ pub enum SessionError {
     AutoStrength(f64),
     #[error("auto: {0}")]
     AverageFace(String),
+    #[error("the photo's expression: {0}")]
+    Expression(#[from] NeutralError),
 }
 
 /// Where a session's λ will come from, before its face is chosen.
@@ -147,7 +156,10 @@ pub struct EditMark {
 pub struct StageTimings {
     pub sketch_ms: f64,
     pub caric_infer_ms: f64,
+    /// caricRecon's exaggeration and handle deformations.
     pub caric_recon_ms: f64,
+    /// caricRecon's expression: the sketch's read, then its transfer.
+    pub expression_ms: f64,
 }
 
 pub struct Session {
@@ -164,11 +176,20 @@ pub struct Session {
     exaggeration: Exaggeration,
     /// caricInfer's last result, `#V`.
     lambda: Vec<f64>,
+    expression: FaceExpression,
+    /// `#V×3` photo px: M, and the rig's move from M to M⁰.
+    photo_mesh: Vec<[f64; 3]>,
+    take_off: Vec<[f64; 3]>,
     /// caricRecon's intermediate results and what each was computed from, so
-    /// an event re-runs only the solves whose inputs it changed: M^e_c (from
-    /// λ), M^e_c after the front view's handles, and after the side view's.
+    /// an event re-runs only the solves whose inputs it changed: M⁰_c (from
+    /// λ), M^e_c (from M⁰_c and the expression's weights, with the gradients
+    /// of those weights), M^e_c after the front view's handles, and after
+    /// the side view's.
     exaggerated: Vec<[f64; 3]>,
     exaggerated_from: Vec<f64>,
+    restored: Vec<[f64; 3]>,
+    expression_weights: RigWeights,
+    gradients: Option<(RigWeights, caric_geometry::Gradients)>,
     after_front: Vec<[f64; 3]>,
     front_targets: Vec<VertexTarget>,
     side_targets: Vec<VertexTarget>,
@@ -210,26 +231,34 @@ impl Touched {
 }
 
 impl Session {
-    /// Factorizes the face's systems and draws its curves; `width×height` is
-    /// the photo (and the side view's canvas).
+    /// Finds the neutral face (with `blendshapes`, the photo's expression
+    /// taken off; without, M⁰ = M), factorizes the face's systems and draws
+    /// its curves; `width×height` is the photo (and the side view's canvas).
     pub fn new(
         topology: Arc<FaceTopology>,
         fit: FaceFit,
         width: u32,
         height: u32,
         exaggeration: Exaggeration,
+        blendshapes: Option<&BlendshapeNet>,
     ) -> Result<Self, SessionError> {
         let level = &topology.refined;
+        let expression = FaceExpression::new(&topology, &fit, blendshapes)?;
+        let mesh = fit.mesh.vtx2xyz.clone();
+        let photo_mesh: Vec<[f64; 3]> = mesh.iter().map(|p| p.map(f64::from)).collect();
+        let take_off = expression.displacement(&topology, expression.take_off());
+        let neutral: Vec<[f64; 3]> = photo_mesh.iter().zip(&take_off).map(|(p, d)| add(*p, *d)).collect();
+        let neutral32: Vec<[f32; 3]> = neutral.iter().map(|p| p.map(|c| c as f32)).collect();
         let recon = CaricRecon::new(
             &topology,
-            &fit.mesh.vtx2xyz,
+            &neutral32,
             &fit.frame,
             &view_vertices(level, View::Front),
             &view_vertices(level, View::Side),
         )?;
-        let mesh = fit.mesh.vtx2xyz.clone();
-        // λ = 1 and no handles: every stage's result is M0 itself.
-        let m0: Vec<[f64; 3]> = mesh.iter().map(|p| p.map(f64::from)).collect();
+        // λ = 1, the photo's expression and no handles: M⁰_c = M⁰, and every
+        // later stage's result is M itself.
+        let m0 = photo_mesh.clone();
         let (w, h) = (width as f32, height as f32);
         let front = Sketch::with_default_options(&front_curves(level, &mesh), w, h)?;
         let side = Sketch::with_default_options(&side_curves(level, &SideView { frame: fit.frame }, &mesh), w, h)?;
@@ -246,7 +275,13 @@ impl Session {
             exaggeration,
             exaggerated_from: lambda.clone(),
             lambda,
-            exaggerated: m0.clone(),
+            expression,
+            photo_mesh,
+            take_off,
+            exaggerated: neutral,
+            restored: m0.clone(),
+            expression_weights: Vec::new(),
+            gradients: None,
             after_front: m0,
             front_targets: Vec::new(),
             side_targets: Vec::new(),
@@ -272,6 +307,7 @@ impl Session {
         width: u32,
         height: u32,
         infer: Infer,
+        blendshapes: Option<&BlendshapeNet>,
     ) -> Result<(Self, usize), OpenError> {
         let count = fits.len();
         if count == 0 {
@@ -289,7 +325,10 @@ impl Session {
             Infer::Naive => Exaggeration::NaiveDeform,
             Infer::CaricNet(net, context) => Exaggeration::caricnet(net, context, &fit),
         };
-        Ok((Self::new(topology, fit, width, height, exaggeration)?, chosen))
+        Ok((
+            Self::new(topology, fit, width, height, exaggeration, blendshapes)?,
+            chosen,
+        ))
     }
 
     /// The caricature photo of the current M_c from `photo` (the one the face
@@ -567,12 +606,22 @@ impl Session {
             self.exaggerated = self.recon.exaggerate(&self.lambda)?;
             self.exaggerated_from.clone_from(&self.lambda);
         }
+        let exaggerate_ms = ms(t);
+        let t = Instant::now();
+        let weights = self.sketched_expression();
+        if changed || weights != self.expression_weights {
+            self.restored = self.restore(&weights)?;
+            self.expression_weights = weights;
+            changed = true;
+        }
+        let expression_ms = ms(t);
+        let t = Instant::now();
         let front_targets = self.targets(View::Front);
         if changed || front_targets != self.front_targets {
             self.after_front = if front_targets.is_empty() {
-                self.exaggerated.clone()
+                self.restored.clone()
             } else {
-                self.recon.deform(&self.exaggerated, View::Front, &front_targets)?
+                self.recon.deform(&self.restored, View::Front, &front_targets)?
             };
             self.front_targets = front_targets;
             changed = true;
@@ -587,7 +636,7 @@ impl Session {
             self.side_targets = side_targets;
             self.mesh = mc.iter().map(|p| p.map(|c| c as f32)).collect();
         }
-        let caric_recon_ms = ms(t);
+        let caric_recon_ms = exaggerate_ms + ms(t);
         let level = &self.topology.refined;
         self.front.rebase(&front_curves(level, &self.mesh))?;
         self.side
@@ -596,23 +645,75 @@ impl Session {
             sketch_ms,
             caric_infer_ms,
             caric_recon_ms,
+            expression_ms,
         };
         Ok(())
     }
 
+    /// The expression's weights for the sketch as it is: the photo's,
+    /// changed as the front view's drawn mouth, eyes and brows ask, from
+    /// where M⁰_c with the photo's expression has them.
+    fn sketched_expression(&self) -> RigWeights {
+        let start: RigWeights = Vec::new();
+        let drawn = self.drawn_points(View::Front, &EXPRESSION_CURVES);
+        if drawn.is_empty() {
+            return start;
+        }
+        // M^e_c at `start`, as the rig moves it (no transfer): M⁰_c moved by
+        // the rig from M⁰ to M.
+        let now: Vec<[f64; 3]> = self
+            .exaggerated
+            .iter()
+            .zip(&self.take_off)
+            .map(|(p, d)| sub(*p, *d))
+            .collect();
+        self.expression.fit_drawn(&self.topology, &start, &drawn, &now)
+    }
+
+    /// M^e_c for the expression `weights`: M⁰_c itself for M⁰'s, else the
+    /// face at those weights transferred onto M⁰_c.
+    fn restore(&mut self, weights: &RigWeights) -> Result<Vec<[f64; 3]>, SessionError> {
+        if weights.as_slice() == self.expression.take_off() {
+            return Ok(self.exaggerated.clone());
+        }
+        let moved = self.expression.displacement(&self.topology, weights);
+        let me: Vec<[f64; 3]> = self.photo_mesh.iter().zip(&moved).map(|(p, d)| add(*p, *d)).collect();
+        if self.gradients.as_ref().is_none_or(|(w, _)| w != weights) {
+            self.gradients = Some((weights.clone(), self.recon.gradients(&me)));
+        }
+        let gradients = &self.gradients.as_ref().expect("set above").1;
+        Ok(self.recon.restore(&self.exaggerated, gradients, &me)?)
+    }
+
     /// The drawn points of `view`'s sketch, as targets on their vertices.
     fn targets(&self, view: View) -> Vec<VertexTarget> {
+        self.drawn_points(view, &[])
+            .into_iter()
+            .map(|d| VertexTarget {
+                vtx: d.vtx,
+                target: d.target,
+            })
+            .collect()
+    }
+
+    /// The drawn points of `view`'s sketch on the curves `keys` (all of
+    /// them if empty), on their vertices, with the curve's normal there.
+    fn drawn_points(&self, view: View, keys: &[&str]) -> Vec<DrawnPoint> {
         let sketch = match view {
             View::Front => &self.front,
             View::Side => &self.side,
         };
         let mut out = Vec::new();
         for ((_, vc), sc) in view_curves(&self.topology.refined, view).iter().zip(sketch.curves()) {
+            if !keys.is_empty() && !keys.contains(&sc.key) {
+                continue;
+            }
             for (i, &v) in vc.vertices.iter().enumerate() {
                 if sc.drawn[i] && !sc.erased[i] {
-                    out.push(VertexTarget {
+                    out.push(DrawnPoint {
                         vtx: v,
                         target: sc.points[i].map(f64::from),
+                        normal: curve_normal(&sc.points, vc.closed, i),
                     });
                 }
             }
@@ -656,6 +757,12 @@ impl Session {
         &self.lambda
     }
 
+    /// The rig weights of M_c's expression (on the photo's face: none is
+    /// the photo's own expression).
+    pub fn expression(&self) -> &[(RigShape, f32)] {
+        &self.expression_weights
+    }
+
     /// The curves of M_c in `view`.
     pub fn curves(&self, view: View) -> FeatureCurves {
         match view {
@@ -685,6 +792,30 @@ fn caricnet_sketch(topology: &FaceTopology, view: View, sketch: &Sketch, net: &F
         }
     }
     out
+}
+
+/// The unit normal of the polyline `points` at point `i` (across the chord
+/// of its neighbours); zero where they coincide.
+pub fn curve_normal(points: &[[f32; 2]], closed: bool, i: usize) -> [f64; 2] {
+    let n = points.len();
+    let (a, b) = match closed {
+        true => ((i + n - 1) % n, (i + 1) % n),
+        false => (i.saturating_sub(1), (i + 1).min(n - 1)),
+    };
+    let t = [
+        f64::from(points[b][0] - points[a][0]),
+        f64::from(points[b][1] - points[a][1]),
+    ];
+    let len = t[0].hypot(t[1]);
+    if len > 0.0 { [-t[1] / len, t[0] / len] } else { [0.0; 2] }
+}
+
+fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
 fn ms(t: Instant) -> f64 {

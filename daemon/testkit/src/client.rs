@@ -6,6 +6,7 @@ use std::sync::Arc;
 
 use caric_imaging::{PhotoLimits, decode_photo};
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, caricnet};
+use caric_stages::expression::{BlendshapeNet, blendshapes};
 use caric_stages::session::{Infer, Session, SessionEvent};
 use caric_stages::sketch::{Stroke, Tool, View};
 use caric_stages::{FaceChoice, ShapeRec, ShapeRecOptions};
@@ -295,7 +296,16 @@ pub fn offline_session(photo: &[u8]) -> Session {
     let context = Arc::new(CaricNetContext::bundled(&topology).unwrap());
     let infer = Infer::CaricNet(CaricNet::load(&caricnet::default_path()).unwrap(), context);
     let choice = FaceChoice { index: 0, bbox: None };
-    Session::on_face(topology, fits, &choice, photo.width(), photo.height(), infer)
-        .unwrap()
-        .0
+    let blendshapes = BlendshapeNet::load(&blendshapes::default_path()).unwrap();
+    Session::on_face(
+        topology,
+        fits,
+        &choice,
+        photo.width(),
+        photo.height(),
+        infer,
+        Some(&blendshapes),
+    )
+    .unwrap()
+    .0
 }

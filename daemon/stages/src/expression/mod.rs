@@ -9,9 +9,11 @@
 //! expression put back, and expression from the sketch.
 
 pub mod blendshapes;
+pub mod face_expression;
 pub mod neutral;
 pub mod rig;
 
 pub use blendshapes::{BLENDSHAPE_NAMES, BlendshapeError, BlendshapeNet, Blendshapes, LANDMARK_SUBSET};
+pub use face_expression::{DrawnPoint, EXPRESSION_CURVES, FaceExpression, RigWeights, SKETCHED_SHAPES};
 pub use neutral::{NeutralError, NeutralFace, neutral_face, neutral_of_fit, neutral_reading};
 pub use rig::{ExpressionRig, RigError, RigShape};

@@ -305,4 +305,13 @@ impl ExpressionRig {
         }
         out
     }
+
+    /// [`ExpressionRig::apply`]'s move of each vertex, `#468×3` mm.
+    pub fn displacement(&self, weights: &[(RigShape, f32)]) -> Vec<Vec3> {
+        self.apply(weights)
+            .iter()
+            .zip(&self.rest)
+            .map(|(p, r)| *p - *r)
+            .collect()
+    }
 }

@@ -142,6 +142,28 @@ pub struct FaceFit {
     pub mesh: FaceMesh,
 }
 
+impl FaceFit {
+    /// The fit with its landmarks moved to `mesh: #V×3` (the refined mesh
+    /// keeps the base vertices first, so M_c's are its first 468), the
+    /// irises with their nearest base vertex: how the caricature's
+    /// expression is read, as the photo's.
+    pub fn with_caricature(&self, mesh: &[[f32; 3]]) -> FaceFit {
+        let m = &self.landmarks.vtx2xyz;
+        let mut out = self.clone();
+        out.landmarks.vtx2xyz = mesh[..m.len()].to_vec();
+        for p in &mut out.landmarks.irises {
+            let near = (0..m.len())
+                .min_by(|&a, &b| {
+                    let d = |v: usize| (m[v][0] - p[0]).hypot(m[v][1] - p[1]);
+                    d(a).total_cmp(&d(b))
+                })
+                .expect("a fit has base vertices");
+            *p = std::array::from_fn(|k| p[k] + mesh[near][k] - m[near][k]);
+        }
+        out
+    }
+}
+
 /// Which face a session is on: its index among the faces found (largest
 /// first) and, where it was recorded, its detector box, which finds the face
 /// again where the faces are numbered differently (a photo refitted by

@@ -14,7 +14,7 @@
 
 use caric_geometry::polyline2::{
     arc_fractions, bounding_box, cumulative_lengths, distance, distance_to_polyline, mean_curve_distance,
-    opposite_winding, point_at, polyline_length, project_onto,
+    opposite_winding, point_at, polyline_length, project_onto, signed_area,
 };
 use std::sync::Arc;
 
@@ -647,14 +647,19 @@ impl Sketch {
             }
             // Gaps between the same kept points (a closed mouth's inner lips
             // erased but for their corners) tie on their ends: the stroke
-            // goes to the one it runs along.
+            // goes to the one it runs along, and of two that lie alike (the
+            // closed mouth's) to the one it lies outside of (the lower lip
+            // drawn lower opens the mouth; it does not cross the upper).
             let better = best.is_none_or(|(g, b)| {
-                if (fit.cost - b.cost).abs() <= ENDS_TIE_PX {
-                    let along = |g: &Gap| mean_curve_distance(path, &self.old_polyline(g), false);
-                    along(gap) < along(g)
-                } else {
-                    fit.cost < b.cost
+                if (fit.cost - b.cost).abs() > ENDS_TIE_PX {
+                    return fit.cost < b.cost;
                 }
+                let along = |g: &Gap| mean_curve_distance(path, &self.old_polyline(g), false);
+                let (here, there) = (along(gap), along(g));
+                if (here - there).abs() > ENDS_TIE_PX {
+                    return here < there;
+                }
+                self.outside(gap, path) > self.outside(g, path)
             });
             if better {
                 best = Some((gap, fit));
@@ -748,6 +753,31 @@ impl Sketch {
                 }
             }
         }
+    }
+
+    /// How far `path` lies outside the closed curve along `gap` (px, mean
+    /// over its samples, by the outward side of the gap's nearest segment);
+    /// 0 on an open curve, which has no outside.
+    fn outside(&self, gap: &Gap, path: &[[f32; 2]]) -> f32 {
+        let c = &self.curves[gap.curve];
+        if !c.closed {
+            return 0.0;
+        }
+        let whole: Vec<[f32; 2]> = (0..c.model.len()).map(|i| c.position(i)).collect();
+        // Positive area: the inside lies to the left of the curve's run.
+        let out = -signed_area(&whole).signum();
+        let old = self.old_polyline(gap);
+        let side = |p: [f32; 2]| {
+            let nearest = old
+                .windows(2)
+                .map(|w| (distance_to_polyline(p, w, false), w))
+                .min_by(|a, b| a.0.total_cmp(&b.0));
+            nearest.map_or(0.0, |(d, w)| {
+                let (e, q) = ([w[1][0] - w[0][0], w[1][1] - w[0][1]], [p[0] - w[0][0], p[1] - w[0][1]]);
+                d * out * (e[0] * q[1] - e[1] * q[0]).signum()
+            })
+        };
+        path.iter().map(|&p| side(p)).sum::<f32>() / path.len() as f32
     }
 
     /// The gap's points at their current positions, with its neighbours at
@@ -1081,13 +1111,21 @@ mod tests {
     #[test]
     fn of_two_gaps_between_the_same_points_a_stroke_fills_the_one_it_runs_along() {
         // A closed mouth's inner lips: the upper and lower halves nearly
-        // coincide, so one eraser pass takes both but the corners.
+        // coincide, so one eraser pass takes both but the corners. 2 px
+        // apart the stroke runs nearer the upper; 0.2 px apart it runs
+        // alike along both and lies outside the upper.
+        for apart in [2.0, 0.2] {
+            redraw_the_upper_of_two_gaps(apart);
+        }
+    }
+
+    fn redraw_the_upper_of_two_gaps(apart: f32) {
         let lip = Polyline {
             closed: true,
             points: (0..12)
                 .map(|i| {
                     let a = std::f32::consts::TAU * i as f32 / 12.0;
-                    [200.0 + 40.0 * a.cos(), 300.0 + 2.0 * a.sin()]
+                    [200.0 + 40.0 * a.cos(), 300.0 + apart * a.sin()]
                 })
                 .collect(),
         };

@@ -1,0 +1,266 @@
+//! A session's expression (§4.3): the rig on the photo's face M, the
+//! weights that take the photo's expression off it (M⁰, the face caricRecon
+//! exaggerates), and the expression the caricature is given back — the
+//! photo's, or changed by an explicit edit and by the sketch's mouth, eyes
+//! and brows ([`FaceExpression::fit_drawn`]).
+//!
+//! Weights are the rig's, on M: 0 everywhere is the photo's expression
+//! itself, the take-off weights are M⁰.
+
+use glam::Vec3;
+
+use crate::expression::rig::MAX_TAKE_OFF;
+use crate::expression::{BlendshapeNet, Blendshapes, ExpressionRig, NeutralError, RigShape, neutral_face};
+use crate::face_topology::FaceTopology;
+use crate::shape_rec::{FaceFit, FaceFrame, NUM_IRIS_POINTS};
+
+/// Rig weights, one per shape at most (a shape not listed: 0).
+pub type RigWeights = Vec<(RigShape, f32)>;
+
+/// A drawn curve point: mesh vertex `vtx` drawn at `target` (photo px),
+/// where the drawn curve's unit normal is `normal`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DrawnPoint {
+    pub vtx: usize,
+    pub target: [f64; 2],
+    pub normal: [f64; 2],
+}
+
+/// The front curves whose drawn points say the expression.
+pub const EXPRESSION_CURVES: [&str; 4] = ["lips_outer", "lips_inner", "right_eye", "left_eye"];
+
+/// The shapes the sketch is read as: one jaw, and each side's own. The
+/// rig's pucker and brow inner-up move both sides as one, so a side drawn
+/// alone (one corner in, one brow up) would move the other side the user
+/// did not draw; they are left to explicit weights.
+pub const SKETCHED_SHAPES: [RigShape; 7] = [
+    RigShape::JawOpen,
+    RigShape::MouthSmileLeft,
+    RigShape::MouthSmileRight,
+    RigShape::EyeBlinkLeft,
+    RigShape::EyeBlinkRight,
+    RigShape::EyeWideLeft,
+    RigShape::EyeWideRight,
+];
+
+/// How much a weight's change costs in the sketch fit, as this many mm of
+/// miss at every drawn point: small moves of the drawing (a lip redrawn a
+/// fraction of a millimetre off) do not read as expression, and shapes that
+/// move the same points alike (a blink and an eye widened) do not trade
+/// off wildly.
+const PRIOR_MM: f64 = 0.3;
+/// Gauss–Newton rounds of the fit (the jaw's rotation and the shapes'
+/// amplitude curves are not linear in the weights), and the secant step.
+const FIT_ROUNDS: usize = 6;
+const SECANT: f32 = 0.05;
+
+pub struct FaceExpression {
+    rig: ExpressionRig,
+    frame: FaceFrame,
+    take_off: RigWeights,
+    /// The model's reading of the photo's face and of M⁰, where measured.
+    reading: Option<(Blendshapes, Blendshapes)>,
+}
+
+impl FaceExpression {
+    /// The expression of `fit`: with the blendshape model, M⁰ is the photo's
+    /// expression taken off ([`neutral_face`]); without it (or for a fit
+    /// without irises, which the model needs), M⁰ is M and only edits change
+    /// the expression.
+    pub fn new(topology: &FaceTopology, fit: &FaceFit, net: Option<&BlendshapeNet>) -> Result<Self, NeutralError> {
+        let canon =
+            |v: &[[f32; 3]]| -> Vec<Vec3> { v.iter().map(|&p| fit.frame.to_canonical(Vec3::from(p))).collect() };
+        let rig = ExpressionRig::new(topology, &canon(&fit.landmarks.vtx2xyz))?;
+        let (take_off, reading) = match net {
+            Some(net) if fit.landmarks.irises.len() == NUM_IRIS_POINTS => {
+                let m0 = neutral_face(&rig, &canon(&fit.landmarks.irises), &fit.frame, net)?;
+                (m0.weights, Some((m0.photo, m0.neutral)))
+            }
+            _ => (Vec::new(), None),
+        };
+        Ok(Self {
+            rig,
+            frame: fit.frame,
+            take_off,
+            reading,
+        })
+    }
+
+    /// The weights of M⁰ (each ≤ 0).
+    pub fn take_off(&self) -> &[(RigShape, f32)] {
+        &self.take_off
+    }
+
+    /// The model's reading of the photo's face and of M⁰, if it was read.
+    pub fn reading(&self) -> Option<&(Blendshapes, Blendshapes)> {
+        self.reading.as_ref()
+    }
+
+    /// The rig weights that give the face about `scores` (the blendshape
+    /// model's reading wanted, per shape, from 0): M⁰'s weight plus the
+    /// score — the rig is sized so that a shape at `w` on a neutral face
+    /// reads about `w`. Shapes not named keep the photo's.
+    pub fn weights_for(&self, scores: &[(RigShape, f32)]) -> RigWeights {
+        let mut out: RigWeights = Vec::new();
+        for &(shape, score) in scores {
+            let base = weight(&self.take_off, shape);
+            set(&mut out, shape, (base + score).clamp(-MAX_TAKE_OFF, 1.0));
+        }
+        out
+    }
+
+    /// `#V×3` photo px: the skirted mesh's move from M at rig `weights`
+    /// (the refined vertices by the subdivision's rows, each ring vertex as
+    /// the silhouette vertex it extends).
+    pub fn displacement(&self, topology: &FaceTopology, weights: &[(RigShape, f32)]) -> Vec<[f64; 3]> {
+        let base = self.base_displacement(weights);
+        let mut fine: Vec<[f64; 3]> = topology
+            .subdivision
+            .smooth
+            .apply(&base)
+            .into_iter()
+            .map(|d| d.map(f64::from))
+            .collect();
+        let ring: Vec<[f64; 3]> = topology.skirt.ring2vtx.iter().map(|&v| fine[v]).collect();
+        fine.extend(ring);
+        fine
+    }
+
+    /// `#468×3` photo px, the rig's move of the base vertices.
+    fn base_displacement(&self, weights: &[(RigShape, f32)]) -> Vec<[f32; 3]> {
+        self.rig
+            .displacement(weights)
+            .iter()
+            .map(|&d| (self.frame.rotation * (d * self.frame.scale)).to_array())
+            .collect()
+    }
+
+    /// The weights the front sketch asks for: `start`'s, its
+    /// [`SKETCHED_SHAPES`] changed so that the rig's move of the drawn points of [`EXPRESSION_CURVES`]
+    /// (`drawn`) from where `now: #V×3` has them at `start` best meets the
+    /// drawn curves — across them, along their normals: where a point lies
+    /// along its curve is the stroke's spacing, not a shape (a lip drawn
+    /// longer spreads its points out, which is not a smile) — a change of
+    /// weight costing [`PRIOR_MM`] at every point (damped least squares, a
+    /// few Gauss–Newton rounds, weights kept in the rig's range). No drawn
+    /// point: `start` itself.
+    pub fn fit_drawn(
+        &self,
+        topology: &FaceTopology,
+        start: &[(RigShape, f32)],
+        drawn: &[DrawnPoint],
+        now: &[[f64; 3]],
+    ) -> RigWeights {
+        let mut w: RigWeights = start.to_vec();
+        if drawn.is_empty() {
+            return w;
+        }
+        let rows: Vec<(&[usize], &[f32])> = drawn.iter().map(|t| topology.subdivision.smooth.row(t.vtx)).collect();
+        // The drawn vertices' rig move at `w` across their curves (px).
+        let moved = |w: &[(RigShape, f32)]| -> Vec<f64> {
+            let base = self.base_displacement(w);
+            rows.iter()
+                .zip(drawn)
+                .map(|((cols, vals), t)| {
+                    let mut d = [0.0f64; 2];
+                    for (&c, &a) in cols.iter().zip(*vals) {
+                        d[0] += f64::from(a * base[c][0]);
+                        d[1] += f64::from(a * base[c][1]);
+                    }
+                    d[0] * t.normal[0] + d[1] * t.normal[1]
+                })
+                .collect()
+        };
+        // What is to go at each drawn point from `start`, across its curve.
+        let to_go: Vec<f64> = drawn
+            .iter()
+            .map(|t| {
+                let p = now[t.vtx];
+                (t.target[0] - p[0]) * t.normal[0] + (t.target[1] - p[1]) * t.normal[1]
+            })
+            .collect();
+        let at_start = moved(start);
+        let shapes = SKETCHED_SHAPES;
+        let n = shapes.len();
+        let prior = (PRIOR_MM * f64::from(self.frame.scale)).powi(2) * drawn.len() as f64;
+        for _ in 0..FIT_ROUNDS {
+            let here = moved(&w);
+            let r: Vec<f64> = to_go
+                .iter()
+                .zip(&here)
+                .zip(&at_start)
+                .map(|((g, h), s)| g - (h - s))
+                .collect();
+            // J: each shape's move per unit weight (a secant towards the
+            // rig's range, so a shape at its bound still has a slope).
+            let jac: Vec<Vec<f64>> = shapes
+                .iter()
+                .map(|&s| {
+                    let now_w = weight(&w, s);
+                    let step = if now_w + SECANT > 1.0 { -SECANT } else { SECANT };
+                    let mut ws = w.clone();
+                    set(&mut ws, s, now_w + step);
+                    moved(&ws)
+                        .iter()
+                        .zip(&here)
+                        .map(|(a, b)| (a - b) / f64::from(step))
+                        .collect()
+                })
+                .collect();
+            // (JᵀJ + prior·I)·Δ = Jᵀr − prior·(w − start), the prior on the
+            // change from `start`.
+            let mut a = vec![vec![0.0f64; n]; n];
+            let mut b = vec![0.0f64; n];
+            for i in 0..n {
+                for j in 0..n {
+                    a[i][j] = jac[i].iter().zip(&jac[j]).map(|(p, q)| p * q).sum();
+                }
+                a[i][i] += prior;
+                let off = f64::from(weight(&w, shapes[i]) - weight(start, shapes[i]));
+                b[i] = jac[i].iter().zip(&r).map(|(p, q)| p * q).sum::<f64>() - prior * off;
+            }
+            let Some(delta) = solve_spd(a, b) else { break };
+            for (&s, d) in shapes.iter().zip(delta) {
+                let v = (weight(&w, s) + d as f32).clamp(-MAX_TAKE_OFF, 1.0);
+                set(&mut w, s, v);
+            }
+        }
+        w.retain(|&(s, v)| v != 0.0 || weight(start, s) != 0.0);
+        w
+    }
+}
+
+/// The weight of `shape` in `w` (0 if absent).
+pub fn weight(w: &[(RigShape, f32)], shape: RigShape) -> f32 {
+    w.iter().find(|(s, _)| *s == shape).map_or(0.0, |p| p.1)
+}
+
+fn set(w: &mut RigWeights, shape: RigShape, value: f32) {
+    match w.iter_mut().find(|(s, _)| *s == shape) {
+        Some(p) => p.1 = value,
+        None => w.push((shape, value)),
+    }
+}
+
+/// Solves the small symmetric positive definite `a·x = b` (Cholesky);
+/// `None` if it is not.
+fn solve_spd(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
+    let n = b.len();
+    for j in 0..n {
+        let d = a[j][j] - (0..j).map(|k| a[j][k] * a[j][k]).sum::<f64>();
+        if d.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+            return None;
+        }
+        a[j][j] = d.sqrt();
+        for i in j + 1..n {
+            a[i][j] = (a[i][j] - (0..j).map(|k| a[i][k] * a[j][k]).sum::<f64>()) / a[j][j];
+        }
+    }
+    for i in 0..n {
+        b[i] = (b[i] - (0..i).map(|k| a[i][k] * b[k]).sum::<f64>()) / a[i][i];
+    }
+    for i in (0..n).rev() {
+        b[i] = (b[i] - (i + 1..n).map(|k| a[k][i] * b[k]).sum::<f64>()) / a[i][i];
+    }
+    Some(b)
+}
