@@ -5,8 +5,12 @@
 //!
 //! An expression rig ([`rig`]) puts expressions on the mesh, sized like a
 //! real face's and checked with that model, and takes the photo's off: the
-//! neutral face M⁰ ([`neutral`]). Not built yet: M⁰ exaggerated with the
-//! expression put back, and expression from the sketch.
+//! neutral face M⁰ ([`neutral`]). A session's expression
+//! ([`face_expression`]): caricRecon exaggerates M⁰ and puts the expression
+//! back by deformation transfer; the sketch's drawn lips and eyes change it
+//! ([`FaceExpression::fit_drawn`]). Not built: an explicit edit of the
+//! rig's weights (session event, protocol), and caricNet retrained on
+//! neutral faces.
 
 pub mod blendshapes;
 pub mod face_expression;
