@@ -10,8 +10,9 @@ use caric_stages::caric_infer::{CaricNet, CaricNetContext, caricnet};
 use caric_stages::expression::face_expression::weight;
 use caric_stages::expression::{BlendshapeNet, Blendshapes, RigShape, blendshapes};
 use caric_stages::session::{Infer, Session, SessionEvent};
-use caric_stages::sketch::{PenSample, Stroke, Tool, View, view_curves};
+use caric_stages::sketch::{Tool, View, view_curves};
 use caric_stages::{FaceChoice, FaceFit, ShapeRec, ShapeRecOptions};
+use caric_testkit::client::pen_stroke;
 use caric_testkit::fixtures::fixture;
 use glam::Vec3;
 
@@ -49,20 +50,7 @@ fn score(b: &Blendshapes, name: &str) -> f32 {
 }
 
 fn stroke(tool: Tool, pts: &[[f32; 2]]) -> SessionEvent {
-    let samples = pts
-        .iter()
-        .enumerate()
-        .map(|(i, p)| PenSample {
-            x: p[0],
-            y: p[1],
-            pressure: 0.8,
-            t_ms: i as f64 * 8.0,
-        })
-        .collect();
-    SessionEvent::Stroke {
-        view: View::Front,
-        stroke: Stroke { tool, samples },
-    }
+    pen_stroke(View::Front, tool, pts)
 }
 
 /// Photo px: where `p` goes moved by `mm` along the face's own axes (x the
@@ -340,8 +328,7 @@ fn an_edit_elsewhere_keeps_the_photo_s_smile() {
 /// rig at known weights puts them, fitted back from the face at rest.
 #[test]
 fn the_rig_s_own_poses_are_read_back_from_their_curves() {
-    use caric_stages::expression::{DrawnPoint, EXPRESSION_CURVES, FaceExpression, SKETCHED_SHAPES};
-    use caric_stages::session::curve_normal;
+    use caric_stages::expression::{FaceExpression, SKETCHED_SHAPES};
     let poses: [&[(RigShape, f32)]; 4] = [
         &[(RigShape::EyeWideRight, 0.6)],
         &[(RigShape::JawOpen, 0.4)],
@@ -356,26 +343,7 @@ fn the_rig_s_own_poses_are_read_back_from_their_curves() {
         let e = FaceExpression::new(&topology, &fit, None).unwrap();
         let m: Vec<[f64; 3]> = fit.mesh.vtx2xyz.iter().map(|p| p.map(f64::from)).collect();
         for pose in poses {
-            let d = e.displacement(&topology, pose);
-            // The posed curves, each point with its curve's normal there.
-            let drawn: Vec<DrawnPoint> = view_curves(&topology.refined, View::Front)
-                .iter()
-                .filter(|(k, _)| EXPRESSION_CURVES.contains(k))
-                .flat_map(|(_, c)| {
-                    let posed: Vec<[f32; 2]> = c
-                        .vertices
-                        .iter()
-                        .map(|&v| [(m[v][0] + d[v][0]) as f32, (m[v][1] + d[v][1]) as f32])
-                        .collect();
-                    (0..posed.len())
-                        .map(|i| DrawnPoint {
-                            vtx: c.vertices[i],
-                            target: posed[i].map(f64::from),
-                            normal: curve_normal(&posed, c.closed, i),
-                        })
-                        .collect::<Vec<_>>()
-                })
-                .collect();
+            let drawn = e.posed_points(&topology, &m, pose);
             let got = e.fit_drawn(&topology, &[], &drawn, &m);
             let worst = SKETCHED_SHAPES
                 .iter()

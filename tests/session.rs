@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use caric_imaging::{PhotoLimits, read_photo};
 use caric_stages::caric_infer::Exaggeration;
 use caric_stages::session::{Session, SessionEvent};
-use caric_stages::sketch::{PenSample, Stroke, Tool, View};
+use caric_stages::sketch::{Tool, View};
 use caric_stages::{ShapeRec, ShapeRecOptions};
 
 fn session() -> Session {
@@ -26,22 +26,7 @@ fn session() -> Session {
     .unwrap()
 }
 
-fn stroke(view: View, tool: Tool, pts: &[[f32; 2]]) -> SessionEvent {
-    let samples = pts
-        .iter()
-        .enumerate()
-        .map(|(i, p)| PenSample {
-            x: p[0],
-            y: p[1],
-            pressure: 0.8,
-            t_ms: i as f64 * 8.0,
-        })
-        .collect();
-    SessionEvent::Stroke {
-        view,
-        stroke: Stroke { tool, samples },
-    }
-}
+use caric_testkit::client::pen_stroke as stroke;
 
 fn curve(s: &Session, view: View, key: &str) -> Vec<[f32; 2]> {
     s.curves(view).get(key).unwrap().points.clone()

@@ -13,11 +13,8 @@ use std::path::Path;
 
 use caric_imaging::{PhotoLimits, read_photo};
 use caric_stages::caric_recon::CaricRecon;
-use caric_stages::expression::{
-    BlendshapeNet, DrawnPoint, EXPRESSION_CURVES, ExpressionRig, FaceExpression, RigShape, blendshapes, neutral_face,
-};
-use caric_stages::session::curve_normal;
-use caric_stages::sketch::{View, view_curves, view_vertices};
+use caric_stages::expression::{BlendshapeNet, ExpressionRig, FaceExpression, RigShape, blendshapes, neutral_face};
+use caric_stages::sketch::{View, view_vertices};
 use caric_stages::{ShapeRec, ShapeRecOptions};
 use glam::Vec3;
 
@@ -57,24 +54,7 @@ fn main() {
     .unwrap();
     let pose = [(RigShape::JawOpen, 0.3), (RigShape::MouthSmileRight, 0.5)];
     let posed = add(&m, &expression.displacement(&topology, &pose));
-    let drawn: Vec<DrawnPoint> = view_curves(level, View::Front)
-        .iter()
-        .filter(|(k, _)| EXPRESSION_CURVES.contains(k))
-        .flat_map(|(_, c)| {
-            let pts: Vec<[f32; 2]> = c
-                .vertices
-                .iter()
-                .map(|&v| [posed[v][0] as f32, posed[v][1] as f32])
-                .collect();
-            (0..pts.len())
-                .map(|i| DrawnPoint {
-                    vtx: c.vertices[i],
-                    target: pts[i].map(f64::from),
-                    normal: curve_normal(&pts, c.closed, i),
-                })
-                .collect::<Vec<_>>()
-        })
-        .collect();
+    let drawn = expression.posed_points(&topology, &m, &pose);
     let lambda: Vec<f64> = (0..recon.num_vertices())
         .map(|i| 1.0 + 0.2 * ((i % 7) as f64 / 7.0))
         .collect();

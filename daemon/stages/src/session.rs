@@ -29,6 +29,7 @@ use crate::average_face::AverageFace;
 use crate::caric_infer::{CaricNet, CaricNetContext, Exaggeration, FaceCaricNet, SketchPoint};
 use crate::caric_recon::{CaricRecon, CaricReconError, VertexTarget};
 use crate::detail_enhance::DetailNet;
+use crate::expression::face_expression::curve_normal;
 use crate::expression::{
     BlendshapeNet, DrawnPoint, EXPRESSION_CURVES, FaceExpression, NeutralError, RigShape, RigWeights,
 };
@@ -792,22 +793,6 @@ fn caricnet_sketch(topology: &FaceTopology, view: View, sketch: &Sketch, net: &F
         }
     }
     out
-}
-
-/// The unit normal of the polyline `points` at point `i` (across the chord
-/// of its neighbours); zero where they coincide.
-pub fn curve_normal(points: &[[f32; 2]], closed: bool, i: usize) -> [f64; 2] {
-    let n = points.len();
-    let (a, b) = match closed {
-        true => ((i + n - 1) % n, (i + 1) % n),
-        false => (i.saturating_sub(1), (i + 1).min(n - 1)),
-    };
-    let t = [
-        f64::from(points[b][0] - points[a][0]),
-        f64::from(points[b][1] - points[a][1]),
-    ];
-    let len = t[0].hypot(t[1]);
-    if len > 0.0 { [-t[1] / len, t[0] / len] } else { [0.0; 2] }
 }
 
 fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {

@@ -8,7 +8,7 @@ use caric_imaging::{PhotoLimits, decode_photo};
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, caricnet};
 use caric_stages::expression::{BlendshapeNet, blendshapes};
 use caric_stages::session::{Infer, Session, SessionEvent};
-use caric_stages::sketch::{Stroke, Tool, View};
+use caric_stages::sketch::{self, Stroke, Tool, View};
 use caric_stages::{FaceChoice, ShapeRec, ShapeRecOptions};
 use caric_wire::v1::caric_client::CaricClient;
 use caric_wire::v1::client_event::Event;
@@ -284,6 +284,25 @@ pub fn nose_strokes() -> Vec<(View, Stroke)> {
             other => panic!("the script starts with two strokes, not {other:?}"),
         })
         .collect()
+}
+
+/// A pen stroke through `pts` (view px), as a tablet sends it: even
+/// pressure, a sample every 8 ms.
+pub fn pen_stroke(view: View, tool: Tool, pts: &[[f32; 2]]) -> SessionEvent {
+    let samples = pts
+        .iter()
+        .enumerate()
+        .map(|(i, p)| sketch::PenSample {
+            x: p[0],
+            y: p[1],
+            pressure: 0.8,
+            t_ms: i as f64 * 8.0,
+        })
+        .collect();
+    SessionEvent::Stroke {
+        view,
+        stroke: Stroke { tool, samples },
+    }
 }
 
 /// The session caricd opens on face 0 of `photo`, built without it:

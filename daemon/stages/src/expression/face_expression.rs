@@ -10,9 +10,10 @@
 use glam::Vec3;
 
 use crate::expression::rig::MAX_TAKE_OFF;
-use crate::expression::{BlendshapeNet, Blendshapes, ExpressionRig, NeutralError, RigShape, neutral_face};
+use crate::expression::{BlendshapeNet, ExpressionRig, NeutralError, RigShape, neutral_face};
 use crate::face_topology::FaceTopology;
 use crate::shape_rec::{FaceFit, FaceFrame, NUM_IRIS_POINTS};
+use crate::sketch::{View, view_curves};
 
 /// Rig weights, one per shape at most (a shape not listed: 0).
 pub type RigWeights = Vec<(RigShape, f32)>;
@@ -58,8 +59,6 @@ pub struct FaceExpression {
     rig: ExpressionRig,
     frame: FaceFrame,
     take_off: RigWeights,
-    /// The model's reading of the photo's face and of M⁰, where measured.
-    reading: Option<(Blendshapes, Blendshapes)>,
 }
 
 impl FaceExpression {
@@ -71,42 +70,22 @@ impl FaceExpression {
         let canon =
             |v: &[[f32; 3]]| -> Vec<Vec3> { v.iter().map(|&p| fit.frame.to_canonical(Vec3::from(p))).collect() };
         let rig = ExpressionRig::new(topology, &canon(&fit.landmarks.vtx2xyz))?;
-        let (take_off, reading) = match net {
+        let take_off = match net {
             Some(net) if fit.landmarks.irises.len() == NUM_IRIS_POINTS => {
-                let m0 = neutral_face(&rig, &canon(&fit.landmarks.irises), &fit.frame, net)?;
-                (m0.weights, Some((m0.photo, m0.neutral)))
+                neutral_face(&rig, &canon(&fit.landmarks.irises), &fit.frame, net)?.weights
             }
-            _ => (Vec::new(), None),
+            _ => Vec::new(),
         };
         Ok(Self {
             rig,
             frame: fit.frame,
             take_off,
-            reading,
         })
     }
 
     /// The weights of M⁰ (each ≤ 0).
     pub fn take_off(&self) -> &[(RigShape, f32)] {
         &self.take_off
-    }
-
-    /// The model's reading of the photo's face and of M⁰, if it was read.
-    pub fn reading(&self) -> Option<&(Blendshapes, Blendshapes)> {
-        self.reading.as_ref()
-    }
-
-    /// The rig weights that give the face about `scores` (the blendshape
-    /// model's reading wanted, per shape, from 0): M⁰'s weight plus the
-    /// score — the rig is sized so that a shape at `w` on a neutral face
-    /// reads about `w`. Shapes not named keep the photo's.
-    pub fn weights_for(&self, scores: &[(RigShape, f32)]) -> RigWeights {
-        let mut out: RigWeights = Vec::new();
-        for &(shape, score) in scores {
-            let base = weight(&self.take_off, shape);
-            set(&mut out, shape, (base + score).clamp(-MAX_TAKE_OFF, 1.0));
-        }
-        out
     }
 
     /// `#V×3` photo px: the skirted mesh's move from M at rig `weights`
@@ -228,6 +207,53 @@ impl FaceExpression {
         w.retain(|&(s, v)| v != 0.0 || weight(start, s) != 0.0);
         w
     }
+}
+
+impl FaceExpression {
+    /// The [`EXPRESSION_CURVES`] of `mesh: #V×3` moved by the rig at
+    /// `weights`, as drawn points: what a sketch of that expression draws
+    /// (to measure the read on the rig's own poses).
+    pub fn posed_points(
+        &self,
+        topology: &FaceTopology,
+        mesh: &[[f64; 3]],
+        weights: &[(RigShape, f32)],
+    ) -> Vec<DrawnPoint> {
+        let d = self.displacement(topology, weights);
+        let mut out = Vec::new();
+        for (key, c) in view_curves(&topology.refined, View::Front) {
+            if !EXPRESSION_CURVES.contains(&key) {
+                continue;
+            }
+            let pts: Vec<[f32; 2]> = c
+                .vertices
+                .iter()
+                .map(|&v| [(mesh[v][0] + d[v][0]) as f32, (mesh[v][1] + d[v][1]) as f32])
+                .collect();
+            out.extend((0..pts.len()).map(|i| DrawnPoint {
+                vtx: c.vertices[i],
+                target: pts[i].map(f64::from),
+                normal: curve_normal(&pts, c.closed, i),
+            }));
+        }
+        out
+    }
+}
+
+/// The unit normal of the polyline `points` at point `i` (across the chord
+/// of its neighbours); zero where they coincide.
+pub fn curve_normal(points: &[[f32; 2]], closed: bool, i: usize) -> [f64; 2] {
+    let n = points.len();
+    let (a, b) = match closed {
+        true => ((i + n - 1) % n, (i + 1) % n),
+        false => (i.saturating_sub(1), (i + 1).min(n - 1)),
+    };
+    let t = [
+        f64::from(points[b][0] - points[a][0]),
+        f64::from(points[b][1] - points[a][1]),
+    ];
+    let len = t[0].hypot(t[1]);
+    if len > 0.0 { [-t[1] / len, t[0] / len] } else { [0.0; 2] }
 }
 
 /// The weight of `shape` in `w` (0 if absent).
