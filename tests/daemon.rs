@@ -11,7 +11,7 @@ use caric_testkit::client::{
     Draw, curve, max_distance, nose_strokes, offline_session, opened, photo_bytes, refused, start, updated,
 };
 use caric_wire::v1::client_event::Event;
-use caric_wire::v1::{Auto, MouthTemplate, PreviewKind, RefusalCode, SynthesizeRequest, Undo};
+use caric_wire::v1::{Auto, MouthTemplate, PreviewKind, RefusalCode, SetExpression, SynthesizeRequest, Undo};
 use tonic::transport::Channel;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -100,6 +100,58 @@ async fn an_auto_is_answered_with_the_offline_session_s_curves_and_undone_in_one
     assert!(
         max_distance(curve(&back.front, "silhouette"), &opened_silhouette) < 1.0,
         "one undo takes it back"
+    );
+    draw.end().await;
+}
+
+/// An expression edit through the daemon: unknown shapes and scores out of
+/// range refused; jawOpen 0.6 answered with the offline session's curves
+/// (the lips parted), one Undo takes it back.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_expression_edit_is_answered_with_the_offline_session_s_curves() {
+    use caric_stages::expression::RigShape;
+    let (_, mut client) = start().await;
+    let mut draw = Draw::new(&mut client).await;
+    let o = opened(draw.open(photo_bytes()).await);
+    let set = |pairs: &[(&str, f64)]| {
+        Event::SetExpression(SetExpression {
+            scores: pairs.iter().map(|&(k, v)| (k.to_string(), v)).collect(),
+        })
+    };
+    for (bad, why) in [
+        (("tongueOut", 0.5), "no shape \"tongueOut\""),
+        (("jawOpen", 2.0), "jawOpen 2"),
+    ] {
+        draw.send(set(&[bad])).await;
+        let r = refused(draw.answer().await);
+        assert_eq!(r.code(), RefusalCode::BadEvent);
+        assert!(r.message.contains(why), "{}", r.message);
+    }
+    draw.send(set(&[("jawOpen", 0.6)])).await;
+    let u = updated(draw.answer().await);
+    let mut offline = offline_session(&photo_bytes());
+    offline
+        .apply(&SessionEvent::Expression {
+            scores: vec![(RigShape::JawOpen, 0.6)],
+        })
+        .unwrap();
+    let want = offline.curves(View::Front);
+    let lips = curve(&u.front, "lips_inner");
+    assert!(max_distance(lips, &want.get("lips_inner").unwrap().points) < 1e-3);
+    let pairs = |flat: &[f32]| flat.chunks(2).map(|p| [p[0], p[1]]).collect::<Vec<_>>();
+    assert!(
+        max_distance(lips, &pairs(curve(&o.front, "lips_inner"))) > 5.0,
+        "the lips parted"
+    );
+    draw.send(Event::Undo(Undo {})).await;
+    let back = updated(draw.answer().await);
+    offline.apply(&SessionEvent::Undo).unwrap();
+    let undone = offline.curves(View::Front);
+    assert!(
+        max_distance(
+            curve(&back.front, "lips_inner"),
+            &undone.get("lips_inner").unwrap().points
+        ) < 1e-3
     );
     draw.end().await;
 }

@@ -357,3 +357,61 @@ fn the_rig_s_own_poses_are_read_back_from_their_curves() {
         }
     }
 }
+
+/// An explicit expression edit (the session event scripts and sliders
+/// send): biden.jpg's closed mouth set to jawOpen 0.6 reads 0.6 ± 0.15 and
+/// drops the chin, one undo gives the photo's face back, redo the edit, no
+/// scores the photo's expression again, and a score out of range is refused
+/// and changes nothing. obama.jpg's smile set to 0 reads as gone.
+#[test]
+fn an_expression_edit_sets_what_the_model_reads_and_undoes_in_one_step() {
+    let (mut s, net) = open_with("biden.jpg", false);
+    let fit = s.fit().clone();
+    let m = fit.mesh.vtx2xyz.clone();
+    let open_jaw = SessionEvent::Expression {
+        scores: vec![(RigShape::JawOpen, 0.6)],
+    };
+    s.apply(&open_jaw).unwrap();
+    let opened = s.mesh().to_vec();
+    let jaw = score(&read(&net, &fit, &opened), "jawOpen");
+    let chin = down_mm(&fit, &opened, CHIN) - down_mm(&fit, &m, CHIN);
+    println!("biden jawOpen set to 0.6: read {jaw:.2}, chin {chin:.1} mm lower");
+    assert!((jaw - 0.6).abs() <= 0.15, "{jaw}");
+    assert!(chin > 10.0, "chin {chin} mm");
+    // Refused: out of range; nothing changes.
+    let bad = SessionEvent::Expression {
+        scores: vec![(RigShape::MouthSmileLeft, 1.5)],
+    };
+    assert!(s.apply(&bad).is_err());
+    assert_eq!(s.mesh(), &opened[..]);
+    s.apply(&SessionEvent::Undo).unwrap();
+    let gap = |a: &[[f32; 3]], b: &[[f32; 3]]| {
+        a.iter()
+            .zip(b)
+            .map(|(p, q)| Vec3::from(*p).distance(Vec3::from(*q)))
+            .fold(0.0, f32::max)
+    };
+    assert!(gap(s.mesh(), &m) < 5e-3, "undone: {} px", gap(s.mesh(), &m));
+    s.apply(&SessionEvent::Redo).unwrap();
+    assert!(gap(s.mesh(), &opened) < 5e-3);
+    s.apply(&SessionEvent::Expression { scores: vec![] }).unwrap();
+    assert!(gap(s.mesh(), &m) < 5e-3, "reset: {} px", gap(s.mesh(), &m));
+
+    let (mut s, net) = open_with("obama.jpg", false);
+    let fit = s.fit().clone();
+    let smiles = ["mouthSmileLeft", "mouthSmileRight"];
+    let before = read(&net, &fit, s.mesh());
+    s.apply(&SessionEvent::Expression {
+        scores: vec![(RigShape::MouthSmileLeft, 0.0), (RigShape::MouthSmileRight, 0.0)],
+    })
+    .unwrap();
+    let after = read(&net, &fit, s.mesh());
+    for name in smiles {
+        println!(
+            "obama {name} set to 0: {:.2} → {:.2}",
+            score(&before, name),
+            score(&after, name)
+        );
+        assert!(score(&after, name) <= 0.3, "{name}: {after:?}");
+    }
+}

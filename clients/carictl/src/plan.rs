@@ -20,6 +20,7 @@ pub enum Kind {
     Mouth,
     Ear,
     Auto,
+    Expression,
 }
 
 impl Kind {
@@ -36,6 +37,7 @@ impl Kind {
             Kind::Mouth => "mouth_template",
             Kind::Ear => "ear_edit",
             Kind::Auto => "auto",
+            Kind::Expression => "set_expression",
         }
     }
 
@@ -89,6 +91,13 @@ pub fn edit(event: &Recorded, batch_ms: f64) -> Option<Edit> {
         }
         Recorded::Ear { t, outlines } => single(*t, Kind::Ear, Event::EarEdit(wire_ear(outlines.as_ref()))),
         &Recorded::Auto { t, strength } => single(t, Kind::Auto, Event::Auto(wire::Auto { strength })),
+        Recorded::Expression { t, weights } => single(
+            *t,
+            Kind::Expression,
+            Event::SetExpression(wire::SetExpression {
+                scores: weights.iter().map(|(k, &v)| (k.clone(), v)).collect(),
+            }),
+        ),
         Recorded::Exaggerate { .. } => return None,
     })
 }

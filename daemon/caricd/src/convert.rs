@@ -1,7 +1,10 @@
 //! Between the wire's messages and the pipeline's types: client fields
 //! checked into domain values, results written as server events.
 
+use std::collections::{BTreeMap, HashMap};
+
 use caric_stages::FaceChoice;
+use caric_stages::expression::RigShape;
 use caric_stages::refinement::EarOutlines;
 use caric_stages::sketch::{FeatureCurves, PenSample, Tool, View};
 use caric_wire::v1 as wire;
@@ -86,6 +89,18 @@ pub fn auto_strength(strength: f64) -> Result<f64, Refusal> {
             caric_session::MAX_AUTO_STRENGTH
         )))
     }
+}
+
+/// A SetExpression's scores, checked as the session format checks them.
+pub fn expression_scores(scores: &HashMap<String, f64>) -> Result<Vec<(RigShape, f32)>, Refusal> {
+    let sorted: BTreeMap<String, f64> = scores.iter().map(|(k, &v)| (k.clone(), v)).collect();
+    if let Some(why) = caric_session::expression_weights_error(&sorted) {
+        return Err(Refusal::BadEvent(why));
+    }
+    Ok(sorted
+        .iter()
+        .filter_map(|(name, &w)| RigShape::from_name(name).map(|s| (s, w as f32)))
+        .collect())
 }
 
 pub fn tool(value: i32) -> Result<Tool, Refusal> {

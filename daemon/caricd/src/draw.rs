@@ -250,6 +250,10 @@ impl DrawStream {
                 .and_then(|()| convert::auto_strength(a.strength))
                 .map(|strength| SessionEvent::Auto { strength }),
             Event::Redo(_) => self.between_strokes().map(|()| SessionEvent::Redo),
+            Event::SetExpression(e) => self
+                .between_strokes()
+                .and_then(|()| convert::expression_scores(&e.scores))
+                .map(|scores| SessionEvent::Expression { scores }),
             Event::MouthTemplate(m) => {
                 return Ok(self.between_strokes().map(|()| Handled::Edit(DrawEdit::Mouth(m.id))));
             }

@@ -358,6 +358,10 @@ fn on_clock(event: &Event, now: f64, clock: f64) -> Vec<Record> {
             t: at,
             strength: *strength,
         },
+        Event::Expression { weights, .. } => Event::Expression {
+            t: at,
+            weights: weights.clone(),
+        },
         Event::Redo { .. } => Event::Redo { t: at },
         Event::Mouth { template, .. } => Event::Mouth {
             t: at,

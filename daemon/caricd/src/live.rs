@@ -150,6 +150,13 @@ fn recorded(edit: &DrawEdit) -> Event {
         DrawEdit::Sketch(SessionEvent::Undo) => Event::Undo { t },
         DrawEdit::Sketch(SessionEvent::Redo) => Event::Redo { t },
         DrawEdit::Sketch(SessionEvent::Auto { strength }) => Event::Auto { t, strength: *strength },
+        DrawEdit::Sketch(SessionEvent::Expression { scores }) => Event::Expression {
+            t,
+            weights: scores
+                .iter()
+                .map(|&(s, w)| (s.name().to_string(), f64::from(w)))
+                .collect(),
+        },
     }
 }
 

@@ -18,6 +18,8 @@
 //! * [`Sequence`] holds the order rules, shared by the reader and the writer
 //!   so that what one writes the other reads.
 
+use std::collections::BTreeMap;
+
 mod error;
 mod json;
 mod pen;
@@ -49,6 +51,37 @@ pub const MAX_AUTO_STRENGTH: f64 = 2.0;
 /// Whether `strength` is an auto's: finite, from 0 to [`MAX_AUTO_STRENGTH`].
 pub fn is_auto_strength(strength: f64) -> bool {
     strength.is_finite() && (0.0..=MAX_AUTO_STRENGTH).contains(&strength)
+}
+
+/// The expression shapes an `expression` edit may set, by MediaPipe's
+/// blendshape names: the expression rig's shapes.
+pub const EXPRESSION_SHAPES: [&str; 9] = [
+    "jawOpen",
+    "mouthSmileLeft",
+    "mouthSmileRight",
+    "eyeBlinkLeft",
+    "eyeBlinkRight",
+    "browInnerUp",
+    "mouthPucker",
+    "eyeWideLeft",
+    "eyeWideRight",
+];
+
+/// Why an `expression` edit's weights are not one: a name not in
+/// [`EXPRESSION_SHAPES`], or a score not finite in [0, 1].
+pub fn expression_weights_error(weights: &BTreeMap<String, f64>) -> Option<String> {
+    weights.iter().find_map(|(name, &w)| {
+        if !EXPRESSION_SHAPES.contains(&name.as_str()) {
+            Some(format!(
+                "expression: no shape {name:?} (the shapes: {})",
+                EXPRESSION_SHAPES.join(", ")
+            ))
+        } else if !(w.is_finite() && (0.0..=1.0).contains(&w)) {
+            Some(format!("expression: {name} {w} must be from 0 to 1"))
+        } else {
+            None
+        }
+    })
 }
 
 /// The header line of a script of the current version.

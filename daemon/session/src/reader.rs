@@ -217,6 +217,13 @@ pub fn parse(text: &str, base_dir: &Path) -> Result<SessionScript, ScriptError> 
                 });
                 event_lines.push(line);
             }
+            Record::Expression { weights, t } => {
+                events.push(Event::Expression {
+                    t: t.unwrap_or(clock),
+                    weights,
+                });
+                event_lines.push(line);
+            }
         }
         clock = reader.sequence().clock();
     }

@@ -1,6 +1,6 @@
 //! Records: one line of a script each, parsed, checked and written.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::io::{self, Write};
 
 use serde::de::{self, Deserializer};
@@ -9,11 +9,13 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
 use crate::json::{json_type, some_f64, strict_json, typed};
-use crate::{EarOutlines, MAX_AUTO_STRENGTH, PenSample, ScriptError, Tool, VERSION, View, is_auto_strength};
+use crate::{
+    EarOutlines, MAX_AUTO_STRENGTH, PenSample, ScriptError, Tool, VERSION, View, expression_weights_error,
+    is_auto_strength,
+};
 
 /// The record types of the current version, by their JSON key.
-const RECORD_KEYS: &str =
-    "photo, face, face_box, stroke_begin, sample, stroke_end, stroke, view, undo, redo, mouth, ear, exaggerate, auto";
+const RECORD_KEYS: &str = "photo, face, face_box, stroke_begin, sample, stroke_end, stroke, view, undo, redo, mouth, ear, exaggerate, auto, expression";
 
 /// One point of a compact stroke: `[x, y]` (pressure `None`, meaning 1) or
 /// `[x, y, p]`.
@@ -74,6 +76,14 @@ pub enum Record {
     /// `{"auto":{"strength":S,"t"?:..}}` (version 2): the caricature the
     /// face's difference from the average face suggests, drawn as one edit.
     Auto { strength: f64, t: Option<f64> },
+    /// `{"expression":{"weights":{NAME:W,..},"t"?:..}}` (version 2): the
+    /// face's expression set, shape by shape (the blendshape model's score
+    /// wanted, 0 to 1; shapes not named keep theirs; `{}` gives the photo's
+    /// back), as one edit.
+    Expression {
+        weights: BTreeMap<String, f64>,
+        t: Option<f64>,
+    },
 }
 
 impl Record {
@@ -95,6 +105,7 @@ impl Record {
             Record::Ear { .. } => "ear",
             Record::Exaggerate { .. } => "exaggerate",
             Record::Auto { .. } => "auto",
+            Record::Expression { .. } => "expression",
         }
     }
 
@@ -105,7 +116,8 @@ impl Record {
             | Record::Mouth { .. }
             | Record::Ear { .. }
             | Record::Exaggerate { .. }
-            | Record::Auto { .. } => 2,
+            | Record::Auto { .. }
+            | Record::Expression { .. } => 2,
             _ => 1,
         }
     }
@@ -174,6 +186,10 @@ impl Record {
                     ));
                 }
                 Ok(())
+            }
+            Record::Expression { weights, t } => {
+                check_optional_time("expression", *t)?;
+                expression_weights_error(weights).map_or(Ok(()), Err)
             }
             Record::Ear { outlines, t } => {
                 check_optional_time("ear", *t)?;
@@ -345,6 +361,13 @@ fn from_object(mut object: Map<String, Value>) -> Result<Record, String> {
                 t: b.t,
             }
         }
+        "expression" => {
+            let b: ExpressionBody = typed("expression", body)?;
+            Record::Expression {
+                weights: b.weights,
+                t: b.t,
+            }
+        }
         "t" => return Err("a `t` alone is not a record".into()),
         other => {
             return Err(format!(
@@ -409,6 +432,13 @@ impl Serialize for Record {
                 "auto",
                 &AutoBody {
                     strength: *strength,
+                    t: *t,
+                },
+            )?,
+            Record::Expression { weights, t } => m.serialize_entry(
+                "expression",
+                &ExpressionBody {
+                    weights: weights.clone(),
                     t: *t,
                 },
             )?,
@@ -496,6 +526,14 @@ struct MouthBody {
 #[serde(deny_unknown_fields)]
 struct AutoBody {
     strength: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none", deserialize_with = "some_f64")]
+    t: Option<f64>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ExpressionBody {
+    weights: BTreeMap<String, f64>,
     #[serde(default, skip_serializing_if = "Option::is_none", deserialize_with = "some_f64")]
     t: Option<f64>,
 }

@@ -1,5 +1,6 @@
 //! A whole script, every time resolved, and the photo it names.
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use sha2::{Digest, Sha256};
@@ -93,6 +94,11 @@ pub enum Event {
         t: f64,
         strength: f64,
     },
+    /// The face's expression set, shape by shape (see [`Record::Expression`]).
+    Expression {
+        t: f64,
+        weights: BTreeMap<String, f64>,
+    },
 }
 
 impl Event {
@@ -106,7 +112,8 @@ impl Event {
             | Event::Mouth { t, .. }
             | Event::Ear { t, .. }
             | Event::Exaggerate { t }
-            | Event::Auto { t, .. } => *t,
+            | Event::Auto { t, .. }
+            | Event::Expression { t, .. } => *t,
         }
     }
 
@@ -140,6 +147,10 @@ impl Event {
                 strength: *strength,
                 t: Some(*t),
             }],
+            Event::Expression { t, weights } => vec![Record::Expression {
+                weights: weights.clone(),
+                t: Some(*t),
+            }],
         }
     }
 
@@ -148,7 +159,12 @@ impl Event {
     pub fn is_sketch_edit(&self) -> bool {
         matches!(
             self,
-            Event::Stroke(_) | Event::View { .. } | Event::Undo { .. } | Event::Redo { .. } | Event::Auto { .. }
+            Event::Stroke(_)
+                | Event::View { .. }
+                | Event::Undo { .. }
+                | Event::Redo { .. }
+                | Event::Auto { .. }
+                | Event::Expression { .. }
         )
     }
 }

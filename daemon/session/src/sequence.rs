@@ -221,7 +221,8 @@ impl Sequence {
             | Record::Mouth { t, .. }
             | Record::Ear { t, .. }
             | Record::Exaggerate { t }
-            | Record::Auto { t, .. } => {
+            | Record::Auto { t, .. }
+            | Record::Expression { t, .. } => {
                 if let Some(t) = t {
                     advance(&mut next, *t)?;
                 }

@@ -1102,3 +1102,51 @@ fn autos_are_read_written_sketch_edits_only_in_version_2_and_their_strength_is_c
         "unknown field `face`",
     );
 }
+
+#[test]
+fn expression_edits_are_read_written_sketch_edits_only_in_version_2_and_their_weights_are_checked() {
+    let text = script(
+        "{\"expression\":{\"weights\":{\"jawOpen\":0.5,\"mouthSmileLeft\":1},\"t\":4}}\n{\"expression\":{\"weights\":{}}}\n",
+    );
+    let s = parse_str(&text).unwrap();
+    let set: std::collections::BTreeMap<String, f64> =
+        [("jawOpen".to_string(), 0.5), ("mouthSmileLeft".to_string(), 1.0)].into();
+    assert_eq!(
+        s.events,
+        [
+            Event::Expression { t: 4.0, weights: set },
+            Event::Expression {
+                t: 4.0,
+                weights: Default::default()
+            }
+        ]
+    );
+    assert!(s.events.iter().all(Event::is_sketch_edit));
+    assert_eq!(parse_str(&s.to_jsonl()).unwrap().events, s.events);
+    let v1 = format!(
+        "{{\"caricshop\":\"session\",\"version\":1}}\n{{\"photo\":{{\"path\":\"p.jpg\",\"sha256\":\"{ZEROS}\"}}}}\n"
+    );
+    fails(
+        &format!("{v1}{{\"expression\":{{\"weights\":{{}}}}}}\n"),
+        3,
+        "expression is a version-2 record; this script's header says version 1",
+    );
+    fails(
+        &script("{\"expression\":{\"weights\":{\"tongueOut\":1}}}\n"),
+        3,
+        "no shape \"tongueOut\"",
+    );
+    for bad in ["-0.1", "1.5", "1e400"] {
+        let e = parse_str(&script(&format!(
+            "{{\"expression\":{{\"weights\":{{\"jawOpen\":{bad}}}}}}}\n"
+        )))
+        .expect_err(bad);
+        assert_eq!(e.line(), Some(3), "{e}");
+    }
+    fails(&script("{\"expression\":{}}\n"), 3, "missing field `weights`");
+    fails(
+        &script("{\"expression\":{\"weights\":{\"jawOpen\":\"a\"}}}\n"),
+        3,
+        "invalid type",
+    );
+}

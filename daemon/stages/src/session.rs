@@ -67,6 +67,8 @@ pub enum SessionError {
     AverageFace(String),
     #[error("the photo's expression: {0}")]
     Expression(#[from] NeutralError),
+    #[error("expression: {shape} {score} must be from 0 to 1")]
+    ExpressionScore { shape: &'static str, score: f32 },
 }
 
 /// Where a session's λ will come from, before its face is chosen.
@@ -107,6 +109,13 @@ pub enum SessionEvent {
     Auto {
         strength: f64,
     },
+    /// The expression set shape by shape, each the blendshape model's score
+    /// wanted (0 to 1; shapes not named keep what earlier ones set; none:
+    /// the photo's expression back); one undo step. The sketch's drawn lips
+    /// and eyes change it further.
+    Expression {
+        scores: Vec<(RigShape, f32)>,
+    },
 }
 
 impl SessionEvent {
@@ -125,6 +134,13 @@ impl SessionEvent {
             Event::Undo { .. } => SessionEvent::Undo,
             Event::Redo { .. } => SessionEvent::Redo,
             Event::Auto { strength, .. } => SessionEvent::Auto { strength: *strength },
+            // The names were checked as the script was read.
+            Event::Expression { weights, .. } => SessionEvent::Expression {
+                scores: weights
+                    .iter()
+                    .filter_map(|(name, &w)| RigShape::from_name(name).map(|s| (s, w as f32)))
+                    .collect(),
+            },
             Event::Mouth { .. } | Event::Ear { .. } | Event::Exaggerate { .. } => return None,
         })
     }
@@ -148,6 +164,7 @@ pub struct EditMark {
     view: View,
     done: Vec<Touched>,
     undone: Vec<Touched>,
+    expression_scores: RigWeights,
     pending_sketch_ms: f64,
     exaggerations: u64,
 }
@@ -178,6 +195,8 @@ pub struct Session {
     /// caricInfer's last result, `#V`.
     lambda: Vec<f64>,
     expression: FaceExpression,
+    /// The scores expression edits set (shape, score), none: the photo's.
+    expression_scores: RigWeights,
     /// `#V×3` photo px: M, and the rig's move from M to M⁰.
     photo_mesh: Vec<[f64; 3]>,
     take_off: Vec<[f64; 3]>,
@@ -214,19 +233,22 @@ pub struct Session {
 /// The front curves the side view's profile runs through.
 const PROFILE_CROSSES: [&str; 4] = ["silhouette", "nose", "lips_outer", "lips_inner"];
 
-/// The views one undoable edit changed: a stroke's, or both (an auto).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// What one undoable edit changed: a view (a stroke), both (an auto), or
+/// the expression's scores (holding the other scores, to swap back).
+#[derive(Debug, Clone, PartialEq)]
 enum Touched {
     One(View),
     Both,
+    Expression(RigWeights),
 }
 
 impl Touched {
-    fn views(self) -> &'static [View] {
+    fn views(&self) -> &'static [View] {
         match self {
             Touched::One(View::Front) => &[View::Front],
             Touched::One(View::Side) => &[View::Side],
             Touched::Both => &[View::Front, View::Side],
+            Touched::Expression(_) => &[],
         }
     }
 }
@@ -277,6 +299,7 @@ impl Session {
             exaggerated_from: lambda.clone(),
             lambda,
             expression,
+            expression_scores: Vec::new(),
             photo_mesh,
             take_off,
             exaggerated: neutral,
@@ -493,26 +516,57 @@ impl Session {
                 self.done.push(Touched::Both);
                 self.undone.clear();
             }
+            SessionEvent::Expression { scores } => {
+                if let Some(&(shape, score)) = scores.iter().find(|(_, w)| !(0.0..=1.0).contains(w)) {
+                    return Err(SessionError::ExpressionScore {
+                        shape: shape.name(),
+                        score,
+                    });
+                }
+                let mut now = self.expression_scores.clone();
+                if scores.is_empty() {
+                    now.clear();
+                }
+                for &(shape, score) in scores {
+                    now.retain(|(s, _)| *s != shape);
+                    now.push((shape, score));
+                }
+                let before = std::mem::replace(&mut self.expression_scores, now);
+                self.done.push(Touched::Expression(before));
+                self.undone.clear();
+            }
             SessionEvent::SwitchView(view) => self.view = *view,
             SessionEvent::Undo => {
-                let touched = *self.done.last().ok_or(EditError::NothingToUndo)?;
-                for &view in touched.views() {
-                    self.sketch_mut(view).undo()?;
-                }
+                let touched = self.done.last().ok_or(EditError::NothingToUndo)?.clone();
+                let back = self.take_back(touched, |s| s.undo().map(drop))?;
                 self.done.pop();
-                self.undone.push(touched);
+                self.undone.push(back);
             }
             SessionEvent::Redo => {
-                let touched = *self.undone.last().ok_or(EditError::NothingToRedo)?;
-                for &view in touched.views() {
-                    self.sketch_mut(view).redo()?;
-                }
+                let touched = self.undone.last().ok_or(EditError::NothingToRedo)?.clone();
+                let back = self.take_back(touched, |s| s.redo().map(drop))?;
                 self.undone.pop();
-                self.done.push(touched);
+                self.done.push(back);
             }
         }
         self.pending_sketch_ms += ms(t);
         Ok(())
+    }
+
+    /// Undoes (or redoes: `step`) what `touched` changed; what then takes
+    /// it back the other way.
+    fn take_back(
+        &mut self,
+        touched: Touched,
+        step: impl Fn(&mut Sketch) -> Result<(), EditError>,
+    ) -> Result<Touched, SessionError> {
+        for &view in touched.views() {
+            step(self.sketch_mut(view))?;
+        }
+        Ok(match touched {
+            Touched::Expression(scores) => Touched::Expression(std::mem::replace(&mut self.expression_scores, scores)),
+            other => other,
+        })
     }
 
     /// What "auto" draws (Brennan's caricature generator, 1985): the fitted
@@ -555,6 +609,7 @@ impl Session {
             view: self.view,
             done: self.done.clone(),
             undone: self.undone.clone(),
+            expression_scores: self.expression_scores.clone(),
             pending_sketch_ms: self.pending_sketch_ms,
             exaggerations: self.exaggerations,
         }
@@ -572,6 +627,7 @@ impl Session {
         self.view = mark.view;
         self.done = mark.done;
         self.undone = mark.undone;
+        self.expression_scores = mark.expression_scores;
         self.pending_sketch_ms = mark.pending_sketch_ms;
         Ok(())
     }
@@ -651,23 +707,27 @@ impl Session {
         Ok(())
     }
 
-    /// The expression's weights for the sketch as it is: the photo's,
-    /// changed as the front view's drawn mouth, eyes and brows ask, from
-    /// where M⁰_c with the photo's expression has them.
+    /// The expression's weights for the sketch as it is: the photo's, or
+    /// what expression edits set, changed as the front view's drawn mouth
+    /// and eyes ask, from where M⁰_c with that expression has them.
     fn sketched_expression(&self) -> RigWeights {
-        let start: RigWeights = Vec::new();
+        let start = self.expression.weights_for(&self.expression_scores);
         let drawn = self.drawn_points(View::Front, &EXPRESSION_CURVES);
         if drawn.is_empty() {
             return start;
         }
         // M^e_c at `start`, as the rig moves it (no transfer): M⁰_c moved by
-        // the rig from M⁰ to M.
-        let now: Vec<[f64; 3]> = self
+        // the rig from M⁰ to M, and on to `start`.
+        let mut now: Vec<[f64; 3]> = self
             .exaggerated
             .iter()
             .zip(&self.take_off)
             .map(|(p, d)| sub(*p, *d))
             .collect();
+        if !start.is_empty() {
+            let moved = self.expression.displacement(&self.topology, &start);
+            now.iter_mut().zip(&moved).for_each(|(p, d)| *p = add(*p, *d));
+        }
         self.expression.fit_drawn(&self.topology, &start, &drawn, &now)
     }
 

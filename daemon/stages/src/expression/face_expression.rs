@@ -88,6 +88,19 @@ impl FaceExpression {
         &self.take_off
     }
 
+    /// The rig weights that give the face about `scores` (the blendshape
+    /// model's reading wanted, per shape, from 0): M⁰'s weight plus the
+    /// score — the rig is sized so that a shape at `w` on a neutral face
+    /// reads about `w`. Shapes not named keep the photo's.
+    pub fn weights_for(&self, scores: &[(RigShape, f32)]) -> RigWeights {
+        let mut out: RigWeights = Vec::new();
+        for &(shape, score) in scores {
+            let base = weight(&self.take_off, shape);
+            set(&mut out, shape, (base + score).clamp(-MAX_TAKE_OFF, 1.0));
+        }
+        out
+    }
+
     /// `#V×3` photo px: the skirted mesh's move from M at rig `weights`
     /// (the refined vertices by the subdivision's rows, each ring vertex as
     /// the silhouette vertex it extends).

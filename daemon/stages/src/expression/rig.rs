@@ -69,7 +69,13 @@ impl RigShape {
         gain * w.signum() * w.abs().powf(power)
     }
 
-    /// MediaPipe's name of the blendshape.
+    /// The shape MediaPipe's blendshape `name` is, if the rig has it.
+    pub fn from_name(name: &str) -> Option<RigShape> {
+        RigShape::ALL.into_iter().find(|s| s.name() == name)
+    }
+
+    /// MediaPipe's name of the blendshape (one of the session format's
+    /// [`caric_session::EXPRESSION_SHAPES`]).
     pub fn name(self) -> &'static str {
         match self {
             RigShape::JawOpen => "jawOpen",
@@ -313,5 +319,20 @@ impl ExpressionRig {
             .zip(&self.rest)
             .map(|(p, r)| *p - *r)
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_rig_s_shapes_are_the_session_format_s_expression_shapes() {
+        let names: Vec<&str> = RigShape::ALL.iter().map(|s| s.name()).collect();
+        assert_eq!(names, caric_session::EXPRESSION_SHAPES);
+        for name in caric_session::EXPRESSION_SHAPES {
+            assert_eq!(RigShape::from_name(name).map(RigShape::name), Some(name));
+        }
+        assert_eq!(RigShape::from_name("tongueOut"), None);
     }
 }

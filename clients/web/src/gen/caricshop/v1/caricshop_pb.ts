@@ -33,7 +33,7 @@ import type { Message } from "@bufbuild/protobuf";
  * Describes the file caricshop/v1/caricshop.proto.
  */
 export const file_caricshop_v1_caricshop: GenFile = /*@__PURE__*/
-  fileDesc("ChxjYXJpY3Nob3AvdjEvY2FyaWNzaG9wLnByb3RvEgxjYXJpY3Nob3AudjEikAQKC0NsaWVudEV2ZW50EiIKBG9wZW4YASABKAsyEi5jYXJpY3Nob3AudjEuT3BlbkgAEjEKDHN0cm9rZV9iZWdpbhgCIAEoCzIZLmNhcmljc2hvcC52MS5TdHJva2VCZWdpbkgAEi8KC3N0cm9rZV9tb3ZlGAMgASgLMhguY2FyaWNzaG9wLnYxLlN0cm9rZU1vdmVIABItCgpzdHJva2VfZW5kGAQgASgLMhcuY2FyaWNzaG9wLnYxLlN0cm9rZUVuZEgAEikKCHNldF92aWV3GAUgASgLMhUuY2FyaWNzaG9wLnYxLlNldFZpZXdIABIiCgR1bmRvGAYgASgLMhIuY2FyaWNzaG9wLnYxLlVuZG9IABIiCgRyZWRvGAcgASgLMhIuY2FyaWNzaG9wLnYxLlJlZG9IABI1Cg5tb3V0aF90ZW1wbGF0ZRgIIAEoCzIbLmNhcmljc2hvcC52MS5Nb3V0aFRlbXBsYXRlSAASKQoIZWFyX2VkaXQYCSABKAsyFS5jYXJpY3Nob3AudjEuRWFyRWRpdEgAEiYKBnJlc3VtZRgKIAEoCzIULmNhcmljc2hvcC52MS5SZXN1bWVIABIgCgNlbmQYCyABKAsyES5jYXJpY3Nob3AudjEuRW5kSAASIgoEYXV0bxgMIAEoCzISLmNhcmljc2hvcC52MS5BdXRvSABCBwoFZXZlbnQiGAoEQXV0bxIQCghzdHJlbmd0aBgBIAEoASIFCgNFbmQiwgEKBlJlc3VtZRISCgpzZXNzaW9uX2lkGAEgASgJEg0KBXRva2VuGAIgASgJEigKDHByZXZpZXdfc2l6ZRgDIAEoCzISLmNhcmljc2hvcC52MS5TaXplEi8KDHByZXZpZXdfa2luZBgEIAEoDjIZLmNhcmljc2hvcC52MS5QcmV2aWV3S2luZBIMCgRtZXNoGAUgASgIEiwKDnByZXZpZXdfcmVnaW9uGAYgASgLMhQuY2FyaWNzaG9wLnYxLlJlZ2lvbiI4CgZSZWdpb24SCgoCeDAYASABKAISCgoCeTAYAiABKAISCgoCeDEYAyABKAISCgoCeTEYBCABKAIiiwIKBE9wZW4SFQoLcGhvdG9fYnl0ZXMYASABKAxIABISCghwaG90b19pZBgCIAEoCUgAEhIKCmZhY2VfaW5kZXgYAyABKA0SKAoMcHJldmlld19zaXplGAQgASgLMhIuY2FyaWNzaG9wLnYxLlNpemUSJAoIZmFjZV9ib3gYBSABKAsyEi5jYXJpY3Nob3AudjEuRmFjZRIvCgxwcmV2aWV3X2tpbmQYBiABKA4yGS5jYXJpY3Nob3AudjEuUHJldmlld0tpbmQSDAoEbWVzaBgHIAEoCBIsCg5wcmV2aWV3X3JlZ2lvbhgIIAEoCzIULmNhcmljc2hvcC52MS5SZWdpb25CBwoFcGhvdG8iYQoIRmFjZU1lc2gSEQoJdHJpYW5nbGVzGAEgAygNEhEKCXBob3RvX3h5ehgCIAMoAhIMCgRheGVzGAMgAygCEg4KBmNlbnRyZRgEIAMoAhIRCglweF9wZXJfbW0YBSABKAIicAoJV2FycEZpZWxkEgoKAngwGAEgASgCEgoKAnkwGAIgASgCEgoKAngxGAMgASgCEgoKAnkxGAQgASgCEg8KB2NvbHVtbnMYBSABKA0SDAoEcm93cxgGIAEoDRIUCgxkaXNwbGFjZW1lbnQYByADKAIiJQoEU2l6ZRINCgV3aWR0aBgBIAEoDRIOCgZoZWlnaHQYAiABKA0iQQoJUGVuU2FtcGxlEgkKAXgYASABKAISCQoBeRgCIAEoAhIQCghwcmVzc3VyZRgDIAEoAhIMCgR0X21zGAQgASgBInoKC1N0cm9rZUJlZ2luEiAKBHRvb2wYASABKA4yEi5jYXJpY3Nob3AudjEuVG9vbBIgCgR2aWV3GAIgASgOMhIuY2FyaWNzaG9wLnYxLlZpZXcSJwoGc2FtcGxlGAMgASgLMhcuY2FyaWNzaG9wLnYxLlBlblNhbXBsZSI2CgpTdHJva2VNb3ZlEigKB3NhbXBsZXMYASADKAsyFy5jYXJpY3Nob3AudjEuUGVuU2FtcGxlIjUKCVN0cm9rZUVuZBIoCgdzYW1wbGVzGAEgAygLMhcuY2FyaWNzaG9wLnYxLlBlblNhbXBsZSIrCgdTZXRWaWV3EiAKBHZpZXcYASABKA4yEi5jYXJpY3Nob3AudjEuVmlldyIGCgRVbmRvIgYKBFJlZG8iGwoNTW91dGhUZW1wbGF0ZRIKCgJpZBgBIAEoCSJUCgdFYXJFZGl0EiMKBnRyYWNlZBgBIAMoCzITLmNhcmljc2hvcC52MS5Qb2ludBIkCgdyZWRyYXduGAIgAygLMhMuY2FyaWNzaG9wLnYxLlBvaW50Ih0KBVBvaW50EgkKAXgYASABKAISCQoBeRgCIAEoAiJ2CgtTZW5kUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJEg0KBXRva2VuGAIgASgJEhkKEWZpcnN0X2V2ZW50X2luZGV4GAMgASgEEikKBmV2ZW50cxgEIAMoCzIZLmNhcmljc2hvcC52MS5DbGllbnRFdmVudCILCglTZW5kUmVwbHkikgEKC1NlcnZlckV2ZW50EiYKBm9wZW5lZBgBIAEoCzIULmNhcmljc2hvcC52MS5PcGVuZWRIABIoCgd1cGRhdGVkGAIgASgLMhUuY2FyaWNzaG9wLnYxLlVwZGF0ZWRIABIoCgdyZWZ1c2VkGAMgASgLMhUuY2FyaWNzaG9wLnYxLlJlZnVzZWRIAEIHCgVldmVudCK9AwoGT3BlbmVkEhIKCnNlc3Npb25faWQYASABKAkSJgoKcGhvdG9fc2l6ZRgCIAEoCzISLmNhcmljc2hvcC52MS5TaXplEiEKBWZhY2VzGAMgAygLMhIuY2FyaWNzaG9wLnYxLkZhY2USJwoFZnJvbnQYBCABKAsyGC5jYXJpY3Nob3AudjEuVmlld0N1cnZlcxImCgRzaWRlGAUgASgLMhguY2FyaWNzaG9wLnYxLlZpZXdDdXJ2ZXMSDQoFdG9rZW4YBiABKAkSDQoFZWRpdHMYByABKAQSEgoKZmFjZV9pbmRleBgIIAEoDRIUCgxwcmV2aWV3X2pwZWcYCSABKAwSIAoEdmlldxgKIAEoDjISLmNhcmljc2hvcC52MS5WaWV3EhYKDm1vdXRoX3RlbXBsYXRlGAsgASgJEiIKA2VhchgMIAEoCzIVLmNhcmljc2hvcC52MS5FYXJFZGl0EiUKBHdhcnAYDSABKAsyFy5jYXJpY3Nob3AudjEuV2FycEZpZWxkEiQKBG1lc2gYDiABKAsyFi5jYXJpY3Nob3AudjEuRmFjZU1lc2gSEAoIbWVzaF94eXoYDyADKAIiSgoERmFjZRIJCgF4GAEgASgCEgkKAXkYAiABKAISDQoFd2lkdGgYAyABKAISDgoGaGVpZ2h0GAQgASgCEg0KBXNjb3JlGAUgASgCIlMKClZpZXdDdXJ2ZXMSIAoEdmlldxgBIAEoDjISLmNhcmljc2hvcC52MS5WaWV3EiMKBmN1cnZlcxgCIAMoCzITLmNhcmljc2hvcC52MS5DdXJ2ZSIxCgVDdXJ2ZRIMCgRuYW1lGAEgASgJEg4KBmNsb3NlZBgCIAEoCBIKCgJ4eRgDIAMoAiKXAgoHVXBkYXRlZBITCgtldmVudF9pbmRleBgBIAEoBBInCgVmcm9udBgCIAEoCzIYLmNhcmljc2hvcC52MS5WaWV3Q3VydmVzEiYKBHNpZGUYAyABKAsyGC5jYXJpY3Nob3AudjEuVmlld0N1cnZlcxIUCgxwcmV2aWV3X2pwZWcYBCABKAwSKgoHdGltaW5ncxgFIAMoCzIZLmNhcmljc2hvcC52MS5TdGFnZVRpbWluZxISCgpzdXBlcnNlZGVkGAYgASgIEhcKD3ByZXZpZXdfZHJvcHBlZBgHIAEoCBIlCgR3YXJwGAggASgLMhcuY2FyaWNzaG9wLnYxLldhcnBGaWVsZBIQCghtZXNoX3h5ehgJIAMoAiIoCgtTdGFnZVRpbWluZxINCgVzdGFnZRgBIAEoCRIKCgJtcxgCIAEoASJYCgdSZWZ1c2VkEhMKC2V2ZW50X2luZGV4GAEgASgEEicKBGNvZGUYAiABKA4yGS5jYXJpY3Nob3AudjEuUmVmdXNhbENvZGUSDwoHbWVzc2FnZRgDIAEoCSIvCgpQaG90b0NodW5rEhMKC3RvdGFsX2J5dGVzGAEgASgEEgwKBGRhdGEYAiABKAwiVAoIVXBsb2FkZWQSEAoIcGhvdG9faWQYASABKAkSDgoGc2hhMjU2GAIgASgJEiYKCnBob3RvX3NpemUYAyABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZSJ3ChFTeW50aGVzaXplUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJEg0KBXRva2VuGAQgASgJEikKBmZvcm1hdBgCIAEoDjIZLmNhcmljc2hvcC52MS5JbWFnZUZvcm1hdBIUCgxpbmNsdWRlX21lc2gYAyABKAgiygEKEVN5bnRoZXNpc1Byb2dyZXNzEi8KCnN0YWdlX2RvbmUYASABKAsyGS5jYXJpY3Nob3AudjEuU3RhZ2VUaW1pbmdIABImCgdwaWN0dXJlGAIgASgLMhMuY2FyaWNzaG9wLnYxLkNodW5rSAASIwoEbWVzaBgDIAEoCzITLmNhcmljc2hvcC52MS5DaHVua0gAEisKBGRvbmUYBCABKAsyGy5jYXJpY3Nob3AudjEuU3ludGhlc2lzRG9uZUgAQgoKCHByb2dyZXNzIjoKBUNodW5rEg4KBm9mZnNldBgBIAEoBBITCgt0b3RhbF9ieXRlcxgCIAEoBBIMCgRkYXRhGAMgASgMInYKDVN5bnRoZXNpc0RvbmUSKAoMcGljdHVyZV9zaXplGAEgASgLMhIuY2FyaWNzaG9wLnYxLlNpemUSKQoGZm9ybWF0GAIgASgOMhkuY2FyaWNzaG9wLnYxLkltYWdlRm9ybWF0EhAKCHRvdGFsX21zGAMgASgBIiMKDFdhdGNoUmVxdWVzdBITCgtpbnRlcnZhbF9tcxgBIAEoDSKVAgoIU25hcHNob3QSDwoHdW5peF9tcxgBIAEoBBIrCghzZXNzaW9ucxgCIAMoCzIZLmNhcmljc2hvcC52MS5TZXNzaW9uSW5mbxIsCgZzdGFnZXMYAyADKAsyHC5jYXJpY3Nob3AudjEuU3RhZ2VIaXN0b2dyYW0SGQoRZXZlbnRzX3Blcl9zZWNvbmQYBCABKAESFQoNcHJldmlld19kcm9wcxgFIAEoBBIPCgdyZWZ1c2VkGAYgASgEEg4KBmVycm9ycxgHIAEoBBISCgpzdXBlcnNlZGVkGAggASgEEhAKCHVwdGltZV9zGAkgASgBEhEKCWNhbmNlbGxlZBgKIAEoBBIRCglzZXRfYXNpZGUYCyABKAQikAIKC1Nlc3Npb25JbmZvEhIKCnNlc3Npb25faWQYASABKAkSDAoEcGVlchgCIAEoCRImCgpwaG90b19zaXplGAMgASgLMhIuY2FyaWNzaG9wLnYxLlNpemUSDgoGZXZlbnRzGAQgASgEEg8KB3JlZnVzZWQYBSABKAQSLwoMbGFzdF90aW1pbmdzGAYgAygLMhkuY2FyaWNzaG9wLnYxLlN0YWdlVGltaW5nEikKBXN0YXRlGAcgASgOMhouY2FyaWNzaG9wLnYxLlNlc3Npb25TdGF0ZRIPCgdpZGxlX21zGAggASgBEhIKCnN1cGVyc2VkZWQYCSABKAQSFQoNcHJldmlld19kcm9wcxgKIAEoBCJUCg5TdGFnZUhpc3RvZ3JhbRINCgVzdGFnZRgBIAEoCRIQCgh1cHBlcl9tcxgCIAMoARIOCgZjb3VudHMYAyADKAQSEQoJYnVkZ2V0X21zGAQgASgBKl8KC1ByZXZpZXdLaW5kEhwKGFBSRVZJRVdfS0lORF9VTlNQRUNJRklFRBAAEhUKEVBSRVZJRVdfS0lORF9KUEVHEAESGwoXUFJFVklFV19LSU5EX1dBUlBfRklFTEQQAio7CgRWaWV3EhQKEFZJRVdfVU5TUEVDSUZJRUQQABIOCgpWSUVXX0ZST05UEAESDQoJVklFV19TSURFEAIqOwoEVG9vbBIUChBUT09MX1VOU1BFQ0lGSUVEEAASDgoKVE9PTF9FUkFTRRABEg0KCVRPT0xfRFJBVxACKskDCgtSZWZ1c2FsQ29kZRIcChhSRUZVU0FMX0NPREVfVU5TUEVDSUZJRUQQABIZChVSRUZVU0FMX0NPREVfTk9UX09QRU4QARIdChlSRUZVU0FMX0NPREVfQUxSRUFEWV9PUEVOEAISGgoWUkVGVVNBTF9DT0RFX0JBRF9QSE9UTxADEiAKHFJFRlVTQUxfQ09ERV9QSE9UT19UT09fTEFSR0UQBBIYChRSRUZVU0FMX0NPREVfTk9fRkFDRRAFEhoKFlJFRlVTQUxfQ09ERV9CQURfRVZFTlQQBhIdChlSRUZVU0FMX0NPREVfU1RST0tFX09SREVSEAcSGwoXUkVGVVNBTF9DT0RFX0JBRF9TVFJPS0UQCBIgChxSRUZVU0FMX0NPREVfTk9USElOR19UT19VTkRPEAkSIAocUkVGVVNBTF9DT0RFX05PVEhJTkdfVE9fUkVETxAKEhYKElJFRlVTQUxfQ09ERV9MSU1JVBALEh4KGlJFRlVTQUxfQ09ERV9VTklNUExFTUVOVEVEEAwSGQoVUkVGVVNBTF9DT0RFX0lOVEVSTkFMEA0SGwoXUkVGVVNBTF9DT0RFX05PX1NFU1NJT04QDipYCgtJbWFnZUZvcm1hdBIcChhJTUFHRV9GT1JNQVRfVU5TUEVDSUZJRUQQABIUChBJTUFHRV9GT1JNQVRfUE5HEAESFQoRSU1BR0VfRk9STUFUX0pQRUcQAirTAQoMU2Vzc2lvblN0YXRlEh0KGVNFU1NJT05fU1RBVEVfVU5TUEVDSUZJRUQQABIZChVTRVNTSU9OX1NUQVRFX09QRU5JTkcQARIWChJTRVNTSU9OX1NUQVRFX0lETEUQAhIZChVTRVNTSU9OX1NUQVRFX0RSQVdJTkcQAxIaChZTRVNTSU9OX1NUQVRFX1VQREFUSU5HEAQSHgoaU0VTU0lPTl9TVEFURV9TWU5USEVTSVpJTkcQBRIaChZTRVNTSU9OX1NUQVRFX0RFVEFDSEVEEAYy1wIKBUNhcmljEkAKBERyYXcSGS5jYXJpY3Nob3AudjEuQ2xpZW50RXZlbnQaGS5jYXJpY3Nob3AudjEuU2VydmVyRXZlbnQoATABEkAKBkF0dGFjaBIZLmNhcmljc2hvcC52MS5DbGllbnRFdmVudBoZLmNhcmljc2hvcC52MS5TZXJ2ZXJFdmVudDABEjoKBFNlbmQSGS5jYXJpY3Nob3AudjEuU2VuZFJlcXVlc3QaFy5jYXJpY3Nob3AudjEuU2VuZFJlcGx5EjwKBlVwbG9hZBIYLmNhcmljc2hvcC52MS5QaG90b0NodW5rGhYuY2FyaWNzaG9wLnYxLlVwbG9hZGVkKAESUAoKU3ludGhlc2l6ZRIfLmNhcmljc2hvcC52MS5TeW50aGVzaXplUmVxdWVzdBofLmNhcmljc2hvcC52MS5TeW50aGVzaXNQcm9ncmVzczABMkgKB01vbml0b3ISPQoFV2F0Y2gSGi5jYXJpY3Nob3AudjEuV2F0Y2hSZXF1ZXN0GhYuY2FyaWNzaG9wLnYxLlNuYXBzaG90MAFiBnByb3RvMw");
+  fileDesc("ChxjYXJpY3Nob3AvdjEvY2FyaWNzaG9wLnByb3RvEgxjYXJpY3Nob3AudjEixwQKC0NsaWVudEV2ZW50EiIKBG9wZW4YASABKAsyEi5jYXJpY3Nob3AudjEuT3BlbkgAEjEKDHN0cm9rZV9iZWdpbhgCIAEoCzIZLmNhcmljc2hvcC52MS5TdHJva2VCZWdpbkgAEi8KC3N0cm9rZV9tb3ZlGAMgASgLMhguY2FyaWNzaG9wLnYxLlN0cm9rZU1vdmVIABItCgpzdHJva2VfZW5kGAQgASgLMhcuY2FyaWNzaG9wLnYxLlN0cm9rZUVuZEgAEikKCHNldF92aWV3GAUgASgLMhUuY2FyaWNzaG9wLnYxLlNldFZpZXdIABIiCgR1bmRvGAYgASgLMhIuY2FyaWNzaG9wLnYxLlVuZG9IABIiCgRyZWRvGAcgASgLMhIuY2FyaWNzaG9wLnYxLlJlZG9IABI1Cg5tb3V0aF90ZW1wbGF0ZRgIIAEoCzIbLmNhcmljc2hvcC52MS5Nb3V0aFRlbXBsYXRlSAASKQoIZWFyX2VkaXQYCSABKAsyFS5jYXJpY3Nob3AudjEuRWFyRWRpdEgAEiYKBnJlc3VtZRgKIAEoCzIULmNhcmljc2hvcC52MS5SZXN1bWVIABIgCgNlbmQYCyABKAsyES5jYXJpY3Nob3AudjEuRW5kSAASIgoEYXV0bxgMIAEoCzISLmNhcmljc2hvcC52MS5BdXRvSAASNQoOc2V0X2V4cHJlc3Npb24YDSABKAsyGy5jYXJpY3Nob3AudjEuU2V0RXhwcmVzc2lvbkgAQgcKBWV2ZW50IncKDVNldEV4cHJlc3Npb24SNwoGc2NvcmVzGAEgAygLMicuY2FyaWNzaG9wLnYxLlNldEV4cHJlc3Npb24uU2NvcmVzRW50cnkaLQoLU2NvcmVzRW50cnkSCwoDa2V5GAEgASgJEg0KBXZhbHVlGAIgASgBOgI4ASIYCgRBdXRvEhAKCHN0cmVuZ3RoGAEgASgBIgUKA0VuZCLCAQoGUmVzdW1lEhIKCnNlc3Npb25faWQYASABKAkSDQoFdG9rZW4YAiABKAkSKAoMcHJldmlld19zaXplGAMgASgLMhIuY2FyaWNzaG9wLnYxLlNpemUSLwoMcHJldmlld19raW5kGAQgASgOMhkuY2FyaWNzaG9wLnYxLlByZXZpZXdLaW5kEgwKBG1lc2gYBSABKAgSLAoOcHJldmlld19yZWdpb24YBiABKAsyFC5jYXJpY3Nob3AudjEuUmVnaW9uIjgKBlJlZ2lvbhIKCgJ4MBgBIAEoAhIKCgJ5MBgCIAEoAhIKCgJ4MRgDIAEoAhIKCgJ5MRgEIAEoAiKLAgoET3BlbhIVCgtwaG90b19ieXRlcxgBIAEoDEgAEhIKCHBob3RvX2lkGAIgASgJSAASEgoKZmFjZV9pbmRleBgDIAEoDRIoCgxwcmV2aWV3X3NpemUYBCABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZRIkCghmYWNlX2JveBgFIAEoCzISLmNhcmljc2hvcC52MS5GYWNlEi8KDHByZXZpZXdfa2luZBgGIAEoDjIZLmNhcmljc2hvcC52MS5QcmV2aWV3S2luZBIMCgRtZXNoGAcgASgIEiwKDnByZXZpZXdfcmVnaW9uGAggASgLMhQuY2FyaWNzaG9wLnYxLlJlZ2lvbkIHCgVwaG90byJhCghGYWNlTWVzaBIRCgl0cmlhbmdsZXMYASADKA0SEQoJcGhvdG9feHl6GAIgAygCEgwKBGF4ZXMYAyADKAISDgoGY2VudHJlGAQgAygCEhEKCXB4X3Blcl9tbRgFIAEoAiJwCglXYXJwRmllbGQSCgoCeDAYASABKAISCgoCeTAYAiABKAISCgoCeDEYAyABKAISCgoCeTEYBCABKAISDwoHY29sdW1ucxgFIAEoDRIMCgRyb3dzGAYgASgNEhQKDGRpc3BsYWNlbWVudBgHIAMoAiIlCgRTaXplEg0KBXdpZHRoGAEgASgNEg4KBmhlaWdodBgCIAEoDSJBCglQZW5TYW1wbGUSCQoBeBgBIAEoAhIJCgF5GAIgASgCEhAKCHByZXNzdXJlGAMgASgCEgwKBHRfbXMYBCABKAEiegoLU3Ryb2tlQmVnaW4SIAoEdG9vbBgBIAEoDjISLmNhcmljc2hvcC52MS5Ub29sEiAKBHZpZXcYAiABKA4yEi5jYXJpY3Nob3AudjEuVmlldxInCgZzYW1wbGUYAyABKAsyFy5jYXJpY3Nob3AudjEuUGVuU2FtcGxlIjYKClN0cm9rZU1vdmUSKAoHc2FtcGxlcxgBIAMoCzIXLmNhcmljc2hvcC52MS5QZW5TYW1wbGUiNQoJU3Ryb2tlRW5kEigKB3NhbXBsZXMYASADKAsyFy5jYXJpY3Nob3AudjEuUGVuU2FtcGxlIisKB1NldFZpZXcSIAoEdmlldxgBIAEoDjISLmNhcmljc2hvcC52MS5WaWV3IgYKBFVuZG8iBgoEUmVkbyIbCg1Nb3V0aFRlbXBsYXRlEgoKAmlkGAEgASgJIlQKB0VhckVkaXQSIwoGdHJhY2VkGAEgAygLMhMuY2FyaWNzaG9wLnYxLlBvaW50EiQKB3JlZHJhd24YAiADKAsyEy5jYXJpY3Nob3AudjEuUG9pbnQiHQoFUG9pbnQSCQoBeBgBIAEoAhIJCgF5GAIgASgCInYKC1NlbmRSZXF1ZXN0EhIKCnNlc3Npb25faWQYASABKAkSDQoFdG9rZW4YAiABKAkSGQoRZmlyc3RfZXZlbnRfaW5kZXgYAyABKAQSKQoGZXZlbnRzGAQgAygLMhkuY2FyaWNzaG9wLnYxLkNsaWVudEV2ZW50IgsKCVNlbmRSZXBseSKSAQoLU2VydmVyRXZlbnQSJgoGb3BlbmVkGAEgASgLMhQuY2FyaWNzaG9wLnYxLk9wZW5lZEgAEigKB3VwZGF0ZWQYAiABKAsyFS5jYXJpY3Nob3AudjEuVXBkYXRlZEgAEigKB3JlZnVzZWQYAyABKAsyFS5jYXJpY3Nob3AudjEuUmVmdXNlZEgAQgcKBWV2ZW50Ir0DCgZPcGVuZWQSEgoKc2Vzc2lvbl9pZBgBIAEoCRImCgpwaG90b19zaXplGAIgASgLMhIuY2FyaWNzaG9wLnYxLlNpemUSIQoFZmFjZXMYAyADKAsyEi5jYXJpY3Nob3AudjEuRmFjZRInCgVmcm9udBgEIAEoCzIYLmNhcmljc2hvcC52MS5WaWV3Q3VydmVzEiYKBHNpZGUYBSABKAsyGC5jYXJpY3Nob3AudjEuVmlld0N1cnZlcxINCgV0b2tlbhgGIAEoCRINCgVlZGl0cxgHIAEoBBISCgpmYWNlX2luZGV4GAggASgNEhQKDHByZXZpZXdfanBlZxgJIAEoDBIgCgR2aWV3GAogASgOMhIuY2FyaWNzaG9wLnYxLlZpZXcSFgoObW91dGhfdGVtcGxhdGUYCyABKAkSIgoDZWFyGAwgASgLMhUuY2FyaWNzaG9wLnYxLkVhckVkaXQSJQoEd2FycBgNIAEoCzIXLmNhcmljc2hvcC52MS5XYXJwRmllbGQSJAoEbWVzaBgOIAEoCzIWLmNhcmljc2hvcC52MS5GYWNlTWVzaBIQCghtZXNoX3h5ehgPIAMoAiJKCgRGYWNlEgkKAXgYASABKAISCQoBeRgCIAEoAhINCgV3aWR0aBgDIAEoAhIOCgZoZWlnaHQYBCABKAISDQoFc2NvcmUYBSABKAIiUwoKVmlld0N1cnZlcxIgCgR2aWV3GAEgASgOMhIuY2FyaWNzaG9wLnYxLlZpZXcSIwoGY3VydmVzGAIgAygLMhMuY2FyaWNzaG9wLnYxLkN1cnZlIjEKBUN1cnZlEgwKBG5hbWUYASABKAkSDgoGY2xvc2VkGAIgASgIEgoKAnh5GAMgAygCIpcCCgdVcGRhdGVkEhMKC2V2ZW50X2luZGV4GAEgASgEEicKBWZyb250GAIgASgLMhguY2FyaWNzaG9wLnYxLlZpZXdDdXJ2ZXMSJgoEc2lkZRgDIAEoCzIYLmNhcmljc2hvcC52MS5WaWV3Q3VydmVzEhQKDHByZXZpZXdfanBlZxgEIAEoDBIqCgd0aW1pbmdzGAUgAygLMhkuY2FyaWNzaG9wLnYxLlN0YWdlVGltaW5nEhIKCnN1cGVyc2VkZWQYBiABKAgSFwoPcHJldmlld19kcm9wcGVkGAcgASgIEiUKBHdhcnAYCCABKAsyFy5jYXJpY3Nob3AudjEuV2FycEZpZWxkEhAKCG1lc2hfeHl6GAkgAygCIigKC1N0YWdlVGltaW5nEg0KBXN0YWdlGAEgASgJEgoKAm1zGAIgASgBIlgKB1JlZnVzZWQSEwoLZXZlbnRfaW5kZXgYASABKAQSJwoEY29kZRgCIAEoDjIZLmNhcmljc2hvcC52MS5SZWZ1c2FsQ29kZRIPCgdtZXNzYWdlGAMgASgJIi8KClBob3RvQ2h1bmsSEwoLdG90YWxfYnl0ZXMYASABKAQSDAoEZGF0YRgCIAEoDCJUCghVcGxvYWRlZBIQCghwaG90b19pZBgBIAEoCRIOCgZzaGEyNTYYAiABKAkSJgoKcGhvdG9fc2l6ZRgDIAEoCzISLmNhcmljc2hvcC52MS5TaXplIncKEVN5bnRoZXNpemVSZXF1ZXN0EhIKCnNlc3Npb25faWQYASABKAkSDQoFdG9rZW4YBCABKAkSKQoGZm9ybWF0GAIgASgOMhkuY2FyaWNzaG9wLnYxLkltYWdlRm9ybWF0EhQKDGluY2x1ZGVfbWVzaBgDIAEoCCLKAQoRU3ludGhlc2lzUHJvZ3Jlc3MSLwoKc3RhZ2VfZG9uZRgBIAEoCzIZLmNhcmljc2hvcC52MS5TdGFnZVRpbWluZ0gAEiYKB3BpY3R1cmUYAiABKAsyEy5jYXJpY3Nob3AudjEuQ2h1bmtIABIjCgRtZXNoGAMgASgLMhMuY2FyaWNzaG9wLnYxLkNodW5rSAASKwoEZG9uZRgEIAEoCzIbLmNhcmljc2hvcC52MS5TeW50aGVzaXNEb25lSABCCgoIcHJvZ3Jlc3MiOgoFQ2h1bmsSDgoGb2Zmc2V0GAEgASgEEhMKC3RvdGFsX2J5dGVzGAIgASgEEgwKBGRhdGEYAyABKAwidgoNU3ludGhlc2lzRG9uZRIoCgxwaWN0dXJlX3NpemUYASABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZRIpCgZmb3JtYXQYAiABKA4yGS5jYXJpY3Nob3AudjEuSW1hZ2VGb3JtYXQSEAoIdG90YWxfbXMYAyABKAEiIwoMV2F0Y2hSZXF1ZXN0EhMKC2ludGVydmFsX21zGAEgASgNIpUCCghTbmFwc2hvdBIPCgd1bml4X21zGAEgASgEEisKCHNlc3Npb25zGAIgAygLMhkuY2FyaWNzaG9wLnYxLlNlc3Npb25JbmZvEiwKBnN0YWdlcxgDIAMoCzIcLmNhcmljc2hvcC52MS5TdGFnZUhpc3RvZ3JhbRIZChFldmVudHNfcGVyX3NlY29uZBgEIAEoARIVCg1wcmV2aWV3X2Ryb3BzGAUgASgEEg8KB3JlZnVzZWQYBiABKAQSDgoGZXJyb3JzGAcgASgEEhIKCnN1cGVyc2VkZWQYCCABKAQSEAoIdXB0aW1lX3MYCSABKAESEQoJY2FuY2VsbGVkGAogASgEEhEKCXNldF9hc2lkZRgLIAEoBCKQAgoLU2Vzc2lvbkluZm8SEgoKc2Vzc2lvbl9pZBgBIAEoCRIMCgRwZWVyGAIgASgJEiYKCnBob3RvX3NpemUYAyABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZRIOCgZldmVudHMYBCABKAQSDwoHcmVmdXNlZBgFIAEoBBIvCgxsYXN0X3RpbWluZ3MYBiADKAsyGS5jYXJpY3Nob3AudjEuU3RhZ2VUaW1pbmcSKQoFc3RhdGUYByABKA4yGi5jYXJpY3Nob3AudjEuU2Vzc2lvblN0YXRlEg8KB2lkbGVfbXMYCCABKAESEgoKc3VwZXJzZWRlZBgJIAEoBBIVCg1wcmV2aWV3X2Ryb3BzGAogASgEIlQKDlN0YWdlSGlzdG9ncmFtEg0KBXN0YWdlGAEgASgJEhAKCHVwcGVyX21zGAIgAygBEg4KBmNvdW50cxgDIAMoBBIRCglidWRnZXRfbXMYBCABKAEqXwoLUHJldmlld0tpbmQSHAoYUFJFVklFV19LSU5EX1VOU1BFQ0lGSUVEEAASFQoRUFJFVklFV19LSU5EX0pQRUcQARIbChdQUkVWSUVXX0tJTkRfV0FSUF9GSUVMRBACKjsKBFZpZXcSFAoQVklFV19VTlNQRUNJRklFRBAAEg4KClZJRVdfRlJPTlQQARINCglWSUVXX1NJREUQAio7CgRUb29sEhQKEFRPT0xfVU5TUEVDSUZJRUQQABIOCgpUT09MX0VSQVNFEAESDQoJVE9PTF9EUkFXEAIqyQMKC1JlZnVzYWxDb2RlEhwKGFJFRlVTQUxfQ09ERV9VTlNQRUNJRklFRBAAEhkKFVJFRlVTQUxfQ09ERV9OT1RfT1BFThABEh0KGVJFRlVTQUxfQ09ERV9BTFJFQURZX09QRU4QAhIaChZSRUZVU0FMX0NPREVfQkFEX1BIT1RPEAMSIAocUkVGVVNBTF9DT0RFX1BIT1RPX1RPT19MQVJHRRAEEhgKFFJFRlVTQUxfQ09ERV9OT19GQUNFEAUSGgoWUkVGVVNBTF9DT0RFX0JBRF9FVkVOVBAGEh0KGVJFRlVTQUxfQ09ERV9TVFJPS0VfT1JERVIQBxIbChdSRUZVU0FMX0NPREVfQkFEX1NUUk9LRRAIEiAKHFJFRlVTQUxfQ09ERV9OT1RISU5HX1RPX1VORE8QCRIgChxSRUZVU0FMX0NPREVfTk9USElOR19UT19SRURPEAoSFgoSUkVGVVNBTF9DT0RFX0xJTUlUEAsSHgoaUkVGVVNBTF9DT0RFX1VOSU1QTEVNRU5URUQQDBIZChVSRUZVU0FMX0NPREVfSU5URVJOQUwQDRIbChdSRUZVU0FMX0NPREVfTk9fU0VTU0lPThAOKlgKC0ltYWdlRm9ybWF0EhwKGElNQUdFX0ZPUk1BVF9VTlNQRUNJRklFRBAAEhQKEElNQUdFX0ZPUk1BVF9QTkcQARIVChFJTUFHRV9GT1JNQVRfSlBFRxACKtMBCgxTZXNzaW9uU3RhdGUSHQoZU0VTU0lPTl9TVEFURV9VTlNQRUNJRklFRBAAEhkKFVNFU1NJT05fU1RBVEVfT1BFTklORxABEhYKElNFU1NJT05fU1RBVEVfSURMRRACEhkKFVNFU1NJT05fU1RBVEVfRFJBV0lORxADEhoKFlNFU1NJT05fU1RBVEVfVVBEQVRJTkcQBBIeChpTRVNTSU9OX1NUQVRFX1NZTlRIRVNJWklORxAFEhoKFlNFU1NJT05fU1RBVEVfREVUQUNIRUQQBjLXAgoFQ2FyaWMSQAoERHJhdxIZLmNhcmljc2hvcC52MS5DbGllbnRFdmVudBoZLmNhcmljc2hvcC52MS5TZXJ2ZXJFdmVudCgBMAESQAoGQXR0YWNoEhkuY2FyaWNzaG9wLnYxLkNsaWVudEV2ZW50GhkuY2FyaWNzaG9wLnYxLlNlcnZlckV2ZW50MAESOgoEU2VuZBIZLmNhcmljc2hvcC52MS5TZW5kUmVxdWVzdBoXLmNhcmljc2hvcC52MS5TZW5kUmVwbHkSPAoGVXBsb2FkEhguY2FyaWNzaG9wLnYxLlBob3RvQ2h1bmsaFi5jYXJpY3Nob3AudjEuVXBsb2FkZWQoARJQCgpTeW50aGVzaXplEh8uY2FyaWNzaG9wLnYxLlN5bnRoZXNpemVSZXF1ZXN0Gh8uY2FyaWNzaG9wLnYxLlN5bnRoZXNpc1Byb2dyZXNzMAEySAoHTW9uaXRvchI9CgVXYXRjaBIaLmNhcmljc2hvcC52MS5XYXRjaFJlcXVlc3QaFi5jYXJpY3Nob3AudjEuU25hcHNob3QwAWIGcHJvdG8z");
 
 /**
  * What a tablet sends. Events are numbered from 0 in the order sent; that
@@ -123,6 +123,12 @@ export type ClientEvent = Message<"caricshop.v1.ClientEvent"> & {
      */
     value: Auto;
     case: "auto";
+  } | {
+    /**
+     * @generated from field: caricshop.v1.SetExpression set_expression = 13;
+     */
+    value: SetExpression;
+    case: "setExpression";
   } | { case: undefined; value?: undefined };
 };
 
@@ -132,6 +138,32 @@ export type ClientEvent = Message<"caricshop.v1.ClientEvent"> & {
  */
 export const ClientEventSchema: GenMessage<ClientEvent> = /*@__PURE__*/
   messageDesc(file_caricshop_v1_caricshop, 0);
+
+/**
+ * The face's expression set shape by shape (paper §4.3), as one edit
+ * (answered Updated like a stroke; one Undo takes it back): each score is
+ * what MediaPipe's blendshape model should read, 0 to 1, by its category
+ * name, one of the expression rig's shapes: jawOpen, mouthSmileLeft,
+ * mouthSmileRight, eyeBlinkLeft, eyeBlinkRight, browInnerUp, mouthPucker,
+ * eyeWideLeft, eyeWideRight. Shapes not named keep what earlier ones set;
+ * no scores gives the photo's own expression back. The sketch's drawn lips
+ * and eyes change the expression further.
+ *
+ * @generated from message caricshop.v1.SetExpression
+ */
+export type SetExpression = Message<"caricshop.v1.SetExpression"> & {
+  /**
+   * @generated from field: map<string, double> scores = 1;
+   */
+  scores: { [key: string]: number };
+};
+
+/**
+ * Describes the message caricshop.v1.SetExpression.
+ * Use `create(SetExpressionSchema)` to create a new message.
+ */
+export const SetExpressionSchema: GenMessage<SetExpression> = /*@__PURE__*/
+  messageDesc(file_caricshop_v1_caricshop, 1);
 
 /**
  * "auto", a head start beyond the paper (Brennan's caricature generator): the
@@ -154,7 +186,7 @@ export type Auto = Message<"caricshop.v1.Auto"> & {
  * Use `create(AutoSchema)` to create a new message.
  */
 export const AutoSchema: GenMessage<Auto> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 1);
+  messageDesc(file_caricshop_v1_caricshop, 2);
 
 /**
  * @generated from message caricshop.v1.End
@@ -167,7 +199,7 @@ export type End = Message<"caricshop.v1.End"> & {
  * Use `create(EndSchema)` to create a new message.
  */
 export const EndSchema: GenMessage<End> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 2);
+  messageDesc(file_caricshop_v1_caricshop, 3);
 
 /**
  * The first event of a stream that takes up an open session; answered with
@@ -218,7 +250,7 @@ export type Resume = Message<"caricshop.v1.Resume"> & {
  * Use `create(ResumeSchema)` to create a new message.
  */
 export const ResumeSchema: GenMessage<Resume> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 3);
+  messageDesc(file_caricshop_v1_caricshop, 4);
 
 /**
  * A rectangle of the photo, photo pixels: x0 < x1, y0 < y1.
@@ -252,7 +284,7 @@ export type Region = Message<"caricshop.v1.Region"> & {
  * Use `create(RegionSchema)` to create a new message.
  */
 export const RegionSchema: GenMessage<Region> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 4);
+  messageDesc(file_caricshop_v1_caricshop, 5);
 
 /**
  * The first event of a stream: the photo and which face to draw on.
@@ -338,7 +370,7 @@ export type Open = Message<"caricshop.v1.Open"> & {
  * Use `create(OpenSchema)` to create a new message.
  */
 export const OpenSchema: GenMessage<Open> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 5);
+  messageDesc(file_caricshop_v1_caricshop, 6);
 
 /**
  * The caricature's face mesh, sent once a session (Opened.mesh): its
@@ -394,7 +426,7 @@ export type FaceMesh = Message<"caricshop.v1.FaceMesh"> & {
  * Use `create(FaceMeshSchema)` to create a new message.
  */
 export const FaceMeshSchema: GenMessage<FaceMesh> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 6);
+  messageDesc(file_caricshop_v1_caricshop, 7);
 
 /**
  * The preview's warp (3dWarping of the photo by the current caricature), as
@@ -456,7 +488,7 @@ export type WarpField = Message<"caricshop.v1.WarpField"> & {
  * Use `create(WarpFieldSchema)` to create a new message.
  */
 export const WarpFieldSchema: GenMessage<WarpField> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 7);
+  messageDesc(file_caricshop_v1_caricshop, 8);
 
 /**
  * @generated from message caricshop.v1.Size
@@ -478,7 +510,7 @@ export type Size = Message<"caricshop.v1.Size"> & {
  * Use `create(SizeSchema)` to create a new message.
  */
 export const SizeSchema: GenMessage<Size> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 8);
+  messageDesc(file_caricshop_v1_caricshop, 9);
 
 /**
  * One pen sample.
@@ -517,7 +549,7 @@ export type PenSample = Message<"caricshop.v1.PenSample"> & {
  * Use `create(PenSampleSchema)` to create a new message.
  */
 export const PenSampleSchema: GenMessage<PenSample> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 9);
+  messageDesc(file_caricshop_v1_caricshop, 10);
 
 /**
  * The pen touched down: starts a stroke in `view` with `tool`. The view must
@@ -547,7 +579,7 @@ export type StrokeBegin = Message<"caricshop.v1.StrokeBegin"> & {
  * Use `create(StrokeBeginSchema)` to create a new message.
  */
 export const StrokeBeginSchema: GenMessage<StrokeBegin> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 10);
+  messageDesc(file_caricshop_v1_caricshop, 11);
 
 /**
  * More samples of the stroke being drawn (one or a batch).
@@ -566,7 +598,7 @@ export type StrokeMove = Message<"caricshop.v1.StrokeMove"> & {
  * Use `create(StrokeMoveSchema)` to create a new message.
  */
 export const StrokeMoveSchema: GenMessage<StrokeMove> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 11);
+  messageDesc(file_caricshop_v1_caricshop, 12);
 
 /**
  * The pen lifted: the stroke, with these last samples (possibly none), is
@@ -586,7 +618,7 @@ export type StrokeEnd = Message<"caricshop.v1.StrokeEnd"> & {
  * Use `create(StrokeEndSchema)` to create a new message.
  */
 export const StrokeEndSchema: GenMessage<StrokeEnd> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 12);
+  messageDesc(file_caricshop_v1_caricshop, 13);
 
 /**
  * Switches the view strokes are drawn in.
@@ -605,7 +637,7 @@ export type SetView = Message<"caricshop.v1.SetView"> & {
  * Use `create(SetViewSchema)` to create a new message.
  */
 export const SetViewSchema: GenMessage<SetView> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 13);
+  messageDesc(file_caricshop_v1_caricshop, 14);
 
 /**
  * Undoes the last stroke (in whichever view it was drawn).
@@ -620,7 +652,7 @@ export type Undo = Message<"caricshop.v1.Undo"> & {
  * Use `create(UndoSchema)` to create a new message.
  */
 export const UndoSchema: GenMessage<Undo> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 14);
+  messageDesc(file_caricshop_v1_caricshop, 15);
 
 /**
  * Redoes the last undone stroke.
@@ -635,7 +667,7 @@ export type Redo = Message<"caricshop.v1.Redo"> & {
  * Use `create(RedoSchema)` to create a new message.
  */
 export const RedoSchema: GenMessage<Redo> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 15);
+  messageDesc(file_caricshop_v1_caricshop, 16);
 
 /**
  * Refinement (§6.2): the synthesized photo's mouth opening is filled with a
@@ -658,7 +690,7 @@ export type MouthTemplate = Message<"caricshop.v1.MouthTemplate"> & {
  * Use `create(MouthTemplateSchema)` to create a new message.
  */
 export const MouthTemplateSchema: GenMessage<MouthTemplate> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 16);
+  messageDesc(file_caricshop_v1_caricshop, 17);
 
 /**
  * Refinement (§6.2): the synthesized photo's ear is deformed, given as its
@@ -684,7 +716,7 @@ export type EarEdit = Message<"caricshop.v1.EarEdit"> & {
  * Use `create(EarEditSchema)` to create a new message.
  */
 export const EarEditSchema: GenMessage<EarEdit> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 17);
+  messageDesc(file_caricshop_v1_caricshop, 18);
 
 /**
  * @generated from message caricshop.v1.Point
@@ -706,7 +738,7 @@ export type Point = Message<"caricshop.v1.Point"> & {
  * Use `create(PointSchema)` to create a new message.
  */
 export const PointSchema: GenMessage<Point> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 18);
+  messageDesc(file_caricshop_v1_caricshop, 19);
 
 /**
  * Events for an Attach stream's session.
@@ -744,7 +776,7 @@ export type SendRequest = Message<"caricshop.v1.SendRequest"> & {
  * Use `create(SendRequestSchema)` to create a new message.
  */
 export const SendRequestSchema: GenMessage<SendRequest> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 19);
+  messageDesc(file_caricshop_v1_caricshop, 20);
 
 /**
  * The events were queued for the session (their answers come on the Attach
@@ -760,7 +792,7 @@ export type SendReply = Message<"caricshop.v1.SendReply"> & {
  * Use `create(SendReplySchema)` to create a new message.
  */
 export const SendReplySchema: GenMessage<SendReply> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 20);
+  messageDesc(file_caricshop_v1_caricshop, 21);
 
 /**
  * What the daemon sends on a drawing stream.
@@ -797,7 +829,7 @@ export type ServerEvent = Message<"caricshop.v1.ServerEvent"> & {
  * Use `create(ServerEventSchema)` to create a new message.
  */
 export const ServerEventSchema: GenMessage<ServerEvent> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 21);
+  messageDesc(file_caricshop_v1_caricshop, 22);
 
 /**
  * The session is open.
@@ -912,7 +944,7 @@ export type Opened = Message<"caricshop.v1.Opened"> & {
  * Use `create(OpenedSchema)` to create a new message.
  */
 export const OpenedSchema: GenMessage<Opened> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 22);
+  messageDesc(file_caricshop_v1_caricshop, 23);
 
 /**
  * A face found in the photo: its detection box in photo pixels.
@@ -953,7 +985,7 @@ export type Face = Message<"caricshop.v1.Face"> & {
  * Use `create(FaceSchema)` to create a new message.
  */
 export const FaceSchema: GenMessage<Face> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 23);
+  messageDesc(file_caricshop_v1_caricshop, 24);
 
 /**
  * The named feature curves of one view, in a fixed order. Front view names
@@ -980,7 +1012,7 @@ export type ViewCurves = Message<"caricshop.v1.ViewCurves"> & {
  * Use `create(ViewCurvesSchema)` to create a new message.
  */
 export const ViewCurvesSchema: GenMessage<ViewCurves> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 24);
+  messageDesc(file_caricshop_v1_caricshop, 25);
 
 /**
  * A polyline; point k is (xy[2k], xy[2k+1]).
@@ -1009,7 +1041,7 @@ export type Curve = Message<"caricshop.v1.Curve"> & {
  * Use `create(CurveSchema)` to create a new message.
  */
 export const CurveSchema: GenMessage<Curve> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 25);
+  messageDesc(file_caricshop_v1_caricshop, 26);
 
 /**
  * The answer to an applied event (a stroke, a view switch, undo, redo, a
@@ -1092,7 +1124,7 @@ export type Updated = Message<"caricshop.v1.Updated"> & {
  * Use `create(UpdatedSchema)` to create a new message.
  */
 export const UpdatedSchema: GenMessage<Updated> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 26);
+  messageDesc(file_caricshop_v1_caricshop, 27);
 
 /**
  * @generated from message caricshop.v1.StageTiming
@@ -1118,7 +1150,7 @@ export type StageTiming = Message<"caricshop.v1.StageTiming"> & {
  * Use `create(StageTimingSchema)` to create a new message.
  */
 export const StageTimingSchema: GenMessage<StageTiming> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 27);
+  messageDesc(file_caricshop_v1_caricshop, 28);
 
 /**
  * @generated from message caricshop.v1.Refused
@@ -1147,7 +1179,7 @@ export type Refused = Message<"caricshop.v1.Refused"> & {
  * Use `create(RefusedSchema)` to create a new message.
  */
 export const RefusedSchema: GenMessage<Refused> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 28);
+  messageDesc(file_caricshop_v1_caricshop, 29);
 
 /**
  * A piece of a photo; the first names its size, the pieces come in order.
@@ -1173,7 +1205,7 @@ export type PhotoChunk = Message<"caricshop.v1.PhotoChunk"> & {
  * Use `create(PhotoChunkSchema)` to create a new message.
  */
 export const PhotoChunkSchema: GenMessage<PhotoChunk> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 29);
+  messageDesc(file_caricshop_v1_caricshop, 30);
 
 /**
  * @generated from message caricshop.v1.Uploaded
@@ -1204,7 +1236,7 @@ export type Uploaded = Message<"caricshop.v1.Uploaded"> & {
  * Use `create(UploadedSchema)` to create a new message.
  */
 export const UploadedSchema: GenMessage<Uploaded> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 30);
+  messageDesc(file_caricshop_v1_caricshop, 31);
 
 /**
  * @generated from message caricshop.v1.SynthesizeRequest
@@ -1240,7 +1272,7 @@ export type SynthesizeRequest = Message<"caricshop.v1.SynthesizeRequest"> & {
  * Use `create(SynthesizeRequestSchema)` to create a new message.
  */
 export const SynthesizeRequestSchema: GenMessage<SynthesizeRequest> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 31);
+  messageDesc(file_caricshop_v1_caricshop, 32);
 
 /**
  * @generated from message caricshop.v1.SynthesisProgress
@@ -1291,7 +1323,7 @@ export type SynthesisProgress = Message<"caricshop.v1.SynthesisProgress"> & {
  * Use `create(SynthesisProgressSchema)` to create a new message.
  */
 export const SynthesisProgressSchema: GenMessage<SynthesisProgress> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 32);
+  messageDesc(file_caricshop_v1_caricshop, 33);
 
 /**
  * @generated from message caricshop.v1.Chunk
@@ -1320,7 +1352,7 @@ export type Chunk = Message<"caricshop.v1.Chunk"> & {
  * Use `create(ChunkSchema)` to create a new message.
  */
 export const ChunkSchema: GenMessage<Chunk> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 33);
+  messageDesc(file_caricshop_v1_caricshop, 34);
 
 /**
  * @generated from message caricshop.v1.SynthesisDone
@@ -1349,7 +1381,7 @@ export type SynthesisDone = Message<"caricshop.v1.SynthesisDone"> & {
  * Use `create(SynthesisDoneSchema)` to create a new message.
  */
 export const SynthesisDoneSchema: GenMessage<SynthesisDone> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 34);
+  messageDesc(file_caricshop_v1_caricshop, 35);
 
 /**
  * @generated from message caricshop.v1.WatchRequest
@@ -1368,7 +1400,7 @@ export type WatchRequest = Message<"caricshop.v1.WatchRequest"> & {
  * Use `create(WatchRequestSchema)` to create a new message.
  */
 export const WatchRequestSchema: GenMessage<WatchRequest> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 35);
+  messageDesc(file_caricshop_v1_caricshop, 36);
 
 /**
  * The daemon's state at one moment.
@@ -1456,7 +1488,7 @@ export type Snapshot = Message<"caricshop.v1.Snapshot"> & {
  * Use `create(SnapshotSchema)` to create a new message.
  */
 export const SnapshotSchema: GenMessage<Snapshot> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 36);
+  messageDesc(file_caricshop_v1_caricshop, 37);
 
 /**
  * @generated from message caricshop.v1.SessionInfo
@@ -1529,7 +1561,7 @@ export type SessionInfo = Message<"caricshop.v1.SessionInfo"> & {
  * Use `create(SessionInfoSchema)` to create a new message.
  */
 export const SessionInfoSchema: GenMessage<SessionInfo> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 37);
+  messageDesc(file_caricshop_v1_caricshop, 38);
 
 /**
  * Counts of latencies falling into buckets: bucket k holds latencies in
@@ -1570,7 +1602,7 @@ export type StageHistogram = Message<"caricshop.v1.StageHistogram"> & {
  * Use `create(StageHistogramSchema)` to create a new message.
  */
 export const StageHistogramSchema: GenMessage<StageHistogram> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 38);
+  messageDesc(file_caricshop_v1_caricshop, 39);
 
 /**
  * @generated from enum caricshop.v1.PreviewKind
