@@ -40,7 +40,7 @@ async fn a_stroke_pair_through_the_daemon_gives_the_offline_session_s_curves() {
         assert_eq!(u.event_index, 3 * k as u64 + 3);
         assert_eq!(
             u.timings.iter().map(|t| t.stage.as_str()).collect::<Vec<_>>(),
-            ["sketch", "caricInfer", "caricRecon", "journal"]
+            ["sketch", "caricInfer", "caricRecon", "expression", "journal"]
         );
         offline
             .apply(&SessionEvent::Stroke {

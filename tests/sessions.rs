@@ -574,6 +574,7 @@ async fn the_monitor_shows_sessions_latencies_and_counts() {
             .unwrap()
     };
     assert_eq!(count("caricRecon"), 2);
+    assert_eq!(count("expression"), 2, "the console sees the expression stage's time");
     assert_eq!(count("roundTrip"), 3, "Opened and two strokes (refusals are not timed)");
     assert_eq!(count("shapeRec"), 1);
     assert!(snapshot.refused >= 1 && snapshot.uptime_s > 0.0);

@@ -148,6 +148,7 @@ impl Update {
             (Stage::Sketch, t.sketch_ms),
             (Stage::CaricInfer, t.caric_infer_ms),
             (Stage::CaricRecon, t.caric_recon_ms),
+            (Stage::Expression, t.expression_ms),
         ]
         .into_iter()
         .chain(self.preview_ms.map(|ms| (Stage::Preview, ms)))

@@ -21,6 +21,8 @@ fn budget_ms(stage: Stage) -> f64 {
         Stage::Sketch => 1.0,
         Stage::CaricInfer => 10.0,
         Stage::CaricRecon => 3.0,
+        // Issue 15's: the sketch's read and the transfer, a stroke.
+        Stage::Expression => 3.0,
         Stage::Preview => 15.0,
         Stage::Journal => 5.0,
         Stage::RoundTrip => 30.0,

@@ -11,6 +11,9 @@ pub enum Stage {
     Sketch,
     CaricInfer,
     CaricRecon,
+    /// caricRecon's expression (§4.3): the sketch's read and its transfer
+    /// onto the exaggerated neutral face.
+    Expression,
     /// The interactive preview: the photo warped by M_c, at the client's size.
     Preview,
     /// Syncing an edit to the daemon's journal.
@@ -29,11 +32,12 @@ pub enum Stage {
 }
 
 impl Stage {
-    pub const ALL: [Stage; 14] = [
+    pub const ALL: [Stage; 15] = [
         Stage::ShapeRec,
         Stage::Sketch,
         Stage::CaricInfer,
         Stage::CaricRecon,
+        Stage::Expression,
         Stage::Preview,
         Stage::Journal,
         Stage::RoundTrip,
@@ -53,6 +57,7 @@ impl Stage {
             Stage::Sketch => "sketch",
             Stage::CaricInfer => "caricInfer",
             Stage::CaricRecon => "caricRecon",
+            Stage::Expression => "expression",
             Stage::Preview => "preview",
             Stage::Journal => "journal",
             Stage::RoundTrip => "roundTrip",
@@ -82,6 +87,7 @@ mod tests {
                 | Stage::Sketch
                 | Stage::CaricInfer
                 | Stage::CaricRecon
+                | Stage::Expression
                 | Stage::Preview
                 | Stage::Journal
                 | Stage::RoundTrip
