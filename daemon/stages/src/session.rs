@@ -645,13 +645,22 @@ impl Session {
     /// Re-runs caricInfer and caricRecon from the sketches and redraws both
     /// views' curves from the new mesh.
     fn update(&mut self, sketch_ms: f64) -> Result<(), SessionError> {
+        // The expression first (§4.3: regressed from the sketch), so that
+        // caricNet reads the sketch without it: the front view's drawn
+        // points less the expression's move, so a smile drawn is not
+        // exaggerated as a wider mouth.
+        let t = Instant::now();
+        let weights = self.sketched_expression();
+        let expression_move = (self.view == View::Front && !weights.is_empty())
+            .then(|| self.expression.displacement(&self.topology, &weights));
+        let read_ms = ms(t);
         let t = Instant::now();
         if let Exaggeration::CaricNet(net) = &mut self.exaggeration {
             let sketch = match self.view {
                 View::Front => &self.front,
                 View::Side => &self.side,
             };
-            let points = caricnet_sketch(&self.topology, self.view, sketch, net);
+            let points = caricnet_sketch(&self.topology, self.view, sketch, net, expression_move.as_deref());
             net.infer(self.view, &points, &mut self.lambda)?;
         }
         let caric_infer_ms = ms(t);
@@ -665,13 +674,12 @@ impl Session {
         }
         let exaggerate_ms = ms(t);
         let t = Instant::now();
-        let weights = self.sketched_expression();
         if changed || weights != self.expression_weights {
             self.restored = self.restore(&weights)?;
             self.expression_weights = weights;
             changed = true;
         }
-        let expression_ms = ms(t);
+        let expression_ms = read_ms + ms(t);
         let t = Instant::now();
         let front_targets = self.targets(View::Front);
         if changed || front_targets != self.front_targets {
@@ -709,25 +717,28 @@ impl Session {
 
     /// The expression's weights for the sketch as it is: the photo's, or
     /// what expression edits set, changed as the front view's drawn mouth
-    /// and eyes ask, from where M⁰_c with that expression has them.
+    /// and eyes ask, from where the last M⁰_c with that expression has them
+    /// (the face the user drew on; read before caricInfer, which then
+    /// exaggerates what the expression does not explain).
     fn sketched_expression(&self) -> RigWeights {
         let start = self.expression.weights_for(&self.expression_scores);
         let drawn = self.drawn_points(View::Front, &EXPRESSION_CURVES);
         if drawn.is_empty() {
             return start;
         }
-        // M^e_c at `start`, as the rig moves it (no transfer): M⁰_c moved by
-        // the rig from M⁰ to M, and on to `start`.
-        let mut now: Vec<[f64; 3]> = self
-            .exaggerated
-            .iter()
-            .zip(&self.take_off)
-            .map(|(p, d)| sub(*p, *d))
+        // M^e_c at `start` as the rig moves it (no transfer): M⁰_c moved by
+        // the rig from M⁰ back to M, and on to `start`.
+        let moved = match start.is_empty() {
+            true => None,
+            false => Some(self.expression.displacement(&self.topology, &start)),
+        };
+        let now: Vec<[f64; 3]> = (0..self.exaggerated.len())
+            .map(|v| {
+                let p = self.exaggerated[v];
+                let d = moved.as_ref().map_or([0.0; 3], |m| m[v]);
+                std::array::from_fn(|k| p[k] - self.take_off[v][k] + d[k])
+            })
             .collect();
-        if !start.is_empty() {
-            let moved = self.expression.displacement(&self.topology, &start);
-            now.iter_mut().zip(&moved).for_each(|(p, d)| *p = add(*p, *d));
-        }
         self.expression.fit_drawn(&self.topology, &start, &drawn, &now)
     }
 
@@ -837,16 +848,24 @@ impl Session {
     }
 }
 
-/// caricNet's sketch of `view`: every kept point, drawn or the face's own.
-fn caricnet_sketch(topology: &FaceTopology, view: View, sketch: &Sketch, net: &FaceCaricNet) -> Vec<SketchPoint> {
+/// caricNet's sketch of `view`: every kept point, drawn or the face's own;
+/// drawn points less `expression_move` (`#V×3` photo px, the front view's)
+/// where given.
+fn caricnet_sketch(
+    topology: &FaceTopology,
+    view: View,
+    sketch: &Sketch,
+    net: &FaceCaricNet,
+    expression_move: Option<&[[f64; 3]]>,
+) -> Vec<SketchPoint> {
     let mut out = Vec::new();
     for ((_, vc), sc) in view_curves(&topology.refined, view).iter().zip(sketch.curves()) {
         for (i, &v) in vc.vertices.iter().enumerate() {
             if !sc.erased[i] {
-                let at = if sc.drawn[i] {
-                    sc.points[i]
-                } else {
-                    net.m0_point(view, v)
+                let at = match (sc.drawn[i], expression_move) {
+                    (true, Some(d)) => [sc.points[i][0] - d[v][0] as f32, sc.points[i][1] - d[v][1] as f32],
+                    (true, None) => sc.points[i],
+                    (false, _) => net.m0_point(view, v),
                 };
                 out.push(SketchPoint { vtx: v, at });
             }
@@ -857,10 +876,6 @@ fn caricnet_sketch(topology: &FaceTopology, view: View, sketch: &Sketch, net: &F
 
 fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
 fn ms(t: Instant) -> f64 {

@@ -102,6 +102,8 @@ const UPPER_LIP: [usize; 18] = [
 const LOWER_LIP: [usize; 18] = [
     146, 91, 181, 84, 17, 314, 405, 321, 375, 95, 88, 178, 87, 14, 317, 402, 318, 324,
 ];
+/// The cheeks' apples, right then left: a smile raises them.
+const CHEEKS: [[usize; 3]; 2] = [[205, 50, 36], [425, 280, 266]];
 /// The chin's lowest midline vertex.
 const CHIN: usize = 152;
 /// Under the nose, on the midline.
@@ -135,6 +137,8 @@ const JAW_ANGLE: f32 = 0.3;
 const HINGE_BEHIND_MM: f32 = 10.0;
 /// A mouth corner's move: up, out and back (about 10 mm in all).
 const SMILE_MM: Vec3 = Vec3::new(5.0, -7.5, 3.0);
+/// A smile's rise of the cheek: up and a little forward.
+const CHEEK_RISE_MM: Vec3 = Vec3::new(0.0, -3.0, -1.0);
 /// Beyond this distance from a shape's handles the face stays.
 const SMILE_REACH_MM: f32 = 30.0;
 const BLINK_REACH_MM: f32 = 14.0;
@@ -228,8 +232,20 @@ impl ExpressionRig {
         for (side, shape) in [(0, RigShape::MouthSmileRight), (1, RigShape::MouthSmileLeft)] {
             // Out is away from the midline: −x on the right.
             let d = SMILE_MM * Vec3::new(if side == 0 { -1.0 } else { 1.0 }, 1.0, 1.0);
-            let handles = MOUTH_CORNERS[side].iter().map(|&c| (c, d)).collect();
-            fields.push((shape, field(handles, &MOUTH_CORNERS[1 - side], SMILE_REACH_MM)?));
+            // The corner pulled up and out, and the cheek it pulls on
+            // raised; the eyes stay (a squint is a shape of its own).
+            let handles = MOUTH_CORNERS[side]
+                .iter()
+                .map(|&c| (c, d))
+                .chain(CHEEKS[side].iter().map(|&c| (c, CHEEK_RISE_MM)))
+                .collect();
+            let still: Vec<usize> = MOUTH_CORNERS[1 - side]
+                .iter()
+                .chain(UPPER_LID[side].iter())
+                .chain(LOWER_LID[side].iter())
+                .copied()
+                .collect();
+            fields.push((shape, field(handles, &still, SMILE_REACH_MM)?));
         }
         for (side, shape) in [(0, RigShape::EyeBlinkRight), (1, RigShape::EyeBlinkLeft)] {
             // Each upper-lid vertex onto its lower-lid partner; the corners
