@@ -415,3 +415,59 @@ fn an_expression_edit_sets_what_the_model_reads_and_undoes_in_one_step() {
         assert!(score(&after, name) <= 0.3, "{name}: {after:?}");
     }
 }
+
+/// caricRecon's one-solve expression against the full deformation transfer
+/// (M⁰ exaggerated, then Sumner's transfer in a second solve) on the
+/// smiling face under the extreme script's λ (caricNet's, 0.7 to 1.5):
+/// about a millimetre apart at most (1.0 mm, 1.7 px on this face), where
+/// the edit itself moves the face by centimetres.
+#[test]
+fn the_one_solve_expression_is_the_full_transfer_s_to_first_order() {
+    use caric_stages::caric_recon::CaricRecon;
+    use caric_stages::expression::FaceExpression;
+    use caric_stages::sketch::view_vertices;
+    let (mut s, net) = open("obama.jpg");
+    let script =
+        caric_session::read(&caric_testkit::fixtures::tests_dir().join("scripts/obama_extreme.jsonl")).unwrap();
+    assert!(s.replay(&script).refused.is_empty());
+    let lambda = s.lambda().to_vec();
+    let (lo, hi) = lambda
+        .iter()
+        .fold((f64::MAX, 0.0f64), |(a, b), &l| (a.min(l), b.max(l)));
+    let topology = s.topology().clone();
+    let fit = s.fit().clone();
+    let e = FaceExpression::new(&topology, &fit, Some(&net)).unwrap();
+    let m: Vec<[f64; 3]> = fit.mesh.vtx2xyz.iter().map(|p| p.map(f64::from)).collect();
+    let d = e.displacement(&topology, e.take_off());
+    let neutral: Vec<[f32; 3]> = m
+        .iter()
+        .zip(&d)
+        .map(|(p, q)| std::array::from_fn(|k| (p[k] + q[k]) as f32))
+        .collect();
+    let level = &topology.refined;
+    let recon = CaricRecon::new(
+        &topology,
+        &neutral,
+        &fit.frame,
+        &view_vertices(level, View::Front),
+        &view_vertices(level, View::Side),
+    )
+    .unwrap();
+    let full = recon
+        .restore(&recon.exaggerate(&lambda).unwrap(), &recon.gradients(&m), &m)
+        .unwrap();
+    let one = recon
+        .exaggerate_expressed(&lambda, &recon.expression_target(&m))
+        .unwrap();
+    let gap = full
+        .iter()
+        .zip(&one)
+        .map(|(a, b)| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt())
+        .fold(0.0, f64::max);
+    let mm = f64::from(fit.frame.scale);
+    println!(
+        "λ in [{lo:.2}, {hi:.2}]: one solve within {gap:.2} px ({:.2} mm) of the full transfer",
+        gap / mm
+    );
+    assert!(gap / mm < 1.5, "{gap} px");
+}

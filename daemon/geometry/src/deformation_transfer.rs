@@ -62,6 +62,30 @@ impl DeformationTransfer {
             .collect()
     }
 
+    /// `#V`: each vertex's mean of its triangles' `gradients` (the identity
+    /// for a vertex on none), for a mesh of `num_vertices`.
+    pub fn vertex_gradients(&self, gradients: &[[[f64; 3]; 3]], num_vertices: usize) -> Gradients {
+        let mut sum = vec![[[0.0; 3]; 3]; num_vertices];
+        let mut count = vec![0usize; num_vertices];
+        for (t, g) in self.tri2vtx.iter().zip(gradients) {
+            for &v in t {
+                count[v] += 1;
+                for r in 0..3 {
+                    for c in 0..3 {
+                        sum[v][r][c] += g[r][c];
+                    }
+                }
+            }
+        }
+        sum.iter()
+            .zip(&count)
+            .map(|(s, &n)| match n {
+                0 => IDENTITY,
+                n => s.map(|row| row.map(|x| x / n as f64)),
+            })
+            .collect()
+    }
+
     /// `#V×3`: the Laplacian coordinates (`L·x`, L the rest mesh's
     /// cotangent Laplacian, libigl's sign) of `target: #V×3` deformed by
     /// `gradients` triangle by triangle.
@@ -195,6 +219,27 @@ mod tests {
         let zr: Vec<[f64; 3]> = z.iter().map(|&p| apply(r, p)).collect();
         let want = dt.laplacian_coordinates(&vec![IDENTITY; t.len()], &zr);
         assert!(close(&got, &want, 1e-9));
+    }
+
+    #[test]
+    fn a_vertex_s_gradient_is_its_triangles_mean() {
+        let (x, t) = patch();
+        let (c, s) = (0.3f64.cos(), 0.3f64.sin());
+        let r = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]];
+        let y: Vec<[f64; 3]> = x.iter().map(|&p| apply(r, p)).collect();
+        let dt = DeformationTransfer::new(&x, &t);
+        let per_vertex = dt.vertex_gradients(&dt.gradients(&y), x.len() + 1);
+        // A rigid turn: every triangle's gradient is the turn, so is every
+        // vertex's; a vertex on no triangle gets the identity.
+        for g in &per_vertex[..x.len()] {
+            assert!(
+                g.iter()
+                    .flatten()
+                    .zip(r.iter().flatten())
+                    .all(|(a, b)| (a - b).abs() < 1e-12)
+            );
+        }
+        assert_eq!(per_vertex[x.len()], IDENTITY);
     }
 
     #[test]

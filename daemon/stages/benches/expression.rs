@@ -3,9 +3,11 @@
 //! refit's landmarks, the expression rig built on the face, and M⁰ (the
 //! smile taken off, some 60 model readings) once per photo; then per
 //! stroke, the sketch's read of the expression (the mouth and eye curves
-//! posed by the rig, fitted back) and its transfer onto M⁰_c (the
-//! deformation gradients, when the weights change, and the solve, on every
-//! new λ). Each a median over interleaved rounds.
+//! posed by the rig, fitted back), what the read's weights ask of the
+//! exaggeration (when they change), and the exaggeration with the
+//! expression in its one solve, beside the exaggeration alone and the full
+//! transfer it replaces (a second solve). Each a median over interleaved
+//! rounds.
 //!
 //! `cargo bench -p caric-stages --bench expression [-- ROUNDS]` (default 50).
 
@@ -60,6 +62,7 @@ fn main() {
         .collect();
     let m0c = recon.exaggerate(&lambda).unwrap();
     let gradients = recon.gradients(&posed);
+    let target = recon.expression_target(&posed);
     let mut steps: Vec<Step> = vec![
         (
             "blendshape model on the refit's 478 landmarks",
@@ -80,16 +83,20 @@ fn main() {
             timed(|| drop(expression.fit_drawn(&topology, &[], &drawn, &m))),
         ),
         (
-            "per stroke: the expression's gradients (when its weights change)",
-            timed(|| drop(recon.gradients(&posed))),
+            "per stroke: what the weights ask of the exaggeration (when they change)",
+            timed(|| drop(recon.expression_target(&posed))),
         ),
         (
-            "per stroke: the transfer onto M⁰_c (on every new λ)",
-            timed(|| drop(recon.restore(&m0c, &gradients, &posed).unwrap())),
+            "per stroke: M^e_c from λ, the expression in the one solve",
+            timed(|| drop(recon.exaggerate_expressed(&lambda, &target).unwrap())),
         ),
         (
-            "per stroke, for comparison: M⁰_c from λ (caricRecon's exaggeration)",
+            "for comparison: M⁰_c from λ alone (no expression)",
             timed(|| drop(recon.exaggerate(&lambda).unwrap())),
+        ),
+        (
+            "for comparison: the full transfer onto M⁰_c (a second solve)",
+            timed(|| drop(recon.restore(&m0c, &gradients, &posed).unwrap())),
         ),
     ];
     println!("the sketch's read: {} drawn points", drawn.len());

@@ -13,7 +13,13 @@
 //!    M⁰_c, `M^e_c = argmin ‖L x − δ_e‖²` with δ_e the Laplacian
 //!    coordinates of M⁰_c's triangles deformed as M⁰'s are
 //!    ([`DeformationTransfer`]) and the ring where M^e has it: λ = 1 gives
-//!    M^e back.
+//!    M^e back ([`CaricRecon::restore`], a second solve). The session
+//!    takes its first-order form in the exaggeration's one solve instead
+//!    ([`CaricRecon::exaggerate_expressed`]): `δ_e = L·M^e + S̄⊙((λ − 1)⊙δ0)`,
+//!    the exaggeration's change of M0's coordinates turned as the
+//!    expression turns each vertex's triangles (S̄, their mean gradient):
+//!    also M^e at λ = 1, and within about a millimetre of the full transfer
+//!    under the extreme script's λ (`tests/expression_edit.rs`).
 //! 3. Handle-based deformation (as in DeepSketch2Face): `M_c = argmin
 //!    ‖L x − L·M^e_c‖²` with the ring and the current view's curve vertices
 //!    fixed where the sketch puts them (hard constraints, so the mesh matches
@@ -51,6 +57,17 @@ pub enum CaricReconError {
 pub struct VertexTarget {
     pub vtx: usize,
     pub target: [f64; 2],
+}
+
+/// What an expression asks of an exaggeration
+/// ([`CaricRecon::expression_target`]).
+pub struct ExpressionTarget {
+    /// `#V`: each vertex's mean deformation gradient, M0 → M^e.
+    frames: Gradients,
+    /// `#V×3`: L·M^e.
+    delta: Vec<[f64; 3]>,
+    /// M^e's ring.
+    ring_xyz: Vec<[f64; 3]>,
 }
 
 /// The factorized systems of one fitted face.
@@ -128,6 +145,12 @@ impl CaricRecon {
     /// `M⁰_c` for `lambda: #V` (ring entries ignored): the Laplacian
     /// coordinates of M0 scaled per vertex, anchors fixed.
     pub fn exaggerate(&self, lambda: &[f64]) -> Result<Vec<[f64; 3]>, CaricReconError> {
+        self.check_lambda(lambda)?;
+        let scaled: Vec<[f64; 3]> = self.delta0.iter().zip(lambda).map(|(d, &s)| d.map(|c| c * s)).collect();
+        self.meet_coordinates(&scaled, &self.ring_xyz)
+    }
+
+    fn check_lambda(&self, lambda: &[f64]) -> Result<(), CaricReconError> {
         if lambda.len() != self.num_vertices() {
             return Err(CaricReconError::LambdaLength {
                 got: lambda.len(),
@@ -137,14 +160,43 @@ impl CaricRecon {
         if let Some((i, &v)) = lambda.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v > 0.0)) {
             return Err(CaricReconError::BadLambda(i, v));
         }
-        let scaled: Vec<[f64; 3]> = self.delta0.iter().zip(lambda).map(|(d, &s)| d.map(|c| c * s)).collect();
-        self.meet_coordinates(&scaled, &self.ring_xyz)
+        Ok(())
     }
 
     /// The deformation gradients of M0 → `me: #V×3` (the face with its
     /// expression), for [`CaricRecon::restore`].
     pub fn gradients(&self, me: &[[f64; 3]]) -> Gradients {
         self.transfer.gradients(me)
+    }
+
+    /// What the face `me: #V×3` (M0 with an expression) asks of
+    /// [`CaricRecon::exaggerate_expressed`].
+    pub fn expression_target(&self, me: &[[f64; 3]]) -> ExpressionTarget {
+        let gradients = self.transfer.gradients(me);
+        ExpressionTarget {
+            frames: self.transfer.vertex_gradients(&gradients, me.len()),
+            delta: laplacian_coordinates(&self.l, me),
+            ring_xyz: self.ring.iter().map(|&v| me[v]).collect(),
+        }
+    }
+
+    /// `M^e_c` in one solve: M0's Laplacian coordinates scaled by `lambda:
+    /// #V` with the expression `target` put back to first order (see the
+    /// module docs); `target`'s face itself at λ = 1.
+    pub fn exaggerate_expressed(
+        &self,
+        lambda: &[f64],
+        target: &ExpressionTarget,
+    ) -> Result<Vec<[f64; 3]>, CaricReconError> {
+        self.check_lambda(lambda)?;
+        let delta: Vec<[f64; 3]> = (0..lambda.len())
+            .map(|i| {
+                let (s, d, e) = (&target.frames[i], self.delta0[i], target.delta[i]);
+                let grow = d.map(|c| c * (lambda[i] - 1.0));
+                std::array::from_fn(|r| e[r] + s[r][0] * grow[0] + s[r][1] * grow[1] + s[r][2] * grow[2])
+            })
+            .collect();
+        self.meet_coordinates(&delta, &target.ring_xyz)
     }
 
     /// `M^e_c`: `m0c: #V×3` (M⁰_c) deformed as `gradients` deform M0, the

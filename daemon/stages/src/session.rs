@@ -27,7 +27,7 @@ use glam::Vec3;
 
 use crate::average_face::AverageFace;
 use crate::caric_infer::{CaricNet, CaricNetContext, Exaggeration, FaceCaricNet, SketchPoint};
-use crate::caric_recon::{CaricRecon, CaricReconError, VertexTarget};
+use crate::caric_recon::{CaricRecon, CaricReconError, ExpressionTarget, VertexTarget};
 use crate::detail_enhance::DetailNet;
 use crate::expression::face_expression::curve_normal;
 use crate::expression::{
@@ -197,19 +197,17 @@ pub struct Session {
     expression: FaceExpression,
     /// The scores expression edits set (shape, score), none: the photo's.
     expression_scores: RigWeights,
-    /// `#V×3` photo px: M, and the rig's move from M to M⁰.
+    /// `#V×3` photo px: M.
     photo_mesh: Vec<[f64; 3]>,
-    take_off: Vec<[f64; 3]>,
     /// caricRecon's intermediate results and what each was computed from, so
-    /// an event re-runs only the solves whose inputs it changed: M⁰_c (from
-    /// λ), M^e_c (from M⁰_c and the expression's weights, with the gradients
-    /// of those weights), M^e_c after the front view's handles, and after
-    /// the side view's.
+    /// an event re-runs only the solves whose inputs it changed: M^e_c (from
+    /// λ and the expression's weights, with what those weights ask of the
+    /// exaggeration), M^e_c after the front view's handles, and after the
+    /// side view's.
     exaggerated: Vec<[f64; 3]>,
     exaggerated_from: Vec<f64>,
-    restored: Vec<[f64; 3]>,
     expression_weights: RigWeights,
-    gradients: Option<(RigWeights, caric_geometry::Gradients)>,
+    expression_target: Option<(RigWeights, ExpressionTarget)>,
     after_front: Vec<[f64; 3]>,
     front_targets: Vec<VertexTarget>,
     side_targets: Vec<VertexTarget>,
@@ -301,11 +299,9 @@ impl Session {
             expression,
             expression_scores: Vec::new(),
             photo_mesh,
-            take_off,
-            exaggerated: neutral,
-            restored: m0.clone(),
+            exaggerated: m0.clone(),
             expression_weights: Vec::new(),
-            gradients: None,
+            expression_target: None,
             after_front: m0,
             front_targets: Vec::new(),
             side_targets: Vec::new(),
@@ -667,26 +663,30 @@ impl Session {
         let t = Instant::now();
         // Each solve runs only if its input changed; with no targets a
         // view's deformation is the identity.
-        let mut changed = self.lambda != self.exaggerated_from;
+        let mut changed = self.lambda != self.exaggerated_from || weights != self.expression_weights;
+        let mut target_ms = 0.0;
         if changed {
-            self.exaggerated = self.recon.exaggerate(&self.lambda)?;
+            self.exaggerated = if weights.as_slice() == self.expression.take_off() {
+                self.recon.exaggerate(&self.lambda)?
+            } else {
+                let t = Instant::now();
+                self.make_expression_target(&weights);
+                target_ms = ms(t);
+                let target = &self.expression_target.as_ref().expect("made above").1;
+                self.recon.exaggerate_expressed(&self.lambda, target)?
+            };
             self.exaggerated_from.clone_from(&self.lambda);
-        }
-        let exaggerate_ms = ms(t);
-        let t = Instant::now();
-        if changed || weights != self.expression_weights {
-            self.restored = self.restore(&weights)?;
             self.expression_weights = weights;
-            changed = true;
         }
-        let expression_ms = read_ms + ms(t);
+        let exaggerate_ms = ms(t) - target_ms;
+        let expression_ms = read_ms + target_ms;
         let t = Instant::now();
         let front_targets = self.targets(View::Front);
         if changed || front_targets != self.front_targets {
             self.after_front = if front_targets.is_empty() {
-                self.restored.clone()
+                self.exaggerated.clone()
             } else {
-                self.recon.deform(&self.restored, View::Front, &front_targets)?
+                self.recon.deform(&self.exaggerated, View::Front, &front_targets)?
             };
             self.front_targets = front_targets;
             changed = true;
@@ -726,35 +726,26 @@ impl Session {
         if drawn.is_empty() {
             return start;
         }
-        // M^e_c at `start` as the rig moves it (no transfer): M⁰_c moved by
-        // the rig from M⁰ back to M, and on to `start`.
-        let moved = match start.is_empty() {
-            true => None,
-            false => Some(self.expression.displacement(&self.topology, &start)),
-        };
+        // M^e_c at `start` as the rig moves it: the last M^e_c moved by the
+        // rig from its weights to `start`'s.
+        let (last, next) = (
+            self.expression.displacement(&self.topology, &self.expression_weights),
+            self.expression.displacement(&self.topology, &start),
+        );
         let now: Vec<[f64; 3]> = (0..self.exaggerated.len())
-            .map(|v| {
-                let p = self.exaggerated[v];
-                let d = moved.as_ref().map_or([0.0; 3], |m| m[v]);
-                std::array::from_fn(|k| p[k] - self.take_off[v][k] + d[k])
-            })
+            .map(|v| std::array::from_fn(|k| self.exaggerated[v][k] - last[v][k] + next[v][k]))
             .collect();
         self.expression.fit_drawn(&self.topology, &start, &drawn, &now)
     }
 
-    /// M^e_c for the expression `weights`: M⁰_c itself for M⁰'s, else the
-    /// face at those weights transferred onto M⁰_c.
-    fn restore(&mut self, weights: &RigWeights) -> Result<Vec<[f64; 3]>, SessionError> {
-        if weights.as_slice() == self.expression.take_off() {
-            return Ok(self.exaggerated.clone());
+    /// What the expression `weights` ask of the exaggeration, made when
+    /// they change.
+    fn make_expression_target(&mut self, weights: &RigWeights) {
+        if self.expression_target.as_ref().is_none_or(|(w, _)| w != weights) {
+            let moved = self.expression.displacement(&self.topology, weights);
+            let me: Vec<[f64; 3]> = self.photo_mesh.iter().zip(&moved).map(|(p, d)| add(*p, *d)).collect();
+            self.expression_target = Some((weights.clone(), self.recon.expression_target(&me)));
         }
-        let moved = self.expression.displacement(&self.topology, weights);
-        let me: Vec<[f64; 3]> = self.photo_mesh.iter().zip(&moved).map(|(p, d)| add(*p, *d)).collect();
-        if self.gradients.as_ref().is_none_or(|(w, _)| w != weights) {
-            self.gradients = Some((weights.clone(), self.recon.gradients(&me)));
-        }
-        let gradients = &self.gradients.as_ref().expect("set above").1;
-        Ok(self.recon.restore(&self.exaggerated, gradients, &me)?)
     }
 
     /// The drawn points of `view`'s sketch, as targets on their vertices.
