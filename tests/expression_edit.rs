@@ -438,11 +438,10 @@ fn the_one_solve_expression_is_the_full_transfer_s_to_first_order() {
     let fit = s.fit().clone();
     let e = FaceExpression::new(&topology, &fit, Some(&net)).unwrap();
     let m: Vec<[f64; 3]> = fit.mesh.vtx2xyz.iter().map(|p| p.map(f64::from)).collect();
-    let d = e.displacement(&topology, e.take_off());
-    let neutral: Vec<[f32; 3]> = m
+    let neutral: Vec<[f32; 3]> = e
+        .face_at(&topology, &m, e.take_off())
         .iter()
-        .zip(&d)
-        .map(|(p, q)| std::array::from_fn(|k| (p[k] + q[k]) as f32))
+        .map(|p| p.map(|c| c as f32))
         .collect();
     let level = &topology.refined;
     let recon = CaricRecon::new(

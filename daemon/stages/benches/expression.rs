@@ -37,13 +37,7 @@ fn main() {
     // Per stroke: the face's expression, M⁰, and a pose's curves to read.
     let expression = FaceExpression::new(&topology, &fit, Some(&net)).unwrap();
     let m: Vec<[f64; 3]> = fit.mesh.vtx2xyz.iter().map(|p| p.map(f64::from)).collect();
-    let add = |a: &[[f64; 3]], d: &[[f64; 3]]| -> Vec<[f64; 3]> {
-        a.iter()
-            .zip(d)
-            .map(|(p, q)| [p[0] + q[0], p[1] + q[1], p[2] + q[2]])
-            .collect()
-    };
-    let neutral = add(&m, &expression.displacement(&topology, expression.take_off()));
+    let neutral = expression.face_at(&topology, &m, expression.take_off());
     let neutral32: Vec<[f32; 3]> = neutral.iter().map(|p| p.map(|c| c as f32)).collect();
     let level = &topology.refined;
     let recon = CaricRecon::new(
@@ -55,7 +49,7 @@ fn main() {
     )
     .unwrap();
     let pose = [(RigShape::JawOpen, 0.3), (RigShape::MouthSmileRight, 0.5)];
-    let posed = add(&m, &expression.displacement(&topology, &pose));
+    let posed = expression.face_at(&topology, &m, &pose);
     let drawn = expression.posed_points(&topology, &m, &pose);
     let lambda: Vec<f64> = (0..recon.num_vertices())
         .map(|i| 1.0 + 0.2 * ((i % 7) as f64 / 7.0))

@@ -267,9 +267,11 @@ impl Session {
         let expression = FaceExpression::new(&topology, &fit, blendshapes)?;
         let mesh = fit.mesh.vtx2xyz.clone();
         let photo_mesh: Vec<[f64; 3]> = mesh.iter().map(|p| p.map(f64::from)).collect();
-        let take_off = expression.displacement(&topology, expression.take_off());
-        let neutral: Vec<[f64; 3]> = photo_mesh.iter().zip(&take_off).map(|(p, d)| add(*p, *d)).collect();
-        let neutral32: Vec<[f32; 3]> = neutral.iter().map(|p| p.map(|c| c as f32)).collect();
+        let neutral32: Vec<[f32; 3]> = expression
+            .face_at(&topology, &photo_mesh, expression.take_off())
+            .iter()
+            .map(|p| p.map(|c| c as f32))
+            .collect();
         let recon = CaricRecon::new(
             &topology,
             &neutral32,
@@ -742,8 +744,7 @@ impl Session {
     /// they change.
     fn make_expression_target(&mut self, weights: &RigWeights) {
         if self.expression_target.as_ref().is_none_or(|(w, _)| w != weights) {
-            let moved = self.expression.displacement(&self.topology, weights);
-            let me: Vec<[f64; 3]> = self.photo_mesh.iter().zip(&moved).map(|(p, d)| add(*p, *d)).collect();
+            let me = self.expression.face_at(&self.topology, &self.photo_mesh, weights);
             self.expression_target = Some((weights.clone(), self.recon.expression_target(&me)));
         }
     }
@@ -863,10 +864,6 @@ fn caricnet_sketch(
         }
     }
     out
-}
-
-fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
 fn ms(t: Instant) -> f64 {

@@ -118,6 +118,16 @@ impl FaceExpression {
         fine
     }
 
+    /// `mesh: #V×3` (M, photo px) moved by the rig at `weights`; M⁰ at
+    /// [`FaceExpression::take_off`]'s.
+    pub fn face_at(&self, topology: &FaceTopology, mesh: &[[f64; 3]], weights: &[(RigShape, f32)]) -> Vec<[f64; 3]> {
+        let d = self.displacement(topology, weights);
+        mesh.iter()
+            .zip(&d)
+            .map(|(p, q)| [p[0] + q[0], p[1] + q[1], p[2] + q[2]])
+            .collect()
+    }
+
     /// `#468×3` photo px, the rig's move of the base vertices.
     fn base_displacement(&self, weights: &[(RigShape, f32)]) -> Vec<[f32; 3]> {
         self.rig
