@@ -470,3 +470,21 @@ fn the_one_solve_expression_is_the_full_transfer_s_to_first_order() {
     );
     assert!(gap / mm < 1.5, "{gap} px");
 }
+
+/// "auto" on the smiling face exaggerates the identity (M⁰'s difference
+/// from the average), not the smile: the smile of M_c reads within 0.15 of
+/// the photo's.
+#[test]
+fn auto_exaggerates_the_neutral_face_and_keeps_the_smile() {
+    let (mut s, net) = open("obama.jpg");
+    let fit = s.fit().clone();
+    let before = read(&net, &fit, &fit.mesh.vtx2xyz);
+    s.apply(&SessionEvent::Auto { strength: 1.0 }).unwrap();
+    let after = read(&net, &fit, s.mesh());
+    println!("auto: rig weights {:?}", s.expression());
+    for name in ["mouthSmileLeft", "mouthSmileRight", "jawOpen"] {
+        let (a, b) = (score(&before, name), score(&after, name));
+        println!("{name}: {a:.2} → {b:.2}");
+        assert!((a - b).abs() <= 0.15, "{name}: {a} → {b}");
+    }
+}

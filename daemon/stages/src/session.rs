@@ -568,9 +568,11 @@ impl Session {
     }
 
     /// What "auto" draws (Brennan's caricature generator, 1985): the fitted
-    /// face M moved from the average face A by `strength` times its
-    /// difference, `M + s·(M − A)` in the face's own frame (canonical mm),
-    /// back in the photo; its curves in the front and the side view.
+    /// face M moved from the average face A by `strength` times the neutral
+    /// face's difference, `M + s·(M⁰ − A)` in the face's own frame
+    /// (canonical mm), back in the photo — the identity exaggerated, the
+    /// photo's expression kept as it is; its curves in the front and the
+    /// side view.
     pub fn auto_curves(&mut self, strength: f64) -> Result<(FeatureCurves, FeatureCurves), SessionError> {
         if !is_auto_strength(strength) {
             return Err(SessionError::AutoStrength(strength));
@@ -581,13 +583,17 @@ impl Session {
         let average = self.average.as_ref().expect("read above");
         let frame = self.fit.frame;
         let s = strength as f32;
+        let neutral = self
+            .expression
+            .face_at(&self.topology, &self.photo_mesh, self.expression.take_off());
+        let canonical = |p: [f64; 3]| frame.to_canonical(Vec3::from(p.map(|c| c as f32)));
         let auto: Vec<[f32; 3]> = average
             .refined
             .iter()
-            .zip(&self.fit.mesh.vtx2xyz)
-            .map(|(a, m)| {
-                let c = frame.to_canonical(Vec3::from(*m));
-                frame.to_photo(c + s * (c - Vec3::from(*a))).to_array()
+            .zip(self.photo_mesh.iter().zip(&neutral))
+            .map(|(a, (m, m0))| {
+                let (c, c0) = (canonical(*m), canonical(*m0));
+                frame.to_photo(c + s * (c0 - Vec3::from(*a))).to_array()
             })
             .collect();
         let level = &self.topology.refined;
