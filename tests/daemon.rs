@@ -11,7 +11,9 @@ use caric_testkit::client::{
     Draw, curve, max_distance, nose_strokes, offline_session, opened, photo_bytes, refused, start, updated,
 };
 use caric_wire::v1::client_event::Event;
-use caric_wire::v1::{Auto, MouthTemplate, PreviewKind, RefusalCode, SetExpression, SynthesizeRequest, Undo};
+use caric_wire::v1::{
+    Auto, MouthTemplate, PreviewKind, RefusalCode, SetExpression, SetPreview, SynthesizeRequest, Undo,
+};
 use tonic::transport::Channel;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -404,6 +406,66 @@ async fn a_preview_region_is_that_part_of_the_warped_photo_and_previews_are_capp
         }
     }
     assert!(worst < 0.5, "the region is the whole preview's part: max |Δ| {worst}");
+}
+
+/// A client that zooms asks for previews of what it shows from then on
+/// (SetPreview): answered with that part of the current M_c's warp, the
+/// offline session's; a region off the photo is refused and changes
+/// nothing; 0×0 stops the previews.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn set_preview_changes_the_previews_part_and_size_mid_session() {
+    let (_, mut client) = start().await;
+    let mut draw = Draw::new(&mut client).await;
+    draw.send(Event::Open(caric_wire::v1::Open {
+        photo: Some(caric_wire::v1::open::Photo::PhotoBytes(photo_bytes())),
+        preview_size: Some(caric_wire::v1::Size {
+            width: 455,
+            height: 568,
+        }),
+        ..Default::default()
+    }))
+    .await;
+    opened(draw.answer().await);
+    let mut offline = offline_session(&photo_bytes());
+    let photo = Plane::from_rgb(&decode_photo(&photo_bytes(), PhotoLimits::default()).unwrap());
+    let (view, stroke) = nose_strokes().remove(0);
+    let u = updated(draw.stroke(view, &stroke).await);
+    offline.apply(&SessionEvent::Stroke { view, stroke }).unwrap();
+    let size = |jpeg: &[u8]| caric_imaging::image::load_from_memory(jpeg).unwrap().to_rgb8();
+    assert_eq!(size(&u.preview_jpeg).dimensions(), (455, 568));
+    let set = |w: u32, h: u32, region: Option<[f32; 4]>| {
+        Event::SetPreview(SetPreview {
+            size: Some(caric_wire::v1::Size { width: w, height: h }),
+            region: region.map(|[x0, y0, x1, y1]| caric_wire::v1::Region { x0, y0, x1, y1 }),
+        })
+    };
+    draw.send(set(400, 500, Some([300.0, 200.0, 700.0, 1200.0]))).await;
+    let r = refused(draw.answer().await);
+    assert!(r.message.contains("must lie in the 910×1137 photo"), "{}", r.message);
+    let region = [300.0, 200.0, 700.0, 700.0];
+    draw.send(set(400, 500, Some(region))).await;
+    let u = updated(draw.answer().await);
+    let frame = size(&u.preview_jpeg);
+    assert_eq!(frame.dimensions(), (400, 500));
+    let part = offline.preview(&photo, 400, 500, Some(region)).unwrap();
+    let mean = frame
+        .as_raw()
+        .iter()
+        .zip(part.to_rgb().as_raw())
+        .map(|(&a, &b)| f64::from(a.abs_diff(b)))
+        .sum::<f64>()
+        / frame.as_raw().len() as f64;
+    assert!(mean < 3.0, "mean |JPEG − offline region preview| {mean}");
+    // Not an edit: nothing to undo but the stroke.
+    draw.send(Event::Undo(Undo {})).await;
+    let back = updated(draw.answer().await);
+    assert_eq!(size(&back.preview_jpeg).dimensions(), (400, 500), "the region stays");
+    draw.send(Event::Undo(Undo {})).await;
+    refused(draw.answer().await);
+    draw.send(set(0, 0, None)).await;
+    let u = updated(draw.answer().await);
+    assert!(u.preview_jpeg.is_empty(), "0×0: no previews");
+    draw.end().await;
 }
 
 /// A client that draws the preview itself (the tablet page) asks for the

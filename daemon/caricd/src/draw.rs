@@ -250,6 +250,12 @@ impl DrawStream {
                 .and_then(|()| convert::auto_strength(a.strength))
                 .map(|strength| SessionEvent::Auto { strength }),
             Event::Redo(_) => self.between_strokes().map(|()| SessionEvent::Redo),
+            Event::SetPreview(p) => {
+                return Ok(self
+                    .between_strokes()
+                    .and_then(|()| convert::preview(p.size, 0, false, p.region))
+                    .map(|asked| Handled::Edit(DrawEdit::Preview(asked))));
+            }
             Event::SetExpression(e) => self
                 .between_strokes()
                 .and_then(|()| convert::expression_scores(&e.scores))

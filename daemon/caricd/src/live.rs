@@ -39,9 +39,16 @@ impl LiveSession {
             max_edits,
             max_journal_bytes,
         } = pipeline.session_limits();
+        let mut previewed = false;
         for (index, edit) in edits {
+            // A preview's change is not journalled (nor counted).
+            let Some(event) = recorded(edit) else {
+                let applied = pipeline.edit(draw, edit);
+                previewed |= applied.is_ok();
+                answers.push((*index, applied.map(|()| Applied::Superseded)));
+                continue;
+            };
             // Over a session's limits an edit is refused before it is applied.
-            let event = recorded(edit);
             let size = SessionJournal::size_of(&event);
             let applied = if journal.count() + events.len() as u64 >= max_edits {
                 Err(Refusal::Limit(format!("a session takes at most {max_edits} edits")))
@@ -63,7 +70,7 @@ impl LiveSession {
                 Err(e) => answers.push((*index, Err(e))),
             }
         }
-        if events.is_empty() {
+        if events.is_empty() && !previewed {
             return answers;
         }
         if sketched {
@@ -87,13 +94,13 @@ impl LiveSession {
             }
             return answers;
         }
-        let journal_ms = t.elapsed().as_secs_f64() * 1e3;
+        let journal_ms = (!events.is_empty()).then(|| t.elapsed().as_secs_f64() * 1e3);
         let result = (|| {
             if sketched {
                 draw.session.exaggerate()?;
             }
             Ok(Update {
-                journal_ms: Some(journal_ms),
+                journal_ms,
                 ..encode_update(draw)?
             })
         })();
@@ -127,10 +134,12 @@ pub fn restore(
     Ok((draw, face))
 }
 
-/// `edit` as the journal records it (its times are the journal's to set).
-fn recorded(edit: &DrawEdit) -> Event {
+/// `edit` as the journal records it (its times are the journal's to set);
+/// `None` for what is not journalled.
+fn recorded(edit: &DrawEdit) -> Option<Event> {
     let t = 0.0;
-    match edit {
+    Some(match edit {
+        DrawEdit::Preview(_) => return None,
         DrawEdit::Mouth(id) => Event::Mouth {
             t,
             template: (!id.is_empty()).then(|| id.clone()),
@@ -157,7 +166,7 @@ fn recorded(edit: &DrawEdit) -> Event {
                 .map(|&(s, w)| (s.name().to_string(), f64::from(w)))
                 .collect(),
         },
-    }
+    })
 }
 
 #[cfg(test)]

@@ -189,6 +189,9 @@ pub enum DrawEdit {
     Mouth(String),
     /// An ear's outlines; `None` for no ear edit.
     Ear(Option<EarOutlines>),
+    /// The previews' size and region from now on (`None`: no previews);
+    /// their kind and the mesh are kept. Not a session edit: not journalled.
+    Preview(Option<PreviewRequest>),
 }
 
 /// A drawing session with the photo its previews are warped from.
@@ -365,6 +368,14 @@ impl Pipeline {
                 check_outlines(&ear.traced, &ear.redrawn, draw.photo.width, draw.photo.height)
                     .map_err(|e| Refusal::BadEvent(format!("ear edit: {e}")))?;
                 draw.refinement.ear = Some(ear.clone());
+            }
+            DrawEdit::Preview(asked) => {
+                let kept = draw.preview;
+                draw.set_preview(asked.map(|p| PreviewRequest {
+                    kind: kept.map_or(p.kind, |k| k.kind),
+                    mesh: kept.is_some_and(|k| k.mesh),
+                    ..p
+                }))?;
             }
         }
         Ok(())

@@ -33,7 +33,7 @@ import type { Message } from "@bufbuild/protobuf";
  * Describes the file caricshop/v1/caricshop.proto.
  */
 export const file_caricshop_v1_caricshop: GenFile = /*@__PURE__*/
-  fileDesc("ChxjYXJpY3Nob3AvdjEvY2FyaWNzaG9wLnByb3RvEgxjYXJpY3Nob3AudjEixwQKC0NsaWVudEV2ZW50EiIKBG9wZW4YASABKAsyEi5jYXJpY3Nob3AudjEuT3BlbkgAEjEKDHN0cm9rZV9iZWdpbhgCIAEoCzIZLmNhcmljc2hvcC52MS5TdHJva2VCZWdpbkgAEi8KC3N0cm9rZV9tb3ZlGAMgASgLMhguY2FyaWNzaG9wLnYxLlN0cm9rZU1vdmVIABItCgpzdHJva2VfZW5kGAQgASgLMhcuY2FyaWNzaG9wLnYxLlN0cm9rZUVuZEgAEikKCHNldF92aWV3GAUgASgLMhUuY2FyaWNzaG9wLnYxLlNldFZpZXdIABIiCgR1bmRvGAYgASgLMhIuY2FyaWNzaG9wLnYxLlVuZG9IABIiCgRyZWRvGAcgASgLMhIuY2FyaWNzaG9wLnYxLlJlZG9IABI1Cg5tb3V0aF90ZW1wbGF0ZRgIIAEoCzIbLmNhcmljc2hvcC52MS5Nb3V0aFRlbXBsYXRlSAASKQoIZWFyX2VkaXQYCSABKAsyFS5jYXJpY3Nob3AudjEuRWFyRWRpdEgAEiYKBnJlc3VtZRgKIAEoCzIULmNhcmljc2hvcC52MS5SZXN1bWVIABIgCgNlbmQYCyABKAsyES5jYXJpY3Nob3AudjEuRW5kSAASIgoEYXV0bxgMIAEoCzISLmNhcmljc2hvcC52MS5BdXRvSAASNQoOc2V0X2V4cHJlc3Npb24YDSABKAsyGy5jYXJpY3Nob3AudjEuU2V0RXhwcmVzc2lvbkgAQgcKBWV2ZW50IncKDVNldEV4cHJlc3Npb24SNwoGc2NvcmVzGAEgAygLMicuY2FyaWNzaG9wLnYxLlNldEV4cHJlc3Npb24uU2NvcmVzRW50cnkaLQoLU2NvcmVzRW50cnkSCwoDa2V5GAEgASgJEg0KBXZhbHVlGAIgASgBOgI4ASIYCgRBdXRvEhAKCHN0cmVuZ3RoGAEgASgBIgUKA0VuZCLCAQoGUmVzdW1lEhIKCnNlc3Npb25faWQYASABKAkSDQoFdG9rZW4YAiABKAkSKAoMcHJldmlld19zaXplGAMgASgLMhIuY2FyaWNzaG9wLnYxLlNpemUSLwoMcHJldmlld19raW5kGAQgASgOMhkuY2FyaWNzaG9wLnYxLlByZXZpZXdLaW5kEgwKBG1lc2gYBSABKAgSLAoOcHJldmlld19yZWdpb24YBiABKAsyFC5jYXJpY3Nob3AudjEuUmVnaW9uIjgKBlJlZ2lvbhIKCgJ4MBgBIAEoAhIKCgJ5MBgCIAEoAhIKCgJ4MRgDIAEoAhIKCgJ5MRgEIAEoAiKLAgoET3BlbhIVCgtwaG90b19ieXRlcxgBIAEoDEgAEhIKCHBob3RvX2lkGAIgASgJSAASEgoKZmFjZV9pbmRleBgDIAEoDRIoCgxwcmV2aWV3X3NpemUYBCABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZRIkCghmYWNlX2JveBgFIAEoCzISLmNhcmljc2hvcC52MS5GYWNlEi8KDHByZXZpZXdfa2luZBgGIAEoDjIZLmNhcmljc2hvcC52MS5QcmV2aWV3S2luZBIMCgRtZXNoGAcgASgIEiwKDnByZXZpZXdfcmVnaW9uGAggASgLMhQuY2FyaWNzaG9wLnYxLlJlZ2lvbkIHCgVwaG90byJhCghGYWNlTWVzaBIRCgl0cmlhbmdsZXMYASADKA0SEQoJcGhvdG9feHl6GAIgAygCEgwKBGF4ZXMYAyADKAISDgoGY2VudHJlGAQgAygCEhEKCXB4X3Blcl9tbRgFIAEoAiJwCglXYXJwRmllbGQSCgoCeDAYASABKAISCgoCeTAYAiABKAISCgoCeDEYAyABKAISCgoCeTEYBCABKAISDwoHY29sdW1ucxgFIAEoDRIMCgRyb3dzGAYgASgNEhQKDGRpc3BsYWNlbWVudBgHIAMoAiIlCgRTaXplEg0KBXdpZHRoGAEgASgNEg4KBmhlaWdodBgCIAEoDSJBCglQZW5TYW1wbGUSCQoBeBgBIAEoAhIJCgF5GAIgASgCEhAKCHByZXNzdXJlGAMgASgCEgwKBHRfbXMYBCABKAEiegoLU3Ryb2tlQmVnaW4SIAoEdG9vbBgBIAEoDjISLmNhcmljc2hvcC52MS5Ub29sEiAKBHZpZXcYAiABKA4yEi5jYXJpY3Nob3AudjEuVmlldxInCgZzYW1wbGUYAyABKAsyFy5jYXJpY3Nob3AudjEuUGVuU2FtcGxlIjYKClN0cm9rZU1vdmUSKAoHc2FtcGxlcxgBIAMoCzIXLmNhcmljc2hvcC52MS5QZW5TYW1wbGUiNQoJU3Ryb2tlRW5kEigKB3NhbXBsZXMYASADKAsyFy5jYXJpY3Nob3AudjEuUGVuU2FtcGxlIisKB1NldFZpZXcSIAoEdmlldxgBIAEoDjISLmNhcmljc2hvcC52MS5WaWV3IgYKBFVuZG8iBgoEUmVkbyIbCg1Nb3V0aFRlbXBsYXRlEgoKAmlkGAEgASgJIlQKB0VhckVkaXQSIwoGdHJhY2VkGAEgAygLMhMuY2FyaWNzaG9wLnYxLlBvaW50EiQKB3JlZHJhd24YAiADKAsyEy5jYXJpY3Nob3AudjEuUG9pbnQiHQoFUG9pbnQSCQoBeBgBIAEoAhIJCgF5GAIgASgCInYKC1NlbmRSZXF1ZXN0EhIKCnNlc3Npb25faWQYASABKAkSDQoFdG9rZW4YAiABKAkSGQoRZmlyc3RfZXZlbnRfaW5kZXgYAyABKAQSKQoGZXZlbnRzGAQgAygLMhkuY2FyaWNzaG9wLnYxLkNsaWVudEV2ZW50IgsKCVNlbmRSZXBseSKSAQoLU2VydmVyRXZlbnQSJgoGb3BlbmVkGAEgASgLMhQuY2FyaWNzaG9wLnYxLk9wZW5lZEgAEigKB3VwZGF0ZWQYAiABKAsyFS5jYXJpY3Nob3AudjEuVXBkYXRlZEgAEigKB3JlZnVzZWQYAyABKAsyFS5jYXJpY3Nob3AudjEuUmVmdXNlZEgAQgcKBWV2ZW50Ir0DCgZPcGVuZWQSEgoKc2Vzc2lvbl9pZBgBIAEoCRImCgpwaG90b19zaXplGAIgASgLMhIuY2FyaWNzaG9wLnYxLlNpemUSIQoFZmFjZXMYAyADKAsyEi5jYXJpY3Nob3AudjEuRmFjZRInCgVmcm9udBgEIAEoCzIYLmNhcmljc2hvcC52MS5WaWV3Q3VydmVzEiYKBHNpZGUYBSABKAsyGC5jYXJpY3Nob3AudjEuVmlld0N1cnZlcxINCgV0b2tlbhgGIAEoCRINCgVlZGl0cxgHIAEoBBISCgpmYWNlX2luZGV4GAggASgNEhQKDHByZXZpZXdfanBlZxgJIAEoDBIgCgR2aWV3GAogASgOMhIuY2FyaWNzaG9wLnYxLlZpZXcSFgoObW91dGhfdGVtcGxhdGUYCyABKAkSIgoDZWFyGAwgASgLMhUuY2FyaWNzaG9wLnYxLkVhckVkaXQSJQoEd2FycBgNIAEoCzIXLmNhcmljc2hvcC52MS5XYXJwRmllbGQSJAoEbWVzaBgOIAEoCzIWLmNhcmljc2hvcC52MS5GYWNlTWVzaBIQCghtZXNoX3h5ehgPIAMoAiJKCgRGYWNlEgkKAXgYASABKAISCQoBeRgCIAEoAhINCgV3aWR0aBgDIAEoAhIOCgZoZWlnaHQYBCABKAISDQoFc2NvcmUYBSABKAIiUwoKVmlld0N1cnZlcxIgCgR2aWV3GAEgASgOMhIuY2FyaWNzaG9wLnYxLlZpZXcSIwoGY3VydmVzGAIgAygLMhMuY2FyaWNzaG9wLnYxLkN1cnZlIjEKBUN1cnZlEgwKBG5hbWUYASABKAkSDgoGY2xvc2VkGAIgASgIEgoKAnh5GAMgAygCIpcCCgdVcGRhdGVkEhMKC2V2ZW50X2luZGV4GAEgASgEEicKBWZyb250GAIgASgLMhguY2FyaWNzaG9wLnYxLlZpZXdDdXJ2ZXMSJgoEc2lkZRgDIAEoCzIYLmNhcmljc2hvcC52MS5WaWV3Q3VydmVzEhQKDHByZXZpZXdfanBlZxgEIAEoDBIqCgd0aW1pbmdzGAUgAygLMhkuY2FyaWNzaG9wLnYxLlN0YWdlVGltaW5nEhIKCnN1cGVyc2VkZWQYBiABKAgSFwoPcHJldmlld19kcm9wcGVkGAcgASgIEiUKBHdhcnAYCCABKAsyFy5jYXJpY3Nob3AudjEuV2FycEZpZWxkEhAKCG1lc2hfeHl6GAkgAygCIigKC1N0YWdlVGltaW5nEg0KBXN0YWdlGAEgASgJEgoKAm1zGAIgASgBIlgKB1JlZnVzZWQSEwoLZXZlbnRfaW5kZXgYASABKAQSJwoEY29kZRgCIAEoDjIZLmNhcmljc2hvcC52MS5SZWZ1c2FsQ29kZRIPCgdtZXNzYWdlGAMgASgJIi8KClBob3RvQ2h1bmsSEwoLdG90YWxfYnl0ZXMYASABKAQSDAoEZGF0YRgCIAEoDCJUCghVcGxvYWRlZBIQCghwaG90b19pZBgBIAEoCRIOCgZzaGEyNTYYAiABKAkSJgoKcGhvdG9fc2l6ZRgDIAEoCzISLmNhcmljc2hvcC52MS5TaXplIncKEVN5bnRoZXNpemVSZXF1ZXN0EhIKCnNlc3Npb25faWQYASABKAkSDQoFdG9rZW4YBCABKAkSKQoGZm9ybWF0GAIgASgOMhkuY2FyaWNzaG9wLnYxLkltYWdlRm9ybWF0EhQKDGluY2x1ZGVfbWVzaBgDIAEoCCLKAQoRU3ludGhlc2lzUHJvZ3Jlc3MSLwoKc3RhZ2VfZG9uZRgBIAEoCzIZLmNhcmljc2hvcC52MS5TdGFnZVRpbWluZ0gAEiYKB3BpY3R1cmUYAiABKAsyEy5jYXJpY3Nob3AudjEuQ2h1bmtIABIjCgRtZXNoGAMgASgLMhMuY2FyaWNzaG9wLnYxLkNodW5rSAASKwoEZG9uZRgEIAEoCzIbLmNhcmljc2hvcC52MS5TeW50aGVzaXNEb25lSABCCgoIcHJvZ3Jlc3MiOgoFQ2h1bmsSDgoGb2Zmc2V0GAEgASgEEhMKC3RvdGFsX2J5dGVzGAIgASgEEgwKBGRhdGEYAyABKAwidgoNU3ludGhlc2lzRG9uZRIoCgxwaWN0dXJlX3NpemUYASABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZRIpCgZmb3JtYXQYAiABKA4yGS5jYXJpY3Nob3AudjEuSW1hZ2VGb3JtYXQSEAoIdG90YWxfbXMYAyABKAEiIwoMV2F0Y2hSZXF1ZXN0EhMKC2ludGVydmFsX21zGAEgASgNIpUCCghTbmFwc2hvdBIPCgd1bml4X21zGAEgASgEEisKCHNlc3Npb25zGAIgAygLMhkuY2FyaWNzaG9wLnYxLlNlc3Npb25JbmZvEiwKBnN0YWdlcxgDIAMoCzIcLmNhcmljc2hvcC52MS5TdGFnZUhpc3RvZ3JhbRIZChFldmVudHNfcGVyX3NlY29uZBgEIAEoARIVCg1wcmV2aWV3X2Ryb3BzGAUgASgEEg8KB3JlZnVzZWQYBiABKAQSDgoGZXJyb3JzGAcgASgEEhIKCnN1cGVyc2VkZWQYCCABKAQSEAoIdXB0aW1lX3MYCSABKAESEQoJY2FuY2VsbGVkGAogASgEEhEKCXNldF9hc2lkZRgLIAEoBCKQAgoLU2Vzc2lvbkluZm8SEgoKc2Vzc2lvbl9pZBgBIAEoCRIMCgRwZWVyGAIgASgJEiYKCnBob3RvX3NpemUYAyABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZRIOCgZldmVudHMYBCABKAQSDwoHcmVmdXNlZBgFIAEoBBIvCgxsYXN0X3RpbWluZ3MYBiADKAsyGS5jYXJpY3Nob3AudjEuU3RhZ2VUaW1pbmcSKQoFc3RhdGUYByABKA4yGi5jYXJpY3Nob3AudjEuU2Vzc2lvblN0YXRlEg8KB2lkbGVfbXMYCCABKAESEgoKc3VwZXJzZWRlZBgJIAEoBBIVCg1wcmV2aWV3X2Ryb3BzGAogASgEIlQKDlN0YWdlSGlzdG9ncmFtEg0KBXN0YWdlGAEgASgJEhAKCHVwcGVyX21zGAIgAygBEg4KBmNvdW50cxgDIAMoBBIRCglidWRnZXRfbXMYBCABKAEqXwoLUHJldmlld0tpbmQSHAoYUFJFVklFV19LSU5EX1VOU1BFQ0lGSUVEEAASFQoRUFJFVklFV19LSU5EX0pQRUcQARIbChdQUkVWSUVXX0tJTkRfV0FSUF9GSUVMRBACKjsKBFZpZXcSFAoQVklFV19VTlNQRUNJRklFRBAAEg4KClZJRVdfRlJPTlQQARINCglWSUVXX1NJREUQAio7CgRUb29sEhQKEFRPT0xfVU5TUEVDSUZJRUQQABIOCgpUT09MX0VSQVNFEAESDQoJVE9PTF9EUkFXEAIqyQMKC1JlZnVzYWxDb2RlEhwKGFJFRlVTQUxfQ09ERV9VTlNQRUNJRklFRBAAEhkKFVJFRlVTQUxfQ09ERV9OT1RfT1BFThABEh0KGVJFRlVTQUxfQ09ERV9BTFJFQURZX09QRU4QAhIaChZSRUZVU0FMX0NPREVfQkFEX1BIT1RPEAMSIAocUkVGVVNBTF9DT0RFX1BIT1RPX1RPT19MQVJHRRAEEhgKFFJFRlVTQUxfQ09ERV9OT19GQUNFEAUSGgoWUkVGVVNBTF9DT0RFX0JBRF9FVkVOVBAGEh0KGVJFRlVTQUxfQ09ERV9TVFJPS0VfT1JERVIQBxIbChdSRUZVU0FMX0NPREVfQkFEX1NUUk9LRRAIEiAKHFJFRlVTQUxfQ09ERV9OT1RISU5HX1RPX1VORE8QCRIgChxSRUZVU0FMX0NPREVfTk9USElOR19UT19SRURPEAoSFgoSUkVGVVNBTF9DT0RFX0xJTUlUEAsSHgoaUkVGVVNBTF9DT0RFX1VOSU1QTEVNRU5URUQQDBIZChVSRUZVU0FMX0NPREVfSU5URVJOQUwQDRIbChdSRUZVU0FMX0NPREVfTk9fU0VTU0lPThAOKlgKC0ltYWdlRm9ybWF0EhwKGElNQUdFX0ZPUk1BVF9VTlNQRUNJRklFRBAAEhQKEElNQUdFX0ZPUk1BVF9QTkcQARIVChFJTUFHRV9GT1JNQVRfSlBFRxACKtMBCgxTZXNzaW9uU3RhdGUSHQoZU0VTU0lPTl9TVEFURV9VTlNQRUNJRklFRBAAEhkKFVNFU1NJT05fU1RBVEVfT1BFTklORxABEhYKElNFU1NJT05fU1RBVEVfSURMRRACEhkKFVNFU1NJT05fU1RBVEVfRFJBV0lORxADEhoKFlNFU1NJT05fU1RBVEVfVVBEQVRJTkcQBBIeChpTRVNTSU9OX1NUQVRFX1NZTlRIRVNJWklORxAFEhoKFlNFU1NJT05fU1RBVEVfREVUQUNIRUQQBjLXAgoFQ2FyaWMSQAoERHJhdxIZLmNhcmljc2hvcC52MS5DbGllbnRFdmVudBoZLmNhcmljc2hvcC52MS5TZXJ2ZXJFdmVudCgBMAESQAoGQXR0YWNoEhkuY2FyaWNzaG9wLnYxLkNsaWVudEV2ZW50GhkuY2FyaWNzaG9wLnYxLlNlcnZlckV2ZW50MAESOgoEU2VuZBIZLmNhcmljc2hvcC52MS5TZW5kUmVxdWVzdBoXLmNhcmljc2hvcC52MS5TZW5kUmVwbHkSPAoGVXBsb2FkEhguY2FyaWNzaG9wLnYxLlBob3RvQ2h1bmsaFi5jYXJpY3Nob3AudjEuVXBsb2FkZWQoARJQCgpTeW50aGVzaXplEh8uY2FyaWNzaG9wLnYxLlN5bnRoZXNpemVSZXF1ZXN0Gh8uY2FyaWNzaG9wLnYxLlN5bnRoZXNpc1Byb2dyZXNzMAEySAoHTW9uaXRvchI9CgVXYXRjaBIaLmNhcmljc2hvcC52MS5XYXRjaFJlcXVlc3QaFi5jYXJpY3Nob3AudjEuU25hcHNob3QwAWIGcHJvdG8z");
+  fileDesc("ChxjYXJpY3Nob3AvdjEvY2FyaWNzaG9wLnByb3RvEgxjYXJpY3Nob3AudjEi+AQKC0NsaWVudEV2ZW50EiIKBG9wZW4YASABKAsyEi5jYXJpY3Nob3AudjEuT3BlbkgAEjEKDHN0cm9rZV9iZWdpbhgCIAEoCzIZLmNhcmljc2hvcC52MS5TdHJva2VCZWdpbkgAEi8KC3N0cm9rZV9tb3ZlGAMgASgLMhguY2FyaWNzaG9wLnYxLlN0cm9rZU1vdmVIABItCgpzdHJva2VfZW5kGAQgASgLMhcuY2FyaWNzaG9wLnYxLlN0cm9rZUVuZEgAEikKCHNldF92aWV3GAUgASgLMhUuY2FyaWNzaG9wLnYxLlNldFZpZXdIABIiCgR1bmRvGAYgASgLMhIuY2FyaWNzaG9wLnYxLlVuZG9IABIiCgRyZWRvGAcgASgLMhIuY2FyaWNzaG9wLnYxLlJlZG9IABI1Cg5tb3V0aF90ZW1wbGF0ZRgIIAEoCzIbLmNhcmljc2hvcC52MS5Nb3V0aFRlbXBsYXRlSAASKQoIZWFyX2VkaXQYCSABKAsyFS5jYXJpY3Nob3AudjEuRWFyRWRpdEgAEiYKBnJlc3VtZRgKIAEoCzIULmNhcmljc2hvcC52MS5SZXN1bWVIABIgCgNlbmQYCyABKAsyES5jYXJpY3Nob3AudjEuRW5kSAASIgoEYXV0bxgMIAEoCzISLmNhcmljc2hvcC52MS5BdXRvSAASNQoOc2V0X2V4cHJlc3Npb24YDSABKAsyGy5jYXJpY3Nob3AudjEuU2V0RXhwcmVzc2lvbkgAEi8KC3NldF9wcmV2aWV3GA4gASgLMhguY2FyaWNzaG9wLnYxLlNldFByZXZpZXdIAEIHCgVldmVudCJUCgpTZXRQcmV2aWV3EiAKBHNpemUYASABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZRIkCgZyZWdpb24YAiABKAsyFC5jYXJpY3Nob3AudjEuUmVnaW9uIncKDVNldEV4cHJlc3Npb24SNwoGc2NvcmVzGAEgAygLMicuY2FyaWNzaG9wLnYxLlNldEV4cHJlc3Npb24uU2NvcmVzRW50cnkaLQoLU2NvcmVzRW50cnkSCwoDa2V5GAEgASgJEg0KBXZhbHVlGAIgASgBOgI4ASIYCgRBdXRvEhAKCHN0cmVuZ3RoGAEgASgBIgUKA0VuZCLCAQoGUmVzdW1lEhIKCnNlc3Npb25faWQYASABKAkSDQoFdG9rZW4YAiABKAkSKAoMcHJldmlld19zaXplGAMgASgLMhIuY2FyaWNzaG9wLnYxLlNpemUSLwoMcHJldmlld19raW5kGAQgASgOMhkuY2FyaWNzaG9wLnYxLlByZXZpZXdLaW5kEgwKBG1lc2gYBSABKAgSLAoOcHJldmlld19yZWdpb24YBiABKAsyFC5jYXJpY3Nob3AudjEuUmVnaW9uIjgKBlJlZ2lvbhIKCgJ4MBgBIAEoAhIKCgJ5MBgCIAEoAhIKCgJ4MRgDIAEoAhIKCgJ5MRgEIAEoAiKLAgoET3BlbhIVCgtwaG90b19ieXRlcxgBIAEoDEgAEhIKCHBob3RvX2lkGAIgASgJSAASEgoKZmFjZV9pbmRleBgDIAEoDRIoCgxwcmV2aWV3X3NpemUYBCABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZRIkCghmYWNlX2JveBgFIAEoCzISLmNhcmljc2hvcC52MS5GYWNlEi8KDHByZXZpZXdfa2luZBgGIAEoDjIZLmNhcmljc2hvcC52MS5QcmV2aWV3S2luZBIMCgRtZXNoGAcgASgIEiwKDnByZXZpZXdfcmVnaW9uGAggASgLMhQuY2FyaWNzaG9wLnYxLlJlZ2lvbkIHCgVwaG90byJhCghGYWNlTWVzaBIRCgl0cmlhbmdsZXMYASADKA0SEQoJcGhvdG9feHl6GAIgAygCEgwKBGF4ZXMYAyADKAISDgoGY2VudHJlGAQgAygCEhEKCXB4X3Blcl9tbRgFIAEoAiJwCglXYXJwRmllbGQSCgoCeDAYASABKAISCgoCeTAYAiABKAISCgoCeDEYAyABKAISCgoCeTEYBCABKAISDwoHY29sdW1ucxgFIAEoDRIMCgRyb3dzGAYgASgNEhQKDGRpc3BsYWNlbWVudBgHIAMoAiIlCgRTaXplEg0KBXdpZHRoGAEgASgNEg4KBmhlaWdodBgCIAEoDSJBCglQZW5TYW1wbGUSCQoBeBgBIAEoAhIJCgF5GAIgASgCEhAKCHByZXNzdXJlGAMgASgCEgwKBHRfbXMYBCABKAEiegoLU3Ryb2tlQmVnaW4SIAoEdG9vbBgBIAEoDjISLmNhcmljc2hvcC52MS5Ub29sEiAKBHZpZXcYAiABKA4yEi5jYXJpY3Nob3AudjEuVmlldxInCgZzYW1wbGUYAyABKAsyFy5jYXJpY3Nob3AudjEuUGVuU2FtcGxlIjYKClN0cm9rZU1vdmUSKAoHc2FtcGxlcxgBIAMoCzIXLmNhcmljc2hvcC52MS5QZW5TYW1wbGUiNQoJU3Ryb2tlRW5kEigKB3NhbXBsZXMYASADKAsyFy5jYXJpY3Nob3AudjEuUGVuU2FtcGxlIisKB1NldFZpZXcSIAoEdmlldxgBIAEoDjISLmNhcmljc2hvcC52MS5WaWV3IgYKBFVuZG8iBgoEUmVkbyIbCg1Nb3V0aFRlbXBsYXRlEgoKAmlkGAEgASgJIlQKB0VhckVkaXQSIwoGdHJhY2VkGAEgAygLMhMuY2FyaWNzaG9wLnYxLlBvaW50EiQKB3JlZHJhd24YAiADKAsyEy5jYXJpY3Nob3AudjEuUG9pbnQiHQoFUG9pbnQSCQoBeBgBIAEoAhIJCgF5GAIgASgCInYKC1NlbmRSZXF1ZXN0EhIKCnNlc3Npb25faWQYASABKAkSDQoFdG9rZW4YAiABKAkSGQoRZmlyc3RfZXZlbnRfaW5kZXgYAyABKAQSKQoGZXZlbnRzGAQgAygLMhkuY2FyaWNzaG9wLnYxLkNsaWVudEV2ZW50IgsKCVNlbmRSZXBseSKSAQoLU2VydmVyRXZlbnQSJgoGb3BlbmVkGAEgASgLMhQuY2FyaWNzaG9wLnYxLk9wZW5lZEgAEigKB3VwZGF0ZWQYAiABKAsyFS5jYXJpY3Nob3AudjEuVXBkYXRlZEgAEigKB3JlZnVzZWQYAyABKAsyFS5jYXJpY3Nob3AudjEuUmVmdXNlZEgAQgcKBWV2ZW50Ir0DCgZPcGVuZWQSEgoKc2Vzc2lvbl9pZBgBIAEoCRImCgpwaG90b19zaXplGAIgASgLMhIuY2FyaWNzaG9wLnYxLlNpemUSIQoFZmFjZXMYAyADKAsyEi5jYXJpY3Nob3AudjEuRmFjZRInCgVmcm9udBgEIAEoCzIYLmNhcmljc2hvcC52MS5WaWV3Q3VydmVzEiYKBHNpZGUYBSABKAsyGC5jYXJpY3Nob3AudjEuVmlld0N1cnZlcxINCgV0b2tlbhgGIAEoCRINCgVlZGl0cxgHIAEoBBISCgpmYWNlX2luZGV4GAggASgNEhQKDHByZXZpZXdfanBlZxgJIAEoDBIgCgR2aWV3GAogASgOMhIuY2FyaWNzaG9wLnYxLlZpZXcSFgoObW91dGhfdGVtcGxhdGUYCyABKAkSIgoDZWFyGAwgASgLMhUuY2FyaWNzaG9wLnYxLkVhckVkaXQSJQoEd2FycBgNIAEoCzIXLmNhcmljc2hvcC52MS5XYXJwRmllbGQSJAoEbWVzaBgOIAEoCzIWLmNhcmljc2hvcC52MS5GYWNlTWVzaBIQCghtZXNoX3h5ehgPIAMoAiJKCgRGYWNlEgkKAXgYASABKAISCQoBeRgCIAEoAhINCgV3aWR0aBgDIAEoAhIOCgZoZWlnaHQYBCABKAISDQoFc2NvcmUYBSABKAIiUwoKVmlld0N1cnZlcxIgCgR2aWV3GAEgASgOMhIuY2FyaWNzaG9wLnYxLlZpZXcSIwoGY3VydmVzGAIgAygLMhMuY2FyaWNzaG9wLnYxLkN1cnZlIjEKBUN1cnZlEgwKBG5hbWUYASABKAkSDgoGY2xvc2VkGAIgASgIEgoKAnh5GAMgAygCIpcCCgdVcGRhdGVkEhMKC2V2ZW50X2luZGV4GAEgASgEEicKBWZyb250GAIgASgLMhguY2FyaWNzaG9wLnYxLlZpZXdDdXJ2ZXMSJgoEc2lkZRgDIAEoCzIYLmNhcmljc2hvcC52MS5WaWV3Q3VydmVzEhQKDHByZXZpZXdfanBlZxgEIAEoDBIqCgd0aW1pbmdzGAUgAygLMhkuY2FyaWNzaG9wLnYxLlN0YWdlVGltaW5nEhIKCnN1cGVyc2VkZWQYBiABKAgSFwoPcHJldmlld19kcm9wcGVkGAcgASgIEiUKBHdhcnAYCCABKAsyFy5jYXJpY3Nob3AudjEuV2FycEZpZWxkEhAKCG1lc2hfeHl6GAkgAygCIigKC1N0YWdlVGltaW5nEg0KBXN0YWdlGAEgASgJEgoKAm1zGAIgASgBIlgKB1JlZnVzZWQSEwoLZXZlbnRfaW5kZXgYASABKAQSJwoEY29kZRgCIAEoDjIZLmNhcmljc2hvcC52MS5SZWZ1c2FsQ29kZRIPCgdtZXNzYWdlGAMgASgJIi8KClBob3RvQ2h1bmsSEwoLdG90YWxfYnl0ZXMYASABKAQSDAoEZGF0YRgCIAEoDCJUCghVcGxvYWRlZBIQCghwaG90b19pZBgBIAEoCRIOCgZzaGEyNTYYAiABKAkSJgoKcGhvdG9fc2l6ZRgDIAEoCzISLmNhcmljc2hvcC52MS5TaXplIncKEVN5bnRoZXNpemVSZXF1ZXN0EhIKCnNlc3Npb25faWQYASABKAkSDQoFdG9rZW4YBCABKAkSKQoGZm9ybWF0GAIgASgOMhkuY2FyaWNzaG9wLnYxLkltYWdlRm9ybWF0EhQKDGluY2x1ZGVfbWVzaBgDIAEoCCLKAQoRU3ludGhlc2lzUHJvZ3Jlc3MSLwoKc3RhZ2VfZG9uZRgBIAEoCzIZLmNhcmljc2hvcC52MS5TdGFnZVRpbWluZ0gAEiYKB3BpY3R1cmUYAiABKAsyEy5jYXJpY3Nob3AudjEuQ2h1bmtIABIjCgRtZXNoGAMgASgLMhMuY2FyaWNzaG9wLnYxLkNodW5rSAASKwoEZG9uZRgEIAEoCzIbLmNhcmljc2hvcC52MS5TeW50aGVzaXNEb25lSABCCgoIcHJvZ3Jlc3MiOgoFQ2h1bmsSDgoGb2Zmc2V0GAEgASgEEhMKC3RvdGFsX2J5dGVzGAIgASgEEgwKBGRhdGEYAyABKAwidgoNU3ludGhlc2lzRG9uZRIoCgxwaWN0dXJlX3NpemUYASABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZRIpCgZmb3JtYXQYAiABKA4yGS5jYXJpY3Nob3AudjEuSW1hZ2VGb3JtYXQSEAoIdG90YWxfbXMYAyABKAEiIwoMV2F0Y2hSZXF1ZXN0EhMKC2ludGVydmFsX21zGAEgASgNIpUCCghTbmFwc2hvdBIPCgd1bml4X21zGAEgASgEEisKCHNlc3Npb25zGAIgAygLMhkuY2FyaWNzaG9wLnYxLlNlc3Npb25JbmZvEiwKBnN0YWdlcxgDIAMoCzIcLmNhcmljc2hvcC52MS5TdGFnZUhpc3RvZ3JhbRIZChFldmVudHNfcGVyX3NlY29uZBgEIAEoARIVCg1wcmV2aWV3X2Ryb3BzGAUgASgEEg8KB3JlZnVzZWQYBiABKAQSDgoGZXJyb3JzGAcgASgEEhIKCnN1cGVyc2VkZWQYCCABKAQSEAoIdXB0aW1lX3MYCSABKAESEQoJY2FuY2VsbGVkGAogASgEEhEKCXNldF9hc2lkZRgLIAEoBCKQAgoLU2Vzc2lvbkluZm8SEgoKc2Vzc2lvbl9pZBgBIAEoCRIMCgRwZWVyGAIgASgJEiYKCnBob3RvX3NpemUYAyABKAsyEi5jYXJpY3Nob3AudjEuU2l6ZRIOCgZldmVudHMYBCABKAQSDwoHcmVmdXNlZBgFIAEoBBIvCgxsYXN0X3RpbWluZ3MYBiADKAsyGS5jYXJpY3Nob3AudjEuU3RhZ2VUaW1pbmcSKQoFc3RhdGUYByABKA4yGi5jYXJpY3Nob3AudjEuU2Vzc2lvblN0YXRlEg8KB2lkbGVfbXMYCCABKAESEgoKc3VwZXJzZWRlZBgJIAEoBBIVCg1wcmV2aWV3X2Ryb3BzGAogASgEIlQKDlN0YWdlSGlzdG9ncmFtEg0KBXN0YWdlGAEgASgJEhAKCHVwcGVyX21zGAIgAygBEg4KBmNvdW50cxgDIAMoBBIRCglidWRnZXRfbXMYBCABKAEqXwoLUHJldmlld0tpbmQSHAoYUFJFVklFV19LSU5EX1VOU1BFQ0lGSUVEEAASFQoRUFJFVklFV19LSU5EX0pQRUcQARIbChdQUkVWSUVXX0tJTkRfV0FSUF9GSUVMRBACKjsKBFZpZXcSFAoQVklFV19VTlNQRUNJRklFRBAAEg4KClZJRVdfRlJPTlQQARINCglWSUVXX1NJREUQAio7CgRUb29sEhQKEFRPT0xfVU5TUEVDSUZJRUQQABIOCgpUT09MX0VSQVNFEAESDQoJVE9PTF9EUkFXEAIqyQMKC1JlZnVzYWxDb2RlEhwKGFJFRlVTQUxfQ09ERV9VTlNQRUNJRklFRBAAEhkKFVJFRlVTQUxfQ09ERV9OT1RfT1BFThABEh0KGVJFRlVTQUxfQ09ERV9BTFJFQURZX09QRU4QAhIaChZSRUZVU0FMX0NPREVfQkFEX1BIT1RPEAMSIAocUkVGVVNBTF9DT0RFX1BIT1RPX1RPT19MQVJHRRAEEhgKFFJFRlVTQUxfQ09ERV9OT19GQUNFEAUSGgoWUkVGVVNBTF9DT0RFX0JBRF9FVkVOVBAGEh0KGVJFRlVTQUxfQ09ERV9TVFJPS0VfT1JERVIQBxIbChdSRUZVU0FMX0NPREVfQkFEX1NUUk9LRRAIEiAKHFJFRlVTQUxfQ09ERV9OT1RISU5HX1RPX1VORE8QCRIgChxSRUZVU0FMX0NPREVfTk9USElOR19UT19SRURPEAoSFgoSUkVGVVNBTF9DT0RFX0xJTUlUEAsSHgoaUkVGVVNBTF9DT0RFX1VOSU1QTEVNRU5URUQQDBIZChVSRUZVU0FMX0NPREVfSU5URVJOQUwQDRIbChdSRUZVU0FMX0NPREVfTk9fU0VTU0lPThAOKlgKC0ltYWdlRm9ybWF0EhwKGElNQUdFX0ZPUk1BVF9VTlNQRUNJRklFRBAAEhQKEElNQUdFX0ZPUk1BVF9QTkcQARIVChFJTUFHRV9GT1JNQVRfSlBFRxACKtMBCgxTZXNzaW9uU3RhdGUSHQoZU0VTU0lPTl9TVEFURV9VTlNQRUNJRklFRBAAEhkKFVNFU1NJT05fU1RBVEVfT1BFTklORxABEhYKElNFU1NJT05fU1RBVEVfSURMRRACEhkKFVNFU1NJT05fU1RBVEVfRFJBV0lORxADEhoKFlNFU1NJT05fU1RBVEVfVVBEQVRJTkcQBBIeChpTRVNTSU9OX1NUQVRFX1NZTlRIRVNJWklORxAFEhoKFlNFU1NJT05fU1RBVEVfREVUQUNIRUQQBjLXAgoFQ2FyaWMSQAoERHJhdxIZLmNhcmljc2hvcC52MS5DbGllbnRFdmVudBoZLmNhcmljc2hvcC52MS5TZXJ2ZXJFdmVudCgBMAESQAoGQXR0YWNoEhkuY2FyaWNzaG9wLnYxLkNsaWVudEV2ZW50GhkuY2FyaWNzaG9wLnYxLlNlcnZlckV2ZW50MAESOgoEU2VuZBIZLmNhcmljc2hvcC52MS5TZW5kUmVxdWVzdBoXLmNhcmljc2hvcC52MS5TZW5kUmVwbHkSPAoGVXBsb2FkEhguY2FyaWNzaG9wLnYxLlBob3RvQ2h1bmsaFi5jYXJpY3Nob3AudjEuVXBsb2FkZWQoARJQCgpTeW50aGVzaXplEh8uY2FyaWNzaG9wLnYxLlN5bnRoZXNpemVSZXF1ZXN0Gh8uY2FyaWNzaG9wLnYxLlN5bnRoZXNpc1Byb2dyZXNzMAEySAoHTW9uaXRvchI9CgVXYXRjaBIaLmNhcmljc2hvcC52MS5XYXRjaFJlcXVlc3QaFi5jYXJpY3Nob3AudjEuU25hcHNob3QwAWIGcHJvdG8z");
 
 /**
  * What a tablet sends. Events are numbered from 0 in the order sent; that
@@ -129,6 +129,12 @@ export type ClientEvent = Message<"caricshop.v1.ClientEvent"> & {
      */
     value: SetExpression;
     case: "setExpression";
+  } | {
+    /**
+     * @generated from field: caricshop.v1.SetPreview set_preview = 14;
+     */
+    value: SetPreview;
+    case: "setPreview";
   } | { case: undefined; value?: undefined };
 };
 
@@ -138,6 +144,36 @@ export type ClientEvent = Message<"caricshop.v1.ClientEvent"> & {
  */
 export const ClientEventSchema: GenMessage<ClientEvent> = /*@__PURE__*/
   messageDesc(file_caricshop_v1_caricshop, 0);
+
+/**
+ * The previews from now on at another size and of another part of the
+ * photo (a client that zoomed or panned; checked as Open checks them; 0×0
+ * stops them); their kind and the mesh stay as the session opened. Not an
+ * edit: answered Updated with a preview of the current M_c, not journalled
+ * (a Resume says its own previews), not undone.
+ *
+ * @generated from message caricshop.v1.SetPreview
+ */
+export type SetPreview = Message<"caricshop.v1.SetPreview"> & {
+  /**
+   * @generated from field: caricshop.v1.Size size = 1;
+   */
+  size?: Size | undefined;
+
+  /**
+   * Absent: the whole photo.
+   *
+   * @generated from field: caricshop.v1.Region region = 2;
+   */
+  region?: Region | undefined;
+};
+
+/**
+ * Describes the message caricshop.v1.SetPreview.
+ * Use `create(SetPreviewSchema)` to create a new message.
+ */
+export const SetPreviewSchema: GenMessage<SetPreview> = /*@__PURE__*/
+  messageDesc(file_caricshop_v1_caricshop, 1);
 
 /**
  * The face's expression set shape by shape (paper §4.3), as one edit
@@ -163,7 +199,7 @@ export type SetExpression = Message<"caricshop.v1.SetExpression"> & {
  * Use `create(SetExpressionSchema)` to create a new message.
  */
 export const SetExpressionSchema: GenMessage<SetExpression> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 1);
+  messageDesc(file_caricshop_v1_caricshop, 2);
 
 /**
  * "auto", a head start beyond the paper (Brennan's caricature generator): the
@@ -186,7 +222,7 @@ export type Auto = Message<"caricshop.v1.Auto"> & {
  * Use `create(AutoSchema)` to create a new message.
  */
 export const AutoSchema: GenMessage<Auto> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 2);
+  messageDesc(file_caricshop_v1_caricshop, 3);
 
 /**
  * @generated from message caricshop.v1.End
@@ -199,7 +235,7 @@ export type End = Message<"caricshop.v1.End"> & {
  * Use `create(EndSchema)` to create a new message.
  */
 export const EndSchema: GenMessage<End> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 3);
+  messageDesc(file_caricshop_v1_caricshop, 4);
 
 /**
  * The first event of a stream that takes up an open session; answered with
@@ -250,7 +286,7 @@ export type Resume = Message<"caricshop.v1.Resume"> & {
  * Use `create(ResumeSchema)` to create a new message.
  */
 export const ResumeSchema: GenMessage<Resume> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 4);
+  messageDesc(file_caricshop_v1_caricshop, 5);
 
 /**
  * A rectangle of the photo, photo pixels: x0 < x1, y0 < y1.
@@ -284,7 +320,7 @@ export type Region = Message<"caricshop.v1.Region"> & {
  * Use `create(RegionSchema)` to create a new message.
  */
 export const RegionSchema: GenMessage<Region> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 5);
+  messageDesc(file_caricshop_v1_caricshop, 6);
 
 /**
  * The first event of a stream: the photo and which face to draw on.
@@ -370,7 +406,7 @@ export type Open = Message<"caricshop.v1.Open"> & {
  * Use `create(OpenSchema)` to create a new message.
  */
 export const OpenSchema: GenMessage<Open> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 6);
+  messageDesc(file_caricshop_v1_caricshop, 7);
 
 /**
  * The caricature's face mesh, sent once a session (Opened.mesh): its
@@ -426,7 +462,7 @@ export type FaceMesh = Message<"caricshop.v1.FaceMesh"> & {
  * Use `create(FaceMeshSchema)` to create a new message.
  */
 export const FaceMeshSchema: GenMessage<FaceMesh> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 7);
+  messageDesc(file_caricshop_v1_caricshop, 8);
 
 /**
  * The preview's warp (3dWarping of the photo by the current caricature), as
@@ -488,7 +524,7 @@ export type WarpField = Message<"caricshop.v1.WarpField"> & {
  * Use `create(WarpFieldSchema)` to create a new message.
  */
 export const WarpFieldSchema: GenMessage<WarpField> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 8);
+  messageDesc(file_caricshop_v1_caricshop, 9);
 
 /**
  * @generated from message caricshop.v1.Size
@@ -510,7 +546,7 @@ export type Size = Message<"caricshop.v1.Size"> & {
  * Use `create(SizeSchema)` to create a new message.
  */
 export const SizeSchema: GenMessage<Size> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 9);
+  messageDesc(file_caricshop_v1_caricshop, 10);
 
 /**
  * One pen sample.
@@ -549,7 +585,7 @@ export type PenSample = Message<"caricshop.v1.PenSample"> & {
  * Use `create(PenSampleSchema)` to create a new message.
  */
 export const PenSampleSchema: GenMessage<PenSample> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 10);
+  messageDesc(file_caricshop_v1_caricshop, 11);
 
 /**
  * The pen touched down: starts a stroke in `view` with `tool`. The view must
@@ -579,7 +615,7 @@ export type StrokeBegin = Message<"caricshop.v1.StrokeBegin"> & {
  * Use `create(StrokeBeginSchema)` to create a new message.
  */
 export const StrokeBeginSchema: GenMessage<StrokeBegin> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 11);
+  messageDesc(file_caricshop_v1_caricshop, 12);
 
 /**
  * More samples of the stroke being drawn (one or a batch).
@@ -598,7 +634,7 @@ export type StrokeMove = Message<"caricshop.v1.StrokeMove"> & {
  * Use `create(StrokeMoveSchema)` to create a new message.
  */
 export const StrokeMoveSchema: GenMessage<StrokeMove> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 12);
+  messageDesc(file_caricshop_v1_caricshop, 13);
 
 /**
  * The pen lifted: the stroke, with these last samples (possibly none), is
@@ -618,7 +654,7 @@ export type StrokeEnd = Message<"caricshop.v1.StrokeEnd"> & {
  * Use `create(StrokeEndSchema)` to create a new message.
  */
 export const StrokeEndSchema: GenMessage<StrokeEnd> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 13);
+  messageDesc(file_caricshop_v1_caricshop, 14);
 
 /**
  * Switches the view strokes are drawn in.
@@ -637,7 +673,7 @@ export type SetView = Message<"caricshop.v1.SetView"> & {
  * Use `create(SetViewSchema)` to create a new message.
  */
 export const SetViewSchema: GenMessage<SetView> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 14);
+  messageDesc(file_caricshop_v1_caricshop, 15);
 
 /**
  * Undoes the last stroke (in whichever view it was drawn).
@@ -652,7 +688,7 @@ export type Undo = Message<"caricshop.v1.Undo"> & {
  * Use `create(UndoSchema)` to create a new message.
  */
 export const UndoSchema: GenMessage<Undo> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 15);
+  messageDesc(file_caricshop_v1_caricshop, 16);
 
 /**
  * Redoes the last undone stroke.
@@ -667,7 +703,7 @@ export type Redo = Message<"caricshop.v1.Redo"> & {
  * Use `create(RedoSchema)` to create a new message.
  */
 export const RedoSchema: GenMessage<Redo> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 16);
+  messageDesc(file_caricshop_v1_caricshop, 17);
 
 /**
  * Refinement (§6.2): the synthesized photo's mouth opening is filled with a
@@ -690,7 +726,7 @@ export type MouthTemplate = Message<"caricshop.v1.MouthTemplate"> & {
  * Use `create(MouthTemplateSchema)` to create a new message.
  */
 export const MouthTemplateSchema: GenMessage<MouthTemplate> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 17);
+  messageDesc(file_caricshop_v1_caricshop, 18);
 
 /**
  * Refinement (§6.2): the synthesized photo's ear is deformed, given as its
@@ -716,7 +752,7 @@ export type EarEdit = Message<"caricshop.v1.EarEdit"> & {
  * Use `create(EarEditSchema)` to create a new message.
  */
 export const EarEditSchema: GenMessage<EarEdit> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 18);
+  messageDesc(file_caricshop_v1_caricshop, 19);
 
 /**
  * @generated from message caricshop.v1.Point
@@ -738,7 +774,7 @@ export type Point = Message<"caricshop.v1.Point"> & {
  * Use `create(PointSchema)` to create a new message.
  */
 export const PointSchema: GenMessage<Point> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 19);
+  messageDesc(file_caricshop_v1_caricshop, 20);
 
 /**
  * Events for an Attach stream's session.
@@ -776,7 +812,7 @@ export type SendRequest = Message<"caricshop.v1.SendRequest"> & {
  * Use `create(SendRequestSchema)` to create a new message.
  */
 export const SendRequestSchema: GenMessage<SendRequest> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 20);
+  messageDesc(file_caricshop_v1_caricshop, 21);
 
 /**
  * The events were queued for the session (their answers come on the Attach
@@ -792,7 +828,7 @@ export type SendReply = Message<"caricshop.v1.SendReply"> & {
  * Use `create(SendReplySchema)` to create a new message.
  */
 export const SendReplySchema: GenMessage<SendReply> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 21);
+  messageDesc(file_caricshop_v1_caricshop, 22);
 
 /**
  * What the daemon sends on a drawing stream.
@@ -829,7 +865,7 @@ export type ServerEvent = Message<"caricshop.v1.ServerEvent"> & {
  * Use `create(ServerEventSchema)` to create a new message.
  */
 export const ServerEventSchema: GenMessage<ServerEvent> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 22);
+  messageDesc(file_caricshop_v1_caricshop, 23);
 
 /**
  * The session is open.
@@ -944,7 +980,7 @@ export type Opened = Message<"caricshop.v1.Opened"> & {
  * Use `create(OpenedSchema)` to create a new message.
  */
 export const OpenedSchema: GenMessage<Opened> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 23);
+  messageDesc(file_caricshop_v1_caricshop, 24);
 
 /**
  * A face found in the photo: its detection box in photo pixels.
@@ -985,7 +1021,7 @@ export type Face = Message<"caricshop.v1.Face"> & {
  * Use `create(FaceSchema)` to create a new message.
  */
 export const FaceSchema: GenMessage<Face> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 24);
+  messageDesc(file_caricshop_v1_caricshop, 25);
 
 /**
  * The named feature curves of one view, in a fixed order. Front view names
@@ -1012,7 +1048,7 @@ export type ViewCurves = Message<"caricshop.v1.ViewCurves"> & {
  * Use `create(ViewCurvesSchema)` to create a new message.
  */
 export const ViewCurvesSchema: GenMessage<ViewCurves> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 25);
+  messageDesc(file_caricshop_v1_caricshop, 26);
 
 /**
  * A polyline; point k is (xy[2k], xy[2k+1]).
@@ -1041,7 +1077,7 @@ export type Curve = Message<"caricshop.v1.Curve"> & {
  * Use `create(CurveSchema)` to create a new message.
  */
 export const CurveSchema: GenMessage<Curve> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 26);
+  messageDesc(file_caricshop_v1_caricshop, 27);
 
 /**
  * The answer to an applied event (a stroke, a view switch, undo, redo, a
@@ -1124,7 +1160,7 @@ export type Updated = Message<"caricshop.v1.Updated"> & {
  * Use `create(UpdatedSchema)` to create a new message.
  */
 export const UpdatedSchema: GenMessage<Updated> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 27);
+  messageDesc(file_caricshop_v1_caricshop, 28);
 
 /**
  * @generated from message caricshop.v1.StageTiming
@@ -1150,7 +1186,7 @@ export type StageTiming = Message<"caricshop.v1.StageTiming"> & {
  * Use `create(StageTimingSchema)` to create a new message.
  */
 export const StageTimingSchema: GenMessage<StageTiming> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 28);
+  messageDesc(file_caricshop_v1_caricshop, 29);
 
 /**
  * @generated from message caricshop.v1.Refused
@@ -1179,7 +1215,7 @@ export type Refused = Message<"caricshop.v1.Refused"> & {
  * Use `create(RefusedSchema)` to create a new message.
  */
 export const RefusedSchema: GenMessage<Refused> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 29);
+  messageDesc(file_caricshop_v1_caricshop, 30);
 
 /**
  * A piece of a photo; the first names its size, the pieces come in order.
@@ -1205,7 +1241,7 @@ export type PhotoChunk = Message<"caricshop.v1.PhotoChunk"> & {
  * Use `create(PhotoChunkSchema)` to create a new message.
  */
 export const PhotoChunkSchema: GenMessage<PhotoChunk> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 30);
+  messageDesc(file_caricshop_v1_caricshop, 31);
 
 /**
  * @generated from message caricshop.v1.Uploaded
@@ -1236,7 +1272,7 @@ export type Uploaded = Message<"caricshop.v1.Uploaded"> & {
  * Use `create(UploadedSchema)` to create a new message.
  */
 export const UploadedSchema: GenMessage<Uploaded> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 31);
+  messageDesc(file_caricshop_v1_caricshop, 32);
 
 /**
  * @generated from message caricshop.v1.SynthesizeRequest
@@ -1272,7 +1308,7 @@ export type SynthesizeRequest = Message<"caricshop.v1.SynthesizeRequest"> & {
  * Use `create(SynthesizeRequestSchema)` to create a new message.
  */
 export const SynthesizeRequestSchema: GenMessage<SynthesizeRequest> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 32);
+  messageDesc(file_caricshop_v1_caricshop, 33);
 
 /**
  * @generated from message caricshop.v1.SynthesisProgress
@@ -1323,7 +1359,7 @@ export type SynthesisProgress = Message<"caricshop.v1.SynthesisProgress"> & {
  * Use `create(SynthesisProgressSchema)` to create a new message.
  */
 export const SynthesisProgressSchema: GenMessage<SynthesisProgress> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 33);
+  messageDesc(file_caricshop_v1_caricshop, 34);
 
 /**
  * @generated from message caricshop.v1.Chunk
@@ -1352,7 +1388,7 @@ export type Chunk = Message<"caricshop.v1.Chunk"> & {
  * Use `create(ChunkSchema)` to create a new message.
  */
 export const ChunkSchema: GenMessage<Chunk> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 34);
+  messageDesc(file_caricshop_v1_caricshop, 35);
 
 /**
  * @generated from message caricshop.v1.SynthesisDone
@@ -1381,7 +1417,7 @@ export type SynthesisDone = Message<"caricshop.v1.SynthesisDone"> & {
  * Use `create(SynthesisDoneSchema)` to create a new message.
  */
 export const SynthesisDoneSchema: GenMessage<SynthesisDone> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 35);
+  messageDesc(file_caricshop_v1_caricshop, 36);
 
 /**
  * @generated from message caricshop.v1.WatchRequest
@@ -1400,7 +1436,7 @@ export type WatchRequest = Message<"caricshop.v1.WatchRequest"> & {
  * Use `create(WatchRequestSchema)` to create a new message.
  */
 export const WatchRequestSchema: GenMessage<WatchRequest> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 36);
+  messageDesc(file_caricshop_v1_caricshop, 37);
 
 /**
  * The daemon's state at one moment.
@@ -1488,7 +1524,7 @@ export type Snapshot = Message<"caricshop.v1.Snapshot"> & {
  * Use `create(SnapshotSchema)` to create a new message.
  */
 export const SnapshotSchema: GenMessage<Snapshot> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 37);
+  messageDesc(file_caricshop_v1_caricshop, 38);
 
 /**
  * @generated from message caricshop.v1.SessionInfo
@@ -1561,7 +1597,7 @@ export type SessionInfo = Message<"caricshop.v1.SessionInfo"> & {
  * Use `create(SessionInfoSchema)` to create a new message.
  */
 export const SessionInfoSchema: GenMessage<SessionInfo> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 38);
+  messageDesc(file_caricshop_v1_caricshop, 39);
 
 /**
  * Counts of latencies falling into buckets: bucket k holds latencies in
@@ -1602,7 +1638,7 @@ export type StageHistogram = Message<"caricshop.v1.StageHistogram"> & {
  * Use `create(StageHistogramSchema)` to create a new message.
  */
 export const StageHistogramSchema: GenMessage<StageHistogram> = /*@__PURE__*/
-  messageDesc(file_caricshop_v1_caricshop, 39);
+  messageDesc(file_caricshop_v1_caricshop, 40);
 
 /**
  * @generated from enum caricshop.v1.PreviewKind
