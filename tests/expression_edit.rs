@@ -233,15 +233,15 @@ fn drawing_the_lower_lips_lower_opens_the_jaw_and_drops_the_chin() {
     );
     // The chin follows the drawn opening (today's without the expression's
     // read: a quarter of it or none). The model reads the mouth opened, if
-    // far less than the 0.4 (0.17 from 0.02: the corners, kept
-    // where they were, read as a smile, a dimple and lips rolled in).
+    // less than the 0.4 (0.26 from 0.02: the corners, kept where
+    // they were, read as a dimple and lips rolled in with it).
     assert!(chin >= 0.6 * 12.0, "chin {chin} mm");
     assert!(
         weight(s.expression(), RigShape::JawOpen) >= 0.35,
         "{:?}",
         s.expression()
     );
-    assert!(score(&after, "jawOpen") >= 0.12, "{after:?}");
+    assert!(score(&after, "jawOpen") >= 0.2, "{after:?}");
 }
 
 /// The corners of the lips drawn 5 mm up and 2 mm out (biden.jpg, no smile):
