@@ -1,8 +1,8 @@
 //! A session's expression (§4.3): the rig on the photo's face M, the
 //! weights that take the photo's expression off it (M⁰, the face caricRecon
 //! exaggerates), and the expression the caricature is given back — the
-//! photo's, or changed by an explicit edit and by the sketch's mouth, eyes
-//! and brows ([`FaceExpression::fit_drawn`]).
+//! photo's, or changed by an explicit edit and by the sketch's lips and
+//! eyes ([`FaceExpression::fit_drawn`]).
 //!
 //! Weights are the rig's, on M: 0 everywhere is the photo's expression
 //! itself, the take-off weights are M⁰.

@@ -8,9 +8,9 @@
 //! neutral face M⁰ ([`neutral`]). A session's expression
 //! ([`face_expression`]): caricRecon exaggerates M⁰ and puts the expression
 //! back by deformation transfer; the sketch's drawn lips and eyes change it
-//! ([`FaceExpression::fit_drawn`]). Not built: an explicit edit of the
-//! rig's weights (session event, protocol), and caricNet retrained on
-//! neutral faces.
+//! ([`FaceExpression::fit_drawn`]); an expression edit sets it shape by
+//! shape ([`FaceExpression::weights_for`]). Not built: caricNet retrained
+//! on neutral faces, the expression read from the side view.
 
 pub mod blendshapes;
 pub mod face_expression;
