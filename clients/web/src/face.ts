@@ -17,15 +17,22 @@ export interface FaceDraw {
   centre: Float32Array;
 }
 
-/** The face of `mesh` at M_c = `xyz` (three floats a vertex, photo px). */
+/** Each session's mesh's caps, found once (the mesh comes once a session). */
+const capsOf = new WeakMap<FaceMesh, { loops: number[][]; triangles: number[] }>();
+
+/** The face of `mesh` at M_c = `xyz` (three floats a vertex, photo px),
+ * its openings (eyes, mouth) capped (see [`holeCaps`]), so a turned face
+ * shows the photo's eyes and mouth rather than the background through them. */
 export function faceDraw(mesh: FaceMesh, xyz: ArrayLike<number>): FaceDraw {
-  const triangles = Uint32Array.from(mesh.triangles);
-  const photo = Float32Array.from(mesh.photoXyz);
+  let caps = capsOf.get(mesh);
+  if (!caps) capsOf.set(mesh, (caps = holeCaps(mesh.triangles, mesh.photoXyz.length / 3)));
+  const triangles = Uint32Array.from([...mesh.triangles, ...caps.triangles]);
+  const photo = withCentroids(mesh.photoXyz, caps.loops);
   const photoNormals = vertexNormals(photo, triangles);
   // z is into the photo: a vertex faces the camera where its normal's z < 0.
   const seen = new Float32Array(photo.length / 3);
   for (let v = 0; v < seen.length; v++) seen[v] = smoothstep(0.05, 0.35, -photoNormals[3 * v + 2]);
-  const current = Float32Array.from(xyz);
+  const current = withCentroids(xyz, caps.loops);
   return {
     triangles,
     xyz: current,
@@ -35,6 +42,52 @@ export function faceDraw(mesh: FaceMesh, xyz: ArrayLike<number>): FaceDraw {
     axes: Float32Array.from(mesh.axes),
     centre: Float32Array.from(mesh.centre),
   };
+}
+
+/** The mesh's openings but its outer rim (the longest boundary loop),
+ * each as the loop of its boundary vertices, and the triangles that cap
+ * them: a fan about a new vertex per loop (index `vertexCount + k`), wound
+ * as the triangles beside it. */
+export function holeCaps(triangles: ArrayLike<number>, vertexCount: number): { loops: number[][]; triangles: number[] } {
+  // A boundary edge a→b is one whose twin b→a no triangle has.
+  const edges = new Set<number>();
+  const key = (a: number, b: number) => a * vertexCount + b;
+  for (let t = 0; t + 2 < triangles.length; t += 3)
+    for (let k = 0; k < 3; k++) edges.add(key(triangles[t + k], triangles[t + ((k + 1) % 3)]));
+  const next = new Map<number, number>();
+  for (const e of edges) {
+    const [a, b] = [Math.floor(e / vertexCount), e % vertexCount];
+    if (!edges.has(key(b, a))) next.set(a, b);
+  }
+  const loops: number[][] = [];
+  const done = new Set<number>();
+  for (const start of next.keys()) {
+    if (done.has(start)) continue;
+    const loop: number[] = [];
+    for (let v: number | undefined = start; v !== undefined && !done.has(v); v = next.get(v)) {
+      done.add(v);
+      loop.push(v);
+    }
+    loops.push(loop);
+  }
+  loops.sort((a, b) => b.length - a.length);
+  const holes = loops.slice(1).filter((l) => l.length >= 3);
+  const fan: number[] = [];
+  holes.forEach((loop, k) => {
+    // The cap's edge b→a pairs with the mesh's boundary edge a→b.
+    for (let i = 0; i < loop.length; i++) fan.push(loop[(i + 1) % loop.length], loop[i], vertexCount + k);
+  });
+  return { loops: holes, triangles: fan };
+}
+
+/** `xyz` (three floats a vertex) with each loop's centroid after it. */
+function withCentroids(xyz: ArrayLike<number>, loops: number[][]): Float32Array {
+  const out = new Float32Array(xyz.length + 3 * loops.length);
+  out.set(Array.from(xyz));
+  loops.forEach((loop, k) => {
+    for (let c = 0; c < 3; c++) out[xyz.length + 3 * k + c] = loop.reduce((s, v) => s + xyz[3 * v + c], 0) / loop.length;
+  });
+  return out;
 }
 
 /** Unit area-weighted vertex normals of `xyz` (three floats a vertex),
