@@ -355,6 +355,21 @@ async fn a_session_opened_with_a_preview_size_gets_the_warped_photo_at_that_size
     }
 }
 
+/// A JPEG preview frame is `want` (the offline session's preview) at its
+/// size, within the JPEG's loss (mean |Δ| < 3 levels).
+fn assert_jpeg_is(jpeg: &[u8], want: &Plane<[f32; 3]>) {
+    let frame = caric_imaging::image::load_from_memory(jpeg).unwrap().to_rgb8();
+    assert_eq!(frame.dimensions(), (want.width as u32, want.height as u32));
+    let mean = frame
+        .as_raw()
+        .iter()
+        .zip(want.to_rgb().as_raw())
+        .map(|(&a, &b)| f64::from(a.abs_diff(b)))
+        .sum::<f64>()
+        / frame.as_raw().len() as f64;
+    assert!(mean < 3.0, "mean |JPEG − offline preview| {mean}");
+}
+
 /// JPEG previews are capped at a megapixel; a client zoomed in asks for the
 /// part it shows (`preview_region`), which is that part of the whole
 /// preview, at the size asked; a region off the photo is refused.
@@ -383,19 +398,8 @@ async fn a_preview_region_is_that_part_of_the_warped_photo_and_previews_are_capp
     let (view, stroke) = nose_strokes().remove(0);
     let u = updated(draw.stroke(view, &stroke).await);
     offline.apply(&SessionEvent::Stroke { view, stroke }).unwrap();
-    let frame = caric_imaging::image::load_from_memory(&u.preview_jpeg)
-        .unwrap()
-        .to_rgb8();
-    assert_eq!(frame.dimensions(), (400, 500));
     let part = offline.preview(&photo, 400, 500, Some(region)).unwrap();
-    let mean_jpeg = frame
-        .as_raw()
-        .iter()
-        .zip(part.to_rgb().as_raw())
-        .map(|(&a, &b)| f64::from(a.abs_diff(b)))
-        .sum::<f64>()
-        / frame.as_raw().len() as f64;
-    assert!(mean_jpeg < 3.0, "mean |JPEG − offline region preview| {mean_jpeg}");
+    assert_jpeg_is(&u.preview_jpeg, &part);
     // The region at 1:1 is the whole preview's pixels there.
     let whole = offline.preview(&photo, 910, 1137, None).unwrap();
     let mut worst = 0.0f32;
@@ -445,17 +449,8 @@ async fn set_preview_changes_the_previews_part_and_size_mid_session() {
     let region = [300.0, 200.0, 700.0, 700.0];
     draw.send(set(400, 500, Some(region))).await;
     let u = updated(draw.answer().await);
-    let frame = size(&u.preview_jpeg);
-    assert_eq!(frame.dimensions(), (400, 500));
     let part = offline.preview(&photo, 400, 500, Some(region)).unwrap();
-    let mean = frame
-        .as_raw()
-        .iter()
-        .zip(part.to_rgb().as_raw())
-        .map(|(&a, &b)| f64::from(a.abs_diff(b)))
-        .sum::<f64>()
-        / frame.as_raw().len() as f64;
-    assert!(mean < 3.0, "mean |JPEG − offline region preview| {mean}");
+    assert_jpeg_is(&u.preview_jpeg, &part);
     // Not an edit: nothing to undo but the stroke.
     draw.send(Event::Undo(Undo {})).await;
     let back = updated(draw.answer().await);
