@@ -106,3 +106,15 @@ function keepInView(camera: Camera, photo: Size, box: Size): Camera {
   };
   return { scale: camera.scale, x: axis(camera.x, photo.width, box.width), y: axis(camera.y, photo.height, box.height) };
 }
+
+/** The part of the photo the canvas shows, in whole photo pixels (null when
+ * none of it does). */
+export function visibleRect(camera: Camera, box: Size, photo: Size): Rect | null {
+  const a = toPhoto(camera, { x: 0, y: 0 });
+  const b = toPhoto(camera, { x: box.width, y: box.height });
+  const x0 = Math.max(0, Math.floor(a.x));
+  const y0 = Math.max(0, Math.floor(a.y));
+  const x1 = Math.min(photo.width, Math.ceil(b.x));
+  const y1 = Math.min(photo.height, Math.ceil(b.y));
+  return x1 > x0 && y1 > y0 ? { x: x0, y: y0, width: x1 - x0, height: y1 - y0 } : null;
+}

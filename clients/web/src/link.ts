@@ -12,6 +12,8 @@ import type { Action, Effect, Numbered, Saved } from "./state";
 /** Where a tab keeps its session on the daemon's photo for a reload
  * (sessionStorage: this tab only, gone with it). */
 const SAVED = "caricshop.session";
+/** How long the camera stays still before JPEG previews follow it, ms. */
+const SETTLE_MS = 150;
 
 type Dispatch = (action: Action) => void;
 
@@ -20,6 +22,7 @@ export class Link {
   private attached: Attached | null = null;
   private synthesis: AbortController | null = null;
   private frameAsked = false;
+  private settling: ReturnType<typeof setTimeout> | undefined;
   /** The photo is the daemon's own (`/photo`), which a reload loads again. */
   private daemonPhoto = false;
 
@@ -62,6 +65,10 @@ export class Link {
         );
         return;
       }
+      case "settlePreview":
+        clearTimeout(this.settling);
+        this.settling = setTimeout(() => this.dispatch({ kind: "previewSettled" }), SETTLE_MS);
+        return;
       case "frame":
         if (this.frameAsked) return;
         this.frameAsked = true;

@@ -16,7 +16,7 @@ import {
   type ViewCurves,
   type WarpField,
 } from "./gen/caricshop/v1/caricshop_pb";
-import { type Camera, fitFace, fitPhoto, panBy, type Point, recentre, type Size, toCanvas, zoomAt } from "./camera";
+import { type Camera, fitFace, fitPhoto, panBy, type Point, type Rect, recentre, type Size, toCanvas, visibleRect, zoomAt } from "./camera";
 
 export type { Point, Size } from "./camera";
 
@@ -118,8 +118,13 @@ export interface State {
    * 2's texture limit; 0 without WebGL 2): a photo within it gets the warp
    * field, others JPEG previews. */
   maxTexture: number;
-  /** The newest preview decoded (JPEG previews), and the event it answers. */
-  preview: { image: ImageBitmap; eventIndex: number } | null;
+  /** The newest preview decoded (JPEG previews), the event it answers and
+   * the part of the photo it shows (null: all of it). */
+  preview: { image: ImageBitmap; eventIndex: number; region: Rect | null } | null;
+  /** JPEG previews: the part of the photo asked for from each event on (the
+   * Open's, index 0, is the whole photo; then each SetPreview's), oldest
+   * first, so that a preview is drawn where its own region lies. */
+  previewRegions: { index: number; region: Rect | null; size: Size }[];
   /** The newest warp (warp-field previews), and the event it answers. */
   warp: { field: WarpField; eventIndex: number } | null;
   view: View;
@@ -172,6 +177,8 @@ export type Action =
   | { kind: "streamEnded"; error: string | null }
   | { kind: "sendFailed"; error: string }
   | { kind: "preview"; image: ImageBitmap; eventIndex: number }
+  /** The camera has stayed still since the last `settlePreview`. */
+  | { kind: "previewSettled" }
   /** `eraser`: the pen's eraser end, which erases whatever the tool. */
   | { kind: "penDown"; sample: Sample; eraser?: boolean }
   /** A touch that did not move: on another face's box, it opens that face. */
@@ -219,6 +226,10 @@ export type Effect =
   | { kind: "save"; saved: Saved | null }
   | { kind: "send"; events: Numbered[] }
   | { kind: "decodePreview"; jpeg: Uint8Array; eventIndex: number }
+  /** Reduce `previewSettled` once the camera has been still a moment (each
+   * new one restarts the wait): JPEG previews follow the zoom without an
+   * encode per wheel step. */
+  | { kind: "settlePreview" }
   /** Run one animation frame, then reduce `frame` (batches pen moves). */
   | { kind: "frame" }
   | { kind: "synthesize"; sessionId: string; token: string }
@@ -260,6 +271,7 @@ export function initial(box: Size, dpr: number, maxTexture = 0): State {
     front: null,
     side: null,
     preview: null,
+    previewRegions: [],
     warp: null,
     view: View.FRONT,
     tool: Tool.DRAW,
@@ -305,6 +317,13 @@ export function previewSize(photo: Size): Size {
 const none: Effect[] = [];
 
 export function reduce(state: State, action: Action): [State, Effect[]] {
+  const [next, effects] = step(state, action);
+  // JPEG previews of what the canvas shows, once the camera stops.
+  if (next.camera !== state.camera && next.connection === "open" && !drawsWarp(next)) return [next, [...effects, { kind: "settlePreview" }]];
+  return [next, effects];
+}
+
+function step(state: State, action: Action): [State, Effect[]] {
   switch (action.kind) {
     case "resize": {
       const resized = { ...state, box: action.box, dpr: action.dpr };
@@ -330,10 +349,12 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
       ];
     case "sendFailed":
       return [{ ...state, error: `sending events failed: ${action.error}` }, none];
+    case "previewSettled":
+      return askPreview(state);
     case "preview":
       // Decodes may finish out of order: keep the newest event's frame.
       if (state.preview && state.preview.eventIndex > action.eventIndex) return [state, none];
-      return [{ ...state, preview: { image: action.image, eventIndex: action.eventIndex } }, none];
+      return [{ ...state, preview: { image: action.image, eventIndex: action.eventIndex, region: regionOf(state, action.eventIndex) } }, none];
     case "penDown": {
       if (state.showing === "result") return [{ ...state, split: splitAt(state, action.sample) }, none];
       if (state.showing === "turn") return [{ ...state, orbitFrom: toCanvas(state.camera, action.sample) }, none];
@@ -446,6 +467,40 @@ export function reduce(state: State, action: Action): [State, Effect[]] {
   }
 }
 
+/** JPEG previews from now on of what the canvas shows (SetPreview), at the
+ * canvas's device pixels, within PREVIEW_PIXELS and no finer than the photo;
+ * nothing if that is what was asked for last. */
+function askPreview(state: State): [State, Effect[]] {
+  const photo = state.photo;
+  if (!photo || state.connection !== "open" || drawsWarp(state)) return [state, none];
+  const rect = visibleRect(state.camera, state.box, photo.size);
+  if (!rect) return [state, none];
+  const k = Math.min(1, state.camera.scale * state.dpr, PREVIEW_CAP / Math.max(rect.width, rect.height), Math.sqrt(PREVIEW_PIXELS / (rect.width * rect.height)));
+  const size = { width: Math.max(1, Math.round(rect.width * k)), height: Math.max(1, Math.round(rect.height * k)) };
+  const last = state.previewRegions[state.previewRegions.length - 1];
+  const same = (a: Rect | null) => a !== null && a.x === rect.x && a.y === rect.y && a.width === rect.width && a.height === rect.height;
+  if (last && same(last.region) && last.size.width === size.width && last.size.height === size.height) return [state, none];
+  const region = { x0: rect.x, y0: rect.y, x1: rect.x + rect.width, y1: rect.y + rect.height };
+  const index = state.nextIndex;
+  const [next, effects] = emit(state, { case: "setPreview", value: { size, region } });
+  // Previews older than the one shown are not drawn: the entries before
+  // the one in force for it can go.
+  const shown = state.preview?.eventIndex ?? 0;
+  let from = 0;
+  state.previewRegions.forEach((r, k) => {
+    if (r.index <= shown) from = k;
+  });
+  return [{ ...next, previewRegions: [...state.previewRegions.slice(from), { index, region: rect, size }] }, effects];
+}
+
+/** The part of the photo the preview answering event `index` shows: the
+ * last one asked for before it (null: the whole photo). */
+function regionOf(state: State, index: number): Rect | null {
+  let region: Rect | null = null;
+  for (const r of state.previewRegions) if (r.index <= index) region = r.region;
+  return region;
+}
+
 /** The camera moved by a gesture or a fit button; not while a stroke is
  * drawn (a palm on the screen must not move the photo under the pen). */
 function navigate(state: State, action: Extract<Action, { kind: "zoom" | "pan" | "fit" }>): [State, Effect[]] {
@@ -506,6 +561,7 @@ function open(state: State, faceIndex: number, saved: Saved | null = null, first
     faceIndex,
     faces: state.faces,
     previewSize: size,
+    previewRegions: [{ index: 0, region: null, size }],
     tool: state.tool,
     connection: "opening",
     resuming: saved !== null,

@@ -174,9 +174,16 @@ function drawCanvas(state: State, canvas: HTMLCanvasElement): void {
     ctx.clearRect(0, 0, w, h);
     ctx.setTransform(scale, 0, 0, scale, -cam.x * scale, -cam.y * scale);
   } else if (state.view === View.FRONT) {
-    // The preview is smaller than the photo: drawn over the photo's frame.
+    // The preview (of the photo, or of the part the canvas showed when it
+    // was asked for) drawn over its part of the photo's frame.
     ctx.imageSmoothingQuality = "high";
-    ctx.drawImage(state.preview?.image ?? photo.image, 0, 0, photo.size.width, photo.size.height);
+    const preview = state.preview;
+    const region = preview?.region;
+    if (!preview || region) ctx.drawImage(photo.image, 0, 0, photo.size.width, photo.size.height);
+    if (preview) {
+      const r = region ?? { x: 0, y: 0, ...photo.size };
+      ctx.drawImage(preview.image, r.x, r.y, r.width, r.height);
+    }
   } else {
     // There is no side preview: the profile's curves on paper.
     ctx.fillStyle = SIDE_PAPER;

@@ -432,3 +432,50 @@ test("auto is one event of the stream at the strength picked; out of range, noth
   assert.ok(e.case === "auto" && e.value.strength === 0.6);
   assert.deepEqual([...state.pending.keys()], [1]);
 });
+
+test("without WebGL the JPEG previews follow the camera: asked for what the canvas shows once it stops, each drawn over its own region", () => {
+  const face = { x: 300, y: 350, width: 300, height: 380 };
+  const [state, effects] = run(initial(box, 2), [
+    { kind: "photo", photo, saved: null },
+    { kind: "server", at: 0, event: create(ServerEventSchema, { event: { case: "opened", value: { sessionId: "ab", token: "cd", front: curves(View.FRONT, 100), faces: [face] } } }) },
+  ]);
+  assert.ok(!drawsWarp(state));
+  // Opened, the face is zoomed to: one wait, no SetPreview yet.
+  assert.deepEqual(effects.filter((e) => e.kind === "settlePreview").length, 1);
+  assert.deepEqual(sent(effects), []);
+  const [asked, askedEffects] = run(state, [{ kind: "previewSettled" }]);
+  const events = sent(askedEffects);
+  assert.deepEqual(cases(events), ["setPreview"]);
+  const set = events[0].event.event.value;
+  assert.ok(set && "region" in set && set.region && set.size);
+  const { x0, y0, x1, y1 } = set.region;
+  // The canvas's part of the photo: around the face, inside the photo.
+  assert.ok(x0 <= face.x && y0 <= face.y && x1 >= face.x + face.width && y1 >= face.y + face.height, `${x0} ${y0} ${x1} ${y1}`);
+  assert.ok(x0 >= 0 && y0 >= 0 && x1 <= photo.size.width && y1 <= photo.size.height);
+  assert.ok(x1 - x0 < photo.size.width, "not the whole photo");
+  // At the canvas's device pixels, capped at a megapixel, aspect kept.
+  assert.ok(set.size.width * set.size.height <= 1_000_000);
+  const aspect = set.size.width / set.size.height / ((x1 - x0) / (y1 - y0));
+  assert.ok(Math.abs(aspect - 1) < 0.01, `aspect ${aspect}`);
+  // The same view again asks for nothing; a zoom waits, then asks anew.
+  assert.deepEqual(sent(run(asked, [{ kind: "previewSettled" }])[1]), []);
+  const [zoomed, zoomEffects] = run(asked, [{ kind: "zoom", factor: 2, at: { x: 350, y: 400 } }]);
+  assert.deepEqual(zoomEffects.map((e) => e.kind), ["settlePreview"]);
+  const again = sent(run(zoomed, [{ kind: "previewSettled" }])[1]);
+  assert.deepEqual(cases(again), ["setPreview"]);
+  // A preview answering an edit before the SetPreview is of the whole
+  // photo; the SetPreview's own answer and later ones are of its region.
+  const index = events[0].index;
+  const [before] = run(asked, [{ kind: "preview", image: {} as ImageBitmap, eventIndex: index - 1 }]);
+  assert.equal(before.preview?.region, null);
+  const [after] = run(before, [{ kind: "preview", image: {} as ImageBitmap, eventIndex: index }]);
+  assert.deepEqual(after.preview?.region, { x: x0, y: y0, width: x1 - x0, height: y1 - y0 });
+  // With WebGL the page draws the warp itself: no SetPreview.
+  const [gl, glEffects] = run(initial(box, 2, 8192), [
+    { kind: "photo", photo, saved: null },
+    { kind: "server", at: 0, event: create(ServerEventSchema, { event: { case: "opened", value: { sessionId: "ab", token: "cd", faces: [face] } } }) },
+    { kind: "previewSettled" },
+  ]);
+  assert.ok(drawsWarp(gl));
+  assert.deepEqual([glEffects.filter((e) => e.kind === "settlePreview").length, sent(glEffects).length], [0, 0]);
+});
