@@ -418,6 +418,7 @@ function exposed(state: State) {
     message: state.message,
     error: state.error,
     preview: (drawsWarp(state) ? state.warp?.eventIndex : state.preview?.eventIndex) ?? null,
+    previewRegion: state.preview?.region ?? null,
     previewKind: drawsWarp(state) ? "warp" : "jpeg",
     mouth: state.mouth,
     showing: state.showing,

@@ -137,8 +137,8 @@ try {
     );
   const rgbMean = (px) => [0, 1, 2].map((k) => px.filter((_, i) => i % 3 === k).reduce((a, v) => a + v, 0) / (px.length / 3));
   const layerMean = async (s, r) => rgbMean(await layerPixels(s, r));
-  const photoMean = (r) =>
-    page.evaluate(async (r) => {
+  const photoMean = (r, on = page) =>
+    on.evaluate(async (r) => {
       const image = await createImageBitmap(await (await fetch("/photo")).blob());
       const c = new OffscreenCanvas(image.width, image.height);
       const ctx = c.getContext("2d");
@@ -564,6 +564,52 @@ try {
   await group.waitForTimeout(100);
   await group.screenshot({ path: join(shots, "9-group-face-2.png") });
   await group.close();
+
+  // Without WebGL 2 (a browser that has none): the daemon's JPEG previews,
+  // of the part of the photo the canvas shows once the camera stops.
+  const bare = await browser.newPage({ viewport: { width: 1280, height: 900 }, deviceScaleFactor: 1 });
+  bare.on("pageerror", (e) => failures.push(`page error (no WebGL): ${e.message}`));
+  await bare.addInitScript(() => {
+    const get = HTMLCanvasElement.prototype.getContext;
+    HTMLCanvasElement.prototype.getContext = function (kind, ...rest) {
+      return kind === "webgl2" ? null : get.call(this, kind, ...rest);
+    };
+  });
+  await bare.goto(url);
+  await bare.waitForFunction(
+    () => {
+      const s = JSON.parse(document.getElementById("state").textContent || "{}");
+      return s.connection === "open" && s.previewRegion !== null && s.preview >= 1;
+    },
+    null,
+    { timeout: SLOW, polling: 50 },
+  );
+  s = JSON.parse((await bare.textContent("#state")) || "{}");
+  assert.equal(s.previewKind, "jpeg", "no WebGL 2: JPEG previews");
+  const plainFace = s.faceBoxes[s.faceIndex];
+  const region = s.previewRegion;
+  assert.ok(
+    region.x <= plainFace.x && region.y <= plainFace.y && region.x + region.width >= plainFace.x + plainFace.width && region.y + region.height >= plainFace.y + plainFace.height,
+    `the preview's region ${JSON.stringify(region)} holds the face ${JSON.stringify(plainFace)}`,
+  );
+  assert.ok(region.width < photoSize.width || region.height < photoSize.height, "of the zoomed part, not the whole photo");
+  await bare.waitForTimeout(100);
+  // The canvas shows the photo there (unedited): the face's mean colour.
+  const canvasFace = await bare.evaluate(
+    ({ r, cam, dpr }) => {
+      const c = document.getElementById("canvas");
+      const at = (v, origin) => Math.round((v - origin) * cam.scale * dpr);
+      const d = c.getContext("2d").getImageData(at(r.x, cam.x), at(r.y, cam.y), Math.round(r.width * cam.scale * dpr), Math.round(r.height * cam.scale * dpr)).data;
+      const m = [0, 0, 0];
+      for (let i = 0; i < d.length; i += 4) for (let k = 0; k < 3; k++) m[k] += d[i + k] / (d.length / 4);
+      return m;
+    },
+    { r: plainFace, cam: s.camera, dpr: s.dpr },
+  );
+  const photoFace = await photoMean(plainFace, bare);
+  assert.ok(rgbDistance(canvasFace, photoFace) < 12, `the JPEG preview over the face ${canvasFace} against the photo ${photoFace}`);
+  await bare.screenshot({ path: join(shots, "10-no-webgl-jpeg-preview.png") });
+  await bare.close();
 } catch (e) {
   failures.push(e.stack ?? String(e));
 } finally {
