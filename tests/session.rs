@@ -5,8 +5,8 @@
 use std::path::PathBuf;
 
 use caric_imaging::{PhotoLimits, read_photo};
-use caric_stages::caric_infer::Exaggeration;
-use caric_stages::session::{Session, SessionEvent};
+
+use caric_stages::session::{Infer, Session, SessionEvent};
 use caric_stages::sketch::{Tool, View};
 use caric_stages::{ShapeRec, ShapeRecOptions};
 
@@ -20,7 +20,7 @@ fn session() -> Session {
         fit,
         photo.width(),
         photo.height(),
-        Exaggeration::NaiveDeform,
+        Infer::Naive,
         None,
     )
     .unwrap()

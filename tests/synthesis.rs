@@ -5,10 +5,10 @@
 use std::path::PathBuf;
 
 use caric_imaging::{Border, PhotoLimits, Plane, read_photo, sample_bilinear};
-use caric_stages::caric_infer::Exaggeration;
+
 use caric_stages::detail_enhance::{self, DetailNet};
 use caric_stages::render::render;
-use caric_stages::session::Session;
+use caric_stages::session::{Infer, Session};
 use caric_stages::synthesis::PhotoSynthesis;
 use caric_stages::warping_3d::{WarpOptions, Warping3d};
 use caric_stages::{FaceFit, ShapeRec, ShapeRecOptions};
@@ -80,15 +80,7 @@ fn every_example_script_changes_the_face_where_it_edits_and_not_the_far_backgrou
     ] {
         let script =
             caric_session::read(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts").join(name)).unwrap();
-        let mut session = Session::new(
-            topo.clone(),
-            fit.clone(),
-            w as u32,
-            h as u32,
-            Exaggeration::NaiveDeform,
-            None,
-        )
-        .unwrap();
+        let mut session = Session::new(topo.clone(), fit.clone(), w as u32, h as u32, Infer::Naive, None).unwrap();
         assert!(session.replay(&script).refused.is_empty(), "{name}");
         let mc = session.mesh();
         let mut stages = Vec::new();
@@ -158,7 +150,7 @@ fn a_session_keeps_its_last_synthesis() {
     let detailnet = DetailNet::load(&detail_enhance::default_path()).unwrap();
     let (sr, fit, photo) = fit("obama.jpg");
     let (w, h) = (photo.width as u32, photo.height as u32);
-    let mut session = Session::new(sr.topology().clone(), fit, w, h, Exaggeration::NaiveDeform, None).unwrap();
+    let mut session = Session::new(sr.topology().clone(), fit, w, h, Infer::Naive, None).unwrap();
     assert!(session.last_synthesis().is_none());
     let mut runs = 0;
     let first = session
@@ -189,15 +181,7 @@ fn a_session_keeps_its_last_synthesis() {
 fn the_preview_is_the_warp_at_the_clients_size() {
     let (sr, fit, photo) = fit("obama.jpg");
     let (w, h) = (photo.width, photo.height);
-    let mut session = Session::new(
-        sr.topology().clone(),
-        fit,
-        w as u32,
-        h as u32,
-        Exaggeration::NaiveDeform,
-        None,
-    )
-    .unwrap();
+    let mut session = Session::new(sr.topology().clone(), fit, w as u32, h as u32, Infer::Naive, None).unwrap();
     let (pw, ph) = (w / 2, h / 2);
     let before = session.preview(&photo, pw, ph, None).unwrap();
     assert_eq!((before.width, before.height), (pw, ph));

@@ -33,10 +33,10 @@ use std::path::PathBuf;
 use caric_geometry::deformation_gradient;
 use caric_imaging::lab::chroma_distance;
 use caric_imaging::{PhotoLimits, Plane, read_photo};
-use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, caricnet};
+use caric_stages::caric_infer::{CaricNet, CaricNetContext, caricnet};
 use caric_stages::detail_enhance::{self, DetailNet};
 use caric_stages::expression::{BlendshapeNet, blendshapes};
-use caric_stages::session::Session;
+use caric_stages::session::{Infer, Session};
 use caric_stages::sketch::{View, front_curves};
 use caric_stages::synthesis::{PhotoSynthesis, Synthesis};
 use caric_stages::warping_3d::{DeformedGrid, WarpOptions, warp_2d};
@@ -314,11 +314,7 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
         for edit in ["strong", "extreme", "nose_forward"] {
             let name = format!("{}_{edit}", photo_name.split('.').next().unwrap());
             let script = caric_session::read(&here("scripts").join(format!("{name}.jsonl"))).unwrap();
-            let exaggeration = Exaggeration::caricnet(
-                CaricNet::load(&caricnet::default_path()).unwrap(),
-                context.clone(),
-                &fit,
-            );
+            let exaggeration = Infer::CaricNet(CaricNet::load(&caricnet::default_path()).unwrap(), context.clone());
             let mut session = Session::new(
                 topo.clone(),
                 fit.clone(),

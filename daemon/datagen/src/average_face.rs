@@ -1,15 +1,15 @@
 //! The average face: the mean, in the canonical frame
 //! (rotation removed, centred, 63 mm between the eye centres), of every face
-//! fitted in the given photos and of each one's mirror image, on the
-//! 468-vertex base mesh.
+//! fitted in the given photos, neutral (its expression taken off), and of
+//! each one's mirror image, on the 468-vertex base mesh.
 
 use std::path::PathBuf;
 
-use caric_imaging::{PhotoLimits, read_photo};
 use caric_stages::average_face::{AverageFaceFile, AverageFaceSource, FORMAT};
 use caric_stages::{ShapeRec, ShapeRecOptions};
 use glam::Vec3;
-use sha2::{Digest, Sha256};
+
+use crate::neutral_faces::neutral_faces;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -27,17 +27,9 @@ pub fn run(args: &Args) -> Result<(), String> {
     let mut sum = vec![Vec3::ZERO; mirror.len()];
     let mut count = 0usize;
     let mut sources = Vec::new();
-    for path in &args.photos {
-        let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-        let photo = read_photo(path, PhotoLimits::default()).map_err(|e| format!("{}: {e}", path.display()))?;
-        let fits = sr.run(&photo).map_err(|e| e.to_string())?;
-        for f in &fits {
-            let canon: Vec<Vec3> = f
-                .landmarks
-                .vtx2xyz
-                .iter()
-                .map(|&p| f.frame.to_canonical(Vec3::from(p)))
-                .collect();
+    for photo in neutral_faces(&mut sr, &args.photos)? {
+        for f in &photo.faces {
+            let canon: Vec<Vec3> = f.vtx2xyz.iter().map(|&p| f.frame.to_canonical(Vec3::from(p))).collect();
             for (i, s) in sum.iter_mut().enumerate() {
                 // The face and its mirror image: vertex i of the mirror is
                 // vertex mirror[i] reflected across x = 0.
@@ -46,15 +38,10 @@ pub fn run(args: &Args) -> Result<(), String> {
             }
             count += 2;
         }
-        let name = path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        eprintln!("{name}: {} face(s)", fits.len());
         sources.push(AverageFaceSource {
-            file: name,
-            sha256: format!("{:x}", Sha256::digest(&bytes)),
-            faces: fits.len(),
+            file: photo.file,
+            sha256: photo.sha256,
+            faces: photo.faces.len(),
         });
     }
     if count == 0 {
@@ -66,7 +53,8 @@ pub fn run(args: &Args) -> Result<(), String> {
         .collect();
     let file = AverageFaceFile {
         format: FORMAT.into(),
-        about: "Mean of every face fitted in the sources and of its mirror image, in the canonical frame \
+        about: "Mean of every face fitted in the sources, its expression taken off through the rig (M⁰), and \
+                of its mirror image, in the canonical frame \
                 (rotation removed, centred on the mean vertex, mm with 63 mm between the eye centres), on the \
                 468-vertex base mesh. Made by `caric-datagen average-face`."
             .into(),

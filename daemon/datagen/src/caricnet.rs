@@ -1,11 +1,13 @@
 //! caricNet's synthetic training set (paper §4.2 "Dataset and Training";
 //! format in `models/caricnet/DATA.md`).
 //!
-//! Base faces are the fits of real photos, their mirror images, and smooth
-//! random identity changes of both ("variants"). Each sample takes a variant
-//! M0 and a random smooth λ field (a Gaussian bump of random factor at the
-//! centre of each semantic region, then smoothed), solves
-//! M_c = exaggerate(λ), and projects M_c's feature curves as the sketch. It
+//! Base faces are the fits of real photos with their expression taken off
+//! (neutral, §4.3's M⁰), their mirror images, and smooth random identity
+//! changes of both ("variants"). Each sample takes a variant M0 and a random
+//! smooth λ field (a Gaussian bump of random factor at the centre of each
+//! semantic region, then smoothed), solves M_c = exaggerate(λ), puts a random
+//! expression back on most (the paper's expression noise: the sketch shows
+//! one, λ does not), and projects M_c's feature curves as the sketch. It
 //! is written as the maps caricNet reads (L_d, L_m of M0; S_d, S_m of the
 //! sketch against the average face) and the λ map it must produce: 64×64,
 //! float16, channel-first NPY, streamed to disk.
@@ -13,21 +15,24 @@
 //! Everything follows from `--seed` and the photos (in the order given):
 //! one thread, a PRNG of our own, and per-sample streams keyed by index.
 
+use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use caric_imaging::{PhotoLimits, read_photo};
 use caric_stages::average_face::AverageFace;
 use caric_stages::caric_infer::{Flattener, LAMBDA_RANGE, MAP_SIZE, SketchPoint};
 use caric_stages::caric_recon::CaricRecon;
+use caric_stages::expression::{FaceExpression, RigShape, RigWeights};
 use caric_stages::shape_rec::FaceFrame;
 use caric_stages::sketch::{SideView, View, view_vertices};
 use caric_stages::{CurveName, FaceTopology, ShapeRec, ShapeRecOptions};
 use glam::Vec3;
 use half::f16;
 use serde::Serialize;
+
+use crate::neutral_faces::neutral_faces;
 
 /// Which views' sketches to make.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -67,6 +72,46 @@ pub struct Args {
     /// Random identity changes of each face and of its mirror image.
     #[arg(long, default_value_t = 8)]
     pub variants: usize,
+    /// Share of samples whose sketch shows an expression (random rig
+    /// weights put back on the exaggerated neutral face), so that caricNet
+    /// learns λ whatever the face's expression.
+    #[arg(long, default_value_t = 0.75)]
+    pub expressions: f64,
+}
+
+/// A random expression: none with probability `1 − share`, else
+/// [`EXPRESSION_SHAPES_MAX`] or fewer distinct rig shapes at random weights.
+pub(crate) fn random_expression(rng: &mut Rng, share: f64) -> RigWeights {
+    if rng.unit() >= share {
+        return Vec::new();
+    }
+    let mut shapes = RigShape::ALL.to_vec();
+    (0..=rng.below(EXPRESSION_SHAPES_MAX))
+        .map(|_| {
+            let shape = shapes.swap_remove(rng.below(shapes.len()));
+            (shape, rng.range(EXPRESSION_WEIGHT.0, EXPRESSION_WEIGHT.1) as f32)
+        })
+        .collect()
+}
+
+/// M^e_c: the neutral face (`x0: #V×3`, photo px) exaggerated by `lambda:
+/// #V`, the expression `weights` (of `expression`'s rig) put back as a
+/// session puts it back; none: M⁰_c.
+pub(crate) fn expressed_caricature(
+    topology: &FaceTopology,
+    recon: &CaricRecon,
+    expression: &FaceExpression,
+    x0: &[[f64; 3]],
+    lambda: &[f64],
+    weights: &[(RigShape, f32)],
+) -> Result<Vec<[f64; 3]>, String> {
+    let mc = if weights.is_empty() {
+        recon.exaggerate(lambda)
+    } else {
+        let me = expression.face_at(topology, x0, weights);
+        recon.exaggerate_expressed(lambda, &recon.expression_target(&me))
+    };
+    mc.map_err(|e| e.to_string())
 }
 
 /// The λ field's recipe (clamped to caricInfer's `LAMBDA_RANGE`).
@@ -80,10 +125,16 @@ const IDENTITY_PAIRS: usize = 4;
 const IDENTITY_OFFSET_MM: f64 = 3.0;
 const IDENTITY_RADIUS_MM: (f64, f64) = (25.0, 40.0);
 
+/// The expression noise's recipe: one to this many of the rig's shapes,
+/// each at a weight uniform in the range.
+const EXPRESSION_SHAPES_MAX: usize = 3;
+const EXPRESSION_WEIGHT: (f64, f64) = (0.15, 1.0);
+
 /// Purposes of the PRNG streams, so no two draw the same numbers.
 const TAG_ASSIGN: u64 = 1;
 const TAG_IDENTITY: u64 = 2;
 const TAG_SAMPLE: u64 = 3;
+const TAG_EXPRESSION: u64 = 4;
 
 /// Where a semantic region's λ bump is centred on the base mesh.
 #[derive(Clone, Copy)]
@@ -329,6 +380,9 @@ struct Variant {
     identity_seed: Option<String>,
     /// Width and height of the photo, px.
     photo_size: [u32; 2],
+    /// The rig weights (by MediaPipe name, each ≤ 0) that took the photo's
+    /// expression off its face.
+    take_off: BTreeMap<&'static str, f32>,
     /// The frame shapeRec fits to `base_vertices`.
     frame: FrameRecord,
     /// `#468×3` photo px; `ShapeRec::subdivide` gives M0.
@@ -359,6 +413,8 @@ struct SampleLine<'a> {
     variant: usize,
     lambda_seed: String,
     bumps: &'a [Bump],
+    /// The sketch's expression: rig weights by MediaPipe name (none: neutral).
+    expression: BTreeMap<&'static str, f32>,
 }
 
 /// A float16 little-endian NPY v1.0 file whose shape is known up front,
@@ -520,31 +576,21 @@ pub struct Report {
     pub timing: Timing,
 }
 
-/// The fitted faces of every photo: (file name, face index, 468 base
-/// vertices, frame, photo size).
-type BaseFace = (String, usize, Vec<[f32; 3]>, FaceFrame, [u32; 2]);
+/// The neutral faces of every photo: (file name, face index, M⁰'s 468 base
+/// vertices, frame, photo size, the weights that took its expression off).
+type BaseFace = (String, usize, Vec<[f32; 3]>, FaceFrame, [u32; 2], RigWeights);
 
 fn fit_photos(sr: &mut ShapeRec, photos: &[PathBuf]) -> Result<Vec<BaseFace>, String> {
-    let mut faces = Vec::new();
-    for path in photos {
-        let photo = read_photo(path, PhotoLimits::default()).map_err(|e| format!("{}: {e}", path.display()))?;
-        let fits = sr.run(&photo).map_err(|e| format!("{}: {e}", path.display()))?;
-        let name = path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        eprintln!("{name}: {} face(s)", fits.len());
-        for (k, f) in fits.into_iter().enumerate() {
-            faces.push((
-                name.clone(),
-                k,
-                f.landmarks.vtx2xyz,
-                f.frame,
-                [photo.width(), photo.height()],
-            ));
-        }
-    }
-    Ok(faces)
+    Ok(neutral_faces(sr, photos)?
+        .into_iter()
+        .flat_map(|p| {
+            let (file, size) = (p.file, p.size);
+            p.faces
+                .into_iter()
+                .enumerate()
+                .map(move |(k, f)| (file.clone(), k, f.vtx2xyz, f.frame, size, f.take_off))
+        })
+        .collect())
 }
 
 /// Every variant of every base face: the fit, its mirror, and `k` identity
@@ -554,7 +600,7 @@ fn make_variants(sr: &ShapeRec, faces: &[BaseFace], k: usize, seed: u64) -> Resu
     let eyes = [CurveName::RightEye, CurveName::LeftEye].map(|c| topology.base.curve(c).vertices.as_slice());
     let mirror = &topology.mirror;
     let mut variants: Vec<Variant> = Vec::new();
-    for (source, face, vtx2xyz, frame, size) in faces {
+    for (source, face, vtx2xyz, frame, size, take_off) in faces {
         for mirrored in [false, true] {
             let base = if mirrored {
                 mirror_face(vtx2xyz, mirror, frame)
@@ -586,6 +632,7 @@ fn make_variants(sr: &ShapeRec, faces: &[BaseFace], k: usize, seed: u64) -> Resu
                     identity,
                     identity_seed: identity_seed.map(|s| format!("{s:#018x}")),
                     photo_size: *size,
+                    take_off: take_off.iter().map(|&(shape, w)| (shape.name(), w)).collect(),
                     frame: FrameRecord::from(&fitted),
                     base_vertices: vertices,
                     samples: 0,
@@ -615,6 +662,9 @@ fn assign_samples(variants: &mut [Variant], n: usize, seed: u64) {
 pub fn generate(args: &Args) -> Result<Report, String> {
     if args.samples == 0 {
         return Err("--samples must be at least 1".into());
+    }
+    if !(0.0..=1.0).contains(&args.expressions) {
+        return Err(format!("--expressions {} must be from 0 to 1", args.expressions));
     }
     let start = Instant::now();
     let mut timing = Timing::default();
@@ -671,6 +721,9 @@ pub fn generate(args: &Args) -> Result<Report, String> {
         let mesh = sr.subdivide(&var.base_vertices, &frame, var.photo_size[0], var.photo_size[1]);
         let recon = CaricRecon::new(&topology, &mesh.vtx2xyz, &frame, &handles[0], &handles[1])
             .map_err(|e| format!("variant {}: {e}", var.id))?;
+        let expression = FaceExpression::on_neutral(&topology, &var.base_vertices, frame)
+            .map_err(|e| format!("variant {}: {e}", var.id))?;
+        let x0: Vec<[f64; 3]> = mesh.vtx2xyz.iter().map(|p| p.map(f64::from)).collect();
         let (ld, lm) = flattener.laplacian_maps(&mesh.vtx2xyz, &frame);
         let (ld, lm) = (channels_first(&ld), channels_first(&lm));
         let pos = channels_first(&flattener.position_map(&mesh.vtx2xyz, &frame));
@@ -696,9 +749,12 @@ pub fn generate(args: &Args) -> Result<Report, String> {
             lambda64.resize(recon.num_vertices(), 1.0);
             timing.lambda += t.elapsed();
 
+            let weights = random_expression(
+                &mut Rng(stream(args.seed, TAG_EXPRESSION, index as u64)),
+                args.expressions,
+            );
             let t = Instant::now();
-            let mc: Vec<[f32; 3]> = recon
-                .exaggerate(&lambda64)
+            let mc: Vec<[f32; 3]> = expressed_caricature(&topology, &recon, &expression, &x0, &lambda64, &weights)
                 .map_err(|e| format!("sample {index}: {e}"))?
                 .iter()
                 .map(|p| p.map(|c| c as f32))
@@ -739,6 +795,7 @@ pub fn generate(args: &Args) -> Result<Report, String> {
                 variant: var.id,
                 lambda_seed: format!("{lambda_seed:#018x}"),
                 bumps: &bumps,
+                expression: weights.iter().map(|&(shape, w)| (shape.name(), w)).collect(),
             })
             .map_err(|e| e.to_string())?;
             for (f, (sd, sm)) in files.iter_mut().zip(&sketches) {
@@ -844,6 +901,7 @@ mod tests {
         flat: &Flattener,
         avg: &AverageFace,
         var: &serde_json::Value,
+        sample: &serde_json::Value,
         lambda: &[f32],
         view: View,
     ) -> (Vec<f32>, Vec<f32>) {
@@ -881,7 +939,15 @@ mod tests {
         let recon = CaricRecon::new(topo, &mesh.vtx2xyz, &frame, &handles[0], &handles[1]).unwrap();
         let mut l: Vec<f64> = lambda.iter().map(|&x| f64::from(x)).collect();
         l.resize(recon.num_vertices(), 1.0);
-        let mc = recon.exaggerate(&l).unwrap();
+        let weights: RigWeights = sample["expression"]
+            .as_object()
+            .unwrap()
+            .iter()
+            .map(|(name, w)| (RigShape::from_name(name).unwrap(), w.as_f64().unwrap() as f32))
+            .collect();
+        let expression = FaceExpression::on_neutral(topo, &base, frame).unwrap();
+        let x0: Vec<[f64; 3]> = mesh.vtx2xyz.iter().map(|p| p.map(f64::from)).collect();
+        let mc = expressed_caricature(topo, &recon, &expression, &x0, &l, &weights).unwrap();
         let points: Vec<SketchPoint> = handles[usize::from(view == View::Side)]
             .iter()
             .map(|&v| {
@@ -974,6 +1040,26 @@ mod tests {
     }
 
     #[test]
+    fn expressions_are_none_or_up_to_three_distinct_shapes_in_range() {
+        let mut counts = [0usize; EXPRESSION_SHAPES_MAX + 1];
+        for i in 0..400 {
+            let w = random_expression(&mut Rng(stream(1, TAG_EXPRESSION, i)), 0.75);
+            counts[w.len()] += 1;
+            for (k, &(shape, x)) in w.iter().enumerate() {
+                assert!(w[..k].iter().all(|&(s, _)| s != shape), "{w:?}");
+                assert!(
+                    (EXPRESSION_WEIGHT.0..EXPRESSION_WEIGHT.1).contains(&f64::from(x)),
+                    "{w:?}"
+                );
+            }
+        }
+        // About a quarter neutral, the rest spread over one to three shapes.
+        assert!((70..130).contains(&counts[0]), "{counts:?}");
+        assert!(counts[1..].iter().all(|&c| c > 60), "{counts:?}");
+        assert!(random_expression(&mut Rng(7), 0.0).is_empty());
+    }
+
+    #[test]
     fn a_small_run_writes_consistent_files_and_is_deterministic() {
         let photo = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/obama.jpg"));
         let dir = temp_dir("run");
@@ -984,6 +1070,7 @@ mod tests {
             seed,
             view: Views::Both,
             variants: 1,
+            expressions: 1.0,
         };
         let r = generate(&args("a", 5)).unwrap();
         assert_eq!(
@@ -1052,7 +1139,8 @@ mod tests {
                 let sample: serde_json::Value = serde_json::from_str(line).unwrap();
                 let var = &variants["variants"][sample["variant"].as_u64().unwrap() as usize];
                 let (sd_file, sm_file) = (&sd[s * 2 * m * m..(s + 1) * 2 * m * m], &sm[s * m * m..(s + 1) * m * m]);
-                let (sd_new, sm_new) = rebuild_sketch(&sr, &flat, &avg, var, &lv[s * nv..(s + 1) * nv], view);
+                assert!(!sample["expression"].as_object().unwrap().is_empty(), "{sample}");
+                let (sd_new, sm_new) = rebuild_sketch(&sr, &flat, &avg, var, &sample, &lv[s * nv..(s + 1) * nv], view);
                 let f16s = |v: &[f32]| v.iter().map(|&x| f16::from_f32(x)).collect::<Vec<_>>();
                 assert_eq!(f16s(sd_file), f16s(&sd_new), "{view:?} sample {s}: S_d rebuilt");
                 assert_eq!(f16s(sm_file), f16s(&sm_new), "{view:?} sample {s}: S_m rebuilt");

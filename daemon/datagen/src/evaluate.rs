@@ -5,23 +5,29 @@
 //!
 //! For every held-out sample (source photo in `--held-out`, as
 //! `models/caricnet/train.py` splits): M0 from `variants.json`, the true M_c
-//! = exaggerate(λ_true), its projected curves as the sketch, and then each
-//! method reconstructs M_c from the sketch through the product's own loop —
-//! λ, exaggeration, handle deformation to the sketch in the sample's view:
+//! = exaggerate(λ_true) with the sample's expression put back, its projected
+//! curves as the sketch, and then each method reconstructs M_c from the
+//! sketch through the product's own loop — λ, exaggeration with the sample's
+//! expression (known, not read: λ is what is measured), handle deformation
+//! to the sketch in the sample's view:
 //! * `naive`: λ = 1 (naiveDeform, handle deformation alone);
 //! * `caricnet`: λ from the model on the sample's stored maps.
 
+use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
 use caric_stages::caric_infer::{CaricNet, FaceEncoding, FaceMaps, Flattener, LAMBDA_RANGE, MAP_SIZE};
 use caric_stages::caric_recon::{CaricRecon, VertexTarget};
+use caric_stages::expression::{FaceExpression, RigShape, RigWeights};
 use caric_stages::shape_rec::FaceFrame;
 use caric_stages::sketch::{SideView, View, view_curves, view_vertices};
 use caric_stages::{FaceTopology, ShapeRec, ShapeRecOptions};
 use glam::{Mat3, Vec3};
 use serde::Deserialize;
+
+use crate::caricnet::expressed_caricature;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -77,6 +83,9 @@ struct SampleRecord {
     index: usize,
     source: String,
     variant: usize,
+    /// The sketch's expression, rig weights by MediaPipe name.
+    #[serde(default)]
+    expression: BTreeMap<String, f32>,
 }
 
 /// Rows of a float16 NPY file, read one at a time.
@@ -135,6 +144,9 @@ impl Npy {
     }
 }
 
+/// A variant's caricRecon, rig, M0 (`#V×3` photo px) and frame.
+type VariantSetup = (CaricRecon, FaceExpression, Vec<[f64; 3]>, FaceFrame);
+
 /// Pixel-major `#64²×C` from channel-major rows.
 fn pixels<const C: usize>(row: &[f32]) -> Vec<[f32; C]> {
     let n = MAP_SIZE * MAP_SIZE;
@@ -158,6 +170,20 @@ impl Tally {
 }
 
 pub fn run(args: &Args) -> Result<(), String> {
+    let json = evaluate(args)?;
+    if let Some(path) = &args.json {
+        std::fs::write(
+            path,
+            serde_json::to_string_pretty(&json).map_err(|e| e.to_string())? + "\n",
+        )
+        .map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+/// The figures of the evaluation (as `--json` writes them), printed as a
+/// table on the way.
+fn evaluate(args: &Args) -> Result<serde_json::Value, String> {
     let view = match args.data.file_name().and_then(|n| n.to_str()) {
         Some("front") => View::Front,
         Some("side") => View::Side,
@@ -206,9 +232,12 @@ pub fn run(args: &Args) -> Result<(), String> {
         FaceEncoding::Laplacian => FaceFiles::Laplacian(open("ld")?, open("lm")?),
         FaceEncoding::Position => FaceFiles::Position(open("pos")?),
     };
+    // Over every held-out sample, and over the neutral ones alone (the
+    // sketches a session feeds caricNet, the expression's read taken off).
     let (mut naive, mut caricnet) = (Tally::default(), Tally::default());
+    let (mut naive_neutral, mut caricnet_neutral) = (Tally::default(), Tally::default());
     let handles = |v| view_vertices(&topo.refined, v);
-    let mut current: Option<(usize, CaricRecon, Vec<[f64; 3]>, FaceFrame)> = None;
+    let mut current: Option<(usize, VariantSetup)> = None;
     for s in &held {
         if current.as_ref().is_none_or(|c| c.0 != s.variant) {
             let v = variants
@@ -225,15 +254,28 @@ pub fn run(args: &Args) -> Result<(), String> {
             let m0 = sr.subdivide(&v.base_vertices, &frame, v.photo_size[0], v.photo_size[1]);
             let recon = CaricRecon::new(topo, &m0.vtx2xyz, &frame, &handles(View::Front), &handles(View::Side))
                 .map_err(|e| e.to_string())?;
+            let expression = FaceExpression::on_neutral(topo, &v.base_vertices, frame).map_err(|e| e.to_string())?;
             let x0 = m0.vtx2xyz.iter().map(|p| p.map(f64::from)).collect();
-            current = Some((s.variant, recon, x0, frame));
+            current = Some((s.variant, (recon, expression, x0, frame)));
         }
-        let (_, recon, x0, frame) = current.as_ref().expect("set above");
+        let (recon, expression, x0, frame) = &current.as_ref().expect("set above").1;
+        let weights: RigWeights = s
+            .expression
+            .iter()
+            .map(|(name, &w)| {
+                RigShape::from_name(name)
+                    .map(|shape| (shape, w))
+                    .ok_or_else(|| format!("sample {}: no rig shape {name}", s.index))
+            })
+            .collect::<Result<_, _>>()?;
+        // The expression is the sample's own (an oracle read): what is
+        // measured is λ.
+        let expressed = |lambda: &[f64]| expressed_caricature(topo, recon, expression, x0, lambda, &weights);
         let mut lambda_true = vec![1.0f64; recon.num_vertices()];
         for (l, v) in lambda_true.iter_mut().zip(lam_vtx.read(s.index)?) {
             *l = f64::from(v);
         }
-        let truth = recon.exaggerate(&lambda_true).map_err(|e| e.to_string())?;
+        let truth = expressed(&lambda_true)?;
         // The sketch: the true M_c's curves in this view.
         let side = SideView { frame: *frame };
         let targets: Vec<VertexTarget> = view_curves(&topo.refined, view)
@@ -269,10 +311,15 @@ pub fn run(args: &Args) -> Result<(), String> {
             }
             sum / count
         };
-        let m = recon.deform(x0, view, &targets).map_err(|e| e.to_string())?;
-        naive.vertex_mm += error_mm(&m);
-        naive.lambda_mse += map_mse(&|_| 1.0);
-        naive.samples += 1;
+        let m = recon
+            .deform(&expressed(&vec![1.0; recon.num_vertices()])?, view, &targets)
+            .map_err(|e| e.to_string())?;
+        let neutral = weights.is_empty();
+        for t in std::iter::once(&mut naive).chain(neutral.then_some(&mut naive_neutral)) {
+            t.vertex_mm += error_mm(&m);
+            t.lambda_mse += map_mse(&|_| 1.0);
+            t.samples += 1;
+        }
         if let Some(net) = net.as_mut() {
             let (a, b) = (pixels::<2>(&sd.read(s.index)?), pixels::<1>(&sm.read(s.index)?));
             let own = face.read(s.index)?;
@@ -285,43 +332,48 @@ pub fn run(args: &Args) -> Result<(), String> {
                 .ok_or("one source photo only: no swap")?;
             let theirs = face.read(other.index)?;
             let swapped = net.predict(&a, &b, theirs.maps(), view).map_err(|e| e.to_string())?;
-            caricnet.swapped_mse += map_mse(&|p| f64::from(swapped[p][0]));
+            let swapped_mse = map_mse(&|p| f64::from(swapped[p][0]));
             let mut lambda = vec![1.0f64; recon.num_vertices()];
             for (l, v) in lambda.iter_mut().zip(flat.sample(&pred)) {
                 *l = f64::from(v).clamp(LAMBDA_RANGE.0, LAMBDA_RANGE.1);
             }
-            let me = recon.exaggerate(&lambda).map_err(|e| e.to_string())?;
+            let me = expressed(&lambda)?;
             let m = recon.deform(&me, view, &targets).map_err(|e| e.to_string())?;
-            caricnet.vertex_mm += error_mm(&m);
-            caricnet.lambda_mse += map_mse(&|p| f64::from(pred[p][0]));
-            caricnet.samples += 1;
+            for t in std::iter::once(&mut caricnet).chain(neutral.then_some(&mut caricnet_neutral)) {
+                t.swapped_mse += swapped_mse;
+                t.vertex_mm += error_mm(&m);
+                t.lambda_mse += map_mse(&|p| f64::from(pred[p][0]));
+                t.samples += 1;
+            }
         }
     }
-    let (nv, nm) = naive.mean();
     println!(
-        "{} held-out samples ({:?} view, sources {:?})",
-        naive.samples, view, args.held_out
+        "{} held-out samples ({:?} view, sources {:?}), {} of them neutral",
+        naive.samples, view, args.held_out, naive_neutral.samples
     );
-    println!("| method | vertex error, mm | λ-map MSE |");
-    println!("|---|---|---|");
-    println!("| naiveDeform (λ = 1 + handles) | {nv:.3} | {nm:.5} |");
-    let mut json = serde_json::json!({"view": view.name(), "held_out": args.held_out, "samples": naive.samples,
-        "naive": {"vertex_mm": nv, "lambda_mse": nm}});
-    if net.is_some() {
-        let (cv, cm) = caricnet.mean();
-        let swapped = caricnet.swapped_mse / caricnet.samples.max(1) as f64;
-        println!("| caricNet (+ handles) | {cv:.3} | {cm:.5} |");
-        println!("| caricNet with another person's face maps | — | {swapped:.5} |");
-        json["caricnet"] = serde_json::json!({"vertex_mm": cv, "lambda_mse": cm, "lambda_mse_other_face": swapped});
-    }
-    if let Some(path) = &args.json {
-        std::fs::write(
-            path,
-            serde_json::to_string_pretty(&json).map_err(|e| e.to_string())? + "\n",
+    println!("| method | vertex error, mm | λ-map MSE | neutral samples: vertex error, mm | λ-map MSE |");
+    println!("|---|---|---|---|---|");
+    let row = |all: &Tally, neutral: &Tally| {
+        let ((v, m), (nv, nm)) = (all.mean(), neutral.mean());
+        (
+            format!("{v:.3} | {m:.5} | {nv:.3} | {nm:.5}"),
+            serde_json::json!({"vertex_mm": v, "lambda_mse": m,
+            "neutral": {"samples": neutral.samples, "vertex_mm": nv, "lambda_mse": nm}}),
         )
-        .map_err(|e| e.to_string())?;
+    };
+    let (text, naive_json) = row(&naive, &naive_neutral);
+    println!("| naiveDeform (λ = 1 + handles) | {text} |");
+    let mut json = serde_json::json!({"view": view.name(), "held_out": args.held_out, "samples": naive.samples,
+        "naive": naive_json});
+    if net.is_some() {
+        let (text, mut caricnet_json) = row(&caricnet, &caricnet_neutral);
+        let swapped = caricnet.swapped_mse / caricnet.samples.max(1) as f64;
+        println!("| caricNet (+ handles) | {text} |");
+        println!("| caricNet with another person's face maps | — | {swapped:.5} | | |");
+        caricnet_json["lambda_mse_other_face"] = swapped.into();
+        json["caricnet"] = caricnet_json;
     }
-    Ok(())
+    Ok(json)
 }
 
 /// The face-map files of a set, in a model's encoding.
@@ -353,5 +405,51 @@ impl FaceSample {
             FaceSample::Laplacian(ld, lm) => FaceMaps::Laplacian { ld, lm },
             FaceSample::Position(pos) => FaceMaps::Position(pos),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::caricnet::{self, Views};
+
+    /// On faces caricNet never saw (the held-out people), sketched with
+    /// expressions, the product's loop with caricNet's λ reconstructs the
+    /// caricature closer than λ = 1 (naiveDeform) does, in both views.
+    #[test]
+    fn caricnet_beats_naive_deform_on_held_out_expressed_sketches() {
+        let fixtures = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures"));
+        let dir = std::env::temp_dir().join(format!("caric-datagen-evaluate-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        caricnet::generate(&caricnet::Args {
+            photos: vec![fixtures.join("biden.jpg"), fixtures.join("astronaut.png")],
+            out: dir.clone(),
+            samples: 64,
+            seed: 3,
+            view: Views::Both,
+            variants: 1,
+            expressions: 1.0,
+        })
+        .unwrap();
+        let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/caricnet/caricnet.onnx");
+        for view in ["front", "side"] {
+            let figures = evaluate(&Args {
+                data: dir.join(view),
+                model: Some(model.clone()),
+                face: FaceInput::Laplacian,
+                held_out: vec!["biden.jpg".into(), "astronaut.png".into()],
+                every: 1,
+                json: None,
+            })
+            .unwrap();
+            let mm = |method: &str| figures[method]["vertex_mm"].as_f64().unwrap();
+            eprintln!(
+                "{view}: caricNet {:.3} mm, naiveDeform {:.3} mm",
+                mm("caricnet"),
+                mm("naive")
+            );
+            assert!(mm("caricnet") < 0.9 * mm("naive"), "{view}: {figures}");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -9,6 +9,7 @@ mod average_face;
 mod caricnet;
 mod detailnet;
 mod evaluate;
+mod neutral_faces;
 
 use std::process::ExitCode;
 
@@ -23,8 +24,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// The average face: every face fitted in the photos, and its mirror
-    /// image, in the canonical frame, averaged.
+    /// The average face: every face fitted in the photos, neutral, and its
+    /// mirror image, in the canonical frame, averaged.
     AverageFace(average_face::Args),
     /// Held-out vertex error and λ-map MSE of caricNet and of naiveDeform.
     Evaluate(evaluate::Args),

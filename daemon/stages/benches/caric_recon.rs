@@ -16,10 +16,10 @@ use std::time::Instant;
 use caric_geometry::{MinQuadWithFixed, bilaplacian, cotmatrix};
 use caric_imaging::{PhotoLimits, read_photo};
 use caric_stages::average_face::AverageFace;
-use caric_stages::caric_infer::Exaggeration;
+
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, FaceCaricNet, Flattener, SketchPoint, caricnet};
 use caric_stages::caric_recon::{CaricRecon, VertexTarget};
-use caric_stages::session::{Session, SessionEvent};
+use caric_stages::session::{Infer, Session, SessionEvent};
 use caric_stages::sketch::{SideView, Sketch, View, front_curves, side_curves, view_curves, view_vertices};
 use caric_stages::{CurveName, FaceFit, FaceTopology, ShapeRec, ShapeRecOptions};
 use glam::{DVec3, Vec3};
@@ -120,7 +120,7 @@ fn main() {
     else {
         panic!("the script starts with an erase and a draw");
     };
-    let fresh = Session::new(topo.clone(), fit.clone(), w, h, Exaggeration::NaiveDeform, None).unwrap();
+    let fresh = Session::new(topo.clone(), fit.clone(), w, h, Infer::Naive, None).unwrap();
     let fresh_sketch: Sketch = fresh.sketch(View::Front).clone();
     let mut erased_sketch = fresh_sketch.clone();
     erased_sketch.apply(erase).unwrap();
@@ -207,7 +207,7 @@ fn main() {
             Box::new(|| {
                 let f = fit.clone();
                 let t = Instant::now();
-                drop(Session::new(topo.clone(), f, w, h, Exaggeration::NaiveDeform, None).unwrap());
+                drop(Session::new(topo.clone(), f, w, h, Infer::Naive, None).unwrap());
                 ms(t)
             }),
         ),
@@ -303,7 +303,7 @@ fn main() {
         (
             "replay `obama_widen_jaw.jsonl`, fresh session, per event",
             Box::new(|| {
-                let mut s = Session::new(topo.clone(), fit.clone(), w, h, Exaggeration::NaiveDeform, None).unwrap();
+                let mut s = Session::new(topo.clone(), fit.clone(), w, h, Infer::Naive, None).unwrap();
                 let t = Instant::now();
                 for e in &events {
                     s.apply(e).unwrap();

@@ -21,11 +21,11 @@ use std::time::Instant;
 
 use caric_imaging::{Border, PhotoLimits, Plane, RgbImage, read_photo, warp_affine};
 use caric_stages::bg_fusing::{FusingParams, bg_fusing};
-use caric_stages::caric_infer::{CaricNet, CaricNetContext, Exaggeration, caricnet};
+use caric_stages::caric_infer::{CaricNet, CaricNetContext, caricnet};
 use caric_stages::caric_recon::CaricRecon;
 use caric_stages::detail_enhance::{self, DetailNet};
 use caric_stages::expression::{BlendshapeNet, blendshapes};
-use caric_stages::session::Session;
+use caric_stages::session::{Infer, Session};
 use caric_stages::sketch::{View, view_vertices};
 use caric_stages::synthesis::{PhotoSynthesis, SynthesisStage};
 use caric_stages::{FaceTopology, ShapeRec, ShapeRecOptions};
@@ -106,7 +106,7 @@ fn main() {
             fit.clone(),
             w,
             h,
-            Exaggeration::caricnet(net, context, &fit),
+            Infer::CaricNet(net, context),
             Some(&blendshapes),
         )
         .unwrap();

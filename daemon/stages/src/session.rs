@@ -260,7 +260,7 @@ impl Session {
         fit: FaceFit,
         width: u32,
         height: u32,
-        exaggeration: Exaggeration,
+        infer: Infer,
         blendshapes: Option<&BlendshapeNet>,
     ) -> Result<Self, SessionError> {
         let level = &topology.refined;
@@ -279,6 +279,11 @@ impl Session {
             &view_vertices(level, View::Front),
             &view_vertices(level, View::Side),
         )?;
+        // caricNet reads the neutral face, as it was trained.
+        let exaggeration = match infer {
+            Infer::Naive => Exaggeration::NaiveDeform,
+            Infer::CaricNet(net, context) => Exaggeration::caricnet(net, context, &neutral32, fit.frame),
+        };
         // λ = 1, the photo's expression and no handles: M⁰_c = M⁰, and every
         // later stage's result is M itself.
         let m0 = photo_mesh.clone();
@@ -343,14 +348,7 @@ impl Session {
             },
         })?;
         let fit = fits.swap_remove(chosen);
-        let exaggeration = match infer {
-            Infer::Naive => Exaggeration::NaiveDeform,
-            Infer::CaricNet(net, context) => Exaggeration::caricnet(net, context, &fit),
-        };
-        Ok((
-            Self::new(topology, fit, width, height, exaggeration, blendshapes)?,
-            chosen,
-        ))
+        Ok((Self::new(topology, fit, width, height, infer, blendshapes)?, chosen))
     }
 
     /// The caricature photo of the current M_c from `photo` (the one the face
@@ -650,13 +648,13 @@ impl Session {
     /// views' curves from the new mesh.
     fn update(&mut self, sketch_ms: f64) -> Result<(), SessionError> {
         // The expression first (§4.3: regressed from the sketch), so that
-        // caricNet reads the sketch without it: the front view's drawn
-        // points less the expression's move, so a smile drawn is not
-        // exaggerated as a wider mouth.
+        // caricNet reads the sketch of the neutral face it was trained on:
+        // the drawn points less the expression's move from M⁰, so a smile
+        // drawn is not exaggerated as a wider mouth.
         let t = Instant::now();
         let weights = self.sketched_expression();
-        let expression_move = (self.view == View::Front && !weights.is_empty())
-            .then(|| self.expression.displacement(&self.topology, &weights));
+        let expression_move = (weights.as_slice() != self.expression.take_off())
+            .then(|| self.expression.from_neutral(&self.topology, &weights));
         let read_ms = ms(t);
         let t = Instant::now();
         if let Exaggeration::CaricNet(net) = &mut self.exaggeration {
@@ -846,9 +844,9 @@ impl Session {
     }
 }
 
-/// caricNet's sketch of `view`: every kept point, drawn or the face's own;
-/// drawn points less `expression_move` (`#V×3` photo px, the front view's)
-/// where given.
+/// caricNet's sketch of `view`: every kept point, drawn or the neutral
+/// face's own; drawn points less `expression_move` (`#V×3` photo px) where
+/// given.
 fn caricnet_sketch(
     topology: &FaceTopology,
     view: View,
@@ -861,7 +859,10 @@ fn caricnet_sketch(
         for (i, &v) in vc.vertices.iter().enumerate() {
             if !sc.erased[i] {
                 let at = match (sc.drawn[i], expression_move) {
-                    (true, Some(d)) => [sc.points[i][0] - d[v][0] as f32, sc.points[i][1] - d[v][1] as f32],
+                    (true, Some(d)) => {
+                        let d = net.in_view(view, Vec3::from(d[v].map(|c| c as f32)));
+                        [sc.points[i][0] - d[0], sc.points[i][1] - d[1]]
+                    }
                     (true, None) => sc.points[i],
                     (false, _) => net.m0_point(view, v),
                 };

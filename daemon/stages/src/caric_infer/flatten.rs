@@ -257,12 +257,17 @@ mod tests {
             );
             assert!(mag[k][0].is_finite() && mag[k][0] >= 0.0);
         }
-        // The face is convex toward the camera on the whole: the mean
-        // curvature normal at the nose tip points away from the camera's
-        // side of the surface (+z in the canonical frame, z into the photo).
-        let tip_uv = flat.vtx2uv[4];
-        let k = (tip_uv[1] * MAP_SIZE as f32) as usize * MAP_SIZE + (tip_uv[0] * MAP_SIZE as f32) as usize;
-        assert!(dir[k][2] > 0.5, "nose tip δ direction {:?}", dir[k]);
+        // The face is convex toward the camera where it is smooth: the mean
+        // curvature normal on the forehead (151) and the cheeks (205, 425)
+        // points away from the camera's side of the surface (+z in the
+        // canonical frame, z into the photo). (Not tested at the nose tip:
+        // its pixel is half a pixel from the nostrils' creases, which the
+        // layout squeezes in beside it.)
+        for v in [151, 205, 425] {
+            let uv = flat.vtx2uv[v];
+            let k = (uv[1] * MAP_SIZE as f32) as usize * MAP_SIZE + (uv[0] * MAP_SIZE as f32) as usize;
+            assert!(dir[k][2] > 0.7, "vertex {v}: δ direction {:?}", dir[k]);
+        }
         // Curvature is in 1/mm: a face's is of the order of 1/(a few cm).
         let mean = covered.iter().map(|&k| mag[k][0]).sum::<f32>() / covered.len() as f32;
         assert!((0.005..0.5).contains(&mean), "mean |δ| {mean} 1/mm");

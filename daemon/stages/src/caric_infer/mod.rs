@@ -19,7 +19,7 @@ pub use flatten::{Flattener, MAP_SIZE, SketchPoint};
 use crate::average_face::AverageFace;
 use crate::face_topology::FaceTopology;
 use crate::onnx::OnnxError;
-use crate::shape_rec::{FaceFit, FaceFrame};
+use crate::shape_rec::FaceFrame;
 use crate::sketch::View;
 
 /// What caricNet needs that does not depend on the photo, built once.
@@ -47,9 +47,9 @@ pub enum Exaggeration {
 }
 
 impl Exaggeration {
-    /// caricNet on the face `fit`.
-    pub fn caricnet(net: CaricNet, context: Arc<CaricNetContext>, fit: &FaceFit) -> Self {
-        Exaggeration::CaricNet(Box::new(FaceCaricNet::new(net, context, &fit.mesh.vtx2xyz, fit.frame)))
+    /// caricNet on the neutral face `m0: #V×3` (photo px) seen in `frame`.
+    pub fn caricnet(net: CaricNet, context: Arc<CaricNetContext>, m0: &[[f32; 3]], frame: FaceFrame) -> Self {
+        Exaggeration::CaricNet(Box::new(FaceCaricNet::new(net, context, m0, frame)))
     }
 }
 
@@ -69,7 +69,7 @@ pub struct FaceCaricNet {
 pub const LAMBDA_RANGE: (f64, f64) = (0.3, 3.0);
 
 impl FaceCaricNet {
-    /// `m0: #V×3`, the fitted face's mesh (a skirted mesh's ring is ignored).
+    /// `m0: #V×3`, the neutral face M⁰ (a skirted mesh's ring is ignored).
     pub fn new(net: CaricNet, context: Arc<CaricNetContext>, m0: &[[f32; 3]], frame: FaceFrame) -> Self {
         let n = context.flattener.num_vertices();
         let (ld, lm) = context.flattener.laplacian_maps(&m0[..n], &frame);
@@ -108,7 +108,18 @@ impl FaceCaricNet {
         Ok(())
     }
 
-    /// Where the face's own (unedited) curve point `vtx` lies in `view`.
+    /// A move `d` (photo px) as `view`'s pixels see it.
+    pub fn in_view(&self, view: View, d: Vec3) -> [f32; 2] {
+        match view {
+            View::Front => [d.x, d.y],
+            View::Side => {
+                let c = self.frame.rotation.transpose() * d;
+                [c.z, c.y]
+            }
+        }
+    }
+
+    /// Where the neutral face's curve point `vtx` lies in `view`.
     pub fn m0_point(&self, view: View, vtx: usize) -> [f32; 2] {
         let p = self.m0[vtx];
         match view {

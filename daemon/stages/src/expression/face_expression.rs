@@ -10,7 +10,7 @@
 use glam::Vec3;
 
 use crate::expression::rig::MAX_TAKE_OFF;
-use crate::expression::{BlendshapeNet, ExpressionRig, NeutralError, RigShape, neutral_face};
+use crate::expression::{BlendshapeNet, ExpressionRig, NeutralError, RigError, RigShape, neutral_face};
 use crate::face_topology::FaceTopology;
 use crate::shape_rec::{FaceFit, FaceFrame, NUM_IRIS_POINTS};
 use crate::sketch::{View, view_curves};
@@ -83,6 +83,18 @@ impl FaceExpression {
         })
     }
 
+    /// The rig on a face taken as neutral (`vtx2xyz: #468×3` photo px in
+    /// `frame`): no take-off, so weights are the whole expression. For faces
+    /// made neutral already, as caricNet's training faces.
+    pub fn on_neutral(topology: &FaceTopology, vtx2xyz: &[[f32; 3]], frame: FaceFrame) -> Result<Self, RigError> {
+        let canon: Vec<Vec3> = vtx2xyz.iter().map(|&p| frame.to_canonical(Vec3::from(p))).collect();
+        Ok(Self {
+            rig: ExpressionRig::new(topology, &canon)?,
+            frame,
+            take_off: Vec::new(),
+        })
+    }
+
     /// The weights of M⁰ (each ≤ 0).
     pub fn take_off(&self) -> &[(RigShape, f32)] {
         &self.take_off
@@ -101,21 +113,20 @@ impl FaceExpression {
         out
     }
 
-    /// `#V×3` photo px: the skirted mesh's move from M at rig `weights`
-    /// (the refined vertices by the subdivision's rows, each ring vertex as
-    /// the silhouette vertex it extends).
+    /// `#V×3` photo px: the skirted mesh's move from M at rig `weights`.
     pub fn displacement(&self, topology: &FaceTopology, weights: &[(RigShape, f32)]) -> Vec<[f64; 3]> {
-        let base = self.base_displacement(weights);
-        let mut fine: Vec<[f64; 3]> = topology
-            .subdivision
-            .smooth
-            .apply(&base)
-            .into_iter()
-            .map(|d| d.map(f64::from))
+        refined(topology, &self.base_displacement(weights))
+    }
+
+    /// `#V×3` photo px: the move from M⁰ to the face at rig `weights`.
+    pub fn from_neutral(&self, topology: &FaceTopology, weights: &[(RigShape, f32)]) -> Vec<[f64; 3]> {
+        let (to, from) = (self.base_displacement(weights), self.base_displacement(&self.take_off));
+        let base: Vec<[f32; 3]> = to
+            .iter()
+            .zip(&from)
+            .map(|(a, b)| std::array::from_fn(|k| a[k] - b[k]))
             .collect();
-        let ring: Vec<[f64; 3]> = topology.skirt.ring2vtx.iter().map(|&v| fine[v]).collect();
-        fine.extend(ring);
-        fine
+        refined(topology, &base)
     }
 
     /// `mesh: #V×3` (M, photo px) moved by the rig at `weights`; M⁰ at
@@ -312,4 +323,20 @@ fn solve_spd(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
         b[i] = (b[i] - (i + 1..n).map(|k| a[k][i] * b[k]).sum::<f64>()) / a[i][i];
     }
     Some(b)
+}
+
+/// `base: #468×3` moves of the base vertices as the skirted refined mesh's
+/// (`#V×3`): by the subdivision's rows, each ring vertex as the silhouette
+/// vertex it extends.
+fn refined(topology: &FaceTopology, base: &[[f32; 3]]) -> Vec<[f64; 3]> {
+    let mut fine: Vec<[f64; 3]> = topology
+        .subdivision
+        .smooth
+        .apply(base)
+        .into_iter()
+        .map(|d| d.map(f64::from))
+        .collect();
+    let ring: Vec<[f64; 3]> = topology.skirt.ring2vtx.iter().map(|&v| fine[v]).collect();
+    fine.extend(ring);
+    fine
 }
