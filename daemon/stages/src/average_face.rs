@@ -1,8 +1,10 @@
-//! The average face, the mean of the fitted faces in the canonical frame
+//! The average face, the mean of the fitted faces (neutral: their
+//! expressions taken off) and their mirror images in the canonical frame
 //! ([`crate::shape_rec::frame`]: millimetres, 63 mm between the eye
 //! centres): `models/average_face.json`, made by
 //! `caric-datagen average-face` from the photos at hand. caricNet's sketch
-//! inputs are displacements from its curves.
+//! inputs are displacements from its curves; "auto" exaggerates a face's
+//! difference from it.
 
 use serde::{Deserialize, Serialize};
 
