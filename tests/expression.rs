@@ -291,8 +291,21 @@ fn the_neutral_face_takes_the_photo_s_expression_off() {
                     m0.vtx2xyz[c].y
                 );
             }
-        } else {
+        } else if RigShape::ALL
+            .iter()
+            .all(|&s| m0.photo.get(s.name()).unwrap() < neutral_reading(s))
+        {
             assert_eq!(m0.vtx2xyz, base, "{photo} reads neutral: M⁰ is M");
+        } else {
+            // A shape just over (obama3.jpg's mouth stretch, 0.16): taken
+            // off, by little.
+            let moved = m0
+                .vtx2xyz
+                .iter()
+                .zip(&base)
+                .map(|(a, b)| a.distance(*b))
+                .fold(0.0, f32::max);
+            assert!(moved < 0.5, "{photo}: M⁰ {moved} mm from M");
         }
     }
 }

@@ -55,7 +55,7 @@ pub fn is_auto_strength(strength: f64) -> bool {
 
 /// The expression shapes an `expression` edit may set, by MediaPipe's
 /// blendshape names: the expression rig's shapes.
-pub const EXPRESSION_SHAPES: [&str; 9] = [
+pub const EXPRESSION_SHAPES: [&str; 13] = [
     "jawOpen",
     "mouthSmileLeft",
     "mouthSmileRight",
@@ -65,6 +65,10 @@ pub const EXPRESSION_SHAPES: [&str; 9] = [
     "mouthPucker",
     "eyeWideLeft",
     "eyeWideRight",
+    "browOuterUpLeft",
+    "browOuterUpRight",
+    "mouthStretchLeft",
+    "mouthStretchRight",
 ];
 
 /// Why an `expression` edit's weights are not one: a name not in

@@ -33,13 +33,15 @@ pub struct NeutralFace {
 }
 
 /// The shapes taken off together, a side's with the other's.
-const GROUPS: [&[RigShape]; 6] = [
+const GROUPS: [&[RigShape]; 8] = [
     &[RigShape::JawOpen],
     &[RigShape::MouthSmileLeft, RigShape::MouthSmileRight],
     &[RigShape::MouthPucker],
     &[RigShape::EyeBlinkLeft, RigShape::EyeBlinkRight],
     &[RigShape::EyeWideLeft, RigShape::EyeWideRight],
     &[RigShape::BrowInnerUp],
+    &[RigShape::BrowOuterUpLeft, RigShape::BrowOuterUpRight],
+    &[RigShape::MouthStretchLeft, RigShape::MouthStretchRight],
 ];
 
 /// Bisection steps per group and round, and rounds over the groups (the

@@ -11,10 +11,11 @@
 //! fades harmonically from the chin and the lower lip (whole) to the upper
 //! lip and the nose (none).
 //!
-//! Built so far: [`RigShape::ALL`]. Not built: funnel, mouth stretch and
-//! brow outer up; frown and brow down were tried and left out: the model
-//! reads a frown only with the corners some 20 mm down, and reads a brow
-//! down of 0.7 on faces at rest (biden.jpg), so neither reads its weight.
+//! Built so far: [`RigShape::ALL`]. Not built: funnel (the model reads a
+//! pucker in the lips pushed forward); frown and brow down were tried and
+//! left out: the model reads a frown only with the corners some 20 mm
+//! down, and reads a brow down of 0.7 on faces at rest (biden.jpg), so
+//! neither reads its weight.
 
 use glam::{Mat3, Vec3};
 
@@ -35,10 +36,14 @@ pub enum RigShape {
     MouthPucker,
     EyeWideLeft,
     EyeWideRight,
+    BrowOuterUpLeft,
+    BrowOuterUpRight,
+    MouthStretchLeft,
+    MouthStretchRight,
 }
 
 impl RigShape {
-    pub const ALL: [RigShape; 9] = [
+    pub const ALL: [RigShape; 13] = [
         RigShape::JawOpen,
         RigShape::MouthSmileLeft,
         RigShape::MouthSmileRight,
@@ -48,6 +53,10 @@ impl RigShape {
         RigShape::MouthPucker,
         RigShape::EyeWideLeft,
         RigShape::EyeWideRight,
+        RigShape::BrowOuterUpLeft,
+        RigShape::BrowOuterUpRight,
+        RigShape::MouthStretchLeft,
+        RigShape::MouthStretchRight,
     ];
 
     /// How far the shape goes at weight `w` ∈ [−[`MAX_TAKE_OFF`], 1], as a multiple of its
@@ -64,6 +73,8 @@ impl RigShape {
             RigShape::BrowInnerUp => (1.9, 0.72),
             RigShape::MouthPucker => (2.3, 0.67),
             RigShape::EyeWideLeft | RigShape::EyeWideRight => (2.8, 0.6),
+            RigShape::BrowOuterUpLeft | RigShape::BrowOuterUpRight => (3.2, 0.64),
+            RigShape::MouthStretchLeft | RigShape::MouthStretchRight => (1.5, 1.0),
         };
         let w = w.clamp(-MAX_TAKE_OFF, 1.0);
         gain * w.signum() * w.abs().powf(power)
@@ -87,6 +98,10 @@ impl RigShape {
             RigShape::MouthPucker => "mouthPucker",
             RigShape::EyeWideLeft => "eyeWideLeft",
             RigShape::EyeWideRight => "eyeWideRight",
+            RigShape::BrowOuterUpLeft => "browOuterUpLeft",
+            RigShape::BrowOuterUpRight => "browOuterUpRight",
+            RigShape::MouthStretchLeft => "mouthStretchLeft",
+            RigShape::MouthStretchRight => "mouthStretchRight",
         }
     }
 }
@@ -123,6 +138,8 @@ const LOWER_LID: [[usize; 9]; 2] = [
 ];
 /// The inner ends of the brows (right then left), the innermost first.
 const INNER_BROWS: [[usize; 4]; 2] = [[107, 55, 66, 65], [336, 285, 296, 295]];
+/// The outer ends of the brows (right then left), the outermost first.
+const OUTER_BROWS: [[usize; 4]; 2] = [[70, 46, 63, 53], [300, 276, 293, 283]];
 /// The lips' middle, outer and inner, upper then lower.
 const LIPS_MIDDLE: [usize; 4] = [0, 13, 14, 17];
 
@@ -150,6 +167,10 @@ const PUCKER_IN_MM: f32 = 8.0;
 const PUCKER_FORWARD_MM: f32 = 5.0;
 /// An upper lid raised off the eye.
 const WIDE_MM: f32 = 3.0;
+/// The outer brow's rise.
+const BROW_OUTER_UP_MM: f32 = 6.0;
+/// A mouth corner pulled sideways (out, a little down and back).
+const STRETCH_MM: Vec3 = Vec3::new(6.0, 2.0, 2.0);
 
 #[derive(Debug, thiserror::Error)]
 pub enum RigError {
@@ -290,6 +311,30 @@ impl ExpressionRig {
             let lid = &UPPER_LID[side][1..UPPER_LID[side].len() - 1];
             let handles = lid.iter().map(|&u| (u, Vec3::new(0.0, -WIDE_MM, 0.0))).collect();
             fields.push((shape, field(handles, &LOWER_LID[side], BLINK_REACH_MM)?));
+        }
+        for (side, shape) in [(0, RigShape::BrowOuterUpRight), (1, RigShape::BrowOuterUpLeft)] {
+            // The outer half of the brow up, most at its end; the eye and
+            // the inner brow stay.
+            let handles = OUTER_BROWS[side]
+                .iter()
+                .enumerate()
+                .map(|(k, &v)| (v, Vec3::new(0.0, -BROW_OUTER_UP_MM * (1.0 - 0.2 * k as f32), 0.0)))
+                .collect();
+            let still: Vec<usize> = eyes.iter().chain(INNER_BROWS[side].iter()).copied().collect();
+            fields.push((shape, field(handles, &still, BROW_REACH_MM)?));
+        }
+        for (side, shape) in [(0, RigShape::MouthStretchRight), (1, RigShape::MouthStretchLeft)] {
+            // The corner pulled out along the mouth's line, the other
+            // corner and the eyes kept.
+            let d = STRETCH_MM * Vec3::new(if side == 0 { -1.0 } else { 1.0 }, 1.0, 1.0);
+            let handles = MOUTH_CORNERS[side].iter().map(|&c| (c, d)).collect();
+            let still: Vec<usize> = MOUTH_CORNERS[1 - side]
+                .iter()
+                .chain(UPPER_LID[side].iter())
+                .chain(LOWER_LID[side].iter())
+                .copied()
+                .collect();
+            fields.push((shape, field(handles, &still, SMILE_REACH_MM)?));
         }
         Ok(Self {
             rest: canon.to_vec(),

@@ -181,7 +181,8 @@ export const SetPreviewSchema: GenMessage<SetPreview> = /*@__PURE__*/
  * what MediaPipe's blendshape model should read, 0 to 1, by its category
  * name, one of the expression rig's shapes: jawOpen, mouthSmileLeft,
  * mouthSmileRight, eyeBlinkLeft, eyeBlinkRight, browInnerUp, mouthPucker,
- * eyeWideLeft, eyeWideRight. Shapes not named keep what earlier ones set;
+ * eyeWideLeft, eyeWideRight, browOuterUpLeft, browOuterUpRight,
+ * mouthStretchLeft, mouthStretchRight. Shapes not named keep what earlier ones set;
  * no scores gives the photo's own expression back. The sketch's drawn lips
  * and eyes change the expression further.
  *
