@@ -233,10 +233,10 @@ fn drawing_the_lower_lips_lower_opens_the_jaw_and_drops_the_chin() {
     );
     // The chin follows the drawn opening (without the expression's read: a
     // quarter of it or none). The model reads the mouth opened, if less than
-    // the 0.4 (0.30 from 0.02: the corners, kept where they were,
+    // the 0.4 (0.29 from 0.02: the corners, kept where they were,
     // read as a dimple and lips rolled in with it).
     assert!(chin >= 0.6 * 12.0, "chin {chin} mm");
-    // The rig's jaw read from the drawing: 0.30 with the caricNet trained on
+    // The rig's jaw read from the drawing: 0.29 with the caricNet trained on
     // expressed sketches (0.37 to 0.41 with the one before: the read starts
     // from the exaggerated face, and that one widened the mouth more).
     assert!(
@@ -288,7 +288,7 @@ fn drawing_the_corners_up_smiles_and_raises_the_cheeks() {
         rise[1]
     );
     // Read as a smile on both sides by the sketch's read and by the model
-    // (0.56/0.78), and the cheeks raised (1.3/1.5 mm: the rig's smile lifts
+    // (0.56/0.77), and the cheeks raised (1.4/1.6 mm: the rig's smile lifts
     // them; with the caricNet before, trained on the photos' faces as they
     // were, the mouth it widened pulled them 0.6 mm down).
     for shape in [RigShape::MouthSmileLeft, RigShape::MouthSmileRight] {
@@ -423,10 +423,10 @@ fn an_expression_edit_sets_what_the_model_reads_and_undoes_in_one_step() {
 /// caricRecon's one-solve expression against the full deformation transfer
 /// (M⁰ exaggerated, then Sumner's transfer in a second solve) on the
 /// smiling face under the extreme script's λ: the gap grows with λ's
-/// distance from 1 (first order), about 2 mm per unit at the worst vertex
-/// (1.0 mm for λ in 0.7–1.5 with the caricNet before, 1.8 mm for 0.7–1.9
-/// with today's; 0.25 mm on average), where the edit itself moves the face
-/// by centimetres.
+/// distance from 1 (first order), up to about 2 mm per unit at the worst
+/// vertex (1.0 mm for λ in 0.7–1.5 with the caricNet before, 0.8 mm for
+/// 0.84–1.92 with today's, 1.8 mm with one of its training epochs; 0.25 mm
+/// on average), where the edit itself moves the face by centimetres.
 #[test]
 fn the_one_solve_expression_is_the_full_transfer_s_to_first_order() {
     use caric_stages::caric_recon::CaricRecon;
