@@ -250,23 +250,27 @@ impl ExpressionRig {
         );
 
         let mut fields = Vec::new();
+        // Out is away from the midline: −x on the subject's right (side 0).
+        let outward = |side: usize, d: Vec3| d * Vec3::new(if side == 0 { -1.0 } else { 1.0 }, 1.0, 1.0);
+        // What a corner's shape leaves where it is: the other corner, and
+        // the eye on its side (a squint is a shape of its own).
+        let mouth_still = |side: usize| -> Vec<usize> {
+            MOUTH_CORNERS[1 - side]
+                .iter()
+                .chain(UPPER_LID[side].iter())
+                .chain(LOWER_LID[side].iter())
+                .copied()
+                .collect()
+        };
         for (side, shape) in [(0, RigShape::MouthSmileRight), (1, RigShape::MouthSmileLeft)] {
-            // Out is away from the midline: −x on the right.
-            let d = SMILE_MM * Vec3::new(if side == 0 { -1.0 } else { 1.0 }, 1.0, 1.0);
-            // The corner pulled up and out, and the cheek it pulls on
-            // raised; the eyes stay (a squint is a shape of its own).
+            let d = outward(side, SMILE_MM);
+            // The corner pulled up and out, and the cheek it pulls on raised.
             let handles = MOUTH_CORNERS[side]
                 .iter()
                 .map(|&c| (c, d))
                 .chain(CHEEKS[side].iter().map(|&c| (c, CHEEK_RISE_MM)))
                 .collect();
-            let still: Vec<usize> = MOUTH_CORNERS[1 - side]
-                .iter()
-                .chain(UPPER_LID[side].iter())
-                .chain(LOWER_LID[side].iter())
-                .copied()
-                .collect();
-            fields.push((shape, field(handles, &still, SMILE_REACH_MM)?));
+            fields.push((shape, field(handles, &mouth_still(side), SMILE_REACH_MM)?));
         }
         for (side, shape) in [(0, RigShape::EyeBlinkRight), (1, RigShape::EyeBlinkLeft)] {
             // Each upper-lid vertex onto its lower-lid partner; the corners
@@ -324,17 +328,10 @@ impl ExpressionRig {
             fields.push((shape, field(handles, &still, BROW_REACH_MM)?));
         }
         for (side, shape) in [(0, RigShape::MouthStretchRight), (1, RigShape::MouthStretchLeft)] {
-            // The corner pulled out along the mouth's line, the other
-            // corner and the eyes kept.
-            let d = STRETCH_MM * Vec3::new(if side == 0 { -1.0 } else { 1.0 }, 1.0, 1.0);
+            // The corner pulled out along the mouth's line.
+            let d = outward(side, STRETCH_MM);
             let handles = MOUTH_CORNERS[side].iter().map(|&c| (c, d)).collect();
-            let still: Vec<usize> = MOUTH_CORNERS[1 - side]
-                .iter()
-                .chain(UPPER_LID[side].iter())
-                .chain(LOWER_LID[side].iter())
-                .copied()
-                .collect();
-            fields.push((shape, field(handles, &still, SMILE_REACH_MM)?));
+            fields.push((shape, field(handles, &mouth_still(side), SMILE_REACH_MM)?));
         }
         Ok(Self {
             rest: canon.to_vec(),
