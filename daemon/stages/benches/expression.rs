@@ -65,7 +65,7 @@ fn main() {
             }),
         ),
         (
-            "expression rig built on the face (6 shapes, harmonic fields)",
+            "expression rig built on the face (every shape's harmonic field)",
             timed(|| drop(ExpressionRig::new(&topology, &base).unwrap())),
         ),
         (
