@@ -59,6 +59,9 @@ pub struct FaceExpression {
     rig: ExpressionRig,
     frame: FaceFrame,
     take_off: RigWeights,
+    /// `#468×3` photo px: the rig's move of the base vertices at `take_off`
+    /// (M⁰ − M), made once: every stroke's sketch is measured from M⁰.
+    take_off_move: Vec<[f32; 3]>,
 }
 
 impl FaceExpression {
@@ -76,11 +79,7 @@ impl FaceExpression {
             }
             _ => Vec::new(),
         };
-        Ok(Self {
-            rig,
-            frame: fit.frame,
-            take_off,
-        })
+        Ok(Self::with_take_off(rig, fit.frame, take_off))
     }
 
     /// The rig on a face taken as neutral (`vtx2xyz: #468×3` photo px in
@@ -88,11 +87,22 @@ impl FaceExpression {
     /// made neutral already, as caricNet's training faces.
     pub fn on_neutral(topology: &FaceTopology, vtx2xyz: &[[f32; 3]], frame: FaceFrame) -> Result<Self, RigError> {
         let canon: Vec<Vec3> = vtx2xyz.iter().map(|&p| frame.to_canonical(Vec3::from(p))).collect();
-        Ok(Self {
-            rig: ExpressionRig::new(topology, &canon)?,
+        Ok(Self::with_take_off(
+            ExpressionRig::new(topology, &canon)?,
             frame,
-            take_off: Vec::new(),
-        })
+            Vec::new(),
+        ))
+    }
+
+    fn with_take_off(rig: ExpressionRig, frame: FaceFrame, take_off: RigWeights) -> Self {
+        let mut out = Self {
+            rig,
+            frame,
+            take_off,
+            take_off_move: Vec::new(),
+        };
+        out.take_off_move = out.base_displacement(&out.take_off);
+        out
     }
 
     /// The weights of M⁰ (each ≤ 0).
@@ -120,10 +130,10 @@ impl FaceExpression {
 
     /// `#V×3` photo px: the move from M⁰ to the face at rig `weights`.
     pub fn from_neutral(&self, topology: &FaceTopology, weights: &[(RigShape, f32)]) -> Vec<[f64; 3]> {
-        let (to, from) = (self.base_displacement(weights), self.base_displacement(&self.take_off));
-        let base: Vec<[f32; 3]> = to
+        let base: Vec<[f32; 3]> = self
+            .base_displacement(weights)
             .iter()
-            .zip(&from)
+            .zip(&self.take_off_move)
             .map(|(a, b)| std::array::from_fn(|k| a[k] - b[k]))
             .collect();
         refined(topology, &base)
