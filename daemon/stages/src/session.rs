@@ -653,11 +653,11 @@ impl Session {
         // drawn is not exaggerated as a wider mouth.
         let t = Instant::now();
         let weights = self.sketched_expression();
-        let expression_move = (weights.as_slice() != self.expression.take_off())
-            .then(|| self.expression.from_neutral(&self.topology, &weights));
         let read_ms = ms(t);
         let t = Instant::now();
         if let Exaggeration::CaricNet(net) = &mut self.exaggeration {
+            let expression_move = (weights.as_slice() != self.expression.take_off())
+                .then(|| self.expression.from_neutral(&self.topology, &weights));
             let sketch = match self.view {
                 View::Front => &self.front,
                 View::Side => &self.side,
