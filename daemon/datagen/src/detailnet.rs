@@ -17,7 +17,7 @@ use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 use std::time::Instant;
 
-use caric_imaging::{PhotoLimits, Plane, read_photo};
+use caric_imaging::Plane;
 use caric_stages::caric_recon::CaricRecon;
 use caric_stages::detail_enhance::{TrainingPair, training_pair};
 use caric_stages::sketch::{View, view_vertices};
@@ -26,6 +26,7 @@ use glam::Vec3;
 use serde::Serialize;
 
 use crate::caricnet::{NpyWriter, Rng, lambda_field, neighbours, random_bumps, region_centres, stream};
+use crate::neutral_faces::fitted_photo;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -173,12 +174,7 @@ pub fn run(args: &Args) -> Result<(), String> {
     // Every face first, so the files' sizes are known up front.
     let mut faces = Vec::new();
     for path in &args.photos {
-        let photo = read_photo(path, PhotoLimits::default()).map_err(|e| format!("{}: {e}", path.display()))?;
-        let fits = sr.run(&photo).map_err(|e| format!("{}: {e}", path.display()))?;
-        let name = path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
+        let (name, photo, fits) = fitted_photo(&mut sr, path)?;
         eprintln!("{name}: {} face(s)", fits.len());
         let photo = std::rc::Rc::new(photo);
         faces.extend(

@@ -4,10 +4,11 @@
 //! average of smiles would make every neutral face's difference from it
 //! (Brennan's caricature, "auto") a frown.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use caric_imaging::{PhotoLimits, read_photo};
-use caric_stages::ShapeRec;
+use caric_imaging::{PhotoLimits, RgbImage, read_photo};
+use caric_stages::{FaceFit, ShapeRec};
+
 use caric_stages::expression::{BlendshapeNet, RigWeights, blendshapes, neutral_of_fit};
 use caric_stages::shape_rec::FaceFrame;
 use sha2::{Digest, Sha256};
@@ -32,6 +33,18 @@ pub struct NeutralFit {
     pub take_off: RigWeights,
 }
 
+/// The photo at `path` (its file name, pixels) and the faces shapeRec fits
+/// in it, largest first.
+pub fn fitted_photo(sr: &mut ShapeRec, path: &Path) -> Result<(String, RgbImage, Vec<FaceFit>), String> {
+    let photo = read_photo(path, PhotoLimits::default()).map_err(|e| format!("{}: {e}", path.display()))?;
+    let fits = sr.run(&photo).map_err(|e| format!("{}: {e}", path.display()))?;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    Ok((name, photo, fits))
+}
+
 /// Fits every photo and takes each face's expression off with the bundled
 /// blendshape model.
 pub fn neutral_faces(sr: &mut ShapeRec, photos: &[PathBuf]) -> Result<Vec<PhotoFaces>, String> {
@@ -39,12 +52,7 @@ pub fn neutral_faces(sr: &mut ShapeRec, photos: &[PathBuf]) -> Result<Vec<PhotoF
     let mut out = Vec::new();
     for path in photos {
         let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-        let photo = read_photo(path, PhotoLimits::default()).map_err(|e| format!("{}: {e}", path.display()))?;
-        let fits = sr.run(&photo).map_err(|e| format!("{}: {e}", path.display()))?;
-        let file = path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
+        let (file, photo, fits) = fitted_photo(sr, path)?;
         let mut faces = Vec::new();
         for (k, fit) in fits.iter().enumerate() {
             let (m0, vtx2xyz) =
