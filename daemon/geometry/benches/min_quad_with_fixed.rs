@@ -5,9 +5,10 @@
 //! vertices) known; prints a Markdown table of median (p10–p90) times.
 
 use std::hint::black_box;
+use std::time::Instant;
 
-use caric_geometry::{MinQuadWithFixed, cotmatrix, laplacian_coordinates};
-use caric_testkit::timing::row;
+use caric_geometry::{Cholesky, MinQuadWithFixed, cotmatrix, laplacian_coordinates};
+use caric_testkit::timing::{fmt_ms, row};
 use faer::Par;
 use faer::sparse::linalg::matmul::sparse_sparse_matmul;
 use faer::sparse::{SparseColMat, Triplet};
@@ -41,18 +42,36 @@ fn main() {
             black_box(sparse_sparse_matmul(l.as_ref(), l.as_ref(), 1.0, Par::Seq).unwrap());
         }),
     ];
+    const LAYOUTS: [Cholesky; 2] = [Cholesky::Columns, Cholesky::Supernodal];
     for (name, a, b) in [("A = LᵀL", &ltl, &b_ltl), ("A = −L", &neg_l, &b_zero)] {
-        rows.push(row(
-            &format!("{name}: precompute (split, symbolic + numeric LLᵀ, probe solve)"),
-            50,
-            || {
-                black_box(MinQuadWithFixed::precompute(a, &known).unwrap());
-            },
-        ));
-        let solver = MinQuadWithFixed::precompute(a, &known).unwrap();
-        rows.push(row(&format!("{name}: solve, 3 right-hand sides"), 300, || {
-            black_box(solver.solve(b, &y).unwrap());
-        }));
+        for layout in LAYOUTS {
+            rows.push(row(
+                &format!("{name}: precompute (split, symbolic + numeric LLᵀ, probe solve), solves by {layout:?}"),
+                50,
+                || {
+                    black_box(MinQuadWithFixed::precompute_with(a, &known, layout).unwrap());
+                },
+            ));
+        }
+        // The two layouts' solves interleaved, so that both see the same
+        // machine noise.
+        let solvers = LAYOUTS.map(|layout| MinQuadWithFixed::precompute_with(a, &known, layout).unwrap());
+        let mut times = [Vec::new(), Vec::new()];
+        for _ in 0..300 {
+            for (solver, t) in solvers.iter().zip(&mut times) {
+                let start = Instant::now();
+                black_box(solver.solve(b, &y).unwrap());
+                t.push(start.elapsed());
+            }
+        }
+        for (layout, mut t) in LAYOUTS.into_iter().zip(times) {
+            t.sort_unstable();
+            let [median, p10, p90] = [t.len() / 2, t.len() / 10, t.len() * 9 / 10].map(|k| fmt_ms(t[k], 3));
+            rows.push(format!(
+                "| {name}: solve, 3 right-hand sides, by {layout:?} (the two interleaved) | {} | {median} | {p10} | {p90} |",
+                t.len()
+            ));
+        }
     }
 
     let x = MinQuadWithFixed::precompute(&ltl, &known)

@@ -36,7 +36,7 @@ pub use grid::grid_tri2vtx;
 pub use grid_spline::grid_spline;
 pub use harmonic::harmonic;
 pub use massmatrix::massmatrix_barycentric;
-pub use min_quad_with_fixed::{MinQuadWithFixed, SolveError};
+pub use min_quad_with_fixed::{Cholesky, MinQuadWithFixed, SolveError};
 pub use obj::obj;
 pub use orientation::is_consistently_oriented;
 pub use per_vertex_normals::per_vertex_normals;

@@ -2,11 +2,16 @@
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::linalg::cholesky::supernodal::SupernodalLltRef;
 use faer::sparse::linalg::cholesky::{
-    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
+    CholeskySymbolicParams, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering, factorize_symbolic_cholesky,
 };
-use faer::sparse::{SparseColMat, Triplet};
-use faer::{Conj, Mat, Par, Side};
+use faer::sparse::linalg::triangular_solve::{
+    solve_lower_triangular_in_place, solve_lower_triangular_transpose_in_place,
+};
+use faer::sparse::{SparseColMat, SymbolicSparseColMat, Triplet};
+use faer::{Conj, Mat, MatMut, Par, Side};
 
 use crate::cotmatrix::sparse_times_dense;
 
@@ -54,26 +59,62 @@ pub enum SolveError {
 ///
 /// Factorization and solves run with `Par::Seq` whatever faer's global
 /// setting: on the 2-core target machines threading was measured about 20×
-/// slower for 30k unknowns.
+/// slower for 30k unknowns. The factorization is faer's supernodal one; the
+/// solves go through the factor's columns ([`Cholesky`]).
 #[derive(Debug)]
 pub struct MinQuadWithFixed {
     /// `#V`.
     num_vtx: usize,
-    /// Vertex of each unknown, `#U`.
+    /// Vertex of each unknown, `#U`, in the factor's (fill-reducing) order.
     unknown: Vec<usize>,
     /// `known: #K` as given to `precompute`.
     known: Vec<usize>,
-    /// `A_uk: #U×#K`, columns in the order of `known`.
+    /// `A_uk: #U×#K`, rows in the order of `unknown`, columns in the order
+    /// of `known`.
     a_uk: SparseColMat<usize, f64>,
-    symbolic: SymbolicCholesky<usize>,
-    /// Values of the Cholesky factor of `A_uu`, laid out by `symbolic`.
-    factor: Vec<f64>,
+    factor: Factor,
+}
+
+/// How the solves read `A_uu`'s Cholesky factor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Cholesky {
+    /// Column by column (the factor copied out of its supernodes, its
+    /// padding dropped): for mesh-sized systems (7k unknowns, 1–3
+    /// right-hand sides) the solves run 1.3–2.5× faster than faer's
+    /// supernodal ones, whose many small dense blocks cost more than they
+    /// save; the copy costs about a quarter of the factorization
+    /// (BENCHMARKS.md). faer's own column-wise (simplicial) factorization
+    /// gives the same solves but factorizes 2.6× slower.
+    #[default]
+    Columns,
+    /// faer's supernodal solve.
+    Supernodal,
+}
+
+#[derive(Debug)]
+enum Factor {
+    /// `L: #U×#U`, lower triangular, each column's diagonal entry first.
+    Columns(SparseColMat<u32, f64>),
+    Supernodal {
+        symbolic: SymbolicCholesky<usize>,
+        values: Vec<f64>,
+    },
 }
 
 impl MinQuadWithFixed {
     /// Splits `A: #V×#V` by `known: #K` (distinct vertex indices) and
     /// factorizes `A_uu`.
     pub fn precompute(a: &SparseColMat<usize, f64>, known: &[usize]) -> Result<Self, SolveError> {
+        Self::precompute_with(a, known, Cholesky::default())
+    }
+
+    /// [`MinQuadWithFixed::precompute`], the solves reading the factor as
+    /// `layout` says.
+    pub fn precompute_with(
+        a: &SparseColMat<usize, f64>,
+        known: &[usize],
+        layout: Cholesky,
+    ) -> Result<Self, SolveError> {
         let (n, ncols) = (a.nrows(), a.ncols());
         if n != ncols {
             return Err(SolveError::NotSquare { nrows: n, ncols });
@@ -103,23 +144,24 @@ impl MinQuadWithFixed {
         }
         let a_uu = SparseColMat::try_new_from_triplets(num_u, num_u, &uu)
             .map_err(|e| SolveError::Factorization(format!("{e:?}")))?;
-        let a_uk = SparseColMat::try_new_from_triplets(num_u, known.len(), &uk)
-            .map_err(|e| SolveError::Factorization(format!("{e:?}")))?;
 
         let symbolic = factorize_symbolic_cholesky(
             a_uu.symbolic(),
             Side::Lower,
             SymmetricOrdering::Amd,
-            CholeskySymbolicParams::default(),
+            CholeskySymbolicParams {
+                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+                ..Default::default()
+            },
         )
         .map_err(|e| SolveError::Factorization(format!("{e:?}")))?;
-        let mut factor = vec![0.0; symbolic.len_val()];
+        let mut values = vec![0.0; symbolic.len_val()];
         let par = Par::Seq;
         let mut mem = MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()))
             .map_err(|e| SolveError::Factorization(format!("{e:?}")))?;
         symbolic
             .factorize_numeric_llt(
-                &mut factor,
+                &mut values,
                 a_uu.as_ref(),
                 Side::Lower,
                 LltRegularization::default(),
@@ -128,15 +170,34 @@ impl MinQuadWithFixed {
                 Default::default(),
             )
             .map_err(|_| SolveError::NotPositiveDefinite)?;
-        if !recovers_a_probe(&a_uu, &symbolic, &factor) {
+
+        // Everything from here on in the factor's order: its row q is the
+        // unknown `order[q]` (faer factors P·A_uu·Pᵀ, (P·x)_q = x[order[q]]).
+        let order: Vec<usize> = match symbolic.perm() {
+            Some(perm) => perm.arrays().0.to_vec(),
+            None => (0..num_u).collect(),
+        };
+        let mut rank = vec![0; num_u];
+        for (q, &p) in order.iter().enumerate() {
+            rank[p] = q;
+        }
+        let uk: Vec<_> = uk.iter().map(|t| Triplet::new(rank[t.row], t.col, t.val)).collect();
+        let a_uk = SparseColMat::try_new_from_triplets(num_u, known.len(), &uk)
+            .map_err(|e| SolveError::Factorization(format!("{e:?}")))?;
+        // (faer makes a tiny system's factor simplicial even when asked
+        // for supernodes: that one is columns already.)
+        let factor = match (layout, symbolic.raw()) {
+            (Cholesky::Supernodal, SymbolicCholeskyRaw::Supernodal(_)) => Factor::Supernodal { symbolic, values },
+            _ => Factor::Columns(columns(&symbolic, &values)),
+        };
+        if !recovers_a_probe(&a_uu, &order, &factor) {
             return Err(SolveError::NotPositiveDefinite);
         }
         Ok(Self {
             num_vtx: n,
-            unknown,
+            unknown: order.iter().map(|&p| unknown[p]).collect(),
             known: known.to_vec(),
             a_uk,
-            symbolic,
             factor,
         })
     }
@@ -158,14 +219,7 @@ impl MinQuadWithFixed {
         }
         let a_uk_y = sparse_times_dense(self.a_uk.as_ref(), y);
         let mut rhs = Mat::<f64>::from_fn(self.unknown.len(), D, |p, d| -(b[self.unknown[p]][d] + a_uk_y[p][d]));
-        let par = Par::Seq;
-        let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(D, par));
-        LltRef::new(&self.symbolic, &self.factor).solve_in_place_with_conj(
-            Conj::No,
-            rhs.as_mut(),
-            par,
-            MemStack::new(&mut mem),
-        );
+        self.factor.solve_in_place(rhs.as_mut());
 
         let mut x = vec![[0.0; D]; self.num_vtx];
         for (p, &v) in self.unknown.iter().enumerate() {
@@ -178,8 +232,78 @@ impl MinQuadWithFixed {
     }
 }
 
-/// Whether the factorization of `a_uu` (lower triangle) solves
-/// `A_uu z = A_uu r` back to `r` for a fixed probe `r`.
+impl Factor {
+    /// `rhs ← A_uu⁻¹·rhs`, `rhs: #U×D` in the factor's order.
+    fn solve_in_place(&self, mut rhs: MatMut<'_, f64>) {
+        let par = Par::Seq;
+        match self {
+            Factor::Columns(l) => {
+                solve_lower_triangular_in_place(l.as_ref(), Conj::No, rhs.as_mut(), par);
+                solve_lower_triangular_transpose_in_place(l.as_ref(), Conj::No, rhs, par);
+            }
+            Factor::Supernodal { symbolic, values } => {
+                let SymbolicCholeskyRaw::Supernodal(supernodal) = symbolic.raw() else {
+                    unreachable!("factorized supernodally");
+                };
+                let mut mem = MemBuffer::new(supernodal.solve_in_place_scratch::<f64>(rhs.ncols(), par));
+                SupernodalLltRef::new(supernodal, values).solve_in_place_with_conj(
+                    Conj::No,
+                    rhs,
+                    par,
+                    MemStack::new(&mut mem),
+                );
+            }
+        }
+    }
+}
+
+/// The factor `values` (laid out by `symbolic`) as one sparse
+/// lower-triangular matrix, each column's rows ascending (its diagonal
+/// first), the supernodes' padding (exact zeros) left out.
+fn columns(symbolic: &SymbolicCholesky<usize>, values: &[f64]) -> SparseColMat<u32, f64> {
+    let n = symbolic.nrows();
+    let (col_ptr, row_idx, val) = match symbolic.raw() {
+        SymbolicCholeskyRaw::Simplicial(simplicial) => (
+            simplicial.col_ptr().to_vec(),
+            simplicial.row_idx().to_vec(),
+            values.to_vec(),
+        ),
+        SymbolicCholeskyRaw::Supernodal(supernodal) => {
+            let factor = SupernodalLltRef::new(supernodal, values);
+            let mut col_ptr = Vec::with_capacity(n + 1);
+            let (mut row_idx, mut val) = (Vec::with_capacity(values.len()), Vec::with_capacity(values.len()));
+            col_ptr.push(0);
+            for s in 0..supernodal.n_supernodes() {
+                let node = factor.supernode(s);
+                let (start, block) = (node.start(), node.val());
+                let size = block.ncols();
+                for c in 0..size {
+                    // The block's rows: its own columns, then its pattern
+                    // (ascending, below them).
+                    let rows = (start..start + size).chain(node.pattern().iter().copied());
+                    for (r, i) in rows.enumerate().skip(c) {
+                        let v = block[(r, c)];
+                        if v != 0.0 || r == c {
+                            row_idx.push(i);
+                            val.push(v);
+                        }
+                    }
+                    col_ptr.push(row_idx.len());
+                }
+            }
+            (col_ptr, row_idx, val)
+        }
+    };
+    // u32 indices: a tenth faster than usize ones (less to read per entry).
+    let narrow = |v: Vec<usize>| v.into_iter().map(|i| i as u32).collect();
+    SparseColMat::new(
+        SymbolicSparseColMat::new_checked(n, n, narrow(col_ptr), None, narrow(row_idx)),
+        val,
+    )
+}
+
+/// Whether `factor` solves `A_uu z = A_uu r` back to `r` for a fixed probe
+/// `r` (`a_uu`: lower triangle; the factor's row q is `a_uu`'s `order[q]`).
 ///
 /// faer rejects only pivots that round to ≤ 0, but a singular `A_uu` (an
 /// unanchored connected component, an empty row) usually leaves a tiny
@@ -187,21 +311,21 @@ impl MinQuadWithFixed {
 /// factorization recovers `r` to about cond(A_uu)·ε; a singular one is off by
 /// O(1) along the null space. The threshold rejects cond ≳ 10¹², where the
 /// solution would have few correct digits anyway. Costs one solve.
-fn recovers_a_probe(a_uu: &SparseColMat<usize, f64>, symbolic: &SymbolicCholesky<usize>, factor: &[f64]) -> bool {
+fn recovers_a_probe(a_uu: &SparseColMat<usize, f64>, order: &[usize], factor: &Factor) -> bool {
     let n = a_uu.nrows();
     let probe: Vec<f64> = (0..n).map(|p| 1.0 + (p as f64 * 0.618_033_988_7).fract()).collect();
-    let mut z = Mat::<f64>::zeros(n, 1);
+    let mut a_probe = vec![0.0; n];
     for j in 0..n {
         for (&i, &v) in a_uu.row_idx_of_col_raw(j).iter().zip(a_uu.val_of_col(j)) {
-            z[(i, 0)] += v * probe[j];
+            a_probe[i] += v * probe[j];
             if i != j {
-                z[(j, 0)] += v * probe[i];
+                a_probe[j] += v * probe[i];
             }
         }
     }
-    let mut mem = MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq));
-    LltRef::new(symbolic, factor).solve_in_place_with_conj(Conj::No, z.as_mut(), Par::Seq, MemStack::new(&mut mem));
-    let err = (0..n).map(|p| (z[(p, 0)] - probe[p]).abs()).fold(0.0, f64::max);
+    let mut z = Mat::<f64>::from_fn(n, 1, |q, _| a_probe[order[q]]);
+    factor.solve_in_place(z.as_mut());
+    let err = (0..n).map(|q| (z[(q, 0)] - probe[order[q]]).abs()).fold(0.0, f64::max);
     err <= 1e-4 // NaN fails too
 }
 
@@ -370,29 +494,19 @@ mod tests {
         let known = [17, 3, 25, 8, 11, 29, 0];
         let b: Vec<[f64; 2]> = (0..n).map(|_| [rnd(), rnd()]).collect();
         let y: Vec<[f64; 2]> = known.iter().map(|_| [rnd(), rnd()]).collect();
+        // Both layouts of the factor (the supernodal one is a real one here:
+        // faer is told to make supernodes).
+        for layout in [Cholesky::Columns, Cholesky::Supernodal] {
+            let x = MinQuadWithFixed::precompute_with(&from_dense(&a), &known, layout)
+                .unwrap()
+                .solve(&b, &y)
+                .unwrap();
+            assert_matches_dense(&a, &known, &b, &y, &x);
+        }
         let x = MinQuadWithFixed::precompute(&from_dense(&a), &known)
             .unwrap()
             .solve(&b, &y)
             .unwrap();
-
-        let unknown: Vec<usize> = (0..n).filter(|v| !known.contains(v)).collect();
-        let a_uu: Vec<Vec<f64>> = unknown
-            .iter()
-            .map(|&i| unknown.iter().map(|&j| a[i][j]).collect())
-            .collect();
-        for d in 0..2 {
-            let r: Vec<f64> = unknown
-                .iter()
-                .map(|&i| -(b[i][d] + known.iter().zip(&y).map(|(&k, yk)| a[i][k] * yk[d]).sum::<f64>()))
-                .collect();
-            let x_u = dense_solve(a_uu.clone(), r);
-            for (p, &v) in unknown.iter().enumerate() {
-                assert!((x[v][d] - x_u[p]).abs() < 1e-10, "{} != {}", x[v][d], x_u[p]);
-            }
-        }
-        for (&k, yk) in known.iter().zip(&y) {
-            assert_eq!(x[k], *yk);
-        }
 
         // Only the symmetric part matters: moving weight between a_ij and
         // a_ji changes nothing.
@@ -409,6 +523,30 @@ mod tests {
             .unwrap();
         for (p, q) in x.iter().zip(&x2) {
             assert!((p[0] - q[0]).abs() < 1e-10 && (p[1] - q[1]).abs() < 1e-10);
+        }
+    }
+
+    /// `x` is the minimiser for dense `a`, `b` and `y` on `known`, by a dense
+    /// solve of the unknowns' system.
+    fn assert_matches_dense(a: &[Vec<f64>], known: &[usize], b: &[[f64; 2]], y: &[[f64; 2]], x: &[[f64; 2]]) {
+        let n = a.len();
+        let unknown: Vec<usize> = (0..n).filter(|v| !known.contains(v)).collect();
+        let a_uu: Vec<Vec<f64>> = unknown
+            .iter()
+            .map(|&i| unknown.iter().map(|&j| a[i][j]).collect())
+            .collect();
+        for d in 0..2 {
+            let r: Vec<f64> = unknown
+                .iter()
+                .map(|&i| -(b[i][d] + known.iter().zip(y).map(|(&k, yk)| a[i][k] * yk[d]).sum::<f64>()))
+                .collect();
+            let x_u = dense_solve(a_uu.clone(), r);
+            for (p, &v) in unknown.iter().enumerate() {
+                assert!((x[v][d] - x_u[p]).abs() < 1e-10, "{} != {}", x[v][d], x_u[p]);
+            }
+        }
+        for (&k, yk) in known.iter().zip(y) {
+            assert_eq!(x[k], *yk);
         }
     }
 

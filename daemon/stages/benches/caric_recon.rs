@@ -13,7 +13,7 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
-use caric_geometry::{MinQuadWithFixed, bilaplacian, cotmatrix};
+use caric_geometry::{Cholesky, MinQuadWithFixed, bilaplacian, cotmatrix};
 use caric_imaging::{PhotoLimits, read_photo};
 use caric_stages::average_face::AverageFace;
 
@@ -193,6 +193,10 @@ fn main() {
             timed(|| drop(MinQuadWithFixed::precompute(&a, &ring).unwrap())),
         ),
         (
+            "the same, solves by faer's supernodal factor (no copy into columns)",
+            timed(|| drop(MinQuadWithFixed::precompute_with(&a, &ring, Cholesky::Supernodal).unwrap())),
+        ),
+        (
             "one factorization: ring + front handles fixed",
             timed(|| drop(MinQuadWithFixed::precompute(&a, &known_front).unwrap())),
         ),
@@ -225,7 +229,21 @@ fn main() {
 
     // --- per event --------------------------------------------------------------
     let apply = |k: usize| apply_step(&session, &cycle[k]);
+    // The exaggeration's solve alone, through the factor's columns (as
+    // caricRecon solves) and through faer's supernodes, interleaved.
+    let ring_solves =
+        [Cholesky::Columns, Cholesky::Supernodal].map(|c| MinQuadWithFixed::precompute_with(&a, &ring, c).unwrap());
+    let ring_b: Vec<[f64; 3]> = x0.iter().map(|p| p.map(|c| 1e-3 * c)).collect();
+    let ring_y: Vec<[f64; 3]> = ring.iter().map(|&v| x0[v]).collect();
     let mut steps: Vec<Step> = vec![
+        (
+            "the ring-fixed solve alone (3 columns), by the factor's columns",
+            timed(|| drop(ring_solves[0].solve(&ring_b, &ring_y).unwrap())),
+        ),
+        (
+            "the same by faer's supernodal solve",
+            timed(|| drop(ring_solves[1].solve(&ring_b, &ring_y).unwrap())),
+        ),
         (
             "flattening: S_d, S_m of the front sketch",
             timed(|| {
