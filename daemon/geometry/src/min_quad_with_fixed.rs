@@ -82,9 +82,9 @@ pub enum Cholesky {
     /// padding dropped): for mesh-sized systems (7k unknowns, 1–3
     /// right-hand sides) the solves run 1.3–2.5× faster than faer's
     /// supernodal ones, whose many small dense blocks cost more than they
-    /// save; the copy costs about a quarter of the factorization
-    /// (BENCHMARKS.md). faer's own column-wise (simplicial) factorization
-    /// gives the same solves but factorizes 2.6× slower.
+    /// save; the copy adds a fifth to three quarters to the factorization,
+    /// once (BENCHMARKS.md). faer's own column-wise (simplicial)
+    /// factorization gives the same solves but factorizes 2.6× slower.
     #[default]
     Columns,
     /// faer's supernodal solve.
