@@ -287,6 +287,67 @@ fn drawing_the_lower_lips_lower_opens_the_jaw_and_drops_the_chin() {
     );
 }
 
+/// One brow redrawn higher towards its outer end, 12 mm there, none at the
+/// inner end (biden.jpg): read as that side's brow raised, by the sketch's
+/// read and by the model on M_c, the other brow left as it was.
+#[test]
+fn drawing_a_brow_higher_raises_that_brow() {
+    let (mut s, net) = open("biden.jpg");
+    let fit = s.fit().clone();
+    let m = fit.mesh.vtx2xyz.clone();
+    let before = read(&net, &fit, &m);
+    // Along the face's x (the subject's right → left): the right brow's
+    // outer end is its least.
+    let x = fit.frame.rotation.col(0);
+    let along = |p: [f32; 2]| p[0] * x.x + p[1] * x.y;
+    let brow = s.curves(View::Front).get("right_eyebrow").unwrap().points.clone();
+    let (lo, hi) = brow.iter().fold((f32::MAX, f32::MIN), |(lo, hi), &p| {
+        (lo.min(along(p)), hi.max(along(p)))
+    });
+    let raise = |p: [f32; 2]| {
+        let t = ((hi - along(p)) / (hi - lo)).clamp(0.0, 1.0);
+        moved(&fit, p, [0.0, -12.0 * t])
+    };
+    // All but the inner end, which the stroke starts from.
+    let eraser: Vec<[f32; 2]> = brow
+        .iter()
+        .copied()
+        .filter(|&p| along(p) < hi - 0.1 * (hi - lo))
+        .collect();
+    erase_and_redraw(
+        &mut s,
+        &eraser,
+        |key, _, p| if key == "right_eyebrow" { raise(p) } else { p },
+    );
+    let drawn: Vec<&str> = s
+        .sketch(View::Front)
+        .curves()
+        .into_iter()
+        .filter(|c| c.drawn.contains(&true))
+        .map(|c| c.key)
+        .collect();
+    assert_eq!(drawn, ["right_eyebrow"]);
+    println!("rig weights {:?}", s.expression());
+    let after = read(&net, &fit, s.mesh());
+    let [right, left] = ["browOuterUpRight", "browOuterUpLeft"].map(|n| (score(&before, n), score(&after, n)));
+    println!(
+        "browOuterUp right {:.2} → {:.2}, left {:.2} → {:.2}",
+        right.0, right.1, left.0, left.1
+    );
+    assert!(
+        weight(s.expression(), RigShape::BrowOuterUpRight) >= 0.3,
+        "{:?}",
+        s.expression()
+    );
+    assert!(
+        weight(s.expression(), RigShape::BrowOuterUpLeft).abs() <= 0.1,
+        "{:?}",
+        s.expression()
+    );
+    assert!(right.1 >= 0.35, "right brow read {}", right.1);
+    assert!(left.1 <= left.0 + 0.15, "left brow read {} (was {})", left.1, left.0);
+}
+
 /// The corners of the lips drawn 5 mm up and 2 mm out (biden.jpg, no smile):
 /// the model reads a smile on both sides, and the cheeks rise.
 #[test]
@@ -373,11 +434,13 @@ fn an_edit_elsewhere_keeps_the_photo_s_smile() {
 #[test]
 fn the_rig_s_own_poses_are_read_back_from_their_curves() {
     use caric_stages::expression::{FaceExpression, SKETCHED_SHAPES};
-    let poses: [&[(RigShape, f32)]; 4] = [
+    let poses: [&[(RigShape, f32)]; 6] = [
         &[(RigShape::EyeWideRight, 0.6)],
         &[(RigShape::JawOpen, 0.4)],
         &[(RigShape::MouthSmileLeft, 0.6), (RigShape::MouthSmileRight, 0.6)],
         &[(RigShape::JawOpen, 0.3), (RigShape::MouthSmileRight, 0.5)],
+        &[(RigShape::BrowOuterUpLeft, 0.6)],
+        &[(RigShape::BrowOuterUpRight, 0.5), (RigShape::EyeWideRight, 0.4)],
     ];
     for photo in ["biden.jpg", "obama3.jpg"] {
         let img = read_photo(&fixture(photo), PhotoLimits::default()).unwrap();

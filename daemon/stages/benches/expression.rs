@@ -2,7 +2,7 @@
 //! (`tests/fixtures/obama.jpg`, which smiles): the blendshape model on the
 //! refit's landmarks, the expression rig built on the face, and M⁰ (the
 //! smile taken off, some 60 model readings) once per photo; then per
-//! stroke, the sketch's read of the expression (the mouth and eye curves
+//! stroke, the sketch's read of the expression (the mouth, eye and brow curves
 //! posed by the rig, fitted back), what the read's weights ask of the
 //! exaggeration (when they change), and the exaggeration with the
 //! expression in its one solve, beside the exaggeration alone and the full
@@ -73,7 +73,7 @@ fn main() {
             timed(|| drop(neutral_face(&rig, &irises, &fit.frame, &net).unwrap())),
         ),
         (
-            "per stroke: the sketch's read (mouth and eyes drawn, all points)",
+            "per stroke: the sketch's read (mouth, eyes and brows drawn, all points)",
             timed(|| drop(expression.fit_drawn(&topology, &[], &drawn, &m))),
         ),
         (

@@ -28,13 +28,21 @@ pub struct DrawnPoint {
 }
 
 /// The front curves whose drawn points say the expression.
-pub const EXPRESSION_CURVES: [&str; 4] = ["lips_outer", "lips_inner", "right_eye", "left_eye"];
+pub const EXPRESSION_CURVES: [&str; 6] = [
+    "lips_outer",
+    "lips_inner",
+    "right_eye",
+    "left_eye",
+    "right_eyebrow",
+    "left_eyebrow",
+];
 
 /// The shapes the sketch is read as: one jaw, and each side's own. The
 /// rig's pucker and brow inner-up move both sides as one, so a side drawn
 /// alone (one corner in, one brow up) would move the other side the user
-/// did not draw; they are left to explicit weights.
-pub const SKETCHED_SHAPES: [RigShape; 7] = [
+/// did not draw; they are left to explicit weights. The mouth's stretch is
+/// left out too: drawn, a corner out reads as much as a smile.
+pub const SKETCHED_SHAPES: [RigShape; 9] = [
     RigShape::JawOpen,
     RigShape::MouthSmileLeft,
     RigShape::MouthSmileRight,
@@ -42,6 +50,8 @@ pub const SKETCHED_SHAPES: [RigShape; 7] = [
     RigShape::EyeBlinkRight,
     RigShape::EyeWideLeft,
     RigShape::EyeWideRight,
+    RigShape::BrowOuterUpLeft,
+    RigShape::BrowOuterUpRight,
 ];
 
 /// How much a weight's change costs in the sketch fit, as this many mm of

@@ -7,7 +7,7 @@
 //! real face's and checked with that model, and takes the photo's off: the
 //! neutral face M⁰ ([`neutral`]). A session's expression
 //! ([`face_expression`]): caricRecon exaggerates M⁰ and puts the expression
-//! back by deformation transfer; the sketch's drawn lips and eyes change it
+//! back by deformation transfer; the sketch's drawn lips, eyes and brows change it
 //! ([`FaceExpression::fit_drawn`]); an expression edit sets it shape by
 //! shape ([`FaceExpression::weights_for`]). Not built: caricNet retrained
 //! on neutral faces, the expression read from the side view.
