@@ -49,10 +49,6 @@ fn score(b: &Blendshapes, name: &str) -> f32 {
     b.get(name).unwrap()
 }
 
-fn stroke(tool: Tool, pts: &[[f32; 2]]) -> SessionEvent {
-    pen_stroke(View::Front, tool, pts)
-}
-
 /// Photo px: where `p` goes moved by `mm` along the face's own axes (x the
 /// subject's right → left, y forehead → chin).
 fn moved(fit: &FaceFit, p: [f32; 2], mm: [f32; 2]) -> [f32; 2] {
@@ -60,16 +56,24 @@ fn moved(fit: &FaceFit, p: [f32; 2], mm: [f32; 2]) -> [f32; 2] {
     [p[0] + d.x, p[1] + d.y]
 }
 
-/// Erases along `eraser` (photo px), then redraws every run of points it
-/// erased (on any front curve) that `field` (curve, point index, position →
+/// Erases along `eraser` (`view`'s pixels), then redraws every run of points
+/// it erased (on any of the view's curves) that `field` (curve, point index, position →
 /// new position) moves, from its kept neighbour before to the one after:
 /// as a user redraws what they meant to change. Runs it leaves in place
 /// stay erased (free to follow the mesh), as a closed mouth's upper inner
 /// lip, which the eraser takes with the lower.
-fn erase_and_redraw(s: &mut Session, eraser: &[[f32; 2]], field: impl Fn(&str, usize, [f32; 2]) -> [f32; 2]) {
-    let old = s.curves(View::Front);
-    s.apply(&stroke(Tool::Erase, eraser)).unwrap();
-    let sketch = s.sketch(View::Front).curves();
+fn erase_and_redraw(
+    s: &mut Session,
+    view: View,
+    eraser: &[[f32; 2]],
+    field: impl Fn(&str, usize, [f32; 2]) -> [f32; 2],
+) {
+    let old = s.curves(view);
+    if s.view() != view {
+        s.apply(&SessionEvent::SwitchView(view)).unwrap();
+    }
+    s.apply(&pen_stroke(view, Tool::Erase, eraser)).unwrap();
+    let sketch = s.sketch(view).curves();
     for c in sketch {
         let n = c.erased.len();
         let Some(kept) = (0..n).find(|&i| !c.erased[i]) else {
@@ -92,7 +96,7 @@ fn erase_and_redraw(s: &mut Session, eraser: &[[f32; 2]], field: impl Fn(&str, u
                 }
                 run.push(points[j]);
                 if moves {
-                    s.apply(&stroke(Tool::Draw, &run)).unwrap();
+                    s.apply(&pen_stroke(view, Tool::Draw, &run)).unwrap();
                 }
             }
             i = next;
@@ -131,13 +135,18 @@ fn with_no_edit_the_mesh_is_the_photo_s_face_its_expression_included() {
     // solves (M⁰ exaggerated by λ = 1, the photo's smile transferred back).
     let fit = s.fit().clone();
     let [right, _] = corners(&s);
-    erase_and_redraw(&mut s, &[right, moved(&fit, right, [-1.0, 0.0])], |key, _, p| {
-        if key.starts_with("lips") {
-            moved(&fit, p, [0.0, -3.0])
-        } else {
-            p
-        }
-    });
+    erase_and_redraw(
+        &mut s,
+        View::Front,
+        &[right, moved(&fit, right, [-1.0, 0.0])],
+        |key, _, p| {
+            if key.starts_with("lips") {
+                moved(&fit, p, [0.0, -3.0])
+            } else {
+                p
+            }
+        },
+    );
     assert!(!s.expression().is_empty());
     assert_ne!(s.mesh(), &m[..]);
     while s.apply(&SessionEvent::Undo).is_ok() {}
@@ -210,7 +219,7 @@ fn drawing_the_lower_lips_lower_opens_the_jaw_and_drops_the_chin() {
     // Erased along a path a little outside the outer lower lip, so that the
     // inner lips keep their place; redrawn lower.
     let eraser: Vec<[f32; 2]> = outer.iter().map(|&i| moved(&fit, photo[i], [0.0, 3.0])).collect();
-    erase_and_redraw(&mut s, &eraser, |key, i, p| match key {
+    erase_and_redraw(&mut s, View::Front, &eraser, |key, i, p| match key {
         "lips_outer" if outer.contains(&i) => drop(p),
         _ => p,
     });
@@ -223,7 +232,7 @@ fn drawing_the_lower_lips_lower_opens_the_jaw_and_drops_the_chin() {
         .map(|&i| photo_inner[i])
         .filter(|p| ((p[0] - mid_x) / half).abs() < 0.7)
         .collect();
-    erase_and_redraw(&mut s, &middle, |key, i, p| match key {
+    erase_and_redraw(&mut s, View::Front, &middle, |key, i, p| match key {
         "lips_inner" if inner.contains(&i) => drop(p),
         _ => p,
     });
@@ -314,11 +323,9 @@ fn drawing_a_brow_higher_raises_that_brow() {
         .copied()
         .filter(|&p| along(p) < hi - 0.1 * (hi - lo))
         .collect();
-    erase_and_redraw(
-        &mut s,
-        &eraser,
-        |key, _, p| if key == "right_eyebrow" { raise(p) } else { p },
-    );
+    erase_and_redraw(&mut s, View::Front, &eraser, |key, _, p| {
+        if key == "right_eyebrow" { raise(p) } else { p }
+    });
     let drawn: Vec<&str> = s
         .sketch(View::Front)
         .curves()
@@ -348,6 +355,65 @@ fn drawing_a_brow_higher_raises_that_brow() {
     assert!(left.1 <= left.0 + 0.15, "left brow read {} (was {})", left.1, left.0);
 }
 
+/// The lips drawn forward in profile, 12 mm at their middle (biden.jpg): read
+/// as a pucker (the side view shows the lips whole, so the rig's pucker,
+/// which moves both corners in, is read there), and the model on M_c reads
+/// the lips puckered. A profile drawn above the nose says nothing of the
+/// expression.
+#[test]
+fn drawing_the_lips_forward_in_profile_puckers_them() {
+    let (mut s, net) = open("biden.jpg");
+    let fit = s.fit().clone();
+    let before = read(&net, &fit, &fit.mesh.vtx2xyz);
+    let profile = s.curves(View::Side).get("profile").unwrap().points.clone();
+    let vertices = view_curves(&s.topology().refined, View::Side)[0].1.vertices.clone();
+    let at = |v: usize| vertices.iter().position(|&u| u == v).unwrap();
+    // The lips: from the upper lip's top (MediaPipe's 0) to the lower's
+    // bottom (17), forward (the face's −z: the side view's −u) most at the
+    // mouth.
+    let (top, bottom) = (at(0), at(17));
+    let (top, bottom) = (top.min(bottom), top.max(bottom));
+    let mid = 0.5 * (top + bottom) as f32;
+    let px_mm = fit.frame.scale;
+    let forward = move |i: usize, p: [f32; 2]| {
+        let t = (1.0 - ((i as f32 - mid) / (0.5 * (bottom - top) as f32 + 2.0)).powi(2)).max(0.0);
+        [p[0] - 12.0 * px_mm * t, p[1]]
+    };
+    let eraser: Vec<[f32; 2]> = profile[top..=bottom].to_vec();
+    erase_and_redraw(&mut s, View::Side, &eraser, |key, i, p| {
+        if key == "profile" { forward(i, p) } else { p }
+    });
+    println!("rig weights {:?}", s.expression());
+    let after = read(&net, &fit, s.mesh());
+    let pucker = (score(&before, "mouthPucker"), score(&after, "mouthPucker"));
+    println!("mouthPucker {:.2} → {:.2}", pucker.0, pucker.1);
+    assert!(
+        weight(s.expression(), RigShape::MouthPucker) >= 0.3,
+        "{:?}",
+        s.expression()
+    );
+    assert!(pucker.1 >= pucker.0 + 0.25, "pucker read {pucker:?}");
+
+    // The nose drawn forward in profile: no expression read.
+    let (mut s, _) = open("biden.jpg");
+    let profile = s.curves(View::Side).get("profile").unwrap().points.clone();
+    let tip = at(4);
+    let nose = move |i: usize, p: [f32; 2]| {
+        let t = (1.0 - ((i as f32 - tip as f32) / 6.0).powi(2)).max(0.0);
+        [p[0] - 8.0 * px_mm * t, p[1]]
+    };
+    let eraser: Vec<[f32; 2]> = profile[tip - 4..=tip + 4].to_vec();
+    erase_and_redraw(&mut s, View::Side, &eraser, |key, i, p| {
+        if key == "profile" { nose(i, p) } else { p }
+    });
+    println!("nose forward: rig weights {:?}", s.expression());
+    assert!(
+        s.expression().iter().all(|&(_, w)| w.abs() < 0.05),
+        "{:?}",
+        s.expression()
+    );
+}
+
 /// The corners of the lips drawn 5 mm up and 2 mm out (biden.jpg, no smile):
 /// the model reads a smile on both sides, and the cheeks rise.
 #[test]
@@ -367,11 +433,9 @@ fn drawing_the_corners_up_smiles_and_raises_the_cheeks() {
             moved(fit, p, [out * w, -5.0 * w])
         };
         let eraser = [moved(fit, c, [-out, 0.0]), c, moved(fit, c, [out, 0.0])];
-        erase_and_redraw(
-            &mut s,
-            &eraser,
-            |key, _, p| if key.starts_with("lips") { lift(p) } else { p },
-        );
+        erase_and_redraw(&mut s, View::Front, &eraser, |key, _, p| {
+            if key.starts_with("lips") { lift(p) } else { p }
+        });
     }
     let mc = s.mesh().to_vec();
     println!("rig weights {:?}", s.expression());
@@ -413,7 +477,7 @@ fn an_edit_elsewhere_keeps_the_photo_s_smile() {
         nose.iter().map(|p| p[1]).sum::<f32>() / nose.len() as f32,
     ];
     let low: Vec<[f32; 2]> = nose.iter().copied().filter(|p| p[1] > c[1]).collect();
-    erase_and_redraw(&mut s, &low, |key, _, p| {
+    erase_and_redraw(&mut s, View::Front, &low, |key, _, p| {
         if key == "nose" {
             [c[0] + 1.4 * (p[0] - c[0]), p[1]]
         } else {

@@ -31,7 +31,7 @@ use crate::caric_recon::{CaricRecon, CaricReconError, ExpressionTarget, VertexTa
 use crate::detail_enhance::DetailNet;
 use crate::expression::face_expression::curve_normal;
 use crate::expression::{
-    BlendshapeNet, DrawnPoint, EXPRESSION_CURVES, FaceExpression, NeutralError, RigShape, RigWeights,
+    BlendshapeNet, DrawnPoint, EXPRESSION_CURVES, FaceExpression, NeutralError, RigShape, RigWeights, below_the_nose,
 };
 use crate::face_topology::FaceTopology;
 use crate::onnx::OnnxError;
@@ -722,13 +722,19 @@ impl Session {
     }
 
     /// The expression's weights for the sketch as it is: the photo's, or
-    /// what expression edits set, changed as the front view's drawn mouth
-    /// and eyes ask, from where the last M⁰_c with that expression has them
+    /// what expression edits set, changed as the front view's drawn mouth,
+    /// eyes and brows and the profile's lips and chin ask, from where the
+    /// last M⁰_c with that expression has them
     /// (the face the user drew on; read before caricInfer, which then
     /// exaggerates what the expression does not explain).
     fn sketched_expression(&self) -> RigWeights {
         let start = self.expression.weights_for(&self.expression_scores);
-        let drawn = self.drawn_points(View::Front, &EXPRESSION_CURVES);
+        let mut drawn = self.drawn_points(View::Front, &EXPRESSION_CURVES);
+        drawn.extend(
+            self.drawn_points(View::Side, &["profile"])
+                .into_iter()
+                .filter(|d| below_the_nose(&self.fit, d.vtx)),
+        );
         if drawn.is_empty() {
             return start;
         }
@@ -779,6 +785,7 @@ impl Session {
             for (i, &v) in vc.vertices.iter().enumerate() {
                 if sc.drawn[i] && !sc.erased[i] {
                     out.push(DrawnPoint {
+                        view,
                         vtx: v,
                         target: sc.points[i].map(f64::from),
                         normal: curve_normal(&sc.points, vc.closed, i),

@@ -13,15 +13,16 @@ use crate::expression::rig::MAX_TAKE_OFF;
 use crate::expression::{BlendshapeNet, ExpressionRig, NeutralError, RigError, RigShape, neutral_face};
 use crate::face_topology::FaceTopology;
 use crate::shape_rec::{FaceFit, FaceFrame, NUM_IRIS_POINTS};
-use crate::sketch::{View, view_curves};
+use crate::sketch::{SideView, View, view_curves};
 
 /// Rig weights, one per shape at most (a shape not listed: 0).
 pub type RigWeights = Vec<(RigShape, f32)>;
 
-/// A drawn curve point: mesh vertex `vtx` drawn at `target` (photo px),
-/// where the drawn curve's unit normal is `normal`.
+/// A drawn curve point: mesh vertex `vtx` drawn at `target` (`view`'s
+/// pixels), where the drawn curve's unit normal is `normal`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DrawnPoint {
+    pub view: View,
     pub vtx: usize,
     pub target: [f64; 2],
     pub normal: [f64; 2],
@@ -37,11 +38,12 @@ pub const EXPRESSION_CURVES: [&str; 6] = [
     "left_eyebrow",
 ];
 
-/// The shapes the sketch is read as: one jaw, and each side's own. The
-/// rig's pucker and brow inner-up move both sides as one, so a side drawn
-/// alone (one corner in, one brow up) would move the other side the user
-/// did not draw; they are left to explicit weights. The mouth's stretch is
-/// left out too: drawn, a corner out reads as much as a smile.
+/// The shapes the front sketch is read as: one jaw, and each side's own.
+/// The rig's pucker and brow inner-up move both sides as one, so a side
+/// drawn alone (one corner in, one brow up) would move the other side the
+/// user did not draw; they are left to explicit weights (the pucker but in
+/// profile, [`SIDE_SHAPES`]). The mouth's stretch is left out too: drawn, a
+/// corner out reads as much as a smile.
 pub const SKETCHED_SHAPES: [RigShape; 9] = [
     RigShape::JawOpen,
     RigShape::MouthSmileLeft,
@@ -54,6 +56,19 @@ pub const SKETCHED_SHAPES: [RigShape; 9] = [
     RigShape::BrowOuterUpRight,
 ];
 
+/// The shapes the side view's profile is read as, where it runs below the
+/// nose ([`below_the_nose`]): the lips forward (a pucker, which the profile
+/// shows whole) and the jaw.
+pub const SIDE_SHAPES: [RigShape; 2] = [RigShape::JawOpen, RigShape::MouthPucker];
+
+/// Whether `view`'s drawn points say how much of `shape` there is.
+fn reads(view: View, shape: RigShape) -> bool {
+    match view {
+        View::Front => SKETCHED_SHAPES.contains(&shape),
+        View::Side => SIDE_SHAPES.contains(&shape),
+    }
+}
+
 /// How much a weight's change costs in the sketch fit, as this many mm of
 /// miss at every drawn point: small moves of the drawing (a lip redrawn a
 /// fraction of a millimetre off) do not read as expression, and shapes that
@@ -64,6 +79,16 @@ const PRIOR_MM: f64 = 0.3;
 /// amplitude curves are not linear in the weights), and the secant step.
 const FIT_ROUNDS: usize = 6;
 const SECANT: f32 = 0.05;
+
+/// Whether vertex `vtx` of `fit`'s mesh lies below the nose (under the
+/// subnasale, along the face's y): where the side view's profile says the
+/// expression; above it a drawn profile is the nose's and forehead's shape.
+pub fn below_the_nose(fit: &FaceFit, vtx: usize) -> bool {
+    // The subnasale, MediaPipe's vertex 2 (the refined mesh keeps the base
+    // vertices first).
+    let y = |v: usize| fit.frame.to_canonical(Vec3::from(fit.mesh.vtx2xyz[v])).y;
+    y(vtx) > y(2)
+}
 
 pub struct FaceExpression {
     rig: ExpressionRig,
@@ -168,9 +193,11 @@ impl FaceExpression {
             .collect()
     }
 
-    /// The weights the front sketch asks for: `start`'s, its
-    /// [`SKETCHED_SHAPES`] changed so that the rig's move of the drawn points of [`EXPRESSION_CURVES`]
-    /// (`drawn`) from where `now: #V×3` has them at `start` best meets the
+    /// The weights the sketch asks for: `start`'s, its [`SKETCHED_SHAPES`]
+    /// (and where the profile is drawn, [`SIDE_SHAPES`]) changed so that the
+    /// rig's move of the `drawn` points (of [`EXPRESSION_CURVES`], and of the
+    /// profile below the nose), each seen in its view, from where `now:
+    /// #V×3` has them at `start` best meets the
     /// drawn curves — across them, along their normals: where a point lies
     /// along its curve is the stroke's spacing, not a shape (a lip drawn
     /// longer spreads its points out, which is not a smile) — a change of
@@ -189,17 +216,29 @@ impl FaceExpression {
             return w;
         }
         let rows: Vec<(&[usize], &[f32])> = drawn.iter().map(|t| topology.subdivision.smooth.row(t.vtx)).collect();
+        let side = SideView { frame: self.frame };
+        // A move (photo px) in `view`'s pixels: the side view shows the
+        // face's own z and y.
+        let in_view = |view: View, d: Vec3| -> [f64; 2] {
+            match view {
+                View::Front => [f64::from(d.x), f64::from(d.y)],
+                View::Side => {
+                    let c = self.frame.rotation.transpose() * d;
+                    [f64::from(c.z), f64::from(c.y)]
+                }
+            }
+        };
         // The drawn vertices' rig move at `w` across their curves (px).
         let moved = |w: &[(RigShape, f32)]| -> Vec<f64> {
             let base = self.base_displacement(w);
             rows.iter()
                 .zip(drawn)
                 .map(|((cols, vals), t)| {
-                    let mut d = [0.0f64; 2];
+                    let mut d = Vec3::ZERO;
                     for (&c, &a) in cols.iter().zip(*vals) {
-                        d[0] += f64::from(a * base[c][0]);
-                        d[1] += f64::from(a * base[c][1]);
+                        d += a * Vec3::from(base[c]);
                     }
+                    let d = in_view(t.view, d);
                     d[0] * t.normal[0] + d[1] * t.normal[1]
                 })
                 .collect()
@@ -209,11 +248,21 @@ impl FaceExpression {
             .iter()
             .map(|t| {
                 let p = now[t.vtx];
+                let p = match t.view {
+                    View::Front => [p[0], p[1]],
+                    View::Side => {
+                        let q = side.project(Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32));
+                        [f64::from(q.x), f64::from(q.y)]
+                    }
+                };
                 (t.target[0] - p[0]) * t.normal[0] + (t.target[1] - p[1]) * t.normal[1]
             })
             .collect();
         let at_start = moved(start);
-        let shapes = SKETCHED_SHAPES;
+        let mut shapes = SKETCHED_SHAPES.to_vec();
+        if drawn.iter().any(|t| t.view == View::Side) {
+            shapes.extend(SIDE_SHAPES.iter().filter(|s| !SKETCHED_SHAPES.contains(s)));
+        }
         let n = shapes.len();
         let prior = (PRIOR_MM * f64::from(self.frame.scale)).powi(2) * drawn.len() as f64;
         for _ in 0..FIT_ROUNDS {
@@ -225,7 +274,9 @@ impl FaceExpression {
                 .map(|((g, h), s)| g - (h - s))
                 .collect();
             // J: each shape's move per unit weight (a secant towards the
-            // rig's range, so a shape at its bound still has a slope).
+            // rig's range, so a shape at its bound still has a slope), at
+            // the points of the views that read it: in profile a smile
+            // undone looks like a pucker, so the profile reads only its own.
             let jac: Vec<Vec<f64>> = shapes
                 .iter()
                 .map(|&s| {
@@ -236,7 +287,11 @@ impl FaceExpression {
                     moved(&ws)
                         .iter()
                         .zip(&here)
-                        .map(|(a, b)| (a - b) / f64::from(step))
+                        .zip(drawn)
+                        .map(|((a, b), t)| match reads(t.view, s) {
+                            true => (a - b) / f64::from(step),
+                            false => 0.0,
+                        })
                         .collect()
                 })
                 .collect();
@@ -285,6 +340,7 @@ impl FaceExpression {
                 .map(|&v| [(mesh[v][0] + d[v][0]) as f32, (mesh[v][1] + d[v][1]) as f32])
                 .collect();
             out.extend((0..pts.len()).map(|i| DrawnPoint {
+                view: View::Front,
                 vtx: c.vertices[i],
                 target: pts[i].map(f64::from),
                 normal: curve_normal(&pts, c.closed, i),

@@ -7,10 +7,10 @@
 //! real face's and checked with that model, and takes the photo's off: the
 //! neutral face M⁰ ([`neutral`]). A session's expression
 //! ([`face_expression`]): caricRecon exaggerates M⁰ and puts the expression
-//! back by deformation transfer; the sketch's drawn lips, eyes and brows change it
-//! ([`FaceExpression::fit_drawn`]); an expression edit sets it shape by
-//! shape ([`FaceExpression::weights_for`]). Not built: caricNet retrained
-//! on neutral faces, the expression read from the side view.
+//! back by deformation transfer; the sketch's drawn lips, eyes and brows,
+//! and its profile below the nose, change it ([`FaceExpression::fit_drawn`]);
+//! an expression edit sets it shape by shape
+//! ([`FaceExpression::weights_for`]).
 
 pub mod blendshapes;
 pub mod face_expression;
@@ -18,6 +18,8 @@ pub mod neutral;
 pub mod rig;
 
 pub use blendshapes::{BLENDSHAPE_NAMES, BlendshapeError, BlendshapeNet, Blendshapes, LANDMARK_SUBSET};
-pub use face_expression::{DrawnPoint, EXPRESSION_CURVES, FaceExpression, RigWeights, SKETCHED_SHAPES};
+pub use face_expression::{
+    DrawnPoint, EXPRESSION_CURVES, FaceExpression, RigWeights, SIDE_SHAPES, SKETCHED_SHAPES, below_the_nose,
+};
 pub use neutral::{NeutralError, NeutralFace, neutral_face, neutral_of_fit, neutral_reading};
 pub use rig::{ExpressionRig, RigError, RigShape};
