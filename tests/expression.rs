@@ -234,6 +234,48 @@ fn each_shape_of_the_rig_reads_as_itself() {
     }
 }
 
+/// A brow raised by the rig is a smooth bump over the forehead, not a tent
+/// with a crease at each handle (the first brow fields, harmonic from four
+/// points each within 25 mm, drew a peak at the outer brow's end): the ring
+/// of vertices around the outer end (MediaPipe's 70 and 300, and the lower
+/// edge's 46 and 276) moves at least 0.57 as far as the vertex itself (0.68
+/// and 0.84 now; the tent's 0.42 at 70), and around the inner end (107) for
+/// the inner rise (0.61; the tent's 0.52).
+#[test]
+fn a_raised_brow_is_a_bump_not_a_tent() {
+    use caric_stages::expression::{ExpressionRig, RigShape};
+    let topology = ShapeRec::new(ShapeRecOptions::default()).unwrap().topology().clone();
+    let (base, _, _) = canonical_face("biden.jpg");
+    let rig = ExpressionRig::new(&topology, &base).unwrap();
+    let ring = |v: usize| -> Vec<usize> {
+        let mut r: Vec<usize> = topology
+            .base
+            .tri2vtx
+            .iter()
+            .filter(|t| t.contains(&v))
+            .flatten()
+            .copied()
+            .filter(|&u| u != v)
+            .collect();
+        r.sort_unstable();
+        r.dedup();
+        r
+    };
+    for (shape, v) in [
+        (RigShape::BrowOuterUpRight, 70),
+        (RigShape::BrowOuterUpLeft, 300),
+        (RigShape::BrowOuterUpRight, 46),
+        (RigShape::BrowOuterUpLeft, 276),
+        (RigShape::BrowInnerUp, 107),
+    ] {
+        let d = rig.displacement(&[(shape, 1.0)]);
+        let own = d[v].length();
+        let around = ring(v).iter().map(|&u| d[u].length()).sum::<f32>() / ring(v).len() as f32;
+        println!("{} at 1: vertex {v} {own:.1} mm, its ring {around:.1} mm", shape.name());
+        assert!(around >= 0.57 * own, "{}: {around} mm around {own} mm", shape.name());
+    }
+}
+
 #[test]
 fn a_rig_is_refused_on_a_face_it_cannot_be_built_on() {
     use caric_stages::expression::{ExpressionRig, RigError};

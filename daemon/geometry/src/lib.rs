@@ -34,7 +34,7 @@ pub use edge_topology::{EdgeTopology, TopologyError};
 pub use euler_characteristic::euler_characteristic;
 pub use grid::grid_tri2vtx;
 pub use grid_spline::grid_spline;
-pub use harmonic::harmonic;
+pub use harmonic::{Harmonic, harmonic};
 pub use massmatrix::massmatrix_barycentric;
 pub use min_quad_with_fixed::{Cholesky, MinQuadWithFixed, SolveError};
 pub use obj::obj;

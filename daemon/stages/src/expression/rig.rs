@@ -6,22 +6,25 @@
 //! Each field is built per face, on its own base mesh (468 vertices): a few
 //! handle vertices get their displacement at weight 1 (a mouth corner up and
 //! out, an upper eyelid onto the lower), the face beyond the shape's reach
-//! stays, and the rest follows harmonically ([`harmonic`]). The jaw is a
+//! stays, and the rest follows harmonically ([`harmonic`]; the brows
+//! smoothly, k = 2, over a wider reach: a raised brow lifts the forehead,
+//! and the point handles of k = 1 drew a crease at each). The jaw is a
 //! rotation about a hinge axis behind the cheeks instead, by an angle that
 //! fades harmonically from the chin and the lower lip (whole) to the upper
 //! lip and the nose (none).
 //!
-//! Built so far: [`RigShape::ALL`]. Not built: funnel (the model reads a
-//! pucker in the lips pushed forward); frown and brow down were tried and
+//! Built so far: [`RigShape::ALL`]. Not built: funnel (the model reads
+//! lips rolled in or a pucker in every ring of forward, parted lips tried,
+//! 0.30 at most with jawOpen 0.63 beside it); frown and brow down were tried and
 //! left out: the model reads a frown only with the corners some 20 mm
 //! down, and reads a brow down of 0.7 on faces at rest (biden.jpg), so
 //! neither reads its weight.
 
 use glam::{Mat3, Vec3};
 
-use caric_geometry::{SolveError, harmonic};
+use caric_geometry::{Harmonic, SolveError, harmonic};
 
-use crate::face_topology::{FaceTopology, NUM_BASE_VERTICES};
+use crate::face_topology::{CurveName, FaceTopology, NUM_BASE_VERTICES};
 
 /// A shape of the rig, named as the MediaPipe blendshape it makes the face
 /// show; left and right are the subject's own.
@@ -70,10 +73,10 @@ impl RigShape {
             RigShape::JawOpen => (1.45, 1.0),
             RigShape::MouthSmileLeft | RigShape::MouthSmileRight => (1.4, 1.0),
             RigShape::EyeBlinkLeft | RigShape::EyeBlinkRight => (1.0, 1.7),
-            RigShape::BrowInnerUp => (1.9, 0.72),
+            RigShape::BrowInnerUp => (1.85, 0.61),
             RigShape::MouthPucker => (2.3, 0.67),
             RigShape::EyeWideLeft | RigShape::EyeWideRight => (2.8, 0.6),
-            RigShape::BrowOuterUpLeft | RigShape::BrowOuterUpRight => (3.2, 0.64),
+            RigShape::BrowOuterUpLeft | RigShape::BrowOuterUpRight => (2.3, 0.48),
             RigShape::MouthStretchLeft | RigShape::MouthStretchRight => (1.5, 1.0),
         };
         let w = w.clamp(-MAX_TAKE_OFF, 1.0);
@@ -159,7 +162,7 @@ const CHEEK_RISE_MM: Vec3 = Vec3::new(0.0, -3.0, -1.0);
 /// Beyond this distance from a shape's handles the face stays.
 const SMILE_REACH_MM: f32 = 30.0;
 const BLINK_REACH_MM: f32 = 14.0;
-const BROW_REACH_MM: f32 = 25.0;
+const BROW_REACH_MM: f32 = 40.0;
 /// The inner brows' rise.
 const BROW_UP_MM: f32 = 7.0;
 /// A pucker: the corners in towards the midline, the lips' middle forward.
@@ -167,8 +170,12 @@ const PUCKER_IN_MM: f32 = 8.0;
 const PUCKER_FORWARD_MM: f32 = 5.0;
 /// An upper lid raised off the eye.
 const WIDE_MM: f32 = 3.0;
-/// The outer brow's rise.
+/// The outer brow's rise, and its share along [`OUTER_BROWS`] (the tip's
+/// upper and lower edge, then the next pair's): a little less at the tip,
+/// which lies by the temple's outline (which stays); each pair alike, so the
+/// brow keeps its width.
 const BROW_OUTER_UP_MM: f32 = 6.0;
+const OUTER_BROW_PROFILE: [f32; 4] = [0.8, 0.8, 1.0, 1.0];
 /// A mouth corner pulled sideways (out, a little down and back).
 const STRETCH_MM: Vec3 = Vec3::new(6.0, 2.0, 2.0);
 
@@ -207,16 +214,16 @@ impl ExpressionRig {
         }
         let vtx2xyz: Vec<[f64; 3]> = canon.iter().map(|p| p.as_dvec3().to_array()).collect();
         let tri = &topology.base.tri2vtx;
-        let solve = |known: &[(usize, Vec3)]| -> Result<Vec<Vec3>, RigError> {
+        let solve = |known: &[(usize, Vec3)], k: Harmonic| -> Result<Vec<Vec3>, RigError> {
             let (ids, values): (Vec<usize>, Vec<[f64; 3]>) =
                 known.iter().map(|&(v, d)| (v, d.as_dvec3().to_array())).unzip();
-            Ok(harmonic(&vtx2xyz, tri, &ids, &values)?
+            Ok(harmonic(&vtx2xyz, tri, &ids, &values, k)?
                 .iter()
                 .map(|d| Vec3::new(d[0] as f32, d[1] as f32, d[2] as f32))
                 .collect())
         };
         // The handles, and every vertex beyond `reach` of them fixed.
-        let field = |handles: Vec<(usize, Vec3)>, still: &[usize], reach: f32| {
+        let field_k = |handles: Vec<(usize, Vec3)>, still: &[usize], reach: f32, k: Harmonic| {
             let mut known = handles.clone();
             for v in 0..canon.len() {
                 let far = handles.iter().all(|&(h, _)| canon[v].distance(canon[h]) > reach);
@@ -224,8 +231,9 @@ impl ExpressionRig {
                     known.push((v, Vec3::ZERO));
                 }
             }
-            solve(&known)
+            solve(&known, k)
         };
+        let field = |handles, still: &[usize], reach| field_k(handles, still, reach, Harmonic::K1);
 
         // The jaw: all of the rotation below the mouth, none above it.
         let (mouth_y, chin_y) = (
@@ -241,7 +249,10 @@ impl ExpressionRig {
                 jaw_known.push((v, Vec3::ZERO));
             }
         }
-        let jaw = solve(&jaw_known)?.iter().map(|w| w.x.clamp(0.0, 1.0)).collect();
+        let jaw = solve(&jaw_known, Harmonic::K1)?
+            .iter()
+            .map(|w| w.x.clamp(0.0, 1.0))
+            .collect();
         let ears = EAR_LEVEL.map(|v| canon[v]);
         let hinge = Vec3::new(
             0.0,
@@ -291,7 +302,16 @@ impl ExpressionRig {
             })
             .collect();
         let eyes: Vec<usize> = UPPER_LID.iter().chain(&LOWER_LID).flatten().copied().collect();
-        fields.push((RigShape::BrowInnerUp, field(brows, &eyes, BROW_REACH_MM)?));
+        // The brows smoothly (k = 2): a brow raised by a few handles is a
+        // tent with k = 1, a crease in the forehead at each. Their reach
+        // takes in the temples, whose outline stays: the skin moves, not
+        // the head.
+        let outline = &topology.base.curve(CurveName::Silhouette).vertices;
+        let brow_still: Vec<usize> = eyes.iter().chain(outline).copied().collect();
+        fields.push((
+            RigShape::BrowInnerUp,
+            field_k(brows, &brow_still, BROW_REACH_MM, Harmonic::K2)?,
+        ));
         let pucker: Vec<(usize, Vec3)> = MOUTH_CORNERS
             .iter()
             .enumerate()
@@ -322,10 +342,10 @@ impl ExpressionRig {
             let handles = OUTER_BROWS[side]
                 .iter()
                 .enumerate()
-                .map(|(k, &v)| (v, Vec3::new(0.0, -BROW_OUTER_UP_MM * (1.0 - 0.2 * k as f32), 0.0)))
+                .map(|(k, &v)| (v, Vec3::new(0.0, -BROW_OUTER_UP_MM * OUTER_BROW_PROFILE[k], 0.0)))
                 .collect();
-            let still: Vec<usize> = eyes.iter().chain(INNER_BROWS[side].iter()).copied().collect();
-            fields.push((shape, field(handles, &still, BROW_REACH_MM)?));
+            let still: Vec<usize> = brow_still.iter().chain(INNER_BROWS[side].iter()).copied().collect();
+            fields.push((shape, field_k(handles, &still, BROW_REACH_MM, Harmonic::K2)?));
         }
         for (side, shape) in [(0, RigShape::MouthStretchRight), (1, RigShape::MouthStretchLeft)] {
             // The corner pulled out along the mouth's line.
