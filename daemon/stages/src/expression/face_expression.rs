@@ -217,16 +217,13 @@ impl FaceExpression {
         }
         let rows: Vec<(&[usize], &[f32])> = drawn.iter().map(|t| topology.subdivision.smooth.row(t.vtx)).collect();
         let side = SideView { frame: self.frame };
-        // A move (photo px) in `view`'s pixels: the side view shows the
-        // face's own z and y.
+        // A move (photo px) in `view`'s pixels.
         let in_view = |view: View, d: Vec3| -> [f64; 2] {
-            match view {
-                View::Front => [f64::from(d.x), f64::from(d.y)],
-                View::Side => {
-                    let c = self.frame.rotation.transpose() * d;
-                    [f64::from(c.z), f64::from(c.y)]
-                }
-            }
+            let q = match view {
+                View::Front => d.truncate(),
+                View::Side => side.project_move(d),
+            };
+            [f64::from(q.x), f64::from(q.y)]
         };
         // The drawn vertices' rig move at `w` across their curves (px).
         let moved = |w: &[(RigShape, f32)]| -> Vec<f64> {

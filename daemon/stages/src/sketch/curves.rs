@@ -53,8 +53,14 @@ impl SideView {
     /// A photo-space point in the side view's pixels.
     pub fn project(&self, p: Vec3) -> Vec2 {
         let f = &self.frame;
-        let c = f.rotation.transpose() * (p - f.translation);
-        Vec2::new(f.translation.x + c.z, f.translation.y + c.y)
+        Vec2::new(f.translation.x, f.translation.y) + self.project_move(p - f.translation)
+    }
+
+    /// A photo-space move (a difference of points) in the side view's
+    /// pixels: the face's own z and y.
+    pub fn project_move(&self, d: Vec3) -> Vec2 {
+        let c = self.frame.rotation.transpose() * d;
+        Vec2::new(c.z, c.y)
     }
 }
 
