@@ -1,7 +1,7 @@
 //! Refinement (§6.2) on the real photos in `tests/fixtures/`: the bundled
 //! mouth templates are what their generator makes from those photos, one
-//! fills a mouth opened on a fitted face (inside only, looking like the
-//! template), a closed mouth is left alone, and sketch-based ear editing
+//! fills a mouth opened on a fitted face (inside only, the template's teeth
+//! at their size, dark below), a closed mouth is left alone, and sketch-based ear editing
 //! moves the traced outline onto the redrawn one and nothing far away.
 //!
 //! `CARIC_WRITE_MOUTH_TEMPLATES=1 cargo test --release -p caric-tests --test
@@ -194,34 +194,71 @@ fn mean_over(image: &Plane<[f32; 3]>, mask: &Plane<bool>) -> [f32; 3] {
     sum.map(|s| (s / n) as f32)
 }
 
-fn colour_distance(a: [f32; 3], b: [f32; 3]) -> f32 {
-    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f32>().sqrt()
-}
-
 /// `points: #P×2` stretched vertically by `factor` about their centroid.
 fn stretched(points: &[[f32; 2]], factor: f32) -> Vec<[f32; 2]> {
     let cy = points.iter().map(|p| p[1]).sum::<f32>() / points.len() as f32;
     points.iter().map(|p| [p[0], cy + factor * (p[1] - cy)]).collect()
 }
 
+fn luma(p: [f32; 3]) -> f32 {
+    0.299 * p[0] + 0.587 * p[1] + 0.114 * p[2]
+}
+
+/// How far (px) the bright (luma > `threshold`) run of `image`'s column `x`
+/// reaches down from row `y0` to `y1`: the teeth hanging there.
+fn bright_run(image: &Plane<[f32; 3]>, x: usize, y0: usize, y1: usize, threshold: f32) -> usize {
+    (y0..y1)
+        .rposition(|y| luma(*image.get(x, y)) > threshold)
+        .map_or(0, |k| k + 1)
+}
+
 #[test]
-fn a_mouth_opened_on_a_fitted_face_is_filled_inside_only_and_looks_like_the_template() {
+fn a_mouth_opened_on_a_fitted_face_gets_the_templates_teeth_at_their_size_and_a_dark_inside() {
     let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
-    let (lips, img) = inner_lips(&mut sr, "obama.jpg", 0);
-    // M_c's mouth opened three times as tall; another person's template.
-    let opened = stretched(&lips, 3.0);
-    let template = MouthTemplate::bundled()
-        .into_iter()
-        .find(|t| t.id == "astronaut")
-        .unwrap();
+    // biden.jpg's closed mouth, opened to half its width as M_c's would
+    // be by a jaw dropped far; another person's template.
+    let (lips, img) = inner_lips(&mut sr, "biden.jpg", 0);
+    let template = MouthTemplate::bundled().into_iter().find(|t| t.id == "obama").unwrap();
+    let width = |l: &[[f32; 2]]| {
+        let (lo, hi) = l.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p[0]), hi.max(p[0]))
+        });
+        hi - lo
+    };
+    // The lower lip's points: the template's loop (the same vertices in
+    // the same order) below the line through its corners.
+    let t = &template.contour;
+    let (a, b) = {
+        let pairs = (0..t.len()).flat_map(|i| (i + 1..t.len()).map(move |j| (i, j)));
+        let d = |(i, j): (usize, usize)| (t[i][0] - t[j][0]).hypot(t[i][1] - t[j][1]);
+        pairs.max_by(|&p, &q| d(p).total_cmp(&d(q))).unwrap()
+    };
+    let mean_y = |ks: &[usize]| ks.iter().map(|&k| t[k][1]).sum::<f32>() / ks.len() as f32;
+    let (inner, outer): (Vec<usize>, Vec<usize>) = (0..t.len())
+        .filter(|&k| k != a && k != b)
+        .partition(|&k| k > a && k < b);
+    let lower = if mean_y(&inner) > mean_y(&outer) { inner } else { outer };
+    let (x0, x1) = (lips[a][0].min(lips[b][0]), lips[a][0].max(lips[b][0]));
+    let half = 0.25 * (x1 - x0);
+    // The lower lip dropped into an oval below the mouth line, as a jaw drops it.
+    let opened: Vec<[f32; 2]> = lips
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let s = (2.0 * (p[0] - x0) / (x1 - x0) - 1.0).clamp(-1.0, 1.0);
+            let drop = if lower.contains(&k) {
+                2.0 * half * (1.0 - s * s).sqrt()
+            } else {
+                0.0
+            };
+            [p[0], p[1] + drop]
+        })
+        .collect();
     let out = mouth_fill(&img, &opened, &template).unwrap();
     assert_eq!((out.width, out.height), (img.width, img.height));
     let inside = polygon_mask(img.width, img.height, &opened);
-    let mut changed = 0;
     for (k, (o, i)) in out.data.iter().zip(&img.data).enumerate() {
-        if inside.data[k] {
-            changed += usize::from(o != i);
-        } else {
+        if !inside.data[k] {
             assert_eq!(
                 o,
                 i,
@@ -231,21 +268,46 @@ fn a_mouth_opened_on_a_fitted_face_is_filled_inside_only_and_looks_like_the_temp
             );
         }
     }
-    let n_inside = inside.data.iter().filter(|&&v| v).count();
-    assert!(
-        changed * 10 > n_inside * 9,
-        "{changed} of {n_inside} pixels inside changed"
-    );
-    // Inside, the colours are the template's mouth rather than what the
-    // photo had there (lips and the original teeth).
-    let want = mean_over(
+    // Down the middle: the teeth as tall as the template's, scaled by the
+    // mouths' widths (not stretched to the opening), then dark.
+    let column = |l: &[[f32; 2]]| -> (f32, f32) {
+        let x = l.iter().map(|p| p[0]).sum::<f32>() / l.len() as f32;
+        let ys: Vec<f32> = l.iter().filter(|p| (p[0] - x).abs() < 2.0).map(|p| p[1]).collect();
+        (x, ys.iter().copied().fold(f32::INFINITY, f32::min))
+    };
+    let (tx, ttop) = column(&template.contour);
+    let (ox, otop) = column(&opened);
+    let (lo, hi) = opened.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), p| {
+        (lo.min(p[1]), hi.max(p[1]))
+    });
+    let scale = width(&opened) / width(&template.contour);
+    let own = bright_run(
         &template.image,
-        &polygon_mask(template.image.width, template.image.height, &template.contour),
+        tx as usize,
+        ttop as usize,
+        template.image.height,
+        170.0,
+    ) as f32
+        * scale;
+    let got = bright_run(&out, ox as usize, otop as usize, hi as usize, 170.0) as f32;
+    println!(
+        "teeth down the middle: {got} px, the template's scaled {own:.1} px; opening {:.0} px",
+        hi - lo
     );
-    let (got, before) = (mean_over(&out, &inside), mean_over(&img, &inside));
     assert!(
-        colour_distance(got, want) < 0.5 * colour_distance(got, before),
-        "filled {got:?}, template {want:?}, photo {before:?}"
+        own > 3.0 && (got - own).abs() <= 0.3 * own + 2.0,
+        "teeth {got} px, template's {own:.1}"
+    );
+    assert!(got < 0.5 * (hi - lo), "teeth {got} px of a {} px opening", hi - lo);
+    // Below the teeth, the inside is darker than the lips around it.
+    let lips_luma = luma(mean_over(&img, &inside));
+    let low: Vec<f32> = ((otop + got + 0.3 * (hi - otop - got)) as usize..(hi - 0.15 * (hi - lo)) as usize)
+        .map(|y| luma(*out.get(ox as usize, y)))
+        .collect();
+    let dark = low.iter().sum::<f32>() / low.len() as f32;
+    assert!(
+        !low.is_empty() && dark < 0.5 * lips_luma,
+        "inside {dark}, the lips {lips_luma}"
     );
 }
 

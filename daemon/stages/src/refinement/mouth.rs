@@ -1,30 +1,34 @@
 //! Mouth region filling (§6.2): a closed mouth that the sketch opens has no
-//! content inside; a template, cut from a real photo of an open mouth, is
-//! warped into the opening and composited with a feathered edge.
+//! content inside; a template, cut from a real photo of an open mouth,
+//! gives it teeth, and the opening's inside is painted dark below them,
+//! composited with a feathered edge.
 //!
-//! The warp is mesh-based: a regular triangulation of the opening's
-//! bounding box, each vertex mapped into the template by mean value
-//! coordinates over the two inner-lip loops (Hormann and Floater 2006, valid
-//! for any simple polygon), which take the target loop's k-th point onto the
-//! template contour's k-th and interpolate smoothly between; the rasterizer
-//! then resamples the template through the triangles.
+//! Both inner-lip loops are read in the mouth's own frame (along the line
+//! through its corners, and across it), split into the upper and the lower
+//! lip. The template's teeth are carried over at the template's own
+//! proportions, hanging from the upper lip as a jaw opening lowers only the
+//! lower one; stretching the template to the opening (the first version
+//! did, through mean value coordinates) drew teeth as tall as the mouth.
 
-use caric_geometry::grid_tri2vtx;
-use caric_imaging::{PhotoLimits, Plane, Rect, decode_photo, polygon_mask};
+use caric_geometry::polyline2::distance_to_segments;
+use caric_imaging::{Border, PhotoLimits, Plane, Rect, decode_photo, polygon_mask, sample_bilinear};
+use glam::Vec2;
 use rayon::prelude::*;
 use serde::Deserialize;
 
 use super::{RefinementError, bounds, check_points};
-use crate::render::render;
-use caric_geometry::polyline2::distance_to_segments;
 
 /// An opening whose mean height (twice its area over its perimeter) is
 /// below this, px, counts as a closed mouth: [`mouth_fill`] leaves it alone.
 pub const MIN_OPENING_PX: f32 = 2.0;
 
-/// Side of the warp grid's cells, px: the mean-value map is smooth, and a
-/// 4 px cell keeps its linear interpolation well under a pixel off.
-const CELL: f32 = 4.0;
+/// The mouth's inside as a fraction of its lips' colour: deep in the
+/// opening, and the tongue (lit a little, the lips' hue).
+const DEEP: f32 = 0.16;
+const TONGUE: f32 = 0.6;
+
+/// How far outside an opening its lips are sampled, px.
+const LIP_RING_PX: f32 = 4.0;
 
 /// Margin around a cut template's contour, as a fraction of the contour's
 /// width: room for the bilinear taps and some lip for a reader to see.
@@ -152,15 +156,20 @@ impl MouthTemplate {
     }
 }
 
-/// `image` (W×H, 0–255) with `template` warped into the mouth opening
-/// bounded by `inner_lips: #N×2` (px; M_c's inner-lip loop projected into
-/// the image, `LipsInner` order, `N` the template contour's length), the
-/// template's contour point k landing on `inner_lips[k]`. The blend rises
-/// from 0 on the loop to 1 a feather width inside it (a quarter of the
-/// opening's mean height, 1–6 px), so pixels outside the loop are left
-/// exactly as they were. An opening whose mean height is below
-/// [`MIN_OPENING_PX`] (a closed mouth) gives back `image` unchanged, as does
-/// one wholly outside the image.
+/// `image` (W×H, 0–255) with an open mouth's interior painted into the
+/// opening bounded by `inner_lips: #N×2` (px; M_c's inner-lip loop projected
+/// into the image, `LipsInner` order, `N` the template contour's length).
+///
+/// The interior is built as a jaw opens one: the template's teeth hang from
+/// the upper lip at the template's own proportions (scaled by the mouths'
+/// widths, not stretched to the opening's height), and where the template's
+/// opening ends, the mouth's dark inside (the template's darkest tenth)
+/// takes over; an opening lower than the template's shows its teeth cut
+/// off by the lower lip. The blend rises from 0 on the loop to 1 a feather
+/// width inside it (a quarter of the opening's mean height, 1–6 px), so
+/// pixels outside the loop are left exactly as they were. An opening whose
+/// mean height is below [`MIN_OPENING_PX`] (a closed mouth) gives back
+/// `image` unchanged, as does one wholly outside the image.
 pub fn mouth_fill(
     image: &Plane<[f32; 3]>,
     inner_lips: &[[f32; 2]],
@@ -188,18 +197,23 @@ pub fn mouth_fill(
         .iter()
         .map(|p| [p[0] - x0 as f32, p[1] - y0 as f32])
         .collect();
-
-    let nx = (bw as f32 / CELL).ceil() as usize + 1;
-    let ny = (bh as f32 / CELL).ceil() as usize + 1;
-    let (hx, hy) = (bw as f32 / (nx - 1) as f32, bh as f32 / (ny - 1) as f32);
-    let vtx2xyz: Vec<[f32; 3]> = (0..nx * ny)
-        .map(|v| [(v % nx) as f32 * hx, (v / nx) as f32 * hy, 0.0])
-        .collect();
-    let vtx2uv: Vec<[f32; 2]> = vtx2xyz
-        .par_iter()
-        .map(|p| mean_value_map(&local, &template.contour, [p[0], p[1]]))
-        .collect();
-    let warped = render(&template.image, &vtx2uv, &vtx2xyz, &grid_tri2vtx(nx, ny), bw, bh).color;
+    let corners = corners(&template.contour);
+    let (Some(to), Some(from)) = (Lips::new(&local, corners), Lips::new(&template.contour, corners)) else {
+        return Ok(out);
+    };
+    let scale = to.width / from.width;
+    // The inside in the light and colour of the lips around the opening.
+    let lips = lip_colour(image, inner_lips);
+    let deep = lips.map(|c| DEEP * c);
+    let tongue = lips.map(|c| TONGUE * c);
+    // The opening's tallest, for the oval the lips part in.
+    let tallest = (0..=32)
+        .map(|k| {
+            let u = to.width * k as f32 / 32.0;
+            to.lower_at(u) - to.upper_at(u)
+        })
+        .fold(0.0f32, f32::max);
+    let soft = (0.15 * tallest).max(1.0);
 
     let inside = polygon_mask(bw, bh, &local);
     let feather = (0.25 * opening).clamp(1.0, 6.0);
@@ -220,15 +234,197 @@ pub fn mouth_fill(
                 if !inside.get(i, j) {
                     continue;
                 }
-                let t = (distance_to_segments([i as f32 + 0.5, y], near.iter().copied()) / feather).min(1.0);
-                let alpha = t * t * (3.0 - 2.0 * t);
-                let (dst, src) = (&mut row[x0 + i], warped.get(i, j));
+                let p = Vec2::new(i as f32 + 0.5, y);
+                let [u, v] = to.local(p);
+                // The inside: dark, the tongue showing towards the lower
+                // lip's middle.
+                let (up, low) = (to.upper_at(u), to.lower_at(u));
+                let depth = ((v - up) / (low - up).max(1e-3)).clamp(0.0, 1.0);
+                let side = (2.0 * u / to.width - 1.0).clamp(-1.0, 1.0);
+                // Towards the corners the lips meet: the inside keeps to an
+                // oval as tall as the opening (the loop of a jaw opened by
+                // the rig is square at its ends), the lips' own pixels
+                // beyond it.
+                let half = 0.5 * tallest * (1.0 - side * side).max(0.0).sqrt();
+                let oval = match half < 0.5 * (low - up) {
+                    true => smoothstep(0.0, soft, half - (v - 0.5 * (up + low)).abs()),
+                    false => 1.0,
+                };
+                let w_tongue = smoothstep(0.35, 1.0, depth) * (1.0 - side * side);
+                let dark: [f32; 3] = std::array::from_fn(|k| deep[k] + w_tongue * (tongue[k] - deep[k]));
+                // The teeth, below the upper lip in the template's pixels.
+                let below = (v - up).max(0.0) / scale;
+                let u = u / scale;
+                let (top, height) = (from.upper_at(u), (from.lower_at(u) - from.upper_at(u)).max(1e-3));
+                let teeth = 1.0 - smoothstep(0.7, 1.0, below / height);
+                let src = if teeth > 0.0 {
+                    let t = sample_bilinear(&template.image, from.point(u, top + below), Border::Replicate);
+                    std::array::from_fn(|k| teeth * t[k] + (1.0 - teeth) * dark[k])
+                } else {
+                    dark
+                };
+                let t = (distance_to_segments([p.x, p.y], near.iter().copied()) / feather).min(1.0);
+                let alpha = t * t * (3.0 - 2.0 * t) * oval;
+                let dst = &mut row[x0 + i];
                 for k in 0..3 {
                     dst[k] += alpha * (src[k] - dst[k]);
                 }
             }
         });
     Ok(out)
+}
+
+fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
+    let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// The two points of `contour: #N×2` farthest apart: the mouth's corners.
+fn corners(contour: &[[f32; 2]]) -> (usize, usize) {
+    let mut best = (0, 0, -1.0f32);
+    for (a, p) in contour.iter().enumerate() {
+        for (b, q) in contour.iter().enumerate().skip(a + 1) {
+            let d = (p[0] - q[0]).hypot(p[1] - q[1]);
+            if d > best.2 {
+                best = (a, b, d);
+            }
+        }
+    }
+    (best.0, best.1)
+}
+
+/// An inner-lip loop in the mouth's own frame: `u` from one corner towards
+/// the other, `v` across, down the face.
+struct Lips {
+    origin: Vec2,
+    along: Vec2,
+    across: Vec2,
+    width: f32,
+    /// `(u, v)` of the upper and the lower lip's points, corner to corner.
+    upper: Vec<[f32; 2]>,
+    lower: Vec<[f32; 2]>,
+}
+
+impl Lips {
+    /// `points: #N×2` split at `corners` (indices into it); `None` if the
+    /// corners coincide.
+    fn new(points: &[[f32; 2]], corners: (usize, usize)) -> Option<Self> {
+        let (mut a, mut b) = (Vec2::from(points[corners.0]), Vec2::from(points[corners.1]));
+        if b.x < a.x {
+            std::mem::swap(&mut a, &mut b);
+        }
+        let width = (b - a).length();
+        if width < 1e-3 {
+            return None;
+        }
+        let along = (b - a) / width;
+        // Image y points down, so this is down the face for an upright one.
+        let across = along.perp();
+        let to_local = |p: &[f32; 2]| {
+            let d = Vec2::from(*p) - a;
+            [d.dot(along), d.dot(across)]
+        };
+        let n = points.len();
+        let (i, j) = corners;
+        let arc = |from: usize, to: usize| -> Vec<[f32; 2]> {
+            let len = (to + n - from) % n;
+            (0..=len).map(|k| to_local(&points[(from + k) % n])).collect()
+        };
+        let (first, second) = (arc(i, j), arc(j, i));
+        let mean_v = |arc: &[[f32; 2]]| arc.iter().map(|p| p[1]).sum::<f32>() / arc.len() as f32;
+        let (upper, lower) = if mean_v(&first) <= mean_v(&second) {
+            (first, second)
+        } else {
+            (second, first)
+        };
+        Some(Self {
+            origin: a,
+            along,
+            across,
+            width,
+            upper,
+            lower,
+        })
+    }
+
+    fn local(&self, p: Vec2) -> [f32; 2] {
+        let d = p - self.origin;
+        [d.dot(self.along), d.dot(self.across)]
+    }
+
+    fn point(&self, u: f32, v: f32) -> Vec2 {
+        self.origin + u * self.along + v * self.across
+    }
+
+    /// The upper lip's `v` at `u` (the highest where it folds back).
+    fn upper_at(&self, u: f32) -> f32 {
+        arc_at(&self.upper, u, f32::min)
+    }
+
+    /// The lower lip's `v` at `u` (the lowest where it folds back).
+    fn lower_at(&self, u: f32) -> f32 {
+        arc_at(&self.lower, u, f32::max)
+    }
+}
+
+/// `v` of the polyline `arc: #P×2` of `(u, v)` points where it crosses `u`
+/// (`pick` between crossings; the nearest end's `v` beyond them).
+fn arc_at(arc: &[[f32; 2]], u: f32, pick: fn(f32, f32) -> f32) -> f32 {
+    let mut found: Option<f32> = None;
+    for w in arc.windows(2) {
+        let ([u0, v0], [u1, v1]) = (w[0], w[1]);
+        if (u0 - u) * (u1 - u) <= 0.0 {
+            let t = if u1 != u0 { (u - u0) / (u1 - u0) } else { 0.5 };
+            let v = v0 + t * (v1 - v0);
+            found = Some(found.map_or(v, |f| pick(f, v)));
+        }
+    }
+    found.unwrap_or_else(|| {
+        let (first, last) = (arc[0], arc[arc.len() - 1]);
+        if (first[0] - u).abs() < (last[0] - u).abs() {
+            first[1]
+        } else {
+            last[1]
+        }
+    })
+}
+
+/// The mean colour of `image` within [`LIP_RING_PX`] outside the loop
+/// `points: #N×2` (px): the lips around a mouth's opening.
+fn lip_colour(image: &Plane<[f32; 3]>, points: &[[f32; 2]]) -> [f32; 3] {
+    let (lo, hi) = bounds(points);
+    let r = LIP_RING_PX;
+    let Some(rect) = Rect::covering(
+        [lo[0] - r, lo[1] - r],
+        [hi[0] + r, hi[1] + r],
+        image.width,
+        image.height,
+    ) else {
+        return [0.0; 3];
+    };
+    let local: Vec<[f32; 2]> = points
+        .iter()
+        .map(|p| [p[0] - rect.x0 as f32, p[1] - rect.y0 as f32])
+        .collect();
+    let inside = polygon_mask(rect.x1 - rect.x0, rect.y1 - rect.y0, &local);
+    let edges = || (0..local.len()).map(|k| [local[k], local[(k + 1) % local.len()]]);
+    let (mut sum, mut n) = ([0.0f64; 3], 0usize);
+    for j in 0..rect.y1 - rect.y0 {
+        for i in 0..rect.x1 - rect.x0 {
+            let p = [i as f32 + 0.5, j as f32 + 0.5];
+            if !inside.get(i, j) && distance_to_segments(p, edges()) <= r {
+                let c = image.get(rect.x0 + i, rect.y0 + j);
+                for k in 0..3 {
+                    sum[k] += f64::from(c[k]);
+                }
+                n += 1;
+            }
+        }
+    }
+    if n == 0 {
+        return [0.0; 3];
+    }
+    sum.map(|s| (s / n as f64) as f32)
 }
 
 /// Twice the area of the closed loop `points: #P×2` over its perimeter: for
@@ -243,46 +439,6 @@ fn mean_opening(points: &[[f32; 2]]) -> f32 {
     if perimeter > 0.0 { area2.abs() / perimeter } else { 0.0 }
 }
 
-/// `Σ_k λ_k(x)·values[k]`, with `λ(x)` the mean value coordinates of `x`
-/// in the closed loop `polygon: #N×2` (`values: #N×2`): exact at the
-/// loop's points, linear along its edges, smooth elsewhere (also outside).
-fn mean_value_map(polygon: &[[f32; 2]], values: &[[f32; 2]], x: [f32; 2]) -> [f32; 2] {
-    let n = polygon.len();
-    let s: Vec<[f64; 2]> = polygon
-        .iter()
-        .map(|p| [f64::from(p[0] - x[0]), f64::from(p[1] - x[1])])
-        .collect();
-    let r: Vec<f64> = s.iter().map(|v| (v[0] * v[0] + v[1] * v[1]).sqrt()).collect();
-    let lerp = |a: [f32; 2], b: [f32; 2], t: f64| [0, 1].map(|d| a[d] + (t as f32) * (b[d] - a[d]));
-    // tan(α_k/2), α_k the signed angle at x from s_k to s_{k+1}, by
-    // whichever of the two half-angle formulas is stable.
-    let mut tan_half = vec![0.0f64; n];
-    for k in 0..n {
-        let l = (k + 1) % n;
-        if r[k] < 1e-9 {
-            return values[k];
-        }
-        let cross = s[k][0] * s[l][1] - s[k][1] * s[l][0];
-        let dot = s[k][0] * s[l][0] + s[k][1] * s[l][1];
-        let rr = r[k] * r[l];
-        if dot < 0.0 && cross.abs() <= 1e-9 * rr {
-            return lerp(values[k], values[l], r[k] / (r[k] + r[l]));
-        }
-        tan_half[k] = if dot >= 0.0 {
-            cross / (rr + dot)
-        } else {
-            (rr - dot) / cross
-        };
-    }
-    let (mut sum, mut acc) = (0.0f64, [0.0f64; 2]);
-    for k in 0..n {
-        let w = (tan_half[(k + n - 1) % n] + tan_half[k]) / r[k];
-        sum += w;
-        acc = [0, 1].map(|d| acc[d] + w * f64::from(values[k][d]));
-    }
-    acc.map(|a| (a / sum) as f32)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -293,34 +449,6 @@ mod tests {
             .map(|k| (k as f32 * std::f32::consts::TAU / 24.0).sin_cos())
             .map(|(s, co)| [c[0] + a * co, c[1] + b * s])
             .collect()
-    }
-
-    #[test]
-    fn the_mean_value_map_is_exact_at_the_points_and_reproduces_affine_maps() {
-        // A non-convex loop (an ellipse with a dent) mapped by an affine map:
-        // mean value coordinates reproduce linear functions, inside and out.
-        let mut poly = ellipse([50.0, 40.0], 30.0, 12.0);
-        poly[6][1] = 36.0;
-        let f = |p: [f32; 2]| [2.0 * p[0] - 0.5 * p[1] + 3.0, 0.25 * p[0] + 1.5 * p[1] - 7.0];
-        let values: Vec<[f32; 2]> = poly.iter().map(|&p| f(p)).collect();
-        for &x in &[
-            [50.0, 40.0],
-            [30.0, 45.0],
-            [60.0, 30.5],
-            [95.0, 40.0],
-            [poly[3][0], poly[3][1]],
-        ] {
-            let (got, want) = (mean_value_map(&poly, &values, x), f(x));
-            assert!(
-                (got[0] - want[0]).abs() < 1e-3 && (got[1] - want[1]).abs() < 1e-3,
-                "{x:?}: {got:?} vs {want:?}"
-            );
-        }
-        // On an edge: the linear interpolation of its ends.
-        let mid = [0.5 * (poly[0][0] + poly[1][0]), 0.5 * (poly[0][1] + poly[1][1])];
-        let got = mean_value_map(&poly, &values, mid);
-        let want = [0, 1].map(|d| 0.5 * (values[0][d] + values[1][d]));
-        assert!((got[0] - want[0]).abs() < 1e-3 && (got[1] - want[1]).abs() < 1e-3);
     }
 
     /// A 120×80 image of grey 100 with a red template of 40×30 whose
@@ -344,10 +472,10 @@ mod tests {
     }
 
     #[test]
-    fn the_fill_warps_the_template_into_the_opening_and_leaves_the_outside() {
+    fn the_teeth_hang_from_the_upper_lip_at_the_templates_scale_and_the_inside_is_dark_below() {
         let (image, template) = setup();
-        // Twice as wide, 1.5 times as tall, elsewhere.
-        let lips = ellipse([60.0, 40.0], 32.0, 15.0);
+        // Twice as wide as the template's opening and three times as tall.
+        let lips = ellipse([60.0, 40.0], 32.0, 30.0);
         let out = mouth_fill(&image, &lips, &template).unwrap();
         let inside = polygon_mask(120, 80, &lips);
         for (k, (o, i)) in out.data.iter().zip(&image.data).enumerate() {
@@ -355,16 +483,19 @@ mod tests {
                 assert_eq!(o, i, "pixel {k} outside the opening changed");
             }
         }
-        // Well inside: the template's red, the stripe where its middle lands.
-        assert!((out.get(45, 40)[0] - 200.0).abs() < 1.0, "{:?}", out.get(45, 40));
-        assert!(
-            out.get(60, 40)[2] > 150.0 && out.get(64, 40)[2] < 30.0,
-            "{:?}",
-            out.get(60, 40)
-        );
-        // Near the loop, the blend is partial.
-        let edge = out.get(50, 27)[0];
-        assert!(edge > 100.0 && edge < 199.0, "{edge}");
+        // 10 px below the upper lip (y = 10): the template 5 px below its
+        // own, its stripe where its middle lands.
+        assert!((out.get(70, 20)[0] - 200.0).abs() < 2.0, "{:?}", out.get(70, 20));
+        assert!(out.get(60, 20)[2] > 150.0, "{:?}", out.get(60, 20));
+        // The template's opening (20 px, 40 here) ends 50 px below the
+        // upper lip: dark there, darker than the lips (grey 100) around.
+        for y in [55, 62] {
+            let p = out.get(60, y);
+            assert!(p.iter().all(|&c| c < 70.0), "({y}): {p:?}");
+        }
+        // Stretched to the opening, the template would be red down to the
+        // lower lip.
+        assert!(out.get(70, 50)[0] < 100.0, "{:?}", out.get(70, 50));
     }
 
     #[test]
