@@ -10,7 +10,12 @@
 use std::path::{Path, PathBuf};
 
 use caric_imaging::{PhotoLimits, Plane, polygon_mask, read_photo};
-use caric_stages::refinement::{MouthTemplate, RefinementError, ear_edit, mouth_fill};
+use std::sync::Arc;
+
+use caric_stages::refinement::{
+    CLOSED_RATIO, MouthFill, MouthTemplate, OPENED_RATIO, Refinement, RefinementError, ear_edit, mouth_fill,
+    opening_ratio,
+};
 use caric_stages::{CurveName, FaceTopology, ShapeRec, ShapeRecOptions};
 use caric_testkit::fixtures::fixture;
 use serde_json::json;
@@ -212,21 +217,17 @@ fn bright_run(image: &Plane<[f32; 3]>, x: usize, y0: usize, y1: usize, threshold
         .map_or(0, |k| k + 1)
 }
 
-#[test]
-fn a_mouth_opened_on_a_fitted_face_gets_the_templates_teeth_at_their_size_and_a_dark_inside() {
-    let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
-    // biden.jpg's closed mouth, opened to half its width as M_c's would
-    // be by a jaw dropped far; another person's template.
-    let (lips, img) = inner_lips(&mut sr, "biden.jpg", 0);
-    let template = MouthTemplate::bundled().into_iter().find(|t| t.id == "obama").unwrap();
-    let width = |l: &[[f32; 2]]| {
-        let (lo, hi) = l.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), p| {
-            (lo.min(p[0]), hi.max(p[0]))
-        });
-        hi - lo
-    };
-    // The lower lip's points: the template's loop (the same vertices in
-    // the same order) below the line through its corners.
+fn width(l: &[[f32; 2]]) -> f32 {
+    let (lo, hi) = l.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), p| {
+        (lo.min(p[0]), hi.max(p[0]))
+    });
+    hi - lo
+}
+
+/// The indices of the lower lip's points in a `LipsInner` loop: the
+/// template's loop (the same vertices in the same order) below the line
+/// through its corners.
+fn lower_lip(template: &MouthTemplate) -> Vec<usize> {
     let t = &template.contour;
     let (a, b) = {
         let pairs = (0..t.len()).flat_map(|i| (i + 1..t.len()).map(move |j| (i, j)));
@@ -237,23 +238,37 @@ fn a_mouth_opened_on_a_fitted_face_gets_the_templates_teeth_at_their_size_and_a_
     let (inner, outer): (Vec<usize>, Vec<usize>) = (0..t.len())
         .filter(|&k| k != a && k != b)
         .partition(|&k| k > a && k < b);
-    let lower = if mean_y(&inner) > mean_y(&outer) { inner } else { outer };
-    let (x0, x1) = (lips[a][0].min(lips[b][0]), lips[a][0].max(lips[b][0]));
-    let half = 0.25 * (x1 - x0);
-    // The lower lip dropped into an oval below the mouth line, as a jaw drops it.
-    let opened: Vec<[f32; 2]> = lips
-        .iter()
+    if mean_y(&inner) > mean_y(&outer) { inner } else { outer }
+}
+
+/// `lips: #N×2` (`LipsInner` order) with the lower lip dropped into an oval
+/// `height` times the mouth's width tall at its middle, as a jaw drops it.
+fn dropped(lips: &[[f32; 2]], template: &MouthTemplate, height: f32) -> Vec<[f32; 2]> {
+    let lower = lower_lip(template);
+    let x0 = lips.iter().map(|p| p[0]).fold(f32::INFINITY, f32::min);
+    let w = width(lips);
+    lips.iter()
         .enumerate()
         .map(|(k, p)| {
-            let s = (2.0 * (p[0] - x0) / (x1 - x0) - 1.0).clamp(-1.0, 1.0);
+            let s = (2.0 * (p[0] - x0) / w - 1.0).clamp(-1.0, 1.0);
             let drop = if lower.contains(&k) {
-                2.0 * half * (1.0 - s * s).sqrt()
+                height * w * (1.0 - s * s).sqrt()
             } else {
                 0.0
             };
             [p[0], p[1] + drop]
         })
-        .collect();
+        .collect()
+}
+
+#[test]
+fn a_mouth_opened_on_a_fitted_face_gets_the_templates_teeth_at_their_size_and_a_dark_inside() {
+    let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
+    // biden.jpg's closed mouth, opened to half its width as M_c's would
+    // be by a jaw dropped far; another person's template.
+    let (lips, img) = inner_lips(&mut sr, "biden.jpg", 0);
+    let template = MouthTemplate::bundled().into_iter().find(|t| t.id == "obama").unwrap();
+    let opened = dropped(&lips, &template, 0.5);
     let out = mouth_fill(&img, &opened, &template).unwrap();
     assert_eq!((out.width, out.height), (img.width, img.height));
     let inside = polygon_mask(img.width, img.height, &opened);
@@ -323,6 +338,47 @@ fn a_closed_mouth_is_left_unchanged() {
             template.id
         );
     }
+}
+
+#[test]
+fn auto_fills_only_a_mouth_the_caricature_opened_where_the_photo_has_it_closed() {
+    let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
+    let template = MouthTemplate::bundled().remove(0);
+    let loop_ = sr.topology().refined.curve(CurveName::LipsInner).vertices.clone();
+    let mut fill = |name: &str, height: f32, mouth: MouthFill| -> (bool, f32, f32) {
+        let rgb = read_photo(&fixture(name), PhotoLimits::default()).unwrap();
+        let fit = sr.run(&rgb).unwrap().remove(0);
+        let photo = &fit.mesh.vtx2xyz;
+        let lips: Vec<[f32; 2]> = loop_.iter().map(|&v| [photo[v][0], photo[v][1]]).collect();
+        let mut mc = photo.clone();
+        for (&v, p) in loop_.iter().zip(dropped(&lips, &template, height)) {
+            mc[v][1] = p[1];
+        }
+        let img = Plane::from_rgb(&rgb);
+        let refinement = Refinement { mouth, ear: None };
+        let out = refinement.apply(&img, sr.topology(), photo, &mc).unwrap();
+        let out = out.unwrap_or_else(|| img.clone());
+        let mc_lips: Vec<[f32; 2]> = loop_.iter().map(|&v| [mc[v][0], mc[v][1]]).collect();
+        (out != img, opening_ratio(&lips), opening_ratio(&mc_lips))
+    };
+    // biden.jpg's closed mouth, opened: filled; barely opened, or opened
+    // with the fill off: not.
+    let (filled, photo, mc) = fill("biden.jpg", 0.4, MouthFill::Auto);
+    println!("biden.jpg: opening ratio {photo:.3} in the photo, {mc:.3} opened");
+    assert!(filled && photo < CLOSED_RATIO && mc >= OPENED_RATIO);
+    let (filled, _, mc) = fill("biden.jpg", 0.05, MouthFill::Auto);
+    assert!(
+        !filled && mc < OPENED_RATIO,
+        "a mouth barely parted (ratio {mc:.3}) was filled"
+    );
+    assert!(!fill("biden.jpg", 0.4, MouthFill::Off).0);
+    // obama.jpg smiles with his teeth: opened further, they stay his own.
+    let (filled, photo, _) = fill("obama.jpg", 0.4, MouthFill::Auto);
+    assert!(
+        !filled && photo >= CLOSED_RATIO,
+        "an open mouth (ratio {photo:.3}) was filled"
+    );
+    assert!(fill("obama.jpg", 0.4, MouthFill::Template(Arc::new(template.clone()))).0);
 }
 
 #[test]

@@ -514,7 +514,7 @@ async fn a_resumed_session_tells_its_view_mouth_and_ear() {
     let o = opened(draw.open(photo_bytes()).await);
     assert_eq!(
         (o.view(), o.mouth_template.as_str(), o.ear.clone()),
-        (WireView::Front, "", None)
+        (WireView::Front, "auto", None)
     );
     let point = |x, y| Point { x, y };
     let ear = EarEdit {

@@ -16,7 +16,7 @@ use caric_geometry::obj;
 use caric_imaging::decode_photo;
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, caricnet};
 use caric_stages::expression::{BlendshapeNet, blendshapes, neutral_of_fit};
-use caric_stages::refinement::Refinement;
+use caric_stages::refinement::{AUTO_MOUTH, MouthFill, Refinement};
 use caric_stages::session::{self, OpenError, Session};
 use caric_stages::{FaceChoice, ShapeRec, ShapeRecOptions};
 
@@ -59,8 +59,10 @@ pub struct EditArgs {
     compare: Option<PathBuf>,
     /// Refinement (§6.2): fill the mouth's opening with this bundled
     /// mouth-interior template (`obama`, `obama3`, `astronaut`; see
-    /// models/mouth/README.md) — for a mouth the sketch opened. Instead of
-    /// the script's last `mouth` record, if it has one.
+    /// models/mouth/README.md); `auto` (the default): with the first of
+    /// them where the caricature opens a mouth the photo has closed; `none`:
+    /// not at all. Instead of the script's last `mouth` record, if it has
+    /// one.
     #[arg(long, value_name = "TEMPLATE")]
     mouth: Option<String>,
     /// Refinement (§6.2): deform an ear, given as JSON
@@ -115,9 +117,9 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
         .transpose()
         .map_err(|e| e.to_string())?;
     // Refinements are checked before any work, like the models.
-    let mouth = args.mouth.as_deref().map(edit_outputs::mouth_template).transpose()?;
+    let mouth = args.mouth.as_deref().map(edit_outputs::mouth_fill).transpose()?;
     let ear = args.ear.as_deref().map(edit_outputs::read_ear).transpose()?;
-    if !synthesize && (mouth.is_some() || ear.is_some()) {
+    if !synthesize && (mouth.as_ref().is_some_and(|m| *m != MouthFill::Auto) || ear.is_some()) {
         return Err("--mouth and --ear refine the synthesized photo: give --out, --stages or --compare too".into());
     }
     let script = caric_session::read(&args.script).map_err(|e| format!("{}: {e}", args.script.display()))?;
@@ -164,12 +166,8 @@ fn edit(args: &EditArgs) -> Result<Outcome, String> {
     let refused = replayed.refused.len();
     // The flags first, then what the script chose last.
     let mouth = match mouth {
-        Some(m) => Some(m),
-        None => replayed
-            .mouth
-            .as_deref()
-            .map(edit_outputs::mouth_template)
-            .transpose()?,
+        Some(m) => m,
+        None => edit_outputs::mouth_fill(replayed.mouth.as_deref().unwrap_or(AUTO_MOUTH))?,
     };
     let refine = Refinement {
         mouth,

@@ -9,7 +9,7 @@ use caric_imaging::overlay::draw_polyline;
 use caric_imaging::{Plane, RgbImage};
 use caric_stages::CurveName;
 use caric_stages::detail_enhance::DetailNet;
-use caric_stages::refinement::{EarOutlines, MouthTemplate, Refinement};
+use caric_stages::refinement::{EarOutlines, MouthFill, MouthTemplate, Refinement};
 use caric_stages::session::Session;
 use caric_stages::synthesis::SynthesisStage;
 use caric_stages::warping_3d::{DeformedGrid, WarpOptions, warp_2d};
@@ -24,14 +24,12 @@ pub struct Outputs<'a> {
     pub refine: Refinement,
 }
 
-/// The bundled mouth-interior template `id` (§6.2).
-pub fn mouth_template(id: &str) -> Result<Arc<MouthTemplate>, String> {
-    let all = MouthTemplate::bundled();
-    let ids: Vec<String> = all.iter().map(|t| t.id.clone()).collect();
-    let found = all.into_iter().find(|t| t.id == id);
-    Ok(Arc::new(found.ok_or_else(|| {
-        format!("no mouth template {id:?} (there are {})", ids.join(", "))
-    })?))
+/// The mouth fill `id` names (§6.2): a bundled template's, `auto`, or
+/// `none`.
+pub fn mouth_fill(id: &str) -> Result<MouthFill, String> {
+    let templates: Vec<Arc<MouthTemplate>> = MouthTemplate::bundled().into_iter().map(Arc::new).collect();
+    let id = if id == "none" { "" } else { id };
+    MouthFill::choose(id, &templates).map_err(|e| e.to_string())
 }
 
 /// `--ear`'s file: `{"traced": [[x, y], …], "redrawn": [[x, y], …]}`.
@@ -50,16 +48,10 @@ pub fn write(outputs: &Outputs, session: &mut Session, photo: &RgbImage, detailn
         .map_err(|e| e.to_string())?;
     let (topology, fit, mc) = (session.topology(), session.fit(), session.mesh());
     let s = session.last_synthesis().expect("synthesized above");
-    let refined = if outputs.refine.is_empty() {
-        None
-    } else {
-        Some(
-            outputs
-                .refine
-                .apply(&s.result, topology, mc)
-                .map_err(|e| format!("refinement: {e}"))?,
-        )
-    };
+    let refined = outputs
+        .refine
+        .apply(&s.result, topology, &fit.mesh.vtx2xyz, mc)
+        .map_err(|e| format!("refinement: {e}"))?;
     let result = refined.as_ref().unwrap_or(&s.result);
     if let Some(path) = outputs.out {
         report::save(&result.to_rgb(), path)?;

@@ -130,7 +130,8 @@ export interface State {
   view: View;
   tool: PenTool;
   stroke: Stroke | null;
-  /** The mouth template asked for ("" none): refinements are session edits
+  /** The mouth fill asked for ("auto", a template's id, "" none):
+   * refinements are session edits
    * that only Synthesize applies, and undo leaves them. */
   mouth: string;
   /** The ear edit asked for, drawn faintly over the photo until cleared. */
@@ -276,7 +277,7 @@ export function initial(box: Size, dpr: number, maxTexture = 0): State {
     view: View.FRONT,
     tool: Tool.DRAW,
     stroke: null,
-    mouth: "",
+    mouth: "auto",
     ear: null,
     earTraced: null,
     nextIndex: 0,

@@ -93,9 +93,10 @@ const EAR_REDRAWN = "rgba(255, 120, 220, 0.5)";
 const REFUSED = "rgba(255, 70, 70, 0.95)";
 const SPLIT = "rgba(255, 255, 255, 0.9)";
 
-/** The menu's mouth-interior templates (MouthTemplate.id; models/mouth/),
+/** The menu's mouth fills (MouthTemplate.id; models/mouth/): "auto" (a
+ * mouth the caricature opened, where the photo's is closed), the templates,
  * "" for none. */
-const MOUTH_TEMPLATES = ["", "obama", "obama3", "astronaut"];
+const MOUTH_TEMPLATES = ["auto", "obama", "obama3", "astronaut", ""];
 
 export function render(state: State, d: Dom): void {
   drawCanvas(state, d.canvas);

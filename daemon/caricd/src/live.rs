@@ -7,6 +7,7 @@ use std::time::Instant;
 
 use caric_session::{Event, RecordedStroke};
 use caric_stages::FaceChoice;
+use caric_stages::refinement::AUTO_MOUTH;
 use caric_stages::session::SessionEvent;
 
 use crate::error::{JOURNAL_FAILED, Refusal};
@@ -128,7 +129,8 @@ pub fn restore(
             "the journal's line {line} was refused on replay: {e}"
         )));
     }
-    pipeline.edit(&mut draw, &DrawEdit::Mouth(replayed.mouth.unwrap_or_default()))?;
+    let mouth = replayed.mouth.unwrap_or_else(|| AUTO_MOUTH.to_string());
+    pipeline.edit(&mut draw, &DrawEdit::Mouth(mouth))?;
     pipeline.edit(&mut draw, &DrawEdit::Ear(replayed.ear))?;
     draw.set_preview(restored.meta.preview())?;
     Ok((draw, face))

@@ -16,7 +16,7 @@ use caric_session::Stage;
 use caric_stages::caric_infer::{CaricNet, CaricNetContext};
 use caric_stages::detail_enhance::{self, DetailNet};
 use caric_stages::expression::{BlendshapeNet, blendshapes};
-use caric_stages::refinement::{EarOutlines, MouthTemplate, Refinement, check_outlines};
+use caric_stages::refinement::{EarOutlines, MouthFill, MouthTemplate, Refinement, check_outlines};
 use caric_stages::session::{EditMark, Infer, Session, SessionEvent, StageTimings};
 use caric_stages::sketch::{FeatureCurves, View};
 use caric_stages::synthesis::{Progress, SynthesisStage};
@@ -60,7 +60,8 @@ pub struct OpenedFace {
 pub struct Choices {
     /// The view strokes go to.
     pub view: View,
-    /// The mouth template's id, empty for none.
+    /// The mouth fill's id ([`MouthFill::id`]: a template's, `"auto"`, or
+    /// empty for none).
     pub mouth: String,
     pub ear: Option<EarOutlines>,
 }
@@ -117,7 +118,7 @@ impl DrawSession {
     pub fn choices(&self) -> Choices {
         Choices {
             view: self.session.view(),
-            mouth: self.refinement.mouth.as_ref().map(|t| t.id.clone()).unwrap_or_default(),
+            mouth: self.refinement.mouth.id().to_string(),
             ear: self.refinement.ear.clone(),
         }
     }
@@ -185,7 +186,8 @@ pub enum Preview {
 #[derive(Debug, Clone)]
 pub enum DrawEdit {
     Sketch(SessionEvent),
-    /// A bundled mouth template's id; empty for none.
+    /// The mouth fill's id: a bundled template's, `"auto"`, or empty for
+    /// none.
     Mouth(String),
     /// An ear's outlines; `None` for no ear edit.
     Ear(Option<EarOutlines>),
@@ -353,13 +355,9 @@ impl Pipeline {
     pub fn edit(&self, draw: &mut DrawSession, edit: &DrawEdit) -> Result<(), Refusal> {
         match edit {
             DrawEdit::Sketch(event) => draw.session.edit(event)?,
-            DrawEdit::Mouth(id) if id.is_empty() => draw.refinement.mouth = None,
             DrawEdit::Mouth(id) => {
-                let template = self.mouths.iter().find(|t| t.id == *id).ok_or_else(|| {
-                    let ids: Vec<&str> = self.mouths.iter().map(|t| t.id.as_str()).collect();
-                    Refusal::BadEvent(format!("no mouth template {id:?} (there are {})", ids.join(", ")))
-                })?;
-                draw.refinement.mouth = Some(template.clone());
+                draw.refinement.mouth =
+                    MouthFill::choose(id, &self.mouths).map_err(|e| Refusal::BadEvent(e.to_string()))?;
             }
             DrawEdit::Ear(None) => draw.refinement.ear = None,
             DrawEdit::Ear(Some(ear)) => {
@@ -522,12 +520,18 @@ impl Pipeline {
         let cancelled = || Err(Refusal::Internal("cancelled: its client left".into()));
         let mut timings: Vec<_> = synthesis.timings.iter().map(|&(stage, d)| (stage.into(), d)).collect();
         let mut result = synthesis.result.clone();
-        if !draw.refinement.is_empty() {
-            let t = Instant::now();
-            result = draw
-                .refinement
-                .apply(&result, draw.session.topology(), draw.session.mesh())
-                .map_err(|e| Refusal::Internal(format!("refinement: {e}")))?;
+        let t = Instant::now();
+        let refined = draw
+            .refinement
+            .apply(
+                &result,
+                draw.session.topology(),
+                &draw.session.fit().mesh.vtx2xyz,
+                draw.session.mesh(),
+            )
+            .map_err(|e| Refusal::Internal(format!("refinement: {e}")))?;
+        if let Some(refined) = refined {
+            result = refined;
             timings.push((Stage::Refinement, t.elapsed()));
             if progress(Stage::Refinement, t.elapsed()).is_break() {
                 return cancelled();

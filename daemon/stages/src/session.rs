@@ -151,7 +151,8 @@ impl SessionEvent {
 #[derive(Debug, Default)]
 pub struct Replayed {
     pub refused: Vec<(usize, SessionError)>,
-    /// The mouth template's id, if the script chose one.
+    /// The mouth fill the script chose last, if it chose one: a template's
+    /// id, `"auto"`, or `""` for none (a `null` record).
     pub mouth: Option<String>,
     pub ear: Option<EarOutlines>,
 }
@@ -439,7 +440,7 @@ impl Session {
             let edited = match (event, SessionEvent::from_recorded(event)) {
                 (_, Some(edit)) => self.edit(&edit),
                 (Event::Mouth { template, .. }, None) => {
-                    out.mouth.clone_from(template);
+                    out.mouth = Some(template.clone().unwrap_or_default());
                     Ok(())
                 }
                 (Event::Ear { outlines, .. }, None) => {

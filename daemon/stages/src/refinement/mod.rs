@@ -7,9 +7,9 @@ pub mod ear;
 pub mod mouth;
 
 pub use ear::{check_outlines, ear_edit};
-pub use mouth::{MIN_OPENING_PX, MouthTemplate, mouth_fill};
+pub use mouth::{MIN_OPENING_PX, MouthTemplate, mouth_fill, opening_ratio};
 
-use std::sync::Arc;
+use std::sync::{Arc, LazyLock};
 
 use caric_imaging::Plane;
 
@@ -20,43 +20,110 @@ use crate::warping_3d::WarpError;
 /// filled from a template, then an ear deformed.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Refinement {
-    /// Shared: a template is read-only, and a session's refinement is
-    /// copied (kept to be put back if its edits are refused).
-    pub mouth: Option<Arc<MouthTemplate>>,
+    pub mouth: MouthFill,
     pub ear: Option<EarOutlines>,
 }
 
 /// An ear as traced on the photo and as redrawn, both `#P×2` photo pixels.
 pub use caric_session::EarOutlines;
 
-impl Refinement {
-    pub fn is_empty(&self) -> bool {
-        self.mouth.is_none() && self.ear.is_none()
+/// Whether and with what the picture's mouth opening is filled.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub enum MouthFill {
+    /// With the first bundled template, where the caricature has opened a
+    /// mouth the photo has closed (opening ratio below [`CLOSED_RATIO`] in
+    /// the photo, at least [`OPENED_RATIO`] in M_c): without it the
+    /// opening shows the photo's closed lips stretched. An open mouth in
+    /// the photo keeps its own teeth.
+    #[default]
+    Auto,
+    /// Left as synthesized.
+    Off,
+    /// With this template (shared: a template is read-only, and a
+    /// session's refinement is copied), whenever the mouth is open.
+    Template(Arc<MouthTemplate>),
+}
+
+/// [`MouthFill::Auto`]'s id, beside the templates' (`""`: off).
+pub const AUTO_MOUTH: &str = "auto";
+
+/// Below this opening ratio ([`opening_ratio`]) a photo's mouth is closed
+/// (measured: biden.jpg 0.004, obama3.jpg's parted lips 0.037; the smiles
+/// of astronaut.png and obama.jpg 0.12 and 0.15).
+pub const CLOSED_RATIO: f32 = 0.06;
+/// From this opening ratio on, M_c's mouth is open.
+pub const OPENED_RATIO: f32 = 0.08;
+
+static DEFAULT_TEMPLATE: LazyLock<Arc<MouthTemplate>> = LazyLock::new(|| Arc::new(MouthTemplate::bundled().remove(0)));
+
+impl MouthFill {
+    /// The fill a client names by `id`: [`AUTO_MOUTH`], `""` for none, or
+    /// one of `templates`' ids.
+    pub fn choose(id: &str, templates: &[Arc<MouthTemplate>]) -> Result<Self, RefinementError> {
+        match id {
+            AUTO_MOUTH => Ok(MouthFill::Auto),
+            "" => Ok(MouthFill::Off),
+            _ => templates
+                .iter()
+                .find(|t| t.id == id)
+                .map(|t| MouthFill::Template(t.clone()))
+                .ok_or_else(|| RefinementError::NoTemplate {
+                    id: id.to_string(),
+                    ids: templates.iter().map(|t| t.id.clone()).collect::<Vec<_>>().join(", "),
+                }),
+        }
     }
 
-    /// `image` (I_c, the photo's size) refined; `mc: #V×3` is M_c in its
-    /// pixels, whose inner-lip loop the mouth template fills.
+    /// The id [`MouthFill::choose`] takes back to this fill.
+    pub fn id(&self) -> &str {
+        match self {
+            MouthFill::Auto => AUTO_MOUTH,
+            MouthFill::Off => "",
+            MouthFill::Template(t) => &t.id,
+        }
+    }
+}
+
+impl Refinement {
+    /// `image` (I_c, the photo's size) refined, `None` if nothing asked
+    /// for applies to it; `photo: #V×3` is the fitted face and `mc: #V×3`
+    /// M_c, both in its pixels: M_c's inner-lip loop is what the mouth
+    /// template fills.
     pub fn apply(
         &self,
         image: &Plane<[f32; 3]>,
         topology: &FaceTopology,
+        photo: &[[f32; 3]],
         mc: &[[f32; 3]],
-    ) -> Result<Plane<[f32; 3]>, RefinementError> {
-        let mut out = image.clone();
-        if let Some(t) = &self.mouth {
-            let inner_lips: Vec<[f32; 2]> = topology
+    ) -> Result<Option<Plane<[f32; 3]>>, RefinementError> {
+        let inner_lips = |mesh: &[[f32; 3]]| -> Vec<[f32; 2]> {
+            topology
                 .refined
                 .curve(CurveName::LipsInner)
                 .vertices
                 .iter()
-                .map(|&v| [mc[v][0], mc[v][1]])
-                .collect();
-            out = mouth_fill(&out, &inner_lips, t)?;
+                .map(|&v| [mesh[v][0], mesh[v][1]])
+                .collect()
+        };
+        let lips = inner_lips(mc);
+        let template = match &self.mouth {
+            MouthFill::Off => None,
+            MouthFill::Template(t) => Some(t.as_ref()),
+            MouthFill::Auto => (opening_ratio(&inner_lips(photo)) < CLOSED_RATIO
+                && opening_ratio(&lips) >= OPENED_RATIO)
+                .then(|| DEFAULT_TEMPLATE.as_ref()),
+        };
+        if template.is_none() && self.ear.is_none() {
+            return Ok(None);
         }
+        let mut out = match template {
+            Some(t) => mouth_fill(image, &lips, t)?,
+            None => image.clone(),
+        };
         if let Some(e) = &self.ear {
             out = ear_edit(&out, &e.traced, &e.redrawn)?;
         }
-        Ok(out)
+        Ok(Some(out))
     }
 }
 
@@ -84,6 +151,8 @@ pub enum RefinementError {
     },
     #[error("mouth template {id}: {reason}")]
     BadTemplate { id: String, reason: String },
+    #[error("no mouth template {id:?} (there are {ids}; \"auto\" fills a mouth the caricature opened, \"\" none)")]
+    NoTemplate { id: String, ids: String },
     #[error(transparent)]
     Warp(#[from] WarpError),
 }

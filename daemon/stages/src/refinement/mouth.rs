@@ -427,6 +427,21 @@ fn lip_colour(image: &Plane<[f32; 3]>, points: &[[f32; 2]]) -> [f32; 3] {
     sum.map(|s| (s / n as f64) as f32)
 }
 
+/// How open the mouth bounded by `inner_lips: #N×2` is: its mean height
+/// ([`mean_opening`]) over the distance between its corners.
+pub fn opening_ratio(inner_lips: &[[f32; 2]]) -> f32 {
+    if inner_lips.len() < 3 {
+        return 0.0;
+    }
+    let (a, b) = corners(inner_lips);
+    let width = (inner_lips[a][0] - inner_lips[b][0]).hypot(inner_lips[a][1] - inner_lips[b][1]);
+    if width > 0.0 {
+        mean_opening(inner_lips) / width
+    } else {
+        0.0
+    }
+}
+
 /// Twice the area of the closed loop `points: #P×2` over its perimeter: for
 /// a thin opening, about 0.8 of its height at the middle.
 fn mean_opening(points: &[[f32; 2]]) -> f32 {

@@ -709,7 +709,9 @@ export const RedoSchema: GenMessage<Redo> = /*@__PURE__*/
 /**
  * Refinement (§6.2): the synthesized photo's mouth opening is filled with a
  * bundled mouth-interior template (`obama`, `obama3`, `astronaut`;
- * models/mouth/README.md); an empty id fills none. Refinements change the
+ * models/mouth/README.md); `auto` (a session's own until it sends another)
+ * fills with the first of them only a mouth the caricature opened where the
+ * photo's is closed; an empty id fills none. Refinements change the
  * synthesized photo only, not the curves or the preview, and undo does not
  * take them back (send another).
  *
