@@ -203,7 +203,7 @@ pub fn mouth_fill(
     };
     let scale = to.width / from.width;
     // The inside in the light and colour of the lips around the opening.
-    let lips = lip_colour(image, inner_lips);
+    let Surround { colour: lips, grain } = surround(image, inner_lips);
     let deep = lips.map(|c| DEEP * c);
     let tongue = lips.map(|c| TONGUE * c);
     // The opening's tallest, for the oval the lips part in.
@@ -265,9 +265,12 @@ pub fn mouth_fill(
                 };
                 let t = (distance_to_segments([p.x, p.y], near.iter().copied()) / feather).min(1.0);
                 let alpha = t * t * (3.0 - 2.0 * t) * oval;
+                // The photo's grain, which a template cut from another photo
+                // and a painted inside lack.
+                let noise = grain * unit_noise(x0 + i, y0 + j);
                 let dst = &mut row[x0 + i];
                 for k in 0..3 {
-                    dst[k] += alpha * (src[k] - dst[k]);
+                    dst[k] += alpha * (src[k] + noise - dst[k]);
                 }
             }
         });
@@ -389,9 +392,21 @@ fn arc_at(arc: &[[f32; 2]], u: f32, pick: fn(f32, f32) -> f32) -> f32 {
     })
 }
 
-/// The mean colour of `image` within [`LIP_RING_PX`] outside the loop
-/// `points: #N×2` (px): the lips around a mouth's opening.
-fn lip_colour(image: &Plane<[f32; 3]>, points: &[[f32; 2]]) -> [f32; 3] {
+/// The lips around a mouth's opening, as [`surround`] measures them.
+struct Surround {
+    /// Mean colour, 0–255.
+    colour: [f32; 3],
+    /// The standard deviation of the photo's fine grain there (luma,
+    /// robust: the median deviation from each pixel's 3×3 mean).
+    grain: f32,
+}
+
+/// `image` within [`LIP_RING_PX`] outside the loop `points: #N×2` (px).
+fn surround(image: &Plane<[f32; 3]>, points: &[[f32; 2]]) -> Surround {
+    let none = Surround {
+        colour: [0.0; 3],
+        grain: 0.0,
+    };
     let (lo, hi) = bounds(points);
     let r = LIP_RING_PX;
     let Some(rect) = Rect::covering(
@@ -400,7 +415,7 @@ fn lip_colour(image: &Plane<[f32; 3]>, points: &[[f32; 2]]) -> [f32; 3] {
         image.width,
         image.height,
     ) else {
-        return [0.0; 3];
+        return none;
     };
     let local: Vec<[f32; 2]> = points
         .iter()
@@ -408,23 +423,59 @@ fn lip_colour(image: &Plane<[f32; 3]>, points: &[[f32; 2]]) -> [f32; 3] {
         .collect();
     let inside = polygon_mask(rect.x1 - rect.x0, rect.y1 - rect.y0, &local);
     let edges = || (0..local.len()).map(|k| [local[k], local[(k + 1) % local.len()]]);
-    let (mut sum, mut n) = ([0.0f64; 3], 0usize);
+    let luma_at = |x: usize, y: usize| {
+        let c = image.get(x, y);
+        0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2]
+    };
+    let (mut sum, mut n, mut deviations) = ([0.0f64; 3], 0usize, Vec::new());
     for j in 0..rect.y1 - rect.y0 {
         for i in 0..rect.x1 - rect.x0 {
             let p = [i as f32 + 0.5, j as f32 + 0.5];
-            if !inside.get(i, j) && distance_to_segments(p, edges()) <= r {
-                let c = image.get(rect.x0 + i, rect.y0 + j);
-                for k in 0..3 {
-                    sum[k] += f64::from(c[k]);
-                }
-                n += 1;
+            if *inside.get(i, j) || distance_to_segments(p, edges()) > r {
+                continue;
+            }
+            let (x, y) = (rect.x0 + i, rect.y0 + j);
+            let c = image.get(x, y);
+            for k in 0..3 {
+                sum[k] += f64::from(c[k]);
+            }
+            n += 1;
+            if x > 0 && y > 0 && x + 1 < image.width && y + 1 < image.height {
+                let mean = (0..9).map(|m| luma_at(x + m % 3 - 1, y + m / 3 - 1)).sum::<f32>() / 9.0;
+                deviations.push((luma_at(x, y) - mean).abs());
             }
         }
     }
     if n == 0 {
-        return [0.0; 3];
+        return none;
     }
-    sum.map(|s| (s / n as f64) as f32)
+    let grain = if deviations.is_empty() {
+        0.0
+    } else {
+        let mid = deviations.len() / 2;
+        // 1.4826 × median |deviation| estimates a normal σ; the 3×3 mean
+        // takes a ninth of each pixel's own noise with it (× 9/8).
+        1.4826 * 1.125 * *deviations.select_nth_unstable_by(mid, f32::total_cmp).1
+    };
+    Surround {
+        colour: sum.map(|s| (s / n as f64) as f32),
+        grain,
+    }
+}
+
+/// A fixed noise of mean 0 and standard deviation 1 at pixel `(x, y)`: a
+/// sum of three uniform hashes of the pixel.
+fn unit_noise(x: usize, y: usize) -> f32 {
+    let mut h = (x as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (y as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+    let mut sum = 0.0f32;
+    for _ in 0..3 {
+        h ^= h >> 33;
+        h = h.wrapping_mul(0xFF51_AFD7_ED55_8CCD);
+        h ^= h >> 29;
+        sum += (h >> 40) as f32 / (1u64 << 24) as f32;
+    }
+    // Three uniforms on [0, 1): variance 1/4.
+    2.0 * (sum - 1.5)
 }
 
 /// How open the mouth bounded by `inner_lips: #N×2` is: its mean height
@@ -511,6 +562,27 @@ mod tests {
         // Stretched to the opening, the template would be red down to the
         // lower lip.
         assert!(out.get(70, 50)[0] < 100.0, "{:?}", out.get(70, 50));
+    }
+
+    #[test]
+    fn the_inside_has_the_photos_grain() {
+        let (mut image, template) = setup();
+        // The photo grey 100 with a grain of σ 6 (luma).
+        for (k, p) in image.data.iter_mut().enumerate() {
+            *p = [100.0 + 6.0 * unit_noise(k % 120 + 1000, k / 120); 3];
+        }
+        let out = mouth_fill(&image, &ellipse([60.0, 40.0], 32.0, 30.0), &template).unwrap();
+        // Deep inside (dark, below the teeth): the spread about the local
+        // mean, as the photo's.
+        let deviations: Vec<f32> = (52..60)
+            .flat_map(|y| (50..70).map(move |x| (x, y)))
+            .map(|(x, y)| {
+                let mean = (0..9).map(|m| out.get(x + m % 3 - 1, y + m / 3 - 1)[1]).sum::<f32>() / 9.0;
+                out.get(x, y)[1] - mean
+            })
+            .collect();
+        let sigma = (deviations.iter().map(|d| d * d).sum::<f32>() / deviations.len() as f32).sqrt() * 1.06;
+        assert!((4.0..8.5).contains(&sigma), "grain {sigma}");
     }
 
     #[test]
