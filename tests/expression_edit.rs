@@ -370,6 +370,53 @@ fn drawing_a_brow_higher_raises_that_brow() {
     assert!(left.1 <= left.0 + 0.15, "left brow read {} (was {})", left.1, left.0);
 }
 
+/// Both brows redrawn higher towards their inner ends, 10 mm there, none at
+/// the outer ends (biden.jpg): read as the rig's one inner rise of the two
+/// (read only where both brows are drawn), and the model on M_c reads
+/// browInnerUp.
+#[test]
+fn drawing_both_brows_higher_at_their_inner_ends_raises_the_inner_brows() {
+    let (mut s, net) = open("biden.jpg");
+    let fit = s.fit().clone();
+    let before = read(&net, &fit, &fit.mesh.vtx2xyz);
+    let x = fit.frame.rotation.col(0);
+    let along = |p: [f32; 2]| p[0] * x.x + p[1] * x.y;
+    // The face's x runs from the subject's right to left: the right brow's
+    // inner end is its greatest, the left's its least.
+    for (key, inner_high) in [("right_eyebrow", true), ("left_eyebrow", false)] {
+        let brow = s.curves(View::Front).get(key).unwrap().points.clone();
+        let (lo, hi) = brow.iter().fold((f32::MAX, f32::MIN), |(lo, hi), &p| {
+            (lo.min(along(p)), hi.max(along(p)))
+        });
+        let inward = move |p: [f32; 2]| {
+            let t = (along(p) - lo) / (hi - lo);
+            (if inner_high { t } else { 1.0 - t }).clamp(0.0, 1.0)
+        };
+        // All but the outer end, which the stroke starts from.
+        let eraser: Vec<[f32; 2]> = brow.iter().copied().filter(|&p| inward(p) > 0.1).collect();
+        erase_and_redraw(&mut s, View::Front, &eraser, |k, _, p| {
+            if k == key {
+                moved(&fit, p, [0.0, -10.0 * inward(p)])
+            } else {
+                p
+            }
+        });
+    }
+    println!("rig weights {:?}", s.expression());
+    let after = read(&net, &fit, s.mesh());
+    let inner = (score(&before, "browInnerUp"), score(&after, "browInnerUp"));
+    println!("browInnerUp {:.2} → {:.2}", inner.0, inner.1);
+    assert!(
+        weight(s.expression(), RigShape::BrowInnerUp) >= 0.3,
+        "{:?}",
+        s.expression()
+    );
+    for outer in [RigShape::BrowOuterUpLeft, RigShape::BrowOuterUpRight] {
+        assert!(weight(s.expression(), outer) <= 0.2, "{:?}", s.expression());
+    }
+    assert!(inner.1 >= 0.35, "browInnerUp read {}", inner.1);
+}
+
 /// The lips drawn forward in profile, 12 mm at their middle (biden.jpg): read
 /// as a pucker (the side view shows the lips whole, so the rig's pucker,
 /// which moves both corners in, is read there), and the model on M_c reads

@@ -11,7 +11,7 @@ use glam::Vec3;
 
 use crate::expression::rig::MAX_TAKE_OFF;
 use crate::expression::{BlendshapeNet, ExpressionRig, NeutralError, RigError, RigShape, neutral_face};
-use crate::face_topology::FaceTopology;
+use crate::face_topology::{CurveName, FaceTopology};
 use crate::shape_rec::{FaceFit, FaceFrame, NUM_IRIS_POINTS};
 use crate::sketch::{SideView, View, view_curves};
 
@@ -41,9 +41,10 @@ pub const EXPRESSION_CURVES: [&str; 6] = [
 /// The shapes the front sketch is read as: one jaw, and each side's own.
 /// The rig's pucker and brow inner-up move both sides as one, so a side
 /// drawn alone (one corner in, one brow up) would move the other side the
-/// user did not draw; they are left to explicit weights (the pucker but in
-/// profile, [`SIDE_SHAPES`]). The mouth's stretch is left out too: drawn, a
-/// corner out reads as much as a smile.
+/// user did not draw: the brows' inner rise is read only where both brows
+/// are drawn ([`BOTH_BROWS_SHAPES`]), the pucker only in profile
+/// ([`SIDE_SHAPES`]). The mouth's stretch is left out: drawn, a corner out
+/// reads as much as a smile.
 pub const SKETCHED_SHAPES: [RigShape; 9] = [
     RigShape::JawOpen,
     RigShape::MouthSmileLeft,
@@ -56,6 +57,10 @@ pub const SKETCHED_SHAPES: [RigShape; 9] = [
     RigShape::BrowOuterUpRight,
 ];
 
+/// The shapes the front sketch is read as too where both brows are drawn:
+/// the rig's one inner rise of the two.
+pub const BOTH_BROWS_SHAPES: [RigShape; 1] = [RigShape::BrowInnerUp];
+
 /// The shapes the side view's profile is read as, where it runs below the
 /// nose ([`below_the_nose`]): the lips forward (a pucker, which the profile
 /// shows whole) and the jaw.
@@ -64,7 +69,7 @@ pub const SIDE_SHAPES: [RigShape; 2] = [RigShape::JawOpen, RigShape::MouthPucker
 /// Whether `view`'s drawn points say how much of `shape` there is.
 fn reads(view: View, shape: RigShape) -> bool {
     match view {
-        View::Front => SKETCHED_SHAPES.contains(&shape),
+        View::Front => SKETCHED_SHAPES.contains(&shape) || BOTH_BROWS_SHAPES.contains(&shape),
         View::Side => SIDE_SHAPES.contains(&shape),
     }
 }
@@ -257,6 +262,13 @@ impl FaceExpression {
             .collect();
         let at_start = moved(start);
         let mut shapes = SKETCHED_SHAPES.to_vec();
+        let on = |curve: CurveName| {
+            let vertices = &topology.refined.curve(curve).vertices;
+            drawn.iter().any(|t| t.view == View::Front && vertices.contains(&t.vtx))
+        };
+        if on(CurveName::RightEyebrow) && on(CurveName::LeftEyebrow) {
+            shapes.extend(BOTH_BROWS_SHAPES);
+        }
         if drawn.iter().any(|t| t.view == View::Side) {
             shapes.extend(SIDE_SHAPES.iter().filter(|s| !SKETCHED_SHAPES.contains(s)));
         }

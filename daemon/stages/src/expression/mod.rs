@@ -19,7 +19,8 @@ pub mod rig;
 
 pub use blendshapes::{BLENDSHAPE_NAMES, BlendshapeError, BlendshapeNet, Blendshapes, LANDMARK_SUBSET};
 pub use face_expression::{
-    DrawnPoint, EXPRESSION_CURVES, FaceExpression, RigWeights, SIDE_SHAPES, SKETCHED_SHAPES, below_the_nose,
+    BOTH_BROWS_SHAPES, DrawnPoint, EXPRESSION_CURVES, FaceExpression, RigWeights, SIDE_SHAPES, SKETCHED_SHAPES,
+    below_the_nose,
 };
 pub use neutral::{NeutralError, NeutralFace, neutral_face, neutral_of_fit, neutral_reading};
 pub use rig::{ExpressionRig, RigError, RigShape};
