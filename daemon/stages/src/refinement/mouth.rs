@@ -422,16 +422,25 @@ fn surround(image: &Plane<[f32; 3]>, points: &[[f32; 2]]) -> Surround {
         .map(|p| [p[0] - rect.x0 as f32, p[1] - rect.y0 as f32])
         .collect();
     let inside = polygon_mask(rect.x1 - rect.x0, rect.y1 - rect.y0, &local);
-    let edges = || (0..local.len()).map(|k| [local[k], local[(k + 1) % local.len()]]);
+    let edges: Vec<[[f32; 2]; 2]> = (0..local.len())
+        .map(|k| [local[k], local[(k + 1) % local.len()]])
+        .collect();
     let luma_at = |x: usize, y: usize| {
         let c = image.get(x, y);
         0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2]
     };
     let (mut sum, mut n, mut deviations) = ([0.0f64; 3], 0usize, Vec::new());
     for j in 0..rect.y1 - rect.y0 {
+        // Only the edges within reach of this row can be near its pixels.
+        let y = j as f32 + 0.5;
+        let near: Vec<[[f32; 2]; 2]> = edges
+            .iter()
+            .filter(|[a, b]| a[1].min(b[1]) - r <= y && y <= a[1].max(b[1]) + r)
+            .copied()
+            .collect();
         for i in 0..rect.x1 - rect.x0 {
-            let p = [i as f32 + 0.5, j as f32 + 0.5];
-            if *inside.get(i, j) || distance_to_segments(p, edges()) > r {
+            let p = [i as f32 + 0.5, y];
+            if *inside.get(i, j) || distance_to_segments(p, near.iter().copied()) > r {
                 continue;
             }
             let (x, y) = (rect.x0 + i, rect.y0 + j);
