@@ -9,10 +9,10 @@ use caric_imaging::{PhotoLimits, read_photo};
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, caricnet};
 use caric_stages::expression::face_expression::weight;
 use caric_stages::expression::{BlendshapeNet, Blendshapes, RigShape, blendshapes};
-use caric_stages::refinement::{CLOSED_RATIO, OPENED_RATIO, opening_ratio};
+use caric_stages::refinement::{CLOSED_RATIO, OPENED_RATIO, inner_lips, opening_ratio};
 use caric_stages::session::{Infer, Session, SessionEvent};
 use caric_stages::sketch::{Tool, View, view_curves};
-use caric_stages::{CurveName, FaceChoice, FaceFit, ShapeRec, ShapeRecOptions};
+use caric_stages::{FaceChoice, FaceFit, ShapeRec, ShapeRecOptions};
 use caric_testkit::client::pen_stroke;
 use caric_testkit::fixtures::fixture;
 use glam::Vec3;
@@ -297,15 +297,7 @@ fn drawing_the_lower_lips_lower_opens_the_jaw_and_drops_the_chin() {
     );
     // Open enough that the picture's mouth is filled by default, where the
     // photo's was closed.
-    let lips = |mesh: &[[f32; 3]]| -> Vec<[f32; 2]> {
-        s.topology()
-            .refined
-            .curve(CurveName::LipsInner)
-            .vertices
-            .iter()
-            .map(|&v| [mesh[v][0], mesh[v][1]])
-            .collect()
-    };
+    let lips = |mesh: &[[f32; 3]]| inner_lips(s.topology(), mesh);
     let (closed, opened) = (opening_ratio(&lips(&m)), opening_ratio(&lips(&mc)));
     println!("opening ratio {closed:.3} → {opened:.3}");
     assert!(closed < CLOSED_RATIO && opened >= OPENED_RATIO, "{closed} → {opened}");

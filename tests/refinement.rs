@@ -8,13 +8,12 @@
 //! refinement generated` rewrites `models/mouth/` from the fixture photos.
 
 use std::path::{Path, PathBuf};
-
-use caric_imaging::{PhotoLimits, Plane, polygon_mask, read_photo};
 use std::sync::Arc;
 
+use caric_imaging::{PhotoLimits, Plane, polygon_mask, read_photo};
 use caric_stages::refinement::{
-    CLOSED_RATIO, MouthFill, MouthTemplate, OPENED_RATIO, Refinement, RefinementError, ear_edit, mouth_fill,
-    opening_ratio,
+    CLOSED_RATIO, MouthFill, MouthTemplate, OPENED_RATIO, Refinement, RefinementError, ear_edit, inner_lips,
+    mouth_fill, opening_ratio,
 };
 use caric_stages::{CurveName, FaceTopology, ShapeRec, ShapeRecOptions};
 use caric_testkit::fixtures::fixture;
@@ -26,17 +25,10 @@ fn photo(name: &str) -> Plane<[f32; 3]> {
 
 /// The inner-lip loop (`LipsInner` order, px) of face `face` fitted on the
 /// fixture `name`, and the photo.
-fn inner_lips(sr: &mut ShapeRec, name: &str, face: usize) -> (Vec<[f32; 2]>, Plane<[f32; 3]>) {
+fn fitted_lips(sr: &mut ShapeRec, name: &str, face: usize) -> (Vec<[f32; 2]>, Plane<[f32; 3]>) {
     let rgb = read_photo(&fixture(name), PhotoLimits::default()).unwrap();
     let fit = sr.run(&rgb).unwrap().remove(face);
-    let loop_ = &sr.topology().refined.curve(CurveName::LipsInner).vertices;
-    (
-        loop_
-            .iter()
-            .map(|&v| [fit.mesh.vtx2xyz[v][0], fit.mesh.vtx2xyz[v][1]])
-            .collect(),
-        Plane::from_rgb(&rgb),
-    )
+    (inner_lips(sr.topology(), &fit.mesh.vtx2xyz), Plane::from_rgb(&rgb))
 }
 
 /// The templates' sources: id, menu name, fixture photo, face index,
@@ -72,7 +64,7 @@ fn generate() -> Vec<MouthTemplate> {
     SOURCES
         .iter()
         .map(|&(id, name, file, face, _)| {
-            let (lips, img) = inner_lips(&mut sr, file, face);
+            let (lips, img) = fitted_lips(&mut sr, file, face);
             MouthTemplate::cut(id.into(), name.into(), &img, &lips).unwrap()
         })
         .collect()
@@ -266,7 +258,7 @@ fn a_mouth_opened_on_a_fitted_face_gets_the_templates_teeth_at_their_size_and_a_
     let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
     // biden.jpg's closed mouth, opened to half its width as M_c's would
     // be by a jaw dropped far; another person's template.
-    let (lips, img) = inner_lips(&mut sr, "biden.jpg", 0);
+    let (lips, img) = fitted_lips(&mut sr, "biden.jpg", 0);
     let template = MouthTemplate::bundled().into_iter().find(|t| t.id == "obama").unwrap();
     let opened = dropped(&lips, &template, 0.5);
     let out = mouth_fill(&img, &opened, &template).unwrap();
@@ -329,7 +321,7 @@ fn a_mouth_opened_on_a_fitted_face_gets_the_templates_teeth_at_their_size_and_a_
 #[test]
 fn a_closed_mouth_is_left_unchanged() {
     let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
-    let (lips, img) = inner_lips(&mut sr, "obama.jpg", 0);
+    let (lips, img) = fitted_lips(&mut sr, "obama.jpg", 0);
     for template in MouthTemplate::bundled() {
         assert_eq!(
             mouth_fill(&img, &stretched(&lips, 0.0), &template).unwrap(),
@@ -349,7 +341,7 @@ fn auto_fills_only_a_mouth_the_caricature_opened_where_the_photo_has_it_closed()
         let rgb = read_photo(&fixture(name), PhotoLimits::default()).unwrap();
         let fit = sr.run(&rgb).unwrap().remove(0);
         let photo = &fit.mesh.vtx2xyz;
-        let lips: Vec<[f32; 2]> = loop_.iter().map(|&v| [photo[v][0], photo[v][1]]).collect();
+        let lips = inner_lips(sr.topology(), photo);
         let mut mc = photo.clone();
         for (&v, p) in loop_.iter().zip(dropped(&lips, &template, height)) {
             mc[v][1] = p[1];
@@ -358,8 +350,11 @@ fn auto_fills_only_a_mouth_the_caricature_opened_where_the_photo_has_it_closed()
         let refinement = Refinement { mouth, ear: None };
         let out = refinement.apply(&img, sr.topology(), photo, &mc).unwrap();
         let out = out.unwrap_or_else(|| img.clone());
-        let mc_lips: Vec<[f32; 2]> = loop_.iter().map(|&v| [mc[v][0], mc[v][1]]).collect();
-        (out != img, opening_ratio(&lips), opening_ratio(&mc_lips))
+        (
+            out != img,
+            opening_ratio(&lips),
+            opening_ratio(&inner_lips(sr.topology(), &mc)),
+        )
     };
     // biden.jpg's closed mouth, opened: filled; barely opened, or opened
     // with the fill off: not.

@@ -96,20 +96,11 @@ impl Refinement {
         photo: &[[f32; 3]],
         mc: &[[f32; 3]],
     ) -> Result<Option<Plane<[f32; 3]>>, RefinementError> {
-        let inner_lips = |mesh: &[[f32; 3]]| -> Vec<[f32; 2]> {
-            topology
-                .refined
-                .curve(CurveName::LipsInner)
-                .vertices
-                .iter()
-                .map(|&v| [mesh[v][0], mesh[v][1]])
-                .collect()
-        };
-        let lips = inner_lips(mc);
+        let lips = inner_lips(topology, mc);
         let template = match &self.mouth {
             MouthFill::Off => None,
             MouthFill::Template(t) => Some(t.as_ref()),
-            MouthFill::Auto => (opening_ratio(&inner_lips(photo)) < CLOSED_RATIO
+            MouthFill::Auto => (opening_ratio(&inner_lips(topology, photo)) < CLOSED_RATIO
                 && opening_ratio(&lips) >= OPENED_RATIO)
                 .then(|| DEFAULT_TEMPLATE.as_ref()),
         };
@@ -125,6 +116,18 @@ impl Refinement {
         }
         Ok(Some(out))
     }
+}
+
+/// The inner-lip loop (`LipsInner` order, `#N×2` image pixels) of `mesh:
+/// #V×3`, a face in the image's pixels: what [`mouth_fill`] fills.
+pub fn inner_lips(topology: &FaceTopology, mesh: &[[f32; 3]]) -> Vec<[f32; 2]> {
+    topology
+        .refined
+        .curve(CurveName::LipsInner)
+        .vertices
+        .iter()
+        .map(|&v| [mesh[v][0], mesh[v][1]])
+        .collect()
 }
 
 /// Why a refinement could not be applied.
