@@ -163,11 +163,13 @@ impl MouthTemplate {
 /// The interior is built as a jaw opens one: the template's teeth hang from
 /// the upper lip at the template's own proportions (scaled by the mouths'
 /// widths, not stretched to the opening's height), and where the template's
-/// opening ends, the mouth's dark inside (the template's darkest tenth)
-/// takes over; an opening lower than the template's shows its teeth cut
-/// off by the lower lip. The blend rises from 0 on the loop to 1 a feather
-/// width inside it (a quarter of the opening's mean height, 1–6 px), so
-/// pixels outside the loop are left exactly as they were. An opening whose
+/// opening ends, the mouth's dark inside takes over (the colour of the lips
+/// around it darkened, lighter towards the lower lip's middle where the
+/// tongue shows), kept to an oval towards the corners; an opening lower
+/// than the template's shows its teeth cut off by the lower lip. The
+/// photo's grain goes over both. The blend rises from 0 on the loop to 1 a
+/// feather width inside it (a quarter of the opening's mean height, 1–6
+/// px), so pixels outside the loop are left exactly as they were. An opening whose
 /// mean height is below [`MIN_OPENING_PX`] (a closed mouth) gives back
 /// `image` unchanged, as does one wholly outside the image.
 pub fn mouth_fill(
