@@ -261,7 +261,7 @@ fn a_mouth_opened_on_a_fitted_face_gets_the_templates_teeth_at_their_size_and_a_
     let (lips, img) = fitted_lips(&mut sr, "biden.jpg", 0);
     let template = MouthTemplate::bundled().into_iter().find(|t| t.id == "obama").unwrap();
     let opened = dropped(&lips, &template, 0.5);
-    let out = mouth_fill(&img, &opened, &template).unwrap();
+    let out = mouth_fill(&img, &opened, &template, None).unwrap();
     assert_eq!((out.width, out.height), (img.width, img.height));
     let inside = polygon_mask(img.width, img.height, &opened);
     for (k, (o, i)) in out.data.iter().zip(&img.data).enumerate() {
@@ -324,7 +324,7 @@ fn a_closed_mouth_is_left_unchanged() {
     let (lips, img) = fitted_lips(&mut sr, "obama.jpg", 0);
     for template in MouthTemplate::bundled() {
         assert_eq!(
-            mouth_fill(&img, &stretched(&lips, 0.0), &template).unwrap(),
+            mouth_fill(&img, &stretched(&lips, 0.0), &template, None).unwrap(),
             img,
             "{}",
             template.id

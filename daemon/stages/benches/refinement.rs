@@ -73,13 +73,13 @@ fn main() {
         (
             "mouth_fill, opened 216×179 px",
             timed(|| {
-                std::hint::black_box(mouth_fill(&image, &opened, &template).unwrap());
+                std::hint::black_box(mouth_fill(&image, &opened, &template, None).unwrap());
             }),
         ),
         (
             "mouth_fill, closed (the copy alone)",
             timed(|| {
-                std::hint::black_box(mouth_fill(&image, &closed, &template).unwrap());
+                std::hint::black_box(mouth_fill(&image, &closed, &template, None).unwrap());
             }),
         ),
         (

@@ -7,7 +7,7 @@ pub mod ear;
 pub mod mouth;
 
 pub use ear::{check_outlines, ear_edit};
-pub use mouth::{MIN_OPENING_PX, MouthTemplate, mouth_fill, opening_ratio};
+pub use mouth::{MIN_OPENING_PX, MouthTemplate, eye_white, mouth_fill, opening_ratio};
 
 use std::sync::{Arc, LazyLock};
 
@@ -108,7 +108,10 @@ impl Refinement {
             return Ok(None);
         }
         let mut out = match template {
-            Some(t) => mouth_fill(image, &lips, t)?,
+            Some(t) => {
+                let eyes = [CurveName::RightEye, CurveName::LeftEye].map(|c| curve(topology, c, mc));
+                mouth_fill(image, &lips, t, eye_white(image, &eyes))?
+            }
             None => image.clone(),
         };
         if let Some(e) = &self.ear {
@@ -121,9 +124,14 @@ impl Refinement {
 /// The inner-lip loop (`LipsInner` order, `#N×2` image pixels) of `mesh:
 /// #V×3`, a face in the image's pixels: what [`mouth_fill`] fills.
 pub fn inner_lips(topology: &FaceTopology, mesh: &[[f32; 3]]) -> Vec<[f32; 2]> {
+    curve(topology, CurveName::LipsInner, mesh)
+}
+
+/// The curve `name` of `mesh: #V×3` in its image pixels, `#N×2`.
+fn curve(topology: &FaceTopology, name: CurveName, mesh: &[[f32; 3]]) -> Vec<[f32; 2]> {
     topology
         .refined
-        .curve(CurveName::LipsInner)
+        .curve(name)
         .vertices
         .iter()
         .map(|&v| [mesh[v][0], mesh[v][1]])

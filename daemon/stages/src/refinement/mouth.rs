@@ -27,6 +27,9 @@ pub const MIN_OPENING_PX: f32 = 2.0;
 const DEEP: f32 = 0.16;
 const TONGUE: f32 = 0.6;
 
+/// An eye loop with fewer pixels inside says nothing of the photo's whites.
+const MIN_EYE_PIXELS: usize = 30;
+
 /// How far outside an opening its lips are sampled, px.
 const LIP_RING_PX: f32 = 4.0;
 
@@ -169,13 +172,17 @@ impl MouthTemplate {
 /// than the template's shows its teeth cut off by the lower lip. The
 /// photo's grain goes over both. The blend rises from 0 on the loop to 1 a
 /// feather width inside it (a quarter of the opening's mean height, 1–6
-/// px), so pixels outside the loop are left exactly as they were. An opening whose
+/// px), so pixels outside the loop are left exactly as they were. With
+/// `white` (the photo's eye whites, [`eye_white`]) the teeth take its
+/// light and white balance (never brighter than it: teeth in an open mouth
+/// are not whiter than the eyes in the same light). An opening whose
 /// mean height is below [`MIN_OPENING_PX`] (a closed mouth) gives back
 /// `image` unchanged, as does one wholly outside the image.
 pub fn mouth_fill(
     image: &Plane<[f32; 3]>,
     inner_lips: &[[f32; 2]],
     template: &MouthTemplate,
+    white: Option<[f32; 3]>,
 ) -> Result<Plane<[f32; 3]>, RefinementError> {
     check_points("inner_lips", inner_lips, 3)?;
     if inner_lips.len() != template.contour.len() {
@@ -216,6 +223,17 @@ pub fn mouth_fill(
         })
         .fold(0.0f32, f32::max);
     let soft = (0.15 * tallest).max(1.0);
+    // The teeth's light: their own whites (the template's brightest tenth
+    // inside its loop) towards the photo's, in lightness only and half way
+    // (eye whites lie in the brows' shade and take the sky's blue; teeth
+    // under the lip are neither as dim nor as blue).
+    let gain = match white {
+        Some(w) => {
+            let own = brightest_tenth(&template.image, &template.contour);
+            (luma(w) / luma(own).max(1.0)).sqrt().clamp(0.7, 1.0)
+        }
+        None => 1.0,
+    };
 
     let inside = polygon_mask(bw, bh, &local);
     let feather = (0.25 * opening).clamp(1.0, 6.0);
@@ -261,7 +279,7 @@ pub fn mouth_fill(
                 let teeth = 1.0 - smoothstep(0.7, 1.0, below / height);
                 let src = if teeth > 0.0 {
                     let t = sample_bilinear(&template.image, from.point(u, top + below), Border::Replicate);
-                    std::array::from_fn(|k| teeth * t[k] + (1.0 - teeth) * dark[k])
+                    std::array::from_fn(|k| teeth * gain * t[k] + (1.0 - teeth) * dark[k])
                 } else {
                     dark
                 };
@@ -489,6 +507,56 @@ fn unit_noise(x: usize, y: usize) -> f32 {
     2.0 * (sum - 1.5)
 }
 
+/// The eye whites of `image` inside the eye loops `eyes` (each `#N×2`, px):
+/// the mean colour of each loop's brightest tenth, over the loops; `None`
+/// where the eyes show too few pixels to tell (closed, or tiny).
+pub fn eye_white(image: &Plane<[f32; 3]>, eyes: &[Vec<[f32; 2]>]) -> Option<[f32; 3]> {
+    let whites: Vec<[f32; 3]> = eyes
+        .iter()
+        .filter(|e| e.len() >= 3)
+        .filter_map(|e| {
+            let (lo, hi) = bounds(e);
+            let rect = Rect::covering(lo, hi, image.width, image.height)?;
+            let local: Vec<[f32; 2]> = e
+                .iter()
+                .map(|p| [p[0] - rect.x0 as f32, p[1] - rect.y0 as f32])
+                .collect();
+            let crop = image.crop(rect);
+            let white = brightest_tenth(&crop, &local);
+            let pixels = polygon_mask(crop.width, crop.height, &local)
+                .data
+                .iter()
+                .filter(|&&m| m)
+                .count();
+            (pixels >= MIN_EYE_PIXELS).then_some(white)
+        })
+        .collect();
+    (!whites.is_empty()).then(|| [0, 1, 2].map(|k| whites.iter().map(|w| w[k]).sum::<f32>() / whites.len() as f32))
+}
+
+/// The mean colour of the brightest tenth (by luma) of `image`'s pixels
+/// inside the loop `points: #N×2` (px); black if none.
+fn brightest_tenth(image: &Plane<[f32; 3]>, points: &[[f32; 2]]) -> [f32; 3] {
+    let inside = polygon_mask(image.width, image.height, points);
+    let mut pixels: Vec<[f32; 3]> = image
+        .data
+        .iter()
+        .zip(&inside.data)
+        .filter(|(_, m)| **m)
+        .map(|(p, _)| *p)
+        .collect();
+    if pixels.is_empty() {
+        return [0.0; 3];
+    }
+    pixels.sort_by(|a, b| luma(*b).total_cmp(&luma(*a)));
+    let top = &pixels[..pixels.len().div_ceil(10)];
+    [0, 1, 2].map(|k| top.iter().map(|p| p[k]).sum::<f32>() / top.len() as f32)
+}
+
+fn luma(c: [f32; 3]) -> f32 {
+    0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2]
+}
+
 /// How open the mouth bounded by `inner_lips: #N×2` is: its mean height
 /// ([`mean_opening`]) over the distance between its corners.
 pub fn opening_ratio(inner_lips: &[[f32; 2]]) -> f32 {
@@ -553,7 +621,7 @@ mod tests {
         let (image, template) = setup();
         // Twice as wide as the template's opening and three times as tall.
         let lips = ellipse([60.0, 40.0], 32.0, 30.0);
-        let out = mouth_fill(&image, &lips, &template).unwrap();
+        let out = mouth_fill(&image, &lips, &template, None).unwrap();
         let inside = polygon_mask(120, 80, &lips);
         for (k, (o, i)) in out.data.iter().zip(&image.data).enumerate() {
             if !inside.data[k] {
@@ -576,13 +644,41 @@ mod tests {
     }
 
     #[test]
+    fn the_teeth_take_the_photos_light_from_its_eye_whites_but_never_brighter() {
+        let (image, template) = setup();
+        let lips = ellipse([60.0, 40.0], 32.0, 30.0);
+        let red = |white| mouth_fill(&image, &lips, &template, white).unwrap().get(70, 20)[0];
+        // The template's whites (its brightest tenth: its red, luma 73.8)
+        // against eye whites of luma 37: half as bright, the teeth
+        // √½ as bright.
+        assert!(
+            (red(Some([37.0; 3])) - 200.0 * 0.5f32.sqrt()).abs() < 2.0,
+            "{}",
+            red(Some([37.0; 3]))
+        );
+        assert_eq!(red(Some([200.0; 3])), red(None));
+        // Eye whites read from the photo: each eye loop's brightest tenth.
+        let mut photo = Plane::filled(100, 40, [60.0, 50.0, 40.0]);
+        for (k, p) in photo.data.iter_mut().enumerate() {
+            let (x, y) = ((k % 100) as f32, (k / 100) as f32);
+            if (x - 20.0).abs() < 6.0 && (y - 20.0).abs() < 3.0 {
+                *p = [210.0, 205.0, 200.0];
+            }
+        }
+        let eye = ellipse([25.0, 20.0], 15.0, 6.0);
+        let w = eye_white(&photo, &[eye]).unwrap();
+        assert!((w[0] - 210.0).abs() < 1.0 && (w[2] - 200.0).abs() < 1.0, "{w:?}");
+        assert_eq!(eye_white(&photo, &[ellipse([25.0, 20.0], 2.0, 1.0)]), None);
+    }
+
+    #[test]
     fn the_inside_has_the_photos_grain() {
         let (mut image, template) = setup();
         // The photo grey 100 with a grain of σ 6 (luma).
         for (k, p) in image.data.iter_mut().enumerate() {
             *p = [100.0 + 6.0 * unit_noise(k % 120 + 1000, k / 120); 3];
         }
-        let out = mouth_fill(&image, &ellipse([60.0, 40.0], 32.0, 30.0), &template).unwrap();
+        let out = mouth_fill(&image, &ellipse([60.0, 40.0], 32.0, 30.0), &template, None).unwrap();
         // Deep inside (dark, below the teeth): the spread about the local
         // mean, as the photo's.
         let deviations: Vec<f32> = (52..60)
@@ -600,12 +696,12 @@ mod tests {
     fn a_closed_or_off_image_mouth_is_left_alone_and_bad_input_is_an_error() {
         let (image, template) = setup();
         let closed = ellipse([60.0, 40.0], 32.0, 0.5);
-        assert_eq!(mouth_fill(&image, &closed, &template).unwrap(), image);
+        assert_eq!(mouth_fill(&image, &closed, &template, None).unwrap(), image);
         let off = ellipse([-100.0, 40.0], 32.0, 15.0);
-        assert_eq!(mouth_fill(&image, &off, &template).unwrap(), image);
+        assert_eq!(mouth_fill(&image, &off, &template, None).unwrap(), image);
         let mut lips = ellipse([60.0, 40.0], 32.0, 15.0);
         assert_eq!(
-            mouth_fill(&image, &lips[..20], &template).unwrap_err(),
+            mouth_fill(&image, &lips[..20], &template, None).unwrap_err(),
             RefinementError::Length {
                 what: "inner_lips",
                 got: 20,
@@ -613,7 +709,7 @@ mod tests {
             }
         );
         assert_eq!(
-            mouth_fill(&image, &lips[..2], &template).unwrap_err(),
+            mouth_fill(&image, &lips[..2], &template, None).unwrap_err(),
             RefinementError::TooFewPoints {
                 what: "inner_lips",
                 got: 2,
@@ -622,7 +718,7 @@ mod tests {
         );
         lips[5][1] = f32::INFINITY;
         assert_eq!(
-            mouth_fill(&image, &lips, &template).unwrap_err(),
+            mouth_fill(&image, &lips, &template, None).unwrap_err(),
             RefinementError::NonFinite {
                 what: "inner_lips",
                 k: 5
