@@ -173,9 +173,9 @@ impl MouthTemplate {
 /// photo's grain goes over both. The blend rises from 0 on the loop to 1 a
 /// feather width inside it (a quarter of the opening's mean height, 1–6
 /// px), so pixels outside the loop are left exactly as they were. With
-/// `white` (the photo's eye whites, [`eye_white`]) the teeth take its
-/// light and white balance (never brighter than it: teeth in an open mouth
-/// are not whiter than the eyes in the same light). An opening whose
+/// `white` (the photo's eye whites, [`eye_white`]) the teeth take half of
+/// its lightness, one gain for all channels, never brightened (teeth in an
+/// open mouth are not whiter than the eyes in the same light). An opening whose
 /// mean height is below [`MIN_OPENING_PX`] (a closed mouth) gives back
 /// `image` unchanged, as does one wholly outside the image.
 pub fn mouth_fill(
@@ -224,9 +224,10 @@ pub fn mouth_fill(
         .fold(0.0f32, f32::max);
     let soft = (0.15 * tallest).max(1.0);
     // The teeth's light: their own whites (the template's brightest tenth
-    // inside its loop) towards the photo's, in lightness only and half way
-    // (eye whites lie in the brows' shade and take the sky's blue; teeth
-    // under the lip are neither as dim nor as blue).
+    // inside its loop) towards the photo's, half way and by one gain for
+    // all three channels, no colour cast (eye whites lie in the brows'
+    // shade and take the sky's blue; teeth under the lip are neither as dim
+    // nor as blue).
     let gain = match white {
         Some(w) => {
             let own = brightest_tenth(&template.image, &template.contour);
@@ -283,8 +284,8 @@ pub fn mouth_fill(
                 } else {
                     dark
                 };
-                let t = (distance_to_segments([p.x, p.y], near.iter().copied()) / feather).min(1.0);
-                let alpha = t * t * (3.0 - 2.0 * t) * oval;
+                let edge = distance_to_segments([p.x, p.y], near.iter().copied()) / feather;
+                let alpha = smoothstep(0.0, 1.0, edge) * oval;
                 // The photo's grain, which a template cut from another photo
                 // and a painted inside lack.
                 let noise = grain * unit_noise(x0 + i, y0 + j);
@@ -445,10 +446,7 @@ fn surround(image: &Plane<[f32; 3]>, points: &[[f32; 2]]) -> Surround {
     let edges: Vec<[[f32; 2]; 2]> = (0..local.len())
         .map(|k| [local[k], local[(k + 1) % local.len()]])
         .collect();
-    let luma_at = |x: usize, y: usize| {
-        let c = image.get(x, y);
-        0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2]
-    };
+    let luma_at = |x: usize, y: usize| luma(*image.get(x, y));
     let (mut sum, mut n, mut deviations) = ([0.0f64; 3], 0usize, Vec::new());
     for j in 0..rect.y1 - rect.y0 {
         // Only the edges within reach of this row can be near its pixels.
