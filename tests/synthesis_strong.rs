@@ -18,6 +18,9 @@
 //!   grey levels, JPEG's noise);
 //! - a colour cast: in the relit face, the 95th percentile of CIELAB
 //!   Δ(a*, b*) between I_c and I^c_c is at most 3;
+//! - creases drawn as lines: reShading's α steps between neighbouring pixels
+//!   by at most 12 per face width (p99.9; a dark line along a grown nose's
+//!   side was 20–61);
 //! - the drawing not shown (front-view edits): M_c's curves lie on the
 //!   drawing (0.5 px), and the project's own face fit on I_c finds the
 //!   silhouette within 2 % of the face box's width (median distance to the
@@ -181,6 +184,35 @@ fn chroma_measure(s: &Synthesis) -> f32 {
     if relit.is_empty() { 0.0 } else { p95(relit) }
 }
 
+/// How sharply reShading's α changes: the p99.9 of its step from a pixel to
+/// its right or lower neighbour where either is relit, times the face box's
+/// width (a step of 0.4 between two pixels of a 250-px face is 100: a line
+/// drawn along a crease of M_c; a shadow as wide as a hundredth of the face
+/// reaches about 15).
+fn alpha_sharpness(s: &Synthesis, width: f32) -> f32 {
+    let a = &s.reshaded.alpha;
+    let (w, h) = a.size();
+    let mut steps = Vec::new();
+    for y in 0..h {
+        for x in 0..w {
+            let p = y * w + x;
+            for q in [(x + 1 < w).then_some(p + 1), (y + 1 < h).then_some(p + w)]
+                .into_iter()
+                .flatten()
+            {
+                if a.data[p] != 1.0 || a.data[q] != 1.0 {
+                    steps.push((a.data[p] - a.data[q]).abs());
+                }
+            }
+        }
+    }
+    if steps.is_empty() {
+        return 0.0;
+    }
+    steps.sort_by(f32::total_cmp);
+    steps[(steps.len() - 1) * 999 / 1000] * width
+}
+
 /// High-frequency energy (mean squared difference of the grey level from its
 /// 3×3 mean) of I^t_c and of I^f_c over the face's pixels that M → M_c
 /// stretched 1.5× or more along some direction, each over the same on
@@ -337,6 +369,7 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
             let grid = &s.grid;
             let (seam, seam_photo) = seam_measures(&s);
             let chroma = chroma_measure(&s);
+            let sharpness = alpha_sharpness(&s, width);
             let drawn: Vec<(&str, Vec<[f32; 2]>)> = session
                 .sketch(View::Front)
                 .curves()
@@ -391,7 +424,7 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
             let excess = [err[0] - base[0], err[1] - base[1]].map(|e| e / width);
             println!(
                 "{name}: warp min det {min_det:.3}, max jump {max_jump:.3} px, bend {:.1} per face width, torn {:.2} % ({} folds relaxed in {} rounds, scale {:.2}); \
-                 seam p95 {seam:.1} vs photo {seam_photo:.1}; chroma p95 {chroma:.2}; \
+                 seam p95 {seam:.1} vs photo {seam_photo:.1}; chroma p95 {chroma:.2}; α sharpness {sharpness:.1}; \
                  curves: silhouette {:.1} px (unedited {:.1}), nose {:.1} px (unedited {:.1}), excess {:.1} % / {:.1} % of the {width:.0} px face box (2D-Warping {:.1} % / {:.1} %)",
                 bend * width,
                 100.0 * torn,
@@ -438,6 +471,13 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
             check(
                 chroma <= 3.0,
                 format!("reShading shifts the face's chroma by {chroma:.2} (p95 Δab)"),
+            );
+            // α's ratio of normals alone drew M_c's creases (a grown nose's
+            // side) as lines: 12.7–61 here, 3.4–9.1 blurred at a hundredth
+            // of the face.
+            check(
+                sharpness <= 12.0,
+                format!("reShading's α steps by {sharpness:.1} per face width between neighbours (p99.9)"),
             );
             check(
                 mesh_err.iter().all(|&e| e <= 0.5),

@@ -27,6 +27,7 @@ fn main() {
     let raw = lo.n.map(|v| [255.0 * (1.0 + 0.2 * v[0])]);
 
     let params = ReShadingParams::default();
+    let unblurred = ReShadingParams { smooth: 0.0, ..params };
     let out = re_shading(
         &full.photo,
         &full.region,
@@ -51,6 +52,23 @@ fn main() {
                         &full.face,
                         &full.photo,
                         &params,
+                    )
+                    .unwrap(),
+                );
+            }),
+        ),
+        (
+            "the same, α not blurred (`smooth` 0)",
+            timed(|| {
+                black_box(
+                    re_shading(
+                        &full.photo,
+                        &full.region,
+                        &full.n,
+                        &full.n_c,
+                        &full.face,
+                        &full.photo,
+                        &unblurred,
                     )
                     .unwrap(),
                 );

@@ -2,12 +2,13 @@
 //! spherical harmonics on the nose and cheeks, relights the fused image for
 //! the exaggerated normals: `I_c = α · I^c_c` with `α = L(n_c)/L(n)`, held
 //! at 1 on the face's boundary by a Poisson solve ("boundary control"),
-//! all solved downsampled and upsampled bilinearly. α changes brightness
+//! all solved downsampled and upsampled bilinearly, α blurred at a fixed
+//! share of the face's size first (no shading detail finer than the mesh). α changes brightness
 //! only: it is applied to CIELAB's L*, a* and b* kept.
 
 use caric_imaging::lab::scale_luminance;
 use caric_imaging::sh_lighting::{ShFitError, ShFitParams, ShLight, fit_sh_lighting, sh_basis};
-use caric_imaging::{Border, Plane, Rect, sample_bilinear};
+use caric_imaging::{Border, Plane, Rect, masked_blur, sample_bilinear};
 use glam::Vec2;
 use rayon::prelude::*;
 
@@ -25,6 +26,12 @@ pub struct ReShadingParams {
     /// `[min, max]` of α, before and after boundary control: a normal that
     /// the lighting barely reaches would otherwise make the ratio blow up.
     pub alpha_range: [f32; 2],
+    /// The standard deviation of the blur α is given before boundary
+    /// control, as a fraction of the face's longer side: the mesh's
+    /// normals crease where a drawn outline pulled it (a grown nose's
+    /// side), and their ratio drew those creases as lines a few pixels
+    /// wide, darker or lighter than the skin around.
+    pub smooth: f32,
     /// The lighting fit, in pixels of the downsampled image.
     pub fit: ShFitParams,
 }
@@ -34,6 +41,7 @@ impl Default for ReShadingParams {
         Self {
             solve_side: 256,
             alpha_range: [0.5, 2.0],
+            smooth: 0.01,
             fit: ShFitParams::default(),
         }
     }
@@ -81,7 +89,8 @@ pub enum ReShadingError {
 /// a low-resolution pixel is in the face (region) when its whole k×k block
 /// is, and takes the normalized mean normals of its block. There
 /// `α = max(L(n_c), ε) / max(L(n), ε)`, ε = 5 % of the mean shading over
-/// the sphere, clamped to [`ReShadingParams::alpha_range`]; elsewhere α = 1.
+/// the sphere, clamped to [`ReShadingParams::alpha_range`]; elsewhere α = 1;
+/// then blurred over the face ([`ReShadingParams::smooth`], [`masked_blur`]).
 /// Boundary control: `poisson_blend(1, α, face eroded by one pixel, 8-connected)`,
 /// so α keeps its Laplacian inside and is exactly 1 beyond, then clamped
 /// again. Upsampled bilinearly, α is exactly 1 on every full-resolution pixel
@@ -128,18 +137,21 @@ pub fn re_shading(
     let [a_min, a_max] = params.alpha_range;
     // On the solver's 0–255 scale, whose tolerance is in grey levels.
     const SCALE: f32 = 255.0;
-    let raw: Vec<[f32; 1]> = (0..lo.face.data.len())
-        .map(|p| {
-            let a = if lo.face.data[p] {
-                (light.shading(lo.n_c.data[p]).max(eps) / light.shading(lo.n.data[p]).max(eps)).clamp(a_min, a_max)
-            } else {
-                1.0
-            };
-            [SCALE * a]
-        })
-        .collect();
     let (wl, hl) = (lo.face.width, lo.face.height);
-    let raw = Plane::from_vec(wl, hl, raw);
+    let ratio = Plane::from_vec(
+        wl,
+        hl,
+        (0..lo.face.data.len())
+            .map(|p| {
+                if lo.face.data[p] {
+                    (light.shading(lo.n_c.data[p]).max(eps) / light.shading(lo.n.data[p]).max(eps)).clamp(a_min, a_max)
+                } else {
+                    1.0
+                }
+            })
+            .collect(),
+    );
+    let raw = masked_blur(&ratio, &lo.face, params.smooth * side as f32 / k as f32).map(|&a| [SCALE * a]);
     let ones = Plane::filled(wl, hl, [SCALE]);
     let controlled = poisson_blend(&ones, &raw, &erode(&lo.face));
     let alpha_lo = controlled.map(|a| (a[0] / SCALE).clamp(a_min, a_max));
@@ -414,6 +426,54 @@ mod tests {
             );
             assert!(chroma_distance(before, after) < 0.5);
         }
+    }
+
+    /// A crease in M_c (a grown nose's side, a few pixels wide in the
+    /// picture) turned away from the light: its ratio alone is a dark line
+    /// drawn on the skin; blurred at the face's scale it is a soft shadow
+    /// of the same darkness in all.
+    #[test]
+    fn a_crease_shades_as_a_soft_shadow_not_a_line() {
+        let s = face_scene();
+        let away = normalize([0.6, 0.3, 0.74]);
+        // A vertical strip two pixels wide down the left cheek.
+        let strip = |p: usize| (44..46).contains(&(p % W)) && (80..120).contains(&(p / W));
+        let n_c = Plane::from_vec(
+            W,
+            H,
+            (0..W * H)
+                .map(|p| {
+                    let v = s.n.data[p];
+                    if strip(p) && v[2] < 0.0 {
+                        normalize(std::array::from_fn(|d| v[d] + 0.9 * away[d]))
+                    } else {
+                        v
+                    }
+                })
+                .collect(),
+        );
+        let run = |smooth: f32| {
+            let params = ReShadingParams {
+                smooth,
+                ..Default::default()
+            };
+            let out = re_shading(&s.photo, &s.region, &s.n, &n_c, &s.face, &s.photo, &params).unwrap();
+            check_outputs(&out, &s.face, &params);
+            let row: Vec<f32> = (30..60).map(|x| out.alpha.data[100 * W + x]).collect();
+            let darkest = row.iter().copied().fold(f32::INFINITY, f32::min);
+            let wide = row.iter().filter(|&&a| a < 1.0 - 0.25 * (1.0 - darkest)).count();
+            let mass: f32 = row.iter().map(|a| 1.0 - a).sum();
+            (darkest, wide, mass)
+        };
+        let (line, soft) = (run(0.0), run(ReShadingParams::default().smooth));
+        println!("crease: unblurred {line:?}, blurred {soft:?}");
+        assert!(line.0 < 0.8 && line.1 <= 3, "the crease's own ratio: {line:?}");
+        assert!(soft.0 > 1.0 - 0.5 * (1.0 - line.0), "still a line: {soft:?}");
+        assert!(soft.1 >= 3 * line.1, "not spread: {soft:?}");
+        assert!(
+            (soft.2 - line.2).abs() < 0.25 * line.2,
+            "darkness lost: {soft:?} vs {line:?}"
+        );
     }
 
     /// Bright skin relit brighter: scaling the channels clips red and turns
