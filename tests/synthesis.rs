@@ -407,3 +407,58 @@ fn a_large_photo_synthesizes_at_full_size_and_its_coarse_cut_fuses_as_the_full_o
         "the warp on grown cells misses the outline: {grown:?} px against {fine:?}"
     );
 }
+
+/// With no edit (M_c = M) the eyes and the open mouth come from the warped
+/// photo, the face around them from the render, and their outlines must be
+/// the photo's: the cut took each pixel whole from one or the other, so a
+/// slanted lip stood in pixel steps against the teeth, and the render's
+/// pixels along the outline, which read the photo across its edge (the fit
+/// is a pixel or so off it), drew a light rim of teeth along the lip. Over
+/// the pixels within 2 px of M's inner-lip and eye contours, the unedited
+/// synthesis's PSNR against the photo, on the fixtures with teeth showing:
+/// 61.5, 56.4 and 56.6 dB so, 67.8, 62.8 and 65.1 with the outline blended
+/// and the openings grown by a pixel.
+#[test]
+fn unedited_openings_keep_the_photo_s_outline() {
+    use caric_stages::CurveName;
+    let detailnet = DetailNet::load(&detail_enhance::default_path()).unwrap();
+    for (name, want) in [("obama_tilted.jpg", 64.0), ("obama.jpg", 59.0), ("astronaut.png", 62.0)] {
+        let (sr, fit, photo) = fit(name);
+        let topo = sr.topology();
+        let m = &fit.mesh.vtx2xyz;
+        let per_photo = PhotoSynthesis::new(topo, m, fit.frame, photo.width, photo.height).unwrap();
+        let s = per_photo.synthesize(topo, &photo, m, &detailnet, |_, _| ()).unwrap();
+        let outlines: Vec<Vec<[f32; 2]>> = [CurveName::RightEye, CurveName::LeftEye, CurveName::LipsInner]
+            .iter()
+            .map(|&c| {
+                topo.refined
+                    .curve(c)
+                    .vertices
+                    .iter()
+                    .map(|&v| [m[v][0], m[v][1]])
+                    .collect()
+            })
+            .collect();
+        let near = |x: f32, y: f32| {
+            outlines.iter().any(|loop_| {
+                (0..loop_.len()).any(|i| {
+                    let (a, b) = (Vec2::from(loop_[i]), Vec2::from(loop_[(i + 1) % loop_.len()]));
+                    let p = Vec2::new(x, y);
+                    let t = ((p - a).dot(b - a) / (b - a).length_squared().max(1e-9)).clamp(0.0, 1.0);
+                    p.distance(a + t * (b - a)) <= 2.0
+                })
+            })
+        };
+        let band = Plane::from_vec(
+            photo.width,
+            photo.height,
+            (0..photo.width * photo.height)
+                .map(|p| near((p % photo.width) as f32 + 0.5, (p / photo.width) as f32 + 0.5))
+                .collect(),
+        );
+        let db = psnr(&s.result, &photo, &band);
+        let count = band.data.iter().filter(|&&b| b).count();
+        println!("{name}: the openings' outlines, {count} pixels: PSNR {db:.1} dB");
+        assert!(db >= want, "{name}: {db:.1} dB");
+    }
+}

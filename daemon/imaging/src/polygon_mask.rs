@@ -21,15 +21,7 @@ pub fn polygon_mask(width: usize, height: usize, pts: &[[f32; 2]]) -> Plane<bool
     let mut xs = Vec::new();
     for r in first as usize..=last as usize {
         let y = r as f32 + 0.5;
-        xs.clear();
-        for (k, a) in pts.iter().enumerate() {
-            let b = pts[(k + 1) % pts.len()];
-            // Half-open in y, so a vertex on the scanline counts once.
-            if (a[1] <= y) != (b[1] <= y) {
-                xs.push(a[0] + (y - a[1]) / (b[1] - a[1]) * (b[0] - a[0]));
-            }
-        }
-        xs.sort_by(f32::total_cmp);
+        crossings(pts, y, &mut xs);
         for span in xs.chunks_exact(2) {
             let c0 = (span[0] - 0.5).ceil().max(0.0) as usize;
             let c1 = (span[1] - 0.5).floor().min(width as f32 - 1.0);
@@ -42,6 +34,20 @@ pub fn polygon_mask(width: usize, height: usize, pts: &[[f32; 2]]) -> Plane<bool
         }
     }
     mask
+}
+
+/// Where the closed polygon `pts` crosses the line at height `y`, sorted
+/// (into `xs`, cleared first): consecutive pairs are the spans inside it.
+pub(crate) fn crossings(pts: &[[f32; 2]], y: f32, xs: &mut Vec<f32>) {
+    xs.clear();
+    for (k, a) in pts.iter().enumerate() {
+        let b = pts[(k + 1) % pts.len()];
+        // Half-open in y, so a vertex on the line counts once.
+        if (a[1] <= y) != (b[1] <= y) {
+            xs.push(a[0] + (y - a[1]) / (b[1] - a[1]) * (b[0] - a[0]));
+        }
+    }
+    xs.sort_by(f32::total_cmp);
 }
 
 #[cfg(test)]

@@ -11,10 +11,10 @@ use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
 
 use caric_geometry::per_vertex_normals;
-use caric_imaging::{Plane, Rect, fill_holes, polygon_mask};
+use caric_imaging::{Plane, Rect, fill_holes, polygon_coverage};
 use glam::Vec3;
 
-use crate::bg_fusing::{Fused, FusingError, FusingParams, bg_fusing};
+use crate::bg_fusing::{Fused, FusingError, FusingParams, bg_fusing, blend_outline};
 use crate::detail_enhance::{DetailEnhanceError, DetailNet};
 use crate::face_topology::{CurveName, FaceTopology};
 use crate::re_shading::{ReShadingError, ReShadingParams, Reshaded, re_shading};
@@ -117,7 +117,8 @@ pub struct Synthesis {
     /// M → M_c, resampled through `grid` (the whole of it:
     /// [`Synthesis::warped_photo`]).
     pub warped: Plane<[f32; 3]>,
-    /// The eyes and the mouth's interior on M_c: taken from I^b_c.
+    /// The eyes and the mouth's interior on M_c: taken from I^b_c (their
+    /// outline anti-aliased, [`blend_outline`]).
     pub keep_bg: Plane<bool>,
     /// I^c_c and the seam's foreground side.
     pub fused: Fused,
@@ -337,8 +338,10 @@ impl PhotoSynthesis {
         timed(SynthesisStage::Warping3d, t)?;
 
         let t = Instant::now();
-        let keep_bg = openings(topology, &mc_w, w, h);
-        let fused = bg_fusing(&enhanced, &face, &warped, &keep_bg, &FusingParams::default())?;
+        let cover = openings(topology, &mc_w, w, h);
+        let keep_bg = cover.map(|&c| c >= 0.5);
+        let mut fused = bg_fusing(&enhanced, &face, &warped, &keep_bg, &FusingParams::default())?;
+        blend_outline(&mut fused.image, &warped, &cover, &keep_bg);
         timed(SynthesisStage::BgFusing, t)?;
 
         let t = Instant::now();
@@ -382,10 +385,17 @@ impl PhotoSynthesis {
     }
 }
 
+/// How far the openings reach past M_c's eye and inner-lip contours, in
+/// pixels: the render's pixels along a contour read the photo across its
+/// own edge (the fit is a pixel or so off it), a light rim of teeth or eye
+/// white drawn along the lip or lid; the warped photo is the truer there.
+const OPENING_MARGIN_PX: f32 = 1.0;
+
 /// The eyes and the mouth's interior of `mc` (`#V×3`, the refined vertices
-/// first): the pixels inside its eye contours and inner lips.
-fn openings(topology: &FaceTopology, mc: &[[f32; 3]], width: usize, height: usize) -> Plane<bool> {
-    let mut mask = Plane::filled(width, height, false);
+/// first): each pixel's share inside its eye contours and inner lips, each
+/// grown by [`OPENING_MARGIN_PX`].
+fn openings(topology: &FaceTopology, mc: &[[f32; 3]], width: usize, height: usize) -> Plane<f32> {
+    let mut cover = Plane::filled(width, height, 0.0f32);
     for name in [CurveName::RightEye, CurveName::LeftEye, CurveName::LipsInner] {
         let pts: Vec<[f32; 2]> = topology
             .refined
@@ -394,9 +404,92 @@ fn openings(topology: &FaceTopology, mc: &[[f32; 3]], width: usize, height: usiz
             .iter()
             .map(|&v| [mc[v][0], mc[v][1]])
             .collect();
-        for (o, &inside) in mask.data.iter_mut().zip(&polygon_mask(width, height, &pts).data) {
-            *o |= inside;
+        let pts = grown(&pts, OPENING_MARGIN_PX);
+        for (o, &c) in cover.data.iter_mut().zip(&polygon_coverage(width, height, &pts).data) {
+            *o = o.max(c);
         }
     }
-    mask
+    cover
+}
+
+/// The closed polygon `pts` (`#P×2`) with each point moved `d` outwards,
+/// along the mean of its two edges' normals (away from the centroid where
+/// they cancel: a closed mouth's corners, where its two lines meet).
+fn grown(pts: &[[f32; 2]], d: f32) -> Vec<[f32; 2]> {
+    let n = pts.len();
+    if n < 3 {
+        return pts.to_vec();
+    }
+    let centre = pts
+        .iter()
+        .fold([0.0f32; 2], |a, p| [a[0] + p[0], a[1] + p[1]])
+        .map(|c| c / n as f32);
+    let unit = |v: [f32; 2]| {
+        let len = v[0].hypot(v[1]);
+        (len > 1e-6).then(|| [v[0] / len, v[1] / len])
+    };
+    let normal = |a: [f32; 2], b: [f32; 2]| unit([b[1] - a[1], a[0] - b[0]]).unwrap_or([0.0; 2]);
+    let normals: Vec<[f32; 2]> = (0..n)
+        .map(|i| {
+            let (prev, here, next) = (pts[(i + n - 1) % n], pts[i], pts[(i + 1) % n]);
+            let (a, b) = (normal(prev, here), normal(here, next));
+            unit([a[0] + b[0], a[1] + b[1]])
+                .or_else(|| unit([here[0] - centre[0], here[1] - centre[1]]))
+                .unwrap_or([0.0; 2])
+        })
+        .collect();
+    // The normals point out for one orientation of the loop and in for the other.
+    let out: f32 = pts
+        .iter()
+        .zip(&normals)
+        .map(|(p, m)| (p[0] - centre[0]) * m[0] + (p[1] - centre[1]) * m[1])
+        .sum();
+    let d = if out < 0.0 { -d } else { d };
+    pts.iter()
+        .zip(&normals)
+        .map(|(p, m)| [p[0] + d * m[0], p[1] + d * m[1]])
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::grown;
+
+    fn area(pts: &[[f32; 2]]) -> f32 {
+        let n = pts.len();
+        0.5 * (0..n)
+            .map(|i| pts[i][0] * pts[(i + 1) % n][1] - pts[(i + 1) % n][0] * pts[i][1])
+            .sum::<f32>()
+            .abs()
+    }
+
+    #[test]
+    fn a_loop_grows_outwards_whichever_way_it_runs() {
+        // A 10-px square, with a point in the middle of each side.
+        let square = [
+            [0.0, 0.0],
+            [5.0, 0.0],
+            [10.0, 0.0],
+            [10.0, 5.0],
+            [10.0, 10.0],
+            [5.0, 10.0],
+            [0.0, 10.0],
+            [0.0, 5.0],
+        ];
+        let mut reversed = square;
+        reversed.reverse();
+        for pts in [square, reversed] {
+            let g = grown(&pts, 1.0);
+            // Every point a pixel outside the square (the corners along
+            // their diagonals).
+            let outside = |p: &[f32; 2]| (-p[0]).max(-p[1]).max(p[0] - 10.0).max(p[1] - 10.0);
+            assert!(g.iter().all(|p| (0.7..=1.0 + 1e-6).contains(&outside(p))), "{g:?}");
+            assert!(area(&g) > area(&pts) + 35.0, "{} vs {}", area(&g), area(&pts));
+        }
+        // A closed mouth: the loop's two lines on one another open by the margin.
+        let flat = [[0.0, 0.0], [5.0, 0.0], [10.0, 0.0], [5.0, 0.0]];
+        let g = grown(&flat, 1.0);
+        assert!(g.iter().all(|p| p.iter().all(|c| c.is_finite())), "{g:?}");
+        assert!((g[1][1] - g[3][1]).abs() > 1.9, "{g:?}");
+    }
 }
