@@ -19,6 +19,14 @@
 //! left out: the model reads a frown only with the corners some 20 mm
 //! down, and reads a brow down of 0.7 on faces at rest (biden.jpg), so
 //! neither reads its weight.
+//!
+//! The model reads the jaw's opening by its shape, not only its size: the
+//! lower lip 12 mm down (jawOpen ≈ 0.31) reads 0.24 on biden.jpg and 0.27 on
+//! obama3.jpg. Tried on those two (2026-12-21) and not taken: the mouth's
+//! corners taking 0.5–0.65 of the rotation (free now, about 0.37) or drawn
+//! 3–5 mm in at w = 1 raise that by 0.03 at most; only the corners pulled
+//! some 8 mm in (a pucker of 0.3 beside the jaw, an O, not a dropped jaw)
+//! reach 0.4.
 
 use glam::{Mat3, Vec3};
 
