@@ -146,6 +146,18 @@ fn warp_measures(grid: &DeformedGrid) -> WarpMeasures {
     }
 }
 
+/// Every pixel of a `w×h` plane with its right and its lower neighbour, as
+/// index pairs.
+fn neighbours(w: usize, h: usize) -> impl Iterator<Item = (usize, usize)> {
+    (0..w * h).flat_map(move |a| {
+        let (x, y) = (a % w, a / w);
+        [(x + 1 < w).then_some(a + 1), (y + 1 < h).then_some(a + w)]
+            .into_iter()
+            .flatten()
+            .map(move |b| (a, b))
+    })
+}
+
 /// (p95 of I_c's step across the seam, p95 of I^b_c's across the same pairs).
 fn seam_measures(s: &Synthesis) -> (f32, f32) {
     let fg = &s.fused.foreground;
@@ -158,19 +170,9 @@ fn seam_measures(s: &Synthesis) -> (f32, f32) {
             .sqrt()
     };
     let (mut ours, mut photo) = (Vec::new(), Vec::new());
-    for y in 0..h {
-        for x in 0..w {
-            let a = y * w + x;
-            for b in [(x + 1 < w).then_some(a + 1), (y + 1 < h).then_some(a + w)]
-                .into_iter()
-                .flatten()
-            {
-                if fg.data[a] != fg.data[b] {
-                    ours.push(step(out, a, b));
-                    photo.push(step(bg, a, b));
-                }
-            }
-        }
+    for (a, b) in neighbours(w, h).filter(|&(a, b)| fg.data[a] != fg.data[b]) {
+        ours.push(step(out, a, b));
+        photo.push(step(bg, a, b));
     }
     (p95(ours), p95(photo))
 }
@@ -192,20 +194,10 @@ fn chroma_measure(s: &Synthesis) -> f32 {
 fn alpha_sharpness(s: &Synthesis, width: f32) -> f32 {
     let a = &s.reshaded.alpha;
     let (w, h) = a.size();
-    let mut steps = Vec::new();
-    for y in 0..h {
-        for x in 0..w {
-            let p = y * w + x;
-            for q in [(x + 1 < w).then_some(p + 1), (y + 1 < h).then_some(p + w)]
-                .into_iter()
-                .flatten()
-            {
-                if a.data[p] != 1.0 || a.data[q] != 1.0 {
-                    steps.push((a.data[p] - a.data[q]).abs());
-                }
-            }
-        }
-    }
+    let mut steps: Vec<f32> = neighbours(w, h)
+        .filter(|&(p, q)| a.data[p] != 1.0 || a.data[q] != 1.0)
+        .map(|(p, q)| (a.data[p] - a.data[q]).abs())
+        .collect();
     if steps.is_empty() {
         return 0.0;
     }

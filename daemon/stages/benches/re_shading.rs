@@ -28,50 +28,31 @@ fn main() {
 
     let params = ReShadingParams::default();
     let unblurred = ReShadingParams { smooth: 0.0, ..params };
-    let out = re_shading(
-        &full.photo,
-        &full.region,
-        &full.n,
-        &full.n_c,
-        &full.face,
-        &full.photo,
-        &params,
-    )
-    .unwrap();
+    let relight = |p: &ReShadingParams| {
+        re_shading(
+            &full.photo,
+            &full.region,
+            &full.n,
+            &full.n_c,
+            &full.face,
+            &full.photo,
+            p,
+        )
+        .unwrap()
+    };
+    let out = relight(&params);
     let changed = out.alpha.data.iter().filter(|&&a| a != 1.0).count();
     let mut steps: Vec<Step<'_>> = vec![
         (
             "re_shading, 1920×1080, face 640×800",
             timed(|| {
-                black_box(
-                    re_shading(
-                        &full.photo,
-                        &full.region,
-                        &full.n,
-                        &full.n_c,
-                        &full.face,
-                        &full.photo,
-                        &params,
-                    )
-                    .unwrap(),
-                );
+                black_box(relight(&params));
             }),
         ),
         (
             "the same, α not blurred (`smooth` 0)",
             timed(|| {
-                black_box(
-                    re_shading(
-                        &full.photo,
-                        &full.region,
-                        &full.n,
-                        &full.n_c,
-                        &full.face,
-                        &full.photo,
-                        &unblurred,
-                    )
-                    .unwrap(),
-                );
+                black_box(relight(&unblurred));
             }),
         ),
         (
