@@ -158,6 +158,34 @@ async fn an_expression_edit_is_answered_with_the_offline_session_s_curves() {
     draw.end().await;
 }
 
+/// Whether the synthesis will fill the mouth, answered with every edit so
+/// that a page drawing its own preview shows the mouth the sketch opens:
+/// not on biden.jpg's closed mouth as it is, yes with the jaw opened (the
+/// `auto` fill), no longer once undone, and not with the fill off.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn each_answer_says_whether_the_mouth_will_be_filled() {
+    let (_, mut client) = start().await;
+    let mut draw = Draw::new(&mut client).await;
+    let biden = std::fs::read(caric_testkit::fixtures::fixture("biden.jpg")).unwrap();
+    let o = opened(draw.open(biden).await);
+    assert!(!o.mouth_filled, "a closed mouth as it is");
+    let jaw = || {
+        Event::SetExpression(SetExpression {
+            scores: [("jawOpen".to_string(), 0.6)].into(),
+        })
+    };
+    draw.send(jaw()).await;
+    assert!(updated(draw.answer().await).mouth_filled, "the jaw opened");
+    draw.send(Event::Undo(Undo {})).await;
+    assert!(!updated(draw.answer().await).mouth_filled, "undone");
+    draw.send(Event::MouthTemplate(MouthTemplate { id: String::new() }))
+        .await;
+    assert!(!updated(draw.answer().await).mouth_filled, "the fill off");
+    draw.send(jaw()).await;
+    assert!(!updated(draw.answer().await).mouth_filled, "opened with the fill off");
+    draw.end().await;
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn events_before_open_are_refused_and_the_stream_stays_usable() {
     let (_, mut client) = start().await;

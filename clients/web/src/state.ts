@@ -157,6 +157,10 @@ export interface State {
    * 3D face (the side view's face, the 3D view). */
   faceMesh: FaceMesh | null;
   meshXyz: number[] | null;
+  /** The synthesis will fill M_c's mouth (the daemon says so with every
+   * answer): the page's own preview shows the opening dark, as the warp
+   * alone shows the photo's closed lips stretched. */
+  mouthFilled: boolean;
   /** The 3D view's turn (radians): about the face's vertical axis, then its
    * horizontal one; and where a drag that turns it last was (canvas CSS px). */
   orbit: { yaw: number; pitch: number };
@@ -293,6 +297,7 @@ export function initial(box: Size, dpr: number, maxTexture = 0): State {
     split: 0.5,
     faceMesh: null,
     meshXyz: null,
+    mouthFilled: false,
     orbit: { yaw: ORBIT_YAW, pitch: 0 },
     orbitFrom: null,
     before: false,
@@ -666,6 +671,7 @@ function answer(state: State, event: ServerEvent, at: number): [State, Effect[]]
         warp: o.warp ? { field: o.warp, eventIndex: 0 } : state.warp,
         faceMesh: o.mesh ?? null,
         meshXyz: o.meshXyz.length > 0 ? o.meshXyz : null,
+        mouthFilled: o.mouthFilled,
       };
       const save: Effect = { kind: "save", saved: { sessionId: o.sessionId, token: o.token } };
       // A resumed session already has edits: its preview shows them.
@@ -696,6 +702,7 @@ function answer(state: State, event: ServerEvent, at: number): [State, Effect[]]
         message: timings(u.timings),
         warp: u.warp ? { field: u.warp, eventIndex: index } : state.warp,
         meshXyz: u.meshXyz.length > 0 ? u.meshXyz : state.meshXyz,
+        mouthFilled: u.mouthFilled,
       };
       const effects: Effect[] = u.previewJpeg.length > 0 ? [{ kind: "decodePreview", jpeg: u.previewJpeg, eventIndex: index }] : none;
       return [next, effects];

@@ -84,6 +84,8 @@ const SIDE_PAPER = "#f3efe6";
 /** The canvas beyond the photo's edge. */
 const OUTSIDE = "#111";
 const CURVE = "#19e3ff";
+/** The inside of a mouth the synthesis will fill, in the page's preview. */
+const MOUTH_INSIDE = "rgba(52, 18, 20, 0.88)";
 const INK = { [Tool.DRAW]: "rgba(60, 255, 120, 0.9)", [Tool.ERASE]: "rgba(255, 60, 60, 0.55)", ear: "rgba(255, 200, 60, 0.9)" } as Record<State["tool"], string>;
 /** The ear's outlines over the photo, faint: traced, and as redrawn. */
 const EAR_TRACED = "rgba(255, 200, 60, 0.45)";
@@ -192,6 +194,21 @@ function drawCanvas(state: State, canvas: HTMLCanvasElement): void {
   }
   ctx.lineJoin = "round";
   ctx.lineCap = "round";
+  if (state.view === View.FRONT && state.mouthFilled) {
+    // The warp shows the photo's closed lips stretched where the sketch
+    // opened the mouth; the synthesis fills it: show it open.
+    const lips = state.front?.curves.find((c) => c.name === "lips_inner");
+    if (lips && lips.xy.length >= 6) {
+      ctx.beginPath();
+      for (let k = 0; k + 1 < lips.xy.length; k += 2) {
+        if (k === 0) ctx.moveTo(lips.xy[k], lips.xy[k + 1]);
+        else ctx.lineTo(lips.xy[k], lips.xy[k + 1]);
+      }
+      ctx.closePath();
+      ctx.fillStyle = MOUTH_INSIDE;
+      ctx.fill();
+    }
+  }
   const curves = state.view === View.FRONT ? state.front : state.side;
   ctx.strokeStyle = state.view === View.FRONT ? CURVE : "#1b5fd0";
   ctx.lineWidth = (1.5 * state.dpr) / scale;
@@ -422,6 +439,7 @@ function exposed(state: State) {
     previewRegion: state.preview?.region ?? null,
     previewKind: drawsWarp(state) ? "warp" : "jpeg",
     mouth: state.mouth,
+    mouthFilled: state.mouthFilled,
     showing: state.showing,
     orbit: state.orbit,
     faceMesh: state.faceMesh ? state.faceMesh.photoXyz.length / 3 : null,

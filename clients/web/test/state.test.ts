@@ -479,3 +479,16 @@ test("without WebGL the JPEG previews follow the camera: asked for what the canv
   assert.ok(drawsWarp(gl));
   assert.deepEqual([glEffects.filter((e) => e.kind === "settlePreview").length, sent(glEffects).length], [0, 0]);
 });
+
+test("the mouth the synthesis will fill is shown open: it follows each answer, a superseded one keeps it", () => {
+  const start = opened();
+  assert.equal(start.mouthFilled, false);
+  const answer = (index: number, value: object) =>
+    ({ kind: "server", at: index, event: create(ServerEventSchema, { event: { case: "updated", value: { eventIndex: BigInt(index), ...value } } }) }) as Action;
+  const [open] = run(start, [{ kind: "undo", at: 0 }, answer(1, { front: curves(View.FRONT, 100), mouthFilled: true })]);
+  assert.equal(open.mouthFilled, true);
+  const [kept] = run(open, [{ kind: "redo", at: 1 }, answer(2, { superseded: true })]);
+  assert.equal(kept.mouthFilled, true, "the newer answer carries it");
+  const [closed] = run(kept, [{ kind: "undo", at: 2 }, answer(3, { front: curves(View.FRONT, 100) })]);
+  assert.equal(closed.mouthFilled, false);
+});

@@ -452,11 +452,13 @@ try {
 
   // The mouth template: sent through Send like any edit, answered Updated, shown by the menu.
   const edits = s.counts.updated;
+  assert.equal(s.mouthFilled, false, "obama.jpg's smile keeps its own teeth under auto");
   await page.selectOption("#mouth", "astronaut");
   s = await until(`s.counts.updated + s.counts.superseded > ${edits} && s.unanswered === 0`, "the mouth template's answer");
   assert.equal(s.lastAnswer, "updated", `the template applied: ${s.error}`);
   assert.equal(s.mouth, "astronaut");
   assert.equal(await page.inputValue("#mouth"), "astronaut");
+  assert.equal(s.mouthFilled, true, "a chosen template fills the mouth, and the page's preview shows it");
   assert.ok(maxDistance(points(s.curves.front.nose), drawn) < 0.5, "a refinement changes no curve");
 
   // The ear: traced, then redrawn, with the ear tool; no stroke goes to the sketch engine.
@@ -511,6 +513,7 @@ try {
   assert.match(s.message, /taken up/);
   s = await until("s.preview === 0", "the resumed session's preview (sent with Opened)");
   assert.equal(s.mouth, "astronaut", "the resumed session's mouth template (sent with Opened)");
+  assert.equal(s.mouthFilled, true, "and that it fills the mouth");
   assert.equal(await page.inputValue("#mouth"), "astronaut", "shown by the menu");
   assert.equal(s.ear, null, "its ear edit, cleared before the reload");
   await page.screenshot({ path: join(shots, "7-reloaded.png") });

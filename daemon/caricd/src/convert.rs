@@ -221,6 +221,7 @@ pub fn opened(o: &Opened) -> wire::ServerEvent {
             px_per_mm: m.px_per_mm,
         }),
         mesh_xyz: o.update.mesh_xyz.clone().unwrap_or_default(),
+        mouth_filled: o.update.mouth_filled,
         view: wire_view(o.choices.view).into(),
         mouth_template: o.choices.mouth.clone(),
         ear: o.choices.ear.as_ref().map(|ear| {
@@ -256,6 +257,7 @@ pub fn updated(event_index: u64, applied: &Applied) -> wire::ServerEvent {
                 preview_dropped: false,
                 warp,
                 mesh_xyz: u.mesh_xyz.clone().unwrap_or_default(),
+                mouth_filled: u.mouth_filled,
             }
         }
     };

@@ -175,7 +175,7 @@ enum Done {
         token: Key,
         charged: u64,
         attach: Attachment,
-        result: Result<(Box<LiveSession>, OpenedFace, Update), Refusal>,
+        result: Result<(Box<LiveSession>, OpenedFace, Box<Update>), Refusal>,
         reply: Reply<Opened>,
     },
     /// `live` is `None` when the work panicked: the session is lost.
@@ -677,7 +677,7 @@ impl State {
         token: Key,
         charged: u64,
         attach: Attachment,
-        result: Result<(Box<LiveSession>, OpenedFace, Update), Refusal>,
+        result: Result<(Box<LiveSession>, OpenedFace, Box<Update>), Refusal>,
         reply: Reply<Opened>,
     ) {
         self.opening -= 1;
@@ -694,7 +694,7 @@ impl State {
                 id,
                 token,
                 face: face.clone(),
-                update,
+                update: *update,
                 choices: live.draw.choices(),
                 mesh: live.draw.face_mesh(),
                 edits: 0,
@@ -893,7 +893,7 @@ impl State {
                 let journal = journal
                     .create(id, &meta, &pipeline.kept_photo(&photo)?, chosen)
                     .map_err(|e| Refusal::journal(&e))?;
-                Ok((Box::new(LiveSession { draw, journal }), face, update))
+                Ok((Box::new(LiveSession { draw, journal }), face, Box::new(update)))
             },
             move |done| Done::Opened {
                 id,

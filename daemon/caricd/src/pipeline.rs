@@ -136,6 +136,9 @@ pub struct Update {
     /// M_c's vertices of [`FaceMesh`] (three floats a vertex, photo px),
     /// when the client asked for the mesh.
     pub mesh_xyz: Option<Vec<f32>>,
+    /// The synthesis will fill M_c's mouth (its refinement's template
+    /// applies to it as it is now).
+    pub mouth_filled: bool,
     pub preview_ms: Option<f64>,
     /// Syncing the edits to the journal, for an edit's answer.
     pub journal_ms: Option<f64>,
@@ -650,12 +653,17 @@ pub fn encode_update(draw: &mut DrawSession) -> Result<Update, Refusal> {
         .preview
         .filter(|p| p.mesh)
         .map(|_| s.mesh()[..n].iter().flatten().copied().collect());
+    let mouth_filled = draw
+        .refinement
+        .mouth_template(s.topology(), &s.fit().mesh.vtx2xyz, s.mesh())
+        .is_some();
     Ok(Update {
         front: s.curves(View::Front),
         side: s.curves(View::Side),
         timings: s.timings(),
         preview,
         mesh_xyz,
+        mouth_filled,
         preview_ms: draw.preview.map(|_| t.elapsed().as_secs_f64() * 1e3),
         journal_ms: None,
     })

@@ -85,6 +85,25 @@ impl MouthFill {
 }
 
 impl Refinement {
+    /// The template [`Refinement::apply`] fills M_c's mouth with (`photo`,
+    /// `mc`: `#V×3`, the fitted face and M_c in the photo's pixels), `None`
+    /// where it leaves the mouth as synthesized: what a client shows while
+    /// the sketch opens the mouth.
+    pub fn mouth_template(
+        &self,
+        topology: &FaceTopology,
+        photo: &[[f32; 3]],
+        mc: &[[f32; 3]],
+    ) -> Option<&MouthTemplate> {
+        match &self.mouth {
+            MouthFill::Off => None,
+            MouthFill::Template(t) => Some(t.as_ref()),
+            MouthFill::Auto => (opening_ratio(&inner_lips(topology, photo)) < CLOSED_RATIO
+                && opening_ratio(&inner_lips(topology, mc)) >= OPENED_RATIO)
+                .then(|| DEFAULT_TEMPLATE.as_ref()),
+        }
+    }
+
     /// `image` (I_c, the photo's size) refined, `None` if nothing asked
     /// for applies to it; `photo: #V×3` is the fitted face and `mc: #V×3`
     /// M_c, both in its pixels: M_c's inner-lip loop is what the mouth
@@ -96,19 +115,13 @@ impl Refinement {
         photo: &[[f32; 3]],
         mc: &[[f32; 3]],
     ) -> Result<Option<Plane<[f32; 3]>>, RefinementError> {
-        let lips = inner_lips(topology, mc);
-        let template = match &self.mouth {
-            MouthFill::Off => None,
-            MouthFill::Template(t) => Some(t.as_ref()),
-            MouthFill::Auto => (opening_ratio(&inner_lips(topology, photo)) < CLOSED_RATIO
-                && opening_ratio(&lips) >= OPENED_RATIO)
-                .then(|| DEFAULT_TEMPLATE.as_ref()),
-        };
+        let template = self.mouth_template(topology, photo, mc);
         if template.is_none() && self.ear.is_none() {
             return Ok(None);
         }
         let mut out = match template {
             Some(t) => {
+                let lips = inner_lips(topology, mc);
                 let eyes = [CurveName::RightEye, CurveName::LeftEye].map(|c| curve(topology, c, mc));
                 mouth_fill(image, &lips, t, eye_white(image, &eyes))?
             }
