@@ -406,7 +406,7 @@ fn drawing_both_brows_higher_at_their_inner_ends_raises_the_inner_brows() {
     for outer in [RigShape::BrowOuterUpLeft, RigShape::BrowOuterUpRight] {
         assert!(weight(s.expression(), outer) <= 0.2, "{:?}", s.expression());
     }
-    assert!(inner.1 >= 0.35, "browInnerUp read {}", inner.1);
+    assert!(inner.1 >= inner.0 + 0.35, "browInnerUp read {inner:?}");
 }
 
 /// The lips drawn forward in profile, 12 mm at their middle (biden.jpg): read

@@ -440,14 +440,9 @@ fn unedited_openings_keep_the_photo_s_outline() {
             })
             .collect();
         let near = |x: f32, y: f32| {
-            outlines.iter().any(|loop_| {
-                (0..loop_.len()).any(|i| {
-                    let (a, b) = (Vec2::from(loop_[i]), Vec2::from(loop_[(i + 1) % loop_.len()]));
-                    let p = Vec2::new(x, y);
-                    let t = ((p - a).dot(b - a) / (b - a).length_squared().max(1e-9)).clamp(0.0, 1.0);
-                    p.distance(a + t * (b - a)) <= 2.0
-                })
-            })
+            outlines
+                .iter()
+                .any(|loop_| caric_geometry::polyline2::distance_to_polyline([x, y], loop_, true) <= 2.0)
         };
         let band = Plane::from_vec(
             photo.width,

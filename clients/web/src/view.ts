@@ -199,12 +199,7 @@ function drawCanvas(state: State, canvas: HTMLCanvasElement): void {
     // opened the mouth; the synthesis fills it: show it open.
     const lips = state.front?.curves.find((c) => c.name === "lips_inner");
     if (lips && lips.xy.length >= 6) {
-      ctx.beginPath();
-      for (let k = 0; k + 1 < lips.xy.length; k += 2) {
-        if (k === 0) ctx.moveTo(lips.xy[k], lips.xy[k + 1]);
-        else ctx.lineTo(lips.xy[k], lips.xy[k + 1]);
-      }
-      ctx.closePath();
+      tracePath(ctx, lips.xy, true);
       ctx.fillStyle = MOUTH_INSIDE;
       ctx.fill();
     }
@@ -213,12 +208,7 @@ function drawCanvas(state: State, canvas: HTMLCanvasElement): void {
   ctx.strokeStyle = state.view === View.FRONT ? CURVE : "#1b5fd0";
   ctx.lineWidth = (1.5 * state.dpr) / scale;
   for (const c of curves?.curves ?? []) {
-    ctx.beginPath();
-    for (let k = 0; k + 1 < c.xy.length; k += 2) {
-      if (k === 0) ctx.moveTo(c.xy[k], c.xy[k + 1]);
-      else ctx.lineTo(c.xy[k], c.xy[k + 1]);
-    }
-    if (c.closed) ctx.closePath();
+    tracePath(ctx, c.xy, c.closed);
     ctx.stroke();
   }
   if (state.view === View.FRONT) {
@@ -460,3 +450,12 @@ function exposed(state: State) {
   };
 }
 
+/** Begins a path through the points `xy` (x then y, photo pixels). */
+function tracePath(ctx: CanvasRenderingContext2D, xy: number[], closed: boolean) {
+  ctx.beginPath();
+  for (let k = 0; k + 1 < xy.length; k += 2) {
+    if (k === 0) ctx.moveTo(xy[k], xy[k + 1]);
+    else ctx.lineTo(xy[k], xy[k + 1]);
+  }
+  if (closed) ctx.closePath();
+}

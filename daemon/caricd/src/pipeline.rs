@@ -517,24 +517,30 @@ impl Pipeline {
         mut progress: impl FnMut(Stage, Duration) -> ControlFlow<()>,
         wanted: impl Fn() -> bool,
     ) -> Result<Synthesized, Refusal> {
+        let mut timings: Vec<_> = draw
+            .session
+            .synthesize(&draw.photo, &self.detailnet, Named(&mut progress))?
+            .timings
+            .iter()
+            .map(|&(stage, d)| (stage.into(), d))
+            .collect();
+        // The session keeps it: borrowed again, beside the session's fit and M_c.
         let synthesis = draw
             .session
-            .synthesize(&draw.photo, &self.detailnet, Named(&mut progress))?;
+            .last_synthesis()
+            .ok_or_else(|| Refusal::Internal("the synthesis was not kept".into()))?;
         let cancelled = || Err(Refusal::Internal("cancelled: its client left".into()));
-        let mut timings: Vec<_> = synthesis.timings.iter().map(|&(stage, d)| (stage.into(), d)).collect();
-        let mut result = synthesis.result.clone();
         let t = Instant::now();
         let refined = draw
             .refinement
             .apply(
-                &result,
+                &synthesis.result,
                 draw.session.topology(),
                 &draw.session.fit().mesh.vtx2xyz,
                 draw.session.mesh(),
             )
             .map_err(|e| Refusal::Internal(format!("refinement: {e}")))?;
-        if let Some(refined) = refined {
-            result = refined;
+        if refined.is_some() {
             timings.push((Stage::Refinement, t.elapsed()));
             if progress(Stage::Refinement, t.elapsed()).is_break() {
                 return cancelled();
@@ -545,7 +551,7 @@ impl Pipeline {
         if !wanted() {
             return cancelled();
         }
-        let result = result.to_rgb();
+        let result = refined.as_ref().unwrap_or(&synthesis.result).to_rgb();
         let t = Instant::now();
         let (width, height) = result.dimensions();
         let mut picture = Vec::new();

@@ -211,18 +211,18 @@ pub fn bg_fusing(
     Ok(Fused { image, foreground })
 }
 
-/// Anti-aliases the outline of the openings `keep_bg` (the pixels whose
-/// `cover`, the openings' share of each pixel, is at least a half): the cut
+/// Anti-aliases the outline of the openings (the pixels whose `cover`, the
+/// openings' share of each pixel, is at least a half: `keep_bg`): the cut
 /// and the blend take a pixel whole from the face or from `bg`, so a slanted
 /// lip or eyelid stood in steps a pixel high against the teeth or the eye.
 /// Each face pixel the outline crosses (`0 < cover < ½`) takes `2 · cover`
 /// of `bg`, rising to all of it where the opening's own pixels begin: the
 /// ramp lies on the face's side, and the opening's pixels stay `bg`'s own.
 /// All planes W×H.
-pub fn blend_outline(image: &mut Plane<[f32; 3]>, bg: &Plane<[f32; 3]>, cover: &Plane<f32>, keep_bg: &Plane<bool>) {
-    for (((px, &b), &c), &inside) in image.data.iter_mut().zip(&bg.data).zip(&cover.data).zip(&keep_bg.data) {
-        if !inside && c > 0.0 {
-            let t = (2.0 * c).min(1.0);
+pub fn blend_outline(image: &mut Plane<[f32; 3]>, bg: &Plane<[f32; 3]>, cover: &Plane<f32>) {
+    for ((px, &b), &c) in image.data.iter_mut().zip(&bg.data).zip(&cover.data) {
+        if c > 0.0 && c < 0.5 {
+            let t = 2.0 * c;
             *px = std::array::from_fn(|k| (1.0 - t) * px[k] + t * b[k]);
         }
     }
@@ -618,11 +618,10 @@ mod tests {
         let mut image = Plane::filled(w, h, [100.0f32; 3]);
         let bg = Plane::filled(w, h, [200.0f32; 3]);
         let cover = Plane::from_vec(w, h, vec![0.0, 0.25, 0.5, 0.9]);
-        let keep_bg = cover.map(|&c| c >= 0.5);
         // Inside the opening `image` is already bg's.
         image.data[2] = bg.data[2];
         image.data[3] = bg.data[3];
-        blend_outline(&mut image, &bg, &cover, &keep_bg);
+        blend_outline(&mut image, &bg, &cover);
         let got: Vec<f32> = image.data.iter().map(|p| p[0]).collect();
         assert_eq!(got, [100.0, 150.0, 200.0, 200.0]);
     }

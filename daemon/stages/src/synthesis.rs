@@ -11,6 +11,7 @@ use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
 
 use caric_geometry::per_vertex_normals;
+use caric_geometry::polyline2::signed_area;
 use caric_imaging::{Plane, Rect, fill_holes, polygon_coverage};
 use glam::Vec3;
 
@@ -341,7 +342,7 @@ impl PhotoSynthesis {
         let cover = openings(topology, &mc_w, w, h);
         let keep_bg = cover.map(|&c| c >= 0.5);
         let mut fused = bg_fusing(&enhanced, &face, &warped, &keep_bg, &FusingParams::default())?;
-        blend_outline(&mut fused.image, &warped, &cover, &keep_bg);
+        blend_outline(&mut fused.image, &warped, &cover);
         timed(SynthesisStage::BgFusing, t)?;
 
         let t = Instant::now();
@@ -428,39 +429,28 @@ fn grown(pts: &[[f32; 2]], d: f32) -> Vec<[f32; 2]> {
         let len = v[0].hypot(v[1]);
         (len > 1e-6).then(|| [v[0] / len, v[1] / len])
     };
-    let normal = |a: [f32; 2], b: [f32; 2]| unit([b[1] - a[1], a[0] - b[0]]).unwrap_or([0.0; 2]);
-    let normals: Vec<[f32; 2]> = (0..n)
+    // (Δy, −Δx) points out of a loop of positive signed area.
+    let out = if signed_area(pts) < 0.0 { -1.0 } else { 1.0 };
+    let normal = |a: [f32; 2], b: [f32; 2]| unit([out * (b[1] - a[1]), out * (a[0] - b[0])]).unwrap_or([0.0; 2]);
+    (0..n)
         .map(|i| {
             let (prev, here, next) = (pts[(i + n - 1) % n], pts[i], pts[(i + 1) % n]);
             let (a, b) = (normal(prev, here), normal(here, next));
-            unit([a[0] + b[0], a[1] + b[1]])
+            let m = unit([a[0] + b[0], a[1] + b[1]])
                 .or_else(|| unit([here[0] - centre[0], here[1] - centre[1]]))
-                .unwrap_or([0.0; 2])
+                .unwrap_or([0.0; 2]);
+            [here[0] + d * m[0], here[1] + d * m[1]]
         })
-        .collect();
-    // The normals point out for one orientation of the loop and in for the other.
-    let out: f32 = pts
-        .iter()
-        .zip(&normals)
-        .map(|(p, m)| (p[0] - centre[0]) * m[0] + (p[1] - centre[1]) * m[1])
-        .sum();
-    let d = if out < 0.0 { -d } else { d };
-    pts.iter()
-        .zip(&normals)
-        .map(|(p, m)| [p[0] + d * m[0], p[1] + d * m[1]])
         .collect()
 }
 
 #[cfg(test)]
 mod tests {
     use super::grown;
+    use caric_geometry::polyline2::signed_area;
 
     fn area(pts: &[[f32; 2]]) -> f32 {
-        let n = pts.len();
-        0.5 * (0..n)
-            .map(|i| pts[i][0] * pts[(i + 1) % n][1] - pts[(i + 1) % n][0] * pts[i][1])
-            .sum::<f32>()
-            .abs()
+        0.5 * signed_area(pts).abs()
     }
 
     #[test]

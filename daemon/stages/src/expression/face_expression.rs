@@ -199,7 +199,8 @@ impl FaceExpression {
     }
 
     /// The weights the sketch asks for: `start`'s, its [`SKETCHED_SHAPES`]
-    /// (and where the profile is drawn, [`SIDE_SHAPES`]) changed so that the
+    /// (where the profile is drawn, [`SIDE_SHAPES`]; where both brows are,
+    /// [`BOTH_BROWS_SHAPES`]) changed so that the
     /// rig's move of the `drawn` points (of [`EXPRESSION_CURVES`], and of the
     /// profile below the nose), each seen in its view, from where `now:
     /// #V×3` has them at `start` best meets the

@@ -40,7 +40,8 @@ pub enum MouthFill {
     /// Left as synthesized.
     Off,
     /// With this template (shared: a template is read-only, and a
-    /// session's refinement is copied), whenever the mouth is open.
+    /// session's refinement is copied), whenever the mouth is open (its
+    /// mean opening at least [`MIN_OPENING_PX`]).
     Template(Arc<MouthTemplate>),
 }
 
@@ -95,11 +96,16 @@ impl Refinement {
         photo: &[[f32; 3]],
         mc: &[[f32; 3]],
     ) -> Option<&MouthTemplate> {
+        // A closed mouth is left as it is whatever fills it ([`mouth_fill`]).
+        let lips = inner_lips(topology, mc);
+        if mouth::mean_opening(&lips) < MIN_OPENING_PX {
+            return None;
+        }
         match &self.mouth {
             MouthFill::Off => None,
             MouthFill::Template(t) => Some(t.as_ref()),
             MouthFill::Auto => (opening_ratio(&inner_lips(topology, photo)) < CLOSED_RATIO
-                && opening_ratio(&inner_lips(topology, mc)) >= OPENED_RATIO)
+                && opening_ratio(&lips) >= OPENED_RATIO)
                 .then(|| DEFAULT_TEMPLATE.as_ref()),
         }
     }
@@ -175,7 +181,9 @@ pub enum RefinementError {
     },
     #[error("mouth template {id}: {reason}")]
     BadTemplate { id: String, reason: String },
-    #[error("no mouth template {id:?} (there are {ids}; \"auto\" fills a mouth the caricature opened, \"\" none)")]
+    #[error(
+        "no mouth template {id:?} (there are {ids}; \"auto\" fills a mouth the caricature opened; the empty id, carictl's none, leaves it)"
+    )]
     NoTemplate { id: String, ids: String },
     #[error(transparent)]
     Warp(#[from] WarpError),

@@ -173,8 +173,9 @@ impl MouthTemplate {
 /// photo's grain goes over both. The blend rises from 0 on the loop to 1 a
 /// feather width inside it (a quarter of the opening's mean height, 1–6
 /// px), so pixels outside the loop are left exactly as they were. With
-/// `white` (the photo's eye whites, [`eye_white`]) the teeth take half of
-/// its lightness, one gain for all channels, never brightened (teeth in an
+/// `white` (the photo's eye whites, [`eye_white`]) the teeth's luma is
+/// scaled by the square root of the whites' luma over the template's own
+/// teeth's, kept within [0.7, 1]: one gain for all channels, never brightened (teeth in an
 /// open mouth are not whiter than the eyes in the same light). An opening whose
 /// mean height is below [`MIN_OPENING_PX`] (a closed mouth) gives back
 /// `image` unchanged, as does one wholly outside the image.
@@ -480,9 +481,9 @@ fn surround(image: &Plane<[f32; 3]>, points: &[[f32; 2]]) -> Surround {
         0.0
     } else {
         let mid = deviations.len() / 2;
-        // 1.4826 × median |deviation| estimates a normal σ; the 3×3 mean
-        // takes a ninth of each pixel's own noise with it (× 9/8).
-        1.4826 * 1.125 * *deviations.select_nth_unstable_by(mid, f32::total_cmp).1
+        // 1.4826 × median |deviation| estimates a normal σ; a pixel less
+        // its 3×3 mean keeps 8/9 of the noise's variance (σ × √(9/8)).
+        1.4826 * (9.0f32 / 8.0).sqrt() * *deviations.select_nth_unstable_by(mid, f32::total_cmp).1
     };
     Surround {
         colour: sum.map(|s| (s / n as f64) as f32),
@@ -572,7 +573,7 @@ pub fn opening_ratio(inner_lips: &[[f32; 2]]) -> f32 {
 
 /// Twice the area of the closed loop `points: #P×2` over its perimeter: for
 /// a thin opening, about 0.8 of its height at the middle.
-fn mean_opening(points: &[[f32; 2]]) -> f32 {
+pub(crate) fn mean_opening(points: &[[f32; 2]]) -> f32 {
     let (mut area2, mut perimeter) = (0.0f32, 0.0f32);
     for (k, a) in points.iter().enumerate() {
         let b = points[(k + 1) % points.len()];
@@ -687,7 +688,8 @@ mod tests {
             })
             .collect();
         let sigma = (deviations.iter().map(|d| d * d).sum::<f32>() / deviations.len() as f32).sqrt() * 1.06;
-        assert!((4.0..8.5).contains(&sigma), "grain {sigma}");
+        println!("the inside's grain σ {sigma:.2}");
+        assert!((5.4..6.6).contains(&sigma), "grain {sigma}");
     }
 
     #[test]
