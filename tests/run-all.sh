@@ -5,6 +5,12 @@
 # if they are missing).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# What the tests write to the system's temporary directory (journals,
+# certificates, pictures, the browser's profile) goes to one of their own,
+# removed when they end, pass or fail.
+TMPDIR=$(mktemp -d -t caric-tests.XXXXXX)
+export TMPDIR
+trap 'rm -rf "$TMPDIR"' EXIT
 models/install-onnxruntime.sh
 # The lint gate first: formatting (rustfmt.toml) and every clippy warning.
 cargo fmt --all --check
