@@ -10,7 +10,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use caric_imaging::{PhotoLimits, Plane, polygon_mask, read_photo};
+use caric_imaging::{PhotoLimits, Plane, luma, polygon_mask, read_photo};
 use caric_stages::refinement::{
     CLOSED_RATIO, MouthFill, MouthTemplate, OPENED_RATIO, Refinement, RefinementError, ear_edit, inner_lips,
     mouth_fill, opening_ratio,
@@ -195,10 +195,6 @@ fn mean_over(image: &Plane<[f32; 3]>, mask: &Plane<bool>) -> [f32; 3] {
 fn stretched(points: &[[f32; 2]], factor: f32) -> Vec<[f32; 2]> {
     let cy = points.iter().map(|p| p[1]).sum::<f32>() / points.len() as f32;
     points.iter().map(|p| [p[0], cy + factor * (p[1] - cy)]).collect()
-}
-
-fn luma(p: [f32; 3]) -> f32 {
-    0.299 * p[0] + 0.587 * p[1] + 0.114 * p[2]
 }
 
 /// How far (px) the bright (luma > `threshold`) run of `image`'s column `x`

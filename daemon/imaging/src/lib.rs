@@ -5,6 +5,7 @@
 pub mod fill_holes;
 pub mod graphcut;
 pub mod lab;
+pub mod luma;
 pub mod masked_blur;
 pub mod overlay;
 pub mod photo;
@@ -20,6 +21,7 @@ pub mod sh_lighting;
 pub use fill_holes::fill_holes;
 pub use image;
 pub use image::RgbImage;
+pub use luma::luma;
 pub use masked_blur::masked_blur;
 pub use photo::{PhotoError, PhotoLimits, decode_photo, photo_size, read_photo, without_metadata};
 pub use plane::{Plane, Rect};

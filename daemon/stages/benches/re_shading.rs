@@ -8,9 +8,9 @@
 
 use std::hint::black_box;
 
-use caric_imaging::Plane;
 use caric_imaging::poisson::poisson_blend;
 use caric_imaging::sh_lighting::{ShFitParams, fit_sh_lighting};
+use caric_imaging::{Plane, luma};
 use caric_stages::re_shading::{ReShadingParams, re_shading};
 
 mod common;
@@ -22,7 +22,7 @@ fn main() {
     let full = scene(1920, 1080, 640.0);
     // The same face at a third of the size: what reShading solves on.
     let lo = scene(640, 360, 640.0 / 3.0);
-    let grey = lo.photo.map(|[r, g, b]| 0.299 * r + 0.587 * g + 0.114 * b);
+    let grey = lo.photo.map(|&c| luma(c));
     let ones = Plane::filled(640, 360, [255.0f32]);
     let raw = lo.n.map(|v| [255.0 * (1.0 + 0.2 * v[0])]);
 

@@ -8,7 +8,7 @@
 
 use caric_imaging::lab::scale_luminance;
 use caric_imaging::sh_lighting::{ShFitError, ShFitParams, ShLight, fit_sh_lighting, sh_basis};
-use caric_imaging::{Border, Plane, Rect, masked_blur, sample_bilinear};
+use caric_imaging::{Border, Plane, Rect, luma, masked_blur, sample_bilinear};
 use glam::Vec2;
 use rayon::prelude::*;
 
@@ -239,8 +239,7 @@ impl Downsampled {
                         let p = y * face.width + x;
                         in_face &= face.data[p];
                         in_region &= region.data[p];
-                        let [r, g, b] = photo.data[p];
-                        sg += 0.299 * r + 0.587 * g + 0.114 * b;
+                        sg += luma(photo.data[p]);
                         for d in 0..3 {
                             sn[d] += n.data[p][d];
                             snc[d] += n_c.data[p][d];

@@ -11,7 +11,7 @@
 //! did, through mean value coordinates) drew teeth as tall as the mouth.
 
 use caric_geometry::polyline2::distance_to_segments;
-use caric_imaging::{Border, PhotoLimits, Plane, Rect, decode_photo, polygon_mask, sample_bilinear};
+use caric_imaging::{Border, PhotoLimits, Plane, Rect, decode_photo, luma, polygon_mask, sample_bilinear};
 use glam::Vec2;
 use rayon::prelude::*;
 use serde::Deserialize;
@@ -550,10 +550,6 @@ fn brightest_tenth(image: &Plane<[f32; 3]>, points: &[[f32; 2]]) -> [f32; 3] {
     pixels.sort_by(|a, b| luma(*b).total_cmp(&luma(*a)));
     let top = &pixels[..pixels.len().div_ceil(10)];
     [0, 1, 2].map(|k| top.iter().map(|p| p[k]).sum::<f32>() / top.len() as f32)
-}
-
-fn luma(c: [f32; 3]) -> f32 {
-    0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2]
 }
 
 /// How open the mouth bounded by `inner_lips: #N×2` is: its mean height
