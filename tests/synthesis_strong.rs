@@ -35,6 +35,7 @@ use std::path::PathBuf;
 
 use caric_geometry::deformation_gradient;
 use caric_imaging::lab::chroma_distance;
+use caric_imaging::rasterize::UNCOVERED;
 use caric_imaging::{PhotoLimits, Plane, read_photo};
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, caricnet};
 use caric_stages::detail_enhance::{self, DetailNet};
@@ -205,6 +206,30 @@ fn alpha_sharpness(s: &Synthesis, width: f32) -> f32 {
     steps[(steps.len() - 1) * 999 / 1000] * width
 }
 
+/// The share of the render's covered pixels that show M_c from behind: a
+/// triangle of `mc` (`#V×3`) turned over on the screen from how `m` has it
+/// (its projected winding reversed), the surface folded.
+fn folded_share(s: &Synthesis, topo: &FaceTopology, m: &[[f32; 3]], mc: &[[f32; 3]]) -> f32 {
+    let tri = &topo.refined.tri2vtx;
+    let winding = |x: &[[f32; 3]], t: [usize; 3]| {
+        let [a, b, c] = t.map(|v| x[v]);
+        (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])
+    };
+    let seen: Vec<usize> = s
+        .textured
+        .coverage
+        .tri
+        .iter()
+        .filter(|&&t| t != UNCOVERED)
+        .map(|&t| t as usize)
+        .collect();
+    let folded = seen
+        .iter()
+        .filter(|&&t| winding(m, tri[t]) * winding(mc, tri[t]) < 0.0)
+        .count();
+    folded as f32 / seen.len().max(1) as f32
+}
+
 /// High-frequency energy (mean squared difference of the grey level from its
 /// 3×3 mean) of I^t_c and of I^f_c over the face's pixels that M → M_c
 /// stretched 1.5× or more along some direction, each over the same on
@@ -362,6 +387,7 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
             let (seam, seam_photo) = seam_measures(&s);
             let chroma = chroma_measure(&s);
             let sharpness = alpha_sharpness(&s, width);
+            let folded = folded_share(&s, &topo, &fit.mesh.vtx2xyz, mc);
             let drawn: Vec<(&str, Vec<[f32; 2]>)> = session
                 .sketch(View::Front)
                 .curves()
@@ -416,13 +442,14 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
             let excess = [err[0] - base[0], err[1] - base[1]].map(|e| e / width);
             println!(
                 "{name}: warp min det {min_det:.3}, max jump {max_jump:.3} px, bend {:.1} per face width, torn {:.2} % ({} folds relaxed in {} rounds, scale {:.2}); \
-                 seam p95 {seam:.1} vs photo {seam_photo:.1}; chroma p95 {chroma:.2}; α sharpness {sharpness:.1}; \
+                 seam p95 {seam:.1} vs photo {seam_photo:.1}; chroma p95 {chroma:.2}; α sharpness {sharpness:.1}; folded {:.2} %; \
                  curves: silhouette {:.1} px (unedited {:.1}), nose {:.1} px (unedited {:.1}), excess {:.1} % / {:.1} % of the {width:.0} px face box (2D-Warping {:.1} % / {:.1} %)",
                 bend * width,
                 100.0 * torn,
                 grid.distortion.violations,
                 grid.distortion.rounds,
                 grid.distortion.scale,
+                100.0 * folded,
                 err[0],
                 base[0],
                 err[1],
@@ -470,6 +497,14 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
             check(
                 sharpness <= 12.0,
                 format!("reShading's α steps by {sharpness:.1} per face width between neighbours (p99.9)"),
+            );
+            // A whole loop redrawn larger was once placed half round (its
+            // start projected onto the far arc): a nose seen from above
+            // turned inside out, 11 % of the face; the edits here show
+            // 0.00–0.13 %, the silhouette's edge-on triangles.
+            check(
+                folded <= 0.01,
+                format!("{:.2} % of the face is seen from behind (M_c folded)", 100.0 * folded),
             );
             check(
                 mesh_err.iter().all(|&e| e <= 0.5),

@@ -50,20 +50,6 @@ pub fn point_at(poly: &[[f32; 2]], cum: &[f32], s: f32) -> [f32; 2] {
     }
 }
 
-/// The arc length along `poly` of its point nearest `p`.
-pub fn project_onto(p: [f32; 2], poly: &[[f32; 2]], cum: &[f32]) -> f32 {
-    let mut best = (f32::INFINITY, 0.0);
-    for (k, w) in poly.windows(2).enumerate() {
-        let t = segment_parameter(p, w[0], w[1]);
-        let q = lerp(w[0], w[1], t);
-        let d = distance(p, q);
-        if d < best.0 {
-            best = (d, cum[k] + t * (cum[k + 1] - cum[k]));
-        }
-    }
-    best.1
-}
-
 pub fn distance(a: [f32; 2], b: [f32; 2]) -> f32 {
     (a[0] - b[0]).hypot(a[1] - b[1])
 }
@@ -130,11 +116,6 @@ pub fn signed_area(poly: &[[f32; 2]]) -> f32 {
         .sum()
 }
 
-/// Whether two loops wind opposite ways; a degenerate one winds no way.
-pub fn opposite_winding(a: &[[f32; 2]], b: &[[f32; 2]]) -> bool {
-    signed_area(a) * signed_area(b) < 0.0
-}
-
 /// `(min, max)` corners of the points' bounding box; `None` when empty.
 pub fn bounding_box(points: &[[f32; 2]]) -> Option<([f32; 2], [f32; 2])> {
     let first = *points.first()?;
@@ -162,7 +143,6 @@ mod tests {
             (SQUARE[0], SQUARE[3]),
             "clamped to the ends"
         );
-        assert_eq!(project_onto([3.0, 1.0], &SQUARE, &cum), 3.0);
     }
 
     #[test]
@@ -177,8 +157,6 @@ mod tests {
         assert_eq!(distance_to_segments([0.0, 0.0], []), f32::INFINITY);
         assert_eq!(segment_parameter([5.0, 1.0], [0.0, 0.0], [2.0, 0.0]), 1.0);
         assert_eq!(signed_area(&SQUARE), 8.0);
-        let reversed: Vec<[f32; 2]> = SQUARE.iter().rev().copied().collect();
-        assert!(opposite_winding(&SQUARE, &reversed) && !opposite_winding(&SQUARE, &SQUARE));
         assert_eq!(bounding_box(&SQUARE), Some(([0.0, 0.0], [2.0, 2.0])));
         assert_eq!(bounding_box(&[]), None);
         assert_eq!(mean_curve_distance(&SQUARE, &SQUARE, true), 0.0);

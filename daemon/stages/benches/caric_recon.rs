@@ -112,18 +112,32 @@ fn main() {
     let mc = recon.deform(&front, View::Side, &side_targets).unwrap();
     let mc32: Vec<[f32; 3]> = mc.iter().map(|p| p.map(|c| c as f32)).collect();
 
-    // The typical strokes: the widen-jaw script's first erase and draw.
-    let script = caric_session::read(&root.join("tests/scripts/obama_widen_jaw.jsonl")).unwrap();
-    let events: Vec<SessionEvent> = script.events.iter().filter_map(SessionEvent::from_recorded).collect();
-    let (SessionEvent::Stroke { stroke: erase, .. }, SessionEvent::Stroke { stroke: draw, .. }) =
-        (&events[0], &events[1])
-    else {
-        panic!("the script starts with an erase and a draw");
+    // The typical strokes: the widen-jaw script's first erase and draw; and
+    // the extreme edit's, which erase the whole nose and redraw it (the
+    // loop's start and direction searched).
+    let first_strokes = |name: &str| {
+        let script = caric_session::read(&root.join("tests/scripts").join(name)).unwrap();
+        let events: Vec<SessionEvent> = script.events.iter().filter_map(SessionEvent::from_recorded).collect();
+        let (SessionEvent::Stroke { stroke: erase, .. }, SessionEvent::Stroke { stroke: draw, .. }) =
+            (&events[0], &events[1])
+        else {
+            panic!("{name} starts with an erase and a draw");
+        };
+        (events.clone(), erase.clone(), draw.clone())
     };
+    let (events, erase, draw) = first_strokes("obama_widen_jaw.jsonl");
+    let (erase, draw) = (&erase, &draw);
+    let (_, loop_erase, loop_draw) = first_strokes("obama_extreme.jsonl");
     let fresh = Session::new(topo.clone(), fit.clone(), w, h, Infer::Naive, None).unwrap();
     let fresh_sketch: Sketch = fresh.sketch(View::Front).clone();
     let mut erased_sketch = fresh_sketch.clone();
     erased_sketch.apply(erase).unwrap();
+    let mut loop_erased = fresh_sketch.clone();
+    loop_erased.apply(&loop_erase).unwrap();
+    assert!(
+        loop_erased.curves().iter().any(|c| c.erased.iter().all(|&e| e)),
+        "obama_extreme.jsonl's first stroke erases a whole curve"
+    );
     let erased_points = erased_sketch
         .curves()
         .iter()
@@ -311,6 +325,15 @@ fn main() {
                 let mut s = erased_sketch.clone();
                 let t = Instant::now();
                 drop(s.apply(draw).unwrap());
+                ms(t)
+            }),
+        ),
+        (
+            "sketch: `Sketch::apply`, a whole loop redrawn (obama_extreme's nose)",
+            Box::new(|| {
+                let mut s = loop_erased.clone();
+                let t = Instant::now();
+                drop(s.apply(&loop_draw).unwrap());
                 ms(t)
             }),
         ),

@@ -13,8 +13,8 @@
 //! rebase.
 
 use caric_geometry::polyline2::{
-    arc_fractions, bounding_box, cumulative_lengths, distance, distance_to_polyline, mean_curve_distance,
-    opposite_winding, point_at, polyline_length, project_onto, signed_area,
+    arc_fractions, bounding_box, cumulative_lengths, distance, distance_to_polyline, mean_curve_distance, point_at,
+    polyline_length, signed_area,
 };
 use std::sync::Arc;
 
@@ -698,14 +698,13 @@ impl Sketch {
         let (a, b) = (path[0], path[path.len() - 1]);
         match (gap.before.map(|i| c.position(i)), gap.after.map(|i| c.position(i))) {
             (Some(s), Some(_)) if gap.before == gap.after => {
-                // Both ends meet the one kept point: only the winding can say
-                // which way round the stroke goes.
+                // Both ends meet the one kept point: they cannot say which
+                // way round the stroke goes.
                 let (da, db) = (distance(a, s), distance(b, s));
-                let old = self.old_polyline(gap);
                 Fit {
                     cost: da + db,
                     reach: da.max(db),
-                    reversed: opposite_winding(path, &old),
+                    reversed: self.reversed_by_placement(gap, path),
                 }
             }
             (Some(s), Some(e)) => {
@@ -741,7 +740,7 @@ impl Sketch {
                 let old = self.old_polyline(gap);
                 let d = mean_curve_distance(path, &old, c.closed);
                 let reversed = if c.closed {
-                    opposite_winding(path, &old)
+                    self.reversed_by_placement(gap, path)
                 } else {
                     let (o0, o1) = (old[0], old[old.len() - 1]);
                     distance(b, o0) + distance(a, o1) < distance(a, o0) + distance(b, o1)
@@ -753,6 +752,18 @@ impl Sketch {
                 }
             }
         }
+    }
+
+    /// Which way round `path` redraws a loop's `gap` where the stroke's ends
+    /// cannot say (the whole loop, or all but one point): the way that keeps
+    /// the gap's points in their places on its shape ([`shape_misfit`]). The
+    /// loops' windings cannot say it: a nose seen from above projects as a
+    /// figure eight, whose signed area is its two lobes' difference.
+    fn reversed_by_placement(&self, gap: &Gap, path: &[[f32; 2]]) -> bool {
+        let c = &self.curves[gap.curve];
+        let old: Vec<[f32; 2]> = gap.run.iter().map(|&i| c.position(i)).collect();
+        let misfit = |reversed: bool| shape_misfit(&self.fill(gap, path, reversed), &old);
+        misfit(true) < misfit(false)
     }
 
     /// How far `path` lies outside the closed curve along `gap` (px, mean
@@ -945,25 +956,80 @@ fn snap(stroke: &mut [[f32; 2]], start: Option<[f32; 2]>, end: Option<[f32; 2]>)
 }
 
 /// A fully erased closed curve redrawn: the stroke, closed by joining its
-/// ends, sampled at the old loop's arc-length fractions, starting where the
-/// old curve's first point projects onto it so that points keep roughly the
-/// same place round the loop. `stroke` is already oriented like `old`.
+/// ends, sampled at the old loop's arc-length fractions from the start round
+/// it that keeps the points in their places on the loop's shape
+/// ([`shape_misfit`], to a quarter of the old points' mean spacing, each
+/// start scored on the loop sampled at those quarters). `stroke` is
+/// already oriented like `old`. (The old first point's projection onto the
+/// new loop is no start: on a thin loop redrawn larger, a nose seen from
+/// above, it can lie on the far arc and turn the loop half round, its left
+/// points placed on the right.)
 fn fill_loop(stroke: &[[f32; 2]], old: &[[f32; 2]]) -> Vec<[f32; 2]> {
     let mut old_loop = old.to_vec();
     old_loop.push(old[0]);
-    let fractions = arc_fractions(&old_loop);
+    let fractions = &arc_fractions(&old_loop)[..old.len()];
     let mut ring = stroke.to_vec();
     ring.push(stroke[0]);
     let cum = cumulative_lengths(&ring);
     let total = cum[cum.len() - 1];
-    let s0 = project_onto(old[0], &ring, &cum);
-    fractions[..old.len()]
+    let starts = 4 * old.len();
+    let at = |s: f32| point_at(&ring, &cum, if s >= total { s - total } else { s });
+    // Twice round, so that a start's points are read without wrapping.
+    let samples: Vec<[f32; 2]> = (0..2 * starts)
+        .map(|k| at((k % starts) as f32 * total / starts as f32))
+        .collect();
+    let steps: Vec<usize> = fractions
         .iter()
-        .map(|&f| {
-            let s = s0 + f * total;
-            point_at(&ring, &cum, if s > total { s - total } else { s })
+        .map(|&f| (f * starts as f32).round() as usize)
+        .collect();
+    let mut placed = vec![[0.0; 2]; old.len()];
+    let mut best_of = |ks: &mut dyn Iterator<Item = usize>| {
+        let mut best = (0, f32::INFINITY);
+        for k in ks {
+            for (p, &j) in placed.iter_mut().zip(&steps) {
+                *p = samples[k % starts + j];
+            }
+            let misfit = shape_misfit(&placed, old);
+            if misfit < best.1 {
+                best = (k % starts, misfit);
+            }
+        }
+        best.0
+    };
+    // One start per old point's spacing, then the quarter steps beside the best.
+    let coarse = best_of(&mut (0..starts).step_by(4));
+    let best = best_of(&mut (starts + coarse - 3..=starts + coarse + 3));
+    let s0 = best as f32 * total / starts as f32;
+    fractions.iter().map(|&f| at(s0 + f * total)).collect()
+}
+
+/// How far the points `placed` stand from `old`'s places on the same shape:
+/// Σ |p̂_i − ô_i|², each set moved to its mean and scaled to unit RMS radius,
+/// so that a loop redrawn larger or further down keeps its correspondence
+/// (raw distances pull a grown loop's points towards the old, smaller one).
+fn shape_misfit(placed: &[[f32; 2]], old: &[[f32; 2]]) -> f32 {
+    let frame = |pts: &[[f32; 2]]| {
+        let n = pts.len().max(1) as f32;
+        let c = pts.iter().fold([0.0, 0.0], |a, p| [a[0] + p[0] / n, a[1] + p[1] / n]);
+        let r2 = pts
+            .iter()
+            .map(|p| (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2))
+            .sum::<f32>()
+            / n;
+        (c, if r2 > 0.0 { r2.sqrt().recip() } else { 1.0 })
+    };
+    let ((cp, kp), (co, ko)) = (frame(placed), frame(old));
+    placed
+        .iter()
+        .zip(old)
+        .map(|(p, q)| {
+            let d = [
+                (p[0] - cp[0]) * kp - (q[0] - co[0]) * ko,
+                (p[1] - cp[1]) * kp - (q[1] - co[1]) * ko,
+            ];
+            d[0] * d[0] + d[1] * d[1]
         })
-        .collect()
+        .sum()
 }
 
 #[cfg(test)]
@@ -1532,6 +1598,48 @@ mod tests {
             let want = 22.5 * i as f32;
             let off = (angle - want + 180.0).rem_euclid(360.0) - 180.0;
             assert!(off.abs() < 1.0, "point {i} at {angle}°, expected {want}°");
+        }
+    }
+
+    /// A nose seen from above: a thin crescent, erased whole and redrawn
+    /// 1.8× wider and 1.6× longer about a point above it, so that its first
+    /// point (the lower arc's middle) lies nearer the new upper arc than the
+    /// new lower one. Each point goes where the enlargement takes it, not
+    /// half round the loop (its left points on the right: the mesh folds).
+    #[test]
+    fn a_thin_loop_redrawn_larger_keeps_each_point_where_it_was_drawn() {
+        // Round the loop, t in [0, 1): the lower arc from its middle to the
+        // left end, the upper arc to the right end, the lower back.
+        let at = |t: f32| {
+            let (u, sag) = match t {
+                t if t < 0.25 => (-4.0 * t, 4.0),
+                t if t < 0.75 => (-1.0 + 4.0 * (t - 0.25), 1.0),
+                t => (1.0 - 4.0 * (t - 0.75), 4.0),
+            };
+            [200.0 + 20.0 * u, 100.0 + sag * (1.0 - u * u)]
+        };
+        let nose = Polyline {
+            closed: true,
+            points: (0..32).map(|i| at(i as f32 / 32.0)).collect(),
+        };
+        let fc = FeatureCurves {
+            curves: vec![("nose", nose.clone())],
+        };
+        let mut s = Sketch::new(&fc, W, H, OPTIONS).unwrap();
+        let mut trace = nose.points.clone();
+        trace.push(nose.points[0]);
+        s.apply(&stroke(Tool::Erase, &trace)).unwrap();
+        assert_eq!(erased_indices(&s, "nose").len(), 32);
+        let grown = |p: [f32; 2]| [200.0 + 1.8 * (p[0] - 200.0), 90.0 + 1.6 * (p[1] - 90.0)];
+        // Drawn the same way round from the grown first point, its ends a
+        // little apart.
+        let drawn: Vec<[f32; 2]> = (0..=120).map(|i| grown(at(0.98 * i as f32 / 120.0))).collect();
+        s.apply(&stroke(Tool::Draw, &drawn)).unwrap();
+        let now = s.curves();
+        let new = &curve(&now, "nose").points;
+        for (i, (p, q)) in new.iter().zip(&nose.points).enumerate() {
+            let want = grown(*q);
+            assert!(distance(*p, want) < 3.0, "point {i} at {p:?}, drawn at {want:?}");
         }
     }
 
