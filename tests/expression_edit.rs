@@ -551,14 +551,16 @@ fn an_edit_elsewhere_keeps_the_photo_s_smile() {
 /// rig at known weights puts them, fitted back from the face at rest.
 #[test]
 fn the_rig_s_own_poses_are_read_back_from_their_curves() {
-    use caric_stages::expression::{FaceExpression, SKETCHED_SHAPES};
-    let poses: [&[(RigShape, f32)]; 6] = [
+    use caric_stages::expression::{BOTH_BROWS_SHAPES, FaceExpression, SKETCHED_SHAPES};
+    let poses: [&[(RigShape, f32)]; 8] = [
         &[(RigShape::EyeWideRight, 0.6)],
         &[(RigShape::JawOpen, 0.4)],
         &[(RigShape::MouthSmileLeft, 0.6), (RigShape::MouthSmileRight, 0.6)],
         &[(RigShape::JawOpen, 0.3), (RigShape::MouthSmileRight, 0.5)],
         &[(RigShape::BrowOuterUpLeft, 0.6)],
         &[(RigShape::BrowOuterUpRight, 0.5), (RigShape::EyeWideRight, 0.4)],
+        &[(RigShape::BrowInnerUp, 0.6)],
+        &[(RigShape::BrowInnerUp, 0.4), (RigShape::BrowOuterUpLeft, 0.4)],
     ];
     for photo in ["biden.jpg", "obama3.jpg"] {
         let img = read_photo(&fixture(photo), PhotoLimits::default()).unwrap();
@@ -570,8 +572,10 @@ fn the_rig_s_own_poses_are_read_back_from_their_curves() {
         for pose in poses {
             let drawn = e.posed_points(&topology, &m, pose);
             let got = e.fit_drawn(&topology, &[], &drawn, &m);
+            // Every pose draws both brows, so the inner rise is read too.
             let worst = SKETCHED_SHAPES
                 .iter()
+                .chain(&BOTH_BROWS_SHAPES)
                 .map(|&s| {
                     let want = pose.iter().find(|p| p.0 == s).map_or(0.0, |p| p.1);
                     (weight(&got, s) - want).abs()
