@@ -41,7 +41,7 @@ fn rendering_the_fit_itself_gives_the_photo_back_inside_the_face() {
     let nv = topo.refined.num_vertices();
     let m = &fit.mesh.vtx2xyz[..nv];
     let uv: Vec<[f32; 2]> = m.iter().map(|p| [p[0], p[1]]).collect();
-    let r = render(&photo, &uv, m, &topo.refined.tri2vtx, photo.width, photo.height);
+    let r = render(&photo, &uv, None, m, &topo.refined.tri2vtx, photo.width, photo.height);
     let covered = r.mask.data.iter().filter(|&&b| b).count();
     // The face is about a twentieth of this portrait.
     assert!(covered > photo.width * photo.height / 40, "{covered} pixels");
@@ -62,7 +62,7 @@ fn every_example_script_changes_the_face_where_it_edits_and_not_the_far_backgrou
     let (sr, fit, photo) = fit("obama.jpg");
     let topo = sr.topology().clone();
     let (w, h) = (photo.width, photo.height);
-    let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, w, h).unwrap();
+    let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, &photo).unwrap();
     let nv = topo.refined.num_vertices();
     let (lo, hi) = fit
         .mesh
@@ -277,7 +277,7 @@ fn a_large_photo_synthesizes_at_full_size_and_its_coarse_cut_fuses_as_the_full_o
         .map(|p| p.map(|c| c as f32))
         .collect();
     let detailnet = DetailNet::load(&detail_enhance::default_path()).unwrap();
-    let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, w, h).unwrap();
+    let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, &photo).unwrap();
     let s = per_photo.synthesize(&topo, &photo, &mc, &detailnet, |_, _| ()).unwrap();
     assert_eq!((s.result.width, s.result.height), (w, h));
     let window = s.window;
@@ -426,7 +426,7 @@ fn unedited_openings_keep_the_photo_s_outline() {
         let (sr, fit, photo) = fit(name);
         let topo = sr.topology();
         let m = &fit.mesh.vtx2xyz;
-        let per_photo = PhotoSynthesis::new(topo, m, fit.frame, photo.width, photo.height).unwrap();
+        let per_photo = PhotoSynthesis::new(topo, m, fit.frame, &photo).unwrap();
         let s = per_photo.synthesize(topo, &photo, m, &detailnet, |_, _| ()).unwrap();
         let outlines: Vec<Vec<[f32; 2]>> = [CurveName::RightEye, CurveName::LeftEye, CurveName::LipsInner]
             .iter()

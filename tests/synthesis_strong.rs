@@ -350,7 +350,7 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
         let photo = Plane::from_rgb(&rgb);
         let fit = sr.run(&rgb).unwrap().remove(0);
         let (w, h) = (photo.width, photo.height);
-        let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, w, h).unwrap();
+        let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, &photo).unwrap();
         let nose_tip = [fit.mesh.vtx2xyz[4][0], fit.mesh.vtx2xyz[4][1]];
         let own = front_curves(&topo.refined, &fit.mesh.vtx2xyz);
         let own: Vec<(&str, Vec<[f32; 2]>)> = own.curves.iter().map(|(k, c)| (*k, c.points.clone())).collect();

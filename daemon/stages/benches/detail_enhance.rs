@@ -55,7 +55,7 @@ fn main() {
         .collect();
     let uv: Vec<[f32; 2]> = fit.mesh.vtx2xyz[..nv].iter().map(|p| [p[0], p[1]]).collect();
     let texture = Plane::from_rgb(&photo);
-    let face = render(&texture, &uv, &mc[..nv], &refined.tri2vtx, 1920, 1080);
+    let face = render(&texture, &uv, None, &mc[..nv], &refined.tri2vtx, 1920, 1080);
     let patches = patch_origins(&face.mask).len();
     let (lo, hi) =
         face.mask

@@ -270,10 +270,10 @@ pub fn training_pair(
         .iter()
         .map(|p| [p[0] / s[0] - o[0], p[1] / s[1] - o[1], p[2] / s[0]])
         .collect();
-    let b = render(&small, &uv_small, &at_small, tri2vtx, w, h);
+    let b = render(&small, &uv_small, None, &at_small, tri2vtx, w, h);
     let k = (s[0].max(s[1]).ceil() as usize).max(2);
     let at_fine: Vec<[f32; 3]> = at_small.iter().map(|p| p.map(|c| c * k as f32)).collect();
-    let fine = render(&Plane::from_rgb(&crop), &uv_full, &at_fine, tri2vtx, w * k, h * k);
+    let fine = render(&Plane::from_rgb(&crop), &uv_full, None, &at_fine, tri2vtx, w * k, h * k);
     let sharp = (0..w * h)
         .map(|i| {
             let (x, y) = (i % w, i / w);

@@ -419,8 +419,7 @@ impl Session {
                 &self.topology,
                 &fit.mesh.vtx2xyz,
                 fit.frame,
-                photo.width,
-                photo.height,
+                photo,
             )?);
         }
         Ok(())

@@ -10,8 +10,8 @@ use caric_session::Stage;
 use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
 
-use caric_geometry::per_vertex_normals;
 use caric_geometry::polyline2::signed_area;
+use caric_geometry::{SolveError, per_vertex_normals};
 use caric_imaging::{Plane, Rect, fill_holes, polygon_coverage};
 use glam::Vec3;
 
@@ -19,9 +19,9 @@ use crate::bg_fusing::{Fused, FusingError, FusingParams, bg_fusing, blend_outlin
 use crate::detail_enhance::{DetailEnhanceError, DetailNet};
 use crate::face_topology::{CurveName, FaceTopology};
 use crate::re_shading::{ReShadingError, ReShadingParams, Reshaded, re_shading};
-use crate::render::{Rendered, render};
+use crate::render::{Rendered, render, unseen_fill};
 use crate::shape_rec::FaceFrame;
-use crate::warping_3d::{DeformedGrid, WarpError, WarpOptions, Warping3d};
+use crate::warping_3d::{DeformedGrid, WarpError, WarpOptions, Warping3d, unhidden};
 
 /// The synthesis stages, in order, named as in the paper's Table 1 (render
 /// is the first half of its detailEnhance row).
@@ -79,6 +79,8 @@ pub enum SynthesisError {
     DetailEnhance(#[from] DetailEnhanceError),
     #[error("3dWarping: {0}")]
     Warping(#[from] WarpError),
+    #[error("the fill of what the photo does not show of the face: {0}")]
+    UnseenFill(#[from] SolveError),
     #[error("bgFusing: {0}")]
     Fusing(#[from] FusingError),
     #[error("reShading: {0}")]
@@ -159,8 +161,11 @@ pub struct PhotoSynthesis {
     /// M, `#(V'+R)×3` photo pixels (the skirted mesh).
     m: Vec<[f32; 3]>,
     /// M's refined vertices as texture coordinates into the photo, `#V'×2`,
-    /// and their unit normals, `#V'×3`: they do not change with M_c.
+    /// their colour where the photo does not show them (`#V'×4`,
+    /// [`unseen_fill`]) and their unit normals, `#V'×3`: they do not change
+    /// with M_c.
     vtx2uv: Vec<[f32; 2]>,
+    vtx2fill: Vec<[f32; 4]>,
     m_normals: Vec<[f32; 3]>,
     frame: FaceFrame,
     warping: Warping3d,
@@ -178,15 +183,15 @@ const NOSE_TIP: usize = 4;
 const CHEEKS: [usize; 2] = [205, 425];
 
 impl PhotoSynthesis {
-    /// For a `width × height` photo and its fitted face M (`m: #(V'+R)×3`,
-    /// the skirted mesh of shapeRec, with `frame`).
+    /// For `photo` and its fitted face M (`m: #(V'+R)×3`, the skirted mesh
+    /// of shapeRec, with `frame`).
     pub fn new(
         topology: &FaceTopology,
         m: &[[f32; 3]],
         frame: FaceFrame,
-        width: usize,
-        height: usize,
+        photo: &Plane<[f32; 3]>,
     ) -> Result<Self, SynthesisError> {
+        let (width, height) = (photo.width, photo.height);
         let expected = topology.num_skirted_vertices();
         if m.len() != expected {
             return Err(SynthesisError::MeshLength {
@@ -215,13 +220,19 @@ impl PhotoSynthesis {
                 ))]
             })
             .collect();
-        let vtx2uv = m[..nv].iter().map(|p| [p[0], p[1]]).collect();
-        let m_normals = per_vertex_normals(&m[..nv], &topology.refined.tri2vtx);
+        let vtx2uv: Vec<[f32; 2]> = m[..nv].iter().map(|p| [p[0], p[1]]).collect();
+        let tri = &topology.refined.tri2vtx;
+        // M's own surface hidden from the photo (a nose's underside) shows
+        // its occluder's pixels; an edit that uncovers it shows a fill.
+        let seen = unhidden(width, height, &m[..nv], tri, WarpOptions::default().depth_tolerance);
+        let vtx2fill = unseen_fill(photo, &vtx2uv, &m[..nv], tri, &seen)?;
+        let m_normals = per_vertex_normals(&m[..nv], tri);
         Ok(Self {
             width,
             height,
             m: m.to_vec(),
             vtx2uv,
+            vtx2fill,
             m_normals,
             frame,
             warping,
@@ -290,7 +301,7 @@ impl PhotoSynthesis {
             .map(|p| [p[0] - window.x0 as f32, p[1] - window.y0 as f32, p[2]])
             .collect();
         // The texture is the whole photo, read at M's own pixels.
-        let textured = render(photo, &self.vtx2uv, &mc_w, tri, w, h);
+        let textured = render(photo, &self.vtx2uv, Some(&self.vtx2fill), &mc_w, tri, w, h);
         let n_c = textured.normals(&mc_w, tri);
         let n = textured.interpolate_normals(&self.m_normals, tri);
         // Where M_c turns away from the camera along its outline the texture

@@ -1181,7 +1181,7 @@ mod tests {
         let d = warp.deform(&mc).unwrap();
         let ours = d.resample(&img, W, H);
         let vtx2xyz: Vec<[f32; 3]> = d.deformed.iter().map(|p| [p[0], p[1], 0.0]).collect();
-        let reference = crate::render::render(&img, &d.rest, &vtx2xyz, &d.tri2vtx, W, H);
+        let reference = crate::render::render(&img, &d.rest, None, &vtx2xyz, &d.tri2vtx, W, H);
         assert!(
             reference.mask.data.iter().all(|&c| c),
             "the deformed grid covers the frame"
