@@ -249,8 +249,10 @@ impl PhotoSynthesis {
         &self.warping
     }
 
-    /// Synthesizes I_c for `mc: #(V'+R)×3` (M_c, photo pixels) from `photo`,
-    /// telling `progress` after each stage (which may cancel the rest).
+    /// Synthesizes I_c for `mc: #(V'+R)×3` (M_c, photo pixels) from `photo`
+    /// (the one given to [`PhotoSynthesis::new`]: the fill of its unseen
+    /// surface came from it), telling `progress` after each stage (which may
+    /// cancel the rest).
     pub fn synthesize(
         &self,
         topology: &FaceTopology,
