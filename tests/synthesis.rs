@@ -62,7 +62,7 @@ fn every_example_script_changes_the_face_where_it_edits_and_not_the_far_backgrou
     let (sr, fit, photo) = fit("obama.jpg");
     let topo = sr.topology().clone();
     let (w, h) = (photo.width, photo.height);
-    let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, &photo).unwrap();
+    let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, w, h).unwrap();
     let nv = topo.refined.num_vertices();
     let (lo, hi) = fit
         .mesh
@@ -277,7 +277,7 @@ fn a_large_photo_synthesizes_at_full_size_and_its_coarse_cut_fuses_as_the_full_o
         .map(|p| p.map(|c| c as f32))
         .collect();
     let detailnet = DetailNet::load(&detail_enhance::default_path()).unwrap();
-    let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, &photo).unwrap();
+    let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, w, h).unwrap();
     let s = per_photo.synthesize(&topo, &photo, &mc, &detailnet, |_, _| ()).unwrap();
     assert_eq!((s.result.width, s.result.height), (w, h));
     let window = s.window;
@@ -426,7 +426,7 @@ fn unedited_openings_keep_the_photo_s_outline() {
         let (sr, fit, photo) = fit(name);
         let topo = sr.topology();
         let m = &fit.mesh.vtx2xyz;
-        let per_photo = PhotoSynthesis::new(topo, m, fit.frame, &photo).unwrap();
+        let per_photo = PhotoSynthesis::new(topo, m, fit.frame, photo.width, photo.height).unwrap();
         let s = per_photo.synthesize(topo, &photo, m, &detailnet, |_, _| ()).unwrap();
         let outlines: Vec<Vec<[f32; 2]>> = [CurveName::RightEye, CurveName::LeftEye, CurveName::LipsInner]
             .iter()
@@ -454,6 +454,7 @@ fn unedited_openings_keep_the_photo_s_outline() {
         let db = psnr(&s.result, &photo, &band);
         let count = band.data.iter().filter(|&&b| b).count();
         println!("{name}: the openings' outlines, {count} pixels: PSNR {db:.1} dB");
+        assert!(count > 0, "{name}: no pixel near the openings' outlines");
         assert!(db >= want, "{name}: {db:.1} dB");
     }
 }

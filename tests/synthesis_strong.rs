@@ -34,6 +34,7 @@
 use std::path::PathBuf;
 
 use caric_geometry::deformation_gradient;
+use caric_geometry::polyline2::distance_to_polyline;
 use caric_imaging::lab::chroma_distance;
 use caric_imaging::rasterize::UNCOVERED;
 use caric_imaging::{PhotoLimits, Plane, read_photo};
@@ -285,23 +286,6 @@ fn detail_measures(s: &Synthesis, topo: &FaceTopology, m: &[[f32; 3]], mc: &[[f3
     })
 }
 
-/// Distance from `p` to the closed polyline `poly`.
-fn to_closed(p: [f32; 2], poly: &[[f32; 2]]) -> f32 {
-    (0..poly.len())
-        .map(|i| {
-            let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
-            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-            let l2 = dx * dx + dy * dy;
-            let u = if l2 > 0.0 {
-                (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            (p[0] - a[0] - u * dx).hypot(p[1] - a[1] - u * dy)
-        })
-        .fold(f32::INFINITY, f32::min)
-}
-
 /// The median distance of the silhouette and the nose of the face fitted
 /// to `picture` (the one nearest `near`'s nose tip) to `curves`' (key, points).
 fn curve_error(
@@ -331,7 +315,7 @@ fn curve_error(
                 .unwrap()
                 .points
                 .iter()
-                .map(|&p| to_closed(p, drawn))
+                .map(|&p| distance_to_polyline(p, drawn, true))
                 .collect(),
         )
     })
@@ -350,7 +334,7 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
         let photo = Plane::from_rgb(&rgb);
         let fit = sr.run(&rgb).unwrap().remove(0);
         let (w, h) = (photo.width, photo.height);
-        let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, &photo).unwrap();
+        let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, w, h).unwrap();
         let nose_tip = [fit.mesh.vtx2xyz[4][0], fit.mesh.vtx2xyz[4][1]];
         let own = front_curves(&topo.refined, &fit.mesh.vtx2xyz);
         let own: Vec<(&str, Vec<[f32; 2]>)> = own.curves.iter().map(|(k, c)| (*k, c.points.clone())).collect();
@@ -434,7 +418,7 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
                         .unwrap()
                         .points
                         .iter()
-                        .map(|&p| to_closed(p, d))
+                        .map(|&p| distance_to_polyline(p, d, true))
                         .collect(),
                 )
             });

@@ -75,12 +75,12 @@ fn main() {
 
     // Each stage's times, gathered from the total's rounds.
     let per_stage = RefCell::new(vec![Vec::new(); SynthesisStage::ALL.len()]);
-    let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, &plane).unwrap();
+    let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, w, h).unwrap();
     let mut steps: Vec<Step> = vec![
         (
             "per photo, once: PhotoSynthesis::new (3dWarping factorization, regions)",
             timed(|| {
-                std::hint::black_box(PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, &plane).unwrap());
+                std::hint::black_box(PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, w, h).unwrap());
             }),
         ),
         (
@@ -113,7 +113,7 @@ fn main() {
         let replayed = session.replay(&caric_session::read(&root.join("tests/scripts").join(script)).unwrap());
         assert!(replayed.refused.is_empty(), "{script}: {:?}", replayed.refused);
         let plane = Plane::from_rgb(&photo);
-        let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, &plane).unwrap();
+        let per_photo = PhotoSynthesis::new(&topo, &fit.mesh.vtx2xyz, fit.frame, w as usize, h as usize).unwrap();
         let per_stage = RefCell::new(vec![Vec::new(); SynthesisStage::ALL.len()]);
         let mut steps: Vec<Step> = vec![(
             "**total wait** (all five stages)",
@@ -163,7 +163,14 @@ fn sizes(sr: &mut ShapeRec, topo: &FaceTopology, detailnet: &DetailNet, portrait
                 .iter()
                 .map(|p| p.map(|c| c as f32))
                 .collect();
-            let per_photo = PhotoSynthesis::new(topo, &fit.mesh.vtx2xyz, fit.frame, &Plane::from_rgb(img)).unwrap();
+            let per_photo = PhotoSynthesis::new(
+                topo,
+                &fit.mesh.vtx2xyz,
+                fit.frame,
+                img.width() as usize,
+                img.height() as usize,
+            )
+            .unwrap();
             let face = (fit.detection.bbox[2] - fit.detection.bbox[0]).round();
             (
                 format!("{name} (face box {face} px): total wait"),

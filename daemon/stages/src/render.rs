@@ -121,11 +121,15 @@ pub fn unseen_fill(
     }
     let xyz: Vec<[f64; 3]> = global.iter().map(|&v| vtx2xyz[v].map(f64::from)).collect();
     let tris: Vec<[usize; 3]> = near.iter().map(|t| t.map(|v| local[v])).collect();
-    let values: Vec<[f64; 3]> = known.iter().map(|&i| own(global[i]).map(f64::from)).collect();
+    let values: Vec<[f64; 3]> = known
+        .iter()
+        .map(|&i| std::array::from_fn(|k| f64::from(fill[global[i]][k])))
+        .collect();
     let filled = harmonic(&xyz, &tris, &known, &values, Harmonic::K1)?;
     for (i, &v) in global.iter().enumerate() {
         if !seen[v] && reached[i] {
-            let [r, g, b] = filled[i].map(|c| c as f32);
+            // The cotangent weights of obtuse triangles can overshoot.
+            let [r, g, b] = filled[i].map(|c| (c as f32).clamp(0.0, 255.0));
             fill[v] = [r, g, b, 0.0];
         }
     }

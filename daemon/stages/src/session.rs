@@ -419,7 +419,8 @@ impl Session {
                 &self.topology,
                 &fit.mesh.vtx2xyz,
                 fit.frame,
-                photo,
+                photo.width,
+                photo.height,
             )?);
         }
         Ok(())

@@ -8,6 +8,7 @@
 
 use caric_session::Stage;
 use std::ops::ControlFlow;
+use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use caric_geometry::polyline2::signed_area;
@@ -21,7 +22,7 @@ use crate::face_topology::{CurveName, FaceTopology};
 use crate::re_shading::{ReShadingError, ReShadingParams, Reshaded, re_shading};
 use crate::render::{Rendered, render, unseen_fill};
 use crate::shape_rec::FaceFrame;
-use crate::warping_3d::{DeformedGrid, WarpError, WarpOptions, Warping3d, unhidden};
+use crate::warping_3d::{DeformedGrid, WarpError, WarpOptions, Warping3d};
 
 /// The synthesis stages, in order, named as in the paper's Table 1 (render
 /// is the first half of its detailEnhance row).
@@ -162,10 +163,11 @@ pub struct PhotoSynthesis {
     m: Vec<[f32; 3]>,
     /// M's refined vertices as texture coordinates into the photo, `#V'×2`,
     /// their colour where the photo does not show them (`#V'×4`,
-    /// [`unseen_fill`]) and their unit normals, `#V'×3`: they do not change
-    /// with M_c.
+    /// [`unseen_fill`], made at the first synthesis: the preview, which
+    /// builds this too, has no use for it) and their unit normals, `#V'×3`:
+    /// they do not change with M_c.
     vtx2uv: Vec<[f32; 2]>,
-    vtx2fill: Vec<[f32; 4]>,
+    vtx2fill: OnceLock<Vec<[f32; 4]>>,
     m_normals: Vec<[f32; 3]>,
     frame: FaceFrame,
     warping: Warping3d,
@@ -183,15 +185,15 @@ const NOSE_TIP: usize = 4;
 const CHEEKS: [usize; 2] = [205, 425];
 
 impl PhotoSynthesis {
-    /// For `photo` and its fitted face M (`m: #(V'+R)×3`, the skirted mesh
-    /// of shapeRec, with `frame`).
+    /// For a `width × height` photo and its fitted face M (`m: #(V'+R)×3`,
+    /// the skirted mesh of shapeRec, with `frame`).
     pub fn new(
         topology: &FaceTopology,
         m: &[[f32; 3]],
         frame: FaceFrame,
-        photo: &Plane<[f32; 3]>,
+        width: usize,
+        height: usize,
     ) -> Result<Self, SynthesisError> {
-        let (width, height) = (photo.width, photo.height);
         let expected = topology.num_skirted_vertices();
         if m.len() != expected {
             return Err(SynthesisError::MeshLength {
@@ -220,19 +222,14 @@ impl PhotoSynthesis {
                 ))]
             })
             .collect();
-        let vtx2uv: Vec<[f32; 2]> = m[..nv].iter().map(|p| [p[0], p[1]]).collect();
-        let tri = &topology.refined.tri2vtx;
-        // M's own surface hidden from the photo (a nose's underside) shows
-        // its occluder's pixels; an edit that uncovers it shows a fill.
-        let seen = unhidden(width, height, &m[..nv], tri, WarpOptions::default().depth_tolerance);
-        let vtx2fill = unseen_fill(photo, &vtx2uv, &m[..nv], tri, &seen)?;
-        let m_normals = per_vertex_normals(&m[..nv], tri);
+        let vtx2uv = m[..nv].iter().map(|p| [p[0], p[1]]).collect();
+        let m_normals = per_vertex_normals(&m[..nv], &topology.refined.tri2vtx);
         Ok(Self {
             width,
             height,
             m: m.to_vec(),
             vtx2uv,
-            vtx2fill,
+            vtx2fill: OnceLock::new(),
             m_normals,
             frame,
             warping,
@@ -302,8 +299,18 @@ impl PhotoSynthesis {
             .iter()
             .map(|p| [p[0] - window.x0 as f32, p[1] - window.y0 as f32, p[2]])
             .collect();
-        // The texture is the whole photo, read at M's own pixels.
-        let textured = render(photo, &self.vtx2uv, Some(&self.vtx2fill), &mc_w, tri, w, h);
+        // The texture is the whole photo, read at M's own pixels; M's own
+        // surface hidden from the photo (a nose's underside) shows its
+        // occluder's pixels there, so an edit that uncovers it shows a fill.
+        let fill = match self.vtx2fill.get() {
+            Some(fill) => fill,
+            None => {
+                let seen = &self.warping.seen()[..nv];
+                let fill = unseen_fill(photo, &self.vtx2uv, &self.m[..nv], tri, seen)?;
+                self.vtx2fill.get_or_init(|| fill)
+            }
+        };
+        let textured = render(photo, &self.vtx2uv, Some(fill), &mc_w, tri, w, h);
         let n_c = textured.normals(&mc_w, tri);
         let n = textured.interpolate_normals(&self.m_normals, tri);
         // Where M_c turns away from the camera along its outline the texture

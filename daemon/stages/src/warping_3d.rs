@@ -690,6 +690,8 @@ fn sample(photo: &Plane<[f32; 3]>, p: Vec2) -> [f32; 3] {
 /// front-facing vertices and its anchors.
 #[derive(Debug)]
 pub struct Warping3d {
+    /// `#V`: whether the photo shows each vertex of M.
+    seen: Vec<bool>,
     grid: GridWarp,
     /// `#H` vertices of M driving the warp, in the order of the handles.
     drivers: Vec<usize>,
@@ -783,6 +785,7 @@ impl Warping3d {
             .max(side / options.max_cells_per_face);
         let grid = GridWarp::in_region(width, height, region, &points, &WarpOptions { cell, ..*options })?;
         Ok(Self {
+            seen: open,
             grid,
             drivers,
             points,
@@ -834,6 +837,12 @@ impl Warping3d {
     /// I^b_c: `photo` warped by M → M_c, at the photo's size.
     pub fn warp(&self, photo: &Plane<[f32; 3]>, mc: &[[f32; 3]]) -> Result<Plane<[f32; 3]>, WarpError> {
         Ok(self.deform(mc)?.resample(photo, photo.width, photo.height))
+    }
+
+    /// `#V`: whether the photo shows each vertex of M, whichever way it
+    /// faces ([`unhidden`]).
+    pub fn seen(&self) -> &[bool] {
+        &self.seen
     }
 
     /// The vertices of M that drive the warp, sorted.

@@ -290,8 +290,10 @@ struct Fit {
     cost: f32,
     /// Compared with the snap distance: the worse end's distance.
     reach: f32,
-    /// Whether the stroke runs against the gap's order.
-    reversed: bool,
+    /// Whether the stroke runs against the gap's order; `None` where its
+    /// ends cannot say (a loop's whole or all but one point), decided by
+    /// [`Sketch::placement`] for the gap the stroke goes to.
+    reversed: Option<bool>,
 }
 
 /// The erase-and-redraw state of one view. See the module docs.
@@ -672,7 +674,10 @@ impl Sketch {
             });
         };
         let c = &self.curves[gap.curve];
-        let placed = self.fill(gap, path, fit.reversed);
+        let placed = match fit.reversed {
+            Some(reversed) => self.fill(gap, path, reversed),
+            None => self.placement(gap, path),
+        };
         let before = gap.run.iter().map(|&i| c.state(i)).collect();
         let after = placed
             .into_iter()
@@ -704,7 +709,7 @@ impl Sketch {
                 Fit {
                     cost: da + db,
                     reach: da.max(db),
-                    reversed: self.reversed_by_placement(gap, path),
+                    reversed: None,
                 }
             }
             (Some(s), Some(e)) => {
@@ -715,7 +720,7 @@ impl Sketch {
                 Fit {
                     cost: d0 + d1,
                     reach: d0.max(d1),
-                    reversed,
+                    reversed: Some(reversed),
                 }
             }
             // The stroke's end nearer the neighbour attaches to it; the other
@@ -725,7 +730,7 @@ impl Sketch {
                 Fit {
                     cost: da.min(db),
                     reach: da.min(db),
-                    reversed: da < db,
+                    reversed: Some(da < db),
                 }
             }
             (Some(s), None) => {
@@ -733,17 +738,17 @@ impl Sketch {
                 Fit {
                     cost: da.min(db),
                     reach: da.min(db),
-                    reversed: db < da,
+                    reversed: Some(db < da),
                 }
             }
             (None, None) => {
                 let old = self.old_polyline(gap);
                 let d = mean_curve_distance(path, &old, c.closed);
                 let reversed = if c.closed {
-                    self.reversed_by_placement(gap, path)
+                    None
                 } else {
                     let (o0, o1) = (old[0], old[old.len() - 1]);
-                    distance(b, o0) + distance(a, o1) < distance(a, o0) + distance(b, o1)
+                    Some(distance(b, o0) + distance(a, o1) < distance(a, o0) + distance(b, o1))
                 };
                 Fit {
                     cost: d,
@@ -754,16 +759,21 @@ impl Sketch {
         }
     }
 
-    /// Which way round `path` redraws a loop's `gap` where the stroke's ends
-    /// cannot say (the whole loop, or all but one point): the way that keeps
-    /// the gap's points in their places on its shape ([`shape_misfit`]). The
-    /// loops' windings cannot say it: a nose seen from above projects as a
-    /// figure eight, whose signed area is its two lobes' difference.
-    fn reversed_by_placement(&self, gap: &Gap, path: &[[f32; 2]]) -> bool {
+    /// The gap's new points where the stroke's ends cannot say which way
+    /// round `path` redraws a loop's `gap` (the whole loop, or all but one
+    /// point): [`Sketch::fill`] run the way that keeps the gap's points in
+    /// their places on its shape ([`shape_misfit`]). The loops' windings
+    /// cannot say it: a nose seen from above projects as a figure eight,
+    /// whose signed area is its two lobes' difference.
+    fn placement(&self, gap: &Gap, path: &[[f32; 2]]) -> Vec<[f32; 2]> {
         let c = &self.curves[gap.curve];
-        let old: Vec<[f32; 2]> = gap.run.iter().map(|&i| c.position(i)).collect();
-        let misfit = |reversed: bool| shape_misfit(&self.fill(gap, path, reversed), &old);
-        misfit(true) < misfit(false)
+        let old = normalized(&gap.run.iter().map(|&i| c.position(i)).collect::<Vec<_>>());
+        let [ahead, behind] = [false, true].map(|reversed| self.fill(gap, path, reversed));
+        if shape_misfit(&behind, &old) < shape_misfit(&ahead, &old) {
+            behind
+        } else {
+            ahead
+        }
     }
 
     /// How far `path` lies outside the closed curve along `gap` (px, mean
@@ -958,8 +968,8 @@ fn snap(stroke: &mut [[f32; 2]], start: Option<[f32; 2]>, end: Option<[f32; 2]>)
 /// A fully erased closed curve redrawn: the stroke, closed by joining its
 /// ends, sampled at the old loop's arc-length fractions from the start round
 /// it that keeps the points in their places on the loop's shape
-/// ([`shape_misfit`], to a quarter of the old points' mean spacing, each
-/// start scored on the loop sampled at those quarters). `stroke` is
+/// ([`shape_misfit`], to a quarter of the new loop's length over the old
+/// point count, each start scored on the loop sampled at those quarters). `stroke` is
 /// already oriented like `old`. (The old first point's projection onto the
 /// new loop is no start: on a thin loop redrawn larger, a nose seen from
 /// above, it can lie on the far arc and turn the loop half round, its left
@@ -982,6 +992,7 @@ fn fill_loop(stroke: &[[f32; 2]], old: &[[f32; 2]]) -> Vec<[f32; 2]> {
         .iter()
         .map(|&f| (f * starts as f32).round() as usize)
         .collect();
+    let old_shape = normalized(old);
     let mut placed = vec![[0.0; 2]; old.len()];
     let mut best_of = |ks: &mut dyn Iterator<Item = usize>| {
         let mut best = (0, f32::INFINITY);
@@ -989,7 +1000,7 @@ fn fill_loop(stroke: &[[f32; 2]], old: &[[f32; 2]]) -> Vec<[f32; 2]> {
             for (p, &j) in placed.iter_mut().zip(&steps) {
                 *p = samples[k % starts + j];
             }
-            let misfit = shape_misfit(&placed, old);
+            let misfit = shape_misfit(&placed, &old_shape);
             if misfit < best.1 {
                 best = (k % starts, misfit);
             }
@@ -1003,32 +1014,30 @@ fn fill_loop(stroke: &[[f32; 2]], old: &[[f32; 2]]) -> Vec<[f32; 2]> {
     fractions.iter().map(|&f| at(s0 + f * total)).collect()
 }
 
-/// How far the points `placed` stand from `old`'s places on the same shape:
-/// Σ |p̂_i − ô_i|², each set moved to its mean and scaled to unit RMS radius,
-/// so that a loop redrawn larger or further down keeps its correspondence
-/// (raw distances pull a grown loop's points towards the old, smaller one).
-fn shape_misfit(placed: &[[f32; 2]], old: &[[f32; 2]]) -> f32 {
-    let frame = |pts: &[[f32; 2]]| {
-        let n = pts.len().max(1) as f32;
-        let c = pts.iter().fold([0.0, 0.0], |a, p| [a[0] + p[0] / n, a[1] + p[1] / n]);
-        let r2 = pts
-            .iter()
-            .map(|p| (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2))
-            .sum::<f32>()
-            / n;
-        (c, if r2 > 0.0 { r2.sqrt().recip() } else { 1.0 })
-    };
-    let ((cp, kp), (co, ko)) = (frame(placed), frame(old));
-    placed
+/// `pts` moved to their mean and scaled to unit RMS radius: a point set's
+/// shape, whatever its place and size.
+fn normalized(pts: &[[f32; 2]]) -> Vec<[f32; 2]> {
+    let n = pts.len().max(1) as f32;
+    let c = pts.iter().fold([0.0, 0.0], |a, p| [a[0] + p[0] / n, a[1] + p[1] / n]);
+    let r2 = pts
         .iter()
-        .zip(old)
-        .map(|(p, q)| {
-            let d = [
-                (p[0] - cp[0]) * kp - (q[0] - co[0]) * ko,
-                (p[1] - cp[1]) * kp - (q[1] - co[1]) * ko,
-            ];
-            d[0] * d[0] + d[1] * d[1]
-        })
+        .map(|p| (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2))
+        .sum::<f32>()
+        / n;
+    let k = if r2 > 0.0 { r2.sqrt().recip() } else { 1.0 };
+    pts.iter().map(|p| [(p[0] - c[0]) * k, (p[1] - c[1]) * k]).collect()
+}
+
+/// How far the points `placed` stand from their places on the shape
+/// `old_shape` ([`normalized`] old points): Σ |p̂_i − ô_i|² with `placed`
+/// normalized too, so that a loop redrawn larger or further down keeps its
+/// correspondence (raw distances pull a grown loop's points towards the
+/// old, smaller one).
+fn shape_misfit(placed: &[[f32; 2]], old_shape: &[[f32; 2]]) -> f32 {
+    normalized(placed)
+        .iter()
+        .zip(old_shape)
+        .map(|(p, q)| (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2))
         .sum()
 }
 
