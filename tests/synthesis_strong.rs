@@ -21,6 +21,9 @@
 //! - creases drawn as lines: reShading's α steps between neighbouring pixels
 //!   by at most 12 per face width (p99.9; a dark line along a grown nose's
 //!   side was 20–61);
+//! - a staircase along the outlines M_c draws over itself (a grown nose's
+//!   over the cheek): along them the render is within 2 grey levels (p95)
+//!   of a 5×5-supersampled render of the same mesh;
 //! - the drawing not shown (front-view edits): M_c's curves lie on the
 //!   drawing (0.5 px), and the project's own face fit on I_c finds the
 //!   silhouette within 2 % of the face box's width (median distance to the
@@ -37,10 +40,11 @@ use caric_geometry::deformation_gradient;
 use caric_geometry::polyline2::distance_to_polyline;
 use caric_imaging::lab::chroma_distance;
 use caric_imaging::rasterize::UNCOVERED;
-use caric_imaging::{PhotoLimits, Plane, read_photo};
+use caric_imaging::{PhotoLimits, Plane, Rect, luma, read_photo};
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, caricnet};
 use caric_stages::detail_enhance::{self, DetailNet};
 use caric_stages::expression::{BlendshapeNet, blendshapes};
+use caric_stages::render::render;
 use caric_stages::session::{Infer, Session};
 use caric_stages::sketch::{View, front_curves};
 use caric_stages::synthesis::{PhotoSynthesis, Synthesis};
@@ -231,6 +235,58 @@ fn folded_share(s: &Synthesis, topo: &FaceTopology, m: &[[f32; 3]], mc: &[[f32; 
     folded as f32 / seen.len().max(1) as f32
 }
 
+/// How far the render of `mc` (`#V×3`, textured from `photo` at `m`'s
+/// pixels, in the synthesis' `window`) is from a 5×5-supersampled render of
+/// the same mesh along M_c's outlines over itself (a grown nose's over the
+/// cheek: pixels with a neighbour on a triangle that shares no vertex with
+/// their own): the 95th percentile of the grey level's difference there,
+/// over the pixels the reference covers whole. A render sampled at pixel
+/// centres alone draws those outlines as a staircase.
+fn outline_aliasing(
+    photo: &Plane<[f32; 3]>,
+    topo: &FaceTopology,
+    m: &[[f32; 3]],
+    mc: &[[f32; 3]],
+    window: Rect,
+) -> f32 {
+    const K: usize = 5;
+    let tri = &topo.refined.tri2vtx;
+    let nv = topo.refined.num_vertices();
+    let uv: Vec<[f32; 2]> = m[..nv].iter().map(|p| [p[0], p[1]]).collect();
+    let (w, h) = (window.width(), window.height());
+    let at = |k: f32| -> Vec<[f32; 3]> {
+        mc[..nv]
+            .iter()
+            .map(|p| [(p[0] - window.x0 as f32) * k, (p[1] - window.y0 as f32) * k, p[2]])
+            .collect()
+    };
+    let mc_w = at(1.0);
+    let one = render(photo, &uv, None, &mc_w, tri, w, h);
+    let fine = render(photo, &uv, None, &at(K as f32), tri, K * w, K * h);
+    let cov = &one.coverage;
+    let z = cov.interpolate(tri, &mc_w.iter().map(|p| [p[2]]).collect::<Vec<_>>());
+    // More than 8 px deeper: one part hides another (a nose over the cheek).
+    let apart = |a: usize, b: usize| (z.data[a][0] - z.data[b][0]).abs() > 8.0;
+    let mut errors = Vec::new();
+    for y in 1..h - 1 {
+        for x in 1..w - 1 {
+            let i = y * w + x;
+            let t = cov.tri[i];
+            let outline = t != UNCOVERED
+                && [i - 1, i + 1, i - w, i + w]
+                    .iter()
+                    .any(|&n| cov.tri[n] != UNCOVERED && apart(i, n));
+            let sub = (0..K * K).map(|s| (y * K + s / K) * K * w + x * K + s % K);
+            if !outline || sub.clone().any(|j| !fine.mask.data[j]) {
+                continue;
+            }
+            let reference = sub.map(|j| luma(fine.color.data[j])).sum::<f32>() / (K * K) as f32;
+            errors.push((luma(one.color.data[i]) - reference).abs());
+        }
+    }
+    if errors.is_empty() { 0.0 } else { p95(errors) }
+}
+
 /// High-frequency energy (mean squared difference of the grey level from its
 /// 3×3 mean) of I^t_c and of I^f_c over the face's pixels that M → M_c
 /// stretched 1.5× or more along some direction, each over the same on
@@ -372,6 +428,7 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
             let chroma = chroma_measure(&s);
             let sharpness = alpha_sharpness(&s, width);
             let folded = folded_share(&s, &topo, &fit.mesh.vtx2xyz, mc);
+            let aliasing = outline_aliasing(&photo, &topo, &fit.mesh.vtx2xyz, mc, s.window);
             let drawn: Vec<(&str, Vec<[f32; 2]>)> = session
                 .sketch(View::Front)
                 .curves()
@@ -426,7 +483,7 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
             let excess = [err[0] - base[0], err[1] - base[1]].map(|e| e / width);
             println!(
                 "{name}: warp min det {min_det:.3}, max jump {max_jump:.3} px, bend {:.1} per face width, torn {:.2} % ({} folds relaxed in {} rounds, scale {:.2}); \
-                 seam p95 {seam:.1} vs photo {seam_photo:.1}; chroma p95 {chroma:.2}; α sharpness {sharpness:.1}; folded {:.2} %; \
+                 seam p95 {seam:.1} vs photo {seam_photo:.1}; chroma p95 {chroma:.2}; α sharpness {sharpness:.1}; folded {:.2} %; outline aliasing {aliasing:.1}; \
                  curves: silhouette {:.1} px (unedited {:.1}), nose {:.1} px (unedited {:.1}), excess {:.1} % / {:.1} % of the {width:.0} px face box (2D-Warping {:.1} % / {:.1} %)",
                 bend * width,
                 100.0 * torn,
@@ -489,6 +546,14 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
             check(
                 folded <= 0.01,
                 format!("{:.2} % of the face is seen from behind (M_c folded)", 100.0 * folded),
+            );
+            // Sampled at pixel centres alone, the outlines over the cheek of
+            // a grown nose were a staircase: 2.9–12.0 here; 0.3–1.4 since.
+            check(
+                aliasing <= 2.0,
+                format!(
+                    "the render's outlines over itself are {aliasing:.1} grey levels from a supersampled one (p95)"
+                ),
             );
             check(
                 mesh_err.iter().all(|&e| e <= 0.5),

@@ -2,6 +2,7 @@
 //! and drawing overlays. Pixel coordinates are continuous, with pixel (i, j)
 //! covering [i, i+1)×[j, j+1) and its centre at (i+0.5, j+0.5).
 
+pub mod edge_samples;
 pub mod fill_holes;
 pub mod graphcut;
 pub mod lab;
@@ -18,6 +19,7 @@ pub mod rasterize;
 pub mod resample;
 pub mod sh_lighting;
 
+pub use edge_samples::{EdgeSamples, edge_samples};
 pub use fill_holes::fill_holes;
 pub use image;
 pub use image::RgbImage;

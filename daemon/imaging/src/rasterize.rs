@@ -101,38 +101,107 @@ fn fill(
     bary: &mut [[f32; 3]],
     depth: &mut [f32],
 ) {
-    let area = (p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[2][0] - p[0][0]) * (p[1][1] - p[0][1]);
-    if area.abs() < 1e-12 {
+    let Some(bary_at) = Barycentric::new(&p) else {
         return;
-    }
-    let inv = 1.0 / area;
+    };
     let (x0, x1) = (p[0][0].min(p[1][0]).min(p[2][0]), p[0][0].max(p[1][0]).max(p[2][0]));
     let (y0, y1) = (p[0][1].min(p[1][1]).min(p[2][1]), p[0][1].max(p[1][1]).max(p[2][1]));
     let (Some((c0, c1)), Some((r0, r1))) = (pixel_span(x0, x1, width), pixel_span(y0, y1, rows.1)) else {
         return;
     };
-    // Edge functions of the pixel centre, normalised so they sum to 1; a
-    // small tolerance keeps shared edges watertight.
-    const EPS: f32 = -1e-5;
     for r in r0.max(rows.0)..=r1 {
         let y = r as f32 + 0.5;
         for c in c0..=c1 {
-            let x = c as f32 + 0.5;
-            let w0 = ((p[1][0] - x) * (p[2][1] - y) - (p[2][0] - x) * (p[1][1] - y)) * inv;
-            let w1 = ((p[2][0] - x) * (p[0][1] - y) - (p[0][0] - x) * (p[2][1] - y)) * inv;
-            let w2 = 1.0 - w0 - w1;
-            if w0 < EPS || w1 < EPS || w2 < EPS {
+            let Some((w, z)) = bary_at.at(c as f32 + 0.5, y) else {
                 continue;
-            }
-            let z = w0 * p[0][2] + w1 * p[1][2] + w2 * p[2][2];
+            };
             let i = (r - rows.0) * width + c;
             if z < depth[i] {
                 depth[i] = z;
                 tri[i] = t;
-                bary[i] = [w0, w1, w2];
+                bary[i] = w;
             }
         }
     }
+}
+
+/// A triangle's barycentric coordinates as affine functions of the point,
+/// about its first corner `o` (so that large pixel coordinates lose no
+/// precision): `w_k(x, y) = c[k] + gx[k]·(x − o.x) + gy[k]·(y − o.y)`, and
+/// its corners' depths.
+pub(crate) struct Barycentric {
+    o: [f32; 2],
+    c: [f32; 3],
+    gx: [f32; 3],
+    gy: [f32; 3],
+    z: [f32; 3],
+}
+
+impl Barycentric {
+    /// For the triangle of corners `p`; `None` for a degenerate one.
+    pub(crate) fn new(p: &[[f32; 3]; 3]) -> Option<Self> {
+        let o = [p[0][0], p[0][1]];
+        let q = p.map(|c| [c[0] - o[0], c[1] - o[1]]);
+        let area = q[1][0] * q[2][1] - q[2][0] * q[1][1];
+        if area.abs() < 1e-12 || !area.is_finite() {
+            return None;
+        }
+        let inv = 1.0 / area;
+        // w_i is the doubled area of (point, corner j, corner k) over the
+        // triangle's.
+        let edge = |j: usize, k: usize| {
+            (
+                (q[j][0] * q[k][1] - q[k][0] * q[j][1]) * inv,
+                (q[j][1] - q[k][1]) * inv,
+                (q[k][0] - q[j][0]) * inv,
+            )
+        };
+        let e = [edge(1, 2), edge(2, 0), edge(0, 1)];
+        Some(Barycentric {
+            o,
+            c: e.map(|e| e.0),
+            gx: e.map(|e| e.1),
+            gy: e.map(|e| e.2),
+            z: p.map(|c| c[2]),
+        })
+    }
+
+    /// Whether the triangle reaches into pixel (x, y)'s square: no
+    /// coordinate below 0 over the whole square.
+    pub(crate) fn touches(&self, x: usize, y: usize) -> bool {
+        let (cx, cy) = (x as f32 + 0.5 - self.o[0], y as f32 + 0.5 - self.o[1]);
+        (0..3)
+            .all(|k| self.c[k] + self.gx[k] * cx + self.gy[k] * cy + 0.5 * (self.gx[k].abs() + self.gy[k].abs()) >= 0.0)
+    }
+
+    /// The coordinates and depth at (x, y), if inside or on the triangle
+    /// (a small tolerance keeps shared edges watertight).
+    #[inline]
+    pub(crate) fn at(&self, x: f32, y: f32) -> Option<([f32; 3], f32)> {
+        const EPS: f32 = -1e-5;
+        let (x, y) = (x - self.o[0], y - self.o[1]);
+        let w0 = self.c[0] + self.gx[0] * x + self.gy[0] * y;
+        let w1 = self.c[1] + self.gx[1] * x + self.gy[1] * y;
+        let w2 = 1.0 - w0 - w1;
+        (w0 >= EPS && w1 >= EPS && w2 >= EPS).then(|| ([w0, w1, w2], w0 * self.z[0] + w1 * self.z[1] + w2 * self.z[2]))
+    }
+}
+
+/// `vtx2attr: #V×D` interpolated in triangle `t` at barycentric `b`.
+#[inline]
+pub(crate) fn interpolate_at<const D: usize>(
+    tri2vtx: &[[usize; 3]],
+    vtx2attr: &[[f32; D]],
+    t: u32,
+    b: &[f32; 3],
+) -> [f32; D] {
+    let mut out = [0.0f32; D];
+    for (k, &v) in tri2vtx[t as usize].iter().enumerate() {
+        for (o, a) in out.iter_mut().zip(&vtx2attr[v]) {
+            *o += b[k] * a;
+        }
+    }
+    out
 }
 
 impl Coverage {
@@ -172,13 +241,7 @@ impl Coverage {
                 if t == UNCOVERED {
                     return uncovered;
                 }
-                let mut out = [0.0f32; D];
-                for (k, &v) in tri2vtx[t as usize].iter().enumerate() {
-                    for (o, a) in out.iter_mut().zip(&vtx2attr[v]) {
-                        *o += b[k] * a;
-                    }
-                }
-                f(out)
+                f(interpolate_at(tri2vtx, vtx2attr, t, b))
             })
             .collect();
         Plane::from_vec(self.width, self.height, data)

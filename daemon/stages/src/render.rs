@@ -5,11 +5,13 @@
 //! seen from above), its pixel is the occluder's, so that surface takes a
 //! harmonic fill of the seen surface's colours instead ([`unseen_fill`]),
 //! which shows once an edit uncovers it. The same coverage gives the
-//! per-pixel normals of M and M_c that reShading compares.
+//! per-pixel normals of M and M_c that reShading compares. Where M_c hides
+//! part of itself (a grown nose's outline over the cheek) both are
+//! anti-aliased ([`caric_imaging::edge_samples`]).
 
 use caric_geometry::{Harmonic, SolveError, harmonic, per_vertex_normals};
 use caric_imaging::rasterize::{Coverage, rasterize};
-use caric_imaging::{Border, Plane, sample_bilinear};
+use caric_imaging::{Border, EdgeSamples, Plane, edge_samples, sample_bilinear};
 use glam::Vec2;
 
 /// A textured render.
@@ -19,8 +21,11 @@ pub struct Rendered {
     pub color: Plane<[f32; 3]>,
     /// Pixels the mesh covers.
     pub mask: Plane<bool>,
-    /// Which triangle each pixel sees, and where in it.
+    /// Which triangle each pixel centre sees, and where in it.
     pub coverage: Coverage,
+    /// The pixels where the mesh hides part of itself, sampled finer:
+    /// `color` and the normals are their subsamples' mean there.
+    pub edges: EdgeSamples,
 }
 
 /// Renders `tri2vtx: #F×3` at `vtx2xyz: #V×3` (output pixels; z, the
@@ -40,9 +45,14 @@ pub fn render(
     height: usize,
 ) -> Rendered {
     let coverage = rasterize(width, height, vtx2xyz, tri2vtx);
+    let edges = edge_samples(&coverage, vtx2xyz, tri2vtx);
     let sample = |uv: [f32; 2]| sample_bilinear(texture, Vec2::from(uv), Border::Replicate);
     let color = match fill {
-        None => coverage.interpolate_map(tri2vtx, vtx2uv, sample, [0.0; 3]),
+        None => {
+            let mut color = coverage.interpolate_map(tri2vtx, vtx2uv, sample, [0.0; 3]);
+            edges.smooth(&mut color, tri2vtx, vtx2uv, sample);
+            color
+        }
         Some(fill) => {
             let vtx2attr: Vec<[f32; 6]> = vtx2uv
                 .iter()
@@ -54,10 +64,17 @@ pub fn render(
                 let own = if seen > 0.0 { sample([a[0], a[1]]) } else { [0.0; 3] };
                 [0, 1, 2].map(|k| seen * own[k] + (1.0 - seen) * a[2 + k])
             };
-            coverage.interpolate_map(tri2vtx, &vtx2attr, blend, [0.0; 3])
+            let mut color = coverage.interpolate_map(tri2vtx, &vtx2attr, blend, [0.0; 3]);
+            edges.smooth(&mut color, tri2vtx, &vtx2attr, blend);
+            color
         }
     };
-    Rendered::new(coverage, color)
+    Rendered {
+        color,
+        mask: coverage.mask(),
+        coverage,
+        edges,
+    }
 }
 
 /// `#V×4`: per vertex of the mesh `vtx2xyz: #V×3` (`tri2vtx: #F×3`) as the
@@ -137,14 +154,6 @@ pub fn unseen_fill(
 }
 
 impl Rendered {
-    fn new(coverage: Coverage, color: Plane<[f32; 3]>) -> Self {
-        Rendered {
-            color,
-            mask: coverage.mask(),
-            coverage,
-        }
-    }
-
     /// Unit normals, per pixel, of the mesh `vtx2xyz: #V×3` over the same
     /// triangles (M_c's own, or M's at the same surface points), interpolated
     /// from its vertex normals; zero where uncovered.
@@ -159,7 +168,12 @@ impl Rendered {
             let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
             if len > 0.0 { v.map(|c| c / len) } else { [0.0; 3] }
         };
-        self.coverage.interpolate_map(tri2vtx, vtx2normal, unit, [0.0; 3])
+        let mut normals = self.coverage.interpolate_map(tri2vtx, vtx2normal, unit, [0.0; 3]);
+        self.edges.smooth(&mut normals, tri2vtx, vtx2normal, unit);
+        for &p in &self.edges.pixel {
+            normals.data[p] = unit(normals.data[p]);
+        }
+        normals
     }
 }
 
