@@ -333,7 +333,9 @@ fn auto_fills_only_a_mouth_the_caricature_opened_where_the_photo_has_it_closed()
     let mut sr = ShapeRec::new(ShapeRecOptions::default()).unwrap();
     let template = MouthTemplate::bundled().remove(0);
     let loop_ = sr.topology().refined.curve(CurveName::LipsInner).vertices.clone();
-    let mut fill = |name: &str, height: f32, mouth: MouthFill| -> (bool, f32, f32) {
+    // `shift`: M_c moved right by that many photo widths. What a client is
+    // told (`mouth_template`) is what the picture gets.
+    let mut fill_shifted = |name: &str, height: f32, mouth: MouthFill, shift: f32| -> (bool, f32, f32) {
         let rgb = read_photo(&fixture(name), PhotoLimits::default()).unwrap();
         let fit = sr.run(&rgb).unwrap().remove(0);
         let photo = &fit.mesh.vtx2xyz;
@@ -342,16 +344,26 @@ fn auto_fills_only_a_mouth_the_caricature_opened_where_the_photo_has_it_closed()
         for (&v, p) in loop_.iter().zip(dropped(&lips, &template, height)) {
             mc[v][1] = p[1];
         }
+        for p in &mut mc {
+            p[0] += shift * rgb.width() as f32;
+        }
         let img = Plane::from_rgb(&rgb);
         let refinement = Refinement { mouth, ear: None };
         let out = refinement.apply(&img, sr.topology(), photo, &mc).unwrap();
         let out = out.unwrap_or_else(|| img.clone());
+        let told = refinement
+            .mouth_template(sr.topology(), photo, &mc, img.size())
+            .is_some();
+        assert_eq!(told, out != img, "{name}: told {told}, filled {}", out != img);
         (
             out != img,
             opening_ratio(&lips),
             opening_ratio(&inner_lips(sr.topology(), &mc)),
         )
     };
+    // An opened mouth outside the photo is not filled, nor said to be.
+    assert!(!fill_shifted("biden.jpg", 0.4, MouthFill::Auto, 1.5).0);
+    let mut fill = |name: &str, height: f32, mouth: MouthFill| fill_shifted(name, height, mouth, 0.0);
     // biden.jpg's closed mouth, opened: filled; barely opened, or opened
     // with the fill off: not.
     let (filled, photo, mc) = fill("biden.jpg", 0.4, MouthFill::Auto);

@@ -661,7 +661,7 @@ pub fn encode_update(draw: &mut DrawSession) -> Result<Update, Refusal> {
         .map(|_| s.mesh()[..n].iter().flatten().copied().collect());
     let mouth_filled = draw
         .refinement
-        .mouth_template(s.topology(), &s.fit().mesh.vtx2xyz, s.mesh())
+        .mouth_template(s.topology(), &s.fit().mesh.vtx2xyz, s.mesh(), draw.photo.size())
         .is_some();
     Ok(Update {
         front: s.curves(View::Front),

@@ -87,20 +87,20 @@ impl MouthFill {
 
 impl Refinement {
     /// The template [`Refinement::apply`] fills M_c's mouth with (`photo`,
-    /// `mc`: `#V×3`, the fitted face and M_c in the photo's pixels), `None`
-    /// where it leaves the mouth as synthesized: what a client shows while
-    /// the sketch opens the mouth.
+    /// `mc`: `#V×3`, the fitted face and M_c in the pixels of a `width ×
+    /// height` photo), `None` where it leaves the mouth as synthesized:
+    /// what a client shows while the sketch opens the mouth.
     pub fn mouth_template(
         &self,
         topology: &FaceTopology,
         photo: &[[f32; 3]],
         mc: &[[f32; 3]],
+        (width, height): (usize, usize),
     ) -> Option<&MouthTemplate> {
-        // A closed mouth is left as it is whatever fills it ([`mouth_fill`]).
+        // A closed mouth, or one outside the photo, is left as it is
+        // whatever fills it.
         let lips = inner_lips(topology, mc);
-        if mouth::mean_opening(&lips) < MIN_OPENING_PX {
-            return None;
-        }
+        mouth::opening_window(&lips, width, height)?;
         match &self.mouth {
             MouthFill::Off => None,
             MouthFill::Template(t) => Some(t.as_ref()),
@@ -121,7 +121,7 @@ impl Refinement {
         photo: &[[f32; 3]],
         mc: &[[f32; 3]],
     ) -> Result<Option<Plane<[f32; 3]>>, RefinementError> {
-        let template = self.mouth_template(topology, photo, mc);
+        let template = self.mouth_template(topology, photo, mc, image.size());
         if template.is_none() && self.ear.is_none() {
             return Ok(None);
         }

@@ -195,11 +195,7 @@ pub fn mouth_fill(
     }
     check_points("template contour", &template.contour, 3)?;
     let mut out = image.clone();
-    let opening = mean_opening(inner_lips);
-    let (lo, hi) = bounds(inner_lips);
-    let Some(Rect { x0, y0, x1, y1 }) =
-        Rect::covering(lo, hi, image.width, image.height).filter(|_| opening >= MIN_OPENING_PX)
-    else {
+    let Some(Rect { x0, y0, x1, y1 }) = opening_window(inner_lips, image.width, image.height) else {
         return Ok(out);
     };
     let (bw, bh) = (x1 - x0, y1 - y0);
@@ -238,7 +234,7 @@ pub fn mouth_fill(
     };
 
     let inside = polygon_mask(bw, bh, &local);
-    let feather = (0.25 * opening).clamp(1.0, 6.0);
+    let feather = (0.25 * mean_opening(inner_lips)).clamp(1.0, 6.0);
     out.data
         .par_chunks_mut(image.width)
         .skip(y0)
@@ -569,7 +565,18 @@ pub fn opening_ratio(inner_lips: &[[f32; 2]]) -> f32 {
 
 /// Twice the area of the closed loop `points: #P×2` over its perimeter: for
 /// a thin opening, about 0.8 of its height at the middle.
-pub(crate) fn mean_opening(points: &[[f32; 2]]) -> f32 {
+/// The pixels of a `width × height` image that [`mouth_fill`] fills for
+/// the opening `inner_lips: #P×2`: its box, or `None` for a closed mouth
+/// (mean height below [`MIN_OPENING_PX`]) or one wholly outside the image.
+pub(crate) fn opening_window(inner_lips: &[[f32; 2]], width: usize, height: usize) -> Option<Rect> {
+    if mean_opening(inner_lips) < MIN_OPENING_PX {
+        return None;
+    }
+    let (lo, hi) = bounds(inner_lips);
+    Rect::covering(lo, hi, width, height)
+}
+
+fn mean_opening(points: &[[f32; 2]]) -> f32 {
     let (mut area2, mut perimeter) = (0.0f32, 0.0f32);
     for (k, a) in points.iter().enumerate() {
         let b = points[(k + 1) % points.len()];
