@@ -238,8 +238,8 @@ fn folded_share(s: &Synthesis, topo: &FaceTopology, m: &[[f32; 3]], mc: &[[f32; 
 /// How far the render of `mc` (`#V×3`, textured from `photo` at `m`'s
 /// pixels, in the synthesis' `window`) is from a 5×5-supersampled render of
 /// the same mesh along M_c's outlines over itself (a grown nose's over the
-/// cheek: pixels with a 4-neighbour more than 8 px nearer or farther): the
-/// 95th percentile of the grey level's difference there,
+/// cheek: pixels with a neighbour on a triangle that shares no vertex with
+/// their own): the 95th percentile of the grey level's difference there,
 /// over the pixels the reference covers whole. A render sampled at pixel
 /// centres alone draws those outlines as a staircase.
 fn outline_aliasing(
