@@ -52,6 +52,9 @@ const GAP: f32 = 3.0;
 /// not resampled.
 pub fn edge_samples(coverage: &Coverage, vtx2xyz: &[[f32; 3]], tri2vtx: &[[usize; 3]]) -> EdgeSamples {
     let (w, h) = (coverage.width, coverage.height);
+    if w < 3 || h < 3 {
+        return EdgeSamples::default();
+    }
     let depth = |i: usize| {
         let (t, b) = (coverage.tri[i], coverage.bary[i]);
         let v = tri2vtx[t as usize];
@@ -164,7 +167,9 @@ fn pixel_box(p: &[[f32; 3]; 3], w: usize, h: usize) -> Option<((usize, usize), (
 impl EdgeSamples {
     /// Replaces the edge pixels of `plane` (`f` of `vtx2attr: #V×D`
     /// interpolated at the pixel centres, [`Coverage::interpolate_map`]) by
-    /// the mean of `f` over their covered subsamples.
+    /// the mean of `f` over their covered subsamples; a pixel none of whose
+    /// subsamples is covered (a sliver over its centre alone) keeps its
+    /// centre's value.
     pub fn smooth<const D: usize, const K: usize>(
         &self,
         plane: &mut Plane<[f32; K]>,
@@ -259,12 +264,36 @@ mod tests {
 
     #[test]
     fn a_continuous_surface_has_no_edge_pixels() {
-        let (mut v, t) = scene();
-        // Even turned away: 2.5 px deeper per pixel to the right.
-        for p in &mut v {
-            p[2] = 2.5 * p[0];
+        // A grid of 0.8-px cells over a 32² image: neighbouring pixels lie
+        // on triangles that share no vertex.
+        let n = 41;
+        let grid = |depth: &dyn Fn(f32) -> f32| -> Vec<[f32; 3]> {
+            (0..n * n)
+                .map(|k| {
+                    let (x, y) = ((k % n) as f32 * 0.8, (k / n) as f32 * 0.8);
+                    [x, y, depth(x)]
+                })
+                .collect()
+        };
+        let t: Vec<[usize; 3]> = (0..(n - 1) * (n - 1))
+            .flat_map(|k| {
+                let a = (k / (n - 1)) * n + k % (n - 1);
+                [[a, a + 1, a + n + 1], [a, a + n + 1, a + n]]
+            })
+            .collect();
+        // Flat, and turned away (2.5 px deeper per pixel to the right): no
+        // edge; a 10-px step in depth across x = 16: an edge along it only.
+        for (depth, edge) in [
+            (&(|_: f32| 0.0f32) as &dyn Fn(f32) -> f32, false),
+            (&|x: f32| 2.5 * x, false),
+            (&|x: f32| if x < 16.0 { 0.0 } else { 10.0 }, true),
+        ] {
+            let v = grid(depth);
+            let cov = rasterize(32, 32, &v, &t);
+            let edges = edge_samples(&cov, &v, &t);
+            assert_eq!(!edges.pixel.is_empty(), edge, "{:?}", edges.pixel.len());
+            assert!(edges.pixel.iter().all(|&p| (p % 32).abs_diff(16) <= 2));
         }
-        let cov = rasterize(32, 32, &v, &t[..2]);
-        assert!(edge_samples(&cov, &v, &t[..2]).pixel.is_empty());
+        assert!(edge_samples(&rasterize(0, 32, &[], &[]), &[], &[]).pixel.is_empty());
     }
 }

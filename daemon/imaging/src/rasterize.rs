@@ -126,9 +126,8 @@ fn fill(
 }
 
 /// A triangle's barycentric coordinates as affine functions of the point,
-/// about its first corner `o` (so that large pixel coordinates lose no
-/// precision): `w_k(x, y) = c[k] + gx[k]·(x − o.x) + gy[k]·(y − o.y)`, and
-/// its corners' depths.
+/// about its first corner `o`: `w_k(x, y) = c[k] + gx[k]·(x − o.x) +
+/// gy[k]·(y − o.y)`, and its corners' depths.
 pub(crate) struct Barycentric {
     o: [f32; 2],
     c: [f32; 3],
@@ -166,24 +165,28 @@ impl Barycentric {
         })
     }
 
+    /// How far below 0 a coordinate may be for a point on the triangle: a
+    /// small tolerance keeps shared edges watertight.
+    const EPS: f32 = -1e-5;
+
     /// Whether the triangle reaches into pixel (x, y)'s square: no
-    /// coordinate below 0 over the whole square.
+    /// coordinate below [`Barycentric::EPS`] over the whole square.
     pub(crate) fn touches(&self, x: usize, y: usize) -> bool {
         let (cx, cy) = (x as f32 + 0.5 - self.o[0], y as f32 + 0.5 - self.o[1]);
-        (0..3)
-            .all(|k| self.c[k] + self.gx[k] * cx + self.gy[k] * cy + 0.5 * (self.gx[k].abs() + self.gy[k].abs()) >= 0.0)
+        (0..3).all(|k| {
+            self.c[k] + self.gx[k] * cx + self.gy[k] * cy + 0.5 * (self.gx[k].abs() + self.gy[k].abs()) >= Self::EPS
+        })
     }
 
-    /// The coordinates and depth at (x, y), if inside or on the triangle
-    /// (a small tolerance keeps shared edges watertight).
+    /// The coordinates and depth at (x, y), if inside or on the triangle.
     #[inline]
     pub(crate) fn at(&self, x: f32, y: f32) -> Option<([f32; 3], f32)> {
-        const EPS: f32 = -1e-5;
         let (x, y) = (x - self.o[0], y - self.o[1]);
         let w0 = self.c[0] + self.gx[0] * x + self.gy[0] * y;
         let w1 = self.c[1] + self.gx[1] * x + self.gy[1] * y;
         let w2 = 1.0 - w0 - w1;
-        (w0 >= EPS && w1 >= EPS && w2 >= EPS).then(|| ([w0, w1, w2], w0 * self.z[0] + w1 * self.z[1] + w2 * self.z[2]))
+        (w0 >= Self::EPS && w1 >= Self::EPS && w2 >= Self::EPS)
+            .then(|| ([w0, w1, w2], w0 * self.z[0] + w1 * self.z[1] + w2 * self.z[2]))
     }
 }
 
