@@ -1,15 +1,17 @@
 //! caricRecon on a real fitted face: λ = 1 gives M0 back, λ > 1 on a region
-//! sharpens it and leaves far regions alone, and handle deformation puts the
-//! curves exactly where the sketch does, in both views.
+//! sharpens it and leaves far regions alone (and a closed mouth closed),
+//! and handle deformation puts the curves exactly where the sketch does, in
+//! both views.
 
 use std::path::PathBuf;
 
 use caric_geometry::{cotmatrix, laplacian_coordinates};
 use caric_imaging::{PhotoLimits, read_photo};
 use caric_stages::caric_recon::{CaricRecon, VertexTarget};
+use caric_stages::refinement::{inner_lips, opening_ratio};
 use caric_stages::shape_rec::FaceFit;
 use caric_stages::sketch::{SideView, View, view_vertices};
-use caric_stages::{FaceTopology, ShapeRec, ShapeRecOptions};
+use caric_stages::{CurveName, FaceTopology, ShapeRec, ShapeRecOptions};
 use glam::{DVec3, Vec3};
 
 fn fitted(name: &str) -> (FaceFit, std::sync::Arc<FaceTopology>) {
@@ -48,6 +50,18 @@ fn region(fit: &FaceFit, topo: &FaceTopology, centre: usize, radius_mm: f32) -> 
         .collect()
 }
 
+/// λ: 1 + `height` at base vertex `centre`, falling off as a Gaussian of
+/// `sigma_mm` (canonical).
+fn bump(fit: &FaceFit, centre: usize, height: f64, sigma_mm: f64) -> Vec<f64> {
+    let c = |p: [f32; 3]| fit.frame.to_canonical(Vec3::from(p));
+    let at = c(fit.landmarks.vtx2xyz[centre]);
+    fit.mesh
+        .vtx2xyz
+        .iter()
+        .map(|&p| 1.0 + height * (-f64::from(c(p).distance_squared(at)) / (2.0 * sigma_mm * sigma_mm)).exp())
+        .collect()
+}
+
 #[test]
 fn lambda_one_gives_m0_back() {
     let (fit, topo) = fitted("obama.jpg");
@@ -63,14 +77,7 @@ fn lambda_above_one_on_the_nose_sharpens_it_and_leaves_far_regions() {
     let r = recon(&fit, &topo);
     let nose = region(&fit, &topo, 4, 18.0);
     // A smooth bump, as the paper's λ fields are: 1.5 at the tip, σ = 8 mm.
-    let c = |p: [f32; 3]| fit.frame.to_canonical(Vec3::from(p));
-    let tip_mm = c(fit.landmarks.vtx2xyz[4]);
-    let lambda: Vec<f64> = fit
-        .mesh
-        .vtx2xyz
-        .iter()
-        .map(|&p| 1.0 + 0.5 * (-(c(p).distance_squared(tip_mm) as f64) / (2.0 * 8.0 * 8.0)).exp())
-        .collect();
+    let lambda = bump(&fit, 4, 0.5, 8.0);
     let x = r.exaggerate(&lambda).unwrap();
     let x0 = m0(&fit);
     // The nose tip comes forward (toward the camera: z decreases).
@@ -180,4 +187,28 @@ fn handles_are_met_exactly_in_the_side_view() {
     };
     assert!((own_x(x[tip]) - own_x(x0[tip])).abs() < 1e-3);
     assert!(x[tip][2] < x0[tip][2] - 0.8 * pull as f64);
+}
+
+#[test]
+fn lambda_above_one_over_a_closed_mouth_keeps_it_closed() {
+    // biden.jpg's lips are closed (opening ratio 0.004); λ over the mouth
+    // once parted them (a nose drawn forward in the side view: 10 px).
+    let (fit, topo) = fitted("biden.jpg");
+    let r = recon(&fit, &topo);
+    let lambda = bump(&fit, 13, 0.8, 15.0);
+    let x = r.exaggerate(&lambda).unwrap();
+    let x0 = m0(&fit);
+    let f32s = |x: &[[f64; 3]]| -> Vec<[f32; 3]> { x.iter().map(|p| p.map(|c| c as f32)).collect() };
+    let (before, after) = (
+        opening_ratio(&inner_lips(&topo, &fit.mesh.vtx2xyz)),
+        opening_ratio(&inner_lips(&topo, &f32s(&x))),
+    );
+    let lips = &topo.refined.curve(CurveName::LipsOuter).vertices;
+    let moved = lips.iter().map(|&v| dist(x[v], x0[v])).fold(0.0, f64::max);
+    eprintln!("λ bump 1.8 over the mouth: lips move up to {moved:.1} px, opening ratio {before:.3} → {after:.3}");
+    assert!(moved > 3.0, "the lips were not exaggerated ({moved:.1} px)");
+    assert!(
+        after < before + 0.01,
+        "the mouth opened: ratio {before:.3} → {after:.3}"
+    );
 }

@@ -654,7 +654,7 @@ fn an_expression_edit_sets_what_the_model_reads_and_undoes_in_one_step() {
 /// on average), where the edit itself moves the face by centimetres.
 #[test]
 fn the_one_solve_expression_is_the_full_transfer_s_to_first_order() {
-    use caric_stages::caric_recon::CaricRecon;
+    use caric_stages::caric_recon::{CaricRecon, LipSeam};
     use caric_stages::expression::FaceExpression;
     use caric_stages::sketch::view_vertices;
     let (mut s, net) = open("obama.jpg");
@@ -687,7 +687,7 @@ fn the_one_solve_expression_is_the_full_transfer_s_to_first_order() {
         .restore(&recon.exaggerate(&lambda).unwrap(), &recon.gradients(&m), &m)
         .unwrap();
     let one = recon
-        .exaggerate_expressed(&lambda, &recon.expression_target(&m))
+        .exaggerate_expressed(&lambda, &recon.expression_target(&m), LipSeam::Held)
         .unwrap();
     let gap = full
         .iter()

@@ -33,10 +33,10 @@
 use caric_geometry::{
     DeformationTransfer, Gradients, MinQuadWithFixed, SolveError, bilaplacian, cotmatrix, laplacian_coordinates,
 };
-use faer::sparse::SparseColMat;
+use faer::sparse::{SparseColMat, Triplet};
 use glam::{DMat3, DVec3};
 
-use crate::face_topology::FaceTopology;
+use crate::face_topology::{CurveName, FaceTopology};
 use crate::shape_rec::FaceFrame;
 use crate::sketch::View;
 
@@ -68,6 +68,17 @@ pub struct ExpressionTarget {
     delta: Vec<[f64; 3]>,
     /// M^e's ring.
     ring_xyz: Vec<[f64; 3]>,
+    /// M^e's gaps across the lips' seam: the expression's mouth opening.
+    seam_gaps: Vec<[f64; 3]>,
+}
+
+/// Whether an exaggeration keeps the lips' seam as the face it starts from
+/// has it ([`SEAM_WEIGHT`]): held, unless the sketch edits the lips (where
+/// the drawing, not the expression, opens the mouth).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LipSeam {
+    Held,
+    Free,
 }
 
 /// The factorized systems of one fitted face.
@@ -75,10 +86,17 @@ pub struct CaricRecon {
     l: SparseColMat<usize, f64>,
     /// `#V×3`, δ0 = L·M0.
     delta0: Vec<[f64; 3]>,
+    /// The lips' seam: pairs of inner-lip vertices facing each other across
+    /// the mouth (the smaller index first).
+    seam: Vec<[usize; 2]>,
+    /// `#seam×3`: M0's gap across each pair, first − second.
+    seam_gaps0: Vec<[f64; 3]>,
     /// Ring vertices and their (fixed) positions, photo frame.
     ring: Vec<usize>,
     ring_xyz: Vec<[f64; 3]>,
+    /// The exaggeration's solve, with the lips' seam held and without.
     exaggerate: MinQuadWithFixed,
+    exaggerate_free: MinQuadWithFixed,
     transfer: DeformationTransfer,
     /// Per view: the curve vertices it constrains, and the solve with the
     /// ring and those vertices known (ring first).
@@ -111,6 +129,20 @@ impl CaricRecon {
         let delta0 = laplacian_coordinates(&l, &x0);
         let a = bilaplacian(&l).ok_or(CaricReconError::OutOfMemory)?;
         let n = topology.refined.num_vertices();
+        let seam = lip_seam(&topology.refined.curve(CurveName::LipsInner).vertices, &x0);
+        // The exaggeration's form, with the seam: ½·w·‖(x_u − x_l) − d‖² per pair.
+        let mut entries: Vec<Triplet<usize, usize, f64>> =
+            a.triplet_iter().map(|t| Triplet::new(t.row, t.col, *t.val)).collect();
+        for &[u, v] in &seam {
+            entries.extend([
+                Triplet::new(u, u, SEAM_WEIGHT),
+                Triplet::new(v, v, SEAM_WEIGHT),
+                Triplet::new(u, v, -SEAM_WEIGHT),
+                Triplet::new(v, u, -SEAM_WEIGHT),
+            ]);
+        }
+        let a_seam = SparseColMat::try_new_from_triplets(a.nrows(), a.ncols(), &entries)
+            .map_err(|e| SolveError::Factorization(format!("{e:?}")))?;
         let ring: Vec<usize> = (n..topology.num_skirted_vertices()).collect();
         let ring_xyz = ring.iter().map(|&v| x0[v]).collect();
         let view = |handles: &[usize]| -> Result<ViewSolve, CaricReconError> {
@@ -125,12 +157,15 @@ impl CaricRecon {
             })
         };
         Ok(Self {
-            exaggerate: MinQuadWithFixed::precompute(&a, &ring)?,
+            exaggerate: MinQuadWithFixed::precompute(&a_seam, &ring)?,
+            exaggerate_free: MinQuadWithFixed::precompute(&a, &ring)?,
             transfer: DeformationTransfer::new(&x0, &tri2vtx),
             front: view(front_handles)?,
             side: view(side_handles)?,
             l,
             delta0,
+            seam_gaps0: seam_gaps(&seam, &x0),
+            seam,
             ring,
             ring_xyz,
             rotation: frame.rotation.as_dmat3(),
@@ -145,9 +180,14 @@ impl CaricRecon {
     /// `M⁰_c` for `lambda: #V` (ring entries ignored): the Laplacian
     /// coordinates of M0 scaled per vertex, anchors fixed.
     pub fn exaggerate(&self, lambda: &[f64]) -> Result<Vec<[f64; 3]>, CaricReconError> {
+        self.exaggerate_with(lambda, LipSeam::Held)
+    }
+
+    /// [`CaricRecon::exaggerate`], the lips' seam as `seam` says.
+    pub fn exaggerate_with(&self, lambda: &[f64], seam: LipSeam) -> Result<Vec<[f64; 3]>, CaricReconError> {
         self.check_lambda(lambda)?;
         let scaled: Vec<[f64; 3]> = self.delta0.iter().zip(lambda).map(|(d, &s)| d.map(|c| c * s)).collect();
-        self.meet_coordinates(&scaled, &self.ring_xyz)
+        self.meet_coordinates(&scaled, &self.ring_xyz, &self.seam_gaps0, seam)
     }
 
     fn check_lambda(&self, lambda: &[f64]) -> Result<(), CaricReconError> {
@@ -177,6 +217,7 @@ impl CaricRecon {
             frames: self.transfer.vertex_gradients(&gradients, me.len()),
             delta: laplacian_coordinates(&self.l, me),
             ring_xyz: self.ring.iter().map(|&v| me[v]).collect(),
+            seam_gaps: seam_gaps(&self.seam, me),
         }
     }
 
@@ -187,6 +228,7 @@ impl CaricRecon {
         &self,
         lambda: &[f64],
         target: &ExpressionTarget,
+        seam: LipSeam,
     ) -> Result<Vec<[f64; 3]>, CaricReconError> {
         self.check_lambda(lambda)?;
         let delta: Vec<[f64; 3]> = (0..lambda.len())
@@ -196,7 +238,7 @@ impl CaricRecon {
                 std::array::from_fn(|r| e[r] + s[r][0] * grow[0] + s[r][1] * grow[1] + s[r][2] * grow[2])
             })
             .collect();
-        self.meet_coordinates(&delta, &target.ring_xyz)
+        self.meet_coordinates(&delta, &target.ring_xyz, &target.seam_gaps, seam)
     }
 
     /// `M^e_c`: `m0c: #V×3` (M⁰_c) deformed as `gradients` deform M0, the
@@ -209,16 +251,36 @@ impl CaricRecon {
     ) -> Result<Vec<[f64; 3]>, CaricReconError> {
         let delta = self.transfer.laplacian_coordinates(gradients, m0c);
         let ring: Vec<[f64; 3]> = self.ring.iter().map(|&v| me[v]).collect();
-        self.meet_coordinates(&delta, &ring)
+        self.meet_coordinates(&delta, &ring, &seam_gaps(&self.seam, me), LipSeam::Held)
     }
 
-    /// `argmin ‖L x − δ‖²` for `delta: #V×3`, the ring at `ring_xyz`.
-    fn meet_coordinates(&self, delta: &[[f64; 3]], ring_xyz: &[[f64; 3]]) -> Result<Vec<[f64; 3]>, CaricReconError> {
-        let b: Vec<[f64; 3]> = laplacian_coordinates(&self.l, delta)
+    /// `argmin ‖L x − δ‖² + w·Σ‖(x_u − x_l) − gap‖²` for `delta: #V×3`
+    /// and `gaps: #seam×3` (the lips' seam held open or closed as a face
+    /// has it), the ring at `ring_xyz`.
+    fn meet_coordinates(
+        &self,
+        delta: &[[f64; 3]],
+        ring_xyz: &[[f64; 3]],
+        gaps: &[[f64; 3]],
+        seam: LipSeam,
+    ) -> Result<Vec<[f64; 3]>, CaricReconError> {
+        let mut b: Vec<[f64; 3]> = laplacian_coordinates(&self.l, delta)
             .into_iter()
             .map(|v| v.map(|c| -c))
             .collect();
-        Ok(self.exaggerate.solve(&b, ring_xyz)?)
+        let solve = match seam {
+            LipSeam::Free => &self.exaggerate_free,
+            LipSeam::Held => {
+                for (&[u, l], gap) in self.seam.iter().zip(gaps) {
+                    for k in 0..3 {
+                        b[u][k] -= SEAM_WEIGHT * gap[k];
+                        b[l][k] += SEAM_WEIGHT * gap[k];
+                    }
+                }
+                &self.exaggerate
+            }
+        };
+        Ok(solve.solve(&b, ring_xyz)?)
     }
 
     /// The vertices whose positions `view`'s handles fix.
@@ -291,4 +353,44 @@ impl CaricRecon {
             })
             .collect())
     }
+}
+
+/// How strongly the exaggeration holds the lips' seam, against LᵀL's
+/// entries (a vertex's diagonal is about 10–50 on the fitted faces): nearly
+/// a hard constraint. λ scales the lips' Laplacian coordinates like any
+/// other's, and a bump of it over the mouth parted closed lips (a nose drawn
+/// forward in the side view opened biden.jpg's mouth 10 px): an opening is
+/// the expression's, not the caricature's.
+const SEAM_WEIGHT: f64 = 100.0;
+
+/// The pairs of `lips: #P` (the inner-lip loop's vertices) that face each
+/// other across the mouth on `x0: #V×3`: each vertex with the nearest one
+/// at least an eighth of the loop away along it, each pair once.
+fn lip_seam(lips: &[usize], x0: &[[f64; 3]]) -> Vec<[usize; 2]> {
+    let n = lips.len();
+    let mut pairs: Vec<[usize; 2]> = (0..n)
+        .filter_map(|i| {
+            let dist = |j: usize| (0..3).map(|k| (x0[lips[i]][k] - x0[lips[j]][k]).powi(2)).sum::<f64>();
+            (0..n)
+                .filter(|&j| {
+                    let along = i.abs_diff(j);
+                    along.min(n - along) >= n.div_ceil(8)
+                })
+                .min_by(|&a, &b| dist(a).total_cmp(&dist(b)))
+                .map(|j| {
+                    let (a, b) = (lips[i], lips[j]);
+                    [a.min(b), a.max(b)]
+                })
+        })
+        .collect();
+    pairs.sort_unstable();
+    pairs.dedup();
+    pairs
+}
+
+/// `#seam×3`: `x: #V×3`'s gap across each pair of `seam`.
+fn seam_gaps(seam: &[[usize; 2]], x: &[[f64; 3]]) -> Vec<[f64; 3]> {
+    seam.iter()
+        .map(|&[u, l]| std::array::from_fn(|k| x[u][k] - x[l][k]))
+        .collect()
 }

@@ -27,7 +27,7 @@ use glam::Vec3;
 
 use crate::average_face::AverageFace;
 use crate::caric_infer::{CaricNet, CaricNetContext, Exaggeration, FaceCaricNet, SketchPoint};
-use crate::caric_recon::{CaricRecon, CaricReconError, ExpressionTarget, VertexTarget};
+use crate::caric_recon::{CaricRecon, CaricReconError, ExpressionTarget, LipSeam, VertexTarget};
 use crate::detail_enhance::DetailNet;
 use crate::expression::face_expression::curve_normal;
 use crate::expression::{
@@ -207,6 +207,7 @@ pub struct Session {
     /// side view's.
     exaggerated: Vec<[f64; 3]>,
     exaggerated_from: Vec<f64>,
+    exaggerated_seam: LipSeam,
     expression_weights: RigWeights,
     expression_target: Option<(RigWeights, ExpressionTarget)>,
     after_front: Vec<[f64; 3]>,
@@ -303,6 +304,7 @@ impl Session {
             undone: Vec::new(),
             exaggeration,
             exaggerated_from: lambda.clone(),
+            exaggerated_seam: LipSeam::Held,
             lambda,
             expression,
             expression_scores: Vec::new(),
@@ -670,19 +672,29 @@ impl Session {
         let t = Instant::now();
         // Each solve runs only if its input changed; with no targets a
         // view's deformation is the identity.
-        let mut changed = self.lambda != self.exaggerated_from || weights != self.expression_weights;
+        // The lips' seam is held unless the sketch edits the lips.
+        let lips_edited = [&self.front, &self.side].iter().any(|sketch| {
+            sketch
+                .curves()
+                .iter()
+                .any(|c| c.key.starts_with("lips_") && (c.drawn.contains(&true) || c.erased.contains(&true)))
+        });
+        let seam = if lips_edited { LipSeam::Free } else { LipSeam::Held };
+        let mut changed =
+            self.lambda != self.exaggerated_from || weights != self.expression_weights || seam != self.exaggerated_seam;
         let mut target_ms = 0.0;
         if changed {
             self.exaggerated = if weights.as_slice() == self.expression.take_off() {
-                self.recon.exaggerate(&self.lambda)?
+                self.recon.exaggerate_with(&self.lambda, seam)?
             } else {
                 let t = Instant::now();
                 self.make_expression_target(&weights);
                 target_ms = ms(t);
                 let target = &self.expression_target.as_ref().expect("made above").1;
-                self.recon.exaggerate_expressed(&self.lambda, target)?
+                self.recon.exaggerate_expressed(&self.lambda, target, seam)?
             };
             self.exaggerated_from.clone_from(&self.lambda);
+            self.exaggerated_seam = seam;
             self.expression_weights = weights;
         }
         let exaggerate_ms = ms(t) - target_ms;

@@ -563,19 +563,21 @@ pub fn opening_ratio(inner_lips: &[[f32; 2]]) -> f32 {
     }
 }
 
-/// Twice the area of the closed loop `points: #P×2` over its perimeter: for
-/// a thin opening, about 0.8 of its height at the middle.
 /// The pixels of a `width × height` image that [`mouth_fill`] fills for
 /// the opening `inner_lips: #P×2`: its box, or `None` for a closed mouth
-/// (mean height below [`MIN_OPENING_PX`]) or one wholly outside the image.
+/// (mean height below [`MIN_OPENING_PX`], or not a number) or one whose box
+/// lies wholly outside the image.
 pub(crate) fn opening_window(inner_lips: &[[f32; 2]], width: usize, height: usize) -> Option<Rect> {
-    if mean_opening(inner_lips) < MIN_OPENING_PX {
+    let opening = mean_opening(inner_lips);
+    if opening.is_nan() || opening < MIN_OPENING_PX {
         return None;
     }
     let (lo, hi) = bounds(inner_lips);
     Rect::covering(lo, hi, width, height)
 }
 
+/// Twice the area of the closed loop `points: #P×2` over its perimeter: for
+/// a thin opening, about 0.8 of its height at the middle.
 fn mean_opening(points: &[[f32; 2]]) -> f32 {
     let (mut area2, mut perimeter) = (0.0f32, 0.0f32);
     for (k, a) in points.iter().enumerate() {
