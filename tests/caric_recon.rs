@@ -1,5 +1,6 @@
 //! caricRecon on a real fitted face: λ = 1 gives M0 back, λ > 1 on a region
-//! sharpens it and leaves far regions alone (and a closed mouth closed),
+//! sharpens it and leaves far regions alone (and every opening as open as
+//! it was),
 //! and handle deformation puts the curves exactly where the sketch does, in
 //! both views.
 
@@ -7,11 +8,10 @@ use std::path::PathBuf;
 
 use caric_geometry::{cotmatrix, laplacian_coordinates};
 use caric_imaging::{PhotoLimits, read_photo};
-use caric_stages::caric_recon::{CaricRecon, VertexTarget};
-use caric_stages::refinement::{inner_lips, opening_ratio};
+use caric_stages::caric_recon::{CaricRecon, Opening, Released, VertexTarget};
 use caric_stages::shape_rec::FaceFit;
 use caric_stages::sketch::{SideView, View, view_vertices};
-use caric_stages::{CurveName, FaceTopology, ShapeRec, ShapeRecOptions};
+use caric_stages::{FaceTopology, ShapeRec, ShapeRecOptions};
 use glam::{DVec3, Vec3};
 
 fn fitted(name: &str) -> (FaceFit, std::sync::Arc<FaceTopology>) {
@@ -189,26 +189,72 @@ fn handles_are_met_exactly_in_the_side_view() {
     assert!(x[tip][2] < x0[tip][2] - 0.8 * pull as f64);
 }
 
+/// Twice the area of the closed loop `points: #P×2` over its perimeter:
+/// an opening's mean height.
+fn mean_height(points: &[[f32; 2]]) -> f32 {
+    let (mut area2, mut perimeter) = (0.0f32, 0.0f32);
+    for (k, a) in points.iter().enumerate() {
+        let b = points[(k + 1) % points.len()];
+        area2 += a[0] * b[1] - b[0] * a[1];
+        perimeter += (b[0] - a[0]).hypot(b[1] - a[1]);
+    }
+    area2.abs() / perimeter
+}
+
 #[test]
-fn lambda_above_one_over_a_closed_mouth_keeps_it_closed() {
-    // biden.jpg's lips are closed (opening ratio 0.004); λ over the mouth
-    // once parted them (a nose drawn forward in the side view: 10 px).
-    let (fit, topo) = fitted("biden.jpg");
-    let r = recon(&fit, &topo);
-    let lambda = bump(&fit, 13, 0.8, 15.0);
-    let x = r.exaggerate(&lambda).unwrap();
-    let x0 = m0(&fit);
-    let f32s = |x: &[[f64; 3]]| -> Vec<[f32; 3]> { x.iter().map(|p| p.map(|c| c as f32)).collect() };
-    let (before, after) = (
-        opening_ratio(&inner_lips(&topo, &fit.mesh.vtx2xyz)),
-        opening_ratio(&inner_lips(&topo, &f32s(&x))),
-    );
-    let lips = &topo.refined.curve(CurveName::LipsOuter).vertices;
-    let moved = lips.iter().map(|&v| dist(x[v], x0[v])).fold(0.0, f64::max);
-    eprintln!("λ bump 1.8 over the mouth: lips move up to {moved:.1} px, opening ratio {before:.3} → {after:.3}");
-    assert!(moved > 3.0, "the lips were not exaggerated ({moved:.1} px)");
-    assert!(
-        after < before + 0.01,
-        "the mouth opened: ratio {before:.3} → {after:.3}"
-    );
+fn lambda_over_an_opening_keeps_it_as_open_as_it_was_unless_released() {
+    // λ over the mouth once parted biden.jpg's closed lips (a nose drawn
+    // forward in the side view: 10 px), and over an eye all but shut
+    // obama3.jpg's (8.2 → 0.9 px): the opening is the expression's.
+    // (photo, opening, λ's centre: a base vertex at the opening's middle.)
+    let cases = [
+        ("biden.jpg", Opening::Mouth, 13),
+        ("obama3.jpg", Opening::Mouth, 13),
+        ("obama3.jpg", Opening::RightEye, 159),
+        ("biden.jpg", Opening::LeftEye, 386),
+        ("biden.jpg", Opening::RightEye, 159),
+    ];
+    for (photo, opening, centre) in cases {
+        let (fit, topo) = fitted(photo);
+        let r = recon(&fit, &topo);
+        let lambda = bump(&fit, centre, 0.8, 12.0);
+        let rim = |x: &[[f64; 3]]| -> Vec<[f32; 2]> {
+            topo.refined
+                .curve(opening.rim())
+                .vertices
+                .iter()
+                .map(|&v| [x[v][0] as f32, x[v][1] as f32])
+                .collect()
+        };
+        let x0 = m0(&fit);
+        let held = r.exaggerate(&lambda).unwrap();
+        let mut released = Released::NONE;
+        released.0[opening as usize] = true;
+        let free = r.exaggerate_with(&lambda, released).unwrap();
+        let [before, after, after_free] = [&x0, &held, &free].map(|x| mean_height(&rim(x)));
+        let moved = topo
+            .refined
+            .curve(opening.rim())
+            .vertices
+            .iter()
+            .map(|&v| dist(held[v], x0[v]))
+            .fold(0.0, f64::max);
+        eprintln!(
+            "{photo} {opening:?}: λ bump 1.8 moves the rim up to {moved:.1} px; mean height {before:.2} px → {after:.2} held, {after_free:.2} released"
+        );
+        assert!(
+            moved > 2.0,
+            "{photo} {opening:?}: the rim was not exaggerated ({moved:.1} px)"
+        );
+        assert!(
+            (after - before).abs() <= 0.05 * before + 0.2,
+            "{photo} {opening:?}: the opening's height went {before:.2} → {after:.2} px"
+        );
+        // Released, the λ shapes the opening as it shapes the rest (and
+        // the other openings stay held).
+        assert!(
+            (after_free - before).abs() > 2.0 * (after - before).abs() + 0.5,
+            "{photo} {opening:?}: released, the opening went {before:.2} → {after_free:.2} px (held: {after:.2})"
+        );
+    }
 }

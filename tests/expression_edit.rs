@@ -518,8 +518,9 @@ fn drawing_the_corners_up_smiles_and_raises_the_cheeks() {
 }
 
 /// The smiling face (obama.jpg) exaggerated without its expression: a nose
-/// drawn wider changes M⁰, the smile is put back on it — read within 0.1 of
-/// the photo's, where exaggerating M itself would exaggerate the smile.
+/// drawn wider, or forward in profile, changes M⁰, the smile is put back on
+/// it — read within 0.1 of the photo's, where exaggerating M itself would
+/// exaggerate the smile.
 #[test]
 fn an_edit_elsewhere_keeps_the_photo_s_smile() {
     let (mut s, net) = open("obama.jpg");
@@ -539,10 +540,19 @@ fn an_edit_elsewhere_keeps_the_photo_s_smile() {
         }
     });
     let after = read(&net, &fit, s.mesh());
-    for name in ["mouthSmileLeft", "mouthSmileRight"] {
-        let (a, b) = (score(&before, name), score(&after, name));
-        println!("{name}: {a:.2} → {b:.2}");
-        assert!((a - b).abs() <= 0.1, "{name}: {a} → {b}");
+    // The nose drawn 12 mm forward in profile, its underside redrawn down to
+    // the subnasale: once read as the lips forward, and the smile undone
+    // (0.94 → 0.10).
+    let (mut side, _) = open("obama.jpg");
+    let script =
+        caric_session::read(&caric_testkit::fixtures::tests_dir().join("scripts/obama_nose_forward.jsonl")).unwrap();
+    assert!(side.replay(&script).refused.is_empty());
+    let after_side = read(&net, &fit, side.mesh());
+    for name in ["mouthSmileLeft", "mouthSmileRight", "jawOpen"] {
+        let (a, b, c) = (score(&before, name), score(&after, name), score(&after_side, name));
+        println!("{name}: {a:.2} → {b:.2} (the nose wider), {c:.2} (forward in profile)");
+        assert!((a - b).abs() <= 0.1, "{name}: {a} → {b} (the nose wider)");
+        assert!((a - c).abs() <= 0.1, "{name}: {a} → {c} (the nose forward in profile)");
     }
 }
 
@@ -654,7 +664,7 @@ fn an_expression_edit_sets_what_the_model_reads_and_undoes_in_one_step() {
 /// on average), where the edit itself moves the face by centimetres.
 #[test]
 fn the_one_solve_expression_is_the_full_transfer_s_to_first_order() {
-    use caric_stages::caric_recon::{CaricRecon, LipSeam};
+    use caric_stages::caric_recon::{CaricRecon, Released};
     use caric_stages::expression::FaceExpression;
     use caric_stages::sketch::view_vertices;
     let (mut s, net) = open("obama.jpg");
@@ -687,7 +697,7 @@ fn the_one_solve_expression_is_the_full_transfer_s_to_first_order() {
         .restore(&recon.exaggerate(&lambda).unwrap(), &recon.gradients(&m), &m)
         .unwrap();
     let one = recon
-        .exaggerate_expressed(&lambda, &recon.expression_target(&m), LipSeam::Held)
+        .exaggerate_expressed(&lambda, &recon.expression_target(&m), Released::NONE)
         .unwrap();
     let gap = full
         .iter()

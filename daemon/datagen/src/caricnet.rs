@@ -23,7 +23,7 @@ use std::time::{Duration, Instant};
 
 use caric_stages::average_face::AverageFace;
 use caric_stages::caric_infer::{Flattener, LAMBDA_RANGE, MAP_SIZE, SketchPoint};
-use caric_stages::caric_recon::{CaricRecon, LipSeam};
+use caric_stages::caric_recon::{CaricRecon, Released};
 use caric_stages::expression::{FaceExpression, RigShape, RigWeights};
 use caric_stages::shape_rec::FaceFrame;
 use caric_stages::sketch::{SideView, View, view_vertices};
@@ -109,7 +109,7 @@ pub(crate) fn expressed_caricature(
         recon.exaggerate(lambda)
     } else {
         let me = expression.face_at(topology, x0, weights);
-        recon.exaggerate_expressed(lambda, &recon.expression_target(&me), LipSeam::Held)
+        recon.exaggerate_expressed(lambda, &recon.expression_target(&me), Released::NONE)
     };
     mc.map_err(|e| e.to_string())
 }

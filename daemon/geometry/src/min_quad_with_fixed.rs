@@ -35,6 +35,10 @@ pub enum SolveError {
     BLength { got: usize, expected: usize },
     #[error("y has {got} rows, but {expected} vertices are known")]
     YLength { got: usize, expected: usize },
+    #[error("a penalized pair's vertex {vtx} is known or out of range")]
+    PairNotUnknown { vtx: usize },
+    #[error("{got} gaps or release flags for {expected} penalized pairs")]
+    PairsLength { got: usize, expected: usize },
 }
 
 /// Minimises `½ xᵀAx + xᵀb` over `x: #V×D` subject to `x[known[k]] = y[k]`,

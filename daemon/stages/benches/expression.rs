@@ -14,7 +14,7 @@
 use std::path::Path;
 
 use caric_imaging::{PhotoLimits, read_photo};
-use caric_stages::caric_recon::{CaricRecon, LipSeam};
+use caric_stages::caric_recon::{CaricRecon, Released};
 use caric_stages::expression::{BlendshapeNet, ExpressionRig, FaceExpression, RigShape, blendshapes, neutral_face};
 use caric_stages::sketch::{View, view_vertices};
 use caric_stages::{ShapeRec, ShapeRecOptions};
@@ -82,7 +82,7 @@ fn main() {
         ),
         (
             "per stroke: M^e_c from λ, the expression in the one solve",
-            timed(|| drop(recon.exaggerate_expressed(&lambda, &target, LipSeam::Held).unwrap())),
+            timed(|| drop(recon.exaggerate_expressed(&lambda, &target, Released::NONE).unwrap())),
         ),
         (
             "for comparison: M⁰_c from λ alone (no expression)",

@@ -7,7 +7,10 @@
 //!
 //! 1. Exaggeration: `M⁰_c = argmin ‖L x − λ⊙δ0‖²` with the anchor ring
 //!    fixed, where L is the cotangent Laplacian of M0 and δ0 = L·M0; λ = 1
-//!    gives M0 back.
+//!    gives M0 back. The mouth's and eyes' rims keep their gaps across the
+//!    opening as the face the solve starts from has them ([`Opening`]),
+//!    unless the sketch draws that opening ([`Released`]: the same
+//!    factorization, [`MinQuadWithPairs`]).
 //! 2. The expression put back: deformation transfer (Sumner & Popović
 //!    2004) of M⁰ → M^e (the photo's face, or its expression changed) onto
 //!    M⁰_c, `M^e_c = argmin ‖L x − δ_e‖²` with δ_e the Laplacian
@@ -31,9 +34,9 @@
 //! ([`CaricRecon::new`]) and each stroke costs back-substitutions only.
 
 use caric_geometry::{
-    DeformationTransfer, Gradients, MinQuadWithFixed, SolveError, bilaplacian, cotmatrix, laplacian_coordinates,
+    DeformationTransfer, Gradients, MinQuadWithFixed, MinQuadWithPairs, bilaplacian, cotmatrix, laplacian_coordinates,
 };
-use faer::sparse::{SparseColMat, Triplet};
+use faer::sparse::SparseColMat;
 use glam::{DMat3, DVec3};
 
 use crate::face_topology::{CurveName, FaceTopology};
@@ -43,7 +46,7 @@ use crate::sketch::View;
 #[derive(Debug, thiserror::Error)]
 pub enum CaricReconError {
     #[error("caricRecon: {0}")]
-    Solve(#[from] SolveError),
+    Solve(#[from] caric_geometry::SolveError),
     #[error("caricRecon: λ has {got} values, the mesh {expected} vertices")]
     LambdaLength { got: usize, expected: usize },
     #[error("caricRecon: λ[{0}] = {1} is not a finite positive scale")]
@@ -68,17 +71,61 @@ pub struct ExpressionTarget {
     delta: Vec<[f64; 3]>,
     /// M^e's ring.
     ring_xyz: Vec<[f64; 3]>,
-    /// M^e's gaps across the lips' seam: the expression's mouth opening.
+    /// M^e's gaps across the openings' seams: the expression's mouth and
+    /// eye openings.
     seam_gaps: Vec<[f64; 3]>,
 }
 
-/// Whether an exaggeration keeps the lips' seam as the face it starts from
-/// has it ([`SEAM_WEIGHT`]): held, unless the sketch edits the lips (where
-/// the drawing, not the expression, opens the mouth).
+/// The face's openings. λ scales their rims' Laplacian coordinates like any
+/// other's, and caricNet's λ around them parted closed lips and shut eyes
+/// (a nose drawn forward in the side view opened biden.jpg's mouth 10 px
+/// and all but shut obama3.jpg's right eye, 8.2 → 0.9 px): how far an
+/// opening is open is the expression's, not the caricature's, so the
+/// exaggeration holds each rim's seam as the face it starts from has it
+/// (a weighted term, nearly a hard constraint), unless the sketch edits that
+/// opening.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LipSeam {
-    Held,
-    Free,
+pub enum Opening {
+    Mouth,
+    RightEye,
+    LeftEye,
+}
+
+impl Opening {
+    pub const ALL: [Opening; 3] = [Opening::Mouth, Opening::RightEye, Opening::LeftEye];
+
+    /// The loop round the opening.
+    pub fn rim(self) -> CurveName {
+        match self {
+            Opening::Mouth => CurveName::LipsInner,
+            Opening::RightEye => CurveName::RightEye,
+            Opening::LeftEye => CurveName::LeftEye,
+        }
+    }
+
+    /// The curves whose drawing shapes the opening (the drawing, not the
+    /// expression, then opens or closes it).
+    pub fn drawn_by(self) -> &'static [CurveName] {
+        match self {
+            Opening::Mouth => &[CurveName::LipsInner, CurveName::LipsOuter],
+            Opening::RightEye => &[CurveName::RightEye],
+            Opening::LeftEye => &[CurveName::LeftEye],
+        }
+    }
+}
+
+/// The openings whose seams an exaggeration releases, in
+/// [`Opening::ALL`]'s order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Released(pub [bool; 3]);
+
+impl Released {
+    /// Every seam held.
+    pub const NONE: Released = Released([false; 3]);
+
+    pub fn contains(self, opening: Opening) -> bool {
+        self.0[opening as usize]
+    }
 }
 
 /// The factorized systems of one fitted face.
@@ -86,17 +133,17 @@ pub struct CaricRecon {
     l: SparseColMat<usize, f64>,
     /// `#V×3`, δ0 = L·M0.
     delta0: Vec<[f64; 3]>,
-    /// The lips' seam: pairs of inner-lip vertices facing each other across
-    /// the mouth (the smaller index first).
+    /// The openings' seams: pairs of rim vertices facing each other across
+    /// an opening, `#P×2`, and the opening of each.
     seam: Vec<[usize; 2]>,
-    /// `#seam×3`: M0's gap across each pair, first − second.
+    seam_opening: Vec<Opening>,
+    /// `#P×3`: M0's gap across each pair, first − second.
     seam_gaps0: Vec<[f64; 3]>,
     /// Ring vertices and their (fixed) positions, photo frame.
     ring: Vec<usize>,
     ring_xyz: Vec<[f64; 3]>,
-    /// The exaggeration's solve, with the lips' seam held and without.
-    exaggerate: MinQuadWithFixed,
-    exaggerate_free: MinQuadWithFixed,
+    /// The exaggeration's solve, the seams held or released.
+    exaggerate: MinQuadWithPairs,
     transfer: DeformationTransfer,
     /// Per view: the curve vertices it constrains, and the solve with the
     /// ring and those vertices known (ring first).
@@ -129,20 +176,14 @@ impl CaricRecon {
         let delta0 = laplacian_coordinates(&l, &x0);
         let a = bilaplacian(&l).ok_or(CaricReconError::OutOfMemory)?;
         let n = topology.refined.num_vertices();
-        let seam = lip_seam(&topology.refined.curve(CurveName::LipsInner).vertices, &x0);
-        // The exaggeration's form, with the seam: ½·w·‖(x_u − x_l) − d‖² per pair.
-        let mut entries: Vec<Triplet<usize, usize, f64>> =
-            a.triplet_iter().map(|t| Triplet::new(t.row, t.col, *t.val)).collect();
-        for &[u, v] in &seam {
-            entries.extend([
-                Triplet::new(u, u, SEAM_WEIGHT),
-                Triplet::new(v, v, SEAM_WEIGHT),
-                Triplet::new(u, v, -SEAM_WEIGHT),
-                Triplet::new(v, u, -SEAM_WEIGHT),
-            ]);
-        }
-        let a_seam = SparseColMat::try_new_from_triplets(a.nrows(), a.ncols(), &entries)
-            .map_err(|e| SolveError::Factorization(format!("{e:?}")))?;
+        let (seam, seam_opening): (Vec<[usize; 2]>, Vec<Opening>) = Opening::ALL
+            .iter()
+            .flat_map(|&o| {
+                rim_seam(&topology.refined.curve(o.rim()).vertices, &x0)
+                    .into_iter()
+                    .map(move |p| (p, o))
+            })
+            .unzip();
         let ring: Vec<usize> = (n..topology.num_skirted_vertices()).collect();
         let ring_xyz = ring.iter().map(|&v| x0[v]).collect();
         let view = |handles: &[usize]| -> Result<ViewSolve, CaricReconError> {
@@ -157,8 +198,7 @@ impl CaricRecon {
             })
         };
         Ok(Self {
-            exaggerate: MinQuadWithFixed::precompute(&a_seam, &ring)?,
-            exaggerate_free: MinQuadWithFixed::precompute(&a, &ring)?,
+            exaggerate: MinQuadWithPairs::precompute(&a, &ring, &seam, SEAM_WEIGHT)?,
             transfer: DeformationTransfer::new(&x0, &tri2vtx),
             front: view(front_handles)?,
             side: view(side_handles)?,
@@ -166,6 +206,7 @@ impl CaricRecon {
             delta0,
             seam_gaps0: seam_gaps(&seam, &x0),
             seam,
+            seam_opening,
             ring,
             ring_xyz,
             rotation: frame.rotation.as_dmat3(),
@@ -180,14 +221,15 @@ impl CaricRecon {
     /// `M⁰_c` for `lambda: #V` (ring entries ignored): the Laplacian
     /// coordinates of M0 scaled per vertex, anchors fixed.
     pub fn exaggerate(&self, lambda: &[f64]) -> Result<Vec<[f64; 3]>, CaricReconError> {
-        self.exaggerate_with(lambda, LipSeam::Held)
+        self.exaggerate_with(lambda, Released::NONE)
     }
 
-    /// [`CaricRecon::exaggerate`], the lips' seam as `seam` says.
-    pub fn exaggerate_with(&self, lambda: &[f64], seam: LipSeam) -> Result<Vec<[f64; 3]>, CaricReconError> {
+    /// [`CaricRecon::exaggerate`], the seams of the `released` openings
+    /// left free.
+    pub fn exaggerate_with(&self, lambda: &[f64], released: Released) -> Result<Vec<[f64; 3]>, CaricReconError> {
         self.check_lambda(lambda)?;
         let scaled: Vec<[f64; 3]> = self.delta0.iter().zip(lambda).map(|(d, &s)| d.map(|c| c * s)).collect();
-        self.meet_coordinates(&scaled, &self.ring_xyz, &self.seam_gaps0, seam)
+        self.meet_coordinates(&scaled, &self.ring_xyz, &self.seam_gaps0, released)
     }
 
     fn check_lambda(&self, lambda: &[f64]) -> Result<(), CaricReconError> {
@@ -228,7 +270,7 @@ impl CaricRecon {
         &self,
         lambda: &[f64],
         target: &ExpressionTarget,
-        seam: LipSeam,
+        released: Released,
     ) -> Result<Vec<[f64; 3]>, CaricReconError> {
         self.check_lambda(lambda)?;
         let delta: Vec<[f64; 3]> = (0..lambda.len())
@@ -238,7 +280,7 @@ impl CaricRecon {
                 std::array::from_fn(|r| e[r] + s[r][0] * grow[0] + s[r][1] * grow[1] + s[r][2] * grow[2])
             })
             .collect();
-        self.meet_coordinates(&delta, &target.ring_xyz, &target.seam_gaps, seam)
+        self.meet_coordinates(&delta, &target.ring_xyz, &target.seam_gaps, released)
     }
 
     /// `M^e_c`: `m0c: #V×3` (M⁰_c) deformed as `gradients` deform M0, the
@@ -251,36 +293,26 @@ impl CaricRecon {
     ) -> Result<Vec<[f64; 3]>, CaricReconError> {
         let delta = self.transfer.laplacian_coordinates(gradients, m0c);
         let ring: Vec<[f64; 3]> = self.ring.iter().map(|&v| me[v]).collect();
-        self.meet_coordinates(&delta, &ring, &seam_gaps(&self.seam, me), LipSeam::Held)
+        self.meet_coordinates(&delta, &ring, &seam_gaps(&self.seam, me), Released::NONE)
     }
 
     /// `argmin ‖L x − δ‖² + w·Σ‖(x_u − x_l) − gap‖²` for `delta: #V×3`
-    /// and `gaps: #seam×3` (the lips' seam held open or closed as a face
-    /// has it), the ring at `ring_xyz`.
+    /// and `gaps: #P×3` (the openings' seams held open or closed as a face
+    /// has them; the `released` openings' pairs left out), the ring at
+    /// `ring_xyz`.
     fn meet_coordinates(
         &self,
         delta: &[[f64; 3]],
         ring_xyz: &[[f64; 3]],
         gaps: &[[f64; 3]],
-        seam: LipSeam,
+        released: Released,
     ) -> Result<Vec<[f64; 3]>, CaricReconError> {
-        let mut b: Vec<[f64; 3]> = laplacian_coordinates(&self.l, delta)
+        let b: Vec<[f64; 3]> = laplacian_coordinates(&self.l, delta)
             .into_iter()
             .map(|v| v.map(|c| -c))
             .collect();
-        let solve = match seam {
-            LipSeam::Free => &self.exaggerate_free,
-            LipSeam::Held => {
-                for (&[u, l], gap) in self.seam.iter().zip(gaps) {
-                    for k in 0..3 {
-                        b[u][k] -= SEAM_WEIGHT * gap[k];
-                        b[l][k] += SEAM_WEIGHT * gap[k];
-                    }
-                }
-                &self.exaggerate
-            }
-        };
-        Ok(solve.solve(&b, ring_xyz)?)
+        let released: Vec<bool> = self.seam_opening.iter().map(|&o| released.contains(o)).collect();
+        Ok(self.exaggerate.solve(&b, ring_xyz, gaps, &released)?)
     }
 
     /// The vertices whose positions `view`'s handles fix.
@@ -355,32 +387,32 @@ impl CaricRecon {
     }
 }
 
-/// How strongly the exaggeration holds the lips' seam, against LᵀL's
+/// How strongly the exaggeration holds the openings' seams, against LᵀL's
 /// entries (a vertex's diagonal is about 10–50 on the fitted faces): nearly
-/// a hard constraint. λ scales the lips' Laplacian coordinates like any
-/// other's, and a bump of it over the mouth parted closed lips (a nose drawn
-/// forward in the side view opened biden.jpg's mouth 10 px): an opening is
-/// the expression's, not the caricature's.
+/// a hard constraint.
 const SEAM_WEIGHT: f64 = 100.0;
 
-/// The pairs of `lips: #P` (the inner-lip loop's vertices) that face each
-/// other across the mouth on `x0: #V×3`: each vertex with the nearest one
-/// at least an eighth of the loop away along it, each pair once.
-fn lip_seam(lips: &[usize], x0: &[[f64; 3]]) -> Vec<[usize; 2]> {
-    let n = lips.len();
-    let mut pairs: Vec<[usize; 2]> = (0..n)
-        .filter_map(|i| {
-            let dist = |j: usize| (0..3).map(|k| (x0[lips[i]][k] - x0[lips[j]][k]).powi(2)).sum::<f64>();
-            (0..n)
-                .filter(|&j| {
-                    let along = i.abs_diff(j);
-                    along.min(n - along) >= n.div_ceil(8)
-                })
-                .min_by(|&a, &b| dist(a).total_cmp(&dist(b)))
-                .map(|j| {
-                    let (a, b) = (lips[i], lips[j]);
-                    [a.min(b), a.max(b)]
-                })
+/// The pairs of `rim: #P` (a closed loop's vertices) that face each other
+/// across the opening on `x0: #V×3`: the loop split at its corners (the two
+/// vertices farthest apart) into two lids, each vertex of one lid with the
+/// nearest of the other, each pair once, the smaller index first.
+fn rim_seam(rim: &[usize], x0: &[[f64; 3]]) -> Vec<[usize; 2]> {
+    let n = rim.len();
+    let dist = |a: usize, b: usize| (0..3).map(|k| (x0[a][k] - x0[b][k]).powi(2)).sum::<f64>();
+    let Some((c0, c1)) = (0..n)
+        .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
+        .max_by(|&(a, b), &(c, d)| dist(rim[a], rim[b]).total_cmp(&dist(rim[c], rim[d])))
+    else {
+        return Vec::new();
+    };
+    let (lid0, lid1) = (&rim[c0 + 1..c1], [&rim[c1 + 1..], &rim[..c0]].concat());
+    let mut pairs: Vec<[usize; 2]> = [(lid0, &lid1[..]), (&lid1[..], lid0)]
+        .iter()
+        .flat_map(|&(from, to)| {
+            from.iter().filter_map(move |&a| {
+                let b = *to.iter().min_by(|&&p, &&q| dist(a, p).total_cmp(&dist(a, q)))?;
+                Some([a.min(b), a.max(b)])
+            })
         })
         .collect();
     pairs.sort_unstable();
@@ -388,7 +420,7 @@ fn lip_seam(lips: &[usize], x0: &[[f64; 3]]) -> Vec<[usize; 2]> {
     pairs
 }
 
-/// `#seam×3`: `x: #V×3`'s gap across each pair of `seam`.
+/// `#P×3`: `x: #V×3`'s gap across each pair of `seam`.
 fn seam_gaps(seam: &[[usize; 2]], x: &[[f64; 3]]) -> Vec<[f64; 3]> {
     seam.iter()
         .map(|&[u, l]| std::array::from_fn(|k| x[u][k] - x[l][k]))

@@ -27,11 +27,12 @@ use glam::Vec3;
 
 use crate::average_face::AverageFace;
 use crate::caric_infer::{CaricNet, CaricNetContext, Exaggeration, FaceCaricNet, SketchPoint};
-use crate::caric_recon::{CaricRecon, CaricReconError, ExpressionTarget, LipSeam, VertexTarget};
+use crate::caric_recon::{CaricRecon, CaricReconError, ExpressionTarget, Opening, Released, VertexTarget};
 use crate::detail_enhance::DetailNet;
 use crate::expression::face_expression::curve_normal;
 use crate::expression::{
-    BlendshapeNet, DrawnPoint, EXPRESSION_CURVES, FaceExpression, NeutralError, RigShape, RigWeights, below_the_nose,
+    BlendshapeNet, DrawnPoint, EXPRESSION_CURVES, FaceExpression, NeutralError, RigShape, RigWeights,
+    on_the_lips_or_below,
 };
 use crate::face_topology::FaceTopology;
 use crate::onnx::OnnxError;
@@ -207,7 +208,7 @@ pub struct Session {
     /// side view's.
     exaggerated: Vec<[f64; 3]>,
     exaggerated_from: Vec<f64>,
-    exaggerated_seam: LipSeam,
+    exaggerated_released: Released,
     expression_weights: RigWeights,
     expression_target: Option<(RigWeights, ExpressionTarget)>,
     after_front: Vec<[f64; 3]>,
@@ -304,7 +305,7 @@ impl Session {
             undone: Vec::new(),
             exaggeration,
             exaggerated_from: lambda.clone(),
-            exaggerated_seam: LipSeam::Held,
+            exaggerated_released: Released::NONE,
             lambda,
             expression,
             expression_scores: Vec::new(),
@@ -672,29 +673,30 @@ impl Session {
         let t = Instant::now();
         // Each solve runs only if its input changed; with no targets a
         // view's deformation is the identity.
-        // The lips' seam is held unless the sketch edits the lips.
-        let lips_edited = [&self.front, &self.side].iter().any(|sketch| {
-            sketch
-                .curves()
-                .iter()
-                .any(|c| c.key.starts_with("lips_") && (c.drawn.contains(&true) || c.erased.contains(&true)))
-        });
-        let seam = if lips_edited { LipSeam::Free } else { LipSeam::Held };
-        let mut changed =
-            self.lambda != self.exaggerated_from || weights != self.expression_weights || seam != self.exaggerated_seam;
+        // An opening's seam is held unless the sketch edits that opening.
+        let edited: Vec<&'static str> = [&self.front, &self.side]
+            .iter()
+            .flat_map(|sketch| sketch.curves())
+            .filter(|c| c.drawn.contains(&true) || c.erased.contains(&true))
+            .map(|c| c.key)
+            .collect();
+        let released = Released(Opening::ALL.map(|o| o.drawn_by().iter().any(|c| edited.contains(&c.key()))));
+        let mut changed = self.lambda != self.exaggerated_from
+            || weights != self.expression_weights
+            || released != self.exaggerated_released;
         let mut target_ms = 0.0;
         if changed {
             self.exaggerated = if weights.as_slice() == self.expression.take_off() {
-                self.recon.exaggerate_with(&self.lambda, seam)?
+                self.recon.exaggerate_with(&self.lambda, released)?
             } else {
                 let t = Instant::now();
                 self.make_expression_target(&weights);
                 target_ms = ms(t);
                 let target = &self.expression_target.as_ref().expect("made above").1;
-                self.recon.exaggerate_expressed(&self.lambda, target, seam)?
+                self.recon.exaggerate_expressed(&self.lambda, target, released)?
             };
             self.exaggerated_from.clone_from(&self.lambda);
-            self.exaggerated_seam = seam;
+            self.exaggerated_released = released;
             self.expression_weights = weights;
         }
         let exaggerate_ms = ms(t) - target_ms;
@@ -746,7 +748,7 @@ impl Session {
         drawn.extend(
             self.drawn_points(View::Side, &["profile"])
                 .into_iter()
-                .filter(|d| below_the_nose(&self.fit, d.vtx)),
+                .filter(|d| on_the_lips_or_below(&self.fit, d.vtx)),
         );
         if drawn.is_empty() {
             return start;

@@ -61,9 +61,9 @@ pub const SKETCHED_SHAPES: [RigShape; 9] = [
 /// the rig's one inner rise of the two.
 pub const BOTH_BROWS_SHAPES: [RigShape; 1] = [RigShape::BrowInnerUp];
 
-/// The shapes the side view's profile is read as, where it runs below the
-/// nose ([`below_the_nose`]): the lips forward (a pucker, which the profile
-/// shows whole) and the jaw.
+/// The shapes the side view's profile is read as, where it runs over the
+/// lips and chin ([`on_the_lips_or_below`]): the lips forward (a pucker,
+/// which the profile shows whole) and the jaw.
 pub const SIDE_SHAPES: [RigShape; 2] = [RigShape::JawOpen, RigShape::MouthPucker];
 
 /// Whether `view`'s drawn points say how much of `shape` there is.
@@ -85,14 +85,17 @@ const PRIOR_MM: f64 = 0.3;
 const FIT_ROUNDS: usize = 6;
 const SECANT: f32 = 0.05;
 
-/// Whether vertex `vtx` of `fit`'s mesh lies below the nose (under the
-/// subnasale, along the face's y): where the side view's profile says the
-/// expression; above it a drawn profile is the nose's and forehead's shape.
-pub fn below_the_nose(fit: &FaceFit, vtx: usize) -> bool {
-    // The subnasale, MediaPipe's vertex 2 (the refined mesh keeps the base
-    // vertices first).
+/// Whether vertex `vtx` of `fit`'s mesh lies on the lips or below them
+/// (not above the upper lip's top, MediaPipe's vertex 0, along the face's
+/// y): where the side view's profile says the expression. Above it a drawn
+/// profile is the nose's and forehead's shape: a nose drawn forward
+/// (`tests/scripts/obama_nose_forward.jsonl`) redraws the nose's underside
+/// down to the subnasale, which, read as the lips forward, undid obama.jpg's
+/// smile (read 0.94 → 0.10).
+pub fn on_the_lips_or_below(fit: &FaceFit, vtx: usize) -> bool {
+    // The refined mesh keeps the base vertices first.
     let y = |v: usize| fit.frame.to_canonical(Vec3::from(fit.mesh.vtx2xyz[v])).y;
-    y(vtx) > y(2)
+    y(vtx) >= y(0)
 }
 
 pub struct FaceExpression {
@@ -202,7 +205,7 @@ impl FaceExpression {
     /// (where the profile is drawn, [`SIDE_SHAPES`]; where both brows are,
     /// [`BOTH_BROWS_SHAPES`]) changed so that the
     /// rig's move of the `drawn` points (of [`EXPRESSION_CURVES`], and of the
-    /// profile below the nose), each seen in its view, from where `now:
+    /// profile over the lips and chin), each seen in its view, from where `now:
     /// #V×3` has them at `start` best meets the
     /// drawn curves — across them, along their normals: where a point lies
     /// along its curve is the stroke's spacing, not a shape (a lip drawn

@@ -8,7 +8,7 @@
 //! neutral face M⁰ ([`neutral`]). A session's expression
 //! ([`face_expression`]): caricRecon exaggerates M⁰ and puts the expression
 //! back by deformation transfer; the sketch's drawn lips, eyes and brows,
-//! and its profile below the nose, change it ([`FaceExpression::fit_drawn`]);
+//! and its profile over the lips and chin, change it ([`FaceExpression::fit_drawn`]);
 //! an expression edit sets it shape by shape
 //! ([`FaceExpression::weights_for`]).
 
@@ -20,7 +20,7 @@ pub mod rig;
 pub use blendshapes::{BLENDSHAPE_NAMES, BlendshapeError, BlendshapeNet, Blendshapes, LANDMARK_SUBSET};
 pub use face_expression::{
     BOTH_BROWS_SHAPES, DrawnPoint, EXPRESSION_CURVES, FaceExpression, RigWeights, SIDE_SHAPES, SKETCHED_SHAPES,
-    below_the_nose,
+    on_the_lips_or_below,
 };
 pub use neutral::{NeutralError, NeutralFace, neutral_face, neutral_of_fit, neutral_reading};
 pub use rig::{ExpressionRig, RigError, RigShape};

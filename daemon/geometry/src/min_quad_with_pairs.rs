@@ -1,0 +1,237 @@
+//! A constrained quadratic with penalties on pairs' differences, any of
+//! which a solve may leave out without another factorization.
+
+use faer::linalg::solvers::Solve;
+use faer::sparse::{SparseColMat, Triplet};
+use faer::{Mat, Side};
+
+use crate::min_quad_with_fixed::{MinQuadWithFixed, SolveError};
+
+/// Minimises `½ xᵀAx + xᵀb + ½w·Σ_p ‖x_u − x_l − g_p‖²` over `x: #V×D`
+/// with `x[known[k]] = y[k]`, for pairs `p = (u, l)` of unknown vertices
+/// and their targets `g_p` (a pair held at a gap), where each solve may
+/// release any of the pairs (their terms left out).
+///
+/// One factorization, of `A + w·C Cᵀ` (`C: #V×#P`, column `p` the
+/// difference `e_u − e_l`); a release is the Woodbury identity on the
+/// released pairs' low-rank part: with `Z = (A + wCCᵀ)_uu⁻¹ C` (made once,
+/// a solve per pair), `x = x_h + Z_R (I/w − C_Rᵀ Z_R)⁻¹ C_Rᵀ x_h` where
+/// `x_h` is the held system's minimiser without the released targets. The
+/// small matrix is positive definite whenever `A_uu` is.
+#[derive(Debug)]
+pub struct MinQuadWithPairs {
+    held: MinQuadWithFixed,
+    num_vtx: usize,
+    pairs: Vec<[usize; 2]>,
+    weight: f64,
+    /// `#P×#V`: column `p` of `Z`, zero at the known vertices.
+    z: Vec<Vec<f64>>,
+}
+
+impl MinQuadWithPairs {
+    /// Factorizes `a: #V×#V` with the penalty on `pairs: #P×2` at
+    /// `weight`, `known` fixed. A pair may not touch a known vertex.
+    pub fn precompute(
+        a: &SparseColMat<usize, f64>,
+        known: &[usize],
+        pairs: &[[usize; 2]],
+        weight: f64,
+    ) -> Result<Self, SolveError> {
+        let n = a.nrows();
+        if let Some(&vtx) = pairs.iter().flatten().find(|&&v| v >= n || known.contains(&v)) {
+            return Err(SolveError::PairNotUnknown { vtx });
+        }
+        let mut entries: Vec<Triplet<usize, usize, f64>> =
+            a.triplet_iter().map(|t| Triplet::new(t.row, t.col, *t.val)).collect();
+        for &[u, l] in pairs {
+            entries.extend([
+                Triplet::new(u, u, weight),
+                Triplet::new(l, l, weight),
+                Triplet::new(u, l, -weight),
+                Triplet::new(l, u, -weight),
+            ]);
+        }
+        let penalized = SparseColMat::try_new_from_triplets(n, a.ncols(), &entries)
+            .map_err(|e| SolveError::Factorization(format!("{e:?}")))?;
+        let held = MinQuadWithFixed::precompute(&penalized, known)?;
+        let zeros = vec![[0.0]; known.len()];
+        let z = pairs
+            .iter()
+            .map(|&[u, l]| {
+                // The minimiser for b = −c is A_uu⁻¹ c.
+                let mut b = vec![[0.0]; n];
+                b[u] = [-1.0];
+                b[l] = [1.0];
+                Ok(held.solve(&b, &zeros)?.into_iter().map(|[v]| v).collect())
+            })
+            .collect::<Result<_, SolveError>>()?;
+        Ok(Self {
+            held,
+            num_vtx: n,
+            pairs: pairs.to_vec(),
+            weight,
+            z,
+        })
+    }
+
+    pub fn num_pairs(&self) -> usize {
+        self.pairs.len()
+    }
+
+    /// The minimiser `x: #V×D` for `b: #V×D`, known values `y: #K×D`, the
+    /// pairs' targets `gaps: #P×D`, with the pairs where `released: #P` is
+    /// true left out.
+    pub fn solve<const D: usize>(
+        &self,
+        b: &[[f64; D]],
+        y: &[[f64; D]],
+        gaps: &[[f64; D]],
+        released: &[bool],
+    ) -> Result<Vec<[f64; D]>, SolveError> {
+        let num_pairs = self.pairs.len();
+        if gaps.len() != num_pairs || released.len() != num_pairs {
+            return Err(SolveError::PairsLength {
+                got: gaps.len().min(released.len()),
+                expected: num_pairs,
+            });
+        }
+        if b.len() != self.num_vtx {
+            return Err(SolveError::BLength {
+                got: b.len(),
+                expected: self.num_vtx,
+            });
+        }
+        let mut b = b.to_vec();
+        for ((&[u, l], gap), _) in self.pairs.iter().zip(gaps).zip(released).filter(|(_, r)| !**r) {
+            for d in 0..D {
+                b[u][d] -= self.weight * gap[d];
+                b[l][d] += self.weight * gap[d];
+            }
+        }
+        let mut x = self.held.solve(&b, y)?;
+        let out: Vec<usize> = (0..num_pairs).filter(|&p| released[p]).collect();
+        if out.is_empty() {
+            return Ok(x);
+        }
+        let difference = |p: usize, v: &dyn Fn(usize) -> f64| {
+            let [u, l] = self.pairs[p];
+            v(u) - v(l)
+        };
+        let capacitance = Mat::<f64>::from_fn(out.len(), out.len(), |i, j| {
+            let c = difference(out[i], &|v| self.z[out[j]][v]);
+            if i == j { 1.0 / self.weight - c } else { -c }
+        });
+        let rhs = Mat::<f64>::from_fn(out.len(), D, |i, d| difference(out[i], &|v| x[v][d]));
+        let coefficients = capacitance
+            .llt(Side::Lower)
+            .map_err(|_| SolveError::NotPositiveDefinite)?
+            .solve(&rhs);
+        for (i, &p) in out.iter().enumerate() {
+            for (xv, &zv) in x.iter_mut().zip(&self.z[p]) {
+                for d in 0..D {
+                    xv[d] += zv * coefficients[(i, d)];
+                }
+            }
+        }
+        Ok(x)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A path graph's Laplacian squared, `n` vertices.
+    fn path_bilaplacian(n: usize) -> SparseColMat<usize, f64> {
+        let mut t = Vec::new();
+        for i in 0..n - 1 {
+            t.extend([
+                Triplet::new(i, i, 1.0),
+                Triplet::new(i + 1, i + 1, 1.0),
+                Triplet::new(i, i + 1, -1.0),
+                Triplet::new(i + 1, i, -1.0),
+            ]);
+        }
+        let l = SparseColMat::try_new_from_triplets(n, n, &t).unwrap();
+        l.as_ref() * l.as_ref()
+    }
+
+    /// The penalty on the `kept` pairs (and their gaps) folded into `a` and
+    /// `b` by hand.
+    fn direct(
+        a: &SparseColMat<usize, f64>,
+        b: &[[f64; 2]],
+        known: &[usize],
+        y: &[[f64; 2]],
+        kept: &[([usize; 2], [f64; 2])],
+        w: f64,
+    ) -> Vec<[f64; 2]> {
+        let mut t: Vec<Triplet<usize, usize, f64>> =
+            a.triplet_iter().map(|t| Triplet::new(t.row, t.col, *t.val)).collect();
+        let mut b = b.to_vec();
+        for &([u, l], g) in kept {
+            t.extend([
+                Triplet::new(u, u, w),
+                Triplet::new(l, l, w),
+                Triplet::new(u, l, -w),
+                Triplet::new(l, u, -w),
+            ]);
+            for d in 0..2 {
+                b[u][d] -= w * g[d];
+                b[l][d] += w * g[d];
+            }
+        }
+        let m = SparseColMat::try_new_from_triplets(a.nrows(), a.ncols(), &t).unwrap();
+        MinQuadWithFixed::precompute(&m, known).unwrap().solve(&b, y).unwrap()
+    }
+
+    #[test]
+    fn any_release_is_the_system_without_those_pairs() {
+        let n = 40;
+        let a = path_bilaplacian(n);
+        let known = [0, 1, 38, 39];
+        let y = [[0.0, 1.0], [0.1, 1.0], [3.0, -2.0], [3.1, -2.0]];
+        let b: Vec<[f64; 2]> = (0..n)
+            .map(|i| [(i as f64 * 0.7).sin(), (i as f64 * 0.3).cos()])
+            .collect();
+        let pairs = [[5, 30], [10, 25], [12, 13], [20, 21]];
+        let gaps = [[0.5, -0.2], [1.0, 0.0], [0.0, 0.3], [-0.4, 0.1]];
+        let w = 100.0;
+        let solve = MinQuadWithPairs::precompute(&a, &known, &pairs, w).unwrap();
+        for mask in 0..16u32 {
+            let released: Vec<bool> = (0..4).map(|p| mask & (1 << p) != 0).collect();
+            let got = solve.solve(&b, &y, &gaps, &released).unwrap();
+            let kept: Vec<([usize; 2], [f64; 2])> =
+                (0..4).filter(|&p| !released[p]).map(|p| (pairs[p], gaps[p])).collect();
+            let want = direct(&a, &b, &known, &y, &kept, w);
+            let err = got
+                .iter()
+                .zip(&want)
+                .flat_map(|(g, w)| [(g[0] - w[0]).abs(), (g[1] - w[1]).abs()])
+                .fold(0.0, f64::max);
+            let scale = want.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+            assert!(
+                err <= 1e-9 * scale,
+                "released {released:?}: off by {err} (scale {scale})"
+            );
+        }
+        // Held pairs meet their gaps closely at this weight; released ones need not.
+        let held = solve.solve(&b, &y, &gaps, &[false; 4]).unwrap();
+        let [u, l] = pairs[1];
+        assert!((held[u][0] - held[l][0] - gaps[1][0]).abs() < 0.05);
+    }
+
+    #[test]
+    fn a_pair_on_a_known_vertex_is_refused() {
+        let a = path_bilaplacian(10);
+        let err = MinQuadWithPairs::precompute(&a, &[0, 9], &[[0, 5]], 1.0).unwrap_err();
+        assert_eq!(err, SolveError::PairNotUnknown { vtx: 0 });
+        let solve = MinQuadWithPairs::precompute(&a, &[0, 9], &[[3, 5]], 1.0).unwrap();
+        let b = vec![[0.0]; 10];
+        let y = [[0.0], [1.0]];
+        assert!(matches!(
+            solve.solve(&b, &y, &[], &[]),
+            Err(SolveError::PairsLength { got: 0, expected: 1 })
+        ));
+    }
+}
