@@ -105,11 +105,14 @@ pub(crate) fn expressed_caricature(
     lambda: &[f64],
     weights: &[(RigShape, f32)],
 ) -> Result<Vec<[f64; 3]>, String> {
+    // A sample's sketch is every curve of its caricature, drawn: every
+    // opening is the drawing's, its seam released (as a session releases
+    // an opening the user draws).
     let mc = if weights.is_empty() {
-        recon.exaggerate(lambda)
+        recon.exaggerate_with(lambda, Released::ALL)
     } else {
         let me = expression.face_at(topology, x0, weights);
-        recon.exaggerate_expressed(lambda, &recon.expression_target(&me), Released::NONE)
+        recon.exaggerate_expressed(lambda, &recon.expression_target(&me), Released::ALL)
     };
     mc.map_err(|e| e.to_string())
 }

@@ -18,7 +18,7 @@ use caric_imaging::{PhotoLimits, read_photo};
 use caric_stages::average_face::AverageFace;
 
 use caric_stages::caric_infer::{CaricNet, CaricNetContext, FaceCaricNet, Flattener, SketchPoint, caricnet};
-use caric_stages::caric_recon::{CaricRecon, VertexTarget};
+use caric_stages::caric_recon::{CaricRecon, Released, VertexTarget};
 use caric_stages::session::{Infer, Session, SessionEvent};
 use caric_stages::sketch::{SideView, Sketch, View, front_curves, side_curves, view_curves, view_vertices};
 use caric_stages::{CurveName, FaceFit, FaceTopology, ShapeRec, ShapeRecOptions};
@@ -177,12 +177,13 @@ fn main() {
 
     println!(
         "caricRecon and sketch on obama.jpg ({w}×{h}): {num_vtx} vertices ({} refined + {} ring), {} triangles; \
-         {} front handles, {} side handles",
+         {} front handles, {} side handles, {} seam pairs",
         level.num_vertices(),
         ring.len(),
         tri2vtx.len(),
         recon.handle_vertices(View::Front).len(),
         recon.handle_vertices(View::Side).len(),
+        recon.num_seam_pairs(),
     );
     println!(
         "front targets: nose outline ×1.2 ({} vertices); side targets: profile, nose up to 8 mm forward ({} vertices); \
@@ -215,7 +216,7 @@ fn main() {
             timed(|| drop(MinQuadWithFixed::precompute(&a, &known_front).unwrap())),
         ),
         (
-            "**`CaricRecon::new`** (L, LᵀL, 3 factorizations)",
+            "**`CaricRecon::new`** (L, LᵀL, 3 factorizations, a solve per seam pair)",
             timed(|| {
                 drop(CaricRecon::new(&topo, &fit.mesh.vtx2xyz, &fit.frame, &front_handles, &side_handles).unwrap())
             }),
@@ -286,6 +287,10 @@ fn main() {
         (
             "caricRecon: `exaggerate` (λ bump on the nose)",
             timed(|| drop(recon.exaggerate(&lambda).unwrap())),
+        ),
+        (
+            "caricRecon: `exaggerate_with`, the mouth's and both eyes' seams released",
+            timed(|| drop(recon.exaggerate_with(&lambda, Released::ALL).unwrap())),
         ),
         (
             "caricRecon: `deform`, front view",

@@ -122,6 +122,9 @@ pub struct Released(pub [bool; 3]);
 impl Released {
     /// Every seam held.
     pub const NONE: Released = Released([false; 3]);
+    /// Every seam released: the exaggeration of M0's Laplacian
+    /// coordinates alone.
+    pub const ALL: Released = Released([true; 3]);
 
     pub fn contains(self, opening: Opening) -> bool {
         self.0[opening as usize]
@@ -216,6 +219,11 @@ impl CaricRecon {
 
     pub fn num_vertices(&self) -> usize {
         self.delta0.len()
+    }
+
+    /// How many vertex pairs the openings' seams hold.
+    pub fn num_seam_pairs(&self) -> usize {
+        self.exaggerate.num_pairs()
     }
 
     /// `M⁰_c` for `lambda: #V` (ring entries ignored): the Laplacian
