@@ -21,6 +21,8 @@
 //! - creases drawn as lines: reShading's α steps between neighbouring pixels
 //!   by at most 12 per face width (p99.9; a dark line along a grown nose's
 //!   side was 20–61);
+//! - the face blurred: where the edit leaves it in place, the result keeps
+//!   at least 0.72 of the photo's high-frequency energy;
 //! - a staircase along the outlines M_c draws over itself (a grown nose's
 //!   over the cheek): along them the render is within 2 grey levels (p95)
 //!   of a 5×5-supersampled render of the same mesh;
@@ -343,6 +345,45 @@ fn detail_measures(s: &Synthesis, topo: &FaceTopology, m: &[[f32; 3]], mc: &[[f3
     })
 }
 
+/// How much of the photo's fine detail the result keeps where the edit left
+/// the face in place: over the window's pixels on triangles of M_c whose
+/// corners moved less than a pixel from M (`m`, `mc`: `#V×3`), the result's
+/// high-frequency energy (each pixel's grey level less its 3×3 mean,
+/// squared) over the photo's at the same pixels. Resampled bilinearly at
+/// the warp's and the render's sub-pixel offsets, the face lost a quarter to
+/// a third of it.
+fn detail_kept(s: &Synthesis, photo: &Plane<[f32; 3]>, topo: &FaceTopology, m: &[[f32; 3]], mc: &[[f32; 3]]) -> f32 {
+    let in_place: Vec<bool> = topo
+        .refined
+        .tri2vtx
+        .iter()
+        .map(|t| t.iter().all(|&v| (mc[v][0] - m[v][0]).hypot(mc[v][1] - m[v][1]) < 1.0))
+        .collect();
+    let (pw, ph) = (photo.width, photo.height);
+    let grey = |img: &Plane<[f32; 3]>, x: usize, y: usize| img.data[y * pw + x].iter().sum::<f32>() / 3.0;
+    let hf = |img: &Plane<[f32; 3]>, x: usize, y: usize| {
+        let mean = (0..9).map(|k| grey(img, x + k % 3 - 1, y + k / 3 - 1)).sum::<f32>() / 9.0;
+        f64::from((grey(img, x, y) - mean).powi(2))
+    };
+    let (ww, wh) = (s.window.width(), s.window.height());
+    let (mut result, mut own) = (0.0f64, 0.0f64);
+    for wy in 0..wh {
+        for wx in 0..ww {
+            let t = s.textured.coverage.tri[wy * ww + wx];
+            let (x, y) = (s.window.x0 + wx, s.window.y0 + wy);
+            if t == UNCOVERED || !in_place.get(t as usize).copied().unwrap_or(false) {
+                continue;
+            }
+            if x == 0 || y == 0 || x + 1 >= pw || y + 1 >= ph {
+                continue;
+            }
+            result += hf(&s.result, x, y);
+            own += hf(photo, x, y);
+        }
+    }
+    (result / own.max(1e-9)) as f32
+}
+
 /// The median distance of the silhouette and the nose of the face fitted
 /// to `picture` (the one nearest `near`'s nose tip) to `curves`' (key, points).
 fn curve_error(
@@ -430,6 +471,7 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
             let sharpness = alpha_sharpness(&s, width);
             let folded = folded_share(&s, &topo, &fit.mesh.vtx2xyz, mc);
             let aliasing = outline_aliasing(&photo, &topo, &fit.mesh.vtx2xyz, mc, s.window);
+            let detail = detail_kept(&s, &photo, &topo, &fit.mesh.vtx2xyz, mc);
             let drawn: Vec<(&str, Vec<[f32; 2]>)> = session
                 .sketch(View::Front)
                 .curves()
@@ -484,7 +526,7 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
             let excess = [err[0] - base[0], err[1] - base[1]].map(|e| e / width);
             println!(
                 "{name}: warp min det {min_det:.3}, max jump {max_jump:.3} px, bend {:.1} per face width, torn {:.2} % ({} folds relaxed in {} rounds, scale {:.2}); \
-                 seam p95 {seam:.1} vs photo {seam_photo:.1}; chroma p95 {chroma:.2}; α sharpness {sharpness:.1}; folded {:.2} %; outline aliasing {aliasing:.1}; \
+                 seam p95 {seam:.1} vs photo {seam_photo:.1}; chroma p95 {chroma:.2}; α sharpness {sharpness:.1}; folded {:.2} %; outline aliasing {aliasing:.1}; detail kept in place {detail:.2}; \
                  curves: silhouette {:.1} px (unedited {:.1}), nose {:.1} px (unedited {:.1}), excess {:.1} % / {:.1} % of the {width:.0} px face box (2D-Warping {:.1} % / {:.1} %)",
                 bend * width,
                 100.0 * torn,
@@ -555,6 +597,13 @@ fn strong_and_extreme_edits_synthesize_without_tears_seams_casts_and_show_what_w
                 format!(
                     "the render's outlines over itself are {aliasing:.1} grey levels from a supersampled one (p95)"
                 ),
+            );
+            // Sampled bilinearly (warp and render), the face kept 0.53–0.81
+            // of the photo's fine detail where it stayed in place (0.53–0.73
+            // but on the astronaut's small face); bicubically 0.75–0.99.
+            check(
+                detail >= 0.72,
+                format!("the result keeps {detail:.2} of the photo's fine detail where the face stayed in place"),
             );
             check(
                 mesh_err.iter().all(|&e| e <= 0.5),

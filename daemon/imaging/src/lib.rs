@@ -29,4 +29,4 @@ pub use photo::{PhotoError, PhotoLimits, decode_photo, photo_size, read_photo, w
 pub use plane::{Plane, Rect};
 pub use polygon_coverage::polygon_coverage;
 pub use polygon_mask::polygon_mask;
-pub use resample::{Border, sample_bilinear, warp_affine};
+pub use resample::{Border, sample_bicubic, sample_bilinear, warp_affine};

@@ -1,5 +1,5 @@
-//! Bilinear sampling of a plane (grey or colour), and resampling of an RGB
-//! image under an affine map.
+//! Bilinear and bicubic sampling of a plane, and resampling of an RGB image
+//! under an affine map.
 
 use glam::{Affine2, Vec2};
 use image::RgbImage;
@@ -68,6 +68,62 @@ fn bilinear<T: Texel>(w: usize, h: usize, p: Vec2, border: Border<T>, pixel: imp
     a.lerp(b, fx).lerp(c.lerp(d, fx), fy)
 }
 
+/// The value of the colour plane `img` at continuous position `p` (pixel
+/// centres at half-integers), by Catmull-Rom bicubic interpolation over the
+/// 4×4 nearest pixels, edge pixels replicated. Where a picture is the photo
+/// resampled at a sub-pixel offset (the caricature's render textured from
+/// the photo, the warped photo), bilinear interpolation averages
+/// neighbouring pixels and takes a quarter to a third of the face's fine
+/// detail away; this kernel keeps most of it (it overshoots slightly at
+/// hard edges).
+pub fn sample_bicubic(img: &Plane<[f32; 3]>, p: Vec2) -> [f32; 3] {
+    let (x, y) = (p.x - 0.5, p.y - 0.5);
+    let (fx, fy) = (x.floor(), y.floor());
+    let (wx, wy) = (catmull_rom(x - fx), catmull_rom(y - fy));
+    let (w, h) = (img.width as i64, img.height as i64);
+    let (x0, y0) = (fx as i64 - 1, fy as i64 - 1);
+    let mut out = [0.0f32; 3];
+    if x0 >= 0 && y0 >= 0 && x0 + 3 < w && y0 + 3 < h {
+        // All 16 taps inside (nearly every sample): no clamping.
+        let first = y0 as usize * img.width + x0 as usize;
+        for (j, &b) in wy.iter().enumerate() {
+            let row = &img.data[first + j * img.width..][..4];
+            for (px, &a) in row.iter().zip(&wx) {
+                for k in 0..3 {
+                    out[k] += a * b * px[k];
+                }
+            }
+        }
+        return out;
+    }
+    if !(x.is_finite() && y.is_finite()) {
+        return sample_bilinear(img, p, Border::Replicate);
+    }
+    for (j, &b) in wy.iter().enumerate() {
+        let yi = (y0 + j as i64).clamp(0, h - 1) as usize;
+        for (i, &a) in wx.iter().enumerate() {
+            let xi = (x0 + i as i64).clamp(0, w - 1) as usize;
+            let px = img.data[yi * img.width + xi];
+            for k in 0..3 {
+                out[k] += a * b * px[k];
+            }
+        }
+    }
+    out
+}
+
+/// Catmull-Rom's weights of the taps at −1, 0, 1, 2 for a position `t ∈
+/// [0, 1)` past tap 0 (they sum to 1; `t = 0` reads tap 0 alone).
+fn catmull_rom(t: f32) -> [f32; 4] {
+    let (t2, t3) = (t * t, t * t * t);
+    [
+        0.5 * (-t3 + 2.0 * t2 - t),
+        0.5 * (3.0 * t3 - 5.0 * t2 + 2.0),
+        0.5 * (-3.0 * t3 + 4.0 * t2 + t),
+        0.5 * (t3 - t2),
+    ]
+}
+
 /// Resamples `img` into a `width×height` RGB raster, row-major and
 /// interleaved (`#H×#W×3`, values 0..255), where output pixel centre `q` reads
 /// the input at `dst_to_src(q)`.
@@ -112,6 +168,56 @@ mod tests {
 
     fn ramp() -> RgbImage {
         RgbImage::from_fn(8, 6, |x, y| Rgb([(x * 10) as u8, (y * 20) as u8, 7]))
+    }
+
+    #[test]
+    fn bicubic_reads_pixels_at_their_centres_and_keeps_detail_a_shift_averages() {
+        // A stripe pattern of period 4 px (fine detail) with a ramp.
+        let img = Plane {
+            width: 16,
+            height: 12,
+            data: (0..16 * 12)
+                .map(|i| {
+                    let (x, y) = ((i % 16) as f32, (i / 16) as f32);
+                    let v = 100.0 + 60.0 * (std::f32::consts::FRAC_PI_2 * x).sin() + 2.0 * y;
+                    [v, 0.5 * v, 7.0]
+                })
+                .collect(),
+        };
+        for (x, y) in [(0, 0), (5, 4), (15, 11), (7, 0)] {
+            let got = sample_bicubic(&img, Vec2::new(x as f32 + 0.5, y as f32 + 0.5));
+            let want = img.data[y * 16 + x];
+            assert!((0..3).all(|k| (got[k] - want[k]).abs() < 1e-3), "{got:?} vs {want:?}");
+        }
+        // A uniform image stays uniform anywhere, off the image included.
+        let flat = Plane {
+            width: 5,
+            height: 5,
+            data: vec![[3.0, 4.0, 5.0]; 25],
+        };
+        for p in [Vec2::new(2.3, 1.7), Vec2::new(-3.0, 9.0), Vec2::new(0.1, 4.9)] {
+            let got = sample_bicubic(&flat, p);
+            assert!(
+                (0..3).all(|k| (got[k] - flat.data[0][k]).abs() < 1e-4),
+                "{got:?} at {p}"
+            );
+        }
+        // Shifted a third of a pixel, the stripes keep more of their
+        // amplitude than bilinear keeps (bilinear 0.75 of it, bicubic 0.91).
+        let amplitude = |f: &dyn Fn(Vec2) -> [f32; 3]| {
+            let row: Vec<f32> = (4..12)
+                .map(|x| f(Vec2::new(x as f32 + 0.5 + 1.0 / 3.0, 6.5))[0])
+                .collect();
+            let mean = row.iter().sum::<f32>() / row.len() as f32;
+            (row.iter().map(|v| (v - mean).powi(2)).sum::<f32>() / row.len() as f32).sqrt()
+        };
+        let bicubic = amplitude(&|p| sample_bicubic(&img, p));
+        let bilinear = amplitude(&|p| sample_bilinear(&img, p, Border::Replicate));
+        let own = 60.0 / 2.0f32.sqrt();
+        assert!(
+            bicubic > 0.88 * own && bilinear < 0.8 * own,
+            "bicubic {bicubic}, bilinear {bilinear}, own {own}"
+        );
     }
 
     #[test]

@@ -11,7 +11,7 @@
 
 use caric_geometry::{Harmonic, SolveError, harmonic, per_vertex_normals};
 use caric_imaging::rasterize::{Coverage, rasterize};
-use caric_imaging::{Border, EdgeSamples, Plane, edge_samples, sample_bilinear};
+use caric_imaging::{Border, EdgeSamples, Plane, edge_samples, sample_bicubic, sample_bilinear};
 use glam::Vec2;
 
 /// A textured render.
@@ -29,7 +29,7 @@ pub struct Rendered {
 }
 
 /// Renders `tri2vtx: #F×3` at `vtx2xyz: #V×3` (output pixels; z, the
-/// smaller nearer) into `width × height`, textured bilinearly from `texture`
+/// smaller nearer) into `width × height`, textured bicubically from `texture`
 /// at `vtx2uv: #V×2` (texture pixels). For the caricature, `vtx2xyz` is M_c
 /// and `vtx2uv` is M's own x, y: the photo is the texture. Where the texture
 /// does not show every vertex, `fill: #V×4` gives each one's `[r, g, b,
@@ -46,7 +46,7 @@ pub fn render(
 ) -> Rendered {
     let coverage = rasterize(width, height, vtx2xyz, tri2vtx);
     let edges = edge_samples(&coverage, vtx2xyz, tri2vtx);
-    let sample = |uv: [f32; 2]| sample_bilinear(texture, Vec2::from(uv), Border::Replicate);
+    let sample = |uv: [f32; 2]| sample_bicubic(texture, Vec2::from(uv));
     let color = match fill {
         None => {
             let mut color = coverage.interpolate_map(tri2vtx, vtx2uv, sample, [0.0; 3]);

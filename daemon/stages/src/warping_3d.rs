@@ -41,7 +41,7 @@ use caric_geometry::{
     per_vertex_normals,
 };
 use caric_imaging::rasterize::{UNCOVERED, rasterize};
-use caric_imaging::{Border, Plane, Rect, sample_bilinear};
+use caric_imaging::{Border, Plane, Rect, sample_bicubic, sample_bilinear};
 use glam::{DMat2, DVec2, Vec2};
 use rayon::prelude::*;
 use std::sync::{Arc, Mutex};
@@ -447,8 +447,10 @@ impl DeformedGrid {
     /// `photo` (any size: it is stretched over the grid's frame) warped
     /// into `width × height`: each output pixel centre in a deformed
     /// triangle that moved finds, by the triangle's affine map, the rest
-    /// position to sample the photo at bilinearly; every other pixel is the
-    /// photo's own (copied when the sizes agree, sampled when they do not).
+    /// position to sample the photo at (bicubically: the sub-pixel moves
+    /// around an edit keep the photo's fine detail); every other pixel is
+    /// the photo's own (copied when the sizes agree, sampled bilinearly when
+    /// they do not).
     pub fn resample(&self, photo: &Plane<[f32; 3]>, width: usize, height: usize) -> Plane<[f32; 3]> {
         self.resample_onto(photo, scaled(photo, width, height))
     }
@@ -528,12 +530,13 @@ pub fn scaled_region(photo: &Plane<[f32; 3]>, region: [f32; 4], width: usize, he
     let data = (0..width * height)
         .into_par_iter()
         .map(|i| {
-            sample(
+            sample_bilinear(
                 photo,
                 Vec2::new(
                     x0 + ((i % width) as f32 + 0.5) * qx,
                     y0 + ((i / width) as f32 + 0.5) * qy,
                 ),
+                Border::Replicate,
             )
         })
         .collect();
@@ -614,7 +617,7 @@ fn resample_piecewise_affine(
                     let row = &mut band[(r - rows.start) * width..][..width];
                     let first = (m * DVec2::new(c0 as f64 + 0.5, f64::from(y)) + origin).as_vec2();
                     for (k, o) in row[c0..=c1].iter_mut().enumerate() {
-                        *o = sample(photo, first + step * k as f32);
+                        *o = sample_bicubic(photo, first + step * k as f32);
                     }
                 }
             }
@@ -660,30 +663,6 @@ fn span(d: [[f32; 2]; 3], y: f32, width: usize) -> Option<(usize, usize)> {
         }
     }
     centres_between(lo, hi, width)
-}
-
-/// Bilinear sample of `photo` at `p` (pixel centres at half-integers), the
-/// four taps read directly when they are all inside.
-fn sample(photo: &Plane<[f32; 3]>, p: Vec2) -> [f32; 3] {
-    let (x, y) = (p.x - 0.5, p.y - 0.5);
-    // Truncation is the floor here (x, y ≥ 0), and no libm call.
-    let (x0, y0) = (x as usize, y as usize);
-    if !(x >= 0.0 && y >= 0.0 && x0 + 1 < photo.width && y0 + 1 < photo.height) {
-        return sample_bilinear(photo, p, Border::Replicate);
-    }
-    let (fx, fy) = (x - x0 as f32, y - y0 as f32);
-    let i = y0 * photo.width + x0;
-    let (a, b, c, d) = (
-        photo.data[i],
-        photo.data[i + 1],
-        photo.data[i + photo.width],
-        photo.data[i + photo.width + 1],
-    );
-    std::array::from_fn(|k| {
-        let top = a[k] + (b[k] - a[k]) * fx;
-        let bottom = c[k] + (d[k] - c[k]) * fx;
-        top + (bottom - top) * fy
-    })
 }
 
 /// 3dWarping for one photo: the grid factored for handles at M's visible,
@@ -1076,7 +1055,7 @@ mod tests {
         // A preview at half size agrees: untouched there too, the photo scaled.
         let half = warp.deform(&mc).unwrap().resample(&img, w / 2, h / 2);
         let p = half.get(250, 180);
-        let q = sample(&img, Vec2::new(501.0, 361.0));
+        let q = sample_bilinear(&img, Vec2::new(501.0, 361.0), Border::Replicate);
         assert!((0..3).all(|k| (p[k] - q[k]).abs() < 1e-4), "{p:?} vs {q:?}");
     }
 
