@@ -206,6 +206,11 @@ impl MinQuadWithFixed {
         })
     }
 
+    /// How many vertices are known (`y`'s rows).
+    pub fn num_known(&self) -> usize {
+        self.known.len()
+    }
+
     /// The minimiser `x: #V×D` for `b: #V×D` and known values `y: #K×D`
     /// (`y[k]` for vertex `known[k]`); all `D` columns share the factorization.
     pub fn solve<const D: usize>(&self, b: &[[f64; D]], y: &[[f64; D]]) -> Result<Vec<[f64; D]>, SolveError> {

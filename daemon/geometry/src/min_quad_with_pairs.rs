@@ -4,41 +4,51 @@
 use faer::linalg::solvers::Solve;
 use faer::sparse::{SparseColMat, Triplet};
 use faer::{Mat, Side};
+use std::sync::OnceLock;
 
 use crate::min_quad_with_fixed::{MinQuadWithFixed, SolveError};
 
 /// Minimises `½ xᵀAx + xᵀb + ½w·Σ_p ‖x_u − x_l − g_p‖²` over `x: #V×D`
 /// with `x[known[k]] = y[k]`, for pairs `p = (u, l)` of unknown vertices
-/// and their targets `g_p` (a pair held at a gap), where each solve may
-/// release any of the pairs (their terms left out).
+/// and their targets `g_p` (a pair held at a gap), the pairs in groups,
+/// where each solve may release any of the groups (their terms left out).
 ///
 /// One factorization, of `A + w·C Cᵀ` (`C: #V×#P`, column `p` the
 /// difference `e_u − e_l`); a release is the Woodbury identity on the
-/// released pairs' low-rank part: with `Z = (A + wCCᵀ)_uu⁻¹ C` (made once,
-/// a solve per pair), `x = x_h + Z_R (I/w − C_Rᵀ Z_R)⁻¹ C_Rᵀ x_h` where
-/// `x_h` is the held system's minimiser without the released targets. The
-/// small matrix is positive definite whenever `A_uu` is.
+/// released pairs' low-rank part: with `Z = (A + wCCᵀ)_uu⁻¹ C`, `x = x_h +
+/// Z_R (I/w − C_Rᵀ Z_R)⁻¹ C_Rᵀ x_h` where `x_h` is the held system's
+/// minimiser without the released targets. A group's columns of `Z` are
+/// made the first time it is released (a solve per [`Z_COLUMNS`] pairs),
+/// so that nothing is paid for groups never released. The small matrix is
+/// positive definite whenever `A_uu` is.
 #[derive(Debug)]
 pub struct MinQuadWithPairs {
     held: MinQuadWithFixed,
     num_vtx: usize,
-    pairs: Vec<[usize; 2]>,
+    /// `#G`: each group's pairs, `#P_g×2`.
+    groups: Vec<Vec<[usize; 2]>>,
     weight: f64,
-    /// `#P×#V`: column `p` of `Z`, zero at the known vertices.
-    z: Vec<Vec<f64>>,
+    /// `#G`: the group's columns of `Z`, `#P_g×#V` (zero at the known
+    /// vertices), once released.
+    z: Vec<OnceLock<Vec<Vec<f64>>>>,
 }
 
+/// Right-hand sides per solve while `Z` is made: a batch costs little more
+/// than one column through the factor.
+const Z_COLUMNS: usize = 16;
+
 impl MinQuadWithPairs {
-    /// Factorizes `a: #V×#V` with the penalty on `pairs: #P×2` at
+    /// Factorizes `a: #V×#V` with the penalty on the pairs of `groups` at
     /// `weight`, `known` fixed. A pair may not touch a known vertex.
     pub fn precompute(
         a: &SparseColMat<usize, f64>,
         known: &[usize],
-        pairs: &[[usize; 2]],
+        groups: &[Vec<[usize; 2]>],
         weight: f64,
     ) -> Result<Self, SolveError> {
         let n = a.nrows();
-        if let Some(&vtx) = pairs.iter().flatten().find(|&&v| v >= n || known.contains(&v)) {
+        let pairs = groups.iter().flatten();
+        if let Some(&vtx) = pairs.clone().flatten().find(|&&v| v >= n || known.contains(&v)) {
             return Err(SolveError::PairNotUnknown { vtx });
         }
         let mut entries: Vec<Triplet<usize, usize, f64>> =
@@ -53,34 +63,43 @@ impl MinQuadWithPairs {
         }
         let penalized = SparseColMat::try_new_from_triplets(n, a.ncols(), &entries)
             .map_err(|e| SolveError::Factorization(format!("{e:?}")))?;
-        let held = MinQuadWithFixed::precompute(&penalized, known)?;
-        let zeros = vec![[0.0]; known.len()];
-        let z = pairs
-            .iter()
-            .map(|&[u, l]| {
-                // The minimiser for b = −c is A_uu⁻¹ c.
-                let mut b = vec![[0.0]; n];
-                b[u] = [-1.0];
-                b[l] = [1.0];
-                Ok(held.solve(&b, &zeros)?.into_iter().map(|[v]| v).collect())
-            })
-            .collect::<Result<_, SolveError>>()?;
         Ok(Self {
-            held,
+            held: MinQuadWithFixed::precompute(&penalized, known)?,
             num_vtx: n,
-            pairs: pairs.to_vec(),
+            groups: groups.to_vec(),
             weight,
-            z,
+            z: groups.iter().map(|_| OnceLock::new()).collect(),
         })
     }
 
+    /// How many pairs the groups hold.
     pub fn num_pairs(&self) -> usize {
-        self.pairs.len()
+        self.groups.iter().map(Vec::len).sum()
     }
 
-    /// The minimiser `x: #V×D` for `b: #V×D`, known values `y: #K×D`, the
-    /// pairs' targets `gaps: #P×D`, with the pairs where `released: #P` is
-    /// true left out.
+    /// Group `g`'s columns of `Z`, made on first use.
+    fn z(&self, g: usize) -> Result<&[Vec<f64>], SolveError> {
+        if let Some(z) = self.z[g].get() {
+            return Ok(z);
+        }
+        // The minimiser for b = −c is A_uu⁻¹ c.
+        let zeros = vec![[0.0; Z_COLUMNS]; self.held.num_known()];
+        let mut z = Vec::with_capacity(self.groups[g].len());
+        for batch in self.groups[g].chunks(Z_COLUMNS) {
+            let mut b = vec![[0.0; Z_COLUMNS]; self.num_vtx];
+            for (j, &[u, l]) in batch.iter().enumerate() {
+                b[u][j] = -1.0;
+                b[l][j] = 1.0;
+            }
+            let x = self.held.solve(&b, &zeros)?;
+            z.extend((0..batch.len()).map(|j| x.iter().map(|v| v[j]).collect::<Vec<f64>>()));
+        }
+        Ok(self.z[g].get_or_init(|| z))
+    }
+
+    /// The minimiser `x: #V×D` for `b: #V×D`, known values `y: #K×D` and
+    /// the pairs' targets `gaps: #P×D` (the groups' pairs in order), with
+    /// the groups where `released: #G` is true left out.
     pub fn solve<const D: usize>(
         &self,
         b: &[[f64; D]],
@@ -88,11 +107,10 @@ impl MinQuadWithPairs {
         gaps: &[[f64; D]],
         released: &[bool],
     ) -> Result<Vec<[f64; D]>, SolveError> {
-        let num_pairs = self.pairs.len();
-        if gaps.len() != num_pairs || released.len() != num_pairs {
+        if gaps.len() != self.num_pairs() || released.len() != self.groups.len() {
             return Err(SolveError::PairsLength {
-                got: gaps.len().min(released.len()),
-                expected: num_pairs,
+                got: gaps.len(),
+                expected: self.num_pairs(),
             });
         }
         if b.len() != self.num_vtx {
@@ -101,33 +119,43 @@ impl MinQuadWithPairs {
                 expected: self.num_vtx,
             });
         }
+        // Each pair with its gap and group.
+        let pairs = || {
+            self.groups
+                .iter()
+                .enumerate()
+                .flat_map(|(g, pairs)| pairs.iter().map(move |p| (g, *p)))
+                .zip(gaps)
+        };
         let mut b = b.to_vec();
-        for ((&[u, l], gap), _) in self.pairs.iter().zip(gaps).zip(released).filter(|(_, r)| !**r) {
+        for ((_, [u, l]), gap) in pairs().filter(|((g, _), _)| !released[*g]) {
             for d in 0..D {
                 b[u][d] -= self.weight * gap[d];
                 b[l][d] += self.weight * gap[d];
             }
         }
         let mut x = self.held.solve(&b, y)?;
-        let out: Vec<usize> = (0..num_pairs).filter(|&p| released[p]).collect();
+        // The released pairs and their columns of Z.
+        let mut out: Vec<([usize; 2], &[f64])> = Vec::new();
+        for (g, pairs) in self.groups.iter().enumerate().filter(|(g, _)| released[*g]) {
+            let z = self.z(g)?;
+            out.extend(pairs.iter().copied().zip(z.iter().map(Vec::as_slice)));
+        }
         if out.is_empty() {
             return Ok(x);
         }
-        let difference = |p: usize, v: &dyn Fn(usize) -> f64| {
-            let [u, l] = self.pairs[p];
-            v(u) - v(l)
-        };
+        let difference = |[u, l]: [usize; 2], v: &dyn Fn(usize) -> f64| v(u) - v(l);
         let capacitance = Mat::<f64>::from_fn(out.len(), out.len(), |i, j| {
-            let c = difference(out[i], &|v| self.z[out[j]][v]);
+            let c = difference(out[i].0, &|v| out[j].1[v]);
             if i == j { 1.0 / self.weight - c } else { -c }
         });
-        let rhs = Mat::<f64>::from_fn(out.len(), D, |i, d| difference(out[i], &|v| x[v][d]));
+        let rhs = Mat::<f64>::from_fn(out.len(), D, |i, d| difference(out[i].0, &|v| x[v][d]));
         let coefficients = capacitance
             .llt(Side::Lower)
             .map_err(|_| SolveError::NotPositiveDefinite)?
             .solve(&rhs);
-        for (i, &p) in out.iter().enumerate() {
-            for (xv, &zv) in x.iter_mut().zip(&self.z[p]) {
+        for (i, (_, z)) in out.iter().enumerate() {
+            for (xv, &zv) in x.iter_mut().zip(*z) {
                 for d in 0..D {
                     xv[d] += zv * coefficients[(i, d)];
                 }
@@ -194,15 +222,27 @@ mod tests {
         let b: Vec<[f64; 2]> = (0..n)
             .map(|i| [(i as f64 * 0.7).sin(), (i as f64 * 0.3).cos()])
             .collect();
-        let pairs = [[5, 30], [10, 25], [12, 13], [20, 21]];
-        let gaps = [[0.5, -0.2], [1.0, 0.0], [0.0, 0.3], [-0.4, 0.1]];
+        // Three groups: one pair, two pairs, and 20 (more than a batch of Z).
+        let groups = vec![
+            vec![[5, 30]],
+            vec![[10, 25], [12, 13]],
+            (0..20).map(|k| [4 + k, 35 - k / 4]).collect::<Vec<_>>(),
+        ];
+        let pairs: Vec<[usize; 2]> = groups.concat();
+        let gaps: Vec<[f64; 2]> = (0..pairs.len())
+            .map(|k| [0.1 * k as f64 - 0.5, 0.3 - 0.05 * k as f64])
+            .collect();
+        let group_of: Vec<usize> = groups.iter().enumerate().flat_map(|(g, p)| vec![g; p.len()]).collect();
         let w = 100.0;
-        let solve = MinQuadWithPairs::precompute(&a, &known, &pairs, w).unwrap();
-        for mask in 0..16u32 {
-            let released: Vec<bool> = (0..4).map(|p| mask & (1 << p) != 0).collect();
+        let solve = MinQuadWithPairs::precompute(&a, &known, &groups, w).unwrap();
+        // Every combination, some twice (Z made once, then reused).
+        for mask in [0u32, 1, 2, 4, 3, 5, 6, 7, 2, 0] {
+            let released: Vec<bool> = (0..3).map(|g| mask & (1 << g) != 0).collect();
             let got = solve.solve(&b, &y, &gaps, &released).unwrap();
-            let kept: Vec<([usize; 2], [f64; 2])> =
-                (0..4).filter(|&p| !released[p]).map(|p| (pairs[p], gaps[p])).collect();
+            let kept: Vec<([usize; 2], [f64; 2])> = (0..pairs.len())
+                .filter(|&p| !released[group_of[p]])
+                .map(|p| (pairs[p], gaps[p]))
+                .collect();
             let want = direct(&a, &b, &known, &y, &kept, w);
             let err = got
                 .iter()
@@ -216,7 +256,7 @@ mod tests {
             );
         }
         // Held pairs meet their gaps closely at this weight; released ones need not.
-        let held = solve.solve(&b, &y, &gaps, &[false; 4]).unwrap();
+        let held = solve.solve(&b, &y, &gaps, &[false; 3]).unwrap();
         let [u, l] = pairs[1];
         assert!((held[u][0] - held[l][0] - gaps[1][0]).abs() < 0.05);
     }
@@ -224,13 +264,13 @@ mod tests {
     #[test]
     fn a_pair_on_a_known_vertex_is_refused() {
         let a = path_bilaplacian(10);
-        let err = MinQuadWithPairs::precompute(&a, &[0, 9], &[[0, 5]], 1.0).unwrap_err();
+        let err = MinQuadWithPairs::precompute(&a, &[0, 9], &[vec![[0, 5]]], 1.0).unwrap_err();
         assert_eq!(err, SolveError::PairNotUnknown { vtx: 0 });
-        let solve = MinQuadWithPairs::precompute(&a, &[0, 9], &[[3, 5]], 1.0).unwrap();
+        let solve = MinQuadWithPairs::precompute(&a, &[0, 9], &[vec![[3, 5]]], 1.0).unwrap();
         let b = vec![[0.0]; 10];
         let y = [[0.0], [1.0]];
         assert!(matches!(
-            solve.solve(&b, &y, &[], &[]),
+            solve.solve(&b, &y, &[], &[false]),
             Err(SolveError::PairsLength { got: 0, expected: 1 })
         ));
     }

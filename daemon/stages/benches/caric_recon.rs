@@ -216,7 +216,7 @@ fn main() {
             timed(|| drop(MinQuadWithFixed::precompute(&a, &known_front).unwrap())),
         ),
         (
-            "**`CaricRecon::new`** (L, LᵀL, 3 factorizations, a solve per seam pair)",
+            "**`CaricRecon::new`** (L, LᵀL, 3 factorizations)",
             timed(|| {
                 drop(CaricRecon::new(&topo, &fit.mesh.vtx2xyz, &fit.frame, &front_handles, &side_handles).unwrap())
             }),

@@ -125,10 +125,6 @@ impl Released {
     /// Every seam released: the exaggeration of M0's Laplacian
     /// coordinates alone.
     pub const ALL: Released = Released([true; 3]);
-
-    pub fn contains(self, opening: Opening) -> bool {
-        self.0[opening as usize]
-    }
 }
 
 /// The factorized systems of one fitted face.
@@ -137,9 +133,8 @@ pub struct CaricRecon {
     /// `#V×3`, δ0 = L·M0.
     delta0: Vec<[f64; 3]>,
     /// The openings' seams: pairs of rim vertices facing each other across
-    /// an opening, `#P×2`, and the opening of each.
+    /// an opening, `#P×2`, the openings' in [`Opening::ALL`]'s order.
     seam: Vec<[usize; 2]>,
-    seam_opening: Vec<Opening>,
     /// `#P×3`: M0's gap across each pair, first − second.
     seam_gaps0: Vec<[f64; 3]>,
     /// Ring vertices and their (fixed) positions, photo frame.
@@ -179,14 +174,8 @@ impl CaricRecon {
         let delta0 = laplacian_coordinates(&l, &x0);
         let a = bilaplacian(&l).ok_or(CaricReconError::OutOfMemory)?;
         let n = topology.refined.num_vertices();
-        let (seam, seam_opening): (Vec<[usize; 2]>, Vec<Opening>) = Opening::ALL
-            .iter()
-            .flat_map(|&o| {
-                rim_seam(&topology.refined.curve(o.rim()).vertices, &x0)
-                    .into_iter()
-                    .map(move |p| (p, o))
-            })
-            .unzip();
+        let seams = Opening::ALL.map(|o| rim_seam(&topology.refined.curve(o.rim()).vertices, &x0));
+        let seam = seams.concat();
         let ring: Vec<usize> = (n..topology.num_skirted_vertices()).collect();
         let ring_xyz = ring.iter().map(|&v| x0[v]).collect();
         let view = |handles: &[usize]| -> Result<ViewSolve, CaricReconError> {
@@ -201,7 +190,7 @@ impl CaricRecon {
             })
         };
         Ok(Self {
-            exaggerate: MinQuadWithPairs::precompute(&a, &ring, &seam, SEAM_WEIGHT)?,
+            exaggerate: MinQuadWithPairs::precompute(&a, &ring, &seams, SEAM_WEIGHT)?,
             transfer: DeformationTransfer::new(&x0, &tri2vtx),
             front: view(front_handles)?,
             side: view(side_handles)?,
@@ -209,7 +198,6 @@ impl CaricRecon {
             delta0,
             seam_gaps0: seam_gaps(&seam, &x0),
             seam,
-            seam_opening,
             ring,
             ring_xyz,
             rotation: frame.rotation.as_dmat3(),
@@ -319,8 +307,7 @@ impl CaricRecon {
             .into_iter()
             .map(|v| v.map(|c| -c))
             .collect();
-        let released: Vec<bool> = self.seam_opening.iter().map(|&o| released.contains(o)).collect();
-        Ok(self.exaggerate.solve(&b, ring_xyz, gaps, &released)?)
+        Ok(self.exaggerate.solve(&b, ring_xyz, gaps, &released.0)?)
     }
 
     /// The vertices whose positions `view`'s handles fix.
