@@ -74,9 +74,13 @@ fn bilinear<T: Texel>(w: usize, h: usize, p: Vec2, border: Border<T>, pixel: imp
 /// resampled at a sub-pixel offset (the caricature's render textured from
 /// the photo, the warped photo), bilinear interpolation averages
 /// neighbouring pixels and takes a quarter to a third of the face's fine
-/// detail away; this kernel keeps most of it (it overshoots slightly at
-/// hard edges).
+/// detail away; this kernel keeps most of it. It overshoots slightly at
+/// hard edges; the result is clamped to a colour's range, 0..=255.
 pub fn sample_bicubic(img: &Plane<[f32; 3]>, p: Vec2) -> [f32; 3] {
+    bicubic(img, p).map(|c| c.clamp(0.0, 255.0))
+}
+
+fn bicubic(img: &Plane<[f32; 3]>, p: Vec2) -> [f32; 3] {
     let (x, y) = (p.x - 0.5, p.y - 0.5);
     let (fx, fy) = (x.floor(), y.floor());
     let (wx, wy) = (catmull_rom(x - fx), catmull_rom(y - fy));
@@ -188,6 +192,16 @@ mod tests {
             let got = sample_bicubic(&img, Vec2::new(x as f32 + 0.5, y as f32 + 0.5));
             let want = img.data[y * 16 + x];
             assert!((0..3).all(|k| (got[k] - want[k]).abs() < 1e-3), "{got:?} vs {want:?}");
+        }
+        // Overshoot at a black-to-white step stays in range.
+        let step = Plane {
+            width: 8,
+            height: 4,
+            data: (0..32).map(|i| if i % 8 < 4 { [0.0; 3] } else { [255.0; 3] }).collect(),
+        };
+        for k in 0..40 {
+            let v = sample_bicubic(&step, Vec2::new(2.0 + 0.1 * k as f32, 2.0));
+            assert!(v.iter().all(|c| (0.0..=255.0).contains(c)), "{v:?}");
         }
         // A uniform image stays uniform anywhere, off the image included.
         let flat = Plane {

@@ -564,16 +564,25 @@ pub fn opening_ratio(inner_lips: &[[f32; 2]]) -> f32 {
 }
 
 /// The pixels of a `width × height` image that [`mouth_fill`] fills for
-/// the opening `inner_lips: #P×2`: its box, or `None` for a closed mouth
-/// (mean height below [`MIN_OPENING_PX`], or not a number) or one whose box
-/// lies wholly outside the image.
+/// the opening `inner_lips: #P×2`: its box within the image, or `None` for
+/// a closed mouth (mean height below [`MIN_OPENING_PX`], or not a number)
+/// or one with no pixel centre of the image inside it (its box may still
+/// reach into the image beside a corner).
 pub(crate) fn opening_window(inner_lips: &[[f32; 2]], width: usize, height: usize) -> Option<Rect> {
     let opening = mean_opening(inner_lips);
     if opening.is_nan() || opening < MIN_OPENING_PX {
         return None;
     }
     let (lo, hi) = bounds(inner_lips);
-    Rect::covering(lo, hi, width, height)
+    let window = Rect::covering(lo, hi, width, height)?;
+    let local: Vec<[f32; 2]> = inner_lips
+        .iter()
+        .map(|p| [p[0] - window.x0 as f32, p[1] - window.y0 as f32])
+        .collect();
+    polygon_mask(window.width(), window.height(), &local)
+        .data
+        .contains(&true)
+        .then_some(window)
 }
 
 /// Twice the area of the closed loop `points: #P×2` over its perimeter: for
@@ -591,6 +600,21 @@ fn mean_opening(points: &[[f32; 2]]) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_opening_is_filled_only_where_the_image_has_pixels_inside_it() {
+        // Open (20 px tall), off the image's top-left corner: its box
+        // reaches 2 px into the image, the loop itself does not.
+        let off = ellipse([-8.0, -8.0], 10.0, 10.0);
+        assert!(opening_window(&off, 100, 80).is_none());
+        // Moved 5 px in, the loop covers the corner's pixels.
+        let corner = ellipse([-3.0, -3.0], 10.0, 10.0);
+        let w = opening_window(&corner, 100, 80).unwrap();
+        assert_eq!((w.x0, w.y0), (0, 0));
+        assert!(opening_window(&ellipse([50.0, 40.0], 10.0, 10.0), 100, 80).is_some());
+        // Closed: never.
+        assert!(opening_window(&ellipse([50.0, 40.0], 10.0, 0.2), 100, 80).is_none());
+    }
 
     /// A 24-point ellipse about `c` with semi-axes `a`, `b`.
     fn ellipse(c: [f32; 2], a: f32, b: f32) -> Vec<[f32; 2]> {
