@@ -218,7 +218,7 @@ fn lambda_over_an_opening_keeps_it_as_open_as_it_was_unless_released() {
         let (fit, topo) = fitted(photo);
         let r = recon(&fit, &topo);
         let lambda = bump(&fit, centre, 0.8, 12.0);
-        let rim = |x: &[[f64; 3]]| -> Vec<[f32; 2]> {
+        let rim = |x: &[[f64; 3]], opening: Opening| -> Vec<[f32; 2]> {
             topo.refined
                 .curve(opening.rim())
                 .vertices
@@ -231,7 +231,7 @@ fn lambda_over_an_opening_keeps_it_as_open_as_it_was_unless_released() {
         let mut released = Released::NONE;
         released.0[opening as usize] = true;
         let free = r.exaggerate_with(&lambda, released).unwrap();
-        let [before, after, after_free] = [&x0, &held, &free].map(|x| mean_height(&rim(x)));
+        let [before, after, after_free] = [&x0, &held, &free].map(|x| mean_height(&rim(x, opening)));
         let moved = topo
             .refined
             .curve(opening.rim())
@@ -250,11 +250,18 @@ fn lambda_over_an_opening_keeps_it_as_open_as_it_was_unless_released() {
             (after - before).abs() <= 0.05 * before + 0.2,
             "{photo} {opening:?}: the opening's height went {before:.2} → {after:.2} px"
         );
-        // Released, the λ shapes the opening as it shapes the rest (and
-        // the other openings stay held).
+        // Released, the λ shapes the opening as it shapes the rest, and
+        // the other openings stay held.
         assert!(
             (after_free - before).abs() > 2.0 * (after - before).abs() + 0.5,
             "{photo} {opening:?}: released, the opening went {before:.2} → {after_free:.2} px (held: {after:.2})"
         );
+        for other in Opening::ALL.into_iter().filter(|&o| o != opening) {
+            let [before, after] = [&x0, &free].map(|x| mean_height(&rim(x, other)));
+            assert!(
+                (after - before).abs() <= 0.05 * before + 0.2,
+                "{photo}: {opening:?} released, {other:?} went {before:.2} → {after:.2} px"
+            );
+        }
     }
 }

@@ -366,7 +366,7 @@ fn detail_kept(s: &Synthesis, photo: &Plane<[f32; 3]>, topo: &FaceTopology, m: &
         f64::from((grey(img, x, y) - mean).powi(2))
     };
     let (ww, wh) = (s.window.width(), s.window.height());
-    let (mut result, mut own) = (0.0f64, 0.0f64);
+    let (mut result, mut own, mut count) = (0.0f64, 0.0f64, 0usize);
     for wy in 0..wh {
         for wx in 0..ww {
             let t = s.textured.coverage.tri[wy * ww + wx];
@@ -379,7 +379,12 @@ fn detail_kept(s: &Synthesis, photo: &Plane<[f32; 3]>, topo: &FaceTopology, m: &
             }
             result += hf(&s.result, x, y);
             own += hf(photo, x, y);
+            count += 1;
         }
+    }
+    // Too few pixels in place to say (reads as none kept).
+    if count < 500 {
+        return 0.0;
     }
     (result / own.max(1e-9)) as f32
 }

@@ -37,8 +37,10 @@ pub enum SolveError {
     YLength { got: usize, expected: usize },
     #[error("a penalized pair's vertex {vtx} is known or out of range")]
     PairNotUnknown { vtx: usize },
-    #[error("{got} gaps or release flags for {expected} penalized pairs")]
+    #[error("{got} gaps for {expected} penalized pairs")]
     PairsLength { got: usize, expected: usize },
+    #[error("{got} release flags for {expected} groups of penalized pairs")]
+    GroupsLength { got: usize, expected: usize },
 }
 
 /// Minimises `½ xᵀAx + xᵀb` over `x: #V×D` subject to `x[known[k]] = y[k]`,

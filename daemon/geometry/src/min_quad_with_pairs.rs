@@ -107,10 +107,16 @@ impl MinQuadWithPairs {
         gaps: &[[f64; D]],
         released: &[bool],
     ) -> Result<Vec<[f64; D]>, SolveError> {
-        if gaps.len() != self.num_pairs() || released.len() != self.groups.len() {
+        if gaps.len() != self.num_pairs() {
             return Err(SolveError::PairsLength {
                 got: gaps.len(),
                 expected: self.num_pairs(),
+            });
+        }
+        if released.len() != self.groups.len() {
+            return Err(SolveError::GroupsLength {
+                got: released.len(),
+                expected: self.groups.len(),
             });
         }
         if b.len() != self.num_vtx {
@@ -272,6 +278,10 @@ mod tests {
         assert!(matches!(
             solve.solve(&b, &y, &[], &[false]),
             Err(SolveError::PairsLength { got: 0, expected: 1 })
+        ));
+        assert!(matches!(
+            solve.solve(&b, &y, &[[0.0]], &[]),
+            Err(SolveError::GroupsLength { got: 0, expected: 1 })
         ));
     }
 }

@@ -82,6 +82,15 @@ pub fn sample_bicubic(img: &Plane<[f32; 3]>, p: Vec2) -> [f32; 3] {
 
 fn bicubic(img: &Plane<[f32; 3]>, p: Vec2) -> [f32; 3] {
     let (x, y) = (p.x - 0.5, p.y - 0.5);
+    if img.data.is_empty() {
+        return [0.0; 3];
+    }
+    // Far off the image (or not a number: a nearly degenerate triangle's
+    // map) the edge pixels are all there is; the tap indices below would
+    // overflow.
+    if !(x.abs() < 1e6 && y.abs() < 1e6) {
+        return sample_bilinear(img, p, Border::Replicate);
+    }
     let (fx, fy) = (x.floor(), y.floor());
     let (wx, wy) = (catmull_rom(x - fx), catmull_rom(y - fy));
     let (w, h) = (img.width as i64, img.height as i64);
@@ -99,9 +108,6 @@ fn bicubic(img: &Plane<[f32; 3]>, p: Vec2) -> [f32; 3] {
             }
         }
         return out;
-    }
-    if !(x.is_finite() && y.is_finite()) {
-        return sample_bilinear(img, p, Border::Replicate);
     }
     for (j, &b) in wy.iter().enumerate() {
         let yi = (y0 + j as i64).clamp(0, h - 1) as usize;
@@ -203,6 +209,24 @@ mod tests {
             let v = sample_bicubic(&step, Vec2::new(2.0 + 0.1 * k as f32, 2.0));
             assert!(v.iter().all(|c| (0.0..=255.0).contains(c)), "{v:?}");
         }
+        // Positions no triangle's map should give do not panic: far off the
+        // image the edge pixels, off to infinity nothing (NaN, as bilinear).
+        let v = sample_bicubic(&step, Vec2::new(1e20, -1e20));
+        assert!(v.iter().all(|c| (0.0..=255.0).contains(c)), "{v:?}");
+        for p in [Vec2::new(f32::NEG_INFINITY, 2.0), Vec2::new(2.0, f32::INFINITY)] {
+            let v = sample_bicubic(&step, p);
+            assert!(
+                v.iter().all(|c| c.is_nan() || (0.0..=255.0).contains(c)),
+                "{v:?} at {p}"
+            );
+        }
+        assert!(sample_bicubic(&step, Vec2::NAN).iter().all(|c| c.is_nan()));
+        let empty = Plane::<[f32; 3]> {
+            width: 0,
+            height: 0,
+            data: Vec::new(),
+        };
+        assert_eq!(sample_bicubic(&empty, Vec2::new(0.5, 0.5)), [0.0; 3]);
         // A uniform image stays uniform anywhere, off the image included.
         let flat = Plane {
             width: 5,

@@ -280,7 +280,8 @@ impl CaricRecon {
     }
 
     /// `M^e_c`: `m0c: #V×3` (M⁰_c) deformed as `gradients` deform M0, the
-    /// ring where `me: #V×3` (the face they were taken from) has it.
+    /// ring where `me: #V×3` (the face they were taken from) has it and
+    /// every opening's seam held at `me`'s gaps.
     pub fn restore(
         &self,
         m0c: &[[f64; 3]],
