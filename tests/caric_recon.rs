@@ -9,6 +9,7 @@ use std::path::PathBuf;
 use caric_geometry::{cotmatrix, laplacian_coordinates};
 use caric_imaging::{PhotoLimits, read_photo};
 use caric_stages::caric_recon::{CaricRecon, Opening, Released, VertexTarget};
+use caric_stages::refinement::mean_opening;
 use caric_stages::shape_rec::FaceFit;
 use caric_stages::sketch::{SideView, View, view_vertices};
 use caric_stages::{FaceTopology, ShapeRec, ShapeRecOptions};
@@ -189,18 +190,6 @@ fn handles_are_met_exactly_in_the_side_view() {
     assert!(x[tip][2] < x0[tip][2] - 0.8 * pull as f64);
 }
 
-/// Twice the area of the closed loop `points: #P×2` over its perimeter:
-/// an opening's mean height.
-fn mean_height(points: &[[f32; 2]]) -> f32 {
-    let (mut area2, mut perimeter) = (0.0f32, 0.0f32);
-    for (k, a) in points.iter().enumerate() {
-        let b = points[(k + 1) % points.len()];
-        area2 += a[0] * b[1] - b[0] * a[1];
-        perimeter += (b[0] - a[0]).hypot(b[1] - a[1]);
-    }
-    area2.abs() / perimeter
-}
-
 #[test]
 fn lambda_over_an_opening_keeps_it_as_open_as_it_was_unless_released() {
     // λ over the mouth once parted biden.jpg's closed lips (a nose drawn
@@ -231,7 +220,7 @@ fn lambda_over_an_opening_keeps_it_as_open_as_it_was_unless_released() {
         let mut released = Released::NONE;
         released.0[opening as usize] = true;
         let free = r.exaggerate_with(&lambda, released).unwrap();
-        let [before, after, after_free] = [&x0, &held, &free].map(|x| mean_height(&rim(x, opening)));
+        let [before, after, after_free] = [&x0, &held, &free].map(|x| mean_opening(&rim(x, opening)));
         let moved = topo
             .refined
             .curve(opening.rim())
@@ -257,7 +246,7 @@ fn lambda_over_an_opening_keeps_it_as_open_as_it_was_unless_released() {
             "{photo} {opening:?}: released, the opening went {before:.2} → {after_free:.2} px (held: {after:.2})"
         );
         for other in Opening::ALL.into_iter().filter(|&o| o != opening) {
-            let [before, after] = [&x0, &free].map(|x| mean_height(&rim(x, other)));
+            let [before, after] = [&x0, &free].map(|x| mean_opening(&rim(x, other)));
             assert!(
                 (after - before).abs() <= 0.05 * before + 0.2,
                 "{photo}: {opening:?} released, {other:?} went {before:.2} → {after:.2} px"

@@ -7,7 +7,7 @@ pub mod ear;
 pub mod mouth;
 
 pub use ear::{check_outlines, ear_edit};
-pub use mouth::{MIN_OPENING_PX, MouthTemplate, eye_white, mouth_fill, opening_ratio};
+pub use mouth::{MIN_OPENING_PX, MouthTemplate, eye_white, mean_opening, mouth_fill, opening_ratio};
 
 use std::sync::{Arc, LazyLock};
 

@@ -585,9 +585,10 @@ pub(crate) fn opening_window(inner_lips: &[[f32; 2]], width: usize, height: usiz
         .then_some(window)
 }
 
-/// Twice the area of the closed loop `points: #P×2` over its perimeter: for
-/// a thin opening, about 0.8 of its height at the middle.
-fn mean_opening(points: &[[f32; 2]]) -> f32 {
+/// Twice the area of the closed loop `points: #P×2` (an opening: the inner
+/// lips, an eye) over its perimeter: for a thin opening, about 0.8 of its
+/// height at the middle.
+pub fn mean_opening(points: &[[f32; 2]]) -> f32 {
     let (mut area2, mut perimeter) = (0.0f32, 0.0f32);
     for (k, a) in points.iter().enumerate() {
         let b = points[(k + 1) % points.len()];
