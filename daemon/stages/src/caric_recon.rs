@@ -174,7 +174,8 @@ impl CaricRecon {
         let delta0 = laplacian_coordinates(&l, &x0);
         let a = bilaplacian(&l).ok_or(CaricReconError::OutOfMemory)?;
         let n = topology.refined.num_vertices();
-        let seams = Opening::ALL.map(|o| rim_seam(&topology.refined.curve(o.rim()).vertices, &x0));
+        let across = frame.rotation.x_axis.as_dvec3();
+        let seams = Opening::ALL.map(|o| rim_seam(&topology.refined.curve(o.rim()).vertices, &x0, across));
         let seam = seams.concat();
         let ring: Vec<usize> = (n..topology.num_skirted_vertices()).collect();
         let ring_xyz = ring.iter().map(|&v| x0[v]).collect();
@@ -389,18 +390,22 @@ impl CaricRecon {
 const SEAM_WEIGHT: f64 = 100.0;
 
 /// The pairs of `rim: #P` (a closed loop's vertices) that face each other
-/// across the opening on `x0: #V×3`: the loop split at its corners (the two
-/// vertices farthest apart) into two lids, each vertex of one lid with the
-/// nearest of the other, each pair once, the smaller index first.
-fn rim_seam(rim: &[usize], x0: &[[f64; 3]]) -> Vec<[usize; 2]> {
+/// across the opening on `x0: #V×3`: the loop split at its corners (the
+/// vertices furthest along the face's own `across` axis, its x: an open
+/// mouth taller than wide still parts upper lip from lower) into two lids,
+/// each vertex of each lid with the nearest of the other, each pair once,
+/// the smaller index first.
+fn rim_seam(rim: &[usize], x0: &[[f64; 3]], across: DVec3) -> Vec<[usize; 2]> {
     let n = rim.len();
     let dist = |a: usize, b: usize| (0..3).map(|k| (x0[a][k] - x0[b][k]).powi(2)).sum::<f64>();
-    let Some((c0, c1)) = (0..n)
-        .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
-        .max_by(|&(a, b), &(c, d)| dist(rim[a], rim[b]).total_cmp(&dist(rim[c], rim[d])))
-    else {
+    let along = |i: &usize| DVec3::from(x0[rim[*i]]).dot(across);
+    let (Some(first), Some(last)) = (
+        (0..n).min_by(|a, b| along(a).total_cmp(&along(b))),
+        (0..n).max_by(|a, b| along(a).total_cmp(&along(b))),
+    ) else {
         return Vec::new();
     };
+    let (c0, c1) = (first.min(last), first.max(last));
     let (lid0, lid1) = (&rim[c0 + 1..c1], [&rim[c1 + 1..], &rim[..c0]].concat());
     let mut pairs: Vec<[usize; 2]> = [(lid0, &lid1[..]), (&lid1[..], lid0)]
         .iter()
@@ -421,4 +426,34 @@ fn seam_gaps(seam: &[[usize; 2]], x: &[[f64; 3]]) -> Vec<[f64; 3]> {
     seam.iter()
         .map(|&[u, l]| std::array::from_fn(|k| x[u][k] - x[l][k]))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A loop of 16 vertices round an ellipse, `a` wide along x, `b` tall.
+    fn ellipse(a: f64, b: f64) -> Vec<[f64; 3]> {
+        (0..16)
+            .map(|k| (k as f64 * std::f64::consts::TAU / 16.0).sin_cos())
+            .map(|(s, c)| [a * c, b * s, 0.0])
+            .collect()
+    }
+
+    #[test]
+    fn a_rim_pairs_its_upper_lid_with_its_lower_one_however_tall_it_is() {
+        let rim: Vec<usize> = (0..16).collect();
+        for (a, b) in [(10.0, 2.0), (10.0, 10.0), (4.0, 12.0)] {
+            let x0 = ellipse(a, b);
+            let pairs = rim_seam(&rim, &x0, DVec3::X);
+            assert!(!pairs.is_empty());
+            for [u, l] in pairs {
+                // One of each pair above the corners' line, one below.
+                assert!(x0[u][1] * x0[l][1] < 0.0, "{a}×{b}: {u} and {l} on one side");
+            }
+        }
+        // A loop too small to have two lids.
+        assert!(rim_seam(&[0, 1], &ellipse(10.0, 2.0), DVec3::X).is_empty());
+        assert!(rim_seam(&[], &ellipse(10.0, 2.0), DVec3::X).is_empty());
+    }
 }
