@@ -77,6 +77,12 @@ impl MinQuadWithPairs {
         self.groups.iter().map(Vec::len).sum()
     }
 
+    /// The groups' pairs in order (the order of [`MinQuadWithPairs::solve`]'s
+    /// gaps).
+    pub fn pairs(&self) -> impl Iterator<Item = [usize; 2]> + '_ {
+        self.groups.iter().flatten().copied()
+    }
+
     /// Group `g`'s columns of `Z`, made on first use.
     fn z(&self, g: usize) -> Result<&[Vec<f64>], SolveError> {
         if let Some(z) = self.z[g].get() {
@@ -102,7 +108,7 @@ impl MinQuadWithPairs {
     /// the groups where `released: #G` is true left out.
     pub fn solve<const D: usize>(
         &self,
-        b: &[[f64; D]],
+        mut b: Vec<[f64; D]>,
         y: &[[f64; D]],
         gaps: &[[f64; D]],
         released: &[bool],
@@ -133,7 +139,6 @@ impl MinQuadWithPairs {
                 .flat_map(|(g, pairs)| pairs.iter().map(move |p| (g, *p)))
                 .zip(gaps)
         };
-        let mut b = b.to_vec();
         for ((_, [u, l]), gap) in pairs().filter(|((g, _), _)| !released[*g]) {
             for d in 0..D {
                 b[u][d] -= self.weight * gap[d];
@@ -244,7 +249,7 @@ mod tests {
         // Every combination, some twice (Z made once, then reused).
         for mask in [0u32, 1, 2, 4, 3, 5, 6, 7, 2, 0] {
             let released: Vec<bool> = (0..3).map(|g| mask & (1 << g) != 0).collect();
-            let got = solve.solve(&b, &y, &gaps, &released).unwrap();
+            let got = solve.solve(b.clone(), &y, &gaps, &released).unwrap();
             let kept: Vec<([usize; 2], [f64; 2])> = (0..pairs.len())
                 .filter(|&p| !released[group_of[p]])
                 .map(|p| (pairs[p], gaps[p]))
@@ -262,7 +267,7 @@ mod tests {
             );
         }
         // Held pairs meet their gaps closely at this weight; released ones need not.
-        let held = solve.solve(&b, &y, &gaps, &[false; 3]).unwrap();
+        let held = solve.solve(b.clone(), &y, &gaps, &[false; 3]).unwrap();
         let [u, l] = pairs[1];
         assert!((held[u][0] - held[l][0] - gaps[1][0]).abs() < 0.05);
     }
@@ -276,11 +281,11 @@ mod tests {
         let b = vec![[0.0]; 10];
         let y = [[0.0], [1.0]];
         assert!(matches!(
-            solve.solve(&b, &y, &[], &[false]),
+            solve.solve(b.clone(), &y, &[], &[false]),
             Err(SolveError::PairsLength { got: 0, expected: 1 })
         ));
         assert!(matches!(
-            solve.solve(&b, &y, &[[0.0]], &[]),
+            solve.solve(b.clone(), &y, &[[0.0]], &[]),
             Err(SolveError::GroupsLength { got: 0, expected: 1 })
         ));
     }

@@ -132,15 +132,15 @@ pub struct CaricRecon {
     l: SparseColMat<usize, f64>,
     /// `#V×3`, δ0 = L·M0.
     delta0: Vec<[f64; 3]>,
-    /// The openings' seams: pairs of rim vertices facing each other across
-    /// an opening, `#P×2`, the openings' in [`Opening::ALL`]'s order.
-    seam: Vec<[usize; 2]>,
-    /// `#P×3`: M0's gap across each pair, first − second.
+    /// `#P×3`: M0's gap across each of the openings' seam pairs
+    /// (`exaggerate`'s, first − second).
     seam_gaps0: Vec<[f64; 3]>,
     /// Ring vertices and their (fixed) positions, photo frame.
     ring: Vec<usize>,
     ring_xyz: Vec<[f64; 3]>,
-    /// The exaggeration's solve, the seams held or released.
+    /// The exaggeration's solve, the openings' seams (pairs of rim vertices
+    /// facing each other across an opening, in [`Opening::ALL`]'s order)
+    /// held or released.
     exaggerate: MinQuadWithPairs,
     transfer: DeformationTransfer,
     /// Per view: the curve vertices it constrains, and the solve with the
@@ -176,9 +176,9 @@ impl CaricRecon {
         let n = topology.refined.num_vertices();
         let across = frame.rotation.x_axis.as_dvec3();
         let seams = Opening::ALL.map(|o| rim_seam(&topology.refined.curve(o.rim()).vertices, &x0, across));
-        let seam = seams.concat();
         let ring: Vec<usize> = (n..topology.num_skirted_vertices()).collect();
         let ring_xyz = ring.iter().map(|&v| x0[v]).collect();
+        let exaggerate = MinQuadWithPairs::precompute(&a, &ring, &seams, SEAM_WEIGHT)?;
         let view = |handles: &[usize]| -> Result<ViewSolve, CaricReconError> {
             let mut handles = handles.to_vec();
             handles.sort_unstable();
@@ -191,14 +191,13 @@ impl CaricRecon {
             })
         };
         Ok(Self {
-            exaggerate: MinQuadWithPairs::precompute(&a, &ring, &seams, SEAM_WEIGHT)?,
+            seam_gaps0: seam_gaps(&exaggerate, &x0),
+            exaggerate,
             transfer: DeformationTransfer::new(&x0, &tri2vtx),
             front: view(front_handles)?,
             side: view(side_handles)?,
             l,
             delta0,
-            seam_gaps0: seam_gaps(&seam, &x0),
-            seam,
             ring,
             ring_xyz,
             rotation: frame.rotation.as_dmat3(),
@@ -256,7 +255,7 @@ impl CaricRecon {
             frames: self.transfer.vertex_gradients(&gradients, me.len()),
             delta: laplacian_coordinates(&self.l, me),
             ring_xyz: self.ring.iter().map(|&v| me[v]).collect(),
-            seam_gaps: seam_gaps(&self.seam, me),
+            seam_gaps: seam_gaps(&self.exaggerate, me),
         }
     }
 
@@ -291,7 +290,7 @@ impl CaricRecon {
     ) -> Result<Vec<[f64; 3]>, CaricReconError> {
         let delta = self.transfer.laplacian_coordinates(gradients, m0c);
         let ring: Vec<[f64; 3]> = self.ring.iter().map(|&v| me[v]).collect();
-        self.meet_coordinates(&delta, &ring, &seam_gaps(&self.seam, me), Released::NONE)
+        self.meet_coordinates(&delta, &ring, &seam_gaps(&self.exaggerate, me), Released::NONE)
     }
 
     /// `argmin ‖L x − δ‖² + w·Σ‖(x_u − x_l) − gap‖²` for `delta: #V×3`
@@ -309,7 +308,7 @@ impl CaricRecon {
             .into_iter()
             .map(|v| v.map(|c| -c))
             .collect();
-        Ok(self.exaggerate.solve(&b, ring_xyz, gaps, &released.0)?)
+        Ok(self.exaggerate.solve(b, ring_xyz, gaps, &released.0)?)
     }
 
     /// The vertices whose positions `view`'s handles fix.
@@ -421,10 +420,11 @@ fn rim_seam(rim: &[usize], x0: &[[f64; 3]], across: DVec3) -> Vec<[usize; 2]> {
     pairs
 }
 
-/// `#P×3`: `x: #V×3`'s gap across each pair of `seam`.
-fn seam_gaps(seam: &[[usize; 2]], x: &[[f64; 3]]) -> Vec<[f64; 3]> {
-    seam.iter()
-        .map(|&[u, l]| std::array::from_fn(|k| x[u][k] - x[l][k]))
+/// `#P×3`: `x: #V×3`'s gap across each of `solve`'s pairs.
+fn seam_gaps(solve: &MinQuadWithPairs, x: &[[f64; 3]]) -> Vec<[f64; 3]> {
+    solve
+        .pairs()
+        .map(|[u, l]| std::array::from_fn(|k| x[u][k] - x[l][k]))
         .collect()
 }
 
